@@ -1,0 +1,78 @@
+"""Validated, frozen configuration of a pan-tilt head.
+
+Angles are joint angles in degrees (the user's unit); `zero_offset_ticks` is the raw servo position
+that means 0 deg; `direction` is +1 when a positive angle means increasing ticks. The YAML reader
+lives in `config_file.py`; this module only holds the shapes and the built-in default head
+(pan = ID 1, tilt = ID 2, XM430-W350, 1 Mbps, port `sim`: the embedded simulated bus).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+ExitPolicy = Literal["hold", "torque_off"]
+
+
+@dataclass(frozen=True)
+class JointConfig:
+    """One axis: the servo that drives it and the limits it must never leave."""
+
+    name: str                        # "pan" or "tilt"
+    servo_id: int
+    model: str = "XM430-W350"
+    zero_offset_ticks: int = 2048    # raw position meaning 0 deg
+    direction: int = 1               # +1: positive angle = increasing ticks; -1: reversed
+    min_deg: float = -180.0
+    max_deg: float = 180.0
+    max_velocity_dps: float = 180.0
+    max_accel_dps2: float = 720.0
+    on_exit: ExitPolicy = "hold"
+
+    def contains(self, angle_deg: float, tolerance_deg: float = 1e-9) -> bool:
+        """True when `angle_deg` lies within [min_deg, max_deg] (up to `tolerance_deg`)."""
+        return self.min_deg - tolerance_deg <= angle_deg <= self.max_deg + tolerance_deg
+
+
+@dataclass(frozen=True)
+class BusConfig:
+    """Where the servos are and how to talk to them."""
+
+    port: str = "sim"                # "sim" = embedded emulator; or /dev/ttyUSB0, a pty path
+    baud_rate: int = 1_000_000
+    protocol: float = 2.0
+    watchdog_ms: int = 100           # Bus Watchdog while streaming; 0 disables it
+    max_consecutive_failures: int = 5  # failed ticks in a row before a controlled stop
+    retries: int = 1                 # re-sends of a timed-out / corrupt read within one tick
+
+
+@dataclass(frozen=True)
+class MotionConfig:
+    """Defaults for moves that do not say otherwise."""
+
+    control_rate_hz: float = 100.0
+    speed_dps: float = 45.0          # angular speed of the boresight
+    accel_dps2: float = 180.0        # angular acceleration of the boresight; inf = no ramps
+    jerk_dps3: float | None = None   # None = trapezoidal ramps; a value = S-curve (ruckig)
+    approach_speed_dps: float = 30.0  # cap on the first move of a script from wherever the head is
+    settle_tolerance_deg: float = 0.5
+    settle_timeout_s: float = 2.0
+
+
+@dataclass(frozen=True)
+class HeadConfig:
+    """The whole head: bus, motion defaults and the two joints. `source` names the file it came from."""
+
+    bus: BusConfig = field(default_factory=BusConfig)
+    motion: MotionConfig = field(default_factory=MotionConfig)
+    pan: JointConfig = field(default_factory=lambda: JointConfig(
+        name="pan", servo_id=1, min_deg=-180.0, max_deg=180.0))
+    tilt: JointConfig = field(default_factory=lambda: JointConfig(
+        name="tilt", servo_id=2, min_deg=-90.0, max_deg=90.0))
+    source: str | None = None
+
+    @property
+    def joints(self) -> tuple[JointConfig, JointConfig]:
+        return (self.pan, self.tilt)
+
+
+DEFAULT_HEAD = HeadConfig()
