@@ -1,0 +1,73 @@
+# pantilt head configuration: the default head.
+#
+# Copy this file, edit it and pass it with `pantilt COMMAND --config FILE`. Every key may be left
+# out: it then takes the value shown here. Unknown keys, wrong types and impossible values are
+# rejected with `file:line: message` before anything moves.
+#
+# Angles are joint angles in degrees: pan about the vertical axis, tilt up from the horizon.
+
+bus:
+  # Where the servos are: `sim` = an emulated bus started inside the command (no hardware
+  # needed), a device such as /dev/ttyUSB0 or /dev/serial/by-id/usb-FTDI_..., or the pty path
+  # printed by `pantilt sim`. Overridden by --port PATH or --sim.
+  port: sim
+  # Bit rate of the bus; it must match the servos' Baud Rate register.
+  # One of 9600, 57600, 115200, 1000000, 2000000, 3000000, 4000000.
+  baud_rate: 1000000
+  # Dynamixel protocol version. Only 2.0 is supported.
+  protocol: 2.0
+  # Bus Watchdog while streaming a move, in ms (multiple of 20, at most 2540): a servo that hears
+  # nothing for this long stops by itself, so a killed controller cannot leave the head running.
+  # 0 disables it.
+  watchdog_ms: 100
+  # Re-sends of a read that timed out or came back corrupt, within one control tick.
+  retries: 1
+  # Control ticks in a row whose read-back failed before the move is stopped (at 100 Hz, 5 ticks
+  # = 50 ms). A failed tick keeps the last good reading, marked stale in the trace.
+  max_consecutive_failures: 5
+
+motion:
+  # Control loop rate, Hz: one goal write and one read-back per tick.
+  control_rate_hz: 100.0
+  # Default angular speed of the boresight (the camera axis), deg/s.
+  speed_dps: 45.0
+  # Default angular acceleration of the boresight, deg/s^2; .inf = no ramps.
+  accel_dps2: 180.0
+  # Jerk limit, deg/s^3: null = trapezoidal ramps; a number = S-curve ramps.
+  jerk_dps3: null
+  # Speed cap of the first move of a sequence, from wherever the head happens to be, deg/s.
+  approach_speed_dps: 30.0
+  # A move has arrived when both read-back angles are within this of the target, deg ...
+  settle_tolerance_deg: 0.5
+  # ... and fails if that takes longer than this after the last sample, s.
+  settle_timeout_s: 2.0
+
+joints:
+  pan:
+    # Dynamixel ID of the servo (0..252).
+    servo_id: 1
+    # Servo model as ROBOTIS spells it; checked against the model number the servo reports.
+    model: XM430-W350
+    # Raw servo position (ticks, 4096 per turn on X-series) that means 0 deg.
+    zero_offset_ticks: 2048
+    # +1: a positive angle is increasing ticks; -1: reversed.
+    direction: 1
+    # Joint limits, deg. Written to the servo's position limits too; a goal outside them is a
+    # bug and stops the move (never clamped).
+    min_deg: -180.0
+    max_deg: 180.0
+    # Joint speed and acceleration limits the planner respects, deg/s and deg/s^2.
+    max_velocity_dps: 180.0
+    max_accel_dps2: 720.0
+    # On exit: `hold` keeps torque on at the last position, `torque_off` lets the joint go limp.
+    on_exit: hold
+  tilt:
+    servo_id: 2
+    model: XM430-W350
+    zero_offset_ticks: 2048
+    direction: 1
+    min_deg: -90.0
+    max_deg: 90.0
+    max_velocity_dps: 180.0
+    max_accel_dps2: 720.0
+    on_exit: hold

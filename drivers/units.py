@@ -1,0 +1,123 @@
+"""Ticks <-> degrees: the ONE place where raw servo positions and velocity units exist.
+
+Position scale from the model's `[type info]`: values `value_of_min_radian_position` ..
+`value_of_max_radian_position` cover `min_radian` .. `max_radian`. On X-series that is 0..4095 over
+-pi..pi: 4096 distinct positions on one turn (4095 is one tick short of wrapping back to 0), so
+one tick = 2*pi / 4096 rad = 0.087890625 deg, as the e-Manual states.
+
+A joint adds its `zero_offset_ticks` (the raw position meaning 0 deg) and `direction` (+1: a
+positive angle is increasing ticks). The servo's own Drive Mode reverse bit is never used, so the
+direction is applied here and only here.
+
+Velocity scale from `[unit info]` "Present Velocity" (rad/s per unit; 0.229 rpm on X-series).
+Temperature and input voltage units are not in the `.model` files; they are the e-Manual's
+(X-series: 1 degC and 0.1 V per unit).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .control_table import load_model
+
+TEMPERATURE_DEGC_PER_UNIT = 1.0   # e-Manual, Present Temperature (146)
+VOLTAGE_V_PER_UNIT = 0.1          # e-Manual, Present Input Voltage (144)
+
+
+@dataclass(frozen=True)
+class ModelUnits:
+    """Scales of one servo model."""
+
+    model_name: str
+    min_ticks: int              # lowest Goal Position in position mode
+    max_ticks: int              # highest
+    center_ticks: int           # raw value of 0 rad
+    ticks_per_deg: float
+    velocity_rad_s_per_unit: float
+
+    @property
+    def velocity_dps_per_unit(self) -> float:
+        return math.degrees(self.velocity_rad_s_per_unit)
+
+
+def model_units(model_name: str) -> ModelUnits:
+    """Scales of a model from its `.model` file (KeyError for an unknown model)."""
+    table = load_model(model_name)
+    info = table.type_info
+    min_ticks = int(info["value_of_min_radian_position"])
+    max_ticks = int(info["value_of_max_radian_position"])
+    span_rad = info["max_radian"] - info["min_radian"]
+    # One full turn of distinct positions: the closing tick (4096 == 0) is not in the range.
+    full_turn = math.isclose(span_rad, 2 * math.pi, rel_tol=1e-6)
+    count = max_ticks - min_ticks + (1 if full_turn else 0)
+    ticks_per_deg = count / math.degrees(2 * math.pi if full_turn else span_rad)
+    velocity = table.unit_info["Present Velocity"][0]
+    return ModelUnits(model_name, min_ticks, max_ticks, int(info["value_of_zero_radian_position"]),
+                      ticks_per_deg, velocity)
+
+
+class JointUnits:
+    """Conversions of one joint: its model's scales plus its zero offset and direction."""
+
+    def __init__(self, model_name: str, zero_offset_ticks: int, direction: int,
+                 min_deg: float, max_deg: float):
+        self.model = model_units(model_name)
+        self.zero_offset_ticks = zero_offset_ticks
+        self.direction = direction
+        self.min_deg, self.max_deg = min_deg, max_deg
+        low, high = sorted((self.deg_to_ticks(min_deg), self.deg_to_ticks(max_deg)))
+        # The limit registers: the configured range in ticks, inside what the model accepts.
+        # The config reader allows a limit to sit at most one tick beyond (the closing tick of a
+        # full turn, e.g. +180 deg = 4096), so this only ever moves a limit by that one tick.
+        self.min_limit_ticks = max(low, self.model.min_ticks)
+        self.max_limit_ticks = min(high, self.model.max_ticks)
+
+    @classmethod
+    def of(cls, joint) -> "JointUnits":
+        """From a `JointConfig`."""
+        return cls(joint.model, joint.zero_offset_ticks, joint.direction, joint.min_deg, joint.max_deg)
+
+    def deg_to_ticks_exact(self, angle_deg: float) -> float:
+        return self.zero_offset_ticks + self.direction * angle_deg * self.model.ticks_per_deg
+
+    def deg_to_ticks(self, angle_deg: float) -> int:
+        """Nearest raw position of a joint angle (not limited)."""
+        return int(round(self.deg_to_ticks_exact(angle_deg)))
+
+    def goal_ticks(self, angle_deg: float) -> int:
+        """Goal Position for an angle already checked to be within the joint limits.
+
+        Rounding can land one tick past a limit register only at a full-turn end (+180 deg ->
+        4096); that tick is brought back inside, a sub-resolution step, not a clamp of the angle.
+        """
+        return min(max(self.deg_to_ticks(angle_deg), self.min_limit_ticks), self.max_limit_ticks)
+
+    def ticks_to_deg(self, ticks: int | float) -> float:
+        return (ticks - self.zero_offset_ticks) * self.direction / self.model.ticks_per_deg
+
+    def velocity_to_dps(self, velocity_units: int | float) -> float:
+        """Present Velocity (register units) -> joint angular velocity, deg/s."""
+        return self.direction * velocity_units * self.model.velocity_dps_per_unit
+
+    def dps_to_velocity(self, velocity_dps: float) -> int:
+        """Joint angular velocity, deg/s -> nearest velocity register units (sign by direction)."""
+        return int(round(self.direction * velocity_dps / self.model.velocity_dps_per_unit))
+
+    def range_error(self, angle_deg: float) -> str | None:
+        """Why `angle_deg` cannot be a limit of this joint (outside the model's range), or None."""
+        ticks = self.deg_to_ticks_exact(angle_deg)
+        if self.model.min_ticks - 1 - 1e-9 <= ticks <= self.model.max_ticks + 1 + 1e-9:
+            return None
+        low_deg, high_deg = sorted((self.ticks_to_deg(self.model.min_ticks),
+                                    self.ticks_to_deg(self.model.max_ticks + 1)))
+        return (f"{angle_deg:g} deg is {ticks:.0f} ticks, outside the {self.model.model_name} position "
+                f"range {self.model.min_ticks}..{self.model.max_ticks} ticks ({low_deg:g}..{high_deg:g} deg "
+                f"with zero_offset_ticks {self.zero_offset_ticks}, direction {self.direction:+d})")
+
+
+def temperature_degc(units: int) -> float:
+    return units * TEMPERATURE_DEGC_PER_UNIT
+
+
+def voltage_v(units: int) -> float:
+    return units * VOLTAGE_V_PER_UNIT
