@@ -1,0 +1,158 @@
+"""Pan-tilt kinematics: joint angles <-> head orientation and boresight.
+
+Conventions (see the README): base frame x forward, y left, z up; head orientation
+q = Rz(pan) * Ry(-tilt); boresight d = (cos t cos p, cos t sin p, sin t). The joint angles here,
+in degrees, ARE these geometric pan and tilt. A joint's zero offset (`zero_offset_ticks`) and its
+direction (`direction`) are applied in exactly one place, the driver's angle <-> ticks conversion;
+nothing in the planner ever sees ticks.
+
+One boresight has several joint solutions: (pan + 360 k, tilt) and the flipped
+(pan + 180 + 360 k, 180 - tilt) (or -180 - tilt below the horizon), usable only when the tilt range
+passes +-90 deg. At the zenith / nadir (tilt = +-90) pan is free.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import quaternion as quat
+from .config import HeadConfig, JointConfig
+from .errors import TargetError
+
+LIMIT_TOLERANCE_DEG = 1e-9
+POLE_COS = 1e-12    # |cos tilt| below this: at the zenith / nadir, pan undefined
+
+
+def forward(pan_deg, tilt_deg) -> np.ndarray:
+    """Head orientation quaternions (..., 4) of joint angles (deg)."""
+    return quat.from_pan_tilt(np.radians(pan_deg), np.radians(tilt_deg))
+
+
+def boresight(pan_deg, tilt_deg) -> np.ndarray:
+    """Boresight unit vectors (..., 3) of joint angles (deg)."""
+    pan = np.radians(np.asarray(pan_deg, dtype=float))
+    tilt = np.radians(np.asarray(tilt_deg, dtype=float))
+    return np.stack([np.cos(tilt) * np.cos(pan), np.cos(tilt) * np.sin(pan), np.sin(tilt)], axis=-1)
+
+
+def principal_angles(direction) -> tuple[np.ndarray, np.ndarray]:
+    """(pan in -180..180, tilt in -90..90) in degrees of direction vectors (..., 3) (any length > 0)."""
+    d = np.asarray(direction, dtype=float)
+    pan = np.degrees(np.arctan2(d[..., 1], d[..., 0]))
+    tilt = np.degrees(np.arctan2(d[..., 2], np.hypot(d[..., 0], d[..., 1])))
+    return pan, tilt
+
+
+def dropped_roll_deg(q) -> float:
+    """Roll (deg, 0..180) of orientation `q` about its boresight relative to the level (roll-free)
+    orientation with the same boresight: what a pan-tilt head cannot realise."""
+    q = quat.normalize(q)
+    pan, tilt = principal_angles(quat.boresight_of(q))
+    level = forward(pan, tilt)
+    return float(np.degrees(quat.angle_between(q, level)))
+
+
+def limit_violation(joint: JointConfig, angle_deg: float) -> str | None:
+    """The message naming the limit `angle_deg` breaks, or None when it is within the joint's range."""
+    if angle_deg > joint.max_deg + LIMIT_TOLERANCE_DEG:
+        return f"{joint.name} {angle_deg:.1f} deg is above the {joint.name} limit {joint.max_deg:.1f} deg"
+    if angle_deg < joint.min_deg - LIMIT_TOLERANCE_DEG:
+        return f"{joint.name} {angle_deg:.1f} deg is below the {joint.name} limit {joint.min_deg:.1f} deg"
+    return None
+
+
+def check_joint_pose(head: HeadConfig, pan_deg: float, tilt_deg: float, what: str = "target") -> None:
+    """TargetError naming the limit when (pan, tilt) is outside the joint ranges (never wrapped)."""
+    for joint, angle in ((head.pan, pan_deg), (head.tilt, tilt_deg)):
+        problem = limit_violation(joint, angle)
+        if problem:
+            where = f" ({head.source})" if head.source else ""
+            raise TargetError(f"{what} {problem}{where}")
+
+
+def can_flip(head: HeadConfig) -> bool:
+    """True when the tilt range passes beyond the zenith or the nadir."""
+    return head.tilt.max_deg > 90.0 + LIMIT_TOLERANCE_DEG or head.tilt.min_deg < -90.0 - LIMIT_TOLERANCE_DEG
+
+
+def solutions(head: HeadConfig, direction) -> list[tuple[float, float]]:
+    """Every joint pose within the limits whose boresight is `direction` (one vector)."""
+    pan0, tilt0 = (float(a) for a in principal_angles(direction))
+    branches = [(pan0, tilt0), (pan0 + 180.0, 180.0 - tilt0), (pan0 + 180.0, -180.0 - tilt0)]
+    found = []
+    for pan, tilt in branches:
+        if not head.tilt.contains(tilt, LIMIT_TOLERANCE_DEG):
+            continue
+        k_lo = math.ceil((head.pan.min_deg - pan - 1e-9) / 360.0)
+        k_hi = math.floor((head.pan.max_deg - pan + 1e-9) / 360.0)
+        for k in range(k_lo, k_hi + 1):
+            candidate = (pan + 360.0 * k, tilt)
+            if head.pan.contains(candidate[0], 1e-6):
+                found.append((min(max(candidate[0], head.pan.min_deg), head.pan.max_deg),
+                              min(max(tilt, head.tilt.min_deg), head.tilt.max_deg)))
+    return found
+
+
+def nearest_solution(head: HeadConfig, direction, from_pan_deg: float,
+                     from_tilt_deg: float) -> tuple[float, float]:
+    """The joint pose for `direction` nearest (max joint travel, then sum) to the given pose.
+
+    Raises TargetError naming the limit when no pose within the limits points there.
+    """
+    found = solutions(head, direction)
+    if not found:
+        pan0, tilt0 = (float(a) for a in principal_angles(direction))
+        problem = limit_violation(head.tilt, tilt0) or limit_violation(head.pan, pan0) or (
+            f"pan {pan0:.1f} deg / tilt {tilt0:.1f} deg is outside the joint limits")
+        raise TargetError(f"target {problem}")
+    return min(found, key=lambda p: (max(abs(p[0] - from_pan_deg), abs(p[1] - from_tilt_deg)),
+                                     abs(p[0] - from_pan_deg) + abs(p[1] - from_tilt_deg)))
+
+
+def unwrap_near(pan_deg: np.ndarray, reference_deg) -> np.ndarray:
+    """`pan_deg` shifted by whole turns to lie within 180 deg of `reference_deg` (elementwise)."""
+    pan_deg = np.asarray(pan_deg, dtype=float)
+    return pan_deg + 360.0 * np.round((np.asarray(reference_deg) - pan_deg) / 360.0)
+
+
+def flip(pan_deg, tilt_deg) -> tuple[np.ndarray, np.ndarray]:
+    """The other joint solution of the same boresight: (pan + 180, +-180 - tilt)."""
+    tilt_deg = np.asarray(tilt_deg, dtype=float)
+    return np.asarray(pan_deg) + 180.0, np.where(tilt_deg >= 0, 180.0, -180.0) - tilt_deg
+
+
+def inverse(q, head: HeadConfig, from_pan_deg: float, from_tilt_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """Joint angles (deg) of a sequence of orientation samples (N, 4), continuous from the given pose.
+
+    The boresight of each sample is kept, its roll dropped. Pan is unwrapped sample to sample
+    (branch nearest the previous one; the first sample nearest `from_pan_deg`), so a path across
+    pan = +-180 never makes a needless full turn. Samples at the zenith / nadir keep the pan of
+    their neighbour. This is the plain (unflipped) branch; the planner chooses flips and checks
+    limits (see planner.py).
+    """
+    d = quat.boresight_of(np.atleast_2d(q))
+    return track(d, from_pan_deg)
+
+
+def track(direction: np.ndarray, from_pan_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous (pan, tilt) in degrees along boresight samples (N, 3); see `inverse`."""
+    pan, tilt = principal_angles(direction)
+    at_pole = np.hypot(direction[..., 0], direction[..., 1]) < POLE_COS
+    pan = np.atleast_1d(pan).astype(float)
+    tilt = np.atleast_1d(tilt).astype(float)
+    if np.any(at_pole):
+        pan = pan.copy()
+        defined = np.flatnonzero(~at_pole)
+        if defined.size == 0:
+            pan[:] = from_pan_deg
+        else:
+            # pole samples take the pan of the nearest defined sample (the one they arrive from / leave to)
+            idx = np.searchsorted(defined, np.arange(pan.size))
+            prev = defined[np.clip(idx - 1, 0, defined.size - 1)]
+            nxt = defined[np.clip(idx, 0, defined.size - 1)]
+            use = np.where(np.abs(prev - np.arange(pan.size)) <= np.abs(nxt - np.arange(pan.size)), prev, nxt)
+            pan[at_pole] = pan[use[at_pole]]
+    pan = np.degrees(np.unwrap(np.radians(pan)))
+    pan += 360.0 * round((from_pan_deg - pan[0]) / 360.0)
+    return pan, tilt

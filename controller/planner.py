@@ -1,0 +1,648 @@
+"""Move planner: constant-angular-velocity slerp of the boresight, mapped to pan/tilt within limits.
+
+A move from joint pose (pan1, tilt1) to a target:
+
+1. The target gives a boresight d2 (and, for joint targets, the exact final joint pose).
+2. The head orientation is slerped from q1 = forward(pan1, tilt1) to q2' = shortest_arc(d1, d2) q1,
+   so the boresight sweeps the great circle d1 -> d2 at constant angular speed. The planned
+   orientation samples carry a roll about the boresight the head cannot realise; the joint angles
+   keep the boresight and drop it. A quaternion target's own roll is dropped the same way and
+   reported as `dropped_roll_deg`.
+3. The arc angle follows a time scaling (trapezoid / triangle / accel = inf / ruckig S-curve, see
+   time_scaling.py), sampled at the control rate; the last sample is exactly the target.
+4. Joint angles: pan unwrapped continuously from the start (no needless turn across +-180).
+   If that short great-circle arc cannot stay within the joint limits (or cannot end at the
+   requested joint pose), the long way round the same great circle is tried, and last a straight
+   line in joint space (the boresight then leaves the great circle; the plan says so only through
+   its path angle).
+
+Over the zenith (or nadir). Near tilt = +-90 deg a constant boresight speed needs a pan rate of
+speed / cos(tilt). The planner never exceeds a joint's max_velocity_dps / max_accel_dps2:
+- a path exactly through the pole, with a tilt range that passes 90 deg, uses the flipped solution
+  (pan + 180, 180 - tilt): pan stays put and tilt goes over the top, nothing is slowed;
+- a path through the pole without that tilt range stops at the pole, turns pan by 180 deg in place
+  (the boresight stays on the pole, only the camera's roll changes) and goes on;
+- a path passing near the pole is followed exactly; pan swings round quickly, and the time scaling
+  is slowed there just enough to keep both joints within their velocity and acceleration limits.
+The samples where that happened are marked in `Plan.slowed`. Slowed plans use acceleration ramps
+(no jerk limit inside them). With `accel = inf` only position and velocity limits are kept.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Sequence
+
+import numpy as np
+
+from . import kinematics as kin
+from . import quaternion as quat
+from .config import HeadConfig
+from .errors import InputValueError, TargetError
+from .slerp import slerp
+from .targets import JointTarget, LookAtTarget, QuatTarget, RelativeTarget, Target
+from .time_scaling import LimitedProfile, check_positive, n_ticks, profile_samples
+
+POLE_CROSSING_DEG = 1e-6       # a great circle this close to a pole goes through it
+END_MATCH_DEG = 1e-6           # a tracked path ends at the requested joint pose within this
+KNOT_STEP_DEG = 0.25           # boresight spacing of the path knots away from the poles
+LIMIT_SLACK = 1e-9             # relative slack of the velocity / acceleration checks
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Samples of one move (or a joined sequence) at a fixed control rate. Degrees and seconds."""
+
+    rate_hz: float
+    t_s: np.ndarray            # (N,), t_s[0] = 0, spacing 1 / rate_hz, t_s[-1] = duration
+    quat_wxyz: np.ndarray      # (N, 4) planned head orientation samples
+    pan_deg: np.ndarray        # (N,) commanded joint angles, always within the joint limits
+    tilt_deg: np.ndarray       # (N,)
+    path_angle_deg: float      # boresight great-circle angle of the move
+    dropped_roll_deg: float    # roll of a quat target the head cannot realise (0 otherwise)
+    slowed: np.ndarray         # (N,) bool: slowed here to respect joint vel/acc limits (zenith)
+    step: np.ndarray | None = None   # (N,) int step index, set by the sequence planner
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t_s[-1])
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.t_s.shape[0])
+
+    @property
+    def peak_pan_speed_dps(self) -> float:
+        return _peak_speed(self.pan_deg, self.rate_hz)
+
+    @property
+    def peak_tilt_speed_dps(self) -> float:
+        return _peak_speed(self.tilt_deg, self.rate_hz)
+
+    @property
+    def boresight(self) -> np.ndarray:
+        """(N, 3) boresight unit vectors of the commanded joint angles."""
+        return kin.boresight(self.pan_deg, self.tilt_deg)
+
+
+def _peak_speed(angle_deg: np.ndarray, rate_hz: float) -> float:
+    if angle_deg.shape[0] < 2:
+        return 0.0
+    return float(np.max(np.abs(np.diff(angle_deg))) * rate_hz)
+
+
+# --------------------------------------------------------------------------------------------
+# Public entry points
+
+
+def plan_move(head: HeadConfig, from_pan_deg: float, from_tilt_deg: float, target: Target, *,
+              speed_dps: float, accel_dps2: float, rate_hz: float,
+              jerk_dps3: float | None = None, duration_s: float | None = None) -> Plan:
+    """Plan one move from the joint pose (from_pan_deg, from_tilt_deg) to `target`.
+
+    `speed_dps` / `accel_dps2` / `jerk_dps3` limit the boresight's angular speed, acceleration and
+    jerk (accel may be inf: no ramps; jerk None: trapezoid). `duration_s` given: the move takes
+    exactly that long (rounded up to a tick), speed derived; TargetError if the joint limits make
+    that impossible. Raises TargetError (naming the limit) for unreachable targets and
+    InputValueError for bad numbers. A zero-length move returns a 1-sample plan.
+    """
+    rate_hz = check_positive("rate", rate_hz, "Hz")
+    accel_dps2 = check_positive("accel", accel_dps2, "deg/s^2", allow_inf=True)
+    if duration_s is None:
+        speed_dps = check_positive("speed", speed_dps, "deg/s")
+    else:
+        duration_s = check_positive("duration", duration_s, "s")
+    if jerk_dps3 is not None:
+        jerk_dps3 = check_positive("jerk", jerk_dps3, "deg/s^3")
+        if math.isinf(accel_dps2):
+            raise InputValueError("a jerk limit needs a finite accel (got accel inf)")
+    path, dropped_roll = _choose_path(head, float(from_pan_deg), float(from_tilt_deg), target)
+    return _time_path(head, path, dropped_roll, speed_dps=speed_dps, accel_dps2=accel_dps2,
+                      rate_hz=rate_hz, jerk_dps3=jerk_dps3, duration_s=duration_s)
+
+
+def resolve_target(head: HeadConfig, target: Target, from_pan_deg: float,
+                   from_tilt_deg: float) -> tuple[float, float, float]:
+    """(pan_deg, tilt_deg, dropped_roll_deg) where a move from the given pose to `target` ends.
+
+    The same choice `plan_move` makes (branch nearest the start, reachable along a path within the
+    limits); TargetError naming the limit when unreachable.
+    """
+    path, dropped_roll = _choose_path(head, float(from_pan_deg), float(from_tilt_deg), target)
+    return float(path.pan_deg[-1]), float(path.tilt_deg[-1]), dropped_roll
+
+
+def hold_plan(head: HeadConfig, pan_deg: float, tilt_deg: float, duration_s: float,
+              rate_hz: float) -> Plan:
+    """A wait: the pose held for `duration_s` (rounded up to a tick; 0 gives one sample)."""
+    rate_hz = check_positive("rate", rate_hz, "Hz")
+    duration_s = float(duration_s)
+    if not math.isfinite(duration_s) or duration_s < 0:
+        raise InputValueError(f"hold duration must be a number >= 0 s, got {duration_s:g}")
+    kin.check_joint_pose(head, pan_deg, tilt_deg, "hold pose")
+    n = n_ticks(duration_s, rate_hz) + 1 if duration_s > 0 else 1
+    pan = np.full(n, float(pan_deg))
+    tilt = np.full(n, float(tilt_deg))
+    return Plan(rate_hz=rate_hz, t_s=np.arange(n) / rate_hz,
+                quat_wxyz=np.broadcast_to(kin.forward(pan_deg, tilt_deg), (n, 4)).copy(),
+                pan_deg=pan, tilt_deg=tilt, path_angle_deg=0.0, dropped_roll_deg=0.0,
+                slowed=np.zeros(n, dtype=bool))
+
+
+def concatenate_plans(plans: Sequence[Plan], steps: Sequence[int] | None = None) -> Plan:
+    """Plans joined back to back, time continuous; each following plan's first sample (a duplicate
+    of the previous plan's last) is dropped. `steps` gives each plan's step index (else the plans'
+    own `step`, else 0, 1, 2, ...). Path angle and dropped roll: sum and maximum."""
+    plans = list(plans)
+    if not plans:
+        raise InputValueError("nothing to concatenate: no plans")
+    rate_hz = plans[0].rate_hz
+    for plan in plans[1:]:
+        if plan.rate_hz != rate_hz:
+            raise InputValueError(f"cannot join plans at {rate_hz:g} Hz and {plan.rate_hz:g} Hz")
+    if steps is not None and len(steps) != len(plans):
+        raise InputValueError(f"{len(steps)} step indices for {len(plans)} plans")
+    parts = {name: [] for name in ("quat", "pan", "tilt", "slowed", "step")}
+    for index, plan in enumerate(plans):
+        begin = 0 if index == 0 else 1
+        if steps is not None:
+            step = np.full(plan.n_samples, int(steps[index]))
+        elif plan.step is not None:
+            step = np.asarray(plan.step, dtype=int)
+        else:
+            step = np.full(plan.n_samples, index)
+        parts["quat"].append(plan.quat_wxyz[begin:])
+        parts["pan"].append(plan.pan_deg[begin:])
+        parts["tilt"].append(plan.tilt_deg[begin:])
+        parts["slowed"].append(plan.slowed[begin:])
+        parts["step"].append(step[begin:])
+    pan = np.concatenate(parts["pan"])
+    return Plan(rate_hz=rate_hz, t_s=np.arange(pan.shape[0]) / rate_hz,
+                quat_wxyz=np.concatenate(parts["quat"]), pan_deg=pan,
+                tilt_deg=np.concatenate(parts["tilt"]),
+                path_angle_deg=float(sum(p.path_angle_deg for p in plans)),
+                dropped_roll_deg=float(max(p.dropped_roll_deg for p in plans)),
+                slowed=np.concatenate(parts["slowed"]), step=np.concatenate(parts["step"]))
+
+
+def plan_stop(head: HeadConfig, pan_deg: float, tilt_deg: float, pan_velocity_dps: float,
+              tilt_velocity_dps: float, rate_hz: float) -> Plan:
+    """Bring each joint from its current velocity to rest (for Ctrl-C / a controlled stop).
+
+    Each joint decelerates at its own max_accel_dps2, and the pose never leaves the limits: when a
+    joint is too close to a limit to stop at max_accel_dps2 it brakes harder and stops at the limit
+    (the position limit outranks the acceleration limit). Velocities above max_velocity_dps are
+    taken as given. The first sample is the current pose.
+    """
+    rate_hz = check_positive("rate", rate_hz, "Hz")
+    for name, value in (("pan", pan_deg), ("tilt", tilt_deg), ("pan velocity", pan_velocity_dps),
+                        ("tilt velocity", tilt_velocity_dps)):
+        if not math.isfinite(value):
+            raise InputValueError(f"{name} must be finite, got {value}")
+    kin.check_joint_pose(head, pan_deg, tilt_deg, "stop from")
+    stops = [_stop_profile(joint, float(p), float(v))
+             for joint, p, v in ((head.pan, pan_deg, pan_velocity_dps), (head.tilt, tilt_deg, tilt_velocity_dps))]
+    longest_s = max(stop_s for _, _, stop_s in stops)
+    n = n_ticks(longest_s, rate_hz) + 1 if longest_s > 0 else 1
+    t = np.arange(n) / rate_hz
+    angles = []
+    for (p0, v0, stop_s), joint in zip(stops, head.joints):
+        tau = np.minimum(t, stop_s)
+        decel = abs(v0) / stop_s if stop_s > 0 else 0.0
+        angle = p0 + v0 * tau - math.copysign(0.5 * decel, v0) * tau ** 2
+        angles.append(np.clip(angle, joint.min_deg, joint.max_deg))
+    pan, tilt = angles
+    start = kin.boresight(pan_deg, tilt_deg)
+    end = kin.boresight(pan[-1], tilt[-1])
+    return Plan(rate_hz=rate_hz, t_s=t, quat_wxyz=kin.forward(pan, tilt), pan_deg=pan, tilt_deg=tilt,
+                path_angle_deg=float(np.degrees(np.arccos(np.clip(np.dot(start, end), -1, 1)))),
+                dropped_roll_deg=0.0, slowed=np.zeros(n, dtype=bool))
+
+
+def _stop_profile(joint, p0: float, v0: float) -> tuple[float, float, float]:
+    """(p0, v0, stop time) of one joint braking at its max accel, harder if a limit is near."""
+    if v0 == 0.0:
+        return p0, v0, 0.0
+    room = (joint.max_deg - p0) if v0 > 0 else (p0 - joint.min_deg)
+    decel = joint.max_accel_dps2
+    if math.isinf(decel):
+        return p0, v0, 0.0
+    if v0 * v0 / (2.0 * decel) > room:
+        decel = v0 * v0 / (2.0 * max(room, 1e-9))
+    return p0, v0, abs(v0) / decel
+
+
+# --------------------------------------------------------------------------------------------
+# Paths: knots (boresight arc s, pan, tilt) a move passes through, before any timing
+
+
+@dataclass
+class _Path:
+    """A geometric path. Great-circle kind: q(s) = slerp(q1, q2', s / angle); joint kind: forward(pan, tilt)."""
+
+    s_deg: np.ndarray          # (M,) boresight arc along the path, non-decreasing
+    pan_deg: np.ndarray        # (M,)
+    tilt_deg: np.ndarray       # (M,)
+    flipped: np.ndarray        # (M,) bool: knot on the flipped branch
+    angle_deg: float           # total boresight arc
+    q1: np.ndarray | None = None   # great-circle kind only
+    q2: np.ndarray | None = None
+    in_place: bool = False     # has a segment where joints move and the boresight does not
+
+    @property
+    def great_circle(self) -> bool:
+        return self.q1 is not None
+
+    def quats_at(self, s_deg: np.ndarray, pan_deg: np.ndarray, tilt_deg: np.ndarray) -> np.ndarray:
+        if self.great_circle:
+            u = s_deg / self.angle_deg if self.angle_deg > 0 else np.zeros_like(s_deg)
+            q = slerp(self.q1, self.q2, u)
+            q[-1] = self.q2
+            return q
+        return kin.forward(pan_deg, tilt_deg)
+
+    def within_limits(self, head: HeadConfig) -> bool:
+        return bool(np.all(self.pan_deg >= head.pan.min_deg - 1e-7) and np.all(self.pan_deg <= head.pan.max_deg + 1e-7)
+                    and np.all(self.tilt_deg >= head.tilt.min_deg - 1e-7)
+                    and np.all(self.tilt_deg <= head.tilt.max_deg + 1e-7))
+
+    def joint_travel(self) -> float:
+        return float(np.sum(np.abs(np.diff(self.pan_deg))) + np.sum(np.abs(np.diff(self.tilt_deg))))
+
+
+def _target_geometry(head: HeadConfig, from_pan: float, from_tilt: float, target: Target):
+    """(boresight d2, final joint pose or None when free, dropped roll deg)."""
+    if isinstance(target, RelativeTarget):
+        target = JointTarget(from_pan + target.dpan_deg, from_tilt + target.dtilt_deg)
+    if isinstance(target, JointTarget):
+        kin.check_joint_pose(head, target.pan_deg, target.tilt_deg)
+        return kin.boresight(target.pan_deg, target.tilt_deg), (target.pan_deg, target.tilt_deg), 0.0
+    if isinstance(target, QuatTarget):
+        q = quat.normalize(np.array(target.wxyz))
+        return quat.boresight_of(q), None, kin.dropped_roll_deg(q)
+    if isinstance(target, LookAtTarget):
+        d = np.array(target.xyz_m, dtype=float)
+        return d / np.linalg.norm(d), None, 0.0
+    raise InputValueError(f"unknown target {target!r}")
+
+
+def _choose_path(head: HeadConfig, from_pan: float, from_tilt: float, target: Target) -> tuple[_Path, float]:
+    """The first usable path, in order: short great-circle arc, long arc, straight line in joints."""
+    for name, value in (("start pan", from_pan), ("start tilt", from_tilt)):
+        if not math.isfinite(value):
+            raise InputValueError(f"{name} must be a finite number, got {value}")
+    kin.check_joint_pose(head, from_pan, from_tilt, "start")
+    d2, end_pose, dropped_roll = _target_geometry(head, from_pan, from_tilt, target)
+    if end_pose is None:
+        # fail early with the limit's name when no pose at all points there
+        kin.nearest_solution(head, d2, from_pan, from_tilt)
+    d1 = kin.boresight(from_pan, from_tilt)
+    q1 = kin.forward(from_pan, from_tilt)
+    angle_deg = float(np.degrees(np.arctan2(np.linalg.norm(np.cross(d1, d2)), np.dot(d1, d2))))
+
+    if angle_deg < 1e-9:
+        if end_pose is None or (abs(end_pose[0] - from_pan) < END_MATCH_DEG
+                                and abs(end_pose[1] - from_tilt) < END_MATCH_DEG):
+            end = end_pose or (from_pan, from_tilt)
+            return _Path(np.zeros(1), np.array([end[0]]), np.array([end[1]]), np.zeros(1, bool),
+                         0.0, q1, q1), dropped_roll
+        if abs(abs(from_tilt) - 90.0) < 1e-9 and abs(end_pose[1] - from_tilt) < 1e-9:
+            # at the pole: turn pan in place
+            return _Path(np.zeros(2), np.array([from_pan, end_pose[0]]), np.array([from_tilt, end_pose[1]]),
+                         np.zeros(2, bool), 0.0, q1, q1, in_place=True), dropped_roll
+        return _joint_line(head, from_pan, from_tilt, end_pose), dropped_roll
+
+    candidates = []
+    for axis, arc_deg in _arcs(d1, d2, angle_deg):
+        candidates.extend(_great_circle_variants(head, q1, d1, axis, arc_deg, from_pan, from_tilt, end_pose))
+        usable = [p for p in candidates if p.within_limits(head)]
+        if usable:
+            return min(usable, key=_path_cost), dropped_roll
+        candidates = []
+    if end_pose is None:
+        end_pose = kin.nearest_solution(head, d2, from_pan, from_tilt)
+    path = _joint_line(head, from_pan, from_tilt, end_pose)
+    return path, dropped_roll
+
+
+def _path_cost(path: _Path) -> tuple[float, float]:
+    # in-place pan turns are slow: prefer paths without them, then less joint travel
+    return (1.0 if path.in_place else 0.0, path.joint_travel())
+
+
+def _arcs(d1: np.ndarray, d2: np.ndarray, angle_deg: float) -> list[tuple[list[np.ndarray], float]]:
+    """[(candidate rotation axes, arc angle)]: the short arc, then the long way round."""
+    cross = np.cross(d1, d2)
+    if np.linalg.norm(cross) > 1e-9 and angle_deg < 180.0 - 1e-7:
+        axis = cross / np.linalg.norm(cross)
+        return [([axis], angle_deg), ([-axis], 360.0 - angle_deg)]
+    # antipodal: any great circle through d1 works; try the pan-like one, then over the top
+    z = np.array([0.0, 0.0, 1.0])
+    horizontal = np.cross(z, d1)
+    if np.linalg.norm(horizontal) < 1e-9:
+        axes = [np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0])]
+    else:
+        over = horizontal / np.linalg.norm(horizontal)
+        panlike = z - np.dot(z, d1) * d1
+        panlike /= np.linalg.norm(panlike)
+        axes = [panlike, over]
+    axes = [a for axis in axes for a in (axis, -axis)]
+    return [(axes, 180.0)]
+
+
+def _great_circle_variants(head: HeadConfig, q1, d1, axes, arc_deg: float, from_pan: float,
+                           from_tilt: float, end_pose) -> list[_Path]:
+    """Tracked joint paths along the arc about each axis, one per way of passing each pole."""
+    paths = []
+    for axis in axes:
+        q_rot = quat.from_axis_angle(axis, math.radians(arc_deg))
+        q2 = quat.multiply(q_rot, q1)
+        e = np.cross(axis, d1)
+        s_knots, crossings = _knots(d1, e, arc_deg)
+        rad = np.radians(s_knots)[:, None]
+        d = np.cos(rad) * d1 + np.sin(rad) * e
+        for path in _track_variants(head, s_knots, d, crossings, from_pan, from_tilt, end_pose):
+            path.q1, path.q2, path.angle_deg = q1, q2, arc_deg
+            paths.append(path)
+    return paths
+
+
+def _knots(d1: np.ndarray, e: np.ndarray, arc_deg: float) -> tuple[np.ndarray, list[float]]:
+    """Boresight arc values along d(s) = cos s d1 + sin s e: uniform, denser near the poles where
+    pan turns fast; and the arc values where the circle goes through a pole."""
+    n = max(8, int(math.ceil(arc_deg / KNOT_STEP_DEG)))
+    knots = [np.linspace(0.0, arc_deg, n + 1)]
+    crossings = []
+    # elevation along the circle: z(s) = R cos(s - s_top)
+    radius = math.hypot(d1[2], e[2])
+    if radius > 0:
+        s_top = math.degrees(math.atan2(e[2], d1[2]))
+        miss_deg = math.degrees(math.acos(min(1.0, radius)))   # closest approach to the poles
+        phi = np.radians(np.arange(-89.0, 89.5, 1.0))
+        for s_pole in (s_top, s_top + 180.0, s_top - 180.0, s_top + 360.0):
+            if not (-1e-9 <= s_pole <= arc_deg + 1e-9):
+                continue
+            s_pole = min(max(s_pole, 0.0), arc_deg)
+            if miss_deg < POLE_CROSSING_DEG:
+                crossings.append(s_pole)
+                knots.append(np.array([s_pole]))
+                cluster = s_pole + np.degrees(np.arctan(np.tan(np.radians(1.0)) * np.tan(phi)))
+            else:
+                # pan = s_pole + atan(tan(x)/sin(miss)) locally: 1 deg of pan between knots
+                cluster = s_pole + np.degrees(np.arctan(math.tan(math.radians(min(miss_deg, 45.0))) * np.tan(phi)))
+            knots.append(cluster[(cluster > 0) & (cluster < arc_deg)])
+    s = np.unique(np.concatenate(knots))
+    return s, sorted(set(crossings))
+
+
+def _track_variants(head: HeadConfig, s_knots: np.ndarray, d: np.ndarray, crossings: list[float],
+                    from_pan: float, from_tilt: float, end_pose) -> list[_Path]:
+    """Joint paths along the knots: every combination of flip / turn-left / turn-right at each pole
+    crossing (including a start or end at the pole), kept if it ends at `end_pose` (when given)."""
+    pan_p, tilt_p = kin.principal_angles(d)
+    at_pole = np.hypot(d[:, 0], d[:, 1]) < 1e-12
+    # split into segments at pole crossings (pole knots belong to both neighbours)
+    cuts = sorted({int(np.searchsorted(s_knots, c)) for c in crossings})
+    start_at_pole = bool(at_pole[0])
+    segments = []
+    begin = 0
+    for cut in cuts:
+        if cut > begin:
+            segments.append((begin, cut))
+        begin = cut
+    segments.append((begin, len(s_knots) - 1))
+    # a pole knot takes the pan of its defined neighbour within the segment
+    results = []
+
+    def seg_angles(lo: int, hi: int):
+        idx = np.arange(lo, hi + 1)
+        p, t = kin.track(d[idx], 0.0)
+        return idx, p, t
+
+    seg_data = [seg_angles(lo, hi) for lo, hi in segments]
+
+    def extend(k: int, pan_now: float, flipped: bool, pieces: list, in_place: bool):
+        if k == len(seg_data):
+            results.append((pieces, in_place, pan_now))
+            return
+        idx, p, t = seg_data[k]
+        first_pole = at_pole[idx[0]]
+        options = []
+        if k == 0 and not start_at_pole:
+            options.append((flipped, 0.0))
+        else:
+            # a pole joins the previous part to this one: keep the branch (turn pan in place either
+            # way), or flip branch (continuous) when the tilt range allows
+            options.extend([(flipped, +1.0), (flipped, -1.0)])
+            if kin.can_flip(head):
+                options.append((not flipped, 0.0))
+        for branch_flipped, turn in options:
+            bp, bt = (kin.flip(p, t) if branch_flipped else (p, t))
+            bp = np.asarray(bp, dtype=float)
+            bt = np.asarray(bt, dtype=float)
+            start_ref = bp[1] if first_pole and len(bp) > 1 else bp[0]
+            if turn == 0.0:
+                shift = 360.0 * round((pan_now - start_ref) / 360.0)
+                this_in_place = False
+            else:
+                # the nearest branch of this segment's start above (turn +1) or below (-1) pan_now
+                delta = (start_ref - pan_now) % 360.0
+                delta = delta if turn > 0 else delta - 360.0
+                if abs(delta) < 1e-9 or abs(abs(delta) - 360.0) < 1e-9:
+                    if turn < 0:
+                        continue   # no turn needed: one option is enough
+                    delta = 0.0
+                shift = pan_now + delta - start_ref
+                this_in_place = abs(delta) > 1e-9
+            bp = bp + shift
+            if first_pole and len(bp) > 1:
+                bp = bp.copy()
+                bp[0] = bp[1]
+            piece = (idx, bp, bt, branch_flipped)
+            extend(k + 1, float(bp[-1]), branch_flipped, pieces + [piece], in_place or this_in_place)
+
+    extend(0, from_pan, bool(from_tilt > 90.0 + 1e-9 or from_tilt < -90.0 - 1e-9), [], False)
+    if abs(from_tilt) > 90.0 + 1e-9:
+        pass  # a flipped start: handled by the initial branch flag
+
+    paths = []
+    for pieces, in_place, _ in results:
+        s_list, p_list, t_list, f_list = [], [], [], []
+        if start_at_pole:
+            s_list.append([s_knots[0]]); p_list.append([from_pan]); t_list.append([from_tilt]); f_list.append([False])
+        for idx, bp, bt, fl in pieces:
+            s_list.append(s_knots[idx]); p_list.append(bp); t_list.append(bt); f_list.append(np.full(len(idx), fl))
+        s = np.concatenate([np.asarray(x, float) for x in s_list])
+        pan = np.concatenate([np.asarray(x, float) for x in p_list])
+        tilt = np.concatenate([np.asarray(x, float) for x in t_list])
+        flipped = np.concatenate([np.asarray(x, bool) for x in f_list])
+        # the start is exactly the start pose
+        if abs(tilt[0] - from_tilt) > 1e-6 or abs(pan[0] - from_pan) > 1e-6:
+            if start_at_pole:
+                pass
+            else:
+                continue
+        pan[0], tilt[0] = from_pan, from_tilt
+        if end_pose is not None:
+            if abs(tilt[-1] - end_pose[1]) > END_MATCH_DEG:
+                continue
+            if abs(pan[-1] - end_pose[0]) > END_MATCH_DEG:
+                if abs(abs(end_pose[1]) - 90.0) < 1e-9:
+                    # ending on the pole: turn pan in place to the requested angle
+                    s = np.append(s, s[-1]); pan = np.append(pan, end_pose[0])
+                    tilt = np.append(tilt, end_pose[1]); flipped = np.append(flipped, flipped[-1])
+                    in_place = True
+                else:
+                    continue
+            pan[-1], tilt[-1] = end_pose
+        paths.append(_Path(s, pan, tilt, flipped, float(s[-1]), in_place=in_place
+                           or bool(np.any((np.diff(s) <= 1e-12) & (np.abs(np.diff(pan)) > 1e-9)))))
+    return paths
+
+
+def _joint_line(head: HeadConfig, from_pan: float, from_tilt: float, end_pose) -> _Path:
+    """Straight line in joint space (the boresight leaves the great circle)."""
+    dp, dt = end_pose[0] - from_pan, end_pose[1] - from_tilt
+    n = max(8, int(math.ceil(max(abs(dp), abs(dt)) / KNOT_STEP_DEG)))
+    u = np.linspace(0.0, 1.0, n + 1)
+    pan = from_pan + u * dp
+    tilt = from_tilt + u * dt
+    pan[-1], tilt[-1] = end_pose
+    d = kin.boresight(pan, tilt)
+    steps = np.degrees(np.arccos(np.clip(np.sum(d[1:] * d[:-1], axis=1), -1.0, 1.0)))
+    s = np.concatenate([[0.0], np.cumsum(steps)])
+    return _Path(s, pan, tilt, np.zeros(n + 1, bool), float(s[-1]),
+                 in_place=bool(np.any((steps < 1e-9) & (np.abs(np.diff(pan)) > 1e-9))))
+
+
+# --------------------------------------------------------------------------------------------
+# Timing
+
+
+def _time_path(head: HeadConfig, path: _Path, dropped_roll: float, *, speed_dps, accel_dps2, rate_hz,
+               jerk_dps3, duration_s) -> Plan:
+    if path.s_deg.shape[0] == 1:
+        q = path.quats_at(path.s_deg, path.pan_deg, path.tilt_deg)
+        return Plan(rate_hz, np.zeros(1), q, path.pan_deg.copy(), path.tilt_deg.copy(), 0.0,
+                    dropped_roll, np.zeros(1, bool))
+    if not path.in_place:
+        s = profile_samples(path.angle_deg, speed=speed_dps, accel=accel_dps2, rate_hz=rate_hz,
+                            jerk=jerk_dps3, duration_s=duration_s)
+        pan, tilt = _joints_at(path, s)
+        problem = _limit_problem(head, pan, tilt, rate_hz, check_accel=math.isfinite(accel_dps2))
+        if problem is None:
+            q = path.quats_at(s, pan, tilt)
+            return Plan(rate_hz, np.arange(s.shape[0]) / rate_hz, q, pan, tilt, path.angle_deg,
+                        dropped_roll, np.zeros(s.shape[0], bool))
+        if duration_s is not None:
+            raise TargetError(f"a {duration_s:g} s move would exceed a joint limit: {problem}")
+        nominal_s, nominal_v = s, np.gradient(s) * rate_hz
+    else:
+        if duration_s is not None:
+            raise TargetError("a move that turns pan in place at the pole cannot take a fixed duration")
+        nominal_s = profile_samples(max(path.angle_deg, 1e-9), speed=speed_dps, accel=accel_dps2,
+                                    rate_hz=rate_hz)
+        nominal_v = np.gradient(nominal_s) * rate_hz if nominal_s.shape[0] > 1 else np.zeros(1)
+    return _retimed(head, path, dropped_roll, speed_dps, accel_dps2, rate_hz, nominal_s, nominal_v)
+
+
+def _joints_at(path: _Path, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact joint angles of the great-circle boresight at arc values `s` (no in-place segments)."""
+    if not path.great_circle:
+        pan = np.interp(s, path.s_deg, path.pan_deg)
+        tilt = np.interp(s, path.s_deg, path.tilt_deg)
+        pan[-1], tilt[-1] = path.pan_deg[-1], path.tilt_deg[-1]
+        return pan, tilt
+    q = path.quats_at(s, None, None)
+    pan, tilt = kin.principal_angles(quat.boresight_of(q))
+    index = np.clip(np.searchsorted(path.s_deg, s), 0, path.s_deg.shape[0] - 1)
+    flipped = path.flipped[index]
+    if np.any(flipped):
+        fp, ft = kin.flip(pan, tilt)
+        pan = np.where(flipped, fp, pan)
+        tilt = np.where(flipped, ft, tilt)
+    reference = np.interp(s, path.s_deg, path.pan_deg)
+    pan = kin.unwrap_near(pan, reference)
+    # exactly on a pole the pan is undefined: take the path's
+    pole = np.abs(np.abs(tilt) - 90.0) < 1e-9
+    pan = np.where(pole, reference, pan)
+    pan[0], tilt[0] = path.pan_deg[0], path.tilt_deg[0]
+    pan[-1], tilt[-1] = path.pan_deg[-1], path.tilt_deg[-1]
+    return pan, tilt
+
+
+def _limit_problem(head: HeadConfig, pan: np.ndarray, tilt: np.ndarray, rate_hz: float,
+                   check_accel: bool = True) -> str | None:
+    """None when every sample is within position, velocity and (optionally) acceleration limits."""
+    for joint, angle in ((head.pan, pan), (head.tilt, tilt)):
+        problem = kin.limit_violation(joint, float(np.max(angle))) or kin.limit_violation(joint, float(np.min(angle)))
+        if problem:
+            return problem
+        if angle.shape[0] < 2:
+            continue
+        padded = np.concatenate([[angle[0]], angle, [angle[-1]]])   # at rest before and after
+        velocity = np.abs(np.diff(padded)) * rate_hz
+        if check_accel:
+            v_max = np.max(velocity)
+        else:
+            v_max = np.max(velocity[1:-1])
+        if v_max > joint.max_velocity_dps * (1 + LIMIT_SLACK) + 1e-9:
+            return f"{joint.name} speed {v_max:.1f} deg/s is above its limit {joint.max_velocity_dps:g} deg/s"
+        if check_accel:
+            accel = np.max(np.abs(np.diff(padded, 2))) * rate_hz ** 2
+            if accel > joint.max_accel_dps2 * (1 + 1e-6) + 1e-6:
+                return (f"{joint.name} acceleration {accel:.1f} deg/s^2 is above its limit "
+                        f"{joint.max_accel_dps2:g} deg/s^2")
+    return None
+
+
+def _retimed(head: HeadConfig, path: _Path, dropped_roll: float, speed_dps: float, accel_dps2: float,
+             rate_hz: float, nominal_s: np.ndarray, nominal_v: np.ndarray) -> Plan:
+    """Time the path knots under every velocity / acceleration limit (time_scaling.LimitedProfile)."""
+    step = np.sqrt(np.diff(path.s_deg) ** 2 + np.diff(path.pan_deg) ** 2 + np.diff(path.tilt_deg) ** 2)
+    keep = np.concatenate([[True], step > 1e-12])
+    s_k, pan_k, tilt_k = path.s_deg[keep], path.pan_deg[keep], path.tilt_deg[keep]
+    s_k[-1], pan_k[-1], tilt_k[-1] = path.s_deg[-1], path.pan_deg[-1], path.tilt_deg[-1]
+    lam_k = np.concatenate([[0.0], np.cumsum(step[step > 1e-12])])
+    inf = math.isinf(accel_dps2)
+    profile = LimitedProfile(
+        lam_k, np.stack([s_k, pan_k, tilt_k]),
+        v_max=[speed_dps, head.pan.max_velocity_dps, head.tilt.max_velocity_dps],
+        a_max=[accel_dps2, math.inf if inf else head.pan.max_accel_dps2,
+               math.inf if inf else head.tilt.max_accel_dps2])
+    stretch = 1.0
+    for _ in range(12):
+        lam = profile.sample(rate_hz, stretch)
+        s = np.interp(lam, lam_k, s_k)
+        pan = np.interp(lam, lam_k, pan_k)
+        tilt = np.interp(lam, lam_k, tilt_k)
+        pan[-1], tilt[-1], s[-1] = pan_k[-1], tilt_k[-1], s_k[-1]
+        ratio = _excess(head, pan, tilt, rate_hz, check_accel=not inf)
+        if ratio <= 1.0:
+            break
+        stretch *= 1.02 * ratio
+    else:  # pragma: no cover - the stretch converges; refuse rather than exceed a limit
+        raise TargetError(f"cannot time this move within the joint limits: "
+                          f"{_limit_problem(head, pan, tilt, rate_hz, not inf)}")
+    speed = np.gradient(s) * rate_hz if s.shape[0] > 1 else np.zeros(1)
+    nominal = np.interp(s, nominal_s, nominal_v) if nominal_s.shape[0] > 1 else np.zeros_like(s)
+    joint_speed = np.hypot(np.gradient(pan), np.gradient(tilt)) * rate_hz if s.shape[0] > 1 else speed
+    # slower than the unconstrained profile would be here, or turning in place at the pole
+    slowed = (speed < 0.95 * nominal - 1e-3) | ((speed < 1e-6) & (joint_speed > 1e-6))
+    q = path.quats_at(s, pan, tilt)
+    return Plan(rate_hz, np.arange(s.shape[0]) / rate_hz, q, pan, tilt, path.angle_deg, dropped_roll, slowed)
+
+
+def _excess(head: HeadConfig, pan: np.ndarray, tilt: np.ndarray, rate_hz: float, check_accel: bool) -> float:
+    """How much slower (time factor) the samples must become to meet every limit; <= 1 when they do."""
+    worst = 0.0
+    for joint, angle in ((head.pan, pan), (head.tilt, tilt)):
+        if angle.shape[0] < 2:
+            continue
+        padded = np.concatenate([[angle[0]], angle, [angle[-1]]]) if check_accel else angle
+        velocity = np.max(np.abs(np.diff(padded))) * rate_hz
+        worst = max(worst, velocity / (joint.max_velocity_dps * (1 + LIMIT_SLACK)))
+        if check_accel:
+            accel = np.max(np.abs(np.diff(padded, 2))) * rate_hz ** 2
+            worst = max(worst, math.sqrt(accel / (joint.max_accel_dps2 * (1 + 1e-6))))
+    return worst

@@ -1,0 +1,42 @@
+"""Spherical linear interpolation of unit quaternions (the seed's formula), vectorised over `u`.
+
+    slerp(q1, q2, u) = q1 sin((1-u) th) / sin th + q2 sin(u th) / sin th,   th = acos(q1 . q2)
+
+taken the short way (q2 negated when q1 . q2 < 0), normalised, and replaced by normalised linear
+interpolation when th is so small that sin th would lose precision (no division by sin 0, no NaN
+for identical or sign-flipped inputs). Equal steps in `u` give equal rotation angles between
+consecutive samples: constant angular velocity.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .quaternion import normalize
+
+NLERP_BELOW_RAD = 1e-6   # below this half-angle nlerp equals slerp to ~1e-18
+
+
+def slerp(q1, q2, u) -> np.ndarray:
+    """Orientations (..., 4) between unit quaternions q1 (u = 0) and q2 (u = 1).
+
+    `u` may be a scalar or an array of fractions (any shape; values outside 0..1 extrapolate along
+    the same great circle). The result at u = 1 is q2 (or -q2, the same rotation, when the short
+    way needed the sign flip).
+    """
+    q1 = normalize(q1)
+    q2 = normalize(q2)
+    u = np.asarray(u, dtype=float)
+    cos_theta = np.sum(q1 * q2, axis=-1)
+    sign = np.where(cos_theta < 0.0, -1.0, 1.0)
+    q2 = q2 * sign[..., None]
+    cos_theta = np.minimum(np.abs(cos_theta), 1.0)
+    theta = np.arccos(cos_theta)
+    # broadcast the interpolation fraction against the quaternion batch
+    u_b = u[..., None]
+    theta_b = np.asarray(theta)[..., None]
+    small = theta_b < NLERP_BELOW_RAD
+    sin_theta = np.where(small, 1.0, np.sin(theta_b))
+    w1 = np.where(small, 1.0 - u_b, np.sin((1.0 - u_b) * theta_b) / sin_theta)
+    w2 = np.where(small, u_b, np.sin(u_b * theta_b) / sin_theta)
+    out = w1 * q1 + w2 * q2
+    return out / np.linalg.norm(out, axis=-1, keepdims=True)

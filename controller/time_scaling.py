@@ -1,0 +1,209 @@
+"""Time scaling of a path parameter (the boresight arc angle): how far along the path at each tick.
+
+Profiles, all starting and ending at rest, sampled at the control rate:
+
+- trapezoid: accelerate at `accel`, cruise, decelerate; triangular when the cruise speed is never
+  reached. The duration is rounded up to a whole number of ticks by lowering the cruise speed a
+  little, so the last sample is exactly `distance` and during the cruise the parameter advances by
+  exactly the same amount every tick.
+- `accel = inf`: the seed's pure constant velocity, equal steps from the first to the last sample.
+- jerk-limited S-curve: computed by `ruckig` (time-discrete duration, so it also ends on a tick).
+
+Units are the caller's (pantilt passes degrees, deg/s, deg/s^2, deg/s^3); times in seconds.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .errors import InputValueError
+
+_TICK_SLACK = 1e-9  # a duration within this many ticks of an integer is that integer
+
+
+def check_positive(name: str, value: float, unit: str, allow_inf: bool = False) -> float:
+    """`value` as a float if > 0 (and finite unless `allow_inf`); InputValueError naming it otherwise."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise InputValueError(f"{name} must be a number, got {value!r}") from None
+    if math.isnan(value) or value <= 0 or (math.isinf(value) and not allow_inf):
+        allowed = "a number > 0" + (" or inf" if allow_inf else "")
+        raise InputValueError(f"{name} must be {allowed} {unit}, got {value:g}")
+    return value
+
+
+def n_ticks(duration_s: float, rate_hz: float) -> int:
+    """Whole ticks needed to cover `duration_s` (rounded up, at least 1)."""
+    return max(1, math.ceil(duration_s * rate_hz - _TICK_SLACK))
+
+
+def profile_samples(distance: float, *, speed: float, accel: float, rate_hz: float,
+                    jerk: float | None = None, duration_s: float | None = None) -> np.ndarray:
+    """Path parameter at t = k / rate_hz, k = 0..N: s[0] = 0, s[-1] = distance exactly.
+
+    `duration_s` given: the profile takes exactly that long (rounded up to a tick), the speed is
+    derived (`speed` is ignored); InputValueError when `accel` (or `jerk`) cannot make it in time.
+    A zero distance gives the single sample [0].
+    """
+    rate_hz = check_positive("rate", rate_hz, "Hz")
+    accel = check_positive("accel", accel, "deg/s^2", allow_inf=True)
+    if duration_s is None:
+        speed = check_positive("speed", speed, "deg/s")
+    else:
+        duration_s = check_positive("duration", duration_s, "s")
+    if jerk is not None:
+        jerk = check_positive("jerk", jerk, "deg/s^3")
+        if math.isinf(accel):
+            raise InputValueError("a jerk limit needs a finite accel (got accel inf)")
+    distance = float(distance)
+    if not math.isfinite(distance) or distance < 0:
+        raise InputValueError(f"path length must be finite and >= 0, got {distance:g}")
+    if distance == 0.0:
+        return np.zeros(1)
+    if jerk is not None:
+        return _ruckig_samples(distance, speed, accel, jerk, rate_hz, duration_s)
+    if math.isinf(accel):
+        n = n_ticks(distance / speed if duration_s is None else duration_s, rate_hz)
+        s = distance * (np.arange(n + 1) / n)
+        s[-1] = distance
+        return s
+    if duration_s is None:
+        if distance >= speed * speed / accel:
+            t_min = distance / speed + speed / accel
+        else:
+            t_min = 2.0 * math.sqrt(distance / accel)
+        n = n_ticks(t_min, rate_hz)
+    else:
+        n = n_ticks(duration_s, rate_hz)
+    total_s = n / rate_hz
+    # cruise speed v with ramps of v / accel that lasts exactly total_s: v^2/a - T v + d = 0
+    disc = (accel * total_s) ** 2 - 4.0 * accel * distance
+    if disc < 0:
+        need_s = 2.0 * math.sqrt(distance / accel)
+        raise InputValueError(f"cannot move {distance:.3f} deg in {total_s:.3f} s at accel "
+                              f"{accel:g} deg/s^2: it needs at least {need_s:.3f} s")
+    cruise = 0.5 * (accel * total_s - math.sqrt(disc))
+    return trapezoid_at(np.arange(n + 1) / rate_hz, distance, cruise, accel, total_s)
+
+
+def trapezoid_at(t_s: np.ndarray, distance: float, cruise: float, accel: float,
+                 total_s: float) -> np.ndarray:
+    """Trapezoid position at times `t_s` (cruise speed `cruise`, ramps at `accel`, ends at total_s)."""
+    ramp_s = cruise / accel
+    t_s = np.asarray(t_s, dtype=float)
+    s = np.where(t_s < ramp_s, 0.5 * accel * t_s ** 2,
+                 np.where(t_s > total_s - ramp_s, distance - 0.5 * accel * (total_s - t_s) ** 2,
+                          cruise * (t_s - 0.5 * ramp_s)))
+    s[-1] = distance
+    return s
+
+
+def _ruckig_samples(distance: float, speed: float | None, accel: float, jerk: float,
+                    rate_hz: float, duration_s: float | None) -> np.ndarray:
+    from ruckig import DurationDiscretization, InputParameter, Result, Ruckig, Trajectory
+
+    dt = 1.0 / rate_hz
+    otg = Ruckig(1, dt)
+    inp = InputParameter(1)
+    inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [0.0], [0.0]
+    inp.target_position, inp.target_velocity, inp.target_acceleration = [distance], [0.0], [0.0]
+    inp.max_velocity = [math.inf if duration_s is not None else speed]
+    inp.max_acceleration = [accel]
+    inp.max_jerk = [jerk]
+    inp.duration_discretization = DurationDiscretization.Discrete
+    if duration_s is not None:
+        inp.minimum_duration = n_ticks(duration_s, rate_hz) * dt
+    trajectory = Trajectory(1)
+    result = otg.calculate(inp, trajectory)
+    if result not in (Result.Working, Result.Finished):
+        raise InputValueError(f"no jerk-limited profile for {distance:.3f} deg "
+                              f"(accel {accel:g}, jerk {jerk:g}): ruckig says {result.name}")
+    n = max(1, round(trajectory.duration * rate_hz))
+    if duration_s is not None and n > n_ticks(duration_s, rate_hz):
+        raise InputValueError(f"cannot move {distance:.3f} deg in {duration_s:.3f} s with accel "
+                              f"{accel:g} deg/s^2 and jerk {jerk:g} deg/s^3")
+    s = np.array([trajectory.at_time(k * dt)[0][0] for k in range(n + 1)])
+    s[-1] = distance
+    return np.clip(s, 0.0, distance)
+
+
+class LimitedProfile:
+    """Fastest timing (at rest at both ends) of a path parameter lam through knots, under per-coordinate
+    velocity and acceleration limits: |dc/dt| <= v_max, |d2c/dt2| <= a_max for each coordinate c(lam).
+
+    A forward / backward pass over a uniform lam grid (the numerical-integration approach of
+    time-optimal path parametrisation, with the acceleration budget split conservatively between
+    the path's curvature and its tangential acceleration). Used for paths the closed-form
+    profiles cannot time within joint limits (the zenith). With every a_max infinite only
+    velocities are limited and the profile starts and ends at speed (the `accel = inf` contract).
+    """
+
+    def __init__(self, lam_knots: np.ndarray, coords: np.ndarray, v_max, a_max, max_grid: int = 4000):
+        lam_knots = np.asarray(lam_knots, dtype=float)
+        self.length = float(lam_knots[-1])
+        m = int(min(max_grid, max(64, math.ceil(self.length / 0.02)))) + 1
+        self.h = self.length / (m - 1)
+        self.lam = np.linspace(0.0, self.length, m)
+        c = np.stack([np.interp(self.lam, lam_knots, row) for row in np.atleast_2d(coords)])
+        d1 = np.gradient(c, self.h, axis=1)
+        d2 = np.gradient(d1, self.h, axis=1)
+        v_max = np.asarray(v_max, dtype=float)[:, None]
+        a_max = np.asarray(a_max, dtype=float)[:, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x_max = np.min(np.where(np.abs(d1) > 1e-12, (v_max / np.abs(d1)) ** 2, np.inf), axis=0)
+            self.accel_limited = bool(np.any(np.isfinite(a_max)))
+            if self.accel_limited:
+                # keep half of each acceleration budget for the curvature term c'' lam_dot^2
+                x_acc = np.where(np.abs(d2) > 1e-12, a_max / (2.0 * np.abs(d2)), np.inf)
+                x_max = np.minimum(x_max, np.min(x_acc, axis=0))
+        x_max = np.where(np.isfinite(x_max), x_max, 1e12)
+        self.x = self._passes(x_max, np.abs(d1), np.abs(d2), a_max[:, 0]) if self.accel_limited else x_max
+        speeds = np.sqrt(self.x)
+        with np.errstate(divide="ignore"):
+            dt = 2.0 * self.h / (speeds[:-1] + speeds[1:])
+        self.t_knots = np.concatenate([[0.0], np.cumsum(dt)])
+        self.duration_s = float(self.t_knots[-1])
+
+    def _passes(self, x_max, d1, d2, a_max) -> np.ndarray:
+        finite = np.isfinite(a_max)
+        d1, d2, a_max = d1[finite], d2[finite], a_max[finite]
+        rows = list(zip(a_max.tolist(), d1.T.tolist(), d2.T.tolist()))
+        d1_cols, d2_cols = d1.T.tolist(), d2.T.tolist()
+        limits = a_max.tolist()
+        two_h = 2.0 * self.h
+
+        def u_max(i: int, x: float) -> float:
+            best = math.inf
+            for a, g1, g2 in zip(limits, d1_cols[i], d2_cols[i]):
+                if g1 > 1e-12:
+                    best = min(best, max(0.0, a - g2 * x) / g1)
+            return best
+
+        del rows
+        x = x_max.tolist()
+        m = len(x)
+        x[0] = x[-1] = 0.0
+        for i in range(m - 2, -1, -1):       # backward: can still brake into what follows
+            cand = min(x[i], x[i + 1] + two_h * u_max(i + 1, x[i + 1]))
+            x[i] = min(cand, x[i + 1] + two_h * u_max(i, cand))
+        for i in range(m - 1):               # forward: can reach it from what precedes
+            cand = min(x[i + 1], x[i] + two_h * u_max(i, x[i]))
+            x[i + 1] = min(cand, x[i] + two_h * u_max(i + 1, cand))
+        return np.array(x)
+
+    def sample(self, rate_hz: float, stretch: float = 1.0) -> np.ndarray:
+        """lam at t = k / rate_hz, k = 0..N: the profile slowed by `stretch` (>= 1) and then a little
+        more so it ends exactly on a tick; lam[-1] = length exactly."""
+        n = n_ticks(self.duration_s * stretch, rate_hz)
+        c = n / (rate_hz * self.duration_s) if self.duration_s > 0 else 1.0
+        t_knots = self.t_knots * c
+        t = np.arange(n + 1) / rate_hz
+        i = np.clip(np.searchsorted(t_knots, t, side="right") - 1, 0, self.lam.shape[0] - 2)
+        tau = t - t_knots[i]
+        v0 = np.sqrt(self.x[i]) / c
+        a = (self.x[i + 1] - self.x[i]) / (2.0 * self.h) / c ** 2
+        lam = np.clip(self.lam[i] + v0 * tau + 0.5 * a * tau ** 2, self.lam[i], self.lam[i + 1])
+        lam[-1] = self.length
+        return lam
