@@ -1,0 +1,276 @@
+"""An emulated Dynamixel Protocol 2.0 bus behind a pseudo-terminal, served by a background thread.
+
+    with SimBus([ServoSpec(1), ServoSpec(2)]) as bus:
+        port = PortHandler(bus.port_path)        # the unchanged dynamixel-sdk talks to it
+
+The thread reads the pty master, frames packets with `protocol.decode`, runs them through the
+`Dispatcher` and writes the replies after each servo's Return Delay Time (plus, with
+`wire_timing`, the byte time of request and reply at `baud_rate`, 10 bits per byte) and after the
+faults of `faults` (see `faults.py`). A packet whose bytes stop arriving for more than
+`inter_byte_timeout_s` (1.5 ms, like a real servo) is dropped and the framer resynchronises on the
+next header.
+
+pty hygiene: the slave is mode 0600 and raw (no echo); the emulator keeps its own slave fd open
+(otherwise the master reads EIO when no client is connected); it never flocks the port; and when
+the bus has been idle for `idle_unlock_s` it clears a TIOCEXCL left behind by a client that died
+(the Rust `serialport` crate sets it and never clears it on a kill).
+"""
+from __future__ import annotations
+
+import collections
+import errno
+import fcntl
+import logging
+import os
+import select
+import struct
+import termios
+import threading
+import time
+import tty
+from typing import Sequence
+
+from . import protocol
+from .dispatch import Dispatcher
+from .faults import FaultConfig
+from .servo import EmulatedServo, ServoSpec
+
+log = logging.getLogger(__name__)
+
+TIOCEXCL = getattr(termios, "TIOCEXCL", 0x540C)
+TIOCNXCL = getattr(termios, "TIOCNXCL", 0x540D)
+TIOCGEXCL = 0x80045440            # _IOR('T', 0x40, int), Linux >= 3.8
+BITS_PER_BYTE = 10
+
+
+class SimBus:
+    """A context manager serving emulated servos on a pty; `start()` / `close()` (idempotent)."""
+
+    def __init__(self, servos: Sequence[ServoSpec] = (ServoSpec(1, "XM430-W350"), ServoSpec(2, "XM430-W350")),
+                 faults: FaultConfig | None = None, wire_timing: bool = False,
+                 baud_rate: int = 1_000_000, *, inter_byte_timeout_s: float = 0.0015,
+                 idle_unlock_s: float = 1.0):
+        ids = [spec.servo_id for spec in servos]
+        if len(set(ids)) != len(ids):
+            raise ValueError(f"duplicate servo IDs on one bus: {ids}")
+        self._servos = [EmulatedServo(spec, baud_rate) for spec in servos]
+        self._dispatcher = Dispatcher(self._servos)
+        self.faults = faults if faults is not None else FaultConfig()
+        self.wire_timing = wire_timing
+        self.baud_rate = baud_rate
+        self.inter_byte_timeout_s = inter_byte_timeout_s
+        self.idle_unlock_s = idle_unlock_s
+        self.port_path: str | None = None
+        self.start_time: float | None = None
+        self.reply_times_s: collections.deque[float] = collections.deque(maxlen=100_000)
+        self.errors: list[BaseException] = []       # exceptions caught while serving (should stay empty)
+        self.packets_received = 0
+        self._master = self._slave = None
+        self._wake_r = self._wake_w = None
+        self._thread: threading.Thread | None = None
+        self._stopping = threading.Event()
+        self._applied: dict[int, object] = {}   # id -> fault (kept so ids are not reused)
+
+    # ------------------------------------------------------------------ lifecycle
+    def __enter__(self) -> "SimBus":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def start(self) -> "SimBus":
+        if self._thread is not None:
+            return self
+        master, slave = os.openpty()
+        try:
+            os.fchmod(slave, 0o600)
+            tty.setraw(slave)
+            attrs = termios.tcgetattr(slave)
+            attrs[3] &= ~(termios.ECHO | termios.ECHONL | termios.ICANON | termios.ISIG | termios.IEXTEN)
+            termios.tcsetattr(slave, termios.TCSANOW, attrs)
+            os.set_blocking(master, False)
+            self.port_path = os.ttyname(slave)
+        except BaseException:
+            os.close(master)
+            os.close(slave)
+            raise
+        self._master, self._slave = master, slave
+        self._wake_r, self._wake_w = os.pipe()
+        self.start_time = time.monotonic()
+        self._stopping.clear()
+        self._thread = threading.Thread(target=self._serve, name=f"pantilt-simbus {self.port_path}",
+                                        daemon=True)
+        self._thread.start()
+        return self
+
+    def close(self) -> None:
+        """Stop serving and release the pty (idempotent)."""
+        thread, self._thread = self._thread, None
+        if thread is None:
+            return
+        self._stopping.set()
+        try:
+            os.write(self._wake_w, b"x")
+        except OSError:
+            pass
+        thread.join(timeout=5.0)
+        for fd in (self._master, self._slave, self._wake_r, self._wake_w):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+        self._master = self._slave = self._wake_r = self._wake_w = None
+
+    @property
+    def running(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    # ------------------------------------------------------------------ servos
+    @property
+    def servos(self) -> list[EmulatedServo]:
+        return list(self._servos)
+
+    def servo(self, servo_id: int) -> EmulatedServo:
+        """The servo whose ID register is `servo_id` now (KeyError if none)."""
+        for servo in self._servos:
+            if servo.servo_id == servo_id:
+                return servo
+        for servo in self._servos:            # an ID changed over the wire: the original one works too
+            if servo.spec.servo_id == servo_id:
+                return servo
+        raise KeyError(f"no servo with ID {servo_id} on this bus")
+
+    # ------------------------------------------------------------------ the serving thread
+    def _serve(self) -> None:
+        buf = bytearray()
+        last_rx = time.monotonic()
+        master, wake = self._master, self._wake_r
+        while not self._stopping.is_set():
+            timeout = self._timeout(buf, last_rx)
+            try:
+                ready, _, _ = select.select([master, wake], [], [], timeout)
+            except (OSError, ValueError):
+                break
+            if wake in ready:
+                break
+            if master in ready:
+                try:
+                    chunk = os.read(master, 4096)
+                except BlockingIOError:
+                    chunk = b""
+                except OSError as err:           # EIO cannot happen while we hold the slave open
+                    if err.errno != errno.EIO:
+                        self.errors.append(err)
+                    time.sleep(0.01)
+                    chunk = b""
+                if chunk:
+                    buf += chunk
+                    last_rx = time.monotonic()
+            now = time.monotonic()
+            try:
+                self._run_scheduled(now)
+                if buf:
+                    self._consume(buf, last_rx)
+                    if buf and now - last_rx > self.inter_byte_timeout_s:
+                        self._resync(buf, last_rx)
+                elif now - last_rx > self.idle_unlock_s:
+                    self._clear_exclusive()
+            except Exception as err:            # the emulator must survive anything
+                log.exception("simulated bus: internal error")
+                self.errors.append(err)
+                buf.clear()
+
+    def _timeout(self, buf: bytearray, last_rx: float) -> float:
+        now = time.monotonic()
+        timeout = 0.25
+        if buf:
+            timeout = min(timeout, max(last_rx + self.inter_byte_timeout_s - now, 0.0) + 1e-4)
+        due = self._next_scheduled()
+        if due is not None:
+            timeout = min(timeout, max(due - now, 0.0))
+        return timeout
+
+    def _consume(self, buf: bytearray, rx_time: float) -> None:
+        """Decode and answer every complete packet at the front of `buf`."""
+        while buf:
+            used, packet = protocol.decode(buf)
+            if used == 0:
+                return
+            request_len = used if packet is not None and packet.crc_ok else 0
+            del buf[:used]
+            if packet is None:
+                continue
+            self.packets_received += 1
+            now = time.monotonic()
+            replies = self._dispatcher.handle(packet, now)
+            if replies:
+                self._send(replies, rx_time, request_len)
+
+    def _resync(self, buf: bytearray, last_rx: float) -> None:
+        """The front packet went stale (bytes stopped): drop its header and look for the next one."""
+        while buf:
+            del buf[:1]
+            used, _ = protocol.decode(buf)
+            if used:
+                self._consume(buf, last_rx)
+
+    def _send(self, replies, rx_time: float, request_len: int) -> None:
+        byte_s = BITS_PER_BYTE / self.baud_rate if self.wire_timing else 0.0
+        faults = self.faults
+        t = rx_time + request_len * byte_s
+        for reply in replies:
+            t += reply.delay_s + len(reply.data) * byte_s
+            data = reply.data
+            due = t
+            if faults.active:
+                due += faults.latency_ms / 1000.0
+                data = faults.mangle(data)
+                if data is None:
+                    continue
+            delay = due - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            self._write(data)
+            self.reply_times_s.append(time.monotonic() - rx_time)
+
+    def _write(self, data: bytes) -> None:
+        view = memoryview(data)
+        for _attempt in range(2):
+            try:
+                while view:
+                    written = os.write(self._master, view)
+                    view = view[written:]
+                return
+            except BlockingIOError:
+                # nobody has read what we sent before: it is stale, throw it away and retry once
+                termios.tcflush(self._slave, termios.TCIFLUSH)
+
+    def _clear_exclusive(self) -> None:
+        """Clear a TIOCEXCL a client left behind (never while traffic flows)."""
+        try:
+            flag = struct.unpack("i", fcntl.ioctl(self._slave, TIOCGEXCL, b"\0\0\0\0"))[0]
+        except OSError:
+            flag = 1                        # cannot tell: clearing is harmless
+        if flag:
+            try:
+                fcntl.ioctl(self._slave, TIOCNXCL)
+            except OSError:
+                pass
+
+    # ------------------------------------------------------------------ scheduled faults
+    def _next_scheduled(self) -> float | None:
+        due = [self.start_time + f.at_s for f in self.faults.scheduled if id(f) not in self._applied]
+        return min(due) if due else None
+
+    def _run_scheduled(self, now: float) -> None:
+        for fault in list(self.faults.scheduled):
+            at = self.start_time + fault.at_s
+            if id(fault) in self._applied or at > now:
+                continue
+            self._applied[id(fault)] = fault
+            try:
+                servo = self.servo(fault.servo_id)
+            except KeyError:
+                log.warning("scheduled fault %s: no servo %d", fault.kind, fault.servo_id)
+                continue
+            servo.apply_scheduled(fault.kind, at)
