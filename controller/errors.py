@@ -8,6 +8,7 @@
      |    +-- InputValueError         a bad number (NaN, zero quaternion, negative speed)
      +-- MotionError                  the planner or the control loop refused to go on
      |    +-- LimitError              a commanded joint angle outside its limits (a bug: never clamped)
+     |    +-- MotionInterrupted       SIGINT (exit 130) or SIGTERM (exit 143) stopped a move
      +-- BusError                     anything on the wire: exit code 1
           +-- PortError               the port cannot be opened, is busy, or vanished
           +-- ServoError              one servo misbehaved (carries servo_id)
@@ -128,3 +129,14 @@ class ModelMismatchError(ServoError):
 
 class ServoMissingError(ServoError):
     """No servo answers at a configured ID."""
+
+
+class MotionInterrupted(MotionError):
+    """SIGINT or SIGTERM arrived during a move; the head was decelerated to a stop first."""
+
+    def __init__(self, message: str, signal_number: int):
+        import signal
+
+        self.signal_number = signal_number
+        self.exit_code = EXIT_SIGTERM if signal_number == signal.SIGTERM else EXIT_SIGINT
+        super().__init__(message)

@@ -1,0 +1,23 @@
+"""`pantilt home`: move to pan 0, tilt 0 at the configured default speed."""
+from __future__ import annotations
+
+import argparse
+
+from .common import add_bus_arguments, add_config_argument, load_head_config
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    add_config_argument(parser)
+    add_bus_arguments(parser)
+    parser.add_argument("--trace", metavar="FILE.csv", help="write one row per control tick")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..session import execute_move
+    from ..targets import JointTarget
+
+    head = load_head_config(args)
+    motion = head.motion
+    return execute_move(head, JointTarget(0.0, 0.0), speed_dps=motion.speed_dps,
+                        accel_dps2=motion.accel_dps2, jerk_dps3=motion.jerk_dps3,
+                        rate_hz=motion.control_rate_hz, trace_path=args.trace)

@@ -1,0 +1,266 @@
+"""The fixed-rate control loop: plan samples -> goal positions on the bus -> read-back -> trace.
+
+The loop owns the clock (`time.monotonic`) and sleeps until each tick's deadline, so timing errors do
+not accumulate. Samples are sent strictly in order, one per tick: when the loop falls behind by more
+than a tick it re-anchors its schedule instead of bursting the missed samples, because a burst would
+move the joints faster than the plan (and their limits) allow.
+
+SIGINT / SIGTERM during a run do not raise inside the loop: they set a flag, and the next tick
+switches to a deceleration plan (each joint to rest within its acceleration limit). The exit policy is
+applied by the caller (`session.py`); the loop then raises `MotionInterrupted`.
+
+The bus is anything with `write_goal_deg(pan_deg, tilt_deg)` and `read_present() -> Reading`
+(`drivers.head_bus.HeadBus` on a real or emulated bus).
+"""
+from __future__ import annotations
+
+import math
+import signal
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Protocol, Sequence
+
+import numpy as np
+
+from .config import HeadConfig
+from .errors import BusError, MotionError, MotionInterrupted, ServoError
+from .planner import Plan, plan_stop
+from .trace import TraceWriter
+
+
+class HeadBusLike(Protocol):
+    def write_goal_deg(self, pan_deg: float, tilt_deg: float) -> None: ...
+    def read_present(self): ...
+
+
+ProgressSink = Callable[["TickInfo"], None]
+
+
+@dataclass(frozen=True)
+class TickInfo:
+    """What the progress display needs after each tick."""
+
+    index: int
+    total: int
+    t_s: float
+    pan_cmd_deg: float
+    tilt_cmd_deg: float
+    step: int | None
+    stopping: bool
+
+
+@dataclass
+class RunResult:
+    """Counters of one run; `period_errors_s` are |actual - planned| tick start times."""
+
+    ticks_sent: int = 0
+    ticks_late: int = 0
+    stale_ticks: int = 0
+    stop_reason: str = "done"
+    settled: bool = False
+    final_reading: object | None = None
+    period_errors_s: list[float] = field(default_factory=list)
+
+
+class _SignalLatch:
+    """Turns SIGINT/SIGTERM into a flag for the duration of a run (main thread only)."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self.signal_number: int | None = None
+        self._previous: dict[int, object] = {}
+
+    def _handle(self, signum, _frame):
+        if self.signal_number is None:
+            self.signal_number = signum
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for signum in self.SIGNALS:
+                self._previous[signum] = signal.signal(signum, self._handle)
+        return self
+
+    def __exit__(self, *exc):
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler)
+
+
+class ControlLoop:
+    """Streams one plan to the bus at the plan's rate. Use `run()` once per plan."""
+
+    def __init__(self, head: HeadConfig, bus: HeadBusLike, *, trace: TraceWriter | None = None,
+                 progress: ProgressSink | None = None, with_step: bool = False,
+                 sleep: Callable[[float], None] = time.sleep, clock: Callable[[], float] = time.monotonic):
+        self.head, self.bus, self.trace, self.progress = head, bus, trace, progress
+        self.with_step = with_step
+        self._sleep, self._clock = sleep, clock
+        self.result = RunResult()
+        self._t_last_s = 0.0        # trace time of the last sample sent
+        self._last_cmd = None       # (pan_deg, tilt_deg) last sent
+        self._prev_cmd = None
+        self._consecutive_stale = 0
+
+    # -- public -----------------------------------------------------------------------------------
+    def run(self, plan: Plan) -> RunResult:
+        """Run `plan` to its end, settle on its last sample; raise on faults and signals."""
+        with _SignalLatch() as latch:
+            self._stream(plan, latch, stopping=False)
+            if latch.signal_number is None:
+                self._settle(plan, latch)
+            if latch.signal_number is not None:
+                self.result.stop_reason = f"stopped by {signal.Signals(latch.signal_number).name}"
+                self._summary()
+                raise MotionInterrupted(
+                    f"{signal.Signals(latch.signal_number).name}: decelerated to a stop at pan "
+                    f"{self._last_cmd[0]:.1f} deg, tilt {self._last_cmd[1]:.1f} deg",
+                    latch.signal_number)
+        self._summary()
+        return self.result
+
+    # -- the loop ---------------------------------------------------------------------------------
+    def _stream(self, plan: Plan, latch: _SignalLatch, stopping: bool) -> None:
+        period_s = 1.0 / plan.rate_hz
+        total = plan.n_samples
+        if self._last_cmd is None:  # sample 0 is where the head already is
+            self._last_cmd = self._prev_cmd = (float(plan.pan_deg[0]), float(plan.tilt_deg[0]))
+        base_s = self._t_last_s     # this plan's sample 0 is the last sample sent
+        anchor_s = self._clock()
+        for i in range(1, total):
+            if not stopping and latch.signal_number is not None:
+                self._decelerate(plan.rate_hz, latch, reason=None)
+                return
+            deadline_s = anchor_s + i * period_s
+            now_s = self._clock()
+            if deadline_s > now_s:
+                self._sleep(deadline_s - now_s)
+                now_s = self._clock()
+            lateness_s = now_s - deadline_s
+            self.result.period_errors_s.append(abs(lateness_s))
+            if lateness_s > period_s:  # fell behind a whole tick: re-anchor, never burst samples
+                self.result.ticks_late += 1
+                anchor_s = now_s - i * period_s
+            self._tick(plan, i, base_s, stopping, latch)
+            if self.progress is not None:
+                self.progress(TickInfo(i, total, self._t_last_s,
+                                       self._last_cmd[0], self._last_cmd[1],
+                                       None if plan.step is None else int(plan.step[i]), stopping))
+
+    def _tick(self, plan: Plan, i: int, base_s: float, stopping: bool, latch: _SignalLatch) -> None:
+        pan_deg, tilt_deg = float(plan.pan_deg[i]), float(plan.tilt_deg[i])
+        self.bus.write_goal_deg(pan_deg, tilt_deg)
+        self._prev_cmd, self._last_cmd = self._last_cmd, (pan_deg, tilt_deg)
+        self._t_last_s = base_s + float(plan.t_s[i])
+        self.result.ticks_sent += 1
+        try:
+            reading = self.bus.read_present()
+        except ServoError as err:
+            self._row(plan, i, None)
+            if stopping:
+                return  # already stopping: the stop itself must not be cut short
+            self.result.stop_reason = f"fault: {err}"
+            self._decelerate(plan.rate_hz, latch, reason=err)
+            raise
+        self._row(plan, i, reading)
+        self.result.final_reading = reading
+        self._check_stale(plan, reading, stopping, latch)
+
+    def _check_stale(self, plan: Plan, reading, stopping: bool, latch: _SignalLatch) -> None:
+        if not getattr(reading, "stale", False):
+            self._consecutive_stale = 0
+            return
+        self.result.stale_ticks += 1
+        self._consecutive_stale += 1
+        limit = self.head.bus.max_consecutive_failures
+        if self._consecutive_stale >= limit and not stopping:
+            err = BusError(f"{limit} consecutive ticks without a reading"
+                           f"{_describe_silent(reading)}; stopped")
+            self.result.stop_reason = f"fault: {err}"
+            self._decelerate(plan.rate_hz, latch, reason=err)
+            raise err
+
+    def _decelerate(self, rate_hz: float, latch: _SignalLatch, reason: Exception | None) -> None:
+        """Bring both joints to rest from the last commanded motion, within their accel limits."""
+        rate = rate_hz
+        velocity = ((self._last_cmd[0] - self._prev_cmd[0]) * rate,
+                    (self._last_cmd[1] - self._prev_cmd[1]) * rate)
+        stop = plan_stop(self.head, self._last_cmd[0], self._last_cmd[1], velocity[0], velocity[1], rate)
+        if self.result.stop_reason == "done":
+            self.result.stop_reason = "stopping"
+        self._stream(stop, latch, stopping=True)
+
+    def _settle(self, plan: Plan, latch: _SignalLatch) -> None:
+        """Keep sending the final goal (it also feeds the bus watchdog) until the read-back is there."""
+        motion = self.head.motion
+        target = (float(plan.pan_deg[-1]), float(plan.tilt_deg[-1]))
+        period_s = 1.0 / plan.rate_hz
+        deadline_s = self._clock() + motion.settle_timeout_s
+        reading = self.result.final_reading
+        ticks = 0
+        while True:
+            if reading is not None and not getattr(reading, "stale", False) and \
+                    abs(reading.pan_deg - target[0]) <= motion.settle_tolerance_deg and \
+                    abs(reading.tilt_deg - target[1]) <= motion.settle_tolerance_deg:
+                self.result.settled = True
+                return
+            if latch.signal_number is not None:
+                return
+            if self._clock() >= deadline_s:
+                where = "no reading" if reading is None else \
+                    f"pan {reading.pan_deg:.2f} deg, tilt {reading.tilt_deg:.2f} deg"
+                self.result.stop_reason = "fault: did not settle"
+                self._summary()
+                raise MotionError(
+                    f"the head did not reach pan {target[0]:.2f} deg, tilt {target[1]:.2f} deg within "
+                    f"{motion.settle_timeout_s:g} s (last read: {where}; tolerance "
+                    f"{motion.settle_tolerance_deg:g} deg)")
+            self._sleep(period_s)
+            ticks += 1
+            self.bus.write_goal_deg(*target)
+            reading = self.bus.read_present()
+            self.result.final_reading = reading
+            if self.trace is not None:
+                self._write(self._t_last_s + ticks * period_s, plan.quat_wxyz[-1], target,
+                            None if plan.step is None else int(plan.step[-1]), reading)
+
+    # -- trace ------------------------------------------------------------------------------------
+    def _row(self, plan: Plan, i: int, reading) -> None:
+        if self.trace is None:
+            return
+        step = None if plan.step is None else int(plan.step[i])
+        self._write(self._t_last_s, plan.quat_wxyz[i],
+                    (float(plan.pan_deg[i]), float(plan.tilt_deg[i])), step, reading)
+
+    def _write(self, t_s, quat, cmd, step, reading) -> None:
+        values = [t_s, *quat, cmd[0], cmd[1]]
+        if self.with_step:
+            values.append(-1 if step is None else step)
+        if reading is None:
+            values += [math.nan, math.nan, True]
+        else:
+            values += [reading.pan_deg, reading.tilt_deg, bool(getattr(reading, "stale", False))]
+        self.trace.write_row(*values)
+
+    def _summary(self) -> None:
+        if self.trace is None:
+            return
+        r = self.result
+        counters = getattr(self.bus, "counters", None) or {}
+        faults = " ".join(f"servo{sid}:retries={c.retries},crc={c.crc_errors},timeouts={c.timeouts}"
+                          for sid, c in sorted(counters.items()))
+        self.trace.write_summary(
+            f"stop: {r.stop_reason}; ticks_sent={r.ticks_sent} ticks_late={r.ticks_late} "
+            f"stale_ticks={r.stale_ticks} settled={int(r.settled)}" + (f"; {faults}" if faults else ""))
+
+
+def _describe_silent(reading) -> str:
+    silent = getattr(reading, "stale_ids", None) or getattr(reading, "failed_ids", None)
+    return f" from servo {', '.join(str(s) for s in silent)}" if silent else ""
+
+
+def period_error_percentiles_ms(result: RunResult, percentiles: Sequence[float] = (50, 99)) -> list[float]:
+    """Percentiles of the tick start-time error, in milliseconds (for benchmarks)."""
+    if not result.period_errors_s:
+        return [math.nan for _ in percentiles]
+    return [float(np.percentile(result.period_errors_s, p)) * 1e3 for p in percentiles]

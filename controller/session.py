@@ -1,0 +1,97 @@
+"""Running plans on a bus: open it, start the servos, plan from the read-back position, stream the
+plan through the control loop, apply the exit policy whatever happened, close.
+
+This is the one place where commands (`move-to`, `home`, `run`) meet the driver. Planning happens
+after the read-back and before the first goal is sent, so a target that cannot be reached from where
+the head really is fails before anything moves.
+"""
+from __future__ import annotations
+
+import sys
+from typing import Callable, Sequence
+
+from .config import HeadConfig
+from .control_loop import ControlLoop, RunResult
+from .errors import BusError, PantiltError
+from .planner import Plan, plan_move
+from .progress import ProgressLine
+from .trace import TraceWriter, trace_columns
+
+PlanBuilder = Callable[[float, float], Plan]   # (from_pan_deg, from_tilt_deg) -> Plan
+
+
+def open_head_bus(head: HeadConfig):
+    """An opened, started `HeadBus` (servos pinged, configured, torque on). Caller closes it."""
+    from pantilt.drivers.head_bus import HeadBus
+
+    bus = HeadBus(head)
+    try:
+        bus.open()
+        bus.start()
+    except BaseException:
+        bus.close()
+        raise
+    return bus
+
+
+def execute_move(head: HeadConfig, target, *, speed_dps: float, accel_dps2: float, rate_hz: float,
+                 jerk_dps3: float | None = None, duration_s: float | None = None,
+                 trace_path: str | None = None, on_planned: Callable[[Plan], None] | None = None) -> int:
+    """Move the head to `target` from wherever it is; exit code 0 when it arrived."""
+    def build(from_pan_deg: float, from_tilt_deg: float) -> Plan:
+        return plan_move(head, from_pan_deg, from_tilt_deg, target, speed_dps=speed_dps,
+                         accel_dps2=accel_dps2, rate_hz=rate_hz, jerk_dps3=jerk_dps3,
+                         duration_s=duration_s)
+
+    return execute_timeline(head, build, trace_path=trace_path, on_planned=on_planned)
+
+
+def execute_timeline(head: HeadConfig, build_plan: PlanBuilder, *, trace_path: str | None = None,
+                     step_names: Sequence[str] | None = None, progress_label: str = "",
+                     on_planned: Callable[[Plan], None] | None = None) -> int:
+    """Plan with `build_plan` from the read-back position and run it; exit code 0 on arrival."""
+    bus = open_head_bus(head)
+    trace = None
+    progress = None
+    try:
+        start = bus.read_present()
+        if getattr(start, "stale", False):
+            raise BusError("could not read the head's position before moving")
+        plan = build_plan(start.pan_deg, start.tilt_deg)
+        if on_planned is not None:
+            on_planned(plan)
+        with_step = plan.step is not None
+        if trace_path:
+            trace = TraceWriter(trace_path, trace_columns(with_step=with_step, with_measured=True))
+        progress = ProgressLine(plan.duration_s, step_names)
+        loop = ControlLoop(head, bus, trace=trace, progress=progress, with_step=with_step)
+        result = loop.run(plan)
+        progress.finish()
+        _report_arrival(result, plan, progress_label)
+        return 0
+    finally:
+        if progress is not None:
+            progress.finish()
+        if trace is not None:
+            trace.close()
+        _safe_exit(bus)
+
+
+def _safe_exit(bus) -> None:
+    """Apply the configured exit policy and close, even after a fault (a second fault is reported)."""
+    try:
+        bus.apply_exit_policy()
+    except PantiltError as err:
+        print(f"pantilt: warning: exit policy not fully applied: {err}", file=sys.stderr)
+    finally:
+        bus.close()
+
+
+def _report_arrival(result: RunResult, plan: Plan, label: str) -> None:
+    reading = result.final_reading
+    where = ""
+    if reading is not None:
+        where = f" at pan {reading.pan_deg:.2f} deg, tilt {reading.tilt_deg:.2f} deg"
+    prefix = f"{label}: " if label else ""
+    print(f"{prefix}arrived{where} (target pan {plan.pan_deg[-1]:.2f} deg, tilt {plan.tilt_deg[-1]:.2f} deg)"
+          f" after {plan.duration_s:.2f} s, {result.ticks_sent} ticks, {result.ticks_late} late")

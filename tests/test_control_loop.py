@@ -1,0 +1,160 @@
+"""The control loop's clock, ordering, signal and fault behaviour, on a scripted in-memory bus.
+
+The bus here is a stand-in that records what was sent and answers instantly, with a fake clock
+so the timing assertions are exact and independent of machine load. The same loop is exercised
+against the emulated servos in test_session_sim.py.
+"""
+from __future__ import annotations
+
+import math
+import os
+import signal
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from pantilt.controller.config import DEFAULT_HEAD
+from pantilt.controller.control_loop import ControlLoop
+from pantilt.controller.errors import BusError, MotionError, MotionInterrupted
+from pantilt.controller.planner import plan_move
+from pantilt.controller.targets import JointTarget
+from pantilt.controller.trace import TraceWriter, read_trace, trace_columns
+
+
+@dataclass(frozen=True)
+class FakeReading:
+    pan_deg: float
+    tilt_deg: float
+    pan_velocity_dps: float = 0.0
+    tilt_velocity_dps: float = 0.0
+    moving: bool = False
+    stale: bool = False
+    t_s: float = 0.0
+
+
+class FakeClock:
+    def __init__(self):
+        self.now_s = 100.0
+        self.sleeps_s: list[float] = []
+
+    def clock(self) -> float:
+        return self.now_s
+
+    def sleep(self, seconds: float) -> None:
+        self.sleeps_s.append(seconds)
+        self.now_s += seconds
+
+
+class ScriptedBus:
+    """Follows each goal instantly; `work_s` of fake time per write; hooks per write index."""
+
+    def __init__(self, clock: FakeClock, work_s: float = 0.0, hooks=None):
+        self.clock, self.work_s, self.hooks = clock, work_s, hooks or {}
+        self.sent: list[tuple[float, float, float]] = []   # (time, pan, tilt)
+        self.stale_from: int | None = None
+        self.offset_deg = 0.0
+
+    def write_goal_deg(self, pan_deg, tilt_deg):
+        self.sent.append((self.clock.now_s, pan_deg, tilt_deg))
+        self.clock.now_s += self.hooks.get(len(self.sent), lambda: self.work_s)() or self.work_s
+
+    def read_present(self):
+        _, pan, tilt = self.sent[-1]
+        stale = self.stale_from is not None and len(self.sent) >= self.stale_from
+        return FakeReading(pan + self.offset_deg, tilt, stale=stale)
+
+
+def make_plan(pan_deg=60.0, tilt_deg=20.0, speed=45.0, accel=180.0, rate=100.0):
+    return plan_move(DEFAULT_HEAD, 0.0, 0.0, JointTarget(pan_deg, tilt_deg),
+                     speed_dps=speed, accel_dps2=accel, rate_hz=rate)
+
+
+def test_every_sample_sent_once_in_order():
+    clock = FakeClock()
+    bus = ScriptedBus(clock)
+    plan = make_plan()
+    result = ControlLoop(DEFAULT_HEAD, bus, sleep=clock.sleep, clock=clock.clock).run(plan)
+    sent = np.array([(p, t) for _, p, t in bus.sent[: plan.n_samples - 1]])
+    np.testing.assert_array_equal(sent[:, 0], plan.pan_deg[1:])
+    np.testing.assert_array_equal(sent[:, 1], plan.tilt_deg[1:])
+    assert result.ticks_sent == plan.n_samples - 1
+    assert result.settled and result.ticks_late == 0
+
+
+def test_sleeps_until_each_deadline_without_drift():
+    # 3 ms of bus work per tick at 100 Hz: a drift-free loop sleeps 7 ms, not 10 ms, and tick i starts at i*10 ms.
+    clock = FakeClock()
+    bus = ScriptedBus(clock, work_s=0.003)
+    plan = make_plan(rate=100.0)
+    start_s = clock.now_s
+    ControlLoop(DEFAULT_HEAD, bus, sleep=clock.sleep, clock=clock.clock).run(plan)
+    write_times = np.array([t for t, _, _ in bus.sent[: plan.n_samples - 1]]) - start_s
+    expected = np.arange(1, plan.n_samples) * 0.01
+    np.testing.assert_allclose(write_times, expected, atol=1e-9)
+    assert all(math.isclose(s, 0.007, abs_tol=1e-9) for s in clock.sleeps_s[1:plan.n_samples - 2])
+
+
+def test_a_late_tick_is_not_followed_by_a_burst():
+    # tick 10 takes 35 ms: the loop re-anchors and keeps one tick per period afterwards
+    clock = FakeClock()
+    bus = ScriptedBus(clock, hooks={10: lambda: 0.035})
+    plan = make_plan()
+    result = ControlLoop(DEFAULT_HEAD, bus, sleep=clock.sleep, clock=clock.clock).run(plan)
+    times = np.array([t for t, _, _ in bus.sent[: plan.n_samples - 1]])
+    gaps = np.diff(times)
+    assert result.ticks_late == 1
+    assert gaps.min() >= 0.01 - 1e-9        # never two samples closer than one period
+    assert gaps.max() == pytest.approx(0.035)
+
+
+@pytest.mark.parametrize("signum, exit_code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_mid_move_decelerates_within_accel_limit(signum, exit_code, tmp_path):
+    clock = FakeClock()
+    plan = make_plan(pan_deg=150.0, tilt_deg=0.0, speed=90.0, accel=360.0)
+    kill_at = plan.n_samples // 2
+    bus = ScriptedBus(clock, hooks={kill_at: lambda: os.kill(os.getpid(), signum)})
+    trace_path = str(tmp_path / "trace.csv")
+    with TraceWriter(trace_path, trace_columns(with_measured=True)) as trace:
+        loop = ControlLoop(DEFAULT_HEAD, bus, trace=trace, sleep=clock.sleep, clock=clock.clock)
+        with pytest.raises(MotionInterrupted) as caught:
+            loop.run(plan)
+    assert caught.value.exit_code == exit_code
+    pan = np.array([p for _, p, _ in bus.sent])
+    assert len(pan) < plan.n_samples - 1            # the rest of the plan was not sent
+    assert pan[-1] < plan.pan_deg[-1]              # stopped short of the target
+    velocity = np.diff(pan) * plan.rate_hz
+    accel = np.diff(velocity) * plan.rate_hz
+    after = accel[kill_at - 1:]
+    assert np.all(np.abs(after) <= DEFAULT_HEAD.pan.max_accel_dps2 * 1.01 + 1e-6)
+    # at rest: the last step is at most one tick of full deceleration
+    assert abs(velocity[-1]) <= DEFAULT_HEAD.pan.max_accel_dps2 / plan.rate_hz + 1e-6
+    data, comments = read_trace(trace_path)
+    assert len(data["t"]) == len(bus.sent)         # every tick that was sent is in the trace
+    assert np.all(np.diff(data["t"]) > 0)
+    assert signal.Signals(signum).name in comments[-1]
+
+
+def test_lost_readings_stop_the_move_after_the_configured_count():
+    clock = FakeClock()
+    bus = ScriptedBus(clock)
+    bus.stale_from = 20
+    plan = make_plan(pan_deg=150.0, tilt_deg=0.0, speed=90.0, accel=360.0)
+    loop = ControlLoop(DEFAULT_HEAD, bus, sleep=clock.sleep, clock=clock.clock)
+    with pytest.raises(BusError, match="consecutive ticks without a reading"):
+        loop.run(plan)
+    limit = DEFAULT_HEAD.bus.max_consecutive_failures
+    assert loop.result.stale_ticks >= limit
+    pan = np.array([p for _, p, _ in bus.sent])
+    velocity = np.diff(pan) * plan.rate_hz
+    assert abs(velocity[-1]) <= DEFAULT_HEAD.pan.max_accel_dps2 / plan.rate_hz + 1e-6
+    assert pan[-1] < plan.pan_deg[-1]
+
+
+def test_a_head_that_never_arrives_fails_after_the_settle_timeout():
+    clock = FakeClock()
+    bus = ScriptedBus(clock)
+    bus.offset_deg = 3.0     # the horn lags 3 deg behind whatever is commanded
+    plan = make_plan(pan_deg=10.0, tilt_deg=0.0)
+    with pytest.raises(MotionError, match="did not reach pan 10.00 deg"):
+        ControlLoop(DEFAULT_HEAD, bus, sleep=clock.sleep, clock=clock.clock).run(plan)
