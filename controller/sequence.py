@@ -1,0 +1,268 @@
+"""The timeline of a sequence: repeats expanded, poses and relative moves resolved, every move
+planned with the planner, all joined into one `Plan` whose `step` array says which step each
+sample belongs to (0-based index into `Timeline.step_names`).
+
+The first move starts from the head's position (the read-back one on a bus, `--from-pan/--from-tilt`
+in a dry run) and never goes faster than `head.motion.approach_speed_dps`: nobody knows where the
+head was left. Each later move starts from the previous step's end; a wait holds it.
+Everything that can be refused is refused here, as a `SequenceError` naming the step's
+`file:line:column`, before anything moves.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterator
+
+import numpy as np
+
+from .config import HeadConfig, JointConfig
+from .errors import SequenceError, UsageError
+from .planner import Plan, concatenate_plans, hold_plan, plan_move
+from .sequence_file import MoveStep, Pose, RepeatStep, SequenceFile, Step, WaitStep, Where
+from .targets import JointTarget, LookAtTarget, QuatTarget, RelativeTarget
+
+MAX_EXPANDED_STEPS = 100_000        # steps after expanding repeats and loops (planning ~1 ms each)
+MAX_PASS_DURATION_S = 4 * 3600.0    # one pass longer than this is a mistake (memory: ~60 B/sample)
+DROPPED_ROLL_NOTE_DEG = 0.5         # report quaternion roll a pan-tilt cannot realise above this
+
+
+@dataclass(frozen=True)
+class TimelineStep:
+    """One expanded step: where it came from, when it runs and where it leaves the head."""
+
+    index: int
+    kind: str                    # "move" or "wait"
+    name: str
+    where: Where
+    start_s: float
+    duration_s: float
+    from_pan_deg: float
+    from_tilt_deg: float
+    to_pan_deg: float
+    to_tilt_deg: float
+    dropped_roll_deg: float = 0.0
+
+
+@dataclass(frozen=True)
+class Timeline:
+    """A planned pass of a sequence."""
+
+    steps: tuple[TimelineStep, ...]
+    plan: Plan
+    rate_hz: float
+    loop_forever: bool = False
+
+    @property
+    def step_names(self) -> list[str]:
+        return [step.name for step in self.steps]
+
+    @property
+    def duration_s(self) -> float:
+        return self.plan.duration_s
+
+    @property
+    def n_moves(self) -> int:
+        return sum(1 for step in self.steps if step.kind == "move")
+
+    @property
+    def n_waits(self) -> int:
+        return sum(1 for step in self.steps if step.kind == "wait")
+
+
+def count_steps(steps: tuple[Step, ...]) -> int:
+    """Number of steps after expanding repeats (without expanding them)."""
+    total = 0
+    for step in steps:
+        total += step.count * count_steps(step.steps) if isinstance(step, RepeatStep) else 1
+    return total
+
+
+def expand(seq: SequenceFile) -> Iterator[tuple[MoveStep | WaitStep, str]]:
+    """The steps of one pass in order, repeats and `loop: N` unrolled, each with its iteration label
+    (" (2/3)", nested: " (2/3, 1/2)")."""
+    total = count_steps(seq.steps) * seq.loop_count
+    if total > MAX_EXPANDED_STEPS:
+        where = seq.where or Where(seq.path, 1, 1)
+        raise where.error(f"the sequence expands to {total} steps, more than {MAX_EXPANDED_STEPS}; "
+                          "use fewer repeats or `loop: forever`")
+    for i in range(seq.loop_count):
+        yield from _expand(seq.steps, [(i + 1, seq.loop_count)] if seq.loop_count > 1 else [])
+
+
+def _expand(steps, counters):
+    for step in steps:
+        if isinstance(step, RepeatStep):
+            for i in range(step.count):
+                yield from _expand(step.steps, counters + [(i + 1, step.count)])
+        else:
+            label = f" ({', '.join(f'{i}/{n}' for i, n in counters)})" if counters else ""
+            yield step, label
+
+
+def plan_sequence(seq: SequenceFile, head: HeadConfig, from_pan_deg: float = 0.0,
+                  from_tilt_deg: float = 0.0, *, approach: bool = True) -> Timeline:
+    """Plan one pass of `seq` on `head` starting at (`from_pan_deg`, `from_tilt_deg`).
+
+    `approach=False` plans the first move at its own speed (a later pass of `loop: forever`, which
+    starts where the previous pass ended). SequenceError for anything the head cannot do.
+    """
+    rate_hz = seq.rate_hz or head.motion.control_rate_hz
+    _check_joint_poses(seq, head)
+    plans: list[Plan] = []
+    steps: list[TimelineStep] = []
+    pan_deg, tilt_deg = float(from_pan_deg), float(from_tilt_deg)
+    start_s = 0.0
+    first_move = True
+    for step, label in expand(seq):
+        if isinstance(step, WaitStep):
+            plan = _plan(step.where, lambda: hold_plan(head, pan_deg, tilt_deg, step.duration_s, rate_hz))
+            kind, name, roll_deg = "wait", step.name or f"wait {step.duration_s:g} s", 0.0
+        else:
+            plan = _plan_move_step(seq, head, step, pan_deg, tilt_deg, rate_hz, approach and first_move)
+            first_move = False
+            kind, name, roll_deg = "move", step.name or _move_name(step.pose), plan.dropped_roll_deg
+        to_pan_deg, to_tilt_deg = float(plan.pan_deg[-1]), float(plan.tilt_deg[-1])
+        steps.append(TimelineStep(len(steps), kind, name + label, step.where, start_s, plan.duration_s,
+                                  pan_deg, tilt_deg, to_pan_deg, to_tilt_deg, roll_deg))
+        plans.append(plan)
+        start_s += plan.duration_s
+        if start_s > MAX_PASS_DURATION_S:
+            raise step.where.error(f"the sequence is longer than {MAX_PASS_DURATION_S / 3600:g} h by this step; "
+                                   "split it or use `loop: forever`")
+        pan_deg, tilt_deg = to_pan_deg, to_tilt_deg
+    joined = concatenate_plans(plans, steps=list(range(len(plans))))
+    return Timeline(tuple(steps), joined, rate_hz, seq.loop_forever)
+
+
+def _plan(where: Where, make) -> Plan:
+    """Run a planner call; its user-facing errors become errors at the step's position."""
+    try:
+        return make()
+    except SequenceError:
+        raise
+    except UsageError as err:
+        raise where.error(str(err)) from err
+
+
+def _plan_move_step(seq: SequenceFile, head: HeadConfig, step: MoveStep, pan_deg: float, tilt_deg: float,
+                    rate_hz: float, is_approach: bool) -> Plan:
+    motion = head.motion
+    speed_dps = _first(step.speed_dps, seq.speed_dps, motion.speed_dps)
+    accel_dps2 = _first(step.accel_dps2, seq.accel_dps2, motion.accel_dps2)
+    jerk_dps3 = _first(step.jerk_dps3, seq.jerk_dps3, motion.jerk_dps3)
+    duration_s = step.duration_s
+    target = _resolve(head, step, pan_deg, tilt_deg)
+    where = step.where
+    pose_note = _pose_note(step)
+
+    def make(speed: float, duration: float | None) -> Plan:
+        try:
+            return plan_move(head, pan_deg, tilt_deg, target, speed_dps=speed, accel_dps2=accel_dps2,
+                             rate_hz=rate_hz, jerk_dps3=jerk_dps3, duration_s=duration)
+        except SequenceError:
+            raise
+        except UsageError as err:
+            raise where.error(f"{err}{pose_note}") from err
+
+    if is_approach and speed_dps > motion.approach_speed_dps:
+        # The approach never outruns the cap; a `duration` on it is stretched when too short.
+        capped = make(motion.approach_speed_dps, None)
+        if duration_s is None or duration_s < capped.duration_s:
+            return capped
+    return make(speed_dps, duration_s)
+
+
+def _first(*values):
+    for value in values:
+        if value is not None:
+            return value
+    return None
+
+
+def _resolve(head: HeadConfig, step: MoveStep, pan_deg: float, tilt_deg: float):
+    """The target to plan: relative moves become joint targets from the move's start, checked."""
+    target = step.pose.target
+    if isinstance(target, RelativeTarget):
+        end_pan_deg, end_tilt_deg = pan_deg + target.dpan_deg, tilt_deg + target.dtilt_deg
+        for joint, start_deg, delta_deg, end_deg in ((head.pan, pan_deg, target.dpan_deg, end_pan_deg),
+                                                     (head.tilt, tilt_deg, target.dtilt_deg, end_tilt_deg)):
+            if not joint.contains(end_deg):
+                raise step.where.error(
+                    f"relative move by {joint.name} {delta_deg:+g} deg from {joint.name} {start_deg:.6g} deg "
+                    f"ends at {end_deg:.6g} deg, {_outside(joint, end_deg)}{_pose_note(step)}")
+        return JointTarget(end_pan_deg, end_tilt_deg)
+    return target
+
+
+def _check_joint_poses(seq: SequenceFile, head: HeadConfig) -> None:
+    """pan/tilt targets against the joint limits, at the value that breaks them (used or not)."""
+    poses: list[Pose] = list(seq.poses.values())
+    poses += [step.pose for step in _all_moves(seq.steps) if step.pose.name is None]
+    for pose in poses:
+        if not isinstance(pose.target, JointTarget):
+            continue
+        for joint, angle_deg in ((head.pan, pose.target.pan_deg), (head.tilt, pose.target.tilt_deg)):
+            if not joint.contains(angle_deg):
+                where = pose.field_where.get(joint.name, pose.where)
+                what = f"pose `{pose.name}`: " if pose.name else ""
+                raise where.error(f"{what}{joint.name} {angle_deg:g} deg is {_outside(joint, angle_deg)}")
+
+
+def _all_moves(steps) -> Iterator[MoveStep]:
+    for step in steps:
+        if isinstance(step, RepeatStep):
+            yield from _all_moves(step.steps)
+        elif isinstance(step, MoveStep):
+            yield step
+
+
+def _outside(joint: JointConfig, angle_deg: float) -> str:
+    side = "above" if angle_deg > joint.max_deg else "below"
+    limit = joint.max_deg if angle_deg > joint.max_deg else joint.min_deg
+    return f"{side} the {joint.name} limit {limit:g} deg (limits {joint.min_deg:g}..{joint.max_deg:g})"
+
+
+def _pose_note(step: MoveStep) -> str:
+    pose = step.pose
+    return f" (pose `{pose.name}`, defined at line {pose.where.line})" if pose.name else ""
+
+
+def _move_name(pose: Pose) -> str:
+    if pose.name:
+        return f"move {pose.name}"
+    target = pose.target
+    if isinstance(target, JointTarget):
+        return f"move pan {target.pan_deg:g} tilt {target.tilt_deg:g}"
+    if isinstance(target, RelativeTarget):
+        parts = [f"{k} {v:+g}" for k, v in (("pan", target.dpan_deg), ("tilt", target.dtilt_deg)) if v]
+        return "move by " + (" ".join(parts) or "0")
+    if isinstance(target, QuatTarget):
+        return "move quat [" + ", ".join(f"{c:.4g}" for c in target.wxyz) + "]"
+    if isinstance(target, LookAtTarget):
+        return "look at [" + ", ".join(f"{c:g}" for c in target.xyz_m) + "] m"
+    return "move"
+
+
+def plan_columns(plan: Plan) -> dict[str, np.ndarray]:
+    """The plan as trace columns (`trace_columns(with_step=True)`), for a dry-run trace and plots."""
+    columns = {"t": plan.t_s, "qw": plan.quat_wxyz[:, 0], "qx": plan.quat_wxyz[:, 1],
+               "qy": plan.quat_wxyz[:, 2], "qz": plan.quat_wxyz[:, 3],
+               "pan_cmd": plan.pan_deg, "tilt_cmd": plan.tilt_deg}
+    step = plan.step if plan.step is not None else np.zeros(len(plan.t_s), dtype=int)
+    columns["step"] = np.asarray(step, dtype=int)
+    return columns
+
+
+def boresight_speed_dps(t_s: np.ndarray, pan_deg: np.ndarray, tilt_deg: np.ndarray) -> np.ndarray:
+    """Angular speed of the boresight between samples (deg/s), length N (first sample repeats the
+    second): the angle between consecutive pointing directions over the time step."""
+    pan_rad, tilt_rad = np.radians(pan_deg), np.radians(tilt_deg)
+    d = np.stack([np.cos(tilt_rad) * np.cos(pan_rad), np.cos(tilt_rad) * np.sin(pan_rad), np.sin(tilt_rad)], axis=1)
+    if len(d) < 2:
+        return np.zeros(len(d))
+    cross = np.linalg.norm(np.cross(d[:-1], d[1:]), axis=1)
+    dot = np.einsum("ij,ij->i", d[:-1], d[1:])
+    dt_s = np.diff(t_s)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        speed = np.where(dt_s > 0, np.degrees(np.arctan2(cross, dot)) / dt_s, 0.0)
+    return np.concatenate([speed[:1], speed])
