@@ -1,0 +1,75 @@
+"""`pantilt status [--json]`: each joint's servo: model, torque, angle, velocity, temperature,
+voltage, hardware error status by name, fault counters. Reads only; changes nothing.
+
+Exit code 0 when both servos answer as configured and report no hardware error, 1 otherwise.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+
+from .common import add_bus_arguments, add_config_argument, load_head_config
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    add_config_argument(parser)
+    add_bus_arguments(parser)
+    parser.add_argument("--json", action="store_true", help="print one JSON document instead of a table")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ...drivers.head_bus import HeadBus
+
+    head = load_head_config(args)
+    with HeadBus(head) as bus:
+        statuses = bus.status()
+        port = bus.port_path
+    problems = [_problem(s) for s in statuses if _problem(s)]
+    if args.json:
+        document = {"port": head.bus.port, "device": port, "baud_rate": head.bus.baud_rate,
+                    "ok": not problems,
+                    "servos": [dict(dataclasses.asdict(s), hardware_errors=list(s.hardware_errors))
+                               for s in statuses]}
+        print(json.dumps(document, indent=2))
+    else:
+        where = f"sim ({port})" if head.bus.port == "sim" else port
+        print(f"bus {where} at {head.bus.baud_rate} baud")
+        print(_table(statuses))
+    for problem in problems:
+        print(f"pantilt status: {problem}", file=sys.stderr)
+    return 1 if problems else 0
+
+
+def _problem(s) -> str | None:
+    if not s.answering:
+        return f"servo {s.servo_id} ({s.joint}) does not answer"
+    if not s.model_ok:
+        return (f"servo {s.servo_id} ({s.joint}) is {s.reported_model or f'model number {s.model_number}'}, "
+                f"configured as {s.model}")
+    if s.hardware_error_bits:
+        return (f"servo {s.servo_id} ({s.joint}) hardware error: {', '.join(s.hardware_errors)}; "
+                f"run `pantilt reboot {s.servo_id}`")
+    return None
+
+
+def _table(statuses) -> str:
+    header = ("ID", "joint", "model", "fw", "torque", "angle_deg", "vel_dps", "temp_C", "volt_V",
+              "hw_error", "retries", "crc", "timeouts")
+    rows = [header]
+    for s in statuses:
+        counters = (str(s.counters.get("retries", 0)), str(s.counters.get("crc_errors", 0)),
+                    str(s.counters.get("timeouts", 0)))
+        if not s.answering:
+            rows.append((str(s.servo_id), s.joint, s.model, "-", "no reply", "-", "-", "-", "-", "-", *counters))
+            continue
+        if not s.model_ok:
+            rows.append((str(s.servo_id), s.joint, f"{s.reported_model or s.model_number} (!)", str(s.firmware),
+                         "-", "-", "-", "-", "-", "-", *counters))
+            continue
+        rows.append((str(s.servo_id), s.joint, s.model, str(s.firmware), "on" if s.torque_on else "off",
+                     f"{s.angle_deg:.2f}", f"{s.velocity_dps:.1f}", f"{s.temperature_c:.0f}",
+                     f"{s.voltage_v:.1f}", ",".join(s.hardware_errors) or "none", *counters))
+    widths = [max(len(row[i]) for row in rows) for i in range(len(header))]
+    return "\n".join("  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip() for row in rows)

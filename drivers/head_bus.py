@@ -1,0 +1,464 @@
+"""`HeadBus`: the pan-tilt head on a Dynamixel bus, in degrees.
+
+Lifecycle (a context manager: `with HeadBus(head) as bus:` opens, and closes on the way out):
+
+    open()    port `sim` -> start an embedded emulator for this bus's lifetime; otherwise open the
+              device exclusively (PortError "port busy" when another controller holds it)
+    start()   ping each joint's servo and check its model; torque off; configure (Return Delay 0,
+              position mode, Drive Mode 0, position limits = the configured angle limits, Profile
+              Velocity/Acceleration 0 so each streamed goal is followed directly); goal = present
+              position; torque on; first reading
+    per tick  write_goal_deg(pan, tilt)   one SYNC_WRITE of both Goal Positions (LimitError outside
+                                          the limits: never clamped); arms the Bus Watchdog
+              read_present()              one SYNC_READ of Moving..Present Position of both servos
+    end       apply_exit_policy()         per joint: hold (torque stays on) or torque_off; watchdog off
+              close()
+
+Faults while streaming: a timed-out or corrupt read is re-sent while the tick's budget lasts; a
+tick that still failed returns the last good values marked `stale`; `max_consecutive_failures`
+failed ticks in a row raise the servo's ServoTimeoutError / ServoCorruptError, naming it and what
+was last heard from it. A status packet's alert bit raises ServoHardwareError with the Hardware
+Error Status bits by name. The SDK's sync read keeps no error byte; this driver uses the SDK's
+syncReadTx/readRx directly so the alert bit costs nothing extra.
+
+Directions and zero offsets are applied by `units.JointUnits`; the servos' own Drive Mode reverse
+bit and Homing Offset are left at 0.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+
+from ..controller.config import HeadConfig, JointConfig
+from ..controller.errors import (LimitError, MotionError, ModelMismatchError, PortError,
+                                 ServoCorruptError, ServoError, ServoMissingError, ServoTimeoutError)
+from .control_table import model_name_of_number, model_numbers
+from .registers import registers_for
+from .servo_bus import FaultCounters, ServoBus, hardware_error_names
+from .transport import Transport, open_port
+from .units import JointUnits, temperature_degc, voltage_v
+
+OPERATING_MODE_POSITION = 3        # e-Manual: Operating Mode (11)
+DRIVE_MODE_STREAMING = 0           # velocity-based profile, normal direction, no torque-on-by-goal
+WATCHDOG_UNIT_MS = 20              # Bus Watchdog (98) unit
+SETUP_RETRIES = 2                  # re-sends of a start-up / status transaction
+PRESENT_TOLERANCE_DEG = 0.2       # a present position this close outside a limit counts as at it
+REBOOT_WAIT_S = 2.0                # a rebooted servo answers PING again well within this
+
+
+@dataclass(frozen=True)
+class Reading:
+    """Both joints at one instant (read back from the servos)."""
+
+    pan_deg: float
+    tilt_deg: float
+    pan_velocity_dps: float
+    tilt_velocity_dps: float
+    moving: bool          # either servo reports Moving
+    stale: bool           # this tick's read failed: some values are the last good ones
+    t_s: float            # time.monotonic() of the read
+    stale_ids: tuple[int, ...] = ()   # servos whose values are the last good ones
+
+
+@dataclass(frozen=True)
+class ServoStatus:
+    """What `pantilt status` shows for one joint's servo."""
+
+    joint: str
+    servo_id: int
+    model: str                      # configured model
+    answering: bool
+    model_number: int | None = None
+    reported_model: str | None = None
+    firmware: int | None = None
+    torque_on: bool | None = None
+    angle_deg: float | None = None
+    velocity_dps: float | None = None
+    temperature_c: float | None = None
+    voltage_v: float | None = None
+    hardware_error_bits: int = 0
+    hardware_errors: tuple[str, ...] = ()
+    counters: dict[str, int] = dataclasses.field(default_factory=dict)
+
+    @property
+    def model_ok(self) -> bool:
+        return self.reported_model == self.model
+
+
+class _Joint:
+    """One joint's servo: config, conversions, register map."""
+
+    def __init__(self, config: JointConfig):
+        self.config = config
+        self.id = config.servo_id
+        self.units = JointUnits.of(config)
+        self.regs = registers_for(config.model)
+        self.last_heard: tuple[float, float, float] | None = None   # (t_s, angle_deg, velocity_dps)
+        self.failed_ticks = 0
+
+
+class HeadBus:
+    """The head's two servos on one bus. See the module docstring for the lifecycle."""
+
+    def __init__(self, head: HeadConfig):
+        self.head = head
+        self._joints = (_Joint(head.pan), _Joint(head.tilt))
+        self._by_id = {j.id: j for j in self._joints}
+        self._ids = [j.id for j in self._joints]
+        self._sim = None
+        self._transport: Transport | None = None
+        self._bus: ServoBus | None = None
+        self._block = self._joints[0].regs.block("Moving", "Present Velocity", "Present Position")
+        if self._joints[1].regs.block("Moving", "Present Velocity", "Present Position") != self._block:
+            raise ServoError("pan and tilt models have different control tables; one sync read cannot serve both")
+        self.counters: dict[int, FaultCounters] = {j.id: FaultCounters() for j in self._joints}
+        self._last_good: Reading | None = None
+        self._watchdog_armed = False
+        self._started = False
+
+    # ------------------------------------------------------------------ opening and closing
+    def __enter__(self) -> "HeadBus":
+        self.open()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @property
+    def port_path(self) -> str | None:
+        return self._transport.path if self._transport else None
+
+    @property
+    def sim(self):
+        """The embedded emulator (`pantilt.sim.bus.SimBus`) when the port is `sim`, else None."""
+        return self._sim
+
+    def open(self) -> None:
+        """Open the port (exclusive); on `sim`, start the embedded emulator first."""
+        if self._transport is not None:
+            return
+        path = self.head.bus.port
+        if path == "sim":
+            from ..sim.embedded import start_embedded_bus   # only the sim needs it
+
+            self._sim = start_embedded_bus(self.head)
+            path = self._sim.port_path
+        try:
+            self._transport = open_port(path, self.head.bus.baud_rate)
+        except BaseException:
+            self._close_sim()
+            raise
+        self._bus = ServoBus(self._transport, names={j.id: j.config.name for j in self._joints},
+                             models={j.id: j.config.model for j in self._joints})
+        self._bus.counters = self.counters
+
+    def close(self) -> None:
+        """Close the port (and stop the embedded emulator). Idempotent; does not move anything."""
+        if self._transport is not None:
+            self._transport.close()
+            self._transport = None
+        self._close_sim()
+        self._started = False
+
+    def _close_sim(self) -> None:
+        if self._sim is not None:
+            self._sim.close()
+            self._sim = None
+
+    @property
+    def servo_bus(self) -> ServoBus:
+        if self._bus is None:
+            raise PortError("the bus is not open (call HeadBus.open() first)")
+        return self._bus
+
+    # ------------------------------------------------------------------ start-up
+    def verify_servos(self) -> None:
+        """PING each joint's servo; ServoMissingError / ModelMismatchError naming it."""
+        bus = self.servo_bus
+        with self._transport.patience():
+            for joint in self._joints:
+                try:
+                    number = bus.ping(joint.id, retries=SETUP_RETRIES)
+                except ServoTimeoutError as err:
+                    raise ServoMissingError(
+                        f"no servo answers at ID {joint.id} ({joint.config.name}) on {self._where()}; "
+                        f"check power and wiring, or run `pantilt scan` to list the servos that answer",
+                        joint.id) from err
+                expected = model_numbers()[joint.config.model]
+                if number != expected:
+                    found = model_name_of_number(number) or "an unknown model"
+                    raise ModelMismatchError(
+                        f"{bus.who(joint.id)} is {found} (model number {number}), but the configuration"
+                        f"{self._source()} says {joint.config.model} (model number {expected})", joint.id)
+
+    def start(self) -> None:
+        """Ping, check models, configure each servo with torque off, then torque on (see module doc)."""
+        self.open()
+        self.verify_servos()
+        bus = self.servo_bus
+        with self._transport.patience():
+            for joint in self._joints:
+                self._configure(bus, joint)
+            for joint in self._joints:
+                self._torque_on_here(bus, joint)
+        self._watchdog_armed = False
+        self._started = True
+        self._last_good = None
+        with self._transport.patience():
+            self.read_present(deadline_s=time.monotonic() + 0.2)
+
+    def _configure(self, bus: ServoBus, joint: _Joint) -> None:
+        regs, sid = joint.regs, joint.id
+        write = lambda name, value: bus.write(sid, regs[name], value, retries=SETUP_RETRIES)
+        write("Torque Enable", 0)           # EEPROM is locked while torque is on
+        write("Bus Watchdog", 0)            # clears an expired watchdog too
+        # EEPROM: written only when different (its write cycles are finite).
+        for name, value in (("Return Delay Time", 0),
+                            ("Operating Mode", OPERATING_MODE_POSITION),
+                            ("Drive Mode", DRIVE_MODE_STREAMING),
+                            ("Max Position Limit", joint.units.max_limit_ticks),
+                            ("Min Position Limit", joint.units.min_limit_ticks)):
+            if bus.read(sid, regs[name], retries=SETUP_RETRIES) != value:
+                write(name, value)
+        write("Profile Acceleration", 0)    # 0 = no profile: follow each streamed goal directly
+        write("Profile Velocity", 0)
+
+    def _torque_on_here(self, bus: ServoBus, joint: _Joint) -> None:
+        """Goal = present position, then torque on: enabling torque never makes a joint jump."""
+        regs, sid = joint.regs, joint.id
+        present = bus.read(sid, regs["Present Position"], retries=SETUP_RETRIES)
+        angle = joint.units.ticks_to_deg(present)
+        if not joint.config.contains(angle, tolerance_deg=PRESENT_TOLERANCE_DEG):
+            c = joint.config
+            raise MotionError(f"{c.name} is at {angle:.1f} deg, outside its limits {c.min_deg:g}..{c.max_deg:g} "
+                              f"deg{self._source()}; with torque off, turn it back by hand")
+        goal = min(max(present, joint.units.min_limit_ticks), joint.units.max_limit_ticks)
+        bus.write(sid, regs["Goal Position"], goal, retries=SETUP_RETRIES)
+        bus.write(sid, regs["Torque Enable"], 1, retries=SETUP_RETRIES)
+
+    # ------------------------------------------------------------------ streaming
+    def write_goal_deg(self, pan_deg: float, tilt_deg: float) -> None:
+        """One SYNC_WRITE of both Goal Positions. LimitError if an angle is outside its joint limits."""
+        bus = self.servo_bus
+        goals = {}
+        for joint, angle in zip(self._joints, (pan_deg, tilt_deg)):
+            c = joint.config
+            if not (math.isfinite(angle) and c.contains(angle)):
+                raise LimitError(f"{c.name} goal {angle:.4f} deg is outside the {c.name} limits "
+                                 f"{c.min_deg:g}..{c.max_deg:g} deg{self._source()}; refusing to send it")
+            goals[joint.id] = joint.units.goal_ticks(angle)
+        if self.head.bus.watchdog_ms and self._watchdog_needs_arming():
+            self._arm_watchdog()
+        bus.sync_write(self._joints[0].regs["Goal Position"], goals)
+
+    def _watchdog_needs_arming(self) -> bool:
+        # Re-arm after a silence long enough for the watchdog to have expired (a stalled process):
+        # an expired watchdog makes the servos ignore goals until it is cleared.
+        silent_s = time.monotonic() - self.servo_bus.last_tx_s
+        return not self._watchdog_armed or silent_s >= self.head.bus.watchdog_ms / 1000.0
+
+    def _arm_watchdog(self) -> None:
+        bus = self.servo_bus
+        units = self.head.bus.watchdog_ms // WATCHDOG_UNIT_MS
+        for joint in self._joints:
+            bus.write(joint.id, joint.regs["Bus Watchdog"], 0, retries=1)
+            bus.write(joint.id, joint.regs["Bus Watchdog"], units, retries=1)
+        self._watchdog_armed = True
+
+    def _read_cost_s(self) -> float:
+        port = self._transport.port
+        packet_bytes = (11 + self._block.length) * len(self._ids)
+        return (port.tx_time_per_byte * packet_bytes + 2 * port.latency_ms + 2.0) / 1000.0
+
+    def read_present(self, deadline_s: float | None = None) -> Reading:
+        """One SYNC_READ of both servos, re-sent on a timeout or corrupt reply while there is time
+        before `deadline_s` (time.monotonic(); default: one control period from now).
+
+        A failed tick returns the last good values with `stale=True`; after
+        `bus.max_consecutive_failures` failed ticks in a row the servo's error is raised.
+        """
+        bus = self.servo_bus
+        start = time.monotonic()
+        if deadline_s is None:
+            deadline_s = start + 1.0 / self.head.motion.control_rate_hz
+        cfg = self.head.bus
+        replies: dict = {}
+        attempt = 0
+        while True:
+            try:
+                replies = bus.sync_read(self._block, self._ids, into=replies)
+                break
+            except (ServoTimeoutError, ServoCorruptError) as err:
+                self._note_partial(replies)
+                if attempt < cfg.retries and time.monotonic() + self._read_cost_s() <= deadline_s:
+                    attempt += 1
+                    self.counters[err.servo_id].retries += 1
+                    continue
+                return self._failed_tick(err, replies)
+        for sid, (_, alert) in replies.items():
+            if alert:
+                raise bus.hardware_error(sid)
+        for joint in self._joints:
+            joint.failed_ticks = 0
+        reading = self._reading(replies, stale=False)
+        self._note_partial(replies)
+        self._last_good = reading
+        return reading
+
+    def _reading(self, replies: dict, stale: bool) -> Reading:
+        values = []
+        moving = False
+        for joint, previous in zip(self._joints, self._previous_pairs()):
+            reply = replies.get(joint.id)
+            if reply is None:
+                values.append(previous)
+                continue
+            data = reply[0]
+            values.append((joint.units.ticks_to_deg(data["Present Position"]),
+                           joint.units.velocity_to_dps(data["Present Velocity"])))
+            moving = moving or bool(data["Moving"])
+        (pan, pan_v), (tilt, tilt_v) = values
+        if stale and self._last_good is not None:
+            moving = self._last_good.moving or moving
+        missing = tuple(j.id for j in self._joints if j.id not in replies) if stale else ()
+        return Reading(pan, tilt, pan_v, tilt_v, moving, stale, time.monotonic(), missing)
+
+    def _previous_pairs(self):
+        last = self._last_good
+        if last is None:
+            return ((math.nan, math.nan), (math.nan, math.nan))
+        return ((last.pan_deg, last.pan_velocity_dps), (last.tilt_deg, last.tilt_velocity_dps))
+
+    def _note_partial(self, replies: dict) -> None:
+        now = time.monotonic()
+        for sid, (data, _) in replies.items():
+            joint = self._by_id[sid]
+            joint.last_heard = (now, joint.units.ticks_to_deg(data["Present Position"]),
+                                joint.units.velocity_to_dps(data["Present Velocity"]))
+
+    def _failed_tick(self, err: ServoError, replies: dict) -> Reading:
+        joint = self._by_id.get(err.servo_id, self._joints[0])
+        joint.failed_ticks += 1
+        for other in self._joints:
+            if other is not joint and other.id in replies:
+                other.failed_ticks = 0
+        limit = self.head.bus.max_consecutive_failures
+        if joint.failed_ticks >= limit:
+            raise type(err)(f"{self.servo_bus.who(joint.id)} stopped answering: {joint.failed_ticks} control "
+                            f"ticks in a row failed (last: {err}); {self._last_heard_text(joint)}",
+                            joint.id) from err
+        if self._last_good is None:
+            raise err
+        return self._reading(replies, stale=True)
+
+    @staticmethod
+    def _last_heard_text(joint: _Joint) -> str:
+        if joint.last_heard is None:
+            return "never heard from it since the bus was opened"
+        t_s, angle, velocity = joint.last_heard
+        return (f"last heard {time.monotonic() - t_s:.3f} s ago at {angle:.2f} deg, "
+                f"{velocity:.1f} deg/s")
+
+    def consecutive_failures(self) -> dict[int, int]:
+        """Failed ticks in a row, per servo ID (0 after a good tick)."""
+        return {j.id: j.failed_ticks for j in self._joints}
+
+    # ------------------------------------------------------------------ torque, exit, status
+    def set_torque(self, on: bool) -> None:
+        """Torque on (goal set to the present position first: no jump) or off, for both joints."""
+        self.verify_servos()
+        bus = self.servo_bus
+        with self._transport.patience():
+            for joint in self._joints:
+                if on:
+                    self._torque_on_here(bus, joint)
+                else:
+                    bus.write(joint.id, joint.regs["Bus Watchdog"], 0, retries=SETUP_RETRIES, alert_ok=True)
+                    bus.write(joint.id, joint.regs["Torque Enable"], 0, retries=SETUP_RETRIES, alert_ok=True)
+        self._watchdog_armed = False
+
+    def apply_exit_policy(self) -> None:
+        """Per joint `on_exit`: hold (torque stays on at the last goal) or torque_off; watchdog off.
+
+        Every servo is tried; the first failure is raised afterwards.
+        """
+        bus = self.servo_bus
+        first: BaseException | None = None
+        for joint in self._joints:
+            try:
+                bus.write(joint.id, joint.regs["Bus Watchdog"], 0, retries=1, alert_ok=True)
+                if joint.config.on_exit == "torque_off":
+                    bus.write(joint.id, joint.regs["Torque Enable"], 0, retries=1, alert_ok=True)
+            except (ServoError, PortError) as err:
+                first = first or err
+        self._watchdog_armed = False
+        if first is not None:
+            raise first
+
+    def status(self) -> list[ServoStatus]:
+        """Each joint's servo as it is now (reads only; changes nothing)."""
+        bus = self.servo_bus
+        out = []
+        with self._transport.patience():
+            for joint in self._joints:
+                out.append(self._status_of(bus, joint))
+        return out
+
+    def _status_of(self, bus: ServoBus, joint: _Joint) -> ServoStatus:
+        regs, sid, c = joint.regs, joint.id, joint.config
+        try:
+            number = bus.ping(sid, retries=SETUP_RETRIES)
+        except ServoTimeoutError:
+            return ServoStatus(c.name, sid, c.model, answering=False, counters=self.counters[sid].as_dict())
+        reported = model_name_of_number(number)
+        info = dict(model_number=number, reported_model=reported, counters=self.counters[sid].as_dict())
+        read = lambda block: bus.read_block(sid, block, retries=SETUP_RETRIES, alert_ok=True)[0]
+        firmware = read(regs.block("Firmware Version"))["Firmware Version"]
+        state = read(regs.block("Torque Enable", "Hardware Error Status"))
+        if reported != c.model:  # another table: only what every model shares
+            return ServoStatus(c.name, sid, c.model, True, firmware=firmware, **info)
+        live = read(regs.block("Present Velocity", "Present Position", "Present Input Voltage",
+                               "Present Temperature"))
+        bits = state["Hardware Error Status"]
+        return ServoStatus(
+            c.name, sid, c.model, True, firmware=firmware,
+            torque_on=bool(state["Torque Enable"]),
+            angle_deg=joint.units.ticks_to_deg(live["Present Position"]),
+            velocity_dps=joint.units.velocity_to_dps(live["Present Velocity"]),
+            temperature_c=temperature_degc(live["Present Temperature"]),
+            voltage_v=voltage_v(live["Present Input Voltage"]),
+            hardware_error_bits=bits, hardware_errors=hardware_error_names(bits), **info)
+
+    def reboot(self, servo_id: int) -> None:
+        """REBOOT one servo (clears a latched hardware error; torque comes back off), then wait
+        until it answers PING again."""
+        bus = self.servo_bus
+        with self._transport.patience():
+            try:
+                bus.reboot(servo_id)
+            except ServoTimeoutError as err:
+                raise ServoMissingError(f"no servo answers at ID {servo_id} on {self._where()}", servo_id) from err
+            deadline = time.monotonic() + REBOOT_WAIT_S
+            while True:
+                try:
+                    bus.ping(servo_id)
+                    break
+                except (ServoTimeoutError, ServoCorruptError):
+                    if time.monotonic() > deadline:
+                        raise ServoMissingError(f"{bus.who(servo_id)} did not answer again within "
+                                                f"{REBOOT_WAIT_S:g} s of REBOOT", servo_id) from None
+                    time.sleep(0.02)
+        if servo_id in self._by_id:
+            self._watchdog_armed = False
+            self._started = False
+
+    # ------------------------------------------------------------------ message helpers
+    def _where(self) -> str:
+        port = self.head.bus.port
+        shown = f"the embedded simulated bus ({self.port_path})" if port == "sim" else port
+        return f"{shown} at {self.head.bus.baud_rate} baud"
+
+    def _source(self) -> str:
+        return f" ({self.head.source})" if self.head.source else ""

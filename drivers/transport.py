@@ -1,0 +1,146 @@
+"""Opening a bus: the SDK's PortHandler on an exclusively locked serial port, with sane timeouts.
+
+`open_port(path, baud_rate)` returns a `Transport` (PortHandler + Protocol 2.0 PacketHandler).
+The port is opened with pyserial's `exclusive=True` (an flock), so a second controller on the same
+port gets `PortError("port busy: ...")` at once instead of corrupting the first one's traffic.
+
+The SDK's packet timeout is `bytes x byte_time + 2 x LATENCY_TIMER + 2 ms` with a module-global
+LATENCY_TIMER of 16 ms (34 ms per read). Here the latency is per port: the FTDI latency timer read
+from sysfs for a USB adapter (with a warning above 1 ms), or `PTY_LATENCY_MS` for a pty (the
+emulator answers in well under a millisecond). While waiting it sleeps in select() instead of the
+SDK's busy loop. `Transport.patience(ms)` lengthens it for slow,
+non-streaming work (start-up, status, scan). Deadlines use `time.monotonic`, not wall time.
+"""
+from __future__ import annotations
+
+import contextlib
+import errno
+import logging
+import os
+import select
+import time
+from dataclasses import dataclass, field
+
+import serial
+from dynamixel_sdk import PacketHandler, PortHandler
+
+from ..controller.errors import PortError
+
+log = logging.getLogger("pantilt")
+
+PTY_LATENCY_MS = 1.0        # round trip allowance on a pty, ms (the emulator answers in ~0.1 ms)
+POLL_S = 0.001              # longest sleep in select() while waiting for reply bytes, s
+MARGIN_MS = 2.0             # the SDK's fixed allowance on top of the latency, ms
+SETUP_LATENCY_MS = 10.0     # latency used for start-up, status and scan: robustness over speed
+SYSFS_USB_SERIAL = "/sys/bus/usb-serial/devices"
+
+
+class LockingPortHandler(PortHandler):
+    """PortHandler that opens the port exclusively and times packets on a per-port latency."""
+
+    def __init__(self, port_name: str, latency_ms: float):
+        super().__init__(port_name)
+        self.latency_ms = latency_ms
+
+    def setupPort(self, cflag_baud):  # noqa: N802 - the SDK's hook name
+        if self.is_open:
+            self.closePort()
+        # Same settings as the SDK's own setupPort, plus the exclusive lock.
+        self.ser = serial.Serial(port=self.port_name, baudrate=self.baudrate, bytesize=serial.EIGHTBITS,
+                                 timeout=0, exclusive=True)
+        self.is_open = True
+        self.ser.reset_input_buffer()
+        self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
+        return True
+
+    def readPort(self, length):  # noqa: N802
+        # The SDK polls read() with timeout 0 in a tight loop (a core at 100%, and the GIL held
+        # against an in-process emulator). Sleep in select() until bytes arrive instead.
+        ser = self.ser
+        fd = getattr(ser, "fd", None)
+        if fd is not None and not ser.in_waiting:
+            select.select([fd], [], [], POLL_S)
+        return ser.read(length)
+
+    def setPacketTimeout(self, packet_length):  # noqa: N802
+        self.packet_start_time = self.getCurrentTime()
+        self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_ms + MARGIN_MS
+
+    def getCurrentTime(self):  # noqa: N802 - monotonic ms, immune to wall-clock steps
+        return time.monotonic() * 1000.0
+
+
+@dataclass
+class Transport:
+    """An open port: the SDK objects every bus transaction goes through."""
+
+    path: str
+    baud_rate: int
+    port: LockingPortHandler
+    packet: PacketHandler = field(default_factory=lambda: PacketHandler(2.0))
+    streaming_latency_ms: float = PTY_LATENCY_MS
+
+    @contextlib.contextmanager
+    def patience(self, latency_ms: float = SETUP_LATENCY_MS):
+        """Use a longer packet timeout inside the block (never shorter than the streaming one)."""
+        previous = self.port.latency_ms
+        self.port.latency_ms = max(previous, latency_ms)
+        try:
+            yield self
+        finally:
+            self.port.latency_ms = previous
+
+    def close(self) -> None:
+        """Idempotent."""
+        if self.port.is_open:
+            try:
+                self.port.closePort()
+            except (OSError, serial.SerialException):
+                self.port.is_open = False
+
+
+def usb_latency_timer_ms(path: str, sysfs_root: str = SYSFS_USB_SERIAL) -> int | None:
+    """The FTDI latency timer of the USB serial adapter behind `path`, ms; None if there is none."""
+    tty = os.path.basename(os.path.realpath(path))
+    try:
+        with open(os.path.join(sysfs_root, tty, "latency_timer"), encoding="ascii") as handle:
+            return int(handle.read().strip())
+    except (OSError, ValueError):
+        return None
+
+
+def open_port(path: str, baud_rate: int, *, sysfs_root: str = SYSFS_USB_SERIAL) -> Transport:
+    """Open `path` exclusively at `baud_rate`. PortError (one line, saying what to do) on failure."""
+    timer_ms = usb_latency_timer_ms(path, sysfs_root)
+    if timer_ms is not None and timer_ms > 1:
+        tty = os.path.basename(os.path.realpath(path))
+        log.warning("pantilt: warning: the USB latency timer of %s is %d ms, which limits the control "
+                    "rate; set it to 1 ms: echo 1 | sudo tee %s/%s/latency_timer",
+                    path, timer_ms, sysfs_root, tty)
+    latency_ms = float(timer_ms) if timer_ms is not None else PTY_LATENCY_MS
+    handler = LockingPortHandler(path, latency_ms)
+    handler.baudrate = baud_rate
+    try:
+        ok = handler.setBaudRate(baud_rate)
+    except serial.SerialException as err:
+        raise _open_error(path, err) from err
+    except OSError as err:
+        raise _open_error(path, err) from err
+    if not ok:
+        raise PortError(f"cannot open port {path}: baud rate {baud_rate} is not supported by the SDK")
+    return Transport(path, baud_rate, handler, streaming_latency_ms=latency_ms)
+
+
+def _open_error(path: str, err: Exception) -> PortError:
+    code = getattr(err, "errno", None)
+    text = str(err)
+    if "exclusively lock" in text or code in (errno.EAGAIN, errno.EWOULDBLOCK):
+        return PortError(f"port busy: {path} is in use by another program (another pantilt?); "
+                         "only one controller may use a bus")
+    if code == errno.ENOENT or "No such file" in text:
+        return PortError(f"cannot open port {path}: no such device (is the adapter plugged in? "
+                         "is `pantilt sim` still running?)")
+    if code == errno.EACCES or "Permission denied" in text:
+        return PortError(f"cannot open port {path}: permission denied (add yourself to the "
+                         "`dialout` group and log in again)")
+    return PortError(f"cannot open port {path}: {text}")
