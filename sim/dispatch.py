@@ -32,12 +32,17 @@ _REPLY_LEVEL = {p.PING: 0, p.READ: 1, p.SYNC_READ: 1, p.FAST_SYNC_READ: 1, p.BUL
                 p.FAST_BULK_READ: 1}
 
 
+_ACTS_AFTER_REPLY = (p.REBOOT, p.FACTORY_RESET)
+
+
 def _answers(servo: EmulatedServo, instruction: int) -> bool:
     return servo.status_return_level() >= _REPLY_LEVEL.get(instruction, 2)
 
 
-def _status(servo: EmulatedServo, reply_id: int, error: int, params: bytes = b"") -> Reply:
-    return Reply(p.encode_status(reply_id, error | servo.alert(), params), servo.return_delay_s())
+def _status(servo: EmulatedServo, reply_id: int, error: int, params: bytes = b"",
+            alert: int | None = None) -> Reply:
+    alert = servo.alert() if alert is None else alert
+    return Reply(p.encode_status(reply_id, error | alert, params), servo.return_delay_s())
 
 
 class Dispatcher:
@@ -74,10 +79,11 @@ class Dispatcher:
         if primary is None:
             return []
         primary.touch(now)
+        alert = primary.alert()          # the status of REBOOT / FACTORY_RESET leaves before they act
         error, params = self._execute(primary, packet, now)
         if not _answers(primary, inst):
             return []
-        return [_status(primary, sid, error, params)]
+        return [_status(primary, sid, error, params, alert if inst in _ACTS_AFTER_REPLY else None)]
 
     def _execute(self, servo: EmulatedServo, packet: p.Packet, now: float) -> tuple[int, bytes]:
         """(error number, reply params) of running `packet` on `servo`."""
