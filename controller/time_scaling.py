@@ -73,7 +73,11 @@ def profile_samples(distance: float, *, speed: float, accel: float, rate_hz: flo
         if distance >= speed * speed / accel:
             t_min = distance / speed + speed / accel
         else:
-            t_min = 2.0 * math.sqrt(distance / accel)
+            # triangle: stretch it to whole ticks by lowering the acceleration, so it stays a triangle
+            n = n_ticks(2.0 * math.sqrt(distance / accel), rate_hz)
+            total_s = n / rate_hz
+            accel = 4.0 * distance / total_s ** 2
+            return trapezoid_at(np.arange(n + 1) / rate_hz, distance, 0.5 * accel * total_s, accel, total_s)
         n = n_ticks(t_min, rate_hz)
     else:
         n = n_ticks(duration_s, rate_hz)
@@ -151,7 +155,7 @@ class LimitedProfile:
         d2 = np.gradient(d1, self.h, axis=1)
         v_max = np.asarray(v_max, dtype=float)[:, None]
         a_max = np.asarray(a_max, dtype=float)[:, None]
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             x_max = np.min(np.where(np.abs(d1) > 1e-12, (v_max / np.abs(d1)) ** 2, np.inf), axis=0)
             self.accel_limited = bool(np.any(np.isfinite(a_max)))
             if self.accel_limited:

@@ -1,0 +1,105 @@
+"""Property: whatever the head's limits, start pose and target (over the zenith, across pan = +-180),
+every commanded sample is within the joint ranges and every step within the velocity and
+acceleration limits (finite differences of the commanded stream, as the servo would see it)."""
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from pantilt.controller.config import HeadConfig, JointConfig
+from pantilt.controller.errors import TargetError
+from pantilt.controller.planner import plan_move
+from pantilt.controller.targets import JointTarget, LookAtTarget
+
+TICK_DEG = 0.088   # one servo position tick: the allowance for quantisation per step
+
+
+@st.composite
+def heads(draw):
+    pan_min = draw(st.floats(-270.0, -30.0))
+    pan_max = draw(st.floats(30.0, 270.0))
+    tilt_min = draw(st.sampled_from([-90.0, -45.0, -120.0])) if draw(st.booleans()) else draw(st.floats(-120.0, -20.0))
+    tilt_max = draw(st.sampled_from([90.0, 60.0, 120.0, 180.0])) if draw(st.booleans()) else draw(st.floats(20.0, 120.0))
+    pan = JointConfig("pan", 1, min_deg=pan_min, max_deg=pan_max,
+                      max_velocity_dps=draw(st.floats(30.0, 360.0)), max_accel_dps2=draw(st.floats(100.0, 3000.0)))
+    tilt = JointConfig("tilt", 2, min_deg=tilt_min, max_deg=tilt_max,
+                       max_velocity_dps=draw(st.floats(30.0, 360.0)), max_accel_dps2=draw(st.floats(100.0, 3000.0)))
+    return HeadConfig(pan=pan, tilt=tilt)
+
+
+def _within(draw, joint, near=None):
+    if near is not None and joint.contains(near):
+        return near
+    return draw(st.floats(joint.min_deg, joint.max_deg))
+
+
+@st.composite
+def scenarios(draw):
+    head = draw(heads())
+    kind = draw(st.sampled_from(["random", "zenith", "near_zenith", "across_180", "look_at"]))
+    start_pan = _within(draw, head.pan)
+    start_tilt = _within(draw, head.tilt, near=min(draw(st.floats(-89.0, 89.0)), head.tilt.max_deg))
+    if kind == "random":
+        target = JointTarget(_within(draw, head.pan), _within(draw, head.tilt))
+    elif kind in ("zenith", "near_zenith"):
+        up = draw(st.floats(20.0, 89.0))
+        start_tilt = min(up, head.tilt.max_deg)
+        miss = 0.0 if kind == "zenith" else draw(st.floats(0.001, 3.0))
+        pan = start_pan + 180.0 - miss
+        pan = pan - 360.0 if pan > head.pan.max_deg else pan
+        assume(head.pan.contains(pan))
+        target = JointTarget(pan, min(draw(st.floats(20.0, 89.0)), head.tilt.max_deg))
+    elif kind == "across_180":
+        start_pan = min(draw(st.floats(150.0, 179.0)), head.pan.max_deg)
+        target = JointTarget(max(draw(st.floats(-179.0, -150.0)), head.pan.min_deg), _within(draw, head.tilt))
+    else:
+        direction = draw(st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1)))
+        assume(math.sqrt(sum(c * c for c in direction)) > 0.1)
+        target = LookAtTarget(direction)
+    speed = draw(st.floats(5.0, 400.0))
+    accel = draw(st.one_of(st.floats(20.0, 5000.0), st.just(math.inf)))
+    rate = draw(st.sampled_from([50.0, 100.0, 200.0]))
+    return head, start_pan, start_tilt, target, speed, accel, rate
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(scenarios())
+def test_every_sample_within_position_velocity_and_acceleration_limits(scenario):
+    head, start_pan, start_tilt, target, speed, accel, rate = scenario
+    try:
+        plan = plan_move(head, start_pan, start_tilt, target, speed_dps=speed, accel_dps2=accel, rate_hz=rate)
+    except TargetError:
+        assume(False)   # unreachable look-at directions are rejected, as they must be
+        return
+    for joint, angle in ((head.pan, plan.pan_deg), (head.tilt, plan.tilt_deg)):
+        assert np.all(angle >= joint.min_deg - 1e-9), (joint.name, angle.min())
+        assert np.all(angle <= joint.max_deg + 1e-9), (joint.name, angle.max())
+        # the commanded stream starts and ends at rest
+        stream = np.concatenate([[angle[0]], angle, [angle[-1]]]) if math.isfinite(accel) else angle
+        steps = np.abs(np.diff(stream))
+        assert np.all(steps <= joint.max_velocity_dps / rate + TICK_DEG), (joint.name, steps.max() * rate)
+        if math.isfinite(accel) and stream.shape[0] > 2:
+            second = np.abs(np.diff(stream, 2))
+            assert np.all(second <= joint.max_accel_dps2 / rate ** 2 + TICK_DEG), (joint.name, second.max() * rate ** 2)
+    assert plan.pan_deg[0] == pytest.approx(start_pan) and plan.tilt_deg[0] == pytest.approx(start_tilt)
+    if isinstance(target, JointTarget):
+        assert plan.pan_deg[-1] == target.pan_deg and plan.tilt_deg[-1] == target.tilt_deg
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(scenarios())
+def test_limits_hold_tightly_without_quantisation_allowance(scenario):
+    """The planner itself meets the limits to rounding; the tick allowance above is for the servo."""
+    head, start_pan, start_tilt, target, speed, accel, rate = scenario
+    try:
+        plan = plan_move(head, start_pan, start_tilt, target, speed_dps=speed, accel_dps2=accel, rate_hz=rate)
+    except TargetError:
+        assume(False)
+        return
+    for joint, angle in ((head.pan, plan.pan_deg), (head.tilt, plan.tilt_deg)):
+        stream = np.concatenate([[angle[0]], angle, [angle[-1]]]) if math.isfinite(accel) else angle
+        assert np.max(np.abs(np.diff(stream)), initial=0) * rate <= joint.max_velocity_dps * (1 + 1e-6)
+        if math.isfinite(accel) and stream.shape[0] > 2:
+            assert np.max(np.abs(np.diff(stream, 2))) * rate ** 2 <= joint.max_accel_dps2 * (1 + 1e-5)
