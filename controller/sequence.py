@@ -115,6 +115,8 @@ def plan_sequence(seq: SequenceFile, head: HeadConfig, from_pan_deg: float = 0.0
     first_move = True
     for step, label in expand(seq):
         if isinstance(step, WaitStep):
+            if start_s + step.duration_s > MAX_PASS_DURATION_S:  # refuse before allocating it
+                raise _too_long(step)
             plan = _plan(step.where, lambda: hold_plan(head, pan_deg, tilt_deg, step.duration_s, rate_hz))
             kind, name, roll_deg = "wait", step.name or f"wait {step.duration_s:g} s", 0.0
         else:
@@ -127,11 +129,15 @@ def plan_sequence(seq: SequenceFile, head: HeadConfig, from_pan_deg: float = 0.0
         plans.append(plan)
         start_s += plan.duration_s
         if start_s > MAX_PASS_DURATION_S:
-            raise step.where.error(f"the sequence is longer than {MAX_PASS_DURATION_S / 3600:g} h by this step; "
-                                   "split it or use `loop: forever`")
+            raise _too_long(step)
         pan_deg, tilt_deg = to_pan_deg, to_tilt_deg
     joined = concatenate_plans(plans, steps=list(range(len(plans))))
     return Timeline(tuple(steps), joined, rate_hz, seq.loop_forever)
+
+
+def _too_long(step) -> SequenceError:
+    return step.where.error(f"one pass of the sequence is longer than {MAX_PASS_DURATION_S / 3600:g} h "
+                            "by this step; split it or use `loop: forever`")
 
 
 def _plan(where: Where, make) -> Plan:
