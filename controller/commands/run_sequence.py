@@ -1,0 +1,157 @@
+"""`pantilt run FILE`: validate and plan a YAML motion sequence, then run it (or only plan it).
+
+The whole file is read, validated and planned before the bus is opened, so a mistake anywhere in it
+stops the command with `file:line:column: ...` and exit code 2 while nothing has moved. On the bus
+the sequence is planned again from the read-back position (the first move is the approach).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+
+from ..config import HeadConfig
+from ..errors import EXIT_OK, UsageError
+from ..sequence import Timeline, plan_columns, plan_sequence
+from ..sequence_file import SequenceFile, load_sequence
+from ..trace import TraceWriter, read_trace, trace_columns
+from .common import add_bus_arguments, add_config_argument, finite_float, load_head_config
+
+MAX_LISTED_STEPS = 40   # the dry run lists steps up to this many, then summarises
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("file", metavar="FILE", help="sequence YAML (see docs/sequences.md)")
+    add_config_argument(parser)
+    add_bus_arguments(parser)
+    parser.add_argument("--dry-run", action="store_true",
+                        help="validate and plan only; no bus is opened")
+    parser.add_argument("--from-pan", type=finite_float, metavar="DEG",
+                        help="dry run: the pan angle the head starts at (default 0)")
+    parser.add_argument("--from-tilt", type=finite_float, metavar="DEG",
+                        help="dry run: the tilt angle the head starts at (default 0)")
+    parser.add_argument("--trace", metavar="FILE.csv", help="write every control tick (or planned sample) as CSV")
+    parser.add_argument("--plot", metavar="FILE.png",
+                        help="draw angles, speeds and the sky path to a PNG (needs pantilt[plot])")
+
+
+def run(args: argparse.Namespace) -> int:
+    seq = load_sequence(args.file)
+    head = _head_config(args, seq)
+    if not args.dry_run and (args.from_pan is not None or args.from_tilt is not None):
+        raise UsageError("--from-pan/--from-tilt apply to --dry-run only; "
+                         "a run starts from the head's read-back position")
+    for flag, path in (("--trace", args.trace), ("--plot", args.plot)):
+        if path:
+            _check_writable(path, flag)
+    if args.plot:
+        from ..plot import require_matplotlib
+
+        require_matplotlib()  # before anything moves
+    from_pan_deg = args.from_pan if args.from_pan is not None else 0.0
+    from_tilt_deg = args.from_tilt if args.from_tilt is not None else 0.0
+    timeline = plan_sequence(seq, head, from_pan_deg, from_tilt_deg)
+    label = seq.name or os.path.basename(seq.path)
+    if args.dry_run:
+        return _dry_run(seq, timeline, args, label, from_pan_deg, from_tilt_deg)
+    return _run_on_bus(seq, head, timeline, args, label)
+
+
+def _head_config(args: argparse.Namespace, seq: SequenceFile) -> HeadConfig:
+    """--config wins over the file's `config:`; --port/--sim over either's port."""
+    if args.config is None and seq.config_path is not None:
+        args = argparse.Namespace(**{**vars(args), "config": seq.config_path})
+    return load_head_config(args)
+
+
+def _check_writable(path: str, flag: str) -> None:
+    directory = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(directory):
+        raise UsageError(f"{flag} {path}: the directory {directory} does not exist")
+    if not os.access(directory, os.W_OK):
+        raise UsageError(f"{flag} {path}: the directory {directory} is not writable")
+
+
+def _dry_run(seq: SequenceFile, timeline: Timeline, args, label: str, from_pan_deg: float,
+             from_tilt_deg: float) -> int:
+    plan = timeline.plan
+    print(f"{label}: {len(timeline.steps)} steps ({timeline.n_moves} moves, {timeline.n_waits} waits), "
+          f"total {timeline.duration_s:.2f} s at {timeline.rate_hz:g} Hz, "
+          f"from pan {from_pan_deg:g} deg, tilt {from_tilt_deg:g} deg")
+    print(f"peak joint speeds: pan {plan.peak_pan_speed_dps:.1f} deg/s, tilt {plan.peak_tilt_speed_dps:.1f} deg/s")
+    for step in timeline.steps[:MAX_LISTED_STEPS]:
+        print(f"  {step.index + 1:>4}  {step.start_s:8.2f} s  +{step.duration_s:6.2f} s  "
+              f"-> pan {_show(step.to_pan_deg):8.2f}  tilt {_show(step.to_tilt_deg):7.2f}  {step.name}")
+    if len(timeline.steps) > MAX_LISTED_STEPS:
+        print(f"  ... {len(timeline.steps) - MAX_LISTED_STEPS} more steps")
+    for step in timeline.steps:
+        if step.dropped_roll_deg > 0.5:
+            print(f"note: step {step.index + 1} ({step.name}): {step.dropped_roll_deg:.1f} deg of roll "
+                  "cannot be realised by a pan-tilt head and is dropped")
+    if plan.slowed.any():
+        print("note: some moves are slowed near the zenith to respect the joint speed limits")
+    if seq.loop_forever:
+        print("loop: forever — planned one pass; a run repeats it until Ctrl-C")
+    if args.trace:
+        with TraceWriter(args.trace, trace_columns(with_step=True)) as trace:
+            trace.write_rows(plan_columns(plan))
+            trace.write_summary(f"dry run: {len(timeline.steps)} steps, {timeline.duration_s:.3f} s")
+    if args.plot:
+        from ..plot import plot_trace
+
+        plot_trace(plan_columns(plan), args.plot, step_names=timeline.step_names,
+                   title=f"{label} (planned)")
+        print(f"plot written to {args.plot}")
+    return EXIT_OK
+
+
+def _show(angle_deg: float) -> float:
+    return round(angle_deg, 2) + 0.0  # no "-0.00"
+
+
+def _run_on_bus(seq: SequenceFile, head: HeadConfig, timeline: Timeline, args, label: str) -> int:
+    try:
+        from ..session import execute_timeline
+    except ImportError as err:
+        raise UsageError("running on the bus needs the driver; use --dry-run") from err
+
+    trace_path = args.trace
+    temporary = None
+    if args.plot and not trace_path:  # the plot is drawn from the trace, measured angles included
+        handle, temporary = tempfile.mkstemp(prefix="pantilt-run-", suffix=".csv")
+        os.close(handle)
+        trace_path = temporary
+    step_names = timeline.step_names
+    passes = 0
+    code = EXIT_OK
+    try:
+        while True:
+            first = passes == 0
+
+            def build(from_pan_deg: float, from_tilt_deg: float, first=first):
+                return plan_sequence(seq, head, from_pan_deg, from_tilt_deg, approach=first).plan
+
+            code = execute_timeline(head, build, trace_path=trace_path, step_names=step_names,
+                                    progress_label=label)
+            passes += 1
+            if code != EXIT_OK or not seq.loop_forever:
+                break
+            print(f"{label}: pass {passes} done; looping (Ctrl-C stops)", file=sys.stderr)
+    finally:
+        if args.plot and trace_path and os.path.exists(trace_path):
+            _plot_after_run(trace_path, args.plot, step_names, label)
+        if temporary:
+            os.unlink(temporary)
+    return code
+
+
+def _plot_after_run(trace_path: str, plot_path: str, step_names, label: str) -> None:
+    from ..plot import plot_trace
+
+    columns, _ = read_trace(trace_path)
+    if len(columns.get("t", ())) == 0:
+        print(f"no samples were run; {plot_path} not written", file=sys.stderr)
+        return
+    plot_trace(columns, plot_path, step_names=step_names, title=label)
+    print(f"plot written to {plot_path}")
