@@ -33,6 +33,14 @@ from ..controller.errors import (PortError, ServoCorruptError, ServoError, Servo
 from .registers import Block, Register, registers_for
 from .transport import Transport
 
+try:  # pyserial's flush/reset calls raise termios.error (not OSError) on a dead pty
+    from termios import error as _TermiosError
+except ImportError:  # not POSIX
+    class _TermiosError(Exception):
+        pass
+
+_PORT_FAILURES = (serial.SerialException, OSError, _TermiosError)
+
 ALERT_BIT = 0x80
 ERROR_NAMES = {   # status packet error numbers (e-Manual, Protocol 2.0)
     1: "Result Fail", 2: "Instruction Error", 3: "CRC Error", 4: "Data Range Error",
@@ -99,11 +107,11 @@ class ServoBus:
         self.last_tx_s = time.monotonic()
         try:
             return fn(*args)
-        except (serial.SerialException, OSError) as err:
-            raise PortError(f"port {self.transport.path} vanished or failed ({err}); "
-                            "was the adapter unplugged or the emulator stopped?") from err
-        except BaseException:
-            raise
+        except _PORT_FAILURES as err:
+            args = getattr(err, "args", ())
+            reason = args[1] if len(args) == 2 and isinstance(args[0], int) else str(err)
+            raise PortError(f"port {self.transport.path} vanished ({reason}): was the adapter unplugged "
+                            "or the emulator stopped?") from err
         finally:
             self._port.is_using = False
 

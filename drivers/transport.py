@@ -95,7 +95,7 @@ class Transport:
         if self.port.is_open:
             try:
                 self.port.closePort()
-            except (OSError, serial.SerialException):
+            except Exception:  # a vanished port may fail to close; it is gone either way
                 self.port.is_open = False
 
 

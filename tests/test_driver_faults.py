@@ -1,0 +1,184 @@
+"""The driver's fault policy against the emulator's injected faults: retries, stale readings,
+counters, an unplugged servo, hardware errors, a vanished port, an interrupted transaction."""
+import dataclasses
+import time
+
+import pytest
+
+from pantilt.controller.config import DEFAULT_HEAD
+from pantilt.controller.errors import (PortError, ServoCorruptError, ServoHardwareError,
+                                       ServoTimeoutError)
+from pantilt.drivers.head_bus import HeadBus
+from pantilt.sim.bus import SimBus
+from pantilt.sim.faults import FaultConfig
+
+
+def head_on(path, **bus):
+    return dataclasses.replace(DEFAULT_HEAD, bus=dataclasses.replace(DEFAULT_HEAD.bus, port=path, **bus))
+
+
+@pytest.fixture
+def started():
+    with SimBus(faults=FaultConfig(seed=7)) as sim:
+        bus = HeadBus(head_on(sim.port_path, max_consecutive_failures=5, retries=1))
+        bus.start()
+        try:
+            yield sim, bus
+        finally:
+            bus.close()
+
+
+def settle_at(bus, pan_deg, tilt_deg):
+    deadline = time.monotonic() + 3
+    while True:
+        bus.write_goal_deg(pan_deg, tilt_deg)
+        reading = bus.read_present()
+        if not reading.stale and abs(reading.pan_deg - pan_deg) < 0.1 and abs(reading.tilt_deg - tilt_deg) < 0.1:
+            return reading
+        assert time.monotonic() < deadline
+        time.sleep(0.005)
+
+
+def test_lost_replies_give_stale_readings_then_an_error_naming_the_servo(started):
+    sim, bus = started
+    good = settle_at(bus, 10.0, -5.0)
+    sim.faults.drop_rate = 1.0
+    stale = [bus.read_present() for _ in range(4)]
+    for reading in stale:
+        assert reading.stale
+        assert (reading.pan_deg, reading.tilt_deg) == (good.pan_deg, good.tilt_deg)
+        assert reading.stale_ids == (1, 2)
+    with pytest.raises(ServoTimeoutError) as info:
+        bus.read_present()
+    assert info.value.servo_id == 1
+    message = str(info.value)
+    assert "servo 1 (pan) stopped answering: 5 control ticks in a row failed" in message
+    assert "last heard" in message and "at 10.02 deg" in message
+    assert bus.counters[1].timeouts >= 5
+    # the bus recovers when the replies come back
+    sim.faults.drop_rate = 0.0
+    assert not bus.read_present().stale
+    assert bus.consecutive_failures() == {1: 0, 2: 0}
+
+
+def test_retry_within_budget_counts(started):
+    """Each reply is lost with p = 0.3, so one sync read of 2 servos fails with 1 - 0.7**2 = 0.51.
+    With one re-send a tick fails only if both attempts do: 0.51**2 = 0.26."""
+    sim, bus = started
+    sim.faults.drop_rate = 0.3
+    readings = [bus.read_present(deadline_s=time.monotonic() + 0.1) for _ in range(100)]
+    sim.faults.drop_rate = 0.0
+    retries = sum(c.retries for c in bus.counters.values())
+    timeouts = sum(c.timeouts for c in bus.counters.values())
+    assert 0 < retries <= len(readings)          # at most `retries` (1) re-send per tick
+    assert timeouts >= retries
+    stale_fraction = sum(r.stale for r in readings) / len(readings)
+    assert stale_fraction < 0.42                 # without the re-send it would be ~0.51
+
+
+def test_no_retry_when_the_tick_budget_is_spent(started):
+    sim, bus = started
+    sim.faults.drop_rate = 1.0
+    reading = bus.read_present(deadline_s=time.monotonic())   # no time left for a re-send
+    sim.faults.drop_rate = 0.0
+    assert reading.stale
+    assert sum(c.retries for c in bus.counters.values()) == 0
+
+
+def test_corrupt_replies_are_counted_and_ridden_out(started):
+    sim, bus = started
+    sim.faults.corrupt_rate = 0.02
+    readings = [bus.read_present(deadline_s=time.monotonic() + 0.1) for _ in range(80)]
+    sim.faults.corrupt_rate = 0.0
+    assert sum(c.crc_errors for c in bus.counters.values()) > 0
+    assert sum(not r.stale for r in readings) > 40
+    assert not bus.read_present().stale
+
+
+def test_garbage_between_packets_is_harmless(started):
+    sim, bus = started
+    sim.faults.garbage_rate = 0.5
+    readings = [bus.read_present(deadline_s=time.monotonic() + 0.1) for _ in range(40)]
+    sim.faults.garbage_rate = 0.0
+    assert sum(r.stale for r in readings) <= 4
+
+
+def test_unplugged_servo_is_named_with_what_was_last_heard(started):
+    sim, bus = started
+    settle_at(bus, 3.0, 20.0)
+    sim.servo(2).unplug()
+    t0 = time.monotonic()
+    with pytest.raises(ServoTimeoutError) as info:
+        for _ in range(20):
+            reading = bus.read_present()
+            assert reading.stale_ids == (2,)
+            assert abs(reading.pan_deg - 3.0) < 0.1        # pan still read fresh
+    assert time.monotonic() - t0 < 0.5
+    assert info.value.servo_id == 2
+    assert "servo 2 (tilt) stopped answering" in str(info.value)
+    assert "at 20.04 deg" in str(info.value)     # 20 deg is tick 2276 = 20.039 deg
+
+
+def test_hardware_error_while_streaming_names_servo_and_bit(started):
+    sim, bus = started
+    bus.write_goal_deg(60.0, 0.0)
+    sim.servo(1).inject_hardware_error("overload")
+    with pytest.raises(ServoHardwareError) as info:
+        for _ in range(5):
+            bus.write_goal_deg(60.0, 0.0)
+            bus.read_present()
+    err = info.value
+    assert err.servo_id == 1 and err.bit_names == ("overload",) and err.status_bits == 1 << 5
+    assert "servo 1 (pan): hardware error: overload" in str(err)
+    assert "pantilt reboot 1" in str(err)
+    assert sim.servo(1).read_register("Torque Enable") == 0   # the servo's own shutdown
+    # a reboot clears it; torque comes back off
+    bus.reboot(1)
+    assert sim.servo(1).read_register("Hardware Error Status") == 0
+    assert bus.status()[0].hardware_errors == ()
+
+
+def test_two_hardware_errors_are_both_named(started):
+    sim, bus = started
+    sim.servo(2).inject_hardware_error("voltage")
+    sim.servo(2).inject_hardware_error("overheat")
+    with pytest.raises(ServoHardwareError) as info:
+        bus.read_present()
+    assert info.value.servo_id == 2
+    assert info.value.bit_names == ("input voltage", "overheating")
+
+
+def test_port_vanishing_is_a_port_error(started):
+    sim, bus = started
+    sim.close()
+    with pytest.raises(PortError, match="vanished.*adapter unplugged or the emulator stopped"):
+        for _ in range(3):
+            bus.write_goal_deg(1.0, 1.0)
+            bus.read_present()
+
+
+def test_keyboard_interrupt_between_tx_and_rx_leaves_the_port_usable(started, monkeypatch):
+    sim, bus = started
+    packet = bus.servo_bus.transport.packet
+    real = packet.readRx
+
+    def interrupted(*args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(packet, "readRx", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        bus.read_present()
+    monkeypatch.setattr(packet, "readRx", real)
+    assert bus.servo_bus.transport.port.is_using is False
+    assert not bus.read_present().stale
+
+
+def test_corrupt_reply_error_type(started):
+    sim, bus = started
+    sim.faults.corrupt_rate = 1.0
+    with pytest.raises(ServoCorruptError) as info:
+        for _ in range(6):
+            bus.read_present()
+    sim.faults.corrupt_rate = 0.0
+    assert info.value.servo_id == 1
+    assert "corrupt reply" in str(info.value)

@@ -1,0 +1,293 @@
+"""HeadBus against the emulator, through the real dynamixel-sdk: start-up, streaming, limits, exit.
+
+Expected register values are computed here from the e-Manual's figures (4096 ticks per turn,
+2048 = centre), not by the driver's own conversion code.
+"""
+import dataclasses
+import math
+import time
+
+import pytest
+
+from pantilt.controller.config import DEFAULT_HEAD
+from pantilt.controller.errors import (LimitError, ModelMismatchError, MotionError, ServoMissingError,
+                                       ServoStatusError)
+from pantilt.drivers.head_bus import HeadBus
+from pantilt.sim.bus import SimBus
+from pantilt.sim.servo import ServoSpec
+from pantilt.sim.testing import SdkClient, no_leaks
+
+TICKS_PER_DEG = 4096 / 360
+
+
+def head_on(path, pan=None, tilt=None, **bus):
+    """DEFAULT_HEAD on `path`, with joint / bus fields replaced."""
+    return dataclasses.replace(
+        DEFAULT_HEAD,
+        bus=dataclasses.replace(DEFAULT_HEAD.bus, port=path, **bus),
+        pan=dataclasses.replace(DEFAULT_HEAD.pan, **(pan or {})),
+        tilt=dataclasses.replace(DEFAULT_HEAD.tilt, **(tilt or {})))
+
+
+@pytest.fixture
+def sim():
+    with SimBus() as bus:
+        yield bus
+
+
+@pytest.fixture
+def started(sim):
+    bus = HeadBus(head_on(sim.port_path))
+    bus.start()
+    yield sim, bus
+    bus.close()
+
+
+def wait_reading(bus, pan_deg, tilt_deg, timeout_s=3.0, tolerance_deg=0.1):
+    """Keep sending the goal until the read-back is there; the last reading."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        bus.write_goal_deg(pan_deg, tilt_deg)
+        reading = bus.read_present()
+        if not reading.stale and abs(reading.pan_deg - pan_deg) <= tolerance_deg \
+                and abs(reading.tilt_deg - tilt_deg) <= tolerance_deg:
+            return reading
+        assert time.monotonic() < deadline, reading
+        time.sleep(0.005)
+
+
+# ------------------------------------------------------------------------------------ start-up
+
+def test_start_configures_the_servos(started):
+    sim, bus = started
+    for servo, (lo_deg, hi_deg) in zip((sim.servo(1), sim.servo(2)), ((-180, 180), (-90, 90))):
+        assert servo.read_register("Return Delay Time") == 0
+        assert servo.read_register("Operating Mode") == 3          # position control
+        assert servo.read_register("Drive Mode") == 0              # direction in software
+        assert servo.read_register("Profile Velocity") == 0
+        assert servo.read_register("Profile Acceleration") == 0
+        assert servo.read_register("Torque Enable") == 1
+        assert servo.read_register("Min Position Limit") == max(0, round(2048 + lo_deg * TICKS_PER_DEG))
+        assert servo.read_register("Max Position Limit") == min(4095, round(2048 + hi_deg * TICKS_PER_DEG))
+        assert servo.read_register("Bus Watchdog") == 0            # armed only when streaming
+    assert sim.servo(2).read_register("Min Position Limit") == 1024
+    assert sim.servo(2).read_register("Max Position Limit") == 3072
+
+
+def test_start_seen_by_an_independent_sdk_client(started):
+    sim, bus = started
+    bus.close()   # release the exclusive lock so a plain SDK client can look
+    with SdkClient(sim.port_path) as client:
+        value, result, error = client.ph.read1ByteTxRx(client.port, 2, 11)
+        assert (value, result, error) == (3, 0, 0)
+        value, result, error = client.ph.read1ByteTxRx(client.port, 1, 64)
+        assert (value, result, error) == (1, 0, 0)
+
+
+def test_torque_on_does_not_jump(sim):
+    sim.servo(1).move_horn_ticks(512)   # turned by hand: 45 deg
+    bus = HeadBus(head_on(sim.port_path))
+    bus.start()
+    try:
+        reading = bus.read_present()
+        assert reading.pan_deg == pytest.approx(512 / TICKS_PER_DEG, abs=0.1)
+        assert sim.servo(1).read_register("Goal Position") == sim.servo(1).read_register("Present Position")
+    finally:
+        bus.close()
+
+
+def test_start_refuses_a_joint_outside_its_limits(sim):
+    sim.servo(2).move_horn_ticks(round(100 * TICKS_PER_DEG))   # tilt at 100 deg > 90
+    with HeadBus(head_on(sim.port_path)) as bus:
+        with pytest.raises(MotionError, match=r"tilt is at 100\.\d deg, outside its limits -90..90"):
+            bus.start()
+    assert sim.servo(2).read_register("Torque Enable") == 0
+
+
+def test_start_writes_eeprom_only_when_it_differs(sim):
+    head = head_on(sim.port_path)
+    with HeadBus(head) as bus:
+        bus.start()
+    sim.servo(1).write_register("Torque Enable", 0)
+    sim.servo(1).write_register("Return Delay Time", 77)
+    with HeadBus(head) as bus:
+        bus.start()
+    assert sim.servo(1).read_register("Return Delay Time") == 0
+
+
+def test_model_mismatch_names_servo_and_models():
+    with SimBus([ServoSpec(1, "XM430-W350"), ServoSpec(2, "XL430-W250")]) as sim:
+        with HeadBus(head_on(sim.port_path)) as bus:
+            with pytest.raises(ModelMismatchError) as info:
+                bus.start()
+        assert info.value.servo_id == 2
+        message = str(info.value)
+        assert "servo 2 (tilt) is XL430-W250 (model number 1060)" in message
+        assert "says XM430-W350 (model number 1020)" in message
+        assert sim.servo(1).read_register("Torque Enable") == 0   # nothing configured
+
+
+def test_missing_servo_at_start():
+    with SimBus([ServoSpec(1)]) as sim:
+        with HeadBus(head_on(sim.port_path)) as bus:
+            with pytest.raises(ServoMissingError) as info:
+                bus.start()
+        assert info.value.servo_id == 2
+        assert "no servo answers at ID 2 (tilt)" in str(info.value)
+        assert "pantilt scan" in str(info.value)
+
+
+# ------------------------------------------------------------------------------------ streaming
+
+def test_goal_round_trip(started):
+    sim, bus = started
+    reading = wait_reading(bus, 30.0, -20.0)
+    assert sim.servo(1).read_register("Goal Position") == round(2048 + 30 * TICKS_PER_DEG)
+    assert sim.servo(2).read_register("Goal Position") == round(2048 - 20 * TICKS_PER_DEG)
+    assert reading.pan_deg == pytest.approx(30, abs=0.5 / TICKS_PER_DEG)
+    assert reading.tilt_deg == pytest.approx(-20, abs=0.5 / TICKS_PER_DEG)
+    assert not reading.stale
+
+
+def test_velocity_and_moving_while_moving(started):
+    sim, bus = started
+    bus.write_goal_deg(170.0, 0.0)
+    time.sleep(0.05)
+    reading = bus.read_present()
+    assert reading.moving
+    assert reading.pan_velocity_dps > 10
+    limit_units = sim.servo(1).read_register("Velocity Limit")   # the step profile runs at this
+    assert reading.pan_velocity_dps == pytest.approx(limit_units * 0.229 * 6, rel=0.01)
+
+
+def test_reversed_joint_with_offset(sim):
+    head = head_on(sim.port_path, tilt={"zero_offset_ticks": 1500, "direction": -1,
+                                        "min_deg": -40.0, "max_deg": 40.0})
+    sim.servo(2).move_horn_ticks(1500 - 2048)   # horn at the configured zero
+    with HeadBus(head) as bus:
+        bus.start()
+        assert sim.servo(2).read_register("Min Position Limit") == round(1500 - 40 * TICKS_PER_DEG)
+        assert sim.servo(2).read_register("Max Position Limit") == round(1500 + 40 * TICKS_PER_DEG)
+        reading = wait_reading(bus, 0.0, 25.0)
+        assert sim.servo(2).read_register("Goal Position") == round(1500 - 25 * TICKS_PER_DEG)
+        assert reading.tilt_deg == pytest.approx(25, abs=0.1)
+
+
+def test_full_turn_end_is_accepted(started):
+    sim, bus = started
+    bus.write_goal_deg(180.0, 90.0)   # 180 deg = 4096 ticks: the last register value 4095
+    time.sleep(0.02)
+    assert sim.servo(1).read_register("Goal Position") == 4095
+    assert sim.servo(2).read_register("Goal Position") == 3072
+
+
+@pytest.mark.parametrize("pan, tilt, joint", [(0.0, 90.5, "tilt"), (-181.0, 0.0, "pan"),
+                                              (math.nan, 0.0, "pan"), (0.0, math.inf, "tilt")])
+def test_goal_outside_limits_raises_and_sends_nothing(started, pan, tilt, joint):
+    sim, bus = started
+    before = (sim.servo(1).read_register("Goal Position"), sim.servo(2).read_register("Goal Position"))
+    received = sim.packets_received
+    with pytest.raises(LimitError, match=rf"{joint} goal .* is outside the {joint} limits"):
+        bus.write_goal_deg(pan, tilt)
+    assert sim.packets_received == received
+    assert (sim.servo(1).read_register("Goal Position"), sim.servo(2).read_register("Goal Position")) == before
+
+
+def test_watchdog_armed_while_streaming_and_stops_a_dead_controller(started):
+    sim, bus = started
+    bus.write_goal_deg(10.0, 0.0)
+    assert sim.servo(1).read_register("Bus Watchdog") == DEFAULT_HEAD.bus.watchdog_ms // 20
+    bus.write_goal_deg(170.0, 0.0)                    # a long move, then the controller goes silent
+    time.sleep(0.3)
+    for servo in (sim.servo(1), sim.servo(2)):
+        assert servo.read_register("Bus Watchdog") == 0xFF      # expired
+        assert servo.read_register("Moving") == 0
+    assert sim.servo(1).read_register("Present Position") < round(2048 + 170 * TICKS_PER_DEG)
+    # streaming again re-arms it and the goals are obeyed
+    reading = wait_reading(bus, 20.0, 5.0)
+    assert sim.servo(1).read_register("Bus Watchdog") == DEFAULT_HEAD.bus.watchdog_ms // 20
+    assert reading.pan_deg == pytest.approx(20.0, abs=0.1)
+
+
+def test_watchdog_disabled_by_config(sim):
+    with HeadBus(head_on(sim.port_path, watchdog_ms=0)) as bus:
+        bus.start()
+        bus.write_goal_deg(1.0, 1.0)
+        assert sim.servo(1).read_register("Bus Watchdog") == 0
+
+
+# ------------------------------------------------------------------------------------ exit, torque
+
+def test_exit_policies(sim):
+    head = head_on(sim.port_path, pan={"on_exit": "hold"}, tilt={"on_exit": "torque_off"})
+    with HeadBus(head) as bus:
+        bus.start()
+        wait_reading(bus, 5.0, 5.0)
+        bus.apply_exit_policy()
+    assert sim.servo(1).read_register("Torque Enable") == 1
+    assert sim.servo(2).read_register("Torque Enable") == 0
+    for servo in (sim.servo(1), sim.servo(2)):
+        assert servo.read_register("Bus Watchdog") == 0
+    time.sleep(0.15)   # the watchdog is off: holding does not expire
+    assert sim.servo(1).read_register("Bus Watchdog") == 0
+    assert sim.servo(1).read_register("Torque Enable") == 1
+
+
+def test_set_torque(sim):
+    sim.servo(1).move_horn_ticks(100)
+    with HeadBus(head_on(sim.port_path)) as bus:
+        bus.set_torque(True)
+        assert [sim.servo(i).read_register("Torque Enable") for i in (1, 2)] == [1, 1]
+        assert sim.servo(1).read_register("Goal Position") == 2148      # holds where it was
+        bus.set_torque(False)
+        assert [sim.servo(i).read_register("Torque Enable") for i in (1, 2)] == [0, 0]
+
+
+def test_status_reports_each_servo(started):
+    sim, bus = started
+    wait_reading(bus, 12.0, -3.0)
+    sim.servo(2).inject_hardware_error("overheat")
+    pan, tilt = bus.status()
+    assert (pan.servo_id, pan.joint, pan.model, pan.reported_model) == (1, "pan", "XM430-W350", "XM430-W350")
+    assert pan.answering and pan.torque_on and pan.model_ok
+    assert pan.angle_deg == pytest.approx(12.0, abs=0.1)
+    assert pan.temperature_c == sim.servo(1).read_register("Present Temperature")
+    assert pan.voltage_v == pytest.approx(sim.servo(1).read_register("Present Input Voltage") / 10)
+    assert pan.firmware == sim.servo(1).read_register("Firmware Version")
+    assert pan.hardware_errors == ()
+    assert tilt.hardware_errors == ("overheating",) and tilt.hardware_error_bits == 1 << 2
+    assert set(pan.counters) == {"retries", "crc_errors", "timeouts"}
+
+
+def test_status_of_missing_servo():
+    with SimBus([ServoSpec(2)]) as sim:
+        with HeadBus(head_on(sim.port_path)) as bus:
+            pan, tilt = bus.status()
+    assert not pan.answering and tilt.answering
+
+
+def test_status_error_number_names_servo_and_register(started):
+    sim, bus = started
+    regs = bus._joints[0].regs
+    with pytest.raises(ServoStatusError) as info:
+        bus.servo_bus.write(1, regs["Operating Mode"], 3)   # EEPROM while torque is on
+    assert info.value.error_number == 7
+    assert "servo 1 (pan): WRITE Operating Mode = 3 failed: Access Error (7)" in str(info.value)
+    assert "EEPROM written while torque is on" in str(info.value)
+
+
+def test_close_is_idempotent_and_leaks_nothing(sim):
+    with no_leaks():
+        bus = HeadBus(head_on(sim.port_path))
+        bus.start()
+        bus.close()
+        bus.close()
+
+
+def test_embedded_sim_lifetime():
+    with no_leaks():
+        with HeadBus(DEFAULT_HEAD) as bus:
+            bus.start()
+            assert bus.sim is not None and bus.port_path.startswith("/dev/pts/")
+            wait_reading(bus, 1.0, 1.0)
+        assert bus.sim is None
