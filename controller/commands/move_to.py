@@ -1,0 +1,119 @@
+"""`pantilt move-to`: plan one move (joint angles, a quaternion or a look-at point) and make it.
+
+With --dry-run nothing touches a bus: the move is planned from --from-pan/--from-tilt and summarised
+(and written to --trace). Otherwise the lead's session module runs it on the configured bus.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+
+import numpy as np
+
+from ..errors import UsageError
+from ..planner import Plan, plan_move
+from ..targets import JointTarget, LookAtTarget, QuatTarget
+from ..trace import TraceWriter, trace_columns
+from .common import (add_bus_arguments, add_config_argument, finite_float, load_head_config,
+                     positive_float, positive_float_or_inf)
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    target = parser.add_argument_group("target (exactly one form)")
+    target.add_argument("--pan", type=finite_float, metavar="DEG", help="pan joint angle (with --tilt)")
+    target.add_argument("--tilt", type=finite_float, metavar="DEG", help="tilt joint angle (with --pan)")
+    target.add_argument("--quat", type=finite_float, nargs=4, metavar=("W", "X", "Y", "Z"),
+                        help="head orientation, Hamilton, scalar first; roll about the boresight is dropped")
+    target.add_argument("--look-at", type=finite_float, nargs=3, metavar=("X", "Y", "Z"),
+                        help="point in the base frame (metres, x forward, y left, z up)")
+    motion = parser.add_argument_group("motion (defaults from the configuration's motion section)")
+    motion.add_argument("--speed", type=positive_float, metavar="DEG/S", help="boresight angular speed")
+    motion.add_argument("--accel", type=positive_float_or_inf, metavar="DEG/S2",
+                        help="boresight angular acceleration, or inf for no ramps")
+    motion.add_argument("--jerk", type=positive_float, metavar="DEG/S3", help="jerk limit (S-curve)")
+    motion.add_argument("--rate", type=positive_float, metavar="HZ", help="control rate")
+    add_config_argument(parser)
+    add_bus_arguments(parser)
+    parser.add_argument("--dry-run", action="store_true", help="plan and summarise only, no bus")
+    parser.add_argument("--from-pan", type=finite_float, default=0.0, metavar="DEG",
+                        help="start pan for --dry-run (default 0)")
+    parser.add_argument("--from-tilt", type=finite_float, default=0.0, metavar="DEG",
+                        help="start tilt for --dry-run (default 0)")
+    parser.add_argument("--trace", metavar="FILE.csv", help="write one row per control tick")
+
+
+def target_from_args(args: argparse.Namespace):
+    """The one target the flags name; UsageError naming the flags otherwise."""
+    forms = [name for name, given in (("--pan/--tilt", args.pan is not None or args.tilt is not None),
+                                      ("--quat", args.quat is not None),
+                                      ("--look-at", args.look_at is not None)) if given]
+    if len(forms) != 1:
+        raise UsageError("give exactly one target: --pan DEG --tilt DEG, --quat W X Y Z or --look-at X Y Z"
+                         + (f" (got {' and '.join(forms)})" if forms else ""))
+    if forms[0] == "--pan/--tilt":
+        if args.pan is None or args.tilt is None:
+            raise UsageError("--pan and --tilt go together: give both")
+        return JointTarget(args.pan, args.tilt)
+    if forms[0] == "--quat":
+        return QuatTarget(tuple(args.quat))
+    return LookAtTarget(tuple(args.look_at))
+
+
+def motion_from_args(args: argparse.Namespace, head) -> dict:
+    """speed_dps / accel_dps2 / jerk_dps3 / rate_hz: the flags, else the head's motion defaults."""
+    motion = head.motion
+    return dict(speed_dps=args.speed if args.speed is not None else motion.speed_dps,
+                accel_dps2=args.accel if args.accel is not None else motion.accel_dps2,
+                jerk_dps3=args.jerk if args.jerk is not None else motion.jerk_dps3,
+                rate_hz=args.rate if args.rate is not None else motion.control_rate_hz)
+
+
+def run(args: argparse.Namespace) -> int:
+    target = target_from_args(args)
+    head = load_head_config(args)
+    motion = motion_from_args(args, head)
+    if args.dry_run:
+        plan = plan_move(head, args.from_pan, args.from_tilt, target, **motion)
+        print(summary(plan, args.from_pan, args.from_tilt, motion))
+        if args.trace:
+            write_plan_trace(args.trace, plan)
+        return 0
+    try:
+        from ..session import execute_move
+    except ImportError:
+        raise UsageError("moving the head needs the bus driver; use --dry-run") from None
+    return execute_move(head, target, trace_path=args.trace, **motion)
+
+
+def summary(plan: Plan, from_pan: float, from_tilt: float, motion: dict) -> str:
+    """One paragraph: where from and to, duration, path angle, peak joint speeds, dropped roll, slowing."""
+    accel = motion["accel_dps2"]
+    text = (f"Move from pan {from_pan:.2f} deg, tilt {from_tilt:.2f} deg to pan {plan.pan_deg[-1]:.2f} deg, "
+            f"tilt {plan.tilt_deg[-1]:.2f} deg: {plan.duration_s:.3f} s, {plan.n_samples} samples at "
+            f"{plan.rate_hz:g} Hz, boresight path {plan.path_angle_deg:.2f} deg at up to "
+            f"{motion['speed_dps']:g} deg/s (accel {'inf' if math.isinf(accel) else f'{accel:g} deg/s^2'}"
+            + (f", jerk {motion['jerk_dps3']:g} deg/s^3" if motion.get("jerk_dps3") else "")
+            + f"); peak joint speeds pan {plan.peak_pan_speed_dps:.1f} deg/s, tilt {plan.peak_tilt_speed_dps:.1f} deg/s.")
+    if plan.dropped_roll_deg > 0.05:
+        text += f" Dropped {plan.dropped_roll_deg:.1f} deg of roll the head cannot realise."
+    if np.any(plan.slowed):
+        index = np.flatnonzero(plan.slowed)
+        t = plan.t_s[index]
+        text += (f" Slowed to keep the joints within their velocity/acceleration limits for {index.size / plan.rate_hz:.2f} s "
+                 f"between t = {t[0]:.2f} s and {t[-1]:.2f} s.")
+    else:
+        text += " Not slowed."
+    return text
+
+
+def write_plan_trace(path: str, plan: Plan) -> None:
+    columns = trace_columns()
+    try:
+        writer = TraceWriter(path, columns)
+    except OSError as err:
+        raise UsageError(f"--trace {path}: {err.strerror}") from err
+    with writer:
+        writer.write_rows({"t": plan.t_s, "qw": plan.quat_wxyz[:, 0], "qx": plan.quat_wxyz[:, 1],
+                           "qy": plan.quat_wxyz[:, 2], "qz": plan.quat_wxyz[:, 3],
+                           "pan_cmd": plan.pan_deg, "tilt_cmd": plan.tilt_deg})
+        writer.write_summary(f"dry run: {plan.n_samples} samples, {plan.duration_s:.3f} s")

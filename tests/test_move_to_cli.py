@@ -1,0 +1,87 @@
+"""`pantilt move-to --dry-run`: summary, trace file, one-line errors with exit code 2."""
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from pantilt.controller import kinematics as kin
+from pantilt.controller.cli import main
+from pantilt.controller.trace import read_trace
+
+
+def test_dry_run_summary_mentions_duration_path_and_peaks(capsys):
+    assert main(["move-to", "--pan", "90", "--tilt", "0", "--dry-run", "--speed", "45", "--accel", "180",
+                 "--rate", "100"]) == 0
+    out = capsys.readouterr().out
+    # 90 deg at 45 deg/s with 180 deg/s^2 ramps: 2.25 s
+    assert "2.250 s" in out and "90.00 deg" in out and "pan 45.0 deg/s" in out and "Not slowed" in out
+    assert len(out.strip().splitlines()) == 1
+
+
+def test_dry_run_trace_has_one_row_per_tick(tmp_path, capsys):
+    trace = tmp_path / "move.csv"
+    assert main(["move-to", "--look-at", "1", "1", "1", "--dry-run", "--from-pan", "-30", "--from-tilt", "5",
+                 "--rate", "50", "--trace", str(trace)]) == 0
+    data, comments = read_trace(str(trace))
+    assert list(data) == ["t", "qw", "qx", "qy", "qz", "pan_cmd", "tilt_cmd"]
+    np.testing.assert_allclose(np.diff(data["t"]), 0.02, atol=1e-6)
+    assert data["pan_cmd"][0] == pytest.approx(-30.0) and data["tilt_cmd"][0] == pytest.approx(5.0)
+    # the last commanded pose points at the point (trace rounded to 1e-6 deg)
+    np.testing.assert_allclose(kin.boresight(data["pan_cmd"][-1], data["tilt_cmd"][-1]), np.ones(3) / math.sqrt(3), atol=1e-6)
+    quats = np.stack([data[k] for k in ("qw", "qx", "qy", "qz")], axis=1)
+    np.testing.assert_allclose(np.linalg.norm(quats, axis=1), 1.0, atol=1e-5)
+    assert comments and "dry run" in comments[-1]
+
+
+def test_quat_target_reports_dropped_roll(capsys):
+    # 90 deg roll about the boresight of the home pose: nothing to do but drop the roll
+    half = math.sqrt(0.5)
+    assert main(["move-to", "--quat", str(half), str(half), "0", "0", "--dry-run"]) == 0
+    assert "Dropped 90.0 deg of roll" in capsys.readouterr().out
+
+
+def test_over_the_zenith_summary_says_where_it_slowed(capsys):
+    assert main(["move-to", "--pan", "180", "--tilt", "45", "--from-tilt", "45", "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "Slowed" in out and "between t =" in out
+
+
+def test_accel_inf_is_accepted(capsys):
+    assert main(["move-to", "--pan", "10", "--tilt", "0", "--accel", "inf", "--dry-run"]) == 0
+    assert "accel inf" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--quat", "0", "0", "0", "0"], "quaternion must not be zero"),
+    (["--pan", "0", "--tilt", "95"], "tilt 95.0 deg is above the tilt limit 90.0 deg"),
+    (["--pan", "10", "--tilt", "0", "--speed", "-3"], "argument --speed"),
+    (["--pan", "nan", "--tilt", "0"], "argument --pan"),
+    (["--pan", "10"], "--pan and --tilt go together"),
+    (["--pan", "10", "--tilt", "0", "--look-at", "1", "0", "0"], "exactly one target"),
+    ([], "exactly one target"),
+    (["--look-at", "0", "0", "0"], "origin"),
+    (["--pan", "10", "--tilt", "0", "--accel", "inf", "--jerk", "100"], "jerk limit needs a finite accel"),
+])
+def test_bad_values_exit_2_with_one_line(capsys, argv, message):
+    assert exit_code(["move-to", *argv, "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def exit_code(argv):
+    """main()'s return value, or the code of the SystemExit argparse raises for a bad flag."""
+    try:
+        return main(argv)
+    except SystemExit as exit_:
+        return exit_.code
+
+
+def test_console_script_exit_code_and_stderr():
+    result = subprocess.run([sys.executable, "-m", "pantilt.controller.cli", "move-to", "--pan", "200", "--tilt", "0",
+                             "--dry-run"], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert "pan 200.0 deg is above the pan limit 180.0 deg" in result.stderr
+    assert "Traceback" not in result.stderr
