@@ -1,0 +1,127 @@
+"""Fault injection: lost, corrupted, noisy and late replies, wire timing, scheduled servo faults."""
+import time
+
+import pytest
+from dynamixel_sdk import COMM_RX_CORRUPT, COMM_RX_TIMEOUT, COMM_SUCCESS
+
+from pantilt.controller.errors import UsageError
+from pantilt.sim.bus import SimBus
+from pantilt.sim.faults import FaultConfig, ScheduledFault, parse_fault_spec
+from pantilt.sim.servo import ServoSpec
+from pantilt.sim.testing import SdkClient, no_leaks
+
+RDT, TORQUE, HW_ERROR = 9, 64, 70
+
+
+@pytest.fixture(autouse=True)
+def _no_leaks():
+    with no_leaks():
+        yield
+
+
+def _fast(sdk, *ids):
+    for sid in ids:
+        assert sdk.ph.write1ByteTxRx(sdk.port, sid, RDT, 0) == (COMM_SUCCESS, 0)
+
+
+def _ping_results(sdk, n, sid=1):
+    return [sdk.ph.ping(sdk.port, sid)[1] for _ in range(n)]
+
+
+def test_drop_rate_is_settable_at_run_time():
+    with SimBus([ServoSpec(1)]) as bus, SdkClient(bus.port_path) as sdk:
+        _fast(sdk, 1)
+        bus.faults.drop_rate = 1.0
+        assert _ping_results(sdk, 3) == [COMM_RX_TIMEOUT] * 3
+        bus.faults.drop_rate = 0.0
+        assert _ping_results(sdk, 3) == [COMM_SUCCESS] * 3
+
+
+def test_partial_drop_rate_loses_about_that_fraction():
+    with SimBus([ServoSpec(1)], faults=FaultConfig(drop_rate=0.5, seed=3)) as bus, \
+            SdkClient(bus.port_path) as sdk:
+        sdk.ph.write1ByteTxOnly(sdk.port, 1, RDT, 0)
+        results = _ping_results(sdk, 40)
+        lost = results.count(COMM_RX_TIMEOUT)
+        assert set(results) <= {COMM_SUCCESS, COMM_RX_TIMEOUT}
+        assert 8 <= lost <= 32                     # binomial(40, 0.5): far outside 5 sigma
+
+
+def test_corrupted_replies_never_pass_the_sdk_crc_check():
+    with SimBus([ServoSpec(1)], faults=FaultConfig(corrupt_rate=1.0, seed=1)) as bus, \
+            SdkClient(bus.port_path) as sdk:
+        results = _ping_results(sdk, 5)
+        assert COMM_SUCCESS not in results
+        assert set(results) <= {COMM_RX_CORRUPT, COMM_RX_TIMEOUT}
+        bus.faults.corrupt_rate = 0.0
+        assert _ping_results(sdk, 1) == [COMM_SUCCESS]
+
+
+def test_garbage_before_replies_is_skipped_by_the_sdk():
+    with SimBus([ServoSpec(1)], faults=FaultConfig(garbage_rate=1.0, seed=5)) as bus, \
+            SdkClient(bus.port_path) as sdk:
+        results = _ping_results(sdk, 20)
+        assert results.count(COMM_SUCCESS) >= 18   # random noise can, rarely, fake a header
+        bus.faults.garbage_rate = 0.0
+        sdk.port.ser.reset_input_buffer()
+        sdk.port.ser.write(bytes.fromhex("FF FF FD 00 01 03 00 01 19 4E"))
+        time.sleep(0.05)
+        assert sdk.port.ser.read(100)[:4] == b"\xff\xff\xfd\x00"   # clean again: header first
+
+
+def test_same_seed_same_faults():
+    a, b = FaultConfig(drop_rate=0.3, corrupt_rate=0.1, seed=42), FaultConfig(drop_rate=0.3, corrupt_rate=0.1, seed=42)
+    reply = bytes(range(20))
+    assert [a.mangle(reply) for _ in range(50)] == [b.mangle(reply) for _ in range(50)]
+
+
+def test_latency_and_wire_timing_delay_replies():
+    with SimBus([ServoSpec(1)], faults=FaultConfig(latency_ms=20)) as bus, SdkClient(bus.port_path) as sdk:
+        _fast(sdk, 1)
+        t0 = time.perf_counter()
+        assert sdk.ph.ping(sdk.port, 1)[1] == COMM_SUCCESS
+        assert time.perf_counter() - t0 >= 0.020
+    with SimBus([ServoSpec(1)], wire_timing=True, baud_rate=57600) as bus, \
+            SdkClient(bus.port_path, 57600) as sdk:
+        _fast(sdk, 1)
+        t0 = time.perf_counter()
+        assert sdk.ph.ping(sdk.port, 1)[1] == COMM_SUCCESS
+        assert time.perf_counter() - t0 >= (10 + 14) * 10 / 57600    # request + status bytes
+
+
+def test_scheduled_unplug_and_overload():
+    faults = FaultConfig(scheduled=[ScheduledFault("unplug", 1, 0.3), parse_fault_spec("overload:2@0.3")])
+    with SimBus([ServoSpec(1), ServoSpec(2)], faults=faults) as bus, SdkClient(bus.port_path) as sdk:
+        _fast(sdk, 1, 2)
+        assert sdk.ph.write1ByteTxRx(sdk.port, 2, TORQUE, 1) == (COMM_SUCCESS, 0)
+        assert _ping_results(sdk, 1, 1) == [COMM_SUCCESS]
+        time.sleep(max(0.0, bus.start_time + 0.35 - time.monotonic()))
+        assert _ping_results(sdk, 1, 1) == [COMM_RX_TIMEOUT]
+        value, comm, err = sdk.ph.read1ByteTxRx(sdk.port, 2, HW_ERROR)
+        assert (value, comm, err) == (0x20, COMM_SUCCESS, 0x80)
+        assert sdk.ph.read1ByteTxRx(sdk.port, 2, TORQUE)[0] == 0
+        bus.servo(1).replug()
+        assert _ping_results(sdk, 1, 1) == [COMM_SUCCESS]
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("unplug:1@2.5", ScheduledFault("unplug", 1, 2.5)),
+    ("overload:2@1", ScheduledFault("overload", 2, 1.0)),
+    (" overheat : 12 @ 0.25 ", ScheduledFault("overheat", 12, 0.25)),
+    ("voltage:1@3e-1", ScheduledFault("voltage", 1, 0.3)),
+])
+def test_parse_fault_spec(text, expected):
+    assert parse_fault_spec(text) == expected
+
+
+@pytest.mark.parametrize("text", ["unplug:1", "melt:1@2", "unplug:x@1", "unplug:300@1", "unplug:1@-1", ""])
+def test_parse_fault_spec_rejects_with_the_grammar(text):
+    with pytest.raises(UsageError, match="KIND|kind|ID|time"):
+        parse_fault_spec(text)
+
+
+def test_fault_config_rejects_bad_rates():
+    with pytest.raises(UsageError, match="drop-rate"):
+        FaultConfig(drop_rate=1.5)
+    with pytest.raises(UsageError, match="latency"):
+        FaultConfig(latency_ms=-1)

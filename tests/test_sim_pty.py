@@ -1,0 +1,161 @@
+"""The pty itself: permissions, raw (no echo, no extra bytes), locks, e-Manual bytes, any byte stream."""
+import fcntl
+import os
+import select
+import stat
+import struct
+import termios
+import time
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from pantilt.sim.bus import SimBus
+from pantilt.sim.servo import ServoSpec
+from pantilt.sim.testing import SdkClient, no_leaks
+
+TIOCGEXCL = 0x80045440
+
+# e-Manual Protocol 2.0 examples, by hand (the PING example's servo is model 1030, firmware 38)
+PING_1 = bytes.fromhex("FF FF FD 00 01 03 00 01 19 4E")
+PING_1_STATUS = bytes.fromhex("FF FF FD 00 01 07 00 55 00 06 04 26 65 5D")
+READ_POSITION_1 = bytes.fromhex("FF FF FD 00 01 07 00 02 84 00 04 00 1D 15")
+READ_POSITION_STATUS_166 = bytes.fromhex("FF FF FD 00 01 08 00 55 00 A6 00 00 00 8C C0")
+WRITE_GOAL_512 = bytes.fromhex("FF FF FD 00 01 09 00 03 74 00 00 02 00 00 CA 89")
+WRITE_STATUS = bytes.fromhex("FF FF FD 00 01 04 00 55 00 A1 0C")
+
+
+@pytest.fixture(autouse=True)
+def _no_leaks():
+    with no_leaks():
+        yield
+
+
+@pytest.fixture
+def emanual_bus():
+    spec = ServoSpec(1, "XM430-W210", position_ticks=166, firmware=38)
+    with SimBus([spec]) as bus:
+        bus.servo(1).write_register("Return Delay Time", 0)
+        yield bus
+
+
+class RawPort:
+    """The pty opened like a client would (pyserial-free), raw, for byte-exact exchanges."""
+
+    def __init__(self, path):
+        self.fd = os.open(path, os.O_RDWR | os.O_NOCTTY)
+        attrs = termios.tcgetattr(self.fd)
+        termios.tcsetattr(self.fd, termios.TCSANOW, attrs)
+
+    def exchange(self, data, wait_s=0.15, expect=None):
+        """Send `data`; collect what comes back until `expect` bytes arrived or `wait_s` of silence."""
+        termios.tcflush(self.fd, termios.TCIFLUSH)
+        os.write(self.fd, data)
+        out = b""
+        deadline = time.monotonic() + 2.0
+        while time.monotonic() < deadline:
+            if expect is not None and len(out) >= expect:
+                wait_s = 0.05                      # then make sure nothing else follows
+            ready, _, _ = select.select([self.fd], [], [], wait_s)
+            if not ready:
+                break
+            out += os.read(self.fd, 4096)
+        return out
+
+    def close(self):
+        os.close(self.fd)
+
+
+@pytest.fixture
+def raw(emanual_bus):
+    port = RawPort(emanual_bus.port_path)
+    yield port
+    port.close()
+
+
+def test_pty_is_private_to_the_user(emanual_bus):
+    st_ = os.stat(emanual_bus.port_path)
+    assert stat.S_IMODE(st_.st_mode) == 0o600
+    assert st_.st_uid == os.getuid()
+    assert stat.S_ISCHR(st_.st_mode)
+
+
+def test_emanual_ping_read_write_byte_for_byte(raw, emanual_bus):
+    assert raw.exchange(PING_1, expect=len(PING_1_STATUS)) == PING_1_STATUS          # no echo, no extras
+    assert raw.exchange(READ_POSITION_1, expect=15) == READ_POSITION_STATUS_166
+    assert raw.exchange(WRITE_GOAL_512, expect=11) == WRITE_STATUS
+    assert emanual_bus.servo(1).read_register("Goal Position") == 512
+
+
+def test_crc_error_and_instruction_error_statuses(raw):
+    bad_crc = PING_1[:-1] + bytes((PING_1[-1] ^ 0xFF,))
+    reply = raw.exchange(bad_crc, expect=11)
+    assert reply[:9] == bytes.fromhex("FF FF FD 00 01 04 00 55 03")                  # CRC Error
+    assert raw.exchange(READ_POSITION_1, expect=15) == READ_POSITION_STATUS_166      # and back in step
+
+
+def test_malformed_sync_write_is_ignored_whole(raw, emanual_bus):
+    from pantilt.sim.protocol import SYNC_WRITE, encode_instruction
+
+    led = 65
+    # 1 byte per servo announced, but 2 data bytes for ID 1: lengths do not add up
+    bad = encode_instruction(0xFE, SYNC_WRITE, bytes((led, 0, 1, 0, 1, 1, 1)))
+    assert raw.exchange(bad, wait_s=0.05) == b""
+    assert emanual_bus.servo(1).read_register("LED") == 0
+    good = encode_instruction(0xFE, SYNC_WRITE, bytes((led, 0, 1, 0, 1, 1)))
+    assert raw.exchange(good, wait_s=0.05) == b""
+    assert emanual_bus.servo(1).read_register("LED") == 1
+
+
+def test_no_flock_and_exclusive_mode_cleared_when_idle():
+    with SimBus([ServoSpec(1)], idle_unlock_s=0.2) as bus:
+        fd = os.open(bus.port_path, os.O_RDWR | os.O_NOCTTY)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)      # the emulator holds no flock
+            fcntl.flock(fd, fcntl.LOCK_UN)
+            fcntl.ioctl(fd, termios.TIOCEXCL)                   # a client sets TIOCEXCL and dies
+            assert struct.unpack("i", fcntl.ioctl(fd, TIOCGEXCL, b"\0" * 4))[0] == 1
+        finally:
+            os.close(fd)
+        deadline = time.monotonic() + 3.0
+        while True:
+            fd = os.open(bus.port_path, os.O_RDWR | os.O_NOCTTY)
+            try:
+                flag = struct.unpack("i", fcntl.ioctl(fd, TIOCGEXCL, b"\0" * 4))[0]
+            finally:
+                os.close(fd)
+            if flag == 0:
+                break
+            assert time.monotonic() < deadline, "TIOCEXCL never cleared"
+            time.sleep(0.05)
+
+
+def test_long_bogus_length_resyncs_within_the_sdk_timeout(emanual_bus):
+    with SdkClient(emanual_bus.port_path) as sdk:
+        sdk.port.ser.write(bytes.fromhex("FF FF FD 00 01 F0 03 02"))         # claims 1008 bytes
+        model, comm, err = sdk.ph.ping(sdk.port, 1)                           # sent right after
+        assert (model, comm, err) == (1030, 0, 0)
+
+
+def test_any_byte_stream_is_survived_and_the_next_packet_answered():
+    spec = ServoSpec(1, "XM430-W210", firmware=38)
+    with SimBus([spec, ServoSpec(2)]) as bus:
+        for sid in (1, 2):
+            bus.servo(sid).write_register("Return Delay Time", 0)
+        port = RawPort(bus.port_path)
+        try:
+            @settings(max_examples=60, deadline=None, suppress_health_check=list(HealthCheck))
+            @given(st.one_of(st.binary(max_size=64),
+                             st.builds(lambda a, b: a + b"\xff\xff\xfd\x00" + b, st.binary(max_size=8),
+                                       st.binary(max_size=12)),
+                             st.builds(lambda n: PING_1[:n], st.integers(0, len(PING_1) - 1))))
+            def check(noise):
+                reply = port.exchange(noise + PING_1, expect=len(PING_1_STATUS), wait_s=0.1)
+                assert PING_1_STATUS in reply, (noise.hex(), reply.hex())
+                assert bus.running and not bus.errors
+
+            check()
+        finally:
+            port.close()
+        assert bus.running and not bus.errors
