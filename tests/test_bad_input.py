@@ -1,0 +1,266 @@
+"""Bad input from every entry point: CLI flags, configuration files, sequence files.
+
+One table; each case is the argv a user types (plus files written to a temporary directory), the exit
+code, and the patterns the one line on stderr must contain: the flag, the `file:line` or
+`file:line:column` of the mistake, the value given and the limit or the accepted form. The expected
+locations are computed from the file text here (`at()`), not taken from the reader. No case may print
+a traceback. The table runs in this process through `cli.main(argv)`; a few cases also run as real
+processes to prove that the exit code reaches the shell.
+"""
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+import textwrap
+from dataclasses import dataclass, field
+from importlib.resources import files as package_files
+
+import pytest
+
+from pantilt.controller import cli
+
+DRY_MOVE = ["move-to", "--pan", "10", "--tilt", "5", "--dry-run"]
+GOOD_SEQ = "steps:\n  - move: {pan: 10, tilt: 5}\n"
+DEFAULT_CONFIG = str(package_files("pantilt.config") / "pantilt.yaml")
+
+
+def at(text: str, fragment: str, occurrence: int = 1, offset: int = 0) -> str:
+    """`line:column` (1-based) where the n-th `fragment` starts in `text`, plus `offset` columns."""
+    index = -1
+    for _ in range(occurrence):
+        index = text.index(fragment, index + 1)
+    line = text.count("\n", 0, index) + 1
+    column = index - (text.rfind("\n", 0, index) + 1) + 1 + offset
+    return f"{line}:{column}"
+
+
+def line(text: str, fragment: str, occurrence: int = 1) -> str:
+    return at(text, fragment, occurrence).split(":")[0]
+
+
+def loc(path: str, position: str) -> str:
+    """Regex for `path:position:` at a word boundary (so `head.yaml:3:` never matches `:13:`)."""
+    return rf"(?<![\w/.-]){re.escape(path)}:{re.escape(position)}:"
+
+
+@dataclass(frozen=True)
+class Case:
+    id: str
+    argv: list[str]
+    code: int
+    expect: list[str]                          # regexes, all must match stderr
+    files: dict[str, str] = field(default_factory=dict)
+
+
+def cfg(case_id: str, text: str, *expect: str, argv=None) -> Case:
+    """A head configuration file `head.yaml` given to a dry-run move."""
+    text = textwrap.dedent(text)
+    return Case(case_id, (argv or DRY_MOVE) + ["--config", "head.yaml"], 2, list(expect), {"head.yaml": text})
+
+
+def seq(case_id: str, text: str, *expect: str, extra=()) -> Case:
+    """A sequence file `seq.yaml` given to `pantilt run --dry-run`."""
+    text = textwrap.dedent(text)
+    return Case(case_id, ["run", "seq.yaml", "--dry-run", *extra], 2, list(expect), {"seq.yaml": text})
+
+
+# ------------------------------------------------------------------------------------ CLI flags
+CLI_CASES = [
+    Case("no-command", [], 2, [r"COMMAND", r"--help"]),
+    Case("unknown-command", ["bogus"], 2, [r"'bogus'", r"move-to"]),
+    Case("move-nan-pan", ["move-to", "--pan", "nan", "--tilt", "0", "--dry-run"], 2,
+         [r"--pan", r"finite", r"'nan'"]),
+    Case("move-inf-speed", DRY_MOVE + ["--speed", "inf"], 2, [r"--speed", r"'inf'"]),
+    Case("move-negative-speed", DRY_MOVE + ["--speed", "-5"], 2, [r"--speed", r"> 0", r"'-5'"]),
+    Case("move-zero-speed", DRY_MOVE + ["--speed", "0"], 2, [r"--speed", r"> 0", r"'0'"]),
+    Case("move-negative-accel", DRY_MOVE + ["--accel", "-1"], 2, [r"--accel", r"> 0", r"inf", r"'-1'"]),
+    Case("move-zero-rate", DRY_MOVE + ["--rate", "0"], 2, [r"--rate", r"> 0", r"'0'"]),
+    Case("move-text-rate", DRY_MOVE + ["--rate", "fast"], 2, [r"--rate", r"number", r"'fast'"]),
+    Case("move-zero-quat", ["move-to", "--quat", "0", "0", "0", "0", "--dry-run"], 2,
+         [r"(?i)quat", r"zero"]),
+    Case("move-nan-quat", ["move-to", "--quat", "nan", "0", "0", "1", "--dry-run"], 2, [r"--quat", r"'nan'"]),
+    Case("move-short-quat", ["move-to", "--quat", "1", "0", "0", "--dry-run"], 2, [r"--quat", r"4"]),
+    Case("move-look-at-origin", ["move-to", "--look-at", "0", "0", "0", "--dry-run"], 2,
+         [r"(?i)look-at", r"origin|head itself"]),
+    Case("move-missing-target", ["move-to", "--dry-run"], 2, [r"target", r"--pan", r"--quat", r"--look-at"]),
+    Case("move-pan-without-tilt", ["move-to", "--pan", "10", "--dry-run"], 2, [r"--tilt"]),
+    Case("move-two-targets", ["move-to", "--pan", "10", "--tilt", "0", "--quat", "1", "0", "0", "0",
+                              "--dry-run"], 2, [r"one target", r"--pan", r"--quat"]),
+    Case("move-pan-above-limit", ["move-to", "--pan", "200", "--tilt", "0", "--dry-run"], 2,
+         [r"pan 200(\.0)? deg", r"above", r"180(\.0)? deg", re.escape(DEFAULT_CONFIG)]),
+    Case("move-tilt-above-limit", ["move-to", "--pan", "0", "--tilt", "95", "--dry-run"], 2,
+         [r"tilt 95(\.0)? deg", r"above", r"90(\.0)? deg"]),
+    Case("move-tilt-below-limit", ["move-to", "--pan", "0", "--tilt", "-91", "--dry-run"], 2,
+         [r"tilt -91(\.0)? deg", r"below", r"-90(\.0)? deg"]),
+    Case("move-unknown-flag", DRY_MOVE + ["--frobnicate"], 2, [r"--frobnicate"]),
+    Case("move-port-and-sim", DRY_MOVE + ["--port", "/dev/ttyUSB0", "--sim"], 2, [r"--sim", r"--port"]),
+    Case("sim-bogus-fault", ["sim", "--fault", "bogus"], 2, [r"--fault", r"'bogus'", r"KIND:ID@SECONDS"]),
+    Case("sim-fault-unknown-kind", ["sim", "--fault", "explode:1@2"], 2, [r"--fault", r"explode", r"unplug"]),
+    Case("sim-fault-unknown-servo", ["sim", "--fault", "unplug:9@1"], 2, [r"--fault", r"\b9\b", r"\b1\b.*\b2\b"]),
+    Case("sim-drop-rate-2", ["sim", "--drop-rate", "2"], 2, [r"--drop-rate", r"0\.\.1", r"'2'"]),
+    Case("sim-corrupt-rate-negative", ["sim", "--corrupt-rate", "-0.1"], 2, [r"--corrupt-rate", r"0\.\.1"]),
+    Case("sim-latency-negative", ["sim", "--latency-ms", "-5"], 2, [r"--latency-ms", r">= 0", r"'-5'"]),
+    Case("reboot-text-id", ["reboot", "abc"], 2, [r"\bID\b", r"0\.\.252", r"'abc'"]),
+    Case("reboot-id-too-big", ["reboot", "300"], 2, [r"\bID\b", r"0\.\.252", r"'300'"]),
+    Case("torque-sideways", ["torque", "sideways"], 2, [r"'sideways'", r"\bon\b", r"\boff\b"]),
+    Case("run-from-pan-without-dry-run", ["run", "seq.yaml", "--from-pan", "10", "--port", "/dev/null"], 2,
+         [r"--from-pan", r"--dry-run"], {"seq.yaml": GOOD_SEQ}),
+    Case("status-port-missing", ["status", "--port", "/dev/pantilt-no-such-port"], 1,
+         [r"/dev/pantilt-no-such-port", r"(?i)cannot open|not found|no such"]),
+]
+
+# ------------------------------------------------------------------------------- config files
+_UNKNOWN = "joints:\n  pan:\n    max_speed: 100\n"
+_TYPE = "motion:\n  speed_dps: fast\n"
+_MINMAX = "joints:\n  pan:\n    min_deg: 10\n    max_deg: -10\n"
+_DUP_ID = "joints:\n  pan:\n    servo_id: 3\n  tilt:\n    servo_id: 3\n"
+_FAST = "motion:\n  speed_dps: 200\n"
+_SLOW_TILT = "joints:\n  tilt:\n    max_velocity_dps: 30\n"
+_YAML = "bus:\n  port: [sim\n"
+_BAUD = "bus:\n  baud_rate: 12345\n"
+_WATCHDOG = "bus:\n  watchdog_ms: 30\n"
+_MODEL = "joints:\n  pan:\n    model: XM999\n"
+_DUP_KEY = "motion:\n  speed_dps: 10\n  speed_dps: 20\n"
+_DIRECTION = "joints:\n  tilt:\n    direction: 2\n"
+_RANGE = "joints:\n  tilt:\n    min_deg: -400\n"
+_ACCEL0 = "motion:\n  accel_dps2: 0\n"
+_LIST = "- just\n- a list\n"
+_ON_EXIT = "joints:\n  pan:\n    on_exit: limp\n"
+_PORT = "bus:\n  port: SIM\n"
+
+CONFIG_CASES = [
+    cfg("config-unknown-key", _UNKNOWN, loc("head.yaml", line(_UNKNOWN, "max_speed")), r"max_speed",
+        r"max_velocity_dps"),
+    cfg("config-wrong-type", _TYPE, loc("head.yaml", line(_TYPE, "fast")), r"speed_dps", r"number", r"fast"),
+    cfg("config-min-above-max", _MINMAX, loc("head.yaml", line(_MINMAX, "min_deg")), r"min_deg", r"max_deg",
+        r"\b10\b", r"-10\b"),
+    cfg("config-duplicate-id", _DUP_ID, loc("head.yaml", line(_DUP_ID, "servo_id", 2)), r"servo_id",
+        r"\b3\b", r"pan"),
+    cfg("config-speed-above-joint-limit", _FAST, loc("head.yaml", line(_FAST, "200")), r"speed_dps",
+        r"\b200\b", r"\b180\b"),
+    cfg("config-default-speed-above-slow-joint", _SLOW_TILT, loc("head.yaml", line(_SLOW_TILT, "30")),
+        r"tilt", r"\b45\b", r"\b30\b"),
+    cfg("config-invalid-yaml", _YAML, r"head\.yaml:\d+:", r"YAML"),
+    cfg("config-bad-baud", _BAUD, loc("head.yaml", line(_BAUD, "12345")), r"baud_rate", r"12345", r"1000000"),
+    cfg("config-watchdog-unit", _WATCHDOG, loc("head.yaml", line(_WATCHDOG, "30")), r"watchdog_ms",
+        r"\b30\b", r"\b20\b"),
+    cfg("config-unknown-model", _MODEL, loc("head.yaml", line(_MODEL, "XM999")), r"XM999", r"XM430-W350"),
+    cfg("config-duplicate-key", _DUP_KEY, loc("head.yaml", line(_DUP_KEY, "speed_dps", 2)), r"speed_dps",
+        r"(?i)duplicate", r"line 2\b"),
+    cfg("config-bad-direction", _DIRECTION, loc("head.yaml", line(_DIRECTION, "direction")), r"direction",
+        r"\b2\b", r"-1"),
+    cfg("config-limit-outside-servo-range", _RANGE, loc("head.yaml", line(_RANGE, "-400")), r"min_deg",
+        r"-400", r"XM430-W350"),
+    cfg("config-zero-accel", _ACCEL0, loc("head.yaml", line(_ACCEL0, "accel_dps2")), r"accel_dps2", r"> 0"),
+    cfg("config-root-is-a-list", _LIST, r"head\.yaml:1:", r"(?i)mapping"),
+    cfg("config-bad-on-exit", _ON_EXIT, loc("head.yaml", line(_ON_EXIT, "limp")), r"limp", r"hold",
+        r"torque_off"),
+    cfg("config-port-typo", _PORT, loc("head.yaml", line(_PORT, "SIM")), r"'SIM'", r"\bsim\b"),
+    Case("config-missing-file", DRY_MOVE + ["--config", "nowhere.yaml"], 2,
+         [r"nowhere\.yaml", r"(?i)not found|no such file"]),
+    cfg("config-through-run", _MINMAX, loc("head.yaml", line(_MINMAX, "min_deg")), r"min_deg",
+        argv=["run", "seq.yaml", "--dry-run"]),
+    cfg("config-through-sim", _DUP_ID, loc("head.yaml", line(_DUP_ID, "servo_id", 2)), r"servo_id",
+        argv=["sim"]),
+]
+CONFIG_CASES[-2].files["seq.yaml"] = GOOD_SEQ
+
+# ----------------------------------------------------------------------------- sequence files
+_S_KEY = "steps:\n  - move: {pan: 0, tilt: 0}\n    speeed: 10\n"
+_S_POSE = "poses:\n  home: {pan: 0, tilt: 0}\nsteps:\n  - move: hom\n"
+_S_WAIT = "poses:\n  home: {pan: 0, tilt: 0}\nsteps:\n  - move: home\n  - wait: -1\n"
+_S_QUAT = "steps:\n  - move: {quat: [0, 0, 0, 0]}\n"
+_S_NORM = "steps:\n  - move: {quat: [1, 1, 0, 0]}\n"
+_S_REPEAT = "steps:\n  - repeat: 0\n    steps:\n      - wait: 1\n"
+_S_REL = "steps:\n  - move: {pan: 170, tilt: 0}\n  - move: {by: {pan: 20}}\n"
+_S_REL_TILT = "steps:\n  - move: {pan: 0, tilt: 80}\n  - repeat: 3\n    steps:\n      - move: {by: {tilt: 5}}\n"
+_S_PAN = "steps:\n  - move: {pan: 200, tilt: 0}\n"
+_S_POSE_TILT = "poses:\n  sky: {pan: 0, tilt: 120}\nsteps:\n  - move: sky\n"
+_S_YAML = "steps:\n  - move: {pan: 10, tilt: 5\n"
+_S_TWO = "steps:\n  - move: {pan: 10, tilt: 5, quat: [1, 0, 0, 0]}\n"
+_S_SPEED = "steps:\n  - move: {pan: 10, tilt: 5}\n    speed: -5\n"
+_S_RATE = "rate: 0\nsteps:\n  - move: {pan: 10, tilt: 5}\n"
+_S_LOOK = "steps:\n  - move: {look_at: [0, 0, 0]}\n"
+_S_NOSTEPS = "poses:\n  home: {pan: 0, tilt: 0}\n"
+_S_DURATION = "steps:\n  - move: {pan: 10, tilt: 5}\n  - move: {pan: 100, tilt: 5}\n    duration: 0.1\n"
+_S_TILT_ONLY = "steps:\n  - move: {tilt: 5}\n"
+
+SEQUENCE_CASES = [
+    seq("seq-unknown-key", _S_KEY, loc("seq.yaml", at(_S_KEY, "speeed")), r"speeed", r"`?speed`?"),
+    seq("seq-unknown-pose", _S_POSE, loc("seq.yaml", at(_S_POSE, "hom\n")), r"hom\b", r"home"),
+    seq("seq-negative-wait", _S_WAIT, loc("seq.yaml", at(_S_WAIT, "-1")), r"wait", r"-1", r">= 0"),
+    seq("seq-zero-quat", _S_QUAT, loc("seq.yaml", at(_S_QUAT, "[0")), r"quat", r"zero"),
+    seq("seq-quat-not-unit", _S_NORM, loc("seq.yaml", at(_S_NORM, "[1")), r"quat", r"norm", r"1\.414"),
+    seq("seq-repeat-zero", _S_REPEAT, loc("seq.yaml", at(_S_REPEAT, "0\n")), r"repeat", r">= 1", r"\b0\b"),
+    seq("seq-relative-leaves-limits", _S_REL, loc("seq.yaml", line(_S_REL, "by")) + r"\d+:",
+        r"\+?20 deg", r"\b190\b", r"180 deg"),
+    seq("seq-relative-in-repeat-leaves-limits", _S_REL_TILT,
+        loc("seq.yaml", line(_S_REL_TILT, "by")) + r"\d+:", r"\b95\b", r"90 deg"),
+    seq("seq-target-outside-limits", _S_PAN, loc("seq.yaml", at(_S_PAN, "200")), r"pan 200 deg", r"180 deg"),
+    seq("seq-pose-outside-limits", _S_POSE_TILT, loc("seq.yaml", at(_S_POSE_TILT, "120")), r"sky",
+        r"tilt 120 deg", r"90 deg"),
+    seq("seq-bad-yaml", _S_YAML, r"seq\.yaml:\d+:\d+:", r"YAML"),
+    seq("seq-two-target-forms", _S_TWO, loc("seq.yaml", at(_S_TWO, "{pan")), r"pan", r"quat", r"one"),
+    seq("seq-negative-speed", _S_SPEED, loc("seq.yaml", at(_S_SPEED, "-5")), r"speed", r"> 0", r"-5"),
+    seq("seq-zero-rate", _S_RATE, loc("seq.yaml", at(_S_RATE, "0\n")), r"rate", r"> 0"),
+    seq("seq-look-at-origin", _S_LOOK, loc("seq.yaml", at(_S_LOOK, "[0")), r"look_at"),
+    seq("seq-no-steps", _S_NOSTEPS, r"seq\.yaml:1:1:", r"steps"),
+    seq("seq-duration-too-short", _S_DURATION, loc("seq.yaml", line(_S_DURATION, "pan: 100")) + r"\d+:",
+        r"0\.1(00)? s", r"at least"),
+    seq("seq-tilt-missing", _S_TILT_ONLY, loc("seq.yaml", at(_S_TILT_ONLY, "{tilt")), r"pan", r"by"),
+    Case("seq-missing-file", ["run", "nowhere.yaml", "--dry-run"], 2,
+         [r"nowhere\.yaml", r"(?i)not found|no such file"]),
+]
+
+CASES = CLI_CASES + CONFIG_CASES + SEQUENCE_CASES
+
+
+def run_in_process(argv, capsys):
+    """`cli.main(argv)` -> (exit code, stdout, stderr); argparse's SystemExit counts as an exit code."""
+    try:
+        code = cli.main(list(argv))
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else 1
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_the_table_is_large_and_covers_every_entry_point():
+    assert len(CASES) >= 30
+    assert len({case.id for case in CASES}) == len(CASES)
+    commands = {case.argv[0] for case in CASES if case.argv}
+    assert {"move-to", "run", "sim", "reboot", "torque", "status"} <= commands
+    assert len(CONFIG_CASES) >= 7 and len(SEQUENCE_CASES) >= 8
+
+
+@pytest.mark.parametrize("case", CASES, ids=[case.id for case in CASES])
+def test_bad_input(case, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    for name, text in case.files.items():
+        (tmp_path / name).write_text(text, encoding="utf-8")
+    code, out, err = run_in_process(case.argv, capsys)
+    assert "Traceback" not in err + out
+    assert code == case.code, err
+    lines = [text for text in err.splitlines() if text.strip()]
+    assert len(lines) == 1, f"expected one line on stderr, got: {err!r}"
+    for pattern in case.expect:
+        assert re.search(pattern, err), f"{pattern!r} not in {err!r}"
+
+
+# A few as real processes: the exit code reaches the shell, and still no traceback.
+SUBPROCESS_IDS = ["move-nan-pan", "config-min-above-max", "seq-relative-leaves-limits", "sim-bogus-fault",
+                  "status-port-missing", "unknown-command"]
+
+
+@pytest.mark.parametrize("case_id", SUBPROCESS_IDS)
+def test_bad_input_exit_code_reaches_the_shell(case_id, tmp_path):
+    case = next(c for c in CASES if c.id == case_id)
+    for name, text in case.files.items():
+        (tmp_path / name).write_text(text, encoding="utf-8")
+    result = subprocess.run([sys.executable, "-m", "pantilt.controller.cli", *case.argv], cwd=tmp_path,
+                            capture_output=True, text=True, timeout=60)
+    assert "Traceback" not in result.stderr + result.stdout
+    assert result.returncode == case.code, result.stderr
+    for pattern in case.expect:
+        assert re.search(pattern, result.stderr), f"{pattern!r} not in {result.stderr!r}"
