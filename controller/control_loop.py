@@ -106,16 +106,21 @@ class ControlLoop:
     def run(self, plan: Plan) -> RunResult:
         """Run `plan` to its end, settle on its last sample; raise on faults and signals."""
         with _SignalLatch() as latch:
-            self._stream(plan, latch, stopping=False)
-            if latch.signal_number is None:
-                self._settle(plan, latch)
-            if latch.signal_number is not None:
-                self.result.stop_reason = f"stopped by {signal.Signals(latch.signal_number).name}"
-                self._summary()
-                raise MotionInterrupted(
-                    f"{signal.Signals(latch.signal_number).name}: decelerated to a stop at pan "
-                    f"{self._last_cmd[0]:.1f} deg, tilt {self._last_cmd[1]:.1f} deg",
-                    latch.signal_number)
+            try:
+                self._stream(plan, latch, stopping=False)
+                if latch.signal_number is None:
+                    self._settle(plan, latch)
+                if latch.signal_number is not None:
+                    name = signal.Signals(latch.signal_number).name
+                    self.result.stop_reason = f"stopped by {name}"
+                    raise MotionInterrupted(
+                        f"{name}: decelerated to a stop at pan {self._last_cmd[0]:.1f} deg, "
+                        f"tilt {self._last_cmd[1]:.1f} deg", latch.signal_number)
+            except BaseException as err:
+                if self.result.stop_reason in ("done", "stopping"):
+                    self.result.stop_reason = f"fault: {err}"
+                self._summary()  # the trace says why it ends, whatever ended it
+                raise
         self._summary()
         return self.result
 
@@ -210,7 +215,6 @@ class ControlLoop:
                 where = "no reading" if reading is None else \
                     f"pan {reading.pan_deg:.2f} deg, tilt {reading.tilt_deg:.2f} deg"
                 self.result.stop_reason = "fault: did not settle"
-                self._summary()
                 raise MotionError(
                     f"the head did not reach pan {target[0]:.2f} deg, tilt {target[1]:.2f} deg within "
                     f"{motion.settle_timeout_s:g} s (last read: {where}; tolerance "
