@@ -1,0 +1,137 @@
+"""Opening ports: exclusive access, clear errors, per-port packet timeouts, the FTDI latency check."""
+import logging
+import os
+import time
+
+import pytest
+
+from pantilt.controller.errors import PortError
+from pantilt.drivers.scan import FoundServo, scan
+from pantilt.drivers.transport import PTY_LATENCY_MS, open_port, usb_latency_timer_ms
+from pantilt.sim.bus import SimBus
+from pantilt.sim.servo import ServoSpec
+
+
+@pytest.fixture
+def sim():
+    with SimBus() as bus:
+        yield bus
+
+
+def test_second_open_of_the_same_port_is_busy_at_once(sim):
+    first = open_port(sim.port_path, 1_000_000)
+    try:
+        t0 = time.monotonic()
+        with pytest.raises(PortError, match=f"port busy: {sim.port_path} is in use"):
+            open_port(sim.port_path, 1_000_000)
+        assert time.monotonic() - t0 < 0.5
+    finally:
+        first.close()
+    open_port(sim.port_path, 1_000_000).close()   # free again once the first is closed
+
+
+def test_missing_device(tmp_path):
+    with pytest.raises(PortError, match="cannot open port .*: no such device"):
+        open_port(str(tmp_path / "ttyUSB9"), 1_000_000)
+
+
+def test_unsupported_baud(sim):
+    with pytest.raises(PortError, match="baud rate 12345 is not supported"):
+        open_port(sim.port_path, 12345)
+
+
+def test_close_is_idempotent(sim):
+    transport = open_port(sim.port_path, 1_000_000)
+    transport.close()
+    transport.close()
+    assert not transport.port.is_open
+
+
+def test_pty_packet_timeout_is_short_and_patience_lengthens_it(sim):
+    transport = open_port(sim.port_path, 1_000_000)
+    try:
+        port = transport.port
+        assert port.latency_ms == PTY_LATENCY_MS
+        port.setPacketTimeout(25)
+        short_ms = port.packet_timeout
+        assert short_ms == pytest.approx(25 * 0.01 + 2 * PTY_LATENCY_MS + 2.0)
+        assert short_ms < 34   # the SDK's own default: 2 x 16 ms + 2 ms
+        with transport.patience(10.0):
+            port.setPacketTimeout(25)
+            assert port.packet_timeout == pytest.approx(25 * 0.01 + 20.0 + 2.0)
+        assert port.latency_ms == PTY_LATENCY_MS
+    finally:
+        transport.close()
+
+
+def test_timeout_clock_is_monotonic(sim, monkeypatch):
+    transport = open_port(sim.port_path, 1_000_000)
+    try:
+        transport.port.setPacketTimeout(10)
+        monkeypatch.setattr(time, "time", lambda: 0.0)   # a wall clock step must not matter
+        assert not transport.port.isPacketTimeout()
+    finally:
+        transport.close()
+
+
+def fake_usb_tty(tmp_path, latency_ms):
+    """A /dev-like link named ttyUSB0 pointing at a pty, and a sysfs tree giving its latency."""
+    sysfs = tmp_path / "sys"
+    (sysfs / "ttyUSB0").mkdir(parents=True)
+    (sysfs / "ttyUSB0" / "latency_timer").write_text(f"{latency_ms}\n")
+    return sysfs
+
+
+def test_latency_timer_read_through_symlinks(tmp_path):
+    sysfs = fake_usb_tty(tmp_path, 16)
+    target = tmp_path / "ttyUSB0"
+    target.write_text("")
+    link = tmp_path / "usb-FTDI_by-id"
+    os.symlink(target, link)
+    assert usb_latency_timer_ms(str(link), str(sysfs)) == 16
+    assert usb_latency_timer_ms("/dev/pts/77", str(sysfs)) is None
+
+
+def sysfs_for(tmp_path, port_path, latency_ms):
+    """A sysfs tree that says the pty behind `port_path` is a USB serial adapter with this timer."""
+    tty = os.path.basename(os.path.realpath(port_path))
+    (tmp_path / "sys" / tty).mkdir(parents=True)
+    (tmp_path / "sys" / tty / "latency_timer").write_text(f"{latency_ms}\n")
+    return str(tmp_path / "sys")
+
+
+def test_high_latency_timer_warns_with_the_fix(sim, tmp_path, caplog):
+    sysfs = sysfs_for(tmp_path, sim.port_path, 16)
+    with caplog.at_level(logging.WARNING, logger="pantilt"):
+        transport = open_port(sim.port_path, 1_000_000, sysfs_root=sysfs)
+    try:
+        assert "latency timer" in caplog.text and "16 ms" in caplog.text
+        assert "echo 1 | sudo tee" in caplog.text
+        assert transport.port.latency_ms == 16        # the timeout follows the adapter's timer
+    finally:
+        transport.close()
+
+
+def test_low_latency_timer_is_quiet(sim, tmp_path, caplog):
+    sysfs = sysfs_for(tmp_path, sim.port_path, 1)
+    with caplog.at_level(logging.WARNING, logger="pantilt"):
+        transport = open_port(sim.port_path, 1_000_000, sysfs_root=sysfs)
+    transport.close()
+    assert "latency" not in caplog.text
+    assert transport.port.latency_ms == 1
+
+
+def test_scan_lists_every_servo():
+    with SimBus([ServoSpec(3, "XL430-W250"), ServoSpec(7, "XM430-W350", firmware=45)]) as sim:
+        found = scan(sim.port_path, 1_000_000)
+    assert found == [FoundServo(3, 1060, "XL430-W250", found[0].firmware),
+                     FoundServo(7, 1020, "XM430-W350", 45)]
+
+
+def test_scan_of_an_empty_bus():
+    with SimBus([]) as sim:
+        assert scan(sim.port_path, 1_000_000) == []
+
+
+def test_scan_sim_uses_the_configured_head():
+    assert [s.servo_id for s in scan("sim", 1_000_000)] == [1, 2]
