@@ -1,0 +1,171 @@
+"""Control-loop benchmark: the raw SDK loop a user would write vs the pantilt loop, same emulator.
+
+Run: .venv/bin/python benchmarks/control_loop.py [--seconds S]
+
+The emulator runs as its own `pantilt sim` process, so the CPU figures are the controller's alone.
+Prints (a) cycles/s of a bare GroupSyncWrite + GroupSyncRead loop of 2 servos, (b) cycles/s of the
+pantilt loop (plan sample -> kinematics done in planning -> sync write -> sync read -> trace row),
+their ratio (target >= 0.9, >= 1000 cycles/s); then the pantilt loop paced at 100 Hz and 500 Hz:
+p50/p99 of the tick start error and CPU use (target at 100 Hz: p99 <= 0.5 ms, CPU <= 15 %); then,
+with the emulator's wire timing at 1 Mbps, the fastest pantilt loop against what the bytes allow.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+from dynamixel_sdk import COMM_SUCCESS, GroupSyncRead, GroupSyncWrite, PacketHandler, PortHandler
+
+from pantilt.controller.config import DEFAULT_HEAD
+from pantilt.controller.control_loop import ControlLoop, period_error_percentiles_ms
+from pantilt.controller.planner import hold_plan, plan_move
+from pantilt.controller.session import open_head_bus
+from pantilt.controller.targets import JointTarget
+from pantilt.controller.trace import TraceWriter, trace_columns
+
+ADDR_TORQUE, ADDR_GOAL, ADDR_PRESENT = 64, 116, 132
+BAUD = 1_000_000
+
+
+class SimProcess:
+    def __init__(self, *extra: str):
+        self.proc = subprocess.Popen([sys.executable, "-m", "pantilt.controller.cli", "sim", *extra],
+                                     stdout=subprocess.PIPE, text=True)
+        self.path = self.proc.stdout.readline().strip()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.proc.send_signal(signal.SIGTERM)
+        self.proc.wait(timeout=10)
+
+
+def raw_sdk_cycles_per_s(path: str, seconds: float) -> float:
+    port, packet = PortHandler(path), PacketHandler(2.0)
+    port.openPort()
+    port.setBaudRate(BAUD)
+    for servo_id in (1, 2):
+        packet.write1ByteTxRx(port, servo_id, ADDR_TORQUE, 1)
+    writer = GroupSyncWrite(port, packet, ADDR_GOAL, 4)
+    reader = GroupSyncRead(port, packet, ADDR_PRESENT, 4)
+    for servo_id in (1, 2):
+        reader.addParam(servo_id)
+    goal = (2048).to_bytes(4, "little")
+    cycles, end_s = 0, time.monotonic() + seconds
+    while time.monotonic() < end_s:
+        writer.clearParam()
+        writer.addParam(1, goal)
+        writer.addParam(2, goal)
+        writer.txPacket()
+        if reader.txRxPacket() == COMM_SUCCESS:
+            reader.getData(1, ADDR_PRESENT, 4)
+            reader.getData(2, ADDR_PRESENT, 4)
+        cycles += 1
+    for servo_id in (1, 2):
+        packet.write1ByteTxRx(port, servo_id, ADDR_TORQUE, 0)
+    port.closePort()
+    return cycles / seconds
+
+
+def pantilt_unpaced_cycles_per_s(path: str, seconds: float) -> float:
+    """The pantilt loop with its sleep removed: every tick as soon as the previous one ends."""
+    head = dataclasses.replace(DEFAULT_HEAD, bus=dataclasses.replace(DEFAULT_HEAD.bus, port=path))
+    plan = hold_plan(head, 0.0, 0.0, seconds * 20, 20_000.0)   # far more samples than will be sent
+    bus = open_head_bus(head)
+    with tempfile.TemporaryDirectory() as tmp, \
+            TraceWriter(os.path.join(tmp, "t.csv"), trace_columns(with_measured=True)) as trace:
+        loop = ControlLoop(head, bus, trace=trace, sleep=lambda s: None)
+        start_s = time.monotonic()
+        deadline_s = start_s + seconds
+
+        def stop_when_time_is_up(tick):
+            if time.monotonic() > deadline_s:
+                raise _Done
+
+        loop.progress = stop_when_time_is_up
+        try:
+            loop.run(plan)
+        except _Done:
+            pass
+        elapsed_s = time.monotonic() - start_s
+    bus.apply_exit_policy()
+    bus.close()
+    return loop.result.ticks_sent / elapsed_s
+
+
+class _Done(Exception):
+    pass
+
+
+def pantilt_paced(path: str, rate_hz: float, seconds: float) -> tuple[float, float, float]:
+    """(p50 ms, p99 ms, CPU % of one core) of a real move at `rate_hz`."""
+    head = dataclasses.replace(DEFAULT_HEAD, bus=dataclasses.replace(DEFAULT_HEAD.bus, port=path))
+    bus = open_head_bus(head)
+    start = bus.read_present()
+    speed = 150.0 / seconds
+    plan = plan_move(head, start.pan_deg, start.tilt_deg, JointTarget(75.0 if start.pan_deg < 0 else -75.0, 0.0),
+                     speed_dps=speed, accel_dps2=float("inf"), rate_hz=rate_hz)
+    with tempfile.TemporaryDirectory() as tmp, \
+            TraceWriter(os.path.join(tmp, "t.csv"), trace_columns(with_measured=True)) as trace:
+        loop = ControlLoop(head, bus, trace=trace)
+        cpu0, wall0 = time.process_time(), time.monotonic()
+        loop.run(plan)
+        cpu_pct = 100.0 * (time.process_time() - cpu0) / (time.monotonic() - wall0)
+    bus.apply_exit_policy()
+    bus.close()
+    p50, p99 = period_error_percentiles_ms(loop.result)
+    return p50, p99, cpu_pct
+
+
+def bytes_per_cycle(path: str) -> int:
+    """Bytes on the wire per pantilt tick: SYNC_WRITE of 2 goals + SYNC_READ request + 2 replies."""
+    head = dataclasses.replace(DEFAULT_HEAD, bus=dataclasses.replace(DEFAULT_HEAD.bus, port=path))
+    bus = open_head_bus(head)
+    read_len = bus._block.length
+    bus.apply_exit_policy()
+    bus.close()
+    n = 2
+    sync_write = 14 + n * (1 + 4)     # header(4) id len(2) inst addr(2) len(2) crc(2) + [id goal(4)]*n
+    sync_read = 14 + n                # same envelope + one id byte per servo
+    replies = n * (11 + read_len)     # header(4) id len(2) 0x55 err data crc(2)
+    return sync_write + sync_read + replies
+
+
+def wire_limited_rate_hz(baud: int, bytes_per_cycle: int) -> float:
+    return baud / 10 / bytes_per_cycle
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=3.0)
+    args = parser.parse_args()
+    with SimProcess() as sim:
+        raw, ours = [], []
+        for _ in range(3):  # interleaved, medians: the machine is shared
+            raw.append(raw_sdk_cycles_per_s(sim.path, args.seconds))
+            ours.append(pantilt_unpaced_cycles_per_s(sim.path, args.seconds))
+        raw_med, ours_med = sorted(raw)[1], sorted(ours)[1]
+        print(f"raw SDK loop        : {raw_med:8.0f} cycles/s (median of {len(raw)}: {', '.join(f'{r:.0f}' for r in raw)})")
+        print(f"pantilt loop        : {ours_med:8.0f} cycles/s (median of {len(ours)}: {', '.join(f'{r:.0f}' for r in ours)})")
+        print(f"ratio pantilt/raw   : {ours_med / raw_med:8.2f}   (target >= 0.9; >= 1000 cycles/s)")
+        for rate in (100.0, 500.0):
+            p50, p99, cpu = pantilt_paced(sim.path, rate, args.seconds)
+            print(f"paced {rate:5.0f} Hz      : period error p50 {p50:.3f} ms, p99 {p99:.3f} ms, CPU {cpu:.1f} % of one core")
+    with SimProcess("--wire-timing") as sim:
+        wire_bytes = bytes_per_cycle(sim.path)
+        allowed = wire_limited_rate_hz(BAUD, wire_bytes)
+        raw_wire = raw_sdk_cycles_per_s(sim.path, args.seconds)
+        ours_wire = pantilt_unpaced_cycles_per_s(sim.path, args.seconds)
+        print(f"wire timing 1 Mbps  : {wire_bytes} bytes/cycle allow {allowed:.0f} cycles/s; pantilt {ours_wire:.0f} "
+              f"({100 * ours_wire / allowed:.0f} %, target >= 80 %), raw SDK {raw_wire:.0f}")
+
+
+if __name__ == "__main__":
+    main()
