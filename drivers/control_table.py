@@ -21,7 +21,7 @@ _TABLE_DIR = files("dynamixel_easy_sdk") / "control_table"
 REQUIRED_REGISTERS = (
     "Model Number", "Firmware Version", "Return Delay Time", "Drive Mode", "Operating Mode",
     "Max Position Limit", "Min Position Limit", "Torque Enable", "Hardware Error Status",
-    "Bus Watchdog", "Profile Acceleration", "Profile Velocity", "Goal Position", "Moving",
+    "Bus Watchdog", "Profile Acceleration", "Profile Velocity", "Goal Position", "Moving", "Velocity Limit",
     "Present Velocity", "Present Position", "Present Input Voltage", "Present Temperature",
 )
 

@@ -27,6 +27,7 @@ bit and Homing Offset are left at 0.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import time
 from dataclasses import dataclass
@@ -39,6 +40,8 @@ from .registers import registers_for
 from .servo_bus import FaultCounters, ServoBus, hardware_error_names
 from .transport import Transport, open_port
 from .units import JointUnits, temperature_degc, voltage_v
+
+log = logging.getLogger("pantilt")
 
 OPERATING_MODE_POSITION = 3        # e-Manual: Operating Mode (11)
 DRIVE_MODE_STREAMING = 0           # velocity-based profile, normal direction, no torque-on-by-goal
@@ -224,6 +227,13 @@ class HeadBus:
                 write(name, value)
         write("Profile Acceleration", 0)    # 0 = no profile: follow each streamed goal directly
         write("Profile Velocity", 0)
+        # With no profile the servo moves at up to its Velocity Limit: below the joint's planned
+        # maximum, the head would lag the plan.
+        limit_dps = abs(joint.units.velocity_to_dps(bus.read(sid, regs["Velocity Limit"], retries=SETUP_RETRIES)))
+        if limit_dps < joint.config.max_velocity_dps:
+            log.warning("pantilt: warning: %s: the servo's Velocity Limit is %.0f deg/s, below max_velocity_dps "
+                        "%.0f%s: the joint will lag fast moves", bus.who(sid), limit_dps,
+                        joint.config.max_velocity_dps, self._source())
 
     def _torque_on_here(self, bus: ServoBus, joint: _Joint) -> None:
         """Goal = present position, then torque on: enabling torque never makes a joint jump."""

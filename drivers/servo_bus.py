@@ -120,13 +120,14 @@ class ServoBus:
         """Turn an SDK result and a status error byte into the matching exception (or return)."""
         if result == COMM_SUCCESS:
             number = error & ~ALERT_BIT
+            # A latched hardware error explains a refusal (e.g. Result Fail on torque on) best.
+            if error & ALERT_BIT and not alert_ok:
+                raise self.hardware_error(servo_id)
             if number:
                 name = ERROR_NAMES.get(number, f"error {number}")
                 hint = ERROR_HINTS.get(number)
                 raise ServoStatusError(f"{self.who(servo_id)}: {what} failed: {name} ({number})"
                                        + (f": {hint}" if hint else ""), servo_id, number)
-            if error & ALERT_BIT and not alert_ok:
-                raise self.hardware_error(servo_id)
             return
         if result == COMM_RX_TIMEOUT:
             self.counter(servo_id).timeouts += 1

@@ -10,8 +10,8 @@ import time
 import pytest
 
 from pantilt.controller.config import DEFAULT_HEAD
-from pantilt.controller.errors import (LimitError, ModelMismatchError, MotionError, ServoMissingError,
-                                       ServoStatusError)
+from pantilt.controller.errors import (LimitError, ModelMismatchError, MotionError,
+                                       ServoHardwareError, ServoMissingError, ServoStatusError)
 from pantilt.drivers.head_bus import HeadBus
 from pantilt.sim.bus import SimBus
 from pantilt.sim.servo import ServoSpec
@@ -291,3 +291,31 @@ def test_embedded_sim_lifetime():
             assert bus.sim is not None and bus.port_path.startswith("/dev/pts/")
             wait_reading(bus, 1.0, 1.0)
         assert bus.sim is None
+
+
+def test_error_only_read_status_is_an_error_not_data(started):
+    """A READ the servo refuses comes back with no data; the SDK would hand back its CRC bytes."""
+    sim, bus = started
+    with pytest.raises(ServoStatusError) as info:
+        bus.servo_bus.read_raw(1, 1000, 4, "READ address 1000")   # beyond the control table
+    assert info.value.error_number == 7
+    assert str(info.value).startswith("servo 1 (pan): READ address 1000 failed: Access Error (7)")
+
+
+def test_hardware_error_at_start_refuses_and_says_how_to_recover(sim):
+    sim.servo(1).inject_hardware_error("encoder")
+    with HeadBus(head_on(sim.port_path)) as bus:
+        with pytest.raises(ServoHardwareError, match=r"servo 1 \(pan\): hardware error: motor encoder.*"
+                                                     r"pantilt reboot 1"):
+            bus.start()
+        with pytest.raises(ServoHardwareError, match="motor encoder"):
+            bus.set_torque(True)
+
+
+def test_slow_servo_velocity_limit_warns(sim, caplog):
+    sim.servo(2).write_register("Velocity Limit", 100)    # 100 x 0.229 rpm = 137 deg/s < 180
+    with HeadBus(head_on(sim.port_path)) as bus:
+        with caplog.at_level("WARNING", logger="pantilt"):
+            bus.start()
+    assert "servo 2 (tilt): the servo's Velocity Limit is 137 deg/s, below max_velocity_dps 180" in caplog.text
+    assert "servo 1" not in caplog.text
