@@ -247,6 +247,8 @@ class _Path:
     angle_deg: float           # total boresight arc
     q1: np.ndarray | None = None   # great-circle kind only
     q2: np.ndarray | None = None
+    d1: np.ndarray | None = None   # boresight d(s) = cos s d1 + sin s e (great-circle kind)
+    e: np.ndarray | None = None
     in_place: bool = False     # has a segment where joints move and the boresight does not
 
     @property
@@ -362,7 +364,7 @@ def _great_circle_variants(head: HeadConfig, q1, d1, axes, arc_deg: float, from_
         rad = np.radians(s_knots)[:, None]
         d = np.cos(rad) * d1 + np.sin(rad) * e
         for path in _track_variants(head, s_knots, d, crossings, from_pan, from_tilt, end_pose):
-            path.q1, path.q2, path.angle_deg = q1, q2, arc_deg
+            path.q1, path.q2, path.angle_deg, path.d1, path.e = q1, q2, arc_deg, d1, e
             paths.append(path)
     return paths
 
@@ -411,7 +413,6 @@ def _track_variants(head: HeadConfig, s_knots: np.ndarray, d: np.ndarray, crossi
             segments.append((begin, cut))
         begin = cut
     segments.append((begin, len(s_knots) - 1))
-    # a pole knot takes the pan of its defined neighbour within the segment
     results = []
 
     def seg_angles(lo: int, hi: int):
@@ -439,7 +440,8 @@ def _track_variants(head: HeadConfig, s_knots: np.ndarray, d: np.ndarray, crossi
         for branch_flipped, turn in options:
             bp, bt = (kin.flip(p, t) if branch_flipped else (p, t))
             bp = np.asarray(bp, dtype=float)
-            bt = np.asarray(bt, dtype=float)
+            # the flipped tilt passes from 180 - t to -180 - t at the horizon: keep it continuous
+            bt = np.degrees(np.unwrap(np.radians(bt))) if branch_flipped else np.asarray(bt, dtype=float)
             start_ref = bp[1] if first_pole and len(bp) > 1 else bp[0]
             if turn == 0.0:
                 shift = 360.0 * round((pan_now - start_ref) / 360.0)
@@ -461,9 +463,8 @@ def _track_variants(head: HeadConfig, s_knots: np.ndarray, d: np.ndarray, crossi
             piece = (idx, bp, bt, branch_flipped)
             extend(k + 1, float(bp[-1]), branch_flipped, pieces + [piece], in_place or this_in_place)
 
-    extend(0, from_pan, bool(from_tilt > 90.0 + 1e-9 or from_tilt < -90.0 - 1e-9), [], False)
-    if abs(from_tilt) > 90.0 + 1e-9:
-        pass  # a flipped start: handled by the initial branch flag
+    # a start beyond +-90 deg tilt is on the flipped branch already
+    extend(0, from_pan, bool(abs(from_tilt) > 90.0 + 1e-9), [], False)
 
     paths = []
     for pieces, in_place, _ in results:
@@ -476,12 +477,9 @@ def _track_variants(head: HeadConfig, s_knots: np.ndarray, d: np.ndarray, crossi
         pan = np.concatenate([np.asarray(x, float) for x in p_list])
         tilt = np.concatenate([np.asarray(x, float) for x in t_list])
         flipped = np.concatenate([np.asarray(x, bool) for x in f_list])
-        # the start is exactly the start pose
-        if abs(tilt[0] - from_tilt) > 1e-6 or abs(pan[0] - from_pan) > 1e-6:
-            if start_at_pole:
-                pass
-            else:
-                continue
+        # the tracked start must be the start pose (from the pole, the turn in place leads away)
+        if not start_at_pole and (abs(tilt[0] - from_tilt) > 1e-6 or abs(pan[0] - from_pan) > 1e-6):
+            continue
         pan[0], tilt[0] = from_pan, from_tilt
         if end_pose is not None:
             if abs(tilt[-1] - end_pose[1]) > END_MATCH_DEG:
@@ -553,11 +551,15 @@ def _joints_at(path: _Path, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         tilt = np.interp(s, path.s_deg, path.tilt_deg)
         pan[-1], tilt[-1] = path.pan_deg[-1], path.tilt_deg[-1]
         return pan, tilt
-    q = path.quats_at(s, None, None)
-    pan, tilt = kin.principal_angles(quat.boresight_of(q))
-    index = np.clip(np.searchsorted(path.s_deg, s), 0, path.s_deg.shape[0] - 1)
-    flipped = path.flipped[index]
-    if np.any(flipped):
+    # the boresight of slerp(q1, q2', s / angle), in closed form (the great circle)
+    s_rad = np.radians(s)
+    cos_s, sin_s = np.cos(s_rad), np.sin(s_rad)
+    dx, dy, dz = (cos_s * a + sin_s * b for a, b in zip(path.d1.tolist(), path.e.tolist()))
+    pan = np.degrees(np.arctan2(dy, dx))
+    tilt = np.degrees(np.arctan2(dz, np.hypot(dx, dy)))
+    if np.any(path.flipped):
+        index = np.clip(np.searchsorted(path.s_deg, s), 0, path.s_deg.shape[0] - 1)
+        flipped = path.flipped[index]
         fp, ft = kin.flip(pan, tilt)
         pan = np.where(flipped, fp, pan)
         tilt = np.where(flipped, ft, tilt)

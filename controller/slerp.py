@@ -9,6 +9,8 @@ consecutive samples: constant angular velocity.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .quaternion import normalize
@@ -26,6 +28,8 @@ def slerp(q1, q2, u) -> np.ndarray:
     q1 = normalize(q1)
     q2 = normalize(q2)
     u = np.asarray(u, dtype=float)
+    if q1.ndim == 1 and q2.ndim == 1:
+        return _slerp_pair(q1, q2, u)
     cos_theta = np.sum(q1 * q2, axis=-1)
     sign = np.where(cos_theta < 0.0, -1.0, 1.0)
     q2 = q2 * sign[..., None]
@@ -40,3 +44,21 @@ def slerp(q1, q2, u) -> np.ndarray:
     w2 = np.where(small, u_b, np.sin(u_b * theta_b) / sin_theta)
     out = w1 * q1 + w2 * q2
     return out / np.linalg.norm(out, axis=-1, keepdims=True)
+
+
+def _slerp_pair(q1: np.ndarray, q2: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """One pair, many fractions: the weights are 1-D, the angle a scalar (the planner's hot path)."""
+    cos_theta = float(np.dot(q1, q2))
+    if cos_theta < 0.0:
+        q2, cos_theta = -q2, -cos_theta
+    theta = math.acos(min(cos_theta, 1.0))
+    if theta < NLERP_BELOW_RAD:
+        w1, w2 = 1.0 - u, u
+    else:
+        sin_theta = math.sin(theta)
+        w1 = np.sin((1.0 - u) * theta) / sin_theta
+        w2 = np.sin(u * theta) / sin_theta
+    # component rows (4, ...) are contiguous, much faster than (..., 4) columns for long batches
+    rows = np.stack([w1 * a + w2 * b for a, b in zip(q1.tolist(), q2.tolist())])
+    rows /= np.sqrt(np.einsum("i...,i...->...", rows, rows))
+    return np.moveaxis(rows, 0, -1)

@@ -173,7 +173,6 @@ class LimitedProfile:
     def _passes(self, x_max, d1, d2, a_max) -> np.ndarray:
         finite = np.isfinite(a_max)
         d1, d2, a_max = d1[finite], d2[finite], a_max[finite]
-        rows = list(zip(a_max.tolist(), d1.T.tolist(), d2.T.tolist()))
         d1_cols, d2_cols = d1.T.tolist(), d2.T.tolist()
         limits = a_max.tolist()
         two_h = 2.0 * self.h
@@ -185,7 +184,6 @@ class LimitedProfile:
                     best = min(best, max(0.0, a - g2 * x) / g1)
             return best
 
-        del rows
         x = x_max.tolist()
         m = len(x)
         x[0] = x[-1] = 0.0
