@@ -31,8 +31,9 @@ def require_matplotlib() -> None:
 
 
 def plot_trace(columns: Mapping[str, np.ndarray], path: str, *, step_names: Sequence[str] | None = None,
-               title: str | None = None) -> None:
-    """Draw `columns` (t, pan_cmd, tilt_cmd; optional step, pan_meas, tilt_meas) into the PNG `path`."""
+               title: str | None = None):
+    """Draw `columns` (t, pan_cmd, tilt_cmd; optional step, pan_meas, tilt_meas) into the PNG `path`.
+    Returns the matplotlib Figure (axes: angles, speeds, sky chart)."""
     require_matplotlib()
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -45,9 +46,10 @@ def plot_trace(columns: Mapping[str, np.ndarray], path: str, *, step_names: Sequ
     measured = _measured(columns)
     boundaries = _step_boundaries(t_s, columns.get("step"))
 
-    fig = Figure(figsize=(13, 8), dpi=100, layout="constrained")
+    fig = Figure(figsize=(13, 8), dpi=100)   # fixed margins: constrained layout doubles the time
     FigureCanvasAgg(fig)
-    grid = fig.add_gridspec(2, 2, width_ratios=(1.6, 1))
+    grid = fig.add_gridspec(2, 2, width_ratios=(1.6, 1), left=0.06, right=0.97, bottom=0.07, top=0.88,
+                            wspace=0.18, hspace=0.12)
     ax_angles = fig.add_subplot(grid[0, 0])
     ax_speed = fig.add_subplot(grid[1, 0], sharex=ax_angles)
     ax_sky = fig.add_subplot(grid[:, 1], projection="polar")
@@ -71,9 +73,10 @@ def plot_trace(columns: Mapping[str, np.ndarray], path: str, *, step_names: Sequ
     ax_speed.grid(True, alpha=0.3)
 
     label_steps = len(boundaries) <= MAX_LABELLED_STEPS
-    for ax in (ax_angles, ax_speed):
-        for start_s, _ in boundaries[1:]:
-            ax.axvline(start_s, color="grey", linewidth=0.6, alpha=0.5)
+    starts_s = [start_s for start_s, _ in boundaries[1:]]
+    for ax in (ax_angles, ax_speed):  # one collection, not one artist per step: fast with 1000 steps
+        ax.vlines(starts_s, 0.0, 1.0, transform=ax.get_xaxis_transform(), color="grey",
+                  linewidth=0.6, alpha=0.5)
     if label_steps:
         top = ax_angles.get_xaxis_transform()
         named = bool(step_names) and len(boundaries) <= MAX_NAMED_STEPS
@@ -86,9 +89,10 @@ def plot_trace(columns: Mapping[str, np.ndarray], path: str, *, step_names: Sequ
 
     _sky_chart(ax_sky, t_s, pan_deg, tilt_deg, measured, boundaries, label_steps)
     try:
-        fig.savefig(path)
+        fig.savefig(path, pil_kwargs={"compress_level": 3})  # fast, still small
     except OSError as err:
         raise UsageError(f"cannot write the plot {path}: {err.strerror or err}") from err
+    return fig
 
 
 def _sky_chart(ax, t_s, pan_deg, tilt_deg, measured, boundaries, label_steps: bool) -> None:

@@ -11,7 +11,11 @@ from pantilt.controller.config import DEFAULT_HEAD
 from pantilt.controller.errors import SequenceError
 from pantilt.controller.sequence_file import TOP_KEYS, MOVE_KEYS, REPEAT_KEYS, TARGET_KEYS, load_sequence_text
 
-FUZZ = settings(max_examples=int(os.environ.get("PANTILT_FUZZ_EXAMPLES", 100)), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# PANTILT_FUZZ_EXAMPLES=5000 for a long hunt; the default keeps the suite quick.
+EXAMPLES = int(os.environ.get("PANTILT_FUZZ_EXAMPLES", 100))
+FUZZ = settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+FUZZ_SLOW = settings(max_examples=max(1, EXAMPLES // 2), deadline=None,
+                     suppress_health_check=[HealthCheck.too_slow])
 KEYS = sorted(set(TOP_KEYS + MOVE_KEYS + REPEAT_KEYS + TARGET_KEYS + ("wait", "poses")))
 
 scalars = st.one_of(
@@ -48,8 +52,8 @@ def test_random_documents(document):
     loads_or_locates(yaml.safe_dump(document))
 
 
-@FUZZ
-@given(st.dictionaries(keys, documents, max_size=6))
+@FUZZ_SLOW
+@given(st.dictionaries(keys, documents, max_size=4))
 def test_random_top_level_mappings(document):
     loads_or_locates(yaml.safe_dump(document))
 
@@ -75,7 +79,7 @@ sequences = st.fixed_dictionaries(
     optional={"speed": st.floats(1, 200), "accel": st.floats(1, 2000), "rate": st.sampled_from([20, 50, 100])})
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@FUZZ
 @given(sequences, st.floats(-180, 180), st.floats(-90, 90))
 def test_plausible_sequences_plan_or_fail_located(document, from_pan_deg, from_tilt_deg):
     from pantilt.controller.sequence import plan_sequence

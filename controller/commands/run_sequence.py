@@ -12,7 +12,7 @@ import sys
 import tempfile
 
 from ..config import HeadConfig
-from ..errors import EXIT_OK, UsageError
+from ..errors import EXIT_OK, PantiltError, UsageError
 from ..sequence import Timeline, plan_columns, plan_sequence
 from ..sequence_file import SequenceFile, load_sequence
 from ..trace import TraceWriter, read_trace, trace_columns
@@ -125,13 +125,20 @@ def _run_on_bus(seq: SequenceFile, head: HeadConfig, timeline: Timeline, args, l
     step_names = timeline.step_names
     passes = 0
     code = EXIT_OK
+    last_end: list[tuple[float, float]] = []   # where the previous pass left the head
+
+    def build(from_pan_deg: float, from_tilt_deg: float):
+        # A later pass of `loop: forever` starts where the last one ended, at full speed; anywhere
+        # else (the first pass, or a head that was moved meanwhile) is an approach.
+        tolerance_deg = 2.0 * head.motion.settle_tolerance_deg
+        approach = not last_end or max(abs(from_pan_deg - last_end[-1][0]),
+                                       abs(from_tilt_deg - last_end[-1][1])) > tolerance_deg
+        plan = plan_sequence(seq, head, from_pan_deg, from_tilt_deg, approach=approach).plan
+        last_end.append((float(plan.pan_deg[-1]), float(plan.tilt_deg[-1])))
+        return plan
+
     try:
         while True:
-            first = passes == 0
-
-            def build(from_pan_deg: float, from_tilt_deg: float, first=first):
-                return plan_sequence(seq, head, from_pan_deg, from_tilt_deg, approach=first).plan
-
             code = execute_timeline(head, build, trace_path=trace_path, step_names=step_names,
                                     progress_label=label)
             passes += 1
@@ -139,8 +146,12 @@ def _run_on_bus(seq: SequenceFile, head: HeadConfig, timeline: Timeline, args, l
                 break
             print(f"{label}: pass {passes} done; looping (Ctrl-C stops)", file=sys.stderr)
     finally:
+        # Also after a Ctrl-C or a fault: the plot of what did happen is the most useful one.
         if args.plot and trace_path and os.path.exists(trace_path):
-            _plot_after_run(trace_path, args.plot, step_names, label)
+            try:
+                _plot_after_run(trace_path, args.plot, step_names, label)
+            except PantiltError as err:
+                print(f"pantilt run: warning: no plot: {err}", file=sys.stderr)
         if temporary:
             os.unlink(temporary)
     return code
