@@ -125,14 +125,25 @@ def flip(pan_deg, tilt_deg) -> tuple[np.ndarray, np.ndarray]:
 def inverse(q, head: HeadConfig, from_pan_deg: float, from_tilt_deg: float) -> tuple[np.ndarray, np.ndarray]:
     """Joint angles (deg) of a sequence of orientation samples (N, 4), continuous from the given pose.
 
-    The boresight of each sample is kept, its roll dropped. Pan is unwrapped sample to sample
-    (branch nearest the previous one; the first sample nearest `from_pan_deg`), so a path across
+    The boresight of each sample is kept, its roll dropped. The first sample takes the solution
+    nearest the given pose within the limits (the flipped one when the tilt range allows and it is
+    nearer); later samples stay on that branch, pan unwrapped sample to sample, so a path across
     pan = +-180 never makes a needless full turn. Samples at the zenith / nadir keep the pan of
-    their neighbour. This is the plain (unflipped) branch; the planner chooses flips and checks
-    limits (see planner.py).
+    their neighbour. TargetError names the limit when the samples leave the joint ranges. (The
+    planner does more: it also chooses flips and turns in place at pole crossings, see planner.py.)
     """
     d = quat.boresight_of(np.atleast_2d(q))
-    return track(d, from_pan_deg)
+    pan, tilt = track(d, from_pan_deg)
+    first_pan, first_tilt = nearest_solution(head, d[0], from_pan_deg, from_tilt_deg)
+    if abs(first_tilt - tilt[0]) > 1e-6:     # the nearest first solution is the flipped one
+        pan, tilt = flip(pan, tilt)
+        tilt = np.degrees(np.unwrap(np.radians(tilt)))
+    pan = pan + 360.0 * round((first_pan - pan[0]) / 360.0)
+    for joint, angle in ((head.pan, pan), (head.tilt, tilt)):
+        problem = limit_violation(joint, float(np.max(angle))) or limit_violation(joint, float(np.min(angle)))
+        if problem:
+            raise TargetError(f"orientation samples need {problem}")
+    return pan, tilt
 
 
 def track(direction: np.ndarray, from_pan_deg: float) -> tuple[np.ndarray, np.ndarray]:

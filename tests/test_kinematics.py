@@ -97,3 +97,13 @@ def test_pole_samples_keep_their_neighbours_pan():
     p, t = kin.track(d, 30.0)
     np.testing.assert_allclose(p, 30.0, atol=1e-9)
     np.testing.assert_allclose(t, [80.0, 90.0, 85.0], atol=1e-9)
+
+
+def test_inverse_takes_the_flipped_branch_when_nearer_and_names_limits():
+    # samples looking behind and up, starting from a pose tilted over the top
+    quats = kin.forward(np.array([180.0, 180.0]), np.array([60.0, 50.0]))
+    p, t = kin.inverse(quats, FLIP_HEAD, 0.0, 115.0)
+    np.testing.assert_allclose(p, [0.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(t, [120.0, 130.0], atol=1e-9)
+    with pytest.raises(TargetError, match="above the tilt limit 60.0 deg"):
+        kin.inverse(kin.forward(0.0, np.array([50.0, 70.0])), HeadConfig(tilt=JointConfig("tilt", 2, max_deg=60.0)), 0.0, 50.0)

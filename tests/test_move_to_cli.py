@@ -85,3 +85,8 @@ def test_console_script_exit_code_and_stderr():
     assert result.returncode == 2
     assert "pan 200.0 deg is above the pan limit 180.0 deg" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_from_pose_without_dry_run_is_refused(capsys):
+    assert exit_code(["move-to", "--pan", "10", "--tilt", "0", "--from-pan", "5"]) == 2
+    assert "only go with --dry-run" in capsys.readouterr().err

@@ -35,9 +35,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     add_config_argument(parser)
     add_bus_arguments(parser)
     parser.add_argument("--dry-run", action="store_true", help="plan and summarise only, no bus")
-    parser.add_argument("--from-pan", type=finite_float, default=0.0, metavar="DEG",
+    parser.add_argument("--from-pan", type=finite_float, metavar="DEG",
                         help="start pan for --dry-run (default 0)")
-    parser.add_argument("--from-tilt", type=finite_float, default=0.0, metavar="DEG",
+    parser.add_argument("--from-tilt", type=finite_float, metavar="DEG",
                         help="start tilt for --dry-run (default 0)")
     parser.add_argument("--trace", metavar="FILE.csv", help="write one row per control tick")
 
@@ -73,11 +73,15 @@ def run(args: argparse.Namespace) -> int:
     head = load_head_config(args)
     motion = motion_from_args(args, head)
     if args.dry_run:
-        plan = plan_move(head, args.from_pan, args.from_tilt, target, **motion)
-        print(summary(plan, args.from_pan, args.from_tilt, motion))
+        from_pan = 0.0 if args.from_pan is None else args.from_pan
+        from_tilt = 0.0 if args.from_tilt is None else args.from_tilt
+        plan = plan_move(head, from_pan, from_tilt, target, **motion)
+        print(summary(plan, from_pan, from_tilt, motion, quat_target=isinstance(target, QuatTarget)))
         if args.trace:
             write_plan_trace(args.trace, plan)
         return 0
+    if args.from_pan is not None or args.from_tilt is not None:
+        raise UsageError("--from-pan/--from-tilt only go with --dry-run (a real move starts where the head is)")
     try:
         from ..session import execute_move
     except ImportError:
@@ -85,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
     return execute_move(head, target, trace_path=args.trace, **motion)
 
 
-def summary(plan: Plan, from_pan: float, from_tilt: float, motion: dict) -> str:
+def summary(plan: Plan, from_pan: float, from_tilt: float, motion: dict, quat_target: bool = False) -> str:
     """One paragraph: where from and to, duration, path angle, peak joint speeds, dropped roll, slowing."""
     accel = motion["accel_dps2"]
     text = (f"Move from pan {from_pan:.2f} deg, tilt {from_tilt:.2f} deg to pan {plan.pan_deg[-1]:.2f} deg, "
@@ -96,6 +100,8 @@ def summary(plan: Plan, from_pan: float, from_tilt: float, motion: dict) -> str:
             + f"); peak joint speeds pan {plan.peak_pan_speed_dps:.1f} deg/s, tilt {plan.peak_tilt_speed_dps:.1f} deg/s.")
     if plan.dropped_roll_deg > 0.05:
         text += f" Dropped {plan.dropped_roll_deg:.1f} deg of roll the head cannot realise."
+    elif quat_target:
+        text += " No roll dropped."
     if np.any(plan.slowed):
         index = np.flatnonzero(plan.slowed)
         t = plan.t_s[index]
