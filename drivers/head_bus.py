@@ -209,8 +209,18 @@ class HeadBus:
         self._watchdog_armed = False
         self._started = True
         self._last_good = None
+        self._first_reading()
+
+    def _first_reading(self) -> None:
+        """A good reading to fall back on when a later tick fails (several tries: a noisy bus)."""
         with self._transport.patience():
-            self.read_present(deadline_s=time.monotonic() + 0.2)
+            for attempt in range(SETUP_RETRIES + 3):
+                try:
+                    if not self.read_present(deadline_s=time.monotonic() + 0.2).stale:
+                        return
+                except (ServoTimeoutError, ServoCorruptError):
+                    if attempt == SETUP_RETRIES + 2:
+                        raise
 
     def _configure(self, bus: ServoBus, joint: _Joint) -> None:
         regs, sid = joint.regs, joint.id
@@ -270,11 +280,12 @@ class HeadBus:
         return not self._watchdog_armed or silent_s >= self.head.bus.watchdog_ms / 1000.0
 
     def _arm_watchdog(self) -> None:
+        # SYNC_WRITE (no reply to lose on a noisy bus); 0 first clears an expired watchdog.
         bus = self.servo_bus
         units = self.head.bus.watchdog_ms // WATCHDOG_UNIT_MS
-        for joint in self._joints:
-            bus.write(joint.id, joint.regs["Bus Watchdog"], 0, retries=1)
-            bus.write(joint.id, joint.regs["Bus Watchdog"], units, retries=1)
+        reg = self._joints[0].regs["Bus Watchdog"]
+        bus.sync_write(reg, {j.id: 0 for j in self._joints})
+        bus.sync_write(reg, {j.id: units for j in self._joints})
         self._watchdog_armed = True
 
     def _read_cost_s(self) -> float:

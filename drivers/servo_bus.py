@@ -132,7 +132,7 @@ class ServoBus:
         if result == COMM_RX_TIMEOUT:
             self.counter(servo_id).timeouts += 1
             raise ServoTimeoutError(f"{self.who(servo_id)}: no reply to {what} "
-                                    f"(timeout after {self._port.packet_timeout:.1f} ms)", servo_id)
+                                    f"(timeout after {getattr(self._port, 'last_timeout_ms', 0.0):.1f} ms)", servo_id)
         if result in (COMM_RX_CORRUPT, COMM_RX_FAIL):
             self.counter(servo_id).crc_errors += 1
             raise ServoCorruptError(f"{self.who(servo_id)}: corrupt reply to {what} "

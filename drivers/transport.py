@@ -41,6 +41,7 @@ class LockingPortHandler(PortHandler):
     def __init__(self, port_name: str, latency_ms: float):
         super().__init__(port_name)
         self.latency_ms = latency_ms
+        self.last_timeout_ms = 0.0
 
     def setupPort(self, cflag_baud):  # noqa: N802 - the SDK's hook name
         if self.is_open:
@@ -65,6 +66,7 @@ class LockingPortHandler(PortHandler):
     def setPacketTimeout(self, packet_length):  # noqa: N802
         self.packet_start_time = self.getCurrentTime()
         self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_ms + MARGIN_MS
+        self.last_timeout_ms = self.packet_timeout   # the SDK zeroes packet_timeout when it expires
 
     def getCurrentTime(self):  # noqa: N802 - monotonic ms, immune to wall-clock steps
         return time.monotonic() * 1000.0

@@ -33,7 +33,8 @@ def settle_at(bus, pan_deg, tilt_deg):
     while True:
         bus.write_goal_deg(pan_deg, tilt_deg)
         reading = bus.read_present()
-        if not reading.stale and abs(reading.pan_deg - pan_deg) < 0.1 and abs(reading.tilt_deg - tilt_deg) < 0.1:
+        if not reading.stale and not reading.moving and abs(reading.pan_deg - pan_deg) < 0.1 \
+                and abs(reading.tilt_deg - tilt_deg) < 0.1:
             return reading
         assert time.monotonic() < deadline
         time.sleep(0.005)
@@ -53,7 +54,8 @@ def test_lost_replies_give_stale_readings_then_an_error_naming_the_servo(started
     assert info.value.servo_id == 1
     message = str(info.value)
     assert "servo 1 (pan) stopped answering: 5 control ticks in a row failed" in message
-    assert "last heard" in message and "at 10.02 deg" in message
+    assert "last heard" in message and f"at {good.pan_deg:.2f} deg" in message
+    assert f"{good.pan_deg:.2f}" == "10.02"     # 10 deg is tick 2162 = 10.02 deg
     assert bus.counters[1].timeouts >= 5
     # the bus recovers when the replies come back
     sim.faults.drop_rate = 0.0
