@@ -30,6 +30,23 @@ class SdkClient:
         self.close()
 
 
+@contextlib.contextmanager
+def patient_sdk(latency_timer_ms: float = 50.0):
+    """Lengthen the SDK's packet timeout (module global LATENCY_TIMER, 16 ms) for a loaded machine.
+
+    The emulator never touches it; tests use this so a descheduled thread is not a lost reply.
+    Timeout = bytes x byte time + 2 x LATENCY_TIMER + 2 ms.
+    """
+    from dynamixel_sdk import port_handler
+
+    saved = port_handler.LATENCY_TIMER
+    port_handler.LATENCY_TIMER = latency_timer_ms
+    try:
+        yield
+    finally:
+        port_handler.LATENCY_TIMER = saved
+
+
 def _open_fds() -> dict[int, str]:
     out = {}
     for name in os.listdir("/proc/self/fd"):

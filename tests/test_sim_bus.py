@@ -11,7 +11,7 @@ from dynamixel_sdk import (COMM_RX_TIMEOUT, COMM_SUCCESS, GroupBulkRead, GroupBu
 
 from pantilt.sim.bus import SimBus
 from pantilt.sim.servo import ServoSpec
-from pantilt.sim.testing import SdkClient, no_leaks
+from pantilt.sim.testing import SdkClient, no_leaks, patient_sdk
 
 # e-Manual X-series addresses
 ID, BAUD, RDT, DRIVE_MODE, OP_MODE, SECONDARY_ID = 7, 8, 9, 10, 11, 12
@@ -26,7 +26,7 @@ ALERT = 0x80
 
 @pytest.fixture(autouse=True)
 def _no_leaks():
-    with no_leaks():
+    with no_leaks(), patient_sdk():
         yield
 
 
@@ -285,9 +285,9 @@ def test_bulk_read_write_and_fast_bulk_read(sdk):
 def test_bus_watchdog_stops_and_locks_goal_until_cleared(bus, sdk):
     ok(w(sdk, 1, TORQUE, 1, 1))
     ok(w(sdk, 1, PROFILE_VEL, 4, 20))                  # slow: still moving when the watchdog bites
-    ok(w(sdk, 1, WATCHDOG, 1, 5))                      # 5 x 20 ms
+    ok(w(sdk, 1, WATCHDOG, 1, 15))                     # 15 x 20 ms
     ok(w(sdk, 1, GOAL_POS, 4, 4000))
-    time.sleep(0.4)
+    time.sleep(0.8)
     assert ok(r(sdk, 1, WATCHDOG, 1)) == 0xFF          # expired reads -1
     stopped_at = ok(r(sdk, 1, PRESENT_POS, 4))
     assert 2048 < stopped_at < 4000

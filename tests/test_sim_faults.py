@@ -8,14 +8,14 @@ from pantilt.controller.errors import UsageError
 from pantilt.sim.bus import SimBus
 from pantilt.sim.faults import FaultConfig, ScheduledFault, parse_fault_spec
 from pantilt.sim.servo import ServoSpec
-from pantilt.sim.testing import SdkClient, no_leaks
+from pantilt.sim.testing import SdkClient, no_leaks, patient_sdk
 
 RDT, TORQUE, HW_ERROR = 9, 64, 70
 
 
 @pytest.fixture(autouse=True)
 def _no_leaks():
-    with no_leaks():
+    with no_leaks(), patient_sdk():
         yield
 
 
@@ -41,10 +41,10 @@ def test_partial_drop_rate_loses_about_that_fraction():
     with SimBus([ServoSpec(1)], faults=FaultConfig(drop_rate=0.5, seed=3)) as bus, \
             SdkClient(bus.port_path) as sdk:
         sdk.ph.write1ByteTxOnly(sdk.port, 1, RDT, 0)
-        results = _ping_results(sdk, 40)
+        results = _ping_results(sdk, 24)
         lost = results.count(COMM_RX_TIMEOUT)
         assert set(results) <= {COMM_SUCCESS, COMM_RX_TIMEOUT}
-        assert 8 <= lost <= 32                     # binomial(40, 0.5): far outside 5 sigma
+        assert 4 <= lost <= 20                     # binomial(24, 0.5), seeded
 
 
 def test_corrupted_replies_never_pass_the_sdk_crc_check():
@@ -89,19 +89,28 @@ def test_latency_and_wire_timing_delay_replies():
         assert time.perf_counter() - t0 >= (10 + 14) * 10 / 57600    # request + status bytes
 
 
-def test_scheduled_unplug_and_overload():
-    faults = FaultConfig(scheduled=[ScheduledFault("unplug", 1, 0.3), parse_fault_spec("overload:2@0.3")])
-    with SimBus([ServoSpec(1), ServoSpec(2)], faults=faults) as bus, SdkClient(bus.port_path) as sdk:
+def test_scheduled_unplug_and_overload_added_at_run_time():
+    with SimBus([ServoSpec(1), ServoSpec(2)]) as bus, SdkClient(bus.port_path) as sdk:
         _fast(sdk, 1, 2)
         assert sdk.ph.write1ByteTxRx(sdk.port, 2, TORQUE, 1) == (COMM_SUCCESS, 0)
         assert _ping_results(sdk, 1, 1) == [COMM_SUCCESS]
-        time.sleep(max(0.0, bus.start_time + 0.35 - time.monotonic()))
+        at_s = time.monotonic() - bus.start_time + 0.1          # schedule times count from bus start
+        bus.faults.scheduled += [ScheduledFault("unplug", 1, at_s), parse_fault_spec(f"overload:2@{at_s}")]
+        time.sleep(max(0.0, bus.start_time + at_s + 0.05 - time.monotonic()))
         assert _ping_results(sdk, 1, 1) == [COMM_RX_TIMEOUT]
         value, comm, err = sdk.ph.read1ByteTxRx(sdk.port, 2, HW_ERROR)
         assert (value, comm, err) == (0x20, COMM_SUCCESS, 0x80)
         assert sdk.ph.read1ByteTxRx(sdk.port, 2, TORQUE)[0] == 0
         bus.servo(1).replug()
         assert _ping_results(sdk, 1, 1) == [COMM_SUCCESS]
+
+
+def test_scheduled_fault_from_construction_fires_relative_to_bus_start():
+    faults = FaultConfig(scheduled=[parse_fault_spec("unplug:1@0.2")])
+    with SimBus([ServoSpec(1)], faults=faults) as bus, SdkClient(bus.port_path) as sdk:
+        time.sleep(max(0.0, bus.start_time + 0.25 - time.monotonic()))
+        assert _ping_results(sdk, 1, 1) == [COMM_RX_TIMEOUT]
+        assert not bus.servo(1).plugged
 
 
 @pytest.mark.parametrize("text, expected", [

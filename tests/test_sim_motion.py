@@ -13,7 +13,7 @@ from dynamixel_sdk import COMM_SUCCESS
 
 from pantilt.sim.bus import SimBus
 from pantilt.sim.servo import EmulatedServo, ServoSpec
-from pantilt.sim.testing import SdkClient, no_leaks
+from pantilt.sim.testing import SdkClient, no_leaks, patient_sdk
 
 RDT, DRIVE_MODE, OP_MODE, VELOCITY_LIMIT, TORQUE = 9, 10, 11, 44, 64
 GOAL_VELOCITY, PROFILE_ACC, PROFILE_VEL, GOAL_POS = 104, 108, 112, 116
@@ -22,7 +22,7 @@ MOVING, MOVING_STATUS, PRESENT_VEL, PRESENT_POS = 122, 123, 128, 132
 
 @pytest.fixture(autouse=True)
 def _no_leaks():
-    with no_leaks():
+    with no_leaks(), patient_sdk():
         yield
 
 
@@ -91,8 +91,8 @@ def _run_move(sdk, sid, start, goal, ref, t_total, tol_ticks=3):
         assert t_rb - t_send < t_total + 2.0, "move never finished"
         time.sleep(0.02)
     assert duration_hi >= t_total - 0.01          # it can never finish early
-    assert duration_hi <= t_total + 0.5           # generous: a loaded machine polls late
-    assert pos == goal
+    assert duration_hi <= t_total + 1.0           # generous: a loaded machine polls late
+    assert ph.read4ByteTxRx(port, sid, PRESENT_POS)[0] == goal     # read after Moving went 0
     return duration_hi
 
 

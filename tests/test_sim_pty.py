@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from pantilt.sim.bus import SimBus
 from pantilt.sim.servo import ServoSpec
-from pantilt.sim.testing import SdkClient, no_leaks
+from pantilt.sim.testing import SdkClient, no_leaks, patient_sdk
 
 TIOCGEXCL = 0x80045440
 
@@ -28,7 +28,7 @@ WRITE_STATUS = bytes.fromhex("FF FF FD 00 01 04 00 55 00 A1 0C")
 
 @pytest.fixture(autouse=True)
 def _no_leaks():
-    with no_leaks():
+    with no_leaks(), patient_sdk():
         yield
 
 
@@ -48,20 +48,19 @@ class RawPort:
         attrs = termios.tcgetattr(self.fd)
         termios.tcsetattr(self.fd, termios.TCSANOW, attrs)
 
-    def exchange(self, data, wait_s=0.15, expect=None):
-        """Send `data`; collect what comes back until `expect` bytes arrived or `wait_s` of silence."""
+    def exchange(self, data, wait_s=0.05, expect=None):
+        """Send `data`; read until `expect` bytes came (2 s at most), then until `wait_s` of silence."""
         termios.tcflush(self.fd, termios.TCIFLUSH)
         os.write(self.fd, data)
         out = b""
         deadline = time.monotonic() + 2.0
-        while time.monotonic() < deadline:
-            if expect is not None and len(out) >= expect:
-                wait_s = 0.05                      # then make sure nothing else follows
-            ready, _, _ = select.select([self.fd], [], [], wait_s)
+        while True:
+            waiting = expect is not None and len(out) < expect
+            timeout = max(deadline - time.monotonic(), 0.0) if waiting else wait_s
+            ready, _, _ = select.select([self.fd], [], [], timeout)
             if not ready:
-                break
+                return out
             out += os.read(self.fd, 4096)
-        return out
 
     def close(self):
         os.close(self.fd)
@@ -101,10 +100,11 @@ def test_malformed_sync_write_is_ignored_whole(raw, emanual_bus):
     led = 65
     # 1 byte per servo announced, but 2 data bytes for ID 1: lengths do not add up
     bad = encode_instruction(0xFE, SYNC_WRITE, bytes((led, 0, 1, 0, 1, 1, 1)))
-    assert raw.exchange(bad, wait_s=0.05) == b""
+    # packets are served in order: once the PING behind it is answered, the SYNC_WRITE was handled
+    assert raw.exchange(bad + PING_1, expect=len(PING_1_STATUS)) == PING_1_STATUS
     assert emanual_bus.servo(1).read_register("LED") == 0
     good = encode_instruction(0xFE, SYNC_WRITE, bytes((led, 0, 1, 0, 1, 1)))
-    assert raw.exchange(good, wait_s=0.05) == b""
+    assert raw.exchange(good + PING_1, expect=len(PING_1_STATUS)) == PING_1_STATUS
     assert emanual_bus.servo(1).read_register("LED") == 1
 
 
@@ -151,7 +151,7 @@ def test_any_byte_stream_is_survived_and_the_next_packet_answered():
                                        st.binary(max_size=12)),
                              st.builds(lambda n: PING_1[:n], st.integers(0, len(PING_1) - 1))))
             def check(noise):
-                reply = port.exchange(noise + PING_1, expect=len(PING_1_STATUS), wait_s=0.1)
+                reply = port.exchange(noise + PING_1, expect=len(PING_1_STATUS))
                 assert PING_1_STATUS in reply, (noise.hex(), reply.hex())
                 assert bus.running and not bus.errors
 
