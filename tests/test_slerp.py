@@ -1,7 +1,7 @@
 """Slerp: the seed's formula, short way, constant angular velocity, safe near theta = 0; vs scipy Slerp."""
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.spatial.transform import Rotation, Slerp
@@ -22,6 +22,8 @@ def xyzw(wxyz):
 @FAST
 @given(quats, quats)
 def test_matches_scipy_slerp(a, b):
+    # at a 180 deg relative rotation (q1 . q2 = 0) both ways round are shortest: no unique answer
+    assume(abs(float(np.dot(a, b))) > 1e-3)
     u = np.linspace(0.0, 1.0, 11)
     reference = Slerp([0.0, 1.0], Rotation.from_quat(np.stack([xyzw(a), xyzw(b)])))(u)
     ours = slerp(a, b, u)
