@@ -61,15 +61,17 @@ def scenarios(draw):
     speed = draw(st.floats(5.0, 400.0))
     accel = draw(st.one_of(st.floats(20.0, 5000.0), st.just(math.inf)))
     rate = draw(st.sampled_from([50.0, 100.0, 200.0]))
-    return head, start_pan, start_tilt, target, speed, accel, rate
+    jerk = draw(st.one_of(st.none(), st.floats(200.0, 20000.0))) if math.isfinite(accel) else None
+    return head, start_pan, start_tilt, target, speed, accel, rate, jerk
 
 
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(scenarios())
 def test_every_sample_within_position_velocity_and_acceleration_limits(scenario):
-    head, start_pan, start_tilt, target, speed, accel, rate = scenario
+    head, start_pan, start_tilt, target, speed, accel, rate, jerk = scenario
     try:
-        plan = plan_move(head, start_pan, start_tilt, target, speed_dps=speed, accel_dps2=accel, rate_hz=rate)
+        plan = plan_move(head, start_pan, start_tilt, target, speed_dps=speed, accel_dps2=accel, rate_hz=rate,
+                         jerk_dps3=jerk)
     except TargetError:
         assume(False)   # unreachable look-at directions are rejected, as they must be
         return
@@ -92,9 +94,10 @@ def test_every_sample_within_position_velocity_and_acceleration_limits(scenario)
 @given(scenarios())
 def test_limits_hold_tightly_without_quantisation_allowance(scenario):
     """The planner itself meets the limits to rounding; the tick allowance above is for the servo."""
-    head, start_pan, start_tilt, target, speed, accel, rate = scenario
+    head, start_pan, start_tilt, target, speed, accel, rate, jerk = scenario
     try:
-        plan = plan_move(head, start_pan, start_tilt, target, speed_dps=speed, accel_dps2=accel, rate_hz=rate)
+        plan = plan_move(head, start_pan, start_tilt, target, speed_dps=speed, accel_dps2=accel, rate_hz=rate,
+                         jerk_dps3=jerk)
     except TargetError:
         assume(False)
         return
