@@ -176,7 +176,7 @@ def test_reversed_joint_with_offset(sim):
 def test_full_turn_end_is_accepted(started):
     sim, bus = started
     bus.write_goal_deg(180.0, 90.0)   # 180 deg = 4096 ticks: the last register value 4095
-    time.sleep(0.02)
+    bus.read_present()
     assert sim.servo(1).read_register("Goal Position") == 4095
     assert sim.servo(2).read_register("Goal Position") == 3072
 
@@ -196,6 +196,7 @@ def test_goal_outside_limits_raises_and_sends_nothing(started, pan, tilt, joint)
 def test_watchdog_armed_while_streaming_and_stops_a_dead_controller(started):
     sim, bus = started
     bus.write_goal_deg(10.0, 0.0)
+    bus.read_present()    # a round trip: the emulator has handled the (unanswered) SYNC_WRITEs
     assert sim.servo(1).read_register("Bus Watchdog") == DEFAULT_HEAD.bus.watchdog_ms // 20
     bus.write_goal_deg(170.0, 0.0)                    # a long move, then the controller goes silent
     time.sleep(0.3)
@@ -213,6 +214,7 @@ def test_watchdog_disabled_by_config(sim):
     with HeadBus(head_on(sim.port_path, watchdog_ms=0)) as bus:
         bus.start()
         bus.write_goal_deg(1.0, 1.0)
+        bus.read_present()
         assert sim.servo(1).read_register("Bus Watchdog") == 0
 
 
