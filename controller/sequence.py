@@ -113,14 +113,20 @@ def plan_sequence(seq: SequenceFile, head: HeadConfig, from_pan_deg: float = 0.0
     pan_deg, tilt_deg = float(from_pan_deg), float(from_tilt_deg)
     start_s = 0.0
     first_move = True
+    # Plans are immutable and a move depends only on its start, target and settings: a repeated
+    # pattern that comes back to the same pose reuses its plans instead of planning them again.
+    cache: dict[tuple, Plan] = {}
     for step, label in expand(seq):
         if isinstance(step, WaitStep):
             if start_s + step.duration_s > MAX_PASS_DURATION_S:  # refuse before allocating it
                 raise _too_long(step)
-            plan = _plan(step.where, lambda: hold_plan(head, pan_deg, tilt_deg, step.duration_s, rate_hz))
+            key = ("wait", pan_deg, tilt_deg, step.duration_s)
+            plan = cache.get(key) or _plan(step.where, lambda: hold_plan(head, pan_deg, tilt_deg,
+                                                                         step.duration_s, rate_hz))
+            cache[key] = plan
             kind, name, roll_deg = "wait", step.name or f"wait {step.duration_s:g} s", 0.0
         else:
-            plan = _plan_move_step(seq, head, step, pan_deg, tilt_deg, rate_hz, approach and first_move)
+            plan = _plan_move_step(seq, head, step, pan_deg, tilt_deg, rate_hz, approach and first_move, cache)
             first_move = False
             kind, name, roll_deg = "move", step.name or _move_name(step.pose), plan.dropped_roll_deg
         to_pan_deg, to_tilt_deg = float(plan.pan_deg[-1]), float(plan.tilt_deg[-1])
@@ -151,7 +157,7 @@ def _plan(where: Where, make) -> Plan:
 
 
 def _plan_move_step(seq: SequenceFile, head: HeadConfig, step: MoveStep, pan_deg: float, tilt_deg: float,
-                    rate_hz: float, is_approach: bool) -> Plan:
+                    rate_hz: float, is_approach: bool, cache: dict[tuple, Plan]) -> Plan:
     motion = head.motion
     speed_dps = _first(step.speed_dps, seq.speed_dps, motion.speed_dps)
     accel_dps2 = _first(step.accel_dps2, seq.accel_dps2, motion.accel_dps2)
@@ -162,6 +168,12 @@ def _plan_move_step(seq: SequenceFile, head: HeadConfig, step: MoveStep, pan_deg
     pose_note = _pose_note(step)
 
     def make(speed: float, duration: float | None) -> Plan:
+        key = ("move", pan_deg, tilt_deg, target, speed, accel_dps2, jerk_dps3, duration)
+        if key not in cache:
+            cache[key] = plan_once(speed, duration)
+        return cache[key]
+
+    def plan_once(speed: float, duration: float | None) -> Plan:
         try:
             return plan_move(head, pan_deg, tilt_deg, target, speed_dps=speed, accel_dps2=accel_dps2,
                              rate_hz=rate_hz, jerk_dps3=jerk_dps3, duration_s=duration)

@@ -36,6 +36,10 @@ TARGET_KEYS = ("pan", "tilt", "quat", "look_at", "by")
 RELATIVE_KEYS = ("pan", "tilt")
 STEP_KINDS = ("move", "wait", "repeat")
 
+# libyaml's safe loader when PyYAML was built with it (10x faster on long files), else the pure one;
+# both keep node positions and construct only plain YAML types.
+_SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
 
 @dataclass(frozen=True)
 class Where:
@@ -123,7 +127,7 @@ def load_sequence(path: str) -> SequenceFile:
 def load_sequence_text(text: str | bytes, path: str = "<sequence>") -> SequenceFile:
     """Validate a sequence given as text; `path` names it in errors and anchors `config:`."""
     try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
+        root = yaml.compose(text, Loader=_SAFE_LOADER)
     except yaml.MarkedYAMLError as err:
         mark = err.problem_mark or err.context_mark
         reason = " ".join(p for p in (err.context, err.problem) if p) or "not valid YAML"

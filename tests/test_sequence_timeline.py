@@ -253,3 +253,24 @@ def test_a_custom_joint_config_is_respected():
     head = dataclasses.replace(head_with(), pan=pan)
     err = locate("steps:\n  - move: {pan: 100, tilt: 0}\n", head=head)
     assert "above the pan limit 90 deg" in err.reason
+
+
+def test_repeated_closed_pattern_expands_with_its_own_step_indices():
+    # pattern 0 -> 45 -> 0 at 45 deg/s: 1 s each; the repeats reuse plans but keep their indices
+    timeline = timeline_of("""\
+    speed: 45
+    accel: .inf
+    steps:
+      - repeat: 3
+        steps:
+          - move: {pan: 45, tilt: 0}
+          - wait: 0.5
+          - move: {pan: 0, tilt: 0}
+    """, head=head_with(approach_dps=45.0))
+    assert [s.duration_s for s in timeline.steps] == pytest.approx([1.0, 0.5, 1.0] * 3)
+    assert [s.start_s for s in timeline.steps] == pytest.approx([0, 1, 1.5, 2.5, 3.5, 4, 5, 6, 6.5])
+    plan = timeline.plan
+    assert plan.duration_s == pytest.approx(7.5)
+    assert plan.step[sample_at(plan, 6.0)] == 6 and plan.step[sample_at(plan, 6.01)] == 7
+    assert plan.pan_deg[sample_at(plan, 5.5)] == pytest.approx(22.5)   # half way through move 7
+    assert np.unique(plan.step).tolist() == list(range(9))
