@@ -47,6 +47,7 @@ OPERATING_MODE_POSITION = 3        # e-Manual: Operating Mode (11)
 DRIVE_MODE_STREAMING = 0           # velocity-based profile, normal direction, no torque-on-by-goal
 WATCHDOG_UNIT_MS = 20              # Bus Watchdog (98) unit
 SETUP_RETRIES = 2                  # re-sends of a start-up / status transaction
+EXIT_RETRIES = 5                   # re-sends of an exit-policy write
 PRESENT_TOLERANCE_DEG = 0.2       # a present position this close outside a limit counts as at it
 REBOOT_WAIT_S = 2.0                # a rebooted servo answers PING again well within this
 
@@ -214,13 +215,7 @@ class HeadBus:
     def _first_reading(self) -> None:
         """A good reading to fall back on when a later tick fails (several tries: a noisy bus)."""
         with self._transport.patience():
-            for attempt in range(SETUP_RETRIES + 3):
-                try:
-                    if not self.read_present(deadline_s=time.monotonic() + 0.2).stale:
-                        return
-                except (ServoTimeoutError, ServoCorruptError):
-                    if attempt == SETUP_RETRIES + 2:
-                        raise
+            self.read_fresh(timeout_s=1.0)
 
     def _configure(self, bus: ServoBus, joint: _Joint) -> None:
         regs, sid = joint.regs, joint.id
@@ -328,6 +323,24 @@ class HeadBus:
         self._last_good = reading
         return reading
 
+    def read_fresh(self, timeout_s: float = 0.5) -> Reading:
+        """A reading that is not stale, re-reading for up to `timeout_s` (before planning a move,
+        when one stale reading must not stop it). Raises the servo's error if none comes."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                reading = self.read_present(deadline_s=time.monotonic() + 0.05)
+                if not reading.stale:
+                    return reading
+                missing = reading.stale_ids
+                if time.monotonic() > deadline:
+                    who = ", ".join(self.servo_bus.who(i) for i in missing) or "the servos"
+                    raise ServoTimeoutError(f"no fresh reading from {who} within {timeout_s:g} s",
+                                            missing[0] if missing else None)
+            except (ServoTimeoutError, ServoCorruptError):
+                if time.monotonic() > deadline:
+                    raise
+
     def _reading(self, replies: dict, stale: bool) -> Reading:
         values = []
         moving = False
@@ -407,13 +420,16 @@ class HeadBus:
         """
         bus = self.servo_bus
         first: BaseException | None = None
-        for joint in self._joints:
-            try:
-                bus.write(joint.id, joint.regs["Bus Watchdog"], 0, retries=1, alert_ok=True)
-                if joint.config.on_exit == "torque_off":
-                    bus.write(joint.id, joint.regs["Torque Enable"], 0, retries=1, alert_ok=True)
-            except (ServoError, PortError) as err:
-                first = first or err
+        with self._transport.patience():
+            for joint in self._joints:
+                try:
+                    # Persistent: this runs after faults too, on a bus that may be noisy.
+                    bus.write(joint.id, joint.regs["Bus Watchdog"], 0, retries=EXIT_RETRIES, alert_ok=True)
+                    if joint.config.on_exit == "torque_off":
+                        bus.write(joint.id, joint.regs["Torque Enable"], 0, retries=EXIT_RETRIES,
+                                  alert_ok=True)
+                except (ServoError, PortError) as err:
+                    first = first or err
         self._watchdog_armed = False
         if first is not None:
             raise first

@@ -184,3 +184,32 @@ def test_corrupt_reply_error_type(started):
     sim.faults.corrupt_rate = 0.0
     assert info.value.servo_id == 1
     assert "corrupt reply" in str(info.value)
+
+
+def test_read_fresh_rides_out_a_noisy_bus(started):
+    sim, bus = started
+    settle_at(bus, -7.0, 4.0)
+    sim.faults.corrupt_rate = 0.03      # 50 reply bytes per attempt: 1 - 0.97**50 = 78% fail
+    for _ in range(5):
+        reading = bus.read_fresh(timeout_s=2.0)
+        assert not reading.stale
+        assert reading.pan_deg == pytest.approx(-7.0, abs=0.1)
+    sim.faults.corrupt_rate = 0.0
+
+
+def test_read_fresh_names_a_silent_servo(started):
+    sim, bus = started
+    sim.servo(2).unplug()
+    with pytest.raises(ServoTimeoutError) as info:
+        bus.read_fresh(timeout_s=0.3)
+    assert info.value.servo_id == 2 and "servo 2 (tilt)" in str(info.value)
+
+
+def test_start_on_a_noisy_bus():
+    with SimBus(faults=FaultConfig(seed=3, corrupt_rate=0.01, drop_rate=0.05)) as sim:
+        with HeadBus(head_on(sim.port_path)) as bus:
+            bus.start()
+            bus.apply_exit_policy()
+        sim.faults.corrupt_rate = sim.faults.drop_rate = 0.0
+        assert [sim.servo(i).read_register("Torque Enable") for i in (1, 2)] == [1, 1]
+        assert sim.servo(1).read_register("Operating Mode") == 3
