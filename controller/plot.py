@@ -80,7 +80,10 @@ def plot_trace(columns: Mapping[str, np.ndarray], path: str, *, step_names: Sequ
     if label_steps:
         top = ax_angles.get_xaxis_transform()
         named = bool(step_names) and len(boundaries) <= MAX_NAMED_STEPS
-        for start_s, step in boundaries:
+        min_gap_s = 0.015 * (t_s[-1] - t_s[0])   # labels closer than this would print over each other
+        for i, (start_s, step) in enumerate(boundaries):
+            if i + 1 < len(boundaries) and boundaries[i + 1][0] - start_s < min_gap_s:
+                continue  # a very short step: its successor's label takes the place
             text = str(step + 1)
             if named and 0 <= step < len(step_names):
                 text += f" {step_names[step][:18]}"

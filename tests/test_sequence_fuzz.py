@@ -94,3 +94,35 @@ def test_plausible_sequences_plan_or_fail_located(document, from_pan_deg, from_t
     assert DEFAULT_HEAD.pan.contains(plan.pan_deg.min(), 1e-6) and DEFAULT_HEAD.pan.contains(plan.pan_deg.max(), 1e-6)
     assert DEFAULT_HEAD.tilt.contains(plan.tilt_deg.min(), 1e-6) and DEFAULT_HEAD.tilt.contains(plan.tilt_deg.max(), 1e-6)
     assert len(plan.step) == len(plan.t_s)
+
+
+# Typos in a real file: the issue's example with characters deleted, inserted or replaced.
+def _issue_example():
+    from test_sequence_file import ISSUE_EXAMPLE
+
+    return ISSUE_EXAMPLE
+
+
+edits = st.lists(st.tuples(st.sampled_from(["delete", "insert", "replace"]), st.integers(0, 10_000),
+                           st.sampled_from(list(" \t\n:-{}[],#&*!|>'\"0123456789.abcxyz"))),
+                 min_size=1, max_size=4)
+
+
+@FUZZ
+@given(edits)
+def test_typos_in_the_issue_example(changes):
+    from pantilt.controller.sequence import plan_sequence
+
+    text = _issue_example()
+    for kind, position, char in changes:
+        i = position % (len(text) + 1)
+        if kind == "delete":
+            text = text[:i] + text[i + 1:]
+        elif kind == "insert":
+            text = text[:i] + char + text[i:]
+        else:
+            text = text[:i] + char + text[i + 1:]
+    try:
+        plan_sequence(load_sequence_text(text, "fuzz.yaml"), DEFAULT_HEAD)
+    except SequenceError as err:
+        assert str(err).startswith("fuzz.yaml") and "\n" not in str(err)
