@@ -62,7 +62,8 @@ class SimBus:
         self.idle_unlock_s = idle_unlock_s
         self.port_path: str | None = None
         self.start_time: float | None = None
-        self.reply_times_s: collections.deque[float] = collections.deque(maxlen=100_000)
+        # seconds from reading a request to having written its last reply (the emulator's own time)
+        self.service_times_s: collections.deque[float] = collections.deque(maxlen=100_000)
         self.errors: list[BaseException] = []       # exceptions caught while serving (should stay empty)
         self.packets_received = 0
         self._master = self._slave = None
@@ -231,7 +232,7 @@ class SimBus:
             if delay > 0:
                 time.sleep(delay)
             self._write(data)
-            self.reply_times_s.append(time.monotonic() - rx_time)
+        self.service_times_s.append(time.monotonic() - rx_time)
 
     def _write(self, data: bytes) -> None:
         view = memoryview(data)

@@ -70,7 +70,7 @@ def unstuff(body: bytes) -> bytes:
     return bytes(body).replace(b"\xff\xff\xfd\xfd", b"\xff\xff\xfd")
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Packet:
     """One decoded packet. `params` is unstuffed; for a status packet `error` is the error byte."""
 

@@ -21,6 +21,7 @@ Behaviours the e-Manual leaves open, chosen here and configurable in `ServoSpec`
 from __future__ import annotations
 
 import math
+import struct
 import threading
 import time
 from dataclasses import dataclass
@@ -42,6 +43,21 @@ BAUD_VALUES = {9600: 0, 57600: 1, 115200: 2, 1_000_000: 3, 2_000_000: 4, 3_000_0
 DYNAMIC_NAMES = ("Present Position", "Present Velocity", "Moving", "Moving Status", "Realtime Tick",
                  "Present PWM", "Present Current", "Present Load", "Velocity Trajectory",
                  "Position Trajectory")
+
+
+# registers the bus asks about on every request, mirrored in plain attributes (read without the lock)
+_MIRRORED = {"ID": "_id", "Secondary(Shadow) ID": "_sec_id", "Status Return Level": "_srl",
+             "Return Delay Time": "_rdt", "Hardware Error Status": "_hes", "Protocol Type": "_proto",
+             "Drive Mode": "_drive_mode", "Homing Offset": "_homing", "Moving Threshold": "_moving_thr",
+             "Goal Position": "_goal"}
+_LIVE_NAMES = ("Present Position", "Position Trajectory", "Present Velocity", "Velocity Trajectory",
+               "Moving", "Moving Status", "Realtime Tick")
+_LIVE_START, _LIVE_END = 120, 148     # Realtime Tick .. Position Trajectory: computed on read
+
+
+def _struct(size: int, signed: bool) -> struct.Struct:
+    code = {1: "b", 2: "h", 4: "i"}[size]
+    return struct.Struct("<" + (code if signed else code.upper()))
 
 
 @dataclass(frozen=True)
@@ -67,9 +83,17 @@ class EmulatedServo:
         self._clock = clock
         self._lock = threading.RLock()
         self._mem = bytearray(self.table.size)
+        # name -> (address, struct to read (signed if the register is), struct to write, mask): the
+        # emulator reads a dozen registers per request, so this is its hot path
+        self._codec = {reg.name: (reg.address, _struct(reg.size, reg.signed), _struct(reg.size, False),
+                                  (1 << (8 * reg.size)) - 1) for reg in self.table.registers}
         self._boot_defaults = {"ID": spec.servo_id, "Baud Rate": BAUD_VALUES.get(baud_rate, 3)}
         if spec.firmware is not None:
             self._boot_defaults["Firmware Version"] = spec.firmware
+        # (address, struct, mask) of each of _LIVE_NAMES, None where the model lacks it
+        self._live = [(self._codec[n][0], self._codec[n][2], self._codec[n][3]) if n in self._codec
+                      else None for n in _LIVE_NAMES]
+        self._sync_mirrors()
         for reg in self.table.registers:
             self._put(reg, self._boot_defaults.get(reg.name, reg.default))
         now = clock()
@@ -88,13 +112,11 @@ class EmulatedServo:
     # ---------------------------------------------------------------- identity and test hooks
     @property
     def servo_id(self) -> int:
-        with self._lock:
-            return self._get_name("ID")
+        return self._id
 
     @property
     def secondary_id(self) -> int:
-        with self._lock:
-            return self._get_name("Secondary(Shadow) ID") if "Secondary(Shadow) ID" in self.table else 255
+        return self._sec_id
 
     @property
     def model_name(self) -> str:
@@ -162,22 +184,17 @@ class EmulatedServo:
     # ---------------------------------------------------------------- used by the bus
     def available(self, now: float) -> bool:
         """Plugged, booted and speaking Protocol 2.0."""
-        with self._lock:
-            return (self._plugged and now >= self._boot_until
-                    and self._get_name("Protocol Type") == 2)
+        return self._plugged and now >= self._boot_until and self._proto == 2
 
     def alert(self) -> int:
         """0x80 when a hardware error is latched, else 0 (OR it into every status error byte)."""
-        with self._lock:
-            return 0x80 if self._get_name("Hardware Error Status") else 0
+        return 0x80 if self._hes else 0
 
     def status_return_level(self) -> int:
-        with self._lock:
-            return self._get_name("Status Return Level")
+        return self._srl
 
     def return_delay_s(self) -> float:
-        with self._lock:
-            return self._get_name("Return Delay Time") * 2e-6
+        return self._rdt * 2e-6
 
     def touch(self, now: float) -> None:
         """An instruction for this servo arrived: feed the Bus Watchdog."""
@@ -197,7 +214,10 @@ class EmulatedServo:
                 return ERR_DATA_LENGTH, b""
             if address + length > self.table.size:
                 return ERR_ACCESS, b""
-            self._refresh(now)
+            if address < _LIVE_END and address + length > _LIVE_START:
+                self._refresh(now)
+            else:
+                self._advance(now)
             return ERR_NONE, bytes(self._mem[address: address + length])
 
     def write(self, address: int, data: bytes, now: float) -> int:
@@ -292,6 +312,7 @@ class EmulatedServo:
             for reg in self.table.registers:
                 if not reg.read_only:
                     self._mem[reg.address: reg.end] = self._backup[reg.address: reg.end]
+            self._sync_mirrors()
             return ERR_NONE
 
     def apply_scheduled(self, kind: str, at: float) -> None:
@@ -305,18 +326,28 @@ class EmulatedServo:
 
     # ---------------------------------------------------------------- register memory
     def _get(self, reg: Register) -> int:
-        return int.from_bytes(self._mem[reg.address: reg.end], "little", signed=reg.signed)
+        return self._get_name(reg.name)
 
     def _put(self, reg: Register, value: int) -> None:
-        value = int(value) & ((1 << (8 * reg.size)) - 1)
-        self._mem[reg.address: reg.end] = value.to_bytes(reg.size, "little")
+        self._put_name(reg.name, value)
 
     def _get_name(self, name: str) -> int:
-        return self._get(self.table[name])
+        address, getter, _, _ = self._codec[name]
+        return getter.unpack_from(self._mem, address)[0]
 
     def _put_name(self, name: str, value: int) -> None:
-        if name in self.table:
-            self._put(self.table[name], value)
+        codec = self._codec.get(name)
+        if codec is not None:
+            address, _, putter, mask = codec
+            putter.pack_into(self._mem, address, int(value) & mask)
+            if name in _MIRRORED:
+                setattr(self, _MIRRORED[name], self._get_name(name))
+
+    def _sync_mirrors(self) -> None:
+        """Refresh the attribute copies of `_MIRRORED` registers after a bulk memory change."""
+        for name, attr in _MIRRORED.items():
+            setattr(self, attr, self._get_name(name) if name in self._codec else
+                    (255 if attr == "_sec_id" else 0))
 
     def _torque_on(self) -> bool:
         return self._get_name("Torque Enable") == 1
@@ -404,21 +435,19 @@ class EmulatedServo:
     def _refresh(self, now: float) -> None:
         """Write the live registers (position, velocity, moving, tick) for time `now`."""
         self._advance(now)
-        x, v, running = self._state(now)
-        sign = -1.0 if self._reverse() else 1.0
-        rep = self._reported(x)
-        vel_units = round(sign * v / prof.PV_UNIT_TICKS_S)
-        self._put_name("Present Position", round(rep))
-        self._put_name("Position Trajectory", round(rep))
-        self._put_name("Present Velocity", vel_units)
-        self._put_name("Velocity Trajectory", vel_units)
-        moving = running or abs(vel_units) > self._get_name("Moving Threshold")
-        self._put_name("Moving", 1 if moving else 0)
+        x, v, running = self._traj.state(now - self._t0)
+        reverse = self._drive_mode & 0x01
+        pos = round(self._homing + (prof.TICKS_PER_REV - x if reverse else x))
+        vel_units = round((-v if reverse else v) / prof.PV_UNIT_TICKS_S)
+        moving = running or abs(vel_units) > self._moving_thr
         status = (self._traj.profile_type << 4) | (0x02 if running else 0)
-        if not running and abs(self._get_name("Goal Position") - round(rep)) <= 1:
+        if not running and abs(self._goal - pos) <= 1:
             status |= 0x01
-        self._put_name("Moving Status", status)
-        self._put_name("Realtime Tick", int(now * 1000) % 32768)
+        mem = self._mem
+        values = (pos, pos, vel_units, vel_units, 1 if moving else 0, status, int(now * 1000) % 32768)
+        for codec, value in zip(self._live, values):
+            if codec is not None:             # live registers are never mirrored: pack directly
+                codec[1].pack_into(mem, codec[0], value & codec[2])
 
     # ---------------------------------------------------------------- write rules
     def _check_write(self, address: int, data: bytes, now: float) -> tuple[int, list]:

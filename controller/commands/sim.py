@@ -62,6 +62,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="scheduled fault, repeatable; KIND: unplug, overload, overheat, voltage "
                              "(e.g. unplug:1@2.5 = servo 1 goes silent 2.5 s after start)")
     parser.add_argument("--seed", type=int, default=None, help="seed of the fault random draws")
+    parser.add_argument("--stats", action="store_true",
+                        help="at exit, print on stderr how long the emulator took per request")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -99,6 +101,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"cannot serve the simulated bus: {err}") from err
     finally:
         bus.close()
+        if args.stats:
+            _print_stats(bus)
         if linked:
             try:
                 os.unlink(args.link)
@@ -107,3 +111,14 @@ def run(args: argparse.Namespace) -> int:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return 0
+
+
+def _print_stats(bus: SimBus) -> None:
+    times_us = sorted(t * 1e6 for t in bus.service_times_s)
+    if not times_us:
+        print("pantilt sim: no requests answered", file=sys.stderr)
+        return
+    median = times_us[len(times_us) // 2]
+    p99 = times_us[min(len(times_us) - 1, int(len(times_us) * 0.99))]
+    print(f"pantilt sim: {len(times_us)} requests answered; emulator time per request "
+          f"median {median:.1f} us, p99 {p99:.1f} us", file=sys.stderr, flush=True)
