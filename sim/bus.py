@@ -6,7 +6,10 @@
 The thread reads the pty master, frames packets with `protocol.decode`, runs them through the
 `Dispatcher` and writes the replies after each servo's Return Delay Time (plus, with
 `wire_timing`, the byte time of request and reply at `baud_rate`, 10 bits per byte) and after the
-faults of `faults` (see `faults.py`). A packet whose bytes stop arriving for more than
+faults of `faults` (see `faults.py`). Broadcast PING replies come in per-ID slots (`dispatch.py`).
+With `match_baud`, a servo only hears the client when the speed the client set on the pty
+(`PortHandler.setBaudRate`) matches its Baud Rate register, as on a real bus; by default every
+servo answers at any speed (a pty has no baud rate of its own). A packet whose bytes stop arriving for more than
 `inter_byte_timeout_s` (1.5 ms, like a real servo) is dropped and the framer resynchronises on the
 next header.
 
@@ -33,7 +36,7 @@ from typing import Sequence
 from . import protocol
 from .dispatch import Dispatcher
 from .faults import FaultConfig
-from .servo import EmulatedServo, ServoSpec
+from .servo import BAUD_VALUES, EmulatedServo, ServoSpec
 
 log = logging.getLogger(__name__)
 
@@ -41,6 +44,8 @@ TIOCEXCL = getattr(termios, "TIOCEXCL", 0x540C)
 TIOCNXCL = getattr(termios, "TIOCNXCL", 0x540D)
 TIOCGEXCL = 0x80045440            # _IOR('T', 0x40, int), Linux >= 3.8
 BITS_PER_BYTE = 10
+# termios speed constant -> baud rate, for the rates X-series servos support
+_SPEEDS = {getattr(termios, f"B{rate}"): rate for rate in BAUD_VALUES if hasattr(termios, f"B{rate}")}
 
 
 class SimBus:
@@ -48,8 +53,8 @@ class SimBus:
 
     def __init__(self, servos: Sequence[ServoSpec] = (ServoSpec(1, "XM430-W350"), ServoSpec(2, "XM430-W350")),
                  faults: FaultConfig | None = None, wire_timing: bool = False,
-                 baud_rate: int = 1_000_000, *, inter_byte_timeout_s: float = 0.0015,
-                 idle_unlock_s: float = 1.0):
+                 baud_rate: int = 1_000_000, *, match_baud: bool = False,
+                 inter_byte_timeout_s: float = 0.0015, idle_unlock_s: float = 1.0):
         ids = [spec.servo_id for spec in servos]
         if len(set(ids)) != len(ids):
             raise ValueError(f"duplicate servo IDs on one bus: {ids}")
@@ -58,6 +63,7 @@ class SimBus:
         self.faults = faults if faults is not None else FaultConfig()
         self.wire_timing = wire_timing
         self.baud_rate = baud_rate
+        self.match_baud = match_baud
         self.inter_byte_timeout_s = inter_byte_timeout_s
         self.idle_unlock_s = idle_unlock_s
         self.port_path: str | None = None
@@ -202,6 +208,8 @@ class SimBus:
             if packet is None:
                 continue
             self.packets_received += 1
+            if self.match_baud:
+                self._dispatcher.line_baud_value = self._line_baud_value()
             now = time.monotonic()
             replies = self._dispatcher.handle(packet, now)
             if replies:
@@ -218,9 +226,9 @@ class SimBus:
     def _send(self, replies, rx_time: float, request_len: int) -> None:
         byte_s = BITS_PER_BYTE / self.baud_rate if self.wire_timing else 0.0
         faults = self.faults
-        t = rx_time + request_len * byte_s
+        request_end = t = rx_time + request_len * byte_s
         for reply in replies:
-            t += reply.delay_s + len(reply.data) * byte_s
+            t = max(t, request_end + reply.not_before_s) + reply.delay_s + len(reply.data) * byte_s
             data = reply.data
             due = t
             if faults.active:
@@ -245,6 +253,15 @@ class SimBus:
             except BlockingIOError:
                 # nobody has read what we sent before: it is stale, throw it away and retry once
                 termios.tcflush(self._slave, termios.TCIFLUSH)
+
+    def _line_baud_value(self) -> int | None:
+        """Baud Rate register value matching the speed the client set on the pty (None: unknown)."""
+        try:
+            speed = termios.tcgetattr(self._slave)[5]
+        except termios.error:
+            return None
+        rate = _SPEEDS.get(speed)
+        return BAUD_VALUES.get(rate) if rate else None
 
     def _clear_exclusive(self) -> None:
         """Clear a TIOCEXCL a client left behind (never while traffic flows)."""

@@ -22,10 +22,17 @@ from .servo import EmulatedServo
 
 @dataclass(frozen=True)
 class Reply:
-    """Bytes one servo (or the fast-read group) sends, after `delay_s` of Return Delay Time."""
+    """Bytes one servo (or the fast-read group) sends: `delay_s` (its Return Delay Time) after the
+    previous reply ended, and not before `not_before_s` after the request (broadcast PING slots)."""
 
     data: bytes
     delay_s: float
+    not_before_s: float = 0.0
+
+
+# Broadcast PING: each servo answers in its own time slot, ID x 3 ms (the window the SDK allows per
+# ID; the exact firmware slot is *uncertain*), so the replies never collide and come in ID order.
+BROADCAST_PING_SLOT_S = 0.003
 
 
 _REPLY_LEVEL = {p.PING: 0, p.READ: 1, p.SYNC_READ: 1, p.FAST_SYNC_READ: 1, p.BULK_READ: 1,
@@ -50,13 +57,19 @@ class Dispatcher:
 
     def __init__(self, servos: Sequence[EmulatedServo]):
         self.servos = list(servos)
+        # Baud Rate register value of the line (None: every servo hears every baud rate)
+        self.line_baud_value: int | None = None
+
+    def _hears(self, servo: EmulatedServo, now: float) -> bool:
+        return servo.available(now) and (self.line_baud_value is None
+                                         or servo.baud_value == self.line_baud_value)
 
     def _live(self, now: float) -> list[EmulatedServo]:
-        return [s for s in self.servos if s.available(now)]
+        return [s for s in self.servos if self._hears(s, now)]
 
     def _by_id(self, servo_id: int, now: float) -> EmulatedServo | None:
         for servo in self.servos:
-            if servo.servo_id == servo_id and servo.available(now):
+            if servo.servo_id == servo_id and self._hears(servo, now):
                 return servo
         return None
 
@@ -123,7 +136,11 @@ class Dispatcher:
             live = sorted(self._live(now), key=lambda s: s.servo_id)
             for servo in live:
                 servo.touch(now)
-            return [_status(s, s.servo_id, p.ERR_NONE, s.ping_params()) for s in live]
+            replies = []
+            for servo in live:
+                reply = _status(servo, servo.servo_id, p.ERR_NONE, servo.ping_params())
+                replies.append(Reply(reply.data, reply.delay_s, servo.servo_id * BROADCAST_PING_SLOT_S))
+            return replies
         if inst in (p.SYNC_READ, p.FAST_SYNC_READ):
             if len(prm) < 5:
                 return []

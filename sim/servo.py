@@ -49,7 +49,7 @@ DYNAMIC_NAMES = ("Present Position", "Present Velocity", "Moving", "Moving Statu
 _MIRRORED = {"ID": "_id", "Secondary(Shadow) ID": "_sec_id", "Status Return Level": "_srl",
              "Return Delay Time": "_rdt", "Hardware Error Status": "_hes", "Protocol Type": "_proto",
              "Drive Mode": "_drive_mode", "Homing Offset": "_homing", "Moving Threshold": "_moving_thr",
-             "Goal Position": "_goal"}
+             "Goal Position": "_goal", "Baud Rate": "_baud"}
 _LIVE_NAMES = ("Present Position", "Position Trajectory", "Present Velocity", "Velocity Trajectory",
                "Moving", "Moving Status", "Realtime Tick")
 _LIVE_START, _LIVE_END = 120, 148     # Realtime Tick .. Position Trajectory: computed on read
@@ -117,6 +117,11 @@ class EmulatedServo:
     @property
     def secondary_id(self) -> int:
         return self._sec_id
+
+    @property
+    def baud_value(self) -> int:
+        """The Baud Rate register (1 = 57600, 3 = 1 Mbps, ...: see BAUD_VALUES)."""
+        return self._baud
 
     @property
     def model_name(self) -> str:

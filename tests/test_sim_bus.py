@@ -369,3 +369,16 @@ def test_close_is_idempotent_and_releases_everything():
     bus.close()
     bus.close()
     assert not bus.running and path
+
+
+def test_match_baud_servo_answers_only_at_its_baud_rate():
+    with SimBus([ServoSpec(1)], match_baud=True) as bus:     # Baud Rate register 3 = 1 Mbps
+        with SdkClient(bus.port_path, 57600) as sdk:
+            assert sdk.ph.ping(sdk.port, 1)[1] == COMM_RX_TIMEOUT
+            sdk.port.setBaudRate(1_000_000)
+            assert ok(sdk.ph.ping(sdk.port, 1)) == 1020
+            sdk.ph.write1ByteTxOnly(sdk.port, 1, BAUD, 1)   # now 57600
+            time.sleep(0.02)
+            assert sdk.ph.ping(sdk.port, 1)[1] == COMM_RX_TIMEOUT
+            sdk.port.setBaudRate(57600)
+            assert ok(sdk.ph.ping(sdk.port, 1)) == 1020

@@ -159,3 +159,32 @@ def test_any_byte_stream_is_survived_and_the_next_packet_answered():
         finally:
             port.close()
         assert bus.running and not bus.errors
+
+
+def test_broadcast_ping_replies_in_id_slots():
+    from pantilt.sim.protocol import PING, decode, encode_instruction
+
+    with SimBus([ServoSpec(5), ServoSpec(1)]) as bus:
+        port = RawPort(bus.port_path)
+        try:
+            termios.tcflush(port.fd, termios.TCIFLUSH)
+            t0 = time.monotonic()
+            os.write(port.fd, encode_instruction(0xFE, PING))
+            arrivals, data = [], b""
+            while len(data) < 28 and time.monotonic() < t0 + 2.0:
+                ready, _, _ = select.select([port.fd], [], [], 0.5)
+                if ready:
+                    data += os.read(port.fd, 4096)
+                    arrivals.append((len(data), time.monotonic() - t0))
+        finally:
+            port.close()
+    ids = []
+    buf = bytearray(data)
+    while buf:
+        used, pkt = decode(buf)
+        del buf[:max(used, 1)]
+        if pkt is not None and pkt.crc_ok:
+            ids.append(pkt.servo_id)
+    assert ids == [1, 5]
+    # e-Manual default Return Delay 500 us; ID 5's slot starts 5 x 3 ms after the request
+    assert next(t for n, t in arrivals if n >= 28) >= 5 * 0.003

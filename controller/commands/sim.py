@@ -61,6 +61,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fault", type=_fault, action="append", default=[], metavar="KIND:ID@SECONDS",
                         help="scheduled fault, repeatable; KIND: unplug, overload, overheat, voltage "
                              "(e.g. unplug:1@2.5 = servo 1 goes silent 2.5 s after start)")
+    parser.add_argument("--match-baud", action="store_true",
+                        help="servos answer only when the client's pty speed matches their Baud Rate")
     parser.add_argument("--seed", type=int, default=None, help="seed of the fault random draws")
     parser.add_argument("--stats", action="store_true",
                         help="at exit, print on stderr how long the emulator took per request")
@@ -81,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     bus = SimBus(head_servo_specs(head), faults=faults, wire_timing=args.wire_timing,
-                 baud_rate=head.bus.baud_rate)
+                 baud_rate=head.bus.baud_rate, match_baud=args.match_baud)
     linked = False
     try:
         bus.start()
