@@ -283,43 +283,53 @@ class HeadBus:
         bus.sync_write(reg, {j.id: units for j in self._joints})
         self._watchdog_armed = True
 
-    def _read_cost_s(self) -> float:
+    def _read_cost_s(self, servos: int) -> float:
+        """Worst case of one sync read of `servos` servos: its packet timeout, s."""
         port = self._transport.port
-        packet_bytes = (11 + self._block.length) * len(self._ids)
+        packet_bytes = (11 + self._block.length) * servos
         return (port.tx_time_per_byte * packet_bytes + 2 * port.latency_ms + 2.0) / 1000.0
 
     def read_present(self, deadline_s: float | None = None) -> Reading:
-        """One SYNC_READ of both servos, re-sent on a timeout or corrupt reply while there is time
-        before `deadline_s` (time.monotonic(); default: one control period from now).
+        """One SYNC_READ of both servos; servos whose reply timed out or came back corrupt are
+        read again (up to `bus.retries` times) while there is time before `deadline_s`
+        (time.monotonic(); default: one control period from now).
 
-        A failed tick returns the last good values with `stale=True`; after
-        `bus.max_consecutive_failures` failed ticks in a row the servo's error is raised.
+        A tick that still lacks a servo returns its last good values, `stale=True` and its ID in
+        `stale_ids`; after `bus.max_consecutive_failures` failed ticks in a row of one servo, its
+        ServoTimeoutError / ServoCorruptError is raised, naming it and what was last heard.
+        An alert bit in a reply raises ServoHardwareError.
         """
         bus = self.servo_bus
-        start = time.monotonic()
         if deadline_s is None:
-            deadline_s = start + 1.0 / self.head.motion.control_rate_hz
-        cfg = self.head.bus
+            deadline_s = time.monotonic() + 1.0 / self.head.motion.control_rate_hz
         replies: dict = {}
-        attempt = 0
-        while True:
-            try:
-                replies = bus.sync_read(self._block, self._ids, into=replies)
+        failures: dict = {}
+        pending = list(self._ids)
+        for attempt in range(self.head.bus.retries + 1):
+            got, failed = bus.sync_read(self._block, pending)
+            replies.update(got)
+            for sid, err in failed.items():
+                if err is not None or sid not in failures:
+                    failures[sid] = err
+            for sid in got:
+                failures.pop(sid, None)
+            if not failures:
                 break
-            except (ServoTimeoutError, ServoCorruptError) as err:
-                self._note_partial(replies)
-                if attempt < cfg.retries and time.monotonic() + self._read_cost_s() <= deadline_s:
-                    attempt += 1
-                    self.counters[err.servo_id].retries += 1
-                    continue
-                return self._failed_tick(err, replies)
+            if time.monotonic() + self._read_cost_s(len(failures)) > deadline_s:
+                break
+            # Unknowns first: a servo that times out swallows the replies after its own.
+            pending = sorted(failures, key=lambda sid: failures[sid] is not None)
+            for sid in pending:
+                self.counters[sid].retries += 1
+        self._note_heard(replies)
         for sid, (_, alert) in replies.items():
             if alert:
                 raise bus.hardware_error(sid)
-        for joint in self._joints:
-            joint.failed_ticks = 0
+        for sid in replies:
+            self._by_id[sid].failed_ticks = 0
+        if failures:
+            return self._failed_tick(failures, replies)
         reading = self._reading(replies, stale=False)
-        self._note_partial(replies)
         self._last_good = reading
         return reading
 
@@ -365,26 +375,28 @@ class HeadBus:
             return ((math.nan, math.nan), (math.nan, math.nan))
         return ((last.pan_deg, last.pan_velocity_dps), (last.tilt_deg, last.tilt_velocity_dps))
 
-    def _note_partial(self, replies: dict) -> None:
+    def _note_heard(self, replies: dict) -> None:
         now = time.monotonic()
         for sid, (data, _) in replies.items():
             joint = self._by_id[sid]
             joint.last_heard = (now, joint.units.ticks_to_deg(data["Present Position"]),
                                 joint.units.velocity_to_dps(data["Present Velocity"]))
 
-    def _failed_tick(self, err: ServoError, replies: dict) -> Reading:
-        joint = self._by_id.get(err.servo_id, self._joints[0])
-        joint.failed_ticks += 1
-        for other in self._joints:
-            if other is not joint and other.id in replies:
-                other.failed_ticks = 0
+    def _failed_tick(self, failures: dict, replies: dict) -> Reading:
+        """Count the tick against each servo to blame; raise once one reached the limit."""
         limit = self.head.bus.max_consecutive_failures
-        if joint.failed_ticks >= limit:
-            raise type(err)(f"{self.servo_bus.who(joint.id)} stopped answering: {joint.failed_ticks} control "
-                            f"ticks in a row failed (last: {err}); {self._last_heard_text(joint)}",
-                            joint.id) from err
+        for sid, err in failures.items():
+            if err is None:     # not heard, but not known to be its fault either
+                continue
+            joint = self._by_id[sid]
+            joint.failed_ticks += 1
+            if joint.failed_ticks >= limit:
+                raise type(err)(f"{self.servo_bus.who(sid)} stopped answering: {joint.failed_ticks} "
+                                f"control ticks in a row failed (last: {err}); {self._last_heard_text(joint)}",
+                                sid) from err
         if self._last_good is None:
-            raise err
+            first = next((err for err in failures.values() if err is not None), None)
+            raise first or ServoTimeoutError("no reply to the first read", next(iter(failures)))
         return self._reading(replies, stale=True)
 
     @staticmethod

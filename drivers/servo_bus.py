@@ -116,8 +116,9 @@ class ServoBus:
             self._port.is_using = False
 
     def _raise_for(self, result: int, error: int, servo_id: int, what: str, *,
-                   alert_ok: bool = False) -> None:
-        """Turn an SDK result and a status error byte into the matching exception (or return)."""
+                   alert_ok: bool = False, count: bool = True) -> None:
+        """Turn an SDK result and a status error byte into the matching exception (or return).
+        `count`: add a timeout / CRC error to the servo's counters."""
         if result == COMM_SUCCESS:
             number = error & ~ALERT_BIT
             # A latched hardware error explains a refusal (e.g. Result Fail on torque on) best.
@@ -130,11 +131,13 @@ class ServoBus:
                                        + (f": {hint}" if hint else ""), servo_id, number)
             return
         if result == COMM_RX_TIMEOUT:
-            self.counter(servo_id).timeouts += 1
+            if count:
+                self.counter(servo_id).timeouts += 1
             raise ServoTimeoutError(f"{self.who(servo_id)}: no reply to {what} "
                                     f"(timeout after {getattr(self._port, 'last_timeout_ms', 0.0):.1f} ms)", servo_id)
         if result in (COMM_RX_CORRUPT, COMM_RX_FAIL):
-            self.counter(servo_id).crc_errors += 1
+            if count:
+                self.counter(servo_id).crc_errors += 1
             raise ServoCorruptError(f"{self.who(servo_id)}: corrupt reply to {what} "
                                     "(CRC mismatch or truncated packet)", servo_id)
         if result in (COMM_TX_FAIL, COMM_TX_ERROR):
@@ -225,31 +228,40 @@ class ServoBus:
             raise PortError(f"could not send SYNC_WRITE {reg.name} on {self.transport.path}: "
                             f"{self._ph.getTxRxResult(result)}")
 
-    def sync_read(self, block: Block, servo_ids: Iterable[int],
-                  into: dict | None = None) -> dict[int, tuple[dict[str, int], bool]]:
-        """SYNC_READ of one block: per servo (values, alert bit).
+    def sync_read(self, block: Block, servo_ids: Iterable[int]) -> tuple[dict, dict]:
+        """SYNC_READ of one block: `(replies, failures)`.
 
-        The SDK's GroupSyncRead drops each status packet's error byte; its own building blocks
+        `replies[id] = (values by register name, alert bit)` for each servo that answered well;
+        `failures[id]` is the ServoTimeoutError / ServoCorruptError of a servo whose reply was
+        missing or bad, or None for a servo after it whose reply may have been swallowed with it
+        (the SDK's readRx skips other IDs' packets while it waits): unknown, not blamed, not counted.
+
+        The SDK's GroupSyncRead drops each status packet's error byte; its building blocks
         (syncReadTx, then readRx per ID in list order) keep it, at no extra bus cost.
-        The first servo whose reply is missing or bad raises, naming it; the replies of the
-        servos before it are then left in `into` (cleared first) for the caller.
+        A status error number in a reply raises ServoStatusError.
         """
         ids = list(servo_ids)
         what = f"SYNC_READ {block.registers[0].name}..{block.registers[-1].name}"
         result = self._call(self._ph.syncReadTx, self._port, block.address, block.length, ids, len(ids), False)
         if result != COMM_SUCCESS:
             raise PortError(f"could not send {what} on {self.transport.path}: {self._ph.getTxRxResult(result)}")
-        out = {} if into is None else into
-        out.clear()
+        replies: dict = {}
+        failures: dict = {}
         for servo_id in ids:
             data, result, error = self._call(self._ph.readRx, self._port, servo_id, block.length)
-            self._raise_for(result, error, servo_id, what, alert_ok=True)
-            if len(data) != block.length:
-                self.counter(servo_id).crc_errors += 1
-                raise ServoCorruptError(f"{self.who(servo_id)}: reply to {what} carried {len(data)} bytes, "
-                                        f"expected {block.length}", servo_id)
-            out[servo_id] = (block.decode(data), bool(error & ALERT_BIT))
-        return out
+            blamed = not failures   # after a failure, a missing reply may not be this servo's fault
+            try:
+                self._raise_for(result, error, servo_id, what, alert_ok=True, count=blamed)
+                if len(data) != block.length:
+                    if blamed:
+                        self.counter(servo_id).crc_errors += 1
+                    raise ServoCorruptError(f"{self.who(servo_id)}: reply to {what} carried {len(data)} "
+                                            f"bytes, expected {block.length}", servo_id)
+            except (ServoTimeoutError, ServoCorruptError) as err:
+                failures[servo_id] = err if blamed else None
+                continue
+            replies[servo_id] = (block.decode(data), bool(error & ALERT_BIT))
+        return replies, failures
 
     def reboot(self, servo_id: int) -> None:
         result, error = self._call(self._ph.reboot, self._port, servo_id)

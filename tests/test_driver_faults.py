@@ -64,18 +64,18 @@ def test_lost_replies_give_stale_readings_then_an_error_naming_the_servo(started
 
 
 def test_retry_within_budget_counts(started):
-    """Each reply is lost with p = 0.3, so one sync read of 2 servos fails with 1 - 0.7**2 = 0.51.
-    With one re-send a tick fails only if both attempts do: 0.51**2 = 0.26."""
+    """Each reply is lost with p = 0.3: with no re-send, a tick of 2 servos would lack one with
+    1 - 0.7**2 = 0.51. Re-reading the servos that failed makes that much rarer."""
     sim, bus = started
     sim.faults.drop_rate = 0.3
     readings = [bus.read_present(deadline_s=time.monotonic() + 0.1) for _ in range(100)]
     sim.faults.drop_rate = 0.0
     retries = sum(c.retries for c in bus.counters.values())
     timeouts = sum(c.timeouts for c in bus.counters.values())
-    assert 0 < retries <= len(readings)          # at most `retries` (1) re-send per tick
-    assert timeouts >= retries
+    assert 0 < retries <= 2 * len(readings)      # at most `retries` (1) re-read per servo per tick
+    assert timeouts > 0
     stale_fraction = sum(r.stale for r in readings) / len(readings)
-    assert stale_fraction < 0.42                 # without the re-send it would be ~0.51
+    assert stale_fraction < 0.40
 
 
 def test_no_retry_when_the_tick_budget_is_spent(started):
@@ -119,6 +119,20 @@ def test_unplugged_servo_is_named_with_what_was_last_heard(started):
     assert info.value.servo_id == 2
     assert "servo 2 (tilt) stopped answering" in str(info.value)
     assert "at 20.04 deg" in str(info.value)     # 20 deg is tick 2276 = 20.039 deg
+
+
+def test_unplugged_first_servo_does_not_blind_the_bus_to_the_second(started):
+    """Servo 1's missing reply makes the SDK swallow servo 2's: the re-read asks servo 2 first."""
+    sim, bus = started
+    settle_at(bus, 3.0, 20.0)
+    sim.servo(1).unplug()
+    for _ in range(3):
+        bus.write_goal_deg(3.0, 25.0)
+        reading = bus.read_present(deadline_s=time.monotonic() + 0.1)
+        assert reading.stale and reading.stale_ids == (1,)
+    assert reading.tilt_deg > 20.5                # tilt read fresh while pan is silent
+    assert bus.counters[2].timeouts == 0          # servo 2 is not blamed
+    assert bus.consecutive_failures() == {1: 3, 2: 0}
 
 
 def test_hardware_error_while_streaming_names_servo_and_bit(started):
