@@ -10,6 +10,7 @@ Everything that can be refused is refused here, as a `SequenceError` naming the 
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Iterator
 
@@ -82,7 +83,9 @@ def expand(seq: SequenceFile) -> Iterator[tuple[MoveStep | WaitStep, str]]:
     (" (2/3)", nested: " (2/3, 1/2)")."""
     total = count_steps(seq.steps) * seq.loop_count
     if total > MAX_EXPANDED_STEPS:
-        where = seq.where or Where(seq.path, 1, 1)
+        repeats = [step for step in seq.steps if isinstance(step, RepeatStep)]
+        biggest = max(repeats, key=lambda r: r.count * count_steps(r.steps), default=None)
+        where = biggest.where if biggest is not None else (seq.where or Where(seq.path, 1, 1))
         raise where.error(f"the sequence expands to {total} steps, more than {MAX_EXPANDED_STEPS}; "
                           "use fewer repeats or `loop: forever`")
     for i in range(seq.loop_count):
@@ -126,7 +129,8 @@ def plan_sequence(seq: SequenceFile, head: HeadConfig, from_pan_deg: float = 0.0
             cache[key] = plan
             kind, name, roll_deg = "wait", step.name or f"wait {step.duration_s:g} s", 0.0
         else:
-            plan = _plan_move_step(seq, head, step, pan_deg, tilt_deg, rate_hz, approach and first_move, cache)
+            plan = _plan_move_step(seq, head, step, pan_deg, tilt_deg, rate_hz, approach and first_move, cache,
+                                   MAX_PASS_DURATION_S - start_s)
             first_move = False
             kind, name, roll_deg = "move", step.name or _move_name(step.pose), plan.dropped_roll_deg
         to_pan_deg, to_tilt_deg = float(plan.pan_deg[-1]), float(plan.tilt_deg[-1])
@@ -157,7 +161,7 @@ def _plan(where: Where, make) -> Plan:
 
 
 def _plan_move_step(seq: SequenceFile, head: HeadConfig, step: MoveStep, pan_deg: float, tilt_deg: float,
-                    rate_hz: float, is_approach: bool, cache: dict[tuple, Plan]) -> Plan:
+                    rate_hz: float, is_approach: bool, cache: dict[tuple, Plan], budget_s: float) -> Plan:
     motion = head.motion
     speed_dps = _first(step.speed_dps, seq.speed_dps, motion.speed_dps)
     accel_dps2 = _first(step.accel_dps2, seq.accel_dps2, motion.accel_dps2)
@@ -182,12 +186,49 @@ def _plan_move_step(seq: SequenceFile, head: HeadConfig, step: MoveStep, pan_deg
         except UsageError as err:
             raise where.error(f"{err}{pose_note}") from err
 
+    # A move at least this long would not fit: refuse before the planner allocates its samples.
+    slowest_dps = min(speed_dps, motion.approach_speed_dps) if is_approach else speed_dps
+    if _least_duration_s(pan_deg, tilt_deg, target, slowest_dps, accel_dps2, duration_s) > budget_s:
+        raise _too_long(step)
     if is_approach and speed_dps > motion.approach_speed_dps:
         # The approach never outruns the cap; a `duration` on it is stretched when too short.
         capped = make(motion.approach_speed_dps, None)
         if duration_s is None or duration_s < capped.duration_s:
             return capped
     return make(speed_dps, duration_s)
+
+
+def _least_duration_s(pan_deg: float, tilt_deg: float, target, speed_dps: float, accel_dps2: float,
+                      duration_s: float | None) -> float:
+    """A lower bound of the move's duration (the planner's path is at least the great-circle arc)."""
+    if duration_s is not None:
+        return duration_s
+    angle_deg = _arc_deg(_direction(pan_deg, tilt_deg), _target_direction(target))
+    if math.isinf(accel_dps2):
+        return angle_deg / speed_dps
+    if angle_deg >= speed_dps ** 2 / accel_dps2:
+        return angle_deg / speed_dps + speed_dps / accel_dps2
+    return 2.0 * math.sqrt(angle_deg / accel_dps2)
+
+
+def _direction(pan_deg: float, tilt_deg: float) -> tuple[float, float, float]:
+    pan, tilt = math.radians(pan_deg), math.radians(tilt_deg)
+    return (math.cos(tilt) * math.cos(pan), math.cos(tilt) * math.sin(pan), math.sin(tilt))
+
+
+def _target_direction(target) -> tuple[float, float, float]:
+    if isinstance(target, JointTarget):
+        return _direction(target.pan_deg, target.tilt_deg)
+    if isinstance(target, QuatTarget):  # the head's x axis rotated by q = [w, x, y, z]
+        w, x, y, z = target.wxyz
+        return (1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y))
+    norm = math.sqrt(sum(c * c for c in target.xyz_m))
+    return tuple(c / norm for c in target.xyz_m)
+
+
+def _arc_deg(a, b) -> float:
+    cross = (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+    return math.degrees(math.atan2(math.sqrt(sum(c * c for c in cross)), sum(p * q for p, q in zip(a, b))))
 
 
 def _first(*values):

@@ -27,6 +27,11 @@ from .targets import JointTarget, LookAtTarget, QuatTarget, RelativeTarget, Targ
 QUAT_NORM_TOLERANCE = 0.01     # |norm - 1| accepted (then normalised): 4-digit hand-typed quaternions
 LOOK_AT_MIN_M = 1e-6           # a look-at point closer than this has no direction
 MAX_RATE_HZ = 1000.0           # a Dynamixel bus cannot stream two servos faster than this
+# Below these a single move would take hours and its plan gigabytes: surely a typo.
+MIN_SPEED_DPS = 0.1
+MIN_ACCEL_DPS2 = 0.1
+MIN_JERK_DPS3 = 1.0
+MAX_DURATION_S = 4 * 3600.0    # one move or wait
 
 TOP_KEYS = ("name", "description", "config", "speed", "accel", "jerk", "rate", "loop", "poses", "steps")
 MOVE_KEYS = ("move", "name", "speed", "accel", "jerk", "duration")
@@ -249,6 +254,12 @@ class _Reader:
         value = self.scalar(node) if isinstance(node, ScalarNode) else None
         if isinstance(value, str) and allow_inf and value.strip().lower() in ("inf", "infinity", "+inf"):
             return math.inf
+        if isinstance(value, str) and not node.style:  # plain (None, or "" from libyaml)
+            # YAML 1.1 reads an unquoted `1e3` (no dot) as text; users mean the number.
+            try:
+                value = float(value)
+            except ValueError:
+                pass
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.fail(node, f"{what} must be a number, got {self.kind(node)}")
         try:
@@ -261,10 +272,16 @@ class _Reader:
             raise self.fail(node, f"{what} must be finite, got {number}")
         return number
 
-    def positive(self, node: Node, what: str, unit: str, *, allow_inf: bool = False) -> float:
+    def positive(self, node: Node, what: str, unit: str, *, allow_inf: bool = False,
+                 minimum: float = 0.0, maximum: float = math.inf) -> float:
+        """A number > 0; with `minimum`/`maximum`, within them (absurd values would plan for days)."""
         value = self.number(node, what, allow_inf=allow_inf)
         if value <= 0:
             raise self.fail(node, f"{what} must be > 0 {unit}, got {value:g}")
+        if value < minimum:
+            raise self.fail(node, f"{what} must be at least {minimum:g} {unit}, got {value:g}")
+        if value > maximum:
+            raise self.fail(node, f"{what} must be at most {maximum:g} {unit}, got {value:g}")
         return value
 
     def text(self, node: Node, what: str) -> str:
@@ -344,11 +361,14 @@ class _Reader:
         settings: dict[str, float | None] = {"speed_dps": None, "accel_dps2": None, "jerk_dps3": None}
         prefix = f"{what} " if what else ""
         if "speed" in keys:
-            settings["speed_dps"] = self.positive(keys["speed"][1], f"{prefix}speed", "deg/s")
+            settings["speed_dps"] = self.positive(keys["speed"][1], f"{prefix}speed", "deg/s",
+                                                  minimum=MIN_SPEED_DPS)
         if "accel" in keys:
-            settings["accel_dps2"] = self.positive(keys["accel"][1], f"{prefix}accel", "deg/s^2", allow_inf=True)
+            settings["accel_dps2"] = self.positive(keys["accel"][1], f"{prefix}accel", "deg/s^2", allow_inf=True,
+                                                   minimum=MIN_ACCEL_DPS2)
         if "jerk" in keys:
-            settings["jerk_dps3"] = self.positive(keys["jerk"][1], f"{prefix}jerk", "deg/s^3")
+            settings["jerk_dps3"] = self.positive(keys["jerk"][1], f"{prefix}jerk", "deg/s^3",
+                                                  minimum=MIN_JERK_DPS3)
         return settings
 
     def read_poses(self, node: Node) -> None:
@@ -460,6 +480,8 @@ class _Reader:
             seconds = self.number(value_node, "wait")
             if seconds < 0:
                 raise self.fail(value_node, f"wait must be >= 0 s, got {seconds:g}")
+            if seconds > MAX_DURATION_S:
+                raise self.fail(value_node, f"wait must be at most {MAX_DURATION_S:g} s (4 h), got {seconds:g}")
             return WaitStep(seconds, self.where(value_node), name)
         if kind == "repeat":
             count = self.scalar(value_node) if isinstance(value_node, ScalarNode) else None
@@ -477,7 +499,7 @@ class _Reader:
         if "duration" in keys:
             if "speed" in keys:
                 raise self.fail(keys["duration"][0], "a move takes either speed or duration, not both")
-            duration_s = self.positive(keys["duration"][1], "duration", "s")
+            duration_s = self.positive(keys["duration"][1], "duration", "s", maximum=MAX_DURATION_S)
         return MoveStep(self.move_target(value_node), self.where(value_node), name,
                         duration_s=duration_s, **settings)
 

@@ -177,3 +177,10 @@ def test_every_mistake_is_located(text, line, column, fragment):
     assert fragment in err.reason, str(err)
     assert str(err).startswith(f"seq.yaml:{line}:{column}: ")
     assert "\n" not in str(err)
+
+
+def test_unquoted_exponent_numbers_are_numbers():
+    # YAML 1.1 reads `1e2` (no dot) as text; a sequence means the number. Quoted text stays text.
+    seq = load("speed: 1e2\naccel: 2E3\nsteps: [{wait: 5e-1}]\n")
+    assert (seq.speed_dps, seq.accel_dps2, seq.steps[0].duration_s) == (100.0, 2000.0, 0.5)
+    assert "must be a number" in error_of("speed: '1e2'\nsteps: [{wait: 1}]\n").reason

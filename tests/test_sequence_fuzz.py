@@ -67,7 +67,7 @@ targets = st.one_of(
     st.fixed_dictionaries({"by": st.fixed_dictionaries({}, optional={"pan": numbers, "tilt": numbers})}),
     st.sampled_from(["a", "b", "nowhere"]))
 moves = st.fixed_dictionaries({"move": targets}, optional={
-    "speed": st.floats(-10, 400), "accel": st.one_of(st.floats(-10, 2000), st.just(math.inf)),
+    "speed": st.one_of(st.floats(-10, 400), st.sampled_from([1e-300, 0.05, 0.1])), "accel": st.one_of(st.floats(-10, 2000), st.just(math.inf)),
     "duration": st.floats(-1, 5), "jerk": st.floats(1, 5000), "name": st.text(max_size=5)})
 waits = st.fixed_dictionaries({"wait": st.floats(-1, 2)})
 steps = st.recursive(st.one_of(moves, waits), lambda inner: st.fixed_dictionaries(

@@ -243,9 +243,11 @@ def test_unreachable_targets_and_impossible_durations_are_located():
 
 def test_runaway_sizes_are_refused_before_planning():
     err = locate("steps:\n  - repeat: 1000\n    steps:\n      - repeat: 1000\n        steps: [{wait: 1}]\n")
-    assert "expands to 1000000 steps" in err.reason
-    err = locate("steps:\n  - wait: 10\n  - wait: 20000\n")
+    assert "expands to 1000000 steps" in err.reason and (err.line, err.column) == (2, 13)
+    err = locate("steps:\n  - wait: 10000\n  - wait: 10000\n")
     assert (err.line, err.column) == (3, 11) and "longer than 4 h" in err.reason
+    err = locate("steps:\n  - wait: 20000\n")
+    assert (err.line, err.column) == (2, 11) and "at most 14400 s" in err.reason
 
 
 def test_a_custom_joint_config_is_respected():
@@ -274,3 +276,14 @@ def test_repeated_closed_pattern_expands_with_its_own_step_indices():
     assert plan.step[sample_at(plan, 6.0)] == 6 and plan.step[sample_at(plan, 6.01)] == 7
     assert plan.pan_deg[sample_at(plan, 5.5)] == pytest.approx(22.5)   # half way through move 7
     assert np.unique(plan.step).tolist() == list(range(9))
+
+
+def test_absurdly_slow_moves_are_refused_before_planning():
+    err = locate("steps:\n  - move: {pan: 0, tilt: 0}\n  - move: {pan: 170, tilt: 0}\n    speed: 0.01\n")
+    assert (err.line, err.column) == (4, 12) and "at least 0.1 deg/s" in err.reason
+    # 170 deg at 0.1 deg/s is 1700 s; eight fit in 4 h (13600 s), the ninth (line 7 again) does not
+    err = locate("speed: 0.1\naccel: .inf\nsteps:\n  - move: {pan: 0, tilt: 0}\n  - repeat: 6\n    steps:\n"
+                 "      - move: {pan: 170, tilt: 0}\n      - move: {pan: 0, tilt: 0}\n")
+    assert (err.line, err.column) == (7, 15) and "longer than 4 h" in err.reason
+    err = locate("steps:\n  - move: {pan: 10, tilt: 0}\n    duration: 1e9\n")
+    assert (err.line, err.column) == (3, 15) and "at most 14400 s" in err.reason
