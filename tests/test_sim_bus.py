@@ -382,3 +382,23 @@ def test_match_baud_servo_answers_only_at_its_baud_rate():
             assert sdk.ph.ping(sdk.port, 1)[1] == COMM_RX_TIMEOUT
             sdk.port.setBaudRate(57600)
             assert ok(sdk.ph.ping(sdk.port, 1)) == 1020
+
+
+def test_embedded_bus_has_the_servos_of_the_config():
+    import dataclasses
+
+    from pantilt.controller.config import DEFAULT_HEAD
+    from pantilt.sim.embedded import start_embedded_bus
+
+    head = dataclasses.replace(DEFAULT_HEAD, tilt=dataclasses.replace(
+        DEFAULT_HEAD.tilt, servo_id=5, model="XL430-W250", zero_offset_ticks=1500))
+    bus = start_embedded_bus(head)
+    try:
+        with SdkClient(bus.port_path) as sdk:
+            assert ok(sdk.ph.ping(sdk.port, 1)) == 1020
+            assert ok(sdk.ph.ping(sdk.port, 5)) == 1060
+            assert ok(r(sdk, 5, PRESENT_POS, 4)) == 1500          # horn starts at the joint's zero
+            assert ok(r(sdk, 1, PRESENT_POS, 4)) == 2048
+    finally:
+        bus.close()
+    assert not bus.running

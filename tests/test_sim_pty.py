@@ -188,3 +188,54 @@ def test_broadcast_ping_replies_in_id_slots():
     assert ids == [1, 5]
     # e-Manual default Return Delay 500 us; ID 5's slot starts 5 x 3 ms after the request
     assert next(t for n, t in arrivals if n >= 28) >= 5 * 0.003
+
+
+def test_unread_replies_never_block_the_emulator():
+    with SimBus([ServoSpec(1)]) as bus:
+        bus.servo(1).write_register("Return Delay Time", 0)
+        fd = os.open(bus.port_path, os.O_RDWR | os.O_NOCTTY)
+        try:
+            for _ in range(100):                 # ~1400 bytes of replies per round, nobody reads
+                os.write(fd, PING_1 * 10)
+            deadline = time.monotonic() + 10.0
+            while bus.packets_received < 1000:
+                assert time.monotonic() < deadline, bus.packets_received
+                time.sleep(0.01)
+        finally:
+            os.close(fd)
+        with SdkClient(bus.port_path) as sdk:
+            assert sdk.ph.ping(sdk.port, 1)[:2] == (1020, 0)
+        assert bus.running and not bus.errors
+
+
+def test_concurrent_test_hooks_while_a_client_streams():
+    import threading
+
+    from dynamixel_sdk import COMM_SUCCESS, GroupSyncRead
+
+    with SimBus([ServoSpec(1), ServoSpec(2)]) as bus:
+        for sid in (1, 2):
+            bus.servo(sid).write_register("Return Delay Time", 0)
+        stop = threading.Event()
+
+        def poke():
+            k = 0
+            while not stop.is_set():
+                bus.servo(1).write_register("LED", k % 2)
+                bus.servo(2).read_register("Present Position")
+                k += 1
+                time.sleep(0.0002)
+
+        poker = threading.Thread(target=poke)
+        poker.start()
+        try:
+            with SdkClient(bus.port_path) as sdk:
+                gr = GroupSyncRead(sdk.port, sdk.ph, 132, 4)
+                gr.addParam(1)
+                gr.addParam(2)
+                results = [gr.txRxPacket() for _ in range(100)]
+        finally:
+            stop.set()
+            poker.join()
+        assert results.count(COMM_SUCCESS) == len(results)
+        assert not bus.errors
