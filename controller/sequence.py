@@ -127,12 +127,12 @@ def plan_sequence(seq: SequenceFile, head: HeadConfig, from_pan_deg: float = 0.0
             plan = cache.get(key) or _plan(step.where, lambda: hold_plan(head, pan_deg, tilt_deg,
                                                                          step.duration_s, rate_hz))
             cache[key] = plan
-            kind, name, roll_deg = "wait", step.name or f"wait {step.duration_s:g} s", 0.0
+            kind, name, roll_deg = "wait", _step_name(step), 0.0
         else:
             plan = _plan_move_step(seq, head, step, pan_deg, tilt_deg, rate_hz, approach and first_move, cache,
                                    MAX_PASS_DURATION_S - start_s)
             first_move = False
-            kind, name, roll_deg = "move", step.name or _move_name(step.pose), plan.dropped_roll_deg
+            kind, name, roll_deg = "move", _step_name(step), plan.dropped_roll_deg
         to_pan_deg, to_tilt_deg = float(plan.pan_deg[-1]), float(plan.tilt_deg[-1])
         steps.append(TimelineStep(len(steps), kind, name + label, step.where, start_s, plan.duration_s,
                                   pan_deg, tilt_deg, to_pan_deg, to_tilt_deg, roll_deg))
@@ -143,6 +143,30 @@ def plan_sequence(seq: SequenceFile, head: HeadConfig, from_pan_deg: float = 0.0
         pan_deg, tilt_deg = to_pan_deg, to_tilt_deg
     joined = concatenate_plans(plans, steps=list(range(len(plans))))
     return Timeline(tuple(steps), joined, rate_hz, seq.loop_forever)
+
+
+def step_names(seq: SequenceFile) -> list[str]:
+    """The names of one pass's expanded steps, as `plan_sequence` gives them (without planning)."""
+    return [_step_name(step) + label for step, label in expand(seq)]
+
+
+def start_dependent_places(seq: SequenceFile) -> set[Where]:
+    """Where a planning error may depend on the start pose: the steps up to and including the first
+    move to an absolute target (relative moves from the start, and the approach itself)."""
+    places: set[Where] = set()
+    for step, _ in expand(seq):
+        places.add(step.where)
+        if isinstance(step, MoveStep) and not isinstance(step.pose.target, RelativeTarget):
+            break
+    return places
+
+
+def _step_name(step: MoveStep | WaitStep) -> str:
+    if step.name:
+        return step.name
+    if isinstance(step, WaitStep):
+        return f"wait {step.duration_s:g} s"
+    return _move_name(step.pose)
 
 
 def _too_long(step) -> SequenceError:

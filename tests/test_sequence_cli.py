@@ -196,3 +196,22 @@ def test_ctrl_c_stops_a_forever_loop(tmp_path):
     """, wait_rows=10)
     assert code == 130, err
     assert "Traceback" not in err
+
+
+def test_start_dependent_errors_are_checked_again_from_the_read_back(tmp_path):
+    from pantilt.controller.sequence import start_dependent_places
+    from pantilt.controller.sequence_file import load_sequence
+
+    seq_path = write(tmp_path, "steps:\n  - move: {by: {pan: 200}}\n  - move: {pan: 0, tilt: 0}\n"
+                               "  - move: {by: {pan: 300}}\n")
+    places = start_dependent_places(load_sequence(seq_path))
+    assert sorted((w.line, w.column) for w in places) == [(2, 11), (3, 11)]   # not the later relative move
+    _needs_bus()
+    trace = tmp_path / "t.csv"
+    # pan +200 from 0 leaves the limits: on a bus it is planned from the read-back start (0 on the
+    # emulator) and refused there, before anything moves
+    result = run_cli(seq_path, "--sim", "--trace", str(trace))
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.strip().startswith(f"pantilt run: error: {seq_path}:2:11: relative move by pan +200")
+    assert "Traceback" not in result.stderr
+    assert not trace.exists() or read_trace(str(trace))[0]["t"].size == 0

@@ -12,9 +12,9 @@ import sys
 import tempfile
 
 from ..config import HeadConfig
-from ..errors import EXIT_OK, PantiltError, UsageError
-from ..sequence import Timeline, plan_columns, plan_sequence
-from ..sequence_file import SequenceFile, load_sequence
+from ..errors import EXIT_OK, PantiltError, SequenceError, UsageError
+from ..sequence import Timeline, plan_columns, plan_sequence, start_dependent_places, step_names
+from ..sequence_file import SequenceFile, Where, load_sequence
 from ..trace import TraceWriter, read_trace, trace_columns
 from .common import add_bus_arguments, add_config_argument, finite_float, load_head_config
 
@@ -51,11 +51,18 @@ def run(args: argparse.Namespace) -> int:
         require_matplotlib()  # before anything moves
     from_pan_deg = args.from_pan if args.from_pan is not None else 0.0
     from_tilt_deg = args.from_tilt if args.from_tilt is not None else 0.0
-    timeline = plan_sequence(seq, head, from_pan_deg, from_tilt_deg)
     label = seq.name or os.path.basename(seq.path)
     if args.dry_run:
+        timeline = plan_sequence(seq, head, from_pan_deg, from_tilt_deg)
         return _dry_run(seq, timeline, args, label, from_pan_deg, from_tilt_deg)
-    return _run_on_bus(seq, head, timeline, args, label)
+    try:  # everything that does not depend on where the head is fails here, before the bus opens
+        plan_sequence(seq, head, from_pan_deg, from_tilt_deg)
+    except SequenceError as err:
+        where = Where(err.path or "", err.line or 0, err.column or 0)
+        if where not in start_dependent_places(seq):
+            raise
+        # e.g. a first `by:` move that only fits from the real start: planned from the read-back
+    return _run_on_bus(seq, head, step_names(seq), args, label)
 
 
 def _head_config(args: argparse.Namespace, seq: SequenceFile) -> HeadConfig:
@@ -110,7 +117,7 @@ def _show(angle_deg: float) -> float:
     return round(angle_deg, 2) + 0.0  # no "-0.00"
 
 
-def _run_on_bus(seq: SequenceFile, head: HeadConfig, timeline: Timeline, args, label: str) -> int:
+def _run_on_bus(seq: SequenceFile, head: HeadConfig, names: list[str], args, label: str) -> int:
     try:
         from ..session import execute_timeline
     except ImportError as err:
@@ -122,7 +129,6 @@ def _run_on_bus(seq: SequenceFile, head: HeadConfig, timeline: Timeline, args, l
         handle, temporary = tempfile.mkstemp(prefix="pantilt-run-", suffix=".csv")
         os.close(handle)
         trace_path = temporary
-    step_names = timeline.step_names
     passes = 0
     code = EXIT_OK
     last_end: list[tuple[float, float]] = []   # where the previous pass left the head
@@ -139,7 +145,7 @@ def _run_on_bus(seq: SequenceFile, head: HeadConfig, timeline: Timeline, args, l
 
     try:
         while True:
-            code = execute_timeline(head, build, trace_path=trace_path, step_names=step_names,
+            code = execute_timeline(head, build, trace_path=trace_path, step_names=names,
                                     progress_label=label)
             passes += 1
             if code != EXIT_OK or not seq.loop_forever:
@@ -149,7 +155,7 @@ def _run_on_bus(seq: SequenceFile, head: HeadConfig, timeline: Timeline, args, l
         # Also after a Ctrl-C or a fault: the plot of what did happen is the most useful one.
         if args.plot and trace_path and os.path.exists(trace_path):
             try:
-                _plot_after_run(trace_path, args.plot, step_names, label)
+                _plot_after_run(trace_path, args.plot, names, label)
             except PantiltError as err:
                 print(f"pantilt run: warning: no plot: {err}", file=sys.stderr)
         if temporary:
