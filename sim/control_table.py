@@ -11,7 +11,7 @@ Address / Size / Data Name, so the rest is derived here and stated once:
   A model without an entry there gets the generic X-series values.
 - The single "Indirect Address 1" / "Indirect Data 1" rows of the files stand for the whole banks of
   the real table (Indirect Address 1..28 at 168, Indirect Data 1..28 at 224, and 29..56 at 578 / 634);
-  they are expanded to those banks here and behave as plain RAM (no indirection).
+  they are expanded to those banks here (the servo implements the indirection).
 """
 from __future__ import annotations
 
@@ -90,6 +90,10 @@ class ControlTable:
             for a in range(reg.address, reg.end):
                 self.owner[a] = reg
         self.operating_modes = _OPERATING_MODES.get(model_name, _XM_OPERATING_MODES)
+        # (address of Indirect Data k, address of Indirect Address k) for the first k of each bank
+        self.indirect_banks = [(self.by_name[f"Indirect Data {first}"].address,
+                                self.by_name[f"Indirect Address {first}"].address)
+                               for first in (1, 29) if f"Indirect Data {first}" in self.by_name]
 
     def __getitem__(self, name: str) -> Register:
         return self.by_name[name]
@@ -206,6 +210,8 @@ def value_range(table: ControlTable, reg: Register) -> tuple[int, int] | None:
         return (60, 160)
     if name in ("PWM Limit", "Current Limit"):
         return (0, reg.default)
+    if name.startswith("Indirect Address"):
+        return (64, table.size - 1)
     if name.startswith("External Port Mode"):
         return (0, 3)
     return None

@@ -16,7 +16,9 @@ Behaviours the e-Manual leaves open, chosen here and configurable in `ServoSpec`
 - Torque Enable = 1 while a Shutdown error is latched answers Result Fail (1);
 - after REBOOT the servo is silent for `boot_time_s`, then comes up with RAM defaults, EEPROM kept,
   Hardware Error Status cleared and (position mode) the position wrapped into one turn;
-- Operating Modes 0 (current) and 16 (PWM) hold the horn still (no load model).
+- Operating Modes 0 (current) and 16 (PWM) hold the horn still (no load model);
+- Indirect Data n reads and writes the byte Indirect Address n points to; a write through it is
+  applied to the whole target register (its other bytes unchanged) with the usual checks.
 """
 from __future__ import annotations
 
@@ -170,6 +172,11 @@ class EmulatedServo:
             self._advance(t)
             bit = 1 << HARDWARE_ERROR_BITS[kind]
             self._put_name("Hardware Error Status", self._get_name("Hardware Error Status") | bit)
+            # make the readings agree with the error (what `pantilt status` would show)
+            if kind == "overheat" and "Temperature Limit" in self.table:
+                self._put_name("Present Temperature", self._get_name("Temperature Limit") + 1)
+            elif kind == "voltage" and "Min Voltage Limit" in self.table:
+                self._put_name("Present Input Voltage", max(self._get_name("Min Voltage Limit") - 5, 0))
             if self._get_name("Shutdown") & bit:
                 self._torque_off(t)
 
@@ -219,11 +226,26 @@ class EmulatedServo:
                 return ERR_DATA_LENGTH, b""
             if address + length > self.table.size:
                 return ERR_ACCESS, b""
-            if address < _LIVE_END and address + length > _LIVE_START:
+            indirect = self._indirect_targets(address, address + length)
+            if (address < _LIVE_END and address + length > _LIVE_START) or any(
+                    _LIVE_START <= t < _LIVE_END for t in indirect.values()):
                 self._refresh(now)
             else:
                 self._advance(now)
-            return ERR_NONE, bytes(self._mem[address: address + length])
+            data = bytearray(self._mem[address: address + length])
+            for at, target in indirect.items():       # Indirect Data n reads the byte it points to
+                data[at - address] = self._mem[target] if 0 <= target < self.table.size else 0
+            return ERR_NONE, bytes(data)
+
+    def _indirect_targets(self, start: int, end: int) -> dict[int, int]:
+        """{address of an Indirect Data byte in [start, end): the address it points to}."""
+        out = {}
+        for bank_data, bank_addr in self.table.indirect_banks:
+            lo, hi = max(start, bank_data), min(end, bank_data + 28)
+            for at in range(lo, hi):
+                k = at - bank_data
+                out[at] = self._mem[bank_addr + 2 * k] | self._mem[bank_addr + 2 * k + 1] << 8
+        return out
 
     def write(self, address: int, data: bytes, now: float) -> int:
         """WRITE `data` at `address` (all or nothing); returns the error number."""
@@ -283,6 +305,9 @@ class EmulatedServo:
                 if not reg.eeprom and not reg.read_only:
                     self._put(reg, reg.default)
             self._put_name("Hardware Error Status", 0)
+            for name in ("Present Temperature", "Present Input Voltage"):   # the fault went away
+                if name in self.table:
+                    self._put_name(name, self.table[name].default)
             self._put_name("Goal Position", self._reported(x))
             self._clear_volatile()
             self._boot_until = now + self.spec.boot_time_s
@@ -471,6 +496,9 @@ class EmulatedServo:
             items.append((reg, int.from_bytes(data[a - address: reg.end - address], "little",
                                               signed=reg.signed)))
             a = reg.end
+        items = self._resolve_indirect(items, address, data)
+        if items is None:
+            return ERR_ACCESS, []
         torque_on = self._torque_on()
         for reg, _ in items:
             if reg.read_only or (reg.eeprom and torque_on):
@@ -480,6 +508,31 @@ class EmulatedServo:
             if error:
                 return error, []
         return ERR_NONE, items
+
+    def _resolve_indirect(self, items: list, address: int, data: bytes) -> list | None:
+        """Replace writes to Indirect Data bytes by writes to the registers they point to.
+
+        The bytes land on their targets and each touched target register is then written (and
+        checked) as a whole with its other bytes unchanged. None: a target is undefined or indirect.
+        """
+        indirect = self._indirect_targets(address, address + len(data))
+        if not indirect:
+            return items
+        overlay = {target: data[at - address] for at, target in indirect.items()}
+        direct = [(reg, value) for reg, value in items if reg.address not in indirect]
+        touched = {}
+        for target in overlay:
+            reg = self.table.owner[target] if 0 <= target < self.table.size else None
+            if reg is None or reg.name.startswith("Indirect Data"):
+                return None
+            touched[reg.name] = reg
+        for reg in touched.values():
+            raw = bytearray(self._mem[reg.address: reg.end])
+            for target, byte in overlay.items():
+                if reg.address <= target < reg.end:
+                    raw[target - reg.address] = byte
+            direct.append((reg, int.from_bytes(raw, "little", signed=reg.signed)))
+        return sorted(direct, key=lambda item: item[0].address)
 
     def _check_value(self, reg: Register, value: int, items: list) -> int:
         name = reg.name

@@ -402,3 +402,20 @@ def test_embedded_bus_has_the_servos_of_the_config():
     finally:
         bus.close()
     assert not bus.running
+
+
+def test_indirect_addresses_map_data_bytes_onto_other_registers(bus, sdk):
+    INDIRECT_ADDRESS_1, INDIRECT_DATA_1 = 168, 224               # e-Manual X-series
+    for k in range(4):
+        ok(w(sdk, 1, INDIRECT_ADDRESS_1 + 2 * k, 2, PRESENT_POS + k))       # data 1..4 -> 132..135
+        ok(w(sdk, 1, INDIRECT_ADDRESS_1 + 2 * (4 + k), 2, GOAL_POS + k))    # data 5..8 -> 116..119
+    bus.servo(1).move_horn_ticks(300)
+    data, comm, err = sdk.ph.readTxRx(sdk.port, 1, INDIRECT_DATA_1, 4)
+    assert (comm, err) == (COMM_SUCCESS, 0) and int.from_bytes(bytes(data), "little") == 2348
+    ok(w(sdk, 1, TORQUE, 1, 1))
+    ok(w(sdk, 1, INDIRECT_DATA_1 + 4, 4, 2500))                   # Goal Position through data 5..8
+    assert ok(r(sdk, 1, GOAL_POS, 4)) == 2500
+    _wait_still(sdk, 1)
+    assert ok(r(sdk, 1, INDIRECT_DATA_1, 4)) == 2500
+    assert w(sdk, 1, INDIRECT_DATA_1, 4, 7) == (COMM_SUCCESS, ACCESS_ERR)    # Present Position: read-only
+    assert w(sdk, 1, INDIRECT_ADDRESS_1, 2, 10) == (COMM_SUCCESS, RANGE_ERR)  # EEPROM targets refused
