@@ -224,22 +224,32 @@ class SimBus:
                 self._consume(buf, last_rx)
 
     def _send(self, replies, rx_time: float, request_len: int) -> None:
+        """Write `replies` at their due times; replies already due go out in one write."""
         byte_s = BITS_PER_BYTE / self.baud_rate if self.wire_timing else 0.0
         faults = self.faults
         request_end = t = rx_time + request_len * byte_s
+        plan = []
         for reply in replies:
             t = max(t, request_end + reply.not_before_s) + reply.delay_s + len(reply.data) * byte_s
-            data = reply.data
-            due = t
+            data, due = reply.data, t
             if faults.active:
                 due += faults.latency_ms / 1000.0
                 data = faults.mangle(data)
                 if data is None:
                     continue
-            delay = due - time.monotonic()
+            plan.append((due, data))
+        i = 0
+        while i < len(plan):
+            delay = plan[i][0] - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
-            self._write(data)
+            now, j = time.monotonic(), i + 1
+            while j < len(plan) and plan[j][0] <= now:
+                j += 1
+            # one write for back-to-back replies: with the client busy-polling in this process,
+            # every extra syscall is a chance to lose the GIL between two status packets
+            self._write(b"".join(data for _, data in plan[i:j]) if j > i + 1 else plan[i][1])
+            i = j
         self.service_times_s.append(time.monotonic() - rx_time)
 
     def _write(self, data: bytes) -> None:

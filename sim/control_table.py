@@ -90,6 +90,7 @@ class ControlTable:
             for a in range(reg.address, reg.end):
                 self.owner[a] = reg
         self.operating_modes = _OPERATING_MODES.get(model_name, _XM_OPERATING_MODES)
+        self.bounds = {r.name: value_range(self, r) for r in self.registers}   # checked on every write
         # (address of Indirect Data k, address of Indirect Address k) for the first k of each bank
         self.indirect_banks = [(self.by_name[f"Indirect Data {first}"].address,
                                 self.by_name[f"Indirect Address {first}"].address)

@@ -29,7 +29,7 @@ import time
 from dataclasses import dataclass
 
 from . import profile as prof
-from .control_table import ControlTable, Register, load_control_table, value_range
+from .control_table import ControlTable, Register, load_control_table
 from .protocol import (ERR_ACCESS, ERR_DATA_LENGTH, ERR_DATA_LIMIT, ERR_DATA_RANGE, ERR_NONE,
                        ERR_RESULT_FAIL)
 
@@ -51,7 +51,8 @@ DYNAMIC_NAMES = ("Present Position", "Present Velocity", "Moving", "Moving Statu
 _MIRRORED = {"ID": "_id", "Secondary(Shadow) ID": "_sec_id", "Status Return Level": "_srl",
              "Return Delay Time": "_rdt", "Hardware Error Status": "_hes", "Protocol Type": "_proto",
              "Drive Mode": "_drive_mode", "Homing Offset": "_homing", "Moving Threshold": "_moving_thr",
-             "Goal Position": "_goal", "Baud Rate": "_baud"}
+             "Goal Position": "_goal", "Baud Rate": "_baud", "Torque Enable": "_torque",
+             "Operating Mode": "_mode"}
 _LIVE_NAMES = ("Present Position", "Position Trajectory", "Present Velocity", "Velocity Trajectory",
                "Moving", "Moving Status", "Realtime Tick")
 _LIVE_START, _LIVE_END = 120, 148     # Realtime Tick .. Position Trajectory: computed on read
@@ -380,7 +381,7 @@ class EmulatedServo:
                     (255 if attr == "_sec_id" else 0))
 
     def _torque_on(self) -> bool:
-        return self._get_name("Torque Enable") == 1
+        return self._torque == 1
 
     def _clear_volatile(self) -> None:
         self._wd_deadline, self._wd_expired = None, False
@@ -536,7 +537,7 @@ class EmulatedServo:
 
     def _check_value(self, reg: Register, value: int, items: list) -> int:
         name = reg.name
-        bounds = value_range(self.table, reg)
+        bounds = self.table.bounds[name]
         if bounds is not None and not bounds[0] <= value <= bounds[1]:
             return ERR_DATA_RANGE
         if name in GOAL_NAMES and self._wd_expired:
@@ -550,7 +551,7 @@ class EmulatedServo:
         if name == "Torque Enable" and value == 1 and (
                 self._get_name("Hardware Error Status") & self._get_name("Shutdown")):
             return ERR_RESULT_FAIL
-        mode = self._get_name("Operating Mode")
+        mode = self._mode
         if name == "Goal Position":
             if mode == 3:
                 lo, hi = self._get_name("Min Position Limit"), self._get_name("Max Position Limit")
@@ -573,7 +574,7 @@ class EmulatedServo:
             name = reg.name
             was_on = self._torque_on()
             self._put(reg, value)
-            mode = self._get_name("Operating Mode")
+            mode = self._mode
             if name == "Torque Enable":
                 if value == 1 and not was_on:
                     self._torque_on_now(now)
