@@ -3,7 +3,8 @@
 Time is passed in (`now`, seconds of `time.monotonic`) by the bus, and motion is evaluated lazily
 from a `Trajectory` started at `_t0`: reading Present Position at any moment gives the exact profile
 value there, quantised to whole ticks like the encoder. Every public method takes the servo's lock,
-so tests may poke a servo while the bus thread serves it.
+so tests may poke a servo while the bus thread serves it (the identity registers the bus checks on
+every request -- ID, Status Return Level, ... -- are mirrored in attributes read without it).
 
 Internally positions are *shaft* ticks (the physical horn). The registers show
 ``Homing Offset + shaft`` (normal) or ``Homing Offset + 4096 - shaft`` (Drive Mode bit 0, reverse).
@@ -42,10 +43,6 @@ BACKUP_KEY = b"CTRL"
 EXTENDED_LIMIT_TICKS = 1_048_575
 BAUD_VALUES = {9600: 0, 57600: 1, 115200: 2, 1_000_000: 3, 2_000_000: 4, 3_000_000: 5,
                4_000_000: 6, 4_500_000: 7}
-DYNAMIC_NAMES = ("Present Position", "Present Velocity", "Moving", "Moving Status", "Realtime Tick",
-                 "Present PWM", "Present Current", "Present Load", "Velocity Trajectory",
-                 "Position Trajectory")
-
 
 # registers the bus asks about on every request, mirrored in plain attributes (read without the lock)
 _MIRRORED = {"ID": "_id", "Secondary(Shadow) ID": "_sec_id", "Status Return Level": "_srl",
@@ -109,7 +106,7 @@ class EmulatedServo:
         self._backup: bytes | None = None
         self._plugged = True
         self._boot_until = 0.0
-        self._put_name("Goal Position", self._reported(float(spec.position_ticks)))
+        self._put_name("Goal Position", round(self._reported(float(spec.position_ticks))))
         self._refresh(now)
 
     # ---------------------------------------------------------------- identity and test hooks
@@ -288,7 +285,7 @@ class EmulatedServo:
             for reg in self.table.registers:
                 if reg.name not in keep and not reg.read_only:
                     self._put(reg, reg.default)
-            self._put_name("Goal Position", self._reported(x))
+            self._put_name("Goal Position", round(self._reported(x)))
             self._clear_volatile()
             return ERR_NONE
 
@@ -309,7 +306,7 @@ class EmulatedServo:
             for name in ("Present Temperature", "Present Input Voltage"):   # the fault went away
                 if name in self.table:
                     self._put_name(name, self.table[name].default)
-            self._put_name("Goal Position", self._reported(x))
+            self._put_name("Goal Position", round(self._reported(x)))
             self._clear_volatile()
             self._boot_until = now + self.spec.boot_time_s
             return ERR_NONE
