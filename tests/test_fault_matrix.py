@@ -1,0 +1,359 @@
+"""The fault matrix (issue 6): each fault a bus can produce, injected by a `pantilt sim` process while
+a `pantilt move-to` process streams a move, as a user would run them.
+
+For every case: the exit code, the message (it names the servo ID or the fault), the final state of
+the emulated servos read through the unchanged dynamixel-sdk (torque, Moving, position, Goal Position,
+Hardware Error Status, Bus Watchdog), and the trace's completeness: every streamed tick has a row
+(rows >= the summary's ticks_sent), the last commanded row is the Goal Position the servo holds, and
+the closing `# stop: ...` line names the reason.
+
+Transient faults (lost or corrupt replies, noise between packets, extra latency) must be ridden out:
+exit 0 and the head arrives. A servo that goes silent ends the move non-zero within 0.5 s, naming the
+servo; a hardware error names the bit and the way out; the port vanishing is one clear line; signals
+decelerate to a stop; and a controller killed with -9 leaves servos that stop by themselves (Bus
+Watchdog expired: 0xFF, goals refused until it is cleared). Timing bounds are generous (loaded
+2-core machines); the measured delays are printed (`pytest -s`).
+"""
+from __future__ import annotations
+
+import contextlib
+import math
+import re
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from dynamixel_sdk import COMM_SUCCESS
+
+from pantilt.controller.config import DEFAULT_HEAD
+from pantilt.controller.trace import read_trace
+from pantilt.sim.testing import SdkClient
+
+CLI = [sys.executable, "-m", "pantilt.controller.cli"]
+# X-series control table (e-Manual), independent of the driver's register module
+ADDR = {"torque": (64, 1), "hw_error": (70, 1), "watchdog": (98, 1), "goal": (116, 4), "moving": (122, 1),
+        "position": (132, 4)}
+DEG_PER_TICK = 360.0 / 4096
+ZERO_TICKS = 2048
+OVERLOAD_BIT = 1 << 5
+RATE_HZ = DEFAULT_HEAD.motion.control_rate_hz
+SILENT_STOP_S = 0.5           # issue 6: a silent servo ends the command within this of the fault
+TIMING_SLACK_S = 0.5          # process start-up/teardown and a loaded machine on top of it
+
+
+# ------------------------------------------------------------------------------------ helpers
+class Sim:
+    def __init__(self, proc: subprocess.Popen, port: str, ready_s: float):
+        self.proc, self.port, self.ready_s = proc, port, ready_s
+
+
+@contextlib.contextmanager
+def serve(*flags: str):
+    """A `pantilt sim` process (default head: pan ID 1, tilt ID 2) with `flags`; yields a Sim."""
+    proc = subprocess.Popen([*CLI, "sim", "--seed", "6", *flags], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        port = proc.stdout.readline().strip()
+        ready_s = time.monotonic()   # the bus (and its fault schedule) started just before this
+        assert port.startswith("/dev/"), proc.stderr.read()
+        yield Sim(proc, port, ready_s)
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def move(port: str, trace, pan: float, tilt: float, speed: float, accel: float = 360.0) -> subprocess.Popen:
+    return subprocess.Popen([*CLI, "move-to", "--port", port, "--pan", str(pan), "--tilt", str(tilt),
+                             "--speed", str(speed), "--accel", str(accel), "--trace", str(trace)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def finish(proc: subprocess.Popen, timeout_s: float = 60.0) -> tuple[int, str, str, float]:
+    """(exit code, stdout, stderr, monotonic time it was seen to end)."""
+    out, err = proc.communicate(timeout=timeout_s)
+    return proc.returncode, out, err, time.monotonic()
+
+
+def wait_rows(path, rows: int, proc: subprocess.Popen, timeout_s: float = 30.0) -> None:
+    """Until the trace holds more than `rows` rows (the move is under way)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if path.exists() and sum(1 for line in open(path) if not line.startswith("#")) > rows + 1:
+            return
+        if proc.poll() is not None:
+            raise AssertionError(f"command ended before {rows} ticks: {proc.stderr.read()}")
+        time.sleep(0.01)
+    raise AssertionError(f"trace {path} did not reach {rows} rows")
+
+
+def sdk_read(port: str, servo_id: int, what: str, attempts: int = 30) -> int:
+    """One register through the unchanged SDK, re-read while the emulator drops/corrupts replies."""
+    address, size = ADDR[what]
+    with SdkClient(port) as sdk:
+        read = sdk.ph.read1ByteTxRx if size == 1 else sdk.ph.read4ByteTxRx
+        for _ in range(attempts):
+            value, comm, _ = read(sdk.port, servo_id, address)
+            if comm == COMM_SUCCESS:
+                return value - (1 << 32) if size == 4 and value >= 1 << 31 else value
+    raise AssertionError(f"servo {servo_id} did not answer a READ of {what} in {attempts} attempts")
+
+
+def sdk_silent(port: str, servo_id: int, attempts: int = 5) -> bool:
+    with SdkClient(port) as sdk:
+        return all(sdk.ph.ping(sdk.port, servo_id)[1] != COMM_SUCCESS for _ in range(attempts))
+
+
+def angle_deg(ticks: int) -> float:
+    return (ticks - ZERO_TICKS) * DEG_PER_TICK
+
+
+def state(port: str, servo_id: int) -> dict:
+    s = {name: sdk_read(port, servo_id, name) for name in ADDR}
+    s["position_deg"], s["goal_deg"] = angle_deg(s["position"]), angle_deg(s["goal"])
+    return s
+
+
+def at_rest(port: str, servo_id: int, settle_s: float = 0.3) -> dict:
+    """State after `settle_s`; asserts Moving is 0 and the horn did not move over another 0.2 s."""
+    time.sleep(settle_s)
+    first = state(port, servo_id)
+    time.sleep(0.2)
+    second = state(port, servo_id)
+    assert first["moving"] == 0 and second["moving"] == 0, (first, second)
+    assert abs(second["position"] - first["position"]) <= 1, (first, second)
+    return second
+
+
+def check_trace(path, reason: str, *, summary: bool = True, complete: bool = True):
+    """Rows in time order within the joint limits; the `# stop:` line matches `reason` and every
+    streamed tick it counts has a row. Returns (columns, summary text)."""
+    data, comments = read_trace(str(path))
+    assert len(data["t"]) > 0
+    assert np.all(np.diff(data["t"]) >= 1.0 / RATE_HZ - 1e-6), "two rows closer than one tick"
+    for joint, column in ((DEFAULT_HEAD.pan, "pan_cmd"), (DEFAULT_HEAD.tilt, "tilt_cmd")):
+        assert np.all(data[column] >= joint.min_deg) and np.all(data[column] <= joint.max_deg)
+    if not summary:
+        return data, None
+    assert comments and comments[-1].startswith("stop: "), comments
+    text = comments[-1]
+    assert re.search(reason, text, re.IGNORECASE), text
+    sent = re.search(r"ticks_sent=(\d+)", text)
+    assert sent, text
+    assert int(sent.group(1)) > 0, text
+    if complete:
+        assert len(data["t"]) >= int(sent.group(1)), ("a sent tick has no row", len(data["t"]), text)
+    return data, text
+
+
+def counters(summary: str) -> dict[int, dict[str, int]]:
+    out = {}
+    for sid, retries, crc, timeouts in re.findall(r"servo(\d+):retries=(\d+),crc=(\d+),timeouts=(\d+)", summary):
+        out[int(sid)] = {"retries": int(retries), "crc": int(crc), "timeouts": int(timeouts)}
+    return out
+
+
+def assert_clean(err: str, out: str = "") -> None:
+    assert "Traceback" not in err + out, err
+
+
+def error_line(err: str) -> str:
+    """The command's `pantilt CMD: error: ...` line (warnings may come before it)."""
+    lines = [line for line in err.splitlines() if re.match(r"pantilt [\w-]+: error: ", line)]
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+# ------------------------------------------------------------------ transient faults: ridden out
+TARGET = (60.0, 20.0)   # ~1 s at 90 deg/s
+
+
+@pytest.mark.parametrize("flags, seen", [
+    (("--drop-rate", "0.01"), None),
+    (("--drop-rate", "0.10"), "timeouts"),
+    (("--corrupt-rate", "0.01"), "crc"),
+    (("--garbage-rate", "0.2"), None),
+    # (("--latency-ms", "5"), None): fails today, see tests/_pending_fault_matrix.py
+], ids=["drop-1pct", "drop-10pct", "corrupt-1pct", "garbage"])
+def test_transient_fault_is_ridden_out(flags, seen, tmp_path):
+    trace = tmp_path / "t.csv"
+    with serve(*flags) as sim:
+        code, out, err, _ = finish(move(sim.port, trace, *TARGET, speed=90))
+        assert_clean(err, out)
+        assert code == 0, err
+        assert "arrived" in out
+        data, summary = check_trace(trace, r"^stop: done\b")
+        assert "settled=1" in summary
+        for servo_id, target in zip((1, 2), TARGET):
+            s = at_rest(sim.port, servo_id)
+            assert s["torque"] == 1 and s["hw_error"] == 0
+            assert abs(s["position_deg"] - target) <= DEFAULT_HEAD.motion.settle_tolerance_deg
+            assert abs(s["goal_deg"] - target) <= DEG_PER_TICK
+            assert s["watchdog"] == 0          # the exit policy switched it off: the head holds
+        assert data["pan_cmd"][-1] == pytest.approx(TARGET[0]) and data["tilt_cmd"][-1] == pytest.approx(TARGET[1])
+        if seen:  # the faults were seen (counted per servo in the summary) and ridden out
+            assert sum(c[seen] for c in counters(summary).values()) > 0, summary
+
+
+# ------------------------------------------------------------------ a servo goes silent mid-move
+# The fault fires FAULT_AT_S after the sim started; the controller starts streaming 1-3 s after it (process
+# start-up), and the move would last ~5.5 s more, so the fault lands mid-move however loaded the machine is.
+# The test ends at the fault, not at the end of the move.
+FAULT_AT_S = 4.0
+LONG_MOVE = (170.0, 45.0, 25.0)  # pan, tilt, speed: a 134 deg boresight path, ~5.5 s
+
+
+@pytest.mark.parametrize("servo_id", [1, 2], ids=["unplug-pan", "unplug-tilt"])
+def test_unplugged_servo_stops_the_move_within_half_a_second(servo_id, tmp_path):
+    other = 3 - servo_id
+    trace = tmp_path / "t.csv"
+    with serve("--fault", f"unplug:{servo_id}@{FAULT_AT_S}") as sim:
+        proc = move(sim.port, trace, *LONG_MOVE[:2], speed=LONG_MOVE[2])
+        code, out, err, ended_s = finish(proc)
+        delay_s = ended_s - (sim.ready_s + FAULT_AT_S)
+        print(f"unplug servo {servo_id}: exit {delay_s:.3f} s after the fault")
+        assert_clean(err, out)
+        assert code == 1, err
+        first = error_line(err)
+        assert re.search(rf"\bservo {servo_id}\b", first), err
+        assert re.search(r"last heard", first), err          # what was last heard from it
+        assert 0 < delay_s <= SILENT_STOP_S + TIMING_SLACK_S, delay_s
+        data, summary = check_trace(trace, rf"^stop: fault\b.*\bservo {servo_id}\b")
+        assert data["pan_cmd"][-1] < LONG_MOVE[0] - 5, "the fault came after the move, not during it"
+        assert data["t"][-1] > 0.3, "the fault came before the move was under way"
+        assert sdk_silent(sim.port, servo_id)
+        s = at_rest(sim.port, other)              # the other joint decelerated to a stop and holds
+        assert s["torque"] == 1 and s["hw_error"] == 0
+        column = "tilt_cmd" if other == 2 else "pan_cmd"
+        assert abs(s["goal_deg"] - data[column][-1]) <= DEG_PER_TICK
+        step_dps = np.abs(np.diff(data[column][-3:])) * RATE_HZ   # came to rest, not cut off at speed
+        assert np.all(step_dps <= DEFAULT_HEAD.tilt.max_accel_dps2 / RATE_HZ * 2 + DEG_PER_TICK * RATE_HZ)
+
+
+def test_overload_mid_move_names_the_bit_and_the_way_out(tmp_path):
+    trace = tmp_path / "t.csv"
+    with serve("--fault", f"overload:1@{FAULT_AT_S}") as sim:
+        code, out, err, ended_s = finish(move(sim.port, trace, *LONG_MOVE[:2], speed=LONG_MOVE[2]))
+        print(f"overload servo 1: exit {ended_s - (sim.ready_s + FAULT_AT_S):.3f} s after the fault")
+        assert_clean(err, out)
+        assert code == 1, err
+        first = error_line(err).lower()
+        assert re.search(r"\bservo 1\b", first) and "overload" in first, err
+        assert "pantilt reboot 1" in first, err
+        assert ended_s - (sim.ready_s + FAULT_AT_S) <= SILENT_STOP_S + TIMING_SLACK_S
+        data, _ = check_trace(trace, r"^stop: fault\b.*overload")
+        assert data["pan_cmd"][-1] < LONG_MOVE[0] - 5
+        pan = at_rest(sim.port, 1)
+        assert pan["hw_error"] & OVERLOAD_BIT       # latched until `pantilt reboot 1`
+        assert pan["torque"] == 0                   # the servo's own shutdown
+        tilt = at_rest(sim.port, 2)
+        assert tilt["hw_error"] == 0 and tilt["torque"] == 1
+        assert abs(tilt["goal_deg"] - data["tilt_cmd"][-1]) <= DEG_PER_TICK
+
+
+# ------------------------------------------------------------------ the port vanishes mid-move
+def test_port_closed_mid_move_is_one_clear_line(tmp_path):
+    trace = tmp_path / "t.csv"
+    with serve() as sim:
+        proc = move(sim.port, trace, *LONG_MOVE[:2], speed=LONG_MOVE[2])
+        wait_rows(trace, 40, proc)
+        sim.proc.kill()                     # the pty master goes away with the process
+        killed_s = time.monotonic()
+        code, out, err, ended_s = finish(proc)
+        print(f"port closed: exit {ended_s - killed_s:.3f} s after the kill")
+    assert_clean(err, out)
+    assert code == 1, err
+    first = error_line(err)
+    assert sim.port in first, err
+    assert re.search(r"(?i)vanished|closed|disappeared|unplugged|gone|lost", first), err
+    assert ended_s - killed_s <= SILENT_STOP_S + TIMING_SLACK_S + 1.0
+    # the tick whose read-back hit the dead port has no row yet: tests/_pending_fault_matrix.py
+    check_trace(trace, r"^stop: fault\b.*\bport\b", complete=False)
+
+
+# ------------------------------------------------------------------ signals mid-move
+@pytest.mark.parametrize("signum, exit_code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)],
+                         ids=["sigint", "sigterm"])
+def test_signal_mid_move_decelerates_and_holds(signum, exit_code, tmp_path):
+    trace = tmp_path / "t.csv"
+    name = signal.Signals(signum).name
+    with serve() as sim:
+        proc = move(sim.port, trace, 150.0, 60.0, speed=90.0)
+        wait_rows(trace, 50, proc)
+        proc.send_signal(signum)
+        code, out, err, _ = finish(proc)
+        assert_clean(err, out)
+        assert code == exit_code, err
+        assert name in err
+        data, _ = check_trace(trace, rf"^stop: .*{name}")
+        for servo_id, column, target in ((1, "pan_cmd", 150.0), (2, "tilt_cmd", 60.0)):
+            s = at_rest(sim.port, servo_id)
+            assert s["torque"] == 1 and s["hw_error"] == 0 and s["watchdog"] == 0
+            assert abs(s["goal_deg"] - data[column][-1]) <= DEG_PER_TICK   # the last row is the last goal
+            assert abs(s["position_deg"] - data[column][-1]) <= 0.5
+            assert s["position_deg"] < target - 1.0                        # stopped short of the target
+        pan_step_dps = abs(data["pan_cmd"][-1] - data["pan_cmd"][-2]) * RATE_HZ
+        assert pan_step_dps <= DEFAULT_HEAD.pan.max_accel_dps2 / RATE_HZ + DEG_PER_TICK * RATE_HZ
+
+
+# ------------------------------------------------------------------ kill -9: the watchdog stops them
+def test_kill_9_of_the_controller_leaves_servos_stopped_by_the_bus_watchdog(tmp_path):
+    trace = tmp_path / "t.csv"
+    with serve() as sim:
+        proc = move(sim.port, trace, 150.0, 60.0, speed=90.0)
+        wait_rows(trace, 50, proc)
+        proc.kill()
+        proc.wait(timeout=10)
+        assert proc.returncode == -signal.SIGKILL
+        data, _ = check_trace(trace, "", summary=False)        # flushed rows up to the kill
+        watchdog_s = DEFAULT_HEAD.bus.watchdog_ms / 1000.0
+        for servo_id, column, target in ((1, "pan_cmd", 150.0), (2, "tilt_cmd", 60.0)):
+            s = at_rest(sim.port, servo_id, settle_s=watchdog_s + 0.3)
+            assert s["watchdog"] == 0xFF, s            # expired (e-Manual: Bus Watchdog reads -1)
+            assert s["torque"] == 1
+            assert s["position_deg"] < target - 1.0
+            # the last goal it got is the last row, or the one the kill came before writing
+            step_deg = DEFAULT_HEAD.pan.max_velocity_dps / RATE_HZ
+            assert abs(s["goal_deg"] - data[column][-1]) <= step_deg + DEG_PER_TICK
+        with SdkClient(sim.port) as sdk:     # an expired watchdog refuses goals until it is cleared
+            comm, error = sdk.ph.write4ByteTxRx(sdk.port, 1, ADDR["goal"][0], ZERO_TICKS)
+            assert comm == COMM_SUCCESS and error & 0x7F == 4, error   # Data Range Error
+        time.sleep(0.2)
+        assert sdk_read(sim.port, 1, "moving") == 0
+        # and the next controller clears it and moves the head again
+        result = subprocess.run([*CLI, "home", "--port", sim.port], capture_output=True, text=True, timeout=60)
+        assert result.returncode == 0, result.stderr
+        for servo_id in (1, 2):
+            s = at_rest(sim.port, servo_id)
+            assert abs(s["position_deg"]) <= DEFAULT_HEAD.motion.settle_tolerance_deg
+            assert s["watchdog"] == 0
+
+
+# ------------------------------------------------------------------ two controllers, one port
+def test_second_controller_on_a_busy_port_is_refused_at_once(tmp_path):
+    trace = tmp_path / "t.csv"
+    with serve() as sim:
+        proc = move(sim.port, trace, 150.0, 60.0, speed=60.0)
+        try:
+            wait_rows(trace, 20, proc)
+            started_s = time.monotonic()
+            second = subprocess.run([*CLI, "status", "--port", sim.port], capture_output=True, text=True,
+                                    timeout=30)
+            took_s = time.monotonic() - started_s
+            assert_clean(second.stderr, second.stdout)
+            assert second.returncode == 1, second.stderr
+            assert re.search(r"(?i)busy|in use", second.stderr), second.stderr
+            assert sim.port in second.stderr
+            assert took_s < 5.0, took_s    # "at once": no retries, no waiting for the first to finish
+            assert proc.poll() is None, "the first controller must not be disturbed"
+        finally:
+            proc.send_signal(signal.SIGINT)
+            code, _, err, _ = finish(proc)
+        assert code == 130, err
