@@ -173,8 +173,10 @@ class ServoBus:
     def ping(self, servo_id: int, *, retries: int = 0) -> int:
         """PING: the model number. ServoTimeoutError when nothing answers."""
         def attempt():
+            start = time.monotonic()
             model, result, error = self._call(self._ph.ping, self._port, servo_id)
             self._raise_for(result, error, servo_id, "PING", alert_ok=True)
+            self.transport.note_round_trip((time.monotonic() - start) * 1000.0)
             return model
         return self._retrying(servo_id, retries, attempt)
 
@@ -182,8 +184,10 @@ class ServoBus:
                  retries: int = 0, alert_ok: bool = False) -> tuple[list[int], bool]:
         """READ `length` bytes: (data, alert bit)."""
         def attempt():
+            start = time.monotonic()
             data, result, error = self._call(self._ph.readTxRx, self._port, servo_id, address, length)
             self._raise_for(result, error, servo_id, what, alert_ok=alert_ok)
+            self.transport.note_round_trip((time.monotonic() - start) * 1000.0)
             if len(data) != length:
                 self.counter(servo_id).crc_errors += 1
                 raise ServoCorruptError(f"{self.who(servo_id)}: reply to {what} carried {len(data)} "
@@ -242,6 +246,7 @@ class ServoBus:
         """
         ids = list(servo_ids)
         what = f"SYNC_READ {block.registers[0].name}..{block.registers[-1].name}"
+        start = time.monotonic()
         result = self._call(self._ph.syncReadTx, self._port, block.address, block.length, ids, len(ids), False)
         if result != COMM_SUCCESS:
             raise PortError(f"could not send {what} on {self.transport.path}: {self._ph.getTxRxResult(result)}")
@@ -261,6 +266,8 @@ class ServoBus:
                 failures[servo_id] = err if blamed else None
                 continue
             replies[servo_id] = (block.decode(data), bool(error & ALERT_BIT))
+        if not failures:
+            self.transport.note_round_trip((time.monotonic() - start) * 1000.0)
         return replies, failures
 
     def reboot(self, servo_id: int) -> None:

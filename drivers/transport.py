@@ -5,14 +5,16 @@ The port is opened with pyserial's `exclusive=True` (an flock), so a second cont
 port gets `PortError("port busy: ...")` at once instead of corrupting the first one's traffic.
 
 The SDK's packet timeout is `bytes x byte_time + 2 x LATENCY_TIMER + 2 ms` with a module-global
-LATENCY_TIMER of 16 ms (34 ms per read). Here the latency is per port: the FTDI latency timer read
-from sysfs for a USB adapter (with a warning above 1 ms), or `PTY_LATENCY_MS` for a pty (the
-emulator answers in well under a millisecond). While waiting it sleeps in select() instead of the
+LATENCY_TIMER of 16 ms (34 ms per read). Here the latency is per port: at least the FTDI latency
+timer read from sysfs for a USB adapter (with a warning above 1 ms), or `PTY_LATENCY_MS` for a pty
+(the emulator answers in well under a millisecond), and more when the replies measured are slower
+(`ReplyTimes`: a loaded machine, a slow emulator, a converter with its own delay). While waiting it sleeps in select() instead of the
 SDK's busy loop. `Transport.patience(ms)` lengthens it for slow,
 non-streaming work (start-up, status, scan). Deadlines use `time.monotonic`, not wall time.
 """
 from __future__ import annotations
 
+import collections
 import contextlib
 import errno
 import logging
@@ -28,7 +30,8 @@ from ..controller.errors import PortError
 
 log = logging.getLogger("pantilt")
 
-PTY_LATENCY_MS = 1.0        # round trip allowance on a pty, ms (the emulator answers in ~0.1 ms)
+PTY_LATENCY_MS = 1.0        # least latency allowed on a pty, ms (the emulator answers in ~0.1 ms)
+MAX_LATENCY_MS = 20.0       # most latency the adaptation grows to, ms
 POLL_S = 0.001              # longest sleep in select() while waiting for reply bytes, s
 MARGIN_MS = 2.0             # the SDK's fixed allowance on top of the latency, ms
 SETUP_LATENCY_MS = 10.0     # latency used for start-up, status and scan: robustness over speed
@@ -42,6 +45,16 @@ class LockingPortHandler(PortHandler):
         super().__init__(port_name)
         self.latency_ms = latency_ms
         self.last_timeout_ms = 0.0
+        self.late_replies = 0          # replies that arrived after their timeout
+        self.on_late_reply = None      # callback(timeout_ms) when one is found
+
+    def clearPort(self):  # noqa: N802 - called by the SDK before every transmit
+        # Bytes still waiting here are a reply that came after its packet timed out.
+        if self.ser.in_waiting:
+            self.late_replies += 1
+            if self.on_late_reply is not None:
+                self.on_late_reply(self.last_timeout_ms)
+        self.ser.reset_input_buffer()
 
     def setupPort(self, cflag_baud):  # noqa: N802 - the SDK's hook name
         if self.is_open:
@@ -72,6 +85,39 @@ class LockingPortHandler(PortHandler):
         return time.monotonic() * 1000.0
 
 
+class ReplyTimes:
+    """Recent reply round trips -> the latency a packet timeout should allow, ms.
+
+    The SDK's timeout is `bytes x byte_time + 2 x latency + 2 ms`; the latency chosen here makes it
+    about 1.5 x the 95th percentile of recent round trips, never below the port's base latency
+    (FTDI timer, or PTY_LATENCY_MS) nor above MAX_LATENCY_MS. A reply found after its timeout
+    counts as a round trip of 1.5 x that timeout, so a slower bus lengthens the timeouts by itself
+    while lost replies (which never arrive) do not.
+    """
+
+    WINDOW = 256
+    EVERY = 16
+
+    def __init__(self, base_latency_ms: float):
+        self.base_latency_ms = base_latency_ms
+        self.latency_ms = base_latency_ms
+        self._samples: collections.deque[float] = collections.deque(maxlen=self.WINDOW)
+        self._fresh = 0
+
+    def add(self, round_trip_ms: float) -> bool:
+        """Record one; True when the latency was recomputed."""
+        self._samples.append(round_trip_ms)
+        self._fresh += 1
+        if self._fresh < self.EVERY:
+            return False
+        self._fresh = 0
+        ordered = sorted(self._samples)
+        p95_ms = ordered[int(0.95 * (len(ordered) - 1))]
+        wanted_ms = (1.5 * p95_ms - MARGIN_MS) / 2.0
+        self.latency_ms = min(MAX_LATENCY_MS, max(self.base_latency_ms, wanted_ms))
+        return True
+
+
 @dataclass
 class Transport:
     """An open port: the SDK objects every bus transaction goes through."""
@@ -80,17 +126,34 @@ class Transport:
     baud_rate: int
     port: LockingPortHandler
     packet: PacketHandler = field(default_factory=lambda: PacketHandler(2.0))
-    streaming_latency_ms: float = PTY_LATENCY_MS
+    base_latency_ms: float = PTY_LATENCY_MS
+
+    def __post_init__(self):
+        self.reply_times = ReplyTimes(self.base_latency_ms)
+        self._patient = 0
+        self.port.latency_ms = self.base_latency_ms
+        self.port.on_late_reply = lambda timeout_ms: self.note_round_trip(1.5 * timeout_ms)
+
+    @property
+    def streaming_latency_ms(self) -> float:
+        return self.reply_times.latency_ms
+
+    def note_round_trip(self, round_trip_ms: float) -> None:
+        """A reply took this long (ServoBus calls it for each good reply)."""
+        if self.reply_times.add(round_trip_ms) and not self._patient:
+            self.port.latency_ms = self.reply_times.latency_ms
 
     @contextlib.contextmanager
     def patience(self, latency_ms: float = SETUP_LATENCY_MS):
         """Use a longer packet timeout inside the block (never shorter than the streaming one)."""
-        previous = self.port.latency_ms
-        self.port.latency_ms = max(previous, latency_ms)
+        self._patient += 1
+        self.port.latency_ms = max(self.port.latency_ms, latency_ms)
         try:
             yield self
         finally:
-            self.port.latency_ms = previous
+            self._patient -= 1
+            if not self._patient:
+                self.port.latency_ms = self.reply_times.latency_ms
 
     def close(self) -> None:
         """Idempotent."""
@@ -130,7 +193,7 @@ def open_port(path: str, baud_rate: int, *, sysfs_root: str = SYSFS_USB_SERIAL) 
         raise _open_error(path, err) from err
     if not ok:
         raise PortError(f"cannot open port {path}: baud rate {baud_rate} is not supported by the SDK")
-    return Transport(path, baud_rate, handler, streaming_latency_ms=latency_ms)
+    return Transport(path, baud_rate, handler, base_latency_ms=latency_ms)
 
 
 def _open_error(path: str, err: Exception) -> PortError:

@@ -7,7 +7,8 @@ import pytest
 
 from pantilt.controller.errors import PortError
 from pantilt.drivers.scan import FoundServo, scan
-from pantilt.drivers.transport import PTY_LATENCY_MS, open_port, usb_latency_timer_ms
+from pantilt.drivers.transport import (MAX_LATENCY_MS, PTY_LATENCY_MS, ReplyTimes, open_port,
+                                       usb_latency_timer_ms)
 from pantilt.sim.bus import SimBus
 from pantilt.sim.servo import ServoSpec
 
@@ -135,3 +136,45 @@ def test_scan_of_an_empty_bus():
 
 def test_scan_sim_uses_the_configured_head():
     assert [s.servo_id for s in scan("sim", 1_000_000)] == [1, 2]
+
+
+def test_reply_times_set_the_latency_from_the_95th_percentile():
+    times = ReplyTimes(base_latency_ms=1.0)
+    for _ in range(ReplyTimes.WINDOW):
+        times.add(0.3)
+    assert times.latency_ms == 1.0                       # fast replies: the base latency
+    for _ in range(ReplyTimes.WINDOW):
+        times.add(5.5)
+    # timeout = 2 x latency + 2 ms margin = 1.5 x p95  ->  latency = (1.5 x 5.5 - 2) / 2
+    assert times.latency_ms == pytest.approx((1.5 * 5.5 - 2.0) / 2.0)
+    for _ in range(ReplyTimes.WINDOW):
+        times.add(500.0)
+    assert times.latency_ms == MAX_LATENCY_MS
+
+
+def test_a_few_slow_replies_do_not_move_the_latency():
+    times = ReplyTimes(base_latency_ms=1.0)
+    for i in range(ReplyTimes.WINDOW):
+        times.add(9.0 if i % 50 == 0 else 0.4)          # 2 % slow: below the 95th percentile
+    assert times.latency_ms == 1.0
+
+
+def test_a_slow_bus_lengthens_the_timeouts_by_itself():
+    """6 ms of extra reply latency: longer than the short pty timeout. Late replies are noticed
+    and the timeout grows until reads succeed again."""
+    import dataclasses
+
+    from pantilt.controller.config import DEFAULT_HEAD
+    from pantilt.drivers.head_bus import HeadBus
+    from pantilt.sim.faults import FaultConfig
+
+    with SimBus(faults=FaultConfig(latency_ms=6.0)) as sim:
+        head = dataclasses.replace(DEFAULT_HEAD, bus=dataclasses.replace(DEFAULT_HEAD.bus, port=sim.port_path))
+        with HeadBus(head) as bus:
+            bus.start()
+            readings = [bus.read_present(deadline_s=time.monotonic() + 0.05) for _ in range(60)]
+            transport = bus.servo_bus.transport
+            assert transport.streaming_latency_ms > 2.0
+            transport.port.setPacketTimeout(50)
+            assert transport.port.packet_timeout > 6.0
+    assert sum(r.stale for r in readings[-30:]) == 0
