@@ -5,7 +5,8 @@
 Prints, for the emulator in a thread of this process and in a separate `pantilt sim` process:
 PING round trips per second, 2-servo SYNC_WRITE (profile + goal, 12 bytes at 108) + SYNC_READ
 (present position) cycles per second, median/p99 latency of each, and the emulator's own time per
-request (from reading the request to having written its reply). Target: < 50 us median, so the
+request (from reading the request to having written its reply, wall clock and the serving
+thread's CPU time, which the machine's load does not inflate). Target: < 50 us median, so the
 emulator is never what limits a 1 kHz control loop. The SDK busy-polls while waiting, so in thread
 mode client and emulator share one GIL; the process figures show the emulator on its own.
 """
@@ -49,6 +50,7 @@ def _client_runs(path: str, n: int, bus: SimBus | None = None) -> list[str]:
     def emulator(since):
         if bus is not None:
             lines.append(_emulator_line(list(bus.service_times_s)[since:]))
+            lines.append(_emulator_line(list(bus.service_cpu_s)[since:], "  emulator CPU per request"))
 
     with SdkClient(path) as sdk:
         ph, port = sdk.ph, sdk.port
@@ -89,9 +91,9 @@ def _client_runs(path: str, n: int, bus: SimBus | None = None) -> list[str]:
     return lines
 
 
-def _emulator_line(times_s) -> str:
+def _emulator_line(times_s, label="  emulator time per request") -> str:
     times_us = [t * 1e6 for t in times_s] or [0.0]
-    return (f"  {'  emulator time per request':<28} {'':>8}     median {statistics.median(times_us):7.1f} us"
+    return (f"  {label:<28} {'':>8}     median {statistics.median(times_us):7.1f} us"
             f"   p99 {_pct(times_us, 0.99):7.1f} us   ({len(times_us)} requests)")
 
 
@@ -115,12 +117,41 @@ def bench_process(n: int) -> None:
         _, err = proc.communicate(timeout=30)
     for line in lines:
         print(line)
-    match = re.search(r"median ([\d.]+) us, p99 ([\d.]+) us", err)
+    match = re.search(r"median ([\d.]+) us, p99 ([\d.]+) us; cpu median ([\d.]+) us, p99 ([\d.]+) us", err)
     if match:
-        print(f"  {'emulator time (all requests)':<28} {'':>8}     median {float(match.group(1)):7.1f} us"
-              f"   p99 {float(match.group(2)):7.1f} us")
+        wall_med, wall_p99, cpu_med, cpu_p99 = (float(g) for g in match.groups())
+        print(f"  {'emulator time (all requests)':<28} {'':>8}     median {wall_med:7.1f} us   p99 {wall_p99:7.1f} us")
+        print(f"  {'emulator CPU (all requests)':<28} {'':>8}     median {cpu_med:7.1f} us   p99 {cpu_p99:7.1f} us")
     else:
         print("  (no emulator stats: " + err.strip().splitlines()[-1] + ")")
+
+
+def bench_compute(n: int) -> None:
+    """Decode + dispatch + encode with no I/O: the emulator's own work per request."""
+    import timeit
+
+    from pantilt.sim import protocol as p
+    from pantilt.sim.dispatch import Dispatcher
+    from pantilt.sim.servo import EmulatedServo
+
+    servos = [EmulatedServo(ServoSpec(1)), EmulatedServo(ServoSpec(2))]
+    for servo in servos:
+        servo.write_register("Return Delay Time", 0)
+        servo.write_register("Torque Enable", 1)
+    dispatcher = Dispatcher(servos)
+    goal = bytes(8) + (2100).to_bytes(4, "little")
+    requests = {
+        "PING": p.encode_instruction(1, p.PING),
+        "SYNC_READ 2 x 4 bytes": p.encode_instruction(0xFE, p.SYNC_READ, bytes((132, 0, 4, 0, 1, 2))),
+        "SYNC_WRITE 2 x 12 bytes": p.encode_instruction(
+            0xFE, p.SYNC_WRITE, bytes((108, 0, 12, 0, 1)) + goal + bytes((2,)) + goal),
+    }
+    print("emulator compute alone (decode + dispatch + encode, best of 5):")
+    for name, wire in requests.items():
+        def once(wire=wire):
+            dispatcher.handle(p.decode(wire)[1], time.monotonic())
+        best = min(timeit.repeat(once, number=n, repeat=5)) / n
+        print(f"  {name:<28} {best * 1e6:7.1f} us")
 
 
 def main() -> None:
@@ -128,6 +159,7 @@ def main() -> None:
     parser.add_argument("--n", type=int, default=2000, help="round trips per measurement")
     parser.add_argument("--mode", choices=("thread", "process", "both"), default="both")
     args = parser.parse_args()
+    bench_compute(args.n)
     if args.mode in ("thread", "both"):
         bench_thread(args.n)
     if args.mode in ("process", "both"):

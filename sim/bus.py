@@ -70,6 +70,9 @@ class SimBus:
         self.start_time: float | None = None
         # seconds from reading a request to having written its last reply (the emulator's own time)
         self.service_times_s: collections.deque[float] = collections.deque(maxlen=100_000)
+        # CPU seconds of the serving thread over the same span (immune to the machine's load)
+        self.service_cpu_s: collections.deque[float] = collections.deque(maxlen=100_000)
+        self._rx_cpu = 0.0
         self.errors: list[BaseException] = []       # exceptions caught while serving (should stay empty)
         self.packets_received = 0
         self._master = self._slave = None
@@ -173,6 +176,7 @@ class SimBus:
                 if chunk:
                     buf += chunk
                     last_rx = time.monotonic()
+                    self._rx_cpu = time.thread_time()
             now = time.monotonic()
             try:
                 self._run_scheduled(now)
@@ -251,6 +255,7 @@ class SimBus:
             self._write(b"".join(data for _, data in plan[i:j]) if j > i + 1 else plan[i][1])
             i = j
         self.service_times_s.append(time.monotonic() - rx_time)
+        self.service_cpu_s.append(time.thread_time() - self._rx_cpu)
 
     def _write(self, data: bytes) -> None:
         view = memoryview(data)

@@ -16,7 +16,7 @@ Address / Size / Data Name, so the rest is derived here and stated once:
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib.resources import files
 
 EEPROM_END = 64
@@ -69,10 +69,10 @@ class Register:
     eeprom: bool
     signed: bool
     default: int
+    end: int = field(init=False, repr=False, compare=False)   # address + size (hot path: stored)
 
-    @property
-    def end(self) -> int:
-        return self.address + self.size
+    def __post_init__(self):
+        object.__setattr__(self, "end", self.address + self.size)
 
 
 class ControlTable:

@@ -484,15 +484,14 @@ class EmulatedServo:
             return ERR_DATA_LENGTH, []
         if address < 0 or end > self.table.size:
             return ERR_ACCESS, []
-        items, a = [], address
+        items, a, owner, codec = [], address, self.table.owner, self._codec
         while a < end:
-            reg = self.table.owner[a]
+            reg = owner[a]
             if reg is None:
                 return ERR_ACCESS, []
             if reg.address != a or reg.end > end:
                 return ERR_DATA_LENGTH, []
-            items.append((reg, int.from_bytes(data[a - address: reg.end - address], "little",
-                                              signed=reg.signed)))
+            items.append((reg, codec[reg.name][1].unpack_from(data, a - address)[0]))
             a = reg.end
         items = self._resolve_indirect(items, address, data)
         if items is None:

@@ -120,7 +120,11 @@ def _print_stats(bus: SimBus) -> None:
     if not times_us:
         print("pantilt sim: no requests answered", file=sys.stderr)
         return
-    median = times_us[len(times_us) // 2]
-    p99 = times_us[min(len(times_us) - 1, int(len(times_us) * 0.99))]
+    cpu_us = sorted(t * 1e6 for t in bus.service_cpu_s)
+
+    def median_p99(values):
+        return values[len(values) // 2], values[min(len(values) - 1, int(len(values) * 0.99))]
+
     print(f"pantilt sim: {len(times_us)} requests answered; emulator time per request "
-          f"median {median:.1f} us, p99 {p99:.1f} us", file=sys.stderr, flush=True)
+          "median {:.1f} us, p99 {:.1f} us; ".format(*median_p99(times_us))
+          + "cpu median {:.1f} us, p99 {:.1f} us".format(*median_p99(cpu_us)), file=sys.stderr, flush=True)
