@@ -180,8 +180,8 @@ TARGET = (60.0, 20.0)   # ~1 s at 90 deg/s
     (("--drop-rate", "0.10"), "timeouts"),
     (("--corrupt-rate", "0.01"), "crc"),
     (("--garbage-rate", "0.2"), None),
-    # (("--latency-ms", "5"), None): fails today, see tests/_pending_fault_matrix.py
-], ids=["drop-1pct", "drop-10pct", "corrupt-1pct", "garbage"])
+    (("--latency-ms", "5"), None),
+], ids=["drop-1pct", "drop-10pct", "corrupt-1pct", "garbage", "latency-5ms"])
 def test_transient_fault_is_ridden_out(flags, seen, tmp_path):
     trace = tmp_path / "t.csv"
     with serve(*flags) as sim:
