@@ -290,9 +290,13 @@ def _parse(text: str, path: str) -> HeadConfig:
             raise reader.error(f"joints.{name}: min_deg {j['min_deg']:g} is above max_deg {j['max_deg']:g}",
                                line_of(name, "min_deg", "max_deg"))
         units = JointUnits(j["model"], j["zero_offset_ticks"], j["direction"], j["min_deg"], j["max_deg"])
-        for key in ("min_deg", "max_deg", "zero_offset_ticks"):
-            angle = 0.0 if key == "zero_offset_ticks" else j[key]
-            problem = units.range_error(angle)
+        model = units.model
+        if not model.min_ticks <= j["zero_offset_ticks"] <= model.max_ticks:
+            raise reader.error(f"joints.{name}.zero_offset_ticks {j['zero_offset_ticks']} is outside the "
+                               f"{model.model_name} position range {model.min_ticks}..{model.max_ticks}",
+                               line_of(name, "zero_offset_ticks"))
+        for key in ("min_deg", "max_deg"):
+            problem = units.range_error(j[key])
             if problem:
                 raise reader.error(f"joints.{name}.{key}: {problem}", line_of(name, key, "zero_offset_ticks"))
     pan_id, tilt_id = joints["pan"]["servo_id"], joints["tilt"]["servo_id"]

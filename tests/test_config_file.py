@@ -287,3 +287,9 @@ def test_limit_range_follows_offset_and_direction(tmp_path):
     assert (head.pan.min_deg, head.pan.max_deg) == (-270, 90)
     bad = ok.replace("max_deg: 90", "max_deg: 95")
     expect_error(tmp_path, bad, "max_deg: 95", "joints.pan.max_deg", "outside")
+
+
+def test_zero_offset_outside_servo_range(tmp_path):
+    text = "joints:\n  tilt:\n    zero_offset_ticks: 5000\n"
+    expect_error(tmp_path, text, "zero_offset_ticks",
+                 "joints.tilt.zero_offset_ticks 5000 is outside the XM430-W350 position range 0..4095")
