@@ -12,7 +12,7 @@ from typing import Callable, Sequence
 
 from .config import HeadConfig
 from .control_loop import ControlLoop, RunResult
-from .errors import BusError, PantiltError
+from .errors import PantiltError
 from .planner import Plan, plan_move
 from .progress import ProgressLine
 from .trace import TraceWriter, trace_columns
@@ -54,9 +54,7 @@ def execute_timeline(head: HeadConfig, build_plan: PlanBuilder, *, trace_path: s
     trace = None
     progress = None
     try:
-        start = bus.read_present()
-        if getattr(start, "stale", False):
-            raise BusError("could not read the head's position before moving")
+        start = bus.read_fresh()   # re-reads through transient faults: nothing has moved yet
         plan = build_plan(start.pan_deg, start.tilt_deg)
         if on_planned is not None:
             on_planned(plan)
