@@ -112,7 +112,9 @@ def plan_sequence(seq: SequenceFile, head: HeadConfig, from_pan_deg: float = 0.0
     rate_hz = seq.rate_hz or head.motion.control_rate_hz
     _check_joint_poses(seq, head)
     plans: list[Plan] = []
+    plan_steps: list[int] = []          # the step index of each plan
     steps: list[TimelineStep] = []
+    tail = None                         # the last two commanded samples so far (pan, tilt)
     pan_deg, tilt_deg = float(from_pan_deg), float(from_tilt_deg)
     start_s = 0.0
     first_move = True
@@ -133,15 +135,27 @@ def plan_sequence(seq: SequenceFile, head: HeadConfig, from_pan_deg: float = 0.0
                                    MAX_PASS_DURATION_S - start_s)
             first_move = False
             kind, name, roll_deg = "move", _step_name(step), plan.dropped_roll_deg
+        rest_s = 0.0
+        if kind == "move" and _needs_rest_tick(head, tail, plan):
+            # Joined back to back, two moves share their rest sample, so a joint that reverses at
+            # the seam changes its step by both end steps in one tick, over its acceleration
+            # limit. One tick at rest between them keeps each end within it.
+            rest = hold_plan(head, pan_deg, tilt_deg, 1.0 / rate_hz, rate_hz)
+            plans.append(rest)
+            plan_steps.append(len(steps))   # part of this move: it starts with the rest tick
+            rest_s = rest.duration_s
+        if plan.n_samples >= 2:
+            tail = (plan.pan_deg[-2:], plan.tilt_deg[-2:])
         to_pan_deg, to_tilt_deg = float(plan.pan_deg[-1]), float(plan.tilt_deg[-1])
-        steps.append(TimelineStep(len(steps), kind, name + label, step.where, start_s, plan.duration_s,
+        steps.append(TimelineStep(len(steps), kind, name + label, step.where, start_s, rest_s + plan.duration_s,
                                   pan_deg, tilt_deg, to_pan_deg, to_tilt_deg, roll_deg))
         plans.append(plan)
-        start_s += plan.duration_s
+        plan_steps.append(len(steps) - 1)
+        start_s += rest_s + plan.duration_s
         if start_s > MAX_PASS_DURATION_S:
             raise _too_long(step)
         pan_deg, tilt_deg = to_pan_deg, to_tilt_deg
-    joined = concatenate_plans(plans, steps=list(range(len(plans))))
+    joined = concatenate_plans(plans, steps=plan_steps)
     return Timeline(tuple(steps), joined, rate_hz, seq.loop_forever)
 
 
@@ -167,6 +181,24 @@ def _step_name(step: MoveStep | WaitStep) -> str:
     if isinstance(step, WaitStep):
         return f"wait {step.duration_s:g} s"
     return _move_name(step.pose)
+
+
+def _needs_rest_tick(head: HeadConfig, tail, plan: Plan) -> bool:
+    """True when joining `plan` straight after the stream ending in `tail` would exceed a joint's
+    acceleration limit at the seam while a tick at rest in between would not (with accel = inf the
+    ends themselves are steps at full speed: a rest tick would change nothing)."""
+    if tail is None or plan.n_samples < 2:
+        return False
+    rate2 = plan.rate_hz ** 2
+    needed = False
+    for joint, last, angles in ((head.pan, tail[0], plan.pan_deg), (head.tilt, tail[1], plan.tilt_deg)):
+        before_deg, after_deg = float(last[1] - last[0]), float(angles[1] - angles[0])
+        limit = joint.max_accel_dps2 * (1 + 1e-9)
+        if abs(after_deg - before_deg) * rate2 > limit:
+            if max(abs(before_deg), abs(after_deg)) * rate2 > limit:
+                return False
+            needed = True
+    return needed
 
 
 def _too_long(step) -> SequenceError:

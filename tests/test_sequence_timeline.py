@@ -287,3 +287,37 @@ def test_absurdly_slow_moves_are_refused_before_planning():
     assert (err.line, err.column) == (7, 15) and "longer than 4 h" in err.reason
     err = locate("steps:\n  - move: {pan: 10, tilt: 0}\n    duration: 1e9\n")
     assert (err.line, err.column) == (3, 15) and "at most 14400 s" in err.reason
+
+
+def test_a_reversal_at_a_seam_rests_one_tick_to_keep_the_joint_acceleration_limit():
+    # Each move ends (and starts) with a step of about a dt^2 / 2; joined back to back a reversal
+    # changes the step by twice that in one tick. With ramps near the joint's limit (here the joint
+    # allows 784 deg/s^2 and the moves ramp at up to that), the seam would need ~2x: one rest tick fixes it.
+    pan = JointConfig("pan", 1, min_deg=-40, max_deg=40, max_velocity_dps=40, max_accel_dps2=784)
+    tilt = JointConfig("tilt", 2, min_deg=-90, max_deg=90, max_velocity_dps=40, max_accel_dps2=150)
+    head = dataclasses.replace(DEFAULT_HEAD, pan=pan, tilt=tilt,
+                               motion=dataclasses.replace(DEFAULT_HEAD.motion, speed_dps=40, approach_speed_dps=30))
+    timeline = timeline_of("accel: 1382.0\nrate: 50.0\nsteps:\n  - move: {pan: 40.0, tilt: 2.0}\n"
+                           "  - move: {pan: 0.0, tilt: 0.0}\n", head=head, from_pan=1.0, from_tilt=2.0)
+    plan = timeline.plan
+    for joint, angles in ((pan, plan.pan_deg), (tilt, plan.tilt_deg)):
+        # as the servo sees it: at rest before and after
+        padded = np.concatenate([[angles[0]], angles, [angles[-1]]])
+        accel = np.abs(np.diff(padded, 2)) * plan.rate_hz ** 2
+        assert accel.max() <= joint.max_accel_dps2 * (1 + 1e-6), joint.name
+    first, second = timeline.steps
+    seam = sample_at(plan, second.start_s)
+    assert plan.pan_deg[seam] == plan.pan_deg[seam + 1] == pytest.approx(40.0)   # the rest tick
+    assert plan.step[seam + 1] == 1                                               # belongs to the move after
+    assert second.start_s == pytest.approx(first.duration_s)
+    assert plan.duration_s == pytest.approx(first.duration_s + second.duration_s)
+
+
+def test_same_direction_seams_join_without_a_rest_tick():
+    timeline = timeline_of("speed: 45\naccel: 700\nsteps:\n  - move: {pan: 30, tilt: 0}\n"
+                           "  - move: {pan: 60, tilt: 0}\n", head=head_with(approach_dps=45.0))
+    a, b = timeline.steps
+    # 30/45 + 45/700 each (to whole ticks), back to back
+    expected = math.ceil((30 / 45 + 45 / 700) * 100 - 1e-9) / 100
+    assert (a.duration_s, b.duration_s) == pytest.approx((expected, expected), abs=1e-9)
+    assert timeline.plan.n_samples == round(2 * expected * 100) + 1
