@@ -419,3 +419,11 @@ def test_indirect_addresses_map_data_bytes_onto_other_registers(bus, sdk):
     assert ok(r(sdk, 1, INDIRECT_DATA_1, 4)) == 2500
     assert w(sdk, 1, INDIRECT_DATA_1, 4, 7) == (COMM_SUCCESS, ACCESS_ERR)    # Present Position: read-only
     assert w(sdk, 1, INDIRECT_ADDRESS_1, 2, 10) == (COMM_SUCCESS, RANGE_ERR)  # EEPROM targets refused
+
+
+def test_leak_check_catches_an_unclosed_bus():
+    bus = None
+    with pytest.raises(AssertionError, match="leaked threads"):
+        with no_leaks(timeout_s=0.2):
+            bus = SimBus([ServoSpec(1)]).start()
+    bus.close()
