@@ -103,8 +103,12 @@ class ControlLoop:
         self._consecutive_stale = 0
 
     # -- public -----------------------------------------------------------------------------------
-    def run(self, plan: Plan) -> RunResult:
-        """Run `plan` to its end, settle on its last sample; raise on faults and signals."""
+    def run(self, plan: Plan, *, summarize: bool = True) -> RunResult:
+        """Run `plan` to its end, settle on its last sample; raise on faults and signals.
+
+        Several plans may be run one after the other on one loop (passes of a looping sequence):
+        trace time and counters continue; `summarize=False` leaves the `# stop:` line to a later run.
+        """
         with _SignalLatch() as latch:
             try:
                 self._stream(plan, latch, stopping=False)
@@ -121,8 +125,14 @@ class ControlLoop:
                     self.result.stop_reason = f"fault: {err}"
                 self._summary()  # the trace says why it ends, whatever ended it
                 raise
-        self._summary()
+        if summarize:
+            self._summary()
         return self.result
+
+    @property
+    def trace_time_s(self) -> float:
+        """Trace time of the last sample sent (0 before the first)."""
+        return self._t_last_s
 
     # -- the loop ---------------------------------------------------------------------------------
     def _stream(self, plan: Plan, latch: _SignalLatch, stopping: bool) -> None:

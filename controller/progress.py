@@ -17,10 +17,12 @@ class ProgressLine:
     """
 
     def __init__(self, total_s: float, step_names: Sequence[str] | None = None,
-                 stream: TextIO | None = None, refresh_hz: float = 10.0, force: bool = False):
+                 stream: TextIO | None = None, refresh_hz: float = 10.0, force: bool = False,
+                 start_s: float = 0.0):
         self.stream = stream or sys.stderr
         self.enabled = force or (hasattr(self.stream, "isatty") and self.stream.isatty())
         self.total_s, self.step_names = total_s, step_names
+        self.start_s = start_s          # trace time at which this pass began
         self._min_interval_s = 1.0 / refresh_hz
         self._last_draw_s = -math.inf
         self._last: TickInfo | None = None
@@ -54,7 +56,7 @@ class ProgressLine:
         if tick.stopping:
             parts.append("stopping")
         else:
-            parts.append(f"ETA {max(0.0, self.total_s - tick.t_s):5.1f} s")
+            parts.append(f"ETA {max(0.0, self.total_s - (tick.t_s - self.start_s)):5.1f} s")
         return " | ".join(parts)
 
     def _draw(self, text: str) -> None:

@@ -48,8 +48,13 @@ def execute_move(head: HeadConfig, target, *, speed_dps: float, accel_dps2: floa
 
 def execute_timeline(head: HeadConfig, build_plan: PlanBuilder, *, trace_path: str | None = None,
                      step_names: Sequence[str] | None = None, progress_label: str = "",
-                     on_planned: Callable[[Plan], None] | None = None) -> int:
-    """Plan with `build_plan` from the read-back position and run it; exit code 0 on arrival."""
+                     on_planned: Callable[[Plan], None] | None = None, passes: int | None = 1,
+                     on_pass_done: Callable[[int], None] | None = None) -> int:
+    """Plan with `build_plan` from the read-back position and run it; exit code 0 on arrival.
+
+    `passes` > 1 (or None: until a signal) runs it again and again on the same bus and trace,
+    each pass planned from where the previous one settled.
+    """
     bus = open_head_bus(head)
     trace = None
     progress = None
@@ -61,10 +66,21 @@ def execute_timeline(head: HeadConfig, build_plan: PlanBuilder, *, trace_path: s
         with_step = plan.step is not None
         if trace_path:
             trace = TraceWriter(trace_path, trace_columns(with_step=with_step, with_measured=True))
-        progress = ProgressLine(plan.duration_s, step_names)
-        loop = ControlLoop(head, bus, trace=trace, progress=progress, with_step=with_step)
-        result = loop.run(plan)
-        progress.finish()
+        loop = ControlLoop(head, bus, trace=trace, with_step=with_step)
+        done = 0
+        while True:
+            last_pass = passes is not None and done + 1 >= passes
+            progress = ProgressLine(plan.duration_s, step_names, start_s=loop.trace_time_s)
+            loop.progress = progress
+            result = loop.run(plan, summarize=last_pass)
+            progress.finish()
+            done += 1
+            if last_pass:
+                break
+            if on_pass_done is not None:
+                on_pass_done(done)
+            reading = result.final_reading
+            plan = build_plan(reading.pan_deg, reading.tilt_deg)
         _report_arrival(result, plan, progress_label)
         return 0
     finally:

@@ -129,7 +129,6 @@ def _run_on_bus(seq: SequenceFile, head: HeadConfig, names: list[str], args, lab
         handle, temporary = tempfile.mkstemp(prefix="pantilt-run-", suffix=".csv")
         os.close(handle)
         trace_path = temporary
-    passes = 0
     code = EXIT_OK
     last_end: list[tuple[float, float]] = []   # where the previous pass left the head
 
@@ -143,14 +142,14 @@ def _run_on_bus(seq: SequenceFile, head: HeadConfig, names: list[str], args, lab
         last_end.append((float(plan.pan_deg[-1]), float(plan.tilt_deg[-1])))
         return plan
 
+    def announce_pass(done: int) -> None:
+        print(f"{label}: pass {done} done; looping (Ctrl-C stops)", file=sys.stderr)
+
     try:
-        while True:
-            code = execute_timeline(head, build, trace_path=trace_path, step_names=names,
-                                    progress_label=label)
-            passes += 1
-            if code != EXIT_OK or not seq.loop_forever:
-                break
-            print(f"{label}: pass {passes} done; looping (Ctrl-C stops)", file=sys.stderr)
+        # One bus session for every pass: the head holds between passes and the trace continues.
+        code = execute_timeline(head, build, trace_path=trace_path, step_names=names,
+                                progress_label=label, passes=None if seq.loop_forever else 1,
+                                on_pass_done=announce_pass)
     finally:
         # Also after a Ctrl-C or a fault: the plot of what did happen is the most useful one.
         if args.plot and trace_path and os.path.exists(trace_path):
