@@ -10,7 +10,7 @@ Lifecycle (a context manager: `with HeadBus(head) as bus:` opens, and closes on 
               position; torque on; first reading
     per tick  write_goal_deg(pan, tilt)   one SYNC_WRITE of both Goal Positions (LimitError outside
                                           the limits: never clamped); arms the Bus Watchdog
-              read_present()              one SYNC_READ of Moving..Present Position of both servos
+              read_present()              one SYNC_READ of Present Velocity..Present Position
     end       apply_exit_policy()         per joint: hold (torque stays on) or torque_off; watchdog off
               close()
 
@@ -48,6 +48,7 @@ DRIVE_MODE_STREAMING = 0           # velocity-based profile, normal direction, n
 WATCHDOG_UNIT_MS = 20              # Bus Watchdog (98) unit
 SETUP_RETRIES = 2                  # re-sends of a start-up / status transaction
 EXIT_RETRIES = 5                   # re-sends of an exit-policy write
+READ_REGISTERS = ("Present Velocity", "Present Position")   # the per-tick sync read block
 PRESENT_TOLERANCE_DEG = 0.2       # a present position this close outside a limit counts as at it
 REBOOT_WAIT_S = 2.0                # a rebooted servo answers PING again well within this
 
@@ -60,7 +61,7 @@ class Reading:
     tilt_deg: float
     pan_velocity_dps: float
     tilt_velocity_dps: float
-    moving: bool          # either servo reports Moving
+    moving: bool          # either servo reports a non-zero Present Velocity
     stale: bool           # this tick's read failed: some values are the last good ones
     t_s: float            # time.monotonic() of the read
     stale_ids: tuple[int, ...] = ()   # servos whose values are the last good ones
@@ -114,8 +115,10 @@ class HeadBus:
         self._sim = None
         self._transport: Transport | None = None
         self._bus: ServoBus | None = None
-        self._block = self._joints[0].regs.block("Moving", "Present Velocity", "Present Position")
-        if self._joints[1].regs.block("Moving", "Present Velocity", "Present Position") != self._block:
+        # Present Velocity + Present Position only (128..135): every byte more in a reply is a
+        # byte more to be corrupted and to wait for on the wire; `moving` comes from the velocity.
+        self._block = self._joints[0].regs.block(*READ_REGISTERS)
+        if self._joints[1].regs.block(*READ_REGISTERS) != self._block:
             raise ServoError("pan and tilt models have different control tables; one sync read cannot serve both")
         self.counters: dict[int, FaultCounters] = {j.id: FaultCounters() for j in self._joints}
         self._last_good: Reading | None = None
@@ -362,7 +365,7 @@ class HeadBus:
             data = reply[0]
             values.append((joint.units.ticks_to_deg(data["Present Position"]),
                            joint.units.velocity_to_dps(data["Present Velocity"])))
-            moving = moving or bool(data["Moving"])
+            moving = moving or data["Present Velocity"] != 0
         (pan, pan_v), (tilt, tilt_v) = values
         if stale and self._last_good is not None:
             moving = self._last_good.moving or moving
