@@ -57,6 +57,7 @@ class RecordingBus:
 class Totals:
     moves: int = 0
     moves_failed: int = 0
+    startups_failed: int = 0
     ticks_sent: int = 0
     ticks_late: int = 0
     stale_ticks: int = 0
@@ -114,8 +115,12 @@ def start_sim(drop: float, corrupt: float, seed: int) -> tuple[subprocess.Popen,
 
 def open_bus(head: HeadConfig) -> HeadBus:
     bus = HeadBus(head)
-    bus.open()
-    bus.start()
+    try:
+        bus.open()
+        bus.start()
+    except BaseException:
+        bus.close()
+        raise
     return bus
 
 
@@ -138,8 +143,20 @@ def soak(minutes: float, drop: float, corrupt: float, seed: int, rate_hz: float)
     try:
         while time.monotonic() < deadline_s:
             if bus is None:
-                bus = open_bus(head)
-                start = bus.read_present()
+                try:
+                    bus = open_bus(head)
+                    start = bus.read_present()
+                except BusError as err:   # start-up has its own retries; count what gets through them
+                    totals.startups_failed += 1
+                    totals.failures.append(f"start-up: {type(err).__name__}: {err}")
+                    bus = None
+                    continue
+                if start.stale:
+                    totals.startups_failed += 1
+                    totals.failures.append("start-up: no reading of the head's position")
+                    bus.close()
+                    bus = None
+                    continue
                 cmd = (start.pan_deg, start.tilt_deg)
             target = random_target(rng, head)
             speed = rng.uniform(20.0, 150.0)
@@ -209,7 +226,7 @@ def report(totals: Totals, minutes: float, drop: float, corrupt: float, rate_hz:
     print(f"  faults seen           retries {totals.retries}, CRC errors {totals.crc_errors}, "
           f"timeouts {totals.timeouts}; stale ticks {totals.stale_ticks}")
     print(f"  faults ridden out     {totals.stale_ticks} stale ticks kept their last reading; "
-          f"{totals.moves_failed} moves ended by a fault")
+          f"{totals.moves_failed} moves ended by a fault; {totals.startups_failed} bus start-ups failed")
     print(f"  safety violations     {totals.violations} (of {totals.goals_checked} goals checked)")
     print(f"  final position error  after settling: median {np.nanmedian(settle):.3f} deg, "
           f"max {np.nanmax(settle):.3f} deg (tolerance {DEFAULT_HEAD.motion.settle_tolerance_deg:g} deg)")

@@ -38,7 +38,6 @@ ADDR = {"torque": (64, 1), "hw_error": (70, 1), "watchdog": (98, 1), "goal": (11
         "position": (132, 4)}
 DEG_PER_TICK = 360.0 / 4096
 ZERO_TICKS = 2048
-OVERLOAD_BIT = 1 << 5
 RATE_HZ = DEFAULT_HEAD.motion.control_rate_hz
 SILENT_STOP_S = 0.5           # issue 6: a silent servo ends the command within this of the fault
 TIMING_SLACK_S = 0.5          # process start-up/teardown and a loaded machine on top of it
@@ -200,6 +199,9 @@ def test_transient_fault_is_ridden_out(flags, seen, tmp_path):
         assert data["pan_cmd"][-1] == pytest.approx(TARGET[0]) and data["tilt_cmd"][-1] == pytest.approx(TARGET[1])
         if seen:  # the faults were seen (counted per servo in the summary) and ridden out
             assert sum(c[seen] for c in counters(summary).values()) > 0, summary
+            stale = np.flatnonzero(data["stale"] == 1)
+            assert stale.size > 0 and f"stale_ticks={stale.size}" in summary, summary
+            # that a stale row keeps each silent servo's latest value: tests/_pending_fault_matrix.py
 
 
 # ------------------------------------------------------------------ a servo goes silent mid-move
@@ -237,25 +239,36 @@ def test_unplugged_servo_stops_the_move_within_half_a_second(servo_id, tmp_path)
         assert np.all(step_dps <= DEFAULT_HEAD.tilt.max_accel_dps2 / RATE_HZ * 2 + DEG_PER_TICK * RATE_HZ)
 
 
-def test_overload_mid_move_names_the_bit_and_the_way_out(tmp_path):
+# kind, servo, Hardware Error Status bit (e-Manual, X-series), the name the user must read. The servo
+# itself switches torque off for the bits of its Shutdown register (default 0x34: overheating, electrical
+# shock, overload); an input-voltage error only raises the alert bit, and the joint keeps holding.
+SHUTDOWN_DEFAULT = 0x34
+HARDWARE_FAULTS = [("overload", 1, 5, "overload"), ("overheat", 2, 2, "overheat"),
+                   ("voltage", 1, 0, "voltage")]
+
+
+@pytest.mark.parametrize("kind, servo_id, bit, name", HARDWARE_FAULTS, ids=[f[0] for f in HARDWARE_FAULTS])
+def test_hardware_error_mid_move_names_the_bit_and_the_way_out(kind, servo_id, bit, name, tmp_path):
+    other = 3 - servo_id
     trace = tmp_path / "t.csv"
-    with serve("--fault", f"overload:1@{FAULT_AT_S}") as sim:
+    with serve("--fault", f"{kind}:{servo_id}@{FAULT_AT_S}") as sim:
         code, out, err, ended_s = finish(move(sim.port, trace, *LONG_MOVE[:2], speed=LONG_MOVE[2]))
-        print(f"overload servo 1: exit {ended_s - (sim.ready_s + FAULT_AT_S):.3f} s after the fault")
+        print(f"{kind} servo {servo_id}: exit {ended_s - (sim.ready_s + FAULT_AT_S):.3f} s after the fault")
         assert_clean(err, out)
         assert code == 1, err
         first = error_line(err).lower()
-        assert re.search(r"\bservo 1\b", first) and "overload" in first, err
-        assert "pantilt reboot 1" in first, err
+        assert re.search(rf"\bservo {servo_id}\b", first) and name in first, err
+        assert f"pantilt reboot {servo_id}" in first, err
         assert ended_s - (sim.ready_s + FAULT_AT_S) <= SILENT_STOP_S + TIMING_SLACK_S
-        data, _ = check_trace(trace, r"^stop: fault\b.*overload")
+        data, _ = check_trace(trace, rf"^stop: fault\b.*{name}")
         assert data["pan_cmd"][-1] < LONG_MOVE[0] - 5
-        pan = at_rest(sim.port, 1)
-        assert pan["hw_error"] & OVERLOAD_BIT       # latched until `pantilt reboot 1`
-        assert pan["torque"] == 0                   # the servo's own shutdown
-        tilt = at_rest(sim.port, 2)
-        assert tilt["hw_error"] == 0 and tilt["torque"] == 1
-        assert abs(tilt["goal_deg"] - data["tilt_cmd"][-1]) <= DEG_PER_TICK
+        hit = at_rest(sim.port, servo_id)
+        assert hit["hw_error"] & (1 << bit)         # latched until `pantilt reboot ID`
+        assert hit["torque"] == (0 if SHUTDOWN_DEFAULT & (1 << bit) else 1)
+        held = at_rest(sim.port, other)
+        assert held["hw_error"] == 0 and held["torque"] == 1
+        column = "tilt_cmd" if other == 2 else "pan_cmd"
+        assert abs(held["goal_deg"] - data[column][-1]) <= DEG_PER_TICK
 
 
 # ------------------------------------------------------------------ the port vanishes mid-move
