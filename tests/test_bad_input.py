@@ -106,6 +106,17 @@ CLI_CASES = [
     Case("torque-sideways", ["torque", "sideways"], 2, [r"'sideways'", r"\bon\b", r"\boff\b"]),
     Case("run-from-pan-without-dry-run", ["run", "seq.yaml", "--from-pan", "10", "--port", "/dev/null"], 2,
          [r"--from-pan", r"--dry-run"], {"seq.yaml": GOOD_SEQ}),
+    Case("move-from-pan-without-dry-run", ["move-to", "--pan", "1", "--tilt", "1", "--from-pan", "3",
+                                           "--port", "/dev/null"], 2, [r"--from-pan", r"--dry-run"]),
+    Case("move-negative-jerk", DRY_MOVE + ["--jerk", "-1"], 2, [r"--jerk", r"> 0", r"'-1'"]),
+    Case("move-trace-in-missing-directory", DRY_MOVE + ["--trace", "no/such/dir/t.csv"], 2,
+         [r"--trace", r"no/such/dir/t\.csv", r"(?i)no such file|does not exist"]),
+    Case("run-plot-in-missing-directory", ["run", "seq.yaml", "--dry-run", "--plot", "no/such/p.png"], 2,
+         [r"--plot", r"no/such", r"does not exist"], {"seq.yaml": GOOD_SEQ}),
+    Case("sim-link-over-a-regular-file", ["sim", "--link", "regular"], 2, [r"--link", r"regular", r"symlink"],
+         {"regular": "not a link\n"}),
+    Case("scan-bad-baud", ["scan", "--baud", "12345"], 2, [r"--baud", r"12345", r"1000000"]),
+    Case("status-port-and-sim", ["status", "--sim", "--port", "/dev/ttyUSB0"], 2, [r"--port", r"--sim"]),
     Case("status-port-missing", ["status", "--port", "/dev/pantilt-no-such-port"], 1,
          [r"/dev/pantilt-no-such-port", r"(?i)cannot open|not found|no such"]),
 ]
@@ -159,6 +170,9 @@ CONFIG_CASES = [
     cfg("config-port-typo", _PORT, loc("head.yaml", line(_PORT, "SIM")), r"'SIM'", r"\bsim\b"),
     Case("config-missing-file", DRY_MOVE + ["--config", "nowhere.yaml"], 2,
          [r"nowhere\.yaml", r"(?i)not found|no such file"]),
+    Case("config-is-a-directory", DRY_MOVE + ["--config", "."], 2, [r"\.: ", r"directory"]),
+    Case("config-missing-through-home", ["home", "--config", "nowhere.yaml"], 2,
+         [r"nowhere\.yaml", r"(?i)not found|no such file"]),
     cfg("config-through-run", _MINMAX, loc("head.yaml", line(_MINMAX, "min_deg")), r"min_deg",
         argv=["run", "seq.yaml", "--dry-run"]),
     cfg("config-through-sim", _DUP_ID, loc("head.yaml", line(_DUP_ID, "servo_id", 2)), r"servo_id",
@@ -185,6 +199,8 @@ _S_LOOK = "steps:\n  - move: {look_at: [0, 0, 0]}\n"
 _S_NOSTEPS = "poses:\n  home: {pan: 0, tilt: 0}\n"
 _S_DURATION = "steps:\n  - move: {pan: 10, tilt: 5}\n  - move: {pan: 100, tilt: 5}\n    duration: 0.1\n"
 _S_TILT_ONLY = "steps:\n  - move: {tilt: 5}\n"
+_S_CONFIG = "config: nothere.yaml\nsteps:\n  - wait: 1\n"
+_S_LOOP = "loop: 0\nsteps:\n  - wait: 1\n"
 
 SEQUENCE_CASES = [
     seq("seq-unknown-key", _S_KEY, loc("seq.yaml", at(_S_KEY, "speeed")), r"speeed", r"`?speed`?"),
@@ -209,6 +225,9 @@ SEQUENCE_CASES = [
     seq("seq-duration-too-short", _S_DURATION, loc("seq.yaml", line(_S_DURATION, "pan: 100")) + r"\d+:",
         r"0\.1(00)? s", r"at least"),
     seq("seq-tilt-missing", _S_TILT_ONLY, loc("seq.yaml", at(_S_TILT_ONLY, "{tilt")), r"pan", r"by"),
+    seq("seq-config-file-missing", _S_CONFIG, loc("seq.yaml", at(_S_CONFIG, "nothere")), r"nothere\.yaml",
+        r"(?i)does not exist|not found"),
+    seq("seq-loop-zero", _S_LOOP, loc("seq.yaml", at(_S_LOOP, "0\n")), r"loop", r">= 1", r"\b0\b"),
     Case("seq-missing-file", ["run", "nowhere.yaml", "--dry-run"], 2,
          [r"nowhere\.yaml", r"(?i)not found|no such file"]),
 ]
@@ -230,7 +249,7 @@ def test_the_table_is_large_and_covers_every_entry_point():
     assert len(CASES) >= 30
     assert len({case.id for case in CASES}) == len(CASES)
     commands = {case.argv[0] for case in CASES if case.argv}
-    assert {"move-to", "run", "sim", "reboot", "torque", "status"} <= commands
+    assert {"move-to", "run", "sim", "reboot", "torque", "status", "scan", "home"} <= commands
     assert len(CONFIG_CASES) >= 7 and len(SEQUENCE_CASES) >= 8
 
 
