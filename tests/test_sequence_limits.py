@@ -125,7 +125,7 @@ def _settings(draw, indent: str) -> list[str]:
 
 @st.composite
 def sequences(draw, with_inf_accel: bool):
-    """(head, YAML text, expected expanded steps [(kind, payload)], start pan, start tilt)."""
+    """(head, YAML text, expected expanded steps [(kind, payload)], start pan, start tilt, pose kinds)."""
     head = draw(heads())
     start = {"pan": _r(draw(st.floats(head.pan.min_deg, head.pan.max_deg))),
              "tilt": _r(draw(st.floats(max(head.tilt.min_deg, -60.0), min(head.tilt.max_deg, 60.0))))}
@@ -179,7 +179,8 @@ def sequences(draw, with_inf_accel: bool):
     body, flat = step_lines("  ", 0)
     lines += body
     expanded += flat
-    return head, "\n".join(lines) + "\n", expanded, start["pan"], start["tilt"]
+    pose_kinds = sorted({kind for kind, _ in poses.values()})
+    return head, "\n".join(lines) + "\n", expanded, start["pan"], start["tilt"], pose_kinds
 
 
 # ------------------------------------------------------------------------------------- checks
@@ -248,9 +249,11 @@ def plan_or_refuse(head, text, start_pan, start_tilt):
         return None
 
 
-def expects_refusal(head, expanded, start_pan, start_tilt) -> bool:
-    """True when the generator knows a step must be refused: a target outside the limits, or a
-    relative move whose end (from the generator's tracking of joint targets) leaves them."""
+def expects_refusal(head, expanded, start_pan, start_tilt, pose_kinds=()) -> bool:
+    """True when the generator knows the file must be refused: a target outside the limits (also in
+    an unused pose), or a relative move whose end (tracked through joint targets) leaves them."""
+    if "outside" in pose_kinds:
+        return True
     pan, tilt, known = start_pan, start_tilt, True
     for kind, payload in expanded:
         if kind == "outside":
@@ -273,13 +276,18 @@ SETTINGS = settings(max_examples=50, deadline=None,
 @SETTINGS
 @given(sequences(with_inf_accel=False))
 def test_random_sequence_is_refused_or_within_every_joint_limit(case):
-    head, text, expanded, start_pan, start_tilt = case
+    head, text, expanded, start_pan, start_tilt, pose_kinds = case
+    must_refuse = expects_refusal(head, expanded, start_pan, start_tilt, pose_kinds)
     timeline = plan_or_refuse(head, text, start_pan, start_tilt)
     if timeline is None:
         event("refused")
+        # joint-angle targets within the limits and relative moves that stay within them are always
+        # reachable (slowed where needed, never refused)
+        only_joints = {kind for kind, _ in expanded} | set(pose_kinds) <= {"joint", "relative", "wait", "outside"}
+        assert must_refuse or not only_joints, text
         return
     event("planned")
-    assert not expects_refusal(head, expanded, start_pan, start_tilt), text
+    assert not must_refuse, text
     check_stream(head, timeline.plan, across_steps=False)   # the seams: tests/_pending_sequence_limits.py
     check_ends(timeline, expanded, start_pan, start_tilt)
 
