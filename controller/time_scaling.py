@@ -13,6 +13,7 @@ Units are the caller's (pantilt passes degrees, deg/s, deg/s^2, deg/s^3); times 
 """
 from __future__ import annotations
 
+import bisect
 import math
 
 import numpy as np
@@ -171,28 +172,51 @@ class LimitedProfile:
         self.duration_s = float(self.t_knots[-1])
 
     def _passes(self, x_max, d1, d2, a_max) -> np.ndarray:
+        """Backward then forward pass over x = lam_dot^2 on the grid (x = 0 at both ends).
+
+        Step i of the backward pass: x[i] <= x[i+1] + 2h u, u the largest deceleration the limits
+        allow at the end points; the forward pass likewise with acceleration. Wherever the cap
+        x_max itself can be followed (checked for the whole grid at once with numpy), the loop jumps
+        over it: only the braking and accelerating stretches are stepped, in plain Python floats.
+        Bit for bit the same as stepping every point (tests/test_time_scaling.py checks it).
+        """
         finite = np.isfinite(a_max)
         d1, d2, a_max = d1[finite], d2[finite], a_max[finite]
-        d1_cols, d2_cols = d1.T.tolist(), d2.T.tolist()
-        limits = a_max.tolist()
+        if d1.shape[0] > 3:
+            return _passes_stepped(x_max, d1, d2, a_max, self.h)
+        # three rows per point (a, |c''|, |c'|); a coordinate that cannot bind there (|c'| ~ 0) and
+        # padding rows are (inf, 0, 1): their bound is inf, as if skipped
+        binds = d1 > 1e-12
+        rows = [(np.where(b, a, math.inf), np.where(b, g2, 0.0), np.where(b, g1, 1.0))
+                for a, g1, g2, b in zip(a_max.tolist(), d1, d2, binds)]
+        while len(rows) < 3:
+            rows.append((np.full(x_max.shape, math.inf), np.zeros(x_max.shape), np.ones(x_max.shape)))
+
+        def u_all(x: np.ndarray, lo: int, hi: int) -> np.ndarray:
+            """The bound u at points lo..hi-1 for x values there (vectorised, same arithmetic)."""
+            out = None
+            for a, g2, g1 in rows:
+                u = np.maximum(0.0, a[lo:hi] - g2[lo:hi] * x) / g1[lo:hi]
+                out = u if out is None else np.minimum(out, u)
+            return out
+
         two_h = 2.0 * self.h
+        m = x_max.shape[0]
+        # per point the nine row values, read back as Python floats only where the loop steps
+        points = memoryview(np.stack([col for row in rows for col in row], axis=1).ravel())
 
-        def u_max(i: int, x: float) -> float:
-            best = math.inf
-            for a, g1, g2 in zip(limits, d1_cols[i], d2_cols[i]):
-                if g1 > 1e-12:
-                    best = min(best, max(0.0, a - g2 * x) / g1)
-            return best
-
-        x = x_max.tolist()
-        m = len(x)
-        x[0] = x[-1] = 0.0
-        for i in range(m - 2, -1, -1):       # backward: can still brake into what follows
-            cand = min(x[i], x[i + 1] + two_h * u_max(i + 1, x[i + 1]))
-            x[i] = min(cand, x[i + 1] + two_h * u_max(i, cand))
-        for i in range(m - 1):               # forward: can reach it from what precedes
-            cand = min(x[i + 1], x[i] + two_h * u_max(i, x[i]))
-            x[i + 1] = min(cand, x[i] + two_h * u_max(i + 1, cand))
+        # backward: can still brake into what follows
+        cap = x_max.copy()
+        cap[0] = cap[-1] = 0.0
+        stay = ((cap[:-1] <= cap[1:] + two_h * u_all(cap[1:], 1, m))
+                & (cap[:-1] <= cap[1:] + two_h * u_all(cap[:-1], 0, m - 1)))
+        x = cap.tolist()
+        x = _run(x, stay, points, two_h, backward=True)
+        # forward: can reach it from what precedes
+        xb = np.array(x)
+        stay = ((xb[1:] <= xb[:-1] + two_h * u_all(xb[:-1], 0, m - 1))
+                & (xb[1:] <= xb[:-1] + two_h * u_all(xb[1:], 1, m)))
+        x = _run(x, stay, points, two_h, backward=False)
         return np.array(x)
 
     def sample(self, rate_hz: float, stretch: float = 1.0) -> np.ndarray:
@@ -209,3 +233,92 @@ class LimitedProfile:
         lam = np.clip(self.lam[i] + v0 * tau + 0.5 * a * tau ** 2, self.lam[i], self.lam[i + 1])
         lam[-1] = self.length
         return lam
+
+
+def _run(x: list, stay: np.ndarray, points: memoryview, two_h: float, backward: bool) -> list:
+    """One pass over `x` (in place): the step from point src to point dst is
+    x[dst] = min(x[dst], x[src] + 2h u(src, x[src])), then min with x[src] + 2h u(dst, that),
+    u(i, x) = min over rows of max(0, a - g2 x) / g1 (points[9 i:9 i + 9] holds the rows). Steps are
+    taken only where x[dst] may change (x[src] changed, or `stay` says the cap there cannot be kept).
+    """
+    m = len(x)
+    moves = np.flatnonzero(~stay).tolist()     # steps where even unchanged neighbours need work
+    clean = True                               # x[src] of the next step is unchanged
+    step = -1 if backward else 1
+    i = m - 2 if backward else 0
+    off = 1 if backward else 0     # src = i + off, dst = i + 1 - off
+    have = -1                      # the point whose rows are in d0..f2 (a run reuses them)
+    while 0 <= i <= m - 2:
+        if clean:
+            if backward:
+                k = bisect.bisect_right(moves, i) - 1
+                if k < 0:
+                    break
+            else:
+                k = bisect.bisect_left(moves, i)
+                if k == len(moves):
+                    break
+            i = moves[k]
+        src = i + off
+        dst = i + 1 - off
+        x_src = x[src]
+        cap = x[dst]
+        if have == src:
+            a0, b0, c0, a1, b1, c1, a2, b2, c2 = d0, e0, f0, d1, e1, f1, d2, e2, f2
+        else:
+            a0, b0, c0, a1, b1, c1, a2, b2, c2 = points[9 * src:9 * src + 9]
+        t0 = a0 - b0 * x_src
+        u = (t0 if t0 > 0.0 else 0.0) / c0
+        t1 = a1 - b1 * x_src
+        v = (t1 if t1 > 0.0 else 0.0) / c1
+        if v < u:
+            u = v
+        t2 = a2 - b2 * x_src
+        v = (t2 if t2 > 0.0 else 0.0) / c2
+        if v < u:
+            u = v
+        reach = x_src + two_h * u
+        cand = reach if reach < cap else cap
+        d0, e0, f0, d1, e1, f1, d2, e2, f2 = points[9 * dst:9 * dst + 9]
+        have = dst
+        t0 = d0 - e0 * cand
+        u = (t0 if t0 > 0.0 else 0.0) / f0
+        t1 = d1 - e1 * cand
+        v = (t1 if t1 > 0.0 else 0.0) / f1
+        if v < u:
+            u = v
+        t2 = d2 - e2 * cand
+        v = (t2 if t2 > 0.0 else 0.0) / f2
+        if v < u:
+            u = v
+        reach = x_src + two_h * u
+        new = reach if reach < cand else cand
+        clean = new == cap
+        x[dst] = new
+        i += step
+    return x
+
+
+def _passes_stepped(x_max, d1, d2, a_max, h: float) -> np.ndarray:
+    """The same passes, every point stepped (any number of coordinates)."""
+    d1_cols, d2_cols = d1.T.tolist(), d2.T.tolist()
+    limits = a_max.tolist()
+    two_h = 2.0 * h
+
+    def u_max(i: int, x: float) -> float:
+        best = math.inf
+        for a, g1, g2 in zip(limits, d1_cols[i], d2_cols[i]):
+            if g1 > 1e-12:
+                best = min(best, max(0.0, a - g2 * x) / g1)
+        return best
+
+    x = x_max.tolist()
+    m = len(x)
+    x[0] = x[-1] = 0.0
+    for i in range(m - 2, -1, -1):       # backward: can still brake into what follows
+        cand = min(x[i], x[i + 1] + two_h * u_max(i + 1, x[i + 1]))
+        x[i] = min(cand, x[i + 1] + two_h * u_max(i, cand))
+    for i in range(m - 1):               # forward: can reach it from what precedes
+        cand = min(x[i + 1], x[i] + two_h * u_max(i, x[i]))
+        x[i + 1] = min(cand, x[i] + two_h * u_max(i + 1, cand))
+    return np.array(x)

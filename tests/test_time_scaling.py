@@ -114,3 +114,59 @@ def test_limited_profile_on_a_straight_path_approaches_the_trapezoid():
     samples = profile.sample(100.0)
     assert samples[0] == 0.0 and samples[-1] == 90.0
     assert np.diff(samples).max() * 100.0 <= 45.0 * (1 + 1e-6)
+
+
+def _stepped_passes(lam, coords, v_max, a_max):
+    """(x, cap) Reference: the forward / backward passes of LimitedProfile's docstring, every grid point
+    stepped in a plain loop (x = lam_dot^2; half of each acceleration budget kept for curvature)."""
+    h = lam[1] - lam[0]
+    d1 = np.abs(np.gradient(coords, h, axis=1))
+    d2 = np.abs(np.gradient(np.gradient(coords, h, axis=1), h, axis=1))
+    m = lam.shape[0]
+    x = np.full(m, np.inf)
+    for k in range(coords.shape[0]):
+        with np.errstate(divide="ignore"):
+            x = np.minimum(x, np.where(d1[k] > 1e-12, (v_max[k] / d1[k]) ** 2, np.inf))
+            if math.isfinite(a_max[k]):
+                x = np.minimum(x, np.where(d2[k] > 1e-12, a_max[k] / (2.0 * d2[k]), np.inf))
+    x = np.where(np.isfinite(x), x, 1e12)
+    cap = x.copy()
+    x = x.tolist()
+
+    def reach(i, from_x, x_):   # from x_ at point i: the furthest x one grid step away
+        u = min([max(0.0, a_max[k] - d2[k, i] * x_) / d1[k, i] for k in range(len(a_max))
+                 if math.isfinite(a_max[k]) and d1[k, i] > 1e-12], default=math.inf)
+        return from_x + 2.0 * h * u
+
+    x[0] = x[-1] = 0.0
+    for i in range(m - 2, -1, -1):
+        cand = min(x[i], reach(i + 1, x[i + 1], x[i + 1]))
+        x[i] = min(cand, reach(i, x[i + 1], cand))
+    for i in range(m - 1):
+        cand = min(x[i + 1], reach(i, x[i], x[i]))
+        x[i + 1] = min(cand, reach(i + 1, x[i], cand))
+    return np.array(x), cap
+
+
+@pytest.mark.parametrize("case", ["zenith_like", "one_coordinate", "constant_coordinate", "four_coordinates",
+                                  "one_accel_unlimited"])
+def test_limited_profile_skipping_passes_match_stepping_every_point(case):
+    # LimitedProfile steps only where the cap cannot be followed; it must equal stepping everywhere
+    lam = np.linspace(0.0, 60.0, 3001)
+    swing = 170.0 * np.tanh((lam - 25.0) / 1.5)          # pan swinging round near a pole
+    bump = 40.0 * np.exp(-((lam - 25.0) / 6.0) ** 2)
+    wiggle = 5.0 * np.sin(lam / 3.0)
+    coords, v_max, a_max = {
+        "zenith_like": ([lam, swing, bump], [45.0, 150.0, 120.0], [180.0, 900.0, 600.0]),
+        "one_coordinate": ([lam + wiggle], [45.0], [180.0]),
+        "constant_coordinate": ([lam, np.full_like(lam, 3.0), bump], [45.0, 150.0, 120.0], [180.0, 900.0, 600.0]),
+        "four_coordinates": ([lam, swing, bump, wiggle], [45.0, 150.0, 120.0, 20.0], [180.0, 900.0, 600.0, 90.0]),
+        "one_accel_unlimited": ([lam, swing, bump], [45.0, 150.0, 120.0], [180.0, math.inf, 600.0]),
+    }[case]
+    coords = np.array(coords)
+    profile = LimitedProfile(lam, coords, v_max=v_max, a_max=a_max)
+    np.testing.assert_array_equal(profile.lam, lam)   # the grid is the knots: no interpolation
+    expected, cap = _stepped_passes(lam, coords, v_max, a_max)
+    np.testing.assert_allclose(profile.x, expected, rtol=1e-12, atol=0.0)
+    # the passes did work: braking / accelerating stretches below the velocity cap
+    assert np.count_nonzero(expected < 0.999 * cap) > 100
