@@ -22,6 +22,7 @@ import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -76,9 +77,26 @@ def move(port: str, trace, pan: float, tilt: float, speed: float, accel: float =
 
 
 def finish(proc: subprocess.Popen, timeout_s: float = 60.0) -> tuple[int, str, str, float]:
-    """(exit code, stdout, stderr, monotonic time it was seen to end)."""
-    out, err = proc.communicate(timeout=timeout_s)
-    return proc.returncode, out, err, time.monotonic()
+    """(exit code, stdout, stderr, monotonic time the user was told): when the `error:` line reached
+    stderr, or when the process ended if it printed none."""
+    told_s: list[float] = []
+    chunks: dict[str, list[str]] = {"out": [], "err": []}
+
+    def pump(stream, key):
+        for text in stream:
+            if key == "err" and not told_s and ": error: " in text:
+                told_s.append(time.monotonic())
+            chunks[key].append(text)
+
+    threads = [threading.Thread(target=pump, args=(proc.stdout, "out"), daemon=True),
+               threading.Thread(target=pump, args=(proc.stderr, "err"), daemon=True)]
+    for thread in threads:
+        thread.start()
+    proc.wait(timeout=timeout_s)
+    ended_s = time.monotonic()
+    for thread in threads:
+        thread.join(timeout=10)
+    return proc.returncode, "".join(chunks["out"]), "".join(chunks["err"]), (told_s or [ended_s])[0]
 
 
 def wait_rows(path, rows: int, proc: subprocess.Popen, timeout_s: float = 30.0) -> None:
@@ -220,7 +238,7 @@ def test_unplugged_servo_stops_the_move_within_half_a_second(servo_id, tmp_path)
         proc = move(sim.port, trace, *LONG_MOVE[:2], speed=LONG_MOVE[2])
         code, out, err, ended_s = finish(proc)
         delay_s = ended_s - (sim.ready_s + FAULT_AT_S)
-        print(f"unplug servo {servo_id}: exit {delay_s:.3f} s after the fault")
+        print(f"unplug servo {servo_id}: error line {delay_s:.3f} s after the fault")
         assert_clean(err, out)
         assert code == 1, err
         first = error_line(err)
@@ -253,7 +271,7 @@ def test_hardware_error_mid_move_names_the_bit_and_the_way_out(kind, servo_id, b
     trace = tmp_path / "t.csv"
     with serve("--fault", f"{kind}:{servo_id}@{FAULT_AT_S}") as sim:
         code, out, err, ended_s = finish(move(sim.port, trace, *LONG_MOVE[:2], speed=LONG_MOVE[2]))
-        print(f"{kind} servo {servo_id}: exit {ended_s - (sim.ready_s + FAULT_AT_S):.3f} s after the fault")
+        print(f"{kind} servo {servo_id}: error line {ended_s - (sim.ready_s + FAULT_AT_S):.3f} s after the fault")
         assert_clean(err, out)
         assert code == 1, err
         first = error_line(err).lower()
@@ -280,7 +298,7 @@ def test_port_closed_mid_move_is_one_clear_line(tmp_path):
         sim.proc.kill()                     # the pty master goes away with the process
         killed_s = time.monotonic()
         code, out, err, ended_s = finish(proc)
-        print(f"port closed: exit {ended_s - killed_s:.3f} s after the kill")
+        print(f"port closed: error line {ended_s - killed_s:.3f} s after the kill")
     assert_clean(err, out)
     assert code == 1, err
     first = error_line(err)
