@@ -21,7 +21,7 @@ bus:
   # 0 disables it.
   watchdog_ms: 100
   # Re-sends of a read that timed out or came back corrupt, within one control tick.
-  retries: 1
+  retries: 2
   # Control ticks in a row whose read-back failed before the move is stopped (at 100 Hz, 5 ticks
   # = 50 ms). A failed tick keeps the last good reading, marked stale in the trace.
   max_consecutive_failures: 5

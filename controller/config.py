@@ -42,7 +42,7 @@ class BusConfig:
     protocol: float = 2.0
     watchdog_ms: int = 100           # Bus Watchdog while streaming; 0 disables it
     max_consecutive_failures: int = 5  # failed ticks in a row before a controlled stop
-    retries: int = 1                 # re-sends of a timed-out / corrupt read within one tick
+    retries: int = 2                 # re-sends of a timed-out / corrupt read within one tick
 
 
 @dataclass(frozen=True)

@@ -100,7 +100,7 @@ class ControlLoop:
         self._t_last_s = 0.0        # trace time of the last sample sent
         self._last_cmd = None       # (pan_deg, tilt_deg) last sent
         self._prev_cmd = None
-        self._consecutive_stale = 0
+        self._consecutive_stale: dict[object, int] = {}   # servo ID -> failed reads in a row
 
     # -- public -----------------------------------------------------------------------------------
     def run(self, plan: Plan, *, summarize: bool = True) -> RunResult:
@@ -182,13 +182,20 @@ class ControlLoop:
         self._check_stale(plan, reading, stopping, latch)
 
     def _check_stale(self, plan: Plan, reading, stopping: bool, latch: _SignalLatch) -> None:
+        """Count failed read-backs per servo; too many in a row for one servo stop the move.
+
+        Per servo, because on a noisy bus the two servos' occasional failures interleave: what
+        matters is one servo that stopped answering, not the bus having any stale tick.
+        """
         if not getattr(reading, "stale", False):
-            self._consecutive_stale = 0
+            self._consecutive_stale.clear()
             return
         self.result.stale_ticks += 1
-        self._consecutive_stale += 1
+        silent = tuple(getattr(reading, "stale_ids", ()) or ("bus",))
+        self._consecutive_stale = {key: self._consecutive_stale.get(key, 0) + 1 for key in silent}
         limit = self.head.bus.max_consecutive_failures
-        if self._consecutive_stale >= limit and not stopping:
+        worst = max(self._consecutive_stale.values())
+        if worst >= limit and not stopping:
             err = BusError(f"{limit} consecutive ticks without a reading"
                            f"{_describe_silent(reading)}; stopped")
             self.result.stop_reason = f"fault: {err}"

@@ -31,6 +31,7 @@ class FakeReading:
     moving: bool = False
     stale: bool = False
     t_s: float = 0.0
+    stale_ids: tuple = ()
 
 
 class FakeClock:
@@ -53,6 +54,7 @@ class ScriptedBus:
         self.clock, self.work_s, self.hooks = clock, work_s, hooks or {}
         self.sent: list[tuple[float, float, float]] = []   # (time, pan, tilt)
         self.stale_from: int | None = None
+        self.stale_pattern = None      # write index -> tuple of silent servo IDs
         self.offset_deg = 0.0
 
     def write_goal_deg(self, pan_deg, tilt_deg):
@@ -61,8 +63,9 @@ class ScriptedBus:
 
     def read_present(self):
         _, pan, tilt = self.sent[-1]
-        stale = self.stale_from is not None and len(self.sent) >= self.stale_from
-        return FakeReading(pan + self.offset_deg, tilt, stale=stale)
+        silent = self.stale_pattern(len(self.sent)) if self.stale_pattern else ()
+        stale = bool(silent) or (self.stale_from is not None and len(self.sent) >= self.stale_from)
+        return FakeReading(pan + self.offset_deg, tilt, stale=stale, stale_ids=silent)
 
 
 def make_plan(pan_deg=60.0, tilt_deg=20.0, speed=45.0, accel=180.0, rate=100.0):
@@ -158,3 +161,21 @@ def test_a_head_that_never_arrives_fails_after_the_settle_timeout():
     plan = make_plan(pan_deg=10.0, tilt_deg=0.0)
     with pytest.raises(MotionError, match="did not reach pan 10.00 deg"):
         ControlLoop(DEFAULT_HEAD, bus, sleep=clock.sleep, clock=clock.clock).run(plan)
+
+
+def test_interleaved_failures_of_two_servos_are_ridden_out():
+    # every tick one servo or the other fails, but neither fails twice in a row: not a dead servo
+    clock = FakeClock()
+    bus = ScriptedBus(clock)
+    bus.stale_pattern = lambda n: ((1,) if n % 2 else (2,)) if n < 150 else ()
+    plan = make_plan()
+    result = ControlLoop(DEFAULT_HEAD, bus, sleep=clock.sleep, clock=clock.clock).run(plan)
+    assert result.stale_ticks >= 100 and result.settled
+
+
+def test_one_silent_servo_stops_the_move_and_is_named():
+    clock = FakeClock()
+    bus = ScriptedBus(clock)
+    bus.stale_pattern = lambda n: (2,) if n >= 30 else ()
+    with pytest.raises(BusError, match="from servo 2"):
+        ControlLoop(DEFAULT_HEAD, bus, sleep=clock.sleep, clock=clock.clock).run(make_plan())
