@@ -10,6 +10,7 @@ processes to prove that the exit code reaches the shell.
 from __future__ import annotations
 
 import re
+import signal
 import subprocess
 import sys
 import textwrap
@@ -235,12 +236,26 @@ SEQUENCE_CASES = [
 CASES = CLI_CASES + CONFIG_CASES + SEQUENCE_CASES
 
 
+class _Hung(Exception):
+    pass
+
+
+def _hung(signum, frame):
+    raise _Hung("a bad-input case did not return within 30 s (did it start serving or moving?)")
+
+
 def run_in_process(argv, capsys):
-    """`cli.main(argv)` -> (exit code, stdout, stderr); argparse's SystemExit counts as an exit code."""
+    """`cli.main(argv)` -> (exit code, stdout, stderr); argparse's SystemExit counts as an exit code.
+    A case that starts serving or moving instead of refusing is stopped after 30 s and fails."""
+    previous = signal.signal(signal.SIGALRM, _hung)
+    signal.alarm(30)
     try:
         code = cli.main(list(argv))
     except SystemExit as exc:
         code = exc.code if isinstance(exc.code, int) else 1
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
     out, err = capsys.readouterr()
     return code, out, err
 
