@@ -152,7 +152,7 @@ def track(direction: np.ndarray, from_pan_deg: float) -> tuple[np.ndarray, np.nd
     at_pole = np.hypot(direction[..., 0], direction[..., 1]) < POLE_COS
     pan = np.atleast_1d(pan).astype(float)
     tilt = np.atleast_1d(tilt).astype(float)
-    if np.any(at_pole):
+    if at_pole.any():
         pan = pan.copy()
         defined = np.flatnonzero(~at_pole)
         if defined.size == 0:
@@ -164,6 +164,14 @@ def track(direction: np.ndarray, from_pan_deg: float) -> tuple[np.ndarray, np.nd
             nxt = defined[np.clip(idx, 0, defined.size - 1)]
             use = np.where(np.abs(prev - np.arange(pan.size)) <= np.abs(nxt - np.arange(pan.size)), prev, nxt)
             pan[at_pole] = pan[use[at_pole]]
-    pan = np.degrees(np.unwrap(np.radians(pan)))
+    pan = unwrap_deg(pan)
     pan += 360.0 * round((from_pan_deg - pan[0]) / 360.0)
     return pan, tilt
+
+
+def unwrap_deg(angle_deg: np.ndarray) -> np.ndarray:
+    """np.unwrap in degrees (1-D): steps of more than 180 deg taken the short way round."""
+    angle_deg = np.asarray(angle_deg, dtype=float)
+    if angle_deg.shape[0] < 2 or float(np.abs(np.diff(angle_deg)).max()) < 180.0 - 1e-9:
+        return angle_deg.copy()     # nothing to unwrap (the common case, much cheaper)
+    return np.degrees(np.unwrap(np.radians(angle_deg)))

@@ -264,9 +264,9 @@ class _Path:
         return kin.forward(pan_deg, tilt_deg)
 
     def within_limits(self, head: HeadConfig) -> bool:
-        return bool(np.all(self.pan_deg >= head.pan.min_deg - 1e-7) and np.all(self.pan_deg <= head.pan.max_deg + 1e-7)
-                    and np.all(self.tilt_deg >= head.tilt.min_deg - 1e-7)
-                    and np.all(self.tilt_deg <= head.tilt.max_deg + 1e-7))
+        return (head.pan.min_deg - 1e-7 <= float(self.pan_deg.min()) and float(self.pan_deg.max()) <= head.pan.max_deg + 1e-7
+                and head.tilt.min_deg - 1e-7 <= float(self.tilt_deg.min())
+                and float(self.tilt_deg.max()) <= head.tilt.max_deg + 1e-7)
 
     def joint_travel(self) -> float:
         return float(np.sum(np.abs(np.diff(self.pan_deg))) + np.sum(np.abs(np.diff(self.tilt_deg))))
@@ -300,7 +300,8 @@ def _choose_path(head: HeadConfig, from_pan: float, from_tilt: float, target: Ta
         kin.nearest_solution(head, d2, from_pan, from_tilt)
     d1 = kin.boresight(from_pan, from_tilt)
     q1 = kin.forward(from_pan, from_tilt)
-    angle_deg = float(np.degrees(np.arctan2(np.linalg.norm(np.cross(d1, d2)), np.dot(d1, d2))))
+    cross = _cross(d1, d2)
+    angle_deg = math.degrees(math.atan2(_norm(cross), float(np.dot(d1, d2))))
 
     if angle_deg < 1e-9:
         if end_pose is None or (abs(end_pose[0] - from_pan) < END_MATCH_DEG
@@ -315,11 +316,11 @@ def _choose_path(head: HeadConfig, from_pan: float, from_tilt: float, target: Ta
         return _joint_line(head, from_pan, from_tilt, end_pose), dropped_roll
 
     candidates = []
-    for axis, arc_deg in _arcs(d1, d2, angle_deg):
+    for axis, arc_deg in _arcs(d1, cross, angle_deg):
         candidates.extend(_great_circle_variants(head, q1, d1, axis, arc_deg, from_pan, from_tilt, end_pose))
         usable = [p for p in candidates if p.within_limits(head)]
         if usable:
-            return min(usable, key=_path_cost), dropped_roll
+            return (usable[0] if len(usable) == 1 else min(usable, key=_path_cost)), dropped_roll
         candidates = []
     if end_pose is None:
         end_pose = kin.nearest_solution(head, d2, from_pan, from_tilt)
@@ -332,19 +333,20 @@ def _path_cost(path: _Path) -> tuple[float, float]:
     return (1.0 if path.in_place else 0.0, path.joint_travel())
 
 
-def _arcs(d1: np.ndarray, d2: np.ndarray, angle_deg: float) -> list[tuple[list[np.ndarray], float]]:
-    """[(candidate rotation axes, arc angle)]: the short arc, then the long way round."""
-    cross = np.cross(d1, d2)
-    if np.linalg.norm(cross) > 1e-9 and angle_deg < 180.0 - 1e-7:
-        axis = cross / np.linalg.norm(cross)
+def _arcs(d1: np.ndarray, cross: np.ndarray, angle_deg: float) -> list[tuple[list[np.ndarray], float]]:
+    """[(candidate rotation axes, arc angle)]: the short arc, then the long way round
+    (`cross` = d1 x d2)."""
+    norm = _norm(cross)
+    if norm > 1e-9 and angle_deg < 180.0 - 1e-7:
+        axis = cross / norm
         return [([axis], angle_deg), ([-axis], 360.0 - angle_deg)]
     # antipodal: any great circle through d1 works; try the pan-like one, then over the top
     z = np.array([0.0, 0.0, 1.0])
-    horizontal = np.cross(z, d1)
-    if np.linalg.norm(horizontal) < 1e-9:
+    horizontal = _cross(z, d1)
+    if _norm(horizontal) < 1e-9:
         axes = [np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0])]
     else:
-        over = horizontal / np.linalg.norm(horizontal)
+        over = horizontal / _norm(horizontal)
         panlike = z - np.dot(z, d1) * d1
         panlike /= np.linalg.norm(panlike)
         axes = [panlike, over]
@@ -357,9 +359,8 @@ def _great_circle_variants(head: HeadConfig, q1, d1, axes, arc_deg: float, from_
     """Tracked joint paths along the arc about each axis, one per way of passing each pole."""
     paths = []
     for axis in axes:
-        q_rot = quat.from_axis_angle(axis, math.radians(arc_deg))
-        q2 = quat.multiply(q_rot, q1)
-        e = np.cross(axis, d1)
+        q2 = _rotated(q1, axis, math.radians(arc_deg))
+        e = _cross(axis, d1)
         s_knots, crossings = _knots(d1, e, arc_deg)
         rad = np.radians(s_knots)[:, None]
         d = np.cos(rad) * d1 + np.sin(rad) * e
@@ -369,11 +370,48 @@ def _great_circle_variants(head: HeadConfig, q1, d1, axes, arc_deg: float, from_
     return paths
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b of two 3-vectors, in plain floats (np.cross costs ~20 us on vectors this small)."""
+    ax, ay, az = a.tolist()
+    bx, by, bz = b.tolist()
+    return np.array([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx])
+
+
+def _norm(v: np.ndarray) -> float:
+    x, y, z = v.tolist()
+    return math.sqrt(x * x + y * y + z * z)
+
+
+def _rotated(q: np.ndarray, axis: np.ndarray, angle_rad: float) -> np.ndarray:
+    """from_axis_angle(axis, angle) * q for one quaternion, in plain floats."""
+    half = 0.5 * angle_rad
+    k = math.sin(half) / _norm(axis)
+    w1, (x1, y1, z1) = math.cos(half), (k * c for c in axis.tolist())
+    w2, x2, y2, z2 = q.tolist()
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+                     w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
+def _linspace(stop: float, n: int) -> np.ndarray:
+    """np.linspace(0, stop, n + 1), the same values, without its overhead."""
+    values = np.arange(n + 1) * (stop / n)
+    values[-1] = stop
+    return values
+
+
+def _turns_in_place(ds: np.ndarray, pan: np.ndarray, tol: float, strict: bool = False) -> bool:
+    """True when some knot step moves pan (> 1e-9 deg) but not the boresight (ds <= tol, < tol if strict)."""
+    still = ds < tol if strict else ds <= tol
+    return bool(still.any() and (still & (np.abs(np.diff(pan)) > 1e-9)).any())
+
+
 def _knots(d1: np.ndarray, e: np.ndarray, arc_deg: float) -> tuple[np.ndarray, list[float]]:
     """Boresight arc values along d(s) = cos s d1 + sin s e: uniform, denser near the poles where
     pan turns fast; and the arc values where the circle goes through a pole."""
     n = max(8, int(math.ceil(arc_deg / KNOT_STEP_DEG)))
-    knots = [np.linspace(0.0, arc_deg, n + 1)]
+    knots = [_linspace(arc_deg, n)]
     crossings = []
     # elevation along the circle: z(s) = R cos(s - s_top)
     radius = math.hypot(d1[2], e[2])
@@ -393,7 +431,12 @@ def _knots(d1: np.ndarray, e: np.ndarray, arc_deg: float) -> tuple[np.ndarray, l
                 # pan = s_pole + atan(tan(x)/sin(miss)) locally: 1 deg of pan between knots
                 cluster = s_pole + np.degrees(np.arctan(math.tan(math.radians(min(miss_deg, 45.0))) * np.tan(phi)))
             knots.append(cluster[(cluster > 0) & (cluster < arc_deg)])
-    s = np.unique(np.concatenate(knots))
+    if len(knots) == 1:
+        s = knots[0]
+    else:   # np.unique, without its overhead
+        s = np.concatenate(knots)
+        s.sort()
+        s = s[np.concatenate(([True], s[1:] != s[:-1]))]
     return s, sorted(set(crossings))
 
 
@@ -401,7 +444,6 @@ def _track_variants(head: HeadConfig, s_knots: np.ndarray, d: np.ndarray, crossi
                     from_pan: float, from_tilt: float, end_pose) -> list[_Path]:
     """Joint paths along the knots: every combination of flip / turn-left / turn-right at each pole
     crossing (including a start or end at the pole), kept if it ends at `end_pose` (when given)."""
-    pan_p, tilt_p = kin.principal_angles(d)
     at_pole = np.hypot(d[:, 0], d[:, 1]) < 1e-12
     # split into segments at pole crossings (pole knots belong to both neighbours)
     cuts = sorted({int(np.searchsorted(s_knots, c)) for c in crossings})
@@ -494,7 +536,7 @@ def _track_variants(head: HeadConfig, s_knots: np.ndarray, d: np.ndarray, crossi
                     continue
             pan[-1], tilt[-1] = end_pose
         paths.append(_Path(s, pan, tilt, flipped, float(s[-1]), in_place=in_place
-                           or bool(np.any((np.diff(s) <= 1e-12) & (np.abs(np.diff(pan)) > 1e-9)))))
+                           or _turns_in_place(np.diff(s), pan, 1e-12)))
     return paths
 
 
@@ -510,7 +552,7 @@ def _joint_line(head: HeadConfig, from_pan: float, from_tilt: float, end_pose) -
     steps = np.degrees(np.arccos(np.clip(np.sum(d[1:] * d[:-1], axis=1), -1.0, 1.0)))
     s = np.concatenate([[0.0], np.cumsum(steps)])
     return _Path(s, pan, tilt, np.zeros(n + 1, bool), float(s[-1]),
-                 in_place=bool(np.any((steps < 1e-9) & (np.abs(np.diff(pan)) > 1e-9))))
+                 in_place=_turns_in_place(steps, pan, 1e-9, strict=True))
 
 
 # --------------------------------------------------------------------------------------------
@@ -557,7 +599,7 @@ def _joints_at(path: _Path, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     dx, dy, dz = (cos_s * a + sin_s * b for a, b in zip(path.d1.tolist(), path.e.tolist()))
     pan = np.degrees(np.arctan2(dy, dx))
     tilt = np.degrees(np.arctan2(dz, np.hypot(dx, dy)))
-    if np.any(path.flipped):
+    if path.flipped.any():
         index = np.clip(np.searchsorted(path.s_deg, s), 0, path.s_deg.shape[0] - 1)
         flipped = path.flipped[index]
         fp, ft = kin.flip(pan, tilt)
@@ -576,22 +618,26 @@ def _joints_at(path: _Path, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _limit_problem(head: HeadConfig, pan: np.ndarray, tilt: np.ndarray, rate_hz: float,
                    check_accel: bool = True) -> str | None:
     """None when every sample is within position, velocity and (optionally) acceleration limits."""
-    for joint, angle in ((head.pan, pan), (head.tilt, tilt)):
-        problem = kin.limit_violation(joint, float(np.max(angle))) or kin.limit_violation(joint, float(np.min(angle)))
+    angles = np.stack([pan, tilt])
+    highs, lows = angles.max(axis=1).tolist(), angles.min(axis=1).tolist()
+    if angles.shape[1] >= 2:
+        # at rest before and after: the first and last step from / to the same pose
+        speeds = (np.abs(np.diff(angles, axis=1)).max(axis=1) * rate_hz).tolist()
+        if check_accel:
+            inner = np.abs(np.diff(angles, 2, axis=1)).max(axis=1, initial=0.0)
+            ends = np.abs(angles[:, [1, -2]] - angles[:, [0, -1]]).max(axis=1)   # second differences at the ends
+            accels = (np.maximum(inner, ends) * rate_hz ** 2).tolist()
+    for k, joint in enumerate(head.joints):
+        problem = kin.limit_violation(joint, highs[k]) or kin.limit_violation(joint, lows[k])
         if problem:
             return problem
-        if angle.shape[0] < 2:
+        if angles.shape[1] < 2:
             continue
-        padded = np.concatenate([[angle[0]], angle, [angle[-1]]])   # at rest before and after
-        velocity = np.abs(np.diff(padded)) * rate_hz
-        if check_accel:
-            v_max = np.max(velocity)
-        else:
-            v_max = np.max(velocity[1:-1])
+        v_max = speeds[k]
         if v_max > joint.max_velocity_dps * (1 + LIMIT_SLACK) + 1e-9:
             return f"{joint.name} speed {v_max:.1f} deg/s is above its limit {joint.max_velocity_dps:g} deg/s"
         if check_accel:
-            accel = np.max(np.abs(np.diff(padded, 2))) * rate_hz ** 2
+            accel = accels[k]
             if accel > joint.max_accel_dps2 * (1 + 1e-6) + 1e-6:
                 return (f"{joint.name} acceleration {accel:.1f} deg/s^2 is above its limit "
                         f"{joint.max_accel_dps2:g} deg/s^2")
