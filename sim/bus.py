@@ -4,14 +4,17 @@
         port = PortHandler(bus.port_path)        # the unchanged dynamixel-sdk talks to it
 
 The thread reads the pty master, frames packets with `protocol.decode`, runs them through the
-`Dispatcher` and writes the replies after each servo's Return Delay Time (plus, with
-`wire_timing`, the byte time of request and reply at `baud_rate`, 10 bits per byte) and after the
-faults of `faults` (see `faults.py`). Broadcast PING replies come in per-ID slots (`dispatch.py`).
-With `match_baud`, a servo only hears the client when the speed the client set on the pty
-(`PortHandler.setBaudRate`) matches its Baud Rate register, as on a real bus; by default every
-servo answers at any speed (a pty has no baud rate of its own). A packet whose bytes stop arriving for more than
-`inter_byte_timeout_s` (1.5 ms, like a real servo) is dropped and the framer resynchronises on the
-next header.
+`Dispatcher` and writes the replies after each servo's Return Delay Time and after the faults of
+`faults` (see `faults.py`). With `wire_timing` a wire clock models the half-duplex bus at
+`baud_rate`, 10 bits per byte: the wire is busy for every byte of every request and reply,
+including requests that get no reply (a 2-servo SYNC_WRITE's 24 bytes take 240 us at 1 Mbps); a
+request's bytes start when it arrives or when the wire is next free, whichever is later, and its
+replies follow after the Return Delay Time. Replies are never written before their wire time.
+Broadcast PING replies come in per-ID slots (`dispatch.py`). With `match_baud`, a servo only hears
+the client when the speed the client set on the pty (`PortHandler.setBaudRate`) matches its Baud
+Rate register, as on a real bus; by default every servo answers at any speed (a pty has no baud
+rate of its own). A packet whose bytes stop arriving for more than `inter_byte_timeout_s`
+(1.5 ms, like a real servo) is dropped and the framer resynchronises on the next header.
 
 pty hygiene: the slave is mode 0600 and raw (no echo); the emulator keeps its own slave fd open
 (otherwise the master reads EIO when no client is connected); it never flocks the port; and when
@@ -44,6 +47,7 @@ TIOCEXCL = getattr(termios, "TIOCEXCL", 0x540C)
 TIOCNXCL = getattr(termios, "TIOCNXCL", 0x540D)
 TIOCGEXCL = 0x80045440            # _IOR('T', 0x40, int), Linux >= 3.8
 BITS_PER_BYTE = 10
+COALESCE_S = 0.0005               # replies due this close together go out in one write (see _send)
 # termios speed constant -> baud rate, for the rates X-series servos support
 _SPEEDS = {getattr(termios, f"B{rate}"): rate for rate in BAUD_VALUES if hasattr(termios, f"B{rate}")}
 
@@ -63,6 +67,7 @@ class SimBus:
         self.faults = faults if faults is not None else FaultConfig()
         self.wire_timing = wire_timing
         self.baud_rate = baud_rate
+        self._wire_free = 0.0          # monotonic time the wire (request or reply bytes) is next idle
         self.match_baud = match_baud
         self.inter_byte_timeout_s = inter_byte_timeout_s
         self.idle_unlock_s = idle_unlock_s
@@ -150,6 +155,11 @@ class SimBus:
                 return servo
         raise KeyError(f"no servo with ID {servo_id} on this bus")
 
+    @property
+    def _byte_s(self) -> float:
+        """Seconds one byte holds the wire (0 without `wire_timing`)."""
+        return BITS_PER_BYTE / self.baud_rate if self.wire_timing else 0.0
+
     # ------------------------------------------------------------------ the serving thread
     def _serve(self) -> None:
         buf = bytearray()
@@ -202,13 +212,15 @@ class SimBus:
         return timeout
 
     def _consume(self, buf: bytearray, rx_time: float) -> None:
-        """Decode and answer every complete packet at the front of `buf`."""
+        """Decode and answer every complete packet at the front of `buf` (received by `rx_time`)."""
         while buf:
             used, packet = protocol.decode(buf)
             if used == 0:
                 return
-            request_len = used if packet is not None and packet.crc_ok else 0
             del buf[:used]
+            # Every byte the client sent held the wire, whether it framed a packet or not (a
+            # request with a bad CRC is charged its first byte here, the rest as they are framed).
+            request_end = self._occupy_wire(rx_time, used)
             if packet is None:
                 continue
             self.packets_received += 1
@@ -217,7 +229,13 @@ class SimBus:
             now = time.monotonic()
             replies = self._dispatcher.handle(packet, now)
             if replies:
-                self._send(replies, rx_time, request_len)
+                self._send(replies, rx_time, request_end)
+
+    def _occupy_wire(self, arrival: float, n_bytes: int) -> float:
+        """The wire clock: `n_bytes` of a request start at max(arrival, wire free); when they end."""
+        start = max(arrival, self._wire_free)
+        self._wire_free = end = start + n_bytes * self._byte_s
+        return end
 
     def _resync(self, buf: bytearray, last_rx: float) -> None:
         """The front packet went stale (bytes stopped): drop its header and look for the next one."""
@@ -227,31 +245,40 @@ class SimBus:
             if used:
                 self._consume(buf, last_rx)
 
-    def _send(self, replies, rx_time: float, request_len: int) -> None:
-        """Write `replies` at their due times; replies already due go out in one write."""
-        byte_s = BITS_PER_BYTE / self.baud_rate if self.wire_timing else 0.0
-        faults = self.faults
-        request_end = t = rx_time + request_len * byte_s
+    def _send(self, replies, rx_time: float, request_end: float) -> None:
+        """Write `replies` at their wire times: each starts its Return Delay Time after the previous
+        transmission ended (and not before its `not_before_s` slot), holds the wire for its bytes and
+        is delivered when its last byte is out (plus `faults.latency_ms`, an adapter's delay that does
+        not hold the wire). A reply the faults drop still held the wire (noise ate it).
+
+        Replies due within COALESCE_S of each other go out in ONE write at the later due time, after
+        one sleep: the client waits for every reply of a sync read before it acts, so the first
+        one coming early would change nothing for it, while a second sleep costs a timer overshoot
+        (and, with the client busy-polling in this process, another chance to lose the GIL between
+        two status packets). No reply is ever written before its own due time.
+        """
+        byte_s, faults = self._byte_s, self.faults
+        wire_end = request_end
         plan = []
         for reply in replies:
-            t = max(t, request_end + reply.not_before_s) + reply.delay_s + len(reply.data) * byte_s
-            data, due = reply.data, t
+            data = reply.data
             if faults.active:
-                due += faults.latency_ms / 1000.0
                 data = faults.mangle(data)
-                if data is None:
-                    continue
-            plan.append((due, data))
+            on_wire = len(reply.data if data is None else data)
+            start = max(wire_end + reply.delay_s, request_end + reply.not_before_s)
+            wire_end = start + on_wire * byte_s
+            if data is not None:
+                plan.append((wire_end + (faults.latency_ms / 1000.0 if faults.active else 0.0), data))
+        self._wire_free = max(self._wire_free, wire_end)
         i = 0
         while i < len(plan):
-            delay = plan[i][0] - time.monotonic()
+            j = i + 1
+            while j < len(plan) and plan[j][0] - plan[i][0] <= COALESCE_S:
+                j += 1
+            due = plan[j - 1][0]
+            delay = due - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
-            now, j = time.monotonic(), i + 1
-            while j < len(plan) and plan[j][0] <= now:
-                j += 1
-            # one write for back-to-back replies: with the client busy-polling in this process,
-            # every extra syscall is a chance to lose the GIL between two status packets
             self._write(b"".join(data for _, data in plan[i:j]) if j > i + 1 else plan[i][1])
             i = j
         self.service_times_s.append(time.monotonic() - rx_time)

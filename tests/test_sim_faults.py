@@ -2,7 +2,7 @@
 import time
 
 import pytest
-from dynamixel_sdk import COMM_RX_CORRUPT, COMM_RX_TIMEOUT, COMM_SUCCESS
+from dynamixel_sdk import COMM_RX_CORRUPT, COMM_RX_TIMEOUT, COMM_SUCCESS, GroupSyncRead, GroupSyncWrite
 
 from pantilt.controller.errors import UsageError
 from pantilt.sim.bus import SimBus
@@ -87,6 +87,33 @@ def test_latency_and_wire_timing_delay_replies():
         t0 = time.perf_counter()
         assert sdk.ph.ping(sdk.port, 1)[1] == COMM_SUCCESS
         assert time.perf_counter() - t0 >= (10 + 14) * 10 / 57600    # request + status bytes
+
+
+def test_sync_write_holds_the_wire_before_the_next_sync_read():
+    # The wire is busy for requests that get no reply too: a SYNC_WRITE sent just before a
+    # SYNC_READ delays its replies by its own bytes. Byte counts from the protocol (e-Manual):
+    # SYNC_WRITE of 2 x 4 bytes = 14 + 2 x 5 = 24, SYNC_READ of 2 IDs = 16, each 4-byte reply = 15.
+    baud = 9600                                   # 1.04 ms a byte: far above scheduling noise
+    byte_s = 10 / baud
+    with SimBus([ServoSpec(1), ServoSpec(2)], wire_timing=True, baud_rate=baud) as bus, \
+            SdkClient(bus.port_path, baud) as sdk:
+        _fast(sdk, 1, 2)
+        writer = GroupSyncWrite(sdk.port, sdk.ph, 116, 4)            # Goal Position
+        reader = GroupSyncRead(sdk.port, sdk.ph, 132, 4)             # Present Position
+        for sid in (1, 2):
+            writer.addParam(sid, (2048).to_bytes(4, "little"))
+            reader.addParam(sid)
+        time.sleep(0.2)                            # the setup traffic is off the wire
+        t0 = time.perf_counter()
+        assert reader.txRxPacket() == COMM_SUCCESS
+        alone_s = time.perf_counter() - t0
+        time.sleep(0.2)
+        t0 = time.perf_counter()
+        assert writer.txPacket() == COMM_SUCCESS
+        assert reader.txRxPacket() == COMM_SUCCESS
+        both_s = time.perf_counter() - t0
+    assert alone_s >= (16 + 2 * 15) * byte_s
+    assert both_s >= (24 + 16 + 2 * 15) * byte_s   # 73 ms; without the SYNC_WRITE's bytes 48 ms
 
 
 def test_scheduled_unplug_and_overload_added_at_run_time():
