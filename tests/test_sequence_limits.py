@@ -50,7 +50,7 @@ def heads(draw):
 
 
 def _num(x: float) -> str:
-    """Fixed-point text: YAML 1.1 reads `1e-08` as a string (see the report), `0.0000000100` as a number."""
+    """Fixed-point text, so the expected values are exactly what the reader sees."""
     return f"{float(x):.10f}"
 
 
@@ -288,7 +288,7 @@ def test_random_sequence_is_refused_or_within_every_joint_limit(case):
         return
     event("planned")
     assert not must_refuse, text
-    check_stream(head, timeline.plan, across_steps=False)   # the seams: tests/_pending_sequence_limits.py
+    check_stream(head, timeline.plan, across_steps=True)
     check_ends(timeline, expanded, start_pan, start_tilt)
 
 
@@ -308,3 +308,20 @@ def test_over_the_zenith_and_across_180_are_planned_within_limits():
     assert ends[4][1] == pytest.approx(90.0)                       # looked at the zenith
     assert ends[5][0] == pytest.approx(ends[4][0] + 30.0) and ends[7][0] == pytest.approx(ends[4][0] + 60.0)
     assert timeline.plan.slowed.any()                              # the zenith pass was slowed, not violated
+
+
+def test_reversal_at_a_seam_within_the_joint_acceleration_limit():
+    """Two moves back to back reversing pan: the seam must not add the last step of one to the first
+    of the other (found by the property above: 1077 deg/s^2 against 784 before the fix)."""
+    pan = JointConfig("pan", 1, min_deg=-40, max_deg=40, max_velocity_dps=40, max_accel_dps2=784)
+    tilt = JointConfig("tilt", 2, min_deg=-90, max_deg=90, max_velocity_dps=40, max_accel_dps2=150)
+    head = HeadConfig(pan=pan, tilt=tilt, motion=MotionConfig(speed_dps=40, approach_speed_dps=30))
+    seq = load_sequence_text("accel: 1382.0\nrate: 50.0\nsteps:\n  - move: {pan: 40.0, tilt: 2.0}\n"
+                             "  - move: {pan: 0.0, tilt: 0.0}\n", "seam.yaml")
+    check_stream(head, plan_sequence(seq, head, 1.0, 2.0).plan, across_steps=True)
+
+
+def test_exponent_numbers_are_numbers_in_sequences():
+    # `1e1` is a string to YAML 1.1's resolver; users write it (the config reader accepts it too)
+    seq = load_sequence_text("steps:\n  - move: {pan: 1e1, tilt: 1e-3}\n", "exp.yaml")
+    assert (seq.steps[0].pose.target.pan_deg, seq.steps[0].pose.target.tilt_deg) == (10.0, 0.001)
