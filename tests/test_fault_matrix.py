@@ -371,19 +371,21 @@ def test_kill_9_of_the_controller_leaves_servos_stopped_by_the_bus_watchdog(tmp_
 def test_second_controller_on_a_busy_port_is_refused_at_once(tmp_path):
     trace = tmp_path / "t.csv"
     with serve() as sim:
-        proc = move(sim.port, trace, 150.0, 60.0, speed=60.0)
+        proc = move(sim.port, trace, *LONG_MOVE[:2], speed=LONG_MOVE[2])   # still moving while we knock
         try:
             wait_rows(trace, 20, proc)
             started_s = time.monotonic()
             second = subprocess.run([*CLI, "status", "--port", sim.port], capture_output=True, text=True,
                                     timeout=30)
             took_s = time.monotonic() - started_s
+            assert proc.poll() is None, "the first controller ended before the second tried the port"
             assert_clean(second.stderr, second.stdout)
             assert second.returncode == 1, second.stderr
             assert re.search(r"(?i)busy|in use", second.stderr), second.stderr
             assert sim.port in second.stderr
             assert took_s < 5.0, took_s    # "at once": no retries, no waiting for the first to finish
             assert proc.poll() is None, "the first controller must not be disturbed"
+            assert wait_rows(trace, 120, proc) is None     # and it is still streaming
         finally:
             proc.send_signal(signal.SIGINT)
             code, _, err, _ = finish(proc)
