@@ -174,50 +174,50 @@ class LimitedProfile:
     def _passes(self, x_max, d1, d2, a_max) -> np.ndarray:
         """Backward then forward pass over x = lam_dot^2 on the grid (x = 0 at both ends).
 
-        Step i of the backward pass: x[i] <= x[i+1] + 2h u, u the largest deceleration the limits
-        allow at the end points; the forward pass likewise with acceleration. Wherever the cap
-        x_max itself can be followed (checked for the whole grid at once with numpy), the loop jumps
-        over it: only the braking and accelerating stretches are stepped, in plain Python floats.
-        Bit for bit the same as stepping every point (tests/test_time_scaling.py checks it).
+        A step from grid point src to its neighbour dst: x[dst] <= x[src] + 2h u, u the largest
+        change of x the limits allow at src and (evaluated there) at dst:
+        u = min over coordinates of max(0, a - |c''| x) / |c'|. Wherever the cap x_max itself can be
+        followed (checked for the whole grid at once with numpy) the loop jumps over it: only the
+        braking and accelerating stretches are stepped, in plain Python floats.
         """
         finite = np.isfinite(a_max)
         d1, d2, a_max = d1[finite], d2[finite], a_max[finite]
         if d1.shape[0] > 3:
             return _passes_stepped(x_max, d1, d2, a_max, self.h)
-        # three rows per point (a, |c''|, |c'|); a coordinate that cannot bind there (|c'| ~ 0) and
-        # padding rows are (inf, 0, 1): their bound is inf, as if skipped
-        binds = d1 > 1e-12
-        rows = [(np.where(b, a, math.inf), np.where(b, g2, 0.0), np.where(b, g1, 1.0))
-                for a, g1, g2, b in zip(a_max.tolist(), d1, d2, binds)]
-        while len(rows) < 3:
-            rows.append((np.full(x_max.shape, math.inf), np.zeros(x_max.shape), np.ones(x_max.shape)))
-
-        def u_all(x: np.ndarray, lo: int, hi: int) -> np.ndarray:
-            """The bound u at points lo..hi-1 for x values there (vectorised, same arithmetic)."""
-            out = None
-            for a, g2, g1 in rows:
-                u = np.maximum(0.0, a[lo:hi] - g2[lo:hi] * x) / g1[lo:hi]
-                out = u if out is None else np.minimum(out, u)
-            return out
-
         two_h = 2.0 * self.h
+        # per point and coordinate: 2h u = max(0, p - k x), p = 2h a / |c'|, k = 2h |c''| / |c'|;
+        # a coordinate that cannot bind there (|c'| ~ 0) and padding rows get p = inf, k = 0
+        p_rows, k_rows = [], []
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for a, g1, g2 in zip(a_max.tolist(), d1, d2):
+                binds = g1 > 1e-12
+                p_rows.append(np.where(binds, two_h * a / g1, math.inf))
+                k_rows.append(np.where(binds, two_h * g2 / g1, 0.0))
+        while len(p_rows) < 3:
+            p_rows.append(np.full(x_max.shape, math.inf))
+            k_rows.append(np.zeros(x_max.shape))
+        p, k = _fewest_rows(p_rows, k_rows, x_max)
+
+        def reach(base: np.ndarray, at: np.ndarray, lo: int, hi: int) -> np.ndarray:
+            """base + 2h u(at) at points lo..hi-1 (vectorised, the loop's arithmetic)."""
+            low = p[0][lo:hi] - k[0][lo:hi] * at
+            for pr, kr in zip(p[1:], k[1:]):
+                np.minimum(low, pr[lo:hi] - kr[lo:hi] * at, out=low)
+            return base + np.maximum(low, 0.0)
+
         m = x_max.shape[0]
-        # per point the nine row values, read back as Python floats only where the loop steps
-        points = memoryview(np.stack([col for row in rows for col in row], axis=1).ravel())
+        # per point the six row values, read back as Python floats only where the loop steps
+        points = memoryview(np.stack([p[0], k[0], p[1], k[1], p[2], k[2]], axis=1).ravel())
 
         # backward: can still brake into what follows
         cap = x_max.copy()
         cap[0] = cap[-1] = 0.0
-        stay = ((cap[:-1] <= cap[1:] + two_h * u_all(cap[1:], 1, m))
-                & (cap[:-1] <= cap[1:] + two_h * u_all(cap[:-1], 0, m - 1)))
-        x = cap.tolist()
-        x = _run(x, stay, points, two_h, backward=True)
+        stay = ((cap[:-1] <= reach(cap[1:], cap[1:], 1, m)) & (cap[:-1] <= reach(cap[1:], cap[:-1], 0, m - 1)))
+        x = _run(cap.tolist(), stay, points, backward=True)
         # forward: can reach it from what precedes
         xb = np.array(x)
-        stay = ((xb[1:] <= xb[:-1] + two_h * u_all(xb[:-1], 0, m - 1))
-                & (xb[1:] <= xb[:-1] + two_h * u_all(xb[1:], 1, m)))
-        x = _run(x, stay, points, two_h, backward=False)
-        return np.array(x)
+        stay = ((xb[1:] <= reach(xb[:-1], xb[:-1], 0, m - 1)) & (xb[1:] <= reach(xb[:-1], xb[1:], 1, m)))
+        return np.array(_run(x, stay, points, backward=False))
 
     def sample(self, rate_hz: float, stretch: float = 1.0) -> np.ndarray:
         """lam at t = k / rate_hz, k = 0..N: the profile slowed by `stretch` (>= 1) and then a little
@@ -235,68 +235,86 @@ class LimitedProfile:
         return lam
 
 
-def _run(x: list, stay: np.ndarray, points: memoryview, two_h: float, backward: bool) -> list:
-    """One pass over `x` (in place): the step from point src to point dst is
-    x[dst] = min(x[dst], x[src] + 2h u(src, x[src])), then min with x[src] + 2h u(dst, that),
-    u(i, x) = min over rows of max(0, a - g2 x) / g1 (points[9 i:9 i + 9] holds the rows). Steps are
-    taken only where x[dst] may change (x[src] changed, or `stay` says the cap there cannot be kept).
-    """
+def _fewest_rows(p: list, k: list, x_max: np.ndarray) -> tuple[list, list]:
+    """Rows (three arrays each of p and k in p - k x) rearranged per point so the loop reads as few
+    as it must: where one row is the lowest for every x in 0..x_max (the range x takes there) it
+    goes first and the other two become (inf, 0); elsewhere a row that never binds (p = inf) is
+    never in the middle, so p1 = inf always means "row 0 alone"."""
+    at_cap = [pr - kr * x_max for pr, kr in zip(p, k)]
+    alone = [(p[r] <= p[q]) & (p[r] <= p[s]) & (at_cap[r] <= at_cap[q]) & (at_cap[r] <= at_cap[s])
+             for r, q, s in ((0, 1, 2), (1, 0, 2), (2, 0, 1))]
+    any_alone = alone[0] | alone[1] | alone[2]
+    p0 = np.select(alone, p, p[0])
+    k0 = np.select(alone, k, k[0])
+    swap = np.isinf(p[1]) & ~any_alone
+    p1 = np.where(any_alone, math.inf, np.where(swap, p[2], p[1]))
+    k1 = np.where(any_alone, 0.0, np.where(swap, k[2], k[1]))
+    p2 = np.where(any_alone, math.inf, np.where(swap, p[1], p[2]))
+    k2 = np.where(any_alone, 0.0, np.where(swap, k[1], k[2]))
+    return [p0, p1, p2], [k0, k1, k2]
+
+
+def _run(x: list, stay: np.ndarray, points: memoryview, backward: bool) -> list:
+    """One pass over `x` (in place), stepping from point src to dst = src -+ 1:
+    cand = min(x[dst], x[src] + 2h u(src, x[src])), x[dst] = min(cand, x[src] + 2h u(dst, cand)),
+    2h u(i, x) = max(0, min over rows of p - k x) (points[6 i:6 i + 6] holds p0, k0, p1, ...; p1 = inf:
+    row 0 alone binds there).
+    Steps are taken only where x[dst] may change: x[src] changed, or `stay` says the cap there
+    cannot be kept."""
     m = len(x)
     moves = np.flatnonzero(~stay).tolist()     # steps where even unchanged neighbours need work
-    clean = True                               # x[src] of the next step is unchanged
+    inf = math.inf
     step = -1 if backward else 1
-    i = m - 2 if backward else 0
-    off = 1 if backward else 0     # src = i + off, dst = i + 1 - off
-    have = -1                      # the point whose rows are in d0..f2 (a run reuses them)
-    while 0 <= i <= m - 2:
-        if clean:
-            if backward:
-                k = bisect.bisect_right(moves, i) - 1
-                if k < 0:
-                    break
-            else:
-                k = bisect.bisect_left(moves, i)
-                if k == len(moves):
-                    break
-            i = moves[k]
-        src = i + off
-        dst = i + 1 - off
-        x_src = x[src]
-        cap = x[dst]
-        if have == src:
-            a0, b0, c0, a1, b1, c1, a2, b2, c2 = d0, e0, f0, d1, e1, f1, d2, e2, f2
+    end = -1 if backward else m                # first dst past the grid
+    i = m - 2 if backward else 0               # step index: src = i + 1 (backward) or i
+    while True:
+        # jump to the next step that has work to do
+        if backward:
+            k = bisect.bisect_right(moves, i) - 1
+            if k < 0:
+                return x
+            src = moves[k] + 1
         else:
-            a0, b0, c0, a1, b1, c1, a2, b2, c2 = points[9 * src:9 * src + 9]
-        t0 = a0 - b0 * x_src
-        u = (t0 if t0 > 0.0 else 0.0) / c0
-        t1 = a1 - b1 * x_src
-        v = (t1 if t1 > 0.0 else 0.0) / c1
-        if v < u:
-            u = v
-        t2 = a2 - b2 * x_src
-        v = (t2 if t2 > 0.0 else 0.0) / c2
-        if v < u:
-            u = v
-        reach = x_src + two_h * u
-        cand = reach if reach < cap else cap
-        d0, e0, f0, d1, e1, f1, d2, e2, f2 = points[9 * dst:9 * dst + 9]
-        have = dst
-        t0 = d0 - e0 * cand
-        u = (t0 if t0 > 0.0 else 0.0) / f0
-        t1 = d1 - e1 * cand
-        v = (t1 if t1 > 0.0 else 0.0) / f1
-        if v < u:
-            u = v
-        t2 = d2 - e2 * cand
-        v = (t2 if t2 > 0.0 else 0.0) / f2
-        if v < u:
-            u = v
-        reach = x_src + two_h * u
-        new = reach if reach < cand else cand
-        clean = new == cap
-        x[dst] = new
-        i += step
-    return x
+            k = bisect.bisect_left(moves, i)
+            if k == len(moves):
+                return x
+            src = moves[k]
+        dst = src + step
+        x_src = x[src]
+        p0, k0, p1, k1, p2, k2 = points[6 * src:6 * src + 6]
+        while True:    # a run: each step starts where the last one ended
+            cap = x[dst]
+            y = p0 - k0 * x_src
+            if p1 < inf:               # more than one coordinate can bind here
+                z = p1 - k1 * x_src
+                if z < y:
+                    y = z
+                z = p2 - k2 * x_src
+                if z < y:
+                    y = z
+            cand = x_src + y if y > 0.0 else x_src
+            if cap < cand:
+                cand = cap
+            p0, k0, p1, k1, p2, k2 = points[6 * dst:6 * dst + 6]
+            y = p0 - k0 * cand
+            if p1 < inf:
+                z = p1 - k1 * cand
+                if z < y:
+                    y = z
+                z = p2 - k2 * cand
+                if z < y:
+                    y = z
+            new = x_src + y if y > 0.0 else x_src
+            if cand < new:
+                new = cand
+            x[dst] = new
+            if new == cap or dst + step == end:
+                break      # unchanged: what follows is as the cap had it, until the next move
+            x_src = new
+            dst += step
+        i = dst - 1 if backward else dst
+        if not 0 <= i <= m - 2:
+            return x
 
 
 def _passes_stepped(x_max, d1, d2, a_max, h: float) -> np.ndarray:
