@@ -9,8 +9,10 @@ Lifecycle (a context manager: `with HeadBus(head) as bus:` opens, and closes on 
               Velocity/Acceleration 0 so each streamed goal is followed directly); goal = present
               position; torque on; first reading
     per tick  write_goal_deg(pan, tilt)   one SYNC_WRITE of both Goal Positions (LimitError outside
-                                          the limits: never clamped); arms the Bus Watchdog
-              read_present()              one SYNC_READ of Present Velocity..Present Position
+                                          the limits: never clamped); arms the Bus Watchdog; the
+                                          tick's SYNC_READ request goes out in the same write
+              read_present()              collects that SYNC_READ of Present Velocity..Present
+                                          Position (a fresh one if called later than 2 ms after)
     end       apply_exit_policy()         per joint: hold (torque stays on) or torque_off; watchdog off
               close()
 
@@ -50,6 +52,7 @@ SETUP_RETRIES = 2                  # re-sends of a start-up / status transaction
 EXIT_RETRIES = 5                   # re-sends of an exit-policy write
 READ_REGISTERS = ("Present Velocity", "Present Position")   # the per-tick sync read block
 PRESENT_TOLERANCE_DEG = 0.2       # a present position this close outside a limit counts as at it
+PREFETCH_MAX_AGE_S = 0.002         # a read sent with the goals is used if read_present comes this soon
 REBOOT_WAIT_S = 2.0                # a rebooted servo answers PING again well within this
 
 
@@ -269,7 +272,8 @@ class HeadBus:
             goals[joint.id] = joint.units.goal_ticks(angle)
         if self.head.bus.watchdog_ms and self._watchdog_needs_arming():
             self._arm_watchdog()
-        bus.sync_write(self._joints[0].regs["Goal Position"], goals)
+        # The tick's read goes out with the goals (one write): read_present() collects its replies.
+        bus.sync_write_then_read(self._joints[0].regs["Goal Position"], goals, self._block, self._ids)
 
     def _watchdog_needs_arming(self) -> bool:
         # Re-arm after a silence long enough for the watchdog to have expired (a stalled process):
@@ -308,8 +312,13 @@ class HeadBus:
         replies: dict = {}
         failures: dict = {}
         pending = list(self._ids)
+        sent_s = bus.read_outstanding_since_s
+        prefetched = sent_s is not None and time.monotonic() - sent_s <= PREFETCH_MAX_AGE_S
         for attempt in range(self.head.bus.retries + 1):
-            got, failed = bus.sync_read(self._block, pending)
+            if prefetched and attempt == 0:
+                got, failed = bus.collect_sync_read()     # sent with the goals by write_goal_deg
+            else:
+                got, failed = bus.sync_read(self._block, pending)
             replies.update(got)
             for sid, err in failed.items():
                 if err is not None or sid not in failures:

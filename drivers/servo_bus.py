@@ -25,8 +25,9 @@ from dataclasses import dataclass
 from typing import Callable, Iterable
 
 import serial
-from dynamixel_sdk import (COMM_NOT_AVAILABLE, COMM_PORT_BUSY, COMM_RX_CORRUPT, COMM_RX_FAIL,
-                           COMM_RX_TIMEOUT, COMM_SUCCESS, COMM_TX_ERROR, COMM_TX_FAIL)
+from dynamixel_sdk import (BROADCAST_ID, COMM_NOT_AVAILABLE, COMM_PORT_BUSY, COMM_RX_CORRUPT, COMM_RX_FAIL,
+                           COMM_RX_TIMEOUT, COMM_SUCCESS, COMM_TX_ERROR, COMM_TX_FAIL, INST_SYNC_READ,
+                           INST_SYNC_WRITE)
 
 from ..controller.errors import (PortError, ServoCorruptError, ServoError, ServoHardwareError,
                                  ServoStatusError, ServoTimeoutError)
@@ -54,6 +55,7 @@ ERROR_HINTS = {
 HARDWARE_ERROR_BITS = {   # Hardware Error Status (70) bits, X-series
     0: "input voltage", 2: "overheating", 3: "motor encoder", 4: "electrical shock", 5: "overload",
 }
+_STATUS_HEADER = b"\xff\xff\xfd\x00"
 _GENERIC = "XM430-W350"   # register layout used for IDs of unknown model (all X-series share it)
 
 
@@ -87,6 +89,7 @@ class ServoBus:
         self._models = dict(models or {})
         self.counters: dict[int, FaultCounters] = {}
         self.last_tx_s = 0.0            # monotonic time of the last instruction sent
+        self._outstanding: tuple | None = None   # (block, ids, sent_s) of an unread sync read
 
     # ------------------------------------------------------------------ naming
     def who(self, servo_id: int) -> str:
@@ -102,18 +105,23 @@ class ServoBus:
     # ------------------------------------------------------------------ the one SDK boundary
     def _call(self, fn: Callable, *args):
         """Call an SDK function; port failures become PortError; `is_using` never stays stuck."""
+        if self._outstanding is not None:
+            self._settle_outstanding()
         if self._port.is_using:       # a previous call was interrupted between tx and rx
             self._port.is_using = False
         self.last_tx_s = time.monotonic()
         try:
             return fn(*args)
         except _PORT_FAILURES as err:
-            args = getattr(err, "args", ())
-            reason = args[1] if len(args) == 2 and isinstance(args[0], int) else str(err)
-            raise PortError(f"port {self.transport.path} vanished ({reason}): was the adapter unplugged "
-                            "or the emulator stopped?") from err
+            raise self._vanished(err) from err
         finally:
             self._port.is_using = False
+
+    def _vanished(self, err: BaseException) -> PortError:
+        args = getattr(err, "args", ())
+        reason = args[1] if len(args) == 2 and isinstance(args[0], int) else str(err)
+        return PortError(f"port {self.transport.path} vanished ({reason}): was the adapter unplugged "
+                         "or the emulator stopped?")
 
     def _raise_for(self, result: int, error: int, servo_id: int, what: str, *,
                    alert_ok: bool = False, count: bool = True) -> None:
@@ -245,16 +253,131 @@ class ServoBus:
         A status error number in a reply raises ServoStatusError.
         """
         ids = list(servo_ids)
-        what = f"SYNC_READ {block.registers[0].name}..{block.registers[-1].name}"
         start = time.monotonic()
         result = self._call(self._ph.syncReadTx, self._port, block.address, block.length, ids, len(ids), False)
         if result != COMM_SUCCESS:
-            raise PortError(f"could not send {what} on {self.transport.path}: {self._ph.getTxRxResult(result)}")
-        replies: dict = {}
+            raise PortError(f"could not send {self._sync_read_what(block)} on {self.transport.path}: "
+                            f"{self._ph.getTxRxResult(result)}")
+        return self._sync_read_rx(block, ids, start)
+
+    def sync_write_then_read(self, reg: Register, values: dict[int, int], block: Block,
+                             servo_ids: Iterable[int]) -> None:
+        """SYNC_WRITE `reg` of several servos and a SYNC_READ of `block` in ONE write; collect the
+        replies with `collect_sync_read()`.
+
+        Valid on a half-duplex bus: the servos take packets in order, the SYNC_WRITE has no reply,
+        and nothing else is sent until the read's replies are in (any other instruction waits for
+        them first). It saves a transmit per tick, and the bus never idles between the two.
+        """
+        ids = list(servo_ids)
+        params: list[int] = [reg.address & 0xFF, reg.address >> 8, reg.size & 0xFF, reg.size >> 8]
+        for servo_id, value in values.items():
+            params.append(servo_id)
+            params.extend(reg.to_bytes(value))
+        read_params = [block.address & 0xFF, block.address >> 8, block.length & 0xFF, block.length >> 8, *ids]
+        packets = self._instruction(INST_SYNC_WRITE, params) + self._instruction(INST_SYNC_READ, read_params)
+        reply_bytes = (11 + block.length) * len(ids)
+        self._settle_outstanding()
+        self.last_tx_s = start = time.monotonic()
+        port = self._port
+        try:
+            port.clearPort()
+            written = port.writePort(packets)
+        except _PORT_FAILURES as err:
+            raise self._vanished(err) from err
+        if written != len(packets):
+            raise PortError(f"could not send SYNC_WRITE {reg.name} + {self._sync_read_what(block)} "
+                            f"on {self.transport.path}")
+        # The SDK's timeout counts the reply bytes only; these requests hold the wire first.
+        port.setPacketTimeout(reply_bytes + len(packets))
+        self._outstanding = (block, ids, start)
+
+    def collect_sync_read(self) -> tuple[dict, dict]:
+        """The `(replies, failures)` of the SYNC_READ sent by `sync_write_then_read` (see `sync_read`)."""
+        outstanding, self._outstanding = self._outstanding, None
+        if outstanding is None:
+            raise ServoError("no sync read is outstanding (call sync_write_then_read first)")
+        return self._sync_read_rx(*outstanding)
+
+    @property
+    def read_outstanding_since_s(self) -> float | None:
+        """time.monotonic() the outstanding sync read was sent (None: none)."""
+        return None if self._outstanding is None else self._outstanding[2]
+
+    def _settle_outstanding(self) -> None:
+        # Half duplex: never transmit while replies may still be on the wire. Unread replies are
+        # waited for (within their timeout) and dropped, not taken for late replies.
+        if self._outstanding is not None:
+            block, ids, start = self._outstanding
+            self._outstanding = None
+            try:
+                self._sync_read_rx(block, ids, start, count=False)
+            except ServoStatusError:
+                pass                  # nobody asked for these replies any more
+
+    def _clean_replies(self, block: Block, ids: list[int]) -> dict | None:
+        """The fast path of a sync read: wait for exactly the bytes of every expected status packet
+        and, if they are all clean (header, ID in order, length, status instruction, CRC), decode
+        them here; else hand the bytes back to the port and return None, so that the SDK's readRx
+        (header search, garbage skipping, timeouts) judges them as it always has. One read call
+        per tick instead of the SDK's four per packet."""
+        size = 11 + block.length
+        total = size * len(ids)
+        port = self._port
+        buf = b""
+        try:
+            while len(buf) < total:
+                data = port.readPort(total - len(buf))
+                if data:
+                    buf += data
+                elif port.isPacketTimeout():
+                    break
+        except _PORT_FAILURES as err:
+            raise self._vanished(err) from err
+        if len(buf) == total:
+            replies = {}
+            update_crc, length = self._ph.updateCRC, block.length + 4
+            for i, servo_id in enumerate(ids):
+                packet = buf[i * size:(i + 1) * size]
+                if packet[:5] != _STATUS_HEADER + bytes((servo_id,)) or packet[5] | packet[6] << 8 != length \
+                        or packet[7] != 0x55 or packet[8] & ~ALERT_BIT \
+                        or update_crc(0, packet, size - 2) != packet[-2] | packet[-1] << 8:
+                    break
+                replies[servo_id] = (block.decode(packet[9:-2]), bool(packet[8] & ALERT_BIT))
+            else:
+                return replies
+        port.pushed_back = buf + port.pushed_back
+        return None
+
+    def _instruction(self, instruction: int, params: list[int]) -> bytes:
+        """A broadcast instruction packet (header, length, byte stuffing and CRC as the SDK does)."""
+        packet = [0xFF, 0xFF, 0xFD, 0x00, BROADCAST_ID, 0, 0, instruction, *params, 0, 0]
+        length = len(params) + 3
+        packet[5], packet[6] = length & 0xFF, length >> 8
+        if 0xFF in params:            # only then can FF FF FD occur (rare: goals are < 4096)
+            self._ph.addStuffing(packet)
+        crc = self._ph.updateCRC(0, packet, len(packet) - 2)
+        packet[-2], packet[-1] = crc & 0xFF, crc >> 8
+        return bytes(packet)
+
+    @staticmethod
+    def _sync_read_what(block: Block) -> str:
+        return f"SYNC_READ {block.registers[0].name}..{block.registers[-1].name}"
+
+    def _sync_read_rx(self, block: Block, ids: list[int], start: float, *, count: bool = True) -> tuple[dict, dict]:
+        """Receive the replies of a SYNC_READ sent at `start` (`count`: count faults, note timing)."""
+        replies = self._clean_replies(block, ids)
+        if replies is not None:
+            if count:
+                self.transport.note_round_trip((time.monotonic() - start) * 1000.0)
+            return replies, {}
+        what = self._sync_read_what(block)
+        replies = {}
         failures: dict = {}
         for servo_id in ids:
             data, result, error = self._call(self._ph.readRx, self._port, servo_id, block.length)
-            blamed = not failures   # after a failure, a missing reply may not be this servo's fault
+            first = not failures    # after a failure, a missing reply may not be this servo's fault
+            blamed = count and first
             try:
                 self._raise_for(result, error, servo_id, what, alert_ok=True, count=blamed)
                 if len(data) != block.length:
@@ -263,10 +386,10 @@ class ServoBus:
                     raise ServoCorruptError(f"{self.who(servo_id)}: reply to {what} carried {len(data)} "
                                             f"bytes, expected {block.length}", servo_id)
             except (ServoTimeoutError, ServoCorruptError) as err:
-                failures[servo_id] = err if blamed else None
+                failures[servo_id] = err if first else None
                 continue
             replies[servo_id] = (block.decode(data), bool(error & ALERT_BIT))
-        if not failures:
+        if count and not failures:
             self.transport.note_round_trip((time.monotonic() - start) * 1000.0)
         return replies, failures
 

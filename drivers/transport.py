@@ -47,13 +47,25 @@ class LockingPortHandler(PortHandler):
         self.last_timeout_ms = 0.0
         self.late_replies = 0          # replies that arrived after their timeout
         self.on_late_reply = None      # callback(timeout_ms) when one is found
+        self.pushed_back = b""         # received bytes readPort returns before reading the port
 
     def clearPort(self):  # noqa: N802 - called by the SDK before every transmit
-        # Bytes still waiting here are a reply that came after its packet timed out.
-        if self.ser.in_waiting:
+        # Bytes still waiting here are a reply that came after its packet timed out. One
+        # non-blocking read finds out (pyserial's in_waiting + reset are two ioctls per transmit).
+        if self.pushed_back:
+            self.pushed_back = b""
             self.late_replies += 1
             if self.on_late_reply is not None:
                 self.on_late_reply(self.last_timeout_ms)
+        try:
+            late = os.read(self._fd, 4096)   # a raw tty with VMIN = VTIME = 0 gives b"" when empty
+        except BlockingIOError:
+            return
+        if not late:
+            return
+        self.late_replies += 1
+        if self.on_late_reply is not None:
+            self.on_late_reply(self.last_timeout_ms)
         self.ser.reset_input_buffer()
 
     def setupPort(self, cflag_baud):  # noqa: N802 - the SDK's hook name
@@ -63,18 +75,46 @@ class LockingPortHandler(PortHandler):
         self.ser = serial.Serial(port=self.port_name, baudrate=self.baudrate, bytesize=serial.EIGHTBITS,
                                  timeout=0, exclusive=True)
         self.is_open = True
+        self._fd = self.ser.fd            # non-blocking (pyserial opens with O_NONBLOCK)
         self.ser.reset_input_buffer()
         self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
         return True
 
     def readPort(self, length):  # noqa: N802
         # The SDK polls read() with timeout 0 in a tight loop (a core at 100%, and the GIL held
-        # against an in-process emulator). Sleep in select() until bytes arrive instead.
-        ser = self.ser
-        fd = getattr(ser, "fd", None)
-        if fd is not None and not ser.in_waiting:
-            select.select([fd], [], [], POLL_S)
-        return ser.read(length)
+        # against an in-process emulator). Sleep in select() until bytes arrive instead. Straight
+        # os.read on pyserial's non-blocking fd: pyserial's read() adds an ioctl and a select to
+        # every call, and the SDK makes four calls per status packet.
+        if self.pushed_back:           # bytes a fast path looked at and handed back to the SDK
+            data, self.pushed_back = self.pushed_back[:length], self.pushed_back[length:]
+            return data
+        fd = self._fd
+        try:
+            data = os.read(fd, length)     # a raw tty with VMIN = VTIME = 0 gives b"" when empty
+        except BlockingIOError:
+            data = b""
+        if data:
+            return data
+        if not select.select([fd], [], [], POLL_S)[0]:
+            return b""
+        try:
+            data = os.read(fd, length)
+        except BlockingIOError:
+            data = b""
+        if not data:  # readable with nothing to read: the other end is gone (as pyserial reports it)
+            raise serial.SerialException("device reports readiness to read but returned no data "
+                                         "(device disconnected or multiple access on port?)")
+        return data
+
+    def writePort(self, packet):  # noqa: N802
+        data = bytes(packet)
+        try:
+            written = os.write(self._fd, data)
+        except BlockingIOError:
+            written = 0
+        if written < len(data):       # a full output buffer: pyserial waits for room
+            written += self.ser.write(data[written:])
+        return written
 
     def setPacketTimeout(self, packet_length):  # noqa: N802
         self.packet_start_time = self.getCurrentTime()

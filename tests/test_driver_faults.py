@@ -175,18 +175,21 @@ def test_port_vanishing_is_a_port_error(started):
 
 def test_keyboard_interrupt_between_tx_and_rx_leaves_the_port_usable(started, monkeypatch):
     sim, bus = started
-    packet = bus.servo_bus.transport.packet
-    real = packet.readRx
+    port = bus.servo_bus.transport.port
 
     def interrupted(*args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(packet, "readRx", interrupted)
-    with pytest.raises(KeyboardInterrupt):
-        bus.read_present()
-    monkeypatch.setattr(packet, "readRx", real)
-    assert bus.servo_bus.transport.port.is_using is False
-    assert not bus.read_present().stale
+    # Both receive paths (the clean-reply fast path and the SDK's readRx) read through readPort.
+    for rx_path in ("fast", "sdk"):
+        if rx_path == "sdk":    # the fast path declines: the SDK's readRx receives
+            monkeypatch.setattr(bus.servo_bus, "_clean_replies", lambda *args: None)
+        monkeypatch.setattr(port, "readPort", interrupted)
+        with pytest.raises(KeyboardInterrupt):
+            bus.read_present()
+        monkeypatch.undo()
+        assert port.is_using is False
+        assert not bus.read_present().stale
 
 
 def test_corrupt_reply_error_type(started):
