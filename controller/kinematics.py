@@ -26,11 +26,19 @@ POLE_COS = 1e-12    # |cos tilt| below this: at the zenith / nadir, pan undefine
 
 def forward(pan_deg, tilt_deg) -> np.ndarray:
     """Head orientation quaternions (..., 4) of joint angles (deg)."""
+    if isinstance(pan_deg, (float, int)) and isinstance(tilt_deg, (float, int)):
+        # one pose (the planner's start): plain floats, a fraction of the array call's overhead
+        half_pan, half_tilt = math.radians(pan_deg) / 2.0, -math.radians(tilt_deg) / 2.0
+        cp, sp, ct, st = math.cos(half_pan), math.sin(half_pan), math.cos(half_tilt), math.sin(half_tilt)
+        return np.array([cp * ct, -sp * st, cp * st, sp * ct])
     return quat.from_pan_tilt(np.radians(pan_deg), np.radians(tilt_deg))
 
 
 def boresight(pan_deg, tilt_deg) -> np.ndarray:
     """Boresight unit vectors (..., 3) of joint angles (deg)."""
+    if isinstance(pan_deg, (float, int)) and isinstance(tilt_deg, (float, int)):
+        pan, tilt = math.radians(pan_deg), math.radians(tilt_deg)
+        return np.array([math.cos(tilt) * math.cos(pan), math.cos(tilt) * math.sin(pan), math.sin(tilt)])
     pan = np.radians(np.asarray(pan_deg, dtype=float))
     tilt = np.radians(np.asarray(tilt_deg, dtype=float))
     return np.stack([np.cos(tilt) * np.cos(pan), np.cos(tilt) * np.sin(pan), np.sin(tilt)], axis=-1)
@@ -172,6 +180,6 @@ def track(direction: np.ndarray, from_pan_deg: float) -> tuple[np.ndarray, np.nd
 def unwrap_deg(angle_deg: np.ndarray) -> np.ndarray:
     """np.unwrap in degrees (1-D): steps of more than 180 deg taken the short way round."""
     angle_deg = np.asarray(angle_deg, dtype=float)
-    if angle_deg.shape[0] < 2 or float(np.abs(np.diff(angle_deg)).max()) < 180.0 - 1e-9:
+    if angle_deg.shape[0] < 2 or float(np.abs(angle_deg[1:] - angle_deg[:-1]).max()) < 180.0 - 1e-9:
         return angle_deg.copy()     # nothing to unwrap (the common case, much cheaper)
     return np.degrees(np.unwrap(np.radians(angle_deg)))

@@ -47,6 +47,8 @@ POLE_CROSSING_DEG = 1e-6       # a great circle this close to a pole goes throug
 END_MATCH_DEG = 1e-6           # a tracked path ends at the requested joint pose within this
 KNOT_STEP_DEG = 0.25           # boresight spacing of the path knots away from the poles
 LIMIT_SLACK = 1e-9             # relative slack of the velocity / acceleration checks
+_TAN_PHI = np.tan(np.radians(np.arange(-89.0, 89.5, 1.0)))   # knot clusters near a pole (see _knots)
+_TAN_1_DEG = np.tan(np.radians(1.0))
 
 
 @dataclass(frozen=True)
@@ -404,7 +406,7 @@ def _linspace(stop: float, n: int) -> np.ndarray:
 def _turns_in_place(ds: np.ndarray, pan: np.ndarray, tol: float, strict: bool = False) -> bool:
     """True when some knot step moves pan (> 1e-9 deg) but not the boresight (ds <= tol, < tol if strict)."""
     still = ds < tol if strict else ds <= tol
-    return bool(still.any() and (still & (np.abs(np.diff(pan)) > 1e-9)).any())
+    return bool(still.any() and (still & (np.abs(pan[1:] - pan[:-1]) > 1e-9)).any())
 
 
 def _knots(d1: np.ndarray, e: np.ndarray, arc_deg: float) -> tuple[np.ndarray, list[float]]:
@@ -418,7 +420,6 @@ def _knots(d1: np.ndarray, e: np.ndarray, arc_deg: float) -> tuple[np.ndarray, l
     if radius > 0:
         s_top = math.degrees(math.atan2(e[2], d1[2]))
         miss_deg = math.degrees(math.acos(min(1.0, radius)))   # closest approach to the poles
-        phi = np.radians(np.arange(-89.0, 89.5, 1.0))
         for s_pole in (s_top, s_top + 180.0, s_top - 180.0, s_top + 360.0):
             if not (-1e-9 <= s_pole <= arc_deg + 1e-9):
                 continue
@@ -426,10 +427,10 @@ def _knots(d1: np.ndarray, e: np.ndarray, arc_deg: float) -> tuple[np.ndarray, l
             if miss_deg < POLE_CROSSING_DEG:
                 crossings.append(s_pole)
                 knots.append(np.array([s_pole]))
-                cluster = s_pole + np.degrees(np.arctan(np.tan(np.radians(1.0)) * np.tan(phi)))
+                cluster = s_pole + np.degrees(np.arctan(_TAN_1_DEG * _TAN_PHI))
             else:
                 # pan = s_pole + atan(tan(x)/sin(miss)) locally: 1 deg of pan between knots
-                cluster = s_pole + np.degrees(np.arctan(math.tan(math.radians(min(miss_deg, 45.0))) * np.tan(phi)))
+                cluster = s_pole + np.degrees(np.arctan(math.tan(math.radians(min(miss_deg, 45.0))) * _TAN_PHI))
             knots.append(cluster[(cluster > 0) & (cluster < arc_deg)])
     if len(knots) == 1:
         s = knots[0]
@@ -458,7 +459,7 @@ def _track_variants(head: HeadConfig, s_knots: np.ndarray, d: np.ndarray, crossi
     results = []
 
     def seg_angles(lo: int, hi: int):
-        idx = np.arange(lo, hi + 1)
+        idx = slice(lo, hi + 1)
         p, t = kin.track(d[idx], 0.0)
         return idx, p, t
 
@@ -469,7 +470,7 @@ def _track_variants(head: HeadConfig, s_knots: np.ndarray, d: np.ndarray, crossi
             results.append((pieces, in_place, pan_now))
             return
         idx, p, t = seg_data[k]
-        first_pole = at_pole[idx[0]]
+        first_pole = at_pole[idx.start]
         options = []
         if k == 0 and not start_at_pole:
             options.append((flipped, 0.0))
@@ -514,7 +515,7 @@ def _track_variants(head: HeadConfig, s_knots: np.ndarray, d: np.ndarray, crossi
         if start_at_pole:
             s_list.append([s_knots[0]]); p_list.append([from_pan]); t_list.append([from_tilt]); f_list.append([False])
         for idx, bp, bt, fl in pieces:
-            s_list.append(s_knots[idx]); p_list.append(bp); t_list.append(bt); f_list.append(np.full(len(idx), fl))
+            s_list.append(s_knots[idx]); p_list.append(bp); t_list.append(bt); f_list.append(np.full(len(bp), fl))
         s = np.concatenate([np.asarray(x, float) for x in s_list])
         pan = np.concatenate([np.asarray(x, float) for x in p_list])
         tilt = np.concatenate([np.asarray(x, float) for x in t_list])
@@ -536,7 +537,7 @@ def _track_variants(head: HeadConfig, s_knots: np.ndarray, d: np.ndarray, crossi
                     continue
             pan[-1], tilt[-1] = end_pose
         paths.append(_Path(s, pan, tilt, flipped, float(s[-1]), in_place=in_place
-                           or _turns_in_place(np.diff(s), pan, 1e-12)))
+                           or _turns_in_place(s[1:] - s[:-1], pan, 1e-12)))
     return paths
 
 
@@ -618,15 +619,17 @@ def _joints_at(path: _Path, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _limit_problem(head: HeadConfig, pan: np.ndarray, tilt: np.ndarray, rate_hz: float,
                    check_accel: bool = True) -> str | None:
     """None when every sample is within position, velocity and (optionally) acceleration limits."""
-    angles = np.stack([pan, tilt])
+    angles = np.array([pan, tilt], dtype=float)
     highs, lows = angles.max(axis=1).tolist(), angles.min(axis=1).tolist()
     if angles.shape[1] >= 2:
         # at rest before and after: the first and last step from / to the same pose
-        speeds = (np.abs(np.diff(angles, axis=1)).max(axis=1) * rate_hz).tolist()
+        steps = angles[:, 1:] - angles[:, :-1]
+        speeds = (np.abs(steps).max(axis=1) * rate_hz).tolist()
         if check_accel:
-            inner = np.abs(np.diff(angles, 2, axis=1)).max(axis=1, initial=0.0)
-            ends = np.abs(angles[:, [1, -2]] - angles[:, [0, -1]]).max(axis=1)   # second differences at the ends
-            accels = (np.maximum(inner, ends) * rate_hz ** 2).tolist()
+            inner = np.abs(steps[:, 1:] - steps[:, :-1]).max(axis=1, initial=0.0).tolist()
+            # the second differences at the ends are the first and last steps
+            accels = [max(a, abs(first), abs(last)) * rate_hz ** 2
+                      for a, first, last in zip(inner, steps[:, 0].tolist(), steps[:, -1].tolist())]
     for k, joint in enumerate(head.joints):
         problem = kin.limit_violation(joint, highs[k]) or kin.limit_violation(joint, lows[k])
         if problem:

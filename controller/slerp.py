@@ -83,4 +83,4 @@ def _slerp_pair(q1: list[float], q2: list[float], u: np.ndarray) -> np.ndarray:
         np.multiply(w1, a, out=row)
         row += w2 * b
     rows /= np.sqrt(np.einsum("i...,i...->...", rows, rows))
-    return np.moveaxis(rows, 0, -1)
+    return rows.T if rows.ndim == 2 else np.moveaxis(rows, 0, -1)
