@@ -206,8 +206,9 @@ class LimitedProfile:
             return base + np.maximum(low, 0.0)
 
         m = x_max.shape[0]
-        # per point the six row values, read back as Python floats only where the loop steps
-        points = memoryview(np.stack([p[0], k[0], p[1], k[1], p[2], k[2]], axis=1).ravel())
+        # the loop reads row 0 (and whether it alone binds) at every step it takes, the others rarely
+        points = (p[0].tolist(), k[0].tolist(), p[1].tolist(),
+                  memoryview(np.stack([p[1], k[1], p[2], k[2]], axis=1).ravel()))
 
         # backward: can still brake into what follows
         cap = x_max.copy()
@@ -254,14 +255,15 @@ def _fewest_rows(p: list, k: list, x_max: np.ndarray) -> tuple[list, list]:
     return [p0, p1, p2], [k0, k1, k2]
 
 
-def _run(x: list, stay: np.ndarray, points: memoryview, backward: bool) -> list:
+def _run(x: list, stay: np.ndarray, points: tuple, backward: bool) -> list:
     """One pass over `x` (in place), stepping from point src to dst = src -+ 1:
     cand = min(x[dst], x[src] + 2h u(src, x[src])), x[dst] = min(cand, x[src] + 2h u(dst, cand)),
-    2h u(i, x) = max(0, min over rows of p - k x) (points[6 i:6 i + 6] holds p0, k0, p1, ...; p1 = inf:
-    row 0 alone binds there).
+    2h u(i, x) = max(0, min over rows of p - k x). `points` = (p0, k0, p1 as lists, rest): p1[i] = inf
+    when row 0 alone binds at i, else rest[4 i:4 i + 4] holds p1, k1, p2, k2.
     Steps are taken only where x[dst] may change: x[src] changed, or `stay` says the cap there
     cannot be kept."""
     m = len(x)
+    P0, K0, P1, rest = points
     moves = np.flatnonzero(~stay).tolist()     # steps where even unchanged neighbours need work
     inf = math.inf
     step = -1 if backward else 1
@@ -281,7 +283,9 @@ def _run(x: list, stay: np.ndarray, points: memoryview, backward: bool) -> list:
             src = moves[k]
         dst = src + step
         x_src = x[src]
-        p0, k0, p1, k1, p2, k2 = points[6 * src:6 * src + 6]
+        p0, k0, p1 = P0[src], K0[src], P1[src]
+        if p1 < inf:
+            p1, k1, p2, k2 = rest[4 * src:4 * src + 4]
         while True:    # a run: each step starts where the last one ended
             cap = x[dst]
             y = p0 - k0 * x_src
@@ -295,9 +299,10 @@ def _run(x: list, stay: np.ndarray, points: memoryview, backward: bool) -> list:
             cand = x_src + y if y > 0.0 else x_src
             if cap < cand:
                 cand = cap
-            p0, k0, p1, k1, p2, k2 = points[6 * dst:6 * dst + 6]
+            p0, k0, p1 = P0[dst], K0[dst], P1[dst]
             y = p0 - k0 * cand
             if p1 < inf:
+                p1, k1, p2, k2 = rest[4 * dst:4 * dst + 4]
                 z = p1 - k1 * cand
                 if z < y:
                     y = z
