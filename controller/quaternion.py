@@ -86,6 +86,13 @@ def rotate(q, v) -> np.ndarray:
     """
     q = as_quat(q)
     v = np.asarray(v, dtype=float)
+    if q.shape == (4,) and v.shape == (3,):
+        # one vector (a target's boresight): plain floats, np.cross costs ~20 us a call
+        w, ux, uy, uz = q.tolist()
+        vx, vy, vz = v.tolist()
+        cx, cy, cz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+        dx, dy, dz = uy * cz - uz * cy, uz * cx - ux * cz, ux * cy - uy * cx
+        return np.array([vx + 2.0 * (w * cx + dx), vy + 2.0 * (w * cy + dy), vz + 2.0 * (w * cz + dz)])
     w = q[..., :1]
     u = q[..., 1:]
     uv = np.cross(u, v)

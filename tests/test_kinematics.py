@@ -107,3 +107,27 @@ def test_inverse_takes_the_flipped_branch_when_nearer_and_names_limits():
     np.testing.assert_allclose(t, [120.0, 130.0], atol=1e-9)
     with pytest.raises(TargetError, match="above the tilt limit 60.0 deg"):
         kin.inverse(kin.forward(0.0, np.array([50.0, 70.0])), HeadConfig(tilt=JointConfig("tilt", 2, max_deg=60.0)), 0.0, 50.0)
+
+
+@FAST
+@given(st.lists(st.tuples(st.floats(-400, 400), st.floats(-180, 180)), min_size=1, max_size=6))
+def test_one_pose_and_arrays_of_poses_give_the_same_orientation_and_boresight(poses):
+    # forward / boresight / boresight_of take a plain-float path for one pose: it must agree with the array path
+    pan, tilt = np.array(poses).T
+    q_batch, d_batch = kin.forward(pan, tilt), kin.boresight(pan, tilt)
+    np.testing.assert_allclose(q.boresight_of(q_batch), d_batch, atol=1e-12)
+    for k, (p, t) in enumerate(poses):
+        np.testing.assert_allclose(kin.forward(p, t), q_batch[k], atol=1e-12)
+        np.testing.assert_allclose(kin.boresight(p, t), d_batch[k], atol=1e-12)
+        np.testing.assert_allclose(q.boresight_of(q_batch[k]), d_batch[k], atol=1e-12)
+
+
+@FAST
+@given(st.lists(st.floats(-720, 720), min_size=1, max_size=30), st.booleans())
+def test_unwrap_deg_is_numpys_unwrap_in_degrees(angles, small_steps):
+    # unwrap_deg skips the work when no step reaches 180 deg; either way it must equal np.unwrap
+    angles = np.array(angles)
+    if small_steps:
+        angles = np.cumsum(np.clip(angles, -179.0, 179.0))
+    expected = np.degrees(np.unwrap(np.radians(angles)))
+    np.testing.assert_allclose(kin.unwrap_deg(angles), expected, atol=1e-9)
