@@ -156,10 +156,12 @@ def inverse(q, head: HeadConfig, from_pan_deg: float, from_tilt_deg: float) -> t
 
 def track(direction: np.ndarray, from_pan_deg: float) -> tuple[np.ndarray, np.ndarray]:
     """Continuous (pan, tilt) in degrees along boresight samples (N, 3); see `inverse`."""
-    pan, tilt = principal_angles(direction)
-    at_pole = np.hypot(direction[..., 0], direction[..., 1]) < POLE_COS
-    pan = np.atleast_1d(pan).astype(float)
-    tilt = np.atleast_1d(tilt).astype(float)
+    direction = np.asarray(direction, dtype=float)
+    x, y, z = direction[..., 0], direction[..., 1], direction[..., 2]
+    horizontal = np.hypot(x, y)
+    pan = np.atleast_1d(np.degrees(np.arctan2(y, x)))
+    tilt = np.atleast_1d(np.degrees(np.arctan2(z, horizontal)))
+    at_pole = np.atleast_1d(horizontal < POLE_COS)
     if at_pole.any():
         pan = pan.copy()
         defined = np.flatnonzero(~at_pole)
@@ -181,5 +183,5 @@ def unwrap_deg(angle_deg: np.ndarray) -> np.ndarray:
     """np.unwrap in degrees (1-D): steps of more than 180 deg taken the short way round."""
     angle_deg = np.asarray(angle_deg, dtype=float)
     if angle_deg.shape[0] < 2 or float(np.abs(angle_deg[1:] - angle_deg[:-1]).max()) < 180.0 - 1e-9:
-        return angle_deg.copy()     # nothing to unwrap (the common case, much cheaper)
+        return angle_deg.copy()     # nothing to unwrap (the common case, a fraction of the cost)
     return np.degrees(np.unwrap(np.radians(angle_deg)))

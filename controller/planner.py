@@ -607,10 +607,11 @@ def _joints_at(path: _Path, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         pan = np.where(flipped, fp, pan)
         tilt = np.where(flipped, ft, tilt)
     reference = np.interp(s, path.s_deg, path.pan_deg)
-    pan = kin.unwrap_near(pan, reference)
+    pan += 360.0 * np.round((reference - pan) / 360.0)    # kin.unwrap_near
     # exactly on a pole the pan is undefined: take the path's
-    pole = np.abs(np.abs(tilt) - 90.0) < 1e-9
-    pan = np.where(pole, reference, pan)
+    if float(np.abs(tilt).max()) > 90.0 - 1e-9:
+        pole = np.abs(np.abs(tilt) - 90.0) < 1e-9
+        pan = np.where(pole, reference, pan)
     pan[0], tilt[0] = path.pan_deg[0], path.tilt_deg[0]
     pan[-1], tilt[-1] = path.pan_deg[-1], path.tilt_deg[-1]
     return pan, tilt
