@@ -31,6 +31,7 @@ from dynamixel_sdk import (BROADCAST_ID, COMM_NOT_AVAILABLE, COMM_PORT_BUSY, COM
 
 from ..controller.errors import (PortError, ServoCorruptError, ServoError, ServoHardwareError,
                                  ServoStatusError, ServoTimeoutError)
+from .crc import crc16
 from .registers import Block, Register, registers_for
 from .transport import Transport
 
@@ -336,12 +337,12 @@ class ServoBus:
             raise self._vanished(err) from err
         if len(buf) == total:
             replies = {}
-            update_crc, length = self._ph.updateCRC, block.length + 4
+            length = block.length + 4
             for i, servo_id in enumerate(ids):
                 packet = buf[i * size:(i + 1) * size]
                 if packet[:5] != _STATUS_HEADER + bytes((servo_id,)) or packet[5] | packet[6] << 8 != length \
                         or packet[7] != 0x55 or packet[8] & ~ALERT_BIT \
-                        or update_crc(0, packet, size - 2) != packet[-2] | packet[-1] << 8:
+                        or crc16(packet, size - 2) != packet[-2] | packet[-1] << 8:
                     break
                 replies[servo_id] = (block.decode(packet[9:-2]), bool(packet[8] & ALERT_BIT))
             else:
@@ -356,7 +357,7 @@ class ServoBus:
         packet[5], packet[6] = length & 0xFF, length >> 8
         if 0xFF in params:            # only then can FF FF FD occur (rare: goals are < 4096)
             self._ph.addStuffing(packet)
-        crc = self._ph.updateCRC(0, packet, len(packet) - 2)
+        crc = crc16(packet, len(packet) - 2)
         packet[-2], packet[-1] = crc & 0xFF, crc >> 8
         return bytes(packet)
 

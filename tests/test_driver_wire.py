@@ -1,0 +1,137 @@
+"""The per-tick wire path: the goals' SYNC_WRITE and the SYNC_READ in one write, the replies
+decoded on a fast path. References: the SDK's own packet builder and CRC, the emulator's registers."""
+import dataclasses
+import random
+import time
+
+import pytest
+from dynamixel_sdk import PacketHandler
+from hypothesis import given, strategies as st
+
+from pantilt.controller.config import DEFAULT_HEAD
+from pantilt.controller.errors import ServoTimeoutError
+from pantilt.drivers.crc import crc16
+from pantilt.drivers.head_bus import HeadBus
+from pantilt.sim.bus import SimBus
+from pantilt.sim.faults import FaultConfig
+
+GOAL_POSITION = 116
+
+
+def head_on(path, **bus):
+    return dataclasses.replace(DEFAULT_HEAD, bus=dataclasses.replace(DEFAULT_HEAD.bus, port=path, **bus))
+
+
+@pytest.fixture
+def started():
+    with SimBus(faults=FaultConfig(seed=11)) as sim:
+        bus = HeadBus(head_on(sim.port_path, max_consecutive_failures=3, retries=1))
+        bus.start()
+        try:
+            yield sim, bus
+        finally:
+            bus.close()
+
+
+def test_crc_check_value():
+    assert crc16(b"123456789") == 0xFEE8           # CRC-16/BUYPASS check value
+
+
+@given(st.binary(min_size=0, max_size=64))
+def test_crc_equals_the_sdk(data):
+    assert crc16(data) == PacketHandler(2.0).updateCRC(0, list(data), len(data))
+
+
+class _Recorder:
+    """Stands in for the port: records what the SDK would write."""
+
+    def __init__(self):
+        self.written, self.is_using = [], False
+
+    def clearPort(self):  # noqa: N802
+        pass
+
+    def writePort(self, packet):  # noqa: N802
+        self.written.append(bytes(packet))
+        return len(packet)
+
+    def setPacketTimeout(self, length):  # noqa: N802
+        pass
+
+
+@pytest.mark.parametrize("goals", [{1: 2048, 2: 1024}, {1: 0, 2: 4095}, {1: -3, 2: 0x00FDFFFF}])
+def test_one_write_holds_exactly_the_packets_the_sdk_builds(started, goals):
+    sim, bus = started
+    servo_bus = bus.servo_bus
+    reg = bus._joints[0].regs["Goal Position"]
+    block = bus._block
+    sent = []
+    real_write = servo_bus._port.writePort
+    servo_bus._port.writePort = lambda packet: sent.append(bytes(packet)) or real_write(packet)
+    servo_bus.sync_write_then_read(reg, goals, block, [1, 2])
+    servo_bus.collect_sync_read()
+    servo_bus._port.writePort = real_write
+
+    sdk, port = PacketHandler(2.0), _Recorder()
+    params = [b for sid, v in goals.items() for b in [sid, *(v & 0xFFFFFFFF).to_bytes(4, "little")]]
+    sdk.syncWriteTxOnly(port, reg.address, reg.size, params, len(params))
+    sdk.syncReadTx(port, block.address, block.length, [1, 2], 2, False)
+    assert sent == [b"".join(port.written)]      # one write; stuffed like the SDK (0x00FDFFFF has FF FF FD)
+
+
+def test_two_goals_without_a_read_then_a_fresh_reading(started):
+    sim, bus = started
+    port = bus.servo_bus.transport.port
+    late_before = port.late_replies
+    with bus.servo_bus.transport.patience(50.0):   # a loaded machine must not make replies late
+        bus.write_goal_deg(5.0, -5.0)
+        bus.write_goal_deg(6.0, -6.0)      # the first tick's replies are waited for, not collided with
+        time.sleep(0.01)                    # too late for the prefetched read: a fresh one is made
+        reading = bus.read_present(deadline_s=time.monotonic() + 1.0)
+    assert not reading.stale
+    assert port.late_replies == late_before  # unread replies are not taken for late ones
+    for servo_id, angle in ((1, 6.0), (2, -6.0)):
+        assert sim.servo(servo_id).read_register("Goal Position") == 2048 + round(angle / 0.087890625)
+
+
+def test_prefetched_reading_matches_the_servos(started):
+    sim, bus = started
+    for servo_id, ticks in ((1, 2300), (2, 1900)):
+        sim.servo(servo_id).write_register("Present Position", ticks)
+    deadline = time.monotonic() + 3
+    while True:
+        bus.write_goal_deg(10.0, -10.0)
+        reading = bus.read_present()
+        pan = sim.servo(1).read_register("Present Position")
+        tilt = sim.servo(2).read_register("Present Position")
+        expected = ((pan - 2048) * 0.087890625, (tilt - 2048) * 0.087890625)
+        if not reading.moving and (reading.pan_deg, reading.tilt_deg) == pytest.approx(expected):
+            break
+        assert time.monotonic() < deadline, (reading, expected)
+
+
+@pytest.mark.parametrize("servo_id, name", [(1, "pan"), (2, "tilt")])
+def test_a_servo_unplugged_while_streaming_is_named(started, servo_id, name):
+    sim, bus = started
+    sim.servo(servo_id).unplug()
+    with pytest.raises(ServoTimeoutError) as info:
+        for _ in range(10):
+            bus.write_goal_deg(1.0, 1.0)
+            reading = bus.read_present()
+            assert servo_id in reading.stale_ids   # the one after a missing reply is unknown, not blamed
+    assert info.value.servo_id == servo_id
+    assert f"servo {servo_id} ({name}) stopped answering" in str(info.value)
+
+
+def test_garbage_and_corruption_still_ridden_out(started):
+    sim, bus = started
+    sim.faults.garbage_rate = 0.3
+    sim.faults.corrupt_rate = 0.002
+    rng = random.Random(3)
+    fresh = 0
+    for _ in range(200):
+        bus.write_goal_deg(rng.uniform(-5, 5), rng.uniform(-5, 5))
+        fresh += not bus.read_present().stale
+    assert fresh >= 150
+    assert bus.counters[1].crc_errors + bus.counters[2].crc_errors + \
+        bus.counters[1].retries + bus.counters[2].retries > 0   # the faults did reach the driver
