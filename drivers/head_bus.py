@@ -20,8 +20,9 @@ Faults while streaming: a timed-out or corrupt read is re-sent while the tick's 
 tick that still failed returns the last good values marked `stale`; `max_consecutive_failures`
 failed ticks in a row raise the servo's ServoTimeoutError / ServoCorruptError, naming it and what
 was last heard from it. A status packet's alert bit raises ServoHardwareError with the Hardware
-Error Status bits by name. The SDK's sync read keeps no error byte; this driver uses the SDK's
-syncReadTx/readRx directly so the alert bit costs nothing extra.
+Error Status bits by name. The SDK's sync read keeps no error byte; this driver decodes clean
+replies itself and hands anything unusual to the SDK's readRx, so the alert bit costs nothing extra
+(`ServoBus.sync_write_then_read`, `ServoBus.sync_read`).
 
 Directions and zero offsets are applied by `units.JointUnits`; the servos' own Drive Mode reverse
 bit and Homing Offset are left at 0.
