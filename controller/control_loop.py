@@ -170,8 +170,10 @@ class ControlLoop:
         self.result.ticks_sent += 1
         try:
             reading = self.bus.read_present()
-        except ServoError as err:
-            self._row(plan, i, None)
+        except BusError as err:
+            self._row(plan, i, None)  # the goal went out: the trace must show the tick
+            if not isinstance(err, ServoError):
+                raise  # the port itself is gone: nothing more can be sent
             if stopping:
                 return  # already stopping: the stop itself must not be cut short
             self.result.stop_reason = f"fault: {err}"

@@ -305,8 +305,7 @@ def test_port_closed_mid_move_is_one_clear_line(tmp_path):
     assert sim.port in first, err
     assert re.search(r"(?i)vanished|closed|disappeared|unplugged|gone|lost", first), err
     assert ended_s - killed_s <= SILENT_STOP_S + TIMING_SLACK_S + 1.0
-    # the tick whose read-back hit the dead port has no row yet: tests/_pending_fault_matrix.py
-    check_trace(trace, r"^stop: fault\b.*\bport\b", complete=False)
+    check_trace(trace, r"^stop: fault\b.*\bport\b", complete=True)   # every sent tick has its row
 
 
 # ------------------------------------------------------------------ signals mid-move
