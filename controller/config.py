@@ -69,6 +69,16 @@ class HeadConfig:
     tilt: JointConfig = field(default_factory=lambda: JointConfig(
         name="tilt", servo_id=2, min_deg=-90.0, max_deg=90.0))
     source: str | None = None
+    # ("joints.tilt.max_deg", 70), ...: where each key was given in `source` (not compared)
+    key_lines: tuple[tuple[str, int], ...] = field(default=(), compare=False, repr=False)
+
+    def where(self, key: str) -> str:
+        """`file:line` of a configuration key ("joints.tilt.max_deg"); just the file when the key took
+        its default; "" for the built-in configuration."""
+        if not self.source:
+            return ""
+        line = dict(self.key_lines).get(key)
+        return f"{self.source}:{line}" if line else self.source
 
     @property
     def joints(self) -> tuple[JointConfig, JointConfig]:

@@ -268,7 +268,7 @@ def _parse(text: str, path: str) -> HeadConfig:
         merged.update(values)
         return merged, lines
 
-    bus, _ = section(top.get("bus"), "bus", _SCHEMA["bus"], DEFAULT_HEAD.bus)
+    bus, bus_lines = section(top.get("bus"), "bus", _SCHEMA["bus"], DEFAULT_HEAD.bus)
     motion, motion_lines = section(top.get("motion"), "motion", _SCHEMA["motion"], DEFAULT_HEAD.motion)
     joint_nodes = reader.mapping(top["joints"], "joints", _JOINTS) if "joints" in top else {}
     joints, joint_lines = {}, {}
@@ -309,8 +309,10 @@ def _parse(text: str, path: str) -> HeadConfig:
         limit = joints[slowest]["max_velocity_dps"]
         if motion[key] > limit:
             line = motion_lines.get(key) or line_of(slowest, "max_velocity_dps")
+            given = joint_lines[slowest].get("max_velocity_dps")
+            origin = f"line {given}" if given else "its default"
             raise reader.error(f"motion.{key} {motion[key]:g} deg/s is above the {slowest} joint's "
-                               f"max_velocity_dps {limit:g} (line {line_of(slowest, 'max_velocity_dps')})", line)
+                               f"max_velocity_dps {limit:g} ({origin})", line)
 
     return HeadConfig(
         bus=BusConfig(**bus),
@@ -318,4 +320,9 @@ def _parse(text: str, path: str) -> HeadConfig:
         pan=JointConfig(name="pan", **{k: v for k, v in joints["pan"].items() if k != "name"}),
         tilt=JointConfig(name="tilt", **{k: v for k, v in joints["tilt"].items() if k != "name"}),
         source=path,
+        key_lines=tuple((f"{section}.{key}", line)
+                        for section, lines in (("bus", bus_lines), ("motion", motion_lines),
+                                               ("joints.pan", joint_lines["pan"]),
+                                               ("joints.tilt", joint_lines["tilt"]))
+                        for key, line in lines.items() if key != "_"),
     )

@@ -75,8 +75,9 @@ def check_joint_pose(head: HeadConfig, pan_deg: float, tilt_deg: float, what: st
     for joint, angle in ((head.pan, pan_deg), (head.tilt, tilt_deg)):
         problem = limit_violation(joint, angle)
         if problem:
-            where = f" ({head.source})" if head.source else ""
-            raise TargetError(f"{what} {problem}{where}")
+            key = "max_deg" if angle > joint.max_deg else "min_deg"
+            where = head.where(f"joints.{joint.name}.{key}")
+            raise TargetError(f"{what} {problem}" + (f" ({where})" if where else ""))
 
 
 def can_flip(head: HeadConfig) -> bool:

@@ -233,7 +233,28 @@ SEQUENCE_CASES = [
          [r"nowhere\.yaml", r"(?i)not found|no such file"]),
 ]
 
-CASES = CLI_CASES + CONFIG_CASES + SEQUENCE_CASES
+_DEFAULT_TEXT = open(DEFAULT_CONFIG, encoding="utf-8").read()
+_PAN_MAX_LINE = line(_DEFAULT_TEXT, "max_deg: 180.0")
+_TILT_MAX_LINE = line(_DEFAULT_TEXT, "max_deg: 90.0")
+
+MESSAGE_CASES = [
+    # The sequence-file reader refuses rates above 1000 Hz ("a bus cannot stream two servos faster");
+    # the same number on the command line is accepted and planned.
+    Case("move-rate-above-bus-maximum", DRY_MOVE + ["--rate", "100000"], 2, [r"--rate", r"100000", r"1000 Hz"]),
+    # The start angle came from --from-pan: the message must name that flag.
+    Case("move-from-pan-outside-limits", ["move-to", "--pan", "0", "--tilt", "0", "--dry-run",
+                                          "--from-pan", "500"], 2, [r"--from-pan", r"500", r"180"]),
+    # ... and `pantilt run` blames the first step of the file (seq.yaml:2:11) for a bad --from-pan.
+    Case("run-from-pan-outside-limits", ["run", "seq.yaml", "--dry-run", "--from-pan", "500"], 2,
+         [r"--from-pan", r"500", r"180"], {"seq.yaml": GOOD_SEQ}),
+    # STYLE.md: "tilt 95.0 deg is above the tilt limit 90.0 deg (config/pantilt.yaml:14)": the limit's file:line.
+    Case("move-tilt-limit-names-config-line", ["move-to", "--pan", "0", "--tilt", "95", "--dry-run"], 2,
+         [rf"{re.escape(DEFAULT_CONFIG)}:{_TILT_MAX_LINE}\b"]),
+    Case("move-pan-limit-names-config-line", ["move-to", "--pan", "200", "--tilt", "0", "--dry-run"], 2,
+         [rf"{re.escape(DEFAULT_CONFIG)}:{_PAN_MAX_LINE}\b"]),
+]
+
+CASES = CLI_CASES + CONFIG_CASES + SEQUENCE_CASES + MESSAGE_CASES
 
 
 class _Hung(Exception):
@@ -298,3 +319,13 @@ def test_bad_input_exit_code_reaches_the_shell(case_id, tmp_path):
     assert result.returncode == case.code, result.stderr
     for pattern in case.expect:
         assert re.search(pattern, result.stderr), f"{pattern!r} not in {result.stderr!r}"
+
+
+def test_speed_limit_message_does_not_cite_a_line_the_limit_is_not_on(tmp_path, monkeypatch, capsys):
+    # motion.speed_dps 200 in a file that does not set max_velocity_dps: the limit is the default 180,
+    # so "(line 1)" (the top of the file) points the user at nothing.
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "head.yaml").write_text("motion:\n  speed_dps: 200\n", encoding="utf-8")
+    code, _, err = run_in_process(DRY_MOVE + ["--config", "head.yaml"], capsys)
+    assert code == 2
+    assert not re.search(r"\(line 1\)", err), err

@@ -65,3 +65,32 @@ def _parse_float(text: str) -> float:
         return float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+
+
+MAX_CONTROL_RATE_HZ = 1000.0   # a Dynamixel bus cannot stream two servos faster (same cap as sequences)
+
+
+def control_rate_hz(text: str) -> float:
+    """argparse type: a control rate in Hz, > 0 and at most MAX_CONTROL_RATE_HZ."""
+    value = positive_float(text)
+    if value > MAX_CONTROL_RATE_HZ:
+        raise argparse.ArgumentTypeError(
+            f"{text} Hz is above {MAX_CONTROL_RATE_HZ:g} Hz, the fastest a bus can stream two servos")
+    return value
+
+
+def dry_run_start_deg(head: HeadConfig, args: argparse.Namespace) -> tuple[float, float]:
+    """--from-pan/--from-tilt (default 0, 0); a given flag is checked against its joint's limits."""
+    from ..errors import UsageError
+
+    start = []
+    for flag, value, joint in (("--from-pan", args.from_pan, head.pan), ("--from-tilt", args.from_tilt, head.tilt)):
+        if value is None:
+            start.append(0.0)
+            continue
+        if not joint.contains(value):
+            where = f" ({head.source})" if head.source else ""
+            raise UsageError(f"{flag} {value:g} deg is outside the {joint.name} limits "
+                             f"{joint.min_deg:g}..{joint.max_deg:g} deg{where}")
+        start.append(value)
+    return start[0], start[1]

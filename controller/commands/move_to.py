@@ -14,8 +14,8 @@ from ..errors import UsageError
 from ..planner import Plan, plan_move
 from ..targets import JointTarget, LookAtTarget, QuatTarget
 from ..trace import TraceWriter, trace_columns
-from .common import (add_bus_arguments, add_config_argument, finite_float, load_head_config,
-                     positive_float, positive_float_or_inf)
+from .common import (add_bus_arguments, add_config_argument, control_rate_hz, dry_run_start_deg,
+                     finite_float, load_head_config, positive_float, positive_float_or_inf)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -31,7 +31,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     motion.add_argument("--accel", type=positive_float_or_inf, metavar="DEG/S2",
                         help="boresight angular acceleration, or inf for no ramps")
     motion.add_argument("--jerk", type=positive_float, metavar="DEG/S3", help="jerk limit (S-curve)")
-    motion.add_argument("--rate", type=positive_float, metavar="HZ", help="control rate")
+    motion.add_argument("--rate", type=control_rate_hz, metavar="HZ", help="control rate (at most 1000)")
     add_config_argument(parser)
     add_bus_arguments(parser)
     parser.add_argument("--dry-run", action="store_true", help="plan and summarise only, no bus")
@@ -73,8 +73,7 @@ def run(args: argparse.Namespace) -> int:
     head = load_head_config(args)
     motion = motion_from_args(args, head)
     if args.dry_run:
-        from_pan = 0.0 if args.from_pan is None else args.from_pan
-        from_tilt = 0.0 if args.from_tilt is None else args.from_tilt
+        from_pan, from_tilt = dry_run_start_deg(head, args)
         plan = plan_move(head, from_pan, from_tilt, target, **motion)
         print(summary(plan, from_pan, from_tilt, motion, quat_target=isinstance(target, QuatTarget)))
         if args.trace:

@@ -16,7 +16,8 @@ from ..errors import EXIT_OK, PantiltError, SequenceError, UsageError
 from ..sequence import Timeline, plan_columns, plan_sequence, start_dependent_places, step_names
 from ..sequence_file import SequenceFile, Where, load_sequence
 from ..trace import TraceWriter, read_trace, trace_columns
-from .common import add_bus_arguments, add_config_argument, finite_float, load_head_config
+from .common import (add_bus_arguments, add_config_argument, dry_run_start_deg, finite_float,
+                     load_head_config)
 
 MAX_LISTED_STEPS = 40   # the dry run lists steps up to this many, then summarises
 
@@ -49,8 +50,7 @@ def run(args: argparse.Namespace) -> int:
         from ..plot import require_matplotlib
 
         require_matplotlib()  # before anything moves
-    from_pan_deg = args.from_pan if args.from_pan is not None else 0.0
-    from_tilt_deg = args.from_tilt if args.from_tilt is not None else 0.0
+    from_pan_deg, from_tilt_deg = dry_run_start_deg(head, args)
     label = seq.name or os.path.basename(seq.path)
     if args.dry_run:
         timeline = plan_sequence(seq, head, from_pan_deg, from_tilt_deg)
