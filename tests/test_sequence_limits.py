@@ -194,9 +194,10 @@ def _segments(plan, across_steps: bool):
     return [(max(a - 1, 0), b) for a, b in zip(starts[:-1], starts[1:])]
 
 
-def check_stream(head: HeadConfig, plan, *, across_steps: bool) -> None:
+def check_stream(head: HeadConfig, plan, *, across_steps: bool, check_accel: bool = True) -> None:
     """Positions within the limits; steps and their changes within the joint velocity/acceleration
-    limits (+ one tick), each stream at rest before and after it."""
+    limits (+ one tick), each stream at rest before and after it. `check_accel=False` for
+    `accel: .inf`, the seed's velocity step, which is exempt from the acceleration limit only."""
     rate = plan.rate_hz
     for joint, angle in ((head.pan, plan.pan_deg), (head.tilt, plan.tilt_deg)):
         assert np.all(np.isfinite(angle))
@@ -208,6 +209,8 @@ def check_stream(head: HeadConfig, plan, *, across_steps: bool) -> None:
             worst = int(np.argmax(step))
             assert step[worst] <= joint.max_velocity_dps / rate + TICK_DEG, \
                 (joint.name, "velocity", float(step[worst] * rate), joint.max_velocity_dps, a + worst)
+            if not check_accel:
+                continue
             second = np.abs(np.diff(stream, 2))
             worst = int(np.argmax(second))
             assert second[worst] <= joint.max_accel_dps2 / rate ** 2 + TICK_DEG, \
@@ -325,3 +328,18 @@ def test_exponent_numbers_are_numbers_in_sequences():
     # `1e1` is a string to YAML 1.1's resolver; users write it (the config reader accepts it too)
     seq = load_sequence_text("steps:\n  - move: {pan: 1e1, tilt: 1e-3}\n", "exp.yaml")
     assert (seq.steps[0].pose.target.pan_deg, seq.steps[0].pose.target.tilt_deg) == (10.0, 0.001)
+
+
+@SETTINGS
+@given(sequences(with_inf_accel=True))
+def test_random_sequence_with_infinite_accel_keeps_position_and_velocity_limits(case):
+    # `accel: .inf` asks for the seed's literal constant angular velocity: a velocity step at each
+    # end of a move, so the joint acceleration limit is knowingly not applied (README: "accel inf").
+    # Position and velocity limits still hold, near the zenith too.
+    head, text, expanded, start_pan, start_tilt, pose_kinds = case
+    timeline = plan_or_refuse(head, text, start_pan, start_tilt)
+    if timeline is None:
+        return
+    assert not expects_refusal(head, expanded, start_pan, start_tilt, pose_kinds), text
+    check_stream(head, timeline.plan, across_steps=False, check_accel=False)
+    check_ends(timeline, expanded, start_pan, start_tilt)
