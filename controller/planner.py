@@ -419,7 +419,10 @@ def _knots(d1: np.ndarray, e: np.ndarray, arc_deg: float) -> tuple[np.ndarray, l
     radius = math.hypot(d1[2], e[2])
     if radius > 0:
         s_top = math.degrees(math.atan2(e[2], d1[2]))
-        miss_deg = math.degrees(math.acos(min(1.0, radius)))   # closest approach to the poles
+        # closest approach to the poles: asin |n_z|, n = d1 x e the circle's normal (acos(radius) is
+        # the same angle but rounding leaves it ~1e-6 deg off near 0, where the pole test is made)
+        (x1, y1, _), (xe, ye, _) = d1.tolist(), e.tolist()
+        miss_deg = math.degrees(math.asin(min(1.0, abs(x1 * ye - y1 * xe))))
         for s_pole in (s_top, s_top + 180.0, s_top - 180.0, s_top + 360.0):
             if not (-1e-9 <= s_pole <= arc_deg + 1e-9):
                 continue

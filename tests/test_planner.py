@@ -6,6 +6,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from pantilt.controller import kinematics as kin
+from pantilt.controller import planner
 from pantilt.controller import quaternion as q
 from pantilt.controller.config import DEFAULT_HEAD, HeadConfig, JointConfig
 from pantilt.controller.errors import InputValueError, TargetError
@@ -201,3 +202,16 @@ def test_plan_stop_brakes_within_accel_and_limits():
     assert near.pan_deg.max() <= 180.0 and near.pan_deg[-1] == pytest.approx(180.0)
     still = plan_stop(DEFAULT_HEAD, 1.0, 2.0, 0.0, 0.0, 100.0)
     assert still.n_samples == 1
+
+
+def test_a_great_circle_ending_at_the_zenith_is_seen_to_go_through_it():
+    # the target is the pole itself: the pole test must not hang on rounding (with acos of the
+    # circle's top elevation about 1 in 300 of these was missed)
+    rng = np.random.default_rng(5)
+    for pan1, tilt1, pan2 in zip(rng.uniform(-179, 179, 2000), rng.uniform(-80, 80, 2000), rng.uniform(-179, 179, 2000)):
+        d1, d2 = kin.boresight(float(pan1), float(tilt1)), kin.boresight(float(pan2), 90.0)
+        axis = np.cross(d1, d2)
+        axis /= np.linalg.norm(axis)
+        arc_deg = math.degrees(math.acos(np.clip(np.dot(d1, d2), -1.0, 1.0)))
+        _, crossings = planner._knots(d1, np.cross(axis, d1), arc_deg)
+        assert crossings == [pytest.approx(arc_deg, abs=1e-6)], (pan1, tilt1, pan2)
