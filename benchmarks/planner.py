@@ -1,6 +1,7 @@
 """Planner speed: samples per second planned and mapped to joint angles, pantilt vs the obvious
 alternative (scipy Slerp + a per-sample pan/tilt loop in Python), and the time to plan one typical
-move at 200 Hz. Prints figures; asserts nothing. Run: .venv/bin/python benchmarks/planner.py
+move and one move re-timed near the zenith at 200 Hz (issue 5: 1,000 all-different moves must
+plan in < 1 s, see benchmarks/sequence.py). Prints figures; asserts nothing. Run: .venv/bin/python benchmarks/planner.py
 """
 from __future__ import annotations
 
@@ -86,13 +87,14 @@ def main() -> None:
     plan = plan_move(DEFAULT_HEAD, 0.0, 0.0, JointTarget(90.0, 30.0), speed_dps=45.0, accel_dps2=180.0, rate_hz=200.0)
     print(f"one typical move (pan 0 -> 90, tilt 0 -> 30 deg, 45 deg/s, 180 deg/s^2, 200 Hz, {plan.n_samples} samples): "
           f"median {statistics.median(times) * 1e3:.2f} ms, p90 {sorted(times)[int(0.9 * len(times))] * 1e3:.2f} ms "
-          f"over {len(times)} runs (target < 5 ms)")
+          f"over {len(times)} runs (target < 0.4 ms)")
     zenith = []
     for _ in range(20):
         begin = time.perf_counter()
         plan_move(DEFAULT_HEAD, 0.0, 45.0, JointTarget(180.0, 45.0), speed_dps=45.0, accel_dps2=180.0, rate_hz=200.0)
         zenith.append(time.perf_counter() - begin)
-    print(f"one move over the zenith (slowed, retimed): median {statistics.median(zenith) * 1e3:.1f} ms over 20 runs")
+    print(f"one move over the zenith (slowed, retimed): median {statistics.median(zenith) * 1e3:.1f} ms over 20 runs "
+          f"(target < 10 ms)")
 
 
 if __name__ == "__main__":
