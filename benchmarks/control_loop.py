@@ -31,6 +31,7 @@ from pantilt.controller.trace import TraceWriter, trace_columns
 
 ADDR_TORQUE, ADDR_GOAL, ADDR_PRESENT = 64, 116, 132
 BAUD = 1_000_000
+RAW_BYTES_PER_CYCLE = 24 + 16 + 2 * 15   # the raw loop reads Present Position only: 15-byte replies
 
 
 class SimProcess:
@@ -161,11 +162,16 @@ def main() -> None:
     with SimProcess("--wire-timing") as sim:
         wire_bytes = bytes_per_cycle(sim.path)
         allowed = wire_limited_rate_hz(BAUD, wire_bytes)
-        raw_wire = raw_sdk_cycles_per_s(sim.path, args.seconds)
-        ours_wire = pantilt_unpaced_cycles_per_s(sim.path, args.seconds)
-        print(f"wire timing 1 Mbps  : {wire_bytes} bytes/cycle allow {allowed:.0f} cycles/s; pantilt {ours_wire:.0f} "
-              f"({100 * ours_wire / allowed:.0f} %, target >= 80 %), raw SDK {raw_wire:.0f}")
-
+        raw_allowed = wire_limited_rate_hz(BAUD, RAW_BYTES_PER_CYCLE)
+        raw_wire, ours_wire = [], []
+        for _ in range(3):  # interleaved, medians
+            raw_wire.append(raw_sdk_cycles_per_s(sim.path, args.seconds))
+            ours_wire.append(pantilt_unpaced_cycles_per_s(sim.path, args.seconds))
+        raw_med, ours_med = sorted(raw_wire)[1], sorted(ours_wire)[1]
+        print(f"wire timing 1 Mbps  : {wire_bytes} bytes/cycle allow {allowed:.0f} cycles/s; pantilt {ours_med:.0f} "
+              f"(median of 3: {', '.join(f'{r:.0f}' for r in ours_wire)}; {100 * ours_med / allowed:.0f} %, "
+              f"target >= 80 %), raw SDK {raw_med:.0f} ({100 * raw_med / raw_allowed:.0f} % of its "
+              f"{RAW_BYTES_PER_CYCLE} bytes)")
 
 if __name__ == "__main__":
     main()
