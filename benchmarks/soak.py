@@ -28,6 +28,7 @@ from pantilt.controller.config import DEFAULT_HEAD, HeadConfig
 from pantilt.controller.control_loop import ControlLoop, period_error_percentiles_ms
 from pantilt.controller.errors import BusError, LimitError, MotionError, MotionInterrupted, UsageError
 from pantilt.controller.planner import plan_move
+from pantilt.controller.session import open_head_bus
 from pantilt.controller.targets import JointTarget, LookAtTarget
 from pantilt.drivers.head_bus import HeadBus
 
@@ -113,17 +114,6 @@ def start_sim(drop: float, corrupt: float, seed: int) -> tuple[subprocess.Popen,
     return proc, port
 
 
-def open_bus(head: HeadConfig) -> HeadBus:
-    bus = HeadBus(head)
-    try:
-        bus.open()
-        bus.start()
-    except BaseException:
-        bus.close()
-        raise
-    return bus
-
-
 def add_counters(totals: Totals, bus: HeadBus) -> None:
     for c in bus.counters.values():
         totals.retries += c.retries
@@ -144,7 +134,7 @@ def soak(minutes: float, drop: float, corrupt: float, seed: int, rate_hz: float)
         while time.monotonic() < deadline_s:
             if bus is None:
                 try:
-                    bus = open_bus(head)
+                    bus = open_head_bus(head)
                     start = bus.read_present()
                 except BusError as err:   # start-up has its own retries; count what gets through them
                     totals.startups_failed += 1
