@@ -6,6 +6,7 @@ servos); each command runs as a user would run it, in its own process with `--po
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -155,3 +156,18 @@ def _wait_for_rows(path, rows, proc, timeout_s=30.0):
             return
         time.sleep(0.02)
     raise AssertionError(f"trace {path} did not reach {rows} rows")
+
+
+def test_quaternion_move_reports_the_dropped_roll_and_points_the_boresight(sim_port):
+    from scipy.spatial.transform import Rotation
+
+    w, x, y, z = 0.9239, 0.1, -0.3827, 0.0
+    result = pantilt("move-to", "--port", sim_port, "--quat", str(w), str(x), str(y), str(z), "--speed", "120")
+    assert result.returncode == 0, result.stderr
+    # independent reference: q = Rz(pan) Ry(-tilt) Rx(roll) is scipy's intrinsic ZYX (yaw, pitch, roll)
+    yaw, pitch, roll = Rotation.from_quat([x, y, z, w]).as_euler("ZYX", degrees=True)
+    dropped = float(re.search(r"Dropped ([\d.]+) deg of roll", result.stdout).group(1))
+    assert dropped == pytest.approx(abs(roll), abs=0.1)
+    angles = sdk_angles_deg(sim_port)
+    assert angles[1] == pytest.approx(yaw, abs=0.2)
+    assert angles[2] == pytest.approx(-pitch, abs=0.2)

@@ -85,7 +85,11 @@ def run(args: argparse.Namespace) -> int:
         from ..session import execute_move
     except ImportError:
         raise UsageError("moving the head needs the bus driver; use --dry-run") from None
-    return execute_move(head, target, trace_path=args.trace, **motion)
+    def announce(plan: Plan) -> None:  # the same summary as --dry-run, from the read-back start
+        print(summary(plan, float(plan.pan_deg[0]), float(plan.tilt_deg[0]), motion,
+                      quat_target=isinstance(target, QuatTarget)), flush=True)
+
+    return execute_move(head, target, trace_path=args.trace, on_planned=announce, **motion)
 
 
 def summary(plan: Plan, from_pan: float, from_tilt: float, motion: dict, quat_target: bool = False) -> str:
