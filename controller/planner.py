@@ -30,7 +30,7 @@ The samples where that happened are marked in `Plan.slowed`. Slowed plans use ac
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np

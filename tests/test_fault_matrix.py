@@ -17,7 +17,6 @@ Watchdog expired: 0xFF, goals refused until it is cleared). Timing bounds are ge
 from __future__ import annotations
 
 import contextlib
-import math
 import re
 import signal
 import subprocess

@@ -1,6 +1,5 @@
 """`pantilt run`: dry runs, traces, one-line errors before anything moves, runs on the emulator,
 Ctrl-C in the middle of a sequence."""
-import os
 import signal
 import subprocess
 import sys

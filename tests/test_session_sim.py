@@ -5,7 +5,6 @@ servos); each command runs as a user would run it, in its own process with `--po
 """
 from __future__ import annotations
 
-import os
 import re
 import signal
 import subprocess
@@ -93,8 +92,6 @@ def test_home_returns_to_zero_from_where_the_last_command_left_the_head(sim_port
 
 
 def test_torque_off_exit_policy_releases_both_servos(sim_port, tmp_path):
-    from pantilt.controller.config_file import load_default_config  # noqa: F401  (the reader exists)
-
     config = tmp_path / "head.yaml"
     text = open(_default_config_path(), encoding="utf-8").read().replace("on_exit: hold", "on_exit: torque_off")
     assert "torque_off" in text
