@@ -367,10 +367,10 @@ class HeadBus:
     def _reading(self, replies: dict, stale: bool) -> Reading:
         values = []
         moving = False
-        for joint, previous in zip(self._joints, self._previous_pairs()):
+        for joint in self._joints:
             reply = replies.get(joint.id)
             if reply is None:
-                values.append(previous)
+                values.append(self._latest_of(joint))
                 continue
             data = reply[0]
             values.append((joint.units.ticks_to_deg(data["Present Position"]),
@@ -382,11 +382,13 @@ class HeadBus:
         missing = tuple(j.id for j in self._joints if j.id not in replies) if stale else ()
         return Reading(pan, tilt, pan_v, tilt_v, moving, stale, time.monotonic(), missing)
 
-    def _previous_pairs(self):
-        last = self._last_good
-        if last is None:
-            return ((math.nan, math.nan), (math.nan, math.nan))
-        return ((last.pan_deg, last.pan_velocity_dps), (last.tilt_deg, last.tilt_velocity_dps))
+    def _latest_of(self, joint: _Joint) -> tuple[float, float]:
+        """(angle_deg, velocity_dps) last heard from `joint` since start (NaN: never): a stale
+        reading keeps each silent servo's latest value, not the last tick both answered."""
+        if joint.last_heard is None or self._last_good is None:
+            return (math.nan, math.nan)
+        _, angle_deg, velocity_dps = joint.last_heard
+        return (angle_deg, velocity_dps)
 
     def _note_heard(self, replies: dict) -> None:
         now = time.monotonic()

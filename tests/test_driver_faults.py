@@ -230,3 +230,25 @@ def test_start_on_a_noisy_bus():
         sim.faults.corrupt_rate = sim.faults.drop_rate = 0.0
         assert [sim.servo(i).read_register("Torque Enable") for i in (1, 2)] == [1, 1]
         assert sim.servo(1).read_register("Operating Mode") == 3
+
+
+def test_stale_reading_keeps_the_latest_value_of_the_silent_servo(started):
+    # pan answers alone, then tilt alone: pan's value in the second stale reading is the one it
+    # gave a tick ago (turned by hand in between), not the older one of the last tick both answered
+    sim, bus = started
+    bus.set_torque(False)
+    first = bus.read_fresh(timeout_s=2.0)
+    sim.servo(1).move_horn_ticks(100)                 # 100 ticks = 8.79 deg (e-Manual: 4096 / turn)
+    sim.servo(2).unplug()
+    pan_alone = bus.read_present(deadline_s=time.monotonic() + 0.5)
+    assert pan_alone.stale and pan_alone.stale_ids == (2,)
+    assert pan_alone.pan_deg - first.pan_deg == pytest.approx(100 * 360 / 4096, abs=0.1)
+    assert pan_alone.tilt_deg == first.tilt_deg
+    sim.servo(2).replug()
+    sim.servo(1).unplug()
+    sim.servo(2).move_horn_ticks(-50)
+    tilt_alone = bus.read_present(deadline_s=time.monotonic() + 0.5)
+    sim.servo(1).replug()
+    assert tilt_alone.stale and tilt_alone.stale_ids == (1,)
+    assert tilt_alone.pan_deg == pan_alone.pan_deg
+    assert tilt_alone.tilt_deg - first.tilt_deg == pytest.approx(-50 * 360 / 4096, abs=0.1)

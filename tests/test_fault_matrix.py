@@ -218,7 +218,21 @@ def test_transient_fault_is_ridden_out(flags, seen, tmp_path):
             assert sum(c[seen] for c in counters(summary).values()) > 0, summary
             stale = np.flatnonzero(data["stale"] == 1)
             assert stale.size > 0 and f"stale_ticks={stale.size}" in summary, summary
-            # that a stale row keeps each silent servo's latest value: tests/_pending_fault_matrix.py
+
+
+def test_stale_rows_keep_the_latest_value_of_the_silent_servo(tmp_path):
+    # per joint, a stale row's value is either fresh, or the same as in the row before: never older
+    # (a servo's value must not revert to the last tick in which both servos answered)
+    trace = tmp_path / "t.csv"
+    with serve("--corrupt-rate", "0.02") as sim:
+        code, _, err, _ = finish(move(sim.port, trace, 120.0, 40.0, speed=40.0))
+    assert code == 0, err
+    data, _ = read_trace(str(trace))
+    stale = np.flatnonzero(data["stale"] == 1)
+    assert stale.size > 0
+    for i in stale[stale > 0]:
+        kept = [data[c][i] == data[c][i - 1] for c in ("pan_meas", "tilt_meas")]
+        assert any(kept), (i, data["pan_meas"][i - 1:i + 1], data["tilt_meas"][i - 1:i + 1])
 
 
 # ------------------------------------------------------------------ a servo goes silent mid-move
