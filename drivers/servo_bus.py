@@ -15,6 +15,12 @@ hand back the CRC bytes as data), so the error number is checked before any data
 the data length after. A KeyboardInterrupt between transmit and receive would leave the SDK's
 `port.is_using` set forever (every later call: COMM_PORT_BUSY): it is reset on the way out.
 
+Addressed requests (PING, READ, WRITE, REBOOT) go through `_transact`: the SDK's txRxPacket
+takes any status packet from the right ID, so a late reply to an earlier request (or noise that
+passed its CRC) would be read as this one's answer ("model number 3233"); a reply whose parameter
+count does not fit the request is rejected as corrupt instead, and after any failed transaction the
+next request first waits for the line to go quiet and drops what came (`_drain`).
+
 Per-servo counters of retries, CRC errors and timeouts are kept here; `retries` re-sends a
 timed-out or corrupt transaction.
 """
@@ -26,14 +32,14 @@ from typing import Callable, Iterable
 
 import serial
 from dynamixel_sdk import (BROADCAST_ID, COMM_NOT_AVAILABLE, COMM_PORT_BUSY, COMM_RX_CORRUPT, COMM_RX_FAIL,
-                           COMM_RX_TIMEOUT, COMM_SUCCESS, COMM_TX_ERROR, COMM_TX_FAIL, INST_SYNC_READ,
-                           INST_SYNC_WRITE)
+                           COMM_RX_TIMEOUT, COMM_SUCCESS, COMM_TX_ERROR, COMM_TX_FAIL, INST_PING, INST_READ,
+                           INST_REBOOT, INST_SYNC_READ, INST_SYNC_WRITE, INST_WRITE)
 
 from ..controller.errors import (PortError, ServoCorruptError, ServoError, ServoHardwareError,
                                  ServoStatusError, ServoTimeoutError)
 from .crc import crc16
 from .registers import Block, Register, registers_for
-from .transport import Transport
+from .transport import MARGIN_MS, Transport
 
 try:  # pyserial's flush/reset calls raise termios.error (not OSError) on a dead pty
     from termios import error as _TermiosError
@@ -57,6 +63,8 @@ HARDWARE_ERROR_BITS = {   # Hardware Error Status (70) bits, X-series
     0: "input voltage", 2: "overheating", 3: "motor encoder", 4: "electrical shock", 5: "overload",
 }
 _STATUS_HEADER = b"\xff\xff\xfd\x00"
+_PING_PARAMS = 3          # a PING's status carries model number (2 bytes) and firmware version
+DRAIN_MAX_S = 0.2         # longest wait for a noisy line to go quiet before a request, s
 _GENERIC = "XM430-W350"   # register layout used for IDs of unknown model (all X-series share it)
 
 
@@ -91,6 +99,9 @@ class ServoBus:
         self.counters: dict[int, FaultCounters] = {}
         self.last_tx_s = 0.0            # monotonic time of the last instruction sent
         self._outstanding: tuple | None = None   # (block, ids, sent_s) of an unread sync read
+        # Replies may still be on their way (a transaction failed, or the port was just opened
+        # after another session): the next addressed request waits for the line to go quiet.
+        self._unsettled = True
 
     # ------------------------------------------------------------------ naming
     def who(self, servo_id: int) -> str:
@@ -174,29 +185,78 @@ class ServoBus:
             try:
                 return attempt()
             except (ServoTimeoutError, ServoCorruptError):
+                self._unsettled = True
                 if left == 0:
                     raise
                 self.counter(servo_id).retries += 1
+
+    def _drain(self) -> None:
+        """Wait until no byte has come for one packet timeout (at most DRAIN_MAX_S) and drop what
+        came: a late reply to a failed request must not be taken for the next request's."""
+        port = self._port
+        quiet_s = (2.0 * port.latency_ms + MARGIN_MS) / 1000.0
+        port.pushed_back = b""
+        last_s = time.monotonic()
+        give_up_s = last_s + DRAIN_MAX_S
+        try:
+            while True:
+                data = port.readPort(4096)
+                now = time.monotonic()
+                if data:
+                    last_s = now
+                elif now - last_s >= quiet_s or now >= give_up_s:
+                    break
+        except _PORT_FAILURES as err:
+            raise self._vanished(err) from err
+        self._unsettled = False
+
+    def _transact(self, servo_id: int, instruction: int, params: list[int], reply_params: int,
+                  what: str) -> tuple[list[int], int, int]:
+        """One addressed request and its status packet: `(reply parameters, result, error)`.
+
+        The SDK's txRxPacket accepts any status packet from the right ID; a packet that cannot be
+        the answer to this request (parameter count not `reply_params`; an error-only status
+        excepted) is a late reply to an earlier one, or noise that passed its CRC: it is
+        COMM_RX_CORRUPT here (retried), never data.
+        """
+        if self._unsettled:
+            self._drain()
+        packet = [0] * (10 + len(params))
+        packet[4] = servo_id
+        packet[5], packet[6] = (len(params) + 3) & 0xFF, (len(params) + 3) >> 8
+        packet[7] = instruction
+        packet[8:8 + len(params)] = params
+        start_s = time.monotonic()
+        rx, result, error = self._call(self._ph.txRxPacket, self._port, packet)
+        if result != COMM_SUCCESS:
+            self._unsettled = True
+            return [], result, 0
+        got = (rx[5] | rx[6] << 8) - 4
+        if got != reply_params and not (got == 0 and error & ~ALERT_BIT):
+            self._unsettled = True
+            self.counter(servo_id).crc_errors += 1
+            raise ServoCorruptError(f"{self.who(servo_id)}: the reply to {what} was not its answer "
+                                    f"({got} parameter bytes, expected {reply_params}): a stray packet",
+                                    servo_id)
+        self.transport.note_round_trip((time.monotonic() - start_s) * 1000.0)
+        return list(rx[9:9 + got]), result, error
 
     # ------------------------------------------------------------------ instructions
     def ping(self, servo_id: int, *, retries: int = 0) -> int:
         """PING: the model number. ServoTimeoutError when nothing answers."""
         def attempt():
-            start = time.monotonic()
-            model, result, error = self._call(self._ph.ping, self._port, servo_id)
+            data, result, error = self._transact(servo_id, INST_PING, [], _PING_PARAMS, "PING")
             self._raise_for(result, error, servo_id, "PING", alert_ok=True)
-            self.transport.note_round_trip((time.monotonic() - start) * 1000.0)
-            return model
+            return data[0] | data[1] << 8
         return self._retrying(servo_id, retries, attempt)
 
     def read_raw(self, servo_id: int, address: int, length: int, what: str, *,
                  retries: int = 0, alert_ok: bool = False) -> tuple[list[int], bool]:
         """READ `length` bytes: (data, alert bit)."""
         def attempt():
-            start = time.monotonic()
-            data, result, error = self._call(self._ph.readTxRx, self._port, servo_id, address, length)
+            params = [address & 0xFF, address >> 8, length & 0xFF, length >> 8]
+            data, result, error = self._transact(servo_id, INST_READ, params, length, what)
             self._raise_for(result, error, servo_id, what, alert_ok=alert_ok)
-            self.transport.note_round_trip((time.monotonic() - start) * 1000.0)
             if len(data) != length:
                 self.counter(servo_id).crc_errors += 1
                 raise ServoCorruptError(f"{self.who(servo_id)}: reply to {what} carried {len(data)} "
@@ -226,7 +286,8 @@ class ServoBus:
             raise ServoError(f"{self.who(servo_id)}: {what}: {err}", servo_id) from None
 
         def attempt():
-            result, error = self._call(self._ph.writeTxRx, self._port, servo_id, reg.address, reg.size, data)
+            params = [reg.address & 0xFF, reg.address >> 8, *data]
+            _, result, error = self._transact(servo_id, INST_WRITE, params, 0, what)
             self._raise_for(result, error, servo_id, what, alert_ok=alert_ok)
         self._retrying(servo_id, retries, attempt)
 
@@ -390,12 +451,14 @@ class ServoBus:
                 failures[servo_id] = err if first else None
                 continue
             replies[servo_id] = (block.decode(data), bool(error & ALERT_BIT))
-        if count and not failures:
+        if failures:
+            self._unsettled = True
+        elif count:
             self.transport.note_round_trip((time.monotonic() - start) * 1000.0)
         return replies, failures
 
     def reboot(self, servo_id: int) -> None:
-        result, error = self._call(self._ph.reboot, self._port, servo_id)
+        _, result, error = self._transact(servo_id, INST_REBOOT, [], 0, "REBOOT")
         self._raise_for(result, error, servo_id, "REBOOT", alert_ok=True)
 
     def broadcast_ping(self) -> dict[int, tuple[int, int]]:

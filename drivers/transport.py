@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import serial
 from dynamixel_sdk import PacketHandler, PortHandler
+from dynamixel_sdk.port_handler import LATENCY_TIMER
 
 from ..controller.errors import PortError
 
@@ -34,7 +35,7 @@ PTY_LATENCY_MS = 1.0        # least latency allowed on a pty, ms (the emulator a
 MAX_LATENCY_MS = 20.0       # most latency the adaptation grows to, ms
 POLL_S = 0.001              # longest sleep in select() while waiting for reply bytes, s
 MARGIN_MS = 2.0             # the SDK's fixed allowance on top of the latency, ms
-SETUP_LATENCY_MS = 10.0     # latency used for start-up, status and scan: robustness over speed
+SETUP_LATENCY_MS = float(LATENCY_TIMER)   # start-up, status and scan: the SDK's own timeouts (16 ms)
 SYSFS_USB_SERIAL = "/sys/bus/usb-serial/devices"
 
 

@@ -1,16 +1,19 @@
 """The driver's fault policy against the emulator's injected faults: retries, stale readings,
 counters, an unplugged servo, hardware errors, a vanished port, an interrupted transaction."""
 import dataclasses
+import os
 import time
 
 import pytest
+from dynamixel_sdk import PacketHandler
 
 from pantilt.controller.config import DEFAULT_HEAD
 from pantilt.controller.errors import (PortError, ServoCorruptError, ServoHardwareError,
-                                       ServoTimeoutError)
+                                       ServoMissingError, ServoTimeoutError)
 from pantilt.drivers.head_bus import HeadBus
 from pantilt.sim.bus import SimBus
 from pantilt.sim.faults import FaultConfig
+from pantilt.sim.servo import ServoSpec as SimServoSpec
 
 
 def head_on(path, **bus):
@@ -252,3 +255,67 @@ def test_stale_reading_keeps_the_latest_value_of_the_silent_servo(started):
     assert tilt_alone.stale and tilt_alone.stale_ids == (1,)
     assert tilt_alone.pan_deg == pan_alone.pan_deg
     assert tilt_alone.tilt_deg - first.tilt_deg == pytest.approx(-50 * 360 / 4096, abs=0.1)
+
+
+# ---------------------------------------------------------------- replies that are not the answer
+
+def status_packet(servo_id, params, error=0):
+    """A Protocol 2.0 status packet with a valid CRC (the SDK's updateCRC as the reference)."""
+    body = [0xFF, 0xFF, 0xFD, 0x00, servo_id, (len(params) + 4) & 0xFF, (len(params) + 4) >> 8, 0x55, error,
+            *params]
+    crc = PacketHandler(2.0).updateCRC(0, body, len(body))
+    return bytes(body + [crc & 0xFF, crc >> 8])
+
+
+def inject_after_first_write(sim, port, stray):
+    """The next request written to `port` is followed on the line by `stray`, ahead of the servo's
+    reply (held back 20 ms by the emulator): a late reply to an earlier request, as the SDK sees it."""
+    sim.faults.latency_ms = 20.0
+    write = port.writePort
+
+    def write_then_stray(packet):
+        port.writePort = write
+        written = write(packet)
+        os.write(sim._master, stray)      # the emulator's end of the pty (test only)
+        return written
+    port.writePort = write_then_stray
+
+
+def test_a_stray_reply_to_ping_is_not_taken_for_the_model_number():
+    # A READ reply of Present Position 3233 from servo 1, arriving where its PING reply is awaited:
+    # the SDK, which matches only the ID, reads "model number 3233" (seen in the soak). Rejected as
+    # a stray packet and the PING re-sent, the start-up finds the XM430-W350 (1020).
+    with SimBus(faults=FaultConfig(seed=5)) as sim:
+        with HeadBus(head_on(sim.port_path)) as bus:
+            inject_after_first_write(sim, bus.servo_bus.transport.port, status_packet(1, [0xA1, 0x0C, 0, 0]))
+            bus.start()
+            sim.faults.latency_ms = 0.0
+            assert bus.counters[1].crc_errors >= 1 and bus.counters[1].retries >= 1
+            assert sim.servo(1).read_register("Torque Enable") == 1
+
+
+@pytest.mark.parametrize("stray_params", [[1, 0, 0, 0], []], ids=["longer", "error-free-empty"])
+def test_a_stray_reply_to_read_is_not_taken_for_data(started, stray_params):
+    # READ Operating Mode (1 byte, 3 in the servo): a stray 4-byte reply starting with 1 would read
+    # as 1 (the SDK takes the first bytes), an empty one as the CRC bytes: both are re-read
+    sim, bus = started
+    sb = bus.servo_bus
+    reg = sb.registers(1)["Operating Mode"]
+    before = bus.counters[1].crc_errors
+    inject_after_first_write(sim, sb.transport.port, status_packet(1, stray_params))
+    with sb.transport.patience():
+        assert sb.read(1, reg, retries=2) == 3
+    sim.faults.latency_ms = 0.0
+    assert bus.counters[1].crc_errors == before + 1
+
+
+def test_missing_servo_is_named_within_about_a_second():
+    with SimBus([SimServoSpec(1)]) as sim:
+        with HeadBus(head_on(sim.port_path)) as bus:
+            start_s = time.monotonic()
+            with pytest.raises(ServoMissingError) as info:
+                bus.start()
+            elapsed_s = time.monotonic() - start_s
+    print(f"missing servo reported after {elapsed_s:.3f} s")
+    assert info.value.servo_id == 2 and "no servo answers at ID 2 (tilt)" in str(info.value)
+    assert elapsed_s < 3.0      # ~0.4 s (6 PINGs of 34 ms, each after a quiet line); loaded machines

@@ -235,6 +235,29 @@ def test_stale_rows_keep_the_latest_value_of_the_silent_servo(tmp_path):
         assert any(kept), (i, data["pan_meas"][i - 1:i + 1], data["tilt_meas"][i - 1:i + 1])
 
 
+
+def test_bus_start_up_rides_out_1pct_corruption():
+    # Start-up (PING, EEPROM reads and writes, torque on) and the session's first read (read_fresh)
+    # ride out the same transient faults as streaming: every start of 15 succeeds (with 3 tries per
+    # transaction, ~1 start in 10 failed: "corrupt reply to PING", "... READ Velocity Limit").
+    import dataclasses
+
+    from pantilt.drivers.head_bus import HeadBus
+
+    with serve("--corrupt-rate", "0.01") as sim:
+        head = dataclasses.replace(DEFAULT_HEAD, bus=dataclasses.replace(DEFAULT_HEAD.bus, port=sim.port))
+        failures = []
+        for _ in range(15):
+            with HeadBus(head) as bus:
+                try:
+                    bus.start()
+                    assert not bus.read_fresh().stale
+                    bus.apply_exit_policy()
+                except Exception as err:  # noqa: BLE001 - collecting every kind of failure
+                    failures.append(f"{type(err).__name__}: {err}")
+        assert not failures, failures
+
+
 # ------------------------------------------------------------------ a servo goes silent mid-move
 # The fault fires FAULT_AT_S after the sim started; the controller starts streaming 1-3 s after it (process
 # start-up), and the move would last ~5.5 s more, so the fault lands mid-move however loaded the machine is.
