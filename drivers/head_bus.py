@@ -291,11 +291,14 @@ class HeadBus:
         bus.sync_write(reg, {j.id: units for j in self._joints})
         self._watchdog_armed = True
 
-    def _read_cost_s(self, servos: int) -> float:
-        """Worst case of one sync read of `servos` servos: its packet timeout, s."""
+    def _retry_need_s(self, servos: int) -> float:
+        """Time a sync read of `servos` servos needs to be answered, s: its request and replies on
+        the wire plus one port latency (not its worst-case timeout, 2 latencies + 2 ms more: the
+        retry's wait is cut at the tick's deadline instead, so a retry is not skipped because a
+        reply that usually takes ~0.5 ms would be allowed 4)."""
         port = self._transport.port
-        packet_bytes = (11 + self._block.length) * servos
-        return (port.tx_time_per_byte * packet_bytes + 2 * port.latency_ms + 2.0) / 1000.0
+        packet_bytes = (11 + self._block.length) * servos + 14 + servos
+        return (port.tx_time_per_byte * packet_bytes + port.latency_ms) / 1000.0
 
     def read_present(self, deadline_s: float | None = None) -> Reading:
         """One SYNC_READ of both servos; servos whose reply timed out or came back corrupt are
@@ -319,7 +322,7 @@ class HeadBus:
             if prefetched and attempt == 0:
                 got, failed = bus.collect_sync_read()     # sent with the goals by write_goal_deg
             else:
-                got, failed = bus.sync_read(self._block, pending)
+                got, failed = bus.sync_read(self._block, pending, deadline_s=deadline_s)
             replies.update(got)
             for sid, err in failed.items():
                 if err is not None or sid not in failures:
@@ -328,7 +331,7 @@ class HeadBus:
                 failures.pop(sid, None)
             if not failures:
                 break
-            if time.monotonic() + self._read_cost_s(len(failures)) > deadline_s:
+            if time.monotonic() + self._retry_need_s(len(failures)) > deadline_s:
                 break
             # Unknowns first: a servo that times out swallows the replies after its own.
             pending = sorted(failures, key=lambda sid: failures[sid] is not None)

@@ -68,6 +68,16 @@ DRAIN_MAX_S = 0.2         # longest wait for a noisy line to go quiet before a r
 _GENERIC = "XM430-W350"   # register layout used for IDs of unknown model (all X-series share it)
 
 
+def _headers_on_slots(buf: bytes, size: int) -> bool:
+    """True when every FF FF FD in `buf` starts at a multiple of `size` (no shifted packet)."""
+    at = buf.find(_STATUS_HEADER[:3])
+    while at != -1:
+        if at % size:
+            return False
+        at = buf.find(_STATUS_HEADER[:3], at + 1)
+    return True
+
+
 def hardware_error_names(bits: int) -> tuple[str, ...]:
     """Names of the set bits of a Hardware Error Status value."""
     names = tuple(name for bit, name in HARDWARE_ERROR_BITS.items() if bits & (1 << bit))
@@ -302,7 +312,8 @@ class ServoBus:
             raise PortError(f"could not send SYNC_WRITE {reg.name} on {self.transport.path}: "
                             f"{self._ph.getTxRxResult(result)}")
 
-    def sync_read(self, block: Block, servo_ids: Iterable[int]) -> tuple[dict, dict]:
+    def sync_read(self, block: Block, servo_ids: Iterable[int], *,
+                  deadline_s: float | None = None) -> tuple[dict, dict]:
         """SYNC_READ of one block: `(replies, failures)`.
 
         `replies[id] = (values by register name, alert bit)` for each servo that answered well;
@@ -313,6 +324,9 @@ class ServoBus:
         The SDK's GroupSyncRead drops each status packet's error byte; its building blocks
         (syncReadTx, then readRx per ID in list order) keep it, at no extra bus cost.
         A status error number in a reply raises ServoStatusError.
+
+        `deadline_s` (time.monotonic()): wait for the replies no longer than that (a retry within a
+        control tick: a reply not in by the tick's end is of no use to it).
         """
         ids = list(servo_ids)
         start = time.monotonic()
@@ -320,6 +334,10 @@ class ServoBus:
         if result != COMM_SUCCESS:
             raise PortError(f"could not send {self._sync_read_what(block)} on {self.transport.path}: "
                             f"{self._ph.getTxRxResult(result)}")
+        if deadline_s is not None:
+            port = self._port
+            port.packet_timeout = min(port.packet_timeout, max(0.0, (deadline_s - start) * 1000.0))
+            port.last_timeout_ms = port.packet_timeout
         return self._sync_read_rx(block, ids, start)
 
     def sync_write_then_read(self, reg: Register, values: dict[int, int], block: Block,
@@ -377,12 +395,16 @@ class ServoBus:
             except ServoStatusError:
                 pass                  # nobody asked for these replies any more
 
-    def _clean_replies(self, block: Block, ids: list[int]) -> dict | None:
+    def _clean_replies(self, block: Block, ids: list[int]) -> tuple[dict, list[int]] | None:
         """The fast path of a sync read: wait for exactly the bytes of every expected status packet
-        and, if they are all clean (header, ID in order, length, status instruction, CRC), decode
-        them here; else hand the bytes back to the port and return None, so that the SDK's readRx
-        (header search, garbage skipping, timeouts) judges them as it always has. One read call
-        per tick instead of the SDK's four per packet."""
+        and decode them here: `(replies, corrupt IDs)`. When exactly the expected number of bytes
+        came, each packet has its fixed slot: a slot that is clean (header, ID, length, status
+        instruction, no error number, CRC) is its servo's reply, one that fails its CRC or framing
+        is that servo's corrupt reply, known at once (the SDK's header search would wait for the
+        timeout). Otherwise (bytes missing or extra, a status error number) hand the bytes back
+        to the port and return None, so that the SDK's readRx (header search, garbage skipping,
+        timeouts) judges them as it always has. One read call per tick instead of the SDK's four
+        per packet."""
         size = 11 + block.length
         total = size * len(ids)
         port = self._port
@@ -398,16 +420,29 @@ class ServoBus:
             raise self._vanished(err) from err
         if len(buf) == total:
             replies = {}
+            corrupt = []
             length = block.length + 4
             for i, servo_id in enumerate(ids):
                 packet = buf[i * size:(i + 1) * size]
                 if packet[:5] != _STATUS_HEADER + bytes((servo_id,)) or packet[5] | packet[6] << 8 != length \
-                        or packet[7] != 0x55 or packet[8] & ~ALERT_BIT \
-                        or crc16(packet, size - 2) != packet[-2] | packet[-1] << 8:
-                    break
+                        or packet[7] != 0x55 or crc16(packet, size - 2) != packet[-2] | packet[-1] << 8:
+                    corrupt.append(servo_id)
+                    continue
+                if packet[8] & ~ALERT_BIT:
+                    break             # a status error number: the SDK path raises it, named
                 replies[servo_id] = (block.decode(packet[9:-2]), bool(packet[8] & ALERT_BIT))
             else:
-                return replies
+                if not corrupt:
+                    return replies, corrupt
+                # Corrupt in place, or noise that shifted the packets (then more bytes follow, or
+                # a header sits off its slot): only the first is judged here.
+                try:
+                    extra = port.read_available()
+                except _PORT_FAILURES as err:
+                    raise self._vanished(err) from err
+                buf += extra
+                if not extra and _headers_on_slots(buf, size):
+                    return replies, corrupt
         port.pushed_back = buf + port.pushed_back
         return None
 
@@ -428,12 +463,22 @@ class ServoBus:
 
     def _sync_read_rx(self, block: Block, ids: list[int], start: float, *, count: bool = True) -> tuple[dict, dict]:
         """Receive the replies of a SYNC_READ sent at `start` (`count`: count faults, note timing)."""
-        replies = self._clean_replies(block, ids)
-        if replies is not None:
-            if count:
-                self.transport.note_round_trip((time.monotonic() - start) * 1000.0)
-            return replies, {}
         what = self._sync_read_what(block)
+        clean = self._clean_replies(block, ids)
+        if clean is not None:
+            replies, corrupt = clean
+            if not corrupt:
+                if count:
+                    self.transport.note_round_trip((time.monotonic() - start) * 1000.0)
+                return replies, {}
+            self._unsettled = True
+            failures = {}
+            for servo_id in corrupt:
+                if count:
+                    self.counter(servo_id).crc_errors += 1
+                failures[servo_id] = ServoCorruptError(f"{self.who(servo_id)}: corrupt reply to {what} "
+                                                       "(CRC mismatch or bad framing)", servo_id)
+            return replies, failures
         replies = {}
         failures: dict = {}
         for servo_id in ids:

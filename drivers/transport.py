@@ -107,6 +107,15 @@ class LockingPortHandler(PortHandler):
                                          "(device disconnected or multiple access on port?)")
         return data
 
+    def read_available(self) -> bytes:
+        """The bytes already received (pushed-back ones first), without waiting."""
+        data, self.pushed_back = self.pushed_back, b""
+        try:
+            data += os.read(self._fd, 4096)
+        except BlockingIOError:
+            pass
+        return data
+
     def writePort(self, packet):  # noqa: N802
         data = bytes(packet)
         try:

@@ -319,3 +319,28 @@ def test_missing_servo_is_named_within_about_a_second():
     print(f"missing servo reported after {elapsed_s:.3f} s")
     assert info.value.servo_id == 2 and "no servo answers at ID 2 (tilt)" in str(info.value)
     assert elapsed_s < 3.0      # ~0.4 s (6 PINGs of 34 ms, each after a quiet line); loaded machines
+
+
+def test_a_reply_with_a_corrupt_length_is_retried_within_the_tick(started):
+    # A corrupt length byte in pan's sync-read reply: the SDK's header search would wait for its
+    # packet timeout (~5 ms of a 10 ms tick), after which a worst-case retry no longer fitted and the
+    # tick went stale. Now the corrupt slot is known when the bytes are in, and re-read at once.
+    sim, bus = started
+    settle_at(bus, 3.0, -2.0)
+    spoiled = []
+
+    def mangle(reply):
+        if not spoiled and len(reply) == 19 and reply[4] == 1:    # pan's Present Velocity..Position
+            spoiled.append(reply)
+            return reply[:5] + bytes((reply[5] ^ 0x40,)) + reply[6:]
+        return reply
+    sim.faults.mangle = mangle
+    sim.faults.corrupt_rate = 1e-12          # makes the emulator call mangle
+    before = dataclasses.replace(bus.counters[1])
+    bus.write_goal_deg(3.0, -2.0)
+    reading = bus.read_present()
+    sim.faults.corrupt_rate = 0.0
+    assert spoiled
+    assert not reading.stale and reading.pan_deg == pytest.approx(3.0, abs=0.1)
+    assert bus.counters[1].crc_errors == before.crc_errors + 1
+    assert bus.counters[1].retries == before.retries + 1
