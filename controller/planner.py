@@ -41,7 +41,7 @@ from .config import HeadConfig
 from .errors import InputValueError, TargetError
 from .slerp import slerp
 from .targets import JointTarget, LookAtTarget, QuatTarget, RelativeTarget, Target
-from .time_scaling import LimitedProfile, check_positive, n_ticks, profile_samples
+from .time_scaling import LimitedProfile, check_motion, check_positive, n_ticks, profile_samples
 
 POLE_CROSSING_DEG = 1e-6       # a great circle this close to a pole goes through it
 END_MATCH_DEG = 1e-6           # a tracked path ends at the requested joint pose within this
@@ -108,16 +108,8 @@ def plan_move(head: HeadConfig, from_pan_deg: float, from_tilt_deg: float, targe
     that impossible. Raises TargetError (naming the limit) for unreachable targets and
     InputValueError for bad numbers. A zero-length move returns a 1-sample plan.
     """
-    rate_hz = check_positive("rate", rate_hz, "Hz")
-    accel_dps2 = check_positive("accel", accel_dps2, "deg/s^2", allow_inf=True)
-    if duration_s is None:
-        speed_dps = check_positive("speed", speed_dps, "deg/s")
-    else:
-        duration_s = check_positive("duration", duration_s, "s")
-    if jerk_dps3 is not None:
-        jerk_dps3 = check_positive("jerk", jerk_dps3, "deg/s^3")
-        if math.isinf(accel_dps2):
-            raise InputValueError("a jerk limit needs a finite accel (got accel inf)")
+    speed_dps, accel_dps2, jerk_dps3, duration_s, rate_hz = check_motion(
+        speed_dps, accel_dps2, jerk_dps3, duration_s, rate_hz)
     path, dropped_roll = _choose_path(head, float(from_pan_deg), float(from_tilt_deg), target)
     return _time_path(head, path, dropped_roll, speed_dps=speed_dps, accel_dps2=accel_dps2,
                       rate_hz=rate_hz, jerk_dps3=jerk_dps3, duration_s=duration_s)

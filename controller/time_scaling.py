@@ -40,14 +40,9 @@ def n_ticks(duration_s: float, rate_hz: float) -> int:
     return max(1, math.ceil(duration_s * rate_hz - _TICK_SLACK))
 
 
-def profile_samples(distance: float, *, speed: float, accel: float, rate_hz: float,
-                    jerk: float | None = None, duration_s: float | None = None) -> np.ndarray:
-    """Path parameter at t = k / rate_hz, k = 0..N: s[0] = 0, s[-1] = distance exactly.
-
-    `duration_s` given: the profile takes exactly that long (rounded up to a tick), the speed is
-    derived (`speed` is ignored); InputValueError when `accel` (or `jerk`) cannot make it in time.
-    A zero distance gives the single sample [0].
-    """
+def check_motion(speed, accel, jerk, duration_s, rate_hz):
+    """(speed, accel, jerk, duration_s, rate_hz) validated: InputValueError naming a bad one.
+    `speed` is only checked when no `duration_s` is given; accel may be inf, but not with a jerk."""
     rate_hz = check_positive("rate", rate_hz, "Hz")
     accel = check_positive("accel", accel, "deg/s^2", allow_inf=True)
     if duration_s is None:
@@ -58,6 +53,18 @@ def profile_samples(distance: float, *, speed: float, accel: float, rate_hz: flo
         jerk = check_positive("jerk", jerk, "deg/s^3")
         if math.isinf(accel):
             raise InputValueError("a jerk limit needs a finite accel (got accel inf)")
+    return speed, accel, jerk, duration_s, rate_hz
+
+
+def profile_samples(distance: float, *, speed: float, accel: float, rate_hz: float,
+                    jerk: float | None = None, duration_s: float | None = None) -> np.ndarray:
+    """Path parameter at t = k / rate_hz, k = 0..N: s[0] = 0, s[-1] = distance exactly.
+
+    `duration_s` given: the profile takes exactly that long (rounded up to a tick), the speed is
+    derived (`speed` is ignored); InputValueError when `accel` (or `jerk`) cannot make it in time.
+    A zero distance gives the single sample [0].
+    """
+    speed, accel, jerk, duration_s, rate_hz = check_motion(speed, accel, jerk, duration_s, rate_hz)
     distance = float(distance)
     if not math.isfinite(distance) or distance < 0:
         raise InputValueError(f"path length must be finite and >= 0, got {distance:g}")
