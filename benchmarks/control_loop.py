@@ -15,6 +15,7 @@ import argparse
 import dataclasses
 import os
 import signal
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -146,16 +147,22 @@ def wire_limited_rate_hz(baud: int, bytes_per_cycle: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=3.0)
+    parser.add_argument("--pairs", type=int, default=7, help="interleaved raw/pantilt runs (default 7)")
     args = parser.parse_args()
     with SimProcess() as sim:
-        raw, ours = [], []
-        for _ in range(3):  # interleaved, medians: the machine is shared
-            raw.append(raw_sdk_cycles_per_s(sim.path, args.seconds))
-            ours.append(pantilt_unpaced_cycles_per_s(sim.path, args.seconds))
-        raw_med, ours_med = sorted(raw)[1], sorted(ours)[1]
-        print(f"raw SDK loop        : {raw_med:8.0f} cycles/s (median of {len(raw)}: {', '.join(f'{r:.0f}' for r in raw)})")
-        print(f"pantilt loop        : {ours_med:8.0f} cycles/s (median of {len(ours)}: {', '.join(f'{r:.0f}' for r in ours)})")
-        print(f"ratio pantilt/raw   : {ours_med / raw_med:8.2f}   (target >= 0.9; >= 1000 cycles/s)")
+        raw_sdk_cycles_per_s(sim.path, 1.0)          # warm-up, discarded: the first run is always slow
+        pantilt_unpaced_cycles_per_s(sim.path, 1.0)
+        raw, ours, ratios = [], [], []
+        for _ in range(args.pairs):  # interleaved pairs; the ratio of each pair, then medians
+            raw.append(raw_sdk_cycles_per_s(sim.path, args.seconds / 2))
+            ours.append(pantilt_unpaced_cycles_per_s(sim.path, args.seconds / 2))
+            ratios.append(ours[-1] / raw[-1])
+        print(f"raw SDK loop        : {statistics.median(raw):8.0f} cycles/s (median of {len(raw)}: "
+              f"{', '.join(f'{r:.0f}' for r in raw)})")
+        print(f"pantilt loop        : {statistics.median(ours):8.0f} cycles/s (median of {len(ours)}: "
+              f"{', '.join(f'{r:.0f}' for r in ours)})")
+        print(f"ratio pantilt/raw   : {statistics.median(ratios):8.2f}   median of the pairs' ratios "
+              f"({', '.join(f'{r:.2f}' for r in ratios)}; target >= 0.9; >= 1000 cycles/s)")
         for rate in (100.0, 500.0):
             p50, p99, cpu = pantilt_paced(sim.path, rate, args.seconds)
             print(f"paced {rate:5.0f} Hz      : period error p50 {p50:.3f} ms, p99 {p99:.3f} ms, CPU {cpu:.1f} % of one core")

@@ -22,13 +22,16 @@ def trace_columns(with_step: bool = False, with_measured: bool = False) -> tuple
 
 
 def _format(value) -> str:
+    if isinstance(value, float):  # the common case, numpy float64 included: checked first (hot path)
+        return f"{value:.6f}" if value == value else ""   # NaN -> empty cell
     if isinstance(value, (bool, np.bool_)):
         return "1" if value else "0"
     if isinstance(value, (int, np.integer)):
         return str(int(value))
-    if value is None or (isinstance(value, float) and math.isnan(value)):
+    if value is None:
         return ""
-    return f"{float(value):.6f}"
+    value = float(value)
+    return f"{value:.6f}" if value == value else ""
 
 
 class TraceWriter:
