@@ -12,7 +12,6 @@ with the emulator's wire timing at 1 Mbps, the fastest pantilt loop against what
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import signal
 import statistics
@@ -78,7 +77,7 @@ def raw_sdk_cycles_per_s(path: str, seconds: float) -> float:
 
 def pantilt_unpaced_cycles_per_s(path: str, seconds: float) -> float:
     """The pantilt loop with its sleep removed: every tick as soon as the previous one ends."""
-    head = dataclasses.replace(DEFAULT_HEAD, bus=dataclasses.replace(DEFAULT_HEAD.bus, port=path))
+    head = DEFAULT_HEAD.with_bus(port=path)
     plan = hold_plan(head, 0.0, 0.0, seconds * 20, 20_000.0)   # far more samples than will be sent
     bus = open_head_bus(head)
     with tempfile.TemporaryDirectory() as tmp, \
@@ -108,7 +107,7 @@ class _Done(Exception):
 
 def pantilt_paced(path: str, rate_hz: float, seconds: float) -> tuple[float, float, float]:
     """(p50 ms, p99 ms, CPU % of one core) of a real move at `rate_hz`."""
-    head = dataclasses.replace(DEFAULT_HEAD, bus=dataclasses.replace(DEFAULT_HEAD.bus, port=path))
+    head = DEFAULT_HEAD.with_bus(port=path)
     bus = open_head_bus(head)
     start = bus.read_present()
     speed = 150.0 / seconds
@@ -128,7 +127,7 @@ def pantilt_paced(path: str, rate_hz: float, seconds: float) -> tuple[float, flo
 
 def bytes_per_cycle(path: str) -> int:
     """Bytes on the wire per pantilt tick: SYNC_WRITE of 2 goals + SYNC_READ request + 2 replies."""
-    head = dataclasses.replace(DEFAULT_HEAD, bus=dataclasses.replace(DEFAULT_HEAD.bus, port=path))
+    head = DEFAULT_HEAD.with_bus(port=path)
     bus = open_head_bus(head)
     read_len = bus._block.length
     bus.apply_exit_policy()

@@ -124,7 +124,7 @@ def add_counters(totals: Totals, bus: HeadBus) -> None:
 def soak(minutes: float, drop: float, corrupt: float, seed: int, rate_hz: float) -> Totals:
     rng = random.Random(seed)
     sim, port = start_sim(drop, corrupt, seed)
-    head = dataclasses.replace(DEFAULT_HEAD, bus=dataclasses.replace(DEFAULT_HEAD.bus, port=port),
+    head = dataclasses.replace(DEFAULT_HEAD.with_bus(port=port),
                                motion=dataclasses.replace(DEFAULT_HEAD.motion, control_rate_hz=rate_hz))
     totals = Totals()
     deadline_s = time.monotonic() + minutes * 60.0

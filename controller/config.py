@@ -7,7 +7,7 @@ lives in `config_file.py`; this module only holds the shapes and the built-in de
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 ExitPolicy = Literal["hold", "torque_off"]
@@ -79,6 +79,10 @@ class HeadConfig:
             return ""
         line = dict(self.key_lines).get(key)
         return f"{self.source}:{line}" if line else self.source
+
+    def with_bus(self, **changes) -> "HeadConfig":
+        """This head with bus settings changed, e.g. `head.with_bus(port="/dev/pts/3")`."""
+        return replace(self, bus=replace(self.bus, **changes))
 
     @property
     def joints(self) -> tuple[JointConfig, JointConfig]:

@@ -17,7 +17,7 @@ from pantilt.sim.servo import ServoSpec as SimServoSpec
 
 
 def head_on(path, **bus):
-    return dataclasses.replace(DEFAULT_HEAD, bus=dataclasses.replace(DEFAULT_HEAD.bus, port=path, **bus))
+    return DEFAULT_HEAD.with_bus(port=path, **bus)
 
 
 @pytest.fixture

@@ -162,14 +162,12 @@ def test_a_few_slow_replies_do_not_move_the_latency():
 def test_a_slow_bus_lengthens_the_timeouts_by_itself():
     """6 ms of extra reply latency: longer than the short pty timeout. Late replies are noticed
     and the timeout grows until reads succeed again."""
-    import dataclasses
-
     from pantilt.controller.config import DEFAULT_HEAD
     from pantilt.drivers.head_bus import HeadBus
     from pantilt.sim.faults import FaultConfig
 
     with SimBus(faults=FaultConfig(latency_ms=6.0)) as sim:
-        head = dataclasses.replace(DEFAULT_HEAD, bus=dataclasses.replace(DEFAULT_HEAD.bus, port=sim.port_path))
+        head = DEFAULT_HEAD.with_bus(port=sim.port_path)
         with HeadBus(head) as bus:
             bus.start()
             readings = [bus.read_present(deadline_s=time.monotonic() + 0.05) for _ in range(60)]

@@ -1,6 +1,5 @@
 """The per-tick wire path: the goals' SYNC_WRITE and the SYNC_READ in one write, the replies
 decoded on a fast path. References: the SDK's own packet builder and CRC, the emulator's registers."""
-import dataclasses
 import random
 import time
 
@@ -19,7 +18,7 @@ GOAL_POSITION = 116
 
 
 def head_on(path, **bus):
-    return dataclasses.replace(DEFAULT_HEAD, bus=dataclasses.replace(DEFAULT_HEAD.bus, port=path, **bus))
+    return DEFAULT_HEAD.with_bus(port=path, **bus)
 
 
 @pytest.fixture

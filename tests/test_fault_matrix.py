@@ -240,12 +240,10 @@ def test_bus_start_up_rides_out_1pct_corruption():
     # Start-up (PING, EEPROM reads and writes, torque on) and the session's first read (read_fresh)
     # ride out the same transient faults as streaming: every start of 15 succeeds (with 3 tries per
     # transaction, ~1 start in 10 failed: "corrupt reply to PING", "... READ Velocity Limit").
-    import dataclasses
-
     from pantilt.drivers.head_bus import HeadBus
 
     with serve("--corrupt-rate", "0.01") as sim:
-        head = dataclasses.replace(DEFAULT_HEAD, bus=dataclasses.replace(DEFAULT_HEAD.bus, port=sim.port))
+        head = DEFAULT_HEAD.with_bus(port=sim.port)
         failures = []
         for _ in range(15):
             with HeadBus(head) as bus:

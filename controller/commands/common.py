@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 
 from ..config import DEFAULT_HEAD, HeadConfig
@@ -32,7 +31,7 @@ def load_head_config(args: argparse.Namespace) -> HeadConfig:
         head = load_config(path) if path else load_default_config()
     port = "sim" if getattr(args, "sim", False) else getattr(args, "port", None)
     if port:
-        head = dataclasses.replace(head, bus=dataclasses.replace(head.bus, port=port))
+        head = head.with_bus(port=port)
     return head
 
 
