@@ -101,6 +101,7 @@ class ControlLoop:
         self._last_cmd = None       # (pan_deg, tilt_deg) last sent
         self._prev_cmd = None
         self._consecutive_stale: dict[object, int] = {}   # servo ID -> failed reads in a row
+        self._pending = None        # (plan, i, t_s, reading, stopping): read, row not yet written
 
     # -- public -----------------------------------------------------------------------------------
     def run(self, plan: Plan, *, summarize: bool = True) -> RunResult:
@@ -121,6 +122,7 @@ class ControlLoop:
                         f"{name}: decelerated to a stop at pan {self._last_cmd[0]:.1f} deg, "
                         f"tilt {self._last_cmd[1]:.1f} deg", latch.signal_number)
             except BaseException as err:
+                self._catch_up()
                 if self.result.stop_reason in ("done", "stopping"):
                     self.result.stop_reason = f"fault: {err}"
                 self._summary()  # the trace says why it ends, whatever ended it
@@ -157,21 +159,26 @@ class ControlLoop:
                 self.result.ticks_late += 1
                 anchor_s = now_s - i * period_s
             self._tick(plan, i, base_s, stopping, latch)
-            if self.progress is not None:
-                self.progress(TickInfo(i, total, self._t_last_s,
-                                       self._last_cmd[0], self._last_cmd[1],
-                                       None if plan.step is None else int(plan.step[i]), stopping))
+        self._catch_up()
 
     def _tick(self, plan: Plan, i: int, base_s: float, stopping: bool, latch: _SignalLatch) -> None:
+        """Send sample `i`; while its replies are on the wire, finish the previous tick's trace row
+        and progress and prepare sample `i + 1`'s packet; then take the reading.
+
+        The bookkeeping waits for the bus instead of the bus for it: on a 1 Mbps bus the request and
+        replies hold the wire ~0.8 ms a tick, time the loop would otherwise spend idle in select()."""
         pan_deg, tilt_deg = float(plan.pan_deg[i]), float(plan.tilt_deg[i])
         self.bus.write_goal_deg(pan_deg, tilt_deg)
         self._prev_cmd, self._last_cmd = self._last_cmd, (pan_deg, tilt_deg)
         self._t_last_s = base_s + float(plan.t_s[i])
         self.result.ticks_sent += 1
+        self._catch_up()
+        if i + 1 < plan.n_samples:
+            self._prepare(float(plan.pan_deg[i + 1]), float(plan.tilt_deg[i + 1]))
         try:
             reading = self.bus.read_present()
         except BusError as err:
-            self._row(plan, i, None)  # the goal went out: the trace must show the tick
+            self._row(plan, i, self._t_last_s, None)  # the goal went out: the trace must show the tick
             if not isinstance(err, ServoError):
                 raise  # the port itself is gone: nothing more can be sent
             if stopping:
@@ -179,9 +186,25 @@ class ControlLoop:
             self.result.stop_reason = f"fault: {err}"
             self._decelerate(plan.rate_hz, latch, reason=err)
             raise
-        self._row(plan, i, reading)
+        self._pending = (plan, i, self._t_last_s, reading, stopping)
         self.result.final_reading = reading
         self._check_stale(plan, reading, stopping, latch)
+
+    def _prepare(self, pan_deg: float, tilt_deg: float) -> None:
+        prepare = getattr(self.bus, "prepare_goal_deg", None)
+        if prepare is not None:
+            prepare(pan_deg, tilt_deg)
+
+    def _catch_up(self) -> None:
+        """The trace row and progress report of the last tick read, if not done yet."""
+        if self._pending is None:
+            return
+        plan, i, t_s, reading, stopping = self._pending
+        self._pending = None
+        self._row(plan, i, t_s, reading)
+        if self.progress is not None:
+            self.progress(TickInfo(i, plan.n_samples, t_s, float(plan.pan_deg[i]), float(plan.tilt_deg[i]),
+                                   None if plan.step is None else int(plan.step[i]), stopping))
 
     def _check_stale(self, plan: Plan, reading, stopping: bool, latch: _SignalLatch) -> None:
         """Count failed read-backs per servo; too many in a row for one servo stop the move.
@@ -248,12 +271,11 @@ class ControlLoop:
                             None if plan.step is None else int(plan.step[-1]), reading)
 
     # -- trace ------------------------------------------------------------------------------------
-    def _row(self, plan: Plan, i: int, reading) -> None:
+    def _row(self, plan: Plan, i: int, t_s: float, reading) -> None:
         if self.trace is None:
             return
         step = None if plan.step is None else int(plan.step[i])
-        self._write(self._t_last_s, plan.quat_wxyz[i],
-                    (float(plan.pan_deg[i]), float(plan.tilt_deg[i])), step, reading)
+        self._write(t_s, plan.quat_wxyz[i], (float(plan.pan_deg[i]), float(plan.tilt_deg[i])), step, reading)
 
     def _write(self, t_s, quat, cmd, step, reading) -> None:
         values = [t_s, *quat, cmd[0], cmd[1]]

@@ -128,6 +128,8 @@ class HeadBus:
         self._last_good: Reading | None = None
         self._watchdog_armed = False
         self._started = False
+        self._goal_register = self._joints[0].regs["Goal Position"]
+        self._prepared = None       # ((pan_deg, tilt_deg), request) built ahead by prepare_goal_deg
 
     # ------------------------------------------------------------------ opening and closing
     def __enter__(self) -> "HeadBus":
@@ -161,6 +163,9 @@ class HeadBus:
         except BaseException:
             self._close_sim()
             raise
+        # The embedded emulator answers from a thread of this process: a reader polling without
+        # sleeping would hold the GIL it needs to answer.
+        self._transport.port.spin_wait = self._sim is None
         self._bus = ServoBus(self._transport, names={j.id: j.config.name for j in self._joints},
                              models={j.id: j.config.model for j in self._joints})
         self._bus.counters = self.counters
@@ -263,7 +268,26 @@ class HeadBus:
     # ------------------------------------------------------------------ streaming
     def write_goal_deg(self, pan_deg: float, tilt_deg: float) -> None:
         """One SYNC_WRITE of both Goal Positions. LimitError if an angle is outside its joint limits."""
-        bus = self.servo_bus
+        prepared, self._prepared = self._prepared, None
+        if prepared is not None and prepared[0] == (pan_deg, tilt_deg):
+            request = prepared[1]
+        else:
+            request = self._goal_request(pan_deg, tilt_deg)
+        if self.head.bus.watchdog_ms and self._watchdog_needs_arming():
+            self._arm_watchdog()
+        # The tick's read goes out with the goals (one write): read_present() collects its replies.
+        self.servo_bus.send_request(request)
+
+    def prepare_goal_deg(self, pan_deg: float, tilt_deg: float) -> None:
+        """Build the packet of the next `write_goal_deg(pan_deg, tilt_deg)` now (the control loop
+        calls it while a tick's replies are on the wire). Nothing is sent; goals outside the
+        limits are left to `write_goal_deg` to refuse."""
+        try:
+            self._prepared = ((pan_deg, tilt_deg), self._goal_request(pan_deg, tilt_deg))
+        except LimitError:
+            self._prepared = None
+
+    def _goal_request(self, pan_deg: float, tilt_deg: float):
         goals = {}
         for joint, angle in zip(self._joints, (pan_deg, tilt_deg)):
             c = joint.config
@@ -271,10 +295,7 @@ class HeadBus:
                 raise LimitError(f"{c.name} goal {angle:.4f} deg is outside the {c.name} limits "
                                  f"{c.min_deg:g}..{c.max_deg:g} deg{self._source()}; refusing to send it")
             goals[joint.id] = joint.units.goal_ticks(angle)
-        if self.head.bus.watchdog_ms and self._watchdog_needs_arming():
-            self._arm_watchdog()
-        # The tick's read goes out with the goals (one write): read_present() collects its replies.
-        bus.sync_write_then_read(self._joints[0].regs["Goal Position"], goals, self._block, self._ids)
+        return self.servo_bus.write_then_read_request(self._goal_register, goals, self._block, self._ids)
 
     def _watchdog_needs_arming(self) -> bool:
         # Re-arm after a silence long enough for the watchdog to have expired (a stalled process):

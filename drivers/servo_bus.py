@@ -97,6 +97,16 @@ class FaultCounters:
         return {"retries": self.retries, "crc_errors": self.crc_errors, "timeouts": self.timeouts}
 
 
+@dataclass(frozen=True)
+class WriteThenRead:
+    """A SYNC_WRITE + SYNC_READ pair ready to send (`ServoBus.write_then_read_request`)."""
+
+    packets: bytes
+    register_name: str
+    block: Block
+    ids: tuple[int, ...]
+
+
 class ServoBus:
     """Protocol 2.0 instructions on one open transport, raising on any failure."""
 
@@ -109,6 +119,7 @@ class ServoBus:
         self.counters: dict[int, FaultCounters] = {}
         self.last_tx_s = 0.0            # monotonic time of the last instruction sent
         self._outstanding: tuple | None = None   # (block, ids, sent_s) of an unread sync read
+        self._read_requests: dict[tuple, bytes] = {}   # (address, length, ids) -> SYNC_READ packet
         # Replies may still be on their way (a transaction failed, or the port was just opened
         # after another session): the next addressed request waits for the line to go quiet.
         self._unsettled = True
@@ -334,6 +345,7 @@ class ServoBus:
         if result != COMM_SUCCESS:
             raise PortError(f"could not send {self._sync_read_what(block)} on {self.transport.path}: "
                             f"{self._ph.getTxRxResult(result)}")
+        self._expect_replies(start, 14 + len(ids) + (11 + block.length) * len(ids))
         if deadline_s is not None:
             port = self._port
             port.packet_timeout = min(port.packet_timeout, max(0.0, (deadline_s - start) * 1000.0))
@@ -349,14 +361,27 @@ class ServoBus:
         and nothing else is sent until the read's replies are in (any other instruction waits for
         them first). It saves a transmit per tick, and the bus never idles between the two.
         """
-        ids = list(servo_ids)
+        self.send_request(self.write_then_read_request(reg, values, block, servo_ids))
+
+    def write_then_read_request(self, reg: Register, values: dict[int, int], block: Block,
+                                servo_ids: Iterable[int]) -> "WriteThenRead":
+        """The bytes of `sync_write_then_read`, built but not sent (a tick builds the next one's
+        while its own replies are on the wire)."""
+        ids = tuple(servo_ids)
         params: list[int] = [reg.address & 0xFF, reg.address >> 8, reg.size & 0xFF, reg.size >> 8]
         for servo_id, value in values.items():
             params.append(servo_id)
             params.extend(reg.to_bytes(value))
-        read_params = [block.address & 0xFF, block.address >> 8, block.length & 0xFF, block.length >> 8, *ids]
-        packets = self._instruction(INST_SYNC_WRITE, params) + self._instruction(INST_SYNC_READ, read_params)
-        reply_bytes = (11 + block.length) * len(ids)
+        key = (block.address, block.length, ids)
+        read_packet = self._read_requests.get(key)
+        if read_packet is None:     # the same every tick
+            read_params = [block.address & 0xFF, block.address >> 8, block.length & 0xFF, block.length >> 8, *ids]
+            read_packet = self._read_requests[key] = self._instruction(INST_SYNC_READ, read_params)
+        return WriteThenRead(self._instruction(INST_SYNC_WRITE, params) + read_packet, reg.name, block, ids)
+
+    def send_request(self, request: "WriteThenRead") -> None:
+        """Transmit a request built by `write_then_read_request`."""
+        packets = request.packets
         self._settle_outstanding()
         self.last_tx_s = start = time.monotonic()
         port = self._port
@@ -366,11 +391,18 @@ class ServoBus:
         except _PORT_FAILURES as err:
             raise self._vanished(err) from err
         if written != len(packets):
-            raise PortError(f"could not send SYNC_WRITE {reg.name} + {self._sync_read_what(block)} "
-                            f"on {self.transport.path}")
+            raise PortError(f"could not send SYNC_WRITE {request.register_name} + "
+                            f"{self._sync_read_what(request.block)} on {self.transport.path}")
         # The SDK's timeout counts the reply bytes only; these requests hold the wire first.
-        port.setPacketTimeout(reply_bytes + len(packets))
-        self._outstanding = (block, ids, start)
+        on_wire = (11 + request.block.length) * len(request.ids) + len(packets)
+        port.setPacketTimeout(on_wire)
+        self._expect_replies(start, on_wire)
+        self._outstanding = (request.block, list(request.ids), start)
+
+    def _expect_replies(self, sent_s: float, bytes_on_wire: int) -> None:
+        # Not before their bytes can have crossed the wire, nor (usually) sooner than recent ones came.
+        due_ms = max(self._port.tx_time_per_byte * bytes_on_wire, self.transport.reply_times.fastest_ms)
+        self._port.expect_reply(sent_s + due_ms / 1000.0)
 
     def collect_sync_read(self) -> tuple[dict, dict]:
         """The `(replies, failures)` of the SYNC_READ sent by `sync_write_then_read` (see `sync_read`)."""

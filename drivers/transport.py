@@ -34,6 +34,8 @@ log = logging.getLogger("pantilt")
 PTY_LATENCY_MS = 1.0        # least latency allowed on a pty, ms (the emulator answers in ~0.1 ms)
 MAX_LATENCY_MS = 20.0       # most latency the adaptation grows to, ms
 POLL_S = 0.001              # longest sleep in select() while waiting for reply bytes, s
+SPIN_LEAD_S = 0.00005       # poll without sleeping from this long before replies are due, s
+SPIN_MAX_S = 0.0003         # ... for at most this long (then sleep in select() again), s
 MARGIN_MS = 2.0             # the SDK's fixed allowance on top of the latency, ms
 SETUP_LATENCY_MS = float(LATENCY_TIMER)   # start-up, status and scan: the SDK's own timeouts (16 ms)
 SYSFS_USB_SERIAL = "/sys/bus/usb-serial/devices"
@@ -49,6 +51,8 @@ class LockingPortHandler(PortHandler):
         self.late_replies = 0          # replies that arrived after their timeout
         self.on_late_reply = None      # callback(timeout_ms) when one is found
         self.pushed_back = b""         # received bytes readPort returns before reading the port
+        self.spin_wait = True          # poll without sleeping while replies are due (see expect_reply)
+        self._spin_from_s = self._spin_until_s = 0.0
 
     def clearPort(self):  # noqa: N802 - called by the SDK before every transmit
         # Bytes still waiting here are a reply that came after its packet timed out. One
@@ -96,7 +100,14 @@ class LockingPortHandler(PortHandler):
             data = b""
         if data:
             return data
-        if not select.select([fd], [], [], POLL_S)[0]:
+        wait_s = POLL_S
+        if self._spin_until_s:
+            now = time.monotonic()
+            if now < self._spin_until_s:
+                wait_s = self._spin_from_s - now
+                if wait_s <= 0:
+                    return b""         # the replies are due: the caller polls again at once
+        if not select.select([fd], [], [], min(wait_s, POLL_S))[0]:
             return b""
         try:
             data = os.read(fd, length)
@@ -126,6 +137,16 @@ class LockingPortHandler(PortHandler):
             written += self.ser.write(data[written:])
         return written
 
+    def expect_reply(self, due_s: float) -> None:
+        """Replies are due at `due_s` (time.monotonic()): `readPort` sleeps in select() until
+        SPIN_LEAD_S before it, then polls without sleeping for up to SPIN_MAX_S. Waking a process
+        sleeping in select() takes tens of microseconds on a loaded machine, the raw SDK's busy loop
+        none; this costs at most SPIN_MAX_S of CPU a transaction, not the whole wait. Off with
+        `spin_wait = False` (an emulator in this process needs the GIL while it answers)."""
+        if self.spin_wait:
+            self._spin_from_s = due_s - SPIN_LEAD_S
+            self._spin_until_s = due_s + SPIN_MAX_S
+
     def setPacketTimeout(self, packet_length):  # noqa: N802
         self.packet_start_time = self.getCurrentTime()
         self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_ms + MARGIN_MS
@@ -151,6 +172,7 @@ class ReplyTimes:
     def __init__(self, base_latency_ms: float):
         self.base_latency_ms = base_latency_ms
         self.latency_ms = base_latency_ms
+        self.fastest_ms = 0.0          # 10th percentile of recent round trips (0: none yet)
         self._samples: collections.deque[float] = collections.deque(maxlen=self.WINDOW)
         self._fresh = 0
 
@@ -163,6 +185,7 @@ class ReplyTimes:
         self._fresh = 0
         ordered = sorted(self._samples)
         p95_ms = ordered[int(0.95 * (len(ordered) - 1))]
+        self.fastest_ms = ordered[int(0.10 * (len(ordered) - 1))]
         wanted_ms = (1.5 * p95_ms - MARGIN_MS) / 2.0
         self.latency_ms = min(MAX_LATENCY_MS, max(self.base_latency_ms, wanted_ms))
         return True

@@ -179,3 +179,66 @@ def test_one_silent_servo_stops_the_move_and_is_named():
     bus.stale_pattern = lambda n: (2,) if n >= 30 else ()
     with pytest.raises(BusError, match="from servo 2"):
         ControlLoop(DEFAULT_HEAD, bus, sleep=clock.sleep, clock=clock.clock).run(make_plan())
+
+
+class PreparingBus(ScriptedBus):
+    """Records the order of sends, preparations and reads, like a bus that builds packets ahead."""
+
+    def __init__(self, clock):
+        super().__init__(clock)
+        self.events: list[tuple] = []
+
+    def write_goal_deg(self, pan_deg, tilt_deg):
+        self.events.append(("write", pan_deg, tilt_deg))
+        super().write_goal_deg(pan_deg, tilt_deg)
+
+    def prepare_goal_deg(self, pan_deg, tilt_deg):
+        self.events.append(("prepare", pan_deg, tilt_deg))
+
+    def read_present(self):
+        self.events.append(("read",))
+        return super().read_present()
+
+
+def test_bookkeeping_while_the_bus_is_busy_keeps_rows_and_progress_aligned(tmp_path):
+    # Each tick's trace row and progress report are done while the NEXT tick's replies are on
+    # the wire: they must still carry their own tick's command and reading, in order, all of them.
+    clock = FakeClock()
+    bus = PreparingBus(clock)
+    bus.offset_deg = 0.25           # so a reading can be told from its command
+    plan = make_plan(pan_deg=30.0, tilt_deg=10.0)
+    reports = []
+    trace_path = str(tmp_path / "trace.csv")
+    with TraceWriter(trace_path, trace_columns(with_measured=True)) as trace:
+        loop = ControlLoop(DEFAULT_HEAD, bus, trace=trace, progress=reports.append,
+                           sleep=clock.sleep, clock=clock.clock)
+        loop.run(plan, summarize=False)
+    data, _ = read_trace(trace_path)
+    streamed = plan.n_samples - 1
+    assert [r.index for r in reports] == list(range(1, plan.n_samples))
+    assert [r.pan_cmd_deg for r in reports] == list(plan.pan_deg[1:])
+    np.testing.assert_allclose(data["pan_cmd"][:streamed], plan.pan_deg[1:], atol=1e-5)   # trace: 6 decimals
+    np.testing.assert_allclose(data["pan_meas"][:streamed], plan.pan_deg[1:] + 0.25, atol=1e-5)
+    # sample i + 1 is prepared after sample i went out and before its reading is taken
+    writes = [e for e in bus.events if e[0] == "write"]
+    for i in range(1, streamed):
+        at = bus.events.index(writes[i - 1])
+        assert bus.events[at + 1] == ("prepare", float(plan.pan_deg[i + 1]), float(plan.tilt_deg[i + 1]))
+        assert bus.events[at + 2] == ("read",)
+
+
+def test_a_fault_mid_move_leaves_every_sent_tick_in_the_trace_in_order(tmp_path):
+    clock = FakeClock()
+    bus = ScriptedBus(clock)
+    bus.stale_from = 40
+    plan = make_plan(pan_deg=150.0, tilt_deg=0.0, speed=90.0, accel=360.0)
+    trace_path = str(tmp_path / "trace.csv")
+    with TraceWriter(trace_path, trace_columns(with_measured=True)) as trace:
+        loop = ControlLoop(DEFAULT_HEAD, bus, trace=trace, sleep=clock.sleep, clock=clock.clock)
+        with pytest.raises(BusError):
+            loop.run(plan)
+    data, comments = read_trace(trace_path)
+    assert len(data["t"]) == len(bus.sent)
+    np.testing.assert_allclose(data["pan_cmd"], [p for _, p, _ in bus.sent], atol=1e-5)
+    assert np.all(np.diff(data["t"]) > 0)
+    assert comments[-1].startswith("stop: fault")

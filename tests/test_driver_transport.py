@@ -176,3 +176,29 @@ def test_a_slow_bus_lengthens_the_timeouts_by_itself():
             transport.port.setPacketTimeout(50)
             assert transport.port.packet_timeout > 6.0
     assert sum(r.stale for r in readings[-30:]) == 0
+
+
+def test_waiting_for_replies_sleeps_except_just_before_they_are_due(sim):
+    # A reply that never comes: polling without sleep is bounded to a short window around the
+    # time replies are due, so a slow or silent bus costs CPU for that window only, not the wait.
+    transport = open_port(sim.port_path, 1_000_000)
+    try:
+        port = transport.port
+        assert port.spin_wait
+        wall0, cpu0 = time.monotonic(), time.process_time()
+        port.expect_reply(wall0 + 0.05)
+        while time.monotonic() - wall0 < 0.25:
+            assert port.readPort(16) == b""
+        cpu_share = (time.process_time() - cpu0) / (time.monotonic() - wall0)
+        assert cpu_share < 0.3, f"{cpu_share:.0%} of a core spent waiting for a reply"
+    finally:
+        transport.close()
+
+
+def test_an_emulator_in_this_process_is_waited_for_in_select_only():
+    from pantilt.controller.config import DEFAULT_HEAD
+    from pantilt.drivers.head_bus import HeadBus
+    with HeadBus(DEFAULT_HEAD.with_bus(port="sim")) as bus:     # the embedded emulator: a thread here
+        assert not bus.servo_bus.transport.port.spin_wait
+    with SimBus() as other, HeadBus(DEFAULT_HEAD.with_bus(port=other.port_path)) as bus:
+        assert bus.servo_bus.transport.port.spin_wait       # a pty path: another process, as a rule

@@ -8,7 +8,7 @@ from dynamixel_sdk import PacketHandler
 from hypothesis import given, strategies as st
 
 from pantilt.controller.config import DEFAULT_HEAD
-from pantilt.controller.errors import ServoTimeoutError
+from pantilt.controller.errors import LimitError, ServoTimeoutError
 from pantilt.drivers.crc import crc16
 from pantilt.drivers.head_bus import HeadBus
 from pantilt.sim.bus import SimBus
@@ -134,3 +134,35 @@ def test_garbage_and_corruption_still_ridden_out(started):
     assert fresh >= 150
     assert bus.counters[1].crc_errors + bus.counters[2].crc_errors + \
         bus.counters[1].retries + bus.counters[2].retries > 0   # the faults did reach the driver
+
+
+def goal_ticks_on_servos(sim):
+    return tuple(sim.servo(i).read_register("Goal Position") for i in (1, 2))
+
+
+def expected_goal_ticks(pan_deg, tilt_deg):
+    return tuple(2048 + round(angle / 0.087890625) for angle in (pan_deg, tilt_deg))
+
+
+def test_a_goal_built_ahead_is_sent_only_for_the_angles_it_was_built_for(started):
+    sim, bus = started
+    bus.prepare_goal_deg(10.0, -10.0)
+    bus.write_goal_deg(10.0, -10.0)              # the prepared packet
+    bus.read_present()
+    assert goal_ticks_on_servos(sim) == expected_goal_ticks(10.0, -10.0)
+    bus.prepare_goal_deg(20.0, 5.0)
+    bus.write_goal_deg(-30.0, 15.0)              # not what was prepared: built and sent afresh
+    bus.read_present()
+    assert goal_ticks_on_servos(sim) == expected_goal_ticks(-30.0, 15.0)
+    bus.write_goal_deg(20.0, 5.0)                # a preparation is used once at most, not later
+    bus.read_present()
+    assert goal_ticks_on_servos(sim) == expected_goal_ticks(20.0, 5.0)
+
+
+def test_a_goal_outside_the_limits_is_refused_even_when_prepared(started):
+    sim, bus = started
+    before = goal_ticks_on_servos(sim)
+    bus.prepare_goal_deg(0.0, 95.0)               # tilt limit 90: nothing is built, nothing raised
+    with pytest.raises(LimitError, match="tilt goal 95.0000 deg is outside"):
+        bus.write_goal_deg(0.0, 95.0)
+    assert goal_ticks_on_servos(sim) == before
