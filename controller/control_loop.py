@@ -26,6 +26,7 @@ import numpy as np
 from .config import HeadConfig
 from .errors import BusError, MotionError, MotionInterrupted, ServoError
 from .planner import Plan, plan_stop
+from .timer_slack import tight_timer_slack
 from .trace import TraceWriter
 
 
@@ -110,7 +111,7 @@ class ControlLoop:
         Several plans may be run one after the other on one loop (passes of a looping sequence):
         trace time and counters continue; `summarize=False` leaves the `# stop:` line to a later run.
         """
-        with _SignalLatch() as latch:
+        with _SignalLatch() as latch, tight_timer_slack():
             try:
                 self._stream(plan, latch, stopping=False)
                 if latch.signal_number is None:

@@ -389,17 +389,16 @@ class HeadBus:
                     raise
 
     def _reading(self, replies: dict, stale: bool) -> Reading:
+        """A Reading of both joints, after `_note_heard(replies)`."""
         values = []
         moving = False
         for joint in self._joints:
-            reply = replies.get(joint.id)
-            if reply is None:
+            if joint.id in replies:
+                _, angle_deg, velocity_dps = joint.last_heard     # just noted, in degrees
+                values.append((angle_deg, velocity_dps))
+                moving = moving or velocity_dps != 0.0
+            else:
                 values.append(self._latest_of(joint))
-                continue
-            data = reply[0]
-            values.append((joint.units.ticks_to_deg(data["Present Position"]),
-                           joint.units.velocity_to_dps(data["Present Velocity"])))
-            moving = moving or data["Present Velocity"] != 0
         (pan, pan_v), (tilt, tilt_v) = values
         if stale and self._last_good is not None:
             moving = self._last_good.moving or moving

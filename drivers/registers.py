@@ -55,11 +55,15 @@ class Block:
     registers: tuple[Register, ...]    # those decoded from it (others in between are skipped)
 
     def decode(self, data: bytes | list[int]) -> dict[str, int]:
-        values = {}
-        for reg in self.registers:
-            offset = reg.address - self.address
-            values[reg.name] = reg.decode(int.from_bytes(bytes(data[offset:offset + reg.size]), "little"))
-        return values
+        data = bytes(data)     # the same object when it already is (the per-tick fast path)
+        return {name: int.from_bytes(data[start:end], "little", signed=signed)
+                for name, start, end, signed in self._layout}
+
+    @functools.cached_property
+    def _layout(self) -> tuple[tuple[str, int, int, bool], ...]:
+        # (name, first byte, end byte, signed) of each register: decoded every control tick
+        return tuple((reg.name, reg.address - self.address, reg.address - self.address + reg.size, reg.signed)
+                     for reg in self.registers)
 
 
 class RegisterMap:

@@ -63,6 +63,7 @@ HARDWARE_ERROR_BITS = {   # Hardware Error Status (70) bits, X-series
     0: "input voltage", 2: "overheating", 3: "motor encoder", 4: "electrical shock", 5: "overload",
 }
 _STATUS_HEADER = b"\xff\xff\xfd\x00"
+_STATUS_HEADERS = tuple(_STATUS_HEADER + bytes((servo_id,)) for servo_id in range(256))   # + the ID
 _PING_PARAMS = 3          # a PING's status carries model number (2 bytes) and firmware version
 DRAIN_MAX_S = 0.2         # longest wait for a noisy line to go quiet before a request, s
 _GENERIC = "XM430-W350"   # register layout used for IDs of unknown model (all X-series share it)
@@ -456,7 +457,7 @@ class ServoBus:
             length = block.length + 4
             for i, servo_id in enumerate(ids):
                 packet = buf[i * size:(i + 1) * size]
-                if packet[:5] != _STATUS_HEADER + bytes((servo_id,)) or packet[5] | packet[6] << 8 != length \
+                if packet[:5] != _STATUS_HEADERS[servo_id] or packet[5] | packet[6] << 8 != length \
                         or packet[7] != 0x55 or crc16(packet, size - 2) != packet[-2] | packet[-1] << 8:
                     corrupt.append(servo_id)
                     continue
@@ -495,7 +496,6 @@ class ServoBus:
 
     def _sync_read_rx(self, block: Block, ids: list[int], start: float, *, count: bool = True) -> tuple[dict, dict]:
         """Receive the replies of a SYNC_READ sent at `start` (`count`: count faults, note timing)."""
-        what = self._sync_read_what(block)
         clean = self._clean_replies(block, ids)
         if clean is not None:
             replies, corrupt = clean
@@ -503,6 +503,7 @@ class ServoBus:
                 if count:
                     self.transport.note_round_trip((time.monotonic() - start) * 1000.0)
                 return replies, {}
+            what = self._sync_read_what(block)
             self._unsettled = True
             failures = {}
             for servo_id in corrupt:
@@ -511,6 +512,7 @@ class ServoBus:
                 failures[servo_id] = ServoCorruptError(f"{self.who(servo_id)}: corrupt reply to {what} "
                                                        "(CRC mismatch or bad framing)", servo_id)
             return replies, failures
+        what = self._sync_read_what(block)
         replies = {}
         failures: dict = {}
         for servo_id in ids:

@@ -24,7 +24,6 @@ the bus has been idle for `idle_unlock_s` it clears a TIOCEXCL left behind by a 
 from __future__ import annotations
 
 import collections
-import ctypes
 import errno
 import fcntl
 import logging
@@ -37,6 +36,7 @@ import time
 import tty
 from typing import Sequence
 
+from ..controller.timer_slack import TIGHT_SLACK_NS, set_thread_timer_slack_ns
 from . import protocol
 from .dispatch import Dispatcher
 from .faults import FaultConfig
@@ -48,21 +48,9 @@ TIOCEXCL = getattr(termios, "TIOCEXCL", 0x540C)
 TIOCNXCL = getattr(termios, "TIOCNXCL", 0x540D)
 TIOCGEXCL = 0x80045440            # _IOR('T', 0x40, int), Linux >= 3.8
 BITS_PER_BYTE = 10
-PR_SET_TIMERSLACK = 29            # prctl option, <linux/prctl.h>
 COALESCE_S = 0.0005               # replies due this close together go out in one write (see _send)
 # termios speed constant -> baud rate, for the rates X-series servos support
 _SPEEDS = {getattr(termios, f"B{rate}"): rate for rate in BAUD_VALUES if hasattr(termios, f"B{rate}")}
-
-
-def _tight_timer_slack() -> None:
-    """Let this thread's sleeps end within ~1 us of their deadline, not Linux's default 50 us of
-    timer slack (which, on top of the wakeup itself, would delay every reply by ~0.1 ms past its
-    wire time). Best effort: Linux only, per thread, harmless elsewhere."""
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(PR_SET_TIMERSLACK, 1, 0, 0, 0)     # nanoseconds
-    except (OSError, AttributeError):
-        pass
 
 
 class SimBus:
@@ -175,7 +163,8 @@ class SimBus:
 
     # ------------------------------------------------------------------ the serving thread
     def _serve(self) -> None:
-        _tight_timer_slack()
+        # Replies are due at exact wire times: sleeps must not end 50 us late (Linux's default slack).
+        set_thread_timer_slack_ns(TIGHT_SLACK_NS)
         buf = bytearray()
         last_rx = time.monotonic()
         master, wake = self._master, self._wake_r

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import crcmod
+
 HEADER = b"\xff\xff\xfd\x00"
 BROADCAST_ID = 0xFE
 MAX_ID = 0xFC
@@ -35,25 +37,9 @@ ERR_DATA_RANGE, ERR_DATA_LENGTH, ERR_DATA_LIMIT, ERR_ACCESS = 4, 5, 6, 7
 ALERT_BIT = 0x80
 
 
-def _make_crc_table() -> list[int]:
-    table = []
-    for byte in range(256):
-        crc = byte << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x8005) if crc & 0x8000 else (crc << 1)
-        table.append(crc & 0xFFFF)
-    return table
-
-
-_CRC_TABLE = _make_crc_table()
-
-
-def crc16(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
-    """CRC-16/BUYPASS of `data`, continuing from `crc` (0 to start)."""
-    table = _CRC_TABLE
-    for byte in data:
-        crc = ((crc << 8) & 0xFFFF) ^ table[((crc >> 8) ^ byte) & 0xFF]
-    return crc
+# CRC-16/BUYPASS from crcmod-plus's C extension (a Python loop is ~10x slower, and every request
+# and reply is checked): crc16(data, crc=0) continues from `crc`; `data` is any bytes-like object.
+crc16 = crcmod.mkCrcFun(0x18005, initCrc=0, rev=False, xorOut=0)
 
 
 def stuff(body: bytes) -> bytes:
