@@ -46,8 +46,11 @@ class RecordingBus:
         self.goals.append((time.monotonic(), pan_deg, tilt_deg))
         self.bus.write_goal_deg(pan_deg, tilt_deg)
 
-    def read_present(self):
-        return self.bus.read_present()
+    def prepare_goal_deg(self, pan_deg: float, tilt_deg: float) -> None:
+        self.bus.prepare_goal_deg(pan_deg, tilt_deg)
+
+    def read_present(self, deadline_s=None):
+        return self.bus.read_present(deadline_s)
 
     @property
     def counters(self):

@@ -32,7 +32,7 @@ from .trace import TraceWriter
 
 class HeadBusLike(Protocol):
     def write_goal_deg(self, pan_deg: float, tilt_deg: float) -> None: ...
-    def read_present(self): ...
+    def read_present(self, deadline_s: float | None = None): ...
 
 
 ProgressSink = Callable[["TickInfo"], None]
@@ -159,12 +159,14 @@ class ControlLoop:
             if lateness_s > period_s:  # fell behind a whole tick: re-anchor, never burst samples
                 self.result.ticks_late += 1
                 anchor_s = now_s - i * period_s
-            self._tick(plan, i, base_s, stopping, latch)
+            self._tick(plan, i, base_s, stopping, latch, next_tick_s=anchor_s + (i + 1) * period_s)
         self._catch_up()
 
-    def _tick(self, plan: Plan, i: int, base_s: float, stopping: bool, latch: _SignalLatch) -> None:
+    def _tick(self, plan: Plan, i: int, base_s: float, stopping: bool, latch: _SignalLatch,
+              next_tick_s: float) -> None:
         """Send sample `i`; while its replies are on the wire, finish the previous tick's trace row
-        and progress and prepare sample `i + 1`'s packet; then take the reading.
+        and progress and prepare sample `i + 1`'s packet; then take the reading, which is needed
+        by `next_tick_s` (re-reads of a failed servo must fit before it).
 
         The bookkeeping waits for the bus instead of the bus for it: on a 1 Mbps bus the request and
         replies hold the wire ~0.8 ms a tick, time the loop would otherwise spend idle in select()."""
@@ -177,7 +179,7 @@ class ControlLoop:
         if i + 1 < plan.n_samples:
             self._prepare(float(plan.pan_deg[i + 1]), float(plan.tilt_deg[i + 1]))
         try:
-            reading = self.bus.read_present()
+            reading = self.bus.read_present(deadline_s=next_tick_s)
         except BusError as err:
             self._row(plan, i, self._t_last_s, None)  # the goal went out: the trace must show the tick
             if not isinstance(err, ServoError):

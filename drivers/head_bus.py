@@ -332,17 +332,21 @@ class HeadBus:
         An alert bit in a reply raises ServoHardwareError.
         """
         bus = self.servo_bus
+        now_s = time.monotonic()
         if deadline_s is None:
-            deadline_s = time.monotonic() + 1.0 / self.head.motion.control_rate_hz
+            deadline_s = now_s + 1.0 / self.head.motion.control_rate_hz
+        sent_s = bus.read_outstanding_since_s
+        if sent_s is not None and now_s - sent_s <= PREFETCH_MAX_AGE_S:
+            got, failed = bus.collect_sync_read(deadline_s)   # sent with the goals by write_goal_deg
+            if not failed:                                # the usual tick: both answered at once
+                return self._good_tick(got)
+        else:
+            got, failed = bus.sync_read(self._block, self._ids, deadline_s=deadline_s)
         replies: dict = {}
         failures: dict = {}
         pending = list(self._ids)
-        sent_s = bus.read_outstanding_since_s
-        prefetched = sent_s is not None and time.monotonic() - sent_s <= PREFETCH_MAX_AGE_S
         for attempt in range(self.head.bus.retries + 1):
-            if prefetched and attempt == 0:
-                got, failed = bus.collect_sync_read()     # sent with the goals by write_goal_deg
-            else:
+            if attempt:
                 got, failed = bus.sync_read(self._block, pending, deadline_s=deadline_s)
             replies.update(got)
             for sid, err in failed.items():
@@ -358,17 +362,24 @@ class HeadBus:
             pending = sorted(failures, key=lambda sid: failures[sid] is not None)
             for sid in pending:
                 self.counters[sid].retries += 1
-        self._note_heard(replies)
-        for sid, (_, alert) in replies.items():
-            if alert:
-                raise bus.hardware_error(sid)
-        for sid in replies:
-            self._by_id[sid].failed_ticks = 0
         if failures:
+            self._heard(replies)
             return self._failed_tick(failures, replies)
+        return self._good_tick(replies)
+
+    def _good_tick(self, replies: dict) -> Reading:
+        self._heard(replies)
         reading = self._reading(replies, stale=False)
         self._last_good = reading
         return reading
+
+    def _heard(self, replies: dict) -> None:
+        """Note what each servo that answered said; its alert bit raises ServoHardwareError."""
+        self._note_heard(replies)
+        for sid, (_, alert) in replies.items():
+            if alert:
+                raise self.servo_bus.hardware_error(sid)
+            self._by_id[sid].failed_ticks = 0
 
     def read_fresh(self, timeout_s: float = 0.5) -> Reading:
         """A reading that is not stale, re-reading for up to `timeout_s` (before planning a move,

@@ -347,6 +347,7 @@ class ServoBus:
             raise PortError(f"could not send {self._sync_read_what(block)} on {self.transport.path}: "
                             f"{self._ph.getTxRxResult(result)}")
         self._expect_replies(start, 14 + len(ids) + (11 + block.length) * len(ids))
+        self._port.wait_for_replies_by(deadline_s)
         if deadline_s is not None:
             port = self._port
             port.packet_timeout = min(port.packet_timeout, max(0.0, (deadline_s - start) * 1000.0))
@@ -401,15 +402,16 @@ class ServoBus:
         self._outstanding = (request.block, list(request.ids), start)
 
     def _expect_replies(self, sent_s: float, bytes_on_wire: int) -> None:
-        # Not before their bytes can have crossed the wire, nor (usually) sooner than recent ones came.
-        due_ms = max(self._port.tx_time_per_byte * bytes_on_wire, self.transport.reply_times.fastest_ms)
-        self._port.expect_reply(sent_s + due_ms / 1000.0)
+        self._port.expect_reply(sent_s, self._port.tx_time_per_byte * bytes_on_wire / 1000.0)
 
-    def collect_sync_read(self) -> tuple[dict, dict]:
-        """The `(replies, failures)` of the SYNC_READ sent by `sync_write_then_read` (see `sync_read`)."""
+    def collect_sync_read(self, deadline_s: float | None = None) -> tuple[dict, dict]:
+        """The `(replies, failures)` of the SYNC_READ sent by `sync_write_then_read` (see `sync_read`),
+        needed by `deadline_s` (time.monotonic(); it decides how to wait, see
+        `LockingPortHandler.wait_for_replies_by`)."""
         outstanding, self._outstanding = self._outstanding, None
         if outstanding is None:
             raise ServoError("no sync read is outstanding (call sync_write_then_read first)")
+        self._port.wait_for_replies_by(deadline_s)
         return self._sync_read_rx(*outstanding)
 
     @property
@@ -452,6 +454,7 @@ class ServoBus:
         except _PORT_FAILURES as err:
             raise self._vanished(err) from err
         if len(buf) == total:
+            port.replies_in(time.monotonic())
             replies = {}
             corrupt = []
             length = block.length + 4

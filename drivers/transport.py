@@ -34,8 +34,8 @@ log = logging.getLogger("pantilt")
 PTY_LATENCY_MS = 1.0        # least latency allowed on a pty, ms (the emulator answers in ~0.1 ms)
 MAX_LATENCY_MS = 20.0       # most latency the adaptation grows to, ms
 POLL_S = 0.001              # longest sleep in select() while waiting for reply bytes, s
-SPIN_LEAD_S = 0.00005       # poll without sleeping from this long before replies are due, s
-SPIN_MAX_S = 0.0003         # ... for at most this long (then sleep in select() again), s
+NO_SLACK_S = 0.0005         # replies due closer than this to the caller's deadline are polled for, s
+SPIN_MAX_S = 0.0003         # ... until this long after they are due (then select() again), s
 MARGIN_MS = 2.0             # the SDK's fixed allowance on top of the latency, ms
 SETUP_LATENCY_MS = float(LATENCY_TIMER)   # start-up, status and scan: the SDK's own timeouts (16 ms)
 SYSFS_USB_SERIAL = "/sys/bus/usb-serial/devices"
@@ -51,8 +51,9 @@ class LockingPortHandler(PortHandler):
         self.late_replies = 0          # replies that arrived after their timeout
         self.on_late_reply = None      # callback(timeout_ms) when one is found
         self.pushed_back = b""         # received bytes readPort returns before reading the port
-        self.spin_wait = True          # poll without sleeping while replies are due (see expect_reply)
-        self._spin_from_s = self._spin_until_s = 0.0
+        self.spin_wait = True          # may poll without sleeping (see wait_for_replies_by)
+        self.lateness = ReplyLateness()
+        self._spin_until_s = self._wire_end_s = 0.0
 
     def clearPort(self):  # noqa: N802 - called by the SDK before every transmit
         # Bytes still waiting here are a reply that came after its packet timed out. One
@@ -100,14 +101,9 @@ class LockingPortHandler(PortHandler):
             data = b""
         if data:
             return data
-        wait_s = POLL_S
-        if self._spin_until_s:
-            now = time.monotonic()
-            if now < self._spin_until_s:
-                wait_s = self._spin_from_s - now
-                if wait_s <= 0:
-                    return b""         # the replies are due: the caller polls again at once
-        if not select.select([fd], [], [], min(wait_s, POLL_S))[0]:
+        if self._spin_until_s and time.monotonic() < self._spin_until_s:
+            return b""                 # no time to sleep (wait_for_replies_by): the caller polls again
+        if not select.select([fd], [], [], POLL_S)[0]:
             return b""
         try:
             data = os.read(fd, length)
@@ -137,15 +133,28 @@ class LockingPortHandler(PortHandler):
             written += self.ser.write(data[written:])
         return written
 
-    def expect_reply(self, due_s: float) -> None:
-        """Replies are due at `due_s` (time.monotonic()): `readPort` sleeps in select() until
-        SPIN_LEAD_S before it, then polls without sleeping for up to SPIN_MAX_S. Waking a process
-        sleeping in select() takes tens of microseconds on a loaded machine, the raw SDK's busy loop
-        none; this costs at most SPIN_MAX_S of CPU a transaction, not the whole wait. Off with
-        `spin_wait = False` (an emulator in this process needs the GIL while it answers)."""
-        if self.spin_wait:
-            self._spin_from_s = due_s - SPIN_LEAD_S
+    def expect_reply(self, sent_s: float, wire_s: float) -> None:
+        """Replies to a request sent at `sent_s` (time.monotonic()) need `wire_s` of wire time."""
+        self._wire_end_s = sent_s + wire_s
+        self._spin_until_s = 0.0
+
+    def wait_for_replies_by(self, deadline_s: float | None) -> None:
+        """How `readPort` waits for the replies `expect_reply` announced, which the caller needs by
+        `deadline_s` (time.monotonic(); None: no hurry): asleep in select() while there is time to
+        spare; polling without sleep like the SDK (until SPIN_MAX_S after they are due) when they
+        are due (wire time plus the least lateness of recent replies) within NO_SLACK_S of the
+        deadline. Waking from select() takes tens of microseconds, and the code after it runs on
+        cold caches: a loop running flat out cannot spare that, a loop with time to spare must not
+        burn a core. Never with `spin_wait = False` (an emulator in this process needs the GIL)."""
+        due_s = self._wire_end_s + self.lateness.least_s
+        if self.spin_wait and deadline_s is not None and deadline_s - due_s < NO_SLACK_S:
             self._spin_until_s = due_s + SPIN_MAX_S
+        else:
+            self._spin_until_s = 0.0
+
+    def replies_in(self, at_s: float) -> None:
+        """All replies expected by `expect_reply` were in at `at_s` (time.monotonic())."""
+        self.lateness.add(at_s - self._wire_end_s)
 
     def setPacketTimeout(self, packet_length):  # noqa: N802
         self.packet_start_time = self.getCurrentTime()
@@ -154,6 +163,31 @@ class LockingPortHandler(PortHandler):
 
     def getCurrentTime(self):  # noqa: N802 - monotonic ms, immune to wall-clock steps
         return time.monotonic() * 1000.0
+
+
+class ReplyLateness:
+    """How long after their own wire time replies arrive: the least of the last WINDOW, s.
+
+    The least, not a percentile: a reply seen late because this process woke late must not teach
+    the reader to wake later still (it would never catch one on time again). Adapter latency (USB
+    frames, an FTDI latency timer) and emulator wake-ups show up here."""
+
+    WINDOW = 64
+    EVERY = 16
+
+    def __init__(self):
+        self.least_s = 0.0
+        self._recent: collections.deque[float] = collections.deque(maxlen=self.WINDOW)
+        self._fresh = 0
+
+    def add(self, lateness_s: float) -> None:
+        """One reply's arrival minus the end of its wire time (negative where the far end is
+        faster than the wire: an emulator without wire timing)."""
+        self._recent.append(lateness_s)
+        self._fresh += 1
+        if self._fresh >= self.EVERY or len(self._recent) < self.EVERY:
+            self._fresh = 0
+            self.least_s = min(self._recent)
 
 
 class ReplyTimes:
@@ -172,7 +206,6 @@ class ReplyTimes:
     def __init__(self, base_latency_ms: float):
         self.base_latency_ms = base_latency_ms
         self.latency_ms = base_latency_ms
-        self.fastest_ms = 0.0          # 10th percentile of recent round trips (0: none yet)
         self._samples: collections.deque[float] = collections.deque(maxlen=self.WINDOW)
         self._fresh = 0
 
@@ -185,7 +218,6 @@ class ReplyTimes:
         self._fresh = 0
         ordered = sorted(self._samples)
         p95_ms = ordered[int(0.95 * (len(ordered) - 1))]
-        self.fastest_ms = ordered[int(0.10 * (len(ordered) - 1))]
         wanted_ms = (1.5 * p95_ms - MARGIN_MS) / 2.0
         self.latency_ms = min(MAX_LATENCY_MS, max(self.base_latency_ms, wanted_ms))
         return True

@@ -15,6 +15,7 @@ Temperature and input voltage units are not in the `.model` files; they are the 
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -35,7 +36,7 @@ class ModelUnits:
     ticks_per_deg: float
     velocity_rad_s_per_unit: float
 
-    @property
+    @functools.cached_property
     def velocity_dps_per_unit(self) -> float:
         return math.degrees(self.velocity_rad_s_per_unit)
 

@@ -49,8 +49,20 @@ TIOCNXCL = getattr(termios, "TIOCNXCL", 0x540D)
 TIOCGEXCL = 0x80045440            # _IOR('T', 0x40, int), Linux >= 3.8
 BITS_PER_BYTE = 10
 COALESCE_S = 0.0005               # replies due this close together go out in one write (see _send)
+SPIN_S = 0.0002                   # the last part of a wait for a reply's wire time is polled, not slept
 # termios speed constant -> baud rate, for the rates X-series servos support
 _SPEEDS = {getattr(termios, f"B{rate}"): rate for rate in BAUD_VALUES if hasattr(termios, f"B{rate}")}
+
+
+def _sleep_until(due_s: float) -> None:
+    """Return at `due_s` (time.monotonic()): sleep, then poll the clock for the last SPIN_S.
+    A reply is due at an exact wire time; waking from a sleep can take tens of microseconds
+    (more on an idle virtual machine), which would make the emulated bus slower than a real one."""
+    delay_s = due_s - time.monotonic() - SPIN_S
+    if delay_s > 0:
+        time.sleep(delay_s)
+    while time.monotonic() < due_s:
+        pass
 
 
 class SimBus:
@@ -279,9 +291,7 @@ class SimBus:
             while j < len(plan) and plan[j][0] - plan[i][0] <= COALESCE_S:
                 j += 1
             due = plan[j - 1][0]
-            delay = due - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
+            _sleep_until(due)
             self._write(b"".join(data for _, data in plan[i:j]) if j > i + 1 else plan[i][1])
             i = j
         self.service_times_s.append(time.monotonic() - rx_time)

@@ -61,7 +61,7 @@ class ScriptedBus:
         self.sent.append((self.clock.now_s, pan_deg, tilt_deg))
         self.clock.now_s += self.hooks.get(len(self.sent), lambda: self.work_s)() or self.work_s
 
-    def read_present(self):
+    def read_present(self, deadline_s=None):
         _, pan, tilt = self.sent[-1]
         silent = self.stale_pattern(len(self.sent)) if self.stale_pattern else ()
         stale = bool(silent) or (self.stale_from is not None and len(self.sent) >= self.stale_from)
@@ -195,7 +195,7 @@ class PreparingBus(ScriptedBus):
     def prepare_goal_deg(self, pan_deg, tilt_deg):
         self.events.append(("prepare", pan_deg, tilt_deg))
 
-    def read_present(self):
+    def read_present(self, deadline_s=None):
         self.events.append(("read",))
         return super().read_present()
 

@@ -178,15 +178,18 @@ def test_a_slow_bus_lengthens_the_timeouts_by_itself():
     assert sum(r.stale for r in readings[-30:]) == 0
 
 
-def test_waiting_for_replies_sleeps_except_just_before_they_are_due(sim):
-    # A reply that never comes: polling without sleep is bounded to a short window around the
-    # time replies are due, so a slow or silent bus costs CPU for that window only, not the wait.
+@pytest.mark.parametrize("slack_s", [1.0, 0.0])
+def test_waiting_for_a_reply_that_never_comes_does_not_burn_a_core(sim, slack_s):
+    # With time to spare the wait sleeps in select(); without (a loop running flat out) it polls
+    # like the SDK, but only until shortly after the replies were due: a silent bus costs CPU
+    # for that window, not for the whole wait.
     transport = open_port(sim.port_path, 1_000_000)
     try:
         port = transport.port
         assert port.spin_wait
         wall0, cpu0 = time.monotonic(), time.process_time()
-        port.expect_reply(wall0 + 0.05)
+        port.expect_reply(wall0, 0.001)
+        port.wait_for_replies_by(wall0 + 0.001 + slack_s)
         while time.monotonic() - wall0 < 0.25:
             assert port.readPort(16) == b""
         cpu_share = (time.process_time() - cpu0) / (time.monotonic() - wall0)
