@@ -9,8 +9,16 @@ SIGINT / SIGTERM during a run do not raise inside the loop: they set a flag, and
 switches to a deceleration plan (each joint to rest within its acceleration limit). The exit policy is
 applied by the caller (`session.py`); the loop then raises `MotionInterrupted`.
 
-The bus is anything with `write_goal_deg(pan_deg, tilt_deg)` and `read_present() -> Reading`
-(`drivers.head_bus.HeadBus` on a real or emulated bus).
+A tick: send the sample's goals (the tick's read request goes out in the same write); while the
+request and replies are on the wire, write the previous tick's trace row, report its progress and
+build the next sample's packet; then take this tick's reading, which is needed by the next tick's
+start (`read_present(deadline_s=...)`: re-reads must fit before it, and a reader with no time to
+spare polls instead of sleeping). A tick's row therefore reaches the trace one tick later; every
+sent tick has its row, in order, whatever ends the run.
+
+The bus is anything with `write_goal_deg(pan_deg, tilt_deg)` and `read_present(deadline_s=None) ->
+Reading`, optionally `prepare_goal_deg(pan_deg, tilt_deg)` (`drivers.head_bus.HeadBus` on a real or
+emulated bus).
 """
 from __future__ import annotations
 

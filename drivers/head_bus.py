@@ -13,6 +13,8 @@ Lifecycle (a context manager: `with HeadBus(head) as bus:` opens, and closes on 
                                           tick's SYNC_READ request goes out in the same write
               read_present()              collects that SYNC_READ of Present Velocity..Present
                                           Position (a fresh one if called later than 2 ms after)
+              prepare_goal_deg(pan, tilt) optional: builds the next tick's packet ahead, while this
+                                          tick's replies are on the wire
     end       apply_exit_policy()         per joint: hold (torque stays on) or torque_off; watchdog off
               close()
 

@@ -8,9 +8,14 @@ The SDK's packet timeout is `bytes x byte_time + 2 x LATENCY_TIMER + 2 ms` with 
 LATENCY_TIMER of 16 ms (34 ms per read). Here the latency is per port: at least the FTDI latency
 timer read from sysfs for a USB adapter (with a warning above 1 ms), or `PTY_LATENCY_MS` for a pty
 (the emulator answers in well under a millisecond), and more when the replies measured are slower
-(`ReplyTimes`: a loaded machine, a slow emulator, a converter with its own delay). While waiting it sleeps in select() instead of the
-SDK's busy loop. `Transport.patience(ms)` lengthens it for slow,
-non-streaming work (start-up, status, scan). Deadlines use `time.monotonic`, not wall time.
+(`ReplyTimes`: a loaded machine, a slow emulator, a converter with its own delay).
+`Transport.patience(ms)` lengthens it for slow, non-streaming work (start-up, status, scan).
+Deadlines use `time.monotonic`, not wall time.
+
+Waiting for replies: the SDK polls the port in a busy loop, a core at 100 %. Here a wait sleeps in
+select() while the caller has time to spare, and polls only when the replies are due within
+NO_SLACK_S of the caller's deadline (a control loop running flat out), until shortly after they
+were due (`LockingPortHandler.wait_for_replies_by`; when they are due is learned by `ReplyLateness`).
 """
 from __future__ import annotations
 
