@@ -37,7 +37,8 @@ motion:
   jerk_dps3: null
   # Speed cap of the first move of a sequence, from wherever the head happens to be, deg/s.
   approach_speed_dps: 30.0
-  # A move has arrived when both read-back angles are within this of the target, deg ...
+  # A move has arrived when both read-back angles are within this of the target and both
+  # servos are at rest (read-back speed <= 2 deg/s), deg ...
   settle_tolerance_deg: 0.5
   # ... and fails if that takes longer than this after the last sample, s.
   settle_timeout_s: 2.0

@@ -45,6 +45,10 @@ class HeadBusLike(Protocol):
 
 ProgressSink = Callable[["TickInfo"], None]
 
+# Read-back speed that counts as at rest, deg/s: above one X-series velocity unit (0.229 rpm =
+# 1.37 deg/s), by which a servo holding position may flicker.
+AT_REST_DPS = 2.0
+
 
 @dataclass(frozen=True)
 class TickInfo:
@@ -257,16 +261,15 @@ class ControlLoop:
         reading = self.result.final_reading
         ticks = 0
         while True:
-            if reading is not None and not getattr(reading, "stale", False) and \
-                    abs(reading.pan_deg - target[0]) <= motion.settle_tolerance_deg and \
-                    abs(reading.tilt_deg - target[1]) <= motion.settle_tolerance_deg:
+            if self._arrived(reading, target):
                 self.result.settled = True
                 return
             if latch.signal_number is not None:
                 return
             if self._clock() >= deadline_s:
                 where = "no reading" if reading is None else \
-                    f"pan {reading.pan_deg:.2f} deg, tilt {reading.tilt_deg:.2f} deg"
+                    f"pan {reading.pan_deg:.2f} deg at {reading.pan_velocity_dps:.1f} deg/s, " \
+                    f"tilt {reading.tilt_deg:.2f} deg at {reading.tilt_velocity_dps:.1f} deg/s"
                 self.result.stop_reason = "fault: did not settle"
                 raise MotionError(
                     f"the head did not reach pan {target[0]:.2f} deg, tilt {target[1]:.2f} deg within "
@@ -280,6 +283,17 @@ class ControlLoop:
             if self.trace is not None:
                 self._write(self._t_last_s + ticks * period_s, plan.quat_wxyz[-1], target,
                             None if plan.step is None else int(plan.step[-1]), reading)
+
+    def _arrived(self, reading, target: tuple[float, float]) -> bool:
+        """Both joints read back within the settle tolerance of `target`, and at rest: a head still
+        sweeping through the tolerance band (behind an `accel inf` stop, say) has not arrived."""
+        if reading is None or getattr(reading, "stale", False):
+            return False
+        tolerance_deg = self.head.motion.settle_tolerance_deg
+        return (abs(reading.pan_deg - target[0]) <= tolerance_deg
+                and abs(reading.tilt_deg - target[1]) <= tolerance_deg
+                and abs(reading.pan_velocity_dps) <= AT_REST_DPS
+                and abs(reading.tilt_velocity_dps) <= AT_REST_DPS)
 
     # -- trace ------------------------------------------------------------------------------------
     def _row(self, plan: Plan, i: int, t_s: float, reading) -> None:

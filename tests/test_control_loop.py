@@ -242,3 +242,31 @@ def test_a_fault_mid_move_leaves_every_sent_tick_in_the_trace_in_order(tmp_path)
     np.testing.assert_allclose(data["pan_cmd"], [p for _, p, _ in bus.sent], atol=1e-5)
     assert np.all(np.diff(data["t"]) > 0)
     assert comments[-1].startswith("stop: fault")
+
+
+class CoastingBus(ScriptedBus):
+    """Reads back inside the tolerance but still moving for `coast_ticks` settle ticks."""
+
+    def __init__(self, clock, coast_ticks):
+        super().__init__(clock)
+        self.coast_ticks, self.reads_after_end = coast_ticks, 0
+        self.plan_len = None
+
+    def read_present(self, deadline_s=None):
+        reading = super().read_present(deadline_s)
+        if self.plan_len is not None and len(self.sent) >= self.plan_len - 1:
+            self.reads_after_end += 1
+            if self.reads_after_end <= self.coast_ticks:
+                return FakeReading(reading.pan_deg - 0.3, reading.tilt_deg, pan_velocity_dps=40.0, moving=True)
+        return reading
+
+
+def test_a_head_still_moving_inside_the_tolerance_has_not_arrived():
+    clock = FakeClock()
+    bus = CoastingBus(clock, coast_ticks=4)
+    plan = make_plan(pan_deg=10.0, tilt_deg=0.0)
+    bus.plan_len = plan.n_samples
+    result = ControlLoop(DEFAULT_HEAD, bus, sleep=clock.sleep, clock=clock.clock).run(plan)
+    assert result.settled
+    # the last sample's reading and three settle readings coasted: four more goals until at rest
+    assert len(bus.sent) == plan.n_samples - 1 + 4
