@@ -4,10 +4,13 @@ Lifecycle (a context manager: `with HeadBus(head) as bus:` opens, and closes on 
 
     open()    port `sim` -> start an embedded emulator for this bus's lifetime; otherwise open the
               device exclusively (PortError "port busy" when another controller holds it)
-    start()   ping each joint's servo and check its model; torque off; configure (Return Delay 0,
-              position mode, Drive Mode 0, position limits = the configured angle limits, Profile
-              Velocity/Acceleration 0 so each streamed goal is followed directly); goal = present
-              position; torque on; first reading
+    start()   ping each joint's servo and check its model; configure: EEPROM settings (Return
+              Delay 0, position mode, Drive Mode 0, position limits = the configured angle limits)
+              are read, and only when one differs is torque switched off to write them (logged,
+              naming the servo and the change); RAM settings (Bus Watchdog 0, Profile
+              Velocity/Acceleration 0 so each streamed goal is followed directly) are written with
+              torque as it is; a servo already holding keeps its goal and torque untouched, any
+              other gets goal = present position, then torque on; first reading
     per tick  write_goal_deg(pan, tilt)   one SYNC_WRITE of both Goal Positions (LimitError outside
                                           the limits: never clamped); arms the Bus Watchdog; the
                                           tick's SYNC_READ request goes out in the same write
@@ -210,7 +213,7 @@ class HeadBus:
                         f"{self._source()} says {joint.config.model} (model number {expected})", joint.id)
 
     def start(self) -> None:
-        """Ping, check models, configure each servo with torque off, then torque on (see module doc)."""
+        """Ping, check models, configure each servo, hold where it is with torque on (module doc)."""
         self.open()
         self.verify_servos()
         bus = self.servo_bus
@@ -218,7 +221,7 @@ class HeadBus:
             for joint in self._joints:
                 self._configure(bus, joint)
             for joint in self._joints:
-                self._torque_on_here(bus, joint)
+                self._hold_here(bus, joint)
         self._watchdog_armed = False
         self._started = True
         self._last_good = None
@@ -229,18 +232,35 @@ class HeadBus:
         with self._transport.patience():
             self.read_fresh(timeout_s=1.0)
 
+    def _eeprom_settings(self, joint: _Joint) -> tuple[tuple[str, int], ...]:
+        """(register, value) of every EEPROM setting the driver needs, in writing order."""
+        return (("Return Delay Time", 0),
+                ("Operating Mode", OPERATING_MODE_POSITION),
+                ("Drive Mode", DRIVE_MODE_STREAMING),
+                ("Max Position Limit", joint.units.max_limit_ticks),
+                ("Min Position Limit", joint.units.min_limit_ticks))
+
     def _configure(self, bus: ServoBus, joint: _Joint) -> None:
+        """Bring one servo to the driver's settings. Torque goes off only when an EEPROM setting
+        differs (EEPROM is locked while torque is on): a head that is holding keeps holding (a
+        loaded tilt axis would sag or drop). RAM settings are written with torque as it is."""
         regs, sid = joint.regs, joint.id
         write = lambda name, value: bus.write(sid, regs[name], value, retries=SETUP_RETRIES)
-        write("Torque Enable", 0)           # EEPROM is locked while torque is on
-        write("Bus Watchdog", 0)            # clears an expired watchdog too
-        # EEPROM: written only when different (its write cycles are finite).
-        for name, value in (("Return Delay Time", 0),
-                            ("Operating Mode", OPERATING_MODE_POSITION),
-                            ("Drive Mode", DRIVE_MODE_STREAMING),
-                            ("Max Position Limit", joint.units.max_limit_ticks),
-                            ("Min Position Limit", joint.units.min_limit_ticks)):
-            if bus.read(sid, regs[name], retries=SETUP_RETRIES) != value:
+        # Read all first, write only what differs (EEPROM write cycles are finite).
+        changes = [(name, found, value) for name, value in self._eeprom_settings(joint)
+                   if (found := bus.read(sid, regs[name], retries=SETUP_RETRIES)) != value]
+        write("Bus Watchdog", 0)            # clears an expired watchdog too (RAM)
+        if changes:
+            torque_was_on = bus.read(sid, regs["Torque Enable"], retries=SETUP_RETRIES) == 1
+            # Worth a line when it cuts the torque of a holding joint (a loaded axis sags meanwhile);
+            # a limp servo being set up for the first time is routine.
+            log.log(logging.WARNING if torque_was_on else logging.INFO,
+                    "pantilt: %s: EEPROM settings differ from the configuration%s; writing %s%s", bus.who(sid),
+                    self._source(), ", ".join(f"{name} {found} -> {value}" for name, found, value in changes),
+                    "; torque is off while writing, then back on where the joint is" if torque_was_on else "")
+            if torque_was_on:
+                write("Torque Enable", 0)
+            for name, _, value in changes:
                 write(name, value)
         write("Profile Acceleration", 0)    # 0 = no profile: follow each streamed goal directly
         write("Profile Velocity", 0)
@@ -252,15 +272,23 @@ class HeadBus:
                         "%.0f%s: the joint will lag fast moves", bus.who(sid), limit_dps,
                         joint.config.max_velocity_dps, self._source())
 
-    def _torque_on_here(self, bus: ServoBus, joint: _Joint) -> None:
-        """Goal = present position, then torque on: enabling torque never makes a joint jump."""
+    def _hold_here(self, bus: ServoBus, joint: _Joint) -> None:
+        """Torque on, holding where the joint is. A servo already holding is left exactly as it is
+        (its goal is where it holds: rewriting the goal as the present position would let a loaded
+        axis creep by its following error at every start); otherwise goal = present position, then
+        torque on, so that enabling torque never makes a joint jump."""
         regs, sid = joint.regs, joint.id
         present = bus.read(sid, regs["Present Position"], retries=SETUP_RETRIES)
         angle = joint.units.ticks_to_deg(present)
+        torque_on = bus.read(sid, regs["Torque Enable"], retries=SETUP_RETRIES) == 1
         if not joint.config.contains(angle, tolerance_deg=PRESENT_TOLERANCE_DEG):
             c = joint.config
+            way_out = ("switch its torque off (`pantilt torque off`) and turn it back by hand" if torque_on
+                       else "with torque off, turn it back by hand")
             raise MotionError(f"{c.name} is at {angle:.1f} deg, outside its limits {c.min_deg:g}..{c.max_deg:g} "
-                              f"deg{self._source()}; with torque off, turn it back by hand")
+                              f"deg{self._source()}; {way_out}")
+        if torque_on:
+            return
         goal = min(max(present, joint.units.min_limit_ticks), joint.units.max_limit_ticks)
         bus.write(sid, regs["Goal Position"], goal, retries=SETUP_RETRIES)
         bus.write(sid, regs["Torque Enable"], 1, retries=SETUP_RETRIES)
@@ -468,7 +496,7 @@ class HeadBus:
         with self._transport.patience():
             for joint in self._joints:
                 if on:
-                    self._torque_on_here(bus, joint)
+                    self._hold_here(bus, joint)
                 else:
                     bus.write(joint.id, joint.regs["Bus Watchdog"], 0, retries=SETUP_RETRIES, alert_ok=True)
                     bus.write(joint.id, joint.regs["Torque Enable"], 0, retries=SETUP_RETRIES, alert_ok=True)

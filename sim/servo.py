@@ -106,6 +106,9 @@ class EmulatedServo:
         self._backup: bytes | None = None
         self._plugged = True
         self._boot_until = 0.0
+        # Writes taken from the bus, (register name, value) in order, when a test sets it to []
+        # (None: not kept; `write_register` bypasses the bus and is never logged).
+        self.write_log: list[tuple[str, int]] | None = None
         self._put_name("Goal Position", round(self._reported(float(spec.position_ticks))))
         self._refresh(now)
 
@@ -251,6 +254,7 @@ class EmulatedServo:
             self._advance(now)
             error, items = self._check_write(address, data, now)
             if error == ERR_NONE:
+                self._log_writes(items)
                 self._apply(items, now)
             return error
 
@@ -270,6 +274,7 @@ class EmulatedServo:
                 return ERR_NONE
             items, self._registered = self._registered, None
             self._put_name("Registered Instruction", 0)
+            self._log_writes(items)
             self._apply(items, now)
             return ERR_NONE
 
@@ -478,6 +483,10 @@ class EmulatedServo:
                 codec[1].pack_into(mem, codec[0], value & codec[2])
 
     # ---------------------------------------------------------------- write rules
+    def _log_writes(self, items: list) -> None:
+        if self.write_log is not None:
+            self.write_log.extend((reg.name, value) for reg, value in items)
+
     def _check_write(self, address: int, data: bytes, now: float) -> tuple[int, list]:
         end = address + len(data)
         if not data:

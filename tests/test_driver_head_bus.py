@@ -115,6 +115,78 @@ def test_start_writes_eeprom_only_when_it_differs(sim):
     assert sim.servo(1).read_register("Return Delay Time") == 0
 
 
+def _restart_logging_writes(sim, head):
+    """A second controller starting on a head that is already holding: (write logs, log records)."""
+    for servo in sim.servos:
+        servo.write_log = []
+    with HeadBus(head) as bus:
+        bus.start()
+    return {servo.servo_id: servo.write_log for servo in sim.servos}
+
+
+def test_restart_on_a_holding_head_never_cuts_torque_and_keeps_each_goal(sim, caplog):
+    head = head_on(sim.port_path)
+    with HeadBus(head) as bus:
+        bus.start()
+        wait_reading(bus, 20.0, 35.0)
+        bus.apply_exit_policy()        # hold: torque stays on
+    # A loaded axis holds a little short of its goal (its following error): emulate that by
+    # moving the tilt horn 3 ticks below the goal it holds at.
+    tilt = sim.servo(2)
+    goal_ticks = tilt.read_register("Goal Position")
+    tilt.write_register("Present Position", goal_ticks - 3)
+    before = {s.servo_id: (s.read_register("Goal Position"), s.read_register("Present Position"))
+              for s in sim.servos}
+    with caplog.at_level("INFO", logger="pantilt"):
+        logs = _restart_logging_writes(sim, head)
+    for servo_id, writes in logs.items():
+        assert ("Torque Enable", 0) not in writes, (servo_id, writes)
+        assert not [w for w in writes if w[0] == "Goal Position"], (servo_id, writes)
+        assert not [w for w in writes if w[0] in ("Return Delay Time", "Operating Mode", "Drive Mode",
+                                                  "Min Position Limit", "Max Position Limit")]
+    after = {s.servo_id: (s.read_register("Goal Position"), s.read_register("Present Position"))
+             for s in sim.servos}
+    assert after == before
+    assert after[2] == (round(2048 + 35 * TICKS_PER_DEG), round(2048 + 35 * TICKS_PER_DEG) - 3)
+    assert [s.read_register("Torque Enable") for s in sim.servos] == [1, 1]
+    assert "EEPROM" not in caplog.text
+
+
+def test_restart_with_a_differing_eeprom_setting_reconfigures_that_servo_only_and_says_so(sim, caplog):
+    head = head_on(sim.port_path)
+    with HeadBus(head) as bus:
+        bus.start()
+        wait_reading(bus, -10.0, 15.0)
+    sim.servo(2).write_register("Return Delay Time", 77)   # behind the driver's back, torque on
+    with caplog.at_level("WARNING", logger="pantilt"):
+        logs = _restart_logging_writes(sim, head)
+    assert ("Torque Enable", 0) not in logs[1]
+    writes = logs[2]
+    off, delay, on = (writes.index(w) for w in (("Torque Enable", 0), ("Return Delay Time", 0),
+                                                 ("Torque Enable", 1)))
+    assert off < delay < on
+    goal = [value for name, value in writes[delay:on] if name == "Goal Position"]
+    assert goal == [round(2048 + 15 * TICKS_PER_DEG)]          # goal = present, before torque on
+    tilt = sim.servo(2)
+    assert (tilt.read_register("Return Delay Time"), tilt.read_register("Torque Enable")) == (0, 1)
+    assert tilt.read_register("Present Position") == round(2048 + 15 * TICKS_PER_DEG)
+    assert "servo 2 (tilt): EEPROM settings differ" in caplog.text
+    assert "Return Delay Time 77 -> 0" in caplog.text and "torque is off while writing" in caplog.text
+    assert "servo 1" not in caplog.text
+
+
+def test_first_start_of_a_limp_servo_writes_eeprom_without_a_warning(sim, caplog):
+    for servo in sim.servos:
+        servo.write_log = []
+    with caplog.at_level("WARNING", logger="pantilt"):
+        with HeadBus(head_on(sim.port_path)) as bus:
+            bus.start()
+    assert caplog.text == ""
+    writes = sim.servo(2).write_log
+    assert ("Torque Enable", 0) not in writes                    # it was off already
+    assert writes.index(("Min Position Limit", 1024)) < writes.index(("Torque Enable", 1))
+
+
 def test_model_mismatch_names_servo_and_models():
     with SimBus([ServoSpec(1, "XM430-W350"), ServoSpec(2, "XL430-W250")]) as sim:
         with HeadBus(head_on(sim.port_path)) as bus:
