@@ -198,8 +198,15 @@ class ServoBus:
         except ServoError:
             bits = 0
         names = hardware_error_names(bits) if bits else ("unknown (Hardware Error Status unreadable)",)
+        # Only the errors selected in the servo's Shutdown register cut its torque (by default not
+        # an input voltage error): say what the servo did, as read back.
+        try:
+            torque = self.read(servo_id, self.registers(servo_id)["Torque Enable"], alert_ok=True)
+        except ServoError:
+            torque = None
+        state = {0: "the servo disabled its torque; ", 1: "its torque is still on; "}.get(torque, "")
         return ServoHardwareError(
-            f"{self.who(servo_id)}: hardware error: {', '.join(names)}; the servo disabled its torque; "
+            f"{self.who(servo_id)}: hardware error: {', '.join(names)}; {state}"
             f"fix the cause, then run `pantilt reboot {servo_id}`", servo_id, bits, names)
 
     def _retrying(self, servo_id: int, retries: int, attempt: Callable):

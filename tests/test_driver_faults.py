@@ -157,6 +157,24 @@ def test_hardware_error_while_streaming_names_servo_and_bit(started):
     assert bus.status()[0].hardware_errors == ()
 
 
+@pytest.mark.parametrize("kind, torque_after, said", [
+    ("overload", 0, "the servo disabled its torque"),     # in the default Shutdown mask 0x34
+    ("voltage", 1, "its torque is still on"),             # not in it: the servo keeps holding
+])
+def test_hardware_error_says_whether_the_servo_cut_its_torque(started, kind, torque_after, said):
+    sim, bus = started
+    assert sim.servo(2).read_register("Shutdown") == 0x34
+    sim.servo(2).inject_hardware_error(kind)
+    with pytest.raises(ServoHardwareError) as info:
+        bus.read_present()
+    assert sim.servo(2).read_register("Torque Enable") == torque_after
+    message = str(info.value)
+    assert said in message
+    other = {"the servo disabled its torque", "its torque is still on"} - {said}
+    assert other.pop() not in message
+    assert message.endswith("then run `pantilt reboot 2`")
+
+
 def test_two_hardware_errors_are_both_named(started):
     sim, bus = started
     sim.servo(2).inject_hardware_error("voltage")
