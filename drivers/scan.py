@@ -4,9 +4,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..controller.config import DEFAULT_HEAD, HeadConfig
+from ..controller.config_file import BAUD_RATES
 from .control_table import model_name_of_number
 from .servo_bus import ServoBus
 from .transport import open_port
+
+
+FACTORY_BAUD_RATE = 57600     # X-series Baud Rate (8) default value 1
 
 
 @dataclass(frozen=True)
@@ -41,3 +45,16 @@ def scan(port: str, baud_rate: int, *, head: HeadConfig | None = None) -> list[F
             sim.close()
     return [FoundServo(servo_id, number, model_name_of_number(number), firmware)
             for servo_id, (number, firmware) in sorted(found.items())]
+
+
+def untried_baud_rates(tried: int) -> list[int]:
+    """The bit rates a servo could be set to, other than `tried`: the factory default first, then
+    the fastest first (a bus set up for a control loop runs at 1 Mbps or more)."""
+    rest = sorted((b for b in BAUD_RATES if b not in (tried, FACTORY_BAUD_RATE)), reverse=True)
+    return ([FACTORY_BAUD_RATE] if tried != FACTORY_BAUD_RATE else []) + rest
+
+
+def untried_baud_hint(tried: int) -> str:
+    """'try --baud ...' naming the other rates, for a scan at `tried` that found nothing."""
+    rates = [f"{b} (the factory default)" if b == FACTORY_BAUD_RATE else str(b) for b in untried_baud_rates(tried)]
+    return f"try --baud {rates[0]}, or {', '.join(rates[1:])}"

@@ -3,6 +3,7 @@
 The emulator serving a pty runs in this test process; the command runs in a subprocess on it.
 """
 import json
+import re
 import subprocess
 import sys
 
@@ -91,11 +92,21 @@ def test_scan_embedded_and_pty():
     assert rows == [["5", "XL430-W250", "1060", rows[0][3]]]
 
 
-def test_scan_of_an_empty_bus_exits_1():
+ALL_BAUD_RATES = {9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000}   # X-series, e-Manual
+
+
+@pytest.mark.parametrize("baud, first", [(1_000_000, 57600), (57600, 4_000_000)])
+def test_scan_of_an_empty_bus_exits_1_and_suggests_the_rates_not_tried(baud, first):
     with SimBus([]) as sim:
-        result = pantilt("scan", "--port", sim.port_path)
+        result = pantilt("scan", "--port", sim.port_path, "--baud", str(baud))
     assert result.returncode == 1
-    assert "no servo answers" in result.stdout and "--baud 57600" in result.stdout
+    line, = result.stdout.splitlines()
+    assert line.startswith(f"no servo answers on {sim.port_path} at {baud} baud")
+    hint = line.split("try --baud ", 1)[1]
+    suggested = [int(word) for word in re.findall(r"\d+", hint)]
+    assert suggested[0] == first
+    assert sorted(suggested) == sorted(ALL_BAUD_RATES - {baud})      # each other rate once
+    assert ("factory default" in hint) == (baud != 57600)
 
 
 def test_torque_on_and_off(sim):

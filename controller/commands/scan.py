@@ -27,15 +27,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ...drivers.scan import scan
+    from ...drivers.scan import scan, untried_baud_hint
 
     head = load_head_config(args)
     baud = args.baud or head.bus.baud_rate
     found = scan(head.bus.port, baud, head=head)
     where = "the embedded simulated bus" if head.bus.port == "sim" else head.bus.port
     if not found:
-        print(f"no servo answers on {where} at {baud} baud (wrong baud rate? try --baud 57600, the "
-              "factory default)")
+        print(f"no servo answers on {where} at {baud} baud (wrong baud rate? {untried_baud_hint(baud)})")
         return 1
     print(f"{len(found)} servo{'s' if len(found) != 1 else ''} on {where} at {baud} baud")
     print(f"{'ID':<4}{'model':<14}{'model_number':<14}firmware")
