@@ -64,6 +64,15 @@ class RunResult:
     period_errors_s: list[float] = field(default_factory=list)
 
 
+@dataclass(frozen=True)
+class _KeptReading:
+    """The last reading, repeated in the trace row of a tick whose own read failed."""
+
+    pan_deg: float
+    tilt_deg: float
+    stale: bool = True
+
+
 class _SignalLatch:
     """Turns SIGINT/SIGTERM into a flag for the duration of a run (main thread only)."""
 
@@ -181,7 +190,7 @@ class ControlLoop:
         try:
             reading = self.bus.read_present(deadline_s=next_tick_s)
         except BusError as err:
-            self._row(plan, i, self._t_last_s, None)  # the goal went out: the trace must show the tick
+            self._unread_row(plan, i, self._t_last_s)  # the goal went out: the trace must show the tick
             if not isinstance(err, ServoError):
                 raise  # the port itself is gone: nothing more can be sent
             if stopping:
@@ -267,11 +276,19 @@ class ControlLoop:
             self._sleep(period_s)
             ticks += 1
             self.bus.write_goal_deg(*target)
-            reading = self.bus.read_present()
+            t_s, step = self._t_last_s + ticks * period_s, None if plan.step is None else int(plan.step[-1])
+            try:
+                reading = self.bus.read_present()
+            except BusError:
+                self.result.stale_ticks += 1
+                if self.trace is not None:
+                    self._write(t_s, plan.quat_wxyz[-1], target, step, self._kept_reading())
+                raise
             self.result.final_reading = reading
+            if getattr(reading, "stale", False):
+                self.result.stale_ticks += 1
             if self.trace is not None:
-                self._write(self._t_last_s + ticks * period_s, plan.quat_wxyz[-1], target,
-                            None if plan.step is None else int(plan.step[-1]), reading)
+                self._write(t_s, plan.quat_wxyz[-1], target, step, reading)
 
     # -- trace ------------------------------------------------------------------------------------
     def _row(self, plan: Plan, i: int, t_s: float, reading) -> None:
@@ -279,6 +296,16 @@ class ControlLoop:
             return
         step = None if plan.step is None else int(plan.step[i])
         self._write(t_s, plan.quat_wxyz[i], (float(plan.pan_deg[i]), float(plan.tilt_deg[i])), step, reading)
+
+    def _unread_row(self, plan: Plan, i: int, t_s: float) -> None:
+        """The row of a tick whose goal went out but whose read failed: a stale tick like one the
+        bus marked stale, counted and carrying the last reading (NaN before the first)."""
+        self.result.stale_ticks += 1
+        self._row(plan, i, t_s, self._kept_reading())
+
+    def _kept_reading(self):
+        last = self.result.final_reading
+        return None if last is None else _KeptReading(last.pan_deg, last.tilt_deg)
 
     def _write(self, t_s, quat, cmd, step, reading) -> None:
         values = [t_s, *quat, cmd[0], cmd[1]]

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import signal
 from dataclasses import dataclass
 
@@ -16,7 +17,7 @@ import pytest
 
 from pantilt.controller.config import DEFAULT_HEAD
 from pantilt.controller.control_loop import ControlLoop
-from pantilt.controller.errors import BusError, MotionError, MotionInterrupted
+from pantilt.controller.errors import BusError, MotionError, MotionInterrupted, ServoTimeoutError
 from pantilt.controller.planner import plan_move
 from pantilt.controller.targets import JointTarget
 from pantilt.controller.trace import TraceWriter, read_trace, trace_columns
@@ -242,3 +243,67 @@ def test_a_fault_mid_move_leaves_every_sent_tick_in_the_trace_in_order(tmp_path)
     np.testing.assert_allclose(data["pan_cmd"], [p for _, p, _ in bus.sent], atol=1e-5)
     assert np.all(np.diff(data["t"]) > 0)
     assert comments[-1].startswith("stop: fault")
+
+
+class FailingBus(ScriptedBus):
+    """Like the driver after a servo died: stale readings (last values kept) from write
+    `stale_from`, then a raised ServoTimeoutError on every read from write `fail_from`."""
+
+    def __init__(self, clock, stale_from, fail_from):
+        super().__init__(clock)
+        self.stale_from, self.fail_from = stale_from, fail_from
+        self.last_good = None
+
+    def read_present(self, deadline_s=None):
+        n = len(self.sent)
+        if n >= self.fail_from:
+            raise ServoTimeoutError("servo 2 (tilt) stopped answering", 2)
+        if n >= self.stale_from:
+            return FakeReading(self.last_good.pan_deg, self.last_good.tilt_deg, stale=True, stale_ids=(2,))
+        self.last_good = super().read_present()
+        return self.last_good
+
+
+def _stale_rows_and_summary(trace_path):
+    data, comments = read_trace(trace_path)
+    stale = data["stale"] == 1
+    counted = int(re.search(r"stale_ticks=(\d+)", comments[-1]).group(1))
+    return data, stale, counted, comments[-1]
+
+
+def test_ticks_whose_read_failed_are_counted_and_keep_the_last_good_reading(tmp_path):
+    clock = FakeClock()
+    bus = FailingBus(clock, stale_from=40, fail_from=43)
+    plan = make_plan(pan_deg=150.0, tilt_deg=0.0, speed=90.0, accel=360.0)
+    trace_path = str(tmp_path / "trace.csv")
+    with TraceWriter(trace_path, trace_columns(with_measured=True)) as trace:
+        loop = ControlLoop(DEFAULT_HEAD, bus, trace=trace, sleep=clock.sleep, clock=clock.clock)
+        with pytest.raises(ServoTimeoutError):
+            loop.run(plan)
+    data, stale, counted, summary = _stale_rows_and_summary(trace_path)
+    assert summary.startswith("stop: fault: servo 2 (tilt) stopped answering")
+    assert len(data["t"]) == len(bus.sent)              # the stop ramp's rows are all there
+    assert len(bus.sent) > 45                           # ... and there is a ramp after the fault
+    assert counted == stale.sum() == len(bus.sent) - 39 == loop.result.stale_ticks
+    # every stale row repeats the last good reading (write 39's), never an empty cell
+    good_pan, good_tilt = bus.sent[38][1], bus.sent[38][2]
+    np.testing.assert_allclose(data["pan_meas"][stale], good_pan, atol=1e-5)
+    np.testing.assert_allclose(data["tilt_meas"][stale], good_tilt, atol=1e-5)
+    np.testing.assert_allclose(data["pan_meas"][~stale], [p for _, p, _ in bus.sent[:39]], atol=1e-5)
+
+
+def test_a_read_failing_while_settling_is_a_counted_stale_row(tmp_path):
+    clock = FakeClock()
+    plan = make_plan(pan_deg=10.0, tilt_deg=0.0)
+    streamed = plan.n_samples - 1
+    bus = FailingBus(clock, stale_from=streamed + 2, fail_from=streamed + 4)
+    bus.offset_deg = 3.0     # never arrives: the loop keeps settling
+    trace_path = str(tmp_path / "trace.csv")
+    with TraceWriter(trace_path, trace_columns(with_measured=True)) as trace:
+        loop = ControlLoop(DEFAULT_HEAD, bus, trace=trace, sleep=clock.sleep, clock=clock.clock)
+        with pytest.raises(ServoTimeoutError):
+            loop.run(plan)
+    data, stale, counted, _ = _stale_rows_and_summary(trace_path)
+    assert len(data["t"]) == len(bus.sent) == streamed + 4
+    assert counted == stale.sum() == 3
+    np.testing.assert_allclose(data["pan_meas"][stale], bus.sent[streamed][1] + 3.0, atol=1e-5)
