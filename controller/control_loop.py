@@ -7,7 +7,8 @@ move the joints faster than the plan (and their limits) allow.
 
 SIGINT / SIGTERM during a run do not raise inside the loop: they set a flag, and the next tick
 switches to a deceleration plan (each joint to rest within its acceleration limit). The exit policy is
-applied by the caller (`session.py`); the loop then raises `MotionInterrupted`.
+applied by the caller (`session.py`); the loop then raises `MotionInterrupted`. A signal caught by
+an outer `SignalLatch` before a run (the session holds one) stops that run before its first tick.
 
 The bus is anything with `write_goal_deg(pan_deg, tilt_deg)` and `read_present() -> Reading`
 (`drivers.head_bus.HeadBus` on a real or emulated bus).
@@ -73,14 +74,20 @@ class _KeptReading:
     stale: bool = True
 
 
-class _SignalLatch:
-    """Turns SIGINT/SIGTERM into a flag for the duration of a run (main thread only)."""
+class SignalLatch:
+    """Turns SIGINT/SIGTERM into a flag while entered (main thread only).
+
+    Latches nest: an inner one starts with a signal its outer one already caught and hands its
+    own to the outer one on exit. A session holding one from opening the bus to closing it
+    (`session.py`) thus misses no signal between runs: the next run stops at once.
+    """
 
     SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
     def __init__(self):
         self.signal_number: int | None = None
         self._previous: dict[int, object] = {}
+        self._outer: SignalLatch | None = None
 
     def _handle(self, signum, _frame):
         if self.signal_number is None:
@@ -89,12 +96,20 @@ class _SignalLatch:
     def __enter__(self):
         if threading.current_thread() is threading.main_thread():
             for signum in self.SIGNALS:
-                self._previous[signum] = signal.signal(signum, self._handle)
+                self._previous[signum] = previous = signal.signal(signum, self._handle)
+                if isinstance(getattr(previous, "__self__", None), SignalLatch):
+                    self._outer = previous.__self__
+        if self._outer is not None and self.signal_number is None:
+            self.signal_number = self._outer.signal_number
         return self
 
     def __exit__(self, *exc):
         for signum, handler in self._previous.items():
             signal.signal(signum, handler)
+        self._previous.clear()
+        if self._outer is not None and self._outer.signal_number is None:
+            self._outer.signal_number = self.signal_number
+        self._outer = None
 
 
 class ControlLoop:
@@ -120,7 +135,7 @@ class ControlLoop:
         Several plans may be run one after the other on one loop (passes of a looping sequence):
         trace time and counters continue; `summarize=False` leaves the `# stop:` line to a later run.
         """
-        with _SignalLatch() as latch, tight_timer_slack():
+        with SignalLatch() as latch, tight_timer_slack():
             try:
                 self._stream(plan, latch, stopping=False)
                 if latch.signal_number is None:
@@ -128,8 +143,9 @@ class ControlLoop:
                 if latch.signal_number is not None:
                     name = signal.Signals(latch.signal_number).name
                     self.result.stop_reason = f"stopped by {name}"
+                    what = "decelerated to a stop" if self.result.ticks_sent else "stopped before moving"
                     raise MotionInterrupted(
-                        f"{name}: decelerated to a stop at pan {self._last_cmd[0]:.1f} deg, "
+                        f"{name}: {what} at pan {self._last_cmd[0]:.1f} deg, "
                         f"tilt {self._last_cmd[1]:.1f} deg", latch.signal_number)
             except BaseException as err:
                 self._catch_up()
@@ -147,7 +163,7 @@ class ControlLoop:
         return self._t_last_s
 
     # -- the loop ---------------------------------------------------------------------------------
-    def _stream(self, plan: Plan, latch: _SignalLatch, stopping: bool) -> None:
+    def _stream(self, plan: Plan, latch: SignalLatch, stopping: bool) -> None:
         period_s = 1.0 / plan.rate_hz
         total = plan.n_samples
         if self._last_cmd is None:  # sample 0 is where the head already is
@@ -171,7 +187,7 @@ class ControlLoop:
             self._tick(plan, i, base_s, stopping, latch, next_tick_s=anchor_s + (i + 1) * period_s)
         self._catch_up()
 
-    def _tick(self, plan: Plan, i: int, base_s: float, stopping: bool, latch: _SignalLatch,
+    def _tick(self, plan: Plan, i: int, base_s: float, stopping: bool, latch: SignalLatch,
               next_tick_s: float) -> None:
         """Send sample `i`; while its replies are on the wire, finish the previous tick's trace row
         and progress and prepare sample `i + 1`'s packet; then take the reading, which is needed
@@ -218,7 +234,7 @@ class ControlLoop:
             self.progress(TickInfo(i, plan.n_samples, t_s, float(plan.pan_deg[i]), float(plan.tilt_deg[i]),
                                    None if plan.step is None else int(plan.step[i]), stopping))
 
-    def _check_stale(self, plan: Plan, reading, stopping: bool, latch: _SignalLatch) -> None:
+    def _check_stale(self, plan: Plan, reading, stopping: bool, latch: SignalLatch) -> None:
         """Count failed read-backs per servo; too many in a row for one servo stop the move.
 
         Per servo, because on a noisy bus the two servos' occasional failures interleave: what
@@ -239,7 +255,7 @@ class ControlLoop:
             self._decelerate(plan.rate_hz, latch, reason=err)
             raise err
 
-    def _decelerate(self, rate_hz: float, latch: _SignalLatch, reason: Exception | None) -> None:
+    def _decelerate(self, rate_hz: float, latch: SignalLatch, reason: Exception | None) -> None:
         """Bring both joints to rest from the last commanded motion, within their accel limits."""
         rate = rate_hz
         velocity = ((self._last_cmd[0] - self._prev_cmd[0]) * rate,
@@ -249,7 +265,7 @@ class ControlLoop:
             self.result.stop_reason = "stopping"
         self._stream(stop, latch, stopping=True)
 
-    def _settle(self, plan: Plan, latch: _SignalLatch) -> None:
+    def _settle(self, plan: Plan, latch: SignalLatch) -> None:
         """Keep sending the final goal (it also feeds the bus watchdog) until the read-back is there."""
         motion = self.head.motion
         target = (float(plan.pan_deg[-1]), float(plan.tilt_deg[-1]))

@@ -7,12 +7,13 @@ the head really is fails before anything moves.
 """
 from __future__ import annotations
 
+import signal
 import sys
 from typing import Callable, Sequence
 
 from .config import HeadConfig
-from .control_loop import ControlLoop, RunResult
-from .errors import PantiltError
+from .control_loop import ControlLoop, RunResult, SignalLatch
+from .errors import MotionInterrupted, PantiltError
 from .planner import Plan, plan_move
 from .progress import ProgressLine
 from .trace import TraceWriter, trace_columns
@@ -46,15 +47,28 @@ def execute_move(head: HeadConfig, target, *, speed_dps: float, accel_dps2: floa
     return execute_timeline(head, build, trace_path=trace_path, on_planned=on_planned)
 
 
-def execute_timeline(head: HeadConfig, build_plan: PlanBuilder, *, trace_path: str | None = None,
-                     step_names: Sequence[str] | None = None, progress_label: str = "",
-                     on_planned: Callable[[Plan], None] | None = None, passes: int | None = 1,
-                     on_pass_done: Callable[[int], None] | None = None) -> int:
+def execute_timeline(head: HeadConfig, build_plan: PlanBuilder, **options) -> int:
     """Plan with `build_plan` from the read-back position and run it; exit code 0 on arrival.
+    Options: see `_run_timeline`.
 
-    `passes` > 1 (or None: until a signal) runs it again and again on the same bus and trace,
-    each pass planned from where the previous one settled.
+    From opening the bus to closing it, SIGINT / SIGTERM are a clean stop, wherever they come
+    (start-up, planning, between passes, the exit policy): the next run stops before its first
+    tick (MotionInterrupted, trace `# stop:` line), and the exit policy is applied either way.
     """
+    with SignalLatch() as signals:
+        code = _run_timeline(head, build_plan, **options)
+    if signals.signal_number is not None:   # came after the last run had ended
+        name = signal.Signals(signals.signal_number).name
+        raise MotionInterrupted(f"{name} after the move had ended; exit policy applied", signals.signal_number)
+    return code
+
+
+def _run_timeline(head: HeadConfig, build_plan: PlanBuilder, *, trace_path: str | None = None,
+                  step_names: Sequence[str] | None = None, progress_label: str = "",
+                  on_planned: Callable[[Plan], None] | None = None, passes: int | None = 1,
+                  on_pass_done: Callable[[int], None] | None = None) -> int:
+    """`passes` > 1 (or None: until a signal) runs the plan again and again on the same bus and
+    trace, each pass planned from where the previous one settled."""
     bus = open_head_bus(head)
     trace = None
     progress = None
