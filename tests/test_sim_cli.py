@@ -56,3 +56,74 @@ def test_fault_for_a_servo_not_in_the_config_is_refused():
     result = subprocess.run([sys.executable, "-m", "pantilt.controller.cli", "sim", "--fault", "unplug:9@1"],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 2 and "ID 9" in result.stderr and "Traceback" not in result.stderr
+
+
+def _run_sim(*args):
+    return subprocess.run([sys.executable, "-m", "pantilt.controller.cli", "sim", *args],
+                          capture_output=True, text=True, timeout=60)
+
+
+def _dead_pid():
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    proc.wait()
+    return proc.pid
+
+
+def test_a_link_served_by_a_running_sim_is_not_taken_over(tmp_path):
+    link = tmp_path / "dxl"
+    first, path = _start("--link", str(link))
+    try:
+        second = _run_sim("--link", str(link))
+        assert second.returncode == 2 and second.stdout == ""
+        line, = second.stderr.splitlines()
+        assert f"--link {link}: served by another `pantilt sim` (pid {first.pid}, on {path})" in line
+        assert os.readlink(link) == path                      # untouched, and still served
+        with SdkClient(str(link)) as sdk:
+            assert sdk.ph.ping(sdk.port, 1)[:2] == (1020, COMM_SUCCESS)
+    finally:
+        assert _stop(first, signal.SIGTERM) == 0
+    assert not os.path.lexists(link) and not os.path.lexists(f"{link}.pid")
+
+
+def test_a_link_left_by_a_dead_sim_is_replaced_even_if_its_pty_now_exists(tmp_path):
+    # a sim killed with SIGKILL leaves its link and pid file; its /dev/pts/N may since belong to
+    # a terminal (here: any path that exists)
+    link, reused = tmp_path / "dxl", tmp_path / "reused-pts"
+    reused.write_text("")
+    os.symlink(reused, link)
+    (tmp_path / "dxl.pid").write_text(f"pantilt sim {_dead_pid()} {reused}\n")
+    proc, path = _start("--link", str(link))
+    try:
+        assert path.startswith("/dev/pts/")
+        assert os.readlink(link) == path
+        assert (tmp_path / "dxl.pid").read_text() == f"pantilt sim {proc.pid} {path}\n"
+    finally:
+        assert _stop(proc, signal.SIGTERM) == 0
+    assert not os.path.lexists(link) and not os.path.lexists(f"{link}.pid")
+    assert reused.exists()
+
+
+def test_a_live_link_nobody_owns_is_refused_and_a_dangling_one_replaced(tmp_path):
+    link, device = tmp_path / "dxl", tmp_path / "device"
+    device.write_text("")
+    os.symlink(device, link)                  # e.g. made by hand to a real adapter
+    result = _run_sim("--link", str(link))
+    assert result.returncode == 2
+    line, = result.stderr.splitlines()
+    assert f"points to {device}, which exists, and no `pantilt sim` owns it" in line
+    assert os.readlink(link) == str(device)
+    device.unlink()                           # now it dangles: stale, replaced
+    proc, path = _start("--link", str(link))
+    try:
+        assert os.readlink(link) == path
+    finally:
+        assert _stop(proc, signal.SIGTERM) == 0
+    assert not os.path.lexists(link)
+
+
+def test_a_foreign_file_where_the_pid_file_goes_is_never_overwritten(tmp_path):
+    link = tmp_path / "dxl"
+    (tmp_path / "dxl.pid").write_text("my notes\n")
+    result = _run_sim("--link", str(link))
+    assert result.returncode == 2 and "is not a `pantilt sim` pid file" in result.stderr
+    assert (tmp_path / "dxl.pid").read_text() == "my notes\n" and not os.path.lexists(link)

@@ -2,6 +2,11 @@
 
 Prints the pty path as the first line of stdout (flushed) so a script can read it, optionally
 links it at --link PATH (removed at exit), and serves until SIGINT/SIGTERM, then exits 0.
+
+A link is owned through `PATH.pid` ("pantilt sim PID PTY"), written next to it: a link whose owner
+is still a running `pantilt sim` is never taken over (that would cut its clients off, and delete the
+link at exit); a link left by one that died (SIGKILL, a crash) is replaced, even when its
+/dev/pts/N has since been reused. A link without a pid file is replaced only when it dangles.
 """
 from __future__ import annotations
 
@@ -75,8 +80,8 @@ def run(args: argparse.Namespace) -> int:
         if fault.servo_id not in ids:
             raise UsageError(f"--fault {fault.kind}:{fault.servo_id}@{fault.at_s:g}: no servo with ID "
                              f"{fault.servo_id} in the configuration (IDs: {sorted(ids)})")
-    if args.link and os.path.lexists(args.link) and not os.path.islink(args.link):
-        raise UsageError(f"--link {args.link}: exists and is not a symlink; refusing to replace it")
+    if args.link:
+        _check_link_free(args.link)
     faults = FaultConfig(drop_rate=args.drop_rate, corrupt_rate=args.corrupt_rate,
                          garbage_rate=args.garbage_rate, latency_ms=args.latency_ms,
                          scheduled=args.fault, seed=args.seed)
@@ -88,9 +93,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         bus.start()
         if args.link:
-            if os.path.islink(args.link):
-                os.unlink(args.link)
-            os.symlink(bus.port_path, args.link)
+            _claim_link(args.link, bus.port_path)
             linked = True
         print(bus.port_path, flush=True)
         servos = ", ".join(f"{j.name} ID {j.servo_id} {j.model}" for j in head.joints)
@@ -106,13 +109,102 @@ def run(args: argparse.Namespace) -> int:
         if args.stats:
             _print_stats(bus)
         if linked:
-            try:
-                os.unlink(args.link)
-            except OSError:
-                pass
+            _release_link(args.link, bus.port_path)
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return 0
+
+
+# ------------------------------------------------------------------ --link ownership
+PID_FILE_SUFFIX = ".pid"
+_PID_FILE_TAG = "pantilt sim"
+
+
+def _pid_file(link: str) -> str:
+    return link + PID_FILE_SUFFIX
+
+
+def _link_owner(link: str) -> tuple[int, str] | None:
+    """(pid, pty) from the link's pid file; None when there is none. UsageError when a file of
+    that name is not one of ours (never overwritten)."""
+    path = _pid_file(link)
+    try:
+        with open(path, encoding="utf-8") as f:
+            words = f.read().split()
+    except FileNotFoundError:
+        return None
+    except (OSError, UnicodeDecodeError) as err:
+        raise UsageError(f"--link {link}: cannot read {path}: {err}") from None
+    if len(words) != 4 or " ".join(words[:2]) != _PID_FILE_TAG or not words[2].isdigit():
+        raise UsageError(f"--link {link}: {path} exists and is not a `pantilt sim` pid file; "
+                         "refusing to replace it")
+    return int(words[2]), words[3]
+
+
+def _is_running_sim(pid: int) -> bool:
+    """True when process `pid` exists and (where /proc tells) is a `pantilt sim`."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        pass                               # exists, another user's
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as f:
+            argv = f.read().decode(errors="replace").split("\0")
+    except OSError:
+        return True                        # no /proc to tell: assume it is
+    return "sim" in argv and any("pantilt" in arg for arg in argv)
+
+
+def _check_link_free(link: str) -> None:
+    """UsageError unless --link PATH may be (re)made by this sim (see the module docstring)."""
+    if os.path.lexists(link) and not os.path.islink(link):
+        raise UsageError(f"--link {link}: exists and is not a symlink; refusing to replace it")
+    owner = _link_owner(link)
+    if owner is not None:
+        pid, pty = owner
+        if pid != os.getpid() and _is_running_sim(pid):
+            raise UsageError(f"--link {link}: served by another `pantilt sim` (pid {pid}, on {pty}); "
+                             "stop it or choose another --link")
+    elif os.path.islink(link) and os.path.exists(link):
+        raise UsageError(f"--link {link}: points to {os.path.realpath(link)}, which exists, and no "
+                         f"`pantilt sim` owns it (no {_pid_file(link)}); remove the link or choose another --link")
+
+
+def _claim_link(link: str, pty: str) -> None:
+    """Write the pid file (exclusively: two sims starting at once cannot both win), then the link."""
+    _check_link_free(link)
+    path = _pid_file(link)
+    if _link_owner(link) is not None:      # its owner is gone: checked just above
+        os.unlink(path)
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+    except FileExistsError:
+        raise UsageError(f"--link {link}: another `pantilt sim` claimed it just now") from None
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        f.write(f"{_PID_FILE_TAG} {os.getpid()} {pty}\n")
+    try:
+        if os.path.islink(link):
+            os.unlink(link)
+        os.symlink(pty, link)
+    except OSError:
+        os.unlink(path)
+        raise
+
+
+def _release_link(link: str, pty: str) -> None:
+    """Remove the link and pid file, each only if it is still this sim's."""
+    try:
+        if os.readlink(link) == pty:
+            os.unlink(link)
+    except OSError:
+        pass
+    try:
+        if _link_owner(link) == (os.getpid(), pty):
+            os.unlink(_pid_file(link))
+    except (OSError, UsageError):
+        pass
 
 
 def _print_stats(bus: SimBus) -> None:
