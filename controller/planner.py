@@ -12,9 +12,9 @@ A move from joint pose (pan1, tilt1) to a target:
    time_scaling.py), sampled at the control rate; the last sample is exactly the target.
 4. Joint angles: pan unwrapped continuously from the start (no needless turn across +-180).
    If that short great-circle arc cannot stay within the joint limits (or cannot end at the
-   requested joint pose), the long way round the same great circle is tried, and last a straight
-   line in joint space (the boresight then leaves the great circle; the plan says so only through
-   its path angle).
+   requested joint pose), the move is a straight line in joint space (pan unwinds the other way,
+   tilt stays between the ends' tilts; the boresight leaves the great circle), and `Plan.route`
+   says so. The long way round the great circle is never taken: it can dip far below both ends.
 
 Over the zenith (or nadir). Near tilt = +-90 deg a constant boresight speed needs a pan rate of
 speed / cos(tilt). The planner never exceeds a joint's max_velocity_dps / max_accel_dps2:
@@ -24,7 +24,10 @@ speed / cos(tilt). The planner never exceeds a joint's max_velocity_dps / max_ac
   (the boresight stays on the pole, only the camera's roll changes) and goes on;
 - a path passing near the pole is followed exactly; pan swings round quickly, and the time scaling
   is slowed there just enough to keep both joints within their velocity and acceleration limits.
-The samples where that happened are marked in `Plan.slowed`. Slowed plans use acceleration ramps
+The samples where that happened are marked in `Plan.slowed`. Such a plan is the exact path (closed
+form, not an interpolation of knots) under a time-optimal profile of each piece between turns in
+place, so its joint velocity is continuous, its acceleration bounded between samples as well as at
+them, and its duration the same at any control rate. Slowed plans use acceleration ramps
 (no jerk limit inside them). With `accel = inf` only position and velocity limits are kept.
 """
 from __future__ import annotations
@@ -41,12 +44,16 @@ from .config import HeadConfig
 from .errors import InputValueError, TargetError
 from .slerp import slerp
 from .targets import JointTarget, LookAtTarget, QuatTarget, RelativeTarget, Target
-from .time_scaling import LimitedProfile, check_motion, check_positive, n_ticks, profile_samples
+from .time_scaling import (LimitedProfile, check_motion, check_positive, n_ticks, profile_samples,
+                           sample_chain)
 
 POLE_CROSSING_DEG = 1e-6       # a great circle this close to a pole goes through it
 END_MATCH_DEG = 1e-6           # a tracked path ends at the requested joint pose within this
 KNOT_STEP_DEG = 0.25           # boresight spacing of the path knots away from the poles
 LIMIT_SLACK = 1e-9             # relative slack of the velocity / acceleration checks
+JOINT_MARGIN = 2e-3            # retimed pieces aim this far (relative) below the joint limits: the
+                               # profile meets them on its grid, the path between grid points
+MAX_GRID = 20000               # lam grid points of one retimed piece, at most
 _TAN_PHI = np.tan(np.radians(np.arange(-89.0, 89.5, 1.0)))   # knot clusters near a pole (see _knots)
 _TAN_1_DEG = np.tan(np.radians(1.0))
 
@@ -64,6 +71,7 @@ class Plan:
     dropped_roll_deg: float    # roll of a quat target the head cannot realise (0 otherwise)
     slowed: np.ndarray         # (N,) bool: slowed here to respect joint vel/acc limits (zenith)
     step: np.ndarray | None = None   # (N,) int step index, set by the sequence planner
+    route: str = ""            # how the path leaves the great circle, when it does (for the summary)
 
     @property
     def duration_s(self) -> float:
@@ -244,6 +252,7 @@ class _Path:
     d1: np.ndarray | None = None   # boresight d(s) = cos s d1 + sin s e (great-circle kind)
     e: np.ndarray | None = None
     in_place: bool = False     # has a segment where joints move and the boresight does not
+    route: str = ""            # Plan.route
 
     @property
     def great_circle(self) -> bool:
@@ -283,7 +292,9 @@ def _target_geometry(head: HeadConfig, from_pan: float, from_tilt: float, target
 
 
 def _choose_path(head: HeadConfig, from_pan: float, from_tilt: float, target: Target) -> tuple[_Path, float]:
-    """The first usable path, in order: short great-circle arc, long arc, straight line in joints."""
+    """The short great-circle arc when it stays within the limits and ends at the requested joint pose,
+    else a straight line in joint space (never the long way round the great circle: its boresight
+    can dip far below both ends; the joint line keeps tilt between the two ends' tilts)."""
     for name, value in (("start pan", from_pan), ("start tilt", from_tilt)):
         if not math.isfinite(value):
             raise InputValueError(f"{name} must be a finite number, got {value}")
@@ -307,19 +318,48 @@ def _choose_path(head: HeadConfig, from_pan: float, from_tilt: float, target: Ta
             # at the pole: turn pan in place
             return _Path(np.zeros(2), np.array([from_pan, end_pose[0]]), np.array([from_tilt, end_pose[1]]),
                          np.zeros(2, bool), 0.0, q1, q1, in_place=True), dropped_roll
-        return _joint_line(head, from_pan, from_tilt, end_pose), dropped_roll
+        path = _joint_line(head, from_pan, from_tilt, end_pose)
+        path.route = _route_note(path, "the same direction at other joint angles")
+        return path, dropped_roll
 
-    candidates = []
-    for axis, arc_deg in _arcs(d1, cross, angle_deg):
-        candidates.extend(_great_circle_variants(head, q1, d1, axis, arc_deg, from_pan, from_tilt, end_pose))
-        usable = [p for p in candidates if p.within_limits(head)]
-        if usable:
-            return (usable[0] if len(usable) == 1 else min(usable, key=_path_cost)), dropped_roll
-        candidates = []
+    axes, arc_deg = _short_arc(d1, cross, angle_deg)
+    candidates = _great_circle_variants(head, q1, d1, axes, arc_deg, from_pan, from_tilt, end_pose)
+    usable = [p for p in candidates if p.within_limits(head)]
+    if usable:
+        return (usable[0] if len(usable) == 1 else min(usable, key=_path_cost)), dropped_roll
     if end_pose is None:
         end_pose = kin.nearest_solution(head, d2, from_pan, from_tilt)
+    if not candidates:     # none ends at the requested joint pose: where would the short arc go?
+        candidates = _great_circle_variants(head, q1, d1, axes, arc_deg, from_pan, from_tilt, None)
     path = _joint_line(head, from_pan, from_tilt, end_pose)
+    path.route = _route_note(path, _blocked_reason(head, candidates, end_pose))
     return path, dropped_roll
+
+
+def _blocked_reason(head: HeadConfig, candidates: list[_Path], end_pose) -> str:
+    """Why the short great-circle arc was not taken, for the route note."""
+    if not candidates:     # pragma: no cover - tracking without an end pose always gives a path
+        return "no short great-circle arc"
+    nearest = min(candidates, key=_path_cost)
+    if nearest.within_limits(head):
+        return (f"the short great-circle arc ends at pan {nearest.pan_deg[-1]:.1f} deg, "
+                f"not the requested {end_pose[0]:.1f} deg")
+    for joint, angle in ((head.pan, nearest.pan_deg), (head.tilt, nearest.tilt_deg)):
+        problem = kin.limit_violation(joint, float(angle.max())) or kin.limit_violation(joint, float(angle.min()))
+        if problem:
+            return f"the short great-circle arc would leave the joint limits: {problem}"
+    return "the short great-circle arc leaves the joint limits"    # pragma: no cover - one of the two does
+
+
+def _route_note(path: _Path, reason: str) -> str:
+    """One sentence for the summary: the joint-space path, and the tilt range it keeps to."""
+    pan, tilt = path.pan_deg, path.tilt_deg
+    lo_pan, hi_pan = sorted((float(pan[0]), float(pan[-1])))
+    through = " through 0" if lo_pan < 0.0 < hi_pan else ""
+    kind = "Long way round" if hi_pan - lo_pan > 180.0 else "Joint-space path"
+    return (f"{kind} ({reason}): pan {'unwinds' if through else 'turns'} from {pan[0]:.1f} to {pan[-1]:.1f} deg"
+            f"{through} in a straight joint-space line; tilt stays within {tilt.min():.1f}..{tilt.max():.1f} deg "
+            f"(the boresight leaves the great circle).")
 
 
 def _path_cost(path: _Path) -> tuple[float, float]:
@@ -327,13 +367,12 @@ def _path_cost(path: _Path) -> tuple[float, float]:
     return (1.0 if path.in_place else 0.0, path.joint_travel())
 
 
-def _arcs(d1: np.ndarray, cross: np.ndarray, angle_deg: float) -> list[tuple[list[np.ndarray], float]]:
-    """[(candidate rotation axes, arc angle)]: the short arc, then the long way round
-    (`cross` = d1 x d2)."""
+def _short_arc(d1: np.ndarray, cross: np.ndarray, angle_deg: float) -> tuple[list[np.ndarray], float]:
+    """(candidate rotation axes, arc angle) of the short arc (`cross` = d1 x d2); for antipodal
+    directions every great circle through d1 is as short: the pan-like one, then over the top."""
     norm = _norm(cross)
     if norm > 1e-9 and angle_deg < 180.0 - 1e-7:
-        axis = cross / norm
-        return [([axis], angle_deg), ([-axis], 360.0 - angle_deg)]
+        return [cross / norm], angle_deg
     # antipodal: any great circle through d1 works; try the pan-like one, then over the top
     z = np.array([0.0, 0.0, 1.0])
     horizontal = _cross(z, d1)
@@ -345,7 +384,7 @@ def _arcs(d1: np.ndarray, cross: np.ndarray, angle_deg: float) -> list[tuple[lis
         panlike /= np.linalg.norm(panlike)
         axes = [panlike, over]
     axes = [a for axis in axes for a in (axis, -axis)]
-    return [(axes, 180.0)]
+    return axes, 180.0
 
 
 def _great_circle_variants(head: HeadConfig, q1, d1, axes, arc_deg: float, from_pan: float,
@@ -560,7 +599,10 @@ def _time_path(head: HeadConfig, path: _Path, dropped_roll: float, *, speed_dps,
     if path.s_deg.shape[0] == 1:
         q = path.quats_at(path.s_deg, path.pan_deg, path.tilt_deg)
         return Plan(rate_hz, np.zeros(1), q, path.pan_deg.copy(), path.tilt_deg.copy(), 0.0,
-                    dropped_roll, np.zeros(1, bool))
+                    dropped_roll, np.zeros(1, bool), route=path.route)
+    if not path.great_circle:
+        return _time_joint_line(head, path, dropped_roll, speed_dps=speed_dps, accel_dps2=accel_dps2,
+                                rate_hz=rate_hz, jerk_dps3=jerk_dps3, duration_s=duration_s)
     if not path.in_place:
         s = profile_samples(path.angle_deg, speed=speed_dps, accel=accel_dps2, rate_hz=rate_hz,
                             jerk=jerk_dps3, duration_s=duration_s)
@@ -569,7 +611,7 @@ def _time_path(head: HeadConfig, path: _Path, dropped_roll: float, *, speed_dps,
         if problem is None:
             q = path.quats_at(s, pan, tilt)
             return Plan(rate_hz, np.arange(s.shape[0]) / rate_hz, q, pan, tilt, path.angle_deg,
-                        dropped_roll, np.zeros(s.shape[0], bool))
+                        dropped_roll, np.zeros(s.shape[0], bool), route=path.route)
         if duration_s is not None:
             raise TargetError(f"a {duration_s:g} s move would exceed a joint limit: {problem}")
         nominal_s, nominal_v = s, np.gradient(s) * rate_hz
@@ -580,6 +622,54 @@ def _time_path(head: HeadConfig, path: _Path, dropped_roll: float, *, speed_dps,
                                     rate_hz=rate_hz)
         nominal_v = np.gradient(nominal_s) * rate_hz if nominal_s.shape[0] > 1 else np.zeros(1)
     return _retimed(head, path, dropped_roll, speed_dps, accel_dps2, rate_hz, nominal_s, nominal_v)
+
+
+def _time_joint_line(head: HeadConfig, path: _Path, dropped_roll: float, *, speed_dps, accel_dps2, rate_hz,
+                     jerk_dps3, duration_s) -> Plan:
+    """A straight joint-space line timed by one profile of sigma = u * (larger joint travel), u in 0..1.
+
+    Joint velocity and acceleration are sigma's times a constant per joint, so capping sigma's profile
+    caps the joints exactly, at any control rate. The boresight's speed is sigma's times at most
+    `bore` (where |tilt| is least), so speed and accel are scaled by it: the boresight never exceeds
+    `speed_dps`, and reaches it where the line is nearest the horizon.
+    """
+    (p0, p1), (t0, t1) = (float(path.pan_deg[0]), float(path.pan_deg[-1])), (float(path.tilt_deg[0]), float(path.tilt_deg[-1]))
+    travels = (abs(p1 - p0), abs(t1 - t0))
+    travel = max(travels)
+    bore = math.hypot(_max_cos_deg(t0, t1) * travels[0], travels[1]) / travel
+    v_bore = speed_dps / bore if bore > 1e-9 and duration_s is None else math.inf
+    a_bore = accel_dps2 / bore if bore > 1e-9 else math.inf
+    v_joint = min(j.max_velocity_dps * travel / d for j, d in zip(head.joints, travels) if d > 0)
+    a_joint = (min(j.max_accel_dps2 * travel / d for j, d in zip(head.joints, travels) if d > 0)
+               if math.isfinite(accel_dps2) else math.inf)
+    speed, accel = min(v_bore, v_joint), min(a_bore, a_joint)
+    jerk = jerk_dps3 / bore if jerk_dps3 is not None and bore > 1e-9 else jerk_dps3
+    sigma = profile_samples(travel, speed=speed, accel=accel, rate_hz=rate_hz, jerk=jerk, duration_s=duration_s)
+    u = sigma / travel
+    pan, tilt = p0 + u * (p1 - p0), t0 + u * (t1 - t0)
+    pan[-1], tilt[-1] = p1, t1
+    if duration_s is not None:
+        problem = _limit_problem(head, pan, tilt, rate_hz, check_accel=math.isfinite(accel_dps2))
+        if problem is not None:
+            raise TargetError(f"a {duration_s:g} s move would exceed a joint limit: {problem}")
+    slowed = np.zeros(sigma.shape[0], bool)
+    if bore <= 1e-9:
+        slowed[:] = True                       # pan turns in place at the pole
+    elif duration_s is None and (speed < v_bore * (1 - 1e-9) or accel < a_bore * (1 - 1e-9)):
+        nominal = profile_samples(travel, speed=v_bore, accel=a_bore, rate_hz=rate_hz, jerk=jerk)
+        nominal_v = np.interp(sigma, nominal, np.gradient(nominal) * rate_hz)
+        slowed = np.gradient(sigma) * rate_hz < 0.95 * nominal_v - 1e-3
+    s = np.interp(u, np.linspace(0.0, 1.0, path.s_deg.shape[0]), path.s_deg)
+    return Plan(rate_hz, np.arange(sigma.shape[0]) / rate_hz, path.quats_at(s, pan, tilt), pan, tilt,
+                path.angle_deg, dropped_roll, slowed, route=path.route)
+
+
+def _max_cos_deg(a_deg: float, b_deg: float) -> float:
+    """max |cos t| for t between a_deg and b_deg."""
+    lo, hi = sorted((a_deg, b_deg))
+    if math.floor(hi / 180.0) * 180.0 >= lo:      # a multiple of 180 deg in between
+        return 1.0
+    return max(abs(math.cos(math.radians(lo))), abs(math.cos(math.radians(hi))))
 
 
 def _joints_at(path: _Path, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -645,29 +735,36 @@ def _limit_problem(head: HeadConfig, pan: np.ndarray, tilt: np.ndarray, rate_hz:
 
 def _retimed(head: HeadConfig, path: _Path, dropped_roll: float, speed_dps: float, accel_dps2: float,
              rate_hz: float, nominal_s: np.ndarray, nominal_v: np.ndarray) -> Plan:
-    """Time the path knots under every velocity / acceleration limit (time_scaling.LimitedProfile)."""
-    step = np.sqrt(np.diff(path.s_deg) ** 2 + np.diff(path.pan_deg) ** 2 + np.diff(path.tilt_deg) ** 2)
-    keep = np.concatenate([[True], step > 1e-12])
-    s_k, pan_k, tilt_k = path.s_deg[keep], path.pan_deg[keep], path.tilt_deg[keep]
-    s_k[-1], pan_k[-1], tilt_k[-1] = path.s_deg[-1], path.pan_deg[-1], path.tilt_deg[-1]
-    lam_k = np.concatenate([[0.0], np.cumsum(step[step > 1e-12])])
+    """Time the great-circle path under every velocity / acceleration limit, slowed only where needed.
+
+    The path is cut into pieces at its turns in place (corners in joint space, where the joints must
+    be at rest); each piece is timed from rest to rest by time_scaling.LimitedProfile on its exact
+    geometry (_Piece), and the samples are the exact path at the profile's lam(t), not an
+    interpolation of knots: the joint trajectory is continuous in velocity with bounded acceleration,
+    so its finite differences meet the limits at any control rate.
+    """
     inf = math.isinf(accel_dps2)
-    profile = LimitedProfile(
-        lam_k, np.stack([s_k, pan_k, tilt_k]),
-        v_max=[speed_dps, head.pan.max_velocity_dps, head.tilt.max_velocity_dps],
-        a_max=[accel_dps2, math.inf if inf else head.pan.max_accel_dps2,
-               math.inf if inf else head.tilt.max_accel_dps2])
+    margin = 1.0 - JOINT_MARGIN
+    v_max = [speed_dps, head.pan.max_velocity_dps * margin, head.tilt.max_velocity_dps * margin]
+    a_max = [accel_dps2, math.inf if inf else head.pan.max_accel_dps2 * margin,
+             math.inf if inf else head.tilt.max_accel_dps2 * margin]
+    pieces = _pieces(path)
+    profiles = [LimitedProfile.from_derivatives(piece.length, piece.d1, piece.d2, v_max, a_max) for piece in pieces]
     stretch = 1.0
     for _ in range(12):
-        lam = profile.sample(rate_hz, stretch)
-        s = np.interp(lam, lam_k, s_k)
-        pan = np.interp(lam, lam_k, pan_k)
-        tilt = np.interp(lam, lam_k, tilt_k)
-        pan[-1], tilt[-1], s[-1] = pan_k[-1], tilt_k[-1], s_k[-1]
+        index, lam = sample_chain(profiles, rate_hz, stretch)
+        s, pan, tilt = np.empty_like(lam), np.empty_like(lam), np.empty_like(lam)
+        for k, piece in enumerate(pieces):
+            chosen = index == k
+            if chosen.any():
+                s[chosen], pan[chosen], tilt[chosen] = piece.at(lam[chosen])
+        pan[0], tilt[0], s[0] = path.pan_deg[0], path.tilt_deg[0], path.s_deg[0]
+        pan[-1], tilt[-1], s[-1] = path.pan_deg[-1], path.tilt_deg[-1], path.s_deg[-1]
         ratio = _excess(head, pan, tilt, rate_hz, check_accel=not inf)
         if ratio <= 1.0:
             break
-        stretch *= 1.02 * ratio
+        # a safety net: the pieces keep JOINT_MARGIN in hand, so this is rare and a fraction of a percent
+        stretch *= 1.001 * ratio
     else:  # pragma: no cover - the stretch converges; refuse rather than exceed a limit
         raise TargetError(f"cannot time this move within the joint limits: "
                           f"{_limit_problem(head, pan, tilt, rate_hz, not inf)}")
@@ -677,7 +774,135 @@ def _retimed(head: HeadConfig, path: _Path, dropped_roll: float, speed_dps: floa
     # slower than the unconstrained profile would be here, or turning in place at the pole
     slowed = (speed < 0.95 * nominal - 1e-3) | ((speed < 1e-6) & (joint_speed > 1e-6))
     q = path.quats_at(s, pan, tilt)
-    return Plan(rate_hz, np.arange(s.shape[0]) / rate_hz, q, pan, tilt, path.angle_deg, dropped_roll, slowed)
+    return Plan(rate_hz, np.arange(s.shape[0]) / rate_hz, q, pan, tilt, path.angle_deg, dropped_roll, slowed,
+                route=path.route)
+
+
+@dataclass
+class _Piece:
+    """One stretch of a path between rests: |dc/dlam|, |d2c/dlam2| of c = (s, pan, tilt) on a uniform
+    lam grid over 0..length (each the largest of its grid neighbours', so a cell's worst is seen
+    from both ends), and `at(lam) -> (s, pan, tilt)`, the exact path."""
+
+    length: float
+    d1: np.ndarray
+    d2: np.ndarray
+    at: object
+
+
+def _pieces(path: _Path) -> list[_Piece]:
+    """The great-circle path's pieces: arcs of the circle and turns in place, in order."""
+    s, pan = path.s_deg, path.pan_deg
+    kinds = np.where(s[1:] - s[:-1] > 1e-12, 1, np.where(np.abs(pan[1:] - pan[:-1]) > 1e-12, 2, 0)).tolist()
+    runs = []                                 # [kind, first knot, last knot]
+    for k, kind in enumerate(kinds):
+        if kind and (not runs or runs[-1][0] != kind):
+            runs.append([kind, k, k + 1])
+        elif runs:
+            runs[-1][2] = k + 1
+    return [_arc_piece(path, lo, hi) if kind == 1 else _turn_piece(path, lo, hi) for kind, lo, hi in runs]
+
+
+def _turn_piece(path: _Path, lo: int, hi: int) -> _Piece:
+    s0, p0, t0, p1 = path.s_deg[lo], path.pan_deg[lo], path.tilt_deg[lo], path.pan_deg[hi]
+    sign = 1.0 if p1 >= p0 else -1.0
+
+    def at(lam):
+        return np.full_like(lam, s0), p0 + sign * lam, np.full_like(lam, t0)
+
+    m = 65
+    d1 = np.zeros((3, m))
+    d1[1] = 1.0
+    return _Piece(abs(p1 - p0), d1, np.zeros((3, m)), at)
+
+
+def _arc_piece(path: _Path, lo: int, hi: int) -> _Piece:
+    """An arc s_a..s_b of the great circle, parametrised by lam = integral of max(|ds|, |dpan|).
+
+    With psi the azimuth along the circle, measured from its point nearest the pole (tan psi = tan u /
+    sin(miss), u = s - s_top): dpsi/ds = sin(miss) / cos^2(tilt). Where that is below 1, lam runs
+    with s; where above (near the poles, where pan swings), lam runs with psi, i.e. with pan. Both are
+    closed form both ways, and dlam/ds is continuous (1 at the switch), so the path is smooth in lam
+    and one degree of lam moves no joint more than about one degree.
+    """
+    s_k, pan_k, tilt_k, flip_k = (a[lo:hi + 1] for a in (path.s_deg, path.pan_deg, path.tilt_deg, path.flipped))
+    (x1, y1, z1), (xe, ye, ze) = path.d1.tolist(), path.e.tolist()
+    sin_miss = min(1.0, abs(x1 * ye - y1 * xe))
+    meridian = math.degrees(math.asin(sin_miss)) < POLE_CROSSING_DEG     # through a pole: pan stays put
+    s_top = math.degrees(math.atan2(ze, z1))
+    u_switch = 0.0 if meridian else math.degrees(math.acos(1.0 / math.sqrt(1.0 + sin_miss)))
+    s_a, s_b = float(s_k[0]), float(s_k[-1])
+    bounds = [s_a, s_b]
+    if u_switch > 0.0:
+        for k in range(math.floor((s_a - s_top - u_switch) / 180.0), math.ceil((s_b - s_top + u_switch) / 180.0) + 1):
+            bounds += [b for b in (s_top + 180.0 * k - u_switch, s_top + 180.0 * k + u_switch) if s_a < b < s_b]
+    bounds = np.array(sorted(bounds))
+    middle = (bounds[:-1] + bounds[1:]) / 2.0 - s_top
+    near_pole = np.abs(middle - 180.0 * np.round(middle / 180.0)) < u_switch
+    psi_lo = _azimuth_deg(bounds[:-1] - s_top, sin_miss)
+    lengths = np.where(near_pole, _azimuth_deg(bounds[1:] - s_top, sin_miss) - psi_lo, np.diff(bounds))
+    lam_bounds = np.concatenate([[0.0], np.cumsum(lengths)])
+    pan_still = float(pan_k[int(np.argmax(np.abs(np.abs(tilt_k) - 90.0)))])
+
+    def s_at(lam):
+        j = np.clip(np.searchsorted(lam_bounds, lam, side="right") - 1, 0, bounds.shape[0] - 2)
+        rest = lam - lam_bounds[j]
+        s = bounds[j] + rest
+        swing = near_pole[j]
+        if swing.any():
+            s[swing] = s_top + _arc_deg(psi_lo[j[swing]] + rest[swing], sin_miss)
+        return np.clip(s, bounds[j], bounds[j + 1])
+
+    def joints(s):
+        rad = np.radians(s)
+        cos_s, sin_s = np.cos(rad), np.sin(rad)
+        dx, dy, dz = cos_s * x1 + sin_s * xe, cos_s * y1 + sin_s * ye, cos_s * z1 + sin_s * ze
+        pan = np.full_like(s, pan_still) if meridian else np.degrees(np.arctan2(dy, dx))
+        tilt = np.degrees(np.arctan2(dz, np.hypot(dx, dy)))
+        flipped = flip_k[np.clip(np.searchsorted(s_k, s), 0, s_k.shape[0] - 1)]
+        if flipped.any():
+            flipped_pan, flipped_tilt = kin.flip(pan, tilt)
+            pan = pan if meridian else np.where(flipped, flipped_pan, pan)
+            tilt = np.where(flipped, flipped_tilt, tilt)
+        # the knots' branch: whole turns of pan, and the flipped tilt's continuation past the horizon
+        pan = pan + 360.0 * np.round((np.interp(s, s_k, pan_k) - pan) / 360.0)
+        tilt = tilt + 360.0 * np.round((np.interp(s, s_k, tilt_k) - tilt) / 360.0)
+        return pan, tilt
+
+    def at(lam):
+        s = s_at(lam)
+        return (s, *joints(s))
+
+    length = float(lam_bounds[-1])
+    step_deg = min(0.1, max(0.02, math.degrees(math.sqrt(sin_miss)) / 10.0))
+    m = int(min(MAX_GRID, max(64, math.ceil(length / step_deg)))) + 1
+    lam = np.linspace(0.0, length, m)
+    h = length / (m - 1)
+    d1 = np.gradient(np.stack(at(lam)), h, axis=1)
+    d2 = np.gradient(d1, h, axis=1)
+    return _Piece(length, _widened(np.abs(d1)), _widened(np.abs(d2)), at)
+
+
+def _azimuth_deg(u_deg: np.ndarray, sin_miss: float) -> np.ndarray:
+    """psi with tan psi = tan u / sin_miss, continuous in u (|psi - u| < 90 deg)."""
+    u = np.radians(u_deg)
+    psi = np.degrees(np.arctan2(np.sin(u), sin_miss * np.cos(u)))
+    return psi + 360.0 * np.round((u_deg - psi) / 360.0)
+
+
+def _arc_deg(psi_deg: np.ndarray, sin_miss: float) -> np.ndarray:
+    """u with tan u = sin_miss tan psi: the inverse of _azimuth_deg."""
+    psi = np.radians(psi_deg)
+    u = np.degrees(np.arctan2(sin_miss * np.sin(psi), np.cos(psi)))
+    return u + 360.0 * np.round((psi_deg - u) / 360.0)
+
+
+def _widened(rows: np.ndarray) -> np.ndarray:
+    """Each value the largest of itself and its two neighbours (per row)."""
+    wide = rows.copy()
+    np.maximum(wide[:, 1:], rows[:, :-1], out=wide[:, 1:])
+    np.maximum(wide[:, :-1], rows[:, 1:], out=wide[:, :-1])
+    return wide
 
 
 def _excess(head: HeadConfig, pan: np.ndarray, tilt: np.ndarray, rate_hz: float, check_accel: bool) -> float:

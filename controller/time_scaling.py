@@ -154,24 +154,38 @@ class LimitedProfile:
 
     def __init__(self, lam_knots: np.ndarray, coords: np.ndarray, v_max, a_max, max_grid: int = 4000):
         lam_knots = np.asarray(lam_knots, dtype=float)
-        self.length = float(lam_knots[-1])
-        m = int(min(max_grid, max(64, math.ceil(self.length / 0.02)))) + 1
-        self.h = self.length / (m - 1)
-        self.lam = np.linspace(0.0, self.length, m)
-        c = np.stack([np.interp(self.lam, lam_knots, row) for row in np.atleast_2d(coords)])
-        d1 = np.gradient(c, self.h, axis=1)
-        d2 = np.gradient(d1, self.h, axis=1)
+        length = float(lam_knots[-1])
+        m = int(min(max_grid, max(64, math.ceil(length / 0.02)))) + 1
+        lam = np.linspace(0.0, length, m)
+        c = np.stack([np.interp(lam, lam_knots, row) for row in np.atleast_2d(coords)])
+        h = length / (m - 1)
+        d1 = np.gradient(c, h, axis=1)
+        self._build(length, np.abs(d1), np.abs(np.gradient(d1, h, axis=1)), v_max, a_max)
+
+    @classmethod
+    def from_derivatives(cls, length: float, d1: np.ndarray, d2: np.ndarray, v_max, a_max) -> "LimitedProfile":
+        """The profile of a path whose |dc/dlam| and |d2c/dlam2| (one row per coordinate) are given on a
+        uniform grid of lam over 0..length (the caller evaluates its exact path there)."""
+        profile = cls.__new__(cls)
+        profile._build(float(length), np.abs(np.atleast_2d(d1)), np.abs(np.atleast_2d(d2)), v_max, a_max)
+        return profile
+
+    def _build(self, length: float, d1: np.ndarray, d2: np.ndarray, v_max, a_max) -> None:
+        self.length = length
+        m = d1.shape[1]
+        self.h = length / (m - 1)
+        self.lam = np.linspace(0.0, length, m)
         v_max = np.asarray(v_max, dtype=float)[:, None]
         a_max = np.asarray(a_max, dtype=float)[:, None]
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            x_max = np.min(np.where(np.abs(d1) > 1e-12, (v_max / np.abs(d1)) ** 2, np.inf), axis=0)
+            x_max = np.min(np.where(d1 > 1e-12, (v_max / d1) ** 2, np.inf), axis=0)
             self.accel_limited = bool(np.any(np.isfinite(a_max)))
             if self.accel_limited:
                 # keep half of each acceleration budget for the curvature term c'' lam_dot^2
-                x_acc = np.where(np.abs(d2) > 1e-12, a_max / (2.0 * np.abs(d2)), np.inf)
+                x_acc = np.where(d2 > 1e-12, a_max / (2.0 * d2), np.inf)
                 x_max = np.minimum(x_max, np.min(x_acc, axis=0))
         x_max = np.where(np.isfinite(x_max), x_max, 1e12)
-        self.x = self._passes(x_max, np.abs(d1), np.abs(d2), a_max[:, 0]) if self.accel_limited else x_max
+        self.x = self._passes(x_max, d1, d2, a_max[:, 0]) if self.accel_limited else x_max
         speeds = np.sqrt(self.x)
         with np.errstate(divide="ignore"):
             dt = 2.0 * self.h / (speeds[:-1] + speeds[1:])
@@ -230,17 +244,41 @@ class LimitedProfile:
     def sample(self, rate_hz: float, stretch: float = 1.0) -> np.ndarray:
         """lam at t = k / rate_hz, k = 0..N: the profile slowed by `stretch` (>= 1) and then a little
         more so it ends exactly on a tick; lam[-1] = length exactly."""
-        n = n_ticks(self.duration_s * stretch, rate_hz)
-        c = n / (rate_hz * self.duration_s) if self.duration_s > 0 else 1.0
-        t_knots = self.t_knots * c
-        t = np.arange(n + 1) / rate_hz
-        i = np.clip(np.searchsorted(t_knots, t, side="right") - 1, 0, self.lam.shape[0] - 2)
-        tau = t - t_knots[i]
-        v0 = np.sqrt(self.x[i]) / c
-        a = (self.x[i + 1] - self.x[i]) / (2.0 * self.h) / c ** 2
-        lam = np.clip(self.lam[i] + v0 * tau + 0.5 * a * tau ** 2, self.lam[i], self.lam[i + 1])
-        lam[-1] = self.length
-        return lam
+        return sample_chain([self], rate_hz, stretch)[1]
+
+    def lam_at(self, t_s: np.ndarray, slow: float = 1.0) -> np.ndarray:
+        """lam at times `t_s` (0..duration_s * slow) of the profile slowed uniformly by `slow` >= 1
+        (velocities / slow, accelerations / slow^2): exact within each grid cell (constant lam_ddot)."""
+        t_knots = self.t_knots * slow
+        i = np.clip(np.searchsorted(t_knots, t_s, side="right") - 1, 0, self.lam.shape[0] - 2)
+        tau = t_s - t_knots[i]
+        v0 = np.sqrt(self.x[i]) / slow
+        a = (self.x[i + 1] - self.x[i]) / (2.0 * self.h) / slow ** 2
+        return np.clip(self.lam[i] + v0 * tau + 0.5 * a * tau ** 2, self.lam[i], self.lam[i + 1])
+
+
+def sample_chain(profiles: list, rate_hz: float, stretch: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """(piece index, lam) at t = k / rate_hz, k = 0..N, of LimitedProfiles run one after the other
+    (each from rest to rest, or at speed with every a_max infinite), all slowed by `stretch` (>= 1)
+    and then a little more so the chain ends exactly on a tick; the last sample is the last
+    profile's end exactly. A sample exactly at a junction belongs to the next piece (lam = 0)."""
+    durations = np.array([p.duration_s for p in profiles])
+    total_s = float(durations.sum())
+    n = n_ticks(total_s * stretch, rate_hz)
+    slow = n / (rate_hz * total_s) if total_s > 0 else 1.0
+    t = np.arange(n + 1) / rate_hz
+    ends = np.cumsum(durations) * slow
+    index = np.minimum(np.searchsorted(ends, t, side="right"), len(profiles) - 1)
+    lam = np.empty(n + 1)
+    begin = 0.0
+    for k, profile in enumerate(profiles):
+        chosen = index == k
+        if chosen.any():
+            lam[chosen] = profile.lam_at(t[chosen] - begin, slow)
+        begin = float(ends[k])
+    index[-1] = len(profiles) - 1
+    lam[-1] = profiles[-1].length
+    return index, lam
 
 
 def _fewest_rows(p: list, k: list, x_max: np.ndarray) -> tuple[list, list]:

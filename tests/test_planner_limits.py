@@ -60,7 +60,7 @@ def scenarios(draw):
         target = LookAtTarget(direction)
     speed = draw(st.floats(5.0, 400.0))
     accel = draw(st.one_of(st.floats(20.0, 5000.0), st.just(math.inf)))
-    rate = draw(st.sampled_from([50.0, 100.0, 200.0]))
+    rate = draw(st.sampled_from([50.0, 100.0, 200.0, 500.0, 1000.0]))
     jerk = draw(st.one_of(st.none(), st.floats(200.0, 20000.0))) if math.isfinite(accel) else None
     return head, start_pan, start_tilt, target, speed, accel, rate, jerk
 

@@ -101,6 +101,8 @@ def summary(plan: Plan, from_pan: float, from_tilt: float, motion: dict, quat_ta
             f"{motion['speed_dps']:g} deg/s (accel {'inf' if math.isinf(accel) else f'{accel:g} deg/s^2'}"
             + (f", jerk {motion['jerk_dps3']:g} deg/s^3" if motion.get("jerk_dps3") else "")
             + f"); peak joint speeds pan {plan.peak_pan_speed_dps:.1f} deg/s, tilt {plan.peak_tilt_speed_dps:.1f} deg/s.")
+    if plan.route:
+        text += " " + plan.route
     if plan.dropped_roll_deg > 0.05:
         text += f" Dropped {plan.dropped_roll_deg:.1f} deg of roll the head cannot realise."
     elif quat_target:
