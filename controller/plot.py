@@ -92,7 +92,8 @@ def plot_trace(columns: Mapping[str, np.ndarray], path: str, *, step_names: Sequ
 
     _sky_chart(ax_sky, t_s, pan_deg, tilt_deg, measured, boundaries, label_steps)
     try:
-        fig.savefig(path, pil_kwargs={"compress_level": 3})  # fast, still small
+        # PNG whatever the name ends in (the CLI asks for .png); fast compression, still small
+        fig.savefig(path, format="png", pil_kwargs={"compress_level": 3})
     except OSError as err:
         raise UsageError(f"cannot write the plot {path}: {err.strerror or err}") from err
     return fig

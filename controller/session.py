@@ -12,7 +12,7 @@ from typing import Callable, Sequence
 
 from .config import HeadConfig
 from .control_loop import ControlLoop, RunResult
-from .errors import PantiltError
+from .errors import PantiltError, UsageError
 from .planner import Plan, plan_move
 from .progress import ProgressLine
 from .trace import TraceWriter, trace_columns
@@ -55,17 +55,20 @@ def execute_timeline(head: HeadConfig, build_plan: PlanBuilder, *, trace_path: s
     `passes` > 1 (or None: until a signal) runs it again and again on the same bus and trace,
     each pass planned from where the previous one settled.
     """
-    bus = open_head_bus(head)
-    trace = None
+    with_step = step_names is not None   # a sequence: its plans carry a step column
+    trace = _open_trace(trace_path, with_step)   # before the bus: a bad path costs no move
+    try:
+        bus = open_head_bus(head)
+    except BaseException:
+        if trace is not None:
+            trace.close()
+        raise
     progress = None
     try:
         start = bus.read_fresh()   # re-reads through transient faults: nothing has moved yet
         plan = build_plan(start.pan_deg, start.tilt_deg)
         if on_planned is not None:
             on_planned(plan)
-        with_step = plan.step is not None
-        if trace_path:
-            trace = TraceWriter(trace_path, trace_columns(with_step=with_step, with_measured=True))
         loop = ControlLoop(head, bus, trace=trace, with_step=with_step)
         done = 0
         while True:
@@ -89,6 +92,15 @@ def execute_timeline(head: HeadConfig, build_plan: PlanBuilder, *, trace_path: s
         if trace is not None:
             trace.close()
         _safe_exit(bus)
+
+
+def _open_trace(path: str | None, with_step: bool) -> TraceWriter | None:
+    if not path:
+        return None
+    try:
+        return TraceWriter(path, trace_columns(with_step=with_step, with_measured=True))
+    except OSError as err:
+        raise UsageError(f"cannot write the trace {path}: {err.strerror or err}") from err
 
 
 def _safe_exit(bus) -> None:

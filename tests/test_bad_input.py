@@ -233,6 +233,43 @@ SEQUENCE_CASES = [
          [r"nowhere\.yaml", r"(?i)not found|no such file"]),
 ]
 
+# ----------------------------------------------------------------- output files (--trace, --plot)
+# Real moves (--sim) are among them: the path must be refused before the bus opens.
+BUS_MOVE = ["move-to", "--pan", "10", "--tilt", "5", "--sim"]
+OUTPUT_CASES = [
+    Case("move-trace-is-a-directory", DRY_MOVE + ["--trace", "."], 2, [r"--trace \.", r"directory"]),
+    Case("move-trace-is-a-directory-on-the-bus", BUS_MOVE + ["--trace", "."], 2, [r"--trace \.", r"directory"]),
+    Case("move-trace-in-missing-directory-on-the-bus", BUS_MOVE + ["--trace", "no/such/t.csv"], 2,
+         [r"--trace", r"no/such/t\.csv", r"does not exist"]),
+    Case("move-trace-is-the-config", DRY_MOVE + ["--config", "head.yaml", "--trace", "head.yaml"], 2,
+         [r"--trace head\.yaml", r"configuration file"], {"head.yaml": "motion:\n  speed_dps: 40\n"}),
+    Case("home-trace-is-a-directory", ["home", "--sim", "--trace", "."], 2, [r"--trace \.", r"directory"]),
+    Case("home-trace-in-missing-directory", ["home", "--sim", "--trace", "no/such/t.csv"], 2,
+         [r"--trace", r"does not exist"]),
+    Case("run-trace-is-a-directory", ["run", "seq.yaml", "--dry-run", "--trace", "."], 2,
+         [r"--trace \.", r"directory"], {"seq.yaml": GOOD_SEQ}),
+    Case("run-trace-is-the-sequence", ["run", "seq.yaml", "--dry-run", "--trace", "seq.yaml"], 2,
+         [r"--trace seq\.yaml", r"sequence file"], {"seq.yaml": GOOD_SEQ}),
+    Case("run-plot-is-the-sequence-on-the-bus", ["run", "seq.yaml", "--sim", "--plot", "./seq.yaml"], 2,
+         [r"--plot \./seq\.yaml", r"sequence file"], {"seq.yaml": GOOD_SEQ}),
+    Case("run-trace-is-the-sequences-config", ["run", "seq.yaml", "--dry-run", "--trace", "head.yaml"], 2,
+         [r"--trace head\.yaml", r"configuration file"],
+         {"seq.yaml": "config: head.yaml\n" + GOOD_SEQ, "head.yaml": "motion:\n  speed_dps: 40\n"}),
+    Case("run-trace-and-plot-the-same-file", ["run", "seq.yaml", "--dry-run", "--trace", "p.png",
+                                              "--plot", "p.png"], 2, [r"--trace", r"--plot", r"p\.png"],
+         {"seq.yaml": GOOD_SEQ}),
+    Case("run-plot-pdf", ["run", "seq.yaml", "--dry-run", "--plot", "p.pdf"], 2,
+         [r"--plot p\.pdf", r"\.png"], {"seq.yaml": GOOD_SEQ}),
+    Case("run-plot-svg-on-the-bus", ["run", "seq.yaml", "--sim", "--plot", "p.svg"], 2,
+         [r"--plot p\.svg", r"\.png"], {"seq.yaml": GOOD_SEQ}),
+    Case("run-plot-txt", ["run", "seq.yaml", "--dry-run", "--plot", "p.txt"], 2,
+         [r"--plot p\.txt", r"\.png"], {"seq.yaml": GOOD_SEQ}),
+    Case("run-plot-without-extension", ["run", "seq.yaml", "--dry-run", "--plot", "p"], 2,
+         [r"--plot p:", r"\.png"], {"seq.yaml": GOOD_SEQ}),
+    Case("run-plot-is-a-directory", ["run", "seq.yaml", "--dry-run", "--plot", "."], 2,
+         [r"--plot \.", r"directory"], {"seq.yaml": GOOD_SEQ}),
+]
+
 _DEFAULT_TEXT = open(DEFAULT_CONFIG, encoding="utf-8").read()
 _PAN_MAX_LINE = line(_DEFAULT_TEXT, "max_deg: 180.0")
 _TILT_MAX_LINE = line(_DEFAULT_TEXT, "max_deg: 90.0")
@@ -254,7 +291,7 @@ MESSAGE_CASES = [
          [rf"{re.escape(DEFAULT_CONFIG)}:{_PAN_MAX_LINE}\b"]),
 ]
 
-CASES = CLI_CASES + CONFIG_CASES + SEQUENCE_CASES + MESSAGE_CASES
+CASES = CLI_CASES + CONFIG_CASES + SEQUENCE_CASES + OUTPUT_CASES + MESSAGE_CASES
 
 
 class _Hung(Exception):
@@ -289,11 +326,27 @@ def test_the_table_is_large_and_covers_every_entry_point():
     assert len(CONFIG_CASES) >= 7 and len(SEQUENCE_CASES) >= 8
 
 
+def record_bus_actions(monkeypatch) -> list[str]:
+    """The HeadBus calls that switch torque or send goals, recorded (and still done) as they happen."""
+    from pantilt.drivers.head_bus import HeadBus
+
+    actions: list[str] = []
+    for name in ("start", "set_torque", "write_goal_deg", "prepare_goal_deg"):
+        original = getattr(HeadBus, name)
+
+        def recorded(self, *args, _name=name, _original=original, **kwargs):
+            actions.append(_name)
+            return _original(self, *args, **kwargs)
+        monkeypatch.setattr(HeadBus, name, recorded)
+    return actions
+
+
 @pytest.mark.parametrize("case", CASES, ids=[case.id for case in CASES])
 def test_bad_input(case, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     for name, text in case.files.items():
         (tmp_path / name).write_text(text, encoding="utf-8")
+    moved = record_bus_actions(monkeypatch)
     code, out, err = run_in_process(case.argv, capsys)
     assert "Traceback" not in err + out
     assert code == case.code, err
@@ -301,6 +354,9 @@ def test_bad_input(case, tmp_path, monkeypatch, capsys):
     assert len(lines) == 1, f"expected one line on stderr, got: {err!r}"
     for pattern in case.expect:
         assert re.search(pattern, err), f"{pattern!r} not in {err!r}"
+    assert moved == [], f"refused only after {moved} on the bus"
+    for name, text in case.files.items():   # no input file was overwritten by an output flag
+        assert (tmp_path / name).read_text(encoding="utf-8") == text, f"{name} was overwritten"
 
 
 # A few as real processes: the exit code reaches the shell, and still no traceback.
@@ -329,3 +385,17 @@ def test_speed_limit_message_does_not_cite_a_line_the_limit_is_not_on(tmp_path, 
     code, _, err = run_in_process(DRY_MOVE + ["--config", "head.yaml"], capsys)
     assert code == 2
     assert not re.search(r"\(line 1\)", err), err
+
+
+def test_the_session_opens_the_trace_before_the_bus(tmp_path, monkeypatch):
+    # Any command that reaches the session with a trace it cannot write must fail before the bus
+    # opens (the commands check the path first; this is the session's own guarantee).
+    from pantilt.controller import session
+    from pantilt.controller.config import DEFAULT_HEAD
+    from pantilt.controller.errors import UsageError
+
+    opened = []
+    monkeypatch.setattr(session, "open_head_bus", lambda head: opened.append(head))
+    with pytest.raises(UsageError, match="cannot write the trace"):
+        session.execute_timeline(DEFAULT_HEAD, lambda pan, tilt: None, trace_path=str(tmp_path))
+    assert opened == []

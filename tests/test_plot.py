@@ -45,6 +45,15 @@ def test_plan_plot_is_a_png_of_sensible_size(tmp_path):
     assert 30_000 < len(data) < 2_000_000
 
 
+def test_plot_is_a_png_under_exactly_the_name_given(tmp_path):
+    # matplotlib would pick the format from the suffix (or append .png to a bare name)
+    columns, names = planned_columns()
+    for name in ("plan.out", "plan"):
+        plot_trace(columns, str(tmp_path / name), step_names=names)
+        assert png_size((tmp_path / name).read_bytes()) == (1300, 800)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plan", "plan.out"]
+
+
 def test_trace_plot_with_read_back_columns(tmp_path):
     columns, names = planned_columns()
     rng = np.random.default_rng(1)

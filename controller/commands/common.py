@@ -1,8 +1,10 @@
-"""Options shared by several commands: --config, --port/--sim, and number parsing for flags."""
+"""Options shared by several commands: --config, --port/--sim, number parsing for flags, and the
+checks of output files (--trace, --plot) that run before any bus is opened."""
 from __future__ import annotations
 
 import argparse
 import math
+import os
 
 from ..config import DEFAULT_HEAD, HeadConfig
 
@@ -93,3 +95,34 @@ def dry_run_start_deg(head: HeadConfig, args: argparse.Namespace) -> tuple[float
                              f"{joint.min_deg:g}..{joint.max_deg:g} deg{where}")
         start.append(value)
     return start[0], start[1]
+
+
+def check_output_paths(outputs, inputs=()) -> None:
+    """UsageError (exit 2) unless every (flag, path) of `outputs` can be written as a new or
+    replaced file that is none of the `inputs` ((what, path): the sequence, the configuration) and
+    no other output. Called before the bus opens, so a typo in --trace never costs a move."""
+    from ..errors import UsageError
+
+    given = [(flag, path) for flag, path in outputs if path]
+    for flag, path in given:
+        if os.path.isdir(path):
+            raise UsageError(f"{flag} {path}: is a directory; give a file name")
+        directory = os.path.dirname(os.path.abspath(path))
+        if not os.path.isdir(directory):
+            raise UsageError(f"{flag} {path}: the directory {directory} does not exist")
+        if not os.access(directory, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
+            raise UsageError(f"{flag} {path}: not writable")
+        for what, other in inputs:
+            if other and _same_file(path, other):
+                raise UsageError(f"{flag} {path} is the {what}; refusing to overwrite it")
+    for i, (flag, path) in enumerate(given):
+        for other_flag, other in given[i + 1:]:
+            if _same_file(path, other) or os.path.abspath(path) == os.path.abspath(other):
+                raise UsageError(f"{flag} and {other_flag} name the same file {path}; give two names")
+
+
+def _same_file(a: str, b: str) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:   # one does not exist (yet): not the same file
+        return False

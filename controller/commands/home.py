@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import add_bus_arguments, add_config_argument, load_head_config
+from .common import add_bus_arguments, add_config_argument, check_output_paths, load_head_config
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -17,6 +17,7 @@ def run(args: argparse.Namespace) -> int:
     from ..targets import JointTarget
 
     head = load_head_config(args)
+    check_output_paths([("--trace", args.trace)], [("configuration file", head.source)])
     motion = head.motion
     return execute_move(head, JointTarget(0.0, 0.0), speed_dps=motion.speed_dps,
                         accel_dps2=motion.accel_dps2, jerk_dps3=motion.jerk_dps3,

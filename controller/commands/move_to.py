@@ -14,8 +14,9 @@ from ..errors import UsageError
 from ..planner import Plan, plan_move
 from ..targets import JointTarget, LookAtTarget, QuatTarget
 from ..trace import TraceWriter, trace_columns
-from .common import (add_bus_arguments, add_config_argument, control_rate_hz, dry_run_start_deg,
-                     finite_float, load_head_config, positive_float, positive_float_or_inf)
+from .common import (add_bus_arguments, add_config_argument, check_output_paths, control_rate_hz,
+                     dry_run_start_deg, finite_float, load_head_config, positive_float,
+                     positive_float_or_inf)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -71,6 +72,7 @@ def motion_from_args(args: argparse.Namespace, head) -> dict:
 def run(args: argparse.Namespace) -> int:
     target = target_from_args(args)
     head = load_head_config(args)
+    check_output_paths([("--trace", args.trace)], [("configuration file", head.source)])
     motion = motion_from_args(args, head)
     if args.dry_run:
         from_pan, from_tilt = dry_run_start_deg(head, args)

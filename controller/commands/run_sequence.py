@@ -16,8 +16,8 @@ from ..errors import EXIT_OK, PantiltError, SequenceError, UsageError
 from ..sequence import Timeline, plan_columns, plan_sequence, start_dependent_places, step_names
 from ..sequence_file import SequenceFile, Where, load_sequence
 from ..trace import TraceWriter, read_trace, trace_columns
-from .common import (add_bus_arguments, add_config_argument, dry_run_start_deg, finite_float,
-                     load_head_config)
+from .common import (add_bus_arguments, add_config_argument, check_output_paths, dry_run_start_deg,
+                     finite_float, load_head_config)
 
 MAX_LISTED_STEPS = 40   # the dry run lists steps up to this many, then summarises
 
@@ -43,9 +43,10 @@ def run(args: argparse.Namespace) -> int:
     if not args.dry_run and (args.from_pan is not None or args.from_tilt is not None):
         raise UsageError("--from-pan/--from-tilt apply to --dry-run only; "
                          "a run starts from the head's read-back position")
-    for flag, path in (("--trace", args.trace), ("--plot", args.plot)):
-        if path:
-            _check_writable(path, flag)
+    check_output_paths([("--trace", args.trace), ("--plot", args.plot)],
+                       [("sequence file", seq.path), ("configuration file", head.source)])
+    if args.plot and not args.plot.lower().endswith(".png"):
+        raise UsageError(f"--plot {args.plot}: the plot is a PNG; give a file name ending in .png")
     if args.plot:
         from ..plot import require_matplotlib
 
@@ -70,14 +71,6 @@ def _head_config(args: argparse.Namespace, seq: SequenceFile) -> HeadConfig:
     if args.config is None and seq.config_path is not None:
         args = argparse.Namespace(**{**vars(args), "config": seq.config_path})
     return load_head_config(args)
-
-
-def _check_writable(path: str, flag: str) -> None:
-    directory = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(directory):
-        raise UsageError(f"{flag} {path}: the directory {directory} does not exist")
-    if not os.access(directory, os.W_OK):
-        raise UsageError(f"{flag} {path}: the directory {directory} is not writable")
 
 
 def _dry_run(seq: SequenceFile, timeline: Timeline, args, label: str, from_pan_deg: float,
