@@ -12,6 +12,15 @@ from typing import Literal
 
 ExitPolicy = Literal["hold", "torque_off"]
 
+# Bounds of the motion settings wherever they are given (head configuration, command-line flags,
+# sequence files). Below the minimums one move would take hours and its plan gigabytes: surely a
+# typo. A Dynamixel bus cannot stream two servos faster than MAX_RATE_HZ.
+MIN_SPEED_DPS = 0.1
+MIN_ACCEL_DPS2 = 0.1
+MIN_JERK_DPS3 = 1.0
+MIN_RATE_HZ = 1.0
+MAX_RATE_HZ = 1000.0
+
 
 @dataclass(frozen=True)
 class JointConfig:

@@ -20,7 +20,8 @@ import yaml
 
 from ..drivers.control_table import supported_models
 from ..drivers.units import JointUnits
-from .config import DEFAULT_HEAD, BusConfig, HeadConfig, JointConfig, MotionConfig
+from .config import (DEFAULT_HEAD, MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ, MIN_SPEED_DPS,
+                     BusConfig, HeadConfig, JointConfig, MotionConfig)
 from .errors import ConfigError
 
 BAUD_RATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
@@ -89,8 +90,22 @@ def _positive_or_inf(value: Any, key: str) -> float:
     return number
 
 
-def _positive_or_null(value: Any, key: str) -> float | None:
-    return None if value is None else _positive(value, key)
+def _within(low: float, high: float, unit: str, *, allow_inf: bool = False) -> Callable[[Any, str], float]:
+    """A number > 0 in low..high (or .inf with `allow_inf`): config.py's bounds, the same as for
+    the command-line flags and the sequence files."""
+    def check(value: Any, key: str) -> float:
+        number = _positive_or_inf(value, key) if allow_inf else _positive(value, key)
+        if number < low:
+            raise _Bad(f"{key} must be at least {low:g} {unit}" + (" (or .inf)" if allow_inf else "")
+                       + f", got {value!r}")
+        if number > high:
+            raise _Bad(f"{key} must be at most {high:g} {unit}, got {value!r}")
+        return number
+    return check
+
+
+def _or_null(check: Callable[[Any, str], float]) -> Callable[[Any, str], float | None]:
+    return lambda value, key: None if value is None else check(value, key)
 
 
 def _finite(value: Any, key: str) -> float:
@@ -160,11 +175,11 @@ _SCHEMA: dict[str, dict[str, Callable[[Any, str], Any]]] = {
         "max_consecutive_failures": _integer(1, 1000),
     },
     "motion": {
-        "control_rate_hz": _positive,
-        "speed_dps": _positive,
-        "accel_dps2": _positive_or_inf,
-        "jerk_dps3": _positive_or_null,
-        "approach_speed_dps": _positive,
+        "control_rate_hz": _within(MIN_RATE_HZ, MAX_RATE_HZ, "Hz"),
+        "speed_dps": _within(MIN_SPEED_DPS, math.inf, "deg/s"),
+        "accel_dps2": _within(MIN_ACCEL_DPS2, math.inf, "deg/s^2", allow_inf=True),
+        "jerk_dps3": _or_null(_within(MIN_JERK_DPS3, math.inf, "deg/s^3")),
+        "approach_speed_dps": _within(MIN_SPEED_DPS, math.inf, "deg/s"),
         "settle_tolerance_deg": _positive,
         "settle_timeout_s": _positive,
     },
@@ -304,6 +319,12 @@ def _parse(text: str, path: str) -> HeadConfig:
         raise reader.error(f"joints.tilt.servo_id {tilt_id} is already used by pan (line "
                            f"{line_of('pan', 'servo_id')}); each joint needs its own servo ID",
                            line_of("tilt", "servo_id"))
+    if motion["jerk_dps3"] is not None and math.isinf(motion["accel_dps2"]):
+        # S-curve ramps shape the acceleration up to a finite limit: every move would be refused
+        accel_line = motion_lines.get("accel_dps2")
+        raise reader.error(f"motion.jerk_dps3 {motion['jerk_dps3']:g} needs a finite motion.accel_dps2 "
+                           f"(line {accel_line} gives .inf); give an acceleration or remove the jerk",
+                           motion_lines.get("jerk_dps3"))
     slowest = min(_JOINTS, key=lambda n: joints[n]["max_velocity_dps"])
     for key in ("speed_dps", "approach_speed_dps"):
         limit = joints[slowest]["max_velocity_dps"]

@@ -21,16 +21,12 @@ import yaml
 from yaml.constructor import SafeConstructor
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
+from .config import MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ, MIN_SPEED_DPS  # noqa: F401
 from .errors import SequenceError, UsageError
 from .targets import JointTarget, LookAtTarget, QuatTarget, RelativeTarget, Target
 
 QUAT_NORM_TOLERANCE = 0.01     # |norm - 1| accepted (then normalised): 4-digit hand-typed quaternions
 LOOK_AT_MIN_M = 1e-6           # a look-at point closer than this has no direction
-MAX_RATE_HZ = 1000.0           # a Dynamixel bus cannot stream two servos faster than this
-# Below these a single move would take hours and its plan gigabytes: surely a typo.
-MIN_SPEED_DPS = 0.1
-MIN_ACCEL_DPS2 = 0.1
-MIN_JERK_DPS3 = 1.0
 MAX_DURATION_S = 4 * 3600.0    # one move or wait
 
 TOP_KEYS = ("name", "description", "config", "speed", "accel", "jerk", "rate", "loop", "poses", "steps")
@@ -315,7 +311,7 @@ class _Reader:
         rate_hz = None
         if "rate" in keys:
             node = keys["rate"][1]
-            rate_hz = self.positive(node, "rate", "Hz")
+            rate_hz = self.positive(node, "rate", "Hz", minimum=MIN_RATE_HZ)
             if rate_hz > MAX_RATE_HZ:
                 raise self.fail(node, f"rate {rate_hz:g} Hz is above {MAX_RATE_HZ:g} Hz")
         loop_forever, loop_count = self.loop(keys.get("loop"))

@@ -22,6 +22,7 @@ import pytest
 from pantilt.controller import cli
 
 DRY_MOVE = ["move-to", "--pan", "10", "--tilt", "5", "--dry-run"]
+BUS_MOVE = ["move-to", "--pan", "10", "--tilt", "5", "--sim"]   # a real move on the embedded emulator
 GOOD_SEQ = "steps:\n  - move: {pan: 10, tilt: 5}\n"
 DEFAULT_CONFIG = str(package_files("pantilt.config") / "pantilt.yaml")
 
@@ -110,6 +111,11 @@ CLI_CASES = [
     Case("move-from-pan-without-dry-run", ["move-to", "--pan", "1", "--tilt", "1", "--from-pan", "3",
                                            "--port", "/dev/null"], 2, [r"--from-pan", r"--dry-run"]),
     Case("move-negative-jerk", DRY_MOVE + ["--jerk", "-1"], 2, [r"--jerk", r"> 0", r"'-1'"]),
+    # below the sequence files' typo guards: a MemoryError, a 21 h plan, a 1000 s tick
+    Case("move-tiny-speed", DRY_MOVE + ["--speed", "1e-9"], 2, [r"--speed", r"at least 0\.1 deg/s", r"'1e-9'"]),
+    Case("move-tiny-accel", DRY_MOVE + ["--accel", "1e-9"], 2, [r"--accel", r"at least 0\.1 deg/s\^2", r"inf"]),
+    Case("move-tiny-jerk", DRY_MOVE + ["--jerk", "1e-9"], 2, [r"--jerk", r"at least 1 deg/s\^3", r"'1e-9'"]),
+    Case("move-tiny-rate", DRY_MOVE + ["--rate", "0.001"], 2, [r"--rate", r"at least 1 Hz", r"'0\.001'"]),
     Case("move-trace-in-missing-directory", DRY_MOVE + ["--trace", "no/such/dir/t.csv"], 2,
          [r"--trace", r"no/such/dir/t\.csv", r"(?i)no such file|does not exist"]),
     Case("run-plot-in-missing-directory", ["run", "seq.yaml", "--dry-run", "--plot", "no/such/p.png"], 2,
@@ -140,6 +146,9 @@ _ACCEL0 = "motion:\n  accel_dps2: 0\n"
 _LIST = "- just\n- a list\n"
 _ON_EXIT = "joints:\n  pan:\n    on_exit: limp\n"
 _PORT = "bus:\n  port: SIM\n"
+_TINY_SPEED = "motion:\n  speed_dps: 1e-9\n"
+_FAST_RATE = "motion:\n  control_rate_hz: 100000\n"
+_JERK_INF = "motion:\n  accel_dps2: .inf\n  jerk_dps3: 900\n"
 
 CONFIG_CASES = [
     cfg("config-unknown-key", _UNKNOWN, loc("head.yaml", line(_UNKNOWN, "max_speed")), r"max_speed",
@@ -169,6 +178,12 @@ CONFIG_CASES = [
     cfg("config-bad-on-exit", _ON_EXIT, loc("head.yaml", line(_ON_EXIT, "limp")), r"limp", r"hold",
         r"torque_off"),
     cfg("config-port-typo", _PORT, loc("head.yaml", line(_PORT, "SIM")), r"'SIM'", r"\bsim\b"),
+    cfg("config-tiny-speed", _TINY_SPEED, loc("head.yaml", line(_TINY_SPEED, "1e-9")), r"speed_dps",
+        r"at least 0\.1 deg/s"),
+    cfg("config-rate-above-bus-maximum", _FAST_RATE, loc("head.yaml", line(_FAST_RATE, "100000")),
+        r"control_rate_hz", r"at most 1000 Hz", argv=BUS_MOVE),
+    cfg("config-jerk-with-infinite-accel", _JERK_INF, loc("head.yaml", line(_JERK_INF, "jerk_dps3")),
+        r"jerk_dps3 900", r"finite", rf"line {line(_JERK_INF, 'accel_dps2')}\b"),
     Case("config-missing-file", DRY_MOVE + ["--config", "nowhere.yaml"], 2,
          [r"nowhere\.yaml", r"(?i)not found|no such file"]),
     Case("config-is-a-directory", DRY_MOVE + ["--config", "."], 2, [r"\.: ", r"directory"]),
@@ -202,6 +217,7 @@ _S_DURATION = "steps:\n  - move: {pan: 10, tilt: 5}\n  - move: {pan: 100, tilt: 
 _S_TILT_ONLY = "steps:\n  - move: {tilt: 5}\n"
 _S_CONFIG = "config: nothere.yaml\nsteps:\n  - wait: 1\n"
 _S_LOOP = "loop: 0\nsteps:\n  - wait: 1\n"
+_S_SLOW_RATE = "rate: 0.01\nsteps:\n  - move: {pan: 10, tilt: 5}\n"
 
 SEQUENCE_CASES = [
     seq("seq-unknown-key", _S_KEY, loc("seq.yaml", at(_S_KEY, "speeed")), r"speeed", r"`?speed`?"),
@@ -228,6 +244,8 @@ SEQUENCE_CASES = [
     seq("seq-tilt-missing", _S_TILT_ONLY, loc("seq.yaml", at(_S_TILT_ONLY, "{tilt")), r"pan", r"by"),
     seq("seq-config-file-missing", _S_CONFIG, loc("seq.yaml", at(_S_CONFIG, "nothere")), r"nothere\.yaml",
         r"(?i)does not exist|not found"),
+    seq("seq-rate-below-minimum", _S_SLOW_RATE, loc("seq.yaml", at(_S_SLOW_RATE, "0.01")), r"rate",
+        r"at least 1 Hz"),
     seq("seq-loop-zero", _S_LOOP, loc("seq.yaml", at(_S_LOOP, "0\n")), r"loop", r">= 1", r"\b0\b"),
     Case("seq-missing-file", ["run", "nowhere.yaml", "--dry-run"], 2,
          [r"nowhere\.yaml", r"(?i)not found|no such file"]),
@@ -235,7 +253,6 @@ SEQUENCE_CASES = [
 
 # ----------------------------------------------------------------- output files (--trace, --plot)
 # Real moves (--sim) are among them: the path must be refused before the bus opens.
-BUS_MOVE = ["move-to", "--pan", "10", "--tilt", "5", "--sim"]
 OUTPUT_CASES = [
     Case("move-trace-is-a-directory", DRY_MOVE + ["--trace", "."], 2, [r"--trace \.", r"directory"]),
     Case("move-trace-is-a-directory-on-the-bus", BUS_MOVE + ["--trace", "."], 2, [r"--trace \.", r"directory"]),

@@ -19,7 +19,7 @@ GOOD = textwrap.dedent("""\
       watchdog_ms: 200
     motion:
       speed_dps: 30
-      accel_dps2: .inf
+      accel_dps2: 360
       jerk_dps3: 900
     joints:
       pan:
@@ -99,7 +99,7 @@ def test_good_file_values_and_defaults_for_omitted_keys(tmp_path):
     head = load_config(write(tmp_path, GOOD))
     assert head.bus.port == "/dev/ttyUSB0" and head.bus.baud_rate == 57600 and head.bus.watchdog_ms == 200
     assert head.bus.retries == DEFAULT_HEAD.bus.retries
-    assert head.motion.speed_dps == 30.0 and math.isinf(head.motion.accel_dps2)
+    assert head.motion.speed_dps == 30.0 and head.motion.accel_dps2 == 360.0
     assert head.motion.jerk_dps3 == 900.0
     assert head.motion.control_rate_hz == DEFAULT_HEAD.motion.control_rate_hz
     assert head.pan.servo_id == 7 and head.pan.model == "XL430-W250" and head.pan.direction == -1
@@ -199,7 +199,14 @@ def test_duplicate_section(tmp_path):
     ("  direction: -1", "  direction: 2", "joints.pan.direction must be one of 1, -1"),
     ("  on_exit: torque_off", "  on_exit: torque-off", "did you mean torque_off"),
     ("  jerk_dps3: 900", "  jerk_dps3: -1", "motion.jerk_dps3 must be a finite number > 0"),
-    ("  accel_dps2: .inf", "  accel_dps2: 0", "motion.accel_dps2 must be > 0"),
+    ("  accel_dps2: 360", "  accel_dps2: 0", "motion.accel_dps2 must be > 0"),
+    # the typo guards of flags and sequence files (config.py): a move of hours, a 100 kHz loop
+    ("  speed_dps: 30", "  speed_dps: 1e-9", "motion.speed_dps must be at least 0.1 deg/s"),
+    ("  accel_dps2: 360", "  accel_dps2: 0.01", "motion.accel_dps2 must be at least 0.1 deg/s^2 (or .inf)"),
+    ("  jerk_dps3: 900", "  jerk_dps3: 0.5", "motion.jerk_dps3 must be at least 1 deg/s^3"),
+    ("  speed_dps: 30", "  control_rate_hz: 100000", "motion.control_rate_hz must be at most 1000 Hz"),
+    ("  speed_dps: 30", "  control_rate_hz: 0.001", "motion.control_rate_hz must be at least 1 Hz"),
+    ("  speed_dps: 30", "  approach_speed_dps: 0.05", "motion.approach_speed_dps must be at least 0.1"),
     ("  watchdog_ms: 200", "  watchdog_ms: 110", "multiple of 20"),
     ("  watchdog_ms: 200", "  watchdog_ms: 3000", "within 0..2540"),
     ("  servo_id: 7", "  servo_id: 254", "within 0..252"),
@@ -208,6 +215,25 @@ def test_wrong_value_has_line(tmp_path, fragment, replacement, expected):
     assert fragment in GOOD
     text = GOOD.replace(fragment, replacement)
     expect_error(tmp_path, text, replacement.strip(), expected)
+
+
+def test_infinite_accel_without_jerk_is_constant_velocity(tmp_path):
+    head = load_config(write(tmp_path, "motion:\n  accel_dps2: .inf\n"))
+    assert math.isinf(head.motion.accel_dps2) and head.motion.jerk_dps3 is None
+
+
+def test_jerk_with_infinite_accel_is_refused_at_the_jerk(tmp_path):
+    # An S-curve needs an acceleration limit to ramp to: with .inf every move would be refused.
+    text = GOOD.replace("accel_dps2: 360", "accel_dps2: .inf")
+    expect_error(tmp_path, text, "jerk_dps3", "motion.jerk_dps3 900 needs a finite motion.accel_dps2",
+                 f"line {line_of(text, 'accel_dps2')}")
+
+
+def test_bounds_are_those_of_the_sequence_files(tmp_path):
+    # the smallest value a sequence accepts is accepted here too (and the largest rate)
+    text = "motion:\n  speed_dps: 0.1\n  accel_dps2: 0.1\n  jerk_dps3: 1\n  control_rate_hz: 1000\n"
+    motion = load_config(write(tmp_path, text)).motion
+    assert (motion.speed_dps, motion.accel_dps2, motion.jerk_dps3, motion.control_rate_hz) == (0.1, 0.1, 1, 1000)
 
 
 def test_section_that_is_not_a_mapping(tmp_path):

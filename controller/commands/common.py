@@ -6,7 +6,7 @@ import argparse
 import math
 import os
 
-from ..config import DEFAULT_HEAD, HeadConfig
+from ..config import DEFAULT_HEAD, MAX_RATE_HZ, MIN_RATE_HZ, HeadConfig
 
 
 def add_config_argument(parser: argparse.ArgumentParser) -> None:
@@ -61,6 +61,20 @@ def positive_float_or_inf(text: str) -> float:
     return value
 
 
+def at_least(minimum: float, unit: str, *, allow_inf: bool = False):
+    """argparse type: a number > 0 and at least `minimum` (config.py's bounds: the same as in the
+    configuration and the sequence files), or 'inf' when `allow_inf`."""
+    parse = positive_float_or_inf if allow_inf else positive_float
+
+    def check(text: str) -> float:
+        value = parse(text)
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"expected at least {minimum:g} {unit}"
+                                             + (" or 'inf'" if allow_inf else "") + f", got {text!r}")
+        return value
+    return check
+
+
 def _parse_float(text: str) -> float:
     try:
         return float(text)
@@ -68,15 +82,12 @@ def _parse_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
 
 
-MAX_CONTROL_RATE_HZ = 1000.0   # a Dynamixel bus cannot stream two servos faster (same cap as sequences)
-
-
 def control_rate_hz(text: str) -> float:
-    """argparse type: a control rate in Hz, > 0 and at most MAX_CONTROL_RATE_HZ."""
-    value = positive_float(text)
-    if value > MAX_CONTROL_RATE_HZ:
+    """argparse type: a control rate in Hz, MIN_RATE_HZ..MAX_RATE_HZ."""
+    value = at_least(MIN_RATE_HZ, "Hz")(text)
+    if value > MAX_RATE_HZ:
         raise argparse.ArgumentTypeError(
-            f"{text} Hz is above {MAX_CONTROL_RATE_HZ:g} Hz, the fastest a bus can stream two servos")
+            f"{text} Hz is above {MAX_RATE_HZ:g} Hz, the fastest a bus can stream two servos")
     return value
 
 

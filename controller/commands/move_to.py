@@ -14,9 +14,9 @@ from ..errors import UsageError
 from ..planner import Plan, plan_move
 from ..targets import JointTarget, LookAtTarget, QuatTarget
 from ..trace import TraceWriter, trace_columns
-from .common import (add_bus_arguments, add_config_argument, check_output_paths, control_rate_hz,
-                     dry_run_start_deg, finite_float, load_head_config, positive_float,
-                     positive_float_or_inf)
+from ..config import MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ, MIN_SPEED_DPS
+from .common import (add_bus_arguments, add_config_argument, at_least, check_output_paths, control_rate_hz,
+                     dry_run_start_deg, finite_float, load_head_config)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -28,11 +28,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
     target.add_argument("--look-at", type=finite_float, nargs=3, metavar=("X", "Y", "Z"),
                         help="point in the base frame (metres, x forward, y left, z up)")
     motion = parser.add_argument_group("motion (defaults from the configuration's motion section)")
-    motion.add_argument("--speed", type=positive_float, metavar="DEG/S", help="boresight angular speed")
-    motion.add_argument("--accel", type=positive_float_or_inf, metavar="DEG/S2",
-                        help="boresight angular acceleration, or inf for no ramps")
-    motion.add_argument("--jerk", type=positive_float, metavar="DEG/S3", help="jerk limit (S-curve)")
-    motion.add_argument("--rate", type=control_rate_hz, metavar="HZ", help="control rate (at most 1000)")
+    motion.add_argument("--speed", type=at_least(MIN_SPEED_DPS, "deg/s"), metavar="DEG/S",
+                        help=f"boresight angular speed (at least {MIN_SPEED_DPS:g})")
+    motion.add_argument("--accel", type=at_least(MIN_ACCEL_DPS2, "deg/s^2", allow_inf=True), metavar="DEG/S2",
+                        help=f"boresight angular acceleration (at least {MIN_ACCEL_DPS2:g}), or inf for no ramps")
+    motion.add_argument("--jerk", type=at_least(MIN_JERK_DPS3, "deg/s^3"), metavar="DEG/S3",
+                        help=f"jerk limit, S-curve ramps (at least {MIN_JERK_DPS3:g})")
+    motion.add_argument("--rate", type=control_rate_hz, metavar="HZ", help=f"control rate ({MIN_RATE_HZ:g} to {MAX_RATE_HZ:g})")
     add_config_argument(parser)
     add_bus_arguments(parser)
     parser.add_argument("--dry-run", action="store_true", help="plan and summarise only, no bus")
