@@ -70,14 +70,21 @@ def limit_violation(joint: JointConfig, angle_deg: float) -> str | None:
     return None
 
 
+def located_limit_violation(head: HeadConfig, joint: JointConfig, angle_deg: float) -> str | None:
+    """`limit_violation`, followed by the configuration's `file:line` of the limit broken."""
+    problem = limit_violation(joint, angle_deg)
+    if problem is None:
+        return None
+    where = head.where(f"joints.{joint.name}.{'max_deg' if angle_deg > joint.max_deg else 'min_deg'}")
+    return problem + (f" ({where})" if where else "")
+
+
 def check_joint_pose(head: HeadConfig, pan_deg: float, tilt_deg: float, what: str = "target") -> None:
     """TargetError naming the limit when (pan, tilt) is outside the joint ranges (never wrapped)."""
     for joint, angle in ((head.pan, pan_deg), (head.tilt, tilt_deg)):
-        problem = limit_violation(joint, angle)
+        problem = located_limit_violation(head, joint, angle)
         if problem:
-            key = "max_deg" if angle > joint.max_deg else "min_deg"
-            where = head.where(f"joints.{joint.name}.{key}")
-            raise TargetError(f"{what} {problem}" + (f" ({where})" if where else ""))
+            raise TargetError(f"{what} {problem}")
 
 
 def can_flip(head: HeadConfig) -> bool:
@@ -112,7 +119,7 @@ def nearest_solution(head: HeadConfig, direction, from_pan_deg: float,
     found = solutions(head, direction)
     if not found:
         pan0, tilt0 = (float(a) for a in principal_angles(direction))
-        problem = limit_violation(head.tilt, tilt0) or limit_violation(head.pan, pan0) or (
+        problem = located_limit_violation(head, head.tilt, tilt0) or located_limit_violation(head, head.pan, pan0) or (
             f"pan {pan0:.1f} deg / tilt {tilt0:.1f} deg is outside the joint limits")
         raise TargetError(f"target {problem}")
     return min(found, key=lambda p: (max(abs(p[0] - from_pan_deg), abs(p[1] - from_tilt_deg)),

@@ -287,6 +287,33 @@ OUTPUT_CASES = [
          [r"--plot \.", r"directory"], {"seq.yaml": GOOD_SEQ}),
 ]
 
+# ------------------------------------------------ targets no start can reach: refused before the bus
+def limit_at(line_number: str) -> str:
+    """Regex for the `(head.yaml:N)` a limit message ends with."""
+    return rf"\(head\.yaml:{line_number}\)"
+
+
+_TILT_45 = "joints:\n  tilt:\n    min_deg: -45\n    max_deg: 45\n"
+_PAN_FROM_5 = "joints:\n  pan:\n    min_deg: 5\n    max_deg: 90\n"
+TARGET_CASES = [
+    Case("move-pan-above-limit-on-the-bus", ["move-to", "--pan", "200", "--tilt", "0", "--sim"], 2,
+         [r"pan 200(\.0)? deg", r"above", r"180(\.0)? deg", re.escape(DEFAULT_CONFIG)]),
+    cfg("move-look-at-below-tilt-limit-on-the-bus", _TILT_45, r"tilt -90(\.0)? deg", r"below",
+        r"-45(\.0)? deg", limit_at(line(_TILT_45, "min_deg")),
+        argv=["move-to", "--look-at", "0", "0", "-1", "--sim"]),
+    cfg("move-look-at-limit-names-config-line", _TILT_45, limit_at(line(_TILT_45, "max_deg")),
+        r"tilt 90(\.0)? deg", argv=["move-to", "--look-at", "0", "0", "2", "--dry-run"]),
+    cfg("move-quat-unreachable-on-the-bus", _TILT_45, r"tilt 90(\.0)? deg", r"above",
+        limit_at(line(_TILT_45, "max_deg")),
+        argv=["move-to", "--quat", "0.7071068", "0", "-0.7071068", "0", "--sim"]),   # boresight up
+    cfg("home-outside-the-limits", _PAN_FROM_5, r"home pan 0(\.0)? deg", r"below", r"5(\.0)? deg",
+        limit_at(line(_PAN_FROM_5, "min_deg")), argv=["home", "--sim"]),
+    Case("move-quat-not-unit", ["move-to", "--quat", "2", "0", "0", "0", "--dry-run"], 2,
+         [r"--quat", r"norm 2\b", r"0\.01"]),
+    Case("move-quat-not-unit-on-the-bus", ["move-to", "--quat", "0.9", "0", "-0.38", "0", "--sim"], 2,
+         [r"--quat", r"norm 0\.9769", r"0\.01"]),
+]
+
 _DEFAULT_TEXT = open(DEFAULT_CONFIG, encoding="utf-8").read()
 _PAN_MAX_LINE = line(_DEFAULT_TEXT, "max_deg: 180.0")
 _TILT_MAX_LINE = line(_DEFAULT_TEXT, "max_deg: 90.0")
@@ -308,7 +335,7 @@ MESSAGE_CASES = [
          [rf"{re.escape(DEFAULT_CONFIG)}:{_PAN_MAX_LINE}\b"]),
 ]
 
-CASES = CLI_CASES + CONFIG_CASES + SEQUENCE_CASES + OUTPUT_CASES + MESSAGE_CASES
+CASES = CLI_CASES + CONFIG_CASES + SEQUENCE_CASES + OUTPUT_CASES + TARGET_CASES + MESSAGE_CASES
 
 
 class _Hung(Exception):

@@ -48,6 +48,12 @@ def test_over_the_zenith_summary_says_where_it_slowed(capsys):
     assert "Slowed" in out and "between t =" in out
 
 
+def test_quat_within_the_sequence_files_norm_tolerance_is_normalised(capsys):
+    # 4-digit hand-typed quaternions (norm 1 +- 0.01) are fine, as in sequence files
+    assert main(["move-to", "--quat", "0.9239", "0", "-0.3827", "0", "--dry-run"]) == 0   # tilt 45
+    assert "tilt 45.00 deg" in capsys.readouterr().out
+
+
 def test_accel_inf_is_accepted(capsys):
     assert main(["move-to", "--pan", "10", "--tilt", "0", "--accel", "inf", "--dry-run"]) == 0
     assert "accel inf" in capsys.readouterr().out

@@ -13,11 +13,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..kinematics import check_joint_pose
     from ..session import execute_move
     from ..targets import JointTarget
 
     head = load_head_config(args)
     check_output_paths([("--trace", args.trace)], [("configuration file", head.source)])
+    check_joint_pose(head, 0.0, 0.0, what="home")   # limits that exclude 0: refused before the bus opens
     motion = head.motion
     return execute_move(head, JointTarget(0.0, 0.0), speed_dps=motion.speed_dps,
                         accel_dps2=motion.accel_dps2, jerk_dps3=motion.jerk_dps3,

@@ -10,8 +10,11 @@ import math
 
 import numpy as np
 
+from .. import kinematics as kin
+from .. import quaternion as quat
 from ..errors import UsageError
 from ..planner import Plan, plan_move
+from ..sequence_file import QUAT_NORM_TOLERANCE
 from ..targets import JointTarget, LookAtTarget, QuatTarget
 from ..trace import TraceWriter, trace_columns
 from ..config import MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ, MIN_SPEED_DPS
@@ -58,8 +61,26 @@ def target_from_args(args: argparse.Namespace):
             raise UsageError("--pan and --tilt go together: give both")
         return JointTarget(args.pan, args.tilt)
     if forms[0] == "--quat":
+        norm = math.sqrt(sum(c * c for c in args.quat))
+        if norm > 0 and abs(norm - 1.0) > QUAT_NORM_TOLERANCE:   # zero: QuatTarget says so
+            raise UsageError(f"--quat has norm {norm:.4g}, not 1 (within {QUAT_NORM_TOLERANCE:g}), as in "
+                             "sequence files; give a unit quaternion W X Y Z")
         return QuatTarget(tuple(args.quat))
     return LookAtTarget(tuple(args.look_at))
+
+
+def check_reachable(head, target) -> None:
+    """TargetError (exit 2) for a target that no pose within the joint limits reaches, from any
+    start: joint angles outside the limits, a direction no joint branch points at. Called before the
+    bus opens, so such a typo never even switches the torque on."""
+    if isinstance(target, JointTarget):
+        kin.check_joint_pose(head, target.pan_deg, target.tilt_deg)
+        return
+    if isinstance(target, QuatTarget):
+        direction = quat.boresight_of(np.array(target.wxyz))
+    else:
+        direction = np.array(target.xyz_m, dtype=float)
+    kin.nearest_solution(head, direction, 0.0, 0.0)   # raises naming the limit when there is none
 
 
 def motion_from_args(args: argparse.Namespace, head) -> dict:
@@ -75,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
     target = target_from_args(args)
     head = load_head_config(args)
     check_output_paths([("--trace", args.trace)], [("configuration file", head.source)])
+    check_reachable(head, target)
     motion = motion_from_args(args, head)
     if args.dry_run:
         from_pan, from_tilt = dry_run_start_deg(head, args)
