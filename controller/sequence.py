@@ -159,6 +159,22 @@ def plan_sequence(seq: SequenceFile, head: HeadConfig, from_pan_deg: float = 0.0
     return Timeline(tuple(steps), joined, rate_hz, seq.loop_forever)
 
 
+def check_loop_takes_time(seq: SequenceFile, head: HeadConfig, timeline: Timeline) -> None:
+    """SequenceError at `loop:` when `loop: forever` would repeat passes that take no time (waits of
+    0 s, moves that end where they start, e.g. one move to a fixed pose): the loop would spin flat
+    out. `timeline` is the first pass; a later pass starts where it ends, without the approach."""
+    if not seq.loop_forever or any(step.duration_s > 0 for step, _ in expand(seq) if isinstance(step, WaitStep)):
+        return
+    end_pan_deg, end_tilt_deg = float(timeline.plan.pan_deg[-1]), float(timeline.plan.tilt_deg[-1])
+    later = plan_sequence(seq, head, end_pan_deg, end_tilt_deg, approach=False)
+    if later.duration_s < 0.5 / later.rate_hz:   # not even one tick
+        where = seq.loop_where or seq.where or Where(seq.path, 1, 1)
+        why = (f"from where a pass ends (pan {end_pan_deg:g} deg, tilt {end_tilt_deg:g} deg) its moves go "
+               "nowhere, and it has no wait > 0" if later.n_moves else "it has only waits of 0 s")
+        raise where.error(f"loop: forever would repeat a pass that takes no time, flat out: {why}; "
+                          "add a wait or moves between different poses")
+
+
 def step_names(seq: SequenceFile) -> list[str]:
     """The names of one pass's expanded steps, as `plan_sequence` gives them (without planning)."""
     return [_step_name(step) + label for step, label in expand(seq)]

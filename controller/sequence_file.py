@@ -113,6 +113,7 @@ class SequenceFile:
     loop_forever: bool = False
     loop_count: int = 1                             # `loop: N` runs the steps N times
     where: Where | None = None
+    loop_where: Where | None = None                 # the `loop:` value
 
 
 def load_sequence(path: str) -> SequenceFile:
@@ -335,7 +336,8 @@ class _Reader:
             name=self.text(keys["name"][1], "name") if "name" in keys else None,
             description=self.text(keys["description"][1], "description") if "description" in keys else None,
             config_path=config_path, rate_hz=rate_hz, loop_forever=loop_forever, loop_count=loop_count,
-            where=self.where(root), **settings)
+            where=self.where(root), loop_where=self.where(keys["loop"][1]) if "loop" in keys else None,
+            **settings)
 
     def loop(self, pair) -> tuple[bool, int]:
         if pair is None:

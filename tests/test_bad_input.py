@@ -217,6 +217,8 @@ _S_DURATION = "steps:\n  - move: {pan: 10, tilt: 5}\n  - move: {pan: 100, tilt: 
 _S_TILT_ONLY = "steps:\n  - move: {tilt: 5}\n"
 _S_CONFIG = "config: nothere.yaml\nsteps:\n  - wait: 1\n"
 _S_LOOP = "loop: 0\nsteps:\n  - wait: 1\n"
+_S_SPIN_WAIT = "loop: forever\nsteps:\n  - wait: 0\n"
+_S_SPIN_MOVE = "name: fixed\nloop: true\nsteps:\n  - move: {pan: 10, tilt: 5}\n  - wait: 0\n"
 _S_SLOW_RATE = "rate: 0.01\nsteps:\n  - move: {pan: 10, tilt: 5}\n"
 
 SEQUENCE_CASES = [
@@ -244,6 +246,13 @@ SEQUENCE_CASES = [
     seq("seq-tilt-missing", _S_TILT_ONLY, loc("seq.yaml", at(_S_TILT_ONLY, "{tilt")), r"pan", r"by"),
     seq("seq-config-file-missing", _S_CONFIG, loc("seq.yaml", at(_S_CONFIG, "nothere")), r"nothere\.yaml",
         r"(?i)does not exist|not found"),
+    # a forever loop whose passes take no time would spin flat out (50,000 "pass done" lines in 3 s)
+    seq("seq-forever-loop-of-zero-waits", _S_SPIN_WAIT, loc("seq.yaml", at(_S_SPIN_WAIT, "forever")),
+        r"loop: forever", r"takes no time", r"wait"),
+    seq("seq-forever-loop-to-one-pose", _S_SPIN_MOVE, loc("seq.yaml", at(_S_SPIN_MOVE, "true")),
+        r"takes no time", r"pan 10 deg, tilt 5 deg", r"go nowhere"),
+    Case("seq-forever-loop-to-one-pose-on-the-bus", ["run", "seq.yaml", "--sim"], 2,
+         [loc("seq.yaml", at(_S_SPIN_MOVE, "true")), r"takes no time"], {"seq.yaml": _S_SPIN_MOVE}),
     seq("seq-rate-below-minimum", _S_SLOW_RATE, loc("seq.yaml", at(_S_SLOW_RATE, "0.01")), r"rate",
         r"at least 1 Hz"),
     seq("seq-loop-zero", _S_LOOP, loc("seq.yaml", at(_S_LOOP, "0\n")), r"loop", r">= 1", r"\b0\b"),

@@ -14,7 +14,7 @@ import pytest
 
 from pantilt.controller.config import DEFAULT_HEAD, JointConfig
 from pantilt.controller.errors import SequenceError
-from pantilt.controller.sequence import plan_columns, plan_sequence
+from pantilt.controller.sequence import check_loop_takes_time, plan_columns, plan_sequence
 from pantilt.controller.sequence_file import load_sequence_text
 from pantilt.controller.trace import trace_columns
 
@@ -321,3 +321,23 @@ def test_same_direction_seams_join_without_a_rest_tick():
     expected = math.ceil((30 / 45 + 45 / 700) * 100 - 1e-9) / 100
     assert (a.duration_s, b.duration_s) == pytest.approx((expected, expected), abs=1e-9)
     assert timeline.plan.n_samples == round(2 * expected * 100) + 1
+
+
+@pytest.mark.parametrize("steps, spins", [
+    ("  - wait: 0\n", True),
+    ("  - move: {pan: 20, tilt: 0}\n", True),                             # later passes start there
+    ("  - move: {pan: 20, tilt: 0}\n  - move: {pan: 20, tilt: 0}\n", True),     # the same pose twice
+    ("  - move: {pan: 20, tilt: 0}\n  - move: {pan: -20, tilt: 0}\n", False),
+    ("  - move: {pan: 20, tilt: 0}\n  - wait: 0.5\n", False),
+    ("  - wait: 0.001\n", False),                                           # one tick: slow, not a spin
+])
+def test_a_forever_loop_must_take_time_per_pass(steps, spins):
+    text = "loop: forever\nsteps:\n" + steps
+    seq = load_sequence_text(text, "seq.yaml")
+    timeline = plan_sequence(seq, DEFAULT_HEAD)
+    if not spins:
+        check_loop_takes_time(seq, DEFAULT_HEAD, timeline)
+        return
+    with pytest.raises(SequenceError, match="takes no time") as info:
+        check_loop_takes_time(seq, DEFAULT_HEAD, timeline)
+    assert (info.value.line, info.value.column) == (1, len("loop: ") + 1)

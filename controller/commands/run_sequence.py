@@ -13,7 +13,8 @@ import tempfile
 
 from ..config import HeadConfig
 from ..errors import EXIT_OK, PantiltError, SequenceError, UsageError
-from ..sequence import Timeline, plan_columns, plan_sequence, start_dependent_places, step_names
+from ..sequence import (Timeline, check_loop_takes_time, plan_columns, plan_sequence, start_dependent_places,
+                        step_names)
 from ..sequence_file import SequenceFile, Where, load_sequence
 from ..trace import TraceWriter, read_trace, trace_columns
 from .common import (add_bus_arguments, add_config_argument, check_output_paths, dry_run_start_deg,
@@ -55,9 +56,10 @@ def run(args: argparse.Namespace) -> int:
     label = seq.name or os.path.basename(seq.path)
     if args.dry_run:
         timeline = plan_sequence(seq, head, from_pan_deg, from_tilt_deg)
+        check_loop_takes_time(seq, head, timeline)
         return _dry_run(seq, timeline, args, label, from_pan_deg, from_tilt_deg)
     try:  # everything that does not depend on where the head is fails here, before the bus opens
-        plan_sequence(seq, head, from_pan_deg, from_tilt_deg)
+        check_loop_takes_time(seq, head, plan_sequence(seq, head, from_pan_deg, from_tilt_deg))
     except SequenceError as err:
         where = Where(err.path or "", err.line or 0, err.column or 0)
         if where not in start_dependent_places(seq):
