@@ -313,4 +313,6 @@ def _open_error(path: str, err: Exception) -> PortError:
     if code == errno.EACCES or "Permission denied" in text:
         return PortError(f"cannot open port {path}: permission denied (add yourself to the "
                          "`dialout` group and log in again)")
-    return PortError(f"cannot open port {path}: {text}")
+    # pyserial's text repeats "could not open port PATH: [Errno N]" around the OS's: say it once
+    reason = os.strerror(code) if isinstance(code, int) and code > 0 else text
+    return PortError(f"cannot open port {path}: {reason}")
