@@ -59,13 +59,23 @@ class _Bad(Exception):
     pass
 
 
+class _QuotedText(str):
+    """A scalar written in quotes: text, even when it reads like a number (as in sequence files)."""
+
+
 def _describe(value: Any) -> str:
-    return "null" if value is None else f"{type(value).__name__} {value!r}"
+    if value is None:
+        return "null"
+    if isinstance(value, str):   # _QuotedText included
+        return f"str {str(value)!r}"
+    return f"{type(value).__name__} {value!r}"
 
 
 def _number(value: Any, key: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, str)):
         raise _Bad(f"{key} must be a number, got {_describe(value)}")
+    if isinstance(value, _QuotedText):
+        raise _Bad(f"{key} must be a number, got the quoted text {str(value)!r}; write it without quotes")
     if isinstance(value, str):  # 1e3 and inf are strings to YAML 1.1 but clearly numbers
         try:
             value = float(value)
@@ -74,6 +84,10 @@ def _number(value: Any, key: str) -> float:
     if math.isnan(value):
         raise _Bad(f"{key} must be a number, got NaN")
     return float(value)
+
+
+def _plain(value: Any) -> Any:
+    return str(value) if isinstance(value, _QuotedText) else value
 
 
 def _positive(value: Any, key: str) -> float:
@@ -244,7 +258,13 @@ class _Reader:
         if not isinstance(node, yaml.ScalarNode):
             raise self.error(f"{name} must be a single value, got {self._kind(node)}",
                              node.start_mark.line + 1)
-        return self._constructor.construct_object(node)
+        value = self._constructor.construct_object(node)
+        return _QuotedText(value) if node.style in ("'", '"') and isinstance(value, str) else value
+
+    @staticmethod
+    def is_empty(node: yaml.Node | None) -> bool:
+        """A section with nothing under it (every key commented out) or `null`: all defaults."""
+        return node is None or (isinstance(node, yaml.ScalarNode) and node.tag == "tag:yaml.org,2002:null")
 
     @staticmethod
     def _kind(node: yaml.Node) -> str:
@@ -269,12 +289,12 @@ def _parse(text: str, path: str) -> HeadConfig:
 
     def section(node, where, schema, defaults):
         values, lines = {}, {}
-        if node is not None:
+        if not reader.is_empty(node):
             located = reader.mapping(node, where, tuple(schema))
             for key, value_node in located.items():
                 raw = reader.scalar(value_node, f"{where}.{key}")
                 try:
-                    values[key] = schema[key](raw, f"{where}.{key}")
+                    values[key] = _plain(schema[key](raw, f"{where}.{key}"))
                 except _Bad as bad:
                     raise reader.error(str(bad), located.lines[key]) from None
                 lines[key] = located.lines[key]
@@ -285,7 +305,7 @@ def _parse(text: str, path: str) -> HeadConfig:
 
     bus, bus_lines = section(top.get("bus"), "bus", _SCHEMA["bus"], DEFAULT_HEAD.bus)
     motion, motion_lines = section(top.get("motion"), "motion", _SCHEMA["motion"], DEFAULT_HEAD.motion)
-    joint_nodes = reader.mapping(top["joints"], "joints", _JOINTS) if "joints" in top else {}
+    joint_nodes = {} if reader.is_empty(top.get("joints")) else reader.mapping(top["joints"], "joints", _JOINTS)
     joints, joint_lines = {}, {}
     for name in _JOINTS:
         joints[name], joint_lines[name] = section(joint_nodes.get(name), f"joints.{name}",

@@ -146,6 +146,7 @@ _ACCEL0 = "motion:\n  accel_dps2: 0\n"
 _LIST = "- just\n- a list\n"
 _ON_EXIT = "joints:\n  pan:\n    on_exit: limp\n"
 _PORT = "bus:\n  port: SIM\n"
+_QUOTED = 'motion:\n  speed_dps: "45"\n'
 _TINY_SPEED = "motion:\n  speed_dps: 1e-9\n"
 _FAST_RATE = "motion:\n  control_rate_hz: 100000\n"
 _JERK_INF = "motion:\n  accel_dps2: .inf\n  jerk_dps3: 900\n"
@@ -178,6 +179,8 @@ CONFIG_CASES = [
     cfg("config-bad-on-exit", _ON_EXIT, loc("head.yaml", line(_ON_EXIT, "limp")), r"limp", r"hold",
         r"torque_off"),
     cfg("config-port-typo", _PORT, loc("head.yaml", line(_PORT, "SIM")), r"'SIM'", r"\bsim\b"),
+    cfg("config-quoted-number", _QUOTED, loc("head.yaml", line(_QUOTED, "speed_dps")), r"speed_dps",
+        r"number", r"quoted", r"'45'"),
     cfg("config-tiny-speed", _TINY_SPEED, loc("head.yaml", line(_TINY_SPEED, "1e-9")), r"speed_dps",
         r"at least 0\.1 deg/s"),
     cfg("config-rate-above-bus-maximum", _FAST_RATE, loc("head.yaml", line(_FAST_RATE, "100000")),

@@ -112,6 +112,30 @@ def test_empty_file_is_all_defaults(tmp_path):
     assert dataclasses.replace(head, source=None) == DEFAULT_HEAD
 
 
+def test_sections_with_every_key_commented_out_are_defaults(tmp_path):
+    # the README's workflow: copy the file, comment out what you do not need
+    text = ("bus:\n  # port: sim\nmotion:\n  # speed_dps: 45\njoints:\n  pan:\n    # min_deg: -180\n"
+            "  tilt: null\n")
+    assert dataclasses.replace(load_config(write(tmp_path, text)), source=None) == DEFAULT_HEAD
+    assert dataclasses.replace(load_config(write(tmp_path, "joints:\n")), source=None) == DEFAULT_HEAD
+
+
+@pytest.mark.parametrize("text, fragment, expected", [
+    ('motion:\n  speed_dps: "45"\n', "speed_dps", "motion.speed_dps must be a number, got the quoted text '45'"),
+    ("motion:\n  accel_dps2: '.inf'\n", "accel_dps2", "got the quoted text '.inf'"),
+    ('joints:\n  pan:\n    servo_id: "7"\n', "servo_id", "joints.pan.servo_id must be an integer, got str '7'"),
+])
+def test_quoted_numbers_are_text_as_in_sequence_files(tmp_path, text, fragment, expected):
+    expect_error(tmp_path, text, fragment, expected)
+
+
+def test_quoted_text_values_are_plain_strings(tmp_path):
+    text = 'bus:\n  port: "/dev/ttyUSB0"\njoints:\n  pan:\n    model: "XL430-W250"\n    on_exit: \'torque_off\'\n'
+    head = load_config(write(tmp_path, text))
+    assert (head.bus.port, head.pan.model, head.pan.on_exit) == ("/dev/ttyUSB0", "XL430-W250", "torque_off")
+    assert type(head.bus.port) is str and type(head.pan.model) is str and type(head.pan.on_exit) is str
+
+
 def test_numbers_written_as_ints_and_exponents_become_floats(tmp_path):
     head = load_config(write(tmp_path, "motion:\n  accel_dps2: 2e2\n  control_rate_hz: 50\n"))
     assert head.motion.accel_dps2 == 200.0 and isinstance(head.motion.control_rate_hz, float)
