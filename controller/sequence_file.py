@@ -324,6 +324,8 @@ class _Reader:
                 raise self.fail(node, "config must name a head configuration file")
             base = os.path.dirname(self.path) if self.path and not self.path.startswith("<") else "."
             config_path = os.path.normpath(os.path.join(base, os.path.expanduser(config_path)))
+            if os.path.isdir(config_path):
+                raise self.fail(node, f"config {config_path} is a directory; name a head configuration file")
             if not os.path.isfile(config_path):
                 raise self.fail(node, f"config file {config_path} does not exist")
         if "poses" in keys:

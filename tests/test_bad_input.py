@@ -220,6 +220,7 @@ _S_DURATION = "steps:\n  - move: {pan: 10, tilt: 5}\n  - move: {pan: 100, tilt: 
 _S_TILT_ONLY = "steps:\n  - move: {tilt: 5}\n"
 _S_CONFIG = "config: nothere.yaml\nsteps:\n  - wait: 1\n"
 _S_LOOP = "loop: 0\nsteps:\n  - wait: 1\n"
+_S_CONFIG_DIR = "config: .\nsteps:\n  - wait: 1\n"
 _S_SPIN_WAIT = "loop: forever\nsteps:\n  - wait: 0\n"
 _S_SPIN_MOVE = "name: fixed\nloop: true\nsteps:\n  - move: {pan: 10, tilt: 5}\n  - wait: 0\n"
 _S_SLOW_RATE = "rate: 0.01\nsteps:\n  - move: {pan: 10, tilt: 5}\n"
@@ -258,6 +259,7 @@ SEQUENCE_CASES = [
          [loc("seq.yaml", at(_S_SPIN_MOVE, "true")), r"takes no time"], {"seq.yaml": _S_SPIN_MOVE}),
     seq("seq-rate-below-minimum", _S_SLOW_RATE, loc("seq.yaml", at(_S_SLOW_RATE, "0.01")), r"rate",
         r"at least 1 Hz"),
+    seq("seq-config-is-a-directory", _S_CONFIG_DIR, loc("seq.yaml", at(_S_CONFIG_DIR, ".")), r"directory"),
     seq("seq-loop-zero", _S_LOOP, loc("seq.yaml", at(_S_LOOP, "0\n")), r"loop", r">= 1", r"\b0\b"),
     Case("seq-missing-file", ["run", "nowhere.yaml", "--dry-run"], 2,
          [r"nowhere\.yaml", r"(?i)not found|no such file"]),
@@ -320,11 +322,18 @@ TARGET_CASES = [
         argv=["move-to", "--quat", "0.7071068", "0", "-0.7071068", "0", "--sim"]),   # boresight up
     cfg("home-outside-the-limits", _PAN_FROM_5, r"home pan 0(\.0)? deg", r"below", r"5(\.0)? deg",
         limit_at(line(_PAN_FROM_5, "min_deg")), argv=["home", "--sim"]),
+    # the first dry run on such a head: say which flag gives the start
+    cfg("move-dry-run-start-outside-limits", _PAN_FROM_5, r"dry run starts at pan 0 deg", r"--from-pan",
+        limit_at(line(_PAN_FROM_5, "min_deg"))),
+    cfg("run-dry-run-start-outside-limits", _PAN_FROM_5, r"dry run starts at pan 0 deg", r"--from-pan",
+        limit_at(line(_PAN_FROM_5, "min_deg")), argv=["run", "seq.yaml", "--dry-run"]),
     Case("move-quat-not-unit", ["move-to", "--quat", "2", "0", "0", "0", "--dry-run"], 2,
          [r"--quat", r"norm 2\b", r"0\.01"]),
     Case("move-quat-not-unit-on-the-bus", ["move-to", "--quat", "0.9", "0", "-0.38", "0", "--sim"], 2,
          [r"--quat", r"norm 0\.9769", r"0\.01"]),
 ]
+
+next(c for c in TARGET_CASES if c.id == "run-dry-run-start-outside-limits").files["seq.yaml"] = GOOD_SEQ
 
 _DEFAULT_TEXT = open(DEFAULT_CONFIG, encoding="utf-8").read()
 _PAN_MAX_LINE = line(_DEFAULT_TEXT, "max_deg: 180.0")

@@ -54,6 +54,14 @@ def test_quat_within_the_sequence_files_norm_tolerance_is_normalised(capsys):
     assert "tilt 45.00 deg" in capsys.readouterr().out
 
 
+def test_dry_run_on_a_head_whose_limits_exclude_zero_starts_from_the_flags(tmp_path, capsys):
+    head = tmp_path / "head.yaml"
+    head.write_text("joints:\n  pan:\n    min_deg: 5\n    max_deg: 90\n")
+    assert main(["move-to", "--pan", "20", "--tilt", "0", "--dry-run", "--config", str(head),
+                 "--from-pan", "10"]) == 0
+    assert "Move from pan 10.00 deg" in capsys.readouterr().out
+
+
 def test_accel_inf_is_accepted(capsys):
     assert main(["move-to", "--pan", "10", "--tilt", "0", "--accel", "inf", "--dry-run"]) == 0
     assert "accel inf" in capsys.readouterr().out

@@ -97,6 +97,11 @@ def dry_run_start_deg(head: HeadConfig, args: argparse.Namespace) -> tuple[float
 
     start = []
     for flag, value, joint in (("--from-pan", args.from_pan, head.pan), ("--from-tilt", args.from_tilt, head.tilt)):
+        if value is None and not joint.contains(0.0):
+            where = head.where(f"joints.{joint.name}.{'min_deg' if joint.min_deg > 0 else 'max_deg'}")
+            raise UsageError(f"a dry run starts at {joint.name} 0 deg, outside the {joint.name} limits "
+                             f"{joint.min_deg:g}..{joint.max_deg:g} deg" + (f" ({where})" if where else "")
+                             + f"; give the start with {flag} DEG")
         if value is None:
             start.append(0.0)
             continue

@@ -52,13 +52,16 @@ def run(args: argparse.Namespace) -> int:
         from ..plot import require_matplotlib
 
         require_matplotlib()  # before anything moves
-    from_pan_deg, from_tilt_deg = dry_run_start_deg(head, args)
     label = seq.name or os.path.basename(seq.path)
     if args.dry_run:
+        from_pan_deg, from_tilt_deg = dry_run_start_deg(head, args)
         timeline = plan_sequence(seq, head, from_pan_deg, from_tilt_deg)
         check_loop_takes_time(seq, head, timeline)
         return _dry_run(seq, timeline, args, label, from_pan_deg, from_tilt_deg)
-    try:  # everything that does not depend on where the head is fails here, before the bus opens
+    # Everything that does not depend on where the head is fails here, before the bus opens,
+    # planned from the pose within the limits nearest pan 0, tilt 0.
+    from_pan_deg, from_tilt_deg = (min(max(0.0, joint.min_deg), joint.max_deg) for joint in head.joints)
+    try:
         check_loop_takes_time(seq, head, plan_sequence(seq, head, from_pan_deg, from_tilt_deg))
     except SequenceError as err:
         where = Where(err.path or "", err.line or 0, err.column or 0)
