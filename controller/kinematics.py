@@ -119,8 +119,8 @@ def nearest_solution(head: HeadConfig, direction, from_pan_deg: float,
     found = solutions(head, direction)
     if not found:
         pan0, tilt0 = (float(a) for a in principal_angles(direction))
-        problem = located_limit_violation(head, head.tilt, tilt0) or located_limit_violation(head, head.pan, pan0) or (
-            f"pan {pan0:.1f} deg / tilt {tilt0:.1f} deg is outside the joint limits")
+        problem = (located_limit_violation(head, head.tilt, tilt0) or located_limit_violation(head, head.pan, pan0)
+                   or f"pan {pan0:.1f} deg / tilt {tilt0:.1f} deg is outside the joint limits")
         raise TargetError(f"target {problem}")
     return min(found, key=lambda p: (max(abs(p[0] - from_pan_deg), abs(p[1] - from_tilt_deg)),
                                      abs(p[0] - from_pan_deg) + abs(p[1] - from_tilt_deg)))

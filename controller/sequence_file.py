@@ -21,7 +21,7 @@ import yaml
 from yaml.constructor import SafeConstructor
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
-from .config import MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ, MIN_SPEED_DPS  # noqa: F401
+from .config import MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ, MIN_SPEED_DPS
 from .errors import SequenceError, UsageError
 from .targets import JointTarget, LookAtTarget, QuatTarget, RelativeTarget, Target
 

@@ -12,12 +12,12 @@ import numpy as np
 
 from .. import kinematics as kin
 from .. import quaternion as quat
+from ..config import MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ, MIN_SPEED_DPS
 from ..errors import UsageError
 from ..planner import Plan, plan_move
 from ..sequence_file import QUAT_NORM_TOLERANCE
 from ..targets import JointTarget, LookAtTarget, QuatTarget
 from ..trace import TraceWriter, trace_columns
-from ..config import MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ, MIN_SPEED_DPS
 from .common import (add_bus_arguments, add_config_argument, at_least, check_output_paths, control_rate_hz,
                      dry_run_start_deg, finite_float, load_head_config)
 
@@ -37,7 +37,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help=f"boresight angular acceleration (at least {MIN_ACCEL_DPS2:g}), or inf for no ramps")
     motion.add_argument("--jerk", type=at_least(MIN_JERK_DPS3, "deg/s^3"), metavar="DEG/S3",
                         help=f"jerk limit, S-curve ramps (at least {MIN_JERK_DPS3:g})")
-    motion.add_argument("--rate", type=control_rate_hz, metavar="HZ", help=f"control rate ({MIN_RATE_HZ:g} to {MAX_RATE_HZ:g})")
+    motion.add_argument("--rate", type=control_rate_hz, metavar="HZ",
+                        help=f"control rate ({MIN_RATE_HZ:g} to {MAX_RATE_HZ:g})")
     add_config_argument(parser)
     add_bus_arguments(parser)
     parser.add_argument("--dry-run", action="store_true", help="plan and summarise only, no bus")
