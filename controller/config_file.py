@@ -20,7 +20,8 @@ import yaml
 
 from ..drivers.control_table import supported_models
 from ..drivers.units import JointUnits
-from .config import DEFAULT_HEAD, BusConfig, HeadConfig, JointConfig, MotionConfig
+from .config import (DEFAULT_HEAD, MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ, MIN_SPEED_DPS,
+                     BusConfig, HeadConfig, JointConfig, MotionConfig)
 from .errors import ConfigError
 
 BAUD_RATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
@@ -58,13 +59,23 @@ class _Bad(Exception):
     pass
 
 
+class _QuotedText(str):
+    """A scalar written in quotes: text, even when it reads like a number (as in sequence files)."""
+
+
 def _describe(value: Any) -> str:
-    return "null" if value is None else f"{type(value).__name__} {value!r}"
+    if value is None:
+        return "null"
+    if isinstance(value, str):   # _QuotedText included
+        return f"str {str(value)!r}"
+    return f"{type(value).__name__} {value!r}"
 
 
 def _number(value: Any, key: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, str)):
         raise _Bad(f"{key} must be a number, got {_describe(value)}")
+    if isinstance(value, _QuotedText):
+        raise _Bad(f"{key} must be a number, got the quoted text {str(value)!r}; write it without quotes")
     if isinstance(value, str):  # 1e3 and inf are strings to YAML 1.1 but clearly numbers
         try:
             value = float(value)
@@ -73,6 +84,10 @@ def _number(value: Any, key: str) -> float:
     if math.isnan(value):
         raise _Bad(f"{key} must be a number, got NaN")
     return float(value)
+
+
+def _plain(value: Any) -> Any:
+    return str(value) if isinstance(value, _QuotedText) else value
 
 
 def _positive(value: Any, key: str) -> float:
@@ -89,8 +104,22 @@ def _positive_or_inf(value: Any, key: str) -> float:
     return number
 
 
-def _positive_or_null(value: Any, key: str) -> float | None:
-    return None if value is None else _positive(value, key)
+def _within(low: float, high: float, unit: str, *, allow_inf: bool = False) -> Callable[[Any, str], float]:
+    """A number > 0 in low..high (or .inf with `allow_inf`): config.py's bounds, the same as for
+    the command-line flags and the sequence files."""
+    def check(value: Any, key: str) -> float:
+        number = _positive_or_inf(value, key) if allow_inf else _positive(value, key)
+        if number < low:
+            raise _Bad(f"{key} must be at least {low:g} {unit}" + (" (or .inf)" if allow_inf else "")
+                       + f", got {value!r}")
+        if number > high:
+            raise _Bad(f"{key} must be at most {high:g} {unit}, got {value!r}")
+        return number
+    return check
+
+
+def _or_null(check: Callable[[Any, str], float]) -> Callable[[Any, str], float | None]:
+    return lambda value, key: None if value is None else check(value, key)
 
 
 def _finite(value: Any, key: str) -> float:
@@ -160,11 +189,11 @@ _SCHEMA: dict[str, dict[str, Callable[[Any, str], Any]]] = {
         "max_consecutive_failures": _integer(1, 1000),
     },
     "motion": {
-        "control_rate_hz": _positive,
-        "speed_dps": _positive,
-        "accel_dps2": _positive_or_inf,
-        "jerk_dps3": _positive_or_null,
-        "approach_speed_dps": _positive,
+        "control_rate_hz": _within(MIN_RATE_HZ, MAX_RATE_HZ, "Hz"),
+        "speed_dps": _within(MIN_SPEED_DPS, math.inf, "deg/s"),
+        "accel_dps2": _within(MIN_ACCEL_DPS2, math.inf, "deg/s^2", allow_inf=True),
+        "jerk_dps3": _or_null(_within(MIN_JERK_DPS3, math.inf, "deg/s^3")),
+        "approach_speed_dps": _within(MIN_SPEED_DPS, math.inf, "deg/s"),
         "settle_tolerance_deg": _positive,
         "settle_timeout_s": _positive,
     },
@@ -229,7 +258,13 @@ class _Reader:
         if not isinstance(node, yaml.ScalarNode):
             raise self.error(f"{name} must be a single value, got {self._kind(node)}",
                              node.start_mark.line + 1)
-        return self._constructor.construct_object(node)
+        value = self._constructor.construct_object(node)
+        return _QuotedText(value) if node.style in ("'", '"') and isinstance(value, str) else value
+
+    @staticmethod
+    def is_empty(node: yaml.Node | None) -> bool:
+        """A section with nothing under it (every key commented out) or `null`: all defaults."""
+        return node is None or (isinstance(node, yaml.ScalarNode) and node.tag == "tag:yaml.org,2002:null")
 
     @staticmethod
     def _kind(node: yaml.Node) -> str:
@@ -254,12 +289,12 @@ def _parse(text: str, path: str) -> HeadConfig:
 
     def section(node, where, schema, defaults):
         values, lines = {}, {}
-        if node is not None:
+        if not reader.is_empty(node):
             located = reader.mapping(node, where, tuple(schema))
             for key, value_node in located.items():
                 raw = reader.scalar(value_node, f"{where}.{key}")
                 try:
-                    values[key] = schema[key](raw, f"{where}.{key}")
+                    values[key] = _plain(schema[key](raw, f"{where}.{key}"))
                 except _Bad as bad:
                     raise reader.error(str(bad), located.lines[key]) from None
                 lines[key] = located.lines[key]
@@ -270,7 +305,7 @@ def _parse(text: str, path: str) -> HeadConfig:
 
     bus, bus_lines = section(top.get("bus"), "bus", _SCHEMA["bus"], DEFAULT_HEAD.bus)
     motion, motion_lines = section(top.get("motion"), "motion", _SCHEMA["motion"], DEFAULT_HEAD.motion)
-    joint_nodes = reader.mapping(top["joints"], "joints", _JOINTS) if "joints" in top else {}
+    joint_nodes = {} if reader.is_empty(top.get("joints")) else reader.mapping(top["joints"], "joints", _JOINTS)
     joints, joint_lines = {}, {}
     for name in _JOINTS:
         joints[name], joint_lines[name] = section(joint_nodes.get(name), f"joints.{name}",
@@ -304,6 +339,12 @@ def _parse(text: str, path: str) -> HeadConfig:
         raise reader.error(f"joints.tilt.servo_id {tilt_id} is already used by pan (line "
                            f"{line_of('pan', 'servo_id')}); each joint needs its own servo ID",
                            line_of("tilt", "servo_id"))
+    if motion["jerk_dps3"] is not None and math.isinf(motion["accel_dps2"]):
+        # S-curve ramps shape the acceleration up to a finite limit: every move would be refused
+        accel_line = motion_lines.get("accel_dps2")
+        raise reader.error(f"motion.jerk_dps3 {motion['jerk_dps3']:g} needs a finite motion.accel_dps2 "
+                           f"(line {accel_line} gives .inf); give an acceleration or remove the jerk",
+                           motion_lines.get("jerk_dps3"))
     slowest = min(_JOINTS, key=lambda n: joints[n]["max_velocity_dps"])
     for key in ("speed_dps", "approach_speed_dps"):
         limit = joints[slowest]["max_velocity_dps"]

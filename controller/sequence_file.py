@@ -21,16 +21,12 @@ import yaml
 from yaml.constructor import SafeConstructor
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
+from .config import MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ, MIN_SPEED_DPS
 from .errors import SequenceError, UsageError
 from .targets import JointTarget, LookAtTarget, QuatTarget, RelativeTarget, Target
 
 QUAT_NORM_TOLERANCE = 0.01     # |norm - 1| accepted (then normalised): 4-digit hand-typed quaternions
 LOOK_AT_MIN_M = 1e-6           # a look-at point closer than this has no direction
-MAX_RATE_HZ = 1000.0           # a Dynamixel bus cannot stream two servos faster than this
-# Below these a single move would take hours and its plan gigabytes: surely a typo.
-MIN_SPEED_DPS = 0.1
-MIN_ACCEL_DPS2 = 0.1
-MIN_JERK_DPS3 = 1.0
 MAX_DURATION_S = 4 * 3600.0    # one move or wait
 
 TOP_KEYS = ("name", "description", "config", "speed", "accel", "jerk", "rate", "loop", "poses", "steps")
@@ -117,6 +113,7 @@ class SequenceFile:
     loop_forever: bool = False
     loop_count: int = 1                             # `loop: N` runs the steps N times
     where: Where | None = None
+    loop_where: Where | None = None                 # the `loop:` value
 
 
 def load_sequence(path: str) -> SequenceFile:
@@ -315,7 +312,7 @@ class _Reader:
         rate_hz = None
         if "rate" in keys:
             node = keys["rate"][1]
-            rate_hz = self.positive(node, "rate", "Hz")
+            rate_hz = self.positive(node, "rate", "Hz", minimum=MIN_RATE_HZ)
             if rate_hz > MAX_RATE_HZ:
                 raise self.fail(node, f"rate {rate_hz:g} Hz is above {MAX_RATE_HZ:g} Hz")
         loop_forever, loop_count = self.loop(keys.get("loop"))
@@ -327,6 +324,8 @@ class _Reader:
                 raise self.fail(node, "config must name a head configuration file")
             base = os.path.dirname(self.path) if self.path and not self.path.startswith("<") else "."
             config_path = os.path.normpath(os.path.join(base, os.path.expanduser(config_path)))
+            if os.path.isdir(config_path):
+                raise self.fail(node, f"config {config_path} is a directory; name a head configuration file")
             if not os.path.isfile(config_path):
                 raise self.fail(node, f"config file {config_path} does not exist")
         if "poses" in keys:
@@ -339,7 +338,8 @@ class _Reader:
             name=self.text(keys["name"][1], "name") if "name" in keys else None,
             description=self.text(keys["description"][1], "description") if "description" in keys else None,
             config_path=config_path, rate_hz=rate_hz, loop_forever=loop_forever, loop_count=loop_count,
-            where=self.where(root), **settings)
+            where=self.where(root), loop_where=self.where(keys["loop"][1]) if "loop" in keys else None,
+            **settings)
 
     def loop(self, pair) -> tuple[bool, int]:
         if pair is None:

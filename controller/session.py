@@ -13,7 +13,7 @@ from typing import Callable, Sequence
 
 from .config import HeadConfig
 from .control_loop import ControlLoop, RunResult, SignalLatch
-from .errors import MotionInterrupted, PantiltError
+from .errors import MotionInterrupted, PantiltError, UsageError
 from .planner import Plan, plan_move
 from .progress import ProgressLine
 from .trace import TraceWriter, trace_columns
@@ -69,17 +69,21 @@ def _run_timeline(head: HeadConfig, build_plan: PlanBuilder, *, trace_path: str 
                   on_pass_done: Callable[[int], None] | None = None) -> int:
     """`passes` > 1 (or None: until a signal) runs the plan again and again on the same bus and
     trace, each pass planned from where the previous one settled."""
-    bus = open_head_bus(head)
-    trace = None
+    with_step = step_names is not None   # a sequence: its plans carry a step column
+    trace = _open_trace(trace_path, with_step)   # before the bus: a bad path costs no move
+    try:
+        bus = open_head_bus(head)
+    except BaseException as err:
+        if trace is not None:   # the trace says why it ends, even before the first tick
+            trace.write_summary(f"stop: fault: {err or type(err).__name__}; ticks_sent=0")
+            trace.close()
+        raise
     progress = None
     try:
         start = bus.read_fresh()   # re-reads through transient faults: nothing has moved yet
         plan = build_plan(start.pan_deg, start.tilt_deg)
         if on_planned is not None:
             on_planned(plan)
-        with_step = plan.step is not None
-        if trace_path:
-            trace = TraceWriter(trace_path, trace_columns(with_step=with_step, with_measured=True))
         loop = ControlLoop(head, bus, trace=trace, with_step=with_step)
         done = 0
         while True:
@@ -103,6 +107,15 @@ def _run_timeline(head: HeadConfig, build_plan: PlanBuilder, *, trace_path: str 
         if trace is not None:
             trace.close()
         _safe_exit(bus)
+
+
+def _open_trace(path: str | None, with_step: bool) -> TraceWriter | None:
+    if not path:
+        return None
+    try:
+        return TraceWriter(path, trace_columns(with_step=with_step, with_measured=True))
+    except OSError as err:
+        raise UsageError(f"cannot write the trace {path}: {err.strerror or err}") from err
 
 
 def _safe_exit(bus) -> None:

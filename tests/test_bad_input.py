@@ -22,6 +22,7 @@ import pytest
 from pantilt.controller import cli
 
 DRY_MOVE = ["move-to", "--pan", "10", "--tilt", "5", "--dry-run"]
+BUS_MOVE = ["move-to", "--pan", "10", "--tilt", "5", "--sim"]   # a real move on the embedded emulator
 GOOD_SEQ = "steps:\n  - move: {pan: 10, tilt: 5}\n"
 DEFAULT_CONFIG = str(package_files("pantilt.config") / "pantilt.yaml")
 
@@ -110,6 +111,11 @@ CLI_CASES = [
     Case("move-from-pan-without-dry-run", ["move-to", "--pan", "1", "--tilt", "1", "--from-pan", "3",
                                            "--port", "/dev/null"], 2, [r"--from-pan", r"--dry-run"]),
     Case("move-negative-jerk", DRY_MOVE + ["--jerk", "-1"], 2, [r"--jerk", r"> 0", r"'-1'"]),
+    # below the sequence files' typo guards: a MemoryError, a 21 h plan, a 1000 s tick
+    Case("move-tiny-speed", DRY_MOVE + ["--speed", "1e-9"], 2, [r"--speed", r"at least 0\.1 deg/s", r"'1e-9'"]),
+    Case("move-tiny-accel", DRY_MOVE + ["--accel", "1e-9"], 2, [r"--accel", r"at least 0\.1 deg/s\^2", r"inf"]),
+    Case("move-tiny-jerk", DRY_MOVE + ["--jerk", "1e-9"], 2, [r"--jerk", r"at least 1 deg/s\^3", r"'1e-9'"]),
+    Case("move-tiny-rate", DRY_MOVE + ["--rate", "0.001"], 2, [r"--rate", r"at least 1 Hz", r"'0\.001'"]),
     Case("move-trace-in-missing-directory", DRY_MOVE + ["--trace", "no/such/dir/t.csv"], 2,
          [r"--trace", r"no/such/dir/t\.csv", r"(?i)no such file|does not exist"]),
     Case("run-plot-in-missing-directory", ["run", "seq.yaml", "--dry-run", "--plot", "no/such/p.png"], 2,
@@ -140,6 +146,10 @@ _ACCEL0 = "motion:\n  accel_dps2: 0\n"
 _LIST = "- just\n- a list\n"
 _ON_EXIT = "joints:\n  pan:\n    on_exit: limp\n"
 _PORT = "bus:\n  port: SIM\n"
+_QUOTED = 'motion:\n  speed_dps: "45"\n'
+_TINY_SPEED = "motion:\n  speed_dps: 1e-9\n"
+_FAST_RATE = "motion:\n  control_rate_hz: 100000\n"
+_JERK_INF = "motion:\n  accel_dps2: .inf\n  jerk_dps3: 900\n"
 
 CONFIG_CASES = [
     cfg("config-unknown-key", _UNKNOWN, loc("head.yaml", line(_UNKNOWN, "max_speed")), r"max_speed",
@@ -169,6 +179,14 @@ CONFIG_CASES = [
     cfg("config-bad-on-exit", _ON_EXIT, loc("head.yaml", line(_ON_EXIT, "limp")), r"limp", r"hold",
         r"torque_off"),
     cfg("config-port-typo", _PORT, loc("head.yaml", line(_PORT, "SIM")), r"'SIM'", r"\bsim\b"),
+    cfg("config-quoted-number", _QUOTED, loc("head.yaml", line(_QUOTED, "speed_dps")), r"speed_dps",
+        r"number", r"quoted", r"'45'"),
+    cfg("config-tiny-speed", _TINY_SPEED, loc("head.yaml", line(_TINY_SPEED, "1e-9")), r"speed_dps",
+        r"at least 0\.1 deg/s"),
+    cfg("config-rate-above-bus-maximum", _FAST_RATE, loc("head.yaml", line(_FAST_RATE, "100000")),
+        r"control_rate_hz", r"at most 1000 Hz", argv=BUS_MOVE),
+    cfg("config-jerk-with-infinite-accel", _JERK_INF, loc("head.yaml", line(_JERK_INF, "jerk_dps3")),
+        r"jerk_dps3 900", r"finite", rf"line {line(_JERK_INF, 'accel_dps2')}\b"),
     Case("config-missing-file", DRY_MOVE + ["--config", "nowhere.yaml"], 2,
          [r"nowhere\.yaml", r"(?i)not found|no such file"]),
     Case("config-is-a-directory", DRY_MOVE + ["--config", "."], 2, [r"\.: ", r"directory"]),
@@ -202,6 +220,10 @@ _S_DURATION = "steps:\n  - move: {pan: 10, tilt: 5}\n  - move: {pan: 100, tilt: 
 _S_TILT_ONLY = "steps:\n  - move: {tilt: 5}\n"
 _S_CONFIG = "config: nothere.yaml\nsteps:\n  - wait: 1\n"
 _S_LOOP = "loop: 0\nsteps:\n  - wait: 1\n"
+_S_CONFIG_DIR = "config: .\nsteps:\n  - wait: 1\n"
+_S_SPIN_WAIT = "loop: forever\nsteps:\n  - wait: 0\n"
+_S_SPIN_MOVE = "name: fixed\nloop: true\nsteps:\n  - move: {pan: 10, tilt: 5}\n  - wait: 0\n"
+_S_SLOW_RATE = "rate: 0.01\nsteps:\n  - move: {pan: 10, tilt: 5}\n"
 
 SEQUENCE_CASES = [
     seq("seq-unknown-key", _S_KEY, loc("seq.yaml", at(_S_KEY, "speeed")), r"speeed", r"`?speed`?"),
@@ -228,10 +250,90 @@ SEQUENCE_CASES = [
     seq("seq-tilt-missing", _S_TILT_ONLY, loc("seq.yaml", at(_S_TILT_ONLY, "{tilt")), r"pan", r"by"),
     seq("seq-config-file-missing", _S_CONFIG, loc("seq.yaml", at(_S_CONFIG, "nothere")), r"nothere\.yaml",
         r"(?i)does not exist|not found"),
+    # a forever loop whose passes take no time would spin flat out (50,000 "pass done" lines in 3 s)
+    seq("seq-forever-loop-of-zero-waits", _S_SPIN_WAIT, loc("seq.yaml", at(_S_SPIN_WAIT, "forever")),
+        r"loop: forever", r"takes no time", r"wait"),
+    seq("seq-forever-loop-to-one-pose", _S_SPIN_MOVE, loc("seq.yaml", at(_S_SPIN_MOVE, "true")),
+        r"takes no time", r"pan 10 deg, tilt 5 deg", r"go nowhere"),
+    Case("seq-forever-loop-to-one-pose-on-the-bus", ["run", "seq.yaml", "--sim"], 2,
+         [loc("seq.yaml", at(_S_SPIN_MOVE, "true")), r"takes no time"], {"seq.yaml": _S_SPIN_MOVE}),
+    seq("seq-rate-below-minimum", _S_SLOW_RATE, loc("seq.yaml", at(_S_SLOW_RATE, "0.01")), r"rate",
+        r"at least 1 Hz"),
+    seq("seq-config-is-a-directory", _S_CONFIG_DIR, loc("seq.yaml", at(_S_CONFIG_DIR, ".")), r"directory"),
     seq("seq-loop-zero", _S_LOOP, loc("seq.yaml", at(_S_LOOP, "0\n")), r"loop", r">= 1", r"\b0\b"),
     Case("seq-missing-file", ["run", "nowhere.yaml", "--dry-run"], 2,
          [r"nowhere\.yaml", r"(?i)not found|no such file"]),
 ]
+
+# ----------------------------------------------------------------- output files (--trace, --plot)
+# Real moves (--sim) are among them: the path must be refused before the bus opens.
+OUTPUT_CASES = [
+    Case("move-trace-is-a-directory", DRY_MOVE + ["--trace", "."], 2, [r"--trace \.", r"directory"]),
+    Case("move-trace-is-a-directory-on-the-bus", BUS_MOVE + ["--trace", "."], 2, [r"--trace \.", r"directory"]),
+    Case("move-trace-in-missing-directory-on-the-bus", BUS_MOVE + ["--trace", "no/such/t.csv"], 2,
+         [r"--trace", r"no/such/t\.csv", r"does not exist"]),
+    Case("move-trace-is-the-config", DRY_MOVE + ["--config", "head.yaml", "--trace", "head.yaml"], 2,
+         [r"--trace head\.yaml", r"configuration file"], {"head.yaml": "motion:\n  speed_dps: 40\n"}),
+    Case("home-trace-is-a-directory", ["home", "--sim", "--trace", "."], 2, [r"--trace \.", r"directory"]),
+    Case("home-trace-in-missing-directory", ["home", "--sim", "--trace", "no/such/t.csv"], 2,
+         [r"--trace", r"does not exist"]),
+    Case("run-trace-is-a-directory", ["run", "seq.yaml", "--dry-run", "--trace", "."], 2,
+         [r"--trace \.", r"directory"], {"seq.yaml": GOOD_SEQ}),
+    Case("run-trace-is-the-sequence", ["run", "seq.yaml", "--dry-run", "--trace", "seq.yaml"], 2,
+         [r"--trace seq\.yaml", r"sequence file"], {"seq.yaml": GOOD_SEQ}),
+    Case("run-plot-is-the-sequence-on-the-bus", ["run", "seq.yaml", "--sim", "--plot", "./seq.yaml"], 2,
+         [r"--plot \./seq\.yaml", r"sequence file"], {"seq.yaml": GOOD_SEQ}),
+    Case("run-trace-is-the-sequences-config", ["run", "seq.yaml", "--dry-run", "--trace", "head.yaml"], 2,
+         [r"--trace head\.yaml", r"configuration file"],
+         {"seq.yaml": "config: head.yaml\n" + GOOD_SEQ, "head.yaml": "motion:\n  speed_dps: 40\n"}),
+    Case("run-trace-and-plot-the-same-file", ["run", "seq.yaml", "--dry-run", "--trace", "p.png",
+                                              "--plot", "p.png"], 2, [r"--trace", r"--plot", r"p\.png"],
+         {"seq.yaml": GOOD_SEQ}),
+    Case("run-plot-pdf", ["run", "seq.yaml", "--dry-run", "--plot", "p.pdf"], 2,
+         [r"--plot p\.pdf", r"\.png"], {"seq.yaml": GOOD_SEQ}),
+    Case("run-plot-svg-on-the-bus", ["run", "seq.yaml", "--sim", "--plot", "p.svg"], 2,
+         [r"--plot p\.svg", r"\.png"], {"seq.yaml": GOOD_SEQ}),
+    Case("run-plot-txt", ["run", "seq.yaml", "--dry-run", "--plot", "p.txt"], 2,
+         [r"--plot p\.txt", r"\.png"], {"seq.yaml": GOOD_SEQ}),
+    Case("run-plot-without-extension", ["run", "seq.yaml", "--dry-run", "--plot", "p"], 2,
+         [r"--plot p:", r"\.png"], {"seq.yaml": GOOD_SEQ}),
+    Case("run-plot-is-a-directory", ["run", "seq.yaml", "--dry-run", "--plot", "."], 2,
+         [r"--plot \.", r"directory"], {"seq.yaml": GOOD_SEQ}),
+]
+
+# ------------------------------------------------ targets no start can reach: refused before the bus
+def limit_at(line_number: str) -> str:
+    """Regex for the `(head.yaml:N)` a limit message ends with."""
+    return rf"\(head\.yaml:{line_number}\)"
+
+
+_TILT_45 = "joints:\n  tilt:\n    min_deg: -45\n    max_deg: 45\n"
+_PAN_FROM_5 = "joints:\n  pan:\n    min_deg: 5\n    max_deg: 90\n"
+TARGET_CASES = [
+    Case("move-pan-above-limit-on-the-bus", ["move-to", "--pan", "200", "--tilt", "0", "--sim"], 2,
+         [r"pan 200(\.0)? deg", r"above", r"180(\.0)? deg", re.escape(DEFAULT_CONFIG)]),
+    cfg("move-look-at-below-tilt-limit-on-the-bus", _TILT_45, r"tilt -90(\.0)? deg", r"below",
+        r"-45(\.0)? deg", limit_at(line(_TILT_45, "min_deg")),
+        argv=["move-to", "--look-at", "0", "0", "-1", "--sim"]),
+    cfg("move-look-at-limit-names-config-line", _TILT_45, limit_at(line(_TILT_45, "max_deg")),
+        r"tilt 90(\.0)? deg", argv=["move-to", "--look-at", "0", "0", "2", "--dry-run"]),
+    cfg("move-quat-unreachable-on-the-bus", _TILT_45, r"tilt 90(\.0)? deg", r"above",
+        limit_at(line(_TILT_45, "max_deg")),
+        argv=["move-to", "--quat", "0.7071068", "0", "-0.7071068", "0", "--sim"]),   # boresight up
+    cfg("home-outside-the-limits", _PAN_FROM_5, r"home pan 0(\.0)? deg", r"below", r"5(\.0)? deg",
+        limit_at(line(_PAN_FROM_5, "min_deg")), argv=["home", "--sim"]),
+    # the first dry run on such a head: say which flag gives the start
+    cfg("move-dry-run-start-outside-limits", _PAN_FROM_5, r"dry run starts at pan 0 deg", r"--from-pan",
+        limit_at(line(_PAN_FROM_5, "min_deg"))),
+    cfg("run-dry-run-start-outside-limits", _PAN_FROM_5, r"dry run starts at pan 0 deg", r"--from-pan",
+        limit_at(line(_PAN_FROM_5, "min_deg")), argv=["run", "seq.yaml", "--dry-run"]),
+    Case("move-quat-not-unit", ["move-to", "--quat", "2", "0", "0", "0", "--dry-run"], 2,
+         [r"--quat", r"norm 2\b", r"0\.01"]),
+    Case("move-quat-not-unit-on-the-bus", ["move-to", "--quat", "0.9", "0", "-0.38", "0", "--sim"], 2,
+         [r"--quat", r"norm 0\.9769", r"0\.01"]),
+]
+
+next(c for c in TARGET_CASES if c.id == "run-dry-run-start-outside-limits").files["seq.yaml"] = GOOD_SEQ
 
 _DEFAULT_TEXT = open(DEFAULT_CONFIG, encoding="utf-8").read()
 _PAN_MAX_LINE = line(_DEFAULT_TEXT, "max_deg: 180.0")
@@ -254,7 +356,7 @@ MESSAGE_CASES = [
          [rf"{re.escape(DEFAULT_CONFIG)}:{_PAN_MAX_LINE}\b"]),
 ]
 
-CASES = CLI_CASES + CONFIG_CASES + SEQUENCE_CASES + MESSAGE_CASES
+CASES = CLI_CASES + CONFIG_CASES + SEQUENCE_CASES + OUTPUT_CASES + TARGET_CASES + MESSAGE_CASES
 
 
 class _Hung(Exception):
@@ -289,11 +391,27 @@ def test_the_table_is_large_and_covers_every_entry_point():
     assert len(CONFIG_CASES) >= 7 and len(SEQUENCE_CASES) >= 8
 
 
+def record_bus_actions(monkeypatch) -> list[str]:
+    """The HeadBus calls that switch torque or send goals, recorded (and still done) as they happen."""
+    from pantilt.drivers.head_bus import HeadBus
+
+    actions: list[str] = []
+    for name in ("start", "set_torque", "write_goal_deg", "prepare_goal_deg"):
+        original = getattr(HeadBus, name)
+
+        def recorded(self, *args, _name=name, _original=original, **kwargs):
+            actions.append(_name)
+            return _original(self, *args, **kwargs)
+        monkeypatch.setattr(HeadBus, name, recorded)
+    return actions
+
+
 @pytest.mark.parametrize("case", CASES, ids=[case.id for case in CASES])
 def test_bad_input(case, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     for name, text in case.files.items():
         (tmp_path / name).write_text(text, encoding="utf-8")
+    moved = record_bus_actions(monkeypatch)
     code, out, err = run_in_process(case.argv, capsys)
     assert "Traceback" not in err + out
     assert code == case.code, err
@@ -301,6 +419,9 @@ def test_bad_input(case, tmp_path, monkeypatch, capsys):
     assert len(lines) == 1, f"expected one line on stderr, got: {err!r}"
     for pattern in case.expect:
         assert re.search(pattern, err), f"{pattern!r} not in {err!r}"
+    assert moved == [], f"refused only after {moved} on the bus"
+    for name, text in case.files.items():   # no input file was overwritten by an output flag
+        assert (tmp_path / name).read_text(encoding="utf-8") == text, f"{name} was overwritten"
 
 
 # A few as real processes: the exit code reaches the shell, and still no traceback.
@@ -329,3 +450,17 @@ def test_speed_limit_message_does_not_cite_a_line_the_limit_is_not_on(tmp_path, 
     code, _, err = run_in_process(DRY_MOVE + ["--config", "head.yaml"], capsys)
     assert code == 2
     assert not re.search(r"\(line 1\)", err), err
+
+
+def test_the_session_opens_the_trace_before_the_bus(tmp_path, monkeypatch):
+    # Any command that reaches the session with a trace it cannot write must fail before the bus
+    # opens (the commands check the path first; this is the session's own guarantee).
+    from pantilt.controller import session
+    from pantilt.controller.config import DEFAULT_HEAD
+    from pantilt.controller.errors import UsageError
+
+    opened = []
+    monkeypatch.setattr(session, "open_head_bus", lambda head: opened.append(head))
+    with pytest.raises(UsageError, match="cannot write the trace"):
+        session.execute_timeline(DEFAULT_HEAD, lambda pan, tilt: None, trace_path=str(tmp_path))
+    assert opened == []

@@ -48,6 +48,20 @@ def test_over_the_zenith_summary_says_where_it_slowed(capsys):
     assert "Slowed" in out and "between t =" in out
 
 
+def test_quat_within_the_sequence_files_norm_tolerance_is_normalised(capsys):
+    # 4-digit hand-typed quaternions (norm 1 +- 0.01) are fine, as in sequence files
+    assert main(["move-to", "--quat", "0.9239", "0", "-0.3827", "0", "--dry-run"]) == 0   # tilt 45
+    assert "tilt 45.00 deg" in capsys.readouterr().out
+
+
+def test_dry_run_on_a_head_whose_limits_exclude_zero_starts_from_the_flags(tmp_path, capsys):
+    head = tmp_path / "head.yaml"
+    head.write_text("joints:\n  pan:\n    min_deg: 5\n    max_deg: 90\n")
+    assert main(["move-to", "--pan", "20", "--tilt", "0", "--dry-run", "--config", str(head),
+                 "--from-pan", "10"]) == 0
+    assert "Move from pan 10.00 deg" in capsys.readouterr().out
+
+
 def test_accel_inf_is_accepted(capsys):
     assert main(["move-to", "--pan", "10", "--tilt", "0", "--accel", "inf", "--dry-run"]) == 0
     assert "accel inf" in capsys.readouterr().out
@@ -90,3 +104,13 @@ def test_console_script_exit_code_and_stderr():
 def test_from_pose_without_dry_run_is_refused(capsys):
     assert exit_code(["move-to", "--pan", "10", "--tilt", "0", "--from-pan", "5"]) == 2
     assert "only go with --dry-run" in capsys.readouterr().err
+
+
+def test_a_bus_that_cannot_be_opened_leaves_a_trace_saying_why(tmp_path, capsys):
+    trace = tmp_path / "move.csv"
+    missing_port = str(tmp_path / "ttyUSB9")
+    assert main(["move-to", "--pan", "10", "--tilt", "0", "--port", missing_port, "--trace", str(trace)]) == 1
+    assert "no such device" in capsys.readouterr().err
+    data, comments = read_trace(str(trace))
+    assert len(data["t"]) == 0
+    assert comments[-1].startswith("stop: fault: cannot open port") and "ticks_sent=0" in comments[-1]

@@ -1,10 +1,12 @@
-"""Options shared by several commands: --config, --port/--sim, and number parsing for flags."""
+"""Options shared by several commands: --config, --port/--sim, number parsing for flags, and the
+checks of output files (--trace, --plot) that run before any bus is opened."""
 from __future__ import annotations
 
 import argparse
 import math
+import os
 
-from ..config import DEFAULT_HEAD, HeadConfig
+from ..config import DEFAULT_HEAD, MAX_RATE_HZ, MIN_RATE_HZ, HeadConfig
 
 
 def add_config_argument(parser: argparse.ArgumentParser) -> None:
@@ -59,6 +61,20 @@ def positive_float_or_inf(text: str) -> float:
     return value
 
 
+def at_least(minimum: float, unit: str, *, allow_inf: bool = False):
+    """argparse type: a number > 0 and at least `minimum` (config.py's bounds: the same as in the
+    configuration and the sequence files), or 'inf' when `allow_inf`."""
+    parse = positive_float_or_inf if allow_inf else positive_float
+
+    def check(text: str) -> float:
+        value = parse(text)
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"expected at least {minimum:g} {unit}"
+                                             + (" or 'inf'" if allow_inf else "") + f", got {text!r}")
+        return value
+    return check
+
+
 def _parse_float(text: str) -> float:
     try:
         return float(text)
@@ -66,15 +82,12 @@ def _parse_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
 
 
-MAX_CONTROL_RATE_HZ = 1000.0   # a Dynamixel bus cannot stream two servos faster (same cap as sequences)
-
-
 def control_rate_hz(text: str) -> float:
-    """argparse type: a control rate in Hz, > 0 and at most MAX_CONTROL_RATE_HZ."""
-    value = positive_float(text)
-    if value > MAX_CONTROL_RATE_HZ:
+    """argparse type: a control rate in Hz, MIN_RATE_HZ..MAX_RATE_HZ."""
+    value = at_least(MIN_RATE_HZ, "Hz")(text)
+    if value > MAX_RATE_HZ:
         raise argparse.ArgumentTypeError(
-            f"{text} Hz is above {MAX_CONTROL_RATE_HZ:g} Hz, the fastest a bus can stream two servos")
+            f"{text} Hz is above {MAX_RATE_HZ:g} Hz, the fastest a bus can stream two servos")
     return value
 
 
@@ -84,6 +97,11 @@ def dry_run_start_deg(head: HeadConfig, args: argparse.Namespace) -> tuple[float
 
     start = []
     for flag, value, joint in (("--from-pan", args.from_pan, head.pan), ("--from-tilt", args.from_tilt, head.tilt)):
+        if value is None and not joint.contains(0.0):
+            where = head.where(f"joints.{joint.name}.{'min_deg' if joint.min_deg > 0 else 'max_deg'}")
+            raise UsageError(f"a dry run starts at {joint.name} 0 deg, outside the {joint.name} limits "
+                             f"{joint.min_deg:g}..{joint.max_deg:g} deg" + (f" ({where})" if where else "")
+                             + f"; give the start with {flag} DEG")
         if value is None:
             start.append(0.0)
             continue
@@ -93,3 +111,34 @@ def dry_run_start_deg(head: HeadConfig, args: argparse.Namespace) -> tuple[float
                              f"{joint.min_deg:g}..{joint.max_deg:g} deg{where}")
         start.append(value)
     return start[0], start[1]
+
+
+def check_output_paths(outputs, inputs=()) -> None:
+    """UsageError (exit 2) unless every (flag, path) of `outputs` can be written as a new or
+    replaced file that is none of the `inputs` ((what, path): the sequence, the configuration) and
+    no other output. Called before the bus opens, so a typo in --trace never costs a move."""
+    from ..errors import UsageError
+
+    given = [(flag, path) for flag, path in outputs if path]
+    for flag, path in given:
+        if os.path.isdir(path):
+            raise UsageError(f"{flag} {path}: is a directory; give a file name")
+        directory = os.path.dirname(os.path.abspath(path))
+        if not os.path.isdir(directory):
+            raise UsageError(f"{flag} {path}: the directory {directory} does not exist")
+        if not os.access(directory, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
+            raise UsageError(f"{flag} {path}: not writable")
+        for what, other in inputs:
+            if other and _same_file(path, other):
+                raise UsageError(f"{flag} {path} is the {what}; refusing to overwrite it")
+    for i, (flag, path) in enumerate(given):
+        for other_flag, other in given[i + 1:]:
+            if _same_file(path, other) or os.path.abspath(path) == os.path.abspath(other):
+                raise UsageError(f"{flag} and {other_flag} name the same file {path}; give two names")
+
+
+def _same_file(a: str, b: str) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:   # one does not exist (yet): not the same file
+        return False

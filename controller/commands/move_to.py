@@ -10,12 +10,16 @@ import math
 
 import numpy as np
 
+from .. import kinematics as kin
+from .. import quaternion as quat
+from ..config import MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ, MIN_SPEED_DPS
 from ..errors import UsageError
 from ..planner import Plan, plan_move
+from ..sequence_file import QUAT_NORM_TOLERANCE
 from ..targets import JointTarget, LookAtTarget, QuatTarget
 from ..trace import TraceWriter, trace_columns
-from .common import (add_bus_arguments, add_config_argument, control_rate_hz, dry_run_start_deg,
-                     finite_float, load_head_config, positive_float, positive_float_or_inf)
+from .common import (add_bus_arguments, add_config_argument, at_least, check_output_paths, control_rate_hz,
+                     dry_run_start_deg, finite_float, load_head_config)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -27,11 +31,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
     target.add_argument("--look-at", type=finite_float, nargs=3, metavar=("X", "Y", "Z"),
                         help="point in the base frame (metres, x forward, y left, z up)")
     motion = parser.add_argument_group("motion (defaults from the configuration's motion section)")
-    motion.add_argument("--speed", type=positive_float, metavar="DEG/S", help="boresight angular speed")
-    motion.add_argument("--accel", type=positive_float_or_inf, metavar="DEG/S2",
-                        help="boresight angular acceleration, or inf for no ramps")
-    motion.add_argument("--jerk", type=positive_float, metavar="DEG/S3", help="jerk limit (S-curve)")
-    motion.add_argument("--rate", type=control_rate_hz, metavar="HZ", help="control rate (at most 1000)")
+    motion.add_argument("--speed", type=at_least(MIN_SPEED_DPS, "deg/s"), metavar="DEG/S",
+                        help=f"boresight angular speed (at least {MIN_SPEED_DPS:g})")
+    motion.add_argument("--accel", type=at_least(MIN_ACCEL_DPS2, "deg/s^2", allow_inf=True), metavar="DEG/S2",
+                        help=f"boresight angular acceleration (at least {MIN_ACCEL_DPS2:g}), or inf for no ramps")
+    motion.add_argument("--jerk", type=at_least(MIN_JERK_DPS3, "deg/s^3"), metavar="DEG/S3",
+                        help=f"jerk limit, S-curve ramps (at least {MIN_JERK_DPS3:g})")
+    motion.add_argument("--rate", type=control_rate_hz, metavar="HZ",
+                        help=f"control rate ({MIN_RATE_HZ:g} to {MAX_RATE_HZ:g})")
     add_config_argument(parser)
     add_bus_arguments(parser)
     parser.add_argument("--dry-run", action="store_true", help="plan and summarise only, no bus")
@@ -55,8 +62,26 @@ def target_from_args(args: argparse.Namespace):
             raise UsageError("--pan and --tilt go together: give both")
         return JointTarget(args.pan, args.tilt)
     if forms[0] == "--quat":
+        norm = math.sqrt(sum(c * c for c in args.quat))
+        if norm > 0 and abs(norm - 1.0) > QUAT_NORM_TOLERANCE:   # zero: QuatTarget says so
+            raise UsageError(f"--quat has norm {norm:.4g}, not 1 (within {QUAT_NORM_TOLERANCE:g}), as in "
+                             "sequence files; give a unit quaternion W X Y Z")
         return QuatTarget(tuple(args.quat))
     return LookAtTarget(tuple(args.look_at))
+
+
+def check_reachable(head, target) -> None:
+    """TargetError (exit 2) for a target that no pose within the joint limits reaches, from any
+    start: joint angles outside the limits, a direction no joint branch points at. Called before the
+    bus opens, so such a typo never even switches the torque on."""
+    if isinstance(target, JointTarget):
+        kin.check_joint_pose(head, target.pan_deg, target.tilt_deg)
+        return
+    if isinstance(target, QuatTarget):
+        direction = quat.boresight_of(np.array(target.wxyz))
+    else:
+        direction = np.array(target.xyz_m, dtype=float)
+    kin.nearest_solution(head, direction, 0.0, 0.0)   # raises naming the limit when there is none
 
 
 def motion_from_args(args: argparse.Namespace, head) -> dict:
@@ -71,6 +96,8 @@ def motion_from_args(args: argparse.Namespace, head) -> dict:
 def run(args: argparse.Namespace) -> int:
     target = target_from_args(args)
     head = load_head_config(args)
+    check_output_paths([("--trace", args.trace)], [("configuration file", head.source)])
+    check_reachable(head, target)
     motion = motion_from_args(args, head)
     if args.dry_run:
         from_pan, from_tilt = dry_run_start_deg(head, args)

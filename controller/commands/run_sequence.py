@@ -13,11 +13,12 @@ import tempfile
 
 from ..config import HeadConfig
 from ..errors import EXIT_OK, PantiltError, SequenceError, UsageError
-from ..sequence import Timeline, plan_columns, plan_sequence, start_dependent_places, step_names
+from ..sequence import (Timeline, check_loop_takes_time, plan_columns, plan_sequence, start_dependent_places,
+                        step_names)
 from ..sequence_file import SequenceFile, Where, load_sequence
 from ..trace import TraceWriter, read_trace, trace_columns
-from .common import (add_bus_arguments, add_config_argument, dry_run_start_deg, finite_float,
-                     load_head_config)
+from .common import (add_bus_arguments, add_config_argument, check_output_paths, dry_run_start_deg,
+                     finite_float, load_head_config)
 
 MAX_LISTED_STEPS = 40   # the dry run lists steps up to this many, then summarises
 
@@ -43,20 +44,25 @@ def run(args: argparse.Namespace) -> int:
     if not args.dry_run and (args.from_pan is not None or args.from_tilt is not None):
         raise UsageError("--from-pan/--from-tilt apply to --dry-run only; "
                          "a run starts from the head's read-back position")
-    for flag, path in (("--trace", args.trace), ("--plot", args.plot)):
-        if path:
-            _check_writable(path, flag)
+    check_output_paths([("--trace", args.trace), ("--plot", args.plot)],
+                       [("sequence file", seq.path), ("configuration file", head.source)])
+    if args.plot and not args.plot.lower().endswith(".png"):
+        raise UsageError(f"--plot {args.plot}: the plot is a PNG; give a file name ending in .png")
     if args.plot:
         from ..plot import require_matplotlib
 
         require_matplotlib()  # before anything moves
-    from_pan_deg, from_tilt_deg = dry_run_start_deg(head, args)
     label = seq.name or os.path.basename(seq.path)
     if args.dry_run:
+        from_pan_deg, from_tilt_deg = dry_run_start_deg(head, args)
         timeline = plan_sequence(seq, head, from_pan_deg, from_tilt_deg)
+        check_loop_takes_time(seq, head, timeline)
         return _dry_run(seq, timeline, args, label, from_pan_deg, from_tilt_deg)
-    try:  # everything that does not depend on where the head is fails here, before the bus opens
-        plan_sequence(seq, head, from_pan_deg, from_tilt_deg)
+    # Everything that does not depend on where the head is fails here, before the bus opens,
+    # planned from the pose within the limits nearest pan 0, tilt 0.
+    from_pan_deg, from_tilt_deg = (min(max(0.0, joint.min_deg), joint.max_deg) for joint in head.joints)
+    try:
+        check_loop_takes_time(seq, head, plan_sequence(seq, head, from_pan_deg, from_tilt_deg))
     except SequenceError as err:
         where = Where(err.path or "", err.line or 0, err.column or 0)
         if where not in start_dependent_places(seq):
@@ -70,14 +76,6 @@ def _head_config(args: argparse.Namespace, seq: SequenceFile) -> HeadConfig:
     if args.config is None and seq.config_path is not None:
         args = argparse.Namespace(**{**vars(args), "config": seq.config_path})
     return load_head_config(args)
-
-
-def _check_writable(path: str, flag: str) -> None:
-    directory = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(directory):
-        raise UsageError(f"{flag} {path}: the directory {directory} does not exist")
-    if not os.access(directory, os.W_OK):
-        raise UsageError(f"{flag} {path}: the directory {directory} is not writable")
 
 
 def _dry_run(seq: SequenceFile, timeline: Timeline, args, label: str, from_pan_deg: float,
