@@ -228,16 +228,22 @@ def test_bookkeeping_while_the_bus_is_busy_keeps_rows_and_progress_aligned(tmp_p
         assert bus.events[at + 2] == ("read",)
 
 
-def test_a_fault_mid_move_leaves_every_sent_tick_in_the_trace_in_order(tmp_path):
-    clock = FakeClock()
-    bus = ScriptedBus(clock)
-    bus.stale_from = 40
+def run_traced_to_fault(bus, clock, tmp_path, error):
+    """Run a long move on `bus` with a trace until it raises `error`: (trace path, loop)."""
     plan = make_plan(pan_deg=150.0, tilt_deg=0.0, speed=90.0, accel=360.0)
     trace_path = str(tmp_path / "trace.csv")
     with TraceWriter(trace_path, trace_columns(with_measured=True)) as trace:
         loop = ControlLoop(DEFAULT_HEAD, bus, trace=trace, sleep=clock.sleep, clock=clock.clock)
-        with pytest.raises(BusError):
+        with pytest.raises(error):
             loop.run(plan)
+    return trace_path, loop
+
+
+def test_a_fault_mid_move_leaves_every_sent_tick_in_the_trace_in_order(tmp_path):
+    clock = FakeClock()
+    bus = ScriptedBus(clock)
+    bus.stale_from = 40
+    trace_path, _ = run_traced_to_fault(bus, clock, tmp_path, BusError)
     data, comments = read_trace(trace_path)
     assert len(data["t"]) == len(bus.sent)
     np.testing.assert_allclose(data["pan_cmd"], [p for _, p, _ in bus.sent], atol=1e-5)
@@ -302,12 +308,7 @@ def _stale_rows_and_summary(trace_path):
 def test_ticks_whose_read_failed_are_counted_and_keep_the_last_good_reading(tmp_path):
     clock = FakeClock()
     bus = FailingBus(clock, stale_from=40, fail_from=43)
-    plan = make_plan(pan_deg=150.0, tilt_deg=0.0, speed=90.0, accel=360.0)
-    trace_path = str(tmp_path / "trace.csv")
-    with TraceWriter(trace_path, trace_columns(with_measured=True)) as trace:
-        loop = ControlLoop(DEFAULT_HEAD, bus, trace=trace, sleep=clock.sleep, clock=clock.clock)
-        with pytest.raises(ServoTimeoutError):
-            loop.run(plan)
+    trace_path, loop = run_traced_to_fault(bus, clock, tmp_path, ServoTimeoutError)
     data, stale, counted, summary = _stale_rows_and_summary(trace_path)
     assert summary.startswith("stop: fault: servo 2 (tilt) stopped answering")
     assert len(data["t"]) == len(bus.sent)              # the stop ramp's rows are all there
