@@ -18,7 +18,7 @@ import threading
 
 from ...sim.bus import SimBus
 from ...sim.embedded import head_servo_specs
-from ...sim.faults import FaultConfig, parse_fault_spec
+from ...sim.faults import SCHEDULED_KINDS, FaultConfig, parse_fault_spec
 from ..errors import BusError, UsageError
 from .common import add_config_argument, load_head_config
 
@@ -64,7 +64,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--wire-timing", action="store_true",
                         help="delay replies by their byte time at the configured baud rate")
     parser.add_argument("--fault", type=_fault, action="append", default=[], metavar="KIND:ID@SECONDS",
-                        help="scheduled fault, repeatable; KIND: unplug, overload, overheat, voltage "
+                        help=f"scheduled fault, repeatable; KIND: {', '.join(SCHEDULED_KINDS)} "
                              "(e.g. unplug:1@2.5 = servo 1 goes silent 2.5 s after start)")
     parser.add_argument("--match-baud", action="store_true",
                         help="servos answer only when the client's pty speed matches their Baud Rate")
