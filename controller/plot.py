@@ -86,7 +86,7 @@ def plot_trace(columns: Mapping[str, np.ndarray], path: str, *, step_names: Sequ
                 continue  # a very short step: its successor's label takes the place
             text = str(step + 1)
             if named and 0 <= step < len(step_names):
-                text += f" {step_names[step][:18]}"
+                text += f" {_short(step_names[step])}"
             ax_angles.text(start_s, 1.01, text, transform=top, fontsize=7, color="grey",
                            ha="left", va="bottom", rotation=30 if named else 0)
 
@@ -146,6 +146,11 @@ def _step_boundaries(t_s: np.ndarray, step) -> list[tuple[float, int]]:
     step = np.where(valid, step, -1).astype(int)
     changes = np.flatnonzero(np.concatenate([[True], step[1:] != step[:-1]]))
     return [(float(t_s[i]), int(step[i])) for i in changes if step[i] >= 0]
+
+
+def _short(name: str, most: int = 24) -> str:
+    """A step name for a label: cut with an ellipsis, so a cut one does not read as the whole."""
+    return name if len(name) <= most else name[:most - 1] + "\u2026"
 
 
 def _last_index(t_s, boundaries, i: int) -> int:
