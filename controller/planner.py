@@ -29,6 +29,12 @@ form, not an interpolation of knots) under a time-optimal profile of each piece 
 place, so its joint velocity is continuous, its acceleration bounded between samples as well as at
 them, and its duration the same at any control rate. Slowed plans use acceleration ramps
 (no jerk limit inside them). With `accel = inf` only position and velocity limits are kept.
+
+A joint-space move (`path_kind = "joint"`, asked for by the user) skips all of that: the target
+becomes a joint pose (joint targets exactly; quaternion and look-at targets on the joint solution
+nearest the start, roll dropped), and the move is the straight joint-space line there, timed by one
+profile of the faster joint: `speed_dps` / `accel_dps2` / `jerk_dps3` are that joint's, capped by
+each joint's max_velocity_dps / max_accel_dps2 (the slower joint's share of them).
 """
 from __future__ import annotations
 
@@ -43,7 +49,8 @@ from . import quaternion as quat
 from .config import HeadConfig
 from .errors import InputValueError, TargetError
 from .slerp import slerp
-from .targets import JointTarget, LookAtTarget, QuatTarget, RelativeTarget, Target
+from .targets import (GREAT_CIRCLE, JOINT, JointTarget, LookAtTarget, QuatTarget, RelativeTarget, Target,
+                      check_path_kind)
 from .time_scaling import (LimitedProfile, check_motion, check_positive, n_ticks, profile_samples,
                            sample_chain)
 
@@ -107,30 +114,34 @@ def _peak_speed(angle_deg: np.ndarray, rate_hz: float) -> float:
 
 def plan_move(head: HeadConfig, from_pan_deg: float, from_tilt_deg: float, target: Target, *,
               speed_dps: float, accel_dps2: float, rate_hz: float,
-              jerk_dps3: float | None = None, duration_s: float | None = None) -> Plan:
+              jerk_dps3: float | None = None, duration_s: float | None = None,
+              path_kind: str = GREAT_CIRCLE) -> Plan:
     """Plan one move from the joint pose (from_pan_deg, from_tilt_deg) to `target`.
 
     `speed_dps` / `accel_dps2` / `jerk_dps3` limit the boresight's angular speed, acceleration and
-    jerk (accel may be inf: no ramps; jerk None: trapezoid). `duration_s` given: the move takes
+    jerk (accel may be inf: no ramps; jerk None: trapezoid); with `path_kind = "joint"` (a straight
+    joint-space line) they limit the faster joint instead. `duration_s` given: the move takes
     exactly that long (rounded up to a tick), speed derived; TargetError if the joint limits make
     that impossible. Raises TargetError (naming the limit) for unreachable targets and
     InputValueError for bad numbers. A zero-length move returns a 1-sample plan.
     """
     speed_dps, accel_dps2, jerk_dps3, duration_s, rate_hz = check_motion(
         speed_dps, accel_dps2, jerk_dps3, duration_s, rate_hz)
-    path, dropped_roll = _choose_path(head, float(from_pan_deg), float(from_tilt_deg), target)
+    path, dropped_roll = _choose_path(head, float(from_pan_deg), float(from_tilt_deg), target,
+                                      check_path_kind(path_kind))
     return _time_path(head, path, dropped_roll, speed_dps=speed_dps, accel_dps2=accel_dps2,
                       rate_hz=rate_hz, jerk_dps3=jerk_dps3, duration_s=duration_s)
 
 
 def resolve_target(head: HeadConfig, target: Target, from_pan_deg: float,
-                   from_tilt_deg: float) -> tuple[float, float, float]:
+                   from_tilt_deg: float, path_kind: str = GREAT_CIRCLE) -> tuple[float, float, float]:
     """(pan_deg, tilt_deg, dropped_roll_deg) where a move from the given pose to `target` ends.
 
     The same choice `plan_move` makes (branch nearest the start, reachable along a path within the
     limits); TargetError naming the limit when unreachable.
     """
-    path, dropped_roll = _choose_path(head, float(from_pan_deg), float(from_tilt_deg), target)
+    path, dropped_roll = _choose_path(head, float(from_pan_deg), float(from_tilt_deg), target,
+                                      check_path_kind(path_kind))
     return float(path.pan_deg[-1]), float(path.tilt_deg[-1]), dropped_roll
 
 
@@ -253,6 +264,7 @@ class _Path:
     e: np.ndarray | None = None
     in_place: bool = False     # has a segment where joints move and the boresight does not
     route: str = ""            # Plan.route
+    joint_speed: bool = False  # path_kind "joint": speed and accel are the faster joint's
 
     @property
     def great_circle(self) -> bool:
@@ -291,10 +303,12 @@ def _target_geometry(head: HeadConfig, from_pan: float, from_tilt: float, target
     raise InputValueError(f"unknown target {target!r}")
 
 
-def _choose_path(head: HeadConfig, from_pan: float, from_tilt: float, target: Target) -> tuple[_Path, float]:
+def _choose_path(head: HeadConfig, from_pan: float, from_tilt: float, target: Target,
+                 path_kind: str = GREAT_CIRCLE) -> tuple[_Path, float]:
     """The short great-circle arc when it stays within the limits and ends at the requested joint pose,
     else a straight line in joint space (never the long way round the great circle: its boresight
-    can dip far below both ends; the joint line keeps tilt between the two ends' tilts)."""
+    can dip far below both ends; the joint line keeps tilt between the two ends' tilts).
+    `path_kind` "joint": the joint-space line, asked for."""
     for name, value in (("start pan", from_pan), ("start tilt", from_tilt)):
         if not math.isfinite(value):
             raise InputValueError(f"{name} must be a finite number, got {value}")
@@ -302,7 +316,11 @@ def _choose_path(head: HeadConfig, from_pan: float, from_tilt: float, target: Ta
     d2, end_pose, dropped_roll = _target_geometry(head, from_pan, from_tilt, target)
     if end_pose is None:
         # fail early with the limit's name when no pose at all points there
-        kin.nearest_solution(head, d2, from_pan, from_tilt)
+        nearest = kin.nearest_solution(head, d2, from_pan, from_tilt)
+        if path_kind == JOINT:
+            end_pose = nearest
+    if path_kind == JOINT:
+        return _requested_joint_line(head, from_pan, from_tilt, end_pose), dropped_roll
     d1 = kin.boresight(from_pan, from_tilt)
     q1 = kin.forward(from_pan, from_tilt)
     cross = _cross(d1, d2)
@@ -334,6 +352,20 @@ def _choose_path(head: HeadConfig, from_pan: float, from_tilt: float, target: Ta
     path = _joint_line(head, from_pan, from_tilt, end_pose)
     path.route = _route_note(path, _blocked_reason(head, candidates, end_pose))
     return path, dropped_roll
+
+
+def _requested_joint_line(head: HeadConfig, from_pan: float, from_tilt: float, end_pose) -> _Path:
+    """path: joint: the straight joint-space line to `end_pose`, timed by the faster joint."""
+    if abs(end_pose[0] - from_pan) < END_MATCH_DEG and abs(end_pose[1] - from_tilt) < END_MATCH_DEG:
+        q1 = kin.forward(from_pan, from_tilt)
+        return _Path(np.zeros(1), np.array([end_pose[0]]), np.array([end_pose[1]]), np.zeros(1, bool),
+                     0.0, q1, q1)
+    path = _joint_line(head, from_pan, from_tilt, end_pose)
+    path.joint_speed = True
+    path.route = (f"Joint-space line (path: joint): pan {from_pan:.1f} -> {end_pose[0]:.1f} deg and tilt "
+                  f"{from_tilt:.1f} -> {end_pose[1]:.1f} deg in a straight line, arriving together "
+                  f"(the boresight leaves the great circle).")
+    return path
 
 
 def _blocked_reason(head: HeadConfig, candidates: list[_Path], end_pose) -> str:
@@ -631,19 +663,21 @@ def _time_joint_line(head: HeadConfig, path: _Path, dropped_roll: float, *, spee
     Joint velocity and acceleration are sigma's times a constant per joint, so capping sigma's profile
     caps the joints exactly, at any control rate. The boresight's speed is sigma's times at most
     `bore` (where |tilt| is least), so speed and accel are scaled by it: the boresight never exceeds
-    `speed_dps`, and reaches it where the line is nearest the horizon.
+    `speed_dps`, and reaches it where the line is nearest the horizon. A requested joint-space move
+    (`path.joint_speed`) limits sigma itself, the faster joint, by `speed_dps` and `accel_dps2`.
     """
     (p0, p1), (t0, t1) = (float(path.pan_deg[0]), float(path.pan_deg[-1])), (float(path.tilt_deg[0]), float(path.tilt_deg[-1]))
     travels = (abs(p1 - p0), abs(t1 - t0))
     travel = max(travels)
     bore = math.hypot(_max_cos_deg(t0, t1) * travels[0], travels[1]) / travel
-    v_bore = speed_dps / bore if bore > 1e-9 and duration_s is None else math.inf
-    a_bore = accel_dps2 / bore if bore > 1e-9 else math.inf
+    scale = 1.0 if path.joint_speed else bore      # the limited speed per unit of sigma's
+    v_bore = speed_dps / scale if scale > 1e-9 and duration_s is None else math.inf
+    a_bore = accel_dps2 / scale if scale > 1e-9 else math.inf
     v_joint = min(j.max_velocity_dps * travel / d for j, d in zip(head.joints, travels) if d > 0)
     a_joint = (min(j.max_accel_dps2 * travel / d for j, d in zip(head.joints, travels) if d > 0)
                if math.isfinite(accel_dps2) else math.inf)
     speed, accel = min(v_bore, v_joint), min(a_bore, a_joint)
-    jerk = jerk_dps3 / bore if jerk_dps3 is not None and bore > 1e-9 else jerk_dps3
+    jerk = jerk_dps3 / scale if jerk_dps3 is not None and scale > 1e-9 else jerk_dps3
     sigma = profile_samples(travel, speed=speed, accel=accel, rate_hz=rate_hz, jerk=jerk, duration_s=duration_s)
     u = sigma / travel
     pan, tilt = p0 + u * (p1 - p0), t0 + u * (t1 - t0)
@@ -653,7 +687,7 @@ def _time_joint_line(head: HeadConfig, path: _Path, dropped_roll: float, *, spee
         if problem is not None:
             raise TargetError(f"a {duration_s:g} s move would exceed a joint limit: {problem}")
     slowed = np.zeros(sigma.shape[0], bool)
-    if bore <= 1e-9:
+    if scale <= 1e-9:
         slowed[:] = True                       # pan turns in place at the pole
     elif duration_s is None and (speed < v_bore * (1 - 1e-9) or accel < a_bore * (1 - 1e-9)):
         nominal = profile_samples(travel, speed=v_bore, accel=a_bore, rate_hz=rate_hz, jerk=jerk)

@@ -4,6 +4,10 @@
 - QuatTarget: a head orientation [w, x, y, z]; its roll about the boresight is dropped.
 - LookAtTarget: a point the boresight should pass through.
 - RelativeTarget: joint-angle offsets from where the move starts.
+
+And how a move gets there (its path kind, PATH_KINDS): GREAT_CIRCLE, the boresight along the great
+circle at a constant angular speed (the default), or JOINT, a straight line in joint space (pan and
+tilt move together and arrive together; `speed` is then the faster joint's speed).
 """
 from __future__ import annotations
 
@@ -13,6 +17,10 @@ from typing import Union
 
 from .errors import InputValueError
 
+GREAT_CIRCLE = "great-circle"
+JOINT = "joint"
+PATH_KINDS = (GREAT_CIRCLE, JOINT)
+
 
 def _finite(name: str, value: float) -> float:
     try:
@@ -21,6 +29,13 @@ def _finite(name: str, value: float) -> float:
         raise InputValueError(f"{name} must be a number, got {value!r}") from None
     if not math.isfinite(value):
         raise InputValueError(f"{name} must be a finite number, got {value}")
+    return value
+
+
+def check_path_kind(value) -> str:
+    """`value` if it is one of PATH_KINDS, else InputValueError naming the accepted ones."""
+    if value not in PATH_KINDS:
+        raise InputValueError(f"path must be {' or '.join(PATH_KINDS)}, got {value!r}")
     return value
 
 

@@ -106,3 +106,28 @@ def test_limits_hold_tightly_without_quantisation_allowance(scenario):
         assert np.max(np.abs(np.diff(stream)), initial=0) * rate <= joint.max_velocity_dps * (1 + 1e-6)
         if math.isfinite(accel) and stream.shape[0] > 2:
             assert np.max(np.abs(np.diff(stream, 2))) * rate ** 2 <= joint.max_accel_dps2 * (1 + 1e-5)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(scenarios())
+def test_joint_space_moves_stay_within_the_limits_on_a_straight_joint_line(scenario):
+    """path_kind="joint" on the same scenarios: the limits hold tightly, pan and tilt stay on one line."""
+    head, start_pan, start_tilt, target, speed, accel, rate, jerk = scenario
+    try:
+        plan = plan_move(head, start_pan, start_tilt, target, speed_dps=speed, accel_dps2=accel, rate_hz=rate,
+                         jerk_dps3=jerk, path_kind="joint")
+    except TargetError:
+        assume(False)
+        return
+    for joint, angle in ((head.pan, plan.pan_deg), (head.tilt, plan.tilt_deg)):
+        assert joint.min_deg - 1e-9 <= angle.min() and angle.max() <= joint.max_deg + 1e-9
+        stream = np.concatenate([[angle[0]], angle, [angle[-1]]]) if math.isfinite(accel) else angle
+        assert np.max(np.abs(np.diff(stream)), initial=0) * rate <= joint.max_velocity_dps * (1 + 1e-6)
+        if math.isfinite(accel) and stream.shape[0] > 2:
+            assert np.max(np.abs(np.diff(stream, 2))) * rate ** 2 <= joint.max_accel_dps2 * (1 + 1e-5)
+    (p0, p1), (t0, t1) = (plan.pan_deg[0], plan.pan_deg[-1]), (plan.tilt_deg[0], plan.tilt_deg[-1])
+    # the cross product of (pan - p0, tilt - t0) with the line's direction is 0: every sample on the line
+    off_line = (plan.pan_deg - p0) * (t1 - t0) - (plan.tilt_deg - t0) * (p1 - p0)
+    assert np.abs(off_line).max() <= 1e-9 * max(1.0, abs(p1 - p0) * abs(t1 - t0))
+    if isinstance(target, JointTarget):
+        assert (p1, t1) == (target.pan_deg, target.tilt_deg)
