@@ -111,6 +111,8 @@ CLI_CASES = [
     Case("move-from-pan-without-dry-run", ["move-to", "--pan", "1", "--tilt", "1", "--from-pan", "3",
                                            "--port", "/dev/null"], 2, [r"--from-pan", r"--dry-run"]),
     Case("move-negative-jerk", DRY_MOVE + ["--jerk", "-1"], 2, [r"--jerk", r"> 0", r"'-1'"]),
+    Case("move-unknown-path", DRY_MOVE + ["--path", "straight"], 2,
+         [r"--path", r"'straight'", r"great-circle", r"\bjoint\b"]),
     # below the sequence files' typo guards: a MemoryError, a 21 h plan, a 1000 s tick
     Case("move-tiny-speed", DRY_MOVE + ["--speed", "1e-9"], 2, [r"--speed", r"at least 0\.1 deg/s", r"'1e-9'"]),
     Case("move-tiny-accel", DRY_MOVE + ["--accel", "1e-9"], 2, [r"--accel", r"at least 0\.1 deg/s\^2", r"inf"]),

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from pantilt.controller import kinematics as kin
+from pantilt.controller import quaternion as quat
 from pantilt.controller.cli import main
 from pantilt.controller.trace import read_trace
 
@@ -67,6 +68,42 @@ def test_accel_inf_is_accepted(capsys):
     assert "accel inf" in capsys.readouterr().out
 
 
+def test_path_joint_dry_run_says_joint_space_line_and_keeps_the_row_tilt(tmp_path, capsys):
+    trace = tmp_path / "row.csv"
+    assert main(["move-to", "--dry-run", "--from-pan", "60", "--from-tilt", "30", "--pan", "-60", "--tilt", "30",
+                 "--speed", "20", "--accel", "80", "--path", "joint", "--trace", str(trace)]) == 0
+    out = capsys.readouterr().out
+    # 120 deg of pan at 20 deg/s with 80 deg/s^2 ramps: 6.25 s; the speed is pan's, the faster joint's
+    assert "6.250 s" in out and "the faster joint at up to 20 deg/s" in out and "Joint-space line" in out
+    assert "pan 20.0 deg/s, tilt 0.0 deg/s" in out and len(out.strip().splitlines()) == 1
+    data, _ = read_trace(str(trace))
+    assert np.all(data["tilt_cmd"] == 30.0)
+    # the q columns are each sample's orientation: their boresight is the commanded one
+    quats = np.stack([data[k] for k in ("qw", "qx", "qy", "qz")], axis=1)
+    np.testing.assert_allclose(quat.boresight_of(quats / np.linalg.norm(quats, axis=1)[:, None]),
+                               kin.boresight(data["pan_cmd"], data["tilt_cmd"]), atol=1e-5)
+
+
+def test_path_joint_moves_the_emulated_head_along_the_joint_line(tmp_path, capsys):
+    trace = tmp_path / "bus.csv"
+    assert main(["move-to", "--sim", "--pan", "8", "--tilt", "-4", "--speed", "60", "--path", "joint",
+                 "--trace", str(trace)]) == 0
+    assert "Joint-space line" in capsys.readouterr().out
+    data, _ = read_trace(str(trace))
+    pan, tilt = data["pan_cmd"], data["tilt_cmd"]
+    (p0, t0), (p1, t1) = (pan[0], tilt[0]), (pan[-1], tilt[-1])
+    assert (p1, t1) == pytest.approx((8.0, -4.0), abs=1e-6)
+    np.testing.assert_allclose((pan - p0) * (t1 - t0), (tilt - t0) * (p1 - p0), atol=1e-4)
+    assert np.abs(data["pan_meas"][-1] - 8.0) < 0.5 and np.abs(data["tilt_meas"][-1] + 4.0) < 0.5
+
+
+def test_default_path_is_the_great_circle(capsys):
+    assert main(["move-to", "--dry-run", "--from-pan", "60", "--from-tilt", "30", "--pan", "-60", "--tilt", "30",
+                 "--speed", "20", "--accel", "80"]) == 0
+    out = capsys.readouterr().out
+    assert "at up to 20 deg/s" in out and "joint" not in out.lower().replace("peak joint speeds", "")
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--quat", "0", "0", "0", "0"], "quaternion must not be zero"),
     (["--pan", "0", "--tilt", "95"], "tilt 95.0 deg is above the tilt limit 90.0 deg"),
@@ -77,6 +114,7 @@ def test_accel_inf_is_accepted(capsys):
     ([], "exactly one target"),
     (["--look-at", "0", "0", "0"], "origin"),
     (["--pan", "10", "--tilt", "0", "--accel", "inf", "--jerk", "100"], "jerk limit needs a finite accel"),
+    (["--pan", "10", "--tilt", "0", "--path", "straight"], "argument --path: invalid choice: 'straight'"),
 ])
 def test_bad_values_exit_2_with_one_line(capsys, argv, message):
     assert exit_code(["move-to", *argv, "--dry-run"]) == 2

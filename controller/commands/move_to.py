@@ -16,7 +16,7 @@ from ..config import MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ, MI
 from ..errors import UsageError
 from ..planner import Plan, plan_move
 from ..sequence_file import QUAT_NORM_TOLERANCE
-from ..targets import JointTarget, LookAtTarget, QuatTarget
+from ..targets import GREAT_CIRCLE, JOINT, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget
 from ..trace import TraceWriter, trace_columns
 from .common import (add_bus_arguments, add_config_argument, at_least, check_output_paths, control_rate_hz,
                      dry_run_start_deg, finite_float, load_head_config)
@@ -32,11 +32,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="point in the base frame (metres, x forward, y left, z up)")
     motion = parser.add_argument_group("motion (defaults from the configuration's motion section)")
     motion.add_argument("--speed", type=at_least(MIN_SPEED_DPS, "deg/s"), metavar="DEG/S",
-                        help=f"boresight angular speed (at least {MIN_SPEED_DPS:g})")
+                        help=f"boresight angular speed; with --path joint the faster joint's speed "
+                             f"(at least {MIN_SPEED_DPS:g})")
     motion.add_argument("--accel", type=at_least(MIN_ACCEL_DPS2, "deg/s^2", allow_inf=True), metavar="DEG/S2",
                         help=f"boresight angular acceleration (at least {MIN_ACCEL_DPS2:g}), or inf for no ramps")
     motion.add_argument("--jerk", type=at_least(MIN_JERK_DPS3, "deg/s^3"), metavar="DEG/S3",
                         help=f"jerk limit, S-curve ramps (at least {MIN_JERK_DPS3:g})")
+    motion.add_argument("--path", choices=PATH_KINDS, default=GREAT_CIRCLE,
+                        help="great-circle: the boresight along the great circle (default); joint: a "
+                             "straight line in joint space, pan and tilt arriving together")
     motion.add_argument("--rate", type=control_rate_hz, metavar="HZ",
                         help=f"control rate ({MIN_RATE_HZ:g} to {MAX_RATE_HZ:g})")
     add_config_argument(parser)
@@ -85,12 +89,14 @@ def check_reachable(head, target) -> None:
 
 
 def motion_from_args(args: argparse.Namespace, head) -> dict:
-    """speed_dps / accel_dps2 / jerk_dps3 / rate_hz: the flags, else the head's motion defaults."""
+    """speed_dps / accel_dps2 / jerk_dps3 / rate_hz: the flags, else the head's motion defaults;
+    path_kind: --path."""
     motion = head.motion
     return dict(speed_dps=args.speed if args.speed is not None else motion.speed_dps,
                 accel_dps2=args.accel if args.accel is not None else motion.accel_dps2,
                 jerk_dps3=args.jerk if args.jerk is not None else motion.jerk_dps3,
-                rate_hz=args.rate if args.rate is not None else motion.control_rate_hz)
+                rate_hz=args.rate if args.rate is not None else motion.control_rate_hz,
+                path_kind=args.path)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -109,25 +115,33 @@ def run(args: argparse.Namespace) -> int:
     if args.from_pan is not None or args.from_tilt is not None:
         raise UsageError("--from-pan/--from-tilt only go with --dry-run (a real move starts where the head is)")
     try:
-        from ..session import execute_move
+        from ..session import execute_timeline
     except ImportError:
         raise UsageError("moving the head needs the bus driver; use --dry-run") from None
-    def announce(plan: Plan) -> None:  # the same summary as --dry-run, from the read-back start
+
+    def build(from_pan_deg: float, from_tilt_deg: float) -> Plan:   # from the read-back start
+        return plan_move(head, from_pan_deg, from_tilt_deg, target, **motion)
+
+    def announce(plan: Plan) -> None:  # the same summary as --dry-run
         print(summary(plan, float(plan.pan_deg[0]), float(plan.tilt_deg[0]), motion,
                       quat_target=isinstance(target, QuatTarget)), flush=True)
 
-    return execute_move(head, target, trace_path=args.trace, on_planned=announce, **motion)
+    return execute_timeline(head, build, trace_path=args.trace, on_planned=announce)
 
 
 def summary(plan: Plan, from_pan: float, from_tilt: float, motion: dict, quat_target: bool = False) -> str:
     """One paragraph: where from and to, duration, path angle, peak joint speeds, dropped roll, slowing."""
     accel = motion["accel_dps2"]
+    limits = (f"{motion['speed_dps']:g} deg/s (accel {'inf' if math.isinf(accel) else f'{accel:g} deg/s^2'}"
+              + (f", jerk {motion['jerk_dps3']:g} deg/s^3" if motion.get("jerk_dps3") else "") + ")")
+    if motion.get("path_kind") == JOINT:     # speed is the faster joint's, not the boresight's
+        how = f"boresight path {plan.path_angle_deg:.2f} deg, the faster joint at up to {limits}"
+    else:
+        how = f"boresight path {plan.path_angle_deg:.2f} deg at up to {limits}"
     text = (f"Move from pan {from_pan:.2f} deg, tilt {from_tilt:.2f} deg to pan {plan.pan_deg[-1]:.2f} deg, "
             f"tilt {plan.tilt_deg[-1]:.2f} deg: {plan.duration_s:.3f} s, {plan.n_samples} samples at "
-            f"{plan.rate_hz:g} Hz, boresight path {plan.path_angle_deg:.2f} deg at up to "
-            f"{motion['speed_dps']:g} deg/s (accel {'inf' if math.isinf(accel) else f'{accel:g} deg/s^2'}"
-            + (f", jerk {motion['jerk_dps3']:g} deg/s^3" if motion.get("jerk_dps3") else "")
-            + f"); peak joint speeds pan {plan.peak_pan_speed_dps:.1f} deg/s, tilt {plan.peak_tilt_speed_dps:.1f} deg/s.")
+            f"{plan.rate_hz:g} Hz, {how}; peak joint speeds pan {plan.peak_pan_speed_dps:.1f} deg/s, "
+            f"tilt {plan.peak_tilt_speed_dps:.1f} deg/s.")
     if plan.route:
         text += " " + plan.route
     if plan.dropped_roll_deg > 0.05:
