@@ -20,7 +20,7 @@ from .config import HeadConfig, JointConfig
 from .errors import SequenceError, UsageError
 from .planner import Plan, concatenate_plans, hold_plan, plan_move
 from .sequence_file import MoveStep, Pose, RepeatStep, SequenceFile, Step, WaitStep, Where
-from .targets import JointTarget, LookAtTarget, QuatTarget, RelativeTarget
+from .targets import GREAT_CIRCLE, JOINT, JointTarget, LookAtTarget, QuatTarget, RelativeTarget
 
 MAX_EXPANDED_STEPS = 100_000        # steps after expanding repeats and loops (planning ~1 ms each)
 MAX_PASS_DURATION_S = 4 * 3600.0    # one pass longer than this is a mistake (memory: ~60 B/sample)
@@ -42,6 +42,7 @@ class TimelineStep:
     to_pan_deg: float
     to_tilt_deg: float
     dropped_roll_deg: float = 0.0
+    path_kind: str = GREAT_CIRCLE  # how a move was asked to go (a wait: great-circle, unused)
 
 
 @dataclass(frozen=True)
@@ -129,12 +130,13 @@ def plan_sequence(seq: SequenceFile, head: HeadConfig, from_pan_deg: float = 0.0
             plan = cache.get(key) or _plan(step.where, lambda: hold_plan(head, pan_deg, tilt_deg,
                                                                          step.duration_s, rate_hz))
             cache[key] = plan
-            kind, name, roll_deg = "wait", _step_name(step), 0.0
+            kind, name, roll_deg, path_kind = "wait", _step_name(step), 0.0, GREAT_CIRCLE
         else:
             plan = _plan_move_step(seq, head, step, pan_deg, tilt_deg, rate_hz, approach and first_move, cache,
                                    MAX_PASS_DURATION_S - start_s)
             first_move = False
             kind, name, roll_deg = "move", _step_name(step), plan.dropped_roll_deg
+            path_kind = _path_kind(seq, step)
         rest_s = 0.0
         if kind == "move" and _needs_rest_tick(head, tail, plan):
             # Joined back to back, two moves share their rest sample, so a joint that reverses at
@@ -148,7 +150,7 @@ def plan_sequence(seq: SequenceFile, head: HeadConfig, from_pan_deg: float = 0.0
             tail = (plan.pan_deg[-2:], plan.tilt_deg[-2:])
         to_pan_deg, to_tilt_deg = float(plan.pan_deg[-1]), float(plan.tilt_deg[-1])
         steps.append(TimelineStep(len(steps), kind, name + label, step.where, start_s, rest_s + plan.duration_s,
-                                  pan_deg, tilt_deg, to_pan_deg, to_tilt_deg, roll_deg))
+                                  pan_deg, tilt_deg, to_pan_deg, to_tilt_deg, roll_deg, path_kind))
         plans.append(plan)
         plan_steps.append(len(steps) - 1)
         start_s += rest_s + plan.duration_s
@@ -238,13 +240,14 @@ def _plan_move_step(seq: SequenceFile, head: HeadConfig, step: MoveStep, pan_deg
     speed_dps = _first(step.speed_dps, seq.speed_dps, motion.speed_dps)
     accel_dps2 = _first(step.accel_dps2, seq.accel_dps2, motion.accel_dps2)
     jerk_dps3 = _first(step.jerk_dps3, seq.jerk_dps3, motion.jerk_dps3)
+    path_kind = _path_kind(seq, step)
     duration_s = step.duration_s
     target = _resolve(head, step, pan_deg, tilt_deg)
     where = step.where
     pose_note = _pose_note(step)
 
     def make(speed: float, duration: float | None) -> Plan:
-        key = ("move", pan_deg, tilt_deg, target, speed, accel_dps2, jerk_dps3, duration)
+        key = ("move", pan_deg, tilt_deg, target, speed, accel_dps2, jerk_dps3, duration, path_kind)
         if key not in cache:
             cache[key] = plan_once(speed, duration)
         return cache[key]
@@ -252,7 +255,7 @@ def _plan_move_step(seq: SequenceFile, head: HeadConfig, step: MoveStep, pan_deg
     def plan_once(speed: float, duration: float | None) -> Plan:
         try:
             return plan_move(head, pan_deg, tilt_deg, target, speed_dps=speed, accel_dps2=accel_dps2,
-                             rate_hz=rate_hz, jerk_dps3=jerk_dps3, duration_s=duration)
+                             rate_hz=rate_hz, jerk_dps3=jerk_dps3, duration_s=duration, path_kind=path_kind)
         except SequenceError:
             raise
         except UsageError as err:
@@ -260,7 +263,7 @@ def _plan_move_step(seq: SequenceFile, head: HeadConfig, step: MoveStep, pan_deg
 
     # A move at least this long would not fit: refuse before the planner allocates its samples.
     slowest_dps = min(speed_dps, motion.approach_speed_dps) if is_approach else speed_dps
-    if _least_duration_s(pan_deg, tilt_deg, target, slowest_dps, accel_dps2, duration_s) > budget_s:
+    if _least_duration_s(pan_deg, tilt_deg, target, slowest_dps, accel_dps2, duration_s, path_kind) > budget_s:
         raise _too_long(step)
     if is_approach and speed_dps > motion.approach_speed_dps:
         # The approach never outruns the cap; a `duration` on it is stretched when too short.
@@ -271,11 +274,15 @@ def _plan_move_step(seq: SequenceFile, head: HeadConfig, step: MoveStep, pan_deg
 
 
 def _least_duration_s(pan_deg: float, tilt_deg: float, target, speed_dps: float, accel_dps2: float,
-                      duration_s: float | None) -> float:
-    """A lower bound of the move's duration (the planner's path is at least the great-circle arc)."""
+                      duration_s: float | None, path_kind: str = GREAT_CIRCLE) -> float:
+    """A lower bound of the move's duration (the planner's path is at least the great-circle arc).
+    A joint-space move times its faster joint, whose travel is at least that arc / sqrt 2 (the
+    boresight moves at most sqrt 2 degrees per degree of the faster joint)."""
     if duration_s is not None:
         return duration_s
     angle_deg = _arc_deg(_direction(pan_deg, tilt_deg), _target_direction(target))
+    if path_kind == JOINT:
+        angle_deg /= math.sqrt(2.0)
     if math.isinf(accel_dps2):
         return angle_deg / speed_dps
     if angle_deg >= speed_dps ** 2 / accel_dps2:
@@ -301,6 +308,10 @@ def _target_direction(target) -> tuple[float, float, float]:
 def _arc_deg(a, b) -> float:
     cross = (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
     return math.degrees(math.atan2(math.sqrt(sum(c * c for c in cross)), sum(p * q for p, q in zip(a, b))))
+
+
+def _path_kind(seq: SequenceFile, step: MoveStep) -> str:
+    return _first(step.path_kind, seq.path_kind, GREAT_CIRCLE)
 
 
 def _first(*values):

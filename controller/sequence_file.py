@@ -23,14 +23,14 @@ from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from .config import MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ, MIN_SPEED_DPS
 from .errors import SequenceError, UsageError
-from .targets import JointTarget, LookAtTarget, QuatTarget, RelativeTarget, Target
+from .targets import PATH_KINDS, JointTarget, LookAtTarget, QuatTarget, RelativeTarget, Target
 
 QUAT_NORM_TOLERANCE = 0.01     # |norm - 1| accepted (then normalised): 4-digit hand-typed quaternions
 LOOK_AT_MIN_M = 1e-6           # a look-at point closer than this has no direction
 MAX_DURATION_S = 4 * 3600.0    # one move or wait
 
-TOP_KEYS = ("name", "description", "config", "speed", "accel", "jerk", "rate", "loop", "poses", "steps")
-MOVE_KEYS = ("move", "name", "speed", "accel", "jerk", "duration")
+TOP_KEYS = ("name", "description", "config", "speed", "accel", "jerk", "path", "rate", "loop", "poses", "steps")
+MOVE_KEYS = ("move", "name", "speed", "accel", "jerk", "path", "duration")
 WAIT_KEYS = ("wait", "name")
 REPEAT_KEYS = ("repeat", "steps", "name")
 TARGET_KEYS = ("pan", "tilt", "quat", "look_at", "by")
@@ -76,6 +76,7 @@ class MoveStep:
     accel_dps2: float | None = None
     jerk_dps3: float | None = None
     duration_s: float | None = None
+    path_kind: str | None = None                    # "great-circle" / "joint"; None: the sequence's
 
 
 @dataclass(frozen=True)
@@ -109,6 +110,7 @@ class SequenceFile:
     speed_dps: float | None = None                  # top-level defaults; None: the head's
     accel_dps2: float | None = None
     jerk_dps3: float | None = None
+    path_kind: str | None = None                    # None: "great-circle"
     rate_hz: float | None = None
     loop_forever: bool = False
     loop_count: int = 1                             # `loop: N` runs the steps N times
@@ -356,9 +358,10 @@ class _Reader:
             return False, value
         raise self.fail(node, f"loop must be `forever`, `once` or a count >= 1, got {self.kind(node)}")
 
-    def motion_settings(self, keys, what: str) -> dict[str, float | None]:
-        """speed / accel / jerk (top level or one step), checked > 0; accel may be .inf."""
-        settings: dict[str, float | None] = {"speed_dps": None, "accel_dps2": None, "jerk_dps3": None}
+    def motion_settings(self, keys, what: str) -> dict[str, float | str | None]:
+        """speed / accel / jerk (top level or one step), checked > 0, accel may be .inf; and path."""
+        settings: dict[str, float | str | None] = {"speed_dps": None, "accel_dps2": None, "jerk_dps3": None,
+                                                   "path_kind": None}
         prefix = f"{what} " if what else ""
         if "speed" in keys:
             settings["speed_dps"] = self.positive(keys["speed"][1], f"{prefix}speed", "deg/s",
@@ -369,7 +372,18 @@ class _Reader:
         if "jerk" in keys:
             settings["jerk_dps3"] = self.positive(keys["jerk"][1], f"{prefix}jerk", "deg/s^3",
                                                   minimum=MIN_JERK_DPS3)
+        if "path" in keys:
+            settings["path_kind"] = self.path_kind(keys["path"][1], f"{prefix}path")
         return settings
+
+    def path_kind(self, node: Node, what: str) -> str:
+        value = self.scalar(node) if isinstance(node, ScalarNode) else None
+        if value not in PATH_KINDS:
+            close = difflib.get_close_matches(value, PATH_KINDS, n=1, cutoff=0.6) if isinstance(value, str) else []
+            hint = f"; did you mean `{close[0]}`?" if close else ""
+            raise self.fail(node, f"{what} must be {' or '.join(f'`{k}`' for k in PATH_KINDS)}, "
+                                  f"got {self.kind(node)}{hint}")
+        return value
 
     def read_poses(self, node: Node) -> None:
         if isinstance(node, ScalarNode) and self.scalar(node) is None:

@@ -226,6 +226,9 @@ _S_CONFIG_DIR = "config: .\nsteps:\n  - wait: 1\n"
 _S_SPIN_WAIT = "loop: forever\nsteps:\n  - wait: 0\n"
 _S_SPIN_MOVE = "name: fixed\nloop: true\nsteps:\n  - move: {pan: 10, tilt: 5}\n  - wait: 0\n"
 _S_SLOW_RATE = "rate: 0.01\nsteps:\n  - move: {pan: 10, tilt: 5}\n"
+_S_PATH = "steps:\n  - move: {pan: 10, tilt: 5}\n    path: jiont\n"
+_S_TOP_PATH = "path: [joint]\nsteps:\n  - move: {pan: 10, tilt: 5}\n"
+_S_WAIT_PATH = "steps:\n  - wait: 1\n    path: joint\n"
 
 SEQUENCE_CASES = [
     seq("seq-unknown-key", _S_KEY, loc("seq.yaml", at(_S_KEY, "speeed")), r"speeed", r"`?speed`?"),
@@ -263,6 +266,11 @@ SEQUENCE_CASES = [
         r"at least 1 Hz"),
     seq("seq-config-is-a-directory", _S_CONFIG_DIR, loc("seq.yaml", at(_S_CONFIG_DIR, ".")), r"directory"),
     seq("seq-loop-zero", _S_LOOP, loc("seq.yaml", at(_S_LOOP, "0\n")), r"loop", r">= 1", r"\b0\b"),
+    seq("seq-unknown-path", _S_PATH, loc("seq.yaml", at(_S_PATH, "jiont")), r"path", r"'jiont'",
+        r"`great-circle` or `joint`", r"did you mean `joint`"),
+    seq("seq-top-level-path-not-text", _S_TOP_PATH, loc("seq.yaml", at(_S_TOP_PATH, "[joint]")), r"path",
+        r"a list", r"`great-circle` or `joint`"),
+    seq("seq-path-on-a-wait", _S_WAIT_PATH, loc("seq.yaml", at(_S_WAIT_PATH, "path")), r"`path`", r"wait step"),
     Case("seq-missing-file", ["run", "nowhere.yaml", "--dry-run"], 2,
          [r"nowhere\.yaml", r"(?i)not found|no such file"]),
 ]

@@ -1,14 +1,15 @@
-# Survey sweep: a raster of five great-circle sweeps over a 120 deg wide field, for stitching
-# panoramas or mapping. Relative moves (`by`) keep the pattern independent of where it starts.
-# A `by:` move is a great-circle move like any other (it is not a pan-only move): each row runs
-# along the great circle through its two ends, so a row that starts and ends at tilt t rises
-# (or, below the horizon, sinks) away from t towards the middle of the row. The rows end at tilt
-# -10, 0, 10, 20 and 30 deg and pass pan 0 at tilt -19.4, 0, 19.4, 36.1 and 49.1 deg: every row
-# is a straight line through the camera's centre of projection, which is what a stitcher models;
-# the field covered is wider in tilt mid-row than at its edges.
+# Survey sweep: a raster of five rows over a 120 deg wide field, for stitching panoramas or mapping.
+# `path: joint` (set once, below) turns the joints straight to each target instead of following
+# the great circle, so every row is pan alone at a constant tilt (-10, 0, 10, 20 and 30 deg) and
+# every step up is tilt alone: the rows are circles of constant elevation, the layout of a
+# spherical panorama, and the field is the band pan -60..60 deg, tilt -10..30 deg.
+# Relative moves (`by`) keep the pattern independent of where it starts.
+# On a joint-space move `speed` is the faster joint's: pan sweeps each row at 20 deg/s, so the
+# boresight crosses the scene at 20 cos(tilt) deg/s (20 on the horizon, 17.3 on the top row).
 #   pantilt run config/sequences/survey.yaml --dry-run --plot survey.png
 name: survey sweep
-speed: 20             # slow rows: constant angular speed while the camera records
+path: joint           # rows at constant tilt (the default, great-circle, would bow towards the zenith)
+speed: 20             # slow rows: pan at a constant 20 deg/s while the camera records
 accel: 80
 rate: 50              # 50 Hz is plenty at this speed
 

@@ -16,6 +16,7 @@ from ..errors import EXIT_OK, PantiltError, SequenceError, UsageError
 from ..sequence import (Timeline, check_loop_takes_time, plan_columns, plan_sequence, start_dependent_places,
                         step_names)
 from ..sequence_file import SequenceFile, Where, load_sequence
+from ..targets import JOINT
 from ..trace import TraceWriter, read_trace, trace_columns
 from .common import (add_bus_arguments, add_config_argument, check_output_paths, dry_run_start_deg,
                      finite_float, load_head_config)
@@ -87,7 +88,8 @@ def _dry_run(seq: SequenceFile, timeline: Timeline, args, label: str, from_pan_d
     print(f"peak joint speeds: pan {plan.peak_pan_speed_dps:.1f} deg/s, tilt {plan.peak_tilt_speed_dps:.1f} deg/s")
     for step in timeline.steps[:MAX_LISTED_STEPS]:
         print(f"  {step.index + 1:>4}  {step.start_s:8.2f} s  +{step.duration_s:6.2f} s  "
-              f"-> pan {_show(step.to_pan_deg):8.2f}  tilt {_show(step.to_tilt_deg):7.2f}  {step.name}")
+              f"-> pan {_show(step.to_pan_deg):8.2f}  tilt {_show(step.to_tilt_deg):7.2f}  {step.name}"
+              + ("  (joint-space line)" if step.kind == "move" and step.path_kind == JOINT else ""))
     if len(timeline.steps) > MAX_LISTED_STEPS:
         print(f"  ... {len(timeline.steps) - MAX_LISTED_STEPS} more steps")
     for step in timeline.steps:
