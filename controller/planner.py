@@ -671,12 +671,12 @@ def _time_joint_line(head: HeadConfig, path: _Path, dropped_roll: float, *, spee
     travel = max(travels)
     bore = math.hypot(_max_cos_deg(t0, t1) * travels[0], travels[1]) / travel
     scale = 1.0 if path.joint_speed else bore      # the limited speed per unit of sigma's
-    v_bore = speed_dps / scale if scale > 1e-9 and duration_s is None else math.inf
-    a_bore = accel_dps2 / scale if scale > 1e-9 else math.inf
+    v_asked = speed_dps / scale if scale > 1e-9 and duration_s is None else math.inf
+    a_asked = accel_dps2 / scale if scale > 1e-9 else math.inf
     v_joint = min(j.max_velocity_dps * travel / d for j, d in zip(head.joints, travels) if d > 0)
     a_joint = (min(j.max_accel_dps2 * travel / d for j, d in zip(head.joints, travels) if d > 0)
                if math.isfinite(accel_dps2) else math.inf)
-    speed, accel = min(v_bore, v_joint), min(a_bore, a_joint)
+    speed, accel = min(v_asked, v_joint), min(a_asked, a_joint)
     jerk = jerk_dps3 / scale if jerk_dps3 is not None and scale > 1e-9 else jerk_dps3
     sigma = profile_samples(travel, speed=speed, accel=accel, rate_hz=rate_hz, jerk=jerk, duration_s=duration_s)
     u = sigma / travel
@@ -689,8 +689,8 @@ def _time_joint_line(head: HeadConfig, path: _Path, dropped_roll: float, *, spee
     slowed = np.zeros(sigma.shape[0], bool)
     if scale <= 1e-9:
         slowed[:] = True                       # pan turns in place at the pole
-    elif duration_s is None and (speed < v_bore * (1 - 1e-9) or accel < a_bore * (1 - 1e-9)):
-        nominal = profile_samples(travel, speed=v_bore, accel=a_bore, rate_hz=rate_hz, jerk=jerk)
+    elif duration_s is None and (speed < v_asked * (1 - 1e-9) or accel < a_asked * (1 - 1e-9)):
+        nominal = profile_samples(travel, speed=v_asked, accel=a_asked, rate_hz=rate_hz, jerk=jerk)
         nominal_v = np.interp(sigma, nominal, np.gradient(nominal) * rate_hz)
         slowed = np.gradient(sigma) * rate_hz < 0.95 * nominal_v - 1e-3
     s = np.interp(u, np.linspace(0.0, 1.0, path.s_deg.shape[0]), path.s_deg)
