@@ -65,16 +65,22 @@ def scenarios(draw):
     return head, start_pan, start_tilt, target, speed, accel, rate, jerk
 
 
+def plan_or_skip(scenario, **options):
+    """The scenario's plan; a look-at direction the head cannot reach is refused, as it must be,
+    and the example skipped."""
+    head, start_pan, start_tilt, target, speed, accel, rate, jerk = scenario
+    try:
+        return plan_move(head, start_pan, start_tilt, target, speed_dps=speed, accel_dps2=accel, rate_hz=rate,
+                         jerk_dps3=jerk, **options)
+    except TargetError:
+        assume(False)
+
+
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(scenarios())
 def test_every_sample_within_position_velocity_and_acceleration_limits(scenario):
     head, start_pan, start_tilt, target, speed, accel, rate, jerk = scenario
-    try:
-        plan = plan_move(head, start_pan, start_tilt, target, speed_dps=speed, accel_dps2=accel, rate_hz=rate,
-                         jerk_dps3=jerk)
-    except TargetError:
-        assume(False)   # unreachable look-at directions are rejected, as they must be
-        return
+    plan = plan_or_skip(scenario)
     for joint, angle in ((head.pan, plan.pan_deg), (head.tilt, plan.tilt_deg)):
         assert np.all(angle >= joint.min_deg - 1e-9), (joint.name, angle.min())
         assert np.all(angle <= joint.max_deg + 1e-9), (joint.name, angle.max())
@@ -95,12 +101,7 @@ def test_every_sample_within_position_velocity_and_acceleration_limits(scenario)
 def test_limits_hold_tightly_without_quantisation_allowance(scenario):
     """The planner itself meets the limits to rounding; the tick allowance above is for the servo."""
     head, start_pan, start_tilt, target, speed, accel, rate, jerk = scenario
-    try:
-        plan = plan_move(head, start_pan, start_tilt, target, speed_dps=speed, accel_dps2=accel, rate_hz=rate,
-                         jerk_dps3=jerk)
-    except TargetError:
-        assume(False)
-        return
+    plan = plan_or_skip(scenario)
     for joint, angle in ((head.pan, plan.pan_deg), (head.tilt, plan.tilt_deg)):
         stream = np.concatenate([[angle[0]], angle, [angle[-1]]]) if math.isfinite(accel) else angle
         assert np.max(np.abs(np.diff(stream)), initial=0) * rate <= joint.max_velocity_dps * (1 + 1e-6)
@@ -113,12 +114,7 @@ def test_limits_hold_tightly_without_quantisation_allowance(scenario):
 def test_joint_space_moves_stay_within_the_limits_on_a_straight_joint_line(scenario):
     """path_kind="joint" on the same scenarios: the limits hold tightly, pan and tilt stay on one line."""
     head, start_pan, start_tilt, target, speed, accel, rate, jerk = scenario
-    try:
-        plan = plan_move(head, start_pan, start_tilt, target, speed_dps=speed, accel_dps2=accel, rate_hz=rate,
-                         jerk_dps3=jerk, path_kind="joint")
-    except TargetError:
-        assume(False)
-        return
+    plan = plan_or_skip(scenario, path_kind="joint")
     for joint, angle in ((head.pan, plan.pan_deg), (head.tilt, plan.tilt_deg)):
         assert joint.min_deg - 1e-9 <= angle.min() and angle.max() <= joint.max_deg + 1e-9
         stream = np.concatenate([[angle[0]], angle, [angle[-1]]]) if math.isfinite(accel) else angle
