@@ -22,6 +22,18 @@ MIN_RATE_HZ = 1.0
 MAX_RATE_HZ = 1000.0
 
 
+def accel_and_jerk(accels: tuple[float | None, ...], jerks: tuple[float | None, ...]) -> tuple[float, float | None]:
+    """The accel and jerk of a move from settings given at levels, narrowest first (a step, the
+    sequence, the configuration; or a flag, the configuration): each from the narrowest level that
+    sets it, except that a jerk from a broader level than an infinite accel is dropped: asking for
+    the velocity step there turns the inherited S-curve off. (A jerk and an infinite accel at the
+    same level stay a contradiction, which the planner refuses.)"""
+    level = next(i for i, accel in enumerate(accels) if accel is not None)
+    accel = accels[level]
+    usable = jerks if accel != float("inf") else jerks[:level + 1]
+    return accel, next((jerk for jerk in usable if jerk is not None), None)
+
+
 @dataclass(frozen=True)
 class JointConfig:
     """One axis: the servo that drives it and the limits it must never leave."""

@@ -16,7 +16,7 @@ from typing import Iterator
 
 import numpy as np
 
-from .config import HeadConfig, JointConfig
+from .config import HeadConfig, JointConfig, accel_and_jerk
 from .errors import SequenceError, UsageError
 from .planner import Plan, concatenate_plans, hold_plan, plan_move
 from .sequence_file import MoveStep, Pose, RepeatStep, SequenceFile, Step, WaitStep, Where
@@ -238,8 +238,8 @@ def _plan_move_step(seq: SequenceFile, head: HeadConfig, step: MoveStep, pan_deg
                     rate_hz: float, is_approach: bool, cache: dict[tuple, Plan], budget_s: float) -> Plan:
     motion = head.motion
     speed_dps = _first(step.speed_dps, seq.speed_dps, motion.speed_dps)
-    accel_dps2 = _first(step.accel_dps2, seq.accel_dps2, motion.accel_dps2)
-    jerk_dps3 = _first(step.jerk_dps3, seq.jerk_dps3, motion.jerk_dps3)
+    accel_dps2, jerk_dps3 = accel_and_jerk((step.accel_dps2, seq.accel_dps2, motion.accel_dps2),
+                                           (step.jerk_dps3, seq.jerk_dps3, motion.jerk_dps3))
     path_kind = _path_kind(seq, step)
     duration_s = step.duration_s
     target = _resolve(head, step, pan_deg, tilt_deg)

@@ -113,7 +113,7 @@ def test_default_path_is_the_great_circle(capsys):
     (["--pan", "10", "--tilt", "0", "--look-at", "1", "0", "0"], "exactly one target"),
     ([], "exactly one target"),
     (["--look-at", "0", "0", "0"], "origin"),
-    (["--pan", "10", "--tilt", "0", "--accel", "inf", "--jerk", "100"], "jerk limit needs a finite accel"),
+    (["--pan", "10", "--tilt", "0", "--accel", "inf", "--jerk", "100"], "--jerk needs a finite --accel"),
     (["--pan", "10", "--tilt", "0", "--path", "straight"], "argument --path: invalid choice: 'straight'"),
 ])
 def test_bad_values_exit_2_with_one_line(capsys, argv, message):
@@ -152,3 +152,16 @@ def test_a_bus_that_cannot_be_opened_leaves_a_trace_saying_why(tmp_path, capsys)
     data, comments = read_trace(str(trace))
     assert len(data["t"]) == 0
     assert comments[-1].startswith("stop: fault: cannot open port") and "ticks_sent=0" in comments[-1]
+
+
+def test_accel_inf_flag_overrides_a_configured_jerk(tmp_path, capsys):
+    config = tmp_path / "head.yaml"
+    config.write_text("motion:\n  jerk_dps3: 2000\n")
+    assert main(["move-to", "--dry-run", "--config", str(config), "--pan", "45", "--tilt", "0",
+                 "--speed", "45", "--accel", "inf"]) == 0
+    out = capsys.readouterr().out
+    assert "1.000 s" in out and "(accel inf)" in out      # 45 deg at 45 deg/s, no ramps, no jerk
+    assert main(["move-to", "--dry-run", "--config", str(config), "--pan", "45", "--tilt", "0",
+                 "--accel", "inf", "--jerk", "100"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--jerk needs a finite --accel" in err[0]

@@ -341,3 +341,30 @@ def test_a_forever_loop_must_take_time_per_pass(steps, spins):
     with pytest.raises(SequenceError, match="takes no time") as info:
         check_loop_takes_time(seq, DEFAULT_HEAD, timeline)
     assert (info.value.line, info.value.column) == (1, len("loop: ") + 1)
+
+
+def test_an_infinite_accel_turns_off_a_jerk_inherited_from_a_broader_level():
+    # config jerk and a top-level jerk shape finite ramps; a step asking for `accel: .inf` gets the
+    # velocity step it asks for (distance / speed), the next step the S-curve again
+    timeline = timeline_of("""\
+    jerk: 2000
+    speed: 40
+    steps:
+      - move: {pan: 0, tilt: 0}
+      - move: {pan: 60, tilt: 0}
+        accel: .inf                            # 60 / 40 = 1.5 s exactly
+      - move: {pan: 0, tilt: 0}                # accel 180, jerk 2000: longer than 1.5 s
+    """, head=head_with(jerk_dps3=500.0))
+    durations = [s.duration_s for s in timeline.steps]
+    assert durations[1] == pytest.approx(1.5, abs=1e-9)
+    assert durations[2] > 1.5 + 40 / 180
+
+
+def test_a_jerk_beside_an_infinite_accel_in_one_step_is_refused_there():
+    with pytest.raises(SequenceError, match=r"seq\.yaml:2:.*jerk limit needs a finite accel"):
+        timeline_of("""\
+        steps:
+          - move: {pan: 10, tilt: 0}
+            accel: .inf
+            jerk: 100
+        """)

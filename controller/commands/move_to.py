@@ -12,7 +12,7 @@ import numpy as np
 
 from .. import kinematics as kin
 from .. import quaternion as quat
-from ..config import MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ, MIN_SPEED_DPS
+from ..config import MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ, MIN_SPEED_DPS, accel_and_jerk
 from ..errors import UsageError
 from ..planner import Plan, plan_move
 from ..sequence_file import QUAT_NORM_TOLERANCE
@@ -92,9 +92,11 @@ def motion_from_args(args: argparse.Namespace, head) -> dict:
     """speed_dps / accel_dps2 / jerk_dps3 / rate_hz: the flags, else the head's motion defaults;
     path_kind: --path."""
     motion = head.motion
+    if args.jerk is not None and args.accel == float("inf"):
+        raise UsageError("--jerk needs a finite --accel (--accel inf asks for a velocity step, no ramp to shape)")
+    accel_dps2, jerk_dps3 = accel_and_jerk((args.accel, motion.accel_dps2), (args.jerk, motion.jerk_dps3))
     return dict(speed_dps=args.speed if args.speed is not None else motion.speed_dps,
-                accel_dps2=args.accel if args.accel is not None else motion.accel_dps2,
-                jerk_dps3=args.jerk if args.jerk is not None else motion.jerk_dps3,
+                accel_dps2=accel_dps2, jerk_dps3=jerk_dps3,
                 rate_hz=args.rate if args.rate is not None else motion.control_rate_hz,
                 path_kind=args.path)
 
