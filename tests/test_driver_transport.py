@@ -205,3 +205,21 @@ def test_an_emulator_in_this_process_is_waited_for_in_select_only():
         assert not bus.servo_bus.transport.port.spin_wait
     with SimBus() as other, HeadBus(DEFAULT_HEAD.with_bus(port=other.port_path)) as bus:
         assert bus.servo_bus.transport.port.spin_wait       # a pty path: another process, as a rule
+
+
+def test_reply_lateness_learns_the_least_and_is_not_raised_by_a_late_wake_up():
+    from pantilt.drivers.transport import ReplyLateness
+    lateness = ReplyLateness()
+    for value_s in (3e-4, 1e-4, 2e-4):              # the first few are taken at once
+        lateness.add(value_s)
+    assert lateness.least_s == pytest.approx(1e-4)
+    for _ in range(ReplyLateness.EVERY):            # a reader that woke late sees replies late
+        lateness.add(5e-3)
+    assert lateness.least_s == pytest.approx(1e-4)  # still expects them when they really come
+    for _ in range(ReplyLateness.WINDOW):           # ... until the bus itself got slower
+        lateness.add(2e-3)
+    assert lateness.least_s == pytest.approx(2e-3)
+    lateness.add(-6e-4)                             # an emulator faster than the wire it times
+    for _ in range(ReplyLateness.EVERY):
+        lateness.add(-6e-4)
+    assert lateness.least_s == pytest.approx(-6e-4)
