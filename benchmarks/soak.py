@@ -49,6 +49,9 @@ class RecordingBus:
     def prepare_goal_deg(self, pan_deg: float, tilt_deg: float) -> None:
         self.bus.prepare_goal_deg(pan_deg, tilt_deg)
 
+    def set_tick_period_s(self, period_s: float) -> None:
+        self.bus.set_tick_period_s(period_s)
+
     def read_present(self, deadline_s=None):
         return self.bus.read_present(deadline_s)
 

@@ -18,7 +18,7 @@ bus:
   protocol: 2.0
   # Bus Watchdog while streaming a move, in ms (multiple of 20, at most 2540): a servo that hears
   # nothing for this long stops by itself, so a killed controller cannot leave the head running.
-  # 0 disables it.
+  # 0 disables it. A plan slower than one tick per watchdog_ms / 3 gets three ticks' worth instead.
   watchdog_ms: 100
   # Re-sends of a read that timed out or came back corrupt, within one control tick.
   retries: 2

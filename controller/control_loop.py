@@ -181,6 +181,9 @@ class ControlLoop:
         if self._last_cmd is None:  # sample 0 is where the head already is
             self._last_cmd = self._prev_cmd = (float(plan.pan_deg[0]), float(plan.tilt_deg[0]))
         base_s = self._t_last_s     # this plan's sample 0 is the last sample sent
+        set_period = getattr(self.bus, "set_tick_period_s", None)
+        if set_period is not None:
+            set_period(period_s)
         anchor_s = self._clock()
         for i in range(1, total):
             if not stopping and latch.signal_number is not None:

@@ -54,6 +54,8 @@ log = logging.getLogger("pantilt")
 OPERATING_MODE_POSITION = 3        # e-Manual: Operating Mode (11)
 DRIVE_MODE_STREAMING = 0           # velocity-based profile, normal direction, no torque-on-by-goal
 WATCHDOG_UNIT_MS = 20              # Bus Watchdog (98) unit
+WATCHDOG_MAX_UNITS = 127           # its largest value (2.54 s)
+WATCHDOG_TICKS = 3                 # ticks a watchdog lasts at least: one late tick must not trip it
 SETUP_RETRIES = 5                  # re-sends of a start-up / status transaction (idempotent, no tick budget)
 EXIT_RETRIES = 5                   # re-sends of an exit-policy write
 READ_REGISTERS = ("Present Velocity", "Present Position")   # the per-tick sync read block
@@ -134,6 +136,7 @@ class HeadBus:
         self._watchdog_armed = False
         self._started = False
         self._goal_register = self._joints[0].regs["Goal Position"]
+        self._watchdog_ms = head.bus.watchdog_ms   # armed time: longer for a slow plan (set_tick_period_s)
         self._prepared = None       # ((pan_deg, tilt_deg), request) built ahead by prepare_goal_deg
 
     # ------------------------------------------------------------------ opening and closing
@@ -327,16 +330,26 @@ class HeadBus:
             goals[joint.id] = joint.units.goal_ticks(angle)
         return self.servo_bus.write_then_read_request(self._goal_register, goals, self._block, self._ids)
 
+    def set_tick_period_s(self, period_s: float) -> None:
+        """The control loop streams a goal every `period_s`: the Bus Watchdog is armed for at least
+        WATCHDOG_TICKS of them (it would otherwise expire between the ticks of a slow plan and stop
+        the servos mid-step), within the register's range."""
+        wanted_ms = max(self.head.bus.watchdog_ms, WATCHDOG_TICKS * period_s * 1000.0)
+        units = min(WATCHDOG_MAX_UNITS, math.ceil(wanted_ms / WATCHDOG_UNIT_MS - 1e-9))
+        if units * WATCHDOG_UNIT_MS != self._watchdog_ms:
+            self._watchdog_ms = units * WATCHDOG_UNIT_MS
+            self._watchdog_armed = False       # the next goal re-arms it with the new time
+
     def _watchdog_needs_arming(self) -> bool:
         # Re-arm after a silence long enough for the watchdog to have expired (a stalled process):
         # an expired watchdog makes the servos ignore goals until it is cleared.
         silent_s = time.monotonic() - self.servo_bus.last_tx_s
-        return not self._watchdog_armed or silent_s >= self.head.bus.watchdog_ms / 1000.0
+        return not self._watchdog_armed or silent_s >= self._watchdog_ms / 1000.0
 
     def _arm_watchdog(self) -> None:
         # SYNC_WRITE (no reply to lose on a noisy bus); 0 first clears an expired watchdog.
         bus = self.servo_bus
-        units = self.head.bus.watchdog_ms // WATCHDOG_UNIT_MS
+        units = self._watchdog_ms // WATCHDOG_UNIT_MS
         reg = self._joints[0].regs["Bus Watchdog"]
         bus.sync_write(reg, {j.id: 0 for j in self._joints})
         bus.sync_write(reg, {j.id: units for j in self._joints})

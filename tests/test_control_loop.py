@@ -196,6 +196,9 @@ class PreparingBus(ScriptedBus):
     def prepare_goal_deg(self, pan_deg, tilt_deg):
         self.events.append(("prepare", pan_deg, tilt_deg))
 
+    def set_tick_period_s(self, period_s):
+        self.events.append(("period", period_s))
+
     def read_present(self, deadline_s=None):
         self.events.append(("read",))
         return super().read_present()
@@ -220,6 +223,7 @@ def test_bookkeeping_while_the_bus_is_busy_keeps_rows_and_progress_aligned(tmp_p
     assert [r.pan_cmd_deg for r in reports] == list(plan.pan_deg[1:])
     np.testing.assert_allclose(data["pan_cmd"][:streamed], plan.pan_deg[1:], atol=1e-5)   # trace: 6 decimals
     np.testing.assert_allclose(data["pan_meas"][:streamed], plan.pan_deg[1:] + 0.25, atol=1e-5)
+    assert bus.events[0] == ("period", 1.0 / plan.rate_hz)   # the bus knows the tick period first
     # sample i + 1 is prepared after sample i went out and before its reading is taken
     writes = [e for e in bus.events if e[0] == "write"]
     for i in range(1, streamed):

@@ -282,6 +282,23 @@ def test_watchdog_armed_while_streaming_and_stops_a_dead_controller(started):
     assert reading.pan_deg == pytest.approx(20.0, abs=0.1)
 
 
+def test_a_slow_control_rate_arms_a_watchdog_that_outlasts_its_ticks(started):
+    # at 4 Hz ticks come every 250 ms: a 100 ms watchdog would expire between them and stop the
+    # servos mid-step; armed for three ticks it never expires while streaming
+    sim, bus = started
+    bus.set_tick_period_s(0.25)
+    for step in range(4):
+        bus.write_goal_deg(2.0 * step, 0.0)
+        bus.read_present()
+        assert sim.servo(1).read_register("Bus Watchdog") == 38     # ceil(750 ms / 20 ms)
+        time.sleep(0.25)
+        assert sim.servo(1).read_register("Bus Watchdog") != 0xFF   # not expired between ticks
+    bus.set_tick_period_s(0.01)                 # back to 100 Hz: the configured 100 ms again
+    bus.write_goal_deg(6.0, 0.0)
+    bus.read_present()
+    assert sim.servo(1).read_register("Bus Watchdog") == DEFAULT_HEAD.bus.watchdog_ms // 20
+
+
 def test_watchdog_disabled_by_config(sim):
     with HeadBus(head_on(sim.port_path, watchdog_ms=0)) as bus:
         bus.start()
