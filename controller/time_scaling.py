@@ -332,6 +332,9 @@ def _run(x: list, stay: np.ndarray, points: tuple, backward: bool) -> list:
         if p1 < inf:
             p1, k1, p2, k2 = rest[4 * src:4 * src + 4]
         while True:    # a run: each step starts where the last one ended
+            # The least of up to three linear bounds is written out twice below (at x_src, then at
+            # the candidate) rather than called: this scalar loop runs per grid step of every
+            # retimed move, and a call per evaluation doubled its time.
             cap = x[dst]
             y = p0 - k0 * x_src
             if p1 < inf:               # more than one coordinate can bind here

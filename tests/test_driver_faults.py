@@ -5,9 +5,9 @@ import os
 import time
 
 import pytest
+from conftest import head_on, started_head
 from dynamixel_sdk import PacketHandler
 
-from pantilt.controller.config import DEFAULT_HEAD
 from pantilt.controller.errors import (PortError, ServoCorruptError, ServoHardwareError,
                                        ServoMissingError, ServoTimeoutError)
 from pantilt.drivers.head_bus import HeadBus
@@ -16,19 +16,10 @@ from pantilt.sim.faults import FaultConfig
 from pantilt.sim.servo import ServoSpec as SimServoSpec
 
 
-def head_on(path, **bus):
-    return DEFAULT_HEAD.with_bus(port=path, **bus)
-
-
 @pytest.fixture
 def started():
-    with SimBus(faults=FaultConfig(seed=7)) as sim:
-        bus = HeadBus(head_on(sim.port_path, max_consecutive_failures=5, retries=1))
-        bus.start()
-        try:
-            yield sim, bus
-        finally:
-            bus.close()
+    with started_head(7, max_consecutive_failures=5, retries=1) as (sim, bus):
+        yield sim, bus
 
 
 def settle_at(bus, pan_deg, tilt_deg):

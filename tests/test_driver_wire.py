@@ -4,32 +4,20 @@ import random
 import time
 
 import pytest
+from conftest import head_on, started_head
 from dynamixel_sdk import PacketHandler
 from hypothesis import given, strategies as st
 
-from pantilt.controller.config import DEFAULT_HEAD
 from pantilt.controller.errors import LimitError, ServoTimeoutError
 from pantilt.drivers.crc import crc16
-from pantilt.drivers.head_bus import HeadBus
-from pantilt.sim.bus import SimBus
-from pantilt.sim.faults import FaultConfig
 
 GOAL_POSITION = 116
 
 
-def head_on(path, **bus):
-    return DEFAULT_HEAD.with_bus(port=path, **bus)
-
-
 @pytest.fixture
 def started():
-    with SimBus(faults=FaultConfig(seed=11)) as sim:
-        bus = HeadBus(head_on(sim.port_path, max_consecutive_failures=3, retries=1))
-        bus.start()
-        try:
-            yield sim, bus
-        finally:
-            bus.close()
+    with started_head(11, max_consecutive_failures=3, retries=1) as (sim, bus):
+        yield sim, bus
 
 
 def test_crc_check_value():
