@@ -56,6 +56,7 @@ from .time_scaling import (LimitedProfile, check_motion, check_positive, n_ticks
 
 POLE_CROSSING_DEG = 1e-6       # a great circle this close to a pole goes through it
 END_MATCH_DEG = 1e-6           # a tracked path ends at the requested joint pose within this
+SAME_DIRECTION_DEG = 1e-6      # boresights closer than this are one direction (far below a tick)
 KNOT_STEP_DEG = 0.25           # boresight spacing of the path knots away from the poles
 LIMIT_SLACK = 1e-9             # relative slack of the velocity / acceleration checks
 JOINT_MARGIN = 2e-3            # retimed pieces aim this far (relative) below the joint limits: the
@@ -326,7 +327,7 @@ def _choose_path(head: HeadConfig, from_pan: float, from_tilt: float, target: Ta
     cross = _cross(d1, d2)
     angle_deg = math.degrees(math.atan2(_norm(cross), float(np.dot(d1, d2))))
 
-    if angle_deg < 1e-9:
+    if angle_deg < SAME_DIRECTION_DEG:
         if end_pose is None or (abs(end_pose[0] - from_pan) < END_MATCH_DEG
                                 and abs(end_pose[1] - from_tilt) < END_MATCH_DEG):
             end = end_pose or (from_pan, from_tilt)

@@ -215,3 +215,18 @@ def test_a_great_circle_ending_at_the_zenith_is_seen_to_go_through_it():
         arc_deg = math.degrees(math.acos(np.clip(np.dot(d1, d2), -1.0, 1.0)))
         _, crossings = planner._knots(d1, np.cross(axis, d1), arc_deg)
         assert crossings == [pytest.approx(arc_deg, abs=1e-6)], (pan1, tilt1, pan2)
+
+
+@pytest.mark.parametrize("offset_deg", [1e-12, 1e-9, 2.2e-9, 1e-7, 1e-5, 1e-3])
+@pytest.mark.parametrize("target_kind", ["look_at", "quat"])
+def test_a_tiny_move_takes_the_short_way(offset_deg, target_kind):
+    # found by the sequence property test: a quat step 2e-9 deg from the start was taken as
+    # antipodal and swung pan 180 deg the long way round
+    start_pan, target_pan = 1.0, 1.0 + offset_deg
+    rotation = Rotation.from_euler("z", target_pan, degrees=True)
+    target = (LookAtTarget(tuple(rotation.apply([1.0, 0.0, 0.0]))) if target_kind == "look_at"
+              else QuatTarget(tuple(wxyz(rotation))))
+    plan = plan_move(DEFAULT_HEAD, start_pan, 0.0, target, **MOTION)
+    assert plan.path_angle_deg <= offset_deg + 1e-9
+    assert np.abs(plan.pan_deg - start_pan).max() <= offset_deg + 1e-9
+    assert np.abs(plan.tilt_deg).max() <= 1e-9
