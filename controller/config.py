@@ -14,12 +14,22 @@ ExitPolicy = Literal["hold", "torque_off"]
 
 # Bounds of the motion settings wherever they are given (head configuration, command-line flags,
 # sequence files). Below the minimums one move would take hours and its plan gigabytes: surely a
-# typo. A Dynamixel bus cannot stream two servos faster than MAX_RATE_HZ.
+# typo. A Dynamixel bus cannot stream two servos faster than MAX_RATE_HZ; no Dynamixel turns faster
+# than MAX_SPEED_DPS (a Velocity Limit of 1023 units is ~1400 deg/s) or needs a sharper ramp than
+# MAX_ACCEL_DPS2 / MAX_JERK_DPS3. A speed is also refused above the slowest joint's
+# max_velocity_dps (`speed_limit_problem`), the same way for every entry point.
 MIN_SPEED_DPS = 0.1
+MAX_SPEED_DPS = 2000.0
 MIN_ACCEL_DPS2 = 0.1
+MAX_ACCEL_DPS2 = 1e6
 MIN_JERK_DPS3 = 1.0
+MAX_JERK_DPS3 = 1e8
 MIN_RATE_HZ = 1.0
 MAX_RATE_HZ = 1000.0
+MAX_SETTLE_TOLERANCE_DEG = 10.0   # and at least one encoder tick of each joint's model
+MIN_SETTLE_TIMEOUT_S = 0.05
+MAX_SETTLE_TIMEOUT_S = 60.0
+MAX_MOVE_DURATION_S = 4 * 3600.0  # one move, as one pass of a sequence
 
 
 def accel_and_jerk(accels: tuple[float | None, ...], jerks: tuple[float | None, ...]) -> tuple[float, float | None]:
@@ -32,6 +42,17 @@ def accel_and_jerk(accels: tuple[float | None, ...], jerks: tuple[float | None, 
     accel = accels[level]
     usable = jerks if accel != float("inf") else jerks[:level + 1]
     return accel, next((jerk for jerk in usable if jerk is not None), None)
+
+
+def speed_limit_problem(head: "HeadConfig", what: str, speed_dps: float) -> str | None:
+    """Why `speed_dps`, given as `what` ("--speed", "step speed"), is refused: above the slowest
+    joint's max_velocity_dps (naming where that limit is set); None when it is allowed."""
+    slowest = min(head.joints, key=lambda joint: joint.max_velocity_dps)
+    if speed_dps <= slowest.max_velocity_dps:
+        return None
+    where = head.where(f"joints.{slowest.name}.max_velocity_dps")
+    return (f"{what} {speed_dps:g} deg/s is above the {slowest.name} joint's max_velocity_dps "
+            f"{slowest.max_velocity_dps:g}" + (f" ({where})" if where else ""))
 
 
 @dataclass(frozen=True)

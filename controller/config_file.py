@@ -1,10 +1,12 @@
 """Read a head configuration YAML file into a validated `HeadConfig`.
 
-The file is composed (not loaded) with PyYAML's SafeLoader, so every value keeps its line and each
-problem is reported as `ConfigError("file:line: message")`: unknown keys (with the closest known
-key), duplicate keys, wrong types, impossible values (min > max, an ID used twice, a default speed
-above a joint's limit, limits outside the servo's position range), unknown servo models (listing
-the known ones) and port strings that are no port. Omitted keys take the defaults of
+The file is read by `yaml_reader` (shared with the sequence files: size, nesting and alias limits,
+YAML 1.2 core-schema scalars, anchors and merge keys) into nodes, so every value keeps its line and
+each problem is reported as `ConfigError("file:line: message")`: unknown keys (with the closest known
+key), duplicate keys, wrong types, numbers outside their bounds (config.py), impossible values
+(min > max, an ID used twice, a default speed above a joint's limit, limits outside the servo's
+position range, a settle tolerance finer than one encoder tick), unknown servo models (listing the
+known ones) and port strings that are no port. Omitted keys take the defaults of
 `config.DEFAULT_HEAD`; the packaged `config/pantilt.yaml` documents each key.
 """
 from __future__ import annotations
@@ -16,12 +18,14 @@ import re
 from importlib.resources import files
 from typing import Any, Callable
 
-import yaml
+from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from ..drivers.control_table import supported_models
 from ..drivers.units import JointUnits
-from .config import (DEFAULT_HEAD, MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ, MIN_SPEED_DPS,
-                     BusConfig, HeadConfig, JointConfig, MotionConfig)
+from . import yaml_reader
+from .config import (DEFAULT_HEAD, MAX_ACCEL_DPS2, MAX_JERK_DPS3, MAX_RATE_HZ, MAX_SETTLE_TIMEOUT_S,
+                     MAX_SETTLE_TOLERANCE_DEG, MAX_SPEED_DPS, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ,
+                     MIN_SETTLE_TIMEOUT_S, MIN_SPEED_DPS, BusConfig, HeadConfig, JointConfig, MotionConfig)
 from .errors import ConfigError
 
 BAUD_RATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
@@ -29,7 +33,9 @@ WATCHDOG_UNIT_MS = 20         # Bus Watchdog register unit (e-Manual)
 WATCHDOG_MAX_MS = 127 * WATCHDOG_UNIT_MS
 MAX_SERVO_ID = 252            # 253.. are reserved, 254 is broadcast
 PORT_GRAMMAR = "`sim`, a device path such as /dev/ttyUSB0 or /dev/serial/by-id/..., a pty path, or COM3"
-_PORT_RE = re.compile(r"^(sim|/[^\s\x00]+|COM[1-9][0-9]*)$")
+_PORT_RE = re.compile(r"^(sim|/[^\s\x00-\x1f\x7f-\x9f]+|COM[1-9][0-9]*)$")
+# A head configuration is a few kB of ~40 values.
+LIMITS = yaml_reader.Limits(max_bytes=yaml_reader.MIB, max_depth=32, max_nodes=10_000)
 
 
 def load_default_config() -> HeadConfig:
@@ -41,15 +47,16 @@ def load_default_config() -> HeadConfig:
 def load_config(path: str) -> HeadConfig:
     """Read and validate the head configuration at `path` (ConfigError naming the file on failure)."""
     try:
-        with open(path, encoding="utf-8") as handle:
-            text = handle.read()
+        data = yaml_reader.read_file(path, LIMITS, "configuration file")
+    except yaml_reader.YamlError as err:
+        raise ConfigError(err.message, str(path)) from None
     except FileNotFoundError:
         raise ConfigError("configuration file not found", str(path)) from None
     except IsADirectoryError:
         raise ConfigError("is a directory, not a configuration file", str(path)) from None
-    except (OSError, UnicodeDecodeError) as err:
+    except OSError as err:
         raise ConfigError(f"cannot read configuration file: {err}", str(path)) from err
-    return _parse(text, str(path))
+    return _parse(data, str(path))
 
 
 # ----------------------------------------------------------------------------- value checkers
@@ -76,11 +83,13 @@ def _number(value: Any, key: str) -> float:
         raise _Bad(f"{key} must be a number, got {_describe(value)}")
     if isinstance(value, _QuotedText):
         raise _Bad(f"{key} must be a number, got the quoted text {str(value)!r}; write it without quotes")
-    if isinstance(value, str):  # 1e3 and inf are strings to YAML 1.1 but clearly numbers
-        try:
-            value = float(value)
-        except ValueError:
-            raise _Bad(f"{key} must be a number, got {value!r}") from None
+    if isinstance(value, str):
+        problem = yaml_reader.number_form_problem(value)
+        if problem:
+            raise _Bad(f"{key} must be a decimal number: {problem}")
+        if value.strip().lower() not in ("inf", "+inf", "infinity"):   # as written before .inf was required
+            raise _Bad(f"{key} must be a number, got {value!r}")
+        value = math.inf
     if math.isnan(value):
         raise _Bad(f"{key} must be a number, got NaN")
     return float(value)
@@ -112,8 +121,9 @@ def _within(low: float, high: float, unit: str, *, allow_inf: bool = False) -> C
         if number < low:
             raise _Bad(f"{key} must be at least {low:g} {unit}" + (" (or .inf)" if allow_inf else "")
                        + f", got {value!r}")
-        if number > high:
-            raise _Bad(f"{key} must be at most {high:g} {unit}, got {value!r}")
+        if number > high and not (allow_inf and math.isinf(number)):
+            raise _Bad(f"{key} must be at most {high:g} {unit}" + (" (or .inf)" if allow_inf else "")
+                       + f", got {value!r}")
         return number
     return check
 
@@ -190,12 +200,12 @@ _SCHEMA: dict[str, dict[str, Callable[[Any, str], Any]]] = {
     },
     "motion": {
         "control_rate_hz": _within(MIN_RATE_HZ, MAX_RATE_HZ, "Hz"),
-        "speed_dps": _within(MIN_SPEED_DPS, math.inf, "deg/s"),
-        "accel_dps2": _within(MIN_ACCEL_DPS2, math.inf, "deg/s^2", allow_inf=True),
-        "jerk_dps3": _or_null(_within(MIN_JERK_DPS3, math.inf, "deg/s^3")),
-        "approach_speed_dps": _within(MIN_SPEED_DPS, math.inf, "deg/s"),
-        "settle_tolerance_deg": _positive,
-        "settle_timeout_s": _positive,
+        "speed_dps": _within(MIN_SPEED_DPS, MAX_SPEED_DPS, "deg/s"),
+        "accel_dps2": _within(MIN_ACCEL_DPS2, MAX_ACCEL_DPS2, "deg/s^2", allow_inf=True),
+        "jerk_dps3": _or_null(_within(MIN_JERK_DPS3, MAX_JERK_DPS3, "deg/s^3")),
+        "approach_speed_dps": _within(MIN_SPEED_DPS, MAX_SPEED_DPS, "deg/s"),
+        "settle_tolerance_deg": _within(0.0, MAX_SETTLE_TOLERANCE_DEG, "deg"),   # and >= a tick: below
+        "settle_timeout_s": _within(MIN_SETTLE_TIMEOUT_S, MAX_SETTLE_TIMEOUT_S, "s"),
     },
     "joint": {
         "servo_id": _integer(0, MAX_SERVO_ID),
@@ -204,8 +214,8 @@ _SCHEMA: dict[str, dict[str, Callable[[Any, str], Any]]] = {
         "direction": _choice(1, -1),
         "min_deg": _finite,
         "max_deg": _finite,
-        "max_velocity_dps": _positive,
-        "max_accel_dps2": _positive,
+        "max_velocity_dps": _within(MIN_SPEED_DPS, MAX_SPEED_DPS, "deg/s"),
+        "max_accel_dps2": _within(MIN_ACCEL_DPS2, MAX_ACCEL_DPS2, "deg/s^2"),
         "on_exit": _choice("hold", "torque_off"),
     },
 }
@@ -227,26 +237,28 @@ class _Located(dict):
 class _Reader:
     def __init__(self, path: str):
         self.path = path
-        self._constructor = yaml.SafeLoader("")
 
     def error(self, message: str, line: int | None) -> ConfigError:
         return ConfigError(message, self.path, line)
 
-    def mapping(self, node: yaml.Node, where: str, allowed: tuple[str, ...]) -> _Located:
-        """A mapping node -> _Located of raw child nodes; unknown / duplicate keys rejected."""
+    def mapping(self, node: Node, where: str, allowed: tuple[str, ...]) -> _Located:
+        """A mapping node -> _Located of raw child nodes; merge keys applied, unknown / duplicate keys
+        rejected."""
         line = node.start_mark.line + 1
-        if not isinstance(node, yaml.MappingNode):
+        if not isinstance(node, MappingNode):
             raise self.error(f"{where} must be a mapping of keys to values, got {self._kind(node)}", line)
+        try:
+            entries = yaml_reader.merged_entries(node, "the file" if where == "file" else where)
+        except yaml_reader.DuplicateKeyError as err:
+            name = f"{where}.{err.key}" if where != "file" else err.key
+            raise self.error(f"duplicate key {name} (first given at line {err.first_line})", err.line) from None
+        except yaml_reader.YamlError as err:
+            raise self.error(err.message, err.line) from None
         result = _Located(line)
-        for key_node, value_node in node.value:
+        for key, (key_node, value_node) in entries.items():
             key_line = key_node.start_mark.line + 1
-            key = key_node.value if isinstance(key_node, yaml.ScalarNode) else None
-            if not isinstance(key, str):
-                raise self.error(f"{where}: keys must be plain names", key_line)
-            name = f"{where}.{key}" if where != "file" else key
-            if key in result:
-                raise self.error(f"duplicate key {name} (first given at line {result.lines[key]})", key_line)
             if key not in allowed:
+                name = f"{where}.{key}" if where != "file" else key
                 close = difflib.get_close_matches(key, allowed, n=1)
                 hint = f"; did you mean {close[0]!r}?" if close else ""
                 raise self.error(f"unknown key {name!r}{hint} (known keys: {', '.join(allowed)})", key_line)
@@ -254,35 +266,36 @@ class _Reader:
             result.lines[key] = key_line
         return result
 
-    def scalar(self, node: yaml.Node, name: str) -> Any:
-        if not isinstance(node, yaml.ScalarNode):
+    def scalar(self, node: Node, name: str) -> Any:
+        if not isinstance(node, ScalarNode):
             raise self.error(f"{name} must be a single value, got {self._kind(node)}",
                              node.start_mark.line + 1)
-        value = self._constructor.construct_object(node)
-        return _QuotedText(value) if node.style in ("'", '"') and isinstance(value, str) else value
+        try:
+            value = yaml_reader.scalar_value(node)
+        except yaml_reader.YamlError as err:
+            raise self.error(f"{name}: {err.message}", err.line) from None
+        return _QuotedText(value) if yaml_reader.is_quoted(node) and isinstance(value, str) else value
 
     @staticmethod
-    def is_empty(node: yaml.Node | None) -> bool:
+    def is_empty(node: Node | None) -> bool:
         """A section with nothing under it (every key commented out) or `null`: all defaults."""
-        return node is None or (isinstance(node, yaml.ScalarNode) and node.tag == "tag:yaml.org,2002:null")
+        return node is None or (isinstance(node, ScalarNode) and node.tag == yaml_reader.NULL)
 
     @staticmethod
-    def _kind(node: yaml.Node) -> str:
-        if isinstance(node, yaml.MappingNode):
+    def _kind(node: Node) -> str:
+        if isinstance(node, MappingNode):
             return "a mapping"
-        if isinstance(node, yaml.SequenceNode):
+        if isinstance(node, SequenceNode):
             return "a list"
         return f"{node.value!r}" if node.value != "" else "nothing"
 
 
-def _parse(text: str, path: str) -> HeadConfig:
+def _parse(text: str | bytes, path: str) -> HeadConfig:
     reader = _Reader(path)
     try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None) or getattr(err, "context_mark", None)
-        problem = getattr(err, "problem", None) or str(err)
-        raise ConfigError(f"not valid YAML: {problem}", path, mark.line + 1 if mark else None) from None
+        root = yaml_reader.compose(text, LIMITS)
+    except yaml_reader.YamlError as err:
+        raise ConfigError(err.message, path, err.line) from None
     if root is None:  # an empty file: every key takes its default
         return dataclasses.replace(DEFAULT_HEAD, source=path)
     top = reader.mapping(root, "file", _TOP)
@@ -334,6 +347,12 @@ def _parse(text: str, path: str) -> HeadConfig:
             problem = units.range_error(j[key])
             if problem:
                 raise reader.error(f"joints.{name}.{key}: {problem}", line_of(name, key, "zero_offset_ticks"))
+        tick_deg = 1.0 / model.ticks_per_deg
+        if motion["settle_tolerance_deg"] < tick_deg:
+            raise reader.error(f"motion.settle_tolerance_deg {motion['settle_tolerance_deg']:g} deg is finer than "
+                               f"one encoder tick of the {name} servo ({model.model_name}: {tick_deg:.3f} deg); "
+                               "no move could ever settle", motion_lines.get("settle_tolerance_deg")
+                               or line_of(name, "model"))
     pan_id, tilt_id = joints["pan"]["servo_id"], joints["tilt"]["servo_id"]
     if pan_id == tilt_id:
         raise reader.error(f"joints.tilt.servo_id {tilt_id} is already used by pan (line "

@@ -1,8 +1,10 @@
 """Reading and validating YAML motion-sequence files (the format is documented in docs/sequences.md).
 
-The file is read with PyYAML's *safe* loader, but composed into nodes rather than constructed into
-Python objects, so that every value keeps its position: each mistake is reported as a
-`SequenceError` saying `file:line:column: what is wrong` (1-based line and column). This module
+The file is read by `yaml_reader` (the reader every pantilt file shares: size, nesting and alias
+expansion limits, YAML 1.2 core-schema scalars) into nodes rather than Python objects, so that every
+value keeps its position: each mistake is reported as a `SequenceError` saying
+`file:line:column: what is wrong` (1-based line and column). Names from the file (`name:`, pose
+names) are kept with their control characters escaped (`safe_text`), so they can be shown anywhere. This module
 checks everything that does not depend on a head: keys, types, ranges, pose names, quaternion norms.
 The joint limits, relative moves and reachability are checked by `sequence.py` when it plans the
 timeline against a `HeadConfig`, still before anything moves.
@@ -17,12 +19,12 @@ import os
 from dataclasses import dataclass, field
 from typing import Union
 
-import yaml
-from yaml.constructor import SafeConstructor
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
+from . import yaml_reader
 from .config import MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ, MIN_SPEED_DPS
 from .errors import SequenceError, UsageError
+from .safe_text import printable
 from .targets import PATH_KINDS, JointTarget, LookAtTarget, QuatTarget, RelativeTarget, Target
 
 QUAT_NORM_TOLERANCE = 0.01     # |norm - 1| accepted (then normalised): 4-digit hand-typed quaternions
@@ -37,9 +39,8 @@ TARGET_KEYS = ("pan", "tilt", "quat", "look_at", "by")
 RELATIVE_KEYS = ("pan", "tilt")
 STEP_KINDS = ("move", "wait", "repeat")
 
-# libyaml's safe loader when PyYAML was built with it (10x faster on long files), else the pure one;
-# both keep node positions and construct only plain YAML types.
-_SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+# A sequence of MAX_EXPANDED_STEPS (sequence.py) moves written out is ~3 MB and ~700,000 values.
+LIMITS = yaml_reader.Limits(max_bytes=8 * yaml_reader.MIB, max_depth=64, max_nodes=1_000_000)
 
 
 @dataclass(frozen=True)
@@ -121,8 +122,9 @@ class SequenceFile:
 def load_sequence(path: str) -> SequenceFile:
     """Read and validate the sequence file at `path`; SequenceError (file:line:column) on any mistake."""
     try:
-        with open(path, "rb") as handle:
-            data = handle.read()
+        data = yaml_reader.read_file(path, LIMITS, "sequence file")
+    except yaml_reader.YamlError as err:
+        raise SequenceError(err.message, path) from None
     except OSError as err:
         raise SequenceError(f"cannot read the sequence file: {err.strerror or err}", path) from err
     return load_sequence_text(data, path)
@@ -131,18 +133,9 @@ def load_sequence(path: str) -> SequenceFile:
 def load_sequence_text(text: str | bytes, path: str = "<sequence>") -> SequenceFile:
     """Validate a sequence given as text; `path` names it in errors and anchors `config:`."""
     try:
-        root = yaml.compose(text, Loader=_SAFE_LOADER)
-    except yaml.MarkedYAMLError as err:
-        mark = err.problem_mark or err.context_mark
-        reason = " ".join(p for p in (err.context, err.problem) if p) or "not valid YAML"
-        reason = " ".join(reason.split())  # one line
-        if mark is None:
-            raise SequenceError(f"not valid YAML: {reason}", path) from err
-        raise SequenceError(f"not valid YAML: {reason}", path, mark.line + 1, mark.column + 1) from err
-    except yaml.YAMLError as err:  # ReaderError: bytes that are not text
-        raise SequenceError(f"not valid YAML text: {' '.join(str(err).split())}", path) from err
-    except RecursionError as err:  # absurdly deep nesting
-        raise SequenceError("nesting too deep to read", path) from err
+        root = yaml_reader.compose(text, LIMITS)
+    except yaml_reader.YamlError as err:
+        raise SequenceError(err.message, path, err.line, err.column) from None
     if root is None:
         raise SequenceError("the file is empty; a sequence needs at least `steps:`", path, 1, 1)
     return _Reader(path).sequence(root)
@@ -152,9 +145,7 @@ def _where(path: str, node: Node) -> Where:
     return Where(path, node.start_mark.line + 1, node.start_mark.column + 1)
 
 
-def _quote(text: str) -> str:
-    """A user's name inside a message, kept on one line (`name`, or its repr if unprintable)."""
-    return f"`{text}`" if text.isprintable() and "`" not in text else repr(text)
+_quote = yaml_reader.quote
 
 
 def _unknown_key_message(key: str, allowed: tuple[str, ...], what: str) -> str:
@@ -181,7 +172,6 @@ class _Reader:
 
     def __init__(self, path: str):
         self.path = path
-        self.constructor = SafeConstructor()
         self.poses: dict[str, Pose] = {}
         self.pose_nodes: dict[str, Node] = {}
         self._active: set[int] = set()
@@ -200,30 +190,14 @@ class _Reader:
             raise self.fail(node, f"{what} must be a mapping (key: value), got {self.kind(node)}")
         if id(node) in self._active:
             raise self.fail(node, f"{what} refers to itself through an alias")
-        self._active.add(id(node))
         try:
-            own: dict[str, tuple[Node, Node]] = {}
-            merged: dict[str, tuple[Node, Node]] = {}
-            for key_node, value_node in node.value:
-                if key_node.tag == "tag:yaml.org,2002:merge":
-                    sources = value_node.value if isinstance(value_node, SequenceNode) else [value_node]
-                    for source in sources:
-                        if not isinstance(source, MappingNode):
-                            raise self.fail(source, f"a merge key `<<` in {what} needs a mapping "
-                                                    f"or a list of mappings, got {self.kind(source)}")
-                        for key, pair in self.mapping(source, what, allowed).items():
-                            merged.setdefault(key, pair)
-                    continue
-                key = self.key(key_node, what)
-                if key in own:
-                    first = self.where(own[key][0])
-                    raise self.fail(key_node, f"duplicate key {_quote(key)} in {what} (first given at line {first.line})")
-                if key not in allowed:
-                    raise self.fail(key_node, _unknown_key_message(key, allowed, what))
-                own[key] = (key_node, value_node)
-        finally:
-            self._active.discard(id(node))
-        return merged | own
+            entries = yaml_reader.merged_entries(node, what)
+        except yaml_reader.YamlError as err:
+            raise SequenceError(err.message, self.path, err.line, err.column) from None
+        for key, (key_node, _) in entries.items():
+            if key not in allowed:
+                raise self.fail(key_node, _unknown_key_message(key, allowed, what))
+        return entries
 
     def key(self, key_node: Node, what: str) -> str:
         value = self.scalar(key_node) if isinstance(key_node, ScalarNode) else None
@@ -245,20 +219,18 @@ class _Reader:
         if not isinstance(node, ScalarNode):
             raise self.fail(node, f"expected a single value, got {self.kind(node)}")
         try:
-            return self.constructor.construct_object(node, deep=True)
-        except Exception as err:  # ConstructorError, an impossible timestamp's ValueError, ...
-            raise self.fail(node, f"cannot read this value: {getattr(err, 'problem', None) or err}") from err
+            return yaml_reader.scalar_value(node)
+        except yaml_reader.YamlError as err:
+            raise self.fail(node, f"cannot read this value: {err.message}") from None
 
     def number(self, node: Node, what: str, *, allow_inf: bool = False) -> float:
         value = self.scalar(node) if isinstance(node, ScalarNode) else None
         if isinstance(value, str) and allow_inf and value.strip().lower() in ("inf", "infinity", "+inf"):
-            return math.inf
-        if isinstance(value, str) and not node.style:  # plain (None, or "" from libyaml)
-            # YAML 1.1 reads an unquoted `1e3` (no dot) as text; users mean the number.
-            try:
-                value = float(value)
-            except ValueError:
-                pass
+            return math.inf   # as written before .inf was required (docs/sequences.md)
+        if isinstance(value, str) and not yaml_reader.is_quoted(node):
+            problem = yaml_reader.number_form_problem(value)
+            if problem:
+                raise self.fail(node, f"{what} must be a decimal number: {problem}")
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.fail(node, f"{what} must be a number, got {self.kind(node)}")
         try:
@@ -296,7 +268,7 @@ class _Reader:
         value = self.scalar(value_node)
         if isinstance(value, bool) or value is None or not isinstance(value, (str, int, float)):
             raise self.fail(value_node, f"a step name must be text, got {self.kind(value_node)}")
-        return str(value)
+        return printable(str(value))
 
     def vector(self, node: Node, what: str, length: int) -> tuple[float, ...]:
         if not isinstance(node, SequenceNode):
@@ -337,8 +309,9 @@ class _Reader:
         steps = self.steps(keys["steps"][1], "steps")
         return SequenceFile(
             path=self.path, steps=steps, poses=dict(self.poses),
-            name=self.text(keys["name"][1], "name") if "name" in keys else None,
-            description=self.text(keys["description"][1], "description") if "description" in keys else None,
+            name=printable(self.text(keys["name"][1], "name")) if "name" in keys else None,
+            description=(printable(self.text(keys["description"][1], "description"))
+                         if "description" in keys else None),
             config_path=config_path, rate_hz=rate_hz, loop_forever=loop_forever, loop_count=loop_count,
             where=self.where(root), loop_where=self.where(keys["loop"][1]) if "loop" in keys else None,
             **settings)
@@ -399,7 +372,7 @@ class _Reader:
                 raise self.fail(key_node, f"duplicate pose {_quote(name)} (first given at line {self.where(seen[name]).line})")
             seen[name] = key_node
             pose = self.target(value_node, f"pose {_quote(name)}")
-            self.poses[name] = Pose(pose.target, pose.where, pose.field_where, name)
+            self.poses[name] = Pose(pose.target, pose.where, pose.field_where, printable(name))
             self.pose_nodes[name] = key_node
 
     def target(self, node: Node, what: str) -> Pose:

@@ -214,7 +214,8 @@ def test_duplicate_section(tmp_path):
     ("  baud_rate: 57600", "  baud_rate: fast", "bus.baud_rate must be one of"),
     ("  watchdog_ms: 200", "  watchdog_ms: 2.5", "bus.watchdog_ms must be an integer"),
     ("  speed_dps: 30", "  speed_dps: quick", "motion.speed_dps must be a number, got 'quick'"),
-    ("  speed_dps: 30", "  speed_dps: yes", "motion.speed_dps must be a number, got bool True"),
+    ("  speed_dps: 30", "  speed_dps: yes", "motion.speed_dps must be a number, got 'yes'"),  # YAML 1.2: text
+    ("  speed_dps: 30", "  speed_dps: true", "motion.speed_dps must be a number, got bool True"),
     ("  speed_dps: 30", "  speed_dps: [30]", "motion.speed_dps must be a single value, got a list"),
     ("  servo_id: 7", "  servo_id: seven", "joints.pan.servo_id must be an integer"),
     ("  servo_id: 7", "  servo_id: 7.0", "joints.pan.servo_id must be an integer, got float 7.0"),
