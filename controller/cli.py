@@ -11,6 +11,7 @@ import importlib
 import sys
 
 from .errors import EXIT_SIGINT, EXIT_USAGE, PantiltError
+from .safe_text import printable
 
 # command name -> (module in controller/commands, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -72,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv[1:])
         return int(module.run(args) or 0)
     except PantiltError as err:
-        print(f"pantilt {argv[0]}: error: {err}", file=sys.stderr)
+        print(f"pantilt {argv[0]}: error: {printable(str(err))}", file=sys.stderr)   # it may quote a file
         return err.exit_code
     except KeyboardInterrupt:
         print(f"pantilt {argv[0]}: interrupted", file=sys.stderr)

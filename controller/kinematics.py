@@ -63,10 +63,11 @@ def dropped_roll_deg(q) -> float:
 
 def limit_violation(joint: JointConfig, angle_deg: float) -> str | None:
     """The message naming the limit `angle_deg` breaks, or None when it is within the joint's range."""
+    shown = f"{angle_deg:.1f}" if abs(angle_deg) < 1e6 else f"{angle_deg:.6g}"   # never 309 digits
     if angle_deg > joint.max_deg + LIMIT_TOLERANCE_DEG:
-        return f"{joint.name} {angle_deg:.1f} deg is above the {joint.name} limit {joint.max_deg:.1f} deg"
+        return f"{joint.name} {shown} deg is above the {joint.name} limit {joint.max_deg:.1f} deg"
     if angle_deg < joint.min_deg - LIMIT_TOLERANCE_DEG:
-        return f"{joint.name} {angle_deg:.1f} deg is below the {joint.name} limit {joint.min_deg:.1f} deg"
+        return f"{joint.name} {shown} deg is below the {joint.name} limit {joint.min_deg:.1f} deg"
     return None
 
 

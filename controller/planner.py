@@ -298,8 +298,7 @@ def _target_geometry(head: HeadConfig, from_pan: float, from_tilt: float, target
         q = quat.normalize(np.array(target.wxyz))
         return quat.boresight_of(q), None, kin.dropped_roll_deg(q)
     if isinstance(target, LookAtTarget):
-        d = np.array(target.xyz_m, dtype=float)
-        return d / np.linalg.norm(d), None, 0.0
+        return np.array(target.direction, dtype=float), None, 0.0
     raise InputValueError(f"unknown target {target!r}")
 
 

@@ -301,8 +301,7 @@ def _target_direction(target) -> tuple[float, float, float]:
     if isinstance(target, QuatTarget):  # the head's x axis rotated by q = [w, x, y, z]
         w, x, y, z = target.wxyz
         return (1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y))
-    norm = math.sqrt(sum(c * c for c in target.xyz_m))
-    return tuple(c / norm for c in target.xyz_m)
+    return target.direction
 
 
 def _arc_deg(a, b) -> float:

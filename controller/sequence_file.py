@@ -22,13 +22,13 @@ from typing import Union
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from . import yaml_reader
-from .config import MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ, MIN_SPEED_DPS
+from .config import (MAX_ACCEL_DPS2, MAX_JERK_DPS3, MAX_RATE_HZ, MAX_SPEED_DPS, MIN_ACCEL_DPS2, MIN_JERK_DPS3,
+                     MIN_RATE_HZ, MIN_SPEED_DPS, HeadConfig, speed_limit_problem)
 from .errors import SequenceError, UsageError
 from .safe_text import printable
 from .targets import PATH_KINDS, JointTarget, LookAtTarget, QuatTarget, RelativeTarget, Target
 
 QUAT_NORM_TOLERANCE = 0.01     # |norm - 1| accepted (then normalised): 4-digit hand-typed quaternions
-LOOK_AT_MIN_M = 1e-6           # a look-at point closer than this has no direction
 MAX_DURATION_S = 4 * 3600.0    # one move or wait
 
 TOP_KEYS = ("name", "description", "config", "speed", "accel", "jerk", "path", "rate", "loop", "poses", "steps")
@@ -78,6 +78,7 @@ class MoveStep:
     jerk_dps3: float | None = None
     duration_s: float | None = None
     path_kind: str | None = None                    # "great-circle" / "joint"; None: the sequence's
+    speed_where: Where | None = field(default=None, compare=False)   # the `speed:` value
 
 
 @dataclass(frozen=True)
@@ -117,6 +118,24 @@ class SequenceFile:
     loop_count: int = 1                             # `loop: N` runs the steps N times
     where: Where | None = None
     loop_where: Where | None = None                 # the `loop:` value
+    speed_where: Where | None = field(default=None, compare=False)   # the top-level `speed:` value
+
+
+def check_speed_limits(seq: SequenceFile, head: HeadConfig) -> None:
+    """SequenceError at the first `speed:` (top level, then the steps in file order) above the slowest
+    joint's max_velocity_dps: the rule of the configuration and the --speed flag, in the same words."""
+    def steps(items):
+        for step in items:
+            if isinstance(step, RepeatStep):
+                yield from steps(step.steps)
+            elif isinstance(step, MoveStep):
+                yield step
+    speeds = [("speed", seq.speed_dps, seq.speed_where)]
+    speeds += [("step speed", step.speed_dps, step.speed_where) for step in steps(seq.steps)]
+    for what, speed_dps, where in speeds:
+        problem = speed_limit_problem(head, what, speed_dps) if speed_dps is not None else None
+        if problem:
+            raise (where or Where(seq.path, 1, 1)).error(problem)
 
 
 def load_sequence(path: str) -> SequenceFile:
@@ -251,8 +270,9 @@ class _Reader:
             raise self.fail(node, f"{what} must be > 0 {unit}, got {value:g}")
         if value < minimum:
             raise self.fail(node, f"{what} must be at least {minimum:g} {unit}, got {value:g}")
-        if value > maximum:
-            raise self.fail(node, f"{what} must be at most {maximum:g} {unit}, got {value:g}")
+        if value > maximum and not (allow_inf and math.isinf(value)):
+            raise self.fail(node, f"{what} must be at most {maximum:g} {unit}"
+                                  + (" (or .inf)" if allow_inf else "") + f", got {value:g}")
         return value
 
     def text(self, node: Node, what: str) -> str:
@@ -334,17 +354,18 @@ class _Reader:
     def motion_settings(self, keys, what: str) -> dict[str, float | str | None]:
         """speed / accel / jerk (top level or one step), checked > 0, accel may be .inf; and path."""
         settings: dict[str, float | str | None] = {"speed_dps": None, "accel_dps2": None, "jerk_dps3": None,
-                                                   "path_kind": None}
+                                                   "path_kind": None, "speed_where": None}
         prefix = f"{what} " if what else ""
         if "speed" in keys:
             settings["speed_dps"] = self.positive(keys["speed"][1], f"{prefix}speed", "deg/s",
-                                                  minimum=MIN_SPEED_DPS)
+                                                  minimum=MIN_SPEED_DPS, maximum=MAX_SPEED_DPS)
+            settings["speed_where"] = self.where(keys["speed"][1])
         if "accel" in keys:
             settings["accel_dps2"] = self.positive(keys["accel"][1], f"{prefix}accel", "deg/s^2", allow_inf=True,
-                                                   minimum=MIN_ACCEL_DPS2)
+                                                   minimum=MIN_ACCEL_DPS2, maximum=MAX_ACCEL_DPS2)
         if "jerk" in keys:
             settings["jerk_dps3"] = self.positive(keys["jerk"][1], f"{prefix}jerk", "deg/s^3",
-                                                  minimum=MIN_JERK_DPS3)
+                                                  minimum=MIN_JERK_DPS3, maximum=MAX_JERK_DPS3)
         if "path" in keys:
             settings["path_kind"] = self.path_kind(keys["path"][1], f"{prefix}path")
         return settings
@@ -408,8 +429,8 @@ class _Reader:
         if forms[0] == "look_at":
             value_node = keys["look_at"][1]
             xyz_m = self.vector(value_node, "look_at [x, y, z]", 3)
-            if math.sqrt(sum(c * c for c in xyz_m)) < LOOK_AT_MIN_M:
-                raise self.fail(value_node, f"look_at {list(xyz_m)} is (almost) the head itself; "
+            if not any(xyz_m):
+                raise self.fail(value_node, f"look_at {list(xyz_m)} is the head itself; "
                                             "give a point away from it")
             return Pose(self.build(value_node, LookAtTarget, xyz_m), where, {"look_at": self.where(value_node)})
         by_node = keys["by"][1]

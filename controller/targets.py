@@ -2,7 +2,8 @@
 
 - JointTarget: joint angles, taken literally (never wrapped; outside the limits is an error).
 - QuatTarget: a head orientation [w, x, y, z]; its roll about the boresight is dropped.
-- LookAtTarget: a point the boresight should pass through.
+- LookAtTarget: a point the boresight should pass through; only its `direction` matters (computed
+  scaled by the largest component, so 1e155 or 1e-200 m neither overflows nor underflows).
 - RelativeTarget: joint-angle offsets from where the move starts.
 
 And how a move gets there (its path kind, PATH_KINDS): GREAT_CIRCLE, the boresight along the great
@@ -73,9 +74,18 @@ class LookAtTarget:
         if len(values) != 3:
             raise InputValueError(f"a look-at point needs 3 numbers X Y Z, got {len(values)}")
         values = tuple(_finite("look-at coordinate", v) for v in values)
-        if math.sqrt(sum(v * v for v in values)) < 1e-9:
+        if not any(values):
             raise InputValueError("look-at point must not be the head's origin (0, 0, 0)")
         object.__setattr__(self, "xyz_m", values)
+
+    @property
+    def direction(self) -> tuple[float, float, float]:
+        """The unit vector from the head towards the point. Scaled by the largest component before
+        squaring: (1e155)^2 overflows to inf and (1e-200)^2 underflows to 0."""
+        largest = max(abs(v) for v in self.xyz_m)
+        scaled = tuple(v / largest for v in self.xyz_m)
+        norm = math.sqrt(sum(v * v for v in scaled))
+        return tuple(v / norm for v in scaled)
 
 
 @dataclass(frozen=True)

@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import stat
 
-from ..config import DEFAULT_HEAD, MAX_RATE_HZ, MIN_RATE_HZ, HeadConfig
+from ..config import DEFAULT_HEAD, MAX_RATE_HZ, MIN_RATE_HZ, HeadConfig, speed_limit_problem
 
 
 def add_config_argument(parser: argparse.ArgumentParser) -> None:
@@ -61,9 +62,9 @@ def positive_float_or_inf(text: str) -> float:
     return value
 
 
-def at_least(minimum: float, unit: str, *, allow_inf: bool = False):
-    """argparse type: a number > 0 and at least `minimum` (config.py's bounds: the same as in the
-    configuration and the sequence files), or 'inf' when `allow_inf`."""
+def at_least(minimum: float, unit: str, *, allow_inf: bool = False, maximum: float = math.inf):
+    """argparse type: a number > 0 within `minimum`..`maximum` (config.py's bounds: the same as in
+    the configuration and the sequence files), or 'inf' when `allow_inf`."""
     parse = positive_float_or_inf if allow_inf else positive_float
 
     def check(text: str) -> float:
@@ -71,8 +72,21 @@ def at_least(minimum: float, unit: str, *, allow_inf: bool = False):
         if value < minimum:
             raise argparse.ArgumentTypeError(f"expected at least {minimum:g} {unit}"
                                              + (" or 'inf'" if allow_inf else "") + f", got {text!r}")
+        if value > maximum and not (allow_inf and math.isinf(value)):
+            raise argparse.ArgumentTypeError(f"expected at most {maximum:g} {unit}"
+                                             + (" or 'inf'" if allow_inf else "") + f", got {text!r}")
         return value
     return check
+
+
+def check_speed_flag(head: HeadConfig, flag: str, speed_dps: float | None) -> None:
+    """UsageError for a speed flag above the slowest joint's max_velocity_dps: the rule (and the
+    words) of the configuration's motion.speed_dps and of a sequence file's `speed:`."""
+    from ..errors import UsageError
+
+    problem = speed_limit_problem(head, flag, speed_dps) if speed_dps is not None else None
+    if problem:
+        raise UsageError(problem)
 
 
 def _parse_float(text: str) -> float:
@@ -113,32 +127,50 @@ def dry_run_start_deg(head: HeadConfig, args: argparse.Namespace) -> tuple[float
     return start[0], start[1]
 
 
-def check_output_paths(outputs, inputs=()) -> None:
+def check_output_paths(outputs, inputs=(), port: str | None = None) -> None:
     """UsageError (exit 2) unless every (flag, path) of `outputs` can be written as a new or
-    replaced file that is none of the `inputs` ((what, path): the sequence, the configuration) and
-    no other output. Called before the bus opens, so a typo in --trace never costs a move."""
+    replaced regular file that is none of the `inputs` ((what, path): the sequence, the
+    configuration), not the bus `port`, no device, and no other output. Paths are compared after
+    resolving symlinks (a --plot linked to the --trace is the trace). Called before the bus opens,
+    so a typo in --trace never costs a move and a trace never lands on the bus."""
     from ..errors import UsageError
 
     given = [(flag, path) for flag, path in outputs if path]
     for flag, path in given:
-        if os.path.isdir(path):
+        real = os.path.realpath(path)
+        if os.path.isdir(real):
             raise UsageError(f"{flag} {path}: is a directory; give a file name")
-        directory = os.path.dirname(os.path.abspath(path))
+        if port and port != "sim" and _same_file(real, port):
+            raise UsageError(f"{flag} {path} is the bus port {port}; refusing to write to it")
+        if _is_device(real):
+            shown = f" ({real})" if real != os.path.abspath(path) else ""
+            raise UsageError(f"{flag} {path}{shown}: is a device, not a file; refusing to write to it")
+        directory = os.path.dirname(real)
         if not os.path.isdir(directory):
-            raise UsageError(f"{flag} {path}: the directory {directory} does not exist")
-        if not os.access(directory, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
+            raise UsageError(f"{flag} {path}: the directory {os.path.dirname(os.path.abspath(path))} "
+                             "does not exist")
+        if not os.access(directory, os.W_OK) or (os.path.exists(real) and not os.access(real, os.W_OK)):
             raise UsageError(f"{flag} {path}: not writable")
         for what, other in inputs:
-            if other and _same_file(path, other):
+            if other and _same_file(real, other):
                 raise UsageError(f"{flag} {path} is the {what}; refusing to overwrite it")
     for i, (flag, path) in enumerate(given):
         for other_flag, other in given[i + 1:]:
-            if _same_file(path, other) or os.path.abspath(path) == os.path.abspath(other):
+            if _same_file(path, other):
                 raise UsageError(f"{flag} and {other_flag} name the same file {path}; give two names")
 
 
+def _is_device(path: str) -> bool:
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return False
+    return stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
+
+
 def _same_file(a: str, b: str) -> bool:
+    """The same file, or (when either does not exist yet) the same path once symlinks are resolved."""
     try:
         return os.path.samefile(a, b)
-    except OSError:   # one does not exist (yet): not the same file
-        return False
+    except OSError:
+        return os.path.realpath(a) == os.path.realpath(b)

@@ -18,7 +18,7 @@ def run(args: argparse.Namespace) -> int:
     from ..targets import JointTarget
 
     head = load_head_config(args)
-    check_output_paths([("--trace", args.trace)], [("configuration file", head.source)])
+    check_output_paths([("--trace", args.trace)], [("configuration file", head.source)], port=head.bus.port)
     check_joint_pose(head, 0.0, 0.0, what="home")   # limits that exclude 0: refused before the bus opens
     motion = head.motion
     return execute_move(head, JointTarget(0.0, 0.0), speed_dps=motion.speed_dps,

@@ -12,14 +12,15 @@ import numpy as np
 
 from .. import kinematics as kin
 from .. import quaternion as quat
-from ..config import MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ, MIN_SPEED_DPS, accel_and_jerk
+from ..config import (MAX_ACCEL_DPS2, MAX_JERK_DPS3, MAX_RATE_HZ, MAX_SPEED_DPS, MIN_ACCEL_DPS2, MIN_JERK_DPS3,
+                      MIN_RATE_HZ, MIN_SPEED_DPS, accel_and_jerk)
 from ..errors import UsageError
 from ..planner import Plan, plan_move
 from ..sequence_file import QUAT_NORM_TOLERANCE
 from ..targets import GREAT_CIRCLE, JOINT, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget
 from ..trace import TraceWriter, trace_columns
-from .common import (add_bus_arguments, add_config_argument, at_least, check_output_paths, control_rate_hz,
-                     dry_run_start_deg, finite_float, load_head_config)
+from .common import (add_bus_arguments, add_config_argument, at_least, check_output_paths, check_speed_flag,
+                     control_rate_hz, dry_run_start_deg, finite_float, load_head_config)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -31,13 +32,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
     target.add_argument("--look-at", type=finite_float, nargs=3, metavar=("X", "Y", "Z"),
                         help="point in the base frame (metres, x forward, y left, z up)")
     motion = parser.add_argument_group("motion (defaults from the configuration's motion section)")
-    motion.add_argument("--speed", type=at_least(MIN_SPEED_DPS, "deg/s"), metavar="DEG/S",
+    motion.add_argument("--speed", type=at_least(MIN_SPEED_DPS, "deg/s", maximum=MAX_SPEED_DPS), metavar="DEG/S",
                         help=f"boresight angular speed; with --path joint the faster joint's speed "
-                             f"(at least {MIN_SPEED_DPS:g})")
-    motion.add_argument("--accel", type=at_least(MIN_ACCEL_DPS2, "deg/s^2", allow_inf=True), metavar="DEG/S2",
-                        help=f"boresight angular acceleration (at least {MIN_ACCEL_DPS2:g}), or inf for no ramps")
-    motion.add_argument("--jerk", type=at_least(MIN_JERK_DPS3, "deg/s^3"), metavar="DEG/S3",
-                        help=f"jerk limit, S-curve ramps (at least {MIN_JERK_DPS3:g})")
+                             f"(at least {MIN_SPEED_DPS:g}, at most the slowest joint's max_velocity_dps)")
+    motion.add_argument("--accel", type=at_least(MIN_ACCEL_DPS2, "deg/s^2", allow_inf=True, maximum=MAX_ACCEL_DPS2),
+                        metavar="DEG/S2", help=f"boresight angular acceleration ({MIN_ACCEL_DPS2:g} to "
+                                               f"{MAX_ACCEL_DPS2:g}), or inf for no ramps")
+    motion.add_argument("--jerk", type=at_least(MIN_JERK_DPS3, "deg/s^3", maximum=MAX_JERK_DPS3), metavar="DEG/S3",
+                        help=f"jerk limit, S-curve ramps ({MIN_JERK_DPS3:g} to {MAX_JERK_DPS3:g})")
     motion.add_argument("--path", choices=PATH_KINDS, default=GREAT_CIRCLE,
                         help="great-circle: the boresight along the great circle (default); joint: a "
                              "straight line in joint space, pan and tilt arriving together")
@@ -84,7 +86,7 @@ def check_reachable(head, target) -> None:
     if isinstance(target, QuatTarget):
         direction = quat.boresight_of(np.array(target.wxyz))
     else:
-        direction = np.array(target.xyz_m, dtype=float)
+        direction = np.array(target.direction, dtype=float)
     kin.nearest_solution(head, direction, 0.0, 0.0)   # raises naming the limit when there is none
 
 
@@ -104,7 +106,8 @@ def motion_from_args(args: argparse.Namespace, head) -> dict:
 def run(args: argparse.Namespace) -> int:
     target = target_from_args(args)
     head = load_head_config(args)
-    check_output_paths([("--trace", args.trace)], [("configuration file", head.source)])
+    check_output_paths([("--trace", args.trace)], [("configuration file", head.source)], port=head.bus.port)
+    check_speed_flag(head, "--speed", args.speed)
     check_reachable(head, target)
     motion = motion_from_args(args, head)
     if args.dry_run:

@@ -15,7 +15,8 @@ from ..config import HeadConfig
 from ..errors import EXIT_OK, PantiltError, SequenceError, UsageError
 from ..sequence import (Timeline, check_loop_takes_time, plan_columns, plan_sequence, start_dependent_places,
                         step_names)
-from ..sequence_file import SequenceFile, Where, load_sequence
+from ..safe_text import printable
+from ..sequence_file import SequenceFile, Where, check_speed_limits, load_sequence
 from ..targets import JOINT
 from ..trace import TraceWriter, read_trace, trace_columns
 from .common import (add_bus_arguments, add_config_argument, check_output_paths, dry_run_start_deg,
@@ -46,14 +47,15 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--from-pan/--from-tilt apply to --dry-run only; "
                          "a run starts from the head's read-back position")
     check_output_paths([("--trace", args.trace), ("--plot", args.plot)],
-                       [("sequence file", seq.path), ("configuration file", head.source)])
+                       [("sequence file", seq.path), ("configuration file", head.source)], port=head.bus.port)
+    check_speed_limits(seq, head)
     if args.plot and not args.plot.lower().endswith(".png"):
         raise UsageError(f"--plot {args.plot}: the plot is a PNG; give a file name ending in .png")
     if args.plot:
         from ..plot import require_matplotlib
 
         require_matplotlib()  # before anything moves
-    label = seq.name or os.path.basename(seq.path)
+    label = seq.name or printable(os.path.basename(seq.path))   # seq.name is printable already
     if args.dry_run:
         from_pan_deg, from_tilt_deg = dry_run_start_deg(head, args)
         timeline = plan_sequence(seq, head, from_pan_deg, from_tilt_deg)
@@ -156,7 +158,7 @@ def _run_on_bus(seq: SequenceFile, head: HeadConfig, names: list[str], args, lab
             try:
                 _plot_after_run(trace_path, args.plot, names, label)
             except PantiltError as err:
-                print(f"pantilt run: warning: no plot: {err}", file=sys.stderr)
+                print(f"pantilt run: warning: no plot: {printable(str(err))}", file=sys.stderr)
         if temporary:
             os.unlink(temporary)
     return code

@@ -33,13 +33,16 @@ def _rate(text: str) -> float:
     return value
 
 
-def _non_negative(text: str) -> float:
+MAX_LATENCY_MS = 10_000.0   # far beyond any servo's reply (and any client's timeout)
+
+
+def _latency_ms(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
-    if not value >= 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    if not 0 <= value <= MAX_LATENCY_MS:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0 and at most {MAX_LATENCY_MS:g} ms, got {text!r}")
     return value
 
 
@@ -59,7 +62,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="fraction of reply bytes to corrupt (0..1)")
     parser.add_argument("--garbage-rate", type=_rate, default=0.0, metavar="P",
                         help="fraction of replies preceded by random bytes (0..1)")
-    parser.add_argument("--latency-ms", type=_non_negative, default=0.0, metavar="MS",
+    parser.add_argument("--latency-ms", type=_latency_ms, default=0.0, metavar="MS",
                         help="extra delay before every reply, milliseconds")
     parser.add_argument("--wire-timing", action="store_true",
                         help="delay replies by their byte time at the configured baud rate")
