@@ -27,6 +27,7 @@ from .config import (DEFAULT_HEAD, MAX_ACCEL_DPS2, MAX_JERK_DPS3, MAX_RATE_HZ, M
                      MAX_SETTLE_TOLERANCE_DEG, MAX_SPEED_DPS, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ,
                      MIN_SETTLE_TIMEOUT_S, MIN_SPEED_DPS, BusConfig, HeadConfig, JointConfig, MotionConfig)
 from .errors import ConfigError
+from .safe_text import brief_repr
 
 BAUD_RATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
 WATCHDOG_UNIT_MS = 20         # Bus Watchdog register unit (e-Manual)
@@ -74,25 +75,32 @@ def _describe(value: Any) -> str:
     if value is None:
         return "null"
     if isinstance(value, str):   # _QuotedText included
-        return f"str {str(value)!r}"
-    return f"{type(value).__name__} {value!r}"
+        return f"str {brief_repr(str(value))}"
+    return f"{type(value).__name__} {brief_repr(value)}"
 
 
 def _number(value: Any, key: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, str)):
         raise _Bad(f"{key} must be a number, got {_describe(value)}")
     if isinstance(value, _QuotedText):
-        raise _Bad(f"{key} must be a number, got the quoted text {str(value)!r}; write it without quotes")
+        raise _Bad(f"{key} must be a number, got the quoted text {brief_repr(str(value))}; write it without quotes")
     if isinstance(value, str):
         problem = yaml_reader.number_form_problem(value)
         if problem:
             raise _Bad(f"{key} must be a decimal number: {problem}")
         if value.strip().lower() not in ("inf", "+inf", "infinity"):   # as written before .inf was required
-            raise _Bad(f"{key} must be a number, got {value!r}")
+            raise _Bad(f"{key} must be a number, got {brief_repr(value)}")
         value = math.inf
     if math.isnan(value):
         raise _Bad(f"{key} must be a number, got NaN")
     return float(value)
+
+
+def _shown(value: Any) -> str:
+    """A value given in the file, for a message: numbers as %g (never 309 digits), text cut short."""
+    if isinstance(value, float) or (isinstance(value, int) and not isinstance(value, bool)):
+        return f"{value:g}"
+    return brief_repr(value)
 
 
 def _plain(value: Any) -> Any:
@@ -102,14 +110,14 @@ def _plain(value: Any) -> Any:
 def _positive(value: Any, key: str) -> float:
     number = _number(value, key)
     if not (math.isfinite(number) and number > 0):
-        raise _Bad(f"{key} must be a finite number > 0, got {value!r}")
+        raise _Bad(f"{key} must be a finite number > 0, got {_shown(value)}")
     return number
 
 
 def _positive_or_inf(value: Any, key: str) -> float:
     number = _number(value, key)
     if not number > 0:
-        raise _Bad(f"{key} must be > 0 (or .inf), got {value!r}")
+        raise _Bad(f"{key} must be > 0 (or .inf), got {_shown(value)}")
     return number
 
 
@@ -120,10 +128,10 @@ def _within(low: float, high: float, unit: str, *, allow_inf: bool = False) -> C
         number = _positive_or_inf(value, key) if allow_inf else _positive(value, key)
         if number < low:
             raise _Bad(f"{key} must be at least {low:g} {unit}" + (" (or .inf)" if allow_inf else "")
-                       + f", got {value!r}")
+                       + f", got {_shown(value)}")
         if number > high and not (allow_inf and math.isinf(number)):
             raise _Bad(f"{key} must be at most {high:g} {unit}" + (" (or .inf)" if allow_inf else "")
-                       + f", got {value!r}")
+                       + f", got {_shown(value)}")
         return number
     return check
 
@@ -135,7 +143,7 @@ def _or_null(check: Callable[[Any, str], float]) -> Callable[[Any, str], float |
 def _finite(value: Any, key: str) -> float:
     number = _number(value, key)
     if not math.isfinite(number):
-        raise _Bad(f"{key} must be a finite number, got {value!r}")
+        raise _Bad(f"{key} must be a finite number, got {_shown(value)}")
     return number
 
 
@@ -144,7 +152,7 @@ def _integer(low: int, high: int) -> Callable[[Any, str], int]:
         if isinstance(value, bool) or not isinstance(value, int):
             raise _Bad(f"{key} must be an integer, got {_describe(value)}")
         if not low <= value <= high:
-            raise _Bad(f"{key} must be within {low}..{high}, got {value}")
+            raise _Bad(f"{key} must be within {low}..{high}, got {brief_repr(value)}")
         return value
     return check
 
@@ -154,7 +162,7 @@ def _choice(*allowed: Any) -> Callable[[Any, str], Any]:
         if isinstance(value, bool) or value not in allowed:
             close = difflib.get_close_matches(str(value), [str(a) for a in allowed], n=1)
             hint = f" (did you mean {close[0]}?)" if close and isinstance(value, str) else ""
-            raise _Bad(f"{key} must be one of {', '.join(str(a) for a in allowed)}; got {value!r}{hint}")
+            raise _Bad(f"{key} must be one of {', '.join(str(a) for a in allowed)}; got {brief_repr(value)}{hint}")
         return value
     return check
 
@@ -162,14 +170,14 @@ def _choice(*allowed: Any) -> Callable[[Any, str], Any]:
 def _port(value: Any, key: str) -> str:
     if not isinstance(value, str) or not _PORT_RE.match(value):
         hint = " (did you mean sim?)" if isinstance(value, str) and value.strip().lower() == "sim" else ""
-        raise _Bad(f"{key} {value!r} is not a port{hint}: expected {PORT_GRAMMAR}")
+        raise _Bad(f"{key} {brief_repr(value)} is not a port{hint}: expected {PORT_GRAMMAR}")
     return value
 
 
 def _protocol(value: Any, key: str) -> float:
     number = _number(value, key)
     if number != 2.0:
-        raise _Bad(f"{key} must be 2.0 (only Dynamixel Protocol 2.0 is supported), got {value!r}")
+        raise _Bad(f"{key} must be 2.0 (only Dynamixel Protocol 2.0 is supported), got {_shown(value)}")
     return number
 
 
@@ -185,7 +193,7 @@ def _model(value: Any, key: str) -> str:
     if not isinstance(value, str) or value not in known:
         close = difflib.get_close_matches(str(value).upper(), known, n=1)
         hint = f" (did you mean {close[0]}?)" if close else ""
-        raise _Bad(f"{key}: unknown servo model {value!r}{hint}; known models: {', '.join(known)}")
+        raise _Bad(f"{key}: unknown servo model {brief_repr(value)}{hint}; known models: {', '.join(known)}")
     return value
 
 
@@ -200,10 +208,10 @@ _SCHEMA: dict[str, dict[str, Callable[[Any, str], Any]]] = {
     },
     "motion": {
         "control_rate_hz": _within(MIN_RATE_HZ, MAX_RATE_HZ, "Hz"),
-        "speed_dps": _within(MIN_SPEED_DPS, MAX_SPEED_DPS, "deg/s"),
+        "speed_dps": _within(MIN_SPEED_DPS, math.inf, "deg/s"),          # <= the slowest joint's limit: below
         "accel_dps2": _within(MIN_ACCEL_DPS2, MAX_ACCEL_DPS2, "deg/s^2", allow_inf=True),
         "jerk_dps3": _or_null(_within(MIN_JERK_DPS3, MAX_JERK_DPS3, "deg/s^3")),
-        "approach_speed_dps": _within(MIN_SPEED_DPS, MAX_SPEED_DPS, "deg/s"),
+        "approach_speed_dps": _within(MIN_SPEED_DPS, math.inf, "deg/s"),
         "settle_tolerance_deg": _within(0.0, MAX_SETTLE_TOLERANCE_DEG, "deg"),   # and >= a tick: below
         "settle_timeout_s": _within(MIN_SETTLE_TIMEOUT_S, MAX_SETTLE_TIMEOUT_S, "s"),
     },
@@ -261,7 +269,7 @@ class _Reader:
                 name = f"{where}.{key}" if where != "file" else key
                 close = difflib.get_close_matches(key, allowed, n=1)
                 hint = f"; did you mean {close[0]!r}?" if close else ""
-                raise self.error(f"unknown key {name!r}{hint} (known keys: {', '.join(allowed)})", key_line)
+                raise self.error(f"unknown key {brief_repr(name)}{hint} (known keys: {', '.join(allowed)})", key_line)
             result[key] = value_node
             result.lines[key] = key_line
         return result
@@ -287,7 +295,7 @@ class _Reader:
             return "a mapping"
         if isinstance(node, SequenceNode):
             return "a list"
-        return f"{node.value!r}" if node.value != "" else "nothing"
+        return brief_repr(node.value) if node.value != "" else "nothing"
 
 
 def _parse(text: str | bytes, path: str) -> HeadConfig:

@@ -23,3 +23,13 @@ def _escape(match: re.Match) -> str:
 def printable(text: str) -> str:
     """`text` with each control character written as its escape (`\\x1b`, `\\n`); else unchanged."""
     return _CONTROL_RE.sub(_escape, text)
+
+
+def brief_repr(value, limit: int = 60) -> str:
+    """repr(value), cut to about `limit` characters ('aaaa...' + ` (12345 characters)`), so a
+    message quoting a long value from a file stays a readable line."""
+    text = repr(value)
+    if len(text) <= limit:
+        return text
+    length = f" ({len(value)} characters)" if isinstance(value, str) else ""
+    return text[:limit] + "..." + length

@@ -22,10 +22,10 @@ from typing import Union
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from . import yaml_reader
-from .config import (MAX_ACCEL_DPS2, MAX_JERK_DPS3, MAX_RATE_HZ, MAX_SPEED_DPS, MIN_ACCEL_DPS2, MIN_JERK_DPS3,
+from .config import (MAX_ACCEL_DPS2, MAX_JERK_DPS3, MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3,
                      MIN_RATE_HZ, MIN_SPEED_DPS, HeadConfig, speed_limit_problem)
 from .errors import SequenceError, UsageError
-from .safe_text import printable
+from .safe_text import brief_repr, printable
 from .targets import PATH_KINDS, JointTarget, LookAtTarget, QuatTarget, RelativeTarget, Target
 
 QUAT_NORM_TOLERANCE = 0.01     # |norm - 1| accepted (then normalised): 4-digit hand-typed quaternions
@@ -179,7 +179,7 @@ def _describe(value) -> str:
     if isinstance(value, bool):
         return f"a boolean ({str(value).lower()})"
     if isinstance(value, str):
-        return f"the text {value!r}"
+        return f"the text {brief_repr(value)}"
     if isinstance(value, (int, float)):
         return f"the number {value!r}"
     return f"a {type(value).__name__} ({value!s})"
@@ -357,8 +357,9 @@ class _Reader:
                                                    "path_kind": None, "speed_where": None}
         prefix = f"{what} " if what else ""
         if "speed" in keys:
+            # the maximum is the slowest joint's max_velocity_dps: check_speed_limits, with the head
             settings["speed_dps"] = self.positive(keys["speed"][1], f"{prefix}speed", "deg/s",
-                                                  minimum=MIN_SPEED_DPS, maximum=MAX_SPEED_DPS)
+                                                  minimum=MIN_SPEED_DPS)
             settings["speed_where"] = self.where(keys["speed"][1])
         if "accel" in keys:
             settings["accel_dps2"] = self.positive(keys["accel"][1], f"{prefix}accel", "deg/s^2", allow_inf=True,

@@ -57,6 +57,13 @@ _BARE_INF_RE = re.compile(r"^[-+]?(?:inf|infinity)$", re.IGNORECASE)
 _BASES = {"x": ("hexadecimal", 16), "o": ("octal", 8), "b": ("binary", 2)}
 
 _LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)   # libyaml's parser when there, 10x faster
+_MAX_INT_DIGITS = 100
+
+
+def _brief(text: str, limit: int = 40) -> str:
+    """repr(text) cut to about `limit` characters: a message quoting a file stays one short line."""
+    shown = repr(text)
+    return shown if len(shown) <= limit else shown[:limit] + f"... ({len(text)} characters)"
 
 
 class YamlError(Exception):
@@ -190,7 +197,7 @@ def _collection_tag(event, default: str) -> str:
 
 
 def _tag_error(event) -> YamlError:
-    return YamlError(f"cannot read this value: the tag {event.tag!r} is not supported; write plain YAML (text, numbers, true/false, "
+    return YamlError(f"cannot read this value: the tag {_brief(event.tag)} is not supported; write plain YAML (text, numbers, true/false, "
                      "null, lists, mappings)", event.start_mark.line + 1, event.start_mark.column + 1)
 
 
@@ -261,15 +268,17 @@ def scalar_value(node: ScalarNode):
         return text
     if tag == NULL:
         if not _NULL_RE.match(text):
-            raise YamlError(f"!!null must be empty, ~ or null, got {text!r}", *position(node))
+            raise YamlError(f"!!null must be empty, ~ or null, got {_brief(text)}", *position(node))
         return None
     if tag == BOOL:
         if not _BOOL_RE.match(text):
-            raise YamlError(f"!!bool must be true or false, got {text!r}", *position(node))
+            raise YamlError(f"!!bool must be true or false, got {_brief(text)}", *position(node))
         return text.lower() == "true"
     if tag == INT:
         if not _INT_RE.match(text):
-            raise YamlError(f"!!int must be a decimal integer, got {text!r}", *position(node))
+            raise YamlError(f"!!int must be a decimal integer, got {_brief(text)}", *position(node))
+        if len(text) > _MAX_INT_DIGITS:   # int() refuses beyond 4300 digits; none of ours needs 20
+            raise YamlError(f"an integer of {len(text)} digits is too long a number", *position(node))
         return int(text)
     if tag == FLOAT:
         if _INF_RE.match(text):
@@ -277,15 +286,17 @@ def scalar_value(node: ScalarNode):
         if _NAN_RE.match(text):
             return float("nan")
         if not (_FLOAT_RE.match(text) or _INT_RE.match(text)):
-            raise YamlError(f"!!float must be a decimal number, got {text!r}", *position(node))
+            raise YamlError(f"!!float must be a decimal number, got {_brief(text)}", *position(node))
         return float(text)
-    raise YamlError(f"the tag {tag!r} is not supported", *position(node))
+    raise YamlError(f"the tag {_brief(tag)} is not supported", *position(node))
 
 
 def number_form_problem(text: str) -> str | None:
     """Why an unquoted `text` that looks like a number is not read as one, or None. These are the
     forms YAML 1.1 tools read as numbers other than the one a person reads (or 1.2 as hex/octal)."""
     stripped = text.strip()
+    if len(stripped) > _MAX_INT_DIGITS:
+        return None
     if _LEADING_ZERO_RE.match(stripped):
         sign, digits = (stripped[0], stripped[1:]) if stripped[0] in "+-" else ("", stripped)
         octal = f" as octal {int(sign + digits, 8)}" if set(digits) <= set("01234567") else ""
@@ -347,4 +358,4 @@ def _merged(node: MappingNode, what: str, active: set[int]) -> dict[str, tuple[N
 
 def quote(text: str) -> str:
     """A name from a file inside a message, on one line: `name`, or its repr when unprintable."""
-    return f"`{text}`" if text.isprintable() and "`" not in text else repr(text)
+    return f"`{text}`" if text.isprintable() and "`" not in text and len(text) <= 40 else _brief(text)

@@ -12,7 +12,7 @@ import numpy as np
 
 from .. import kinematics as kin
 from .. import quaternion as quat
-from ..config import (MAX_ACCEL_DPS2, MAX_JERK_DPS3, MAX_RATE_HZ, MAX_SPEED_DPS, MIN_ACCEL_DPS2, MIN_JERK_DPS3,
+from ..config import (MAX_ACCEL_DPS2, MAX_JERK_DPS3, MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3,
                       MIN_RATE_HZ, MIN_SPEED_DPS, accel_and_jerk)
 from ..errors import UsageError
 from ..planner import Plan, plan_move
@@ -32,7 +32,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     target.add_argument("--look-at", type=finite_float, nargs=3, metavar=("X", "Y", "Z"),
                         help="point in the base frame (metres, x forward, y left, z up)")
     motion = parser.add_argument_group("motion (defaults from the configuration's motion section)")
-    motion.add_argument("--speed", type=at_least(MIN_SPEED_DPS, "deg/s", maximum=MAX_SPEED_DPS), metavar="DEG/S",
+    motion.add_argument("--speed", type=at_least(MIN_SPEED_DPS, "deg/s"), metavar="DEG/S",
                         help=f"boresight angular speed; with --path joint the faster joint's speed "
                              f"(at least {MIN_SPEED_DPS:g}, at most the slowest joint's max_velocity_dps)")
     motion.add_argument("--accel", type=at_least(MIN_ACCEL_DPS2, "deg/s^2", allow_inf=True, maximum=MAX_ACCEL_DPS2),
