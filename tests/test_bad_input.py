@@ -128,6 +128,17 @@ CLI_CASES = [
     Case("status-port-and-sim", ["status", "--sim", "--port", "/dev/ttyUSB0"], 2, [r"--port", r"--sim"]),
     Case("status-port-missing", ["status", "--port", "/dev/pantilt-no-such-port"], 1,
          [r"/dev/pantilt-no-such-port", r"(?i)cannot open|not found|no such"]),
+    # absurd numbers: bounded, and shown as %g (never 309 digits)
+    Case("move-huge-speed", DRY_MOVE + ["--speed", "1e308"], 2,
+         [r"--speed 1e\+308 deg/s is above the pan joint's max_velocity_dps 180\b", re.escape(DEFAULT_CONFIG)]),
+    Case("move-huge-accel", DRY_MOVE + ["--accel", "1e308"], 2, [r"--accel", r"at most 1e\+06 deg/s\^2", r"inf"]),
+    Case("move-huge-jerk", DRY_MOVE + ["--jerk", "1e308"], 2, [r"--jerk", r"at most 1e\+08 deg/s\^3"]),
+    Case("move-huge-pan", ["move-to", "--pan", "1e308", "--tilt", "0", "--dry-run"], 2,
+         [r"pan 1e\+308 deg is above the pan limit 180(\.0)? deg"]),
+    Case("sim-huge-latency", ["sim", "--latency-ms", "1e308"], 2, [r"--latency-ms", r"at most 10000 ms", r"'1e308'"]),
+    Case("run-dev-zero", ["run", "/dev/zero", "--dry-run"], 2, [r"/dev/zero: is a device, not a sequence file"]),
+    Case("config-dev-zero", DRY_MOVE + ["--config", "/dev/zero"], 2,
+         [r"/dev/zero: is a device, not a configuration file"]),
 ]
 
 # ------------------------------------------------------------------------------- config files
@@ -152,6 +163,12 @@ _QUOTED = 'motion:\n  speed_dps: "45"\n'
 _TINY_SPEED = "motion:\n  speed_dps: 1e-9\n"
 _FAST_RATE = "motion:\n  control_rate_hz: 100000\n"
 _JERK_INF = "motion:\n  accel_dps2: .inf\n  jerk_dps3: 900\n"
+_TINY_JOINT_ACCEL = "joints:\n  pan:\n    max_accel_dps2: 1e-9\n"
+_FINE_SETTLE = "motion:\n  settle_tolerance_deg: 0.05\n"
+_OCTAL = "motion:\n  speed_dps: 045\n"
+_DEEP = "bus: " + "[" * 5000 + "]" * 5000 + "\n"
+_BOMB = "bus:\n  a0: &a0 [x]\n" + "".join(f"  a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]\n"
+                                          for i in range(1, 10))
 
 CONFIG_CASES = [
     cfg("config-unknown-key", _UNKNOWN, loc("head.yaml", line(_UNKNOWN, "max_speed")), r"max_speed",
@@ -189,6 +206,14 @@ CONFIG_CASES = [
         r"control_rate_hz", r"at most 1000 Hz", argv=BUS_MOVE),
     cfg("config-jerk-with-infinite-accel", _JERK_INF, loc("head.yaml", line(_JERK_INF, "jerk_dps3")),
         r"jerk_dps3 900", r"finite", rf"line {line(_JERK_INF, 'accel_dps2')}\b"),
+    cfg("config-tiny-joint-accel", _TINY_JOINT_ACCEL, loc("head.yaml", line(_TINY_JOINT_ACCEL, "1e-9")),
+        r"joints\.pan\.max_accel_dps2", r"at least 0\.1 deg/s\^2", r"1e-09"),
+    cfg("config-settle-below-one-tick", _FINE_SETTLE, loc("head.yaml", line(_FINE_SETTLE, "0.05")),
+        r"settle_tolerance_deg 0\.05", r"encoder tick", r"0\.088 deg"),
+    cfg("config-leading-zero", _OCTAL, loc("head.yaml", line(_OCTAL, "045")), r"speed_dps", r"leading zero",
+        r"octal 37", r"write 45"),
+    cfg("config-nested-5000-deep", _DEEP, r"head\.yaml:1:", r"(?i)nest"),
+    cfg("config-alias-bomb", _BOMB, r"head\.yaml:\d+:", r"expands through aliases", r"refusing"),
     Case("config-missing-file", DRY_MOVE + ["--config", "nowhere.yaml"], 2,
          [r"nowhere\.yaml", r"(?i)not found|no such file"]),
     Case("config-is-a-directory", DRY_MOVE + ["--config", "."], 2, [r"\.: ", r"directory"]),
@@ -229,6 +254,12 @@ _S_SLOW_RATE = "rate: 0.01\nsteps:\n  - move: {pan: 10, tilt: 5}\n"
 _S_PATH = "steps:\n  - move: {pan: 10, tilt: 5}\n    path: jiont\n"
 _S_TOP_PATH = "path: [joint]\nsteps:\n  - move: {pan: 10, tilt: 5}\n"
 _S_WAIT_PATH = "steps:\n  - wait: 1\n    path: joint\n"
+_S_SEXAGESIMAL = "steps:\n  - move: {pan: 1:30, tilt: 0}\n"
+_S_HEX = "steps:\n  - wait: 0x1e\n"
+_S_FAST = "steps:\n  - move: {pan: 10, tilt: 5}\n    speed: 500\n"
+_S_BOMB = "steps:\n  - repeat: 1\n    steps: &s0 [{wait: 0.001}]\n" + "".join(
+    f"  - repeat: 1\n    steps: &s{i} [" + ", ".join([f"{{repeat: 1, steps: *s{i - 1}}}"] * 10) + "]\n"
+    for i in range(1, 10))
 
 SEQUENCE_CASES = [
     seq("seq-unknown-key", _S_KEY, loc("seq.yaml", at(_S_KEY, "speeed")), r"speeed", r"`?speed`?"),
@@ -271,6 +302,12 @@ SEQUENCE_CASES = [
     seq("seq-top-level-path-not-text", _S_TOP_PATH, loc("seq.yaml", at(_S_TOP_PATH, "[joint]")), r"path",
         r"a list", r"`great-circle` or `joint`"),
     seq("seq-path-on-a-wait", _S_WAIT_PATH, loc("seq.yaml", at(_S_WAIT_PATH, "path")), r"`path`", r"wait step"),
+    seq("seq-base-60", _S_SEXAGESIMAL, loc("seq.yaml", at(_S_SEXAGESIMAL, "1:30")), r"pan", r"base 60",
+        r"decimal"),
+    seq("seq-hexadecimal", _S_HEX, loc("seq.yaml", at(_S_HEX, "0x1e")), r"wait", r"hexadecimal", r"\(30\)"),
+    seq("seq-speed-above-joint-limit", _S_FAST, loc("seq.yaml", at(_S_FAST, "500")),
+        r"step speed 500 deg/s is above the pan joint's max_velocity_dps 180\b", re.escape(DEFAULT_CONFIG)),
+    seq("seq-alias-bomb", _S_BOMB, r"seq\.yaml:\d+:\d+:", r"expands through aliases"),
     Case("seq-missing-file", ["run", "nowhere.yaml", "--dry-run"], 2,
          [r"nowhere\.yaml", r"(?i)not found|no such file"]),
 ]
@@ -309,6 +346,16 @@ OUTPUT_CASES = [
          [r"--plot p:", r"\.png"], {"seq.yaml": GOOD_SEQ}),
     Case("run-plot-is-a-directory", ["run", "seq.yaml", "--dry-run", "--plot", "."], 2,
          [r"--plot \.", r"directory"], {"seq.yaml": GOOD_SEQ}),
+    # never onto the bus: the port itself, any device
+    Case("move-trace-is-the-port", ["move-to", "--pan", "1", "--tilt", "1", "--port", "/dev/null",
+                                    "--trace", "/dev/null"], 2, [r"--trace /dev/null is the bus port /dev/null"]),
+    Case("move-trace-is-the-port-not-yet-there", ["move-to", "--pan", "1", "--tilt", "1", "--port",
+                                                  "./bus-to-be", "--trace", "bus-to-be"], 2,
+         [r"--trace bus-to-be is the bus port \./bus-to-be"]),
+    Case("run-trace-is-a-device", ["run", "seq.yaml", "--sim", "--trace", "/dev/null"], 2,
+         [r"--trace /dev/null: is a device, not a file"], {"seq.yaml": GOOD_SEQ}),
+    Case("home-trace-is-a-device", ["home", "--sim", "--trace", "/dev/zero"], 2,
+         [r"--trace /dev/zero: is a device, not a file"]),
 ]
 
 # ------------------------------------------------ targets no start can reach: refused before the bus
@@ -427,6 +474,7 @@ def test_bad_input(case, tmp_path, monkeypatch, capsys):
     assert code == case.code, err
     lines = [text for text in err.splitlines() if text.strip()]
     assert len(lines) == 1, f"expected one line on stderr, got: {err!r}"
+    assert len(lines[0]) < 1000, f"a line of {len(lines[0])} characters: {lines[0][:400]!r}"   # no 309 digits
     for pattern in case.expect:
         assert re.search(pattern, err), f"{pattern!r} not in {err!r}"
     assert moved == [], f"refused only after {moved} on the bus"
