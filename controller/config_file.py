@@ -33,6 +33,7 @@ BAUD_RATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
 WATCHDOG_UNIT_MS = 20         # Bus Watchdog register unit (e-Manual)
 WATCHDOG_MAX_MS = 127 * WATCHDOG_UNIT_MS
 MAX_SERVO_ID = 252            # 253.. are reserved, 254 is broadcast
+MAX_LIMIT_DEG = 3600.0        # ten turns: beyond any servo's position range
 PORT_GRAMMAR = "`sim`, a device path such as /dev/ttyUSB0 or /dev/serial/by-id/..., a pty path, or COM3"
 _PORT_RE = re.compile(r"^(sim|/[^\s\x00-\x1f\x7f-\x9f]+|COM[1-9][0-9]*)$")
 # A head configuration is a few kB of ~40 values.
@@ -147,6 +148,15 @@ def _finite(value: Any, key: str) -> float:
     return number
 
 
+def _angle(value: Any, key: str) -> float:
+    """A joint limit: finite and within +-MAX_LIMIT_DEG (the servo's own range is checked later,
+    with its zero offset; this only keeps 1e308 from overflowing the tick conversion)."""
+    number = _finite(value, key)
+    if abs(number) > MAX_LIMIT_DEG:
+        raise _Bad(f"{key} must be within {-MAX_LIMIT_DEG:g}..{MAX_LIMIT_DEG:g} deg, got {_shown(value)}")
+    return number
+
+
 def _integer(low: int, high: int) -> Callable[[Any, str], int]:
     def check(value: Any, key: str) -> int:
         if isinstance(value, bool) or not isinstance(value, int):
@@ -163,7 +173,7 @@ def _choice(*allowed: Any) -> Callable[[Any, str], Any]:
             close = difflib.get_close_matches(str(value), [str(a) for a in allowed], n=1)
             hint = f" (did you mean {close[0]}?)" if close and isinstance(value, str) else ""
             raise _Bad(f"{key} must be one of {', '.join(str(a) for a in allowed)}; got {brief_repr(value)}{hint}")
-        return value
+        return allowed[allowed.index(value)]   # 1e6 is the baud rate 1000000, an int
     return check
 
 
@@ -220,8 +230,8 @@ _SCHEMA: dict[str, dict[str, Callable[[Any, str], Any]]] = {
         "model": _model,
         "zero_offset_ticks": _integer(-(1 << 31), (1 << 31) - 1),
         "direction": _choice(1, -1),
-        "min_deg": _finite,
-        "max_deg": _finite,
+        "min_deg": _angle,
+        "max_deg": _angle,
         "max_velocity_dps": _within(MIN_SPEED_DPS, MAX_SPEED_DPS, "deg/s"),
         "max_accel_dps2": _within(MIN_ACCEL_DPS2, MAX_ACCEL_DPS2, "deg/s^2"),
         "on_exit": _choice("hold", "torque_off"),
