@@ -387,7 +387,7 @@ class _Reader:
             raise self.fail(node, f"poses must be a mapping of name: target, got {self.kind(node)}")
         seen: dict[str, Node] = {}
         for key_node, value_node in node.value:
-            if key_node.tag == "tag:yaml.org,2002:merge":
+            if key_node.tag == yaml_reader.MERGE:
                 raise self.fail(key_node, "a merge key `<<` cannot stand for poses; give each pose by name")
             name = self.key(key_node, "poses")
             if name in seen:

@@ -97,7 +97,11 @@ class Limits:
 def read_file(path: str, limits: Limits, what: str) -> bytes:
     """The bytes of `path`, at most `limits.max_bytes`. YamlError for a device or a bigger file;
     OSError (not found, a directory, permission) is the caller's to word."""
-    if os.path.exists(path) and (stat.S_ISCHR(os.stat(path).st_mode) or stat.S_ISBLK(os.stat(path).st_mode)):
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        mode = 0                 # open() below says why, in the caller's words
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
         raise YamlError(f"is a device, not a {what}")
     with open(path, "rb") as handle:
         data = handle.read(limits.max_bytes + 1)
