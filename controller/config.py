@@ -29,7 +29,6 @@ MAX_RATE_HZ = 1000.0
 MAX_SETTLE_TOLERANCE_DEG = 10.0   # and at least one encoder tick of each joint's model
 MIN_SETTLE_TIMEOUT_S = 0.05
 MAX_SETTLE_TIMEOUT_S = 60.0
-MAX_MOVE_DURATION_S = 4 * 3600.0  # one move, as one pass of a sequence
 
 
 def accel_and_jerk(accels: tuple[float | None, ...], jerks: tuple[float | None, ...]) -> tuple[float, float | None]:

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import yaml
 from yaml.events import (AliasEvent, CollectionStartEvent, DocumentStartEvent, MappingEndEvent, MappingStartEvent,
-                         ScalarEvent, SequenceEndEvent, SequenceStartEvent)
+                         ScalarEvent, SequenceEndEvent)
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 MIB = 1 << 20
