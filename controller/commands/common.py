@@ -32,9 +32,23 @@ def load_head_config(args: argparse.Namespace) -> HeadConfig:
     else:
         head = load_config(path) if path else load_default_config()
     port = "sim" if getattr(args, "sim", False) else getattr(args, "port", None)
-    if port:
+    if port is not None:
+        if not port.strip():   # `--port "$PORT"` with PORT unset: never fall back to the emulator
+            from ..errors import UsageError
+
+            raise UsageError(f"--port {port!r} is empty (an unset shell variable?); give the serial port "
+                             f"or pty path, or --sim for the embedded simulated bus")
         head = head.with_bus(port=port)
     return head
+
+
+SIMULATED_NOTE = "on the embedded simulated bus (port: sim), not a real head"
+
+
+def simulated_note(head: HeadConfig) -> str:
+    """A line saying the command runs on the embedded emulator ("" on a real port): a simulation
+    must never be mistaken for a head that moved."""
+    return f"pantilt: {SIMULATED_NOTE}" if head.bus.port == "sim" else ""
 
 
 def finite_float(text: str) -> float:

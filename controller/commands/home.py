@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import add_bus_arguments, add_config_argument, check_output_paths, load_head_config
+from .common import add_bus_arguments, add_config_argument, check_output_paths, load_head_config, simulated_note
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -21,6 +21,8 @@ def run(args: argparse.Namespace) -> int:
     check_output_paths([("--trace", args.trace)], [("configuration file", head.source)])
     check_joint_pose(head, 0.0, 0.0, what="home")   # limits that exclude 0: refused before the bus opens
     motion = head.motion
+    if simulated_note(head):
+        print(simulated_note(head), flush=True)
     return execute_move(head, JointTarget(0.0, 0.0), speed_dps=motion.speed_dps,
                         accel_dps2=motion.accel_dps2, jerk_dps3=motion.jerk_dps3,
                         rate_hz=motion.control_rate_hz, trace_path=args.trace)

@@ -19,7 +19,7 @@ from ..sequence_file import QUAT_NORM_TOLERANCE
 from ..targets import GREAT_CIRCLE, JOINT, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget
 from ..trace import TraceWriter, trace_columns
 from .common import (add_bus_arguments, add_config_argument, at_least, check_output_paths, control_rate_hz,
-                     dry_run_start_deg, finite_float, load_head_config)
+                     dry_run_start_deg, finite_float, load_head_config, simulated_note)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -128,7 +128,14 @@ def run(args: argparse.Namespace) -> int:
         print(summary(plan, float(plan.pan_deg[0]), float(plan.tilt_deg[0]), motion,
                       quat_target=isinstance(target, QuatTarget)), flush=True)
 
+    _say_if_simulated(head)
     return execute_timeline(head, build, trace_path=args.trace, on_planned=announce)
+
+
+def _say_if_simulated(head) -> None:
+    note = simulated_note(head)
+    if note:
+        print(note, flush=True)
 
 
 def summary(plan: Plan, from_pan: float, from_tilt: float, motion: dict, quat_target: bool = False) -> str:

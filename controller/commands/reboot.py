@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import add_bus_arguments, add_config_argument, load_head_config
+from .common import add_bus_arguments, add_config_argument, load_head_config, simulated_note
 
 
 def _servo_id(text: str) -> int:
@@ -28,5 +28,7 @@ def run(args: argparse.Namespace) -> int:
     head = load_head_config(args)
     with HeadBus(head) as bus:
         bus.reboot(args.servo_id)
+    if simulated_note(head):
+        print(simulated_note(head))
     print(f"servo {args.servo_id} rebooted; its torque is off (`pantilt torque on` or a move enables it)")
     return 0

@@ -19,7 +19,7 @@ from ..sequence_file import SequenceFile, Where, load_sequence
 from ..targets import JOINT
 from ..trace import TraceWriter, read_trace, trace_columns
 from .common import (add_bus_arguments, add_config_argument, check_output_paths, dry_run_start_deg,
-                     finite_float, load_head_config)
+                     finite_float, load_head_config, simulated_note)
 
 MAX_LISTED_STEPS = 40   # the dry run lists steps up to this many, then summarises
 
@@ -145,6 +145,8 @@ def _run_on_bus(seq: SequenceFile, head: HeadConfig, names: list[str], args, lab
     def announce_pass(done: int) -> None:
         print(f"{label}: pass {done} done; looping (Ctrl-C stops)", file=sys.stderr)
 
+    if simulated_note(head):
+        print(simulated_note(head), flush=True)
     try:
         # One bus session for every pass: the head holds between passes and the trace continues.
         code = execute_timeline(head, build, trace_path=trace_path, step_names=names,

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import add_bus_arguments, add_config_argument, load_head_config
+from .common import add_bus_arguments, add_config_argument, load_head_config, simulated_note
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -19,5 +19,7 @@ def run(args: argparse.Namespace) -> int:
     with HeadBus(head) as bus:
         bus.set_torque(args.state == "on")
     joints = ", ".join(f"{j.name} (ID {j.servo_id})" for j in head.joints)
+    if simulated_note(head):
+        print(simulated_note(head))
     print(f"torque {args.state}: {joints}")
     return 0

@@ -1,0 +1,94 @@
+"""A simulation is never mistaken for a head: an empty --port is an error on every bus command,
+and every command that runs on the embedded emulator says so in its output."""
+import pytest
+
+from pantilt.controller import cli
+from pantilt.sim import embedded
+from pantilt.sim.bus import SimBus
+
+SIMULATED = "on the embedded simulated bus (port: sim), not a real head"
+
+# Every command that talks to a bus, with the arguments it needs besides the port.
+BUS_COMMANDS = {
+    "move-to": ["--pan", "5", "--tilt", "2"],
+    "home": [],
+    "run": ["SEQUENCE"],
+    "status": [],
+    "status --json": [],
+    "scan": [],
+    "torque": ["on"],
+    "reboot": ["1"],
+}
+
+
+def test_every_bus_command_of_the_cli_is_covered():
+    # A new bus command must be added above (each command with --port/--sim talks to a bus).
+    with_port = {name for name in cli.COMMANDS
+                 if "--port" in cli.build_command_parser(name)[0].format_help()}
+    assert with_port == {name.split()[0] for name in BUS_COMMANDS}
+
+
+@pytest.fixture(autouse=True)
+def short_sequence(tmp_path, monkeypatch):
+    """`run`'s sequence: one short move (the file named SEQUENCE above)."""
+    (tmp_path / "SEQUENCE").write_text("steps:\n  - move: {pan: 3, tilt: 1}\n")
+    monkeypatch.chdir(tmp_path)
+
+
+def run(argv, capsys):
+    try:
+        code = cli.main(argv)
+    except SystemExit as exit_:
+        code = exit_.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture
+def no_embedded_bus(monkeypatch):
+    """Fails the test if anything starts the embedded emulator."""
+    started = []
+
+    def refuse(*args, **kwargs):
+        started.append(args)
+        raise AssertionError("the embedded emulator was started")
+
+    monkeypatch.setattr(embedded, "start_embedded_bus", refuse)
+    return started
+
+
+@pytest.mark.parametrize("port", ["", " ", "\t"])
+@pytest.mark.parametrize("command", list(BUS_COMMANDS))
+def test_an_empty_port_is_one_line_and_exit_2(command, port, capsys, no_embedded_bus):
+    name, *flags = command.split()
+    code, out, err = run([name, *BUS_COMMANDS[command], *flags, "--port", port], capsys)
+    assert code == 2, err
+    assert out == ""
+    line, = err.strip().splitlines()
+    assert line.startswith(f"pantilt {name}: error: --port {port!r} is empty"), line
+    assert no_embedded_bus == []
+
+
+def test_an_empty_port_is_refused_for_a_dry_run_too(capsys, no_embedded_bus):
+    code, out, err = run(["move-to", "--dry-run", "--pan", "5", "--tilt", "2", "--port", ""], capsys)
+    assert code == 2 and out == "" and "--port '' is empty" in err
+
+
+@pytest.mark.parametrize("command", ["move-to", "home", "run", "torque", "reboot", "status", "scan"])
+def test_every_bus_command_on_the_embedded_emulator_says_so(command, capsys):
+    code, out, err = run([command, *BUS_COMMANDS[command], "--sim"], capsys)
+    assert code == 0, err
+    if command == "status":
+        assert out.splitlines()[0].startswith("bus sim (")
+    elif command == "scan":
+        assert "on the embedded simulated bus" in out.splitlines()[0]
+    else:
+        assert out.splitlines()[0] == f"pantilt: {SIMULATED}"
+
+
+@pytest.mark.parametrize("command", ["move-to", "home", "torque", "reboot"])
+def test_a_real_port_gets_no_simulation_note(command, capsys):
+    with SimBus() as sim:   # served on a pty: to the command, a real port
+        code, out, err = run([command, *BUS_COMMANDS[command], "--port", sim.port_path], capsys)
+    assert code == 0, err
+    assert "simulated" not in out
