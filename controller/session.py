@@ -1,9 +1,10 @@
 """Running plans on a bus: open it, start the servos, plan from the read-back position, stream the
 plan through the control loop, apply the exit policy whatever happened, close.
 
-This is the one place where commands (`move-to`, `home`, `run`) meet the driver. Planning happens
-after the read-back and before the first goal is sent, so a target that cannot be reached from where
-the head really is fails before anything moves.
+This is the one place where commands (`move-to`, `home`, `run`) meet the driver. The plan is made
+from the head's position as read by `HeadBus.survey()`, before `start()` writes anything, so a
+refusal (a joint outside the configured limits, a target that cannot be reached from where the head
+really is) changes nothing on the head; it is made again only if the head moved while starting.
 """
 from __future__ import annotations
 
@@ -21,14 +22,16 @@ from .trace import TraceWriter, trace_columns
 PlanBuilder = Callable[[float, float], Plan]   # (from_pan_deg, from_tilt_deg) -> Plan
 
 
-def open_head_bus(head: HeadConfig):
-    """An opened, started `HeadBus` (servos pinged, configured, torque on). Caller closes it."""
+def open_head_bus(head: HeadConfig, *, start: bool = True):
+    """An opened, started `HeadBus` (servos pinged, configured, torque on; only opened when not
+    `start`). Caller closes it."""
     from pantilt.drivers.head_bus import HeadBus
 
     bus = HeadBus(head)
     try:
         bus.open()
-        bus.start()
+        if start:
+            bus.start()
     except BaseException:
         bus.close()
         raise
@@ -72,7 +75,7 @@ def _run_timeline(head: HeadConfig, build_plan: PlanBuilder, *, trace_path: str 
     with_step = step_names is not None   # a sequence: its plans carry a step column
     trace = _open_trace(trace_path, with_step)   # before the bus: a bad path costs no move
     try:
-        bus = open_head_bus(head)
+        bus, surveyed, plan = _open_and_plan(head, build_plan)
     except BaseException as err:
         if trace is not None:   # the trace says why it ends, even before the first tick
             trace.write_summary(f"stop: fault: {err or type(err).__name__}; ticks_sent=0")
@@ -81,7 +84,8 @@ def _run_timeline(head: HeadConfig, build_plan: PlanBuilder, *, trace_path: str 
     progress = None
     try:
         start = bus.read_fresh()   # re-reads through transient faults: nothing has moved yet
-        plan = build_plan(start.pan_deg, start.tilt_deg)
+        if (start.pan_deg, start.tilt_deg) != surveyed:   # moved meanwhile (a limp joint as torque came on)
+            plan = build_plan(start.pan_deg, start.tilt_deg)
         if on_planned is not None:
             on_planned(plan)
         loop = ControlLoop(head, bus, trace=trace, with_step=with_step)
@@ -107,6 +111,22 @@ def _run_timeline(head: HeadConfig, build_plan: PlanBuilder, *, trace_path: str 
         if trace is not None:
             trace.close()
         _safe_exit(bus)
+
+
+def _open_and_plan(head: HeadConfig, build_plan: PlanBuilder):
+    """(bus, surveyed (pan_deg, tilt_deg), plan): the bus opened, the plan made from where the head
+    was surveyed, then the servos started. Every refusal (a joint outside its configured limits, a
+    plan that cannot start from there) comes before `start()` writes anything, so it changes
+    nothing on the head. The caller closes the bus."""
+    bus = open_head_bus(head, start=False)
+    try:
+        surveyed = bus.survey()
+        plan = build_plan(*surveyed)
+        bus.start()
+    except BaseException:
+        bus.close()
+        raise
+    return bus, surveyed, plan
 
 
 def _open_trace(path: str | None, with_step: bool) -> TraceWriter | None:

@@ -4,7 +4,11 @@ Lifecycle (a context manager: `with HeadBus(head) as bus:` opens, and closes on 
 
     open()    port `sim` -> start an embedded emulator for this bus's lifetime; otherwise open the
               device exclusively (PortError "port busy" when another controller holds it)
-    start()   ping each joint's servo and check its model; configure: EEPROM settings (Return
+    survey()  reads only: ping each joint's servo and check its model, read its settings, torque and
+              present position, refuse a joint outside its configured limits (ConfigError naming
+              the limit's file:line). Every check that can refuse is here, so a refusal changes
+              nothing on the head; start() runs it first.
+    start()   survey(), then configure each servo: EEPROM settings (Return
               Delay 0, position mode, Drive Mode 0, position limits = the configured angle limits)
               are read, and only when one differs is torque switched off to write them (logged,
               naming the servo and the change); RAM settings (Bus Watchdog 0, Profile
@@ -41,7 +45,7 @@ import time
 from dataclasses import dataclass
 
 from ..controller.config import HeadConfig, JointConfig
-from ..controller.errors import (LimitError, MotionError, ModelMismatchError, PortError,
+from ..controller.errors import (ConfigError, LimitError, MotionError, ModelMismatchError, PortError,
                                  ServoCorruptError, ServoError, ServoMissingError, ServoTimeoutError)
 from .control_table import model_name_of_number, model_numbers
 from .registers import registers_for
@@ -76,6 +80,15 @@ class Reading:
     stale: bool           # this tick's read failed: some values are the last good ones
     t_s: float            # time.monotonic() of the read
     stale_ids: tuple[int, ...] = ()   # servos whose values are the last good ones
+
+
+@dataclass(frozen=True)
+class _Found:
+    """One servo as `survey()` read it, before anything is written."""
+
+    eeprom: dict[str, int]          # each setting of `_eeprom_settings`, as found
+    torque_on: bool
+    angle_deg: float
 
 
 @dataclass(frozen=True)
@@ -135,6 +148,7 @@ class HeadBus:
         self._last_good: Reading | None = None
         self._watchdog_armed = False
         self._started = False
+        self._wrote = False         # start() or set_torque() wrote to a servo: the exit policy applies
         self._goal_register = self._joints[0].regs["Goal Position"]
         self._watchdog_ms = head.bus.watchdog_ms   # armed time: longer for a slow plan (set_tick_period_s)
         self._prepared = None       # ((pan_deg, tilt_deg), request) built ahead by prepare_goal_deg
@@ -185,6 +199,7 @@ class HeadBus:
             self._transport = None
         self._close_sim()
         self._started = False
+        self._wrote = False
 
     def _close_sim(self) -> None:
         if self._sim is not None:
@@ -217,14 +232,50 @@ class HeadBus:
                         f"{bus.who(joint.id)} is {found} (model number {number}), but the configuration"
                         f"{self._source()} says {joint.config.model} (model number {expected})", joint.id)
 
-    def start(self) -> None:
-        """Ping, check models, configure each servo, hold where it is with torque on (module doc)."""
+    def survey(self) -> tuple[float, float]:
+        """(pan_deg, tilt_deg) where the head is, after every check `start()` makes before it writes:
+        both servos answer as the configured models with no hardware error latched, and each joint
+        is within its configured limits (ConfigError otherwise: a configuration that does not fit
+        the head). Reads only, so a refusal leaves torque, EEPROM and position as they were."""
+        return tuple(found.angle_deg for found in self._survey().values())
+
+    def _survey(self) -> dict[int, _Found]:
         self.open()
         self.verify_servos()
         bus = self.servo_bus
+        found = {}
+        with self._transport.patience():   # both servos read before either is checked or written
+            for joint in self._joints:
+                read = lambda name: bus.read(joint.id, joint.regs[name], retries=SETUP_RETRIES)
+                eeprom = {name: read(name) for name, _ in self._eeprom_settings(joint)}
+                found[joint.id] = _Found(eeprom, read("Torque Enable") == 1,
+                                         joint.units.ticks_to_deg(read("Present Position")))
+        for joint in self._joints:
+            self._check_within_limits(joint, found[joint.id])
+        return found
+
+    def _check_within_limits(self, joint: _Joint, found: _Found) -> None:
+        """ConfigError naming the joint, its servo, where it is and the limit (file:line) it is beyond."""
+        c, angle = joint.config, found.angle_deg
+        if c.contains(angle, tolerance_deg=PRESENT_TOLERANCE_DEG):
+            return
+        key, side = ("max_deg", "above") if angle > c.max_deg else ("min_deg", "below")
+        way_out = ("turn it back by hand with its torque off (`pantilt torque off`)" if found.torque_on
+                   else "turn it back by hand (its torque is off)")
+        raise ConfigError(f"{c.name} (servo {joint.id}) is at {angle:.1f} deg, {side} joints.{c.name}.{key} "
+                          f"{getattr(c, key):g} (limits {c.min_deg:g}..{c.max_deg:g} deg): the configuration does "
+                          f"not fit where the head is; nothing was changed on the head. Widen the limit, or "
+                          f"{way_out}", self.head.source, dict(self.head.key_lines).get(f"joints.{c.name}.{key}"))
+
+    def start(self) -> None:
+        """survey() (reads and every check that can refuse), then configure each servo and hold
+        where it is with torque on (module doc)."""
+        found = self._survey()
+        bus = self.servo_bus
+        self._wrote = True
         with self._transport.patience():
             for joint in self._joints:
-                self._configure(bus, joint)
+                self._configure(bus, joint, found[joint.id])
             for joint in self._joints:
                 self._hold_here(bus, joint)
         self._watchdog_armed = False
@@ -245,15 +296,15 @@ class HeadBus:
                 ("Max Position Limit", joint.units.max_limit_ticks),
                 ("Min Position Limit", joint.units.min_limit_ticks))
 
-    def _configure(self, bus: ServoBus, joint: _Joint) -> None:
+    def _configure(self, bus: ServoBus, joint: _Joint, found: _Found) -> None:
         """Bring one servo to the driver's settings. Torque goes off only when an EEPROM setting
         differs (EEPROM is locked while torque is on): a head that is holding keeps holding (a
         loaded tilt axis would sag or drop). RAM settings are written with torque as it is."""
         regs, sid = joint.regs, joint.id
         write = lambda name, value: bus.write(sid, regs[name], value, retries=SETUP_RETRIES)
-        # Read all first, write only what differs (EEPROM write cycles are finite).
-        changes = [(name, found, value) for name, value in self._eeprom_settings(joint)
-                   if (found := bus.read(sid, regs[name], retries=SETUP_RETRIES)) != value]
+        # Read all first (survey), write only what differs (EEPROM write cycles are finite).
+        changes = [(name, found.eeprom[name], value) for name, value in self._eeprom_settings(joint)
+                   if found.eeprom[name] != value]
         write("Bus Watchdog", 0)            # clears an expired watchdog too (RAM)
         if changes:
             torque_was_on = bus.read(sid, regs["Torque Enable"], retries=SETUP_RETRIES) == 1
@@ -287,11 +338,11 @@ class HeadBus:
         angle = joint.units.ticks_to_deg(present)
         torque_on = bus.read(sid, regs["Torque Enable"], retries=SETUP_RETRIES) == 1
         if not joint.config.contains(angle, tolerance_deg=PRESENT_TOLERANCE_DEG):
+            # survey() refused this before anything was written; here the joint moved since (a
+            # limp axis sagging while its EEPROM was written): torque on would hold it out there.
             c = joint.config
-            way_out = ("switch its torque off (`pantilt torque off`) and turn it back by hand" if torque_on
-                       else "with torque off, turn it back by hand")
-            raise MotionError(f"{c.name} is at {angle:.1f} deg, outside its limits {c.min_deg:g}..{c.max_deg:g} "
-                              f"deg{self._source()}; {way_out}")
+            raise MotionError(f"{c.name} (servo {sid}) moved to {angle:.1f} deg during start-up, outside its "
+                              f"limits {c.min_deg:g}..{c.max_deg:g} deg{self._source()}; not holding it there")
         if torque_on:
             return
         goal = min(max(present, joint.units.min_limit_ticks), joint.units.max_limit_ticks)
@@ -505,9 +556,14 @@ class HeadBus:
 
     # ------------------------------------------------------------------ torque, exit, status
     def set_torque(self, on: bool) -> None:
-        """Torque on (goal set to the present position first: no jump) or off, for both joints."""
-        self.verify_servos()
+        """Torque on (goal set to the present position first: no jump) or off, for both joints.
+        On is refused (ConfigError, nothing written) when a joint is outside its configured limits."""
+        if on:
+            self._survey()
+        else:
+            self.verify_servos()    # letting go is never refused
         bus = self.servo_bus
+        self._wrote = True
         with self._transport.patience():
             for joint in self._joints:
                 if on:
@@ -520,8 +576,11 @@ class HeadBus:
     def apply_exit_policy(self) -> None:
         """Per joint `on_exit`: hold (torque stays on at the last goal) or torque_off; watchdog off.
 
-        Every servo is tried; the first failure is raised afterwards.
+        Every servo is tried; the first failure is raised afterwards. Nothing is written when this
+        session has written nothing (a refused start): a refusal changes nothing on the head.
         """
+        if not self._wrote:
+            return
         bus = self.servo_bus
         first: BaseException | None = None
         with self._transport.patience():

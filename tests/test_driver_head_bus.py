@@ -10,7 +10,7 @@ import time
 import pytest
 
 from pantilt.controller.config import DEFAULT_HEAD
-from pantilt.controller.errors import (LimitError, ModelMismatchError, MotionError,
+from pantilt.controller.errors import (ConfigError, LimitError, ModelMismatchError, MotionError,
                                        ServoHardwareError, ServoMissingError, ServoStatusError)
 from pantilt.drivers.head_bus import HeadBus
 from pantilt.sim.bus import SimBus
@@ -99,9 +99,11 @@ def test_torque_on_does_not_jump(sim):
 def test_start_refuses_a_joint_outside_its_limits(sim):
     sim.servo(2).move_horn_ticks(round(100 * TICKS_PER_DEG))   # tilt at 100 deg > 90
     with HeadBus(head_on(sim.port_path)) as bus:
-        with pytest.raises(MotionError, match=r"tilt is at 100\.\d deg, outside its limits -90..90"):
+        with pytest.raises(ConfigError, match=r"tilt \(servo 2\) is at 100\.\d deg, above joints.tilt.max_deg 90 "
+                                              r"\(limits -90..90 deg\)"):
             bus.start()
     assert sim.servo(2).read_register("Torque Enable") == 0
+    assert sim.servo(1).read_register("Torque Enable") == 0    # nor was pan's switched on
 
 
 def test_start_writes_eeprom_only_when_it_differs(sim):
