@@ -42,6 +42,11 @@ motion:
   settle_tolerance_deg: 0.5
   # ... and fails if that takes longer than this after the last sample, s.
   settle_timeout_s: 2.0
+  # A joint whose read-back stays more than this from its command (deg, 0.5..360) ...
+  following_tolerance_deg: 10.0
+  # ... for longer than this (s, 0.01..10) has stopped following: the move is stopped, naming the
+  # joint and the likely cause (Bus Watchdog expired, torque off, obstruction or overload).
+  following_timeout_s: 0.25
 
 joints:
   pan:

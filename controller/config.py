@@ -77,6 +77,8 @@ class MotionConfig:
     approach_speed_dps: float = 30.0  # cap on the first move of a script from wherever the head is
     settle_tolerance_deg: float = 0.5
     settle_timeout_s: float = 2.0
+    following_tolerance_deg: float = 10.0   # read-back this far from the command ...
+    following_timeout_s: float = 0.25        # ... for this long stops the move (following_error.py)
 
 
 @dataclass(frozen=True)

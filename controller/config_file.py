@@ -196,6 +196,8 @@ _SCHEMA: dict[str, dict[str, Callable[[Any, str], Any]]] = {
         "approach_speed_dps": _within(MIN_SPEED_DPS, math.inf, "deg/s"),
         "settle_tolerance_deg": _positive,
         "settle_timeout_s": _positive,
+        "following_tolerance_deg": _within(0.5, 360.0, "deg"),
+        "following_timeout_s": _within(0.01, 10.0, "s"),
     },
     "joint": {
         "servo_id": _integer(0, MAX_SERVO_ID),

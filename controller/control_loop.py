@@ -33,7 +33,8 @@ from typing import Callable, Protocol, Sequence
 import numpy as np
 
 from .config import HeadConfig
-from .errors import BusError, MotionError, MotionInterrupted, ServoError
+from .errors import BusError, FollowingError, MotionError, MotionInterrupted, ServoError
+from .following_error import FollowingMonitor
 from .planner import Plan, plan_stop
 from .timer_slack import tight_timer_slack
 from .trace import TraceWriter
@@ -139,6 +140,7 @@ class ControlLoop:
         self._prev_cmd = None
         self._consecutive_stale: dict[object, int] = {}   # servo ID -> failed reads in a row
         self._pending = None        # (plan, i, t_s, reading, stopping): read, row not yet written
+        self._following = FollowingMonitor(head)
 
     # -- public -----------------------------------------------------------------------------------
     def run(self, plan: Plan, *, summarize: bool = True) -> RunResult:
@@ -232,6 +234,8 @@ class ControlLoop:
         self._pending = (plan, i, self._t_last_s, reading, stopping)
         self.result.final_reading = reading
         self._check_stale(plan, reading, stopping, latch)
+        if not stopping:
+            self._check_following(self._prev_cmd, reading, plan.rate_hz, latch)
 
     def _prepare(self, pan_deg: float, tilt_deg: float) -> None:
         prepare = getattr(self.bus, "prepare_goal_deg", None)
@@ -270,6 +274,24 @@ class ControlLoop:
             self._decelerate(plan.rate_hz, latch, reason=err)
             raise err
 
+    def _check_following(self, previous_cmd, reading, rate_hz: float | None, latch: SignalLatch) -> None:
+        """A joint whose read-back stopped following its command stops the move, naming the joint
+        and the likely cause (following_error.py); decelerates first unless `rate_hz` is None
+        (settling: the command is at rest already)."""
+        lag = self._following.check(self._clock(), previous_cmd, self._last_cmd, reading)
+        if lag is None:
+            return
+        err = FollowingError(self._following.describe(lag, self._lag_cause(lag.servo_id)), lag.servo_id)
+        self.result.stop_reason = f"fault: {err}"
+        if rate_hz is not None:
+            self._decelerate(rate_hz, latch, reason=err)
+        raise err
+
+    def _lag_cause(self, servo_id: int) -> str:
+        """Why a servo does not follow, as the bus can tell (`HeadBus.lag_cause` reads the servo)."""
+        lag_cause = getattr(self.bus, "lag_cause", None)
+        return lag_cause(servo_id) if lag_cause is not None else "unknown"
+
     def _decelerate(self, rate_hz: float, latch: SignalLatch, reason: Exception | None) -> None:
         """Bring both joints to rest from the last commanded motion, within their accel limits."""
         rate = rate_hz
@@ -302,7 +324,7 @@ class ControlLoop:
                 raise MotionError(
                     f"the head did not reach pan {target[0]:.2f} deg, tilt {target[1]:.2f} deg within "
                     f"{motion.settle_timeout_s:g} s (last read: {where}; tolerance "
-                    f"{motion.settle_tolerance_deg:g} deg)")
+                    f"{motion.settle_tolerance_deg:g} deg){self._unsettled_causes(reading, target)}")
             self._sleep(period_s)
             ticks += 1
             self.bus.write_goal_deg(*target)
@@ -319,6 +341,17 @@ class ControlLoop:
                 self.result.stale_ticks += 1
             if self.trace is not None:
                 self._write(t_s, plan.quat_wxyz[-1], target, step, reading)
+            self._check_following(target, reading, None, latch)
+
+    def _unsettled_causes(self, reading, target: tuple[float, float]) -> str:
+        """"; likely cause: ..." for each joint read back outside the settle tolerance."""
+        if reading is None:
+            return ""
+        tolerance_deg = self.head.motion.settle_tolerance_deg
+        causes = [f"{joint.name} (servo {joint.servo_id}): {self._lag_cause(joint.servo_id)}"
+                  for joint, measured, goal in zip(self.head.joints, (reading.pan_deg, reading.tilt_deg), target)
+                  if not abs(measured - goal) <= tolerance_deg]
+        return f"; likely cause: {'; '.join(causes)}" if causes else ""
 
     def _arrived(self, reading, target: tuple[float, float]) -> bool:
         """Both joints read back within the settle tolerance of `target`, and at rest: a head still

@@ -9,6 +9,7 @@
      +-- MotionError                  the planner or the control loop refused to go on
      |    +-- LimitError              a commanded joint angle outside its limits (a bug: never clamped)
      |    +-- MotionInterrupted       SIGINT (exit 130) or SIGTERM (exit 143) stopped a move
+     |    +-- FollowingError          a joint's read-back stopped following its command (carries servo_id)
      +-- BusError                     anything on the wire: exit code 1
           +-- PortError               the port cannot be opened, is busy, or vanished
           +-- ServoError              one servo misbehaved (carries servo_id)
@@ -16,6 +17,7 @@
                +-- ServoCorruptError  reply failed its CRC or was malformed
                +-- ServoStatusError   the status packet carried an error number
                +-- ServoHardwareError the alert bit / Hardware Error Status (carries the bit names)
+               +-- ServoWatchdogError its Bus Watchdog expired: it stopped and ignores goals
                +-- ModelMismatchError the servo is not the configured model
                +-- ServoMissingError  no servo answers at the configured ID
 
@@ -123,12 +125,26 @@ class ServoHardwareError(ServoError):
         super().__init__(message, servo_id)
 
 
+class ServoWatchdogError(ServoError):
+    """The servo's Bus Watchdog expired (it heard nothing for its watchdog time): it stopped, and
+    refuses goals until the watchdog is cleared."""
+
+
 class ModelMismatchError(ServoError):
     """The servo at the configured ID reports another model number."""
 
 
 class ServoMissingError(ServoError):
     """No servo answers at a configured ID."""
+
+
+class FollowingError(MotionError):
+    """A joint's read-back stayed beyond the following tolerance of its command for the following
+    timeout; the message names the joint, its servo and the likely cause."""
+
+    def __init__(self, message: str, servo_id: int | None = None):
+        self.servo_id = servo_id
+        super().__init__(message)
 
 
 class MotionInterrupted(MotionError):

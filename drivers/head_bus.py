@@ -29,7 +29,11 @@ Faults while streaming: a timed-out or corrupt read is re-sent while the tick's 
 tick that still failed returns the last good values marked `stale`; `max_consecutive_failures`
 failed ticks in a row raise the servo's ServoTimeoutError / ServoCorruptError, naming it and what
 was last heard from it. A status packet's alert bit raises ServoHardwareError with the Hardware
-Error Status bits by name. The SDK's sync read keeps no error byte; this driver decodes clean
+Error Status bits by name. A servo heard again after a silence of at least half its Bus Watchdog
+time (a stalled bus) has its watchdog read: an expired one (it stopped, and refuses goals)
+raises ServoWatchdogError; the driver does not re-arm it under a running plan, which has moved on
+meanwhile (the servo would jump to catch up). `lag_cause(id)` says why a servo does not follow.
+The SDK's sync read keeps no error byte; this driver decodes clean
 replies itself and hands anything unusual to the SDK's readRx, so the alert bit costs nothing extra
 (`ServoBus.sync_write_then_read`, `ServoBus.sync_read`).
 
@@ -46,7 +50,8 @@ from dataclasses import dataclass
 
 from ..controller.config import HeadConfig, JointConfig
 from ..controller.errors import (ConfigError, LimitError, MotionError, ModelMismatchError, PortError,
-                                 ServoCorruptError, ServoError, ServoMissingError, ServoTimeoutError)
+                                 ServoCorruptError, ServoError, ServoMissingError, ServoTimeoutError,
+                                 ServoWatchdogError)
 from .control_table import model_name_of_number, model_numbers
 from .registers import registers_for
 from .servo_bus import FaultCounters, ServoBus, hardware_error_names
@@ -66,6 +71,10 @@ READ_REGISTERS = ("Present Velocity", "Present Position")   # the per-tick sync 
 PRESENT_TOLERANCE_DEG = 0.2       # a present position this close outside a limit counts as at it
 PREFETCH_MAX_AGE_S = 0.002         # a read sent with the goals is used if read_present comes this soon
 REBOOT_WAIT_S = 2.0                # a rebooted servo answers PING again well within this
+WATCHDOG_EXPIRED = 0xFF            # Bus Watchdog (98) reads -1 once it expired (e-Manual)
+WATCHDOG_SUSPECT_FRACTION = 0.5    # a servo unheard for this part of its watchdog time may have expired
+OPERATING_MODES = {0: "current", 1: "velocity", 3: "position", 4: "extended position",
+                   5: "current-based position", 16: "PWM"}
 
 
 @dataclass(frozen=True)
@@ -109,6 +118,9 @@ class ServoStatus:
     voltage_v: float | None = None
     hardware_error_bits: int = 0
     hardware_errors: tuple[str, ...] = ()
+    operating_mode: str | None = None           # "position", ... (OPERATING_MODES) or the number
+    watchdog: str | None = None                 # "off", "100 ms" (armed) or "expired"
+    position_limits_deg: tuple[float, float] | None = None   # the servo's Min/Max Position Limit
     counters: dict[str, int] = dataclasses.field(default_factory=dict)
 
     @property
@@ -468,12 +480,52 @@ class HeadBus:
         return reading
 
     def _heard(self, replies: dict) -> None:
-        """Note what each servo that answered said; its alert bit raises ServoHardwareError."""
-        self._note_heard(replies)
+        """Note what each servo that answered said; its alert bit raises ServoHardwareError, an
+        expired Bus Watchdog after a silence ServoWatchdogError."""
+        silent_s = self._note_heard(replies)
         for sid, (_, alert) in replies.items():
             if alert:
                 raise self.servo_bus.hardware_error(sid)
             self._by_id[sid].failed_ticks = 0
+        if self._watchdog_armed and self.head.bus.watchdog_ms:
+            suspect_s = WATCHDOG_SUSPECT_FRACTION * self._watchdog_ms / 1000.0
+            for sid, silence_s in silent_s.items():
+                if silence_s >= suspect_s:
+                    self._check_watchdog(sid, silence_s)
+
+    def _check_watchdog(self, servo_id: int, silence_s: float) -> None:
+        """ServoWatchdogError if the servo's Bus Watchdog expired (it heard nothing for its time)."""
+        bus = self.servo_bus
+        try:
+            value = bus.read(servo_id, self._by_id[servo_id].regs["Bus Watchdog"], retries=self.head.bus.retries,
+                             alert_ok=True)
+        except (ServoTimeoutError, ServoCorruptError):
+            return      # no answer now: the failure count and the following-error check go on
+        if value == WATCHDOG_EXPIRED:
+            raise ServoWatchdogError(
+                f"{bus.who(servo_id)}: its Bus Watchdog ({self._watchdog_ms} ms) expired while the bus was "
+                f"silent for {silence_s:.2f} s (a stalled bus or emulator); the servo stopped and refuses "
+                f"goals; stopped the move (the exit policy clears the watchdog)", servo_id)
+
+    def lag_cause(self, servo_id: int) -> str:
+        """Why a servo may not follow its goals, as read from it (a few READs; used after a
+        following error): its Bus Watchdog expired, a hardware error, torque off, or else an
+        obstruction or overload."""
+        joint, bus = self._by_id[servo_id], self.servo_bus
+        try:
+            read = lambda name: bus.read(servo_id, joint.regs[name], retries=SETUP_RETRIES, alert_ok=True)
+            watchdog, bits, torque = read("Bus Watchdog"), read("Hardware Error Status"), read("Torque Enable")
+        except (ServoError, PortError) as err:
+            return f"unknown (it did not answer the check: {err})"
+        if watchdog == WATCHDOG_EXPIRED:
+            return (f"its Bus Watchdog expired (it heard nothing for {self._watchdog_ms} ms: a stalled bus or "
+                    f"controller) and it refuses goals until the watchdog is cleared")
+        if bits:
+            return f"a hardware error ({', '.join(hardware_error_names(bits))}); run `pantilt reboot {servo_id}`"
+        if torque != 1:
+            return "its torque is off (switched off by something other than this controller)"
+        return ("an obstruction or overload (the joint is blocked or its load too heavy), or its Velocity "
+                "Limit is below the planned speed")
 
     def read_fresh(self, timeout_s: float = 0.5) -> Reading:
         """A reading that is not stale, re-reading for up to `timeout_s` (before planning a move,
@@ -518,12 +570,17 @@ class HeadBus:
         _, angle_deg, velocity_dps = joint.last_heard
         return (angle_deg, velocity_dps)
 
-    def _note_heard(self, replies: dict) -> None:
+    def _note_heard(self, replies: dict) -> dict[int, float]:
+        """Note each reply as its servo's last heard values; {servo ID: seconds unheard before it}."""
         now = time.monotonic()
+        silent_s = {}
         for sid, (data, _) in replies.items():
             joint = self._by_id[sid]
+            if joint.last_heard is not None:
+                silent_s[sid] = now - joint.last_heard[0]
             joint.last_heard = (now, joint.units.ticks_to_deg(data["Present Position"]),
                                 joint.units.velocity_to_dps(data["Present Velocity"]))
+        return silent_s
 
     def _failed_tick(self, failures: dict, replies: dict) -> Reading:
         """Count the tick against each servo to blame; raise once one reached the limit."""
@@ -622,6 +679,11 @@ class HeadBus:
         live = read(regs.block("Present Velocity", "Present Position", "Present Input Voltage",
                                "Present Temperature"))
         bits = state["Hardware Error Status"]
+        mode = read(regs.block("Operating Mode"))["Operating Mode"]
+        watchdog = read(regs.block("Bus Watchdog"))["Bus Watchdog"]
+        limits = read(regs.block("Max Position Limit", "Min Position Limit"))
+        limits_deg = sorted(joint.units.ticks_to_deg(limits[name]) for name in ("Min Position Limit",
+                                                                               "Max Position Limit"))
         return ServoStatus(
             c.name, sid, c.model, True, firmware=firmware,
             torque_on=bool(state["Torque Enable"]),
@@ -629,7 +691,9 @@ class HeadBus:
             velocity_dps=joint.units.velocity_to_dps(live["Present Velocity"]),
             temperature_c=temperature_degc(live["Present Temperature"]),
             voltage_v=voltage_v(live["Present Input Voltage"]),
-            hardware_error_bits=bits, hardware_errors=hardware_error_names(bits), **info)
+            hardware_error_bits=bits, hardware_errors=hardware_error_names(bits),
+            operating_mode=OPERATING_MODES.get(mode, str(mode)), watchdog=_watchdog_state(watchdog),
+            position_limits_deg=(round(limits_deg[0], 2), round(limits_deg[1], 2)), **info)
 
     def reboot(self, servo_id: int) -> None:
         """REBOOT one servo (clears a latched hardware error; torque comes back off), then wait
@@ -662,3 +726,10 @@ class HeadBus:
 
     def _source(self) -> str:
         return f" ({self.head.source})" if self.head.source else ""
+
+
+def _watchdog_state(value: int) -> str:
+    """Bus Watchdog register -> "off", "expired" or the armed time ("100 ms")."""
+    if value == WATCHDOG_EXPIRED:
+        return "expired"
+    return f"{value * WATCHDOG_UNIT_MS} ms" if value else "off"

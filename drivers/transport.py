@@ -96,6 +96,8 @@ class LockingPortHandler(PortHandler):
         # against an in-process emulator). Sleep in select() until bytes arrive instead. Straight
         # os.read on pyserial's non-blocking fd: pyserial's read() adds an ioctl and a select to
         # every call, and the SDK makes four calls per status packet.
+        if length <= 0:    # the SDK asks for "wait_length - rx_length" bytes, < 0 once a corrupt
+            return b""     # LEN shrank what it waits for: nothing to read (os.read would say EINVAL)
         if self.pushed_back:           # bytes a fast path looked at and handed back to the SDK
             data, self.pushed_back = self.pushed_back[:length], self.pushed_back[length:]
             return data

@@ -223,3 +223,14 @@ def test_reply_lateness_learns_the_least_and_is_not_raised_by_a_late_wake_up():
     for _ in range(ReplyLateness.EVERY):
         lateness.add(-6e-4)
     assert lateness.least_s == pytest.approx(-6e-4)
+
+
+def test_a_read_of_no_bytes_or_fewer_is_empty_not_a_vanished_port(sim):
+    # The SDK's rxPacket asks for `wait_length - rx_length` bytes, negative once a corrupt LEN
+    # field shrank what it waits for; os.read(fd, -n) would fail with EINVAL ("port vanished").
+    transport = open_port(sim.port_path, 1_000_000)
+    try:
+        assert transport.port.readPort(0) == b""
+        assert transport.port.readPort(-5) == b""
+    finally:
+        transport.close()
