@@ -30,9 +30,10 @@ tick that still failed returns the last good values marked `stale`; `max_consecu
 failed ticks in a row raise the servo's ServoTimeoutError / ServoCorruptError, naming it and what
 was last heard from it. A status packet's alert bit raises ServoHardwareError with the Hardware
 Error Status bits by name. A servo heard again after a silence of at least half its Bus Watchdog
-time (a stalled bus) has its watchdog read: an expired one (it stopped, and refuses goals)
-raises ServoWatchdogError; the driver does not re-arm it under a running plan, which has moved on
-meanwhile (the servo would jump to catch up). `lag_cause(id)` says why a servo does not follow.
+time (a stalled bus) has its watchdog read: an expired one (it stopped, and refuses goals) is
+re-armed when the servo stood at its last goal (nothing jumps), else ServoWatchdogError: the plan
+moved on meanwhile and the servo would jump to catch up. `lag_cause(id)` says why a servo does not
+follow.
 The SDK's sync read keeps no error byte; this driver decodes clean
 replies itself and hands anything unusual to the SDK's readRx, so the alert bit costs nothing extra
 (`ServoBus.sync_write_then_read`, `ServoBus.sync_read`).
@@ -164,6 +165,7 @@ class HeadBus:
         self._goal_register = self._joints[0].regs["Goal Position"]
         self._watchdog_ms = head.bus.watchdog_ms   # armed time: longer for a slow plan (set_tick_period_s)
         self._prepared = None       # ((pan_deg, tilt_deg), request) built ahead by prepare_goal_deg
+        self._last_goal_deg: tuple[float, float] | None = None   # the last goals sent
 
     # ------------------------------------------------------------------ opening and closing
     def __enter__(self) -> "HeadBus":
@@ -365,6 +367,7 @@ class HeadBus:
     def write_goal_deg(self, pan_deg: float, tilt_deg: float) -> None:
         """One SYNC_WRITE of both Goal Positions. LimitError if an angle is outside its joint limits."""
         prepared, self._prepared = self._prepared, None
+        self._last_goal_deg = (pan_deg, tilt_deg)
         if prepared is not None and prepared[0] == (pan_deg, tilt_deg):
             request = prepared[1]
         else:
@@ -494,18 +497,28 @@ class HeadBus:
                     self._check_watchdog(sid, silence_s)
 
     def _check_watchdog(self, servo_id: int, silence_s: float) -> None:
-        """ServoWatchdogError if the servo's Bus Watchdog expired (it heard nothing for its time)."""
-        bus = self.servo_bus
+        """If the servo's Bus Watchdog expired (it heard nothing for its time): re-armed when the
+        servo stood where it is told to be (holding, or the plan's last goal), so nothing jumps;
+        ServoWatchdogError otherwise (the plan moved on while it stood)."""
+        bus, joint = self.servo_bus, self._by_id[servo_id]
         try:
-            value = bus.read(servo_id, self._by_id[servo_id].regs["Bus Watchdog"], retries=self.head.bus.retries,
-                             alert_ok=True)
+            value = bus.read(servo_id, joint.regs["Bus Watchdog"], retries=self.head.bus.retries, alert_ok=True)
         except (ServoTimeoutError, ServoCorruptError):
             return      # no answer now: the failure count and the following-error check go on
-        if value == WATCHDOG_EXPIRED:
-            raise ServoWatchdogError(
-                f"{bus.who(servo_id)}: its Bus Watchdog ({self._watchdog_ms} ms) expired while the bus was "
-                f"silent for {silence_s:.2f} s (a stalled bus or emulator); the servo stopped and refuses "
-                f"goals; stopped the move (the exit policy clears the watchdog)", servo_id)
+        if value != WATCHDOG_EXPIRED:
+            return
+        angle_deg = joint.last_heard[1]
+        goal_deg = angle_deg if self._last_goal_deg is None else self._last_goal_deg[self._joints.index(joint)]
+        if abs(angle_deg - goal_deg) <= self.head.motion.settle_tolerance_deg:
+            log.warning("pantilt: warning: %s: its Bus Watchdog (%d ms) expired while the bus was silent for "
+                        "%.2f s; it stood at its goal, re-armed", bus.who(servo_id), self._watchdog_ms, silence_s)
+            self._arm_watchdog()
+            return
+        raise ServoWatchdogError(
+            f"{bus.who(servo_id)}: its Bus Watchdog ({self._watchdog_ms} ms) expired while the bus was silent "
+            f"for {silence_s:.2f} s (a stalled bus or emulator); the servo stopped at {angle_deg:.1f} deg, "
+            f"{abs(angle_deg - goal_deg):.1f} deg from its goal, and refuses goals; stopped the move (the exit "
+            f"policy clears the watchdog)", servo_id)
 
     def lag_cause(self, servo_id: int) -> str:
         """Why a servo may not follow its goals, as read from it (a few READs; used after a

@@ -204,6 +204,49 @@ def test_an_expired_watchdog_under_a_stalled_emulator_stops_the_move_naming_it(t
         sim.wait(timeout=10)
 
 
+def test_a_watchdog_that_expired_while_holding_is_re_armed_and_the_run_goes_on(tmp_path):
+    # The same stall during a `wait`: the servos stood at their goals, so re-arming makes nothing
+    # jump; the sequence's next move must then be followed (the following-error check would say).
+    config = tmp_path / "head.yaml"
+    config.write_text("bus:\n  max_consecutive_failures: 1000\n")
+    seq = tmp_path / "seq.yaml"
+    seq.write_text("steps:\n  - move: {pan: 5, tilt: 0}\n  - wait: 3\n  - move: {pan: 15, tilt: 5}\n")
+    trace = tmp_path / "run.csv"
+    sim = subprocess.Popen([*CLI, "sim"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        port = sim.stdout.readline().strip()
+        run = subprocess.Popen([*CLI, "run", str(seq), "--port", port, "--config", str(config),
+                                "--trace", str(trace)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 60
+        while not waiting(trace):                    # in the wait step: stall the bus now
+            assert run.poll() is None and time.monotonic() < deadline, run.communicate()
+            time.sleep(0.01)
+        os.kill(sim.pid, signal.SIGSTOP)
+        time.sleep(0.3)
+        os.kill(sim.pid, signal.SIGCONT)
+        out, err = run.communicate(timeout=60)
+        assert run.returncode == 0, err
+        assert "Bus Watchdog (100 ms) expired" in err and "re-armed" in err
+        assert "arrived at pan 15.0" in out
+        _, comments = read_trace(str(trace))
+        assert comments[-1].startswith("stop: done")
+    finally:
+        os.kill(sim.pid, signal.SIGCONT)
+        sim.terminate()
+        sim.wait(timeout=10)
+
+
+def waiting(trace):
+    """True once the trace has a row of the `wait` step (step 1) at least 0.5 s into it."""
+    try:
+        with open(trace) as handle:
+            steps = [line.split(",") for line in handle if line[:1].isdigit()]
+    except FileNotFoundError:
+        return False
+    in_wait = [float(row[0]) for row in steps if row[7] == "1"]
+    return len(in_wait) > 1 and in_wait[-1] - in_wait[0] >= 0.5
+
+
 def rows(trace):
     try:
         with open(trace) as handle:
