@@ -17,6 +17,9 @@ start (`read_present(deadline_s=...)`: re-reads must fit before it, and a reader
 spare polls instead of sleeping). A tick's row therefore reaches the trace one tick later; every
 sent tick has its row, in order, whatever ends the run.
 
+Each reading also goes to the following-error check (`following_error.py`): a joint that stopped
+following its command is stopped like a fault, with the likely cause the bus reads from its servo.
+
 The bus is anything with `write_goal_deg(pan_deg, tilt_deg)` and `read_present(deadline_s=None) ->
 Reading`, optionally `prepare_goal_deg(pan_deg, tilt_deg)` (`drivers.head_bus.HeadBus` on a real or
 emulated bus).
