@@ -224,6 +224,8 @@ _SCHEMA: dict[str, dict[str, Callable[[Any, str], Any]]] = {
         "approach_speed_dps": _within(MIN_SPEED_DPS, math.inf, "deg/s"),
         "settle_tolerance_deg": _within(0.0, MAX_SETTLE_TOLERANCE_DEG, "deg"),   # and >= a tick: below
         "settle_timeout_s": _within(MIN_SETTLE_TIMEOUT_S, MAX_SETTLE_TIMEOUT_S, "s"),
+        "following_tolerance_deg": _within(0.5, 360.0, "deg"),
+        "following_timeout_s": _within(0.01, 10.0, "s"),
     },
     "joint": {
         "servo_id": _integer(0, MAX_SERVO_ID),

@@ -4,7 +4,11 @@ Lifecycle (a context manager: `with HeadBus(head) as bus:` opens, and closes on 
 
     open()    port `sim` -> start an embedded emulator for this bus's lifetime; otherwise open the
               device exclusively (PortError "port busy" when another controller holds it)
-    start()   ping each joint's servo and check its model; configure: EEPROM settings (Return
+    survey()  reads only: ping each joint's servo and check its model, read its settings, torque and
+              present position, refuse a joint outside its configured limits (ConfigError naming
+              the limit's file:line). Every check that can refuse is here, so a refusal changes
+              nothing on the head; start() runs it first.
+    start()   survey(), then configure each servo: EEPROM settings (Return
               Delay 0, position mode, Drive Mode 0, position limits = the configured angle limits)
               are read, and only when one differs is torque switched off to write them (logged,
               naming the servo and the change); RAM settings (Bus Watchdog 0, Profile
@@ -25,7 +29,12 @@ Faults while streaming: a timed-out or corrupt read is re-sent while the tick's 
 tick that still failed returns the last good values marked `stale`; `max_consecutive_failures`
 failed ticks in a row raise the servo's ServoTimeoutError / ServoCorruptError, naming it and what
 was last heard from it. A status packet's alert bit raises ServoHardwareError with the Hardware
-Error Status bits by name. The SDK's sync read keeps no error byte; this driver decodes clean
+Error Status bits by name. A servo heard again after a silence of at least half its Bus Watchdog
+time (a stalled bus) has its watchdog read: an expired one (it stopped, and refuses goals) is
+re-armed when the servo stood at its last goal (nothing jumps), else ServoWatchdogError: the plan
+moved on meanwhile and the servo would jump to catch up. `lag_cause(id)` says why a servo does not
+follow.
+The SDK's sync read keeps no error byte; this driver decodes clean
 replies itself and hands anything unusual to the SDK's readRx, so the alert bit costs nothing extra
 (`ServoBus.sync_write_then_read`, `ServoBus.sync_read`).
 
@@ -41,8 +50,9 @@ import time
 from dataclasses import dataclass
 
 from ..controller.config import HeadConfig, JointConfig
-from ..controller.errors import (LimitError, MotionError, ModelMismatchError, PortError,
-                                 ServoCorruptError, ServoError, ServoMissingError, ServoTimeoutError)
+from ..controller.errors import (ConfigError, LimitError, MotionError, ModelMismatchError, PortError,
+                                 ServoCorruptError, ServoError, ServoMissingError, ServoTimeoutError,
+                                 ServoWatchdogError)
 from .control_table import model_name_of_number, model_numbers
 from .registers import registers_for
 from .servo_bus import FaultCounters, ServoBus, hardware_error_names
@@ -62,6 +72,10 @@ READ_REGISTERS = ("Present Velocity", "Present Position")   # the per-tick sync 
 PRESENT_TOLERANCE_DEG = 0.2       # a present position this close outside a limit counts as at it
 PREFETCH_MAX_AGE_S = 0.002         # a read sent with the goals is used if read_present comes this soon
 REBOOT_WAIT_S = 2.0                # a rebooted servo answers PING again well within this
+WATCHDOG_EXPIRED = 0xFF            # Bus Watchdog (98) reads -1 once it expired (e-Manual)
+WATCHDOG_SUSPECT_FRACTION = 0.5    # a servo unheard for this part of its watchdog time may have expired
+OPERATING_MODES = {0: "current", 1: "velocity", 3: "position", 4: "extended position",
+                   5: "current-based position", 16: "PWM"}
 
 
 @dataclass(frozen=True)
@@ -76,6 +90,15 @@ class Reading:
     stale: bool           # this tick's read failed: some values are the last good ones
     t_s: float            # time.monotonic() of the read
     stale_ids: tuple[int, ...] = ()   # servos whose values are the last good ones
+
+
+@dataclass(frozen=True)
+class _Found:
+    """One servo as `survey()` read it, before anything is written."""
+
+    eeprom: dict[str, int]          # each setting of `_eeprom_settings`, as found
+    torque_on: bool
+    angle_deg: float
 
 
 @dataclass(frozen=True)
@@ -96,6 +119,9 @@ class ServoStatus:
     voltage_v: float | None = None
     hardware_error_bits: int = 0
     hardware_errors: tuple[str, ...] = ()
+    operating_mode: str | None = None           # "position", ... (OPERATING_MODES) or the number
+    watchdog: str | None = None                 # "off", "100 ms" (armed) or "expired"
+    position_limits_deg: tuple[float, float] | None = None   # the servo's Min/Max Position Limit
     counters: dict[str, int] = dataclasses.field(default_factory=dict)
 
     @property
@@ -135,9 +161,11 @@ class HeadBus:
         self._last_good: Reading | None = None
         self._watchdog_armed = False
         self._started = False
+        self._wrote = False         # start() or set_torque() wrote to a servo: the exit policy applies
         self._goal_register = self._joints[0].regs["Goal Position"]
         self._watchdog_ms = head.bus.watchdog_ms   # armed time: longer for a slow plan (set_tick_period_s)
         self._prepared = None       # ((pan_deg, tilt_deg), request) built ahead by prepare_goal_deg
+        self._last_goal_deg: tuple[float, float] | None = None   # the last goals sent
 
     # ------------------------------------------------------------------ opening and closing
     def __enter__(self) -> "HeadBus":
@@ -185,6 +213,7 @@ class HeadBus:
             self._transport = None
         self._close_sim()
         self._started = False
+        self._wrote = False
 
     def _close_sim(self) -> None:
         if self._sim is not None:
@@ -217,14 +246,50 @@ class HeadBus:
                         f"{bus.who(joint.id)} is {found} (model number {number}), but the configuration"
                         f"{self._source()} says {joint.config.model} (model number {expected})", joint.id)
 
-    def start(self) -> None:
-        """Ping, check models, configure each servo, hold where it is with torque on (module doc)."""
+    def survey(self) -> tuple[float, float]:
+        """(pan_deg, tilt_deg) where the head is, after every check `start()` makes before it writes:
+        both servos answer as the configured models with no hardware error latched, and each joint
+        is within its configured limits (ConfigError otherwise: a configuration that does not fit
+        the head). Reads only, so a refusal leaves torque, EEPROM and position as they were."""
+        return tuple(found.angle_deg for found in self._survey().values())
+
+    def _survey(self) -> dict[int, _Found]:
         self.open()
         self.verify_servos()
         bus = self.servo_bus
+        found = {}
+        with self._transport.patience():   # both servos read before either is checked or written
+            for joint in self._joints:
+                read = lambda name: bus.read(joint.id, joint.regs[name], retries=SETUP_RETRIES)
+                eeprom = {name: read(name) for name, _ in self._eeprom_settings(joint)}
+                found[joint.id] = _Found(eeprom, read("Torque Enable") == 1,
+                                         joint.units.ticks_to_deg(read("Present Position")))
+        for joint in self._joints:
+            self._check_within_limits(joint, found[joint.id])
+        return found
+
+    def _check_within_limits(self, joint: _Joint, found: _Found) -> None:
+        """ConfigError naming the joint, its servo, where it is and the limit (file:line) it is beyond."""
+        c, angle = joint.config, found.angle_deg
+        if c.contains(angle, tolerance_deg=PRESENT_TOLERANCE_DEG):
+            return
+        key, side = ("max_deg", "above") if angle > c.max_deg else ("min_deg", "below")
+        way_out = ("turn it back by hand with its torque off (`pantilt torque off`)" if found.torque_on
+                   else "turn it back by hand (its torque is off)")
+        raise ConfigError(f"{c.name} (servo {joint.id}) is at {angle:.1f} deg, {side} joints.{c.name}.{key} "
+                          f"{getattr(c, key):g} (limits {c.min_deg:g}..{c.max_deg:g} deg): the configuration does "
+                          f"not fit where the head is; nothing was changed on the head. Widen the limit, or "
+                          f"{way_out}", self.head.source, dict(self.head.key_lines).get(f"joints.{c.name}.{key}"))
+
+    def start(self) -> None:
+        """survey() (reads and every check that can refuse), then configure each servo and hold
+        where it is with torque on (module doc)."""
+        found = self._survey()
+        bus = self.servo_bus
+        self._wrote = True
         with self._transport.patience():
             for joint in self._joints:
-                self._configure(bus, joint)
+                self._configure(bus, joint, found[joint.id])
             for joint in self._joints:
                 self._hold_here(bus, joint)
         self._watchdog_armed = False
@@ -245,15 +310,15 @@ class HeadBus:
                 ("Max Position Limit", joint.units.max_limit_ticks),
                 ("Min Position Limit", joint.units.min_limit_ticks))
 
-    def _configure(self, bus: ServoBus, joint: _Joint) -> None:
+    def _configure(self, bus: ServoBus, joint: _Joint, found: _Found) -> None:
         """Bring one servo to the driver's settings. Torque goes off only when an EEPROM setting
         differs (EEPROM is locked while torque is on): a head that is holding keeps holding (a
         loaded tilt axis would sag or drop). RAM settings are written with torque as it is."""
         regs, sid = joint.regs, joint.id
         write = lambda name, value: bus.write(sid, regs[name], value, retries=SETUP_RETRIES)
-        # Read all first, write only what differs (EEPROM write cycles are finite).
-        changes = [(name, found, value) for name, value in self._eeprom_settings(joint)
-                   if (found := bus.read(sid, regs[name], retries=SETUP_RETRIES)) != value]
+        # Read all first (survey), write only what differs (EEPROM write cycles are finite).
+        changes = [(name, found.eeprom[name], value) for name, value in self._eeprom_settings(joint)
+                   if found.eeprom[name] != value]
         write("Bus Watchdog", 0)            # clears an expired watchdog too (RAM)
         if changes:
             torque_was_on = bus.read(sid, regs["Torque Enable"], retries=SETUP_RETRIES) == 1
@@ -287,11 +352,11 @@ class HeadBus:
         angle = joint.units.ticks_to_deg(present)
         torque_on = bus.read(sid, regs["Torque Enable"], retries=SETUP_RETRIES) == 1
         if not joint.config.contains(angle, tolerance_deg=PRESENT_TOLERANCE_DEG):
+            # survey() refused this before anything was written; here the joint moved since (a
+            # limp axis sagging while its EEPROM was written): torque on would hold it out there.
             c = joint.config
-            way_out = ("switch its torque off (`pantilt torque off`) and turn it back by hand" if torque_on
-                       else "with torque off, turn it back by hand")
-            raise MotionError(f"{c.name} is at {angle:.1f} deg, outside its limits {c.min_deg:g}..{c.max_deg:g} "
-                              f"deg{self._source()}; {way_out}")
+            raise MotionError(f"{c.name} (servo {sid}) moved to {angle:.1f} deg during start-up, outside its "
+                              f"limits {c.min_deg:g}..{c.max_deg:g} deg{self._source()}; not holding it there")
         if torque_on:
             return
         goal = min(max(present, joint.units.min_limit_ticks), joint.units.max_limit_ticks)
@@ -302,6 +367,7 @@ class HeadBus:
     def write_goal_deg(self, pan_deg: float, tilt_deg: float) -> None:
         """One SYNC_WRITE of both Goal Positions. LimitError if an angle is outside its joint limits."""
         prepared, self._prepared = self._prepared, None
+        self._last_goal_deg = (pan_deg, tilt_deg)
         if prepared is not None and prepared[0] == (pan_deg, tilt_deg):
             request = prepared[1]
         else:
@@ -417,12 +483,62 @@ class HeadBus:
         return reading
 
     def _heard(self, replies: dict) -> None:
-        """Note what each servo that answered said; its alert bit raises ServoHardwareError."""
-        self._note_heard(replies)
+        """Note what each servo that answered said; its alert bit raises ServoHardwareError, an
+        expired Bus Watchdog after a silence ServoWatchdogError."""
+        silent_s = self._note_heard(replies)
         for sid, (_, alert) in replies.items():
             if alert:
                 raise self.servo_bus.hardware_error(sid)
             self._by_id[sid].failed_ticks = 0
+        if self._watchdog_armed and self.head.bus.watchdog_ms:
+            suspect_s = WATCHDOG_SUSPECT_FRACTION * self._watchdog_ms / 1000.0
+            for sid, silence_s in silent_s.items():
+                if silence_s >= suspect_s:
+                    self._check_watchdog(sid, silence_s)
+
+    def _check_watchdog(self, servo_id: int, silence_s: float) -> None:
+        """If the servo's Bus Watchdog expired (it heard nothing for its time): re-armed when the
+        servo stood where it is told to be (holding, or the plan's last goal), so nothing jumps;
+        ServoWatchdogError otherwise (the plan moved on while it stood)."""
+        bus, joint = self.servo_bus, self._by_id[servo_id]
+        try:
+            value = bus.read(servo_id, joint.regs["Bus Watchdog"], retries=self.head.bus.retries, alert_ok=True)
+        except (ServoTimeoutError, ServoCorruptError):
+            return      # no answer now: the failure count and the following-error check go on
+        if value != WATCHDOG_EXPIRED:
+            return
+        angle_deg = joint.last_heard[1]
+        goal_deg = angle_deg if self._last_goal_deg is None else self._last_goal_deg[self._joints.index(joint)]
+        if abs(angle_deg - goal_deg) <= self.head.motion.settle_tolerance_deg:
+            log.warning("pantilt: warning: %s: its Bus Watchdog (%d ms) expired while the bus was silent for "
+                        "%.2f s; it stood at its goal, re-armed", bus.who(servo_id), self._watchdog_ms, silence_s)
+            self._arm_watchdog()
+            return
+        raise ServoWatchdogError(
+            f"{bus.who(servo_id)}: its Bus Watchdog ({self._watchdog_ms} ms) expired while the bus was silent "
+            f"for {silence_s:.2f} s (a stalled bus or emulator); the servo stopped at {angle_deg:.1f} deg, "
+            f"{abs(angle_deg - goal_deg):.1f} deg from its goal, and refuses goals; stopped the move (the exit "
+            f"policy clears the watchdog)", servo_id)
+
+    def lag_cause(self, servo_id: int) -> str:
+        """Why a servo may not follow its goals, as read from it (a few READs; used after a
+        following error): its Bus Watchdog expired, a hardware error, torque off, or else an
+        obstruction or overload."""
+        joint, bus = self._by_id[servo_id], self.servo_bus
+        try:
+            read = lambda name: bus.read(servo_id, joint.regs[name], retries=SETUP_RETRIES, alert_ok=True)
+            watchdog, bits, torque = read("Bus Watchdog"), read("Hardware Error Status"), read("Torque Enable")
+        except (ServoError, PortError) as err:
+            return f"unknown (it did not answer the check: {err})"
+        if watchdog == WATCHDOG_EXPIRED:
+            return (f"its Bus Watchdog expired (it heard nothing for {self._watchdog_ms} ms: a stalled bus or "
+                    f"controller) and it refuses goals until the watchdog is cleared")
+        if bits:
+            return f"a hardware error ({', '.join(hardware_error_names(bits))}); run `pantilt reboot {servo_id}`"
+        if torque != 1:
+            return "its torque is off (switched off by something other than this controller)"
+        return ("an obstruction or overload (the joint is blocked or its load too heavy), or its Velocity "
+                "Limit is below the planned speed")
 
     def read_fresh(self, timeout_s: float = 0.5) -> Reading:
         """A reading that is not stale, re-reading for up to `timeout_s` (before planning a move,
@@ -467,12 +583,17 @@ class HeadBus:
         _, angle_deg, velocity_dps = joint.last_heard
         return (angle_deg, velocity_dps)
 
-    def _note_heard(self, replies: dict) -> None:
+    def _note_heard(self, replies: dict) -> dict[int, float]:
+        """Note each reply as its servo's last heard values; {servo ID: seconds unheard before it}."""
         now = time.monotonic()
+        silent_s = {}
         for sid, (data, _) in replies.items():
             joint = self._by_id[sid]
+            if joint.last_heard is not None:
+                silent_s[sid] = now - joint.last_heard[0]
             joint.last_heard = (now, joint.units.ticks_to_deg(data["Present Position"]),
                                 joint.units.velocity_to_dps(data["Present Velocity"]))
+        return silent_s
 
     def _failed_tick(self, failures: dict, replies: dict) -> Reading:
         """Count the tick against each servo to blame; raise once one reached the limit."""
@@ -505,9 +626,14 @@ class HeadBus:
 
     # ------------------------------------------------------------------ torque, exit, status
     def set_torque(self, on: bool) -> None:
-        """Torque on (goal set to the present position first: no jump) or off, for both joints."""
-        self.verify_servos()
+        """Torque on (goal set to the present position first: no jump) or off, for both joints.
+        On is refused (ConfigError, nothing written) when a joint is outside its configured limits."""
+        if on:
+            self._survey()
+        else:
+            self.verify_servos()    # letting go is never refused
         bus = self.servo_bus
+        self._wrote = True
         with self._transport.patience():
             for joint in self._joints:
                 if on:
@@ -520,8 +646,11 @@ class HeadBus:
     def apply_exit_policy(self) -> None:
         """Per joint `on_exit`: hold (torque stays on at the last goal) or torque_off; watchdog off.
 
-        Every servo is tried; the first failure is raised afterwards.
+        Every servo is tried; the first failure is raised afterwards. Nothing is written when this
+        session has written nothing (a refused start): a refusal changes nothing on the head.
         """
+        if not self._wrote:
+            return
         bus = self.servo_bus
         first: BaseException | None = None
         with self._transport.patience():
@@ -563,6 +692,11 @@ class HeadBus:
         live = read(regs.block("Present Velocity", "Present Position", "Present Input Voltage",
                                "Present Temperature"))
         bits = state["Hardware Error Status"]
+        mode = read(regs.block("Operating Mode"))["Operating Mode"]
+        watchdog = read(regs.block("Bus Watchdog"))["Bus Watchdog"]
+        limits = read(regs.block("Max Position Limit", "Min Position Limit"))
+        limits_deg = sorted(joint.units.ticks_to_deg(limits[name]) for name in ("Min Position Limit",
+                                                                               "Max Position Limit"))
         return ServoStatus(
             c.name, sid, c.model, True, firmware=firmware,
             torque_on=bool(state["Torque Enable"]),
@@ -570,7 +704,9 @@ class HeadBus:
             velocity_dps=joint.units.velocity_to_dps(live["Present Velocity"]),
             temperature_c=temperature_degc(live["Present Temperature"]),
             voltage_v=voltage_v(live["Present Input Voltage"]),
-            hardware_error_bits=bits, hardware_errors=hardware_error_names(bits), **info)
+            hardware_error_bits=bits, hardware_errors=hardware_error_names(bits),
+            operating_mode=OPERATING_MODES.get(mode, str(mode)), watchdog=_watchdog_state(watchdog),
+            position_limits_deg=(round(limits_deg[0], 2), round(limits_deg[1], 2)), **info)
 
     def reboot(self, servo_id: int) -> None:
         """REBOOT one servo (clears a latched hardware error; torque comes back off), then wait
@@ -603,3 +739,10 @@ class HeadBus:
 
     def _source(self) -> str:
         return f" ({self.head.source})" if self.head.source else ""
+
+
+def _watchdog_state(value: int) -> str:
+    """Bus Watchdog register -> "off", "expired" or the armed time ("100 ms")."""
+    if value == WATCHDOG_EXPIRED:
+        return "expired"
+    return f"{value * WATCHDOG_UNIT_MS} ms" if value else "off"
