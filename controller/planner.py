@@ -21,7 +21,9 @@ speed / cos(tilt). The planner never exceeds a joint's max_velocity_dps / max_ac
 - a path exactly through the pole, with a tilt range that passes 90 deg, uses the flipped solution
   (pan + 180, 180 - tilt): pan stays put and tilt goes over the top, nothing is slowed;
 - a path through the pole without that tilt range stops at the pole, turns pan by 180 deg in place
-  (the boresight stays on the pole, only the camera's roll changes) and goes on;
+  (the boresight stays on the pole, only the camera's roll changes) and goes on; a turn in place
+  (also to or from a joint pose on the pole) runs at the move's speed and acceleration applied to
+  pan (the image spins at that rate), capped by the joint's limits, in closed form (a trapezoid);
 - a path passing near the pole is followed exactly; pan swings round quickly, and the time scaling
   is slowed there just enough to keep both joints within their velocity and acceleration limits.
 The samples where that happened are marked in `Plan.slowed`. Such a plan is the exact path (closed
@@ -51,8 +53,8 @@ from .errors import InputValueError, TargetError
 from .slerp import slerp
 from .targets import (GREAT_CIRCLE, JOINT, JointTarget, LookAtTarget, QuatTarget, RelativeTarget, Target,
                       check_path_kind)
-from .time_scaling import (LimitedProfile, check_motion, check_positive, n_ticks, profile_samples,
-                           sample_chain)
+from .time_scaling import (LimitedProfile, TrapezoidProfile, check_motion, check_positive, n_ticks,
+                           profile_samples, sample_chain)
 
 POLE_CROSSING_DEG = 1e-6       # a great circle this close to a pole goes through it
 END_MATCH_DEG = 1e-6           # a tracked path ends at the requested joint pose within this
@@ -671,13 +673,16 @@ def _time_joint_line(head: HeadConfig, path: _Path, dropped_roll: float, *, spee
     travel = max(travels)
     bore = math.hypot(_max_cos_deg(t0, t1) * travels[0], travels[1]) / travel
     scale = 1.0 if path.joint_speed else bore      # the limited speed per unit of sigma's
-    v_asked = speed_dps / scale if scale > 1e-9 and duration_s is None else math.inf
-    a_asked = accel_dps2 / scale if scale > 1e-9 else math.inf
+    in_place = scale <= 1e-9
+    if in_place:
+        scale = 1.0     # pan turning in place at the pole: at the move's speed, as in _retimed
+    v_asked = speed_dps / scale if duration_s is None else math.inf
+    a_asked = accel_dps2 / scale
     v_joint = min(j.max_velocity_dps * travel / d for j, d in zip(head.joints, travels) if d > 0)
     a_joint = (min(j.max_accel_dps2 * travel / d for j, d in zip(head.joints, travels) if d > 0)
                if math.isfinite(accel_dps2) else math.inf)
     speed, accel = min(v_asked, v_joint), min(a_asked, a_joint)
-    jerk = jerk_dps3 / scale if jerk_dps3 is not None and scale > 1e-9 else jerk_dps3
+    jerk = jerk_dps3 / scale if jerk_dps3 is not None else jerk_dps3
     sigma = profile_samples(travel, speed=speed, accel=accel, rate_hz=rate_hz, jerk=jerk, duration_s=duration_s)
     u = sigma / travel
     pan, tilt = p0 + u * (p1 - p0), t0 + u * (t1 - t0)
@@ -687,7 +692,7 @@ def _time_joint_line(head: HeadConfig, path: _Path, dropped_roll: float, *, spee
         if problem is not None:
             raise TargetError(f"a {duration_s:g} s move would exceed a joint limit: {problem}")
     slowed = np.zeros(sigma.shape[0], bool)
-    if scale <= 1e-9:
+    if in_place:
         slowed[:] = True                       # pan turns in place at the pole
     elif duration_s is None and (speed < v_asked * (1 - 1e-9) or accel < a_asked * (1 - 1e-9)):
         nominal = profile_samples(travel, speed=v_asked, accel=a_asked, rate_hz=rate_hz, jerk=jerk)
@@ -782,8 +787,13 @@ def _retimed(head: HeadConfig, path: _Path, dropped_roll: float, speed_dps: floa
     v_max = [speed_dps, head.pan.max_velocity_dps * margin, head.tilt.max_velocity_dps * margin]
     a_max = [accel_dps2, math.inf if inf else head.pan.max_accel_dps2 * margin,
              math.inf if inf else head.tilt.max_accel_dps2 * margin]
+    # A turn in place spins the camera's image about a boresight that stays put: pan turns no faster
+    # than the move's speed and acceleration, as the boresight would move (not at the joint's limit).
+    turn_speed, turn_accel = min(v_max[1], speed_dps), min(a_max[1], accel_dps2)
     pieces = _pieces(path)
-    profiles = [LimitedProfile.from_derivatives(piece.length, piece.d1, piece.d2, v_max, a_max) for piece in pieces]
+    profiles = [TrapezoidProfile(piece.length, turn_speed, turn_accel) if piece.in_place
+                else LimitedProfile.from_derivatives(piece.length, piece.d1, piece.d2, v_max, a_max)
+                for piece in pieces]
     stretch = 1.0
     for _ in range(12):
         index, lam = sample_chain(profiles, rate_hz, stretch)
@@ -822,6 +832,7 @@ class _Piece:
     d1: np.ndarray
     d2: np.ndarray
     at: object
+    in_place: bool = False     # a turn of pan at the pole, the boresight at rest
 
 
 def _pieces(path: _Path) -> list[_Piece]:
@@ -847,7 +858,7 @@ def _turn_piece(path: _Path, lo: int, hi: int) -> _Piece:
     m = 65
     d1 = np.zeros((3, m))
     d1[1] = 1.0
-    return _Piece(abs(p1 - p0), d1, np.zeros((3, m)), at)
+    return _Piece(abs(p1 - p0), d1, np.zeros((3, m)), at, in_place=True)
 
 
 def _arc_piece(path: _Path, lo: int, hi: int) -> _Piece:

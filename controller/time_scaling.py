@@ -257,6 +257,31 @@ class LimitedProfile:
         return np.clip(self.lam[i] + v0 * tau + 0.5 * a * tau ** 2, self.lam[i], self.lam[i + 1])
 
 
+class TrapezoidProfile:
+    """Rest-to-rest trapezoid (triangle when short) of a straight run of a parameter, in closed form:
+    a turn in place, where a LimitedProfile's grid would stretch each ramp to a whole grid cell.
+    Same chain interface as LimitedProfile (`length`, `duration_s`, `lam_at`); `accel` may be inf
+    (a velocity step at each end)."""
+
+    def __init__(self, length: float, speed: float, accel: float):
+        self.length = float(length)
+        self.accel = float(accel)
+        self.cruise = float(speed) if math.isinf(accel) else min(float(speed), math.sqrt(self.length * accel))
+        self.ramp_s = 0.0 if math.isinf(accel) else self.cruise / accel
+        self.duration_s = self.length / self.cruise + self.ramp_s if self.length > 0 else 0.0
+
+    def lam_at(self, t_s: np.ndarray, slow: float = 1.0) -> np.ndarray:
+        """lam at times `t_s` (0..duration_s * slow) of the profile slowed uniformly by `slow` >= 1."""
+        tau = np.clip(np.asarray(t_s, dtype=float) / slow, 0.0, self.duration_s)
+        if self.ramp_s == 0.0:
+            return np.minimum(self.cruise * tau, self.length)
+        rest = self.duration_s - tau
+        lam = np.where(tau < self.ramp_s, 0.5 * self.accel * tau ** 2,
+                       np.where(rest < self.ramp_s, self.length - 0.5 * self.accel * rest ** 2,
+                                self.cruise * (tau - 0.5 * self.ramp_s)))
+        return np.clip(lam, 0.0, self.length)
+
+
 def sample_chain(profiles: list, rate_hz: float, stretch: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """(piece index, lam) at t = k / rate_hz, k = 0..N, of LimitedProfiles run one after the other
     (each from rest to rest, or at speed with every a_max infinite), all slowed by `stretch` (>= 1)

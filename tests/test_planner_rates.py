@@ -47,13 +47,13 @@ def test_same_move_at_every_rate_has_the_same_duration_within_the_joint_limits(s
 
 
 def test_from_the_zenith_takes_the_turn_plus_the_descent_in_closed_form():
-    # pan 90 deg in place at 180 deg/s, 720 deg/s^2: 90/180 + 180/720 = 0.75 s; then the boresight
-    # 90 deg down at 45 deg/s, 180 deg/s^2: 90/45 + 45/180 = 2.25 s
+    # pan 90 deg in place at the move's 45 deg/s, 180 deg/s^2 (not the joint's 180 deg/s: the turn
+    # spins the image): 90/45 + 45/180 = 2.25 s; then the boresight 90 deg down, the same 2.25 s
     for rate in RATES_HZ:
         plan = plan_move(DEFAULT_HEAD, 90.0, 90.0, JointTarget(0.0, 0.0), rate_hz=rate, **MOTION)
-        assert 3.0 - 1e-9 <= plan.duration_s <= 3.0 + 0.02, (rate, plan.duration_s)
+        assert 4.5 - 1e-9 <= plan.duration_s <= 4.5 + 0.02, (rate, plan.duration_s)
         t_slowed = plan.t_s[plan.slowed]
-        assert t_slowed.max() <= 0.75 + 0.02          # only the turn in place is slowed
+        assert t_slowed.max() <= 2.25 + 0.02          # only the turn in place is slowed
 
 
 @pytest.mark.parametrize("rate_hz", RATES_HZ)
