@@ -169,6 +169,11 @@ class ControlLoop:
             self._summary()
         return self.result
 
+    def end_trace(self, stop_reason: str) -> None:
+        """The trace's `# stop:` line for runs that ended between `run()`s (a next pass refused)."""
+        self.result.stop_reason = stop_reason
+        self._summary()
+
     @property
     def trace_time_s(self) -> float:
         """Trace time of the last sample sent (0 before the first)."""

@@ -68,7 +68,9 @@ def _run_timeline(head: HeadConfig, build_plan: PlanBuilder, *, trace_path: str 
                   on_planned: Callable[[Plan], None] | None = None, passes: int | None = 1,
                   on_pass_done: Callable[[int], None] | None = None) -> int:
     """`passes` > 1 (or None: until a signal) runs the plan again and again on the same bus and
-    trace, each pass planned from where the previous one settled."""
+    trace, each pass planned from the previous pass's last commanded sample (where the head settled,
+    exactly: from the read-back, up to the settle tolerance away, every pass would start with a jump).
+    Whatever ends it, the trace's last line is a `# stop:` line, a pass refused between passes too."""
     with_step = step_names is not None   # a sequence: its plans carry a step column
     trace = _open_trace(trace_path, with_step)   # before the bus: a bad path costs no move
     try:
@@ -79,6 +81,8 @@ def _run_timeline(head: HeadConfig, build_plan: PlanBuilder, *, trace_path: str 
             trace.close()
         raise
     progress = None
+    loop = None
+    ended = False      # the trace has its `# stop:` line
     try:
         start = bus.read_fresh()   # re-reads through transient faults: nothing has moved yet
         plan = build_plan(start.pan_deg, start.tilt_deg)
@@ -90,23 +94,39 @@ def _run_timeline(head: HeadConfig, build_plan: PlanBuilder, *, trace_path: str 
             last_pass = passes is not None and done + 1 >= passes
             progress = ProgressLine(plan.duration_s, step_names, start_s=loop.trace_time_s)
             loop.progress = progress
+            ended = True       # a run that raises has written it
             result = loop.run(plan, summarize=last_pass)
+            ended = last_pass
             progress.finish()
             done += 1
             if last_pass:
                 break
             if on_pass_done is not None:
                 on_pass_done(done)
-            reading = result.final_reading
-            plan = build_plan(reading.pan_deg, reading.tilt_deg)
+            plan = build_plan(float(plan.pan_deg[-1]), float(plan.tilt_deg[-1]))
         _report_arrival(result, plan, progress_label)
         return 0
+    except BaseException as err:
+        if trace is not None and not ended:
+            _end_trace(trace, loop, err)
+        raise
     finally:
         if progress is not None:
             progress.finish()
         if trace is not None:
             trace.close()
         _safe_exit(bus)
+
+
+def _end_trace(trace: TraceWriter, loop: ControlLoop | None, err: BaseException) -> None:
+    """The `# stop:` line of a run that ended outside the control loop (start-up, or planning the
+    next pass): a refusal (bad input, exit 2) or a fault, with the counters so far."""
+    kind = "refused" if isinstance(err, UsageError) else "fault"
+    reason = f"{kind}: {err or type(err).__name__}"
+    if loop is None:
+        trace.write_summary(f"stop: {reason}; ticks_sent=0")
+    else:
+        loop.end_trace(reason)
 
 
 def _open_trace(path: str | None, with_step: bool) -> TraceWriter | None:
