@@ -25,6 +25,8 @@ from .targets import GREAT_CIRCLE, JOINT, JointTarget, LookAtTarget, QuatTarget,
 MAX_EXPANDED_STEPS = 100_000        # steps after expanding repeats and loops (planning ~1 ms each)
 MAX_PASS_DURATION_S = 4 * 3600.0    # one pass longer than this is a mistake (memory: ~60 B/sample)
 DROPPED_ROLL_NOTE_DEG = 0.5         # report quaternion roll a pan-tilt cannot realise above this
+MAX_LOOP_CYCLE = 12                 # distinct starts `loop: forever` passes may go through (see check_forever_loop)
+SAME_START_DEG = 1e-9               # pass starts this close are the same pass (rounding of `by:` sums)
 
 
 @dataclass(frozen=True)
@@ -104,11 +106,14 @@ def _expand(steps, counters):
 
 
 def plan_sequence(seq: SequenceFile, head: HeadConfig, from_pan_deg: float = 0.0,
-                  from_tilt_deg: float = 0.0, *, approach: bool = True) -> Timeline:
+                  from_tilt_deg: float = 0.0, *, approach: bool = True,
+                  cache: dict[tuple, Plan] | None = None) -> Timeline:
     """Plan one pass of `seq` on `head` starting at (`from_pan_deg`, `from_tilt_deg`).
 
     `approach=False` plans the first move at its own speed (a later pass of `loop: forever`, which
-    starts where the previous pass ended). SequenceError for anything the head cannot do.
+    starts where the previous pass ended). SequenceError for anything the head cannot do; at a step
+    that runs more than once (`repeat:`, `loop: N`) it says which run ("; on run 5/6 of this step"). `cache`:
+    plans to reuse, shared by passes planned one after the other.
     """
     rate_hz = seq.rate_hz or head.motion.control_rate_hz
     _check_joint_poses(seq, head)
@@ -121,22 +126,17 @@ def plan_sequence(seq: SequenceFile, head: HeadConfig, from_pan_deg: float = 0.0
     first_move = True
     # Plans are immutable and a move depends only on its start, target and settings: a repeated
     # pattern that comes back to the same pose reuses its plans instead of planning them again.
-    cache: dict[tuple, Plan] = {}
+    cache = {} if cache is None else cache
     for step, label in expand(seq):
-        if isinstance(step, WaitStep):
-            if start_s + step.duration_s > MAX_PASS_DURATION_S:  # refuse before allocating it
-                raise _too_long(step)
-            key = ("wait", pan_deg, tilt_deg, step.duration_s)
-            plan = cache.get(key) or _plan(step.where, lambda: hold_plan(head, pan_deg, tilt_deg,
-                                                                         step.duration_s, rate_hz))
-            cache[key] = plan
-            kind, name, roll_deg, path_kind = "wait", _step_name(step), 0.0, GREAT_CIRCLE
-        else:
-            plan = _plan_move_step(seq, head, step, pan_deg, tilt_deg, rate_hz, approach and first_move, cache,
-                                   MAX_PASS_DURATION_S - start_s)
-            first_move = False
-            kind, name, roll_deg = "move", _step_name(step), plan.dropped_roll_deg
-            path_kind = _path_kind(seq, step)
+        try:
+            plan, kind, name, roll_deg, path_kind = _plan_step(seq, head, step, pan_deg, tilt_deg, rate_hz,
+                                                               approach and first_move, cache, start_s)
+        except SequenceError as err:
+            if not label:
+                raise
+            raise SequenceError(f"{err.reason}; on run {label.strip()[1:-1]} of this step", err.path, err.line,
+                                err.column) from err
+        first_move = first_move and kind != "move"
         rest_s = 0.0
         if kind == "move" and _needs_rest_tick(head, tail, plan):
             # Joined back to back, two moves share their rest sample, so a joint that reverses at
@@ -161,20 +161,107 @@ def plan_sequence(seq: SequenceFile, head: HeadConfig, from_pan_deg: float = 0.0
     return Timeline(tuple(steps), joined, rate_hz, seq.loop_forever)
 
 
-def check_loop_takes_time(seq: SequenceFile, head: HeadConfig, timeline: Timeline) -> None:
-    """SequenceError at `loop:` when `loop: forever` would repeat passes that take no time (waits of
-    0 s, moves that end where they start, e.g. one move to a fixed pose): the loop would spin flat
-    out. `timeline` is the first pass; a later pass starts where it ends, without the approach."""
-    if not seq.loop_forever or any(step.duration_s > 0 for step, _ in expand(seq) if isinstance(step, WaitStep)):
-        return
-    end_pan_deg, end_tilt_deg = float(timeline.plan.pan_deg[-1]), float(timeline.plan.tilt_deg[-1])
-    later = plan_sequence(seq, head, end_pan_deg, end_tilt_deg, approach=False)
-    if later.duration_s < 0.5 / later.rate_hz:   # not even one tick
-        where = seq.loop_where or seq.where or Where(seq.path, 1, 1)
+def _plan_step(seq: SequenceFile, head: HeadConfig, step: MoveStep | WaitStep, pan_deg: float, tilt_deg: float,
+               rate_hz: float, is_approach: bool, cache: dict[tuple, Plan], start_s: float):
+    """(plan, kind, name, dropped roll, path kind) of one expanded step starting at `start_s`."""
+    if isinstance(step, WaitStep):
+        if start_s + step.duration_s > MAX_PASS_DURATION_S:  # refuse before allocating it
+            raise _too_long(step)
+        key = ("wait", pan_deg, tilt_deg, step.duration_s)
+        plan = cache.get(key) or _plan(step.where, lambda: hold_plan(head, pan_deg, tilt_deg,
+                                                                     step.duration_s, rate_hz))
+        cache[key] = plan
+        return plan, "wait", _step_name(step), 0.0, GREAT_CIRCLE
+    plan = _plan_move_step(seq, head, step, pan_deg, tilt_deg, rate_hz, is_approach, cache,
+                           MAX_PASS_DURATION_S - start_s)
+    return plan, "move", _step_name(step), plan.dropped_roll_deg, _path_kind(seq, step)
+
+
+@dataclass(frozen=True)
+class LoopPasses:
+    """Where the passes of `loop: forever` after the first start, each planned and checked (empty for
+    other sequences). Pass 2 starts at `starts[0]`; the passes then cycle through them."""
+
+    starts: tuple[tuple[float, float], ...] = ()
+
+    def start_near(self, pan_deg: float, tilt_deg: float) -> tuple[float, float]:
+        """The checked start this pose is (within SAME_START_DEG), else the pose itself: a pass runs
+        from exactly the start it was checked from, so rounding cannot make the passes creep."""
+        for start in self.starts:
+            if _same_start(start, (pan_deg, tilt_deg)):
+                return start
+        return pan_deg, tilt_deg
+
+
+def check_forever_loop(seq: SequenceFile, head: HeadConfig, first: Timeline) -> LoopPasses:
+    """Every pass `loop: forever` can reach, planned (so checked) before anything moves; `first` is the
+    first pass. A later pass starts where the previous one ended, without the approach: end = f(start).
+
+    - A pass of relative moves only (`by:`) whose moves add up to a displacement drifts by it every
+      pass, and whatever the start leaves the limits: SequenceError at `loop:`, saying so.
+    - Otherwise the passes come back to a start they had (a pass's end depends on its start only
+      through the joint branch its absolute targets take, of which there are a few): they are
+      planned until one does, an error naming its pass.
+    - Passes that all take no time would spin flat out (a wait of 0, moves to one fixed pose):
+      SequenceError at `loop:`.
+    """
+    if not seq.loop_forever:
+        return LoopPasses()
+    where = seq.loop_where or seq.where or Where(seq.path, 1, 1)
+    _refuse_drift(seq, head, where)
+    starts: list[tuple[float, float]] = []
+    durations_s: list[float] = []
+    start = _end_of(first)
+    cache: dict[tuple, Plan] = {}
+    while not any(_same_start(start, seen) for seen in starts):
+        if len(starts) == MAX_LOOP_CYCLE:
+            raise where.error(f"loop: forever: its passes do not come back to a pose they started from within "
+                              f"{MAX_LOOP_CYCLE} passes, so they cannot all be checked; start each pass with "
+                              "a pan/tilt pose, or use `loop: N`")
+        try:
+            later = plan_sequence(seq, head, *start, approach=False, cache=cache)
+        except SequenceError as err:
+            raise SequenceError(f"{err.reason}; on pass {len(starts) + 2} of loop: forever, which starts at "
+                                f"pan {start[0]:.6g} deg, tilt {start[1]:.6g} deg", err.path, err.line,
+                                err.column) from err
+        starts.append(start)
+        durations_s.append(later.duration_s)
+        start = _end_of(later)
+    if max(durations_s) < 0.5 / first.rate_hz:   # not even one tick
+        end_pan_deg, end_tilt_deg = starts[0]
         why = (f"from where a pass ends (pan {end_pan_deg:g} deg, tilt {end_tilt_deg:g} deg) its moves go "
-               "nowhere, and it has no wait > 0" if later.n_moves else "it has only waits of 0 s")
+               "nowhere, and it has no wait > 0" if first.n_moves else "it has only waits of 0 s")
         raise where.error(f"loop: forever would repeat a pass that takes no time, flat out: {why}; "
                           "add a wait or moves between different poses")
+    return LoopPasses(tuple(starts))
+
+
+def _refuse_drift(seq: SequenceFile, head: HeadConfig, where: Where) -> None:
+    """SequenceError when a pass of `loop: forever` is relative moves only and they do not add up to 0."""
+    moves = [step for step, _ in expand(seq) if isinstance(step, MoveStep)]
+    if not moves or not all(isinstance(step.pose.target, RelativeTarget) for step in moves):
+        return
+    drift = {"pan": math.fsum(step.pose.target.dpan_deg for step in moves),
+             "tilt": math.fsum(step.pose.target.dtilt_deg for step in moves)}
+    drifting = [joint for joint in head.joints if abs(drift[joint.name]) > SAME_START_DEG]
+    if not drifting:
+        return
+    adds = " and ".join(f"{joint.name} {drift[joint.name]:+g} deg" for joint in drifting)
+    # from the worst start, the far end of the range: it is passed on the pass after range / drift
+    passes = min(math.floor((joint.max_deg - joint.min_deg) / abs(drift[joint.name])) + 1 for joint in drifting)
+    limits = ", ".join(f"{joint.name} {joint.min_deg:g}..{joint.max_deg:g} deg" for joint in drifting)
+    raise where.error(f"loop: forever repeats relative moves (`by:`) that add up to {adds} a pass, with no "
+                      f"pan/tilt pose to come back to: the head would drift out of its limits ({limits}) "
+                      f"within {passes} passes from any start; make each pass's `by:` moves add up to 0, "
+                      "add an absolute pose, or use `loop: N`")
+
+
+def _end_of(timeline: Timeline) -> tuple[float, float]:
+    return float(timeline.plan.pan_deg[-1]), float(timeline.plan.tilt_deg[-1])
+
+
+def _same_start(a: tuple[float, float], b: tuple[float, float]) -> bool:
+    return abs(a[0] - b[0]) <= SAME_START_DEG and abs(a[1] - b[1]) <= SAME_START_DEG
 
 
 def step_names(seq: SequenceFile) -> list[str]:

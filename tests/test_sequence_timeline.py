@@ -14,7 +14,7 @@ import pytest
 
 from pantilt.controller.config import DEFAULT_HEAD, JointConfig
 from pantilt.controller.errors import SequenceError
-from pantilt.controller.sequence import check_loop_takes_time, plan_columns, plan_sequence
+from pantilt.controller.sequence import check_forever_loop, plan_columns, plan_sequence
 from pantilt.controller.sequence_file import load_sequence_text
 from pantilt.controller.trace import trace_columns
 
@@ -336,10 +336,10 @@ def test_a_forever_loop_must_take_time_per_pass(steps, spins):
     seq = load_sequence_text(text, "seq.yaml")
     timeline = plan_sequence(seq, DEFAULT_HEAD)
     if not spins:
-        check_loop_takes_time(seq, DEFAULT_HEAD, timeline)
+        check_forever_loop(seq, DEFAULT_HEAD, timeline)
         return
     with pytest.raises(SequenceError, match="takes no time") as info:
-        check_loop_takes_time(seq, DEFAULT_HEAD, timeline)
+        check_forever_loop(seq, DEFAULT_HEAD, timeline)
     assert (info.value.line, info.value.column) == (1, len("loop: ") + 1)
 
 

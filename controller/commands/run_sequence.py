@@ -13,8 +13,8 @@ import tempfile
 
 from ..config import HeadConfig
 from ..errors import EXIT_OK, PantiltError, SequenceError, UsageError
-from ..sequence import (Timeline, check_loop_takes_time, plan_columns, plan_sequence, start_dependent_places,
-                        step_names)
+from ..sequence import (LoopPasses, Timeline, check_forever_loop, plan_columns, plan_sequence,
+                        start_dependent_places, step_names)
 from ..sequence_file import SequenceFile, Where, load_sequence
 from ..targets import JOINT
 from ..trace import TraceWriter, read_trace, trace_columns
@@ -57,13 +57,13 @@ def run(args: argparse.Namespace) -> int:
     if args.dry_run:
         from_pan_deg, from_tilt_deg = dry_run_start_deg(head, args)
         timeline = plan_sequence(seq, head, from_pan_deg, from_tilt_deg)
-        check_loop_takes_time(seq, head, timeline)
+        check_forever_loop(seq, head, timeline)
         return _dry_run(seq, timeline, args, label, from_pan_deg, from_tilt_deg)
     # Everything that does not depend on where the head is fails here, before the bus opens,
     # planned from the pose within the limits nearest pan 0, tilt 0.
     from_pan_deg, from_tilt_deg = (min(max(0.0, joint.min_deg), joint.max_deg) for joint in head.joints)
     try:
-        check_loop_takes_time(seq, head, plan_sequence(seq, head, from_pan_deg, from_tilt_deg))
+        check_forever_loop(seq, head, plan_sequence(seq, head, from_pan_deg, from_tilt_deg))
     except SequenceError as err:
         where = Where(err.path or "", err.line or 0, err.column or 0)
         if where not in start_dependent_places(seq):
@@ -130,17 +130,19 @@ def _run_on_bus(seq: SequenceFile, head: HeadConfig, names: list[str], args, lab
         os.close(handle)
         trace_path = temporary
     code = EXIT_OK
-    last_end: list[tuple[float, float]] = []   # where the previous pass left the head
+    checked: list[LoopPasses] = []   # the later passes of `loop: forever`, checked from the real start
 
     def build(from_pan_deg: float, from_tilt_deg: float):
-        # A later pass of `loop: forever` starts where the last one ended, at full speed; anywhere
-        # else (the first pass, or a head that was moved meanwhile) is an approach.
-        tolerance_deg = 2.0 * head.motion.settle_tolerance_deg
-        approach = not last_end or max(abs(from_pan_deg - last_end[-1][0]),
-                                       abs(from_tilt_deg - last_end[-1][1])) > tolerance_deg
-        plan = plan_sequence(seq, head, from_pan_deg, from_tilt_deg, approach=approach).plan
-        last_end.append((float(plan.pan_deg[-1]), float(plan.tilt_deg[-1])))
-        return plan
+        if not checked:
+            # The first pass, from the read-back start, is the approach; every pass `loop: forever`
+            # reaches from there is planned and checked now, before anything moves.
+            timeline = plan_sequence(seq, head, from_pan_deg, from_tilt_deg)
+            checked.append(check_forever_loop(seq, head, timeline))
+            return timeline.plan
+        # A later pass starts where the last one's commands ended, at full speed, from exactly
+        # the start it was checked from.
+        start_pan_deg, start_tilt_deg = checked[0].start_near(from_pan_deg, from_tilt_deg)
+        return plan_sequence(seq, head, start_pan_deg, start_tilt_deg, approach=False).plan
 
     def announce_pass(done: int) -> None:
         print(f"{label}: pass {done} done; looping (Ctrl-C stops)", file=sys.stderr)
