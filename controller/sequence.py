@@ -107,20 +107,21 @@ def _expand(steps, counters):
 
 def plan_sequence(seq: SequenceFile, head: HeadConfig, from_pan_deg: float = 0.0,
                   from_tilt_deg: float = 0.0, *, approach: bool = True,
-                  cache: dict[tuple, Plan] | None = None) -> Timeline:
+                  cache: dict[tuple, Plan] | None = None, after: Plan | None = None) -> Timeline:
     """Plan one pass of `seq` on `head` starting at (`from_pan_deg`, `from_tilt_deg`).
 
     `approach=False` plans the first move at its own speed (a later pass of `loop: forever`, which
     starts where the previous pass ended). SequenceError for anything the head cannot do; at a step
     that runs more than once (`repeat:`, `loop: N`) it says which run ("; on run 5/6 of this step"). `cache`:
-    plans to reuse, shared by passes planned one after the other.
+    plans to reuse, shared by passes planned one after the other. `after`: the pass this one follows
+    (`loop: forever`), joined to it as a step is to the one before (a rest tick where a joint reverses).
     """
     rate_hz = seq.rate_hz or head.motion.control_rate_hz
     _check_joint_poses(seq, head)
     plans: list[Plan] = []
     plan_steps: list[int] = []          # the step index of each plan
     steps: list[TimelineStep] = []
-    tail = None                         # the last two commanded samples so far (pan, tilt)
+    tail = _tail(after)                 # the last two commanded samples so far (pan, tilt)
     pan_deg, tilt_deg = float(from_pan_deg), float(from_tilt_deg)
     start_s = 0.0
     first_move = True
@@ -146,8 +147,7 @@ def plan_sequence(seq: SequenceFile, head: HeadConfig, from_pan_deg: float = 0.0
             plans.append(rest)
             plan_steps.append(len(steps))   # part of this move: it starts with the rest tick
             rest_s = rest.duration_s
-        if plan.n_samples >= 2:
-            tail = (plan.pan_deg[-2:], plan.tilt_deg[-2:])
+        tail = _tail(plan) or tail
         to_pan_deg, to_tilt_deg = float(plan.pan_deg[-1]), float(plan.tilt_deg[-1])
         steps.append(TimelineStep(len(steps), kind, name + label, step.where, start_s, rest_s + plan.duration_s,
                                   pan_deg, tilt_deg, to_pan_deg, to_tilt_deg, roll_deg, path_kind))
@@ -159,6 +159,13 @@ def plan_sequence(seq: SequenceFile, head: HeadConfig, from_pan_deg: float = 0.0
         pan_deg, tilt_deg = to_pan_deg, to_tilt_deg
     joined = concatenate_plans(plans, steps=plan_steps)
     return Timeline(tuple(steps), joined, rate_hz, seq.loop_forever)
+
+
+def _tail(plan: Plan | None):
+    """The last two commanded samples of `plan` (pan, tilt), None when it has fewer."""
+    if plan is None or plan.n_samples < 2:
+        return None
+    return plan.pan_deg[-2:], plan.tilt_deg[-2:]
 
 
 def _plan_step(seq: SequenceFile, head: HeadConfig, step: MoveStep | WaitStep, pan_deg: float, tilt_deg: float,
@@ -213,20 +220,21 @@ def check_forever_loop(seq: SequenceFile, head: HeadConfig, first: Timeline) -> 
     durations_s: list[float] = []
     start = _end_of(first)
     cache: dict[tuple, Plan] = {}
+    before = first.plan
     while not any(_same_start(start, seen) for seen in starts):
         if len(starts) == MAX_LOOP_CYCLE:
             raise where.error(f"loop: forever: its passes do not come back to a pose they started from within "
                               f"{MAX_LOOP_CYCLE} passes, so they cannot all be checked; start each pass with "
                               "a pan/tilt pose, or use `loop: N`")
         try:
-            later = plan_sequence(seq, head, *start, approach=False, cache=cache)
+            later = plan_sequence(seq, head, *start, approach=False, cache=cache, after=before)
         except SequenceError as err:
             raise SequenceError(f"{err.reason}; on pass {len(starts) + 2} of loop: forever, which starts at "
                                 f"pan {start[0]:.6g} deg, tilt {start[1]:.6g} deg", err.path, err.line,
                                 err.column) from err
         starts.append(start)
         durations_s.append(later.duration_s)
-        start = _end_of(later)
+        start, before = _end_of(later), later.plan
     if max(durations_s) < 0.5 / first.rate_hz:   # not even one tick
         end_pan_deg, end_tilt_deg = starts[0]
         why = (f"from where a pass ends (pan {end_pan_deg:g} deg, tilt {end_tilt_deg:g} deg) its moves go "

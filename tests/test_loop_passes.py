@@ -3,6 +3,7 @@ still ends the trace with its `# stop:` line, and a later pass continues from th
 (no jump at the seams between passes)."""
 from __future__ import annotations
 
+import dataclasses
 import re
 import signal
 import subprocess
@@ -14,7 +15,7 @@ import numpy as np
 import pytest
 
 from pantilt.controller import cli
-from pantilt.controller.config import DEFAULT_HEAD
+from pantilt.controller.config import DEFAULT_HEAD, JointConfig
 from pantilt.controller.errors import SequenceError, UsageError
 from pantilt.controller.sequence import check_forever_loop, plan_sequence
 from pantilt.controller.sequence_file import load_sequence_text
@@ -163,6 +164,31 @@ def test_a_refusal_between_passes_ends_the_trace_with_a_stop_line(tmp_path):
 
 
 # -- seams between passes ------------------------------------------------------------------------
+
+def test_a_later_pass_is_joined_to_the_last_within_the_acceleration_limit():
+    # A pass ends with a slow pan-only move into pan 40 and the next sets off back at once, ramping
+    # near the joint's limit: back to back that reversal is ~1080 deg/s^2 in one tick, over the 784
+    # allowed; joined as steps are (a tick at rest in between) both ends keep within it.
+    pan = JointConfig("pan", 1, min_deg=-40, max_deg=40, max_velocity_dps=40, max_accel_dps2=784)
+    tilt = JointConfig("tilt", 2, min_deg=-90, max_deg=90, max_velocity_dps=40, max_accel_dps2=150)
+    head = dataclasses.replace(DEFAULT_HEAD, pan=pan, tilt=tilt,
+                               motion=dataclasses.replace(DEFAULT_HEAD.motion, speed_dps=40, approach_speed_dps=30))
+    seq = load_sequence_text("loop: forever\naccel: 1382.0\nrate: 50.0\nsteps:\n  - move: {pan: 0.0, tilt: 0.0}\n"
+                             "  - move: {pan: 1.0, tilt: 2.0}\n  - move: {pan: 40.0, tilt: 2.0}\n    speed: 30\n",
+                             "seq.yaml")
+    first = plan_sequence(seq, head, 40.0, 2.0)
+    later = plan_sequence(seq, head, 40.0, 2.0, approach=False, after=first.plan)
+    alone = plan_sequence(seq, head, 40.0, 2.0, approach=False)            # as if not joined
+
+    def seam_accel(next_pass):
+        stream = np.concatenate([first.plan.pan_deg, next_pass.plan.pan_deg[1:]])
+        return np.abs(np.diff(stream, 2)).max() * first.rate_hz ** 2
+
+    assert seam_accel(alone) > 1.2 * pan.max_accel_dps2                    # the case exists
+    assert seam_accel(later) <= pan.max_accel_dps2 * (1 + 1e-6)
+    assert later.plan.pan_deg[1] == later.plan.pan_deg[0] == 40.0          # the rest tick
+    assert later.duration_s == pytest.approx(alone.duration_s + 1.0 / first.rate_hz)
+
 
 def test_passes_continue_from_the_commanded_pose_without_a_jump(tmp_path):
     """On the embedded emulator with a trace: the commanded columns never step by more than the

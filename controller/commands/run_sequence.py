@@ -131,6 +131,7 @@ def _run_on_bus(seq: SequenceFile, head: HeadConfig, names: list[str], args, lab
         trace_path = temporary
     code = EXIT_OK
     checked: list[LoopPasses] = []   # the later passes of `loop: forever`, checked from the real start
+    planned: list = []               # the pass being run
 
     def build(from_pan_deg: float, from_tilt_deg: float):
         if not checked:
@@ -138,11 +139,13 @@ def _run_on_bus(seq: SequenceFile, head: HeadConfig, names: list[str], args, lab
             # reaches from there is planned and checked now, before anything moves.
             timeline = plan_sequence(seq, head, from_pan_deg, from_tilt_deg)
             checked.append(check_forever_loop(seq, head, timeline))
-            return timeline.plan
-        # A later pass starts where the last one's commands ended, at full speed, from exactly
-        # the start it was checked from.
-        start_pan_deg, start_tilt_deg = checked[0].start_near(from_pan_deg, from_tilt_deg)
-        return plan_sequence(seq, head, start_pan_deg, start_tilt_deg, approach=False).plan
+        else:
+            # A later pass starts where the last one's commands ended, at full speed, from exactly
+            # the start it was checked from, joined to the last pass as steps are joined.
+            start_pan_deg, start_tilt_deg = checked[0].start_near(from_pan_deg, from_tilt_deg)
+            timeline = plan_sequence(seq, head, start_pan_deg, start_tilt_deg, approach=False, after=planned[-1])
+        planned[:] = [timeline.plan]
+        return timeline.plan
 
     def announce_pass(done: int) -> None:
         print(f"{label}: pass {done} done; looping (Ctrl-C stops)", file=sys.stderr)
