@@ -81,11 +81,13 @@ def test_a_later_pass_that_leaves_the_limits_is_refused_naming_its_pass():
     assert "on pass 2 of loop: forever, which starts at pan 150 deg, tilt 0 deg" in err.reason
 
 
-def test_passes_that_settle_into_a_cycle_are_all_checked():
+def test_passes_that_settle_into_a_cycle_are_all_checked(tmp_path, capsys):
     # pass 1 ends at pan 60; every later pass starts there: one start to check
-    passes = check("loop: forever\nsteps:\n  - move: {by: {pan: -20}}\n  - move: {pan: 40, tilt: 10}\n"
-                   "  - move: {by: {pan: 20, tilt: -10}}\n", from_pan=-150.0)
-    assert passes.starts == ((60.0, 0.0),)
+    text = ("loop: forever\nsteps:\n  - move: {by: {pan: -20}}\n  - move: {pan: 40, tilt: 10}\n"
+            "  - move: {by: {pan: 20, tilt: -10}}\n")
+    assert check(text, from_pan=-150.0).starts == ((60.0, 0.0),)
+    assert cli.main(["run", write(tmp_path, text), "--dry-run", "--from-pan", "-150"]) == 0
+    assert "each later pass (checked) from pan 60 deg, tilt 0 deg" in capsys.readouterr().out
 
 
 def test_a_forever_loop_that_drifts_is_refused_in_the_dry_run_and_before_the_bus_opens(tmp_path, capsys):

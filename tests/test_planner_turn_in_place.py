@@ -9,6 +9,7 @@ import textwrap
 import numpy as np
 import pytest
 
+from pantilt.controller.cli import main
 from pantilt.controller.config import DEFAULT_HEAD
 from pantilt.controller.planner import plan_move
 from pantilt.controller.sequence import plan_sequence
@@ -104,3 +105,13 @@ def test_pan_swings_near_the_zenith_without_a_turn_in_place_are_unchanged():
     plain = plan_move(DEFAULT_HEAD, 0.0, 0.0, JointTarget(90.0, 0.0), speed_dps=45.0, accel_dps2=180.0,
                       rate_hz=100.0)
     assert plain.duration_s == pytest.approx(math.ceil(trapezoid_s(90.0, 45.0, 180.0) * 100 - 1e-9) / 100)
+
+
+def test_the_move_to_summary_says_how_far_and_how_fast_pan_turns_in_place(capsys):
+    assert main(["move-to", "--pan", "180", "--tilt", "90", "--speed", "5", "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "54.060 s" in out                 # 90/5 + 180/5 + two ramps of 5/180 s, to the tick
+    assert "Turns pan 180.0 deg in place at the pole" in out and "at up to 5.0 deg/s" in out
+    assert "peak joint speeds pan 5.0 deg/s" in out
+    assert main(["move-to", "--pan", "90", "--tilt", "0", "--dry-run"]) == 0
+    assert "in place" not in capsys.readouterr().out

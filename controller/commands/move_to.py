@@ -146,6 +146,10 @@ def summary(plan: Plan, from_pan: float, from_tilt: float, motion: dict, quat_ta
             f"tilt {plan.peak_tilt_speed_dps:.1f} deg/s.")
     if plan.route:
         text += " " + plan.route
+    turn_deg, turn_dps = _turn_in_place(plan)
+    if turn_deg > 0.05:
+        text += (f" Turns pan {turn_deg:.1f} deg in place at the pole (the boresight stays put, the image "
+                 f"turns) at up to {turn_dps:.1f} deg/s.")
     if plan.dropped_roll_deg > 0.05:
         text += f" Dropped {plan.dropped_roll_deg:.1f} deg of roll the head cannot realise."
     elif quat_target:
@@ -158,6 +162,15 @@ def summary(plan: Plan, from_pan: float, from_tilt: float, motion: dict, quat_ta
     else:
         text += " Not slowed."
     return text
+
+
+def _turn_in_place(plan: Plan) -> tuple[float, float]:
+    """(deg, peak deg/s) pan turns while tilt is at +-90 deg (steps from or to a sample on the pole)."""
+    on_pole = np.abs(np.abs(plan.tilt_deg) - 90.0) < 1e-9
+    steps_deg = np.abs(np.diff(plan.pan_deg))[on_pole[1:] | on_pole[:-1]]
+    if steps_deg.size == 0:
+        return 0.0, 0.0
+    return float(steps_deg.sum()), float(steps_deg.max()) * plan.rate_hz
 
 
 def write_plan_trace(path: str, plan: Plan) -> None:

@@ -57,8 +57,8 @@ def run(args: argparse.Namespace) -> int:
     if args.dry_run:
         from_pan_deg, from_tilt_deg = dry_run_start_deg(head, args)
         timeline = plan_sequence(seq, head, from_pan_deg, from_tilt_deg)
-        check_forever_loop(seq, head, timeline)
-        return _dry_run(seq, timeline, args, label, from_pan_deg, from_tilt_deg)
+        passes = check_forever_loop(seq, head, timeline)
+        return _dry_run(seq, timeline, args, label, from_pan_deg, from_tilt_deg, passes)
     # Everything that does not depend on where the head is fails here, before the bus opens,
     # planned from the pose within the limits nearest pan 0, tilt 0.
     from_pan_deg, from_tilt_deg = (min(max(0.0, joint.min_deg), joint.max_deg) for joint in head.joints)
@@ -80,7 +80,7 @@ def _head_config(args: argparse.Namespace, seq: SequenceFile) -> HeadConfig:
 
 
 def _dry_run(seq: SequenceFile, timeline: Timeline, args, label: str, from_pan_deg: float,
-             from_tilt_deg: float) -> int:
+             from_tilt_deg: float, passes: LoopPasses) -> int:
     plan = timeline.plan
     print(f"{label}: {len(timeline.steps)} steps ({timeline.n_moves} moves, {timeline.n_waits} waits), "
           f"total {timeline.duration_s:.2f} s at {timeline.rate_hz:g} Hz, "
@@ -99,7 +99,9 @@ def _dry_run(seq: SequenceFile, timeline: Timeline, args, label: str, from_pan_d
     if plan.slowed.any():
         print("note: some moves are slowed near the zenith to respect the joint speed limits")
     if seq.loop_forever:
-        print("loop: forever — planned one pass; a run repeats it until Ctrl-C")
+        starts = " or ".join(f"pan {pan:g} deg, tilt {tilt:g} deg" for pan, tilt in passes.starts)
+        print(f"loop: forever — planned one pass; a run repeats it until Ctrl-C, each later pass "
+              f"(checked) from {starts}")
     if args.trace:
         with TraceWriter(args.trace, trace_columns(with_step=True)) as trace:
             trace.write_rows(plan_columns(plan))
