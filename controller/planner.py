@@ -63,6 +63,8 @@ LIMIT_SLACK = 1e-9             # relative slack of the velocity / acceleration c
 JOINT_MARGIN = 2e-3            # retimed pieces aim this far (relative) below the joint limits: the
                                # profile meets them on its grid, the path between grid points
 MAX_GRID = 20000               # lam grid points of one retimed piece, at most
+PATH_SLACK_DEG = 1e-7         # a path this far past a joint limit is within it (rounding)
+MAX_STRETCH = 4.0              # a retimed piece's safety-net slowing, at most (normally < 1.01)
 _TAN_PHI = np.tan(np.radians(np.arange(-89.0, 89.5, 1.0)))   # knot clusters near a pole (see _knots)
 _TAN_1_DEG = np.tan(np.radians(1.0))
 
@@ -131,8 +133,15 @@ def plan_move(head: HeadConfig, from_pan_deg: float, from_tilt_deg: float, targe
         speed_dps, accel_dps2, jerk_dps3, duration_s, rate_hz)
     path, dropped_roll = _choose_path(head, float(from_pan_deg), float(from_tilt_deg), target,
                                       check_path_kind(path_kind))
-    return _time_path(head, path, dropped_roll, speed_dps=speed_dps, accel_dps2=accel_dps2,
+    plan = _time_path(head, path, dropped_roll, speed_dps=speed_dps, accel_dps2=accel_dps2,
                       rate_hz=rate_hz, jerk_dps3=jerk_dps3, duration_s=duration_s)
+    for joint, angle in ((head.pan, plan.pan_deg), (head.tilt, plan.tilt_deg)):
+        # a path accepted as within the limits up to rounding (PATH_SLACK_DEG: a look-at target's pan
+        # on the limit itself, computed as -270.0000000573) is commanded within them exactly
+        overshoot_deg = max(joint.min_deg - float(angle.min()), float(angle.max()) - joint.max_deg)
+        if 0.0 < overshoot_deg <= PATH_SLACK_DEG:
+            np.clip(angle, joint.min_deg, joint.max_deg, out=angle)
+    return plan
 
 
 def resolve_target(head: HeadConfig, target: Target, from_pan_deg: float,
@@ -281,9 +290,10 @@ class _Path:
         return kin.forward(pan_deg, tilt_deg)
 
     def within_limits(self, head: HeadConfig) -> bool:
-        return (head.pan.min_deg - 1e-7 <= float(self.pan_deg.min()) and float(self.pan_deg.max()) <= head.pan.max_deg + 1e-7
-                and head.tilt.min_deg - 1e-7 <= float(self.tilt_deg.min())
-                and float(self.tilt_deg.max()) <= head.tilt.max_deg + 1e-7)
+        slack = PATH_SLACK_DEG
+        return (head.pan.min_deg - slack <= float(self.pan_deg.min()) and float(self.pan_deg.max()) <= head.pan.max_deg + slack
+                and head.tilt.min_deg - slack <= float(self.tilt_deg.min())
+                and float(self.tilt_deg.max()) <= head.tilt.max_deg + slack)
 
     def joint_travel(self) -> float:
         return float(np.sum(np.abs(np.diff(self.pan_deg))) + np.sum(np.abs(np.diff(self.tilt_deg))))
@@ -431,6 +441,12 @@ def _great_circle_variants(head: HeadConfig, q1, d1, axes, arc_deg: float, from_
         s_knots, crossings = _knots(d1, e, arc_deg)
         rad = np.radians(s_knots)[:, None]
         d = np.cos(rad) * d1 + np.sin(rad) * e
+        for s_pole in crossings:
+            # a circle within POLE_CROSSING_DEG of a pole goes through it: its knot is the pole, so
+            # the tracking turns pan in place there (else pan would swing 180 deg between two
+            # knots a hair apart, which no timing of the arc can follow)
+            k = int(np.searchsorted(s_knots, s_pole))
+            d[k] = (0.0, 0.0, math.copysign(1.0, float(d[k, 2])))
         for path in _track_variants(head, s_knots, d, crossings, from_pan, from_tilt, end_pose):
             path.q1, path.q2, path.angle_deg, path.d1, path.e = q1, q2, arc_deg, d1, e
             paths.append(path)
@@ -809,7 +825,9 @@ def _retimed(head: HeadConfig, path: _Path, dropped_roll: float, speed_dps: floa
             break
         # a safety net: the pieces keep JOINT_MARGIN in hand, so this is rare and a fraction of a percent
         stretch *= 1.001 * ratio
-    else:  # pragma: no cover - the stretch converges; refuse rather than exceed a limit
+        if stretch > MAX_STRETCH:
+            break     # the timing does not fit the path: refuse rather than sample it ever slower
+    if ratio > 1.0:  # pragma: no cover - the stretch converges; refuse rather than exceed a limit
         raise TargetError(f"cannot time this move within the joint limits: "
                           f"{_limit_problem(head, pan, tilt, rate_hz, not inf)}")
     speed = np.gradient(s) * rate_hz if s.shape[0] > 1 else np.zeros(1)

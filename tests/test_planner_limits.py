@@ -127,3 +127,30 @@ def test_joint_space_moves_stay_within_the_limits_on_a_straight_joint_line(scena
     assert np.abs(off_line).max() <= 1e-9 * max(1.0, abs(p1 - p0) * abs(t1 - t0))
     if isinstance(target, JointTarget):
         assert (p1, t1) == (target.pan_deg, target.tilt_deg)
+
+
+def test_found_by_the_properties_a_look_at_target_on_a_pan_limit_is_commanded_within_it():
+    # pan 90 deg is -270 deg on this head, its very limit; the path ends there computed as
+    # -270.0000000573 deg, which a servo's limit would refuse
+    pan = JointConfig("pan", 1, min_deg=-270.0, max_deg=90.0, max_velocity_dps=30.0, max_accel_dps2=100.0)
+    head = HeadConfig(pan=pan, tilt=JointConfig("tilt", 2, min_deg=-90.0, max_deg=90.0))
+    plan = plan_move(head, -91.0, 0.0, LookAtTarget((1e-9, 1.0, 0.0)), speed_dps=5.0, accel_dps2=math.inf,
+                     rate_hz=100.0)
+    assert plan.pan_deg.min() >= -270.0 and plan.pan_deg[-1] == pytest.approx(-270.0, abs=1e-6)
+
+
+def test_found_by_the_properties_a_circle_a_hair_from_the_nadir_turns_in_place_there():
+    # from pan -1.2e-7 deg (1.2e-7 deg off the meridian) to a point behind and below: the circle
+    # passes the nadir closer than POLE_CROSSING_DEG, so it goes through it and pan turns in place
+    # (at the move's 30 deg/s). Once, pan swung 180 deg between two knots a hair apart and the
+    # safety-net stretch grew without bound (24 GB).
+    pan = JointConfig("pan", 1, min_deg=-189.3, max_deg=115.6, max_velocity_dps=316.8, max_accel_dps2=100.0)
+    tilt = JointConfig("tilt", 2, min_deg=-90.0, max_deg=86.6, max_velocity_dps=65.3, max_accel_dps2=2241.9)
+    head = HeadConfig(pan=pan, tilt=tilt)
+    plan = plan_move(head, -1.192092896e-07, 0.0, LookAtTarget((-0.4248, -3.8e-218, -0.4267)), speed_dps=30.0,
+                     accel_dps2=math.inf, rate_hz=50.0)
+    assert plan.tilt_deg.min() == pytest.approx(-90.0)
+    assert np.abs(np.diff(plan.pan_deg)).max() * plan.rate_hz <= 30.0 * (1 + 1e-6)
+    # down 90 deg, turn 180 deg, up to tilt -45.1: each at 30 deg/s with velocity steps
+    expected_s = (90.0 + 180.0 + 44.87) / 30.0
+    assert expected_s - 0.05 <= plan.duration_s <= expected_s + 0.05
