@@ -123,10 +123,13 @@ def _end_trace(trace: TraceWriter, loop: ControlLoop | None, err: BaseException)
     next pass): a refusal (bad input, exit 2) or a fault, with the counters so far."""
     kind = "refused" if isinstance(err, UsageError) else "fault"
     reason = f"{kind}: {err or type(err).__name__}"
-    if loop is None:
-        trace.write_summary(f"stop: {reason}; ticks_sent=0")
-    else:
-        loop.end_trace(reason)
+    try:
+        if loop is None:
+            trace.write_summary(f"stop: {reason}; ticks_sent=0")
+        else:
+            loop.end_trace(reason)
+    except OSError:
+        pass    # the trace failing too must not hide why the run ended
 
 
 def _open_trace(path: str | None, with_step: bool) -> TraceWriter | None:

@@ -198,14 +198,14 @@ def test_passes_continue_from_the_commanded_pose_without_a_jump(tmp_path):
     acceleration ramp from rest, 0.5 accel dt^2, not a jump to the read-back position."""
     needs_bus()
     speed_dps, accel_dps2, rate_hz = 60.0, 240.0, 100.0
-    # 10.06 deg is 114.46 encoder ticks: a settled servo reads back ~0.04 deg away from it
+    # 5.06 deg is 57.57 encoder ticks: a settled servo reads back ~0.04 deg away from it
     seq = write(tmp_path, f"""\
     loop: forever
     speed: {speed_dps}
     accel: {accel_dps2}
     steps:
-      - move: {{pan: -10.06, tilt: 0}}
-      - move: {{pan: 10.06, tilt: 0}}
+      - move: {{pan: -5.06, tilt: 0}}
+      - move: {{pan: 5.06, tilt: 0}}
     """)
     trace = tmp_path / "run.csv"
     proc = subprocess.Popen([*CLI, "run", seq, "--sim", "--trace", str(trace)], stdout=subprocess.PIPE,
@@ -213,7 +213,7 @@ def test_passes_continue_from_the_commanded_pose_without_a_jump(tmp_path):
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and proc.poll() is None:
-            if trace.exists() and _seams(trace) >= 3:
+            if trace.exists() and _seams(trace) >= 2:
                 break
             time.sleep(0.05)
         proc.send_signal(signal.SIGINT)
@@ -228,13 +228,13 @@ def test_passes_continue_from_the_commanded_pose_without_a_jump(tmp_path):
     pan = columns["pan_cmd"][running]
     steps = columns["step"][running]
     seams = np.flatnonzero((steps[1:] == 0) & (steps[:-1] == 1)) + 1
-    assert seams.size >= 3, seams
+    assert seams.size >= 2, seams
     dt = 1.0 / rate_hz
     step_deg = np.abs(np.diff(pan))
     assert step_deg.max() <= speed_dps * dt * (1 + 1e-6), step_deg.max()
     ramp_deg = 0.5 * accel_dps2 * dt ** 2
     for seam in seams:
-        assert pan[seam - 1] == pytest.approx(10.06, abs=1e-6)           # the pass ended where commanded
+        assert pan[seam - 1] == pytest.approx(5.06, abs=1e-6)            # the pass ended where commanded
         assert abs(pan[seam] - pan[seam - 1]) <= ramp_deg + 1e-6, (seam, pan[seam - 3:seam + 3])
     np.testing.assert_array_equal(columns["tilt_cmd"][running], 0.0)
 

@@ -13,6 +13,7 @@ import tempfile
 
 from ..config import HeadConfig
 from ..errors import EXIT_OK, PantiltError, SequenceError, UsageError
+from ..planner import Plan
 from ..sequence import (LoopPasses, Timeline, check_forever_loop, plan_columns, plan_sequence,
                         start_dependent_places, step_names)
 from ..sequence_file import SequenceFile, Where, load_sequence
@@ -133,7 +134,7 @@ def _run_on_bus(seq: SequenceFile, head: HeadConfig, names: list[str], args, lab
         trace_path = temporary
     code = EXIT_OK
     checked: list[LoopPasses] = []   # the later passes of `loop: forever`, checked from the real start
-    planned: list = []               # the pass being run
+    planned: list[Plan] = []         # the pass being run
 
     def build(from_pan_deg: float, from_tilt_deg: float):
         if not checked:
