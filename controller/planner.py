@@ -21,7 +21,9 @@ speed / cos(tilt). The planner never exceeds a joint's max_velocity_dps / max_ac
 - a path exactly through the pole, with a tilt range that passes 90 deg, uses the flipped solution
   (pan + 180, 180 - tilt): pan stays put and tilt goes over the top, nothing is slowed;
 - a path through the pole without that tilt range stops at the pole, turns pan by 180 deg in place
-  (the boresight stays on the pole, only the camera's roll changes) and goes on;
+  (the boresight stays on the pole, only the camera's roll changes) and goes on; a turn in place
+  (also to or from a joint pose on the pole) runs at the move's speed and acceleration applied to
+  pan (the image spins at that rate), capped by the joint's limits, in closed form (a trapezoid);
 - a path passing near the pole is followed exactly; pan swings round quickly, and the time scaling
   is slowed there just enough to keep both joints within their velocity and acceleration limits.
 The samples where that happened are marked in `Plan.slowed`. Such a plan is the exact path (closed
@@ -51,8 +53,8 @@ from .errors import InputValueError, TargetError
 from .slerp import slerp
 from .targets import (GREAT_CIRCLE, JOINT, JointTarget, LookAtTarget, QuatTarget, RelativeTarget, Target,
                       check_path_kind)
-from .time_scaling import (LimitedProfile, check_motion, check_positive, n_ticks, profile_samples,
-                           sample_chain)
+from .time_scaling import (LimitedProfile, TrapezoidProfile, check_motion, check_positive, n_ticks,
+                           profile_samples, sample_chain)
 
 POLE_CROSSING_DEG = 1e-6       # a great circle this close to a pole goes through it
 END_MATCH_DEG = 1e-6           # a tracked path ends at the requested joint pose within this
@@ -62,6 +64,8 @@ LIMIT_SLACK = 1e-9             # relative slack of the velocity / acceleration c
 JOINT_MARGIN = 2e-3            # retimed pieces aim this far (relative) below the joint limits: the
                                # profile meets them on its grid, the path between grid points
 MAX_GRID = 20000               # lam grid points of one retimed piece, at most
+PATH_SLACK_DEG = 1e-7         # a path this far past a joint limit is within it (rounding)
+MAX_STRETCH = 4.0              # a retimed piece's safety-net slowing, at most (normally < 1.01)
 _TAN_PHI = np.tan(np.radians(np.arange(-89.0, 89.5, 1.0)))   # knot clusters near a pole (see _knots)
 _TAN_1_DEG = np.tan(np.radians(1.0))
 
@@ -130,8 +134,15 @@ def plan_move(head: HeadConfig, from_pan_deg: float, from_tilt_deg: float, targe
         speed_dps, accel_dps2, jerk_dps3, duration_s, rate_hz)
     path, dropped_roll = _choose_path(head, float(from_pan_deg), float(from_tilt_deg), target,
                                       check_path_kind(path_kind))
-    return _time_path(head, path, dropped_roll, speed_dps=speed_dps, accel_dps2=accel_dps2,
+    plan = _time_path(head, path, dropped_roll, speed_dps=speed_dps, accel_dps2=accel_dps2,
                       rate_hz=rate_hz, jerk_dps3=jerk_dps3, duration_s=duration_s)
+    for joint, angle in ((head.pan, plan.pan_deg), (head.tilt, plan.tilt_deg)):
+        # a path accepted as within the limits up to rounding (PATH_SLACK_DEG: a look-at target's pan
+        # on the limit itself, computed as -270.0000000573) is commanded within them exactly
+        overshoot_deg = max(joint.min_deg - float(angle.min()), float(angle.max()) - joint.max_deg)
+        if 0.0 < overshoot_deg <= PATH_SLACK_DEG:
+            np.clip(angle, joint.min_deg, joint.max_deg, out=angle)
+    return plan
 
 
 def resolve_target(head: HeadConfig, target: Target, from_pan_deg: float,
@@ -280,9 +291,10 @@ class _Path:
         return kin.forward(pan_deg, tilt_deg)
 
     def within_limits(self, head: HeadConfig) -> bool:
-        return (head.pan.min_deg - 1e-7 <= float(self.pan_deg.min()) and float(self.pan_deg.max()) <= head.pan.max_deg + 1e-7
-                and head.tilt.min_deg - 1e-7 <= float(self.tilt_deg.min())
-                and float(self.tilt_deg.max()) <= head.tilt.max_deg + 1e-7)
+        slack = PATH_SLACK_DEG
+        return (head.pan.min_deg - slack <= float(self.pan_deg.min()) and float(self.pan_deg.max()) <= head.pan.max_deg + slack
+                and head.tilt.min_deg - slack <= float(self.tilt_deg.min())
+                and float(self.tilt_deg.max()) <= head.tilt.max_deg + slack)
 
     def joint_travel(self) -> float:
         return float(np.sum(np.abs(np.diff(self.pan_deg))) + np.sum(np.abs(np.diff(self.tilt_deg))))
@@ -429,6 +441,12 @@ def _great_circle_variants(head: HeadConfig, q1, d1, axes, arc_deg: float, from_
         s_knots, crossings = _knots(d1, e, arc_deg)
         rad = np.radians(s_knots)[:, None]
         d = np.cos(rad) * d1 + np.sin(rad) * e
+        for s_pole in crossings:
+            # a circle within POLE_CROSSING_DEG of a pole goes through it: its knot is the pole, so
+            # the tracking turns pan in place there (else pan would swing 180 deg between two
+            # knots a hair apart, which no timing of the arc can follow)
+            k = int(np.searchsorted(s_knots, s_pole))
+            d[k] = (0.0, 0.0, math.copysign(1.0, float(d[k, 2])))
         for path in _track_variants(head, s_knots, d, crossings, from_pan, from_tilt, end_pose):
             path.q1, path.q2, path.angle_deg, path.d1, path.e = q1, q2, arc_deg, d1, e
             paths.append(path)
@@ -671,13 +689,16 @@ def _time_joint_line(head: HeadConfig, path: _Path, dropped_roll: float, *, spee
     travel = max(travels)
     bore = math.hypot(_max_cos_deg(t0, t1) * travels[0], travels[1]) / travel
     scale = 1.0 if path.joint_speed else bore      # the limited speed per unit of sigma's
-    v_asked = speed_dps / scale if scale > 1e-9 and duration_s is None else math.inf
-    a_asked = accel_dps2 / scale if scale > 1e-9 else math.inf
+    in_place = scale <= 1e-9
+    if in_place:
+        scale = 1.0     # pan turning in place at the pole: at the move's speed, as in _retimed
+    v_asked = speed_dps / scale if duration_s is None else math.inf
+    a_asked = accel_dps2 / scale
     v_joint = min(j.max_velocity_dps * travel / d for j, d in zip(head.joints, travels) if d > 0)
     a_joint = (min(j.max_accel_dps2 * travel / d for j, d in zip(head.joints, travels) if d > 0)
                if math.isfinite(accel_dps2) else math.inf)
     speed, accel = min(v_asked, v_joint), min(a_asked, a_joint)
-    jerk = jerk_dps3 / scale if jerk_dps3 is not None and scale > 1e-9 else jerk_dps3
+    jerk = jerk_dps3 / scale if jerk_dps3 is not None else jerk_dps3
     sigma = profile_samples(travel, speed=speed, accel=accel, rate_hz=rate_hz, jerk=jerk, duration_s=duration_s)
     u = sigma / travel
     pan, tilt = p0 + u * (p1 - p0), t0 + u * (t1 - t0)
@@ -687,7 +708,7 @@ def _time_joint_line(head: HeadConfig, path: _Path, dropped_roll: float, *, spee
         if problem is not None:
             raise TargetError(f"a {duration_s:g} s move would exceed a joint limit: {problem}")
     slowed = np.zeros(sigma.shape[0], bool)
-    if scale <= 1e-9:
+    if in_place:
         slowed[:] = True                       # pan turns in place at the pole
     elif duration_s is None and (speed < v_asked * (1 - 1e-9) or accel < a_asked * (1 - 1e-9)):
         nominal = profile_samples(travel, speed=v_asked, accel=a_asked, rate_hz=rate_hz, jerk=jerk)
@@ -782,8 +803,13 @@ def _retimed(head: HeadConfig, path: _Path, dropped_roll: float, speed_dps: floa
     v_max = [speed_dps, head.pan.max_velocity_dps * margin, head.tilt.max_velocity_dps * margin]
     a_max = [accel_dps2, math.inf if inf else head.pan.max_accel_dps2 * margin,
              math.inf if inf else head.tilt.max_accel_dps2 * margin]
+    # A turn in place spins the camera's image about a boresight that stays put: pan turns no faster
+    # than the move's speed and acceleration, as the boresight would move (not at the joint's limit).
+    turn_speed, turn_accel = min(v_max[1], speed_dps), min(a_max[1], accel_dps2)
     pieces = _pieces(path)
-    profiles = [LimitedProfile.from_derivatives(piece.length, piece.d1, piece.d2, v_max, a_max) for piece in pieces]
+    profiles = [TrapezoidProfile(piece.length, turn_speed, turn_accel) if piece.in_place
+                else LimitedProfile.from_derivatives(piece.length, piece.d1, piece.d2, v_max, a_max)
+                for piece in pieces]
     stretch = 1.0
     for _ in range(12):
         index, lam = sample_chain(profiles, rate_hz, stretch)
@@ -799,7 +825,9 @@ def _retimed(head: HeadConfig, path: _Path, dropped_roll: float, speed_dps: floa
             break
         # a safety net: the pieces keep JOINT_MARGIN in hand, so this is rare and a fraction of a percent
         stretch *= 1.001 * ratio
-    else:  # pragma: no cover - the stretch converges; refuse rather than exceed a limit
+        if stretch > MAX_STRETCH:
+            break     # the timing does not fit the path: refuse rather than sample it ever slower
+    if ratio > 1.0:  # pragma: no cover - the stretch converges; refuse rather than exceed a limit
         raise TargetError(f"cannot time this move within the joint limits: "
                           f"{_limit_problem(head, pan, tilt, rate_hz, not inf)}")
     speed = np.gradient(s) * rate_hz if s.shape[0] > 1 else np.zeros(1)
@@ -822,6 +850,7 @@ class _Piece:
     d1: np.ndarray
     d2: np.ndarray
     at: object
+    in_place: bool = False     # a turn of pan at the pole, the boresight at rest
 
 
 def _pieces(path: _Path) -> list[_Piece]:
@@ -847,7 +876,7 @@ def _turn_piece(path: _Path, lo: int, hi: int) -> _Piece:
     m = 65
     d1 = np.zeros((3, m))
     d1[1] = 1.0
-    return _Piece(abs(p1 - p0), d1, np.zeros((3, m)), at)
+    return _Piece(abs(p1 - p0), d1, np.zeros((3, m)), at, in_place=True)
 
 
 def _arc_piece(path: _Path, lo: int, hi: int) -> _Piece:
