@@ -3,7 +3,8 @@ reply bytes, for `--minutes M` (default 1). Prints ticks sent, ticks late, fault
 errors, timeouts, stale ticks) and whether each was ridden out, safety violations (a commanded angle
 outside its joint limits, or a step faster than the joint's velocity limit or changing faster than its
 acceleration limit, with one servo tick of quantisation allowed: must be 0), and the position error
-after each move settled.
+after each move settled, and this process's resident memory (RSS) at the start and at the end:
+every figure is kept in bounded memory, so a long soak must not grow.
 
 The emulator runs as its own `pantilt sim` process (as a real bus would be another device); the
 controller is this process: `HeadBus` + `ControlLoop`, each move planned from the last commanded goal.
@@ -16,6 +17,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import os
 import random
 import signal
 import subprocess
@@ -25,14 +27,23 @@ import time
 import numpy as np
 
 from pantilt.controller.config import DEFAULT_HEAD, HeadConfig
-from pantilt.controller.control_loop import ControlLoop, period_error_percentiles_ms
+from pantilt.controller.control_loop import ControlLoop
 from pantilt.controller.errors import BusError, LimitError, MotionError, MotionInterrupted, UsageError
 from pantilt.controller.planner import plan_move
 from pantilt.controller.session import open_head_bus
 from pantilt.controller.targets import JointTarget, LookAtTarget
+from pantilt.controller.tick_stats import ErrorHistogram
 from pantilt.drivers.head_bus import HeadBus
 
 TICK_DEG = 360.0 / 4096      # one servo position tick
+MAX_KEPT_FAILURES = 10       # the report lists this many fault messages; the rest are counted
+
+
+def rss_mb() -> float:
+    """This process's resident set size now, MB (Linux /proc)."""
+    with open("/proc/self/statm") as handle:
+        resident_pages = int(handle.read().split()[1])
+    return resident_pages * os.sysconf("SC_PAGE_SIZE") / 1e6
 
 
 class RecordingBus:
@@ -73,9 +84,17 @@ class Totals:
     timeouts: int = 0
     violations: int = 0
     goals_checked: int = 0
-    failures: list[str] = dataclasses.field(default_factory=list)
-    settle_errors_deg: list[float] = dataclasses.field(default_factory=list)
-    period_errors_s: list[float] = dataclasses.field(default_factory=list)
+    failures: list[str] = dataclasses.field(default_factory=list)   # the first MAX_KEPT_FAILURES
+    failures_seen: int = 0
+    settle_errors_deg: ErrorHistogram = dataclasses.field(default_factory=ErrorHistogram)  # unit-agnostic
+    period_errors: ErrorHistogram = dataclasses.field(default_factory=ErrorHistogram)
+    rss_start_mb: float = math.nan
+    rss_end_mb: float = math.nan
+
+    def fail(self, text: str) -> None:
+        self.failures_seen += 1
+        if len(self.failures) < MAX_KEPT_FAILURES:
+            self.failures.append(text)
 
 
 def random_target(rng: random.Random, head: HeadConfig):
@@ -132,7 +151,7 @@ def soak(minutes: float, drop: float, corrupt: float, seed: int, rate_hz: float)
     sim, port = start_sim(drop, corrupt, seed)
     head = dataclasses.replace(DEFAULT_HEAD.with_bus(port=port),
                                motion=dataclasses.replace(DEFAULT_HEAD.motion, control_rate_hz=rate_hz))
-    totals = Totals()
+    totals = Totals(rss_start_mb=rss_mb())
     deadline_s = time.monotonic() + minutes * 60.0
     bus = None
     last_report_s = time.monotonic()
@@ -144,12 +163,12 @@ def soak(minutes: float, drop: float, corrupt: float, seed: int, rate_hz: float)
                     start = bus.read_present()
                 except BusError as err:   # start-up has its own retries; count what gets through them
                     totals.startups_failed += 1
-                    totals.failures.append(f"start-up: {type(err).__name__}: {err}")
+                    totals.fail(f"start-up: {type(err).__name__}: {err}")
                     bus = None
                     continue
                 if start.stale:
                     totals.startups_failed += 1
-                    totals.failures.append("start-up: no reading of the head's position")
+                    totals.fail("start-up: no reading of the head's position")
                     bus.close()
                     bus = None
                     continue
@@ -168,17 +187,17 @@ def soak(minutes: float, drop: float, corrupt: float, seed: int, rate_hz: float)
             try:
                 result = loop.run(plan)
                 final = result.final_reading
-                totals.settle_errors_deg.append(max(abs(final.pan_deg - plan.pan_deg[-1]),
+                totals.settle_errors_deg.add(max(abs(final.pan_deg - plan.pan_deg[-1]),
                                                     abs(final.tilt_deg - plan.tilt_deg[-1])))
                 cmd = (float(plan.pan_deg[-1]), float(plan.tilt_deg[-1]))
             except LimitError as err:
                 totals.violations += 1
-                totals.failures.append(f"LIMIT: {err}")
+                totals.fail(f"LIMIT: {err}")
             except (BusError, MotionError) as err:
                 if isinstance(err, MotionInterrupted):
                     raise
                 totals.moves_failed += 1
-                totals.failures.append(f"{type(err).__name__}: {err}")
+                totals.fail(f"{type(err).__name__}: {err}")
                 add_counters(totals, bus)
                 bus.close()
                 bus = None
@@ -187,7 +206,7 @@ def soak(minutes: float, drop: float, corrupt: float, seed: int, rate_hz: float)
                 totals.ticks_sent += r.ticks_sent
                 totals.ticks_late += r.ticks_late
                 totals.stale_ticks += r.stale_ticks
-                totals.period_errors_s += r.period_errors_s
+                totals.period_errors.merge(r.period_errors)
                 totals.violations += count_violations(head, move_start, recorder.goals[:r.ticks_sent], rate_hz)
                 totals.goals_checked += len(recorder.goals)
             if time.monotonic() - last_report_s > 60.0:
@@ -206,12 +225,13 @@ def soak(minutes: float, drop: float, corrupt: float, seed: int, rate_hz: float)
             bus.close()
         sim.send_signal(signal.SIGTERM)
         sim.wait(timeout=10)
+    totals.rss_end_mb = rss_mb()
     return totals
 
 
 def report(totals: Totals, minutes: float, drop: float, corrupt: float, rate_hz: float) -> None:
-    p50, p99 = period_error_percentiles_ms(type("R", (), {"period_errors_s": totals.period_errors_s})(), (50, 99))
-    settle = np.array(totals.settle_errors_deg) if totals.settle_errors_deg else np.array([math.nan])
+    p50, p99 = totals.period_errors.percentiles_ms((50, 99))
+    settle = totals.settle_errors_deg
     late_pct = 100.0 * totals.ticks_late / max(totals.ticks_sent, 1)
     print(f"soak: {minutes:g} min at {rate_hz:g} Hz, emulator drop {drop:.0%} of replies, corrupt {corrupt:.0%} of bytes")
     print(f"  moves                 {totals.moves} ({totals.moves - totals.moves_failed} arrived, "
@@ -224,10 +244,14 @@ def report(totals: Totals, minutes: float, drop: float, corrupt: float, rate_hz:
     print(f"  faults ridden out     {totals.stale_ticks} stale ticks kept their last reading; "
           f"{totals.moves_failed} moves ended by a fault; {totals.startups_failed} bus start-ups failed")
     print(f"  safety violations     {totals.violations} (of {totals.goals_checked} goals checked)")
-    print(f"  final position error  after settling: median {np.nanmedian(settle):.3f} deg, "
-          f"max {np.nanmax(settle):.3f} deg (tolerance {DEFAULT_HEAD.motion.settle_tolerance_deg:g} deg)")
-    for line in totals.failures[:10]:
+    print(f"  final position error  after settling: median {settle.percentile_s(50):.3f} deg, "
+          f"max {settle.max_s if settle.count else math.nan:.3f} deg (tolerance {DEFAULT_HEAD.motion.settle_tolerance_deg:g} deg)")
+    print(f"  memory (RSS)          {totals.rss_start_mb:.1f} MB at the start, {totals.rss_end_mb:.1f} MB at "
+          f"the end ({totals.rss_end_mb - totals.rss_start_mb:+.2f} MB)")
+    for line in totals.failures:
         print(f"  fault: {line}")
+    if totals.failures_seen > len(totals.failures):
+        print(f"  ... {totals.failures_seen - len(totals.failures)} more faults")
 
 
 def main(argv=None) -> int:

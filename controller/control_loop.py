@@ -30,11 +30,10 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, Protocol, Sequence
 
-import numpy as np
-
 from .config import HeadConfig
 from .errors import BusError, MotionError, MotionInterrupted, ServoError
 from .planner import Plan, plan_stop
+from .tick_stats import ErrorHistogram
 from .timer_slack import tight_timer_slack
 from .trace import TraceWriter
 
@@ -66,7 +65,8 @@ class TickInfo:
 
 @dataclass
 class RunResult:
-    """Counters of one run; `period_errors_s` are |actual - planned| tick start times."""
+    """Counters of one run; `period_errors` holds |actual - planned| tick start times (s), in
+    bounded memory however long the run."""
 
     ticks_sent: int = 0
     ticks_late: int = 0
@@ -74,7 +74,8 @@ class RunResult:
     stop_reason: str = "done"
     settled: bool = False
     final_reading: object | None = None
-    period_errors_s: list[float] = field(default_factory=list)
+    arrived_after_s: float | None = None   # last run: from its start to the read-back settling
+    period_errors: ErrorHistogram = field(default_factory=ErrorHistogram)
 
 
 @dataclass(frozen=True)
@@ -139,6 +140,8 @@ class ControlLoop:
         self._prev_cmd = None
         self._consecutive_stale: dict[object, int] = {}   # servo ID -> failed reads in a row
         self._pending = None        # (plan, i, t_s, reading, stopping): read, row not yet written
+        self._target = None         # (pan_deg, tilt_deg) the running plan ends at
+        self._settled_since_s = None   # trace time from which the read-back has stayed there
 
     # -- public -----------------------------------------------------------------------------------
     def run(self, plan: Plan, *, summarize: bool = True) -> RunResult:
@@ -149,9 +152,15 @@ class ControlLoop:
         """
         with SignalLatch() as latch, tight_timer_slack():
             try:
+                start_s = self._t_last_s
+                self._target = (float(plan.pan_deg[-1]), float(plan.tilt_deg[-1]))
+                self._settled_since_s = None
+                self.result.arrived_after_s = None
                 self._stream(plan, latch, stopping=False)
                 if latch.signal_number is None:
                     self._settle(plan, latch)
+                    if self.result.settled:   # measured, not planned: a servo's own limits may lag
+                        self.result.arrived_after_s = self._settled_since_s - start_s
                 if latch.signal_number is not None:
                     name = signal.Signals(latch.signal_number).name
                     self.result.stop_reason = f"stopped by {name}"
@@ -195,7 +204,7 @@ class ControlLoop:
                 self._sleep(deadline_s - now_s)
                 now_s = self._clock()
             lateness_s = now_s - deadline_s
-            self.result.period_errors_s.append(abs(lateness_s))
+            self.result.period_errors.add(abs(lateness_s))
             if lateness_s > period_s:  # fell behind a whole tick: re-anchor, never burst samples
                 self.result.ticks_late += 1
                 anchor_s = now_s - i * period_s
@@ -231,6 +240,7 @@ class ControlLoop:
             raise
         self._pending = (plan, i, self._t_last_s, reading, stopping)
         self.result.final_reading = reading
+        self._note_arrival(reading, self._t_last_s)
         self._check_stale(plan, reading, stopping, latch)
 
     def _prepare(self, pan_deg: float, tilt_deg: float) -> None:
@@ -291,6 +301,8 @@ class ControlLoop:
         while True:
             if self._arrived(reading, target):
                 self.result.settled = True
+                if self._settled_since_s is None:   # e.g. a plan that never sent a tick
+                    self._settled_since_s = self._t_last_s
                 return
             if latch.signal_number is not None:
                 return
@@ -315,10 +327,19 @@ class ControlLoop:
                     self._write(t_s, plan.quat_wxyz[-1], target, step, self._kept_reading())
                 raise
             self.result.final_reading = reading
+            self._note_arrival(reading, t_s)
             if getattr(reading, "stale", False):
                 self.result.stale_ticks += 1
             if self.trace is not None:
                 self._write(t_s, plan.quat_wxyz[-1], target, step, reading)
+
+    def _note_arrival(self, reading, t_s: float) -> None:
+        """Track the trace time from which the read-back has stayed at the plan's end at rest."""
+        if self._arrived(reading, self._target):
+            if self._settled_since_s is None:
+                self._settled_since_s = t_s
+        else:
+            self._settled_since_s = None
 
     def _arrived(self, reading, target: tuple[float, float]) -> bool:
         """Both joints read back within the settle tolerance of `target`, and at rest: a head still
@@ -377,6 +398,4 @@ def _describe_silent(reading) -> str:
 
 def period_error_percentiles_ms(result: RunResult, percentiles: Sequence[float] = (50, 99)) -> list[float]:
     """Percentiles of the tick start-time error, in milliseconds (for benchmarks)."""
-    if not result.period_errors_s:
-        return [math.nan for _ in percentiles]
-    return [float(np.percentile(result.period_errors_s, p)) * 1e3 for p in percentiles]
+    return result.period_errors.percentiles_ms(percentiles)

@@ -134,5 +134,9 @@ def _report_arrival(result: RunResult, plan: Plan, label: str) -> None:
     if reading is not None:
         where = f" at pan {reading.pan_deg:.2f} deg, tilt {reading.tilt_deg:.2f} deg"
     prefix = f"{label}: " if label else ""
+    took_s = plan.duration_s if result.arrived_after_s is None else result.arrived_after_s
+    planned = ""
+    if abs(took_s - plan.duration_s) >= 0.005:   # differs as printed: a servo's own limit, say
+        planned = f" (planned {plan.duration_s:.2f} s)"
     print(f"{prefix}arrived{where} (target pan {plan.pan_deg[-1]:.2f} deg, tilt {plan.tilt_deg[-1]:.2f} deg)"
-          f" after {plan.duration_s:.2f} s, {result.ticks_sent} ticks, {result.ticks_late} late")
+          f" after {took_s:.2f} s{planned}, {result.ticks_sent} ticks, {result.ticks_late} late")
