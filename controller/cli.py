@@ -8,9 +8,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 
-from .errors import EXIT_SIGINT, EXIT_USAGE, PantiltError
+from .errors import EXIT_USAGE, PantiltError
+from .output_guard import guarded_standard_streams, lost_output_exit_code
+from .stop_signals import exit_code_for, signal_name, stop_signals_raise
 
 # command name -> (module in controller/commands, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -63,22 +66,34 @@ def build_command_parser(name: str) -> tuple[argparse.ArgumentParser, object]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; its exit code. Called without `argv` it is the `pantilt` program itself."""
+    own_process = argv is None
     argv = sys.argv[1:] if argv is None else list(argv)
     if not argv or argv[0] not in COMMANDS:
         _top_parser().parse_args(argv)  # prints help/version or a one-line error and exits
         return EXIT_USAGE
+    prog = f"pantilt {argv[0]}"
+    # From here on a stop signal is a clean stop wherever it lands (stop_signals.py), and a lost
+    # stdout or stderr never cuts a command short (output_guard.py).
+    with stop_signals_raise(process_exits_after=own_process), guarded_standard_streams() as guards:
+        code = None
+        try:
+            code = _run_command(argv, prog)
+        except KeyboardInterrupt as err:   # a StopSignal, or Ctrl-C itself; also one while reporting
+            number = getattr(err, "signal_number", signal.SIGINT)
+            print(f"{prog}: stopped by {signal_name(number)} (no move was running)", file=sys.stderr)
+            code = exit_code_for(number)
+        return lost_output_exit_code(guards, code, prog)
+
+
+def _run_command(argv: list[str], prog: str) -> int:
     try:
         parser, module = build_command_parser(argv[0])
         args = parser.parse_args(argv[1:])
         return int(module.run(args) or 0)
     except PantiltError as err:
-        print(f"pantilt {argv[0]}: error: {err}", file=sys.stderr)
+        print(f"{prog}: error: {err}", file=sys.stderr)
         return err.exit_code
-    except KeyboardInterrupt:
-        print(f"pantilt {argv[0]}: interrupted", file=sys.stderr)
-        return EXIT_SIGINT
-    except BrokenPipeError:  # `pantilt ... | head`
-        return 0
 
 
 if __name__ == "__main__":

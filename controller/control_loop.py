@@ -5,9 +5,11 @@ not accumulate. Samples are sent strictly in order, one per tick: when the loop 
 than a tick it re-anchors its schedule instead of bursting the missed samples, because a burst would
 move the joints faster than the plan (and their limits) allow.
 
-SIGINT / SIGTERM during a run do not raise inside the loop: they set a flag, and the next tick
-switches to a deceleration plan (each joint to rest within its acceleration limit). The exit policy is
-applied by the caller (`session.py`); the loop then raises `MotionInterrupted`. A signal caught by
+A stop signal (SIGINT, SIGTERM, SIGHUP, SIGQUIT: `stop_signals.py`) during a run does not raise
+inside the loop: it sets a flag, and the next tick switches to a deceleration plan (each joint to
+rest within its acceleration limit). So does a trace that can no longer be written (a full disk):
+the loop stops writing it, decelerates, and raises `OutputError`. The exit policy is applied by
+the caller (`session.py`); the loop then raises `MotionInterrupted`. A signal caught by
 an outer `SignalLatch` before a run (the session holds one) stops that run before its first tick.
 
 A tick: send the sample's goals (the tick's read request goes out in the same write); while the
@@ -31,8 +33,9 @@ from dataclasses import dataclass, field
 from typing import Callable, Protocol, Sequence
 
 from .config import HeadConfig
-from .errors import BusError, MotionError, MotionInterrupted, ServoError
+from .errors import BusError, MotionError, MotionInterrupted, OutputError, ServoError
 from .planner import Plan, plan_stop
+from .stop_signals import STOP_SIGNALS
 from .tick_stats import ErrorHistogram
 from .timer_slack import tight_timer_slack
 from .trace import TraceWriter
@@ -88,14 +91,15 @@ class _KeptReading:
 
 
 class SignalLatch:
-    """Turns SIGINT/SIGTERM into a flag while entered (main thread only).
+    """Turns the stop signals (SIGINT, SIGTERM, SIGHUP, SIGQUIT) into a flag while entered (main
+    thread only).
 
     Latches nest: an inner one starts with a signal its outer one already caught and hands its
     own to the outer one on exit. A session holding one from opening the bus to closing it
     (`session.py`) thus misses no signal between runs: the next run stops at once.
     """
 
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+    SIGNALS = STOP_SIGNALS
 
     def __init__(self):
         self.signal_number: int | None = None
@@ -142,6 +146,7 @@ class ControlLoop:
         self._pending = None        # (plan, i, t_s, reading, stopping): read, row not yet written
         self._target = None         # (pan_deg, tilt_deg) the running plan ends at
         self._settled_since_s = None   # trace time from which the read-back has stayed there
+        self._output_error: OutputError | None = None   # the trace failed; not yet acted upon
 
     # -- public -----------------------------------------------------------------------------------
     def run(self, plan: Plan, *, summarize: bool = True) -> RunResult:
@@ -173,9 +178,13 @@ class ControlLoop:
                 if self.result.stop_reason in ("done", "stopping"):
                     self.result.stop_reason = f"fault: {err}"
                 self._summary()  # the trace says why it ends, whatever ended it
+                self._output_error = None   # what ended the run is the error to report
                 raise
         if summarize:
             self._summary()
+        if self._output_error is not None:   # the last rows: the head is already at the target
+            err, self._output_error = self._output_error, None
+            raise err
         return self.result
 
     @property
@@ -242,6 +251,8 @@ class ControlLoop:
         self.result.final_reading = reading
         self._note_arrival(reading, self._t_last_s)
         self._check_stale(plan, reading, stopping, latch)
+        if self._output_error is not None and not stopping:
+            self._stop_for_output(plan, latch)
 
     def _prepare(self, pan_deg: float, tilt_deg: float) -> None:
         prepare = getattr(self.bus, "prepare_goal_deg", None)
@@ -256,8 +267,21 @@ class ControlLoop:
         self._pending = None
         self._row(plan, i, t_s, reading)
         if self.progress is not None:
-            self.progress(TickInfo(i, plan.n_samples, t_s, float(plan.pan_deg[i]), float(plan.tilt_deg[i]),
-                                   None if plan.step is None else int(plan.step[i]), stopping))
+            try:
+                self.progress(TickInfo(i, plan.n_samples, t_s, float(plan.pan_deg[i]), float(plan.tilt_deg[i]),
+                                       None if plan.step is None else int(plan.step[i]), stopping))
+            except OSError:   # the terminal went away: the display goes, the motion does not depend on it
+                self.progress = None
+
+    def _stop_for_output(self, plan: Plan, latch: SignalLatch) -> None:
+        """The trace failed mid-move: decelerate within the limits (as for any fault: a run the
+        user asked to record should not go on unrecorded, and a `loop: forever` never ends), then
+        raise naming the file and the reason."""
+        err, self._output_error = self._output_error, None
+        self.result.stop_reason = f"fault: {err}"
+        self._decelerate(plan.rate_hz, latch, reason=err)
+        raise OutputError(f"{err}; the head decelerated to a stop at pan {self._last_cmd[0]:.1f} deg, "
+                          f"tilt {self._last_cmd[1]:.1f} deg") from err
 
     def _check_stale(self, plan: Plan, reading, stopping: bool, latch: SignalLatch) -> None:
         """Count failed read-backs per servo; too many in a row for one servo stop the move.
@@ -332,6 +356,10 @@ class ControlLoop:
                 self.result.stale_ticks += 1
             if self.trace is not None:
                 self._write(t_s, plan.quat_wxyz[-1], target, step, reading)
+            if self._output_error is not None:   # holding the final goal: nothing to decelerate
+                err, self._output_error = self._output_error, None
+                self.result.stop_reason = f"fault: {err}"
+                raise err
 
     def _note_arrival(self, reading, t_s: float) -> None:
         """Track the trace time from which the read-back has stayed at the plan's end at rest."""
@@ -377,7 +405,10 @@ class ControlLoop:
             values += [math.nan, math.nan, True]
         else:
             values += [reading.pan_deg, reading.tilt_deg, bool(getattr(reading, "stale", False))]
-        self.trace.write_row(*values)
+        try:
+            self.trace.write_row(*values)
+        except OutputError as err:   # acted upon after this tick's reading (`_stop_for_output`)
+            self._output_error = err
 
     def _summary(self) -> None:
         if self.trace is None:
@@ -386,9 +417,12 @@ class ControlLoop:
         counters = getattr(self.bus, "counters", None) or {}
         faults = " ".join(f"servo{sid}:retries={c.retries},crc={c.crc_errors},timeouts={c.timeouts}"
                           for sid, c in sorted(counters.items()))
-        self.trace.write_summary(
-            f"stop: {r.stop_reason}; ticks_sent={r.ticks_sent} ticks_late={r.ticks_late} "
-            f"stale_ticks={r.stale_ticks} settled={int(r.settled)}" + (f"; {faults}" if faults else ""))
+        try:
+            self.trace.write_summary(
+                f"stop: {r.stop_reason}; ticks_sent={r.ticks_sent} ticks_late={r.ticks_late} "
+                f"stale_ticks={r.stale_ticks} settled={int(r.settled)}" + (f"; {faults}" if faults else ""))
+        except OutputError as err:
+            self._output_error = err
 
 
 def _describe_silent(reading) -> str:

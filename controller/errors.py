@@ -8,7 +8,8 @@
      |    +-- InputValueError         a bad number (NaN, zero quaternion, negative speed)
      +-- MotionError                  the planner or the control loop refused to go on
      |    +-- LimitError              a commanded joint angle outside its limits (a bug: never clamped)
-     |    +-- MotionInterrupted       SIGINT (exit 130) or SIGTERM (exit 143) stopped a move
+     |    +-- MotionInterrupted       a stop signal stopped a move: exit 128 + its number
+     +-- OutputError                  a trace or plot could not be written: exit code 1
      +-- BusError                     anything on the wire: exit code 1
           +-- PortError               the port cannot be opened, is busy, or vanished
           +-- ServoError              one servo misbehaved (carries servo_id)
@@ -29,6 +30,7 @@ EXIT_FAILURE = 1
 EXIT_USAGE = 2
 EXIT_SIGINT = 130
 EXIT_SIGTERM = 143
+EXIT_BROKEN_PIPE = 141   # stdout's reader went away (128 + SIGPIPE, as a shell reports it)
 
 
 class PantiltError(Exception):
@@ -82,6 +84,10 @@ class LimitError(MotionError):
     """A joint angle outside its limits reached the point of being commanded. Always a bug."""
 
 
+class OutputError(PantiltError):
+    """A file the user asked for (a trace, a plot) could not be written; says which and why."""
+
+
 class BusError(PantiltError):
     """Anything that went wrong on the wire."""
 
@@ -132,11 +138,10 @@ class ServoMissingError(ServoError):
 
 
 class MotionInterrupted(MotionError):
-    """SIGINT or SIGTERM arrived during a move; the head was decelerated to a stop first."""
+    """A stop signal (SIGINT, SIGTERM, SIGHUP, SIGQUIT) arrived during a bus session; a moving
+    head was decelerated to a stop first. Exit code 128 + the signal number."""
 
     def __init__(self, message: str, signal_number: int):
-        import signal
-
         self.signal_number = signal_number
-        self.exit_code = EXIT_SIGTERM if signal_number == signal.SIGTERM else EXIT_SIGINT
+        self.exit_code = 128 + int(signal_number)
         super().__init__(message)

@@ -7,13 +7,14 @@ the head really is fails before anything moves.
 """
 from __future__ import annotations
 
+import contextlib
 import signal
 import sys
 from typing import Callable, Sequence
 
 from .config import HeadConfig
 from .control_loop import ControlLoop, RunResult, SignalLatch
-from .errors import MotionInterrupted, PantiltError, UsageError
+from .errors import MotionInterrupted, OutputError, PantiltError, UsageError
 from .planner import Plan, plan_move
 from .progress import ProgressLine
 from .trace import TraceWriter, trace_columns
@@ -37,46 +38,57 @@ def open_head_bus(head: HeadConfig):
 
 def execute_move(head: HeadConfig, target, *, speed_dps: float, accel_dps2: float, rate_hz: float,
                  jerk_dps3: float | None = None, duration_s: float | None = None,
-                 trace_path: str | None = None, on_planned: Callable[[Plan], None] | None = None) -> int:
+                 trace_path: str | None = None, trace_max_bytes: int | None = None,
+                 on_planned: Callable[[Plan], None] | None = None) -> int:
     """Move the head to `target` from wherever it is; exit code 0 when it arrived."""
     def build(from_pan_deg: float, from_tilt_deg: float) -> Plan:
         return plan_move(head, from_pan_deg, from_tilt_deg, target, speed_dps=speed_dps,
                          accel_dps2=accel_dps2, rate_hz=rate_hz, jerk_dps3=jerk_dps3,
                          duration_s=duration_s)
 
-    return execute_timeline(head, build, trace_path=trace_path, on_planned=on_planned)
+    return execute_timeline(head, build, trace_path=trace_path, trace_max_bytes=trace_max_bytes,
+                            on_planned=on_planned)
 
 
 def execute_timeline(head: HeadConfig, build_plan: PlanBuilder, **options) -> int:
     """Plan with `build_plan` from the read-back position and run it; exit code 0 on arrival.
     Options: see `_run_timeline`.
 
-    From opening the bus to closing it, SIGINT / SIGTERM are a clean stop, wherever they come
-    (start-up, planning, between passes, the exit policy): the next run stops before its first
-    tick (MotionInterrupted, trace `# stop:` line), and the exit policy is applied either way.
+    From opening the trace to closing the bus, a stop signal (SIGINT, SIGTERM, SIGHUP, SIGQUIT) is
+    a clean stop, wherever it comes (start-up, planning, between passes, the exit policy): before
+    the bus opens, it is not opened; after, the next run stops before its first tick; either way
+    MotionInterrupted and a trace `# stop:` line, and the exit policy once the bus was open.
     """
     with SignalLatch() as signals:
-        code = _run_timeline(head, build_plan, **options)
+        code = _run_timeline(head, build_plan, signals=signals, **options)
     if signals.signal_number is not None:   # came after the last run had ended
         name = signal.Signals(signals.signal_number).name
         raise MotionInterrupted(f"{name} after the move had ended; exit policy applied", signals.signal_number)
     return code
 
 
-def _run_timeline(head: HeadConfig, build_plan: PlanBuilder, *, trace_path: str | None = None,
-                  step_names: Sequence[str] | None = None, progress_label: str = "",
+def _run_timeline(head: HeadConfig, build_plan: PlanBuilder, *, signals: SignalLatch,
+                  trace_path: str | None = None, trace_max_bytes: int | None = None, step_names: Sequence[str] | None = None, progress_label: str = "",
                   on_planned: Callable[[Plan], None] | None = None, passes: int | None = 1,
                   on_pass_done: Callable[[int], None] | None = None) -> int:
     """`passes` > 1 (or None: until a signal) runs the plan again and again on the same bus and
     trace, each pass planned from where the previous one settled."""
     with_step = step_names is not None   # a sequence: its plans carry a step column
-    trace = _open_trace(trace_path, with_step)   # before the bus: a bad path costs no move
+    trace = _open_trace(trace_path, with_step, trace_max_bytes)   # before the bus: a bad path costs no move
     try:
+        if signals.signal_number is not None:   # nothing opened yet: leave the head alone
+            name = signal.Signals(signals.signal_number).name
+            raise MotionInterrupted(f"{name}: stopped before the bus was opened; nothing moved",
+                                    signals.signal_number)
         bus = open_head_bus(head)
     except BaseException as err:
         if trace is not None:   # the trace says why it ends, even before the first tick
-            trace.write_summary(f"stop: fault: {err or type(err).__name__}; ticks_sent=0")
-            trace.close()
+            reason = f"stopped by {signal.Signals(err.signal_number).name}" \
+                if isinstance(err, MotionInterrupted) else f"fault: {err or type(err).__name__}"
+            with contextlib.suppress(OutputError):   # the error to report is `err`
+                trace.write_summary(f"stop: {reason}; ticks_sent=0")
+            with contextlib.suppress(OutputError):
+                trace.close()
         raise
     progress = None
     try:
@@ -102,18 +114,20 @@ def _run_timeline(head: HeadConfig, build_plan: PlanBuilder, *, trace_path: str 
         _report_arrival(result, plan, progress_label)
         return 0
     finally:
-        if progress is not None:
-            progress.finish()
-        if trace is not None:
-            trace.close()
-        _safe_exit(bus)
+        try:
+            if progress is not None:
+                progress.finish()
+            if trace is not None:
+                trace.close()
+        finally:   # whatever the outputs did, the head gets its exit policy
+            _safe_exit(bus)
 
 
-def _open_trace(path: str | None, with_step: bool) -> TraceWriter | None:
+def _open_trace(path: str | None, with_step: bool, max_bytes: int | None) -> TraceWriter | None:
     if not path:
         return None
     try:
-        return TraceWriter(path, trace_columns(with_step=with_step, with_measured=True))
+        return TraceWriter(path, trace_columns(with_step=with_step, with_measured=True), max_bytes=max_bytes)
     except OSError as err:
         raise UsageError(f"cannot write the trace {path}: {err.strerror or err}") from err
 

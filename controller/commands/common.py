@@ -37,6 +37,34 @@ def load_head_config(args: argparse.Namespace) -> HeadConfig:
     return head
 
 
+MIN_TRACE_MAX_MB = 0.01   # ~100 rows: smaller, and every few rows would rotate the file
+
+
+def add_trace_cap_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--trace-max-mb", type=at_least(MIN_TRACE_MAX_MB, "MB"), metavar="MB",
+                        help="cap the trace at MB megabytes: then it moves to FILE.csv.1 and starts "
+                             "again (at most two files; for loop: forever)")
+
+
+def trace_max_bytes(args: argparse.Namespace) -> int | None:
+    """--trace-max-mb in bytes (None: no cap); UsageError when given without --trace."""
+    from ..errors import UsageError
+
+    if args.trace_max_mb is None:
+        return None
+    if not args.trace:
+        raise UsageError("--trace-max-mb caps a trace: give --trace FILE.csv too")
+    return int(args.trace_max_mb * 1e6)
+
+
+def trace_outputs(args: argparse.Namespace) -> list[tuple[str, str | None]]:
+    """(flag, path) of the trace files a command may write: FILE.csv, and FILE.csv.1 when capped."""
+    outputs = [("--trace", args.trace)]
+    if args.trace and getattr(args, "trace_max_mb", None) is not None:
+        outputs.append(("--trace (rotated)", args.trace + ".1"))
+    return outputs
+
+
 def finite_float(text: str) -> float:
     """argparse type: a finite float ('nan' and 'inf' rejected)."""
     value = _parse_float(text)

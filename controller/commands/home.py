@@ -3,13 +3,15 @@ from __future__ import annotations
 
 import argparse
 
-from .common import add_bus_arguments, add_config_argument, check_output_paths, load_head_config
+from .common import (add_bus_arguments, add_config_argument, add_trace_cap_argument, check_output_paths,
+                     load_head_config, trace_max_bytes, trace_outputs)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     add_config_argument(parser)
     add_bus_arguments(parser)
     parser.add_argument("--trace", metavar="FILE.csv", help="write one row per control tick")
+    add_trace_cap_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -18,9 +20,11 @@ def run(args: argparse.Namespace) -> int:
     from ..targets import JointTarget
 
     head = load_head_config(args)
-    check_output_paths([("--trace", args.trace)], [("configuration file", head.source)])
+    max_bytes = trace_max_bytes(args)
+    check_output_paths(trace_outputs(args), [("configuration file", head.source)])
     check_joint_pose(head, 0.0, 0.0, what="home")   # limits that exclude 0: refused before the bus opens
     motion = head.motion
     return execute_move(head, JointTarget(0.0, 0.0), speed_dps=motion.speed_dps,
                         accel_dps2=motion.accel_dps2, jerk_dps3=motion.jerk_dps3,
-                        rate_hz=motion.control_rate_hz, trace_path=args.trace)
+                        rate_hz=motion.control_rate_hz, trace_path=args.trace,
+                        trace_max_bytes=max_bytes)

@@ -18,8 +18,9 @@ from ..planner import Plan, plan_move
 from ..sequence_file import QUAT_NORM_TOLERANCE
 from ..targets import GREAT_CIRCLE, JOINT, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget
 from ..trace import TraceWriter, trace_columns
-from .common import (add_bus_arguments, add_config_argument, at_least, check_output_paths, control_rate_hz,
-                     dry_run_start_deg, finite_float, load_head_config)
+from .common import (add_bus_arguments, add_config_argument, add_trace_cap_argument, at_least,
+                     check_output_paths, control_rate_hz, dry_run_start_deg, finite_float, load_head_config,
+                     trace_max_bytes, trace_outputs)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -51,6 +52,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--from-tilt", type=finite_float, metavar="DEG",
                         help="start tilt for --dry-run (default 0)")
     parser.add_argument("--trace", metavar="FILE.csv", help="write one row per control tick")
+    add_trace_cap_argument(parser)
 
 
 def target_from_args(args: argparse.Namespace):
@@ -104,7 +106,8 @@ def motion_from_args(args: argparse.Namespace, head) -> dict:
 def run(args: argparse.Namespace) -> int:
     target = target_from_args(args)
     head = load_head_config(args)
-    check_output_paths([("--trace", args.trace)], [("configuration file", head.source)])
+    max_bytes = trace_max_bytes(args)
+    check_output_paths(trace_outputs(args), [("configuration file", head.source)])
     check_reachable(head, target)
     motion = motion_from_args(args, head)
     if args.dry_run:
@@ -112,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
         plan = plan_move(head, from_pan, from_tilt, target, **motion)
         print(summary(plan, from_pan, from_tilt, motion, quat_target=isinstance(target, QuatTarget)))
         if args.trace:
-            write_plan_trace(args.trace, plan)
+            write_plan_trace(args.trace, plan, max_bytes)
         return 0
     if args.from_pan is not None or args.from_tilt is not None:
         raise UsageError("--from-pan/--from-tilt only go with --dry-run (a real move starts where the head is)")
@@ -128,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
         print(summary(plan, float(plan.pan_deg[0]), float(plan.tilt_deg[0]), motion,
                       quat_target=isinstance(target, QuatTarget)), flush=True)
 
-    return execute_timeline(head, build, trace_path=args.trace, on_planned=announce)
+    return execute_timeline(head, build, trace_path=args.trace, trace_max_bytes=max_bytes, on_planned=announce)
 
 
 def summary(plan: Plan, from_pan: float, from_tilt: float, motion: dict, quat_target: bool = False) -> str:
@@ -160,10 +163,10 @@ def summary(plan: Plan, from_pan: float, from_tilt: float, motion: dict, quat_ta
     return text
 
 
-def write_plan_trace(path: str, plan: Plan) -> None:
+def write_plan_trace(path: str, plan: Plan, max_bytes: int | None = None) -> None:
     columns = trace_columns()
     try:
-        writer = TraceWriter(path, columns)
+        writer = TraceWriter(path, columns, max_bytes=max_bytes)
     except OSError as err:
         raise UsageError(f"--trace {path}: {err.strerror}") from err
     with writer:

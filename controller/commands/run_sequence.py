@@ -12,14 +12,14 @@ import sys
 import tempfile
 
 from ..config import HeadConfig
-from ..errors import EXIT_OK, PantiltError, SequenceError, UsageError
+from ..errors import EXIT_FAILURE, EXIT_OK, PantiltError, SequenceError, UsageError
 from ..sequence import (Timeline, check_loop_takes_time, plan_columns, plan_sequence, start_dependent_places,
                         step_names)
 from ..sequence_file import SequenceFile, Where, load_sequence
 from ..targets import JOINT
 from ..trace import TraceWriter, read_trace, trace_columns
-from .common import (add_bus_arguments, add_config_argument, check_output_paths, dry_run_start_deg,
-                     finite_float, load_head_config)
+from .common import (add_bus_arguments, add_config_argument, add_trace_cap_argument, check_output_paths,
+                     dry_run_start_deg, finite_float, load_head_config, trace_max_bytes, trace_outputs)
 
 MAX_LISTED_STEPS = 40   # the dry run lists steps up to this many, then summarises
 
@@ -35,6 +35,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--from-tilt", type=finite_float, metavar="DEG",
                         help="dry run: the tilt angle the head starts at (default 0)")
     parser.add_argument("--trace", metavar="FILE.csv", help="write every control tick (or planned sample) as CSV")
+    add_trace_cap_argument(parser)
     parser.add_argument("--plot", metavar="FILE.png",
                         help="draw angles, speeds and the sky path to a PNG (needs pantilt[plot])")
 
@@ -45,7 +46,8 @@ def run(args: argparse.Namespace) -> int:
     if not args.dry_run and (args.from_pan is not None or args.from_tilt is not None):
         raise UsageError("--from-pan/--from-tilt apply to --dry-run only; "
                          "a run starts from the head's read-back position")
-    check_output_paths([("--trace", args.trace), ("--plot", args.plot)],
+    trace_max_bytes(args)   # --trace-max-mb without --trace: refused here
+    check_output_paths(trace_outputs(args) + [("--plot", args.plot)],
                        [("sequence file", seq.path), ("configuration file", head.source)])
     if args.plot and not args.plot.lower().endswith(".png"):
         raise UsageError(f"--plot {args.plot}: the plot is a PNG; give a file name ending in .png")
@@ -101,7 +103,7 @@ def _dry_run(seq: SequenceFile, timeline: Timeline, args, label: str, from_pan_d
     if seq.loop_forever:
         print("loop: forever — planned one pass; a run repeats it until Ctrl-C")
     if args.trace:
-        with TraceWriter(args.trace, trace_columns(with_step=True)) as trace:
+        with TraceWriter(args.trace, trace_columns(with_step=True), max_bytes=trace_max_bytes(args)) as trace:
             trace.write_rows(plan_columns(plan))
             trace.write_summary(f"dry run: {len(timeline.steps)} steps, {timeline.duration_s:.3f} s")
     if args.plot:
@@ -139,24 +141,31 @@ def _run_on_bus(seq: SequenceFile, head: HeadConfig, names: list[str], args, lab
         approach = not last_end or max(abs(from_pan_deg - last_end[-1][0]),
                                        abs(from_tilt_deg - last_end[-1][1])) > tolerance_deg
         plan = plan_sequence(seq, head, from_pan_deg, from_tilt_deg, approach=approach).plan
-        last_end.append((float(plan.pan_deg[-1]), float(plan.tilt_deg[-1])))
+        last_end[:] = [(float(plan.pan_deg[-1]), float(plan.tilt_deg[-1]))]   # one, however many passes
         return plan
 
     def announce_pass(done: int) -> None:
         print(f"{label}: pass {done} done; looping (Ctrl-C stops)", file=sys.stderr)
 
+    ran = False
     try:
         # One bus session for every pass: the head holds between passes and the trace continues.
-        code = execute_timeline(head, build, trace_path=trace_path, step_names=names,
+        code = execute_timeline(head, build, trace_path=trace_path, trace_max_bytes=trace_max_bytes(args),
+                                step_names=names,
                                 progress_label=label, passes=None if seq.loop_forever else 1,
                                 on_pass_done=announce_pass)
+        ran = True
     finally:
         # Also after a Ctrl-C or a fault: the plot of what did happen is the most useful one.
         if args.plot and trace_path and os.path.exists(trace_path):
             try:
                 _plot_after_run(trace_path, args.plot, names, label)
             except PantiltError as err:
-                print(f"pantilt run: warning: no plot: {err}", file=sys.stderr)
+                if not ran:   # the run's own error is the one to report
+                    print(f"pantilt run: warning: no plot: {err}", file=sys.stderr)
+                else:         # the head is done; the output asked for is not: say so, exit 1
+                    print(f"pantilt run: error: {err}", file=sys.stderr)
+                    code = EXIT_FAILURE
         if temporary:
             os.unlink(temporary)
     return code
