@@ -75,10 +75,11 @@ def main(argv: list[str] | None = None) -> int:
     prog = f"pantilt {argv[0]}"
     # From here on a stop signal is a clean stop wherever it lands (stop_signals.py), and a lost
     # stdout or stderr never cuts a command short (output_guard.py).
-    with stop_signals_raise(process_exits_after=own_process), guarded_standard_streams() as guards:
+    with guarded_standard_streams() as guards:
         code = None
         try:
-            code = _run_command(argv, prog)
+            with stop_signals_raise(process_exits_after=own_process):
+                code = _run_command(argv, prog)
         except KeyboardInterrupt as err:   # a StopSignal, or Ctrl-C itself; also one while reporting
             number = getattr(err, "signal_number", signal.SIGINT)
             print(f"{prog}: stopped by {signal_name(number)} (no move was running)", file=sys.stderr)
