@@ -23,6 +23,7 @@ import signal
 import subprocess
 import sys
 import time
+import tracemalloc
 
 import numpy as np
 
@@ -37,6 +38,7 @@ from pantilt.drivers.head_bus import HeadBus
 
 TICK_DEG = 360.0 / 4096      # one servo position tick
 MAX_KEPT_FAILURES = 10       # the report lists this many fault messages; the rest are counted
+WARM_UP_MOVES = 20           # RSS is also taken after these: what grows later would grow forever
 
 
 def rss_mb() -> float:
@@ -89,6 +91,7 @@ class Totals:
     settle_errors_deg: ErrorHistogram = dataclasses.field(default_factory=ErrorHistogram)  # unit-agnostic
     period_errors: ErrorHistogram = dataclasses.field(default_factory=ErrorHistogram)
     rss_start_mb: float = math.nan
+    rss_warm_mb: float = math.nan      # after WARM_UP_MOVES: imports and caches filled
     rss_end_mb: float = math.nan
 
     def fail(self, text: str) -> None:
@@ -146,7 +149,8 @@ def add_counters(totals: Totals, bus: HeadBus) -> None:
         totals.timeouts += c.timeouts
 
 
-def soak(minutes: float, drop: float, corrupt: float, seed: int, rate_hz: float) -> Totals:
+def soak(minutes: float, drop: float, corrupt: float, seed: int, rate_hz: float,
+         memory_growth: bool = False) -> Totals:
     rng = random.Random(seed)
     sim, port = start_sim(drop, corrupt, seed)
     head = dataclasses.replace(DEFAULT_HEAD.with_bus(port=port),
@@ -209,6 +213,11 @@ def soak(minutes: float, drop: float, corrupt: float, seed: int, rate_hz: float)
                 totals.period_errors.merge(r.period_errors)
                 totals.violations += count_violations(head, move_start, recorder.goals[:r.ticks_sent], rate_hz)
                 totals.goals_checked += len(recorder.goals)
+            if totals.moves == WARM_UP_MOVES:
+                totals.rss_warm_mb = rss_mb()
+                if memory_growth:
+                    tracemalloc.start()
+                    warm_snapshot = tracemalloc.take_snapshot()
             if time.monotonic() - last_report_s > 60.0:
                 last_report_s = time.monotonic()
                 print(f"... {totals.moves} moves, {totals.ticks_sent} ticks, {totals.moves_failed} failed, "
@@ -226,6 +235,10 @@ def soak(minutes: float, drop: float, corrupt: float, seed: int, rate_hz: float)
         sim.send_signal(signal.SIGTERM)
         sim.wait(timeout=10)
     totals.rss_end_mb = rss_mb()
+    if memory_growth and tracemalloc.is_tracing():
+        for stat in tracemalloc.take_snapshot().compare_to(warm_snapshot, "lineno")[:8]:
+            print(f"  grew: {stat}")
+        tracemalloc.stop()
     return totals
 
 
@@ -246,8 +259,9 @@ def report(totals: Totals, minutes: float, drop: float, corrupt: float, rate_hz:
     print(f"  safety violations     {totals.violations} (of {totals.goals_checked} goals checked)")
     print(f"  final position error  after settling: median {settle.percentile_s(50):.3f} deg, "
           f"max {settle.max_s if settle.count else math.nan:.3f} deg (tolerance {DEFAULT_HEAD.motion.settle_tolerance_deg:g} deg)")
-    print(f"  memory (RSS)          {totals.rss_start_mb:.1f} MB at the start, {totals.rss_end_mb:.1f} MB at "
-          f"the end ({totals.rss_end_mb - totals.rss_start_mb:+.2f} MB)")
+    print(f"  memory (RSS)          {totals.rss_start_mb:.1f} MB at the start, {totals.rss_warm_mb:.1f} MB after "
+          f"{WARM_UP_MOVES} moves, {totals.rss_end_mb:.1f} MB at the end ({totals.rss_end_mb - totals.rss_start_mb:+.2f} "
+          f"MB; {totals.rss_end_mb - totals.rss_warm_mb:+.2f} MB since the warm-up)")
     for line in totals.failures:
         print(f"  fault: {line}")
     if totals.failures_seen > len(totals.failures):
@@ -261,8 +275,10 @@ def main(argv=None) -> int:
     parser.add_argument("--corrupt-rate", type=float, default=0.01)
     parser.add_argument("--rate", type=float, default=100.0, help="control rate, Hz")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--memory-growth", action="store_true",
+                        help="also list what Python allocated between the warm-up and the end (tracemalloc)")
     args = parser.parse_args(argv)
-    totals = soak(args.minutes, args.drop_rate, args.corrupt_rate, args.seed, args.rate)
+    totals = soak(args.minutes, args.drop_rate, args.corrupt_rate, args.seed, args.rate, args.memory_growth)
     report(totals, args.minutes, args.drop_rate, args.corrupt_rate, args.rate)
     return 0 if totals.violations == 0 else 1
 

@@ -103,8 +103,9 @@ class TraceWriter:
         """One tick; `values` in the order of `columns`."""
         if len(values) != len(self.columns):
             raise ValueError(f"trace row has {len(values)} values, expected {len(self.columns)}")
-        self._emit(",".join(_format(v) for v in values) + "\n")
-        self.rows_written += 1
+        if self.failed is None:
+            self._emit(",".join(_format(v) for v in values) + "\n")
+            self.rows_written += 1
 
     def write_rows(self, columns: dict[str, np.ndarray]) -> None:
         """Many ticks at once (a dry-run plan): `columns` maps every column name to an array."""
@@ -112,10 +113,11 @@ class TraceWriter:
         lines = [",".join(_format(v) for v in row) + "\n" for row in zip(*arrays)]
         if self.max_bytes is None:
             self._emit("".join(lines))
-        else:
-            for line in lines:
-                self._emit(line)
-        self.rows_written += len(lines)
+            self.rows_written += len(lines)
+            return
+        for line in lines:
+            self._emit(line)
+            self.rows_written += 1
 
     def write_summary(self, text: str) -> None:
         """The closing `# ...` line: why the run stopped, counters."""
