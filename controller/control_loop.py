@@ -7,9 +7,9 @@ move the joints faster than the plan (and their limits) allow.
 
 A stop signal (SIGINT, SIGTERM, SIGHUP, SIGQUIT: `stop_signals.py`) during a run does not raise
 inside the loop: it sets a flag, and the next tick switches to a deceleration plan (each joint to
-rest within its acceleration limit). So does a trace that can no longer be written (a full disk):
-the loop stops writing it, decelerates, and raises `OutputError`. The exit policy is applied by
-the caller (`session.py`); the loop then raises `MotionInterrupted`. A signal caught by
+rest within its acceleration limit), and the loop then raises `MotionInterrupted`. So does a
+trace that can no longer be written (a full disk): the loop stops writing it, decelerates, and
+raises `OutputError`. The exit policy is applied by the caller (`session.py`). A signal caught by
 an outer `SignalLatch` before a run (the session holds one) stops that run before its first tick.
 
 A tick: send the sample's goals (the tick's read request goes out in the same write); while the
