@@ -13,7 +13,7 @@ import sys
 
 from .errors import EXIT_USAGE, PantiltError
 from .output_guard import guarded_standard_streams, lost_output_exit_code
-from .stop_signals import exit_code_for, signal_name, stop_signals_raise
+from .stop_signals import StopSignal, StopSignals, exit_code_for, signal_name
 
 # command name -> (module in controller/commands, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -75,24 +75,33 @@ def main(argv: list[str] | None = None) -> int:
     prog = f"pantilt {argv[0]}"
     # From here on a stop signal is a clean stop wherever it lands (stop_signals.py), and a lost
     # stdout or stderr never cuts a command short (output_guard.py).
+    stops = StopSignals()
     with guarded_standard_streams() as guards:
         code = None
         try:
-            with stop_signals_raise(process_exits_after=own_process):
-                code = _run_command(argv, prog)
-        except KeyboardInterrupt as err:   # a StopSignal, or Ctrl-C itself; also one while reporting
-            number = getattr(err, "signal_number", signal.SIGINT)
+            with stops.raising(process_exits_after=own_process):
+                code = _run_command(argv, prog, stops)
+            if stops.raised is not None:   # swallowed on its way (by C code, say): still a stop
+                raise StopSignal(stops.raised)
+        except BaseException as err:   # a stop signal, whatever exception it surfaced as
+            number = stops.raised
+            if number is None:
+                if not isinstance(err, KeyboardInterrupt):
+                    raise
+                number = signal.SIGINT
             print(f"{prog}: stopped by {signal_name(number)} (no move was running)", file=sys.stderr)
             code = exit_code_for(number)
         return lost_output_exit_code(guards, code, prog)
 
 
-def _run_command(argv: list[str], prog: str) -> int:
+def _run_command(argv: list[str], prog: str, stops: StopSignals) -> int:
     try:
         parser, module = build_command_parser(argv[0])
         args = parser.parse_args(argv[1:])
         return int(module.run(args) or 0)
     except PantiltError as err:
+        if stops.raised is not None:   # what the signal broke: report the signal (main)
+            raise
         print(f"{prog}: error: {err}", file=sys.stderr)
         return err.exit_code
 
