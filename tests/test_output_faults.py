@@ -111,3 +111,20 @@ def test_a_signal_before_the_bus_opens_leaves_it_unopened(monkeypatch, tmp_path,
     assert opened == []
     data, comments = read_trace(trace_path)
     assert len(data["t"]) == 0 and comments[-1] == f"stop: stopped by {name}; ticks_sent=0"
+
+
+def test_a_progress_display_that_fails_does_not_stop_the_move():
+    """The terminal went away (an SSH session dropping): the display goes, the move is made."""
+    clock = FakeClock()
+    bus = ScriptedBus(clock)
+    calls = []
+
+    def vanished_terminal(tick):
+        calls.append(tick)
+        raise OSError(errno.EIO, os.strerror(errno.EIO))
+
+    plan = make_plan(pan_deg=30.0, tilt_deg=5.0)
+    loop = ControlLoop(DEFAULT_HEAD, bus, progress=vanished_terminal, sleep=clock.sleep, clock=clock.clock)
+    result = loop.run(plan)
+    assert result.settled and len(calls) == 1
+    assert bus.sent[-1][1:] == pytest.approx((30.0, 5.0))
