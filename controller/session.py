@@ -68,11 +68,13 @@ def execute_timeline(head: HeadConfig, build_plan: PlanBuilder, **options) -> in
 
 
 def _run_timeline(head: HeadConfig, build_plan: PlanBuilder, *, signals: SignalLatch,
-                  trace_path: str | None = None, trace_max_bytes: int | None = None, step_names: Sequence[str] | None = None, progress_label: str = "",
+                  trace_path: str | None = None, trace_max_bytes: int | None = None,
+                  step_names: Sequence[str] | None = None, progress_label: str = "",
                   on_planned: Callable[[Plan], None] | None = None, passes: int | None = 1,
                   on_pass_done: Callable[[int], None] | None = None) -> int:
     """`passes` > 1 (or None: until a signal) runs the plan again and again on the same bus and
-    trace, each pass planned from where the previous one settled."""
+    trace, each pass planned from where the previous one settled. `trace_max_bytes` caps the
+    trace (rotation: `TraceWriter`)."""
     with_step = step_names is not None   # a sequence: its plans carry a step column
     trace = _open_trace(trace_path, with_step, trace_max_bytes)   # before the bus: a bad path costs no move
     try:
