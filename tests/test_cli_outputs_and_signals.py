@@ -213,3 +213,35 @@ def test_a_stop_signal_at_any_moment_is_a_clean_stop(sim, limp_config, tmp_path,
     if delay_s is None:                                # it was moving: decelerated, did not run on
         assert "decelerated to a stop" in last
         assert 0.5 < pan_deg(sim) < 80.0
+
+
+def test_a_forever_loop_with_a_capped_trace_rotates_and_ends_with_the_stop_line(sim, limp_config, tmp_path,
+                                                                                 monkeypatch, capsys):
+    """`run` of a `loop: forever` sequence with --trace-max-mb: Ctrl-C after a few passes."""
+    from pantilt.controller import cli
+    from pantilt.controller.control_loop import ControlLoop
+
+    seq = tmp_path / "swing.yaml"
+    seq.write_text("loop: forever\nspeed: 90\naccel: 360\nsteps:\n"
+                   "  - move: {pan: 15, tilt: 0}\n  - move: {pan: -15, tilt: 0}\n")
+    trace_path = tmp_path / "t.csv"
+    original_run = ControlLoop.run
+    passes = []
+
+    def run_then_ctrl_c(self, plan, **kwargs):
+        passes.append(plan.n_samples)
+        if len(passes) == 4:
+            os.kill(os.getpid(), signal.SIGINT)      # the session's latch takes it: a clean stop
+        return original_run(self, plan, **kwargs)
+
+    monkeypatch.setattr(ControlLoop, "run", run_then_ctrl_c)
+    code = cli.main(["run", str(seq), "--config", limp_config, "--port", sim.port_path,
+                     "--trace", str(trace_path), "--trace-max-mb", "0.01"])
+    assert code == 130, capsys.readouterr().err
+    newest, older = trace_lines(trace_path), trace_lines(str(trace_path) + ".1")
+    header = "t,qw,qx,qy,qz,pan_cmd,tilt_cmd,step,pan_meas,tilt_meas,stale"
+    assert newest[0] == header and older[0] == header
+    assert newest[-1].startswith("# stop: stopped by SIGINT")
+    assert os.path.getsize(str(trace_path) + ".1") <= 10_000
+    assert sum(passes[:3]) * 95 > 2 * 10_000        # three passes' rows (~95 bytes each) filled two files
+    assert torque(sim) == [0, 0]
