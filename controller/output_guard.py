@@ -79,7 +79,7 @@ def lost_output_exit_code(guards, code: int, prog: str) -> int:
     if not lost:
         return code
     if not any(g.broken_pipe for g in lost):
-        stdout, stderr = guards
+        _, stderr = guards
         for g in lost:
             stderr.write(f"{prog}: error: output to {g.name} lost: {g.lost.strerror or g.lost}\n")
         stderr.flush()

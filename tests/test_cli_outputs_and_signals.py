@@ -19,7 +19,6 @@ from importlib import resources
 
 import pytest
 
-from pantilt.controller.trace import read_trace
 from pantilt.sim.bus import SimBus
 
 CENTRE_TICKS = 2048
