@@ -362,7 +362,10 @@ class ControlLoop:
                 raise err
 
     def _note_arrival(self, reading, t_s: float) -> None:
-        """Track the trace time from which the read-back has stayed at the plan's end at rest."""
+        """Track the trace time from which the read-back has stayed at the plan's end at rest. A
+        failed read says nothing new either way."""
+        if reading is None or getattr(reading, "stale", False):
+            return
         if self._arrived(reading, self._target):
             if self._settled_since_s is None:
                 self._settled_since_s = t_s

@@ -25,6 +25,7 @@ CENTRE_TICKS = 2048
 TICKS_PER_DEG = 4096 / 360
 RUN_DEADLINE_S = 120.0          # generous: two busy cores shared with other work
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT)
+MOVING_ROWS = 30                # trace rows that show the head under way (0.3 s of a 30 deg/s move)
 
 
 @pytest.fixture
@@ -176,7 +177,7 @@ def _run_and_signal(sim, config, trace_path, signum, delay_s):
     try:
         if delay_s is None:
             deadline_s = time.monotonic() + RUN_DEADLINE_S
-            while not (trace_path.exists() and len(trace_lines(trace_path)) > 5):
+            while not (trace_path.exists() and len(trace_lines(trace_path)) > MOVING_ROWS):
                 assert proc.poll() is None and time.monotonic() < deadline_s, "the move never started"
                 time.sleep(0.01)
         else:
@@ -211,7 +212,7 @@ def test_a_stop_signal_at_any_moment_is_a_clean_stop(sim, limp_config, tmp_path,
     assert torque(sim) == [0, 0]                       # never switched on, or the exit policy applied
     if delay_s is None:                                # it was moving: decelerated, did not run on
         assert "decelerated to a stop" in last
-        assert 0.5 < pan_deg(sim) < 80.0
+        assert 2.0 < pan_deg(sim) < 80.0          # 30 ticks in, the command was past 2.5 deg
 
 
 def test_a_forever_loop_with_a_capped_trace_rotates_and_ends_with_the_stop_line(sim, limp_config, tmp_path,

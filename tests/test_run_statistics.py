@@ -37,13 +37,16 @@ def test_arrival_line_reports_when_the_read_back_settled_not_the_plan(tmp_path, 
     reported_s = float(re.search(r"after (\d+\.\d+) s", line).group(1))
     planned_s = float(re.search(r"\(planned (\d+\.\d+) s\)", line).group(1))
     data, _ = read_trace(trace_path)
+    fresh = data["stale"] == 0                         # a failed read repeats the last one: no news
+    t_s, pan_deg, tilt_deg = data["t"][fresh], data["pan_meas"][fresh], data["tilt_meas"][fresh]
     tolerance_deg = head.motion.settle_tolerance_deg
-    there = (np.abs(data["pan_meas"] - 100.0) <= tolerance_deg) & (np.abs(data["tilt_meas"]) <= tolerance_deg)
+    there = (np.abs(pan_deg - 100.0) <= tolerance_deg) & (np.abs(tilt_deg) <= tolerance_deg)
     assert there[-1]
     first_of_last_run = len(there) - np.argmin(there[::-1]) if not there.all() else 0
-    settled_s = data["t"][first_of_last_run]          # from here on every read-back is at the target
+    settled_s = t_s[first_of_last_run]                 # from here on every read-back is at the target
     period_s = 0.01
-    assert settled_s - period_s - 0.005 <= reported_s <= settled_s + period_s + 0.005
+    # within a tick or two: "at rest" (read-back speed) may come a tick after "within tolerance"
+    assert settled_s - period_s - 0.005 <= reported_s <= settled_s + 2 * period_s + 0.005
     assert planned_s == pytest.approx(0.10, abs=0.011)
     assert reported_s > planned_s + 0.1                # the lag the old line hid
 
