@@ -8,10 +8,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 
-from .errors import EXIT_SIGINT, EXIT_USAGE, PantiltError
+from .errors import EXIT_USAGE, PantiltError
+from .output_guard import guarded_standard_streams, lost_output_exit_code
 from .safe_text import printable
+from .stop_signals import StopSignal, StopSignals, exit_code_for, signal_name
 
 # command name -> (module in controller/commands, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -64,22 +67,44 @@ def build_command_parser(name: str) -> tuple[argparse.ArgumentParser, object]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; its exit code. Called without `argv` it is the `pantilt` program itself."""
+    own_process = argv is None
     argv = sys.argv[1:] if argv is None else list(argv)
     if not argv or argv[0] not in COMMANDS:
         _top_parser().parse_args(argv)  # prints help/version or a one-line error and exits
         return EXIT_USAGE
+    prog = f"pantilt {argv[0]}"
+    # From here on a stop signal is a clean stop wherever it lands (stop_signals.py), and a lost
+    # stdout or stderr never cuts a command short (output_guard.py).
+    stops = StopSignals()
+    with guarded_standard_streams() as guards:
+        code = None
+        try:
+            with stops.raising(process_exits_after=own_process):
+                code = _run_command(argv, prog, stops)
+            if stops.raised is not None:   # swallowed on its way (by C code, say): still a stop
+                raise StopSignal(stops.raised)
+        except BaseException as err:   # a stop signal, whatever exception it surfaced as
+            number = stops.raised
+            if number is None:
+                if not isinstance(err, KeyboardInterrupt):
+                    raise
+                number = signal.SIGINT
+            print(f"{prog}: stopped by {signal_name(number)} (no move was running)", file=sys.stderr)
+            code = exit_code_for(number)
+        return lost_output_exit_code(guards, code, prog)
+
+
+def _run_command(argv: list[str], prog: str, stops: StopSignals) -> int:
     try:
         parser, module = build_command_parser(argv[0])
         args = parser.parse_args(argv[1:])
         return int(module.run(args) or 0)
     except PantiltError as err:
-        print(f"pantilt {argv[0]}: error: {printable(str(err))}", file=sys.stderr)   # it may quote a file
+        if stops.raised is not None:   # what the signal broke: report the signal (main)
+            raise
+        print(f"{prog}: error: {printable(str(err))}", file=sys.stderr)   # it may quote a file
         return err.exit_code
-    except KeyboardInterrupt:
-        print(f"pantilt {argv[0]}: interrupted", file=sys.stderr)
-        return EXIT_SIGINT
-    except BrokenPipeError:  # `pantilt ... | head`
-        return 0
 
 
 if __name__ == "__main__":

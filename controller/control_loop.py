@@ -5,9 +5,11 @@ not accumulate. Samples are sent strictly in order, one per tick: when the loop 
 than a tick it re-anchors its schedule instead of bursting the missed samples, because a burst would
 move the joints faster than the plan (and their limits) allow.
 
-SIGINT / SIGTERM during a run do not raise inside the loop: they set a flag, and the next tick
-switches to a deceleration plan (each joint to rest within its acceleration limit). The exit policy is
-applied by the caller (`session.py`); the loop then raises `MotionInterrupted`. A signal caught by
+A stop signal (SIGINT, SIGTERM, SIGHUP, SIGQUIT: `stop_signals.py`) during a run does not raise
+inside the loop: it sets a flag, and the next tick switches to a deceleration plan (each joint to
+rest within its acceleration limit), and the loop then raises `MotionInterrupted`. So does a
+trace that can no longer be written (a full disk): the loop stops writing it, decelerates, and
+raises `OutputError`. The exit policy is applied by the caller (`session.py`). A signal caught by
 an outer `SignalLatch` before a run (the session holds one) stops that run before its first tick.
 
 A tick: send the sample's goals (the tick's read request goes out in the same write); while the
@@ -33,12 +35,12 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, Protocol, Sequence
 
-import numpy as np
-
 from .config import HeadConfig
-from .errors import BusError, FollowingError, MotionError, MotionInterrupted, ServoError
+from .errors import BusError, FollowingError, MotionError, MotionInterrupted, OutputError, ServoError
 from .following_error import FollowingMonitor
 from .planner import Plan, plan_stop
+from .stop_signals import STOP_SIGNALS
+from .tick_stats import ErrorHistogram
 from .timer_slack import tight_timer_slack
 from .trace import TraceWriter
 
@@ -70,7 +72,8 @@ class TickInfo:
 
 @dataclass
 class RunResult:
-    """Counters of one run; `period_errors_s` are |actual - planned| tick start times."""
+    """Counters of one run; `period_errors` holds |actual - planned| tick start times (s), in
+    bounded memory however long the run."""
 
     ticks_sent: int = 0
     ticks_late: int = 0
@@ -78,7 +81,8 @@ class RunResult:
     stop_reason: str = "done"
     settled: bool = False
     final_reading: object | None = None
-    period_errors_s: list[float] = field(default_factory=list)
+    arrived_after_s: float | None = None   # last run: from its start to the read-back settling
+    period_errors: ErrorHistogram = field(default_factory=ErrorHistogram)
 
 
 @dataclass(frozen=True)
@@ -91,14 +95,15 @@ class _KeptReading:
 
 
 class SignalLatch:
-    """Turns SIGINT/SIGTERM into a flag while entered (main thread only).
+    """Turns the stop signals (SIGINT, SIGTERM, SIGHUP, SIGQUIT) into a flag while entered (main
+    thread only).
 
     Latches nest: an inner one starts with a signal its outer one already caught and hands its
     own to the outer one on exit. A session holding one from opening the bus to closing it
     (`session.py`) thus misses no signal between runs: the next run stops at once.
     """
 
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+    SIGNALS = STOP_SIGNALS
 
     def __init__(self):
         self.signal_number: int | None = None
@@ -144,6 +149,9 @@ class ControlLoop:
         self._consecutive_stale: dict[object, int] = {}   # servo ID -> failed reads in a row
         self._pending = None        # (plan, i, t_s, reading, stopping): read, row not yet written
         self._following = FollowingMonitor(head)
+        self._target = None         # (pan_deg, tilt_deg) the running plan ends at
+        self._settled_since_s = None   # trace time from which the read-back has stayed there
+        self._output_error: OutputError | None = None   # the trace failed; not yet acted upon
 
     # -- public -----------------------------------------------------------------------------------
     def run(self, plan: Plan, *, summarize: bool = True) -> RunResult:
@@ -154,9 +162,15 @@ class ControlLoop:
         """
         with SignalLatch() as latch, tight_timer_slack():
             try:
+                start_s = self._t_last_s
+                self._target = (float(plan.pan_deg[-1]), float(plan.tilt_deg[-1]))
+                self._settled_since_s = None
+                self.result.arrived_after_s = None
                 self._stream(plan, latch, stopping=False)
                 if latch.signal_number is None:
                     self._settle(plan, latch)
+                    if self.result.settled:   # measured, not planned: a servo's own limits may lag
+                        self.result.arrived_after_s = self._settled_since_s - start_s
                 if latch.signal_number is not None:
                     name = signal.Signals(latch.signal_number).name
                     self.result.stop_reason = f"stopped by {name}"
@@ -169,9 +183,13 @@ class ControlLoop:
                 if self.result.stop_reason in ("done", "stopping"):
                     self.result.stop_reason = f"fault: {err}"
                 self._summary()  # the trace says why it ends, whatever ended it
+                self._output_error = None   # what ended the run is the error to report
                 raise
         if summarize:
             self._summary()
+        if self._output_error is not None:   # the last rows: the head is already at the target
+            err, self._output_error = self._output_error, None
+            raise err
         return self.result
 
     def end_trace(self, stop_reason: str) -> None:
@@ -205,7 +223,7 @@ class ControlLoop:
                 self._sleep(deadline_s - now_s)
                 now_s = self._clock()
             lateness_s = now_s - deadline_s
-            self.result.period_errors_s.append(abs(lateness_s))
+            self.result.period_errors.add(abs(lateness_s))
             if lateness_s > period_s:  # fell behind a whole tick: re-anchor, never burst samples
                 self.result.ticks_late += 1
                 anchor_s = now_s - i * period_s
@@ -241,9 +259,12 @@ class ControlLoop:
             raise
         self._pending = (plan, i, self._t_last_s, reading, stopping)
         self.result.final_reading = reading
+        self._note_arrival(reading, self._t_last_s)
         self._check_stale(plan, reading, stopping, latch)
         if not stopping:
             self._check_following(self._prev_cmd, reading, plan.rate_hz, latch)
+        if self._output_error is not None and not stopping:
+            self._stop_for_output(plan, latch)
 
     def _prepare(self, pan_deg: float, tilt_deg: float) -> None:
         prepare = getattr(self.bus, "prepare_goal_deg", None)
@@ -258,8 +279,21 @@ class ControlLoop:
         self._pending = None
         self._row(plan, i, t_s, reading)
         if self.progress is not None:
-            self.progress(TickInfo(i, plan.n_samples, t_s, float(plan.pan_deg[i]), float(plan.tilt_deg[i]),
-                                   None if plan.step is None else int(plan.step[i]), stopping))
+            try:
+                self.progress(TickInfo(i, plan.n_samples, t_s, float(plan.pan_deg[i]), float(plan.tilt_deg[i]),
+                                       None if plan.step is None else int(plan.step[i]), stopping))
+            except OSError:   # the terminal went away: the display goes, the motion does not depend on it
+                self.progress = None
+
+    def _stop_for_output(self, plan: Plan, latch: SignalLatch) -> None:
+        """The trace failed mid-move: decelerate within the limits (as for any fault: a run the
+        user asked to record should not go on unrecorded, and a `loop: forever` never ends), then
+        raise naming the file and the reason."""
+        err, self._output_error = self._output_error, None
+        self.result.stop_reason = f"fault: {err}"
+        self._decelerate(plan.rate_hz, latch, reason=err)
+        raise OutputError(f"{err}; the head decelerated to a stop at pan {self._last_cmd[0]:.1f} deg, "
+                          f"tilt {self._last_cmd[1]:.1f} deg") from err
 
     def _check_stale(self, plan: Plan, reading, stopping: bool, latch: SignalLatch) -> None:
         """Count failed read-backs per servo; too many in a row for one servo stop the move.
@@ -321,6 +355,8 @@ class ControlLoop:
         while True:
             if self._arrived(reading, target):
                 self.result.settled = True
+                if self._settled_since_s is None:   # e.g. a plan that never sent a tick
+                    self._settled_since_s = self._t_last_s
                 return
             if latch.signal_number is not None:
                 return
@@ -345,11 +381,16 @@ class ControlLoop:
                     self._write(t_s, plan.quat_wxyz[-1], target, step, self._kept_reading())
                 raise
             self.result.final_reading = reading
+            self._note_arrival(reading, t_s)
             if getattr(reading, "stale", False):
                 self.result.stale_ticks += 1
             if self.trace is not None:
                 self._write(t_s, plan.quat_wxyz[-1], target, step, reading)
             self._check_following(target, reading, None, latch)
+            if self._output_error is not None:   # holding the final goal: nothing to decelerate
+                err, self._output_error = self._output_error, None
+                self.result.stop_reason = f"fault: {err}"
+                raise err
 
     def _unsettled_causes(self, reading, target: tuple[float, float]) -> str:
         """"; likely cause: ..." for each joint read back outside the settle tolerance."""
@@ -360,6 +401,17 @@ class ControlLoop:
                   for joint, measured, goal in zip(self.head.joints, (reading.pan_deg, reading.tilt_deg), target)
                   if not abs(measured - goal) <= tolerance_deg]
         return f"; likely cause: {'; '.join(causes)}" if causes else ""
+
+    def _note_arrival(self, reading, t_s: float) -> None:
+        """Track the trace time from which the read-back has stayed at the plan's end at rest. A
+        failed read says nothing new either way."""
+        if reading is None or getattr(reading, "stale", False):
+            return
+        if self._arrived(reading, self._target):
+            if self._settled_since_s is None:
+                self._settled_since_s = t_s
+        else:
+            self._settled_since_s = None
 
     def _arrived(self, reading, target: tuple[float, float]) -> bool:
         """Both joints read back within the settle tolerance of `target`, and at rest: a head still
@@ -397,7 +449,10 @@ class ControlLoop:
             values += [math.nan, math.nan, True]
         else:
             values += [reading.pan_deg, reading.tilt_deg, bool(getattr(reading, "stale", False))]
-        self.trace.write_row(*values)
+        try:
+            self.trace.write_row(*values)
+        except OutputError as err:   # acted upon after this tick's reading (`_stop_for_output`)
+            self._output_error = err
 
     def _summary(self) -> None:
         if self.trace is None:
@@ -406,9 +461,12 @@ class ControlLoop:
         counters = getattr(self.bus, "counters", None) or {}
         faults = " ".join(f"servo{sid}:retries={c.retries},crc={c.crc_errors},timeouts={c.timeouts}"
                           for sid, c in sorted(counters.items()))
-        self.trace.write_summary(
-            f"stop: {r.stop_reason}; ticks_sent={r.ticks_sent} ticks_late={r.ticks_late} "
-            f"stale_ticks={r.stale_ticks} settled={int(r.settled)}" + (f"; {faults}" if faults else ""))
+        try:
+            self.trace.write_summary(
+                f"stop: {r.stop_reason}; ticks_sent={r.ticks_sent} ticks_late={r.ticks_late} "
+                f"stale_ticks={r.stale_ticks} settled={int(r.settled)}" + (f"; {faults}" if faults else ""))
+        except OutputError as err:
+            self._output_error = err
 
 
 def _describe_silent(reading) -> str:
@@ -418,6 +476,4 @@ def _describe_silent(reading) -> str:
 
 def period_error_percentiles_ms(result: RunResult, percentiles: Sequence[float] = (50, 99)) -> list[float]:
     """Percentiles of the tick start-time error, in milliseconds (for benchmarks)."""
-    if not result.period_errors_s:
-        return [math.nan for _ in percentiles]
-    return [float(np.percentile(result.period_errors_s, p)) * 1e3 for p in percentiles]
+    return result.period_errors.percentiles_ms(percentiles)
