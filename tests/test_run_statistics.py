@@ -31,6 +31,8 @@ def test_arrival_line_reports_when_the_read_back_settled_not_the_plan(tmp_path, 
         head = DEFAULT_HEAD.with_bus(port=sim.port_path)
         head = dataclasses.replace(head, pan=dataclasses.replace(head.pan, max_velocity_dps=1000.0,
                                                                  max_accel_dps2=100000.0))
+        # the lag is the point here: keep the following-error check from stopping the move
+        head = dataclasses.replace(head, motion=dataclasses.replace(head.motion, following_tolerance_deg=180.0))
         assert execute_move(head, JointTarget(100.0, 0.0), speed_dps=1000.0, accel_dps2=float("inf"),
                             rate_hz=100.0, trace_path=trace_path) == 0
     line = capsys.readouterr().out.strip().splitlines()[-1]
