@@ -32,7 +32,7 @@ from typing import Callable, Protocol, Sequence
 
 import numpy as np
 
-from .config import HeadConfig
+from .config import SILENCE_MIN_S, HeadConfig
 from .errors import BusError, MotionError, MotionInterrupted, ServoError
 from .planner import Plan, plan_stop
 from .timer_slack import tight_timer_slack
@@ -138,6 +138,7 @@ class ControlLoop:
         self._last_cmd = None       # (pan_deg, tilt_deg) last sent
         self._prev_cmd = None
         self._consecutive_stale: dict[object, int] = {}   # servo ID -> failed reads in a row
+        self._stale_since_s: dict[object, float] = {}      # servo ID -> clock time of the first
         self._pending = None        # (plan, i, t_s, reading, stopping): read, row not yet written
 
     # -- public -----------------------------------------------------------------------------------
@@ -257,14 +258,20 @@ class ControlLoop:
         """
         if not getattr(reading, "stale", False):
             self._consecutive_stale.clear()
+            self._stale_since_s.clear()
             return
         self.result.stale_ticks += 1
         silent = tuple(getattr(reading, "stale_ids", ()) or ("bus",))
+        now_s = self._clock()
         self._consecutive_stale = {key: self._consecutive_stale.get(key, 0) + 1 for key in silent}
+        self._stale_since_s = {key: self._stale_since_s.get(key, now_s) for key in silent}
         limit = self.head.bus.max_consecutive_failures
-        worst = max(self._consecutive_stale.values())
-        if worst >= limit and not stopping:
-            err = BusError(f"{limit} consecutive ticks without a reading"
+        # ... and for SILENCE_MIN_S: a few ticks of silence are a descheduled bus, not a lost servo
+        gone = [key for key in silent if self._consecutive_stale[key] >= limit
+                and now_s - self._stale_since_s[key] >= SILENCE_MIN_S]
+        if gone and not stopping:
+            ticks = max(self._consecutive_stale[key] for key in gone)
+            err = BusError(f"{ticks} consecutive ticks without a reading"
                            f"{_describe_silent(reading)}; stopped")
             self.result.stop_reason = f"fault: {err}"
             self._decelerate(plan.rate_hz, latch, reason=err)

@@ -23,7 +23,7 @@ Lifecycle (a context manager: `with HeadBus(head) as bus:` opens, and closes on 
 
 Faults while streaming: a timed-out or corrupt read is re-sent while the tick's budget lasts; a
 tick that still failed returns the last good values marked `stale`; `max_consecutive_failures`
-failed ticks in a row raise the servo's ServoTimeoutError / ServoCorruptError, naming it and what
+failed ticks in a row (and SILENCE_MIN_S without a reply) raise the servo's ServoTimeoutError / ServoCorruptError, naming it and what
 was last heard from it. A status packet's alert bit raises ServoHardwareError with the Hardware
 Error Status bits by name. The SDK's sync read keeps no error byte; this driver decodes clean
 replies itself and hands anything unusual to the SDK's readRx, so the alert bit costs nothing extra
@@ -40,7 +40,7 @@ import math
 import time
 from dataclasses import dataclass
 
-from ..controller.config import HeadConfig, JointConfig
+from ..controller.config import SILENCE_MIN_S, HeadConfig, JointConfig
 from ..controller.errors import (LimitError, MotionError, ModelMismatchError, PortError,
                                  ServoCorruptError, ServoError, ServoMissingError, ServoTimeoutError)
 from .control_table import model_name_of_number, model_numbers
@@ -482,7 +482,7 @@ class HeadBus:
                 continue
             joint = self._by_id[sid]
             joint.failed_ticks += 1
-            if joint.failed_ticks >= limit:
+            if joint.failed_ticks >= limit and self._silent_s(joint) >= SILENCE_MIN_S:
                 raise type(err)(f"{self.servo_bus.who(sid)} stopped answering: {joint.failed_ticks} "
                                 f"control ticks in a row failed (last: {err}); {self._last_heard_text(joint)}",
                                 sid) from err
@@ -490,6 +490,11 @@ class HeadBus:
             first = next((err for err in failures.values() if err is not None), None)
             raise first or ServoTimeoutError("no reply to the first read", next(iter(failures)))
         return self._reading(replies, stale=True)
+
+    @staticmethod
+    def _silent_s(joint: _Joint) -> float:
+        """Seconds since `joint` last answered (inf: never)."""
+        return math.inf if joint.last_heard is None else time.monotonic() - joint.last_heard[0]
 
     @staticmethod
     def _last_heard_text(joint: _Joint) -> str:

@@ -66,6 +66,7 @@ _STATUS_HEADER = b"\xff\xff\xfd\x00"
 _STATUS_HEADERS = tuple(_STATUS_HEADER + bytes((servo_id,)) for servo_id in range(256))   # + the ID
 _PING_PARAMS = 3          # a PING's status carries model number (2 bytes) and firmware version
 DRAIN_MAX_S = 0.2         # longest wait for a noisy line to go quiet before a request, s
+RETRY_WINDOW_S = 0.5      # least time a transaction asked to retry keeps retrying (see _retrying), s
 _GENERIC = "XM430-W350"   # register layout used for IDs of unknown model (all X-series share it)
 
 
@@ -210,13 +211,19 @@ class ServoBus:
             f"fix the cause, then run `pantilt reboot {servo_id}`", servo_id, bits, names)
 
     def _retrying(self, servo_id: int, retries: int, attempt: Callable):
-        for left in range(retries, -1, -1):
+        """`attempt()`, re-sent after a timeout or a corrupt reply: `retries` times, and, if it was
+        asked to retry at all, for at least RETRY_WINDOW_S (a descheduled emulator or converter can
+        be silent for longer than a few packet timeouts without a servo being gone)."""
+        gave_up_s = time.monotonic() + RETRY_WINDOW_S
+        left = retries
+        while True:
             try:
                 return attempt()
             except (ServoTimeoutError, ServoCorruptError):
                 self._unsettled = True
-                if left == 0:
+                if left <= 0 and (retries == 0 or time.monotonic() >= gave_up_s):
                     raise
+                left -= 1
                 self.counter(servo_id).retries += 1
 
     def _drain(self) -> None:

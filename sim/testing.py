@@ -7,13 +7,21 @@ import threading
 import time
 
 
+# The SDK's packet timeout is `bytes x byte time + 2 x LATENCY_TIMER + 2 ms` (16 ms: 34 ms a read).
+# An emulator in a test's own process, or in a `pantilt sim` process, can be descheduled for longer
+# than that on a loaded machine, which is not a lost reply: tests wait ~0.2 s for one instead.
+# A reply the test expects to be lost costs that wait; one it expects to arrive never fails for it.
+PATIENT_LATENCY_MS = 100.0
+
+
 class SdkClient:
-    """The unchanged dynamixel-sdk on a pty path: `port` (PortHandler) and `ph` (PacketHandler 2.0)."""
+    """The unchanged dynamixel-sdk on a pty path: `port` (PortHandler) and `ph` (PacketHandler 2.0),
+    with a packet timeout that does not depend on the machine being idle (`latency_ms`)."""
 
-    def __init__(self, port_path: str, baud_rate: int = 1_000_000):
-        from dynamixel_sdk import PacketHandler, PortHandler
+    def __init__(self, port_path: str, baud_rate: int = 1_000_000, latency_ms: float = PATIENT_LATENCY_MS):
+        from dynamixel_sdk import PacketHandler
 
-        self.port = PortHandler(port_path)
+        self.port = _patient_port_handler(port_path, latency_ms)
         if not self.port.openPort():
             raise RuntimeError(f"cannot open {port_path}")
         self.port.setBaudRate(baud_rate)
@@ -30,21 +38,16 @@ class SdkClient:
         self.close()
 
 
-@contextlib.contextmanager
-def patient_sdk(latency_timer_ms: float = 50.0):
-    """Lengthen the SDK's packet timeout (module global LATENCY_TIMER, 16 ms) for a loaded machine.
+def _patient_port_handler(port_path: str, latency_ms: float):
+    """The SDK's PortHandler with `latency_ms` in place of its module-global LATENCY_TIMER."""
+    from dynamixel_sdk import PortHandler
 
-    The emulator never touches it; tests use this so a descheduled thread is not a lost reply.
-    Timeout = bytes x byte time + 2 x LATENCY_TIMER + 2 ms.
-    """
-    from dynamixel_sdk import port_handler
+    class PatientPortHandler(PortHandler):
+        def setPacketTimeout(self, packet_length):  # noqa: N802 - the SDK's name
+            self.packet_start_time = self.getCurrentTime()
+            self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * latency_ms + 2.0
 
-    saved = port_handler.LATENCY_TIMER
-    port_handler.LATENCY_TIMER = latency_timer_ms
-    try:
-        yield
-    finally:
-        port_handler.LATENCY_TIMER = saved
+    return PatientPortHandler(port_path)
 
 
 def _open_fds() -> dict[int, str]:

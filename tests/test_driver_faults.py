@@ -2,12 +2,14 @@
 counters, an unplugged servo, hardware errors, a vanished port, an interrupted transaction."""
 import dataclasses
 import os
+import re
 import time
 
 import pytest
 from conftest import head_on, started_head
 from dynamixel_sdk import PacketHandler
 
+from pantilt.controller.config import SILENCE_MIN_S
 from pantilt.controller.errors import (PortError, ServoCorruptError, ServoHardwareError,
                                        ServoMissingError, ServoTimeoutError)
 from pantilt.drivers.head_bus import HeadBus
@@ -38,16 +40,21 @@ def test_lost_replies_give_stale_readings_then_an_error_naming_the_servo(started
     sim, bus = started
     good = settle_at(bus, 10.0, -5.0)
     sim.faults.drop_rate = 1.0
-    stale = [bus.read_present() for _ in range(4)]
+    silent_from_s = time.monotonic()
+    stale = []
+    with pytest.raises(ServoTimeoutError) as info:
+        while time.monotonic() < silent_from_s + 10:
+            stale.append(bus.read_present())
+    # given up after 5 failed ticks in a row AND SILENCE_MIN_S without a reply, not before
+    assert len(stale) >= 4 and time.monotonic() - silent_from_s >= SILENCE_MIN_S
     for reading in stale:
         assert reading.stale
         assert (reading.pan_deg, reading.tilt_deg) == (good.pan_deg, good.tilt_deg)
         assert reading.stale_ids == (1, 2)
-    with pytest.raises(ServoTimeoutError) as info:
-        bus.read_present()
     assert info.value.servo_id == 1
     message = str(info.value)
-    assert "servo 1 (pan) stopped answering: 5 control ticks in a row failed" in message
+    assert re.search(r"servo 1 \(pan\) stopped answering: \d+ control ticks in a row failed", message)
+    assert int(re.search(r"(\d+) control ticks", message).group(1)) == len(stale) + 1
     assert "last heard" in message and f"at {good.pan_deg:.2f} deg" in message
     assert f"{good.pan_deg:.2f}" == "10.02"     # 10 deg is tick 2162 = 10.02 deg
     assert bus.counters[1].timeouts >= 5
@@ -105,11 +112,12 @@ def test_unplugged_servo_is_named_with_what_was_last_heard(started):
     sim.servo(2).unplug()
     t0 = time.monotonic()
     with pytest.raises(ServoTimeoutError) as info:
-        for _ in range(20):
+        while time.monotonic() < t0 + 10:
             reading = bus.read_present()
             assert reading.stale_ids == (2,)
             assert abs(reading.pan_deg - 3.0) < 0.1        # pan still read fresh
-    assert time.monotonic() - t0 < 0.5
+    # issue 6: within 0.5 s of the silence (plus a loaded machine's slack), not at the first lost ticks
+    assert SILENCE_MIN_S <= time.monotonic() - t0 < 0.5 + 1.0
     assert info.value.servo_id == 2
     assert "servo 2 (tilt) stopped answering" in str(info.value)
     assert "at 20.04 deg" in str(info.value)     # 20 deg is tick 2276 = 20.039 deg
@@ -207,8 +215,9 @@ def test_keyboard_interrupt_between_tx_and_rx_leaves_the_port_usable(started, mo
 def test_corrupt_reply_error_type(started):
     sim, bus = started
     sim.faults.corrupt_rate = 1.0
+    give_up_s = time.monotonic() + 10          # until the servo is given up on, however slow the machine
     with pytest.raises(ServoCorruptError) as info:
-        for _ in range(6):
+        while time.monotonic() < give_up_s:
             bus.read_present()
     sim.faults.corrupt_rate = 0.0
     assert info.value.servo_id == 1

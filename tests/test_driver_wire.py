@@ -101,8 +101,9 @@ def test_prefetched_reading_matches_the_servos(started):
 def test_a_servo_unplugged_while_streaming_is_named(started, servo_id, name):
     sim, bus = started
     sim.servo(servo_id).unplug()
+    give_up_s = time.monotonic() + 10          # until the servo is given up on, however slow the machine
     with pytest.raises(ServoTimeoutError) as info:
-        for _ in range(10):
+        while time.monotonic() < give_up_s:
             bus.write_goal_deg(1.0, 1.0)
             reading = bus.read_present()
             assert servo_id in reading.stale_ids   # the one after a missing reply is unknown, not blamed

@@ -11,7 +11,7 @@ from dynamixel_sdk import (COMM_RX_TIMEOUT, COMM_SUCCESS, GroupBulkRead, GroupBu
 
 from pantilt.sim.bus import SimBus
 from pantilt.sim.servo import ServoSpec
-from pantilt.sim.testing import SdkClient, no_leaks, patient_sdk
+from pantilt.sim.testing import SdkClient, no_leaks
 
 # e-Manual X-series addresses
 ID, BAUD, RDT, DRIVE_MODE, OP_MODE, SECONDARY_ID = 7, 8, 9, 10, 11, 12
@@ -26,7 +26,7 @@ ALERT = 0x80
 
 @pytest.fixture(autouse=True)
 def _no_leaks():
-    with no_leaks(), patient_sdk():
+    with no_leaks():
         yield
 
 

@@ -8,14 +8,14 @@ from pantilt.controller.errors import UsageError
 from pantilt.sim.bus import SimBus
 from pantilt.sim.faults import FaultConfig, ScheduledFault, parse_fault_spec
 from pantilt.sim.servo import ServoSpec
-from pantilt.sim.testing import SdkClient, no_leaks, patient_sdk
+from pantilt.sim.testing import SdkClient, no_leaks
 
 RDT, TORQUE, HW_ERROR = 9, 64, 70
 
 
 @pytest.fixture(autouse=True)
 def _no_leaks():
-    with no_leaks(), patient_sdk():
+    with no_leaks():
         yield
 
 

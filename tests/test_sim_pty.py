@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from pantilt.sim.bus import SimBus
 from pantilt.sim.servo import ServoSpec
-from pantilt.sim.testing import SdkClient, no_leaks, patient_sdk
+from pantilt.sim.testing import SdkClient, no_leaks
 
 TIOCGEXCL = 0x80045440
 
@@ -28,7 +28,7 @@ WRITE_STATUS = bytes.fromhex("FF FF FD 00 01 04 00 55 00 A1 0C")
 
 @pytest.fixture(autouse=True)
 def _no_leaks():
-    with no_leaks(), patient_sdk():
+    with no_leaks():
         yield
 
 
