@@ -336,7 +336,7 @@ def test_missing_servo_is_named_within_about_a_second():
             elapsed_s = time.monotonic() - start_s
     print(f"missing servo reported after {elapsed_s:.3f} s")
     assert info.value.servo_id == 2 and "no servo answers at ID 2 (tilt)" in str(info.value)
-    assert elapsed_s < 3.0      # ~0.4 s (6 PINGs of 34 ms, each after a quiet line); loaded machines
+    assert elapsed_s < 3.0      # ~0.6 s (PINGs of 34 ms for RETRY_WINDOW_S); loaded machines
 
 
 def test_a_reply_with_a_corrupt_length_is_retried_within_the_tick(started):

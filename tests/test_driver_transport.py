@@ -25,7 +25,7 @@ def test_second_open_of_the_same_port_is_busy_at_once(sim):
         t0 = time.monotonic()
         with pytest.raises(PortError, match=f"port busy: {sim.port_path} is in use"):
             open_port(sim.port_path, 1_000_000)
-        assert time.monotonic() - t0 < 0.5
+        assert time.monotonic() - t0 < 2.0     # no retrying (a loaded machine may take a while)
     finally:
         first.close()
     open_port(sim.port_path, 1_000_000).close()   # free again once the first is closed

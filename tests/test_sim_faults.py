@@ -65,8 +65,11 @@ def test_garbage_before_replies_is_skipped_by_the_sdk():
         bus.faults.garbage_rate = 0.0
         sdk.port.ser.reset_input_buffer()
         sdk.port.ser.write(bytes.fromhex("FF FF FD 00 01 03 00 01 19 4E"))
-        time.sleep(0.05)
-        assert sdk.port.ser.read(100)[:4] == b"\xff\xff\xfd\x00"   # clean again: header first
+        reply, deadline = b"", time.monotonic() + 5.0    # however late the emulator thread runs
+        while len(reply) < 4 and time.monotonic() < deadline:
+            reply += sdk.port.ser.read(100)
+            time.sleep(0.005)
+        assert reply[:4] == b"\xff\xff\xfd\x00"             # clean again: header first
 
 
 def test_same_seed_same_faults():
