@@ -179,6 +179,12 @@ class SimBus:
         set_thread_timer_slack_ns(TIGHT_SLACK_NS)
         buf = bytearray()
         last_rx = time.monotonic()
+        # The latest time the pty was seen empty: whatever is read next arrived after it. A real
+        # servo hears each byte as it comes; this thread, descheduled on a loaded machine, may read
+        # a request long after it came. Its Bus Watchdog is fed as of the earliest moment the
+        # request may have arrived, and expires only on a silence the thread saw (`_timeout` wakes
+        # it at the deadline), so the emulator's own stall is never taken for the client's.
+        quiet_s = last_rx
         master, wake = self._master, self._wake_r
         while not self._stopping.is_set():
             timeout = self._timeout(buf, last_rx)
@@ -188,7 +194,9 @@ class SimBus:
                 break
             if wake in ready:
                 break
+            arrived = False
             if master in ready:
+                read_s = time.monotonic()
                 try:
                     chunk = os.read(master, 4096)
                 except BlockingIOError:
@@ -200,14 +208,24 @@ class SimBus:
                     chunk = b""
                 if chunk:
                     buf += chunk
+                    arrived = True
                     last_rx = time.monotonic()
                     self._rx_cpu = time.thread_time()
+                    self._dispatcher.heard_s = quiet_s
+                    quiet_s = read_s
+            else:
+                seen_s = time.monotonic()
+                if not select.select([master], [], [], 0)[0]:   # still empty after seen_s
+                    quiet_s = seen_s
+                    for servo in self._servos:
+                        servo.heard_nothing_until(seen_s)
             now = time.monotonic()
             try:
                 self._run_scheduled(now)
                 if buf:
                     self._consume(buf, last_rx)
-                    if buf and now - last_rx > self.inter_byte_timeout_s:
+                    # bytes that stopped coming, not bytes this thread was too late to read
+                    if buf and not arrived and now - last_rx > self.inter_byte_timeout_s:
                         self._resync(buf, last_rx)
                 elif now - last_rx > self.idle_unlock_s:
                     self._clear_exclusive()
@@ -222,6 +240,9 @@ class SimBus:
         if buf:
             timeout = min(timeout, max(last_rx + self.inter_byte_timeout_s - now, 0.0) + 1e-4)
         due = self._next_scheduled()
+        watchdogs = [d for d in (servo.watchdog_due_s() for servo in self._servos) if d is not None]
+        if watchdogs:
+            due = min(watchdogs) if due is None else min(due, *watchdogs)
         if due is not None:
             timeout = min(timeout, max(due - now, 0.0))
         return timeout

@@ -59,6 +59,12 @@ class Dispatcher:
         self.servos = list(servos)
         # Baud Rate register value of the line (None: every servo hears every baud rate)
         self.line_baud_value: int | None = None
+        # Latest time the packet being handled may have arrived by, if before it is handled (the
+        # bus sets it; None: it arrived just now). Feeds the Bus Watchdog (`EmulatedServo.touch`).
+        self.heard_s: float | None = None
+
+    def _touch(self, servo: EmulatedServo, now: float) -> None:
+        servo.touch(now, self.heard_s)
 
     def _hears(self, servo: EmulatedServo, now: float) -> bool:
         return servo.available(now) and (self.line_baud_value is None
@@ -87,11 +93,11 @@ class Dispatcher:
             return []
         secondaries = [s for s in self._live(now) if s.secondary_id == sid and s is not primary]
         for servo in secondaries:
-            servo.touch(now)
+            self._touch(servo, now)
             self._execute(servo, packet, now)
         if primary is None:
             return []
-        primary.touch(now)
+        self._touch(primary, now)
         alert = primary.alert()          # the status of REBOOT / FACTORY_RESET leaves before they act
         error, params = self._execute(primary, packet, now)
         if not _answers(primary, inst):
@@ -135,7 +141,7 @@ class Dispatcher:
         if inst == p.PING:
             live = sorted(self._live(now), key=lambda s: s.servo_id)
             for servo in live:
-                servo.touch(now)
+                self._touch(servo, now)
             replies = []
             for servo in live:
                 reply = _status(servo, servo.servo_id, p.ERR_NONE, servo.ping_params())
@@ -166,14 +172,14 @@ class Dispatcher:
         if inst in (p.WRITE, p.REG_WRITE, p.ACTION, p.FACTORY_RESET, p.REBOOT, p.CLEAR,
                     p.CONTROL_TABLE_BACKUP):
             for servo in self._live(now):
-                servo.touch(now)
+                self._touch(servo, now)
                 self._execute(servo, packet, now)
         return []
 
     def _write_to(self, servo_id: int, address: int, data: bytes, now: float) -> None:
         for servo in self._live(now):
             if servo.servo_id == servo_id or servo.secondary_id == servo_id:
-                servo.touch(now)
+                self._touch(servo, now)
                 servo.write(address, data, now)
 
     def _group_read(self, requests, fast: bool, now: float) -> list[Reply]:
@@ -186,7 +192,7 @@ class Dispatcher:
             servo = self._by_id(servo_id, now)
             if servo is None:
                 continue
-            servo.touch(now)
+            self._touch(servo, now)
             if not _answers(servo, p.SYNC_READ):
                 continue
             error, data = servo.read(address, length, now)

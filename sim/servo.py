@@ -209,11 +209,22 @@ class EmulatedServo:
     def return_delay_s(self) -> float:
         return self._rdt * 2e-6
 
-    def touch(self, now: float) -> None:
-        """An instruction for this servo arrived: feed the Bus Watchdog."""
+    def touch(self, now: float, heard_s: float | None = None) -> None:
+        """An instruction for this servo arrived (by `heard_s`, if the bus knows it came earlier
+        than `now`, the time it is handled): feed the Bus Watchdog."""
+        with self._lock:
+            self._advance(now if heard_s is None else min(now, heard_s))
+            self._arm_watchdog(now)
+
+    def watchdog_due_s(self) -> float | None:
+        """Monotonic time the Bus Watchdog expires if nothing arrives (None: not running)."""
+        with self._lock:
+            return None if self._wd_expired else self._wd_deadline
+
+    def heard_nothing_until(self, now: float) -> None:
+        """The bus saw no instruction arrive until `now`: a watchdog due by then expires."""
         with self._lock:
             self._advance(now)
-            self._arm_watchdog(now)
 
     def ping_params(self) -> bytes:
         with self._lock:
