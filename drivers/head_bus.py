@@ -531,12 +531,13 @@ class HeadBus:
         first: BaseException | None = None
         with self._transport.patience():
             for joint in self._joints:
+                # Persistent: this runs after faults too, on a bus that may be noisy; but a servo
+                # just given up on for silence gets one try, not the patient retries.
+                retries = 0 if joint.failed_ticks >= self.head.bus.max_consecutive_failures else EXIT_RETRIES
                 try:
-                    # Persistent: this runs after faults too, on a bus that may be noisy.
-                    bus.write(joint.id, joint.regs["Bus Watchdog"], 0, retries=EXIT_RETRIES, alert_ok=True)
+                    bus.write(joint.id, joint.regs["Bus Watchdog"], 0, retries=retries, alert_ok=True)
                     if joint.config.on_exit == "torque_off":
-                        bus.write(joint.id, joint.regs["Torque Enable"], 0, retries=EXIT_RETRIES,
-                                  alert_ok=True)
+                        bus.write(joint.id, joint.regs["Torque Enable"], 0, retries=retries, alert_ok=True)
                 except (ServoError, PortError) as err:
                     first = first or err
         self._watchdog_armed = False
