@@ -1,14 +1,18 @@
-"""`pantilt home`: move to pan 0, tilt 0 at the configured default speed."""
+"""`pantilt home [--speed DEG/S]`: move to pan 0, tilt 0 at the configured default speed (or --speed)."""
 from __future__ import annotations
 
 import argparse
 
-from .common import add_bus_arguments, add_config_argument, check_output_paths, load_head_config
+from ..config import MIN_SPEED_DPS
+from .common import add_bus_arguments, add_config_argument, at_least, check_output_paths, load_head_config
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     add_config_argument(parser)
     add_bus_arguments(parser)
+    parser.add_argument("--speed", type=at_least(MIN_SPEED_DPS, "deg/s"), metavar="DEG/S",
+                        help=f"boresight angular speed (default: the configuration's motion.speed_dps; "
+                             f"at least {MIN_SPEED_DPS:g})")
     parser.add_argument("--trace", metavar="FILE.csv", help="write one row per control tick")
 
 
@@ -21,6 +25,7 @@ def run(args: argparse.Namespace) -> int:
     check_output_paths([("--trace", args.trace)], [("configuration file", head.source)])
     check_joint_pose(head, 0.0, 0.0, what="home")   # limits that exclude 0: refused before the bus opens
     motion = head.motion
-    return execute_move(head, JointTarget(0.0, 0.0), speed_dps=motion.speed_dps,
+    speed_dps = motion.speed_dps if args.speed is None else args.speed
+    return execute_move(head, JointTarget(0.0, 0.0), speed_dps=speed_dps,
                         accel_dps2=motion.accel_dps2, jerk_dps3=motion.jerk_dps3,
                         rate_hz=motion.control_rate_hz, trace_path=args.trace)

@@ -19,7 +19,7 @@ from ..sequence_file import QUAT_NORM_TOLERANCE
 from ..targets import GREAT_CIRCLE, JOINT, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget
 from ..trace import TraceWriter, trace_columns
 from .common import (add_bus_arguments, add_config_argument, at_least, check_output_paths, control_rate_hz,
-                     dry_run_start_deg, finite_float, load_head_config)
+                     dry_run_start_deg, finite_float, load_head_config, positive_float)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -36,6 +36,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              f"(at least {MIN_SPEED_DPS:g})")
     motion.add_argument("--accel", type=at_least(MIN_ACCEL_DPS2, "deg/s^2", allow_inf=True), metavar="DEG/S2",
                         help=f"boresight angular acceleration (at least {MIN_ACCEL_DPS2:g}), or inf for no ramps")
+    motion.add_argument("--duration", type=positive_float, metavar="S",
+                        help="the move takes exactly this long (rounded up to a tick): the speed is derived "
+                             "from the planned path; refused if the joint limits cannot make it; not with --speed")
     motion.add_argument("--jerk", type=at_least(MIN_JERK_DPS3, "deg/s^3"), metavar="DEG/S3",
                         help=f"jerk limit, S-curve ramps (at least {MIN_JERK_DPS3:g})")
     motion.add_argument("--path", choices=PATH_KINDS, default=GREAT_CIRCLE,
@@ -94,11 +97,13 @@ def motion_from_args(args: argparse.Namespace, head) -> dict:
     motion = head.motion
     if args.jerk is not None and args.accel == float("inf"):
         raise UsageError("--jerk needs a finite --accel (--accel inf asks for a velocity step, no ramp to shape)")
+    if args.duration is not None and args.speed is not None:
+        raise UsageError("give --speed or --duration, not both (with --duration the speed is derived)")
     accel_dps2, jerk_dps3 = accel_and_jerk((args.accel, motion.accel_dps2), (args.jerk, motion.jerk_dps3))
     return dict(speed_dps=args.speed if args.speed is not None else motion.speed_dps,
                 accel_dps2=accel_dps2, jerk_dps3=jerk_dps3,
                 rate_hz=args.rate if args.rate is not None else motion.control_rate_hz,
-                path_kind=args.path)
+                path_kind=args.path, duration_s=args.duration)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -136,7 +141,9 @@ def summary(plan: Plan, from_pan: float, from_tilt: float, motion: dict, quat_ta
     accel = motion["accel_dps2"]
     limits = (f"{motion['speed_dps']:g} deg/s (accel {'inf' if math.isinf(accel) else f'{accel:g} deg/s^2'}"
               + (f", jerk {motion['jerk_dps3']:g} deg/s^3" if motion.get("jerk_dps3") else "") + ")")
-    if motion.get("path_kind") == JOINT:     # speed is the faster joint's, not the boresight's
+    if motion.get("duration_s") is not None:  # the speed was derived from the duration
+        how = f"boresight path {plan.path_angle_deg:.2f} deg in a fixed {motion['duration_s']:g} s (speed derived)"
+    elif motion.get("path_kind") == JOINT:     # speed is the faster joint's, not the boresight's
         how = f"boresight path {plan.path_angle_deg:.2f} deg, the faster joint at up to {limits}"
     else:
         how = f"boresight path {plan.path_angle_deg:.2f} deg at up to {limits}"

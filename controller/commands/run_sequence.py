@@ -25,7 +25,8 @@ MAX_LISTED_STEPS = 40   # the dry run lists steps up to this many, then summaris
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("file", metavar="FILE", help="sequence YAML (see docs/sequences.md)")
+    parser.add_argument("file", metavar="FILE", help="sequence YAML (see docs/sequences.md), or the name of a "
+                                                     "packaged example (`pantilt sequences` lists them)")
     add_config_argument(parser)
     add_bus_arguments(parser)
     parser.add_argument("--dry-run", action="store_true",
@@ -37,10 +38,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--trace", metavar="FILE.csv", help="write every control tick (or planned sample) as CSV")
     parser.add_argument("--plot", metavar="FILE.png",
                         help="draw angles, speeds and the sky path to a PNG (needs pantilt[plot])")
+    parser.add_argument("--all", action="store_true",
+                        help=f"dry run: list every step (default: the first {MAX_LISTED_STEPS})")
 
 
 def run(args: argparse.Namespace) -> int:
-    seq = load_sequence(args.file)
+    seq = load_sequence(_sequence_path(args.file))
     head = _head_config(args, seq)
     if not args.dry_run and (args.from_pan is not None or args.from_tilt is not None):
         raise UsageError("--from-pan/--from-tilt apply to --dry-run only; "
@@ -72,6 +75,20 @@ def run(args: argparse.Namespace) -> int:
     return _run_on_bus(seq, head, step_names(seq), args, label)
 
 
+def _sequence_path(file: str) -> str:
+    """`file` itself when it exists; else the packaged example of that name (`pantilt sequences`)."""
+    from .sequences import packaged_sequence, packaged_sequences
+
+    if os.path.exists(file):
+        return file
+    packaged = packaged_sequence(file)
+    if packaged is not None:
+        return packaged
+    names = ", ".join(packaged_sequences())
+    raise SequenceError(f"no such file, nor a packaged sequence of that name (packaged: {names}; "
+                        "see `pantilt sequences`)", file)
+
+
 def _head_config(args: argparse.Namespace, seq: SequenceFile) -> HeadConfig:
     """--config wins over the file's `config:`; --port/--sim over either's port."""
     if args.config is None and seq.config_path is not None:
@@ -86,12 +103,13 @@ def _dry_run(seq: SequenceFile, timeline: Timeline, args, label: str, from_pan_d
           f"total {timeline.duration_s:.2f} s at {timeline.rate_hz:g} Hz, "
           f"from pan {from_pan_deg:g} deg, tilt {from_tilt_deg:g} deg")
     print(f"peak joint speeds: pan {plan.peak_pan_speed_dps:.1f} deg/s, tilt {plan.peak_tilt_speed_dps:.1f} deg/s")
-    for step in timeline.steps[:MAX_LISTED_STEPS]:
+    listed = len(timeline.steps) if args.all else MAX_LISTED_STEPS
+    for step in timeline.steps[:listed]:
         print(f"  {step.index + 1:>4}  {step.start_s:8.2f} s  +{step.duration_s:6.2f} s  "
               f"-> pan {_show(step.to_pan_deg):8.2f}  tilt {_show(step.to_tilt_deg):7.2f}  {step.name}"
               + ("  (joint-space line)" if step.kind == "move" and step.path_kind == JOINT else ""))
-    if len(timeline.steps) > MAX_LISTED_STEPS:
-        print(f"  ... {len(timeline.steps) - MAX_LISTED_STEPS} more steps")
+    if len(timeline.steps) > listed:
+        print(f"  ... {len(timeline.steps) - listed} more steps (--all lists them)")
     for step in timeline.steps:
         if step.dropped_roll_deg > 0.5:
             print(f"note: step {step.index + 1} ({step.name}): {step.dropped_roll_deg:.1f} deg of roll "

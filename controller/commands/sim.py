@@ -87,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
                          scheduled=args.fault, seed=args.seed)
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    _raise_priority()
     bus = SimBus(head_servo_specs(head), faults=faults, wire_timing=args.wire_timing,
                  baud_rate=head.bus.baud_rate, match_baud=args.match_baud)
     linked = False
@@ -204,6 +205,18 @@ def _release_link(link: str, pty: str) -> None:
         if _link_owner(link) == (os.getpid(), pty):
             os.unlink(_pid_file(link))
     except (OSError, UsageError):
+        pass
+
+
+SIM_NICE = -10   # the emulator stands in for hardware, which never waits for a CPU
+
+
+def _raise_priority() -> None:
+    """Run ahead of CPU-bound processes where allowed (root, CAP_SYS_NICE): a descheduled emulator
+    answers late, which a client takes for lost replies. Without the right it runs as it is."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, min(os.getpriority(os.PRIO_PROCESS, 0), SIM_NICE))
+    except (OSError, AttributeError):
         pass
 
 

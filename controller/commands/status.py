@@ -2,6 +2,7 @@
 voltage, hardware error status by name, fault counters. Reads only; changes nothing.
 
 Exit code 0 when both servos answer as configured and report no hardware error, 1 otherwise.
+With --json, a port that cannot be opened still prints a document: `"ok": false` and the `error`.
 """
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import dataclasses
 import json
 import sys
 
+from ..errors import PantiltError
 from .common import add_bus_arguments, add_config_argument, load_head_config
 
 
@@ -23,9 +25,15 @@ def run(args: argparse.Namespace) -> int:
     from ...drivers.head_bus import HeadBus
 
     head = load_head_config(args)
-    with HeadBus(head) as bus:
-        statuses = bus.status()
-        port = bus.port_path
+    try:
+        with HeadBus(head) as bus:
+            statuses = bus.status()
+            port = bus.port_path
+    except PantiltError as err:
+        if args.json:   # a script reading stdout gets a document either way (the error line follows)
+            print(json.dumps({"port": head.bus.port, "baud_rate": head.bus.baud_rate, "ok": False,
+                              "error": str(err), "exit_code": err.exit_code}, indent=2))
+        raise
     problems = [_problem(s) for s in statuses if _problem(s)]
     if args.json:
         document = {"port": head.bus.port, "device": port, "baud_rate": head.bus.baud_rate,
