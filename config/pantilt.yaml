@@ -23,8 +23,8 @@ bus:
   # Re-sends of a read that timed out or came back corrupt, within one control tick.
   retries: 2
   # Control ticks in a row whose read-back failed before the move is stopped (at 100 Hz, 5 ticks
-  # = 50 ms), and at least 0.2 s without a reply from that servo (a stalled emulator or a USB
-  # hiccup is not a lost servo). A failed tick keeps the last good reading, marked stale in the trace.
+  # = 50 ms), and at least 0.2 s without a reply from that servo, 0.4 s when none answers (a
+  # stalled emulator or a USB hiccup is not a lost servo; the Bus Watchdog stops them meanwhile). A failed tick keeps the last good reading, marked stale in the trace.
   max_consecutive_failures: 5
 
 motion:

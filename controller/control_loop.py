@@ -32,7 +32,7 @@ from typing import Callable, Protocol, Sequence
 
 import numpy as np
 
-from .config import SILENCE_MIN_S, HeadConfig
+from .config import BUS_SILENCE_MIN_S, SILENCE_MIN_S, HeadConfig
 from .errors import BusError, MotionError, MotionInterrupted, ServoError
 from .planner import Plan, plan_stop
 from .timer_slack import tight_timer_slack
@@ -266,9 +266,12 @@ class ControlLoop:
         self._consecutive_stale = {key: self._consecutive_stale.get(key, 0) + 1 for key in silent}
         self._stale_since_s = {key: self._stale_since_s.get(key, now_s) for key in silent}
         limit = self.head.bus.max_consecutive_failures
-        # ... and for SILENCE_MIN_S: a few ticks of silence are a descheduled bus, not a lost servo
+        # ... and for SILENCE_MIN_S (BUS_SILENCE_MIN_S if none answers): a few ticks of silence
+        # are a descheduled bus, not a lost servo
+        whole_bus = "bus" in silent or len(silent) >= len(self.head.joints)
+        silence_min_s = BUS_SILENCE_MIN_S if whole_bus else SILENCE_MIN_S
         gone = [key for key in silent if self._consecutive_stale[key] >= limit
-                and now_s - self._stale_since_s[key] >= SILENCE_MIN_S]
+                and now_s - self._stale_since_s[key] >= silence_min_s]
         if gone and not stopping:
             ticks = max(self._consecutive_stale[key] for key in gone)
             err = BusError(f"{ticks} consecutive ticks without a reading"

@@ -23,7 +23,7 @@ Lifecycle (a context manager: `with HeadBus(head) as bus:` opens, and closes on 
 
 Faults while streaming: a timed-out or corrupt read is re-sent while the tick's budget lasts; a
 tick that still failed returns the last good values marked `stale`; `max_consecutive_failures`
-failed ticks in a row (and SILENCE_MIN_S without a reply) raise the servo's ServoTimeoutError / ServoCorruptError, naming it and what
+failed ticks in a row (and SILENCE_MIN_S without a reply; BUS_SILENCE_MIN_S when no servo answers) raise the servo's ServoTimeoutError / ServoCorruptError, naming it and what
 was last heard from it. A status packet's alert bit raises ServoHardwareError with the Hardware
 Error Status bits by name. The SDK's sync read keeps no error byte; this driver decodes clean
 replies itself and hands anything unusual to the SDK's readRx, so the alert bit costs nothing extra
@@ -40,7 +40,7 @@ import math
 import time
 from dataclasses import dataclass
 
-from ..controller.config import SILENCE_MIN_S, HeadConfig, JointConfig
+from ..controller.config import BUS_SILENCE_MIN_S, SILENCE_MIN_S, HeadConfig, JointConfig
 from ..controller.errors import (LimitError, MotionError, ModelMismatchError, PortError,
                                  ServoCorruptError, ServoError, ServoMissingError, ServoTimeoutError)
 from .control_table import model_name_of_number, model_numbers
@@ -477,12 +477,13 @@ class HeadBus:
     def _failed_tick(self, failures: dict, replies: dict) -> Reading:
         """Count the tick against each servo to blame; raise once one reached the limit."""
         limit = self.head.bus.max_consecutive_failures
+        silence_min_s = SILENCE_MIN_S if replies else BUS_SILENCE_MIN_S
         for sid, err in failures.items():
             if err is None:     # not heard, but not known to be its fault either
                 continue
             joint = self._by_id[sid]
             joint.failed_ticks += 1
-            if joint.failed_ticks >= limit and self._silent_s(joint) >= SILENCE_MIN_S:
+            if joint.failed_ticks >= limit and self._silent_s(joint) >= silence_min_s:
                 raise type(err)(f"{self.servo_bus.who(sid)} stopped answering: {joint.failed_ticks} "
                                 f"control ticks in a row failed (last: {err}); {self._last_heard_text(joint)}",
                                 sid) from err

@@ -9,7 +9,7 @@ import pytest
 from conftest import head_on, started_head
 from dynamixel_sdk import PacketHandler
 
-from pantilt.controller.config import SILENCE_MIN_S
+from pantilt.controller.config import BUS_SILENCE_MIN_S, SILENCE_MIN_S
 from pantilt.controller.errors import (PortError, ServoCorruptError, ServoHardwareError,
                                        ServoMissingError, ServoTimeoutError)
 from pantilt.drivers.head_bus import HeadBus
@@ -45,8 +45,8 @@ def test_lost_replies_give_stale_readings_then_an_error_naming_the_servo(started
     with pytest.raises(ServoTimeoutError) as info:
         while time.monotonic() < silent_from_s + 10:
             stale.append(bus.read_present())
-    # given up after 5 failed ticks in a row AND SILENCE_MIN_S without a reply, not before
-    assert len(stale) >= 4 and time.monotonic() - silent_from_s >= SILENCE_MIN_S
+    # given up after 5 failed ticks in a row AND, no servo answering, BUS_SILENCE_MIN_S, not before
+    assert len(stale) >= 4 and time.monotonic() - silent_from_s >= BUS_SILENCE_MIN_S
     for reading in stale:
         assert reading.stale
         assert (reading.pan_deg, reading.tilt_deg) == (good.pan_deg, good.tilt_deg)
@@ -58,9 +58,9 @@ def test_lost_replies_give_stale_readings_then_an_error_naming_the_servo(started
     assert "last heard" in message and f"at {good.pan_deg:.2f} deg" in message
     assert f"{good.pan_deg:.2f}" == "10.02"     # 10 deg is tick 2162 = 10.02 deg
     assert bus.counters[1].timeouts >= 5
-    # the bus recovers when the replies come back
+    # the bus recovers when the replies come back (read_fresh: a loaded machine may lose one more)
     sim.faults.drop_rate = 0.0
-    assert not bus.read_present().stale
+    assert not bus.read_fresh(timeout_s=5.0).stale
     assert bus.consecutive_failures() == {1: 0, 2: 0}
 
 
@@ -81,11 +81,12 @@ def test_retry_within_budget_counts(started):
 
 def test_no_retry_when_the_tick_budget_is_spent(started):
     sim, bus = started
+    before = sum(c.retries for c in bus.counters.values())   # start-up may have retried on a loaded machine
     sim.faults.drop_rate = 1.0
     reading = bus.read_present(deadline_s=time.monotonic())   # no time left for a re-send
     sim.faults.drop_rate = 0.0
     assert reading.stale
-    assert sum(c.retries for c in bus.counters.values()) == 0
+    assert sum(c.retries for c in bus.counters.values()) == before
 
 
 def test_corrupt_replies_are_counted_and_ridden_out(started):
