@@ -79,9 +79,12 @@ def _run_move(sdk, sid, start, goal, ref, t_total, tol_ticks=3):
     while True:
         t_rb = time.monotonic()
         pos, comm, err = ph.read4ByteTxRx(port, sid, PRESENT_POS)
-        moving, _, _ = ph.read1ByteTxRx(port, sid, MOVING)
+        moving, moving_comm, moving_err = ph.read1ByteTxRx(port, sid, MOVING)
         t_ra = time.monotonic()
         assert comm == COMM_SUCCESS and err == 0
+        if moving_comm != COMM_SUCCESS or moving_err:   # a lost read is not "stopped": ask again
+            assert t_rb - t_send < t_total + 2.0, "Moving never read"
+            continue
         # the read was served somewhere in [t_rb - t_ack, t_ra - t_send] after the write was
         bounds = sorted((start + ref(t_rb - t_ack), start + ref(t_ra - t_send)))
         assert bounds[0] - tol_ticks <= pos <= bounds[1] + tol_ticks, (pos, bounds, t_rb - t_send)
