@@ -35,7 +35,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, Protocol, Sequence
 
-from .config import HeadConfig
+from .config import BUS_SILENCE_MIN_S, SILENCE_MIN_S, HeadConfig
 from .errors import BusError, FollowingError, MotionError, MotionInterrupted, OutputError, ServoError
 from .following_error import FollowingMonitor
 from .planner import Plan, plan_stop
@@ -147,6 +147,7 @@ class ControlLoop:
         self._last_cmd = None       # (pan_deg, tilt_deg) last sent
         self._prev_cmd = None
         self._consecutive_stale: dict[object, int] = {}   # servo ID -> failed reads in a row
+        self._stale_since_s: dict[object, float] = {}      # servo ID -> clock time of the first
         self._pending = None        # (plan, i, t_s, reading, stopping): read, row not yet written
         self._following = FollowingMonitor(head)
         self._target = None         # (pan_deg, tilt_deg) the running plan ends at
@@ -303,14 +304,23 @@ class ControlLoop:
         """
         if not getattr(reading, "stale", False):
             self._consecutive_stale.clear()
+            self._stale_since_s.clear()
             return
         self.result.stale_ticks += 1
         silent = tuple(getattr(reading, "stale_ids", ()) or ("bus",))
+        now_s = self._clock()
         self._consecutive_stale = {key: self._consecutive_stale.get(key, 0) + 1 for key in silent}
+        self._stale_since_s = {key: self._stale_since_s.get(key, now_s) for key in silent}
         limit = self.head.bus.max_consecutive_failures
-        worst = max(self._consecutive_stale.values())
-        if worst >= limit and not stopping:
-            err = BusError(f"{limit} consecutive ticks without a reading"
+        # ... and for SILENCE_MIN_S (BUS_SILENCE_MIN_S if none answers): a few ticks of silence
+        # are a descheduled bus, not a lost servo
+        whole_bus = "bus" in silent or len(silent) >= len(self.head.joints)
+        silence_min_s = BUS_SILENCE_MIN_S if whole_bus else SILENCE_MIN_S
+        gone = [key for key in silent if self._consecutive_stale[key] >= limit
+                and now_s - self._stale_since_s[key] >= silence_min_s]
+        if gone and not stopping:
+            ticks = max(self._consecutive_stale[key] for key in gone)
+            err = BusError(f"{ticks} consecutive ticks without a reading"
                            f"{_describe_silent(reading)}; stopped")
             self.result.stop_reason = f"fault: {err}"
             self._decelerate(plan.rate_hz, latch, reason=err)

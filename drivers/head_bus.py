@@ -27,7 +27,7 @@ Lifecycle (a context manager: `with HeadBus(head) as bus:` opens, and closes on 
 
 Faults while streaming: a timed-out or corrupt read is re-sent while the tick's budget lasts; a
 tick that still failed returns the last good values marked `stale`; `max_consecutive_failures`
-failed ticks in a row raise the servo's ServoTimeoutError / ServoCorruptError, naming it and what
+failed ticks in a row (and SILENCE_MIN_S without a reply; BUS_SILENCE_MIN_S when no servo answers) raise the servo's ServoTimeoutError / ServoCorruptError, naming it and what
 was last heard from it. A status packet's alert bit raises ServoHardwareError with the Hardware
 Error Status bits by name. A servo heard again after a silence of at least half its Bus Watchdog
 time (a stalled bus) has its watchdog read: an expired one (it stopped, and refuses goals) is
@@ -49,7 +49,7 @@ import math
 import time
 from dataclasses import dataclass
 
-from ..controller.config import HeadConfig, JointConfig
+from ..controller.config import BUS_SILENCE_MIN_S, SILENCE_MIN_S, HeadConfig, JointConfig
 from ..controller.errors import (ConfigError, LimitError, MotionError, ModelMismatchError, PortError,
                                  ServoCorruptError, ServoError, ServoMissingError, ServoTimeoutError,
                                  ServoWatchdogError)
@@ -598,12 +598,13 @@ class HeadBus:
     def _failed_tick(self, failures: dict, replies: dict) -> Reading:
         """Count the tick against each servo to blame; raise once one reached the limit."""
         limit = self.head.bus.max_consecutive_failures
+        silence_min_s = SILENCE_MIN_S if replies else BUS_SILENCE_MIN_S
         for sid, err in failures.items():
             if err is None:     # not heard, but not known to be its fault either
                 continue
             joint = self._by_id[sid]
             joint.failed_ticks += 1
-            if joint.failed_ticks >= limit:
+            if joint.failed_ticks >= limit and self._silent_s(joint) >= silence_min_s:
                 raise type(err)(f"{self.servo_bus.who(sid)} stopped answering: {joint.failed_ticks} "
                                 f"control ticks in a row failed (last: {err}); {self._last_heard_text(joint)}",
                                 sid) from err
@@ -611,6 +612,11 @@ class HeadBus:
             first = next((err for err in failures.values() if err is not None), None)
             raise first or ServoTimeoutError("no reply to the first read", next(iter(failures)))
         return self._reading(replies, stale=True)
+
+    @staticmethod
+    def _silent_s(joint: _Joint) -> float:
+        """Seconds since `joint` last answered (inf: never)."""
+        return math.inf if joint.last_heard is None else time.monotonic() - joint.last_heard[0]
 
     @staticmethod
     def _last_heard_text(joint: _Joint) -> str:
@@ -655,12 +661,13 @@ class HeadBus:
         first: BaseException | None = None
         with self._transport.patience():
             for joint in self._joints:
+                # Persistent: this runs after faults too, on a bus that may be noisy; but a servo
+                # just given up on for silence gets one try, not the patient retries.
+                retries = 0 if joint.failed_ticks >= self.head.bus.max_consecutive_failures else EXIT_RETRIES
                 try:
-                    # Persistent: this runs after faults too, on a bus that may be noisy.
-                    bus.write(joint.id, joint.regs["Bus Watchdog"], 0, retries=EXIT_RETRIES, alert_ok=True)
+                    bus.write(joint.id, joint.regs["Bus Watchdog"], 0, retries=retries, alert_ok=True)
                     if joint.config.on_exit == "torque_off":
-                        bus.write(joint.id, joint.regs["Torque Enable"], 0, retries=EXIT_RETRIES,
-                                  alert_ok=True)
+                        bus.write(joint.id, joint.regs["Torque Enable"], 0, retries=retries, alert_ok=True)
                 except (ServoError, PortError) as err:
                     first = first or err
         self._watchdog_armed = False
