@@ -200,10 +200,14 @@ def shortest_arc(u, v, fallback_axis=None) -> np.ndarray:
     u = np.asarray(u, dtype=float)
     v = np.asarray(v, dtype=float)
     u, v = np.broadcast_arrays(u, v)
-    axis = np.cross(u, v)
-    c = np.sum(u * v, axis=-1)
-    q = np.concatenate([(1.0 + c)[..., None], axis], axis=-1)
-    anti = (1.0 + c) < 1e-12
+    # The half-way vector h: q = [u.h, u x h] (normalised) rotates u onto v by twice the angle
+    # between u and h. Unlike [1 + u.v, u x v], it keeps its precision near antiparallel vectors,
+    # where 1 + u.v cancels (u 1e-7 rad off -v was off by 1e-6 after the fallback axis).
+    half = u + v
+    half_norm = np.linalg.norm(half, axis=-1, keepdims=True)
+    anti = half_norm[..., 0] < 1e-8   # below: h has no precise direction; -u is within 1e-8 of v
+    h = half / np.where(half_norm > 0.0, half_norm, 1.0)
+    q = np.concatenate([np.sum(u * h, axis=-1)[..., None], np.cross(u, h)], axis=-1)
     if np.any(anti):
         if fallback_axis is None:
             horizontal = np.cross(np.array([0.0, 0.0, 1.0]), u)
@@ -212,7 +216,7 @@ def shortest_arc(u, v, fallback_axis=None) -> np.ndarray:
         else:
             fb = np.broadcast_to(np.asarray(fallback_axis, dtype=float), u.shape)
         fb = fb / np.linalg.norm(fb, axis=-1, keepdims=True)
-        q = np.where(anti[..., None], np.concatenate([np.zeros(c.shape + (1,)), fb], axis=-1), q)
+        q = np.where(anti[..., None], np.concatenate([np.zeros(anti.shape + (1,)), fb], axis=-1), q)
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 

@@ -330,7 +330,7 @@ class _Reader:
         return SequenceFile(
             path=self.path, steps=steps, poses=dict(self.poses),
             name=printable(self.text(keys["name"][1], "name")) if "name" in keys else None,
-            description=(printable(self.text(keys["description"][1], "description"))
+            description=(printable(self.text(keys["description"][1], "description").strip())
                          if "description" in keys else None),
             config_path=config_path, rate_hz=rate_hz, loop_forever=loop_forever, loop_count=loop_count,
             where=self.where(root), loop_where=self.where(keys["loop"][1]) if "loop" in keys else None,

@@ -98,6 +98,7 @@ class SimBus:
         self._thread: threading.Thread | None = None
         self._stopping = threading.Event()
         self._applied: dict[int, object] = {}   # id -> fault (kept so ids are not reused)
+        self._wire_cut_until_s = 0.0            # monotonic time until which no servo hears anything
 
     # ------------------------------------------------------------------ lifecycle
     def __enter__(self) -> "SimBus":
@@ -153,6 +154,12 @@ class SimBus:
     def running(self) -> bool:
         return self._thread is not None and self._thread.is_alive()
 
+    def cut_wire(self, duration_s: float) -> None:
+        """For `duration_s` from now no servo hears the client (a loose connector, a stalled USB
+        adapter): the bytes it sends are lost, nothing answers, and the servos' Bus Watchdogs run
+        out as on a silent bus. Unlike the emulator's own stalls, this silence is real."""
+        self._wire_cut_until_s = time.monotonic() + float(duration_s)
+
     # ------------------------------------------------------------------ servos
     @property
     def servos(self) -> list[EmulatedServo]:
@@ -205,6 +212,11 @@ class SimBus:
                     if err.errno != errno.EIO:
                         self.errors.append(err)
                     time.sleep(0.01)
+                    chunk = b""
+                if chunk and read_s < self._wire_cut_until_s:   # lost on the wire: heard by nobody
+                    for servo in self._servos:
+                        servo.heard_nothing_until(read_s)
+                    quiet_s = read_s
                     chunk = b""
                 if chunk:
                     buf += chunk

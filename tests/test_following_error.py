@@ -2,17 +2,14 @@
 Bus Watchdog after a stalled bus, and what `pantilt status` shows of both.
 
 The emulator is the reference for what a servo does: torque switched off behind the driver's back
-(a register written directly, as another program or a brown-out would), a bus stalled by stopping
-the emulator's process (SIGSTOP / SIGCONT, as in the issue).
+(a register written directly, as another program or a brown-out would), a bus fallen silent for
+longer than the watchdog (`SimBus.cut_wire`: the client's bytes reach no servo).
 """
 from __future__ import annotations
 
 import json
-import os
-import signal
 import subprocess
 import sys
-import threading
 import time
 
 import pytest
@@ -164,30 +161,27 @@ def test_an_obstructed_joint_is_named_as_obstruction_or_overload():
     assert "likely cause: an obstruction or overload" in str(err)
 
 
-def test_an_expired_watchdog_under_a_stalled_emulator_stops_the_move_naming_it(tmp_path):
-    # The issue's case: the emulator process stopped for 0.3 s, longer than the watchdog. The
-    # controller rides the silence out (failure limit raised, so this is not "stopped answering")
-    # and must then say that the watchdog expired, and of which servo.
+def test_an_expired_watchdog_after_a_silent_bus_stops_the_move_naming_it(tmp_path):
+    # The issue's case: the bus silent for 0.3 s, longer than the 100 ms watchdog (the wire cut,
+    # as by a loose connector: the emulator's own stalls are not a silence, as a servo never
+    # stalls). The controller rides the silence out (failure limit raised, so this is not
+    # "stopped answering") and must then say that the watchdog expired, and of which servo.
     config = tmp_path / "head.yaml"
     config.write_text("bus:\n  max_consecutive_failures: 1000\n")
     trace = tmp_path / "move.csv"
-    sim = subprocess.Popen([*CLI, "sim"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    try:
-        port = sim.stdout.readline().strip()
-        move = subprocess.Popen([*CLI, "move-to", "--port", port, "--config", str(config), "--pan", "90",
+    with SimBus() as sim:
+        move = subprocess.Popen([*CLI, "move-to", "--port", sim.port_path, "--config", str(config), "--pan", "90",
                                  "--tilt", "30", "--trace", str(trace)],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + 60
-        while rows(trace) < 20:                      # moving: stall the bus now
+        while rows(trace) < 20:                      # moving: silence the bus now
             assert move.poll() is None and time.monotonic() < deadline, move.communicate()
             time.sleep(0.01)
-        os.kill(sim.pid, signal.SIGSTOP)
-        time.sleep(0.3)                              # the stall itself (> the 100 ms watchdog)
-        os.kill(sim.pid, signal.SIGCONT)
+        sim.cut_wire(0.3)
         out, err = move.communicate(timeout=60)
         assert move.returncode == 1, (out, err)
         line, = err.strip().splitlines()
-        # named at the first reading after the stall, or (had that check not been answered) by
+        # named at the first reading after the silence, or (had that check not been answered) by
         # the following-error check's cause
         assert "Bus Watchdog" in line and "expired" in line, line
         assert "servo 1 (pan)" in line or "servo 2 (tilt)" in line or "(servo 1)" in line \
@@ -195,45 +189,33 @@ def test_an_expired_watchdog_under_a_stalled_emulator_stops_the_move_naming_it(t
         _, comments = read_trace(str(trace))
         assert "Bus Watchdog" in comments[-1] and "expired" in comments[-1]
         # the exit policy cleared the watchdog: the head holds and takes goals again
-        status = subprocess.run([*CLI, "status", "--json", "--port", port], capture_output=True, text=True,
-                                timeout=60)
+        status = subprocess.run([*CLI, "status", "--json", "--port", sim.port_path], capture_output=True,
+                                text=True, timeout=60)
         assert [s["watchdog"] for s in json.loads(status.stdout)["servos"]] == ["off", "off"]
-    finally:
-        os.kill(sim.pid, signal.SIGCONT)
-        sim.terminate()
-        sim.wait(timeout=10)
 
 
 def test_a_watchdog_that_expired_while_holding_is_re_armed_and_the_run_goes_on(tmp_path):
-    # The same stall during a `wait`: the servos stood at their goals, so re-arming makes nothing
+    # The same silence during a `wait`: the servos stood at their goals, so re-arming makes nothing
     # jump; the sequence's next move must then be followed (the following-error check would say).
     config = tmp_path / "head.yaml"
     config.write_text("bus:\n  max_consecutive_failures: 1000\n")
     seq = tmp_path / "seq.yaml"
     seq.write_text("steps:\n  - move: {pan: 5, tilt: 0}\n  - wait: 3\n  - move: {pan: 15, tilt: 5}\n")
     trace = tmp_path / "run.csv"
-    sim = subprocess.Popen([*CLI, "sim"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    try:
-        port = sim.stdout.readline().strip()
-        run = subprocess.Popen([*CLI, "run", str(seq), "--port", port, "--config", str(config),
+    with SimBus() as sim:
+        run = subprocess.Popen([*CLI, "run", str(seq), "--port", sim.port_path, "--config", str(config),
                                 "--trace", str(trace)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + 60
-        while not waiting(trace):                    # in the wait step: stall the bus now
+        while not waiting(trace):                    # in the wait step: silence the bus now
             assert run.poll() is None and time.monotonic() < deadline, run.communicate()
             time.sleep(0.01)
-        os.kill(sim.pid, signal.SIGSTOP)
-        time.sleep(0.3)
-        os.kill(sim.pid, signal.SIGCONT)
+        sim.cut_wire(0.3)
         out, err = run.communicate(timeout=60)
         assert run.returncode == 0, err
         assert "Bus Watchdog (100 ms) expired" in err and "re-armed" in err
         assert "arrived at pan 15.0" in out
         _, comments = read_trace(str(trace))
         assert comments[-1].startswith("stop: done")
-    finally:
-        os.kill(sim.pid, signal.SIGCONT)
-        sim.terminate()
-        sim.wait(timeout=10)
 
 
 def waiting(trace):

@@ -122,6 +122,14 @@ def test_shortest_arc_takes_u_to_v_by_the_angle_between(u, v):
     assert q.angle_between(arc, q.IDENTITY) == pytest.approx(expected, abs=1e-6)
 
 
+@pytest.mark.parametrize("off_rad", [1e-4, 1e-7, 1.19e-7, 1e-9, 1e-12])
+def test_shortest_arc_keeps_its_precision_near_antiparallel(off_rad):
+    # found by hypothesis: u 1.19e-7 rad off -v went through the fallback axis, 1e-6 off v
+    u = np.array([math.sin(off_rad), 0.0, -math.cos(off_rad)])
+    v = np.array([0.0, 0.0, 1.0])
+    np.testing.assert_allclose(q.rotate(q.shortest_arc(u, v), u), v, atol=1e-8)
+
+
 def test_shortest_arc_antiparallel_is_half_turn():
     arc = q.shortest_arc([1.0, 0, 0], [-1.0, 0, 0])
     np.testing.assert_allclose(q.rotate(arc, [1.0, 0, 0]), [-1.0, 0, 0], atol=1e-12)

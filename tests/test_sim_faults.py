@@ -164,3 +164,23 @@ def test_fault_config_rejects_bad_rates():
         FaultConfig(drop_rate=1.5)
     with pytest.raises(UsageError, match="latency"):
         FaultConfig(latency_ms=-1)
+
+
+def test_a_cut_wire_is_a_silence_the_bus_watchdog_sees():
+    # Bus Watchdog 1 unit = 20 ms with torque on; while the wire is cut nothing is heard (no reply,
+    # no write applied) and afterwards the watchdog reads 0xFF (expired), as after a silent bus.
+    watchdog = 98
+    with SimBus([ServoSpec(1)]) as bus, SdkClient(bus.port_path) as sdk:
+        _fast(sdk, 1)
+        assert sdk.ph.write1ByteTxRx(sdk.port, 1, TORQUE, 1) == (COMM_SUCCESS, 0)
+        assert sdk.ph.write1ByteTxRx(sdk.port, 1, watchdog, 1) == (COMM_SUCCESS, 0)
+        bus.cut_wire(0.5)
+        cut_s = time.monotonic()
+        results = []
+        while time.monotonic() < cut_s + 0.3:       # pings sent well inside the cut
+            results.append(sdk.ph.ping(sdk.port, 1)[1])
+        assert results and set(results) == {COMM_RX_TIMEOUT}
+        deadline = time.monotonic() + 10
+        while sdk.ph.ping(sdk.port, 1)[1] != COMM_SUCCESS:
+            assert time.monotonic() < deadline
+        assert sdk.ph.read1ByteTxRx(sdk.port, 1, watchdog)[:2] == (0xFF, COMM_SUCCESS)
