@@ -22,12 +22,12 @@ import time
 
 from dynamixel_sdk import COMM_SUCCESS, GroupSyncRead, GroupSyncWrite, PacketHandler, PortHandler
 
-from pantilt.controller.config import DEFAULT_HEAD
-from pantilt.controller.control_loop import ControlLoop, period_error_percentiles_ms
-from pantilt.controller.planner import hold_plan, plan_move
-from pantilt.controller.session import open_head_bus
-from pantilt.controller.targets import JointTarget
-from pantilt.controller.trace import TraceWriter, trace_columns
+from pantilt.controller.settings.model import DEFAULT_HEAD
+from pantilt.controller.runtime.control_loop import ControlLoop, period_error_percentiles_ms
+from pantilt.controller.motion.planner import hold_plan, plan_move
+from pantilt.controller.runtime.session import open_head_bus
+from pantilt.controller.motion.targets import JointTarget
+from pantilt.controller.runtime.trace import TraceWriter, trace_columns
 
 ADDR_TORQUE, ADDR_GOAL, ADDR_PRESENT = 64, 116, 132
 BAUD = 1_000_000
@@ -36,7 +36,7 @@ RAW_BYTES_PER_CYCLE = 24 + 16 + 2 * 15   # the raw loop reads Present Position o
 
 class SimProcess:
     def __init__(self, *extra: str):
-        self.proc = subprocess.Popen([sys.executable, "-m", "pantilt.controller.cli", "sim", *extra],
+        self.proc = subprocess.Popen([sys.executable, "-m", "pantilt.controller", "sim", *extra],
                                      stdout=subprocess.PIPE, text=True)
         self.path = self.proc.stdout.readline().strip()
 

@@ -107,7 +107,7 @@ def bench_thread(n: int) -> None:
 
 def bench_process(n: int) -> None:
     print("emulator in a separate `pantilt sim` process:")
-    proc = subprocess.Popen([sys.executable, "-m", "pantilt.controller.cli", "sim", "--stats"],
+    proc = subprocess.Popen([sys.executable, "-m", "pantilt.controller", "sim", "--stats"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         path = proc.stdout.readline().strip()

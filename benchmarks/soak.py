@@ -27,13 +27,13 @@ import tracemalloc
 
 import numpy as np
 
-from pantilt.controller.config import DEFAULT_HEAD, HeadConfig
-from pantilt.controller.control_loop import ControlLoop
+from pantilt.controller.settings.model import DEFAULT_HEAD, HeadConfig
+from pantilt.controller.runtime.control_loop import ControlLoop
 from pantilt.controller.errors import BusError, LimitError, MotionError, MotionInterrupted, UsageError
-from pantilt.controller.planner import plan_move
-from pantilt.controller.session import open_head_bus
-from pantilt.controller.targets import JointTarget, LookAtTarget
-from pantilt.controller.tick_stats import ErrorHistogram
+from pantilt.controller.motion.planner import plan_move
+from pantilt.controller.runtime.session import open_head_bus
+from pantilt.controller.motion.targets import JointTarget, LookAtTarget
+from pantilt.controller.runtime.tick_stats import ErrorHistogram
 from pantilt.drivers.head_bus import HeadBus
 
 TICK_DEG = 360.0 / 4096      # one servo position tick
@@ -133,7 +133,7 @@ def count_violations(head: HeadConfig, start: tuple[float, float], goals: list[t
 
 
 def start_sim(drop: float, corrupt: float, seed: int) -> tuple[subprocess.Popen, str]:
-    proc = subprocess.Popen([sys.executable, "-m", "pantilt.controller.cli", "sim", "--drop-rate", str(drop),
+    proc = subprocess.Popen([sys.executable, "-m", "pantilt.controller", "sim", "--drop-rate", str(drop),
                              "--corrupt-rate", str(corrupt), "--seed", str(seed)],
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     port = proc.stdout.readline().strip()

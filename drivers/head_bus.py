@@ -49,8 +49,8 @@ import math
 import time
 from dataclasses import dataclass
 
-from ..controller.config import BUS_SILENCE_MIN_S, SILENCE_MIN_S, HeadConfig, JointConfig
-from ..controller.errors import (ConfigError, LimitError, MotionError, ModelMismatchError, PortError,
+from pantilt.controller.settings.model import BUS_SILENCE_MIN_S, SILENCE_MIN_S, HeadConfig, JointConfig
+from pantilt.controller.errors import (ConfigError, LimitError, MotionError, ModelMismatchError, PortError,
                                  ServoCorruptError, ServoError, ServoMissingError, ServoTimeoutError,
                                  ServoWatchdogError)
 from .control_table import model_name_of_number, model_numbers
@@ -190,7 +190,7 @@ class HeadBus:
             return
         path = self.head.bus.port
         if path == "sim":
-            from ..sim.embedded import start_embedded_bus   # only the sim needs it
+            from pantilt.sim.embedded import start_embedded_bus   # only the sim needs it
 
             self._sim = start_embedded_bus(self.head)
             path = self._sim.port_path

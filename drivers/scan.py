@@ -3,8 +3,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..controller.config import DEFAULT_HEAD, HeadConfig
-from ..controller.config_file import BAUD_RATES
+from pantilt.controller.settings.model import DEFAULT_HEAD, HeadConfig
+from pantilt.controller.settings.head_file import BAUD_RATES
 from .control_table import model_name_of_number
 from .servo_bus import ServoBus
 from .transport import open_port
@@ -29,7 +29,7 @@ def scan(port: str, baud_rate: int, *, head: HeadConfig | None = None) -> list[F
     """
     sim = None
     if port == "sim":
-        from ..sim.embedded import start_embedded_bus
+        from pantilt.sim.embedded import start_embedded_bus
 
         sim = start_embedded_bus(head or DEFAULT_HEAD)
         port = sim.port_path

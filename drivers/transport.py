@@ -32,7 +32,7 @@ import serial
 from dynamixel_sdk import PacketHandler, PortHandler
 from dynamixel_sdk.port_handler import LATENCY_TIMER
 
-from ..controller.errors import PortError
+from pantilt.controller.errors import PortError
 
 log = logging.getLogger("pantilt")
 

@@ -36,7 +36,7 @@ import time
 import tty
 from typing import Sequence
 
-from ..controller.timer_slack import TIGHT_SLACK_NS, set_thread_timer_slack_ns
+from pantilt.controller.runtime.timer_slack import TIGHT_SLACK_NS, set_thread_timer_slack_ns
 from . import protocol
 from .dispatch import Dispatcher
 from .faults import FaultConfig

@@ -1,7 +1,7 @@
 """The emulated bus a `HeadConfig` with port "sim" runs on, inside the controller's own process."""
 from __future__ import annotations
 
-from pantilt.controller.config import HeadConfig
+from pantilt.controller.settings.model import HeadConfig
 
 from .bus import SimBus
 from .faults import FaultConfig

@@ -1,7 +1,7 @@
 """Shared test helpers: a started head on a fresh emulated bus."""
 import contextlib
 
-from pantilt.controller.config import DEFAULT_HEAD
+from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.drivers.head_bus import HeadBus
 from pantilt.sim.bus import SimBus
 from pantilt.sim.faults import FaultConfig

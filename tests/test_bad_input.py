@@ -19,7 +19,7 @@ from importlib.resources import files as package_files
 
 import pytest
 
-from pantilt.controller import cli
+from pantilt.controller.cli import app as cli
 
 DRY_MOVE = ["move-to", "--pan", "10", "--tilt", "5", "--dry-run"]
 BUS_MOVE = ["move-to", "--pan", "10", "--tilt", "5", "--sim"]   # a real move on the embedded emulator
@@ -492,7 +492,7 @@ def test_bad_input_exit_code_reaches_the_shell(case_id, tmp_path):
     case = next(c for c in CASES if c.id == case_id)
     for name, text in case.files.items():
         (tmp_path / name).write_text(text, encoding="utf-8")
-    result = subprocess.run([sys.executable, "-m", "pantilt.controller.cli", *case.argv], cwd=tmp_path,
+    result = subprocess.run([sys.executable, "-m", "pantilt.controller", *case.argv], cwd=tmp_path,
                             capture_output=True, text=True, timeout=60)
     assert "Traceback" not in result.stderr + result.stdout
     assert result.returncode == case.code, result.stderr
@@ -513,8 +513,8 @@ def test_speed_limit_message_does_not_cite_a_line_the_limit_is_not_on(tmp_path, 
 def test_the_session_opens_the_trace_before_the_bus(tmp_path, monkeypatch):
     # Any command that reaches the session with a trace it cannot write must fail before the bus
     # opens (the commands check the path first; this is the session's own guarantee).
-    from pantilt.controller import session
-    from pantilt.controller.config import DEFAULT_HEAD
+    from pantilt.controller.runtime import session
+    from pantilt.controller.settings.model import DEFAULT_HEAD
     from pantilt.controller.errors import UsageError
 
     opened = []

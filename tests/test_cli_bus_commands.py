@@ -15,7 +15,7 @@ from pantilt.sim.servo import ServoSpec
 
 
 def pantilt(*args, timeout=60):
-    result = subprocess.run([sys.executable, "-m", "pantilt.controller.cli", *args],
+    result = subprocess.run([sys.executable, "-m", "pantilt.controller", *args],
                             capture_output=True, text=True, timeout=timeout)
     assert "Traceback" not in result.stderr, result.stderr
     return result

@@ -52,7 +52,7 @@ def limp_config(tmp_path):
 
 
 def pantilt(*args: str) -> list[str]:
-    return [sys.executable, "-m", "pantilt.controller.cli", *args]
+    return [sys.executable, "-m", "pantilt.controller", *args]
 
 
 def pan_deg(sim) -> float:
@@ -219,7 +219,7 @@ def test_a_forever_loop_with_a_capped_trace_rotates_and_ends_with_the_stop_line(
                                                                                  monkeypatch, capsys):
     """`run` of a `loop: forever` sequence with --trace-max-mb: Ctrl-C after a few passes."""
     from pantilt.controller import cli
-    from pantilt.controller.control_loop import ControlLoop
+    from pantilt.controller.runtime.control_loop import ControlLoop
 
     seq = tmp_path / "swing.yaml"
     seq.write_text("loop: forever\nspeed: 90\naccel: 360\nsteps:\n"

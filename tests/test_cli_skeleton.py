@@ -4,7 +4,7 @@ import sys
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "pantilt.controller.cli", *args],
+    return subprocess.run([sys.executable, "-m", "pantilt.controller", *args],
                           capture_output=True, text=True, timeout=60)
 
 
@@ -27,7 +27,7 @@ def test_readme_command_reference_lists_every_option_and_fault_kind():
     are described once above the table), and the sim row every fault kind the emulator knows."""
     from pathlib import Path
 
-    from pantilt.controller.cli import COMMANDS, build_command_parser
+    from pantilt.controller.cli.app import COMMANDS, build_command_parser
     from pantilt.sim.faults import SCHEDULED_KINDS
 
     readme = (Path(__file__).resolve().parent.parent / "README.md").read_text(encoding="utf-8")

@@ -19,12 +19,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pantilt.controller.config import DEFAULT_HEAD
-from pantilt.controller.trace import read_trace
+from pantilt.controller.settings.model import DEFAULT_HEAD
+from pantilt.controller.runtime.trace import read_trace
 from pantilt.sim.bus import SimBus
 
 ROOT = Path(__file__).resolve().parent.parent
-CLI = [sys.executable, "-m", "pantilt.controller.cli"]
+CLI = [sys.executable, "-m", "pantilt.controller"]
 TICKS_PER_DEG = 4096 / 360.0
 
 
@@ -153,7 +153,7 @@ def _sim_process(*flags):
 
 
 def test_scan_all_bauds_finds_the_servos_at_their_own_rate_only(tmp_path):
-    from pantilt.controller.config_file import BAUD_RATES
+    from pantilt.controller.settings.head_file import BAUD_RATES
 
     config = tmp_path / "head.yaml"     # servos set to 57600 baud; the scan starts from the config's 1 Mbps
     config.write_text("bus:\n  baud_rate: 57600\n")
@@ -200,7 +200,7 @@ def test_sequences_lists_every_packaged_example_with_its_description(tmp_path):
 
 
 def test_a_description_key_is_the_listed_description(tmp_path):
-    from pantilt.controller.commands.sequences import description
+    from pantilt.controller.cli.commands.sequences import description
 
     seq = tmp_path / "s.yaml"
     seq.write_text("# a comment. More.\nname: s\ndescription: >\n  Looks left,\n  then right.\nsteps:\n  - wait: 1\n")

@@ -7,8 +7,8 @@ import textwrap
 import pytest
 import yaml
 
-from pantilt.controller.config import DEFAULT_HEAD
-from pantilt.controller.config_file import load_config, load_default_config
+from pantilt.controller.settings.model import DEFAULT_HEAD
+from pantilt.controller.settings.head_file import load_config, load_default_config
 from pantilt.controller.errors import ConfigError, EXIT_USAGE
 from pantilt.drivers.control_table import supported_models
 

@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from pantilt.controller.config import DEFAULT_HEAD
+from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.controller.errors import (ConfigError, LimitError, ModelMismatchError, MotionError,
                                        ServoHardwareError, ServoMissingError, ServoStatusError)
 from pantilt.drivers.head_bus import HeadBus

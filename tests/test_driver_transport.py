@@ -162,7 +162,7 @@ def test_a_few_slow_replies_do_not_move_the_latency():
 def test_a_slow_bus_lengthens_the_timeouts_by_itself():
     """6 ms of extra reply latency: longer than the short pty timeout. Late replies are noticed
     and the timeout grows until reads succeed again."""
-    from pantilt.controller.config import DEFAULT_HEAD
+    from pantilt.controller.settings.model import DEFAULT_HEAD
     from pantilt.drivers.head_bus import HeadBus
     from pantilt.sim.faults import FaultConfig
 
@@ -199,7 +199,7 @@ def test_waiting_for_a_reply_that_never_comes_does_not_burn_a_core(sim, slack_s)
 
 
 def test_an_emulator_in_this_process_is_waited_for_in_select_only():
-    from pantilt.controller.config import DEFAULT_HEAD
+    from pantilt.controller.settings.model import DEFAULT_HEAD
     from pantilt.drivers.head_bus import HeadBus
     with HeadBus(DEFAULT_HEAD.with_bus(port="sim")) as bus:     # the embedded emulator: a thread here
         assert not bus.servo_bus.transport.port.spin_wait

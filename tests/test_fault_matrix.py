@@ -28,11 +28,11 @@ import numpy as np
 import pytest
 from dynamixel_sdk import COMM_SUCCESS
 
-from pantilt.controller.config import DEFAULT_HEAD
-from pantilt.controller.trace import read_trace
+from pantilt.controller.settings.model import DEFAULT_HEAD
+from pantilt.controller.runtime.trace import read_trace
 from pantilt.sim.testing import SdkClient
 
-CLI = [sys.executable, "-m", "pantilt.controller.cli"]
+CLI = [sys.executable, "-m", "pantilt.controller"]
 # X-series control table (e-Manual), independent of the driver's register module
 ADDR = {"torque": (64, 1), "hw_error": (70, 1), "watchdog": (98, 1), "goal": (116, 4), "moving": (122, 1),
         "position": (132, 4)}

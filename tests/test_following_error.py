@@ -14,20 +14,20 @@ import time
 
 import pytest
 
-from pantilt.controller import cli
-from pantilt.controller.config import DEFAULT_HEAD, MotionConfig
-from pantilt.controller.control_loop import ControlLoop
+from pantilt.controller.cli import app as cli
+from pantilt.controller.settings.model import DEFAULT_HEAD, MotionConfig
+from pantilt.controller.runtime.control_loop import ControlLoop
 from pantilt.controller.errors import ConfigError, FollowingError
-from pantilt.controller.following_error import FollowingMonitor, following_error_deg
-from pantilt.controller.planner import plan_move
-from pantilt.controller.targets import JointTarget
-from pantilt.controller.trace import read_trace
+from pantilt.controller.runtime.following_error import FollowingMonitor, following_error_deg
+from pantilt.controller.motion.planner import plan_move
+from pantilt.controller.motion.targets import JointTarget
+from pantilt.controller.runtime.trace import read_trace
 from pantilt.drivers.head_bus import HeadBus, Reading
 from pantilt.sim.bus import SimBus
 
 from conftest import head_on
 
-CLI = [sys.executable, "-m", "pantilt.controller.cli"]
+CLI = [sys.executable, "-m", "pantilt.controller"]
 
 
 # ------------------------------------------------------------------------- the monitor itself
@@ -66,7 +66,7 @@ def test_following_again_restarts_the_clock_and_stale_values_count_for_nothing()
 
 
 def test_the_settings_come_from_the_configuration_and_are_bounded(tmp_path):
-    from pantilt.controller.config_file import load_config
+    from pantilt.controller.settings.head_file import load_config
 
     path = tmp_path / "head.yaml"
     path.write_text("motion:\n  following_tolerance_deg: 3\n  following_timeout_s: 0.5\n")
@@ -83,7 +83,7 @@ def test_the_settings_come_from_the_configuration_and_are_bounded(tmp_path):
 
 
 def test_the_packaged_configuration_documents_the_defaults():
-    from pantilt.controller.config_file import load_default_config
+    from pantilt.controller.settings.head_file import load_default_config
 
     motion = load_default_config().motion
     assert (motion.following_tolerance_deg, motion.following_timeout_s) == \

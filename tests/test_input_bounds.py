@@ -10,14 +10,15 @@ import unicodedata
 
 import pytest
 
-from pantilt.controller import cli, config_file
-from pantilt.controller.config import DEFAULT_HEAD
-from pantilt.controller.config_file import load_config
+from pantilt.controller.cli import app as cli
+from pantilt.controller.settings import head_file
+from pantilt.controller.settings.model import DEFAULT_HEAD
+from pantilt.controller.settings.head_file import load_config
 from pantilt.controller.errors import ConfigError
 from pantilt.controller.safe_text import printable
-from pantilt.controller.sequence import plan_sequence
-from pantilt.controller.sequence_file import load_sequence_text
-from pantilt.controller.targets import LookAtTarget
+from pantilt.controller.sequence.timeline import plan_sequence
+from pantilt.controller.sequence.reader import load_sequence_text
+from pantilt.controller.motion.targets import LookAtTarget
 
 
 def run(argv, capsys):
@@ -31,9 +32,9 @@ def run(argv, capsys):
 
 
 # ------------------------------------------------------------------ every configuration number
-NUMBER_KEYS = [(section, key) for section, schema in (("bus", config_file._SCHEMA["bus"]),
-                                                      ("motion", config_file._SCHEMA["motion"]),
-                                                      ("joints.pan", config_file._SCHEMA["joint"]))
+NUMBER_KEYS = [(section, key) for section, schema in (("bus", head_file._SCHEMA["bus"]),
+                                                      ("motion", head_file._SCHEMA["motion"]),
+                                                      ("joints.pan", head_file._SCHEMA["joint"]))
                for key in schema if key not in ("port", "model", "on_exit")]
 
 

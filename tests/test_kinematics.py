@@ -7,9 +7,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from pantilt.controller import kinematics as kin
-from pantilt.controller import quaternion as q
-from pantilt.controller.config import DEFAULT_HEAD, HeadConfig, JointConfig
+from pantilt.controller.geometry import kinematics as kin
+from pantilt.controller.geometry import quaternion as q
+from pantilt.controller.settings.model import DEFAULT_HEAD, HeadConfig, JointConfig
 from pantilt.controller.errors import TargetError
 
 FAST = settings(max_examples=50, deadline=None)

@@ -14,14 +14,14 @@ import time
 import numpy as np
 import pytest
 
-from pantilt.controller import cli
-from pantilt.controller.config import DEFAULT_HEAD, JointConfig
+from pantilt.controller.cli import app as cli
+from pantilt.controller.settings.model import DEFAULT_HEAD, JointConfig
 from pantilt.controller.errors import SequenceError, UsageError
-from pantilt.controller.sequence import check_forever_loop, plan_sequence
-from pantilt.controller.sequence_file import load_sequence_text
-from pantilt.controller.trace import read_trace
+from pantilt.controller.sequence.timeline import check_forever_loop, plan_sequence
+from pantilt.controller.sequence.reader import load_sequence_text
+from pantilt.controller.runtime.trace import read_trace
 
-CLI = [sys.executable, "-m", "pantilt.controller.cli"]
+CLI = [sys.executable, "-m", "pantilt.controller"]
 
 
 def write(tmp_path, text, name="seq.yaml"):
@@ -37,7 +37,7 @@ def check(text, from_pan=0.0, from_tilt=0.0):
 
 def needs_bus():
     pytest.importorskip("pantilt.drivers.head_bus")
-    pytest.importorskip("pantilt.controller.session")
+    pytest.importorskip("pantilt.controller.runtime.session")
 
 
 # -- which passes a forever loop reaches ---------------------------------------------------------
@@ -142,9 +142,9 @@ def test_a_refusal_between_passes_ends_the_trace_with_a_stop_line(tmp_path):
     # whatever refuses the next pass (here a builder that does so on purpose), the trace's last line
     # says why, with the counters of the passes that ran
     needs_bus()
-    from pantilt.controller.planner import plan_move
-    from pantilt.controller.session import execute_timeline
-    from pantilt.controller.targets import JointTarget
+    from pantilt.controller.motion.planner import plan_move
+    from pantilt.controller.runtime.session import execute_timeline
+    from pantilt.controller.motion.targets import JointTarget
 
     head = DEFAULT_HEAD.with_bus(port="sim")
     calls = []

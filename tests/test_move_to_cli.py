@@ -6,10 +6,10 @@ import sys
 import numpy as np
 import pytest
 
-from pantilt.controller import kinematics as kin
-from pantilt.controller import quaternion as quat
-from pantilt.controller.cli import main
-from pantilt.controller.trace import read_trace
+from pantilt.controller.geometry import kinematics as kin
+from pantilt.controller.geometry import quaternion as quat
+from pantilt.controller.cli.app import main
+from pantilt.controller.runtime.trace import read_trace
 
 
 def test_dry_run_summary_mentions_duration_path_and_peaks(capsys):
@@ -132,7 +132,7 @@ def exit_code(argv):
 
 
 def test_console_script_exit_code_and_stderr():
-    result = subprocess.run([sys.executable, "-m", "pantilt.controller.cli", "move-to", "--pan", "200", "--tilt", "0",
+    result = subprocess.run([sys.executable, "-m", "pantilt.controller", "move-to", "--pan", "200", "--tilt", "0",
                              "--dry-run"], capture_output=True, text=True, timeout=60)
     assert result.returncode == 2
     assert "pan 200.0 deg is above the pan limit 180.0 deg" in result.stderr

@@ -9,12 +9,12 @@ import textwrap
 import numpy as np
 import pytest
 
-from pantilt.controller.cli import main
-from pantilt.controller.config import DEFAULT_HEAD
-from pantilt.controller.planner import plan_move
-from pantilt.controller.sequence import plan_sequence
-from pantilt.controller.sequence_file import load_sequence_text
-from pantilt.controller.targets import JointTarget
+from pantilt.controller.cli.app import main
+from pantilt.controller.settings.model import DEFAULT_HEAD
+from pantilt.controller.motion.planner import plan_move
+from pantilt.controller.sequence.timeline import plan_sequence
+from pantilt.controller.sequence.reader import load_sequence_text
+from pantilt.controller.motion.targets import JointTarget
 
 PAN = DEFAULT_HEAD.pan
 

@@ -2,7 +2,7 @@
 and every command that runs on the embedded emulator says so in its output."""
 import pytest
 
-from pantilt.controller import cli
+from pantilt.controller.cli import app as cli
 from pantilt.sim import embedded
 from pantilt.sim.bus import SimBus
 

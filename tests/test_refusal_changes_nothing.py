@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from pantilt.controller import cli
+from pantilt.controller.cli import app as cli
 from pantilt.drivers.head_bus import HeadBus
 
 from pantilt.sim.bus import SimBus

@@ -10,14 +10,14 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from pantilt.controller import control_loop, tick_stats
-from pantilt.controller.config import DEFAULT_HEAD
-from pantilt.controller.control_loop import ControlLoop
-from pantilt.controller.planner import plan_move
-from pantilt.controller.session import execute_move
-from pantilt.controller.targets import JointTarget
-from pantilt.controller.tick_stats import ErrorHistogram
-from pantilt.controller.trace import read_trace
+from pantilt.controller.runtime import control_loop, tick_stats
+from pantilt.controller.settings.model import DEFAULT_HEAD
+from pantilt.controller.runtime.control_loop import ControlLoop
+from pantilt.controller.motion.planner import plan_move
+from pantilt.controller.runtime.session import execute_move
+from pantilt.controller.motion.targets import JointTarget
+from pantilt.controller.runtime.tick_stats import ErrorHistogram
+from pantilt.controller.runtime.trace import read_trace
 from pantilt.sim.bus import SimBus
 
 from test_control_loop import FakeClock, ScriptedBus

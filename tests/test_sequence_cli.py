@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pantilt.controller import cli
-from pantilt.controller.trace import read_trace, trace_columns
+from pantilt.controller.cli import app as cli
+from pantilt.controller.runtime.trace import read_trace, trace_columns
 
 SEQUENCES = Path(__file__).resolve().parent.parent / "config" / "sequences"
 
@@ -35,7 +35,7 @@ def write(tmp_path, text, name="seq.yaml"):
 
 
 def run_cli(*args, timeout=90):
-    return subprocess.run([sys.executable, "-m", "pantilt.controller.cli", "run", *args],
+    return subprocess.run([sys.executable, "-m", "pantilt.controller", "run", *args],
                           capture_output=True, text=True, timeout=timeout)
 
 
@@ -114,7 +114,7 @@ def test_missing_matplotlib_is_a_clear_usage_error(tmp_path, capsys, monkeypatch
 
 def _needs_bus():
     pytest.importorskip("pantilt.drivers.head_bus")
-    pytest.importorskip("pantilt.controller.session")
+    pytest.importorskip("pantilt.controller.runtime.session")
 
 
 def test_run_on_the_emulator_ends_at_the_last_target(tmp_path):
@@ -143,7 +143,7 @@ def test_run_on_the_emulator_ends_at_the_last_target(tmp_path):
 def _interrupt_mid_run(tmp_path, text, wait_rows):
     seq = write(tmp_path, text)
     trace = tmp_path / "run.csv"
-    proc = subprocess.Popen([sys.executable, "-m", "pantilt.controller.cli", "run", seq, "--sim",
+    proc = subprocess.Popen([sys.executable, "-m", "pantilt.controller", "run", seq, "--sim",
                              "--trace", str(trace)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 60
@@ -198,8 +198,8 @@ def test_ctrl_c_stops_a_forever_loop(tmp_path):
 
 
 def test_start_dependent_errors_are_checked_again_from_the_read_back(tmp_path):
-    from pantilt.controller.sequence import start_dependent_places
-    from pantilt.controller.sequence_file import load_sequence
+    from pantilt.controller.sequence.timeline import start_dependent_places
+    from pantilt.controller.sequence.reader import load_sequence
 
     seq_path = write(tmp_path, "steps:\n  - move: {by: {pan: 200}}\n  - move: {pan: 0, tilt: 0}\n"
                                "  - move: {by: {pan: 300}}\n")

@@ -7,9 +7,9 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pantilt.controller.config import DEFAULT_HEAD
+from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.controller.errors import SequenceError
-from pantilt.controller.sequence_file import TOP_KEYS, MOVE_KEYS, REPEAT_KEYS, TARGET_KEYS, load_sequence_text
+from pantilt.controller.sequence.reader import TOP_KEYS, MOVE_KEYS, REPEAT_KEYS, TARGET_KEYS, load_sequence_text
 
 # PANTILT_FUZZ_EXAMPLES=5000 for a long hunt; the default keeps the suite quick.
 EXAMPLES = int(os.environ.get("PANTILT_FUZZ_EXAMPLES", 100))
@@ -82,7 +82,7 @@ sequences = st.fixed_dictionaries(
 @FUZZ
 @given(sequences, st.floats(-180, 180), st.floats(-90, 90))
 def test_plausible_sequences_plan_or_fail_located(document, from_pan_deg, from_tilt_deg):
-    from pantilt.controller.sequence import plan_sequence
+    from pantilt.controller.sequence.timeline import plan_sequence
 
     try:
         seq = load_sequence_text(yaml.safe_dump(document), "fuzz.yaml")
@@ -111,7 +111,7 @@ edits = st.lists(st.tuples(st.sampled_from(["delete", "insert", "replace"]), st.
 @FUZZ
 @given(edits)
 def test_typos_in_the_issue_example(changes):
-    from pantilt.controller.sequence import plan_sequence
+    from pantilt.controller.sequence.timeline import plan_sequence
 
     text = _issue_example()
     for kind, position, char in changes:

@@ -14,10 +14,10 @@ import time
 import numpy as np
 import pytest
 
-from pantilt.controller.trace import read_trace
+from pantilt.controller.runtime.trace import read_trace
 from pantilt.sim.testing import SdkClient
 
-CLI = [sys.executable, "-m", "pantilt.controller.cli"]
+CLI = [sys.executable, "-m", "pantilt.controller"]
 ADDR_TORQUE_ENABLE, ADDR_MOVING, ADDR_PRESENT_POSITION = 64, 122, 132
 DEG_PER_TICK = 360.0 / 4096
 

@@ -387,7 +387,7 @@ def test_match_baud_servo_answers_only_at_its_baud_rate():
 def test_embedded_bus_has_the_servos_of_the_config():
     import dataclasses
 
-    from pantilt.controller.config import DEFAULT_HEAD
+    from pantilt.controller.settings.model import DEFAULT_HEAD
     from pantilt.sim.embedded import start_embedded_bus
 
     head = dataclasses.replace(DEFAULT_HEAD, tilt=dataclasses.replace(

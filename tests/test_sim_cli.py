@@ -11,7 +11,7 @@ from pantilt.sim.testing import SdkClient
 
 
 def _start(*args):
-    proc = subprocess.Popen([sys.executable, "-m", "pantilt.controller.cli", "sim", *args],
+    proc = subprocess.Popen([sys.executable, "-m", "pantilt.controller", "sim", *args],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     line = proc.stdout.readline().strip()
     return proc, line
@@ -44,7 +44,7 @@ def test_first_line_is_the_pty_and_a_signal_exits_zero(tmp_path, sig):
 
 
 def test_bad_flag_is_one_line_exit_2():
-    result = subprocess.run([sys.executable, "-m", "pantilt.controller.cli", "sim", "--fault", "melt:1@2"],
+    result = subprocess.run([sys.executable, "-m", "pantilt.controller", "sim", "--fault", "melt:1@2"],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 2
     assert "--fault" in result.stderr and "Traceback" not in result.stderr
@@ -53,13 +53,13 @@ def test_bad_flag_is_one_line_exit_2():
 
 
 def test_fault_for_a_servo_not_in_the_config_is_refused():
-    result = subprocess.run([sys.executable, "-m", "pantilt.controller.cli", "sim", "--fault", "unplug:9@1"],
+    result = subprocess.run([sys.executable, "-m", "pantilt.controller", "sim", "--fault", "unplug:9@1"],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 2 and "ID 9" in result.stderr and "Traceback" not in result.stderr
 
 
 def _run_sim(*args):
-    return subprocess.run([sys.executable, "-m", "pantilt.controller.cli", "sim", *args],
+    return subprocess.run([sys.executable, "-m", "pantilt.controller", "sim", *args],
                           capture_output=True, text=True, timeout=60)
 
 

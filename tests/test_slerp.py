@@ -6,8 +6,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.spatial.transform import Rotation, Slerp
 
-from pantilt.controller import quaternion as q
-from pantilt.controller.slerp import slerp
+from pantilt.controller.geometry import quaternion as q
+from pantilt.controller.geometry.slerp import slerp
 
 FAST = settings(max_examples=40, deadline=None)  # keep the suite quick on a loaded machine
 

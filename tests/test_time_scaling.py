@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pantilt.controller.errors import InputValueError
-from pantilt.controller.time_scaling import LimitedProfile, profile_samples
+from pantilt.controller.motion.time_scaling import LimitedProfile, profile_samples
 
 
 def closed_form_trapezoid(t, distance, v, a):

@@ -3,7 +3,7 @@ import math
 
 import numpy as np
 
-from pantilt.controller.trace import TraceWriter, read_trace, trace_columns
+from pantilt.controller.runtime.trace import TraceWriter, read_trace, trace_columns
 
 
 def test_rows_are_flushed_as_written_and_read_back(tmp_path):

@@ -14,17 +14,18 @@ import time
 import pytest
 import yaml
 
-from pantilt.controller import config_file, sequence_file, yaml_reader
-from pantilt.controller.config_file import load_config
+from pantilt.controller.sequence import reader as sequence_reader
+from pantilt.controller.settings import head_file, yaml_reader
+from pantilt.controller.settings.head_file import load_config
 from pantilt.controller.errors import ConfigError, SequenceError
-from pantilt.controller.sequence_file import load_sequence
+from pantilt.controller.sequence.reader import load_sequence
 
 GENEROUS_S = 10.0   # a refusal that should take milliseconds; generous for a loaded machine
 
 
 def value_of(text: str):
     """The value the reader gives one plain scalar `text` (as the value of a mapping key)."""
-    root = yaml_reader.compose(f"key: {text}\n", config_file.LIMITS)
+    root = yaml_reader.compose(f"key: {text}\n", head_file.LIMITS)
     return yaml_reader.scalar_value(root.value[0][1])
 
 
@@ -55,7 +56,7 @@ def test_nan_is_a_float_nan():
 
 def test_quoted_scalars_are_text_whatever_they_look_like():
     for text in ("45", "true", "null", "1e3", ".inf"):
-        root = yaml_reader.compose(f"key: '{text}'\n", config_file.LIMITS)
+        root = yaml_reader.compose(f"key: '{text}'\n", head_file.LIMITS)
         assert yaml_reader.scalar_value(root.value[0][1]) == text
 
 
@@ -94,7 +95,7 @@ def test_yaml11_number_forms_are_refused_with_the_reason_in_both_readers(tmp_pat
 @pytest.mark.parametrize("tag", ["!!python/object:os.system", "!!binary", "!!timestamp", "!custom", "!!set"])
 def test_tags_beyond_the_core_ones_are_refused(tag):
     with pytest.raises(yaml_reader.YamlError, match="not supported") as info:
-        yaml_reader.compose(f"key: {tag} 1\n" if tag != "!!set" else "key: !!set {a}\n", config_file.LIMITS)
+        yaml_reader.compose(f"key: {tag} 1\n" if tag != "!!set" else "key: !!set {a}\n", head_file.LIMITS)
     assert (info.value.line, info.value.column) == (1, 6)
 
 
@@ -169,8 +170,8 @@ def test_deep_nesting_is_one_located_line_in_both_readers(tmp_path, depth, style
         assert err.line is not None and ("nest" in err.reason), err
 
 
-@pytest.mark.parametrize("load, limits, what", [(load_config, config_file.LIMITS, "configuration file"),
-                                                (load_sequence, sequence_file.LIMITS, "sequence file")])
+@pytest.mark.parametrize("load, limits, what", [(load_config, head_file.LIMITS, "configuration file"),
+                                                (load_sequence, sequence_reader.LIMITS, "sequence file")])
 def test_files_above_the_size_limit_are_refused_and_below_it_read(tmp_path, load, limits, what):
     good = "steps:\n  - wait: 1\n" if load is load_sequence else "motion:\n  speed_dps: 40\n"
     path = tmp_path / "f.yaml"
@@ -207,7 +208,7 @@ def test_read_file_never_reads_more_than_the_limit_plus_one(tmp_path):
     writer = threading.Thread(target=endless_writer, daemon=True)
     writer.start()
     with pytest.raises(yaml_reader.YamlError, match="larger than 1 MiB"):
-        yaml_reader.read_file(str(fifo), config_file.LIMITS, "configuration file")
+        yaml_reader.read_file(str(fifo), head_file.LIMITS, "configuration file")
     writer.join(GENEROUS_S)
     assert not writer.is_alive()
 

@@ -1,0 +1,216 @@
+"""Options shared by several commands: --config, --port/--sim, number parsing for flags, and the
+checks of output files (--trace, --plot) that run before any bus is opened."""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import stat
+
+from ...settings.model import DEFAULT_HEAD, MAX_RATE_HZ, MIN_RATE_HZ, HeadConfig, speed_limit_problem
+
+
+def add_config_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", metavar="FILE",
+                        help="head configuration YAML (default: the packaged config/pantilt.yaml)")
+
+
+def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--port", metavar="PATH",
+                       help="serial port or pty path, overriding the configured port")
+    group.add_argument("--sim", action="store_true",
+                       help="use the embedded simulated bus (same as port: sim)")
+
+
+def load_head_config(args: argparse.Namespace) -> HeadConfig:
+    """The configuration named by --config (or the packaged default), with --port/--sim applied."""
+    path = getattr(args, "config", None)
+    try:
+        from ...settings.head_file import load_config, load_default_config
+    except ImportError:  # the YAML reader is not there yet: built-in default
+        head = DEFAULT_HEAD
+    else:
+        head = load_config(path) if path else load_default_config()
+    port = "sim" if getattr(args, "sim", False) else getattr(args, "port", None)
+    if port is not None:
+        if not port.strip():   # `--port "$PORT"` with PORT unset: never fall back to the emulator
+            from ...errors import UsageError
+
+            raise UsageError(f"--port {port!r} is empty (an unset shell variable?); give the serial port "
+                             f"or pty path, or --sim for the embedded simulated bus")
+        head = head.with_bus(port=port)
+    return head
+
+
+SIMULATED_NOTE = "on the embedded simulated bus (port: sim), not a real head"
+
+
+def simulated_note(head: HeadConfig) -> str:
+    """A line saying the command runs on the embedded emulator ("" on a real port): a simulation
+    must never be mistaken for a head that moved."""
+    return f"pantilt: {SIMULATED_NOTE}" if head.bus.port == "sim" else ""
+MIN_TRACE_MAX_MB = 0.01   # ~100 rows: smaller, and every few rows would rotate the file
+
+
+def add_trace_cap_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--trace-max-mb", type=at_least(MIN_TRACE_MAX_MB, "MB"), metavar="MB",
+                        help="cap the trace at MB megabytes: then it moves to FILE.csv.1 and starts "
+                             "again (at most two files; for loop: forever)")
+
+
+def trace_max_bytes(args: argparse.Namespace) -> int | None:
+    """--trace-max-mb in bytes (None: no cap); UsageError when given without --trace."""
+    from ...errors import UsageError
+
+    if args.trace_max_mb is None:
+        return None
+    if not args.trace:
+        raise UsageError("--trace-max-mb caps a trace: give --trace FILE.csv too")
+    return int(args.trace_max_mb * 1e6)
+
+
+def trace_outputs(args: argparse.Namespace) -> list[tuple[str, str | None]]:
+    """(flag, path) of the trace files a command may write: FILE.csv, and FILE.csv.1 when capped."""
+    outputs = [("--trace", args.trace)]
+    if args.trace and getattr(args, "trace_max_mb", None) is not None:
+        outputs.append(("--trace (rotated)", args.trace + ".1"))
+    return outputs
+
+
+def finite_float(text: str) -> float:
+    """argparse type: a finite float ('nan' and 'inf' rejected)."""
+    value = _parse_float(text)
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite float > 0."""
+    value = finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
+    return value
+
+
+def positive_float_or_inf(text: str) -> float:
+    """argparse type: a float > 0, or 'inf' (no acceleration limit)."""
+    value = _parse_float(text)
+    if math.isnan(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0 or 'inf', got {text!r}")
+    return value
+
+
+def at_least(minimum: float, unit: str, *, allow_inf: bool = False, maximum: float = math.inf):
+    """argparse type: a number > 0 within `minimum`..`maximum` (config.py's bounds: the same as in
+    the configuration and the sequence files), or 'inf' when `allow_inf`."""
+    parse = positive_float_or_inf if allow_inf else positive_float
+
+    def check(text: str) -> float:
+        value = parse(text)
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"expected at least {minimum:g} {unit}"
+                                             + (" or 'inf'" if allow_inf else "") + f", got {text!r}")
+        if value > maximum and not (allow_inf and math.isinf(value)):
+            raise argparse.ArgumentTypeError(f"expected at most {maximum:g} {unit}"
+                                             + (" or 'inf'" if allow_inf else "") + f", got {text!r}")
+        return value
+    return check
+
+
+def check_speed_flag(head: HeadConfig, flag: str, speed_dps: float | None) -> None:
+    """UsageError for a speed flag above the slowest joint's max_velocity_dps: the rule (and the
+    words) of the configuration's motion.speed_dps and of a sequence file's `speed:`."""
+    from ...errors import UsageError
+
+    problem = speed_limit_problem(head, flag, speed_dps) if speed_dps is not None else None
+    if problem:
+        raise UsageError(problem)
+
+
+def _parse_float(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+
+
+def control_rate_hz(text: str) -> float:
+    """argparse type: a control rate in Hz, MIN_RATE_HZ..MAX_RATE_HZ."""
+    value = at_least(MIN_RATE_HZ, "Hz")(text)
+    if value > MAX_RATE_HZ:
+        raise argparse.ArgumentTypeError(
+            f"{text} Hz is above {MAX_RATE_HZ:g} Hz, the fastest a bus can stream two servos")
+    return value
+
+
+def dry_run_start_deg(head: HeadConfig, args: argparse.Namespace) -> tuple[float, float]:
+    """--from-pan/--from-tilt (default 0, 0); a given flag is checked against its joint's limits."""
+    from ...errors import UsageError
+
+    start = []
+    for flag, value, joint in (("--from-pan", args.from_pan, head.pan), ("--from-tilt", args.from_tilt, head.tilt)):
+        if value is None and not joint.contains(0.0):
+            where = head.where(f"joints.{joint.name}.{'min_deg' if joint.min_deg > 0 else 'max_deg'}")
+            raise UsageError(f"a dry run starts at {joint.name} 0 deg, outside the {joint.name} limits "
+                             f"{joint.min_deg:g}..{joint.max_deg:g} deg" + (f" ({where})" if where else "")
+                             + f"; give the start with {flag} DEG")
+        if value is None:
+            start.append(0.0)
+            continue
+        if not joint.contains(value):
+            where = f" ({head.source})" if head.source else ""
+            raise UsageError(f"{flag} {value:g} deg is outside the {joint.name} limits "
+                             f"{joint.min_deg:g}..{joint.max_deg:g} deg{where}")
+        start.append(value)
+    return start[0], start[1]
+
+
+def check_output_paths(outputs, inputs=(), port: str | None = None) -> None:
+    """UsageError (exit 2) unless every (flag, path) of `outputs` can be written as a new or
+    replaced regular file that is none of the `inputs` ((what, path): the sequence, the
+    configuration), not the bus `port`, no device, and no other output. Paths are compared after
+    resolving symlinks (a --plot linked to the --trace is the trace). Called before the bus opens,
+    so a typo in --trace never costs a move and a trace never lands on the bus."""
+    from ...errors import UsageError
+
+    given = [(flag, path) for flag, path in outputs if path]
+    for flag, path in given:
+        real = os.path.realpath(path)
+        if os.path.isdir(real):
+            raise UsageError(f"{flag} {path}: is a directory; give a file name")
+        if port and port != "sim" and _same_file(real, port):
+            raise UsageError(f"{flag} {path} is the bus port {port}; refusing to write to it")
+        if _is_device(real):
+            shown = f" ({real})" if real != os.path.abspath(path) else ""
+            raise UsageError(f"{flag} {path}{shown}: is a device, not a file; refusing to write to it")
+        directory = os.path.dirname(real)
+        if not os.path.isdir(directory):
+            raise UsageError(f"{flag} {path}: the directory {os.path.dirname(os.path.abspath(path))} "
+                             "does not exist")
+        if not os.access(directory, os.W_OK) or (os.path.exists(real) and not os.access(real, os.W_OK)):
+            raise UsageError(f"{flag} {path}: not writable")
+        for what, other in inputs:
+            if other and _same_file(real, other):
+                raise UsageError(f"{flag} {path} is the {what}; refusing to overwrite it")
+    for i, (flag, path) in enumerate(given):
+        for other_flag, other in given[i + 1:]:
+            if _same_file(path, other):
+                raise UsageError(f"{flag} and {other_flag} name the same file {path}; give two names")
+
+
+def _is_device(path: str) -> bool:
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return False
+    return stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
+
+
+def _same_file(a: str, b: str) -> bool:
+    """The same file, or (when either does not exist yet) the same path once symlinks are resolved."""
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return os.path.realpath(a) == os.path.realpath(b)

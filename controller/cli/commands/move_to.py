@@ -1,0 +1,206 @@
+"""`pantilt move-to`: plan one move (joint angles, a quaternion or a look-at point) and make it.
+
+With --dry-run nothing touches a bus: the move is planned from --from-pan/--from-tilt and summarised
+(and written to --trace). Otherwise the lead's session module runs it on the configured bus.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+
+import numpy as np
+
+from ...geometry import kinematics as kin
+from ...geometry import quaternion as quat
+from ...settings.model import (MAX_ACCEL_DPS2, MAX_JERK_DPS3, MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3,
+                      MIN_RATE_HZ, MIN_SPEED_DPS, accel_and_jerk)
+from ...errors import UsageError
+from ...motion.planner import Plan, plan_move
+from ...sequence.reader import QUAT_NORM_TOLERANCE
+from ...motion.targets import GREAT_CIRCLE, JOINT, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget
+from ...runtime.trace import TraceWriter, trace_columns
+from .common import (add_bus_arguments, add_config_argument, add_trace_cap_argument, at_least,
+                     check_output_paths, check_speed_flag, control_rate_hz, dry_run_start_deg, finite_float,
+                     load_head_config, positive_float, simulated_note, trace_max_bytes, trace_outputs)
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    target = parser.add_argument_group("target (exactly one form)")
+    target.add_argument("--pan", type=finite_float, metavar="DEG", help="pan joint angle (with --tilt)")
+    target.add_argument("--tilt", type=finite_float, metavar="DEG", help="tilt joint angle (with --pan)")
+    target.add_argument("--quat", type=finite_float, nargs=4, metavar=("W", "X", "Y", "Z"),
+                        help="head orientation, Hamilton, scalar first; roll about the boresight is dropped")
+    target.add_argument("--look-at", type=finite_float, nargs=3, metavar=("X", "Y", "Z"),
+                        help="point in the base frame (metres, x forward, y left, z up)")
+    motion = parser.add_argument_group("motion (defaults from the configuration's motion section)")
+    motion.add_argument("--speed", type=at_least(MIN_SPEED_DPS, "deg/s"), metavar="DEG/S",
+                        help=f"boresight angular speed; with --path joint the faster joint's speed "
+                             f"(at least {MIN_SPEED_DPS:g}, at most the slowest joint's max_velocity_dps)")
+    motion.add_argument("--accel", type=at_least(MIN_ACCEL_DPS2, "deg/s^2", allow_inf=True, maximum=MAX_ACCEL_DPS2),
+                        metavar="DEG/S2", help=f"boresight angular acceleration ({MIN_ACCEL_DPS2:g} to "
+                                               f"{MAX_ACCEL_DPS2:g}), or inf for no ramps")
+    motion.add_argument("--duration", type=positive_float, metavar="S",
+                        help="the move takes exactly this long (rounded up to a tick): the speed is derived "
+                             "from the planned path; refused if the joint limits cannot make it; not with --speed")
+    motion.add_argument("--jerk", type=at_least(MIN_JERK_DPS3, "deg/s^3", maximum=MAX_JERK_DPS3), metavar="DEG/S3",
+                        help=f"jerk limit, S-curve ramps ({MIN_JERK_DPS3:g} to {MAX_JERK_DPS3:g})")
+    motion.add_argument("--path", choices=PATH_KINDS, default=GREAT_CIRCLE,
+                        help="great-circle: the boresight along the great circle (default); joint: a "
+                             "straight line in joint space, pan and tilt arriving together")
+    motion.add_argument("--rate", type=control_rate_hz, metavar="HZ",
+                        help=f"control rate ({MIN_RATE_HZ:g} to {MAX_RATE_HZ:g})")
+    add_config_argument(parser)
+    add_bus_arguments(parser)
+    parser.add_argument("--dry-run", action="store_true", help="plan and summarise only, no bus")
+    parser.add_argument("--from-pan", type=finite_float, metavar="DEG",
+                        help="start pan for --dry-run (default 0)")
+    parser.add_argument("--from-tilt", type=finite_float, metavar="DEG",
+                        help="start tilt for --dry-run (default 0)")
+    parser.add_argument("--trace", metavar="FILE.csv", help="write one row per control tick")
+    add_trace_cap_argument(parser)
+
+
+def target_from_args(args: argparse.Namespace):
+    """The one target the flags name; UsageError naming the flags otherwise."""
+    forms = [name for name, given in (("--pan/--tilt", args.pan is not None or args.tilt is not None),
+                                      ("--quat", args.quat is not None),
+                                      ("--look-at", args.look_at is not None)) if given]
+    if len(forms) != 1:
+        raise UsageError("give exactly one target: --pan DEG --tilt DEG, --quat W X Y Z or --look-at X Y Z"
+                         + (f" (got {' and '.join(forms)})" if forms else ""))
+    if forms[0] == "--pan/--tilt":
+        if args.pan is None or args.tilt is None:
+            raise UsageError("--pan and --tilt go together: give both")
+        return JointTarget(args.pan, args.tilt)
+    if forms[0] == "--quat":
+        norm = math.sqrt(sum(c * c for c in args.quat))
+        if norm > 0 and abs(norm - 1.0) > QUAT_NORM_TOLERANCE:   # zero: QuatTarget says so
+            raise UsageError(f"--quat has norm {norm:.4g}, not 1 (within {QUAT_NORM_TOLERANCE:g}), as in "
+                             "sequence files; give a unit quaternion W X Y Z")
+        return QuatTarget(tuple(args.quat))
+    return LookAtTarget(tuple(args.look_at))
+
+
+def check_reachable(head, target) -> None:
+    """TargetError (exit 2) for a target that no pose within the joint limits reaches, from any
+    start: joint angles outside the limits, a direction no joint branch points at. Called before the
+    bus opens, so such a typo never even switches the torque on."""
+    if isinstance(target, JointTarget):
+        kin.check_joint_pose(head, target.pan_deg, target.tilt_deg)
+        return
+    if isinstance(target, QuatTarget):
+        direction = quat.boresight_of(np.array(target.wxyz))
+    else:
+        direction = np.array(target.direction, dtype=float)
+    kin.nearest_solution(head, direction, 0.0, 0.0)   # raises naming the limit when there is none
+
+
+def motion_from_args(args: argparse.Namespace, head) -> dict:
+    """speed_dps / accel_dps2 / jerk_dps3 / rate_hz: the flags, else the head's motion defaults;
+    path_kind: --path."""
+    motion = head.motion
+    if args.jerk is not None and args.accel == float("inf"):
+        raise UsageError("--jerk needs a finite --accel (--accel inf asks for a velocity step, no ramp to shape)")
+    if args.duration is not None and args.speed is not None:
+        raise UsageError("give --speed or --duration, not both (with --duration the speed is derived)")
+    accel_dps2, jerk_dps3 = accel_and_jerk((args.accel, motion.accel_dps2), (args.jerk, motion.jerk_dps3))
+    return dict(speed_dps=args.speed if args.speed is not None else motion.speed_dps,
+                accel_dps2=accel_dps2, jerk_dps3=jerk_dps3,
+                rate_hz=args.rate if args.rate is not None else motion.control_rate_hz,
+                path_kind=args.path, duration_s=args.duration)
+
+
+def run(args: argparse.Namespace) -> int:
+    target = target_from_args(args)
+    head = load_head_config(args)
+    max_bytes = trace_max_bytes(args)
+    check_output_paths(trace_outputs(args), [("configuration file", head.source)], port=head.bus.port)
+    check_speed_flag(head, "--speed", args.speed)
+    check_reachable(head, target)
+    motion = motion_from_args(args, head)
+    if args.dry_run:
+        from_pan, from_tilt = dry_run_start_deg(head, args)
+        plan = plan_move(head, from_pan, from_tilt, target, **motion)
+        print(summary(plan, from_pan, from_tilt, motion, quat_target=isinstance(target, QuatTarget)))
+        if args.trace:
+            write_plan_trace(args.trace, plan, max_bytes)
+        return 0
+    if args.from_pan is not None or args.from_tilt is not None:
+        raise UsageError("--from-pan/--from-tilt only go with --dry-run (a real move starts where the head is)")
+    try:
+        from ...runtime.session import execute_timeline
+    except ImportError:
+        raise UsageError("moving the head needs the bus driver; use --dry-run") from None
+
+    def build(from_pan_deg: float, from_tilt_deg: float) -> Plan:   # from the read-back start
+        return plan_move(head, from_pan_deg, from_tilt_deg, target, **motion)
+
+    def announce(plan: Plan) -> None:  # the same summary as --dry-run
+        print(summary(plan, float(plan.pan_deg[0]), float(plan.tilt_deg[0]), motion,
+                      quat_target=isinstance(target, QuatTarget)), flush=True)
+
+    _say_if_simulated(head)
+    return execute_timeline(head, build, trace_path=args.trace, trace_max_bytes=max_bytes, on_planned=announce)
+
+
+def _say_if_simulated(head) -> None:
+    note = simulated_note(head)
+    if note:
+        print(note, flush=True)
+
+
+def summary(plan: Plan, from_pan: float, from_tilt: float, motion: dict, quat_target: bool = False) -> str:
+    """One paragraph: where from and to, duration, path angle, peak joint speeds, dropped roll, slowing."""
+    accel = motion["accel_dps2"]
+    limits = (f"{motion['speed_dps']:g} deg/s (accel {'inf' if math.isinf(accel) else f'{accel:g} deg/s^2'}"
+              + (f", jerk {motion['jerk_dps3']:g} deg/s^3" if motion.get("jerk_dps3") else "") + ")")
+    if motion.get("duration_s") is not None:  # the speed was derived from the duration
+        how = f"boresight path {plan.path_angle_deg:.2f} deg in a fixed {motion['duration_s']:g} s (speed derived)"
+    elif motion.get("path_kind") == JOINT:     # speed is the faster joint's, not the boresight's
+        how = f"boresight path {plan.path_angle_deg:.2f} deg, the faster joint at up to {limits}"
+    else:
+        how = f"boresight path {plan.path_angle_deg:.2f} deg at up to {limits}"
+    text = (f"Move from pan {from_pan:.2f} deg, tilt {from_tilt:.2f} deg to pan {plan.pan_deg[-1]:.2f} deg, "
+            f"tilt {plan.tilt_deg[-1]:.2f} deg: {plan.duration_s:.3f} s, {plan.n_samples} samples at "
+            f"{plan.rate_hz:g} Hz, {how}; peak joint speeds pan {plan.peak_pan_speed_dps:.1f} deg/s, "
+            f"tilt {plan.peak_tilt_speed_dps:.1f} deg/s.")
+    if plan.route:
+        text += " " + plan.route
+    turn_deg, turn_dps = _turn_in_place(plan)
+    if turn_deg > 0.05:
+        text += (f" Turns pan {turn_deg:.1f} deg in place at the pole (the boresight stays put, the image "
+                 f"turns) at up to {turn_dps:.1f} deg/s.")
+    if plan.dropped_roll_deg > 0.05:
+        text += f" Dropped {plan.dropped_roll_deg:.1f} deg of roll the head cannot realise."
+    elif quat_target:
+        text += " No roll dropped."
+    if np.any(plan.slowed):
+        index = np.flatnonzero(plan.slowed)
+        t = plan.t_s[index]
+        text += (f" Slowed to keep the joints within their velocity/acceleration limits for {index.size / plan.rate_hz:.2f} s "
+                 f"between t = {t[0]:.2f} s and {t[-1]:.2f} s.")
+    else:
+        text += " Not slowed."
+    return text
+
+
+def _turn_in_place(plan: Plan) -> tuple[float, float]:
+    """(deg, peak deg/s) pan turns while tilt is at +-90 deg (steps from or to a sample on the pole)."""
+    on_pole = np.abs(np.abs(plan.tilt_deg) - 90.0) < 1e-9
+    steps_deg = np.abs(np.diff(plan.pan_deg))[on_pole[1:] | on_pole[:-1]]
+    if steps_deg.size == 0:
+        return 0.0, 0.0
+    return float(steps_deg.sum()), float(steps_deg.max()) * plan.rate_hz
+
+
+def write_plan_trace(path: str, plan: Plan, max_bytes: int | None = None) -> None:
+    columns = trace_columns()
+    try:
+        writer = TraceWriter(path, columns, max_bytes=max_bytes)
+    except OSError as err:
+        raise UsageError(f"--trace {path}: {err.strerror}") from err
+    with writer:
+        writer.write_rows({"t": plan.t_s, "qw": plan.quat_wxyz[:, 0], "qx": plan.quat_wxyz[:, 1],
+                           "qy": plan.quat_wxyz[:, 2], "qz": plan.quat_wxyz[:, 3],
+                           "pan_cmd": plan.pan_deg, "tilt_cmd": plan.tilt_deg})
+        writer.write_summary(f"dry run: {plan.n_samples} samples, {plan.duration_s:.3f} s")

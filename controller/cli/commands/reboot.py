@@ -1,0 +1,34 @@
+"""`pantilt reboot ID`: reboot one servo, which clears a latched hardware error (torque comes back off)."""
+from __future__ import annotations
+
+import argparse
+
+from .common import add_bus_arguments, add_config_argument, load_head_config, simulated_note
+
+
+def _servo_id(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 0 <= value <= 252:
+        raise argparse.ArgumentTypeError(f"expected a servo ID 0..252, got {text!r}")
+    return value
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("servo_id", type=_servo_id, metavar="ID", help="Dynamixel ID of the servo")
+    add_config_argument(parser)
+    add_bus_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pantilt.drivers.head_bus import HeadBus
+
+    head = load_head_config(args)
+    with HeadBus(head) as bus:
+        bus.reboot(args.servo_id)
+    if simulated_note(head):
+        print(simulated_note(head))
+    print(f"servo {args.servo_id} rebooted; its torque is off (`pantilt torque on` or a move enables it)")
+    return 0

@@ -1,0 +1,73 @@
+"""`pantilt sequences`: list the example sequences that come with pantilt (name and description).
+
+`pantilt run NAME` runs one of them by name, wherever pantilt is installed; the format they are
+written in is described in the packaged copy of docs/sequences.md, whose path is printed too.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+from importlib import resources
+
+PACKAGE = "pantilt.config.sequences"
+FORMAT_DOC = "sequences.md"        # docs/sequences.md, shipped with the examples
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    del parser   # no options
+
+
+def packaged_sequences() -> dict[str, str]:
+    """Name (file name without .yaml) -> path of each packaged example sequence, sorted by name."""
+    folder = resources.files(PACKAGE)
+    found = {entry.name[:-len(".yaml")]: str(entry) for entry in folder.iterdir()
+             if entry.name.endswith(".yaml") and entry.is_file()}
+    return dict(sorted(found.items()))
+
+
+def packaged_sequence(name: str) -> str | None:
+    """The path of the packaged sequence called `name` (with or without .yaml); None if none is."""
+    if os.sep in name or (os.altsep and os.altsep in name):
+        return None
+    stem = name[:-len(".yaml")] if name.endswith(".yaml") else name
+    return packaged_sequences().get(stem)
+
+
+def description(path: str) -> str:
+    """The file's `description:`, else the first sentence of its leading comment ('' if neither).
+    The comment's first paragraph counts, up to an example command line (indented) or a blank
+    comment line."""
+    from ...sequence.reader import load_sequence
+
+    given = load_sequence(path).description
+    if given:
+        return " ".join(given.split())
+    words: list[str] = []
+    with open(path, encoding="utf-8", errors="replace") as handle:
+        for line in handle:
+            text = line.strip()
+            if not text.startswith("#"):
+                break
+            body = text[1:]
+            if not body.strip() or body.startswith("  "):   # end of paragraph, or an example
+                if words:
+                    break
+                continue
+            words.extend(body.split())
+    paragraph = " ".join(words)
+    end = paragraph.find(". ")
+    return paragraph if end < 0 else paragraph[:end + 1]
+
+
+def run(args: argparse.Namespace) -> int:
+    del args
+    found = packaged_sequences()
+    width = max((len(name) for name in found), default=0)
+    for name, path in found.items():
+        print(f"{name:<{width}}  {description(path)}")
+    folder = os.path.dirname(next(iter(found.values()))) if found else str(resources.files(PACKAGE))
+    print(f"\nrun one with `pantilt run NAME` (add --dry-run to see its plan); files in {folder}")
+    doc = resources.files(PACKAGE) / FORMAT_DOC
+    if doc.is_file():
+        print(f"the sequence format: {doc}")
+    return 0

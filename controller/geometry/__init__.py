@@ -1,0 +1,1 @@
+"""Geometry, pure and vectorised: quaternions, slerp, pan-tilt kinematics (joint angles <-> boresight)."""

@@ -1,0 +1,1 @@
+"""Motion planning, pure (no I/O, no clock): targets, time scaling and the move planner."""

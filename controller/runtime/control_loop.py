@@ -1,0 +1,489 @@
+"""The fixed-rate control loop: plan samples -> goal positions on the bus -> read-back -> trace.
+
+The loop owns the clock (`time.monotonic`) and sleeps until each tick's deadline, so timing errors do
+not accumulate. Samples are sent strictly in order, one per tick: when the loop falls behind by more
+than a tick it re-anchors its schedule instead of bursting the missed samples, because a burst would
+move the joints faster than the plan (and their limits) allow.
+
+A stop signal (SIGINT, SIGTERM, SIGHUP, SIGQUIT: `stop_signals.py`) during a run does not raise
+inside the loop: it sets a flag, and the next tick switches to a deceleration plan (each joint to
+rest within its acceleration limit), and the loop then raises `MotionInterrupted`. So does a
+trace that can no longer be written (a full disk): the loop stops writing it, decelerates, and
+raises `OutputError`. The exit policy is applied by the caller (`session.py`). A signal caught by
+an outer `SignalLatch` before a run (the session holds one) stops that run before its first tick.
+
+A tick: send the sample's goals (the tick's read request goes out in the same write); while the
+request and replies are on the wire, write the previous tick's trace row, report its progress and
+build the next sample's packet; then take this tick's reading, which is needed by the next tick's
+start (`read_present(deadline_s=...)`: re-reads must fit before it, and a reader with no time to
+spare polls instead of sleeping). A tick's row therefore reaches the trace one tick later; every
+sent tick has its row, in order, whatever ends the run.
+
+Each reading also goes to the following-error check (`following_error.py`): a joint that stopped
+following its command is stopped like a fault, with the likely cause the bus reads from its servo.
+
+The bus is anything with `write_goal_deg(pan_deg, tilt_deg)` and `read_present(deadline_s=None) ->
+Reading`, optionally `prepare_goal_deg(pan_deg, tilt_deg)` (`drivers.head_bus.HeadBus` on a real or
+emulated bus).
+"""
+from __future__ import annotations
+
+import math
+import signal
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Protocol, Sequence
+
+from ..settings.model import BUS_SILENCE_MIN_S, SILENCE_MIN_S, HeadConfig
+from ..errors import BusError, FollowingError, MotionError, MotionInterrupted, OutputError, ServoError
+from .following_error import FollowingMonitor
+from ..motion.planner import Plan, plan_stop
+from .stop_signals import STOP_SIGNALS
+from .tick_stats import ErrorHistogram
+from .timer_slack import tight_timer_slack
+from .trace import TraceWriter
+
+
+class HeadBusLike(Protocol):
+    def write_goal_deg(self, pan_deg: float, tilt_deg: float) -> None: ...
+    def read_present(self, deadline_s: float | None = None): ...
+
+
+ProgressSink = Callable[["TickInfo"], None]
+
+# Read-back speed that counts as at rest, deg/s: above one X-series velocity unit (0.229 rpm =
+# 1.37 deg/s), by which a servo holding position may flicker.
+AT_REST_DPS = 2.0
+
+
+@dataclass(frozen=True)
+class TickInfo:
+    """What the progress display needs after each tick."""
+
+    index: int
+    total: int
+    t_s: float
+    pan_cmd_deg: float
+    tilt_cmd_deg: float
+    step: int | None
+    stopping: bool
+
+
+@dataclass
+class RunResult:
+    """Counters of one run; `period_errors` holds |actual - planned| tick start times (s), in
+    bounded memory however long the run."""
+
+    ticks_sent: int = 0
+    ticks_late: int = 0
+    stale_ticks: int = 0
+    stop_reason: str = "done"
+    settled: bool = False
+    final_reading: object | None = None
+    arrived_after_s: float | None = None   # last run: from its start to the read-back settling
+    period_errors: ErrorHistogram = field(default_factory=ErrorHistogram)
+
+
+@dataclass(frozen=True)
+class _KeptReading:
+    """The last reading, repeated in the trace row of a tick whose own read failed."""
+
+    pan_deg: float
+    tilt_deg: float
+    stale: bool = True
+
+
+class SignalLatch:
+    """Turns the stop signals (SIGINT, SIGTERM, SIGHUP, SIGQUIT) into a flag while entered (main
+    thread only).
+
+    Latches nest: an inner one starts with a signal its outer one already caught and hands its
+    own to the outer one on exit. A session holding one from opening the bus to closing it
+    (`session.py`) thus misses no signal between runs: the next run stops at once.
+    """
+
+    SIGNALS = STOP_SIGNALS
+
+    def __init__(self):
+        self.signal_number: int | None = None
+        self._previous: dict[int, object] = {}
+        self._outer: SignalLatch | None = None
+
+    def _handle(self, signum, _frame):
+        if self.signal_number is None:
+            self.signal_number = signum
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for signum in self.SIGNALS:
+                self._previous[signum] = previous = signal.signal(signum, self._handle)
+                if isinstance(getattr(previous, "__self__", None), SignalLatch):
+                    self._outer = previous.__self__
+        if self._outer is not None and self.signal_number is None:
+            self.signal_number = self._outer.signal_number
+        return self
+
+    def __exit__(self, *exc):
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler)
+        self._previous.clear()
+        if self._outer is not None and self._outer.signal_number is None:
+            self._outer.signal_number = self.signal_number
+        self._outer = None
+
+
+class ControlLoop:
+    """Streams one plan to the bus at the plan's rate. Use `run()` once per plan."""
+
+    def __init__(self, head: HeadConfig, bus: HeadBusLike, *, trace: TraceWriter | None = None,
+                 progress: ProgressSink | None = None, with_step: bool = False,
+                 sleep: Callable[[float], None] = time.sleep, clock: Callable[[], float] = time.monotonic):
+        self.head, self.bus, self.trace, self.progress = head, bus, trace, progress
+        self.with_step = with_step
+        self._sleep, self._clock = sleep, clock
+        self.result = RunResult()
+        self._t_last_s = 0.0        # trace time of the last sample sent
+        self._last_cmd = None       # (pan_deg, tilt_deg) last sent
+        self._prev_cmd = None
+        self._consecutive_stale: dict[object, int] = {}   # servo ID -> failed reads in a row
+        self._stale_since_s: dict[object, float] = {}      # servo ID -> clock time of the first
+        self._pending = None        # (plan, i, t_s, reading, stopping): read, row not yet written
+        self._following = FollowingMonitor(head)
+        self._target = None         # (pan_deg, tilt_deg) the running plan ends at
+        self._settled_since_s = None   # trace time from which the read-back has stayed there
+        self._output_error: OutputError | None = None   # the trace failed; not yet acted upon
+
+    # -- public -----------------------------------------------------------------------------------
+    def run(self, plan: Plan, *, summarize: bool = True) -> RunResult:
+        """Run `plan` to its end, settle on its last sample; raise on faults and signals.
+
+        Several plans may be run one after the other on one loop (passes of a looping sequence):
+        trace time and counters continue; `summarize=False` leaves the `# stop:` line to a later run.
+        """
+        with SignalLatch() as latch, tight_timer_slack():
+            try:
+                start_s = self._t_last_s
+                self._target = (float(plan.pan_deg[-1]), float(plan.tilt_deg[-1]))
+                self._settled_since_s = None
+                self.result.arrived_after_s = None
+                self._stream(plan, latch, stopping=False)
+                if latch.signal_number is None:
+                    self._settle(plan, latch)
+                    if self.result.settled:   # measured, not planned: a servo's own limits may lag
+                        self.result.arrived_after_s = self._settled_since_s - start_s
+                if latch.signal_number is not None:
+                    name = signal.Signals(latch.signal_number).name
+                    self.result.stop_reason = f"stopped by {name}"
+                    what = "decelerated to a stop" if self.result.ticks_sent else "stopped before moving"
+                    raise MotionInterrupted(
+                        f"{name}: {what} at pan {self._last_cmd[0]:.1f} deg, "
+                        f"tilt {self._last_cmd[1]:.1f} deg", latch.signal_number)
+            except BaseException as err:
+                self._catch_up()
+                if self.result.stop_reason in ("done", "stopping"):
+                    self.result.stop_reason = f"fault: {err}"
+                self._summary()  # the trace says why it ends, whatever ended it
+                self._output_error = None   # what ended the run is the error to report
+                raise
+        if summarize:
+            self._summary()
+        if self._output_error is not None:   # the last rows: the head is already at the target
+            err, self._output_error = self._output_error, None
+            raise err
+        return self.result
+
+    def end_trace(self, stop_reason: str) -> None:
+        """The trace's `# stop:` line for runs that ended between `run()`s (a next pass refused)."""
+        self.result.stop_reason = stop_reason
+        self._summary()
+
+    @property
+    def trace_time_s(self) -> float:
+        """Trace time of the last sample sent (0 before the first)."""
+        return self._t_last_s
+
+    # -- the loop ---------------------------------------------------------------------------------
+    def _stream(self, plan: Plan, latch: SignalLatch, stopping: bool) -> None:
+        period_s = 1.0 / plan.rate_hz
+        total = plan.n_samples
+        if self._last_cmd is None:  # sample 0 is where the head already is
+            self._last_cmd = self._prev_cmd = (float(plan.pan_deg[0]), float(plan.tilt_deg[0]))
+        base_s = self._t_last_s     # this plan's sample 0 is the last sample sent
+        set_period = getattr(self.bus, "set_tick_period_s", None)
+        if set_period is not None:
+            set_period(period_s)
+        anchor_s = self._clock()
+        for i in range(1, total):
+            if not stopping and latch.signal_number is not None:
+                self._decelerate(plan.rate_hz, latch, reason=None)
+                return
+            deadline_s = anchor_s + i * period_s
+            now_s = self._clock()
+            if deadline_s > now_s:
+                self._sleep(deadline_s - now_s)
+                now_s = self._clock()
+            lateness_s = now_s - deadline_s
+            self.result.period_errors.add(abs(lateness_s))
+            if lateness_s > period_s:  # fell behind a whole tick: re-anchor, never burst samples
+                self.result.ticks_late += 1
+                anchor_s = now_s - i * period_s
+            self._tick(plan, i, base_s, stopping, latch, next_tick_s=anchor_s + (i + 1) * period_s)
+        self._catch_up()
+
+    def _tick(self, plan: Plan, i: int, base_s: float, stopping: bool, latch: SignalLatch,
+              next_tick_s: float) -> None:
+        """Send sample `i`; while its replies are on the wire, finish the previous tick's trace row
+        and progress and prepare sample `i + 1`'s packet; then take the reading, which is needed
+        by `next_tick_s` (re-reads of a failed servo must fit before it).
+
+        The bookkeeping waits for the bus instead of the bus for it: on a 1 Mbps bus the request and
+        replies hold the wire ~0.8 ms a tick, time the loop would otherwise spend idle in select()."""
+        pan_deg, tilt_deg = float(plan.pan_deg[i]), float(plan.tilt_deg[i])
+        self.bus.write_goal_deg(pan_deg, tilt_deg)
+        self._prev_cmd, self._last_cmd = self._last_cmd, (pan_deg, tilt_deg)
+        self._t_last_s = base_s + float(plan.t_s[i])
+        self.result.ticks_sent += 1
+        self._catch_up()
+        if i + 1 < plan.n_samples:
+            self._prepare(float(plan.pan_deg[i + 1]), float(plan.tilt_deg[i + 1]))
+        try:
+            reading = self.bus.read_present(deadline_s=next_tick_s)
+        except BusError as err:
+            self._unread_row(plan, i, self._t_last_s)  # the goal went out: the trace must show the tick
+            if not isinstance(err, ServoError):
+                raise  # the port itself is gone: nothing more can be sent
+            if stopping:
+                return  # already stopping: the stop itself must not be cut short
+            self.result.stop_reason = f"fault: {err}"
+            self._decelerate(plan.rate_hz, latch, reason=err)
+            raise
+        self._pending = (plan, i, self._t_last_s, reading, stopping)
+        self.result.final_reading = reading
+        self._note_arrival(reading, self._t_last_s)
+        self._check_stale(plan, reading, stopping, latch)
+        if not stopping:
+            self._check_following(self._prev_cmd, reading, plan.rate_hz, latch)
+        if self._output_error is not None and not stopping:
+            self._stop_for_output(plan, latch)
+
+    def _prepare(self, pan_deg: float, tilt_deg: float) -> None:
+        prepare = getattr(self.bus, "prepare_goal_deg", None)
+        if prepare is not None:
+            prepare(pan_deg, tilt_deg)
+
+    def _catch_up(self) -> None:
+        """The trace row and progress report of the last tick read, if not done yet."""
+        if self._pending is None:
+            return
+        plan, i, t_s, reading, stopping = self._pending
+        self._pending = None
+        self._row(plan, i, t_s, reading)
+        if self.progress is not None:
+            try:
+                self.progress(TickInfo(i, plan.n_samples, t_s, float(plan.pan_deg[i]), float(plan.tilt_deg[i]),
+                                       None if plan.step is None else int(plan.step[i]), stopping))
+            except OSError:   # the terminal went away: the display goes, the motion does not depend on it
+                self.progress = None
+
+    def _stop_for_output(self, plan: Plan, latch: SignalLatch) -> None:
+        """The trace failed mid-move: decelerate within the limits (as for any fault: a run the
+        user asked to record should not go on unrecorded, and a `loop: forever` never ends), then
+        raise naming the file and the reason."""
+        err, self._output_error = self._output_error, None
+        self.result.stop_reason = f"fault: {err}"
+        self._decelerate(plan.rate_hz, latch, reason=err)
+        raise OutputError(f"{err}; the head decelerated to a stop at pan {self._last_cmd[0]:.1f} deg, "
+                          f"tilt {self._last_cmd[1]:.1f} deg") from err
+
+    def _check_stale(self, plan: Plan, reading, stopping: bool, latch: SignalLatch) -> None:
+        """Count failed read-backs per servo; too many in a row for one servo stop the move.
+
+        Per servo, because on a noisy bus the two servos' occasional failures interleave: what
+        matters is one servo that stopped answering, not the bus having any stale tick.
+        """
+        if not getattr(reading, "stale", False):
+            self._consecutive_stale.clear()
+            self._stale_since_s.clear()
+            return
+        self.result.stale_ticks += 1
+        silent = tuple(getattr(reading, "stale_ids", ()) or ("bus",))
+        now_s = self._clock()
+        self._consecutive_stale = {key: self._consecutive_stale.get(key, 0) + 1 for key in silent}
+        self._stale_since_s = {key: self._stale_since_s.get(key, now_s) for key in silent}
+        limit = self.head.bus.max_consecutive_failures
+        # ... and for SILENCE_MIN_S (BUS_SILENCE_MIN_S if none answers): a few ticks of silence
+        # are a descheduled bus, not a lost servo
+        whole_bus = "bus" in silent or len(silent) >= len(self.head.joints)
+        silence_min_s = BUS_SILENCE_MIN_S if whole_bus else SILENCE_MIN_S
+        gone = [key for key in silent if self._consecutive_stale[key] >= limit
+                and now_s - self._stale_since_s[key] >= silence_min_s]
+        if gone and not stopping:
+            ticks = max(self._consecutive_stale[key] for key in gone)
+            err = BusError(f"{ticks} consecutive ticks without a reading"
+                           f"{_describe_silent(reading)}; stopped")
+            self.result.stop_reason = f"fault: {err}"
+            self._decelerate(plan.rate_hz, latch, reason=err)
+            raise err
+
+    def _check_following(self, previous_cmd, reading, rate_hz: float | None, latch: SignalLatch) -> None:
+        """A joint whose read-back stopped following its command stops the move, naming the joint
+        and the likely cause (following_error.py); decelerates first unless `rate_hz` is None
+        (settling: the command is at rest already)."""
+        lag = self._following.check(self._clock(), previous_cmd, self._last_cmd, reading)
+        if lag is None:
+            return
+        err = FollowingError(self._following.describe(lag, self._lag_cause(lag.servo_id)), lag.servo_id)
+        self.result.stop_reason = f"fault: {err}"
+        if rate_hz is not None:
+            self._decelerate(rate_hz, latch, reason=err)
+        raise err
+
+    def _lag_cause(self, servo_id: int) -> str:
+        """Why a servo does not follow, as the bus can tell (`HeadBus.lag_cause` reads the servo)."""
+        lag_cause = getattr(self.bus, "lag_cause", None)
+        return lag_cause(servo_id) if lag_cause is not None else "unknown"
+
+    def _decelerate(self, rate_hz: float, latch: SignalLatch, reason: Exception | None) -> None:
+        """Bring both joints to rest from the last commanded motion, within their accel limits."""
+        rate = rate_hz
+        velocity = ((self._last_cmd[0] - self._prev_cmd[0]) * rate,
+                    (self._last_cmd[1] - self._prev_cmd[1]) * rate)
+        stop = plan_stop(self.head, self._last_cmd[0], self._last_cmd[1], velocity[0], velocity[1], rate)
+        if self.result.stop_reason == "done":
+            self.result.stop_reason = "stopping"
+        self._stream(stop, latch, stopping=True)
+
+    def _settle(self, plan: Plan, latch: SignalLatch) -> None:
+        """Keep sending the final goal (it also feeds the bus watchdog) until the read-back is there."""
+        motion = self.head.motion
+        target = (float(plan.pan_deg[-1]), float(plan.tilt_deg[-1]))
+        period_s = 1.0 / plan.rate_hz
+        deadline_s = self._clock() + motion.settle_timeout_s
+        reading = self.result.final_reading
+        ticks = 0
+        while True:
+            if self._arrived(reading, target):
+                self.result.settled = True
+                if self._settled_since_s is None:   # e.g. a plan that never sent a tick
+                    self._settled_since_s = self._t_last_s
+                return
+            if latch.signal_number is not None:
+                return
+            if self._clock() >= deadline_s:
+                where = "no reading" if reading is None else \
+                    f"pan {reading.pan_deg:.2f} deg at {reading.pan_velocity_dps:.1f} deg/s, " \
+                    f"tilt {reading.tilt_deg:.2f} deg at {reading.tilt_velocity_dps:.1f} deg/s"
+                self.result.stop_reason = "fault: did not settle"
+                raise MotionError(
+                    f"the head did not reach pan {target[0]:.2f} deg, tilt {target[1]:.2f} deg within "
+                    f"{motion.settle_timeout_s:g} s (last read: {where}; tolerance "
+                    f"{motion.settle_tolerance_deg:g} deg){self._unsettled_causes(reading, target)}")
+            self._sleep(period_s)
+            ticks += 1
+            self.bus.write_goal_deg(*target)
+            t_s, step = self._t_last_s + ticks * period_s, None if plan.step is None else int(plan.step[-1])
+            try:
+                reading = self.bus.read_present()
+            except BusError:
+                self.result.stale_ticks += 1
+                if self.trace is not None:
+                    self._write(t_s, plan.quat_wxyz[-1], target, step, self._kept_reading())
+                raise
+            self.result.final_reading = reading
+            self._note_arrival(reading, t_s)
+            if getattr(reading, "stale", False):
+                self.result.stale_ticks += 1
+            if self.trace is not None:
+                self._write(t_s, plan.quat_wxyz[-1], target, step, reading)
+            self._check_following(target, reading, None, latch)
+            if self._output_error is not None:   # holding the final goal: nothing to decelerate
+                err, self._output_error = self._output_error, None
+                self.result.stop_reason = f"fault: {err}"
+                raise err
+
+    def _unsettled_causes(self, reading, target: tuple[float, float]) -> str:
+        """"; likely cause: ..." for each joint read back outside the settle tolerance."""
+        if reading is None:
+            return ""
+        tolerance_deg = self.head.motion.settle_tolerance_deg
+        causes = [f"{joint.name} (servo {joint.servo_id}): {self._lag_cause(joint.servo_id)}"
+                  for joint, measured, goal in zip(self.head.joints, (reading.pan_deg, reading.tilt_deg), target)
+                  if not abs(measured - goal) <= tolerance_deg]
+        return f"; likely cause: {'; '.join(causes)}" if causes else ""
+
+    def _note_arrival(self, reading, t_s: float) -> None:
+        """Track the trace time from which the read-back has stayed at the plan's end at rest. A
+        failed read says nothing new either way."""
+        if reading is None or getattr(reading, "stale", False):
+            return
+        if self._arrived(reading, self._target):
+            if self._settled_since_s is None:
+                self._settled_since_s = t_s
+        else:
+            self._settled_since_s = None
+
+    def _arrived(self, reading, target: tuple[float, float]) -> bool:
+        """Both joints read back within the settle tolerance of `target`, and at rest: a head still
+        sweeping through the tolerance band (behind an `accel inf` stop, say) has not arrived."""
+        if reading is None or getattr(reading, "stale", False):
+            return False
+        tolerance_deg = self.head.motion.settle_tolerance_deg
+        return (abs(reading.pan_deg - target[0]) <= tolerance_deg
+                and abs(reading.tilt_deg - target[1]) <= tolerance_deg
+                and abs(reading.pan_velocity_dps) <= AT_REST_DPS
+                and abs(reading.tilt_velocity_dps) <= AT_REST_DPS)
+
+    # -- trace ------------------------------------------------------------------------------------
+    def _row(self, plan: Plan, i: int, t_s: float, reading) -> None:
+        if self.trace is None:
+            return
+        step = None if plan.step is None else int(plan.step[i])
+        self._write(t_s, plan.quat_wxyz[i], (float(plan.pan_deg[i]), float(plan.tilt_deg[i])), step, reading)
+
+    def _unread_row(self, plan: Plan, i: int, t_s: float) -> None:
+        """The row of a tick whose goal went out but whose read failed: a stale tick like one the
+        bus marked stale, counted and carrying the last reading (NaN before the first)."""
+        self.result.stale_ticks += 1
+        self._row(plan, i, t_s, self._kept_reading())
+
+    def _kept_reading(self):
+        last = self.result.final_reading
+        return None if last is None else _KeptReading(last.pan_deg, last.tilt_deg)
+
+    def _write(self, t_s, quat, cmd, step, reading) -> None:
+        values = [t_s, *quat, cmd[0], cmd[1]]
+        if self.with_step:
+            values.append(-1 if step is None else step)
+        if reading is None:
+            values += [math.nan, math.nan, True]
+        else:
+            values += [reading.pan_deg, reading.tilt_deg, bool(getattr(reading, "stale", False))]
+        try:
+            self.trace.write_row(*values)
+        except OutputError as err:   # acted upon after this tick's reading (`_stop_for_output`)
+            self._output_error = err
+
+    def _summary(self) -> None:
+        if self.trace is None:
+            return
+        r = self.result
+        counters = getattr(self.bus, "counters", None) or {}
+        faults = " ".join(f"servo{sid}:retries={c.retries},crc={c.crc_errors},timeouts={c.timeouts}"
+                          for sid, c in sorted(counters.items()))
+        try:
+            self.trace.write_summary(
+                f"stop: {r.stop_reason}; ticks_sent={r.ticks_sent} ticks_late={r.ticks_late} "
+                f"stale_ticks={r.stale_ticks} settled={int(r.settled)}" + (f"; {faults}" if faults else ""))
+        except OutputError as err:
+            self._output_error = err
+
+
+def _describe_silent(reading) -> str:
+    silent = getattr(reading, "stale_ids", None) or getattr(reading, "failed_ids", None)
+    return f" from servo {', '.join(str(s) for s in silent)}" if silent else ""
+
+
+def period_error_percentiles_ms(result: RunResult, percentiles: Sequence[float] = (50, 99)) -> list[float]:
+    """Percentiles of the tick start-time error, in milliseconds (for benchmarks)."""
+    return result.period_errors.percentiles_ms(percentiles)

@@ -1,0 +1,1 @@
+"""Motion sequences: the YAML file (`reader`) and its planned timeline (`timeline`)."""
