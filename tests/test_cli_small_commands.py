@@ -10,6 +10,7 @@ import contextlib
 import glob
 import json
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -250,8 +251,14 @@ def test_dry_run_all_lists_every_step(tmp_path):
 
 # ------------------------------------------------------------------ the wheel
 def test_the_wheel_carries_the_license_the_sequences_and_their_format(tmp_path):
+    # built from a copy of the tree: setuptools reuses a source tree's build/ folder, whose files
+    # may be from an older layout
+    source = tmp_path / "source"
+    shutil.copytree(ROOT, source, symlinks=True,
+                    ignore=shutil.ignore_patterns(".venv", "build", ".git", "*.egg-info", "__pycache__",
+                                                  ".hypothesis", ".pytest_cache"))
     build = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--disable-pip-version-check",
-                            "-q", "-w", str(tmp_path), str(ROOT)], capture_output=True, text=True, timeout=600)
+                            "-q", "-w", str(tmp_path), str(source)], capture_output=True, text=True, timeout=600)
     if build.returncode != 0 and re.search(r"(?i)no matching distribution|could not find a version", build.stderr):
         pytest.skip("no package index for the build requirements")
     assert build.returncode == 0, build.stderr
@@ -267,4 +274,4 @@ def test_the_wheel_carries_the_license_the_sequences_and_their_format(tmp_path):
         assert (archive.read("pantilt/config/sequences/sequences.md").decode()
                 == (ROOT / "docs" / "sequences.md").read_text(encoding="utf-8"))
         assert "pantilt/controller/__main__.py" in names
-        assert "pantilt/controller/commands/sequences.py" in names
+        assert "pantilt/controller/cli/commands/sequences.py" in names
