@@ -35,9 +35,8 @@ from dynamixel_sdk import (BROADCAST_ID, COMM_NOT_AVAILABLE, COMM_PORT_BUSY, COM
                            COMM_RX_TIMEOUT, COMM_SUCCESS, COMM_TX_ERROR, COMM_TX_FAIL, INST_PING, INST_READ,
                            INST_REBOOT, INST_SYNC_READ, INST_SYNC_WRITE, INST_WRITE)
 
-from pantilt.controller.errors import (PortError, ServoCorruptError, ServoError, ServoHardwareError,
-                                 ServoStatusError, ServoTimeoutError)
 from .crc import crc16
+from .errors import PortError, ServoCorruptError, ServoError, ServoHardwareError, ServoStatusError, ServoTimeoutError
 from .registers import Block, Register, registers_for
 from .transport import MARGIN_MS, Transport
 

@@ -32,7 +32,7 @@ import serial
 from dynamixel_sdk import PacketHandler, PortHandler
 from dynamixel_sdk.port_handler import LATENCY_TIMER
 
-from pantilt.controller.errors import PortError
+from .errors import PortError
 
 log = logging.getLogger("pantilt")
 
@@ -288,6 +288,9 @@ def usb_latency_timer_ms(path: str, sysfs_root: str = SYSFS_USB_SERIAL) -> int |
 
 def open_port(path: str, baud_rate: int, *, sysfs_root: str = SYSFS_USB_SERIAL) -> Transport:
     """Open `path` exclusively at `baud_rate`. PortError (one line, saying what to do) on failure."""
+    if path == "sim":   # resolved above the driver, which only opens devices
+        raise PortError("port `sim` is an emulator the controller starts "
+                        "(pantilt.controller.runtime.session.open_head_bus); the driver opens device paths")
     timer_ms = usb_latency_timer_ms(path, sysfs_root)
     if timer_ms is not None and timer_ms > 1:
         tty = os.path.basename(os.path.realpath(path))
