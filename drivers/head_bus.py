@@ -2,8 +2,9 @@
 
 Lifecycle (a context manager: `with HeadBus(head) as bus:` opens, and closes on the way out):
 
-    open()    port `sim` -> start an embedded emulator for this bus's lifetime; otherwise open the
-              device exclusively (PortError "port busy" when another controller holds it)
+    open()    open the device exclusively (PortError "port busy" when another controller holds it):
+              the configured port, or the pty of an `embedded` emulator handed over by the
+              controller for port `sim` (`pantilt.controller.runtime.sim_factory`), closed with it
     survey()  reads only: ping each joint's servo and check its model, read its settings, torque and
               present position, refuse a joint outside its configured limits (ConfigError naming
               the limit's file:line). Every check that can refuse is here, so a refusal changes
@@ -27,8 +28,8 @@ Lifecycle (a context manager: `with HeadBus(head) as bus:` opens, and closes on 
 
 Faults while streaming: a timed-out or corrupt read is re-sent while the tick's budget lasts; a
 tick that still failed returns the last good values marked `stale`; `max_consecutive_failures`
-failed ticks in a row (and SILENCE_MIN_S without a reply; BUS_SILENCE_MIN_S when no servo answers) raise the servo's ServoTimeoutError / ServoCorruptError, naming it and what
-was last heard from it. A status packet's alert bit raises ServoHardwareError with the Hardware
+failed ticks in a row (and SILENCE_MIN_S without a reply; BUS_SILENCE_MIN_S when no servo answers)
+raise the servo's ServoTimeoutError / ServoCorruptError, naming it and what was last heard from it. A status packet's alert bit raises ServoHardwareError with the Hardware
 Error Status bits by name. A servo heard again after a silence of at least half its Bus Watchdog
 time (a stalled bus) has its watchdog read: an expired one (it stopped, and refuses goals) is
 re-armed when the servo stood at its last goal (nothing jumps), else ServoWatchdogError: the plan
@@ -39,7 +40,8 @@ replies itself and hands anything unusual to the SDK's readRx, so the alert bit 
 (`ServoBus.sync_write_then_read`, `ServoBus.sync_read`).
 
 Directions and zero offsets are applied by `units.JointUnits`; the servos' own Drive Mode reverse
-bit and Homing Offset are left at 0.
+bit and Homing Offset are left at 0. The head's settings are anything shaped like
+`head_settings.HeadSettings` (the controller's HeadConfig).
 """
 from __future__ import annotations
 
@@ -48,23 +50,22 @@ import logging
 import math
 import time
 from dataclasses import dataclass
+from typing import Protocol
 
-from pantilt.controller.settings.model import BUS_SILENCE_MIN_S, SILENCE_MIN_S, HeadConfig, JointConfig
-from pantilt.controller.errors import (ConfigError, LimitError, MotionError, ModelMismatchError, PortError,
-                                 ServoCorruptError, ServoError, ServoMissingError, ServoTimeoutError,
-                                 ServoWatchdogError)
 from .control_table import model_name_of_number, model_numbers
+from .errors import (ConfigError, LimitError, ModelMismatchError, MotionError, PortError, ServoCorruptError,
+                     ServoError, ServoMissingError, ServoTimeoutError, ServoWatchdogError)
+from .head_settings import HeadSettings, JointSettings
 from .registers import registers_for
 from .servo_bus import FaultCounters, ServoBus, hardware_error_names
 from .transport import Transport, open_port
 from .units import JointUnits, temperature_degc, voltage_v
+from .x_series import WATCHDOG_MAX_UNITS, WATCHDOG_UNIT_MS
 
 log = logging.getLogger("pantilt")
 
 OPERATING_MODE_POSITION = 3        # e-Manual: Operating Mode (11)
 DRIVE_MODE_STREAMING = 0           # velocity-based profile, normal direction, no torque-on-by-goal
-WATCHDOG_UNIT_MS = 20              # Bus Watchdog (98) unit
-WATCHDOG_MAX_UNITS = 127           # its largest value (2.54 s)
 WATCHDOG_TICKS = 3                 # ticks a watchdog lasts at least: one late tick must not trip it
 SETUP_RETRIES = 5                  # re-sends of a start-up / status transaction (idempotent, no tick budget)
 EXIT_RETRIES = 5                   # re-sends of an exit-policy write
@@ -76,6 +77,23 @@ WATCHDOG_EXPIRED = 0xFF            # Bus Watchdog (98) reads -1 once it expired 
 WATCHDOG_SUSPECT_FRACTION = 0.5    # a servo unheard for this part of its watchdog time may have expired
 OPERATING_MODES = {0: "current", 1: "velocity", 3: "position", 4: "extended position",
                    5: "current-based position", 16: "PWM"}
+# A servo is given up on after `max_consecutive_failures` failed ticks in a row AND this long
+# without a reply: at 100 Hz five ticks are 50 ms, which a descheduled emulator or a USB hiccup can
+# last with every servo fine (issue 6 bounds the stop on a silent servo at 0.5 s).
+SILENCE_MIN_S = 0.2
+# ... and when no servo answers at all: that is the bus or the emulator stalled far more often than
+# every servo gone at once, and the servos' Bus Watchdog stops them meanwhile by itself.
+BUS_SILENCE_MIN_S = 0.4
+
+
+class EmbeddedServer(Protocol):
+    """A bus served from inside this process (the emulator behind port `sim`): the driver opens its
+    pty, waits for its replies without polling (its thread needs the GIL to answer) and closes it
+    with the bus."""
+
+    @property
+    def port_path(self) -> str: ...
+    def close(self) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -132,7 +150,7 @@ class ServoStatus:
 class _Joint:
     """One joint's servo: config, conversions, register map."""
 
-    def __init__(self, config: JointConfig):
+    def __init__(self, config: JointSettings):
         self.config = config
         self.id = config.servo_id
         self.units = JointUnits.of(config)
@@ -144,12 +162,14 @@ class _Joint:
 class HeadBus:
     """The head's two servos on one bus. See the module docstring for the lifecycle."""
 
-    def __init__(self, head: HeadConfig):
+    def __init__(self, head: HeadSettings, *, embedded: EmbeddedServer | None = None):
+        """`embedded`: the in-process server to open instead of `head.bus.port` (which is then
+        "sim"), closed with this bus; None opens the configured device path."""
         self.head = head
         self._joints = (_Joint(head.pan), _Joint(head.tilt))
         self._by_id = {j.id: j for j in self._joints}
         self._ids = [j.id for j in self._joints]
-        self._sim = None
+        self._embedded = embedded
         self._transport: Transport | None = None
         self._bus: ServoBus | None = None
         # Present Velocity + Present Position only (128..135): every byte more in a reply is a
@@ -180,28 +200,23 @@ class HeadBus:
         return self._transport.path if self._transport else None
 
     @property
-    def sim(self):
-        """The embedded emulator (`pantilt.sim.bus.SimBus`) when the port is `sim`, else None."""
-        return self._sim
+    def embedded(self) -> EmbeddedServer | None:
+        """The in-process server this bus talks to (the emulator of port `sim`) until closed, else None."""
+        return self._embedded
 
     def open(self) -> None:
-        """Open the port (exclusive); on `sim`, start the embedded emulator first."""
+        """Open the port (exclusive): the embedded server's pty when one was handed over."""
         if self._transport is not None:
             return
-        path = self.head.bus.port
-        if path == "sim":
-            from pantilt.sim.embedded import start_embedded_bus   # only the sim needs it
-
-            self._sim = start_embedded_bus(self.head)
-            path = self._sim.port_path
+        path = self.head.bus.port if self._embedded is None else self._embedded.port_path
         try:
             self._transport = open_port(path, self.head.bus.baud_rate)
         except BaseException:
-            self._close_sim()
+            self._close_embedded()
             raise
         # The embedded emulator answers from a thread of this process: a reader polling without
         # sleeping would hold the GIL it needs to answer.
-        self._transport.port.spin_wait = self._sim is None
+        self._transport.port.spin_wait = self._embedded is None
         self._bus = ServoBus(self._transport, names={j.id: j.config.name for j in self._joints},
                              models={j.id: j.config.model for j in self._joints})
         self._bus.counters = self.counters
@@ -211,14 +226,14 @@ class HeadBus:
         if self._transport is not None:
             self._transport.close()
             self._transport = None
-        self._close_sim()
+        self._close_embedded()
         self._started = False
         self._wrote = False
 
-    def _close_sim(self) -> None:
-        if self._sim is not None:
-            self._sim.close()
-            self._sim = None
+    def _close_embedded(self) -> None:
+        if self._embedded is not None:
+            self._embedded.close()
+            self._embedded = None
 
     @property
     def servo_bus(self) -> ServoBus:
@@ -273,11 +288,12 @@ class HeadBus:
         c, angle = joint.config, found.angle_deg
         if c.contains(angle, tolerance_deg=PRESENT_TOLERANCE_DEG):
             return
-        key, side = ("max_deg", "above") if angle > c.max_deg else ("min_deg", "below")
+        above = angle > c.max_deg
+        key, side, limit_deg = ("max_deg", "above", c.max_deg) if above else ("min_deg", "below", c.min_deg)
         way_out = ("turn it back by hand with its torque off (`pantilt torque off`)" if found.torque_on
                    else "turn it back by hand (its torque is off)")
         raise ConfigError(f"{c.name} (servo {joint.id}) is at {angle:.1f} deg, {side} joints.{c.name}.{key} "
-                          f"{getattr(c, key):g} (limits {c.min_deg:g}..{c.max_deg:g} deg): the configuration does "
+                          f"{limit_deg:g} (limits {c.min_deg:g}..{c.max_deg:g} deg): the configuration does "
                           f"not fit where the head is; nothing was changed on the head. Widen the limit, or "
                           f"{way_out}", self.head.source, dict(self.head.key_lines).get(f"joints.{c.name}.{key}"))
 
@@ -741,7 +757,7 @@ class HeadBus:
     # ------------------------------------------------------------------ message helpers
     def _where(self) -> str:
         port = self.head.bus.port
-        shown = f"the embedded simulated bus ({self.port_path})" if port == "sim" else port
+        shown = f"the embedded simulated bus ({self.port_path})" if self._embedded is not None else port
         return f"{shown} at {self.head.bus.baud_rate} baud"
 
     def _source(self) -> str:

@@ -3,11 +3,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from pantilt.controller.settings.model import DEFAULT_HEAD, HeadConfig
-from pantilt.controller.settings.head_file import BAUD_RATES
 from .control_table import model_name_of_number
 from .servo_bus import ServoBus
 from .transport import open_port
+from .x_series import BAUD_RATES
 
 
 FACTORY_BAUD_RATE = 57600     # X-series Baud Rate (8) default value 1
@@ -21,28 +20,17 @@ class FoundServo:
     firmware: int
 
 
-def scan(port: str, baud_rate: int, *, head: HeadConfig | None = None) -> list[FoundServo]:
-    """Broadcast-PING `port` at `baud_rate` (takes about 0.8 s: the SDK waits out the whole window).
-
-    `port` "sim" scans a freshly started embedded emulator holding the servos of `head`
-    (default: the built-in default head). PortError if the port cannot be opened.
+def scan(port: str, baud_rate: int) -> list[FoundServo]:
+    """Broadcast-PING the device `port` at `baud_rate` (takes about 0.8 s: the SDK waits out the
+    whole window). PortError if the port cannot be opened. (The port `sim` is the controller's to
+    resolve: `pantilt.controller.runtime.sim_factory.device_for`.)
     """
-    sim = None
-    if port == "sim":
-        from pantilt.sim.embedded import start_embedded_bus
-
-        sim = start_embedded_bus(head or DEFAULT_HEAD)
-        port = sim.port_path
+    transport = open_port(port, baud_rate)
     try:
-        transport = open_port(port, baud_rate)
-        try:
-            with transport.patience():
-                found = ServoBus(transport).broadcast_ping()
-        finally:
-            transport.close()
+        with transport.patience():
+            found = ServoBus(transport).broadcast_ping()
     finally:
-        if sim is not None:
-            sim.close()
+        transport.close()
     return [FoundServo(servo_id, number, model_name_of_number(number), firmware)
             for servo_id, (number, firmware) in sorted(found.items())]
 

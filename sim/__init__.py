@@ -3,7 +3,13 @@
 Layers, one job each: `protocol` (pure codec: CRC, stuffing, decode/encode) -> `control_table`
 (registers from the SDK's .model files) -> `profile` (motion, pure) -> `servo` (one servo's
 registers, rules, motion, errors) -> `dispatch` (instructions -> status packets) -> `bus` (pty,
-thread, timing, faults from `faults`). `embedded.start_embedded_bus(head)` builds one from a config.
+thread, timing, faults from `faults`). The controller builds one from a head configuration
+(`pantilt.controller.runtime.sim_factory`: the port `sim`, `pantilt sim`).
+
+This package imports nothing from `pantilt.controller` or `pantilt.drivers` (tests/test_layers.py
+holds it to that): it is an independent check of the driver, so its own copies of the CRC, the
+control tables, the timer slack and its own error (`faults.FaultSpecError`) are deliberate. A
+driver bug shared with the emulator would pass every test.
 
     from pantilt.sim.bus import SimBus
     from pantilt.sim.servo import ServoSpec

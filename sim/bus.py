@@ -36,11 +36,11 @@ import time
 import tty
 from typing import Sequence
 
-from pantilt.controller.runtime.timer_slack import TIGHT_SLACK_NS, set_thread_timer_slack_ns
 from . import protocol
 from .dispatch import Dispatcher
 from .faults import FaultConfig
 from .servo import BAUD_VALUES, EmulatedServo, ServoSpec
+from .timer_slack import tighten_thread_timer_slack
 
 log = logging.getLogger(__name__)
 
@@ -183,7 +183,7 @@ class SimBus:
     # ------------------------------------------------------------------ the serving thread
     def _serve(self) -> None:
         # Replies are due at exact wire times: sleeps must not end 50 us late (Linux's default slack).
-        set_thread_timer_slack_ns(TIGHT_SLACK_NS)
+        tighten_thread_timer_slack()
         buf = bytearray()
         last_rx = time.monotonic()
         # The latest time the pty was seen empty: whatever is read next arrived after it. A real

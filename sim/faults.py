@@ -13,9 +13,15 @@ import random
 import re
 from dataclasses import dataclass, field
 
-from pantilt.controller.errors import UsageError
-
 SCHEDULED_KINDS = ("unplug", "replug", "overload", "overheat", "voltage", "encoder", "shock")
+
+
+class FaultSpecError(ValueError):
+    """A fault setting or a fault spec ("KIND:ID@SECONDS") the emulator cannot use; the message says
+    what was given and what is accepted. (The emulator stands apart from the controller: the
+    `pantilt sim` command turns this into its usage error.)"""
+
+
 _SPEC = re.compile(r"^\s*([a-z]+)\s*:\s*(\d+)\s*@\s*([0-9]*\.?[0-9]+(?:[eE][-+]?\d+)?)\s*$")
 
 
@@ -29,11 +35,11 @@ class ScheduledFault:
 
     def __post_init__(self):
         if self.kind not in SCHEDULED_KINDS:
-            raise UsageError(f"unknown fault kind {self.kind!r}; expected one of {', '.join(SCHEDULED_KINDS)}")
+            raise FaultSpecError(f"unknown fault kind {self.kind!r}; expected one of {', '.join(SCHEDULED_KINDS)}")
         if not 0 <= self.servo_id <= 252:
-            raise UsageError(f"fault servo ID must be 0..252, got {self.servo_id}")
+            raise FaultSpecError(f"fault servo ID must be 0..252, got {self.servo_id}")
         if not self.at_s >= 0:
-            raise UsageError(f"fault time must be >= 0 s, got {self.at_s}")
+            raise FaultSpecError(f"fault time must be >= 0 s, got {self.at_s}")
 
 
 @dataclass
@@ -52,9 +58,9 @@ class FaultConfig:
         for name in ("drop_rate", "corrupt_rate", "garbage_rate"):
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
-                raise UsageError(f"{name.replace('_', '-')} must be within 0..1, got {value}")
+                raise FaultSpecError(f"{name.replace('_', '-')} must be within 0..1, got {value}")
         if not self.latency_ms >= 0:
-            raise UsageError(f"latency-ms must be >= 0, got {self.latency_ms}")
+            raise FaultSpecError(f"latency-ms must be >= 0, got {self.latency_ms}")
         self.scheduled = list(self.scheduled)
         self.rng = random.Random(self.seed)
 
@@ -79,10 +85,10 @@ class FaultConfig:
 
 
 def parse_fault_spec(text: str) -> ScheduledFault:
-    """"KIND:ID@SECONDS", e.g. "unplug:1@2.5" -> ScheduledFault("unplug", 1, 2.5); UsageError if bad."""
+    """"KIND:ID@SECONDS", e.g. "unplug:1@2.5" -> ScheduledFault("unplug", 1, 2.5); FaultSpecError if bad."""
     match = _SPEC.match(text)
     if not match:
-        raise UsageError(f"bad fault {text!r}: expected KIND:ID@SECONDS, e.g. unplug:1@2.5 "
+        raise FaultSpecError(f"bad fault {text!r}: expected KIND:ID@SECONDS, e.g. unplug:1@2.5 "
                          f"(KIND: {', '.join(SCHEDULED_KINDS)})")
     kind, servo_id, at_s = match.group(1), int(match.group(2)), float(match.group(3))
     return ScheduledFault(kind, servo_id, at_s)

@@ -9,7 +9,7 @@ import pytest
 from conftest import head_on, started_head
 from dynamixel_sdk import PacketHandler
 
-from pantilt.controller.settings.model import BUS_SILENCE_MIN_S, SILENCE_MIN_S
+from pantilt.drivers.head_bus import BUS_SILENCE_MIN_S, SILENCE_MIN_S
 from pantilt.controller.errors import (PortError, ServoCorruptError, ServoHardwareError,
                                        ServoMissingError, ServoTimeoutError)
 from pantilt.drivers.head_bus import HeadBus

@@ -10,7 +10,7 @@ import time
 import pytest
 
 from pantilt.controller.settings.model import DEFAULT_HEAD
-from pantilt.controller.errors import (ConfigError, LimitError, ModelMismatchError, MotionError,
+from pantilt.controller.errors import (ConfigError, LimitError, ModelMismatchError, MotionError, PortError,
                                        ServoHardwareError, ServoMissingError, ServoStatusError)
 from pantilt.drivers.head_bus import HeadBus
 from pantilt.sim.bus import SimBus
@@ -377,13 +377,23 @@ def test_close_is_idempotent_and_leaks_nothing(sim):
         bus.close()
 
 
-def test_embedded_sim_lifetime():
+def test_an_embedded_server_handed_over_is_talked_to_and_closed_with_the_bus():
     with no_leaks():
-        with HeadBus(DEFAULT_HEAD) as bus:
+        server = SimBus().start()
+        with HeadBus(DEFAULT_HEAD, embedded=server) as bus:
             bus.start()
-            assert bus.sim is not None and bus.port_path.startswith("/dev/pts/")
+            assert bus.embedded is server and bus.port_path == server.port_path
             wait_reading(bus, 1.0, 1.0)
-        assert bus.sim is None
+            assert server.servo(1).read_register("Torque Enable") == 1
+        assert bus.embedded is None and not server.running
+
+
+def test_port_sim_is_not_the_drivers_to_resolve():
+    # The controller starts the emulator (runtime.sim_factory) and hands it over; the driver alone
+    # refuses the name instead of starting anything or trying to open a device called "sim".
+    with no_leaks():
+        with pytest.raises(PortError, match="port `sim` is an emulator the controller starts"):
+            HeadBus(DEFAULT_HEAD).open()
 
 
 def test_error_only_read_status_is_an_error_not_data(started):

@@ -134,10 +134,6 @@ def test_scan_of_an_empty_bus():
         assert scan(sim.port_path, 1_000_000) == []
 
 
-def test_scan_sim_uses_the_configured_head():
-    assert [s.servo_id for s in scan("sim", 1_000_000)] == [1, 2]
-
-
 def test_reply_times_set_the_latency_from_the_95th_percentile():
     times = ReplyTimes(base_latency_ms=1.0)
     for _ in range(ReplyTimes.WINDOW):
@@ -199,9 +195,10 @@ def test_waiting_for_a_reply_that_never_comes_does_not_burn_a_core(sim, slack_s)
 
 
 def test_an_emulator_in_this_process_is_waited_for_in_select_only():
+    from pantilt.controller.runtime.session import open_head_bus
     from pantilt.controller.settings.model import DEFAULT_HEAD
     from pantilt.drivers.head_bus import HeadBus
-    with HeadBus(DEFAULT_HEAD.with_bus(port="sim")) as bus:     # the embedded emulator: a thread here
+    with open_head_bus(DEFAULT_HEAD.with_bus(port="sim"), start=False) as bus:   # the embedded emulator: a thread here
         assert not bus.servo_bus.transport.port.spin_wait
     with SimBus() as other, HeadBus(DEFAULT_HEAD.with_bus(port=other.port_path)) as bus:
         assert bus.servo_bus.transport.port.spin_wait       # a pty path: another process, as a rule

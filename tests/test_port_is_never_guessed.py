@@ -3,7 +3,7 @@ and every command that runs on the embedded emulator says so in its output."""
 import pytest
 
 from pantilt.controller.cli import app as cli
-from pantilt.sim import embedded
+from pantilt.controller.runtime import sim_factory
 from pantilt.sim.bus import SimBus
 
 SIMULATED = "on the embedded simulated bus (port: sim), not a real head"
@@ -53,7 +53,7 @@ def no_embedded_bus(monkeypatch):
         started.append(args)
         raise AssertionError("the embedded emulator was started")
 
-    monkeypatch.setattr(embedded, "start_embedded_bus", refuse)
+    monkeypatch.setattr(sim_factory, "start_embedded_bus", refuse)
     return started
 
 

@@ -4,9 +4,8 @@ import time
 import pytest
 from dynamixel_sdk import COMM_RX_CORRUPT, COMM_RX_TIMEOUT, COMM_SUCCESS, GroupSyncRead, GroupSyncWrite
 
-from pantilt.controller.errors import UsageError
 from pantilt.sim.bus import SimBus
-from pantilt.sim.faults import FaultConfig, ScheduledFault, parse_fault_spec
+from pantilt.sim.faults import FaultConfig, FaultSpecError, ScheduledFault, parse_fault_spec
 from pantilt.sim.servo import ServoSpec
 from pantilt.sim.testing import SdkClient, no_leaks
 
@@ -155,14 +154,14 @@ def test_parse_fault_spec(text, expected):
 
 @pytest.mark.parametrize("text", ["unplug:1", "melt:1@2", "unplug:x@1", "unplug:300@1", "unplug:1@-1", ""])
 def test_parse_fault_spec_rejects_with_the_grammar(text):
-    with pytest.raises(UsageError, match="KIND|kind|ID|time"):
+    with pytest.raises(FaultSpecError, match="KIND|kind|ID|time"):
         parse_fault_spec(text)
 
 
 def test_fault_config_rejects_bad_rates():
-    with pytest.raises(UsageError, match="drop-rate"):
+    with pytest.raises(FaultSpecError, match="drop-rate"):
         FaultConfig(drop_rate=1.5)
-    with pytest.raises(UsageError, match="latency"):
+    with pytest.raises(FaultSpecError, match="latency"):
         FaultConfig(latency_ms=-1)
 
 

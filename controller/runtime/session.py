@@ -11,7 +11,7 @@ from __future__ import annotations
 import contextlib
 import signal
 import sys
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 from ..settings.model import HeadConfig
 from .control_loop import ControlLoop, RunResult, SignalLatch
@@ -20,15 +20,27 @@ from ..motion.planner import Plan, plan_move
 from ..cli.progress import ProgressLine
 from .trace import TraceWriter, trace_columns
 
+if TYPE_CHECKING:
+    from pantilt.drivers.head_bus import HeadBus
+
 PlanBuilder = Callable[[float, float], Plan]   # (from_pan_deg, from_tilt_deg) -> Plan
 
 
-def open_head_bus(head: HeadConfig, *, start: bool = True):
+def open_head_bus(head: HeadConfig, *, start: bool = True) -> "HeadBus":
     """An opened, started `HeadBus` (servos pinged, configured, torque on; only opened when not
-    `start`). Caller closes it."""
-    from pantilt.drivers.head_bus import HeadBus
+    `start`). Port `sim`: on an embedded emulator started for it (`sim_factory`), which closing the
+    bus stops. Caller closes it (it is a context manager)."""
+    from pantilt.drivers.head_bus import HeadBus   # the SDK and the emulator: only commands on a bus need them
 
-    bus = HeadBus(head)
+    from . import sim_factory
+
+    embedded = sim_factory.embedded_bus_for(head)
+    try:
+        bus = HeadBus(head, embedded=embedded)
+    except BaseException:
+        if embedded is not None:
+            embedded.close()
+        raise
     try:
         bus.open()
         if start:

@@ -22,6 +22,7 @@ from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from pantilt.drivers.control_table import supported_models
 from pantilt.drivers.units import JointUnits
+from pantilt.drivers.x_series import BAUD_RATES, WATCHDOG_MAX_UNITS, WATCHDOG_UNIT_MS
 from . import yaml_reader
 from .model import (DEFAULT_HEAD, MAX_ACCEL_DPS2, MAX_JERK_DPS3, MAX_RATE_HZ, MAX_SETTLE_TIMEOUT_S,
                      MAX_SETTLE_TOLERANCE_DEG, MAX_SPEED_DPS, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ,
@@ -29,9 +30,7 @@ from .model import (DEFAULT_HEAD, MAX_ACCEL_DPS2, MAX_JERK_DPS3, MAX_RATE_HZ, MA
 from ..errors import ConfigError
 from ..safe_text import brief_repr
 
-BAUD_RATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
-WATCHDOG_UNIT_MS = 20         # Bus Watchdog register unit (e-Manual)
-WATCHDOG_MAX_MS = 127 * WATCHDOG_UNIT_MS
+WATCHDOG_MAX_MS = WATCHDOG_MAX_UNITS * WATCHDOG_UNIT_MS
 MAX_SERVO_ID = 252            # 253.. are reserved, 254 is broadcast
 MAX_LIMIT_DEG = 3600.0        # ten turns: beyond any servo's position range
 PORT_GRAMMAR = "`sim`, a device path such as /dev/ttyUSB0 or /dev/serial/by-id/..., a pty path, or COM3"

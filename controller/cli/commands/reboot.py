@@ -23,10 +23,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pantilt.drivers.head_bus import HeadBus
+    from ...runtime.session import open_head_bus
 
     head = load_head_config(args)
-    with HeadBus(head) as bus:
+    with open_head_bus(head, start=False) as bus:
         bus.reboot(args.servo_id)
     if simulated_note(head):
         print(simulated_note(head))

@@ -8,7 +8,7 @@ from .common import add_bus_arguments, add_config_argument, load_head_config
 
 
 def _baud(text: str) -> int:
-    from ...settings.head_file import BAUD_RATES
+    from pantilt.drivers.x_series import BAUD_RATES
 
     try:
         value = int(text)
@@ -32,14 +32,17 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from pantilt.drivers.scan import scan, untried_baud_hint
-    from ...settings.head_file import BAUD_RATES
+    from pantilt.drivers.x_series import BAUD_RATES
+
+    from ...runtime.sim_factory import device_for
 
     head = load_head_config(args)
     where = "the embedded simulated bus" if head.bus.port == "sim" else head.bus.port
     if args.all_bauds:
         total = 0
         for baud in BAUD_RATES:
-            found = scan(head.bus.port, baud, head=head)
+            with device_for(head) as device:
+                found = scan(device, baud)
             total += len(found)
             if found:
                 _print_found(found, where, baud)
@@ -50,7 +53,8 @@ def run(args: argparse.Namespace) -> int:
                   "(is the bus powered? the adapter wired to it?)")
         return 0 if total else 1
     baud = args.baud or head.bus.baud_rate
-    found = scan(head.bus.port, baud, head=head)
+    with device_for(head) as device:
+        found = scan(device, baud)
     if not found:
         print(f"no servo answers on {where} at {baud} baud (wrong baud rate? {untried_baud_hint(baud)}, "
               "or --all-bauds)")

@@ -17,9 +17,9 @@ import sys
 import threading
 
 from pantilt.sim.bus import SimBus
-from pantilt.sim.embedded import head_servo_specs
-from pantilt.sim.faults import SCHEDULED_KINDS, FaultConfig, parse_fault_spec
+from pantilt.sim.faults import SCHEDULED_KINDS, FaultConfig, FaultSpecError, parse_fault_spec
 from ...errors import BusError, UsageError
+from ...runtime.sim_factory import sim_bus_for
 from .common import add_config_argument, load_head_config
 
 
@@ -49,7 +49,7 @@ def _latency_ms(text: str) -> float:
 def _fault(text: str):
     try:
         return parse_fault_spec(text)
-    except UsageError as err:
+    except FaultSpecError as err:
         raise argparse.ArgumentTypeError(str(err)) from None
 
 
@@ -85,14 +85,16 @@ def run(args: argparse.Namespace) -> int:
                              f"{fault.servo_id} in the configuration (IDs: {sorted(ids)})")
     if args.link:
         _check_link_free(args.link)
-    faults = FaultConfig(drop_rate=args.drop_rate, corrupt_rate=args.corrupt_rate,
-                         garbage_rate=args.garbage_rate, latency_ms=args.latency_ms,
-                         scheduled=args.fault, seed=args.seed)
+    try:
+        faults = FaultConfig(drop_rate=args.drop_rate, corrupt_rate=args.corrupt_rate,
+                             garbage_rate=args.garbage_rate, latency_ms=args.latency_ms,
+                             scheduled=args.fault, seed=args.seed)
+    except FaultSpecError as err:   # the flags' own checks come first; this is the emulator's word
+        raise UsageError(str(err)) from err
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     _raise_priority()
-    bus = SimBus(head_servo_specs(head), faults=faults, wire_timing=args.wire_timing,
-                 baud_rate=head.bus.baud_rate, match_baud=args.match_baud)
+    bus = sim_bus_for(head, faults, wire_timing=args.wire_timing, match_baud=args.match_baud)
     linked = False
     try:
         bus.start()

@@ -25,11 +25,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pantilt.drivers.head_bus import HeadBus
+    from ...runtime.session import open_head_bus
 
     head = load_head_config(args)
     try:
-        with HeadBus(head) as bus:
+        with open_head_bus(head, start=False) as bus:
             statuses = bus.status()
             port = bus.port_path
     except PantiltError as err:

@@ -13,10 +13,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pantilt.drivers.head_bus import HeadBus
+    from ...runtime.session import open_head_bus
 
     head = load_head_config(args)
-    with HeadBus(head) as bus:
+    with open_head_bus(head, start=False) as bus:
         bus.set_torque(args.state == "on")
     joints = ", ".join(f"{j.name} (ID {j.servo_id})" for j in head.joints)
     if simulated_note(head):

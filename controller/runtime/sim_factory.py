@@ -1,0 +1,56 @@
+"""The one place the port `sim` is resolved: emulated buses built from a head configuration.
+
+`port: sim` (or `--sim`) means an emulator inside this process, serving the configured servos on a
+pty for as long as the bus that talks to it is open. The driver only opens device paths, and the
+emulator knows nothing of configurations (both sit below the controller), so the controller builds
+the one and hands its pty to the other: `embedded_bus_for` here, used by `session.open_head_bus`,
+`device_for` (scan) and `sim_bus_for` (`pantilt sim`, on a pty for other processes).
+"""
+from __future__ import annotations
+
+import contextlib
+from typing import Iterator
+
+from pantilt.sim.bus import SimBus
+from pantilt.sim.faults import FaultConfig
+from pantilt.sim.servo import ServoSpec
+
+from ..settings.model import HeadConfig
+
+SIM_PORT = "sim"   # the port name of the embedded emulator (config `bus.port`, `--sim`)
+
+
+def head_servo_specs(head: HeadConfig) -> list[ServoSpec]:
+    """One ServoSpec per joint of `head`, the horn starting at the joint's zero (0 deg)."""
+    return [ServoSpec(j.servo_id, j.model, position_ticks=j.zero_offset_ticks) for j in head.joints]
+
+
+def sim_bus_for(head: HeadConfig, faults: FaultConfig | None = None, *, wire_timing: bool = False,
+                match_baud: bool = False) -> SimBus:
+    """A SimBus (not started) with the servos of `head` at its baud rate."""
+    return SimBus(head_servo_specs(head), faults=faults, wire_timing=wire_timing,
+                  baud_rate=head.bus.baud_rate, match_baud=match_baud)
+
+
+def start_embedded_bus(head: HeadConfig, faults: FaultConfig | None = None, *,
+                       wire_timing: bool = False) -> SimBus:
+    """A started SimBus with the servos of `head`; the caller must close() it."""
+    return sim_bus_for(head, faults, wire_timing=wire_timing).start()
+
+
+def embedded_bus_for(head: HeadConfig) -> SimBus | None:
+    """A started embedded emulator for `head` when its port is `sim` (the caller closes it with the
+    bus that talks to it), else None: a device path is the driver's to open."""
+    return start_embedded_bus(head) if head.bus.port == SIM_PORT else None
+
+
+@contextlib.contextmanager
+def device_for(head: HeadConfig) -> Iterator[str]:
+    """The device path to open for `head` within the block: its port, or for `sim` the pty of an
+    embedded emulator started for the block."""
+    embedded = embedded_bus_for(head)
+    try:
+        yield head.bus.port if embedded is None else embedded.port_path
+    finally:
+        if embedded is not None:
+            embedded.close()
