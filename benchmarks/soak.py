@@ -68,6 +68,9 @@ class RecordingBus:
     def read_present(self, deadline_s=None):
         return self.bus.read_present(deadline_s)
 
+    def lag_cause(self, servo_id: int) -> str:
+        return self.bus.lag_cause(servo_id)
+
     @property
     def counters(self):
         return self.bus.counters

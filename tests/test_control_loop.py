@@ -48,8 +48,16 @@ class FakeClock:
         self.now_s += seconds
 
 
+@dataclass
+class FakeCounters:
+    retries: int = 0
+    crc_errors: int = 0
+    timeouts: int = 0
+
+
 class ScriptedBus:
-    """Follows each goal instantly; `work_s` of fake time per write; hooks per write index."""
+    """Follows each goal instantly; `work_s` of fake time per write; hooks per write index.
+    A `StreamingBus`: the loop's whole view of a bus."""
 
     def __init__(self, clock: FakeClock, work_s: float = 0.0, hooks=None):
         self.clock, self.work_s, self.hooks = clock, work_s, hooks or {}
@@ -57,6 +65,17 @@ class ScriptedBus:
         self.stale_from: int | None = None
         self.stale_pattern = None      # write index -> tuple of silent servo IDs
         self.offset_deg = 0.0
+        self.counters = {1: FakeCounters(), 2: FakeCounters()}
+        self.tick_period_s: float | None = None
+
+    def set_tick_period_s(self, period_s):
+        self.tick_period_s = period_s
+
+    def prepare_goal_deg(self, pan_deg, tilt_deg):
+        pass
+
+    def lag_cause(self, servo_id):
+        return f"scripted: servo {servo_id} lags"
 
     def write_goal_deg(self, pan_deg, tilt_deg):
         self.sent.append((self.clock.now_s, pan_deg, tilt_deg))

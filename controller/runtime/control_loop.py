@@ -22,9 +22,8 @@ sent tick has its row, in order, whatever ends the run.
 Each reading also goes to the following-error check (`following_error.py`): a joint that stopped
 following its command is stopped like a fault, with the likely cause the bus reads from its servo.
 
-The bus is anything with `write_goal_deg(pan_deg, tilt_deg)` and `read_present(deadline_s=None) ->
-Reading`, optionally `prepare_goal_deg(pan_deg, tilt_deg)` (`drivers.head_bus.HeadBus` on a real or
-emulated bus).
+The bus is a `StreamingBus` (below: every method and attribute the loop uses), which
+`drivers.head_bus.HeadBus` is on a real or emulated bus, and its readings `BusReading`s.
 """
 from __future__ import annotations
 
@@ -33,9 +32,11 @@ import signal
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Protocol, Sequence
+from typing import Callable, Mapping, Protocol, Sequence
 
-from ..settings.model import BUS_SILENCE_MIN_S, SILENCE_MIN_S, HeadConfig
+from pantilt.drivers.head_bus import BUS_SILENCE_MIN_S, SILENCE_MIN_S
+
+from ..settings.model import HeadConfig
 from ..errors import BusError, FollowingError, MotionError, MotionInterrupted, OutputError, ServoError
 from .following_error import FollowingMonitor
 from ..motion.planner import Plan, plan_stop
@@ -45,9 +46,50 @@ from .timer_slack import tight_timer_slack
 from .trace import TraceWriter
 
 
-class HeadBusLike(Protocol):
-    def write_goal_deg(self, pan_deg: float, tilt_deg: float) -> None: ...
-    def read_present(self, deadline_s: float | None = None): ...
+class BusReading(Protocol):
+    """Both joints read back at one instant (`drivers.head_bus.Reading`)."""
+
+    @property
+    def pan_deg(self) -> float: ...
+    @property
+    def tilt_deg(self) -> float: ...
+    @property
+    def pan_velocity_dps(self) -> float: ...
+    @property
+    def tilt_velocity_dps(self) -> float: ...
+    @property
+    def stale(self) -> bool: ...                  # this tick's read failed: some values are the last good ones
+    @property
+    def stale_ids(self) -> tuple[int, ...]: ...   # the servos whose values are the last good ones
+
+
+class FaultCounts(Protocol):
+    """One servo's transient faults since the bus was opened (`drivers.servo_bus.FaultCounters`)."""
+
+    @property
+    def retries(self) -> int: ...
+    @property
+    def crc_errors(self) -> int: ...
+    @property
+    def timeouts(self) -> int: ...
+
+
+class StreamingBus(Protocol):
+    """The bus the loop drives: everything it calls and reads (`drivers.head_bus.HeadBus`)."""
+
+    @property
+    def counters(self) -> Mapping[int, FaultCounts]: ...   # servo ID -> its faults, for the `# stop:` line
+
+    def set_tick_period_s(self, period_s: float) -> None:
+        """Goals come every `period_s` from now on (the Bus Watchdog is armed to outlast a few)."""
+    def write_goal_deg(self, pan_deg: float, tilt_deg: float) -> None:
+        """Send both goals (this tick's read request goes out with them)."""
+    def prepare_goal_deg(self, pan_deg: float, tilt_deg: float) -> None:
+        """Build the next `write_goal_deg(pan_deg, tilt_deg)` ahead, while replies are on the wire."""
+    def read_present(self, deadline_s: float | None = None) -> BusReading:
+        """This tick's reading, re-reads fitting before `deadline_s`; raises BusError."""
+    def lag_cause(self, servo_id: int) -> str:
+        """Why a servo may not follow its goals, as read from it (after a following error)."""
 
 
 ProgressSink = Callable[["TickInfo"], None]
@@ -80,7 +122,7 @@ class RunResult:
     stale_ticks: int = 0
     stop_reason: str = "done"
     settled: bool = False
-    final_reading: object | None = None
+    final_reading: BusReading | None = None
     arrived_after_s: float | None = None   # last run: from its start to the read-back settling
     period_errors: ErrorHistogram = field(default_factory=ErrorHistogram)
 
@@ -136,7 +178,7 @@ class SignalLatch:
 class ControlLoop:
     """Streams one plan to the bus at the plan's rate. Use `run()` once per plan."""
 
-    def __init__(self, head: HeadConfig, bus: HeadBusLike, *, trace: TraceWriter | None = None,
+    def __init__(self, head: HeadConfig, bus: StreamingBus, *, trace: TraceWriter | None = None,
                  progress: ProgressSink | None = None, with_step: bool = False,
                  sleep: Callable[[float], None] = time.sleep, clock: Callable[[], float] = time.monotonic):
         self.head, self.bus, self.trace, self.progress = head, bus, trace, progress
@@ -210,9 +252,7 @@ class ControlLoop:
         if self._last_cmd is None:  # sample 0 is where the head already is
             self._last_cmd = self._prev_cmd = (float(plan.pan_deg[0]), float(plan.tilt_deg[0]))
         base_s = self._t_last_s     # this plan's sample 0 is the last sample sent
-        set_period = getattr(self.bus, "set_tick_period_s", None)
-        if set_period is not None:
-            set_period(period_s)
+        self.bus.set_tick_period_s(period_s)
         anchor_s = self._clock()
         for i in range(1, total):
             if not stopping and latch.signal_number is not None:
@@ -246,7 +286,7 @@ class ControlLoop:
         self.result.ticks_sent += 1
         self._catch_up()
         if i + 1 < plan.n_samples:
-            self._prepare(float(plan.pan_deg[i + 1]), float(plan.tilt_deg[i + 1]))
+            self.bus.prepare_goal_deg(float(plan.pan_deg[i + 1]), float(plan.tilt_deg[i + 1]))
         try:
             reading = self.bus.read_present(deadline_s=next_tick_s)
         except BusError as err:
@@ -266,11 +306,6 @@ class ControlLoop:
             self._check_following(self._prev_cmd, reading, plan.rate_hz, latch)
         if self._output_error is not None and not stopping:
             self._stop_for_output(plan, latch)
-
-    def _prepare(self, pan_deg: float, tilt_deg: float) -> None:
-        prepare = getattr(self.bus, "prepare_goal_deg", None)
-        if prepare is not None:
-            prepare(pan_deg, tilt_deg)
 
     def _catch_up(self) -> None:
         """The trace row and progress report of the last tick read, if not done yet."""
@@ -296,18 +331,18 @@ class ControlLoop:
         raise OutputError(f"{err}; the head decelerated to a stop at pan {self._last_cmd[0]:.1f} deg, "
                           f"tilt {self._last_cmd[1]:.1f} deg") from err
 
-    def _check_stale(self, plan: Plan, reading, stopping: bool, latch: SignalLatch) -> None:
+    def _check_stale(self, plan: Plan, reading: BusReading, stopping: bool, latch: SignalLatch) -> None:
         """Count failed read-backs per servo; too many in a row for one servo stop the move.
 
         Per servo, because on a noisy bus the two servos' occasional failures interleave: what
         matters is one servo that stopped answering, not the bus having any stale tick.
         """
-        if not getattr(reading, "stale", False):
+        if not reading.stale:
             self._consecutive_stale.clear()
             self._stale_since_s.clear()
             return
         self.result.stale_ticks += 1
-        silent = tuple(getattr(reading, "stale_ids", ()) or ("bus",))
+        silent: tuple[int | str, ...] = reading.stale_ids or ("bus",)   # "bus": stale, none named
         now_s = self._clock()
         self._consecutive_stale = {key: self._consecutive_stale.get(key, 0) + 1 for key in silent}
         self._stale_since_s = {key: self._stale_since_s.get(key, now_s) for key in silent}
@@ -326,23 +361,18 @@ class ControlLoop:
             self._decelerate(plan.rate_hz, latch, reason=err)
             raise err
 
-    def _check_following(self, previous_cmd, reading, rate_hz: float | None, latch: SignalLatch) -> None:
+    def _check_following(self, previous_cmd, reading: BusReading, rate_hz: float | None, latch: SignalLatch) -> None:
         """A joint whose read-back stopped following its command stops the move, naming the joint
         and the likely cause (following_error.py); decelerates first unless `rate_hz` is None
         (settling: the command is at rest already)."""
         lag = self._following.check(self._clock(), previous_cmd, self._last_cmd, reading)
         if lag is None:
             return
-        err = FollowingError(self._following.describe(lag, self._lag_cause(lag.servo_id)), lag.servo_id)
+        err = FollowingError(self._following.describe(lag, self.bus.lag_cause(lag.servo_id)), lag.servo_id)
         self.result.stop_reason = f"fault: {err}"
         if rate_hz is not None:
             self._decelerate(rate_hz, latch, reason=err)
         raise err
-
-    def _lag_cause(self, servo_id: int) -> str:
-        """Why a servo does not follow, as the bus can tell (`HeadBus.lag_cause` reads the servo)."""
-        lag_cause = getattr(self.bus, "lag_cause", None)
-        return lag_cause(servo_id) if lag_cause is not None else "unknown"
 
     def _decelerate(self, rate_hz: float, latch: SignalLatch, reason: Exception | None) -> None:
         """Bring both joints to rest from the last commanded motion, within their accel limits."""
@@ -392,7 +422,7 @@ class ControlLoop:
                 raise
             self.result.final_reading = reading
             self._note_arrival(reading, t_s)
-            if getattr(reading, "stale", False):
+            if reading.stale:
                 self.result.stale_ticks += 1
             if self.trace is not None:
                 self._write(t_s, plan.quat_wxyz[-1], target, step, reading)
@@ -402,20 +432,20 @@ class ControlLoop:
                 self.result.stop_reason = f"fault: {err}"
                 raise err
 
-    def _unsettled_causes(self, reading, target: tuple[float, float]) -> str:
+    def _unsettled_causes(self, reading: BusReading | None, target: tuple[float, float]) -> str:
         """"; likely cause: ..." for each joint read back outside the settle tolerance."""
         if reading is None:
             return ""
         tolerance_deg = self.head.motion.settle_tolerance_deg
-        causes = [f"{joint.name} (servo {joint.servo_id}): {self._lag_cause(joint.servo_id)}"
+        causes = [f"{joint.name} (servo {joint.servo_id}): {self.bus.lag_cause(joint.servo_id)}"
                   for joint, measured, goal in zip(self.head.joints, (reading.pan_deg, reading.tilt_deg), target)
                   if not abs(measured - goal) <= tolerance_deg]
         return f"; likely cause: {'; '.join(causes)}" if causes else ""
 
-    def _note_arrival(self, reading, t_s: float) -> None:
+    def _note_arrival(self, reading: BusReading | None, t_s: float) -> None:
         """Track the trace time from which the read-back has stayed at the plan's end at rest. A
         failed read says nothing new either way."""
-        if reading is None or getattr(reading, "stale", False):
+        if reading is None or reading.stale:
             return
         if self._arrived(reading, self._target):
             if self._settled_since_s is None:
@@ -423,10 +453,10 @@ class ControlLoop:
         else:
             self._settled_since_s = None
 
-    def _arrived(self, reading, target: tuple[float, float]) -> bool:
+    def _arrived(self, reading: BusReading | None, target: tuple[float, float]) -> bool:
         """Both joints read back within the settle tolerance of `target`, and at rest: a head still
         sweeping through the tolerance band (behind an `accel inf` stop, say) has not arrived."""
-        if reading is None or getattr(reading, "stale", False):
+        if reading is None or reading.stale:
             return False
         tolerance_deg = self.head.motion.settle_tolerance_deg
         return (abs(reading.pan_deg - target[0]) <= tolerance_deg
@@ -458,7 +488,7 @@ class ControlLoop:
         if reading is None:
             values += [math.nan, math.nan, True]
         else:
-            values += [reading.pan_deg, reading.tilt_deg, bool(getattr(reading, "stale", False))]
+            values += [reading.pan_deg, reading.tilt_deg, bool(reading.stale)]
         try:
             self.trace.write_row(*values)
         except OutputError as err:   # acted upon after this tick's reading (`_stop_for_output`)
@@ -468,7 +498,7 @@ class ControlLoop:
         if self.trace is None:
             return
         r = self.result
-        counters = getattr(self.bus, "counters", None) or {}
+        counters = self.bus.counters
         faults = " ".join(f"servo{sid}:retries={c.retries},crc={c.crc_errors},timeouts={c.timeouts}"
                           for sid, c in sorted(counters.items()))
         try:
@@ -479,8 +509,8 @@ class ControlLoop:
             self._output_error = err
 
 
-def _describe_silent(reading) -> str:
-    silent = getattr(reading, "stale_ids", None) or getattr(reading, "failed_ids", None)
+def _describe_silent(reading: BusReading) -> str:
+    silent = reading.stale_ids
     return f" from servo {', '.join(str(s) for s in silent)}" if silent else ""
 
 

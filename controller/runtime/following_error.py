@@ -15,8 +15,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from ..settings.model import HeadConfig
+
+if TYPE_CHECKING:
+    from .control_loop import BusReading
 
 
 @dataclass(frozen=True)
@@ -51,13 +55,13 @@ class FollowingMonitor:
         self._beyond_since_s = {name: None for name in self._beyond_since_s}
 
     def check(self, now_s: float, previous_cmd: tuple[float, float], cmd: tuple[float, float],
-              reading) -> Lag | None:
+              reading: BusReading | None) -> Lag | None:
         """The first joint lagging for the timeout by `now_s` (time.monotonic()), else None.
         Values of a stale reading are the last good ones: they neither start nor clear a lag."""
         if reading is None:
             return None
-        stale_ids = set(getattr(reading, "stale_ids", ()) or ())
-        all_stale = getattr(reading, "stale", False) and not stale_ids
+        stale_ids = set(reading.stale_ids)
+        all_stale = reading.stale and not stale_ids
         measured = (reading.pan_deg, reading.tilt_deg)
         for index, joint in enumerate(self.head.joints):
             if all_stale or joint.servo_id in stale_ids or not math.isfinite(measured[index]):
