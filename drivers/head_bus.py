@@ -92,7 +92,7 @@ class EmbeddedServer(Protocol):
     with the bus."""
 
     @property
-    def port_path(self) -> str: ...
+    def port_path(self) -> str | None: ...   # None until it serves
     def close(self) -> None: ...
 
 
@@ -210,6 +210,8 @@ class HeadBus:
             return
         path = self.head.bus.port if self._embedded is None else self._embedded.port_path
         try:
+            if path is None:
+                raise PortError("the embedded emulator handed to the bus is not serving (not started, or closed)")
             self._transport = open_port(path, self.head.bus.baud_rate)
         except BaseException:
             self._close_embedded()

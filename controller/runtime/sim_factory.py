@@ -50,7 +50,7 @@ def device_for(head: HeadConfig) -> Iterator[str]:
     embedded emulator started for the block."""
     embedded = embedded_bus_for(head)
     try:
-        yield head.bus.port if embedded is None else embedded.port_path
+        yield head.bus.port if embedded is None else str(embedded.port_path)   # started: it has one
     finally:
         if embedded is not None:
             embedded.close()
