@@ -3,7 +3,8 @@
 A control loop that sleeps until each tick's deadline, and waits in select() until replies are due,
 wants its sleeps to end on time: 50 us of slack on each is a tenth of a 1 Mbps tick's spare time.
 `tight_timer_slack()` sets this thread's slack to 1 ns for the duration of a `with` block (the
-emulator's serving thread keeps it for its lifetime). Best effort: Linux only, harmless elsewhere.
+emulator's serving thread sets its own for its lifetime: `sim/timer_slack.py`, a deliberate copy).
+Best effort: Linux only, harmless elsewhere.
 """
 from __future__ import annotations
 
