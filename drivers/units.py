@@ -75,7 +75,7 @@ class JointUnits:
 
     @classmethod
     def of(cls, joint) -> "JointUnits":
-        """From a `JointConfig`."""
+        """From a joint's settings (`head_settings.JointSettings`: the controller's JointConfig)."""
         return cls(joint.model, joint.zero_offset_ticks, joint.direction, joint.min_deg, joint.max_deg)
 
     def deg_to_ticks_exact(self, angle_deg: float) -> float:
