@@ -83,6 +83,14 @@ class RunResult:
     final_reading: object | None = None
     arrived_after_s: float | None = None   # last run: from its start to the read-back settling
     period_errors: ErrorHistogram = field(default_factory=ErrorHistogram)
+    plan: Plan | None = None               # the plan run (set by the session)
+
+    @property
+    def duration_s(self) -> float | None:
+        """How long the move took: to the read-back settling, else the plan's duration."""
+        if self.arrived_after_s is not None:
+            return self.arrived_after_s
+        return None if self.plan is None else self.plan.duration_s
 
 
 @dataclass(frozen=True)

@@ -1,26 +1,29 @@
 """Running plans on a bus: open it, start the servos, plan from the read-back position, stream the
 plan through the control loop, apply the exit policy whatever happened, close.
 
-This is the one place where commands (`move-to`, `home`, `run`) meet the driver. The plan is made
-from the head's position as read by `HeadBus.survey()`, before `start()` writes anything, so a
-refusal (a joint outside the configured limits, a target that cannot be reached from where the head
-really is) changes nothing on the head; it is made again only if the head moved while starting.
+`BusSession` is the one place where the API (`runtime.head.Head`) and the commands (`move-to`,
+`home`, `run`) meet the driver; it prints nothing (progress, announcements and warnings are
+callbacks). The first plan of a session is made from the head's position as read by
+`HeadBus.survey()`, before `start()` writes anything, so a refusal (a joint outside the configured
+limits, a target that cannot be reached from where the head really is) changes nothing on the
+head; it is made again only if the head moved while starting. Later plans on the same session
+start from a fresh read-back.
 """
 from __future__ import annotations
 
 import contextlib
 import signal
-import sys
 from typing import Callable, Sequence
 
 from ..settings.model import HeadConfig
-from .control_loop import ControlLoop, RunResult, SignalLatch
+from .control_loop import ControlLoop, ProgressSink, RunResult, SignalLatch
 from ..errors import MotionInterrupted, OutputError, PantiltError, UsageError
-from ..motion.planner import Plan, plan_move
-from ..cli.progress import ProgressLine
+from ..motion.planner import Plan
 from .trace import TraceWriter, trace_columns
 
 PlanBuilder = Callable[[float, float], Plan]   # (from_pan_deg, from_tilt_deg) -> Plan
+# (plan duration_s, step names or None, trace time the pass starts at) -> a progress sink with finish()
+ProgressFactory = Callable[[float, "Sequence[str] | None", float], ProgressSink]
 
 
 def open_head_bus(head: HeadConfig, *, start: bool = True):
@@ -39,116 +42,150 @@ def open_head_bus(head: HeadConfig, *, start: bool = True):
     return bus
 
 
-def execute_move(head: HeadConfig, target, *, speed_dps: float, accel_dps2: float, rate_hz: float,
-                 jerk_dps3: float | None = None, duration_s: float | None = None,
-                 trace_path: str | None = None, trace_max_bytes: int | None = None,
-                 on_planned: Callable[[Plan], None] | None = None) -> int:
-    """Move the head to `target` from wherever it is; exit code 0 when it arrived."""
-    def build(from_pan_deg: float, from_tilt_deg: float) -> Plan:
-        return plan_move(head, from_pan_deg, from_tilt_deg, target, speed_dps=speed_dps,
-                         accel_dps2=accel_dps2, rate_hz=rate_hz, jerk_dps3=jerk_dps3,
-                         duration_s=duration_s)
+class BusSession:
+    """One bus session: the bus opened on first use, the servos started before the first plan runs
+    (after it was planned), any number of runs, then `close()`: the exit policy (after any run)
+    and the port closed. Prints nothing: `warn` gets the text of an exit policy that failed
+    during `close()` (None: that error is raised from `close()` instead)."""
 
-    return execute_timeline(head, build, trace_path=trace_path, trace_max_bytes=trace_max_bytes,
-                            on_planned=on_planned)
+    def __init__(self, head: HeadConfig, *, progress: ProgressFactory | None = None,
+                 warn: Callable[[str], None] | None = None):
+        self.head = head
+        self.progress_factory = progress
+        self.warn = warn
+        self.bus = None
+        self.moved = False       # a run started the servos: the exit policy applies on close
 
+    @property
+    def is_open(self) -> bool:
+        return self.bus is not None
 
-def execute_timeline(head: HeadConfig, build_plan: PlanBuilder, **options) -> int:
-    """Plan with `build_plan` from the read-back position and run it; exit code 0 on arrival.
-    Options: see `_run_timeline`.
+    def open_bus(self):
+        """The bus, opened (not started) on first use."""
+        if self.bus is None:
+            self.bus = open_head_bus(self.head, start=False)
+        return self.bus
 
-    From opening the trace to closing the bus, a stop signal (SIGINT, SIGTERM, SIGHUP, SIGQUIT) is
-    a clean stop, wherever it comes (start-up, planning, between passes, the exit policy): before
-    the bus opens, it is not opened; after, the next run stops before its first tick; either way
-    MotionInterrupted and a trace `# stop:` line, and the exit policy once the bus was open.
-    """
-    with SignalLatch() as signals:
-        code = _run_timeline(head, build_plan, signals=signals, **options)
-    if signals.signal_number is not None:   # came after the last run had ended
-        name = signal.Signals(signals.signal_number).name
-        raise MotionInterrupted(f"{name} after the move had ended; exit policy applied", signals.signal_number)
-    return code
-
-
-def _run_timeline(head: HeadConfig, build_plan: PlanBuilder, *, signals: SignalLatch,
-                  trace_path: str | None = None, trace_max_bytes: int | None = None,
-                  step_names: Sequence[str] | None = None, progress_label: str = "",
-                  on_planned: Callable[[Plan], None] | None = None, passes: int | None = 1,
-                  on_pass_done: Callable[[int], None] | None = None) -> int:
-    """`passes` > 1 (or None: until a signal) runs the plan again and again on the same bus and
-    trace, each pass planned from the previous pass's last commanded sample (where the head settled,
-    exactly: from the read-back, up to the settle tolerance away, every pass would start with a jump).
-    Whatever ends it, the trace's last line is a `# stop:` line, a pass refused between passes too.
-    `trace_max_bytes` caps the trace (rotation: `TraceWriter`)."""
-    with_step = step_names is not None   # a sequence: its plans carry a step column
-    trace = _open_trace(trace_path, with_step, trace_max_bytes)   # before the bus: a bad path costs no move
-    try:
-        if signals.signal_number is not None:   # nothing opened yet: leave the head alone
-            name = signal.Signals(signals.signal_number).name
-            raise MotionInterrupted(f"{name}: stopped before the bus was opened; nothing moved",
-                                    signals.signal_number)
-        bus, surveyed, plan = _open_and_plan(head, build_plan)
-    except BaseException as err:
-        if trace is not None:   # the trace says why it ends, even before the first tick
-            _end_trace(trace, None, err)
-            with contextlib.suppress(OutputError):
-                trace.close()
-        raise
-    progress = None
-    loop = None
-    ended = False      # the trace has its `# stop:` line
-    try:
-        start = bus.read_fresh()   # re-reads through transient faults: nothing has moved yet
-        if (start.pan_deg, start.tilt_deg) != surveyed:   # moved meanwhile (a limp joint as torque came on)
-            plan = build_plan(start.pan_deg, start.tilt_deg)
-        if on_planned is not None:
-            on_planned(plan)
-        loop = ControlLoop(head, bus, trace=trace, with_step=with_step)
-        done = 0
-        while True:
-            last_pass = passes is not None and done + 1 >= passes
-            progress = ProgressLine(plan.duration_s, step_names, start_s=loop.trace_time_s)
-            loop.progress = progress
-            ended = True       # a run that raises has written it
-            result = loop.run(plan, summarize=last_pass)
-            ended = last_pass
-            progress.finish()
-            done += 1
-            if last_pass:
-                break
-            if on_pass_done is not None:
-                on_pass_done(done)
-            plan = build_plan(float(plan.pan_deg[-1]), float(plan.tilt_deg[-1]))
-        _report_arrival(result, plan, progress_label)
-        return 0
-    except BaseException as err:
-        if trace is not None and not ended:
-            _end_trace(trace, loop, err)
-        raise
-    finally:
+    def run(self, build_plan: PlanBuilder, *, signals: SignalLatch, trace_path: str | None = None,
+            trace_max_bytes: int | None = None, step_names: Sequence[str] | None = None,
+            on_planned: Callable[[Plan], None] | None = None, passes: int | None = 1,
+            on_pass_done: Callable[[int], None] | None = None,
+            on_arrival: Callable[[RunResult, Plan], None] | None = None) -> RunResult:
+        """Plan with `build_plan` from the read-back position and run it; the last pass's result
+        (`result.plan` is its plan). `passes` > 1 (or None: until a signal) runs the plan again
+        and again on the same bus and trace, each pass planned from the previous pass's last
+        commanded sample (where the head settled, exactly: from the read-back, up to the settle
+        tolerance away, every pass would start with a jump). Whatever ends it, the trace's last
+        line is a `# stop:` line, a pass refused between passes too. `trace_max_bytes` caps the
+        trace (rotation: `TraceWriter`). A signal already in `signals` stops the run before its
+        first tick (before the bus opens, if it is not open yet)."""
+        with_step = step_names is not None   # a sequence: its plans carry a step column
+        trace = _open_trace(trace_path, with_step, trace_max_bytes)   # before the bus: a bad path costs no move
         try:
-            if progress is not None:
-                progress.finish()
-            if trace is not None:
-                trace.close()
-        finally:   # whatever the outputs did, the head gets its exit policy
-            _safe_exit(bus)
+            if signals.signal_number is not None and not self.moved:   # leave the head alone
+                name = signal.Signals(signals.signal_number).name
+                raise MotionInterrupted(f"{name}: stopped before the bus was opened; nothing moved",
+                                        signals.signal_number)
+            surveyed, plan = self._start(build_plan)
+        except BaseException as err:
+            if trace is not None:   # the trace says why it ends, even before the first tick
+                _end_trace(trace, None, err)
+                with contextlib.suppress(OutputError):
+                    trace.close()
+            raise
+        progress = None
+        loop = None
+        ended = False      # the trace has its `# stop:` line
+        bus = self.bus
+        try:
+            start = bus.read_fresh()   # re-reads through transient faults: nothing has moved yet
+            if plan is None or (start.pan_deg, start.tilt_deg) != surveyed:   # moved meanwhile
+                plan = build_plan(start.pan_deg, start.tilt_deg)
+            if on_planned is not None:
+                on_planned(plan)
+            loop = ControlLoop(self.head, bus, trace=trace, with_step=with_step)
+            done = 0
+            while True:
+                last_pass = passes is not None and done + 1 >= passes
+                progress = self._progress(plan, step_names, loop.trace_time_s)
+                loop.progress = progress
+                ended = True       # a run that raises has written it
+                result = loop.run(plan, summarize=last_pass)
+                ended = last_pass
+                _finish(progress)
+                done += 1
+                if last_pass:
+                    break
+                if on_pass_done is not None:
+                    on_pass_done(done)
+                plan = build_plan(float(plan.pan_deg[-1]), float(plan.tilt_deg[-1]))
+            result.plan = plan
+            if on_arrival is not None:
+                on_arrival(result, plan)
+            return result
+        except BaseException as err:
+            if trace is not None and not ended:
+                _end_trace(trace, loop, err)
+            raise
+        finally:
+            try:
+                _finish(progress)
+            finally:
+                if trace is not None:
+                    trace.close()
+
+    def _start(self, build_plan: PlanBuilder):
+        """(surveyed (pan_deg, tilt_deg), plan) on the session's first run: the bus opened, the
+        plan made from where the head was surveyed, then the servos started. Every refusal (a
+        joint outside its configured limits, a plan that cannot start from there) comes before
+        `start()` writes anything, so it changes nothing on the head. (None, None) once started:
+        the caller plans from a fresh reading."""
+        if self.moved:
+            return None, None
+        bus = self.open_bus()
+        try:
+            surveyed = bus.survey()
+            plan = build_plan(*surveyed)
+            bus.start()
+        except BaseException:   # as if never opened: the next run surveys a fresh bus
+            self.bus = None
+            bus.close()
+            raise
+        self.moved = True
+        return surveyed, plan
+
+    def _progress(self, plan: Plan, step_names, start_s: float):
+        if self.progress_factory is None:
+            return None
+        return self.progress_factory(plan.duration_s, step_names, start_s)
+
+    def close(self, *, raise_errors: bool = True) -> None:
+        """Apply the configured exit policy (after any run) and close the port; safe to call
+        again. An exit policy that fails is passed to `warn`, else raised (after the port is
+        closed) unless `raise_errors` is false (another error is on its way)."""
+        bus, self.bus = self.bus, None
+        if bus is None:
+            return
+        moved, self.moved = self.moved, False
+        failure: PantiltError | None = None
+        try:
+            if moved:
+                bus.apply_exit_policy()
+        except PantiltError as err:
+            failure = err
+        finally:
+            bus.close()
+        if failure is not None:
+            if self.warn is not None:
+                self.warn(f"exit policy not fully applied: {failure}")
+            elif raise_errors:
+                raise failure
 
 
-def _open_and_plan(head: HeadConfig, build_plan: PlanBuilder):
-    """(bus, surveyed (pan_deg, tilt_deg), plan): the bus opened, the plan made from where the head
-    was surveyed, then the servos started. Every refusal (a joint outside its configured limits, a
-    plan that cannot start from there) comes before `start()` writes anything, so it changes
-    nothing on the head. The caller closes the bus."""
-    bus = open_head_bus(head, start=False)
-    try:
-        surveyed = bus.survey()
-        plan = build_plan(*surveyed)
-        bus.start()
-    except BaseException:
-        bus.close()
-        raise
-    return bus, surveyed, plan
+def _finish(progress) -> None:
+    finish = getattr(progress, "finish", None)
+    if finish is not None:
+        finish()
 
 
 def _end_trace(trace: TraceWriter, loop: ControlLoop | None, err: BaseException) -> None:
@@ -177,25 +214,10 @@ def _open_trace(path: str | None, with_step: bool, max_bytes: int | None) -> Tra
         raise UsageError(f"cannot write the trace {path}: {err.strerror or err}") from err
 
 
-def _safe_exit(bus) -> None:
-    """Apply the configured exit policy and close, even after a fault (a second fault is reported)."""
-    try:
-        bus.apply_exit_policy()
-    except PantiltError as err:
-        print(f"pantilt: warning: exit policy not fully applied: {err}", file=sys.stderr)
-    finally:
-        bus.close()
+def __getattr__(name: str):
+    # The command-line runners (with the CLI's reports) live in cli/bus_run.py; kept reachable here.
+    if name in ("execute_move", "execute_timeline"):
+        from ..cli import bus_run
 
-
-def _report_arrival(result: RunResult, plan: Plan, label: str) -> None:
-    reading = result.final_reading
-    where = ""
-    if reading is not None:
-        where = f" at pan {reading.pan_deg:.2f} deg, tilt {reading.tilt_deg:.2f} deg"
-    prefix = f"{label}: " if label else ""
-    took_s = plan.duration_s if result.arrived_after_s is None else result.arrived_after_s
-    planned = ""
-    if abs(took_s - plan.duration_s) >= 0.005:   # differs as printed: a servo's own limit, say
-        planned = f" (planned {plan.duration_s:.2f} s)"
-    print(f"{prefix}arrived{where} (target pan {plan.pan_deg[-1]:.2f} deg, tilt {plan.tilt_deg[-1]:.2f} deg)"
-          f" after {took_s:.2f} s{planned}, {result.ticks_sent} ticks, {result.ticks_late} late")
+        return getattr(bus_run, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -20,7 +20,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ...geometry.kinematics import check_joint_pose
-    from ...runtime.session import execute_move
+    from ..bus_run import execute_move
     from ...motion.targets import JointTarget
 
     head = load_head_config(args)

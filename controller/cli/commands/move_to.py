@@ -128,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
     if args.from_pan is not None or args.from_tilt is not None:
         raise UsageError("--from-pan/--from-tilt only go with --dry-run (a real move starts where the head is)")
     try:
-        from ...runtime.session import execute_timeline
+        from ..bus_run import execute_timeline
     except ImportError:
         raise UsageError("moving the head needs the bus driver; use --dry-run") from None
 

@@ -145,7 +145,7 @@ def _show(angle_deg: float) -> float:
 
 def _run_on_bus(seq: SequenceFile, head: HeadConfig, names: list[str], args, label: str) -> int:
     try:
-        from ...runtime.session import execute_timeline
+        from ..bus_run import execute_timeline
     except ImportError as err:
         raise UsageError("running on the bus needs the driver; use --dry-run") from err
 
