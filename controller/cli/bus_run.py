@@ -8,8 +8,9 @@ import sys
 from typing import Callable
 
 from ..errors import MotionInterrupted
-from ..motion.planner import Plan, plan_move
+from ..motion.planner import Plan
 from ..runtime.control_loop import RunResult, SignalLatch
+from ..runtime.head import move_planner
 from ..runtime.session import BusSession, PlanBuilder
 from ..settings.model import HeadConfig
 from .progress import ProgressLine
@@ -20,12 +21,9 @@ def execute_move(head: HeadConfig, target, *, speed_dps: float, accel_dps2: floa
                  trace_path: str | None = None, trace_max_bytes: int | None = None,
                  on_planned: Callable[[Plan], None] | None = None) -> int:
     """Move the head to `target` from wherever it is; exit code 0 when it arrived."""
-    def build(from_pan_deg: float, from_tilt_deg: float) -> Plan:
-        return plan_move(head, from_pan_deg, from_tilt_deg, target, speed_dps=speed_dps,
-                         accel_dps2=accel_dps2, rate_hz=rate_hz, jerk_dps3=jerk_dps3,
-                         duration_s=duration_s)
-
-    return execute_timeline(head, build, trace_path=trace_path, trace_max_bytes=trace_max_bytes,
+    motion = dict(speed_dps=speed_dps, accel_dps2=accel_dps2, rate_hz=rate_hz, jerk_dps3=jerk_dps3,
+                  duration_s=duration_s)
+    return execute_timeline(head, move_planner(head, target, motion), trace_path=trace_path, trace_max_bytes=trace_max_bytes,
                             on_planned=on_planned)
 
 

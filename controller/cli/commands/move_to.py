@@ -10,18 +10,21 @@ import math
 
 import numpy as np
 
-from ...geometry import kinematics as kin
-from ...geometry import quaternion as quat
 from ...settings.model import (MAX_ACCEL_DPS2, MAX_JERK_DPS3, MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3,
-                      MIN_RATE_HZ, MIN_SPEED_DPS, accel_and_jerk)
+                      MIN_RATE_HZ, MIN_SPEED_DPS)
 from ...errors import UsageError
-from ...motion.planner import Plan, plan_move
+from ...motion.planner import Plan
 from ...sequence.reader import QUAT_NORM_TOLERANCE
 from ...motion.targets import GREAT_CIRCLE, JOINT, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget
+from ...runtime.head import check_reachable, move_motion, move_planner
 from ...runtime.trace import TraceWriter, trace_columns
 from .common import (add_bus_arguments, add_config_argument, add_trace_cap_argument, at_least,
                      check_output_paths, check_speed_flag, control_rate_hz, dry_run_start_deg, finite_float,
                      load_head_config, positive_float, simulated_note, trace_max_bytes, trace_outputs)
+
+
+FLAG_NAMES = {"speed": "--speed", "accel": "--accel", "jerk": "--jerk", "duration": "--duration",
+              "rate": "--rate", "path": "--path"}
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -81,33 +84,11 @@ def target_from_args(args: argparse.Namespace):
     return LookAtTarget(tuple(args.look_at))
 
 
-def check_reachable(head, target) -> None:
-    """TargetError (exit 2) for a target that no pose within the joint limits reaches, from any
-    start: joint angles outside the limits, a direction no joint branch points at. Called before the
-    bus opens, so such a typo never even switches the torque on."""
-    if isinstance(target, JointTarget):
-        kin.check_joint_pose(head, target.pan_deg, target.tilt_deg)
-        return
-    if isinstance(target, QuatTarget):
-        direction = quat.boresight_of(np.array(target.wxyz))
-    else:
-        direction = np.array(target.direction, dtype=float)
-    kin.nearest_solution(head, direction, 0.0, 0.0)   # raises naming the limit when there is none
-
-
 def motion_from_args(args: argparse.Namespace, head) -> dict:
     """speed_dps / accel_dps2 / jerk_dps3 / rate_hz: the flags, else the head's motion defaults;
-    path_kind: --path."""
-    motion = head.motion
-    if args.jerk is not None and args.accel == float("inf"):
-        raise UsageError("--jerk needs a finite --accel (--accel inf asks for a velocity step, no ramp to shape)")
-    if args.duration is not None and args.speed is not None:
-        raise UsageError("give --speed or --duration, not both (with --duration the speed is derived)")
-    accel_dps2, jerk_dps3 = accel_and_jerk((args.accel, motion.accel_dps2), (args.jerk, motion.jerk_dps3))
-    return dict(speed_dps=args.speed if args.speed is not None else motion.speed_dps,
-                accel_dps2=accel_dps2, jerk_dps3=jerk_dps3,
-                rate_hz=args.rate if args.rate is not None else motion.control_rate_hz,
-                path_kind=args.path, duration_s=args.duration)
+    path_kind: --path. The rules are the API's (`Head.move_to`), named by the flags."""
+    return move_motion(head, speed_dps=args.speed, accel_dps2=args.accel, jerk_dps3=args.jerk, rate_hz=args.rate,
+                       path=args.path, duration_s=args.duration, names=FLAG_NAMES)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -120,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
     motion = motion_from_args(args, head)
     if args.dry_run:
         from_pan, from_tilt = dry_run_start_deg(head, args)
-        plan = plan_move(head, from_pan, from_tilt, target, **motion)
+        plan = move_planner(head, target, motion)(from_pan, from_tilt)
         print(summary(plan, from_pan, from_tilt, motion, quat_target=isinstance(target, QuatTarget)))
         if args.trace:
             write_plan_trace(args.trace, plan, max_bytes)
@@ -132,15 +113,12 @@ def run(args: argparse.Namespace) -> int:
     except ImportError:
         raise UsageError("moving the head needs the bus driver; use --dry-run") from None
 
-    def build(from_pan_deg: float, from_tilt_deg: float) -> Plan:   # from the read-back start
-        return plan_move(head, from_pan_deg, from_tilt_deg, target, **motion)
-
     def announce(plan: Plan) -> None:  # the same summary as --dry-run
         print(summary(plan, float(plan.pan_deg[0]), float(plan.tilt_deg[0]), motion,
                       quat_target=isinstance(target, QuatTarget)), flush=True)
 
     _say_if_simulated(head)
-    return execute_timeline(head, build, trace_path=args.trace, trace_max_bytes=max_bytes, on_planned=announce)
+    return execute_timeline(head, move_planner(head, target, motion), trace_path=args.trace, trace_max_bytes=max_bytes, on_planned=announce)
 
 
 def _say_if_simulated(head) -> None:

@@ -13,12 +13,11 @@ import tempfile
 
 from ...settings.model import HeadConfig
 from ...errors import EXIT_FAILURE, EXIT_OK, PantiltError, SequenceError, UsageError
-from ...motion.planner import Plan
 from ...safe_text import printable
-from ...sequence.timeline import (LoopPasses, Timeline, check_forever_loop, plan_columns, plan_sequence,
-                        start_dependent_places, step_names)
-from ...sequence.reader import SequenceFile, Where, check_speed_limits, load_sequence
+from ...sequence.timeline import LoopPasses, Timeline, check_forever_loop, plan_columns, plan_sequence, step_names
+from ...sequence.reader import SequenceFile, check_speed_limits, load_sequence
 from ...motion.targets import JOINT
+from ...runtime.sequence_run import SequencePlanner, check_before_the_bus
 from ...runtime.trace import TraceWriter, read_trace, trace_columns
 from .common import (add_bus_arguments, add_config_argument, add_trace_cap_argument, check_output_paths,
                      dry_run_start_deg, finite_float, load_head_config, simulated_note, trace_max_bytes,
@@ -68,16 +67,7 @@ def run(args: argparse.Namespace) -> int:
         timeline = plan_sequence(seq, head, from_pan_deg, from_tilt_deg)
         passes = check_forever_loop(seq, head, timeline)
         return _dry_run(seq, timeline, args, label, from_pan_deg, from_tilt_deg, passes)
-    # Everything that does not depend on where the head is fails here, before the bus opens,
-    # planned from the pose within the limits nearest pan 0, tilt 0.
-    from_pan_deg, from_tilt_deg = (min(max(0.0, joint.min_deg), joint.max_deg) for joint in head.joints)
-    try:
-        check_forever_loop(seq, head, plan_sequence(seq, head, from_pan_deg, from_tilt_deg))
-    except SequenceError as err:
-        where = Where(err.path or "", err.line or 0, err.column or 0)
-        if where not in start_dependent_places(seq):
-            raise
-        # e.g. a first `by:` move that only fits from the real start: planned from the read-back
+    check_before_the_bus(seq, head)   # what does not depend on where the head is, before the bus opens
     return _run_on_bus(seq, head, step_names(seq), args, label)
 
 
@@ -156,22 +146,6 @@ def _run_on_bus(seq: SequenceFile, head: HeadConfig, names: list[str], args, lab
         os.close(handle)
         trace_path = temporary
     code = EXIT_OK
-    checked: list[LoopPasses] = []   # the later passes of `loop: forever`, checked from the real start
-    planned: list[Plan] = []         # the pass being run
-
-    def build(from_pan_deg: float, from_tilt_deg: float):
-        if not checked:
-            # The first pass, from the read-back start, is the approach; every pass `loop: forever`
-            # reaches from there is planned and checked now, before anything moves.
-            timeline = plan_sequence(seq, head, from_pan_deg, from_tilt_deg)
-            checked.append(check_forever_loop(seq, head, timeline))
-        else:
-            # A later pass starts where the last one's commands ended, at full speed, from exactly
-            # the start it was checked from, joined to the last pass as steps are joined.
-            start_pan_deg, start_tilt_deg = checked[0].start_near(from_pan_deg, from_tilt_deg)
-            timeline = plan_sequence(seq, head, start_pan_deg, start_tilt_deg, approach=False, after=planned[-1])
-        planned[:] = [timeline.plan]
-        return timeline.plan
 
     def announce_pass(done: int) -> None:
         print(f"{label}: pass {done} done; looping (Ctrl-C stops)", file=sys.stderr)
@@ -181,8 +155,8 @@ def _run_on_bus(seq: SequenceFile, head: HeadConfig, names: list[str], args, lab
     ran = False
     try:
         # One bus session for every pass: the head holds between passes and the trace continues.
-        code = execute_timeline(head, build, trace_path=trace_path, trace_max_bytes=trace_max_bytes(args),
-                                step_names=names,
+        code = execute_timeline(head, SequencePlanner(seq, head), trace_path=trace_path,
+                                trace_max_bytes=trace_max_bytes(args), step_names=names,
                                 progress_label=label, passes=None if seq.loop_forever else 1,
                                 on_pass_done=announce_pass)
         ran = True

@@ -25,61 +25,32 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pantilt.drivers.head_bus import HeadBus
+    from ...runtime.head import Head
 
     head = load_head_config(args)
     try:
-        with HeadBus(head) as bus:
-            statuses = bus.status()
-            port = bus.port_path
+        with Head.open(head) as api_head:
+            status = api_head.status()
     except PantiltError as err:
         if args.json:   # a script reading stdout gets a document either way (the error line follows)
             print(json.dumps({"port": head.bus.port, "baud_rate": head.bus.baud_rate, "ok": False,
                               "error": str(err), "exit_code": err.exit_code}, indent=2))
         raise
-    problems = [_problem(s) for s in statuses if _problem(s)]
     if args.json:
-        document = {"port": head.bus.port, "device": port, "baud_rate": head.bus.baud_rate,
-                    "ok": not problems,
+        document = {"port": status.port, "device": status.device, "baud_rate": status.baud_rate,
+                    "ok": status.ok,
                     "servos": [dict(dataclasses.asdict(s), hardware_errors=list(s.hardware_errors))
-                               for s in statuses]}
+                               for s in status.servos]}
         print(json.dumps(document, indent=2))
     else:
-        where = f"sim ({port})" if head.bus.port == "sim" else port
-        print(f"bus {where} at {head.bus.baud_rate} baud")
-        print(_table(statuses))
-    for problem in problems:
+        where = f"sim ({status.device})" if status.port == "sim" else status.device
+        print(f"bus {where} at {status.baud_rate} baud")
+        print(_table(status.servos))
+    for problem in status.problems:
         print(f"pantilt status: {problem}", file=sys.stderr)
-    for note in (_note(s, head) for s in statuses):
-        if note:
-            print(f"pantilt status: note: {note}", file=sys.stderr)
-    return 1 if problems else 0
-
-
-def _note(s, head) -> str | None:
-    if not s.answering or not s.model_ok:
-        return None
-    if s.watchdog == "expired":
-        return (f"servo {s.servo_id} ({s.joint}): its Bus Watchdog expired (a controller stopped streaming "
-                f"to it); it refuses goals until cleared, which the next move or `pantilt torque on` does")
-    joint = head.pan if s.joint == "pan" else head.tilt
-    low, high = s.position_limits_deg
-    if abs(low - joint.min_deg) > 0.1 or abs(high - joint.max_deg) > 0.1:
-        return (f"servo {s.servo_id} ({s.joint}): its position limits {low:g}..{high:g} deg differ from the "
-                f"configured {joint.min_deg:g}..{joint.max_deg:g} deg; the next move writes them")
-    return None
-
-
-def _problem(s) -> str | None:
-    if not s.answering:
-        return f"servo {s.servo_id} ({s.joint}) does not answer"
-    if not s.model_ok:
-        return (f"servo {s.servo_id} ({s.joint}) is {s.reported_model or f'model number {s.model_number}'}, "
-                f"configured as {s.model}")
-    if s.hardware_error_bits:
-        return (f"servo {s.servo_id} ({s.joint}) hardware error: {', '.join(s.hardware_errors)}; "
-                f"run `pantilt reboot {s.servo_id}`")
-    return None
+    for note in status.notes:
+        print(f"pantilt status: note: {note}", file=sys.stderr)
+    return 0 if status.ok else 1
 
 
 def _table(statuses) -> str:

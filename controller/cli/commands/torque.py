@@ -13,11 +13,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pantilt.drivers.head_bus import HeadBus
+    from ...runtime.head import Head
 
     head = load_head_config(args)
-    with HeadBus(head) as bus:
-        bus.set_torque(args.state == "on")
+    with Head.open(head) as api_head:   # torque only: closing leaves it as switched
+        api_head.torque(args.state == "on")
     joints = ", ".join(f"{j.name} (ID {j.servo_id})" for j in head.joints)
     if simulated_note(head):
         print(simulated_note(head))
