@@ -101,7 +101,7 @@ class Head:
         motion = move_motion(self.config, speed_dps=speed_dps, accel_dps2=accel_dps2, jerk_dps3=jerk_dps3,
                              rate_hz=rate_hz, path=path, duration_s=duration_s)
         check_reachable(self.config, target)
-        return self._run(move_planner(self.config, target, motion), trace=trace,
+        return self._run(move_planner(self.config, target, motion), trace_path=trace,
                          trace_max_bytes=trace_max_bytes, on_planned=on_planned)
 
     def look_at(self, x: float, y: float, z: float, **motion) -> RunResult:
@@ -115,17 +115,25 @@ class Head:
         return self.move_to(0.0, 0.0, speed_dps=speed_dps, **motion)
 
     def run(self, sequence: SequenceFile | str | os.PathLike, *, trace: str | None = None,
-            trace_max_bytes: int | None = None, on_planned: Callable[[Plan], None] | None = None,
+            trace_max_bytes: int | None = None, passes: int | None = None,
+            on_planned: Callable[[Plan], None] | None = None,
             on_pass_done: Callable[[int], None] | None = None) -> RunResult:
         """Validate, plan and run a sequence (a YAML path or a loaded `SequenceFile`) from where the
         head is, on this head's configuration (a `config:` in the file is not used). `loop:
-        forever` runs until a stop signal (`MotionInterrupted`); `on_pass_done(n)` after each pass."""
+        forever` runs until a stop signal (`MotionInterrupted`), or `passes` passes when given;
+        `on_pass_done(n)` after each pass but the last."""
         seq = as_sequence(sequence)
+        if passes is not None and (not seq.loop_forever or isinstance(passes, bool)
+                                   or not isinstance(passes, int) or passes < 1):
+            raise UsageError(f"passes={passes!r}: a whole number of at least 1, for a `loop: forever` sequence "
+                             "(other sequences repeat with `loop: N` in the file)")
         check_speed_limits(seq, self.config)
         check_before_the_bus(seq, self.config)
-        return self._run(SequencePlanner(seq, self.config), trace=trace, trace_max_bytes=trace_max_bytes,
-                         step_names=step_names(seq), passes=None if seq.loop_forever else 1,
-                         on_planned=on_planned, on_pass_done=on_pass_done)
+        if not seq.loop_forever:
+            passes = 1
+        return self._run(SequencePlanner(seq, self.config), trace_path=trace, trace_max_bytes=trace_max_bytes,
+                         step_names=step_names(seq), passes=passes, on_planned=on_planned,
+                         on_pass_done=on_pass_done)
 
     def _run(self, build_plan: PlanBuilder, **options) -> RunResult:
         self._check_open()
