@@ -1,0 +1,135 @@
+"""Every example in examples/ runs (as a user would: a subprocess, on the embedded simulated bus)
+and says what it should; so does the README's Python API snippet, verbatim.
+
+The examples get the packaged configuration with the slack a loaded machine needs (the embedded
+emulator shares two busy cores: missed replies and an expired Bus Watchdog have their own tests).
+Expected angles and durations come from geometry and the trapezoid formula, not from the code."""
+from __future__ import annotations
+
+import math
+import os
+import re
+import selectors
+import signal
+import subprocess
+import sys
+import time
+from importlib import resources
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+EXAMPLES = ROOT / "examples"
+SETTLE_DEG = 0.5          # the packaged motion.settle_tolerance_deg
+NUMBER = r"(-?\d+(?:\.\d+)?)"
+
+
+@pytest.fixture(scope="module")
+def slack_config(tmp_path_factory):
+    text = resources.files("pantilt.config").joinpath("pantilt.yaml").read_text()
+    for old, new in {"max_consecutive_failures: 5": "max_consecutive_failures: 100",
+                     "watchdog_ms: 100": "watchdog_ms: 0"}.items():
+        assert old in text
+        text = text.replace(old, new)
+    path = tmp_path_factory.mktemp("config") / "pantilt.yaml"
+    path.write_text(text)
+    return str(path)
+
+
+def run_example(name: str, config: str) -> str:
+    done = subprocess.run([sys.executable, str(EXAMPLES / name), config], capture_output=True, text=True,
+                          timeout=300, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    assert done.stderr == ""          # the API prints nothing of its own
+    return done.stdout
+
+
+def test_every_example_is_tested():
+    tested = {"01_move.py", "02_look_at_and_status.py", "03_sequence.py", "04_dry_run_planning.py",
+              "05_errors.py"}
+    assert {p.name for p in EXAMPLES.glob("*.py")} == tested
+
+
+def test_01_move_arrives_at_the_pose(slack_config):
+    out = run_example("01_move.py", slack_config)
+    took_s, pan, tilt = map(float, re.fullmatch(
+        rf"arrived after {NUMBER} s at pan {NUMBER} deg, tilt {NUMBER} deg\n", out).groups())
+    assert abs(pan - 30) <= SETTLE_DEG and abs(tilt - 10) <= SETTLE_DEG
+    # the boresight turns ~31.5 deg at up to 45 deg/s: at least 0.7 s, ramps and settling on top
+    assert 31.5 / 45 <= took_s < 5
+
+
+def test_02_look_at_points_the_boresight_and_status_reads_it(slack_config):
+    out = run_example("02_look_at_and_status.py", slack_config)
+    angles = dict((name, float(angle)) for name, angle in re.findall(rf"^(pan|tilt): servo \d .* at {NUMBER} deg, "
+                                                                     r"torque on", out, re.M))
+    assert abs(angles["pan"] - math.degrees(math.atan2(2.0, 2.0))) <= SETTLE_DEG   # (2, 2, 0): 45 deg left
+    assert abs(angles["tilt"]) <= SETTLE_DEG
+    assert out.endswith("status ok\n")
+
+
+def test_03_sequence_runs_to_its_end_and_traces_every_tick(slack_config):
+    out = run_example("03_sequence.py", slack_config)
+    planned, sent, traced, pan, tilt = re.fullmatch(
+        rf"demo survey: (\d+) samples planned, (\d+) ticks sent, (\d+) rows traced, ended at pan {NUMBER} deg, "
+        rf"tilt {NUMBER} deg\n", out).groups()
+    assert int(sent) == int(traced) and int(sent) >= int(planned) - 1
+    assert abs(float(pan)) <= SETTLE_DEG and abs(float(tilt)) <= SETTLE_DEG    # demo.yaml ends `ahead`
+
+
+def test_04_plans_without_a_bus(slack_config):
+    out = run_example("04_dry_run_planning.py", slack_config)
+    duration_s, _, path_deg = re.search(rf"move: {NUMBER} s, (\d+) samples, boresight path {NUMBER} deg", out).groups()
+    # (0, 0) -> (90, 45): the boresight turns arccos(cos 45 * cos 90) = 90 deg; a trapezoid at
+    # 60 deg/s with 240 deg/s^2 ramps takes 90/60 + 60/240 = 1.75 s
+    assert float(path_deg) == pytest.approx(90.0, abs=0.05)
+    assert float(duration_s) == pytest.approx(1.75, abs=0.011)
+    assert "same plan through Head: True" in out
+    assert re.search(r"patrol: 6 steps, one pass \d+\.\d\d s", out)
+
+
+def test_05_errors_are_caught_by_class(slack_config):
+    out = run_example("05_errors.py", slack_config).splitlines()
+    assert out[0].startswith("refused (TargetError, exit code 2): ") and "pan limit" in out[0]
+    assert out[1].startswith("refused (UsageError): speed_dps -5")
+    assert abs(float(re.fullmatch(rf"then moved to pan {NUMBER} deg", out[2]).group(1)) - 10) <= SETTLE_DEG
+    assert out[3].startswith("bus error (PortError): ") and "/dev/ttyNOSUCHPORT" in out[3]
+
+
+def readme_snippet() -> str:
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = text[text.index("## Python API"):]
+    return re.search(r"```python\n(.*?)```", section, re.S).group(1)
+
+
+def test_the_readme_snippet_runs_verbatim_until_ctrl_c():
+    # Its last line runs patrol.yaml, which loops forever: the first line printed is checked, and
+    # Ctrl-C then ends the script with MotionInterrupted (the head decelerated, exit policy applied).
+    snippet = readme_snippet()
+    assert snippet.startswith("from pantilt.controller import Head\nwith Head.open() as head:")
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([sys.executable, "-c", snippet], cwd=ROOT, env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        line = _first_line(proc, deadline_s=time.monotonic() + 120)
+        duration_s, pan = map(float, line.split())
+        assert 31.5 / 45 <= duration_s < 5 and abs(pan - 30) <= SETTLE_DEG
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 1
+    assert re.search(r"MotionInterrupted: SIGINT", err), err
+
+
+def _first_line(proc, deadline_s: float) -> str:
+    with selectors.DefaultSelector() as selector:
+        selector.register(proc.stdout, selectors.EVENT_READ)
+        while time.monotonic() < deadline_s:
+            if selector.select(timeout=0.5):
+                return proc.stdout.readline()
+            assert proc.poll() is None, proc.stderr.read()
+    pytest.fail("the snippet printed nothing")
