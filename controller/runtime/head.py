@@ -109,10 +109,13 @@ class Head:
         `motion`: the keywords of `move_to`."""
         return self.move_to(look_at=(x, y, z), **motion)
 
-    def home(self, speed_dps: float | None = None, **motion) -> RunResult:
-        """Move to pan 0, tilt 0 (at the configured speed unless `speed_dps`)."""
+    def home(self, speed_dps: float | None = None, *, trace: str | None = None,
+             trace_max_bytes: int | None = None) -> RunResult:
+        """Move to pan 0, tilt 0 with the configured motion settings (the speed `speed_dps` if
+        given; above the joints' limits they slow it, as `pantilt home --speed` does)."""
         kin.check_joint_pose(self.config, 0.0, 0.0, what="home")
-        return self.move_to(0.0, 0.0, speed_dps=speed_dps, **motion)
+        motion = home_motion(self.config, speed_dps)
+        return self._run(move_planner(self.config, HOME, motion), trace_path=trace, trace_max_bytes=trace_max_bytes)
 
     def run(self, sequence: SequenceFile | str | os.PathLike, *, trace: str | None = None,
             trace_max_bytes: int | None = None, passes: int | None = None,
@@ -280,6 +283,15 @@ def move_motion(head: HeadConfig, *, speed_dps=None, accel_dps2=None, jerk_dps3=
                 accel_dps2=accel_dps2, jerk_dps3=jerk_dps3,
                 rate_hz=rate_hz if rate_hz is not None else motion.control_rate_hz,
                 path_kind=path, duration_s=duration_s)
+
+
+HOME = JointTarget(0.0, 0.0)
+
+
+def home_motion(head: HeadConfig, speed_dps: float | None = None, name: str = "speed_dps") -> dict:
+    """`plan_move`'s keywords for `home`: the configuration's motion settings, `speed_dps` if given."""
+    speed_dps = _within(name, speed_dps, MIN_SPEED_DPS, math.inf, "deg/s")
+    return move_motion(head, names=API_NAMES) | ({} if speed_dps is None else {"speed_dps": speed_dps})
 
 
 def move_planner(head: HeadConfig, target, motion: dict) -> PlanBuilder:

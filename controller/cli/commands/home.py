@@ -20,18 +20,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ...geometry.kinematics import check_joint_pose
-    from ..bus_run import execute_move
-    from ...motion.targets import JointTarget
+    from ...runtime.head import HOME, home_motion, move_planner
+    from ..bus_run import execute_timeline
 
     head = load_head_config(args)
     max_bytes = trace_max_bytes(args)
     check_output_paths(trace_outputs(args), [("configuration file", head.source)], port=head.bus.port)
     check_joint_pose(head, 0.0, 0.0, what="home")   # limits that exclude 0: refused before the bus opens
-    motion = head.motion
     if simulated_note(head):
         print(simulated_note(head), flush=True)
-    speed_dps = motion.speed_dps if args.speed is None else args.speed
-    return execute_move(head, JointTarget(0.0, 0.0), speed_dps=speed_dps,
-                        accel_dps2=motion.accel_dps2, jerk_dps3=motion.jerk_dps3,
-                        rate_hz=motion.control_rate_hz, trace_path=args.trace,
-                        trace_max_bytes=max_bytes)
+    motion = home_motion(head, args.speed, name="--speed")   # the rules of `Head.home`
+    return execute_timeline(head, move_planner(head, HOME, motion), trace_path=args.trace, trace_max_bytes=max_bytes)
