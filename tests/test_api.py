@@ -7,6 +7,8 @@ ticks (4096 per turn, 2048 at 0 deg), not what the API computed."""
 from __future__ import annotations
 
 import dataclasses
+import os
+import signal
 import subprocess
 import sys
 import textwrap
@@ -236,3 +238,25 @@ def test_all_lists_names_that_exist_and_the_errors_are_the_tree():
     assert api.BusError is errors.BusError and issubclass(api.MotionInterrupted, api.PantiltError)
     with pytest.raises(AttributeError):
         api.no_such_name
+
+
+def test_a_stop_signal_mid_move_raises_and_applies_the_exit_policy_at_once(sim):
+    # Ctrl-C during a move: the head decelerates, MotionInterrupted (not KeyboardInterrupt), and the
+    # exit policy is applied before the error reaches the script, even one that catches it.
+    def escaped(signum, _frame):
+        raise AssertionError("the signal escaped the head")
+
+    previous = signal.signal(signal.SIGINT, escaped)
+    try:
+        with Head.open(config_on(sim.port_path, on_exit="torque_off")) as head:
+            with pytest.raises(api.MotionInterrupted) as info:
+                head.move_to(90, 0, speed_dps=45, on_planned=lambda plan: os.kill(os.getpid(), signal.SIGINT))
+            assert info.value.exit_code == 130
+            assert sim.servo(1).read_register("Torque Enable") == 0        # already limp
+            stopped_deg = servo_deg(sim, 1)
+            assert 0 <= stopped_deg < 45                                   # stopped well short of 90
+            again = head.move_to(5, 0, speed_dps=120)                       # the head is usable again
+            assert again.plan.pan_deg[0] == pytest.approx(stopped_deg, abs=DEFAULT_HEAD.motion.settle_tolerance_deg)
+            assert abs(servo_deg(sim, 1) - 5) <= TICK_DEG
+    finally:
+        signal.signal(signal.SIGINT, previous)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 from typing import Callable, Sequence
 
 import numpy as np
@@ -143,8 +144,6 @@ class Head:
         with SignalLatch() as signals:
             result = self._session.run(build_plan, signals=signals, **options)
         if signals.signal_number is not None:   # came after the run had ended
-            import signal
-
             name = signal.Signals(signals.signal_number).name
             raise MotionInterrupted(f"{name} after the move had ended", signals.signal_number)
         return result

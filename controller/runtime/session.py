@@ -78,7 +78,24 @@ class BusSession:
         tolerance away, every pass would start with a jump). Whatever ends it, the trace's last
         line is a `# stop:` line, a pass refused between passes too. `trace_max_bytes` caps the
         trace (rotation: `TraceWriter`). A signal already in `signals` stops the run before its
-        first tick (before the bus opens, if it is not open yet)."""
+        first tick (before the bus opens, if it is not open yet).
+
+        A fault or a stop signal ends the session: the exit policy is applied (once the servos
+        were started) and the port closed before the error goes on, so the head is left in its
+        defined state even by a caller that catches the error; the next run opens the bus again.
+        A refusal (UsageError) leaves the session as it was."""
+        try:
+            return self._run(build_plan, signals=signals, trace_path=trace_path, trace_max_bytes=trace_max_bytes,
+                             step_names=step_names, on_planned=on_planned, passes=passes,
+                             on_pass_done=on_pass_done, on_arrival=on_arrival)
+        except UsageError:
+            raise
+        except BaseException:
+            self.close(raise_errors=False)
+            raise
+
+    def _run(self, build_plan: PlanBuilder, *, signals: SignalLatch, trace_path, trace_max_bytes, step_names,
+             on_planned, passes, on_pass_done, on_arrival) -> RunResult:
         with_step = step_names is not None   # a sequence: its plans carry a step column
         trace = _open_trace(trace_path, with_step, trace_max_bytes)   # before the bus: a bad path costs no move
         try:
