@@ -49,7 +49,8 @@ class Head:
     A head that only switched torque or read status leaves the servos as they are.
 
     A stop signal (Ctrl-C, SIGTERM, ...) during a move decelerates the head within its limits and
-    raises `MotionInterrupted`.
+    raises `MotionInterrupted`. A fault or a stop applies the exit policy and closes the bus at
+    once (the next call opens it again); a refusal (`UsageError`) changes nothing.
     """
 
     def __init__(self, config: HeadConfig, *, progress: ProgressFactory | None = None,
