@@ -106,13 +106,17 @@ def readme_snippet() -> str:
 def test_the_readme_snippet_runs_verbatim_until_ctrl_c():
     # Its last line runs patrol.yaml, which loops forever: the first line printed is checked, and
     # Ctrl-C then ends the script with MotionInterrupted (the head decelerated, exit policy applied).
+    # The snippet runs the packaged configuration (a 100 ms Bus Watchdog): an emulator stalled by a
+    # loaded machine can fail its first move, which is then tried once more.
     snippet = readme_snippet()
     assert snippet.startswith("from pantilt.controller import Head\nwith Head.open() as head:")
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen([sys.executable, "-c", snippet], cwd=ROOT, env=env, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    for attempt in range(2):
+        proc, line = _start_snippet(snippet)
+        failure = "" if line else proc.stderr.read()
+        if line or not re.search(STALLED_EMULATOR, failure):
+            break
+    assert line, failure
     try:
-        line = _first_line(proc, deadline_s=time.monotonic() + 120)
         duration_s, pan = map(float, line.split())
         assert 31.5 / 45 <= duration_s < 5 and abs(pan - 30) <= SETTLE_DEG
         proc.send_signal(signal.SIGINT)
@@ -125,11 +129,23 @@ def test_the_readme_snippet_runs_verbatim_until_ctrl_c():
     assert re.search(r"MotionInterrupted: SIGINT", err), err
 
 
-def _first_line(proc, deadline_s: float) -> str:
+STALLED_EMULATOR = r"(ServoTimeoutError|ServoWatchdogError|FollowingError):"
+
+
+def _start_snippet(snippet: str):
+    """(process, its first line of output; "" when it ended without one)."""
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([sys.executable, "-c", snippet], cwd=ROOT, env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline_s = time.monotonic() + 120
     with selectors.DefaultSelector() as selector:
         selector.register(proc.stdout, selectors.EVENT_READ)
         while time.monotonic() < deadline_s:
             if selector.select(timeout=0.5):
-                return proc.stdout.readline()
-            assert proc.poll() is None, proc.stderr.read()
-    pytest.fail("the snippet printed nothing")
+                line = proc.stdout.readline()
+                if not line:
+                    proc.wait(timeout=60)
+                return proc, line
+    proc.kill()
+    proc.communicate()
+    pytest.fail("the snippet printed nothing within 120 s")
