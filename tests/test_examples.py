@@ -105,7 +105,7 @@ def readme_snippet() -> str:
 
 def test_the_readme_snippet_runs_verbatim_until_ctrl_c():
     # Its last line runs patrol.yaml, which loops forever: the first line printed is checked, and
-    # Ctrl-C then ends the script with MotionInterrupted (the head decelerated, exit policy applied).
+    # Ctrl-C then ends the script (the head decelerated, exit policy applied by the `with` block).
     # The snippet runs the packaged configuration (a 100 ms Bus Watchdog): an emulator stalled by a
     # loaded machine can fail its first move, which is then tried once more.
     snippet = readme_snippet()
@@ -125,8 +125,12 @@ def test_the_readme_snippet_runs_verbatim_until_ctrl_c():
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
-    assert proc.returncode == 1
-    assert re.search(r"MotionInterrupted: SIGINT", err), err
+    # Mid-move the head's MotionInterrupted ends it (exit 1); between two calls it is Python's own
+    # KeyboardInterrupt (killed by SIGINT). Either is a clean stop (test_api covers the mid-move one).
+    if proc.returncode == 1:
+        assert re.search(r"MotionInterrupted: SIGINT", err), err
+    else:
+        assert proc.returncode == -signal.SIGINT and "KeyboardInterrupt" in err, err
 
 
 STALLED_EMULATOR = r"(ServoTimeoutError|ServoWatchdogError|FollowingError):"
