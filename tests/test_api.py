@@ -260,3 +260,27 @@ def test_a_stop_signal_mid_move_raises_and_applies_the_exit_policy_at_once(sim):
             assert abs(servo_deg(sim, 1) - 5) <= TICK_DEG
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+@pytest.mark.parametrize("flags, keywords", [
+    (["--pan", "30", "--tilt", "10", "--speed", "45"], dict(pan_deg=30, tilt_deg=10, speed_dps=45)),
+    (["--look-at", "1", "0.5", "0.3", "--accel", "inf"], dict(look_at=(1, 0.5, 0.3), accel_dps2=float("inf"))),
+    (["--quat", "0.9239", "0", "-0.3827", "0", "--path", "joint", "--jerk", "900", "--rate", "50"],
+     dict(quat=(0.9239, 0, -0.3827, 0), path="joint", jerk_dps3=900, rate_hz=50)),
+    (["--pan", "-60", "--tilt", "20", "--duration", "2.5", "--from-pan", "40"],
+     dict(pan_deg=-60, tilt_deg=20, duration_s=2.5, from_pan_deg=40)),
+])
+def test_the_command_line_plans_what_the_api_plans(tmp_path, capsys, flags, keywords):
+    # `pantilt move-to --dry-run --trace` writes the planned samples; Head.plan_move must give the same
+    from pantilt.controller.cli import app
+    from pantilt.controller.runtime.trace import read_trace
+
+    trace = tmp_path / "plan.csv"
+    assert app.main(["move-to", "--dry-run", "--trace", str(trace), *flags]) == 0
+    columns, _ = read_trace(str(trace))
+    with Head.open() as head:
+        plan = head.plan_move(**keywords)
+    assert columns["pan_cmd"].size == plan.n_samples
+    assert columns["pan_cmd"] == pytest.approx(plan.pan_deg, abs=1e-6)
+    assert columns["tilt_cmd"] == pytest.approx(plan.tilt_deg, abs=1e-6)
+    capsys.readouterr()
