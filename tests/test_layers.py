@@ -36,11 +36,7 @@ RULES = (
 
 # Known, dated exceptions ("file: imported module"), each to be removed by the work that ends it; an
 # entry that no longer occurs fails the test, so none outlives its reason.
-KNOWN = {
-    # the session builds the CLI's progress line itself; h11-api's rebuild of the session on the
-    # Head API takes a progress factory from the CLI instead
-    "controller/runtime/session.py: pantilt.controller.cli.progress",
-}
+KNOWN: set[str] = set()
 
 
 def module_files() -> dict[str, Path]:
