@@ -143,7 +143,7 @@ def test_a_refusal_between_passes_ends_the_trace_with_a_stop_line(tmp_path):
     # says why, with the counters of the passes that ran
     needs_bus()
     from pantilt.controller.motion.planner import plan_move
-    from pantilt.controller.runtime.session import execute_timeline
+    from pantilt.controller.cli.bus_run import execute_timeline
     from pantilt.controller.motion.targets import JointTarget
 
     head = DEFAULT_HEAD.with_bus(port="sim")

@@ -9,7 +9,7 @@ import signal
 import numpy as np
 import pytest
 
-from pantilt.controller.runtime import session
+from pantilt.controller.cli import bus_run as session
 from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.controller.runtime.control_loop import ControlLoop
 from pantilt.controller.errors import MotionInterrupted, OutputError

@@ -242,11 +242,3 @@ def _open_trace(path: str | None, with_step: bool, max_bytes: int | None) -> Tra
     except OSError as err:
         raise UsageError(f"cannot write the trace {path}: {err.strerror or err}") from err
 
-
-def __getattr__(name: str):
-    # The command-line runners (with the CLI's reports) live in cli/bus_run.py; kept reachable here.
-    if name in ("execute_move", "execute_timeline"):
-        from ..cli import bus_run
-
-        return getattr(bus_run, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
