@@ -85,11 +85,13 @@ def test_scan_embedded_and_pty():
     result = pantilt("scan", "--sim")
     assert result.returncode == 0, result.stderr
     assert "2 servos on the embedded simulated bus at 1000000 baud" in result.stdout
-    with SimBus([ServoSpec(5, "XL430-W250")]) as sim:
+    with SimBus([ServoSpec(5, "XL430-W250", firmware=46)]) as sim:
         result = pantilt("scan", "--port", sim.port_path, "--baud", "1000000")
+        firmware = sim.servo(5).read_register("Firmware Version")      # what the servo itself holds
     assert result.returncode == 0, result.stderr
     rows = [line.split() for line in result.stdout.splitlines()[2:]]
-    assert rows == [["5", "XL430-W250", "1060", rows[0][3]]]
+    assert firmware == 46
+    assert rows == [["5", "XL430-W250", "1060", str(firmware)]]
 
 
 ALL_BAUD_RATES = {9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000}   # X-series, e-Manual

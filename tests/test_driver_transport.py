@@ -125,8 +125,10 @@ def test_low_latency_timer_is_quiet(sim, tmp_path, caplog):
 def test_scan_lists_every_servo():
     with SimBus([ServoSpec(3, "XL430-W250"), ServoSpec(7, "XM430-W350", firmware=45)]) as sim:
         found = scan(sim.port_path, 1_000_000)
-    assert found == [FoundServo(3, 1060, "XL430-W250", found[0].firmware),
-                     FoundServo(7, 1020, "XM430-W350", 45)]
+        firmware = [sim.servo(i).read_register("Firmware Version") for i in (3, 7)]   # the servos' own registers
+    assert firmware[1] == 45
+    assert found == [FoundServo(3, 1060, "XL430-W250", firmware[0]),
+                     FoundServo(7, 1020, "XM430-W350", firmware[1])]
 
 
 def test_scan_of_an_empty_bus():

@@ -3,7 +3,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.spatial.transform import Rotation
@@ -113,8 +113,7 @@ def test_vectorised_over_batches_matches_elementwise():
 @FAST
 @given(vectors, vectors)
 def test_shortest_arc_takes_u_to_v_by_the_angle_between(u, v):
-    if np.linalg.norm(u) < 1e-3 or np.linalg.norm(v) < 1e-3:
-        return
+    assume(np.linalg.norm(u) >= 1e-3 and np.linalg.norm(v) >= 1e-3)    # a direction, not a zero vector
     u, v = u / np.linalg.norm(u), v / np.linalg.norm(v)
     arc = q.shortest_arc(u, v)
     np.testing.assert_allclose(q.rotate(arc, u), v, atol=1e-7)

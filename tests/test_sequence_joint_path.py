@@ -105,9 +105,12 @@ def test_the_survey_rows_keep_their_tilt_and_take_the_trapezoid_of_their_pan():
         assert np.all(tilt == row.from_tilt_deg), row.name
         assert abs(pan[-1] - row.from_pan_deg) == 120.0 and row.to_tilt_deg == row.from_tilt_deg
         assert row.duration_s == pytest.approx(ticks_s(trapezoid_s(120.0, 20.0, 80.0), timeline.rate_hz))
-    for step in (s for s in timeline.steps if s.name.startswith("step up")):
+    step_ups = [s for s in timeline.steps if s.name.startswith("step up")]
+    assert len(step_ups) == 4                                            # one between each pair of rows
+    for step in step_ups:
         pan, _ = samples_of(timeline, step.index)
         assert np.all(pan == step.from_pan_deg)                          # tilt alone between rows
+        assert step.to_tilt_deg - step.from_tilt_deg == pytest.approx(10.0)
 
 
 def test_dry_run_marks_joint_space_steps_only(tmp_path, capsys):

@@ -47,12 +47,34 @@ def test_partial_drop_rate_loses_about_that_fraction():
         assert 4 <= lost <= 20                     # binomial(24, 0.5), seeded
 
 
+class _RecordingFaults(FaultConfig):
+    """FaultConfig that remembers, per reply, whether its mangling changed the bytes."""
+
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.altered: list[bool] = []
+
+    def mangle(self, reply):
+        out = super().mangle(reply)
+        self.altered.append(out != reply)
+        return out
+
+
 def test_corrupted_replies_never_pass_the_sdk_crc_check():
-    with SimBus([ServoSpec(1)], faults=FaultConfig(corrupt_rate=1.0, seed=1)) as bus, \
-            SdkClient(bus.port_path) as sdk:
-        results = _ping_results(sdk, 5)
-        assert COMM_SUCCESS not in results
-        assert set(results) <= {COMM_RX_CORRUPT, COMM_RX_TIMEOUT}
+    faults = _RecordingFaults(seed=1)
+    with SimBus([ServoSpec(1)], faults=faults) as bus, SdkClient(bus.port_path) as sdk:
+        _fast(sdk, 1)
+        faults.altered.clear()
+        faults.corrupt_rate = 0.03        # ~1 reply in 3 gets a flipped byte: most keep their header
+        results = _ping_results(sdk, 60)
+        deadline = time.monotonic() + 10.0                      # however late the emulator thread runs
+        while len(faults.altered) < len(results) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        intact = faults.altered[:len(results)].count(False)
+        assert set(results) <= {COMM_SUCCESS, COMM_RX_CORRUPT, COMM_RX_TIMEOUT}
+        assert results.count(COMM_RX_CORRUPT) >= 3              # corrupted replies did arrive, and were caught
+        assert results.count(COMM_SUCCESS) <= intact            # no altered reply passed the CRC check
+        assert results.count(COMM_SUCCESS) >= 3                 # the intact ones still pass
         bus.faults.corrupt_rate = 0.0
         assert _ping_results(sdk, 1) == [COMM_SUCCESS]
 
