@@ -48,6 +48,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass
+from typing import Any
 
 from pantilt.controller.settings.model import BUS_SILENCE_MIN_S, SILENCE_MIN_S, HeadConfig, JointConfig
 from pantilt.controller.errors import (ConfigError, LimitError, MotionError, ModelMismatchError, PortError,
@@ -55,7 +56,7 @@ from pantilt.controller.errors import (ConfigError, LimitError, MotionError, Mod
                                  ServoWatchdogError)
 from .control_table import model_name_of_number, model_numbers
 from .registers import registers_for
-from .servo_bus import FaultCounters, ServoBus, hardware_error_names
+from .servo_bus import FaultCounters, ServoBus, WriteThenRead, hardware_error_names
 from .transport import Transport, open_port
 from .units import JointUnits, temperature_degc, voltage_v
 
@@ -149,7 +150,7 @@ class HeadBus:
         self._joints = (_Joint(head.pan), _Joint(head.tilt))
         self._by_id = {j.id: j for j in self._joints}
         self._ids = [j.id for j in self._joints]
-        self._sim = None
+        self._sim: Any = None       # the embedded emulator (a pantilt.sim SimBus) on port "sim"
         self._transport: Transport | None = None
         self._bus: ServoBus | None = None
         # Present Velocity + Present Position only (128..135): every byte more in a reply is a
@@ -164,7 +165,8 @@ class HeadBus:
         self._wrote = False         # start() or set_torque() wrote to a servo: the exit policy applies
         self._goal_register = self._joints[0].regs["Goal Position"]
         self._watchdog_ms = head.bus.watchdog_ms   # armed time: longer for a slow plan (set_tick_period_s)
-        self._prepared = None       # ((pan_deg, tilt_deg), request) built ahead by prepare_goal_deg
+        # ((pan_deg, tilt_deg), request) built ahead by prepare_goal_deg
+        self._prepared: tuple[tuple[float, float], WriteThenRead] | None = None
         self._last_goal_deg: tuple[float, float] | None = None   # the last goals sent
 
     # ------------------------------------------------------------------ opening and closing
@@ -183,6 +185,11 @@ class HeadBus:
     def sim(self):
         """The embedded emulator (`pantilt.sim.bus.SimBus`) when the port is `sim`, else None."""
         return self._sim
+
+    def _opened(self) -> Transport:
+        if self._transport is None:
+            raise PortError("the bus is not open (call HeadBus.open() first)")
+        return self._transport
 
     def open(self) -> None:
         """Open the port (exclusive); on `sim`, start the embedded emulator first."""
@@ -230,7 +237,7 @@ class HeadBus:
     def verify_servos(self) -> None:
         """PING each joint's servo; ServoMissingError / ModelMismatchError naming it."""
         bus = self.servo_bus
-        with self._transport.patience():
+        with self._opened().patience():
             for joint in self._joints:
                 try:
                     number = bus.ping(joint.id, retries=SETUP_RETRIES)
@@ -251,14 +258,15 @@ class HeadBus:
         both servos answer as the configured models with no hardware error latched, and each joint
         is within its configured limits (ConfigError otherwise: a configuration that does not fit
         the head). Reads only, so a refusal leaves torque, EEPROM and position as they were."""
-        return tuple(found.angle_deg for found in self._survey().values())
+        pan, tilt = (found.angle_deg for found in self._survey().values())
+        return pan, tilt
 
     def _survey(self) -> dict[int, _Found]:
         self.open()
         self.verify_servos()
         bus = self.servo_bus
         found = {}
-        with self._transport.patience():   # both servos read before either is checked or written
+        with self._opened().patience():   # both servos read before either is checked or written
             for joint in self._joints:
                 read = lambda name: bus.read(joint.id, joint.regs[name], retries=SETUP_RETRIES)
                 eeprom = {name: read(name) for name, _ in self._eeprom_settings(joint)}
@@ -287,7 +295,7 @@ class HeadBus:
         found = self._survey()
         bus = self.servo_bus
         self._wrote = True
-        with self._transport.patience():
+        with self._opened().patience():
             for joint in self._joints:
                 self._configure(bus, joint, found[joint.id])
             for joint in self._joints:
@@ -299,7 +307,7 @@ class HeadBus:
 
     def _first_reading(self) -> None:
         """A good reading to fall back on when a later tick fails (several tries: a noisy bus)."""
-        with self._transport.patience():
+        with self._opened().patience():
             self.read_fresh(timeout_s=1.0)
 
     def _eeprom_settings(self, joint: _Joint) -> tuple[tuple[str, int], ...]:
@@ -386,7 +394,7 @@ class HeadBus:
         except LimitError:
             self._prepared = None
 
-    def _goal_request(self, pan_deg: float, tilt_deg: float):
+    def _goal_request(self, pan_deg: float, tilt_deg: float) -> WriteThenRead:
         goals = {}
         for joint, angle in zip(self._joints, (pan_deg, tilt_deg)):
             c = joint.config
@@ -426,7 +434,7 @@ class HeadBus:
         the wire plus one port latency (not its worst-case timeout, 2 latencies + 2 ms more: the
         retry's wait is cut at the tick's deadline instead, so a retry is not skipped because a
         reply that usually takes ~0.5 ms would be allowed 4)."""
-        port = self._transport.port
+        port = self._opened().port
         packet_bytes = (11 + self._block.length) * servos + 14 + servos
         return (port.tx_time_per_byte * packet_bytes + port.latency_ms) / 1000.0
 
@@ -507,6 +515,7 @@ class HeadBus:
             return      # no answer now: the failure count and the following-error check go on
         if value != WATCHDOG_EXPIRED:
             return
+        assert joint.last_heard is not None, "the watchdog is checked on a servo the loop has heard"
         angle_deg = joint.last_heard[1]
         goal_deg = angle_deg if self._last_goal_deg is None else self._last_goal_deg[self._joints.index(joint)]
         if abs(angle_deg - goal_deg) <= self.head.motion.settle_tolerance_deg:
@@ -564,6 +573,7 @@ class HeadBus:
         moving = False
         for joint in self._joints:
             if joint.id in replies:
+                assert joint.last_heard is not None
                 _, angle_deg, velocity_dps = joint.last_heard     # just noted, in degrees
                 values.append((angle_deg, velocity_dps))
                 moving = moving or velocity_dps != 0.0
@@ -640,7 +650,7 @@ class HeadBus:
             self.verify_servos()    # letting go is never refused
         bus = self.servo_bus
         self._wrote = True
-        with self._transport.patience():
+        with self._opened().patience():
             for joint in self._joints:
                 if on:
                     self._hold_here(bus, joint)
@@ -659,7 +669,7 @@ class HeadBus:
             return
         bus = self.servo_bus
         first: BaseException | None = None
-        with self._transport.patience():
+        with self._opened().patience():
             for joint in self._joints:
                 # Persistent: this runs after faults too, on a bus that may be noisy; but a servo
                 # just given up on for silence gets one try, not the patient retries.
@@ -678,7 +688,7 @@ class HeadBus:
         """Each joint's servo as it is now (reads only; changes nothing)."""
         bus = self.servo_bus
         out = []
-        with self._transport.patience():
+        with self._opened().patience():
             for joint in self._joints:
                 out.append(self._status_of(bus, joint))
         return out
@@ -690,7 +700,7 @@ class HeadBus:
         except ServoTimeoutError:
             return ServoStatus(c.name, sid, c.model, answering=False, counters=self.counters[sid].as_dict())
         reported = model_name_of_number(number)
-        info = dict(model_number=number, reported_model=reported, counters=self.counters[sid].as_dict())
+        info: dict[str, Any] = dict(model_number=number, reported_model=reported, counters=self.counters[sid].as_dict())
         read = lambda block: bus.read_block(sid, block, retries=SETUP_RETRIES, alert_ok=True)[0]
         firmware = read(regs.block("Firmware Version"))["Firmware Version"]
         state = read(regs.block("Torque Enable", "Hardware Error Status"))
@@ -719,7 +729,7 @@ class HeadBus:
         """REBOOT one servo (clears a latched hardware error; torque comes back off), then wait
         until it answers PING again."""
         bus = self.servo_bus
-        with self._transport.patience():
+        with self._opened().patience():
             try:
                 bus.reboot(servo_id)
             except ServoTimeoutError as err:

@@ -26,6 +26,7 @@ timed-out or corrupt transaction.
 """
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass
 from typing import Callable, Iterable
@@ -41,9 +42,9 @@ from .crc import crc16
 from .registers import Block, Register, registers_for
 from .transport import MARGIN_MS, Transport
 
-try:  # pyserial's flush/reset calls raise termios.error (not OSError) on a dead pty
+if sys.platform != "win32":  # pyserial's flush/reset calls raise termios.error (not OSError) on a dead pty
     from termios import error as _TermiosError
-except ImportError:  # not POSIX
+else:  # not POSIX
     class _TermiosError(Exception):
         pass
 
@@ -153,7 +154,7 @@ class ServoBus:
             self._port.is_using = False
 
     def _vanished(self, err: BaseException) -> PortError:
-        args = getattr(err, "args", ())
+        args = err.args
         reason = args[1] if len(args) == 2 and isinstance(args[0], int) else str(err)
         return PortError(f"port {self.transport.path} vanished ({reason}): was the adapter unplugged "
                          "or the emulator stopped?")
@@ -205,7 +206,8 @@ class ServoBus:
             torque = self.read(servo_id, self.registers(servo_id)["Torque Enable"], alert_ok=True)
         except ServoError:
             torque = None
-        state = {0: "the servo disabled its torque; ", 1: "its torque is still on; "}.get(torque, "")
+        states: dict[int | None, str] = {0: "the servo disabled its torque; ", 1: "its torque is still on; "}
+        state = states.get(torque, "")
         return ServoHardwareError(
             f"{self.who(servo_id)}: hardware error: {', '.join(names)}; {state}"
             f"fix the cause, then run `pantilt reboot {servo_id}`", servo_id, bits, names)
@@ -522,7 +524,7 @@ class ServoBus:
                 return replies, {}
             what = self._sync_read_what(block)
             self._unsettled = True
-            failures = {}
+            failures: dict[int, ServoError | None] = {}
             for servo_id in corrupt:
                 if count:
                     self.counter(servo_id).crc_errors += 1
@@ -531,7 +533,7 @@ class ServoBus:
             return replies, failures
         what = self._sync_read_what(block)
         replies = {}
-        failures: dict = {}
+        failures = {}
         for servo_id in ids:
             data, result, error = self._call(self._ph.readRx, self._port, servo_id, block.length)
             first = not failures    # after a failure, a missing reply may not be this servo's fault

@@ -84,8 +84,8 @@ class SimBus:
         self.match_baud = match_baud
         self.inter_byte_timeout_s = inter_byte_timeout_s
         self.idle_unlock_s = idle_unlock_s
-        self.port_path: str | None = None
-        self.start_time: float | None = None
+        self.port_path = ""            # the pty's path once started
+        self.start_time = 0.0          # monotonic time serving started (0.0: not started)
         # seconds from reading a request to having written its last reply (the emulator's own time)
         self.service_times_s: collections.deque[float] = collections.deque(maxlen=100_000)
         # CPU seconds of the serving thread over the same span (immune to the machine's load)
@@ -93,8 +93,8 @@ class SimBus:
         self._rx_cpu = 0.0
         self.errors: list[BaseException] = []       # exceptions caught while serving (should stay empty)
         self.packets_received = 0
-        self._master = self._slave = None
-        self._wake_r = self._wake_w = None
+        self._master = self._slave = -1            # file descriptors, -1 until started
+        self._wake_r = self._wake_w = -1
         self._thread: threading.Thread | None = None
         self._stopping = threading.Event()
         self._applied: dict[int, object] = {}   # id -> fault (kept so ids are not reused)
@@ -148,7 +148,7 @@ class SimBus:
                 os.close(fd)
             except OSError:
                 pass
-        self._master = self._slave = self._wake_r = self._wake_w = None
+        self._master = self._slave = self._wake_r = self._wake_w = -1
 
     @property
     def running(self) -> bool:

@@ -183,7 +183,9 @@ class Dispatcher:
                 servo.write(address, data, now)
 
     def _group_read(self, requests, fast: bool, now: float) -> list[Reply]:
-        replies, blocks, first_delay = [], [], None
+        replies: list[Reply] = []
+        blocks: list[tuple[int, int, bytes]] = []
+        first_delay = 0.0                    # the first answering servo's delay (fast replies start then)
         seen = set()
         for servo_id, address, length in requests:
             if servo_id in seen:
@@ -198,7 +200,7 @@ class Dispatcher:
             error, data = servo.read(address, length, now)
             if fast:
                 blocks.append((error | servo.alert(), servo_id, data if not error else bytes(length)))
-                if first_delay is None:
+                if len(blocks) == 1:
                     first_delay = servo.return_delay_s()
             else:
                 replies.append(_status(servo, servo_id, error, data))

@@ -75,6 +75,21 @@ class ServoSpec:
 class EmulatedServo:
     """A servo on the emulated bus. Thread-safe; see the module docstring for time handling."""
 
+    # the _MIRRORED registers, kept in step by _sync_mirrors
+    _id: int
+    _sec_id: int
+    _srl: int
+    _rdt: int
+    _hes: int
+    _proto: int
+    _drive_mode: int
+    _homing: int
+    _moving_thr: int
+    _goal: int
+    _baud: int
+    _torque: int
+    _mode: int
+
     def __init__(self, spec: ServoSpec, baud_rate: int = 1_000_000, clock=time.monotonic):
         if not 0 <= spec.servo_id <= 252:
             raise ValueError(f"servo ID must be 0..252, got {spec.servo_id}")
@@ -338,7 +353,7 @@ class EmulatedServo:
                 return ERR_RESULT_FAIL
             rep = self._reported(x) % prof.TICKS_PER_REV
             self._start(prof.hold(self._shaft(rep)), now)
-            self._put_name("Goal Position", rep)
+            self._put_name("Goal Position", int(rep))
             return ERR_NONE
 
     def control_table_backup(self, params: bytes, now: float) -> int:
@@ -513,9 +528,10 @@ class EmulatedServo:
                 return ERR_DATA_LENGTH, []
             items.append((reg, codec[reg.name][1].unpack_from(data, a - address)[0]))
             a = reg.end
-        items = self._resolve_indirect(items, address, data)
-        if items is None:
+        resolved = self._resolve_indirect(items, address, data)
+        if resolved is None:
             return ERR_ACCESS, []
+        items = resolved
         torque_on = self._torque_on()
         for reg, _ in items:
             if reg.read_only or (reg.eeprom and torque_on):

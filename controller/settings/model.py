@@ -37,8 +37,7 @@ def accel_and_jerk(accels: tuple[float | None, ...], jerks: tuple[float | None, 
     sets it, except that a jerk from a broader level than an infinite accel is dropped: asking for
     the velocity step there turns the inherited S-curve off. (A jerk and an infinite accel at the
     same level stay a contradiction, which the planner refuses.)"""
-    level = next(i for i, accel in enumerate(accels) if accel is not None)
-    accel = accels[level]
+    level, accel = next((i, accel) for i, accel in enumerate(accels) if accel is not None)
     usable = jerks if accel != float("inf") else jerks[:level + 1]
     return accel, next((jerk for jerk in usable if jerk is not None), None)
 
