@@ -33,7 +33,7 @@ import signal
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Protocol, Sequence
+from typing import Any, Callable, Protocol, Sequence
 
 from ..settings.model import BUS_SILENCE_MIN_S, SILENCE_MIN_S, HeadConfig
 from ..errors import BusError, FollowingError, MotionError, MotionInterrupted, OutputError, ServoError
@@ -80,7 +80,7 @@ class RunResult:
     stale_ticks: int = 0
     stop_reason: str = "done"
     settled: bool = False
-    final_reading: object | None = None
+    final_reading: Any = None
     arrived_after_s: float | None = None   # last run: from its start to the read-back settling
     period_errors: ErrorHistogram = field(default_factory=ErrorHistogram)
 
@@ -144,14 +144,15 @@ class ControlLoop:
         self._sleep, self._clock = sleep, clock
         self.result = RunResult()
         self._t_last_s = 0.0        # trace time of the last sample sent
-        self._last_cmd = None       # (pan_deg, tilt_deg) last sent
-        self._prev_cmd = None
+        self._last_cmd: tuple[float, float] | None = None       # (pan_deg, tilt_deg) last sent
+        self._prev_cmd: tuple[float, float] | None = None
         self._consecutive_stale: dict[object, int] = {}   # servo ID -> failed reads in a row
         self._stale_since_s: dict[object, float] = {}      # servo ID -> clock time of the first
-        self._pending = None        # (plan, i, t_s, reading, stopping): read, row not yet written
+        # (plan, i, t_s, reading, stopping): read, row not yet written
+        self._pending: tuple[Plan, int, float, Any, bool] | None = None
         self._following = FollowingMonitor(head)
-        self._target = None         # (pan_deg, tilt_deg) the running plan ends at
-        self._settled_since_s = None   # trace time from which the read-back has stayed there
+        self._target: tuple[float, float] | None = None   # (pan_deg, tilt_deg) the running plan ends at
+        self._settled_since_s: float | None = None   # trace time from which the read-back has stayed there
         self._output_error: OutputError | None = None   # the trace failed; not yet acted upon
 
     # -- public -----------------------------------------------------------------------------------
@@ -170,15 +171,16 @@ class ControlLoop:
                 self._stream(plan, latch, stopping=False)
                 if latch.signal_number is None:
                     self._settle(plan, latch)
-                    if self.result.settled:   # measured, not planned: a servo's own limits may lag
-                        self.result.arrived_after_s = self._settled_since_s - start_s
+                    if self.result.settled and self._settled_since_s is not None:   # measured, not planned
+                        self.result.arrived_after_s = self._settled_since_s - start_s   # (a servo may lag)
                 if latch.signal_number is not None:
                     name = signal.Signals(latch.signal_number).name
                     self.result.stop_reason = f"stopped by {name}"
                     what = "decelerated to a stop" if self.result.ticks_sent else "stopped before moving"
+                    pan_deg, tilt_deg = self._sent()
                     raise MotionInterrupted(
-                        f"{name}: {what} at pan {self._last_cmd[0]:.1f} deg, "
-                        f"tilt {self._last_cmd[1]:.1f} deg", latch.signal_number)
+                        f"{name}: {what} at pan {pan_deg:.1f} deg, "
+                        f"tilt {tilt_deg:.1f} deg", latch.signal_number)
             except BaseException as err:
                 self._catch_up()
                 if self.result.stop_reason in ("done", "stopping"):
@@ -189,9 +191,14 @@ class ControlLoop:
         if summarize:
             self._summary()
         if self._output_error is not None:   # the last rows: the head is already at the target
-            err, self._output_error = self._output_error, None
-            raise err
+            output_error, self._output_error = self._output_error, None
+            raise output_error
         return self.result
+
+    def _sent(self) -> tuple[float, float]:
+        """(pan_deg, tilt_deg) last sent: `_stream` sends (or holds) a first sample before any stop."""
+        assert self._last_cmd is not None, "nothing was sent yet"
+        return self._last_cmd
 
     def end_trace(self, stop_reason: str) -> None:
         """The trace's `# stop:` line for runs that ended between `run()`s (a next pass refused)."""
@@ -293,8 +300,9 @@ class ControlLoop:
         err, self._output_error = self._output_error, None
         self.result.stop_reason = f"fault: {err}"
         self._decelerate(plan.rate_hz, latch, reason=err)
-        raise OutputError(f"{err}; the head decelerated to a stop at pan {self._last_cmd[0]:.1f} deg, "
-                          f"tilt {self._last_cmd[1]:.1f} deg") from err
+        pan_deg, tilt_deg = self._sent()
+        raise OutputError(f"{err}; the head decelerated to a stop at pan {pan_deg:.1f} deg, "
+                          f"tilt {tilt_deg:.1f} deg") from err
 
     def _check_stale(self, plan: Plan, reading, stopping: bool, latch: SignalLatch) -> None:
         """Count failed read-backs per servo; too many in a row for one servo stop the move.
@@ -330,7 +338,7 @@ class ControlLoop:
         """A joint whose read-back stopped following its command stops the move, naming the joint
         and the likely cause (following_error.py); decelerates first unless `rate_hz` is None
         (settling: the command is at rest already)."""
-        lag = self._following.check(self._clock(), previous_cmd, self._last_cmd, reading)
+        lag = self._following.check(self._clock(), previous_cmd, self._sent(), reading)
         if lag is None:
             return
         err = FollowingError(self._following.describe(lag, self._lag_cause(lag.servo_id)), lag.servo_id)
@@ -347,9 +355,10 @@ class ControlLoop:
     def _decelerate(self, rate_hz: float, latch: SignalLatch, reason: Exception | None) -> None:
         """Bring both joints to rest from the last commanded motion, within their accel limits."""
         rate = rate_hz
-        velocity = ((self._last_cmd[0] - self._prev_cmd[0]) * rate,
-                    (self._last_cmd[1] - self._prev_cmd[1]) * rate)
-        stop = plan_stop(self.head, self._last_cmd[0], self._last_cmd[1], velocity[0], velocity[1], rate)
+        last, prev = self._sent(), self._prev_cmd
+        assert prev is not None, "the previous command is set with the first"
+        velocity = ((last[0] - prev[0]) * rate, (last[1] - prev[1]) * rate)
+        stop = plan_stop(self.head, last[0], last[1], velocity[0], velocity[1], rate)
         if self.result.stop_reason == "done":
             self.result.stop_reason = "stopping"
         self._stream(stop, latch, stopping=True)
@@ -417,7 +426,7 @@ class ControlLoop:
         failed read says nothing new either way."""
         if reading is None or getattr(reading, "stale", False):
             return
-        if self._arrived(reading, self._target):
+        if self._target is not None and self._arrived(reading, self._target):
             if self._settled_since_s is None:
                 self._settled_since_s = t_s
         else:
@@ -459,6 +468,7 @@ class ControlLoop:
             values += [math.nan, math.nan, True]
         else:
             values += [reading.pan_deg, reading.tilt_deg, bool(getattr(reading, "stale", False))]
+        assert self.trace is not None, "callers write rows only when tracing"
         try:
             self.trace.write_row(*values)
         except OutputError as err:   # acted upon after this tick's reading (`_stop_for_output`)
