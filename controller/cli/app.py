@@ -10,6 +10,7 @@ import argparse
 import importlib
 import signal
 import sys
+from types import ModuleType
 
 from ..errors import EXIT_USAGE, PantiltError
 from .output_guard import guarded_standard_streams, lost_output_exit_code
@@ -59,7 +60,7 @@ def _version() -> str:
         return "unknown"
 
 
-def build_command_parser(name: str) -> tuple[argparse.ArgumentParser, object]:
+def build_command_parser(name: str) -> tuple[argparse.ArgumentParser, ModuleType]:
     module_name, text = COMMANDS[name]
     module = importlib.import_module(f".commands.{module_name}", __package__)
     parser = OneLineArgumentParser(prog=f"pantilt {name}", description=text)

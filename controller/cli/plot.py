@@ -85,7 +85,7 @@ def plot_trace(columns: Mapping[str, np.ndarray], path: str, *, step_names: Sequ
             if i + 1 < len(boundaries) and boundaries[i + 1][0] - start_s < min_gap_s:
                 continue  # a very short step: its successor's label takes the place
             text = str(step + 1)
-            if named and 0 <= step < len(step_names):
+            if named and step_names is not None and 0 <= step < len(step_names):
                 text += f" {_short(step_names[step])}"
             ax_angles.text(start_s, 1.01, text, transform=top, fontsize=7, color="grey",
                            ha="left", va="bottom", rotation=30 if named else 0)

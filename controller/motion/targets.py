@@ -83,9 +83,9 @@ class LookAtTarget:
         """The unit vector from the head towards the point. Scaled by the largest component before
         squaring: (1e155)^2 overflows to inf and (1e-200)^2 underflows to 0."""
         largest = max(abs(v) for v in self.xyz_m)
-        scaled = tuple(v / largest for v in self.xyz_m)
-        norm = math.sqrt(sum(v * v for v in scaled))
-        return tuple(v / norm for v in scaled)
+        x, y, z = (v / largest for v in self.xyz_m)
+        norm = math.sqrt(x * x + y * y + z * z)
+        return x / norm, y / norm, z / norm
 
 
 @dataclass(frozen=True)

@@ -229,7 +229,8 @@ class LimitedProfile:
         m = x_max.shape[0]
         # the loop reads row 0 (and whether it alone binds) at every step it takes, the others rarely
         points = (p[0].tolist(), k[0].tolist(), p[1].tolist(),
-                  memoryview(np.stack([p[1], k[1], p[2], k[2]], axis=1).ravel()))
+                  # numpy's stubs give ndarray __buffer__ only for Python >= 3.12; it is a buffer here too
+                  memoryview(np.stack([p[1], k[1], p[2], k[2]], axis=1).ravel()))  # type: ignore[arg-type]
 
         # backward: can still brake into what follows
         cap = x_max.copy()

@@ -73,6 +73,10 @@ class TraceWriter:
         self._size = 0
         self._emit(self._header)
 
+    def _opened(self) -> io.TextIOBase:
+        assert self._file is not None, "rows are written between open and close"
+        return self._file
+
     def _emit(self, text: str, n_bytes: int | None = None) -> None:
         """Write and flush `text` (whole lines; `n_bytes` long, or ASCII like every row), rotating
         first when it would pass the cap."""
@@ -82,11 +86,12 @@ class TraceWriter:
         try:
             if self.max_bytes is not None and self._size > len(self._header) \
                     and self._size + n_bytes > self.max_bytes:
-                self._file.close()
+                self._opened().close()
                 os.replace(self.path, self.rotated_path)
                 self._open()
-            self._file.write(text)
-            self._file.flush()
+            file = self._opened()
+            file.write(text)
+            file.flush()
             self._size += n_bytes
         except OSError as err:
             self._fail(err)

@@ -29,8 +29,8 @@ import stat
 from dataclasses import dataclass
 
 import yaml
-from yaml.events import (AliasEvent, CollectionStartEvent, DocumentStartEvent, MappingEndEvent, MappingStartEvent,
-                         ScalarEvent, SequenceEndEvent)
+from yaml.events import (AliasEvent, CollectionStartEvent, DocumentStartEvent, Event, MappingEndEvent,
+                         MappingStartEvent, ScalarEvent, SequenceEndEvent)
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 MIB = 1 << 20
@@ -144,7 +144,7 @@ def _compose_events(events, limits: Limits) -> Node | None:
             documents += 1
             if documents > 1:
                 raise YamlError("more than one YAML document (a second `---`); give one",
-                                event.start_mark.line + 1, event.start_mark.column + 1)
+                                *_start(event))
             continue
         if isinstance(event, (SequenceEndEvent, MappingEndEvent)):
             node = stack.pop()[0]
@@ -153,18 +153,20 @@ def _compose_events(events, limits: Limits) -> Node | None:
         if isinstance(event, AliasEvent):
             if event.anchor not in anchors:
                 raise YamlError(f"unknown alias *{event.anchor} (no &{event.anchor} before it)",
-                                event.start_mark.line + 1, event.start_mark.column + 1)
+                                *_start(event))
             node = anchors[event.anchor]
         elif isinstance(event, ScalarEvent):
-            node = ScalarNode(_scalar_tag(event), event.value, event.start_mark, event.end_mark, style=event.style)
+            # the stubs type a mark as yaml.error.Mark, not the C parser's yaml._yaml.Mark; both work
+            node = ScalarNode(_scalar_tag(event), event.value, event.start_mark, event.end_mark,  # type: ignore[arg-type]
+                              style=event.style)
         elif isinstance(event, CollectionStartEvent):
             is_map = isinstance(event, MappingStartEvent)
             kind = MappingNode if is_map else SequenceNode
-            node = kind(_collection_tag(event, MAP if is_map else SEQ), [], event.start_mark, event.end_mark,
-                        flow_style=event.flow_style)
+            node = kind(_collection_tag(event, MAP if is_map else SEQ), [],
+                        event.start_mark, event.end_mark, flow_style=event.flow_style)  # type: ignore[arg-type]
             if len(stack) >= limits.max_depth:
                 raise YamlError(f"nested deeper than {limits.max_depth} levels; refusing to read it",
-                                event.start_mark.line + 1, event.start_mark.column + 1)
+                                *_start(event))
         else:   # stream start/end, document end
             continue
         if getattr(event, "anchor", None) and not isinstance(event, AliasEvent):
@@ -202,7 +204,7 @@ def _collection_tag(event, default: str) -> str:
 
 def _tag_error(event) -> YamlError:
     return YamlError(f"cannot read this value: the tag {_brief(event.tag)} is not supported; write plain YAML (text, numbers, true/false, "
-                     "null, lists, mappings)", event.start_mark.line + 1, event.start_mark.column + 1)
+                     "null, lists, mappings)", *_start(event))
 
 
 def resolve_plain(text: str) -> str:
@@ -332,6 +334,13 @@ def merged_entries(node: MappingNode, what: str) -> dict[str, tuple[Node, Node]]
     return _merged(node, what, set())
 
 
+def _start(event: Event) -> tuple[int, int]:
+    """1-based (line, column) where `event` starts (the parser marks every event it makes)."""
+    mark = event.start_mark
+    assert mark is not None
+    return mark.line + 1, mark.column + 1
+
+
 def _merged(node: MappingNode, what: str, active: set[int]) -> dict[str, tuple[Node, Node]]:
     if id(node) in active:
         raise YamlError(f"{what} merges itself through an alias", *position(node))
@@ -346,8 +355,8 @@ def _merged(node: MappingNode, what: str, active: set[int]) -> dict[str, tuple[N
                     if not isinstance(source, MappingNode):
                         raise YamlError(f"a merge key `<<` in {what} needs a mapping or a list of mappings",
                                         *position(source))
-                    for key, pair in _merged(source, what, active).items():
-                        merged.setdefault(key, pair)
+                    for name, pair in _merged(source, what, active).items():
+                        merged.setdefault(name, pair)
                 continue
             key = scalar_value(key_node) if isinstance(key_node, ScalarNode) else None
             if not isinstance(key, str):
