@@ -3,16 +3,32 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+# mypy cannot follow setuptools' editable-install import hook (pantilt.controller -> controller/):
+# it reads the sources through this link tree instead (pantilt/controller -> ../../../controller, ...)
+MYPY_PATH := $(VENV)/mypy-path
 
-.PHONY: test demo bench clean
+.PHONY: test test-fast lint demo bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --disable-pip-version-check -e '.[test,plot]'
+	$(BIN)/pip install --quiet --disable-pip-version-check -e '.[test,plot,lint]'
 	touch $(STAMP)
 
+# every test (CI)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+# the edit loop: pure and in-process tests, no subprocesses (tests marked `slow` are skipped)
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -m "not slow"
+
+# ruff, mypy over controller/ drivers/ sim/, and the layer order of the imports
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	mkdir -p $(MYPY_PATH)/pantilt
+	for pkg in controller drivers sim; do ln -sfn ../../../$$pkg $(MYPY_PATH)/pantilt/$$pkg; done
+	$(BIN)/mypy -p pantilt.controller -p pantilt.drivers -p pantilt.sim
+	if [ -f tests/test_layers.py ]; then $(BIN)/python -m pytest -q -p no:cacheprovider tests/test_layers.py; fi
 
 demo: $(STAMP)
 	$(BIN)/pantilt run config/sequences/demo.yaml --sim --plot demo.png --trace demo.csv

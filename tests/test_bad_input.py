@@ -487,6 +487,7 @@ SUBPROCESS_IDS = ["move-nan-pan", "config-min-above-max", "seq-relative-leaves-l
                   "status-port-missing", "unknown-command"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case_id", SUBPROCESS_IDS)
 def test_bad_input_exit_code_reaches_the_shell(case_id, tmp_path):
     case = next(c for c in CASES if c.id == case_id)

@@ -13,6 +13,8 @@ from pantilt.drivers.transport import open_port
 from pantilt.sim.bus import SimBus
 from pantilt.sim.servo import ServoSpec
 
+pytestmark = pytest.mark.slow   # subprocesses: the `pantilt` program as a user runs it (`make test-fast` skips)
+
 
 def pantilt(*args, timeout=60):
     result = subprocess.run([sys.executable, "-m", "pantilt.controller", *args],

@@ -70,6 +70,7 @@ def trace_lines(path) -> list[str]:
 
 # -- a trace that cannot be written ----------------------------------------------------------------
 
+@pytest.mark.slow
 def test_trace_write_failure_mid_move_decelerates_applies_the_policy_and_exits_1(sim, limp_config, tmp_path):
     trace_path = tmp_path / "t.csv"
     limit_bytes = 8000      # ~85 rows: the move (90 deg at 45 deg/s, 2.25 s) is at cruise speed then
@@ -130,6 +131,7 @@ def test_a_trace_cap_needs_a_trace_and_a_positive_size(sim, tmp_path, capsys):
 
 # -- stdout that cannot be written -----------------------------------------------------------------
 
+@pytest.mark.slow
 def test_a_broken_stdout_pipe_does_not_skip_the_move_and_exits_141(sim, limp_config, tmp_path):
     """`pantilt move-to ... | true`: the reader is gone before the first line is printed."""
     trace_path = tmp_path / "t.csv"
@@ -146,6 +148,7 @@ def test_a_broken_stdout_pipe_does_not_skip_the_move_and_exits_141(sim, limp_con
     assert torque(sim) == [0, 0]
 
 
+@pytest.mark.slow
 def test_stdout_on_a_full_disk_is_one_line_and_exit_1_after_the_move(sim, limp_config):
     with open("/dev/full", "w") as full:
         proc = subprocess.run(pantilt("move-to", "--config", limp_config, "--port", sim.port_path, "--pan", "-15",
@@ -195,6 +198,7 @@ SWEEP = [(signum, delay_s) for signum in (signal.SIGINT, signal.SIGTERM, signal.
          for delay_s in (0.0, 0.05, 0.1, 0.2, 0.4, None)] + [(signal.SIGQUIT, 0.1), (signal.SIGQUIT, None)]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum, delay_s", SWEEP,
                          ids=[f"{signal.Signals(s).name}-{'mid-move' if d is None else f'{d * 1000:g}ms'}"
                               for s, d in SWEEP])

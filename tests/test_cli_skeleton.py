@@ -2,12 +2,15 @@
 import subprocess
 import sys
 
+import pytest
+
 
 def run_cli(*args):
     return subprocess.run([sys.executable, "-m", "pantilt.controller", *args],
                           capture_output=True, text=True, timeout=60)
 
 
+@pytest.mark.slow
 def test_help_lists_commands():
     result = run_cli("--help")
     assert result.returncode == 0
@@ -15,6 +18,7 @@ def test_help_lists_commands():
         assert name in result.stdout
 
 
+@pytest.mark.slow
 def test_unknown_command_is_one_line_exit_2():
     result = run_cli("fly-away")
     assert result.returncode == 2

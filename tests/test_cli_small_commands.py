@@ -23,6 +23,8 @@ from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.controller.runtime.trace import read_trace
 from pantilt.sim.bus import SimBus
 
+pytestmark = pytest.mark.slow   # subprocesses: the `pantilt` program as a user runs it (`make test-fast` skips)
+
 ROOT = Path(__file__).resolve().parent.parent
 CLI = [sys.executable, "-m", "pantilt.controller"]
 TICKS_PER_DEG = 4096 / 360.0

@@ -32,6 +32,8 @@ from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.controller.runtime.trace import read_trace
 from pantilt.sim.testing import SdkClient
 
+pytestmark = pytest.mark.slow   # subprocesses: the `pantilt` program as a user runs it (`make test-fast` skips)
+
 CLI = [sys.executable, "-m", "pantilt.controller"]
 # X-series control table (e-Manual), independent of the driver's register module
 ADDR = {"torque": (64, 1), "hw_error": (70, 1), "watchdog": (98, 1), "goal": (116, 4), "moving": (122, 1),

@@ -161,6 +161,7 @@ def test_an_obstructed_joint_is_named_as_obstruction_or_overload():
     assert "likely cause: an obstruction or overload" in str(err)
 
 
+@pytest.mark.slow
 def test_an_expired_watchdog_after_a_silent_bus_stops_the_move_naming_it(tmp_path):
     # The case: the bus silent for 0.3 s, longer than the 100 ms watchdog (the wire cut,
     # as by a loose connector: the emulator's own stalls are not a silence, as a servo never
@@ -194,6 +195,7 @@ def test_an_expired_watchdog_after_a_silent_bus_stops_the_move_naming_it(tmp_pat
         assert [s["watchdog"] for s in json.loads(status.stdout)["servos"]] == ["off", "off"]
 
 
+@pytest.mark.slow
 def test_a_watchdog_that_expired_while_holding_is_re_armed_and_the_run_goes_on(tmp_path):
     # The same silence during a `wait`: the servos stood at their goals, so re-arming makes nothing
     # jump; the sequence's next move must then be followed (the following-error check would say).

@@ -90,6 +90,7 @@ def test_passes_that_settle_into_a_cycle_are_all_checked(tmp_path, capsys):
     assert "each later pass (checked) from pan 60 deg, tilt 0 deg" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_a_forever_loop_that_drifts_is_refused_in_the_dry_run_and_before_the_bus_opens(tmp_path, capsys):
     seq = write(tmp_path, "loop: forever\nsteps:\n  - move: {by: {pan: 40}}\n  - wait: 0.1\n")
     assert cli.main(["run", seq, "--dry-run"]) == 2
@@ -105,6 +106,7 @@ def test_a_forever_loop_that_drifts_is_refused_in_the_dry_run_and_before_the_bus
     assert not trace.exists()          # refused before the trace and the bus were opened
 
 
+@pytest.mark.slow
 def test_loop_n_that_drifts_out_is_refused_on_its_run_before_anything_moves(tmp_path, capsys):
     seq = write(tmp_path, "loop: 6\nsteps:\n  - move: {by: {pan: 40}}\n")
     assert cli.main(["run", seq, "--dry-run"]) == 2
@@ -123,6 +125,7 @@ def test_loop_n_that_drifts_out_is_refused_on_its_run_before_anything_moves(tmp_
     assert comments[-1].startswith("stop: refused:") and comments[-1].endswith("ticks_sent=0")
 
 
+@pytest.mark.slow
 def test_a_later_pass_refused_on_the_bus_is_refused_before_the_first_pass_moves(tmp_path):
     # pre-bus checks start at pan 0, where the first move is start-dependent; from the read-back it is
     # checked again with every later pass, still before anything moves
@@ -192,6 +195,7 @@ def test_a_later_pass_is_joined_to_the_last_within_the_acceleration_limit():
     assert later.duration_s == pytest.approx(alone.duration_s + 1.0 / first.rate_hz)
 
 
+@pytest.mark.slow
 def test_passes_continue_from_the_commanded_pose_without_a_jump(tmp_path):
     """On the embedded emulator with a trace: the commanded columns never step by more than the
     planned per-tick motion; at each seam (a pass starting again) the first step is one tick of the

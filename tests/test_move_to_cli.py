@@ -131,6 +131,7 @@ def exit_code(argv):
         return exit_.code
 
 
+@pytest.mark.slow
 def test_console_script_exit_code_and_stderr():
     result = subprocess.run([sys.executable, "-m", "pantilt.controller", "move-to", "--pan", "200", "--tilt", "0",
                              "--dry-run"], capture_output=True, text=True, timeout=60)

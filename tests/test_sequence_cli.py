@@ -74,6 +74,7 @@ def test_shipped_sequences_all_plan(capsys):
     assert 8.0 <= total_s <= 16.0
 
 
+@pytest.mark.slow
 def test_mistakes_are_one_line_with_exit_2(tmp_path):
     seq = write(tmp_path, "steps:\n  - mvoe: home\n")
     result = run_cli(seq, "--dry-run")
@@ -117,6 +118,7 @@ def _needs_bus():
     pytest.importorskip("pantilt.controller.runtime.session")
 
 
+@pytest.mark.slow
 def test_run_on_the_emulator_ends_at_the_last_target(tmp_path):
     _needs_bus()
     seq = write(tmp_path, """\
@@ -162,6 +164,7 @@ def _interrupt_mid_run(tmp_path, text, wait_rows):
     return proc.returncode, out, err, trace
 
 
+@pytest.mark.slow
 def test_ctrl_c_mid_sequence_stops_safely(tmp_path):
     _needs_bus()
     code, _, err, trace = _interrupt_mid_run(tmp_path, """\
@@ -183,6 +186,7 @@ def test_ctrl_c_mid_sequence_stops_safely(tmp_path):
     assert np.all(np.abs(columns["pan_cmd"]) <= 180.0)
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_a_forever_loop(tmp_path):
     _needs_bus()
     code, _, err, _ = _interrupt_mid_run(tmp_path, """\
@@ -197,6 +201,7 @@ def test_ctrl_c_stops_a_forever_loop(tmp_path):
     assert "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_start_dependent_errors_are_checked_again_from_the_read_back(tmp_path):
     from pantilt.controller.sequence.timeline import start_dependent_places
     from pantilt.controller.sequence.reader import load_sequence

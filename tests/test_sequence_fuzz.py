@@ -3,6 +3,7 @@ SequenceError; never a traceback of another kind."""
 import math
 import os
 
+import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -34,6 +35,7 @@ def loads_or_locates(text):
         assert "\n" not in str(err)
 
 
+@pytest.mark.slow
 @FUZZ
 @given(st.text(max_size=200))
 def test_random_text(text):
@@ -52,6 +54,7 @@ def test_random_documents(document):
     loads_or_locates(yaml.safe_dump(document))
 
 
+@pytest.mark.slow
 @FUZZ_SLOW
 @given(st.dictionaries(keys, documents, max_size=4))
 def test_random_top_level_mappings(document):

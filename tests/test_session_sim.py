@@ -17,6 +17,8 @@ import pytest
 from pantilt.controller.runtime.trace import read_trace
 from pantilt.sim.testing import SdkClient
 
+pytestmark = pytest.mark.slow   # subprocesses: the `pantilt` program as a user runs it (`make test-fast` skips)
+
 CLI = [sys.executable, "-m", "pantilt.controller"]
 ADDR_TORQUE_ENABLE, ADDR_MOVING, ADDR_PRESENT_POSITION = 64, 122, 132
 DEG_PER_TICK = 360.0 / 4096

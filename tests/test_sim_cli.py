@@ -9,6 +9,8 @@ from dynamixel_sdk import COMM_SUCCESS
 
 from pantilt.sim.testing import SdkClient
 
+pytestmark = pytest.mark.slow   # subprocesses: the `pantilt` program as a user runs it (`make test-fast` skips)
+
 
 def _start(*args):
     proc = subprocess.Popen([sys.executable, "-m", "pantilt.controller", "sim", *args],

@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -187,7 +187,7 @@ def concatenate_plans(plans: Sequence[Plan], steps: Sequence[int] | None = None)
             raise InputValueError(f"cannot join plans at {rate_hz:g} Hz and {plan.rate_hz:g} Hz")
     if steps is not None and len(steps) != len(plans):
         raise InputValueError(f"{len(steps)} step indices for {len(plans)} plans")
-    parts = {name: [] for name in ("quat", "pan", "tilt", "slowed", "step")}
+    parts: dict[str, list] = {name: [] for name in ("quat", "pan", "tilt", "slowed", "step")}
     for index, plan in enumerate(plans):
         begin = 0 if index == 0 else 1
         if steps is not None:
@@ -281,6 +281,11 @@ class _Path:
     @property
     def great_circle(self) -> bool:
         return self.q1 is not None
+
+    def circle(self) -> tuple[list[float], list[float]]:
+        """(d1, e) of the great circle the boresight follows (great-circle kind only)."""
+        assert self.d1 is not None and self.e is not None, "a joint-space path has no great circle"
+        return self.d1.tolist(), self.e.tolist()
 
     def quats_at(self, s_deg: np.ndarray, pan_deg: np.ndarray, tilt_deg: np.ndarray) -> np.ndarray:
         if self.great_circle:
@@ -595,7 +600,10 @@ def _track_variants(head: HeadConfig, s_knots: np.ndarray, d: np.ndarray, crossi
 
     paths = []
     for pieces, in_place, _ in results:
-        s_list, p_list, t_list, f_list = [], [], [], []
+        s_list: list = []
+        p_list: list = []
+        t_list: list = []
+        f_list: list = []
         if start_at_pole:
             s_list.append([s_knots[0]]); p_list.append([from_pan]); t_list.append([from_tilt]); f_list.append([False])
         for idx, bp, bt, fl in pieces:
@@ -737,7 +745,7 @@ def _joints_at(path: _Path, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     # the boresight of slerp(q1, q2', s / angle), in closed form (the great circle)
     s_rad = np.radians(s)
     cos_s, sin_s = np.cos(s_rad), np.sin(s_rad)
-    dx, dy, dz = (cos_s * a + sin_s * b for a, b in zip(path.d1.tolist(), path.e.tolist()))
+    dx, dy, dz = (cos_s * a + sin_s * b for a, b in zip(*path.circle()))
     pan = np.degrees(np.arctan2(dy, dx))
     tilt = np.degrees(np.arctan2(dz, np.hypot(dx, dy)))
     if path.flipped.any():
@@ -849,7 +857,7 @@ class _Piece:
     length: float
     d1: np.ndarray
     d2: np.ndarray
-    at: object
+    at: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
     in_place: bool = False     # a turn of pan at the pole, the boresight at rest
 
 
@@ -857,7 +865,7 @@ def _pieces(path: _Path) -> list[_Piece]:
     """The great-circle path's pieces: arcs of the circle and turns in place, in order."""
     s, pan = path.s_deg, path.pan_deg
     kinds = np.where(s[1:] - s[:-1] > 1e-12, 1, np.where(np.abs(pan[1:] - pan[:-1]) > 1e-12, 2, 0)).tolist()
-    runs = []                                 # [kind, first knot, last knot]
+    runs: list[list[int]] = []                # [kind, first knot, last knot]
     for k, kind in enumerate(kinds):
         if kind and (not runs or runs[-1][0] != kind):
             runs.append([kind, k, k + 1])
@@ -889,17 +897,17 @@ def _arc_piece(path: _Path, lo: int, hi: int) -> _Piece:
     and one degree of lam moves no joint more than about one degree.
     """
     s_k, pan_k, tilt_k, flip_k = (a[lo:hi + 1] for a in (path.s_deg, path.pan_deg, path.tilt_deg, path.flipped))
-    (x1, y1, z1), (xe, ye, ze) = path.d1.tolist(), path.e.tolist()
+    (x1, y1, z1), (xe, ye, ze) = path.circle()
     sin_miss = min(1.0, abs(x1 * ye - y1 * xe))
     meridian = math.degrees(math.asin(sin_miss)) < POLE_CROSSING_DEG     # through a pole: pan stays put
     s_top = math.degrees(math.atan2(ze, z1))
     u_switch = 0.0 if meridian else math.degrees(math.acos(1.0 / math.sqrt(1.0 + sin_miss)))
     s_a, s_b = float(s_k[0]), float(s_k[-1])
-    bounds = [s_a, s_b]
+    knots = [s_a, s_b]
     if u_switch > 0.0:
         for k in range(math.floor((s_a - s_top - u_switch) / 180.0), math.ceil((s_b - s_top + u_switch) / 180.0) + 1):
-            bounds += [b for b in (s_top + 180.0 * k - u_switch, s_top + 180.0 * k + u_switch) if s_a < b < s_b]
-    bounds = np.array(sorted(bounds))
+            knots += [b for b in (s_top + 180.0 * k - u_switch, s_top + 180.0 * k + u_switch) if s_a < b < s_b]
+    bounds = np.array(sorted(knots))
     middle = (bounds[:-1] + bounds[1:]) / 2.0 - s_top
     near_pole = np.abs(middle - 180.0 * np.round(middle / 180.0)) < u_switch
     psi_lo = _azimuth_deg(bounds[:-1] - s_top, sin_miss)

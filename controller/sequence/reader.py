@@ -17,7 +17,7 @@ import difflib
 import math
 import os
 from dataclasses import dataclass, field
-from typing import Union
+from typing import Any, Union
 
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
@@ -246,7 +246,7 @@ class _Reader:
         value = self.scalar(node) if isinstance(node, ScalarNode) else None
         if isinstance(value, str) and allow_inf and value.strip().lower() in ("inf", "infinity", "+inf"):
             return math.inf   # as written before .inf was required (docs/sequences.md)
-        if isinstance(value, str) and not yaml_reader.is_quoted(node):
+        if isinstance(value, str) and isinstance(node, ScalarNode) and not yaml_reader.is_quoted(node):
             problem = yaml_reader.number_form_problem(value)
             if problem:
                 raise self.fail(node, f"{what} must be a decimal number: {problem}")
@@ -351,10 +351,11 @@ class _Reader:
             return False, value
         raise self.fail(node, f"loop must be `forever`, `once` or a count >= 1, got {self.kind(node)}")
 
-    def motion_settings(self, keys, what: str) -> dict[str, float | str | None]:
+    def motion_settings(self, keys, what: str) -> dict[str, Any]:
         """speed / accel / jerk (top level or one step), checked > 0, accel may be .inf; and path."""
-        settings: dict[str, float | str | None] = {"speed_dps": None, "accel_dps2": None, "jerk_dps3": None,
-                                                   "path_kind": None, "speed_where": None}
+        # the keyword arguments of SequenceFile / MoveStep of the same names (floats, a name, a Where)
+        settings: dict[str, Any] = {"speed_dps": None, "accel_dps2": None, "jerk_dps3": None,
+                                    "path_kind": None, "speed_where": None}
         prefix = f"{what} " if what else ""
         if "speed" in keys:
             # the maximum is the slowest joint's max_velocity_dps: check_speed_limits, with the head
@@ -400,7 +401,7 @@ class _Reader:
     def target(self, node: Node, what: str) -> Pose:
         """An inline target mapping: {pan, tilt} | {quat} | {look_at} | {by: {pan, tilt}}."""
         keys = self.mapping(node, what, TARGET_KEYS)
-        forms = [k for k in ("quat", "look_at", "by") if k in keys]
+        forms: list[str] = [k for k in ("quat", "look_at", "by") if k in keys]
         if "pan" in keys or "tilt" in keys:
             forms.insert(0, "pan/tilt")
         if not forms:

@@ -247,10 +247,11 @@ def check_forever_loop(seq: SequenceFile, head: HeadConfig, first: Timeline) -> 
 def _refuse_drift(seq: SequenceFile, head: HeadConfig, where: Where) -> None:
     """SequenceError when a pass of `loop: forever` is relative moves only and they do not add up to 0."""
     moves = [step for step, _ in expand(seq) if isinstance(step, MoveStep)]
-    if not moves or not all(isinstance(step.pose.target, RelativeTarget) for step in moves):
+    relative = [step.pose.target for step in moves if isinstance(step.pose.target, RelativeTarget)]
+    if not moves or len(relative) < len(moves):
         return
-    drift = {"pan": math.fsum(step.pose.target.dpan_deg for step in moves),
-             "tilt": math.fsum(step.pose.target.dtilt_deg for step in moves)}
+    drift = {"pan": math.fsum(target.dpan_deg for target in relative),
+             "tilt": math.fsum(target.dtilt_deg for target in relative)}
     drifting = [joint for joint in head.joints if abs(drift[joint.name]) > SAME_START_DEG]
     if not drifting:
         return
