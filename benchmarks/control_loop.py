@@ -164,7 +164,8 @@ def main() -> None:
               f"({', '.join(f'{r:.2f}' for r in ratios)}; target >= 0.9; >= 1000 cycles/s)")
         for rate in (100.0, 500.0):
             p50, p99, cpu = pantilt_paced(sim.path, rate, args.seconds)
-            print(f"paced {rate:5.0f} Hz      : period error p50 {p50:.3f} ms, p99 {p99:.3f} ms, CPU {cpu:.1f} % of one core")
+            print(f"paced {rate:5.0f} Hz      : period error p50 {p50:.3f} ms, p99 {p99:.3f} ms, "
+                  f"CPU {cpu:.1f} % of one core")
     with SimProcess("--wire-timing") as sim:
         wire_bytes = bytes_per_cycle(sim.path)
         allowed = wire_limited_rate_hz(BAUD, wire_bytes)

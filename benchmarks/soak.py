@@ -246,7 +246,8 @@ def report(totals: Totals, minutes: float, drop: float, corrupt: float, rate_hz:
     p50, p99 = totals.period_errors.percentiles_ms((50, 99))
     settle = totals.settle_errors_deg
     late_pct = 100.0 * totals.ticks_late / max(totals.ticks_sent, 1)
-    print(f"soak: {minutes:g} min at {rate_hz:g} Hz, emulator drop {drop:.0%} of replies, corrupt {corrupt:.0%} of bytes")
+    print(f"soak: {minutes:g} min at {rate_hz:g} Hz, emulator drop {drop:.0%} of replies, "
+          f"corrupt {corrupt:.0%} of bytes")
     print(f"  moves                 {totals.moves} ({totals.moves - totals.moves_failed} arrived, "
           f"{totals.moves_failed} stopped by a fault)")
     print(f"  ticks sent            {totals.ticks_sent}")
@@ -258,9 +259,11 @@ def report(totals: Totals, minutes: float, drop: float, corrupt: float, rate_hz:
           f"{totals.moves_failed} moves ended by a fault; {totals.startups_failed} bus start-ups failed")
     print(f"  safety violations     {totals.violations} (of {totals.goals_checked} goals checked)")
     print(f"  final position error  after settling: median {settle.percentile_s(50):.3f} deg, "
-          f"max {settle.max_s if settle.count else math.nan:.3f} deg (tolerance {DEFAULT_HEAD.motion.settle_tolerance_deg:g} deg)")
+          f"max {settle.max_s if settle.count else math.nan:.3f} deg "
+          f"(tolerance {DEFAULT_HEAD.motion.settle_tolerance_deg:g} deg)")
     print(f"  memory (RSS)          {totals.rss_start_mb:.1f} MB at the start, {totals.rss_warm_mb:.1f} MB after "
-          f"{WARM_UP_MOVES} moves, {totals.rss_end_mb:.1f} MB at the end ({totals.rss_end_mb - totals.rss_start_mb:+.2f} "
+          f"{WARM_UP_MOVES} moves, {totals.rss_end_mb:.1f} MB at the end "
+          f"({totals.rss_end_mb - totals.rss_start_mb:+.2f} "
           f"MB; {totals.rss_end_mb - totals.rss_warm_mb:+.2f} MB since the warm-up)")
     for line in totals.failures:
         print(f"  fault: {line}")

@@ -27,13 +27,13 @@ Lifecycle (a context manager: `with HeadBus(head) as bus:` opens, and closes on 
 
 Faults while streaming: a timed-out or corrupt read is re-sent while the tick's budget lasts; a
 tick that still failed returns the last good values marked `stale`; `max_consecutive_failures`
-failed ticks in a row (and SILENCE_MIN_S without a reply; BUS_SILENCE_MIN_S when no servo answers) raise the servo's ServoTimeoutError / ServoCorruptError, naming it and what
-was last heard from it. A status packet's alert bit raises ServoHardwareError with the Hardware
-Error Status bits by name. A servo heard again after a silence of at least half its Bus Watchdog
-time (a stalled bus) has its watchdog read: an expired one (it stopped, and refuses goals) is
-re-armed when the servo stood at its last goal (nothing jumps), else ServoWatchdogError: the plan
-moved on meanwhile and the servo would jump to catch up. `lag_cause(id)` says why a servo does not
-follow.
+failed ticks in a row (and SILENCE_MIN_S without a reply; BUS_SILENCE_MIN_S when no servo answers)
+raise the servo's ServoTimeoutError / ServoCorruptError, naming it and what was last heard from it.
+A status packet's alert bit raises ServoHardwareError with the Hardware Error Status bits by name.
+A servo heard again after a silence of at least half its Bus Watchdog time (a stalled bus) has its
+watchdog read: an expired one (it stopped, and refuses goals) is re-armed when the servo stood at
+its last goal (nothing jumps), else ServoWatchdogError: the plan moved on meanwhile and the servo
+would jump to catch up. `lag_cause(id)` says why a servo does not follow.
 The SDK's sync read keeps no error byte; this driver decodes clean
 replies itself and hands anything unusual to the SDK's readRx, so the alert bit costs nothing extra
 (`ServoBus.sync_write_then_read`, `ServoBus.sync_read`).

@@ -135,7 +135,8 @@ def test_port_busy_is_reported_at_once(sim):
 
 
 @pytest.mark.parametrize("args, code, text", [
-    (("status", "--port", "/dev/pantilt-no-such-port"), 1, "cannot open port /dev/pantilt-no-such-port: no such device"),
+    (("status", "--port", "/dev/pantilt-no-such-port"), 1,
+     "cannot open port /dev/pantilt-no-such-port: no such device"),
     # pyserial's own text ("could not open port /tmp: [Errno 21] ...") is not repeated around the reason
     (("status", "--port", "/tmp"), 1, "error: cannot open port /tmp: Is a directory\n"),
     (("reboot", "300"), 2, "argument ID: expected a servo ID 0..252, got '300'"),

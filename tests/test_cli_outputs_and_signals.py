@@ -96,13 +96,14 @@ def test_trace_write_failure_mid_move_decelerates_applies_the_policy_and_exits_1
     assert torque(sim) == [0, 0]                      # exit policy applied
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_a_capped_trace_rotates_into_two_files_each_with_the_header(sim, limp_config, tmp_path, capsys):
     from pantilt.controller import cli
 
     trace_path = tmp_path / "t.csv"
     (tmp_path / "t.csv.1").write_text("an older run's\n")
-    code = cli.main(["move-to", "--config", limp_config, "--port", sim.port_path, "--pan", "60", "--tilt", "0", "--speed", "30",
-                     "--trace", str(trace_path), "--trace-max-mb", "0.01"])
+    code = cli.main(["move-to", "--config", limp_config, "--port", sim.port_path, "--pan", "60", "--tilt", "0",
+                     "--speed", "30", "--trace", str(trace_path), "--trace-max-mb", "0.01"])
     assert code == 0, capsys.readouterr().err
     newest, older = trace_lines(trace_path), trace_lines(str(trace_path) + ".1")
     header = "t,qw,qx,qy,qz,pan_cmd,tilt_cmd,pan_meas,tilt_meas,stale"
@@ -219,6 +220,7 @@ def test_a_stop_signal_at_any_moment_is_a_clean_stop(sim, limp_config, tmp_path,
         assert 2.0 < pan_deg(sim) < 80.0          # 30 ticks in, the command was past 2.5 deg
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_a_forever_loop_with_a_capped_trace_rotates_and_ends_with_the_stop_line(sim, limp_config, tmp_path,
                                                                                  monkeypatch, capsys):
     """`run` of a `loop: forever` sequence with --trace-max-mb: Ctrl-C after a few passes."""

@@ -304,6 +304,7 @@ def inject_after_first_write(sim, port, stray):
     port.writePort = write_then_stray
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_a_stray_reply_to_ping_is_not_taken_for_the_model_number():
     # A READ reply of Present Position 3233 from servo 1, arriving where its PING reply is awaited:
     # the SDK, which matches only the ID, reads "model number 3233" (seen in the soak). Rejected as

@@ -284,6 +284,7 @@ def test_watchdog_armed_while_streaming_and_stops_a_dead_controller(started):
     assert reading.pan_deg == pytest.approx(20.0, abs=0.1)
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_a_slow_control_rate_arms_a_watchdog_that_outlasts_its_ticks(started):
     # at 4 Hz ticks come every 250 ms: a 100 ms watchdog would expire between them and stop the
     # servos mid-step; armed for three ticks it never expires while streaming

@@ -122,6 +122,7 @@ def test_low_latency_timer_is_quiet(sim, tmp_path, caplog):
     assert transport.port.latency_ms == 1
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_scan_lists_every_servo():
     with SimBus([ServoSpec(3, "XL430-W250"), ServoSpec(7, "XM430-W350", firmware=45)]) as sim:
         found = scan(sim.port_path, 1_000_000)
@@ -131,11 +132,13 @@ def test_scan_lists_every_servo():
                      FoundServo(7, 1020, "XM430-W350", firmware[1])]
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_scan_of_an_empty_bus():
     with SimBus([]) as sim:
         assert scan(sim.port_path, 1_000_000) == []
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_scan_sim_uses_the_configured_head():
     assert [s.servo_id for s in scan("sim", 1_000_000)] == [1, 2]
 

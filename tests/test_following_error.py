@@ -123,6 +123,7 @@ def torque_off_behind_the_drivers_back(servo_id):
     return action
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_torque_switched_off_under_a_moving_joint_is_named(tmp_path):
     with SimBus() as sim:
         head = head_on(sim.port_path, watchdog_ms=0)   # the following-error check alone
@@ -137,6 +138,7 @@ def test_torque_switched_off_under_a_moving_joint_is_named(tmp_path):
     assert loop.result.stop_reason == f"fault: {text}"
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_a_joint_that_follows_is_never_stopped_even_at_one_tick_per_second():
     # 1 Hz: each goal is many degrees past the last reading, which is not a lag
     with SimBus() as sim:
@@ -145,6 +147,7 @@ def test_a_joint_that_follows_is_never_stopped_even_at_one_tick_per_second():
     assert err is None and loop.result.settled
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_an_obstructed_joint_is_named_as_obstruction_or_overload():
     # the horn held still with torque on: Velocity Limit 0 makes the emulated servo unable to move
     def block(sim):

@@ -128,6 +128,7 @@ def test_printable_escapes_every_control_character_and_nothing_else(char):
     assert printable("héllo wörld ✓ \\n") == "héllo wörld ✓ \\n"
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 @pytest.mark.parametrize("char", CONTROL, ids=[f"U+{ord(c):04X}" for c in CONTROL])
 def test_names_from_a_sequence_file_reach_no_output_raw(tmp_path, monkeypatch, capsys, char):
     monkeypatch.chdir(tmp_path)

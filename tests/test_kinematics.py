@@ -27,8 +27,8 @@ def scipy_quat(pan_deg, tilt_deg):
 def test_forward_matches_scipy_and_boresight_formula(pan, tilt):
     assert q.angle_between(kin.forward(pan, tilt), scipy_quat(pan, tilt)) == pytest.approx(0.0, abs=1e-7)
     p, t = math.radians(pan), math.radians(tilt)
-    np.testing.assert_allclose(kin.boresight(pan, tilt), [math.cos(t) * math.cos(p), math.cos(t) * math.sin(p), math.sin(t)],
-                               atol=1e-12)
+    expected = [math.cos(t) * math.cos(p), math.cos(t) * math.sin(p), math.sin(t)]
+    np.testing.assert_allclose(kin.boresight(pan, tilt), expected, atol=1e-12)
     # the boresight is the head's +x axis
     np.testing.assert_allclose(q.boresight_of(kin.forward(pan, tilt)), kin.boresight(pan, tilt), atol=1e-12)
 
@@ -106,7 +106,8 @@ def test_inverse_takes_the_flipped_branch_when_nearer_and_names_limits():
     np.testing.assert_allclose(p, [0.0, 0.0], atol=1e-9)
     np.testing.assert_allclose(t, [120.0, 130.0], atol=1e-9)
     with pytest.raises(TargetError, match="above the tilt limit 60.0 deg"):
-        kin.inverse(kin.forward(0.0, np.array([50.0, 70.0])), HeadConfig(tilt=JointConfig("tilt", 2, max_deg=60.0)), 0.0, 50.0)
+        kin.inverse(kin.forward(0.0, np.array([50.0, 70.0])), HeadConfig(tilt=JointConfig("tilt", 2, max_deg=60.0)),
+                    0.0, 50.0)
 
 
 @FAST

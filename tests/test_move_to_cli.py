@@ -30,7 +30,8 @@ def test_dry_run_trace_has_one_row_per_tick(tmp_path, capsys):
     np.testing.assert_allclose(np.diff(data["t"]), 0.02, atol=1e-6)
     assert data["pan_cmd"][0] == pytest.approx(-30.0) and data["tilt_cmd"][0] == pytest.approx(5.0)
     # the last commanded pose points at the point (trace rounded to 1e-6 deg)
-    np.testing.assert_allclose(kin.boresight(data["pan_cmd"][-1], data["tilt_cmd"][-1]), np.ones(3) / math.sqrt(3), atol=1e-6)
+    np.testing.assert_allclose(kin.boresight(data["pan_cmd"][-1], data["tilt_cmd"][-1]), np.ones(3) / math.sqrt(3),
+                               atol=1e-6)
     quats = np.stack([data[k] for k in ("qw", "qx", "qy", "qz")], axis=1)
     np.testing.assert_allclose(np.linalg.norm(quats, axis=1), 1.0, atol=1e-5)
     assert comments and "dry run" in comments[-1]

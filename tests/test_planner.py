@@ -89,7 +89,8 @@ def test_across_pan_180_takes_the_branch_within_limits():
     # a wider pan range: a look-at behind goes the short way to 190, no full turn
     plan = plan_move(WIDE_PAN, 170.0, 0.0, LookAtTarget(tuple(kin.boresight(-170.0, 0.0))), **MOTION)
     assert plan.pan_deg[-1] == pytest.approx(190.0) and plan.path_angle_deg == pytest.approx(20.0)
-    assert resolve_target(WIDE_PAN, LookAtTarget(tuple(kin.boresight(-170.0, 0.0))), 170.0, 0.0)[0] == pytest.approx(190.0)
+    behind = LookAtTarget(tuple(kin.boresight(-170.0, 0.0)))
+    assert resolve_target(WIDE_PAN, behind, 170.0, 0.0)[0] == pytest.approx(190.0)
 
 
 def test_over_the_zenith_with_flip_range_tilts_over_the_top_unslowed():
@@ -127,7 +128,8 @@ def test_near_the_zenith_the_path_is_exact_and_slowed_within_limits():
 
 
 def test_too_fast_speed_is_slowed_to_the_joint_limit():
-    plan = plan_move(DEFAULT_HEAD, -90.0, 0.0, JointTarget(90.0, 0.0), speed_dps=400.0, accel_dps2=5000.0, rate_hz=100.0)
+    plan = plan_move(DEFAULT_HEAD, -90.0, 0.0, JointTarget(90.0, 0.0), speed_dps=400.0, accel_dps2=5000.0,
+                     rate_hz=100.0)
     assert_within_limits(DEFAULT_HEAD, plan)
     assert plan.peak_pan_speed_dps == pytest.approx(180.0, rel=0.03)
     assert plan.slowed.any()
@@ -208,7 +210,8 @@ def test_a_great_circle_ending_at_the_zenith_is_seen_to_go_through_it():
     # the target is the pole itself: the pole test must not hang on rounding (with acos of the
     # circle's top elevation about 1 in 300 of these was missed)
     rng = np.random.default_rng(5)
-    for pan1, tilt1, pan2 in zip(rng.uniform(-179, 179, 2000), rng.uniform(-80, 80, 2000), rng.uniform(-179, 179, 2000)):
+    pan1s, tilt1s, pan2s = rng.uniform(-179, 179, 2000), rng.uniform(-80, 80, 2000), rng.uniform(-179, 179, 2000)
+    for pan1, tilt1, pan2 in zip(pan1s, tilt1s, pan2s):
         d1, d2 = kin.boresight(float(pan1), float(tilt1)), kin.boresight(float(pan2), 90.0)
         axis = np.cross(d1, d2)
         axis /= np.linalg.norm(axis)

@@ -21,7 +21,8 @@ def heads(draw):
     pan_min = draw(st.floats(-270.0, -30.0))
     pan_max = draw(st.floats(30.0, 270.0))
     tilt_min = draw(st.sampled_from([-90.0, -45.0, -120.0])) if draw(st.booleans()) else draw(st.floats(-120.0, -20.0))
-    tilt_max = draw(st.sampled_from([90.0, 60.0, 120.0, 180.0])) if draw(st.booleans()) else draw(st.floats(20.0, 120.0))
+    tilt_max = (draw(st.sampled_from([90.0, 60.0, 120.0, 180.0])) if draw(st.booleans())
+                else draw(st.floats(20.0, 120.0)))
     pan = JointConfig("pan", 1, min_deg=pan_min, max_deg=pan_max,
                       max_velocity_dps=draw(st.floats(30.0, 360.0)), max_accel_dps2=draw(st.floats(100.0, 3000.0)))
     tilt = JointConfig("tilt", 2, min_deg=tilt_min, max_deg=tilt_max,
@@ -76,6 +77,7 @@ def plan_or_skip(scenario, **options):
         assume(False)
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(scenarios())
 def test_every_sample_within_position_velocity_and_acceleration_limits(scenario):

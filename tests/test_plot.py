@@ -71,6 +71,7 @@ def test_trace_plot_with_read_back_columns(tmp_path):
     np.testing.assert_allclose(ax_angles.get_lines()[2].get_ydata(), columns["pan_meas"])
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_many_steps_and_missing_step_column_still_plot(tmp_path):
     t = np.arange(0, 20, 0.01)
     columns = {"t": t, "pan_cmd": 30 * np.sin(t), "tilt_cmd": 10 * np.cos(t), "step": (t // 0.1)}

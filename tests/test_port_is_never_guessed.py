@@ -74,6 +74,7 @@ def test_an_empty_port_is_refused_for_a_dry_run_too(capsys, no_embedded_bus):
     assert code == 2 and out == "" and "--port '' is empty" in err
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 @pytest.mark.parametrize("command", ["move-to", "home", "run", "torque", "reboot", "status", "scan"])
 def test_every_bus_command_on_the_embedded_emulator_says_so(command, capsys):
     code, out, err = run([command, *BUS_COMMANDS[command], "--sim"], capsys)

@@ -14,7 +14,8 @@ from pantilt.controller.errors import InputValueError
 FAST = settings(max_examples=40, deadline=None)  # keep the suite quick on a loaded machine
 
 finite = st.floats(-10.0, 10.0, allow_nan=False)
-quats = arrays(float, 4, elements=finite).filter(lambda a: np.linalg.norm(a) > 1e-3).map(lambda a: a / np.linalg.norm(a))
+quats = (arrays(float, 4, elements=finite).filter(lambda a: np.linalg.norm(a) > 1e-3)
+         .map(lambda a: a / np.linalg.norm(a)))
 vectors = arrays(float, 3, elements=finite)
 
 
@@ -97,8 +98,8 @@ def test_pan_tilt_is_rz_then_ry_minus_tilt_as_scipy(pan_deg, tilt_deg):
     ours = q.from_pan_tilt(math.radians(pan_deg), math.radians(tilt_deg))
     assert q.angle_between(ours, from_scipy(expected)) == pytest.approx(0.0, abs=1e-7)
     p, t = math.radians(pan_deg), math.radians(tilt_deg)
-    np.testing.assert_allclose(q.boresight_of(ours), [math.cos(t) * math.cos(p), math.cos(t) * math.sin(p), math.sin(t)],
-                               atol=1e-12)
+    expected_xyz = [math.cos(t) * math.cos(p), math.cos(t) * math.sin(p), math.sin(t)]
+    np.testing.assert_allclose(q.boresight_of(ours), expected_xyz, atol=1e-12)
 
 
 def test_vectorised_over_batches_matches_elementwise():

@@ -90,6 +90,7 @@ REFUSALS = {
 }
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 @pytest.mark.parametrize("case", list(REFUSALS))
 def test_a_refusal_changes_nothing_on_the_head(case, holding, tmp_path, capsys):
     argv, text, code, message = REFUSALS[case]
@@ -122,6 +123,7 @@ def test_a_latched_hardware_error_on_one_servo_leaves_the_other_untouched(holdin
     assert registers(holding) == before
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_after_a_refusal_a_fitting_configuration_still_moves(holding, tmp_path, capsys):
     # the refusal left nothing half-done: the same head, a configuration that fits, moves
     assert cli.main(["move-to", "--pan", "0", "--tilt", "10", "--config", config(tmp_path, TILT_MAX_30),

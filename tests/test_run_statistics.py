@@ -94,6 +94,7 @@ class QuietClock(FakeClock):
         self.now_s += seconds
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_a_long_run_keeps_its_statistics_in_bounded_memory():
     """The passes of `loop: forever` on one loop: memory after 5 passes ~ after 25 (it used to
     keep a float per tick: 32 bytes x 6,000 more ticks here)."""

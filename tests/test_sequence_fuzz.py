@@ -48,6 +48,7 @@ def test_random_bytes(data):
     loads_or_locates(data)
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 @FUZZ
 @given(documents)
 def test_random_documents(document):
@@ -70,18 +71,21 @@ targets = st.one_of(
     st.fixed_dictionaries({"by": st.fixed_dictionaries({}, optional={"pan": numbers, "tilt": numbers})}),
     st.sampled_from(["a", "b", "nowhere"]))
 moves = st.fixed_dictionaries({"move": targets}, optional={
-    "speed": st.one_of(st.floats(-10, 400), st.sampled_from([1e-300, 0.05, 0.1])), "accel": st.one_of(st.floats(-10, 2000), st.just(math.inf)),
+    "speed": st.one_of(st.floats(-10, 400), st.sampled_from([1e-300, 0.05, 0.1])),
+    "accel": st.one_of(st.floats(-10, 2000), st.just(math.inf)),
     "duration": st.floats(-1, 5), "jerk": st.floats(1, 5000), "name": st.text(max_size=5)})
 waits = st.fixed_dictionaries({"wait": st.floats(-1, 2)})
 steps = st.recursive(st.one_of(moves, waits), lambda inner: st.fixed_dictionaries(
     {"repeat": st.integers(-1, 3), "steps": st.lists(inner, min_size=0, max_size=3)}), max_leaves=6)
 sequences = st.fixed_dictionaries(
     {"poses": st.fixed_dictionaries({"a": targets.filter(lambda t: not isinstance(t, str)),
-                                     "b": st.fixed_dictionaries({"pan": st.floats(-90, 90), "tilt": st.floats(-45, 45)})}),
+                                     "b": st.fixed_dictionaries({"pan": st.floats(-90, 90),
+                                                                 "tilt": st.floats(-45, 45)})}),
      "steps": st.lists(steps, min_size=0, max_size=5)},
     optional={"speed": st.floats(1, 200), "accel": st.floats(1, 2000), "rate": st.sampled_from([20, 50, 100])})
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 @FUZZ
 @given(sequences, st.floats(-180, 180), st.floats(-90, 90))
 def test_plausible_sequences_plan_or_fail_located(document, from_pan_deg, from_tilt_deg):
@@ -95,7 +99,8 @@ def test_plausible_sequences_plan_or_fail_located(document, from_pan_deg, from_t
         return
     plan = timeline.plan
     assert DEFAULT_HEAD.pan.contains(plan.pan_deg.min(), 1e-6) and DEFAULT_HEAD.pan.contains(plan.pan_deg.max(), 1e-6)
-    assert DEFAULT_HEAD.tilt.contains(plan.tilt_deg.min(), 1e-6) and DEFAULT_HEAD.tilt.contains(plan.tilt_deg.max(), 1e-6)
+    assert DEFAULT_HEAD.tilt.contains(plan.tilt_deg.min(), 1e-6)
+    assert DEFAULT_HEAD.tilt.contains(plan.tilt_deg.max(), 1e-6)
     assert len(plan.step) == len(plan.t_s)
 
 

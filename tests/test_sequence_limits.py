@@ -276,6 +276,7 @@ SETTINGS = settings(max_examples=50, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 @SETTINGS
 @given(sequences(with_inf_accel=False))
 def test_random_sequence_is_refused_or_within_every_joint_limit(case):
@@ -330,6 +331,7 @@ def test_exponent_numbers_are_numbers_in_sequences():
     assert (seq.steps[0].pose.target.pan_deg, seq.steps[0].pose.target.tilt_deg) == (10.0, 0.001)
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 @SETTINGS
 @given(sequences(with_inf_accel=True))
 def test_random_sequence_with_infinite_accel_keeps_position_and_velocity_limits(case):

@@ -76,6 +76,7 @@ def test_ping_reports_emanual_model_numbers():
         assert [ok(r(sdk, sid, VELOCITY_LIMIT, 4)) for sid in (1, 3, 4)] == [200, 265, 128]
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_broadcast_ping_finds_every_servo_in_id_order():
     specs = [ServoSpec(5), ServoSpec(1, "XL430-W250"), ServoSpec(3, firmware=41)]
     with SimBus(specs) as bus, SdkClient(bus.port_path) as sdk:
@@ -282,6 +283,7 @@ def test_bulk_read_write_and_fast_bulk_read(sdk):
     assert (gr.getData(2, PROFILE_VEL, 4), gr.getData(1, PRESENT_POS, 4)) == (77, 2048)
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_bus_watchdog_stops_and_locks_goal_until_cleared(bus, sdk):
     ok(w(sdk, 1, TORQUE, 1, 1))
     ok(w(sdk, 1, PROFILE_VEL, 4, 20))                  # slow: still moving when the watchdog bites

@@ -37,6 +37,7 @@ def test_drop_rate_is_settable_at_run_time():
         assert _ping_results(sdk, 3) == [COMM_SUCCESS] * 3
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_partial_drop_rate_loses_about_that_fraction():
     with SimBus([ServoSpec(1)], faults=FaultConfig(drop_rate=0.5, seed=3)) as bus, \
             SdkClient(bus.port_path) as sdk:
@@ -60,6 +61,7 @@ class _RecordingFaults(FaultConfig):
         return out
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_corrupted_replies_never_pass_the_sdk_crc_check():
     faults = _RecordingFaults(seed=1)
     with SimBus([ServoSpec(1)], faults=faults) as bus, SdkClient(bus.port_path) as sdk:

@@ -99,6 +99,7 @@ def _run_move(sdk, sid, start, goal, ref, t_total, tol_ticks=3):
     return duration_hi
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_velocity_based_trapezoid_follows_emanual_formula():
     with SimBus([ServoSpec(1)]) as bus, SdkClient(bus.port_path) as sdk:
         pv, pa, dpos = 150, 30, 1500
@@ -108,6 +109,7 @@ def test_velocity_based_trapezoid_follows_emanual_formula():
         _run_move(sdk, 1, 2048, 2048 + dpos, ref, t_total)
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_time_based_profile_lasts_profile_velocity_ms():
     with SimBus([ServoSpec(1)]) as bus, SdkClient(bus.port_path) as sdk:
         _setup(sdk, 1, [(DRIVE_MODE, 1, 0x04), (PROFILE_ACC, 4, 200), (PROFILE_VEL, 4, 800)])

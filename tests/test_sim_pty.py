@@ -138,6 +138,7 @@ def test_long_bogus_length_resyncs_within_the_sdk_timeout(emanual_bus):
         assert (model, comm, err) == (1030, 0, 0)
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_any_byte_stream_is_survived_and_the_next_packet_answered():
     spec = ServoSpec(1, "XM430-W210", firmware=38)
     with SimBus([spec, ServoSpec(2)]) as bus:

@@ -19,6 +19,7 @@ def xyzw(wxyz):
     return np.concatenate([wxyz[..., 1:], wxyz[..., :1]], axis=-1)
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 @FAST
 @given(quats, quats)
 def test_matches_scipy_slerp(a, b):

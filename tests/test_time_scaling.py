@@ -34,7 +34,8 @@ def test_trapezoid_matches_closed_form_when_duration_is_whole_ticks():
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.floats(0.5, 400.0), st.floats(1.0, 200.0), st.floats(5.0, 2000.0), st.sampled_from([50.0, 100.0, 200.0, 333.0]))
+@given(st.floats(0.5, 400.0), st.floats(1.0, 200.0), st.floats(5.0, 2000.0),
+       st.sampled_from([50.0, 100.0, 200.0, 333.0]))
 def test_trapezoid_limits_and_equal_cruise_steps(distance, speed, accel, rate):
     s = profile_samples(distance, speed=speed, accel=accel, rate_hz=rate)
     assert s[0] == 0.0 and s[-1] == distance
@@ -148,6 +149,7 @@ def _stepped_passes(lam, coords, v_max, a_max):
     return np.array(x), cap
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 @pytest.mark.parametrize("case", ["zenith_like", "one_coordinate", "constant_coordinate", "four_coordinates",
                                   "one_accel_unlimited"])
 def test_limited_profile_skipping_passes_match_stepping_every_point(case):

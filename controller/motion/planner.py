@@ -297,7 +297,8 @@ class _Path:
 
     def within_limits(self, head: HeadConfig) -> bool:
         slack = PATH_SLACK_DEG
-        return (head.pan.min_deg - slack <= float(self.pan_deg.min()) and float(self.pan_deg.max()) <= head.pan.max_deg + slack
+        return (head.pan.min_deg - slack <= float(self.pan_deg.min())
+                and float(self.pan_deg.max()) <= head.pan.max_deg + slack
                 and head.tilt.min_deg - slack <= float(self.tilt_deg.min())
                 and float(self.tilt_deg.max()) <= head.tilt.max_deg + slack)
 
@@ -605,9 +606,15 @@ def _track_variants(head: HeadConfig, s_knots: np.ndarray, d: np.ndarray, crossi
         t_list: list = []
         f_list: list = []
         if start_at_pole:
-            s_list.append([s_knots[0]]); p_list.append([from_pan]); t_list.append([from_tilt]); f_list.append([False])
+            s_list.append([s_knots[0]])
+            p_list.append([from_pan])
+            t_list.append([from_tilt])
+            f_list.append([False])
         for idx, bp, bt, fl in pieces:
-            s_list.append(s_knots[idx]); p_list.append(bp); t_list.append(bt); f_list.append(np.full(len(bp), fl))
+            s_list.append(s_knots[idx])
+            p_list.append(bp)
+            t_list.append(bt)
+            f_list.append(np.full(len(bp), fl))
         s = np.concatenate([np.asarray(x, float) for x in s_list])
         pan = np.concatenate([np.asarray(x, float) for x in p_list])
         tilt = np.concatenate([np.asarray(x, float) for x in t_list])
@@ -622,8 +629,8 @@ def _track_variants(head: HeadConfig, s_knots: np.ndarray, d: np.ndarray, crossi
             if abs(pan[-1] - end_pose[0]) > END_MATCH_DEG:
                 if abs(abs(end_pose[1]) - 90.0) < 1e-9:
                     # ending on the pole: turn pan in place to the requested angle
-                    s = np.append(s, s[-1]); pan = np.append(pan, end_pose[0])
-                    tilt = np.append(tilt, end_pose[1]); flipped = np.append(flipped, flipped[-1])
+                    s, pan = np.append(s, s[-1]), np.append(pan, end_pose[0])
+                    tilt, flipped = np.append(tilt, end_pose[1]), np.append(flipped, flipped[-1])
                     in_place = True
                 else:
                     continue
@@ -692,7 +699,8 @@ def _time_joint_line(head: HeadConfig, path: _Path, dropped_roll: float, *, spee
     `speed_dps`, and reaches it where the line is nearest the horizon. A requested joint-space move
     (`path.joint_speed`) limits sigma itself, the faster joint, by `speed_dps` and `accel_dps2`.
     """
-    (p0, p1), (t0, t1) = (float(path.pan_deg[0]), float(path.pan_deg[-1])), (float(path.tilt_deg[0]), float(path.tilt_deg[-1]))
+    p0, p1 = float(path.pan_deg[0]), float(path.pan_deg[-1])
+    t0, t1 = float(path.tilt_deg[0]), float(path.tilt_deg[-1])
     travels = (abs(p1 - p0), abs(t1 - t0))
     travel = max(travels)
     bore = math.hypot(_max_cos_deg(t0, t1) * travels[0], travels[1]) / travel

@@ -392,7 +392,8 @@ class _Reader:
                 raise self.fail(key_node, "a merge key `<<` cannot stand for poses; give each pose by name")
             name = self.key(key_node, "poses")
             if name in seen:
-                raise self.fail(key_node, f"duplicate pose {_quote(name)} (first given at line {self.where(seen[name]).line})")
+                raise self.fail(key_node, f"duplicate pose {_quote(name)} "
+                                          f"(first given at line {self.where(seen[name]).line})")
             seen[name] = key_node
             pose = self.target(value_node, f"pose {_quote(name)}")
             self.poses[name] = Pose(pose.target, pose.where, pose.field_where, printable(name))
@@ -413,7 +414,8 @@ class _Reader:
             missing = [k for k in ("pan", "tilt") if k not in keys]
             if missing:
                 raise self.fail(node, f"{what} needs both pan and tilt (missing {missing[0]}); "
-                                      f"for a move of one joint use by: {{{'pan' if missing[0] == 'tilt' else 'tilt'}: ...}}")
+                                      "for a move of one joint use by: "
+                                      f"{{{'pan' if missing[0] == 'tilt' else 'tilt'}: ...}}")
             pan_deg = self.number(keys["pan"][1], "pan")
             tilt_deg = self.number(keys["tilt"][1], "tilt")
             return Pose(self.build(node, JointTarget, pan_deg, tilt_deg), where,
@@ -427,7 +429,8 @@ class _Reader:
             if abs(norm - 1.0) > QUAT_NORM_TOLERANCE:
                 raise self.fail(value_node, f"quat has norm {norm:.4g}, not 1 (within {QUAT_NORM_TOLERANCE:g}); "
                                             "give a unit quaternion [w, x, y, z]")
-            return Pose(self.build(value_node, QuatTarget, tuple(c / norm for c in wxyz)), where, {"quat": self.where(value_node)})
+            return Pose(self.build(value_node, QuatTarget, tuple(c / norm for c in wxyz)), where,
+                        {"quat": self.where(value_node)})
         if forms[0] == "look_at":
             value_node = keys["look_at"][1]
             xyz_m = self.vector(value_node, "look_at [x, y, z]", 3)
@@ -519,7 +522,8 @@ class _Reader:
             if not isinstance(value, str):
                 raise self.fail(node, f"move needs a pose name or a target mapping, got {self.kind(node)}")
             if value not in self.poses:
-                known = ", ".join(n if n.isprintable() else repr(n) for n in sorted(self.poses)) or "none (no `poses:` given)"
+                known = (", ".join(n if n.isprintable() else repr(n) for n in sorted(self.poses))
+                         or "none (no `poses:` given)")
                 close = difflib.get_close_matches(value, list(self.poses), n=1, cutoff=0.6)
                 hint = f"did you mean {_quote(close[0])}? " if close else ""
                 raise self.fail(node, f"unknown pose {_quote(value)}; {hint}known poses: {known}")

@@ -203,8 +203,8 @@ def _collection_tag(event, default: str) -> str:
 
 
 def _tag_error(event) -> YamlError:
-    return YamlError(f"cannot read this value: the tag {_brief(event.tag)} is not supported; write plain YAML (text, numbers, true/false, "
-                     "null, lists, mappings)", *_start(event))
+    return YamlError(f"cannot read this value: the tag {_brief(event.tag)} is not supported; write plain YAML "
+                     "(text, numbers, true/false, null, lists, mappings)", *_start(event))
 
 
 def resolve_plain(text: str) -> str:

@@ -177,7 +177,8 @@ def summary(plan: Plan, from_pan: float, from_tilt: float, motion: dict, quat_ta
     if np.any(plan.slowed):
         index = np.flatnonzero(plan.slowed)
         t = plan.t_s[index]
-        text += (f" Slowed to keep the joints within their velocity/acceleration limits for {index.size / plan.rate_hz:.2f} s "
+        text += (" Slowed to keep the joints within their velocity/acceleration limits for "
+                 f"{index.size / plan.rate_hz:.2f} s "
                  f"between t = {t[0]:.2f} s and {t[-1]:.2f} s.")
     else:
         text += " Not slowed."
