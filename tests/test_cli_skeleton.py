@@ -39,6 +39,7 @@ def test_readme_command_reference_lists_every_option_and_fault_kind():
             for name in COMMANDS}
     for name in COMMANDS:
         parser, _ = build_command_parser(name)
+        # argparse has no public list of a parser's options: _actions is the one place they are
         options = {option for action in parser._actions for option in action.option_strings
                    if option.startswith("--")} - {"--help", "--config", "--port", "--sim"}
         missing = sorted(option for option in options if option not in rows[name])

@@ -208,6 +208,7 @@ def test_keyboard_interrupt_between_tx_and_rx_leaves_the_port_usable(started, mo
     # Both receive paths (the clean-reply fast path and the SDK's readRx) read through readPort.
     for rx_path in ("fast", "sdk"):
         if rx_path == "sdk":    # the fast path declines: the SDK's readRx receives
+            # no public switch for the receive path: declining the private fast path is the only way
             monkeypatch.setattr(bus.servo_bus, "_clean_replies", lambda *args: None)
         monkeypatch.setattr(port, "readPort", interrupted)
         with pytest.raises(KeyboardInterrupt):

@@ -362,7 +362,7 @@ def test_status_of_missing_servo():
 
 def test_status_error_number_names_servo_and_register(started):
     sim, bus = started
-    regs = bus._joints[0].regs
+    regs = bus.servo_bus.registers(1)
     with pytest.raises(ServoStatusError) as info:
         bus.servo_bus.write(1, regs["Operating Mode"], 3)   # EEPROM while torque is on
     assert info.value.error_number == 7

@@ -10,6 +10,7 @@ from hypothesis import given, strategies as st
 
 from pantilt.controller.errors import LimitError, ServoTimeoutError
 from pantilt.drivers.crc import crc16
+from pantilt.drivers.head_bus import READ_REGISTERS
 
 GOAL_POSITION = 116
 
@@ -50,14 +51,15 @@ class _Recorder:
 def test_one_write_holds_exactly_the_packets_the_sdk_builds(started, goals):
     sim, bus = started
     servo_bus = bus.servo_bus
-    reg = bus._joints[0].regs["Goal Position"]
-    block = bus._block
+    reg = servo_bus.registers(1)["Goal Position"]
+    block = servo_bus.registers(1).block(*READ_REGISTERS)          # the head's per-tick read
     sent = []
-    real_write = servo_bus._port.writePort
-    servo_bus._port.writePort = lambda packet: sent.append(bytes(packet)) or real_write(packet)
+    port = servo_bus.transport.port
+    real_write = port.writePort
+    port.writePort = lambda packet: sent.append(bytes(packet)) or real_write(packet)
     servo_bus.sync_write_then_read(reg, goals, block, [1, 2])
     servo_bus.collect_sync_read()
-    servo_bus._port.writePort = real_write
+    port.writePort = real_write
 
     sdk, port = PacketHandler(2.0), _Recorder()
     params = [b for sid, v in goals.items() for b in [sid, *(v & 0xFFFFFFFF).to_bytes(4, "little")]]

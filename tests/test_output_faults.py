@@ -42,7 +42,7 @@ class FailingFile:
 
 def failing_trace(tmp_path, room):
     trace = TraceWriter(str(tmp_path / "t.csv"), trace_columns(with_measured=True))
-    trace._file.close()
+    trace._file.close()               # no public way to swap the file: the fault is injected under it
     trace._file = FailingFile(room)   # `room` for rows after the header
     return trace
 

@@ -216,7 +216,7 @@ def test_a_great_circle_ending_at_the_zenith_is_seen_to_go_through_it():
         axis = np.cross(d1, d2)
         axis /= np.linalg.norm(axis)
         arc_deg = math.degrees(math.acos(np.clip(np.dot(d1, d2), -1.0, 1.0)))
-        _, crossings = planner._knots(d1, np.cross(axis, d1), arc_deg)
+        _, crossings = planner._knots(d1, np.cross(axis, d1), arc_deg)   # internal: a Plan hides its knots
         assert crossings == [pytest.approx(arc_deg, abs=1e-6)], (pan1, tilt1, pan2)
 
 
