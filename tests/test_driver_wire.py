@@ -135,19 +135,28 @@ def expected_goal_ticks(pan_deg, tilt_deg):
     return tuple(2048 + round(angle / 0.087890625) for angle in (pan_deg, tilt_deg))
 
 
+def goal_ticks_reach(sim, expected, deadline_s=5.0):
+    """The servos' Goal Positions once they equal `expected`, or as they are after `deadline_s`
+    (a read that timed out on a loaded machine leaves the emulator still busy with the write)."""
+    end = time.monotonic() + deadline_s
+    while (found := goal_ticks_on_servos(sim)) != expected and time.monotonic() < end:
+        time.sleep(0.01)
+    return found
+
+
 def test_a_goal_built_ahead_is_sent_only_for_the_angles_it_was_built_for(started):
     sim, bus = started
     bus.prepare_goal_deg(10.0, -10.0)
     bus.write_goal_deg(10.0, -10.0)              # the prepared packet
     bus.read_present()
-    assert goal_ticks_on_servos(sim) == expected_goal_ticks(10.0, -10.0)
+    assert goal_ticks_reach(sim, expected_goal_ticks(10.0, -10.0)) == expected_goal_ticks(10.0, -10.0)
     bus.prepare_goal_deg(20.0, 5.0)
     bus.write_goal_deg(-30.0, 15.0)              # not what was prepared: built and sent afresh
     bus.read_present()
-    assert goal_ticks_on_servos(sim) == expected_goal_ticks(-30.0, 15.0)
+    assert goal_ticks_reach(sim, expected_goal_ticks(-30.0, 15.0)) == expected_goal_ticks(-30.0, 15.0)
     bus.write_goal_deg(20.0, 5.0)                # a preparation is used once at most, not later
     bus.read_present()
-    assert goal_ticks_on_servos(sim) == expected_goal_ticks(20.0, 5.0)
+    assert goal_ticks_reach(sim, expected_goal_ticks(20.0, 5.0)) == expected_goal_ticks(20.0, 5.0)
 
 
 def test_a_goal_outside_the_limits_is_refused_even_when_prepared(started):

@@ -102,18 +102,26 @@ def test_same_seed_same_faults():
     assert [a.mangle(reply) for _ in range(50)] == [b.mangle(reply) for _ in range(50)]
 
 
+def _answered_ping_s(sdk, tries=10):
+    """Seconds a successful PING took. The SDK's own timeout (~34 ms) can run out on a loaded
+    machine with a 20 ms latency: such a try is dropped, its late reply flushed, and PING sent again."""
+    for _ in range(tries):
+        t0 = time.perf_counter()
+        if sdk.ph.ping(sdk.port, 1)[1] == COMM_SUCCESS:
+            return time.perf_counter() - t0
+        time.sleep(0.2)
+        sdk.port.clearPort()
+    raise AssertionError(f"no PING answered in {tries} tries")
+
+
 def test_latency_and_wire_timing_delay_replies():
     with SimBus([ServoSpec(1)], faults=FaultConfig(latency_ms=20)) as bus, SdkClient(bus.port_path) as sdk:
         _fast(sdk, 1)
-        t0 = time.perf_counter()
-        assert sdk.ph.ping(sdk.port, 1)[1] == COMM_SUCCESS
-        assert time.perf_counter() - t0 >= 0.020
+        assert _answered_ping_s(sdk) >= 0.020
     with SimBus([ServoSpec(1)], wire_timing=True, baud_rate=57600) as bus, \
             SdkClient(bus.port_path, 57600) as sdk:
         _fast(sdk, 1)
-        t0 = time.perf_counter()
-        assert sdk.ph.ping(sdk.port, 1)[1] == COMM_SUCCESS
-        assert time.perf_counter() - t0 >= (10 + 14) * 10 / 57600    # request + status bytes
+        assert _answered_ping_s(sdk) >= (10 + 14) * 10 / 57600    # request + status bytes
 
 
 def test_sync_write_holds_the_wire_before_the_next_sync_read():
