@@ -22,12 +22,12 @@ import time
 
 from dynamixel_sdk import COMM_SUCCESS, GroupSyncRead, GroupSyncWrite, PacketHandler, PortHandler
 
-from pantilt.controller.settings.model import DEFAULT_HEAD
-from pantilt.controller.runtime.control_loop import ControlLoop, period_error_percentiles_ms
 from pantilt.controller.motion.planner import hold_plan, plan_move
-from pantilt.controller.runtime.session import open_head_bus
 from pantilt.controller.motion.targets import JointTarget
+from pantilt.controller.runtime.control_loop import ControlLoop, period_error_percentiles_ms
+from pantilt.controller.runtime.session import open_head_bus
 from pantilt.controller.runtime.trace import TraceWriter, trace_columns
+from pantilt.controller.settings.model import DEFAULT_HEAD
 
 ADDR_TORQUE, ADDR_GOAL, ADDR_PRESENT = 64, 116, 132
 BAUD = 1_000_000

@@ -12,9 +12,9 @@ import time
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.controller.motion.planner import plan_move
 from pantilt.controller.motion.targets import JointTarget
+from pantilt.controller.settings.model import DEFAULT_HEAD
 
 N_SAMPLES = 1_000_000
 N_ALTERNATIVE = 100_000      # the Python loop is measured on fewer samples and extrapolated

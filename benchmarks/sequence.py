@@ -15,9 +15,9 @@ import random
 import statistics
 import time
 
-from pantilt.controller.settings.model import DEFAULT_HEAD
-from pantilt.controller.sequence.timeline import plan_sequence
 from pantilt.controller.sequence.reader import load_sequence_text
+from pantilt.controller.sequence.timeline import plan_sequence
+from pantilt.controller.settings.model import DEFAULT_HEAD
 
 
 def _parts(n_steps: int, seed: int, tilt_max_deg: float) -> tuple[list[str], list[list[str]]]:

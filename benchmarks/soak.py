@@ -27,13 +27,13 @@ import tracemalloc
 
 import numpy as np
 
-from pantilt.controller.settings.model import DEFAULT_HEAD, HeadConfig
-from pantilt.controller.runtime.control_loop import ControlLoop
 from pantilt.controller.errors import BusError, LimitError, MotionError, MotionInterrupted, UsageError
 from pantilt.controller.motion.planner import plan_move
-from pantilt.controller.runtime.session import open_head_bus
 from pantilt.controller.motion.targets import JointTarget, LookAtTarget
+from pantilt.controller.runtime.control_loop import ControlLoop
+from pantilt.controller.runtime.session import open_head_bus
 from pantilt.controller.runtime.tick_stats import ErrorHistogram
+from pantilt.controller.settings.model import DEFAULT_HEAD, HeadConfig
 from pantilt.drivers.head_bus import HeadBus
 
 TICK_DEG = 360.0 / 4096      # one servo position tick

@@ -50,10 +50,20 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
+from pantilt.controller.errors import (
+    ConfigError,
+    LimitError,
+    ModelMismatchError,
+    MotionError,
+    PortError,
+    ServoCorruptError,
+    ServoError,
+    ServoMissingError,
+    ServoTimeoutError,
+    ServoWatchdogError,
+)
 from pantilt.controller.settings.model import BUS_SILENCE_MIN_S, SILENCE_MIN_S, HeadConfig, JointConfig
-from pantilt.controller.errors import (ConfigError, LimitError, MotionError, ModelMismatchError, PortError,
-                                 ServoCorruptError, ServoError, ServoMissingError, ServoTimeoutError,
-                                 ServoWatchdogError)
+
 from .control_table import model_name_of_number, model_numbers
 from .registers import registers_for
 from .servo_bus import FaultCounters, ServoBus, WriteThenRead, hardware_error_names
@@ -197,7 +207,7 @@ class HeadBus:
             return
         path = self.head.bus.port
         if path == "sim":
-            from pantilt.sim.embedded import start_embedded_bus   # only the sim needs it
+            from pantilt.sim.embedded import start_embedded_bus  # only the sim needs it
 
             self._sim = start_embedded_bus(self.head)
             path = self._sim.port_path

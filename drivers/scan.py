@@ -3,12 +3,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from pantilt.controller.settings.model import DEFAULT_HEAD, HeadConfig
 from pantilt.controller.settings.head_file import BAUD_RATES
+from pantilt.controller.settings.model import DEFAULT_HEAD, HeadConfig
+
 from .control_table import model_name_of_number
 from .servo_bus import ServoBus
 from .transport import open_port
-
 
 FACTORY_BAUD_RATE = 57600     # X-series Baud Rate (8) default value 1
 

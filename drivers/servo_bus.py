@@ -32,12 +32,33 @@ from dataclasses import dataclass
 from typing import Callable, Iterable
 
 import serial
-from dynamixel_sdk import (BROADCAST_ID, COMM_NOT_AVAILABLE, COMM_PORT_BUSY, COMM_RX_CORRUPT, COMM_RX_FAIL,
-                           COMM_RX_TIMEOUT, COMM_SUCCESS, COMM_TX_ERROR, COMM_TX_FAIL, INST_PING, INST_READ,
-                           INST_REBOOT, INST_SYNC_READ, INST_SYNC_WRITE, INST_WRITE)
+from dynamixel_sdk import (
+    BROADCAST_ID,
+    COMM_NOT_AVAILABLE,
+    COMM_PORT_BUSY,
+    COMM_RX_CORRUPT,
+    COMM_RX_FAIL,
+    COMM_RX_TIMEOUT,
+    COMM_SUCCESS,
+    COMM_TX_ERROR,
+    COMM_TX_FAIL,
+    INST_PING,
+    INST_READ,
+    INST_REBOOT,
+    INST_SYNC_READ,
+    INST_SYNC_WRITE,
+    INST_WRITE,
+)
 
-from pantilt.controller.errors import (PortError, ServoCorruptError, ServoError, ServoHardwareError,
-                                 ServoStatusError, ServoTimeoutError)
+from pantilt.controller.errors import (
+    PortError,
+    ServoCorruptError,
+    ServoError,
+    ServoHardwareError,
+    ServoStatusError,
+    ServoTimeoutError,
+)
+
 from .crc import crc16
 from .registers import Block, Register, registers_for
 from .transport import MARGIN_MS, Transport

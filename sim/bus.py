@@ -37,6 +37,7 @@ import tty
 from typing import Sequence
 
 from pantilt.controller.runtime.timer_slack import TIGHT_SLACK_NS, set_thread_timer_slack_ns
+
 from . import protocol
 from .dispatch import Dispatcher
 from .faults import FaultConfig

@@ -31,8 +31,7 @@ from dataclasses import dataclass
 
 from . import profile as prof
 from .control_table import ControlTable, Register, load_control_table
-from .protocol import (ERR_ACCESS, ERR_DATA_LENGTH, ERR_DATA_LIMIT, ERR_DATA_RANGE, ERR_NONE,
-                       ERR_RESULT_FAIL)
+from .protocol import ERR_ACCESS, ERR_DATA_LENGTH, ERR_DATA_LIMIT, ERR_DATA_RANGE, ERR_NONE, ERR_RESULT_FAIL
 
 HARDWARE_ERROR_BITS = {"voltage": 0, "overheat": 2, "encoder": 3, "shock": 4, "overload": 5}
 POSITION_MODES = (3, 4, 5)          # position, extended position, current-based position

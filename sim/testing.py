@@ -6,7 +6,6 @@ import os
 import threading
 import time
 
-
 # The SDK's packet timeout is `bytes x byte time + 2 x LATENCY_TIMER + 2 ms` (16 ms: 34 ms a read).
 # An emulator in a test's own process, or in a `pantilt sim` process, can be descheduled for longer
 # than that on a loaded machine, which is not a lost reply: tests wait ~0.2 s for one instead.

@@ -514,9 +514,9 @@ def test_speed_limit_message_does_not_cite_a_line_the_limit_is_not_on(tmp_path, 
 def test_the_session_opens_the_trace_before_the_bus(tmp_path, monkeypatch):
     # Any command that reaches the session with a trace it cannot write must fail before the bus
     # opens (the commands check the path first; this is the session's own guarantee).
+    from pantilt.controller.errors import UsageError
     from pantilt.controller.runtime import session
     from pantilt.controller.settings.model import DEFAULT_HEAD
-    from pantilt.controller.errors import UsageError
 
     opened = []
     monkeypatch.setattr(session, "open_head_bus", lambda head: opened.append(head))

@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.controller.runtime.trace import read_trace
+from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.sim.bus import SimBus
 
 pytestmark = pytest.mark.slow   # subprocesses: the `pantilt` program as a user runs it (`make test-fast` skips)

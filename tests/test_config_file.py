@@ -7,9 +7,9 @@ import textwrap
 import pytest
 import yaml
 
-from pantilt.controller.settings.model import DEFAULT_HEAD
+from pantilt.controller.errors import EXIT_USAGE, ConfigError
 from pantilt.controller.settings.head_file import load_config, load_default_config
-from pantilt.controller.errors import ConfigError, EXIT_USAGE
+from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.drivers.control_table import supported_models
 
 GOOD = textwrap.dedent("""\

@@ -15,12 +15,12 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from pantilt.controller.settings.model import DEFAULT_HEAD
-from pantilt.controller.runtime.control_loop import ControlLoop
 from pantilt.controller.errors import BusError, MotionError, MotionInterrupted, ServoTimeoutError
 from pantilt.controller.motion.planner import plan_move
 from pantilt.controller.motion.targets import JointTarget
+from pantilt.controller.runtime.control_loop import ControlLoop
 from pantilt.controller.runtime.trace import TraceWriter, read_trace, trace_columns
+from pantilt.controller.settings.model import DEFAULT_HEAD
 
 
 @dataclass(frozen=True)

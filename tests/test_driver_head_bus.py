@@ -9,9 +9,15 @@ import time
 
 import pytest
 
+from pantilt.controller.errors import (
+    ConfigError,
+    LimitError,
+    ModelMismatchError,
+    ServoHardwareError,
+    ServoMissingError,
+    ServoStatusError,
+)
 from pantilt.controller.settings.model import DEFAULT_HEAD
-from pantilt.controller.errors import (ConfigError, LimitError, ModelMismatchError, MotionError,
-                                       ServoHardwareError, ServoMissingError, ServoStatusError)
 from pantilt.drivers.head_bus import HeadBus
 from pantilt.sim.bus import SimBus
 from pantilt.sim.servo import ServoSpec

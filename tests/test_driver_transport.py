@@ -7,8 +7,7 @@ import pytest
 
 from pantilt.controller.errors import PortError
 from pantilt.drivers.scan import FoundServo, scan
-from pantilt.drivers.transport import (MAX_LATENCY_MS, PTY_LATENCY_MS, ReplyTimes, open_port,
-                                       usb_latency_timer_ms)
+from pantilt.drivers.transport import MAX_LATENCY_MS, PTY_LATENCY_MS, ReplyTimes, open_port, usb_latency_timer_ms
 from pantilt.sim.bus import SimBus
 from pantilt.sim.servo import ServoSpec
 

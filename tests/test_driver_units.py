@@ -2,7 +2,8 @@
 import math
 
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
 from pantilt.drivers.control_table import load_model, model_name_of_number, model_numbers
 from pantilt.drivers.registers import registers_for

@@ -4,9 +4,10 @@ import random
 import time
 
 import pytest
-from conftest import head_on, started_head
+from conftest import started_head
 from dynamixel_sdk import PacketHandler
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
 from pantilt.controller.errors import LimitError, ServoTimeoutError
 from pantilt.drivers.crc import crc16

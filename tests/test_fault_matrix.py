@@ -28,8 +28,8 @@ import numpy as np
 import pytest
 from dynamixel_sdk import COMM_SUCCESS
 
-from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.controller.runtime.trace import read_trace
+from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.sim.testing import SdkClient
 
 pytestmark = pytest.mark.slow   # subprocesses: the `pantilt` program as a user runs it (`make test-fast` skips)

@@ -13,19 +13,18 @@ import sys
 import time
 
 import pytest
+from conftest import head_on
 
 from pantilt.controller.cli import app as cli
-from pantilt.controller.settings.model import DEFAULT_HEAD, MotionConfig
-from pantilt.controller.runtime.control_loop import ControlLoop
 from pantilt.controller.errors import ConfigError, FollowingError
-from pantilt.controller.runtime.following_error import FollowingMonitor, following_error_deg
 from pantilt.controller.motion.planner import plan_move
 from pantilt.controller.motion.targets import JointTarget
+from pantilt.controller.runtime.control_loop import ControlLoop
+from pantilt.controller.runtime.following_error import FollowingMonitor, following_error_deg
 from pantilt.controller.runtime.trace import read_trace
+from pantilt.controller.settings.model import DEFAULT_HEAD, MotionConfig
 from pantilt.drivers.head_bus import HeadBus, Reading
 from pantilt.sim.bus import SimBus
-
-from conftest import head_on
 
 CLI = [sys.executable, "-m", "pantilt.controller"]
 

@@ -11,14 +11,14 @@ import unicodedata
 import pytest
 
 from pantilt.controller.cli import app as cli
-from pantilt.controller.settings import head_file
-from pantilt.controller.settings.model import DEFAULT_HEAD
-from pantilt.controller.settings.head_file import load_config
 from pantilt.controller.errors import ConfigError
-from pantilt.controller.safe_text import printable
-from pantilt.controller.sequence.timeline import plan_sequence
-from pantilt.controller.sequence.reader import load_sequence_text
 from pantilt.controller.motion.targets import LookAtTarget
+from pantilt.controller.safe_text import printable
+from pantilt.controller.sequence.reader import load_sequence_text
+from pantilt.controller.sequence.timeline import plan_sequence
+from pantilt.controller.settings import head_file
+from pantilt.controller.settings.head_file import load_config
+from pantilt.controller.settings.model import DEFAULT_HEAD
 
 
 def run(argv, capsys):

@@ -7,10 +7,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
+from pantilt.controller.errors import TargetError
 from pantilt.controller.geometry import kinematics as kin
 from pantilt.controller.geometry import quaternion as q
 from pantilt.controller.settings.model import DEFAULT_HEAD, HeadConfig, JointConfig
-from pantilt.controller.errors import TargetError
 
 FAST = settings(max_examples=50, deadline=None)
 

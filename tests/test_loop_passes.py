@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 from pantilt.controller.cli import app as cli
-from pantilt.controller.settings.model import DEFAULT_HEAD, JointConfig
 from pantilt.controller.errors import SequenceError, UsageError
-from pantilt.controller.sequence.timeline import check_forever_loop, plan_sequence
-from pantilt.controller.sequence.reader import load_sequence_text
 from pantilt.controller.runtime.trace import read_trace
+from pantilt.controller.sequence.reader import load_sequence_text
+from pantilt.controller.sequence.timeline import check_forever_loop, plan_sequence
+from pantilt.controller.settings.model import DEFAULT_HEAD, JointConfig
 
 CLI = [sys.executable, "-m", "pantilt.controller"]
 
@@ -146,8 +146,8 @@ def test_a_refusal_between_passes_ends_the_trace_with_a_stop_line(tmp_path):
     # says why, with the counters of the passes that ran
     needs_bus()
     from pantilt.controller.motion.planner import plan_move
-    from pantilt.controller.runtime.session import execute_timeline
     from pantilt.controller.motion.targets import JointTarget
+    from pantilt.controller.runtime.session import execute_timeline
 
     head = DEFAULT_HEAD.with_bus(port="sim")
     calls = []

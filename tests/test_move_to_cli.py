@@ -6,9 +6,9 @@ import sys
 import numpy as np
 import pytest
 
+from pantilt.controller.cli.app import main
 from pantilt.controller.geometry import kinematics as kin
 from pantilt.controller.geometry import quaternion as quat
-from pantilt.controller.cli.app import main
 from pantilt.controller.runtime.trace import read_trace
 
 

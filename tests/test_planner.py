@@ -5,14 +5,13 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from pantilt.controller.geometry import kinematics as kin
-from pantilt.controller.motion import planner
-from pantilt.controller.geometry import quaternion as q
-from pantilt.controller.settings.model import DEFAULT_HEAD, HeadConfig, JointConfig
 from pantilt.controller.errors import InputValueError, TargetError
-from pantilt.controller.motion.planner import (concatenate_plans, hold_plan, plan_move, plan_stop,
-                                        resolve_target)
+from pantilt.controller.geometry import kinematics as kin
+from pantilt.controller.geometry import quaternion as q
+from pantilt.controller.motion import planner
+from pantilt.controller.motion.planner import concatenate_plans, hold_plan, plan_move, plan_stop, resolve_target
 from pantilt.controller.motion.targets import JointTarget, LookAtTarget, QuatTarget, RelativeTarget
+from pantilt.controller.settings.model import DEFAULT_HEAD, HeadConfig, JointConfig
 
 FLIP_HEAD = HeadConfig(tilt=JointConfig("tilt", 2, min_deg=-30.0, max_deg=180.0))
 WIDE_PAN = HeadConfig(pan=JointConfig("pan", 1, min_deg=-270.0, max_deg=270.0))

@@ -11,12 +11,12 @@ import math
 import numpy as np
 import pytest
 
+from pantilt.controller.errors import InputValueError, TargetError
 from pantilt.controller.geometry import kinematics as kin
 from pantilt.controller.geometry import quaternion as q
-from pantilt.controller.settings.model import DEFAULT_HEAD
-from pantilt.controller.errors import InputValueError, TargetError
 from pantilt.controller.motion.planner import plan_move, resolve_target
 from pantilt.controller.motion.targets import JointTarget, LookAtTarget, QuatTarget, RelativeTarget
+from pantilt.controller.settings.model import DEFAULT_HEAD
 
 RATES_HZ = (50.0, 100.0, 200.0, 1000.0)
 SLOW_TILT = dataclasses.replace(DEFAULT_HEAD, tilt=dataclasses.replace(DEFAULT_HEAD.tilt, max_velocity_dps=30.0,

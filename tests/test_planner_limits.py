@@ -8,10 +8,10 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from pantilt.controller.settings.model import HeadConfig, JointConfig
 from pantilt.controller.errors import TargetError
 from pantilt.controller.motion.planner import plan_move
 from pantilt.controller.motion.targets import JointTarget, LookAtTarget
+from pantilt.controller.settings.model import HeadConfig, JointConfig
 
 TICK_DEG = 0.088   # one servo position tick: the allowance for quantisation per step
 

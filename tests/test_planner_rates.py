@@ -8,11 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from pantilt.controller.geometry import kinematics as kin
 from pantilt.controller.cli.app import main
-from pantilt.controller.settings.model import DEFAULT_HEAD
+from pantilt.controller.geometry import kinematics as kin
 from pantilt.controller.motion.planner import plan_move
 from pantilt.controller.motion.targets import JointTarget
+from pantilt.controller.settings.model import DEFAULT_HEAD
 
 RATES_HZ = (100.0, 200.0, 500.0, 1000.0)
 MOTION = dict(speed_dps=45.0, accel_dps2=180.0)

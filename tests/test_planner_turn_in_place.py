@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from pantilt.controller.cli.app import main
-from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.controller.motion.planner import plan_move
-from pantilt.controller.sequence.timeline import plan_sequence
-from pantilt.controller.sequence.reader import load_sequence_text
 from pantilt.controller.motion.targets import JointTarget
+from pantilt.controller.sequence.reader import load_sequence_text
+from pantilt.controller.sequence.timeline import plan_sequence
+from pantilt.controller.settings.model import DEFAULT_HEAD
 
 PAN = DEFAULT_HEAD.pan
 

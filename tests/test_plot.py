@@ -6,11 +6,11 @@ import textwrap
 import numpy as np
 import pytest
 
-from pantilt.controller.settings.model import DEFAULT_HEAD
-from pantilt.controller.errors import UsageError
 from pantilt.controller.cli.plot import plot_trace, require_matplotlib
-from pantilt.controller.sequence.timeline import boresight_speed_dps, plan_columns, plan_sequence
+from pantilt.controller.errors import UsageError
 from pantilt.controller.sequence.reader import load_sequence_text
+from pantilt.controller.sequence.timeline import boresight_speed_dps, plan_columns, plan_sequence
+from pantilt.controller.settings.model import DEFAULT_HEAD
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

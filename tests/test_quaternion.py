@@ -8,8 +8,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.spatial.transform import Rotation
 
-from pantilt.controller.geometry import quaternion as q
 from pantilt.controller.errors import InputValueError
+from pantilt.controller.geometry import quaternion as q
 
 FAST = settings(max_examples=40, deadline=None)  # keep the suite quick on a loaded machine
 

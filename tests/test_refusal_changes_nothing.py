@@ -9,13 +9,11 @@ servos (EEPROM, RAM and the present position) reads as before.
 import time
 
 import pytest
+from conftest import head_on
 
 from pantilt.controller.cli import app as cli
 from pantilt.drivers.head_bus import HeadBus
-
 from pantilt.sim.bus import SimBus
-
-from conftest import head_on
 
 HOLD_PAN_DEG, HOLD_TILT_DEG = 20.0, 40.0
 TICKS_PER_DEG = 4096 / 360          # X-series: 0.087890625 deg per tick (e-Manual)

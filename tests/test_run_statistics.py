@@ -9,18 +9,17 @@ import tracemalloc
 
 import numpy as np
 import pytest
+from test_control_loop import FakeClock, ScriptedBus
 
-from pantilt.controller.runtime import control_loop, tick_stats
-from pantilt.controller.settings.model import DEFAULT_HEAD
-from pantilt.controller.runtime.control_loop import ControlLoop
 from pantilt.controller.motion.planner import plan_move
-from pantilt.controller.runtime.session import execute_move
 from pantilt.controller.motion.targets import JointTarget
+from pantilt.controller.runtime import control_loop, tick_stats
+from pantilt.controller.runtime.control_loop import ControlLoop
+from pantilt.controller.runtime.session import execute_move
 from pantilt.controller.runtime.tick_stats import ErrorHistogram
 from pantilt.controller.runtime.trace import read_trace
+from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.sim.bus import SimBus
-
-from test_control_loop import FakeClock, ScriptedBus
 
 
 def test_arrival_line_reports_when_the_read_back_settled_not_the_plan(tmp_path, capsys):

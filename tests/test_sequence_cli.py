@@ -203,8 +203,8 @@ def test_ctrl_c_stops_a_forever_loop(tmp_path):
 
 @pytest.mark.slow
 def test_start_dependent_errors_are_checked_again_from_the_read_back(tmp_path):
-    from pantilt.controller.sequence.timeline import start_dependent_places
     from pantilt.controller.sequence.reader import load_sequence
+    from pantilt.controller.sequence.timeline import start_dependent_places
 
     seq_path = write(tmp_path, "steps:\n  - move: {by: {pan: 200}}\n  - move: {pan: 0, tilt: 0}\n"
                                "  - move: {by: {pan: 300}}\n")

@@ -5,9 +5,8 @@ import textwrap
 import pytest
 
 from pantilt.controller.errors import SequenceError, UsageError
-from pantilt.controller.sequence.reader import (MoveStep, RepeatStep, WaitStep, load_sequence,
-                                              load_sequence_text)
 from pantilt.controller.motion.targets import JointTarget, LookAtTarget, QuatTarget, RelativeTarget
+from pantilt.controller.sequence.reader import MoveStep, RepeatStep, WaitStep, load_sequence, load_sequence_text
 
 ISSUE_EXAMPLE = """\
 speed: 45          # default angular speed, deg/s

@@ -8,9 +8,9 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.controller.errors import SequenceError
-from pantilt.controller.sequence.reader import TOP_KEYS, MOVE_KEYS, REPEAT_KEYS, TARGET_KEYS, load_sequence_text
+from pantilt.controller.sequence.reader import MOVE_KEYS, REPEAT_KEYS, TARGET_KEYS, TOP_KEYS, load_sequence_text
+from pantilt.controller.settings.model import DEFAULT_HEAD
 
 # PANTILT_FUZZ_EXAMPLES=5000 for a long hunt; the default keeps the suite quick.
 EXAMPLES = int(os.environ.get("PANTILT_FUZZ_EXAMPLES", 100))

@@ -12,11 +12,11 @@ from importlib.resources import files as package_files
 import numpy as np
 import pytest
 
-from pantilt.controller.geometry import kinematics as kin
 from pantilt.controller.cli.app import main
-from pantilt.controller.settings.model import DEFAULT_HEAD
-from pantilt.controller.sequence.timeline import plan_sequence
+from pantilt.controller.geometry import kinematics as kin
 from pantilt.controller.sequence.reader import load_sequence, load_sequence_text
+from pantilt.controller.sequence.timeline import plan_sequence
+from pantilt.controller.settings.model import DEFAULT_HEAD
 
 SURVEY = str(package_files("pantilt.config") / "sequences" / "survey.yaml")
 DOCS_EXAMPLE = """\

@@ -22,10 +22,10 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from pantilt.controller.settings.model import HeadConfig, JointConfig, MotionConfig
 from pantilt.controller.errors import SequenceError, TargetError
-from pantilt.controller.sequence.timeline import plan_sequence
 from pantilt.controller.sequence.reader import load_sequence_text
+from pantilt.controller.sequence.timeline import plan_sequence
+from pantilt.controller.settings.model import HeadConfig, JointConfig, MotionConfig
 
 TICK_DEG = 0.088          # one servo position tick: quantisation allowed per commanded step
 END_TOL_DEG = 1e-6

@@ -12,11 +12,11 @@ import textwrap
 import numpy as np
 import pytest
 
-from pantilt.controller.settings.model import DEFAULT_HEAD, JointConfig
 from pantilt.controller.errors import SequenceError
-from pantilt.controller.sequence.timeline import check_forever_loop, plan_columns, plan_sequence
-from pantilt.controller.sequence.reader import load_sequence_text
 from pantilt.controller.runtime.trace import trace_columns
+from pantilt.controller.sequence.reader import load_sequence_text
+from pantilt.controller.sequence.timeline import check_forever_loop, plan_columns, plan_sequence
+from pantilt.controller.settings.model import DEFAULT_HEAD, JointConfig
 
 
 def head_with(approach_dps=30.0, tilt_limits=(-90.0, 90.0), **motion):

@@ -6,8 +6,7 @@ out here by hand; the emulator's own tables are never used as the reference.
 import time
 
 import pytest
-from dynamixel_sdk import (COMM_RX_TIMEOUT, COMM_SUCCESS, GroupBulkRead, GroupBulkWrite,
-                           GroupSyncRead, GroupSyncWrite)
+from dynamixel_sdk import COMM_RX_TIMEOUT, COMM_SUCCESS, GroupBulkRead, GroupBulkWrite, GroupSyncRead, GroupSyncWrite
 
 from pantilt.sim.bus import SimBus
 from pantilt.sim.servo import ServoSpec

@@ -14,11 +14,11 @@ import time
 import pytest
 import yaml
 
+from pantilt.controller.errors import ConfigError, SequenceError
 from pantilt.controller.sequence import reader as sequence_reader
+from pantilt.controller.sequence.reader import load_sequence
 from pantilt.controller.settings import head_file, yaml_reader
 from pantilt.controller.settings.head_file import load_config
-from pantilt.controller.errors import ConfigError, SequenceError
-from pantilt.controller.sequence.reader import load_sequence
 
 GENEROUS_S = 10.0   # a refusal that should take milliseconds; generous for a loaded machine
 

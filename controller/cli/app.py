@@ -13,9 +13,9 @@ import sys
 from types import ModuleType
 
 from ..errors import EXIT_USAGE, PantiltError
-from .output_guard import guarded_standard_streams, lost_output_exit_code
-from ..safe_text import printable
 from ..runtime.stop_signals import StopSignal, StopSignals, exit_code_for, signal_name
+from ..safe_text import printable
+from .output_guard import guarded_standard_streams, lost_output_exit_code
 
 # command name -> (module in controller/commands, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {

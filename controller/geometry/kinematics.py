@@ -16,9 +16,9 @@ import math
 
 import numpy as np
 
-from . import quaternion as quat
-from ..settings.model import HeadConfig, JointConfig
 from ..errors import TargetError
+from ..settings.model import HeadConfig, JointConfig
+from . import quaternion as quat
 
 LIMIT_TOLERANCE_DEG = 1e-9
 POLE_COS = 1e-12    # |cos tilt| below this: at the zenith / nadir, pan undefined

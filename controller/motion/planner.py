@@ -46,15 +46,21 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from ..errors import InputValueError, TargetError
 from ..geometry import kinematics as kin
 from ..geometry import quaternion as quat
-from ..settings.model import HeadConfig
-from ..errors import InputValueError, TargetError
 from ..geometry.slerp import slerp
-from .targets import (GREAT_CIRCLE, JOINT, JointTarget, LookAtTarget, QuatTarget, RelativeTarget, Target,
-                      check_path_kind)
-from .time_scaling import (LimitedProfile, TrapezoidProfile, check_motion, check_positive, n_ticks,
-                           profile_samples, sample_chain)
+from ..settings.model import HeadConfig
+from .targets import GREAT_CIRCLE, JOINT, JointTarget, LookAtTarget, QuatTarget, RelativeTarget, Target, check_path_kind
+from .time_scaling import (
+    LimitedProfile,
+    TrapezoidProfile,
+    check_motion,
+    check_positive,
+    n_ticks,
+    profile_samples,
+    sample_chain,
+)
 
 POLE_CROSSING_DEG = 1e-6       # a great circle this close to a pole goes through it
 END_MATCH_DEG = 1e-6           # a tracked path ends at the requested joint pose within this

@@ -35,10 +35,10 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Protocol, Sequence
 
-from ..settings.model import BUS_SILENCE_MIN_S, SILENCE_MIN_S, HeadConfig
 from ..errors import BusError, FollowingError, MotionError, MotionInterrupted, OutputError, ServoError
-from .following_error import FollowingMonitor
 from ..motion.planner import Plan, plan_stop
+from ..settings.model import BUS_SILENCE_MIN_S, SILENCE_MIN_S, HeadConfig
+from .following_error import FollowingMonitor
 from .stop_signals import STOP_SIGNALS
 from .tick_stats import ErrorHistogram
 from .timer_slack import tight_timer_slack

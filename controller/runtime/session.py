@@ -13,11 +13,11 @@ import signal
 import sys
 from typing import Callable, Sequence
 
-from ..settings.model import HeadConfig
-from .control_loop import ControlLoop, RunResult, SignalLatch
+from ..cli.progress import ProgressLine
 from ..errors import MotionInterrupted, OutputError, PantiltError, UsageError
 from ..motion.planner import Plan, plan_move
-from ..cli.progress import ProgressLine
+from ..settings.model import HeadConfig
+from .control_loop import ControlLoop, RunResult, SignalLatch
 from .trace import TraceWriter, trace_columns
 
 PlanBuilder = Callable[[float, float], Plan]   # (from_pan_deg, from_tilt_deg) -> Plan

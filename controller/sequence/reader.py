@@ -21,12 +21,21 @@ from typing import Any, Union
 
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
-from ..settings import yaml_reader
-from ..settings.model import (MAX_ACCEL_DPS2, MAX_JERK_DPS3, MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3,
-                     MIN_RATE_HZ, MIN_SPEED_DPS, HeadConfig, speed_limit_problem)
 from ..errors import SequenceError, UsageError
-from ..safe_text import brief_repr, printable
 from ..motion.targets import PATH_KINDS, JointTarget, LookAtTarget, QuatTarget, RelativeTarget, Target
+from ..safe_text import brief_repr, printable
+from ..settings import yaml_reader
+from ..settings.model import (
+    MAX_ACCEL_DPS2,
+    MAX_JERK_DPS3,
+    MAX_RATE_HZ,
+    MIN_ACCEL_DPS2,
+    MIN_JERK_DPS3,
+    MIN_RATE_HZ,
+    MIN_SPEED_DPS,
+    HeadConfig,
+    speed_limit_problem,
+)
 
 QUAT_NORM_TOLERANCE = 0.01     # |norm - 1| accepted (then normalised): 4-digit hand-typed quaternions
 MAX_DURATION_S = 4 * 3600.0    # one move or wait

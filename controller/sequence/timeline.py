@@ -16,11 +16,11 @@ from typing import Iterator
 
 import numpy as np
 
-from ..settings.model import HeadConfig, JointConfig, accel_and_jerk
 from ..errors import SequenceError, UsageError
 from ..motion.planner import Plan, concatenate_plans, hold_plan, plan_move
-from .reader import MoveStep, Pose, RepeatStep, SequenceFile, Step, WaitStep, Where
 from ..motion.targets import GREAT_CIRCLE, JOINT, JointTarget, LookAtTarget, QuatTarget, RelativeTarget
+from ..settings.model import HeadConfig, JointConfig, accel_and_jerk
+from .reader import MoveStep, Pose, RepeatStep, SequenceFile, Step, WaitStep, Where
 
 MAX_EXPANDED_STEPS = 100_000        # steps after expanding repeats and loops (planning ~1 ms each)
 MAX_PASS_DURATION_S = 4 * 3600.0    # one pass longer than this is a mistake (memory: ~60 B/sample)

@@ -29,8 +29,16 @@ import stat
 from dataclasses import dataclass
 
 import yaml
-from yaml.events import (AliasEvent, CollectionStartEvent, DocumentStartEvent, Event, MappingEndEvent,
-                         MappingStartEvent, ScalarEvent, SequenceEndEvent)
+from yaml.events import (
+    AliasEvent,
+    CollectionStartEvent,
+    DocumentStartEvent,
+    Event,
+    MappingEndEvent,
+    MappingStartEvent,
+    ScalarEvent,
+    SequenceEndEvent,
+)
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 MIB = 1 << 20

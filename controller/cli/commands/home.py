@@ -4,8 +4,17 @@ from __future__ import annotations
 import argparse
 
 from ...settings.model import MIN_SPEED_DPS
-from .common import (add_bus_arguments, add_config_argument, add_trace_cap_argument, at_least, check_output_paths,
-                     load_head_config, simulated_note, trace_max_bytes, trace_outputs)
+from .common import (
+    add_bus_arguments,
+    add_config_argument,
+    add_trace_cap_argument,
+    at_least,
+    check_output_paths,
+    load_head_config,
+    simulated_note,
+    trace_max_bytes,
+    trace_outputs,
+)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -20,8 +29,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ...geometry.kinematics import check_joint_pose
-    from ...runtime.session import execute_move
     from ...motion.targets import JointTarget
+    from ...runtime.session import execute_move
 
     head = load_head_config(args)
     max_bytes = trace_max_bytes(args)

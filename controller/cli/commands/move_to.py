@@ -10,18 +10,39 @@ import math
 
 import numpy as np
 
+from ...errors import UsageError
 from ...geometry import kinematics as kin
 from ...geometry import quaternion as quat
-from ...settings.model import (MAX_ACCEL_DPS2, MAX_JERK_DPS3, MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3,
-                      MIN_RATE_HZ, MIN_SPEED_DPS, accel_and_jerk)
-from ...errors import UsageError
 from ...motion.planner import Plan, plan_move
-from ...sequence.reader import QUAT_NORM_TOLERANCE
 from ...motion.targets import GREAT_CIRCLE, JOINT, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget
 from ...runtime.trace import TraceWriter, trace_columns
-from .common import (add_bus_arguments, add_config_argument, add_trace_cap_argument, at_least,
-                     check_output_paths, check_speed_flag, control_rate_hz, dry_run_start_deg, finite_float,
-                     load_head_config, positive_float, simulated_note, trace_max_bytes, trace_outputs)
+from ...sequence.reader import QUAT_NORM_TOLERANCE
+from ...settings.model import (
+    MAX_ACCEL_DPS2,
+    MAX_JERK_DPS3,
+    MAX_RATE_HZ,
+    MIN_ACCEL_DPS2,
+    MIN_JERK_DPS3,
+    MIN_RATE_HZ,
+    MIN_SPEED_DPS,
+    accel_and_jerk,
+)
+from .common import (
+    add_bus_arguments,
+    add_config_argument,
+    add_trace_cap_argument,
+    at_least,
+    check_output_paths,
+    check_speed_flag,
+    control_rate_hz,
+    dry_run_start_deg,
+    finite_float,
+    load_head_config,
+    positive_float,
+    simulated_note,
+    trace_max_bytes,
+    trace_outputs,
+)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:

@@ -11,18 +11,34 @@ import os
 import sys
 import tempfile
 
-from ...settings.model import HeadConfig
 from ...errors import EXIT_FAILURE, EXIT_OK, PantiltError, SequenceError, UsageError
 from ...motion.planner import Plan
-from ...safe_text import printable
-from ...sequence.timeline import (LoopPasses, Timeline, check_forever_loop, plan_columns, plan_sequence,
-                        start_dependent_places, step_names)
-from ...sequence.reader import SequenceFile, Where, check_speed_limits, load_sequence
 from ...motion.targets import JOINT
 from ...runtime.trace import TraceWriter, read_trace, trace_columns
-from .common import (add_bus_arguments, add_config_argument, add_trace_cap_argument, check_output_paths,
-                     dry_run_start_deg, finite_float, load_head_config, simulated_note, trace_max_bytes,
-                     trace_outputs)
+from ...safe_text import printable
+from ...sequence.reader import SequenceFile, Where, check_speed_limits, load_sequence
+from ...sequence.timeline import (
+    LoopPasses,
+    Timeline,
+    check_forever_loop,
+    plan_columns,
+    plan_sequence,
+    start_dependent_places,
+    step_names,
+)
+from ...settings.model import HeadConfig
+from .common import (
+    add_bus_arguments,
+    add_config_argument,
+    add_trace_cap_argument,
+    check_output_paths,
+    dry_run_start_deg,
+    finite_float,
+    load_head_config,
+    simulated_note,
+    trace_max_bytes,
+    trace_outputs,
+)
 
 MAX_LISTED_STEPS = 40   # the dry run lists steps up to this many, then summarises
 

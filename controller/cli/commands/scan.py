@@ -32,6 +32,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from pantilt.drivers.scan import scan, untried_baud_hint
+
     from ...settings.head_file import BAUD_RATES
 
     head = load_head_config(args)

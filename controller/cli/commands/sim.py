@@ -19,6 +19,7 @@ import threading
 from pantilt.sim.bus import SimBus
 from pantilt.sim.embedded import head_servo_specs
 from pantilt.sim.faults import SCHEDULED_KINDS, FaultConfig, parse_fault_spec
+
 from ...errors import BusError, UsageError
 from .common import add_config_argument, load_head_config
 
