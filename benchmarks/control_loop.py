@@ -22,12 +22,12 @@ import time
 
 from dynamixel_sdk import COMM_SUCCESS, GroupSyncRead, GroupSyncWrite, PacketHandler, PortHandler
 
-from pantilt.controller.settings.model import DEFAULT_HEAD
-from pantilt.controller.runtime.control_loop import ControlLoop, period_error_percentiles_ms
 from pantilt.controller.motion.planner import hold_plan, plan_move
-from pantilt.controller.runtime.session import open_head_bus
 from pantilt.controller.motion.targets import JointTarget
+from pantilt.controller.runtime.control_loop import ControlLoop, period_error_percentiles_ms
+from pantilt.controller.runtime.session import open_head_bus
 from pantilt.controller.runtime.trace import TraceWriter, trace_columns
+from pantilt.controller.settings.model import DEFAULT_HEAD
 
 ADDR_TORQUE, ADDR_GOAL, ADDR_PRESENT = 64, 116, 132
 BAUD = 1_000_000
@@ -164,7 +164,8 @@ def main() -> None:
               f"({', '.join(f'{r:.2f}' for r in ratios)}; target >= 0.9; >= 1000 cycles/s)")
         for rate in (100.0, 500.0):
             p50, p99, cpu = pantilt_paced(sim.path, rate, args.seconds)
-            print(f"paced {rate:5.0f} Hz      : period error p50 {p50:.3f} ms, p99 {p99:.3f} ms, CPU {cpu:.1f} % of one core")
+            print(f"paced {rate:5.0f} Hz      : period error p50 {p50:.3f} ms, p99 {p99:.3f} ms, "
+                  f"CPU {cpu:.1f} % of one core")
     with SimProcess("--wire-timing") as sim:
         wire_bytes = bytes_per_cycle(sim.path)
         allowed = wire_limited_rate_hz(BAUD, wire_bytes)

@@ -29,12 +29,12 @@ Lifecycle (a context manager: `with HeadBus(head) as bus:` opens, and closes on 
 Faults while streaming: a timed-out or corrupt read is re-sent while the tick's budget lasts; a
 tick that still failed returns the last good values marked `stale`; `max_consecutive_failures`
 failed ticks in a row (and SILENCE_MIN_S without a reply; BUS_SILENCE_MIN_S when no servo answers)
-raise the servo's ServoTimeoutError / ServoCorruptError, naming it and what was last heard from it. A status packet's alert bit raises ServoHardwareError with the Hardware
-Error Status bits by name. A servo heard again after a silence of at least half its Bus Watchdog
-time (a stalled bus) has its watchdog read: an expired one (it stopped, and refuses goals) is
-re-armed when the servo stood at its last goal (nothing jumps), else ServoWatchdogError: the plan
-moved on meanwhile and the servo would jump to catch up. `lag_cause(id)` says why a servo does not
-follow.
+raise the servo's ServoTimeoutError / ServoCorruptError, naming it and what was last heard from it.
+A status packet's alert bit raises ServoHardwareError with the Hardware Error Status bits by name.
+A servo heard again after a silence of at least half its Bus Watchdog time (a stalled bus) has its
+watchdog read: an expired one (it stopped, and refuses goals) is re-armed when the servo stood at
+its last goal (nothing jumps), else ServoWatchdogError: the plan moved on meanwhile and the servo
+would jump to catch up. `lag_cause(id)` says why a servo does not follow.
 The SDK's sync read keeps no error byte; this driver decodes clean
 replies itself and hands anything unusual to the SDK's readRx, so the alert bit costs nothing extra
 (`ServoBus.sync_write_then_read`, `ServoBus.sync_read`).
@@ -57,7 +57,7 @@ from .errors import (ConfigError, LimitError, ModelMismatchError, MotionError, P
                      ServoError, ServoMissingError, ServoTimeoutError, ServoWatchdogError)
 from .head_settings import HeadSettings, JointSettings
 from .registers import registers_for
-from .servo_bus import FaultCounters, ServoBus, hardware_error_names
+from .servo_bus import FaultCounters, ServoBus, WriteThenRead, hardware_error_names
 from .transport import Transport, open_port
 from .units import JointUnits, temperature_degc, voltage_v
 from .x_series import WATCHDOG_MAX_UNITS, WATCHDOG_UNIT_MS
@@ -184,7 +184,8 @@ class HeadBus:
         self._wrote = False         # start() or set_torque() wrote to a servo: the exit policy applies
         self._goal_register = self._joints[0].regs["Goal Position"]
         self._watchdog_ms = head.bus.watchdog_ms   # armed time: longer for a slow plan (set_tick_period_s)
-        self._prepared = None       # ((pan_deg, tilt_deg), request) built ahead by prepare_goal_deg
+        # ((pan_deg, tilt_deg), request) built ahead by prepare_goal_deg
+        self._prepared: tuple[tuple[float, float], WriteThenRead] | None = None
         self._last_goal_deg: tuple[float, float] | None = None   # the last goals sent
 
     # ------------------------------------------------------------------ opening and closing
@@ -203,6 +204,11 @@ class HeadBus:
     def embedded(self) -> EmbeddedServer | None:
         """The in-process server this bus talks to (the emulator of port `sim`) until closed, else None."""
         return self._embedded
+
+    def _opened(self) -> Transport:
+        if self._transport is None:
+            raise PortError("the bus is not open (call HeadBus.open() first)")
+        return self._transport
 
     def open(self) -> None:
         """Open the port (exclusive): the embedded server's pty when one was handed over."""
@@ -247,7 +253,7 @@ class HeadBus:
     def verify_servos(self) -> None:
         """PING each joint's servo; ServoMissingError / ModelMismatchError naming it."""
         bus = self.servo_bus
-        with self._transport.patience():
+        with self._opened().patience():
             for joint in self._joints:
                 try:
                     number = bus.ping(joint.id, retries=SETUP_RETRIES)
@@ -268,14 +274,15 @@ class HeadBus:
         both servos answer as the configured models with no hardware error latched, and each joint
         is within its configured limits (ConfigError otherwise: a configuration that does not fit
         the head). Reads only, so a refusal leaves torque, EEPROM and position as they were."""
-        return tuple(found.angle_deg for found in self._survey().values())
+        pan, tilt = (found.angle_deg for found in self._survey().values())
+        return pan, tilt
 
     def _survey(self) -> dict[int, _Found]:
         self.open()
         self.verify_servos()
         bus = self.servo_bus
         found = {}
-        with self._transport.patience():   # both servos read before either is checked or written
+        with self._opened().patience():   # both servos read before either is checked or written
             for joint in self._joints:
                 read = lambda name: bus.read(joint.id, joint.regs[name], retries=SETUP_RETRIES)
                 eeprom = {name: read(name) for name, _ in self._eeprom_settings(joint)}
@@ -305,7 +312,7 @@ class HeadBus:
         found = self._survey()
         bus = self.servo_bus
         self._wrote = True
-        with self._transport.patience():
+        with self._opened().patience():
             for joint in self._joints:
                 self._configure(bus, joint, found[joint.id])
             for joint in self._joints:
@@ -317,7 +324,7 @@ class HeadBus:
 
     def _first_reading(self) -> None:
         """A good reading to fall back on when a later tick fails (several tries: a noisy bus)."""
-        with self._transport.patience():
+        with self._opened().patience():
             self.read_fresh(timeout_s=1.0)
 
     def _eeprom_settings(self, joint: _Joint) -> tuple[tuple[str, int], ...]:
@@ -404,7 +411,7 @@ class HeadBus:
         except LimitError:
             self._prepared = None
 
-    def _goal_request(self, pan_deg: float, tilt_deg: float):
+    def _goal_request(self, pan_deg: float, tilt_deg: float) -> WriteThenRead:
         goals = {}
         for joint, angle in zip(self._joints, (pan_deg, tilt_deg)):
             c = joint.config
@@ -444,7 +451,7 @@ class HeadBus:
         the wire plus one port latency (not its worst-case timeout, 2 latencies + 2 ms more: the
         retry's wait is cut at the tick's deadline instead, so a retry is not skipped because a
         reply that usually takes ~0.5 ms would be allowed 4)."""
-        port = self._transport.port
+        port = self._opened().port
         packet_bytes = (11 + self._block.length) * servos + 14 + servos
         return (port.tx_time_per_byte * packet_bytes + port.latency_ms) / 1000.0
 
@@ -525,6 +532,7 @@ class HeadBus:
             return      # no answer now: the failure count and the following-error check go on
         if value != WATCHDOG_EXPIRED:
             return
+        assert joint.last_heard is not None, "the watchdog is checked on a servo the loop has heard"
         angle_deg = joint.last_heard[1]
         goal_deg = angle_deg if self._last_goal_deg is None else self._last_goal_deg[self._joints.index(joint)]
         if abs(angle_deg - goal_deg) <= self.head.motion.settle_tolerance_deg:
@@ -582,6 +590,7 @@ class HeadBus:
         moving = False
         for joint in self._joints:
             if joint.id in replies:
+                assert joint.last_heard is not None
                 _, angle_deg, velocity_dps = joint.last_heard     # just noted, in degrees
                 values.append((angle_deg, velocity_dps))
                 moving = moving or velocity_dps != 0.0
@@ -658,7 +667,7 @@ class HeadBus:
             self.verify_servos()    # letting go is never refused
         bus = self.servo_bus
         self._wrote = True
-        with self._transport.patience():
+        with self._opened().patience():
             for joint in self._joints:
                 if on:
                     self._hold_here(bus, joint)
@@ -677,7 +686,7 @@ class HeadBus:
             return
         bus = self.servo_bus
         first: BaseException | None = None
-        with self._transport.patience():
+        with self._opened().patience():
             for joint in self._joints:
                 # Persistent: this runs after faults too, on a bus that may be noisy; but a servo
                 # just given up on for silence gets one try, not the patient retries.
@@ -696,7 +705,7 @@ class HeadBus:
         """Each joint's servo as it is now (reads only; changes nothing)."""
         bus = self.servo_bus
         out = []
-        with self._transport.patience():
+        with self._opened().patience():
             for joint in self._joints:
                 out.append(self._status_of(bus, joint))
         return out
@@ -708,7 +717,7 @@ class HeadBus:
         except ServoTimeoutError:
             return ServoStatus(c.name, sid, c.model, answering=False, counters=self.counters[sid].as_dict())
         reported = model_name_of_number(number)
-        info = dict(model_number=number, reported_model=reported, counters=self.counters[sid].as_dict())
+        info: dict[str, Any] = dict(model_number=number, reported_model=reported, counters=self.counters[sid].as_dict())
         read = lambda block: bus.read_block(sid, block, retries=SETUP_RETRIES, alert_ok=True)[0]
         firmware = read(regs.block("Firmware Version"))["Firmware Version"]
         state = read(regs.block("Torque Enable", "Hardware Error Status"))
@@ -737,7 +746,7 @@ class HeadBus:
         """REBOOT one servo (clears a latched hardware error; torque comes back off), then wait
         until it answers PING again."""
         bus = self.servo_bus
-        with self._transport.patience():
+        with self._opened().patience():
             try:
                 bus.reboot(servo_id)
             except ServoTimeoutError as err:

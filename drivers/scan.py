@@ -8,7 +8,6 @@ from .servo_bus import ServoBus
 from .transport import open_port
 from .x_series import BAUD_RATES
 
-
 FACTORY_BAUD_RATE = 57600     # X-series Baud Rate (8) default value 1
 
 

@@ -13,6 +13,8 @@ from pantilt.drivers.transport import open_port
 from pantilt.sim.bus import SimBus
 from pantilt.sim.servo import ServoSpec
 
+pytestmark = pytest.mark.slow   # subprocesses: the `pantilt` program as a user runs it (`make test-fast` skips)
+
 
 def pantilt(*args, timeout=60):
     result = subprocess.run([sys.executable, "-m", "pantilt.controller", *args],
@@ -85,11 +87,13 @@ def test_scan_embedded_and_pty():
     result = pantilt("scan", "--sim")
     assert result.returncode == 0, result.stderr
     assert "2 servos on the embedded simulated bus at 1000000 baud" in result.stdout
-    with SimBus([ServoSpec(5, "XL430-W250")]) as sim:
+    with SimBus([ServoSpec(5, "XL430-W250", firmware=46)]) as sim:
         result = pantilt("scan", "--port", sim.port_path, "--baud", "1000000")
+        firmware = sim.servo(5).read_register("Firmware Version")      # what the servo itself holds
     assert result.returncode == 0, result.stderr
     rows = [line.split() for line in result.stdout.splitlines()[2:]]
-    assert rows == [["5", "XL430-W250", "1060", rows[0][3]]]
+    assert firmware == 46
+    assert rows == [["5", "XL430-W250", "1060", str(firmware)]]
 
 
 ALL_BAUD_RATES = {9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000}   # X-series, e-Manual
@@ -131,7 +135,8 @@ def test_port_busy_is_reported_at_once(sim):
 
 
 @pytest.mark.parametrize("args, code, text", [
-    (("status", "--port", "/dev/pantilt-no-such-port"), 1, "cannot open port /dev/pantilt-no-such-port: no such device"),
+    (("status", "--port", "/dev/pantilt-no-such-port"), 1,
+     "cannot open port /dev/pantilt-no-such-port: no such device"),
     # pyserial's own text ("could not open port /tmp: [Errno 21] ...") is not repeated around the reason
     (("status", "--port", "/tmp"), 1, "error: cannot open port /tmp: Is a directory\n"),
     (("reboot", "300"), 2, "argument ID: expected a servo ID 0..252, got '300'"),

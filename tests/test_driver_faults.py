@@ -208,6 +208,7 @@ def test_keyboard_interrupt_between_tx_and_rx_leaves_the_port_usable(started, mo
     # Both receive paths (the clean-reply fast path and the SDK's readRx) read through readPort.
     for rx_path in ("fast", "sdk"):
         if rx_path == "sdk":    # the fast path declines: the SDK's readRx receives
+            # no public switch for the receive path: declining the private fast path is the only way
             monkeypatch.setattr(bus.servo_bus, "_clean_replies", lambda *args: None)
         monkeypatch.setattr(port, "readPort", interrupted)
         with pytest.raises(KeyboardInterrupt):
@@ -304,6 +305,7 @@ def inject_after_first_write(sim, port, stray):
     port.writePort = write_then_stray
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_a_stray_reply_to_ping_is_not_taken_for_the_model_number():
     # A READ reply of Present Position 3233 from servo 1, arriving where its PING reply is awaited:
     # the SDK, which matches only the ID, reads "model number 3233" (seen in the soak). Rejected as

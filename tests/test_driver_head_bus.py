@@ -9,6 +9,14 @@ import time
 
 import pytest
 
+from pantilt.controller.errors import (
+    ConfigError,
+    LimitError,
+    ModelMismatchError,
+    ServoHardwareError,
+    ServoMissingError,
+    ServoStatusError,
+)
 from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.controller.errors import (ConfigError, LimitError, ModelMismatchError, MotionError, PortError,
                                        ServoHardwareError, ServoMissingError, ServoStatusError)
@@ -284,6 +292,7 @@ def test_watchdog_armed_while_streaming_and_stops_a_dead_controller(started):
     assert reading.pan_deg == pytest.approx(20.0, abs=0.1)
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_a_slow_control_rate_arms_a_watchdog_that_outlasts_its_ticks(started):
     # at 4 Hz ticks come every 250 ms: a 100 ms watchdog would expire between them and stop the
     # servos mid-step; armed for three ticks it never expires while streaming
@@ -361,7 +370,7 @@ def test_status_of_missing_servo():
 
 def test_status_error_number_names_servo_and_register(started):
     sim, bus = started
-    regs = bus._joints[0].regs
+    regs = bus.servo_bus.registers(1)
     with pytest.raises(ServoStatusError) as info:
         bus.servo_bus.write(1, regs["Operating Mode"], 3)   # EEPROM while torque is on
     assert info.value.error_number == 7

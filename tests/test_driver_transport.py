@@ -7,8 +7,7 @@ import pytest
 
 from pantilt.controller.errors import PortError
 from pantilt.drivers.scan import FoundServo, scan
-from pantilt.drivers.transport import (MAX_LATENCY_MS, PTY_LATENCY_MS, ReplyTimes, open_port,
-                                       usb_latency_timer_ms)
+from pantilt.drivers.transport import MAX_LATENCY_MS, PTY_LATENCY_MS, ReplyTimes, open_port, usb_latency_timer_ms
 from pantilt.sim.bus import SimBus
 from pantilt.sim.servo import ServoSpec
 
@@ -122,13 +121,17 @@ def test_low_latency_timer_is_quiet(sim, tmp_path, caplog):
     assert transport.port.latency_ms == 1
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_scan_lists_every_servo():
     with SimBus([ServoSpec(3, "XL430-W250"), ServoSpec(7, "XM430-W350", firmware=45)]) as sim:
         found = scan(sim.port_path, 1_000_000)
-    assert found == [FoundServo(3, 1060, "XL430-W250", found[0].firmware),
-                     FoundServo(7, 1020, "XM430-W350", 45)]
+        firmware = [sim.servo(i).read_register("Firmware Version") for i in (3, 7)]   # the servos' own registers
+    assert firmware[1] == 45
+    assert found == [FoundServo(3, 1060, "XL430-W250", firmware[0]),
+                     FoundServo(7, 1020, "XM430-W350", firmware[1])]
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_scan_of_an_empty_bus():
     with SimBus([]) as sim:
         assert scan(sim.port_path, 1_000_000) == []

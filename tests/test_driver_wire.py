@@ -4,12 +4,14 @@ import random
 import time
 
 import pytest
-from conftest import head_on, started_head
+from conftest import started_head
 from dynamixel_sdk import PacketHandler
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
 from pantilt.controller.errors import LimitError, ServoTimeoutError
 from pantilt.drivers.crc import crc16
+from pantilt.drivers.head_bus import READ_REGISTERS
 
 GOAL_POSITION = 116
 
@@ -50,14 +52,15 @@ class _Recorder:
 def test_one_write_holds_exactly_the_packets_the_sdk_builds(started, goals):
     sim, bus = started
     servo_bus = bus.servo_bus
-    reg = bus._joints[0].regs["Goal Position"]
-    block = bus._block
+    reg = servo_bus.registers(1)["Goal Position"]
+    block = servo_bus.registers(1).block(*READ_REGISTERS)          # the head's per-tick read
     sent = []
-    real_write = servo_bus._port.writePort
-    servo_bus._port.writePort = lambda packet: sent.append(bytes(packet)) or real_write(packet)
+    port = servo_bus.transport.port
+    real_write = port.writePort
+    port.writePort = lambda packet: sent.append(bytes(packet)) or real_write(packet)
     servo_bus.sync_write_then_read(reg, goals, block, [1, 2])
     servo_bus.collect_sync_read()
-    servo_bus._port.writePort = real_write
+    port.writePort = real_write
 
     sdk, port = PacketHandler(2.0), _Recorder()
     params = [b for sid, v in goals.items() for b in [sid, *(v & 0xFFFFFFFF).to_bytes(4, "little")]]
@@ -133,19 +136,28 @@ def expected_goal_ticks(pan_deg, tilt_deg):
     return tuple(2048 + round(angle / 0.087890625) for angle in (pan_deg, tilt_deg))
 
 
+def goal_ticks_reach(sim, expected, deadline_s=5.0):
+    """The servos' Goal Positions once they equal `expected`, or as they are after `deadline_s`
+    (a read that timed out on a loaded machine leaves the emulator still busy with the write)."""
+    end = time.monotonic() + deadline_s
+    while (found := goal_ticks_on_servos(sim)) != expected and time.monotonic() < end:
+        time.sleep(0.01)
+    return found
+
+
 def test_a_goal_built_ahead_is_sent_only_for_the_angles_it_was_built_for(started):
     sim, bus = started
     bus.prepare_goal_deg(10.0, -10.0)
     bus.write_goal_deg(10.0, -10.0)              # the prepared packet
     bus.read_present()
-    assert goal_ticks_on_servos(sim) == expected_goal_ticks(10.0, -10.0)
+    assert goal_ticks_reach(sim, expected_goal_ticks(10.0, -10.0)) == expected_goal_ticks(10.0, -10.0)
     bus.prepare_goal_deg(20.0, 5.0)
     bus.write_goal_deg(-30.0, 15.0)              # not what was prepared: built and sent afresh
     bus.read_present()
-    assert goal_ticks_on_servos(sim) == expected_goal_ticks(-30.0, 15.0)
+    assert goal_ticks_reach(sim, expected_goal_ticks(-30.0, 15.0)) == expected_goal_ticks(-30.0, 15.0)
     bus.write_goal_deg(20.0, 5.0)                # a preparation is used once at most, not later
     bus.read_present()
-    assert goal_ticks_on_servos(sim) == expected_goal_ticks(20.0, 5.0)
+    assert goal_ticks_reach(sim, expected_goal_ticks(20.0, 5.0)) == expected_goal_ticks(20.0, 5.0)
 
 
 def test_a_goal_outside_the_limits_is_refused_even_when_prepared(started):

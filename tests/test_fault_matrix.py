@@ -28,9 +28,11 @@ import numpy as np
 import pytest
 from dynamixel_sdk import COMM_SUCCESS
 
-from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.controller.runtime.trace import read_trace
+from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.sim.testing import SdkClient
+
+pytestmark = pytest.mark.slow   # subprocesses: the `pantilt` program as a user runs it (`make test-fast` skips)
 
 CLI = [sys.executable, "-m", "pantilt.controller"]
 # X-series control table (e-Manual), independent of the driver's register module

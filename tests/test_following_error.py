@@ -13,19 +13,18 @@ import sys
 import time
 
 import pytest
+from conftest import head_on
 
 from pantilt.controller.cli import app as cli
-from pantilt.controller.settings.model import DEFAULT_HEAD, MotionConfig
-from pantilt.controller.runtime.control_loop import ControlLoop
 from pantilt.controller.errors import ConfigError, FollowingError
-from pantilt.controller.runtime.following_error import FollowingMonitor, following_error_deg
 from pantilt.controller.motion.planner import plan_move
 from pantilt.controller.motion.targets import JointTarget
+from pantilt.controller.runtime.control_loop import ControlLoop
+from pantilt.controller.runtime.following_error import FollowingMonitor, following_error_deg
 from pantilt.controller.runtime.trace import read_trace
+from pantilt.controller.settings.model import DEFAULT_HEAD, MotionConfig
 from pantilt.drivers.head_bus import HeadBus, Reading
 from pantilt.sim.bus import SimBus
-
-from conftest import head_on
 
 CLI = [sys.executable, "-m", "pantilt.controller"]
 
@@ -123,6 +122,7 @@ def torque_off_behind_the_drivers_back(servo_id):
     return action
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_torque_switched_off_under_a_moving_joint_is_named(tmp_path):
     with SimBus() as sim:
         head = head_on(sim.port_path, watchdog_ms=0)   # the following-error check alone
@@ -137,6 +137,7 @@ def test_torque_switched_off_under_a_moving_joint_is_named(tmp_path):
     assert loop.result.stop_reason == f"fault: {text}"
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_a_joint_that_follows_is_never_stopped_even_at_one_tick_per_second():
     # 1 Hz: each goal is many degrees past the last reading, which is not a lag
     with SimBus() as sim:
@@ -145,6 +146,7 @@ def test_a_joint_that_follows_is_never_stopped_even_at_one_tick_per_second():
     assert err is None and loop.result.settled
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_an_obstructed_joint_is_named_as_obstruction_or_overload():
     # the horn held still with torque on: Velocity Limit 0 makes the emulated servo unable to move
     def block(sim):
@@ -161,6 +163,7 @@ def test_an_obstructed_joint_is_named_as_obstruction_or_overload():
     assert "likely cause: an obstruction or overload" in str(err)
 
 
+@pytest.mark.slow
 def test_an_expired_watchdog_after_a_silent_bus_stops_the_move_naming_it(tmp_path):
     # The case: the bus silent for 0.3 s, longer than the 100 ms watchdog (the wire cut,
     # as by a loose connector: the emulator's own stalls are not a silence, as a servo never
@@ -194,6 +197,7 @@ def test_an_expired_watchdog_after_a_silent_bus_stops_the_move_naming_it(tmp_pat
         assert [s["watchdog"] for s in json.loads(status.stdout)["servos"]] == ["off", "off"]
 
 
+@pytest.mark.slow
 def test_a_watchdog_that_expired_while_holding_is_re_armed_and_the_run_goes_on(tmp_path):
     # The same silence during a `wait`: the servos stood at their goals, so re-arming makes nothing
     # jump; the sequence's next move must then be followed (the following-error check would say).

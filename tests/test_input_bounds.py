@@ -11,14 +11,14 @@ import unicodedata
 import pytest
 
 from pantilt.controller.cli import app as cli
-from pantilt.controller.settings import head_file
-from pantilt.controller.settings.model import DEFAULT_HEAD
-from pantilt.controller.settings.head_file import load_config
 from pantilt.controller.errors import ConfigError
-from pantilt.controller.safe_text import printable
-from pantilt.controller.sequence.timeline import plan_sequence
-from pantilt.controller.sequence.reader import load_sequence_text
 from pantilt.controller.motion.targets import LookAtTarget
+from pantilt.controller.safe_text import printable
+from pantilt.controller.sequence.reader import load_sequence_text
+from pantilt.controller.sequence.timeline import plan_sequence
+from pantilt.controller.settings import head_file
+from pantilt.controller.settings.head_file import load_config
+from pantilt.controller.settings.model import DEFAULT_HEAD
 
 
 def run(argv, capsys):
@@ -128,6 +128,7 @@ def test_printable_escapes_every_control_character_and_nothing_else(char):
     assert printable("héllo wörld ✓ \\n") == "héllo wörld ✓ \\n"
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 @pytest.mark.parametrize("char", CONTROL, ids=[f"U+{ord(c):04X}" for c in CONTROL])
 def test_names_from_a_sequence_file_reach_no_output_raw(tmp_path, monkeypatch, capsys, char):
     monkeypatch.chdir(tmp_path)

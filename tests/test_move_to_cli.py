@@ -6,9 +6,9 @@ import sys
 import numpy as np
 import pytest
 
+from pantilt.controller.cli.app import main
 from pantilt.controller.geometry import kinematics as kin
 from pantilt.controller.geometry import quaternion as quat
-from pantilt.controller.cli.app import main
 from pantilt.controller.runtime.trace import read_trace
 
 
@@ -30,7 +30,8 @@ def test_dry_run_trace_has_one_row_per_tick(tmp_path, capsys):
     np.testing.assert_allclose(np.diff(data["t"]), 0.02, atol=1e-6)
     assert data["pan_cmd"][0] == pytest.approx(-30.0) and data["tilt_cmd"][0] == pytest.approx(5.0)
     # the last commanded pose points at the point (trace rounded to 1e-6 deg)
-    np.testing.assert_allclose(kin.boresight(data["pan_cmd"][-1], data["tilt_cmd"][-1]), np.ones(3) / math.sqrt(3), atol=1e-6)
+    np.testing.assert_allclose(kin.boresight(data["pan_cmd"][-1], data["tilt_cmd"][-1]), np.ones(3) / math.sqrt(3),
+                               atol=1e-6)
     quats = np.stack([data[k] for k in ("qw", "qx", "qy", "qz")], axis=1)
     np.testing.assert_allclose(np.linalg.norm(quats, axis=1), 1.0, atol=1e-5)
     assert comments and "dry run" in comments[-1]
@@ -131,6 +132,7 @@ def exit_code(argv):
         return exit_.code
 
 
+@pytest.mark.slow
 def test_console_script_exit_code_and_stderr():
     result = subprocess.run([sys.executable, "-m", "pantilt.controller", "move-to", "--pan", "200", "--tilt", "0",
                              "--dry-run"], capture_output=True, text=True, timeout=60)

@@ -8,16 +8,18 @@ import signal
 
 import numpy as np
 import pytest
+from test_control_loop import FakeClock, ScriptedBus, make_plan
 
 from pantilt.controller.cli import bus_run as session
 from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.controller.runtime.control_loop import ControlLoop
 from pantilt.controller.errors import MotionInterrupted, OutputError
 from pantilt.controller.motion.targets import JointTarget
+from pantilt.controller.runtime import session
+from pantilt.controller.runtime.control_loop import ControlLoop
 from pantilt.controller.runtime.trace import TraceWriter, read_trace, trace_columns
+from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.drivers.head_bus import HeadBus
-
-from test_control_loop import FakeClock, ScriptedBus, make_plan
 
 
 class FailingFile:
@@ -42,7 +44,7 @@ class FailingFile:
 
 def failing_trace(tmp_path, room):
     trace = TraceWriter(str(tmp_path / "t.csv"), trace_columns(with_measured=True))
-    trace._file.close()
+    trace._file.close()               # no public way to swap the file: the fault is injected under it
     trace._file = FailingFile(room)   # `room` for rows after the header
     return trace
 

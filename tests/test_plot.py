@@ -6,11 +6,11 @@ import textwrap
 import numpy as np
 import pytest
 
-from pantilt.controller.settings.model import DEFAULT_HEAD
-from pantilt.controller.errors import UsageError
 from pantilt.controller.cli.plot import plot_trace, require_matplotlib
-from pantilt.controller.sequence.timeline import boresight_speed_dps, plan_columns, plan_sequence
+from pantilt.controller.errors import UsageError
 from pantilt.controller.sequence.reader import load_sequence_text
+from pantilt.controller.sequence.timeline import boresight_speed_dps, plan_columns, plan_sequence
+from pantilt.controller.settings.model import DEFAULT_HEAD
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -71,6 +71,7 @@ def test_trace_plot_with_read_back_columns(tmp_path):
     np.testing.assert_allclose(ax_angles.get_lines()[2].get_ydata(), columns["pan_meas"])
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_many_steps_and_missing_step_column_still_plot(tmp_path):
     t = np.arange(0, 20, 0.01)
     columns = {"t": t, "pan_cmd": 30 * np.sin(t), "tilt_cmd": 10 * np.cos(t), "step": (t // 0.1)}

@@ -3,18 +3,19 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.spatial.transform import Rotation
 
-from pantilt.controller.geometry import quaternion as q
 from pantilt.controller.errors import InputValueError
+from pantilt.controller.geometry import quaternion as q
 
 FAST = settings(max_examples=40, deadline=None)  # keep the suite quick on a loaded machine
 
 finite = st.floats(-10.0, 10.0, allow_nan=False)
-quats = arrays(float, 4, elements=finite).filter(lambda a: np.linalg.norm(a) > 1e-3).map(lambda a: a / np.linalg.norm(a))
+quats = (arrays(float, 4, elements=finite).filter(lambda a: np.linalg.norm(a) > 1e-3)
+         .map(lambda a: a / np.linalg.norm(a)))
 vectors = arrays(float, 3, elements=finite)
 
 
@@ -97,8 +98,8 @@ def test_pan_tilt_is_rz_then_ry_minus_tilt_as_scipy(pan_deg, tilt_deg):
     ours = q.from_pan_tilt(math.radians(pan_deg), math.radians(tilt_deg))
     assert q.angle_between(ours, from_scipy(expected)) == pytest.approx(0.0, abs=1e-7)
     p, t = math.radians(pan_deg), math.radians(tilt_deg)
-    np.testing.assert_allclose(q.boresight_of(ours), [math.cos(t) * math.cos(p), math.cos(t) * math.sin(p), math.sin(t)],
-                               atol=1e-12)
+    expected_xyz = [math.cos(t) * math.cos(p), math.cos(t) * math.sin(p), math.sin(t)]
+    np.testing.assert_allclose(q.boresight_of(ours), expected_xyz, atol=1e-12)
 
 
 def test_vectorised_over_batches_matches_elementwise():
@@ -113,8 +114,7 @@ def test_vectorised_over_batches_matches_elementwise():
 @FAST
 @given(vectors, vectors)
 def test_shortest_arc_takes_u_to_v_by_the_angle_between(u, v):
-    if np.linalg.norm(u) < 1e-3 or np.linalg.norm(v) < 1e-3:
-        return
+    assume(np.linalg.norm(u) >= 1e-3 and np.linalg.norm(v) >= 1e-3)    # a direction, not a zero vector
     u, v = u / np.linalg.norm(u), v / np.linalg.norm(v)
     arc = q.shortest_arc(u, v)
     np.testing.assert_allclose(q.rotate(arc, u), v, atol=1e-7)

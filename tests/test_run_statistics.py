@@ -9,18 +9,18 @@ import tracemalloc
 
 import numpy as np
 import pytest
+from test_control_loop import FakeClock, ScriptedBus
 
-from pantilt.controller.runtime import control_loop, tick_stats
-from pantilt.controller.settings.model import DEFAULT_HEAD
-from pantilt.controller.runtime.control_loop import ControlLoop
 from pantilt.controller.motion.planner import plan_move
 from pantilt.controller.cli.bus_run import execute_move
 from pantilt.controller.motion.targets import JointTarget
+from pantilt.controller.runtime import control_loop, tick_stats
+from pantilt.controller.runtime.control_loop import ControlLoop
+from pantilt.controller.runtime.session import execute_move
 from pantilt.controller.runtime.tick_stats import ErrorHistogram
 from pantilt.controller.runtime.trace import read_trace
+from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.sim.bus import SimBus
-
-from test_control_loop import FakeClock, ScriptedBus
 
 
 def test_arrival_line_reports_when_the_read_back_settled_not_the_plan(tmp_path, capsys):
@@ -94,6 +94,7 @@ class QuietClock(FakeClock):
         self.now_s += seconds
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_a_long_run_keeps_its_statistics_in_bounded_memory():
     """The passes of `loop: forever` on one loop: memory after 5 passes ~ after 25 (it used to
     keep a float per tick: 32 bytes x 6,000 more ticks here)."""

@@ -5,9 +5,8 @@ import textwrap
 import pytest
 
 from pantilt.controller.errors import SequenceError, UsageError
-from pantilt.controller.sequence.reader import (MoveStep, RepeatStep, WaitStep, load_sequence,
-                                              load_sequence_text)
 from pantilt.controller.motion.targets import JointTarget, LookAtTarget, QuatTarget, RelativeTarget
+from pantilt.controller.sequence.reader import MoveStep, RepeatStep, WaitStep, load_sequence, load_sequence_text
 
 ISSUE_EXAMPLE = """\
 speed: 45          # default angular speed, deg/s
@@ -141,7 +140,8 @@ ERRORS = [
     ("speed: 45\n", 1, 1, "needs `steps:`"),
     ("", 1, 1, "the file is empty"),
     ("- move: home\n", 1, 1, "must be a mapping with `steps:`"),
-    ("speed: 1\nspeed: 2\nsteps: [{wait: 1}]\n", 2, 1, "duplicate key `speed` in the sequence file (first given at line 1)"),
+    ("speed: 1\nspeed: 2\nsteps: [{wait: 1}]\n", 2, 1,
+     "duplicate key `speed` in the sequence file (first given at line 1)"),
     ("steps:\n  - move: {pan: 1, tilt: 2, pan: 3}\n", 2, 29, "duplicate key `pan`"),
     ("poses:\n  a: {pan: 0, tilt: 0}\n  a: {pan: 1, tilt: 0}\nsteps: [{move: a}]\n", 3, 3, "duplicate pose `a`"),
     ("steps:\n  - move: {pan: 30}\n", 2, 11, "needs both pan and tilt (missing tilt)"),

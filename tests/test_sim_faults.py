@@ -36,6 +36,7 @@ def test_drop_rate_is_settable_at_run_time():
         assert _ping_results(sdk, 3) == [COMM_SUCCESS] * 3
 
 
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_partial_drop_rate_loses_about_that_fraction():
     with SimBus([ServoSpec(1)], faults=FaultConfig(drop_rate=0.5, seed=3)) as bus, \
             SdkClient(bus.port_path) as sdk:
@@ -46,12 +47,35 @@ def test_partial_drop_rate_loses_about_that_fraction():
         assert 4 <= lost <= 20                     # binomial(24, 0.5), seeded
 
 
+class _RecordingFaults(FaultConfig):
+    """FaultConfig that remembers, per reply, whether its mangling changed the bytes."""
+
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.altered: list[bool] = []
+
+    def mangle(self, reply):
+        out = super().mangle(reply)
+        self.altered.append(out != reply)
+        return out
+
+
+@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_corrupted_replies_never_pass_the_sdk_crc_check():
-    with SimBus([ServoSpec(1)], faults=FaultConfig(corrupt_rate=1.0, seed=1)) as bus, \
-            SdkClient(bus.port_path) as sdk:
-        results = _ping_results(sdk, 5)
-        assert COMM_SUCCESS not in results
-        assert set(results) <= {COMM_RX_CORRUPT, COMM_RX_TIMEOUT}
+    faults = _RecordingFaults(seed=1)
+    with SimBus([ServoSpec(1)], faults=faults) as bus, SdkClient(bus.port_path) as sdk:
+        _fast(sdk, 1)
+        faults.altered.clear()
+        faults.corrupt_rate = 0.03        # ~1 reply in 3 gets a flipped byte: most keep their header
+        results = _ping_results(sdk, 60)
+        deadline = time.monotonic() + 10.0                      # however late the emulator thread runs
+        while len(faults.altered) < len(results) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        intact = faults.altered[:len(results)].count(False)
+        assert set(results) <= {COMM_SUCCESS, COMM_RX_CORRUPT, COMM_RX_TIMEOUT}
+        assert results.count(COMM_RX_CORRUPT) >= 3              # corrupted replies did arrive, and were caught
+        assert results.count(COMM_SUCCESS) <= intact            # no altered reply passed the CRC check
+        assert results.count(COMM_SUCCESS) >= 3                 # the intact ones still pass
         bus.faults.corrupt_rate = 0.0
         assert _ping_results(sdk, 1) == [COMM_SUCCESS]
 
@@ -77,18 +101,26 @@ def test_same_seed_same_faults():
     assert [a.mangle(reply) for _ in range(50)] == [b.mangle(reply) for _ in range(50)]
 
 
+def _answered_ping_s(sdk, tries=10):
+    """Seconds a successful PING took. The SDK's own timeout (~34 ms) can run out on a loaded
+    machine with a 20 ms latency: such a try is dropped, its late reply flushed, and PING sent again."""
+    for _ in range(tries):
+        t0 = time.perf_counter()
+        if sdk.ph.ping(sdk.port, 1)[1] == COMM_SUCCESS:
+            return time.perf_counter() - t0
+        time.sleep(0.2)
+        sdk.port.clearPort()
+    raise AssertionError(f"no PING answered in {tries} tries")
+
+
 def test_latency_and_wire_timing_delay_replies():
     with SimBus([ServoSpec(1)], faults=FaultConfig(latency_ms=20)) as bus, SdkClient(bus.port_path) as sdk:
         _fast(sdk, 1)
-        t0 = time.perf_counter()
-        assert sdk.ph.ping(sdk.port, 1)[1] == COMM_SUCCESS
-        assert time.perf_counter() - t0 >= 0.020
+        assert _answered_ping_s(sdk) >= 0.020
     with SimBus([ServoSpec(1)], wire_timing=True, baud_rate=57600) as bus, \
             SdkClient(bus.port_path, 57600) as sdk:
         _fast(sdk, 1)
-        t0 = time.perf_counter()
-        assert sdk.ph.ping(sdk.port, 1)[1] == COMM_SUCCESS
-        assert time.perf_counter() - t0 >= (10 + 14) * 10 / 57600    # request + status bytes
+        assert _answered_ping_s(sdk) >= (10 + 14) * 10 / 57600    # request + status bytes
 
 
 def test_sync_write_holds_the_wire_before_the_next_sync_read():

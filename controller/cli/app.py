@@ -10,11 +10,12 @@ import argparse
 import importlib
 import signal
 import sys
+from types import ModuleType
 
 from ..errors import EXIT_USAGE, PantiltError
-from .output_guard import guarded_standard_streams, lost_output_exit_code
-from ..safe_text import printable
 from ..runtime.stop_signals import StopSignal, StopSignals, exit_code_for, signal_name
+from ..safe_text import printable
+from .output_guard import guarded_standard_streams, lost_output_exit_code
 
 # command name -> (module in controller/commands, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -59,7 +60,7 @@ def _version() -> str:
         return "unknown"
 
 
-def build_command_parser(name: str) -> tuple[argparse.ArgumentParser, object]:
+def build_command_parser(name: str) -> tuple[argparse.ArgumentParser, ModuleType]:
     module_name, text = COMMANDS[name]
     module = importlib.import_module(f".commands.{module_name}", __package__)
     parser = OneLineArgumentParser(prog=f"pantilt {name}", description=text)

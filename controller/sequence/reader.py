@@ -17,16 +17,25 @@ import difflib
 import math
 import os
 from dataclasses import dataclass, field
-from typing import Union
+from typing import Any, Union
 
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
-from ..settings import yaml_reader
-from ..settings.model import (MAX_ACCEL_DPS2, MAX_JERK_DPS3, MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3,
-                     MIN_RATE_HZ, MIN_SPEED_DPS, HeadConfig, speed_limit_problem)
 from ..errors import SequenceError, UsageError
-from ..safe_text import brief_repr, printable
 from ..motion.targets import PATH_KINDS, JointTarget, LookAtTarget, QuatTarget, RelativeTarget, Target
+from ..safe_text import brief_repr, printable
+from ..settings import yaml_reader
+from ..settings.model import (
+    MAX_ACCEL_DPS2,
+    MAX_JERK_DPS3,
+    MAX_RATE_HZ,
+    MIN_ACCEL_DPS2,
+    MIN_JERK_DPS3,
+    MIN_RATE_HZ,
+    MIN_SPEED_DPS,
+    HeadConfig,
+    speed_limit_problem,
+)
 
 QUAT_NORM_TOLERANCE = 0.01     # |norm - 1| accepted (then normalised): 4-digit hand-typed quaternions
 MAX_DURATION_S = 4 * 3600.0    # one move or wait
@@ -246,7 +255,7 @@ class _Reader:
         value = self.scalar(node) if isinstance(node, ScalarNode) else None
         if isinstance(value, str) and allow_inf and value.strip().lower() in ("inf", "infinity", "+inf"):
             return math.inf   # as written before .inf was required (docs/sequences.md)
-        if isinstance(value, str) and not yaml_reader.is_quoted(node):
+        if isinstance(value, str) and isinstance(node, ScalarNode) and not yaml_reader.is_quoted(node):
             problem = yaml_reader.number_form_problem(value)
             if problem:
                 raise self.fail(node, f"{what} must be a decimal number: {problem}")
@@ -351,10 +360,11 @@ class _Reader:
             return False, value
         raise self.fail(node, f"loop must be `forever`, `once` or a count >= 1, got {self.kind(node)}")
 
-    def motion_settings(self, keys, what: str) -> dict[str, float | str | None]:
+    def motion_settings(self, keys, what: str) -> dict[str, Any]:
         """speed / accel / jerk (top level or one step), checked > 0, accel may be .inf; and path."""
-        settings: dict[str, float | str | None] = {"speed_dps": None, "accel_dps2": None, "jerk_dps3": None,
-                                                   "path_kind": None, "speed_where": None}
+        # the keyword arguments of SequenceFile / MoveStep of the same names (floats, a name, a Where)
+        settings: dict[str, Any] = {"speed_dps": None, "accel_dps2": None, "jerk_dps3": None,
+                                    "path_kind": None, "speed_where": None}
         prefix = f"{what} " if what else ""
         if "speed" in keys:
             # the maximum is the slowest joint's max_velocity_dps: check_speed_limits, with the head
@@ -391,7 +401,8 @@ class _Reader:
                 raise self.fail(key_node, "a merge key `<<` cannot stand for poses; give each pose by name")
             name = self.key(key_node, "poses")
             if name in seen:
-                raise self.fail(key_node, f"duplicate pose {_quote(name)} (first given at line {self.where(seen[name]).line})")
+                raise self.fail(key_node, f"duplicate pose {_quote(name)} "
+                                          f"(first given at line {self.where(seen[name]).line})")
             seen[name] = key_node
             pose = self.target(value_node, f"pose {_quote(name)}")
             self.poses[name] = Pose(pose.target, pose.where, pose.field_where, printable(name))
@@ -400,7 +411,7 @@ class _Reader:
     def target(self, node: Node, what: str) -> Pose:
         """An inline target mapping: {pan, tilt} | {quat} | {look_at} | {by: {pan, tilt}}."""
         keys = self.mapping(node, what, TARGET_KEYS)
-        forms = [k for k in ("quat", "look_at", "by") if k in keys]
+        forms: list[str] = [k for k in ("quat", "look_at", "by") if k in keys]
         if "pan" in keys or "tilt" in keys:
             forms.insert(0, "pan/tilt")
         if not forms:
@@ -412,7 +423,8 @@ class _Reader:
             missing = [k for k in ("pan", "tilt") if k not in keys]
             if missing:
                 raise self.fail(node, f"{what} needs both pan and tilt (missing {missing[0]}); "
-                                      f"for a move of one joint use by: {{{'pan' if missing[0] == 'tilt' else 'tilt'}: ...}}")
+                                      "for a move of one joint use by: "
+                                      f"{{{'pan' if missing[0] == 'tilt' else 'tilt'}: ...}}")
             pan_deg = self.number(keys["pan"][1], "pan")
             tilt_deg = self.number(keys["tilt"][1], "tilt")
             return Pose(self.build(node, JointTarget, pan_deg, tilt_deg), where,
@@ -426,7 +438,8 @@ class _Reader:
             if abs(norm - 1.0) > QUAT_NORM_TOLERANCE:
                 raise self.fail(value_node, f"quat has norm {norm:.4g}, not 1 (within {QUAT_NORM_TOLERANCE:g}); "
                                             "give a unit quaternion [w, x, y, z]")
-            return Pose(self.build(value_node, QuatTarget, tuple(c / norm for c in wxyz)), where, {"quat": self.where(value_node)})
+            return Pose(self.build(value_node, QuatTarget, tuple(c / norm for c in wxyz)), where,
+                        {"quat": self.where(value_node)})
         if forms[0] == "look_at":
             value_node = keys["look_at"][1]
             xyz_m = self.vector(value_node, "look_at [x, y, z]", 3)
@@ -518,7 +531,8 @@ class _Reader:
             if not isinstance(value, str):
                 raise self.fail(node, f"move needs a pose name or a target mapping, got {self.kind(node)}")
             if value not in self.poses:
-                known = ", ".join(n if n.isprintable() else repr(n) for n in sorted(self.poses)) or "none (no `poses:` given)"
+                known = (", ".join(n if n.isprintable() else repr(n) for n in sorted(self.poses))
+                         or "none (no `poses:` given)")
                 close = difflib.get_close_matches(value, list(self.poses), n=1, cutoff=0.6)
                 hint = f"did you mean {_quote(close[0])}? " if close else ""
                 raise self.fail(node, f"unknown pose {_quote(value)}; {hint}known poses: {known}")

@@ -16,11 +16,11 @@ from typing import Iterator
 
 import numpy as np
 
-from ..settings.model import HeadConfig, JointConfig, accel_and_jerk
 from ..errors import SequenceError, UsageError
 from ..motion.planner import Plan, concatenate_plans, hold_plan, plan_move
-from .reader import MoveStep, Pose, RepeatStep, SequenceFile, Step, WaitStep, Where
 from ..motion.targets import GREAT_CIRCLE, JOINT, JointTarget, LookAtTarget, QuatTarget, RelativeTarget
+from ..settings.model import HeadConfig, JointConfig, accel_and_jerk
+from .reader import MoveStep, Pose, RepeatStep, SequenceFile, Step, WaitStep, Where
 
 MAX_EXPANDED_STEPS = 100_000        # steps after expanding repeats and loops (planning ~1 ms each)
 MAX_PASS_DURATION_S = 4 * 3600.0    # one pass longer than this is a mistake (memory: ~60 B/sample)
@@ -247,10 +247,11 @@ def check_forever_loop(seq: SequenceFile, head: HeadConfig, first: Timeline) -> 
 def _refuse_drift(seq: SequenceFile, head: HeadConfig, where: Where) -> None:
     """SequenceError when a pass of `loop: forever` is relative moves only and they do not add up to 0."""
     moves = [step for step, _ in expand(seq) if isinstance(step, MoveStep)]
-    if not moves or not all(isinstance(step.pose.target, RelativeTarget) for step in moves):
+    relative = [step.pose.target for step in moves if isinstance(step.pose.target, RelativeTarget)]
+    if not moves or len(relative) < len(moves):
         return
-    drift = {"pan": math.fsum(step.pose.target.dpan_deg for step in moves),
-             "tilt": math.fsum(step.pose.target.dtilt_deg for step in moves)}
+    drift = {"pan": math.fsum(target.dpan_deg for target in relative),
+             "tilt": math.fsum(target.dtilt_deg for target in relative)}
     drifting = [joint for joint in head.joints if abs(drift[joint.name]) > SAME_START_DEG]
     if not drifting:
         return

@@ -29,6 +29,25 @@ from .model import (DEFAULT_HEAD, MAX_ACCEL_DPS2, MAX_JERK_DPS3, MAX_RATE_HZ, MA
                      MIN_SETTLE_TIMEOUT_S, MIN_SPEED_DPS, BusConfig, HeadConfig, JointConfig, MotionConfig)
 from ..errors import ConfigError
 from ..safe_text import brief_repr
+from . import yaml_reader
+from .model import (
+    DEFAULT_HEAD,
+    MAX_ACCEL_DPS2,
+    MAX_JERK_DPS3,
+    MAX_RATE_HZ,
+    MAX_SETTLE_TIMEOUT_S,
+    MAX_SETTLE_TOLERANCE_DEG,
+    MAX_SPEED_DPS,
+    MIN_ACCEL_DPS2,
+    MIN_JERK_DPS3,
+    MIN_RATE_HZ,
+    MIN_SETTLE_TIMEOUT_S,
+    MIN_SPEED_DPS,
+    BusConfig,
+    HeadConfig,
+    JointConfig,
+    MotionConfig,
+)
 
 WATCHDOG_MAX_MS = WATCHDOG_MAX_UNITS * WATCHDOG_UNIT_MS
 MAX_SERVO_ID = 252            # 253.. are reserved, 254 is broadcast

@@ -4,8 +4,17 @@ from __future__ import annotations
 import argparse
 
 from ...settings.model import MIN_SPEED_DPS
-from .common import (add_bus_arguments, add_config_argument, add_trace_cap_argument, at_least, check_output_paths,
-                     load_head_config, simulated_note, trace_max_bytes, trace_outputs)
+from .common import (
+    add_bus_arguments,
+    add_config_argument,
+    add_trace_cap_argument,
+    at_least,
+    check_output_paths,
+    load_head_config,
+    simulated_note,
+    trace_max_bytes,
+    trace_outputs,
+)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:

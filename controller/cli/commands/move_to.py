@@ -18,9 +18,33 @@ from ...sequence.reader import QUAT_NORM_TOLERANCE
 from ...motion.targets import GREAT_CIRCLE, JOINT, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget
 from ...runtime.head import check_reachable, move_motion, move_planner
 from ...runtime.trace import TraceWriter, trace_columns
-from .common import (add_bus_arguments, add_config_argument, add_trace_cap_argument, at_least,
-                     check_output_paths, check_speed_flag, control_rate_hz, dry_run_start_deg, finite_float,
-                     load_head_config, positive_float, simulated_note, trace_max_bytes, trace_outputs)
+from ...sequence.reader import QUAT_NORM_TOLERANCE
+from ...settings.model import (
+    MAX_ACCEL_DPS2,
+    MAX_JERK_DPS3,
+    MAX_RATE_HZ,
+    MIN_ACCEL_DPS2,
+    MIN_JERK_DPS3,
+    MIN_RATE_HZ,
+    MIN_SPEED_DPS,
+    accel_and_jerk,
+)
+from .common import (
+    add_bus_arguments,
+    add_config_argument,
+    add_trace_cap_argument,
+    at_least,
+    check_output_paths,
+    check_speed_flag,
+    control_rate_hz,
+    dry_run_start_deg,
+    finite_float,
+    load_head_config,
+    positive_float,
+    simulated_note,
+    trace_max_bytes,
+    trace_outputs,
+)
 
 
 FLAG_NAMES = {"speed": "--speed", "accel": "--accel", "jerk": "--jerk", "duration": "--duration",
@@ -155,7 +179,8 @@ def summary(plan: Plan, from_pan: float, from_tilt: float, motion: dict, quat_ta
     if np.any(plan.slowed):
         index = np.flatnonzero(plan.slowed)
         t = plan.t_s[index]
-        text += (f" Slowed to keep the joints within their velocity/acceleration limits for {index.size / plan.rate_hz:.2f} s "
+        text += (" Slowed to keep the joints within their velocity/acceleration limits for "
+                 f"{index.size / plan.rate_hz:.2f} s "
                  f"between t = {t[0]:.2f} s and {t[-1]:.2f} s.")
     else:
         text += " Not slowed."
