@@ -31,11 +31,29 @@ and choose the exit code without catching anything else.
 """
 from __future__ import annotations
 
-from pantilt.drivers.errors import (EXIT_BROKEN_PIPE, EXIT_FAILURE, EXIT_OK, EXIT_SIGINT, EXIT_SIGTERM,
-                                    EXIT_USAGE, BusError, ConfigError, LimitError, ModelMismatchError,
-                                    MotionError, PantiltError, PortError, ServoCorruptError, ServoError,
-                                    ServoHardwareError, ServoMissingError, ServoStatusError,
-                                    ServoTimeoutError, ServoWatchdogError, UsageError)
+from pantilt.drivers.errors import (
+    EXIT_BROKEN_PIPE,
+    EXIT_FAILURE,
+    EXIT_OK,
+    EXIT_SIGINT,
+    EXIT_SIGTERM,
+    EXIT_USAGE,
+    BusError,
+    ConfigError,
+    LimitError,
+    ModelMismatchError,
+    MotionError,
+    PantiltError,
+    PortError,
+    ServoCorruptError,
+    ServoError,
+    ServoHardwareError,
+    ServoMissingError,
+    ServoStatusError,
+    ServoTimeoutError,
+    ServoWatchdogError,
+    UsageError,
+)
 
 __all__ = [
     "EXIT_OK", "EXIT_FAILURE", "EXIT_USAGE", "EXIT_SIGINT", "EXIT_SIGTERM", "EXIT_BROKEN_PIPE",

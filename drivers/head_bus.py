@@ -50,11 +50,21 @@ import logging
 import math
 import time
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 from .control_table import model_name_of_number, model_numbers
-from .errors import (ConfigError, LimitError, ModelMismatchError, MotionError, PortError, ServoCorruptError,
-                     ServoError, ServoMissingError, ServoTimeoutError, ServoWatchdogError)
+from .errors import (
+    ConfigError,
+    LimitError,
+    ModelMismatchError,
+    MotionError,
+    PortError,
+    ServoCorruptError,
+    ServoError,
+    ServoMissingError,
+    ServoTimeoutError,
+    ServoWatchdogError,
+)
 from .head_settings import HeadSettings, JointSettings
 from .registers import registers_for
 from .servo_bus import FaultCounters, ServoBus, WriteThenRead, hardware_error_names

@@ -50,15 +50,6 @@ from dynamixel_sdk import (
     INST_WRITE,
 )
 
-from pantilt.controller.errors import (
-    PortError,
-    ServoCorruptError,
-    ServoError,
-    ServoHardwareError,
-    ServoStatusError,
-    ServoTimeoutError,
-)
-
 from .crc import crc16
 from .errors import PortError, ServoCorruptError, ServoError, ServoHardwareError, ServoStatusError, ServoTimeoutError
 from .registers import Block, Register, registers_for

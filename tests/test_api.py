@@ -61,7 +61,8 @@ def test_move_to_arrives_where_the_servos_say_and_reports_it(sim):
     with Head.open(config_on(sim.port_path)) as head:
         result = head.move_to(pan_deg=20, tilt_deg=-10, speed_dps=90)
         assert abs(servo_deg(sim, 1) - 20) <= TICK_DEG and abs(servo_deg(sim, 2) + 10) <= TICK_DEG
-        assert result.final_reading.pan_deg == pytest.approx(servo_deg(sim, 1), abs=DEFAULT_HEAD.motion.settle_tolerance_deg)
+        tolerance_deg = DEFAULT_HEAD.motion.settle_tolerance_deg
+        assert result.final_reading.pan_deg == pytest.approx(servo_deg(sim, 1), abs=tolerance_deg)
         assert (result.plan.pan_deg[-1], result.plan.tilt_deg[-1]) == (20.0, -10.0)
         assert result.plan.pan_deg[0] == pytest.approx(0.0, abs=TICK_DEG)   # from the read-back start
         # 20 deg of boresight travel at up to 90 deg/s takes more than 0.22 s, and ramps add to it
@@ -213,7 +214,8 @@ def test_importing_the_package_is_cheap_and_planning_needs_no_driver():
     code = textwrap.dedent("""
         import sys
         import pantilt.controller
-        assert not any(m.startswith(("numpy", "pantilt.drivers", "matplotlib")) for m in sys.modules), sorted(sys.modules)
+        heavy = [m for m in sys.modules if m.startswith(("numpy", "pantilt.drivers", "matplotlib"))]
+        assert not heavy, heavy
         from pantilt.controller import plan_move, load_config, JointTarget
         head = load_config("config/pantilt.yaml")
         plan = plan_move(head, 0, 0, JointTarget(10, 0), speed_dps=30, accel_dps2=120, rate_hz=100)

@@ -9,10 +9,14 @@ import pytest
 from conftest import head_on, started_head
 from dynamixel_sdk import PacketHandler
 
-from pantilt.drivers.head_bus import BUS_SILENCE_MIN_S, SILENCE_MIN_S
-from pantilt.controller.errors import (PortError, ServoCorruptError, ServoHardwareError,
-                                       ServoMissingError, ServoTimeoutError)
-from pantilt.drivers.head_bus import HeadBus
+from pantilt.controller.errors import (
+    PortError,
+    ServoCorruptError,
+    ServoHardwareError,
+    ServoMissingError,
+    ServoTimeoutError,
+)
+from pantilt.drivers.head_bus import BUS_SILENCE_MIN_S, SILENCE_MIN_S, HeadBus
 from pantilt.sim.bus import SimBus
 from pantilt.sim.faults import FaultConfig
 from pantilt.sim.servo import ServoSpec as SimServoSpec

@@ -13,13 +13,12 @@ from pantilt.controller.errors import (
     ConfigError,
     LimitError,
     ModelMismatchError,
+    PortError,
     ServoHardwareError,
     ServoMissingError,
     ServoStatusError,
 )
 from pantilt.controller.settings.model import DEFAULT_HEAD
-from pantilt.controller.errors import (ConfigError, LimitError, ModelMismatchError, MotionError, PortError,
-                                       ServoHardwareError, ServoMissingError, ServoStatusError)
 from pantilt.drivers.head_bus import HeadBus
 from pantilt.sim.bus import SimBus
 from pantilt.sim.servo import ServoSpec

@@ -25,11 +25,15 @@ PACKAGE_DIRS = {"pantilt.controller": ROOT / "controller", "pantilt.drivers": RO
 RULES = (
     ("pantilt.sim", ("pantilt.controller", "pantilt.drivers"), "the emulator stands apart"),
     ("pantilt.drivers", ("pantilt.controller", "pantilt.sim"), "the driver is below the controller"),
-    ("pantilt.controller.settings", ("pantilt.controller.runtime", "pantilt.controller.cli"), "settings is a lower layer"),
+    ("pantilt.controller.settings", ("pantilt.controller.runtime", "pantilt.controller.cli"),
+     "settings is a lower layer"),
     ("pantilt.controller.geometry", ("pantilt.controller.runtime", "pantilt.controller.cli",
-                                     "pantilt.controller.motion", "pantilt.controller.sequence"), "geometry is pure maths"),
-    ("pantilt.controller.motion", ("pantilt.controller.runtime", "pantilt.controller.cli"), "motion is a lower layer"),
-    ("pantilt.controller.sequence", ("pantilt.controller.runtime", "pantilt.controller.cli"), "sequence is a lower layer"),
+                                     "pantilt.controller.motion", "pantilt.controller.sequence"),
+     "geometry is pure maths"),
+    ("pantilt.controller.motion", ("pantilt.controller.runtime", "pantilt.controller.cli"),
+     "motion is a lower layer"),
+    ("pantilt.controller.sequence", ("pantilt.controller.runtime", "pantilt.controller.cli"),
+     "sequence is a lower layer"),
     ("pantilt.controller.runtime", ("pantilt.controller.cli",), "runtime is below the CLI"),
 )
 

@@ -145,10 +145,9 @@ def test_a_refusal_between_passes_ends_the_trace_with_a_stop_line(tmp_path):
     # whatever refuses the next pass (here a builder that does so on purpose), the trace's last line
     # says why, with the counters of the passes that ran
     needs_bus()
-    from pantilt.controller.motion.planner import plan_move
     from pantilt.controller.cli.bus_run import execute_timeline
+    from pantilt.controller.motion.planner import plan_move
     from pantilt.controller.motion.targets import JointTarget
-    from pantilt.controller.runtime.session import execute_timeline
 
     head = DEFAULT_HEAD.with_bus(port="sim")
     calls = []

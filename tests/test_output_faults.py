@@ -11,11 +11,8 @@ import pytest
 from test_control_loop import FakeClock, ScriptedBus, make_plan
 
 from pantilt.controller.cli import bus_run as session
-from pantilt.controller.settings.model import DEFAULT_HEAD
-from pantilt.controller.runtime.control_loop import ControlLoop
 from pantilt.controller.errors import MotionInterrupted, OutputError
 from pantilt.controller.motion.targets import JointTarget
-from pantilt.controller.runtime import session
 from pantilt.controller.runtime.control_loop import ControlLoop
 from pantilt.controller.runtime.trace import TraceWriter, read_trace, trace_columns
 from pantilt.controller.settings.model import DEFAULT_HEAD

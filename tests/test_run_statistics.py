@@ -11,12 +11,11 @@ import numpy as np
 import pytest
 from test_control_loop import FakeClock, ScriptedBus
 
-from pantilt.controller.motion.planner import plan_move
 from pantilt.controller.cli.bus_run import execute_move
+from pantilt.controller.motion.planner import plan_move
 from pantilt.controller.motion.targets import JointTarget
 from pantilt.controller.runtime import control_loop, tick_stats
 from pantilt.controller.runtime.control_loop import ControlLoop
-from pantilt.controller.runtime.session import execute_move
 from pantilt.controller.runtime.tick_stats import ErrorHistogram
 from pantilt.controller.runtime.trace import read_trace
 from pantilt.controller.settings.model import DEFAULT_HEAD

@@ -16,11 +16,10 @@ import numpy as np
 import pytest
 
 from pantilt.controller.cli import app as cli
+from pantilt.controller.cli.bus_run import execute_move, execute_timeline
 from pantilt.controller.errors import MotionInterrupted
 from pantilt.controller.motion.planner import plan_move
-from pantilt.controller.cli.bus_run import execute_move, execute_timeline
 from pantilt.controller.motion.targets import JointTarget
-from pantilt.controller.runtime.session import execute_move, execute_timeline
 from pantilt.controller.runtime.trace import read_trace
 from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.drivers.head_bus import HeadBus

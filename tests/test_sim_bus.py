@@ -388,8 +388,8 @@ def test_match_baud_servo_answers_only_at_its_baud_rate():
 def test_embedded_bus_has_the_servos_of_the_config():
     import dataclasses
 
-    from pantilt.controller.settings.model import DEFAULT_HEAD
     from pantilt.controller.runtime.sim_factory import start_embedded_bus
+    from pantilt.controller.settings.model import DEFAULT_HEAD
 
     head = dataclasses.replace(DEFAULT_HEAD, tilt=dataclasses.replace(
         DEFAULT_HEAD.tilt, servo_id=5, model="XL430-W250", zero_offset_ticks=1500))

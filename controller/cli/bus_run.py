@@ -23,7 +23,8 @@ def execute_move(head: HeadConfig, target, *, speed_dps: float, accel_dps2: floa
     """Move the head to `target` from wherever it is; exit code 0 when it arrived."""
     motion = dict(speed_dps=speed_dps, accel_dps2=accel_dps2, rate_hz=rate_hz, jerk_dps3=jerk_dps3,
                   duration_s=duration_s)
-    return execute_timeline(head, move_planner(head, target, motion), trace_path=trace_path, trace_max_bytes=trace_max_bytes,
+    return execute_timeline(head, move_planner(head, target, motion), trace_path=trace_path,
+                            trace_max_bytes=trace_max_bytes,
                             on_planned=on_planned)
 
 

@@ -32,14 +32,13 @@ import signal
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Mapping, Protocol, Sequence
+from typing import Any, Callable, Mapping, Protocol, Sequence
 
 from pantilt.drivers.head_bus import BUS_SILENCE_MIN_S, SILENCE_MIN_S
 
-from ..settings.model import HeadConfig
 from ..errors import BusError, FollowingError, MotionError, MotionInterrupted, OutputError, ServoError
 from ..motion.planner import Plan, plan_stop
-from ..settings.model import BUS_SILENCE_MIN_S, SILENCE_MIN_S, HeadConfig
+from ..settings.model import HeadConfig
 from .following_error import FollowingMonitor
 from .stop_signals import STOP_SIGNALS
 from .tick_stats import ErrorHistogram

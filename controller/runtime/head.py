@@ -26,8 +26,18 @@ from ..motion.planner import Plan, plan_move
 from ..motion.targets import GREAT_CIRCLE, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget
 from ..sequence.reader import QUAT_NORM_TOLERANCE, SequenceFile, check_speed_limits, load_sequence
 from ..sequence.timeline import Timeline, check_forever_loop, plan_sequence, step_names
-from ..settings.model import (MAX_ACCEL_DPS2, MAX_JERK_DPS3, MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3,
-                              MIN_RATE_HZ, MIN_SPEED_DPS, HeadConfig, accel_and_jerk, speed_limit_problem)
+from ..settings.model import (
+    MAX_ACCEL_DPS2,
+    MAX_JERK_DPS3,
+    MAX_RATE_HZ,
+    MIN_ACCEL_DPS2,
+    MIN_JERK_DPS3,
+    MIN_RATE_HZ,
+    MIN_SPEED_DPS,
+    HeadConfig,
+    accel_and_jerk,
+    speed_limit_problem,
+)
 from .control_loop import RunResult, SignalLatch
 from .head_status import Status, read_status
 from .sequence_run import SequencePlanner, check_before_the_bus

@@ -15,10 +15,10 @@ import contextlib
 import signal
 from typing import TYPE_CHECKING, Callable, Sequence
 
-from ..settings.model import HeadConfig
-from .control_loop import ControlLoop, ProgressSink, RunResult, SignalLatch
 from ..errors import MotionInterrupted, OutputError, PantiltError, UsageError
 from ..motion.planner import Plan
+from ..settings.model import HeadConfig
+from .control_loop import ControlLoop, ProgressSink, RunResult, SignalLatch
 from .trace import TraceWriter, trace_columns
 
 if TYPE_CHECKING:
@@ -33,7 +33,7 @@ def open_head_bus(head: HeadConfig, *, start: bool = True) -> "HeadBus":
     """An opened, started `HeadBus` (servos pinged, configured, torque on; only opened when not
     `start`). Port `sim`: on an embedded emulator started for it (`sim_factory`), which closing the
     bus stops. Caller closes it (it is a context manager)."""
-    from pantilt.drivers.head_bus import HeadBus   # the SDK and the emulator: only commands on a bus need them
+    from pantilt.drivers.head_bus import HeadBus  # the SDK and the emulator: only commands on a bus need them
 
     from . import sim_factory
 
@@ -65,14 +65,14 @@ class BusSession:
         self.head = head
         self.progress_factory = progress
         self.warn = warn
-        self.bus = None
+        self.bus: HeadBus | None = None
         self.moved = False       # a run started the servos: the exit policy applies on close
 
     @property
     def is_open(self) -> bool:
         return self.bus is not None
 
-    def open_bus(self):
+    def open_bus(self) -> "HeadBus":
         """The bus, opened (not started) on first use."""
         if self.bus is None:
             self.bus = open_head_bus(self.head, start=False)
@@ -125,7 +125,7 @@ class BusSession:
         progress = None
         loop = None
         ended = False      # the trace has its `# stop:` line
-        bus = self.bus
+        bus = self.open_bus()   # `_start` opened it
         try:
             start = bus.read_fresh()   # re-reads through transient faults: nothing has moved yet
             if plan is None or (start.pan_deg, start.tilt_deg) != surveyed:   # moved meanwhile

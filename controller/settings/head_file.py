@@ -23,10 +23,7 @@ from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 from pantilt.drivers.control_table import supported_models
 from pantilt.drivers.units import JointUnits
 from pantilt.drivers.x_series import BAUD_RATES, WATCHDOG_MAX_UNITS, WATCHDOG_UNIT_MS
-from . import yaml_reader
-from .model import (DEFAULT_HEAD, MAX_ACCEL_DPS2, MAX_JERK_DPS3, MAX_RATE_HZ, MAX_SETTLE_TIMEOUT_S,
-                     MAX_SETTLE_TOLERANCE_DEG, MAX_SPEED_DPS, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ,
-                     MIN_SETTLE_TIMEOUT_S, MIN_SPEED_DPS, BusConfig, HeadConfig, JointConfig, MotionConfig)
+
 from ..errors import ConfigError
 from ..safe_text import brief_repr
 from . import yaml_reader

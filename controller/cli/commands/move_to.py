@@ -10,11 +10,8 @@ import math
 
 import numpy as np
 
-from ...settings.model import (MAX_ACCEL_DPS2, MAX_JERK_DPS3, MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3,
-                      MIN_RATE_HZ, MIN_SPEED_DPS)
 from ...errors import UsageError
 from ...motion.planner import Plan
-from ...sequence.reader import QUAT_NORM_TOLERANCE
 from ...motion.targets import GREAT_CIRCLE, JOINT, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget
 from ...runtime.head import check_reachable, move_motion, move_planner
 from ...runtime.trace import TraceWriter, trace_columns
@@ -27,7 +24,6 @@ from ...settings.model import (
     MIN_JERK_DPS3,
     MIN_RATE_HZ,
     MIN_SPEED_DPS,
-    accel_and_jerk,
 )
 from .common import (
     add_bus_arguments,
@@ -45,7 +41,6 @@ from .common import (
     trace_max_bytes,
     trace_outputs,
 )
-
 
 FLAG_NAMES = {"speed": "--speed", "accel": "--accel", "jerk": "--jerk", "duration": "--duration",
               "rate": "--rate", "path": "--path"}
@@ -142,7 +137,8 @@ def run(args: argparse.Namespace) -> int:
                       quat_target=isinstance(target, QuatTarget)), flush=True)
 
     _say_if_simulated(head)
-    return execute_timeline(head, move_planner(head, target, motion), trace_path=args.trace, trace_max_bytes=max_bytes, on_planned=announce)
+    return execute_timeline(head, move_planner(head, target, motion), trace_path=args.trace,
+                            trace_max_bytes=max_bytes, on_planned=announce)
 
 
 def _say_if_simulated(head) -> None:

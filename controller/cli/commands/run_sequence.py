@@ -12,23 +12,12 @@ import sys
 import tempfile
 
 from ...errors import EXIT_FAILURE, EXIT_OK, PantiltError, SequenceError, UsageError
-from ...safe_text import printable
-from ...sequence.timeline import LoopPasses, Timeline, check_forever_loop, plan_columns, plan_sequence, step_names
-from ...sequence.reader import SequenceFile, check_speed_limits, load_sequence
 from ...motion.targets import JOINT
 from ...runtime.sequence_run import SequencePlanner, check_before_the_bus
 from ...runtime.trace import TraceWriter, read_trace, trace_columns
 from ...safe_text import printable
-from ...sequence.reader import SequenceFile, Where, check_speed_limits, load_sequence
-from ...sequence.timeline import (
-    LoopPasses,
-    Timeline,
-    check_forever_loop,
-    plan_columns,
-    plan_sequence,
-    start_dependent_places,
-    step_names,
-)
+from ...sequence.reader import SequenceFile, check_speed_limits, load_sequence
+from ...sequence.timeline import LoopPasses, Timeline, check_forever_loop, plan_columns, plan_sequence, step_names
 from ...settings.model import HeadConfig
 from .common import (
     add_bus_arguments,

@@ -18,6 +18,7 @@ import threading
 
 from pantilt.sim.bus import SimBus
 from pantilt.sim.faults import SCHEDULED_KINDS, FaultConfig, FaultSpecError, parse_fault_spec
+
 from ...errors import BusError, UsageError
 from ...runtime.sim_factory import sim_bus_for
 from .common import add_config_argument, load_head_config
