@@ -24,7 +24,8 @@ from dynamixel_sdk import COMM_SUCCESS, GroupSyncRead, GroupSyncWrite, PacketHan
 
 from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.controller.runtime.control_loop import ControlLoop, period_error_percentiles_ms
-from pantilt.controller.motion.planner import hold_plan, plan_move
+from pantilt.controller.motion.plan import hold_plan
+from pantilt.controller.motion.planner import plan_move
 from pantilt.controller.runtime.session import open_head_bus
 from pantilt.controller.motion.targets import JointTarget
 from pantilt.controller.runtime.trace import TraceWriter, trace_columns

@@ -6,12 +6,12 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from pantilt.controller.geometry import kinematics as kin
-from pantilt.controller.motion import planner
+from pantilt.controller.motion import paths
 from pantilt.controller.geometry import quaternion as q
 from pantilt.controller.settings.model import DEFAULT_HEAD, HeadConfig, JointConfig
 from pantilt.controller.errors import InputValueError, TargetError
-from pantilt.controller.motion.planner import (concatenate_plans, hold_plan, plan_move, plan_stop,
-                                        resolve_target)
+from pantilt.controller.motion.plan import concatenate_plans, hold_plan
+from pantilt.controller.motion.planner import plan_move, plan_stop, resolve_target
 from pantilt.controller.motion.targets import JointTarget, LookAtTarget, QuatTarget, RelativeTarget
 
 FLIP_HEAD = HeadConfig(tilt=JointConfig("tilt", 2, min_deg=-30.0, max_deg=180.0))
@@ -213,7 +213,7 @@ def test_a_great_circle_ending_at_the_zenith_is_seen_to_go_through_it():
         axis = np.cross(d1, d2)
         axis /= np.linalg.norm(axis)
         arc_deg = math.degrees(math.acos(np.clip(np.dot(d1, d2), -1.0, 1.0)))
-        _, crossings = planner._knots(d1, np.cross(axis, d1), arc_deg)
+        _, crossings = paths.knots(d1, np.cross(axis, d1), arc_deg)
         assert crossings == [pytest.approx(arc_deg, abs=1e-6)], (pan1, tilt1, pan2)
 
 

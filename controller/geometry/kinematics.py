@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 from . import quaternion as quat
+from .boresight import boresight, boresight_of  # noqa: F401 - kin.boresight: the planner's and tests' name
 from ..settings.model import HeadConfig, JointConfig
 from ..errors import TargetError
 
@@ -34,16 +35,6 @@ def forward(pan_deg, tilt_deg) -> np.ndarray:
     return quat.from_pan_tilt(np.radians(pan_deg), np.radians(tilt_deg))
 
 
-def boresight(pan_deg, tilt_deg) -> np.ndarray:
-    """Boresight unit vectors (..., 3) of joint angles (deg)."""
-    if isinstance(pan_deg, (float, int)) and isinstance(tilt_deg, (float, int)):
-        pan, tilt = math.radians(pan_deg), math.radians(tilt_deg)
-        return np.array([math.cos(tilt) * math.cos(pan), math.cos(tilt) * math.sin(pan), math.sin(tilt)])
-    pan = np.radians(np.asarray(pan_deg, dtype=float))
-    tilt = np.radians(np.asarray(tilt_deg, dtype=float))
-    return np.stack([np.cos(tilt) * np.cos(pan), np.cos(tilt) * np.sin(pan), np.sin(tilt)], axis=-1)
-
-
 def principal_angles(direction) -> tuple[np.ndarray, np.ndarray]:
     """(pan in -180..180, tilt in -90..90) in degrees of direction vectors (..., 3) (any length > 0)."""
     d = np.asarray(direction, dtype=float)
@@ -56,7 +47,7 @@ def dropped_roll_deg(q) -> float:
     """Roll (deg, 0..180) of orientation `q` about its boresight relative to the level (roll-free)
     orientation with the same boresight: what a pan-tilt head cannot realise."""
     q = quat.normalize(q)
-    pan, tilt = principal_angles(quat.boresight_of(q))
+    pan, tilt = principal_angles(boresight_of(q))
     level = forward(pan, tilt)
     return float(np.degrees(quat.angle_between(q, level)))
 
@@ -149,7 +140,7 @@ def inverse(q, head: HeadConfig, from_pan_deg: float, from_tilt_deg: float) -> t
     their neighbour. TargetError names the limit when the samples leave the joint ranges. (The
     planner does more: it also chooses flips and turns in place at pole crossings, see motion/planner.py.)
     """
-    d = quat.boresight_of(np.atleast_2d(q))
+    d = boresight_of(np.atleast_2d(q))
     pan, tilt = track(d, from_pan_deg)
     first_pan, first_tilt = nearest_solution(head, d[0], from_pan_deg, from_tilt_deg)
     if abs(first_tilt - tilt[0]) > 1e-6:     # the nearest first solution is the flipped one

@@ -9,9 +9,12 @@ scipy's `Rotation` uses `[x, y, z, w]`; pantilt never does (tests convert at the
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..errors import InputValueError
+from .boresight import boresight_of  # noqa: F401 - the one implementation is boresight.py's; kept here for old imports
 
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 _EPS_NORM = 1e-12
@@ -121,6 +124,20 @@ def from_axis_angle(axis, angle_rad) -> np.ndarray:
     return np.concatenate([np.cos(half), np.sin(half) * axis / norm], axis=-1)
 
 
+def rotated_about(q: np.ndarray, axis: np.ndarray, angle_rad: float) -> np.ndarray:
+    """from_axis_angle(axis, angle_rad) * q for one quaternion (4,) and axis (3,), in plain floats
+    (the planner's per-move call: a fraction of the array functions' overhead)."""
+    half = 0.5 * angle_rad
+    ax, ay, az = axis.tolist()
+    k = math.sin(half) / math.sqrt(ax * ax + ay * ay + az * az)
+    w1, x1, y1, z1 = math.cos(half), k * ax, k * ay, k * az
+    w2, x2, y2, z2 = q.tolist()
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+                     w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
 def to_axis_angle(q) -> tuple[np.ndarray, np.ndarray]:
     """(unit axis (..., 3), angle (...) in 0..pi) of unit quaternions; axis x for the identity."""
     q = normalize(q)
@@ -184,11 +201,6 @@ def from_pan_tilt(pan_rad, tilt_rad) -> np.ndarray:
     cp, sp, ct, st = np.cos(pan), np.sin(pan), np.cos(tilt), np.sin(tilt)
     # [cp,0,0,sp] * [ct,0,st,0]
     return np.stack([cp * ct, -sp * st, cp * st, sp * ct], axis=-1)
-
-
-def boresight_of(q) -> np.ndarray:
-    """Head +x axis in the base frame, (..., 3)."""
-    return rotate(q, np.array([1.0, 0.0, 0.0]))
 
 
 def shortest_arc(u, v, fallback_axis=None) -> np.ndarray:

@@ -16,7 +16,10 @@ import math
 from dataclasses import dataclass
 from typing import Union
 
+import numpy as np
+
 from ..errors import InputValueError
+from ..geometry.boresight import boresight, boresight_of
 
 GREAT_CIRCLE = "great-circle"
 JOINT = "joint"
@@ -99,3 +102,15 @@ class RelativeTarget:
 
 
 Target = Union[JointTarget, QuatTarget, LookAtTarget, RelativeTarget]
+
+
+def target_boresight(target: JointTarget | QuatTarget | LookAtTarget) -> np.ndarray:
+    """The boresight unit vector a target points along (a relative target needs a start: resolve it
+    to a JointTarget first)."""
+    if isinstance(target, JointTarget):
+        return boresight(target.pan_deg, target.tilt_deg)
+    if isinstance(target, QuatTarget):
+        return boresight_of(np.array(target.wxyz))
+    if isinstance(target, LookAtTarget):
+        return np.array(target.direction, dtype=float)
+    raise InputValueError(f"unknown target {target!r}")

@@ -38,7 +38,8 @@ from typing import Callable, Protocol, Sequence
 from ..settings.model import BUS_SILENCE_MIN_S, SILENCE_MIN_S, HeadConfig
 from ..errors import BusError, FollowingError, MotionError, MotionInterrupted, OutputError, ServoError
 from .following_error import FollowingMonitor
-from ..motion.planner import Plan, plan_stop
+from ..motion.plan import Plan
+from ..motion.planner import plan_stop
 from .stop_signals import STOP_SIGNALS
 from .tick_stats import ErrorHistogram
 from .timer_slack import tight_timer_slack

@@ -16,7 +16,8 @@ from typing import Callable, Sequence
 from ..settings.model import HeadConfig
 from .control_loop import ControlLoop, RunResult, SignalLatch
 from ..errors import MotionInterrupted, OutputError, PantiltError, UsageError
-from ..motion.planner import Plan, plan_move
+from ..motion.plan import Plan
+from ..motion.planner import plan_move
 from ..cli.progress import ProgressLine
 from .trace import TraceWriter, trace_columns
 

@@ -18,9 +18,12 @@ import numpy as np
 
 from ..settings.model import HeadConfig, JointConfig, accel_and_jerk
 from ..errors import SequenceError, UsageError
-from ..motion.planner import Plan, concatenate_plans, hold_plan, plan_move
+from ..geometry.boresight import arc_deg, boresight
+from ..motion.plan import Plan, concatenate_plans, hold_plan
+from ..motion.planner import plan_move
 from .reader import MoveStep, Pose, RepeatStep, SequenceFile, Step, WaitStep, Where
-from ..motion.targets import GREAT_CIRCLE, JOINT, JointTarget, LookAtTarget, QuatTarget, RelativeTarget
+from ..motion.targets import (GREAT_CIRCLE, JOINT, JointTarget, LookAtTarget, QuatTarget, RelativeTarget,
+                              target_boresight)
 
 MAX_EXPANDED_STEPS = 100_000        # steps after expanding repeats and loops (planning ~1 ms each)
 MAX_PASS_DURATION_S = 4 * 3600.0    # one pass longer than this is a mistake (memory: ~60 B/sample)
@@ -375,7 +378,7 @@ def _least_duration_s(pan_deg: float, tilt_deg: float, target, speed_dps: float,
     boresight moves at most sqrt 2 degrees per degree of the faster joint)."""
     if duration_s is not None:
         return duration_s
-    angle_deg = _arc_deg(_direction(pan_deg, tilt_deg), _target_direction(target))
+    angle_deg = arc_deg(boresight(pan_deg, tilt_deg), target_boresight(target))
     if path_kind == JOINT:
         angle_deg /= math.sqrt(2.0)
     if math.isinf(accel_dps2):
@@ -383,25 +386,6 @@ def _least_duration_s(pan_deg: float, tilt_deg: float, target, speed_dps: float,
     if angle_deg >= speed_dps ** 2 / accel_dps2:
         return angle_deg / speed_dps + speed_dps / accel_dps2
     return 2.0 * math.sqrt(angle_deg / accel_dps2)
-
-
-def _direction(pan_deg: float, tilt_deg: float) -> tuple[float, float, float]:
-    pan, tilt = math.radians(pan_deg), math.radians(tilt_deg)
-    return (math.cos(tilt) * math.cos(pan), math.cos(tilt) * math.sin(pan), math.sin(tilt))
-
-
-def _target_direction(target) -> tuple[float, float, float]:
-    if isinstance(target, JointTarget):
-        return _direction(target.pan_deg, target.tilt_deg)
-    if isinstance(target, QuatTarget):  # the head's x axis rotated by q = [w, x, y, z]
-        w, x, y, z = target.wxyz
-        return (1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y))
-    return target.direction
-
-
-def _arc_deg(a, b) -> float:
-    cross = (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-    return math.degrees(math.atan2(math.sqrt(sum(c * c for c in cross)), sum(p * q for p, q in zip(a, b))))
 
 
 def _path_kind(seq: SequenceFile, step: MoveStep) -> str:
@@ -492,13 +476,10 @@ def plan_columns(plan: Plan) -> dict[str, np.ndarray]:
 def boresight_speed_dps(t_s: np.ndarray, pan_deg: np.ndarray, tilt_deg: np.ndarray) -> np.ndarray:
     """Angular speed of the boresight between samples (deg/s), length N (first sample repeats the
     second): the angle between consecutive pointing directions over the time step."""
-    pan_rad, tilt_rad = np.radians(pan_deg), np.radians(tilt_deg)
-    d = np.stack([np.cos(tilt_rad) * np.cos(pan_rad), np.cos(tilt_rad) * np.sin(pan_rad), np.sin(tilt_rad)], axis=1)
+    d = boresight(np.asarray(pan_deg, dtype=float), np.asarray(tilt_deg, dtype=float))
     if len(d) < 2:
         return np.zeros(len(d))
-    cross = np.linalg.norm(np.cross(d[:-1], d[1:]), axis=1)
-    dot = np.einsum("ij,ij->i", d[:-1], d[1:])
     dt_s = np.diff(t_s)
     with np.errstate(divide="ignore", invalid="ignore"):
-        speed = np.where(dt_s > 0, np.degrees(np.arctan2(cross, dot)) / dt_s, 0.0)
+        speed = np.where(dt_s > 0, arc_deg(d[:-1], d[1:]) / dt_s, 0.0)
     return np.concatenate([speed[:1], speed])

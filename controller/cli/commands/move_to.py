@@ -15,7 +15,8 @@ from ...geometry import quaternion as quat
 from ...settings.model import (MAX_ACCEL_DPS2, MAX_JERK_DPS3, MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3,
                       MIN_RATE_HZ, MIN_SPEED_DPS, accel_and_jerk)
 from ...errors import UsageError
-from ...motion.planner import Plan, plan_move
+from ...motion.plan import Plan
+from ...motion.planner import plan_move
 from ...sequence.reader import QUAT_NORM_TOLERANCE
 from ...motion.targets import GREAT_CIRCLE, JOINT, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget
 from ...runtime.trace import TraceWriter, trace_columns

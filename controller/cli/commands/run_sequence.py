@@ -13,7 +13,7 @@ import tempfile
 
 from ...settings.model import HeadConfig
 from ...errors import EXIT_FAILURE, EXIT_OK, PantiltError, SequenceError, UsageError
-from ...motion.planner import Plan
+from ...motion.plan import Plan
 from ...safe_text import printable
 from ...sequence.timeline import (LoopPasses, Timeline, check_forever_loop, plan_columns, plan_sequence,
                         start_dependent_places, step_names)
