@@ -12,7 +12,10 @@ from ..errors import InputValueError
 from ..geometry import kinematics as kin
 from ..geometry.boresight import boresight
 from .limits import JointLimits
-from .time_scaling import check_positive, n_ticks
+from ..settings.numbers import Rule, check_positive
+from .time_scaling import n_ticks
+
+_HOLD_DURATION = Rule(unit="s", low=0.0)
 
 
 @dataclass(frozen=True)
@@ -63,7 +66,7 @@ def hold_plan(head: JointLimits, pan_deg: float, tilt_deg: float, duration_s: fl
     """A wait: the pose held for `duration_s` (rounded up to a tick; 0 gives one sample)."""
     rate_hz = check_positive("rate", rate_hz, "Hz")
     duration_s = float(duration_s)
-    if not math.isfinite(duration_s) or duration_s < 0:
+    if _HOLD_DURATION.problem(duration_s):
         raise InputValueError(f"hold duration must be a number >= 0 s, got {duration_s:g}")
     kin.check_joint_pose(head, pan_deg, tilt_deg, "hold pose")
     n = n_ticks(duration_s, rate_hz) + 1 if duration_s > 0 else 1

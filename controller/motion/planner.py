@@ -61,7 +61,8 @@ from .plan import Plan, concatenate_plans, hold_plan  # noqa: F401 - re-exported
 from .poles import great_circle_variants
 from .route_notes import SAME_DIRECTION, blocked_reason, requested_joint_line_note, route_note
 from .targets import GREAT_CIRCLE, JOINT, JointTarget, QuatTarget, RelativeTarget, Target, check_path_kind, target_boresight
-from .time_scaling import check_motion, check_positive, n_ticks
+from ..settings.numbers import check_finite, check_positive
+from .time_scaling import check_motion, n_ticks
 from .timing import time_path
 
 __all__ = ["Plan", "concatenate_plans", "hold_plan", "plan_move", "plan_stop", "resolve_target"]
@@ -114,10 +115,10 @@ def plan_stop(head: JointLimits, pan_deg: float, tilt_deg: float, pan_velocity_d
     taken as given. The first sample is the current pose.
     """
     rate_hz = check_positive("rate", rate_hz, "Hz")
-    for name, value in (("pan", pan_deg), ("tilt", tilt_deg), ("pan velocity", pan_velocity_dps),
-                        ("tilt velocity", tilt_velocity_dps)):
-        if not math.isfinite(value):
-            raise InputValueError(f"{name} must be finite, got {value}")
+    pan_deg, tilt_deg, pan_velocity_dps, tilt_velocity_dps = (
+        check_finite(name, value) for name, value in (("pan", pan_deg), ("tilt", tilt_deg),
+                                                      ("pan velocity", pan_velocity_dps),
+                                                      ("tilt velocity", tilt_velocity_dps)))
     kin.check_joint_pose(head, pan_deg, tilt_deg, "stop from")
     stops = [_stop_profile(joint, float(p), float(v))
              for joint, p, v in ((head.pan, pan_deg, pan_velocity_dps), (head.tilt, tilt_deg, tilt_velocity_dps))]
@@ -173,8 +174,7 @@ def _choose_path(head: JointLimits, from_pan: float, from_tilt: float, target: T
     can dip far below both ends; the joint line keeps tilt between the two ends' tilts).
     `path_kind` "joint": the joint-space line, asked for."""
     for name, value in (("start pan", from_pan), ("start tilt", from_tilt)):
-        if not math.isfinite(value):
-            raise InputValueError(f"{name} must be a finite number, got {value}")
+        check_finite(name, value)
     kin.check_joint_pose(head, from_pan, from_tilt, "start")
     d2, end_pose, dropped_roll = _target_geometry(head, from_pan, from_tilt, target)
     if end_pose is None:

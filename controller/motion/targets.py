@@ -20,20 +20,11 @@ import numpy as np
 
 from ..errors import InputValueError
 from ..geometry.boresight import boresight, boresight_of
+from ..settings.numbers import check_finite
 
 GREAT_CIRCLE = "great-circle"
 JOINT = "joint"
 PATH_KINDS = (GREAT_CIRCLE, JOINT)
-
-
-def _finite(name: str, value: float) -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise InputValueError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(value):
-        raise InputValueError(f"{name} must be a finite number, got {value}")
-    return value
 
 
 def check_path_kind(value) -> str:
@@ -49,8 +40,8 @@ class JointTarget:
     tilt_deg: float
 
     def __post_init__(self):
-        object.__setattr__(self, "pan_deg", _finite("pan", self.pan_deg))
-        object.__setattr__(self, "tilt_deg", _finite("tilt", self.tilt_deg))
+        object.__setattr__(self, "pan_deg", check_finite("pan", self.pan_deg))
+        object.__setattr__(self, "tilt_deg", check_finite("tilt", self.tilt_deg))
 
 
 @dataclass(frozen=True)
@@ -61,7 +52,7 @@ class QuatTarget:
         values = tuple(self.wxyz)
         if len(values) != 4:
             raise InputValueError(f"a quaternion needs 4 numbers W X Y Z, got {len(values)}")
-        values = tuple(_finite("quaternion component", v) for v in values)
+        values = tuple(check_finite("quaternion component", v) for v in values)
         norm = math.sqrt(sum(v * v for v in values))
         if norm < 1e-12:
             raise InputValueError("quaternion must not be zero")
@@ -76,7 +67,7 @@ class LookAtTarget:
         values = tuple(self.xyz_m)
         if len(values) != 3:
             raise InputValueError(f"a look-at point needs 3 numbers X Y Z, got {len(values)}")
-        values = tuple(_finite("look-at coordinate", v) for v in values)
+        values = tuple(check_finite("look-at coordinate", v) for v in values)
         if not any(values):
             raise InputValueError("look-at point must not be the head's origin (0, 0, 0)")
         object.__setattr__(self, "xyz_m", values)
@@ -97,8 +88,8 @@ class RelativeTarget:
     dtilt_deg: float = 0.0
 
     def __post_init__(self):
-        object.__setattr__(self, "dpan_deg", _finite("pan offset", self.dpan_deg))
-        object.__setattr__(self, "dtilt_deg", _finite("tilt offset", self.dtilt_deg))
+        object.__setattr__(self, "dpan_deg", check_finite("pan offset", self.dpan_deg))
+        object.__setattr__(self, "dtilt_deg", check_finite("tilt offset", self.dtilt_deg))
 
 
 Target = Union[JointTarget, QuatTarget, LookAtTarget, RelativeTarget]

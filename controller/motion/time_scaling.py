@@ -19,20 +19,9 @@ import math
 import numpy as np
 
 from ..errors import InputValueError
+from ..settings.numbers import check_positive  # noqa: F401 - time scaling's checks, also its callers'
 
 _TICK_SLACK = 1e-9  # a duration within this many ticks of an integer is that integer
-
-
-def check_positive(name: str, value: float, unit: str, allow_inf: bool = False) -> float:
-    """`value` as a float if > 0 (and finite unless `allow_inf`); InputValueError naming it otherwise."""
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise InputValueError(f"{name} must be a number, got {value!r}") from None
-    if math.isnan(value) or value <= 0 or (math.isinf(value) and not allow_inf):
-        allowed = "a number > 0" + (" or inf" if allow_inf else "")
-        raise InputValueError(f"{name} must be {allowed} {unit}, got {value:g}")
-    return value
 
 
 def n_ticks(duration_s: float, rate_hz: float) -> int:

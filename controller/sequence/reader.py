@@ -21,7 +21,7 @@ from typing import Union
 
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
-from ..settings import yaml_reader
+from ..settings import numbers, yaml_reader
 from ..settings.model import (MAX_ACCEL_DPS2, MAX_JERK_DPS3, MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3,
                      MIN_RATE_HZ, MIN_SPEED_DPS, HeadConfig, speed_limit_problem)
 from ..errors import SequenceError, UsageError
@@ -256,24 +256,20 @@ class _Reader:
             number = float(value)
         except OverflowError:
             raise self.fail(node, f"{what} is too large a number") from None
-        if math.isnan(number):
-            raise self.fail(node, f"{what} must be a number, got NaN")
-        if math.isinf(number) and not allow_inf:
-            raise self.fail(node, f"{what} must be finite, got {number}")
+        return self.checked(node, what, number, numbers.ANY_NUMBER if allow_inf else numbers.FINITE)
+
+    def checked(self, node: Node, what: str, number: float, rule: numbers.Rule) -> float:
+        """`number` when it keeps `rule` (settings/numbers.py), else the error at `node`."""
+        problem = rule.problem(number)
+        if problem is not None:
+            raise self.fail(node, numbers.sequence_words(problem, rule, what, number))
         return number
 
     def positive(self, node: Node, what: str, unit: str, *, allow_inf: bool = False,
                  minimum: float = 0.0, maximum: float = math.inf) -> float:
         """A number > 0; with `minimum`/`maximum`, within them (absurd values would plan for days)."""
         value = self.number(node, what, allow_inf=allow_inf)
-        if value <= 0:
-            raise self.fail(node, f"{what} must be > 0 {unit}, got {value:g}")
-        if value < minimum:
-            raise self.fail(node, f"{what} must be at least {minimum:g} {unit}, got {value:g}")
-        if value > maximum and not (allow_inf and math.isinf(value)):
-            raise self.fail(node, f"{what} must be at most {maximum:g} {unit}"
-                                  + (" (or .inf)" if allow_inf else "") + f", got {value:g}")
-        return value
+        return self.checked(node, what, value, numbers.positive_within(minimum, maximum, unit, allow_inf=allow_inf))
 
     def text(self, node: Node, what: str) -> str:
         value = self.scalar(node) if isinstance(node, ScalarNode) else None

@@ -22,7 +22,7 @@ from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from pantilt.drivers.control_table import supported_models
 from pantilt.drivers.units import JointUnits
-from . import yaml_reader
+from . import numbers, yaml_reader
 from .model import (DEFAULT_HEAD, MAX_ACCEL_DPS2, MAX_JERK_DPS3, MAX_RATE_HZ, MAX_SETTLE_TIMEOUT_S,
                      MAX_SETTLE_TOLERANCE_DEG, MAX_SPEED_DPS, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ,
                      MIN_SETTLE_TIMEOUT_S, MIN_SPEED_DPS, BusConfig, HeadConfig, JointConfig, MotionConfig)
@@ -108,73 +108,72 @@ def _plain(value: Any) -> Any:
     return str(value) if isinstance(value, _QuotedText) else value
 
 
-def _positive(value: Any, key: str) -> float:
+def _checked(value: Any, key: str, rule: numbers.Rule) -> float:
+    """A number keeping `rule` (settings/numbers.py), in the configuration's words."""
     number = _number(value, key)
-    if not (math.isfinite(number) and number > 0):
-        raise _Bad(f"{key} must be a finite number > 0, got {_shown(value)}")
+    problem = rule.problem(number)
+    if problem is not None:
+        raise _Bad(numbers.file_words(problem, rule, key, _shown(value)))
     return number
 
 
-def _positive_or_inf(value: Any, key: str) -> float:
-    number = _number(value, key)
-    if not number > 0:
-        raise _Bad(f"{key} must be > 0 (or .inf), got {_shown(value)}")
-    return number
-
-
-def _within(low: float, high: float, unit: str, *, allow_inf: bool = False) -> Callable[[Any, str], float]:
+class _Within:
     """A number > 0 in low..high (or .inf with `allow_inf`): config.py's bounds, the same as for
     the command-line flags and the sequence files."""
-    def check(value: Any, key: str) -> float:
-        number = _positive_or_inf(value, key) if allow_inf else _positive(value, key)
-        if number < low:
-            raise _Bad(f"{key} must be at least {low:g} {unit}" + (" (or .inf)" if allow_inf else "")
-                       + f", got {_shown(value)}")
-        if number > high and not (allow_inf and math.isinf(number)):
-            raise _Bad(f"{key} must be at most {high:g} {unit}" + (" (or .inf)" if allow_inf else "")
-                       + f", got {_shown(value)}")
-        return number
-    return check
+
+    def __init__(self, low: float, high: float, unit: str, *, allow_inf: bool = False):
+        self.rule = numbers.positive_within(low, high, unit, allow_inf=allow_inf)
+
+    def __call__(self, value: Any, key: str) -> float:
+        return _checked(value, key, self.rule)
 
 
-def _or_null(check: Callable[[Any, str], float]) -> Callable[[Any, str], float | None]:
-    return lambda value, key: None if value is None else check(value, key)
+class _OrNull:
+    """`check`, or None for a null."""
+
+    def __init__(self, check: Callable[[Any, str], float]):
+        self.check = check
+
+    def __call__(self, value: Any, key: str) -> float | None:
+        return None if value is None else self.check(value, key)
 
 
-def _finite(value: Any, key: str) -> float:
-    number = _number(value, key)
-    if not math.isfinite(number):
-        raise _Bad(f"{key} must be a finite number, got {_shown(value)}")
-    return number
+# A joint limit: finite and within +-MAX_LIMIT_DEG (the servo's own range is checked later, with its
+# zero offset; this only keeps 1e308 from overflowing the tick conversion).
+_ANGLE = numbers.Rule(unit="deg", low=-MAX_LIMIT_DEG, high=MAX_LIMIT_DEG)
 
 
 def _angle(value: Any, key: str) -> float:
-    """A joint limit: finite and within +-MAX_LIMIT_DEG (the servo's own range is checked later,
-    with its zero offset; this only keeps 1e308 from overflowing the tick conversion)."""
-    number = _finite(value, key)
-    if abs(number) > MAX_LIMIT_DEG:
-        raise _Bad(f"{key} must be within {-MAX_LIMIT_DEG:g}..{MAX_LIMIT_DEG:g} deg, got {_shown(value)}")
-    return number
+    return _checked(value, key, _ANGLE)
 
 
-def _integer(low: int, high: int) -> Callable[[Any, str], int]:
-    def check(value: Any, key: str) -> int:
+class _Integer:
+    """An integer within low..high."""
+
+    def __init__(self, low: int, high: int):
+        self.low, self.high = low, high
+
+    def __call__(self, value: Any, key: str) -> int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise _Bad(f"{key} must be an integer, got {_describe(value)}")
-        if not low <= value <= high:
-            raise _Bad(f"{key} must be within {low}..{high}, got {brief_repr(value)}")
+        if not self.low <= value <= self.high:
+            raise _Bad(f"{key} must be within {self.low}..{self.high}, got {brief_repr(value)}")
         return value
-    return check
 
 
-def _choice(*allowed: Any) -> Callable[[Any, str], Any]:
-    def check(value: Any, key: str) -> Any:
+class _Choice:
+    """One of the allowed values (the closest named in the message)."""
+
+    def __init__(self, *allowed: Any):
+        self.allowed = allowed
+
+    def __call__(self, value: Any, key: str) -> Any:
+        allowed = self.allowed
         if isinstance(value, bool) or value not in allowed:
             close = difflib.get_close_matches(str(value), [str(a) for a in allowed], n=1)
             hint = f" (did you mean {close[0]}?)" if close and isinstance(value, str) else ""
             raise _Bad(f"{key} must be one of {', '.join(str(a) for a in allowed)}; got {brief_repr(value)}{hint}")
         return allowed[allowed.index(value)]   # 1e6 is the baud rate 1000000, an int
-    return check
 
 
 def _port(value: Any, key: str) -> str:
@@ -192,7 +191,7 @@ def _protocol(value: Any, key: str) -> float:
 
 
 def _watchdog(value: Any, key: str) -> int:
-    ms = _integer(0, WATCHDOG_MAX_MS)(value, key)
+    ms = _Integer(0, WATCHDOG_MAX_MS)(value, key)
     if ms % WATCHDOG_UNIT_MS:
         raise _Bad(f"{key} must be 0 or a multiple of {WATCHDOG_UNIT_MS} ms (the register's unit), got {ms}")
     return ms
@@ -210,33 +209,33 @@ def _model(value: Any, key: str) -> str:
 _SCHEMA: dict[str, dict[str, Callable[[Any, str], Any]]] = {
     "bus": {
         "port": _port,
-        "baud_rate": _choice(*BAUD_RATES),
+        "baud_rate": _Choice(*BAUD_RATES),
         "protocol": _protocol,
         "watchdog_ms": _watchdog,
-        "retries": _integer(0, 10),
-        "max_consecutive_failures": _integer(1, 1000),
+        "retries": _Integer(0, 10),
+        "max_consecutive_failures": _Integer(1, 1000),
     },
     "motion": {
-        "control_rate_hz": _within(MIN_RATE_HZ, MAX_RATE_HZ, "Hz"),
-        "speed_dps": _within(MIN_SPEED_DPS, math.inf, "deg/s"),          # <= the slowest joint's limit: below
-        "accel_dps2": _within(MIN_ACCEL_DPS2, MAX_ACCEL_DPS2, "deg/s^2", allow_inf=True),
-        "jerk_dps3": _or_null(_within(MIN_JERK_DPS3, MAX_JERK_DPS3, "deg/s^3")),
-        "approach_speed_dps": _within(MIN_SPEED_DPS, math.inf, "deg/s"),
-        "settle_tolerance_deg": _within(0.0, MAX_SETTLE_TOLERANCE_DEG, "deg"),   # and >= a tick: below
-        "settle_timeout_s": _within(MIN_SETTLE_TIMEOUT_S, MAX_SETTLE_TIMEOUT_S, "s"),
-        "following_tolerance_deg": _within(0.5, 360.0, "deg"),
-        "following_timeout_s": _within(0.01, 10.0, "s"),
+        "control_rate_hz": _Within(MIN_RATE_HZ, MAX_RATE_HZ, "Hz"),
+        "speed_dps": _Within(MIN_SPEED_DPS, math.inf, "deg/s"),          # <= the slowest joint's limit: below
+        "accel_dps2": _Within(MIN_ACCEL_DPS2, MAX_ACCEL_DPS2, "deg/s^2", allow_inf=True),
+        "jerk_dps3": _OrNull(_Within(MIN_JERK_DPS3, MAX_JERK_DPS3, "deg/s^3")),
+        "approach_speed_dps": _Within(MIN_SPEED_DPS, math.inf, "deg/s"),
+        "settle_tolerance_deg": _Within(0.0, MAX_SETTLE_TOLERANCE_DEG, "deg"),   # and >= a tick: below
+        "settle_timeout_s": _Within(MIN_SETTLE_TIMEOUT_S, MAX_SETTLE_TIMEOUT_S, "s"),
+        "following_tolerance_deg": _Within(0.5, 360.0, "deg"),
+        "following_timeout_s": _Within(0.01, 10.0, "s"),
     },
     "joint": {
-        "servo_id": _integer(0, MAX_SERVO_ID),
+        "servo_id": _Integer(0, MAX_SERVO_ID),
         "model": _model,
-        "zero_offset_ticks": _integer(-(1 << 31), (1 << 31) - 1),
-        "direction": _choice(1, -1),
+        "zero_offset_ticks": _Integer(-(1 << 31), (1 << 31) - 1),
+        "direction": _Choice(1, -1),
         "min_deg": _angle,
         "max_deg": _angle,
-        "max_velocity_dps": _within(MIN_SPEED_DPS, MAX_SPEED_DPS, "deg/s"),
-        "max_accel_dps2": _within(MIN_ACCEL_DPS2, MAX_ACCEL_DPS2, "deg/s^2"),
-        "on_exit": _choice("hold", "torque_off"),
+        "max_velocity_dps": _Within(MIN_SPEED_DPS, MAX_SPEED_DPS, "deg/s"),
+        "max_accel_dps2": _Within(MIN_ACCEL_DPS2, MAX_ACCEL_DPS2, "deg/s^2"),
+        "on_exit": _Choice("hold", "torque_off"),
     },
 }
 _JOINTS = ("pan", "tilt")

@@ -7,6 +7,7 @@ import math
 import os
 import stat
 
+from ...settings import numbers
 from ...settings.model import DEFAULT_HEAD, MAX_RATE_HZ, MIN_RATE_HZ, HeadConfig, speed_limit_problem
 
 
@@ -80,43 +81,28 @@ def trace_outputs(args: argparse.Namespace) -> list[tuple[str, str | None]]:
 
 def finite_float(text: str) -> float:
     """argparse type: a finite float ('nan' and 'inf' rejected)."""
-    value = _parse_float(text)
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return value
+    return _flag_number(text, numbers.FINITE)
 
 
 def positive_float(text: str) -> float:
     """argparse type: a finite float > 0."""
-    value = finite_float(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
-    return value
+    return _flag_number(text, numbers.POSITIVE)
 
 
 def positive_float_or_inf(text: str) -> float:
     """argparse type: a float > 0, or 'inf' (no acceleration limit)."""
-    value = _parse_float(text)
-    if math.isnan(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a number > 0 or 'inf', got {text!r}")
-    return value
+    return _flag_number(text, numbers.POSITIVE_OR_INF)
 
 
-def at_least(minimum: float, unit: str, *, allow_inf: bool = False, maximum: float = math.inf):
+class at_least:  # noqa: N801 - an argparse type, named like the functions beside it
     """argparse type: a number > 0 within `minimum`..`maximum` (config.py's bounds: the same as in
     the configuration and the sequence files), or 'inf' when `allow_inf`."""
-    parse = positive_float_or_inf if allow_inf else positive_float
 
-    def check(text: str) -> float:
-        value = parse(text)
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"expected at least {minimum:g} {unit}"
-                                             + (" or 'inf'" if allow_inf else "") + f", got {text!r}")
-        if value > maximum and not (allow_inf and math.isinf(value)):
-            raise argparse.ArgumentTypeError(f"expected at most {maximum:g} {unit}"
-                                             + (" or 'inf'" if allow_inf else "") + f", got {text!r}")
-        return value
-    return check
+    def __init__(self, minimum: float, unit: str, *, allow_inf: bool = False, maximum: float = math.inf):
+        self.rule = numbers.positive_within(minimum, maximum, unit, allow_inf=allow_inf)
+
+    def __call__(self, text: str) -> float:
+        return _flag_number(text, self.rule)
 
 
 def check_speed_flag(head: HeadConfig, flag: str, speed_dps: float | None) -> None:
@@ -129,11 +115,16 @@ def check_speed_flag(head: HeadConfig, flag: str, speed_dps: float | None) -> No
         raise UsageError(problem)
 
 
-def _parse_float(text: str) -> float:
+def _flag_number(text: str, rule: numbers.Rule) -> float:
+    """The flag's value when it keeps `rule` (settings/numbers.py), in the flags' words."""
     try:
-        return float(text)
+        value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    problem = rule.problem(value)
+    if problem is not None:
+        raise argparse.ArgumentTypeError(numbers.flag_words(problem, rule, text))
+    return value
 
 
 def control_rate_hz(text: str) -> float:
