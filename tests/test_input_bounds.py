@@ -11,7 +11,7 @@ import unicodedata
 import pytest
 
 from pantilt.controller.cli import app as cli
-from pantilt.controller.settings import head_file
+from pantilt.controller.settings import head_keys
 from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.controller.settings.head_file import load_config
 from pantilt.controller.errors import ConfigError
@@ -32,9 +32,9 @@ def run(argv, capsys):
 
 
 # ------------------------------------------------------------------ every configuration number
-NUMBER_KEYS = [(section, key) for section, schema in (("bus", head_file._SCHEMA["bus"]),
-                                                      ("motion", head_file._SCHEMA["motion"]),
-                                                      ("joints.pan", head_file._SCHEMA["joint"]))
+NUMBER_KEYS = [(section, key) for section, schema in (("bus", head_keys.SCHEMA["bus"]),
+                                                      ("motion", head_keys.SCHEMA["motion"]),
+                                                      ("joints.pan", head_keys.SCHEMA["joint"]))
                for key in schema if key not in ("port", "model", "on_exit")]
 
 

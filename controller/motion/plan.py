@@ -2,7 +2,6 @@
 (a hold, plans joined back to back)."""
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Sequence
 

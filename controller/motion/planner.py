@@ -51,7 +51,6 @@ import math
 
 import numpy as np
 
-from ..errors import InputValueError, TargetError
 from ..geometry import kinematics as kin
 from ..geometry import quaternion as quat
 from ..geometry.boresight import arc_deg, boresight, cross, norm

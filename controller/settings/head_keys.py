@@ -1,0 +1,201 @@
+"""The keys of a head configuration file and the check of each value (the schema `head_file` reads
+with). A check takes (value, key) and returns the accepted value or raises BadValue(message);
+numbers are checked with settings/numbers.py's rules, in the configuration's words."""
+from __future__ import annotations
+
+import difflib
+import math
+import re
+from typing import Any, Callable
+
+from pantilt.drivers.control_table import supported_models
+from pantilt.drivers.head_bus import WATCHDOG_UNIT_MS   # the register's unit, defined once in the driver
+from . import numbers, yaml_reader
+from .model import (MAX_ACCEL_DPS2, MAX_JERK_DPS3, MAX_RATE_HZ, MAX_SETTLE_TIMEOUT_S, MAX_SETTLE_TOLERANCE_DEG,
+                    MAX_SPEED_DPS, MIN_ACCEL_DPS2, MIN_JERK_DPS3, MIN_RATE_HZ, MIN_SETTLE_TIMEOUT_S, MIN_SPEED_DPS)
+from ..safe_text import brief_repr
+
+BAUD_RATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
+WATCHDOG_MAX_MS = 127 * WATCHDOG_UNIT_MS
+MAX_SERVO_ID = 252            # 253.. are reserved, 254 is broadcast
+MAX_LIMIT_DEG = 3600.0        # ten turns: beyond any servo's position range
+PORT_GRAMMAR = "`sim`, a device path such as /dev/ttyUSB0 or /dev/serial/by-id/..., a pty path, or COM3"
+_PORT_RE = re.compile(r"^(sim|/[^\s\x00-\x1f\x7f-\x9f]+|COM[1-9][0-9]*)$")
+
+
+class BadValue(Exception):
+    pass
+
+
+class QuotedText(str):
+    """A scalar written in quotes: text, even when it reads like a number (as in sequence files)."""
+
+
+def _describe(value: Any) -> str:
+    if value is None:
+        return "null"
+    if isinstance(value, str):   # QuotedText included
+        return f"str {brief_repr(str(value))}"
+    return f"{type(value).__name__} {brief_repr(value)}"
+
+
+def _number(value: Any, key: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        raise BadValue(f"{key} must be a number, got {_describe(value)}")
+    if isinstance(value, QuotedText):
+        raise BadValue(f"{key} must be a number, got the quoted text {brief_repr(str(value))}; write it without quotes")
+    if isinstance(value, str):
+        problem = yaml_reader.number_form_problem(value)
+        if problem:
+            raise BadValue(f"{key} must be a decimal number: {problem}")
+        if value.strip().lower() not in ("inf", "+inf", "infinity"):   # as written before .inf was required
+            raise BadValue(f"{key} must be a number, got {brief_repr(value)}")
+        value = math.inf
+    if math.isnan(value):
+        raise BadValue(f"{key} must be a number, got NaN")
+    return float(value)
+
+
+def _shown(value: Any) -> str:
+    """A value given in the file, for a message: numbers as %g (never 309 digits), text cut short."""
+    if isinstance(value, float) or (isinstance(value, int) and not isinstance(value, bool)):
+        return f"{value:g}"
+    return brief_repr(value)
+
+
+def plain(value: Any) -> Any:
+    return str(value) if isinstance(value, QuotedText) else value
+
+
+def _checked(value: Any, key: str, rule: numbers.Rule) -> float:
+    """A number keeping `rule` (settings/numbers.py), in the configuration's words."""
+    number = _number(value, key)
+    problem = rule.problem(number)
+    if problem is not None:
+        raise BadValue(numbers.file_words(problem, rule, key, _shown(value)))
+    return number
+
+
+class _Within:
+    """A number > 0 in low..high (or .inf with `allow_inf`): config.py's bounds, the same as for
+    the command-line flags and the sequence files."""
+
+    def __init__(self, low: float, high: float, unit: str, *, allow_inf: bool = False):
+        self.rule = numbers.positive_within(low, high, unit, allow_inf=allow_inf)
+
+    def __call__(self, value: Any, key: str) -> float:
+        return _checked(value, key, self.rule)
+
+
+class _OrNull:
+    """`check`, or None for a null."""
+
+    def __init__(self, check: Callable[[Any, str], float]):
+        self.check = check
+
+    def __call__(self, value: Any, key: str) -> float | None:
+        return None if value is None else self.check(value, key)
+
+
+# A joint limit: finite and within +-MAX_LIMIT_DEG (the servo's own range is checked later, with its
+# zero offset; this only keeps 1e308 from overflowing the tick conversion).
+_ANGLE = numbers.Rule(unit="deg", low=-MAX_LIMIT_DEG, high=MAX_LIMIT_DEG)
+
+
+def _angle(value: Any, key: str) -> float:
+    return _checked(value, key, _ANGLE)
+
+
+class _Integer:
+    """An integer within low..high."""
+
+    def __init__(self, low: int, high: int):
+        self.low, self.high = low, high
+
+    def __call__(self, value: Any, key: str) -> int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise BadValue(f"{key} must be an integer, got {_describe(value)}")
+        if not self.low <= value <= self.high:
+            raise BadValue(f"{key} must be within {self.low}..{self.high}, got {brief_repr(value)}")
+        return value
+
+
+class _Choice:
+    """One of the allowed values (the closest named in the message)."""
+
+    def __init__(self, *allowed: Any):
+        self.allowed = allowed
+
+    def __call__(self, value: Any, key: str) -> Any:
+        allowed = self.allowed
+        if isinstance(value, bool) or value not in allowed:
+            close = difflib.get_close_matches(str(value), [str(a) for a in allowed], n=1)
+            hint = f" (did you mean {close[0]}?)" if close and isinstance(value, str) else ""
+            raise BadValue(f"{key} must be one of {', '.join(str(a) for a in allowed)}; got {brief_repr(value)}{hint}")
+        return allowed[allowed.index(value)]   # 1e6 is the baud rate 1000000, an int
+
+
+def _port(value: Any, key: str) -> str:
+    if not isinstance(value, str) or not _PORT_RE.match(value):
+        hint = " (did you mean sim?)" if isinstance(value, str) and value.strip().lower() == "sim" else ""
+        raise BadValue(f"{key} {brief_repr(value)} is not a port{hint}: expected {PORT_GRAMMAR}")
+    return value
+
+
+def _protocol(value: Any, key: str) -> float:
+    number = _number(value, key)
+    if number != 2.0:
+        raise BadValue(f"{key} must be 2.0 (only Dynamixel Protocol 2.0 is supported), got {_shown(value)}")
+    return number
+
+
+def _watchdog(value: Any, key: str) -> int:
+    ms = _Integer(0, WATCHDOG_MAX_MS)(value, key)
+    if ms % WATCHDOG_UNIT_MS:
+        raise BadValue(f"{key} must be 0 or a multiple of {WATCHDOG_UNIT_MS} ms (the register's unit), got {ms}")
+    return ms
+
+
+def _model(value: Any, key: str) -> str:
+    known = supported_models()
+    if not isinstance(value, str) or value not in known:
+        close = difflib.get_close_matches(str(value).upper(), known, n=1)
+        hint = f" (did you mean {close[0]}?)" if close else ""
+        raise BadValue(f"{key}: unknown servo model {brief_repr(value)}{hint}; known models: {', '.join(known)}")
+    return value
+
+
+SCHEMA: dict[str, dict[str, Callable[[Any, str], Any]]] = {
+    "bus": {
+        "port": _port,
+        "baud_rate": _Choice(*BAUD_RATES),
+        "protocol": _protocol,
+        "watchdog_ms": _watchdog,
+        "retries": _Integer(0, 10),
+        "max_consecutive_failures": _Integer(1, 1000),
+    },
+    "motion": {
+        "control_rate_hz": _Within(MIN_RATE_HZ, MAX_RATE_HZ, "Hz"),
+        "speed_dps": _Within(MIN_SPEED_DPS, math.inf, "deg/s"),          # <= the slowest joint's limit: below
+        "accel_dps2": _Within(MIN_ACCEL_DPS2, MAX_ACCEL_DPS2, "deg/s^2", allow_inf=True),
+        "jerk_dps3": _OrNull(_Within(MIN_JERK_DPS3, MAX_JERK_DPS3, "deg/s^3")),
+        "approach_speed_dps": _Within(MIN_SPEED_DPS, math.inf, "deg/s"),
+        "settle_tolerance_deg": _Within(0.0, MAX_SETTLE_TOLERANCE_DEG, "deg"),   # and >= a tick: below
+        "settle_timeout_s": _Within(MIN_SETTLE_TIMEOUT_S, MAX_SETTLE_TIMEOUT_S, "s"),
+        "following_tolerance_deg": _Within(0.5, 360.0, "deg"),
+        "following_timeout_s": _Within(0.01, 10.0, "s"),
+    },
+    "joint": {
+        "servo_id": _Integer(0, MAX_SERVO_ID),
+        "model": _model,
+        "zero_offset_ticks": _Integer(-(1 << 31), (1 << 31) - 1),
+        "direction": _Choice(1, -1),
+        "min_deg": _angle,
+        "max_deg": _angle,
+        "max_velocity_dps": _Within(MIN_SPEED_DPS, MAX_SPEED_DPS, "deg/s"),
+        "max_accel_dps2": _Within(MIN_ACCEL_DPS2, MAX_ACCEL_DPS2, "deg/s^2"),
+        "on_exit": _Choice("hold", "torque_off"),
+    },
+}
+JOINTS = ("pan", "tilt")
+TOP = ("bus", "motion", "joints")
