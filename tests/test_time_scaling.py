@@ -7,7 +7,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pantilt.controller.errors import InputValueError
-from pantilt.controller.motion.time_scaling import LimitedProfile, profile_samples
+from pantilt.controller.motion.path_profiles import LimitedProfile
+from pantilt.controller.motion.time_scaling import profile_samples
 
 
 def closed_form_trapezoid(t, distance, v, a):

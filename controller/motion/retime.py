@@ -3,7 +3,7 @@
 Used where the nominal profile of the boresight would break a joint limit (a path near or through
 a pole, where pan swings round quickly) and for paths that turn pan in place on a pole. The path is
 cut into pieces at its turns in place (corners in joint space, where the joints must be at rest);
-each piece is timed from rest to rest by time_scaling.LimitedProfile on its exact geometry, and the
+each piece is timed from rest to rest by path_profiles.LimitedProfile on its exact geometry, and the
 samples are the exact path at the profile's lam(t), not an interpolation of knots: the joint
 trajectory is continuous in velocity with bounded acceleration, so its finite differences meet the
 limits at any control rate, and the duration is the same at any control rate.
@@ -21,7 +21,7 @@ from ..geometry import kinematics as kin
 from .limits import JointLimits, excess, limit_problem
 from .paths import POLE_CROSSING_DEG, Path
 from .plan import Plan
-from .time_scaling import LimitedProfile, TrapezoidProfile, sample_chain
+from .path_profiles import LimitedProfile, TrapezoidProfile, sample_chain
 
 JOINT_MARGIN = 2e-3            # retimed pieces aim this far (relative) below the joint limits: the
                                # profile meets them on its grid, the path between grid points
