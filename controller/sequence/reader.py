@@ -5,7 +5,7 @@ expansion limits, YAML 1.2 core-schema scalars) into nodes rather than Python ob
 value keeps its position: each mistake is reported as a `SequenceError` saying
 `file:line:column: what is wrong` (1-based line and column). Names from the file (`name:`, pose
 names) are kept with their control characters escaped (`safe_text`), so they can be shown anywhere. This module
-checks everything that does not depend on a head: keys, types, ranges, pose names, quaternion norms.
+checks everything that does not depend on a head (the result: model.py's types): keys, types, ranges, pose names, quaternion norms.
 The joint limits, relative moves and reachability are checked by `sequence.py` when it plans the
 timeline against a `HeadConfig`, still before anything moves.
 
@@ -16,17 +16,17 @@ from __future__ import annotations
 import difflib
 import math
 import os
-from dataclasses import dataclass, field
-from typing import Union
 
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from ..settings import numbers, yaml_reader
 from ..settings.model import (MAX_ACCEL_DPS2, MAX_JERK_DPS3, MAX_RATE_HZ, MIN_ACCEL_DPS2, MIN_JERK_DPS3,
-                     MIN_RATE_HZ, MIN_SPEED_DPS, HeadConfig, speed_limit_problem)
+                              MIN_RATE_HZ, MIN_SPEED_DPS)
 from ..errors import SequenceError, UsageError
 from ..safe_text import brief_repr, printable
-from ..motion.targets import PATH_KINDS, JointTarget, LookAtTarget, QuatTarget, RelativeTarget, Target
+from ..motion.targets import PATH_KINDS, JointTarget, LookAtTarget, QuatTarget, RelativeTarget
+from .model import (MoveStep, Pose, RepeatStep, SequenceFile, Step, WaitStep, Where,  # noqa: F401 - re-exported
+                    check_speed_limits)
 
 QUAT_NORM_TOLERANCE = 0.01     # |norm - 1| accepted (then normalised): 4-digit hand-typed quaternions
 MAX_DURATION_S = 4 * 3600.0    # one move or wait
@@ -41,101 +41,6 @@ STEP_KINDS = ("move", "wait", "repeat")
 
 # A sequence of MAX_EXPANDED_STEPS (sequence.py) moves written out is ~3 MB and ~700,000 values.
 LIMITS = yaml_reader.Limits(max_bytes=8 * yaml_reader.MIB, max_depth=64, max_nodes=1_000_000)
-
-
-@dataclass(frozen=True)
-class Where:
-    """A position in a sequence file: 1-based line and column."""
-
-    path: str
-    line: int
-    column: int
-
-    def __str__(self) -> str:
-        return f"{self.path}:{self.line}:{self.column}"
-
-    def error(self, message: str) -> SequenceError:
-        return SequenceError(message, self.path, self.line, self.column)
-
-
-@dataclass(frozen=True)
-class Pose:
-    """A target with the positions of its values (for limit errors pointing at `pan: 200`)."""
-
-    target: Target
-    where: Where                                    # the target mapping
-    field_where: dict[str, Where] = field(default_factory=dict, compare=False)  # "pan" -> its value
-    name: str | None = None                         # the pose name when it came from `poses:`
-
-
-@dataclass(frozen=True)
-class MoveStep:
-    pose: Pose
-    where: Where                                    # the `move:` value (pose name or inline target)
-    name: str | None = None
-    speed_dps: float | None = None                  # None: the sequence's / head's default
-    accel_dps2: float | None = None
-    jerk_dps3: float | None = None
-    duration_s: float | None = None
-    path_kind: str | None = None                    # "great-circle" / "joint"; None: the sequence's
-    speed_where: Where | None = field(default=None, compare=False)   # the `speed:` value
-
-
-@dataclass(frozen=True)
-class WaitStep:
-    duration_s: float
-    where: Where
-    name: str | None = None
-
-
-@dataclass(frozen=True)
-class RepeatStep:
-    count: int
-    steps: tuple["Step", ...]
-    where: Where
-    name: str | None = None
-
-
-Step = Union[MoveStep, WaitStep, RepeatStep]
-
-
-@dataclass(frozen=True)
-class SequenceFile:
-    """A validated sequence file, before planning."""
-
-    path: str
-    steps: tuple[Step, ...]
-    poses: dict[str, Pose]
-    name: str | None = None
-    description: str | None = None
-    config_path: str | None = None                  # resolved relative to the sequence file
-    speed_dps: float | None = None                  # top-level defaults; None: the head's
-    accel_dps2: float | None = None
-    jerk_dps3: float | None = None
-    path_kind: str | None = None                    # None: "great-circle"
-    rate_hz: float | None = None
-    loop_forever: bool = False
-    loop_count: int = 1                             # `loop: N` runs the steps N times
-    where: Where | None = None
-    loop_where: Where | None = None                 # the `loop:` value
-    speed_where: Where | None = field(default=None, compare=False)   # the top-level `speed:` value
-
-
-def check_speed_limits(seq: SequenceFile, head: HeadConfig) -> None:
-    """SequenceError at the first `speed:` (top level, then the steps in file order) above the slowest
-    joint's max_velocity_dps: the rule of the configuration and the --speed flag, in the same words."""
-    def steps(items):
-        for step in items:
-            if isinstance(step, RepeatStep):
-                yield from steps(step.steps)
-            elif isinstance(step, MoveStep):
-                yield step
-    speeds = [("speed", seq.speed_dps, seq.speed_where)]
-    speeds += [("step speed", step.speed_dps, step.speed_where) for step in steps(seq.steps)]
-    for what, speed_dps, where in speeds:
-        problem = speed_limit_problem(head, what, speed_dps) if speed_dps is not None else None
-        if problem:
-            raise (where or Where(seq.path, 1, 1)).error(problem)
 
 
 def load_sequence(path: str) -> SequenceFile:

@@ -21,7 +21,7 @@ from ..errors import SequenceError, UsageError
 from ..geometry.boresight import arc_deg, boresight
 from ..motion.plan import Plan, concatenate_plans, hold_plan
 from ..motion.planner import plan_move
-from .reader import MoveStep, Pose, RepeatStep, SequenceFile, Step, WaitStep, Where
+from .model import MoveStep, Pose, RepeatStep, SequenceFile, Step, WaitStep, Where, move_steps
 from ..motion.targets import (GREAT_CIRCLE, JOINT, JointTarget, LookAtTarget, QuatTarget, RelativeTarget,
                               target_boresight)
 
@@ -341,34 +341,53 @@ def _plan_move_step(seq: SequenceFile, head: HeadConfig, step: MoveStep, pan_deg
     path_kind = _path_kind(seq, step)
     duration_s = step.duration_s
     target = _resolve(head, step, pan_deg, tilt_deg)
-    where = step.where
-    pose_note = _pose_note(step)
-
-    def make(speed: float, duration: float | None) -> Plan:
-        key = ("move", pan_deg, tilt_deg, target, speed, accel_dps2, jerk_dps3, duration, path_kind)
-        if key not in cache:
-            cache[key] = plan_once(speed, duration)
-        return cache[key]
-
-    def plan_once(speed: float, duration: float | None) -> Plan:
-        try:
-            return plan_move(head, pan_deg, tilt_deg, target, speed_dps=speed, accel_dps2=accel_dps2,
-                             rate_hz=rate_hz, jerk_dps3=jerk_dps3, duration_s=duration, path_kind=path_kind)
-        except SequenceError:
-            raise
-        except UsageError as err:
-            raise where.error(f"{err}{pose_note}") from err
-
+    moves = _CachedMoves(head, pan_deg, tilt_deg, target, accel_dps2, jerk_dps3, path_kind, rate_hz, cache,
+                         step.where, _pose_note(step))
     # A move at least this long would not fit: refuse before the planner allocates its samples.
     slowest_dps = min(speed_dps, motion.approach_speed_dps) if is_approach else speed_dps
     if _least_duration_s(pan_deg, tilt_deg, target, slowest_dps, accel_dps2, duration_s, path_kind) > budget_s:
         raise _too_long(step)
     if is_approach and speed_dps > motion.approach_speed_dps:
         # The approach never outruns the cap; a `duration` on it is stretched when too short.
-        capped = make(motion.approach_speed_dps, None)
+        capped = moves.plan(motion.approach_speed_dps, None)
         if duration_s is None or duration_s < capped.duration_s:
             return capped
-    return make(speed_dps, duration_s)
+    return moves.plan(speed_dps, duration_s)
+
+
+@dataclass
+class _CachedMoves:
+    """One step's move at a given speed / duration, planned once per start, target and settings
+    (`cache` is shared by the whole sequence); planner errors become errors at the step."""
+
+    head: HeadConfig
+    pan_deg: float
+    tilt_deg: float
+    target: object
+    accel_dps2: float
+    jerk_dps3: float | None
+    path_kind: str
+    rate_hz: float
+    cache: dict[tuple, Plan]
+    where: Where
+    pose_note: str
+
+    def plan(self, speed_dps: float, duration_s: float | None) -> Plan:
+        key = ("move", self.pan_deg, self.tilt_deg, self.target, speed_dps, self.accel_dps2, self.jerk_dps3,
+               duration_s, self.path_kind)
+        if key not in self.cache:
+            self.cache[key] = self._plan_once(speed_dps, duration_s)
+        return self.cache[key]
+
+    def _plan_once(self, speed_dps: float, duration_s: float | None) -> Plan:
+        try:
+            return plan_move(self.head, self.pan_deg, self.tilt_deg, self.target, speed_dps=speed_dps,
+                             accel_dps2=self.accel_dps2, rate_hz=self.rate_hz, jerk_dps3=self.jerk_dps3,
+                             duration_s=duration_s, path_kind=self.path_kind)
+        except SequenceError:
+            raise
+        except UsageError as err:
+            raise self.where.error(f"{err}{self.pose_note}") from err
 
 
 def _least_duration_s(pan_deg: float, tilt_deg: float, target, speed_dps: float, accel_dps2: float,
@@ -417,7 +436,7 @@ def _resolve(head: HeadConfig, step: MoveStep, pan_deg: float, tilt_deg: float):
 def _check_joint_poses(seq: SequenceFile, head: HeadConfig) -> None:
     """pan/tilt targets against the joint limits, at the value that breaks them (used or not)."""
     poses: list[Pose] = list(seq.poses.values())
-    poses += [step.pose for step in _all_moves(seq.steps) if step.pose.name is None]
+    poses += [step.pose for step in move_steps(seq.steps) if step.pose.name is None]
     for pose in poses:
         if not isinstance(pose.target, JointTarget):
             continue
@@ -426,14 +445,6 @@ def _check_joint_poses(seq: SequenceFile, head: HeadConfig) -> None:
                 where = pose.field_where.get(joint.name, pose.where)
                 what = f"pose `{pose.name}`: " if pose.name else ""
                 raise where.error(f"{what}{joint.name} {angle_deg:g} deg is {_outside(joint, angle_deg)}")
-
-
-def _all_moves(steps) -> Iterator[MoveStep]:
-    for step in steps:
-        if isinstance(step, RepeatStep):
-            yield from _all_moves(step.steps)
-        elif isinstance(step, MoveStep):
-            yield step
 
 
 def _outside(joint: JointConfig, angle_deg: float) -> str:
