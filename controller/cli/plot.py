@@ -55,41 +55,10 @@ def plot_trace(columns: Mapping[str, np.ndarray], path: str, *, step_names: Sequ
     ax_sky = fig.add_subplot(grid[:, 1], projection="polar")
     fig.suptitle(title or "pantilt motion")
 
-    ax_angles.plot(t_s, pan_deg, color="tab:blue", label="pan commanded")
-    ax_angles.plot(t_s, tilt_deg, color="tab:orange", label="tilt commanded")
-    if measured is not None:
-        ax_angles.plot(t_s, measured[0], color="tab:blue", linestyle="--", alpha=0.7, label="pan read back")
-        ax_angles.plot(t_s, measured[1], color="tab:orange", linestyle="--", alpha=0.7, label="tilt read back")
-    ax_angles.set_ylabel("joint angle (deg)")
-    ax_angles.legend(loc="best", fontsize="small")
-    ax_angles.grid(True, alpha=0.3)
-
-    ax_speed.plot(t_s, boresight_speed_dps(t_s, pan_deg, tilt_deg), color="black", label="boresight")
-    ax_speed.plot(t_s, np.abs(_rate(t_s, pan_deg)), color="tab:blue", alpha=0.6, label="|pan rate|")
-    ax_speed.plot(t_s, np.abs(_rate(t_s, tilt_deg)), color="tab:orange", alpha=0.6, label="|tilt rate|")
-    ax_speed.set_xlabel("time (s)")
-    ax_speed.set_ylabel("angular speed (deg/s)")
-    ax_speed.legend(loc="best", fontsize="small")
-    ax_speed.grid(True, alpha=0.3)
-
+    _angles_panel(ax_angles, t_s, pan_deg, tilt_deg, measured)
+    _speeds_panel(ax_speed, t_s, pan_deg, tilt_deg)
     label_steps = len(boundaries) <= MAX_LABELLED_STEPS
-    starts_s = [start_s for start_s, _ in boundaries[1:]]
-    for ax in (ax_angles, ax_speed):  # one collection, not one artist per step: fast with 1000 steps
-        ax.vlines(starts_s, 0.0, 1.0, transform=ax.get_xaxis_transform(), color="grey",
-                  linewidth=0.6, alpha=0.5)
-    if label_steps:
-        top = ax_angles.get_xaxis_transform()
-        named = bool(step_names) and len(boundaries) <= MAX_NAMED_STEPS
-        min_gap_s = 0.015 * (t_s[-1] - t_s[0])   # labels closer than this would print over each other
-        for i, (start_s, step) in enumerate(boundaries):
-            if i + 1 < len(boundaries) and boundaries[i + 1][0] - start_s < min_gap_s:
-                continue  # a very short step: its successor's label takes the place
-            text = str(step + 1)
-            if named and 0 <= step < len(step_names):
-                text += f" {_short(step_names[step])}"
-            ax_angles.text(start_s, 1.01, text, transform=top, fontsize=7, color="grey",
-                           ha="left", va="bottom", rotation=30 if named else 0)
-
+    _step_marks(ax_angles, ax_speed, t_s, boundaries, step_names, label_steps)
     _sky_chart(ax_sky, t_s, pan_deg, tilt_deg, measured, boundaries, label_steps)
     try:
         # PNG whatever the name ends in (the CLI asks for .png); fast compression, still small
@@ -97,6 +66,50 @@ def plot_trace(columns: Mapping[str, np.ndarray], path: str, *, step_names: Sequ
     except OSError as err:
         raise UsageError(f"cannot write the plot {path}: {err.strerror or err}") from err
     return fig
+
+
+def _angles_panel(ax, t_s, pan_deg, tilt_deg, measured) -> None:
+    """Joint angles over time, commanded and (when traced) read back."""
+    ax.plot(t_s, pan_deg, color="tab:blue", label="pan commanded")
+    ax.plot(t_s, tilt_deg, color="tab:orange", label="tilt commanded")
+    if measured is not None:
+        ax.plot(t_s, measured[0], color="tab:blue", linestyle="--", alpha=0.7, label="pan read back")
+        ax.plot(t_s, measured[1], color="tab:orange", linestyle="--", alpha=0.7, label="tilt read back")
+    ax.set_ylabel("joint angle (deg)")
+    ax.legend(loc="best", fontsize="small")
+    ax.grid(True, alpha=0.3)
+
+
+def _speeds_panel(ax, t_s, pan_deg, tilt_deg) -> None:
+    """The boresight's angular speed and each joint's rate over time."""
+    ax.plot(t_s, boresight_speed_dps(t_s, pan_deg, tilt_deg), color="black", label="boresight")
+    ax.plot(t_s, np.abs(_rate(t_s, pan_deg)), color="tab:blue", alpha=0.6, label="|pan rate|")
+    ax.plot(t_s, np.abs(_rate(t_s, tilt_deg)), color="tab:orange", alpha=0.6, label="|tilt rate|")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("angular speed (deg/s)")
+    ax.legend(loc="best", fontsize="small")
+    ax.grid(True, alpha=0.3)
+
+
+def _step_marks(ax_angles, ax_speed, t_s, boundaries, step_names, label_steps: bool) -> None:
+    """A line where each step starts; above the angles, its number (and name, when few)."""
+    starts_s = [start_s for start_s, _ in boundaries[1:]]
+    for ax in (ax_angles, ax_speed):  # one collection, not one artist per step: fast with 1000 steps
+        ax.vlines(starts_s, 0.0, 1.0, transform=ax.get_xaxis_transform(), color="grey",
+                  linewidth=0.6, alpha=0.5)
+    if not label_steps:
+        return
+    top = ax_angles.get_xaxis_transform()
+    named = bool(step_names) and len(boundaries) <= MAX_NAMED_STEPS
+    min_gap_s = 0.015 * (t_s[-1] - t_s[0])   # labels closer than this would print over each other
+    for i, (start_s, step) in enumerate(boundaries):
+        if i + 1 < len(boundaries) and boundaries[i + 1][0] - start_s < min_gap_s:
+            continue  # a very short step: its successor's label takes the place
+        text = str(step + 1)
+        if named and 0 <= step < len(step_names):
+            text += f" {_short(step_names[step])}"
+        ax_angles.text(start_s, 1.01, text, transform=top, fontsize=7, color="grey",
+                       ha="left", va="bottom", rotation=30 if named else 0)
 
 
 def _sky_chart(ax, t_s, pan_deg, tilt_deg, measured, boundaries, label_steps: bool) -> None:

@@ -138,7 +138,7 @@ def inverse(q, head: HeadConfig, from_pan_deg: float, from_tilt_deg: float) -> t
     nearer); later samples stay on that branch, pan unwrapped sample to sample, so a path across
     pan = +-180 never makes a needless full turn. Samples at the zenith / nadir keep the pan of
     their neighbour. TargetError names the limit when the samples leave the joint ranges. (The
-    planner does more: it also chooses flips and turns in place at pole crossings, see motion/planner.py.)
+    planner does more: it also chooses flips and turns in place at pole crossings, see motion/poles.py.)
     """
     d = boresight_of(np.atleast_2d(q))
     pan, tilt = track(d, from_pan_deg)

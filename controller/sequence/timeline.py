@@ -16,17 +16,15 @@ from typing import Iterator
 
 import numpy as np
 
-from ..settings.model import HeadConfig, JointConfig, accel_and_jerk
 from ..errors import SequenceError, UsageError
 from ..geometry.boresight import arc_deg, boresight
 from ..motion.plan import Plan, concatenate_plans, hold_plan
-from ..motion.planner import plan_move
+from ..motion.targets import GREAT_CIRCLE, JointTarget, LookAtTarget, QuatTarget, RelativeTarget
+from ..settings.model import HeadConfig
 from .model import MoveStep, Pose, RepeatStep, SequenceFile, Step, WaitStep, Where, move_steps
-from ..motion.targets import (GREAT_CIRCLE, JOINT, JointTarget, LookAtTarget, QuatTarget, RelativeTarget,
-                              target_boresight)
+from .move_step import MAX_PASS_DURATION_S, outside, path_kind_of, plan_move_step, too_long
 
 MAX_EXPANDED_STEPS = 100_000        # steps after expanding repeats and loops (planning ~1 ms each)
-MAX_PASS_DURATION_S = 4 * 3600.0    # one pass longer than this is a mistake (memory: ~60 B/sample)
 DROPPED_ROLL_NOTE_DEG = 0.5         # report quaternion roll a pan-tilt cannot realise above this
 MAX_LOOP_CYCLE = 12                 # distinct starts `loop: forever` passes may go through (see check_forever_loop)
 SAME_START_DEG = 1e-9               # pass starts this close are the same pass (rounding of `by:` sums)
@@ -158,7 +156,7 @@ def plan_sequence(seq: SequenceFile, head: HeadConfig, from_pan_deg: float = 0.0
         plan_steps.append(len(steps) - 1)
         start_s += rest_s + plan.duration_s
         if start_s > MAX_PASS_DURATION_S:
-            raise _too_long(step)
+            raise too_long(step)
         pan_deg, tilt_deg = to_pan_deg, to_tilt_deg
     joined = concatenate_plans(plans, steps=plan_steps)
     return Timeline(tuple(steps), joined, rate_hz, seq.loop_forever)
@@ -176,15 +174,15 @@ def _plan_step(seq: SequenceFile, head: HeadConfig, step: MoveStep | WaitStep, p
     """(plan, kind, name, dropped roll, path kind) of one expanded step starting at `start_s`."""
     if isinstance(step, WaitStep):
         if start_s + step.duration_s > MAX_PASS_DURATION_S:  # refuse before allocating it
-            raise _too_long(step)
+            raise too_long(step)
         key = ("wait", pan_deg, tilt_deg, step.duration_s)
         plan = cache.get(key) or _plan(step.where, lambda: hold_plan(head, pan_deg, tilt_deg,
                                                                      step.duration_s, rate_hz))
         cache[key] = plan
         return plan, "wait", _step_name(step), 0.0, GREAT_CIRCLE
-    plan = _plan_move_step(seq, head, step, pan_deg, tilt_deg, rate_hz, is_approach, cache,
+    plan = plan_move_step(seq, head, step, pan_deg, tilt_deg, rate_hz, is_approach, cache,
                            MAX_PASS_DURATION_S - start_s)
-    return plan, "move", _step_name(step), plan.dropped_roll_deg, _path_kind(seq, step)
+    return plan, "move", _step_name(step), plan.dropped_roll_deg, path_kind_of(seq, step)
 
 
 @dataclass(frozen=True)
@@ -317,11 +315,6 @@ def _needs_rest_tick(head: HeadConfig, tail, plan: Plan) -> bool:
     return needed
 
 
-def _too_long(step) -> SequenceError:
-    return step.where.error(f"one pass of the sequence is longer than {MAX_PASS_DURATION_S / 3600:g} h "
-                            "by this step; split it or use `loop: forever`")
-
-
 def _plan(where: Where, make) -> Plan:
     """Run a planner call; its user-facing errors become errors at the step's position."""
     try:
@@ -330,107 +323,6 @@ def _plan(where: Where, make) -> Plan:
         raise
     except UsageError as err:
         raise where.error(str(err)) from err
-
-
-def _plan_move_step(seq: SequenceFile, head: HeadConfig, step: MoveStep, pan_deg: float, tilt_deg: float,
-                    rate_hz: float, is_approach: bool, cache: dict[tuple, Plan], budget_s: float) -> Plan:
-    motion = head.motion
-    speed_dps = _first(step.speed_dps, seq.speed_dps, motion.speed_dps)
-    accel_dps2, jerk_dps3 = accel_and_jerk((step.accel_dps2, seq.accel_dps2, motion.accel_dps2),
-                                           (step.jerk_dps3, seq.jerk_dps3, motion.jerk_dps3))
-    path_kind = _path_kind(seq, step)
-    duration_s = step.duration_s
-    target = _resolve(head, step, pan_deg, tilt_deg)
-    moves = _CachedMoves(head, pan_deg, tilt_deg, target, accel_dps2, jerk_dps3, path_kind, rate_hz, cache,
-                         step.where, _pose_note(step))
-    # A move at least this long would not fit: refuse before the planner allocates its samples.
-    slowest_dps = min(speed_dps, motion.approach_speed_dps) if is_approach else speed_dps
-    if _least_duration_s(pan_deg, tilt_deg, target, slowest_dps, accel_dps2, duration_s, path_kind) > budget_s:
-        raise _too_long(step)
-    if is_approach and speed_dps > motion.approach_speed_dps:
-        # The approach never outruns the cap; a `duration` on it is stretched when too short.
-        capped = moves.plan(motion.approach_speed_dps, None)
-        if duration_s is None or duration_s < capped.duration_s:
-            return capped
-    return moves.plan(speed_dps, duration_s)
-
-
-@dataclass
-class _CachedMoves:
-    """One step's move at a given speed / duration, planned once per start, target and settings
-    (`cache` is shared by the whole sequence); planner errors become errors at the step."""
-
-    head: HeadConfig
-    pan_deg: float
-    tilt_deg: float
-    target: object
-    accel_dps2: float
-    jerk_dps3: float | None
-    path_kind: str
-    rate_hz: float
-    cache: dict[tuple, Plan]
-    where: Where
-    pose_note: str
-
-    def plan(self, speed_dps: float, duration_s: float | None) -> Plan:
-        key = ("move", self.pan_deg, self.tilt_deg, self.target, speed_dps, self.accel_dps2, self.jerk_dps3,
-               duration_s, self.path_kind)
-        if key not in self.cache:
-            self.cache[key] = self._plan_once(speed_dps, duration_s)
-        return self.cache[key]
-
-    def _plan_once(self, speed_dps: float, duration_s: float | None) -> Plan:
-        try:
-            return plan_move(self.head, self.pan_deg, self.tilt_deg, self.target, speed_dps=speed_dps,
-                             accel_dps2=self.accel_dps2, rate_hz=self.rate_hz, jerk_dps3=self.jerk_dps3,
-                             duration_s=duration_s, path_kind=self.path_kind)
-        except SequenceError:
-            raise
-        except UsageError as err:
-            raise self.where.error(f"{err}{self.pose_note}") from err
-
-
-def _least_duration_s(pan_deg: float, tilt_deg: float, target, speed_dps: float, accel_dps2: float,
-                      duration_s: float | None, path_kind: str = GREAT_CIRCLE) -> float:
-    """A lower bound of the move's duration (the planner's path is at least the great-circle arc).
-    A joint-space move times its faster joint, whose travel is at least that arc / sqrt 2 (the
-    boresight moves at most sqrt 2 degrees per degree of the faster joint)."""
-    if duration_s is not None:
-        return duration_s
-    angle_deg = arc_deg(boresight(pan_deg, tilt_deg), target_boresight(target))
-    if path_kind == JOINT:
-        angle_deg /= math.sqrt(2.0)
-    if math.isinf(accel_dps2):
-        return angle_deg / speed_dps
-    if angle_deg >= speed_dps ** 2 / accel_dps2:
-        return angle_deg / speed_dps + speed_dps / accel_dps2
-    return 2.0 * math.sqrt(angle_deg / accel_dps2)
-
-
-def _path_kind(seq: SequenceFile, step: MoveStep) -> str:
-    return _first(step.path_kind, seq.path_kind, GREAT_CIRCLE)
-
-
-def _first(*values):
-    for value in values:
-        if value is not None:
-            return value
-    return None
-
-
-def _resolve(head: HeadConfig, step: MoveStep, pan_deg: float, tilt_deg: float):
-    """The target to plan: relative moves become joint targets from the move's start, checked."""
-    target = step.pose.target
-    if isinstance(target, RelativeTarget):
-        end_pan_deg, end_tilt_deg = pan_deg + target.dpan_deg, tilt_deg + target.dtilt_deg
-        for joint, start_deg, delta_deg, end_deg in ((head.pan, pan_deg, target.dpan_deg, end_pan_deg),
-                                                     (head.tilt, tilt_deg, target.dtilt_deg, end_tilt_deg)):
-            if not joint.contains(end_deg):
-                raise step.where.error(
-                    f"relative move by {joint.name} {delta_deg:+g} deg from {joint.name} {start_deg:.6g} deg "
-                    f"ends at {end_deg:.6g} deg, {_outside(joint, end_deg)}{_pose_note(step)}")
-        return JointTarget(end_pan_deg, end_tilt_deg)
-    return target
 
 
 def _check_joint_poses(seq: SequenceFile, head: HeadConfig) -> None:
@@ -444,18 +336,7 @@ def _check_joint_poses(seq: SequenceFile, head: HeadConfig) -> None:
             if not joint.contains(angle_deg):
                 where = pose.field_where.get(joint.name, pose.where)
                 what = f"pose `{pose.name}`: " if pose.name else ""
-                raise where.error(f"{what}{joint.name} {angle_deg:g} deg is {_outside(joint, angle_deg)}")
-
-
-def _outside(joint: JointConfig, angle_deg: float) -> str:
-    side = "above" if angle_deg > joint.max_deg else "below"
-    limit = joint.max_deg if angle_deg > joint.max_deg else joint.min_deg
-    return f"{side} the {joint.name} limit {limit:g} deg (limits {joint.min_deg:g}..{joint.max_deg:g})"
-
-
-def _pose_note(step: MoveStep) -> str:
-    pose = step.pose
-    return f" (pose `{pose.name}`, defined at line {pose.where.line})" if pose.name else ""
+                raise where.error(f"{what}{joint.name} {angle_deg:g} deg is {outside(joint, angle_deg)}")
 
 
 def _move_name(pose: Pose) -> str:
