@@ -22,7 +22,8 @@ import time
 
 from dynamixel_sdk import COMM_SUCCESS, GroupSyncRead, GroupSyncWrite, PacketHandler, PortHandler
 
-from pantilt.controller.motion.planner import hold_plan, plan_move
+from pantilt.controller.motion.plan import hold_plan
+from pantilt.controller.motion.planner import plan_move
 from pantilt.controller.motion.targets import JointTarget
 from pantilt.controller.runtime.control_loop import ControlLoop, period_error_percentiles_ms
 from pantilt.controller.runtime.session import open_head_bus

@@ -8,8 +8,9 @@ from scipy.spatial.transform import Rotation
 from pantilt.controller.errors import InputValueError, TargetError
 from pantilt.controller.geometry import kinematics as kin
 from pantilt.controller.geometry import quaternion as q
-from pantilt.controller.motion import planner
-from pantilt.controller.motion.planner import concatenate_plans, hold_plan, plan_move, plan_stop, resolve_target
+from pantilt.controller.motion import paths
+from pantilt.controller.motion.plan import concatenate_plans, hold_plan
+from pantilt.controller.motion.planner import plan_move, plan_stop, resolve_target
 from pantilt.controller.motion.targets import JointTarget, LookAtTarget, QuatTarget, RelativeTarget
 from pantilt.controller.settings.model import DEFAULT_HEAD, HeadConfig, JointConfig
 
@@ -215,7 +216,7 @@ def test_a_great_circle_ending_at_the_zenith_is_seen_to_go_through_it():
         axis = np.cross(d1, d2)
         axis /= np.linalg.norm(axis)
         arc_deg = math.degrees(math.acos(np.clip(np.dot(d1, d2), -1.0, 1.0)))
-        _, crossings = planner._knots(d1, np.cross(axis, d1), arc_deg)   # internal: a Plan hides its knots
+        _, crossings = paths.knots(d1, np.cross(axis, d1), arc_deg)
         assert crossings == [pytest.approx(arc_deg, abs=1e-6)], (pan1, tilt1, pan2)
 
 

@@ -13,15 +13,33 @@ passes +-90 deg. At the zenith / nadir (tilt = +-90) pan is free.
 from __future__ import annotations
 
 import math
+from typing import Protocol
 
 import numpy as np
 
 from ..errors import TargetError
 from ..settings.model import HeadConfig, JointConfig
 from . import quaternion as quat
+from .boresight import boresight, boresight_of  # noqa: F401 - kin.boresight: the planner's and tests' name
 
 LIMIT_TOLERANCE_DEG = 1e-9
 POLE_COS = 1e-12    # |cos tilt| below this: at the zenith / nadir, pan undefined
+
+
+
+class JointLimits(Protocol):
+    """The joints a plan must stay within: position, velocity and acceleration limits of each."""
+
+    @property
+    def pan(self) -> JointConfig: ...
+
+    @property
+    def tilt(self) -> JointConfig: ...
+
+    @property
+    def joints(self) -> tuple[JointConfig, JointConfig]: ...
+
+    def where(self, key: str) -> str: ...
 
 
 def forward(pan_deg, tilt_deg) -> np.ndarray:
@@ -32,16 +50,6 @@ def forward(pan_deg, tilt_deg) -> np.ndarray:
         cp, sp, ct, st = math.cos(half_pan), math.sin(half_pan), math.cos(half_tilt), math.sin(half_tilt)
         return np.array([cp * ct, -sp * st, cp * st, sp * ct])
     return quat.from_pan_tilt(np.radians(pan_deg), np.radians(tilt_deg))
-
-
-def boresight(pan_deg, tilt_deg) -> np.ndarray:
-    """Boresight unit vectors (..., 3) of joint angles (deg)."""
-    if isinstance(pan_deg, (float, int)) and isinstance(tilt_deg, (float, int)):
-        pan, tilt = math.radians(pan_deg), math.radians(tilt_deg)
-        return np.array([math.cos(tilt) * math.cos(pan), math.cos(tilt) * math.sin(pan), math.sin(tilt)])
-    pan = np.radians(np.asarray(pan_deg, dtype=float))
-    tilt = np.radians(np.asarray(tilt_deg, dtype=float))
-    return np.stack([np.cos(tilt) * np.cos(pan), np.cos(tilt) * np.sin(pan), np.sin(tilt)], axis=-1)
 
 
 def principal_angles(direction) -> tuple[np.ndarray, np.ndarray]:
@@ -56,7 +64,7 @@ def dropped_roll_deg(q) -> float:
     """Roll (deg, 0..180) of orientation `q` about its boresight relative to the level (roll-free)
     orientation with the same boresight: what a pan-tilt head cannot realise."""
     q = quat.normalize(q)
-    pan, tilt = principal_angles(quat.boresight_of(q))
+    pan, tilt = principal_angles(boresight_of(q))
     level = forward(pan, tilt)
     return float(np.degrees(quat.angle_between(q, level)))
 
@@ -71,7 +79,7 @@ def limit_violation(joint: JointConfig, angle_deg: float) -> str | None:
     return None
 
 
-def located_limit_violation(head: HeadConfig, joint: JointConfig, angle_deg: float) -> str | None:
+def located_limit_violation(head: JointLimits, joint: JointConfig, angle_deg: float) -> str | None:
     """`limit_violation`, followed by the configuration's `file:line` of the limit broken."""
     problem = limit_violation(joint, angle_deg)
     if problem is None:
@@ -80,7 +88,7 @@ def located_limit_violation(head: HeadConfig, joint: JointConfig, angle_deg: flo
     return problem + (f" ({where})" if where else "")
 
 
-def check_joint_pose(head: HeadConfig, pan_deg: float, tilt_deg: float, what: str = "target") -> None:
+def check_joint_pose(head: JointLimits, pan_deg: float, tilt_deg: float, what: str = "target") -> None:
     """TargetError naming the limit when (pan, tilt) is outside the joint ranges (never wrapped)."""
     for joint, angle in ((head.pan, pan_deg), (head.tilt, tilt_deg)):
         problem = located_limit_violation(head, joint, angle)
@@ -88,12 +96,12 @@ def check_joint_pose(head: HeadConfig, pan_deg: float, tilt_deg: float, what: st
             raise TargetError(f"{what} {problem}")
 
 
-def can_flip(head: HeadConfig) -> bool:
+def can_flip(head: JointLimits) -> bool:
     """True when the tilt range passes beyond the zenith or the nadir."""
     return head.tilt.max_deg > 90.0 + LIMIT_TOLERANCE_DEG or head.tilt.min_deg < -90.0 - LIMIT_TOLERANCE_DEG
 
 
-def solutions(head: HeadConfig, direction) -> list[tuple[float, float]]:
+def solutions(head: JointLimits, direction) -> list[tuple[float, float]]:
     """Every joint pose within the limits whose boresight is `direction` (one vector)."""
     pan0, tilt0 = (float(a) for a in principal_angles(direction))
     branches = [(pan0, tilt0), (pan0 + 180.0, 180.0 - tilt0), (pan0 + 180.0, -180.0 - tilt0)]
@@ -111,7 +119,7 @@ def solutions(head: HeadConfig, direction) -> list[tuple[float, float]]:
     return found
 
 
-def nearest_solution(head: HeadConfig, direction, from_pan_deg: float,
+def nearest_solution(head: JointLimits, direction, from_pan_deg: float,
                      from_tilt_deg: float) -> tuple[float, float]:
     """The joint pose for `direction` nearest (max joint travel, then sum) to the given pose.
 
@@ -147,9 +155,9 @@ def inverse(q, head: HeadConfig, from_pan_deg: float, from_tilt_deg: float) -> t
     nearer); later samples stay on that branch, pan unwrapped sample to sample, so a path across
     pan = +-180 never makes a needless full turn. Samples at the zenith / nadir keep the pan of
     their neighbour. TargetError names the limit when the samples leave the joint ranges. (The
-    planner does more: it also chooses flips and turns in place at pole crossings, see motion/planner.py.)
+    planner does more: it also chooses flips and turns in place at pole crossings, see motion/poles.py.)
     """
-    d = quat.boresight_of(np.atleast_2d(q))
+    d = boresight_of(np.atleast_2d(q))
     pan, tilt = track(d, from_pan_deg)
     first_pan, first_tilt = nearest_solution(head, d[0], from_pan_deg, from_tilt_deg)
     if abs(first_tilt - tilt[0]) > 1e-6:     # the nearest first solution is the flipped one

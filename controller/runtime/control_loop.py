@@ -37,7 +37,8 @@ from typing import Any, Callable, Mapping, Protocol, Sequence
 from pantilt.drivers.head_bus import BUS_SILENCE_MIN_S, SILENCE_MIN_S
 
 from ..errors import BusError, FollowingError, MotionError, MotionInterrupted, OutputError, ServoError
-from ..motion.planner import Plan, plan_stop
+from ..motion.plan import Plan
+from ..motion.planner import plan_stop
 from ..settings.model import HeadConfig
 from .following_error import FollowingMonitor
 from .stop_signals import STOP_SIGNALS

@@ -16,7 +16,7 @@ import signal
 from typing import TYPE_CHECKING, Callable, Sequence
 
 from ..errors import MotionInterrupted, OutputError, PantiltError, UsageError
-from ..motion.planner import Plan
+from ..motion.plan import Plan
 from ..settings.model import HeadConfig
 from .control_loop import ControlLoop, ProgressSink, RunResult, SignalLatch
 from .trace import TraceWriter, trace_columns

@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from ...errors import UsageError
-from ...motion.planner import Plan
+from ...motion.plan import Plan
 from ...motion.targets import GREAT_CIRCLE, JOINT, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget
 from ...runtime.head import check_reachable, move_motion, move_planner
 from ...runtime.trace import TraceWriter, trace_columns
