@@ -120,7 +120,12 @@ def test_the_readme_snippet_runs_verbatim_until_ctrl_c():
         duration_s, pan = map(float, line.split())
         assert 31.5 / 45 <= duration_s < 5 and abs(pan - 30) <= SETTLE_DEG
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=120)
+        try:
+            _, err = proc.communicate(timeout=120)
+        except subprocess.TimeoutExpired:   # say where it hangs: faulthandler dumps every thread
+            proc.send_signal(signal.SIGABRT)
+            _, err = proc.communicate(timeout=30)
+            pytest.fail(f"the snippet did not stop within 120 s of SIGINT; its threads:\n{err[-6000:]}")
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -139,7 +144,7 @@ STALLED_EMULATOR = r"(ServoTimeoutError|ServoWatchdogError|FollowingError):"
 def _start_snippet(snippet: str):
     """(process, its first line of output; "" when it ended without one)."""
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen([sys.executable, "-c", snippet], cwd=ROOT, env=env, text=True,
+    proc = subprocess.Popen([sys.executable, "-X", "faulthandler", "-c", snippet], cwd=ROOT, env=env, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     deadline_s = time.monotonic() + 120
     with selectors.DefaultSelector() as selector:
