@@ -141,10 +141,18 @@ def test_the_readme_snippet_runs_verbatim_until_ctrl_c():
 STALLED_EMULATOR = r"(ServoTimeoutError|ServoWatchdogError|FollowingError):"
 
 
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start_snippet(snippet: str):
     """(process, its first line of output; "" when it ended without one)."""
     env = dict(os.environ, PYTHONUNBUFFERED="1")
+    # Ctrl-C as at a terminal: SIGINT at its default, whatever this process inherited (a job started
+    # in the background by a non-interactive shell, as CI may be, has it ignored, and so would the
+    # child: a SIGINT between two calls, outside a run's latch, would then be lost)
     proc = subprocess.Popen([sys.executable, "-X", "faulthandler", "-c", snippet], cwd=ROOT, env=env, text=True,
+                            preexec_fn=_default_sigint,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     deadline_s = time.monotonic() + 120
     with selectors.DefaultSelector() as selector:
