@@ -34,13 +34,12 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping, Protocol, Sequence
 
-from pantilt.drivers.head_bus import BUS_SILENCE_MIN_S, SILENCE_MIN_S
-
 from ..errors import BusError, FollowingError, MotionError, MotionInterrupted, OutputError, ServoError
 from ..motion.plan import Plan
 from ..motion.planner import plan_stop
 from ..settings.model import HeadConfig
 from .following_error import FollowingMonitor
+from .stale_reads import StaleReadMonitor
 from .stop_signals import STOP_SIGNALS
 from .tick_stats import ErrorHistogram
 from .timer_slack import tight_timer_slack
@@ -197,8 +196,7 @@ class ControlLoop:
         self._t_last_s = 0.0        # trace time of the last sample sent
         self._last_cmd: tuple[float, float] | None = None       # (pan_deg, tilt_deg) last sent
         self._prev_cmd: tuple[float, float] | None = None
-        self._consecutive_stale: dict[object, int] = {}   # servo ID -> failed reads in a row
-        self._stale_since_s: dict[object, float] = {}      # servo ID -> clock time of the first
+        self._stale = StaleReadMonitor(head)
         # (plan, i, t_s, reading, stopping): read, row not yet written
         self._pending: tuple[Plan, int, float, Any, bool] | None = None
         self._following = FollowingMonitor(head)
@@ -349,31 +347,11 @@ class ControlLoop:
                           f"tilt {tilt_deg:.1f} deg") from err
 
     def _check_stale(self, plan: Plan, reading: BusReading, stopping: bool, latch: SignalLatch) -> None:
-        """Count failed read-backs per servo; too many in a row for one servo stop the move.
-
-        Per servo, because on a noisy bus the two servos' occasional failures interleave: what
-        matters is one servo that stopped answering, not the bus having any stale tick.
-        """
-        if not reading.stale:
-            self._consecutive_stale.clear()
-            self._stale_since_s.clear()
-            return
-        self.result.stale_ticks += 1
-        silent: tuple[int | str, ...] = reading.stale_ids or ("bus",)   # "bus": stale, none named
-        now_s = self._clock()
-        self._consecutive_stale = {key: self._consecutive_stale.get(key, 0) + 1 for key in silent}
-        self._stale_since_s = {key: self._stale_since_s.get(key, now_s) for key in silent}
-        limit = self.head.bus.max_consecutive_failures
-        # ... and for SILENCE_MIN_S (BUS_SILENCE_MIN_S if none answers): a few ticks of silence
-        # are a descheduled bus, not a lost servo
-        whole_bus = "bus" in silent or len(silent) >= len(self.head.joints)
-        silence_min_s = BUS_SILENCE_MIN_S if whole_bus else SILENCE_MIN_S
-        gone = [key for key in silent if self._consecutive_stale[key] >= limit
-                and now_s - self._stale_since_s[key] >= silence_min_s]
-        if gone and not stopping:
-            ticks = max(self._consecutive_stale[key] for key in gone)
-            err = BusError(f"{ticks} consecutive ticks without a reading"
-                           f"{_describe_silent(reading)}; stopped")
+        """Too many failed read-backs in a row for one servo stop the move (`stale_reads.py`)."""
+        if reading.stale:
+            self.result.stale_ticks += 1
+        err = self._stale.check(reading, self._clock())
+        if err is not None and not stopping:
             self.result.stop_reason = f"fault: {err}"
             self._decelerate(plan.rate_hz, latch, reason=err)
             raise err
@@ -526,11 +504,6 @@ class ControlLoop:
                 f"stale_ticks={r.stale_ticks} settled={int(r.settled)}" + (f"; {faults}" if faults else ""))
         except OutputError as err:
             self._output_error = err
-
-
-def _describe_silent(reading: BusReading) -> str:
-    silent = reading.stale_ids
-    return f" from servo {', '.join(str(s) for s in silent)}" if silent else ""
 
 
 def period_error_percentiles_ms(result: RunResult, percentiles: Sequence[float] = (50, 99)) -> list[float]:

@@ -40,6 +40,7 @@ from ..settings.model import (
 )
 from .control_loop import RunResult, SignalLatch
 from .head_status import Status, read_status
+from .live_session import LiveSession
 from .sequence_run import SequencePlanner, check_before_the_bus
 from .session import BusSession, PlanBuilder, ProgressFactory
 
@@ -67,7 +68,9 @@ class Head:
                  warn: Callable[[str], None] | None = None):
         self.config = config
         self._session = BusSession(config, progress=progress, warn=warn)
+        self._warn = warn
         self._closed = False
+        self._live: LiveSession | None = None
 
     @classmethod
     def open(cls, config: HeadConfig | str | os.PathLike | None = None, port: str | None = None, *,
@@ -90,6 +93,9 @@ class Head:
 
     def _close(self, raise_errors: bool) -> None:
         self._closed = True
+        if self._live is not None:
+            live, self._live = self._live, None
+            live.close(raise_errors=raise_errors)
         self._session.close(raise_errors=raise_errors)
 
     @property
@@ -159,6 +165,19 @@ class Head:
             raise MotionInterrupted(f"{name} after the move had ended", signals.signal_number)
         return result
 
+    # ------------------------------------------------------------------ live
+    def follow(self, *, rate_hz: float | None = None, trace: str | None = None,
+               trace_max_bytes: int | None = None) -> LiveSession:
+        """A live session (`with head.follow() as live:`): the head steered while it moves, by
+        targets, jogs and stops from any thread; see `runtime/live_session.py`. Other calls on
+        this head wait for it to end (they are refused meanwhile)."""
+        self._check_open()
+        rate_hz = _within(API_NAMES["rate"], rate_hz, MIN_RATE_HZ, MAX_RATE_HZ, "Hz")
+        live = LiveSession(self.config, self._session, rate_hz=rate_hz, trace_path=trace,
+                           trace_max_bytes=trace_max_bytes, warn=self._warn)
+        self._live = live
+        return live
+
     # ------------------------------------------------------------------ servos
     def status(self) -> Status:
         """Each joint's servo as read now (reads only): `status().joints["pan"].angle_deg`, `.ok`,
@@ -199,6 +218,9 @@ class Head:
     def _check_open(self) -> None:
         if self._closed:
             raise UsageError("this Head is closed; open a new one with Head.open()")
+        if self._live is not None and self._live.running:
+            raise UsageError("this Head is in a live session (follow()): steer it through that session, "
+                             "or close the session first")
 
 
 # ---------------------------------------------------------------------- shared with the commands

@@ -163,7 +163,13 @@ class BusSession:
                 if trace is not None:
                     trace.close()
 
-    def _start(self, build_plan: PlanBuilder):
+    def start_servos(self) -> "HeadBus":
+        """The bus with its servos started, for a live session: surveyed first, so a joint outside
+        its configured limits is refused before anything is written."""
+        self._start(lambda pan_deg, tilt_deg: None)
+        return self.open_bus()
+
+    def _start(self, build_plan: Callable[[float, float], Plan | None]):
         """(surveyed (pan_deg, tilt_deg), plan) on the session's first run: the bus opened, the
         plan made from where the head was surveyed, then the servos started. Every refusal (a
         joint outside its configured limits, a plan that cannot start from there) comes before

@@ -1,0 +1,166 @@
+"""The live commands, and their JSON form (one object a line for `pantilt follow`; the same objects
+on the web console's WebSocket and the Zenoh `target` key).
+
+    {"pan": 10, "tilt": 5}                     joint pose, deg
+    {"look_at": [1, 0.5, 0.2]}                 a point in the base frame, m
+    {"quat": [w, x, y, z]}                     a head orientation (its boresight; roll dropped)
+    {"by": {"pan": 2, "tilt": -1}}             an offset from the current target (else the pose), deg
+      + "pan_rate", "tilt_rate"                the target's own motion, deg/s (feed-forward)
+      + "omega": [wx, wy, wz]                  ... or as the boresight's angular velocity, deg/s
+    {"jog": {"pan": 5, "tilt": -2}, "timeout": 1.0}   joint rates, deg/s, for `timeout` s (0.5)
+    {"stop": true}                             decelerate to rest
+
+`parse_command` raises `CommandError` (a `UsageError`: exit 2) naming the key at fault.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, Union
+
+from ..errors import UsageError
+from ..motion.targets import JointTarget, LookAtTarget, QuatTarget, RelativeTarget
+
+# A quaternion whose norm is further than this from 1 is refused (a typo, not rounding).
+QUAT_NORM_TOLERANCE = 1e-3
+DEFAULT_JOG_TIMEOUT_S = 0.5
+MAX_JOG_TIMEOUT_S = 60.0
+MAX_RATE_DPS = 3600.0      # a rate beyond this is a typo (the joints' limits cap any rate anyway)
+
+
+class CommandError(UsageError):
+    """A live command that is not one: its text names the key at fault."""
+
+
+@dataclass(frozen=True)
+class TargetCommand:
+    """Go to `target` (JointTarget, LookAtTarget, QuatTarget or RelativeTarget), moving with it at
+    the given joint rates or boresight angular velocity (`omega_dps`, base frame)."""
+
+    target: Union[JointTarget, LookAtTarget, QuatTarget, RelativeTarget]
+    pan_rate_dps: float = 0.0
+    tilt_rate_dps: float = 0.0
+    omega_dps: tuple[float, float, float] | None = None
+
+    @property
+    def moving(self) -> bool:
+        return self.pan_rate_dps != 0.0 or self.tilt_rate_dps != 0.0 or (
+            self.omega_dps is not None and any(self.omega_dps))
+
+
+@dataclass(frozen=True)
+class JogCommand:
+    pan_dps: float = 0.0
+    tilt_dps: float = 0.0
+    timeout_s: float = DEFAULT_JOG_TIMEOUT_S
+
+
+@dataclass(frozen=True)
+class StopCommand:
+    pass
+
+
+Command = Union[TargetCommand, JogCommand, StopCommand]
+
+_TARGET_KEYS = ("pan", "tilt", "look_at", "quat", "by")
+_RATE_KEYS = ("pan_rate", "tilt_rate", "omega")
+
+
+def parse_command(obj: Any) -> Command:
+    """The command a JSON object stands for; CommandError naming the key otherwise."""
+    if not isinstance(obj, Mapping):
+        raise CommandError(f"expected a JSON object such as {{\"pan\": 10, \"tilt\": 5}}, got {_kind(obj)}")
+    known = set(_TARGET_KEYS) | set(_RATE_KEYS) | {"jog", "timeout", "stop"}
+    unknown = sorted(str(k) for k in obj if k not in known)
+    if unknown:
+        raise CommandError(f"unknown key {unknown[0]!r} (known: {', '.join(sorted(known))})")
+    if "stop" in obj:
+        if obj["stop"] is not True:
+            raise CommandError(f"stop: expected true, got {obj['stop']!r}")
+        if len(obj) > 1:
+            raise CommandError(f"stop goes alone, not with {', '.join(sorted(k for k in obj if k != 'stop'))}")
+        return StopCommand()
+    if "jog" in obj:
+        others = sorted(k for k in obj if k not in ("jog", "timeout"))
+        if others:
+            raise CommandError(f"jog goes alone (with timeout), not with {', '.join(others)}")
+        return parse_jog(obj["jog"], obj.get("timeout"))
+    if "timeout" in obj:
+        raise CommandError("timeout belongs to a jog: {\"jog\": {\"pan\": 5}, \"timeout\": 1.0}")
+    return parse_target(obj)
+
+
+def parse_jog(rates: Any, timeout: Any = None) -> JogCommand:
+    if not isinstance(rates, Mapping) or not rates:
+        raise CommandError(f"jog: expected an object of joint rates such as {{\"pan\": 5}}, got {rates!r}")
+    for key in rates:
+        if key not in ("pan", "tilt"):
+            raise CommandError(f"jog: unknown joint {key!r} (pan, tilt)")
+    pan = _number("jog.pan", rates.get("pan", 0.0), MAX_RATE_DPS)
+    tilt = _number("jog.tilt", rates.get("tilt", 0.0), MAX_RATE_DPS)
+    timeout_s = DEFAULT_JOG_TIMEOUT_S if timeout is None else _number("timeout", timeout, MAX_JOG_TIMEOUT_S)
+    if timeout_s <= 0:
+        raise CommandError(f"timeout {timeout_s:g}: must be more than 0 s")
+    return JogCommand(pan, tilt, timeout_s)
+
+
+def parse_target(obj: Mapping) -> TargetCommand:
+    forms = [k for k in ("look_at", "quat", "by") if k in obj] + (["pan/tilt"] if "pan" in obj or "tilt" in obj else [])
+    if len(forms) != 1:
+        raise CommandError("give one target: pan and tilt, look_at, quat or by"
+                           + (f" (got {' and '.join(forms)})" if forms else ""))
+    form = forms[0]
+    if form == "pan/tilt":
+        if "pan" not in obj or "tilt" not in obj:
+            raise CommandError("pan and tilt go together: give both (or use by for an offset)")
+        target: Any = JointTarget(_number("pan", obj["pan"]), _number("tilt", obj["tilt"]))
+    elif form == "look_at":
+        xyz = _vector("look_at", obj["look_at"], 3)
+        if not any(xyz):
+            raise CommandError("look_at [0, 0, 0] is the head itself: no direction")
+        target = LookAtTarget(xyz)
+    elif form == "quat":
+        wxyz = _vector("quat", obj["quat"], 4)
+        norm = math.sqrt(sum(c * c for c in wxyz))
+        if abs(norm - 1.0) > QUAT_NORM_TOLERANCE:
+            raise CommandError(f"quat has norm {norm:.4g}, not 1 (within {QUAT_NORM_TOLERANCE:g}): "
+                               "give a unit quaternion [w, x, y, z]")
+        target = QuatTarget(wxyz)
+    else:
+        offsets = obj["by"]
+        if not isinstance(offsets, Mapping) or not offsets or any(k not in ("pan", "tilt") for k in offsets):
+            raise CommandError(f"by: expected an object such as {{\"pan\": 2}} (keys pan, tilt), got {offsets!r}")
+        target = RelativeTarget(_number("by.pan", offsets.get("pan", 0.0)),
+                                _number("by.tilt", offsets.get("tilt", 0.0)))
+    omega = None
+    if "omega" in obj:
+        if "pan_rate" in obj or "tilt_rate" in obj:
+            raise CommandError("give the target's motion as pan_rate/tilt_rate or as omega, not both")
+        if form == "pan/tilt" or form == "by":
+            raise CommandError("omega (a boresight rate) goes with look_at or quat; "
+                               "joint targets take pan_rate/tilt_rate")
+        omega = _vector("omega", obj["omega"], 3, MAX_RATE_DPS)
+    return TargetCommand(target, _number("pan_rate", obj.get("pan_rate", 0.0), MAX_RATE_DPS),
+                         _number("tilt_rate", obj.get("tilt_rate", 0.0), MAX_RATE_DPS), omega)
+
+
+def _number(name: str, value: Any, magnitude: float = 1e6) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise CommandError(f"{name}: expected a number, got {_kind(value)}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise CommandError(f"{name}: expected a finite number, got {value}")
+    if abs(value) > magnitude:
+        raise CommandError(f"{name} {value:g}: beyond +-{magnitude:g}")
+    return value
+
+
+def _vector(name: str, value: Any, size: int, magnitude: float = 1e6) -> tuple[float, ...]:
+    if not isinstance(value, (list, tuple)) or len(value) != size:
+        raise CommandError(f"{name}: expected a list of {size} numbers, got {_kind(value)}")
+    return tuple(_number(f"{name}[{i}]", v, magnitude) for i, v in enumerate(value))
+
+
+def _kind(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."

@@ -1,0 +1,410 @@
+"""The online motion generator: each tick, the next commanded sample of both joints.
+
+Pure: no I/O and no clock. The caller's loop owns time and calls `step()` once per tick of
+`period_s`; between two steps it may hand over a new goal (`set_goal`), and only the latest one
+counts. A goal is one of
+
+- `Setpoint`: go to a joint pose, optionally moving with it (`pan_rate_dps`, `tilt_rate_dps`: the
+  target's own motion, fed forward so a moving target is tracked without lag). The generator moves
+  the setpoint along its rate itself between goals, so a tracker that sends a goal per camera
+  frame is followed between frames too;
+- `Jog`: signed joint rates for `timeout_s` (the dead-man), then a stop;
+- `Stop`: each joint to rest within its acceleration (and jerk) limits;
+- `PlannedPath`: samples planned in full beforehand (a jump from rest moves exactly as `move-to`);
+  a later goal takes over from wherever the path is, with its velocity and acceleration.
+
+Ruckig (Community version) computes the time-optimal profiles from the current state to a setpoint
+(position interface, both joints synchronised: they arrive together) or to a velocity (jog, stop).
+Its traps, and how they are avoided here:
+- it ignores `min_position` / `max_position`: a setpoint is clamped into the joint range (reported in
+  `Tick.clamped`), its velocity is capped to what can still brake before the limit, and a jog is a
+  position goal *at the limit* with the jog rate as velocity limit, so it brakes to stop exactly
+  there; a last guard clamps any sample outside the range (counted in `guard_clamps`: never seen);
+- `Result.Finished` only means the profile to the current input is done; the generator's own
+  `settled` says whether the joints rest on the setpoint;
+- a target whose velocity and acceleration disagree makes it chatter: the setpoint moves with a
+  constant velocity and zero acceleration, a consistent state.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig, Synchronization, Trajectory
+
+# Velocity and acceleration below these count as at rest, deg/s and deg/s^2 (far below a tick).
+REST_DPS = 1e-6
+REST_DPS2 = 1e-4
+# A setpoint's own velocity is kept this far below the joint's velocity limit: catching up with
+# a target that moves at the limit would never end.
+SETPOINT_SPEED_SHARE = 0.95
+# Stand-in for an infinite acceleration limit, deg/s^2 (ruckig needs a number).
+UNLIMITED_ACCEL_DPS2 = 1e7
+
+
+@dataclass(frozen=True)
+class JointLimit:
+    """One joint's limits as the generator sees them."""
+
+    min_deg: float
+    max_deg: float
+    max_velocity_dps: float
+    max_accel_dps2: float
+
+    @classmethod
+    def of(cls, joint) -> "JointLimit":
+        accel = joint.max_accel_dps2 if math.isfinite(joint.max_accel_dps2) else UNLIMITED_ACCEL_DPS2
+        return cls(float(joint.min_deg), float(joint.max_deg), float(joint.max_velocity_dps), float(accel))
+
+    def clamp(self, angle_deg: float) -> float:
+        return min(max(angle_deg, self.min_deg), self.max_deg)
+
+
+@dataclass(frozen=True)
+class JointState:
+    """Commanded position, velocity and acceleration of one joint."""
+
+    position_deg: float
+    velocity_dps: float = 0.0
+    accel_dps2: float = 0.0
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    pan_deg: float
+    tilt_deg: float
+    pan_rate_dps: float = 0.0
+    tilt_rate_dps: float = 0.0
+
+
+@dataclass(frozen=True)
+class Jog:
+    pan_dps: float
+    tilt_dps: float
+    timeout_s: float = 0.5
+
+
+@dataclass(frozen=True)
+class Stop:
+    pass
+
+
+@dataclass(frozen=True)
+class PlannedPath:
+    """Joint samples one tick apart, the first one where the head is now (a `Plan`'s columns)."""
+
+    pan_deg: np.ndarray
+    tilt_deg: np.ndarray
+
+
+Goal = Setpoint | Jog | Stop | PlannedPath
+
+
+@dataclass(frozen=True)
+class Tick:
+    """One step's result: the sample to send and what the generator is doing."""
+
+    pan: JointState
+    tilt: JointState
+    mode: str                                   # "hold", "track", "jog", "stop" or "planned"
+    target: tuple[float, float] | None          # the setpoint (pan_deg, tilt_deg) now, if any
+    settled: bool                               # at rest on the setpoint (or at rest after a stop)
+    clamped: tuple[str, ...] = ()               # joints whose setpoint was clamped into range this tick
+
+
+def stopping_distance_deg(speed_dps: float, accel_dps2: float, jerk_dps3: float | None) -> float:
+    """Distance to brake from `speed_dps` (at zero acceleration) to rest, deg: v^2/2a, plus v*a/2j
+    for the jerk ramp (an upper bound below v = a^2/j, exact above)."""
+    speed = abs(speed_dps)
+    distance = speed * speed / (2.0 * accel_dps2)
+    if jerk_dps3 is not None:
+        distance += speed * accel_dps2 / (2.0 * jerk_dps3)
+    return distance
+
+
+def brakeable_speed_dps(room_deg: float, accel_dps2: float, jerk_dps3: float | None) -> float:
+    """The highest speed from which a joint still stops within `room_deg` (inverse of the above)."""
+    room = max(room_deg, 0.0)
+    if jerk_dps3 is None:
+        return math.sqrt(2.0 * accel_dps2 * room)
+    ramp = accel_dps2 / (2.0 * jerk_dps3)      # v^2/2a + v*ramp = room
+    return accel_dps2 * (-ramp + math.sqrt(ramp * ramp + 2.0 * room / accel_dps2))
+
+
+class OnlineGenerator:
+    """Next commanded sample of (pan, tilt) every `period_s`, from `start` = (pan_deg, tilt_deg) at rest."""
+
+    def __init__(self, pan: JointLimit, tilt: JointLimit, period_s: float, start: tuple[float, float], *,
+                 jerk_dps3: float | None = None):
+        self.limits = (pan, tilt)
+        self.period_s = float(period_s)
+        self.jerk_dps3 = jerk_dps3
+        self.state = (JointState(float(start[0])), JointState(float(start[1])))
+        self.guard_clamps = 0          # samples the last guard had to clamp (ruckig overshooting a limit)
+        self._goal: Goal | None = None
+        self._fresh = False            # `_goal` not yet taken up by a step
+        self._setpoint: list[float] | None = None     # [pan, tilt, pan_rate, tilt_rate] as it moves
+        self._jog_ticks_left = 0
+        self._path: PlannedPath | None = None
+        self._path_index = 0
+        self._mode = "hold"
+        self._ruckig = Ruckig(2, self.period_s)
+        self._input = InputParameter(2)
+        self._output = OutputParameter(2)
+        self._input.max_acceleration = [limit.max_accel_dps2 for limit in self.limits]
+        self._input.max_jerk = [math.inf if jerk_dps3 is None else jerk_dps3] * 2
+        self._brakes = [_Brake(limit, self.period_s, jerk_dps3) for limit in self.limits]
+
+    # ------------------------------------------------------------------ commands
+    def set_goal(self, goal: Goal) -> None:
+        """The goal from the next step on (replacing any earlier one not yet taken up)."""
+        self._goal, self._fresh = goal, True
+
+    @property
+    def at_rest(self) -> bool:
+        return all(abs(s.velocity_dps) <= REST_DPS and abs(s.accel_dps2) <= REST_DPS2 for s in self.state)
+
+    @property
+    def mode(self) -> str:
+        return self._mode
+
+    # ------------------------------------------------------------------ the tick
+    def step(self) -> Tick:
+        clamped: tuple[str, ...] = ()
+        fresh, self._fresh = self._fresh, False
+        if fresh:   # a setpoint is where the target is at the tick it is taken up
+            clamped = self._take(self._goal)
+        if self._mode == "planned":
+            pan, tilt = self._planned_sample()
+        elif self._mode == "hold":
+            pan, tilt = (JointState(s.position_deg) for s in self.state)
+        else:
+            if self._mode == "track" and not fresh:
+                self._advance_setpoint()
+            elif self._mode == "jog":
+                self._jog_ticks_left -= 1
+                if self._jog_ticks_left < 0:       # the dead-man: not renewed in time
+                    self._mode = "stop"
+            pan, tilt = self._keep_brakeable(self._ruckig_sample())
+        pan, tilt = self._guard(pan, 0), self._guard(tilt, 1)
+        self.state = (pan, tilt)
+        if self._mode == "stop" and self.at_rest:
+            self._mode = "hold"
+        return Tick(pan, tilt, self._mode, self.target, self._settled(), clamped)
+
+    @property
+    def target(self) -> tuple[float, float] | None:
+        if self._mode == "track" and self._setpoint is not None:
+            return (self._setpoint[0], self._setpoint[1])
+        if self._mode == "planned" and self._path is not None:
+            return (float(self._path.pan_deg[-1]), float(self._path.tilt_deg[-1]))
+        return None
+
+    def _settled(self) -> bool:
+        if not self.at_rest:
+            return False
+        target = self.target
+        if self._mode == "track" and target is not None:
+            assert self._setpoint is not None
+            return (self._setpoint[2] == 0.0 and self._setpoint[3] == 0.0
+                    and all(abs(s.position_deg - t) <= 1e-6 for s, t in zip(self.state, target)))
+        return self._mode == "hold"
+
+    def _take(self, goal: Goal | None) -> tuple[str, ...]:
+        """Switch to a new goal; the joints whose setpoint had to be clamped into range."""
+        if isinstance(goal, PlannedPath):
+            if self.at_rest:
+                self._path, self._path_index, self._mode = goal, 0, "planned"
+                return ()
+            goal = Setpoint(float(goal.pan_deg[-1]), float(goal.tilt_deg[-1]))   # moving: live from here
+        if isinstance(goal, Setpoint):
+            self._leave_path()
+            clamped = tuple(name for name, angle, limit in (("pan", goal.pan_deg, self.limits[0]),
+                                                           ("tilt", goal.tilt_deg, self.limits[1]))
+                            if angle != limit.clamp(angle))
+            self._setpoint = [self.limits[0].clamp(goal.pan_deg), self.limits[1].clamp(goal.tilt_deg),
+                              goal.pan_rate_dps, goal.tilt_rate_dps]
+            self._mode = "track"
+            self._cap_setpoint_rates()
+            return clamped
+        if isinstance(goal, Jog):
+            self._leave_path()
+            self._jog = goal
+            self._jog_ticks_left = max(1, round(goal.timeout_s / self.period_s))
+            self._mode = "jog"
+        elif isinstance(goal, Stop):
+            self._leave_path()
+            self._mode = "stop" if not self.at_rest else "hold"
+        return ()
+
+    def _leave_path(self) -> None:
+        """A goal arriving during a planned path: its state (velocity, acceleration) carries on."""
+        self._path = None
+
+    # ------------------------------------------------------------------ planned path
+    def _planned_sample(self) -> tuple[JointState, JointState]:
+        assert self._path is not None
+        path, dt = self._path, self.period_s
+        self._path_index = i = min(self._path_index + 1, len(path.pan_deg) - 1)
+        samples = []
+        for column in (path.pan_deg, path.tilt_deg):
+            p0 = float(column[i])
+            p1 = float(column[i - 1]) if i >= 1 else p0
+            p2 = float(column[i - 2]) if i >= 2 else p1
+            samples.append(JointState(p0, (p0 - p1) / dt, (p0 - 2.0 * p1 + p2) / (dt * dt)))
+        if i == len(path.pan_deg) - 1:   # arrived: hold there (at rest: the path ends at rest)
+            self._path, self._mode = None, "hold"
+            samples = [JointState(s.position_deg) for s in samples]
+        return samples[0], samples[1]
+
+    # ------------------------------------------------------------------ ruckig
+    def _advance_setpoint(self) -> None:
+        """Move the setpoint along its own rate for one tick, stopping it at the joint limits."""
+        assert self._setpoint is not None
+        sp = self._setpoint
+        for axis in (0, 1):
+            rate = sp[2 + axis]
+            if rate == 0.0:
+                continue
+            limit = self.limits[axis]
+            moved = sp[axis] + rate * self.period_s
+            sp[axis] = limit.clamp(moved)
+        self._cap_setpoint_rates()
+
+    def _cap_setpoint_rates(self) -> None:
+        """Keep the setpoint's own velocity within the joint's speed limit and brakeable before the
+        limit it moves towards (ruckig must be able to reach that state and then stop in range)."""
+        assert self._setpoint is not None
+        sp = self._setpoint
+        for axis in (0, 1):
+            rate, limit = sp[2 + axis], self.limits[axis]
+            if rate == 0.0:
+                continue
+            room = (limit.max_deg - sp[axis]) if rate > 0 else (sp[axis] - limit.min_deg)
+            cap = min(SETPOINT_SPEED_SHARE * limit.max_velocity_dps,
+                      brakeable_speed_dps(room, limit.max_accel_dps2, self.jerk_dps3))
+            sp[2 + axis] = math.copysign(min(abs(rate), cap), rate) if cap > 1e-9 else 0.0
+
+    def _ruckig_sample(self) -> tuple[JointState, JointState]:
+        inp = self._input
+        inp.current_position = [s.position_deg for s in self.state]
+        inp.current_velocity = [s.velocity_dps for s in self.state]
+        inp.current_acceleration = [s.accel_dps2 for s in self.state]
+        inp.target_acceleration = [0.0, 0.0]
+        inp.minimum_duration = None
+        if self._mode == "track":
+            assert self._setpoint is not None
+            sp = self._setpoint
+            inp.control_interface = ControlInterface.Position
+            inp.per_dof_control_interface = None
+            inp.synchronization = Synchronization.Time
+            inp.per_dof_synchronization = None
+            inp.target_position = [sp[0], sp[1]]
+            inp.target_velocity = [sp[2], sp[3]]
+            inp.max_velocity = [limit.max_velocity_dps for limit in self.limits]
+            # a profile shorter than a tick would arrive early and run ahead of a moving setpoint
+            inp.minimum_duration = self.period_s
+        elif self._mode == "jog":
+            rates = (self._jog.pan_dps, self._jog.tilt_dps)
+            interfaces, targets, speeds = [], [], []
+            for rate, limit in zip(rates, self.limits):
+                speed = min(abs(rate), limit.max_velocity_dps)
+                if speed > 0.0:     # a position goal at the limit ahead: braking to stop exactly there
+                    interfaces.append(ControlInterface.Position)
+                    targets.append(limit.max_deg if rate > 0 else limit.min_deg)
+                    speeds.append(speed)
+                else:
+                    interfaces.append(ControlInterface.Velocity)
+                    targets.append(0.0)
+                    speeds.append(limit.max_velocity_dps)
+            inp.per_dof_control_interface = interfaces
+            inp.synchronization = Synchronization.No
+            inp.target_position = targets
+            inp.target_velocity = [0.0, 0.0]
+            inp.max_velocity = speeds
+        else:   # stop
+            inp.control_interface = ControlInterface.Velocity
+            inp.per_dof_control_interface = None
+            inp.synchronization = Synchronization.No
+            inp.target_position = [s.position_deg for s in self.state]
+            inp.target_velocity = [0.0, 0.0]
+            inp.max_velocity = [limit.max_velocity_dps for limit in self.limits]
+        result = self._ruckig.update(inp, self._output)
+        if result not in (Result.Working, Result.Finished):
+            raise RuntimeError(f"online generator: ruckig refused the input ({result}); a bug")
+        out = self._output
+        return (JointState(out.new_position[0], out.new_velocity[0], out.new_acceleration[0]),
+                JointState(out.new_position[1], out.new_velocity[1], out.new_acceleration[1]))
+
+    def _keep_brakeable(self, sample: tuple[JointState, JointState]) -> tuple[JointState, JointState]:
+        """Each joint's sample, unless from it the joint could no longer stop within its range
+        (ruckig, blind to position limits, reaching for a setpoint state near a limit): then that
+        joint brakes towards the limit instead, which the previous state, brakeable itself, allows."""
+        kept = []
+        for axis, (state, brake) in enumerate(zip(sample, self._brakes)):
+            limit = self.limits[axis]
+            if brake.stops_within(state):
+                kept.append(state)
+            else:
+                towards = limit.max_deg if state.velocity_dps > 0 else limit.min_deg
+                kept.append(brake.towards(self.state[axis], towards))
+        return kept[0], kept[1]
+
+    def _guard(self, state: JointState, axis: int) -> JointState:
+        """The last guard of the joint range (a profile overshooting a limit: not expected)."""
+        limit = self.limits[axis]
+        if limit.min_deg <= state.position_deg <= limit.max_deg:
+            return state
+        self.guard_clamps += 1
+        return JointState(limit.clamp(state.position_deg))
+
+
+class _Brake:
+    """One joint's braking: where it would come to rest from a state, and a tick braking to a limit."""
+
+    def __init__(self, limit: JointLimit, period_s: float, jerk_dps3: float | None):
+        self.limit = limit
+        self._calculator = Ruckig(1)
+        self._trajectory = Trajectory(1)
+        self._stop = InputParameter(1)
+        self._stop.control_interface = ControlInterface.Velocity
+        self._stop.target_velocity = [0.0]
+        self._stop.target_acceleration = [0.0]
+        self._tick = Ruckig(1, period_s)
+        self._to_limit = InputParameter(1)
+        self._to_limit.target_velocity = [0.0]
+        self._to_limit.target_acceleration = [0.0]
+        self._out = OutputParameter(1)
+        for inp in (self._stop, self._to_limit):
+            inp.max_velocity = [limit.max_velocity_dps]
+            inp.max_acceleration = [limit.max_accel_dps2]
+            inp.max_jerk = [math.inf if jerk_dps3 is None else jerk_dps3]
+        self._quick_margin_s = 0.0 if jerk_dps3 is None else 2.0 * limit.max_accel_dps2 / jerk_dps3
+
+    def stops_within(self, state: JointState) -> bool:
+        v, a = state.velocity_dps, state.accel_dps2
+        limit = self.limit
+        room = (limit.max_deg - state.position_deg) if v > 0 else (state.position_deg - limit.min_deg)
+        # far from the limit ahead (a generous bound: no need to compute the stop)
+        speed_bound = abs(v) + abs(a) * (self._quick_margin_s + abs(a) / limit.max_accel_dps2)
+        if room > speed_bound * speed_bound / limit.max_accel_dps2 + speed_bound * self._quick_margin_s + 1e-6:
+            return True
+        stop = self._stop
+        stop.current_position = [state.position_deg]
+        stop.current_velocity = [v]
+        stop.current_acceleration = [a]
+        self._calculator.calculate(stop, self._trajectory)
+        low, high = self._trajectory.position_extrema[0].min, self._trajectory.position_extrema[0].max
+        return limit.min_deg - 1e-9 <= low and high <= limit.max_deg + 1e-9
+
+    def towards(self, state: JointState, limit_deg: float) -> JointState:
+        """The next tick from `state` of a time-optimal stop at `limit_deg`."""
+        inp = self._to_limit
+        inp.current_position = [state.position_deg]
+        inp.current_velocity = [state.velocity_dps]
+        inp.current_acceleration = [state.accel_dps2]
+        inp.target_position = [limit_deg]
+        self._tick.update(inp, self._out)
+        out = self._out
+        return JointState(out.new_position[0], out.new_velocity[0], out.new_acceleration[0])

@@ -1,0 +1,441 @@
+"""The live session: the head steered while it moves (`Head.follow()`, `pantilt follow`).
+
+    with head.follow() as live:
+        live.target(pan_deg=10, tilt_deg=5)            # from any thread, as often as you like
+        live.jog(pan_dps=20, timeout_s=0.5)            # the dead-man: renew it or it stops
+        live.wait_settled(timeout_s=5)
+        print(live.state().pan_deg)
+
+The control loop runs in its own thread at the control rate: each tick it takes the latest
+command (commands coalesce: a client sending 10,000 a second adds no lag, only the newest counts),
+resolves it to a joint setpoint near where the head is going (`live/resolve.py`), lets the online
+generator (`live/generator.py`) make the tick's sample, sends it and reads both servos back.
+A target from rest is planned in full, as `move-to` would move (`PlannedPath`); every later
+target is taken up live from the current motion.
+
+Faults end as in `move-to`: a servo that stops answering, a following error, a hardware error,
+a stop signal (Ctrl-C, SIGTERM, ... when the session was entered in the main thread) decelerate
+the head within its limits; the loop thread then applies the exit policy and closes the bus, and
+every later call (`target()`, `wait_settled()`, `close()`) raises that error (the `PantiltError`
+tree). A port that vanished ends at once (nothing can be sent). Leaving the `with` block (or
+`close()`) stops the head within its limits, then applies the exit policy.
+"""
+from __future__ import annotations
+
+import math
+import signal
+import threading
+import time
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Callable, Sequence
+
+from ..errors import FollowingError, MotionInterrupted, OutputError, PantiltError, ServoError, UsageError
+from ..geometry import kinematics as kin
+from ..live.commands import Command, JogCommand, StopCommand, TargetCommand, parse_command
+from ..live.generator import Jog, JointLimit, OnlineGenerator, PlannedPath, Stop, Tick
+from ..live.resolve import resolve
+from ..motion.planner import plan_move
+from ..motion.targets import JointTarget
+from ..settings.model import HeadConfig
+from .control_loop import AT_REST_DPS, SignalLatch
+from .following_error import FollowingMonitor
+from .stale_reads import StaleReadMonitor
+from .tick_stats import ErrorHistogram
+from .timer_slack import tight_timer_slack
+from .trace import TraceWriter, trace_columns
+
+if TYPE_CHECKING:
+    from .session import BusSession
+
+TARGET_COLUMNS = ("pan_target", "tilt_target")
+
+
+@dataclass(frozen=True)
+class LiveState:
+    """The head as of the last tick (degrees, deg/s, seconds since the session started)."""
+
+    t_s: float
+    pan_deg: float               # read back (NaN before the first reading)
+    tilt_deg: float
+    pan_cmd_deg: float           # commanded this tick
+    tilt_cmd_deg: float
+    pan_dps: float               # commanded velocity
+    tilt_dps: float
+    target: tuple[float, float] | None   # the joint setpoint (pan_deg, tilt_deg) run to, if any
+    mode: str                    # "hold", "track", "planned", "jog" or "stop"
+    settled: bool                # at rest on the target (or at rest), read back within the settle tolerance
+    stale: bool                  # this tick's read-back failed (values are the last good ones)
+    ticks: int
+    ticks_late: int
+    commands: int                # commands received ...
+    commands_taken: int          # ... and taken up by a tick (the rest were coalesced)
+    last_command: int            # the number (1, 2, ...) of the last command taken up
+    running: bool                # False once the session ended (closed, or a fault)
+
+    def as_dict(self) -> dict:
+        """JSON-ready (the web console's and Zenoh's state message)."""
+        def num(v):
+            return None if v is None or not math.isfinite(v) else round(v, 6)
+        return {"t": num(self.t_s), "pan": num(self.pan_deg), "tilt": num(self.tilt_deg),
+                "pan_cmd": num(self.pan_cmd_deg), "tilt_cmd": num(self.tilt_cmd_deg),
+                "pan_dps": num(self.pan_dps), "tilt_dps": num(self.tilt_dps),
+                "target": None if self.target is None else [num(self.target[0]), num(self.target[1])],
+                "mode": self.mode, "settled": self.settled, "stale": self.stale, "ticks": self.ticks,
+                "ticks_late": self.ticks_late, "commands": self.commands, "commands_taken": self.commands_taken,
+                "last_command": self.last_command,
+                "running": self.running}
+
+
+class _Quit(Exception):
+    """`close()` asked the loop to end: stop, then the exit policy."""
+
+
+class LiveSession:
+    """One live session on a head's bus session; see the module docstring. Use as a context manager."""
+
+    def __init__(self, head: HeadConfig, session: "BusSession", *, rate_hz: float | None = None,
+                 trace_path: str | None = None, trace_max_bytes: int | None = None,
+                 warn: Callable[[str], None] | None = None, clock: Callable[[], float] = time.monotonic):
+        self.head = head
+        self.rate_hz = float(rate_hz if rate_hz is not None else head.motion.control_rate_hz)
+        self.period_s = 1.0 / self.rate_hz
+        self._session = session
+        self._trace_path, self._trace_max_bytes = trace_path, trace_max_bytes
+        self._warn = warn
+        self._clock = clock
+        self._lock = threading.Condition()
+        self._latest: tuple[Command, float, int] | None = None    # (command, clock time it came in, number)
+        self._received = 0
+        self._taken = 0
+        self._quit = False
+        self._thread: threading.Thread | None = None
+        self._failure: BaseException | None = None
+        self._state: LiveState | None = None
+        self._latch: SignalLatch | None = None
+        self._clamp_reported = False
+        self._taken_number = 0
+        self.latencies = ErrorHistogram()     # command in -> its first goal written, s
+        self.notes: list[str] = []            # what was reported through `warn` (clamped targets)
+
+    # ------------------------------------------------------------------ lifetime
+    def __enter__(self) -> "LiveSession":
+        self.start()
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.close(raise_errors=exc is None)
+
+    def start(self) -> None:
+        """Open the bus, start the servos (surveyed first: a refusal changes nothing) and the loop."""
+        if self._thread is not None:
+            raise UsageError("this live session was started already")
+        trace = self._open_trace()
+        try:
+            if threading.current_thread() is threading.main_thread():
+                self._latch = SignalLatch().__enter__()
+            bus = self._session.start_servos()
+            start = bus.read_fresh()
+        except BaseException:
+            self._end_latch()
+            if trace is not None:
+                trace.close()
+            raise
+        pan_deg, tilt_deg = start.pan_deg, start.tilt_deg
+        self._generator = OnlineGenerator(JointLimit.of(self.head.pan), JointLimit.of(self.head.tilt),
+                                          self.period_s, (pan_deg, tilt_deg), jerk_dps3=self.head.motion.jerk_dps3)
+        self._state = LiveState(0.0, pan_deg, tilt_deg, pan_deg, tilt_deg, 0.0, 0.0, None, "hold", False, False,
+                                0, 0, 0, 0, 0, True)
+        self._bus, self._trace = bus, trace
+        self._thread = threading.Thread(target=self._run, name="pantilt-live", daemon=True)
+        self._thread.start()
+
+    def close(self, *, raise_errors: bool = True) -> None:
+        """Stop within the limits, apply the exit policy, close the bus; raise what ended the loop
+        (a fault, a signal) unless `raise_errors` is false. Safe to call again."""
+        thread = self._thread
+        if thread is not None:
+            with self._lock:
+                self._quit = True
+            while thread.is_alive():
+                thread.join(0.1)      # in slices: the main thread keeps taking signals
+        self._end_latch()
+        failure, self._failure = self._failure, None
+        if failure is not None and raise_errors:
+            raise failure
+
+    def _end_latch(self) -> None:
+        latch, self._latch = self._latch, None
+        if latch is not None and threading.current_thread() is threading.main_thread():
+            latch.__exit__(None, None, None)
+
+    @property
+    def running(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    # ------------------------------------------------------------------ commands (any thread)
+    def command(self, command: Command | dict) -> None:
+        """Send a command (a `Command`, or its JSON object form: see `live/commands.py`); only the
+        latest one counts. Raises the error that ended the session, if it has ended."""
+        if isinstance(command, dict):
+            command = parse_command(command)
+        arrived_s = self._clock()
+        with self._lock:
+            self._raise_if_ended()
+            self._received += 1
+            self._latest = (command, arrived_s, self._received)
+
+    def target(self, pan_deg: float, tilt_deg: float, pan_rate_dps: float = 0.0, tilt_rate_dps: float = 0.0) -> None:
+        """Go to the joint pose, moving on with it at the given rates (the target's own motion)."""
+        self.command(parse_command({"pan": pan_deg, "tilt": tilt_deg, "pan_rate": pan_rate_dps,
+                                    "tilt_rate": tilt_rate_dps}))
+
+    def look_at(self, x: float, y: float, z: float, omega_dps: Sequence[float] | None = None) -> None:
+        """Point at (x, y, z) metres in the base frame; `omega_dps`: the direction's angular velocity."""
+        self.command(parse_command({"look_at": [x, y, z]} | ({} if omega_dps is None else {"omega": list(omega_dps)})))
+
+    def point(self, quat: Sequence[float], omega_dps: Sequence[float] | None = None) -> None:
+        """Point the boresight of the orientation `quat` (w, x, y, z)."""
+        self.command(parse_command({"quat": list(quat)} | ({} if omega_dps is None else {"omega": list(omega_dps)})))
+
+    def by(self, pan_deg: float = 0.0, tilt_deg: float = 0.0) -> None:
+        """Offset the current target (or, without one, the commanded pose)."""
+        self.command(parse_command({"by": {"pan": pan_deg, "tilt": tilt_deg}}))
+
+    def jog(self, pan_dps: float = 0.0, tilt_dps: float = 0.0, timeout_s: float = 0.5) -> None:
+        """Move at signed joint rates for `timeout_s` unless renewed (the dead-man), then stop;
+        a jog brakes to stop exactly at a joint limit."""
+        self.command(parse_command({"jog": {"pan": pan_dps, "tilt": tilt_dps}, "timeout": timeout_s}))
+
+    def stop(self) -> None:
+        """Decelerate to rest within the limits (and hold there)."""
+        self.command(StopCommand())
+
+    def state(self) -> LiveState:
+        with self._lock:
+            assert self._state is not None, "start() the session first"
+            return self._state
+
+    def wait_settled(self, timeout_s: float) -> bool:
+        """True once the head rests on its target (read back within the settle tolerance), False
+        after `timeout_s`; raises the error that ended the session, if it ends."""
+        deadline_s = time.monotonic() + timeout_s
+        with self._lock:
+            while True:
+                self._raise_if_ended()
+                state = self._state
+                # settled after every command sent so far was taken up (by the tick of this state)
+                if state is not None and state.settled and state.last_command == self._received:
+                    return True
+                remaining_s = deadline_s - time.monotonic()
+                if remaining_s <= 0:
+                    return False
+                self._lock.wait(min(remaining_s, 0.1))
+
+    def _raise_if_ended(self) -> None:
+        if self._thread is not None and not self._thread.is_alive() and self._state is not None:
+            failure = self._failure
+            if failure is not None:
+                raise failure
+            raise UsageError("this live session has ended")
+
+    # ------------------------------------------------------------------ the loop thread
+    def _run(self) -> None:
+        try:
+            with tight_timer_slack():
+                self._loop()
+        except _Quit:
+            pass
+        except BaseException as err:
+            self._failure = err
+        finally:
+            self._finish()
+
+    def _finish(self) -> None:
+        reason = "done" if self._failure is None else f"fault: {self._failure}"
+        if isinstance(self._failure, MotionInterrupted):
+            reason = f"stopped by {signal.Signals(self._failure.signal_number).name}"
+        if self._trace is not None:
+            try:
+                self._trace.write_summary(f"stop: {reason}; ticks_sent={self._ticks} ticks_late={self._late} "
+                                          f"stale_ticks={self._stale.stale_ticks} commands={self._received} "
+                                          f"commands_taken={self._taken}")
+            except OutputError:
+                pass
+            self._trace.close()
+        try:
+            self._session.close(raise_errors=True)     # the exit policy
+        except PantiltError as err:
+            if self._failure is None:
+                self._failure = err
+        with self._lock:
+            if self._state is not None:
+                self._state = _replace_running(self._state)
+            self._lock.notify_all()
+
+    def _loop(self) -> None:
+        bus, gen = self._bus, self._generator
+        self._stale = StaleReadMonitor(self.head)
+        following = FollowingMonitor(self.head)
+        self._ticks = self._late = 0
+        self._reference: tuple[float, float] | None = None
+        stopping: BaseException | None = None      # what the loop decelerates for, then raises
+        period_s = self.period_s
+        bus.set_tick_period_s(period_s)
+        anchor_s = self._clock()
+        last_cmd = previous_cmd = (gen.state[0].position_deg, gen.state[1].position_deg)
+        reading = None
+        i = 0
+        while True:
+            i += 1
+            deadline_s = anchor_s + i * period_s
+            now_s = self._clock()
+            if deadline_s > now_s:
+                time.sleep(deadline_s - now_s)
+                now_s = self._clock()
+            if now_s - deadline_s > period_s:   # fell behind a whole tick: re-anchor, never burst
+                self._late += 1
+                anchor_s = now_s - i * period_s
+            arrived_s = None
+            if stopping is None:
+                stopping = self._stop_reason()
+                if stopping is not None:
+                    gen.set_goal(Stop())
+                else:
+                    arrived_s = self._take_command(gen)
+            tick = gen.step()
+            previous_cmd, last_cmd = last_cmd, (tick.pan.position_deg, tick.tilt.position_deg)
+            bus.write_goal_deg(*last_cmd)
+            if arrived_s is not None:
+                self.latencies.add(self._clock() - arrived_s)
+            self._ticks += 1
+            try:
+                reading = bus.read_present(deadline_s=anchor_s + (i + 1) * period_s)
+            except ServoError as err:
+                reading = None
+                if stopping is None:
+                    stopping = err
+                    gen.set_goal(Stop())
+            if reading is not None and stopping is None:
+                stopping = self._stale.check(reading, self._clock()) or self._following_error(
+                    following, previous_cmd, last_cmd, reading)
+                if stopping is not None:
+                    gen.set_goal(Stop())
+            self._publish(i * period_s, tick, reading)
+            if stopping is not None and gen.mode == "hold":
+                raise stopping
+
+    def _stop_reason(self) -> BaseException | None:
+        latch = self._latch
+        if latch is not None and latch.signal_number is not None:
+            pan, tilt = (s.position_deg for s in self._generator.state)
+            name = signal.Signals(latch.signal_number).name
+            return MotionInterrupted(f"{name}: decelerated to a stop at pan {pan:.1f} deg, tilt {tilt:.1f} deg",
+                                     latch.signal_number)
+        if self._quit:
+            return _Quit()
+        return None
+
+    def _following_error(self, monitor: FollowingMonitor, previous_cmd, cmd, reading) -> BaseException | None:
+        lag = monitor.check(self._clock(), previous_cmd, cmd, reading)
+        if lag is None:
+            return None
+        return FollowingError(monitor.describe(lag, self._bus.lag_cause(lag.servo_id)), lag.servo_id)
+
+    def _take_command(self, gen: OnlineGenerator) -> float | None:
+        """Hand the latest command to the generator; the time it came in (None: no new command)."""
+        with self._lock:
+            latest, self._latest = self._latest, None
+            if latest is None:
+                return None
+            self._taken += 1
+        command, arrived_s, self._taken_number = latest
+        if isinstance(command, StopCommand):
+            gen.set_goal(Stop())
+            self._reference = None
+        elif isinstance(command, JogCommand):
+            gen.set_goal(Jog(command.pan_dps, command.tilt_dps, command.timeout_s))
+            self._reference = None
+        else:
+            gen.set_goal(self._target_goal(gen, command))
+        return arrived_s
+
+    def _target_goal(self, gen: OnlineGenerator, command: TargetCommand):
+        pan, tilt = (s.position_deg for s in gen.state)
+        reference = gen.target or (pan, tilt)
+        resolved = resolve(self.head, command, reference)
+        self._report_clamp(resolved.clamped_note)
+        setpoint = resolved.setpoint
+        if gen.at_rest and not command.moving:   # from rest: planned in full, exactly as move-to moves
+            plan = self._plan_from_rest(pan, tilt, setpoint.pan_deg, setpoint.tilt_deg)
+            if plan is not None:
+                return plan
+        return setpoint
+
+    def _plan_from_rest(self, pan: float, tilt: float, to_pan: float, to_tilt: float) -> PlannedPath | None:
+        motion = self.head.motion
+        try:
+            plan = plan_move(self.head, pan, tilt, JointTarget(to_pan, to_tilt), speed_dps=motion.speed_dps,
+                             accel_dps2=motion.accel_dps2, jerk_dps3=motion.jerk_dps3, rate_hz=self.rate_hz)
+        except PantiltError:
+            return None     # live from here instead (ruckig within the joint limits)
+        return PlannedPath(plan.pan_deg, plan.tilt_deg)
+
+    def _report_clamp(self, note: str | None) -> None:
+        """A clamped target is said once, until a target within the limits comes."""
+        if note is None:
+            self._clamp_reported = False
+            return
+        if self._clamp_reported:
+            return
+        self._clamp_reported = True
+        text = f"target {note}: clamped to the nearest reachable pose (said once)"
+        if len(self.notes) < 100:
+            self.notes.append(text)
+        if self._warn is not None:
+            self._warn(text)
+
+    def _publish(self, t_s: float, tick: Tick, reading) -> None:
+        if reading is not None:
+            pan_deg, tilt_deg, stale = reading.pan_deg, reading.tilt_deg, bool(reading.stale)
+        else:
+            last = self._state
+            pan_deg, tilt_deg = (math.nan, math.nan) if last is None else (last.pan_deg, last.tilt_deg)
+            stale = True
+        settled = tick.settled and reading is not None and not stale and self._arrived(reading, tick)
+        state = LiveState(t_s, pan_deg, tilt_deg, tick.pan.position_deg, tick.tilt.position_deg,
+                          tick.pan.velocity_dps, tick.tilt.velocity_dps, tick.target, tick.mode, settled, stale,
+                          self._ticks, self._late, self._received, self._taken, self._taken_number, True)
+        with self._lock:
+            self._state = state
+            self._lock.notify_all()
+        if self._trace is not None:
+            target = tick.target or (math.nan, math.nan)
+            quat = kin.forward(tick.pan.position_deg, tick.tilt.position_deg)
+            try:
+                self._trace.write_row(t_s, *(float(c) for c in quat.ravel()[:4]), tick.pan.position_deg,
+                                      tick.tilt.position_deg, pan_deg, tilt_deg, stale, target[0], target[1])
+            except OutputError as err:     # a trace the user asked for: stop rather than run unrecorded
+                if self._failure is None:
+                    self._failure = err
+                with self._lock:
+                    self._quit = True
+
+    def _arrived(self, reading, tick: Tick) -> bool:
+        tolerance_deg = self.head.motion.settle_tolerance_deg
+        return (abs(reading.pan_deg - tick.pan.position_deg) <= tolerance_deg
+                and abs(reading.tilt_deg - tick.tilt.position_deg) <= tolerance_deg
+                and abs(reading.pan_velocity_dps) <= AT_REST_DPS and abs(reading.tilt_velocity_dps) <= AT_REST_DPS)
+
+    def _open_trace(self) -> TraceWriter | None:
+        if not self._trace_path:
+            return None
+        try:
+            return TraceWriter(self._trace_path, trace_columns(with_measured=True) + TARGET_COLUMNS,
+                               max_bytes=self._trace_max_bytes)
+        except OSError as err:
+            raise UsageError(f"cannot write the trace {self._trace_path}: {err.strerror or err}") from err
+
+
+def _replace_running(state: LiveState) -> LiveState:
+    return replace(state, running=False)
+
