@@ -22,6 +22,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "move-to": ("move_to", "plan and make one move (pan/tilt, quaternion or look-at target)"),
     "run": ("run_sequence", "validate, plan and run a YAML motion sequence (a file, or a packaged one by name)"),
     "sequences": ("sequences", "list the example sequences that come with pantilt (for `pantilt run NAME`)"),
+    "follow": ("follow", "steer the head live from JSON lines on stdin (targets, jogs, stops)"),
     "home": ("home", "move to pan 0, tilt 0 at the default speed"),
     "status": ("status", "show each servo's model, torque, angle, velocity, temperature, errors"),
     "scan": ("scan", "list the servos that answer on a bus"),

@@ -71,3 +71,18 @@ class ProgressLine:
             self.stream.write("\n")
             self.stream.flush()
             self._width = 0
+
+
+class LiveProgressLine(ProgressLine):
+    """The progress line of `pantilt follow`: commanded and read-back angles, target, mode, lines."""
+
+    def __init__(self, stream: TextIO | None = None, force: bool = False):
+        super().__init__(0.0, stream=stream, force=force)
+
+    def draw(self, state, good: int, bad: int) -> None:
+        if not self.enabled:
+            return
+        target = "-" if state.target is None else f"{state.target[0]:7.2f}° {state.target[1]:6.2f}°"
+        bad_text = f" ({bad} bad)" if bad else ""
+        self._draw(f"pan {state.pan_deg:7.2f}°  tilt {state.tilt_deg:6.2f}° | target {target} | "
+                   f"{state.mode} | {good} lines{bad_text}")

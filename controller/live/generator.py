@@ -149,6 +149,7 @@ class OnlineGenerator:
         self._path: PlannedPath | None = None
         self._path_index = 0
         self._mode = "hold"
+        self._held_target: tuple[float, float] | None = None   # the target "hold" rests on, if any
         self._ruckig = Ruckig(2, self.period_s)
         self._input = InputParameter(2)
         self._output = OutputParameter(2)
@@ -199,6 +200,8 @@ class OnlineGenerator:
             return (self._setpoint[0], self._setpoint[1])
         if self._mode == "planned" and self._path is not None:
             return (float(self._path.pan_deg[-1]), float(self._path.tilt_deg[-1]))
+        if self._mode == "hold":
+            return self._held_target
         return None
 
     def _settled(self) -> bool:
@@ -241,6 +244,7 @@ class OnlineGenerator:
     def _leave_path(self) -> None:
         """A goal arriving during a planned path: its state (velocity, acceleration) carries on."""
         self._path = None
+        self._held_target = None
 
     # ------------------------------------------------------------------ planned path
     def _planned_sample(self) -> tuple[JointState, JointState]:
@@ -255,6 +259,7 @@ class OnlineGenerator:
             samples.append(JointState(p0, (p0 - p1) / dt, (p0 - 2.0 * p1 + p2) / (dt * dt)))
         if i == len(path.pan_deg) - 1:   # arrived: hold there (at rest: the path ends at rest)
             self._path, self._mode = None, "hold"
+            self._held_target = (float(path.pan_deg[-1]), float(path.tilt_deg[-1]))
             samples = [JointState(s.position_deg) for s in samples]
         return samples[0], samples[1]
 

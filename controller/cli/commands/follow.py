@@ -1,0 +1,188 @@
+"""`pantilt follow`: steer the head live from newline-delimited JSON on standard input.
+
+    detector | pantilt follow --sim
+    {"pan": 10, "tilt": 5}              {"look_at": [1, 0.5, 0.2]}     {"quat": [1, 0, 0, 0]}
+    {"by": {"pan": 2}}                  {"jog": {"pan": 5}, "timeout": 1.0}      {"stop": true}
+
+One command a line (controller/live/commands.py), the latest one counts. A bad line gets one
+warning with its line number and is skipped; the last good command stands. End of input: the head
+settles on its last target, then the exit policy, exit 0. `--timeout S`: a silence of S seconds
+stops the head (the next line moves it again).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import threading
+import time
+
+from ...errors import MotionError
+from ...safe_text import printable
+from ...settings.model import MAX_RATE_HZ
+from .common import (
+    add_bus_arguments,
+    add_config_argument,
+    add_trace_cap_argument,
+    at_least,
+    check_output_paths,
+    control_rate_hz,
+    load_head_config,
+    simulated_note,
+    trace_max_bytes,
+    trace_outputs,
+)
+
+MAX_LINE_BYTES = 65536      # a longer line is no command (and must not grow memory)
+REFRESH_S = 0.1
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    add_config_argument(parser)
+    add_bus_arguments(parser)
+    parser.add_argument("--rate", type=control_rate_hz, metavar="HZ",
+                        help=f"control rate (default: the configuration's motion.control_rate_hz; at most "
+                             f"{MAX_RATE_HZ:g})")
+    parser.add_argument("--timeout", type=at_least(0.01, "s"), metavar="S",
+                        help="stop the head when no line came for S seconds (default: hold the last target)")
+    parser.add_argument("--trace", metavar="FILE.csv",
+                        help="write one row per control tick (the usual columns plus pan_target,tilt_target)")
+    add_trace_cap_argument(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ...runtime.head import Head
+
+    head_config = load_head_config(args)
+    max_bytes = trace_max_bytes(args)
+    check_output_paths(trace_outputs(args), [("configuration file", head_config.source)], port=head_config.bus.port)
+    if simulated_note(head_config):
+        print(simulated_note(head_config), flush=True)
+    warn = _warner()
+    head = Head(head_config, warn=warn)
+    try:
+        with head.follow(rate_hz=args.rate, trace=args.trace, trace_max_bytes=max_bytes) as live:
+            reader = LineReader(live, warn)
+            reader.start()
+            _follow(live, reader, args.timeout, head_config.motion.settle_timeout_s)
+            state = live.state()
+    finally:
+        head.close()
+    bad = f", {reader.bad} bad line{'s' * (reader.bad != 1)} skipped" if reader.bad else ""
+    print(f"followed {reader.good} command{'s' * (reader.good != 1)}{bad}; settled at pan {state.pan_deg:.2f} deg, "
+          f"tilt {state.tilt_deg:.2f} deg")
+    return 0
+
+
+class LineReader(threading.Thread):
+    """Reads standard input line by line into the live session (a daemon thread: a read that
+    never returns does not keep the process alive)."""
+
+    def __init__(self, live, warn, stream=None):
+        super().__init__(name="pantilt-follow-stdin", daemon=True)
+        self.live, self.warn = live, warn
+        self.stream = stream if stream is not None else sys.stdin.buffer
+        self.good = self.bad = 0
+        self.last_line_s = time.monotonic()
+        self.ended = threading.Event()
+
+    def run(self) -> None:
+        from ...errors import PantiltError
+        from ...live.commands import CommandError, parse_command
+
+        try:
+            for number, raw in enumerate(iter(lambda: self.stream.readline(MAX_LINE_BYTES + 1), b""), start=1):
+                self.last_line_s = time.monotonic()
+                if len(raw) > MAX_LINE_BYTES:
+                    self._skip(number, f"longer than {MAX_LINE_BYTES} bytes")
+                    self._drain_line()
+                    continue
+                text = raw.strip()
+                if not text:
+                    continue
+                try:
+                    command = parse_command(json.loads(text))
+                except (ValueError, CommandError) as err:   # JSONDecodeError and UnicodeDecodeError are ValueErrors
+                    self._skip(number, _json_problem(err))
+                    continue
+                try:
+                    self.live.command(command)
+                except PantiltError:
+                    return       # the session ended (a fault, a signal): the main thread reports it
+                self.good += 1
+        except OSError as err:
+            self.warn(f"stdin: {err.strerror or err}; treated as the end of input")
+        finally:
+            self.ended.set()
+
+    def _skip(self, number: int, problem: str) -> None:
+        self.bad += 1
+        self.warn(f"stdin:{number}: {printable(problem)}; line skipped")
+
+    def _drain_line(self) -> None:
+        while True:
+            rest = self.stream.readline(MAX_LINE_BYTES)
+            if not rest or rest.endswith(b"\n"):
+                return
+
+
+def _json_problem(err: Exception) -> str:
+    if isinstance(err, json.JSONDecodeError):
+        return f"not JSON ({err.msg} at column {err.colno})"
+    if isinstance(err, UnicodeDecodeError):
+        return "not UTF-8 text"
+    return str(err)
+
+
+def _follow(live, reader: LineReader, timeout_s: float | None, settle_timeout_s: float) -> None:
+    """Until end of input: watch for a silence (--timeout) and draw the progress line; then settle."""
+    from ..progress import LiveProgressLine
+
+    progress = LiveProgressLine()
+    silent = False
+    while not reader.ended.wait(REFRESH_S):
+        if not live.running:
+            return       # it ended itself (a fault, a signal): close() raises it
+        progress.draw(live.state(), reader.good, reader.bad)
+        if timeout_s is not None:
+            quiet_s = time.monotonic() - reader.last_line_s
+            if quiet_s >= timeout_s and not silent:
+                silent = True
+                live.stop()
+                reader.warn(f"no line for {timeout_s:g} s: stopping (the next line moves the head again)")
+            elif quiet_s < timeout_s:
+                silent = False
+    _settle(live, progress, reader, settle_timeout_s)
+    progress.finish()
+
+
+def _settle(live, progress, reader: LineReader, settle_timeout_s: float) -> None:
+    """End of input: the last target stays where it is now (a moving target stops moving) and the
+    head settles there; MotionError when the read-back does not arrive within settle_timeout_s of
+    the command coming to rest."""
+    state = live.state()
+    if state.target is not None and (state.pan_dps or state.tilt_dps) and state.mode == "track":
+        live.target(*state.target)
+    resting_since_s = None
+    while not live.wait_settled(REFRESH_S):
+        if not live.running:
+            return
+        state = live.state()
+        progress.draw(state, reader.good, reader.bad)
+        if state.pan_dps == 0.0 and state.tilt_dps == 0.0 and state.mode in ("hold", "track"):
+            resting_since_s = resting_since_s or time.monotonic()
+            if time.monotonic() - resting_since_s > settle_timeout_s:
+                raise MotionError(f"end of input: the head did not settle at pan {state.pan_cmd_deg:.2f} deg, "
+                                  f"tilt {state.tilt_cmd_deg:.2f} deg within {settle_timeout_s:g} s (last read: "
+                                  f"pan {state.pan_deg:.2f} deg, tilt {state.tilt_deg:.2f} deg)")
+        else:
+            resting_since_s = None
+
+
+def _warner():
+    lock = threading.Lock()
+
+    def warn(text: str) -> None:
+        with lock:
+            print(f"pantilt follow: warning: {text}", file=sys.stderr, flush=True)
+    return warn
