@@ -162,6 +162,11 @@ class OnlineGenerator:
         """The goal from the next step on (replacing any earlier one not yet taken up)."""
         self._goal, self._fresh = goal, True
 
+    def freeze(self) -> None:
+        """A moving setpoint stops moving where it is now (the head then settles on it)."""
+        if self._mode == "track" and self._setpoint is not None:
+            self._setpoint[2] = self._setpoint[3] = 0.0
+
     @property
     def at_rest(self) -> bool:
         return all(abs(s.velocity_dps) <= REST_DPS and abs(s.accel_dps2) <= REST_DPS2 for s in self.state)

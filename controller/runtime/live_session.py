@@ -114,6 +114,7 @@ class LiveSession:
         self._latch: SignalLatch | None = None
         self._clamp_reported = False
         self._taken_number = 0
+        self._freeze = False
         self.latencies = ErrorHistogram()     # command in -> its first goal written, s
         self.notes: list[str] = []            # what was reported through `warn` (clamped targets)
 
@@ -209,6 +210,13 @@ class LiveSession:
     def stop(self) -> None:
         """Decelerate to rest within the limits (and hold there)."""
         self.command(StopCommand())
+
+    def hold_target(self) -> None:
+        """The target stops moving where it is by the next tick (after any command still pending):
+        a target sent with a rate is then settled on (`pantilt follow` at the end of input)."""
+        with self._lock:
+            self._raise_if_ended()
+            self._freeze = True
 
     def state(self) -> LiveState:
         with self._lock:
@@ -322,18 +330,23 @@ class LiveSession:
                     gen.set_goal(Stop())
             self._publish(i * period_s, tick, reading)
             if stopping is not None and gen.mode == "hold":
-                raise stopping
+                raise self._at_rest(stopping)
 
     def _stop_reason(self) -> BaseException | None:
         latch = self._latch
         if latch is not None and latch.signal_number is not None:
-            pan, tilt = (s.position_deg for s in self._generator.state)
-            name = signal.Signals(latch.signal_number).name
-            return MotionInterrupted(f"{name}: decelerated to a stop at pan {pan:.1f} deg, tilt {tilt:.1f} deg",
-                                     latch.signal_number)
+            return MotionInterrupted(signal.Signals(latch.signal_number).name, latch.signal_number)
         if self._quit:
             return _Quit()
         return None
+
+    def _at_rest(self, stopping: BaseException) -> BaseException:
+        """What the loop stopped for, a signal worded with where the head came to rest."""
+        if isinstance(stopping, MotionInterrupted):
+            pan, tilt = (s.position_deg for s in self._generator.state)
+            return MotionInterrupted(f"{stopping}: decelerated to a stop at pan {pan:.1f} deg, tilt {tilt:.1f} deg",
+                                     stopping.signal_number)
+        return stopping
 
     def _following_error(self, monitor: FollowingMonitor, previous_cmd, cmd, reading) -> BaseException | None:
         lag = monitor.check(self._clock(), previous_cmd, cmd, reading)
@@ -345,10 +358,20 @@ class LiveSession:
         """Hand the latest command to the generator; the time it came in (None: no new command)."""
         with self._lock:
             latest, self._latest = self._latest, None
+            freeze, self._freeze = self._freeze, False
             if latest is None:
+                if freeze:
+                    gen.freeze()
                 return None
             self._taken += 1
         command, arrived_s, self._taken_number = latest
+        try:
+            return self._apply(gen, command, arrived_s)
+        finally:
+            if freeze:
+                gen.freeze()
+
+    def _apply(self, gen: OnlineGenerator, command: Command, arrived_s: float) -> float:
         if isinstance(command, StopCommand):
             gen.set_goal(Stop())
             self._reference = None

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import select
 import sys
 import threading
 import time
@@ -64,7 +66,10 @@ def run(args: argparse.Namespace) -> int:
         with head.follow(rate_hz=args.rate, trace=args.trace, trace_max_bytes=max_bytes) as live:
             reader = LineReader(live, warn)
             reader.start()
-            _follow(live, reader, args.timeout, head_config.motion.settle_timeout_s)
+            try:
+                _follow(live, reader, args.timeout, head_config.motion.settle_timeout_s)
+            finally:
+                reader.close()
             state = live.state()
     finally:
         head.close()
@@ -75,55 +80,86 @@ def run(args: argparse.Namespace) -> int:
 
 
 class LineReader(threading.Thread):
-    """Reads standard input line by line into the live session (a daemon thread: a read that
-    never returns does not keep the process alive)."""
+    """Reads standard input line by line into the live session. Reads the file descriptor itself,
+    polling, so `close()` ends the thread however long the input stays silent (a thread blocked in
+    a buffered read would hold its lock through the interpreter's shutdown)."""
 
-    def __init__(self, live, warn, stream=None):
-        super().__init__(name="pantilt-follow-stdin", daemon=True)
+    def __init__(self, live, warn, fd: int | None = None):
+        super().__init__(name="pantilt-follow-stdin")
         self.live, self.warn = live, warn
-        self.stream = stream if stream is not None else sys.stdin.buffer
+        self.fd = sys.stdin.fileno() if fd is None else fd
         self.good = self.bad = 0
         self.last_line_s = time.monotonic()
         self.ended = threading.Event()
+        self._closing = threading.Event()
+        self._number = 0
+
+    def close(self) -> None:
+        self._closing.set()
+        self.join()
 
     def run(self) -> None:
-        from ...errors import PantiltError
-        from ...live.commands import CommandError, parse_command
-
         try:
-            for number, raw in enumerate(iter(lambda: self.stream.readline(MAX_LINE_BYTES + 1), b""), start=1):
-                self.last_line_s = time.monotonic()
-                if len(raw) > MAX_LINE_BYTES:
-                    self._skip(number, f"longer than {MAX_LINE_BYTES} bytes")
-                    self._drain_line()
-                    continue
-                text = raw.strip()
-                if not text:
-                    continue
-                try:
-                    command = parse_command(json.loads(text))
-                except (ValueError, CommandError) as err:   # JSONDecodeError and UnicodeDecodeError are ValueErrors
-                    self._skip(number, _json_problem(err))
-                    continue
-                try:
-                    self.live.command(command)
-                except PantiltError:
-                    return       # the session ended (a fault, a signal): the main thread reports it
-                self.good += 1
+            for raw in self._lines():
+                if not self._take(raw):
+                    return
         except OSError as err:
             self.warn(f"stdin: {err.strerror or err}; treated as the end of input")
         finally:
             self.ended.set()
 
-    def _skip(self, number: int, problem: str) -> None:
-        self.bad += 1
-        self.warn(f"stdin:{number}: {printable(problem)}; line skipped")
+    def _lines(self):
+        """Complete lines (a last one without its newline too); an over-long line as b"" + its length."""
+        pending = bytearray()
+        too_long = False
+        while not self._closing.is_set():
+            ready, _, _ = select.select([self.fd], [], [], REFRESH_S)
+            if not ready:
+                continue
+            chunk = os.read(self.fd, MAX_LINE_BYTES)
+            if not chunk:
+                break
+            pending += chunk
+            while True:
+                end = pending.find(b"\n")
+                if end < 0:
+                    break
+                line, pending = bytes(pending[:end]), pending[end + 1:]
+                yield None if too_long else line
+                too_long = False
+            if len(pending) > MAX_LINE_BYTES:   # drop it as it comes: memory stays bounded
+                too_long, pending = True, bytearray()
+        if pending or too_long:
+            yield None if too_long else bytes(pending)
 
-    def _drain_line(self) -> None:
-        while True:
-            rest = self.stream.readline(MAX_LINE_BYTES)
-            if not rest or rest.endswith(b"\n"):
-                return
+    def _take(self, raw: bytes | None) -> bool:
+        """One line into the session; False once the session has ended."""
+        from ...errors import PantiltError
+        from ...live.commands import CommandError, parse_command
+
+        self._number += 1
+        self.last_line_s = time.monotonic()
+        if raw is None:
+            self._skip(f"longer than {MAX_LINE_BYTES} bytes")
+            return True
+        text = raw.strip()
+        if not text:
+            return True
+        try:
+            command = parse_command(json.loads(text))
+        except (ValueError, CommandError) as err:   # JSONDecodeError and UnicodeDecodeError are ValueErrors
+            self._skip(_json_problem(err))
+            return True
+        try:
+            self.live.command(command)
+        except PantiltError:
+            return False       # the session ended (a fault, a signal): the main thread reports it
+        self.good += 1
+        return True
+
+    def _skip(self, problem: str) -> None:
+        self.bad += 1
+        self.warn(f"stdin:{self._number}: {printable(problem)}; line skipped")
 
 
 def _json_problem(err: Exception) -> str:
@@ -160,9 +196,7 @@ def _settle(live, progress, reader: LineReader, settle_timeout_s: float) -> None
     """End of input: the last target stays where it is now (a moving target stops moving) and the
     head settles there; MotionError when the read-back does not arrive within settle_timeout_s of
     the command coming to rest."""
-    state = live.state()
-    if state.target is not None and (state.pan_dps or state.tilt_dps) and state.mode == "track":
-        live.target(*state.target)
+    live.hold_target()
     resting_since_s = None
     while not live.wait_settled(REFRESH_S):
         if not live.running:
