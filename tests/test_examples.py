@@ -47,7 +47,7 @@ def run_example(name: str, config: str) -> str:
 
 def test_every_example_is_tested():
     tested = {"01_move.py", "02_look_at_and_status.py", "03_sequence.py", "04_dry_run_planning.py",
-              "05_errors.py"}
+              "05_errors.py", "06_live_tracking.py"}
     assert {p.name for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -95,6 +95,25 @@ def test_05_errors_are_caught_by_class(slack_config):
     assert out[1].startswith("refused (UsageError): speed_dps -5")
     assert abs(float(re.fullmatch(rf"then moved to pan {NUMBER} deg", out[2]).group(1)) - 10) <= SETTLE_DEG
     assert out[3].startswith("bus error (PortError): ") and "/dev/ttyNOSUCHPORT" in out[3]
+
+
+def test_06_live_tracking_stays_closer_with_the_target_rate(slack_config):
+    out = run_example("06_live_tracking.py", slack_config)
+    without, with_rate = (float(m) for m in re.findall(rf"median pointing error {NUMBER} deg", out))
+    # 20 deg/s followed without its rate lags by about a tick and a half of it (0.2-0.6 deg);
+    # fed forward, the error is a small fraction of that (loaded machines jitter the 20 ms loop)
+    assert with_rate < without / 2 and with_rate < 0.2 and without > 0.1, out
+
+
+def test_the_readme_live_motion_snippet_runs_verbatim(slack_config):
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = text[text.index("## Live motion"):]
+    snippet = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    assert snippet.startswith("from pantilt.controller import Head\nwith Head.open() as head, head.follow() as live:")
+    done = subprocess.run([sys.executable, "-c", snippet], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    state = done.stdout.strip()
+    assert state.startswith("LiveState(") and "running=True" in state and "commands=6" in state, state
 
 
 def readme_snippet() -> str:

@@ -18,6 +18,7 @@ BUS_COMMANDS = {
     "scan": [],
     "torque": ["on"],
     "reboot": ["1"],
+    "follow": [],          # its commands come on stdin (empty: end of input at once)
 }
 
 
@@ -42,6 +43,20 @@ def run(argv, capsys):
         code = exit_.code
     out, err = capsys.readouterr()
     return code, out, err
+
+
+@pytest.fixture
+def empty_stdin(monkeypatch):
+    """Standard input at its end (for `follow`): a pipe whose writing end is closed."""
+    import io
+    import os
+
+    read_fd, write_fd = os.pipe()
+    os.close(write_fd)
+    stdin = io.TextIOWrapper(io.FileIO(read_fd, "r"))
+    monkeypatch.setattr("sys.stdin", stdin)
+    yield
+    stdin.close()
 
 
 @pytest.fixture
@@ -75,8 +90,8 @@ def test_an_empty_port_is_refused_for_a_dry_run_too(capsys, no_embedded_bus):
 
 
 @pytest.mark.slow   # about a second or more of emulator time or examples
-@pytest.mark.parametrize("command", ["move-to", "home", "run", "torque", "reboot", "status", "scan"])
-def test_every_bus_command_on_the_embedded_emulator_says_so(command, capsys):
+@pytest.mark.parametrize("command", ["move-to", "home", "run", "torque", "reboot", "status", "scan", "follow"])
+def test_every_bus_command_on_the_embedded_emulator_says_so(command, capsys, empty_stdin):
     code, out, err = run([command, *BUS_COMMANDS[command], "--sim"], capsys)
     assert code == 0, err
     if command == "status":

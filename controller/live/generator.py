@@ -39,6 +39,8 @@ REST_DPS2 = 1e-4
 # A setpoint's own velocity is kept this far below the joint's velocity limit: catching up with
 # a target that moves at the limit would never end.
 SETPOINT_SPEED_SHARE = 0.95
+# A setpoint older than this is taken up where it was sent, deg/s (a stalled caller, not a lag to make up).
+MAX_SETPOINT_AGE_S = 0.1
 # Stand-in for an infinite acceleration limit, deg/s^2 (ruckig needs a number).
 UNLIMITED_ACCEL_DPS2 = 1e7
 
@@ -72,10 +74,14 @@ class JointState:
 
 @dataclass(frozen=True)
 class Setpoint:
+    """Where the target is (pan_deg, tilt_deg) `age_s` before the tick that takes it up, and how
+    fast it moves: it is taken up that much further along."""
+
     pan_deg: float
     tilt_deg: float
     pan_rate_dps: float = 0.0
     tilt_rate_dps: float = 0.0
+    age_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -231,7 +237,9 @@ class OnlineGenerator:
             clamped = tuple(name for name, angle, limit in (("pan", goal.pan_deg, self.limits[0]),
                                                            ("tilt", goal.tilt_deg, self.limits[1]))
                             if angle != limit.clamp(angle))
-            self._setpoint = [self.limits[0].clamp(goal.pan_deg), self.limits[1].clamp(goal.tilt_deg),
+            age_s = min(max(goal.age_s, 0.0), MAX_SETPOINT_AGE_S)
+            self._setpoint = [self.limits[0].clamp(goal.pan_deg + goal.pan_rate_dps * age_s),
+                              self.limits[1].clamp(goal.tilt_deg + goal.tilt_rate_dps * age_s),
                               goal.pan_rate_dps, goal.tilt_rate_dps]
             self._mode = "track"
             self._cap_setpoint_rates()

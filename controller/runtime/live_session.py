@@ -71,6 +71,7 @@ class LiveState:
     commands_taken: int          # ... and taken up by a tick (the rest were coalesced)
     last_command: int            # the number (1, 2, ...) of the last command taken up
     running: bool                # False once the session ended (closed, or a fault)
+    monotonic_s: float = math.nan   # time.monotonic() when this tick's goal was sent
 
     def as_dict(self) -> dict:
         """JSON-ready (the web console's and Zenoh's state message)."""
@@ -83,7 +84,7 @@ class LiveState:
                 "mode": self.mode, "settled": self.settled, "stale": self.stale, "ticks": self.ticks,
                 "ticks_late": self.ticks_late, "commands": self.commands, "commands_taken": self.commands_taken,
                 "last_command": self.last_command,
-                "running": self.running}
+                "running": self.running, "monotonic": num(self.monotonic_s)}
 
 
 class _Quit(Exception):
@@ -292,6 +293,7 @@ class LiveSession:
         anchor_s = self._clock()
         last_cmd = previous_cmd = (gen.state[0].position_deg, gen.state[1].position_deg)
         reading = None
+        self._sent_s = math.nan
         i = 0
         while True:
             i += 1
@@ -313,6 +315,7 @@ class LiveSession:
             tick = gen.step()
             previous_cmd, last_cmd = last_cmd, (tick.pan.position_deg, tick.tilt.position_deg)
             bus.write_goal_deg(*last_cmd)
+            self._sent_s = self._clock()
             if arrived_s is not None:
                 self.latencies.add(self._clock() - arrived_s)
             self._ticks += 1
@@ -379,15 +382,15 @@ class LiveSession:
             gen.set_goal(Jog(command.pan_dps, command.tilt_dps, command.timeout_s))
             self._reference = None
         else:
-            gen.set_goal(self._target_goal(gen, command))
+            gen.set_goal(self._target_goal(gen, command, self._clock() - arrived_s))
         return arrived_s
 
-    def _target_goal(self, gen: OnlineGenerator, command: TargetCommand):
+    def _target_goal(self, gen: OnlineGenerator, command: TargetCommand, age_s: float):
         pan, tilt = (s.position_deg for s in gen.state)
         reference = gen.target or (pan, tilt)
         resolved = resolve(self.head, command, reference)
         self._report_clamp(resolved.clamped_note)
-        setpoint = resolved.setpoint
+        setpoint = replace(resolved.setpoint, age_s=age_s)   # a moving target moved on meanwhile
         if gen.at_rest and not command.moving:   # from rest: planned in full, exactly as move-to moves
             plan = self._plan_from_rest(pan, tilt, setpoint.pan_deg, setpoint.tilt_deg)
             if plan is not None:
@@ -427,7 +430,8 @@ class LiveSession:
         settled = tick.settled and reading is not None and not stale and self._arrived(reading, tick)
         state = LiveState(t_s, pan_deg, tilt_deg, tick.pan.position_deg, tick.tilt.position_deg,
                           tick.pan.velocity_dps, tick.tilt.velocity_dps, tick.target, tick.mode, settled, stale,
-                          self._ticks, self._late, self._received, self._taken, self._taken_number, True)
+                          self._ticks, self._late, self._received, self._taken, self._taken_number, True,
+                          self._sent_s)
         with self._lock:
             self._state = state
             self._lock.notify_all()

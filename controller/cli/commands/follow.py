@@ -57,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
 
     head_config = load_head_config(args)
     max_bytes = trace_max_bytes(args)
+    stdin_fd = _stdin_fd()
     check_output_paths(trace_outputs(args), [("configuration file", head_config.source)], port=head_config.bus.port)
     if simulated_note(head_config):
         print(simulated_note(head_config), flush=True)
@@ -64,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     head = Head(head_config, warn=warn)
     try:
         with head.follow(rate_hz=args.rate, trace=args.trace, trace_max_bytes=max_bytes) as live:
-            reader = LineReader(live, warn)
+            reader = LineReader(live, warn, stdin_fd)
             reader.start()
             try:
                 _follow(live, reader, args.timeout, head_config.motion.settle_timeout_s)
@@ -160,6 +161,15 @@ class LineReader(threading.Thread):
     def _skip(self, problem: str) -> None:
         self.bad += 1
         self.warn(f"stdin:{self._number}: {printable(problem)}; line skipped")
+
+
+def _stdin_fd() -> int:
+    from ...errors import UsageError
+
+    try:
+        return sys.stdin.fileno()
+    except (OSError, ValueError, AttributeError) as err:   # closed, or not a file (an embedding program's)
+        raise UsageError(f"standard input cannot be read ({err}): pipe the commands into it") from None
 
 
 def _json_problem(err: Exception) -> str:
