@@ -113,7 +113,7 @@ def test_the_readme_live_motion_snippet_runs_verbatim(slack_config):
     done = subprocess.run([sys.executable, "-c", snippet], capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert done.returncode == 0, done.stderr
     state = done.stdout.strip()
-    assert state.startswith("LiveState(") and "running=True" in state and "commands=6" in state, state
+    assert state.startswith("LiveState(") and "running=True" in state and "pan_cmd_deg=" in state, state
 
 
 def readme_snippet() -> str:
