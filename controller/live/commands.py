@@ -115,31 +115,32 @@ def parse_target(obj: Mapping) -> TargetCommand:
             raise CommandError("pan and tilt go together: give both (or use by for an offset)")
         target: Any = JointTarget(_number("pan", obj["pan"]), _number("tilt", obj["tilt"]))
     elif form == "look_at":
-        xyz = _vector("look_at", obj["look_at"], 3)
-        if not any(xyz):
+        x, y, z = _vector("look_at", obj["look_at"], 3)
+        if not (x or y or z):
             raise CommandError("look_at [0, 0, 0] is the head itself: no direction")
-        target = LookAtTarget(xyz)
+        target = LookAtTarget((x, y, z))
     elif form == "quat":
-        wxyz = _vector("quat", obj["quat"], 4)
-        norm = math.sqrt(sum(c * c for c in wxyz))
+        w, qx, qy, qz = _vector("quat", obj["quat"], 4)
+        norm = math.sqrt(w * w + qx * qx + qy * qy + qz * qz)
         if abs(norm - 1.0) > QUAT_NORM_TOLERANCE:
             raise CommandError(f"quat has norm {norm:.4g}, not 1 (within {QUAT_NORM_TOLERANCE:g}): "
                                "give a unit quaternion [w, x, y, z]")
-        target = QuatTarget(wxyz)
+        target = QuatTarget((w, qx, qy, qz))
     else:
         offsets = obj["by"]
         if not isinstance(offsets, Mapping) or not offsets or any(k not in ("pan", "tilt") for k in offsets):
             raise CommandError(f"by: expected an object such as {{\"pan\": 2}} (keys pan, tilt), got {offsets!r}")
         target = RelativeTarget(_number("by.pan", offsets.get("pan", 0.0)),
                                 _number("by.tilt", offsets.get("tilt", 0.0)))
-    omega = None
+    omega: tuple[float, float, float] | None = None
     if "omega" in obj:
         if "pan_rate" in obj or "tilt_rate" in obj:
             raise CommandError("give the target's motion as pan_rate/tilt_rate or as omega, not both")
         if form == "pan/tilt" or form == "by":
             raise CommandError("omega (a boresight rate) goes with look_at or quat; "
                                "joint targets take pan_rate/tilt_rate")
-        omega = _vector("omega", obj["omega"], 3, MAX_RATE_DPS)
+        wx, wy, wz = _vector("omega", obj["omega"], 3, MAX_RATE_DPS)
+        omega = (wx, wy, wz)
     return TargetCommand(target, _number("pan_rate", obj.get("pan_rate", 0.0), MAX_RATE_DPS),
                          _number("tilt_rate", obj.get("tilt_rate", 0.0), MAX_RATE_DPS), omega)
 
