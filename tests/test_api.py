@@ -286,3 +286,11 @@ def test_the_command_line_plans_what_the_api_plans(tmp_path, capsys, flags, keyw
     assert columns["pan_cmd"] == pytest.approx(plan.pan_deg, abs=1e-6)
     assert columns["tilt_cmd"] == pytest.approx(plan.tilt_deg, abs=1e-6)
     capsys.readouterr()
+
+
+def test_run_takes_a_packaged_sequence_by_name(sim):
+    with Head.open(config_on(sim.port_path)) as head:
+        timeline = head.plan_sequence("patrol")          # by name, as `pantilt run patrol`
+        assert timeline.duration_s > 0
+        with pytest.raises(api.UsageError, match="nor a packaged sequence of that name"):
+            head.run("no-such-sequence")

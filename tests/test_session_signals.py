@@ -149,3 +149,39 @@ def test_cli_signal_during_start_up_is_one_line_and_exit_143(sim, monkeypatch, c
     assert err.splitlines() == ["pantilt move-to: error: SIGTERM: stopped before moving at pan 0.0 deg, "
                                 "tilt 0.0 deg"]
     assert "arrived" not in out
+
+
+@pytest.mark.slow
+def test_a_sighup_ignored_by_the_parent_is_left_ignored_as_nohup_asks(tmp_path):
+    """`nohup pantilt ...`: the terminal going away (SIGHUP) does not stop the command; SIGTERM still does."""
+    import subprocess
+    import sys
+    import time
+
+    trace = tmp_path / "nohup.csv"
+
+    def as_nohup():
+        signal.signal(signal.SIGHUP, signal.SIG_IGN)
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+    child = subprocess.Popen([sys.executable, "-m", "pantilt.controller", "follow", "--sim", "--trace", str(trace)],
+                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             preexec_fn=as_nohup)
+    try:
+        child.stdin.write(b'{"jog": {"pan": 20}, "timeout": 60}\n')
+        child.stdin.flush()
+        deadline = time.monotonic() + 60
+        while not (trace.exists() and len(read_trace(str(trace))[0]["pan_cmd"]) > 20):
+            assert time.monotonic() < deadline, "the follow session never started"
+            time.sleep(0.05)
+        child.send_signal(signal.SIGHUP)
+        rows_then = len(read_trace(str(trace))[0]["pan_cmd"])
+        while len(read_trace(str(trace))[0]["pan_cmd"]) < rows_then + 30:   # still streaming after it
+            assert child.poll() is None, child.stderr.read()
+            assert time.monotonic() < deadline, "no ticks after SIGHUP"
+            time.sleep(0.05)
+        child.send_signal(signal.SIGTERM)
+        assert child.wait(60) == 143
+    finally:
+        child.kill()
+        child.wait()

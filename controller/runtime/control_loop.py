@@ -40,7 +40,7 @@ from ..motion.planner import plan_stop
 from ..settings.model import HeadConfig
 from .following_error import FollowingMonitor
 from .stale_reads import StaleReadMonitor
-from .stop_signals import STOP_SIGNALS
+from .stop_signals import STOP_SIGNALS, handled_stop_signals
 from .tick_stats import ErrorHistogram
 from .timer_slack import tight_timer_slack
 from .trace import TraceWriter
@@ -166,7 +166,7 @@ class SignalLatch:
 
     def __enter__(self):
         if threading.current_thread() is threading.main_thread():
-            for signum in self.SIGNALS:
+            for signum in handled_stop_signals():
                 self._previous[signum] = previous = signal.signal(signum, self._handle)
                 if isinstance(getattr(previous, "__self__", None), SignalLatch):
                     self._outer = previous.__self__

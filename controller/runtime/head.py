@@ -24,6 +24,7 @@ from ..geometry import kinematics as kin
 from ..geometry import quaternion as quat_math
 from ..motion.planner import Plan, plan_move
 from ..motion.targets import GREAT_CIRCLE, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget
+from ..sequence.packaged import sequence_path
 from ..sequence.reader import QUAT_NORM_TOLERANCE, SequenceFile, check_speed_limits, load_sequence
 from ..sequence.timeline import Timeline, check_forever_loop, plan_sequence, step_names
 from ..settings.model import (
@@ -139,7 +140,8 @@ class Head:
             trace_max_bytes: int | None = None, passes: int | None = None,
             on_planned: Callable[[Plan], None] | None = None,
             on_pass_done: Callable[[int], None] | None = None) -> RunResult:
-        """Validate, plan and run a sequence (a YAML path or a loaded `SequenceFile`) from where the
+        """Validate, plan and run a sequence (a YAML path, a packaged example's name such as
+        "patrol", or a loaded `SequenceFile`) from where the
         head is, on this head's configuration (a `config:` in the file is not used). `loop:
         forever` runs until a stop signal (`MotionInterrupted`), or `passes` passes when given;
         `on_pass_done(n)` after each pass but the last."""
@@ -248,8 +250,8 @@ def head_config(config: HeadConfig | str | os.PathLike | None = None, port: str 
 def as_sequence(sequence: SequenceFile | str | os.PathLike) -> SequenceFile:
     if isinstance(sequence, SequenceFile):
         return sequence
-    if isinstance(sequence, (str, os.PathLike)):
-        return load_sequence(os.fspath(sequence))
+    if isinstance(sequence, (str, os.PathLike)):   # a file, else a packaged example's name ("patrol")
+        return load_sequence(sequence_path(os.fspath(sequence)))
     raise UsageError(f"sequence: give a YAML path or a SequenceFile, not {type(sequence).__name__}")
 
 

@@ -17,6 +17,13 @@ import threading
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT)
 
 
+def handled_stop_signals() -> tuple[int, ...]:
+    """The stop signals pantilt takes: all but a SIGHUP ignored by whoever started it (`nohup`
+    asks for the command to outlive its terminal, and so it does)."""
+    return tuple(signum for signum in STOP_SIGNALS
+                 if not (signum == signal.SIGHUP and signal.getsignal(signum) == signal.SIG_IGN))
+
+
 def exit_code_for(signal_number: int) -> int:
     return 128 + int(signal_number)
 
@@ -62,7 +69,7 @@ class StopSignals:
         if threading.current_thread() is not threading.main_thread():
             yield self
             return
-        previous = {signum: signal.signal(signum, self._handle) for signum in STOP_SIGNALS}
+        previous = {signum: signal.signal(signum, self._handle) for signum in handled_stop_signals()}
         old_mask = signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
         try:
             yield self

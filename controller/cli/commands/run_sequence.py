@@ -11,11 +11,12 @@ import os
 import sys
 import tempfile
 
-from ...errors import EXIT_FAILURE, EXIT_OK, PantiltError, SequenceError, UsageError
+from ...errors import EXIT_FAILURE, EXIT_OK, PantiltError, UsageError
 from ...motion.targets import JOINT
 from ...runtime.sequence_run import SequencePlanner, check_before_the_bus
 from ...runtime.trace import TraceWriter, read_trace, trace_columns
 from ...safe_text import printable
+from ...sequence.packaged import sequence_path
 from ...sequence.reader import SequenceFile, check_speed_limits, load_sequence
 from ...sequence.timeline import (
     LoopPasses,
@@ -62,7 +63,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    seq = load_sequence(_sequence_path(args.file))
+    seq = load_sequence(sequence_path(args.file))
     head = _head_config(args, seq)
     if not args.dry_run and (args.from_pan is not None or args.from_tilt is not None):
         raise UsageError("--from-pan/--from-tilt apply to --dry-run only; "
@@ -85,20 +86,6 @@ def run(args: argparse.Namespace) -> int:
         return _dry_run(seq, timeline, args, label, from_pan_deg, from_tilt_deg, passes)
     check_before_the_bus(seq, head)   # what does not depend on where the head is, before the bus opens
     return _run_on_bus(seq, head, step_names(seq), args, label)
-
-
-def _sequence_path(file: str) -> str:
-    """`file` itself when it exists; else the packaged example of that name (`pantilt sequences`)."""
-    from .sequences import packaged_sequence, packaged_sequences
-
-    if os.path.exists(file):
-        return file
-    packaged = packaged_sequence(file)
-    if packaged is not None:
-        return packaged
-    names = ", ".join(packaged_sequences())
-    raise SequenceError(f"no such file, nor a packaged sequence of that name (packaged: {names}; "
-                        "see `pantilt sequences`)", file)
 
 
 def _head_config(args: argparse.Namespace, seq: SequenceFile) -> HeadConfig:

@@ -9,28 +9,13 @@ import argparse
 import os
 from importlib import resources
 
-PACKAGE = "pantilt.config.sequences"
+from ...sequence.packaged import PACKAGE, packaged_sequence, packaged_sequences  # noqa: F401 - re-exported
+
 FORMAT_DOC = "sequences.md"        # docs/sequences.md, shipped with the examples
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     del parser   # no options
-
-
-def packaged_sequences() -> dict[str, str]:
-    """Name (file name without .yaml) -> path of each packaged example sequence, sorted by name."""
-    folder = resources.files(PACKAGE)
-    found = {entry.name[:-len(".yaml")]: str(entry) for entry in folder.iterdir()
-             if entry.name.endswith(".yaml") and entry.is_file()}
-    return dict(sorted(found.items()))
-
-
-def packaged_sequence(name: str) -> str | None:
-    """The path of the packaged sequence called `name` (with or without .yaml); None if none is."""
-    if os.sep in name or (os.altsep and os.altsep in name):
-        return None
-    stem = name[:-len(".yaml")] if name.endswith(".yaml") else name
-    return packaged_sequences().get(stem)
 
 
 def description(path: str) -> str:
