@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import os
 import signal
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 
@@ -41,9 +41,11 @@ from ..settings.model import (
 )
 from .control_loop import RunResult, SignalLatch
 from .head_status import Status, read_status
-from .live_session import LiveSession
 from .sequence_run import SequencePlanner, check_before_the_bus
 from .session import BusSession, PlanBuilder, ProgressFactory
+
+if TYPE_CHECKING:
+    from .live_session import LiveSession
 
 # How the motion settings are named in messages: the API's keywords (the CLI passes its flags).
 API_NAMES = {"speed": "speed_dps", "accel": "accel_dps2", "jerk": "jerk_dps3", "duration": "duration_s",
@@ -173,6 +175,9 @@ class Head:
         """A live session (`with head.follow() as live:`): the head steered while it moves, by
         targets, jogs and stops from any thread; see `runtime/live_session.py`. Other calls on
         this head wait for it to end (they are refused meanwhile)."""
+        # ruckig and the live package: only a live session needs them (the other commands start faster)
+        from .live_session import LiveSession
+
         self._check_open()
         rate_hz = _within(API_NAMES["rate"], rate_hz, MIN_RATE_HZ, MAX_RATE_HZ, "Hz")
         live = LiveSession(self.config, self._session, rate_hz=rate_hz, trace_path=trace,
