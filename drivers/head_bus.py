@@ -620,6 +620,11 @@ class HeadBus:
         _, angle_deg, velocity_dps = joint.last_heard
         return (angle_deg, velocity_dps)
 
+    def last_heard_deg(self) -> tuple[float | None, float | None]:
+        """(pan_deg, tilt_deg) as last read back (None: not heard yet); for a display in another thread."""
+        heard = [joint.last_heard for joint in self._joints]
+        return tuple(None if h is None else h[1] for h in heard)   # type: ignore[return-value]
+
     def _note_heard(self, replies: dict) -> dict[int, float]:
         """Note each reply as its servo's last heard values; {servo ID: seconds unheard before it}."""
         now = time.monotonic()

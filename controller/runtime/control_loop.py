@@ -154,15 +154,30 @@ class SignalLatch:
     """
 
     SIGNALS = STOP_SIGNALS
+    # this thread's innermost entered latch: off the main thread no handler links a latch to the one
+    # it nests in, so a stop asked of the outer one (`Head.request_stop`) reaches the control loop's
+    _entered = threading.local()
 
     def __init__(self):
-        self.signal_number: int | None = None
+        self._signal_number: int | None = None
         self._previous: dict[int, object] = {}
         self._outer: SignalLatch | None = None
+        self._enclosing: SignalLatch | None = None
+
+    @property
+    def signal_number(self) -> int | None:
+        """The stop signal caught (or asked for from another thread), by this latch or one it nests in."""
+        if self._signal_number is None and self._outer is not None:
+            return self._outer.signal_number
+        return self._signal_number
+
+    @signal_number.setter
+    def signal_number(self, value: int | None) -> None:
+        self._signal_number = value
 
     def _handle(self, signum, _frame):
-        if self.signal_number is None:
-            self.signal_number = signum
+        if self._signal_number is None:
+            self._signal_number = signum
 
     def __enter__(self):
         if threading.current_thread() is threading.main_thread():
@@ -170,16 +185,22 @@ class SignalLatch:
                 self._previous[signum] = previous = signal.signal(signum, self._handle)
                 if isinstance(getattr(previous, "__self__", None), SignalLatch):
                     self._outer = previous.__self__
-        if self._outer is not None and self.signal_number is None:
-            self.signal_number = self._outer.signal_number
+        self._enclosing = getattr(self._entered, "latch", None)
+        if self._outer is None:
+            self._outer = self._enclosing
+        self._entered.latch = self
+        if self._outer is not None and self._signal_number is None:
+            self._signal_number = self._outer.signal_number
         return self
 
     def __exit__(self, *exc):
         for signum, handler in self._previous.items():
             signal.signal(signum, handler)
         self._previous.clear()
+        self._entered.latch = self._enclosing
+        self._enclosing = None
         if self._outer is not None and self._outer.signal_number is None:
-            self._outer.signal_number = self.signal_number
+            self._outer.signal_number = self._signal_number
         self._outer = None
 
 

@@ -71,6 +71,7 @@ class Head:
         self._warn = warn
         self._closed = False
         self._live: LiveSession | None = None
+        self._running_signals: SignalLatch | None = None   # the latch of the run under way, if any
 
     @classmethod
     def open(cls, config: HeadConfig | str | os.PathLike | None = None, port: str | None = None, *,
@@ -159,11 +160,27 @@ class Head:
     def _run(self, build_plan: PlanBuilder, **options) -> RunResult:
         self._check_open()
         with SignalLatch() as signals:
-            result = self._session.run(build_plan, signals=signals, **options)
+            self._running_signals = signals
+            try:
+                result = self._session.run(build_plan, signals=signals, **options)
+            finally:
+                self._running_signals = None
         if signals.signal_number is not None:   # came after the run had ended
             name = signal.Signals(signals.signal_number).name
             raise MotionInterrupted(f"{name} after the move had ended", signals.signal_number)
         return result
+
+    def request_stop(self, signal_number: int = signal.SIGINT) -> bool:
+        """From another thread: stop the move or sequence under way as that stop signal would (it
+        decelerates within the limits and the running call raises `MotionInterrupted`). A signal
+        handler only reaches a run in the main thread; this reaches one in any thread (the web
+        console's STOP). False when no run is under way."""
+        latch = self._running_signals
+        if latch is None:
+            return False
+        if latch.signal_number is None:
+            latch.signal_number = signal_number
+        return True
 
     # ------------------------------------------------------------------ live
     def follow(self, *, rate_hz: float | None = None, trace: str | None = None,

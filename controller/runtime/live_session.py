@@ -116,6 +116,8 @@ class LiveSession:
         self._taken_number = 0
         self.latencies = ErrorHistogram()     # command in -> its first goal written, s
         self.notes: list[str] = []            # what was reported through `warn` (clamped targets)
+        # called in the loop thread with each tick's state (the web console's push): must be quick
+        self.on_state: Callable[[LiveState], None] | None = None
 
     # ------------------------------------------------------------------ lifetime
     def __enter__(self) -> "LiveSession":
@@ -408,6 +410,8 @@ class LiveSession:
         with self._lock:
             self._state = state
             self._lock.notify_all()
+        if self.on_state is not None:
+            self.on_state(state)
         if self._trace is not None:
             target = tick.target or (math.nan, math.nan)
             quat = kin.forward(tick.pan.position_deg, tick.tilt.position_deg)

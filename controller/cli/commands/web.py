@@ -1,0 +1,107 @@
+"""`pantilt web`: serve the web console (see controller/web/), until Ctrl-C.
+
+On the loopback (the default, 127.0.0.1:8000) no token is needed. Any other address must be given
+with `--listen` and then needs a token: a random one (printed in the URL, as Jupyter does) unless
+`--token` gives it; a warning says the head can be moved by whoever reaches the address with it.
+With `port: sim` (`--sim`, or the default configuration) the emulator runs for as long as the
+server does, so the head keeps its pose between moves.
+"""
+from __future__ import annotations
+
+import argparse
+import ipaddress
+import secrets
+import socket
+import sys
+
+from ...errors import UsageError
+from ...runtime.sim_factory import SIM_PORT, start_embedded_bus
+from .common import add_bus_arguments, add_config_argument, load_head_config, simulated_note
+
+DEFAULT_LISTEN = "127.0.0.1:8000"
+MIN_TOKEN_CHARS = 8
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--listen", metavar="HOST:PORT", default=None,
+                        help=f"address to serve on (default {DEFAULT_LISTEN}; port 0 picks a free one); "
+                             "a non-loopback address needs a token")
+    parser.add_argument("--token", metavar="TEXT", default=None,
+                        help="the token every request must carry (default on a non-loopback address: a random one)")
+    parser.add_argument("--sequences", metavar="DIR", default=None,
+                        help="folder of the sequences the page lists and runs (default: the packaged examples)")
+    add_config_argument(parser)
+    add_bus_arguments(parser)
+
+
+def parse_listen(text: str) -> tuple[str, int]:
+    """(host, port) of HOST:PORT (an IPv6 host in brackets); UsageError naming --listen otherwise."""
+    host, sep, port_text = text.rpartition(":")
+    if not sep or not host or not port_text.isdigit() or int(port_text) > 65535:
+        raise UsageError(f"--listen {text!r}: expected HOST:PORT such as {DEFAULT_LISTEN} (port 0..65535)")
+    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host
+    return host, int(port_text)
+
+
+def is_loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        import uvicorn
+
+        from ...web.app import create_app
+        from ...web.console import Console
+    except ImportError as err:
+        raise UsageError(f"the web console needs its extra: pip install 'pantilt[web]' ({err.name} is missing)") \
+            from None
+    host, port = parse_listen(args.listen or DEFAULT_LISTEN)
+    loopback = is_loopback(host)
+    token = args.token
+    if token is not None and len(token) < MIN_TOKEN_CHARS:
+        raise UsageError(f"--token: at least {MIN_TOKEN_CHARS} characters")
+    if not loopback and token is None:
+        token = secrets.token_urlsafe(18)
+    head = load_head_config(args)
+    if args.sequences is not None:
+        import os
+        if not os.path.isdir(args.sequences):
+            raise UsageError(f"--sequences {args.sequences}: not a folder")
+    try:
+        sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_STREAM)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind((host, port))
+    except OSError as err:
+        raise UsageError(f"--listen {host}:{port}: cannot listen there: {err.strerror or err}") from None
+    note = simulated_note(head)
+    emulator = start_embedded_bus(head) if head.bus.port == SIM_PORT else None
+    try:
+        if emulator is not None:   # one emulator for the server's life (the pose survives between moves)
+            head = head.with_bus(port=str(emulator.port_path))
+        console = Console(head, sequences_dir=args.sequences).start()
+        try:
+            app = create_app(console, token=token, loopback=loopback)
+            bound_port = sock.getsockname()[1]
+            shown = f"[{host}]" if ":" in host else host
+            url = f"http://{shown}:{bound_port}/" + (f"?token={token}" if token else "")
+            if note:
+                print(note, file=sys.stderr)
+            if not loopback:
+                print(f"pantilt web: warning: listening on {host}:{bound_port}, not the loopback: anyone who "
+                      "reaches it with the token can move the head", file=sys.stderr)
+            print(f"pantilt web: open {url}  (Ctrl-C stops the server and the head)", flush=True)
+            server = uvicorn.Server(uvicorn.Config(app, log_level="warning", ws="auto", lifespan="off"))
+            server.run(sockets=[sock])
+        finally:
+            console.close()
+    finally:
+        sock.close()
+        if emulator is not None:
+            emulator.close()
+    return 0

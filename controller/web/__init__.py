@@ -1,0 +1,1 @@
+"""The web console (`pantilt web`): a page, an HTTP/WebSocket API, and the core behind them (`console.py`)."""

@@ -1,0 +1,96 @@
+"""Helpers of the web console tests: a console served by uvicorn on a free loopback port, over its
+own emulator (read back directly, never through the page), and waiting on conditions."""
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import socket
+import threading
+import time
+from typing import Callable, Iterator
+
+import uvicorn
+
+from pantilt.controller.settings.model import DEFAULT_HEAD
+from pantilt.controller.web.app import create_app
+from pantilt.controller.web.console import Console
+from pantilt.sim.bus import SimBus
+
+TICKS_PER_DEG = 4096 / 360.0      # X-series: 4096 ticks a turn (the e-Manual), independent of the driver's table
+CENTRE_TICKS = 2048               # the default configuration's zero offset
+CHROMIUM = "/usr/bin/chromium"
+
+
+@dataclasses.dataclass
+class Served:
+    url: str               # http://host:port/
+    sim: SimBus
+    console: Console
+    token: str | None
+
+    def servo_deg(self, servo_id: int) -> float:
+        """The emulator's own present position of `servo_id`, deg (the default head: +1 direction)."""
+        ticks = self.sim.servo(servo_id).read_register("Present Position")
+        if ticks >= 2 ** 31:
+            ticks -= 2 ** 32
+        return (ticks - CENTRE_TICKS) / TICKS_PER_DEG
+
+    def servo_dps(self, servo_id: int) -> float:
+        raw = self.sim.servo(servo_id).read_register("Present Velocity")
+        if raw >= 2 ** 31:
+            raw -= 2 ** 32
+        return raw * 0.229 * 6.0        # 0.229 rpm a unit (XM430 e-Manual), 1 rpm = 6 deg/s
+
+
+def test_head():
+    """The default head, with the slack a loaded 2-core machine needs (watchdog and missed-reply
+    limits have their own tests elsewhere)."""
+    bus = dataclasses.replace(DEFAULT_HEAD.bus, watchdog_ms=0, max_consecutive_failures=100)
+    return dataclasses.replace(DEFAULT_HEAD, bus=bus)
+
+
+@contextlib.contextmanager
+def served(*, token: str | None = None, host: str = "127.0.0.1", loopback: bool = True,
+           sequences_dir: str | None = None) -> Iterator[Served]:
+    head = test_head()
+    with SimBus(head_servo_specs(head)) as sim:
+        console = Console(head.with_bus(port=sim.port_path), sequences_dir=sequences_dir).start()
+        sock = socket.socket()
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind((host, 0))
+        server = uvicorn.Server(uvicorn.Config(create_app(console, token=token, loopback=loopback),
+                                               log_level="warning", ws="auto", lifespan="off"))
+        thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, name="test-uvicorn", daemon=True)
+        thread.start()
+        try:
+            wait_for(lambda: server.started, 30, "uvicorn to start")
+            yield Served(f"http://127.0.0.1:{sock.getsockname()[1]}/", sim, console, token)
+        finally:
+            server.should_exit = True
+            thread.join(30)
+            console.close()
+            sock.close()
+
+
+def head_servo_specs(head):
+    from pantilt.controller.runtime.sim_factory import head_servo_specs as specs
+    return specs(head)
+
+
+def wait_for(condition: Callable[[], object], timeout_s: float, what: str, every_s: float = 0.02):
+    """The condition's first truthy value, polled until `timeout_s` (generous: the machine is shared)."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        value = condition()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+        time.sleep(every_s)
+
+
+def at_rest(s: Served, window_s: float = 0.3, tolerance_deg: float = 0.05) -> bool:
+    """Both joints' emulated positions unchanged over `window_s`."""
+    before = (s.servo_deg(1), s.servo_deg(2))
+    time.sleep(window_s)
+    return abs(s.servo_deg(1) - before[0]) <= tolerance_deg and abs(s.servo_deg(2) - before[1]) <= tolerance_deg
