@@ -10,9 +10,9 @@ import time
 
 import httpx
 import pytest
+from web_support import at_rest, served, wait_for
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
-from web_support import at_rest, served, wait_for
 
 pytestmark = pytest.mark.slow
 

@@ -60,6 +60,7 @@ class _Job:
     step_names: list[str] | None = None
     tick: TickInfo | None = None
     stop_asked: bool = False
+    head: Head | None = None      # the job's own head (its bus session), while it runs
 
 
 class Console:
@@ -70,7 +71,11 @@ class Console:
         self.config = config
         self.sequences_dir = sequences_dir or str(resources.files(PACKAGED_SEQUENCES))
         self._clock = clock
-        self.head = Head(config, progress=self._progress_factory, warn=self._note)
+        # One Head (one bus session) per activity, closed when it ends, so its exit policy is applied
+        # then (the Bus Watchdog switched off, torque as `on_exit` says) and not left armed while idle.
+        self._planner = Head(config)            # dry runs only: never opens the bus
+        self._idle_head: Head | None = None     # status and torque while nothing moves
+        self._live_head: Head | None = None
         self._lock = threading.RLock()          # every head call
         self._state_lock = threading.Lock()     # the snapshot's parts
         self._live = None
@@ -106,10 +111,7 @@ class Console:
             self._monitor.join(5.0)
         with self._lock:
             self._close_live()
-            try:
-                self.head.close()
-            except PantiltError as err:
-                self._set_fault(err)
+            self._release_idle_head()
 
     # ------------------------------------------------------------------ listeners (the WebSocket push)
     def add_listener(self, poke: Callable[[], None]) -> None:
@@ -139,10 +141,7 @@ class Console:
             self.stop()
             return
         if isinstance(command, TargetCommand) and not isinstance(command.target, RelativeTarget):
-            check_reachable(self.config, command.target)
-            if hasattr(command.target, "pan_deg"):
-                from ..geometry import kinematics as kin
-                kin.check_joint_pose(self.config, command.target.pan_deg, command.target.tilt_deg)
+            check_reachable(self.config, command.target)   # joint angles beyond a limit: refused, not clamped
         self._refuse_if_busy()
         with self._lock:
             self._refuse_if_busy()
@@ -155,7 +154,8 @@ class Console:
         job = self._job
         if job is not None:
             job.stop_asked = True
-            self.head.request_stop(STOP_SIGNAL)
+            if job.head is not None:
+                job.head.request_stop(STOP_SIGNAL)
             return job.kind
         live = self._live
         if live is not None and live.running:
@@ -178,17 +178,17 @@ class Console:
         check_reachable(self.config, target)
         speed = motion["speed_dps"]
         self._start_job("move", f"move to pan {target.pan_deg:g}, tilt {target.tilt_deg:g} at {speed:g} deg/s",
-                        lambda: self.head.move_to(target.pan_deg, target.tilt_deg, speed_dps=body.get("speed")))
+                        lambda head: head.move_to(target.pan_deg, target.tilt_deg, speed_dps=body.get("speed")))
 
     def home(self, body: Any = None) -> None:
         speed = (body or {}).get("speed") if isinstance(body, dict) else None
         home_motion(self.config, speed, name="speed")
-        self._start_job("home", "home", lambda: self.head.home(speed_dps=speed))
+        self._start_job("home", "home", lambda head: head.home(speed_dps=speed))
 
     def run_sequence(self, name: str, *, passes: int | None = None) -> None:
         path = self.sequence_path(name)
         seq = _load(path)
-        self._start_job("sequence", name, lambda: self.head.run(seq, passes=passes))
+        self._start_job("sequence", name, lambda head: head.run(seq, passes=passes))
 
     def torque(self, on: Any) -> None:
         if not isinstance(on, bool):
@@ -199,7 +199,7 @@ class Console:
             self._close_live()
             self._clear_fault()
             try:
-                self.head.torque(on)
+                self._idle().torque(on)
             except PantiltError as err:
                 self._set_fault(err)
                 raise
@@ -256,8 +256,9 @@ class Console:
 
     def _timeline(self, name: str):
         path = self.sequence_path(name)
-        pan, tilt = self._angles.get("pan"), self._angles.get("tilt")
-        return self.head.plan_sequence(_load(path), from_pan_deg=pan if pan is not None else 0.0,
+        state = self.snapshot()
+        pan, tilt = state.get("pan"), state.get("tilt")
+        return self._planner.plan_sequence(_load(path), from_pan_deg=pan if pan is not None else 0.0,
                                        from_tilt_deg=tilt if tilt is not None else 0.0)
 
     # ------------------------------------------------------------------ the state
@@ -265,9 +266,14 @@ class Console:
         """The JSON-ready state the page shows (one WebSocket message, `GET /api/state`)."""
         with self._state_lock:
             job = self._job
+            angles = self._angles
+            if "live_state" in angles:
+                d = angles["live_state"].as_dict()
+                angles = {"pan": d["pan"], "tilt": d["tilt"], "pan_cmd": d["pan_cmd"], "tilt_cmd": d["tilt_cmd"],
+                          "pan_dps": d["pan_dps"], "tilt_dps": d["tilt_dps"], "live": d}
             return {"version": self._version, "server_time": time.time(), "read_time": self._read_wall_s,
                     "mode": "job" if job is not None else ("live" if self._live is not None else "idle"),
-                    **self._angles,
+                    **angles,
                     "job": None if job is None else _job_dict(job, self._clock()),
                     "servos": self._servos, "fault": self._fault, "faults": self._faults,
                     "notes": list(self._notes),
@@ -277,10 +283,8 @@ class Console:
 
     def _on_live_state(self, state) -> None:
         """The live session's tick (its loop thread): keep the newest, poke the listeners."""
-        d = state.as_dict()
-        with self._state_lock:
-            self._angles = {"pan": d["pan"], "tilt": d["tilt"], "pan_cmd": d["pan_cmd"], "tilt_cmd": d["tilt_cmd"],
-                            "pan_dps": d["pan_dps"], "tilt_dps": d["tilt_dps"], "live": d}
+        with self._state_lock:      # the dict is made when a snapshot is asked for, not every tick
+            self._angles = {"live_state": state}
             self._read_wall_s = time.time()
         self._changed()
 
@@ -291,14 +295,16 @@ class Console:
         last: list[TickInfo] = []
 
         def sink(tick: TickInfo) -> None:
+            bus = None
             if job is not None:
                 job.tick = tick
-            bus = self.head._session.bus
+                bus = job.head._session.bus if job.head is not None else None
             pan, tilt = bus.last_heard_deg() if bus is not None else (None, None)
-            rates = [None, None]
+            rates: list[float | None] = [None, None]
             if last and tick.t_s > last[0].t_s:   # the commanded joint rates, deg/s
                 dt_s = tick.t_s - last[0].t_s
-                rates = [(tick.pan_cmd_deg - last[0].pan_cmd_deg) / dt_s, (tick.tilt_cmd_deg - last[0].tilt_cmd_deg) / dt_s]
+                rates = [(tick.pan_cmd_deg - last[0].pan_cmd_deg) / dt_s,
+                         (tick.tilt_cmd_deg - last[0].tilt_cmd_deg) / dt_s]
             last[:] = [tick]
             with self._state_lock:
                 self._angles = {"pan": _num(pan), "tilt": _num(tilt), "pan_cmd": _num(tick.pan_cmd_deg),
@@ -319,40 +325,62 @@ class Console:
         if live is not None and live.running:
             return live
         self._end_live()
+        self._release_idle_head()
         self._clear_fault()
-        live = self.head.follow()
+        head = Head(self.config, warn=self._note)
+        live = head.follow()
         live.on_state = self._on_live_state
         try:
             live.start()
         except PantiltError as err:
+            head._close(raise_errors=False)
             self._set_fault(err)
             raise
-        self._live = live
+        self._live, self._live_head = live, head
         self._changed()
         return live
 
     def _end_live(self) -> None:
         """Collect a live session that has ended (a fault): its error becomes the fault shown."""
         live, self._live = self._live, None
+        head, self._live_head = self._live_head, None
         if live is None:
             return
         try:
             live.close()
         except PantiltError as err:
             self._set_fault(err)
+        if head is not None:
+            head._close(raise_errors=False)    # its bus session was closed by the live session
         self._changed()
 
     def _close_live(self) -> None:
         self._end_live()
 
-    def _start_job(self, kind: str, name: str, work: Callable[[], Any]) -> None:
+    def _idle(self) -> Head:
+        if self._idle_head is None:
+            self._idle_head = Head(self.config, warn=self._note)
+        return self._idle_head
+
+    def _release_idle_head(self) -> None:
+        head, self._idle_head = self._idle_head, None
+        if head is not None:
+            try:
+                head.close()
+            except PantiltError as err:
+                self._set_fault(err)
+
+    def _start_job(self, kind: str, name: str, work: Callable[[Head], Any]) -> None:
         self._refuse_if_busy()
         with self._lock:
             self._refuse_if_busy()
             self._close_live()
+            self._release_idle_head()
             self._clear_fault()
             thread = threading.Thread(target=self._run_job, name=f"pantilt-web-{kind}", daemon=True)
-            self._job = _Job(kind, name, thread, self._clock())
+            job = _Job(kind, name, thread, self._clock())
+            job.head = Head(self.config, progress=self._progress_factory, warn=self._note)
+            self._job = job
             self._job_work = work
             thread.start()
         self._changed()
@@ -360,8 +388,13 @@ class Console:
     def _run_job(self) -> None:
         job = self._job
         assert job is not None
+        head = job.head
+        assert head is not None
         try:   # not under the lock: while `_job` is set, every other head call is refused
-            self.last_result = self._job_work()
+            try:
+                self.last_result = self._job_work(head)
+            finally:
+                head.close()      # the exit policy, now: nothing is left armed while idle
             self._note(f"{job.kind} {job.name}: done")
         except MotionInterrupted as err:
             if job.stop_asked:
@@ -414,7 +447,7 @@ class Console:
 
     def _read_status(self) -> None:
         try:
-            status = self.head.status()
+            status = self._idle().status()
         except PantiltError as err:
             self._set_fault(err, keep=True)
             return
