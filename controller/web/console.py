@@ -177,13 +177,13 @@ class Console:
         motion = move_motion(self.config, speed_dps=body.get("speed"), names=_FORM_NAMES)
         check_reachable(self.config, target)
         speed = motion["speed_dps"]
-        self._start_job("move", f"move to pan {target.pan_deg:g}, tilt {target.tilt_deg:g} at {speed:g} deg/s",
+        self._start_job("move", f"to pan {target.pan_deg:g}, tilt {target.tilt_deg:g} at {speed:g} deg/s",
                         lambda head: head.move_to(target.pan_deg, target.tilt_deg, speed_dps=body.get("speed")))
 
     def home(self, body: Any = None) -> None:
         speed = (body or {}).get("speed") if isinstance(body, dict) else None
         home_motion(self.config, speed, name="speed")
-        self._start_job("home", "home", lambda head: head.home(speed_dps=speed))
+        self._start_job("home", "to pan 0, tilt 0", lambda head: head.home(speed_dps=speed))
 
     def run_sequence(self, name: str, *, passes: int | None = None) -> None:
         path = self.sequence_path(name)
@@ -318,7 +318,7 @@ class Console:
     def _refuse_if_busy(self) -> None:
         job = self._job
         if job is not None:
-            raise Busy(f"{job.kind} {job.name!r} is running: press STOP (POST /api/stop) first")
+            raise Busy(f"{job.kind} {job.name} is running: press STOP (POST /api/stop) first")
 
     def _ensure_live(self):
         live = self._live
