@@ -12,8 +12,9 @@ Prints:
       machine, same clock); measured while jogging, so every message carries a fresh reading;
   (b) the state message rate the page got while moving (goal >= 20 Hz, capped at 25);
   (c) the control loop's tick start error p50/p99 at 100 Hz (a planned move run as `move-to`
-      runs it, `RunResult.period_errors`), with the page open and streaming vs no page; goal: no
-      measurable difference;
+      runs it, `RunResult.period_errors`), with the page open and streaming vs no page, and with a
+      WebSocket client process that renders nothing (the server's share, without Chromium's CPU
+      on the same cores); goal: no measurable difference;
   (d) the server process's CPU (% of one core) at idle, no page; idle with the page open; and while
       the page streams a moving head (that one includes the control loop itself).
 """
@@ -24,6 +25,7 @@ import dataclasses
 import os
 import socket
 import statistics
+import subprocess
 import sys
 import threading
 import time
@@ -39,6 +41,13 @@ from pantilt.controller.web.app import create_app
 from pantilt.controller.web.console import Console
 
 CHROMIUM = "/usr/bin/chromium"
+PLAIN_CLIENT = """
+import json, sys
+from websockets.sync.client import connect
+with connect(sys.argv[1]) as ws:
+    while True:
+        json.loads(ws.recv())
+"""
 LATENCY_JS = """() => {
   window.__lat = [];
   window.__arrivals = [];
@@ -95,7 +104,7 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=5.0, help="length of each measuring window (default 5)")
     parser.add_argument("--rounds", type=int, default=3, help="pairs of moves with and without the page (default 3)")
     parser.add_argument("--switch-interval-ms", type=float, default=None,
-                        help="the interpreter's thread switch interval (default: as `pantilt web` sets it)")
+                        help="the interpreter's thread switch interval (default: Python's, 5 ms)")
     args = parser.parse_args()
     if args.switch_interval_ms is not None:
         sys.setswitchinterval(args.switch_interval_ms / 1000)
@@ -109,6 +118,7 @@ def main() -> int:
     server, thread, url = serve(console)
     closed: list[tuple[float, float]] = []
     opened: list[tuple[float, float]] = []
+    plain: list[tuple[float, float]] = []     # a WebSocket client process that renders nothing
     try:
         time.sleep(1.5)
         idle_cpu = cpu_percent(args.seconds)
@@ -123,6 +133,12 @@ def main() -> int:
                 opened.append(timed_move(url, console, 60.0))
                 opened.append(timed_move(url, console, -60.0))
                 page.close()
+                client = subprocess.Popen([sys.executable, "-c", PLAIN_CLIENT, url.replace("http", "ws") + "api/live"])
+                time.sleep(1.0)
+                plain.append(timed_move(url, console, 60.0))
+                plain.append(timed_move(url, console, -60.0))
+                client.terminate()
+                client.wait(10)
             page = browser.new_page()
             page.goto(url)
             page.wait_for_function("() => window.__pantiltLast !== undefined", timeout=30_000)
@@ -149,7 +165,8 @@ def main() -> int:
     span_s = (arrivals[-1] - arrivals[0]) / 1000 if len(arrivals) > 1 else float("nan")
     print(f"state latency, reading -> browser: p50 {p50:.1f} ms, p99 {p99:.1f} ms ({len(lat_ms)} messages)")
     print(f"state messages while moving: {(len(arrivals) - 1) / span_s:.1f} Hz (goal >= 20, capped at 25)")
-    for label, runs in (("no page", closed), ("page open, streaming", opened)):
+    for label, runs in (("no page", closed), ("page open, streaming", opened),
+                        ("a WebSocket client process instead of the page (no rendering)", plain)):
         p99s = sorted(p99_ for _, p99_ in runs)
         print(f"tick start error at 100 Hz, {label}: p50 {statistics.median(p50_ for p50_, _ in runs):.3f} ms, "
               f"p99 median {statistics.median(p99s):.3f} ms of {len(runs)} moves (each: "
