@@ -182,6 +182,12 @@ class Head:
             latch.signal_number = signal_number
         return True
 
+    def last_heard_deg(self) -> tuple[float | None, float | None]:
+        """(pan_deg, tilt_deg) as last read back on this head's bus (None: not heard yet, or no bus
+        open); for a display in another thread while a move runs."""
+        bus = self._session.bus
+        return (None, None) if bus is None else bus.last_heard_deg()
+
     # ------------------------------------------------------------------ live
     def follow(self, *, rate_hz: float | None = None, trace: str | None = None,
                trace_max_bytes: int | None = None) -> LiveSession:

@@ -295,11 +295,11 @@ class Console:
         last: list[TickInfo] = []
 
         def sink(tick: TickInfo) -> None:
-            bus = None
+            pan, tilt = None, None
             if job is not None:
                 job.tick = tick
-                bus = job.head._session.bus if job.head is not None else None
-            pan, tilt = bus.last_heard_deg() if bus is not None else (None, None)
+                if job.head is not None:
+                    pan, tilt = job.head.last_heard_deg()
             rates: list[float | None] = [None, None]
             if last and tick.t_s > last[0].t_s:   # the commanded joint rates, deg/s
                 dt_s = tick.t_s - last[0].t_s
@@ -333,7 +333,7 @@ class Console:
         try:
             live.start()
         except PantiltError as err:
-            head._close(raise_errors=False)
+            _close_quietly(head)
             self._set_fault(err)
             raise
         self._live, self._live_head = live, head
@@ -351,7 +351,7 @@ class Console:
         except PantiltError as err:
             self._set_fault(err)
         if head is not None:
-            head._close(raise_errors=False)    # its bus session was closed by the live session
+            _close_quietly(head)    # its bus session was closed by the live session
         self._changed()
 
     def _close_live(self) -> None:
@@ -391,6 +391,8 @@ class Console:
         head = job.head
         assert head is not None
         try:   # not under the lock: while `_job` is set, every other head call is refused
+            if job.stop_asked:    # STOP came before the run began: nothing moves
+                raise MotionInterrupted("stopped before moving", STOP_SIGNAL)
             try:
                 self.last_result = self._job_work(head)
             finally:
@@ -421,6 +423,9 @@ class Console:
 
     def _watch_once(self) -> None:
         now_s = self._clock()
+        job = self._job
+        if job is not None and job.stop_asked and job.head is not None:
+            job.head.request_stop(STOP_SIGNAL)   # again: a STOP may have come before the run took its latch
         live = self._live
         if live is not None:
             if not live.running:
@@ -492,6 +497,14 @@ class Console:
 # the move-to form's fields, as messages name them
 _FORM_NAMES = {"speed": "speed", "accel": "accel", "jerk": "jerk", "duration": "duration", "rate": "rate",
                "path": "path"}
+
+
+def _close_quietly(head: Head) -> None:
+    """Close a head whose error was reported already."""
+    try:
+        head.close()
+    except PantiltError:
+        pass
 
 
 def _load(path: str):
