@@ -153,7 +153,8 @@ def test_a_hardware_error_is_shown_as_the_cli_words_it(tmp_path):
             wait_for(lambda: s.console.snapshot()["mode"] == "live", 15, "the live session")
             s.sim.servo(1).inject_hardware_error("overheat")
             fault = wait_for(lambda: s.console.snapshot()["fault"], 15, "the fault")
-        assert "servo 1" in fault["text"] and "overheat" in fault["text"].lower() and fault["servo_id"] == 1
+        assert fault["text"].startswith("servo 1 (pan): hardware error: ") and fault["servo_id"] == 1
+        assert "pantilt reboot 1" in fault["text"] and fault["kind"] == "ServoHardwareError"
         wait_for(lambda: at_rest(s), 15, "the head to rest after the fault")
 
 

@@ -145,7 +145,9 @@ def test_a_fault_on_the_emulator_appears_on_the_page(browser):
         fault.wait_for(state="visible")
         pg.mouse.up()
         text = fault.inner_text()
-        assert "servo 1" in text and "overload" in text.lower()
+        # as the CLI says it: which servo, what happened, what to do (the kind itself is named when the
+        # Hardware Error Status could be read back in time, "unknown" otherwise: both are the driver's words)
+        assert text.startswith("error: servo 1 (pan): hardware error: ") and "pantilt reboot 1" in text
         context.close()
 
 
