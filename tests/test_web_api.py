@@ -215,3 +215,17 @@ def test_bad_web_flags_are_one_line_and_exit_2(args, message):
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and message in done.stderr and "Traceback" not in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1
+
+
+def test_a_sequence_that_cannot_run_is_refused_before_anything_moves(tmp_path):
+    (tmp_path / "too_high.yaml").write_text("speed: 30\nsteps:\n  - move: {pan: 0, tilt: 120}\n", encoding="utf-8")
+    (tmp_path / "fine.yaml").write_text("speed: 30\nsteps:\n  - move: {pan: 5, tilt: 0}\n", encoding="utf-8")
+    (tmp_path / "notes.txt").write_text("not a sequence", encoding="utf-8")
+    with served(sequences_dir=str(tmp_path)) as s:
+        listed = {q["name"]: q for q in httpx.get(s.url + "api/sequences").json()["sequences"]}
+        assert set(listed) == {"too_high", "fine"}
+        r = httpx.post(s.url + "api/sequences/too_high/run")
+        assert r.status_code == 400 and "too_high.yaml" in r.json()["error"] and "tilt" in r.json()["error"]
+        assert s.sim.servo(2).read_register("Torque Enable") == 0      # nothing was written
+        assert httpx.post(s.url + "api/sequences/fine/run").status_code == 202
+        wait_for(lambda: abs(s.servo_deg(1) - 5) < 0.3, 30, "the sequence of the folder to run")

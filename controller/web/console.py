@@ -105,8 +105,10 @@ class Console:
         self._closing.set()
         self.stop()
         job = self._job
-        if job is not None:
-            job.thread.join(30.0)
+        deadline_s = time.monotonic() + 30.0
+        while job is not None and job.thread.is_alive() and time.monotonic() < deadline_s:
+            self.stop()      # again, until the run has taken it (see `_watch_once`)
+            job.thread.join(0.1)
         if self._monitor is not None:
             self._monitor.join(5.0)
         with self._lock:
@@ -186,8 +188,12 @@ class Console:
         self._start_job("home", "to pan 0, tilt 0", lambda head: head.home(speed_dps=speed))
 
     def run_sequence(self, name: str, *, passes: int | None = None) -> None:
-        path = self.sequence_path(name)
-        seq = _load(path)
+        from ..runtime.sequence_run import check_before_the_bus
+        from ..sequence.reader import check_speed_limits
+
+        seq = _load(self.sequence_path(name))
+        check_speed_limits(seq, self.config)       # what `Head.run` checks first, here: a 400, not a fault
+        check_before_the_bus(seq, self.config)
         self._start_job("sequence", name, lambda head: head.run(seq, passes=passes))
 
     def torque(self, on: Any) -> None:

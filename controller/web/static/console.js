@@ -58,11 +58,12 @@ function show(s) {
     fault.hidden = true;
     fault.textContent = "";
   }
-  const rows = [["joint", "id", "torque", "°C", "V", "errors"]].map((r) => `<tr>${r.map((c) => `<th>${c}</th>`).join("")}</tr>`);
+  const rows = [["joint", "id", "torque", "°C", "V", "errors", "retries · CRC · timeouts"]].map((r) => `<tr>${r.map((c) => `<th>${c}</th>`).join("")}</tr>`);
   for (const sv of s.servos || []) {
     rows.push(`<tr><td>${esc(sv.joint)}</td><td>${sv.id}</td><td>${sv.torque_on === null ? "—" : sv.torque_on ? "on" : "off"}</td>` +
       `<td>${fmt(sv.temperature_c, 0)}</td><td>${fmt(sv.voltage_v, 1)}</td>` +
-      `<td class="${sv.hardware_errors.length || !sv.answering ? "bad" : ""}">${sv.answering ? esc(sv.hardware_errors.join(", ") || "none") : "not answering"}</td></tr>`);
+      `<td class="${sv.hardware_errors.length || !sv.answering ? "bad" : ""}">${sv.answering ? esc(sv.hardware_errors.join(", ") || "none") : "not answering"}</td>` +
+      `<td>${[sv.counters.retries, sv.counters.crc_errors, sv.counters.timeouts].map((n) => n ?? "—").join(" · ")}</td></tr>`);
   }
   $("servos").innerHTML = rows.join("");
   const live = s.live;
