@@ -184,6 +184,8 @@ def pantilt_web(*args):
 def test_the_cli_makes_a_token_for_a_non_loopback_address_and_warns():
     proc = pantilt_web("--sim", "--listen", "0.0.0.0:0")
     try:
+        first = proc.stdout.readline()
+        assert first.strip() == "pantilt: on the embedded simulated bus (port: sim), not a real head", first
         line = proc.stdout.readline()
         assert "?token=" in line, line + proc.stderr.read() if proc.poll() is not None else line
         url = line.split("open ", 1)[1].split()[0]

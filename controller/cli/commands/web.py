@@ -91,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
             shown = f"[{host}]" if ":" in host else host
             url = f"http://{shown}:{bound_port}/" + (f"?token={token}" if token else "")
             if note:
-                print(note, file=sys.stderr)
+                print(note)
             if not loopback:
                 print(f"pantilt web: warning: listening on {host}:{bound_port}, not the loopback: anyone who "
                       "reaches it with the token can move the head", file=sys.stderr)
