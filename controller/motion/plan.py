@@ -18,6 +18,15 @@ _HOLD_DURATION = Rule(unit="s", low=0.0)
 
 
 @dataclass(frozen=True)
+class WaypointPass:
+    """Where and when a path through waypoints passes one of them (`Plan.waypoints`)."""
+
+    t_s: float
+    pan_deg: float
+    tilt_deg: float
+
+
+@dataclass(frozen=True)
 class Plan:
     """Samples of one move (or a joined sequence) at a fixed control rate. Degrees and seconds."""
 
@@ -31,6 +40,7 @@ class Plan:
     slowed: np.ndarray         # (N,) bool: slowed here to respect joint vel/acc limits (zenith)
     step: np.ndarray | None = None   # (N,) int step index, set by the sequence planner
     route: str = ""            # how the path leaves the great circle, when it does (for the summary)
+    waypoints: tuple[WaypointPass, ...] = ()   # a path through waypoints: each one's pass, the last the end
 
     @property
     def duration_s(self) -> float:
@@ -84,8 +94,13 @@ def concatenate_plans(plans: Sequence[Plan], steps: Sequence[int] | None = None)
     plans = list(plans)
     _check_joinable(plans, steps)
     parts: dict[str, list[np.ndarray]] = {name: [] for name in ("quat", "pan", "tilt", "slowed", "step")}
+    waypoints: list[WaypointPass] = []
+    first_sample = 0
     for index, plan in enumerate(plans):
         begin = 0 if index == 0 else 1
+        offset_s = first_sample / plans[0].rate_hz
+        waypoints += [WaypointPass(w.t_s + offset_s, w.pan_deg, w.tilt_deg) for w in plan.waypoints]
+        first_sample += plan.n_samples - 1
         parts["quat"].append(plan.quat_wxyz[begin:])
         parts["pan"].append(plan.pan_deg[begin:])
         parts["tilt"].append(plan.tilt_deg[begin:])
@@ -98,7 +113,8 @@ def concatenate_plans(plans: Sequence[Plan], steps: Sequence[int] | None = None)
                 tilt_deg=np.concatenate(parts["tilt"]),
                 path_angle_deg=float(sum(p.path_angle_deg for p in plans)),
                 dropped_roll_deg=float(max(p.dropped_roll_deg for p in plans)),
-                slowed=np.concatenate(parts["slowed"]), step=np.concatenate(parts["step"]))
+                slowed=np.concatenate(parts["slowed"]), step=np.concatenate(parts["step"]),
+                waypoints=tuple(waypoints))
 
 
 def _check_joinable(plans: list[Plan], steps: Sequence[int] | None) -> None:

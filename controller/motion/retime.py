@@ -33,7 +33,7 @@ PathAt = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 
 @dataclass
-class _Piece:
+class Piece:
     """One stretch of a path between rests: |dc/dlam|, |d2c/dlam2| of c = (s, pan, tilt) on a uniform
     lam grid over 0..length (each the largest of its grid neighbours', so a cell's worst is seen
     from both ends), and `at(lam) -> (s, pan, tilt)`, the exact path."""
@@ -49,12 +49,24 @@ def retimed(head: JointLimits, path: Path, dropped_roll: float, speed_dps: float
             rate_hz: float, nominal_s: np.ndarray, nominal_v: np.ndarray) -> Plan:
     """Time the great-circle path under every velocity / acceleration limit, slowed only where
     needed; `nominal_s` / `nominal_v` (the unconstrained profile) tell where it was slowed."""
+    s, pan, tilt = timed_pieces(head, _pieces(path), speed_dps, accel_dps2, rate_hz)
+    pan[0], tilt[0], s[0] = path.pan_deg[0], path.tilt_deg[0], path.s_deg[0]
+    pan[-1], tilt[-1], s[-1] = path.pan_deg[-1], path.tilt_deg[-1], path.s_deg[-1]
+    slowed = slowed_samples(s, pan, tilt, rate_hz, nominal_s, nominal_v)
+    q = path.quats_at(s, pan, tilt)
+    return Plan(rate_hz, np.arange(s.shape[0]) / rate_hz, q, pan, tilt, path.angle_deg, dropped_roll, slowed,
+                route=path.route)
+
+
+def timed_pieces(head: JointLimits, pieces: list[Piece], speed_dps: float, accel_dps2: float,
+                 rate_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(s, pan, tilt) at the control rate along `pieces`, each from rest to rest, within every joint
+    limit (a spline through waypoints is timed by this too: one piece)."""
     inf = math.isinf(accel_dps2)
-    pieces = _pieces(path)
     profiles = _profiles(head, pieces, speed_dps, accel_dps2)
     stretch = 1.0
     for _ in range(12):
-        s, pan, tilt = _sampled(path, pieces, profiles, rate_hz, stretch)
+        s, pan, tilt = _sampled(pieces, profiles, rate_hz, stretch)
         ratio = excess(head, pan, tilt, rate_hz, check_accel=not inf)
         if ratio <= 1.0:
             break
@@ -65,17 +77,20 @@ def retimed(head: JointLimits, path: Path, dropped_roll: float, speed_dps: float
     if ratio > 1.0:  # pragma: no cover - the stretch converges; refuse rather than exceed a limit
         raise TargetError(f"cannot time this move within the joint limits: "
                           f"{limit_problem(head, pan, tilt, rate_hz, not inf)}")
+    return s, pan, tilt
+
+
+def slowed_samples(s: np.ndarray, pan: np.ndarray, tilt: np.ndarray, rate_hz: float, nominal_s: np.ndarray,
+                   nominal_v: np.ndarray) -> np.ndarray:
+    """Samples slower than the unconstrained profile (`nominal_s`, `nominal_v`) would be there, or
+    turning in place at the pole."""
     speed = np.gradient(s) * rate_hz if s.shape[0] > 1 else np.zeros(1)
     nominal = np.interp(s, nominal_s, nominal_v) if nominal_s.shape[0] > 1 else np.zeros_like(s)
     joint_speed = np.hypot(np.gradient(pan), np.gradient(tilt)) * rate_hz if s.shape[0] > 1 else speed
-    # slower than the unconstrained profile would be here, or turning in place at the pole
-    slowed = (speed < 0.95 * nominal - 1e-3) | ((speed < 1e-6) & (joint_speed > 1e-6))
-    q = path.quats_at(s, pan, tilt)
-    return Plan(rate_hz, np.arange(s.shape[0]) / rate_hz, q, pan, tilt, path.angle_deg, dropped_roll, slowed,
-                route=path.route)
+    return (speed < 0.95 * nominal - 1e-3) | ((speed < 1e-6) & (joint_speed > 1e-6))
 
 
-def _profiles(head: JointLimits, pieces: list[_Piece], speed_dps: float, accel_dps2: float) -> list:
+def _profiles(head: JointLimits, pieces: list[Piece], speed_dps: float, accel_dps2: float) -> list:
     """One rest-to-rest profile per piece, JOINT_MARGIN below the joints' limits."""
     inf = math.isinf(accel_dps2)
     margin = 1.0 - JOINT_MARGIN
@@ -90,7 +105,7 @@ def _profiles(head: JointLimits, pieces: list[_Piece], speed_dps: float, accel_d
             for piece in pieces]
 
 
-def _sampled(path: Path, pieces: list[_Piece], profiles: list, rate_hz: float,
+def _sampled(pieces: list[Piece], profiles: list, rate_hz: float,
              stretch: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(s, pan, tilt) at the control rate along the chained profiles, slowed by `stretch`."""
     index, lam = sample_chain(profiles, rate_hz, stretch)
@@ -99,12 +114,10 @@ def _sampled(path: Path, pieces: list[_Piece], profiles: list, rate_hz: float,
         chosen = index == k
         if chosen.any():
             s[chosen], pan[chosen], tilt[chosen] = piece.at(lam[chosen])
-    pan[0], tilt[0], s[0] = path.pan_deg[0], path.tilt_deg[0], path.s_deg[0]
-    pan[-1], tilt[-1], s[-1] = path.pan_deg[-1], path.tilt_deg[-1], path.s_deg[-1]
     return s, pan, tilt
 
 
-def _pieces(path: Path) -> list[_Piece]:
+def _pieces(path: Path) -> list[Piece]:
     """The great-circle path's pieces: arcs of the circle and turns in place, in order."""
     s, pan = path.s_deg, path.pan_deg
     kinds = np.where(s[1:] - s[:-1] > 1e-12, 1, np.where(np.abs(pan[1:] - pan[:-1]) > 1e-12, 2, 0)).tolist()
@@ -127,13 +140,13 @@ class _TurnInPlace:
         return np.full_like(lam, self.s0), self.p0 + self.sign * lam, np.full_like(lam, self.t0)
 
 
-def _turn_piece(path: Path, lo: int, hi: int) -> _Piece:
+def _turn_piece(path: Path, lo: int, hi: int) -> Piece:
     s0, p0, t0, p1 = path.s_deg[lo], path.pan_deg[lo], path.tilt_deg[lo], path.pan_deg[hi]
     sign = 1.0 if p1 >= p0 else -1.0
     m = 65
     d1 = np.zeros((3, m))
     d1[1] = 1.0
-    return _Piece(abs(p1 - p0), d1, np.zeros((3, m)), _TurnInPlace(s0, p0, t0, sign), in_place=True)
+    return Piece(abs(p1 - p0), d1, np.zeros((3, m)), _TurnInPlace(s0, p0, t0, sign), in_place=True)
 
 
 class _CircleArc:
@@ -212,7 +225,7 @@ class _CircleArc:
         return (s, *self.joints(s))
 
 
-def _arc_piece(path: Path, lo: int, hi: int) -> _Piece:
+def _arc_piece(path: Path, lo: int, hi: int) -> Piece:
     """An arc of the great circle (_CircleArc) with its derivatives on a lam grid."""
     arc = _CircleArc(path, lo, hi)
     length = arc.length
@@ -222,7 +235,7 @@ def _arc_piece(path: Path, lo: int, hi: int) -> _Piece:
     h = length / (m - 1)
     d1 = np.gradient(np.stack(arc(lam)), h, axis=1)
     d2 = np.gradient(d1, h, axis=1)
-    return _Piece(length, _widened(np.abs(d1)), _widened(np.abs(d2)), arc)
+    return Piece(length, widened(np.abs(d1)), widened(np.abs(d2)), arc)
 
 
 def _azimuth_deg(u_deg: np.ndarray, sin_miss: float) -> np.ndarray:
@@ -239,7 +252,7 @@ def _circle_arc_deg(psi_deg: np.ndarray, sin_miss: float) -> np.ndarray:
     return u + 360.0 * np.round((psi_deg - u) / 360.0)
 
 
-def _widened(rows: np.ndarray) -> np.ndarray:
+def widened(rows: np.ndarray) -> np.ndarray:
     """Each value the largest of itself and its two neighbours (per row)."""
     wide = rows.copy()
     np.maximum(wide[:, 1:], rows[:, :-1], out=wide[:, 1:])
