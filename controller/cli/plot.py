@@ -31,8 +31,9 @@ def require_matplotlib() -> None:
 
 
 def plot_trace(columns: Mapping[str, np.ndarray], path: str, *, step_names: Sequence[str] | None = None,
-               title: str | None = None):
+               title: str | None = None, waypoints: Sequence[tuple[float, float]] = ()):
     """Draw `columns` (t, pan_cmd, tilt_cmd; optional step, pan_meas, tilt_meas) into the PNG `path`.
+    `waypoints`: (pan_deg, tilt_deg) of the waypoints of paths through them, marked on the sky chart.
     Returns the matplotlib Figure (axes: angles, speeds, sky chart)."""
     require_matplotlib()
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -60,6 +61,7 @@ def plot_trace(columns: Mapping[str, np.ndarray], path: str, *, step_names: Sequ
     label_steps = len(boundaries) <= MAX_LABELLED_STEPS
     _step_marks(ax_angles, ax_speed, t_s, boundaries, step_names, label_steps)
     _sky_chart(ax_sky, t_s, pan_deg, tilt_deg, measured, boundaries, label_steps)
+    _waypoint_marks(ax_sky, waypoints)
     try:
         # PNG whatever the name ends in (the CLI asks for .png); fast compression, still small
         fig.savefig(path, format="png", pil_kwargs={"compress_level": 3})
@@ -135,6 +137,16 @@ def _sky_chart(ax, t_s, pan_deg, tilt_deg, measured, boundaries, label_steps: bo
     ax.set_rticks(ticks)
     ax.set_yticklabels([f"{90 - r:g}°" for r in ticks], fontsize=7)
     ax.set_title("boresight, azimuth/elevation (seen from above)", fontsize="medium")
+    ax.legend(loc="lower left", fontsize="small", bbox_to_anchor=(-0.1, -0.12))
+
+
+def _waypoint_marks(ax, waypoints: Sequence[tuple[float, float]]) -> None:
+    """Each waypoint a path through waypoints passes, as a diamond on the sky chart."""
+    if not len(waypoints):
+        return
+    pan_deg, tilt_deg = np.asarray(waypoints, dtype=float).reshape(-1, 2).T
+    ax.plot(np.radians(pan_deg), 90.0 - tilt_deg, linestyle="none", marker="D", markersize=5,
+            markerfacecolor="none", markeredgecolor="tab:red", label="waypoint")
     ax.legend(loc="lower left", fontsize="small", bbox_to_anchor=(-0.1, -0.12))
 
 

@@ -141,7 +141,11 @@ class _TurnInPlace:
 
 
 def _turn_piece(path: Path, lo: int, hi: int) -> Piece:
-    s0, p0, t0, p1 = path.s_deg[lo], path.pan_deg[lo], path.tilt_deg[lo], path.pan_deg[hi]
+    return turn_piece(path.s_deg[lo], path.pan_deg[lo], path.tilt_deg[lo], path.pan_deg[hi])
+
+
+def turn_piece(s0: float, p0: float, t0: float, p1: float) -> Piece:
+    """A turn of pan in place from p0 to p1 at arc s0 and tilt t0 (on a pole), as a piece to time."""
     sign = 1.0 if p1 >= p0 else -1.0
     m = 65
     d1 = np.zeros((3, m))

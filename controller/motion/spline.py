@@ -29,7 +29,8 @@ MIN_RADIUS = 0.2             # |p| below this: the chord spline passes too near 
 TABLE_STEP_DEG = 0.5         # arc between table points, at most (before refining for pan)
 MAX_PAN_STEP_DEG = 1.0       # pan change between table points, at most, after refining
 MAX_TURN_STEP_DEG = 2.0      # turn of the direction of travel between table points, at most
-MAX_TABLE = 400_000          # table points, at most (a curve grazing a pole needs more: refused)
+MAX_TABLE = 400_000
+POLE_HORIZONTAL = 1e-9       # |horizontal part| of a direction below this: on a pole          # table points, at most (a curve grazing a pole needs more: refused)
 # Gauss-Legendre nodes and weights on 0..1, 3 points: exact for polynomials of degree 5
 _GAUSS_X = np.array([0.5 - math.sqrt(0.15), 0.5, 0.5 + math.sqrt(0.15)])
 _GAUSS_W = np.array([5.0, 8.0, 5.0]) / 18.0
@@ -124,16 +125,17 @@ class ArcTable:
         u = _initial_grid(spline)
         for _ in range(8):
             d, dd, radius = spline.direction(u)
-            pan = np.degrees(np.unwrap(np.arctan2(d[:, 1], d[:, 0])))
+            pan_step_deg = _pan_steps_deg(d)
             tangent = dd / np.maximum(np.linalg.norm(dd, axis=1, keepdims=True), 1e-300)
             turn_deg = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", tangent[1:], tangent[:-1]), -1, 1)))
-            steps = np.ceil(np.maximum(np.abs(np.diff(pan)) / (0.8 * MAX_PAN_STEP_DEG),
+            steps = np.ceil(np.maximum(pan_step_deg / (0.8 * MAX_PAN_STEP_DEG),
                                        turn_deg / MAX_TURN_STEP_DEG)).astype(int)
             if int(steps.max()) <= 1 or u.shape[0] > MAX_TABLE:
                 break
             u = _subdivided(u, np.minimum(steps, 1000))
         self.u, self.d, self.radius = u, d, radius
-        self.pan_step_deg = np.abs(np.diff(pan))
+        self.on_pole = on_pole(d)
+        self.pan_step_deg = pan_step_deg
         self.s_rate = np.degrees(np.linalg.norm(dd, axis=1))
         self.pan_rate = _pan_rate_deg(d, dd)
         self.lam_rate = np.maximum(self.s_rate, np.abs(self.pan_rate))
@@ -174,6 +176,21 @@ def _subdivided(u: np.ndarray, pieces: np.ndarray) -> np.ndarray:
     widths = np.repeat(np.diff(u) / pieces, pieces)
     offsets = np.arange(starts.shape[0]) - np.repeat(np.cumsum(pieces) - pieces, pieces)
     return np.concatenate([starts + offsets * widths, u[-1:]])
+
+
+def on_pole(d: np.ndarray) -> np.ndarray:
+    """True for directions (M, 3) on the zenith or nadir (within POLE_HORIZONTAL: pan undefined there)."""
+    return np.hypot(d[:, 0], d[:, 1]) < POLE_HORIZONTAL
+
+
+def _pan_steps_deg(d: np.ndarray) -> np.ndarray:
+    """|pan change| between consecutive directions, the short way round; 0 next to a point on a
+    pole (a waypoint there: pan turns in place or the branch flips, see through.py)."""
+    pan = np.degrees(np.arctan2(d[:, 1], d[:, 0]))
+    steps = np.abs((np.diff(pan) + 180.0) % 360.0 - 180.0)
+    pole = on_pole(d)
+    steps[pole[1:] | pole[:-1]] = 0.0
+    return steps
 
 
 def _pan_rate_deg(d: np.ndarray, dd: np.ndarray) -> np.ndarray:

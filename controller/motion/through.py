@@ -12,11 +12,9 @@ waypoint, without stopping at the inner ones, timed exactly as a move is.
   would break a joint's max_velocity_dps / max_accel_dps2 (a tight turn, a pass near the zenith) the
   curve is retimed by retime.py's time-optimal profile, slowed only there, and `Plan.slowed` says
   where; the duration is then the same at any control rate, as for moves.
-- Limits: a curve that leaves a joint range between waypoints (an overshoot past a tilt limit, pan
-  past its end stop) is refused, naming the two waypoints it leaves between: it is never bent back
-  (that would change the curve the waypoints asked for and its smoothness). So is a curve through
-  (or grazing, within POLE_GRAZE_DEG of) a pole, where pan would have to turn in place and the head
-  would stop, and a curve so bent that the spline cannot be projected (waypoints nearly opposite).
+- Branches, poles, limits: spline_track.py (a waypoint on a pole flips the branch when the tilt range
+  allows, else the head stops there and turns pan in place; a curve that would leave the joint
+  limits between waypoints is refused naming the pair, never bent back).
 - With no inner waypoint the move is plan_move's great-circle move, sample for sample.
 """
 from __future__ import annotations
@@ -34,13 +32,12 @@ from ..settings.numbers import check_finite
 from .limits import JointLimits, clip_rounding, limit_problem
 from .plan import Plan, WaypointPass
 from .planner import plan_move
-from .retime import MAX_GRID, Piece, slowed_samples, timed_pieces, widened
-from .spline import MAX_PAN_STEP_DEG, MIN_RADIUS, ArcTable, BoresightSpline
+from .retime import MAX_GRID, Piece, slowed_samples, timed_pieces, turn_piece, widened
+from .spline_track import Part, SplineTrack, Turn, waypoint_name
 from .targets import JointTarget, QuatTarget, RelativeTarget, Target, target_boresight
 from .time_scaling import check_motion, profile_samples
 
 MAX_WAYPOINTS = 1000           # waypoints of one path, at most (planning ~0.3 ms each)
-WAYPOINT_MATCH_DEG = 1e-6      # a joint-angle waypoint is passed at its joint angles within this
 RETIME_STEP_DEG = 0.05         # lam grid of the retiming, at most this far apart (MAX_GRID caps it)
 
 
@@ -69,16 +66,9 @@ def plan_through(head: JointLimits, from_pan_deg: float, from_tilt_deg: float, w
                          rate_hz=rate_hz, jerk_dps3=jerk_dps3, duration_s=duration_s)
         end = WaypointPass(plan.duration_s, float(plan.pan_deg[-1]), float(plan.tilt_deg[-1]))
         return replace(plan, waypoints=(end,))
-    curve = _Curve(head, start, waypoints, directions)
-    return curve.timed(dropped_roll, speed_dps=speed_dps, accel_dps2=accel_dps2, rate_hz=rate_hz,
-                       jerk_dps3=jerk_dps3, duration_s=duration_s)
-
-
-def waypoint_name(k: int, n: int) -> str:
-    """How messages call point k of a path with n waypoints after the start (0 is the start)."""
-    if k == 0:
-        return "the start"
-    return f"waypoint {k}" + (" (the end)" if k == n else "")
+    track = SplineTrack(head, start, waypoints, directions)
+    return _timed(track, dropped_roll, speed_dps=speed_dps, accel_dps2=accel_dps2, rate_hz=rate_hz,
+                  jerk_dps3=jerk_dps3, duration_s=duration_s)
 
 
 def _directions(head: JointLimits, start, waypoints: list[Target]) -> tuple[np.ndarray, float]:
@@ -102,137 +92,95 @@ def _directions(head: JointLimits, start, waypoints: list[Target]) -> tuple[np.n
     return np.array(directions), dropped
 
 
-class _Curve:
-    """The spline through the waypoints, its table, and its joint angles on the start's branch."""
+def _timed(track: SplineTrack, dropped_roll: float, *, speed_dps, accel_dps2, rate_hz, jerk_dps3,
+           duration_s) -> Plan:
+    """The curve's samples: one profile of the arc when that keeps every joint limit, else the
+    time-optimal retiming of its parts and turns (each from rest to rest)."""
+    head, table = track.head, track.table
+    length = table.length_deg
+    nominal_s = profile_samples(length, speed=speed_dps, accel=accel_dps2, rate_hz=rate_hz, jerk=jerk_dps3,
+                                duration_s=duration_s if track.smooth else None)
+    s = nominal_s
+    slowed = np.zeros(s.shape[0], bool)
+    problem = None
+    if track.smooth:
+        pan, tilt = track.joints_at(track.parts[0], table.u_at_s(s))
+        pan, tilt = _ends_exact(track, pan, tilt)
+        problem = limit_problem(head, pan, tilt, rate_hz, check_accel=math.isfinite(accel_dps2))
+    elif duration_s is not None:
+        raise TargetError("a path that turns pan in place on a pole cannot take a fixed duration")
+    if problem is not None and duration_s is not None:
+        raise TargetError(f"a {duration_s:g} s path through the waypoints would exceed a joint limit: {problem}")
+    if problem is not None or not track.smooth:
+        s, pan, tilt = timed_pieces(head, [_piece(track, item) for item in track.items], speed_dps, accel_dps2,
+                                    rate_hz)
+        pan, tilt = _ends_exact(track, pan, tilt)
+        slowed = slowed_samples(s, pan, tilt, rate_hz, nominal_s, np.gradient(nominal_s) * rate_hz
+                                if nominal_s.shape[0] > 1 else np.zeros(1))
+    clip_rounding(head, pan, tilt)
+    t = np.arange(s.shape[0]) / rate_hz
+    return Plan(rate_hz, t, kin.forward(pan, tilt), pan, tilt, length, dropped_roll, slowed,
+                route=_route(track), waypoints=_passes(track, s, t, pan, tilt))
 
-    def __init__(self, head: JointLimits, start: tuple[float, float], waypoints: list[Target],
-                 directions: np.ndarray):
-        self.head, self.start, self.waypoints = head, start, waypoints
-        self.n = len(waypoints)
-        self.spline = BoresightSpline(directions)
-        self.table = ArcTable(self.spline)
-        self.flipped = abs(start[1]) > 90.0 + 1e-9        # a start beyond +-90 deg tilt: the flipped branch
-        self._check_projection()
-        self._check_poles()
-        self.pan_tab, self.tilt_tab = self._tracked()
-        self._check_waypoints()
-        self._check_limits()
 
-    # ------------------------------------------------------------------ the curve's joint angles
-    def _tracked(self) -> tuple[np.ndarray, np.ndarray]:
-        pan, tilt = kin.track(self.table.d, self.start[0])
-        if self.flipped:
-            pan, tilt = kin.flip(pan, tilt)
-            tilt = np.degrees(np.unwrap(np.radians(tilt)))
-            pan = pan + 360.0 * round((self.start[0] - pan[0]) / 360.0)
-        return np.asarray(pan, dtype=float), np.asarray(tilt, dtype=float)
+def _ends_exact(track: SplineTrack, pan: np.ndarray, tilt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    last = track.items[-1]
+    pan[0], tilt[0] = track.start
+    if isinstance(last, Turn):
+        pan[-1], tilt[-1] = last.pan_to_deg, last.tilt_deg
+    else:
+        pan[-1], tilt[-1] = last.pan_deg[-1], last.tilt_deg[-1]
+    return pan, tilt
 
-    def joints_at(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Exact joint angles of the curve at parameters u, on the table's branch."""
-        d, _, _ = self.spline.direction(u)
-        pan = np.degrees(np.arctan2(d[:, 1], d[:, 0]))
-        tilt = np.degrees(np.arctan2(d[:, 2], np.hypot(d[:, 0], d[:, 1])))
-        if self.flipped:
-            pan, tilt = kin.flip(pan, tilt)
-        tilt = tilt + 360.0 * np.round((np.interp(u, self.table.u, self.tilt_tab) - tilt) / 360.0)
-        pan = pan + 360.0 * np.round((np.interp(u, self.table.u, self.pan_tab) - pan) / 360.0)
-        return pan, tilt
 
-    # ------------------------------------------------------------------ refusals
-    def _pair(self, table_index: int) -> str:
-        k = int(self.spline.segment(self.table.u[min(table_index, self.table.u.shape[0] - 2):][:1])[0])
-        return f"between {waypoint_name(k, self.n)} and {waypoint_name(k + 1, self.n)}"
+def _passes(track: SplineTrack, s: np.ndarray, t: np.ndarray, pan: np.ndarray,
+            tilt: np.ndarray) -> tuple[WaypointPass, ...]:
+    """Each waypoint's pass: the first time the arc reaches it, at its joint angles on the path
+    (on a pole: where the path arrives); the end is the last sample."""
+    passes = []
+    for k in range(1, track.n):
+        index = int(track.knot_index[k])
+        s_k = float(track.table.s_deg[index])
+        i = int(np.clip(np.searchsorted(s, s_k - 1e-9), 1, s.shape[0] - 1))
+        gap = s[i] - s[i - 1]
+        t_k = float(t[i - 1] + (t[i] - t[i - 1]) * ((s_k - s[i - 1]) / gap if gap > 0 else 1.0))
+        part = next(p for p in track.parts if p.lo <= index <= p.hi)
+        passes.append(WaypointPass(t_k, float(part.pan_deg[index - part.lo]), float(part.tilt_deg[index - part.lo])))
+    passes.append(WaypointPass(float(t[-1]), float(pan[-1]), float(tilt[-1])))
+    return tuple(passes)
 
-    def _check_projection(self) -> None:
-        low = int(np.argmin(self.table.radius))
-        if self.table.radius[low] < MIN_RADIUS:
-            raise TargetError(f"the path {self._pair(low)} turns too sharply to be smoothed (the waypoints "
-                              "are nearly opposite directions): add a waypoint between them")
 
-    def _check_poles(self) -> None:
-        # the table is refined until pan changes by at most MAX_PAN_STEP_DEG between its points;
-        # where it cannot be, the curve passes (all but) through a pole and pan would jump
-        worst = int(np.argmax(self.table.pan_step_deg))
-        if self.table.pan_step_deg[worst] > 2.0 * MAX_PAN_STEP_DEG:
-            pole = "zenith" if self.table.d[worst, 2] > 0 else "nadir"
-            raise TargetError(f"the path {self._pair(worst)} passes through the {pole}, where pan would have "
-                              "to turn in place: move a waypoint off the pole (or go there with a move)")
+def _route(track: SplineTrack) -> str:
+    n = track.n - 1
+    text = f"Through {n} waypoint{'s' if n != 1 else ''} along a smooth curve"
+    turns = track.turns()
+    flips = track.flipped_at()
+    if flips:
+        text += ", over the top at " + ", ".join(waypoint_name(k, track.n) for k in flips) + " (tilt past 90 deg)"
+    if turns:
+        text += ("; stops on the pole at " + ", ".join(waypoint_name(turn.knot, track.n) for turn in turns)
+                 + " to turn pan in place")
+    else:
+        text += " without stopping"
+    return text + "."
 
-    def _check_waypoints(self) -> None:
-        knot_index = np.searchsorted(self.table.u, self.spline.knots_rad)
-        for k, index in enumerate(knot_index.tolist()):
-            pan, tilt = float(self.pan_tab[index]), float(self.tilt_tab[index])
-            wanted = self.start if k == 0 else (
-                (self.waypoints[k - 1].pan_deg, self.waypoints[k - 1].tilt_deg)
-                if isinstance(self.waypoints[k - 1], JointTarget) else None)
-            if wanted is None:
-                continue
-            if abs(pan - wanted[0]) > WAYPOINT_MATCH_DEG or abs(tilt - wanted[1]) > WAYPOINT_MATCH_DEG:
-                raise TargetError(f"the path reaches {waypoint_name(k, self.n)} at pan {pan:.6g} deg, tilt "
-                                  f"{tilt:.6g} deg (the same direction), not pan {wanted[0]:g}, tilt {wanted[1]:g} "
-                                  "as asked: the curve arrives on that branch; give those angles or add a "
-                                  "waypoint that leads the other way")
-            # exactly the asked angles (the table has them to rounding)
-            self.pan_tab[index], self.tilt_tab[index] = wanted
 
-    def _check_limits(self) -> None:
-        for joint, angle in ((self.head.pan, self.pan_tab), (self.head.tilt, self.tilt_tab)):
-            outside = np.flatnonzero((angle < joint.min_deg - 1e-7) | (angle > joint.max_deg + 1e-7))
-            if outside.size:
-                index = int(outside[np.argmax(np.abs(angle[outside] - (joint.min_deg + joint.max_deg) / 2))])
-                problem = kin.located_limit_violation(self.head, joint, float(angle[index]))
-                raise TargetError(f"the path {self._pair(index)} needs {problem}: a curve through waypoints "
-                                  "is not bent back within the limits; move those waypoints away from the "
-                                  "limit or add one between them")
+def _piece(track: SplineTrack, item: Part | Turn) -> Piece:
+    """A part of the curve (s, pan, tilt on a uniform grid of lam) or a turn, as a piece to time."""
+    if isinstance(item, Turn):
+        return turn_piece(item.s_deg, item.pan_from_deg, item.tilt_deg, item.pan_to_deg)
+    table = track.table
+    lam_lo, lam_hi = float(table.lam_deg[item.lo]), float(table.lam_deg[item.hi])
+    u_lo, u_hi = float(table.u[item.lo]), float(table.u[item.hi])
+    length = lam_hi - lam_lo
 
-    # ------------------------------------------------------------------ timing
-    def timed(self, dropped_roll: float, *, speed_dps, accel_dps2, rate_hz, jerk_dps3, duration_s) -> Plan:
-        length = self.table.length_deg
-        s = profile_samples(length, speed=speed_dps, accel=accel_dps2, rate_hz=rate_hz, jerk=jerk_dps3,
-                            duration_s=duration_s)
-        pan, tilt = self._sampled(self.table.u_at_s(s))
-        slowed = np.zeros(s.shape[0], bool)
-        problem = limit_problem(self.head, pan, tilt, rate_hz, check_accel=math.isfinite(accel_dps2))
-        if problem is not None:
-            if duration_s is not None:
-                raise TargetError(f"a {duration_s:g} s path through the waypoints would exceed a joint limit: "
-                                  f"{problem}")
-            nominal_s, nominal_v = s, np.gradient(s) * rate_hz
-            s, pan, tilt = timed_pieces(self.head, [self._piece()], speed_dps, accel_dps2, rate_hz)
-            pan, tilt = self._ends_exact(pan, tilt)
-            slowed = slowed_samples(s, pan, tilt, rate_hz, nominal_s, nominal_v)
-        clip_rounding(self.head, pan, tilt)
-        t = np.arange(s.shape[0]) / rate_hz
-        passes = self.table.s_at_u(self.spline.knots_rad[1:])
-        pass_t = np.interp(passes, s, t)
-        pass_t[-1] = t[-1]
-        knot_pan, knot_tilt = self.joints_at(self.spline.knots_rad[1:])
-        knot_pan[-1], knot_tilt[-1] = pan[-1], tilt[-1]
-        waypoints = tuple(WaypointPass(float(a), float(b), float(c))
-                          for a, b, c in zip(pass_t, knot_pan, knot_tilt))
-        return Plan(rate_hz, t, kin.forward(pan, tilt), pan, tilt, length, dropped_roll, slowed,
-                    route=f"Through {self.n - 1} waypoint{'s' if self.n > 2 else ''} without stopping, "
-                          "along a smooth curve.", waypoints=waypoints)
+    def at(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        u = np.clip(table.u_at_lam(lam + lam_lo), u_lo, u_hi)
+        return (table.s_at_u(u), *track.joints_at(item, u))
 
-    def _sampled(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        pan, tilt = self.joints_at(u)
-        return self._ends_exact(pan, tilt)
-
-    def _ends_exact(self, pan: np.ndarray, tilt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        pan[0], tilt[0] = self.start
-        pan[-1], tilt[-1] = self.pan_tab[-1], self.tilt_tab[-1]
-        return pan, tilt
-
-    def _piece(self) -> Piece:
-        """The whole curve as one retiming piece: (s, pan, tilt) on a uniform grid of lam."""
-        length = float(self.table.lam_deg[-1])
-        m = int(min(MAX_GRID, max(64, math.ceil(length / RETIME_STEP_DEG)))) + 1
-        lam = np.linspace(0.0, length, m)
-        h = length / (m - 1)
-        d1 = np.gradient(np.stack(self._at(lam)), h, axis=1)
-        d2 = np.gradient(d1, h, axis=1)
-        return Piece(length, widened(np.abs(d1)), widened(np.abs(d2)), self._at)
-
-    def _at(self, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        u = self.table.u_at_lam(lam)
-        return (self.table.s_at_u(u), *self.joints_at(u))
+    m = int(min(MAX_GRID, max(64, math.ceil(length / RETIME_STEP_DEG)))) + 1
+    grid = np.linspace(0.0, length, m)
+    h = length / (m - 1)
+    d1 = np.gradient(np.stack(at(grid)), h, axis=1)
+    d2 = np.gradient(d1, h, axis=1)
+    return Piece(length, widened(np.abs(d1)), widened(np.abs(d2)), at)

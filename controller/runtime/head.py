@@ -23,7 +23,8 @@ from ..errors import MotionInterrupted, UsageError
 from ..geometry import kinematics as kin
 from ..geometry import quaternion as quat_math
 from ..motion.planner import Plan, plan_move
-from ..motion.targets import GREAT_CIRCLE, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget
+from ..motion.targets import GREAT_CIRCLE, JOINT, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget, Target
+from ..motion.through import plan_through
 from ..sequence.reader import QUAT_NORM_TOLERANCE, SequenceFile, check_speed_limits, load_sequence
 from ..sequence.timeline import Timeline, check_forever_loop, plan_sequence, step_names
 from ..settings.model import (
@@ -102,18 +103,23 @@ class Head:
                 speed_dps: float | None = None, accel_dps2: float | None = None, jerk_dps3: float | None = None,
                 path: str = GREAT_CIRCLE, rate_hz: float | None = None, duration_s: float | None = None,
                 trace: str | None = None, trace_max_bytes: int | None = None,
-                on_planned: Callable[[Plan], None] | None = None) -> RunResult:
+                on_planned: Callable[[Plan], None] | None = None,
+                through: Sequence | None = None) -> RunResult:
         """Move to joint angles (`pan_deg`, `tilt_deg`), an orientation (`quat`: w, x, y, z; roll
         about the boresight is dropped) or a point (`look_at`: x, y, z metres, base frame), from
         wherever the head is. Motion settings default to the configuration's motion section;
         `duration_s` fixes the duration (the speed is derived; not with `speed_dps`); `path` is
-        "great-circle" or "joint". `trace`: a CSV with one row per control tick. Returns the run's
-        `RunResult` (`duration_s`, `final_reading`, `ticks_sent`, `plan`, ...)."""
+        "great-circle" or "joint". `through`: waypoints passed on the way without stopping, in
+        order, each a (pan_deg, tilt_deg) pair or a target (`JointTarget`, `QuatTarget`,
+        `LookAtTarget`): the boresight follows a smooth curve through them (not with path "joint";
+        `Plan.waypoints` gives their pass times). `trace`: a CSV with one row per control tick.
+        Returns the run's `RunResult` (`duration_s`, `final_reading`, `ticks_sent`, `plan`, ...)."""
         target = make_target(pan_deg, tilt_deg, quat, look_at)
         motion = move_motion(self.config, speed_dps=speed_dps, accel_dps2=accel_dps2, jerk_dps3=jerk_dps3,
                              rate_hz=rate_hz, path=path, duration_s=duration_s)
+        waypoints = make_waypoints(self.config, through, path)
         check_reachable(self.config, target)
-        return self._run(move_planner(self.config, target, motion), trace_path=trace,
+        return self._run(move_planner(self.config, target, motion, through=waypoints), trace_path=trace,
                          trace_max_bytes=trace_max_bytes, on_planned=on_planned)
 
     def look_at(self, x: float, y: float, z: float, **motion) -> RunResult:
@@ -177,14 +183,15 @@ class Head:
                   quat: Sequence[float] | None = None, look_at: Sequence[float] | None = None,
                   speed_dps: float | None = None, accel_dps2: float | None = None, jerk_dps3: float | None = None,
                   path: str = GREAT_CIRCLE, rate_hz: float | None = None, duration_s: float | None = None,
-                  from_pan_deg: float = 0.0, from_tilt_deg: float = 0.0) -> Plan:
+                  from_pan_deg: float = 0.0, from_tilt_deg: float = 0.0, through: Sequence | None = None) -> Plan:
         """The `Plan` `move_to` would run from (`from_pan_deg`, `from_tilt_deg`); nothing moves."""
         target = make_target(pan_deg, tilt_deg, quat, look_at)
         motion = move_motion(self.config, speed_dps=speed_dps, accel_dps2=accel_dps2, jerk_dps3=jerk_dps3,
                              rate_hz=rate_hz, path=path, duration_s=duration_s)
+        waypoints = make_waypoints(self.config, through, path)
         check_reachable(self.config, target)
         kin.check_joint_pose(self.config, from_pan_deg, from_tilt_deg, what="start")
-        return move_planner(self.config, target, motion)(from_pan_deg, from_tilt_deg)
+        return move_planner(self.config, target, motion, through=waypoints)(from_pan_deg, from_tilt_deg)
 
     def plan_sequence(self, sequence: SequenceFile | str | os.PathLike, *, from_pan_deg: float = 0.0,
                       from_tilt_deg: float = 0.0) -> Timeline:
@@ -304,11 +311,45 @@ def home_motion(head: HeadConfig, speed_dps: float | None = None, name: str = "s
     return move_motion(head, names=API_NAMES) | ({} if speed_dps is None else {"speed_dps": speed_dps})
 
 
-def move_planner(head: HeadConfig, target, motion: dict) -> PlanBuilder:
-    """The session's plan builder for one move: plans from the start it is given."""
+def move_planner(head: HeadConfig, target, motion: dict, through: Sequence[Target] = ()) -> PlanBuilder:
+    """The session's plan builder for one move (through `through` when given, see motion/through.py):
+    plans from the start it is given."""
+    if through:
+        settings = {key: value for key, value in motion.items() if key != "path_kind"}
+
+        def build_through(from_pan_deg: float, from_tilt_deg: float) -> Plan:
+            return plan_through(head, from_pan_deg, from_tilt_deg, [*through, target], **settings)
+        return build_through
+
     def build(from_pan_deg: float, from_tilt_deg: float) -> Plan:
         return plan_move(head, from_pan_deg, from_tilt_deg, target, **motion)
     return build
+
+
+def make_waypoints(head: HeadConfig, through: Sequence | None, path: str = GREAT_CIRCLE) -> list[Target]:
+    """`through=` as targets: (pan_deg, tilt_deg) pairs become JointTargets (checked against the
+    limits), targets stay; UsageError naming the waypoint otherwise."""
+    if through is None:
+        return []
+    if isinstance(through, (str, bytes)) or not isinstance(through, Sequence):
+        raise UsageError(f"through: expected a list of waypoints, got {type(through).__name__}")
+    if through and path == JOINT:
+        raise UsageError("through= makes the boresight follow a smooth curve through the waypoints; "
+                         "it does not go with path='joint'")
+    waypoints: list[Target] = []
+    for k, item in enumerate(through):
+        name = f"through[{k}]"
+        if isinstance(item, (JointTarget, QuatTarget, LookAtTarget)):
+            waypoint = item
+        else:
+            pan_deg, tilt_deg = _vector(name, item, 2)
+            waypoint = JointTarget(pan_deg, tilt_deg)
+        if isinstance(waypoint, JointTarget):
+            kin.check_joint_pose(head, waypoint.pan_deg, waypoint.tilt_deg, what=name)
+        else:
+            check_reachable(head, waypoint)
+        waypoints.append(waypoint)
+    return waypoints
 
 
 def _number(name: str, value) -> float:

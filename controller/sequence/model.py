@@ -39,8 +39,11 @@ class Pose:
 
 @dataclass(frozen=True)
 class MoveStep:
+    """`move: pose`, or `through: [pose, ..., pose]`: a path through those poses ending at the last
+    (`pose`), the ones before it in `through`."""
+
     pose: Pose
-    where: Where                                    # the `move:` value (pose name or inline target)
+    where: Where                                    # the `move:` / `through:` value
     name: str | None = None
     speed_dps: float | None = None                  # None: the sequence's / head's default
     accel_dps2: float | None = None
@@ -48,6 +51,7 @@ class MoveStep:
     duration_s: float | None = None
     path_kind: str | None = None                    # "great-circle" / "joint"; None: the sequence's
     speed_where: Where | None = field(default=None, compare=False)   # the `speed:` value
+    through: tuple[Pose, ...] = ()                  # a `through:` step's waypoints before its last pose
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,7 @@
 """Planning one move step of a sequence: its settings (the step's, else the sequence's, else the
 head's), its target resolved from the move's start, the approach cap, and a cache of plans so a
-repeated pattern plans each move once. Errors are `SequenceError`s at the step."""
+repeated pattern plans each move once. A `through:` step is a move through its waypoints
+(motion/through.py), with the same settings, cap and cache. Errors are `SequenceError`s at the step."""
 from __future__ import annotations
 
 import math
@@ -10,6 +11,7 @@ from ..errors import SequenceError, UsageError
 from ..geometry.boresight import arc_deg, boresight
 from ..motion.plan import Plan
 from ..motion.planner import plan_move
+from ..motion.through import plan_through
 from ..motion.targets import GREAT_CIRCLE, JOINT, JointTarget, RelativeTarget, Target, target_boresight
 from ..settings.model import HeadConfig, JointConfig, accel_and_jerk
 from .model import MoveStep, SequenceFile, Where
@@ -32,7 +34,7 @@ def plan_move_step(seq: SequenceFile, head: HeadConfig, step: MoveStep, pan_deg:
     duration_s = step.duration_s
     target = _resolve(head, step, pan_deg, tilt_deg)
     moves = _CachedMoves(head, pan_deg, tilt_deg, target, accel_dps2, jerk_dps3, path_kind, rate_hz, cache,
-                         step.where, pose_note(step))
+                         step.where, pose_note(step), tuple(pose.target for pose in step.through))
     # A move at least this long would not fit: refuse before the planner allocates its samples.
     slowest_dps = min(speed_dps, motion.approach_speed_dps) if is_approach else speed_dps
     if _least_duration_s(pan_deg, tilt_deg, target, slowest_dps, accel_dps2, duration_s, path_kind) > budget_s:
@@ -61,16 +63,21 @@ class _CachedMoves:
     cache: dict[tuple, Plan]
     where: Where
     pose_note: str
+    through: tuple[Target, ...] = ()     # a `through:` step's waypoints before its target
 
     def plan(self, speed_dps: float, duration_s: float | None) -> Plan:
         key = ("move", self.pan_deg, self.tilt_deg, self.target, speed_dps, self.accel_dps2, self.jerk_dps3,
-               duration_s, self.path_kind)
+               duration_s, self.path_kind, self.through)
         if key not in self.cache:
             self.cache[key] = self._plan_once(speed_dps, duration_s)
         return self.cache[key]
 
     def _plan_once(self, speed_dps: float, duration_s: float | None) -> Plan:
         try:
+            if self.through:
+                return plan_through(self.head, self.pan_deg, self.tilt_deg, [*self.through, self.target],
+                                    speed_dps=speed_dps, accel_dps2=self.accel_dps2, rate_hz=self.rate_hz,
+                                    jerk_dps3=self.jerk_dps3, duration_s=duration_s)
             return plan_move(self.head, self.pan_deg, self.tilt_deg, self.target, speed_dps=speed_dps,
                              accel_dps2=self.accel_dps2, rate_hz=self.rate_hz, jerk_dps3=self.jerk_dps3,
                              duration_s=duration_s, path_kind=self.path_kind)
@@ -98,6 +105,10 @@ def _least_duration_s(pan_deg: float, tilt_deg: float, target, speed_dps: float,
 
 
 def path_kind_of(seq: SequenceFile, step: MoveStep) -> str:
+    """How the move goes: a `through:` step always along its curve (the boresight's), whatever the
+    sequence's `path:`."""
+    if step.through:
+        return GREAT_CIRCLE
     return first_given(step.path_kind, seq.path_kind, GREAT_CIRCLE)
 
 

@@ -41,11 +41,12 @@ MAX_DURATION_S = 4 * 3600.0    # one move or wait
 
 TOP_KEYS = ("name", "description", "config", "speed", "accel", "jerk", "path", "rate", "loop", "poses", "steps")
 MOVE_KEYS = ("move", "name", "speed", "accel", "jerk", "path", "duration")
+THROUGH_KEYS = ("through", "name", "speed", "accel", "jerk", "duration")
 WAIT_KEYS = ("wait", "name")
 REPEAT_KEYS = ("repeat", "steps", "name")
 TARGET_KEYS = ("pan", "tilt", "quat", "look_at", "by")
 RELATIVE_KEYS = ("pan", "tilt")
-STEP_KINDS = ("move", "wait", "repeat")
+STEP_KINDS = ("move", "through", "wait", "repeat")
 
 # A sequence of MAX_EXPANDED_STEPS (sequence.py) moves written out is ~3 MB and ~700,000 values.
 LIMITS = yaml_reader.Limits(max_bytes=8 * yaml_reader.MIB, max_depth=64, max_nodes=1_000_000)
@@ -365,7 +366,7 @@ class _Reader:
     def steps(self, node: Node, what: str) -> tuple[Step, ...]:
         if isinstance(node, ScalarNode) and self.scalar(node) is None or (
                 isinstance(node, SequenceNode) and not node.value):
-            raise self.fail(node, f"{what} is empty; give at least one move, wait or repeat")
+            raise self.fail(node, f"{what} is empty; give at least one move, through, wait or repeat")
         if not isinstance(node, SequenceNode):
             raise self.fail(node, f"{what} must be a list (lines starting with `- `), got {self.kind(node)}")
         if id(node) in self._active:
@@ -380,18 +381,19 @@ class _Reader:
         if isinstance(node, ScalarNode):
             value = self.scalar(node)
             hint = f"; did you mean `- move: {value}`?" if isinstance(value, str) and value in self.poses else ""
-            raise self.fail(node, f"a step must be a mapping with move, wait or repeat, got {self.kind(node)}{hint}")
+            raise self.fail(node, f"a step must be a mapping with move, through, wait or repeat, "
+                                  f"got {self.kind(node)}{hint}")
         if not isinstance(node, MappingNode):
-            raise self.fail(node, f"a step must be a mapping with move, wait or repeat, got {self.kind(node)}")
-        keys = self.mapping(node, "a step", tuple(dict.fromkeys(MOVE_KEYS + WAIT_KEYS + REPEAT_KEYS)))
+            raise self.fail(node, f"a step must be a mapping with move, through, wait or repeat, got {self.kind(node)}")
+        keys = self.mapping(node, "a step", tuple(dict.fromkeys(MOVE_KEYS + THROUGH_KEYS + WAIT_KEYS + REPEAT_KEYS)))
         kinds = [k for k in keys if k in STEP_KINDS]   # in the order written
         if not kinds:
-            raise self.fail(node, "a step needs one of move, wait or repeat")
+            raise self.fail(node, "a step needs one of move, through, wait or repeat")
         if len(kinds) > 1:
-            raise self.fail(keys[kinds[1]][0], f"a step is one of move, wait or repeat, not {kinds[0]} and {kinds[1]}; "
-                                               "split it into two steps")
+            raise self.fail(keys[kinds[1]][0], f"a step is one of move, through, wait or repeat, not {kinds[0]} and "
+                                               f"{kinds[1]}; split it into two steps")
         kind = kinds[0]
-        allowed = {"move": MOVE_KEYS, "wait": WAIT_KEYS, "repeat": REPEAT_KEYS}[kind]
+        allowed = {"move": MOVE_KEYS, "through": THROUGH_KEYS, "wait": WAIT_KEYS, "repeat": REPEAT_KEYS}[kind]
         for key, (key_node, _) in keys.items():
             if key not in allowed:
                 raise self.fail(key_node, f"`{key}` does not belong in a {kind} step "
@@ -422,8 +424,27 @@ class _Reader:
             if "speed" in keys:
                 raise self.fail(keys["duration"][0], "a move takes either speed or duration, not both")
             duration_s = self.positive(keys["duration"][1], "duration", "s", maximum=MAX_DURATION_S)
+        if kind == "through":
+            poses = self.waypoints(value_node)
+            return MoveStep(poses[-1], self.where(value_node), name, duration_s=duration_s,
+                            through=poses[:-1], **settings)
         return MoveStep(self.move_target(value_node), self.where(value_node), name,
                         duration_s=duration_s, **settings)
+
+    def waypoints(self, node: Node) -> tuple[Pose, ...]:
+        """`through: [pose, ...]`: pose names or inline absolute targets, at least one."""
+        if not isinstance(node, SequenceNode):
+            raise self.fail(node, f"through must be a list of poses (names or targets), got {self.kind(node)}")
+        if not node.value:
+            raise self.fail(node, "through is empty; give the poses to pass, the last one the end")
+        poses = []
+        for item in node.value:
+            pose = self.move_target(item)
+            if isinstance(pose.target, RelativeTarget):
+                raise self.fail(item, "a waypoint of through must be an absolute pose (pan/tilt, quat or look_at), "
+                                      "not a relative `by:`")
+            poses.append(pose)
+        return tuple(poses)
 
     def move_target(self, node: Node) -> Pose:
         if isinstance(node, ScalarNode):

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import SequenceError, UsageError
 from ..geometry.boresight import arc_deg, boresight
-from ..motion.plan import Plan, concatenate_plans, hold_plan
+from ..motion.plan import Plan, WaypointPass, concatenate_plans, hold_plan
 from ..motion.targets import GREAT_CIRCLE, JointTarget, LookAtTarget, QuatTarget, RelativeTarget
 from ..settings.model import HeadConfig
 from .model import MoveStep, Pose, RepeatStep, SequenceFile, Step, WaitStep, Where, move_steps
@@ -46,6 +46,7 @@ class TimelineStep:
     to_tilt_deg: float
     dropped_roll_deg: float = 0.0
     path_kind: str = GREAT_CIRCLE  # how a move was asked to go (a wait: great-circle, unused)
+    waypoints: tuple[WaypointPass, ...] = ()   # a `through:` step's waypoints, pass times from the timeline's start
 
 
 @dataclass(frozen=True)
@@ -150,8 +151,9 @@ def plan_sequence(seq: SequenceFile, head: HeadConfig, from_pan_deg: float = 0.0
             rest_s = rest.duration_s
         tail = _tail(plan) or tail
         to_pan_deg, to_tilt_deg = float(plan.pan_deg[-1]), float(plan.tilt_deg[-1])
+        waypoints = tuple(WaypointPass(start_s + rest_s + w.t_s, w.pan_deg, w.tilt_deg) for w in plan.waypoints)
         steps.append(TimelineStep(len(steps), kind, name + label, step.where, start_s, rest_s + plan.duration_s,
-                                  pan_deg, tilt_deg, to_pan_deg, to_tilt_deg, roll_deg, path_kind))
+                                  pan_deg, tilt_deg, to_pan_deg, to_tilt_deg, roll_deg, path_kind, waypoints))
         plans.append(plan)
         plan_steps.append(len(steps) - 1)
         start_s += rest_s + plan.duration_s
@@ -295,6 +297,8 @@ def _step_name(step: MoveStep | WaitStep) -> str:
         return step.name
     if isinstance(step, WaitStep):
         return f"wait {step.duration_s:g} s"
+    if step.through:
+        return "through " + " > ".join(_move_name(pose).removeprefix("move ") for pose in (*step.through, step.pose))
     return _move_name(step.pose)
 
 
@@ -329,7 +333,7 @@ def _plan(where: Where, make) -> Plan:
 def _check_joint_poses(seq: SequenceFile, head: HeadConfig) -> None:
     """pan/tilt targets against the joint limits, at the value that breaks them (used or not)."""
     poses: list[Pose] = list(seq.poses.values())
-    poses += [step.pose for step in move_steps(seq.steps) if step.pose.name is None]
+    poses += [pose for step in move_steps(seq.steps) for pose in (*step.through, step.pose) if pose.name is None]
     for pose in poses:
         if not isinstance(pose.target, JointTarget):
             continue

@@ -2,6 +2,8 @@
 
 With --dry-run nothing touches a bus: the move is planned from --from-pan/--from-tilt and summarised
 (and written to --trace). Otherwise the lead's session module runs it on the configured bus.
+`--through PAN,TILT` (repeatable) makes it a path through those waypoints, without stopping at them
+(motion/through.py); the summary then lists each waypoint's pass time.
 """
 from __future__ import annotations
 
@@ -11,6 +13,7 @@ import math
 import numpy as np
 
 from ...errors import UsageError
+from ...geometry.kinematics import check_joint_pose
 from ...motion.plan import Plan
 from ...motion.targets import GREAT_CIRCLE, JOINT, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget
 from ...runtime.head import check_reachable, move_motion, move_planner
@@ -54,6 +57,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="head orientation, Hamilton, scalar first; roll about the boresight is dropped")
     target.add_argument("--look-at", type=finite_float, nargs=3, metavar=("X", "Y", "Z"),
                         help="point in the base frame (metres, x forward, y left, z up)")
+    target.add_argument("--through", type=pan_tilt_pair, action="append", metavar="PAN,TILT",
+                        help="pass this joint pose on the way, without stopping (repeat for more, in order): "
+                             "the boresight follows a smooth curve through every waypoint to the target; "
+                             "write --through=-30,10 when pan is negative")
     motion = parser.add_argument_group("motion (defaults from the configuration's motion section)")
     motion.add_argument("--speed", type=at_least(MIN_SPEED_DPS, "deg/s"), metavar="DEG/S",
                         help=f"boresight angular speed; with --path joint the faster joint's speed "
@@ -80,6 +87,17 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="start tilt for --dry-run (default 0)")
     parser.add_argument("--trace", metavar="FILE.csv", help="write one row per control tick")
     add_trace_cap_argument(parser)
+    parser.add_argument("--plot", metavar="FILE.png",
+                        help="draw the planned angles, speeds and sky path (waypoints marked) to a PNG "
+                             "(needs pantilt[plot])")
+
+
+def pan_tilt_pair(text: str) -> tuple[float, float]:
+    """`PAN,TILT` in degrees (argparse type of --through)."""
+    parts = text.split(",")
+    if len(parts) != 2:
+        raise argparse.ArgumentTypeError(f"expected PAN,TILT (two numbers in degrees, e.g. 30,-10), got {text!r}")
+    return finite_float(parts[0].strip()), finite_float(parts[1].strip())
 
 
 def target_from_args(args: argparse.Namespace):
@@ -110,20 +128,38 @@ def motion_from_args(args: argparse.Namespace, head) -> dict:
                        path=args.path, duration_s=args.duration, names=FLAG_NAMES)
 
 
+def through_from_args(args: argparse.Namespace) -> list[JointTarget]:
+    """The --through waypoints, in order; UsageError when they cannot go with the other flags."""
+    if not args.through:
+        return []
+    if args.path == JOINT:
+        raise UsageError("--through makes the boresight follow a smooth curve through the waypoints; "
+                         "it does not go with --path joint")
+    return [JointTarget(pan, tilt) for pan, tilt in args.through]
+
+
 def run(args: argparse.Namespace) -> int:
     target = target_from_args(args)
+    through = through_from_args(args)
     head = load_head_config(args)
     max_bytes = trace_max_bytes(args)
-    check_output_paths(trace_outputs(args), [("configuration file", head.source)], port=head.bus.port)
+    check_output_paths(trace_outputs(args) + [("--plot", args.plot)], [("configuration file", head.source)],
+                       port=head.bus.port)
+    _check_plot_flag(args.plot)
     check_speed_flag(head, "--speed", args.speed)
+    for k, waypoint in enumerate(through, start=1):
+        check_joint_pose(head, waypoint.pan_deg, waypoint.tilt_deg, f"--through {k}")
     check_reachable(head, target)
     motion = motion_from_args(args, head)
+    build = move_planner(head, target, motion, through=through)
     if args.dry_run:
         from_pan, from_tilt = dry_run_start_deg(head, args)
-        plan = move_planner(head, target, motion)(from_pan, from_tilt)
+        plan = build(from_pan, from_tilt)
         print(summary(plan, from_pan, from_tilt, motion, quat_target=isinstance(target, QuatTarget)))
         if args.trace:
             write_plan_trace(args.trace, plan, max_bytes)
+        if args.plot:
+            _plot_plan(plan, args.plot, "move-to (planned)")
         return 0
     if args.from_pan is not None or args.from_tilt is not None:
         raise UsageError("--from-pan/--from-tilt only go with --dry-run (a real move starts where the head is)")
@@ -132,13 +168,38 @@ def run(args: argparse.Namespace) -> int:
     except ImportError:
         raise UsageError("moving the head needs the bus driver; use --dry-run") from None
 
+    planned: list[Plan] = []
+
     def announce(plan: Plan) -> None:  # the same summary as --dry-run
+        planned.append(plan)
         print(summary(plan, float(plan.pan_deg[0]), float(plan.tilt_deg[0]), motion,
                       quat_target=isinstance(target, QuatTarget)), flush=True)
 
     _say_if_simulated(head)
-    return execute_timeline(head, move_planner(head, target, motion), trace_path=args.trace,
-                            trace_max_bytes=max_bytes, on_planned=announce)
+    try:
+        return execute_timeline(head, build, trace_path=args.trace, trace_max_bytes=max_bytes, on_planned=announce)
+    finally:
+        if args.plot and planned:   # also after a stop or a fault: what was planned, waypoints marked
+            _plot_plan(planned[0], args.plot, "move-to (planned)")
+
+
+def _check_plot_flag(plot: str | None) -> None:
+    if plot is None:
+        return
+    if not plot.lower().endswith(".png"):
+        raise UsageError(f"--plot {plot}: the plot is a PNG; give a file name ending in .png")
+    from ..plot import require_matplotlib
+
+    require_matplotlib()  # before anything moves
+
+
+def _plot_plan(plan: Plan, path: str, title: str) -> None:
+    from ...sequence.timeline import plan_columns
+    from ..plot import plot_trace
+
+    plot_trace(plan_columns(plan), path, title=title,
+               waypoints=[(w.pan_deg, w.tilt_deg) for w in plan.waypoints])
+    print(f"plot written to {path}")
 
 
 def _say_if_simulated(head) -> None:
@@ -180,7 +241,23 @@ def summary(plan: Plan, from_pan: float, from_tilt: float, motion: dict, quat_ta
                  f"between t = {t[0]:.2f} s and {t[-1]:.2f} s.")
     else:
         text += " Not slowed."
+    if len(plan.waypoints) > 1:
+        text += "\n" + waypoint_table(plan)
     return text
+
+
+def waypoint_table(plan: Plan) -> str:
+    """One line per waypoint of a path through waypoints: when it is passed and at which joint angles."""
+    lines = ["  waypoint   passed at       pan      tilt"]
+    last = len(plan.waypoints)
+    for k, waypoint in enumerate(plan.waypoints, start=1):
+        lines.append(f"  {k:>8}  {waypoint.t_s:8.3f} s  {_show(waypoint.pan_deg):8.2f}  {_show(waypoint.tilt_deg):8.2f}"
+                     + ("  (the end)" if k == last else ""))
+    return "\n".join(lines)
+
+
+def _show(angle_deg: float) -> float:
+    return round(angle_deg, 2) + 0.0  # no "-0.00"
 
 
 def _turn_in_place(plan: Plan) -> tuple[float, float]:

@@ -12,6 +12,7 @@ import sys
 import tempfile
 
 from ...errors import EXIT_FAILURE, EXIT_OK, PantiltError, SequenceError, UsageError
+from ...motion.plan import Plan
 from ...motion.targets import JOINT
 from ...runtime.sequence_run import SequencePlanner, check_before_the_bus
 from ...runtime.trace import TraceWriter, read_trace, trace_columns
@@ -120,6 +121,9 @@ def _dry_run(seq: SequenceFile, timeline: Timeline, args, label: str, from_pan_d
         print(f"  {step.index + 1:>4}  {step.start_s:8.2f} s  +{step.duration_s:6.2f} s  "
               f"-> pan {_show(step.to_pan_deg):8.2f}  tilt {_show(step.to_tilt_deg):7.2f}  {step.name}"
               + ("  (joint-space line)" if step.kind == "move" and step.path_kind == JOINT else ""))
+        for k, waypoint in enumerate(step.waypoints[:-1], start=1):   # the last is the step's end, above
+            print(f"        {'':>8}  passes waypoint {k} at {waypoint.t_s:8.2f} s: pan {_show(waypoint.pan_deg):8.2f}  "
+                  f"tilt {_show(waypoint.tilt_deg):7.2f}")
     if len(timeline.steps) > listed:
         print(f"  ... {len(timeline.steps) - listed} more steps (--all lists them)")
     for step in timeline.steps:
@@ -140,7 +144,7 @@ def _dry_run(seq: SequenceFile, timeline: Timeline, args, label: str, from_pan_d
         from ..plot import plot_trace
 
         plot_trace(plan_columns(plan), args.plot, step_names=timeline.step_names,
-                   title=f"{label} (planned)")
+                   title=f"{label} (planned)", waypoints=_waypoints(plan))
         print(f"plot written to {args.plot}")
     return EXIT_OK
 
@@ -169,18 +173,19 @@ def _run_on_bus(seq: SequenceFile, head: HeadConfig, names: list[str], args, lab
     if simulated_note(head):
         print(simulated_note(head), flush=True)
     ran = False
+    planned: list[Plan] = []      # the first pass, for the waypoints of the plot
     try:
         # One bus session for every pass: the head holds between passes and the trace continues.
         code = execute_timeline(head, SequencePlanner(seq, head), trace_path=trace_path,
                                 trace_max_bytes=trace_max_bytes(args), step_names=names,
                                 progress_label=label, passes=None if seq.loop_forever else 1,
-                                on_pass_done=announce_pass)
+                                on_pass_done=announce_pass, on_planned=planned.append)
         ran = True
     finally:
         # Also after a Ctrl-C or a fault: the plot of what did happen is the most useful one.
         if args.plot and trace_path and os.path.exists(trace_path):
             try:
-                _plot_after_run(trace_path, args.plot, names, label)
+                _plot_after_run(trace_path, args.plot, names, label, _waypoints(planned[0]) if planned else [])
             except PantiltError as err:
                 if not ran:   # the run's own error is the one to report
                     print(f"pantilt run: warning: no plot: {printable(str(err))}", file=sys.stderr)
@@ -192,12 +197,16 @@ def _run_on_bus(seq: SequenceFile, head: HeadConfig, names: list[str], args, lab
     return code
 
 
-def _plot_after_run(trace_path: str, plot_path: str, step_names, label: str) -> None:
+def _waypoints(plan: Plan) -> list[tuple[float, float]]:
+    return [(w.pan_deg, w.tilt_deg) for w in plan.waypoints]
+
+
+def _plot_after_run(trace_path: str, plot_path: str, step_names, label: str, waypoints) -> None:
     from ..plot import plot_trace
 
     columns, _ = read_trace(trace_path)
     if len(columns.get("t", ())) == 0:
         print(f"no samples were run; {plot_path} not written", file=sys.stderr)
         return
-    plot_trace(columns, plot_path, step_names=step_names, title=label)
+    plot_trace(columns, plot_path, step_names=step_names, title=label, waypoints=waypoints)
     print(f"plot written to {plot_path}")
