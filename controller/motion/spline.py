@@ -13,9 +13,10 @@ waypoints".
 its points (refined near the poles, where pan swings round) and the direction of travel turns by
 at most MAX_TURN_STEP_DEG (refined in tight turns) and integrates the arc length s(u)
 and lam(u) = integral of max(|ds|, |dpan|) (the parameter the retiming runs along: one degree of
-lam moves no joint more than about one degree). Both are inverted by cubic Hermite interpolation
-with the exact slopes, so u(s) is C1 and accurate to ~1e-12 rad: equal steps of s are equal
-angles swept along the curve. Radians inside, degrees in the table's s and lam.
+lam moves no joint more than about one degree). lam is inverted by cubic Hermite interpolation
+with the exact slopes (C1); s by the same and then Newton steps on the exact arc (Gauss
+quadrature of |d'|), accurate to ~1e-12 deg: equal steps of s are equal angles swept along the
+curve. Radians inside, degrees in the table's s and lam.
 """
 from __future__ import annotations
 
@@ -30,6 +31,8 @@ TABLE_STEP_DEG = 0.5         # arc between table points, at most (before refinin
 MAX_PAN_STEP_DEG = 1.0       # pan change between table points, at most, after refining
 MAX_TURN_STEP_DEG = 2.0      # turn of the direction of travel between table points, at most
 MAX_TABLE = 400_000
+POLE_STEP = 1e-6             # pan at a waypoint on a pole: its limit, read this fraction of a cell off it
+NEWTON_STEPS = 2             # refinements of u(s) on the exact arc
 POLE_HORIZONTAL = 1e-9       # |horizontal part| of a direction below this: on a pole          # table points, at most (a curve grazing a pole needs more: refused)
 # Gauss-Legendre nodes and weights on 0..1, 3 points: exact for polynomials of degree 5
 _GAUSS_X = np.array([0.5 - math.sqrt(0.15), 0.5, 0.5 + math.sqrt(0.15)])
@@ -125,7 +128,7 @@ class ArcTable:
         u = _initial_grid(spline)
         for _ in range(8):
             d, dd, radius = spline.direction(u)
-            pan_step_deg = _pan_steps_deg(d)
+            pan_step_deg = _pan_steps_deg(spline, u, d, _pole_knots(spline, u, d))
             tangent = dd / np.maximum(np.linalg.norm(dd, axis=1, keepdims=True), 1e-300)
             turn_deg = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", tangent[1:], tangent[:-1]), -1, 1)))
             steps = np.ceil(np.maximum(pan_step_deg / (0.8 * MAX_PAN_STEP_DEG),
@@ -133,8 +136,11 @@ class ArcTable:
             if int(steps.max()) <= 1 or u.shape[0] > MAX_TABLE:
                 break
             u = _subdivided(u, np.minimum(steps, 1000))
+        else:   # refined to the last round: the table is what was last evaluated and refined
+            d, dd, radius = spline.direction(u)
+            pan_step_deg = _pan_steps_deg(spline, u, d, _pole_knots(spline, u, d))
         self.u, self.d, self.radius = u, d, radius
-        self.on_pole = on_pole(d)
+        self.on_pole = _pole_knots(spline, u, d)     # waypoints on a pole (the curve is cut there)
         self.pan_step_deg = pan_step_deg
         self.s_rate = np.degrees(np.linalg.norm(dd, axis=1))
         self.pan_rate = _pan_rate_deg(d, dd)
@@ -146,7 +152,24 @@ class ArcTable:
         return float(self.s_deg[-1])
 
     def u_at_s(self, s_deg: np.ndarray) -> np.ndarray:
-        return _hermite_inverse(self.s_deg, self.u, self.s_rate, s_deg)
+        """Parameters at arcs `s_deg`: Hermite from the table, then Newton steps on the exact arc
+        (to ~1e-12 deg, however much the curve's speed in u varies within a table cell)."""
+        s_deg = np.asarray(s_deg, dtype=float)
+        u = _hermite_inverse(self.s_deg, self.u, self.s_rate, s_deg)
+        for _ in range(NEWTON_STEPS):
+            _, dd, _ = self.spline.direction(u)
+            rate = np.degrees(np.linalg.norm(dd, axis=1))
+            u = np.clip(u - (self._arc_at(u) - s_deg) / np.maximum(rate, 1e-12), self.u[0], self.u[-1])
+        return u
+
+    def _arc_at(self, u: np.ndarray) -> np.ndarray:
+        """The arc (deg) at parameters u: the table's up to the cell, Gauss over the rest of it."""
+        j = np.clip(np.searchsorted(self.u, u, side="right") - 1, 0, self.u.shape[0] - 2)
+        width = u - self.u[j]
+        nodes = (self.u[j][:, None] + width[:, None] * _GAUSS_X).ravel()
+        _, dd, _ = self.spline.direction(nodes)
+        rate = np.degrees(np.linalg.norm(dd, axis=1)).reshape(-1, 3)
+        return self.s_deg[j] + (rate @ _GAUSS_W) * width
 
     def u_at_lam(self, lam_deg: np.ndarray) -> np.ndarray:
         return _hermite_inverse(self.lam_deg, self.u, self.lam_rate, lam_deg)
@@ -183,14 +206,29 @@ def on_pole(d: np.ndarray) -> np.ndarray:
     return np.hypot(d[:, 0], d[:, 1]) < POLE_HORIZONTAL
 
 
-def _pan_steps_deg(d: np.ndarray) -> np.ndarray:
-    """|pan change| between consecutive directions, the short way round; 0 next to a point on a
-    pole (a waypoint there: pan turns in place or the branch flips, see through.py)."""
+def _pole_knots(spline: BoresightSpline, u: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """True at the table points that are waypoints on a pole (the table keeps the knots exactly)."""
+    return on_pole(d) & np.isin(u, spline.knots_rad)
+
+
+def _pan_steps_deg(spline: BoresightSpline, u: np.ndarray, d: np.ndarray, pole_knots: np.ndarray) -> np.ndarray:
+    """|pan change| between consecutive directions, the short way round. Next to a waypoint on a
+    pole (pan undefined there: it turns in place or the branch flips, see spline_track.py) the
+    step to the azimuth the curve leaves or reaches the pole at, read POLE_STEP of the cell off it.
+    Anywhere else a pass through a pole shows as a step no refinement removes."""
     pan = np.degrees(np.arctan2(d[:, 1], d[:, 0]))
-    steps = np.abs((np.diff(pan) + 180.0) % 360.0 - 180.0)
-    pole = on_pole(d)
-    steps[pole[1:] | pole[:-1]] = 0.0
-    return steps
+    ahead, behind = pan[1:].copy(), pan[:-1].copy()      # the ends of each cell, as seen from it
+    poles = np.flatnonzero(pole_knots)
+    if poles.size:
+        into = poles[poles > 0]           # cells ending on the pole
+        out = poles[poles < u.shape[0] - 1]
+        near_u = np.concatenate([u[into] - POLE_STEP * (u[into] - u[into - 1]),
+                                 u[out] + POLE_STEP * (u[out + 1] - u[out])])
+        near, _, _ = spline.direction(near_u)
+        near_pan = np.degrees(np.arctan2(near[:, 1], near[:, 0]))
+        ahead[into - 1] = near_pan[:into.size]
+        behind[out] = near_pan[into.size:]
+    return np.abs((ahead - behind + 180.0) % 360.0 - 180.0)
 
 
 def _pan_rate_deg(d: np.ndarray, dd: np.ndarray) -> np.ndarray:

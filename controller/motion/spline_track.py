@@ -27,11 +27,12 @@ import numpy as np
 from ..errors import TargetError
 from ..geometry import kinematics as kin
 from .limits import JointLimits, within_position_limits
-from .spline import MAX_PAN_STEP_DEG, MIN_RADIUS, ArcTable, BoresightSpline
+from .spline import MAX_PAN_STEP_DEG, MIN_RADIUS, POLE_STEP, ArcTable, BoresightSpline
 from .targets import JointTarget, Target
 
 WAYPOINT_MATCH_DEG = 1e-6      # a joint-angle waypoint is passed at its joint angles within this
-TURN_MIN_DEG = 1e-9            # a pan change on a pole smaller than this is no turn
+TURN_MIN_DEG = 1e-4            # a pan change on a pole smaller than this is no turn (the pole's
+                               # pan is its limit read a hair off it: ~1e-6 deg from the other side's)
 
 
 @dataclass
@@ -53,7 +54,7 @@ class Turn:
     pan_from_deg: float
     pan_to_deg: float
     tilt_deg: float
-    knot: int                  # the waypoint it turns at (0: the start)
+    place: str                 # where: "waypoint 2", "the start", or between two waypoints
 
 
 def waypoint_name(k: int, n: int) -> str:
@@ -77,7 +78,6 @@ class SplineTrack:
         self._check_projection()
         self._check_grazing()
         self.items: list[Part | Turn] = self._chain()
-        self._check_waypoints()
 
     @property
     def parts(self) -> list[Part]:
@@ -88,10 +88,10 @@ class SplineTrack:
         """One part, no turn in place: the whole curve can be timed by one profile."""
         return len(self.items) == 1
 
-    def flipped_at(self) -> list[int]:
-        """The waypoints where the path changes branch (tilt goes over the top)."""
+    def flipped_at(self) -> list[str]:
+        """Where the path changes branch (tilt goes over the top)."""
         parts = self.parts
-        return [self._knot_at(b.lo) for a, b in zip(parts, parts[1:]) if a.flipped != b.flipped]
+        return [self.place(b.lo) for a, b in zip(parts, parts[1:]) if a.flipped != b.flipped]
 
     def turns(self) -> list[Turn]:
         return [item for item in self.items if isinstance(item, Turn)]
@@ -122,12 +122,13 @@ class SplineTrack:
         d = self.table.d[lo:hi + 1]
         pan = np.degrees(np.arctan2(d[:, 1], d[:, 0]))
         tilt = np.degrees(np.arctan2(d[:, 2], np.hypot(d[:, 0], d[:, 1])))
-        pole = self.table.on_pole[lo:hi + 1]
-        for end, sign in ((0, 1.0), (-1, -1.0)):   # leaving the pole forwards, reaching it from behind
-            if pole[end]:
-                _, dd, _ = self.spline.direction(self.table.u[lo:hi + 1][end:][:1])
-                pan[end] = math.degrees(math.atan2(sign * dd[0, 1], sign * dd[0, 0]))
-                tilt[end] = math.copysign(90.0, float(d[end, 2]))
+        u = self.table.u
+        for end, inner in ((lo, lo + 1), (hi, hi - 1)):    # leaving the pole, reaching it
+            if self.table.on_pole[end]:
+                # the azimuth a hair off the pole, towards the part (also right for a cusp there)
+                near, _, _ = self.spline.direction(np.array([u[end] + POLE_STEP * (u[inner] - u[end])]))
+                pan[end - lo] = math.degrees(math.atan2(near[0, 1], near[0, 0]))
+                tilt[end - lo] = math.copysign(90.0, float(d[end - lo, 2]))
         pan = kin.unwrap_deg(pan)
         if flipped:
             pan, tilt = kin.flip(pan, tilt)
@@ -137,56 +138,75 @@ class SplineTrack:
         return Part(lo, hi, flipped, pan, np.asarray(tilt, dtype=float))
 
     def _chain(self) -> list[Part | Turn]:
-        """Parts between the waypoints on a pole, and the turns in place between them."""
-        on_pole = self.table.on_pole[self.knot_index]
-        cuts = [0] + [int(self.knot_index[k]) for k in range(1, self.n) if on_pole[k]] + [self.table.u.shape[0] - 1]
-        items: list[Part | Turn] = []
-        pan_now, tilt_now = self.start
-        flipped = abs(tilt_now) > 90.0 + 1e-9
-        for lo, hi in zip(cuts, cuts[1:]):
-            if lo == 0 and not on_pole[0]:
-                part = self._tracked(lo, hi, flipped, pan_now)
-                part.pan_deg[0], part.tilt_deg[0] = self.start
-                self._check_limits([part])
-                items.append(part)
-            else:
-                items += self._leaving_pole(lo, hi, pan_now, flipped)
-            last = items[-1]
-            assert isinstance(last, Part)
-            pan_now, flipped = float(last.pan_deg[-1]), last.flipped
-        end = self.waypoints[-1]
-        if on_pole[-1] and isinstance(end, JointTarget) and abs(end.pan_deg - pan_now) > TURN_MIN_DEG:
-            items.append(Turn(float(self.table.s_deg[-1]), pan_now, end.pan_deg, end.tilt_deg, self.n))
-        return items
+        """Parts between the waypoints on a pole and the turns in place between them: the first
+        chain, in order of preference (no stop, then the shorter turns), within the limits and
+        through the joint-angle waypoints; else the first refusal met."""
+        last = self.table.u.shape[0] - 1
+        cuts = [0] + [int(i) for i in np.flatnonzero(self.table.on_pole) if 0 < i < last] + [last]
+        spans = list(zip(cuts, cuts[1:]))
+        problems: list[TargetError] = []
 
-    def _leaving_pole(self, lo: int, hi: int, pan_now: float, flipped: bool) -> list[Part | Turn]:
-        """From a pole (table point lo): the other branch when the tilt range allows (no stop), else a
-        turn in place, the shorter way round first; the first option within the limits."""
+        def extend(j: int, chain: list[Part | Turn], pan_now: float, flipped: bool) -> list[Part | Turn] | None:
+            if j == len(spans):
+                return chain + self._end_turn(pan_now)
+            lo, hi = spans[j]
+            for option in self._options(lo, hi, pan_now, flipped):
+                part = option[-1]
+                assert isinstance(part, Part)
+                problem = self._problem(part)
+                if problem is not None:
+                    problems.append(problem)
+                    continue
+                found = extend(j + 1, chain + option, float(part.pan_deg[-1]), part.flipped)
+                if found is not None:
+                    return found
+            return None
+
+        found = extend(0, [], float(self.start[0]), abs(self.start[1]) > 90.0 + 1e-9)
+        if found is None:
+            raise problems[0]
+        return found
+
+    def _options(self, lo: int, hi: int, pan_now: float, flipped: bool) -> list[list[Part | Turn]]:
+        """Ways into the part lo..hi, preferred first. From the start (off a pole): its own branch.
+        From a pole: the other branch when the tilt range allows (no stop), else a turn in place,
+        the shorter way round first."""
+        if lo == 0 and not self.table.on_pole[0]:
+            part = self._tracked(lo, hi, flipped, pan_now)
+            part.pan_deg[0], part.tilt_deg[0] = self.start
+            return [[part]]
         tilt_pole = math.copysign(90.0, float(self.table.d[lo, 2]))
-        knot = self._knot_at(lo)
+        place = self.place(lo)
         options: list[list[Part | Turn]] = []
         branches = [not flipped, flipped] if kin.can_flip(self.head) else [flipped]
         for branch in branches:
             part = self._tracked(lo, hi, branch, pan_now)
             for shift in (0.0, -360.0 if part.pan_deg[0] > pan_now else 360.0):
-                shifted = Part(lo, hi, branch, part.pan_deg + shift, part.tilt_deg)
-                turn_deg = float(shifted.pan_deg[0]) - pan_now
-                if abs(turn_deg) <= TURN_MIN_DEG:
+                shifted = Part(lo, hi, branch, part.pan_deg + shift, part.tilt_deg.copy())
+                if abs(float(shifted.pan_deg[0]) - pan_now) <= TURN_MIN_DEG:
                     shifted.pan_deg[0] = pan_now
                     options.append([shifted])
                     break      # no turn: the other way round would be a needless whole turn
                 options.append([Turn(float(self.table.s_deg[lo]), pan_now, float(shifted.pan_deg[0]), tilt_pole,
-                                     knot), shifted])
-        options.sort(key=lambda chain: (len(chain), abs(chain[0].pan_to_deg - chain[0].pan_from_deg)
-                                        if isinstance(chain[0], Turn) else 0.0))
-        for chain in options:
-            if all(within_position_limits(self.head, p.pan_deg, p.tilt_deg) for p in chain if isinstance(p, Part)):
-                return chain
-        self._check_limits([p for p in options[0] if isinstance(p, Part)])
-        raise AssertionError("unreachable: a chain outside the limits was refused above")  # pragma: no cover
+                                     place), shifted])
 
-    def _knot_at(self, table_index: int) -> int:
-        return int(np.searchsorted(self.knot_index, table_index))
+        def turned_deg(chain: list[Part | Turn]) -> float:
+            first = chain[0]
+            return abs(first.pan_to_deg - first.pan_from_deg) if isinstance(first, Turn) else 0.0
+        return sorted(options, key=lambda chain: (len(chain), turned_deg(chain)))
+
+    def _end_turn(self, pan_now: float) -> list[Part | Turn]:
+        """A joint-angle end on a pole: pan turns on to its own angle there."""
+        end = self.waypoints[-1]
+        if (self.table.on_pole[-1] and isinstance(end, JointTarget)
+                and abs(end.pan_deg - pan_now) > TURN_MIN_DEG):
+            return [Turn(float(self.table.s_deg[-1]), pan_now, end.pan_deg, end.tilt_deg, waypoint_name(self.n, self.n))]
+        return []
+
+    def place(self, table_index: int) -> str:
+        """The waypoint at a table point, else "between waypoint k and waypoint k + 1"."""
+        hits = np.flatnonzero(self.knot_index == table_index)
+        return waypoint_name(int(hits[0]), self.n) if hits.size else self.pair(table_index)
 
     # ------------------------------------------------------------------ refusals
     def pair(self, table_index: int) -> str:
@@ -210,28 +230,26 @@ class SplineTrack:
             raise TargetError(f"the path {self.pair(worst)} passes within a hair of the {pole}, where pan would "
                               "swing round in no time: move a waypoint, or put one on the pole itself")
 
-    def _check_limits(self, parts: list[Part]) -> None:
-        for part in parts:
-            for joint, angle in ((self.head.pan, part.pan_deg), (self.head.tilt, part.tilt_deg)):
-                outside = np.flatnonzero((angle < joint.min_deg - 1e-7) | (angle > joint.max_deg + 1e-7))
-                if outside.size:
-                    index = int(outside[np.argmax(np.abs(angle[outside] - (joint.min_deg + joint.max_deg) / 2))])
-                    problem = kin.located_limit_violation(self.head, joint, float(angle[index]))
-                    raise TargetError(f"the path {self.pair(part.lo + index)} would leave the joint limits: "
-                                      f"{problem}; a curve through waypoints is not bent back within them: "
-                                      "move those waypoints away from the limit or add one between them")
-
-    def _check_waypoints(self) -> None:
-        """Joint-angle waypoints (off the poles) are passed at their joint angles, exactly."""
+    def _problem(self, part: Part) -> TargetError | None:
+        """Why a part cannot be: it leaves a joint range, or passes a joint-angle waypoint (off a
+        pole) on other joint angles; None when it is fine (the waypoints' angles then set exactly)."""
+        for joint, angle in ((self.head.pan, part.pan_deg), (self.head.tilt, part.tilt_deg)):
+            outside = np.flatnonzero((angle < joint.min_deg - 1e-7) | (angle > joint.max_deg + 1e-7))
+            if outside.size:
+                index = int(outside[np.argmax(np.abs(angle[outside] - (joint.min_deg + joint.max_deg) / 2))])
+                problem = kin.located_limit_violation(self.head, joint, float(angle[index]))
+                return TargetError(f"the path {self.pair(part.lo + index)} would leave the joint limits: "
+                                   f"{problem}; a curve through waypoints is not bent back within them: "
+                                   "move those waypoints away from the limit or add one between them")
         for k, target in enumerate(self.waypoints, start=1):
             index = int(self.knot_index[k])
-            if not isinstance(target, JointTarget) or self.table.on_pole[index]:
+            if not (part.lo <= index <= part.hi) or not isinstance(target, JointTarget) or self.table.on_pole[index]:
                 continue
-            part = next(p for p in self.parts if p.lo <= index <= p.hi)
             pan, tilt = float(part.pan_deg[index - part.lo]), float(part.tilt_deg[index - part.lo])
             if abs(pan - target.pan_deg) > WAYPOINT_MATCH_DEG or abs(tilt - target.tilt_deg) > WAYPOINT_MATCH_DEG:
-                raise TargetError(f"the path reaches {waypoint_name(k, self.n)} at pan {pan:.6g} deg, tilt "
-                                  f"{tilt:.6g} deg (the same direction), not pan {target.pan_deg:g}, tilt "
-                                  f"{target.tilt_deg:g} as asked: the curve arrives on that branch; give those "
-                                  "angles or add a waypoint that leads the other way")
+                return TargetError(f"the path reaches {waypoint_name(k, self.n)} at pan {pan:.6g} deg, tilt "
+                                   f"{tilt:.6g} deg (the same direction), not pan {target.pan_deg:g}, tilt "
+                                   f"{target.tilt_deg:g} as asked: the curve arrives on that branch; give those "
+                                   "angles or add a waypoint that leads the other way")
             part.pan_deg[index - part.lo], part.tilt_deg[index - part.lo] = target.pan_deg, target.tilt_deg
+        return None

@@ -98,6 +98,8 @@ def _timed(track: SplineTrack, dropped_roll: float, *, speed_dps, accel_dps2, ra
     time-optimal retiming of its parts and turns (each from rest to rest)."""
     head, table = track.head, track.table
     length = table.length_deg
+    if duration_s is not None and not track.smooth:
+        raise TargetError("a path that turns pan in place on a pole cannot take a fixed duration")
     nominal_s = profile_samples(length, speed=speed_dps, accel=accel_dps2, rate_hz=rate_hz, jerk=jerk_dps3,
                                 duration_s=duration_s if track.smooth else None)
     s = nominal_s
@@ -107,13 +109,15 @@ def _timed(track: SplineTrack, dropped_roll: float, *, speed_dps, accel_dps2, ra
         pan, tilt = track.joints_at(track.parts[0], table.u_at_s(s))
         pan, tilt = _ends_exact(track, pan, tilt)
         problem = limit_problem(head, pan, tilt, rate_hz, check_accel=math.isfinite(accel_dps2))
-    elif duration_s is not None:
-        raise TargetError("a path that turns pan in place on a pole cannot take a fixed duration")
     if problem is not None and duration_s is not None:
         raise TargetError(f"a {duration_s:g} s path through the waypoints would exceed a joint limit: {problem}")
     if problem is not None or not track.smooth:
-        s, pan, tilt = timed_pieces(head, [_piece(track, item) for item in track.items], speed_dps, accel_dps2,
-                                    rate_hz)
+        pieces = [_piece(track, item) for item in track.items]
+        try:
+            s, pan, tilt = timed_pieces(head, pieces, speed_dps, accel_dps2, rate_hz)
+        except TargetError as err:   # a curve (all but) folding back on itself at a pole
+            raise TargetError(f"{err}: the path {_sharpest(track, pieces)} turns too sharply for the joints; "
+                              "move those waypoints apart") from err
         pan, tilt = _ends_exact(track, pan, tilt)
         slowed = slowed_samples(s, pan, tilt, rate_hz, nominal_s, np.gradient(nominal_s) * rate_hz
                                 if nominal_s.shape[0] > 1 else np.zeros(1))
@@ -156,13 +160,25 @@ def _route(track: SplineTrack) -> str:
     turns = track.turns()
     flips = track.flipped_at()
     if flips:
-        text += ", over the top at " + ", ".join(waypoint_name(k, track.n) for k in flips) + " (tilt past 90 deg)"
+        text += ", over the top at " + ", ".join(flips) + " (tilt past 90 deg)"
     if turns:
-        text += ("; stops on the pole at " + ", ".join(waypoint_name(turn.knot, track.n) for turn in turns)
-                 + " to turn pan in place")
+        text += "; stops on the pole at " + ", ".join(turn.place for turn in turns) + " to turn pan in place"
     else:
         text += " without stopping"
     return text + "."
+
+
+def _sharpest(track: SplineTrack, pieces: list[Piece]) -> str:
+    """Where the curve bends pan hardest: "at waypoint k" (on a pole) or "between waypoint k and ..."."""
+    arcs = [(k, piece) for k, piece in enumerate(pieces) if not piece.in_place]
+    k, piece = max(arcs, key=lambda kp: float(kp[1].d2[1].max()))
+    part = track.items[k]
+    assert isinstance(part, Part)
+    lam = float(np.argmax(piece.d2[1])) * piece.length / (piece.d2.shape[1] - 1) + float(track.table.lam_deg[part.lo])
+    index = int(np.clip(np.searchsorted(track.table.lam_deg, lam), part.lo, part.hi))
+    nearest_pole = [i for i in (part.lo, part.hi) if track.table.on_pole[i]]
+    place = track.place(nearest_pole[0]) if nearest_pole and abs(nearest_pole[0] - index) <= 2 else None
+    return f"at {place}" if place and place.startswith(("waypoint", "the start")) else track.pair(index)
 
 
 def _piece(track: SplineTrack, item: Part | Turn) -> Piece:
