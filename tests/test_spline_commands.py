@@ -40,10 +40,12 @@ def test_dry_run_trace_is_the_plan_of_the_api(tmp_path, capsys):
     trace = tmp_path / "through.csv"
     assert main(["move-to", "--dry-run", "--from-pan", "-20", "--from-tilt", "5", *THROUGH, "--pan", "10",
                  "--tilt", "60", "--rate", "50", "--trace", str(trace)]) == 0
-    data, _ = read_trace(str(trace))
+    data, comments = read_trace(str(trace))
     with Head.open() as head:
         plan = head.plan_move(10, 60, through=[(30, 20), (60, 10), (40, 40)], rate_hz=50, from_pan_deg=-20,
                               from_tilt_deg=5)
+    assert comments[-1].endswith("waypoints passed at t = " + ", ".join(f"{w.t_s:.3f}" for w in plan.waypoints)
+                                 + " s")
     np.testing.assert_allclose(data["pan_cmd"], plan.pan_deg, atol=1e-6)
     np.testing.assert_allclose(data["tilt_cmd"], plan.tilt_deg, atol=1e-6)
     assert [round(w.t_s, 6) for w in plan.waypoints][-1] == pytest.approx(plan.duration_s)

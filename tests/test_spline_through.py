@@ -10,7 +10,6 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pantilt.controller.errors import TargetError
-from pantilt.controller.geometry import kinematics as kin
 from pantilt.controller.geometry.boresight import arc_deg, boresight
 from pantilt.controller.motion.limits import limit_problem
 from pantilt.controller.motion.planner import plan_move
@@ -241,6 +240,7 @@ def test_random_waypoint_sets_keep_every_joint_limit_or_are_refused_by_name(wayp
     # it passes through every waypoint's direction, and ends at the last waypoint's joint angles
     # when it is not on a pole (there pan is free and the path turns to it)
     for target, waypoint in zip(waypoints, plan.waypoints):
-        assert arc_deg(boresight(waypoint.pan_deg, waypoint.tilt_deg), boresight(target.pan_deg, target.tilt_deg)) < 1e-6
+        passed = boresight(waypoint.pan_deg, waypoint.tilt_deg)
+        assert arc_deg(passed, boresight(target.pan_deg, target.tilt_deg)) < 1e-6
     assert (plan.pan_deg[-1], plan.tilt_deg[-1]) == pytest.approx((waypoints[-1].pan_deg, waypoints[-1].tilt_deg),
                                                                   abs=1e-6)

@@ -30,10 +30,10 @@ MIN_RADIUS = 0.2             # |p| below this: the chord spline passes too near 
 TABLE_STEP_DEG = 0.5         # arc between table points, at most (before refining for pan)
 MAX_PAN_STEP_DEG = 1.0       # pan change between table points, at most, after refining
 MAX_TURN_STEP_DEG = 2.0      # turn of the direction of travel between table points, at most
-MAX_TABLE = 400_000
+MAX_TABLE = 400_000          # table points, at most (a curve grazing a pole needs more: refused)
+POLE_HORIZONTAL = 1e-9       # |horizontal part| of a direction below this: on a pole
 POLE_STEP = 1e-6             # pan at a waypoint on a pole: its limit, read this fraction of a cell off it
 NEWTON_STEPS = 2             # refinements of u(s) on the exact arc
-POLE_HORIZONTAL = 1e-9       # |horizontal part| of a direction below this: on a pole          # table points, at most (a curve grazing a pole needs more: refused)
 # Gauss-Legendre nodes and weights on 0..1, 3 points: exact for polynomials of degree 5
 _GAUSS_X = np.array([0.5 - math.sqrt(0.15), 0.5, 0.5 + math.sqrt(0.15)])
 _GAUSS_W = np.array([5.0, 8.0, 5.0]) / 18.0

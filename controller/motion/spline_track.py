@@ -26,7 +26,7 @@ import numpy as np
 
 from ..errors import TargetError
 from ..geometry import kinematics as kin
-from .limits import JointLimits, within_position_limits
+from .limits import JointLimits
 from .spline import MAX_PAN_STEP_DEG, MIN_RADIUS, POLE_STEP, ArcTable, BoresightSpline
 from .targets import JointTarget, Target
 
@@ -200,7 +200,8 @@ class SplineTrack:
         end = self.waypoints[-1]
         if (self.table.on_pole[-1] and isinstance(end, JointTarget)
                 and abs(end.pan_deg - pan_now) > TURN_MIN_DEG):
-            return [Turn(float(self.table.s_deg[-1]), pan_now, end.pan_deg, end.tilt_deg, waypoint_name(self.n, self.n))]
+            return [Turn(float(self.table.s_deg[-1]), pan_now, end.pan_deg, end.tilt_deg,
+                         waypoint_name(self.n, self.n))]
         return []
 
     def place(self, table_index: int) -> str:

@@ -11,8 +11,8 @@ from ..errors import SequenceError, UsageError
 from ..geometry.boresight import arc_deg, boresight
 from ..motion.plan import Plan
 from ..motion.planner import plan_move
-from ..motion.through import plan_through
 from ..motion.targets import GREAT_CIRCLE, JOINT, JointTarget, RelativeTarget, Target, target_boresight
+from ..motion.through import plan_through
 from ..settings.model import HeadConfig, JointConfig, accel_and_jerk
 from .model import MoveStep, SequenceFile, Where
 

@@ -279,4 +279,6 @@ def write_plan_trace(path: str, plan: Plan, max_bytes: int | None = None) -> Non
         writer.write_rows({"t": plan.t_s, "qw": plan.quat_wxyz[:, 0], "qx": plan.quat_wxyz[:, 1],
                            "qy": plan.quat_wxyz[:, 2], "qz": plan.quat_wxyz[:, 3],
                            "pan_cmd": plan.pan_deg, "tilt_cmd": plan.tilt_deg})
-        writer.write_summary(f"dry run: {plan.n_samples} samples, {plan.duration_s:.3f} s")
+        passes = (f"; waypoints passed at t = {', '.join(f'{w.t_s:.3f}' for w in plan.waypoints)} s"
+                  if len(plan.waypoints) > 1 else "")
+        writer.write_summary(f"dry run: {plan.n_samples} samples, {plan.duration_s:.3f} s{passes}")
