@@ -38,12 +38,14 @@ def near_zenith_waypoints() -> list[JointTarget]:
 
 
 def median_ms(run, repeats: int) -> float:
+    """Median CPU time of `run` (process time: on a shared machine the wall clock also counts the
+    other processes' turns)."""
     run()   # warm
     times = []
     for _ in range(repeats):
-        begin = time.perf_counter()
+        begin = time.process_time()
         run()
-        times.append(time.perf_counter() - begin)
+        times.append(time.process_time() - begin)
     return 1e3 * statistics.median(times)
 
 
@@ -61,8 +63,8 @@ def scipy_fit_and_sample(waypoints: list[JointTarget], n_samples: int) -> None:
 
 def main() -> None:
     print(f"plan_through at {RATE_HZ:g} Hz, {MOTION['speed_dps']:g} deg/s, accel {MOTION['accel_dps2']:g} "
-          "deg/s^2 (median of repeats)")
-    for n, repeats in ((10, 50), (100, 20)):
+          "deg/s^2 (median CPU time of repeats)")
+    for n, repeats in ((10, 100), (100, 40)):
         waypoints = survey_waypoints(n)
         plan = plan_through(DEFAULT_HEAD, *START, waypoints, **MOTION)
         ours = median_ms(lambda: plan_through(DEFAULT_HEAD, *START, waypoints, **MOTION), repeats)

@@ -72,17 +72,19 @@ class BoresightSpline:
         """(p(u), p'(u)), each (M, 3): the spline in R^3 before projection and its derivative."""
         u = np.asarray(u, dtype=float)
         k = self.segment(u)
-        t = (u - self.knots_rad[k])[:, None]
-        c0, c1, c2, c3 = np.moveaxis(self.coefficients[k], 1, 0)
-        p = c0 + t * (c1 + t * (c2 + t * c3))
-        dp = c1 + t * (2.0 * c2 + 3.0 * t * c3)
-        return p, dp
+        t = u - self.knots_rad[k]
+        ones = np.ones_like(t)
+        coefficients = self.coefficients[k]                              # (M, 4, 3)
+        powers = np.stack([ones, t, t * t, t * t * t], axis=1)           # 1, t, t^2, t^3
+        rates = np.stack([np.zeros_like(t), ones, 2.0 * t, 3.0 * t * t], axis=1)
+        return (np.einsum("mj,mjc->mc", powers, coefficients),
+                np.einsum("mj,mjc->mc", rates, coefficients))
 
     def direction(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(d(u), d'(u), |p(u)|): the boresight on the curve, its derivative (rad per unit u) and
         the radius of the unprojected spline (how far from the centre it passes)."""
         p, dp = self.point(u)
-        radius = np.linalg.norm(p, axis=1)
+        radius = np.sqrt(np.einsum("ij,ij->i", p, p))
         d = p / radius[:, None]
         dd = (dp - d * np.einsum("ij,ij->i", d, dp)[:, None]) / radius[:, None]
         return d, dd, radius
@@ -156,20 +158,26 @@ class ArcTable:
         (to ~1e-12 deg, however much the curve's speed in u varies within a table cell)."""
         s_deg = np.asarray(s_deg, dtype=float)
         u = _hermite_inverse(self.s_deg, self.u, self.s_rate, s_deg)
+        todo = np.arange(u.shape[0])
         for _ in range(NEWTON_STEPS):
-            _, dd, _ = self.spline.direction(u)
-            rate = np.degrees(np.linalg.norm(dd, axis=1))
-            u = np.clip(u - (self._arc_at(u) - s_deg) / np.maximum(rate, 1e-12), self.u[0], self.u[-1])
+            arc, rate = self._arc_and_rate_at(u[todo])
+            step = (arc - s_deg[todo]) / np.maximum(rate, 1e-12)
+            u[todo] = np.clip(u[todo] - step, self.u[0], self.u[-1])
+            todo = todo[np.abs(step) * rate > 1e-11]      # converged (deg) need no second step
+            if todo.size == 0:
+                break
         return u
 
-    def _arc_at(self, u: np.ndarray) -> np.ndarray:
-        """The arc (deg) at parameters u: the table's up to the cell, Gauss over the rest of it."""
+    def _arc_and_rate_at(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The arc (deg) at parameters u (the table's up to the cell, Gauss over the rest of it) and
+        its rate |d'(u)| (deg per unit u)."""
         j = np.clip(np.searchsorted(self.u, u, side="right") - 1, 0, self.u.shape[0] - 2)
         width = u - self.u[j]
         nodes = (self.u[j][:, None] + width[:, None] * _GAUSS_X).ravel()
-        _, dd, _ = self.spline.direction(nodes)
-        rate = np.degrees(np.linalg.norm(dd, axis=1)).reshape(-1, 3)
-        return self.s_deg[j] + (rate @ _GAUSS_W) * width
+        _, dd, _ = self.spline.direction(np.concatenate([nodes, u]))
+        rate = np.degrees(np.sqrt(np.einsum("ij,ij->i", dd, dd)))
+        gauss = rate[:nodes.shape[0]].reshape(-1, 3)
+        return self.s_deg[j] + (gauss @ _GAUSS_W) * width, rate[nodes.shape[0]:]
 
     def u_at_lam(self, lam_deg: np.ndarray) -> np.ndarray:
         return _hermite_inverse(self.lam_deg, self.u, self.lam_rate, lam_deg)

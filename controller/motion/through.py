@@ -37,7 +37,7 @@ from .spline_track import Part, SplineTrack, Turn, waypoint_name
 from .targets import JointTarget, QuatTarget, RelativeTarget, Target, target_boresight
 from .time_scaling import check_motion, profile_samples
 
-MAX_WAYPOINTS = 1000           # waypoints of one path, at most (planning ~0.3 ms each)
+MAX_WAYPOINTS = 1000           # waypoints of one path, at most (100 plan in ~10 ms)
 RETIME_STEP_DEG = 0.05         # lam grid of the retiming, at most this far apart (MAX_GRID caps it)
 
 
