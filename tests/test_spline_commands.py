@@ -146,6 +146,16 @@ def test_through_step_mistakes_are_located(step, fragment, line, column, tmp_pat
     assert fragment in str(err) and (err.line, err.column) == (line, column), str(err)
 
 
+def test_a_one_pose_through_step_is_a_great_circle_move_in_a_joint_path_sequence():
+    seq = load_sequence_text("path: joint\nsteps:\n  - through: [{pan: 40, tilt: 30}]\n  - move: {pan: 0, tilt: 0}\n")
+    with Head.open() as head:
+        timeline = head.plan_sequence(seq)
+    assert [step.path_kind for step in timeline.steps] == ["great-circle", "joint"]
+    through = plan_through(DEFAULT_HEAD, 0.0, 0.0, [JointTarget(40, 30)], speed_dps=30.0, accel_dps2=180.0,
+                           rate_hz=100.0)     # the approach cap: 30 deg/s
+    np.testing.assert_allclose(timeline.plan.pan_deg[:through.n_samples], through.pan_deg, atol=1e-12)
+
+
 def test_through_steps_read_their_settings_and_poses():
     seq = load_sequence_text("poses:\n  a: {pan: 1, tilt: 2}\nsteps:\n  - through: [a, {quat: [1, 0, 0, 0]}]\n"
                              "    speed: 12\n    jerk: 500\n")

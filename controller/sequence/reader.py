@@ -22,7 +22,7 @@ from typing import Any
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from ..errors import SequenceError, UsageError
-from ..motion.targets import PATH_KINDS, JointTarget, LookAtTarget, QuatTarget, RelativeTarget
+from ..motion.targets import GREAT_CIRCLE, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget, RelativeTarget
 from ..safe_text import brief_repr, printable
 from ..settings import numbers, yaml_reader
 from ..settings.model import (
@@ -426,6 +426,7 @@ class _Reader:
             duration_s = self.positive(keys["duration"][1], "duration", "s", maximum=MAX_DURATION_S)
         if kind == "through":
             poses = self.waypoints(value_node)
+            settings["path_kind"] = GREAT_CIRCLE     # along its curve, whatever the sequence's `path:`
             return MoveStep(poses[-1], self.where(value_node), name, duration_s=duration_s,
                             through=poses[:-1], **settings)
         return MoveStep(self.move_target(value_node), self.where(value_node), name,
