@@ -14,7 +14,8 @@ bus:
   # Bit rate of the bus; it must match the servos' Baud Rate register.
   # One of 9600, 57600, 115200, 1000000, 2000000, 3000000, 4000000.
   baud_rate: 1000000
-  # Dynamixel protocol version. Only 2.0 is supported.
+  # Dynamixel protocol version: 2 (X-series) or 1 (AX-12A, AX-18A, MX-28/64/106 on 1.0 firmware;
+  # see config/ax12_head.yaml). One bus speaks one protocol.
   protocol: 2.0
   # Bus Watchdog while streaming a move, in ms (multiple of 20, at most 2540): a servo that hears
   # nothing for this long stops by itself, so a killed controller cannot leave the head running.

@@ -6,8 +6,12 @@ file has a `[type info]` section (position range), a `[unit info]` section (velo
 and `units.py` turn them into addresses and conversions.
 
 Model names are spelled as ROBOTIS prints them: file `xm430_w350.model` is model "XM430-W350".
-Only X-series models with every register the driver uses are supported (their operating modes,
-drive-mode bits and hardware-error bits are the ones the driver writes and decodes).
+Only X-series models with every register the driver uses are supported on Protocol 2.0 (their
+operating modes, drive-mode bits and hardware-error bits are the ones the driver writes and
+decodes). The Protocol 1.0 models (AX-12A, AX-18A, MX-28/64/106 on 1.0 firmware) have no `.model`
+file in the SDK: their tables are `protocol1_models.TABLES`, found by `load_model` first. A model
+name therefore means one table: "MX-28" is the 1.0 firmware's (model 29), never the SDK's MX 2.0
+file (model 30), which pantilt does not support.
 """
 from __future__ import annotations
 
@@ -55,7 +59,12 @@ def model_numbers() -> dict[str, int]:
 
 @functools.lru_cache(maxsize=None)
 def load_model(name: str) -> ModelTable:
-    """Parse `<name>.model`. KeyError if the model is not listed in `dynamixel.model`."""
+    """A Protocol 1.0 model's table, else parse `<name>.model`. KeyError if the model is not
+    listed in `dynamixel.model`."""
+    from .protocol1_models import TABLES
+
+    if name in TABLES:
+        return TABLES[name]
     number = model_numbers()[name]
     text = (_TABLE_DIR / f"{name.lower().replace('-', '_')}.model").read_text(encoding="utf-8")
     sections: dict[str, list[list[str]]] = {}
@@ -81,8 +90,12 @@ def load_model(name: str) -> ModelTable:
 
 
 @functools.lru_cache(maxsize=None)
-def supported_models() -> tuple[str, ...]:
-    """Names of the models the driver can run, sorted."""
+def supported_models(protocol: int = 2) -> tuple[str, ...]:
+    """Names of the models the driver can run on Dynamixel Protocol `protocol` (1 or 2), sorted."""
+    if protocol == 1:
+        from .protocol1_models import TABLES
+
+        return tuple(sorted(TABLES))
     found = []
     for name in model_numbers():
         if not (name.startswith("X") or name.startswith("2X")):
@@ -96,8 +109,23 @@ def supported_models() -> tuple[str, ...]:
     return tuple(sorted(found))
 
 
-def model_name_of_number(number: int) -> str | None:
-    """The model name of a model number a PING returned, or None when the SDK does not list it."""
+def protocol_of(name: str) -> int | None:
+    """The protocol (1 or 2) the supported model `name` speaks, None for a model not supported."""
+    return next((protocol for protocol in (2, 1) if name in supported_models(protocol)), None)
+
+
+def model_number_of(name: str) -> int:
+    """The model number a servo of model `name` reports (KeyError: unknown model)."""
+    return load_model(name).number
+
+
+def model_name_of_number(number: int, protocol: int = 2) -> str | None:
+    """The model name of a model number a servo reported on Dynamixel Protocol `protocol`, or None
+    when neither pantilt's 1.0 tables nor the SDK list it."""
+    if protocol == 1:
+        from .protocol1_models import TABLES
+
+        return next((name for name, table in TABLES.items() if table.number == number), None)
     for name, value in model_numbers().items():
         if value == number:
             return name

@@ -52,7 +52,7 @@ import time
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from .control_table import model_name_of_number, model_numbers
+from .control_table import model_name_of_number, model_number_of
 from .errors import (
     ConfigError,
     LimitError,
@@ -172,6 +172,10 @@ class _Joint:
 class HeadBus:
     """The head's two servos on one bus. See the module docstring for the lifecycle."""
 
+    protocol = 2                         # the Dynamixel protocol this class speaks (head_bus1: 1)
+    READ_REGISTERS = READ_REGISTERS      # the per-tick read block
+    _servo_bus_class: type[ServoBus] = ServoBus
+
     def __init__(self, head: HeadSettings, *, embedded: EmbeddedServer | None = None):
         """`embedded`: the in-process server to open instead of `head.bus.port` (which is then
         "sim"), closed with this bus; None opens the configured device path."""
@@ -184,8 +188,8 @@ class HeadBus:
         self._bus: ServoBus | None = None
         # Present Velocity + Present Position only (128..135): every byte more in a reply is a
         # byte more to be corrupted and to wait for on the wire; `moving` comes from the velocity.
-        self._block = self._joints[0].regs.block(*READ_REGISTERS)
-        if self._joints[1].regs.block(*READ_REGISTERS) != self._block:
+        self._block = self._joints[0].regs.block(*self.READ_REGISTERS)
+        if self._joints[1].regs.block(*self.READ_REGISTERS) != self._block:
             raise ServoError("pan and tilt models have different control tables; one sync read cannot serve both")
         self.counters: dict[int, FaultCounters] = {j.id: FaultCounters() for j in self._joints}
         self._last_good: Reading | None = None
@@ -228,15 +232,15 @@ class HeadBus:
         try:
             if path is None:
                 raise PortError("the embedded emulator handed to the bus is not serving (not started, or closed)")
-            self._transport = open_port(path, self.head.bus.baud_rate)
+            self._transport = open_port(path, self.head.bus.baud_rate, protocol=self.protocol)
         except BaseException:
             self._close_embedded()
             raise
         # The embedded emulator answers from a thread of this process: a reader polling without
         # sleeping would hold the GIL it needs to answer.
         self._transport.port.spin_wait = self._embedded is None
-        self._bus = ServoBus(self._transport, names={j.id: j.config.name for j in self._joints},
-                             models={j.id: j.config.model for j in self._joints})
+        self._bus = self._servo_bus_class(self._transport, names={j.id: j.config.name for j in self._joints},
+                                          models={j.id: j.config.model for j in self._joints})
         self._bus.counters = self.counters
 
     def close(self) -> None:
@@ -272,9 +276,9 @@ class HeadBus:
                         f"no servo answers at ID {joint.id} ({joint.config.name}) on {self._where()}; "
                         f"check power and wiring, or run `pantilt scan` to list the servos that answer",
                         joint.id) from err
-                expected = model_numbers()[joint.config.model]
+                expected = model_number_of(joint.config.model)
                 if number != expected:
-                    found = model_name_of_number(number) or "an unknown model"
+                    found = model_name_of_number(number, self.protocol) or "an unknown model"
                     raise ModelMismatchError(
                         f"{bus.who(joint.id)} is {found} (model number {number}), but the configuration"
                         f"{self._source()} says {joint.config.model} (model number {expected})", joint.id)

@@ -45,6 +45,8 @@ class BusSettings(Protocol):
     @property
     def baud_rate(self) -> int: ...
     @property
+    def protocol(self) -> float: ...         # Dynamixel protocol: 1 (AX, MX 1.0) or 2 (X-series)
+    @property
     def watchdog_ms(self) -> int: ...        # Bus Watchdog while streaming; 0 disables it
     @property
     def max_consecutive_failures(self) -> int: ...

@@ -1,37 +1,57 @@
-"""`scan`: which servos answer on a bus (broadcast PING: ID, model number, firmware)."""
+"""`scan`: which servos answer on a bus, on both Dynamixel protocols.
+
+Protocol 2.0: one broadcast PING (ID, model number, firmware). Protocol 1.0 has no broadcast PING
+(a broadcast gets no reply), so each ID 0..253 is pinged in turn and the model number and firmware
+are READ from the servos that answer; a silent ID costs one short packet timeout (2 x the port's
+latency + 2 ms: about 1-2 s for all IDs on a pty or an adapter with a 1 ms latency timer, ~17 s
+with the FTDI default of 16 ms). The two protocols ignore each other's packets (a 2.0 header is
+`FF FF FD 00`, and a 1.0 servo drops a packet with LEN 0), so one scan finds both on one wire.
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+from . import protocol1_models
 from .control_table import model_name_of_number
 from .servo_bus import ServoBus
+from .servo_bus1 import ServoBus1
 from .transport import open_port
 from .x_series import BAUD_RATES
 
-FACTORY_BAUD_RATE = 57600     # X-series Baud Rate (8) default value 1
+FACTORY_BAUD_RATE = 57600     # X-series Baud Rate (8) default value 1 (and MX 1.0's value 34)
+PROTOCOL1_IDS = range(0, 0xFE)  # 0..253
 
 
 @dataclass(frozen=True)
 class FoundServo:
     servo_id: int
     model_number: int
-    model_name: str | None     # None when the SDK's model list does not know the number
+    model_name: str | None     # None when neither pantilt's 1.0 tables nor the SDK know the number
     firmware: int
+    protocol: int = 2          # the Dynamixel protocol it answered on
 
 
-def scan(port: str, baud_rate: int) -> list[FoundServo]:
-    """Broadcast-PING the device `port` at `baud_rate` (takes about 0.8 s: the SDK waits out the
-    whole window). PortError if the port cannot be opened. (The port `sim` is the controller's to
-    resolve: `pantilt.controller.runtime.sim_factory.device_for`.)
-    """
-    transport = open_port(port, baud_rate)
-    try:
-        with transport.patience():
-            found = ServoBus(transport).broadcast_ping()
-    finally:
-        transport.close()
-    return [FoundServo(servo_id, number, model_name_of_number(number), firmware)
-            for servo_id, (number, firmware) in sorted(found.items())]
+def scan(port: str, baud_rate: int, protocols: tuple[int, ...] = (2, 1)) -> list[FoundServo]:
+    """The servos answering on the device `port` at `baud_rate`, on each of `protocols` (2.0: a
+    broadcast PING, about 0.8 s; 1.0: a PING per ID, see the module doc), by protocol then ID.
+    PortError if the port cannot be opened. (The port `sim` is the controller's to resolve:
+    `pantilt.controller.runtime.sim_factory.device_for`.)"""
+    found: list[FoundServo] = []
+    for protocol in protocols:
+        if protocol == 1 and baud_rate not in protocol1_models.BAUD_RATES:
+            continue                     # no 1.0 servo runs at 2, 3 or 4 Mbps
+        transport = open_port(port, baud_rate, protocol=protocol)
+        try:
+            if protocol == 2:
+                with transport.patience():
+                    answers = ServoBus(transport).broadcast_ping()
+            else:   # the port's own (short) latency: a silent ID must cost little
+                answers = ServoBus1(transport).ping_each(PROTOCOL1_IDS)
+        finally:
+            transport.close()
+        found += [FoundServo(servo_id, number, model_name_of_number(number, protocol), firmware, protocol)
+                  for servo_id, (number, firmware) in sorted(answers.items())]
+    return found
 
 
 def untried_baud_rates(tried: int) -> list[int]:

@@ -1,6 +1,7 @@
 """Opening a bus: the SDK's PortHandler on an exclusively locked serial port, with sane timeouts.
 
-`open_port(path, baud_rate)` returns a `Transport` (PortHandler + Protocol 2.0 PacketHandler).
+`open_port(path, baud_rate)` returns a `Transport` (PortHandler + the SDK's PacketHandler of the
+bus's protocol: 2.0 by default, 1.0 for AX / MX-1.0 heads).
 The port is opened with pyserial's `exclusive=True` (an flock), so a second controller on the same
 port gets `PortError("port busy: ...")` at once instead of corrupting the first one's traffic.
 
@@ -286,8 +287,9 @@ def usb_latency_timer_ms(path: str, sysfs_root: str = SYSFS_USB_SERIAL) -> int |
         return None
 
 
-def open_port(path: str, baud_rate: int, *, sysfs_root: str = SYSFS_USB_SERIAL) -> Transport:
-    """Open `path` exclusively at `baud_rate`. PortError (one line, saying what to do) on failure."""
+def open_port(path: str, baud_rate: int, *, sysfs_root: str = SYSFS_USB_SERIAL, protocol: int = 2) -> Transport:
+    """Open `path` exclusively at `baud_rate`, for Dynamixel Protocol `protocol` (1 or 2: the SDK's
+    packet handler of that version). PortError (one line, saying what to do) on failure."""
     if path == "sim":   # resolved above the driver, which only opens devices
         raise PortError("port `sim` is an emulator the controller starts "
                         "(pantilt.controller.runtime.session.open_head_bus); the driver opens device paths")
@@ -308,7 +310,7 @@ def open_port(path: str, baud_rate: int, *, sysfs_root: str = SYSFS_USB_SERIAL) 
         raise _open_error(path, err) from err
     if not ok:
         raise PortError(f"cannot open port {path}: baud rate {baud_rate} is not supported by the SDK")
-    return Transport(path, baud_rate, handler, base_latency_ms=latency_ms)
+    return Transport(path, baud_rate, handler, PacketHandler(float(protocol)), base_latency_ms=latency_ms)
 
 
 def _open_error(path: str, err: Exception) -> PortError:

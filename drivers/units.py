@@ -9,7 +9,10 @@ A joint adds its `zero_offset_ticks` (the raw position meaning 0 deg) and `direc
 positive angle is increasing ticks). The servo's own Drive Mode reverse bit is never used, so the
 direction is applied here and only here.
 
-Velocity scale from `[unit info]` "Present Velocity" (rad/s per unit; 0.229 rpm on X-series).
+Velocity scale from `[unit info]` "Present Velocity" (rad/s per unit; 0.229 rpm on X-series), or
+"Present Speed" for the Protocol 1.0 models (0.111 rpm AX, 0.114 rpm MX; sign-magnitude, and their
+Moving Speed register caps the speed of each move: `speed_to_dps`, `moving_speed`). AX positions
+are 1023 units over 300 deg (not a full turn: 1023 / 300 ticks per degree, 0.29 deg per unit).
 Temperature and input voltage units are not in the `.model` files; they are the e-Manual's
 (X-series: 1 degC and 0.1 V per unit).
 """
@@ -21,8 +24,10 @@ from dataclasses import dataclass
 
 from .control_table import load_model
 
-TEMPERATURE_DEGC_PER_UNIT = 1.0   # e-Manual, Present Temperature (146)
-VOLTAGE_V_PER_UNIT = 0.1          # e-Manual, Present Input Voltage (144)
+TEMPERATURE_DEGC_PER_UNIT = 1.0   # e-Manual, Present Temperature (146; 43 on Protocol 1.0)
+SPEED_MAGNITUDE_MASK = 0x3FF      # Protocol 1.0 Moving / Present Speed: bits 0..9 the speed ...
+SPEED_CW_BIT = 0x400              # ... bit 10 the direction of Present Speed (1 = clockwise)
+VOLTAGE_V_PER_UNIT = 0.1          # e-Manual, Present Input Voltage (144; Present Voltage 42 on 1.0)
 
 
 @dataclass(frozen=True)
@@ -52,7 +57,8 @@ def model_units(model_name: str) -> ModelUnits:
     full_turn = math.isclose(span_rad, 2 * math.pi, rel_tol=1e-6)
     count = max_ticks - min_ticks + (1 if full_turn else 0)
     ticks_per_deg = count / math.degrees(2 * math.pi if full_turn else span_rad)
-    velocity = table.unit_info["Present Velocity"][0]
+    # X-series: Present Velocity (signed); Protocol 1.0: Present Speed (sign-magnitude)
+    velocity = table.unit_info["Present Velocity" if "Present Velocity" in table.unit_info else "Present Speed"][0]
     return ModelUnits(model_name, min_ticks, max_ticks, int(info["value_of_zero_radian_position"]),
                       ticks_per_deg, velocity)
 
@@ -103,6 +109,19 @@ class JointUnits:
     def dps_to_velocity(self, velocity_dps: float) -> int:
         """Joint angular velocity, deg/s -> nearest velocity register units (sign by direction)."""
         return int(round(self.direction * velocity_dps / self.model.velocity_dps_per_unit))
+
+    def speed_to_dps(self, present_speed: int) -> float:
+        """Protocol 1.0 Present Speed (sign-magnitude: bit 10 set = clockwise = decreasing ticks)
+        -> joint angular velocity, deg/s."""
+        magnitude = present_speed & SPEED_MAGNITUDE_MASK
+        units = -magnitude if present_speed & SPEED_CW_BIT else magnitude
+        return self.velocity_to_dps(units)
+
+    def moving_speed(self, speed_dps: float) -> int:
+        """Protocol 1.0 Moving Speed for a joint speed (magnitude, deg/s): at least 1 unit, because
+        0 means no speed control at all (the servo's top speed), at most 1023."""
+        units = math.ceil(abs(speed_dps) / self.model.velocity_dps_per_unit - 1e-9)
+        return min(max(units, 1), SPEED_MAGNITUDE_MASK)
 
     def range_error(self, angle_deg: float) -> str | None:
         """Why `angle_deg` cannot be a limit of this joint (outside the model's range), or None."""

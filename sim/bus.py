@@ -4,7 +4,8 @@
         port = PortHandler(bus.port_path)        # the unchanged dynamixel-sdk talks to it
 
 The thread reads the pty master, frames packets with `protocol.decode`, runs them through the
-`Dispatcher` and writes the replies after each servo's Return Delay Time and after the faults of
+`Dispatcher` (Protocol 1.0 servos, `ServoSpec1`: `protocol1.decode` and `Dispatcher1`; one bus
+speaks one protocol) and writes the replies after each servo's Return Delay Time and after the faults of
 `faults` (see `faults.py`). With `wire_timing` a wire clock models the half-duplex bus at
 `baud_rate`, 10 bits per byte: the wire is busy for every byte of every request and reply,
 including requests that get no reply (a 2-servo SYNC_WRITE's 24 bytes take 240 us at 1 Mbps); a
@@ -34,12 +35,14 @@ import termios
 import threading
 import time
 import tty
-from typing import Sequence
+from typing import Any, Sequence
 
-from . import protocol
+from . import protocol, protocol1
 from .dispatch import Dispatcher
+from .dispatch1 import Dispatcher1
 from .faults import FaultConfig
 from .servo import BAUD_VALUES, EmulatedServo, ServoSpec
+from .servo1 import EmulatedServo1, ServoSpec1
 from .timer_slack import tighten_thread_timer_slack
 
 log = logging.getLogger(__name__)
@@ -68,15 +71,24 @@ def _sleep_until(due_s: float) -> None:
 class SimBus:
     """A context manager serving emulated servos on a pty; `start()` / `close()` (idempotent)."""
 
-    def __init__(self, servos: Sequence[ServoSpec] = (ServoSpec(1, "XM430-W350"), ServoSpec(2, "XM430-W350")),
+    def __init__(self, servos: Sequence[ServoSpec | ServoSpec1] = (ServoSpec(1, "XM430-W350"), ServoSpec(2, "XM430-W350")),
                  faults: FaultConfig | None = None, wire_timing: bool = False,
                  baud_rate: int = 1_000_000, *, match_baud: bool = False,
                  inter_byte_timeout_s: float = 0.0015, idle_unlock_s: float = 1.0):
         ids = [spec.servo_id for spec in servos]
         if len(set(ids)) != len(ids):
             raise ValueError(f"duplicate servo IDs on one bus: {ids}")
-        self._servos = [EmulatedServo(spec, baud_rate) for spec in servos]
-        self._dispatcher = Dispatcher(self._servos)
+        kinds = {type(spec) for spec in servos}
+        if len(kinds) > 1:
+            raise ValueError("one bus speaks one protocol: Protocol 1.0 (ServoSpec1) and 2.0 (ServoSpec) "
+                             "servos cannot share it")
+        # Protocol 1.0 servos (ServoSpec1) get the 1.0 codec and dispatcher; the bus is the same.
+        self.protocol = 1 if kinds == {ServoSpec1} else 2
+        self._servos: list = ([EmulatedServo1(spec, baud_rate) for spec in servos if isinstance(spec, ServoSpec1)]
+                              if self.protocol == 1 else [EmulatedServo(spec, baud_rate) for spec in servos if isinstance(spec, ServoSpec)])
+        self._dispatcher: Dispatcher | Dispatcher1 = (Dispatcher1(self._servos) if self.protocol == 1
+                                                      else Dispatcher(self._servos))
+        self._decode = protocol1.decode if self.protocol == 1 else protocol.decode
         self.faults = faults if faults is not None else FaultConfig()
         self.wire_timing = wire_timing
         self.baud_rate = baud_rate
@@ -162,10 +174,10 @@ class SimBus:
 
     # ------------------------------------------------------------------ servos
     @property
-    def servos(self) -> list[EmulatedServo]:
+    def servos(self) -> list:
         return list(self._servos)
 
-    def servo(self, servo_id: int) -> EmulatedServo:
+    def servo(self, servo_id: int) -> Any:
         """The servo whose ID register is `servo_id` now (KeyError if none)."""
         for servo in self._servos:
             if servo.servo_id == servo_id:
@@ -262,7 +274,7 @@ class SimBus:
     def _consume(self, buf: bytearray, rx_time: float) -> None:
         """Decode and answer every complete packet at the front of `buf` (received by `rx_time`)."""
         while buf:
-            used, packet = protocol.decode(buf)
+            used, packet = self._decode(buf)
             if used == 0:
                 return
             del buf[:used]
@@ -275,7 +287,7 @@ class SimBus:
             if self.match_baud:
                 self._dispatcher.line_baud_value = self._line_baud_value()
             now = time.monotonic()
-            replies = self._dispatcher.handle(packet, now)
+            replies = self._dispatcher.handle(packet, now)  # type: ignore[arg-type]
             if replies:
                 self._send(replies, rx_time, request_end)
 
@@ -289,7 +301,7 @@ class SimBus:
         """The front packet went stale (bytes stopped): drop its header and look for the next one."""
         while buf:
             del buf[:1]
-            used, _ = protocol.decode(buf)
+            used, _ = self._decode(buf)
             if used:
                 self._consume(buf, last_rx)
 

@@ -265,8 +265,15 @@ def test_section_that_is_not_a_mapping(tmp_path):
     expect_error(tmp_path, "bus: sim\n", "bus: sim", "bus must be a mapping")
 
 
-def test_protocol_one_rejected(tmp_path):
-    expect_error(tmp_path, "bus:\n  protocol: 1.0\n", "protocol", "only Dynamixel Protocol 2.0")
+def test_protocol_one_with_the_default_x_series_models_is_refused_at_the_protocol(tmp_path):
+    # the joints keep their default model (XM430-W350): the protocol line is the likely mistake
+    expect_error(tmp_path, "bus:\n  protocol: 1.0\n", "protocol", "XM430-W350 speaks only Dynamixel Protocol 2.0",
+                 "one bus speaks one protocol")
+
+
+@pytest.mark.parametrize("value", ["3", "1.5", "0"])
+def test_protocol_other_than_1_or_2_is_refused(tmp_path, value):
+    expect_error(tmp_path, f"bus:\n  protocol: {value}\n", "protocol", "must be 1", "or 2")
 
 
 @pytest.mark.parametrize("port", ["ttyUSB0", "Sim", "", "/dev/tty USB0", "COM0", "sim:1"])

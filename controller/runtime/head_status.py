@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from pantilt.drivers.units import model_units
+
 from ..settings.model import HeadConfig
 
 
@@ -58,7 +60,8 @@ def note_of(s, head: HeadConfig) -> str | None:
                 f"to it); it refuses goals until cleared, which the next move or `pantilt torque on` does")
     joint = head.pan if s.joint == "pan" else head.tilt
     low, high = s.position_limits_deg
-    if abs(low - joint.min_deg) > 0.1 or abs(high - joint.max_deg) > 0.1:
+    tick_deg = 1.0 / model_units(joint.model).ticks_per_deg     # an AX tick is 0.29 deg
+    if abs(low - joint.min_deg) > max(0.1, tick_deg) or abs(high - joint.max_deg) > max(0.1, tick_deg):
         return (f"servo {s.servo_id} ({s.joint}): its position limits {low:g}..{high:g} deg differ from the "
                 f"configured {joint.min_deg:g}..{joint.max_deg:g} deg; the next move writes them")
     return None

@@ -33,13 +33,13 @@ def open_head_bus(head: HeadConfig, *, start: bool = True) -> "HeadBus":
     """An opened, started `HeadBus` (servos pinged, configured, torque on; only opened when not
     `start`). Port `sim`: on an embedded emulator started for it (`sim_factory`), which closing the
     bus stops. Caller closes it (it is a context manager)."""
-    from pantilt.drivers.head_bus import HeadBus  # the SDK and the emulator: only commands on a bus need them
+    from pantilt.drivers.buses import head_bus_class  # the SDK and the emulator: only commands on a bus need them
 
     from . import sim_factory
 
     embedded = sim_factory.embedded_bus_for(head)
     try:
-        bus = HeadBus(head, embedded=embedded)
+        bus = head_bus_class(head)(head, embedded=embedded)
     except BaseException:
         if embedded is not None:
             embedded.close()

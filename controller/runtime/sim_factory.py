@@ -14,14 +14,18 @@ from typing import Iterator
 from pantilt.sim.bus import SimBus
 from pantilt.sim.faults import FaultConfig
 from pantilt.sim.servo import ServoSpec
+from pantilt.sim.servo1 import ServoSpec1
 
 from ..settings.model import HeadConfig
 
 SIM_PORT = "sim"   # the port name of the embedded emulator (config `bus.port`, `--sim`)
 
 
-def head_servo_specs(head: HeadConfig) -> list[ServoSpec]:
-    """One ServoSpec per joint of `head`, the horn starting at the joint's zero (0 deg)."""
+def head_servo_specs(head: HeadConfig) -> list[ServoSpec] | list[ServoSpec1]:
+    """One ServoSpec per joint of `head` (ServoSpec1 on a Protocol 1.0 bus), the horn starting at
+    the joint's zero (0 deg)."""
+    if int(head.bus.protocol) == 1:
+        return [ServoSpec1(j.servo_id, j.model, position_ticks=j.zero_offset_ticks) for j in head.joints]
     return [ServoSpec(j.servo_id, j.model, position_ticks=j.zero_offset_ticks) for j in head.joints]
 
 

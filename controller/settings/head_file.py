@@ -20,6 +20,8 @@ from typing import Any
 
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
+from pantilt.drivers.control_table import protocol_of
+from pantilt.drivers.protocol1_models import BAUD_RATES as PROTOCOL1_BAUD_RATES
 from pantilt.drivers.units import JointUnits
 
 from ..errors import ConfigError
@@ -139,6 +141,7 @@ def _parse(text: str | bytes, path: str) -> HeadConfig:
                                                    SCHEMA["joint"], getattr(DEFAULT_HEAD, name))
     lines = _JointLines(joint_lines, top.lines.get("joints", 1))
     # Cross-field checks, each at the line most likely to be the mistake.
+    _check_protocol(reader, bus, bus_lines, joints, lines)
     for name in JOINTS:
         _check_joint(reader, name, joints[name], motion, motion_lines, lines)
     _check_across(reader, joints, motion, motion_lines, lines)
@@ -189,6 +192,33 @@ class _JointLines:
 
     def given(self, joint: str, key: str) -> int | None:
         return self.joint_lines[joint].get(key)
+
+
+def _check_protocol(reader: _Reader, bus: dict, bus_lines: dict, joints: dict, line_of: _JointLines) -> None:
+    """One bus speaks one protocol: each joint's model must speak `bus.protocol`. On Protocol 1.0
+    there is no Bus Watchdog (watchdog_ms is 0 unless given, and refused if given non-zero) and
+    fewer bit rates."""
+    protocol = int(bus["protocol"])
+    where = f"bus.protocol {protocol}" + (f" (line {bus_lines['protocol']})" if "protocol" in bus_lines
+                                          else " (the default)")
+    for name in JOINTS:
+        model = joints[name]["model"]
+        speaks = protocol_of(model)
+        if speaks != protocol:
+            raise reader.error(f"joints.{name}.model {model} speaks only Dynamixel Protocol {speaks}.0, but {where}: "
+                               f"one bus speaks one protocol, so the servos cannot be mixed"
+                               + ("; set bus.protocol: 1 for an AX / MX 1.0 head" if speaks == 1 else ""),
+                               line_of.given(name, "model") or bus_lines.get("protocol") or line_of(name, "model"))
+    if protocol != 1:
+        return
+    if bus["watchdog_ms"] and "watchdog_ms" in bus_lines:
+        raise reader.error(f"bus.watchdog_ms {bus['watchdog_ms']}: Protocol 1.0 servos have no Bus Watchdog; "
+                           "remove the key or set it to 0", bus_lines["watchdog_ms"])
+    bus["watchdog_ms"] = 0
+    if bus["baud_rate"] not in PROTOCOL1_BAUD_RATES:
+        raise reader.error(f"bus.baud_rate {bus['baud_rate']} is not a Protocol 1.0 bit rate; expected one of "
+                           f"{', '.join(str(b) for b in PROTOCOL1_BAUD_RATES)}",
+                           bus_lines.get("baud_rate") or bus_lines.get("protocol"))
 
 
 def _check_joint(reader: _Reader, name: str, j: dict, motion: dict, motion_lines: dict,

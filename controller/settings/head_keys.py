@@ -155,8 +155,9 @@ def _port(value: Any, key: str) -> str:
 
 def _protocol(value: Any, key: str) -> float:
     number = _number(value, key)
-    if number != 2.0:
-        raise BadValue(f"{key} must be 2.0 (only Dynamixel Protocol 2.0 is supported), got {_shown(value)}")
+    if number not in (1.0, 2.0):
+        raise BadValue(f"{key} must be 1 (Dynamixel Protocol 1.0: AX-12A, AX-18A, MX-28/64/106 on 1.0 firmware) "
+                       f"or 2 (Protocol 2.0: X-series), got {_shown(value)}")
     return number
 
 
@@ -168,7 +169,7 @@ def _watchdog(value: Any, key: str) -> int:
 
 
 def _model(value: Any, key: str) -> str:
-    known = supported_models()
+    known = supported_models(2) + supported_models(1)   # which protocol it speaks: head_file checks
     if not isinstance(value, str) or value not in known:
         close = difflib.get_close_matches(str(value).upper(), known, n=1)
         hint = f" (did you mean {close[0]}?)" if close else ""
@@ -179,7 +180,7 @@ def _model(value: Any, key: str) -> str:
 SCHEMA: dict[str, dict[str, Callable[[Any, str], Any]]] = {
     "bus": {
         "port": _port,
-        "baud_rate": _Choice(*BAUD_RATES),
+        "baud_rate": _Choice(*BAUD_RATES),    # on Protocol 1.0 fewer: head_file checks
         "protocol": _protocol,
         "watchdog_ms": _watchdog,
         "retries": _Integer(0, 10),

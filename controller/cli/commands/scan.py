@@ -1,5 +1,6 @@
 """`pantilt scan [--port PATH] [--baud B | --all-bauds]`: list the servos that answer (ID, model,
-firmware), at one bit rate or at every one the configuration accepts (a servo of unknown setup)."""
+firmware, protocol) on Dynamixel Protocol 2.0 and 1.0, at one bit rate or at every one the
+configuration accepts (a servo of unknown setup)."""
 from __future__ import annotations
 
 import argparse
@@ -27,7 +28,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     rates.add_argument("--baud", type=_baud, metavar="B",
                        help="bit rate to scan at (default: the configured baud_rate)")
     rates.add_argument("--all-bauds", action="store_true",
-                       help="scan at every bit rate a configuration accepts (about 1 s each)")
+                       help="scan at every bit rate a configuration accepts (about 1-3 s each)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -65,6 +66,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _print_found(found, where: str, baud: int) -> None:
     print(f"{len(found)} servo{'s' if len(found) != 1 else ''} on {where} at {baud} baud")
-    print(f"{'ID':<4}{'model':<14}{'model_number':<14}firmware")
+    print(f"{'ID':<4}{'model':<14}{'model_number':<14}{'firmware':<10}protocol")
     for servo in found:
-        print(f"{servo.servo_id:<4}{servo.model_name or '?':<14}{servo.model_number:<14}{servo.firmware}")
+        print(f"{servo.servo_id:<4}{servo.model_name or '?':<14}{servo.model_number:<14}{servo.firmware:<10}"
+              f"{servo.protocol}.0")
