@@ -1,0 +1,219 @@
+"""The emulated Protocol 1.0 bus with the unchanged dynamixel-sdk as client (Protocol1PacketHandler,
+GroupSyncWrite, GroupBulkRead), as the SDK's own `python/tests/protocol1_0/` examples use it.
+
+Expected values come from the e-Manual (addresses, units, error bits), not from the emulator."""
+import math
+import time
+
+import pytest
+from dynamixel_sdk import (
+    COMM_NOT_AVAILABLE,
+    COMM_RX_TIMEOUT,
+    COMM_SUCCESS,
+    GroupBulkRead,
+    GroupSyncWrite,
+    PacketHandler,
+)
+
+from pantilt.sim.bus import SimBus
+from pantilt.sim.faults import FaultConfig
+from pantilt.sim.servo import ServoSpec
+from pantilt.sim.servo1 import ServoSpec1
+from pantilt.sim.testing import SdkClient
+
+# e-Manual AX-12A / MX-28 (Protocol 1.0) addresses
+TORQUE_ENABLE, GOAL_POSITION, MOVING_SPEED, PRESENT_POSITION, PRESENT_SPEED = 24, 30, 32, 36, 38
+STATUS_RETURN_LEVEL, CW_LIMIT, CCW_LIMIT, MOVING, LOCK = 16, 6, 8, 46, 47
+ERRBIT_ANGLE, ERRBIT_RANGE, ERRBIT_CHECKSUM, ERRBIT_OVERLOAD, ERRBIT_INSTRUCTION = 2, 8, 16, 32, 64
+
+
+def wait_until(condition, timeout_s=10.0):
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, "condition not met in time"
+        time.sleep(0.01)
+
+
+@pytest.fixture
+def bus():
+    with SimBus([ServoSpec1(1, "AX-12A"), ServoSpec1(2, "AX-18A"), ServoSpec1(3, "MX-28"),
+                 ServoSpec1(4, "MX-64")]) as sim:
+        yield sim
+
+
+@pytest.fixture
+def sdk(bus):
+    with SdkClient(bus.port_path) as client:
+        client.ph = PacketHandler(1.0)
+        yield client
+
+
+def test_ping_reports_the_model_numbers_of_the_manual(sdk):
+    # AX-12A 12, AX-18A 18, MX-28 (1.0) 29, MX-64 (1.0) 310; the SDK reads them from address 0
+    numbers = [sdk.ph.ping(sdk.port, sid) for sid in (1, 2, 3, 4)]
+    assert numbers == [(12, COMM_SUCCESS, 0), (18, COMM_SUCCESS, 0), (29, COMM_SUCCESS, 0), (310, COMM_SUCCESS, 0)]
+    assert sdk.ph.ping(sdk.port, 9)[1] == COMM_RX_TIMEOUT
+
+
+def test_what_protocol_1_lacks_is_not_available_in_the_sdk(sdk):
+    assert sdk.ph.broadcastPing(sdk.port)[1] == COMM_NOT_AVAILABLE
+    assert sdk.ph.reboot(sdk.port, 1)[0] == COMM_NOT_AVAILABLE
+    assert sdk.ph.syncReadTx(sdk.port, PRESENT_POSITION, 2, [1, 2], 2) == COMM_NOT_AVAILABLE
+
+
+def test_factory_defaults_of_the_manual(sdk):
+    read2 = lambda sid, address: sdk.ph.read2ByteTxRx(sdk.port, sid, address)[0]
+    assert (read2(1, CW_LIMIT), read2(1, CCW_LIMIT)) == (0, 1023)        # AX: 0..1023
+    assert (read2(3, CW_LIMIT), read2(3, CCW_LIMIT)) == (0, 4095)        # MX: 0..4095
+    assert read2(1, PRESENT_POSITION) == 512 and read2(3, PRESENT_POSITION) == 2048   # centres
+    assert sdk.ph.read1ByteTxRx(sdk.port, 1, STATUS_RETURN_LEVEL)[0] == 2
+    assert sdk.ph.read1ByteTxRx(sdk.port, 1, 5)[0] == 250                # Return Delay Time 500 us
+
+
+def test_sync_write_of_goal_and_moving_speed_moves_at_that_speed(bus, sdk):
+    for sid in (1, 3):
+        assert sdk.ph.write1ByteTxRx(sdk.port, sid, TORQUE_ENABLE, 1)[:2] == (COMM_SUCCESS, 0)
+    group = GroupSyncWrite(sdk.port, sdk.ph, GOAL_POSITION, 4)
+    speed_units = 300                      # 300 x 0.111 rpm = 33.3 rpm = 199.8 deg/s (AX)
+    group.addParam(1, [0x00, 0x03, speed_units & 0xFF, speed_units >> 8])     # goal 768: +87.3 deg
+    group.addParam(3, [0x00, 0x0C, speed_units & 0xFF, speed_units >> 8])     # goal 3072: +90 deg
+    start = time.monotonic()
+    assert group.txPacket() == COMM_SUCCESS
+    ax_dps = speed_units * 0.111 * 6.0
+    mx_dps = speed_units * 0.114 * 6.0
+    mid = start + 0.5 * (256 * 300 / 1023) / ax_dps     # half way through the AX move
+    while time.monotonic() < mid:
+        time.sleep(0.002)
+    seen_s = time.monotonic() - start
+    position = sdk.ph.read2ByteTxRx(sdk.port, 1, PRESENT_POSITION)[0]
+    # moved at the commanded speed (bounded by when this thread really read it)
+    assert 512 < position < 768
+    assert (position - 512) * 300 / 1023 <= ax_dps * (time.monotonic() - start) + 1.0
+    assert (position - 512) * 300 / 1023 >= ax_dps * seen_s - 1.0
+    speed = sdk.ph.read2ByteTxRx(sdk.port, 1, PRESENT_SPEED)[0]
+    assert speed == pytest.approx(speed_units, abs=1)              # counter-clockwise: bit 10 clear
+    wait_until(lambda: sdk.ph.read2ByteTxRx(sdk.port, 3, PRESENT_POSITION)[0] == 3072)
+    assert sdk.ph.read1ByteTxRx(sdk.port, 3, MOVING)[0] == 0
+    assert mx_dps > ax_dps
+    # a move back reads as clockwise: bit 10 of Present Speed set
+    group.clearParam()
+    group.addParam(1, [0x00, 0x02, speed_units & 0xFF, speed_units >> 8])
+    wait_until(lambda: sdk.ph.read2ByteTxRx(sdk.port, 1, PRESENT_POSITION)[0] == 768)
+    group.txPacket()
+    wait_until(lambda: sdk.ph.read2ByteTxRx(sdk.port, 1, PRESENT_SPEED)[0] & 0x400)
+
+
+def test_moving_speed_0_is_the_models_top_speed(bus, sdk):
+    sdk.ph.write1ByteTxRx(sdk.port, 1, TORQUE_ENABLE, 1)
+    start = time.monotonic()
+    sdk.ph.write4ByteTxRx(sdk.port, 1, GOAL_POSITION, 1023)       # goal 1023, Moving Speed 0
+    wait_until(lambda: sdk.ph.read2ByteTxRx(sdk.port, 1, PRESENT_POSITION)[0] == 1023)
+    took_s = time.monotonic() - start
+    top_dps = 59.0 * 6.0                     # AX-12A: 59 rpm no-load at 12 V (e-Manual)
+    assert took_s >= (511 * 300 / 1023) / top_dps - 0.01
+
+
+def test_bulk_read_answers_mx_servos_in_the_order_asked(bus, sdk):
+    # params: 00, then [LEN ID ADDR] per servo (the e-Manual's layout; the SDK's bulkReadTx adds the 00)
+    params = [2, 4, PRESENT_POSITION, 4, 3, PRESENT_POSITION]
+    assert sdk.ph.bulkReadTx(sdk.port, params, len(params)) == COMM_SUCCESS
+    assert sdk.ph.readRx(sdk.port, 4, 2) == ([0x00, 0x08], COMM_SUCCESS, 0)             # 2048
+    assert sdk.ph.readRx(sdk.port, 3, 4) == ([0x00, 0x08, 0, 0], COMM_SUCCESS, 0)       # 2048, speed 0
+
+
+def test_bulk_read_is_not_answered_by_ax_servos(bus, sdk):
+    params = [2, 1, PRESENT_POSITION]
+    assert sdk.ph.bulkReadTx(sdk.port, params, len(params)) == COMM_SUCCESS
+    assert sdk.ph.readRx(sdk.port, 1, 2)[1] == COMM_RX_TIMEOUT
+
+
+def test_the_sdks_group_bulk_read_cannot_send_on_protocol_1(sdk):
+    # dynamixel-sdk 4.1.0: GroupBulkRead passes 4 arguments to Protocol1PacketHandler.bulkReadTx,
+    # which takes 3: the driver calls bulkReadTx / readRx itself (drivers/servo_bus1.py)
+    group = GroupBulkRead(sdk.port, sdk.ph)
+    group.addParam(3, PRESENT_POSITION, 2)
+    with pytest.raises(TypeError):
+        group.txRxPacket()
+
+
+def test_error_bits_of_the_status_packet(bus, sdk):
+    sdk.ph.write1ByteTxRx(sdk.port, 1, TORQUE_ENABLE, 1)
+    sdk.ph.write2ByteTxRx(sdk.port, 1, CCW_LIMIT, 600)
+    # a goal beyond CCW Angle Limit: the angle limit bit, and the servo does not move there
+    assert sdk.ph.write2ByteTxRx(sdk.port, 1, GOAL_POSITION, 700) == (COMM_SUCCESS, ERRBIT_ANGLE)
+    assert sdk.ph.read2ByteTxRx(sdk.port, 1, GOAL_POSITION)[0] == 512
+    # a value out of its range: the range bit, nothing written
+    assert sdk.ph.write1ByteTxRx(sdk.port, 1, STATUS_RETURN_LEVEL, 3) == (COMM_SUCCESS, ERRBIT_RANGE)
+    assert sdk.ph.read1ByteTxRx(sdk.port, 1, STATUS_RETURN_LEVEL)[0] == 2
+    # ACTION without REG_WRITE, and an instruction 1.0 lacks (REBOOT 0x08): the instruction bit
+    assert sdk.ph.action(sdk.port, 1) == COMM_SUCCESS
+    packet = [0xFF, 0xFF, 1, 2, 0x08, 0]
+    rx, result, error = sdk.ph.txRxPacket(sdk.port, packet)
+    assert (result, error) == (COMM_SUCCESS, ERRBIT_INSTRUCTION)
+
+
+def test_a_bad_checksum_is_answered_with_the_checksum_bit(bus, sdk):
+    wire = bytes.fromhex("FF FF 01 04 02 2B 01 00")     # the e-Manual's READ with a wrong checksum
+    sdk.port.setPacketTimeout(6)
+    sdk.port.writePort(wire)
+    rx, result = sdk.ph.rxPacket(sdk.port)
+    assert result == COMM_SUCCESS and rx[4] == ERRBIT_CHECKSUM
+
+
+def test_overload_sets_its_bit_in_every_status_and_cuts_torque(bus, sdk):
+    sdk.ph.write1ByteTxRx(sdk.port, 1, TORQUE_ENABLE, 1)
+    bus.servo(1).inject_hardware_error("overload")       # Shutdown (18) default 36 selects overload
+    value, result, error = sdk.ph.read1ByteTxRx(sdk.port, 1, TORQUE_ENABLE)
+    assert (value, result, error) == (0, COMM_SUCCESS, ERRBIT_OVERLOAD)
+    assert sdk.ph.write1ByteTxRx(sdk.port, 1, TORQUE_ENABLE, 1)[1] == ERRBIT_OVERLOAD
+    assert sdk.ph.read1ByteTxRx(sdk.port, 1, TORQUE_ENABLE)[0] == 0       # stays off while it lasts
+    bus.servo(1).power_cycle()
+    assert sdk.ph.read1ByteTxRx(sdk.port, 1, TORQUE_ENABLE)[1:] == (COMM_SUCCESS, 0)
+
+
+@pytest.mark.parametrize("level, pinged, read, written", [(0, True, False, False), (1, True, True, False),
+                                                          (2, True, True, True)])
+def test_status_return_level(bus, sdk, level, pinged, read, written):
+    sdk.ph.write1ByteTxRx(sdk.port, 1, STATUS_RETURN_LEVEL, level)
+    # PING is answered at every level (the SDK's ping then READs the model number)
+    assert (sdk.ph.txRxPacket(sdk.port, [0xFF, 0xFF, 1, 2, 1, 0])[1] == COMM_SUCCESS) is pinged
+    assert (sdk.ph.read1ByteTxRx(sdk.port, 1, 43)[1] == COMM_SUCCESS) is read
+    assert (sdk.ph.write1ByteTxRx(sdk.port, 1, 25, 1)[0] == COMM_SUCCESS) is written
+    assert bus.servo(1).read_register("LED") == 1                   # executed either way
+
+
+def test_eeprom_is_writable_with_torque_on_until_locked(bus, sdk):
+    sdk.ph.write1ByteTxRx(sdk.port, 1, TORQUE_ENABLE, 1)
+    assert sdk.ph.write2ByteTxRx(sdk.port, 1, CW_LIMIT, 100) == (COMM_SUCCESS, 0)
+    assert sdk.ph.write1ByteTxRx(sdk.port, 1, LOCK, 1) == (COMM_SUCCESS, 0)
+    assert sdk.ph.write2ByteTxRx(sdk.port, 1, CW_LIMIT, 0)[1] == ERRBIT_RANGE
+    assert sdk.ph.write2ByteTxRx(sdk.port, 1, GOAL_POSITION, 520) == (COMM_SUCCESS, 0)   # RAM 24..35 stays open
+    bus.servo(1).power_cycle()
+    assert sdk.ph.write2ByteTxRx(sdk.port, 1, CW_LIMIT, 0) == (COMM_SUCCESS, 0)
+    assert sdk.ph.read2ByteTxRx(sdk.port, 1, CW_LIMIT)[0] == 0
+
+
+def test_the_same_fault_injection_as_on_2_0():
+    faults = FaultConfig(drop_rate=1.0, seed=1)
+    with SimBus([ServoSpec1(1)], faults=faults) as bus, SdkClient(bus.port_path, latency_ms=5) as client:
+        client.ph = PacketHandler(1.0)
+        assert client.ph.ping(client.port, 1)[1] == COMM_RX_TIMEOUT
+        faults.drop_rate, faults.corrupt_rate = 0.0, 1.0
+        assert client.ph.read1ByteTxRx(client.port, 1, 43)[1] != COMM_SUCCESS
+        faults.corrupt_rate = 0.0
+        bus.servo(1).unplug()
+        assert client.ph.ping(client.port, 1)[1] == COMM_RX_TIMEOUT
+        bus.servo(1).replug()
+        assert client.ph.ping(client.port, 1)[:2] == (12, COMM_SUCCESS)
+
+
+def test_one_bus_speaks_one_protocol():
+    with pytest.raises(ValueError, match="one protocol"):
+        SimBus([ServoSpec(1), ServoSpec1(2)])
+
+
+def test_units_of_the_emulated_ax_match_the_manual():
+    # 0.29 deg per unit: 1023 units over 300 deg; Moving Speed 0.111 rpm per unit
+    assert math.isclose(300 / 1023, 0.2933, abs_tol=1e-4)
+    with SimBus([ServoSpec1(1, position_ticks=0)]) as bus:
+        assert bus.servo(1).read_register("Present Position") == 0
