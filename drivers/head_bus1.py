@@ -86,7 +86,8 @@ class HeadBus1(HeadBus):
         found = super()._survey()
         with self._opened().patience():
             for joint in self._joints:
-                changes = [name for name, value in self._eeprom_settings(joint) if found[joint.id].eeprom[name] != value]
+                changes = [name for name, value in self._eeprom_settings(joint)
+                           if found[joint.id].eeprom[name] != value]
                 if changes and bus.read(joint.id, joint.regs["Lock"], retries=SETUP_RETRIES) == 1:
                     raise ConfigError(
                         f"{bus.who(joint.id)}: its EEPROM is locked (Lock = 1) and {', '.join(changes)} differ from "
@@ -126,7 +127,8 @@ class HeadBus1(HeadBus):
         self._last_goal_deg = (pan_deg, tilt_deg)
         packet = prepared[1] if prepared is not None and prepared[0] == (pan_deg, tilt_deg) else \
             self._goal_packet(pan_deg, tilt_deg)
-        self.servo_bus1.send_packet(packet, "SYNC_WRITE Goal Position + Moving Speed")
+        # The tick's read request goes out with the goals (one write): read_present() collects it.
+        self.servo_bus1.send_goals_with_read(packet, self._block, self._ids)
         for joint, angle in zip(self._joints, (pan_deg, tilt_deg)):
             self._sent_goal_ticks[joint.id] = joint.units.goal_ticks(angle)
 

@@ -24,9 +24,17 @@ from __future__ import annotations
 import time
 from typing import Iterable
 
-from dynamixel_sdk import COMM_SUCCESS, INST_PING, INST_READ, INST_SYNC_WRITE, INST_WRITE
+from dynamixel_sdk import COMM_SUCCESS, INST_BULK_READ, INST_PING, INST_READ, INST_SYNC_WRITE, INST_WRITE
 
-from .errors import PortError, ServoCorruptError, ServoError, ServoHardwareError, ServoStatusError, ServoTimeoutError, UsageError
+from .errors import (
+    PortError,
+    ServoCorruptError,
+    ServoError,
+    ServoHardwareError,
+    ServoStatusError,
+    ServoTimeoutError,
+    UsageError,
+)
 from .protocol1_models import CHECKSUM_BIT, HARDWARE_BITS, error_names
 from .registers import Block, Register
 from .servo_bus import _PORT_FAILURES, ServoBus
@@ -86,12 +94,12 @@ class ServoBus1(ServoBus):
         (Protocol 1.0 has no Hardware Error Status register: the error byte is the status)."""
         bits = (self.last_error.get(servo_id, 0) if bits is None else bits) & HARDWARE_BITS
         names = error_names(bits) or ("unknown",)
+        states = {0: "the servo disabled its torque (its Shutdown register selects this condition); ",
+                  1: "its torque is still on; "}
         try:
-            torque = self.read(servo_id, self.registers(servo_id)["Torque Enable"], alert_ok=True)
+            state = states.get(self.read(servo_id, self.registers(servo_id)["Torque Enable"], alert_ok=True), "")
         except ServoError:
-            torque = None
-        state = {0: "the servo disabled its torque (its Shutdown register selects this condition); ",
-                 1: "its torque is still on; "}.get(torque, "")
+            state = ""
         return ServoHardwareError(
             f"{self.who(servo_id)}: hardware error: {', '.join(names)}; {state}fix the cause (let it cool, "
             f"lower the load, check the supply), then `pantilt torque on`; Protocol 1.0 has no REBOOT: "
@@ -195,6 +203,70 @@ class ServoBus1(ServoBus):
             raise PortError(f"could not send {what} on {self.transport.path}")
 
     # ------------------------------------------------------------------ the per-tick read
+    def send_goals_with_read(self, goal_packet: bytes, block: Block, servo_ids: Iterable[int]) -> None:
+        """Transmit a SYNC_WRITE (built by `sync_write_packet`) and the tick's first read request in
+        ONE write (the BULK_READ of MX servos, else the READ of the first AX servo): half duplex
+        allows it, the SYNC_WRITE has no reply. `collect_sync_read` receives the replies."""
+        ids = list(servo_ids)
+        bulk = self._bulk_capable(ids)
+        read = self._bulk_packet(block, ids) if bulk else instruction_packet(ids[0], INST_READ,
+                                                                           [block.address, block.length])
+        self._settle_outstanding()
+        packets = goal_packet + read
+        self.send_packet(packets, "SYNC_WRITE + read")
+        start = self.last_tx_s
+        replies = len(ids) if bulk else 1
+        port = self._port
+        port.setPacketTimeout((6 + block.length) * replies + len(packets))
+        self._expect_replies(start, (6 + block.length) * replies + len(packets))
+        self._outstanding = (block, ids, start)
+
+    def collect_sync_read(self, deadline_s: float | None = None) -> tuple[dict, dict]:
+        """The `(replies, failures)` of the block read begun by `send_goals_with_read`."""
+        outstanding, self._outstanding = self._outstanding, None
+        if outstanding is None:
+            raise ServoError("no read is outstanding (call send_goals_with_read first)")
+        block, ids, start = outstanding
+        self._port.wait_for_replies_by(deadline_s)
+        if self._bulk_capable(ids):
+            return self._bulk_rx(block, ids, start)
+        replies: dict = {}
+        failures: dict = {}
+        first = ids[0]
+        try:
+            data, result, error = self._call(self._ph.readRx, self._port, first, block.length)
+            self._check_read(first, result, error, data, block)
+            replies[first] = (block.decode(data), bool(error & HARDWARE_BITS))
+            self.transport.note_round_trip((time.monotonic() - start) * 1000.0)
+        except (ServoTimeoutError, ServoCorruptError) as err:
+            self._unsettled = True
+            failures[first] = err
+        more, more_failures = self.sync_read(block, ids[1:], deadline_s=deadline_s)
+        replies.update(more)
+        failures.update(more_failures)
+        return replies, failures
+
+    def _settle_outstanding(self) -> None:
+        # Half duplex: the replies of a read sent with the goals are received (and dropped) before
+        # anything else is sent.
+        if self._outstanding is None:
+            return
+        block, ids, _ = self._outstanding
+        self._outstanding = None
+        for sid in ids if self._bulk_capable(ids) else ids[:1]:
+            _, result, _ = self._call(self._ph.readRx, self._port, sid, block.length)
+            if result != COMM_SUCCESS:
+                self._unsettled = True      # the next addressed request drains the line first
+                return
+
+    def _check_read(self, servo_id: int, result: int, error: int, data: list, block: Block) -> None:
+        what = self._read_what(block)
+        self._raise_for(result, error, servo_id, what, alert_ok=True)
+        if len(data) != block.length:
+            self.counter(servo_id).crc_errors += 1
+            raise ServoCorruptError(f"{self.who(servo_id)}: reply to {what} carried {len(data)} bytes, "
+                                    f"expected {block.length}", servo_id)
+
     def sync_read(self, block: Block, servo_ids: Iterable[int], *,
                   deadline_s: float | None = None) -> tuple[dict, dict]:
         """`block` of each servo, as `ServoBus.sync_read` returns it: `(replies, failures)`,
@@ -204,34 +276,53 @@ class ServoBus1(ServoBus):
         rest are unknown, None in `failures`). AX: one READ each (AX has no BULK_READ).
         `deadline_s` bounds the waits (time.monotonic())."""
         ids = list(servo_ids)
-        if ids and all(self.registers(sid).model_name.startswith("MX") for sid in ids):
+        if self._bulk_capable(ids):
             return self._bulk_read(block, ids, deadline_s)
         replies: dict = {}
         failures: dict = {}
         what = self._read_what(block)
         for sid in ids:
             try:
-                data, alert = self.read_raw(sid, block.address, block.length, what, alert_ok=True)
+                data, alert = self._read_by(sid, block, what, deadline_s)
             except (ServoTimeoutError, ServoCorruptError) as err:
                 failures[sid] = err
                 continue
             replies[sid] = (block.decode(data), alert)
         return replies, failures
 
+    def _read_by(self, servo_id: int, block: Block, what: str, deadline_s: float | None) -> tuple[list[int], bool]:
+        """One READ of `block`, waited for as `LockingPortHandler.wait_for_replies_by` decides."""
+        port = self._port
+        self._expect_replies(time.monotonic(), 8 + 6 + block.length)
+        port.wait_for_replies_by(deadline_s)
+        return self.read_raw(servo_id, block.address, block.length, what, alert_ok=True)
+
+    def _bulk_capable(self, ids: list[int]) -> bool:
+        return bool(ids) and all(self.registers(sid).model_name.startswith("MX") for sid in ids)
+
+    @staticmethod
+    def _bulk_packet(block: Block, ids: list[int]) -> bytes:
+        params = [0x00]
+        for sid in ids:
+            params += [block.length, sid, block.address]
+        return instruction_packet(BROADCAST_ID, INST_BULK_READ, params)
+
     def _bulk_read(self, block: Block, ids: list[int], deadline_s: float | None) -> tuple[dict, dict]:
         if self._unsettled:
             self._drain()
-        params = []
-        for sid in ids:
-            params += [block.length, sid, block.address]
-        start = time.monotonic()
-        result = self._call(self._ph.bulkReadTx, self._port, params, len(params))
-        if result != COMM_SUCCESS:
-            raise PortError(f"could not send BULK_READ on {self.transport.path}: {self._ph.getTxRxResult(result)}")
+        packet = self._bulk_packet(block, ids)
+        self.send_packet(packet, "BULK_READ")
+        start = self.last_tx_s
         port = self._port
+        port.setPacketTimeout((6 + block.length) * len(ids))
         if deadline_s is not None:
             port.packet_timeout = min(port.packet_timeout, max(0.0, (deadline_s - start) * 1000.0))
         port.last_timeout_ms = port.packet_timeout
+        self._expect_replies(start, (6 + block.length) * len(ids) + len(packet))
+        port.wait_for_replies_by(deadline_s)
+        return self._bulk_rx(block, ids, start)
+
+    def _bulk_rx(self, block: Block, ids: list[int], start: float) -> tuple[dict, dict]:
         what = f"BULK_READ {self._read_what(block).removeprefix('READ ')}"
         replies: dict = {}
         failures: dict = {}
@@ -239,7 +330,7 @@ class ServoBus1(ServoBus):
             if failures:               # the next servo answers after this one: unknown, not blamed
                 failures[sid] = None
                 continue
-            data, result, error = self._call(self._ph.readRx, port, sid, block.length)
+            data, result, error = self._call(self._ph.readRx, self._port, sid, block.length)
             try:
                 self._raise_for(result, error, sid, what, alert_ok=True)
                 if len(data) != block.length:
@@ -255,10 +346,6 @@ class ServoBus1(ServoBus):
         else:
             self.transport.note_round_trip((time.monotonic() - start) * 1000.0)
         return replies, failures
-
-    @property
-    def read_outstanding_since_s(self) -> float | None:
-        return None                    # reads are never sent ahead on 1.0
 
     @staticmethod
     def _read_what(block: Block) -> str:

@@ -71,7 +71,8 @@ def _sleep_until(due_s: float) -> None:
 class SimBus:
     """A context manager serving emulated servos on a pty; `start()` / `close()` (idempotent)."""
 
-    def __init__(self, servos: Sequence[ServoSpec | ServoSpec1] = (ServoSpec(1, "XM430-W350"), ServoSpec(2, "XM430-W350")),
+    def __init__(self, servos: Sequence[ServoSpec | ServoSpec1] = (ServoSpec(1, "XM430-W350"),
+                                                                   ServoSpec(2, "XM430-W350")),
                  faults: FaultConfig | None = None, wire_timing: bool = False,
                  baud_rate: int = 1_000_000, *, match_baud: bool = False,
                  inter_byte_timeout_s: float = 0.0015, idle_unlock_s: float = 1.0):
@@ -84,8 +85,9 @@ class SimBus:
                              "servos cannot share it")
         # Protocol 1.0 servos (ServoSpec1) get the 1.0 codec and dispatcher; the bus is the same.
         self.protocol = 1 if kinds == {ServoSpec1} else 2
-        self._servos: list = ([EmulatedServo1(spec, baud_rate) for spec in servos if isinstance(spec, ServoSpec1)]
-                              if self.protocol == 1 else [EmulatedServo(spec, baud_rate) for spec in servos if isinstance(spec, ServoSpec)])
+        self._servos: list = (
+            [EmulatedServo1(spec, baud_rate) for spec in servos if isinstance(spec, ServoSpec1)] if self.protocol == 1
+            else [EmulatedServo(spec, baud_rate) for spec in servos if isinstance(spec, ServoSpec)])
         self._dispatcher: Dispatcher | Dispatcher1 = (Dispatcher1(self._servos) if self.protocol == 1
                                                       else Dispatcher(self._servos))
         self._decode = protocol1.decode if self.protocol == 1 else protocol.decode

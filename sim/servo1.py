@@ -155,7 +155,8 @@ class EmulatedServo1:
     def inject_hardware_error(self, kind: str, at: float | None = None) -> None:
         """A hardware condition (overload, overheat, voltage) from monotonic `at` on."""
         if kind not in HARDWARE_ERROR_BITS:
-            raise ValueError(f"unknown hardware error {kind!r} on Protocol 1.0; known: {', '.join(HARDWARE_ERROR_BITS)}")
+            raise ValueError(f"unknown hardware error {kind!r} on Protocol 1.0; "
+                             f"known: {', '.join(HARDWARE_ERROR_BITS)}")
         with self._lock:
             t = self._clock() if at is None else at
             bit = HARDWARE_ERROR_BITS[kind]

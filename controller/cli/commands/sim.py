@@ -84,6 +84,9 @@ def run(args: argparse.Namespace) -> int:
         if fault.servo_id not in ids:
             raise UsageError(f"--fault {fault.kind}:{fault.servo_id}@{fault.at_s:g}: no servo with ID "
                              f"{fault.servo_id} in the configuration (IDs: {sorted(ids)})")
+        if int(head.bus.protocol) == 1 and fault.kind in ("encoder", "shock"):
+            raise UsageError(f"--fault {fault.kind}:{fault.servo_id}@{fault.at_s:g}: Protocol 1.0 servos report "
+                             "no such error (their status byte has overload, overheat and voltage)")
     if args.link:
         _check_link_free(args.link)
     try:
