@@ -123,3 +123,56 @@ def test_a_config_mixing_protocols_is_refused_with_the_reason(tmp_path):
     assert result.stderr.strip().endswith(f"{config}:5: joints.tilt.model XM430-W350 speaks only Dynamixel "
                                           "Protocol 2.0, but bus.protocol 1 (line 2): one bus speaks one protocol, "
                                           "so the servos cannot be mixed")
+
+
+def _move_in_background(sim, trace, *extra):
+    command = [sys.executable, "-m", "pantilt.controller", "move-to", "--pan", "140", "--tilt", "0",
+               "--speed", "20", "--config", AX_HEAD, "--port", sim.port_path, "--trace", str(trace), *extra]
+    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for_rows(trace, rows, proc, timeout_s=60.0):
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while not (trace.exists() and sum(line[:1].isdigit() for line in trace.read_text().splitlines()) >= rows):
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline, "the move did not start"
+        time.sleep(0.02)
+
+
+@pytest.mark.parametrize("fault, expected", [
+    ("unplug", "servo 2 (tilt) stopped answering"),
+    ("overload", "servo 2 (tilt): hardware error: overload; the servo disabled its torque"),
+])
+def test_a_fault_on_a_1_0_bus_stops_the_move_naming_the_servo(tmp_path, fault, expected):
+    trace = tmp_path / "t.csv"
+    with SimBus([ServoSpec1(1), ServoSpec1(2)]) as sim:
+        proc = _move_in_background(sim, trace)
+        _wait_for_rows(trace, 30, proc)
+        if fault == "unplug":
+            sim.servo(2).unplug()
+        else:
+            sim.servo(2).inject_hardware_error("overload")
+        out, err = proc.communicate(timeout=120)
+        assert proc.returncode == 1, err
+        assert "Traceback" not in err and expected in err
+        pan_deg = (sim.servo(1).read_register("Present Position") - 512) * 300 / 1023
+        assert 0.0 < pan_deg < 140.0                                  # stopped part way, inside the limits
+        assert sim.servo(1).read_register("Torque Enable") == 1       # on_exit: hold
+    assert trace.read_text().splitlines()[-1].startswith("# stop:")
+
+
+def test_a_move_survives_lost_replies_on_a_1_0_bus(tmp_path):
+    from pantilt.sim.faults import FaultConfig
+
+    trace = tmp_path / "t.csv"
+    with SimBus([ServoSpec1(1), ServoSpec1(2)], faults=FaultConfig(drop_rate=0.05, seed=3)) as sim:
+        result = pantilt("move-to", "--pan", "30", "--tilt", "10", "--config", AX_HEAD, "--port", sim.port_path,
+                         "--trace", str(trace))
+    assert result.returncode == 0, result.stderr
+    stop = trace.read_text().splitlines()[-1]
+    assert stop.startswith("# stop: done")
+    import re
+
+    assert sum(int(n) for n in re.findall(r"retries=(\d+)", stop)) > 0, stop   # lost replies were re-read
