@@ -52,7 +52,7 @@ import time
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from .control_table import model_name_of_number, model_number_of
+from .control_table import model_name_of_number, model_number_of, protocol_of
 from .errors import (
     ConfigError,
     LimitError,
@@ -178,7 +178,13 @@ class HeadBus:
 
     def __init__(self, head: HeadSettings, *, embedded: EmbeddedServer | None = None):
         """`embedded`: the in-process server to open instead of `head.bus.port` (which is then
-        "sim"), closed with this bus; None opens the configured device path."""
+        "sim"), closed with this bus; None opens the configured device path. ConfigError when a
+        joint's model does not speak this class's protocol (`buses.head_bus_class` picks it)."""
+        for joint in (head.pan, head.tilt):
+            speaks = protocol_of(joint.model)
+            if speaks != self.protocol:
+                raise ConfigError(f"joints.{joint.name}.model {joint.model} speaks Dynamixel Protocol {speaks}.0, "
+                                  f"not {self.protocol}.0: one bus speaks one protocol", head.source)
         self.head = head
         self._joints = (_Joint(head.pan), _Joint(head.tilt))
         self._by_id = {j.id: j for j in self._joints}

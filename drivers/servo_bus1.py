@@ -189,7 +189,8 @@ class ServoBus1(ServoBus):
         return instruction_packet(BROADCAST_ID, INST_SYNC_WRITE, params)
 
     def send_packet(self, packet: bytes, what: str) -> None:
-        """Write a ready packet (no reply expected)."""
+        """Write a ready packet (no reply expected), after the replies of an outstanding read."""
+        self._settle_outstanding()
         if self._port.is_using:
             self._port.is_using = False
         self.last_tx_s = time.monotonic()

@@ -93,7 +93,7 @@ def test_scan_embedded_and_pty():
     assert result.returncode == 0, result.stderr
     rows = [line.split() for line in result.stdout.splitlines()[2:]]
     assert firmware == 46
-    assert rows == [["5", "XL430-W250", "1060", str(firmware)]]
+    assert rows == [["5", "XL430-W250", "1060", str(firmware), "2.0"]]      # the protocol it answered on
 
 
 ALL_BAUD_RATES = {9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000}   # X-series, e-Manual

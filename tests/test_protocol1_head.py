@@ -172,3 +172,13 @@ def test_lost_replies_are_retried_within_the_tick():
             good += not bus.read_present(deadline_s=time.monotonic() + 0.05).stale
         assert good >= 90
         assert sum(c.retries for c in bus.counters.values()) > 0
+
+
+def test_a_head_whose_models_do_not_speak_the_bus_class_protocol_is_refused():
+    from pantilt.controller.settings.model import DEFAULT_HEAD
+    from pantilt.drivers.head_bus import HeadBus
+
+    with pytest.raises(ConfigError, match="joints.pan.model XM430-W350 speaks Dynamixel Protocol 2.0, not 1.0"):
+        HeadBus1(DEFAULT_HEAD.with_bus(protocol=1.0))
+    with pytest.raises(ConfigError, match="joints.pan.model AX-12A speaks Dynamixel Protocol 1.0, not 2.0"):
+        HeadBus(ax_head("/dev/null").with_bus(protocol=2.0))
