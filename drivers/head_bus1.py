@@ -76,16 +76,12 @@ class HeadBus1(HeadBus):
                 ("CCW Angle Limit", joint.units.max_limit_ticks))
 
     def _survey(self) -> dict[int, _Found]:
-        self.open()
-        bus = self.servo_bus1
-        self.verify_servos()
-        with self._opened().patience():
-            for joint in self._joints:   # before any write: a level below 2 answers no WRITE
-                level = bus.read(joint.id, joint.regs["Status Return Level"], retries=SETUP_RETRIES)
-                bus.status_levels[joint.id] = level
         found = super()._survey()
+        bus = self.servo_bus1
         with self._opened().patience():
             for joint in self._joints:
+                # Known before any write: a servo below level 2 answers no WRITE.
+                bus.status_levels[joint.id] = found[joint.id].eeprom["Status Return Level"]
                 changes = [name for name, value in self._eeprom_settings(joint)
                            if found[joint.id].eeprom[name] != value]
                 if changes and bus.read(joint.id, joint.regs["Lock"], retries=SETUP_RETRIES) == 1:

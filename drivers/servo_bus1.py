@@ -368,9 +368,12 @@ class ServoBus1(ServoBus):
             try:
                 number = self.ping(sid)
                 data, _ = self.read_raw(sid, 2, 1, "READ Firmware Version", alert_ok=True)
-            except (ServoTimeoutError, ServoCorruptError):
+            except ServoTimeoutError:
+                # Nothing came: no need to wait for the line to go quiet (a reply this late would
+                # carry another ID, which the SDK skips while it waits for the next one's).
+                self._unsettled = False
                 continue
-            except ServoStatusError:
+            except (ServoCorruptError, ServoStatusError):
                 continue
             found[sid] = (number, data[0])
         return found

@@ -48,7 +48,7 @@ def test_an_ax_servo_on_the_default_protocol_2_bus_is_refused_saying_what_to_set
     message, path = refused(tmp_path, AX_JOINTS)
     assert message.startswith(f"{path}:2: joints.pan.model AX-12A speaks only Dynamixel Protocol 1.0, but "
                               "bus.protocol 2 (the default)"), message
-    assert message.endswith("set bus.protocol: 1 for an AX / MX 1.0 head")
+    assert "set bus.protocol: 1 for an AX / MX 1.0 head" in message
 
 
 def test_a_watchdog_on_protocol_1_is_refused(tmp_path):

@@ -182,3 +182,25 @@ def test_a_head_whose_models_do_not_speak_the_bus_class_protocol_is_refused():
         HeadBus1(DEFAULT_HEAD.with_bus(protocol=1.0))
     with pytest.raises(ConfigError, match="joints.pan.model AX-12A speaks Dynamixel Protocol 1.0, not 2.0"):
         HeadBus(ax_head("/dev/null").with_bus(protocol=2.0))
+
+
+@pytest.mark.slow      # two Protocol 1.0 scans: a PING to each of 254 IDs
+def test_scan_finds_1_0_servos_only_at_their_baud_rate():
+    from pantilt.drivers.scan import scan
+
+    with SimBus([ServoSpec1(3, "MX-28"), ServoSpec1(7, "AX-18A")], baud_rate=57600, match_baud=True) as sim:
+        assert scan(sim.port_path, 1_000_000) == []
+        found = scan(sim.port_path, 57600)
+    assert [(s.servo_id, s.model_name, s.model_number, s.protocol) for s in found] == [
+        (3, "MX-28", 29, 1), (7, "AX-18A", 18, 1)]
+
+
+def test_a_servo_answering_reads_only_is_set_up_without_waiting_for_write_replies(ax_sim):
+    ax_sim.servo(1).write_register("Status Return Level", 1)     # PING and READ answered, WRITE not
+    with HeadBus1(ax_head(ax_sim.port_path)) as bus:
+        started_s = time.monotonic()
+        bus.start()
+        assert time.monotonic() - started_s < 5.0
+        assert ax_sim.servo(1).read_register("Status Return Level") == 2
+        assert ax_sim.servo(1).read_register("Torque Enable") == 1
+        assert bus.counters[1].timeouts == 0

@@ -207,7 +207,8 @@ def _check_protocol(reader: _Reader, bus: dict, bus_lines: dict, joints: dict, l
         if speaks != protocol:
             raise reader.error(f"joints.{name}.model {model} speaks only Dynamixel Protocol {speaks}.0, but {where}: "
                                f"one bus speaks one protocol, so the servos cannot be mixed"
-                               + ("; set bus.protocol: 1 for an AX / MX 1.0 head" if speaks == 1 else ""),
+                               + ("; set bus.protocol: 1 for an AX / MX 1.0 head (MX servos run on their 1.0 "
+                                  "firmware: pantilt does not support MX 2.0 firmware)" if speaks == 1 else ""),
                                line_of.given(name, "model") or bus_lines.get("protocol") or line_of(name, "model"))
     if protocol != 1:
         return
