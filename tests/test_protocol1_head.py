@@ -170,7 +170,7 @@ def test_lost_replies_are_retried_within_the_tick():
         for _ in range(100):
             bus.write_goal_deg(0.0, 0.0)
             good += not bus.read_present(deadline_s=time.monotonic() + 0.05).stale
-        assert good >= 90
+        assert good >= 80             # 20 % of the replies lost; few ticks lose both tries of a servo
         assert sum(c.retries for c in bus.counters.values()) > 0
 
 

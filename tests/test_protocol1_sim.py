@@ -70,31 +70,30 @@ def test_factory_defaults_of_the_manual(sdk):
     assert sdk.ph.read1ByteTxRx(sdk.port, 1, 5)[0] == 250                # Return Delay Time 500 us
 
 
+@pytest.mark.slow      # a 2 s move there and back
 def test_sync_write_of_goal_and_moving_speed_moves_at_that_speed(bus, sdk):
     for sid in (1, 3):
         assert sdk.ph.write1ByteTxRx(sdk.port, sid, TORQUE_ENABLE, 1)[:2] == (COMM_SUCCESS, 0)
     group = GroupSyncWrite(sdk.port, sdk.ph, GOAL_POSITION, 4)
-    speed_units = 300                      # 300 x 0.111 rpm = 33.3 rpm = 199.8 deg/s (AX)
-    group.addParam(1, [0x00, 0x03, speed_units & 0xFF, speed_units >> 8])     # goal 768: +87.3 deg
+    speed_units = 60                       # 60 x 0.111 rpm = 6.66 rpm = 39.96 deg/s (AX): 75 deg take ~1.9 s
+    group.addParam(1, [0x00, 0x03, speed_units & 0xFF, speed_units >> 8])     # goal 768: +75 deg
     group.addParam(3, [0x00, 0x0C, speed_units & 0xFF, speed_units >> 8])     # goal 3072: +90 deg
     start = time.monotonic()
     assert group.txPacket() == COMM_SUCCESS
     ax_dps = speed_units * 0.111 * 6.0
-    mx_dps = speed_units * 0.114 * 6.0
-    mid = start + 0.5 * (256 * 300 / 1023) / ax_dps     # half way through the AX move
-    while time.monotonic() < mid:
-        time.sleep(0.002)
-    seen_s = time.monotonic() - start
+    move_deg = 256 * 300 / 1023
+    time.sleep(0.3)
+    before_s = time.monotonic() - start
     position = sdk.ph.read2ByteTxRx(sdk.port, 1, PRESENT_POSITION)[0]
-    # moved at the commanded speed (bounded by when this thread really read it)
-    assert 512 < position < 768
-    assert (position - 512) * 300 / 1023 <= ax_dps * (time.monotonic() - start) + 1.0
-    assert (position - 512) * 300 / 1023 >= ax_dps * seen_s - 1.0
     speed = sdk.ph.read2ByteTxRx(sdk.port, 1, PRESENT_SPEED)[0]
-    assert speed == pytest.approx(speed_units, abs=1)              # counter-clockwise: bit 10 clear
+    after_s = time.monotonic() - start
+    # where the commanded speed puts it between sending the read and having its answer (+-1 tick)
+    moved_deg = (position - 512) * 300 / 1023
+    assert min(move_deg, ax_dps * before_s) - 0.3 <= moved_deg <= min(move_deg, ax_dps * after_s) + 0.3
+    if position < 768:                     # still moving: counter-clockwise at that speed (bit 10 clear)
+        assert speed == pytest.approx(speed_units, abs=1)
     wait_until(lambda: sdk.ph.read2ByteTxRx(sdk.port, 3, PRESENT_POSITION)[0] == 3072)
     assert sdk.ph.read1ByteTxRx(sdk.port, 3, MOVING)[0] == 0
-    assert mx_dps > ax_dps
     # a move back reads as clockwise: bit 10 of Present Speed set
     group.clearParam()
     group.addParam(1, [0x00, 0x02, speed_units & 0xFF, speed_units >> 8])
