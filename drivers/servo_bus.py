@@ -79,6 +79,7 @@ HARDWARE_ERROR_BITS = {   # Hardware Error Status (70) bits, X-series
 _STATUS_HEADER = b"\xff\xff\xfd\x00"
 _STATUS_HEADERS = tuple(_STATUS_HEADER + bytes((servo_id,)) for servo_id in range(256))   # + the ID
 _PING_PARAMS = 3          # a PING's status carries model number (2 bytes) and firmware version
+HARDWARE_READ_RETRIES = 3  # re-sends of the reads that name a hardware error (a lost reply must not hide it)
 DRAIN_MAX_S = 0.2         # longest wait for a noisy line to go quiet before a request, s
 RETRY_WINDOW_S = 0.5      # least time a transaction asked to retry keeps retrying (see _retrying), s
 _GENERIC = "XM430-W350"   # register layout used for IDs of unknown model (all X-series share it)
@@ -209,14 +210,15 @@ class ServoBus:
         """Read Hardware Error Status and build the exception naming its bits."""
         reg = self.registers(servo_id)["Hardware Error Status"]
         try:
-            bits = self.read(servo_id, reg, alert_ok=True)
+            bits = self.read(servo_id, reg, alert_ok=True, retries=HARDWARE_READ_RETRIES)
         except ServoError:
             bits = 0
         names = hardware_error_names(bits) if bits else ("unknown (Hardware Error Status unreadable)",)
         # Only the errors selected in the servo's Shutdown register cut its torque (by default not
         # an input voltage error): say what the servo did, as read back.
         try:
-            torque = self.read(servo_id, self.registers(servo_id)["Torque Enable"], alert_ok=True)
+            torque = self.read(servo_id, self.registers(servo_id)["Torque Enable"], alert_ok=True,
+                               retries=HARDWARE_READ_RETRIES)
         except ServoError:
             torque = None
         states: dict[int | None, str] = {0: "the servo disabled its torque; ", 1: "its torque is still on; "}

@@ -37,7 +37,7 @@ from .errors import (
 )
 from .protocol1_models import CHECKSUM_BIT, HARDWARE_BITS, error_names
 from .registers import Block, Register
-from .servo_bus import _PORT_FAILURES, ServoBus
+from .servo_bus import _PORT_FAILURES, HARDWARE_READ_RETRIES, ServoBus
 
 BROADCAST_ID = 0xFE
 _GENERIC1 = "AX-12A"     # register layout for IDs of unknown model (the common AX/MX addresses)
@@ -97,7 +97,8 @@ class ServoBus1(ServoBus):
         states = {0: "the servo disabled its torque (its Shutdown register selects this condition); ",
                   1: "its torque is still on; "}
         try:
-            state = states.get(self.read(servo_id, self.registers(servo_id)["Torque Enable"], alert_ok=True), "")
+            state = states.get(self.read(servo_id, self.registers(servo_id)["Torque Enable"], alert_ok=True,
+                                         retries=HARDWARE_READ_RETRIES), "")
         except ServoError:
             state = ""
         return ServoHardwareError(

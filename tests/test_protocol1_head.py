@@ -70,7 +70,7 @@ def test_start_writes_the_configuration_to_the_servos(ax_sim):
 def test_goals_are_ticks_of_the_ax_scale_and_read_back_in_degrees(ax_sim):
     with HeadBus1(ax_head(ax_sim.port_path)) as bus:
         bus.start()
-        reading = stream_to(bus, 90.0, -45.0)
+        reading = stream_to(bus, 90.0, -45.0, tolerance_deg=300 / 1023)    # within one tick of the goal
         assert ax_sim.servo(1).read_register("Goal Position") == round(512 + 90 * 1023 / 300)      # 819
         assert ax_sim.servo(2).read_register("Goal Position") == round(512 - 45 * 1023 / 300)      # 358
         assert reading.pan_deg == pytest.approx(90.0, abs=300 / 1023)

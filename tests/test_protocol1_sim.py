@@ -92,8 +92,8 @@ def test_sync_write_of_goal_and_moving_speed_moves_at_that_speed(bus, sdk):
     assert min(move_deg, ax_dps * before_s) - 0.3 <= moved_deg <= min(move_deg, ax_dps * after_s) + 0.3
     if position < 768:                     # still moving: counter-clockwise at that speed (bit 10 clear)
         assert speed == pytest.approx(speed_units, abs=1)
-    wait_until(lambda: sdk.ph.read2ByteTxRx(sdk.port, 3, PRESENT_POSITION)[0] == 3072)
-    assert sdk.ph.read1ByteTxRx(sdk.port, 3, MOVING)[0] == 0
+    wait_until(lambda: sdk.ph.read1ByteTxRx(sdk.port, 3, MOVING)[0] == 0)      # the MX move ended ...
+    assert sdk.ph.read2ByteTxRx(sdk.port, 3, PRESENT_POSITION)[0] == 3072       # ... on its goal
     # a move back reads as clockwise: bit 10 of Present Speed set
     group.clearParam()
     group.addParam(1, [0x00, 0x02, speed_units & 0xFF, speed_units >> 8])
