@@ -28,7 +28,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     rates.add_argument("--baud", type=_baud, metavar="B",
                        help="bit rate to scan at (default: the configured baud_rate)")
     rates.add_argument("--all-bauds", action="store_true",
-                       help="scan at every bit rate a configuration accepts (about 1-3 s each)")
+                       help="scan at every bit rate a configuration accepts (about 1-5 s each)")
 
 
 def run(args: argparse.Namespace) -> int:
