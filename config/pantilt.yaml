@@ -78,3 +78,14 @@ joints:
     max_velocity_dps: 180.0
     max_accel_dps2: 720.0
     on_exit: hold
+
+# The head as an az/el rotator, for `pantilt rotctld` (gpredict, SatNOGS, Hamlib's rotctl).
+# Azimuth is a compass bearing (0 = north, clockwise seen from above), elevation is tilt.
+rotator:
+  # The pan angle that points north, deg (-360..360). Pan is counter-clockwise, so a bearing az
+  # is pan = north_pan_deg - az (or a whole turn from it, the one nearest where the head is).
+  north_pan_deg: 0.0
+  # How azimuths are reported (get_pos, dump_state): -180..180 or 0..360.
+  azimuth: -180..180
+  # Where `K` (park) goes: {az: DEG, el: DEG}; null = pan 0, tilt 0.
+  park: null

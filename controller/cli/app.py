@@ -28,6 +28,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "torque": ("torque", "switch the torque of both joints on or off"),
     "reboot": ("reboot", "reboot one servo (clears a latched hardware error)"),
     "sim": ("sim", "serve a simulated Dynamixel bus on a pseudo-terminal"),
+    "rotctld": ("rotctld", "serve the head as a Hamlib rotctld az/el rotator (gpredict, SatNOGS, rotctl)"),
 }
 
 

@@ -26,7 +26,8 @@ from ..errors import ConfigError
 from ..safe_text import brief_repr
 from . import yaml_reader
 from .head_keys import BAUD_RATES, JOINTS, PORT_GRAMMAR, SCHEMA, TOP, WATCHDOG_UNIT_MS, BadValue, QuotedText, plain  # noqa: F401 - re-exported
-from .model import DEFAULT_HEAD, BusConfig, HeadConfig, JointConfig, MotionConfig
+from .head_keys import PARK_SCHEMA, ROTATOR_KEYS, ROTATOR_SCHEMA
+from .model import DEFAULT_HEAD, BusConfig, HeadConfig, JointConfig, MotionConfig, RotatorConfig
 
 # A head configuration is a few kB of ~40 values.
 LIMITS = yaml_reader.Limits(max_bytes=yaml_reader.MIB, max_depth=32, max_nodes=10_000)
@@ -142,18 +143,62 @@ def _parse(text: str | bytes, path: str) -> HeadConfig:
     for name in JOINTS:
         _check_joint(reader, name, joints[name], motion, motion_lines, lines)
     _check_across(reader, joints, motion, motion_lines, lines)
+    rotator, rotator_lines = _rotator(reader, top.get("rotator"), joints)
     return HeadConfig(
         bus=BusConfig(**bus),
         motion=MotionConfig(**motion),
         pan=JointConfig(name="pan", **{k: v for k, v in joints["pan"].items() if k != "name"}),
         tilt=JointConfig(name="tilt", **{k: v for k, v in joints["tilt"].items() if k != "name"}),
+        rotator=rotator,
         source=path,
         key_lines=tuple((f"{section}.{key}", line)
                         for section, lines in (("bus", bus_lines), ("motion", motion_lines),
                                                ("joints.pan", joint_lines["pan"]),
-                                               ("joints.tilt", joint_lines["tilt"]))
+                                               ("joints.tilt", joint_lines["tilt"]),
+                                               ("rotator", rotator_lines))
                         for key, line in lines.items() if key != "_"),
     )
+
+
+def _rotator(reader: _Reader, node, joints: dict) -> tuple[RotatorConfig, dict]:
+    """The `rotator:` section (pantilt rotctld) and its keys' lines ("park.az", ...). The park pose
+    must be one the joints can reach: a bearing is a pan angle turns apart, `north_pan_deg - az`."""
+    if reader.is_empty(node):
+        return RotatorConfig(), {}
+    located = reader.mapping(node, "rotator", ROTATOR_KEYS)
+    values, lines = {}, {}
+    for key, value_node in located.items():
+        lines[key] = located.lines[key]
+        if key == "park":
+            continue
+        raw = reader.scalar(value_node, f"rotator.{key}")
+        try:
+            values[key] = plain(ROTATOR_SCHEMA[key](raw, f"rotator.{key}"))
+        except BadValue as bad:
+            raise reader.error(str(bad), located.lines[key]) from None
+    rotator = RotatorConfig(**values)
+    if "park" not in located or reader.is_empty(located["park"]):
+        return rotator, lines
+    park = reader.mapping(located["park"], "rotator.park", tuple(PARK_SCHEMA))
+    pose = {"az": None, "el": 0.0}
+    for key, value_node in park.items():
+        lines[f"park.{key}"] = park.lines[key]
+        try:
+            pose[key] = PARK_SCHEMA[key](reader.scalar(value_node, f"rotator.park.{key}"), f"rotator.park.{key}")
+        except BadValue as bad:
+            raise reader.error(str(bad), park.lines[key]) from None
+    if pose["az"] is None:
+        raise reader.error("rotator.park needs az (the bearing, deg) and el (deg, default 0)", park.line)
+    pan, tilt = joints["pan"], joints["tilt"]
+    pan_deg = rotator.north_pan_deg - pose["az"]
+    if not any(pan["min_deg"] - 1e-9 <= pan_deg + 360.0 * k <= pan["max_deg"] + 1e-9 for k in range(-4, 5)):
+        raise reader.error(f"rotator.park.az {pose['az']:g} deg (pan {pan_deg:g} deg, or a whole turn from it) "
+                           f"is outside the pan limits {pan['min_deg']:g}..{pan['max_deg']:g} deg",
+                           park.lines.get("az", park.line))
+    if not tilt["min_deg"] - 1e-9 <= pose["el"] <= tilt["max_deg"] + 1e-9:
+        raise reader.error(f"rotator.park.el {pose['el']:g} deg is outside the tilt limits "
+                           f"{tilt['min_deg']:g}..{tilt['max_deg']:g} deg", park.lines.get("el", park.line))
+    return dataclasses.replace(rotator, park=(pose["az"], pose["el"])), lines
 
 
 def _section(reader: _Reader, node, where: str, schema, defaults) -> tuple[dict, dict]:

@@ -209,4 +209,18 @@ SCHEMA: dict[str, dict[str, Callable[[Any, str], Any]]] = {
     },
 }
 JOINTS = ("pan", "tilt")
-TOP = ("bus", "motion", "joints")
+TOP = ("bus", "motion", "joints", "rotator")
+
+# `rotator:` (pantilt rotctld): its scalar keys; `park` is a mapping of PARK_KEYS.
+_BEARING = numbers.Rule(unit="deg", low=-360.0, high=360.0)
+_PARK_AZ = numbers.Rule(unit="deg", low=-360.0, high=720.0)
+_PARK_EL = numbers.Rule(unit="deg", low=-90.0, high=180.0)
+ROTATOR_SCHEMA: dict[str, Callable[[Any, str], Any]] = {
+    "north_pan_deg": lambda value, key: _checked(value, key, _BEARING),
+    "azimuth": _Choice("-180..180", "0..360"),
+}
+ROTATOR_KEYS = (*ROTATOR_SCHEMA, "park")
+PARK_SCHEMA: dict[str, Callable[[Any, str], Any]] = {
+    "az": lambda value, key: _checked(value, key, _PARK_AZ),
+    "el": lambda value, key: _checked(value, key, _PARK_EL),
+}

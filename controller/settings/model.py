@@ -100,6 +100,19 @@ class MotionConfig:
     following_timeout_s: float = 0.25        # ... for this long stops the move (following_error.py)
 
 
+AZIMUTH_RANGES = ("-180..180", "0..360")
+
+
+@dataclass(frozen=True)
+class RotatorConfig:
+    """The head as an az/el rotator (`pantilt rotctld`): azimuth is a compass bearing (0 = north,
+    clockwise seen from above), elevation up from the horizon."""
+
+    north_pan_deg: float = 0.0       # the pan angle that points north
+    azimuth: str = "-180..180"       # how azimuths are reported: one of AZIMUTH_RANGES
+    park: tuple[float, float] | None = None   # (az_deg, el_deg) of `K`; None: pan 0, tilt 0
+
+
 @dataclass(frozen=True)
 class HeadConfig:
     """The whole head: bus, motion defaults and the two joints. `source` names the file it came from."""
@@ -110,6 +123,7 @@ class HeadConfig:
         name="pan", servo_id=1, min_deg=-180.0, max_deg=180.0))
     tilt: JointConfig = field(default_factory=lambda: JointConfig(
         name="tilt", servo_id=2, min_deg=-90.0, max_deg=90.0))
+    rotator: RotatorConfig = field(default_factory=RotatorConfig)
     source: str | None = None
     # ("joints.tilt.max_deg", 70), ...: where each key was given in `source` (not compared)
     key_lines: tuple[tuple[str, int], ...] = field(default=(), compare=False, repr=False)

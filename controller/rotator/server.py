@@ -1,0 +1,253 @@
+"""The rotctld TCP server: several clients, one thread, lines handled in the order they arrive.
+
+One `selectors` loop accepts clients (at most `max_clients`; more are closed at once), reads what
+each sends, cuts it into lines and hands each to the service (`service.py`) before reading on, so
+commands of several clients are applied in arrival order and a reply never waits for another
+client. Sockets are non-blocking: a client that stops reading cannot stall the others (its
+replies queue up to MAX_PENDING_BYTES, then it is dropped). A line over MAX_LINE_BYTES is
+answered `RPRT -1` and skipped to its end; a client silent for `idle_timeout_s` is dropped.
+`serve()` returns when `keep_going()` turns false (the live session ended) or after `shutdown()`.
+"""
+from __future__ import annotations
+
+import selectors
+import socket
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+from . import protocol as proto
+
+MAX_PENDING_BYTES = 256 * 1024
+READ_BYTES = 65536
+POLL_S = 0.05          # how often `keep_going()` and the service's `tick()` are looked at
+
+
+@dataclass(eq=False)
+class _Client:
+    sock: socket.socket
+    name: str
+    last_heard_s: float
+    pending_in: bytearray = field(default_factory=bytearray)
+    pending_out: bytearray = field(default_factory=bytearray)
+    skipping: bool = False        # inside an over-long line: drop bytes up to its newline
+    closing: bool = False         # close once the pending replies are sent
+
+
+class RotctldServer:
+    """Serves `service` (a `RotatorService`) on `host:port` (port 0: a free one, see `address`)."""
+
+    def __init__(self, service, host: str = "127.0.0.1", port: int = 4533, *, max_clients: int = 8,
+                 idle_timeout_s: float | None = None, log: Callable[[str], None] | None = None,
+                 clock: Callable[[], float] = time.monotonic):
+        self.service = service
+        self.max_clients = max_clients
+        self.idle_timeout_s = idle_timeout_s
+        self._log = log
+        self._clock = clock
+        family = socket.AF_INET6 if ":" in host else socket.AF_INET
+        self._listener = socket.create_server((host, port), family=family, backlog=16)
+        self._listener.setblocking(False)
+        self._selector = selectors.DefaultSelector()
+        self._selector.register(self._listener, selectors.EVENT_READ, None)
+        self._wake_in, self._wake_out = socket.socketpair()
+        self._wake_in.setblocking(False)
+        self._selector.register(self._wake_in, selectors.EVENT_READ, "wake")
+        self._clients: dict[socket.socket, _Client] = {}
+        self._stopping = False
+        self.accepted = 0
+        self.refused = 0
+
+    @property
+    def address(self) -> tuple[str, int]:
+        host, port = self._listener.getsockname()[:2]
+        return host, port
+
+    @property
+    def clients(self) -> int:
+        return len(self._clients)
+
+    # ------------------------------------------------------------------ the loop
+    def serve(self, keep_going: Callable[[], bool] = lambda: True) -> None:
+        while not self._stopping and keep_going():
+            for key, events in self._selector.select(self._timeout_s()):
+                if key.data is None:
+                    self._accept()
+                elif key.data == "wake":
+                    self._drain_wake()
+                else:
+                    client: _Client = key.data
+                    if events & selectors.EVENT_WRITE:
+                        self._flush(client)
+                    if events & selectors.EVENT_READ and client.sock in self._clients:
+                        self._read(client)
+            self.service.tick()
+            self._drop_idle()
+
+    def shutdown(self) -> None:
+        """Make `serve()` return (from any thread)."""
+        self._stopping = True
+        try:
+            self._wake_out.send(b"x")
+        except OSError:
+            pass
+
+    def close(self) -> None:
+        """Close every connection and the listening socket (safe to call twice)."""
+        for client in list(self._clients.values()):
+            self._drop(client, None)
+        for sock in (self._listener, self._wake_in, self._wake_out):
+            try:
+                self._selector.unregister(sock)
+            except (KeyError, ValueError):
+                pass
+            sock.close()
+        self._selector.close()
+
+    def __enter__(self) -> "RotctldServer":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _timeout_s(self) -> float:
+        return POLL_S
+
+    # ------------------------------------------------------------------ connections
+    def _accept(self) -> None:
+        while True:
+            try:
+                sock, peer = self._listener.accept()
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError as err:     # out of file descriptors, say: refuse this one, serve the others
+                self._say(f"cannot accept a client: {err.strerror or err}")
+                return
+            name = _peer_name(peer)
+            if len(self._clients) >= self.max_clients:
+                self.refused += 1
+                self._say(f"refused {name}: already {self.max_clients} clients (--max-clients)")
+                sock.close()
+                continue
+            sock.setblocking(False)
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            client = _Client(sock, name, self._clock())
+            self._clients[sock] = client
+            self._selector.register(sock, selectors.EVENT_READ, client)
+            self.accepted += 1
+            self._say(f"{name} connected ({len(self._clients)} of at most {self.max_clients} clients)")
+
+    def _drop(self, client: _Client, why: str | None) -> None:
+        if self._clients.pop(client.sock, None) is None:
+            return
+        try:
+            self._selector.unregister(client.sock)
+        except (KeyError, ValueError):
+            pass
+        client.sock.close()
+        self.service.client_left(client)
+        if why:
+            self._say(f"{client.name} {why}")
+
+    def _drop_idle(self) -> None:
+        if self.idle_timeout_s is None:
+            return
+        now_s = self._clock()
+        for client in list(self._clients.values()):
+            if now_s - client.last_heard_s > self.idle_timeout_s:
+                self._drop(client, f"dropped: silent for {self.idle_timeout_s:g} s (--idle-timeout)")
+
+    # ------------------------------------------------------------------ bytes
+    def _read(self, client: _Client) -> None:
+        try:
+            data = client.sock.recv(READ_BYTES)
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError as err:
+            self._drop(client, f"disconnected ({err.strerror or err})")
+            return
+        if not data:
+            self._drop(client, "disconnected")
+            return
+        client.last_heard_s = self._clock()
+        buffer = client.pending_in
+        buffer += data
+        while not client.closing:
+            newline = buffer.find(b"\n")
+            if newline < 0:
+                if len(buffer) > proto.MAX_LINE_BYTES:    # no end in sight: refuse it once, skip to its end
+                    if not client.skipping:
+                        self._send(client, proto.rprt(-proto.RIG_EINVAL))
+                        self._say(f"{client.name}: line longer than {proto.MAX_LINE_BYTES} bytes refused")
+                    client.skipping = True
+                    buffer.clear()
+                break
+            line = bytes(buffer[:newline])
+            del buffer[:newline + 1]
+            if client.skipping:        # the tail of an over-long line
+                client.skipping = False
+                continue
+            self._line(client, line)
+        if client.closing and not client.pending_out:
+            self._drop(client, "closed the connection (q)")
+
+    def _line(self, client: _Client, line: bytes) -> None:
+        try:
+            request = proto.parse_line(line)
+        except proto.ProtocolError as err:
+            self._say(f"{client.name}: {err} (line {_shown(line)})")
+            self._send(client, err.reply)
+            return
+        if request is None:
+            return
+        reply, close = self.service.handle(request, client)
+        if reply:
+            self._send(client, reply)
+        if close:
+            client.closing = True
+
+    def _send(self, client: _Client, data: bytes) -> None:
+        client.pending_out += data
+        self._flush(client)
+
+    def _flush(self, client: _Client) -> None:
+        if client.sock not in self._clients:
+            return
+        out = client.pending_out
+        while out:
+            try:
+                sent = client.sock.send(out)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError as err:
+                self._drop(client, f"disconnected ({err.strerror or err})")
+                return
+            del out[:sent]
+        if len(out) > MAX_PENDING_BYTES:
+            self._drop(client, f"dropped: it does not read its replies ({len(out)} bytes pending)")
+            return
+        if client.closing and not out:
+            self._drop(client, "closed the connection (q)")
+            return
+        self._selector.modify(client.sock, selectors.EVENT_READ | (selectors.EVENT_WRITE if out else 0), client)
+
+    def _drain_wake(self) -> None:
+        try:
+            while self._wake_in.recv(4096):
+                pass
+        except (BlockingIOError, InterruptedError):
+            pass
+
+    def _say(self, text: str) -> None:
+        if self._log is not None:
+            self._log(text)
+
+
+def _peer_name(peer) -> str:
+    host, port = peer[:2]
+    return f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
+
+
+def _shown(line: bytes) -> str:
+    text = line[:40].decode("ascii", "backslashreplace")
+    return repr(text + ("..." if len(line) > 40 else ""))
