@@ -1,0 +1,160 @@
+"""`pantilt rotctld` as a program, driven by Hamlib's real `rotctl -m 2` client (Debian
+libhamlib-utils; .ci/run installs it): what gpredict/SatNOGS-style clients see, the signals, and
+the refusals of bad flags. Loopback only, on ports the kernel picks (`--listen 127.0.0.1:0`)."""
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+
+pytestmark = pytest.mark.slow
+
+DEADLINE_S = 60.0
+ROTCTL = shutil.which("rotctl")
+needs_rotctl = pytest.mark.skipif(ROTCTL is None, reason="Hamlib's rotctl is not installed "
+                                                         "(apt-get install libhamlib-utils)")
+PANTILT = [sys.executable, "-m", "pantilt.controller"]
+
+
+class Daemon:
+    def __init__(self, *flags: str):
+        self.proc = subprocess.Popen([*PANTILT, "rotctld", "--sim", "--listen", "127.0.0.1:0", *flags],
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self.port = None
+        deadline = time.monotonic() + DEADLINE_S
+        while time.monotonic() < deadline:
+            line = self.proc.stdout.readline()
+            if not line:
+                raise AssertionError(f"rotctld ended before listening: {self.proc.stderr.read()}")
+            if "listening on" in line:
+                self.port = int(line.rsplit(":", 1)[1])
+                return
+        raise AssertionError("rotctld never said where it listens")
+
+    def rotctl(self, *words: str, stdin: str | None = None) -> subprocess.CompletedProcess:
+        return subprocess.run([ROTCTL, "-m", "2", "-r", f"127.0.0.1:{self.port}", *words], input=stdin,
+                              capture_output=True, text=True, timeout=DEADLINE_S)
+
+    def position(self) -> tuple[float, float]:
+        done = self.rotctl("p")
+        assert done.returncode == 0, done.stderr
+        az, el = (float(v) for v in done.stdout.split()[:2])
+        return az, el
+
+    def arrive(self, az: float, el: float) -> None:
+        deadline = time.monotonic() + DEADLINE_S
+        while time.monotonic() < deadline:
+            now = self.position()
+            if abs(now[0] - az) < 0.6 and abs(now[1] - el) < 0.6:
+                return
+            time.sleep(0.05)
+        raise AssertionError(f"rotctl never read {az}, {el}: last {now}")
+
+    def stop(self, signum=signal.SIGTERM) -> tuple[int, str]:
+        self.proc.send_signal(signum)
+        try:
+            _, err = self.proc.communicate(timeout=DEADLINE_S)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            raise
+        return self.proc.returncode, err
+
+
+@pytest.fixture
+def daemon():
+    d = Daemon()
+    yield d
+    if d.proc.poll() is None:
+        d.stop()
+
+
+@needs_rotctl
+def test_rotctl_sets_and_reads_the_position(daemon):
+    done = daemon.rotctl("P", "12.5", "30")
+    assert done.returncode == 0, done.stderr
+    daemon.arrive(12.5, 30.0)
+    done = daemon.rotctl("_")
+    assert done.returncode == 0 and "pantilt pan-tilt head" in done.stdout
+
+
+@needs_rotctl
+def test_rotctl_session_of_commands_on_one_connection(daemon):
+    # as rotctl's interactive mode sends them: P, p, M, S, K, _ then q on close
+    done = daemon.rotctl("-", stdin="P -45 20\np\nM 8 50\nS\nK\n_\n")
+    assert done.returncode == 0, done.stderr
+    assert "pantilt pan-tilt head" in done.stdout
+    daemon.arrive(0.0, 0.0)          # parked: pan 0, tilt 0
+
+
+@needs_rotctl
+def test_rotctl_checks_the_limits_dump_state_reports(daemon):
+    # dump_state says max_el=90 for this head: the client refuses 95 itself, nothing is sent
+    done = daemon.rotctl("P", "10", "95")
+    assert done.returncode != 0
+    assert daemon.position() == pytest.approx((0.0, 0.0), abs=0.6)
+
+
+@needs_rotctl
+def test_sigint_and_sigterm_decelerate_and_exit_130_143():
+    for signum, code in ((signal.SIGINT, 130), (signal.SIGTERM, 143)):
+        d = Daemon()
+        assert d.rotctl("M", "16", "50").returncode == 0       # moving when the signal comes
+        rc, err = d.stop(signum)
+        assert rc == code, err
+        assert "decelerated to a stop" in err
+
+
+def test_a_non_loopback_address_needs_allow_remote():
+    done = subprocess.run([*PANTILT, "rotctld", "--sim", "--listen", "0.0.0.0:0"], capture_output=True, text=True,
+                          timeout=DEADLINE_S)
+    assert done.returncode == 2
+    assert "not a loopback address" in done.stderr and "--allow-remote" in done.stderr
+    assert "Traceback" not in done.stderr
+
+
+def test_allow_remote_warns_about_the_risk():
+    d = subprocess.Popen([*PANTILT, "rotctld", "--sim", "--listen", "0.0.0.0:0", "--allow-remote"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + DEADLINE_S
+        while time.monotonic() < deadline and "listening" not in d.stdout.readline():
+            pass
+    finally:
+        d.send_signal(signal.SIGTERM)
+        _, err = d.communicate(timeout=DEADLINE_S)
+    assert "warning: serving 0.0.0.0" in err and "no authentication" in err
+    assert d.returncode == 143
+
+
+@pytest.mark.parametrize("flags, needle", [
+    (["--listen", "127.0.0.1"], "--listen"), (["--listen", "nowhere:4533"], "not an IP address"),
+    (["--listen", "127.0.0.1:70000"], "0..65535"), (["--tolerance", "nan"], "--tolerance"),
+    (["--tolerance", "-1"], "--tolerance"), (["--max-clients", "0"], "--max-clients"),
+    (["--jog-timeout", "61"], "--jog-timeout"), (["--idle-timeout", "0"], "--idle-timeout"),
+    (["--port", ""], "--port"),
+])
+def test_bad_flags_are_one_line_and_exit_2(flags, needle):
+    done = subprocess.run([*PANTILT, "rotctld", *flags], capture_output=True, text=True, timeout=DEADLINE_S,
+                          env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    assert done.returncode == 2, done.stderr
+    assert needle in done.stderr and len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr
+
+
+def test_a_port_in_use_is_refused_before_the_head_starts():
+    taken = socket.socket()
+    taken.bind(("127.0.0.1", 0))
+    taken.listen()
+    try:
+        port = taken.getsockname()[1]
+        done = subprocess.run([*PANTILT, "rotctld", "--sim", "--listen", f"127.0.0.1:{port}"], capture_output=True,
+                              text=True, timeout=DEADLINE_S)
+    finally:
+        taken.close()
+    assert done.returncode == 2 and "cannot serve it" in done.stderr
+    assert "embedded simulated bus" not in done.stdout      # refused before the head was opened
