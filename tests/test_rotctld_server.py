@@ -48,7 +48,7 @@ def test_set_and_get_position_short_and_long(served):
     _arrive(served, c, 20.0, 10.0)
     # compass bearing 20 (clockwise) is pan -20 (pan counter-clockwise), north at pan 0
     state = served.wait_for(lambda s: s.settled, "the head at rest")
-    assert state.pan_deg == pytest.approx(-20.0, abs=SETTLE_DEG) and state.tilt_deg == pytest.approx(10.0, abs=SETTLE_DEG)
+    assert (state.pan_deg, state.tilt_deg) == pytest.approx((-20.0, 10.0), abs=SETTLE_DEG)
     assert c.ask("\\set_pos -30.5 5") == ["RPRT 0"]
     az, el = _arrive(served, c, -30.5, 5.0)
     long_az, long_el = (float(v) for v in c.ask("\\get_pos", 2))
@@ -103,8 +103,8 @@ def test_move_directions_and_speed_share(served, direction, pan_sign, tilt_sign)
     c = served.client()
     assert c.ask(f"M {direction} 20") == ["RPRT 0"]
     # 20 % of each joint's 180 deg/s limit, in the direction's sense
-    state = served.wait_for(lambda s: abs(s.pan_dps - pan_sign * 36.0) < 0.5 and abs(s.tilt_dps - tilt_sign * 36.0) < 0.5,
-                            f"M {direction} at 20 %")
+    state = served.wait_for(lambda s: abs(s.pan_dps - pan_sign * 36.0) < 0.5
+                            and abs(s.tilt_dps - tilt_sign * 36.0) < 0.5, f"M {direction} at 20 %")
     assert state.mode == "jog"
     assert c.ask("\\move 2 -1") == ["RPRT 0"]          # -1: the same speed as before
     served.wait_for(lambda s: abs(s.tilt_dps - 36.0) < 0.5 and abs(s.pan_dps) < 0.5, "M 2 -1 at the last speed")
@@ -315,7 +315,8 @@ def test_bearing_convention_north_offset_and_0_360_window():
         assert state.pan_deg == pytest.approx(40.0, abs=SETTLE_DEG)
         assert _position(c) == pytest.approx((350.0, 10.0), abs=SETTLE_DEG)
         assert c.ask("P -10 10") == ["RPRT 0"]              # the same bearing from a -180..180 client
-        assert served.wait_for(lambda s: s.commands == 2 and s.settled, "no move").pan_deg == pytest.approx(40.0, abs=SETTLE_DEG)
+        state = served.wait_for(lambda s: s.commands == 2 and s.settled, "no move")
+        assert state.pan_deg == pytest.approx(40.0, abs=SETTLE_DEG)
     finally:
         served.close()
 

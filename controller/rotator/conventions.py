@@ -85,7 +85,8 @@ class RotatorFrame:
         if not (math.isfinite(az_deg) and math.isfinite(el_deg)):
             raise OutOfRange("azimuth and elevation must be finite numbers")
         if not MIN_BEARING_DEG <= az_deg <= MAX_BEARING_DEG:
-            raise OutOfRange(f"azimuth {az_deg:g} deg is no bearing (expected {MIN_BEARING_DEG:g}..{MAX_BEARING_DEG:g})")
+            raise OutOfRange(f"azimuth {az_deg:g} deg is no bearing "
+                             f"(expected {MIN_BEARING_DEG:g}..{MAX_BEARING_DEG:g})")
         limits = self.limits
         if el_deg > limits.max_el_deg + _EPS_DEG:
             why = (" (above 90 deg needs the flipped solution, tilt past the zenith, which the tilt limit "

@@ -142,7 +142,8 @@ class RotatorService:
 
     def _move(self, request: proto.Request, client: object) -> list:
         word, speed_text = request.args
-        direction = MOVE_NAMES.get(word.upper()) if not word.lstrip("+-").isdigit() else proto.integer(word, "Direction")
+        numeric = word.lstrip("+-").isdigit()
+        direction = proto.integer(word, "Direction") if numeric else MOVE_NAMES.get(word.upper())
         if direction not in MOVE_DIRECTIONS:
             raise proto.ProtocolError(f"Direction: expected 2 (up), 4 (down), 8 (left, CCW), 16 (right, CW), "
                                       f"32, 64, 128 or 256 (diagonals), got {word[:20]!r}")
@@ -187,7 +188,8 @@ class RotatorService:
 
     def _dump_caps(self, request: proto.Request, client: object) -> list:
         limits = self.frame.limits
-        lines = [f"Caps dump for model:\t{ROTOR_MODEL}", "Model name:\t\tpantilt pan-tilt head", "Mfg name:\t\tpantilt",
+        lines = [f"Caps dump for model:\t{ROTOR_MODEL}", "Model name:\t\tpantilt pan-tilt head",
+                 "Mfg name:\t\tpantilt",
                  "Rot type:\t\tAz-El", f"Min Azimuth:\t\t{limits.min_az_deg:.2f}",
                  f"Max Azimuth:\t\t{limits.max_az_deg:.2f}", f"Min Elevation:\t\t{limits.min_el_deg:.2f}",
                  f"Max Elevation:\t\t{limits.max_el_deg:.2f}", "Can set Position:\tY", "Can get Position:\tY",

@@ -24,9 +24,9 @@ MAX_STEP_DEG = 30.0
 RATE_SHARE_OF_LIMIT = 0.9          # a target rate beyond this share of a joint's speed limit is no satellite
 RATE_AGREEMENT = 0.5               # successive rates agree within this share of the larger ...
 RATE_SLACK_DPS = 0.1               # ... plus this (slow axes: rounding of `P %.2f`)
-HORIZON_INTERVALS = 3.0
-MIN_HORIZON_S = 5.0
-MAX_HORIZON_S = 60.0
+HORIZON_INTERVALS = 10.0          # a client that tracks well sends fewer steps (gpredict: only when off)
+MIN_HORIZON_S = 30.0
+MAX_HORIZON_S = 120.0
 
 
 @dataclass(frozen=True)

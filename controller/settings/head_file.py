@@ -25,8 +25,20 @@ from pantilt.drivers.units import JointUnits
 from ..errors import ConfigError
 from ..safe_text import brief_repr
 from . import yaml_reader
-from .head_keys import BAUD_RATES, JOINTS, PORT_GRAMMAR, SCHEMA, TOP, WATCHDOG_UNIT_MS, BadValue, QuotedText, plain  # noqa: F401 - re-exported
-from .head_keys import PARK_SCHEMA, ROTATOR_KEYS, ROTATOR_SCHEMA
+from .head_keys import (  # noqa: F401 - re-exported
+    BAUD_RATES,
+    JOINTS,
+    PARK_SCHEMA,
+    PORT_GRAMMAR,
+    ROTATOR_KEYS,
+    ROTATOR_SCHEMA,
+    SCHEMA,
+    TOP,
+    WATCHDOG_UNIT_MS,
+    BadValue,
+    QuotedText,
+    plain,
+)
 from .model import DEFAULT_HEAD, BusConfig, HeadConfig, JointConfig, MotionConfig, RotatorConfig
 
 # A head configuration is a few kB of ~40 values.
@@ -180,25 +192,26 @@ def _rotator(reader: _Reader, node, joints: dict) -> tuple[RotatorConfig, dict]:
     if "park" not in located or reader.is_empty(located["park"]):
         return rotator, lines
     park = reader.mapping(located["park"], "rotator.park", tuple(PARK_SCHEMA))
-    pose = {"az": None, "el": 0.0}
+    pose: dict[str, float | None] = {"az": None, "el": 0.0}
     for key, value_node in park.items():
         lines[f"park.{key}"] = park.lines[key]
         try:
             pose[key] = PARK_SCHEMA[key](reader.scalar(value_node, f"rotator.park.{key}"), f"rotator.park.{key}")
         except BadValue as bad:
             raise reader.error(str(bad), park.lines[key]) from None
-    if pose["az"] is None:
+    az, el = pose["az"], pose["el"]
+    if az is None or el is None:
         raise reader.error("rotator.park needs az (the bearing, deg) and el (deg, default 0)", park.line)
     pan, tilt = joints["pan"], joints["tilt"]
-    pan_deg = rotator.north_pan_deg - pose["az"]
+    pan_deg = rotator.north_pan_deg - az
     if not any(pan["min_deg"] - 1e-9 <= pan_deg + 360.0 * k <= pan["max_deg"] + 1e-9 for k in range(-4, 5)):
-        raise reader.error(f"rotator.park.az {pose['az']:g} deg (pan {pan_deg:g} deg, or a whole turn from it) "
+        raise reader.error(f"rotator.park.az {az:g} deg (pan {pan_deg:g} deg, or a whole turn from it) "
                            f"is outside the pan limits {pan['min_deg']:g}..{pan['max_deg']:g} deg",
                            park.lines.get("az", park.line))
-    if not tilt["min_deg"] - 1e-9 <= pose["el"] <= tilt["max_deg"] + 1e-9:
-        raise reader.error(f"rotator.park.el {pose['el']:g} deg is outside the tilt limits "
+    if not tilt["min_deg"] - 1e-9 <= el <= tilt["max_deg"] + 1e-9:
+        raise reader.error(f"rotator.park.el {el:g} deg is outside the tilt limits "
                            f"{tilt['min_deg']:g}..{tilt['max_deg']:g} deg", park.lines.get("el", park.line))
-    return dataclasses.replace(rotator, park=(pose["az"], pose["el"])), lines
+    return dataclasses.replace(rotator, park=(az, el)), lines
 
 
 def _section(reader: _Reader, node, where: str, schema, defaults) -> tuple[dict, dict]:
