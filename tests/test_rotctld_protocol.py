@@ -121,7 +121,7 @@ def test_tracker_feeds_forward_only_after_two_agreeing_intervals():
 
 @pytest.mark.parametrize("third", [(1.05, 14.0, 22.0),    # a burst
                                    (2.0, 50.0, 22.0),      # a jump
-                                   (2.0, 20.0, 22.0),      # a rate that disagrees (8 vs 2 deg/s)
+                                   (2.0, 8.0, 22.0),       # a rate that disagrees (-4 vs 2 deg/s: turned back)
                                    (70.0, 14.0, 22.0)])    # a long silence
 def test_tracker_snaps_back_to_plain_retargeting_on_irregular_steps(third):
     tracker = RateTracker((180.0, 180.0))

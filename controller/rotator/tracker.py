@@ -23,7 +23,8 @@ MAX_INTERVAL_S = 60.0
 MAX_STEP_DEG = 30.0
 RATE_SHARE_OF_LIMIT = 0.9          # a target rate beyond this share of a joint's speed limit is no satellite
 RATE_AGREEMENT = 0.5               # successive rates agree within this share of the larger ...
-RATE_SLACK_DPS = 0.1               # ... plus this (slow axes: rounding of `P %.2f`)
+RATE_SLACK_DPS = 0.1               # ... plus this (slow axes: rounding of `P %.2f`) ...
+MAX_RATE_CHANGE = 8.0              # ... or keep their sense and change by at most this factor (pan near the zenith)
 HORIZON_INTERVALS = 10.0          # a client that tracks well sends fewer steps (gpredict: only when off)
 MIN_HORIZON_S = 30.0
 MAX_HORIZON_S = 120.0
@@ -78,4 +79,11 @@ class RateTracker:
 
 
 def _agree(rate: tuple[float, float], previous: tuple[float, float]) -> bool:
-    return all(abs(r - p) <= RATE_AGREEMENT * max(abs(r), abs(p)) + RATE_SLACK_DPS for r, p in zip(rate, previous))
+    return all(_agree_axis(r, p) for r, p in zip(rate, previous))
+
+
+def _agree_axis(rate: float, previous: float) -> bool:
+    if abs(rate - previous) <= RATE_AGREEMENT * max(abs(rate), abs(previous)) + RATE_SLACK_DPS:
+        return True
+    # a target speeding up or slowing down in one sense (pan under a pass near the zenith)
+    return rate * previous > 0 and max(abs(rate), abs(previous)) <= MAX_RATE_CHANGE * min(abs(rate), abs(previous))
