@@ -18,6 +18,7 @@ BUS_COMMANDS = {
     "scan": [],
     "torque": ["on"],
     "reboot": ["1"],
+    "rotctld": ["--listen", "127.0.0.1:0"],
 }
 
 

@@ -27,11 +27,13 @@ class Daemon:
         self.proc = subprocess.Popen([*PANTILT, "rotctld", "--sim", "--listen", "127.0.0.1:0", *flags],
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         self.port = None
+        self.lines: list[str] = []
         deadline = time.monotonic() + DEADLINE_S
         while time.monotonic() < deadline:
             line = self.proc.stdout.readline()
             if not line:
                 raise AssertionError(f"rotctld ended before listening: {self.proc.stderr.read()}")
+            self.lines.append(line.rstrip("\n"))
             if "listening on" in line:
                 self.port = int(line.rsplit(":", 1)[1])
                 return
@@ -76,6 +78,7 @@ def daemon():
 
 @needs_rotctl
 def test_rotctl_sets_and_reads_the_position(daemon):
+    assert daemon.lines[0] == "pantilt: on the embedded simulated bus (port: sim), not a real head"
     done = daemon.rotctl("P", "12.5", "30")
     assert done.returncode == 0, done.stderr
     daemon.arrive(12.5, 30.0)
@@ -158,3 +161,27 @@ def test_a_port_in_use_is_refused_before_the_head_starts():
         taken.close()
     assert done.returncode == 2 and "cannot serve it" in done.stderr
     assert "embedded simulated bus" not in done.stdout      # refused before the head was opened
+
+
+def test_trace_records_the_served_session(tmp_path):
+    trace = tmp_path / "rotctld.csv"
+    d = Daemon("--trace", str(trace))
+    with socket.create_connection(("127.0.0.1", d.port), timeout=DEADLINE_S) as c:
+        c.sendall(b"P 30 10\n")
+        assert c.recv(64) == b"RPRT 0\n"
+        reader = c.makefile("rb")
+        deadline = time.monotonic() + DEADLINE_S
+        while time.monotonic() < deadline:          # the move under way before the signal
+            c.sendall(b"p\n")
+            az, _el = float(reader.readline()), reader.readline()
+            if az > 1.0:
+                break
+    rc, err = d.stop(signal.SIGTERM)
+    assert rc == 143, err
+    lines = trace.read_text().splitlines()
+    assert lines[0].startswith("t,") and "pan_target" in lines[0]
+    assert lines[-1].startswith("# stop: stopped by SIGTERM") and "commands=1" in lines[-1]
+    header = lines[0].split(",")
+    rows = [dict(zip(header, line.split(","))) for line in lines[1:-1]]
+    targets = {(r["pan_target"], r["tilt_target"]) for r in rows if r["pan_target"]}
+    assert any(float(pan) == pytest.approx(-30.0) and float(tilt) == pytest.approx(10.0) for pan, tilt in targets)
