@@ -16,12 +16,18 @@ from pantilt.controller.settings.model import HeadConfig, RotatorConfig
 DEADLINE_S = 60.0     # generous: the machine may be loaded
 
 
+def slack(config: HeadConfig) -> HeadConfig:
+    """`config` tolerant of a loaded machine stalling the embedded emulator (as test_examples does):
+    these tests are about the protocol, not about a bus that stops answering."""
+    return config.with_bus(max_consecutive_failures=100, watchdog_ms=0)
+
+
 class Served:
     """A rotctld server on 127.0.0.1 (a free port) over `Head.follow()` on the embedded emulator."""
 
     def __init__(self, head_config: HeadConfig | None = None, **options):
         server_options = {k: options.pop(k) for k in ("max_clients", "idle_timeout_s") if k in options}
-        self.config = head_config or load_default_config()
+        self.config = slack(head_config or load_default_config())
         self.head = Head.open(self.config)
         self.live = self.head.follow()
         self.live.start()

@@ -22,9 +22,29 @@ needs_rotctl = pytest.mark.skipif(ROTCTL is None, reason="Hamlib's rotctl is not
 PANTILT = [sys.executable, "-m", "pantilt.controller"]
 
 
+@pytest.fixture(scope="module", autouse=True)
+def slack_config(tmp_path_factory):
+    """The default head, tolerant of a loaded machine stalling the embedded emulator (as
+    test_examples does): PANTILT_TEST_CONFIG for every daemon below."""
+    from importlib import resources
+
+    text = resources.files("pantilt.config").joinpath("pantilt.yaml").read_text()
+    for old, new in {"max_consecutive_failures: 5": "max_consecutive_failures: 100",
+                     "watchdog_ms: 100": "watchdog_ms: 0"}.items():
+        assert old in text
+        text = text.replace(old, new)
+    path = tmp_path_factory.mktemp("config") / "pantilt.yaml"
+    path.write_text(text)
+    SLACK_CONFIG[:] = ["--config", str(path)]
+    yield
+
+
+SLACK_CONFIG: list[str] = []
+
+
 class Daemon:
     def __init__(self, *flags: str):
-        self.proc = subprocess.Popen([*PANTILT, "rotctld", "--sim", "--listen", "127.0.0.1:0", *flags],
+        self.proc = subprocess.Popen([*PANTILT, "rotctld", "--sim", "--listen", "127.0.0.1:0", *SLACK_CONFIG, *flags],
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         self.port = None
         self.lines: list[str] = []

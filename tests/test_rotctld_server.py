@@ -47,7 +47,7 @@ def test_set_and_get_position_short_and_long(served):
     assert c.ask("P 20 10") == ["RPRT 0"]
     _arrive(served, c, 20.0, 10.0)
     # compass bearing 20 (clockwise) is pan -20 (pan counter-clockwise), north at pan 0
-    state = served.wait_for(lambda s: s.settled, "the head at rest")
+    state = served.wait_for(lambda s: s.settled and s.last_command == 1, "the head at rest")
     assert (state.pan_deg, state.tilt_deg) == pytest.approx((-20.0, 10.0), abs=SETTLE_DEG)
     assert c.ask("\\set_pos -30.5 5") == ["RPRT 0"]
     az, el = _arrive(served, c, -30.5, 5.0)
@@ -153,7 +153,7 @@ def test_configured_park_pose():
     try:
         c = served.client()
         assert c.ask("K") == ["RPRT 0"]
-        state = served.wait_for(lambda s: s.settled and s.commands >= 1, "the park pose")
+        state = served.wait_for(lambda s: s.settled and s.last_command >= 1, "the park pose")
         assert state.pan_deg == pytest.approx(-150.0, abs=SETTLE_DEG)     # 30 - 180
         assert _position(c) == pytest.approx((180.0, 20.0), abs=SETTLE_DEG)
     finally:
@@ -217,7 +217,7 @@ def test_a_client_that_disconnects_leaves_the_head_on_its_last_target(served):
     c = served.client()
     c.send(b"P 60 30\n")
     c.close()                                  # without waiting for the reply
-    state = served.wait_for(lambda s: s.settled and s.commands >= 1, "the head on the target")
+    state = served.wait_for(lambda s: s.settled and s.last_command >= 1, "the head on the target")
     assert (state.pan_deg, state.tilt_deg) == pytest.approx((-60.0, 30.0), abs=SETTLE_DEG)
     served.wait_for(lambda s: s.ticks > state.ticks + 20, "a few more ticks")
     held = served.live.state()
@@ -272,11 +272,11 @@ def test_tolerance_ignores_tiny_updates():
     try:
         c = served.client()
         assert c.ask("P 10 10") == ["RPRT 0"]
-        served.wait_for(lambda s: s.settled and s.commands == 1, "the first target")
+        served.wait_for(lambda s: s.settled and s.last_command == 1, "the first target")
         assert c.ask("P 11 10.5") == ["RPRT 0"]            # 1.1 deg away: accepted, ignored
         assert served.live.state().commands == 1 and served.service.ignored_steps == 1
         assert c.ask("P 13 10") == ["RPRT 0"]              # 3 deg away: moves
-        state = served.wait_for(lambda s: s.settled and s.commands == 2, "the second target")
+        state = served.wait_for(lambda s: s.settled and s.last_command == 2, "the second target")
         assert state.pan_deg == pytest.approx(-13.0, abs=SETTLE_DEG)
     finally:
         served.close()
@@ -292,7 +292,7 @@ def test_regular_steps_are_fed_forward_and_the_head_moves_between_them():
         for i, az in enumerate((10.0, 12.0, 14.0)):
             assert c.ask(f"P {az} 20") == ["RPRT 0"]
             if i < 2:
-                served.wait_for(lambda s: s.settled, f"step {i + 1} reached")
+                served.wait_for(lambda s, n=i + 1: s.settled and s.last_command == n, f"step {i + 1} reached")
             now[0] += 1.0
         # bearing +2 deg/s is pan -2 deg/s
         state = served.wait_for(lambda s: s.target is not None and s.target[0] < -14.5
@@ -311,11 +311,11 @@ def test_bearing_convention_north_offset_and_0_360_window():
         c = served.client()
         assert c.ask("\\dump_state", 9)[2:4] == ["min_az=0.000000", "max_az=360.000000"]
         assert c.ask("P 350 10") == ["RPRT 0"]              # pan 30 - 350 = -320, a turn from 40
-        state = served.wait_for(lambda s: s.settled and s.commands == 1, "the target")
+        state = served.wait_for(lambda s: s.settled and s.last_command == 1, "the target")
         assert state.pan_deg == pytest.approx(40.0, abs=SETTLE_DEG)
         assert _position(c) == pytest.approx((350.0, 10.0), abs=SETTLE_DEG)
         assert c.ask("P -10 10") == ["RPRT 0"]              # the same bearing from a -180..180 client
-        state = served.wait_for(lambda s: s.commands == 2 and s.settled, "no move")
+        state = served.wait_for(lambda s: s.last_command == 2 and s.settled, "no move")
         assert state.pan_deg == pytest.approx(40.0, abs=SETTLE_DEG)
     finally:
         served.close()
@@ -329,7 +329,7 @@ def test_elevation_above_90_takes_the_flipped_solution_when_the_tilt_range_allow
         c = served.client()
         assert c.ask("\\dump_state", 9)[4:6] == ["min_el=-10.000000", "max_el=180.000000"]
         assert c.ask("P 10 120") == ["RPRT 0"]
-        state = served.wait_for(lambda s: s.settled and s.commands == 1, "the flipped pose")
+        state = served.wait_for(lambda s: s.settled and s.last_command == 1, "the flipped pose")
         assert (state.pan_deg, state.tilt_deg) == pytest.approx((-10.0, 120.0), abs=SETTLE_DEG)
         # over the top: the boresight points at bearing 190, 60 deg up
         pan, tilt = math.radians(state.pan_deg), math.radians(state.tilt_deg)
