@@ -230,8 +230,10 @@ def main() -> int:
         print(f"  --track {mode:<6}: boresight error median {r['median']:.2f} deg, p95 {r['p95']:.2f}, max "
               f"{r['max']:.2f} (after acquisition at {r['acquired_s']:.1f} s; peak elevation {r['max_el']:.1f} deg); "
               f"{r['steps']} P sent; {r['stops']} stops between steps")
-    p50, p99 = round_trips()
-    print(f"p round trip on loopback while moving: p50 {p50:.3f} ms, p99 {p99:.3f} ms (goal p99 <= 2 ms)")
+    runs = [round_trips() for _ in range(3)]       # 3 x 3000: the tail depends on what else the machine runs
+    print("p round trip on loopback while moving (3 runs of 3000): p50 "
+          + ", ".join(f"{p50:.3f}" for p50, _ in runs) + " ms; p99 " + ", ".join(f"{p99:.3f}" for _, p99 in runs)
+          + " ms (goal p99 <= 2 ms)")
     return 0
 
 
