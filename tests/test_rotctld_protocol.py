@@ -134,3 +134,40 @@ def test_tracker_off_is_plain():
     tracker = RateTracker((180.0, 180.0), feed_forward=False)
     for i in range(5):
         assert not tracker.step(float(i), 10.0 + i, 20.0).moving
+
+
+# ----------------------------------------------------------------------------- the rotator: section
+
+
+@pytest.mark.parametrize("text, line, needle", [
+    ("rotator:\n  nort_pan_deg: 5\n", 2, "unknown key 'rotator.nort_pan_deg'; did you mean 'north_pan_deg'?"),
+    ("rotator:\n  azimuth: 0..361\n", 2, "rotator.azimuth must be one of -180..180, 0..360"),
+    ("rotator:\n  north_pan_deg: '5'\n", 2, "quoted text"),
+    ("rotator:\n  north_pan_deg: 400\n", 2, "rotator.north_pan_deg must be within -360..360 deg, got 400"),
+    ("rotator:\n  north_pan_deg: .nan\n", 2, "NaN"),
+    ("rotator:\n  park: {el: 10}\n", 2, "rotator.park needs az"),
+    ("rotator:\n  park:\n    az: 10\n    tilt: 3\n", 4, "unknown key 'rotator.park.tilt'"),
+    ("joints:\n  tilt: {min_deg: -10, max_deg: 60}\nrotator:\n  park:\n    az: 10\n    el: 70\n", 6,
+     "rotator.park.el 70 deg is outside the tilt limits -10..60 deg"),
+    ("joints:\n  pan: {min_deg: -90, max_deg: 90}\nrotator:\n  park: {az: 180, el: 0}\n", 4,
+     "rotator.park.az 180 deg (pan -180 deg, or a whole turn from it) is outside the pan limits -90..90 deg"),
+])
+def test_rotator_keys_are_checked_with_file_and_line(tmp_path, text, line, needle):
+    from pantilt.controller.errors import ConfigError
+    from pantilt.controller.settings.head_file import load_config
+
+    path = tmp_path / "head.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as err:
+        load_config(str(path))
+    assert str(err.value).startswith(f"{path}:{line}: ") and needle in str(err.value), str(err.value)
+
+
+def test_rotator_keys_are_read(tmp_path):
+    from pantilt.controller.settings.head_file import load_config
+
+    path = tmp_path / "head.yaml"
+    path.write_text("rotator:\n  north_pan_deg: -30\n  azimuth: 0..360\n  park: {az: 200, el: 15}\n")
+    head = load_config(str(path))
+    assert head.rotator == RotatorConfig(north_pan_deg=-30.0, azimuth="0..360", park=(200.0, 15.0))
+    assert head.where("rotator.park.el") == f"{path}:4"
