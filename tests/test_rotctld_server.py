@@ -298,8 +298,14 @@ def test_regular_steps_are_fed_forward_and_the_head_moves_between_them():
         state = served.wait_for(lambda s: s.target is not None and s.target[0] < -14.5
                                 and abs(s.pan_dps + 2.0) < 0.2, "the head moving on with the steps' rate")
         assert not state.settled and state.mode == "track"
-        assert c.ask("S") == ["RPRT 0"]
-        served.wait_for(lambda s: s.mode == "hold", "the stop")
+        now[0] += 30.5                       # no step for longer than the horizon (30 s at least)
+        served.wait_for(lambda s: s.mode == "hold", "the feed-forward ending at its horizon")
+        for az in (20.0, 22.0, 24.0):        # tracking again; then the client leaves
+            assert c.ask(f"P {az} 20") == ["RPRT 0"]
+            now[0] += 1.0
+        served.wait_for(lambda s: s.mode == "track" and abs(s.pan_dps + 2.0) < 0.2, "tracking again")
+        c.close()
+        served.wait_for(lambda s: s.mode == "hold", "the head at rest once its tracking client left")
     finally:
         served.close()
 

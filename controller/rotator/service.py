@@ -12,9 +12,10 @@ goes.
 - `M dir speed`: a jog at speed % of each joint's speed limit, until `S`, another command, or the
   safety timeout (`jog_timeout_s`, renewed by the next `M`).
 - `S`, `R n`: decelerate to rest within the limits. `K`: to the configured park pose.
-- A client that leaves while its steps were being fed forward leaves the head resting where the
-  moving target was then; one that leaves mid-jog stops the jog (nobody is left to send `S`);
-  otherwise the head holds on its last target.
+- A client that leaves while its steps were being fed forward, or a feed-forward past its horizon,
+  brings the head to rest where it is (decelerating within the limits, never turning back); a
+  client that leaves mid-jog stops the jog (nobody is left to send `S`); otherwise the head holds
+  on its last target.
 """
 from __future__ import annotations
 
@@ -213,11 +214,9 @@ class RotatorService:
         self._owner, self._owner_jogs = client, jog
 
     def _end_feed_forward(self) -> None:
-        """The setpoint stops where the moving target is now (no turning back)."""
+        """The head comes to rest within its limits where it is (no turning back to the last step)."""
         self._feed_until_s = None
-        target = self.live.state().target
-        if target is not None:
-            self.live.target(target[0], target[1])
+        self.live.stop()
 
     def _say(self, text: str) -> None:
         if self._note is not None:
