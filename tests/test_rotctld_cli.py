@@ -124,6 +124,24 @@ def test_rotctl_checks_the_limits_dump_state_reports(daemon):
 
 
 @needs_rotctl
+def test_rotctl_takes_the_flipped_range_from_dump_state(tmp_path):
+    """A head whose tilt passes the zenith reports max_el=180: the real client then sends a flip
+    pass's elevation 120 (which the server turns into tilt 120), and refuses -20 itself."""
+    config = tmp_path / "flip.yaml"
+    config.write_text("bus: {max_consecutive_failures: 100, watchdog_ms: 0}\n"
+                      "joints:\n  tilt: {min_deg: -10, max_deg: 180}\n")
+    d = Daemon("--config", str(config))
+    try:
+        done = d.rotctl("P", "10", "120")
+        assert done.returncode == 0, done.stderr
+        d.arrive(10.0, 120.0)
+        assert d.rotctl("P", "10", "-20").returncode != 0
+        d.arrive(10.0, 120.0)
+    finally:
+        d.stop()
+
+
+@needs_rotctl
 def test_sigint_and_sigterm_decelerate_and_exit_130_143():
     for signum, code in ((signal.SIGINT, 130), (signal.SIGTERM, 143)):
         d = Daemon()
