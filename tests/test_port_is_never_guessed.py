@@ -20,6 +20,7 @@ BUS_COMMANDS = {
     "reboot": ["1"],
     "follow": [],          # its commands come on stdin (empty: end of input at once)
     "web": ["--listen", "127.0.0.1:0"],
+    "rotctld": ["--listen", "127.0.0.1:0"],
 }
 
 

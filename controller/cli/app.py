@@ -30,6 +30,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "reboot": ("reboot", "reboot one servo (clears a latched hardware error)"),
     "sim": ("sim", "serve a simulated Dynamixel bus on a pseudo-terminal"),
     "web": ("web", "serve the web console: see and steer the head from a browser (needs pantilt[web])"),
+    "rotctld": ("rotctld", "serve the head as a Hamlib rotctld az/el rotator (gpredict, SatNOGS, rotctl)"),
 }
 
 
