@@ -11,7 +11,7 @@ MYPY_PATH := $(VENV)/mypy-path
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --disable-pip-version-check -e '.[test,plot,lint]'
+	$(BIN)/pip install --quiet --disable-pip-version-check -e '.[test,plot,lint,zenoh]'
 	touch $(STAMP)
 
 # every test (CI)

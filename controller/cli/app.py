@@ -28,6 +28,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "torque": ("torque", "switch the torque of both joints on or off"),
     "reboot": ("reboot", "reboot one servo (clears a latched hardware error)"),
     "sim": ("sim", "serve a simulated Dynamixel bus on a pseudo-terminal"),
+    # many heads on many computers (Eclipse Zenoh, the `pantilt[zenoh]` extra): controller/network/
+    "serve": ("serve", "serve one head on Eclipse Zenoh (state, targets, commands, events)"),
+    "heads": ("heads", "list the heads served on Zenoh that answer, with their state"),
+    "group": ("group", "point several served heads at one world point (look-at, follow)"),
 }
 
 

@@ -27,7 +27,7 @@ import signal
 import threading
 import time
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Callable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 from ..errors import FollowingError, MotionInterrupted, OutputError, PantiltError, ServoError, UsageError
 from ..geometry import kinematics as kin
@@ -86,6 +86,16 @@ class LiveState:
                 "running": self.running}
 
 
+class _Errand:
+    """A function of the bus that another thread asked the loop to run."""
+
+    def __init__(self, errand: Callable[[Any], Any]):
+        self.errand = errand
+        self.result: Any = None
+        self.error: BaseException | None = None
+        self.done = threading.Event()
+
+
 class _Quit(Exception):
     """`close()` asked the loop to end: stop, then the exit policy."""
 
@@ -104,7 +114,7 @@ class LiveSession:
         self._warn = warn
         self._clock = clock
         self._lock = threading.Condition()
-        self._latest: tuple[Command, float, int] | None = None    # (command, clock time it came in, number)
+        self._latest: tuple[Command | PlannedPath, float, int] | None = None   # (command, time in, number)
         self._received = 0
         self._taken = 0
         self._quit = False
@@ -116,6 +126,7 @@ class LiveSession:
         self._taken_number = 0
         self.latencies = ErrorHistogram()     # command in -> its first goal written, s
         self.notes: list[str] = []            # what was reported through `warn` (clamped targets)
+        self._errands: list[_Errand] = []     # bus reads asked for from other threads (`on_bus`)
 
     # ------------------------------------------------------------------ lifetime
     def __enter__(self) -> "LiveSession":
@@ -173,7 +184,7 @@ class LiveSession:
         return self._thread is not None and self._thread.is_alive()
 
     # ------------------------------------------------------------------ commands (any thread)
-    def command(self, command: Command | dict) -> None:
+    def command(self, command: Command | PlannedPath | dict) -> None:
         """Send a command (a `Command`, or its JSON object form: see `live/commands.py`); only the
         latest one counts. Raises the error that ended the session, if it has ended."""
         if isinstance(command, dict):
@@ -209,6 +220,24 @@ class LiveSession:
     def stop(self) -> None:
         """Decelerate to rest within the limits (and hold there)."""
         self.command(StopCommand())
+
+    def follow_path(self, path: PlannedPath) -> None:
+        """Run a planned joint path (samples one tick of this session apart, the first where the
+        head is at rest now: a `Plan`'s columns), as `move-to` would run it."""
+        self.command(path)
+
+    def on_bus(self, errand: Callable[[Any], Any], timeout_s: float = 5.0) -> Any:
+        """`errand(bus)` run by the loop thread between two ticks (the bus is the loop's alone);
+        its result, or what it raised. TimeoutError when the loop did not get to it in time."""
+        job = _Errand(errand)
+        with self._lock:
+            self._raise_if_ended()
+            self._errands.append(job)
+        if not job.done.wait(timeout_s):
+            raise TimeoutError("the live session's loop did not run the bus errand in time")
+        if job.error is not None:
+            raise job.error
+        return job.result
 
     def state(self) -> LiveState:
         with self._lock:
@@ -270,7 +299,11 @@ class LiveSession:
         with self._lock:
             if self._state is not None:
                 self._state = _replace_running(self._state)
+            jobs, self._errands = self._errands, []
             self._lock.notify_all()
+        for job in jobs:
+            job.error = self._failure or UsageError("this live session has ended")
+            job.done.set()
 
     def _loop(self) -> None:
         bus, gen = self._bus, self._generator
@@ -321,8 +354,19 @@ class LiveSession:
                 if stopping is not None:
                     gen.set_goal(Stop())
             self._publish(i * period_s, tick, reading)
+            self._run_errands(bus)
             if stopping is not None and gen.mode == "hold":
                 raise stopping
+
+    def _run_errands(self, bus) -> None:
+        with self._lock:
+            jobs, self._errands = self._errands, []
+        for job in jobs:
+            try:
+                job.result = job.errand(bus)
+            except BaseException as err:     # handed to the caller, whatever it was
+                job.error = err
+            job.done.set()
 
     def _stop_reason(self) -> BaseException | None:
         latch = self._latch
@@ -351,6 +395,9 @@ class LiveSession:
         command, arrived_s, self._taken_number = latest
         if isinstance(command, StopCommand):
             gen.set_goal(Stop())
+            self._reference = None
+        elif isinstance(command, PlannedPath):
+            gen.set_goal(command)
             self._reference = None
         elif isinstance(command, JogCommand):
             gen.set_goal(Jog(command.pan_dps, command.tilt_dps, command.timeout_s))

@@ -25,8 +25,22 @@ from pantilt.drivers.units import JointUnits
 from ..errors import ConfigError
 from ..safe_text import brief_repr
 from . import yaml_reader
-from .head_keys import BAUD_RATES, JOINTS, PORT_GRAMMAR, SCHEMA, TOP, WATCHDOG_UNIT_MS, BadValue, QuotedText, plain  # noqa: F401 - re-exported
-from .model import DEFAULT_HEAD, BusConfig, HeadConfig, JointConfig, MotionConfig
+from .head_keys import (  # noqa: F401 - re-exported
+    BAUD_RATES,
+    JOINTS,
+    MOUNT,
+    PORT_GRAMMAR,
+    SCHEMA,
+    TOP,
+    WATCHDOG_UNIT_MS,
+    BadValue,
+    QuotedText,
+    head_name,
+    mount_angle,
+    mount_coordinate,
+    plain,
+)
+from .model import DEFAULT_HEAD, BusConfig, HeadConfig, JointConfig, MotionConfig, MountConfig
 
 # A head configuration is a few kB of ~40 values.
 LIMITS = yaml_reader.Limits(max_bytes=yaml_reader.MIB, max_depth=32, max_nodes=10_000)
@@ -142,7 +156,16 @@ def _parse(text: str | bytes, path: str) -> HeadConfig:
     for name in JOINTS:
         _check_joint(reader, name, joints[name], motion, motion_lines, lines)
     _check_across(reader, joints, motion, motion_lines, lines)
+    name = None
+    if not reader.is_empty(top.get("name")):
+        try:
+            name = head_name(reader.scalar(top["name"], "name"), "name")
+        except BadValue as bad:
+            raise reader.error(str(bad), top.lines["name"]) from None
+    mount = _mount(reader, top.get("mount"))
     return HeadConfig(
+        name=name,
+        mount=mount,
         bus=BusConfig(**bus),
         motion=MotionConfig(**motion),
         pan=JointConfig(name="pan", **{k: v for k, v in joints["pan"].items() if k != "name"}),
@@ -154,6 +177,30 @@ def _parse(text: str | bytes, path: str) -> HeadConfig:
                                                ("joints.tilt", joint_lines["tilt"]))
                         for key, line in lines.items() if key != "_"),
     )
+
+
+def _mount(reader: _Reader, node) -> MountConfig:
+    """`mount: {position_m: [x, y, z], yaw_deg, pitch_deg, roll_deg}`; omitted: the origin, level."""
+    if reader.is_empty(node):
+        return MountConfig()
+    located = reader.mapping(node, "mount", MOUNT)
+    values: dict[str, Any] = {}
+    for key, value_node in located.items():
+        line = located.lines[key]
+        try:
+            if key == "position_m":
+                if not isinstance(value_node, SequenceNode) or len(value_node.value) != 3:
+                    raise BadValue("mount.position_m must be a list of three numbers [x, y, z] in metres, got "
+                                   + (f"{len(value_node.value)} items" if isinstance(value_node, SequenceNode)
+                                      else reader._kind(value_node)))
+                values[key] = tuple(mount_coordinate(reader.scalar(item, f"mount.position_m[{i}]"),
+                                                     f"mount.position_m[{i}]")
+                                    for i, item in enumerate(value_node.value))
+            else:
+                values[key] = mount_angle(reader.scalar(value_node, f"mount.{key}"), f"mount.{key}")
+        except BadValue as bad:
+            raise reader.error(str(bad), line) from None
+    return MountConfig(**values)
 
 
 def _section(reader: _Reader, node, where: str, schema, defaults) -> tuple[dict, dict]:

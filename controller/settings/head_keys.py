@@ -117,6 +117,36 @@ def _angle(value: Any, key: str) -> float:
     return _checked(value, key, _ANGLE)
 
 
+# A mount position: finite metres within a city's width (1e308 would make every direction NaN).
+_MOUNT_POSITION = numbers.Rule(unit="m", low=-1e6, high=1e6)
+_MOUNT_ANGLE = numbers.Rule(unit="deg", low=-360.0, high=360.0)
+# A head's network name: one Zenoh key chunk (no `/`, no wildcards `*`, `$`, nor `?`, `#`).
+_NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,62}$")
+NAME_GRAMMAR = "letters, digits, `_`, `-` and `.` (not first), at most 63 characters"
+
+
+def mount_coordinate(value: Any, key: str) -> float:
+    return _checked(value, key, _MOUNT_POSITION)
+
+
+def mount_angle(value: Any, key: str) -> float:
+    return _checked(value, key, _MOUNT_ANGLE)
+
+
+def name_problem(name: Any) -> str | None:
+    """Why `name` cannot be a head's network name (None: it can)."""
+    if not isinstance(name, str) or not _NAME_RE.match(name):
+        return f"{brief_repr(name)} is not a head name: use {NAME_GRAMMAR}"
+    return None
+
+
+def head_name(value: Any, key: str) -> str:
+    problem = name_problem(plain(value))
+    if problem:
+        raise BadValue(f"{key}: {problem}")
+    return str(value)
+
+
 class _Integer:
     """An integer within low..high."""
 
@@ -209,4 +239,5 @@ SCHEMA: dict[str, dict[str, Callable[[Any, str], Any]]] = {
     },
 }
 JOINTS = ("pan", "tilt")
-TOP = ("bus", "motion", "joints")
+TOP = ("bus", "motion", "joints", "name", "mount")
+MOUNT = ("position_m", "yaw_deg", "pitch_deg", "roll_deg")

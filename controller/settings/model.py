@@ -101,6 +101,18 @@ class MotionConfig:
 
 
 @dataclass(frozen=True)
+class MountConfig:
+    """Where the head's base sits in a world frame shared by several heads (metres, degrees):
+    intrinsic z-y'-x'' angles, right-handed (yaw turns the forward axis left, pitch tips it down,
+    roll lifts the left side); geometry/mount.py turns world points into base-frame ones."""
+
+    position_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    yaw_deg: float = 0.0
+    pitch_deg: float = 0.0
+    roll_deg: float = 0.0
+
+
+@dataclass(frozen=True)
 class HeadConfig:
     """The whole head: bus, motion defaults and the two joints. `source` names the file it came from."""
 
@@ -110,6 +122,8 @@ class HeadConfig:
         name="pan", servo_id=1, min_deg=-180.0, max_deg=180.0))
     tilt: JointConfig = field(default_factory=lambda: JointConfig(
         name="tilt", servo_id=2, min_deg=-90.0, max_deg=90.0))
+    name: str | None = None          # the head's name on a network (`pantilt serve --zenoh`)
+    mount: MountConfig = field(default_factory=MountConfig)
     source: str | None = None
     # ("joints.tilt.max_deg", 70), ...: where each key was given in `source` (not compared)
     key_lines: tuple[tuple[str, int], ...] = field(default=(), compare=False, repr=False)

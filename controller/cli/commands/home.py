@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 
 from ...settings.model import MIN_SPEED_DPS
+from . import remote
 from .common import (
     add_bus_arguments,
     add_config_argument,
@@ -15,6 +16,7 @@ from .common import (
     trace_max_bytes,
     trace_outputs,
 )
+from .remote import add_remote_argument, check_local_flags
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -25,9 +27,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              f"at least {MIN_SPEED_DPS:g})")
     parser.add_argument("--trace", metavar="FILE.csv", help="write one row per control tick")
     add_trace_cap_argument(parser)
+    add_remote_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
+    check_local_flags(args)
+    if args.remote:
+        return remote.home(args)
     from ...geometry.kinematics import check_joint_pose
     from ...runtime.head import HOME, home_motion, move_planner
     from ..bus_run import execute_timeline

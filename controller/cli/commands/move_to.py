@@ -25,6 +25,7 @@ from ...settings.model import (
     MIN_RATE_HZ,
     MIN_SPEED_DPS,
 )
+from . import remote
 from .common import (
     add_bus_arguments,
     add_config_argument,
@@ -41,6 +42,7 @@ from .common import (
     trace_max_bytes,
     trace_outputs,
 )
+from .remote import add_remote_argument, check_local_flags
 
 FLAG_NAMES = {"speed": "--speed", "accel": "--accel", "jerk": "--jerk", "duration": "--duration",
               "rate": "--rate", "path": "--path"}
@@ -80,6 +82,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="start tilt for --dry-run (default 0)")
     parser.add_argument("--trace", metavar="FILE.csv", help="write one row per control tick")
     add_trace_cap_argument(parser)
+    add_remote_argument(parser)
 
 
 def target_from_args(args: argparse.Namespace):
@@ -111,6 +114,10 @@ def motion_from_args(args: argparse.Namespace, head) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_local_flags(args)
+    if args.remote:
+        target_from_args(args)   # the same one-target rule, before anything is sent
+        return remote.move_to(args)
     target = target_from_args(args)
     head = load_head_config(args)
     max_bytes = trace_max_bytes(args)

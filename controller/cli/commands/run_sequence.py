@@ -26,6 +26,7 @@ from ...sequence.timeline import (
     step_names,
 )
 from ...settings.model import HeadConfig
+from . import remote
 from .common import (
     add_bus_arguments,
     add_config_argument,
@@ -38,6 +39,7 @@ from .common import (
     trace_max_bytes,
     trace_outputs,
 )
+from .remote import add_remote_argument, check_local_flags
 
 MAX_LISTED_STEPS = 40   # the dry run lists steps up to this many, then summarises
 
@@ -59,9 +61,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="draw angles, speeds and the sky path to a PNG (needs pantilt[plot])")
     parser.add_argument("--all", action="store_true",
                         help=f"dry run: list every step (default: the first {MAX_LISTED_STEPS})")
+    add_remote_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
+    check_local_flags(args)
+    if args.remote:   # NAME: a sequence in the served head's folder, or a packaged one
+        return remote.run_sequence(args)
     seq = load_sequence(_sequence_path(args.file))
     head = _head_config(args, seq)
     if not args.dry_run and (args.from_pan is not None or args.from_tilt is not None):

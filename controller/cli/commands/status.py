@@ -15,16 +15,22 @@ import json
 import sys
 
 from ...errors import PantiltError
+from . import remote
 from .common import add_bus_arguments, add_config_argument, load_head_config
+from .remote import add_remote_argument, check_local_flags
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     add_config_argument(parser)
     add_bus_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON document instead of a table")
+    add_remote_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
+    check_local_flags(args)
+    if args.remote:
+        return remote.status(args)
     from ...runtime.head import Head
 
     head = load_head_config(args)

@@ -3,16 +3,22 @@ from __future__ import annotations
 
 import argparse
 
+from . import remote
 from .common import add_bus_arguments, add_config_argument, load_head_config, simulated_note
+from .remote import add_remote_argument, check_local_flags
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("state", choices=("on", "off"), help="on: hold the present position; off: limp")
     add_config_argument(parser)
     add_bus_arguments(parser)
+    add_remote_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
+    check_local_flags(args)
+    if args.remote:
+        return remote.torque(args)
     from ...runtime.head import Head
 
     head = load_head_config(args)

@@ -1,0 +1,120 @@
+"""`--remote NAME`: move-to, home, status, torque and run on a served head (`pantilt serve --zenoh`).
+
+Each command's `run()` hands over here when --remote is given; what the head replies is printed
+as the command prints it locally, and its error ends the command with the error's exit code.
+Not a command itself: the options of the network are shared with `serve`, `heads` and `group`.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from types import SimpleNamespace
+
+from ...errors import UsageError
+from ...network.zenoh_setup import DEFAULT_PREFIX, NetworkOptions
+
+# flags of the local bus that mean nothing for a head served elsewhere (its own configuration rules)
+LOCAL_ONLY = ("config", "port", "sim", "trace", "trace_max_mb", "dry_run", "from_pan", "from_tilt", "plot", "rate")
+
+
+def add_network_arguments(parser: argparse.ArgumentParser, *, serving: bool = False) -> None:
+    group = parser.add_argument_group("network (Eclipse Zenoh; multicast discovery off unless --scout)")
+    group.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
+                       help="a Zenoh endpoint to connect to, e.g. tcp/10.0.0.5:7447 (repeatable)")
+    if serving:
+        group.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
+                           help="a Zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable)")
+    group.add_argument("--zenoh-config", metavar="FILE",
+                       help="a Zenoh configuration file (JSON5: TLS, access control, ...); flags apply on top")
+    group.add_argument("--prefix", default=DEFAULT_PREFIX, metavar="PREFIX",
+                       help=f"the key prefix of the group of heads (default {DEFAULT_PREFIX})")
+    group.add_argument("--scout", action="store_true",
+                       help="also find peers by multicast scouting (off by default: heads on one network "
+                            "never find each other unless told where)")
+    group.add_argument("--mode", choices=("peer", "client"), default="peer",
+                       help="Zenoh mode: peer (default) or client (through a router)")
+
+
+def add_remote_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--remote", metavar="NAME",
+                        help="run on the head served as NAME (`pantilt serve --zenoh`) instead of a local bus")
+    add_network_arguments(parser)
+
+
+def network_options(args: argparse.Namespace) -> NetworkOptions:
+    return NetworkOptions(connect=tuple(args.connect), listen=tuple(getattr(args, "listen", ()) or ()),
+                          config_file=args.zenoh_config, scout=args.scout, mode=args.mode, prefix=args.prefix)
+
+
+def check_local_flags(args: argparse.Namespace) -> None:
+    """Flags that need --remote, and local flags --remote cannot take: UsageError naming them."""
+    network_given = args.connect or args.zenoh_config or args.scout or args.prefix != DEFAULT_PREFIX \
+        or args.mode != "peer"
+    if args.remote is None:
+        if network_given:
+            raise UsageError("--connect, --zenoh-config, --prefix, --scout and --mode go with --remote NAME")
+        return
+    for name in LOCAL_ONLY:
+        value = getattr(args, name, None)
+        if value not in (None, False):
+            flag = "--" + name.replace("_", "-")
+            raise UsageError(f"{flag} does not go with --remote (the served head uses its own configuration and bus)")
+
+
+def _remote_head(args: argparse.Namespace):
+    from ...network.remote import RemoteHead
+
+    return RemoteHead(args.remote, network_options(args))
+
+
+def _print_line(stream: str, text: str) -> None:
+    print(text, file=sys.stderr if stream == "stderr" else sys.stdout, flush=True)
+
+
+def move_to(args: argparse.Namespace) -> int:
+    fields = {"pan_deg": args.pan, "tilt_deg": args.tilt, "quat": args.quat, "look_at": args.look_at}
+    motion = {"speed_dps": args.speed, "accel_dps2": args.accel, "jerk_dps3": args.jerk, "path": args.path,
+              "duration_s": args.duration}
+    with _remote_head(args) as head:
+        head.move_to(**fields, on_line=_print_line, **motion)
+    return 0
+
+
+def home(args: argparse.Namespace) -> int:
+    with _remote_head(args) as head:
+        head.home(args.speed, on_line=_print_line)
+    return 0
+
+
+def run_sequence(args: argparse.Namespace) -> int:
+    with _remote_head(args) as head:
+        head.run(args.file, on_line=_print_line)
+    return 0
+
+
+def torque(args: argparse.Namespace) -> int:
+    with _remote_head(args) as head:
+        head.torque(args.state == "on", on_line=_print_line)
+    return 0
+
+
+def status(args: argparse.Namespace) -> int:
+    from .status import _table
+
+    with _remote_head(args) as head:
+        document = head.status()
+    problems, notes = document.pop("problems", []), document.pop("notes", [])
+    if args.json:
+        print(json.dumps(document, indent=2))
+    else:
+        where = f"sim ({document['device']})" if document["port"] == "sim" else document["device"]
+        print(f"bus {where} at {document['baud_rate']} baud")
+        # ServoStatus's one derived field, computed as it computes it
+        print(_table([SimpleNamespace(**servo, model_ok=servo.get("reported_model") == servo.get("model"))
+                      for servo in document["servos"]]))
+    for problem in problems:
+        print(f"pantilt status: {problem}", file=sys.stderr)
+    for note in notes:
+        print(f"pantilt status: note: {note}", file=sys.stderr)
+    return 0 if document["ok"] else 1

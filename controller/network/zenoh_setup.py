@@ -1,0 +1,123 @@
+"""Zenoh sessions the pantilt way: explicit endpoints, multicast scouting off unless asked for.
+
+The only module that imports `zenoh` (lazily: the package is the optional extra `pantilt[zenoh]`).
+TLS, access control and anything else Zenoh knows pass through a Zenoh configuration file
+(`--zenoh-config FILE`, JSON5); the flags given with it still apply on top of it.
+"""
+from __future__ import annotations
+
+import json
+import re
+import socket
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..errors import UsageError
+from ..settings.head_keys import name_problem
+
+DEFAULT_PREFIX = "pantilt"
+# proto/address, as Zenoh spells an endpoint (tcp/127.0.0.1:7447, udp/..., tls/host:port, unixsock-stream/path)
+_ENDPOINT_RE = re.compile(r"^[a-z][a-z0-9-]*/\S+$")
+ENDPOINT_GRAMMAR = "PROTOCOL/ADDRESS such as tcp/127.0.0.1:7447, tls/host:7447 or unixsock-stream/path"
+LEASE_MS = 1000          # a silent link is dropped after this (Zenoh's default 10 s): the dead-man's reaction
+CLIENT_CONNECT_TIMEOUT_MS = 3000
+
+
+def zenoh_module():
+    """The `zenoh` package, or a UsageError saying how to install it."""
+    try:
+        import zenoh
+    except ImportError:
+        raise UsageError("Zenoh is not installed: pip install 'pantilt[zenoh]' (the eclipse-zenoh package)") from None
+    return zenoh
+
+
+@dataclass(frozen=True)
+class NetworkOptions:
+    """How to join the network: endpoints, mode, scouting, an optional Zenoh configuration file."""
+
+    connect: tuple[str, ...] = ()
+    listen: tuple[str, ...] = ()
+    config_file: str | None = None
+    scout: bool = False
+    mode: str = "peer"
+    prefix: str = DEFAULT_PREFIX
+    extra: dict[str, Any] = field(default_factory=dict)   # more json5 keys (tests, benchmarks)
+
+    def __post_init__(self):
+        for flag, endpoints in (("--connect", self.connect), ("--listen", self.listen)):
+            for endpoint in endpoints:
+                if not _ENDPOINT_RE.match(endpoint):
+                    raise UsageError(f"{flag} {endpoint!r}: not an endpoint; give {ENDPOINT_GRAMMAR}")
+        if self.mode not in ("peer", "client"):
+            raise UsageError(f"--mode {self.mode!r}: give peer or client")
+        check_prefix(self.prefix)
+
+
+def check_prefix(prefix: str) -> None:
+    parts = prefix.split("/")
+    if not prefix or any(name_problem(p) for p in parts):
+        raise UsageError(f"--prefix {prefix!r}: give one or more names joined by `/` "
+                         "(letters, digits, `_`, `-`, `.`; no wildcards)")
+
+
+def check_name(name: str, flag: str = "--name") -> str:
+    problem = name_problem(name)
+    if problem:
+        raise UsageError(f"{flag}: {problem}")
+    return name
+
+
+def default_head_name(config_name: str | None) -> str:
+    """The configuration's `name`, else this host's name made into a key chunk."""
+    if config_name:
+        return config_name
+    host = re.sub(r"[^A-Za-z0-9_.-]", "-", socket.gethostname().split(".")[0]) or "head"
+    return host[:63] if host[0] not in ".-" else "h" + host[:62]
+
+
+def zenoh_config(options: NetworkOptions, *, serving: bool):
+    """A `zenoh.Config`: the file's (if any), then mode, scouting and the endpoints of the flags."""
+    zenoh = zenoh_module()
+    if options.config_file:
+        try:
+            config = zenoh.Config.from_file(options.config_file)
+        except Exception as err:   # zenoh.ZError: the file's own message (line, key)
+            raise UsageError(f"--zenoh-config {options.config_file}: {_first_line(err)}") from None
+    else:
+        config = zenoh.Config()
+    settings: dict[str, Any] = {"mode": options.mode}
+    if not options.scout:
+        settings["scouting/multicast/enabled"] = False
+    if options.connect:
+        settings["connect/endpoints"] = list(options.connect)
+    if options.listen:
+        settings["listen/endpoints"] = list(options.listen)
+    if not options.config_file:
+        settings["transport/link/tx/lease"] = LEASE_MS
+        if not serving:   # a client is told at once that nobody is there, a server waits for its router
+            settings["connect/timeout_ms"] = CLIENT_CONNECT_TIMEOUT_MS
+            settings["connect/exit_on_failure"] = True
+    settings.update(options.extra)
+    for key, value in settings.items():
+        try:
+            config.insert_json5(key, json.dumps(value))
+        except Exception as err:
+            raise UsageError(f"Zenoh configuration {key}: {_first_line(err)}") from None
+    return config
+
+
+def open_session(options: NetworkOptions, *, serving: bool):
+    """An open Zenoh session (the caller closes it); UsageError for endpoints Zenoh refuses."""
+    zenoh = zenoh_module()
+    config = zenoh_config(options, serving=serving)
+    try:
+        return zenoh.open(config)
+    except Exception as err:
+        where = " ".join(f"--connect {e}" for e in options.connect) or "the configured endpoints"
+        raise UsageError(f"cannot open a Zenoh session ({where}): {_first_line(err)}") from None
+
+
+def _first_line(err: BaseException) -> str:
+    text = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+    return re.sub(r" at /\S+:\d+\.?$", "", text)   # Zenoh appends its Rust source location
