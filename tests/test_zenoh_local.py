@@ -1,0 +1,244 @@
+"""Served heads in this process (HeadServer on embedded emulators), on loopback only: explicit
+tcp/127.0.0.1 endpoints on free ports, multicast scouting off. Every wait has a deadline."""
+import json
+import math
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+
+zenoh = pytest.importorskip("zenoh")
+
+from pantilt.controller.errors import PortError, UsageError  # noqa: E402
+from pantilt.controller.network import wire  # noqa: E402
+from pantilt.controller.network.remote import RemoteHead, list_heads  # noqa: E402
+from pantilt.controller.network.server import HeadServer  # noqa: E402
+from pantilt.controller.network.zenoh_setup import NetworkOptions, open_session  # noqa: E402
+from pantilt.controller.runtime.head import Head  # noqa: E402
+from pantilt.controller.settings.model import DEFAULT_HEAD  # noqa: E402
+
+pytestmark = pytest.mark.slow
+DEADLINE_S = 30.0
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_for(condition, what: str, timeout_s: float = DEADLINE_S):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = condition()
+        if value:
+            return value
+        time.sleep(0.02)
+    raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what}")
+
+
+class Served:
+    def __init__(self, name, prefix="pantilt", config=DEFAULT_HEAD):
+        self.port = free_port()
+        self.endpoint = f"tcp/127.0.0.1:{self.port}"
+        self.log: list[str] = []
+        self.server = HeadServer(config, name, NetworkOptions(listen=(self.endpoint,), prefix=prefix),
+                                 log=self.log.append)
+
+
+@pytest.fixture
+def two_heads():
+    heads = [Served("a"), Served("b")]
+    started = []
+    try:
+        for h in heads:
+            h.server.start()
+            started.append(h)
+        yield heads
+    finally:
+        for h in started:
+            h.server.close()
+
+
+def client_session(*endpoints, prefix="pantilt"):
+    return open_session(NetworkOptions(connect=tuple(endpoints), prefix=prefix), serving=False)
+
+
+def test_a_head_obeys_only_its_own_name(two_heads):
+    a, b = two_heads
+    session = client_session(a.endpoint, b.endpoint)
+    try:
+        wait_for(lambda: len(session.info.peers_zid()) == 2, "both heads connected")
+        session.put("pantilt/b/target", json.dumps({"pan": 15, "tilt": 5}))
+        session.put("pantilt/*/target", json.dumps({"pan": -30, "tilt": 0}))   # a wildcard: nobody's name
+        wait_for(lambda: b.server.counters["commands"] == 1, "b took its command")
+        with RemoteHead("b", session=session) as remote_b:
+            wait_for(lambda: remote_b.state()["settled"] and abs(remote_b.state()["pan"] - 15) < 0.5, "b at pan 15")
+        wait_for(lambda: a.server.counters["foreign"] >= 1 and b.server.counters["foreign"] >= 1,
+                 "the wildcard put refused by both")
+        assert a.server.counters["commands"] == 0
+        assert a.server.state_document()["pan"] == pytest.approx(0.0, abs=0.5)
+        assert b.server.state_document()["pan"] == pytest.approx(15.0, abs=0.5)   # the wildcard's -30 not obeyed
+        # a motion query on a wildcard is refused by every head; only describe answers it
+        replies = []
+        done = threading.Event()
+        session.get("pantilt/*/cmd", zenoh.handlers.Callback(
+            lambda r: replies.append(wire.decode(r.ok.payload.to_bytes())), done.set),
+            payload=wire.encode({"op": "home"}), target=zenoh.QueryTarget.ALL,
+            consolidation=zenoh.ConsolidationMode.NONE, timeout=10)
+        assert done.wait(DEADLINE_S)
+        assert len(replies) == 2 and all(not r["ok"] and r["exit_code"] == 2 for r in replies)
+        assert all("must name the head" in r["error"] for r in replies)
+        assert [h["name"] for h in list_heads(session, "pantilt")] == ["a", "b"]
+    finally:
+        session.close()
+
+
+def test_without_endpoints_two_sessions_never_find_each_other():
+    """Scouting is off by default: a publisher and a subscriber on one machine, with no endpoint
+    given, stay alone (the control: with an endpoint the same messages arrive)."""
+    port = free_port()
+    received = []
+    listener = open_session(NetworkOptions(), serving=True)
+    talker = None
+    try:
+        talker = open_session(NetworkOptions(), serving=True)
+        listener.declare_subscriber("pantilt/x/target", lambda s: received.append(s))
+        for _ in range(20):
+            talker.put("pantilt/x/target", b"{}")
+            time.sleep(0.05)
+        assert talker.info.peers_zid() == [] and listener.info.peers_zid() == []
+        assert received == []
+    finally:
+        listener.close()
+        if talker is not None:
+            talker.close()
+    # the control: an explicit endpoint, and the same put arrives
+    served = open_session(NetworkOptions(listen=(f"tcp/127.0.0.1:{port}",)), serving=True)
+    client = client_session(f"tcp/127.0.0.1:{port}")
+    try:
+        served.declare_subscriber("pantilt/x/target", lambda s: received.append(s))
+        wait_for(lambda: client.info.peers_zid(), "the client connected")
+
+        def put_and_check():
+            client.put("pantilt/x/target", b"{}")
+            return received
+        wait_for(put_and_check, "a put over the explicit endpoint")
+    finally:
+        client.close()
+        served.close()
+
+
+def test_two_prefixes_on_one_machine_never_see_each_other():
+    g1, g2 = Served("cam", prefix="studio1"), Served("cam", prefix="studio2")
+    g1.server.start()
+    try:
+        g2.server.start()
+        try:
+            session = client_session(g1.endpoint, g2.endpoint)
+            try:
+                wait_for(lambda: len(session.info.peers_zid()) == 2, "both connected")
+                assert [h["prefix"] for h in list_heads(session, "studio1")] == ["studio1"]
+                with RemoteHead("cam", NetworkOptions(prefix="studio2"), session=session) as cam2:
+                    result = cam2.move_to(pan_deg=10, tilt_deg=0)
+                assert result["pan_deg"] == pytest.approx(10, abs=0.5)
+                assert g2.server.state_document()["pan"] == pytest.approx(10, abs=0.5)
+                assert g1.server.state_document()["pan"] == pytest.approx(0, abs=0.5)   # same name, other group
+            finally:
+                session.close()
+        finally:
+            g2.server.close()
+    finally:
+        g1.server.close()
+
+
+def test_malformed_payloads_are_counted_and_logged_with_their_key_and_refusals_are_replies(two_heads):
+    a, _ = two_heads
+    session = client_session(a.endpoint)
+    try:
+        wait_for(lambda: session.info.peers_zid(), "connected")
+        session.put("pantilt/a/target", b"\xff not json")
+        session.put("pantilt/a/target", json.dumps({"pan": 10}))       # valid JSON, not a command
+        wait_for(lambda: a.server.counters["malformed"] == 1 and a.server.counters["refused"] == 1, "counted")
+        assert any(line.startswith("pantilt/a/target: malformed payload") for line in a.log)
+        assert any("pantilt/a/target: refused: pan and tilt go together" in line for line in a.log)
+        with RemoteHead("a", session=session) as head:
+            with pytest.raises(wire.RemoteError) as refused:
+                head.move_to(pan_deg=500, tilt_deg=0)
+            assert refused.value.exit_code == 2 and refused.value.kind == "TargetError"
+            assert "above the pan limit 180.0 deg" in str(refused.value)
+            with pytest.raises(wire.RemoteError) as unknown:
+                head.request("move_to", {"pan": 1, "tilt": 1, "sped_dps": 3})
+            assert "unknown key 'sped_dps'" in str(unknown.value) and unknown.value.exit_code == 2
+            result = head.move_to(pan_deg=5, tilt_deg=2)   # still serving, unchanged by the refusals
+            assert (result["pan_deg"], result["tilt_deg"]) == pytest.approx((5, 2), abs=0.5)
+    finally:
+        session.close()
+
+
+def test_remote_head_has_the_local_heads_methods(two_heads):
+    a, _ = two_heads
+    public = {n for n in dir(Head) if not n.startswith("_") and callable(getattr(Head, n))}
+    api = public - {"open", "remote", "plan_move", "plan_sequence", "close"}   # dry runs need no network
+    assert api <= set(dir(RemoteHead))
+    with Head.remote("a", connect=[a.endpoint]) as head:
+        head.look_at(1.0, 1.0, 0.0)
+        assert head.state()["pan"] == pytest.approx(45.0, abs=0.5)
+        home = head.home()
+        assert (home["pan_deg"], home["tilt_deg"]) == pytest.approx((0, 0), abs=0.5)
+        status = head.status()
+        assert [s["joint"] for s in status["servos"]] == ["pan", "tilt"] and status["ok"]
+        with head.follow() as live:
+            live.target(-20, 10)
+            wait_for(lambda: head.state()["settled"] and abs(head.state()["pan"] + 20) < 0.5, "followed to -20")
+        head.torque(False)
+        assert head.state()["torque"] is False
+    with pytest.raises(PortError, match="no head named zz answers"):
+        with Head.remote("zz", connect=[a.endpoint]) as nobody:
+            nobody.status()
+
+
+def test_world_frame_targets_use_the_mount(tmp_path):
+    """A world point is pointed at from where the head is mounted: checked against scipy's rotation."""
+    from scipy.spatial.transform import Rotation
+
+    from pantilt.controller.settings.head_file import load_config
+
+    path = tmp_path / "head.yaml"
+    path.write_text("name: m\nmount:\n  position_m: [1.0, -2.0, 0.5]\n  yaw_deg: 120\n  pitch_deg: 10\n"
+                    "  roll_deg: -5\n")
+    config = load_config(str(path))
+    served = Served("m", config=config)
+    served.server.start()
+    try:
+        point = np.array([4.0, 1.0, 2.0])
+        rotation = Rotation.from_euler("ZYX", [120, 10, -5], degrees=True)   # intrinsic z-y'-x''
+        local = rotation.inv().apply(point - np.array([1.0, -2.0, 0.5]))
+        pan = math.degrees(math.atan2(local[1], local[0]))
+        tilt = math.degrees(math.atan2(local[2], math.hypot(local[0], local[1])))
+        with Head.remote("m", connect=[served.endpoint]) as head:
+            result = head.look_at(*point, frame="world")
+            assert (result["pan_deg"], result["tilt_deg"]) == pytest.approx((pan, tilt), abs=0.3)
+            with head.follow() as live:
+                live.look_at(*(point + [0, 0, 1.0]), frame="world")
+                local2 = rotation.inv().apply(point + [0, 0, 1.0] - np.array([1.0, -2.0, 0.5]))
+                tilt2 = math.degrees(math.atan2(local2[2], math.hypot(local2[0], local2[1])))
+                wait_for(lambda: head.state()["settled"] and abs(head.state()["tilt"] - tilt2) < 0.5,
+                         "followed the world point")
+            with pytest.raises(wire.RemoteError, match="frame world goes with look_at"):
+                head.move_to(pan_deg=1, tilt_deg=1, frame="world")
+    finally:
+        served.server.close()
+
+
+def test_bad_network_flags_are_one_line_usage_errors(tmp_path):
+    with pytest.raises(UsageError, match="--connect 'localhost:7447': not an endpoint"):
+        NetworkOptions(connect=("localhost:7447",))
+    with pytest.raises(UsageError, match="--prefix 'a/\\*'"):
+        NetworkOptions(prefix="a/*")
+    with pytest.raises(UsageError, match="--zenoh-config .*missing.json5"):
+        open_session(NetworkOptions(config_file=str(tmp_path / "missing.json5")), serving=False)
+    with pytest.raises(UsageError, match="--name: 'a/b' is not a head name"):
+        HeadServer(DEFAULT_HEAD, "a/b", NetworkOptions())
