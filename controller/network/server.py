@@ -86,7 +86,9 @@ class HeadServer:
         self._motion_number = 0                 # each new motion command supersedes the one before
         self.counters = {"malformed": 0, "refused": 0, "foreign": 0, "commands": 0, "queries": 0, "deadman_stops": 0}
         self.faults: list[str] = []
+        self._last_fault: tuple[LiveSession, PantiltError] | None = None   # what ended which live session
         self._pending_events: list[dict] = []   # said when a link is back (the dead-man's reason)
+        self.deadman: str | None = None         # why the dead-man last stopped the head (until the next command)
         self._quit = threading.Event()
         self._session: Any = None
         self._declared: list[Any] = []
@@ -181,6 +183,7 @@ class HeadServer:
         try:
             live.close()
         except PantiltError as err:
+            self._last_fault = (live, err)
             self.faults.append(str(err))
             del self.faults[:-20]
             self._event("fault", error=str(err), kind=type(err).__name__, exit_code=err.exit_code)
@@ -188,6 +191,7 @@ class HeadServer:
     def _supersede(self) -> int:
         with self._lock:
             self._motion_number += 1
+            self.deadman = None
             return self._motion_number
 
     # ------------------------------------------------------------------ target (subscriber)
@@ -366,9 +370,15 @@ class HeadServer:
             time.sleep(wait_s)
         before = live.state()
         started_unix_s = time.time()
-        live.follow_path(PlannedPath(pan_deg, tilt_deg))
-        path_end_unix_s = self._wait_path_end(live, before.ticks)
-        settled = live.wait_settled(plan.duration_s + self.config.motion.settle_timeout_s + 1.0)
+        try:
+            live.follow_path(PlannedPath(pan_deg, tilt_deg))
+            path_end_unix_s = self._wait_path_end(live, before.ticks)
+            settled = live.wait_settled(plan.duration_s + self.config.motion.settle_timeout_s + 1.0)
+        except UsageError:   # "this live session has ended": say what ended it, if a fault did
+            fault = self._last_fault
+            if fault is not None and fault[0] is live:
+                raise fault[1] from None
+            raise
         arrived_unix_s = time.time()
         if self._motion_number != number:
             raise MotionError("superseded by a later command (a target or another cmd) before it arrived")
@@ -464,7 +474,7 @@ class HeadServer:
         with self._lock:
             live = self._live
         doc = live.state().as_dict() if live is not None else {"running": False}
-        return doc | {"name": self.name, "time": time.time(), "torque": self._torque_on,
+        return doc | {"name": self.name, "time": time.time(), "torque": self._torque_on, "deadman": self.deadman,
                       "faults": self.faults[-5:], "counters": dict(self.counters)}
 
     def _event(self, kind: str, **fields) -> None:
@@ -516,6 +526,7 @@ class HeadServer:
                 text = (f"lost every Zenoh link while in {state.mode} mode: stopped within the acceleration limits "
                         f"from pan {state.pan_deg:.2f} deg, tilt {state.tilt_deg:.2f} deg")
                 self._log(text)
+                self.deadman = text
                 self._pending_events.append({"event": "deadman", "why": text})
         if has_links and self._pending_events:
             pending, self._pending_events = self._pending_events, []

@@ -95,9 +95,9 @@ def zenoh_config(options: NetworkOptions, *, serving: bool):
         settings["listen/endpoints"] = list(options.listen)
     if not options.config_file:
         settings["transport/link/tx/lease"] = LEASE_MS
-        if not serving:   # a client is told at once that nobody is there, a server waits for its router
+        if not serving:   # a client goes on with the endpoints that answer (a missing head is said by name)
             settings["connect/timeout_ms"] = CLIENT_CONNECT_TIMEOUT_MS
-            settings["connect/exit_on_failure"] = True
+            settings["connect/exit_on_failure"] = False
     settings.update(options.extra)
     for key, value in settings.items():
         try:

@@ -1,0 +1,260 @@
+"""Three head servers in separate processes (`pantilt serve --zenoh --sim`), each on its own
+embedded emulator, on loopback only (explicit tcp/127.0.0.1 endpoints, scouting off): remote
+commands print what the local ones print, a group arrives together, a head killed with SIGKILL is
+reported by name while the others go on, and a router stopped mid-jog stops the head (dead-man).
+Every wait has a deadline."""
+import json
+import math
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+pytest.importorskip("zenoh")
+
+pytestmark = pytest.mark.slow
+START_S = 60.0          # a server's start-up (a loaded 2-core machine)
+COMMAND_S = 60.0
+ROUTER = """
+import json, sys, time, zenoh
+c = zenoh.Config()
+c.insert_json5("mode", '"router"')
+c.insert_json5("scouting/multicast/enabled", "false")
+c.insert_json5("listen/endpoints", json.dumps([sys.argv[1]]))
+session = zenoh.open(c)
+print("router up", flush=True)
+while True:
+    time.sleep(1)
+"""
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def pantilt(*args, stdin=None, timeout=COMMAND_S):
+    return subprocess.run([sys.executable, "-m", "pantilt.controller", *args], capture_output=True, text=True,
+                          input=stdin, timeout=timeout)
+
+
+class Process:
+    """A background process whose output lines are collected; `wait_line(pattern)` waits for one."""
+
+    def __init__(self, argv):
+        self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self.lines: list[str] = []
+        self._changed = threading.Condition()
+        for stream in (self.proc.stdout, self.proc.stderr):
+            threading.Thread(target=self._collect, args=(stream,), daemon=True).start()
+
+    def _collect(self, stream):
+        for line in stream:
+            with self._changed:
+                self.lines.append(line.rstrip("\n"))
+                self._changed.notify_all()
+
+    def wait_line(self, pattern: str, timeout_s: float = START_S) -> str:
+        deadline = time.monotonic() + timeout_s
+        with self._changed:
+            while True:
+                for line in self.lines:
+                    if re.search(pattern, line):
+                        return line
+                remaining = deadline - time.monotonic()
+                if remaining <= 0 or self.proc.poll() is not None and not self._changed.wait(0.2):
+                    raise AssertionError(f"no line matching {pattern!r} within {timeout_s:g} s; got {self.lines}")
+                self._changed.wait(min(remaining, 0.2))
+
+    def stop(self, sig=signal.SIGTERM) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(30)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(30)
+        return self.proc.returncode
+
+
+def serve(name, *flags, config=None):
+    argv = [sys.executable, "-m", "pantilt.controller", "serve", "--zenoh", "--sim", "--name", name, *flags]
+    if config is not None:
+        argv += ["--config", str(config)]
+    server = Process(argv)
+    server.wait_line(r"^serving pantilt/")
+    return server
+
+
+@pytest.fixture
+def three_heads(tmp_path):
+    """Heads a, b, c: a on the packaged configuration at the origin, b and c mounted elsewhere."""
+    mounts = {"b": "mount:\n  position_m: [1.0, 0.0, 0.0]\n  yaw_deg: 30\n",
+              "c": "mount:\n  position_m: [2.0, 0.0, 0.0]\n  yaw_deg: 60\n"}
+    heads, endpoints = {}, {}
+    try:
+        for name in ("a", "b", "c"):
+            endpoints[name] = f"tcp/127.0.0.1:{free_port()}"
+            config = None
+            if name in mounts:
+                config = tmp_path / f"{name}.yaml"
+                config.write_text(mounts[name])
+            heads[name] = serve(name, "--listen", endpoints[name], config=config)
+        yield heads, endpoints
+    finally:
+        for server in heads.values():
+            server.stop()
+
+
+def connect_flags(endpoints, names=("a", "b", "c")):
+    return [flag for name in names for flag in ("--connect", endpoints[name])]
+
+
+def test_remote_move_to_and_status_print_what_local_ones_print(three_heads):
+    heads, endpoints = three_heads
+    remote = pantilt("move-to", "--pan", "20", "--tilt", "10", "--remote", "a", "--connect", endpoints["a"])
+    assert remote.returncode == 0, remote.stderr
+    local_plan = pantilt("move-to", "--pan", "20", "--tilt", "10", "--dry-run", "--sim")   # planned from 0, 0
+    lines = remote.stdout.splitlines()
+    assert lines[0] == "pantilt: on the embedded simulated bus (port: sim), not a real head"
+    assert lines[1] == local_plan.stdout.strip()
+    assert re.match(r"arrived at pan 20\.\d\d deg, tilt 1\d\.\d\d deg \(target pan 20\.00 deg, tilt 10\.00 deg\) "
+                    r"after 0\.\d\d s", lines[2]), lines[2]
+    status = pantilt("status", "--json", "--remote", "a", "--connect", endpoints["a"])
+    assert status.returncode == 0, status.stderr
+    angles = [servo["angle_deg"] for servo in json.loads(status.stdout)["servos"]]
+    assert angles == pytest.approx([20, 10], abs=0.5)
+    # a refusal: the same line and exit code as the local command's (both on the packaged configuration)
+    refused = pantilt("move-to", "--pan", "200", "--tilt", "0", "--remote", "a", "--connect", endpoints["a"])
+    local = pantilt("move-to", "--pan", "200", "--tilt", "0", "--sim")
+    assert (refused.returncode, refused.stderr) == (local.returncode, local.stderr) and local.returncode == 2
+    # the head did not move for it, and a head not served is said by name, exit 1
+    again = pantilt("status", "--json", "--remote", "a", "--connect", endpoints["a"])
+    assert [s["angle_deg"] for s in json.loads(again.stdout)["servos"]] == pytest.approx([20, 10], abs=0.5)
+    missing = pantilt("home", "--remote", "zz", "--connect", endpoints["a"])
+    assert missing.returncode == 1 and "no head named zz answers" in missing.stderr
+    local_flag = pantilt("home", "--remote", "a", "--sim", "--connect", endpoints["a"])
+    assert local_flag.returncode == 2 and "--sim does not go with --remote" in local_flag.stderr
+
+
+def expected_pose(position, yaw_deg, point):
+    """pan, tilt pointing from a head at `position`, turned `yaw_deg` (level), at `point`."""
+    dx, dy, dz = (p - q for p, q in zip(point, position))
+    pan = math.degrees(math.atan2(dy, dx)) - yaw_deg
+    return pan, math.degrees(math.atan2(dz, math.hypot(dx, dy)))
+
+
+def test_group_look_at_arrives_together_and_a_killed_head_is_reported(three_heads):
+    heads, endpoints = three_heads
+    poses = {"a": ((0, 0, 0), 0), "b": ((1, 0, 0), 30), "c": ((2, 0, 0), 60)}
+    # Arrival within a tick needs loops that ran on time: a machine that stalls a process for longer
+    # than a tick (a late tick, said in the arrival line) re-anchors that head's loop. So the group
+    # goes back and forth until one move ran with no late tick on any head (or says it never did).
+    points = [(3, 2, 1), (3, 0, 2)] * 3
+    for point in points:
+        done = pantilt("group", "look-at", *map(str, point), "--heads", "a,b,c", "--arrive-together",
+                       *connect_flags(endpoints))
+        assert done.returncode == 0, (done.stderr, {name: server.lines[-5:] for name, server in heads.items()})
+        arrivals = {}
+        for name, (position, yaw) in poses.items():
+            line = next(line for line in done.stdout.splitlines() if line.startswith(f"{name}: arrived"))
+            got = [float(v) for v in re.findall(r"pan (-?[\d.]+) deg, tilt (-?[\d.]+) deg", line)[0]]
+            assert got == pytest.approx(expected_pose(position, yaw, point), abs=0.5), line
+            arrivals[name] = line
+        planned = {re.search(r"\(target .*?\) after [\d.]+ s(?: \(planned ([\d.]+) s\))?", line).group(1)
+                   for line in arrivals.values()} - {None}
+        assert len(planned) <= 1, arrivals          # one duration for all: the longest head's
+        if all(line.endswith(", 0 late") for line in arrivals.values()):
+            spread_ms = float(re.search(r"paths ended within ([\d.]+) ms", done.stdout).group(1))
+            # one control tick (10 ms at 100 Hz: each head's loop has its own phase), plus the
+            # few ms the end of a path is polled at
+            assert spread_ms <= 10.0 + 5.0, done.stdout
+            break
+    else:
+        pytest.skip(f"every one of {len(points)} group moves had a late tick on some head (a loaded machine)")
+    # one head killed outright: the others go on, the group command names it and fails
+    heads["c"].proc.send_signal(signal.SIGKILL)
+    heads["c"].proc.wait(30)
+    partial = pantilt("group", "look-at", "3", "-2", "1", "--heads", "a,b,c", *connect_flags(endpoints))
+    assert partial.returncode == 1
+    assert re.search(r"^c: error: no head named c answers", partial.stderr, re.M), partial.stderr
+    assert "group: 1 of 3 heads failed: c" in partial.stderr
+    for name in ("a", "b"):
+        pan, tilt = expected_pose(*poses[name], (3, -2, 1))
+        line = next(line for line in partial.stdout.splitlines() if line.startswith(f"{name}: arrived"))
+        got = [float(v) for v in re.findall(r"pan (-?[\d.]+) deg, tilt (-?[\d.]+) deg", line)[0]]
+        assert got == pytest.approx([pan, tilt], abs=0.5), line
+    listed = pantilt("heads", *connect_flags(endpoints))
+    assert [line.split(":")[0] for line in listed.stdout.splitlines()] == ["a", "b"]
+
+
+def test_a_router_stopped_mid_jog_stops_the_head_and_it_says_why_when_back(tmp_path):
+    router_endpoint = f"tcp/127.0.0.1:{free_port()}"
+    router = Process([sys.executable, "-c", ROUTER, router_endpoint])
+    router.wait_line("router up")
+    head = serve("d", "--mode", "client", "--connect", router_endpoint)
+    client_script = tmp_path / "client.py"
+    client_script.write_text(CLIENT)
+    try:
+        jogging = subprocess.run([sys.executable, str(client_script), router_endpoint, "jog"], capture_output=True,
+                                 text=True, timeout=COMMAND_S)
+        assert jogging.returncode == 0, jogging.stderr
+        before = json.loads(jogging.stdout)
+        assert before["mode"] == "jog" and before["pan_dps"] == pytest.approx(10.0)
+        router.stop(signal.SIGKILL)
+        line = head.wait_line(r"lost every Zenoh link while in jog mode: stopped", timeout_s=30)
+        stopped_at = float(re.search(r"from pan (-?[\d.]+) deg", line).group(1))
+        router = Process([sys.executable, "-c", ROUTER, router_endpoint])
+        router.wait_line("router up")
+        head.wait_line(r"event deadman: why=lost every Zenoh link", timeout_s=30)   # published once back
+        after = json.loads(subprocess.run([sys.executable, str(client_script), router_endpoint, "look"],
+                                          capture_output=True, text=True, timeout=COMMAND_S).stdout)
+        assert after["mode"] == "hold" and after["pan_dps"] == 0.0
+        assert after["deadman"].startswith("lost every Zenoh link while in jog mode")
+        assert after["counters"]["deadman_stops"] == 1
+        # braked from 10 deg/s within the joint's acceleration (the packaged 360 deg/s^2: 0.14 deg),
+        # not run on for the jog's 30 s timeout
+        assert 0 <= after["pan"] - stopped_at < 1.0
+    finally:
+        assert head.stop() == 128 + signal.SIGTERM
+        router.stop()
+
+
+CLIENT = """
+import json, sys, time
+from pantilt.controller.network.zenoh_setup import NetworkOptions, open_session
+session = open_session(NetworkOptions(connect=(sys.argv[1],), mode="client"), serving=False)
+states = []
+session.declare_subscriber("pantilt/d/state", lambda s: states.append(json.loads(s.payload.to_bytes())))
+deadline = time.monotonic() + 30
+while not states and time.monotonic() < deadline:
+    time.sleep(0.02)
+if sys.argv[2] == "jog":
+    session.put("pantilt/d/target", json.dumps({"jog": {"pan": 10}, "timeout": 30}))
+    while time.monotonic() < deadline and not (states and states[-1]["mode"] == "jog" and states[-1]["pan_dps"] == 10):
+        time.sleep(0.02)
+print(json.dumps(states[-1]))
+session.close()
+"""
+
+
+def test_serve_refuses_bad_flags_in_one_line(tmp_path):
+    bad = pantilt("serve", "--zenoh", "--sim", "--connect", "127.0.0.1:7447")
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1
+    assert "--connect '127.0.0.1:7447': not an endpoint" in bad.stderr
+    config = tmp_path / "head.yaml"
+    config.write_text("mount:\n  position_m: [1, 2]\n")
+    located = pantilt("serve", "--zenoh", "--sim", "--config", str(config))
+    assert located.returncode == 2
+    assert f"{config}:2: mount.position_m must be a list of three numbers" in located.stderr
+    assert "Traceback" not in located.stderr + bad.stderr
+    unlinked = pantilt("status", "--connect", "tcp/127.0.0.1:1")
+    assert unlinked.returncode == 2 and "go with --remote NAME" in unlinked.stderr
+    assert os.path.exists(config)
