@@ -477,9 +477,9 @@ class HeadServer:
         return doc | {"name": self.name, "time": time.time(), "torque": self._torque_on, "deadman": self.deadman,
                       "faults": self.faults[-5:], "counters": dict(self.counters)}
 
-    def _event(self, kind: str, **fields) -> None:
-        doc = {"event": kind, "name": self.name, "time": time.time()} | fields
-        self._log(f"event {kind}: " + ", ".join(f"{k}={v}" for k, v in fields.items()))
+    def _event(self, event: str, **fields) -> None:
+        doc = {"event": event, "name": self.name, "time": time.time()} | fields
+        self._log(f"event {event}: " + ", ".join(f"{k}={v}" for k, v in fields.items()))
         pub = getattr(self, "_events_pub", None)
         if pub is not None and self._session is not None:
             try:

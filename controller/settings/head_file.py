@@ -156,15 +156,15 @@ def _parse(text: str | bytes, path: str) -> HeadConfig:
     for name in JOINTS:
         _check_joint(reader, name, joints[name], motion, motion_lines, lines)
     _check_across(reader, joints, motion, motion_lines, lines)
-    name = None
+    network_name: str | None = None
     if not reader.is_empty(top.get("name")):
         try:
-            name = head_name(reader.scalar(top["name"], "name"), "name")
+            network_name = head_name(reader.scalar(top["name"], "name"), "name")
         except BadValue as bad:
             raise reader.error(str(bad), top.lines["name"]) from None
     mount = _mount(reader, top.get("mount"))
     return HeadConfig(
-        name=name,
+        name=network_name,
         mount=mount,
         bus=BusConfig(**bus),
         motion=MotionConfig(**motion),

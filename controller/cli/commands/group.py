@@ -57,7 +57,7 @@ def _look_at(session, prefix: str, names: list[str], args) -> int:
                              speed_dps=args.speed)
     ends = []
     for outcome in outcomes:
-        if outcome.error is not None:
+        if outcome.error is not None or outcome.reply is None:
             print(f"{outcome.name}: error: {outcome.error}", file=sys.stderr)
             continue
         for stream, text in outcome.reply.get("lines", []):

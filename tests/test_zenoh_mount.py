@@ -1,0 +1,48 @@
+"""The mount pose of a head in the shared world frame (config `mount:`, geometry/mount.py)."""
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from pantilt.controller.errors import ConfigError
+from pantilt.controller.geometry.mount import base_to_world, world_to_base
+from pantilt.controller.settings.head_file import load_config, load_default_config
+from pantilt.controller.settings.model import MountConfig
+
+
+def test_world_points_in_the_base_frame_match_scipys_intrinsic_zyx():
+    rng = np.random.default_rng(15)
+    for _ in range(200):
+        yaw, pitch, roll = rng.uniform(-180, 180), rng.uniform(-89, 89), rng.uniform(-180, 180)
+        position = rng.uniform(-10, 10, 3)
+        point = rng.uniform(-10, 10, 3)
+        mount = MountConfig(tuple(position), yaw, pitch, roll)
+        expected = Rotation.from_euler("ZYX", [yaw, pitch, roll], degrees=True).inv().apply(point - position)
+        assert world_to_base(mount, point) == pytest.approx(tuple(expected), abs=1e-9)
+        assert base_to_world(mount, world_to_base(mount, point)) == pytest.approx(tuple(point), abs=1e-9)
+
+
+def test_the_signs_are_as_documented():
+    ahead = (1.0, 0.0, 0.0)
+    assert base_to_world(MountConfig(yaw_deg=90), ahead) == pytest.approx((0, 1, 0), abs=1e-12)    # turns left
+    assert base_to_world(MountConfig(pitch_deg=90), ahead) == pytest.approx((0, 0, -1), abs=1e-12)  # tips down
+    assert base_to_world(MountConfig(roll_deg=90), (0, 1, 0)) == pytest.approx((0, 0, 1), abs=1e-12)  # left up
+
+
+def test_default_mount_is_the_origin_level_and_no_name():
+    head = load_default_config()
+    assert head.mount == MountConfig() and head.name is None
+
+
+@pytest.mark.parametrize("text, message", [
+    ("mount:\n  position_m: 3\n", "2: mount.position_m must be a list of three numbers"),
+    ("mount:\n  position_m: [1, 2, x]\n", "2: mount.position_m[2] must be a number"),
+    ("mount:\n  yaw_deg: 400\n", "2: mount.yaw_deg"),
+    ("mount:\n  pich_deg: 4\n", "2: unknown key 'mount.pich_deg'; did you mean 'pitch_deg'?"),
+    ("name: a b\n", "1: name: 'a b' is not a head name"),
+])
+def test_bad_mounts_and_names_are_located(tmp_path, text, message):
+    path = tmp_path / "head.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as err:
+        load_config(str(path))
+    assert str(err.value).startswith(f"{path}:") and message in str(err.value)
