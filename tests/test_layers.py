@@ -35,6 +35,7 @@ RULES = (
     ("pantilt.controller.sequence", ("pantilt.controller.runtime", "pantilt.controller.cli"),
      "sequence is a lower layer"),
     ("pantilt.controller.runtime", ("pantilt.controller.cli",), "runtime is below the CLI"),
+    ("pantilt.controller.network", ("pantilt.controller.cli",), "the network layer is below the CLI"),
 )
 
 

@@ -18,6 +18,7 @@ BUS_COMMANDS = {
     "scan": [],
     "torque": ["on"],
     "reboot": ["1"],
+    "serve": ["--zenoh"],      # its first line says so too (tests/test_zenoh_processes.py)
 }
 
 

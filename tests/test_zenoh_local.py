@@ -242,3 +242,49 @@ def test_bad_network_flags_are_one_line_usage_errors(tmp_path):
         open_session(NetworkOptions(config_file=str(tmp_path / "missing.json5")), serving=False)
     with pytest.raises(UsageError, match="--name: 'a/b' is not a head name"):
         HeadServer(DEFAULT_HEAD, "a/b", NetworkOptions())
+
+
+def test_remote_follow_streams_stdin_lines_to_the_heads_target(two_heads, monkeypatch, capsys):
+    """The `--remote` branch for `pantilt follow` (controller/cli/commands/remote.follow)."""
+    import argparse
+    import io
+
+    from pantilt.controller.cli.commands import remote
+
+    a, b = two_heads
+    monkeypatch.setattr("sys.stdin", io.StringIO('{"pan": 12, "tilt": 3}\nnot json\n\n'))
+    args = argparse.Namespace(remote="a", connect=[a.endpoint], zenoh_config=None, scout=False, mode="peer",
+                              prefix="pantilt")
+    assert remote.follow(args) == 2
+    assert "pantilt follow: stdin:2: not JSON" in capsys.readouterr().err
+    wait_for(lambda: a.server.counters["commands"] == 1, "a took the line")
+    wait_for(lambda: a.server.state_document()["settled"] and abs(a.server.state_document()["pan"] - 12) < 0.5,
+             "a at pan 12")
+    assert b.server.counters["commands"] == 0
+
+
+def test_group_follow_sends_one_world_target_to_every_head(monkeypatch, tmp_path):
+    import io
+
+    from pantilt.controller.cli.commands.group import _follow
+    from pantilt.controller.settings.head_file import load_config
+
+    path = tmp_path / "east.yaml"
+    path.write_text("mount:\n  position_m: [0.0, 2.0, 0.0]\n  yaw_deg: -90\n")
+    heads = [Served("west"), Served("east", config=load_config(str(path)))]
+    for h in heads:
+        h.server.start()
+    try:
+        session = client_session(*(h.endpoint for h in heads))
+        try:
+            monkeypatch.setattr("sys.stdin", io.StringIO('{"look_at": [2.0, 2.0, 0.0]}\n'))
+            assert _follow(session, "pantilt", ["west", "east"]) == 0
+            # west at the origin sees (2, 2, 0) at 45 deg left; east, at (0, 2) facing -y, at 90 deg... left
+            for h, pan in zip(heads, (45.0, 90.0)):
+                wait_for(lambda h=h, pan=pan: h.server.state_document()["settled"]
+                         and abs(h.server.state_document()["pan"] - pan) < 0.5, f"{h.server.name} at pan {pan}")
+        finally:
+            session.close()
+    finally:
+        for h in heads:
+            h.server.close()

@@ -90,6 +90,7 @@ def serve(name, *flags, config=None):
         argv += ["--config", str(config)]
     server = Process(argv)
     server.wait_line(r"^serving pantilt/")
+    assert "pantilt: on the embedded simulated bus (port: sim), not a real head" in server.lines
     return server
 
 
@@ -195,7 +196,14 @@ def test_group_look_at_arrives_together_and_a_killed_head_is_reported(three_head
     assert [line.split(":")[0] for line in listed.stdout.splitlines()] == ["a", "b"]
 
 
-def test_a_router_stopped_mid_jog_stops_the_head_and_it_says_why_when_back(tmp_path):
+# a jog for 30 s, and a target moving on at 10 deg/s (followed: the head keeps moving with it)
+MOVING = {"jog": ({"jog": {"pan": 10}, "timeout": 30}, "jog"),
+          "follow": ({"pan": 5, "tilt": 0, "pan_rate": 10}, "track")}
+
+
+@pytest.mark.parametrize("how", sorted(MOVING))
+def test_a_router_stopped_mid_motion_stops_the_head_and_it_says_why_when_back(tmp_path, how):
+    command, mode = MOVING[how]
     router_endpoint = f"tcp/127.0.0.1:{free_port()}"
     router = Process([sys.executable, "-c", ROUTER, router_endpoint])
     router.wait_line("router up")
@@ -203,24 +211,24 @@ def test_a_router_stopped_mid_jog_stops_the_head_and_it_says_why_when_back(tmp_p
     client_script = tmp_path / "client.py"
     client_script.write_text(CLIENT)
     try:
-        jogging = subprocess.run([sys.executable, str(client_script), router_endpoint, "jog"], capture_output=True,
-                                 text=True, timeout=COMMAND_S)
-        assert jogging.returncode == 0, jogging.stderr
-        before = json.loads(jogging.stdout)
-        assert before["mode"] == "jog" and before["pan_dps"] == pytest.approx(10.0)
+        moving = subprocess.run([sys.executable, str(client_script), router_endpoint, json.dumps(command), mode],
+                                capture_output=True, text=True, timeout=COMMAND_S)
+        assert moving.returncode == 0, moving.stderr
+        before = json.loads(moving.stdout)
+        assert before["mode"] == mode and before["pan_dps"] == pytest.approx(10.0, abs=0.5)
         router.stop(signal.SIGKILL)
-        line = head.wait_line(r"lost every Zenoh link while in jog mode: stopped", timeout_s=30)
+        line = head.wait_line(rf"lost every Zenoh link while in {mode} mode: stopped", timeout_s=30)
         stopped_at = float(re.search(r"from pan (-?[\d.]+) deg", line).group(1))
         router = Process([sys.executable, "-c", ROUTER, router_endpoint])
         router.wait_line("router up")
         head.wait_line(r"event deadman: why=lost every Zenoh link", timeout_s=30)   # published once back
-        after = json.loads(subprocess.run([sys.executable, str(client_script), router_endpoint, "look"],
+        after = json.loads(subprocess.run([sys.executable, str(client_script), router_endpoint, "null", "-"],
                                           capture_output=True, text=True, timeout=COMMAND_S).stdout)
         assert after["mode"] == "hold" and after["pan_dps"] == 0.0
-        assert after["deadman"].startswith("lost every Zenoh link while in jog mode")
+        assert after["deadman"].startswith(f"lost every Zenoh link while in {mode} mode")
         assert after["counters"]["deadman_stops"] == 1
-        # braked from 10 deg/s within the joint's acceleration (the packaged 360 deg/s^2: 0.14 deg),
-        # not run on for the jog's 30 s timeout
+        # braked from 10 deg/s within the joint's acceleration (the packaged 720 deg/s^2: 0.07 deg),
+        # not run on with the jog or the moving target
         assert 0 <= after["pan"] - stopped_at < 1.0
     finally:
         assert head.stop() == 128 + signal.SIGTERM
@@ -236,9 +244,11 @@ session.declare_subscriber("pantilt/d/state", lambda s: states.append(json.loads
 deadline = time.monotonic() + 30
 while not states and time.monotonic() < deadline:
     time.sleep(0.02)
-if sys.argv[2] == "jog":
-    session.put("pantilt/d/target", json.dumps({"jog": {"pan": 10}, "timeout": 30}))
-    while time.monotonic() < deadline and not (states and states[-1]["mode"] == "jog" and states[-1]["pan_dps"] == 10):
+command, mode = json.loads(sys.argv[2]), sys.argv[3]
+if command is not None:   # send it, and wait until the head moves with it at 10 deg/s
+    session.put("pantilt/d/target", json.dumps(command))
+    while time.monotonic() < deadline and not (
+            states and states[-1]["mode"] == mode and abs(states[-1]["pan_dps"] - 10) < 0.5):
         time.sleep(0.02)
 print(json.dumps(states[-1]))
 session.close()

@@ -75,5 +75,7 @@ def _ask(session, prefix: str, names: Sequence[str], request: dict, timeout_s: f
 
 
 def publish_to_all(session, prefix: str, names: Sequence[str]):
-    """Publishers of every head's `target` key; `put(command)` on each sends one command to all."""
-    return [session.declare_publisher(HeadKeys(prefix, name).target) for name in names]
+    """A `RemoteLive` per head (each waits until its head listens; PortError naming one that does not)."""
+    from .remote import RemoteLive
+
+    return [RemoteLive(session, HeadKeys(prefix, name)) for name in names]

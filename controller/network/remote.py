@@ -172,11 +172,20 @@ def list_heads(session, prefix: str, timeout_s: float = 2.0) -> list[dict]:
 
 
 class RemoteLive:
-    """Live commands to a served head's `target` key (the JSON of `pantilt follow`); latest wins."""
+    """Live commands to a served head's `target` key (the JSON of `pantilt follow`); latest wins.
+    Opened once the head's subscriber is known here (a command sent before would be lost):
+    PortError when no head of that name subscribes within `timeout_s`."""
 
-    def __init__(self, session, keys: HeadKeys):
+    def __init__(self, session, keys: HeadKeys, timeout_s: float = QUICK_TIMEOUT_S):
         self._session, self._keys = session, keys
         self._publisher = session.declare_publisher(keys.target)
+        deadline_s = time.monotonic() + timeout_s
+        while not self._publisher.matching_status.matching:
+            if time.monotonic() > deadline_s:
+                self.close()
+                raise PortError(f"no head named {keys.name} listens on {keys.target} (is it served, and reached "
+                                "by --connect?)")
+            time.sleep(0.01)
 
     def __enter__(self) -> "RemoteLive":
         return self

@@ -2,9 +2,12 @@
 from __future__ import annotations
 
 import os
+from importlib import resources
 
 from ..errors import UsageError
 from ..settings.head_keys import name_problem
+
+PACKAGED = "pantilt.config.sequences"
 
 
 def find_sequence(name, folder: str | None) -> str:
@@ -17,10 +20,9 @@ def find_sequence(name, folder: str | None) -> str:
             path = os.path.join(folder, name + suffix)
             if os.path.isfile(path):
                 return path
-    from ..cli.commands.sequences import packaged_sequence, packaged_sequences
-
-    packaged = packaged_sequence(name)
-    if packaged is not None:
-        return packaged
+    packaged = {entry.name[:-len(".yaml")]: str(entry) for entry in resources.files(PACKAGED).iterdir()
+                if entry.name.endswith(".yaml") and entry.is_file()}   # as `pantilt sequences` lists them
+    if name in packaged:
+        return packaged[name]
     where = f"{folder} nor " if folder else ""
-    raise UsageError(f"sequence {name!r}: not in {where}the packaged sequences ({', '.join(packaged_sequences())})")
+    raise UsageError(f"sequence {name!r}: not in {where}the packaged sequences ({', '.join(sorted(packaged))})")

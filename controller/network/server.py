@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
@@ -54,6 +55,16 @@ _OP_KEYS: dict[str, set[str]] = {
 MAX_START_DELAY_S = 10.0
 
 
+@dataclass(frozen=True)
+class CommandTexts:
+    """The words the local commands print, for the replies' `lines` (the CLI passes its own, so a
+    remote command prints what the local one does; without them the replies carry results only).
+    `move_summary(plan, from_pan_deg, from_tilt_deg, motion, quat_target)`: move-to's paragraph."""
+
+    move_summary: Callable[..., str] | None = None
+    simulated_note: str = ""
+
+
 class HeadKeys:
     """The keys of one head: `<prefix>/<name>/{state,target,cmd,events}`."""
 
@@ -69,7 +80,7 @@ class HeadServer:
 
     def __init__(self, config: HeadConfig, name: str, options: NetworkOptions, *,
                  state_rate_hz: float = DEFAULT_STATE_RATE_HZ, sequences_dir: str | None = None,
-                 log: Callable[[str], None] | None = None):
+                 log: Callable[[str], None] | None = None, texts: CommandTexts = CommandTexts()):
         if not (isinstance(state_rate_hz, (int, float)) and 0 < state_rate_hz <= MAX_STATE_RATE_HZ):
             raise UsageError(f"--state-rate {state_rate_hz!r}: give more than 0 and at most {MAX_STATE_RATE_HZ:g} Hz")
         self.config = config
@@ -78,6 +89,7 @@ class HeadServer:
         self.keys = HeadKeys(options.prefix, name)
         self.state_period_s = 1.0 / float(state_rate_hz)
         self.sequences_dir = sequences_dir
+        self.texts = texts
         self._log = log or (lambda text: None)
         self._head = Head(config, warn=lambda text: self._event("warning", text=text))
         self._lock = threading.RLock()          # the live session's lifetime (start, torque off, fault)
@@ -309,14 +321,17 @@ class HeadServer:
         check_reachable(self.config, target)
         from ..motion.targets import QuatTarget
 
-        def describe(plan, from_pan, from_tilt) -> str:
-            from ..cli.commands.move_to import summary
+        def describe(plan, from_pan, from_tilt) -> str | None:
+            summary = self.texts.move_summary
+            if summary is None:
+                return None
             return summary(plan, from_pan, from_tilt, motion, quat_target=isinstance(target, QuatTarget))
         build = move_planner(self.config, target, motion)
         if request.get("dry_run", False) is True:   # planned from where the head is commanded now; nothing moves
             state = self._ensure_live().state()
             plan = build(state.pan_cmd_deg, state.tilt_cmd_deg)
-            return {"lines": [["stdout", describe(plan, state.pan_cmd_deg, state.tilt_cmd_deg)]],
+            text = describe(plan, state.pan_cmd_deg, state.tilt_cmd_deg)
+            return {"lines": [] if text is None else [["stdout", text]],
                     "result": {"duration_s": plan.duration_s}}
         return self._run_path(request, build, describe, planned)
 
@@ -355,12 +370,10 @@ class HeadServer:
         start = self._at_rest(live)
         plan = build_plan(start.pan_cmd_deg, start.tilt_cmd_deg)
         pan_deg, tilt_deg = _at_rate(plan, live.rate_hz)
-        lines: list[list[str]] = []
-        if self.config.bus.port == "sim":
-            from ..cli.commands.common import simulated_note
-            lines.append(["stdout", simulated_note(self.config)])
-        if describe is not None:
-            lines.append(["stdout", describe(plan, start.pan_cmd_deg, start.tilt_cmd_deg)])
+        lines = self._simulated_lines()
+        text = None if describe is None else describe(plan, start.pan_cmd_deg, start.tilt_cmd_deg)
+        if text is not None:
+            lines.append(["stdout", text])
         if lines:
             planned({"lines": lines})
         if self._motion_number != number:
@@ -398,6 +411,12 @@ class HeadServer:
                            "tilt_deg": final.tilt_deg, "started_unix_s": started_unix_s,
                            "path_end_unix_s": path_end_unix_s, "arrived_unix_s": arrived_unix_s,
                            "ticks": final.ticks - before.ticks, "ticks_late": final.ticks_late - before.ticks_late}}
+
+    def _simulated_lines(self) -> list[list[str]]:
+        """A simulation is never to be mistaken for a head that moved: said as locally."""
+        if self.config.bus.port == "sim" and self.texts.simulated_note:
+            return [["stdout", self.texts.simulated_note]]
+        return []
 
     def _wait_path_end(self, live: LiveSession, ticks_before: int) -> float | None:
         """The wall-clock time the last planned sample went out (polled at a few ms)."""
@@ -448,11 +467,7 @@ class HeadServer:
                 self._head.torque(False)
                 self._torque_on = False
         joints = ", ".join(f"{j.name} (ID {j.servo_id})" for j in self.config.joints)
-        lines = []
-        if self.config.bus.port == "sim":
-            from ..cli.commands.common import simulated_note
-            lines.append(["stdout", simulated_note(self.config)])
-        return {"lines": lines + [["stdout", f"torque {'on' if on else 'off'}: {joints}"]]}
+        return {"lines": self._simulated_lines() + [["stdout", f"torque {'on' if on else 'off'}: {joints}"]]}
 
     def _op_status(self, request: dict, planned) -> dict:
         import dataclasses
@@ -464,7 +479,7 @@ class HeadServer:
         else:
             status = self._head.status()
         return {"result": {"port": status.port, "device": status.device, "baud_rate": status.baud_rate,
-                           "ok": status.ok if hasattr(status, "ok") else not status.problems,
+                           "ok": status.ok,
                            "servos": [dict(dataclasses.asdict(s), hardware_errors=list(s.hardware_errors))
                                       for s in status.servos],
                            "problems": list(status.problems), "notes": list(status.notes)}}

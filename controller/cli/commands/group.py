@@ -3,7 +3,6 @@ several served heads pointed at one world point (each head's `mount:` places it 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 from .common import at_least, finite_float
@@ -92,9 +91,8 @@ def _follow(session, prefix: str, names: list[str]) -> int:
             print(f"pantilt group: stdin:{number}: {err}", file=sys.stderr)
             continue
         command.setdefault("frame", "world")
-        payload = json.dumps(command).encode("utf-8")
         for publisher in publishers:
-            publisher.put(payload)
+            publisher.command(command)
     for publisher in publishers:
-        publisher.undeclare()
+        publisher.close()
     return 2 if bad else 0

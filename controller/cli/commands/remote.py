@@ -118,3 +118,23 @@ def status(args: argparse.Namespace) -> int:
     for note in notes:
         print(f"pantilt status: note: {note}", file=sys.stderr)
     return 0 if document["ok"] else 1
+
+
+def follow(args: argparse.Namespace) -> int:
+    """`pantilt follow --remote NAME`: each JSON line of stdin goes to the head's `target` key (the
+    head validates it; its refusals are counted there and said on its `events`). A line that is not
+    JSON is said here with its line number; exit 2 if there was one. (For the lead's follow.py:
+    `if args.remote: return remote.follow(args)` after `add_remote_argument(parser)`.)"""
+    from ...network import wire
+
+    bad = 0
+    with _remote_head(args) as head, head.follow() as live:
+        for number, line in enumerate(sys.stdin, start=1):
+            if not line.strip():
+                continue
+            try:
+                live.command(wire.decode(line.encode("utf-8")))
+            except wire.PayloadError as err:
+                bad += 1
+                print(f"pantilt follow: stdin:{number}: {err}", file=sys.stderr)
+    return 2 if bad else 0

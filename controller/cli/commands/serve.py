@@ -38,8 +38,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ...network.server import HeadServer
+    from ...network.server import CommandTexts, HeadServer
     from ...network.zenoh_setup import default_head_name, zenoh_module
+    from .move_to import summary
 
     zenoh_module()   # installed? said before the head is touched
     head = load_head_config(args)
@@ -55,7 +56,9 @@ def run(args: argparse.Namespace) -> int:
     if note:
         print(note, flush=True)
     with SignalLatch() as signals:
-        server = HeadServer(head, name, options, state_rate_hz=args.state_rate, sequences_dir=args.sequences, log=log)
+        texts = CommandTexts(move_summary=summary, simulated_note=note)
+        server = HeadServer(head, name, options, state_rate_hz=args.state_rate, sequences_dir=args.sequences, log=log,
+                            texts=texts)
         try:
             server.start()
             print(f"serving {options.prefix}/{name}/ (state at {args.state_rate:g} Hz); Ctrl-C stops", flush=True)
