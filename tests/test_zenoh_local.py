@@ -288,3 +288,59 @@ def test_group_follow_sends_one_world_target_to_every_head(monkeypatch, tmp_path
     finally:
         for h in heads:
             h.server.close()
+
+
+def test_endpoints_from_a_zenoh_configuration_file(tmp_path):
+    """The file's settings are Zenoh's own (TLS, access control, ... the same way): here its listen
+    endpoint, which a client then reaches."""
+    port = free_port()
+    path = tmp_path / "zenoh.json5"
+    path.write_text('{ // JSON5, as Zenoh reads it\n  listen: { endpoints: ["tcp/127.0.0.1:%d"] },\n}\n' % port)
+    server = HeadServer(DEFAULT_HEAD, "filed", NetworkOptions(config_file=str(path)))
+    server.start()
+    try:
+        with Head.remote("filed", connect=[f"tcp/127.0.0.1:{port}"]) as head:
+            assert head.describe()["name"] == "filed"
+    finally:
+        server.close()
+
+
+def test_the_live_sessions_bus_errands_and_planned_paths():
+    """The two hooks the server uses: `on_bus` runs in the loop thread between ticks (its result or
+    its exception comes back), `follow_path` runs a plan's samples as they are."""
+    from pantilt.controller.live.generator import PlannedPath
+
+    with Head.open() as head:
+        with head.follow() as live:
+            names = live.on_bus(lambda bus: threading.current_thread().name)
+            assert names == "pantilt-live"
+            with pytest.raises(ZeroDivisionError):
+                live.on_bus(lambda bus: 1 / 0)
+            plan = head.plan_move(pan_deg=10, tilt_deg=-5)
+            live.follow_path(PlannedPath(plan.pan_deg, plan.tilt_deg))
+            assert live.wait_settled(DEADLINE_S)
+            state = live.state()
+            assert (state.pan_cmd_deg, state.tilt_cmd_deg) == (plan.pan_deg[-1], plan.tilt_deg[-1])
+        with pytest.raises(UsageError, match="ended"):
+            live.on_bus(lambda bus: None)
+
+
+def test_state_is_published_at_the_configured_rate_with_its_fields():
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    server = HeadServer(DEFAULT_HEAD, "rated", NetworkOptions(listen=(endpoint,)), state_rate_hz=20)
+    server.start()
+    states = []
+    session = client_session(endpoint)
+    try:
+        session.declare_subscriber("pantilt/rated/state", lambda s: states.append(json.loads(s.payload.to_bytes())))
+        wait_for(lambda: len(states) >= 21, "21 states")
+    finally:
+        session.close()
+        server.close()
+    # the median interval of the head's own timestamps: robust to a stalled machine
+    assert np.median(np.diff([s["time"] for s in states[:21]])) == pytest.approx(0.05, abs=0.01)
+    assert {"time", "pan", "tilt", "pan_cmd", "tilt_cmd", "pan_dps", "tilt_dps", "target", "mode", "settled",
+            "faults", "counters", "torque", "deadman", "name"} <= set(states[-1])
+    with pytest.raises(UsageError, match="--state-rate 0"):
+        HeadServer(DEFAULT_HEAD, "x", NetworkOptions(), state_rate_hz=0)
