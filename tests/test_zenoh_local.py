@@ -344,3 +344,14 @@ def test_state_is_published_at_the_configured_rate_with_its_fields():
             "faults", "counters", "torque", "deadman", "name"} <= set(states[-1])
     with pytest.raises(UsageError, match="--state-rate 0"):
         HeadServer(DEFAULT_HEAD, "x", NetworkOptions(), state_rate_hz=0)
+
+
+def test_status_json_of_a_head_nobody_serves_is_still_a_document(capsys):
+    from pantilt.controller.cli import app
+
+    code = app.main(["status", "--json", "--remote", "nobody", "--connect", f"tcp/127.0.0.1:{free_port()}"])
+    out, err = capsys.readouterr()
+    assert code == 1
+    assert json.loads(out) == {"remote": "nobody", "ok": False, "exit_code": 1,
+                               "error": json.loads(out)["error"]} and "no head named nobody" in out
+    assert err.strip().splitlines() == [f"pantilt status: error: {json.loads(out)['error']}"]

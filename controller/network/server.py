@@ -156,10 +156,6 @@ class HeadServer:
         finally:
             self._head.close()
 
-    @property
-    def serving(self) -> bool:
-        return not self._quit.is_set()
-
     # ------------------------------------------------------------------ the live session
     def _ensure_live(self) -> LiveSession:
         with self._lock:

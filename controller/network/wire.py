@@ -11,7 +11,6 @@ one "done". `lines` are what the same command prints locally, so `--remote` prin
 from __future__ import annotations
 
 import json
-import math
 from typing import Any
 
 from ..errors import EXIT_FAILURE, PantiltError, UsageError
@@ -71,6 +70,3 @@ def raise_for(reply: dict) -> dict:
     raise RemoteError(str(reply.get("error", "the head replied with an error")),
                       int(reply.get("exit_code", EXIT_FAILURE)), str(reply.get("kind", "PantiltError")))
 
-
-def finite(value: Any) -> float | None:
-    return float(value) if isinstance(value, (int, float)) and math.isfinite(value) else None

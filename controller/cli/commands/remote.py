@@ -100,10 +100,17 @@ def torque(args: argparse.Namespace) -> int:
 
 
 def status(args: argparse.Namespace) -> int:
+    from ...errors import PantiltError
     from .status import _table
 
-    with _remote_head(args) as head:
-        document = head.status()
+    try:
+        with _remote_head(args) as head:
+            document = head.status()
+    except PantiltError as err:
+        if args.json:   # as locally: a script reading stdout gets a document either way
+            print(json.dumps({"remote": args.remote, "ok": False, "error": str(err), "exit_code": err.exit_code},
+                             indent=2))
+        raise
     problems, notes = document.pop("problems", []), document.pop("notes", [])
     if args.json:
         print(json.dumps(document, indent=2))
