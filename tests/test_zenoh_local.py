@@ -2,6 +2,7 @@
 tcp/127.0.0.1 endpoints on free ports, multicast scouting off. Every wait has a deadline."""
 import json
 import math
+import re
 import socket
 import threading
 import time
@@ -255,11 +256,12 @@ def test_remote_follow_streams_stdin_lines_to_the_heads_target(two_heads, monkey
     monkeypatch.setattr("sys.stdin", io.StringIO('{"pan": 12, "tilt": 3}\nnot json\n\n'))
     args = argparse.Namespace(remote="a", connect=[a.endpoint], zenoh_config=None, scout=False, mode="peer",
                               prefix="pantilt")
-    assert remote.follow(args) == 2
-    assert "pantilt follow: stdin:2: not JSON" in capsys.readouterr().err
-    wait_for(lambda: a.server.counters["commands"] == 1, "a took the line")
-    wait_for(lambda: a.server.state_document()["settled"] and abs(a.server.state_document()["pan"] - 12) < 0.5,
-             "a at pan 12")
+    assert remote.follow(args) == 0                         # as locally: a bad line is skipped
+    out, err = capsys.readouterr()
+    assert "pantilt follow: warning: stdin:2: not JSON" in err and err.rstrip().endswith("line skipped")
+    assert re.fullmatch(r"followed 1 command, 1 bad line skipped; settled at pan 1[12]\.\d\d deg, "
+                        r"tilt [23]\.\d\d deg\n", out), out
+    assert a.server.state_document()["pan"] == pytest.approx(12, abs=0.5)
     assert b.server.counters["commands"] == 0
 
 
@@ -355,3 +357,21 @@ def test_status_json_of_a_head_nobody_serves_is_still_a_document(capsys):
     assert json.loads(out) == {"remote": "nobody", "ok": False, "exit_code": 1,
                                "error": json.loads(out)["error"]} and "no head named nobody" in out
     assert err.strip().splitlines() == [f"pantilt status: error: {json.loads(out)['error']}"]
+
+
+def test_remote_follow_holds_a_moving_target_at_the_end_of_input(two_heads, monkeypatch, capsys):
+    import argparse
+    import io
+
+    from pantilt.controller.cli.commands import remote
+
+    _, b = two_heads
+    monkeypatch.setattr("sys.stdin", io.StringIO('{"pan": 0, "tilt": 0, "pan_rate": 10}\n'))
+    args = argparse.Namespace(remote="b", connect=[b.endpoint], zenoh_config=None, scout=False, mode="peer",
+                              prefix="pantilt")
+    assert remote.follow(args) == 0
+    settled_pan = float(re.search(r"settled at pan (-?[\d.]+) deg", capsys.readouterr().out).group(1))
+    state = b.server.state_document()
+    assert state["settled"] and state["pan_dps"] == 0.0 and state["pan"] == pytest.approx(settled_pan, abs=0.5)
+    time.sleep(0.3)   # not moving on with the target's rate
+    assert b.server.state_document()["pan"] == pytest.approx(settled_pan, abs=0.5)

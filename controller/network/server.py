@@ -230,17 +230,11 @@ class HeadServer:
 
     def _command_of(self, obj: dict):
         """A live command from its JSON, with `frame: world` points turned into the base frame."""
-        obj = dict(obj)
-        frame = obj.pop("frame", "head")
-        if frame not in ("head", "world"):
-            raise UsageError(f"frame {frame!r}: give head or world")
-        if frame == "world":
-            obj = self._to_base_frame(obj)
-        return parse_command(obj)
+        if check_frame(obj) == "world":
+            return parse_command(self._to_base_frame({k: v for k, v in obj.items() if k != "frame"}))
+        return parse_command({k: v for k, v in obj.items() if k != "frame"})
 
     def _to_base_frame(self, obj: dict) -> dict:
-        if "look_at" not in obj:
-            raise UsageError("frame world goes with look_at (a world point, metres)")
         point = wire_vector("look_at", obj["look_at"])
         obj["look_at"] = list(mount_math.world_to_base(self.config.mount, point))
         if "omega" in obj:   # a direction's angular velocity turns with the mount, it is not displaced
@@ -544,6 +538,18 @@ class HeadServer:
             for doc in pending:
                 self._event(doc.pop("event"), **doc)
         return has_links
+
+
+def check_frame(obj: dict) -> str:
+    """The frame of a target command ("head" or "world"), the command checked as the head checks
+    it (CommandError, a UsageError, naming the key)."""
+    frame = obj.get("frame", "head")
+    if frame not in ("head", "world"):
+        raise UsageError(f"frame {frame!r}: give head or world")
+    if frame == "world" and "look_at" not in obj:
+        raise UsageError("frame world goes with look_at (a world point, metres)")
+    parse_command({k: v for k, v in obj.items() if k != "frame"})
+    return frame
 
 
 def wire_vector(name: str, value: Any) -> tuple[float, float, float]:

@@ -127,21 +127,70 @@ def status(args: argparse.Namespace) -> int:
     return 0 if document["ok"] else 1
 
 
-def follow(args: argparse.Namespace) -> int:
-    """`pantilt follow --remote NAME`: each JSON line of stdin goes to the head's `target` key (the
-    head validates it; its refusals are counted there and said on its `events`). A line that is not
-    JSON is said here with its line number; exit 2 if there was one. (For the lead's follow.py:
-    `if args.remote: return remote.follow(args)` after `add_remote_argument(parser)`.)"""
-    from ...network import wire
+SETTLE_CAP_S = 600.0   # at the end of input, how long a head may take to come to rest at all
+SETTLE_TIMEOUT_S = 2.0   # ... and to settle once at rest (the packaged motion.settle_timeout_s)
 
-    bad = 0
+
+def follow(args: argparse.Namespace) -> int:
+    """`pantilt follow --remote NAME`: each JSON line of stdin goes to the head's `target` key, as
+    `pantilt follow` reads them (a bad line: one warning with its number, skipped). End of input:
+    the last target stops moving (a zero offset from it), the head settles there, and the same
+    summary line as locally. (For follow.py: `if args.remote: return remote.follow(args)`.)"""
+    from ...errors import MotionError
+    from ...network import wire
+    from ...network.server import check_frame
+
+    good = bad = 0
+    last: dict = {}
     with _remote_head(args) as head, head.follow() as live:
+        commands_before = head.state().get("commands", 0)
         for number, line in enumerate(sys.stdin, start=1):
             if not line.strip():
                 continue
             try:
-                live.command(wire.decode(line.encode("utf-8")))
-            except wire.PayloadError as err:
+                command = wire.decode(line.encode("utf-8"))
+                check_frame(command)
+            except UsageError as err:
                 bad += 1
-                print(f"pantilt follow: stdin:{number}: {err}", file=sys.stderr)
-    return 2 if bad else 0
+                print(f"pantilt follow: warning: stdin:{number}: {err}; line skipped", file=sys.stderr, flush=True)
+                continue
+            live.command(command)
+            good += 1
+            last = command
+        sent = commands_before + good
+        if good and any(last.get(k) for k in ("pan_rate", "tilt_rate", "omega")):
+            # a moving target: once taken up (commands coalesce), held where it is now, not moving on
+            _settled_state(head, sent, SETTLE_CAP_S, taken_only=True)
+            live.command({"by": {"pan": 0, "tilt": 0}})
+            sent += 1
+        state = _settled_state(head, sent, SETTLE_TIMEOUT_S)
+        if state is None:
+            raise MotionError(f"end of input: head {head.name} did not settle on its last target")
+    skipped = f", {bad} bad line{'s' * (bad != 1)} skipped" if bad else ""
+    print(f"followed {good} command{'s' * (good != 1)}{skipped}; settled at pan {state['pan']:.2f} deg, "
+          f"tilt {state['tilt']:.2f} deg")
+    return 0
+
+
+def _settled_state(head, commands: int, settle_timeout_s: float, taken_only: bool = False) -> dict | None:
+    """The head's state once it got `commands` commands, took up every one and rests on its
+    target (`taken_only`: once it took them up); None when it rests elsewhere for longer than
+    `settle_timeout_s` (or never rests within SETTLE_CAP_S)."""
+    import time
+
+    deadline_s = time.monotonic() + SETTLE_CAP_S
+    resting_since_s = None
+    while time.monotonic() < deadline_s:
+        state = head.state()
+        received = state.get("commands", 0)
+        taken = received >= commands and state.get("last_command") == received
+        if taken and (taken_only or state.get("settled")):
+            return state
+        if received >= commands and state.get("pan_dps") == 0.0 and state.get("tilt_dps") == 0.0:
+            resting_since_s = resting_since_s or time.monotonic()
+            if time.monotonic() - resting_since_s > settle_timeout_s:
+                return None
+        else:
+            resting_since_s = None
+        time.sleep(0.05)
+    return None
