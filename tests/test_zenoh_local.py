@@ -375,3 +375,25 @@ def test_remote_follow_holds_a_moving_target_at_the_end_of_input(two_heads, monk
     assert state["settled"] and state["pan_dps"] == 0.0 and state["pan"] == pytest.approx(settled_pan, abs=0.5)
     time.sleep(0.3)   # not moving on with the target's rate
     assert b.server.state_document()["pan"] == pytest.approx(settled_pan, abs=0.5)
+
+
+def test_a_move_superseded_by_a_stop_replies_so_and_the_head_stops(two_heads):
+    a, _ = two_heads
+    with Head.remote("a", connect=[a.endpoint]) as head:
+        outcome = {}
+
+        def long_move():
+            try:
+                head.move_to(pan_deg=170, tilt_deg=0, speed_dps=5)    # ~34 s
+            except wire.RemoteError as err:
+                outcome["error"] = err
+        mover = threading.Thread(target=long_move)
+        mover.start()
+        wait_for(lambda: head.state()["mode"] == "planned" and abs(head.state()["pan"]) > 0.5, "moving")
+        with Head.remote("a", connect=[a.endpoint]) as other:
+            other.stop()
+        mover.join(DEADLINE_S)
+        assert "superseded by a stop command before it arrived" in str(outcome["error"])
+        assert outcome["error"].exit_code == 1
+        state = head.state()
+        assert state["mode"] == "hold" and state["pan"] < 10

@@ -96,6 +96,7 @@ class HeadServer:
         self._live: LiveSession | None = None
         self._torque_on = True
         self._motion_number = 0                 # each new motion command supersedes the one before
+        self._superseded_by = ""
         self.counters = {"malformed": 0, "refused": 0, "foreign": 0, "commands": 0, "queries": 0, "deadman_stops": 0}
         self.faults: list[str] = []
         self._last_fault: tuple[LiveSession, PantiltError] | None = None   # what ended which live session
@@ -196,9 +197,11 @@ class HeadServer:
             del self.faults[:-20]
             self._event("fault", error=str(err), kind=type(err).__name__, exit_code=err.exit_code)
 
-    def _supersede(self) -> int:
+    def _supersede(self, why: str = "a later command (a target or another cmd)") -> int:
+        """A new motion: a cmd still waiting for its arrival replies that it was superseded, and why."""
         with self._lock:
             self._motion_number += 1
+            self._superseded_by = why
             self.deadman = None
             return self._motion_number
 
@@ -367,7 +370,7 @@ class HeadServer:
         if lines:
             planned({"lines": lines})
         if self._motion_number != number:
-            raise MotionError("superseded by a later command before it started")
+            raise MotionError(f"superseded by {self._superseded_by} before it started")
         wait_s = received_s + float(delay_s) - time.monotonic()
         if wait_s > 0:
             time.sleep(wait_s)
@@ -384,7 +387,7 @@ class HeadServer:
             raise
         arrived_unix_s = time.time()
         if self._motion_number != number:
-            raise MotionError("superseded by a later command (a target or another cmd) before it arrived")
+            raise MotionError(f"superseded by {self._superseded_by} before it arrived")
         final = live.state()
         if not settled:
             raise MotionError(f"the head did not reach pan {pan_deg[-1]:.2f} deg, tilt {tilt_deg[-1]:.2f} deg within "
@@ -434,7 +437,7 @@ class HeadServer:
         raise MotionError(f"the head did not come to rest within {REST_TIMEOUT_S:g} s to plan the move")
 
     def _op_stop(self, request: dict, planned) -> dict:
-        self._supersede()
+        self._supersede("a stop command")
         with self._lock:
             live = self._live if self._live is not None and self._live.running else None
         if live is None:
@@ -447,7 +450,7 @@ class HeadServer:
         on = request.get("on")
         if not isinstance(on, bool):
             raise UsageError(f"torque: on must be true or false, got {on!r}")
-        self._supersede()
+        self._supersede("a torque command")
         with self._lock:
             if on:
                 self._ensure_live()
@@ -525,7 +528,7 @@ class HeadServer:
         if had_links and not has_links and live is not None:
             state = live.state()
             if state.mode in MOVING_MODES:
-                self._supersede()
+                self._supersede("the dead-man: every Zenoh link was lost")
                 live.stop()
                 self.counters["deadman_stops"] += 1
                 text = (f"lost every Zenoh link while in {state.mode} mode: stopped within the acceleration limits "
