@@ -46,3 +46,15 @@ def test_bad_mounts_and_names_are_located(tmp_path, text, message):
     with pytest.raises(ConfigError) as err:
         load_config(str(path))
     assert str(err.value).startswith(f"{path}:") and message in str(err.value)
+
+
+def test_a_served_heads_name_is_the_configurations_else_the_host_name(monkeypatch):
+    from pantilt.controller.network.zenoh_setup import default_head_name
+    from pantilt.controller.settings.head_keys import name_problem
+
+    assert default_head_name("cam-a") == "cam-a"
+    monkeypatch.setattr("socket.gethostname", lambda: "Studio Cam#7.example.org")
+    name = default_head_name(None)
+    assert name == "Studio-Cam-7" and name_problem(name) is None   # one key chunk: no `/`, `*`, `#`
+    monkeypatch.setattr("socket.gethostname", lambda: "-odd")
+    assert name_problem(default_head_name(None)) is None
