@@ -36,6 +36,7 @@ RULES = (
      "sequence is a lower layer"),
     ("pantilt.controller.runtime", ("pantilt.controller.cli",), "runtime is below the CLI"),
     ("pantilt.controller.rotator", ("pantilt.controller.cli",), "the rotctld server is below the CLI"),
+    ("pantilt.controller.network", ("pantilt.controller.cli",), "the network layer is below the CLI"),
 )
 
 

@@ -21,6 +21,7 @@ BUS_COMMANDS = {
     "follow": [],          # its commands come on stdin (empty: end of input at once)
     "web": ["--listen", "127.0.0.1:0"],
     "rotctld": ["--listen", "127.0.0.1:0"],
+    "serve": ["--zenoh"],      # its first line says so too (tests/test_zenoh_processes.py)
 }
 
 

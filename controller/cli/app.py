@@ -31,6 +31,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "sim": ("sim", "serve a simulated Dynamixel bus on a pseudo-terminal"),
     "web": ("web", "serve the web console: see and steer the head from a browser (needs pantilt[web])"),
     "rotctld": ("rotctld", "serve the head as a Hamlib rotctld az/el rotator (gpredict, SatNOGS, rotctl)"),
+    # many heads on many computers (Eclipse Zenoh, the `pantilt[zenoh]` extra): controller/network/
+    "serve": ("serve", "serve one head on Eclipse Zenoh (state, targets, commands, events)"),
+    "heads": ("heads", "list the heads served on Zenoh that answer, with their state"),
+    "group": ("group", "point several served heads at one world point (look-at, follow)"),
 }
 
 

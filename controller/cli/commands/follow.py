@@ -22,6 +22,7 @@ import time
 from ...errors import MotionError
 from ...safe_text import printable
 from ...settings.model import MAX_RATE_HZ
+from . import remote
 from .common import (
     add_bus_arguments,
     add_config_argument,
@@ -34,6 +35,7 @@ from .common import (
     trace_max_bytes,
     trace_outputs,
 )
+from .remote import add_remote_argument, check_local_flags
 
 MAX_LINE_BYTES = 65536      # a longer line is no command (and must not grow memory)
 REFRESH_S = 0.1
@@ -50,11 +52,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--trace", metavar="FILE.csv",
                         help="write one row per control tick (the usual columns plus pan_target,tilt_target)")
     add_trace_cap_argument(parser)
+    add_remote_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     from ...runtime.head import Head
 
+    check_local_flags(args)
+    if args.remote:   # the lines go to a head served on Zenoh, read and reported as here
+        return remote.follow(args)
     head_config = load_head_config(args)
     max_bytes = trace_max_bytes(args)
     stdin_fd = _stdin_fd()

@@ -28,6 +28,7 @@ from ...settings.model import (
     MIN_RATE_HZ,
     MIN_SPEED_DPS,
 )
+from . import remote
 from .common import (
     add_bus_arguments,
     add_config_argument,
@@ -44,6 +45,7 @@ from .common import (
     trace_max_bytes,
     trace_outputs,
 )
+from .remote import add_remote_argument, check_local_flags
 
 FLAG_NAMES = {"speed": "--speed", "accel": "--accel", "jerk": "--jerk", "duration": "--duration",
               "rate": "--rate", "path": "--path"}
@@ -90,6 +92,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plot", metavar="FILE.png",
                         help="draw the planned angles, speeds and sky path (waypoints marked) to a PNG "
                              "(needs pantilt[plot])")
+    add_remote_argument(parser)
 
 
 def pan_tilt_pair(text: str) -> tuple[float, float]:
@@ -139,6 +142,10 @@ def through_from_args(args: argparse.Namespace) -> list[JointTarget]:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_local_flags(args)
+    if args.remote:
+        target_from_args(args)   # the same one-target rule, before anything is sent
+        return remote.move_to(args)
     target = target_from_args(args)
     through = through_from_args(args)
     head = load_head_config(args)
