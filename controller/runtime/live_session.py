@@ -419,7 +419,7 @@ class LiveSession:
             if freeze:
                 gen.freeze()
 
-    def _apply(self, gen: OnlineGenerator, command: Command, arrived_s: float) -> float:
+    def _apply(self, gen: OnlineGenerator, command: Command | PlannedPath, arrived_s: float) -> float:
         if isinstance(command, StopCommand):
             gen.set_goal(Stop())
             self._reference = None
