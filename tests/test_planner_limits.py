@@ -9,6 +9,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from pantilt.controller.errors import TargetError
+from pantilt.controller.motion.paths import END_MATCH_DEG
 from pantilt.controller.motion.planner import plan_move
 from pantilt.controller.motion.targets import JointTarget, LookAtTarget
 from pantilt.controller.settings.model import HeadConfig, JointConfig
@@ -93,7 +94,9 @@ def test_every_sample_within_position_velocity_and_acceleration_limits(scenario)
         if math.isfinite(accel) and stream.shape[0] > 2:
             second = np.abs(np.diff(stream, 2))
             assert np.all(second <= joint.max_accel_dps2 / rate ** 2 + TICK_DEG), (joint.name, second.max() * rate ** 2)
-    assert plan.pan_deg[0] == pytest.approx(start_pan) and plan.tilt_deg[0] == pytest.approx(start_tilt)
+    # from the start; a move shorter than END_MATCH_DEG (1e-6 deg, far below an encoder tick) is a
+    # plan standing at its target, which is then that close to the start
+    assert abs(plan.pan_deg[0] - start_pan) <= END_MATCH_DEG and abs(plan.tilt_deg[0] - start_tilt) <= END_MATCH_DEG
     if isinstance(target, JointTarget):
         assert plan.pan_deg[-1] == target.pan_deg and plan.tilt_deg[-1] == target.tilt_deg
 
@@ -156,3 +159,13 @@ def test_found_by_the_properties_a_circle_a_hair_from_the_nadir_turns_in_place_t
     # down 90 deg, turn 180 deg, up to tilt -45.1: each at 30 deg/s with velocity steps
     expected_s = (90.0 + 180.0 + 44.87) / 30.0
     assert expected_s - 0.05 <= plan.duration_s <= expected_s + 0.05
+
+
+def test_a_move_shorter_than_the_end_match_stands_at_its_target():
+    """Found by hypothesis: 1.2e-7 deg of tilt is no move; the plan stands at the target, that close
+    to the start (never a jump an encoder could see: one X-series tick is 0.088 deg)."""
+    from pantilt.controller.settings.model import DEFAULT_HEAD
+
+    plan = plan_move(DEFAULT_HEAD, 0.0, 0.0, JointTarget(0.0, 1.192092896e-07), speed_dps=5.0, accel_dps2=20.0,
+                     rate_hz=100.0)
+    assert plan.n_samples == 1 and plan.tilt_deg[-1] == pytest.approx(1.192092896e-07, abs=1e-15)
