@@ -151,16 +151,16 @@ def test_sigint_and_sigterm_decelerate_and_exit_130_143():
         assert "decelerated to a stop" in err
 
 
-def test_a_non_loopback_address_needs_allow_remote():
+def test_a_non_loopback_address_needs_allow_from():
     done = subprocess.run([*PANTILT, "rotctld", "--sim", "--listen", "0.0.0.0:0"], capture_output=True, text=True,
                           timeout=DEADLINE_S)
     assert done.returncode == 2
-    assert "not a loopback address" in done.stderr and "--allow-remote" in done.stderr
+    assert "not a loopback address" in done.stderr and "--allow-from" in done.stderr
     assert "Traceback" not in done.stderr
 
 
-def test_allow_remote_warns_about_the_risk():
-    d = subprocess.Popen([*PANTILT, "rotctld", "--sim", "--listen", "0.0.0.0:0", "--allow-remote"],
+def test_allow_from_warns_about_the_risk():
+    d = subprocess.Popen([*PANTILT, "rotctld", "--sim", "--listen", "0.0.0.0:0", "--allow-from", "192.0.2.0/24"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + DEADLINE_S
@@ -169,7 +169,7 @@ def test_allow_remote_warns_about_the_risk():
     finally:
         d.send_signal(signal.SIGTERM)
         _, err = d.communicate(timeout=DEADLINE_S)
-    assert "warning: serving 0.0.0.0" in err and "no authentication" in err
+    assert "warning: serving 0.0.0.0" in err and "no authentication" in err and "192.0.2.0/24" in err
     assert d.returncode == 143
 
 
@@ -178,7 +178,7 @@ def test_allow_remote_warns_about_the_risk():
     (["--listen", "127.0.0.1:70000"], "0..65535"), (["--tolerance", "nan"], "--tolerance"),
     (["--tolerance", "-1"], "--tolerance"), (["--max-clients", "0"], "--max-clients"),
     (["--jog-timeout", "61"], "--jog-timeout"), (["--idle-timeout", "0"], "--idle-timeout"),
-    (["--port", ""], "--port"),
+    (["--port", ""], "--port"), (["--allow-from", "everyone"], "--allow-from"),
 ])
 def test_bad_flags_are_one_line_and_exit_2(flags, needle):
     done = subprocess.run([*PANTILT, "rotctld", *flags], capture_output=True, text=True, timeout=DEADLINE_S,

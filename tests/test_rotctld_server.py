@@ -345,3 +345,15 @@ def test_elevation_above_90_takes_the_flipped_solution_when_the_tilt_range_allow
         assert c.ask("P 10 -20") == ["RPRT -1"]             # below the tilt limit -10
     finally:
         served.close()
+
+
+def test_a_client_outside_the_allowed_networks_is_refused_and_loopback_is_always_served():
+    """The rotctld protocol has no credentials: a non-loopback server checks each client's address."""
+    import ipaddress
+
+    from pantilt.controller.rotator.server import RotctldServer
+
+    with RotctldServer(None, "127.0.0.1", 0, allowed=[ipaddress.ip_network("192.0.2.0/24")]) as server:
+        assert server._allowed(("127.0.0.1", 5000)) and server._allowed(("::1", 5000, 0, 0))
+        assert server._allowed(("192.0.2.77", 5000)) and server._allowed(("::ffff:192.0.2.9", 5000, 0, 0))
+        assert not server._allowed(("198.51.100.3", 5000)) and not server._allowed(("2001:db8::1", 5000, 0, 0))

@@ -14,7 +14,7 @@ import selectors
 import socket
 import time
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Sequence
 
 from . import protocol as proto
 
@@ -39,8 +39,10 @@ class RotctldServer:
 
     def __init__(self, service, host: str = "127.0.0.1", port: int = 4533, *, max_clients: int = 8,
                  idle_timeout_s: float | None = None, log: Callable[[str], None] | None = None,
-                 clock: Callable[[], float] = time.monotonic):
+                 clock: Callable[[], float] = time.monotonic, allowed: Sequence = ()):
         self.service = service
+        # client networks served besides loopback (ipaddress networks): the protocol has no credentials
+        self.allowed = tuple(allowed)
         self.max_clients = max_clients
         self.idle_timeout_s = idle_timeout_s
         self._log = log
@@ -124,6 +126,11 @@ class RotctldServer:
                 self._say(f"cannot accept a client: {err.strerror or err}")
                 return
             name = _peer_name(peer)
+            if not self._allowed(peer):
+                self.refused += 1
+                self._say(f"refused {name}: not loopback and not in --allow-from")
+                sock.close()
+                continue
             if len(self._clients) >= self.max_clients:
                 self.refused += 1
                 self._say(f"refused {name}: already {self.max_clients} clients (--max-clients)")
@@ -136,6 +143,18 @@ class RotctldServer:
             self._selector.register(sock, selectors.EVENT_READ, client)
             self.accepted += 1
             self._say(f"{name} connected ({len(self._clients)} of at most {self.max_clients} clients)")
+
+    def _allowed(self, peer) -> bool:
+        import ipaddress
+
+        try:
+            address = ipaddress.ip_address(peer[0].split("%")[0])
+        except (ValueError, IndexError, TypeError):
+            return False
+        if getattr(address, "ipv4_mapped", None) is not None:   # ::ffff:a.b.c.d on a dual-stack socket
+            address = address.ipv4_mapped
+        return address.is_loopback or any(address in network for network in self.allowed
+                                          if network.version == address.version)
 
     def _drop(self, client: _Client, why: str | None) -> None:
         if self._clients.pop(client.sock, None) is None:

@@ -5,7 +5,7 @@ drive Hamlib's own `rotctld`. Prints `pantilt rotctld: listening on HOST:PORT` (
 head is started and the port is open (`--listen 127.0.0.1:0` picks a free port: read it there);
 serves until SIGINT/SIGTERM (the head decelerates, the exit policy applies, exit 130/143) or a
 fault (exit 1). Only loopback by default: the protocol has no authentication, so another address
-needs `--allow-remote` as well and is warned about.
+needs `--allow-from NETWORK` as well (the clients allowed, by address) and is warned about.
 """
 from __future__ import annotations
 
@@ -37,10 +37,12 @@ MAX_JOG_TIMEOUT_S = 60.0      # the live session's own bound on a jog's dead-man
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--listen", metavar="HOST:PORT", default=DEFAULT_LISTEN,
                         help=f"address to serve (default {DEFAULT_LISTEN}; IPv6 as [::1]:4533; port 0: any "
-                             "free port, printed); a non-loopback address also needs --allow-remote")
-    parser.add_argument("--allow-remote", action="store_true",
-                        help="accept a non-loopback --listen address: anyone who can reach it can move the head "
-                             "(rotctld has no authentication; prefer an SSH tunnel)")
+                             "free port, printed); a non-loopback address also needs --allow-from")
+    parser.add_argument("--allow-from", type=_network, action="append", default=[], metavar="NETWORK",
+                        help="client addresses served besides loopback, e.g. 192.168.1.20 or 192.168.1.0/24 "
+                             "(repeatable; needed for a non-loopback --listen): the rotctld protocol carries no "
+                             "credentials, so the client's address is what is checked; any other client is "
+                             "refused (prefer an SSH tunnel to 127.0.0.1 across untrusted networks)")
     add_config_argument(parser)
     add_bus_arguments(parser)
     parser.add_argument("--trace", metavar="FILE.csv", help="write one row per control tick")
@@ -96,24 +98,37 @@ def parse_listen(text: str) -> tuple[str, int, bool]:
     return str(address), int(port_text), address.is_loopback
 
 
+def _network(text: str):
+    """argparse type of --allow-from: an address or a network (CIDR)."""
+    import ipaddress
+
+    try:
+        return ipaddress.ip_network(text.strip(), strict=False)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an IP address or network such as 192.168.1.0/24, "
+                                         f"got {text!r}") from None
+
+
 def run(args: argparse.Namespace) -> int:
     from ...rotator.server import RotctldServer
     from ...rotator.service import RotatorService
 
     host, port, loopback = parse_listen(args.listen)
-    if not loopback and not args.allow_remote:
+    if not loopback and not args.allow_from:
         raise UsageError(f"--listen {args.listen} is not a loopback address: anyone who can reach it could move "
-                         "the head (rotctld has no authentication); add --allow-remote to serve it anyway, or use "
-                         "an SSH tunnel to 127.0.0.1")
+                         "the head (the rotctld protocol has no authentication); name the clients to serve with "
+                         "--allow-from NETWORK (their addresses are checked), or use an SSH tunnel to 127.0.0.1")
     head_config = load_head_config(args)
     max_bytes = trace_max_bytes(args)
     check_output_paths(trace_outputs(args), [("configuration file", head_config.source)], port=head_config.bus.port)
     if not loopback:
-        _err(f"warning: serving {host}:{port}, not loopback: anyone who can reach it can move the head and "
-             "rotctld has no authentication; keep it behind a firewall or use an SSH tunnel")
+        allowed = ", ".join(str(n) for n in args.allow_from)
+        _err(f"warning: serving {host}:{port}, not loopback, to clients from {allowed}: the rotctld protocol has "
+             "no authentication, only their addresses are checked (which a host on that network can forge); "
+             "keep it behind a firewall or use an SSH tunnel")
     try:
         server_socket = RotctldServer(None, host, port, max_clients=args.max_clients,
-                                      idle_timeout_s=args.idle_timeout, log=_err)
+                                      idle_timeout_s=args.idle_timeout, log=_err, allowed=args.allow_from)
     except OSError as err:          # the port is taken, the address is not this machine's, ...
         raise UsageError(f"--listen {args.listen}: cannot serve it: {err.strerror or err}") from err
     with server_socket as server, Head.open(head_config, warn=_err) as head:
