@@ -98,14 +98,15 @@ def test_a_head_obeys_only_its_own_name(two_heads):
 
 
 def test_without_endpoints_two_sessions_never_find_each_other():
-    """Scouting is off by default: a publisher and a subscriber on one machine, with no endpoint
-    given, stay alone (the control: with an endpoint the same messages arrive)."""
+    """Scouting is off by default: a served head (listening on its default, loopback) and a client
+    on one machine, with no endpoint given, stay alone (the control: with an endpoint the same
+    messages arrive)."""
     port = free_port()
     received = []
     listener = open_session(NetworkOptions(), serving=True)
     talker = None
     try:
-        talker = open_session(NetworkOptions(), serving=True)
+        talker = open_session(NetworkOptions(), serving=False)
         listener.declare_subscriber("pantilt/x/target", lambda s: received.append(s))
         for _ in range(20):
             talker.put("pantilt/x/target", b"{}")

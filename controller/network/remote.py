@@ -79,6 +79,18 @@ class RemoteHead:
     def stop(self) -> None:
         self.request("stop", {})
 
+    def request_stop(self, signal_number: int = 2) -> bool:
+        """Stop what the head is doing, within its limits (as `Head.request_stop`; the signal number
+        is the local API's: a served head stops for a `stop` request). True: the head took it."""
+        del signal_number
+        self.stop()
+        return True
+
+    def last_heard_deg(self) -> tuple[float | None, float | None]:
+        """(pan_deg, tilt_deg) as the head last read them back (None: not heard yet)."""
+        state = self.state()
+        return state.get("pan"), state.get("tilt")
+
     def status(self) -> dict:
         """The document `pantilt status --json` prints, plus `problems` and `notes`."""
         return self.request("status", {})["result"]

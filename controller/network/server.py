@@ -39,7 +39,7 @@ from ..runtime.head_status import read_status
 from ..runtime.live_session import LiveSession, LiveState
 from ..settings.model import HeadConfig
 from . import wire
-from .zenoh_setup import NetworkOptions, check_name, open_session
+from .zenoh_setup import NetworkOptions, check_exposure, check_name, open_session
 
 DEFAULT_STATE_RATE_HZ = 50.0
 MAX_STATE_RATE_HZ = 1000.0
@@ -118,9 +118,10 @@ class HeadServer:
 
     def start(self) -> None:
         """Start the head (servos surveyed and started: a refusal changes nothing) and serve it."""
+        check_exposure(self.options, serving=True)   # an unauthenticated wide listen: refused before the head
         self._start_live_off_main_thread()
         try:
-            self._session = open_session(self.options, serving=True)
+            self._session = open_session(self.options, serving=True, warn=self._log)
             s = self._session
             self._state_pub = s.declare_publisher(self.keys.state)
             self._events_pub = s.declare_publisher(self.keys.events)

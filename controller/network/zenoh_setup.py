@@ -19,6 +19,10 @@ DEFAULT_PREFIX = "pantilt"
 # proto/address, as Zenoh spells an endpoint (tcp/127.0.0.1:7447, udp/..., tls/host:port, unixsock-stream/path)
 _ENDPOINT_RE = re.compile(r"^[a-z][a-z0-9-]*/\S+$")
 ENDPOINT_GRAMMAR = "PROTOCOL/ADDRESS such as tcp/127.0.0.1:7447, tls/host:7447 or unixsock-stream/path"
+# Where a session listens when neither the flags nor a configuration file say: loopback only (Zenoh's
+# own default, tcp/[::]:0, is every interface). A served head takes Zenoh's usual port; a client
+# listens nowhere (it connects).
+DEFAULT_SERVE_LISTEN = "tcp/127.0.0.1:7447"
 LEASE_MS = 1000          # a silent link is dropped after this (Zenoh's default 10 s): the dead-man's reaction
 CLIENT_CONNECT_TIMEOUT_MS = 3000
 
@@ -93,6 +97,8 @@ def zenoh_config(options: NetworkOptions, *, serving: bool):
         settings["connect/endpoints"] = list(options.connect)
     if options.listen:
         settings["listen/endpoints"] = list(options.listen)
+    elif not options.config_file:
+        settings["listen/endpoints"] = [DEFAULT_SERVE_LISTEN] if serving else []
     if not options.config_file:
         settings["transport/link/tx/lease"] = LEASE_MS
         if not serving:   # a client goes on with the endpoints that answer (a missing head is said by name)
@@ -107,10 +113,56 @@ def zenoh_config(options: NetworkOptions, *, serving: bool):
     return config
 
 
-def open_session(options: NetworkOptions, *, serving: bool):
-    """An open Zenoh session (the caller closes it); UsageError for endpoints Zenoh refuses."""
-    zenoh = zenoh_module()
+def exposure(config) -> tuple[list[str], bool]:
+    """(the endpoints a session would listen on beyond this machine, whether the configuration
+    authenticates who connects: a user/password or every such endpoint TLS or QUIC)."""
+    listen = json.loads(config.get_json("listen/endpoints") or "[]")
+    if isinstance(listen, dict):        # per mode: {"router": [...], "peer": [...]}
+        mode = json.loads(config.get_json("mode") or '"peer"') or "peer"
+        listen = listen.get(mode, [])
+    wide = [endpoint for endpoint in listen if not _local_endpoint(endpoint)]
+    usrpwd = json.loads(config.get_json("transport/auth/usrpwd") or "{}") or {}
+    authenticated = bool(usrpwd.get("user")) or bool(wide) and all(e.split("/", 1)[0] in ("tls", "quic")
+                                                                    for e in wide)
+    return wide, authenticated
+
+
+def _local_endpoint(endpoint: str) -> bool:
+    import ipaddress
+
+    protocol, _, address = endpoint.partition("/")
+    if protocol.startswith("unixsock") or protocol == "unixpipe":
+        return True
+    host = address.rsplit(":", 1)[0].strip("[]").split("%")[0]
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False         # a host name, [::], 0.0.0.0: beyond this machine
+
+
+def check_exposure(options: NetworkOptions, *, serving: bool):
+    """(config, the endpoints beyond loopback); UsageError when they are not authenticated."""
     config = zenoh_config(options, serving=serving)
+    wide, authenticated = exposure(config)
+    if wide and not authenticated:
+        raise UsageError(f"listening on {', '.join(wide)} would let anyone who can reach it command the head: "
+                         "listen on loopback (the default), or give --zenoh-config FILE with authentication "
+                         "(transport/auth/usrpwd, or tls/ endpoints with certificates)")
+    return config, wide
+
+
+def open_session(options: NetworkOptions, *, serving: bool, warn=None):
+    """An open Zenoh session (the caller closes it); UsageError for endpoints Zenoh refuses, and
+    for listening beyond loopback without authentication (a head anyone on the network could steer):
+    that needs a Zenoh configuration file with a user/password (transport/auth/usrpwd) or TLS
+    endpoints; it is then served with a warning (to `warn`)."""
+    zenoh = zenoh_module()
+    config, wide = check_exposure(options, serving=serving)
+    if wide and warn is not None:
+        warn(f"warning: listening beyond this machine on {', '.join(wide)} (authenticated by the Zenoh "
+             "configuration file); keep its credentials private")
     try:
         return zenoh.open(config)
     except Exception as err:
