@@ -151,8 +151,8 @@ class RotctldServer:
             address = ipaddress.ip_address(peer[0].split("%")[0])
         except (ValueError, IndexError, TypeError):
             return False
-        if getattr(address, "ipv4_mapped", None) is not None:   # ::ffff:a.b.c.d on a dual-stack socket
-            address = address.ipv4_mapped
+        if isinstance(address, ipaddress.IPv6Address) and address.ipv4_mapped is not None:
+            address = address.ipv4_mapped     # ::ffff:a.b.c.d on a dual-stack socket
         return address.is_loopback or any(address in network for network in self.allowed
                                           if network.version == address.version)
 
