@@ -39,6 +39,9 @@ REST_DPS2 = 1e-4
 # A setpoint's own velocity is kept this far below the joint's velocity limit: catching up with
 # a target that moves at the limit would never end.
 SETPOINT_SPEED_SHARE = 0.95
+# A sample this far beyond a joint limit is float rounding (ruckig lands a profile that ends on the
+# limit 1 ulp past it): put on the limit, not counted as a guard clamp. Far below a tick, deg.
+ROUNDING_DEG = 1e-9
 # Stand-in for an infinite acceleration limit, deg/s^2 (ruckig needs a number).
 UNLIMITED_ACCEL_DPS2 = 1e7
 
@@ -361,8 +364,11 @@ class OnlineGenerator:
         limit = self.limits[axis]
         if limit.min_deg <= state.position_deg <= limit.max_deg:
             return state
+        clamped = limit.clamp(state.position_deg)
+        if abs(state.position_deg - clamped) <= ROUNDING_DEG:   # a profile ending on the limit, 1 ulp beyond
+            return JointState(clamped, state.velocity_dps, state.accel_dps2)
         self.guard_clamps += 1
-        return JointState(limit.clamp(state.position_deg))
+        return JointState(clamped)
 
 
 class _Brake:
