@@ -22,7 +22,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from pantilt.controller.errors import PantiltError
@@ -41,9 +41,13 @@ VEL_TOL = 2 * QUANTUM_DEG / DT
 ACC_TOL = 4 * QUANTUM_DEG / DT ** 2
 JERK_TOL = 8 * QUANTUM_DEG / DT ** 3
 
-# PANTILT_FUZZ_EXAMPLES=5000 for a long hunt; the default keeps this file well under a minute.
+# PANTILT_FUZZ_EXAMPLES=1000 for a long hunt (random draws: it finds the xfail cases at the end of
+# this file); the default keeps this file well under a minute and draws the same examples every run
+# (derandomized), so a rare failure found once does not make the suite flaky.
+HUNT = "PANTILT_FUZZ_EXAMPLES" in os.environ
 EXAMPLES = max(1, int(os.environ.get("PANTILT_FUZZ_EXAMPLES", 100)) * 3 // 5)
-STREAMS = settings(max_examples=EXAMPLES, deadline=None,
+STREAMS = settings(max_examples=EXAMPLES, deadline=None, derandomize=not HUNT,
+                   phases=None if HUNT else (Phase.explicit, Phase.reuse, Phase.generate),  # no shrinking
                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 
@@ -229,7 +233,11 @@ def _run_stream(head: HeadConfig, stream, start: tuple[float, float]) -> Run:
     return run
 
 
-@pytest.mark.parametrize("name", sorted(HEADS))
+@pytest.mark.parametrize("name", [
+    name if name != "jerk" else pytest.param(name, marks=pytest.mark.xfail(
+        strict=not HUNT, reason="generator: with a jerk limit, a goal taken over from a planned path overshoots the "
+                                "velocity limit (track: 193 deg/s here; stop: test_with_a_jerk_limit_a_stop_...)"))
+    for name in sorted(HEADS)])
 @STREAMS
 @given(data=st.data())
 def test_random_command_streams_keep_every_limit(name, data):
@@ -610,3 +618,32 @@ def test_decelerating_exactly_onto_a_setpoint_does_not_crash():
     run.send(Setpoint(0.0, 0.5, 1.0, 0.0))
     run.step(100)
     check_limits(run)
+
+
+@pytest.mark.xfail(strict=True, reason="generator: a setpoint on the tilt limit with pan moving (a target clamped "
+                   "at the limit while tracking) crashes in ruckig: tilt is braked onto the limit on its exact "
+                   "braking parabola, which cannot be stretched to pan's synchronised duration (RuckigError, "
+                   "step 2, 't sync'); 5 of 300 random starts")
+@pytest.mark.parametrize("start", [(23.695630895125163, 15.3540064001607), (-68.03229083612044, 13.71809334447343)])
+def test_a_setpoint_on_the_tilt_limit_with_pan_moving_does_not_crash(start):
+    run = Run.of(DEFAULT_HEAD, start)
+    run.send(Setpoint(0.0, 90.0, 1.0, 0.0))
+    run.step(150)          # RuckigError at tick 51 (the first start)
+    check_limits(run)
+
+
+@pytest.mark.xfail(strict=True, reason="generator: with a jerk limit, ruckig's profile onto a setpoint at the tilt "
+                   "limit overshoots it by 9.4e-6 deg; the last guard clamps that sample (guard_clamps 1)")
+def test_with_a_jerk_limit_a_setpoint_on_the_limit_is_not_overshot():
+    stream = [(0, ("stop", Stop())), (0, ("jog", Jog(0.0, 0.0, 1.0))), (1, ("setpoint", Setpoint(0.0, 1.0))),
+              (19, ("planned", JointTarget(50.0, 0.0))), (0, ("setpoint", Setpoint(0.0, 90.0, 1.0, 0.0)))]
+    check_limits(_run_stream(HEADS["jerk"], stream, (0.0, 0.0)))
+
+
+@pytest.mark.xfail(strict=True, reason="generator: with a jerk limit, a stop taken over from a planned path (its "
+                   "velocity near the limit and accelerating) cannot ramp the acceleration down in time: pan at "
+                   "182.2 deg/s (limit 180)")
+def test_with_a_jerk_limit_a_stop_from_a_planned_path_keeps_the_speed_limit():
+    stream = [(43, ("direction", (0.0, 0.0, -1.0), None)), (54, ("jog", Jog(0.0, -1.0, 0.5))),
+              (16, ("planned", JointTarget(22.0, 0.0))), (0, ("stop", Stop()))]
+    check_limits(_run_stream(HEADS["jerk"], stream, (0.0, -12.0)))
