@@ -43,10 +43,11 @@ JERK_TOL = 8 * QUANTUM_DEG / DT ** 3
 
 # PANTILT_FUZZ_EXAMPLES=1000 for a long hunt (random draws: it finds the xfail cases at the end of
 # this file); the default keeps this file well under a minute and draws the same examples every run
-# (derandomized), so a rare failure found once does not make the suite flaky.
+# (derandomized, no example database: the parametrized heads would replay each other's failures),
+# so a rare failure found once does not make the suite flaky.
 HUNT = "PANTILT_FUZZ_EXAMPLES" in os.environ
 EXAMPLES = max(1, int(os.environ.get("PANTILT_FUZZ_EXAMPLES", 100)) * 3 // 5)
-STREAMS = settings(max_examples=EXAMPLES, deadline=None, derandomize=not HUNT,
+STREAMS = settings(max_examples=EXAMPLES, deadline=None, derandomize=not HUNT, database=None,
                    phases=None if HUNT else (Phase.explicit, Phase.reuse, Phase.generate),  # no shrinking
                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
