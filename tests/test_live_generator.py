@@ -22,9 +22,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, Phase, given, reject, settings
+from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
-from ruckig import RuckigError
 
 from pantilt.controller.errors import PantiltError
 from pantilt.controller.geometry import kinematics as kin
@@ -42,7 +41,7 @@ VEL_TOL = 2 * QUANTUM_DEG / DT
 ACC_TOL = 4 * QUANTUM_DEG / DT ** 2
 JERK_TOL = 8 * QUANTUM_DEG / DT ** 3
 
-# PANTILT_FUZZ_EXAMPLES=1000 for a long hunt (random draws: it finds the xfail cases at the end of
+# PANTILT_FUZZ_EXAMPLES=1000 for a long hunt (random draws: it found the cases at the end of
 # this file); the default keeps this file well under a minute and draws the same examples every run
 # (derandomized, no example database: the parametrized heads would replay each other's failures),
 # so a rare failure found once does not make the suite flaky.
@@ -179,9 +178,9 @@ def _angle_beyond(joint, margin_deg: float = 90.0):
 
 
 _rates = st.one_of(st.just(0.0), st.floats(-250.0, 250.0, allow_nan=False))
-# jog rates from 0.1 deg/s up: slower ones crash the generator (test_a_slow_jog_runs, xfail)
+# any jog rate, down to 1e-9 deg/s (slow ones once crashed the generator: test_a_slow_jog_runs)
 _jog_rates = st.one_of(st.just(0.0), st.builds(lambda sign, rate: sign * rate, st.sampled_from([-1.0, 1.0]),
-                                               st.floats(0.1, 300.0)))
+                                               st.floats(1e-9, 300.0)))
 
 
 def _command(head: HeadConfig):
@@ -235,11 +234,7 @@ def _run_stream(head: HeadConfig, stream, start: tuple[float, float]) -> Run:
     return run
 
 
-@pytest.mark.parametrize("name", [
-    name if name != "jerk" else pytest.param(name, marks=pytest.mark.xfail(
-        strict=False, reason="generator: with a jerk limit, a goal taken over from a planned path overshoots the "
-                                "velocity limit (track: 193 deg/s here; stop: test_with_a_jerk_limit_a_stop_...)"))
-    for name in sorted(HEADS)])
+@pytest.mark.parametrize("name", sorted(HEADS))
 @STREAMS
 @given(data=st.data())
 def test_random_command_streams_keep_every_limit(name, data):
@@ -247,14 +242,7 @@ def test_random_command_streams_keep_every_limit(name, data):
     start = (data.draw(st.floats(head.pan.min_deg, head.pan.max_deg), label="start pan"),
              data.draw(st.floats(head.tilt.min_deg, head.tilt.max_deg), label="start tilt"))
     stream = data.draw(_streams(head), label="stream")
-    try:
-        run = _run_stream(head, stream, start)
-    except (RuckigError, ValueError):
-        # the known crashes (ruckig refusing a state on the exact braking parabola: see the xfail
-        # tests at the end of this file) make the example void, not the suite flaky; any other
-        # exception, and every limit, still fails it
-        reject()
-    check_limits(run)
+    check_limits(_run_stream(head, stream, start))   # any exception fails it too (a live loop must not die)
 
 
 def test_stream_checker_catches_a_jump():
@@ -392,12 +380,10 @@ def _settle_tick(error_deg: np.ndarray, tolerance_deg: float) -> int:
 
 @pytest.mark.parametrize("target_rate_dps", [
     0.0,
-    # ruckig is asked for the setpoint's state as it is now (p, rate), not where the moving target
-    # will be when reached: a pursuit, replanned every tick. With the target (rate 20) running ahead
-    # it settles in 0.47 s (bound 0.41 s, +15 %); with it moving back (rate -20) it must arrive at p
-    # moving backwards, so it passes it: 4.3 deg of overshoot, settled in 0.63 s.
-    pytest.param(20.0, marks=pytest.mark.xfail(strict=True, reason="generator: pursuit of a moving setpoint")),
-    pytest.param(-20.0, marks=pytest.mark.xfail(strict=True, reason="generator: overshoot on a moving setpoint")),
+    # a moving target: the generator plans in the setpoint's moving frame (found as a pursuit here
+    # first: +15 % with the target running ahead, 4.3 deg of overshoot with it coming back)
+    20.0,
+    -20.0,
 ])
 def test_step_of_30_deg_mid_track_settles_near_the_time_optimal_bound(target_rate_dps):
     """Tracking a setpoint (at rest, or moving at 20 deg/s with its rate fed forward), the target
@@ -565,7 +551,7 @@ def test_over_the_zenith_the_flipped_solution_is_used_when_the_tilt_range_allows
     pan and tilts over the top (the flipped solution), on the target all the way; without, pan
     turns 180 deg at its limit at the pole and catches up."""
     direction, omega = _great_circle(axis=(0.0, -1.0, 0.0), start=(1.0, 0.0, 0.0), omega_dps=20.0)
-    # t0 = 1.505 s: no sample lands exactly on the pole (one that does: test_on_the_zenith_..., xfail)
+    # t0 = 1.505 s: no sample lands exactly on the pole (one that does: test_on_the_zenith_...)
     run, errors = _track(HEADS["tilt_past_90"], direction, omega, 5.5, with_rate=True, start_direction_t_s=1.505)
     check_limits(run)
     assert max(run.tilt) > 120.0                              # past 90: the flipped branch
@@ -587,10 +573,7 @@ def test_the_flipped_solution_is_chosen_from_near_the_zenith():
     assert (abs(plain.pan_deg), plain.tilt_deg) == pytest.approx((180.0, 80.0), abs=1e-9)
 
 
-# ---------------------------------------------------------------------- found failing (xfail: the reports)
-@pytest.mark.xfail(strict=True, raises=ValueError, reason="generator: a jog whose profile to the limit would "
-                   "take longer than ruckig's duration limit (~7600 s) is refused (Result -101, not even a "
-                   "Result member of the binding)")
+# ---------------------------------------------------------------------- found by the property tests (fixed)
 def test_a_slow_jog_runs():
     run = Run.of(DEFAULT_HEAD, (-180.0, 0.0))
     run.send(Jog(0.04, 0.0, timeout_s=1.0))         # 360 deg to the limit at 0.04 deg/s: 9000 s
@@ -598,8 +581,6 @@ def test_a_slow_jog_runs():
     assert run.position[0] == pytest.approx(-180.0 + 0.04 * 1.0, abs=0.04 * 0.2)
 
 
-@pytest.mark.xfail(strict=True, reason="generator: a jog rate near zero (here 1e-200 deg/s) becomes ruckig's "
-                   "max_velocity and ruckig raises RuckigError")
 def test_a_jog_rate_near_zero_is_no_motion():
     run = Run.of(DEFAULT_HEAD)
     run.send(Jog(0.0, 1e-200, timeout_s=0.1))
@@ -607,8 +588,6 @@ def test_a_jog_rate_near_zero_is_no_motion():
     assert run.position == pytest.approx((0.0, 0.0), abs=1e-9)
 
 
-@pytest.mark.xfail(strict=True, reason="resolve.joint_rates_dps: exactly on the zenith it returns tilt rate 0, "
-                   "though the boresight's motion there is all tilt (pan is what is undefined)")
 def test_on_the_zenith_a_moving_target_keeps_its_tilt_rate():
     head = HEADS["tilt_past_90"]
     # a meridian over the top at 20 deg/s (omega about -y), sampled exactly on the zenith
@@ -618,9 +597,6 @@ def test_on_the_zenith_a_moving_target_keeps_its_tilt_rate():
     assert setpoint.pan_rate_dps == pytest.approx(0.0)
 
 
-@pytest.mark.xfail(strict=True, reason="ruckig 0.19.4 (second order: no jerk limit) raises RuckigError in step 1 "
-                   "for a state exactly on the braking parabola into its target (v^2 / 2a = distance, to 1 ulp); "
-                   "the generator passes it on, and a live session dies of it")
 def test_decelerating_exactly_onto_a_setpoint_does_not_crash():
     # found by the random streams (tilt_past_90; the default head does the same): tick 23 of this
     run = Run.of(DEFAULT_HEAD, (0.0, 26.990769089978485))
@@ -629,10 +605,6 @@ def test_decelerating_exactly_onto_a_setpoint_does_not_crash():
     check_limits(run)
 
 
-@pytest.mark.xfail(strict=True, reason="generator: a setpoint on the tilt limit with pan moving (a target clamped "
-                   "at the limit while tracking) crashes in ruckig: tilt is braked onto the limit on its exact "
-                   "braking parabola, which cannot be stretched to pan's synchronised duration (RuckigError, "
-                   "step 2, 't sync'); 5 of 300 random starts")
 @pytest.mark.parametrize("start", [(23.695630895125163, 15.3540064001607), (-68.03229083612044, 13.71809334447343)])
 def test_a_setpoint_on_the_tilt_limit_with_pan_moving_does_not_crash(start):
     run = Run.of(DEFAULT_HEAD, start)
@@ -641,17 +613,12 @@ def test_a_setpoint_on_the_tilt_limit_with_pan_moving_does_not_crash(start):
     check_limits(run)
 
 
-@pytest.mark.xfail(strict=True, reason="generator: with a jerk limit, ruckig's profile onto a setpoint at the tilt "
-                   "limit overshoots it by 9.4e-6 deg; the last guard clamps that sample (guard_clamps 1)")
 def test_with_a_jerk_limit_a_setpoint_on_the_limit_is_not_overshot():
     stream = [(0, ("stop", Stop())), (0, ("jog", Jog(0.0, 0.0, 1.0))), (1, ("setpoint", Setpoint(0.0, 1.0))),
               (19, ("planned", JointTarget(50.0, 0.0))), (0, ("setpoint", Setpoint(0.0, 90.0, 1.0, 0.0)))]
     check_limits(_run_stream(HEADS["jerk"], stream, (0.0, 0.0)))
 
 
-@pytest.mark.xfail(strict=True, reason="generator: with a jerk limit, a stop taken over from a planned path (its "
-                   "velocity near the limit and accelerating) cannot ramp the acceleration down in time: pan at "
-                   "182.2 deg/s (limit 180)")
 def test_with_a_jerk_limit_a_stop_from_a_planned_path_keeps_the_speed_limit():
     stream = [(43, ("direction", (0.0, 0.0, -1.0), None)), (54, ("jog", Jog(0.0, -1.0, 0.5))),
               (16, ("planned", JointTarget(22.0, 0.0))), (0, ("stop", Stop()))]

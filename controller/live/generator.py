@@ -31,7 +31,16 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig, Synchronization, Trajectory
+from ruckig import (
+    ControlInterface,
+    InputParameter,
+    OutputParameter,
+    Result,
+    Ruckig,
+    RuckigError,
+    Synchronization,
+    Trajectory,
+)
 
 # Velocity and acceleration below these count as at rest, deg/s and deg/s^2 (far below a tick).
 REST_DPS = 1e-6
@@ -44,6 +53,11 @@ ROUNDING_DEG = 1e-9
 SETPOINT_SPEED_SHARE = 0.95
 # A setpoint older than this is taken up where it was sent, deg/s (a stalled caller, not a lag to make up).
 MAX_SETPOINT_AGE_S = 0.1
+# A jog slower than this is no jog (ruckig takes a rate as a speed limit: 1e-200 deg/s is a profile
+# of forever), deg/s; far below what a servo can show (0.229 rpm = 1.37 deg/s on X-series).
+JOG_MIN_DPS = 1e-3
+# A jog switches to its position goal at the limit this far before it must brake, deg.
+JOG_NEAR_DEG = 1.0
 # Stand-in for an infinite acceleration limit, deg/s^2 (ruckig needs a number).
 UNLIMITED_ACCEL_DPS2 = 1e7
 
@@ -151,6 +165,7 @@ class OnlineGenerator:
         self.jerk_dps3 = jerk_dps3
         self.state = (JointState(float(start[0])), JointState(float(start[1])))
         self.guard_clamps = 0          # samples the last guard had to clamp (ruckig overshooting a limit)
+        self.fallbacks = 0             # ticks ruckig refused both ways and the joints braked instead
         self._goal: Goal | None = None
         self._fresh = False            # `_goal` not yet taken up by a step
         self._setpoint: list[float] | None = None     # [pan, tilt, pan_rate, tilt_rate] as it moves
@@ -308,52 +323,128 @@ class OnlineGenerator:
             sp[2 + axis] = math.copysign(min(abs(rate), cap), rate) if cap > 1e-9 else 0.0
 
     def _ruckig_sample(self) -> tuple[JointState, JointState]:
-        inp = self._input
-        inp.current_position = [s.position_deg for s in self.state]
-        inp.current_velocity = [s.velocity_dps for s in self.state]
-        inp.current_acceleration = [s.accel_dps2 for s in self.state]
-        inp.target_acceleration = [0.0, 0.0]
-        inp.minimum_duration = None
+        """This tick's sample from ruckig: the first choice, else (ruckig refusing a state it
+        should take, see below) each joint on its own, else each joint braking to rest. The live
+        loop must never die of a numerical corner: a stop is always a safe answer."""
+        current = [self._cap_accel(state, limit) for state, limit in zip(self.state, self.limits)]
         if self._mode == "track":
+            plan = self._track_input(current)
+        elif self._mode == "jog":
+            plan = self._jog_input(current)
+        else:
+            plan = self._stop_input(current)
+        sample = self._update(plan)
+        if sample is None and plan.synchronization != Synchronization.No:
+            plan.synchronization = Synchronization.No
+            sample = self._update(plan)
+        if sample is not None and self._mode == "track":   # back from the setpoint's moving frame
             assert self._setpoint is not None
             sp = self._setpoint
-            inp.control_interface = ControlInterface.Position
-            inp.per_dof_control_interface = None
-            inp.synchronization = Synchronization.Time
-            inp.per_dof_synchronization = None
-            inp.target_position = [sp[0], sp[1]]
-            inp.target_velocity = [sp[2], sp[3]]
-            inp.max_velocity = [limit.max_velocity_dps for limit in self.limits]
-            # a profile shorter than a tick would arrive early and run ahead of a moving setpoint
-            inp.minimum_duration = self.period_s
-        elif self._mode == "jog":
-            rates = (self._jog.pan_dps, self._jog.tilt_dps)
-            interfaces, targets, speeds = [], [], []
-            for rate, limit in zip(rates, self.limits):
-                speed = min(abs(rate), limit.max_velocity_dps)
-                if speed > 0.0:     # a position goal at the limit ahead: braking to stop exactly there
-                    interfaces.append(ControlInterface.Position)
-                    targets.append(limit.max_deg if rate > 0 else limit.min_deg)
-                    speeds.append(speed)
-                else:
-                    interfaces.append(ControlInterface.Velocity)
-                    targets.append(0.0)
-                    speeds.append(limit.max_velocity_dps)
-            inp.per_dof_control_interface = interfaces
-            inp.synchronization = Synchronization.No
-            inp.target_position = targets
-            inp.target_velocity = [0.0, 0.0]
-            inp.max_velocity = speeds
-        else:   # stop
-            inp.control_interface = ControlInterface.Velocity
-            inp.per_dof_control_interface = None
-            inp.synchronization = Synchronization.No
-            inp.target_position = [s.position_deg for s in self.state]
-            inp.target_velocity = [0.0, 0.0]
-            inp.max_velocity = [limit.max_velocity_dps for limit in self.limits]
-        result = self._ruckig.update(inp, self._output)
+            pan, tilt = (JointState(state.position_deg + sp[axis], state.velocity_dps + sp[2 + axis],
+                                    state.accel_dps2) for axis, state in enumerate(sample))
+            sample = (pan, tilt)
+        if sample is None:      # e.g. ruckig 0.19's second-order profiles on the exact braking parabola
+            self.fallbacks += 1
+            sample = self._update(self._stop_input(current, nudge=True)) or (
+                JointState(current[0].position_deg), JointState(current[1].position_deg))
+        return sample[0], sample[1]
+
+    def _cap_accel(self, state: JointState, limit: JointLimit) -> JointState:
+        """With a jerk limit, a state still accelerating close to the speed limit (a planned path
+        handed over mid-ramp) cannot ramp its acceleration down before passing the limit: the
+        acceleration is cut to what can (the speed limit outranks the jerk limit)."""
+        jerk = self.jerk_dps3
+        v, a = state.velocity_dps, state.accel_dps2
+        if jerk is None or a == 0.0 or (a > 0) != (v > 0):
+            return state
+        room = limit.max_velocity_dps - abs(v)
+        allowed = math.sqrt(2.0 * jerk * room) if room > 0 else 0.0
+        if abs(a) <= allowed:
+            return state
+        return JointState(state.position_deg, v, math.copysign(allowed, a))
+
+    def _base_input(self, current: list[JointState]) -> InputParameter:
+        inp = self._input
+        inp.current_position = [s.position_deg for s in current]
+        inp.current_velocity = [s.velocity_dps for s in current]
+        inp.current_acceleration = [s.accel_dps2 for s in current]
+        inp.target_acceleration = [0.0, 0.0]
+        inp.per_dof_control_interface = None
+        inp.per_dof_synchronization = None
+        inp.min_velocity = None
+        inp.max_velocity = [limit.max_velocity_dps for limit in self.limits]
+        return inp
+
+    def _track_input(self, current: list[JointState]) -> InputParameter:
+        """Time-optimal interception of the setpoint, planned in its moving frame: there it stands
+        still, and the joint's speed limit becomes vmax - rate one way, -vmax - rate the other. (Aimed
+        at where the setpoint is now, ruckig would chase it: late one way, overshooting the other.)"""
+        assert self._setpoint is not None
+        sp = self._setpoint
+        relative = [JointState(state.position_deg - (sp[axis] - sp[2 + axis] * self.period_s),
+                               state.velocity_dps - sp[2 + axis], state.accel_dps2)
+                    for axis, state in enumerate(current)]
+        inp = self._base_input(relative)
+        inp.control_interface = ControlInterface.Position
+        inp.synchronization = Synchronization.Time
+        inp.target_position = [0.0, 0.0]
+        inp.target_velocity = [0.0, 0.0]
+        inp.max_velocity = [limit.max_velocity_dps - sp[2 + axis] for axis, limit in enumerate(self.limits)]
+        inp.min_velocity = [-limit.max_velocity_dps - sp[2 + axis] for axis, limit in enumerate(self.limits)]
+        return inp
+
+    def _jog_input(self, current: list[JointState]) -> InputParameter:
+        """Each joint at its jog rate (velocity control) until the limit ahead is near enough that
+        it must brake for it: then a position goal at the limit, with the jog rate as speed limit,
+        so it stops exactly there. (A position goal from far away at a slow rate would be a
+        profile longer than ruckig accepts.)"""
+        inp = self._base_input(current)
+        interfaces, targets, velocities, speeds = [], [], [], []
+        for state, rate, limit in zip(current, (self._jog.pan_dps, self._jog.tilt_dps), self.limits):
+            speed = min(abs(rate), limit.max_velocity_dps)
+            if speed < JOG_MIN_DPS:
+                speed, rate = 0.0, 0.0
+            ahead = limit.max_deg if rate > 0 else limit.min_deg
+            room = abs(ahead - state.position_deg)
+            fastest = max(abs(state.velocity_dps), speed)
+            near = room <= (stopping_distance_deg(fastest, limit.max_accel_dps2, self.jerk_dps3)
+                            + 2.0 * fastest * self.period_s + JOG_NEAR_DEG)
+            if speed > 0.0 and near:
+                interfaces.append(ControlInterface.Position)
+                targets.append(ahead)
+                velocities.append(0.0)
+                speeds.append(speed)
+            else:
+                interfaces.append(ControlInterface.Velocity)
+                targets.append(state.position_deg)
+                velocities.append(math.copysign(speed, rate) if speed else 0.0)
+                speeds.append(limit.max_velocity_dps)
+        inp.per_dof_control_interface = interfaces
+        inp.synchronization = Synchronization.No
+        inp.target_position = targets
+        inp.target_velocity = velocities
+        inp.max_velocity = speeds
+        return inp
+
+    def _stop_input(self, current: list[JointState], nudge: bool = False) -> InputParameter:
+        inp = self._base_input(current)
+        if nudge:   # off the exact parabola ruckig may refuse: a velocity 1e-9 nearer rest
+            inp.current_velocity = [s.velocity_dps * (1.0 - 1e-9) for s in current]
+        inp.control_interface = ControlInterface.Velocity
+        inp.synchronization = Synchronization.No
+        inp.target_position = [s.position_deg for s in current]
+        inp.target_velocity = [0.0, 0.0]
+        return inp
+
+    def _update(self, inp: InputParameter) -> tuple[JointState, JointState] | None:
+        """The next sample, or None when ruckig refuses the input (0.19.4 raises RuckigError on some
+        exact corners, and a result code its binding does not know as a ValueError)."""
+        try:
+            result = self._ruckig.update(inp, self._output)
+        except (RuckigError, ValueError, RuntimeError):
+            return None
         if result not in (Result.Working, Result.Finished):
-            raise RuntimeError(f"online generator: ruckig refused the input ({result}); a bug")
+            return None
         out = self._output
         return (JointState(out.new_position[0], out.new_velocity[0], out.new_acceleration[0]),
                 JointState(out.new_position[1], out.new_velocity[1], out.new_acceleration[1]))

@@ -75,12 +75,15 @@ def joint_rates_dps(pan_deg: float, tilt_deg: float, omega_dps) -> tuple[float, 
     its tilt is past +-90, where cos tilt changes sign)."""
     d = kin.boresight(pan_deg, tilt_deg)
     d_dot = np.cross(np.radians(np.asarray(omega_dps, dtype=float)), d)
+    p, t = math.radians(pan_deg), math.radians(tilt_deg)
+    # d(boresight)/d(tilt), a unit vector on any branch and at the poles too: the tilt rate is the
+    # motion's component along it
+    along_tilt = (-math.sin(t) * math.cos(p), -math.sin(t) * math.sin(p), math.cos(t))
+    tilt_rate = float(np.dot(d_dot, along_tilt))
     horizontal_sq = d[0] * d[0] + d[1] * d[1]
-    cos_tilt = math.cos(math.radians(tilt_deg))
-    if horizontal_sq < 1e-12:   # at the zenith: pan is free, only tilt can follow
-        return 0.0, 0.0
+    if horizontal_sq < 1e-12:   # on the zenith / nadir pan is undefined: only tilt can follow
+        return 0.0, math.degrees(tilt_rate)
     pan_rate = (d[0] * d_dot[1] - d[1] * d_dot[0]) / horizontal_sq
-    tilt_rate = d_dot[2] / cos_tilt
     return math.degrees(pan_rate), math.degrees(tilt_rate)
 
 
