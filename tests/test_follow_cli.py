@@ -7,6 +7,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
@@ -148,3 +149,15 @@ def test_bad_flags_are_one_line_and_exit_2(flags, named):
     done = subprocess.run(pantilt("follow", *flags), input=b"", capture_output=True, timeout=PATIENT_S)
     err = done.stderr.decode().strip()
     assert done.returncode == 2 and len(err.splitlines()) == 1 and named in err, err
+
+
+def test_follow_on_a_protocol_1_head_jogs_to_its_300_degree_range_and_stops_there(tmp_path):
+    """An AX-12A head (Protocol 1.0, pan +-150 deg): the live session streams on it as on 2.0."""
+    trace = tmp_path / "ax.csv"
+    config = Path(__file__).resolve().parent.parent / "config" / "ax12_head.yaml"
+    done = run_follow('{"jog": {"pan": 120}, "timeout": 3}\n', "--config", str(config),
+                      "--trace", str(trace))
+    assert done.returncode == 0, done.stderr.decode()
+    columns, _ = read_trace(str(trace))
+    assert columns["pan_cmd"].max() == pytest.approx(150.0, abs=1e-6)     # braked to stop exactly at its limit
+    assert abs(columns["pan_meas"][-1] - 150.0) < 1.0
