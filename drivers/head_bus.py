@@ -432,6 +432,12 @@ class HeadBus:
             self._prepared = None
 
     def _goal_request(self, pan_deg: float, tilt_deg: float) -> WriteThenRead:
+        goals = self._goal_ticks(pan_deg, tilt_deg)
+        return self.servo_bus.write_then_read_request(self._goal_register, goals, self._block, self._ids)
+
+    def _goal_ticks(self, pan_deg: float, tilt_deg: float) -> dict[int, int]:
+        """Servo ID -> goal position in ticks; LimitError for a goal outside a joint's limits (a
+        bug upstream: it is never clamped, never sent)."""
         goals = {}
         for joint, angle in zip(self._joints, (pan_deg, tilt_deg)):
             c = joint.config
@@ -439,7 +445,7 @@ class HeadBus:
                 raise LimitError(f"{c.name} goal {angle:.4f} deg is outside the {c.name} limits "
                                  f"{c.min_deg:g}..{c.max_deg:g} deg{self._source()}; refusing to send it")
             goals[joint.id] = joint.units.goal_ticks(angle)
-        return self.servo_bus.write_then_read_request(self._goal_register, goals, self._block, self._ids)
+        return goals
 
     def set_tick_period_s(self, period_s: float) -> None:
         """The control loop streams a goal every `period_s`: the Bus Watchdog is armed for at least

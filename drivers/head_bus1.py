@@ -135,15 +135,10 @@ class HeadBus1(HeadBus):
             self._prepared1 = None
 
     def _goal_packet(self, pan_deg: float, tilt_deg: float) -> bytes:
-        data = {}
-        for joint, angle in zip(self._joints, (pan_deg, tilt_deg)):
-            c = joint.config
-            if not (math.isfinite(angle) and c.contains(angle)):
-                raise LimitError(f"{c.name} goal {angle:.4f} deg is outside the {c.name} limits "
-                                 f"{c.min_deg:g}..{c.max_deg:g} deg{self._source()}; refusing to send it")
-            goal = joint.units.goal_ticks(angle)
-            data[joint.id] = (self._goal_block.registers[0].to_bytes(goal)
-                              + self._goal_block.registers[1].to_bytes(self._step_speed(joint, goal)))
+        goals = self._goal_ticks(pan_deg, tilt_deg)
+        position, speed = self._goal_block.registers[0], self._goal_block.registers[1]
+        data = {joint.id: position.to_bytes(goals[joint.id])
+                + speed.to_bytes(self._step_speed(joint, goals[joint.id])) for joint in self._joints}
         return ServoBus1.sync_write_packet(self._goal_block.address, self._goal_block.length, data)
 
     def _step_speed(self, joint: _Joint, goal_ticks: int) -> int:
