@@ -175,6 +175,8 @@ class Console:
         unknown = sorted(set(body) - {"pan", "tilt", "speed"})
         if unknown:
             raise UsageError(f"unknown key {unknown[0]!r} (known: pan, speed, tilt)")
+        if "pan" not in body or "tilt" not in body:
+            raise UsageError("pan and tilt go together: give both (deg)")
         target = make_target(body.get("pan"), body.get("tilt"))
         motion = move_motion(self.config, speed_dps=body.get("speed"), names=_FORM_NAMES)
         check_reachable(self.config, target)
