@@ -83,7 +83,8 @@ class LimitedProfile:
         # per point and coordinate: 2h u = max(0, p - k x), p = 2h a / |c'|, k = 2h |c''| / |c'|;
         # a coordinate that cannot bind there (|c'| ~ 0) and padding rows get p = inf, k = 0
         p_rows, k_rows = [], []
-        with np.errstate(divide="ignore", invalid="ignore"):
+        # the unused branch of np.where divides by |c'| ~ 0 (or overflows near it): not an error
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             for a, g1, g2 in zip(a_max.tolist(), d1, d2):
                 binds = g1 > 1e-12
                 p_rows.append(np.where(binds, two_h * a / g1, math.inf))
