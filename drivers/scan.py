@@ -31,9 +31,12 @@ class FoundServo:
     protocol: int = 2          # the Dynamixel protocol it answered on
 
 
-def scan(port: str, baud_rate: int, protocols: tuple[int, ...] = (2, 1)) -> list[FoundServo]:
+def scan(port: str, baud_rate: int, protocols: tuple[int, ...] = (2, 1),
+         expected_ids: tuple[int, ...] = ()) -> list[FoundServo]:
     """The servos answering on the device `port` at `baud_rate`, on each of `protocols` (2.0: a
     broadcast PING, about 0.8 s; 1.0: a PING per ID, see the module doc), by protocol then ID.
+    On 1.0 each ID gets one short PING; the `expected_ids` (a configuration's) that stayed silent
+    are asked again with re-sends (a reply lost once must not hide the servos that matter most).
     PortError if the port cannot be opened. (The port `sim` is the controller's to resolve:
     `pantilt.controller.runtime.sim_factory.device_for`.)"""
     found: list[FoundServo] = []
@@ -46,7 +49,9 @@ def scan(port: str, baud_rate: int, protocols: tuple[int, ...] = (2, 1)) -> list
                 with transport.patience():
                     answers = ServoBus(transport).broadcast_ping()
             else:   # the port's own (short) latency: a silent ID must cost little
-                answers = ServoBus1(transport).ping_each(PROTOCOL1_IDS)
+                bus1 = ServoBus1(transport)
+                answers = bus1.ping_each(PROTOCOL1_IDS)
+                answers |= bus1.ping_each([i for i in expected_ids if i not in answers], retries=2)
         finally:
             transport.close()
         found += [FoundServo(servo_id, number, model_name_of_number(number, protocol), firmware, protocol)

@@ -362,13 +362,15 @@ class ServoBus1(ServoBus):
         """Protocol 1.0 has no broadcast PING: every ID is pinged (`ping_each`)."""
         return self.ping_each(range(0, 0xFE))
 
-    def ping_each(self, servo_ids: Iterable[int]) -> dict[int, tuple[int, int]]:
-        """PING each ID (one packet timeout per silent ID): id -> (model number, firmware version)."""
+    def ping_each(self, servo_ids: Iterable[int], retries: int = 0) -> dict[int, tuple[int, int]]:
+        """PING each ID (one packet timeout per silent ID; with `retries`, re-sent for the retry
+        window): id -> (model number, firmware version). A servo that answered its PING is asked
+        for its firmware patiently (a lost reply then must not hide it)."""
         found = {}
         for sid in servo_ids:
             try:
-                number = self.ping(sid)
-                data, _ = self.read_raw(sid, 2, 1, "READ Firmware Version", alert_ok=True)
+                number = self.ping(sid, retries=retries)
+                data, _ = self.read_raw(sid, 2, 1, "READ Firmware Version", alert_ok=True, retries=2)
             except ServoTimeoutError:
                 # Nothing came: no need to wait for the line to go quiet (a reply this late would
                 # carry another ID, which the SDK skips while it waits for the next one's).

@@ -204,3 +204,17 @@ def test_a_servo_answering_reads_only_is_set_up_without_waiting_for_write_replie
         assert ax_sim.servo(1).read_register("Status Return Level") == 2
         assert ax_sim.servo(1).read_register("Torque Enable") == 1
         assert bus.counters[1].timeouts == 0
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_protocol_1_scan_finds_the_configured_servos_through_lost_replies(seed):
+    """Every third reply lost: a one-shot PING per ID may miss a servo; the configured IDs are asked
+    again with re-sends, so the servos of the head are found however the drops fall."""
+    from pantilt.drivers.scan import scan
+    from pantilt.sim.faults import FaultConfig
+    from pantilt.sim.servo1 import ServoSpec1
+
+    servos = [ServoSpec1(1, "AX-12A"), ServoSpec1(2, "AX-12A")]
+    with SimBus(servos, faults=FaultConfig(drop_rate=0.33, seed=seed)) as sim:   # without the re-ask: 1 of 4 finds both
+        found = scan(sim.port_path, 1_000_000, protocols=(1,), expected_ids=(1, 2))
+    assert [(s.servo_id, s.model_name, s.protocol) for s in found] == [(1, "AX-12A", 1), (2, "AX-12A", 1)]

@@ -31,6 +31,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
                        help="scan at every bit rate a configuration accepts (about 1-5 s each)")
 
 
+def _configured_ids(head) -> tuple[int, ...]:
+    """The configuration's servo IDs: a Protocol 1.0 scan asks them again, patiently, if silent."""
+    return tuple(joint.servo_id for joint in head.joints)
+
+
 def run(args: argparse.Namespace) -> int:
     from pantilt.drivers.scan import scan, untried_baud_hint
     from pantilt.drivers.x_series import BAUD_RATES
@@ -43,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
         total = 0
         for baud in BAUD_RATES:
             with device_for(head) as device:
-                found = scan(device, baud)
+                found = scan(device, baud, expected_ids=_configured_ids(head))
             total += len(found)
             if found:
                 _print_found(found, where, baud)
@@ -55,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
         return 0 if total else 1
     baud = args.baud or head.bus.baud_rate
     with device_for(head) as device:
-        found = scan(device, baud)
+        found = scan(device, baud, expected_ids=_configured_ids(head))
     if not found:
         print(f"no servo answers on {where} at {baud} baud (wrong baud rate? {untried_baud_hint(baud)}, "
               "or --all-bauds)")
