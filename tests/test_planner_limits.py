@@ -169,3 +169,19 @@ def test_a_move_shorter_than_the_end_match_stands_at_its_target():
     plan = plan_move(DEFAULT_HEAD, 0.0, 0.0, JointTarget(0.0, 1.192092896e-07), speed_dps=5.0, accel_dps2=20.0,
                      rate_hz=100.0)
     assert plan.n_samples == 1 and plan.tilt_deg[-1] == pytest.approx(1.192092896e-07, abs=1e-15)
+
+
+def test_a_direction_a_hair_from_the_nadir_is_the_nadir_not_a_pan_jump():
+    """Found by hypothesis under load: a look-at 1.2e-10 rad from the nadir once ended with pan
+    jumping 45 deg in the last tick (the stray horizontal component's pan). Within POLE_CROSSING_DEG
+    a direction is the pole, its pan free: the joint limits hold to rounding."""
+    head = HeadConfig(pan=JointConfig(name="pan", servo_id=1, min_deg=-30.0, max_deg=45.0, max_velocity_dps=30.0,
+                                      max_accel_dps2=100.0),
+                      tilt=JointConfig(name="tilt", servo_id=2, min_deg=-90.0, max_deg=20.0, max_velocity_dps=30.0,
+                                       max_accel_dps2=100.0))
+    plan = plan_move(head, 0.0, 0.0, LookAtTarget((8.558734808881282e-11, 8.558734808881282e-11, -1.0)),
+                     speed_dps=5.0, accel_dps2=20.0, rate_hz=50.0)
+    for joint, angle in ((head.pan, plan.pan_deg), (head.tilt, plan.tilt_deg)):
+        stream = np.concatenate([[angle[0]], angle, [angle[-1]]])
+        assert np.max(np.abs(np.diff(stream))) * 50.0 <= joint.max_velocity_dps * (1 + 1e-6)
+    assert plan.tilt_deg[-1] == pytest.approx(-90.0, abs=1e-9)

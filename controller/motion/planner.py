@@ -56,7 +56,7 @@ from ..geometry import quaternion as quat
 from ..geometry.boresight import arc_deg, boresight, cross, norm
 from ..settings.numbers import check_finite, check_positive
 from .limits import JointLimits, clip_rounding
-from .paths import END_MATCH_DEG, Path, joint_line, short_arc, standing_path
+from .paths import END_MATCH_DEG, POLE_CROSSING_DEG, Path, joint_line, short_arc, standing_path
 from .plan import Plan, concatenate_plans, hold_plan  # noqa: F401 - re-exported: planner's old names
 from .poles import great_circle_variants
 from .route_notes import SAME_DIRECTION, blocked_reason, requested_joint_line_note, route_note
@@ -171,8 +171,18 @@ def _target_geometry(head: JointLimits, from_pan: float, from_tilt: float, targe
         return target_boresight(target), (target.pan_deg, target.tilt_deg), 0.0
     if isinstance(target, QuatTarget):
         q = quat.normalize(np.array(target.wxyz))
-        return target_boresight(target), None, kin.dropped_roll_deg(q)
-    return target_boresight(target), None, 0.0
+        return _on_a_pole_if_there(target_boresight(target)), None, kin.dropped_roll_deg(q)
+    return _on_a_pole_if_there(target_boresight(target)), None, 0.0
+
+
+def _on_a_pole_if_there(direction: np.ndarray) -> np.ndarray:
+    """A direction within POLE_CROSSING_DEG of the zenith or the nadir is that pole: its pan is free
+    (the path's own), not the pan of a stray 1e-10 of horizontal component, which would be a jump
+    of the whole pan difference in the last tick."""
+    horizontal = float(np.hypot(direction[0], direction[1]))
+    if np.degrees(np.arctan2(horizontal, abs(float(direction[2])))) < POLE_CROSSING_DEG:
+        return np.array([0.0, 0.0, 1.0 if direction[2] > 0 else -1.0])
+    return direction
 
 
 def _choose_path(head: JointLimits, from_pan: float, from_tilt: float, target: Target,
