@@ -650,8 +650,12 @@ class HeadBus:
             if joint.last_heard is not None:
                 silent_s[sid] = now - joint.last_heard[0]
             joint.last_heard = (now, joint.units.ticks_to_deg(data["Present Position"]),
-                                joint.units.velocity_to_dps(data["Present Velocity"]))
+                                self._velocity_dps(joint, data))
         return silent_s
+
+    def _velocity_dps(self, joint: _Joint, data: dict) -> float:
+        """A reply's joint velocity, deg/s (Protocol 2.0: Present Velocity)."""
+        return joint.units.velocity_to_dps(data["Present Velocity"])
 
     def _failed_tick(self, failures: dict, replies: dict) -> Reading:
         """Count the tick against each servo to blame; raise once one reached the limit."""

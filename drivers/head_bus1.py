@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 from typing import Any
 
 from .errors import ConfigError, LimitError, PortError, ServoError, ServoTimeoutError
@@ -151,16 +150,9 @@ class HeadBus1(HeadBus):
         step_dps = abs(goal_ticks - last) / joint.units.model.ticks_per_deg / self._tick_period_s
         return joint.units.moving_speed(min(cap_dps, SPEED_MARGIN * step_dps))
 
-    def _note_heard(self, replies: dict) -> dict[int, float]:
-        now = time.monotonic()
-        silent_s = {}
-        for sid, (data, _) in replies.items():
-            joint = self._by_id[sid]
-            if joint.last_heard is not None:
-                silent_s[sid] = now - joint.last_heard[0]
-            joint.last_heard = (now, joint.units.ticks_to_deg(data["Present Position"]),
-                                joint.units.speed_to_dps(data["Present Speed"]))
-        return silent_s
+    def _velocity_dps(self, joint: _Joint, data: dict) -> float:
+        """Protocol 1.0 has Present Speed (sign-magnitude) where 2.0 has Present Velocity."""
+        return joint.units.speed_to_dps(data["Present Speed"])
 
     def _arm_watchdog(self) -> None:
         """No Bus Watchdog on Protocol 1.0."""
