@@ -7,12 +7,24 @@ STAMP  := $(VENV)/.installed
 # it reads the sources through this link tree instead (pantilt/controller -> ../../../controller, ...)
 MYPY_PATH := $(VENV)/mypy-path
 
-.PHONY: test test-fast lint demo bench clean
+EXTRAS := test,plot,lint,web,zenoh
 
-$(STAMP): pyproject.toml
+.PHONY: test test-fast lint lock demo bench clean
+
+# installs exactly the versions in constraints.txt (the package itself keeps lower bounds for users)
+$(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --disable-pip-version-check -e '.[test,plot,lint,web,zenoh]'
+	$(BIN)/pip install --quiet --disable-pip-version-check -c constraints.txt -e '.[$(EXTRAS)]'
 	touch $(STAMP)
+
+# re-resolve every dependency and tool to its newest release and write the pins (then run lint and test)
+lock:
+	rm -rf $(VENV)-lock
+	$(PYTHON) -m venv $(VENV)-lock
+	$(VENV)-lock/bin/pip install --quiet --disable-pip-version-check -e '.[$(EXTRAS)]'
+	{ sed -n '1,/^# Refresh/p' constraints.txt; $(VENV)-lock/bin/pip freeze --exclude-editable; } > constraints.txt.new
+	mv constraints.txt.new constraints.txt
+	rm -rf $(VENV)-lock
 
 # every test (CI)
 test: $(STAMP)

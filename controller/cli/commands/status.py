@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
 def _table(statuses) -> str:
     header = ("ID", "joint", "model", "fw", "torque", "angle_deg", "vel_dps", "temp_C", "volt_V",
               "hw_error", "mode", "watchdog", "limits_deg", "retries", "crc", "timeouts")
-    rows = [header]
+    rows: list[tuple[str, ...]] = [header]
     for s in statuses:
         counters = (str(s.counters.get("retries", 0)), str(s.counters.get("crc_errors", 0)),
                     str(s.counters.get("timeouts", 0)))
