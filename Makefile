@@ -28,7 +28,7 @@ lock:
 
 # every test (CI)
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 4
 
 # the edit loop: pure and in-process tests, no subprocesses (tests marked `slow` are skipped)
 test-fast: $(STAMP)
