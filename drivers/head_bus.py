@@ -50,7 +50,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Callable, Protocol
 
 from .control_table import model_name_of_number, model_number_of, protocol_of
 from .errors import (
@@ -68,7 +68,7 @@ from .errors import (
 from .head_settings import HeadSettings, JointSettings
 from .registers import registers_for
 from .servo_bus import FaultCounters, ServoBus, WriteThenRead, hardware_error_names
-from .transport import Transport, open_port
+from .transport import Transport, open_link, open_port
 from .units import JointUnits, temperature_degc, voltage_v
 from .x_series import WATCHDOG_MAX_UNITS, WATCHDOG_UNIT_MS
 
@@ -99,7 +99,8 @@ BUS_SILENCE_MIN_S = 0.4
 class EmbeddedServer(Protocol):
     """A bus served from inside this process (the emulator behind port `sim`): the driver opens its
     pty, waits for its replies without polling (its thread needs the GIL to answer) and closes it
-    with the bus."""
+    with the bus. One that has a `link` (a `transport.ByteLink`: the emulator on virtual time) is
+    opened through it instead (`transport.open_link`), and the bus runs on the link's clock."""
 
     @property
     def port_path(self) -> str | None: ...   # None until it serves
@@ -116,7 +117,7 @@ class Reading:
     tilt_velocity_dps: float
     moving: bool          # either servo reports a non-zero Present Velocity
     stale: bool           # this tick's read failed: some values are the last good ones
-    t_s: float            # time.monotonic() of the read
+    t_s: float            # the bus's clock (time.monotonic() on a device) at the read
     stale_ids: tuple[int, ...] = ()   # servos whose values are the last good ones
 
 
@@ -191,6 +192,7 @@ class HeadBus:
         self._ids = [j.id for j in self._joints]
         self._embedded = embedded
         self._transport: Transport | None = None
+        self._clock: Callable[[], float] = time.monotonic   # the transport's once open
         self._bus: ServoBus | None = None
         # Present Velocity + Present Position only (128..135): every byte more in a reply is a
         # byte more to be corrupted and to wait for on the wire; `moving` comes from the velocity.
@@ -225,6 +227,17 @@ class HeadBus:
         """The in-process server this bus talks to (the emulator of port `sim`) until closed, else None."""
         return self._embedded
 
+    @property
+    def clock(self) -> Callable[[], float]:
+        """Seconds on the bus's time: its transport's clock (time.monotonic on a device, virtual
+        time on an emulator in virtual time); the control loop runs on it."""
+        return self._clock
+
+    @property
+    def sleep(self) -> Callable[[float], None]:
+        """Sleeping on the bus's time (time.sleep on a device)."""
+        return self._transport.sleep if self._transport is not None else time.sleep
+
     def _opened(self) -> Transport:
         if self._transport is None:
             raise PortError("the bus is not open (call HeadBus.open() first)")
@@ -235,16 +248,21 @@ class HeadBus:
         if self._transport is not None:
             return
         path = self.head.bus.port if self._embedded is None else self._embedded.port_path
+        link = getattr(self._embedded, "link", None)
         try:
             if path is None:
                 raise PortError("the embedded emulator handed to the bus is not serving (not started, or closed)")
-            self._transport = open_port(path, self.head.bus.baud_rate, protocol=self.protocol)
+            if link is not None:      # an emulator on virtual time: no pty, its clock
+                self._transport = open_link(link, self.head.bus.baud_rate, protocol=self.protocol)
+            else:
+                self._transport = open_port(path, self.head.bus.baud_rate, protocol=self.protocol)
         except BaseException:
             self._close_embedded()
             raise
         # The embedded emulator answers from a thread of this process: a reader polling without
         # sleeping would hold the GIL it needs to answer.
-        self._transport.port.spin_wait = self._embedded is None
+        self._transport.port.spin_wait = self._transport.port.spin_wait and self._embedded is None
+        self._clock = self._transport.clock
         self._bus = self._servo_bus_class(self._transport, names={j.id: j.config.name for j in self._joints},
                                           models={j.id: j.config.model for j in self._joints})
         self._bus.counters = self.counters
@@ -460,7 +478,7 @@ class HeadBus:
     def _watchdog_needs_arming(self) -> bool:
         # Re-arm after a silence long enough for the watchdog to have expired (a stalled process):
         # an expired watchdog makes the servos ignore goals until it is cleared.
-        silent_s = time.monotonic() - self.servo_bus.last_tx_s
+        silent_s = self._clock() - self.servo_bus.last_tx_s
         return not self._watchdog_armed or silent_s >= self._watchdog_ms / 1000.0
 
     def _arm_watchdog(self) -> None:
@@ -484,7 +502,7 @@ class HeadBus:
     def read_present(self, deadline_s: float | None = None) -> Reading:
         """One SYNC_READ of both servos; servos whose reply timed out or came back corrupt are
         read again (up to `bus.retries` times) while there is time before `deadline_s`
-        (time.monotonic(); default: one control period from now).
+        (the bus's `clock`; default: one control period from now).
 
         A tick that still lacks a servo returns its last good values, `stale=True` and its ID in
         `stale_ids`; after `bus.max_consecutive_failures` failed ticks in a row of one servo, its
@@ -492,7 +510,7 @@ class HeadBus:
         An alert bit in a reply raises ServoHardwareError.
         """
         bus = self.servo_bus
-        now_s = time.monotonic()
+        now_s = self._clock()
         if deadline_s is None:
             deadline_s = now_s + 1.0 / self.head.motion.control_rate_hz
         sent_s = bus.read_outstanding_since_s
@@ -516,7 +534,7 @@ class HeadBus:
                 failures.pop(sid, None)
             if not failures:
                 break
-            if time.monotonic() + self._retry_need_s(len(failures)) > deadline_s:
+            if self._clock() + self._retry_need_s(len(failures)) > deadline_s:
                 break
             # Unknowns first: a servo that times out swallows the replies after its own.
             pending = sorted(failures, key=lambda sid: failures[sid] is not None)
@@ -595,19 +613,19 @@ class HeadBus:
     def read_fresh(self, timeout_s: float = 0.5) -> Reading:
         """A reading that is not stale, re-reading for up to `timeout_s` (before planning a move,
         when one stale reading must not stop it). Raises the servo's error if none comes."""
-        deadline = time.monotonic() + timeout_s
+        deadline = self._clock() + timeout_s
         while True:
             try:
-                reading = self.read_present(deadline_s=time.monotonic() + 0.05)
+                reading = self.read_present(deadline_s=self._clock() + 0.05)
                 if not reading.stale:
                     return reading
                 missing = reading.stale_ids
-                if time.monotonic() > deadline:
+                if self._clock() > deadline:
                     who = ", ".join(self.servo_bus.who(i) for i in missing) or "the servos"
                     raise ServoTimeoutError(f"no fresh reading from {who} within {timeout_s:g} s",
                                             missing[0] if missing else None)
             except (ServoTimeoutError, ServoCorruptError):
-                if time.monotonic() > deadline:
+                if self._clock() > deadline:
                     raise
 
     def _reading(self, replies: dict, stale: bool) -> Reading:
@@ -626,7 +644,7 @@ class HeadBus:
         if stale and self._last_good is not None:
             moving = self._last_good.moving or moving
         missing = tuple(j.id for j in self._joints if j.id not in replies) if stale else ()
-        return Reading(pan, tilt, pan_v, tilt_v, moving, stale, time.monotonic(), missing)
+        return Reading(pan, tilt, pan_v, tilt_v, moving, stale, self._clock(), missing)
 
     def _latest_of(self, joint: _Joint) -> tuple[float, float]:
         """(angle_deg, velocity_dps) last heard from `joint` since start (NaN: never): a stale
@@ -643,7 +661,7 @@ class HeadBus:
 
     def _note_heard(self, replies: dict) -> dict[int, float]:
         """Note each reply as its servo's last heard values; {servo ID: seconds unheard before it}."""
-        now = time.monotonic()
+        now = self._clock()
         silent_s = {}
         for sid, (data, _) in replies.items():
             joint = self._by_id[sid]
@@ -675,17 +693,15 @@ class HeadBus:
             raise first or ServoTimeoutError("no reply to the first read", next(iter(failures)))
         return self._reading(replies, stale=True)
 
-    @staticmethod
-    def _silent_s(joint: _Joint) -> float:
+    def _silent_s(self, joint: _Joint) -> float:
         """Seconds since `joint` last answered (inf: never)."""
-        return math.inf if joint.last_heard is None else time.monotonic() - joint.last_heard[0]
+        return math.inf if joint.last_heard is None else self._clock() - joint.last_heard[0]
 
-    @staticmethod
-    def _last_heard_text(joint: _Joint) -> str:
+    def _last_heard_text(self, joint: _Joint) -> str:
         if joint.last_heard is None:
             return "never heard from it since the bus was opened"
         t_s, angle, velocity = joint.last_heard
-        return (f"last heard {time.monotonic() - t_s:.3f} s ago at {angle:.2f} deg, "
+        return (f"last heard {self._clock() - t_s:.3f} s ago at {angle:.2f} deg, "
                 f"{velocity:.1f} deg/s")
 
     def consecutive_failures(self) -> dict[int, int]:
@@ -786,16 +802,16 @@ class HeadBus:
                 bus.reboot(servo_id)
             except ServoTimeoutError as err:
                 raise ServoMissingError(f"no servo answers at ID {servo_id} on {self._where()}", servo_id) from err
-            deadline = time.monotonic() + REBOOT_WAIT_S
+            deadline = self._clock() + REBOOT_WAIT_S
             while True:
                 try:
                     bus.ping(servo_id)
                     break
                 except (ServoTimeoutError, ServoCorruptError):
-                    if time.monotonic() > deadline:
+                    if self._clock() > deadline:
                         raise ServoMissingError(f"{bus.who(servo_id)} did not answer again within "
                                                 f"{REBOOT_WAIT_S:g} s of REBOOT", servo_id) from None
-                    time.sleep(0.02)
+                    self.sleep(0.02)
         if servo_id in self._by_id:
             self._watchdog_armed = False
             self._started = False

@@ -27,7 +27,6 @@ timed-out or corrupt transaction.
 from __future__ import annotations
 
 import sys
-import time
 from dataclasses import dataclass
 from typing import Callable, Iterable
 
@@ -131,6 +130,7 @@ class ServoBus:
                  models: dict[int, str] | None = None):
         self.transport = transport
         self._port, self._ph = transport.port, transport.packet
+        self._clock = transport.clock     # seconds (time.monotonic on a device)
         self._names = dict(names or {})
         self._models = dict(models or {})
         self.counters: dict[int, FaultCounters] = {}
@@ -159,7 +159,7 @@ class ServoBus:
             self._settle_outstanding()
         if self._port.is_using:       # a previous call was interrupted between tx and rx
             self._port.is_using = False
-        self.last_tx_s = time.monotonic()
+        self.last_tx_s = self._clock()
         try:
             return fn(*args)
         except _PORT_FAILURES as err:
@@ -231,14 +231,14 @@ class ServoBus:
         """`attempt()`, re-sent after a timeout or a corrupt reply: `retries` times, and, if it was
         asked to retry at all, for at least RETRY_WINDOW_S (a descheduled emulator or converter can
         be silent for longer than a few packet timeouts without a servo being gone)."""
-        gave_up_s = time.monotonic() + RETRY_WINDOW_S
+        gave_up_s = self._clock() + RETRY_WINDOW_S
         left = retries
         while True:
             try:
                 return attempt()
             except (ServoTimeoutError, ServoCorruptError):
                 self._unsettled = True
-                if left <= 0 and (retries == 0 or time.monotonic() >= gave_up_s):
+                if left <= 0 and (retries == 0 or self._clock() >= gave_up_s):
                     raise
                 left -= 1
                 self.counter(servo_id).retries += 1
@@ -249,12 +249,12 @@ class ServoBus:
         port = self._port
         quiet_s = (2.0 * port.latency_ms + MARGIN_MS) / 1000.0
         port.pushed_back = b""
-        last_s = time.monotonic()
+        last_s = self._clock()
         give_up_s = last_s + DRAIN_MAX_S
         try:
             while True:
                 data = port.readPort(4096)
-                now = time.monotonic()
+                now = self._clock()
                 if data:
                     last_s = now
                 elif now - last_s >= quiet_s or now >= give_up_s:
@@ -279,7 +279,7 @@ class ServoBus:
         packet[5], packet[6] = (len(params) + 3) & 0xFF, (len(params) + 3) >> 8
         packet[7] = instruction
         packet[8:8 + len(params)] = params
-        start_s = time.monotonic()
+        start_s = self._clock()
         rx, result, error = self._call(self._ph.txRxPacket, self._port, packet)
         if result != COMM_SUCCESS:
             self._unsettled = True
@@ -291,7 +291,7 @@ class ServoBus:
             raise ServoCorruptError(f"{self.who(servo_id)}: the reply to {what} was not its answer "
                                     f"({got} parameter bytes, expected {reply_params}): a stray packet",
                                     servo_id)
-        self.transport.note_round_trip((time.monotonic() - start_s) * 1000.0)
+        self.transport.note_round_trip((self._clock() - start_s) * 1000.0)
         return list(rx[9:9 + got]), result, error
 
     # ------------------------------------------------------------------ instructions
@@ -368,11 +368,11 @@ class ServoBus:
         (syncReadTx, then readRx per ID in list order) keep it, at no extra bus cost.
         A status error number in a reply raises ServoStatusError.
 
-        `deadline_s` (time.monotonic()): wait for the replies no longer than that (a retry within a
+        `deadline_s` (the transport's clock): wait for the replies no longer than that (a retry within a
         control tick: a reply not in by the tick's end is of no use to it).
         """
         ids = list(servo_ids)
-        start = time.monotonic()
+        start = self._clock()
         result = self._call(self._ph.syncReadTx, self._port, block.address, block.length, ids, len(ids), False)
         if result != COMM_SUCCESS:
             raise PortError(f"could not send {self._sync_read_what(block)} on {self.transport.path}: "
@@ -416,7 +416,7 @@ class ServoBus:
         """Transmit a request built by `write_then_read_request`."""
         packets = request.packets
         self._settle_outstanding()
-        self.last_tx_s = start = time.monotonic()
+        self.last_tx_s = start = self._clock()
         port = self._port
         try:
             port.clearPort()
@@ -437,7 +437,7 @@ class ServoBus:
 
     def collect_sync_read(self, deadline_s: float | None = None) -> tuple[dict, dict]:
         """The `(replies, failures)` of the SYNC_READ sent by `sync_write_then_read` (see `sync_read`),
-        needed by `deadline_s` (time.monotonic(); it decides how to wait, see
+        needed by `deadline_s` (the transport's clock; it decides how to wait, see
         `LockingPortHandler.wait_for_replies_by`)."""
         outstanding, self._outstanding = self._outstanding, None
         if outstanding is None:
@@ -447,7 +447,7 @@ class ServoBus:
 
     @property
     def read_outstanding_since_s(self) -> float | None:
-        """time.monotonic() the outstanding sync read was sent (None: none)."""
+        """The transport's clock when the outstanding sync read was sent (None: none)."""
         return None if self._outstanding is None else self._outstanding[2]
 
     def _settle_outstanding(self) -> None:
@@ -485,7 +485,7 @@ class ServoBus:
         except _PORT_FAILURES as err:
             raise self._vanished(err) from err
         if len(buf) == total:
-            port.replies_in(time.monotonic())
+            port.replies_in(self._clock())
             replies = {}
             corrupt = []
             length = block.length + 4
@@ -535,7 +535,7 @@ class ServoBus:
             replies, corrupt = clean
             if not corrupt:
                 if count:
-                    self.transport.note_round_trip((time.monotonic() - start) * 1000.0)
+                    self.transport.note_round_trip((self._clock() - start) * 1000.0)
                 return replies, {}
             what = self._sync_read_what(block)
             self._unsettled = True
@@ -567,7 +567,7 @@ class ServoBus:
         if failures:
             self._unsettled = True
         elif count:
-            self.transport.note_round_trip((time.monotonic() - start) * 1000.0)
+            self.transport.note_round_trip((self._clock() - start) * 1000.0)
         return replies, failures
 
     def reboot(self, servo_id: int) -> None:

@@ -21,7 +21,6 @@ repair and port-failure handling) on the SDK's `Protocol1PacketHandler`, with wh
 """
 from __future__ import annotations
 
-import time
 from typing import Iterable
 
 from dynamixel_sdk import COMM_SUCCESS, INST_BULK_READ, INST_PING, INST_READ, INST_SYNC_WRITE, INST_WRITE
@@ -113,7 +112,7 @@ class ServoBus1(ServoBus):
         reply whose length does not fit the request is a stray packet (ServoCorruptError)."""
         if self._unsettled:
             self._drain()
-        start_s = time.monotonic()
+        start_s = self._clock()
         rx, result, error = self._call(self._ph.txRxPacket, self._port, _packet(servo_id, instruction, params))
         if result != COMM_SUCCESS:
             self._unsettled = True
@@ -124,7 +123,7 @@ class ServoBus1(ServoBus):
             self.counter(servo_id).crc_errors += 1
             raise ServoCorruptError(f"{self.who(servo_id)}: the reply to {what} was not its answer "
                                     f"({got} parameter bytes, expected {reply_params}): a stray packet", servo_id)
-        self.transport.note_round_trip((time.monotonic() - start_s) * 1000.0)
+        self.transport.note_round_trip((self._clock() - start_s) * 1000.0)
         return list(rx[5:5 + got]), result, error
 
     def ping(self, servo_id: int, *, retries: int = 0) -> int:
@@ -194,7 +193,7 @@ class ServoBus1(ServoBus):
         self._settle_outstanding()
         if self._port.is_using:
             self._port.is_using = False
-        self.last_tx_s = time.monotonic()
+        self.last_tx_s = self._clock()
         port = self._port
         try:
             port.clearPort()
@@ -239,7 +238,7 @@ class ServoBus1(ServoBus):
             data, result, error = self._call(self._ph.readRx, self._port, first, block.length)
             self._check_read(first, result, error, data, block)
             replies[first] = (block.decode(data), bool(error & HARDWARE_BITS))
-            self.transport.note_round_trip((time.monotonic() - start) * 1000.0)
+            self.transport.note_round_trip((self._clock() - start) * 1000.0)
         except (ServoTimeoutError, ServoCorruptError) as err:
             self._unsettled = True
             failures[first] = err
@@ -276,7 +275,7 @@ class ServoBus1(ServoBus):
 
         MX models: one BULK_READ (replies in the order of `servo_ids`; after a missing one the
         rest are unknown, None in `failures`). AX: one READ each (AX has no BULK_READ).
-        `deadline_s` bounds the waits (time.monotonic())."""
+        `deadline_s` bounds the waits (the transport's clock)."""
         ids = list(servo_ids)
         if self._bulk_capable(ids):
             return self._bulk_read(block, ids, deadline_s)
@@ -295,7 +294,7 @@ class ServoBus1(ServoBus):
     def _read_by(self, servo_id: int, block: Block, what: str, deadline_s: float | None) -> tuple[list[int], bool]:
         """One READ of `block`, waited for as `LockingPortHandler.wait_for_replies_by` decides."""
         port = self._port
-        self._expect_replies(time.monotonic(), 8 + 6 + block.length)
+        self._expect_replies(self._clock(), 8 + 6 + block.length)
         port.wait_for_replies_by(deadline_s)
         return self.read_raw(servo_id, block.address, block.length, what, alert_ok=True)
 
@@ -346,7 +345,7 @@ class ServoBus1(ServoBus):
         if failures:
             self._unsettled = True
         else:
-            self.transport.note_round_trip((time.monotonic() - start) * 1000.0)
+            self.transport.note_round_trip((self._clock() - start) * 1000.0)
         return replies, failures
 
     @staticmethod

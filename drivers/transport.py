@@ -11,7 +11,11 @@ timer read from sysfs for a USB adapter (with a warning above 1 ms), or `PTY_LAT
 (the emulator answers in well under a millisecond), and more when the replies measured are slower
 (`ReplyTimes`: a loaded machine, a slow emulator, a converter with its own delay).
 `Transport.patience(ms)` lengthens it for slow, non-streaming work (start-up, status, scan).
-Deadlines use `time.monotonic`, not wall time.
+Deadlines use `time.monotonic`, not wall time: every `Transport` carries its `clock` and `sleep`
+(time.monotonic / time.sleep on a device), which the driver and the control loop above it use.
+`open_link(link, baud_rate)` opens an in-process byte link instead of a device (the emulator on
+virtual time, `pantilt.sim.virtual.VirtualBus`): the same SDK packet handlers and timeouts over
+`LinkPortHandler`, on the link's clock, so the whole driver runs in virtual time.
 
 Waiting for replies: the SDK polls the port in a busy loop, a core at 100 %. Here a wait sleeps in
 select() while the caller has time to spare, and polls only when the replies are due within
@@ -28,6 +32,7 @@ import os
 import select
 import time
 from dataclasses import dataclass, field
+from typing import Callable, Protocol
 
 import serial
 from dynamixel_sdk import PacketHandler, PortHandler
@@ -173,6 +178,77 @@ class LockingPortHandler(PortHandler):
         return time.monotonic() * 1000.0
 
 
+class ByteLink(Protocol):
+    """An in-process link to servos on a clock of its own (`pantilt.sim.virtual.VirtualBus`)."""
+
+    port_path: str | None               # a name for messages (None: not serving)
+    line_baud_rate: int | None          # the speed the client set on the line
+    clock: "LinkClock"
+
+    def write(self, data: bytes) -> int: ...
+    def read(self, max_bytes: int) -> bytes: ...   # the bytes due by now, b"" when none
+    def wait(self, until_s: float) -> None: ...    # until bytes are due or `until_s`, whichever first
+
+
+class LinkClock(Protocol):
+    def now(self) -> float: ...
+    def sleep(self, seconds: float) -> None: ...
+
+
+class LinkPortHandler(LockingPortHandler):
+    """The driver's port on a `ByteLink`: LockingPortHandler's timeouts and late-reply accounting,
+    the link's bytes, and the link's clock for the SDK's packet timing (`getCurrentTime`). A read
+    that finds nothing waits as a device read does (until bytes come, at most POLL_S), so a reply
+    that never comes costs its packet timeout in the link's time."""
+
+    def __init__(self, link: ByteLink, latency_ms: float):
+        super().__init__(str(link.port_path), latency_ms)
+        self.link = link
+        self.spin_wait = False
+        self._now = link.clock.now
+
+    def setupPort(self, cflag_baud):  # noqa: N802 - the SDK's hook name
+        self.is_open = True
+        self.link.line_baud_rate = self.baudrate
+        self.link.read(1 << 30)               # whatever was on its way is not for this client
+        self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
+        return True
+
+    def closePort(self):  # noqa: N802
+        self.is_open = False
+
+    def clearPort(self):  # noqa: N802 - called by the SDK before every transmit
+        # as LockingPortHandler's: bytes handed back, then bytes still arriving, are late replies
+        for late in (self.pushed_back, self.link.read(1 << 30)):
+            if late:
+                self.late_replies += 1
+                if self.on_late_reply is not None:
+                    self.on_late_reply(self.last_timeout_ms)
+        self.pushed_back = b""
+
+    def readPort(self, length):  # noqa: N802
+        if length <= 0:
+            return b""
+        if self.pushed_back:
+            data, self.pushed_back = self.pushed_back[:length], self.pushed_back[length:]
+            return data
+        data = self.link.read(length)
+        if data:
+            return data
+        self.link.wait(self._now() + POLL_S)
+        return self.link.read(length)
+
+    def read_available(self) -> bytes:
+        data, self.pushed_back = self.pushed_back, b""
+        return data + self.link.read(4096)
+
+    def writePort(self, packet):  # noqa: N802
+        return self.link.write(bytes(packet))
+
+    def getCurrentTime(self):  # noqa: N802 - the link's clock, ms
+        return self._now() * 1000.0
+
+
 class ReplyLateness:
     """How long after their own wire time replies arrive: the least of the last WINDOW, s.
 
@@ -240,6 +316,8 @@ class Transport:
     port: LockingPortHandler
     packet: PacketHandler = field(default_factory=lambda: PacketHandler(2.0))
     base_latency_ms: float = PTY_LATENCY_MS
+    clock: Callable[[], float] = time.monotonic          # seconds; the deadlines of everything above
+    sleep: Callable[[float], None] = time.sleep
 
     def __post_init__(self):
         self.reply_times = ReplyTimes(self.base_latency_ms)
@@ -275,6 +353,17 @@ class Transport:
                 self.port.closePort()
             except Exception:  # a vanished port may fail to close; it is gone either way
                 self.port.is_open = False
+
+
+def open_link(link: ByteLink, baud_rate: int, *, protocol: int = 2) -> Transport:
+    """A transport over an in-process `ByteLink` at `baud_rate` (Protocol `protocol`), timed by the
+    link's clock. PortError when the link is not serving."""
+    if link.port_path is None:
+        raise PortError("the embedded emulator handed to the bus is not serving (not started, or closed)")
+    handler = LinkPortHandler(link, PTY_LATENCY_MS)
+    handler.setBaudRate(baud_rate)
+    return Transport(str(link.port_path), baud_rate, handler, PacketHandler(float(protocol)),
+                     base_latency_ms=PTY_LATENCY_MS, clock=link.clock.now, sleep=link.clock.sleep)
 
 
 def usb_latency_timer_ms(path: str, sysfs_root: str = SYSFS_USB_SERIAL) -> int | None:

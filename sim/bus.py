@@ -5,7 +5,7 @@
 
 The thread reads the pty master, frames packets with `protocol.decode`, runs them through the
 `Dispatcher` (Protocol 1.0 servos, `ServoSpec1`: `protocol1.decode` and `Dispatcher1`; one bus
-speaks one protocol) and writes the replies after each servo's Return Delay Time and after the faults of
+speaks one protocol; `wire.ServoLine` holds them, shared with `virtual.VirtualBus`) and writes the replies after each servo's Return Delay Time and after the faults of
 `faults` (see `faults.py`). With `wire_timing` a wire clock models the half-duplex bus at
 `baud_rate`, 10 bits per byte: the wire is busy for every byte of every request and reply,
 including requests that get no reply (a 2-servo SYNC_WRITE's 24 bytes take 240 us at 1 Mbps); a
@@ -37,20 +37,17 @@ import time
 import tty
 from typing import Any, Sequence
 
-from . import protocol, protocol1
-from .dispatch import Dispatcher
-from .dispatch1 import Dispatcher1
 from .faults import FaultConfig
-from .servo import BAUD_VALUES, EmulatedServo, ServoSpec
-from .servo1 import EmulatedServo1, ServoSpec1
+from .servo import BAUD_VALUES, ServoSpec
+from .servo1 import ServoSpec1
 from .timer_slack import tighten_thread_timer_slack
+from .wire import ServoLine
 
 log = logging.getLogger(__name__)
 
 TIOCEXCL = getattr(termios, "TIOCEXCL", 0x540C)
 TIOCNXCL = getattr(termios, "TIOCNXCL", 0x540D)
 TIOCGEXCL = 0x80045440            # _IOR('T', 0x40, int), Linux >= 3.8
-BITS_PER_BYTE = 10
 COALESCE_S = 0.0005               # replies due this close together go out in one write (see _send)
 SPIN_S = 0.0002                   # the last part of a wait for a reply's wire time is polled, not slept
 # termios speed constant -> baud rate, for the rates X-series servos support
@@ -76,30 +73,15 @@ class SimBus:
                  faults: FaultConfig | None = None, wire_timing: bool = False,
                  baud_rate: int = 1_000_000, *, match_baud: bool = False,
                  inter_byte_timeout_s: float = 0.0015, idle_unlock_s: float = 1.0):
-        ids = [spec.servo_id for spec in servos]
-        if len(set(ids)) != len(ids):
-            raise ValueError(f"duplicate servo IDs on one bus: {ids}")
-        kinds = {type(spec) for spec in servos}
-        if len(kinds) > 1:
-            raise ValueError("one bus speaks one protocol: Protocol 1.0 (ServoSpec1) and 2.0 (ServoSpec) "
-                             "servos cannot share it")
-        # Protocol 1.0 servos (ServoSpec1) get the 1.0 codec and dispatcher; the bus is the same.
-        self.protocol = 1 if kinds == {ServoSpec1} else 2
-        self._servos: list = (
-            [EmulatedServo1(spec, baud_rate) for spec in servos if isinstance(spec, ServoSpec1)] if self.protocol == 1
-            else [EmulatedServo(spec, baud_rate) for spec in servos if isinstance(spec, ServoSpec)])
-        self._dispatcher: Dispatcher | Dispatcher1 = (Dispatcher1(self._servos) if self.protocol == 1
-                                                      else Dispatcher(self._servos))
-        self._decode = protocol1.decode if self.protocol == 1 else protocol.decode
-        self.faults = faults if faults is not None else FaultConfig()
-        self.wire_timing = wire_timing
-        self.baud_rate = baud_rate
-        self._wire_free = 0.0          # monotonic time the wire (request or reply bytes) is next idle
+        self._line = ServoLine(servos, faults, wire_timing, baud_rate, time.monotonic)
+        self.protocol = self._line.protocol
+        self._servos: list = self._line.servos
+        self._dispatcher = self._line.dispatcher
+        self._decode = self._line.decode
         self.match_baud = match_baud
         self.inter_byte_timeout_s = inter_byte_timeout_s
         self.idle_unlock_s = idle_unlock_s
         self.port_path = ""            # the pty's path once started
-        self.start_time = 0.0          # monotonic time serving started (0.0: not started)
         # seconds from reading a request to having written its last reply (the emulator's own time)
         self.service_times_s: collections.deque[float] = collections.deque(maxlen=100_000)
         # CPU seconds of the serving thread over the same span (immune to the machine's load)
@@ -111,8 +93,18 @@ class SimBus:
         self._wake_r = self._wake_w = -1
         self._thread: threading.Thread | None = None
         self._stopping = threading.Event()
-        self._applied: dict[int, object] = {}   # id -> fault (kept so ids are not reused)
         self._wire_cut_until_s = 0.0            # monotonic time until which no servo hears anything
+
+    # The line's settings, read by the serving thread (faults may be changed while it serves).
+    faults = property(lambda self: self._line.faults, lambda self, value: setattr(self._line, "faults", value))
+    wire_timing = property(lambda self: self._line.wire_timing,
+                           lambda self, value: setattr(self._line, "wire_timing", value))
+    baud_rate = property(lambda self: self._line.baud_rate)
+
+    @property
+    def start_time(self) -> float:
+        """Monotonic time serving started (0.0: not started)."""
+        return self._line.start_time
 
     # ------------------------------------------------------------------ lifecycle
     def __enter__(self) -> "SimBus":
@@ -139,7 +131,7 @@ class SimBus:
             raise
         self._master, self._slave = master, slave
         self._wake_r, self._wake_w = os.pipe()
-        self.start_time = time.monotonic()
+        self._line.start_time = time.monotonic()
         self._stopping.clear()
         self._thread = threading.Thread(target=self._serve, name=f"pantilt-simbus {self.port_path}",
                                         daemon=True)
@@ -181,18 +173,7 @@ class SimBus:
 
     def servo(self, servo_id: int) -> Any:
         """The servo whose ID register is `servo_id` now (KeyError if none)."""
-        for servo in self._servos:
-            if servo.servo_id == servo_id:
-                return servo
-        for servo in self._servos:            # an ID changed over the wire: the original one works too
-            if servo.spec.servo_id == servo_id:
-                return servo
-        raise KeyError(f"no servo with ID {servo_id} on this bus")
-
-    @property
-    def _byte_s(self) -> float:
-        """Seconds one byte holds the wire (0 without `wire_timing`)."""
-        return BITS_PER_BYTE / self.baud_rate if self.wire_timing else 0.0
+        return self._line.servo(servo_id)
 
     # ------------------------------------------------------------------ the serving thread
     def _serve(self) -> None:
@@ -295,9 +276,7 @@ class SimBus:
 
     def _occupy_wire(self, arrival: float, n_bytes: int) -> float:
         """The wire clock: `n_bytes` of a request start at max(arrival, wire free); when they end."""
-        start = max(arrival, self._wire_free)
-        self._wire_free = end = start + n_bytes * self._byte_s
-        return end
+        return self._line.occupy_wire(arrival, n_bytes)
 
     def _resync(self, buf: bytearray, last_rx: float) -> None:
         """The front packet went stale (bytes stopped): drop its header and look for the next one."""
@@ -308,10 +287,8 @@ class SimBus:
                 self._consume(buf, last_rx)
 
     def _send(self, replies, rx_time: float, request_end: float) -> None:
-        """Write `replies` at their wire times: each starts its Return Delay Time after the previous
-        transmission ended (and not before its `not_before_s` slot), holds the wire for its bytes and
-        is delivered when its last byte is out (plus `faults.latency_ms`, an adapter's delay that does
-        not hold the wire). A reply the faults drop still held the wire (noise ate it).
+        """Write `replies` at their wire times (`wire.ServoLine.deliveries`: Return Delay Time, wire
+        time, `faults.latency_ms`, an adapter's delay that does not hold the wire; dropped replies).
 
         Replies due within COALESCE_S of each other go out in ONE write at the later due time, after
         one sleep: the client waits for every reply of a sync read before it acts, so the first
@@ -319,19 +296,7 @@ class SimBus:
         (and, with the client busy-polling in this process, another chance to lose the GIL between
         two status packets). No reply is ever written before its own due time.
         """
-        byte_s, faults = self._byte_s, self.faults
-        wire_end = request_end
-        plan = []
-        for reply in replies:
-            data = reply.data
-            if faults.active:
-                data = faults.mangle(data)
-            on_wire = len(reply.data if data is None else data)
-            start = max(wire_end + reply.delay_s, request_end + reply.not_before_s)
-            wire_end = start + on_wire * byte_s
-            if data is not None:
-                plan.append((wire_end + (faults.latency_ms / 1000.0 if faults.active else 0.0), data))
-        self._wire_free = max(self._wire_free, wire_end)
+        plan = self._line.deliveries(replies, request_end)
         i = 0
         while i < len(plan):
             j = i + 1
@@ -379,18 +344,7 @@ class SimBus:
 
     # ------------------------------------------------------------------ scheduled faults
     def _next_scheduled(self) -> float | None:
-        due = [self.start_time + f.at_s for f in self.faults.scheduled if id(f) not in self._applied]
-        return min(due) if due else None
+        return self._line.next_scheduled()
 
     def _run_scheduled(self, now: float) -> None:
-        for fault in list(self.faults.scheduled):
-            at = self.start_time + fault.at_s
-            if id(fault) in self._applied or at > now:
-                continue
-            self._applied[id(fault)] = fault
-            try:
-                servo = self.servo(fault.servo_id)
-            except KeyError:
-                log.warning("scheduled fault %s: no servo %d", fault.kind, fault.servo_id)
-                continue
-            servo.apply_scheduled(fault.kind, at)
+        self._line.run_scheduled(now, log.warning)

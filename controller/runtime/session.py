@@ -132,7 +132,7 @@ class BusSession:
                 plan = build_plan(start.pan_deg, start.tilt_deg)
             if on_planned is not None:
                 on_planned(plan)
-            loop = ControlLoop(self.head, bus, trace=trace, with_step=with_step)
+            loop = ControlLoop(self.head, bus, trace=trace, with_step=with_step, sleep=bus.sleep, clock=bus.clock)
             done = 0
             while True:
                 last_pass = passes is not None and done + 1 >= passes

@@ -5,16 +5,23 @@ pty for as long as the bus that talks to it is open. The driver only opens devic
 emulator knows nothing of configurations (both sit below the controller), so the controller builds
 the one and hands its pty to the other: `embedded_bus_for` here, used by `session.open_head_bus`,
 `device_for` (scan) and `sim_bus_for` (`pantilt sim`, on a pty for other processes).
+
+Inside `with virtual_sim() as sim:` the embedded emulator of port `sim` is a `VirtualBus` on
+`sim.clock` instead (no pty, no thread, no real waiting: the driver and the control loop run on
+virtual time); `sim.buses` are the buses built meanwhile. For tests: `--sim` commands and
+`Head.open()` run in-process in a fraction of their real time. Scans (`device_for`) stay on a pty.
 """
 from __future__ import annotations
 
 import contextlib
-from typing import Iterator
+from dataclasses import dataclass, field
+from typing import Callable, Iterator
 
 from pantilt.sim.bus import SimBus
 from pantilt.sim.faults import FaultConfig
 from pantilt.sim.servo import ServoSpec
 from pantilt.sim.servo1 import ServoSpec1
+from pantilt.sim.virtual import VirtualBus, VirtualClock
 
 from ..settings.model import HeadConfig
 
@@ -42,17 +49,59 @@ def start_embedded_bus(head: HeadConfig, faults: FaultConfig | None = None, *,
     return sim_bus_for(head, faults, wire_timing=wire_timing).start()
 
 
-def embedded_bus_for(head: HeadConfig) -> SimBus | None:
+@dataclass
+class VirtualSim:
+    """What `virtual_sim()` builds the embedded emulators with, and what it built."""
+
+    clock: VirtualClock = field(default_factory=VirtualClock)
+    faults: FaultConfig | None = None                     # given to each bus built (shared)
+    wire_timing: bool = False
+    prepare: Callable[[VirtualBus], None] | None = None   # called with each bus before it serves
+    buses: list[VirtualBus] = field(default_factory=list)
+
+    def build(self, head: HeadConfig) -> VirtualBus:
+        bus = VirtualBus(head_servo_specs(head), faults=self.faults, wire_timing=self.wire_timing,
+                         baud_rate=head.bus.baud_rate, clock=self.clock)
+        if self.prepare is not None:
+            self.prepare(bus)
+        self.buses.append(bus)
+        return bus.start()
+
+    @property
+    def bus(self) -> VirtualBus:
+        """The latest bus built (AssertionError if none)."""
+        assert self.buses, "no embedded emulator was built on virtual time"
+        return self.buses[-1]
+
+
+_virtual: list[VirtualSim] = []    # the innermost `virtual_sim()` block in force (any thread)
+
+
+@contextlib.contextmanager
+def virtual_sim(sim: VirtualSim | None = None) -> Iterator[VirtualSim]:
+    """Within the block, port `sim` is an emulator on virtual time (module docstring)."""
+    sim = sim if sim is not None else VirtualSim()
+    _virtual.append(sim)
+    try:
+        yield sim
+    finally:
+        _virtual.remove(sim)
+
+
+def embedded_bus_for(head: HeadConfig) -> SimBus | VirtualBus | None:
     """A started embedded emulator for `head` when its port is `sim` (the caller closes it with the
-    bus that talks to it), else None: a device path is the driver's to open."""
-    return start_embedded_bus(head) if head.bus.port == SIM_PORT else None
+    bus that talks to it), else None: a device path is the driver's to open. On virtual time inside
+    `virtual_sim()`."""
+    if head.bus.port != SIM_PORT:
+        return None
+    return _virtual[-1].build(head) if _virtual else start_embedded_bus(head)
 
 
 @contextlib.contextmanager
 def device_for(head: HeadConfig) -> Iterator[str]:
     """The device path to open for `head` within the block: its port, or for `sim` the pty of an
     embedded emulator started for the block."""
-    embedded = embedded_bus_for(head)
+    embedded = start_embedded_bus(head) if head.bus.port == SIM_PORT else None   # a pty: scans open a path
     try:
         yield head.bus.port if embedded is None else str(embedded.port_path)   # started: it has one
     finally:
