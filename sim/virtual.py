@@ -166,6 +166,10 @@ class VirtualBus:
         due = self._rx[0][0] if self._rx else until_s
         self.clock.advance_to(min(due, until_s))
 
+    def inject(self, data: bytes) -> None:
+        """`data` on the line for the client now, from no servo (noise, a stray packet)."""
+        heapq.heappush(self._rx, (self.clock.now(), next(self._order), bytes(data)))
+
     def next_due_s(self) -> float | None:
         """When the next reply byte becomes readable (None: nothing on its way)."""
         return self._rx[0][0] if self._rx else None

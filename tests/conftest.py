@@ -55,9 +55,10 @@ def virtual_head_bus(head, sim: VirtualBus) -> HeadBus:
 
 @contextlib.contextmanager
 def virtual_started_head(seed: int = 0, *, head=None, faults: FaultConfig | None = None,
-                         wire_timing: bool = False, **bus):
+                         wire_timing: bool = True, **bus):
     """A started `VirtualHead`: `head` (default: DEFAULT_HEAD with `bus` settings changed) on a
-    fresh VirtualBus of its servos whose fault draws use `seed`; closed after."""
+    fresh VirtualBus of its servos whose fault draws use `seed`, its wire timed at the baud rate as
+    a real bus is (so that every transaction takes time); closed after."""
     head = head if head is not None else head_on(sim_factory.SIM_PORT, **bus)
     clock = VirtualClock()
     sim = VirtualBus(sim_factory.head_servo_specs(head), faults=faults or FaultConfig(seed=seed),

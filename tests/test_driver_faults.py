@@ -1,12 +1,13 @@
 """The driver's fault policy against the emulator's injected faults: retries, stale readings,
-counters, an unplugged servo, hardware errors, a vanished port, an interrupted transaction."""
+counters, an unplugged servo, hardware errors, a vanished port, an interrupted transaction.
+
+On virtual time (conftest.virtual_started_head): the bus's own clock (`bus.clock`, `bus.sleep`)
+times everything, so the bounds below are exact and independent of the machine's load."""
 import dataclasses
-import os
 import re
-import time
 
 import pytest
-from conftest import head_on, started_head
+from conftest import virtual_head_bus, virtual_started_head
 from dynamixel_sdk import PacketHandler
 
 from pantilt.controller.errors import (
@@ -16,41 +17,42 @@ from pantilt.controller.errors import (
     ServoMissingError,
     ServoTimeoutError,
 )
-from pantilt.drivers.head_bus import BUS_SILENCE_MIN_S, SILENCE_MIN_S, HeadBus
-from pantilt.sim.bus import SimBus
+from pantilt.controller.settings.model import DEFAULT_HEAD
+from pantilt.drivers.head_bus import BUS_SILENCE_MIN_S, SILENCE_MIN_S
 from pantilt.sim.faults import FaultConfig
 from pantilt.sim.servo import ServoSpec as SimServoSpec
+from pantilt.sim.virtual import VirtualBus
 
 
 @pytest.fixture
 def started():
-    with started_head(7, max_consecutive_failures=5, retries=1) as (sim, bus):
+    with virtual_started_head(7, max_consecutive_failures=5, retries=1) as (bus, sim, _):
         yield sim, bus
 
 
 def settle_at(bus, pan_deg, tilt_deg):
-    deadline = time.monotonic() + 3
+    deadline = bus.clock() + 3
     while True:
         bus.write_goal_deg(pan_deg, tilt_deg)
         reading = bus.read_present()
         if not reading.stale and not reading.moving and abs(reading.pan_deg - pan_deg) < 0.1 \
                 and abs(reading.tilt_deg - tilt_deg) < 0.1:
             return reading
-        assert time.monotonic() < deadline
-        time.sleep(0.005)
+        assert bus.clock() < deadline
+        bus.sleep(0.005)
 
 
 def test_lost_replies_give_stale_readings_then_an_error_naming_the_servo(started):
     sim, bus = started
     good = settle_at(bus, 10.0, -5.0)
     sim.faults.drop_rate = 1.0
-    silent_from_s = time.monotonic()
+    silent_from_s = bus.clock()
     stale = []
     with pytest.raises(ServoTimeoutError) as info:
-        while time.monotonic() < silent_from_s + 10:
+        while bus.clock() < silent_from_s + 10:
             stale.append(bus.read_present())
     # given up after 5 failed ticks in a row AND, no servo answering, BUS_SILENCE_MIN_S, not before
-    assert len(stale) >= 4 and time.monotonic() - silent_from_s >= BUS_SILENCE_MIN_S
+    assert len(stale) >= 4 and bus.clock() - silent_from_s >= BUS_SILENCE_MIN_S
     for reading in stale:
         assert reading.stale
         assert (reading.pan_deg, reading.tilt_deg) == (good.pan_deg, good.tilt_deg)
@@ -73,7 +75,7 @@ def test_retry_within_budget_counts(started):
     1 - 0.7**2 = 0.51. Re-reading the servos that failed makes that much rarer."""
     sim, bus = started
     sim.faults.drop_rate = 0.3
-    readings = [bus.read_present(deadline_s=time.monotonic() + 0.1) for _ in range(100)]
+    readings = [bus.read_present(deadline_s=bus.clock() + 0.1) for _ in range(100)]
     sim.faults.drop_rate = 0.0
     retries = sum(c.retries for c in bus.counters.values())
     timeouts = sum(c.timeouts for c in bus.counters.values())
@@ -87,7 +89,7 @@ def test_no_retry_when_the_tick_budget_is_spent(started):
     sim, bus = started
     before = sum(c.retries for c in bus.counters.values())   # start-up may have retried on a loaded machine
     sim.faults.drop_rate = 1.0
-    reading = bus.read_present(deadline_s=time.monotonic())   # no time left for a re-send
+    reading = bus.read_present(deadline_s=bus.clock())   # no time left for a re-send
     sim.faults.drop_rate = 0.0
     assert reading.stale
     assert sum(c.retries for c in bus.counters.values()) == before
@@ -96,7 +98,7 @@ def test_no_retry_when_the_tick_budget_is_spent(started):
 def test_corrupt_replies_are_counted_and_ridden_out(started):
     sim, bus = started
     sim.faults.corrupt_rate = 0.02
-    readings = [bus.read_present(deadline_s=time.monotonic() + 0.1) for _ in range(80)]
+    readings = [bus.read_present(deadline_s=bus.clock() + 0.1) for _ in range(80)]
     sim.faults.corrupt_rate = 0.0
     assert sum(c.crc_errors for c in bus.counters.values()) > 0
     assert sum(not r.stale for r in readings) > 40
@@ -106,7 +108,7 @@ def test_corrupt_replies_are_counted_and_ridden_out(started):
 def test_garbage_between_packets_is_harmless(started):
     sim, bus = started
     sim.faults.garbage_rate = 0.5
-    readings = [bus.read_present(deadline_s=time.monotonic() + 0.1) for _ in range(40)]
+    readings = [bus.read_present(deadline_s=bus.clock() + 0.1) for _ in range(40)]
     sim.faults.garbage_rate = 0.0
     assert sum(r.stale for r in readings) <= 4
 
@@ -115,17 +117,17 @@ def test_unplugged_servo_is_named_with_what_was_last_heard(started):
     sim, bus = started
     settle_at(bus, 3.0, 20.0)
     sim.servo(2).unplug()
-    t0 = time.monotonic()
+    t0 = bus.clock()
     readings = []
     with pytest.raises(ServoTimeoutError) as info:
-        while time.monotonic() < t0 + 10:
+        while bus.clock() < t0 + 10:
             readings.append(reading := bus.read_present())
             assert 2 in reading.stale_ids
             assert abs(reading.pan_deg - 3.0) < 0.1
     # pan still read fresh (a loaded machine may make it miss a tick now and then)
     assert sum(1 not in r.stale_ids for r in readings) >= len(readings) / 2
     # issue 6: within 0.5 s of the silence (plus a loaded machine's slack), not at the first lost ticks
-    assert SILENCE_MIN_S <= time.monotonic() - t0 < 0.5 + 1.0
+    assert SILENCE_MIN_S <= bus.clock() - t0 < 0.5 + 1.0
     assert info.value.servo_id == 2
     assert "servo 2 (tilt) stopped answering" in str(info.value)
     assert "at 20.04 deg" in str(info.value)     # 20 deg is tick 2276 = 20.039 deg
@@ -139,7 +141,7 @@ def test_unplugged_first_servo_does_not_blind_the_bus_to_the_second(started):
     for _ in range(3):
         bus.write_goal_deg(3.0, 25.0)
         # a generous tick: servo 2 re-read alone until it answers, however loaded the machine
-        reading = bus.read_present(deadline_s=time.monotonic() + 1.0)
+        reading = bus.read_present(deadline_s=bus.clock() + 1.0)
         assert reading.stale and reading.stale_ids == (1,)
     assert reading.tilt_deg > 20.5                # tilt read fresh while pan is silent
     assert bus.counters[2].timeouts < bus.counters[1].timeouts   # servo 2 is not blamed for servo 1's
@@ -225,9 +227,9 @@ def test_keyboard_interrupt_between_tx_and_rx_leaves_the_port_usable(started, mo
 def test_corrupt_reply_error_type(started):
     sim, bus = started
     sim.faults.corrupt_rate = 1.0
-    give_up_s = time.monotonic() + 10          # until the servo is given up on, however slow the machine
+    give_up_s = bus.clock() + 10          # until the servo is given up on, however slow the machine
     with pytest.raises(ServoCorruptError) as info:
-        while time.monotonic() < give_up_s:
+        while bus.clock() < give_up_s:
             bus.read_present()
     sim.faults.corrupt_rate = 0.0
     assert info.value.servo_id == 1
@@ -254,8 +256,8 @@ def test_read_fresh_names_a_silent_servo(started):
 
 
 def test_start_on_a_noisy_bus():
-    with SimBus(faults=FaultConfig(seed=3, corrupt_rate=0.01, drop_rate=0.05)) as sim:
-        with HeadBus(head_on(sim.port_path)) as bus:
+    with VirtualBus(faults=FaultConfig(seed=3, corrupt_rate=0.01, drop_rate=0.05)) as sim:
+        with virtual_head_bus(DEFAULT_HEAD, sim) as bus:
             bus.start()
             bus.apply_exit_policy()
         sim.faults.corrupt_rate = sim.faults.drop_rate = 0.0
@@ -271,14 +273,14 @@ def test_stale_reading_keeps_the_latest_value_of_the_silent_servo(started):
     first = bus.read_fresh(timeout_s=2.0)
     sim.servo(1).move_horn_ticks(100)                 # 100 ticks = 8.79 deg (e-Manual: 4096 / turn)
     sim.servo(2).unplug()
-    pan_alone = bus.read_present(deadline_s=time.monotonic() + 0.5)
+    pan_alone = bus.read_present(deadline_s=bus.clock() + 0.5)
     assert pan_alone.stale and pan_alone.stale_ids == (2,)
     assert pan_alone.pan_deg - first.pan_deg == pytest.approx(100 * 360 / 4096, abs=0.1)
     assert pan_alone.tilt_deg == first.tilt_deg
     sim.servo(2).replug()
     sim.servo(1).unplug()
     sim.servo(2).move_horn_ticks(-50)
-    tilt_alone = bus.read_present(deadline_s=time.monotonic() + 0.5)
+    tilt_alone = bus.read_present(deadline_s=bus.clock() + 0.5)
     sim.servo(1).replug()
     assert tilt_alone.stale and tilt_alone.stale_ids == (1,)
     assert tilt_alone.pan_deg == pan_alone.pan_deg
@@ -304,18 +306,17 @@ def inject_after_first_write(sim, port, stray):
     def write_then_stray(packet):
         port.writePort = write
         written = write(packet)
-        os.write(sim._master, stray)      # the emulator's end of the pty (test only)
+        sim.inject(stray)                 # on the line ahead of the servo's reply
         return written
     port.writePort = write_then_stray
 
 
-@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_a_stray_reply_to_ping_is_not_taken_for_the_model_number():
     # A READ reply of Present Position 3233 from servo 1, arriving where its PING reply is awaited:
     # the SDK, which matches only the ID, reads "model number 3233" (seen in the soak). Rejected as
     # a stray packet and the PING re-sent, the start-up finds the XM430-W350 (1020).
-    with SimBus(faults=FaultConfig(seed=5)) as sim:
-        with HeadBus(head_on(sim.port_path)) as bus:
+    with VirtualBus(faults=FaultConfig(seed=5)) as sim:
+        with virtual_head_bus(DEFAULT_HEAD, sim) as bus:
             inject_after_first_write(sim, bus.servo_bus.transport.port, status_packet(1, [0xA1, 0x0C, 0, 0]))
             bus.start()
             sim.faults.latency_ms = 0.0
@@ -339,12 +340,12 @@ def test_a_stray_reply_to_read_is_not_taken_for_data(started, stray_params):
 
 
 def test_missing_servo_is_named_within_about_a_second():
-    with SimBus([SimServoSpec(1)]) as sim:
-        with HeadBus(head_on(sim.port_path)) as bus:
-            start_s = time.monotonic()
+    with VirtualBus([SimServoSpec(1)]) as sim:
+        with virtual_head_bus(DEFAULT_HEAD, sim) as bus:
+            start_s = bus.clock()
             with pytest.raises(ServoMissingError) as info:
                 bus.start()
-            elapsed_s = time.monotonic() - start_s
+            elapsed_s = bus.clock() - start_s
     print(f"missing servo reported after {elapsed_s:.3f} s")
     assert info.value.servo_id == 2 and "no servo answers at ID 2 (tilt)" in str(info.value)
     assert elapsed_s < 3.0      # ~0.6 s (PINGs of 34 ms for RETRY_WINDOW_S); loaded machines

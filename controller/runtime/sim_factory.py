@@ -55,7 +55,7 @@ class VirtualSim:
 
     clock: VirtualClock = field(default_factory=VirtualClock)
     faults: FaultConfig | None = None                     # given to each bus built (shared)
-    wire_timing: bool = False
+    wire_timing: bool = True                              # time passes on the wire, as on a real bus
     prepare: Callable[[VirtualBus], None] | None = None   # called with each bus before it serves
     buses: list[VirtualBus] = field(default_factory=list)
 
