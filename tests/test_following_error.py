@@ -13,7 +13,7 @@ import sys
 import time
 
 import pytest
-from conftest import head_on
+from conftest import head_on, virtual_head_bus
 
 from pantilt.controller.cli import app as cli
 from pantilt.controller.errors import ConfigError, FollowingError
@@ -25,6 +25,7 @@ from pantilt.controller.runtime.trace import read_trace
 from pantilt.controller.settings.model import DEFAULT_HEAD, MotionConfig
 from pantilt.drivers.head_bus import HeadBus, Reading
 from pantilt.sim.bus import SimBus
+from pantilt.sim.virtual import VirtualBus
 
 CLI = [sys.executable, "-m", "pantilt.controller"]
 
@@ -92,7 +93,7 @@ def test_the_packaged_configuration_documents_the_defaults():
 # ------------------------------------------------------------------------- on the emulator
 
 def run_move(sim, head, target, *, at_tick, action, trace=None, rate_hz=100.0):
-    """Run one move on `sim`; `action(sim)` is called once after tick `at_tick`. The raised error
+    """Run one move on the virtual bus `sim`; `action(sim)` is called once after tick `at_tick`. The raised error
     (or None) and the loop."""
     calls = []
 
@@ -101,12 +102,12 @@ def run_move(sim, head, target, *, at_tick, action, trace=None, rate_hz=100.0):
             calls.append(info)
             action(sim)
 
-    with HeadBus(head) as bus:
+    with virtual_head_bus(head, sim) as bus:
         bus.start()
         start = bus.read_fresh()
         plan = plan_move(head, start.pan_deg, start.tilt_deg, target, speed_dps=45.0, accel_dps2=180.0,
                          rate_hz=rate_hz)
-        loop = ControlLoop(head, bus, progress=progress, trace=trace)
+        loop = ControlLoop(head, bus, progress=progress, trace=trace, clock=bus.clock, sleep=bus.sleep)
         try:
             loop.run(plan)
         except Exception as err:     # noqa: BLE001 - the test looks at it
@@ -122,10 +123,9 @@ def torque_off_behind_the_drivers_back(servo_id):
     return action
 
 
-@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_torque_switched_off_under_a_moving_joint_is_named(tmp_path):
-    with SimBus() as sim:
-        head = head_on(sim.port_path, watchdog_ms=0)   # the following-error check alone
+    with VirtualBus(wire_timing=True) as sim:
+        head = head_on("sim", watchdog_ms=0)   # the following-error check alone
         err, loop = run_move(sim, head, JointTarget(0.0, 60.0), at_tick=20,
                              action=torque_off_behind_the_drivers_back(2))
     assert isinstance(err, FollowingError), err
@@ -137,16 +137,14 @@ def test_torque_switched_off_under_a_moving_joint_is_named(tmp_path):
     assert loop.result.stop_reason == f"fault: {text}"
 
 
-@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_a_joint_that_follows_is_never_stopped_even_at_one_tick_per_second():
     # 1 Hz: each goal is many degrees past the last reading, which is not a lag
-    with SimBus() as sim:
-        head = head_on(sim.port_path)
+    with VirtualBus(wire_timing=True) as sim:
+        head = head_on("sim")
         err, loop = run_move(sim, head, JointTarget(80.0, 40.0), at_tick=10 ** 9, action=None, rate_hz=1.0)
     assert err is None and loop.result.settled
 
 
-@pytest.mark.slow   # about a second or more of emulator time or examples
 def test_an_obstructed_joint_is_named_as_obstruction_or_overload():
     # the horn held still with torque on: Velocity Limit 0 makes the emulated servo unable to move
     def block(sim):
@@ -155,8 +153,8 @@ def test_an_obstructed_joint_is_named_as_obstruction_or_overload():
         servo.write_register("Velocity Limit", 0)     # EEPROM: torque must be off to write it
         servo.write_register("Torque Enable", 1)
 
-    with SimBus() as sim:
-        head = head_on(sim.port_path, watchdog_ms=0)   # the following-error check alone
+    with VirtualBus(wire_timing=True) as sim:
+        head = head_on("sim", watchdog_ms=0)   # the following-error check alone
         err, _ = run_move(sim, head, JointTarget(60.0, 0.0), at_tick=5, action=block)
     assert isinstance(err, FollowingError), err
     assert str(err).startswith("pan (servo 1) stopped following")
@@ -242,17 +240,17 @@ def rows(trace):
 
 
 def test_the_cause_of_a_lag_is_read_from_the_servo():
-    with SimBus() as sim:
-        head = head_on(sim.port_path)
-        with HeadBus(head) as bus:
+    with VirtualBus(wire_timing=True) as sim:
+        head = head_on("sim")
+        with virtual_head_bus(head, sim) as bus:
             bus.start()
             bus.write_goal_deg(0.0, 0.0)                   # arms the watchdog
             sim.servo(2).write_register("Bus Watchdog", 0)
             sim.servo(2).write_register("Bus Watchdog", 1)  # 20 ms: expires while nothing is sent
-            deadline = time.monotonic() + 30
+            deadline = bus.clock() + 30
             while sim.servo(2).read_register("Bus Watchdog") not in (-1, 255):   # expired
-                assert time.monotonic() < deadline
-                time.sleep(0.01)
+                assert bus.clock() < deadline
+                bus.sleep(0.01)
             assert bus.lag_cause(2).startswith("its Bus Watchdog expired")
             sim.servo(1).write_register("Bus Watchdog", 0)     # pan's never expires meanwhile
             assert bus.lag_cause(1).startswith("an obstruction or overload")
