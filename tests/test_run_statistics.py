@@ -16,18 +16,18 @@ from pantilt.controller.motion.planner import plan_move
 from pantilt.controller.motion.targets import JointTarget
 from pantilt.controller.runtime import control_loop, tick_stats
 from pantilt.controller.runtime.control_loop import ControlLoop
+from pantilt.controller.runtime.sim_factory import virtual_sim
 from pantilt.controller.runtime.tick_stats import ErrorHistogram
 from pantilt.controller.runtime.trace import read_trace
 from pantilt.controller.settings.model import DEFAULT_HEAD
-from pantilt.sim.bus import SimBus
 
 
 def test_arrival_line_reports_when_the_read_back_settled_not_the_plan(tmp_path, capsys):
     """A plan faster than the servo's own Velocity Limit (~275 deg/s in the emulator): the servo
     lags, and the line says when the trace's read-back got there."""
     trace_path = str(tmp_path / "t.csv")
-    with SimBus() as sim:
-        head = DEFAULT_HEAD.with_bus(port=sim.port_path)
+    with virtual_sim():                                  # port sim on virtual time
+        head = DEFAULT_HEAD.with_bus(port="sim")
         head = dataclasses.replace(head, pan=dataclasses.replace(head.pan, max_velocity_dps=1000.0,
                                                                  max_accel_dps2=100000.0))
         # the lag is the point here: keep the following-error check from stopping the move
@@ -53,8 +53,8 @@ def test_arrival_line_reports_when_the_read_back_settled_not_the_plan(tmp_path, 
 
 
 def test_arrival_of_a_move_the_servo_follows_is_about_the_planned_duration(capsys):
-    with SimBus() as sim:
-        head = DEFAULT_HEAD.with_bus(port=sim.port_path)
+    with virtual_sim():                                  # port sim on virtual time
+        head = DEFAULT_HEAD.with_bus(port="sim")
         plan = plan_move(head, 0.0, 0.0, JointTarget(20.0, 10.0), speed_dps=60.0, accel_dps2=240.0,
                          rate_hz=100.0)
         execute_move(head, JointTarget(20.0, 10.0), speed_dps=60.0, accel_dps2=240.0, rate_hz=100.0)
