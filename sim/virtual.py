@@ -94,9 +94,12 @@ class VirtualBus:
         self.close()
 
     def start(self) -> "VirtualBus":
+        """Serve (again, after `close()`: the servos keep their state, as a head whose adapter was
+        plugged back in; scheduled faults count from the first start)."""
         if self.port_path is None:
+            if not self._line.start_time:
+                self._line.start_time = self.clock.now()
             self.port_path = f"virtual:{id(self):x}"
-            self._line.start_time = self.clock.now()
         return self
 
     def close(self) -> None:

@@ -17,9 +17,9 @@ import pytest
 
 import pantilt.controller as api
 from pantilt.controller import Head
+from pantilt.controller.runtime import sim_factory
 from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.drivers.head_bus import HeadBus
-from pantilt.sim.bus import SimBus
 
 CENTRE_TICKS = 2048
 TICKS_PER_DEG = 4096 / 360
@@ -28,8 +28,9 @@ TICK_DEG = 1 / TICKS_PER_DEG
 
 @pytest.fixture
 def sim():
-    with SimBus() as bus:
-        yield bus
+    """One emulator on virtual time behind port `sim` for the whole test (every Head.open)."""
+    with sim_factory.virtual_sim(sim_factory.VirtualSim(shared=True)) as virtual:
+        yield virtual.build(DEFAULT_HEAD)
 
 
 def config_on(path, on_exit="hold"):
@@ -58,7 +59,7 @@ def count_calls(monkeypatch, cls, name):
 
 
 def test_move_to_arrives_where_the_servos_say_and_reports_it(sim):
-    with Head.open(config_on(sim.port_path)) as head:
+    with Head.open(config_on("sim")) as head:
         result = head.move_to(pan_deg=20, tilt_deg=-10, speed_dps=90)
         assert abs(servo_deg(sim, 1) - 20) <= TICK_DEG and abs(servo_deg(sim, 2) + 10) <= TICK_DEG
         tolerance_deg = DEFAULT_HEAD.motion.settle_tolerance_deg
@@ -73,7 +74,7 @@ def test_move_to_arrives_where_the_servos_say_and_reports_it(sim):
 def test_several_moves_share_one_bus_session_and_plan_from_the_last(sim, monkeypatch):
     opened = count_calls(monkeypatch, HeadBus, "__init__")   # one HeadBus: one port opened
     started = count_calls(monkeypatch, HeadBus, "start")
-    with Head.open(config_on(sim.port_path)) as head:
+    with Head.open(config_on("sim")) as head:
         head.move_to(15, 5, speed_dps=120)
         second = head.look_at(1.0, 0.0, 0.0, speed_dps=120)    # straight ahead: pan 0, tilt 0
         third = head.home()
@@ -85,12 +86,12 @@ def test_several_moves_share_one_bus_session_and_plan_from_the_last(sim, monkeyp
 
 
 def test_status_reads_what_the_servos_hold(sim):
-    with Head.open(config_on(sim.port_path)) as head:
+    with Head.open(config_on("sim")) as head:
         before = head.status()
         head.move_to(pan_deg=-30, tilt_deg=12, speed_dps=120)
         status = head.status()
     assert before.joints["pan"].torque_on is False               # status alone switched nothing on
-    assert status.ok and status.problems == () and status.port == sim.port_path
+    assert status.ok and status.problems == () and status.port == "sim"
     assert set(status.joints) == {"pan", "tilt"}
     pan, tilt = status.joints["pan"], status.joints["tilt"]
     assert (pan.servo_id, tilt.servo_id) == (DEFAULT_HEAD.pan.servo_id, DEFAULT_HEAD.tilt.servo_id)
@@ -102,7 +103,7 @@ def test_status_reads_what_the_servos_hold(sim):
 
 def test_closing_applies_the_exit_policy_once_and_twice_is_safe(sim, monkeypatch):
     applied = count_calls(monkeypatch, HeadBus, "apply_exit_policy")
-    head = Head.open(config_on(sim.port_path, on_exit="torque_off"))
+    head = Head.open(config_on("sim", on_exit="torque_off"))
     head.move_to(10, 0, speed_dps=120)
     assert sim.servo(1).read_register("Torque Enable") == 1
     head.close()
@@ -115,7 +116,7 @@ def test_closing_applies_the_exit_policy_once_and_twice_is_safe(sim, monkeypatch
 
 
 def test_hold_keeps_the_torque_on_after_close_and_a_with_block_closes(sim):
-    with Head.open(config_on(sim.port_path, on_exit="hold")) as head:
+    with Head.open(config_on("sim", on_exit="hold")) as head:
         head.move_to(-5, 5, speed_dps=120)
     assert head.closed
     assert sim.servo(1).read_register("Torque Enable") == 1
@@ -123,23 +124,23 @@ def test_hold_keeps_the_torque_on_after_close_and_a_with_block_closes(sim):
 
 def test_the_exit_policy_applies_when_a_with_block_raises(sim):
     with pytest.raises(RuntimeError, match="script bug"):
-        with Head.open(config_on(sim.port_path, on_exit="torque_off")) as head:
+        with Head.open(config_on("sim", on_exit="torque_off")) as head:
             head.move_to(8, 0, speed_dps=120)
             raise RuntimeError("script bug")
     assert sim.servo(1).read_register("Torque Enable") == 0
 
 
 def test_torque_only_is_left_as_switched(sim):
-    with Head.open(config_on(sim.port_path, on_exit="torque_off")) as head:
+    with Head.open(config_on("sim", on_exit="torque_off")) as head:
         head.torque(True)
     assert sim.servo(1).read_register("Torque Enable") == 1       # as `pantilt torque on` leaves it
-    with Head.open(config_on(sim.port_path)) as head:
+    with Head.open(config_on("sim")) as head:
         head.torque(False)
     assert sim.servo(1).read_register("Torque Enable") == 0
 
 
 def test_errors_are_exceptions_of_the_tree_and_a_refusal_changes_nothing(sim):
-    with Head.open(config_on(sim.port_path)) as head:
+    with Head.open(config_on("sim")) as head:
         with pytest.raises(api.TargetError, match="pan"):
             head.move_to(pan_deg=500, tilt_deg=0)
         with pytest.raises(api.UsageError, match="exactly one target"):
@@ -183,7 +184,7 @@ def test_nothing_is_printed(sim, tmp_path, capsys):
     sequence.write_text("loop: forever\nsteps:\n  - move: {pan: 12, tilt: 4}\n    speed: 120\n"
                         "  - move: {pan: -6, tilt: 0}\n    speed: 120\n", encoding="utf-8")
     passes = []
-    with Head.open(config_on(sim.port_path, on_exit="torque_off")) as head:
+    with Head.open(config_on("sim", on_exit="torque_off")) as head:
         head.plan_move(5, 5)
         head.move_to(5, 5, speed_dps=120, trace=str(tmp_path / "t.csv"))
         result = head.run(str(sequence), passes=2, on_pass_done=passes.append)
@@ -250,7 +251,7 @@ def test_a_stop_signal_mid_move_raises_and_applies_the_exit_policy_at_once(sim):
 
     previous = signal.signal(signal.SIGINT, escaped)
     try:
-        with Head.open(config_on(sim.port_path, on_exit="torque_off")) as head:
+        with Head.open(config_on("sim", on_exit="torque_off")) as head:
             with pytest.raises(api.MotionInterrupted) as info:
                 head.move_to(90, 0, speed_dps=45, on_planned=lambda plan: os.kill(os.getpid(), signal.SIGINT))
             assert info.value.exit_code == 130
@@ -289,7 +290,7 @@ def test_the_command_line_plans_what_the_api_plans(tmp_path, capsys, flags, keyw
 
 
 def test_run_takes_a_packaged_sequence_by_name(sim):
-    with Head.open(config_on(sim.port_path)) as head:
+    with Head.open(config_on("sim")) as head:
         timeline = head.plan_sequence("patrol")          # by name, as `pantilt run patrol`
         assert timeline.duration_s > 0
         with pytest.raises(api.UsageError, match="nor a packaged sequence of that name"):

@@ -141,7 +141,7 @@ def test_a_later_pass_refused_on_the_bus_is_refused_before_the_first_pass_moves(
     assert columns["t"].size == 0 and comments[-1].startswith("stop: refused:")
 
 
-def test_a_refusal_between_passes_ends_the_trace_with_a_stop_line(tmp_path):
+def test_a_refusal_between_passes_ends_the_trace_with_a_stop_line(tmp_path, virtual_sim):
     # whatever refuses the next pass (here a builder that does so on purpose), the trace's last line
     # says why, with the counters of the passes that ran
     needs_bus()
@@ -149,7 +149,7 @@ def test_a_refusal_between_passes_ends_the_trace_with_a_stop_line(tmp_path):
     from pantilt.controller.motion.planner import plan_move
     from pantilt.controller.motion.targets import JointTarget
 
-    head = DEFAULT_HEAD.with_bus(port="sim")
+    head = DEFAULT_HEAD.with_bus(port="sim")        # on virtual time (the fixture)
     calls = []
 
     def build(from_pan_deg, from_tilt_deg):

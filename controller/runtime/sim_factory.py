@@ -57,9 +57,13 @@ class VirtualSim:
     faults: FaultConfig | None = None                     # given to each bus built (shared)
     wire_timing: bool = True                              # time passes on the wire, as on a real bus
     prepare: Callable[[VirtualBus], None] | None = None   # called with each bus before it serves
+    shared: bool = False          # one emulator for every open (servos keep their state, as a real head)
     buses: list[VirtualBus] = field(default_factory=list)
 
     def build(self, head: HeadConfig) -> VirtualBus:
+        """A started VirtualBus with the servos of `head` (with `shared`: the first one, again)."""
+        if self.shared and self.buses:
+            return self.buses[0].start()
         bus = VirtualBus(head_servo_specs(head), faults=self.faults, wire_timing=self.wire_timing,
                          baud_rate=head.bus.baud_rate, clock=self.clock)
         if self.prepare is not None:
