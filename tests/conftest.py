@@ -49,8 +49,9 @@ class VirtualHead(NamedTuple):
 
 
 def virtual_head_bus(head, sim: VirtualBus) -> HeadBus:
-    """A HeadBus of `head`'s protocol (not opened) on the virtual bus `sim` (closed with it)."""
-    return head_bus_class(head)(head.with_bus(port=sim_factory.SIM_PORT), embedded=sim)
+    """A HeadBus of `head`'s protocol (not opened) on the virtual bus `sim`, which it closes with
+    itself (`sim` serves again here if an earlier bus closed it: its servos keep their state)."""
+    return head_bus_class(head)(head.with_bus(port=sim_factory.SIM_PORT), embedded=sim.start())
 
 
 @contextlib.contextmanager

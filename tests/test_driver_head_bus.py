@@ -5,9 +5,9 @@ Expected register values are computed here from the e-Manual's figures (4096 tic
 """
 import dataclasses
 import math
-import time
 
 import pytest
+from conftest import virtual_head_bus
 
 from pantilt.controller.errors import (
     ConfigError,
@@ -23,6 +23,7 @@ from pantilt.drivers.head_bus import HeadBus
 from pantilt.sim.bus import SimBus
 from pantilt.sim.servo import ServoSpec
 from pantilt.sim.testing import SdkClient, no_leaks
+from pantilt.sim.virtual import VirtualBus
 
 TICKS_PER_DEG = 4096 / 360
 
@@ -38,13 +39,21 @@ def head_on(path, pan=None, tilt=None, **bus):
 
 @pytest.fixture
 def sim():
+    """The emulated servos on virtual time (conftest): `sim.clock` is the bus's time."""
+    with VirtualBus(wire_timing=True) as bus:
+        yield bus
+
+
+@pytest.fixture
+def pty_sim():
+    """The emulator on a pty, for what is about the port itself (an SDK client of its own, fds)."""
     with SimBus() as bus:
         yield bus
 
 
 @pytest.fixture
 def started(sim):
-    bus = HeadBus(head_on(sim.port_path))
+    bus = virtual_head_bus(head_on("sim"), sim)
     bus.start()
     yield sim, bus
     bus.close()
@@ -52,15 +61,15 @@ def started(sim):
 
 def wait_reading(bus, pan_deg, tilt_deg, timeout_s=3.0, tolerance_deg=0.1):
     """Keep sending the goal until the read-back is there; the last reading."""
-    deadline = time.monotonic() + timeout_s
+    deadline = bus.clock() + timeout_s
     while True:
         bus.write_goal_deg(pan_deg, tilt_deg)
         reading = bus.read_present()
         if not reading.stale and abs(reading.pan_deg - pan_deg) <= tolerance_deg \
                 and abs(reading.tilt_deg - tilt_deg) <= tolerance_deg:
             return reading
-        assert time.monotonic() < deadline, reading
-        time.sleep(0.005)
+        assert bus.clock() < deadline, reading
+        bus.sleep(0.005)
 
 
 # ------------------------------------------------------------------------------------ start-up
@@ -81,8 +90,9 @@ def test_start_configures_the_servos(started):
     assert sim.servo(2).read_register("Max Position Limit") == 3072
 
 
-def test_start_seen_by_an_independent_sdk_client(started):
-    sim, bus = started
+def test_start_seen_by_an_independent_sdk_client(pty_sim):
+    sim, bus = pty_sim, HeadBus(head_on(pty_sim.port_path))
+    bus.start()
     bus.close()   # release the exclusive lock so a plain SDK client can look
     with SdkClient(sim.port_path) as client:
         value, result, error = client.ph.read1ByteTxRx(client.port, 2, 11)
@@ -93,7 +103,7 @@ def test_start_seen_by_an_independent_sdk_client(started):
 
 def test_torque_on_does_not_jump(sim):
     sim.servo(1).move_horn_ticks(512)   # turned by hand: 45 deg
-    bus = HeadBus(head_on(sim.port_path))
+    bus = virtual_head_bus(head_on("sim"), sim)
     bus.start()
     try:
         reading = bus.read_present()
@@ -105,7 +115,7 @@ def test_torque_on_does_not_jump(sim):
 
 def test_start_refuses_a_joint_outside_its_limits(sim):
     sim.servo(2).move_horn_ticks(round(100 * TICKS_PER_DEG))   # tilt at 100 deg > 90
-    with HeadBus(head_on(sim.port_path)) as bus:
+    with virtual_head_bus(head_on("sim"), sim) as bus:
         with pytest.raises(ConfigError, match=r"tilt \(servo 2\) is at 100\.\d deg, above joints.tilt.max_deg 90 "
                                               r"\(limits -90..90 deg\)"):
             bus.start()
@@ -114,12 +124,12 @@ def test_start_refuses_a_joint_outside_its_limits(sim):
 
 
 def test_start_writes_eeprom_only_when_it_differs(sim):
-    head = head_on(sim.port_path)
-    with HeadBus(head) as bus:
+    head = head_on("sim")
+    with virtual_head_bus(head, sim) as bus:
         bus.start()
     sim.servo(1).write_register("Torque Enable", 0)
     sim.servo(1).write_register("Return Delay Time", 77)
-    with HeadBus(head) as bus:
+    with virtual_head_bus(head, sim) as bus:
         bus.start()
     assert sim.servo(1).read_register("Return Delay Time") == 0
 
@@ -128,14 +138,14 @@ def _restart_logging_writes(sim, head):
     """A second controller starting on a head that is already holding: (write logs, log records)."""
     for servo in sim.servos:
         servo.write_log = []
-    with HeadBus(head) as bus:
+    with virtual_head_bus(head, sim) as bus:
         bus.start()
     return {servo.servo_id: servo.write_log for servo in sim.servos}
 
 
 def test_restart_on_a_holding_head_never_cuts_torque_and_keeps_each_goal(sim, caplog):
-    head = head_on(sim.port_path)
-    with HeadBus(head) as bus:
+    head = head_on("sim")
+    with virtual_head_bus(head, sim) as bus:
         bus.start()
         wait_reading(bus, 20.0, 35.0)
         bus.apply_exit_policy()        # hold: torque stays on
@@ -162,8 +172,8 @@ def test_restart_on_a_holding_head_never_cuts_torque_and_keeps_each_goal(sim, ca
 
 
 def test_restart_with_a_differing_eeprom_setting_reconfigures_that_servo_only_and_says_so(sim, caplog):
-    head = head_on(sim.port_path)
-    with HeadBus(head) as bus:
+    head = head_on("sim")
+    with virtual_head_bus(head, sim) as bus:
         bus.start()
         wait_reading(bus, -10.0, 15.0)
     sim.servo(2).write_register("Return Delay Time", 77)   # behind the driver's back, torque on
@@ -188,7 +198,7 @@ def test_first_start_of_a_limp_servo_writes_eeprom_without_a_warning(sim, caplog
     for servo in sim.servos:
         servo.write_log = []
     with caplog.at_level("WARNING", logger="pantilt"):
-        with HeadBus(head_on(sim.port_path)) as bus:
+        with virtual_head_bus(head_on("sim"), sim) as bus:
             bus.start()
     assert caplog.text == ""
     writes = sim.servo(2).write_log
@@ -197,8 +207,8 @@ def test_first_start_of_a_limp_servo_writes_eeprom_without_a_warning(sim, caplog
 
 
 def test_model_mismatch_names_servo_and_models():
-    with SimBus([ServoSpec(1, "XM430-W350"), ServoSpec(2, "XL430-W250")]) as sim:
-        with HeadBus(head_on(sim.port_path)) as bus:
+    with VirtualBus([ServoSpec(1, "XM430-W350"), ServoSpec(2, "XL430-W250")]) as sim:
+        with virtual_head_bus(head_on("sim"), sim) as bus:
             with pytest.raises(ModelMismatchError) as info:
                 bus.start()
         assert info.value.servo_id == 2
@@ -209,8 +219,8 @@ def test_model_mismatch_names_servo_and_models():
 
 
 def test_missing_servo_at_start():
-    with SimBus([ServoSpec(1)]) as sim:
-        with HeadBus(head_on(sim.port_path)) as bus:
+    with VirtualBus([ServoSpec(1)]) as sim:
+        with virtual_head_bus(head_on("sim"), sim) as bus:
             with pytest.raises(ServoMissingError) as info:
                 bus.start()
         assert info.value.servo_id == 2
@@ -233,7 +243,7 @@ def test_goal_round_trip(started):
 def test_velocity_and_moving_while_moving(started):
     sim, bus = started
     bus.write_goal_deg(170.0, 0.0)
-    time.sleep(0.05)
+    sim.clock.sleep(0.05)
     reading = bus.read_present()
     assert reading.moving
     assert reading.pan_velocity_dps > 10
@@ -242,10 +252,10 @@ def test_velocity_and_moving_while_moving(started):
 
 
 def test_reversed_joint_with_offset(sim):
-    head = head_on(sim.port_path, tilt={"zero_offset_ticks": 1500, "direction": -1,
+    head = head_on("sim", tilt={"zero_offset_ticks": 1500, "direction": -1,
                                         "min_deg": -40.0, "max_deg": 40.0})
     sim.servo(2).move_horn_ticks(1500 - 2048)   # horn at the configured zero
-    with HeadBus(head) as bus:
+    with virtual_head_bus(head, sim) as bus:
         bus.start()
         assert sim.servo(2).read_register("Min Position Limit") == round(1500 - 40 * TICKS_PER_DEG)
         assert sim.servo(2).read_register("Max Position Limit") == round(1500 + 40 * TICKS_PER_DEG)
@@ -280,7 +290,7 @@ def test_watchdog_armed_while_streaming_and_stops_a_dead_controller(started):
     bus.read_present()    # a round trip: the emulator has handled the (unanswered) SYNC_WRITEs
     assert sim.servo(1).read_register("Bus Watchdog") == DEFAULT_HEAD.bus.watchdog_ms // 20
     bus.write_goal_deg(170.0, 0.0)                    # a long move, then the controller goes silent
-    time.sleep(0.3)
+    sim.clock.sleep(0.3)
     for servo in (sim.servo(1), sim.servo(2)):
         assert servo.read_register("Bus Watchdog") == 0xFF      # expired
         assert servo.read_register("Moving") == 0
@@ -301,7 +311,7 @@ def test_a_slow_control_rate_arms_a_watchdog_that_outlasts_its_ticks(started):
         bus.write_goal_deg(2.0 * step, 0.0)
         bus.read_present()
         assert sim.servo(1).read_register("Bus Watchdog") == 38     # ceil(750 ms / 20 ms)
-        time.sleep(0.25)
+        sim.clock.sleep(0.25)
         assert sim.servo(1).read_register("Bus Watchdog") != 0xFF   # not expired between ticks
     bus.set_tick_period_s(0.01)                 # back to 100 Hz: the configured 100 ms again
     bus.write_goal_deg(6.0, 0.0)
@@ -310,7 +320,7 @@ def test_a_slow_control_rate_arms_a_watchdog_that_outlasts_its_ticks(started):
 
 
 def test_watchdog_disabled_by_config(sim):
-    with HeadBus(head_on(sim.port_path, watchdog_ms=0)) as bus:
+    with virtual_head_bus(head_on("sim", watchdog_ms=0), sim) as bus:
         bus.start()
         bus.write_goal_deg(1.0, 1.0)
         bus.read_present()
@@ -320,8 +330,8 @@ def test_watchdog_disabled_by_config(sim):
 # ------------------------------------------------------------------------------------ exit, torque
 
 def test_exit_policies(sim):
-    head = head_on(sim.port_path, pan={"on_exit": "hold"}, tilt={"on_exit": "torque_off"})
-    with HeadBus(head) as bus:
+    head = head_on("sim", pan={"on_exit": "hold"}, tilt={"on_exit": "torque_off"})
+    with virtual_head_bus(head, sim) as bus:
         bus.start()
         wait_reading(bus, 5.0, 5.0)
         bus.apply_exit_policy()
@@ -329,14 +339,14 @@ def test_exit_policies(sim):
     assert sim.servo(2).read_register("Torque Enable") == 0
     for servo in (sim.servo(1), sim.servo(2)):
         assert servo.read_register("Bus Watchdog") == 0
-    time.sleep(0.15)   # the watchdog is off: holding does not expire
+    sim.clock.sleep(0.15)   # the watchdog is off: holding does not expire
     assert sim.servo(1).read_register("Bus Watchdog") == 0
     assert sim.servo(1).read_register("Torque Enable") == 1
 
 
 def test_set_torque(sim):
     sim.servo(1).move_horn_ticks(100)
-    with HeadBus(head_on(sim.port_path)) as bus:
+    with virtual_head_bus(head_on("sim"), sim) as bus:
         bus.set_torque(True)
         assert [sim.servo(i).read_register("Torque Enable") for i in (1, 2)] == [1, 1]
         assert sim.servo(1).read_register("Goal Position") == 2148      # holds where it was
@@ -361,8 +371,8 @@ def test_status_reports_each_servo(started):
 
 
 def test_status_of_missing_servo():
-    with SimBus([ServoSpec(2)]) as sim:
-        with HeadBus(head_on(sim.port_path)) as bus:
+    with VirtualBus([ServoSpec(2)]) as sim:
+        with virtual_head_bus(head_on("sim"), sim) as bus:
             pan, tilt = bus.status()
     assert not pan.answering and tilt.answering
 
@@ -377,9 +387,9 @@ def test_status_error_number_names_servo_and_register(started):
     assert "EEPROM written while torque is on" in str(info.value)
 
 
-def test_close_is_idempotent_and_leaks_nothing(sim):
+def test_close_is_idempotent_and_leaks_nothing(pty_sim):
     with no_leaks():
-        bus = HeadBus(head_on(sim.port_path))
+        bus = HeadBus(head_on(pty_sim.port_path))
         bus.start()
         bus.close()
         bus.close()
@@ -415,7 +425,7 @@ def test_error_only_read_status_is_an_error_not_data(started):
 
 def test_hardware_error_at_start_refuses_and_says_how_to_recover(sim):
     sim.servo(1).inject_hardware_error("encoder")
-    with HeadBus(head_on(sim.port_path)) as bus:
+    with virtual_head_bus(head_on("sim"), sim) as bus:
         with pytest.raises(ServoHardwareError, match=r"servo 1 \(pan\): hardware error: motor encoder.*"
                                                      r"pantilt reboot 1"):
             bus.start()
@@ -425,7 +435,7 @@ def test_hardware_error_at_start_refuses_and_says_how_to_recover(sim):
 
 def test_slow_servo_velocity_limit_warns(sim, caplog):
     sim.servo(2).write_register("Velocity Limit", 100)    # 100 x 0.229 rpm = 137 deg/s < 180
-    with HeadBus(head_on(sim.port_path)) as bus:
+    with virtual_head_bus(head_on("sim"), sim) as bus:
         with caplog.at_level("WARNING", logger="pantilt"):
             bus.start()
     assert "servo 2 (tilt): the servo's Velocity Limit is 137 deg/s, below max_velocity_dps 180" in caplog.text

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import head_on, virtual_head_bus, virtual_started_head
+from conftest import head_on, virtual_started_head
 
 from pantilt.controller.errors import ServoHardwareError, ServoTimeoutError
 from pantilt.controller.motion.planner import plan_move
@@ -53,7 +53,8 @@ def test_a_ten_second_move_runs_on_virtual_time_and_arrives_where_the_servos_say
         virtual_start_s, wall_start_s = clock.now(), time.perf_counter()
         loop = run_plan(bus, plan)
         virtual_s, wall_s = clock.now() - virtual_start_s, time.perf_counter() - wall_start_s
-        print(f"\n{plan.duration_s:.2f} s move: {virtual_s:.3f} s of virtual time in {wall_s * 1000:.0f} ms of wall time")
+        print(f"\n{plan.duration_s:.2f} s move: {virtual_s:.3f} s of virtual time in "
+              f"{wall_s * 1000:.0f} ms of wall time")
         assert loop.result.settled and loop.result.ticks_sent == plan.n_samples - 1
         assert virtual_s >= plan.duration_s - 1e-9
         # the emulated servos' own registers (ticks; zero offset 2048 = 0 deg)
@@ -201,6 +202,5 @@ def test_a_closed_virtual_bus_is_a_vanished_port():
 def test_virtual_head_bus_refuses_a_bus_not_serving():
     from pantilt.controller.errors import PortError
 
-    sim = VirtualBus()
     with pytest.raises(PortError, match="not serving"):
-        virtual_head_bus(DEFAULT_HEAD, sim).open()
+        HeadBus(DEFAULT_HEAD, embedded=VirtualBus()).open()     # never started
