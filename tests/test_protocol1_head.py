@@ -4,9 +4,9 @@ Expected register values are worked out from the e-Manual's units (AX: 1023 unit
 512 = centre, Moving Speed 0.111 rpm; MX: 4096 over 360 deg, 0.114 rpm), not from the driver."""
 import dataclasses
 import math
-import time
 
 import pytest
+from conftest import virtual_head_bus
 
 from pantilt.controller.errors import ConfigError, LimitError, ServoHardwareError, ServoTimeoutError, UsageError
 from pantilt.controller.settings.head_file import load_config
@@ -15,6 +15,7 @@ from pantilt.drivers.head_bus1 import HeadBus1
 from pantilt.sim.bus import SimBus
 from pantilt.sim.faults import FaultConfig
 from pantilt.sim.servo1 import ServoSpec1
+from pantilt.sim.virtual import VirtualBus
 
 AX_HEAD = "config/ax12_head.yaml"
 
@@ -34,28 +35,28 @@ def mx_head(port):
 
 def stream_to(bus, pan_deg, tilt_deg, timeout_s=10.0, tolerance_deg=0.6):
     """Stream the same goal until the read-back is there (a deadline, never a fixed sleep)."""
-    deadline = time.monotonic() + timeout_s
+    deadline = bus.clock() + timeout_s
     while True:
         bus.write_goal_deg(pan_deg, tilt_deg)
         reading = bus.read_present()
         if abs(reading.pan_deg - pan_deg) <= tolerance_deg and abs(reading.tilt_deg - tilt_deg) <= tolerance_deg:
             return reading
-        assert time.monotonic() < deadline, f"did not arrive: {reading}"
-        time.sleep(0.01)
+        assert bus.clock() < deadline, f"did not arrive: {reading}"
+        bus.sleep(0.01)
 
 
 @pytest.fixture
 def ax_sim():
-    with SimBus([ServoSpec1(1, "AX-12A"), ServoSpec1(2, "AX-12A")]) as sim:
+    with VirtualBus([ServoSpec1(1, "AX-12A"), ServoSpec1(2, "AX-12A")], wire_timing=True) as sim:
         yield sim
 
 
 def test_the_protocol_selects_the_bus_class(ax_sim):
-    assert head_bus_class(ax_head(ax_sim.port_path)) is HeadBus1
+    assert head_bus_class(ax_head("sim")) is HeadBus1
 
 
 def test_start_writes_the_configuration_to_the_servos(ax_sim):
-    with HeadBus1(ax_head(ax_sim.port_path)) as bus:
+    with virtual_head_bus(ax_head("sim"), ax_sim) as bus:
         bus.start()
         pan, tilt = ax_sim.servo(1), ax_sim.servo(2)
         assert pan.read_register("Return Delay Time") == 0
@@ -68,7 +69,7 @@ def test_start_writes_the_configuration_to_the_servos(ax_sim):
 
 
 def test_goals_are_ticks_of_the_ax_scale_and_read_back_in_degrees(ax_sim):
-    with HeadBus1(ax_head(ax_sim.port_path)) as bus:
+    with virtual_head_bus(ax_head("sim"), ax_sim) as bus:
         bus.start()
         reading = stream_to(bus, 90.0, -45.0, tolerance_deg=300 / 1023)    # within one tick of the goal
         assert ax_sim.servo(1).read_register("Goal Position") == round(512 + 90 * 1023 / 300)      # 819
@@ -78,7 +79,7 @@ def test_goals_are_ticks_of_the_ax_scale_and_read_back_in_degrees(ax_sim):
 
 
 def test_each_ticks_moving_speed_is_the_speed_of_its_step(ax_sim):
-    with HeadBus1(ax_head(ax_sim.port_path)) as bus:
+    with virtual_head_bus(ax_head("sim"), ax_sim) as bus:
         bus.start()
         bus.set_tick_period_s(0.01)
         ax_sim.servo(1).write_log = []
@@ -97,7 +98,8 @@ def test_each_ticks_moving_speed_is_the_speed_of_its_step(ax_sim):
     ("MX-28", mx_head, 1, round(2048 + 100 * 4096 / 360)),      # one BULK_READ of both
 ])
 def test_ax_reads_each_servo_and_mx_bulk_reads_both(model, head_of, packets_per_read, pan_goal_ticks):
-    with SimBus([ServoSpec1(1, model), ServoSpec1(2, model)]) as sim, HeadBus1(head_of(sim.port_path)) as bus:
+    with VirtualBus([ServoSpec1(1, model), ServoSpec1(2, model)], wire_timing=True) as sim, \
+            virtual_head_bus(head_of("sim"), sim) as bus:
         bus.start()
         before = sim.packets_received
         assert not bus.read_present().stale
@@ -108,7 +110,7 @@ def test_ax_reads_each_servo_and_mx_bulk_reads_both(model, head_of, packets_per_
 
 
 def test_a_goal_outside_the_limits_is_refused_and_not_sent(ax_sim):
-    with HeadBus1(ax_head(ax_sim.port_path)) as bus:
+    with virtual_head_bus(ax_head("sim"), ax_sim) as bus:
         bus.start()
         before = ax_sim.packets_received
         with pytest.raises(LimitError, match="tilt goal 95.0000 deg is outside the tilt limits -90..90"):
@@ -117,7 +119,7 @@ def test_a_goal_outside_the_limits_is_refused_and_not_sent(ax_sim):
 
 
 def test_reboot_is_refused_with_the_power_cycle_advice(ax_sim):
-    with HeadBus1(ax_head(ax_sim.port_path)) as bus:
+    with virtual_head_bus(ax_head("sim"), ax_sim) as bus:
         with pytest.raises(UsageError, match="Protocol 1.0, which has no REBOOT.*power-cycle"):
             bus.reboot(1)
 
@@ -126,20 +128,20 @@ def test_a_locked_eeprom_refuses_start_before_anything_is_written(ax_sim):
     ax_sim.servo(2).write_register("Lock", 1)
     for sid in (1, 2):
         ax_sim.servo(sid).write_log = []
-    with HeadBus1(ax_head(ax_sim.port_path)) as bus:
+    with virtual_head_bus(ax_head("sim"), ax_sim) as bus:
         with pytest.raises(ConfigError, match="servo 2 .tilt.: its EEPROM is locked.*Power-cycle"):
             bus.start()
     assert ax_sim.servo(1).write_log == [] and ax_sim.servo(2).write_log == []
 
 
 def test_an_overload_while_streaming_names_the_servo_and_the_condition(ax_sim):
-    with HeadBus1(ax_head(ax_sim.port_path)) as bus:
+    with virtual_head_bus(ax_head("sim"), ax_sim) as bus:
         bus.start()
         stream_to(bus, 10.0, 0.0)
         ax_sim.servo(2).inject_hardware_error("overload")
         with pytest.raises(ServoHardwareError) as info:
-            deadline = time.monotonic() + 5.0
-            while time.monotonic() < deadline:
+            deadline = bus.clock() + 5.0
+            while bus.clock() < deadline:
                 bus.write_goal_deg(10.0, 0.0)
                 bus.read_present()
         assert info.value.servo_id == 2 and "overload" in info.value.bit_names
@@ -148,28 +150,29 @@ def test_an_overload_while_streaming_names_the_servo_and_the_condition(ax_sim):
 
 
 def test_an_unplugged_servo_stops_the_stream_naming_it():
-    with SimBus([ServoSpec1(1), ServoSpec1(2)]) as sim, HeadBus1(ax_head(sim.port_path)) as bus:
+    with VirtualBus([ServoSpec1(1), ServoSpec1(2)], wire_timing=True) as sim, \
+            virtual_head_bus(ax_head("sim"), sim) as bus:
         bus.start()
         sim.servo(2).unplug()
-        deadline = time.monotonic() + 10.0
+        deadline = bus.clock() + 10.0
         with pytest.raises(ServoTimeoutError) as info:
-            while time.monotonic() < deadline:
+            while bus.clock() < deadline:
                 bus.write_goal_deg(0.0, 0.0)
                 bus.read_present()
-                time.sleep(0.01)
+                bus.sleep(0.01)
         assert info.value.servo_id == 2 and "servo 2 (tilt) stopped answering" in str(info.value)
 
 
 def test_lost_replies_are_retried_within_the_tick():
     faults = FaultConfig(drop_rate=0.2, seed=7)
-    with SimBus([ServoSpec1(1), ServoSpec1(2)], faults=FaultConfig(seed=7)) as sim, \
-            HeadBus1(ax_head(sim.port_path)) as bus:
+    with VirtualBus([ServoSpec1(1), ServoSpec1(2)], faults=FaultConfig(seed=7), wire_timing=True) as sim, \
+            virtual_head_bus(ax_head("sim"), sim) as bus:
         bus.start()
         sim.faults = faults
         good = 0
         for _ in range(100):
             bus.write_goal_deg(0.0, 0.0)
-            good += not bus.read_present(deadline_s=time.monotonic() + 0.05).stale
+            good += not bus.read_present(deadline_s=bus.clock() + 0.05).stale
         assert good >= 80             # 20 % of the replies lost; few ticks lose both tries of a servo
         assert sum(c.retries for c in bus.counters.values()) > 0
 
@@ -184,7 +187,7 @@ def test_a_head_whose_models_do_not_speak_the_bus_class_protocol_is_refused():
         HeadBus(ax_head("/dev/null").with_bus(protocol=2.0))
 
 
-@pytest.mark.slow      # two Protocol 1.0 scans: a PING to each of 254 IDs
+@pytest.mark.slow      # two Protocol 1.0 scans (a device path: on the pty): a PING to each of 254 IDs
 def test_scan_finds_1_0_servos_only_at_their_baud_rate():
     from pantilt.drivers.scan import scan
 
@@ -197,10 +200,10 @@ def test_scan_finds_1_0_servos_only_at_their_baud_rate():
 
 def test_a_servo_answering_reads_only_is_set_up_without_waiting_for_write_replies(ax_sim):
     ax_sim.servo(1).write_register("Status Return Level", 1)     # PING and READ answered, WRITE not
-    with HeadBus1(ax_head(ax_sim.port_path)) as bus:
-        started_s = time.monotonic()
+    with virtual_head_bus(ax_head("sim"), ax_sim) as bus:
+        started_s = bus.clock()
         bus.start()
-        assert time.monotonic() - started_s < 5.0
+        assert bus.clock() - started_s < 5.0
         assert ax_sim.servo(1).read_register("Status Return Level") == 2
         assert ax_sim.servo(1).read_register("Torque Enable") == 1
         assert bus.counters[1].timeouts == 0
