@@ -242,20 +242,24 @@ def test_bus_start_up_rides_out_1pct_corruption():
     # Start-up (PING, EEPROM reads and writes, torque on) and the session's first read (read_fresh)
     # ride out the same transient faults as streaming: every start of 15 succeeds (with 3 tries per
     # transaction, ~1 start in 10 failed: "corrupt reply to PING", "... READ Velocity Limit").
-    from pantilt.drivers.head_bus import HeadBus
+    # in this process on virtual time: the emulator `pantilt sim --seed 6 --corrupt-rate 0.01` serves
+    from conftest import virtual_head_bus
 
-    with serve("--corrupt-rate", "0.01") as sim:
-        head = DEFAULT_HEAD.with_bus(port=sim.port)
-        failures = []
-        for _ in range(15):
-            with HeadBus(head) as bus:
-                try:
-                    bus.start()
-                    assert not bus.read_fresh().stale
-                    bus.apply_exit_policy()
-                except Exception as err:  # noqa: BLE001 - collecting every kind of failure
-                    failures.append(f"{type(err).__name__}: {err}")
-        assert not failures, failures
+    from pantilt.controller.runtime.sim_factory import head_servo_specs
+    from pantilt.sim.faults import FaultConfig
+    from pantilt.sim.virtual import VirtualBus
+
+    sim = VirtualBus(head_servo_specs(DEFAULT_HEAD), faults=FaultConfig(corrupt_rate=0.01, seed=6), wire_timing=True)
+    failures = []
+    for _ in range(15):
+        with virtual_head_bus(DEFAULT_HEAD, sim) as bus:
+            try:
+                bus.start()
+                assert not bus.read_fresh().stale
+                bus.apply_exit_policy()
+            except Exception as err:  # noqa: BLE001 - collecting every kind of failure
+                failures.append(f"{type(err).__name__}: {err}")
+    assert not failures, failures
 
 
 # ------------------------------------------------------------------ a servo goes silent mid-move
