@@ -6,14 +6,12 @@ configuration or a target that must be refused. Two independent witnesses say no
 the emulator's log of every write it took from the bus stays empty, and every register of both
 servos (EEPROM, RAM and the present position) reads as before.
 """
-import time
-
 import pytest
-from conftest import head_on
+from conftest import head_on, virtual_head_bus
 
 from pantilt.controller.cli import app as cli
-from pantilt.drivers.head_bus import HeadBus
-from pantilt.sim.bus import SimBus
+from pantilt.controller.runtime import sim_factory
+from pantilt.controller.settings.model import DEFAULT_HEAD
 
 HOLD_PAN_DEG, HOLD_TILT_DEG = 20.0, 40.0
 TICKS_PER_DEG = 4096 / 360          # X-series: 0.087890625 deg per tick (e-Manual)
@@ -21,17 +19,17 @@ TICKS_PER_DEG = 4096 / 360          # X-series: 0.087890625 deg per tick (e-Manu
 
 def hold_at(sim, pan_deg, tilt_deg, timeout_s=20.0):
     """A session that moved the head to (pan, tilt) and left it holding there (on_exit: hold)."""
-    with HeadBus(head_on(sim.port_path)) as bus:
+    with virtual_head_bus(head_on("sim"), sim) as bus:
         bus.start()
-        deadline = time.monotonic() + timeout_s
+        deadline = bus.clock() + timeout_s
         while True:
             bus.write_goal_deg(pan_deg, tilt_deg)
             reading = bus.read_present()
             if not reading.stale and not reading.moving and abs(reading.pan_deg - pan_deg) < 0.1 \
                     and abs(reading.tilt_deg - tilt_deg) < 0.1:
                 break
-            assert time.monotonic() < deadline, reading
-            time.sleep(0.005)
+            assert bus.clock() < deadline, reading
+            bus.sleep(0.005)
         bus.apply_exit_policy()
 
 
@@ -44,7 +42,10 @@ def registers(sim):
 
 @pytest.fixture
 def holding():
-    with SimBus() as sim:
+    """The head holding at (HOLD_PAN_DEG, HOLD_TILT_DEG): one emulator on virtual time behind port
+    `sim` for the whole test (every command in this process opens it again)."""
+    with sim_factory.virtual_sim(sim_factory.VirtualSim(shared=True)) as virtual:
+        sim = virtual.build(DEFAULT_HEAD)
         hold_at(sim, HOLD_PAN_DEG, HOLD_TILT_DEG)
         yield sim
 
@@ -95,7 +96,7 @@ def test_a_refusal_changes_nothing_on_the_head(case, holding, tmp_path, capsys):
     path = config(tmp_path, text)
     seq = tmp_path / "seq.yaml"
     seq.write_text(BY_170)
-    argv = [{"CONFIG": path, "SEQ": str(seq)}.get(arg, arg) for arg in argv] + ["--port", holding.port_path]
+    argv = [{"CONFIG": path, "SEQ": str(seq)}.get(arg, arg) for arg in argv] + ["--port", "sim"]
     before = registers(holding)
     for servo in holding.servos:
         servo.write_log = []
@@ -115,7 +116,7 @@ def test_a_latched_hardware_error_on_one_servo_leaves_the_other_untouched(holdin
     before = registers(holding)
     for servo in holding.servos:
         servo.write_log = []
-    assert cli.main(["move-to", "--pan", "0", "--tilt", "0", "--port", holding.port_path]) == 1
+    assert cli.main(["move-to", "--pan", "0", "--tilt", "0", "--port", "sim"]) == 1
     assert "servo 2 (tilt)" in capsys.readouterr().err
     assert holding.servo(1).write_log == [] and holding.servo(2).write_log == []
     assert registers(holding) == before
@@ -125,6 +126,6 @@ def test_a_latched_hardware_error_on_one_servo_leaves_the_other_untouched(holdin
 def test_after_a_refusal_a_fitting_configuration_still_moves(holding, tmp_path, capsys):
     # the refusal left nothing half-done: the same head, a configuration that fits, moves
     assert cli.main(["move-to", "--pan", "0", "--tilt", "10", "--config", config(tmp_path, TILT_MAX_30),
-                     "--port", holding.port_path]) == 2
-    assert cli.main(["move-to", "--pan", "0", "--tilt", "10", "--port", holding.port_path]) == 0
+                     "--port", "sim"]) == 2
+    assert cli.main(["move-to", "--pan", "0", "--tilt", "10", "--port", "sim"]) == 0
     assert "arrived" in capsys.readouterr().out
