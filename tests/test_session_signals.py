@@ -20,10 +20,10 @@ from pantilt.controller.cli.bus_run import execute_move, execute_timeline
 from pantilt.controller.errors import MotionInterrupted
 from pantilt.controller.motion.planner import plan_move
 from pantilt.controller.motion.targets import JointTarget
+from pantilt.controller.runtime import sim_factory
 from pantilt.controller.runtime.trace import read_trace
 from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.drivers.head_bus import HeadBus
-from pantilt.sim.bus import SimBus
 
 CENTRE_TICKS = 2048
 TICKS_PER_DEG = 4096 / 360
@@ -46,8 +46,9 @@ def guard_signals():
 
 @pytest.fixture
 def sim():
-    with SimBus() as bus:
-        yield bus
+    """One emulator on virtual time behind port `sim` for the whole test."""
+    with sim_factory.virtual_sim(sim_factory.VirtualSim(shared=True)) as virtual:
+        yield virtual.build(DEFAULT_HEAD)
 
 
 def limp_on_exit(path):
@@ -79,7 +80,7 @@ def summary_counts(comment):
 def test_signal_during_start_up_stops_before_moving(sim, monkeypatch, tmp_path, signum, exit_code):
     signal_during_start(monkeypatch, signum)
     trace_path = str(tmp_path / "t.csv")
-    head = limp_on_exit(sim.port_path)
+    head = limp_on_exit("sim")
     with pytest.raises(MotionInterrupted) as info:
         execute_move(head, JointTarget(40.0, 20.0), speed_dps=90.0, accel_dps2=360.0, rate_hz=100.0,
                      trace_path=trace_path)
@@ -95,7 +96,7 @@ def test_signal_during_start_up_stops_before_moving(sim, monkeypatch, tmp_path, 
 
 
 def test_signal_between_passes_stops_before_the_next_pass(sim, tmp_path):
-    head = limp_on_exit(sim.port_path)
+    head = limp_on_exit("sim")
     targets = [20.0, -20.0]            # pass 1 goes to pan 20, pass 2 would go back to -20
     built = []
 
@@ -131,7 +132,7 @@ def test_signal_after_arrival_still_exits_as_interrupted(sim, monkeypatch, tmp_p
     monkeypatch.setattr(HeadBus, "apply_exit_policy", apply_exit_policy)
     trace_path = str(tmp_path / "t.csv")
     with pytest.raises(MotionInterrupted) as info:
-        execute_move(limp_on_exit(sim.port_path), JointTarget(5.0, 0.0), speed_dps=90.0,
+        execute_move(limp_on_exit("sim"), JointTarget(5.0, 0.0), speed_dps=90.0,
                      accel_dps2=360.0, rate_hz=100.0, trace_path=trace_path)
     assert info.value.exit_code == 143
     assert "after the move had ended" in str(info.value)
@@ -143,7 +144,7 @@ def test_signal_after_arrival_still_exits_as_interrupted(sim, monkeypatch, tmp_p
 
 def test_cli_signal_during_start_up_is_one_line_and_exit_143(sim, monkeypatch, capsys):
     signal_during_start(monkeypatch, signal.SIGTERM)
-    code = cli.main(["move-to", "--port", sim.port_path, "--pan", "10", "--tilt", "0"])
+    code = cli.main(["move-to", "--port", "sim", "--pan", "10", "--tilt", "0"])
     out, err = capsys.readouterr()
     assert code == 143
     assert err.splitlines() == ["pantilt move-to: error: SIGTERM: stopped before moving at pan 0.0 deg, "
