@@ -204,3 +204,33 @@ def test_virtual_head_bus_refuses_a_bus_not_serving():
 
     with pytest.raises(PortError, match="not serving"):
         HeadBus(DEFAULT_HEAD, embedded=VirtualBus()).open()     # never started
+
+
+def test_the_cli_in_this_process_runs_sim_on_virtual_time(virtual_sim, capsys):
+    from pantilt.controller.cli import app
+
+    assert app.main(["move-to", "--sim", "--pan", "-60", "--tilt", "15", "--speed", "30"]) == 0
+    out = capsys.readouterr().out
+    assert "arrived at pan -60.0" in out
+    sim = virtual_sim.bus
+    assert abs(sim.servo(1).read_register("Present Position") - (2048 - 60.0 * TICKS_PER_DEG)) <= 2
+    assert virtual_sim.clock.now() - sim.start_time >= 2.0      # the move's own time, none of it waited
+
+
+def test_virtual_sim_switches_port_sim_only_inside_its_block():
+    from pantilt.controller.runtime import sim_factory
+
+    with sim_factory.virtual_sim() as outer:
+        with sim_factory.virtual_sim() as inner:
+            built = sim_factory.embedded_bus_for(DEFAULT_HEAD)
+            assert isinstance(built, VirtualBus) and inner.buses == [built] and outer.buses == []
+            built.close()
+        built = sim_factory.embedded_bus_for(DEFAULT_HEAD)
+        assert outer.buses == [built]
+        built.close()
+    assert sim_factory.embedded_bus_for(DEFAULT_HEAD.with_bus(port="/dev/null")) is None
+    pty = sim_factory.embedded_bus_for(DEFAULT_HEAD)
+    try:
+        assert isinstance(pty, SimBus) and pty.port_path.startswith("/dev/pts/")
+    finally:
+        pty.close()
