@@ -5,8 +5,9 @@
 
 The thread reads the pty master, frames packets with `protocol.decode`, runs them through the
 `Dispatcher` (Protocol 1.0 servos, `ServoSpec1`: `protocol1.decode` and `Dispatcher1`; one bus
-speaks one protocol; `wire.ServoLine` holds them, shared with `virtual.VirtualBus`) and writes the replies after each servo's Return Delay Time and after the faults of
-`faults` (see `faults.py`). With `wire_timing` a wire clock models the half-duplex bus at
+speaks one protocol; `wire.ServoLine` holds them, shared with `virtual.VirtualBus`) and writes
+the replies after each servo's Return Delay Time and after the faults of `faults` (see
+`faults.py`). With `wire_timing` a wire clock models the half-duplex bus at
 `baud_rate`, 10 bits per byte: the wire is busy for every byte of every request and reply,
 including requests that get no reply (a 2-servo SYNC_WRITE's 24 bytes take 240 us at 1 Mbps); a
 request's bytes start when it arrives or when the wire is next free, whichever is later, and its

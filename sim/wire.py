@@ -77,9 +77,7 @@ class ServoLine:
         wire_end = request_end_s
         plan = []
         for reply in replies:
-            data = reply.data
-            if faults.active:
-                data = faults.mangle(data)
+            data: bytes | None = faults.mangle(reply.data) if faults.active else reply.data
             on_wire = len(reply.data if data is None else data)
             start = max(wire_end + reply.delay_s, request_end_s + reply.not_before_s)
             wire_end = start + on_wire * byte_s
