@@ -2,8 +2,9 @@
 
 `dynamixel_easy_sdk/control_table/dynamixel.model` maps model numbers to files; each `<model>.model`
 file has a `[type info]` section (position range), a `[unit info]` section (velocity unit) and a
-`[control table]` section (address, size, name). This module only parses them; `registers.py`
-and `units.py` turn them into addresses and conversions.
+`[control table]` section (address, size, name). This module only parses them, into `ModelTable`s
+(`model_table.py`, importable from here too); `registers.py` and `units.py` turn them into
+addresses and conversions.
 
 Model names are spelled as ROBOTIS prints them: file `xm430_w350.model` is model "XM430-W350".
 Only X-series models with every register the driver uses are supported on Protocol 2.0 (their
@@ -16,8 +17,10 @@ file (model 30), which pantilt does not support.
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
 from importlib.resources import files
+
+from .model_table import ModelTable
+from .protocol1_models import TABLES as PROTOCOL1_TABLES
 
 _TABLE_DIR = files("dynamixel_easy_sdk") / "control_table"
 
@@ -28,17 +31,6 @@ REQUIRED_REGISTERS = (
     "Bus Watchdog", "Profile Acceleration", "Profile Velocity", "Goal Position", "Moving", "Velocity Limit",
     "Present Velocity", "Present Position", "Present Input Voltage", "Present Temperature",
 )
-
-
-@dataclass(frozen=True)
-class ModelTable:
-    """One model's control table as the SDK's `.model` file states it."""
-
-    name: str                             # "XM430-W350"
-    number: int                           # model number a PING returns (1020)
-    registers: dict[str, tuple[int, int]]  # register name -> (address, size in bytes)
-    type_info: dict[str, float]           # e.g. value_of_zero_radian_position -> 2048
-    unit_info: dict[str, tuple[float, str, str]]  # data name -> (value, unit, "signed"/"unsigned")
 
 
 def model_name_from_file(file_name: str) -> str:
@@ -61,10 +53,8 @@ def model_numbers() -> dict[str, int]:
 def load_model(name: str) -> ModelTable:
     """A Protocol 1.0 model's table, else parse `<name>.model`. KeyError if the model is not
     listed in `dynamixel.model`."""
-    from .protocol1_models import TABLES
-
-    if name in TABLES:
-        return TABLES[name]
+    if name in PROTOCOL1_TABLES:
+        return PROTOCOL1_TABLES[name]
     number = model_numbers()[name]
     text = (_TABLE_DIR / f"{name.lower().replace('-', '_')}.model").read_text(encoding="utf-8")
     sections: dict[str, list[list[str]]] = {}
@@ -93,9 +83,7 @@ def load_model(name: str) -> ModelTable:
 def supported_models(protocol: int = 2) -> tuple[str, ...]:
     """Names of the models the driver can run on Dynamixel Protocol `protocol` (1 or 2), sorted."""
     if protocol == 1:
-        from .protocol1_models import TABLES
-
-        return tuple(sorted(TABLES))
+        return tuple(sorted(PROTOCOL1_TABLES))
     found = []
     for name in model_numbers():
         if not (name.startswith("X") or name.startswith("2X")):
@@ -123,9 +111,7 @@ def model_name_of_number(number: int, protocol: int = 2) -> str | None:
     """The model name of a model number a servo reported on Dynamixel Protocol `protocol`, or None
     when neither pantilt's 1.0 tables nor the SDK list it."""
     if protocol == 1:
-        from .protocol1_models import TABLES
-
-        return next((name for name, table in TABLES.items() if table.number == number), None)
+        return next((name for name, table in PROTOCOL1_TABLES.items() if table.number == number), None)
     for name, value in model_numbers().items():
         if value == number:
             return name

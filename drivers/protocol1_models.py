@@ -2,7 +2,7 @@
 
 dynamixel-sdk 4.1.0 bundles no control table for them (its `mx_28.model`, `mx_64.model` and
 `mx_106.model` are the MX *2.0* firmware's X-style tables, model numbers 30/311/321), so their
-tables are written here, in the `control_table.ModelTable` shape the rest of the driver reads,
+tables are written here, in the `model_table.ModelTable` shape the rest of the driver reads,
 from the ROBOTIS e-Manual pages "AX-12/AX-12+/AX-12A", "AX-18F/AX-18A", "MX-28T/R/AT/AR",
 "MX-64T/R/AT/AR" and "MX-106T/R" (Protocol 1.0 control tables). Only the registers the driver
 uses or shows are listed.
@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 
-from .control_table import ModelTable
+from .model_table import ModelTable
 
 PROTOCOL = 1
 # Bit rates a pantilt head may run a Protocol 1.0 bus at (the ones both AX and MX reach within the
