@@ -11,6 +11,7 @@
     transport      opening a port exclusively; packet timeouts per port, adapted to reply times
     servo_bus      instructions, with SDK result codes turned into exceptions (the one place)
     head_bus       HeadBus: the pan-tilt head in degrees (start-up, streaming, faults, exit)
+    silence        how long a silent servo is tolerated (the driver and the control loop agree)
     scan           which servos answer on a bus
 
 The driver imports nothing from `pantilt.controller` or `pantilt.sim` (tests/test_layers.py): the

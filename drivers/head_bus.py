@@ -68,6 +68,7 @@ from .errors import (
 from .head_settings import HeadSettings, JointSettings
 from .registers import registers_for
 from .servo_bus import FaultCounters, ServoBus, WriteThenRead, hardware_error_names
+from .silence import BUS_SILENCE_MIN_S, SILENCE_MIN_S
 from .transport import Transport, open_port
 from .units import JointUnits, temperature_degc, voltage_v
 from .x_series import WATCHDOG_MAX_UNITS, WATCHDOG_UNIT_MS
@@ -87,13 +88,6 @@ WATCHDOG_EXPIRED = 0xFF            # Bus Watchdog (98) reads -1 once it expired 
 WATCHDOG_SUSPECT_FRACTION = 0.5    # a servo unheard for this part of its watchdog time may have expired
 OPERATING_MODES = {0: "current", 1: "velocity", 3: "position", 4: "extended position",
                    5: "current-based position", 16: "PWM"}
-# A servo is given up on after `max_consecutive_failures` failed ticks in a row AND this long
-# without a reply: at 100 Hz five ticks are 50 ms, which a descheduled emulator or a USB hiccup can
-# last with every servo fine (issue 6 bounds the stop on a silent servo at 0.5 s).
-SILENCE_MIN_S = 0.2
-# ... and when no servo answers at all: that is the bus or the emulator stalled far more often than
-# every servo gone at once, and the servos' Bus Watchdog stops them meanwhile by itself.
-BUS_SILENCE_MIN_S = 0.4
 
 
 class EmbeddedServer(Protocol):

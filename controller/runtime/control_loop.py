@@ -38,29 +38,13 @@ from ..errors import BusError, FollowingError, MotionError, MotionInterrupted, O
 from ..motion.plan import Plan
 from ..motion.planner import plan_stop
 from ..settings.model import HeadConfig
+from .bus_reading import BusReading
 from .following_error import FollowingMonitor
 from .stale_reads import StaleReadMonitor
 from .stop_signals import STOP_SIGNALS, handled_stop_signals
 from .tick_stats import ErrorHistogram
 from .timer_slack import tight_timer_slack
 from .trace import TraceWriter
-
-
-class BusReading(Protocol):
-    """Both joints read back at one instant (`drivers.head_bus.Reading`)."""
-
-    @property
-    def pan_deg(self) -> float: ...
-    @property
-    def tilt_deg(self) -> float: ...
-    @property
-    def pan_velocity_dps(self) -> float: ...
-    @property
-    def tilt_velocity_dps(self) -> float: ...
-    @property
-    def stale(self) -> bool: ...                  # this tick's read failed: some values are the last good ones
-    @property
-    def stale_ids(self) -> tuple[int, ...]: ...   # the servos whose values are the last good ones
 
 
 class FaultCounts(Protocol):

@@ -15,12 +15,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 from ..settings.model import HeadConfig
-
-if TYPE_CHECKING:
-    from .control_loop import BusReading
+from .bus_reading import BusReading
 
 
 @dataclass(frozen=True)

@@ -8,15 +8,11 @@ servo (the Bus Watchdog stops the servos meanwhile).
 """
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
-from pantilt.drivers.head_bus import BUS_SILENCE_MIN_S, SILENCE_MIN_S
+from pantilt.drivers.silence import BUS_SILENCE_MIN_S, SILENCE_MIN_S
 
 from ..errors import BusError
 from ..settings.model import HeadConfig
-
-if TYPE_CHECKING:
-    from .control_loop import BusReading
+from .bus_reading import BusReading
 
 
 class StaleReadMonitor:
