@@ -364,6 +364,43 @@ def test_every_import_goes_down_the_layers(pantilt_imports):
     assert not found, f"{len(found)} imports against the layer order:\n  " + "\n  ".join(found)
 
 
+# The driver modules that load dynamixel-sdk and pyserial, and the two doors the controller reaches
+# them through (a session opens a bus by its protocol; `pantilt scan` probes one). Anything else in
+# the controller sees the bus only as the Protocols of runtime/control_loop.py, so a dry run, a
+# plan or a monitor loads no SDK (and runs on a virtual bus).
+SDK_MODULES = {f"pantilt.drivers.{m}" for m in ("servo_bus", "servo_bus1", "transport")}
+BUS_DOORS = {"pantilt.drivers.buses", "pantilt.drivers.scan"}
+
+
+def bus_entries(imports: list[Import], root: Path = ROOT) -> list[str]:
+    """Controller imports (that run) of a driver module that loads the SDK, other than the doors."""
+    loads_sdk = set(SDK_MODULES)
+    running = [imp for imp in imports if not imp.type_checking]
+    while grown := {imp.source for imp in running
+                    if imp.target in loads_sdk and _within(imp.source, "pantilt.drivers")} - loads_sdk:
+        loads_sdk |= grown
+    return [f"{imp.where(root)}: {imp.source} imports {imp.target}, which loads the SDK (reach the bus "
+            f"through {' or '.join(sorted(BUS_DOORS))})" for imp in running
+            if _within(imp.source, C) and imp.target in loads_sdk - BUS_DOORS]
+
+
+def test_the_controller_reaches_the_sdk_only_through_its_doors(pantilt_imports):
+    found = bus_entries(pantilt_imports)
+    assert not found, "\n  ".join(["imports of the driver's bus outside its doors:", *found])
+
+
+def test_an_import_of_the_concrete_bus_is_named(tmp_path):
+    files = _write(tmp_path, {"pantilt.drivers.head_bus": "from .servo_bus import ServoBus\n",
+                              "pantilt.drivers.servo_bus": "import dynamixel_sdk\n",
+                              "pantilt.drivers.buses": "from .head_bus import HeadBus\n",
+                              f"{C}.runtime.stale_reads": "from pantilt.drivers.head_bus import SILENCE_MIN_S\n",
+                              f"{C}.runtime.session": "def open_bus():\n    from pantilt.drivers.buses import x\n",
+                              f"{C}.runtime.typed": "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
+                                                    "    from pantilt.drivers.head_bus import HeadBus\n"})
+    assert [p.split(",")[0] for p in bus_entries(read_imports(files)[0], root=tmp_path)] == [
+        f"runtime_stale_reads.py:1: {C}.runtime.stale_reads imports pantilt.drivers.head_bus"]
+
+
 # -- the reader and the checks on made-up sources ------------------------------------------------
 
 def _write(tmp_path: Path, sources: dict[str, str]) -> dict[str, Path]:
