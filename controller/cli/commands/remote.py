@@ -102,7 +102,7 @@ def torque(args: argparse.Namespace) -> int:
 
 def status(args: argparse.Namespace) -> int:
     from ...errors import PantiltError
-    from .status import _table
+    from ..status_table import status_table
 
     try:
         with _remote_head(args) as head:
@@ -119,7 +119,7 @@ def status(args: argparse.Namespace) -> int:
         where = f"sim ({document['device']})" if document["port"] == "sim" else document["device"]
         print(f"bus {where} at {document['baud_rate']} baud")
         # ServoStatus's one derived field, computed as it computes it
-        print(_table([SimpleNamespace(**servo, model_ok=servo.get("reported_model") == servo.get("model"))
+        print(status_table([SimpleNamespace(**servo, model_ok=servo.get("reported_model") == servo.get("model"))
                       for servo in document["servos"]]))
     for problem in problems:
         print(f"pantilt status: {problem}", file=sys.stderr)

@@ -15,6 +15,7 @@ import json
 import sys
 
 from ...errors import PantiltError
+from ..status_table import status_table
 from . import remote
 from .common import add_bus_arguments, add_config_argument, load_head_config
 from .remote import add_remote_argument, check_local_flags
@@ -51,32 +52,9 @@ def run(args: argparse.Namespace) -> int:
     else:
         where = f"sim ({status.device})" if status.port == "sim" else status.device
         print(f"bus {where} at {status.baud_rate} baud")
-        print(_table(status.servos))
+        print(status_table(status.servos))
     for problem in status.problems:
         print(f"pantilt status: {problem}", file=sys.stderr)
     for note in status.notes:
         print(f"pantilt status: note: {note}", file=sys.stderr)
     return 0 if status.ok else 1
-
-
-def _table(statuses) -> str:
-    header = ("ID", "joint", "model", "fw", "torque", "angle_deg", "vel_dps", "temp_C", "volt_V",
-              "hw_error", "mode", "watchdog", "limits_deg", "retries", "crc", "timeouts")
-    rows: list[tuple[str, ...]] = [header]
-    for s in statuses:
-        counters = (str(s.counters.get("retries", 0)), str(s.counters.get("crc_errors", 0)),
-                    str(s.counters.get("timeouts", 0)))
-        if not s.answering:
-            rows.append((str(s.servo_id), s.joint, s.model, "-", "no reply", *["-"] * 8, *counters))
-            continue
-        if not s.model_ok:
-            rows.append((str(s.servo_id), s.joint, f"{s.reported_model or s.model_number} (!)", str(s.firmware),
-                         *["-"] * 9, *counters))
-            continue
-        rows.append((str(s.servo_id), s.joint, s.model, str(s.firmware), "on" if s.torque_on else "off",
-                     f"{s.angle_deg:.2f}", f"{s.velocity_dps:.1f}", f"{s.temperature_c:.0f}",
-                     f"{s.voltage_v:.1f}", ",".join(s.hardware_errors) or "none",
-                     s.operating_mode.replace(" ", "-"), s.watchdog.replace(" ", ""),
-                     f"{s.position_limits_deg[0]:g}..{s.position_limits_deg[1]:g}", *counters))
-    widths = [max(len(row[i]) for row in rows) for i in range(len(header))]
-    return "\n".join("  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip() for row in rows)
