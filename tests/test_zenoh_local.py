@@ -349,6 +349,23 @@ def test_state_is_published_at_the_configured_rate_with_its_fields():
         HeadServer(DEFAULT_HEAD, "x", NetworkOptions(), state_rate_hz=0)
 
 
+def test_remote_status_prints_the_table_local_status_prints(two_heads, capsys):
+    from pantilt.controller.cli import app
+
+    def table(out: str) -> list[dict]:
+        lines = out.splitlines()   # "bus ...", the header, one row per servo
+        header = lines[1].split()
+        return [dict(zip(header, line.split())) for line in lines[2:]]
+
+    assert app.main(["status", "--remote", "a", "--connect", two_heads[0].endpoint]) == 0
+    remote = table(capsys.readouterr().out)
+    assert app.main(["status"]) == 0   # the packaged head, as served: the embedded emulator
+    local = table(capsys.readouterr().out)
+    same = ("ID", "joint", "model", "fw", "hw_error")   # not its limits: serving writes them
+    assert [{k: row[k] for k in same} for row in remote] == [{k: row[k] for k in same} for row in local]
+    assert [list(row) for row in remote] == [list(row) for row in local] and len(remote) == 2
+
+
 def test_status_json_of_a_head_nobody_serves_is_still_a_document(capsys):
     from pantilt.controller.cli import app
 
