@@ -277,5 +277,6 @@ def test_the_wheel_carries_the_license_the_sequences_and_their_format(tmp_path):
                 == (ROOT / "docs" / "sequences.md").read_text(encoding="utf-8"))
         assert "pantilt/controller/__main__.py" in names
         assert "pantilt/controller/cli/commands/sequences.py" in names
-        for module in ("motion/planner.py", "motion/retime.py", "geometry/boresight.py", "settings/numbers.py"):
+        for module in ("motion/planner.py", "motion/retime.py", "geometry/boresight.py", "settings/numbers.py",
+                       "report/plot.py"):
             assert f"pantilt/controller/{module}" in names

@@ -215,7 +215,7 @@ class Console:
 
     # ------------------------------------------------------------------ sequences (the folder only)
     def sequences(self) -> list[dict]:
-        from ..cli.commands.sequences import description
+        from ..report.sequences import description
 
         found = []
         for entry in sorted(os.listdir(self.sequences_dir)):
@@ -252,7 +252,7 @@ class Console:
         """The dry-run plot (angles, speeds, sky chart) as `pantilt run NAME --dry-run --plot` draws it."""
         import io
 
-        from ..cli.plot import plot_trace, require_matplotlib
+        from ..report.plot import plot_trace, require_matplotlib
         from ..sequence.timeline import plan_columns
 
         require_matplotlib()

@@ -9,6 +9,7 @@ import argparse
 import os
 from importlib import resources
 
+from ...report.sequences import description
 from ...sequence.packaged import PACKAGE, packaged_sequence, packaged_sequences  # noqa: F401 - re-exported
 
 FORMAT_DOC = "sequences.md"        # docs/sequences.md, shipped with the examples
@@ -16,32 +17,6 @@ FORMAT_DOC = "sequences.md"        # docs/sequences.md, shipped with the example
 
 def configure(parser: argparse.ArgumentParser) -> None:
     del parser   # no options
-
-
-def description(path: str) -> str:
-    """The file's `description:`, else the first sentence of its leading comment ('' if neither).
-    The comment's first paragraph counts, up to an example command line (indented) or a blank
-    comment line."""
-    from ...sequence.reader import load_sequence
-
-    given = load_sequence(path).description
-    if given:
-        return " ".join(given.split())
-    words: list[str] = []
-    with open(path, encoding="utf-8", errors="replace") as handle:
-        for line in handle:
-            text = line.strip()
-            if not text.startswith("#"):
-                break
-            body = text[1:]
-            if not body.strip() or body.startswith("  "):   # end of paragraph, or an example
-                if words:
-                    break
-                continue
-            words.extend(body.split())
-    paragraph = " ".join(words)
-    end = paragraph.find(". ")
-    return paragraph if end < 0 else paragraph[:end + 1]
 
 
 def run(args: argparse.Namespace) -> int:
