@@ -14,7 +14,7 @@ zenoh = pytest.importorskip("zenoh")
 
 from pantilt.controller.errors import PortError, UsageError  # noqa: E402
 from pantilt.controller.network import wire  # noqa: E402
-from pantilt.controller.network.remote import RemoteHead, list_heads  # noqa: E402
+from pantilt.controller.network.remote import RemoteHead, list_heads, open_remote_head  # noqa: E402
 from pantilt.controller.network.server import HeadServer  # noqa: E402
 from pantilt.controller.network.zenoh_setup import NetworkOptions, open_session  # noqa: E402
 from pantilt.controller.runtime.head import Head  # noqa: E402
@@ -183,9 +183,9 @@ def test_malformed_payloads_are_counted_and_logged_with_their_key_and_refusals_a
 def test_remote_head_has_the_local_heads_methods(two_heads):
     a, _ = two_heads
     public = {n for n in dir(Head) if not n.startswith("_") and callable(getattr(Head, n))}
-    api = public - {"open", "remote", "plan_move", "plan_sequence", "close"}   # dry runs need no network
+    api = public - {"open", "plan_move", "plan_sequence", "close"}   # dry runs need no network
     assert api <= set(dir(RemoteHead))
-    with Head.remote("a", connect=[a.endpoint]) as head:
+    with open_remote_head("a", connect=[a.endpoint]) as head:
         head.look_at(1.0, 1.0, 0.0)
         assert head.state()["pan"] == pytest.approx(45.0, abs=0.5)
         home = head.home()
@@ -198,7 +198,7 @@ def test_remote_head_has_the_local_heads_methods(two_heads):
         head.torque(False)
         assert head.state()["torque"] is False
     with pytest.raises(PortError, match="no head named zz answers"):
-        with Head.remote("zz", connect=[a.endpoint]) as nobody:
+        with open_remote_head("zz", connect=[a.endpoint]) as nobody:
             nobody.status()
 
 
@@ -220,7 +220,7 @@ def test_world_frame_targets_use_the_mount(tmp_path):
         local = rotation.inv().apply(point - np.array([1.0, -2.0, 0.5]))
         pan = math.degrees(math.atan2(local[1], local[0]))
         tilt = math.degrees(math.atan2(local[2], math.hypot(local[0], local[1])))
-        with Head.remote("m", connect=[served.endpoint]) as head:
+        with open_remote_head("m", connect=[served.endpoint]) as head:
             result = head.look_at(*point, frame="world")
             assert (result["pan_deg"], result["tilt_deg"]) == pytest.approx((pan, tilt), abs=0.3)
             with head.follow() as live:
@@ -302,7 +302,7 @@ def test_endpoints_from_a_zenoh_configuration_file(tmp_path):
     server = HeadServer(DEFAULT_HEAD, "filed", NetworkOptions(config_file=str(path)))
     server.start()
     try:
-        with Head.remote("filed", connect=[f"tcp/127.0.0.1:{port}"]) as head:
+        with open_remote_head("filed", connect=[f"tcp/127.0.0.1:{port}"]) as head:
             assert head.describe()["name"] == "filed"
     finally:
         server.close()
@@ -397,7 +397,7 @@ def test_remote_follow_holds_a_moving_target_at_the_end_of_input(two_heads, monk
 
 def test_a_move_superseded_by_a_stop_replies_so_and_the_head_stops(two_heads):
     a, _ = two_heads
-    with Head.remote("a", connect=[a.endpoint]) as head:
+    with open_remote_head("a", connect=[a.endpoint]) as head:
         outcome = {}
 
         def long_move():
@@ -408,7 +408,7 @@ def test_a_move_superseded_by_a_stop_replies_so_and_the_head_stops(two_heads):
         mover = threading.Thread(target=long_move)
         mover.start()
         wait_for(lambda: head.state()["mode"] == "planned" and abs(head.state()["pan"]) > 0.5, "moving")
-        with Head.remote("a", connect=[a.endpoint]) as other:
+        with open_remote_head("a", connect=[a.endpoint]) as other:
             other.stop()
         mover.join(DEADLINE_S)
         assert "superseded by a stop command before it arrived" in str(outcome["error"])

@@ -1,7 +1,7 @@
 """`RemoteHead`: a served head (`pantilt serve --zenoh`) from anywhere on the network.
 
-    from pantilt.controller import Head
-    with Head.remote("cam-a", connect=["tcp/10.0.0.5:7447"]) as head:
+    from pantilt.controller import open_remote_head
+    with open_remote_head("cam-a", connect=["tcp/10.0.0.5:7447"]) as head:
         head.move_to(pan_deg=30, tilt_deg=10)          # returns when it arrived, as locally
         print(head.status()["servos"][0]["angle_deg"])
         with head.follow() as live:
@@ -10,6 +10,10 @@
 The same methods as a local `Head` (move_to, look_at, home, run, status, torque, follow); results
 are the head's reply (dicts), errors are `RemoteError`s carrying the exit code the error had on the
 head. No head of that name answering, or the head going away before it replied, is a `PortError`.
+
+`open_remote_head` is the remote counterpart of `Head.open`. It lives here, not as a `Head` method:
+the runtime is below the network layer (`network/server.py` serves a `Head`), so `runtime/head.py`
+imports nothing of `network/` (tests/test_layers.py).
 """
 from __future__ import annotations
 
@@ -25,6 +29,13 @@ from .zenoh_setup import NetworkOptions, check_name, open_session, zenoh_module
 QUICK_TIMEOUT_S = 5.0        # describe, status, torque, stop
 MOTION_TIMEOUT_S = 3600.0    # a move or a sequence replies when it arrived (a head that goes away ends it sooner)
 LineSink = Callable[[str, str], None]   # (stream "stdout" | "stderr", text)
+
+
+def open_remote_head(name: str, connect: Iterable[str] = (), **options) -> "RemoteHead":
+    """The head served as `name` on Eclipse Zenoh (`pantilt serve --zenoh`), reached through the
+    endpoints `connect`: a `RemoteHead` with the methods of a local `Head` (`options`: the
+    `NetworkOptions` keywords prefix, mode, scout, config_file). Formerly `Head.remote`."""
+    return RemoteHead.open(name, connect, **options)
 
 
 class RemoteHead:

@@ -86,15 +86,6 @@ class Head:
         `warn(text)` gets an exit policy that failed on close (without it, `close()` raises it)."""
         return cls(head_config(config, port), progress=progress, warn=warn)
 
-    @staticmethod
-    def remote(name: str, connect: Sequence[str] = (), **options):
-        """The head served as `name` on Eclipse Zenoh (`pantilt serve --zenoh`), reached through the
-        endpoints `connect`: a `RemoteHead` with the same methods (controller/network/remote.py;
-        `options`: prefix, mode, scout, config_file)."""
-        from ..network.remote import RemoteHead
-
-        return RemoteHead.open(name, connect, **options)
-
     def __enter__(self) -> "Head":
         return self
 
