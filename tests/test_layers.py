@@ -19,12 +19,14 @@ one module split in two. Such a pair is resolved by moving the shared type into 
 own (as `runtime/bus_reading.py` did for the control loop and its monitors). Failures mark them
 "(TYPE_CHECKING)".
 
-Three checks, each failure naming the chain or the import with its file:line:
+Four checks, each failure naming the chain or the import with its file:line:
 1. no cycle between two modules (the module graph);
 2. no cycle between two packages (the unit graph: sim, drivers, and inside the controller its
    subpackages and its top-level modules, as listed in LAYERS);
 3. every import between two units goes down LAYERS: a unit imports only units of lower layers;
-   units that share a layer are peers and import none of each other.
+   units that share a layer are peers and import none of each other;
+4. the controller reaches the driver modules that load the SDK only through their two doors
+   (SDK_MODULES, BUS_DOORS).
 """
 from __future__ import annotations
 
@@ -48,7 +50,9 @@ LAYERS: list[tuple[str, ...]] = [
     ("pantilt.sim", "pantilt.drivers"),
     (f"{C}.errors", f"{C}.safe_text"),                 # the exception tree; text made printable
     (f"{C}.settings",),                                # the head's configuration
-    (f"{C}.geometry",),                                # kinematics on a configured head (its joints, its mount)
+    # geometry above settings, not beside it: its kinematics and mount maths take the configured
+    # joints and mount (settings.model), and settings needs none of geometry
+    (f"{C}.geometry",),
     (f"{C}.motion",),                                  # planning: pure, no I/O
     (f"{C}.sequence", f"{C}.live"),                    # sequence files; the online generator
     (f"{C}.report",),                                  # plots and descriptions the CLI and the web share
@@ -167,10 +171,14 @@ class _ImportReader(ast.NodeVisitor):
         if name not in ("import_module", "__import__") or not node.args:
             return
         package = self._package_argument(node)
-        for candidate in self._names(node.args[0]):
+        argument = node.args[0]
+        constant = isinstance(argument, ast.Constant) and isinstance(argument.value, str)
+        for candidate in [argument.value] if constant else self._table_names(argument):
             level = len(candidate) - len(candidate.lstrip("."))
             absolute = self._absolute(candidate[level:], level, package)
-            if absolute.startswith("pantilt") and absolute in self.files:
+            if constant and absolute.startswith("pantilt"):
+                self._add(node, self._own(absolute))
+            elif absolute in self.files:   # most of a table's strings name no module: not an error
                 self._add(node, absolute)
 
     def _package_argument(self, node: ast.Call) -> str | None:
@@ -182,10 +190,8 @@ class _ImportReader(ast.NodeVisitor):
             return given.value
         return None
 
-    def _names(self, argument: ast.expr) -> list[str]:
-        """The module names an import_module argument can take."""
-        if isinstance(argument, ast.Constant) and isinstance(argument.value, str):
-            return [argument.value]
+    def _table_names(self, argument: ast.expr) -> list[str]:
+        """The names a computed import_module argument can take, by the module's IMPORT_TABLES entry."""
         parts = argument.values if isinstance(argument, ast.JoinedStr) else []
         holes = [i for i, part in enumerate(parts) if isinstance(part, ast.FormattedValue)]
         table = IMPORT_TABLES.get(self.module)
@@ -446,11 +452,13 @@ def test_the_reader_follows_a_declared_table_and_refuses_an_undeclared_computed_
     table = ("import importlib\n_WHERE = {'Head': 'runtime.head', 'Plan': 'motion.planner'}\n"
              "def __getattr__(name):\n    return importlib.import_module(f'.{_WHERE[name]}', __name__)\n")
     files = _write(tmp_path, {C: table, f"{C}.runtime.head": "", f"{C}.motion.planner": "",
-                              f"{C}.motion.bad": "import importlib\nimportlib.import_module(f'.{1}', 'x')\n"})
+                              f"{C}.motion.bad": "import importlib\nimportlib.import_module(f'.{1}', 'x')\n"
+                                                 "importlib.import_module('pantilt.controller.motion.gone')\n"})
     imports, unreadable = read_imports(files)
     assert sorted(i.target for i in imports if i.source == C) == [f"{C}.motion.planner", f"{C}.runtime.head"]
-    assert len(unreadable) == 1 and "motion_bad.py:2: pantilt.controller.motion.bad imports by a computed name" \
+    assert len(unreadable) == 2 and "motion_bad.py:2: pantilt.controller.motion.bad imports by a computed name" \
         in unreadable[0], unreadable
+    assert unreadable[1] == f"{C}.motion.bad imports {C}.motion.gone, which is no module"
 
 
 def test_a_cycle_between_modules_is_named_as_a_chain_with_each_import(tmp_path):
