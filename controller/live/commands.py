@@ -10,7 +10,9 @@ on the web console's WebSocket and the Zenoh `target` key).
     {"jog": {"pan": 5, "tilt": -2}, "timeout": 1.0}   joint rates, deg/s, for `timeout` s (0.5)
     {"stop": true}                             decelerate to rest
 
-`parse_command` raises `CommandError` (a `UsageError`: exit 2) naming the key at fault.
+`parse_command` raises `CommandError` (a `UsageError`: exit 2) naming the key at fault;
+`parse_command_text` reads the raw JSON first, within the bounds of `wire_json.py` (size, depth,
+numbers a float holds).
 """
 from __future__ import annotations
 
@@ -18,18 +20,15 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping, Union
 
-from ..errors import UsageError
 from ..motion.targets import JointTarget, LookAtTarget, QuatTarget, RelativeTarget
+from .wire_json import MAX_DEPTH, MAX_MESSAGE_BYTES, CommandError, describe, loads, number
 
 # A quaternion whose norm is further than this from 1 is refused (a typo, not rounding).
 QUAT_NORM_TOLERANCE = 1e-3
 DEFAULT_JOG_TIMEOUT_S = 0.5
 MAX_JOG_TIMEOUT_S = 60.0
 MAX_RATE_DPS = 3600.0      # a rate beyond this is a typo (the joints' limits cap any rate anyway)
-
-
-class CommandError(UsageError):
-    """A live command that is not one: its text names the key at fault."""
+MAX_ANGLE = 1e6            # deg (pan, tilt, by) or m (look_at): beyond this a typo
 
 
 @dataclass(frozen=True)
@@ -66,6 +65,12 @@ _TARGET_KEYS = ("pan", "tilt", "look_at", "quat", "by")
 _RATE_KEYS = ("pan_rate", "tilt_rate", "omega")
 
 
+def parse_command_text(raw: bytes | str, *, max_bytes: int = MAX_MESSAGE_BYTES,
+                       max_depth: int = MAX_DEPTH) -> Command:
+    """The command one JSON message stands for (bounded: see `wire_json.loads`)."""
+    return parse_command(loads(raw, max_bytes=max_bytes, max_depth=max_depth))
+
+
 def parse_command(obj: Any) -> Command:
     """The command a JSON object stands for; CommandError naming the key otherwise."""
     if not isinstance(obj, Mapping):
@@ -76,7 +81,7 @@ def parse_command(obj: Any) -> Command:
         raise CommandError(f"unknown key {unknown[0]!r} (known: {', '.join(sorted(known))})")
     if "stop" in obj:
         if obj["stop"] is not True:
-            raise CommandError(f"stop: expected true, got {obj['stop']!r}")
+            raise CommandError(f"stop: expected true, got {_kind(obj['stop'])}")
         if len(obj) > 1:
             raise CommandError(f"stop goes alone, not with {', '.join(sorted(k for k in obj if k != 'stop'))}")
         return StopCommand()
@@ -92,7 +97,7 @@ def parse_command(obj: Any) -> Command:
 
 def parse_jog(rates: Any, timeout: Any = None) -> JogCommand:
     if not isinstance(rates, Mapping) or not rates:
-        raise CommandError(f"jog: expected an object of joint rates such as {{\"pan\": 5}}, got {rates!r}")
+        raise CommandError(f"jog: expected an object of joint rates such as {{\"pan\": 5}}, got {_kind(rates)}")
     for key in rates:
         if key not in ("pan", "tilt"):
             raise CommandError(f"jog: unknown joint {key!r} (pan, tilt)")
@@ -129,7 +134,7 @@ def parse_target(obj: Mapping) -> TargetCommand:
     else:
         offsets = obj["by"]
         if not isinstance(offsets, Mapping) or not offsets or any(k not in ("pan", "tilt") for k in offsets):
-            raise CommandError(f"by: expected an object such as {{\"pan\": 2}} (keys pan, tilt), got {offsets!r}")
+            raise CommandError(f"by: expected an object such as {{\"pan\": 2}} (keys pan, tilt), got {_kind(offsets)}")
         target = RelativeTarget(_number("by.pan", offsets.get("pan", 0.0)),
                                 _number("by.tilt", offsets.get("tilt", 0.0)))
     omega: tuple[float, float, float] | None = None
@@ -145,23 +150,15 @@ def parse_target(obj: Mapping) -> TargetCommand:
                          _number("tilt_rate", obj.get("tilt_rate", 0.0), MAX_RATE_DPS), omega)
 
 
-def _number(name: str, value: Any, magnitude: float = 1e6) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise CommandError(f"{name}: expected a number, got {_kind(value)}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise CommandError(f"{name}: expected a finite number, got {value}")
-    if abs(value) > magnitude:
-        raise CommandError(f"{name} {value:g}: beyond +-{magnitude:g}")
-    return value
+def _number(name: str, value: Any, magnitude: float = MAX_ANGLE) -> float:
+    return number(name, value, low=-magnitude, high=magnitude)
 
 
-def _vector(name: str, value: Any, size: int, magnitude: float = 1e6) -> tuple[float, ...]:
+def _vector(name: str, value: Any, size: int, magnitude: float = MAX_ANGLE) -> tuple[float, ...]:
     if not isinstance(value, (list, tuple)) or len(value) != size:
         raise CommandError(f"{name}: expected a list of {size} numbers, got {_kind(value)}")
     return tuple(_number(f"{name}[{i}]", v, magnitude) for i, v in enumerate(value))
 
 
 def _kind(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 40 else text[:37] + "..."
+    return describe(value)

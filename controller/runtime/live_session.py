@@ -27,18 +27,20 @@ import signal
 import threading
 import time
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 from ..errors import FollowingError, MotionInterrupted, OutputError, PantiltError, ServoError, UsageError
 from ..geometry import kinematics as kin
-from ..live.commands import Command, JogCommand, StopCommand, TargetCommand, parse_command
+from ..live.commands import Command, CommandError, JogCommand, StopCommand, TargetCommand, parse_command
 from ..live.generator import Jog, JointLimit, OnlineGenerator, PlannedPath, Stop, Tick
 from ..live.resolve import resolve
+from ..live.wire_json import describe
 from ..motion.planner import plan_move
 from ..motion.targets import JointTarget
 from ..settings.model import HeadConfig
 from .control_loop import AT_REST_DPS, SignalLatch
 from .following_error import FollowingMonitor
+from .loop_faults import FaultGuard, LiveLoopFault, as_pantilt_error, at_rest_fault, braking_generator
 from .stale_reads import StaleReadMonitor
 from .tick_stats import ErrorHistogram
 from .timer_slack import tight_timer_slack
@@ -188,11 +190,15 @@ class LiveSession:
         return self._thread is not None and self._thread.is_alive()
 
     # ------------------------------------------------------------------ commands (any thread)
-    def command(self, command: Command | PlannedPath | dict) -> None:
+    def command(self, command: Command | PlannedPath | Mapping) -> None:
         """Send a command (a `Command`, or its JSON object form: see `live/commands.py`); only the
-        latest one counts. Raises the error that ended the session, if it has ended."""
-        if isinstance(command, dict):
+        latest one counts. Anything else is refused (CommandError, a UsageError) and the session
+        goes on. Raises the error that ended the session, if it has ended."""
+        if isinstance(command, Mapping):
             command = parse_command(command)
+        elif not isinstance(command, (TargetCommand, JogCommand, StopCommand, PlannedPath)):
+            raise CommandError(f"expected a live command or its JSON object such as {{\"pan\": 10, \"tilt\": 5}}, "
+                               f"got {describe(command)}")
         arrived_s = self._clock()
         with self._lock:
             self._raise_if_ended()
@@ -284,8 +290,8 @@ class LiveSession:
                 self._loop()
         except _Quit:
             pass
-        except BaseException as err:
-            self._failure = err
+        except BaseException as err:     # whatever it was, the caller gets a PantiltError
+            self._failure = as_pantilt_error(err, "running the loop")
         finally:
             self._finish()
 
@@ -303,9 +309,9 @@ class LiveSession:
             self._trace.close()
         try:
             self._session.close(raise_errors=True)     # the exit policy
-        except PantiltError as err:
+        except BaseException as err:
             if self._failure is None:
-                self._failure = err
+                self._failure = as_pantilt_error(err, "applying the exit policy")
         with self._lock:
             if self._state is not None:
                 self._state = _replace_running(self._state)
@@ -316,15 +322,17 @@ class LiveSession:
             job.done.set()
 
     def _loop(self) -> None:
-        bus, gen = self._bus, self._generator
+        bus = self._bus
         self._stale = StaleReadMonitor(self.head)
         following = FollowingMonitor(self.head)
         self._ticks = self._late = 0
         self._reference: tuple[float, float] | None = None
-        stopping: BaseException | None = None      # what the loop decelerates for, then raises
+        # what the loop decelerates for, then raises: any exception in a part of a tick (loop_faults.py)
+        guard = FaultGuard(lambda: self._generator.set_goal(Stop()))
         period_s = self.period_s
         bus.set_tick_period_s(period_s)
         anchor_s = self._clock()
+        gen = self._generator
         last_cmd = previous_cmd = (gen.state[0].position_deg, gen.state[1].position_deg)
         reading = None
         self._sent_s = math.nan
@@ -340,35 +348,45 @@ class LiveSession:
                 self._late += 1
                 anchor_s = now_s - i * period_s
             arrived_s = None
-            if stopping is None:
-                stopping = self._stop_reason()
-                if stopping is not None:
-                    gen.set_goal(Stop())
-                else:
-                    arrived_s = self._take_command(gen)
-            tick = gen.step()
+            if guard.stopping is None:
+                with guard.part("taking a command"):
+                    reason = self._stop_reason()
+                    if reason is not None:
+                        guard.stop_for(reason)
+                    else:
+                        arrived_s = self._take_command(self._generator)
+            tick = self._step(guard)
             previous_cmd, last_cmd = last_cmd, (tick.pan.position_deg, tick.tilt.position_deg)
-            bus.write_goal_deg(*last_cmd)
+            bus.write_goal_deg(*last_cmd)      # a bus that cannot be written ends at once (nothing can brake)
             self._sent_s = self._clock()
             if arrived_s is not None:
                 self.latencies.add(self._clock() - arrived_s)
             self._ticks += 1
-            try:
-                reading = bus.read_present(deadline_s=anchor_s + (i + 1) * period_s)
-            except ServoError as err:
-                reading = None
-                if stopping is None:
-                    stopping = err
-                    gen.set_goal(Stop())
-            if reading is not None and stopping is None:
-                stopping = self._stale.check(reading, self._clock()) or self._following_error(
-                    following, previous_cmd, last_cmd, reading)
-                if stopping is not None:
-                    gen.set_goal(Stop())
-            self._publish(i * period_s, tick, reading)
+            reading = None
+            with guard.part("reading the servos back"):
+                try:
+                    reading = bus.read_present(deadline_s=anchor_s + (i + 1) * period_s)
+                except ServoError as err:
+                    guard.stop_for(err)
+                if reading is not None and guard.stopping is None:
+                    problem = self._stale.check(reading, self._clock()) or self._following_error(
+                        following, previous_cmd, last_cmd, reading)
+                    if problem is not None:
+                        guard.stop_for(problem)
+            with guard.part("publishing the state"):
+                self._publish(i * period_s, tick, reading, guard)
             self._run_errands(bus)
-            if stopping is not None and gen.mode == "hold":
-                raise self._at_rest(stopping)
+            if guard.stopping is not None and self._generator.mode == "hold":
+                raise self._at_rest(guard.stopping)
+
+    def _step(self, guard: FaultGuard) -> Tick:
+        """The generator's next sample; a generator that raises is replaced by one braking from its state."""
+        try:
+            return self._generator.step()
+        except BaseException as err:     # the invariant: brake all the same
+            guard.stop_for(as_pantilt_error(err, "making the next sample"))
+            self._generator = braking_generator(self._generator)
+            return self._generator.step()
 
     def _run_errands(self, bus) -> None:
         with self._lock:
@@ -394,6 +412,9 @@ class LiveSession:
             pan, tilt = (s.position_deg for s in self._generator.state)
             return MotionInterrupted(f"{stopping}: decelerated to a stop at pan {pan:.1f} deg, tilt {tilt:.1f} deg",
                                      stopping.signal_number)
+        if isinstance(stopping, LiveLoopFault):
+            pan, tilt = (s.position_deg for s in self._generator.state)
+            return at_rest_fault(stopping, pan, tilt)
         return stopping
 
     def _following_error(self, monitor: FollowingMonitor, previous_cmd, cmd, reading) -> BaseException | None:
@@ -468,7 +489,7 @@ class LiveSession:
         if self._warn is not None:
             self._warn(text)
 
-    def _publish(self, t_s: float, tick: Tick, reading) -> None:
+    def _publish(self, t_s: float, tick: Tick, reading, guard: FaultGuard) -> None:
         if reading is not None:
             pan_deg, tilt_deg, stale = reading.pan_deg, reading.tilt_deg, bool(reading.stale)
         else:
@@ -483,8 +504,6 @@ class LiveSession:
         with self._lock:
             self._state = state
             self._lock.notify_all()
-        if self.on_state is not None:
-            self.on_state(state)
         if self._trace is not None:
             target = tick.target or (math.nan, math.nan)
             quat = kin.forward(tick.pan.position_deg, tick.tilt.position_deg)
@@ -496,6 +515,9 @@ class LiveSession:
                     self._failure = err
                 with self._lock:
                     self._quit = True
+        if self.on_state is not None:     # the caller's code, after the trace row: its error brakes the head
+            with guard.part("in the on_state callback"):
+                self.on_state(state)
 
     def _arrived(self, reading, tick: Tick) -> bool:
         tolerance_deg = self.head.motion.settle_tolerance_deg

@@ -5,14 +5,15 @@
     {"by": {"pan": 2}}                  {"jog": {"pan": 5}, "timeout": 1.0}      {"stop": true}
 
 One command a line (controller/live/commands.py), the latest one counts. A bad line gets one
-warning with its line number and is skipped; the last good command stands. End of input: the head
+warning with its line number and is skipped; the last good command stands (after the first ten
+bad lines, a summary every 5 s: cli/bad_lines.py). A line is read within the bounds of
+live/wire_json.py: at most MAX_LINE_BYTES, 8 levels of nesting, numbers a float holds. End of input: the head
 settles on its last target, then the exit policy, exit 0. `--timeout S`: a silence of S seconds
 stops the head (the next line moves it again).
 """
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import select
 import sys
@@ -22,6 +23,7 @@ import time
 from ...errors import MotionError
 from ...safe_text import printable
 from ...settings.model import MAX_RATE_HZ
+from ..bad_lines import BadLines
 from . import remote
 from .common import (
     add_bus_arguments,
@@ -96,6 +98,7 @@ class LineReader(threading.Thread):
         self.live, self.warn = live, warn
         self.fd = sys.stdin.fileno() if fd is None else fd
         self.good = self.bad = 0
+        self.bad_lines = BadLines(warn)       # the first few warned one by one, then summarised
         self.last_line_s = time.monotonic()
         self.ended = threading.Event()
         self._closing = threading.Event()
@@ -113,6 +116,7 @@ class LineReader(threading.Thread):
         except OSError as err:
             self.warn(f"stdin: {err.strerror or err}; treated as the end of input")
         finally:
+            self.bad_lines.finish()
             self.ended.set()
 
     def _lines(self):
@@ -142,7 +146,7 @@ class LineReader(threading.Thread):
     def _take(self, raw: bytes | None) -> bool:
         """One line into the session; False once the session has ended."""
         from ...errors import PantiltError
-        from ...live.commands import CommandError, parse_command
+        from ...live.commands import CommandError, parse_command_text
 
         self._number += 1
         self.last_line_s = time.monotonic()
@@ -152,10 +156,13 @@ class LineReader(threading.Thread):
         text = raw.strip()
         if not text:
             return True
-        try:
-            command = parse_command(json.loads(text))
-        except (ValueError, CommandError) as err:   # JSONDecodeError and UnicodeDecodeError are ValueErrors
-            self._skip(_json_problem(err))
+        try:   # bounded: size, nesting, numbers a float holds (live/wire_json.py)
+            command = parse_command_text(text, max_bytes=MAX_LINE_BYTES)
+        except CommandError as err:
+            self._skip(str(err))
+            return True
+        except Exception as err:   # never the reader's end: the line is bad, the next one may be good
+            self._skip(f"not a command ({type(err).__name__}: {err})")
             return True
         try:
             self.live.command(command)
@@ -166,7 +173,7 @@ class LineReader(threading.Thread):
 
     def _skip(self, problem: str) -> None:
         self.bad += 1
-        self.warn(f"stdin:{self._number}: {printable(problem)}; line skipped")
+        self.bad_lines.bad(self._number, printable(problem))
 
 
 def _stdin_fd() -> int:
@@ -176,14 +183,6 @@ def _stdin_fd() -> int:
         return sys.stdin.fileno()
     except (OSError, ValueError, AttributeError) as err:   # closed, or not a file (an embedding program's)
         raise UsageError(f"standard input cannot be read ({err}): pipe the commands into it") from None
-
-
-def _json_problem(err: Exception) -> str:
-    if isinstance(err, json.JSONDecodeError):
-        return f"not JSON ({err.msg} at column {err.colno})"
-    if isinstance(err, UnicodeDecodeError):
-        return "not UTF-8 text"
-    return str(err)
 
 
 def _follow(live, reader: LineReader, timeout_s: float | None, settle_timeout_s: float) -> None:
@@ -196,6 +195,7 @@ def _follow(live, reader: LineReader, timeout_s: float | None, settle_timeout_s:
         if not live.running:
             return       # it ended itself (a fault, a signal): close() raises it
         progress.draw(live.state(), reader.good, reader.bad)
+        reader.bad_lines.poll()
         if timeout_s is not None:
             quiet_s = time.monotonic() - reader.last_line_s
             if quiet_s >= timeout_s and not silent:
