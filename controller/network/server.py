@@ -25,6 +25,7 @@ from ..errors import MotionError, PantiltError, UsageError
 from ..geometry import mount as mount_math
 from ..live.commands import parse_command
 from ..live.generator import PlannedPath
+from ..live.wire_json import boolean, describe, known_keys
 from ..runtime.head import (
     API_NAMES,
     HOME,
@@ -224,6 +225,10 @@ class HeadServer:
             self._log(f"{key}: refused: {err}")
             self._event("refused", key=key, error=str(err))
             return
+        except Exception as err:   # never raised into Zenoh's callback: a payload no check foresaw
+            self.counters["malformed"] += 1
+            self._log(f"{key}: malformed payload: {type(err).__name__}: {err} ({self.counters['malformed']} so far)")
+            return
         try:
             self._supersede()
             self._ensure_live().command(command)
@@ -231,6 +236,9 @@ class HeadServer:
         except PantiltError as err:
             self._log(f"{key}: {err}")
             self._event("refused", key=key, error=str(err))
+        except Exception as err:   # a bug: said, not raised into Zenoh's callback
+            self._log(f"{key}: not taken: {type(err).__name__}: {err}")
+            self._event("failed", key=key, error=f"{type(err).__name__}: {err}")
 
     def _command_of(self, obj: dict):
         """A live command from its JSON, with `frame: world` points turned into the base frame."""
@@ -263,7 +271,7 @@ class HeadServer:
                 op = request.get("op")
                 if op != "describe" and str(query.key_expr) != self.keys.cmd:
                     self.counters["foreign"] += 1
-                    raise UsageError(f"{query.key_expr}: {op!r} must name the head: send it to {self.keys.cmd}")
+                    raise UsageError(f"{query.key_expr}: {describe(op)} must name the head: send it to {self.keys.cmd}")
                 result = self._handle(request, lambda doc: reply({"phase": "planned", "ok": True} | doc))
                 reply({"phase": "done", "ok": True} | result)
             except wire.PayloadError as err:
@@ -275,6 +283,10 @@ class HeadServer:
                     self.counters["refused"] += 1
                 self._event("refused" if isinstance(err, UsageError) else "failed", key=self.keys.cmd, error=str(err))
                 reply(wire.error_reply(err))
+            except Exception as err:   # a request no check foresaw: still an error reply, never silence
+                self._log(f"{self.keys.cmd}: internal error: {type(err).__name__}: {err}")
+                self._event("failed", key=self.keys.cmd, error=f"{type(err).__name__}: {err}")
+                reply(wire.error_reply(MotionError(f"internal error: {type(err).__name__}: {err}")))
         except Exception as err:   # the session went away while replying: nobody to tell
             self._log(f"{self.keys.cmd}: reply not sent: {err}")
         finally:
@@ -282,11 +294,9 @@ class HeadServer:
 
     def _handle(self, request: dict, planned: Callable[[dict], None]) -> dict:
         op = request.get("op")
-        if op not in _OP_KEYS:
-            raise UsageError(f"op {op!r}: give one of {', '.join(_OP_KEYS)}")
-        unknown = sorted(set(request) - _OP_KEYS[op] - {"op"})
-        if unknown:
-            raise UsageError(f"{op}: unknown key {unknown[0]!r} (known: {', '.join(sorted(_OP_KEYS[op])) or 'none'})")
+        if not isinstance(op, str) or op not in _OP_KEYS:
+            raise UsageError(f"op {describe(op)}: give one of {', '.join(_OP_KEYS)}")
+        known_keys({k: v for k, v in request.items() if k != "op"}, _OP_KEYS[op], op)
         return getattr(self, f"_op_{op}")(request, planned)
 
     def _op_describe(self, request: dict, planned) -> dict:
@@ -321,7 +331,7 @@ class HeadServer:
                 return None
             return summary(plan, from_pan, from_tilt, motion, quat_target=isinstance(target, QuatTarget))
         build = move_planner(self.config, target, motion)
-        if request.get("dry_run", False) is True:   # planned from where the head is commanded now; nothing moves
+        if boolean("dry_run", request.get("dry_run", False)):   # planned from where the head is now; nothing moves
             state = self._ensure_live().state()
             plan = build(state.pan_cmd_deg, state.tilt_cmd_deg)
             text = describe(plan, state.pan_cmd_deg, state.tilt_cmd_deg)

@@ -13,7 +13,8 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from ..errors import EXIT_FAILURE, PantiltError, UsageError
+from ..errors import EXIT_FAILURE, PantiltError
+from ..live.wire_json import MAX_DEPTH, MessageError, describe, loads
 
 MAX_PAYLOAD_BYTES = 64 * 1024
 
@@ -27,20 +28,21 @@ class RemoteError(PantiltError):
         self.kind = kind
 
 
-class PayloadError(UsageError):
-    """A payload that is not one JSON object."""
+class PayloadError(MessageError):
+    """A payload that is not one JSON object (within the bounds of live/wire_json.py)."""
 
 
 def decode(payload: bytes) -> dict:
-    """One JSON object from a payload; PayloadError saying what it was otherwise."""
+    """One JSON object from a payload, read by the strict reader (at most MAX_PAYLOAD_BYTES,
+    MAX_DEPTH levels, numbers a float holds); PayloadError saying what it was otherwise."""
     if len(payload) > MAX_PAYLOAD_BYTES:
         raise PayloadError(f"payload of {len(payload)} bytes is over {MAX_PAYLOAD_BYTES}")
     try:
-        obj = json.loads(payload.decode("utf-8"))
-    except (UnicodeDecodeError, ValueError) as err:
-        raise PayloadError(f"not JSON ({err})") from None
+        obj = loads(payload, max_bytes=MAX_PAYLOAD_BYTES, max_depth=MAX_DEPTH)
+    except MessageError as err:
+        raise PayloadError(str(err)) from None
     if not isinstance(obj, dict):
-        raise PayloadError(f"expected a JSON object, got {type(obj).__name__}")
+        raise PayloadError(f"expected a JSON object, got {describe(obj)}")
     return obj
 
 

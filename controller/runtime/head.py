@@ -22,6 +22,7 @@ import numpy as np
 from ..errors import MotionInterrupted, UsageError
 from ..geometry import kinematics as kin
 from ..geometry import quaternion as quat_math
+from ..live.wire_json import describe
 from ..motion.planner import Plan, plan_move
 from ..motion.targets import GREAT_CIRCLE, JOINT, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget, Target
 from ..motion.through import plan_through
@@ -416,10 +417,17 @@ def make_waypoints(head: HeadConfig, through: Sequence | None, path: str = GREAT
 def _number(name: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise UsageError(f"{name}: expected a number, got {value!r}")
-    value = float(value)
+    value = _as_float(name, value)
     if not math.isfinite(value):
         raise UsageError(f"{name}: expected a finite number, got {value:g}")
     return value
+
+
+def _as_float(name: str, value) -> float:
+    try:
+        return float(value)
+    except OverflowError:    # an int beyond any float (10**400): refused, named
+        raise UsageError(f"{name}: {describe(value)} is beyond the range of a float (give a finite number)") from None
 
 
 def _vector(name: str, values, size: int) -> tuple[float, ...]:
@@ -439,7 +447,7 @@ def _within(name: str, value, low: float, high: float, unit: str, *, allow_inf: 
         return None
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise UsageError(f"{name}: expected a number in {unit}, got {value!r}")
-    value = float(value)
+    value = _as_float(name, value)
     if allow_inf and value == math.inf:
         return value
     if not math.isfinite(value) or value < low or (exclusive_low and value == low) or value > high:

@@ -40,6 +40,7 @@ from starlette.staticfiles import StaticFiles
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from ..errors import PantiltError, UsageError
+from ..live.wire_json import MAX_MESSAGE_BYTES, MessageError, loads
 from .console import Busy, Console
 
 STATE_HZ = 25.0              # WebSocket state messages a second, at most (each carries the newest state)
@@ -252,9 +253,13 @@ class _Api:
         jogging = False
         try:
             while True:
-                text = await ws.receive_text()
+                message = await ws.receive()
+                if message["type"] == "websocket.disconnect":
+                    break
                 try:
-                    obj = _loads(text)
+                    if message.get("text") is None:
+                        raise BadRequest("a binary frame: send each command as a JSON text message")
+                    obj = _loads(message["text"], MAX_MESSAGE_BYTES)
                     await run_in_threadpool(self.console.command, obj)
                     jogging = isinstance(obj, dict) and "jog" in obj
                 except PantiltError as err:
@@ -281,13 +286,12 @@ async def _json_body(request: Request, *, empty_ok: bool = False) -> Any:
     return _loads(body)
 
 
-def _loads(text: str | bytes) -> Any:
-    def no_constant(name: str):
-        raise BadRequest(f"{name} is not a number (give finite numbers)")
+def _loads(text: str | bytes, max_bytes: int = MAX_BODY_BYTES) -> Any:
+    """The strict reader of live/wire_json.py: bounded size and nesting, numbers a float holds."""
     try:
-        return json.loads(text, parse_constant=no_constant)
-    except ValueError as err:
-        raise BadRequest(f"not JSON: {err}") from None
+        return loads(text, max_bytes=max_bytes)
+    except MessageError as err:
+        raise BadRequest(str(err)) from None
 
 
 def _status_of(err: PantiltError) -> int:

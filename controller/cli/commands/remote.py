@@ -13,6 +13,7 @@ from types import SimpleNamespace
 
 from ...errors import UsageError
 from ...network.zenoh_setup import DEFAULT_PREFIX, NetworkOptions
+from ..bad_lines import BadLines
 
 # flags of the local bus that mean nothing for a head served elsewhere (its own configuration rules)
 LOCAL_ONLY = ("config", "port", "sim", "trace", "trace_max_mb", "dry_run", "from_pan", "from_tilt", "plot", "rate",
@@ -141,23 +142,25 @@ def follow(args: argparse.Namespace) -> int:
     from ...network import wire
     from ...network.server import check_frame
 
-    good = bad = 0
+    good = 0
     last: dict = {}
+    bad_lines = BadLines(lambda text: print(f"pantilt follow: warning: {text}", file=sys.stderr, flush=True))
     with _remote_head(args) as head, head.follow() as live:
         commands_before = head.state().get("commands", 0)
         for number, line in enumerate(sys.stdin, start=1):
             if not line.strip():
                 continue
             try:
-                command = wire.decode(line.encode("utf-8"))
+                command = wire.decode(line.encode("utf-8", "surrogateescape"))
                 check_frame(command)
             except UsageError as err:
-                bad += 1
-                print(f"pantilt follow: warning: stdin:{number}: {err}; line skipped", file=sys.stderr, flush=True)
+                bad_lines.bad(number, str(err))
                 continue
             live.command(command)
             good += 1
             last = command
+        bad_lines.finish()
+        bad = bad_lines.count
         sent = commands_before + good
         if good and any(last.get(k) for k in ("pan_rate", "tilt_rate", "omega")):
             # a moving target: once taken up (commands coalesce), held where it is now, not moving on
