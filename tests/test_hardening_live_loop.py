@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_live_session import DT, ROUNDING_DEG, assert_within_limits, commanded, config_on, sim, wait_for  # noqa: F401
+from test_live_session import DT, ROUNDING_DEG, assert_within_limits, commanded, config_on, wait_for
 
 from pantilt.controller import Head
 from pantilt.controller.errors import PantiltError
@@ -17,10 +17,17 @@ from pantilt.controller.live.commands import CommandError
 from pantilt.controller.runtime.loop_faults import LiveLoopFault
 from pantilt.controller.runtime.trace import read_trace
 from pantilt.controller.settings.model import DEFAULT_HEAD
+from pantilt.sim.bus import SimBus
 
 JOG_DPS = 150.0
 ACCEL_DPS2 = DEFAULT_HEAD.pan.max_accel_dps2      # 720 deg/s^2
 BRAKING_DEG = JOG_DPS ** 2 / (2 * ACCEL_DPS2)       # 15.6 deg: what braking from 150 deg/s needs at least
+
+
+@pytest.fixture
+def sim():
+    with SimBus() as bus:
+        yield bus
 
 
 def assert_braked_from_full_speed(trace_path):
@@ -31,7 +38,7 @@ def assert_braked_from_full_speed(trace_path):
     full = np.flatnonzero(velocity >= JOG_DPS - 2 * ROUNDING_DEG / DT - 1e-9)   # the trace rounds to 1e-6 deg
     assert full.size, "never reached the jog rate"
     after = pan[full[-1] + 1:]
-    assert abs(pan[-1] - pan[-2]) <= ACCEL_DPS2 * DT ** 2 + 1e-6   # at rest at the end: the last step one tick of braking
+    assert abs(pan[-1] - pan[-2]) <= ACCEL_DPS2 * DT ** 2 + 1e-6   # at rest: the last step is one tick of braking
     assert after[-1] - after[0] >= BRAKING_DEG - JOG_DPS * DT   # braked over the distance, not stopped dead
     assert_within_limits(trace_path)                     # every sample within max_accel_dps2
 

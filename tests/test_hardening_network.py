@@ -10,8 +10,9 @@ import json
 
 import httpx
 import pytest
-from test_web_api import settle, ws_url, web  # noqa: F401
-from test_zenoh_local import client_session, two_heads, wait_for  # noqa: F401
+from test_web_api import settle, ws_url
+from test_zenoh_local import Served, client_session, wait_for
+from web_support import served
 from websockets.sync.client import connect
 
 from pantilt.controller.network import wire
@@ -22,6 +23,22 @@ BIG = "9" * 400
 DEEP = "[" * 5000 + "]" * 5000      # deeper than the json module recurses; under every size cap
 HOSTILE = [('{"pan": ' + BIG + ', "tilt": 0}', "400-digit integer"), (DEEP, "nested deeper than"),
            ('{"pan": 1, "tilt": ' + DEEP + '}', "nested deeper than")]
+
+
+@pytest.fixture(scope="module")
+def web():
+    with served() as s:
+        yield s
+
+
+@pytest.fixture
+def head_a():
+    a = Served("a")
+    a.server.start()
+    try:
+        yield a
+    finally:
+        a.server.close()
 
 
 def raw_query(session, key: str, payload: bytes, timeout_s: float = 30.0) -> list[dict]:
@@ -36,8 +53,8 @@ def raw_query(session, key: str, payload: bytes, timeout_s: float = 30.0) -> lis
     return replies
 
 
-def test_target_puts_with_huge_numbers_or_deep_nesting_are_counted_as_malformed(two_heads):
-    a, _ = two_heads
+def test_target_puts_with_huge_numbers_or_deep_nesting_are_counted_as_malformed(head_a):
+    a = head_a
     session = client_session(a.endpoint)
     try:
         wait_for(lambda: session.info.peers_zid(), "connected")
@@ -60,8 +77,8 @@ def test_target_puts_with_huge_numbers_or_deep_nesting_are_counted_as_malformed(
     ('{"op": "move_to", "pan": 10, "tilt": 0, "dry_run": 1}', "dry_run: expected true or false, got 1"),
     ('{"op": "move_to", "pan": 10, "tilt": 0, "speed_dps": ' + BIG + '}', "speed_dps: a 400-digit integer"),
 ])
-def test_every_query_gets_an_error_reply_and_nothing_moves(two_heads, request_text, words):
-    a, _ = two_heads
+def test_every_query_gets_an_error_reply_and_nothing_moves(head_a, request_text, words):
+    a = head_a
     session = client_session(a.endpoint)
     try:
         wait_for(lambda: session.info.peers_zid(), "connected")
