@@ -40,7 +40,7 @@ from starlette.staticfiles import StaticFiles
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from ..errors import PantiltError, UsageError
-from ..live.wire_json import MAX_MESSAGE_BYTES, MessageError, loads
+from ..live.wire_json import MessageError, loads
 from .console import Busy, Console
 
 STATE_HZ = 25.0              # WebSocket state messages a second, at most (each carries the newest state)
@@ -253,13 +253,14 @@ class _Api:
         jogging = False
         try:
             while True:
-                message = await ws.receive()
+                message = await ws.receive()     # not receive_text(): a binary frame is answered, not a KeyError
                 if message["type"] == "websocket.disconnect":
                     break
+                text = message.get("text")
                 try:
-                    if message.get("text") is None:
+                    if text is None:
                         raise BadRequest("a binary frame: send each command as a JSON text message")
-                    obj = _loads(message["text"], MAX_MESSAGE_BYTES)
+                    obj = _loads(text)
                     await run_in_threadpool(self.console.command, obj)
                     jogging = isinstance(obj, dict) and "jog" in obj
                 except PantiltError as err:
