@@ -115,15 +115,6 @@ def boolean(name: str, value: Any) -> bool:
     return value
 
 
-def text(name: str, value: Any, max_chars: int = 256) -> str:
-    """`value` if it is a string of at most `max_chars` characters."""
-    if not isinstance(value, str):
-        raise CommandError(f"{name}: expected a string, got {describe(value)}")
-    if len(value) > max_chars:
-        raise CommandError(f"{name}: a string of {len(value)} characters, at most {max_chars}")
-    return value
-
-
 def known_keys(obj: Any, known: set[str] | frozenset[str], where: str = "") -> dict:
     """`obj` if it is a JSON object whose keys are all in `known`; CommandError naming the first
     unknown key otherwise."""
