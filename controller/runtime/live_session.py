@@ -18,7 +18,8 @@ a stop signal (Ctrl-C, SIGTERM, ... when the session was entered in the main thr
 the head within its limits; the loop thread then applies the exit policy and closes the bus, and
 every later call (`target()`, `wait_settled()`, `close()`) raises that error (the `PantiltError`
 tree). Any other exception inside the loop, of any type (a bug, an `on_state` callback's error),
-takes the same path and is raised as `LiveLoopFault` from the original (runtime/loop_faults.py). A port that vanished ends at once (nothing can be sent). Leaving the `with` block (or
+takes the same path and is raised as `LiveLoopFault` from the original (runtime/loop_faults.py).
+A port that vanished ends at once (nothing can be sent). Leaving the `with` block (or
 `close()`) stops the head within its limits, then applies the exit policy.
 """
 from __future__ import annotations
