@@ -10,11 +10,12 @@ import numpy as np
 from ..errors import InputValueError
 from ..geometry import kinematics as kin
 from ..geometry.boresight import boresight
+from ..settings.model import MAX_DURATION_S
 from ..settings.numbers import Rule, check_positive
 from .limits import JointLimits
 from .time_scaling import n_ticks
 
-_HOLD_DURATION = Rule(unit="s", low=0.0)
+_HOLD_DURATION = Rule(unit="s", low=0.0, high=MAX_DURATION_S)
 
 
 @dataclass(frozen=True)
@@ -76,7 +77,8 @@ def hold_plan(head: JointLimits, pan_deg: float, tilt_deg: float, duration_s: fl
     rate_hz = check_positive("rate", rate_hz, "Hz")
     duration_s = float(duration_s)
     if _HOLD_DURATION.problem(duration_s):
-        raise InputValueError(f"hold duration must be a number >= 0 s, got {duration_s:g}")
+        raise InputValueError(f"hold duration must be a number >= 0 s and at most {MAX_DURATION_S:g} s (4 h), "
+                              f"got {duration_s:g}")
     kin.check_joint_pose(head, pan_deg, tilt_deg, "hold pose")
     n = n_ticks(duration_s, rate_hz) + 1 if duration_s > 0 else 1
     pan = np.full(n, float(pan_deg))

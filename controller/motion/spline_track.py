@@ -30,6 +30,7 @@ from .limits import JointLimits
 from .spline import MAX_PAN_STEP_DEG, MIN_RADIUS, POLE_STEP, ArcTable, BoresightSpline
 from .targets import JointTarget, Target
 
+POLE_MARGIN_DEG = 0.5         # a curve between waypoints swinging pan round a pole closer than this: refused
 WAYPOINT_MATCH_DEG = 1e-6      # a joint-angle waypoint is passed at its joint angles within this
 TURN_MIN_DEG = 1e-4            # a pan change on a pole smaller than this is no turn (the pole's
                                # pan is its limit read a hair off it: ~1e-6 deg from the other side's)
@@ -69,8 +70,9 @@ class SplineTrack:
     `Part`s and `Turn`s (`items`); TargetError for what the head cannot follow (module docstring)."""
 
     def __init__(self, head: JointLimits, start: tuple[float, float], waypoints: list[Target],
-                 directions: np.ndarray):
+                 directions: np.ndarray, speed_dps: float | None = None):
         self.head, self.start, self.waypoints = head, start, waypoints
+        self.speed_dps = speed_dps     # the boresight's speed along the path, for messages only
         self.n = len(waypoints)
         self.spline = BoresightSpline(directions)
         self.table = ArcTable(self.spline)
@@ -223,13 +225,57 @@ class SplineTrack:
                               "are nearly opposite directions): add a waypoint between them")
 
     def _check_grazing(self) -> None:
-        # the table is refined until pan changes by at most MAX_PAN_STEP_DEG between its points (but
-        # next to a waypoint on a pole); where it cannot be, the curve all but passes through a pole
-        worst = int(np.argmax(self.table.pan_step_deg))
-        if self.table.pan_step_deg[worst] > 2.0 * MAX_PAN_STEP_DEG:
-            pole = "zenith" if self.table.d[worst, 2] > 0 else "nadir"
-            raise TargetError(f"the path {self.pair(worst)} passes within a hair of the {pole}, where pan would "
-                              "swing round in no time: move a waypoint, or put one on the pole itself")
+        """Refused: the curve passing within POLE_MARGIN_DEG of a pole between waypoints, pan swinging
+        round it (more than 1 / sin(POLE_MARGIN_DEG) degrees of pan per degree of the boresight's arc).
+        Through a waypoint on the pole itself the path stops and turns in place (or flips) at the
+        move's speed; a graze would make that turn at whatever a joint limit allows."""
+        table = self.table
+        gain = np.abs(table.pan_rate) / np.maximum(table.s_rate, 1e-300)
+        near_pole_knot = np.zeros(gain.shape[0], bool)
+        for i in np.flatnonzero(table.on_pole):   # pan is free there: the cells next to it are no graze
+            near_pole_knot[max(i - 1, 0):i + 2] = True
+        gain[near_pole_knot] = 0.0
+        swings = gain > 1.0 / math.sin(math.radians(POLE_MARGIN_DEG))
+        # a pan step the refinement could not bring down (outside a pole waypoint's cells): a pass
+        # all but through the pole, between two table points
+        jumps = table.pan_step_deg > 2.0 * MAX_PAN_STEP_DEG
+        swings[:-1] |= jumps
+        swings[1:] |= jumps
+        if not swings.any():
+            return
+        grazing = np.flatnonzero(swings)
+        worst = int(grazing[np.argmax(np.abs(table.d[grazing, 2]))])
+        raise TargetError(self._graze_words(worst))
+
+    def _graze_words(self, index: int) -> str:
+        """The refusal of a graze at table point `index`: how near, how much pan it takes, what to do."""
+        table = self.table
+        up = float(table.d[index, 2]) > 0
+        pole = "zenith" if up else "nadir"
+        tilt = math.degrees(math.atan2(abs(float(table.d[index, 2])), math.hypot(*table.d[index, :2])))
+        distance = 90.0 - tilt
+        shown = f"{'' if up else '-'}{tilt:.{max(4, 2 - math.floor(math.log10(max(distance, 1e-12))))}f}"
+        lo, hi = self._near_stretch(index)
+        pan_turn = float(np.sum(table.pan_step_deg[lo:hi]))
+        arc = float(table.s_deg[hi] - table.s_deg[lo])
+        rate = ""
+        if self.speed_dps is not None and arc > 0:
+            rate = (f" (at {self.speed_dps:g} deg/s along the path, pan {pan_turn / arc * self.speed_dps:.0f} deg/s; "
+                    "the joint limits would slow the boresight to a crawl there)")
+        return (f"the path {self.pair(index)} passes {distance:.3g} deg from the {pole} (tilt {shown} deg), within {POLE_MARGIN_DEG:g} deg of it, where pan would swing "
+                f"{pan_turn:.0f} deg while the boresight moves {arc:.2g} deg{rate}: put a waypoint on the "
+                f"{pole} (tilt {'' if up else '-'}90) to turn there at the move's speed, or move the waypoints so "
+                f"the curve keeps more than {POLE_MARGIN_DEG:g} deg from it")
+
+    def _near_stretch(self, index: int) -> tuple[int, int]:
+        """Table points lo..hi around `index` within POLE_MARGIN_DEG of the pole it is near."""
+        near = np.abs(self.table.d[:, 2]) > math.cos(math.radians(POLE_MARGIN_DEG))
+        lo = hi = index
+        while lo > 0 and near[lo - 1]:
+            lo -= 1
+        while hi < near.shape[0] - 1 and near[hi + 1]:
+            hi += 1
+        return lo, hi
 
     def _problem(self, part: Part) -> TargetError | None:
         """Why a part cannot be: it leaves a joint range, or passes a joint-angle waypoint (off a

@@ -39,6 +39,7 @@ from .time_scaling import check_motion, profile_samples
 
 MAX_WAYPOINTS = 1000           # waypoints of one path, at most (100 plan in ~10 ms)
 RETIME_STEP_DEG = 0.05         # lam grid of the retiming, at most this far apart (MAX_GRID caps it)
+CHUNK_SAMPLES = 65_536         # samples evaluated on the curve at once: bounds its temporaries (~60 MB)
 
 
 def plan_through(head: JointLimits, from_pan_deg: float, from_tilt_deg: float, waypoints: Sequence[Target], *,
@@ -66,7 +67,7 @@ def plan_through(head: JointLimits, from_pan_deg: float, from_tilt_deg: float, w
                          rate_hz=rate_hz, jerk_dps3=jerk_dps3, duration_s=duration_s)
         end = WaypointPass(plan.duration_s, float(plan.pan_deg[-1]), float(plan.tilt_deg[-1]))
         return replace(plan, waypoints=(end,))
-    track = SplineTrack(head, start, waypoints, directions)
+    track = SplineTrack(head, start, waypoints, directions, speed_dps=speed_dps)
     return _timed(track, dropped_roll, speed_dps=speed_dps, accel_dps2=accel_dps2, rate_hz=rate_hz,
                   jerk_dps3=jerk_dps3, duration_s=duration_s)
 
@@ -106,7 +107,7 @@ def _timed(track: SplineTrack, dropped_roll: float, *, speed_dps, accel_dps2, ra
     slowed = np.zeros(s.shape[0], bool)
     problem = None
     if track.smooth:
-        pan, tilt = track.joints_at(track.parts[0], table.u_at_s(s))
+        pan, tilt = _joints_along(track, s)
         pan, tilt = _ends_exact(track, pan, tilt)
         problem = limit_problem(head, pan, tilt, rate_hz, check_accel=math.isfinite(accel_dps2))
     if problem is not None and duration_s is not None:
@@ -125,6 +126,16 @@ def _timed(track: SplineTrack, dropped_roll: float, *, speed_dps, accel_dps2, ra
     t = np.arange(s.shape[0]) / rate_hz
     return Plan(rate_hz, t, kin.forward(pan, tilt), pan, tilt, length, dropped_roll, slowed,
                 route=_route(track), waypoints=_passes(track, s, t, pan, tilt))
+
+
+def _joints_along(track: SplineTrack, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Joint angles at arcs `s` of a smooth curve, CHUNK_SAMPLES at a time: a 4 h path has 1.4 M
+    samples at 100 Hz, and evaluating the spline at all of them at once took 1.5 GB of temporaries."""
+    pan, tilt = np.empty_like(s), np.empty_like(s)
+    for lo in range(0, s.shape[0], CHUNK_SAMPLES):
+        hi = lo + CHUNK_SAMPLES
+        pan[lo:hi], tilt[lo:hi] = track.joints_at(track.parts[0], track.table.u_at_s(s[lo:hi]))
+    return pan, tilt
 
 
 def _ends_exact(track: SplineTrack, pan: np.ndarray, tilt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -21,7 +21,10 @@ import math
 import numpy as np
 
 from ..errors import InputValueError
-from ..settings.numbers import check_positive  # noqa: F401 - time scaling's checks, also its callers'
+from ..settings.model import MAX_DURATION_S
+from ..settings.numbers import Rule, check_argument, check_positive  # noqa: F401 - also its callers'
+
+_DURATION = Rule(unit="s", positive=True, high=MAX_DURATION_S)
 
 _TICK_SLACK = 1e-9  # a duration within this many ticks of an integer is that integer
 
@@ -29,6 +32,14 @@ _TICK_SLACK = 1e-9  # a duration within this many ticks of an integer is that in
 def n_ticks(duration_s: float, rate_hz: float) -> int:
     """Whole ticks needed to cover `duration_s` (rounded up, at least 1)."""
     return max(1, math.ceil(duration_s * rate_hz - _TICK_SLACK))
+
+
+def check_fits(duration_s: float, what: str = "the move") -> None:
+    """InputValueError when a planned `duration_s` is above MAX_DURATION_S (settings.model): called
+    before the samples of a move, a turn or a path are allocated, however the duration came about."""
+    if not duration_s <= MAX_DURATION_S * (1.0 + 1e-12):
+        raise InputValueError(f"{what} would take {duration_s:.6g} s, more than {MAX_DURATION_S:g} s (4 h), "
+                              "the longest one move may take: raise the speed or split it")
 
 
 def check_motion(speed, accel, jerk, duration_s, rate_hz):
@@ -39,7 +50,7 @@ def check_motion(speed, accel, jerk, duration_s, rate_hz):
     if duration_s is None:
         speed = check_positive("speed", speed, "deg/s")
     else:
-        duration_s = check_positive("duration", duration_s, "s")
+        duration_s = check_argument("duration", duration_s, _DURATION)
     if jerk is not None:
         jerk = check_positive("jerk", jerk, "deg/s^3")
         if math.isinf(accel):
@@ -64,6 +75,8 @@ def profile_samples(distance: float, *, speed: float, accel: float, rate_hz: flo
     if jerk is not None:
         return _ruckig_samples(distance, speed, accel, jerk, rate_hz, duration_s)
     if math.isinf(accel):
+        if duration_s is None:
+            check_fits(distance / speed)
         n = n_ticks(distance / speed if duration_s is None else duration_s, rate_hz)
         s = distance * (np.arange(n + 1) / n)
         s[-1] = distance
@@ -71,6 +84,7 @@ def profile_samples(distance: float, *, speed: float, accel: float, rate_hz: flo
     if duration_s is None:
         if distance >= speed * speed / accel:
             t_min = distance / speed + speed / accel
+            check_fits(t_min)
         else:
             # triangle: stretch it to whole ticks by lowering the acceleration, so it stays a triangle
             n = n_ticks(2.0 * math.sqrt(distance / accel), rate_hz)
@@ -123,6 +137,7 @@ def _ruckig_samples(distance: float, speed: float | None, accel: float, jerk: fl
     if result not in (Result.Working, Result.Finished):
         raise InputValueError(f"no jerk-limited profile for {distance:.3f} deg "
                               f"(accel {accel:g}, jerk {jerk:g}): ruckig says {result.name}")
+    check_fits(trajectory.duration)
     n = max(1, round(trajectory.duration * rate_hz))
     if duration_s is not None and n > n_ticks(duration_s, rate_hz):
         raise InputValueError(f"cannot move {distance:.3f} deg in {duration_s:.3f} s with accel "

@@ -30,6 +30,7 @@ from ..sequence.reader import QUAT_NORM_TOLERANCE, SequenceFile, check_speed_lim
 from ..sequence.timeline import Timeline, check_forever_loop, plan_sequence, step_names
 from ..settings.model import (
     MAX_ACCEL_DPS2,
+    MAX_DURATION_S,
     MAX_JERK_DPS3,
     MAX_RATE_HZ,
     MIN_ACCEL_DPS2,
@@ -42,6 +43,7 @@ from ..settings.model import (
 )
 from .control_loop import RunResult, SignalLatch
 from .head_status import Status, read_status
+from .output_paths import check_output_paths, trace_outputs
 from .sequence_run import SequencePlanner, check_before_the_bus
 from .session import BusSession, PlanBuilder, ProgressFactory
 
@@ -138,6 +140,7 @@ class Head:
                              rate_hz=rate_hz, path=path, duration_s=duration_s)
         waypoints = make_waypoints(self.config, through, path)
         check_reachable(self.config, target)
+        self._check_trace(trace, trace_max_bytes)
         return self._run(move_planner(self.config, target, motion, through=waypoints), trace_path=trace,
                          trace_max_bytes=trace_max_bytes, on_planned=on_planned)
 
@@ -152,6 +155,7 @@ class Head:
         given; above the joints' limits they slow it, as `pantilt home --speed` does)."""
         kin.check_joint_pose(self.config, 0.0, 0.0, what="home")
         motion = home_motion(self.config, speed_dps)
+        self._check_trace(trace, trace_max_bytes)
         return self._run(move_planner(self.config, HOME, motion), trace_path=trace, trace_max_bytes=trace_max_bytes)
 
     def run(self, sequence: SequenceFile | str | os.PathLike, *, trace: str | None = None,
@@ -168,6 +172,7 @@ class Head:
                                    or not isinstance(passes, int) or passes < 1):
             raise UsageError(f"passes={passes!r}: a whole number of at least 1, for a `loop: forever` sequence "
                              "(other sequences repeat with `loop: N` in the file)")
+        self._check_trace(trace, trace_max_bytes, sequence=seq)
         check_speed_limits(seq, self.config)
         check_before_the_bus(seq, self.config)
         if not seq.loop_forever:
@@ -218,6 +223,7 @@ class Head:
 
         self._check_open()
         rate_hz = _within(API_NAMES["rate"], rate_hz, MIN_RATE_HZ, MAX_RATE_HZ, "Hz")
+        self._check_trace(trace, trace_max_bytes)
         live = LiveSession(self.config, self._session, rate_hz=rate_hz, trace_path=trace,
                            trace_max_bytes=trace_max_bytes, warn=self._warn)
         self._live = live
@@ -260,6 +266,17 @@ class Head:
         timeline = plan_sequence(seq, self.config, from_pan_deg, from_tilt_deg)
         check_forever_loop(seq, self.config, timeline)
         return timeline
+
+    def _check_trace(self, trace, trace_max_bytes, sequence: SequenceFile | None = None) -> None:
+        """UsageError for a trace the CLI's --trace would refuse (runtime/output_paths.py): a
+        directory, a device, the bus port, the configuration's or the sequence's own file."""
+        if trace is None or trace == "":   # not given (as the CLI takes an empty --trace)
+            return
+        if not isinstance(trace, (str, os.PathLike)) or not isinstance(os.fspath(trace), str):
+            raise UsageError(f"trace: give a file path (str or os.PathLike), not {trace!r}")
+        inputs = [("sequence file", sequence.path if sequence else None), ("configuration file", self.config.source)]
+        check_output_paths(trace_outputs("trace", trace, trace_max_bytes is not None), inputs,
+                           port=self.config.bus.port)
 
     def _check_open(self) -> None:
         if self._closed:
@@ -343,7 +360,7 @@ def move_motion(head: HeadConfig, *, speed_dps=None, accel_dps2=None, jerk_dps3=
     accel_dps2 = _within(n["accel"], accel_dps2, MIN_ACCEL_DPS2, MAX_ACCEL_DPS2, "deg/s^2", allow_inf=True)
     jerk_dps3 = _within(n["jerk"], jerk_dps3, MIN_JERK_DPS3, MAX_JERK_DPS3, "deg/s^3")
     rate_hz = _within(n["rate"], rate_hz, MIN_RATE_HZ, MAX_RATE_HZ, "Hz")
-    duration_s = _within(n["duration"], duration_s, 0.0, math.inf, "s", exclusive_low=True)
+    duration_s = _within(n["duration"], duration_s, 0.0, MAX_DURATION_S, "s", exclusive_low=True)
     if path not in PATH_KINDS:
         raise UsageError(f"{n['path']} {path!r}: give one of {', '.join(PATH_KINDS)}")
     if jerk_dps3 is not None and accel_dps2 == math.inf:

@@ -26,6 +26,10 @@ MIN_JERK_DPS3 = 1.0
 MAX_JERK_DPS3 = 1e8
 MIN_RATE_HZ = 1.0
 MAX_RATE_HZ = 1000.0
+# The longest one move, wait or pass of a sequence may take, wherever it is given or planned
+# (--duration, `duration:`, `wait:`, plan_move, a path through waypoints, a slow speed): refused
+# before its samples are allocated (4 h at 100 Hz is 1.44 M samples, ~90 MB of plan).
+MAX_DURATION_S = 4 * 3600.0
 MAX_SETTLE_TOLERANCE_DEG = 10.0   # and at least one encoder tick of each joint's model
 MIN_SETTLE_TIMEOUT_S = 0.05
 MAX_SETTLE_TIMEOUT_S = 60.0

@@ -113,6 +113,8 @@ def sequence_words(problem: Problem, rule: Rule, what: str, value: float) -> str
 
 def argument_words(problem: Problem, rule: Rule, name: str, value: float) -> str:
     """A Python API argument breaking `rule` (the planner's and the targets' checks)."""
+    if problem is Problem.ABOVE:
+        return f"{name} must be at most {rule.high:g} {rule.unit}, got {value:g}"
     if rule.positive:
         allowed = "a number > 0" + (" or inf" if rule.allow_inf else "")
         return f"{name} must be {allowed} {rule.unit}, got {value:g}"

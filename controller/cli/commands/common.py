@@ -1,12 +1,14 @@
 """Options shared by several commands: --config, --port/--sim, number parsing for flags, and the
-checks of output files (--trace, --plot) that run before any bus is opened."""
+output files (--trace, --plot), checked before any bus is opened by runtime/output_paths.py (the
+checks `Head` makes too)."""
 from __future__ import annotations
 
 import argparse
 import math
 import os
-import stat
 
+from ...runtime import output_paths
+from ...runtime.output_paths import check_output_paths  # noqa: F401 - the commands' name for it
 from ...settings import numbers
 from ...settings.model import DEFAULT_HEAD, MAX_RATE_HZ, MIN_RATE_HZ, HeadConfig, speed_limit_problem
 
@@ -73,10 +75,8 @@ def trace_max_bytes(args: argparse.Namespace) -> int | None:
 
 def trace_outputs(args: argparse.Namespace) -> list[tuple[str, str | None]]:
     """(flag, path) of the trace files a command may write: FILE.csv, and FILE.csv.1 when capped."""
-    outputs = [("--trace", args.trace)]
-    if args.trace and getattr(args, "trace_max_mb", None) is not None:
-        outputs.append(("--trace (rotated)", args.trace + ".1"))
-    return outputs
+    return [(flag, None if path is None else os.fspath(path)) for flag, path in
+            output_paths.trace_outputs("--trace", args.trace, getattr(args, "trace_max_mb", None) is not None)]
 
 
 def finite_float(text: str) -> float:
@@ -156,52 +156,3 @@ def dry_run_start_deg(head: HeadConfig, args: argparse.Namespace) -> tuple[float
                              f"{joint.min_deg:g}..{joint.max_deg:g} deg{where}")
         start.append(value)
     return start[0], start[1]
-
-
-def check_output_paths(outputs, inputs=(), port: str | None = None) -> None:
-    """UsageError (exit 2) unless every (flag, path) of `outputs` can be written as a new or
-    replaced regular file that is none of the `inputs` ((what, path): the sequence, the
-    configuration), not the bus `port`, no device, and no other output. Paths are compared after
-    resolving symlinks (a --plot linked to the --trace is the trace). Called before the bus opens,
-    so a typo in --trace never costs a move and a trace never lands on the bus."""
-    from ...errors import UsageError
-
-    given = [(flag, path) for flag, path in outputs if path]
-    for flag, path in given:
-        real = os.path.realpath(path)
-        if os.path.isdir(real):
-            raise UsageError(f"{flag} {path}: is a directory; give a file name")
-        if port and port != "sim" and _same_file(real, port):
-            raise UsageError(f"{flag} {path} is the bus port {port}; refusing to write to it")
-        if _is_device(real):
-            shown = f" ({real})" if real != os.path.abspath(path) else ""
-            raise UsageError(f"{flag} {path}{shown}: is a device, not a file; refusing to write to it")
-        directory = os.path.dirname(real)
-        if not os.path.isdir(directory):
-            raise UsageError(f"{flag} {path}: the directory {os.path.dirname(os.path.abspath(path))} "
-                             "does not exist")
-        if not os.access(directory, os.W_OK) or (os.path.exists(real) and not os.access(real, os.W_OK)):
-            raise UsageError(f"{flag} {path}: not writable")
-        for what, other in inputs:
-            if other and _same_file(real, other):
-                raise UsageError(f"{flag} {path} is the {what}; refusing to overwrite it")
-    for i, (flag, path) in enumerate(given):
-        for other_flag, other in given[i + 1:]:
-            if _same_file(path, other):
-                raise UsageError(f"{flag} and {other_flag} name the same file {path}; give two names")
-
-
-def _is_device(path: str) -> bool:
-    try:
-        mode = os.stat(path).st_mode
-    except OSError:
-        return False
-    return stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
-
-
-def _same_file(a: str, b: str) -> bool:
-    """The same file, or (when either does not exist yet) the same path once symlinks are resolved."""
-    try:
-        return os.path.samefile(a, b)
-    except OSError:
-        return os.path.realpath(a) == os.path.realpath(b)

@@ -21,6 +21,7 @@ from ...runtime.trace import TraceWriter, trace_columns
 from ...sequence.reader import QUAT_NORM_TOLERANCE
 from ...settings.model import (
     MAX_ACCEL_DPS2,
+    MAX_DURATION_S,
     MAX_JERK_DPS3,
     MAX_RATE_HZ,
     MIN_ACCEL_DPS2,
@@ -40,7 +41,6 @@ from .common import (
     dry_run_start_deg,
     finite_float,
     load_head_config,
-    positive_float,
     simulated_note,
     trace_max_bytes,
     trace_outputs,
@@ -70,9 +70,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     motion.add_argument("--accel", type=at_least(MIN_ACCEL_DPS2, "deg/s^2", allow_inf=True, maximum=MAX_ACCEL_DPS2),
                         metavar="DEG/S2", help=f"boresight angular acceleration ({MIN_ACCEL_DPS2:g} to "
                                                f"{MAX_ACCEL_DPS2:g}), or inf for no ramps")
-    motion.add_argument("--duration", type=positive_float, metavar="S",
+    motion.add_argument("--duration", type=at_least(0.0, "s", maximum=MAX_DURATION_S), metavar="S",
                         help="the move takes exactly this long (rounded up to a tick): the speed is derived "
-                             "from the planned path; refused if the joint limits cannot make it; not with --speed")
+                             "from the planned path; refused if the joint limits cannot make it; not with --speed; "
+                             f"at most {MAX_DURATION_S:g} s (4 h), the longest any move may take, however timed")
     motion.add_argument("--jerk", type=at_least(MIN_JERK_DPS3, "deg/s^3", maximum=MAX_JERK_DPS3), metavar="DEG/S3",
                         help=f"jerk limit, S-curve ramps ({MIN_JERK_DPS3:g} to {MAX_JERK_DPS3:g})")
     motion.add_argument("--path", choices=PATH_KINDS, default=GREAT_CIRCLE,
