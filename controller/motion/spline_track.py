@@ -279,24 +279,65 @@ class SplineTrack:
 
     def _problem(self, part: Part) -> TargetError | None:
         """Why a part cannot be: it leaves a joint range, or passes a joint-angle waypoint (off a
-        pole) on other joint angles; None when it is fine (the waypoints' angles then set exactly)."""
-        for joint, angle in ((self.head.pan, part.pan_deg), (self.head.tilt, part.tilt_deg)):
-            outside = np.flatnonzero((angle < joint.min_deg - 1e-7) | (angle > joint.max_deg + 1e-7))
-            if outside.size:
-                index = int(outside[np.argmax(np.abs(angle[outside] - (joint.min_deg + joint.max_deg) / 2))])
-                problem = kin.located_limit_violation(self.head, joint, float(angle[index]))
-                return TargetError(f"the path {self.pair(part.lo + index)} would leave the joint limits: "
-                                   f"{problem}; a curve through waypoints is not bent back within them: "
-                                   "move those waypoints away from the limit or add one between them")
+        pole) on other joint angles; None when it is fine (the waypoints' angles then set exactly).
+        The first along the curve is reported, in the user's values where the curve went the other
+        way round pan to a waypoint (its angles then differ from the asked ones by whole turns)."""
+        outside = self._first_excursion(part)
         for k, target in enumerate(self.waypoints, start=1):
             index = int(self.knot_index[k])
             if not (part.lo <= index <= part.hi) or not isinstance(target, JointTarget) or self.table.on_pole[index]:
                 continue
+            if outside is not None and index > outside[1]:
+                break      # the curve leaves the limits before it reaches this waypoint
             pan, tilt = float(part.pan_deg[index - part.lo]), float(part.tilt_deg[index - part.lo])
             if abs(pan - target.pan_deg) > WAYPOINT_MATCH_DEG or abs(tilt - target.tilt_deg) > WAYPOINT_MATCH_DEG:
-                return TargetError(f"the path reaches {waypoint_name(k, self.n)} at pan {pan:.6g} deg, tilt "
-                                   f"{tilt:.6g} deg (the same direction), not pan {target.pan_deg:g}, tilt "
-                                   f"{target.tilt_deg:g} as asked: the curve arrives on that branch; give those "
-                                   "angles or add a waypoint that leads the other way")
+                return self._mismatch(k, target, pan, tilt)
             part.pan_deg[index - part.lo], part.tilt_deg[index - part.lo] = target.pan_deg, target.tilt_deg
+        if outside is not None:
+            index, _, joint, angle = outside
+            problem = kin.located_limit_violation(self.head, joint, angle)
+            return TargetError(f"the path {self.pair(index)} would leave the joint limits: "
+                               f"{problem}; a curve through waypoints is not bent back within them: "
+                               "move those waypoints away from the limit or add one between them")
         return None
+
+    def _first_excursion(self, part: Part):
+        """(first table index outside a joint range, last index of that excursion, the joint, its
+        farthest angle in it), the earliest along the part; None when the part stays within."""
+        first = None
+        for joint, angle in ((self.head.pan, part.pan_deg), (self.head.tilt, part.tilt_deg)):
+            out = (angle < joint.min_deg - 1e-7) | (angle > joint.max_deg + 1e-7)
+            if not out.any():
+                continue
+            start = int(np.argmax(out))
+            back_in = np.flatnonzero(~out[start:])
+            end = start + (int(back_in[0]) if back_in.size else out.shape[0] - start) - 1
+            run = angle[start:end + 1]
+            farthest = float(run[np.argmax(np.abs(run - (joint.min_deg + joint.max_deg) / 2))])
+            if first is None or start < first[0] - part.lo:
+                first = (part.lo + start, part.lo + end, joint, farthest)
+        return first
+
+    def _mismatch(self, k: int, target: JointTarget, pan: float, tilt: float) -> TargetError:
+        """A joint-angle waypoint the curve reaches on other joint angles than asked."""
+        asked = f"pan {target.pan_deg:g} deg, tilt {target.tilt_deg:g} deg"
+        turns = round((pan - target.pan_deg) / 360.0)
+        if turns and abs(pan - 360.0 * turns - target.pan_deg) <= WAYPOINT_MATCH_DEG \
+                and abs(tilt - target.tilt_deg) <= WAYPOINT_MATCH_DEG:
+            before = self.start if k == 1 else self.waypoints[k - 2]
+            hint = ""
+            if isinstance(before, JointTarget) or k == 1:
+                b_pan, b_tilt = (before.pan_deg, before.tilt_deg) if isinstance(before, JointTarget) else before
+                hint = (f" (e.g. pan {(b_pan + target.pan_deg) / 2:.4g} deg, tilt "
+                        f"{(b_tilt + target.tilt_deg) / 2:.4g} deg)")
+            pair = f"between {waypoint_name(k - 1, self.n)} and {waypoint_name(k, self.n)}"
+            round_words = (f"the curve goes the other way round pan to {waypoint_name(k, self.n)} ({asked} as asked), "
+                           f"arriving {abs(turns) * 360:g} deg of pan {'beyond' if turns > 0 else 'short of'} it")
+            advice = f"add a waypoint between them on the way round you mean{hint}"
+            if not self.head.pan.contains(pan):
+                problem = kin.located_limit_violation(self.head, self.head.pan, pan)
+                return TargetError(f"the path {pair} would leave the joint limits: {problem}; {round_words}: {advice}")
+            return TargetError(f"the path {pair}: {round_words}: {advice}")
+        return TargetError(f"the path reaches {waypoint_name(k, self.n)} at pan {pan:.6g} deg, tilt "
+                           f"{tilt:.6g} deg (the same direction), not {asked} as asked: the curve arrives on "
+                           "that branch; give those angles or add a waypoint that leads the other way")
