@@ -355,7 +355,10 @@ class ServoBus1(ServoBus):
 
     # ------------------------------------------------------------------ what 1.0 lacks
     def reboot(self, servo_id: int) -> None:
-        raise UsageError(f"{self.who(servo_id)} speaks Dynamixel Protocol 1.0, which has no REBOOT instruction: "
+        # an ID the configuration does not name may be any servo: only the bus is known to speak 1.0
+        who = (f"{self.who(servo_id)} speaks" if servo_id in self._names
+               else f"servo {servo_id} is not in the configuration; this bus speaks")
+        raise UsageError(f"{who} Dynamixel Protocol 1.0, which has no REBOOT instruction: "
                          "power-cycle the servo (unplug its power for a second) to clear a hardware error")
 
     def broadcast_ping(self) -> dict[int, tuple[int, int]]:

@@ -37,7 +37,7 @@ from .spline_track import Part, SplineTrack, Turn, waypoint_name
 from .targets import JointTarget, QuatTarget, RelativeTarget, Target, target_boresight
 from .time_scaling import check_motion, profile_samples
 
-MAX_WAYPOINTS = 1000           # waypoints of one path, at most (100 plan in ~10 ms)
+MAX_WAYPOINTS = 1000           # waypoints passed on one path (its end besides), at most (100 plan in ~10 ms)
 RETIME_STEP_DEG = 0.05         # lam grid of the retiming, at most this far apart (MAX_GRID caps it)
 CHUNK_SAMPLES = 65_536         # samples evaluated on the curve at once: bounds its temporaries (~60 MB)
 
@@ -59,8 +59,9 @@ def plan_through(head: JointLimits, from_pan_deg: float, from_tilt_deg: float, w
     waypoints = list(waypoints)
     if not waypoints:
         raise InputValueError("a path through waypoints needs at least one waypoint (its end)")
-    if len(waypoints) > MAX_WAYPOINTS:
-        raise InputValueError(f"{len(waypoints)} waypoints; at most {MAX_WAYPOINTS} in one path")
+    if len(waypoints) - 1 > MAX_WAYPOINTS:
+        raise InputValueError(f"{len(waypoints) - 1} waypoints to pass on the way to the end; at most "
+                              f"{MAX_WAYPOINTS} in one path")
     directions, dropped_roll = _directions(head, start, waypoints)
     if len(waypoints) == 1:     # nothing in between: the move itself
         plan = plan_move(head, *start, waypoints[0], speed_dps=speed_dps, accel_dps2=accel_dps2,

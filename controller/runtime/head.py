@@ -152,7 +152,7 @@ class Head:
     def home(self, speed_dps: float | None = None, *, trace: str | None = None,
              trace_max_bytes: int | None = None) -> RunResult:
         """Move to pan 0, tilt 0 with the configured motion settings (the speed `speed_dps` if
-        given; above the joints' limits they slow it, as `pantilt home --speed` does)."""
+        given; above the slowest joint's max_velocity_dps it is refused, as `move_to` refuses it)."""
         kin.check_joint_pose(self.config, 0.0, 0.0, what="home")
         motion = home_motion(self.config, speed_dps)
         self._check_trace(trace, trace_max_bytes)
@@ -386,6 +386,9 @@ HOME = JointTarget(0.0, 0.0)
 def home_motion(head: HeadConfig, speed_dps: float | None = None, name: str = "speed_dps") -> dict:
     """`plan_move`'s keywords for `home`: the configuration's motion settings, `speed_dps` if given."""
     speed_dps = _within(name, speed_dps, MIN_SPEED_DPS, math.inf, "deg/s")
+    problem = speed_limit_problem(head, name, speed_dps) if speed_dps is not None else None
+    if problem:    # refused as move-to refuses it, not slowed silently
+        raise UsageError(problem)
     return move_motion(head, names=API_NAMES) | ({} if speed_dps is None else {"speed_dps": speed_dps})
 
 

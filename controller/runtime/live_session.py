@@ -257,6 +257,9 @@ class LiveSession:
     def wait_settled(self, timeout_s: float) -> bool:
         """True once the head rests on its target (read back within the settle tolerance), False
         after `timeout_s`; raises the error that ended the session, if it ends."""
+        if isinstance(timeout_s, bool) or not isinstance(timeout_s, (int, float)) \
+                or not math.isfinite(timeout_s) or timeout_s < 0:
+            raise UsageError(f"timeout_s: expected a finite number of seconds >= 0, got {timeout_s!r}")
         deadline_s = time.monotonic() + timeout_s
         with self._lock:
             while True:

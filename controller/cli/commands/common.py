@@ -118,6 +118,8 @@ def check_speed_flag(head: HeadConfig, flag: str, speed_dps: float | None) -> No
 def _flag_number(text: str, rule: numbers.Rule) -> float:
     """The flag's value when it keeps `rule` (settings/numbers.py), in the flags' words."""
     try:
+        if "_" in text:   # float() takes "1_0" as 10; YAML and a typo's reader do not
+            raise ValueError(text)
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None

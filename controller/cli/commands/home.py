@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     max_bytes = trace_max_bytes(args)
     check_output_paths(trace_outputs(args), [("configuration file", head.source)], port=head.bus.port)
     check_joint_pose(head, 0.0, 0.0, what="home")   # limits that exclude 0: refused before the bus opens
+    motion = home_motion(head, args.speed, name="--speed")   # the rules of `Head.home`
     if simulated_note(head):
         print(simulated_note(head), flush=True)
-    motion = home_motion(head, args.speed, name="--speed")   # the rules of `Head.home`
     return execute_timeline(head, move_planner(head, HOME, motion), trace_path=args.trace, trace_max_bytes=max_bytes)

@@ -15,6 +15,7 @@ import numpy as np
 from ...errors import UsageError
 from ...geometry.kinematics import check_joint_pose
 from ...motion.plan import Plan
+from ...motion.through import MAX_WAYPOINTS
 from ...motion.targets import GREAT_CIRCLE, JOINT, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget
 from ...runtime.head import check_reachable, move_motion, move_planner
 from ...runtime.trace import TraceWriter, trace_columns
@@ -62,7 +63,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     target.add_argument("--through", type=pan_tilt_pair, action="append", metavar="PAN,TILT",
                         help="pass this joint pose on the way, without stopping (repeat for more, in order): "
                              "the boresight follows a smooth curve through every waypoint to the target; "
-                             "write --through=-30,10 when pan is negative")
+                             "write --through=-30,10 when pan is negative; at most "
+                             f"{MAX_WAYPOINTS} waypoints")
     motion = parser.add_argument_group("motion (defaults from the configuration's motion section)")
     motion.add_argument("--speed", type=at_least(MIN_SPEED_DPS, "deg/s"), metavar="DEG/S",
                         help=f"boresight angular speed; with --path joint the faster joint's speed "

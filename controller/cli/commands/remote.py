@@ -38,8 +38,13 @@ def add_network_arguments(parser: argparse.ArgumentParser, *, serving: bool = Fa
 
 
 def add_remote_argument(parser: argparse.ArgumentParser) -> None:
+    """--remote NAME and the network flags; the help names this command's flags LOCAL_ONLY refuses
+    with it (call it after the command's other flags are added)."""
+    local = [action.option_strings[0] for action in parser._actions
+             if action.dest in LOCAL_ONLY and action.option_strings]
     parser.add_argument("--remote", metavar="NAME",
-                        help="run on the head served as NAME (`pantilt serve --zenoh`) instead of a local bus")
+                        help="run on the head served as NAME (`pantilt serve --zenoh`) instead of a local bus"
+                             + (f"; local only, not with --remote: {', '.join(local)}" if local else ""))
     add_network_arguments(parser)
 
 
