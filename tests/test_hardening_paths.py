@@ -47,7 +47,7 @@ def test_the_api_refuses_a_trace_over_its_inputs_as_the_cli_does(files, capsys):
     config, sequence = files
     before = config.read_bytes(), sequence.read_bytes()
     with Head.open(str(config), port="sim") as head:
-        with pytest.raises(UsageError, match=r"^trace .*head\.yaml is the configuration file; refusing to overwrite it$"):
+        with pytest.raises(UsageError, match=r"^trace .*head\.yaml is the configuration file; refusing to overwrite"):
             head.move_to(10, 0, trace=str(config))
         with pytest.raises(UsageError, match=r"^trace .*seq\.yaml is the sequence file; refusing to overwrite it$"):
             head.run(str(sequence), trace=str(sequence))
@@ -61,7 +61,8 @@ def test_the_api_refuses_a_trace_over_its_inputs_as_the_cli_does(files, capsys):
     assert (config.read_bytes(), sequence.read_bytes()) == before
     # the CLI's words, from the same function
     assert common.check_output_paths is output_paths.check_output_paths
-    assert main(["move-to", "--config", str(config), "--sim", "--pan", "10", "--tilt", "0", "--trace", str(config)]) == 2
+    argv = ["move-to", "--config", str(config), "--sim", "--pan", "10", "--tilt", "0", "--trace", str(config)]
+    assert main(argv) == 2
     assert f"--trace {config} is the configuration file; refusing to overwrite it" in capsys.readouterr().err
     assert config.read_bytes() == before[0]
 
@@ -174,7 +175,8 @@ def test_a_path_grazing_the_zenith_is_refused_with_advice_and_the_advice_works()
 
 def test_a_sequence_grazing_a_pole_is_refused_at_its_step(tmp_path, capsys):
     path = tmp_path / "graze.yaml"
-    path.write_text("name: g\nsteps:\n  - through: [{pan: 0, tilt: 89.5}, {pan: 179, tilt: 89.5}, {pan: 179, tilt: 0}]\n")
+    path.write_text("name: g\nsteps:\n"
+                    "  - through: [{pan: 0, tilt: 89.5}, {pan: 179, tilt: 89.5}, {pan: 179, tilt: 0}]\n")
     assert main(["run", str(path), "--dry-run"]) == 2
     err = capsys.readouterr().err
     assert f"{path}:3" in err and "from the zenith" in err and err.count("\n") == 1

@@ -262,7 +262,8 @@ class SplineTrack:
         if self.speed_dps is not None and arc > 0:
             rate = (f" (at {self.speed_dps:g} deg/s along the path, pan {pan_turn / arc * self.speed_dps:.0f} deg/s; "
                     "the joint limits would slow the boresight to a crawl there)")
-        return (f"the path {self.pair(index)} passes {distance:.3g} deg from the {pole} (tilt {shown} deg), within {POLE_MARGIN_DEG:g} deg of it, where pan would swing "
+        return (f"the path {self.pair(index)} passes {distance:.3g} deg from the {pole} (tilt {shown} deg), "
+                f"within {POLE_MARGIN_DEG:g} deg of it, where pan would swing "
                 f"{pan_turn:.0f} deg while the boresight moves {arc:.2g} deg{rate}: put a waypoint on the "
                 f"{pole} (tilt {'' if up else '-'}90) to turn there at the move's speed, or move the waypoints so "
                 f"the curve keeps more than {POLE_MARGIN_DEG:g} deg from it")
@@ -324,10 +325,10 @@ class SplineTrack:
         turns = round((pan - target.pan_deg) / 360.0)
         if turns and abs(pan - 360.0 * turns - target.pan_deg) <= WAYPOINT_MATCH_DEG \
                 and abs(tilt - target.tilt_deg) <= WAYPOINT_MATCH_DEG:
-            before = self.start if k == 1 else self.waypoints[k - 2]
+            before = JointTarget(*self.start) if k == 1 else self.waypoints[k - 2]
             hint = ""
-            if isinstance(before, JointTarget) or k == 1:
-                b_pan, b_tilt = (before.pan_deg, before.tilt_deg) if isinstance(before, JointTarget) else before
+            if isinstance(before, JointTarget):
+                b_pan, b_tilt = before.pan_deg, before.tilt_deg
                 hint = (f" (e.g. pan {(b_pan + target.pan_deg) / 2:.4g} deg, tilt "
                         f"{(b_tilt + target.tilt_deg) / 2:.4g} deg)")
             pair = f"between {waypoint_name(k - 1, self.n)} and {waypoint_name(k, self.n)}"
