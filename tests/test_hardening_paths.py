@@ -115,6 +115,27 @@ def test_every_duration_is_capped_at_four_hours_before_anything_is_allocated():
             head.plan_move(10, 60, duration_s=1e9)
 
 
+def test_samples_of_one_plan_are_capped_at_a_high_control_rate():
+    """4 h is 14.4 M samples at 1000 Hz (1.4 GB RSS for a plain move): refused before allocating;
+    a sequence pass at that rate gets the same budget, at its step."""
+    far = JointTarget(10.0, 60.0)
+    error, peak = _peak_bytes(lambda: plan_move(DEFAULT_HEAD, 0.0, 0.0, far, speed_dps=None, accel_dps2=180.0,
+                                                rate_hz=1000.0, duration_s=3601.0))
+    assert isinstance(error, InputValueError) and peak < 20e6
+    assert str(error) == ("the move would take 3601 s at 1000 Hz: 3,601,001 samples, more than 3,600,001 in one "
+                          "plan: lower the control rate or split it")
+    error, peak = _peak_bytes(lambda: hold_plan(DEFAULT_HEAD, 0.0, 0.0, 7200.0, 1000.0))
+    assert isinstance(error, InputValueError) and "samples" in str(error) and peak < 20e6
+
+
+def test_a_sequence_pass_at_a_high_rate_is_refused_at_the_step_that_overflows_it(tmp_path, capsys):
+    path = tmp_path / "long.yaml"
+    path.write_text("name: l\nrate: 1000\nsteps:\n  - wait: 3000\n  - move: {pan: 5, tilt: 0}\n  - wait: 700\n")
+    assert main(["run", str(path), "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{path}:6" in err and "lower the rate" in err
+
+
 def test_the_cli_refuses_a_long_duration_in_one_line(capsys):
     code = main(["move-to", "--dry-run", "--through", "30,20", "--pan", "10", "--tilt", "60", "--duration", "1e6"])
     err = capsys.readouterr().err

@@ -159,7 +159,7 @@ def sample_chain(profiles: list, rate_hz: float, stretch: float = 1.0) -> tuple[
     profile's end exactly. A sample exactly at a junction belongs to the next piece (lam = 0)."""
     durations = np.array([p.duration_s for p in profiles])
     total_s = float(durations.sum())
-    check_fits(total_s * stretch)      # before the samples are allocated
+    check_fits(total_s * stretch, rate_hz)      # before the samples are allocated
     n = n_ticks(total_s * stretch, rate_hz)
     slow = n / (rate_hz * total_s) if total_s > 0 else 1.0
     t = np.arange(n + 1) / rate_hz

@@ -13,7 +13,7 @@ from ..geometry.boresight import boresight
 from ..settings.model import MAX_DURATION_S
 from ..settings.numbers import Rule, check_positive
 from .limits import JointLimits
-from .time_scaling import n_ticks
+from .time_scaling import check_fits, n_ticks
 
 _HOLD_DURATION = Rule(unit="s", low=0.0, high=MAX_DURATION_S)
 
@@ -80,6 +80,7 @@ def hold_plan(head: JointLimits, pan_deg: float, tilt_deg: float, duration_s: fl
         raise InputValueError(f"hold duration must be a number >= 0 s and at most {MAX_DURATION_S:g} s (4 h), "
                               f"got {duration_s:g}")
     kin.check_joint_pose(head, pan_deg, tilt_deg, "hold pose")
+    check_fits(duration_s, rate_hz, "the hold")
     n = n_ticks(duration_s, rate_hz) + 1 if duration_s > 0 else 1
     pan = np.full(n, float(pan_deg))
     tilt = np.full(n, float(tilt_deg))

@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from ..errors import InputValueError
-from ..settings.model import MAX_DURATION_S
+from ..settings.model import MAX_DURATION_S, MAX_PLAN_SAMPLES
 from ..settings.numbers import Rule, check_argument, check_positive  # noqa: F401 - also its callers'
 
 _DURATION = Rule(unit="s", positive=True, high=MAX_DURATION_S)
@@ -34,12 +34,17 @@ def n_ticks(duration_s: float, rate_hz: float) -> int:
     return max(1, math.ceil(duration_s * rate_hz - _TICK_SLACK))
 
 
-def check_fits(duration_s: float, what: str = "the move") -> None:
-    """InputValueError when a planned `duration_s` is above MAX_DURATION_S (settings.model): called
-    before the samples of a move, a turn or a path are allocated, however the duration came about."""
+def check_fits(duration_s: float, rate_hz: float, what: str = "the move") -> None:
+    """InputValueError when a planned `duration_s` is above MAX_DURATION_S, or its samples at
+    `rate_hz` more than MAX_PLAN_SAMPLES (settings.model): called before the samples of a move, a
+    turn, a path or a hold are allocated, however the duration came about."""
     if not duration_s <= MAX_DURATION_S * (1.0 + 1e-12):
         raise InputValueError(f"{what} would take {duration_s:.6g} s, more than {MAX_DURATION_S:g} s (4 h), "
                               "the longest one move may take: raise the speed or split it")
+    samples = n_ticks(duration_s, rate_hz) + 1
+    if samples > MAX_PLAN_SAMPLES:
+        raise InputValueError(f"{what} would take {duration_s:.6g} s at {rate_hz:g} Hz: {samples:,} samples, more "
+                              f"than {MAX_PLAN_SAMPLES:,} in one plan: lower the control rate or split it")
 
 
 def check_motion(speed, accel, jerk, duration_s, rate_hz):
@@ -72,11 +77,13 @@ def profile_samples(distance: float, *, speed: float, accel: float, rate_hz: flo
         raise InputValueError(f"path length must be finite and >= 0, got {distance:g}")
     if distance == 0.0:
         return np.zeros(1)
+    if duration_s is not None:
+        check_fits(duration_s, rate_hz)
     if jerk is not None:
         return _ruckig_samples(distance, speed, accel, jerk, rate_hz, duration_s)
     if math.isinf(accel):
         if duration_s is None:
-            check_fits(distance / speed)
+            check_fits(distance / speed, rate_hz)
         n = n_ticks(distance / speed if duration_s is None else duration_s, rate_hz)
         s = distance * (np.arange(n + 1) / n)
         s[-1] = distance
@@ -84,7 +91,7 @@ def profile_samples(distance: float, *, speed: float, accel: float, rate_hz: flo
     if duration_s is None:
         if distance >= speed * speed / accel:
             t_min = distance / speed + speed / accel
-            check_fits(t_min)
+            check_fits(t_min, rate_hz)
         else:
             # triangle: stretch it to whole ticks by lowering the acceleration, so it stays a triangle
             n = n_ticks(2.0 * math.sqrt(distance / accel), rate_hz)
@@ -137,7 +144,7 @@ def _ruckig_samples(distance: float, speed: float | None, accel: float, jerk: fl
     if result not in (Result.Working, Result.Finished):
         raise InputValueError(f"no jerk-limited profile for {distance:.3f} deg "
                               f"(accel {accel:g}, jerk {jerk:g}): ruckig says {result.name}")
-    check_fits(trajectory.duration)
+    check_fits(trajectory.duration, rate_hz)
     n = max(1, round(trajectory.duration * rate_hz))
     if duration_s is not None and n > n_ticks(duration_s, rate_hz):
         raise InputValueError(f"cannot move {distance:.3f} deg in {duration_s:.3f} s with accel "

@@ -13,13 +13,24 @@ from ..motion.plan import Plan
 from ..motion.planner import plan_move
 from ..motion.targets import GREAT_CIRCLE, JOINT, JointTarget, RelativeTarget, Target, target_boresight
 from ..motion.through import plan_through
-from ..settings.model import HeadConfig, JointConfig, accel_and_jerk
+from ..settings.model import MAX_DURATION_S, MAX_PLAN_SAMPLES, HeadConfig, JointConfig, accel_and_jerk
 from .model import MoveStep, SequenceFile, Where
 
-MAX_PASS_DURATION_S = 4 * 3600.0    # one pass longer than this is a mistake (memory: ~60 B/sample)
+MAX_PASS_DURATION_S = MAX_DURATION_S   # one pass longer than this is a mistake (settings.model's one cap)
 
 
-def too_long(step) -> SequenceError:
+def pass_budget_s(rate_hz: float) -> float:
+    """The longest one pass may take at `rate_hz`: MAX_DURATION_S, or less at a control rate whose
+    samples would be more than MAX_PLAN_SAMPLES."""
+    return min(MAX_PASS_DURATION_S, (MAX_PLAN_SAMPLES - 1) / rate_hz)
+
+
+def too_long(step, rate_hz: float | None = None) -> SequenceError:
+    budget_s = MAX_PASS_DURATION_S if rate_hz is None else pass_budget_s(rate_hz)
+    if budget_s < MAX_PASS_DURATION_S:
+        return step.where.error(f"one pass of the sequence is longer than {budget_s:g} s by this step: at "
+                                f"{rate_hz:g} Hz that is more than {MAX_PLAN_SAMPLES:,} samples; lower the rate, "
+                                "split it or use `loop: forever`")
     return step.where.error(f"one pass of the sequence is longer than {MAX_PASS_DURATION_S / 3600:g} h "
                             "by this step; split it or use `loop: forever`")
 
@@ -38,7 +49,7 @@ def plan_move_step(seq: SequenceFile, head: HeadConfig, step: MoveStep, pan_deg:
     # A move at least this long would not fit: refuse before the planner allocates its samples.
     slowest_dps = min(speed_dps, motion.approach_speed_dps) if is_approach else speed_dps
     if _least_duration_s(pan_deg, tilt_deg, target, slowest_dps, accel_dps2, duration_s, path_kind) > budget_s:
-        raise too_long(step)
+        raise too_long(step, rate_hz)
     if is_approach and speed_dps > motion.approach_speed_dps:
         # The approach never outruns the cap; a `duration` on it is stretched when too short.
         capped = moves.plan(motion.approach_speed_dps, None)

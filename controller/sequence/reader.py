@@ -25,8 +25,9 @@ from ..errors import SequenceError, UsageError
 from ..motion.targets import GREAT_CIRCLE, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget, RelativeTarget
 from ..safe_text import brief_repr, printable
 from ..settings import numbers, yaml_reader
-from ..settings.model import (
+from ..settings.model import (  # noqa: F401 - MAX_DURATION_S: the reader's name for the one cap
     MAX_ACCEL_DPS2,
+    MAX_DURATION_S,
     MAX_JERK_DPS3,
     MAX_RATE_HZ,
     MIN_ACCEL_DPS2,
@@ -37,7 +38,6 @@ from ..settings.model import (
 from .model import MoveStep, Pose, RepeatStep, SequenceFile, Step, WaitStep, Where, check_speed_limits  # noqa: F401 - re-exported
 
 QUAT_NORM_TOLERANCE = 0.01     # |norm - 1| accepted (then normalised): 4-digit hand-typed quaternions
-MAX_DURATION_S = 4 * 3600.0    # one move or wait
 
 TOP_KEYS = ("name", "description", "config", "speed", "accel", "jerk", "path", "rate", "loop", "poses", "steps")
 MOVE_KEYS = ("move", "name", "speed", "accel", "jerk", "path", "duration")

@@ -22,7 +22,7 @@ from ..motion.plan import Plan, WaypointPass, concatenate_plans, hold_plan
 from ..motion.targets import GREAT_CIRCLE, JointTarget, LookAtTarget, QuatTarget, RelativeTarget
 from ..settings.model import HeadConfig
 from .model import MoveStep, Pose, RepeatStep, SequenceFile, Step, WaitStep, Where, move_steps
-from .move_step import MAX_PASS_DURATION_S, outside, path_kind_of, plan_move_step, too_long
+from .move_step import outside, pass_budget_s, path_kind_of, plan_move_step, too_long
 
 MAX_EXPANDED_STEPS = 100_000        # steps after expanding repeats and loops (planning ~1 ms each)
 DROPPED_ROLL_NOTE_DEG = 0.5         # report quaternion roll a pan-tilt cannot realise above this
@@ -157,8 +157,8 @@ def plan_sequence(seq: SequenceFile, head: HeadConfig, from_pan_deg: float = 0.0
         plans.append(plan)
         plan_steps.append(len(steps) - 1)
         start_s += rest_s + plan.duration_s
-        if start_s > MAX_PASS_DURATION_S:
-            raise too_long(step)
+        if start_s > pass_budget_s(rate_hz):
+            raise too_long(step, rate_hz)
         pan_deg, tilt_deg = to_pan_deg, to_tilt_deg
     joined = concatenate_plans(plans, steps=plan_steps)
     return Timeline(tuple(steps), joined, rate_hz, seq.loop_forever)
@@ -175,15 +175,15 @@ def _plan_step(seq: SequenceFile, head: HeadConfig, step: MoveStep | WaitStep, p
                rate_hz: float, is_approach: bool, cache: dict[tuple, Plan], start_s: float):
     """(plan, kind, name, dropped roll, path kind) of one expanded step starting at `start_s`."""
     if isinstance(step, WaitStep):
-        if start_s + step.duration_s > MAX_PASS_DURATION_S:  # refuse before allocating it
-            raise too_long(step)
+        if start_s + step.duration_s > pass_budget_s(rate_hz):  # refuse before allocating it
+            raise too_long(step, rate_hz)
         key = ("wait", pan_deg, tilt_deg, step.duration_s)
         plan = cache.get(key) or _plan(step.where, lambda: hold_plan(head, pan_deg, tilt_deg,
                                                                      step.duration_s, rate_hz))
         cache[key] = plan
         return plan, "wait", _step_name(step), 0.0, GREAT_CIRCLE
     plan = plan_move_step(seq, head, step, pan_deg, tilt_deg, rate_hz, is_approach, cache,
-                           MAX_PASS_DURATION_S - start_s)
+                           pass_budget_s(rate_hz) - start_s)
     return plan, "move", _step_name(step), plan.dropped_roll_deg, path_kind_of(seq, step)
 
 

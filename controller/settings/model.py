@@ -30,6 +30,9 @@ MAX_RATE_HZ = 1000.0
 # (--duration, `duration:`, `wait:`, plan_move, a path through waypoints, a slow speed): refused
 # before its samples are allocated (4 h at 100 Hz is 1.44 M samples, ~90 MB of plan).
 MAX_DURATION_S = 4 * 3600.0
+# Samples of one plan (a move, a wait, a pass of a sequence), at most: ~65 B each, so ~235 MB. 4 h at
+# up to 250 Hz, 1 h at 1000 Hz; a longer plan at a high control rate is refused before allocating.
+MAX_PLAN_SAMPLES = 3_600_001    # 1 h at 1000 Hz, both ends
 MAX_SETTLE_TOLERANCE_DEG = 10.0   # and at least one encoder tick of each joint's model
 MIN_SETTLE_TIMEOUT_S = 0.05
 MAX_SETTLE_TIMEOUT_S = 60.0

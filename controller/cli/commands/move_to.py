@@ -24,6 +24,7 @@ from ...settings.model import (
     MAX_ACCEL_DPS2,
     MAX_DURATION_S,
     MAX_JERK_DPS3,
+    MAX_PLAN_SAMPLES,
     MAX_RATE_HZ,
     MIN_ACCEL_DPS2,
     MIN_JERK_DPS3,
@@ -75,7 +76,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     motion.add_argument("--duration", type=at_least(0.0, "s", maximum=MAX_DURATION_S), metavar="S",
                         help="the move takes exactly this long (rounded up to a tick): the speed is derived "
                              "from the planned path; refused if the joint limits cannot make it; not with --speed; "
-                             f"at most {MAX_DURATION_S:g} s (4 h), the longest any move may take, however timed")
+                             f"at most {MAX_DURATION_S:g} s (4 h), the longest any move may take, however timed, "
+                             f"and {MAX_PLAN_SAMPLES:,} samples at the control rate (1 h at 1000 Hz)")
     motion.add_argument("--jerk", type=at_least(MIN_JERK_DPS3, "deg/s^3", maximum=MAX_JERK_DPS3), metavar="DEG/S3",
                         help=f"jerk limit, S-curve ramps ({MIN_JERK_DPS3:g} to {MAX_JERK_DPS3:g})")
     motion.add_argument("--path", choices=PATH_KINDS, default=GREAT_CIRCLE,
