@@ -159,10 +159,12 @@ def test_a_remote_move_with_a_huge_duration_gets_its_refusal_back():
     pytest.importorskip("zenoh")
     from test_zenoh_local import Served
 
+    from pantilt.controller.network.remote import open_remote_head
+
     served = Served("cap")
     served.server.start()
     try:
-        with Head.remote("cap", connect=[served.endpoint]) as head:
+        with open_remote_head("cap", connect=[served.endpoint]) as head:
             with pytest.raises(PantiltError, match="duration_s 1e\\+09: must be more than 0 and at most 14400 s"):
                 head.move_to(10, 0, duration_s=1e9)
             assert head.state()["pan"] == pytest.approx(0.0, abs=0.5)   # nothing moved
