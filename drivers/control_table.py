@@ -17,12 +17,11 @@ file (model 30), which pantilt does not support.
 from __future__ import annotations
 
 import functools
-from importlib.resources import files
+import importlib.util
+from pathlib import Path
 
 from .model_table import ModelTable
 from .protocol1_models import TABLES as PROTOCOL1_TABLES
-
-_TABLE_DIR = files("dynamixel_easy_sdk") / "control_table"
 
 # Registers the driver reads or writes: a model lacking one of them is not supported.
 REQUIRED_REGISTERS = (
@@ -31,6 +30,16 @@ REQUIRED_REGISTERS = (
     "Bus Watchdog", "Profile Acceleration", "Profile Velocity", "Goal Position", "Moving", "Velocity Limit",
     "Present Velocity", "Present Position", "Present Input Voltage", "Present Temperature",
 )
+
+
+@functools.lru_cache(maxsize=None)
+def _table_dir() -> Path:
+    """The SDK's control-table folder, found without importing the SDK: importing it loads its serial
+    port and packet handlers, which checking a configuration or planning a dry run never needs."""
+    spec = importlib.util.find_spec("dynamixel_easy_sdk")
+    if spec is None or not spec.submodule_search_locations:
+        raise OSError("dynamixel-sdk is not installed (its package dynamixel_easy_sdk is not found)")
+    return Path(next(iter(spec.submodule_search_locations))) / "control_table"
 
 
 def model_name_from_file(file_name: str) -> str:
@@ -42,7 +51,7 @@ def model_name_from_file(file_name: str) -> str:
 def model_numbers() -> dict[str, int]:
     """Every model listed in `dynamixel.model`: name -> model number."""
     names: dict[str, int] = {}
-    for line in (_TABLE_DIR / "dynamixel.model").read_text(encoding="utf-8").splitlines()[1:]:
+    for line in (_table_dir() / "dynamixel.model").read_text(encoding="utf-8").splitlines()[1:]:
         parts = line.split("\t")
         if len(parts) >= 2 and parts[0].strip().isdigit():
             names[model_name_from_file(parts[1].strip())] = int(parts[0])
@@ -56,7 +65,7 @@ def load_model(name: str) -> ModelTable:
     if name in PROTOCOL1_TABLES:
         return PROTOCOL1_TABLES[name]
     number = model_numbers()[name]
-    text = (_TABLE_DIR / f"{name.lower().replace('-', '_')}.model").read_text(encoding="utf-8")
+    text = (_table_dir() / f"{name.lower().replace('-', '_')}.model").read_text(encoding="utf-8")
     sections: dict[str, list[list[str]]] = {}
     current = None
     for raw in text.splitlines():
@@ -84,22 +93,27 @@ def supported_models(protocol: int = 2) -> tuple[str, ...]:
     """Names of the models the driver can run on Dynamixel Protocol `protocol` (1 or 2), sorted."""
     if protocol == 1:
         return tuple(sorted(PROTOCOL1_TABLES))
-    found = []
-    for name in model_numbers():
-        if not (name.startswith("X") or name.startswith("2X")):
-            continue
-        try:
-            table = load_model(name)
-        except (OSError, ValueError):
-            continue
-        if all(reg in table.registers for reg in REQUIRED_REGISTERS) and table.type_info:
-            found.append(name)
-    return tuple(sorted(found))
+    return tuple(sorted(name for name in model_numbers() if _supported_on_protocol2(name)))
+
+
+@functools.lru_cache(maxsize=None)
+def _supported_on_protocol2(name: str) -> bool:
+    """An X-series model the SDK lists whose table has every register the driver uses (one file
+    read: checking one configured model needs no parse of all the others)."""
+    if not (name.startswith("X") or name.startswith("2X")) or name not in model_numbers():
+        return False
+    try:
+        table = load_model(name)
+    except (OSError, ValueError):
+        return False
+    return all(reg in table.registers for reg in REQUIRED_REGISTERS) and bool(table.type_info)
 
 
 def protocol_of(name: str) -> int | None:
     """The protocol (1 or 2) the supported model `name` speaks, None for a model not supported."""
-    return next((protocol for protocol in (2, 1) if name in supported_models(protocol)), None)
+    if _supported_on_protocol2(name):
+        return 2
+    return 1 if name in PROTOCOL1_TABLES else None
 
 
 def model_number_of(name: str) -> int:

@@ -8,7 +8,7 @@ import math
 import re
 from typing import Any, Callable
 
-from pantilt.drivers.control_table import supported_models
+from pantilt.drivers.control_table import protocol_of, supported_models
 from pantilt.drivers.x_series import BAUD_RATES, WATCHDOG_MAX_UNITS, WATCHDOG_UNIT_MS  # defined once, in the driver
 
 from ..safe_text import brief_repr
@@ -199,12 +199,12 @@ def _watchdog(value: Any, key: str) -> int:
 
 
 def _model(value: Any, key: str) -> str:
-    known = supported_models(2) + supported_models(1)   # which protocol it speaks: head_file checks
-    if not isinstance(value, str) or value not in known:
-        close = difflib.get_close_matches(str(value).upper(), known, n=1)
-        hint = f" (did you mean {close[0]}?)" if close else ""
-        raise BadValue(f"{key}: unknown servo model {brief_repr(value)}{hint}; known models: {', '.join(known)}")
-    return value
+    if isinstance(value, str) and protocol_of(value) is not None:   # which protocol: head_file checks
+        return value
+    known = supported_models(2) + supported_models(1)   # every table, read only to say which are known
+    close = difflib.get_close_matches(str(value).upper(), known, n=1)
+    hint = f" (did you mean {close[0]}?)" if close else ""
+    raise BadValue(f"{key}: unknown servo model {brief_repr(value)}{hint}; known models: {', '.join(known)}")
 
 
 SCHEMA: dict[str, dict[str, Callable[[Any, str], Any]]] = {
