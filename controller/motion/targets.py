@@ -25,6 +25,7 @@ from ..settings.numbers import check_finite
 GREAT_CIRCLE = "great-circle"
 JOINT = "joint"
 PATH_KINDS = (GREAT_CIRCLE, JOINT)
+QUAT_NORM_TOLERANCE = 0.01     # |norm - 1| accepted (then normalised): 4-digit hand-typed quaternions
 
 
 def check_path_kind(value) -> str:

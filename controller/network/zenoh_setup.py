@@ -75,7 +75,8 @@ def default_head_name(config_name: str | None) -> str:
     """The configuration's `name`, else this host's name made into a key chunk."""
     if config_name:
         return config_name
-    import socket   # here, not at the top: `pantilt move-to` imports this module for its flags
+    # socket here, not at the top: `pantilt move-to` imports this module for its flags
+    import socket
 
     host = re.sub(r"[^A-Za-z0-9_.-]", "-", socket.gethostname().split(".")[0]) or "head"
     return host[:63] if host[0] not in ".-" else "h" + host[:62]

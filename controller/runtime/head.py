@@ -24,11 +24,17 @@ from ..geometry import kinematics as kin
 from ..geometry import quaternion as quat_math
 from ..live.wire_json import describe
 from ..motion.planner import Plan, plan_move
-from ..motion.targets import GREAT_CIRCLE, JOINT, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget, Target
+from ..motion.targets import (
+    GREAT_CIRCLE,
+    JOINT,
+    PATH_KINDS,
+    QUAT_NORM_TOLERANCE,
+    JointTarget,
+    LookAtTarget,
+    QuatTarget,
+    Target,
+)
 from ..motion.through import plan_through
-from ..sequence.packaged import sequence_path
-from ..sequence.reader import QUAT_NORM_TOLERANCE, SequenceFile, check_speed_limits, load_sequence
-from ..sequence.timeline import Timeline, check_forever_loop, plan_sequence, step_names
 from ..settings.model import (
     MAX_ACCEL_DPS2,
     MAX_DURATION_S,
@@ -42,14 +48,17 @@ from ..settings.model import (
     accel_and_jerk,
     speed_limit_problem,
 )
-from .control_loop import RunResult, SignalLatch
-from .head_status import Status, read_status
 from .output_paths import check_output_paths, trace_outputs
-from .sequence_run import SequencePlanner, check_before_the_bus
-from .session import BusSession, PlanBuilder, ProgressFactory
 
+# The bus side (session, control loop, status) and the sequence modules load when a head is opened
+# or a sequence is given: planning one move (`pantilt move-to --dry-run`) needs neither.
 if TYPE_CHECKING:
+    from ..sequence.reader import SequenceFile
+    from ..sequence.timeline import Timeline
+    from .control_loop import RunResult, SignalLatch
+    from .head_status import Status
     from .live_session import LiveSession
+    from .session import PlanBuilder, ProgressFactory
 
 # How the motion settings are named in messages: the API's keywords (the CLI passes its flags).
 API_NAMES = {"speed": "speed_dps", "accel": "accel_dps2", "jerk": "jerk_dps3", "duration": "duration_s",
@@ -73,6 +82,8 @@ class Head:
 
     def __init__(self, config: HeadConfig, *, progress: ProgressFactory | None = None,
                  warn: Callable[[str], None] | None = None):
+        from .session import BusSession
+
         self.config = config
         self._session = BusSession(config, progress=progress, warn=warn)
         self._warn = warn
@@ -159,6 +170,10 @@ class Head:
         head is, on this head's configuration (a `config:` in the file is not used). `loop:
         forever` runs until a stop signal (`MotionInterrupted`), or `passes` passes when given;
         `on_pass_done(n)` after each pass but the last."""
+        from ..sequence.reader import check_speed_limits
+        from ..sequence.timeline import step_names
+        from .sequence_run import SequencePlanner, check_before_the_bus
+
         seq = as_sequence(sequence)
         if passes is not None and (not seq.loop_forever or isinstance(passes, bool)
                                    or not isinstance(passes, int) or passes < 1):
@@ -174,6 +189,8 @@ class Head:
                          on_pass_done=on_pass_done)
 
     def _run(self, build_plan: PlanBuilder, **options) -> RunResult:
+        from .control_loop import SignalLatch
+
         self._check_open()
         with SignalLatch() as signals:
             self._running_signals = signals
@@ -225,6 +242,8 @@ class Head:
     def status(self) -> Status:
         """Each joint's servo as read now (reads only): `status().joints["pan"].angle_deg`, `.ok`,
         `.problems`, `.notes`."""
+        from .head_status import read_status
+
         self._check_open()
         return read_status(self.config, self._session.open_bus())
 
@@ -252,6 +271,9 @@ class Head:
     def plan_sequence(self, sequence: SequenceFile | str | os.PathLike, *, from_pan_deg: float = 0.0,
                       from_tilt_deg: float = 0.0) -> Timeline:
         """The planned `Timeline` of one pass of a sequence from the given start; nothing moves."""
+        from ..sequence.reader import check_speed_limits
+        from ..sequence.timeline import check_forever_loop, plan_sequence
+
         seq = as_sequence(sequence)
         check_speed_limits(seq, self.config)
         kin.check_joint_pose(self.config, from_pan_deg, from_tilt_deg, what="start")
@@ -301,6 +323,9 @@ def head_config(config: HeadConfig | str | os.PathLike | None = None, port: str 
 
 
 def as_sequence(sequence: SequenceFile | str | os.PathLike) -> SequenceFile:
+    from ..sequence.packaged import sequence_path
+    from ..sequence.reader import SequenceFile, load_sequence
+
     if isinstance(sequence, SequenceFile):
         return sequence
     if isinstance(sequence, (str, os.PathLike)):   # a file, else a packaged example's name ("patrol")

@@ -22,7 +22,15 @@ from typing import Any
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from ..errors import SequenceError, UsageError
-from ..motion.targets import GREAT_CIRCLE, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget, RelativeTarget
+from ..motion.targets import (  # noqa: F401 - QUAT_NORM_TOLERANCE: re-exported, the reader's name for it
+    GREAT_CIRCLE,
+    PATH_KINDS,
+    QUAT_NORM_TOLERANCE,
+    JointTarget,
+    LookAtTarget,
+    QuatTarget,
+    RelativeTarget,
+)
 from ..safe_text import brief_repr, printable
 from ..settings import numbers, yaml_reader
 from ..settings.model import (  # noqa: F401 - MAX_DURATION_S: the reader's name for the one cap
@@ -36,8 +44,6 @@ from ..settings.model import (  # noqa: F401 - MAX_DURATION_S: the reader's name
     MIN_SPEED_DPS,
 )
 from .model import MoveStep, Pose, RepeatStep, SequenceFile, Step, WaitStep, Where, check_speed_limits  # noqa: F401 - re-exported
-
-QUAT_NORM_TOLERANCE = 0.01     # |norm - 1| accepted (then normalised): 4-digit hand-typed quaternions
 
 TOP_KEYS = ("name", "description", "config", "speed", "accel", "jerk", "path", "rate", "loop", "poses", "steps")
 MOVE_KEYS = ("move", "name", "speed", "accel", "jerk", "path", "duration")

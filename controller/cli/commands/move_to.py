@@ -15,11 +15,18 @@ import numpy as np
 from ...errors import UsageError
 from ...geometry.kinematics import check_joint_pose
 from ...motion.plan import Plan
-from ...motion.targets import GREAT_CIRCLE, JOINT, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget
+from ...motion.targets import (
+    GREAT_CIRCLE,
+    JOINT,
+    PATH_KINDS,
+    QUAT_NORM_TOLERANCE,
+    JointTarget,
+    LookAtTarget,
+    QuatTarget,
+)
 from ...motion.through import MAX_WAYPOINTS
 from ...runtime.head import check_reachable, move_motion, move_planner
 from ...runtime.trace import TraceWriter, trace_columns
-from ...sequence.reader import QUAT_NORM_TOLERANCE
 from ...settings.model import (
     MAX_ACCEL_DPS2,
     MAX_DURATION_S,
