@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import os
-from importlib import resources
 
 from ..errors import SequenceError
 
@@ -11,6 +10,9 @@ PACKAGE = "pantilt.config.sequences"
 
 def packaged_sequences() -> dict[str, str]:
     """Name (file name without .yaml) -> path of each packaged example sequence, sorted by name."""
+    # here, not at the top: it loads zipfile, tempfile and shutil, which a sequence file needs none of
+    from importlib import resources
+
     folder = resources.files(PACKAGE)
     found = {entry.name[:-len(".yaml")]: str(entry) for entry in folder.iterdir()
              if entry.name.endswith(".yaml") and entry.is_file()}

@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import importlib.util
 import math
-from importlib.resources import files
+from pathlib import Path
 from typing import Any
 
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
@@ -53,8 +54,17 @@ LIMITS = yaml_reader.Limits(max_bytes=yaml_reader.MIB, max_depth=32, max_nodes=1
 
 def load_default_config() -> HeadConfig:
     """The packaged default head (`pantilt.config/pantilt.yaml`)."""
-    resource = files("pantilt.config") / "pantilt.yaml"
+    resource = _packaged_config_dir() / "pantilt.yaml"
     return _parse(resource.read_text(encoding="utf-8"), str(resource))
+
+
+def _packaged_config_dir() -> Path:
+    """The folder of the package `pantilt.config`, found as the importer finds it (importlib.resources
+    would load zipfile, tempfile and shutil to read one file on disk at every start)."""
+    spec = importlib.util.find_spec("pantilt.config")
+    if spec is None or not spec.submodule_search_locations:
+        raise ConfigError("the packaged configuration folder is not installed (a broken install?)", "pantilt.config")
+    return Path(next(iter(spec.submodule_search_locations)))
 
 
 def load_config(path: str) -> HeadConfig:
