@@ -6,18 +6,26 @@ are READ from the servos that answer; a silent ID costs one short packet timeout
 latency + 2 ms: about 1-2 s for all IDs on a pty or an adapter with a 1 ms latency timer, ~17 s
 with the FTDI default of 16 ms). The two protocols ignore each other's packets (a 2.0 header is
 `FF FF FD 00`, and a 1.0 servo drops a packet with LEN 0), so one scan finds both on one wire.
+A scan limited to a few IDs (`ids`) pings only those, on 2.0 too up to UNICAST_MAX_IDS of them (a
+silent ID there costs ~70 ms, the broadcast 0.8 s at 1 Mbps and 4.5 s at 9600 baud); a longer list
+takes the broadcast and reports the IDs asked for.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Collection, Sequence
 
 from . import protocol1_models
 from .control_table import model_name_of_number
+from .errors import ServoCorruptError, ServoStatusError, ServoTimeoutError
 from .servo_bus import ServoBus
 from .servo_bus1 import ServoBus1
 from .transport import open_port
 from .x_series import BAUD_RATES
 
+UNICAST_MAX_IDS = 8            # up to this many IDs, a 2.0 scan PINGs each instead of broadcasting
+PROTOCOL2_MAX_ID = 252         # 253 (0xFD) is the 2.0 header's byte, never a servo's ID
+FIRMWARE_VERSION_ADDRESS = 6   # Firmware Version on every Protocol 2.0 control table (e-Manual)
 FACTORY_BAUD_RATE = 57600     # X-series Baud Rate (8) default value 1 (and MX 1.0's value 34)
 PROTOCOL1_IDS = range(0, 0xFE)  # 0..253
 
@@ -32,13 +40,17 @@ class FoundServo:
 
 
 def scan(port: str, baud_rate: int, protocols: tuple[int, ...] = (2, 1),
-         expected_ids: tuple[int, ...] = ()) -> list[FoundServo]:
+         expected_ids: tuple[int, ...] = (), ids: Collection[int] | None = None) -> list[FoundServo]:
     """The servos answering on the device `port` at `baud_rate`, on each of `protocols` (2.0: a
-    broadcast PING, about 0.8 s; 1.0: a PING per ID, see the module doc), by protocol then ID.
+    broadcast PING, about 0.8 s, or a PING each for a few `ids`; 1.0: a PING per ID, see the
+    module doc), by protocol then ID.
     On 1.0 each ID gets one short PING; the `expected_ids` (a configuration's) that stayed silent
     are asked again with re-sends (a reply lost once must not hide the servos that matter most).
+    `ids` limits the scan to those IDs (None: every ID, 0..253 on 1.0).
     PortError if the port cannot be opened. (The port `sim` is the controller's to resolve:
     `pantilt.controller.runtime.sim_factory.device_for`.)"""
+    wanted = PROTOCOL1_IDS if ids is None else sorted(set(ids))
+    expected = [i for i in expected_ids if i in wanted]
     found: list[FoundServo] = []
     for protocol in protocols:
         if protocol == 1 and baud_rate not in protocol1_models.BAUD_RATES:
@@ -47,15 +59,31 @@ def scan(port: str, baud_rate: int, protocols: tuple[int, ...] = (2, 1),
         try:
             if protocol == 2:
                 with transport.patience():
-                    answers = ServoBus(transport).broadcast_ping()
+                    answers = _ping_2(ServoBus(transport), wanted)
             else:   # the port's own (short) latency: a silent ID must cost little
                 bus1 = ServoBus1(transport)
-                answers = bus1.ping_each(PROTOCOL1_IDS)
-                answers |= bus1.ping_each([i for i in expected_ids if i not in answers], retries=2)
+                answers = bus1.ping_each(wanted)
+                answers |= bus1.ping_each([i for i in expected if i not in answers], retries=2)
         finally:
             transport.close()
         found += [FoundServo(servo_id, number, model_name_of_number(number, protocol), firmware, protocol)
                   for servo_id, (number, firmware) in sorted(answers.items())]
+    return found
+
+
+def _ping_2(bus: ServoBus, wanted: Sequence[int]) -> dict[int, tuple[int, int]]:
+    """Protocol 2.0: id -> (model number, firmware) of the `wanted` IDs that answer (one patient
+    PING each, as patient as the broadcast)."""
+    if len(wanted) > UNICAST_MAX_IDS:
+        return {i: reply for i, reply in bus.broadcast_ping().items() if i in wanted}
+    found = {}
+    for sid in (i for i in wanted if i <= PROTOCOL2_MAX_ID):
+        try:
+            number = bus.ping(sid)
+            data, _ = bus.read_raw(sid, FIRMWARE_VERSION_ADDRESS, 1, "READ Firmware Version", alert_ok=True, retries=2)
+        except (ServoTimeoutError, ServoCorruptError, ServoStatusError):
+            continue
+        found[sid] = (number, data[0])
     return found
 
 

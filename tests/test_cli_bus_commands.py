@@ -1,26 +1,20 @@
 """`pantilt status / scan / torque / reboot` as a user runs them: exit codes, output, no tracebacks.
 
-The emulator serving a pty runs in this test process; the command runs in a subprocess on it.
+The emulator serving a pty runs in this test process, and so does the command (`main(argv)`, its
+output captured): nothing here needs a process of its own (the `contract` tier in
+tests/test_cli_contract.py runs the real program).
 """
 import json
 import re
-import subprocess
-import sys
 
 import pytest
+from cli_run import run_in_process as pantilt
 
 from pantilt.drivers.transport import open_port
 from pantilt.sim.bus import SimBus
 from pantilt.sim.servo import ServoSpec
 
-pytestmark = pytest.mark.slow   # subprocesses: the `pantilt` program as a user runs it (`make test-fast` skips)
-
-
-def pantilt(*args, timeout=60):
-    result = subprocess.run([sys.executable, "-m", "pantilt.controller", *args],
-                            capture_output=True, text=True, timeout=timeout)
-    assert "Traceback" not in result.stderr, result.stderr
-    return result
+pytestmark = pytest.mark.slow   # each runs a bus command on an emulator (`make test-fast` skips)
 
 
 @pytest.fixture
@@ -88,12 +82,59 @@ def test_scan_embedded_and_pty():
     assert result.returncode == 0, result.stderr
     assert "2 servos on the embedded simulated bus at 1000000 baud" in result.stdout
     with SimBus([ServoSpec(5, "XL430-W250", firmware=46)]) as sim:
-        result = pantilt("scan", "--port", sim.port_path, "--baud", "1000000")
+        result = pantilt("scan", "--port", sim.port_path, "--baud", "1000000", "--ids", "4-6")
         firmware = sim.servo(5).read_register("Firmware Version")      # what the servo itself holds
     assert result.returncode == 0, result.stderr
     rows = [line.split() for line in result.stdout.splitlines()[2:]]
     assert firmware == 46
     assert rows == [["5", "XL430-W250", "1060", str(firmware), "2.0"]]      # the protocol it answered on
+
+
+def _head_with_ids(tmp_path, protocol, pan_id, tilt_id):
+    """A configuration whose joints are servos `pan_id` and `tilt_id`: a 1.0 scan asks those again,
+    patiently, if a reply was lost (a loaded machine must not hide a servo the test expects)."""
+    model = "" if protocol == 2 else ", model: AX-12A, zero_offset_ticks: 512, min_deg: -90, max_deg: 90"
+    path = tmp_path / f"ids-{pan_id}-{tilt_id}.yaml"
+    path.write_text(f"bus:\n  protocol: {protocol}\njoints:\n  pan: {{servo_id: {pan_id}{model}}}\n"
+                    f"  tilt: {{servo_id: {tilt_id}{model}}}\n")
+    return str(path)
+
+
+@pytest.mark.parametrize("protocol", [2, 1])
+def test_scan_ids_reports_only_the_servos_given(tmp_path, protocol):
+    from pantilt.sim.servo1 import ServoSpec1
+
+    spec = ServoSpec if protocol == 2 else ServoSpec1       # one bus speaks one protocol
+    with SimBus([spec(3), spec(7), spec(40), spec(90)]) as sim:
+        some = pantilt("scan", "--port", sim.port_path, "--ids", "1-20",
+                       "--config", _head_with_ids(tmp_path, protocol, 3, 7))
+        listed = pantilt("scan", "--port", sim.port_path, "--ids", "90,40, 8-20",
+                         "--config", _head_with_ids(tmp_path, protocol, 40, 90))
+        few = pantilt("scan", "--port", sim.port_path, "--ids", "2-4,90",      # 2.0: a PING each, no broadcast
+                      "--config", _head_with_ids(tmp_path, protocol, 3, 90))
+    rows = lambda result: [line.split()[0] for line in result.stdout.splitlines()[2:]]
+    assert some.returncode == 0, some.stderr
+    assert some.stdout.splitlines()[0].startswith("2 servos on ") and rows(some) == ["3", "7"]
+    assert listed.returncode == 0 and rows(listed) == ["40", "90"]
+    assert few.returncode == 0 and rows(few) == ["3", "90"]
+    assert {line.split()[-1] for line in some.stdout.splitlines()[2:]} == {f"{protocol}.0"}
+
+
+def test_scan_ids_outside_every_servo_finds_none():
+    with SimBus() as sim:        # servos 1 and 2
+        result = pantilt("scan", "--port", sim.port_path, "--ids", "3-9")
+    assert result.returncode == 1
+    assert result.stdout.startswith(f"no servo answers on {sim.port_path} at 1000000 baud")
+
+
+@pytest.mark.parametrize("ids", ["", "x", "1-", "-3", "5-1", "1-300", "254", "1,,2", "1-2-3", "1.5"])
+def test_scan_ids_mistakes_are_one_line_naming_the_flag(ids):
+    result = pantilt("scan", "--sim", "--ids", ids)
+    assert result.returncode == 2
+    assert result.stdout == ""
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert f"argument --ids: expected servo IDs 0..253 as a range or a list (1-20, 1,2,5), got {ids!r}" \
+        in result.stderr
 
 
 ALL_BAUD_RATES = {9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000}   # X-series, e-Manual
@@ -102,7 +143,7 @@ ALL_BAUD_RATES = {9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_00
 @pytest.mark.parametrize("baud, first", [(1_000_000, 57600), (57600, 4_000_000)])
 def test_scan_of_an_empty_bus_exits_1_and_suggests_the_rates_not_tried(baud, first):
     with SimBus([]) as sim:
-        result = pantilt("scan", "--port", sim.port_path, "--baud", str(baud))
+        result = pantilt("scan", "--port", sim.port_path, "--baud", str(baud), "--ids", "1-5")
     assert result.returncode == 1
     line, = result.stdout.splitlines()
     assert line.startswith(f"no servo answers on {sim.port_path} at {baud} baud")

@@ -5,13 +5,14 @@ the example sequences and their format description.
 
 References are independent of the code under test: the trace's own time and angle columns, the
 files in config/sequences/ and docs/, the emulator's registers, the wheel's zip listing.
+
+The commands run in this process (`main(argv)`, output captured); `python -m pantilt.controller`
+itself and the wheel build are the `contract` tests, in a process of their own.
 """
-import contextlib
 import glob
 import json
 import re
 import shutil
-import signal
 import subprocess
 import sys
 import zipfile
@@ -19,25 +20,20 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_run import run_in_process as pantilt
 
 from pantilt.controller.runtime.trace import read_trace
 from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.sim.bus import SimBus
 
-pytestmark = pytest.mark.slow   # subprocesses: the `pantilt` program as a user runs it (`make test-fast` skips)
+pytestmark = pytest.mark.slow   # emulated moves and bus commands of a second or more (`make test-fast` skips)
 
 ROOT = Path(__file__).resolve().parent.parent
-CLI = [sys.executable, "-m", "pantilt.controller"]
 TICKS_PER_DEG = 4096 / 360.0
 
 
-def pantilt(*args, cwd=None, timeout=120):
-    result = subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=timeout, cwd=cwd)
-    assert "Traceback" not in result.stderr + result.stdout, result.stderr
-    return result
-
-
 # ------------------------------------------------------------------ python -m
+@pytest.mark.contract
 def test_python_dash_m_pantilt_controller_is_the_pantilt_command(tmp_path):
     result = subprocess.run([sys.executable, "-m", "pantilt.controller", "--help"], capture_output=True,
                             text=True, timeout=60, cwd=tmp_path)
@@ -143,25 +139,15 @@ def test_move_to_duration_refusals_say_why_and_move_nothing(flags, reason):
 
 
 # ------------------------------------------------------------------ scan --all-bauds
-@contextlib.contextmanager
-def _sim_process(*flags):
-    proc = subprocess.Popen([*CLI, "sim", *flags], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        port = proc.stdout.readline().strip()
-        assert port.startswith("/dev/"), proc.stderr.read()
-        yield port
-    finally:
-        proc.send_signal(signal.SIGTERM)
-        proc.communicate(timeout=30)
-
-
-def test_scan_all_bauds_finds_the_servos_at_their_own_rate_only(tmp_path):
+# A Protocol 1.0 scan of every ID costs one packet timeout per silent ID at each rate (254 x 7):
+# these limit it to IDs 1-5 (`--ids`); the full range is scanned at one rate below.
+def test_scan_all_bauds_finds_the_servos_at_their_own_rate_only():
     from pantilt.controller.settings.head_file import BAUD_RATES
 
-    config = tmp_path / "head.yaml"     # servos set to 57600 baud; the scan starts from the config's 1 Mbps
-    config.write_text("bus:\n  baud_rate: 57600\n")
-    with _sim_process("--config", str(config), "--match-baud") as port:
-        result = pantilt("scan", "--port", port, "--all-bauds")
+    # servos set to 57600 baud (`pantilt sim --match-baud` on that config); the scan starts from 1 Mbps
+    with SimBus(baud_rate=57600, match_baud=True) as sim:
+        port = sim.port_path
+        result = pantilt("scan", "--port", port, "--all-bauds", "--ids", "1-5")
     assert result.returncode == 0, result.stderr
     lines = result.stdout.splitlines()
     assert "2 servos on " + port + " at 57600 baud" in lines
@@ -173,7 +159,7 @@ def test_scan_all_bauds_finds_the_servos_at_their_own_rate_only(tmp_path):
 
 def test_scan_all_bauds_on_a_silent_bus_exits_1(tmp_path):
     with SimBus([]) as sim:
-        result = pantilt("scan", "--port", sim.port_path, "--all-bauds")
+        result = pantilt("scan", "--port", sim.port_path, "--all-bauds", "--ids", "1-5")
     assert result.returncode == 1
     assert "at any of" in result.stdout
 
@@ -252,6 +238,7 @@ def test_dry_run_all_lists_every_step(tmp_path):
 
 
 # ------------------------------------------------------------------ the wheel
+@pytest.mark.contract
 def test_the_wheel_carries_the_license_the_sequences_and_their_format(tmp_path):
     # built from a copy of the tree: setuptools reuses a source tree's build/ folder, whose files
     # may be from an older layout

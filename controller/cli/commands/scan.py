@@ -1,6 +1,6 @@
-"""`pantilt scan [--port PATH] [--baud B | --all-bauds]`: list the servos that answer (ID, model,
-firmware, protocol) on Dynamixel Protocol 2.0 and 1.0, at one bit rate or at every one the
-configuration accepts (a servo of unknown setup)."""
+"""`pantilt scan [--port PATH] [--baud B | --all-bauds] [--ids 1-20]`: list the servos that answer
+(ID, model, firmware, protocol) on Dynamixel Protocol 2.0 and 1.0, at one bit rate or at every one
+the configuration accepts (a servo of unknown setup), among every ID or the ones given."""
 from __future__ import annotations
 
 import argparse
@@ -21,6 +21,26 @@ def _baud(text: str) -> int:
     return value
 
 
+SCAN_IDS = range(0, 254)     # 0..253: every ID a Protocol 1.0 scan pings (2.0 servos use 0..252)
+
+
+def _ids(text: str) -> tuple[int, ...]:
+    """`--ids`: '1-20', '1,2,5' or both ('1-3,7'), each ID in SCAN_IDS; sorted, without repeats."""
+    wanted: set[int] = set()
+    try:
+        for part in text.split(","):
+            low, dash, high = part.strip().partition("-")
+            first, last = int(low), int(high if dash else low)
+            if not (SCAN_IDS[0] <= first <= last <= SCAN_IDS[-1]):
+                raise ValueError(part)
+            wanted.update(range(first, last + 1))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected servo IDs {SCAN_IDS[0]}..{SCAN_IDS[-1]} as a range or a list (1-20, 1,2,5), got {text!r}"
+        ) from None
+    return tuple(sorted(wanted))
+
+
 def configure(parser: argparse.ArgumentParser) -> None:
     add_config_argument(parser)
     add_bus_arguments(parser)
@@ -29,6 +49,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
                        help="bit rate to scan at (default: the configured baud_rate)")
     rates.add_argument("--all-bauds", action="store_true",
                        help="scan at every bit rate a configuration accepts (about 1-5 s each)")
+    parser.add_argument("--ids", type=_ids, metavar="IDS",
+                        help="only these servo IDs: a range, a list or both (1-20, 1,2,5, 1-3,7; default: "
+                             f"all, {SCAN_IDS[0]}..{SCAN_IDS[-1]}); a Protocol 1.0 scan pings each ID, so a short "
+                             "range is much faster there")
 
 
 def _configured_ids(head) -> tuple[int, ...]:
@@ -48,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
         total = 0
         for baud in BAUD_RATES:
             with device_for(head) as device:
-                found = scan(device, baud, expected_ids=_configured_ids(head))
+                found = scan(device, baud, expected_ids=_configured_ids(head), ids=args.ids)
             total += len(found)
             if found:
                 _print_found(found, where, baud)
@@ -60,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
         return 0 if total else 1
     baud = args.baud or head.bus.baud_rate
     with device_for(head) as device:
-        found = scan(device, baud, expected_ids=_configured_ids(head))
+        found = scan(device, baud, expected_ids=_configured_ids(head), ids=args.ids)
     if not found:
         print(f"no servo answers on {where} at {baud} baud (wrong baud rate? {untried_baud_hint(baud)}, "
               "or --all-bauds)")

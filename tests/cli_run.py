@@ -1,0 +1,79 @@
+"""`pantilt ARGS` run in this test process through `main(argv)`, or as a real subprocess.
+
+`run_in_process` gives what `subprocess.run(..., capture_output=True, text=True)` gives (returncode,
+stdout, stderr) without starting an interpreter (~0.6 s each): the CLI's own code path from argv to
+exit code, with argparse's SystemExit taken as the code. The tests that need a process of their
+own (signals sent to it, the installed entry point, an exit on a signal) use `run_subprocess` and
+are marked `contract`.
+"""
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import subprocess
+import sys
+from dataclasses import dataclass
+
+from pantilt.controller.cli import app
+
+PANTILT_MODULE = [sys.executable, "-m", "pantilt.controller"]
+
+
+@dataclass(frozen=True)
+class CliResult:
+    """What a finished `pantilt` run left: the same three fields as subprocess.CompletedProcess."""
+
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+@contextlib.contextmanager
+def _standard_input(text: str | None):
+    """sys.stdin holding `text`, then at its end (None: an empty input, as `input=""` gives)."""
+    read_fd, write_fd = os.pipe()
+    with os.fdopen(write_fd, "w") as writer:     # small inputs only: a pipe holds 64 KiB
+        writer.write(text or "")
+    stdin = io.TextIOWrapper(io.FileIO(read_fd, "r"))
+    saved, sys.stdin = sys.stdin, stdin
+    try:
+        yield
+    finally:
+        sys.stdin = saved
+        stdin.close()
+
+
+@contextlib.contextmanager
+def _working_directory(path):
+    if path is None:
+        yield
+        return
+    saved = os.getcwd()
+    os.chdir(path)
+    try:
+        yield
+    finally:
+        os.chdir(saved)
+
+
+def run_in_process(*args: str, cwd=None, stdin: str | None = None) -> CliResult:
+    """`pantilt *args` through `main(argv)`: its exit code and everything it printed."""
+    out, err = io.StringIO(), io.StringIO()
+    with _working_directory(cwd), _standard_input(stdin), \
+            contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = app.main([str(arg) for arg in args])
+        except SystemExit as exit_:        # argparse: --help, --version, a bad flag
+            code = exit_.code if isinstance(exit_.code, int) else (0 if exit_.code is None else 1)
+    result = CliResult(code, out.getvalue(), err.getvalue())
+    assert "Traceback" not in result.stdout + result.stderr, result.stderr
+    return result
+
+
+def run_subprocess(*args: str, cwd=None, timeout: float = 120, **popen) -> subprocess.CompletedProcess:
+    """`python -m pantilt.controller *args` in a process of its own (the contract tier)."""
+    result = subprocess.run([*PANTILT_MODULE, *map(str, args)], capture_output=True, text=True,
+                            timeout=timeout, cwd=cwd, **popen)
+    assert "Traceback" not in result.stderr + result.stdout, result.stderr
+    return result
