@@ -11,6 +11,7 @@ def run_cli(*args):
 
 
 @pytest.mark.slow
+@pytest.mark.contract
 def test_help_lists_commands():
     result = run_cli("--help")
     assert result.returncode == 0
@@ -19,6 +20,7 @@ def test_help_lists_commands():
 
 
 @pytest.mark.slow
+@pytest.mark.contract
 def test_unknown_command_is_one_line_exit_2():
     result = run_cli("fly-away")
     assert result.returncode == 2

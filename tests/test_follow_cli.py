@@ -1,4 +1,6 @@
-"""`pantilt follow`: JSON lines on stdin steer the head (a subprocess on the embedded emulator)."""
+"""`pantilt follow`: JSON lines on stdin steer the head (on the embedded emulator). A whole input
+given at once runs in this process (`main(argv)`, stdin a pipe holding it); a silence on a live
+stdin and a signal sent to the program need a process of their own."""
 from __future__ import annotations
 
 import os
@@ -10,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+from cli_run import run_in_process
 
 from pantilt.controller.runtime.trace import read_trace
 
@@ -26,8 +29,13 @@ def child_env():
 
 
 def run_follow(stdin_text: str, *args):
-    return subprocess.run(pantilt("follow", "--sim", *args), input=stdin_text.encode(), capture_output=True,
-                          timeout=PATIENT_S, env=child_env())
+    """`pantilt follow --sim ARGS < stdin_text` in this process; bytes out, as from subprocess.run."""
+    return _in_process("follow", "--sim", *args, stdin=stdin_text)
+
+
+def _in_process(*args, stdin: str) -> subprocess.CompletedProcess:
+    done = run_in_process(*args, stdin=stdin)
+    return subprocess.CompletedProcess(args, done.returncode, done.stdout.encode(), done.stderr.encode())
 
 
 class Lines:
@@ -112,6 +120,7 @@ def test_a_silence_longer_than_timeout_stops_the_head_and_the_next_line_moves_it
     assert columns["pan_cmd"][-1] == pytest.approx(10.0)
 
 
+@pytest.mark.contract   # SIGTERM sent to the program
 def test_sigterm_while_following_decelerates_and_exits_143(tmp_path):
     trace = tmp_path / "follow.csv"
     child = subprocess.Popen(pantilt("follow", "--sim", "--trace", str(trace)), stdin=subprocess.PIPE,
@@ -146,7 +155,7 @@ def test_sigterm_while_following_decelerates_and_exits_143(tmp_path):
 @pytest.mark.parametrize("flags, named", [(["--rate", "0"], "--rate"), (["--timeout", "-1"], "--timeout"),
                                           (["--port", ""], "port")])
 def test_bad_flags_are_one_line_and_exit_2(flags, named):
-    done = subprocess.run(pantilt("follow", *flags), input=b"", capture_output=True, timeout=PATIENT_S)
+    done = _in_process("follow", *flags, stdin="")
     err = done.stderr.decode().strip()
     assert done.returncode == 2 and len(err.splitlines()) == 1 and named in err, err
 

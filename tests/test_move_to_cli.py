@@ -133,6 +133,7 @@ def exit_code(argv):
 
 
 @pytest.mark.slow
+@pytest.mark.contract
 def test_console_script_exit_code_and_stderr():
     result = subprocess.run([sys.executable, "-m", "pantilt.controller", "move-to", "--pan", "200", "--tilt", "0",
                              "--dry-run"], capture_output=True, text=True, timeout=60)

@@ -1,27 +1,22 @@
 """Every command on a Protocol 1.0 head (config/ax12_head.yaml, the embedded emulator), as a user
-runs them: exit codes, output, no tracebacks; a configuration mixing protocols is refused.
+runs them: exit codes, output, no tracebacks; a configuration mixing protocols is refused. Each
+command runs in this process (`main(argv)`, output captured).
 
 `pantilt follow` is not covered: it is being built on main meanwhile (issue 12)."""
 import json
-import subprocess
-import sys
 import textwrap
+import threading
+from pathlib import Path
 
 import pytest
+from cli_run import run_in_process as pantilt
 
 from pantilt.sim.bus import SimBus
 from pantilt.sim.servo1 import ServoSpec1
 
-pytestmark = pytest.mark.slow   # subprocesses
+pytestmark = pytest.mark.slow   # emulated moves and 1.0 scans of a second or more
 
-AX_HEAD = "config/ax12_head.yaml"
-
-
-def pantilt(*args, timeout=120):
-    result = subprocess.run([sys.executable, "-m", "pantilt.controller", *args],
-                            capture_output=True, text=True, timeout=timeout)
-    assert "Traceback" not in result.stderr, result.stderr
-    return result
+AX_HEAD = str(Path(__file__).resolve().parent.parent / "config" / "ax12_head.yaml")
 
 
 def test_move_to_arrives_and_traces(tmp_path):
@@ -125,20 +120,21 @@ def test_a_config_mixing_protocols_is_refused_with_the_reason(tmp_path):
                                           "so the servos cannot be mixed")
 
 
-def _move_in_background(sim, trace, *extra):
-    command = [sys.executable, "-m", "pantilt.controller", "move-to", "--pan", "140", "--tilt", "0",
-               "--speed", "20", "--config", AX_HEAD, "--port", sim.port_path, "--trace", str(trace), *extra]
-    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-def _wait_for_rows(trace, rows, proc, timeout_s=60.0):
+def _when_moving(trace, rows, act, timeout_s=60.0):
+    """A thread that calls `act()` once `trace` holds `rows` rows (the move is under way)."""
     import time
 
-    deadline = time.monotonic() + timeout_s
-    while not (trace.exists() and sum(line[:1].isdigit() for line in trace.read_text().splitlines()) >= rows):
-        assert proc.poll() is None, proc.communicate()
-        assert time.monotonic() < deadline, "the move did not start"
-        time.sleep(0.02)
+    def watch():
+        deadline = time.monotonic() + timeout_s
+        while not (trace.exists() and sum(line[:1].isdigit() for line in trace.read_text().splitlines()) >= rows):
+            if time.monotonic() > deadline:
+                return              # the move never started: the test's assertions say so
+            time.sleep(0.02)
+        act()
+
+    thread = threading.Thread(target=watch, daemon=True)
+    thread.start()
+    return thread
 
 
 @pytest.mark.parametrize("fault, expected", [
@@ -148,14 +144,13 @@ def _wait_for_rows(trace, rows, proc, timeout_s=60.0):
 def test_a_fault_on_a_1_0_bus_stops_the_move_naming_the_servo(tmp_path, fault, expected):
     trace = tmp_path / "t.csv"
     with SimBus([ServoSpec1(1), ServoSpec1(2)]) as sim:
-        proc = _move_in_background(sim, trace)
-        _wait_for_rows(trace, 30, proc)
-        if fault == "unplug":
-            sim.servo(2).unplug()
-        else:
-            sim.servo(2).inject_hardware_error("overload")
-        out, err = proc.communicate(timeout=120)
-        assert proc.returncode == 1, err
+        inject = sim.servo(2).unplug if fault == "unplug" else lambda: sim.servo(2).inject_hardware_error("overload")
+        watcher = _when_moving(trace, 30, inject)
+        result = pantilt("move-to", "--pan", "140", "--tilt", "0", "--speed", "20", "--config", AX_HEAD,
+                         "--port", sim.port_path, "--trace", str(trace))
+        watcher.join(timeout=60)
+        err = result.stderr
+        assert result.returncode == 1, err
         assert "Traceback" not in err and expected in err
         pan_deg = (sim.servo(1).read_register("Present Position") - 512) * 300 / 1023
         assert 0.0 < pan_deg < 140.0                                  # stopped part way, inside the limits

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_run import run_in_process
 
 from pantilt.controller.cli import app as cli
 from pantilt.controller.runtime.trace import read_trace, trace_columns
@@ -34,9 +35,9 @@ def write(tmp_path, text, name="seq.yaml"):
     return str(path)
 
 
-def run_cli(*args, timeout=90):
-    return subprocess.run([sys.executable, "-m", "pantilt.controller", "run", *args],
-                          capture_output=True, text=True, timeout=timeout)
+def run_cli(*args):
+    """`pantilt run ARGS` in this process (`main(argv)`, output captured)."""
+    return run_in_process("run", *args)
 
 
 def test_dry_run_prints_the_plan_and_writes_the_trace(tmp_path, capsys):
@@ -74,7 +75,6 @@ def test_shipped_sequences_all_plan(capsys):
     assert 8.0 <= total_s <= 16.0
 
 
-@pytest.mark.slow
 def test_mistakes_are_one_line_with_exit_2(tmp_path):
     seq = write(tmp_path, "steps:\n  - mvoe: home\n")
     result = run_cli(seq, "--dry-run")
@@ -165,6 +165,7 @@ def _interrupt_mid_run(tmp_path, text, wait_rows):
 
 
 @pytest.mark.slow
+@pytest.mark.contract   # SIGINT sent to the program
 def test_ctrl_c_mid_sequence_stops_safely(tmp_path):
     _needs_bus()
     code, _, err, trace = _interrupt_mid_run(tmp_path, """\
@@ -187,6 +188,7 @@ def test_ctrl_c_mid_sequence_stops_safely(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.contract   # SIGINT sent to the program
 def test_ctrl_c_stops_a_forever_loop(tmp_path):
     _needs_bus()
     code, _, err, _ = _interrupt_mid_run(tmp_path, """\
@@ -201,7 +203,6 @@ def test_ctrl_c_stops_a_forever_loop(tmp_path):
     assert "Traceback" not in err
 
 
-@pytest.mark.slow
 def test_start_dependent_errors_are_checked_again_from_the_read_back(tmp_path):
     from pantilt.controller.sequence.reader import load_sequence
     from pantilt.controller.sequence.timeline import start_dependent_places

@@ -1,10 +1,8 @@
 """Paths through waypoints from the outside: `move-to --through`, the sequence step `through:`,
 `Head.move_to/plan_move(through=)`: dry-run tables, traces, plots, one-line refusals (exit 2)."""
-import subprocess
-import sys
-
 import numpy as np
 import pytest
+from cli_run import run_in_process
 
 from pantilt.controller import Head
 from pantilt.controller.cli.app import main
@@ -194,9 +192,8 @@ def test_a_path_through_waypoints_runs_on_the_emulator_and_arrives(tmp_path):
     """On the embedded simulated bus: the read-back boresight passes near every waypoint (no stop
     there) and the head settles at the end; the API does the same."""
     trace = tmp_path / "run.csv"
-    result = subprocess.run([sys.executable, "-m", "pantilt.controller", "move-to", "--sim", "--through", "20,10",
-                             "--through", "40,-5", "--pan", "60", "--tilt", "5", "--speed", "60", "--trace",
-                             str(trace)], capture_output=True, text=True, timeout=120)
+    result = run_in_process("move-to", "--sim", "--through", "20,10", "--through", "40,-5", "--pan", "60",
+                            "--tilt", "5", "--speed", "60", "--trace", str(trace))
     assert result.returncode == 0, result.stderr
     data, _ = read_trace(str(trace))
     measured = boresight(data["pan_meas"], data["tilt_meas"])
