@@ -70,6 +70,7 @@ def trace_lines(path) -> list[str]:
 
 # -- a trace that cannot be written ----------------------------------------------------------------
 
+@pytest.mark.contract   # the process's own limits, file descriptors or signals
 @pytest.mark.slow
 def test_trace_write_failure_mid_move_decelerates_applies_the_policy_and_exits_1(sim, limp_config, tmp_path):
     trace_path = tmp_path / "t.csv"
@@ -132,6 +133,7 @@ def test_a_trace_cap_needs_a_trace_and_a_positive_size(sim, tmp_path, capsys):
 
 # -- stdout that cannot be written -----------------------------------------------------------------
 
+@pytest.mark.contract   # the process's own limits, file descriptors or signals
 @pytest.mark.slow
 def test_a_broken_stdout_pipe_does_not_skip_the_move_and_exits_141(sim, limp_config, tmp_path):
     """`pantilt move-to ... | true`: the reader is gone before the first line is printed."""
@@ -149,6 +151,7 @@ def test_a_broken_stdout_pipe_does_not_skip_the_move_and_exits_141(sim, limp_con
     assert torque(sim) == [0, 0]
 
 
+@pytest.mark.contract   # the process's own limits, file descriptors or signals
 @pytest.mark.slow
 def test_stdout_on_a_full_disk_is_one_line_and_exit_1_after_the_move(sim, limp_config):
     with open("/dev/full", "w") as full:
@@ -203,6 +206,7 @@ SWEEP = [(signum, delay_s) for signum in (signal.SIGINT, signal.SIGTERM, signal.
 @pytest.mark.parametrize("signum, delay_s", SWEEP,
                          ids=[f"{signal.Signals(s).name}-{'mid-move' if d is None else f'{d * 1000:g}ms'}"
                               for s, d in SWEEP])
+@pytest.mark.contract   # the process's own limits, file descriptors or signals
 def test_a_stop_signal_at_any_moment_is_a_clean_stop(sim, limp_config, tmp_path, signum, delay_s):
     trace_path = tmp_path / "t.csv"
     name = signal.Signals(signum).name

@@ -1,9 +1,10 @@
 """`pantilt rotctld` as a program, driven by Hamlib's real `rotctl -m 2` client (Debian
 libhamlib-utils; .ci/run installs it): what gpredict/SatNOGS-style clients see, the signals, and
-the refusals of bad flags. Loopback only, on ports the kernel picks (`--listen 127.0.0.1:0`)."""
+the refusals of bad flags. Loopback only, on ports the kernel picks (`--listen 127.0.0.1:0`).
+A daemon serves until a signal ends it: those run as a process of their own (`contract`); the
+refusals, which end at once, run in this process (`main(argv)`)."""
 from __future__ import annotations
 
-import os
 import shutil
 import signal
 import socket
@@ -12,6 +13,7 @@ import sys
 import time
 
 import pytest
+from cli_run import run_in_process
 
 pytestmark = pytest.mark.slow
 
@@ -97,6 +99,7 @@ def daemon():
 
 
 @needs_rotctl
+@pytest.mark.contract
 def test_rotctl_sets_and_reads_the_position(daemon):
     assert daemon.lines[0] == "pantilt: on the embedded simulated bus (port: sim), not a real head"
     done = daemon.rotctl("P", "12.5", "30")
@@ -107,6 +110,7 @@ def test_rotctl_sets_and_reads_the_position(daemon):
 
 
 @needs_rotctl
+@pytest.mark.contract
 def test_rotctl_session_of_commands_on_one_connection(daemon):
     # as rotctl's interactive mode sends them: P, p, M, S, K, _ then q on close
     done = daemon.rotctl("-", stdin="P -45 20\np\nM 8 50\nS\nK\n_\n")
@@ -116,6 +120,7 @@ def test_rotctl_session_of_commands_on_one_connection(daemon):
 
 
 @needs_rotctl
+@pytest.mark.contract
 def test_rotctl_checks_the_limits_dump_state_reports(daemon):
     # dump_state says max_el=90 for this head: the client refuses 95 itself, nothing is sent
     done = daemon.rotctl("P", "10", "95")
@@ -124,6 +129,7 @@ def test_rotctl_checks_the_limits_dump_state_reports(daemon):
 
 
 @needs_rotctl
+@pytest.mark.contract
 def test_rotctl_takes_the_flipped_range_from_dump_state(tmp_path):
     """A head whose tilt passes the zenith reports max_el=180: the real client then sends a flip
     pass's elevation 120 (which the server turns into tilt 120), and refuses -20 itself."""
@@ -142,6 +148,7 @@ def test_rotctl_takes_the_flipped_range_from_dump_state(tmp_path):
 
 
 @needs_rotctl
+@pytest.mark.contract
 def test_sigint_and_sigterm_decelerate_and_exit_130_143():
     for signum, code in ((signal.SIGINT, 130), (signal.SIGTERM, 143)):
         d = Daemon()
@@ -152,13 +159,13 @@ def test_sigint_and_sigterm_decelerate_and_exit_130_143():
 
 
 def test_a_non_loopback_address_needs_allow_from():
-    done = subprocess.run([*PANTILT, "rotctld", "--sim", "--listen", "0.0.0.0:0"], capture_output=True, text=True,
-                          timeout=DEADLINE_S)
+    done = run_in_process("rotctld", "--sim", "--listen", "0.0.0.0:0")
     assert done.returncode == 2
     assert "not a loopback address" in done.stderr and "--allow-from" in done.stderr
     assert "Traceback" not in done.stderr
 
 
+@pytest.mark.contract
 def test_allow_from_warns_about_the_risk():
     d = subprocess.Popen([*PANTILT, "rotctld", "--sim", "--listen", "0.0.0.0:0", "--allow-from", "192.0.2.0/24"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -181,8 +188,7 @@ def test_allow_from_warns_about_the_risk():
     (["--port", ""], "--port"), (["--allow-from", "everyone"], "--allow-from"),
 ])
 def test_bad_flags_are_one_line_and_exit_2(flags, needle):
-    done = subprocess.run([*PANTILT, "rotctld", *flags], capture_output=True, text=True, timeout=DEADLINE_S,
-                          env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    done = run_in_process("rotctld", *flags)
     assert done.returncode == 2, done.stderr
     assert needle in done.stderr and len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr
 
@@ -193,14 +199,14 @@ def test_a_port_in_use_is_refused_before_the_head_starts():
     taken.listen()
     try:
         port = taken.getsockname()[1]
-        done = subprocess.run([*PANTILT, "rotctld", "--sim", "--listen", f"127.0.0.1:{port}"], capture_output=True,
-                              text=True, timeout=DEADLINE_S)
+        done = run_in_process("rotctld", "--sim", "--listen", f"127.0.0.1:{port}")
     finally:
         taken.close()
     assert done.returncode == 2 and "cannot serve it" in done.stderr
     assert "embedded simulated bus" not in done.stdout      # refused before the head was opened
 
 
+@pytest.mark.contract
 def test_trace_records_the_served_session(tmp_path):
     trace = tmp_path / "rotctld.csv"
     d = Daemon("--trace", str(trace))

@@ -1,15 +1,17 @@
-"""`pantilt sim` as a separate process: first stdout line is the pty, signals end it with exit 0."""
+"""`pantilt sim`: first stdout line is the pty, signals end it with exit 0 (a separate process, the
+`contract` tier); the refusals, which end at once, run in this process (`main(argv)`)."""
 import os
 import signal
 import subprocess
 import sys
 
 import pytest
+from cli_run import run_in_process
 from dynamixel_sdk import COMM_SUCCESS
 
 from pantilt.sim.testing import SdkClient
 
-pytestmark = pytest.mark.slow   # subprocesses: the `pantilt` program as a user runs it (`make test-fast` skips)
+pytestmark = pytest.mark.slow   # mostly subprocesses: the `pantilt` program as a user runs it (`make test-fast` skips)
 
 
 def _start(*args):
@@ -28,6 +30,7 @@ def _stop(proc, sig):
         proc.stderr.close()
 
 
+@pytest.mark.contract
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_first_line_is_the_pty_and_a_signal_exits_zero(tmp_path, sig):
     link = tmp_path / "dxl"
@@ -46,8 +49,7 @@ def test_first_line_is_the_pty_and_a_signal_exits_zero(tmp_path, sig):
 
 
 def test_bad_flag_is_one_line_exit_2():
-    result = subprocess.run([sys.executable, "-m", "pantilt.controller", "sim", "--fault", "melt:1@2"],
-                            capture_output=True, text=True, timeout=60)
+    result = _run_sim("--fault", "melt:1@2")
     assert result.returncode == 2
     assert "--fault" in result.stderr and "Traceback" not in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
@@ -55,14 +57,13 @@ def test_bad_flag_is_one_line_exit_2():
 
 
 def test_fault_for_a_servo_not_in_the_config_is_refused():
-    result = subprocess.run([sys.executable, "-m", "pantilt.controller", "sim", "--fault", "unplug:9@1"],
-                            capture_output=True, text=True, timeout=60)
+    result = _run_sim("--fault", "unplug:9@1")
     assert result.returncode == 2 and "ID 9" in result.stderr and "Traceback" not in result.stderr
 
 
 def _run_sim(*args):
-    return subprocess.run([sys.executable, "-m", "pantilt.controller", "sim", *args],
-                          capture_output=True, text=True, timeout=60)
+    """`pantilt sim ARGS` in this process: for the refusals only (a sim that starts serves until a signal)."""
+    return run_in_process("sim", *args)
 
 
 def _dead_pid():
@@ -71,6 +72,7 @@ def _dead_pid():
     return proc.pid
 
 
+@pytest.mark.contract   # a `pantilt sim` serving until SIGTERM
 def test_a_link_served_by_a_running_sim_is_not_taken_over(tmp_path):
     link = tmp_path / "dxl"
     first, path = _start("--link", str(link))
@@ -87,6 +89,7 @@ def test_a_link_served_by_a_running_sim_is_not_taken_over(tmp_path):
     assert not os.path.lexists(link) and not os.path.lexists(f"{link}.pid")
 
 
+@pytest.mark.contract   # a `pantilt sim` serving until SIGTERM
 def test_a_link_left_by_a_dead_sim_is_replaced_even_if_its_pty_now_exists(tmp_path):
     # a sim killed with SIGKILL leaves its link and pid file; its /dev/pts/N may since belong to
     # a terminal (here: any path that exists)
@@ -105,6 +108,7 @@ def test_a_link_left_by_a_dead_sim_is_replaced_even_if_its_pty_now_exists(tmp_pa
     assert reused.exists()
 
 
+@pytest.mark.contract   # a `pantilt sim` serving until SIGTERM
 def test_a_live_link_nobody_owns_is_refused_and_a_dangling_one_replaced(tmp_path):
     link, device = tmp_path / "dxl", tmp_path / "device"
     device.write_text("")
