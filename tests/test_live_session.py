@@ -175,7 +175,12 @@ def test_pan_goes_the_long_way_when_the_range_ends_at_the_seam(sim, tmp_path):
     so the head turns back through 0, within its limits (the short way where the range allows
     it is tested on the resolver in test_live_generator.py)."""
     trace = tmp_path / "seam.csv"
-    with Head.open(config_on(sim.port_path)) as head:
+    sim.servo(1).move_horn_ticks(round(170 / TICK_DEG))    # pan turned by hand to 170: no need to drive there
+    config = config_on(sim.port_path)
+    # the way round does not depend on the speed: 340 deg at 170 deg/s (near the joint's 180) takes
+    # 2 s, not the 7.6 s of the default 45, and brings the velocity check close to its limit
+    config = dataclasses.replace(config, motion=dataclasses.replace(config.motion, speed_dps=170.0))
+    with Head.open(config) as head:
         with head.follow(trace=str(trace)) as live:
             live.target(pan_deg=170, tilt_deg=0)
             assert live.wait_settled(PATIENT_S)
