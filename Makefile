@@ -9,7 +9,7 @@ MYPY_PATH := $(VENV)/mypy-path
 
 EXTRAS := test,plot,lint,web,zenoh
 
-.PHONY: test test-fast lint lock demo bench clean
+.PHONY: test test-fast test-hardware lint lock demo bench clean
 
 # installs exactly the versions in constraints.txt (the package itself keeps lower bounds for users)
 $(STAMP): pyproject.toml constraints.txt
@@ -33,6 +33,21 @@ test: $(STAMP)
 # the edit loop: pure and in-process tests, no subprocesses (tests marked `slow` are skipped)
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -q -m "not slow"
+
+# the wire tier (tests marked `hardware`: ping, scan, status, torque, move, home) on a real head, one
+# test at a time: PANTILT_TEST_PORT=/dev/ttyUSB0 make test-hardware (PANTILT_TEST_CONFIG=head.yaml
+# for a head other than the packaged one). It moves the head and leaves it homed.
+test-hardware: $(STAMP)
+	@if [ -z "$$PANTILT_TEST_PORT" ]; then \
+		echo "make test-hardware: set PANTILT_TEST_PORT to the head's serial port, e.g." \
+		     "PANTILT_TEST_PORT=/dev/ttyUSB0 make test-hardware (and PANTILT_TEST_CONFIG=head.yaml" \
+		     "for a head other than the packaged one); the tests move the head" >&2; \
+		exit 2; \
+	fi
+	@if [ ! -e "$$PANTILT_TEST_PORT" ]; then \
+		echo "make test-hardware: PANTILT_TEST_PORT=$$PANTILT_TEST_PORT: no such device" >&2; exit 2; \
+	fi
+	$(BIN)/python -m pytest -q -p no:xdist -m hardware
 
 # ruff, mypy over controller/ drivers/ sim/, and the layer order of the imports
 lint: $(STAMP)

@@ -22,3 +22,7 @@ def started_head(seed: int, **bus):
             yield sim, head_bus
         finally:
             head_bus.close()
+
+
+# the wire tier's port and configuration: an emulator's pty, or a real head's (make test-hardware)
+from wire_fixtures import wire_config, wire_port  # noqa: E402,F401
