@@ -51,6 +51,7 @@ def test_every_example_is_tested():
     assert {p.name for p in EXAMPLES.glob("*.py")} == tested
 
 
+@pytest.mark.contract   # each example as a user runs it: its own interpreter, nothing printed on stderr
 def test_01_move_arrives_at_the_pose(slack_config):
     out = run_example("01_move.py", slack_config)
     took_s, pan, tilt = map(float, re.fullmatch(
@@ -60,6 +61,7 @@ def test_01_move_arrives_at_the_pose(slack_config):
     assert 31.5 / 45 <= took_s < 5
 
 
+@pytest.mark.contract
 def test_02_look_at_points_the_boresight_and_status_reads_it(slack_config):
     out = run_example("02_look_at_and_status.py", slack_config)
     angles = dict((name, float(angle)) for name, angle in re.findall(rf"^(pan|tilt): servo \d .* at {NUMBER} deg, "
@@ -69,6 +71,7 @@ def test_02_look_at_points_the_boresight_and_status_reads_it(slack_config):
     assert out.endswith("status ok\n")
 
 
+@pytest.mark.contract
 def test_03_sequence_runs_to_its_end_and_traces_every_tick(slack_config):
     out = run_example("03_sequence.py", slack_config)
     planned, sent, traced, pan, tilt = re.fullmatch(
@@ -78,6 +81,7 @@ def test_03_sequence_runs_to_its_end_and_traces_every_tick(slack_config):
     assert abs(float(pan)) <= SETTLE_DEG and abs(float(tilt)) <= SETTLE_DEG    # demo.yaml ends `ahead`
 
 
+@pytest.mark.contract
 def test_04_plans_without_a_bus(slack_config):
     out = run_example("04_dry_run_planning.py", slack_config)
     duration_s, _, path_deg = re.search(rf"move: {NUMBER} s, (\d+) samples, boresight path {NUMBER} deg", out).groups()
@@ -89,6 +93,7 @@ def test_04_plans_without_a_bus(slack_config):
     assert re.search(r"patrol: 6 steps, one pass \d+\.\d\d s", out)
 
 
+@pytest.mark.contract
 def test_05_errors_are_caught_by_class(slack_config):
     out = run_example("05_errors.py", slack_config).splitlines()
     assert out[0].startswith("refused (TargetError, exit code 2): ") and "pan limit" in out[0]
@@ -97,6 +102,7 @@ def test_05_errors_are_caught_by_class(slack_config):
     assert out[3].startswith("bus error (PortError): ") and "/dev/ttyNOSUCHPORT" in out[3]
 
 
+@pytest.mark.contract
 def test_06_live_tracking_stays_closer_with_the_target_rate(slack_config):
     out = run_example("06_live_tracking.py", slack_config)
     without, with_rate = (float(m) for m in re.findall(rf"median pointing error {NUMBER} deg", out))
@@ -105,6 +111,7 @@ def test_06_live_tracking_stays_closer_with_the_target_rate(slack_config):
     assert with_rate < without / 2 and with_rate < 0.2 and without > 0.1, out
 
 
+@pytest.mark.contract
 def test_the_readme_live_motion_snippet_runs_verbatim(slack_config):
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     section = text[text.index("## Live motion"):]
@@ -122,6 +129,7 @@ def readme_snippet() -> str:
     return re.search(r"```python\n(.*?)```", section, re.S).group(1)
 
 
+@pytest.mark.contract
 def test_the_readme_snippet_runs_verbatim_until_ctrl_c():
     # Its last line runs patrol.yaml, which loops forever: the first line printed is checked, and
     # Ctrl-C then ends the script (the head decelerated, exit policy applied by the `with` block).
