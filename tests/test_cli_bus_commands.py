@@ -137,6 +137,13 @@ def test_scan_ids_mistakes_are_one_line_naming_the_flag(ids):
         in result.stderr
 
 
+def test_scan_ids_accepts_every_id_the_scan_itself_pings():
+    from pantilt.controller.cli.commands.scan import SCAN_IDS
+    from pantilt.drivers.scan import PROTOCOL1_IDS
+
+    assert SCAN_IDS == PROTOCOL1_IDS == range(0, 254)     # 0..253 (254 is the broadcast ID)
+
+
 ALL_BAUD_RATES = {9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000}   # X-series, e-Manual
 
 

@@ -21,7 +21,7 @@ def _baud(text: str) -> int:
     return value
 
 
-SCAN_IDS = range(0, 254)     # 0..253: every ID a Protocol 1.0 scan pings (2.0 servos use 0..252)
+SCAN_IDS = range(0, 254)     # drivers.scan.PROTOCOL1_IDS, 0..253 (not imported: it loads the SDK)
 
 
 def _ids(text: str) -> tuple[int, ...]:
