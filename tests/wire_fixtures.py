@@ -31,6 +31,9 @@ def wire_port():
         return
     if not os.path.exists(port):
         pytest.fail(f"{HARDWARE_PORT_VARIABLE}={port}: no such device", pytrace=False)
+    if os.environ.get("PYTEST_XDIST_WORKER"):     # one bus, one controller: tests in parallel would fight
+        pytest.fail(f"{HARDWARE_PORT_VARIABLE} is set: a real bus takes one test at a time "
+                    "(make test-hardware; or unset it for the emulator)", pytrace=False)
     yield port
 
 
