@@ -13,6 +13,7 @@ import io
 import os
 import subprocess
 import sys
+import tempfile
 from dataclasses import dataclass
 
 from pantilt.controller.cli import app
@@ -31,17 +32,16 @@ class CliResult:
 
 @contextlib.contextmanager
 def _standard_input(text: str | None):
-    """sys.stdin holding `text`, then at its end (None: an empty input, as `input=""` gives)."""
-    read_fd, write_fd = os.pipe()
-    with os.fdopen(write_fd, "w") as writer:     # small inputs only: a pipe holds 64 KiB
-        writer.write(text or "")
-    stdin = io.TextIOWrapper(io.FileIO(read_fd, "r"))
-    saved, sys.stdin = sys.stdin, stdin
-    try:
-        yield
-    finally:
-        sys.stdin = saved
-        stdin.close()
+    """sys.stdin holding `text`, then at its end (None: an empty input, as `input=""` gives): a
+    temporary file, so an input of any size is there at once (a pipe would hold only 64 KiB)."""
+    with tempfile.TemporaryFile("w+", encoding="utf-8") as stdin:
+        stdin.write(text or "")
+        stdin.seek(0)
+        saved, sys.stdin = sys.stdin, stdin
+        try:
+            yield
+        finally:
+            sys.stdin = saved
 
 
 @contextlib.contextmanager
