@@ -12,7 +12,7 @@ from typing import Callable, Iterator
 import uvicorn
 
 from pantilt.controller.settings.model import DEFAULT_HEAD
-from pantilt.controller.web.app import create_app
+from pantilt.controller.web.app import create_app, server_options
 from pantilt.controller.web.console import Console
 from pantilt.sim.bus import SimBus
 
@@ -59,7 +59,7 @@ def served(*, token: str | None = None, host: str = "127.0.0.1", loopback: bool 
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         sock.bind((host, 0))
         server = uvicorn.Server(uvicorn.Config(create_app(console, token=token, loopback=loopback),
-                                               log_level="warning", ws="auto", lifespan="off"))
+                                               **server_options()))
         thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, name="test-uvicorn", daemon=True)
         thread.start()
         try:

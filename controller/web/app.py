@@ -14,15 +14,25 @@
     GET  /api/openapi.json         this API as OpenAPI
 
 A refusal is a 4xx with {"error": reason} and changes nothing on the head: 400 bad input (not JSON,
-NaN, unknown key, out of limits), 401 no or a wrong token, 403 a foreign Origin or Host, 409 a job
-runs (only STOP is taken), 415 a POST that is not application/json (so a foreign page cannot post
-a plain form). A fault on the bus answers 503 with the error as the CLI words it.
+NaN, unknown key, out of limits), 401 no or a wrong token (a wrong `?token=` too, whatever the
+cookie: it never sets one), 403 a foreign Origin (scheme and host) or Host, 409 a job runs (only
+STOP is taken), 413 a body over MAX_BODY_BYTES (read as it streams, never held whole), 415 a POST
+that is not application/json (so a foreign page cannot post a plain form). A fault on the bus
+answers 503 with the error as the CLI words it.
+
+Limits: a body MAX_BODY_BYTES (413); a WebSocket message MAX_MESSAGE_BYTES (an error message, the
+socket stays) and MAX_FRAME_BYTES (uvicorn closes the socket, 1009); MAX_SOCKETS WebSocket clients
+(503); WS_MESSAGES_PER_S commands a second per socket (a burst of WS_BURST; the rest dropped, said
+once a second). STOP (POST /api/stop, {"stop": true} on any socket) is never rate limited and runs
+on the event loop itself: it sets the run's latch (or the live session's next command) at once,
+without queuing behind the thread pool where other clients' commands wait.
 """
 from __future__ import annotations
 
 import asyncio
 import contextlib
 import json
+import math
 import secrets
 import time
 from http.cookies import SimpleCookie
@@ -44,10 +54,21 @@ from .console import Busy, Console
 
 STATE_HZ = 25.0              # WebSocket state messages a second, at most (each carries the newest state)
 HEARTBEAT_S = 1.0            # a state message at least this often, even at rest
-MAX_BODY_BYTES = 16_384
+MAX_BODY_BYTES = 16_384      # a request body (read as it streams: more is refused with 413, never buffered)
+MAX_MESSAGE_BYTES = 16_384   # a WebSocket message the API parses; a longer one is answered with an error
+MAX_FRAME_BYTES = 65_536     # a WebSocket message the server reads at all: longer closes the socket (1009)
+MAX_SOCKETS = 16             # WebSocket clients at once; more are refused with 503
+WS_MESSAGES_PER_S = 200.0    # a WebSocket client's commands a second (a burst of WS_BURST); STOP is always taken
+WS_BURST = 50
 TOKEN_COOKIE = "pantilt_token"
 LOOPBACK_NAMES = ("127.0.0.1", "localhost", "[::1]", "::1")
 STATIC = resources.files("pantilt.controller.web") / "static"
+
+
+def server_options() -> dict:
+    """uvicorn.Config's keywords for this app: the WebSocket frame cap (websockets closes a longer
+    message with 1009 before holding it), no lifespan, quiet logs."""
+    return {"ws": "auto", "ws_max_size": MAX_FRAME_BYTES, "lifespan": "off", "log_level": "warning"}
 
 
 class BadRequest(UsageError):
@@ -59,7 +80,7 @@ def create_app(console: Console, *, token: str | None = None, loopback: bool = T
     """The app over `console`. `token`: required on every request and the WebSocket (None: none
     needed; only for a loopback bind). `loopback`: the Host header must name the loopback (so a
     foreign page cannot reach it by DNS rebinding)."""
-    api = _Api(console, state_hz)
+    api = _Api(console, state_hz, token)
     routes = [
         Route("/", api.page, include_in_schema=False),
         Route("/api/state", api.state, methods=["GET"]),
@@ -82,8 +103,10 @@ def create_app(console: Console, *, token: str | None = None, loopback: bool = T
 
 
 class _Api:
-    def __init__(self, console: Console, state_hz: float):
+    def __init__(self, console: Console, state_hz: float, token: str | None = None):
         self.console = console
+        self.token = token
+        self.sockets = 0        # WebSocket clients now
         self.period_s = 1.0 / state_hz
         self.routes: list = []
         self.schemas = SchemaGenerator({"openapi": "3.0.0", "info": {"title": "pantilt web console", "version": "1"}})
@@ -91,7 +114,8 @@ class _Api:
     async def page(self, request: Request) -> Response:
         response = FileResponse(str(STATIC / "index.html"), headers={"Cache-Control": "no-store"})
         given = request.query_params.get("token")
-        if given:   # checked by the guard: the page's own requests (and the WebSocket) carry it as a cookie
+        if given and self.token is not None and token_matches(given, self.token):
+            # the page's own requests (and the WebSocket) carry it as a cookie; a wrong one never gets here
             response.set_cookie(TOKEN_COOKIE, given, httponly=True, samesite="strict")
         return response
 
@@ -127,24 +151,28 @@ class _Api:
         responses:
           200: {description: "what was stopped: live, move, home, sequence or nothing"}
         """
-        return JSONResponse({"stopped": await run_in_threadpool(self.console.stop)})
+        # on the event loop itself, not the thread pool: it only sets a latch, and must not queue
+        # behind other clients' work (see `Console.stop`)
+        return JSONResponse({"stopped": self.console.stop()})
 
     async def home(self, request: Request) -> Response:
         """
-        summary: Move to pan 0, tilt 0 (optional body {"speed": deg/s})
+        summary: 'Move to pan 0, tilt 0 (optional body {"speed": deg/s})'
         responses:
           202: {description: started}
+          400: {description: "not an object, an unknown key, a bad speed: the reason (nothing moved)"}
         """
-        return await self._call(request, self.console.home, status=202, empty_ok=True)
+        return await self._call(request, lambda body: self.console.home(_fields(body, (), ("speed",))),
+                                status=202, empty_ok=True)
 
     async def torque(self, request: Request) -> Response:
         """
-        summary: Torque on or off for both joints ({"on": true})
+        summary: 'Torque on or off for both joints ({"on": true})'
         responses:
           200: {description: done}
+          400: {description: 'not {"on": true | false}: the reason (nothing changed)'}
         """
-        return await self._call(request, lambda body: self.console.torque(
-            body.get("on") if isinstance(body, dict) else body))
+        return await self._call(request, lambda body: self.console.torque(_fields(body, ("on",), ())["on"]))
 
     async def command(self, request: Request) -> Response:
         """
@@ -176,7 +204,7 @@ class _Api:
 
     async def plot(self, request: Request) -> Response:
         """
-        summary: A sequence's dry-run plot (PNG: angles, speeds, sky chart)
+        summary: "A sequence's dry-run plot (PNG: angles, speeds, sky chart)"
         responses:
           200: {description: image/png}
         """
@@ -213,6 +241,17 @@ class _Api:
 
     # ------------------------------------------------------------------ the WebSocket
     async def live(self, ws: WebSocket) -> None:
+        if self.sockets >= MAX_SOCKETS:
+            await ws.send_denial_response(JSONResponse(
+                {"error": f"already {MAX_SOCKETS} WebSocket clients: at most {MAX_SOCKETS}"}, status_code=503))
+            return
+        self.sockets += 1
+        try:
+            await self._live(ws)
+        finally:
+            self.sockets -= 1
+
+    async def _live(self, ws: WebSocket) -> None:
         await ws.accept()
         loop = asyncio.get_running_loop()
         wake = asyncio.Event()
@@ -250,13 +289,14 @@ class _Api:
         self.console.add_listener(poke)
         pusher = asyncio.create_task(push())
         jogging = False
+        rate = _RateLimit(WS_MESSAGES_PER_S, WS_BURST)
         try:
             while True:
                 text = await ws.receive_text()
                 try:
-                    obj = _loads(text)
-                    await run_in_threadpool(self.console.command, obj)
-                    jogging = isinstance(obj, dict) and "jog" in obj
+                    obj = await self._ws_command(text, rate)
+                    if obj is not None:
+                        jogging = isinstance(obj, dict) and "jog" in obj
                 except PantiltError as err:
                     await send({"type": "error", "error": str(err), "status": _status_of(err)})
         except (WebSocketDisconnect, RuntimeError):
@@ -268,6 +308,58 @@ class _Api:
                 await pusher
             if jogging:   # the connection went away mid-jog: stop now, not at the jog's timeout
                 await run_in_threadpool(self.console.stop)
+
+    async def _ws_command(self, text: str, rate: "_RateLimit") -> Any:
+        """Take one WebSocket message: the command taken, or None (dropped over the rate limit)."""
+        size = len(text.encode("utf-8", "surrogatepass"))
+        if size > MAX_MESSAGE_BYTES:
+            raise BadRequest(f"message of {size} bytes: at most {MAX_MESSAGE_BYTES}")
+        obj = _loads(text)
+        if _is_stop(obj):      # straight to the latch, never behind this or another client's work
+            self.console.stop()
+            return obj
+        now_s = time.monotonic()
+        if not rate.take(now_s):
+            complaint = rate.complaint(now_s)    # once a second at most, not once a message
+            if complaint:
+                raise BadRequest(complaint)
+            return None
+        await run_in_threadpool(self.console.command, obj)
+        return obj
+
+
+def _is_stop(obj: Any) -> bool:
+    return isinstance(obj, dict) and list(obj) == ["stop"] and obj["stop"] is True
+
+
+class _RateLimit:
+    """A token bucket: `rate_per_s` a second on average, bursts of `burst`."""
+
+    def __init__(self, rate_per_s: float, burst: int):
+        self.rate_per_s, self.burst = rate_per_s, burst
+        self.tokens = float(burst)
+        self.at_s: float | None = None
+        self.dropped = 0
+        self.said_at_s = -math.inf
+
+    def take(self, now_s: float) -> bool:
+        """True: taken; False: over the rate (counted as dropped)."""
+        if self.at_s is not None:
+            self.tokens = min(self.burst, self.tokens + (now_s - self.at_s) * self.rate_per_s)
+        self.at_s = now_s
+        if self.tokens < 1.0:
+            self.dropped += 1
+            return False
+        self.tokens -= 1.0
+        return True
+
+    def complaint(self, now_s: float) -> str | None:
+        """What was dropped since the last complaint, at most once a second."""
+        if not self.dropped or now_s - self.said_at_s < 1.0:
+            return None
+        self.said_at_s, dropped, self.dropped = now_s, self.dropped, 0
+        return (f"{dropped} commands dropped: at most {self.rate_per_s:g} a second (a burst of "
+                f"{self.burst}); STOP is always taken")
 
 
 async def _json_body(request: Request, *, empty_ok: bool = False) -> Any:
@@ -288,6 +380,22 @@ def _loads(text: str | bytes) -> Any:
         return json.loads(text, parse_constant=no_constant)
     except ValueError as err:
         raise BadRequest(f"not JSON: {err}") from None
+
+
+def _fields(body: Any, required: tuple[str, ...], optional: tuple[str, ...]) -> dict:
+    """`body` as a JSON object with exactly these keys (hard-b's strict parser, once on main, may take
+    this over): BadRequest naming the key otherwise."""
+    known = required + optional
+    shown = "{" + ", ".join(f'"{k}": ...' for k in known) + "}"
+    if not isinstance(body, dict):
+        raise BadRequest(f"expected a JSON object such as {shown}, got {json.dumps(body)[:40]}")
+    unknown = sorted(set(body) - set(known))
+    if unknown:
+        raise BadRequest(f"unknown key {unknown[0]!r} (known: {', '.join(sorted(known))})")
+    missing = [k for k in required if k not in body]
+    if missing:
+        raise BadRequest(f"{missing[0]}: missing (expected {shown})")
+    return body
 
 
 def _status_of(err: PantiltError) -> int:
@@ -313,6 +421,10 @@ class _Guard:
             await self.app(scope, receive, send)
             return
         problem = self._problem(scope)
+        if problem is None and scope["type"] == "http":
+            body, problem = await _bounded_body(scope, receive)
+            if problem is None:
+                receive = _replay(body, receive)
         if problem is None:
             await self.app(scope, receive, send)
             return
@@ -331,8 +443,8 @@ class _Guard:
             return 403, f"Host {host!r} is not a loopback name: this console listens on the loopback only"
         origin = headers.get("origin")
         unsafe = scope["type"] == "websocket" or scope.get("method", "GET") not in ("GET", "HEAD")
-        if origin is not None and unsafe and urlsplit(origin).netloc != host:
-            return 403, f"Origin {origin!r} is not this console's ({host}): refused"
+        if origin is not None and unsafe and not _same_origin(origin, scope, host):
+            return 403, f"Origin {origin!r} is not this console's ({_scheme(scope)}://{host}): refused"
         if self.token is not None and not self._token_ok(scope, headers):
             return 401, "a token is needed: open the URL `pantilt web` printed (…/?token=…)"
         if scope["type"] == "http" and scope.get("method") == "POST":
@@ -344,9 +456,10 @@ class _Guard:
 
     def _token_ok(self, scope, headers: dict) -> bool:
         assert self.token is not None
-        given = []
         query = parse_qs(scope.get("query_string", b"").decode("latin-1"))
-        given += query.get("token", [])
+        if "token" in query:    # a token in the URL must be the right one (the page would keep it as the cookie)
+            return all(token_matches(g, self.token) for g in query["token"])
+        given = []
         auth = headers.get("authorization", "")
         if auth.lower().startswith("bearer "):
             given.append(auth[7:].strip())
@@ -356,7 +469,55 @@ class _Guard:
                 jar.load(headers["cookie"])
             if TOKEN_COOKIE in jar:
                 given.append(jar[TOKEN_COOKIE].value)
-        return any(secrets.compare_digest(g.encode(), self.token.encode()) for g in given)
+        return any(token_matches(g, self.token) for g in given)
+
+
+def token_matches(given: str, token: str) -> bool:
+    return secrets.compare_digest(given.encode(), token.encode())
+
+
+def _scheme(scope) -> str:
+    return {"ws": "http", "wss": "https"}.get(scope.get("scheme", "http"), scope.get("scheme", "http"))
+
+
+def _same_origin(origin: str, scope, host: str) -> bool:
+    """The Origin names this console: its scheme (http for http and ws) and its Host."""
+    parts = urlsplit(origin)
+    return parts.scheme == _scheme(scope) and parts.netloc == host
+
+
+async def _bounded_body(scope, receive) -> tuple[bytes, tuple[int, str] | None]:
+    """The request body, read as it streams and refused (413) once over MAX_BODY_BYTES: a chunked
+    or over-long body is never held whole (uvicorn stops reading the socket until asked for more)."""
+    headers = dict(scope.get("headers", []))
+    declared = headers.get(b"content-length")
+    if declared is not None:
+        if not declared.isdigit():
+            return b"", (400, f"Content-Length {declared.decode('latin-1')!r} is not a byte count")
+        if int(declared) > MAX_BODY_BYTES:
+            return b"", (413, f"request body of {int(declared)} bytes: at most {MAX_BODY_BYTES}")
+    body = bytearray()
+    while True:
+        message = await receive()
+        if message["type"] != "http.request":     # the client went away
+            return bytes(body), None
+        body += message.get("body", b"")
+        if len(body) > MAX_BODY_BYTES:
+            return b"", (413, f"request body over {MAX_BODY_BYTES} bytes: at most {MAX_BODY_BYTES}")
+        if not message.get("more_body", False):
+            return bytes(body), None
+
+
+def _replay(body: bytes, receive):
+    """A `receive` that hands the app the body read already, then the server's own messages."""
+    sent = [False]
+
+    async def replayed():
+        if not sent[0]:
+            sent[0] = True
+            return {"type": "http.request", "body": body, "more_body": False}
+        return await receive()
+    return replayed
 
 
 def _hostname(host: str) -> str:

@@ -34,7 +34,7 @@ from typing import Any, Callable
 
 from ..errors import MotionInterrupted, PantiltError, ServoError, UsageError
 from ..live.commands import StopCommand, TargetCommand, parse_command
-from ..motion.targets import RelativeTarget
+from ..motion.targets import JointTarget, RelativeTarget
 from ..runtime.control_loop import TickInfo
 from ..runtime.head import Head, check_reachable, home_motion, make_target, move_motion
 from ..settings.model import HeadConfig
@@ -148,6 +148,8 @@ class Console:
         with self._lock:
             self._refuse_if_busy()
             live = self._ensure_live()
+            if isinstance(command, TargetCommand) and isinstance(command.target, RelativeTarget):
+                _check_offset(self.config, live.state(), command.target)   # beyond a limit: refused, not clamped
             live.command(command)
             self._live_quiet_since_s = self._clock()
 
@@ -505,6 +507,13 @@ class Console:
 # the move-to form's fields, as messages name them
 _FORM_NAMES = {"speed": "speed", "accel": "accel", "jerk": "jerk", "duration": "duration", "rate": "rate",
                "path": "path"}
+
+
+def _check_offset(config: HeadConfig, state, offset: RelativeTarget) -> None:
+    """TargetError when the offset, from the current target (else the commanded pose), leaves the limits."""
+    pan_deg, tilt_deg = state.target if state.target is not None else (state.pan_cmd_deg, state.tilt_cmd_deg)
+    if math.isfinite(pan_deg) and math.isfinite(tilt_deg):
+        check_reachable(config, JointTarget(pan_deg + offset.dpan_deg, tilt_deg + offset.dtilt_deg))
 
 
 def _close_quietly(head: Head) -> None:

@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         import uvicorn
 
-        from ...web.app import create_app
+        from ...web.app import create_app, server_options
         from ...web.console import Console
     except ImportError as err:
         raise UsageError(f"the web console needs its extra: pip install 'pantilt[web]' ({err.name} is missing)") \
@@ -96,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
                 print(f"pantilt web: warning: listening on {host}:{bound_port}, not the loopback: anyone who "
                       "reaches it with the token can move the head", file=sys.stderr)
             print(f"pantilt web: open {url}  (Ctrl-C stops the server and the head)", flush=True)
-            server = uvicorn.Server(uvicorn.Config(app, log_level="warning", ws="auto", lifespan="off"))
+            server = uvicorn.Server(uvicorn.Config(app, **server_options()))
             server.run(sockets=[sock])
         finally:
             console.close()
