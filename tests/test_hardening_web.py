@@ -387,7 +387,7 @@ def _stop_under_flood(web):
     log = TickLog(web.console)
     try:
         quiet = stop_latency_ticks(web, log, 3)
-        with flooding(web, 4 * MIB):
+        with flooding(web, 14 * MIB):
             flooded = stop_latency_ticks(web, log, 5)
     finally:
         log.close()
