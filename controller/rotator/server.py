@@ -3,9 +3,15 @@
 One `selectors` loop accepts clients (at most `max_clients`; more are closed at once), reads what
 each sends, cuts it into lines and hands each to the service (`service.py`) before reading on, so
 commands of several clients are applied in arrival order and a reply never waits for another
-client. Sockets are non-blocking: a client that stops reading cannot stall the others (its
-replies queue up to MAX_PENDING_BYTES, then it is dropped). A line over MAX_LINE_BYTES is
-answered `RPRT -1` and skipped to its end; a client silent for `idle_timeout_s` is dropped.
+client. Fair turns: each loop turn takes at most LINES_PER_TURN lines of each client (a client's
+socket is not read again until its backlog is handled, so a flooder is throttled by its own TCP
+window while the others' lines go through within a turn or two). Sockets are non-blocking: a
+client that stops reading cannot stall the others (its replies queue up to MAX_PENDING_BYTES, then
+it is dropped). A line over MAX_LINE_BYTES is answered `RPRT -1` and skipped to its end; bad lines
+are noted once a second per client with a count. Idle means no complete line: a client trickling
+bytes without a newline is idle. A client idle for `idle_timeout_s` is dropped; with every slot
+taken, a new client takes the slot of the one idle longest if that is over EVICT_IDLE_S, else
+it is refused (closed at once).
 `serve()` returns when `keep_going()` turns false (the live session ended) or after `shutdown()`.
 """
 from __future__ import annotations
@@ -19,7 +25,10 @@ from typing import Callable, Sequence
 from . import protocol as proto
 
 MAX_PENDING_BYTES = 256 * 1024
-READ_BYTES = 65536
+READ_BYTES = 4096       # read from one client a turn (and nothing more while its backlog is unread)
+LINES_PER_TURN = 8      # lines of one client handled a turn: a flooder waits its turn, the others go on
+EVICT_IDLE_S = 2.0      # with every slot taken, a client without a complete line this long makes room
+BAD_LINE_NOTES_S = 1.0  # one note a second at most per client about its bad lines (then a count)
 POLL_S = 0.05          # how often `keep_going()` and the service's `tick()` are looked at
 
 
@@ -32,6 +41,8 @@ class _Client:
     pending_out: bytearray = field(default_factory=bytearray)
     skipping: bool = False        # inside an over-long line: drop bytes up to its newline
     closing: bool = False         # close once the pending replies are sent
+    bad_lines: int = 0            # refused since the last note about them
+    noted_bad_s: float = -1e18
 
 
 class RotctldServer:
@@ -59,6 +70,7 @@ class RotctldServer:
         self._stopping = False
         self.accepted = 0
         self.refused = 0
+        self.turns = 0           # loop turns so far (tests count a reply's wait in them)
 
     @property
     def address(self) -> tuple[str, int]:
@@ -72,7 +84,7 @@ class RotctldServer:
     # ------------------------------------------------------------------ the loop
     def serve(self, keep_going: Callable[[], bool] = lambda: True) -> None:
         while not self._stopping and keep_going():
-            for key, events in self._selector.select(self._timeout_s()):
+            for key, events in self._selector.select(0.0 if self._backlogged() else self._timeout_s()):
                 if key.data is None:
                     self._accept()
                 elif key.data == "wake":
@@ -81,10 +93,14 @@ class RotctldServer:
                     client: _Client = key.data
                     if events & selectors.EVENT_WRITE:
                         self._flush(client)
-                    if events & selectors.EVENT_READ and client.sock in self._clients:
+                    if events & selectors.EVENT_READ and client.sock in self._clients and not client.pending_in:
                         self._read(client)
+            for client in list(self._clients.values()):   # round robin: LINES_PER_TURN lines each
+                if client.pending_in and client.sock in self._clients:
+                    self._take_lines(client)
             self.service.tick()
             self._drop_idle()
+            self.turns += 1
 
     def shutdown(self) -> None:
         """Make `serve()` return (from any thread)."""
@@ -131,7 +147,7 @@ class RotctldServer:
                 self._say(f"refused {name}: not loopback and not in --allow-from")
                 sock.close()
                 continue
-            if len(self._clients) >= self.max_clients:
+            if len(self._clients) >= self.max_clients and not self._evict_for(name):
                 self.refused += 1
                 self._say(f"refused {name}: already {self.max_clients} clients (--max-clients)")
                 sock.close()
@@ -168,13 +184,25 @@ class RotctldServer:
         if why:
             self._say(f"{client.name} {why}")
 
+    def _evict_for(self, name: str) -> bool:
+        """Every slot taken: drop the client longest without a complete line, if that is over
+        EVICT_IDLE_S (a trickler or a dead link), to make room for `name`."""
+        oldest = min(self._clients.values(), key=lambda c: c.last_heard_s, default=None)
+        if oldest is None or self._clock() - oldest.last_heard_s < EVICT_IDLE_S:
+            return False
+        self._drop(oldest, f"dropped for {name}: no complete line for {EVICT_IDLE_S:g} s and every slot taken")
+        return True
+
+    def _backlogged(self) -> bool:
+        return any(c.pending_in.find(b"\n") >= 0 for c in self._clients.values())
+
     def _drop_idle(self) -> None:
         if self.idle_timeout_s is None:
             return
         now_s = self._clock()
         for client in list(self._clients.values()):
             if now_s - client.last_heard_s > self.idle_timeout_s:
-                self._drop(client, f"dropped: silent for {self.idle_timeout_s:g} s (--idle-timeout)")
+                self._drop(client, f"dropped: silent for {self.idle_timeout_s:g} s (no complete line; --idle-timeout)")
 
     # ------------------------------------------------------------------ bytes
     def _read(self, client: _Client) -> None:
@@ -188,10 +216,15 @@ class RotctldServer:
         if not data:
             self._drop(client, "disconnected")
             return
-        client.last_heard_s = self._clock()
+        client.pending_in += data
+        self._take_lines(client)
+
+    def _take_lines(self, client: _Client) -> None:
+        """Handle up to LINES_PER_TURN complete lines; the rest wait for the next turn (and the
+        socket is not read meanwhile, so a flooder's own TCP window throttles it)."""
         buffer = client.pending_in
-        buffer += data
-        while not client.closing:
+        taken = 0
+        while not client.closing and taken < LINES_PER_TURN:
             newline = buffer.find(b"\n")
             if newline < 0:
                 if len(buffer) > proto.MAX_LINE_BYTES:    # no end in sight: refuse it once, skip to its end
@@ -203,6 +236,8 @@ class RotctldServer:
                 break
             line = bytes(buffer[:newline])
             del buffer[:newline + 1]
+            client.last_heard_s = self._clock()     # a complete line: a trickle of bytes is still idle
+            taken += 1
             if client.skipping:        # the tail of an over-long line
                 client.skipping = False
                 continue
@@ -214,7 +249,7 @@ class RotctldServer:
         try:
             request = proto.parse_line(line)
         except proto.ProtocolError as err:
-            self._say(f"{client.name}: {err} (line {_shown(line)})")
+            self._note_bad_line(client, f"{err} (line {_shown(line)})")
             self._send(client, err.reply)
             return
         if request is None:
@@ -224,6 +259,16 @@ class RotctldServer:
             self._send(client, reply)
         if close:
             client.closing = True
+
+    def _note_bad_line(self, client: _Client, text: str) -> None:
+        """The first bad line said in full, then at most one note a second with the count."""
+        client.bad_lines += 1
+        now_s = self._clock()
+        if now_s - client.noted_bad_s < BAD_LINE_NOTES_S:
+            return
+        more = f" ({client.bad_lines - 1} more refused since the last note)" if client.bad_lines > 1 else ""
+        self._say(f"{client.name}: {text}{more}")
+        client.noted_bad_s, client.bad_lines = now_s, 0
 
     def _send(self, client: _Client, data: bytes) -> None:
         client.pending_out += data
