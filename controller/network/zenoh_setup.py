@@ -145,12 +145,24 @@ def _local_endpoint(endpoint: str) -> bool:
 def check_exposure(options: NetworkOptions, *, serving: bool):
     """(config, the endpoints beyond loopback); UsageError when they are not authenticated."""
     config = zenoh_config(options, serving=serving)
+    if serving:
+        check_usrpwd_listener(config, options.config_file)
     wide, authenticated = exposure(config)
     if wide and not authenticated:
         raise UsageError(f"listening on {', '.join(wide)} would let anyone who can reach it command the head: "
                          "listen on loopback (the default), or give --zenoh-config FILE with authentication "
                          "(transport/auth/usrpwd, or tls/ endpoints with certificates)")
     return config, wide
+
+
+def check_usrpwd_listener(config, config_file: str | None) -> None:
+    """UsageError for a served head whose usrpwd has a user but no dictionary_file: Zenoh then
+    starts, yet refuses every client (a listener checks who connects against that file alone)."""
+    usrpwd = json.loads(config.get_json("transport/auth/usrpwd") or "{}") or {}
+    if (usrpwd.get("user") or usrpwd.get("password")) and not usrpwd.get("dictionary_file"):
+        raise UsageError(f"--zenoh-config {config_file}: transport/auth/usrpwd has no dictionary_file: a served "
+                         "head checks each client's user and password against that file (one user:password a "
+                         "line) and without it refuses every client; add dictionary_file: \"FILE\"")
 
 
 def open_session(options: NetworkOptions, *, serving: bool, warn=None):
