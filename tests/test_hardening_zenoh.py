@@ -46,3 +46,44 @@ def test_pantilt_serve_with_the_readme_example_says_what_is_missing_and_exits_2(
                           capture_output=True, text=True, timeout=120)
     err = done.stderr.strip()
     assert done.returncode == 2 and len(err.splitlines()) == 1 and "dictionary_file" in err, err
+
+
+def usrpwd_listener(tmp_path, port: int):
+    """A bare Zenoh peer listening on loopback with usrpwd and a dictionary (no head behind it)."""
+    import json
+
+    import zenoh
+
+    users = tmp_path / "users.txt"
+    users.write_text("rig:s3cret-enough\n")
+    config = zenoh.Config()
+    for key, value in {"mode": "peer", "scouting/multicast/enabled": False,
+                       "listen/endpoints": [f"tcp/127.0.0.1:{port}"],
+                       "transport/auth/usrpwd": {"user": "rig", "password": "s3cret-enough",
+                                                 "dictionary_file": str(users)}}.items():
+        config.insert_json5(key, json.dumps(value))
+    return zenoh.open(config)
+
+
+def client_config(tmp_path, password: str):
+    path = tmp_path / f"client-{password}.json5"
+    path.write_text(f'{{ transport: {{ auth: {{ usrpwd: {{ user: "rig", password: "{password}" }} }} }} }}')
+    return str(path)
+
+
+@pytest.mark.parametrize("password, says_link", [("wrong-password", True), ("s3cret-enough", False)])
+def test_a_refused_handshake_is_named_on_the_client_side(tmp_path, password, says_link):
+    from pantilt.controller.errors import PortError
+    from pantilt.controller.network.remote import RemoteHead
+
+    listener = usrpwd_listener(tmp_path, 17461)
+    try:
+        options = NetworkOptions(connect=("tcp/127.0.0.1:17461",), config_file=client_config(tmp_path, password))
+        with RemoteHead("cam", options) as head:
+            with pytest.raises(PortError) as caught:
+                head.request("describe", {})
+        text = str(caught.value)
+        assert "no head named cam answers" in text
+        assert ("no Zenoh link to tcp/127.0.0.1:17461" in text and "dictionary_file" in text) == says_link, text
+    finally:
+        listener.close()

@@ -20,7 +20,7 @@ from typing import Any, Callable, Iterable, Sequence
 from ..errors import PortError, UsageError
 from . import wire
 from .server import HeadKeys
-from .zenoh_setup import NetworkOptions, check_name, open_session, zenoh_module
+from .zenoh_setup import NetworkOptions, check_name, link_problem, open_session, zenoh_module
 
 QUICK_TIMEOUT_S = 5.0        # describe, status, torque, stop
 MOTION_TIMEOUT_S = 3600.0    # a move or a sequence replies when it arrived (a head that goes away ends it sooner)
@@ -119,7 +119,13 @@ class RemoteHead:
         if timeout_s is None:
             timeout_s = MOTION_TIMEOUT_S if op in ("move_to", "home", "run") else QUICK_TIMEOUT_S
         pending = send_query(self._session, self.keys.cmd, {"op": op} | fields, timeout_s)
-        return pending.final(self.name, on_line)
+        try:
+            return pending.final(self.name, on_line)
+        except PortError:
+            problem = link_problem(self._session, self.options)
+            if problem is None:
+                raise
+            raise PortError(f"no head named {self.name} answers: {problem}") from None
 
 
 class PendingQuery:

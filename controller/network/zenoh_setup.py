@@ -182,6 +182,19 @@ def open_session(options: NetworkOptions, *, serving: bool, warn=None):
         raise UsageError(f"cannot open a Zenoh session ({where}): {_first_line(err)}") from None
 
 
+def link_problem(session, options: NetworkOptions) -> str | None:
+    """Why nothing could answer, when this session has no Zenoh link at all (None: it has one)."""
+    try:
+        linked = any(True for _ in session.info.peers_zid()) or any(True for _ in session.info.routers_zid())
+    except Exception:     # a closed session: nothing to add
+        return None
+    if linked or not options.connect:
+        return None
+    return (f"no Zenoh link to {', '.join(options.connect)}: nothing listens there, or it refused the handshake "
+            "(with transport/auth/usrpwd, this side's user and password must be a user:password line of the "
+            "head's dictionary_file; with tls/, the certificates must match)")
+
+
 def _first_line(err: BaseException) -> str:
     text = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
     return re.sub(r" at /\S+:\d+\.?$", "", text)   # Zenoh appends its Rust source location
