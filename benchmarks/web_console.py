@@ -37,7 +37,7 @@ from playwright.sync_api import sync_playwright
 from pantilt.controller.runtime.control_loop import period_error_percentiles_ms
 from pantilt.controller.runtime.sim_factory import start_embedded_bus
 from pantilt.controller.settings.model import DEFAULT_HEAD
-from pantilt.controller.web.app import create_app
+from pantilt.controller.web.app import create_app, server_options
 from pantilt.controller.web.console import Console
 
 CHROMIUM = "/usr/bin/chromium"
@@ -64,7 +64,7 @@ LATENCY_JS = """() => {
 def serve(console: Console):
     sock = socket.socket()
     sock.bind(("127.0.0.1", 0))
-    server = uvicorn.Server(uvicorn.Config(create_app(console), log_level="warning", ws="auto", lifespan="off"))
+    server = uvicorn.Server(uvicorn.Config(create_app(console), **server_options()))
     thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
     thread.start()
     while not server.started:

@@ -17,8 +17,8 @@ from rotctld_helpers import Served
 from pantilt.controller.rotator import server as rotctld_server
 
 ROTCTL = shutil.which("rotctl")
-pytestmark = [pytest.mark.slow,
-              pytest.mark.skipif(ROTCTL is None, reason="Hamlib's rotctl is not installed (apt install libhamlib-utils)")]
+pytestmark = [pytest.mark.slow, pytest.mark.skipif(
+    ROTCTL is None, reason="Hamlib's rotctl is not installed (apt install libhamlib-utils)")]
 
 
 def rotctl(port: int, *commands: str) -> subprocess.CompletedProcess:
@@ -94,8 +94,7 @@ def test_tricklers_holding_every_slot_make_room_for_rotctl():
         assert served.server.clients == 8
         # every slot taken by a client that never completes a line: once one has been so for
         # EVICT_IDLE_S, a new client takes its slot
-        while time.monotonic() < deadline_s and not any(
-                time.monotonic() - c.last_heard_s > rotctld_server.EVICT_IDLE_S for c in list(served.server._clients.values())):
+        while time.monotonic() < deadline_s and served.server.longest_idle_s() <= rotctld_server.EVICT_IDLE_S:
             time.sleep(0.05)
         answer = rotctl(served.port, "p")
         assert answer.returncode == 0 and len(answer.stdout.split()) >= 2, answer.stderr

@@ -193,6 +193,11 @@ class RotctldServer:
         self._drop(oldest, f"dropped for {name}: no complete line for {EVICT_IDLE_S:g} s and every slot taken")
         return True
 
+    def longest_idle_s(self) -> float:
+        """Seconds since the client longest without a complete line sent one (0 without clients)."""
+        now_s = self._clock()
+        return max((now_s - c.last_heard_s for c in list(self._clients.values())), default=0.0)
+
     def _backlogged(self) -> bool:
         return any(c.pending_in.find(b"\n") >= 0 for c in self._clients.values())
 

@@ -32,13 +32,9 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
-import math
-import secrets
 import time
-from http.cookies import SimpleCookie
 from importlib import resources
 from typing import Any
-from urllib.parse import parse_qs, urlsplit
 
 from starlette.applications import Starlette
 from starlette.concurrency import run_in_threadpool
@@ -51,24 +47,21 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from ..errors import PantiltError, UsageError
 from .console import Busy, Console
+from .guard import TOKEN_COOKIE, Guard, token_matches
+from .limits import (  # noqa: F401  (the limits are read from here too)
+    MAX_BODY_BYTES,
+    MAX_FRAME_BYTES,
+    MAX_MESSAGE_BYTES,
+    MAX_SOCKETS,
+    WS_BURST,
+    WS_MESSAGES_PER_S,
+    RateLimit,
+    server_options,
+)
 
 STATE_HZ = 25.0              # WebSocket state messages a second, at most (each carries the newest state)
 HEARTBEAT_S = 1.0            # a state message at least this often, even at rest
-MAX_BODY_BYTES = 16_384      # a request body (read as it streams: more is refused with 413, never buffered)
-MAX_MESSAGE_BYTES = 16_384   # a WebSocket message the API parses; a longer one is answered with an error
-MAX_FRAME_BYTES = 65_536     # a WebSocket message the server reads at all: longer closes the socket (1009)
-MAX_SOCKETS = 16             # WebSocket clients at once; more are refused with 503
-WS_MESSAGES_PER_S = 200.0    # a WebSocket client's commands a second (a burst of WS_BURST); STOP is always taken
-WS_BURST = 50
-TOKEN_COOKIE = "pantilt_token"
-LOOPBACK_NAMES = ("127.0.0.1", "localhost", "[::1]", "::1")
 STATIC = resources.files("pantilt.controller.web") / "static"
-
-
-def server_options() -> dict:
-    """uvicorn.Config's keywords for this app: the WebSocket frame cap (websockets closes a longer
-    message with 1009 before holding it), no lifespan, quiet logs."""
-    return {"ws": "auto", "ws_max_size": MAX_FRAME_BYTES, "lifespan": "off", "log_level": "warning"}
 
 
 class BadRequest(UsageError):
@@ -99,7 +92,7 @@ def create_app(console: Console, *, token: str | None = None, loopback: bool = T
     ]
     app = Starlette(routes=routes)
     api.routes = routes
-    return _Guard(app, token=token, loopback=loopback)  # type: ignore[return-value]
+    return Guard(app, token=token, loopback=loopback)  # type: ignore[return-value]
 
 
 class _Api:
@@ -289,7 +282,7 @@ class _Api:
         self.console.add_listener(poke)
         pusher = asyncio.create_task(push())
         jogging = False
-        rate = _RateLimit(WS_MESSAGES_PER_S, WS_BURST)
+        rate = RateLimit(WS_MESSAGES_PER_S, WS_BURST)
         try:
             while True:
                 text = await ws.receive_text()
@@ -309,7 +302,7 @@ class _Api:
             if jogging:   # the connection went away mid-jog: stop now, not at the jog's timeout
                 await run_in_threadpool(self.console.stop)
 
-    async def _ws_command(self, text: str, rate: "_RateLimit") -> Any:
+    async def _ws_command(self, text: str, rate: "RateLimit") -> Any:
         """Take one WebSocket message: the command taken, or None (dropped over the rate limit)."""
         size = len(text.encode("utf-8", "surrogatepass"))
         if size > MAX_MESSAGE_BYTES:
@@ -330,36 +323,6 @@ class _Api:
 
 def _is_stop(obj: Any) -> bool:
     return isinstance(obj, dict) and list(obj) == ["stop"] and obj["stop"] is True
-
-
-class _RateLimit:
-    """A token bucket: `rate_per_s` a second on average, bursts of `burst`."""
-
-    def __init__(self, rate_per_s: float, burst: int):
-        self.rate_per_s, self.burst = rate_per_s, burst
-        self.tokens = float(burst)
-        self.at_s: float | None = None
-        self.dropped = 0
-        self.said_at_s = -math.inf
-
-    def take(self, now_s: float) -> bool:
-        """True: taken; False: over the rate (counted as dropped)."""
-        if self.at_s is not None:
-            self.tokens = min(self.burst, self.tokens + (now_s - self.at_s) * self.rate_per_s)
-        self.at_s = now_s
-        if self.tokens < 1.0:
-            self.dropped += 1
-            return False
-        self.tokens -= 1.0
-        return True
-
-    def complaint(self, now_s: float) -> str | None:
-        """What was dropped since the last complaint, at most once a second."""
-        if not self.dropped or now_s - self.said_at_s < 1.0:
-            return None
-        self.said_at_s, dropped, self.dropped = now_s, self.dropped, 0
-        return (f"{dropped} commands dropped: at most {self.rate_per_s:g} a second (a burst of "
-                f"{self.burst}); STOP is always taken")
 
 
 async def _json_body(request: Request, *, empty_ok: bool = False) -> Any:
@@ -408,120 +371,3 @@ def _status_of(err: PantiltError) -> int:
 
 def _error(err: PantiltError) -> JSONResponse:
     return JSONResponse({"error": str(err), "kind": type(err).__name__}, status_code=_status_of(err))
-
-
-class _Guard:
-    """The checks every request passes first: Host (loopback binds), Origin, the token, JSON posts."""
-
-    def __init__(self, app, *, token: str | None, loopback: bool):
-        self.app, self.token, self.loopback = app, token, loopback
-
-    async def __call__(self, scope, receive, send) -> None:
-        if scope["type"] not in ("http", "websocket"):
-            await self.app(scope, receive, send)
-            return
-        problem = self._problem(scope)
-        if problem is None and scope["type"] == "http":
-            body, problem = await _bounded_body(scope, receive)
-            if problem is None:
-                receive = _replay(body, receive)
-        if problem is None:
-            await self.app(scope, receive, send)
-            return
-        status, text = problem
-        if scope["type"] == "websocket":
-            await send({"type": "websocket.http.response.start", "status": status,
-                        "headers": [(b"content-type", b"application/json")]})
-            await send({"type": "websocket.http.response.body", "body": json.dumps({"error": text}).encode()})
-            return
-        await JSONResponse({"error": text}, status_code=status)(scope, receive, send)
-
-    def _problem(self, scope) -> tuple[int, str] | None:
-        headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope.get("headers", [])}
-        host = headers.get("host", "")
-        if self.loopback and _hostname(host) not in LOOPBACK_NAMES:
-            return 403, f"Host {host!r} is not a loopback name: this console listens on the loopback only"
-        origin = headers.get("origin")
-        unsafe = scope["type"] == "websocket" or scope.get("method", "GET") not in ("GET", "HEAD")
-        if origin is not None and unsafe and not _same_origin(origin, scope, host):
-            return 403, f"Origin {origin!r} is not this console's ({_scheme(scope)}://{host}): refused"
-        if self.token is not None and not self._token_ok(scope, headers):
-            return 401, "a token is needed: open the URL `pantilt web` printed (…/?token=…)"
-        if scope["type"] == "http" and scope.get("method") == "POST":
-            kind = headers.get("content-type", "").split(";")[0].strip().lower()
-            has_body = headers.get("content-length", "0") != "0" or "transfer-encoding" in headers
-            if kind != "application/json" and (kind or has_body):
-                return 415, f"POST bodies are application/json, not {kind or 'untyped'}"
-        return None
-
-    def _token_ok(self, scope, headers: dict) -> bool:
-        assert self.token is not None
-        query = parse_qs(scope.get("query_string", b"").decode("latin-1"))
-        if "token" in query:    # a token in the URL must be the right one (the page would keep it as the cookie)
-            return all(token_matches(g, self.token) for g in query["token"])
-        given = []
-        auth = headers.get("authorization", "")
-        if auth.lower().startswith("bearer "):
-            given.append(auth[7:].strip())
-        if "cookie" in headers:
-            jar: SimpleCookie = SimpleCookie()
-            with contextlib.suppress(Exception):
-                jar.load(headers["cookie"])
-            if TOKEN_COOKIE in jar:
-                given.append(jar[TOKEN_COOKIE].value)
-        return any(token_matches(g, self.token) for g in given)
-
-
-def token_matches(given: str, token: str) -> bool:
-    return secrets.compare_digest(given.encode(), token.encode())
-
-
-def _scheme(scope) -> str:
-    return {"ws": "http", "wss": "https"}.get(scope.get("scheme", "http"), scope.get("scheme", "http"))
-
-
-def _same_origin(origin: str, scope, host: str) -> bool:
-    """The Origin names this console: its scheme (http for http and ws) and its Host."""
-    parts = urlsplit(origin)
-    return parts.scheme == _scheme(scope) and parts.netloc == host
-
-
-async def _bounded_body(scope, receive) -> tuple[bytes, tuple[int, str] | None]:
-    """The request body, read as it streams and refused (413) once over MAX_BODY_BYTES: a chunked
-    or over-long body is never held whole (uvicorn stops reading the socket until asked for more)."""
-    headers = dict(scope.get("headers", []))
-    declared = headers.get(b"content-length")
-    if declared is not None:
-        if not declared.isdigit():
-            return b"", (400, f"Content-Length {declared.decode('latin-1')!r} is not a byte count")
-        if int(declared) > MAX_BODY_BYTES:
-            return b"", (413, f"request body of {int(declared)} bytes: at most {MAX_BODY_BYTES}")
-    body = bytearray()
-    while True:
-        message = await receive()
-        if message["type"] != "http.request":     # the client went away
-            return bytes(body), None
-        body += message.get("body", b"")
-        if len(body) > MAX_BODY_BYTES:
-            return b"", (413, f"request body over {MAX_BODY_BYTES} bytes: at most {MAX_BODY_BYTES}")
-        if not message.get("more_body", False):
-            return bytes(body), None
-
-
-def _replay(body: bytes, receive):
-    """A `receive` that hands the app the body read already, then the server's own messages."""
-    sent = [False]
-
-    async def replayed():
-        if not sent[0]:
-            sent[0] = True
-            return {"type": "http.request", "body": body, "more_body": False}
-        return await receive()
-    return replayed
-
-
-def _hostname(host: str) -> str:
-    if host.startswith("["):
-        return host[:host.find("]") + 1] if "]" in host else host
-    return host.rsplit(":", 1)[0] if host.count(":") == 1 else host
-
