@@ -93,7 +93,7 @@ class RotctldServer:
                     client: _Client = key.data
                     if events & selectors.EVENT_WRITE:
                         self._flush(client)
-                    if events & selectors.EVENT_READ and client.sock in self._clients and not client.pending_in:
+                    if events & selectors.EVENT_READ and client.sock in self._clients and b"\n" not in client.pending_in:
                         self._read(client)
             for client in list(self._clients.values()):   # round robin: LINES_PER_TURN lines each
                 if client.pending_in and client.sock in self._clients:
