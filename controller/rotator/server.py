@@ -93,7 +93,7 @@ class RotctldServer:
                     client: _Client = key.data
                     if events & selectors.EVENT_WRITE:
                         self._flush(client)
-                    if events & selectors.EVENT_READ and client.sock in self._clients and b"\n" not in client.pending_in:
+                    if events & selectors.EVENT_READ and self._may_read(client):
                         self._read(client)
             for client in list(self._clients.values()):   # round robin: LINES_PER_TURN lines each
                 if client.pending_in and client.sock in self._clients:
@@ -197,6 +197,10 @@ class RotctldServer:
         """Seconds since the client longest without a complete line sent one (0 without clients)."""
         now_s = self._clock()
         return max((now_s - c.last_heard_s for c in list(self._clients.values())), default=0.0)
+
+    def _may_read(self, client: _Client) -> bool:
+        """Still connected, and no complete line of its own waiting for its turn."""
+        return client.sock in self._clients and b"\n" not in client.pending_in
 
     def _backlogged(self) -> bool:
         return any(c.pending_in.find(b"\n") >= 0 for c in self._clients.values())
