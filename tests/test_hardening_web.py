@@ -310,7 +310,8 @@ def _next_error(ws) -> dict:
 
 # ---------------------------------------------------------------------- item 10: STOP under a flood
 class TickLog:
-    """Each live tick's (ticks, mode), from the console's listener (called in the loop thread)."""
+    """Each live tick's (ticks, mode, the number of the last command taken, commands received),
+    from the console's listener (called in the loop thread)."""
 
     def __init__(self, console):
         self.console, self.seen = console, []
@@ -319,13 +320,17 @@ class TickLog:
     def poke(self):
         live = self.console.snapshot().get("live")
         if live:
-            self.seen.append((live["ticks"], live["mode"]))
+            self.seen.append((live["ticks"], live["mode"], live["last_command"], live["commands"]))
 
     def now(self) -> int:
         return self.seen[-1][0] if self.seen else 0
 
-    def stopped_at(self, after: int) -> int | None:
-        return next((t for t, mode in list(self.seen) if t > after and mode == "stop"), None)
+    def received(self) -> int:
+        return self.seen[-1][3] if self.seen else 0
+
+    def taken_at(self, number: int) -> int | None:
+        """The tick that took up command `number` (or a later one)."""
+        return next((t for t, _, last, _ in list(self.seen) if last >= number), None)
 
     def close(self):
         self.console.remove_listener(self.poke)
@@ -365,15 +370,15 @@ def flooding(s, size_bytes: int, seconds: float = 120.0):
 
 
 def stop_latency_ticks(s, log: TickLog, trials: int) -> list[int]:
-    """Ticks from just before POST /api/stop to the first tick in mode stop, per trial."""
+    """Ticks from just before POST /api/stop to the tick that took it up, per trial."""
     latencies = []
     with httpx.Client(timeout=60) as http:
         for _ in range(trials):
             assert http.post(s.url + "api/command", json={"jog": {"pan": 30}, "timeout": 3}).status_code == 200
             wait_for(lambda: log.seen and log.seen[-1][1] == "jog", 30, "the jog")
-            before = log.now()
+            before, stop_number = log.now(), log.received() + 1     # only this test sends commands
             assert http.post(s.url + "api/stop").status_code == 200
-            latencies.append(wait_for(lambda: log.stopped_at(before), 60, "the stop tick") - before)
+            latencies.append(wait_for(lambda: log.taken_at(stop_number), 60, "the stop tick") - before)
             wait_for(lambda: log.seen[-1][1] == "hold", 30, "the head at rest")
     return latencies
 
