@@ -14,21 +14,27 @@
     GET  /api/openapi.json         this API as OpenAPI
 
 A refusal is a 4xx with {"error": reason} and changes nothing on the head: 400 bad input (not JSON,
-NaN, unknown key, out of limits), 401 no or a wrong token, 403 a foreign Origin or Host, 409 a job
-runs (only STOP is taken), 415 a POST that is not application/json (so a foreign page cannot post
-a plain form). A fault on the bus answers 503 with the error as the CLI words it.
+NaN, unknown key, out of limits), 401 no or a wrong token (a wrong `?token=` too, whatever the
+cookie: it never sets one), 403 a foreign Origin (scheme and host) or Host, 409 a job runs (only
+STOP is taken), 413 a body over MAX_BODY_BYTES (read as it streams, never held whole), 415 a POST
+that is not application/json (so a foreign page cannot post a plain form). A fault on the bus
+answers 503 with the error as the CLI words it.
+
+Limits: a body MAX_BODY_BYTES (413); a WebSocket message MAX_MESSAGE_BYTES (an error message, the
+socket stays) and MAX_FRAME_BYTES (uvicorn closes the socket, 1009); MAX_SOCKETS WebSocket clients
+(503); WS_MESSAGES_PER_S commands a second per socket (a burst of WS_BURST; the rest dropped, said
+once a second). STOP (POST /api/stop, {"stop": true} on any socket) is never rate limited and runs
+on the event loop itself: it sets the run's latch (or the live session's next command) at once,
+without queuing behind the thread pool where other clients' commands wait.
 """
 from __future__ import annotations
 
 import asyncio
 import contextlib
 import json
-import secrets
 import time
-from http.cookies import SimpleCookie
 from importlib import resources
 from typing import Any
-from urllib.parse import parse_qs, urlsplit
 
 from starlette.applications import Starlette
 from starlette.concurrency import run_in_threadpool
@@ -42,12 +48,20 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 from ..errors import PantiltError, UsageError
 from ..live.wire_json import MessageError, loads
 from .console import Busy, Console
+from .guard import TOKEN_COOKIE, Guard, token_matches
+from .limits import (  # noqa: F401  (the limits are read from here too)
+    MAX_BODY_BYTES,
+    MAX_FRAME_BYTES,
+    MAX_MESSAGE_BYTES,
+    MAX_SOCKETS,
+    WS_BURST,
+    WS_MESSAGES_PER_S,
+    RateLimit,
+    server_options,
+)
 
 STATE_HZ = 25.0              # WebSocket state messages a second, at most (each carries the newest state)
 HEARTBEAT_S = 1.0            # a state message at least this often, even at rest
-MAX_BODY_BYTES = 16_384
-TOKEN_COOKIE = "pantilt_token"
-LOOPBACK_NAMES = ("127.0.0.1", "localhost", "[::1]", "::1")
 STATIC = resources.files("pantilt.controller.web") / "static"
 
 
@@ -60,7 +74,7 @@ def create_app(console: Console, *, token: str | None = None, loopback: bool = T
     """The app over `console`. `token`: required on every request and the WebSocket (None: none
     needed; only for a loopback bind). `loopback`: the Host header must name the loopback (so a
     foreign page cannot reach it by DNS rebinding)."""
-    api = _Api(console, state_hz)
+    api = _Api(console, state_hz, token)
     routes = [
         Route("/", api.page, include_in_schema=False),
         Route("/api/state", api.state, methods=["GET"]),
@@ -79,12 +93,14 @@ def create_app(console: Console, *, token: str | None = None, loopback: bool = T
     ]
     app = Starlette(routes=routes)
     api.routes = routes
-    return _Guard(app, token=token, loopback=loopback)  # type: ignore[return-value]
+    return Guard(app, token=token, loopback=loopback)  # type: ignore[return-value]
 
 
 class _Api:
-    def __init__(self, console: Console, state_hz: float):
+    def __init__(self, console: Console, state_hz: float, token: str | None = None):
         self.console = console
+        self.token = token
+        self.sockets = 0        # WebSocket clients now
         self.period_s = 1.0 / state_hz
         self.routes: list = []
         self.schemas = SchemaGenerator({"openapi": "3.0.0", "info": {"title": "pantilt web console", "version": "1"}})
@@ -92,7 +108,8 @@ class _Api:
     async def page(self, request: Request) -> Response:
         response = FileResponse(str(STATIC / "index.html"), headers={"Cache-Control": "no-store"})
         given = request.query_params.get("token")
-        if given:   # checked by the guard: the page's own requests (and the WebSocket) carry it as a cookie
+        if given and self.token is not None and token_matches(given, self.token):
+            # the page's own requests (and the WebSocket) carry it as a cookie; a wrong one never gets here
             response.set_cookie(TOKEN_COOKIE, given, httponly=True, samesite="strict")
         return response
 
@@ -128,24 +145,28 @@ class _Api:
         responses:
           200: {description: "what was stopped: live, move, home, sequence or nothing"}
         """
-        return JSONResponse({"stopped": await run_in_threadpool(self.console.stop)})
+        # on the event loop itself, not the thread pool: it only sets a latch, and must not queue
+        # behind other clients' work (see `Console.stop`)
+        return JSONResponse({"stopped": self.console.stop()})
 
     async def home(self, request: Request) -> Response:
         """
-        summary: Move to pan 0, tilt 0 (optional body {"speed": deg/s})
+        summary: 'Move to pan 0, tilt 0 (optional body {"speed": deg/s})'
         responses:
           202: {description: started}
+          400: {description: "not an object, an unknown key, a bad speed: the reason (nothing moved)"}
         """
-        return await self._call(request, self.console.home, status=202, empty_ok=True)
+        return await self._call(request, lambda body: self.console.home(_fields(body, (), ("speed",))),
+                                status=202, empty_ok=True)
 
     async def torque(self, request: Request) -> Response:
         """
-        summary: Torque on or off for both joints ({"on": true})
+        summary: 'Torque on or off for both joints ({"on": true})'
         responses:
           200: {description: done}
+          400: {description: 'not {"on": true | false}: the reason (nothing changed)'}
         """
-        return await self._call(request, lambda body: self.console.torque(
-            body.get("on") if isinstance(body, dict) else body))
+        return await self._call(request, lambda body: self.console.torque(_fields(body, ("on",), ())["on"]))
 
     async def command(self, request: Request) -> Response:
         """
@@ -177,7 +198,7 @@ class _Api:
 
     async def plot(self, request: Request) -> Response:
         """
-        summary: A sequence's dry-run plot (PNG: angles, speeds, sky chart)
+        summary: "A sequence's dry-run plot (PNG: angles, speeds, sky chart)"
         responses:
           200: {description: image/png}
         """
@@ -214,6 +235,17 @@ class _Api:
 
     # ------------------------------------------------------------------ the WebSocket
     async def live(self, ws: WebSocket) -> None:
+        if self.sockets >= MAX_SOCKETS:
+            await ws.send_denial_response(JSONResponse(
+                {"error": f"already {MAX_SOCKETS} WebSocket clients: at most {MAX_SOCKETS}"}, status_code=503))
+            return
+        self.sockets += 1
+        try:
+            await self._live(ws)
+        finally:
+            self.sockets -= 1
+
+    async def _live(self, ws: WebSocket) -> None:
         await ws.accept()
         loop = asyncio.get_running_loop()
         wake = asyncio.Event()
@@ -251,6 +283,7 @@ class _Api:
         self.console.add_listener(poke)
         pusher = asyncio.create_task(push())
         jogging = False
+        rate = RateLimit(WS_MESSAGES_PER_S, WS_BURST)
         try:
             while True:
                 message = await ws.receive()     # not receive_text(): a binary frame is answered, not a KeyError
@@ -260,9 +293,9 @@ class _Api:
                 try:
                     if text is None:
                         raise BadRequest("a binary frame: send each command as a JSON text message")
-                    obj = _loads(text)
-                    await run_in_threadpool(self.console.command, obj)
-                    jogging = isinstance(obj, dict) and "jog" in obj
+                    obj = await self._ws_command(text, rate)
+                    if obj is not None:
+                        jogging = isinstance(obj, dict) and "jog" in obj
                 except PantiltError as err:
                     await send({"type": "error", "error": str(err), "status": _status_of(err)})
         except (WebSocketDisconnect, RuntimeError):
@@ -274,6 +307,28 @@ class _Api:
                 await pusher
             if jogging:   # the connection went away mid-jog: stop now, not at the jog's timeout
                 await run_in_threadpool(self.console.stop)
+
+    async def _ws_command(self, text: str, rate: "RateLimit") -> Any:
+        """Take one WebSocket message: the command taken, or None (dropped over the rate limit)."""
+        size = len(text.encode("utf-8", "surrogatepass"))
+        if size > MAX_MESSAGE_BYTES:
+            raise BadRequest(f"message of {size} bytes: at most {MAX_MESSAGE_BYTES}")
+        obj = _loads(text)
+        if _is_stop(obj):      # straight to the latch, never behind this or another client's work
+            self.console.stop()
+            return obj
+        now_s = time.monotonic()
+        if not rate.take(now_s):
+            complaint = rate.complaint(now_s)    # once a second at most, not once a message
+            if complaint:
+                raise BadRequest(complaint)
+            return None
+        await run_in_threadpool(self.console.command, obj)
+        return obj
+
+
+def _is_stop(obj: Any) -> bool:
+    return isinstance(obj, dict) and list(obj) == ["stop"] and obj["stop"] is True
 
 
 async def _json_body(request: Request, *, empty_ok: bool = False) -> Any:
@@ -295,6 +350,22 @@ def _loads(text: str | bytes, max_bytes: int = MAX_BODY_BYTES) -> Any:
         raise BadRequest(str(err)) from None
 
 
+def _fields(body: Any, required: tuple[str, ...], optional: tuple[str, ...]) -> dict:
+    """`body` as a JSON object with exactly these keys (hard-b's strict parser, once on main, may take
+    this over): BadRequest naming the key otherwise."""
+    known = required + optional
+    shown = "{" + ", ".join(f'"{k}": ...' for k in known) + "}"
+    if not isinstance(body, dict):
+        raise BadRequest(f"expected a JSON object such as {shown}, got {json.dumps(body)[:40]}")
+    unknown = sorted(set(body) - set(known))
+    if unknown:
+        raise BadRequest(f"unknown key {unknown[0]!r} (known: {', '.join(sorted(known))})")
+    missing = [k for k in required if k not in body]
+    if missing:
+        raise BadRequest(f"{missing[0]}: missing (expected {shown})")
+    return body
+
+
 def _status_of(err: PantiltError) -> int:
     if isinstance(err, Busy):
         return 409
@@ -305,67 +376,3 @@ def _status_of(err: PantiltError) -> int:
 
 def _error(err: PantiltError) -> JSONResponse:
     return JSONResponse({"error": str(err), "kind": type(err).__name__}, status_code=_status_of(err))
-
-
-class _Guard:
-    """The checks every request passes first: Host (loopback binds), Origin, the token, JSON posts."""
-
-    def __init__(self, app, *, token: str | None, loopback: bool):
-        self.app, self.token, self.loopback = app, token, loopback
-
-    async def __call__(self, scope, receive, send) -> None:
-        if scope["type"] not in ("http", "websocket"):
-            await self.app(scope, receive, send)
-            return
-        problem = self._problem(scope)
-        if problem is None:
-            await self.app(scope, receive, send)
-            return
-        status, text = problem
-        if scope["type"] == "websocket":
-            await send({"type": "websocket.http.response.start", "status": status,
-                        "headers": [(b"content-type", b"application/json")]})
-            await send({"type": "websocket.http.response.body", "body": json.dumps({"error": text}).encode()})
-            return
-        await JSONResponse({"error": text}, status_code=status)(scope, receive, send)
-
-    def _problem(self, scope) -> tuple[int, str] | None:
-        headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope.get("headers", [])}
-        host = headers.get("host", "")
-        if self.loopback and _hostname(host) not in LOOPBACK_NAMES:
-            return 403, f"Host {host!r} is not a loopback name: this console listens on the loopback only"
-        origin = headers.get("origin")
-        unsafe = scope["type"] == "websocket" or scope.get("method", "GET") not in ("GET", "HEAD")
-        if origin is not None and unsafe and urlsplit(origin).netloc != host:
-            return 403, f"Origin {origin!r} is not this console's ({host}): refused"
-        if self.token is not None and not self._token_ok(scope, headers):
-            return 401, "a token is needed: open the URL `pantilt web` printed (…/?token=…)"
-        if scope["type"] == "http" and scope.get("method") == "POST":
-            kind = headers.get("content-type", "").split(";")[0].strip().lower()
-            has_body = headers.get("content-length", "0") != "0" or "transfer-encoding" in headers
-            if kind != "application/json" and (kind or has_body):
-                return 415, f"POST bodies are application/json, not {kind or 'untyped'}"
-        return None
-
-    def _token_ok(self, scope, headers: dict) -> bool:
-        assert self.token is not None
-        given = []
-        query = parse_qs(scope.get("query_string", b"").decode("latin-1"))
-        given += query.get("token", [])
-        auth = headers.get("authorization", "")
-        if auth.lower().startswith("bearer "):
-            given.append(auth[7:].strip())
-        if "cookie" in headers:
-            jar: SimpleCookie = SimpleCookie()
-            with contextlib.suppress(Exception):
-                jar.load(headers["cookie"])
-            if TOKEN_COOKIE in jar:
-                given.append(jar[TOKEN_COOKIE].value)
-        return any(secrets.compare_digest(g.encode(), self.token.encode()) for g in given)
-
-
-def _hostname(host: str) -> str:
-    if host.startswith("["):
-        return host[:host.find("]") + 1] if "]" in host else host
-    return host.rsplit(":", 1)[0] if host.count(":") == 1 else host
-
