@@ -111,7 +111,7 @@ def test_move_to_duration_takes_that_long_within_the_limits(tmp_path, duration, 
         assert np.max(np.abs(np.diff(data[column]))) * rate <= joint.max_velocity_dps + 1e-6
 
 
-def test_move_to_duration_on_the_bus_arrives_after_that_long(tmp_path):
+def test_move_to_duration_on_the_bus_arrives_after_that_long(tmp_path, virtual_sim):
     trace = tmp_path / "move.csv"
     result = pantilt("move-to", "--sim", "--pan", "30", "--tilt", "10", "--duration", "2", "--trace", str(trace))
     assert result.returncode == 0, result.stderr

@@ -19,7 +19,7 @@ pytestmark = pytest.mark.slow   # emulated moves and 1.0 scans of a second or mo
 AX_HEAD = str(Path(__file__).resolve().parent.parent / "config" / "ax12_head.yaml")
 
 
-def test_move_to_arrives_and_traces(tmp_path):
+def test_move_to_arrives_and_traces(tmp_path, virtual_sim):
     trace = tmp_path / "move.csv"
     result = pantilt("move-to", "--pan", "120", "--tilt", "-30", "--trace", str(trace), "--config", AX_HEAD)
     assert result.returncode == 0, result.stderr
@@ -36,7 +36,7 @@ def test_move_to_beyond_the_ax_range_is_refused(tmp_path):
     assert "pan" in result.stderr and "150" in result.stderr
 
 
-def test_run_a_sequence(tmp_path):
+def test_run_a_sequence(tmp_path, virtual_sim):
     sequence = tmp_path / "seq.yaml"
     sequence.write_text(textwrap.dedent("""\
         name: ax survey

@@ -119,7 +119,7 @@ def _needs_bus():
 
 
 @pytest.mark.slow
-def test_run_on_the_emulator_ends_at_the_last_target(tmp_path):
+def test_run_on_the_emulator_ends_at_the_last_target(tmp_path, virtual_sim):
     _needs_bus()
     seq = write(tmp_path, """\
     speed: 90
