@@ -84,3 +84,7 @@ def virtual_sim():
     """Port `sim` runs on virtual time for the test (module docstring): a `sim_factory.VirtualSim`."""
     with sim_factory.virtual_sim() as sim:
         yield sim
+
+
+# the wire tier's port and configuration: an emulator's pty, or a real head's (make test-hardware)
+from wire_fixtures import wire_config, wire_port  # noqa: E402,F401
