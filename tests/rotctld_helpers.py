@@ -23,17 +23,17 @@ def slack(config: HeadConfig) -> HeadConfig:
 
 
 class Served:
-    """A rotctld server on 127.0.0.1 (a free port) over `Head.follow()` on the embedded emulator."""
+    """A rotctld server on `host` (127.0.0.1, a free port) over `Head.follow()` on the embedded emulator."""
 
-    def __init__(self, head_config: HeadConfig | None = None, **options):
-        server_options = {k: options.pop(k) for k in ("max_clients", "idle_timeout_s") if k in options}
+    def __init__(self, head_config: HeadConfig | None = None, host: str = "127.0.0.1", **options):
+        server_options = {k: options.pop(k) for k in ("max_clients", "idle_timeout_s", "allowed") if k in options}
         self.config = slack(head_config or load_default_config())
         self.head = Head.open(self.config)
         self.live = self.head.follow()
         self.live.start()
         self.notes: list[str] = []
         self.service = RotatorService(self.config, self.live, note=self.notes.append, **options)
-        self.server = RotctldServer(self.service, "127.0.0.1", 0, log=self.notes.append, **server_options)
+        self.server = RotctldServer(self.service, host, 0, log=self.notes.append, **server_options)
         self.port = self.server.address[1]
         self._thread = threading.Thread(target=self.server.serve, kwargs={"keep_going": lambda: self.live.running},
                                         name="rotctld-test", daemon=True)
@@ -63,8 +63,10 @@ class Served:
 class Client:
     """One connection; `ask(line, n_lines)` sends a line and reads that many reply lines."""
 
-    def __init__(self, port: int):
-        self.sock = socket.create_connection(("127.0.0.1", port), timeout=DEADLINE_S)
+    def __init__(self, port: int, host: str = "127.0.0.1", source: str | None = None):
+        """Connects to `host:port`, from the local address `source` if given (e.g. 127.0.0.2)."""
+        self.sock = socket.create_connection((host, port), timeout=DEADLINE_S,
+                                             source_address=None if source is None else (source, 0))
         self._buffer = b""
 
     def send(self, data: bytes) -> None:

@@ -15,15 +15,17 @@ from dynamixel_sdk import (
     PacketHandler,
 )
 
+from pantilt.drivers.units import JointUnits
 from pantilt.sim.bus import SimBus
 from pantilt.sim.faults import FaultConfig
 from pantilt.sim.servo import ServoSpec
-from pantilt.sim.servo1 import ServoSpec1
+from pantilt.sim.servo1 import EmulatedServo1, ServoSpec1
 from pantilt.sim.testing import SdkClient
 
 # e-Manual AX-12A / MX-28 (Protocol 1.0) addresses
 TORQUE_ENABLE, GOAL_POSITION, MOVING_SPEED, PRESENT_POSITION, PRESENT_SPEED = 24, 30, 32, 36, 38
 STATUS_RETURN_LEVEL, CW_LIMIT, CCW_LIMIT, MOVING, LOCK = 16, 6, 8, 46, 47
+SIGN_CW = 0x400                                           # Present Speed bit 10: clockwise
 ERRBIT_ANGLE, ERRBIT_RANGE, ERRBIT_CHECKSUM, ERRBIT_OVERLOAD, ERRBIT_INSTRUCTION = 2, 8, 16, 32, 64
 
 
@@ -211,8 +213,39 @@ def test_one_bus_speaks_one_protocol():
         SimBus([ServoSpec(1), ServoSpec1(2)])
 
 
-def test_units_of_the_emulated_ax_match_the_manual():
-    # 0.29 deg per unit: 1023 units over 300 deg; Moving Speed 0.111 rpm per unit
-    assert math.isclose(300 / 1023, 0.2933, abs_tol=1e-4)
-    with SimBus([ServoSpec1(1, position_ticks=0)]) as bus:
-        assert bus.servo(1).read_register("Present Position") == 0
+# e-Manual (AX-12A, AX-18A, MX-28/64 Protocol 1.0 pages): Moving Speed / Present Speed "about 0.111 rpm"
+# (AX) and "about 0.114 rpm" (MX) per unit; positions 1023 units over 300 deg (AX), 4096 over 360 (MX)
+MANUAL_UNITS = [("AX-12A", 0.111, 1023 / 300.0, 512), ("AX-18A", 0.111, 1023 / 300.0, 512),
+                ("MX-28", 0.114, 4096 / 360.0, 2048), ("MX-64", 0.114, 4096 / 360.0, 2048)]
+
+
+@pytest.mark.parametrize("model, rpm_per_unit, ticks_per_deg, centre_ticks", MANUAL_UNITS)
+def test_the_emulated_servo_moves_at_the_manuals_moving_speed_unit(model, rpm_per_unit, ticks_per_deg,
+                                                                   centre_ticks):
+    # on the servo's own clock (virtual time): 100 units for 0.5 s, far from the goal and the top speed
+    servo = EmulatedServo1(ServoSpec1(1, model), clock=lambda: 0.0)
+    assert servo.read(PRESENT_POSITION, 2, 0.0) == (0, centre_ticks.to_bytes(2, "little"))
+    units, goal = 100, centre_ticks + 450
+    assert servo.write(TORQUE_ENABLE, bytes([1]), 0.0) == 0
+    assert servo.write(GOAL_POSITION, goal.to_bytes(2, "little") + units.to_bytes(2, "little"), 0.0) == 0
+    error, data = servo.read(PRESENT_POSITION, 4, 0.5)
+    position, speed = int.from_bytes(data[:2], "little"), int.from_bytes(data[2:], "little")
+    dps = units * rpm_per_unit * 360.0 / 60.0              # AX 66.6 deg/s, MX 68.4 deg/s
+    assert error == 0 and position - centre_ticks == pytest.approx(dps * 0.5 * ticks_per_deg, abs=1.0)
+    assert speed == units                                  # counter-clockwise: bit 10 clear
+    servo.write(GOAL_POSITION, centre_ticks.to_bytes(2, "little"), 0.5)
+    back = int.from_bytes(servo.read(PRESENT_SPEED, 2, 0.75)[1], "little")
+    assert back == SIGN_CW | units                         # clockwise: bit 10 set, same magnitude
+
+
+@pytest.mark.parametrize("model, rpm_per_unit, ticks_per_deg, centre_ticks", MANUAL_UNITS)
+def test_the_drivers_speed_and_position_units_are_the_manuals(model, rpm_per_unit, ticks_per_deg, centre_ticks):
+    joint = JointUnits(model, centre_ticks, 1, -90.0, 90.0)
+    dps_per_unit = rpm_per_unit * 360.0 / 60.0
+    assert joint.model.ticks_per_deg == pytest.approx(ticks_per_deg, rel=1e-9)
+    assert joint.ticks_to_deg(centre_ticks + 1023) == pytest.approx(1023 / ticks_per_deg)
+    assert joint.speed_to_dps(100) == pytest.approx(100 * dps_per_unit, rel=1e-9)
+    assert joint.speed_to_dps(SIGN_CW | 100) == pytest.approx(-100 * dps_per_unit, rel=1e-9)
+    assert joint.moving_speed(100 * dps_per_unit) == 100
+    assert joint.moving_speed(30.0) == math.ceil(30.0 / dps_per_unit)   # never slower than asked
+    assert joint.moving_speed(0.0) == 1                    # 0 would mean no speed control at all

@@ -4,12 +4,13 @@ clients, disconnects, limits on clients and lines, and the az/el conventions."""
 from __future__ import annotations
 
 import dataclasses
+import ipaddress
 import math
 import socket
 import time
 
 import pytest
-from rotctld_helpers import DEADLINE_S, Served, with_rotator
+from rotctld_helpers import DEADLINE_S, Client, Served, with_rotator
 
 from pantilt.controller.settings.head_file import load_default_config
 from pantilt.controller.settings.model import JointConfig
@@ -347,13 +348,57 @@ def test_elevation_above_90_takes_the_flipped_solution_when_the_tilt_range_allow
         served.close()
 
 
-def test_a_client_outside_the_allowed_networks_is_refused_and_loopback_is_always_served():
-    """The rotctld protocol has no credentials: a non-loopback server checks each client's address."""
-    import ipaddress
+def _own_address(family: int, probe: str) -> str | None:
+    """A non-loopback address of this machine: the source it would use towards `probe` (no packet
+    is sent), or None when it has none."""
+    with socket.socket(family, socket.SOCK_DGRAM) as probe_sock:
+        try:
+            probe_sock.connect((probe, 9))
+        except OSError:
+            return None
+        address = ipaddress.ip_address(probe_sock.getsockname()[0])
+    return None if address.is_loopback or address.is_unspecified or address.is_link_local else str(address)
 
-    from pantilt.controller.rotator.server import RotctldServer
 
-    with RotctldServer(None, "127.0.0.1", 0, allowed=[ipaddress.ip_network("192.0.2.0/24")]) as server:
-        assert server._allowed(("127.0.0.1", 5000)) and server._allowed(("::1", 5000, 0, 0))
-        assert server._allowed(("192.0.2.77", 5000)) and server._allowed(("::ffff:192.0.2.9", 5000, 0, 0))
-        assert not server._allowed(("198.51.100.3", 5000)) and not server._allowed(("2001:db8::1", 5000, 0, 0))
+@pytest.mark.parametrize("listen, family, probe", [("0.0.0.0", socket.AF_INET, "192.0.2.1"),
+                                                   ("::", socket.AF_INET6, "2001:db8::1")], ids=["ipv4", "ipv6"])
+def test_a_client_outside_the_allowed_networks_is_refused_and_loopback_is_always_served(listen, family, probe):
+    """The rotctld protocol has no credentials: a non-loopback server checks each client's address.
+    Real connections: from this machine's own non-loopback address (to itself, over loopback
+    routing, but with that source address) and from loopback addresses other than 127.0.0.1."""
+    own = _own_address(family, probe)
+    if own is None:
+        pytest.skip(f"this machine has no non-loopback {'IPv6' if family == socket.AF_INET6 else 'IPv4'} address")
+    elsewhere = next(ipaddress.ip_network(n) for n in ("198.51.100.0/24", "203.0.113.0/24", "2001:db8:1::/48",
+                                                       "2001:db8:2::/48")
+                     if ipaddress.ip_network(n).version == ipaddress.ip_address(own).version
+                     and ipaddress.ip_address(own) not in ipaddress.ip_network(n))
+    try:
+        served = Served(host=listen, allowed=[elsewhere])
+    except OSError as err:
+        pytest.skip(f"cannot listen on {listen}: {err}")
+    try:
+        refused = Client(served.port, own, source=own)
+        try:
+            refused.send(b"P 30 10\n")
+        except OSError:
+            pass                                           # already closed by the server
+        assert refused.closed_by_server()
+        refused.close()
+        assert served.server.refused == 1 and served.server.accepted == 0
+        port_of = own if ":" not in own else f"[{own}]"
+        assert any(note.startswith(f"refused {port_of}:") or note.startswith(f"refused [::ffff:{own}]:")
+                   for note in served.notes if "not loopback and not in --allow-from" in note), served.notes
+        assert served.live.state().last_command == 0      # the refusal changed nothing on the head
+        loop_host = "::1" if family == socket.AF_INET6 else "127.0.0.1"
+        for source in (("::1",) if family == socket.AF_INET6 else ("127.0.0.1", "127.0.0.2", "127.3.4.5")):
+            c = Client(served.port, loop_host, source=source)   # loopback: served whatever --allow-from says
+            assert c.ask("P 0 5") == ["RPRT 0"]
+            c.close()
+        served.server.allowed = (ipaddress.ip_network(own),)    # now its network is allowed: served
+        c = Client(served.port, own, source=own)
+        assert c.ask("P 10 5") == ["RPRT 0"]
+        assert _position(c) is not None and served.server.refused == 1
+        c.close()
+    finally:
+        served.close()

@@ -38,13 +38,51 @@ def test_drop_rate_is_settable_at_run_time():
 
 @pytest.mark.slow   # about a second or more of emulator time or examples
 def test_partial_drop_rate_loses_about_that_fraction():
-    with SimBus([ServoSpec(1)], faults=FaultConfig(drop_rate=0.5, seed=3)) as bus, \
+    n, rate = 100, 0.1
+    with SimBus([ServoSpec(1)], faults=FaultConfig(drop_rate=rate, seed=3)) as bus, \
             SdkClient(bus.port_path) as sdk:
         sdk.ph.write1ByteTxOnly(sdk.port, 1, RDT, 0)
-        results = _ping_results(sdk, 24)
+        results = _ping_results(sdk, n)
         lost = results.count(COMM_RX_TIMEOUT)
         assert set(results) <= {COMM_SUCCESS, COMM_RX_TIMEOUT}
-        assert 4 <= lost <= 20                     # binomial(24, 0.5), seeded
+        low, high = _binomial_bounds(n, rate)      # about 10 %: 1..25 of 100, not 0 and not half
+        assert low <= lost <= high, f"{lost} of {n} replies lost at drop-rate {rate}"
+
+
+def _binomial_bounds(n: int, rate: float) -> tuple[float, float]:
+    """The counts a seeded binomial(n, rate) draw falls outside with probability 1e-6 (scipy)."""
+    from scipy.stats import binom
+
+    return binom.interval(1 - 1e-6, n, rate)
+
+
+REPLY = bytes.fromhex("FF FF FD 00 01 07 00 55 00 06 04 26 65 5D")    # a 14-byte status packet
+
+
+@pytest.mark.parametrize("seed", [1, 7])
+def test_each_fault_rate_gives_that_fraction_within_binomial_bounds(seed):
+    n, rate = 5000, 0.1
+    dropped = FaultConfig(drop_rate=rate, seed=seed)
+    lost = sum(dropped.mangle(REPLY) is None for _ in range(n))
+    low, high = _binomial_bounds(n, rate)                     # 10 %: about 430..570 of 5000
+    assert low <= lost <= high, f"drop-rate {rate}: {lost} of {n} replies lost"
+
+    corrupt = FaultConfig(corrupt_rate=rate, seed=seed)       # per byte
+    changed = 0
+    for _ in range(n // len(REPLY) * 10):
+        out = corrupt.mangle(REPLY)
+        assert out is not None and len(out) == len(REPLY)
+        changed += sum(a != b for a, b in zip(out, REPLY))
+    low, high = _binomial_bounds(n // len(REPLY) * 10 * len(REPLY), rate)
+    assert low <= changed <= high, f"corrupt-rate {rate}: {changed} bytes changed"
+
+    garbage = FaultConfig(garbage_rate=rate, seed=seed)
+    extra = [len(out) - len(REPLY) for out in (garbage.mangle(REPLY) for _ in range(n))]
+    prefixed = [k for k in extra if k]
+    low, high = _binomial_bounds(n, rate)
+    assert low <= len(prefixed) <= high, f"garbage-rate {rate}: {len(prefixed)} of {n} replies prefixed"
+    assert set(prefixed) == set(range(1, 9))                  # 1..8 bytes each time, all of them seen
+    assert all(out.endswith(REPLY) for out in (garbage.mangle(REPLY) for _ in range(200)))
 
 
 class _RecordingFaults(FaultConfig):
@@ -113,14 +151,45 @@ def _answered_ping_s(sdk, tries=10):
     raise AssertionError(f"no PING answered in {tries} tries")
 
 
-def test_latency_and_wire_timing_delay_replies():
+class _PlannedDelays:
+    """Records, for every reply the emulator sends, when it was due after its request was read
+    (`due - rx_time`): the emulator's own plan, which no load on the machine changes."""
+
+    def __init__(self, monkeypatch, bus):
+        import pantilt.sim.bus as sim_bus
+
+        self.delays_s: list[float] = []
+        self._rx_s: list[float] = []
+        original_send, original_sleep = bus._send, sim_bus._sleep_until
+
+        def send(replies, rx_time, request_end):
+            self._rx_s.append(rx_time)
+            original_send(replies, rx_time, request_end)
+
+        def sleep_until(due_s):
+            self.delays_s.append(due_s - self._rx_s[-1])
+            original_sleep(due_s)
+
+        monkeypatch.setattr(bus, "_send", send)
+        monkeypatch.setattr(sim_bus, "_sleep_until", sleep_until)
+
+
+def test_latency_and_wire_timing_delay_replies_by_exactly_that_much(monkeypatch):
+    # at least the delay on the client's clock, and planned at exactly that delay (no more)
     with SimBus([ServoSpec(1)], faults=FaultConfig(latency_ms=20)) as bus, SdkClient(bus.port_path) as sdk:
         _fast(sdk, 1)
+        planned = _PlannedDelays(monkeypatch, bus)
         assert _answered_ping_s(sdk) >= 0.020
+        assert planned.delays_s and planned.delays_s == pytest.approx([0.020] * len(planned.delays_s), abs=1e-9)
+    monkeypatch.undo()
+    byte_s = 10 / 57600
     with SimBus([ServoSpec(1)], wire_timing=True, baud_rate=57600) as bus, \
             SdkClient(bus.port_path, 57600) as sdk:
         _fast(sdk, 1)
-        assert _answered_ping_s(sdk) >= (10 + 14) * 10 / 57600    # request + status bytes
+        planned = _PlannedDelays(monkeypatch, bus)
+        assert _answered_ping_s(sdk) >= (10 + 14) * byte_s    # request + status bytes
+        assert planned.delays_s and planned.delays_s == pytest.approx([24 * byte_s] * len(planned.delays_s),
+                                                                       abs=1e-9)
 
 
 def test_sync_write_holds_the_wire_before_the_next_sync_read():

@@ -4,7 +4,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from pantilt.controller.errors import ConfigError
-from pantilt.controller.geometry.mount import base_to_world, world_to_base
+from pantilt.controller.geometry.mount import base_to_world, base_to_world_rotation, world_to_base
 from pantilt.controller.settings.head_file import load_config, load_default_config
 from pantilt.controller.settings.model import MountConfig
 
@@ -28,9 +28,29 @@ def test_the_signs_are_as_documented():
     assert base_to_world(MountConfig(roll_deg=90), (0, 1, 0)) == pytest.approx((0, 0, 1), abs=1e-12)  # left up
 
 
-def test_default_mount_is_the_origin_level_and_no_name():
+def test_a_mount_from_the_config_file_places_the_head_as_scipy_does(tmp_path):
+    path = tmp_path / "head.yaml"
+    path.write_text("mount:\n  position_m: [2.0, -1.5, 0.75]\n  yaw_deg: 120\n  pitch_deg: -25\n  roll_deg: 10\n")
+    mount = load_config(str(path)).mount
+    position = np.array([2.0, -1.5, 0.75])
+    reference = Rotation.from_euler("ZYX", [120, -25, 10], degrees=True)     # intrinsic z-y'-x''
+    assert base_to_world_rotation(mount) == pytest.approx(reference.as_matrix(), abs=1e-12)
+    assert base_to_world(mount, (0.0, 0.0, 0.0)) == pytest.approx(tuple(position), abs=1e-12)   # the base origin
+    ahead_world = reference.apply([3.0, 0.0, 0.0]) + position    # 3 m along the head's pan 0, tilt 0 axis
+    assert world_to_base(mount, ahead_world) == pytest.approx((3.0, 0.0, 0.0), abs=1e-9)
+    # a direction (an angular velocity) only turns with the mount: what the Zenoh server applies to omega
+    omega_world = np.array([0.1, -0.4, 0.9])
+    assert base_to_world_rotation(mount).T @ omega_world == pytest.approx(reference.inv().apply(omega_world),
+                                                                          abs=1e-12)
+
+
+def test_the_default_mount_is_scipys_identity_at_the_origin_and_has_no_name():
     head = load_default_config()
     assert head.mount == MountConfig() and head.name is None
+    points = np.random.default_rng(31).uniform(-10, 10, (20, 3))
+    for point in points:
+        assert world_to_base(head.mount, point) == pytest.approx(tuple(Rotation.identity().apply(point)), abs=1e-12)
+    assert base_to_world_rotation(head.mount) == pytest.approx(np.eye(3), abs=1e-15)
 
 
 @pytest.mark.parametrize("text, message", [
