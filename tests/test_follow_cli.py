@@ -9,6 +9,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from pantilt.controller.runtime.trace import read_trace
@@ -31,26 +32,34 @@ def run_follow(stdin_text: str, *args):
 
 
 class Lines:
-    """A child's stderr, collected by a thread, waited on with a deadline."""
+    """A child's stderr, collected by a thread (each line with the time it arrived), waited on with a deadline."""
 
     def __init__(self, stream):
         self.lines: list[str] = []
+        self.arrived_s: list[float] = []
         self._lock = threading.Condition()
-        threading.Thread(target=self._read, args=(stream,), daemon=True).start()
+        self._thread = threading.Thread(target=self._read, args=(stream,), daemon=True)
+        self._thread.start()
 
     def _read(self, stream):
         for raw in stream:
             with self._lock:
                 self.lines.append(raw.decode(errors="replace"))
+                self.arrived_s.append(time.monotonic())
                 self._lock.notify_all()
 
-    def wait_for(self, text: str, timeout_s: float = PATIENT_S) -> str:
+    def join(self, timeout_s: float = PATIENT_S) -> None:
+        """Wait for the end of the stream (the child has exited)."""
+        self._thread.join(timeout_s)
+
+    def wait_for(self, text: str, timeout_s: float = PATIENT_S) -> tuple[str, float]:
+        """The first line holding `text` and when it arrived (time.monotonic())."""
         deadline = time.monotonic() + timeout_s
         with self._lock:
             while True:
-                for line in self.lines:
+                for line, arrived_s in zip(self.lines, self.arrived_s):
                     if text in line:
-                        return line
+                        return line, arrived_s
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
                     raise AssertionError(f"no {text!r} in {self.lines}")
@@ -93,22 +102,85 @@ def test_end_of_input_settles_on_the_last_target(tmp_path):
     assert abs(columns["pan_meas"][-1] + 35) < 0.5 and abs(columns["tilt_meas"][-1] - 12) < 0.5
 
 
+PAN_MAX_ACCEL_DPS2 = 720.0     # config/pantilt.yaml: the pan joint's max_accel_dps2
+TICK_S = 0.01                  # the trace's rows: one a tick at the default 100 Hz
+
+
+def _trace_when(path: Path, condition, what: str):
+    """The trace's columns once `condition(columns)` holds (a row may be half written: read again)."""
+    deadline = time.monotonic() + PATIENT_S
+    while time.monotonic() < deadline:
+        try:
+            columns, _ = read_trace(str(path))
+        except (FileNotFoundError, IndexError, ValueError):
+            columns = None
+        if columns is not None and condition(columns):
+            return columns
+        time.sleep(0.02)
+    raise AssertionError(f"the trace never showed {what}")
+
+
+def _stop_row(columns) -> int | None:
+    """The first row, after the target started moving, that has no target (a stop: the head
+    decelerates to rest)."""
+    moving = np.flatnonzero(columns["pan_target"] > 1.0)
+    if not len(moving):
+        return None
+    gone = np.flatnonzero(np.isnan(columns["pan_target"][moving[0]:]))
+    return int(moving[0] + gone[0]) if len(gone) else None
+
+
+def _held_rows(columns, n: int) -> bool:
+    stop = _stop_row(columns)
+    return stop is not None and len(columns["pan_cmd"]) - stop >= n
+
+
 def test_a_silence_longer_than_timeout_stops_the_head_and_the_next_line_moves_it(tmp_path):
     trace = tmp_path / "follow.csv"
-    child = subprocess.Popen(pantilt("follow", "--sim", "--timeout", "0.5", "--trace", str(trace)),
+    child = subprocess.Popen(pantilt("follow", "--sim", "--timeout", "1", "--trace", str(trace)),
                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=child_env())
     try:
         stderr = Lines(child.stderr)
+        _trace_when(trace, lambda c: len(c["t"]) > 0, "a first row")     # the session runs: lines are read
         child.stdin.write(b'{"pan": 0, "tilt": 0, "pan_rate": 20}\n')
         child.stdin.flush()
-        stderr.wait_for("no line for 0.5 s: stopping")
+        written_s = time.monotonic()
+        _, warned_s = stderr.wait_for("no line for 1 s: stopping")
+        assert warned_s - written_s >= 1.0                      # not before the silence lasted --timeout
+        # the head decelerates and stands: wait for 50 rows (0.5 s of trace) after the stop began
+        stopped = _trace_when(trace, lambda c: _held_rows(c, 50), "50 rows after the stop")
         child.stdin.write(b'{"pan": 10, "tilt": 0}\n')
         child.stdin.close()
         assert child.wait(PATIENT_S) == 0, "".join(stderr.lines)
+        stderr.join()
+        assert sum("no line for" in line for line in stderr.lines) == 1, stderr.lines
     finally:
         child.kill()
         child.wait()
+        child.stdout.close()
+        child.stderr.close()
     columns, _ = read_trace(str(trace))
+    stop = _stop_row(stopped)
+    pan_cmd, pan_meas = columns["pan_cmd"], columns["pan_meas"]
+    pan_dps = np.diff(pan_cmd) / np.diff(columns["t"])           # the commanded velocity of each tick
+    assert np.diff(columns["t"]) == pytest.approx(TICK_S, abs=1e-6)
+    # until the stop: following the target at its 20 deg/s (after the ramp up from rest)
+    moving = pan_dps[:stop - 1]
+    assert len(moving) >= 20 and moving[-5:] == pytest.approx(20.0, abs=0.05)
+    # from the stop: slowing every tick, never faster, never beyond the acceleration limit, to rest
+    braking = pan_dps[stop - 2:stop + 48]
+    assert np.all(np.diff(braking) <= 1e-6) and np.all(np.abs(braking) <= 20.0 + 1e-6)
+    assert np.all(np.abs(np.diff(braking)) / TICK_S <= PAN_MAX_ACCEL_DPS2 * (1 + 1e-3))
+    at_rest = int(np.flatnonzero(np.abs(braking) < 1e-9)[0])
+    assert at_rest * TICK_S <= 20.0 / PAN_MAX_ACCEL_DPS2 + 3 * TICK_S   # no slower than the limit allows
+    # standing: the same goal every tick until the next line, and the emulated servo there, not moving
+    rest = stop - 2 + at_rest + 1
+    held = pan_cmd[rest:stop + 50]
+    assert np.ptp(held) == 0.0 and len(held) >= 40
+    assert np.ptp(pan_meas[stop + 40:stop + 50]) == 0.0 and abs(pan_meas[stop + 49] - held[0]) < 0.5
+    assert np.all(columns["tilt_cmd"][:stop + 50] == 0.0)
+    # no target from the stop until the next line, which moved it again: to pan 10
+    assert np.all(np.isnan(columns["pan_target"][stop:stop + 50]))
     assert columns["pan_cmd"][-1] == pytest.approx(10.0)
 
 
