@@ -1,10 +1,12 @@
-"""Helpers for tests that run against the emulator: an SDK client and a thread/fd leak check."""
+"""Helpers for tests that run against the emulator: an SDK client and a leak check (threads, child
+processes, pty/pipe/socket fds)."""
 from __future__ import annotations
 
 import contextlib
 import os
 import threading
 import time
+from dataclasses import dataclass
 
 # The SDK's packet timeout is `bytes x byte time + 2 x LATENCY_TIMER + 2 ms` (16 ms: 34 ms a read).
 # An emulator in a test's own process, or in a `pantilt sim` process, can be descheduled for longer
@@ -60,22 +62,103 @@ def _open_fds() -> dict[int, str]:
 
 
 def _watched(target: str) -> bool:
-    return target.startswith(("/dev/pts/", "/dev/ptmx", "pipe:"))
+    return target.startswith(("/dev/pts/", "/dev/ptmx", "pipe:", "socket:"))
+
+
+def _child_pids() -> set[int]:
+    """This process's children, running or not yet waited for (the kernel may lack
+    /proc/PID/task/TID/children: every /proc/PID/stat is read, with os.read, which is cheap)."""
+    me = os.getpid()
+    needle = b" %d " % me
+    children = set()
+    for name in os.listdir("/proc"):
+        if not name[0].isdigit():
+            continue
+        try:
+            fd = os.open(f"/proc/{name}/stat", os.O_RDONLY)
+            try:
+                stat = os.read(fd, 1024)
+            finally:
+                os.close(fd)
+        except OSError:          # it ended meanwhile
+            continue
+        if needle in stat and int(stat[stat.rindex(b")") + 2:].split()[1]) == me:   # field 4: the parent
+            children.add(int(name))
+    return children
+
+
+def _describe_process(pid: int) -> str:
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as handle:
+            command = handle.read().replace(b"\0", b" ").decode(errors="replace").strip()
+        with open(f"/proc/{pid}/stat", "rb") as handle:
+            stat = handle.read()
+        state = stat[stat.rindex(b")") + 2:].split()[0].decode()
+    except OSError:
+        return f"process {pid} (gone)"
+    return f"process {pid} ({command or '?'}{', exited but never waited for' if state == 'Z' else ''})"
+
+
+def _describe_thread(thread: threading.Thread) -> str:
+    target = getattr(thread, "_target", None)
+    where = getattr(target, "__qualname__", None) or type(thread).__qualname__
+    return f"thread {thread.name!r} ({where})"
+
+
+@dataclass(frozen=True)
+class Resources:
+    """What a process holds that a test must give back: threads, child processes, pty/pipe/socket fds.
+    Each is a key: ("thread", Thread), ("process", pid) or ("fd", fd, what it is: /dev/pts/3,
+    pipe:[123], socket:[456])."""
+
+    keys: frozenset
+
+    @classmethod
+    def now(cls) -> "Resources":
+        threads = {("thread", t) for t in threading.enumerate() if t.is_alive()}
+        children = {("process", pid) for pid in _child_pids()}
+        fds = {("fd", fd, target) for fd, target in _open_fds().items() if _watched(target)}
+        return cls(frozenset(threads | children | fds))
+
+    @property
+    def children(self) -> set[int]:
+        return {key[1] for key in self.keys if key[0] == "process"}
+
+    def held_beyond(self, before: "Resources") -> set:
+        """The keys held now that were not `before` (a thread that ended is not held)."""
+        return {key for key in self.keys - before.keys if key[0] != "thread" or key[1].is_alive()}
+
+    def new_since(self, before: "Resources", excused: frozenset = frozenset()) -> list[str]:
+        """What is held now that was not `before` (nor is `excused`), described: empty if nothing."""
+        keys = sorted(self.held_beyond(before) - excused, key=lambda key: (key[0], str(key[1:])))
+        return [_describe(key) for key in keys]
+
+
+def _describe(key: tuple) -> str:
+    if key[0] == "thread":
+        return _describe_thread(key[1])
+    if key[0] == "process":
+        return _describe_process(key[1])
+    return f"fd {key[1]} ({key[2]})"
+
+
+def wait_until_released(before: Resources, timeout_s: float, excused: frozenset = frozenset()) -> list[str]:
+    """Wait up to `timeout_s` for everything held beyond `before` (and not `excused`) to end; what
+    still is, described."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        leaked = Resources.now().new_since(before, excused)
+        if not leaked or time.monotonic() > deadline:
+            return leaked
+        time.sleep(0.02)
 
 
 @contextlib.contextmanager
 def no_leaks(timeout_s: float = 5.0):
-    """Fail if the block leaves new threads or pty/pipe fds behind (waits up to `timeout_s`)."""
-    threads_before = set(threading.enumerate())
-    fds_before = {fd for fd, target in _open_fds().items() if _watched(target)}
+    """Fail if the block leaves new threads, child processes or pty/pipe/socket fds behind (waits
+    up to `timeout_s` for them to end)."""
+    before = Resources.now()
     yield
-    deadline = time.monotonic() + timeout_s
-    while True:
-        threads = [t for t in threading.enumerate() if t not in threads_before and t.is_alive()]
-        fds = {fd: target for fd, target in _open_fds().items()
-               if _watched(target) and fd not in fds_before}
-        if not threads and not fds:
-            return
-        if time.monotonic() > deadline:
-            raise AssertionError(f"leaked threads {[t.name for t in threads]} / fds {fds}")
-        time.sleep(0.02)
+    leaked = wait_until_released(before, timeout_s)
+    if leaked:
+        raise AssertionError(f"leaked after {timeout_s:g} s: {'; '.join(leaked)}")

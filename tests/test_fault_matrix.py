@@ -69,6 +69,8 @@ def serve(*flags: str):
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+        proc.stdout.close()      # now: a failed test's traceback keeps `proc`, and would keep its pipes
+        proc.stderr.close()
 
 
 def move(port: str, trace, pan: float, tilt: float, speed: float, accel: float = 360.0) -> subprocess.Popen:
@@ -97,6 +99,8 @@ def finish(proc: subprocess.Popen, timeout_s: float = 60.0) -> tuple[int, str, s
     ended_s = time.monotonic()
     for thread in threads:
         thread.join(timeout=10)
+    proc.stdout.close()
+    proc.stderr.close()
     return proc.returncode, "".join(chunks["out"]), "".join(chunks["err"]), (told_s or [ended_s])[0]
 
 

@@ -1,6 +1,7 @@
 """`pantilt follow`: JSON lines on stdin steer the head (a subprocess on the embedded emulator)."""
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -102,6 +103,14 @@ def test_end_of_input_settles_on_the_last_target(tmp_path):
     assert abs(columns["pan_meas"][-1] + 35) < 0.5 and abs(columns["tilt_meas"][-1] - 12) < 0.5
 
 
+def _close_pipes(child) -> None:
+    """Now, not when `child` is collected: a failed test's traceback keeps it (and its pipes) alive."""
+    with contextlib.suppress(BrokenPipeError):    # unsent input of a child that is gone
+        child.stdin.close()
+    child.stdout.close()
+    child.stderr.close()
+
+
 PAN_MAX_ACCEL_DPS2 = 720.0     # config/pantilt.yaml: the pan joint's max_accel_dps2
 TICK_S = 0.01                  # the trace's rows: one a tick at the default 100 Hz
 
@@ -157,8 +166,8 @@ def test_a_silence_longer_than_timeout_stops_the_head_and_the_next_line_moves_it
     finally:
         child.kill()
         child.wait()
-        child.stdout.close()
-        child.stderr.close()
+        stderr.join()
+        _close_pipes(child)
     columns, _ = read_trace(str(trace))
     stop = _stop_row(stopped)
     pan_cmd, pan_meas = columns["pan_cmd"], columns["pan_meas"]
@@ -205,6 +214,7 @@ def test_sigterm_while_following_decelerates_and_exits_143(tmp_path):
     finally:
         child.kill()
         child.wait()
+        _close_pipes(child)
     assert code == 143, err
     assert [line for line in err.splitlines() if line.strip()] == [
         line for line in err.splitlines() if "SIGTERM" in line] and "decelerated" in err

@@ -23,12 +23,6 @@ RESULT_FAIL, INSTRUCTION_ERR, CRC_ERR, RANGE_ERR, LENGTH_ERR, LIMIT_ERR, ACCESS_
 ALERT = 0x80
 
 
-@pytest.fixture(autouse=True)
-def _no_leaks():
-    with no_leaks():
-        yield
-
-
 @pytest.fixture
 def bus():
     with SimBus([ServoSpec(1, "XM430-W350"), ServoSpec(2, "XM430-W350")]) as b:
@@ -424,7 +418,7 @@ def test_indirect_addresses_map_data_bytes_onto_other_registers(bus, sdk):
 
 def test_leak_check_catches_an_unclosed_bus():
     bus = None
-    with pytest.raises(AssertionError, match="leaked threads"):
+    with pytest.raises(AssertionError, match="leaked after .*thread"):
         with no_leaks(timeout_s=0.2):
             bus = SimBus([ServoSpec(1)]).start()
     bus.close()

@@ -7,15 +7,9 @@ from dynamixel_sdk import COMM_RX_CORRUPT, COMM_RX_TIMEOUT, COMM_SUCCESS, GroupS
 from pantilt.sim.bus import SimBus
 from pantilt.sim.faults import FaultConfig, FaultSpecError, ScheduledFault, parse_fault_spec
 from pantilt.sim.servo import ServoSpec
-from pantilt.sim.testing import SdkClient, no_leaks
+from pantilt.sim.testing import SdkClient
 
 RDT, TORQUE, HW_ERROR = 9, 64, 70
-
-
-@pytest.fixture(autouse=True)
-def _no_leaks():
-    with no_leaks():
-        yield
 
 
 def _fast(sdk, *ids):

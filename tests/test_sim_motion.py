@@ -13,17 +13,11 @@ from dynamixel_sdk import COMM_SUCCESS
 
 from pantilt.sim.bus import SimBus
 from pantilt.sim.servo import EmulatedServo, ServoSpec
-from pantilt.sim.testing import SdkClient, no_leaks
+from pantilt.sim.testing import SdkClient
 
 RDT, DRIVE_MODE, OP_MODE, VELOCITY_LIMIT, TORQUE = 9, 10, 11, 44, 64
 GOAL_VELOCITY, PROFILE_ACC, PROFILE_VEL, GOAL_POS = 104, 108, 112, 116
 MOVING, MOVING_STATUS, PRESENT_VEL, PRESENT_POS = 122, 123, 128, 132
-
-
-@pytest.fixture(autouse=True)
-def _no_leaks():
-    with no_leaks():
-        yield
 
 
 def trapezoid_ref(dpos, pv, pa):

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from pantilt.sim.bus import SimBus
 from pantilt.sim.servo import ServoSpec
-from pantilt.sim.testing import SdkClient, no_leaks
+from pantilt.sim.testing import SdkClient
 
 TIOCGEXCL = 0x80045440
 
@@ -24,12 +24,6 @@ READ_POSITION_1 = bytes.fromhex("FF FF FD 00 01 07 00 02 84 00 04 00 1D 15")
 READ_POSITION_STATUS_166 = bytes.fromhex("FF FF FD 00 01 08 00 55 00 A6 00 00 00 8C C0")
 WRITE_GOAL_512 = bytes.fromhex("FF FF FD 00 01 09 00 03 74 00 00 02 00 00 CA 89")
 WRITE_STATUS = bytes.fromhex("FF FF FD 00 01 04 00 55 00 A1 0C")
-
-
-@pytest.fixture(autouse=True)
-def _no_leaks():
-    with no_leaks():
-        yield
 
 
 @pytest.fixture

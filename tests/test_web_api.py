@@ -14,7 +14,7 @@ from web_support import at_rest, served, wait_for
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.module_owned_resources]   # the console keeps its head open
 
 
 @pytest.fixture(scope="module")

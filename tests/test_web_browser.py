@@ -9,7 +9,8 @@ import httpx
 import pytest
 from web_support import CHROMIUM, at_rest, served, wait_for
 
-pytestmark = [pytest.mark.slow, pytest.mark.skipif(not os.path.exists(CHROMIUM), reason="needs the chromium package")]
+pytestmark = [pytest.mark.slow, pytest.mark.skipif(not os.path.exists(CHROMIUM), reason="needs the chromium package"),
+              pytest.mark.module_owned_resources]   # the console keeps its head open: checked at module end
 sync_api = pytest.importorskip("playwright.sync_api")
 
 STEP_MS = 30_000     # any one page action or wait (generous: the machine is shared)

@@ -52,8 +52,10 @@ class Process:
         self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         self.lines: list[str] = []
         self._changed = threading.Condition()
-        for stream in (self.proc.stdout, self.proc.stderr):
-            threading.Thread(target=self._collect, args=(stream,), daemon=True).start()
+        self._collectors = [threading.Thread(target=self._collect, args=(stream,), daemon=True)
+                            for stream in (self.proc.stdout, self.proc.stderr)]
+        for collector in self._collectors:
+            collector.start()
 
     def _collect(self, stream):
         for line in stream:
@@ -81,6 +83,10 @@ class Process:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait(30)
+        for collector in self._collectors:     # they end at the end of the output
+            collector.join(30)
+        self.proc.stdout.close()
+        self.proc.stderr.close()
         return self.proc.returncode
 
 
