@@ -120,10 +120,6 @@ class Resources:
         fds = {("fd", fd, target) for fd, target in _open_fds().items() if _watched(target)}
         return cls(frozenset(threads | children | fds))
 
-    @property
-    def children(self) -> set[int]:
-        return {key[1] for key in self.keys if key[0] == "process"}
-
     def held_beyond(self, before: "Resources") -> set:
         """The keys held now that were not `before` (a thread that ended is not held)."""
         return {key for key in self.keys - before.keys if key[0] != "thread" or key[1].is_alive()}
