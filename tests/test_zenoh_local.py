@@ -98,12 +98,13 @@ def test_a_head_obeys_only_its_own_name(two_heads):
 
 
 def test_without_endpoints_two_sessions_never_find_each_other():
-    """Scouting is off by default: a served head (listening on its default, loopback) and a client
-    on one machine, with no endpoint given, stay alone (the control: with an endpoint the same
-    messages arrive)."""
+    """Scouting is off by default: a served head (listening on loopback) and a client on one
+    machine, with no endpoint given, stay alone (the control: with an endpoint the same messages
+    arrive). The head listens on a free port, not on its default 7447: a test running alongside
+    (or another user's) may hold that one; the default itself is test_zenoh_exposure's."""
     port = free_port()
     received = []
-    listener = open_session(NetworkOptions(), serving=True)
+    listener = open_session(NetworkOptions(listen=(f"tcp/127.0.0.1:{free_port()}",)), serving=True)
     talker = None
     try:
         talker = open_session(NetworkOptions(), serving=False)
