@@ -39,8 +39,13 @@ def test_partial_drop_rate_loses_about_that_fraction():
         results = _ping_results(sdk, n)
         lost = results.count(COMM_RX_TIMEOUT)
         assert set(results) <= {COMM_SUCCESS, COMM_RX_TIMEOUT}
-        low, high = _binomial_bounds(n, rate)      # about 10 %: 1..25 of 100, not 0 and not half
-        assert low <= lost <= high, f"{lost} of {n} replies lost at drop-rate {rate}"
+    # the same seed's draws, one a reply: the replies the emulator dropped (a loaded machine can
+    # only add to them, a reply that came too late for the SDK), about 10 % of them
+    replay = FaultConfig(drop_rate=rate, seed=3)
+    dropped = sum(replay.mangle(b"reply") is None for _ in range(n))
+    low, high = _binomial_bounds(n, rate)           # 0..27 of 100
+    assert low <= dropped <= high and dropped >= 3
+    assert dropped <= lost <= high, f"{lost} of {n} replies lost at drop-rate {rate}, {dropped} dropped"
 
 
 def _binomial_bounds(n: int, rate: float) -> tuple[float, float]:
@@ -58,7 +63,7 @@ def test_each_fault_rate_gives_that_fraction_within_binomial_bounds(seed):
     n, rate = 5000, 0.1
     dropped = FaultConfig(drop_rate=rate, seed=seed)
     lost = sum(dropped.mangle(REPLY) is None for _ in range(n))
-    low, high = _binomial_bounds(n, rate)                     # 10 %: about 430..570 of 5000
+    low, high = _binomial_bounds(n, rate)                     # 10 %: 399..607 of 5000
     assert low <= lost <= high, f"drop-rate {rate}: {lost} of {n} replies lost"
 
     corrupt = FaultConfig(corrupt_rate=rate, seed=seed)       # per byte
