@@ -18,7 +18,7 @@ from websockets.sync.client import connect
 from pantilt.controller.network import wire
 from pantilt.controller.network.remote import PendingQuery, zenoh_module
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.module_owned_resources]   # the module-scoped web console
 BIG = "9" * 400
 DEEP = "[" * 5000 + "]" * 5000      # deeper than the json module recurses; under every size cap
 HOSTILE = [('{"pan": ' + BIG + ', "tilt": 0}', "400-digit integer"), (DEEP, "nested deeper than"),
