@@ -128,8 +128,8 @@ def _check_released(before: Resources, what: str, excused: frozenset = frozenset
                 with contextlib.suppress(OSError):
                     os.kill(key[1], signal.SIGKILL)
                     os.waitpid(key[1], 0)
-        pytest.fail(f"{what} left behind, still there after {LEAK_DEADLINE_S:g} s: {'; '.join(leaked)}",
-                    pytrace=False)
+        pytest.fail(f"{what} left behind, still there after {LEAK_DEADLINE_S:g} s: {'; '.join(leaked)} (held "
+                    "on purpose by a module-scoped fixture? mark the module module_owned_resources)", pytrace=False)
 
 
 @pytest.fixture(autouse=True, scope="module")
