@@ -21,7 +21,7 @@ from websockets.sync.client import connect
 
 from pantilt.controller.web import app as web_app
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.module_owned_resources]   # the module-scoped web console
 MIB = 1024 * 1024
 
 
