@@ -158,3 +158,7 @@ def _nothing_outlives_the_test(request):
     finally:
         attributed |= Resources.now().held_beyond(before)
 # ------------------------------------------------------------------ end of the leak check; other fixtures below
+
+
+# the wire tier's port and configuration: an emulator's pty, or a real head's (make test-hardware)
+from wire_fixtures import wire_config, wire_port  # noqa: E402,F401
