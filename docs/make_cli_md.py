@@ -75,7 +75,9 @@ def _synopsis(parser: argparse.ArgumentParser) -> str:
         members = [a for a in group._group_actions if a in actions] if group else [action]
         done.update(id(a) for a in members)
         text = " | ".join(_form(a).split(", ")[-1] for a in members)
-        parts.append(text if _required(members[0], group) else f"[{text}]")
+        repeatable = "..." if isinstance(action, (argparse._AppendAction, argparse._ExtendAction)) else ""
+        bare = _required(members[0], group) or (not action.option_strings and action.nargs in ("?", "*"))
+        parts.append((text if bare else f"[{text}]") + repeatable)
     return _wrapped(parts)
 
 
