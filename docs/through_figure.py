@@ -1,4 +1,4 @@
-"""Draws docs/through.png, the README's figure of a path through waypoints.
+"""Draws docs/through.png, the figure of a path through waypoints in docs/planning.md.
 
 Left: the sky chart (azimuth = pan, radius = 90 - elevation) of one set of waypoints passing near
 the zenith, joined three ways: pantilt's spline (the boresight's natural cubic spline, projected on
