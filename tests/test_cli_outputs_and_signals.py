@@ -1,6 +1,6 @@
 """The `pantilt` program itself (a subprocess, as a user runs it) when its outputs fail or a stop
 signal arrives: the head ends in a defined state, one line says what happened, the exit code says
-it too (README's exit-code table), never a traceback.
+it too (docs/cli.md's exit-code table), never a traceback.
 
 The emulator runs in this process behind a pty; the configuration is the packaged one with
 `on_exit: torque_off`, so the Torque Enable register shows whether the exit policy was applied.
@@ -173,7 +173,7 @@ def _run_and_signal(sim, config, trace_path, signum, delay_s):
     The child starts with the stop signals blocked, as a parent may start it; pantilt unblocks them
     at its first line (stop_signals.py), so a signal sent while the Python interpreter itself is
     still starting is delivered then instead of ending it the default way. That start-up window is
-    the interpreter's, before any pantilt code runs (README)."""
+    the interpreter's, before any pantilt code runs (docs/cli.md, Signals)."""
     proc = subprocess.Popen(pantilt("move-to", "--config", config, "--port", sim.port_path, "--pan", "90",
                                     "--tilt", "10", "--speed", "30", "--trace", str(trace_path)),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,

@@ -1,5 +1,5 @@
 """Every example in examples/ runs (as a user would: a subprocess, on the embedded simulated bus)
-and says what it should; so does the README's Python API snippet, verbatim.
+and says what it should; so do the README's Python API snippet and docs/live.md's, verbatim.
 
 The examples get the packaged configuration with the slack a loaded machine needs (the embedded
 emulator shares two busy cores: missed replies and an expired Bus Watchdog have their own tests).
@@ -105,9 +105,9 @@ def test_06_live_tracking_stays_closer_with_the_target_rate(slack_config):
     assert with_rate < without / 2 and with_rate < 0.2 and without > 0.1, out
 
 
-def test_the_readme_live_motion_snippet_runs_verbatim(slack_config):
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
-    section = text[text.index("## Live motion"):]
+def test_the_live_motion_page_snippet_runs_verbatim(slack_config):
+    text = (ROOT / "docs" / "live.md").read_text(encoding="utf-8")
+    section = text[text.index("# Live motion"):]
     snippet = re.search(r"```python\n(.*?)```", section, re.S).group(1)
     assert snippet.startswith("from pantilt.controller import Head\nwith Head.open() as head, head.follow() as live:")
     done = subprocess.run([sys.executable, "-c", snippet], capture_output=True, text=True, timeout=300, cwd=ROOT)

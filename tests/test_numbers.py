@@ -2,7 +2,7 @@
 
 The command-line flag, the configuration key and the sequence-file key of one setting must accept
 and refuse the same numbers (each in its own words); the table below is written from the bounds the
-README documents, not from the code.
+docs (docs/cli.md, docs/configuration.md) document, not from the code.
 """
 import math
 

@@ -336,7 +336,7 @@ def test_exponent_numbers_are_numbers_in_sequences():
 @given(sequences(with_inf_accel=True))
 def test_random_sequence_with_infinite_accel_keeps_position_and_velocity_limits(case):
     # `accel: .inf` asks for the seed's literal constant angular velocity: a velocity step at each
-    # end of a move, so the joint acceleration limit is knowingly not applied (README: "accel inf").
+    # end of a move, so the joint acceleration limit is knowingly not applied (docs/planning.md: "accel inf").
     # Position and velocity limits still hold, near the zenith too.
     head, text, expanded, start_pan, start_tilt, pose_kinds = case
     timeline = plan_or_refuse(head, text, start_pan, start_tilt)

@@ -142,7 +142,7 @@ def _rotation_spline_boresight(pan, tilt, u):
 
 @pytest.mark.parametrize("spacing_deg", [10.0, 20.0, 40.0])
 def test_the_curve_is_within_the_measured_distance_of_scipys_rotation_spline(spacing_deg):
-    """The README's figure: the two curves (both C2 through the same waypoints) are within 6.5% of
+    """docs/planning.md's figure: the two curves (both C2 through the same waypoints) are within 6.5% of
     the waypoint spacing of each other; the largest distance is measured, not assumed: some path
     comes within 2x of that bound (the difference is real and grows with the spacing)."""
     rng = np.random.default_rng(int(spacing_deg))
