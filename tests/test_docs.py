@@ -61,6 +61,19 @@ def test_generator_refuses_a_template_that_leaves_a_command_out():
         make.render(template)
 
 
+# Flags the pages name that are not pantilt's: a benchmark's and pytest's own
+OTHER_PROGRAMS_FLAGS = {"--minutes", "--memory-growth", "--model", "--strict-markers"}
+
+
+@pytest.mark.parametrize("page", [*PAGES, ROOT / "docs" / "cli.in.md"], ids=lambda page: page.name)
+def test_every_flag_the_pages_name_is_one_pantilt_has(page):
+    """The prose cannot keep a flag that was renamed or removed (the generated lists cannot either)."""
+    flags = {option for name in COMMANDS for action in build_command_parser(name)[0]._actions
+             for option in action.option_strings}
+    named = set(re.findall(r"(?<![\w-])--[a-z][a-z0-9-]*", page.read_text(encoding="utf-8")))
+    assert not named - flags - OTHER_PROGRAMS_FLAGS, page.name
+
+
 # --- links -------------------------------------------------------------------------------------
 
 LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")
