@@ -16,12 +16,15 @@ from ...errors import UsageError
 from ...geometry.kinematics import check_joint_pose
 from ...motion.plan import Plan
 from ...motion.targets import GREAT_CIRCLE, JOINT, PATH_KINDS, JointTarget, LookAtTarget, QuatTarget
+from ...motion.through import MAX_WAYPOINTS
 from ...runtime.head import check_reachable, move_motion, move_planner
 from ...runtime.trace import TraceWriter, trace_columns
 from ...sequence.reader import QUAT_NORM_TOLERANCE
 from ...settings.model import (
     MAX_ACCEL_DPS2,
+    MAX_DURATION_S,
     MAX_JERK_DPS3,
+    MAX_PLAN_SAMPLES,
     MAX_RATE_HZ,
     MIN_ACCEL_DPS2,
     MIN_JERK_DPS3,
@@ -40,7 +43,6 @@ from .common import (
     dry_run_start_deg,
     finite_float,
     load_head_config,
-    positive_float,
     simulated_note,
     trace_max_bytes,
     trace_outputs,
@@ -62,7 +64,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     target.add_argument("--through", type=pan_tilt_pair, action="append", metavar="PAN,TILT",
                         help="pass this joint pose on the way, without stopping (repeat for more, in order): "
                              "the boresight follows a smooth curve through every waypoint to the target; "
-                             "write --through=-30,10 when pan is negative")
+                             "write --through=-30,10 when pan is negative; at most "
+                             f"{MAX_WAYPOINTS} waypoints")
     motion = parser.add_argument_group("motion (defaults from the configuration's motion section)")
     motion.add_argument("--speed", type=at_least(MIN_SPEED_DPS, "deg/s"), metavar="DEG/S",
                         help=f"boresight angular speed; with --path joint the faster joint's speed "
@@ -70,9 +73,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     motion.add_argument("--accel", type=at_least(MIN_ACCEL_DPS2, "deg/s^2", allow_inf=True, maximum=MAX_ACCEL_DPS2),
                         metavar="DEG/S2", help=f"boresight angular acceleration ({MIN_ACCEL_DPS2:g} to "
                                                f"{MAX_ACCEL_DPS2:g}), or inf for no ramps")
-    motion.add_argument("--duration", type=positive_float, metavar="S",
+    motion.add_argument("--duration", type=at_least(0.0, "s", maximum=MAX_DURATION_S), metavar="S",
                         help="the move takes exactly this long (rounded up to a tick): the speed is derived "
-                             "from the planned path; refused if the joint limits cannot make it; not with --speed")
+                             "from the planned path; refused if the joint limits cannot make it; not with --speed; "
+                             f"at most {MAX_DURATION_S:g} s (4 h), the longest any move may take, however timed, "
+                             f"and {MAX_PLAN_SAMPLES:,} samples at the control rate (1 h at 1000 Hz)")
     motion.add_argument("--jerk", type=at_least(MIN_JERK_DPS3, "deg/s^3", maximum=MAX_JERK_DPS3), metavar="DEG/S3",
                         help=f"jerk limit, S-curve ramps ({MIN_JERK_DPS3:g} to {MAX_JERK_DPS3:g})")
     motion.add_argument("--path", choices=PATH_KINDS, default=GREAT_CIRCLE,
