@@ -52,8 +52,10 @@ class Process:
         self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         self.lines: list[str] = []
         self._changed = threading.Condition()
-        for stream in (self.proc.stdout, self.proc.stderr):
-            threading.Thread(target=self._collect, args=(stream,), daemon=True).start()
+        self._collectors = [threading.Thread(target=self._collect, args=(stream,), daemon=True)
+                            for stream in (self.proc.stdout, self.proc.stderr)]
+        for collector in self._collectors:
+            collector.start()
 
     def _collect(self, stream):
         for line in stream:
@@ -81,6 +83,10 @@ class Process:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait(30)
+        for collector in self._collectors:     # they end at the end of the output
+            collector.join(30)
+        self.proc.stdout.close()
+        self.proc.stderr.close()
         return self.proc.returncode
 
 
@@ -207,7 +213,8 @@ def test_a_router_stopped_mid_motion_stops_the_head_and_it_says_why_when_back(tm
     router_endpoint = f"tcp/127.0.0.1:{free_port()}"
     router = Process([sys.executable, "-c", ROUTER, router_endpoint])
     router.wait_line("router up")
-    head = serve("d", "--mode", "client", "--connect", router_endpoint)
+    # its own listening endpoint: the default (7447) may be held by a test running alongside
+    head = serve("d", "--mode", "client", "--connect", router_endpoint, "--listen", f"tcp/127.0.0.1:{free_port()}")
     client_script = tmp_path / "client.py"
     client_script.write_text(CLIENT)
     try:
