@@ -1,5 +1,12 @@
-"""The fault matrix (issue 6): each fault a bus can produce, injected by a `pantilt sim` process while
-a `pantilt move-to` process streams a move, as a user would run them.
+"""The fault matrix (issue 6): each fault a bus can produce, injected into the emulator while
+`pantilt move-to` streams a move.
+
+Faults that need no separate process (transient faults, a silent servo, a hardware error) run the
+command in this process (`cli.app.main(argv)`, `--sim` on virtual time: `sim_factory.virtual_sim`
+with the faults `pantilt sim` would inject), so their timing bounds hold on virtual time, however
+loaded the machine is. What needs real processes (the port vanishing with the emulator's process,
+signals, kill -9, a second controller) runs a `pantilt sim` process and a `pantilt move-to` process,
+as a user would run them, and waits on conditions with generous deadlines.
 
 For every case: the exit code, the message (it names the servo ID or the fault), the final state of
 the emulated servos read through the unchanged dynamixel-sdk (torque, Moving, position, Goal Position,
@@ -28,11 +35,15 @@ import numpy as np
 import pytest
 from dynamixel_sdk import COMM_SUCCESS
 
+from pantilt.controller.cli import app as cli
+from pantilt.controller.runtime.sim_factory import VirtualSim, virtual_sim
 from pantilt.controller.runtime.trace import read_trace
 from pantilt.controller.settings.model import DEFAULT_HEAD
+from pantilt.sim.faults import FaultConfig, parse_fault_spec
 from pantilt.sim.testing import SdkClient
 
-pytestmark = pytest.mark.slow   # subprocesses: the `pantilt` program as a user runs it (`make test-fast` skips)
+slow = pytest.mark.slow   # subprocesses: the `pantilt` program as a user runs it (`make test-fast` skips)
+SEED = 6                  # the fault draws' seed (`pantilt sim --seed 6` in the process cases)
 
 CLI = [sys.executable, "-m", "pantilt.controller"]
 # X-series control table (e-Manual), independent of the driver's register module
@@ -189,46 +200,88 @@ def error_line(err: str) -> str:
     return lines[0]
 
 
+# ------------------------------------------------------------------ in this process, on virtual time
+class Ran:
+    """A `pantilt move-to --sim` run in this process: exit code, output, and the emulator it ran on
+    (`virtual.bus`, `virtual.clock`); `ended_s` is the virtual time the command returned."""
+
+    def __init__(self, code: int, out: str, err: str, virtual: VirtualSim, ended_s: float):
+        self.code, self.out, self.err, self.virtual, self.ended_s = code, out, err, virtual, ended_s
+
+
+def move_in_process(capsys, trace, pan: float, tilt: float, speed: float, accel: float = 360.0, *,
+                    faults: FaultConfig) -> Ran:
+    """`pantilt move-to --sim ...` on an emulator with `faults`, on virtual time."""
+    virtual = VirtualSim(faults=faults, shared=True)
+    capsys.readouterr()
+    with virtual_sim(virtual):
+        code = cli.main(["move-to", "--sim", "--pan", str(pan), "--tilt", str(tilt), "--speed", str(speed),
+                         "--accel", str(accel), "--trace", str(trace)])
+    ended_s = virtual.clock.now()
+    out, err = capsys.readouterr()
+    return Ran(code, out, err, virtual, ended_s)
+
+
+REGISTERS = {"torque": "Torque Enable", "hw_error": "Hardware Error Status", "watchdog": "Bus Watchdog",
+             "goal": "Goal Position", "moving": "Moving", "position": "Present Position"}
+
+
+def virtual_state(virtual: VirtualSim, servo_id: int) -> dict:
+    servo = virtual.bus.servo(servo_id)
+    s = {name: servo.read_register(register) for name, register in REGISTERS.items()}
+    s["position_deg"], s["goal_deg"] = angle_deg(s["position"]), angle_deg(s["goal"])
+    return s
+
+
+def virtual_at_rest(virtual: VirtualSim, servo_id: int, settle_s: float = 0.3) -> dict:
+    """`at_rest` on virtual time: the state after `settle_s`, at rest over another 0.2 s."""
+    virtual.clock.sleep(settle_s)
+    first = virtual_state(virtual, servo_id)
+    virtual.clock.sleep(0.2)
+    second = virtual_state(virtual, servo_id)
+    assert first["moving"] == 0 and second["moving"] == 0, (first, second)
+    assert abs(second["position"] - first["position"]) <= 1, (first, second)
+    return second
+
+
 # ------------------------------------------------------------------ transient faults: ridden out
 TARGET = (60.0, 20.0)   # ~1 s at 90 deg/s
 
 
-@pytest.mark.parametrize("flags, seen", [
-    (("--drop-rate", "0.01"), None),
-    (("--drop-rate", "0.10"), "timeouts"),
-    (("--corrupt-rate", "0.01"), "crc"),
-    (("--garbage-rate", "0.2"), None),
-    (("--latency-ms", "5"), None),
+@pytest.mark.parametrize("faults, seen", [
+    ({"drop_rate": 0.01}, None),
+    ({"drop_rate": 0.10}, "timeouts"),
+    ({"corrupt_rate": 0.01}, "crc"),
+    ({"garbage_rate": 0.2}, None),
+    ({"latency_ms": 5.0}, None),
 ], ids=["drop-1pct", "drop-10pct", "corrupt-1pct", "garbage", "latency-5ms"])
-def test_transient_fault_is_ridden_out(flags, seen, tmp_path):
+def test_transient_fault_is_ridden_out(faults, seen, tmp_path, capsys):
     trace = tmp_path / "t.csv"
-    with serve(*flags) as sim:
-        code, out, err, _ = finish(move(sim.port, trace, *TARGET, speed=90))
-        assert_clean(err, out)
-        assert code == 0, err
-        assert "arrived" in out
-        data, summary = check_trace(trace, r"^stop: done\b")
-        assert "settled=1" in summary
-        for servo_id, target in zip((1, 2), TARGET):
-            s = at_rest(sim.port, servo_id)
-            assert s["torque"] == 1 and s["hw_error"] == 0
-            assert abs(s["position_deg"] - target) <= DEFAULT_HEAD.motion.settle_tolerance_deg
-            assert abs(s["goal_deg"] - target) <= DEG_PER_TICK
-            assert s["watchdog"] == 0          # the exit policy switched it off: the head holds
-        assert data["pan_cmd"][-1] == pytest.approx(TARGET[0]) and data["tilt_cmd"][-1] == pytest.approx(TARGET[1])
-        if seen:  # the faults were seen (counted per servo in the summary) and ridden out
-            assert sum(c[seen] for c in counters(summary).values()) > 0, summary
-            stale = np.flatnonzero(data["stale"] == 1)
-            assert stale.size > 0 and f"stale_ticks={stale.size}" in summary, summary
+    ran = move_in_process(capsys, trace, *TARGET, speed=90, faults=FaultConfig(seed=SEED, **faults))
+    assert_clean(ran.err, ran.out)
+    assert ran.code == 0, ran.err
+    assert "arrived" in ran.out
+    data, summary = check_trace(trace, r"^stop: done\b")
+    assert "settled=1" in summary
+    for servo_id, target in zip((1, 2), TARGET):
+        s = virtual_at_rest(ran.virtual, servo_id)
+        assert s["torque"] == 1 and s["hw_error"] == 0
+        assert abs(s["position_deg"] - target) <= DEFAULT_HEAD.motion.settle_tolerance_deg
+        assert abs(s["goal_deg"] - target) <= DEG_PER_TICK
+        assert s["watchdog"] == 0          # the exit policy switched it off: the head holds
+    assert data["pan_cmd"][-1] == pytest.approx(TARGET[0]) and data["tilt_cmd"][-1] == pytest.approx(TARGET[1])
+    if seen:  # the faults were seen (counted per servo in the summary) and ridden out
+        assert sum(c[seen] for c in counters(summary).values()) > 0, summary
+        stale = np.flatnonzero(data["stale"] == 1)
+        assert stale.size > 0 and f"stale_ticks={stale.size}" in summary, summary
 
 
-def test_stale_rows_keep_the_latest_value_of_the_silent_servo(tmp_path):
+def test_stale_rows_keep_the_latest_value_of_the_silent_servo(tmp_path, capsys):
     # per joint, a stale row's value is either fresh, or the same as in the row before: never older
     # (a servo's value must not revert to the last tick in which both servos answered)
     trace = tmp_path / "t.csv"
-    with serve("--corrupt-rate", "0.02") as sim:
-        code, _, err, _ = finish(move(sim.port, trace, 120.0, 40.0, speed=40.0))
-    assert code == 0, err
+    ran = move_in_process(capsys, trace, 120.0, 40.0, speed=40.0, faults=FaultConfig(corrupt_rate=0.02, seed=SEED))
+    assert ran.code == 0, ran.err
     data, _ = read_trace(str(trace))
     stale = np.flatnonzero(data["stale"] == 1)
     assert stale.size > 0
@@ -263,38 +316,46 @@ def test_bus_start_up_rides_out_1pct_corruption():
 
 
 # ------------------------------------------------------------------ a servo goes silent mid-move
-# The fault fires FAULT_AT_S after the sim started; the controller starts streaming 1-3 s after it (process
-# start-up), and the move would last ~5.5 s more, so the fault lands mid-move however loaded the machine is.
-# The test ends at the fault, not at the end of the move.
+# The fault fires FAULT_AT_S after the emulator started (virtual time); the controller streams from
+# a few ticks after that, and the move would last ~5.5 s, so the fault lands mid-move.
 FAULT_AT_S = 4.0
 LONG_MOVE = (170.0, 45.0, 25.0)  # pan, tilt, speed: a 134 deg boresight path, ~5.5 s
 
 
+def scheduled(spec: str) -> FaultConfig:
+    """The faults of `pantilt sim --seed 6 --fault SPEC`."""
+    return FaultConfig(scheduled=[parse_fault_spec(spec)], seed=SEED)
+
+
+def since_fault_s(ran: Ran) -> float:
+    """Virtual seconds from the scheduled fault to the command's return (its error line is its last act)."""
+    return ran.ended_s - (ran.virtual.bus.start_time + FAULT_AT_S)
+
+
 @pytest.mark.parametrize("servo_id", [1, 2], ids=["unplug-pan", "unplug-tilt"])
-def test_unplugged_servo_stops_the_move_within_half_a_second(servo_id, tmp_path):
+def test_unplugged_servo_stops_the_move_within_half_a_second(servo_id, tmp_path, capsys):
     other = 3 - servo_id
     trace = tmp_path / "t.csv"
-    with serve("--fault", f"unplug:{servo_id}@{FAULT_AT_S}") as sim:
-        proc = move(sim.port, trace, *LONG_MOVE[:2], speed=LONG_MOVE[2])
-        code, out, err, ended_s = finish(proc)
-        delay_s = ended_s - (sim.ready_s + FAULT_AT_S)
-        print(f"unplug servo {servo_id}: error line {delay_s:.3f} s after the fault")
-        assert_clean(err, out)
-        assert code == 1, err
-        first = error_line(err)
-        assert re.search(rf"\bservo {servo_id}\b", first), err
-        assert re.search(r"last heard", first), err          # what was last heard from it
-        assert 0 < delay_s <= SILENT_STOP_S + TIMING_SLACK_S, delay_s
-        data, summary = check_trace(trace, rf"^stop: fault\b.*\bservo {servo_id}\b")
-        assert data["pan_cmd"][-1] < LONG_MOVE[0] - 5, "the fault came after the move, not during it"
-        assert data["t"][-1] > 0.3, "the fault came before the move was under way"
-        assert sdk_silent(sim.port, servo_id)
-        s = at_rest(sim.port, other)              # the other joint decelerated to a stop and holds
-        assert s["torque"] == 1 and s["hw_error"] == 0
-        column = "tilt_cmd" if other == 2 else "pan_cmd"
-        assert abs(s["goal_deg"] - data[column][-1]) <= DEG_PER_TICK
-        step_dps = np.abs(np.diff(data[column][-3:])) * RATE_HZ   # came to rest, not cut off at speed
-        assert np.all(step_dps <= DEFAULT_HEAD.tilt.max_accel_dps2 / RATE_HZ * 2 + DEG_PER_TICK * RATE_HZ)
+    ran = move_in_process(capsys, trace, *LONG_MOVE[:2], speed=LONG_MOVE[2],
+                          faults=scheduled(f"unplug:{servo_id}@{FAULT_AT_S}"))
+    delay_s = since_fault_s(ran)
+    print(f"unplug servo {servo_id}: the command ended {delay_s:.3f} s (virtual) after the fault")
+    assert_clean(ran.err, ran.out)
+    assert ran.code == 1, ran.err
+    first = error_line(ran.err)
+    assert re.search(rf"\bservo {servo_id}\b", first), ran.err
+    assert re.search(r"last heard", first), ran.err          # what was last heard from it
+    assert 0 < delay_s <= SILENT_STOP_S, delay_s
+    data, summary = check_trace(trace, rf"^stop: fault\b.*\bservo {servo_id}\b")
+    assert data["pan_cmd"][-1] < LONG_MOVE[0] - 5, "the fault came after the move, not during it"
+    assert data["t"][-1] > 0.3, "the fault came before the move was under way"
+    assert not ran.virtual.bus.servo(servo_id).available(ran.virtual.clock.now())   # still silent
+    s = virtual_at_rest(ran.virtual, other)          # the other joint decelerated to a stop and holds
+    assert s["torque"] == 1 and s["hw_error"] == 0
+    column = "tilt_cmd" if other == 2 else "pan_cmd"
+    assert abs(s["goal_deg"] - data[column][-1]) <= DEG_PER_TICK
+    step_dps = np.abs(np.diff(data[column][-3:])) * RATE_HZ   # came to rest, not cut off at speed
+    assert np.all(step_dps <= DEFAULT_HEAD.tilt.max_accel_dps2 / RATE_HZ * 2 + DEG_PER_TICK * RATE_HZ)
 
 
 # kind, servo, Hardware Error Status bit (e-Manual, X-series), the name the user must read. The servo
@@ -306,30 +367,31 @@ HARDWARE_FAULTS = [("overload", 1, 5, "overload"), ("overheat", 2, 2, "overheat"
 
 
 @pytest.mark.parametrize("kind, servo_id, bit, name", HARDWARE_FAULTS, ids=[f[0] for f in HARDWARE_FAULTS])
-def test_hardware_error_mid_move_names_the_bit_and_the_way_out(kind, servo_id, bit, name, tmp_path):
+def test_hardware_error_mid_move_names_the_bit_and_the_way_out(kind, servo_id, bit, name, tmp_path, capsys):
     other = 3 - servo_id
     trace = tmp_path / "t.csv"
-    with serve("--fault", f"{kind}:{servo_id}@{FAULT_AT_S}") as sim:
-        code, out, err, ended_s = finish(move(sim.port, trace, *LONG_MOVE[:2], speed=LONG_MOVE[2]))
-        print(f"{kind} servo {servo_id}: error line {ended_s - (sim.ready_s + FAULT_AT_S):.3f} s after the fault")
-        assert_clean(err, out)
-        assert code == 1, err
-        first = error_line(err).lower()
-        assert re.search(rf"\bservo {servo_id}\b", first) and name in first, err
-        assert f"pantilt reboot {servo_id}" in first, err
-        assert ended_s - (sim.ready_s + FAULT_AT_S) <= SILENT_STOP_S + TIMING_SLACK_S
-        data, _ = check_trace(trace, rf"^stop: fault\b.*{name}")
-        assert data["pan_cmd"][-1] < LONG_MOVE[0] - 5
-        hit = at_rest(sim.port, servo_id)
-        assert hit["hw_error"] & (1 << bit)         # latched until `pantilt reboot ID`
-        assert hit["torque"] == (0 if SHUTDOWN_DEFAULT & (1 << bit) else 1)
-        held = at_rest(sim.port, other)
-        assert held["hw_error"] == 0 and held["torque"] == 1
-        column = "tilt_cmd" if other == 2 else "pan_cmd"
-        assert abs(held["goal_deg"] - data[column][-1]) <= DEG_PER_TICK
+    ran = move_in_process(capsys, trace, *LONG_MOVE[:2], speed=LONG_MOVE[2],
+                          faults=scheduled(f"{kind}:{servo_id}@{FAULT_AT_S}"))
+    print(f"{kind} servo {servo_id}: the command ended {since_fault_s(ran):.3f} s (virtual) after the fault")
+    assert_clean(ran.err, ran.out)
+    assert ran.code == 1, ran.err
+    first = error_line(ran.err).lower()
+    assert re.search(rf"\bservo {servo_id}\b", first) and name in first, ran.err
+    assert f"pantilt reboot {servo_id}" in first, ran.err
+    assert 0 < since_fault_s(ran) <= SILENT_STOP_S
+    data, _ = check_trace(trace, rf"^stop: fault\b.*{name}")
+    assert data["pan_cmd"][-1] < LONG_MOVE[0] - 5
+    hit = virtual_at_rest(ran.virtual, servo_id)
+    assert hit["hw_error"] & (1 << bit)         # latched until `pantilt reboot ID`
+    assert hit["torque"] == (0 if SHUTDOWN_DEFAULT & (1 << bit) else 1)
+    held = virtual_at_rest(ran.virtual, other)
+    assert held["hw_error"] == 0 and held["torque"] == 1
+    column = "tilt_cmd" if other == 2 else "pan_cmd"
+    assert abs(held["goal_deg"] - data[column][-1]) <= DEG_PER_TICK
 
 
 # ------------------------------------------------------------------ the port vanishes mid-move
+@slow
 def test_port_closed_mid_move_is_one_clear_line(tmp_path):
     trace = tmp_path / "t.csv"
     with serve() as sim:
@@ -349,6 +411,7 @@ def test_port_closed_mid_move_is_one_clear_line(tmp_path):
 
 
 # ------------------------------------------------------------------ signals mid-move
+@slow
 @pytest.mark.parametrize("signum, exit_code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)],
                          ids=["sigint", "sigterm"])
 def test_signal_mid_move_decelerates_and_holds(signum, exit_code, tmp_path):
@@ -374,6 +437,7 @@ def test_signal_mid_move_decelerates_and_holds(signum, exit_code, tmp_path):
 
 
 # ------------------------------------------------------------------ kill -9: the watchdog stops them
+@slow
 def test_kill_9_of_the_controller_leaves_servos_stopped_by_the_bus_watchdog(tmp_path):
     trace = tmp_path / "t.csv"
     with serve() as sim:
@@ -407,6 +471,7 @@ def test_kill_9_of_the_controller_leaves_servos_stopped_by_the_bus_watchdog(tmp_
 
 
 # ------------------------------------------------------------------ two controllers, one port
+@slow
 def test_second_controller_on_a_busy_port_is_refused_at_once(tmp_path):
     trace = tmp_path / "t.csv"
     with serve() as sim:

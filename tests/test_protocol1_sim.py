@@ -194,16 +194,30 @@ def test_eeprom_is_writable_with_torque_on_until_locked(bus, sdk):
 
 def test_the_same_fault_injection_as_on_2_0():
     faults = FaultConfig(drop_rate=1.0, seed=1)
-    with SimBus([ServoSpec1(1)], faults=faults) as bus, SdkClient(bus.port_path, latency_ms=5) as client:
+    # patient replies (the default SdkClient): a corrupt reply late on a loaded machine must not be
+    # read as the answer to the next request; whatever is left of it is flushed before that one
+    with SimBus([ServoSpec1(1)], faults=faults) as bus, SdkClient(bus.port_path) as client:
         client.ph = PacketHandler(1.0)
         assert client.ph.ping(client.port, 1)[1] == COMM_RX_TIMEOUT
         faults.drop_rate, faults.corrupt_rate = 0.0, 1.0
         assert client.ph.read1ByteTxRx(client.port, 1, 43)[1] != COMM_SUCCESS
         faults.corrupt_rate = 0.0
+        wait_until_quiet(client.port)
         bus.servo(1).unplug()
         assert client.ph.ping(client.port, 1)[1] == COMM_RX_TIMEOUT
         bus.servo(1).replug()
         assert client.ph.ping(client.port, 1)[:2] == (12, COMM_SUCCESS)
+
+
+def wait_until_quiet(port, quiet_s: float = 0.3, deadline_s: float = 30.0) -> None:
+    """Read and drop bytes until none came for `quiet_s` (a condition, with a generous deadline)."""
+    end = time.monotonic() + deadline_s
+    last_s = time.monotonic()
+    while time.monotonic() - last_s < quiet_s:
+        assert time.monotonic() < end, "the emulator kept sending"
+        if port.readPort(64):
+            last_s = time.monotonic()
+        time.sleep(0.01)
 
 
 def test_one_bus_speaks_one_protocol():

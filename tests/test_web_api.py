@@ -15,6 +15,17 @@ from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
 pytestmark = pytest.mark.slow
+# A request waits this long for its answer (httpx's default is 5 s): a loaded machine can take longer
+# than that for one (the first plot imports matplotlib, ~3.5 s there). Not a bound on the server.
+PATIENT_S = 60.0
+
+
+def http_get(url: str, **kwargs) -> httpx.Response:
+    return httpx.get(url, **{"timeout": PATIENT_S, **kwargs})
+
+
+def http_post(url: str, **kwargs) -> httpx.Response:
+    return httpx.post(url, **{"timeout": PATIENT_S, **kwargs})
 
 
 @pytest.fixture(scope="module")
@@ -29,21 +40,21 @@ def ws_url(s, query: str = "") -> str:
 
 def settle(s):
     """Nothing running, the head at rest: every test starts from there."""
-    httpx.post(s.url + "api/stop")
+    http_post(s.url + "api/stop")
     wait_for(lambda: s.console.snapshot()["job"] is None, 30, "the job to end")
     wait_for(lambda: at_rest(s), 30, "the head to rest")
 
 
 def test_state_reads_back_what_the_emulator_says(web):
     settle(web)
-    state = wait_for(lambda: (st := httpx.get(web.url + "api/state").json())["pan"] is not None and st, 10, "a reading")
+    state = wait_for(lambda: (st := http_get(web.url + "api/state").json())["pan"] is not None and st, 10, "a reading")
     assert abs(state["pan"] - web.servo_deg(1)) < 0.2 and abs(state["tilt"] - web.servo_deg(2)) < 0.2
     assert {s["id"] for s in state["servos"]} == {1, 2}
 
 
 def test_move_to_moves_the_head_there(web):
     settle(web)
-    r = httpx.post(web.url + "api/move_to", json={"pan": -25.0, "tilt": 12.5, "speed": 60})
+    r = http_post(web.url + "api/move_to", json={"pan": -25.0, "tilt": 12.5, "speed": 60})
     assert r.status_code == 202, r.text
     wait_for(lambda: abs(web.servo_deg(1) + 25.0) < 0.3 and abs(web.servo_deg(2) - 12.5) < 0.3, 30, "the move")
     wait_for(lambda: web.console.snapshot()["job"] is None, 30, "the job to end")
@@ -64,19 +75,19 @@ def test_move_to_moves_the_head_there(web):
 def test_a_bad_move_is_refused_with_its_reason_and_nothing_moves(web, body, content_type, status, reason):
     settle(web)
     goals = [web.sim.servo(i).read_register("Goal Position") for i in (1, 2)]
-    r = httpx.post(web.url + "api/move_to", content=body, headers={"Content-Type": content_type})
+    r = http_post(web.url + "api/move_to", content=body, headers={"Content-Type": content_type})
     assert r.status_code == status and reason in r.json()["error"], r.text
     assert web.console.snapshot()["job"] is None
     assert [web.sim.servo(i).read_register("Goal Position") for i in (1, 2)] == goals
 
 
 def test_a_foreign_origin_is_refused_on_posts_and_the_websocket(web):
-    r = httpx.post(web.url + "api/stop", headers={"Origin": "http://evil.example"})
+    r = http_post(web.url + "api/stop", headers={"Origin": "http://evil.example"})
     assert r.status_code == 403 and "Origin" in r.json()["error"]
     with pytest.raises(InvalidStatus) as refused:
         connect(ws_url(web), origin="http://evil.example").close()
     assert refused.value.response.status_code == 403
-    r = httpx.get(web.url + "api/state", headers={"Host": "evil.example:8000"})   # DNS rebinding
+    r = http_get(web.url + "api/state", headers={"Host": "evil.example:8000"})   # DNS rebinding
     assert r.status_code == 403
 
 
@@ -123,11 +134,11 @@ def test_losing_the_websocket_mid_jog_stops_the_head(web):
 
 def test_stop_ends_a_running_sequence(web):
     settle(web)
-    r = httpx.post(web.url + "api/sequences/patrol/run")
+    r = http_post(web.url + "api/sequences/patrol/run")
     assert r.status_code == 202, r.text
     wait_for(lambda: not at_rest(web, 0.1, 0.2), 30, "the sequence to move the head")
-    assert httpx.post(web.url + "api/move_to", json={"pan": 0, "tilt": 0}).status_code == 409   # only STOP is taken
-    assert httpx.post(web.url + "api/stop").json()["stopped"] == "sequence"
+    assert http_post(web.url + "api/move_to", json={"pan": 0, "tilt": 0}).status_code == 409   # only STOP is taken
+    assert http_post(web.url + "api/stop").json()["stopped"] == "sequence"
     wait_for(lambda: web.console.snapshot()["job"] is None, 15, "the sequence to end")
     wait_for(lambda: at_rest(web), 15, "the head to rest")
     state = web.console.snapshot()
@@ -135,14 +146,14 @@ def test_stop_ends_a_running_sequence(web):
 
 
 def test_sequences_list_dry_run_and_plot_only_from_the_folder(web):
-    names = {s["name"] for s in httpx.get(web.url + "api/sequences").json()["sequences"]}
+    names = {s["name"] for s in http_get(web.url + "api/sequences").json()["sequences"]}
     assert {"demo", "patrol"} <= names
-    plan = httpx.get(web.url + "api/sequences/demo").json()
+    plan = http_get(web.url + "api/sequences/demo").json()
     assert plan["steps"] and plan["duration_s"] > 0
-    png = httpx.get(web.url + "api/sequences/demo/plot.png")
+    png = http_get(web.url + "api/sequences/demo/plot.png")
     assert png.status_code == 200 and png.content.startswith(b"\x89PNG")
     for name in ("..%2F..%2Fpantilt", "%2Fetc%2Fpasswd", "nope"):
-        r = httpx.get(web.url + f"api/sequences/{name}")
+        r = http_get(web.url + f"api/sequences/{name}")
         assert r.status_code in (400, 404) and "passwd" not in r.text.split("known")[-1]
 
 
@@ -160,14 +171,14 @@ def test_a_hardware_error_is_shown_as_the_cli_words_it(tmp_path):
 
 def test_a_token_is_required_when_given():
     with served(token="s3cret-token", loopback=False) as s:
-        assert httpx.get(s.url + "api/state").status_code == 401
-        assert httpx.get(s.url).status_code == 401
-        assert httpx.get(s.url + "static/console.js").status_code == 401
-        assert httpx.get(s.url + "api/state", headers={"Authorization": "Bearer wrong-token"}).status_code == 401
-        assert httpx.get(s.url + "api/state", headers={"Authorization": "Bearer s3cret-token"}).status_code == 200
-        page = httpx.get(s.url + "?token=s3cret-token")
+        assert http_get(s.url + "api/state").status_code == 401
+        assert http_get(s.url).status_code == 401
+        assert http_get(s.url + "static/console.js").status_code == 401
+        assert http_get(s.url + "api/state", headers={"Authorization": "Bearer wrong-token"}).status_code == 401
+        assert http_get(s.url + "api/state", headers={"Authorization": "Bearer s3cret-token"}).status_code == 200
+        page = http_get(s.url + "?token=s3cret-token")
         assert page.status_code == 200 and "pantilt_token" in page.headers["set-cookie"]
-        assert httpx.get(s.url + "static/console.js", cookies={"pantilt_token": "s3cret-token"}).status_code == 200
+        assert http_get(s.url + "static/console.js", cookies={"pantilt_token": "s3cret-token"}).status_code == 200
         with pytest.raises(InvalidStatus) as refused:
             connect(ws_url(s)).close()
         assert refused.value.response.status_code == 401
@@ -192,8 +203,8 @@ def test_the_cli_makes_a_token_for_a_non_loopback_address_and_warns():
         token = url.split("?token=")[1]
         port = url.split(":")[2].split("/")[0]
         wait_for(lambda: _answers(f"http://127.0.0.1:{port}/api/state"), 30, "the server to listen")
-        assert httpx.get(f"http://127.0.0.1:{port}/api/state", timeout=10).status_code == 401
-        assert httpx.get(f"http://127.0.0.1:{port}/api/state?token={token}", timeout=10).status_code == 200
+        assert http_get(f"http://127.0.0.1:{port}/api/state").status_code == 401
+        assert http_get(f"http://127.0.0.1:{port}/api/state?token={token}").status_code == 200
     finally:
         proc.terminate()
         _, err = proc.communicate(timeout=30)
@@ -202,7 +213,7 @@ def test_the_cli_makes_a_token_for_a_non_loopback_address_and_warns():
 
 def _answers(url: str) -> bool:
     try:
-        httpx.get(url, timeout=5)
+        http_get(url, timeout=5)
     except httpx.TransportError:
         return False
     return True
@@ -224,10 +235,10 @@ def test_a_sequence_that_cannot_run_is_refused_before_anything_moves(tmp_path):
     (tmp_path / "fine.yaml").write_text("speed: 30\nsteps:\n  - move: {pan: 5, tilt: 0}\n", encoding="utf-8")
     (tmp_path / "notes.txt").write_text("not a sequence", encoding="utf-8")
     with served(sequences_dir=str(tmp_path)) as s:
-        listed = {q["name"]: q for q in httpx.get(s.url + "api/sequences").json()["sequences"]}
+        listed = {q["name"]: q for q in http_get(s.url + "api/sequences").json()["sequences"]}
         assert set(listed) == {"too_high", "fine"}
-        r = httpx.post(s.url + "api/sequences/too_high/run")
+        r = http_post(s.url + "api/sequences/too_high/run")
         assert r.status_code == 400 and "too_high.yaml" in r.json()["error"] and "tilt" in r.json()["error"]
         assert s.sim.servo(2).read_register("Torque Enable") == 0      # nothing was written
-        assert httpx.post(s.url + "api/sequences/fine/run").status_code == 202
+        assert http_post(s.url + "api/sequences/fine/run").status_code == 202
         wait_for(lambda: abs(s.servo_deg(1) - 5) < 0.3, 30, "the sequence of the folder to run")

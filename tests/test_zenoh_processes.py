@@ -127,7 +127,7 @@ def test_remote_move_to_and_status_print_what_local_ones_print(three_heads):
     assert lines[0] == "pantilt: on the embedded simulated bus (port: sim), not a real head"
     assert lines[1] == local_plan.stdout.strip()
     assert re.match(r"arrived at pan 20\.\d\d deg, tilt 1\d\.\d\d deg \(target pan 20\.00 deg, tilt 10\.00 deg\) "
-                    r"after 0\.\d\d s", lines[2]), lines[2]
+                    r"after \d+\.\d\d s", lines[2]), lines[2]   # how long: the machine's (late ticks re-anchor)
     status = pantilt("status", "--json", "--remote", "a", "--connect", endpoints["a"])
     assert status.returncode == 0, status.stderr
     angles = [servo["angle_deg"] for servo in json.loads(status.stdout)["servos"]]
