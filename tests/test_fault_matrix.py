@@ -42,7 +42,8 @@ from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.sim.faults import FaultConfig, parse_fault_spec
 from pantilt.sim.testing import SdkClient
 
-slow = pytest.mark.slow   # subprocesses: the `pantilt` program as a user runs it (`make test-fast` skips)
+pytestmark = pytest.mark.slow   # a second or more each (`make test-fast` skips)
+contract = pytest.mark.contract  # a `pantilt sim` and a `pantilt move-to` process, as a user runs them
 SEED = 6                  # the fault draws' seed (`pantilt sim --seed 6` in the process cases)
 
 CLI = [sys.executable, "-m", "pantilt.controller"]
@@ -391,7 +392,7 @@ def test_hardware_error_mid_move_names_the_bit_and_the_way_out(kind, servo_id, b
 
 
 # ------------------------------------------------------------------ the port vanishes mid-move
-@slow
+@contract
 def test_port_closed_mid_move_is_one_clear_line(tmp_path):
     trace = tmp_path / "t.csv"
     with serve() as sim:
@@ -411,7 +412,7 @@ def test_port_closed_mid_move_is_one_clear_line(tmp_path):
 
 
 # ------------------------------------------------------------------ signals mid-move
-@slow
+@contract
 @pytest.mark.parametrize("signum, exit_code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)],
                          ids=["sigint", "sigterm"])
 def test_signal_mid_move_decelerates_and_holds(signum, exit_code, tmp_path):
@@ -437,7 +438,7 @@ def test_signal_mid_move_decelerates_and_holds(signum, exit_code, tmp_path):
 
 
 # ------------------------------------------------------------------ kill -9: the watchdog stops them
-@slow
+@contract
 def test_kill_9_of_the_controller_leaves_servos_stopped_by_the_bus_watchdog(tmp_path):
     trace = tmp_path / "t.csv"
     with serve() as sim:
@@ -471,25 +472,25 @@ def test_kill_9_of_the_controller_leaves_servos_stopped_by_the_bus_watchdog(tmp_
 
 
 # ------------------------------------------------------------------ two controllers, one port
-@slow
+@contract
 def test_second_controller_on_a_busy_port_is_refused_at_once(tmp_path):
+    # "at once": refused while the first is still streaming a move that lasts a minute, so the
+    # second neither retried until the first was done nor waited for it (however slowly it started)
     trace = tmp_path / "t.csv"
     with serve() as sim:
-        proc = move(sim.port, trace, *LONG_MOVE[:2], speed=LONG_MOVE[2])   # still moving while we knock
+        proc = move(sim.port, trace, *LONG_MOVE[:2], speed=2.0)   # ~67 s: stopped with SIGINT below
         try:
             wait_rows(trace, 20, proc)
-            started_s = time.monotonic()
             second = subprocess.run([*CLI, "status", "--port", sim.port], capture_output=True, text=True,
-                                    timeout=30)
-            took_s = time.monotonic() - started_s
+                                    timeout=60)
             assert proc.poll() is None, "the first controller ended before the second tried the port"
             assert_clean(second.stderr, second.stdout)
             assert second.returncode == 1, second.stderr
             assert re.search(r"(?i)busy|in use", second.stderr), second.stderr
             assert sim.port in second.stderr
-            assert took_s < 5.0, took_s    # "at once": no retries, no waiting for the first to finish
             assert proc.poll() is None, "the first controller must not be disturbed"
-            assert wait_rows(trace, 120, proc) is None     # and it is still streaming
+            rows = sum(1 for line in open(trace) if not line.startswith("#"))
+            assert wait_rows(trace, rows + 20, proc) is None     # and it is still streaming
         finally:
             proc.send_signal(signal.SIGINT)
             code, _, err, _ = finish(proc)

@@ -102,8 +102,12 @@ def test_the_websocket_takes_follow_commands_and_pushes_state_rate_limited(web):
             msg = json.loads(ws.recv(timeout=10))
             error = msg["error"] if msg["type"] == "error" else None
         assert error is not None and "unknown key 'bogus'" in error
-        t_end = time.monotonic() + 1.5
-        while time.monotonic() < t_end:     # jogging, renewed as the page does
+        # jogging, renewed as the page does, until pan moved and state was pushed while it moved (a
+        # condition: a loaded machine may let a 0.3 s dead-man lapse between two renewals)
+        sent_at_s = []     # each state message's server_time: when the server took it (its clock)
+        deadline = time.monotonic() + 60
+        while not (len(sent_at_s) >= 10 and web.servo_deg(1) > start + 5):
+            assert time.monotonic() < deadline, f"no 5 deg jog with 10 states pushed in 60 s ({len(sent_at_s)})"
             ws.send(json.dumps({"jog": {"pan": 30}, "timeout": 0.3}))
             with_deadline = time.monotonic() + 0.1
             while time.monotonic() < with_deadline:
@@ -112,13 +116,12 @@ def test_the_websocket_takes_follow_commands_and_pushes_state_rate_limited(web):
                 except TimeoutError:
                     break
                 if msg["type"] == "state":
-                    arrivals.append(time.monotonic())
+                    sent_at_s.append(msg["server_time"])
         ws.send(json.dumps({"stop": True}))
-    wait_for(lambda: web.servo_deg(1) > start + 5, 10, "pan to move on the jog")
-    gaps = [b - a for a, b in zip(arrivals, arrivals[1:])]
-    assert len(arrivals) >= 10, "state pushed while moving"
-    # the server sends at most 25 a second (a burst of two can arrive together after a network stall)
-    assert len(arrivals) <= 1.5 * 25 + 2 and sorted(gaps)[len(gaps) // 2] >= 0.03
+    # at most 25 a second, in the server's own clock (the client's arrival times bunch up when the
+    # machine or the network stalls): each state was taken at least a period after the one before
+    gaps_s = [b - a for a, b in zip(sent_at_s, sent_at_s[1:])]
+    assert min(gaps_s) >= 1 / 25 - 0.001, sorted(gaps_s)[:5]
     wait_for(lambda: at_rest(web), 30, "the stop")
 
 
