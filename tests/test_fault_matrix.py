@@ -54,7 +54,6 @@ DEG_PER_TICK = 360.0 / 4096
 ZERO_TICKS = 2048
 RATE_HZ = DEFAULT_HEAD.motion.control_rate_hz
 SILENT_STOP_S = 0.5           # issue 6: a silent servo ends the command within this of the fault
-TIMING_SLACK_S = 0.5          # process start-up/teardown and a loaded machine on top of it
 
 
 # ------------------------------------------------------------------------------------ helpers
@@ -394,24 +393,59 @@ def test_hardware_error_mid_move_names_the_bit_and_the_way_out(kind, servo_id, b
 # ------------------------------------------------------------------ the port vanishes mid-move
 @contract
 def test_port_closed_mid_move_is_one_clear_line(tmp_path):
+    # the pty vanishing with the emulator's process, as a user's adapter does (how soon: below)
     trace = tmp_path / "t.csv"
     with serve() as sim:
         proc = move(sim.port, trace, *LONG_MOVE[:2], speed=LONG_MOVE[2])
         wait_rows(trace, 40, proc)
         sim.proc.kill()                     # the pty master goes away with the process
-        killed_s = time.monotonic()
-        code, out, err, ended_s = finish(proc)
-        print(f"port closed: error line {ended_s - killed_s:.3f} s after the kill")
+        code, out, err, _ = finish(proc)
     assert_clean(err, out)
     assert code == 1, err
     first = error_line(err)
     assert sim.port in first, err
     assert re.search(r"(?i)vanished|closed|disappeared|unplugged|gone|lost", first), err
-    assert ended_s - killed_s <= SILENT_STOP_S + TIMING_SLACK_S + 1.0
     check_trace(trace, r"^stop: fault\b.*\bport\b", complete=True)   # every sent tick has its row
 
 
+def test_port_closed_mid_move_ends_the_command_within_half_a_second(tmp_path, capsys):
+    # the emulated bus stops serving mid-move (reads and writes fail with EIO, as on a pty whose
+    # emulator left), on virtual time: how soon the command says so is exact
+    closed_s: list[float] = []
+
+    def vanish_mid_move(bus) -> None:
+        write = bus.write
+
+        def write_until_gone(data: bytes) -> int:
+            if not closed_s and bus.clock.now() >= bus.start_time + 2.0:   # ~2 s into a ~5.5 s move
+                closed_s.append(bus.clock.now())
+                bus.close()
+            return write(data)
+
+        bus.write = write_until_gone
+
+    trace = tmp_path / "t.csv"
+    virtual = VirtualSim(prepare=vanish_mid_move, shared=True)
+    with virtual_sim(virtual):
+        code = cli.main(["move-to", "--sim", "--pan", str(LONG_MOVE[0]), "--tilt", str(LONG_MOVE[1]),
+                         "--speed", str(LONG_MOVE[2]), "--trace", str(trace)])
+    delay_s = virtual.clock.now() - closed_s[0]
+    out, err = capsys.readouterr()
+    print(f"port closed: the command ended {delay_s:.3f} s (virtual) after the bus went")
+    assert_clean(err, out)
+    assert code == 1, err
+    assert re.search(r"(?i)vanished|closed|disappeared|unplugged|gone|lost", error_line(err)), err
+    assert 0 <= delay_s <= SILENT_STOP_S, delay_s
+    data, _ = check_trace(trace, r"^stop: fault\b.*\bport\b", complete=True)
+    assert data["pan_cmd"][-1] < LONG_MOVE[0] - 5, "the port went after the move, not during it"
+
+
 # ------------------------------------------------------------------ signals mid-move
+# ~11 s to pan 150, tilt 60: the test acts once 50 rows are in the trace, and however late a loaded
+# machine lets it see them, the move is still under way (at 90 deg/s it could be over by then)
+SLOW_DPS = 15.0
+
+
 @contract
 @pytest.mark.parametrize("signum, exit_code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)],
                          ids=["sigint", "sigterm"])
@@ -419,7 +453,7 @@ def test_signal_mid_move_decelerates_and_holds(signum, exit_code, tmp_path):
     trace = tmp_path / "t.csv"
     name = signal.Signals(signum).name
     with serve() as sim:
-        proc = move(sim.port, trace, 150.0, 60.0, speed=90.0)
+        proc = move(sim.port, trace, 150.0, 60.0, speed=SLOW_DPS)   # still moving when the test acts
         wait_rows(trace, 50, proc)
         proc.send_signal(signum)
         code, out, err, _ = finish(proc)
@@ -442,7 +476,7 @@ def test_signal_mid_move_decelerates_and_holds(signum, exit_code, tmp_path):
 def test_kill_9_of_the_controller_leaves_servos_stopped_by_the_bus_watchdog(tmp_path):
     trace = tmp_path / "t.csv"
     with serve() as sim:
-        proc = move(sim.port, trace, 150.0, 60.0, speed=90.0)
+        proc = move(sim.port, trace, 150.0, 60.0, speed=SLOW_DPS)   # still moving when the test acts
         wait_rows(trace, 50, proc)
         proc.kill()
         proc.wait(timeout=10)
