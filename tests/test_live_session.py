@@ -251,10 +251,16 @@ def test_state_is_safe_to_read_from_other_threads_while_steering(sim):
             while not stop.is_set():
                 s = live.state()
                 assert math.isfinite(s.pan_cmd_deg) and s.mode in ("hold", "track", "planned", "jog", "stop")
+                time.sleep(0.0005)   # reads interleave with the loop's ticks without starving it of the GIL
         except Exception as err:   # reported below
             errors.append(err)
 
-    with Head.open(config_on(sim.port_path)) as head:
+    # what is tested is reading while the loop writes, not a stalled loop: the emulator (a thread of
+    # this process) and the loop share the GIL with the readers, and a loaded machine can hold both
+    # off for longer than the 100 ms Bus Watchdog
+    config = config_on(sim.port_path)
+    config = dataclasses.replace(config, bus=dataclasses.replace(config.bus, watchdog_ms=2000))
+    with Head.open(config) as head:
         with head.follow() as live:
             stop = threading.Event()
             threads = [threading.Thread(target=reader, args=(live, stop)) for _ in range(3)]
