@@ -96,7 +96,7 @@ def test_the_websocket_takes_follow_commands_and_pushes_state_rate_limited(web):
     start = web.servo_deg(1)
     with connect(ws_url(web)) as ws:
         ws.send(json.dumps({"bogus": 1}))
-        arrivals, error = [], None
+        error = None
         deadline = time.monotonic() + 30
         while error is None and time.monotonic() < deadline:
             msg = json.loads(ws.recv(timeout=10))
