@@ -9,17 +9,18 @@ signals, kill -9, a second controller) runs a `pantilt sim` process and a `panti
 as a user would run them, and waits on conditions with generous deadlines.
 
 For every case: the exit code, the message (it names the servo ID or the fault), the final state of
-the emulated servos read through the unchanged dynamixel-sdk (torque, Moving, position, Goal Position,
-Hardware Error Status, Bus Watchdog), and the trace's completeness: every streamed tick has a row
+the emulated servos (torque, Moving, position, Goal Position, Hardware Error Status, Bus Watchdog:
+read through the unchanged dynamixel-sdk on a `pantilt sim` process's pty, from the servos' registers
+on virtual time), and the trace's completeness: every streamed tick has a row
 (rows >= the summary's ticks_sent), the last commanded row is the Goal Position the servo holds, and
 the closing `# stop: ...` line names the reason.
 
 Transient faults (lost or corrupt replies, noise between packets, extra latency) must be ridden out:
-exit 0 and the head arrives. A servo that goes silent ends the move non-zero within 0.5 s, naming the
-servo; a hardware error names the bit and the way out; the port vanishing is one clear line; signals
-decelerate to a stop; and a controller killed with -9 leaves servos that stop by themselves (Bus
-Watchdog expired: 0xFF, goals refused until it is cleared). Timing bounds are generous (loaded
-2-core machines); the measured delays are printed (`pytest -s`).
+exit 0 and the head arrives. A servo that goes silent, a hardware error or the port vanishing ends
+the move non-zero within 0.5 s (of virtual time: exact), naming the servo, the bit and the way out,
+or the port in one clear line; signals decelerate to a stop; and a controller killed with -9 leaves
+servos that stop by themselves (Bus Watchdog expired: 0xFF, goals refused until it is cleared). No bound here is on wall-clock time;
+the measured delays are printed (`pytest -s`).
 """
 from __future__ import annotations
 
