@@ -19,8 +19,8 @@ Transient faults (lost or corrupt replies, noise between packets, extra latency)
 exit 0 and the head arrives. A servo that goes silent, a hardware error or the port vanishing ends
 the move non-zero within 0.5 s (of virtual time: exact), naming the servo, the bit and the way out,
 or the port in one clear line; signals decelerate to a stop; and a controller killed with -9 leaves
-servos that stop by themselves (Bus Watchdog expired: 0xFF, goals refused until it is cleared). No bound here is on wall-clock time;
-the measured delays are printed (`pytest -s`).
+servos that stop by themselves (Bus Watchdog expired: 0xFF, goals refused until it is cleared).
+No bound here is on wall-clock time; the measured delays are printed (`pytest -s`).
 """
 from __future__ import annotations
 

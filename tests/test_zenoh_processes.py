@@ -205,7 +205,9 @@ def test_a_router_stopped_mid_motion_stops_the_head_and_it_says_why_when_back(tm
     router_endpoint = f"tcp/127.0.0.1:{free_port()}"
     router = Process([sys.executable, "-c", ROUTER, router_endpoint])
     router.wait_line("router up")
-    head = serve("d", "--mode", "client", "--connect", router_endpoint)
+    # its own listener (a served head listens on tcp/127.0.0.1:7447 by default: one per machine, and
+    # the other case of this test may run at the same time on another xdist worker)
+    head = serve("d", "--mode", "client", "--connect", router_endpoint, "--listen", f"tcp/127.0.0.1:{free_port()}")
     client_script = tmp_path / "client.py"
     client_script.write_text(CLIENT)
     try:
