@@ -14,8 +14,7 @@ from web_support import at_rest, served, wait_for
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
-<<<<<<< HEAD
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.module_owned_resources]   # the console keeps its head open
 # A request waits this long for its answer (httpx's default is 5 s): a loaded machine can take longer
 # than that for one (the first plot imports matplotlib, ~3.5 s there). Not a bound on the server.
 PATIENT_S = 60.0
@@ -27,9 +26,6 @@ def http_get(url: str, **kwargs) -> httpx.Response:
 
 def http_post(url: str, **kwargs) -> httpx.Response:
     return httpx.post(url, **{"timeout": PATIENT_S, **kwargs})
-=======
-pytestmark = [pytest.mark.slow, pytest.mark.module_owned_resources]   # the console keeps its head open
->>>>>>> main
 
 
 @pytest.fixture(scope="module")
