@@ -244,3 +244,25 @@ def test_random_waypoint_sets_keep_every_joint_limit_or_are_refused_by_name(wayp
         assert arc_deg(passed, boresight(target.pan_deg, target.tilt_deg)) < 1e-6
     assert (plan.pan_deg[-1], plan.tilt_deg[-1]) == pytest.approx((waypoints[-1].pan_deg, waypoints[-1].tilt_deg),
                                                                   abs=1e-6)
+
+
+def test_a_curve_bulging_past_a_limit_between_its_table_points_is_refused_not_sent():
+    # found by the random test above: pan on 180 deg at the checked table points, 180.003 deg between
+    # them (the curve crosses pan 180 on its way to waypoint 1, near the zenith), once sent as it was
+    waypoints = [JointTarget(180.0, 89.9), JointTarget(-180.0, 90.0), JointTarget(-113.31534254427987, 18.106311160333178)]
+    with pytest.raises(TargetError, match=r"the path between the start and waypoint 1 would leave the joint limits: "
+                                          r"pan .* above the pan limit 180.0 deg \(by 0.003 deg\)"):
+        plan_through(_head(), 5.0, 43.0, waypoints, speed_dps=14.16282534481273, accel_dps2=180.0, rate_hz=100.0)
+
+
+@pytest.mark.parametrize("tilt_max", [90.0, 180.0])
+def test_waypoints_on_the_pan_limit_by_the_zenith_keep_every_sample_within_the_limits(tilt_max):
+    # the report's case (pan 180.0025 once): planned within the limits, or refused naming waypoints
+    head = _head(tilt_max=tilt_max)
+    try:
+        plan = plan_through(head, 5.0, 43.0, [JointTarget(179.9, 89.9), JointTarget(179.9, 88.0)], speed_dps=5.0,
+                            accel_dps2=180.0, rate_hz=100.0)
+    except TargetError as err:
+        assert "waypoint 1" in str(err), str(err)
+        return
+    assert float(plan.pan_deg.max()) <= 180.0 and float(plan.tilt_deg.max()) <= tilt_max

@@ -29,7 +29,7 @@ from ..errors import InputValueError, TargetError
 from ..geometry import kinematics as kin
 from ..geometry import quaternion as quat
 from ..settings.numbers import check_finite
-from .limits import JointLimits, clip_rounding, limit_problem
+from .limits import PATH_SLACK_DEG, JointLimits, clip_rounding, limit_problem
 from .plan import Plan, WaypointPass
 from .planner import plan_move
 from .retime import MAX_GRID, Piece, slowed_samples, timed_pieces, turn_piece, widened
@@ -123,10 +123,31 @@ def _timed(track: SplineTrack, dropped_roll: float, *, speed_dps, accel_dps2, ra
         pan, tilt = _ends_exact(track, pan, tilt)
         slowed = slowed_samples(s, pan, tilt, rate_hz, nominal_s, np.gradient(nominal_s) * rate_hz
                                 if nominal_s.shape[0] > 1 else np.zeros(1))
+    _refuse_samples_outside(track, s, pan, tilt)
     clip_rounding(head, pan, tilt)
     t = np.arange(s.shape[0]) / rate_hz
     return Plan(rate_hz, t, kin.forward(pan, tilt), pan, tilt, length, dropped_roll, slowed,
                 route=_route(track), waypoints=_passes(track, s, t, pan, tilt))
+
+
+def _refuse_samples_outside(track: SplineTrack, s: np.ndarray, pan: np.ndarray, tilt: np.ndarray) -> None:
+    """TargetError naming the pair of waypoints where a sample leaves a joint range beyond rounding.
+    The curve is checked on its table points first (spline_track.py), but it can bulge past a limit
+    between two of them (pan 180.003 deg between points on 180 deg, by a waypoint on the limit near
+    the zenith): the samples are what the head is sent, so they are checked too."""
+    head = track.head
+    for joint, angle in ((head.pan, pan), (head.tilt, tilt)):
+        out = np.flatnonzero((angle < joint.min_deg - PATH_SLACK_DEG) | (angle > joint.max_deg + PATH_SLACK_DEG))
+        if not out.size:
+            continue
+        farthest = float(angle[out[np.argmax(np.abs(angle[out] - (joint.min_deg + joint.max_deg) / 2))]])
+        index = int(np.clip(np.searchsorted(track.table.s_deg, s[out[0]], side="right") - 1, 0,
+                            track.table.s_deg.shape[0] - 1))    # the table point at or before it
+        problem = kin.located_limit_violation(head, joint, farthest)
+        raise TargetError(f"the path {track.pair(index)} would leave the joint limits: {problem} (by "
+                          f"{max(joint.min_deg - farthest, farthest - joint.max_deg):.2g} deg); a curve through "
+                          "waypoints is not bent back within them: move those waypoints away from the limit "
+                          "or add one between them")
 
 
 def _joints_along(track: SplineTrack, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
