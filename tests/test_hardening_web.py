@@ -25,8 +25,10 @@ pytestmark = pytest.mark.slow
 MIB = 1024 * 1024
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def web():
+    """A console of its own for each test: its head at rest where the emulator starts, no live
+    session, no job (a module-wide one let one test's motion reach the next)."""
     with served() as s:
         yield s
 
@@ -229,18 +231,34 @@ def test_torque_and_home_take_only_their_object(web, path, body, reason):
     assert [web.sim.servo(i).read_register("Torque Enable") for i in (1, 2)] == torque
 
 
+def live_state(s) -> dict:
+    return s.console.snapshot().get("live") or {}
+
+
 def test_an_offset_beyond_a_limit_is_refused_not_clamped(web):
-    settle(web)
-    r = httpx.post(web.url + "api/command", json={"by": {"tilt": 500}})
-    assert r.status_code == 400 and "tilt" in r.json()["error"] and "limit" in r.json()["error"], r.text
-    time.sleep(0)   # nothing to wait for: a refusal is answered after the check
-    assert web.servo_deg(2) < 1.0
     ok = httpx.post(web.url + "api/command", json={"by": {"tilt": 2}})
     assert ok.status_code == 200, ok.text
-    wait_for(lambda: abs(web.servo_deg(2) - 2.0) < 0.3, 30, "the 2 deg offset")
-    settle(web)
-    httpx.post(web.url + "api/command", json={"tilt": 0, "pan": 0})
-    wait_for(lambda: abs(web.servo_deg(2)) < 0.3, 30, "back to 0")
+    wait_for(lambda: live_state(web).get("settled") and live_state(web)["tilt_cmd"] == pytest.approx(2.0),
+             60, "the 2 deg offset, settled")
+    assert web.servo_deg(2) == pytest.approx(2.0, abs=0.3)
+    before_goals, before = goals(web), live_state(web)
+    r = httpx.post(web.url + "api/command", json={"by": {"tilt": 500}})
+    assert r.status_code == 400 and "tilt" in r.json()["error"] and "limit" in r.json()["error"], r.text
+    # a refusal is answered after the check: the session never received it, nothing was sent
+    after = live_state(web)
+    assert after["commands"] == before["commands"] and after["target"] == before["target"]
+    assert (after["pan_cmd"], after["tilt_cmd"]) == (before["pan_cmd"], before["tilt_cmd"])
+    assert goals(web) == before_goals
+
+
+def test_an_offset_beyond_a_limit_is_refused_before_a_live_session_starts(web):
+    before_goals = goals(web)
+    torque = [web.sim.servo(i).read_register("Torque Enable") for i in (1, 2)]
+    r = httpx.post(web.url + "api/command", json={"by": {"tilt": 500}})
+    assert r.status_code == 400 and "tilt" in r.json()["error"] and "limit" in r.json()["error"], r.text
+    assert goals(web) == before_goals
+    assert [web.sim.servo(i).read_register("Torque Enable") for i in (1, 2)] == torque
+    assert web.console.snapshot()["mode"] == "idle"     # no live session started for it either
 
 
 # ---------------------------------------------------------------------- item 10: WebSocket caps

@@ -51,14 +51,16 @@ def test_head():
 
 @contextlib.contextmanager
 def served(*, token: str | None = None, host: str = "127.0.0.1", loopback: bool = True,
-           sequences_dir: str | None = None) -> Iterator[Served]:
+           sequences_dir: str | None = None, **app_options) -> Iterator[Served]:
+    """A console on its own emulator, served on a free port; `app_options`: create_app's keywords
+    (e.g. `rate_clock`)."""
     head = test_head()
     with SimBus(head_servo_specs(head)) as sim:
         console = Console(head.with_bus(port=sim.port_path), sequences_dir=sequences_dir).start()
         sock = socket.socket()
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         sock.bind((host, 0))
-        server = uvicorn.Server(uvicorn.Config(create_app(console, token=token, loopback=loopback),
+        server = uvicorn.Server(uvicorn.Config(create_app(console, token=token, loopback=loopback, **app_options),
                                                **server_options()))
         thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, name="test-uvicorn", daemon=True)
         thread.start()

@@ -34,7 +34,7 @@ import contextlib
 import json
 import time
 from importlib import resources
-from typing import Any
+from typing import Any, Callable
 
 from starlette.applications import Starlette
 from starlette.concurrency import run_in_threadpool
@@ -70,11 +70,12 @@ class BadRequest(UsageError):
 
 
 def create_app(console: Console, *, token: str | None = None, loopback: bool = True,
-               state_hz: float = STATE_HZ) -> Starlette:
+               state_hz: float = STATE_HZ, rate_clock: Callable[[], float] = time.monotonic) -> Starlette:
     """The app over `console`. `token`: required on every request and the WebSocket (None: none
     needed; only for a loopback bind). `loopback`: the Host header must name the loopback (so a
-    foreign page cannot reach it by DNS rebinding)."""
-    api = _Api(console, state_hz, token)
+    foreign page cannot reach it by DNS rebinding). `rate_clock`: the WebSocket rate limit's clock,
+    seconds (a test's virtual one makes what is dropped independent of the machine's load)."""
+    api = _Api(console, state_hz, token, rate_clock)
     routes = [
         Route("/", api.page, include_in_schema=False),
         Route("/api/state", api.state, methods=["GET"]),
@@ -97,8 +98,10 @@ def create_app(console: Console, *, token: str | None = None, loopback: bool = T
 
 
 class _Api:
-    def __init__(self, console: Console, state_hz: float, token: str | None = None):
+    def __init__(self, console: Console, state_hz: float, token: str | None = None,
+                 rate_clock: Callable[[], float] = time.monotonic):
         self.console = console
+        self.rate_clock = rate_clock
         self.token = token
         self.sockets = 0        # WebSocket clients now
         self.period_s = 1.0 / state_hz
@@ -317,7 +320,7 @@ class _Api:
         if _is_stop(obj):      # straight to the latch, never behind this or another client's work
             self.console.stop()
             return obj
-        now_s = time.monotonic()
+        now_s = self.rate_clock()
         if not rate.take(now_s):
             complaint = rate.complaint(now_s)    # once a second at most, not once a message
             if complaint:

@@ -147,11 +147,25 @@ class Console:
         self._refuse_if_busy()
         with self._lock:
             self._refuse_if_busy()
+            if isinstance(command, TargetCommand) and isinstance(command.target, RelativeTarget) \
+                    and not (self._live is not None and self._live.running):
+                self._check_offset_from_rest(command.target)
             live = self._ensure_live()
             if isinstance(command, TargetCommand) and isinstance(command.target, RelativeTarget):
                 _check_offset(self.config, live.state(), command.target)   # beyond a limit: refused, not clamped
             live.command(command)
             self._live_quiet_since_s = self._clock()
+
+    def _check_offset_from_rest(self, offset: RelativeTarget) -> None:
+        """An offset for an idle head, checked from where it rests before a live session starts (that
+        turns torque on): a refusal changes nothing. Unread angles leave it to the session's check."""
+        try:
+            joints = self._idle().status().joints
+        except PantiltError:
+            return
+        pan_deg, tilt_deg = joints["pan"].angle_deg, joints["tilt"].angle_deg
+        if pan_deg is not None and tilt_deg is not None and math.isfinite(pan_deg) and math.isfinite(tilt_deg):
+            check_reachable(self.config, JointTarget(pan_deg + offset.dpan_deg, tilt_deg + offset.dtilt_deg))
 
     def stop(self) -> str:
         """Decelerate whatever moves to rest within the limits; never refused. What was stopped."""
