@@ -298,24 +298,43 @@ def _connects(s) -> bool:
     return False
 
 
-def test_commands_over_the_rate_are_dropped_said_once_and_stop_is_still_taken(web):
-    settle(web)
+def test_commands_over_the_rate_are_dropped_said_once_and_stop_is_still_taken():
+    # the rate limit on a clock standing still: the burst arrives at once however slowly a loaded
+    # server reads it (on real time the bucket refilled as fast as it was read, and nothing dropped)
     burst = web_app.WS_BURST * 4
-    with connect(ws_url(web)) as ws:
-        for _ in range(burst):      # far faster than WS_MESSAGES_PER_S
-            ws.send(json.dumps({"jog": {"pan": 5}, "timeout": 2}))
-        ws.send(json.dumps({"stop": True}))
-        errors = []
-        for _ in range(10_000):     # until a state shows the STOP taken (after every message before it)
-            message = json.loads(ws.recv(timeout=30))
-            if message["type"] == "error":
-                errors.append(message["error"])
-            elif (message.get("live") or {}).get("mode") in ("stop", "hold") and errors:
-                break
-    # said (at the first drop), and then at most once a second: not once for each of the ~150 dropped
-    assert 1 <= len(errors) <= 2 and all("commands dropped: at most" in e for e in errors), errors
-    wait_for(lambda: at_rest(web), 30, "the STOP to bring the head to rest")
-    settle(web)
+    with served(rate_clock=lambda: 0.0) as web:
+        log = TickLog(web.console)
+        try:
+            with connect(ws_url(web)) as ws:
+                for _ in range(burst):
+                    ws.send(json.dumps({"jog": {"pan": 5}, "timeout": 2}))
+                ws.send(json.dumps({"stop": True}))
+                # taken: the first WS_BURST jogs, then the STOP (every other message was dropped)
+                stop_number = web_app.WS_BURST + 1
+                wait_for(lambda: any(last == stop_number and mode in ("stop", "hold")
+                                     for _, mode, last, _ in list(log.seen)), 60, "a tick taking the STOP")
+                assert log.received() == stop_number
+                # an over-long message is answered whatever the rate: everything said before it
+                ws.send(json.dumps({"pad": "x" * (web_app.MAX_MESSAGE_BYTES + 10)}))
+                errors = _errors_until(ws, f"at most {web_app.MAX_MESSAGE_BYTES}", deadline_s=60)
+        finally:
+            log.close()
+        # said at the first drop and not again within the second: not once for each of the 150 dropped
+        assert len(errors) == 1 and "commands dropped: at most" in errors[0], errors
+        wait_for(lambda: at_rest(web), 60, "the STOP to bring the head to rest")
+
+
+def _errors_until(ws, marker: str, deadline_s: float) -> list[str]:
+    """The error messages received before the one containing `marker`, within `deadline_s` in all."""
+    errors: list[str] = []
+    end_s = time.monotonic() + deadline_s
+    while (left_s := end_s - time.monotonic()) > 0:
+        message = json.loads(ws.recv(timeout=left_s))
+        if message["type"] == "error":
+            if marker in message["error"]:
+                return errors
+            errors.append(message["error"])
+    raise AssertionError(f"no error containing {marker!r} within {deadline_s} s (errors before: {errors})")
 
 
 def _next_error(ws) -> dict:
