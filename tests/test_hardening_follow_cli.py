@@ -4,6 +4,7 @@ the head, and the exit code is what any bad line gives (0, the bad lines counted
 lines is summarised. A subprocess on the embedded emulator, as in test_follow_cli.py."""
 from __future__ import annotations
 
+import re
 import time
 
 import pytest
@@ -32,6 +33,10 @@ def test_huge_numbers_and_deep_nesting_are_warned_and_later_lines_still_steer(tm
     assert (columns["pan_cmd"][-1], columns["tilt_cmd"][-1]) == (pytest.approx(-12), pytest.approx(7))
 
 
+ONE_BY_ONE = re.compile(r"warning: stdin:(\d+): not JSON")
+SUMMARY = re.compile(r"warning: stdin: (\d+) more bad lines? since line (\d+), skipped \(the last, line (\d+): not JSON")
+
+
 def test_a_flood_of_bad_lines_gets_a_few_warnings_a_summary_and_the_total():
     bad = 20000
     started_s = time.monotonic()
@@ -39,10 +44,19 @@ def test_a_flood_of_bad_lines_gets_a_few_warnings_a_summary_and_the_total():
     elapsed_s = time.monotonic() - started_s
     err = done.stderr.decode()
     assert done.returncode == 0, err[-2000:]
-    warnings = [line for line in err.splitlines() if "warning" in line]
-    # the first few one by one, then at most one summary per period and the rest at the end
-    assert len(warnings) <= FIRST_WARNINGS + elapsed_s / SUMMARY_PERIOD_S + 2
-    assert "more bad lines since line" in warnings[-1]
-    summarised = sum(int(w.split("stdin: ")[1].split(" ")[0]) for w in warnings[FIRST_WARNINGS:])
-    assert summarised == bad - FIRST_WARNINGS
+    # only the bad-line warnings: a loaded machine adds others (a servo's watchdog re-armed, ...)
+    one_by_one = [int(m.group(1)) for m in ONE_BY_ONE.finditer(err)]
+    summaries = [tuple(map(int, m.groups())) for m in SUMMARY.finditer(err)]
+    assert one_by_one == list(range(1, FIRST_WARNINGS + 1)), err[-2000:]
+    assert summaries, err[-2000:]
+    # the rest said in summaries covering every later line once, in order, up to the last bad one
+    expected_from = FIRST_WARNINGS + 1
+    for count, since, last in summaries:
+        assert since == expected_from and count == last - since + 1, summaries
+        expected_from = last + 1
+    assert expected_from == bad + 1, summaries
+    # at most one a period while the flood lasts (the period on the command's own clock: never more
+    # than the time it ran, however slow), and the rest at the end (the bound on virtual time:
+    # test_hardening_commands.py)
+    assert len(summaries) <= elapsed_s / SUMMARY_PERIOD_S + 1, (summaries, elapsed_s)
     assert f"followed 1 command, {bad} bad lines skipped" in done.stdout.decode()
