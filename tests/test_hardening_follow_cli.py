@@ -34,7 +34,8 @@ def test_huge_numbers_and_deep_nesting_are_warned_and_later_lines_still_steer(tm
 
 
 ONE_BY_ONE = re.compile(r"warning: stdin:(\d+): not JSON")
-SUMMARY = re.compile(r"warning: stdin: (\d+) more bad lines? since line (\d+), skipped \(the last, line (\d+): not JSON")
+SUMMARY = re.compile(r"warning: stdin: (\d+) more bad lines? since line (\d+), skipped "
+                     r"\(the last, line (\d+): not JSON")
 
 
 def test_a_flood_of_bad_lines_gets_a_few_warnings_a_summary_and_the_total():

@@ -249,7 +249,8 @@ def test_random_waypoint_sets_keep_every_joint_limit_or_are_refused_by_name(wayp
 def test_a_curve_bulging_past_a_limit_between_its_table_points_is_refused_not_sent():
     # found by the random test above: pan on 180 deg at the checked table points, 180.003 deg between
     # them (the curve crosses pan 180 on its way to waypoint 1, near the zenith), once sent as it was
-    waypoints = [JointTarget(180.0, 89.9), JointTarget(-180.0, 90.0), JointTarget(-113.31534254427987, 18.106311160333178)]
+    waypoints = [JointTarget(180.0, 89.9), JointTarget(-180.0, 90.0),
+                 JointTarget(-113.31534254427987, 18.106311160333178)]
     with pytest.raises(TargetError, match=r"the path between the start and waypoint 1 would leave the joint limits: "
                                           r"pan .* above the pan limit 180.0 deg \(by 0.003 deg\)"):
         plan_through(_head(), 5.0, 43.0, waypoints, speed_dps=14.16282534481273, accel_dps2=180.0, rate_hz=100.0)
