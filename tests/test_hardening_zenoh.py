@@ -3,6 +3,7 @@ listener's `dictionary_file` alone, so a user and password without it would star
 every client; such a configuration is refused at start, in one line naming what is missing."""
 from __future__ import annotations
 
+import socket
 import subprocess
 import sys
 
@@ -48,21 +49,35 @@ def test_pantilt_serve_with_the_readme_example_says_what_is_missing_and_exits_2(
     assert done.returncode == 2 and len(err.splitlines()) == 1 and "dictionary_file" in err, err
 
 
-def usrpwd_listener(tmp_path, port: int):
-    """A bare Zenoh peer listening on loopback with usrpwd and a dictionary (no head behind it)."""
+def usrpwd_listener(tmp_path):
+    """(a bare Zenoh peer listening on a free loopback port with usrpwd and a dictionary, no head
+    behind it; the port). A port of its own each time: a fixed one was taken by another run."""
     import json
 
     import zenoh
 
     users = tmp_path / "users.txt"
     users.write_text("rig:s3cret-enough\n")
-    config = zenoh.Config()
-    for key, value in {"mode": "peer", "scouting/multicast/enabled": False,
-                       "listen/endpoints": [f"tcp/127.0.0.1:{port}"],
-                       "transport/auth/usrpwd": {"user": "rig", "password": "s3cret-enough",
-                                                 "dictionary_file": str(users)}}.items():
-        config.insert_json5(key, json.dumps(value))
-    return zenoh.open(config)
+    for _ in range(20):     # a free port can be taken between finding it and listening on it
+        port = free_port()
+        config = zenoh.Config()
+        for key, value in {"mode": "peer", "scouting/multicast/enabled": False,
+                           "listen/endpoints": [f"tcp/127.0.0.1:{port}"],
+                           "transport/auth/usrpwd": {"user": "rig", "password": "s3cret-enough",
+                                                     "dictionary_file": str(users)}}.items():
+            config.insert_json5(key, json.dumps(value))
+        try:
+            return zenoh.open(config), port
+        except zenoh.ZError as err:
+            if "Address already in use" not in str(err):
+                raise
+    raise AssertionError("no free loopback port for the Zenoh listener in 20 tries")
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
 def client_config(tmp_path, password: str):
@@ -76,14 +91,14 @@ def test_a_refused_handshake_is_named_on_the_client_side(tmp_path, password, say
     from pantilt.controller.errors import PortError
     from pantilt.controller.network.remote import RemoteHead
 
-    listener = usrpwd_listener(tmp_path, 17461)
+    listener, port = usrpwd_listener(tmp_path)
     try:
-        options = NetworkOptions(connect=("tcp/127.0.0.1:17461",), config_file=client_config(tmp_path, password))
+        options = NetworkOptions(connect=(f"tcp/127.0.0.1:{port}",), config_file=client_config(tmp_path, password))
         with RemoteHead("cam", options) as head:
             with pytest.raises(PortError) as caught:
                 head.request("describe", {})
         text = str(caught.value)
         assert "no head named cam answers" in text
-        assert ("no Zenoh link to tcp/127.0.0.1:17461" in text and "dictionary_file" in text) == says_link, text
+        assert (f"no Zenoh link to tcp/127.0.0.1:{port}" in text and "dictionary_file" in text) == says_link, text
     finally:
         listener.close()
