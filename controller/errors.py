@@ -100,10 +100,11 @@ class FollowingError(MotionError):
 
 
 class MotionInterrupted(MotionError):
-    """A stop signal (SIGINT, SIGTERM, SIGHUP, SIGQUIT) arrived during a bus session; a moving
-    head was decelerated to a stop first. Exit code 128 + the signal number."""
+    """A stop signal (SIGINT, SIGTERM, SIGHUP, SIGQUIT) or a stop asked for (`Head.stop()`, a
+    stop token: `signal_number` None) arrived during a bus session; a moving head was decelerated
+    to a stop first. Exit code 128 + the signal number (130, as for Ctrl-C, for a stop without one)."""
 
-    def __init__(self, message: str, signal_number: int):
+    def __init__(self, message: str, signal_number: int | None):
         self.signal_number = signal_number
-        self.exit_code = 128 + int(signal_number)
+        self.exit_code = 128 + int(2 if signal_number is None else signal_number)   # 2: SIGINT
         super().__init__(message)

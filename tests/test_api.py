@@ -244,14 +244,15 @@ def test_all_lists_names_that_exist_and_the_errors_are_the_tree():
 
 
 def test_a_stop_signal_mid_move_raises_and_applies_the_exit_policy_at_once(sim):
-    # Ctrl-C during a move: the head decelerates, MotionInterrupted (not KeyboardInterrupt), and the
-    # exit policy is applied before the error reaches the script, even one that catches it.
+    # Ctrl-C during a move of a head asked to take the signals: the head decelerates,
+    # MotionInterrupted (not KeyboardInterrupt), and the exit policy is applied before the error
+    # reaches the script, even one that catches it.
     def escaped(signum, _frame):
         raise AssertionError("the signal escaped the head")
 
     previous = signal.signal(signal.SIGINT, escaped)
     try:
-        with Head.open(config_on("sim", on_exit="torque_off")) as head:
+        with Head.open(config_on("sim", on_exit="torque_off"), handle_signals=True) as head:
             with pytest.raises(api.MotionInterrupted) as info:
                 head.move_to(90, 0, speed_dps=45, on_planned=lambda plan: os.kill(os.getpid(), signal.SIGINT))
             assert info.value.exit_code == 130

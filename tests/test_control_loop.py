@@ -18,7 +18,7 @@ import pytest
 from pantilt.controller.errors import BusError, MotionError, MotionInterrupted, ServoTimeoutError
 from pantilt.controller.motion.planner import plan_move
 from pantilt.controller.motion.targets import JointTarget
-from pantilt.controller.runtime.control_loop import ControlLoop
+from pantilt.controller.runtime.control_loop import ControlLoop, SignalLatch
 from pantilt.controller.runtime.trace import TraceWriter, read_trace, trace_columns
 from pantilt.controller.settings.model import DEFAULT_HEAD
 
@@ -138,7 +138,8 @@ def test_signal_mid_move_decelerates_within_accel_limit(signum, exit_code, tmp_p
     kill_at = plan.n_samples // 2
     bus = ScriptedBus(clock, hooks={kill_at: lambda: os.kill(os.getpid(), signum)})
     trace_path = str(tmp_path / "trace.csv")
-    with TraceWriter(trace_path, trace_columns(with_measured=True)) as trace:
+    # the handlers are the caller's to install (the CLI's latch, `Head.open(handle_signals=True)`)
+    with TraceWriter(trace_path, trace_columns(with_measured=True)) as trace, SignalLatch(handle_signals=True):
         loop = ControlLoop(DEFAULT_HEAD, bus, trace=trace, sleep=clock.sleep, clock=clock.clock)
         with pytest.raises(MotionInterrupted) as caught:
             loop.run(plan)

@@ -134,7 +134,7 @@ def test_torque_switched_off_under_a_moving_joint_is_named(tmp_path):
     assert text.startswith("tilt (servo 2) stopped following its command")
     assert "likely cause: its torque is off" in text
     assert "following_tolerance_deg 10" in text
-    assert loop.result.stop_reason == f"fault: {text}"
+    assert loop.result.stop_text == f"fault: {text}"
 
 
 def test_a_joint_that_follows_is_never_stopped_even_at_one_tick_per_second():

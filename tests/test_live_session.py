@@ -68,14 +68,27 @@ ROUNDING_DEG = 0.5e-6
 
 
 def assert_within_limits(trace_path, head=DEFAULT_HEAD):
-    """Positions, velocities and accelerations of the commanded samples within the joint limits."""
+    """Positions, velocities and accelerations of the commanded samples within the joint limits:
+    the speed also over the real send times (`t_sent`: the step clamp's bound, goal_limiter.py),
+    the acceleration on the tick grid except at the steps the clamp cut short (a late tick on this
+    real-time bus: their speed over `t_sent` is at the cap)."""
     t, pan, tilt = commanded(trace_path)
+    t_sent = read_trace(str(trace_path))[0]["t_sent"]
+    dt_sent = np.diff(t_sent)
+    clamped = np.zeros(len(dt_sent), dtype=bool)
+    for joint, angle in ((head.pan, pan), (head.tilt, tilt)):
+        # t_sent is rounded to 1e-6 s too
+        wall_dps = np.abs(np.diff(angle)) / dt_sent
+        slack_dps = (2 * ROUNDING_DEG + joint.max_velocity_dps * 2 * 0.5e-6) / dt_sent
+        assert (wall_dps <= joint.max_velocity_dps + slack_dps + 1e-9).all()
+        clamped |= wall_dps >= joint.max_velocity_dps * (1 - 1e-3)
     for joint, angle in ((head.pan, pan), (head.tilt, tilt)):
         assert angle.min() >= joint.min_deg - ROUNDING_DEG and angle.max() <= joint.max_deg + ROUNDING_DEG
         velocity = np.diff(angle) / DT
         assert np.abs(velocity).max() <= joint.max_velocity_dps + 2 * ROUNDING_DEG / DT + 1e-9
         accel = np.diff(velocity) / DT
-        assert np.abs(accel).max() <= joint.max_accel_dps2 + 4 * ROUNDING_DEG / DT ** 2 + 1e-9
+        unclamped = ~(clamped[1:] | clamped[:-1])
+        assert np.abs(accel[unclamped]).max() <= joint.max_accel_dps2 + 4 * ROUNDING_DEG / DT ** 2 + 1e-9
 
 
 def test_a_target_from_rest_moves_as_move_to_would(sim, tmp_path):
@@ -94,12 +107,19 @@ def test_a_target_from_rest_moves_as_move_to_would(sim, tmp_path):
     t, pan, tilt = commanded(trace)
     moving = np.flatnonzero((np.abs(np.diff(pan)) > 1e-12) | (np.abs(np.diff(tilt)) > 1e-12))
     took_s = (moving[-1] - moving[0] + 1) * DT
-    assert took_s == pytest.approx(plan.duration_s, abs=3 * DT)     # the same move, tick for tick
-    # ... and the same path: the samples are the planner's, in order (its sample 0 is the start,
-    # before the first tick)
+    # the same move, tick for tick, but for what the step clamp held back: at most a tick for each
+    # tick that came less than a period after the one before (a late one on this real-time bus)
+    early_ticks = int((np.diff(read_trace(str(trace))[0]["t_sent"]) < DT).sum())
+    assert plan.duration_s - 3 * DT <= took_s <= plan.duration_s + (3 + early_ticks) * DT
+    # ... and the same path: the samples are the planner's, in order, or points between two of
+    # them when the clamp held the path back (its sample 0 is the start, before the first tick)
     first = moving[0]
-    np.testing.assert_allclose(pan[first:first + plan.n_samples - 1], plan.pan_deg[1:], atol=2e-6)
-    np.testing.assert_allclose(tilt[first:first + plan.n_samples - 1], plan.tilt_deg[1:], atol=2e-6)
+    index = np.interp(pan[first:moving[-1] + 2], plan.pan_deg, np.arange(plan.n_samples))  # pan rises here
+    np.testing.assert_allclose(tilt[first:moving[-1] + 2], np.interp(index, np.arange(plan.n_samples), plan.tilt_deg),
+                               atol=2e-6)
+    # in order, never sped up (up to the trace's 1e-6 deg rounding of the slow first and last steps)
+    assert (np.diff(index) >= -1e-3).all() and (np.diff(index) <= 1 + 1e-3).all()
+    assert index[-1] == pytest.approx(plan.n_samples - 1)
 
 
 def test_a_new_target_mid_move_is_taken_up_without_a_stop_or_a_jump(sim, tmp_path):
@@ -223,7 +243,7 @@ def test_a_servo_unplugged_while_following_stops_the_head_and_names_it(sim):
 
 def test_a_stop_signal_decelerates_and_raises_motion_interrupted(sim, tmp_path):
     trace = tmp_path / "sig.csv"
-    with Head.open(config_on(sim.port_path)) as head:
+    with Head.open(config_on(sim.port_path), handle_signals=True) as head:
         with pytest.raises(MotionInterrupted) as caught:
             with head.follow(trace=str(trace)) as live:
                 live.jog(pan_dps=60, timeout_s=10)

@@ -65,7 +65,7 @@ def test_a_trace_that_fails_mid_move_decelerates_within_the_limits_then_raises(t
     assert abs(velocity[-1]) <= DEFAULT_HEAD.pan.max_accel_dps2 / plan.rate_hz   # at rest the tick after
     assert np.all(np.abs(accel) <= DEFAULT_HEAD.pan.max_accel_dps2 + 1e-6)
     assert pan[-1] < 79.0                                       # stopped short, not run on to the end
-    assert loop.result.stop_reason.startswith("fault: cannot write the trace")
+    assert loop.result.stop_text.startswith("fault: cannot write the trace")
 
 
 def test_a_trace_that_fails_on_its_summary_line_leaves_the_head_at_the_target_and_raises(tmp_path):
@@ -73,7 +73,9 @@ def test_a_trace_that_fails_on_its_summary_line_leaves_the_head_at_the_target_an
     bus = ScriptedBus(clock)
     plan = make_plan(pan_deg=10.0, tilt_deg=0.0)
     full = TraceWriter(str(tmp_path / "full.csv"), trace_columns(with_measured=True))
-    ControlLoop(DEFAULT_HEAD, ScriptedBus(FakeClock()), trace=full, sleep=FakeClock().sleep).run(plan)
+    reference_clock = FakeClock()   # the same clock for sleeping and reading: the rows come one period apart
+    ControlLoop(DEFAULT_HEAD, ScriptedBus(reference_clock), trace=full, sleep=reference_clock.sleep,
+                clock=reference_clock.clock).run(plan)
     full.close()
     rows_size = os.path.getsize(tmp_path / "full.csv") - len(",".join(full.columns) + "\n")
     trace = failing_trace(tmp_path, room=rows_size - 20)      # every row fits, the summary does not

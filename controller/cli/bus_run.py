@@ -37,7 +37,7 @@ def execute_timeline(head: HeadConfig, build_plan: PlanBuilder, *, progress_labe
     the bus opens, it is not opened; after, the next run stops before its first tick; either way
     MotionInterrupted and a trace `# stop:` line, and the exit policy once the bus was open.
     """
-    with SignalLatch() as signals:
+    with SignalLatch(handle_signals=True) as signals:
         session = BusSession(head, progress=progress_line, warn=warn)
         try:
             session.run(build_plan, signals=signals, on_arrival=arrival_reporter(progress_label), **options)

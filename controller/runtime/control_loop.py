@@ -28,23 +28,26 @@ The bus is a `StreamingBus` (below: every method and attribute the loop uses), w
 from __future__ import annotations
 
 import math
-import signal
-import threading
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping, Protocol, Sequence
 
 from ..errors import BusError, FollowingError, MotionError, MotionInterrupted, OutputError, ServoError
+from ..geometry import kinematics as kin
 from ..motion.plan import Plan
 from ..motion.planner import plan_stop
 from ..settings.model import HeadConfig
 from .bus_reading import BusReading
 from .following_error import FollowingMonitor
+from .goal_limiter import GoalLimiter, PathFollower
 from .stale_reads import StaleReadMonitor
-from .stop_signals import STOP_SIGNALS, handled_stop_signals
+from .stop_signals import SignalLatch
+from .stop_token import StopReason, StopToken, stop_line
 from .tick_stats import ErrorHistogram
 from .timer_slack import tight_timer_slack
-from .trace import TraceWriter
+from .trace import TIMING_COLUMNS, TraceWriter
+
+__all__ = ["ControlLoop", "RunResult", "SignalLatch", "StopReason", "StreamingBus", "TickInfo"]
 
 
 class FaultCounts(Protocol):
@@ -104,7 +107,9 @@ class RunResult:
     ticks_sent: int = 0
     ticks_late: int = 0
     stale_ticks: int = 0
-    stop_reason: str = "done"
+    stop_reason: StopReason = StopReason.DONE
+    stop_detail: str = ""                  # a fault's message (the trace prints `fault: <detail>`)
+    ticks_held: int = 0                    # ticks whose goal the step clamp held back (goal_limiter.py)
     settled: bool = False
     final_reading: BusReading | None = None
     arrived_after_s: float | None = None   # last run: from its start to the read-back settling
@@ -112,11 +117,32 @@ class RunResult:
     plan: Plan | None = None               # the plan run (set by the session)
 
     @property
+    def stop_text(self) -> str:
+        """The stop reason as the trace's `# stop:` line words it: `done`, `fault: <detail>`."""
+        return stop_line(self.stop_reason, self.stop_detail)
+
+    def fail(self, err: BaseException) -> None:
+        self.stop_reason, self.stop_detail = StopReason.FAULT, str(err)
+
+    @property
     def duration_s(self) -> float | None:
         """How long the move took: to the read-back settling, else the plan's duration."""
         if self.arrived_after_s is not None:
             return self.arrived_after_s
         return None if self.plan is None else self.plan.duration_s
+
+
+@dataclass(frozen=True)
+class _Sent:
+    """A tick's goal as sent: sample `i` of `plan` (`reached`), or a point along the path before it."""
+
+    plan: Plan
+    i: int
+    t_s: float                   # trace time
+    goal: tuple[float, float]    # (pan_deg, tilt_deg) written
+    reached: bool
+    stopping: bool
+    sent_s: float                # the loop's clock when it was written
 
 
 @dataclass(frozen=True)
@@ -128,82 +154,28 @@ class _KeptReading:
     stale: bool = True
 
 
-class SignalLatch:
-    """Turns the stop signals (SIGINT, SIGTERM, SIGHUP, SIGQUIT) into a flag while entered (main
-    thread only).
-
-    Latches nest: an inner one starts with a signal its outer one already caught and hands its
-    own to the outer one on exit. A session holding one from opening the bus to closing it
-    (`session.py`) thus misses no signal between runs: the next run stops at once.
-    """
-
-    SIGNALS = STOP_SIGNALS
-    # this thread's innermost entered latch: off the main thread no handler links a latch to the one
-    # it nests in, so a stop asked of the outer one (`Head.request_stop`) reaches the control loop's
-    _entered = threading.local()
-
-    def __init__(self):
-        self._signal_number: int | None = None
-        self._previous: dict[int, object] = {}
-        self._outer: SignalLatch | None = None
-        self._enclosing: SignalLatch | None = None
-
-    @property
-    def signal_number(self) -> int | None:
-        """The stop signal caught (or asked for from another thread), by this latch or one it nests in."""
-        if self._signal_number is None and self._outer is not None:
-            return self._outer.signal_number
-        return self._signal_number
-
-    @signal_number.setter
-    def signal_number(self, value: int | None) -> None:
-        self._signal_number = value
-
-    def _handle(self, signum, _frame):
-        if self._signal_number is None:
-            self._signal_number = signum
-
-    def __enter__(self):
-        if threading.current_thread() is threading.main_thread():
-            for signum in handled_stop_signals():
-                self._previous[signum] = previous = signal.signal(signum, self._handle)
-                if isinstance(getattr(previous, "__self__", None), SignalLatch):
-                    self._outer = previous.__self__
-        self._enclosing = getattr(self._entered, "latch", None)
-        if self._outer is None:
-            self._outer = self._enclosing
-        self._entered.latch = self
-        if self._outer is not None and self._signal_number is None:
-            self._signal_number = self._outer.signal_number
-        return self
-
-    def __exit__(self, *exc):
-        for signum, handler in self._previous.items():
-            signal.signal(signum, handler)
-        self._previous.clear()
-        self._entered.latch = self._enclosing
-        self._enclosing = None
-        if self._outer is not None and self._outer.signal_number is None:
-            self._outer.signal_number = self._signal_number
-        self._outer = None
-
-
 class ControlLoop:
     """Streams one plan to the bus at the plan's rate. Use `run()` once per plan."""
 
     def __init__(self, head: HeadConfig, bus: StreamingBus, *, trace: TraceWriter | None = None,
                  progress: ProgressSink | None = None, with_step: bool = False,
-                 sleep: Callable[[float], None] = time.sleep, clock: Callable[[], float] = time.monotonic):
+                 sleep: Callable[[float], None] = time.sleep, clock: Callable[[], float] = time.monotonic,
+                 stop_token: StopToken | None = None):
         self.head, self.bus, self.trace, self.progress = head, bus, trace, progress
         self.with_step = with_step
+        self.stop_token = stop_token      # the caller's cancellation, besides any enclosing latch
+        # traces opened with the timing columns (`session.py`) get them; older callers' do not
+        self._timed = trace is not None and trace.columns[-len(TIMING_COLUMNS):] == TIMING_COLUMNS
+        self._limiter = GoalLimiter([joint.max_velocity_dps for joint in head.joints])
+        self._follower = PathFollower(self._limiter)
+        self._origin_s = math.nan    # the loop's clock when the run started (t_sent, t_read count from it)
         self._sleep, self._clock = sleep, clock
         self.result = RunResult()
         self._t_last_s = 0.0        # trace time of the last sample sent
         self._last_cmd: tuple[float, float] | None = None       # (pan_deg, tilt_deg) last sent
         self._prev_cmd: tuple[float, float] | None = None
         self._stale = StaleReadMonitor(head)
-        # (plan, i, t_s, reading, stopping): read, row not yet written
-        self._pending: tuple[Plan, int, float, Any, bool] | None = None
+        self._pending: tuple[_Sent, Any, float] | None = None   # (tick, reading, t_read): row not yet written
         self._following = FollowingMonitor(head)
         self._target: tuple[float, float] | None = None   # (pan_deg, tilt_deg) the running plan ends at
         self._settled_since_s: float | None = None   # trace time from which the read-back has stayed there
@@ -216,29 +188,32 @@ class ControlLoop:
         Several plans may be run one after the other on one loop (passes of a looping sequence):
         trace time and counters continue; `summarize=False` leaves the `# stop:` line to a later run.
         """
-        with SignalLatch() as latch, tight_timer_slack():
+        with SignalLatch(token=self.stop_token) as latch, tight_timer_slack():
             try:
                 start_s = self._t_last_s
                 self._target = (float(plan.pan_deg[-1]), float(plan.tilt_deg[-1]))
                 self._settled_since_s = None
                 self.result.arrived_after_s = None
-                self._stream(plan, latch, stopping=False)
-                if latch.signal_number is None:
-                    self._settle(plan, latch)
-                    if self.result.settled and self._settled_since_s is not None:   # measured, not planned
-                        self.result.arrived_after_s = self._settled_since_s - start_s   # (a servo may lag)
-                if latch.signal_number is not None:
-                    name = signal.Signals(latch.signal_number).name
-                    self.result.stop_reason = f"stopped by {name}"
+                try:
+                    self._stream(plan, latch, stopping=False)
+                    if not latch.is_set:
+                        self._settle(plan, latch)
+                except KeyboardInterrupt:   # not from pantilt's handlers: brake all the same, then go on
+                    self._brake_interrupted(plan, latch)
+                    raise
+                if not latch.is_set and self.result.settled and self._settled_since_s is not None:
+                    self.result.arrived_after_s = self._settled_since_s - start_s   # measured (a servo may lag)
+                if latch.is_set:
+                    self.result.stop_reason = StopReason.for_stop(latch.signal_number)
                     what = "decelerated to a stop" if self.result.ticks_sent else "stopped before moving"
                     pan_deg, tilt_deg = self._sent()
                     raise MotionInterrupted(
-                        f"{name}: {what} at pan {pan_deg:.1f} deg, "
+                        f"{latch.describe()}: {what} at pan {pan_deg:.1f} deg, "
                         f"tilt {tilt_deg:.1f} deg", latch.signal_number)
             except BaseException as err:
                 self._catch_up()
-                if self.result.stop_reason in ("done", "stopping"):
-                    self.result.stop_reason = f"fault: {err}"
+                if self.result.stop_reason in (StopReason.DONE, StopReason.STOPPING):
+                    self.result.fail(err)
                 self._summary()  # the trace says why it ends, whatever ended it
                 self._output_error = None   # what ended the run is the error to report
                 raise
@@ -254,10 +229,20 @@ class ControlLoop:
         assert self._last_cmd is not None, "nothing was sent yet"
         return self._last_cmd
 
-    def end_trace(self, stop_reason: str) -> None:
+    def end_trace(self, stop_reason: StopReason, detail: str = "") -> None:
         """The trace's `# stop:` line for runs that ended between `run()`s (a next pass refused)."""
-        self.result.stop_reason = stop_reason
+        self.result.stop_reason, self.result.stop_detail = stop_reason, detail
         self._summary()
+
+    def _brake_interrupted(self, plan: Plan, latch: SignalLatch) -> None:
+        """A KeyboardInterrupt raised inside the run (no handler of pantilt's installed): decelerate
+        from the last command within the limits before it goes on (the session then applies the
+        exit policy). A second one during the stop cuts the stop short."""
+        self.result.stop_reason = StopReason.INTERRUPTED
+        if self._last_cmd is None:
+            return   # nothing was sent: the head is where it was
+        self._catch_up()
+        self._decelerate(plan.rate_hz, latch, reason=None)
 
     @property
     def trace_time_s(self) -> float:
@@ -266,58 +251,77 @@ class ControlLoop:
 
     # -- the loop ---------------------------------------------------------------------------------
     def _stream(self, plan: Plan, latch: SignalLatch, stopping: bool) -> None:
+        """Send samples 1.. of `plan`, each once and in order, one tick each; a tick whose sample is
+        farther than the joints' speed allows since the last send (it came late, or early after a
+        late one) sends the nearest allowed goal and holds the path's clock back a tick."""
         period_s = 1.0 / plan.rate_hz
         total = plan.n_samples
+        anchor_s = self._clock()
         if self._last_cmd is None:  # sample 0 is where the head already is
             self._last_cmd = self._prev_cmd = (float(plan.pan_deg[0]), float(plan.tilt_deg[0]))
+            self._limiter.reset(self._last_cmd, anchor_s)
+            self._origin_s = anchor_s
         base_s = self._t_last_s     # this plan's sample 0 is the last sample sent
         self.bus.set_tick_period_s(period_s)
-        anchor_s = self._clock()
-        for i in range(1, total):
-            if not stopping and latch.signal_number is not None:
+        follower = self._follower
+        follower.restart()
+        tick = 1
+        while follower.position < total - 1:
+            if not stopping and latch.is_set:
                 self._decelerate(plan.rate_hz, latch, reason=None)
                 return
-            deadline_s = anchor_s + i * period_s
+            deadline_s = anchor_s + tick * period_s
             now_s = self._clock()
             if deadline_s > now_s:
                 self._sleep(deadline_s - now_s)
                 now_s = self._clock()
             lateness_s = now_s - deadline_s
             self.result.period_errors.add(abs(lateness_s))
-            if lateness_s > period_s:  # fell behind a whole tick: re-anchor, never burst samples
+            if lateness_s > period_s:  # fell behind a whole tick: re-anchor (the clamp keeps the step)
                 self.result.ticks_late += 1
-                anchor_s = now_s - i * period_s
-            self._tick(plan, i, base_s, stopping, latch, next_tick_s=anchor_s + (i + 1) * period_s)
+                anchor_s = now_s - tick * period_s
+            self._tick(plan, base_s, stopping, latch, now_s, next_tick_s=anchor_s + (tick + 1) * period_s)
+            tick += 1
         self._catch_up()
 
-    def _tick(self, plan: Plan, i: int, base_s: float, stopping: bool, latch: SignalLatch,
-              next_tick_s: float) -> None:
-        """Send sample `i`; while its replies are on the wire, finish the previous tick's trace row
-        and progress and prepare sample `i + 1`'s packet; then take the reading, which is needed
-        by `next_tick_s` (re-reads of a failed servo must fit before it).
+    def _tick(self, plan: Plan, base_s: float, stopping: bool, latch: SignalLatch,
+              now_s: float, next_tick_s: float) -> None:
+        """Send the next sample (or, clamped, the farthest goal along the path toward it:
+        `goal_limiter.py`); while its replies are on the wire, finish the previous tick's trace row
+        and progress and prepare the next packet; then take the reading, which is needed by
+        `next_tick_s` (re-reads of a failed servo must fit before it).
 
         The bookkeeping waits for the bus instead of the bus for it: on a 1 Mbps bus the request and
         replies hold the wire ~0.8 ms a tick, time the loop would otherwise spend idle in select()."""
-        pan_deg, tilt_deg = float(plan.pan_deg[i]), float(plan.tilt_deg[i])
-        self.bus.write_goal_deg(pan_deg, tilt_deg)
-        self._prev_cmd, self._last_cmd = self._last_cmd, (pan_deg, tilt_deg)
-        self._t_last_s = base_s + float(plan.t_s[i])
+        follower = self._follower
+        held_before = follower.held
+        goal, on_sample = follower.step(lambda k: (float(plan.pan_deg[k]), float(plan.tilt_deg[k])),
+                                        plan.n_samples - 1, now_s)
+        self.bus.write_goal_deg(*goal)
+        self._prev_cmd, self._last_cmd = self._last_cmd, goal
+        position = follower.position
+        i = math.ceil(position)
+        # trace time: one period a tick; the samples after a clamp come later by what it held back
+        self._t_last_s = base_s + float(plan.t_s[int(position)]) + (position - int(position) + follower.held) \
+            / plan.rate_hz
         self.result.ticks_sent += 1
+        self.result.ticks_held += follower.held > held_before
+        sent = _Sent(plan, i, self._t_last_s, goal, on_sample, stopping, now_s)
         self._catch_up()
-        if i + 1 < plan.n_samples:
+        if on_sample and i + 1 < plan.n_samples:
             self.bus.prepare_goal_deg(float(plan.pan_deg[i + 1]), float(plan.tilt_deg[i + 1]))
         try:
             reading = self.bus.read_present(deadline_s=next_tick_s)
         except BusError as err:
-            self._unread_row(plan, i, self._t_last_s)  # the goal went out: the trace must show the tick
+            self._unread_row(sent)  # the goal went out: the trace must show the tick
             if not isinstance(err, ServoError):
                 raise  # the port itself is gone: nothing more can be sent
             if stopping:
                 return  # already stopping: the stop itself must not be cut short
-            self.result.stop_reason = f"fault: {err}"
+            self.result.fail(err)
             self._decelerate(plan.rate_hz, latch, reason=err)
             raise
-        self._pending = (plan, i, self._t_last_s, reading, stopping)
+        self._pending = (sent, reading, self._clock())
         self.result.final_reading = reading
         self._note_arrival(reading, self._t_last_s)
         self._check_stale(plan, reading, stopping, latch)
@@ -330,13 +334,15 @@ class ControlLoop:
         """The trace row and progress report of the last tick read, if not done yet."""
         if self._pending is None:
             return
-        plan, i, t_s, reading, stopping = self._pending
+        sent, reading, read_s = self._pending
         self._pending = None
-        self._row(plan, i, t_s, reading)
+        self._row(sent, reading, read_s)
         if self.progress is not None:
+            plan = sent.plan
             try:
-                self.progress(TickInfo(i, plan.n_samples, t_s, float(plan.pan_deg[i]), float(plan.tilt_deg[i]),
-                                       None if plan.step is None else int(plan.step[i]), stopping))
+                self.progress(TickInfo(sent.i if sent.reached else sent.i - 1, plan.n_samples, sent.t_s,
+                                       sent.goal[0], sent.goal[1],
+                                       None if plan.step is None else int(plan.step[sent.i]), sent.stopping))
             except OSError:   # the terminal went away: the display goes, the motion does not depend on it
                 self.progress = None
 
@@ -345,7 +351,7 @@ class ControlLoop:
         user asked to record should not go on unrecorded, and a `loop: forever` never ends), then
         raise naming the file and the reason."""
         err, self._output_error = self._output_error, None
-        self.result.stop_reason = f"fault: {err}"
+        self.result.fail(err)
         self._decelerate(plan.rate_hz, latch, reason=err)
         pan_deg, tilt_deg = self._sent()
         raise OutputError(f"{err}; the head decelerated to a stop at pan {pan_deg:.1f} deg, "
@@ -357,7 +363,7 @@ class ControlLoop:
             self.result.stale_ticks += 1
         err = self._stale.check(reading, self._clock())
         if err is not None and not stopping:
-            self.result.stop_reason = f"fault: {err}"
+            self.result.fail(err)
             self._decelerate(plan.rate_hz, latch, reason=err)
             raise err
 
@@ -369,7 +375,7 @@ class ControlLoop:
         if lag is None:
             return
         err = FollowingError(self._following.describe(lag, self.bus.lag_cause(lag.servo_id)), lag.servo_id)
-        self.result.stop_reason = f"fault: {err}"
+        self.result.fail(err)
         if rate_hz is not None:
             self._decelerate(rate_hz, latch, reason=err)
         raise err
@@ -381,8 +387,8 @@ class ControlLoop:
         assert prev is not None, "the previous command is set with the first"
         velocity = ((last[0] - prev[0]) * rate, (last[1] - prev[1]) * rate)
         stop = plan_stop(self.head, last[0], last[1], velocity[0], velocity[1], rate)
-        if self.result.stop_reason == "done":
-            self.result.stop_reason = "stopping"
+        if self.result.stop_reason is StopReason.DONE:
+            self.result.stop_reason = StopReason.STOPPING
         self._stream(stop, latch, stopping=True)
 
     def _settle(self, plan: Plan, latch: SignalLatch) -> None:
@@ -399,38 +405,40 @@ class ControlLoop:
                 if self._settled_since_s is None:   # e.g. a plan that never sent a tick
                     self._settled_since_s = self._t_last_s
                 return
-            if latch.signal_number is not None:
+            if latch.is_set:
                 return
             if self._clock() >= deadline_s:
                 where = "no reading" if reading is None else \
                     f"pan {reading.pan_deg:.2f} deg at {reading.pan_velocity_dps:.1f} deg/s, " \
                     f"tilt {reading.tilt_deg:.2f} deg at {reading.tilt_velocity_dps:.1f} deg/s"
-                self.result.stop_reason = "fault: did not settle"
+                self.result.stop_reason, self.result.stop_detail = StopReason.FAULT, "did not settle"
                 raise MotionError(
                     f"the head did not reach pan {target[0]:.2f} deg, tilt {target[1]:.2f} deg within "
                     f"{motion.settle_timeout_s:g} s (last read: {where}; tolerance "
                     f"{motion.settle_tolerance_deg:g} deg){self._unsettled_causes(reading, target)}")
             self._sleep(period_s)
             ticks += 1
-            self.bus.write_goal_deg(*target)
+            sent_s = self._clock()
+            goal, _ = self._limiter.next_goal(target, sent_s)   # the target itself: the stream ended there
+            self.bus.write_goal_deg(*goal)
             t_s, step = self._t_last_s + ticks * period_s, None if plan.step is None else int(plan.step[-1])
             try:
                 reading = self.bus.read_present()
             except BusError:
                 self.result.stale_ticks += 1
                 if self.trace is not None:
-                    self._write(t_s, plan.quat_wxyz[-1], target, step, self._kept_reading())
+                    self._write(t_s, plan.quat_wxyz[-1], goal, step, self._kept_reading(), sent_s, math.nan)
                 raise
             self.result.final_reading = reading
             self._note_arrival(reading, t_s)
             if reading.stale:
                 self.result.stale_ticks += 1
             if self.trace is not None:
-                self._write(t_s, plan.quat_wxyz[-1], target, step, reading)
+                self._write(t_s, plan.quat_wxyz[-1], goal, step, reading, sent_s, self._clock())
             self._check_following(target, reading, None, latch)
             if self._output_error is not None:   # holding the final goal: nothing to decelerate
                 err, self._output_error = self._output_error, None
-                self.result.stop_reason = f"fault: {err}"
+                self.result.fail(err)
                 raise err
 
     def _unsettled_causes(self, reading: BusReading | None, target: tuple[float, float]) -> str:
@@ -466,23 +474,25 @@ class ControlLoop:
                 and abs(reading.tilt_velocity_dps) <= AT_REST_DPS)
 
     # -- trace ------------------------------------------------------------------------------------
-    def _row(self, plan: Plan, i: int, t_s: float, reading) -> None:
+    def _row(self, sent: "_Sent", reading, read_s: float) -> None:
         if self.trace is None:
             return
+        plan, i = sent.plan, sent.i
         step = None if plan.step is None else int(plan.step[i])
-        self._write(t_s, plan.quat_wxyz[i], (float(plan.pan_deg[i]), float(plan.tilt_deg[i])), step, reading)
+        quat = plan.quat_wxyz[i] if sent.reached else kin.forward(*sent.goal).ravel()[:4]
+        self._write(sent.t_s, quat, sent.goal, step, reading, sent.sent_s, read_s)
 
-    def _unread_row(self, plan: Plan, i: int, t_s: float) -> None:
+    def _unread_row(self, sent: "_Sent") -> None:
         """The row of a tick whose goal went out but whose read failed: a stale tick like one the
-        bus marked stale, counted and carrying the last reading (NaN before the first)."""
+        bus marked stale, counted and carrying the last reading (NaN before the first; no t_read)."""
         self.result.stale_ticks += 1
-        self._row(plan, i, t_s, self._kept_reading())
+        self._row(sent, self._kept_reading(), math.nan)
 
     def _kept_reading(self):
         last = self.result.final_reading
         return None if last is None else _KeptReading(last.pan_deg, last.tilt_deg)
 
-    def _write(self, t_s, quat, cmd, step, reading) -> None:
+    def _write(self, t_s, quat, cmd, step, reading, sent_s: float, read_s: float) -> None:
         values = [t_s, *quat, cmd[0], cmd[1]]
         if self.with_step:
             values.append(-1 if step is None else step)
@@ -490,6 +500,8 @@ class ControlLoop:
             values += [math.nan, math.nan, True]
         else:
             values += [reading.pan_deg, reading.tilt_deg, bool(reading.stale)]
+        if self._timed:
+            values += [sent_s - self._origin_s, read_s - self._origin_s]
         assert self.trace is not None, "callers write rows only when tracing"
         try:
             self.trace.write_row(*values)
@@ -505,7 +517,7 @@ class ControlLoop:
                           for sid, c in sorted(counters.items()))
         try:
             self.trace.write_summary(
-                f"stop: {r.stop_reason}; ticks_sent={r.ticks_sent} ticks_late={r.ticks_late} "
+                f"stop: {r.stop_text}; ticks_sent={r.ticks_sent} ticks_late={r.ticks_late} "
                 f"stale_ticks={r.stale_ticks} settled={int(r.settled)}" + (f"; {faults}" if faults else ""))
         except OutputError as err:
             self._output_error = err

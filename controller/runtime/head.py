@@ -42,11 +42,13 @@ from ..settings.model import (
     accel_and_jerk,
     speed_limit_problem,
 )
-from .control_loop import RunResult, SignalLatch
+from .control_loop import RunResult
 from .head_status import Status, read_status
 from .output_paths import check_output_paths, trace_outputs
 from .sequence_run import SequencePlanner, check_before_the_bus
 from .session import BusSession, PlanBuilder, ProgressFactory
+from .stop_signals import SignalLatch
+from .stop_token import StopToken
 
 if TYPE_CHECKING:
     from .live_session import LiveSession
@@ -66,28 +68,38 @@ class Head:
     configured exit policy when the head has moved, then closes the port; it is safe to call twice.
     A head that only switched torque or read status leaves the servos as they are.
 
-    A stop signal (Ctrl-C, SIGTERM, ...) during a move decelerates the head within its limits and
-    raises `MotionInterrupted`. A fault or a stop applies the exit policy and closes the bus at
-    once (the next call opens it again); a refusal (`UsageError`) changes nothing.
+    Stopping: `head.stop()` (from any thread) or a `StopToken` passed as `stop=` decelerates the
+    move under way within the limits and it raises `MotionInterrupted`. No signal handler is
+    installed unless asked (`handle_signals=True`, as the CLI asks): then a stop signal (Ctrl-C,
+    SIGTERM, SIGHUP, SIGQUIT) during a move does the same. Otherwise the application's own handlers
+    stay in place, and a `KeyboardInterrupt` raised inside a move (Python's default SIGINT) brakes
+    the head within its limits, applies the exit policy and goes on up. asyncio: `await
+    head.move_to_async(...)`, `run_async`, `home_async` (runtime/head_async.py). A fault or a stop
+    applies the exit policy and closes the bus at once (the next call opens it again); a refusal
+    (`UsageError`) changes nothing.
     """
 
     def __init__(self, config: HeadConfig, *, progress: ProgressFactory | None = None,
-                 warn: Callable[[str], None] | None = None):
+                 warn: Callable[[str], None] | None = None, handle_signals: bool = False):
         self.config = config
         self._session = BusSession(config, progress=progress, warn=warn)
         self._warn = warn
         self._closed = False
         self._live: LiveSession | None = None
+        self.handle_signals = handle_signals
         self._running_signals: SignalLatch | None = None   # the latch of the run under way, if any
 
     @classmethod
     def open(cls, config: HeadConfig | str | os.PathLike | None = None, port: str | None = None, *,
-             progress: ProgressFactory | None = None, warn: Callable[[str], None] | None = None) -> "Head":
+             progress: ProgressFactory | None = None, warn: Callable[[str], None] | None = None,
+             handle_signals: bool = False) -> "Head":
         """A head for `config` (a YAML path, a `HeadConfig`, or None: the packaged default, whose
         port is `sim`, the embedded simulated bus); `port` overrides the configuration's port.
         `progress(duration_s, step_names, start_s)` makes a per-tick progress sink for each run;
-        `warn(text)` gets an exit policy that failed on close (without it, `close()` raises it)."""
-        return cls(head_config(config, port), progress=progress, warn=warn)
+        `warn(text)` gets an exit policy that failed on close (without it, `close()` raises it).
+        `handle_signals`: the stop signals stop a move or live session run in the main thread
+        (pantilt's handlers in place while it runs); without it pantilt installs no handler."""
+        return cls(head_config(config, port), progress=progress, warn=warn, handle_signals=handle_signals)
 
     def __enter__(self) -> "Head":
         return self
@@ -117,7 +129,7 @@ class Head:
                 path: str = GREAT_CIRCLE, rate_hz: float | None = None, duration_s: float | None = None,
                 trace: str | None = None, trace_max_bytes: int | None = None,
                 on_planned: Callable[[Plan], None] | None = None,
-                through: Sequence | None = None) -> RunResult:
+                through: Sequence | None = None, stop: StopToken | None = None) -> RunResult:
         """Move to joint angles (`pan_deg`, `tilt_deg`), an orientation (`quat`: w, x, y, z; roll
         about the boresight is dropped) or a point (`look_at`: x, y, z metres, base frame), from
         wherever the head is. Motion settings default to the configuration's motion section;
@@ -126,6 +138,7 @@ class Head:
         order, each a (pan_deg, tilt_deg) pair or a target (`JointTarget`, `QuatTarget`,
         `LookAtTarget`): the boresight follows a smooth curve through them (not with path "joint";
         `Plan.waypoints` gives their pass times). `trace`: a CSV with one row per control tick.
+        `stop`: a `StopToken` whose `stop()` (any thread, any time) stops this move.
         Returns the run's `RunResult` (`duration_s`, `final_reading`, `ticks_sent`, `plan`, ...)."""
         target = make_target(pan_deg, tilt_deg, quat, look_at)
         motion = move_motion(self.config, speed_dps=speed_dps, accel_dps2=accel_dps2, jerk_dps3=jerk_dps3,
@@ -134,7 +147,7 @@ class Head:
         check_reachable(self.config, target)
         self._check_trace(trace, trace_max_bytes)
         return self._run(move_planner(self.config, target, motion, through=waypoints), trace_path=trace,
-                         trace_max_bytes=trace_max_bytes, on_planned=on_planned)
+                         trace_max_bytes=trace_max_bytes, on_planned=on_planned, stop=stop)
 
     def look_at(self, x: float, y: float, z: float, **motion) -> RunResult:
         """Point the boresight at (x, y, z) metres in the base frame (x forward, y left, z up);
@@ -142,23 +155,24 @@ class Head:
         return self.move_to(look_at=(x, y, z), **motion)
 
     def home(self, speed_dps: float | None = None, *, trace: str | None = None,
-             trace_max_bytes: int | None = None) -> RunResult:
+             trace_max_bytes: int | None = None, stop: StopToken | None = None) -> RunResult:
         """Move to pan 0, tilt 0 with the configured motion settings (the speed `speed_dps` if
         given; above the slowest joint's max_velocity_dps it is refused, as `move_to` refuses it)."""
         kin.check_joint_pose(self.config, 0.0, 0.0, what="home")
         motion = home_motion(self.config, speed_dps)
         self._check_trace(trace, trace_max_bytes)
-        return self._run(move_planner(self.config, HOME, motion), trace_path=trace, trace_max_bytes=trace_max_bytes)
+        return self._run(move_planner(self.config, HOME, motion), trace_path=trace, trace_max_bytes=trace_max_bytes,
+                         stop=stop)
 
     def run(self, sequence: SequenceFile | str | os.PathLike, *, trace: str | None = None,
             trace_max_bytes: int | None = None, passes: int | None = None,
             on_planned: Callable[[Plan], None] | None = None,
-            on_pass_done: Callable[[int], None] | None = None) -> RunResult:
+            on_pass_done: Callable[[int], None] | None = None, stop: StopToken | None = None) -> RunResult:
         """Validate, plan and run a sequence (a YAML path, a packaged example's name such as
         "patrol", or a loaded `SequenceFile`) from where the
         head is, on this head's configuration (a `config:` in the file is not used). `loop:
         forever` runs until a stop signal (`MotionInterrupted`), or `passes` passes when given;
-        `on_pass_done(n)` after each pass but the last."""
+        `on_pass_done(n)` after each pass but the last; `stop`: as for `move_to`."""
         seq = as_sequence(sequence)
         if passes is not None and (not seq.loop_forever or isinstance(passes, bool)
                                    or not isinstance(passes, int) or passes < 1):
@@ -171,32 +185,64 @@ class Head:
             passes = 1
         return self._run(SequencePlanner(seq, self.config), trace_path=trace, trace_max_bytes=trace_max_bytes,
                          step_names=step_names(seq), passes=passes, on_planned=on_planned,
-                         on_pass_done=on_pass_done)
+                         on_pass_done=on_pass_done, stop=stop)
 
-    def _run(self, build_plan: PlanBuilder, **options) -> RunResult:
+    def _run(self, build_plan: PlanBuilder, *, stop: StopToken | None = None, **options) -> RunResult:
         self._check_open()
-        with SignalLatch() as signals:
+        with SignalLatch(handle_signals=self.handle_signals, token=stop) as signals:
             self._running_signals = signals
             try:
                 result = self._session.run(build_plan, signals=signals, **options)
             finally:
                 self._running_signals = None
-        if signals.signal_number is not None:   # came after the run had ended
-            name = signal.Signals(signals.signal_number).name
-            raise MotionInterrupted(f"{name} after the move had ended", signals.signal_number)
+        if signals.is_set:   # came after the run had ended
+            raise MotionInterrupted(f"{signals.describe()} after the move had ended", signals.signal_number)
         return result
 
+    def stop(self) -> bool:
+        """From any thread: stop the move, sequence or live session under way (it decelerates
+        within the limits and the running call raises `MotionInterrupted`; a live session ends, its
+        exit policy applied). False when nothing is under way."""
+        return self._stop_with(None)
+
     def request_stop(self, signal_number: int = signal.SIGINT) -> bool:
-        """From another thread: stop the move or sequence under way as that stop signal would (it
-        decelerates within the limits and the running call raises `MotionInterrupted`). A signal
-        handler only reaches a run in the main thread; this reaches one in any thread (the web
-        console's STOP). False when no run is under way."""
+        """`stop()` worded as the stop signal `signal_number` would be (its name in the message and
+        its exit code): kept for callers of the older API (the web console's STOP)."""
+        return self._stop_with(int(signal_number))
+
+    def _stop_with(self, signal_number: int | None) -> bool:
         latch = self._running_signals
         if latch is None:
+            live = self._live
+            if live is not None and live.running:
+                live.end(signal_number)
+                return True
             return False
-        if latch.signal_number is None:
-            latch.signal_number = signal_number
+        if signal_number is None:
+            latch.stop()
+        else:
+            latch.set_signal(signal_number)
         return True
+
+    # ------------------------------------------------------------------ asyncio (runtime/head_async.py)
+    async def move_to_async(self, *args, **kwargs) -> RunResult:
+        """`move_to` in a worker thread; cancelling the task stops the head within its limits."""
+        from .head_async import call_stoppable
+        return await call_stoppable(self.move_to, *args, **kwargs)
+
+    async def look_at_async(self, x: float, y: float, z: float, **motion) -> RunResult:
+        """`look_at` in a worker thread (as `move_to_async`)."""
+        return await self.move_to_async(look_at=(x, y, z), **motion)
+
+    async def home_async(self, *args, **kwargs) -> RunResult:
+        """`home` in a worker thread (as `move_to_async`)."""
+        from .head_async import call_stoppable
+        return await call_stoppable(self.home, *args, **kwargs)
+
+    async def run_async(self, *args, **kwargs) -> RunResult:
+        """`run` in a worker thread (as `move_to_async`)."""
+        from .head_async import call_stoppable
+        return await call_stoppable(self.run, *args, **kwargs)
 
     def last_heard_deg(self) -> tuple[float | None, float | None]:
         """(pan_deg, tilt_deg) as last read back on this head's bus (None: not heard yet, or no bus
@@ -217,7 +263,7 @@ class Head:
         rate_hz = _within(API_NAMES["rate"], rate_hz, MIN_RATE_HZ, MAX_RATE_HZ, "Hz")
         self._check_trace(trace, trace_max_bytes)
         live = LiveSession(self.config, self._session, rate_hz=rate_hz, trace_path=trace,
-                           trace_max_bytes=trace_max_bytes, warn=self._warn)
+                           trace_max_bytes=trace_max_bytes, warn=self._warn, handle_signals=self.handle_signals)
         self._live = live
         return live
 

@@ -13,9 +13,13 @@ generator (`live/generator.py`) make the tick's sample, sends it and reads both 
 A target from rest is planned in full, as `move-to` would move (`PlannedPath`); every later
 target is taken up live from the current motion.
 
+Every goal goes through the step clamp (`goal_limiter.py`): a late tick never sends more motion
+than the joints' max_velocity_dps allows over the time since the last goal; the generator is not
+stepped ahead of the goals by more than a sample (the motion is delayed, never sped up).
+
 Faults end as in `move-to`: a servo that stops answering, a following error, a hardware error,
-a stop signal (Ctrl-C, SIGTERM, ... when the session was entered in the main thread) decelerate
-the head within its limits; the loop thread then applies the exit policy and closes the bus, and
+a stop signal (Ctrl-C, SIGTERM, ... when the session was entered in the main thread of a head
+opened with `handle_signals=True`), `Head.stop()` or `end()` decelerate the head within its limits; the loop thread then applies the exit policy and closes the bus, and
 every later call (`target()`, `wait_settled()`, `close()`) raises that error (the `PantiltError`
 tree). Any other exception inside the loop, of any type (a bug, an `on_state` callback's error),
 takes the same path and is raised as `LiveLoopFault` from the original (runtime/loop_faults.py).
@@ -25,7 +29,6 @@ A port that vanished ends at once (nothing can be sent). Leaving the `with` bloc
 from __future__ import annotations
 
 import math
-import signal
 import threading
 import time
 from dataclasses import dataclass, replace
@@ -40,13 +43,16 @@ from ..live.wire_json import describe
 from ..motion.planner import plan_move
 from ..motion.targets import JointTarget
 from ..settings.model import HeadConfig
-from .control_loop import AT_REST_DPS, SignalLatch
+from .control_loop import AT_REST_DPS
 from .following_error import FollowingMonitor
+from .goal_limiter import GoalLimiter, PathFollower
 from .loop_faults import FaultGuard, LiveLoopFault, as_pantilt_error, at_rest_fault, braking_generator
 from .stale_reads import StaleReadMonitor
+from .stop_signals import SignalLatch
+from .stop_token import StopReason, StopToken, stop_line
 from .tick_stats import ErrorHistogram
 from .timer_slack import tight_timer_slack
-from .trace import TraceWriter, trace_columns
+from .trace import TIMING_COLUMNS, TraceWriter, trace_columns
 
 if TYPE_CHECKING:
     from .session import BusSession
@@ -110,7 +116,8 @@ class LiveSession:
 
     def __init__(self, head: HeadConfig, session: "BusSession", *, rate_hz: float | None = None,
                  trace_path: str | None = None, trace_max_bytes: int | None = None,
-                 warn: Callable[[str], None] | None = None, clock: Callable[[], float] = time.monotonic):
+                 warn: Callable[[str], None] | None = None, clock: Callable[[], float] = time.monotonic,
+                 handle_signals: bool = False):
         self.head = head
         self.rate_hz = float(rate_hz if rate_hz is not None else head.motion.control_rate_hz)
         self.period_s = 1.0 / self.rate_hz
@@ -127,6 +134,10 @@ class LiveSession:
         self._failure: BaseException | None = None
         self._state: LiveState | None = None
         self._latch: SignalLatch | None = None
+        self._handle_signals = handle_signals
+        self._stop_token = StopToken()        # `end()`: stop, then end the session as a signal would
+        self.stop_reason: StopReason | None = None   # why the loop ended, once it has
+        self._origin_s = math.nan             # the loop's clock at its start (t_sent, t_read count from it)
         self._clamp_reported = False
         self._taken_number = 0
         self._freeze = False
@@ -150,8 +161,8 @@ class LiveSession:
             raise UsageError("this live session was started already")
         trace = self._open_trace()
         try:
-            if threading.current_thread() is threading.main_thread():
-                self._latch = SignalLatch().__enter__()
+            if self._handle_signals and threading.current_thread() is threading.main_thread():
+                self._latch = SignalLatch(handle_signals=True).__enter__()
             bus = self._session.start_servos()
             start = bus.read_fresh()
         except BaseException:
@@ -181,6 +192,14 @@ class LiveSession:
         failure, self._failure = self._failure, None
         if failure is not None and raise_errors:
             raise failure
+
+    def end(self, signal_number: int | None = None) -> None:
+        """From any thread: decelerate within the limits and end the session, as a stop signal
+        would (`close()` then raises MotionInterrupted; `signal_number` names the signal in it)."""
+        if signal_number is None:
+            self._stop_token.stop()
+        else:
+            self._stop_token.set_signal(signal_number)
 
     def _end_latch(self) -> None:
         latch, self._latch = self._latch, None
@@ -301,12 +320,14 @@ class LiveSession:
             self._finish()
 
     def _finish(self) -> None:
-        reason = "done" if self._failure is None else f"fault: {self._failure}"
+        reason = StopReason.DONE if self._failure is None else StopReason.FAULT
+        detail = "" if self._failure is None else str(self._failure)
         if isinstance(self._failure, MotionInterrupted):
-            reason = f"stopped by {signal.Signals(self._failure.signal_number).name}"
+            reason, detail = StopReason.for_stop(self._failure.signal_number), ""
+        self.stop_reason = reason
         if self._trace is not None:
             try:
-                self._trace.write_summary(f"stop: {reason}; ticks_sent={self._ticks} ticks_late={self._late} "
+                self._trace.write_summary(f"stop: {stop_line(reason, detail)}; ticks_sent={self._ticks} ticks_late={self._late} "
                                           f"stale_ticks={self._stale.stale_ticks} commands={self._received} "
                                           f"commands_taken={self._taken}")
             except OutputError:
@@ -336,9 +357,14 @@ class LiveSession:
         guard = FaultGuard(lambda: self._generator.set_goal(Stop()))
         period_s = self.period_s
         bus.set_tick_period_s(period_s)
-        anchor_s = self._clock()
+        anchor_s = self._origin_s = self._clock()
         gen = self._generator
         last_cmd = previous_cmd = (gen.state[0].position_deg, gen.state[1].position_deg)
+        limiter = GoalLimiter([joint.max_velocity_dps for joint in self.head.joints])
+        limiter.reset(last_cmd, anchor_s)
+        follower = PathFollower(limiter)   # along the generator's samples: `window[0]` at int(position)
+        window: list[tuple[float, float]] = [last_cmd]
+        ticks: list[Tick | None] = [None]
         reading = None
         self._sent_s = math.nan
         i = 0
@@ -349,7 +375,7 @@ class LiveSession:
             if deadline_s > now_s:
                 time.sleep(deadline_s - now_s)
                 now_s = self._clock()
-            if now_s - deadline_s > period_s:   # fell behind a whole tick: re-anchor, never burst
+            if now_s - deadline_s > period_s:   # fell behind a whole tick: re-anchor (the clamp keeps the step)
                 self._late += 1
                 anchor_s = now_s - i * period_s
             arrived_s = None
@@ -360,17 +386,33 @@ class LiveSession:
                         guard.stop_for(reason)
                     else:
                         arrived_s = self._take_command(self._generator)
-            tick = self._step(guard)
-            previous_cmd, last_cmd = last_cmd, (tick.pan.position_deg, tick.tilt.position_deg)
+            need = math.ceil(follower.position + 1.0)
+            while len(window) <= need:     # the generator steps once a tick, unless the clamp held it
+                tick = self._step(guard)
+                window.append((tick.pan.position_deg, tick.tilt.position_deg))
+                ticks.append(tick)
+            sent_s = self._clock()
+            goal, _ = follower.step(window.__getitem__, need, sent_s)
+            passed = int(follower.position)
+            del window[:passed], ticks[:passed]
+            follower.position -= passed
+            if all(point == goal for point in window):   # nothing left to catch up (at rest): in step again
+                del window[:-1], ticks[:-1]
+                follower.position = 0.0
+            tick = ticks[math.ceil(follower.position)] or ticks[-1]
+            assert tick is not None, "a tick was stepped this loop"
+            previous_cmd, last_cmd = last_cmd, goal
             bus.write_goal_deg(*last_cmd)      # a bus that cannot be written ends at once (nothing can brake)
-            self._sent_s = self._clock()
+            self._sent_s = sent_s
             if arrived_s is not None:
                 self.latencies.add(self._clock() - arrived_s)
             self._ticks += 1
             reading = None
+            read_s = math.nan
             with guard.part("reading the servos back"):
                 try:
                     reading = bus.read_present(deadline_s=anchor_s + (i + 1) * period_s)
+                    read_s = self._clock()
                 except ServoError as err:
                     guard.stop_for(err)
                 if reading is not None and guard.stopping is None:
@@ -379,9 +421,9 @@ class LiveSession:
                     if problem is not None:
                         guard.stop_for(problem)
             with guard.part("publishing the state"):
-                self._publish(i * period_s, tick, reading, guard)
+                self._publish(i * period_s, tick, goal, reading, guard, read_s)
             self._run_errands(bus)
-            if guard.stopping is not None and self._generator.mode == "hold":
+            if guard.stopping is not None and self._generator.mode == "hold" and len(window) == 1:
                 raise self._at_rest(guard.stopping)
 
     def _step(self, guard: FaultGuard) -> Tick:
@@ -404,9 +446,9 @@ class LiveSession:
             job.done.set()
 
     def _stop_reason(self) -> BaseException | None:
-        latch = self._latch
-        if latch is not None and latch.signal_number is not None:
-            return MotionInterrupted(signal.Signals(latch.signal_number).name, latch.signal_number)
+        for token in (self._latch, self._stop_token):
+            if token is not None and token.is_set:
+                return MotionInterrupted(token.describe(), token.signal_number)
         if self._quit:
             return _Quit()
         return None
@@ -494,15 +536,19 @@ class LiveSession:
         if self._warn is not None:
             self._warn(text)
 
-    def _publish(self, t_s: float, tick: Tick, reading, guard: FaultGuard) -> None:
+    def _publish(self, t_s: float, tick: Tick, goal: tuple[float, float], reading, guard: FaultGuard,
+                 read_s: float) -> None:
+        """The tick's state, trace row and `on_state`; `goal`: what was sent (the tick's sample,
+        or the step clamp's goal toward it)."""
         if reading is not None:
             pan_deg, tilt_deg, stale = reading.pan_deg, reading.tilt_deg, bool(reading.stale)
         else:
             last = self._state
             pan_deg, tilt_deg = (math.nan, math.nan) if last is None else (last.pan_deg, last.tilt_deg)
             stale = True
-        settled = tick.settled and reading is not None and not stale and self._arrived(reading, tick)
-        state = LiveState(t_s, pan_deg, tilt_deg, tick.pan.position_deg, tick.tilt.position_deg,
+        settled = (tick.settled and goal == (tick.pan.position_deg, tick.tilt.position_deg)   # the clamp caught up
+                   and reading is not None and not stale and self._arrived(reading, tick))
+        state = LiveState(t_s, pan_deg, tilt_deg, goal[0], goal[1],
                           tick.pan.velocity_dps, tick.tilt.velocity_dps, tick.target, tick.mode, settled, stale,
                           self._ticks, self._late, self._received, self._taken, self._taken_number, True,
                           self._sent_s)
@@ -511,10 +557,11 @@ class LiveSession:
             self._lock.notify_all()
         if self._trace is not None:
             target = tick.target or (math.nan, math.nan)
-            quat = kin.forward(tick.pan.position_deg, tick.tilt.position_deg)
+            quat = kin.forward(goal[0], goal[1])
             try:
-                self._trace.write_row(t_s, *(float(c) for c in quat.ravel()[:4]), tick.pan.position_deg,
-                                      tick.tilt.position_deg, pan_deg, tilt_deg, stale, target[0], target[1])
+                self._trace.write_row(t_s, *(float(c) for c in quat.ravel()[:4]), goal[0], goal[1],
+                                      pan_deg, tilt_deg, stale, target[0], target[1],
+                                      self._sent_s - self._origin_s, read_s - self._origin_s)
             except OutputError as err:     # a trace the user asked for: stop rather than run unrecorded
                 if self._failure is None:
                     self._failure = err
@@ -534,7 +581,7 @@ class LiveSession:
         if not self._trace_path:
             return None
         try:
-            return TraceWriter(self._trace_path, trace_columns(with_measured=True) + TARGET_COLUMNS,
+            return TraceWriter(self._trace_path, trace_columns(with_measured=True) + TARGET_COLUMNS + TIMING_COLUMNS,
                                max_bytes=self._trace_max_bytes)
         except OSError as err:
             raise UsageError(f"cannot write the trace {self._trace_path}: {err.strerror or err}") from err

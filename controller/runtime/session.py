@@ -12,14 +12,14 @@ start from a fresh read-back.
 from __future__ import annotations
 
 import contextlib
-import signal
 from typing import TYPE_CHECKING, Callable, Sequence
 
 from ..errors import MotionInterrupted, OutputError, PantiltError, UsageError
 from ..motion.plan import Plan
 from ..settings.model import HeadConfig
 from .control_loop import ControlLoop, ProgressSink, RunResult, SignalLatch
-from .trace import TraceWriter, trace_columns
+from .stop_token import StopReason, stop_line
+from .trace import TIMING_COLUMNS, TraceWriter, trace_columns
 
 if TYPE_CHECKING:
     from pantilt.drivers.head_bus import HeadBus
@@ -111,9 +111,8 @@ class BusSession:
         with_step = step_names is not None   # a sequence: its plans carry a step column
         trace = _open_trace(trace_path, with_step, trace_max_bytes)   # before the bus: a bad path costs no move
         try:
-            if signals.signal_number is not None and not self.moved:   # leave the head alone
-                name = signal.Signals(signals.signal_number).name
-                raise MotionInterrupted(f"{name}: stopped before the bus was opened; nothing moved",
+            if signals.is_set and not self.moved:   # leave the head alone
+                raise MotionInterrupted(f"{signals.describe()}: stopped before the bus was opened; nothing moved",
                                         signals.signal_number)
             surveyed, plan = self._start(build_plan)
         except BaseException as err:
@@ -227,15 +226,17 @@ def _end_trace(trace: TraceWriter, loop: ControlLoop | None, err: BaseException)
     """The `# stop:` line of a run that ended outside the control loop (start-up, or planning the
     next pass): a signal, a refusal (bad input, exit 2) or a fault, with the counters so far."""
     if isinstance(err, MotionInterrupted):
-        reason = f"stopped by {signal.Signals(err.signal_number).name}"
+        reason, detail = StopReason.for_stop(err.signal_number), ""
+    elif isinstance(err, KeyboardInterrupt):
+        reason, detail = StopReason.INTERRUPTED, ""
     else:
-        kind = "refused" if isinstance(err, UsageError) else "fault"
-        reason = f"{kind}: {err or type(err).__name__}"
+        reason = StopReason.REFUSED if isinstance(err, UsageError) else StopReason.FAULT
+        detail = str(err) or type(err).__name__
     try:
         if loop is None:
-            trace.write_summary(f"stop: {reason}; ticks_sent=0")
+            trace.write_summary(f"stop: {stop_line(reason, detail)}; ticks_sent=0")
         else:
-            loop.end_trace(reason)
+            loop.end_trace(reason, detail)
     except (OSError, OutputError):
         pass    # the trace failing too must not hide why the run ended
 
@@ -244,7 +245,8 @@ def _open_trace(path: str | None, with_step: bool, max_bytes: int | None) -> Tra
     if not path:
         return None
     try:
-        return TraceWriter(path, trace_columns(with_step=with_step, with_measured=True), max_bytes=max_bytes)
+        return TraceWriter(path, trace_columns(with_step=with_step, with_measured=True) + TIMING_COLUMNS,
+                           max_bytes=max_bytes)
     except OSError as err:
         raise UsageError(f"cannot write the trace {path}: {err.strerror or err}") from err
 

@@ -1,8 +1,10 @@
 """The signals that stop pantilt, and what they do outside a move.
 
 SIGINT (Ctrl-C), SIGTERM, SIGHUP (the terminal or SSH session went away) and SIGQUIT (Ctrl-\\)
-all mean "stop": while a bus session is open, `control_loop.SignalLatch` turns each into a flag and
-the head decelerates to rest within its limits before the exit policy is applied. Outside a session
+all mean "stop": while a bus session is open and the caller asked for it (`Head.open(...,
+handle_signals=True)`, which the CLI passes), `SignalLatch` turns each into a stop token's flag and
+the head decelerates to rest within its limits before the exit policy is applied. A library user's
+own handlers stay in place otherwise: pantilt installs none unless asked. Outside a session
 (parsing flags, reading files, planning, printing), `StopSignals.raising()` makes each raise
 `StopSignal`, a KeyboardInterrupt, so the command unwinds through its `finally` blocks and the CLI
 prints one line. Either way the exit code is 128 + the signal number (130, 143, 129, 131), as a
@@ -13,6 +15,8 @@ from __future__ import annotations
 import contextlib
 import signal
 import threading
+
+from .stop_token import StopToken
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT)
 
@@ -80,3 +84,69 @@ class StopSignals:
                 for signum, old_handler in previous.items():
                     signal.signal(signum, old_handler)
                 signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
+
+
+class SignalLatch(StopToken):
+    """A stop token that nests: while entered it also counts as set when the latch it nests in (or
+    the caller's `token`) is. With `handle_signals` (main thread only) the stop signals set it
+    while entered, their previous handlers back on exit; without, it installs nothing.
+
+    An inner latch starts with a stop its outer one already has and hands its own to the outer
+    one on exit. A session holding one from opening the bus to closing it (`session.py`) thus
+    misses no signal between runs: the next run stops at once.
+    """
+
+    SIGNALS = STOP_SIGNALS
+    # this thread's innermost entered latch: what a latch entered inside it nests in (a stop asked
+    # of the outer one, by a handler or `Head.stop()` from another thread, reaches the loop's)
+    _entered = threading.local()
+
+    def __init__(self, *, handle_signals: bool = False, token: StopToken | None = None):
+        super().__init__()
+        self.handle_signals = handle_signals
+        self._token = token
+        self._previous: dict[int, object] = {}
+        self._outer: SignalLatch | None = None
+
+    @property
+    def is_set(self) -> bool:
+        return (self._requested or self._signal_number is not None
+                or (self._outer is not None and self._outer.is_set)
+                or (self._token is not None and self._token.is_set))
+
+    @property
+    def signal_number(self) -> int | None:
+        """The stop signal caught (or asked for), by this latch, the one it nests in or its token."""
+        if self._signal_number is not None or self._requested:
+            return self._signal_number
+        for source in (self._outer, self._token):
+            if source is not None and source.is_set:
+                return source.signal_number
+        return None
+
+    @signal_number.setter
+    def signal_number(self, value: int | None) -> None:   # compatibility: `latch.signal_number = n`
+        self._signal_number = value
+
+    def _handle(self, signum, _frame):
+        self.set_signal(signum)
+
+    def __enter__(self) -> "SignalLatch":
+        self._outer = getattr(self._entered, "latch", None)
+        if self.handle_signals and threading.current_thread() is threading.main_thread():
+            for signum in handled_stop_signals():
+                self._previous[signum] = signal.signal(signum, self._handle)
+        self._entered.latch = self
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler)
+        self._previous.clear()
+        outer, self._outer = self._outer, None
+        self._entered.latch = outer
+        if outer is not None and not outer.is_set:
+            if self._signal_number is not None:
+                outer.set_signal(self._signal_number)
+            elif self._requested:
+                outer.stop()

@@ -2,7 +2,18 @@
 or a signal the file still holds every tick that was sent, and a last `# stop: ...` summary line.
 
 Columns (degrees and seconds): `t,qw,qx,qy,qz,pan_cmd,tilt_cmd`, then `step` for sequences, then
-`pan_meas,tilt_meas,stale` when a bus was used.
+`pan_meas,tilt_meas,stale` when a bus was used (then `pan_target,tilt_target` in a live session's
+trace, `follow`), then, last in every trace of a run on a bus (`move-to`, `run`, `follow`), `t_sent,t_read`.
+
+- `t`: the tick's time on the path (the plan's time, shifted by the ticks the step clamp held the
+  path back: `runtime/goal_limiter.py`); rows are one control period apart.
+- `t_sent`: when the row's goal was written to the bus, and `t_read`: when its read-back
+  (`pan_meas,tilt_meas,stale`) was complete, both in seconds since the run started, on the
+  loop's clock (`time.monotonic`, or the virtual clock under test). The read-back of a row is the
+  reading taken after that row's goal was sent (the same tick), so `t_read - t_sent` is the
+  tick's bus time and `diff(t_sent)` the real tick spacing. `t_read` is empty when the read failed
+  (the row then carries the last good reading, `stale` 1).
+- A dry run's trace (`--dry-run --trace`) is the plan alone: no bus, no `t_sent,t_read`.
 """
 from __future__ import annotations
 
@@ -19,6 +30,7 @@ from ..errors import OutputError
 PLAN_COLUMNS = ("t", "qw", "qx", "qy", "qz", "pan_cmd", "tilt_cmd")
 STEP_COLUMNS = ("step",)
 MEASURED_COLUMNS = ("pan_meas", "tilt_meas", "stale")
+TIMING_COLUMNS = ("t_sent", "t_read")     # appended last (module docstring)
 
 
 def trace_columns(with_step: bool = False, with_measured: bool = False) -> tuple[str, ...]:

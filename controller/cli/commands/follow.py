@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     if simulated_note(head_config):
         print(simulated_note(head_config), flush=True)
     warn = _warner()
-    head = Head(head_config, warn=warn)
+    head = Head(head_config, warn=warn, handle_signals=True)
     try:
         with head.follow(rate_hz=args.rate, trace=args.trace, trace_max_bytes=max_bytes) as live:
             reader = LineReader(live, warn, stdin_fd)

@@ -131,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
                                       idle_timeout_s=args.idle_timeout, log=_err, allowed=args.allow_from)
     except OSError as err:          # the port is taken, the address is not this machine's, ...
         raise UsageError(f"--listen {args.listen}: cannot serve it: {err.strerror or err}") from err
-    with server_socket as server, Head.open(head_config, warn=_err) as head:
+    with server_socket as server, Head.open(head_config, warn=_err, handle_signals=True) as head:
         note = simulated_note(head_config)
         if note:
             print(note, flush=True)

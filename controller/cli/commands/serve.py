@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     note = simulated_note(head)
     if note:
         print(note, flush=True)
-    with SignalLatch() as signals:
+    with SignalLatch(handle_signals=True) as signals:
         texts = CommandTexts(move_summary=summary, simulated_note=note)
         server = HeadServer(head, name, options, state_rate_hz=args.state_rate, sequences_dir=args.sequences, log=log,
                             texts=texts)
