@@ -13,8 +13,8 @@ Lifecycle (a context manager: `with HeadBus(head) as bus:` opens, and closes on 
               Delay 0, position mode, Drive Mode 0, position limits = the configured angle limits)
               are read, and only when one differs is torque switched off to write them (logged,
               naming the servo and the change); RAM settings (Bus Watchdog 0, Profile
-              Velocity/Acceleration 0 so each streamed goal is followed directly) are written with
-              torque as it is; a servo already holding keeps its goal and torque untouched, any
+              Acceleration 0 so each streamed goal is followed directly, Profile Velocity
+              1.25 x max_velocity_dps: the servo's own speed cap) are written with torque as it is; a servo already holding keeps its goal and torque untouched, any
               other gets goal = present position, then torque on; first reading
     per tick  write_goal_deg(pan, tilt)   one SYNC_WRITE of both Goal Positions (LimitError outside
                                           the limits: never clamped); arms the Bus Watchdog; the
@@ -76,6 +76,9 @@ from .x_series import WATCHDOG_MAX_UNITS, WATCHDOG_UNIT_MS
 log = logging.getLogger("pantilt")
 
 OPERATING_MODE_POSITION = 3        # e-Manual: Operating Mode (11)
+# Profile Velocity = this x max_velocity_dps: the margin Protocol 1.0's Moving Speed has (head_bus1.SPEED_MARGIN)
+PROFILE_VELOCITY_MARGIN = 1.25
+PROFILE_VELOCITY_MAX = 32767      # the register's range (the servo also caps it at its Velocity Limit)
 DRIVE_MODE_STREAMING = 0           # velocity-based profile, normal direction, no torque-on-by-goal
 WATCHDOG_TICKS = 3                 # ticks a watchdog lasts at least: one late tick must not trip it
 SETUP_RETRIES = 5                  # re-sends of a start-up / status transaction (idempotent, no tick budget)
@@ -389,8 +392,8 @@ class HeadBus:
                 write("Torque Enable", 0)
             for name, _, value in changes:
                 write(name, value)
-        write("Profile Acceleration", 0)    # 0 = no profile: follow each streamed goal directly
-        write("Profile Velocity", 0)
+        write("Profile Acceleration", 0)    # 0 = no ramp: follow each streamed goal directly ...
+        write("Profile Velocity", self._profile_velocity(joint))   # ... but never faster than the joint may go
         # With no profile the servo moves at up to its Velocity Limit: below the joint's planned
         # maximum, the head would lag the plan.
         limit_dps = abs(joint.units.velocity_to_dps(bus.read(sid, regs["Velocity Limit"], retries=SETUP_RETRIES)))
@@ -398,6 +401,18 @@ class HeadBus:
             log.warning("pantilt: warning: %s: the servo's Velocity Limit is %.0f deg/s, below max_velocity_dps "
                         "%.0f%s: the joint will lag fast moves", bus.who(sid), limit_dps,
                         joint.config.max_velocity_dps, self._source())
+
+    @staticmethod
+    def _profile_velocity(joint: _Joint) -> int:
+        """Profile Velocity: the servo's own speed cap, the hardware net under the controller's step
+        clamp. Drive Mode bit 2 is 0 (velocity-based profile, `DRIVE_MODE_STREAMING`), so its unit
+        is the velocity unit (0.229 rpm = 1.374 deg/s on every X-series model, e-Manual; the model
+        file's Goal/Present Velocity unit), rounded up. `PROFILE_VELOCITY_MARGIN` above
+        max_velocity_dps: a goal that moves at the joint's top speed must still be caught within
+        its tick (the goal reaches the servo a bus time after it was sent, and Present Position
+        lags it), else the joint trails the plan by a growing following error."""
+        units = math.ceil(PROFILE_VELOCITY_MARGIN * joint.config.max_velocity_dps / joint.units.model.velocity_dps_per_unit)
+        return min(max(units, 1), PROFILE_VELOCITY_MAX)
 
     def _hold_here(self, bus: ServoBus, joint: _Joint) -> None:
         """Torque on, holding where the joint is. A servo already holding is left exactly as it is

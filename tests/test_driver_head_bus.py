@@ -80,7 +80,7 @@ def test_start_configures_the_servos(started):
         assert servo.read_register("Return Delay Time") == 0
         assert servo.read_register("Operating Mode") == 3          # position control
         assert servo.read_register("Drive Mode") == 0              # direction in software
-        assert servo.read_register("Profile Velocity") == 0
+        assert servo.read_register("Drive Mode") & 0x04 == 0      # velocity-based profile, not time-based
         assert servo.read_register("Profile Acceleration") == 0
         assert servo.read_register("Torque Enable") == 1
         assert servo.read_register("Min Position Limit") == max(0, round(2048 + lo_deg * TICKS_PER_DEG))
@@ -88,6 +88,9 @@ def test_start_configures_the_servos(started):
         assert servo.read_register("Bus Watchdog") == 0            # armed only when streaming
     assert sim.servo(2).read_register("Min Position Limit") == 1024
     assert sim.servo(2).read_register("Max Position Limit") == 3072
+    # the servo's own speed cap: 1.25 x max_velocity_dps in the e-Manual's 0.229 rpm (1.374 deg/s) units
+    for servo, joint in ((sim.servo(1), bus.head.pan), (sim.servo(2), bus.head.tilt)):
+        assert servo.read_register("Profile Velocity") == math.ceil(1.25 * joint.max_velocity_dps / (0.229 * 6))
 
 
 def test_start_seen_by_an_independent_sdk_client(pty_sim):
@@ -247,8 +250,10 @@ def test_velocity_and_moving_while_moving(started):
     reading = bus.read_present()
     assert reading.moving
     assert reading.pan_velocity_dps > 10
-    limit_units = sim.servo(1).read_register("Velocity Limit")   # the step profile runs at this
-    assert reading.pan_velocity_dps == pytest.approx(limit_units * 0.229 * 6, rel=0.01)
+    # the hardware net: a goal far away is chased at Profile Velocity, 1.25 x max_velocity_dps (not
+    # at the servo's Velocity Limit, as with Profile Velocity 0)
+    assert sim.servo(1).read_register("Velocity Limit") * 0.229 * 6 > 1.25 * bus.head.pan.max_velocity_dps
+    assert reading.pan_velocity_dps == pytest.approx(1.25 * bus.head.pan.max_velocity_dps, abs=0.229 * 6)
 
 
 def test_reversed_joint_with_offset(sim):

@@ -84,13 +84,19 @@ def test_the_same_move_on_the_pty_and_on_virtual_time_reads_back_alike(tmp_path)
     with SimBus() as sim, HeadBus(head_on(sim.port_path)) as bus:
         bus.start()
         plan = plan_move(bus.head, 0.0, 0.0, target, speed_dps=speed, accel_dps2=accel, rate_hz=100.0)
-        run_plan(bus, plan, tmp_path / "pty.csv")
+        pty_loop = run_plan(bus, plan, tmp_path / "pty.csv")
         bus.apply_exit_policy()
     virtual, _ = read_trace(str(tmp_path / "virtual.csv"))
     pty, _ = read_trace(str(tmp_path / "pty.csv"))
     moving = slice(0, plan.n_samples - 1)      # the planned rows (settling rows depend on timing)
-    for column in ("t", "pan_cmd", "tilt_cmd"):
-        np.testing.assert_array_equal(virtual[column][moving], pty[column][moving])
+    if pty_loop.result.ticks_held == 0:
+        for column in ("t", "pan_cmd", "tilt_cmd"):
+            np.testing.assert_array_equal(virtual[column][moving], pty[column][moving])
+    else:   # a tick so late on the pty that the step clamp held the path back: the same path, later
+        index = np.interp(pty["pan_cmd"], plan.pan_deg, np.arange(plan.n_samples))   # pan rises all the way
+        np.testing.assert_allclose(pty["tilt_cmd"], np.interp(index, np.arange(plan.n_samples), plan.tilt_deg),
+                                   atol=1e-5)
+        moving = slice(0, min(np.flatnonzero(virtual["pan_cmd"] != pty["pan_cmd"])[0], plan.n_samples - 1))
     # Profile Velocity 0: each servo steps to its goal within a tick at its Velocity Limit, so a
     # read-back trails the goal by at most a tick's travel on either bus, however late a pty tick was.
     tick_travel_deg = speed / 100.0
