@@ -121,3 +121,43 @@ def test_a_move_to_process_stopped_and_continued_mid_move_keeps_its_goals_within
     assert_goal_speed_within_limits(columns)
     assert (columns["pan_cmd"][-1], columns["tilt_cmd"][-1]) == pytest.approx((150.0, 60.0))
     assert comments[-1].startswith("stop: done;")
+
+
+OLD_MOVE_COLUMNS = ["t", "qw", "qx", "qy", "qz", "pan_cmd", "tilt_cmd", "pan_meas", "tilt_meas", "stale"]
+
+
+def header(path):
+    with open(path, encoding="utf-8") as handle:
+        return handle.readline().strip().split(",")
+
+
+def test_move_and_sequence_traces_append_t_sent_and_t_read(tmp_path):
+    from pantilt.controller import Head
+    from pantilt.controller.runtime import sim_factory
+
+    with sim_factory.virtual_sim(sim_factory.VirtualSim(shared=True)), Head.open() as head:
+        head.move_to(20, 5, trace=str(tmp_path / "move.csv"))
+        head.run("patrol", passes=1, trace=str(tmp_path / "run.csv"))
+    assert header(tmp_path / "move.csv") == OLD_MOVE_COLUMNS + ["t_sent", "t_read"]
+    assert header(tmp_path / "run.csv") == OLD_MOVE_COLUMNS[:7] + ["step"] + OLD_MOVE_COLUMNS[7:] + ["t_sent", "t_read"]
+    for name in ("move.csv", "run.csv"):
+        columns, _ = read_trace(str(tmp_path / name))
+        assert columns["t_sent"][0] > 0 and (np.diff(columns["t_sent"]) > 0).all()   # seconds since the start
+        assert (columns["t_read"] >= columns["t_sent"]).all()
+        # on virtual time the ticks come on time: t_sent is the path's t, tick for tick (the settling
+        # ticks after the path sleep a period after their read: a bus time later each)
+        np.testing.assert_allclose(columns["t_sent"], columns["t"] - columns["t"][0] + columns["t_sent"][0], atol=2e-3)
+
+
+@pytest.mark.slow   # a live session runs on real time
+def test_a_live_trace_appends_t_sent_and_t_read_after_the_targets(tmp_path):
+    from pantilt.controller import Head
+    from pantilt.sim.bus import SimBus
+
+    with SimBus() as sim, Head.open(port=sim.port_path) as head:
+        with head.follow(trace=str(tmp_path / "live.csv")) as live:
+            live.target(10, 5)
+            assert live.wait_settled(30.0)
+    assert header(tmp_path / "live.csv") == OLD_MOVE_COLUMNS + ["pan_target", "tilt_target", "t_sent", "t_read"]
+    columns, _ = read_trace(str(tmp_path / "live.csv"))
+    assert (columns["t_read"] >= columns["t_sent"]).all() and (np.diff(columns["t_sent"]) > 0).all()
