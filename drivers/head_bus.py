@@ -14,8 +14,9 @@ Lifecycle (a context manager: `with HeadBus(head) as bus:` opens, and closes on 
               are read, and only when one differs is torque switched off to write them (logged,
               naming the servo and the change); RAM settings (Bus Watchdog 0, Profile
               Acceleration 0 so each streamed goal is followed directly, Profile Velocity
-              1.25 x max_velocity_dps: the servo's own speed cap) are written with torque as it is; a servo already holding keeps its goal and torque untouched, any
-              other gets goal = present position, then torque on; first reading
+              1.25 x max_velocity_dps: the servo's own speed cap) are written with torque as it
+              is; a servo already holding keeps its goal and torque untouched, any other gets
+              goal = present position, then torque on; first reading
     per tick  write_goal_deg(pan, tilt)   one SYNC_WRITE of both Goal Positions (LimitError outside
                                           the limits: never clamped); arms the Bus Watchdog; the
                                           tick's SYNC_READ request goes out in the same write
@@ -411,7 +412,8 @@ class HeadBus:
         max_velocity_dps: a goal that moves at the joint's top speed must still be caught within
         its tick (the goal reaches the servo a bus time after it was sent, and Present Position
         lags it), else the joint trails the plan by a growing following error."""
-        units = math.ceil(PROFILE_VELOCITY_MARGIN * joint.config.max_velocity_dps / joint.units.model.velocity_dps_per_unit)
+        cap_dps = PROFILE_VELOCITY_MARGIN * joint.config.max_velocity_dps
+        units = math.ceil(cap_dps / joint.units.model.velocity_dps_per_unit)
         return min(max(units, 1), PROFILE_VELOCITY_MAX)
 
     def _hold_here(self, bus: ServoBus, joint: _Joint) -> None:

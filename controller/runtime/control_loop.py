@@ -351,6 +351,7 @@ class ControlLoop:
         user asked to record should not go on unrecorded, and a `loop: forever` never ends), then
         raise naming the file and the reason."""
         err, self._output_error = self._output_error, None
+        assert err is not None, "called when the trace failed"
         self.result.fail(err)
         self._decelerate(plan.rate_hz, latch, reason=err)
         pan_deg, tilt_deg = self._sent()

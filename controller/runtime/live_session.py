@@ -19,12 +19,13 @@ stepped ahead of the goals by more than a sample (the motion is delayed, never s
 
 Faults end as in `move-to`: a servo that stops answering, a following error, a hardware error,
 a stop signal (Ctrl-C, SIGTERM, ... when the session was entered in the main thread of a head
-opened with `handle_signals=True`), `Head.stop()` or `end()` decelerate the head within its limits; the loop thread then applies the exit policy and closes the bus, and
-every later call (`target()`, `wait_settled()`, `close()`) raises that error (the `PantiltError`
-tree). Any other exception inside the loop, of any type (a bug, an `on_state` callback's error),
-takes the same path and is raised as `LiveLoopFault` from the original (runtime/loop_faults.py).
-A port that vanished ends at once (nothing can be sent). Leaving the `with` block (or
-`close()`) stops the head within its limits, then applies the exit policy.
+opened with `handle_signals=True`), `Head.stop()` or `end()` decelerate the head within its
+limits; the loop thread then applies the exit policy and closes the bus, and every later call
+(`target()`, `wait_settled()`, `close()`) raises that error (the `PantiltError` tree). Any other
+exception inside the loop, of any type (a bug, an `on_state` callback's error), takes the same
+path and is raised as `LiveLoopFault` from the original (runtime/loop_faults.py). A port that
+vanished ends at once (nothing can be sent). Leaving the `with` block (or `close()`) stops the
+head within its limits, then applies the exit policy.
 """
 from __future__ import annotations
 
@@ -327,7 +328,8 @@ class LiveSession:
         self.stop_reason = reason
         if self._trace is not None:
             try:
-                self._trace.write_summary(f"stop: {stop_line(reason, detail)}; ticks_sent={self._ticks} ticks_late={self._late} "
+                self._trace.write_summary(f"stop: {stop_line(reason, detail)}; ticks_sent={self._ticks} "
+                                          f"ticks_late={self._late} "
                                           f"stale_ticks={self._stale.stale_ticks} commands={self._received} "
                                           f"commands_taken={self._taken}")
             except OutputError:
@@ -399,8 +401,9 @@ class LiveSession:
             if all(point == goal for point in window):   # nothing left to catch up (at rest): in step again
                 del window[:-1], ticks[:-1]
                 follower.position = 0.0
-            tick = ticks[math.ceil(follower.position)] or ticks[-1]
-            assert tick is not None, "a tick was stepped this loop"
+            approached = ticks[math.ceil(follower.position)] or ticks[-1]
+            assert approached is not None, "a tick was stepped this loop"
+            tick = approached
             previous_cmd, last_cmd = last_cmd, goal
             bus.write_goal_deg(*last_cmd)      # a bus that cannot be written ends at once (nothing can brake)
             self._sent_s = sent_s

@@ -15,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import signal
 import threading
+from typing import Any
 
 from .stop_token import StopToken
 
@@ -105,7 +106,7 @@ class SignalLatch(StopToken):
         super().__init__()
         self.handle_signals = handle_signals
         self._token = token
-        self._previous: dict[int, object] = {}
+        self._previous: dict[int, Any] = {}
         self._outer: SignalLatch | None = None
 
     @property
