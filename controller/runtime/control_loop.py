@@ -280,11 +280,12 @@ class ControlLoop:
             if lateness_s > period_s:  # fell behind a whole tick: re-anchor (the clamp keeps the step)
                 self.result.ticks_late += 1
                 anchor_s = now_s - tick * period_s
-            self._tick(plan, base_s, stopping, latch, now_s, next_tick_s=anchor_s + (tick + 1) * period_s)
+            self._tick(plan, base_s + _tick_time_s(plan, tick), stopping, latch, now_s,
+                       next_tick_s=anchor_s + (tick + 1) * period_s)
             tick += 1
         self._catch_up()
 
-    def _tick(self, plan: Plan, base_s: float, stopping: bool, latch: SignalLatch,
+    def _tick(self, plan: Plan, t_s: float, stopping: bool, latch: SignalLatch,
               now_s: float, next_tick_s: float) -> None:
         """Send the next sample (or, clamped, the farthest goal along the path toward it:
         `goal_limiter.py`); while its replies are on the wire, finish the previous tick's trace row
@@ -301,9 +302,7 @@ class ControlLoop:
         self._prev_cmd, self._last_cmd = self._last_cmd, goal
         position = follower.position
         i = math.ceil(position)
-        # trace time: one period a tick; the samples after a clamp come later by what it held back
-        self._t_last_s = base_s + float(plan.t_s[int(position)]) + (position - int(position) + follower.held) \
-            / plan.rate_hz
+        self._t_last_s = t_s
         self.result.ticks_sent += 1
         self.result.ticks_held += follower.held > held_before
         sent = _Sent(plan, i, self._t_last_s, goal, on_sample, stopping, now_s)
@@ -522,6 +521,15 @@ class ControlLoop:
                 f"stale_ticks={r.stale_ticks} settled={int(r.settled)}" + (f"; {faults}" if faults else ""))
         except OutputError as err:
             self._output_error = err
+
+
+def _tick_time_s(plan: Plan, tick: int) -> float:
+    """Trace time of a plan's `tick`-th tick: sample `tick`'s time, one period a tick after the last
+    (a path the step clamp held back ends later than planned; its rows stay one period apart)."""
+    last = plan.n_samples - 1
+    if tick <= last:
+        return float(plan.t_s[tick])
+    return float(plan.t_s[last]) + (tick - last) / plan.rate_hz
 
 
 def period_error_percentiles_ms(result: RunResult, percentiles: Sequence[float] = (50, 99)) -> list[float]:
