@@ -106,7 +106,7 @@ def test_a_capped_trace_rotates_into_two_files_each_with_the_header(sim, limp_co
                      "--speed", "30", "--trace", str(trace_path), "--trace-max-mb", "0.01"])
     assert code == 0, capsys.readouterr().err
     newest, older = trace_lines(trace_path), trace_lines(str(trace_path) + ".1")
-    header = "t,qw,qx,qy,qz,pan_cmd,tilt_cmd,pan_meas,tilt_meas,stale"
+    header = "t,qw,qx,qy,qz,pan_cmd,tilt_cmd,pan_meas,tilt_meas,stale,t_sent,t_read"
     assert newest[0] == header and older[0] == header
     assert os.path.getsize(trace_path) <= 10_000 and os.path.getsize(str(trace_path) + ".1") <= 10_000
     assert newest[-1].startswith("# stop: done")
@@ -245,7 +245,7 @@ def test_a_forever_loop_with_a_capped_trace_rotates_and_ends_with_the_stop_line(
                      "--trace", str(trace_path), "--trace-max-mb", "0.01"])
     assert code == 130, capsys.readouterr().err
     newest, older = trace_lines(trace_path), trace_lines(str(trace_path) + ".1")
-    header = "t,qw,qx,qy,qz,pan_cmd,tilt_cmd,step,pan_meas,tilt_meas,stale"
+    header = "t,qw,qx,qy,qz,pan_cmd,tilt_cmd,step,pan_meas,tilt_meas,stale,t_sent,t_read"
     assert newest[0] == header and older[0] == header
     assert newest[-1].startswith("# stop: stopped by SIGINT")
     assert os.path.getsize(str(trace_path) + ".1") <= 10_000
