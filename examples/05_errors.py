@@ -2,8 +2,9 @@
 
 UsageError (and its ConfigError, SequenceError, TargetError): a mistake in what was asked; nothing
 moved. BusError (PortError, ServoError, ...): the bus or a servo failed; the head was stopped
-safely. MotionInterrupted: a stop signal (Ctrl-C) stopped the move. `err.exit_code` is the code
-the `pantilt` command would exit with.
+safely. MotionInterrupted: a stop (`head.stop()`, or Ctrl-C on a head opened with
+`handle_signals=True`) stopped the move. `err.exit_code` is the code the `pantilt` command would
+exit with.
 """
 import sys
 
