@@ -29,6 +29,8 @@ _WHERE = {
     "load_config": "settings.head_file",
     "load_default_config": "settings.head_file",
     "HeadConfig": "settings.model",
+    "StopToken": "runtime.stop_token",       # cancellation as an object (`move_to(..., stop=token)`)
+    "StopReason": "runtime.stop_token",      # `RunResult.stop_reason`
     "open_remote_head": "network.remote",   # a head served on Zenoh (the `pantilt[zenoh]` extra)
     "RemoteHead": "network.remote",
     **{name: "errors" for name in (
