@@ -190,3 +190,42 @@ def test_cancelling_the_task_stops_the_head_within_its_limits(pty_sim):
         assert 5 <= stopped_deg < 60                               # stopped well short of 150
         for servo_id in (1, 2):                                    # at rest, the exit policy applied
             assert pty_sim.servo(servo_id).read_register("Torque Enable") == 0
+
+
+def wait_until(condition, what):
+    import time
+    deadline_s = time.monotonic() + PATIENT_S
+    while not condition():
+        assert time.monotonic() < deadline_s, f"waited {PATIENT_S:g} s for {what}"
+        time.sleep(0.005)
+
+
+@pytest.mark.slow   # a live session runs on real time
+def test_a_keyboard_interrupt_in_a_live_session_brakes_and_goes_on(pty_sim, own_handlers, tmp_path):
+    trace = tmp_path / "live.csv"
+    with Head.open(config_on(pty_sim.port_path)) as head:
+        with pytest.raises(KeyboardInterrupt):
+            with head.follow(trace=str(trace)) as live:
+                assert signal.getsignal(signal.SIGINT) is own_handler     # none installed
+                live.jog(pan_dps=60, timeout_s=10)
+                wait_until(lambda: live.state().pan_dps > 50, "moving")
+                raise KeyboardInterrupt
+        assert not live.running
+        for servo_id in (1, 2):                                          # the exit policy applied
+            assert pty_sim.servo(servo_id).read_register("Torque Enable") == 0
+    columns, _ = read_trace(str(trace))
+    velocity = np.diff(columns["pan_cmd"]) / DT
+    assert velocity.max() > 30 and abs(velocity[-1]) <= DEFAULT_HEAD.pan.max_accel_dps2 * DT + 1e-6
+
+
+@pytest.mark.slow
+def test_head_stop_ends_a_live_session_within_its_limits(pty_sim):
+    with Head.open(config_on(pty_sim.port_path)) as head:
+        with pytest.raises(MotionInterrupted) as caught:
+            with head.follow() as live:
+                live.jog(pan_dps=60, timeout_s=10)
+                wait_until(lambda: live.state().pan_dps > 50, "moving")
+                assert head.stop() is True
+                wait_until(lambda: not live.running, "the stop")
+        assert caught.value.signal_number is None and "decelerated to a stop" in str(caught.value)
+        assert live.state().pan_dps == 0

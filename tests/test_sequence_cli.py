@@ -134,7 +134,7 @@ def test_run_on_the_emulator_ends_at_the_last_target(tmp_path, virtual_sim):
     assert result.returncode == 0, result.stderr
     assert "Traceback" not in result.stderr
     columns, comments = read_trace(str(trace))
-    assert tuple(columns) == trace_columns(with_step=True, with_measured=True)
+    assert tuple(columns) == trace_columns(with_step=True, with_measured=True) + ("t_sent", "t_read")
     assert columns["pan_cmd"][-1] == pytest.approx(-15.0) and columns["tilt_cmd"][-1] == pytest.approx(15.0)
     # read back within a couple of encoder ticks (0.088 deg each) of the last target
     assert abs(columns["pan_meas"][-1] - -15.0) < 0.5 and abs(columns["tilt_meas"][-1] - 15.0) < 0.5
