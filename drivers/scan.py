@@ -20,7 +20,7 @@ from .control_table import model_name_of_number
 from .errors import ServoCorruptError, ServoStatusError, ServoTimeoutError
 from .servo_bus import ServoBus
 from .servo_bus1 import ServoBus1
-from .transport import open_port
+from .transport import ByteLink, open_link, open_port
 from .x_series import BAUD_RATES
 
 UNICAST_MAX_IDS = 8            # up to this many IDs, a 2.0 scan PINGs each instead of broadcasting
@@ -39,7 +39,7 @@ class FoundServo:
     protocol: int = 2          # the Dynamixel protocol it answered on
 
 
-def scan(port: str, baud_rate: int, protocols: tuple[int, ...] = (2, 1),
+def scan(port: str | ByteLink, baud_rate: int, protocols: tuple[int, ...] = (2, 1),
          expected_ids: tuple[int, ...] = (), ids: Collection[int] | None = None) -> list[FoundServo]:
     """The servos answering on the device `port` at `baud_rate`, on each of `protocols` (2.0: a
     broadcast PING, about 0.8 s, or a PING each for a few `ids`; 1.0: a PING per ID, see the
@@ -47,6 +47,8 @@ def scan(port: str, baud_rate: int, protocols: tuple[int, ...] = (2, 1),
     On 1.0 each ID gets one short PING; the `expected_ids` (a configuration's) that stayed silent
     are asked again with re-sends (a reply lost once must not hide the servos that matter most).
     `ids` limits the scan to those IDs (None: every ID, 0..253 on 1.0).
+    `port` may also be an in-process ByteLink (`pantilt.sim.virtual.VirtualBus`): the scan then
+    runs on the link's clock.
     PortError if the port cannot be opened. (The port `sim` is the controller's to resolve:
     `pantilt.controller.runtime.sim_factory.device_for`.)"""
     wanted = PROTOCOL1_IDS if ids is None else sorted(set(ids))
@@ -55,7 +57,8 @@ def scan(port: str, baud_rate: int, protocols: tuple[int, ...] = (2, 1),
     for protocol in protocols:
         if protocol == 1 and baud_rate not in protocol1_models.BAUD_RATES:
             continue                     # no 1.0 servo runs at 2, 3 or 4 Mbps
-        transport = open_port(port, baud_rate, protocol=protocol)
+        transport = (open_port(port, baud_rate, protocol=protocol) if isinstance(port, str)
+                     else open_link(port, baud_rate, protocol=protocol))
         try:
             if protocol == 2:
                 with transport.patience():

@@ -187,13 +187,15 @@ def test_a_head_whose_models_do_not_speak_the_bus_class_protocol_is_refused():
         HeadBus(ax_head("/dev/null").with_bus(protocol=2.0))
 
 
-@pytest.mark.slow      # two Protocol 1.0 scans (a device path: on the pty): a PING to each of 254 IDs
 def test_scan_finds_1_0_servos_only_at_their_baud_rate():
+    """Two Protocol 1.0 scans of every ID, on virtual time (a PING to each of 254 IDs, no servo
+    configured: on a pty a loaded machine could miss a reply the scan does not ask again for)."""
     from pantilt.drivers.scan import scan
 
-    with SimBus([ServoSpec1(3, "MX-28"), ServoSpec1(7, "AX-18A")], baud_rate=57600, match_baud=True) as sim:
-        assert scan(sim.port_path, 1_000_000) == []
-        found = scan(sim.port_path, 57600)
+    with VirtualBus([ServoSpec1(3, "MX-28"), ServoSpec1(7, "AX-18A")], baud_rate=57600, match_baud=True,
+                    wire_timing=True) as sim:
+        assert scan(sim, 1_000_000) == []
+        found = scan(sim, 57600)
     assert [(s.servo_id, s.model_name, s.model_number, s.protocol) for s in found] == [
         (3, "MX-28", 29, 1), (7, "AX-18A", 18, 1)]
 
