@@ -162,6 +162,7 @@ class _Joint:
         self.regs = registers_for(config.model)
         self.last_heard: tuple[float, float, float] | None = None   # (t_s, angle_deg, velocity_dps)
         self.failed_ticks = 0
+        self.timed_out_ticks = 0   # of the failed_ticks, those with no reply at all
 
 
 class HeadBus:
@@ -552,7 +553,7 @@ class HeadBus:
         for sid, (_, alert) in replies.items():
             if alert:
                 raise self.servo_bus.hardware_error(sid)
-            self._by_id[sid].failed_ticks = 0
+            self._by_id[sid].failed_ticks = self._by_id[sid].timed_out_ticks = 0
         if self._watchdog_armed and self.head.bus.watchdog_ms:
             suspect_s = WATCHDOG_SUSPECT_FRACTION * self._watchdog_ms / 1000.0
             for sid, silence_s in silent_s.items():
@@ -678,14 +679,23 @@ class HeadBus:
                 continue
             joint = self._by_id[sid]
             joint.failed_ticks += 1
+            joint.timed_out_ticks += isinstance(err, ServoTimeoutError)
             if joint.failed_ticks >= limit and self._silent_s(joint) >= silence_min_s:
-                raise type(err)(f"{self.servo_bus.who(sid)} stopped answering: {joint.failed_ticks} "
-                                f"control ticks in a row failed (last: {err}); {self._last_heard_text(joint)}",
-                                sid) from err
+                raise self._run_error_type(joint, err)(
+                    f"{self.servo_bus.who(sid)} stopped answering: {joint.failed_ticks} control ticks in a "
+                    f"row failed (last: {err}); {self._last_heard_text(joint)}", sid) from err
         if self._last_good is None:
             first = next((err for err in failures.values() if err is not None), None)
             raise first or ServoTimeoutError("no reply to the first read", next(iter(failures)))
         return self._reading(replies, stale=True)
+
+    @staticmethod
+    def _run_error_type(joint: _Joint, last: ServoError) -> type[ServoError]:
+        """The kind of a run of failed ticks: a timeout when most were silent (a servo unplugged
+        mid-reply, or a fragment read on a loaded machine, may end the run with a corrupt one)."""
+        if not isinstance(last, ServoTimeoutError) and 2 * joint.timed_out_ticks >= joint.failed_ticks:
+            return ServoTimeoutError
+        return type(last)
 
     def _silent_s(self, joint: _Joint) -> float:
         """Seconds since `joint` last answered (inf: never)."""

@@ -4,14 +4,15 @@ import random
 import time
 
 import pytest
-from conftest import started_head
+from conftest import started_head, virtual_started_head
 from dynamixel_sdk import PacketHandler
 from hypothesis import given
 from hypothesis import strategies as st
 
-from pantilt.controller.errors import LimitError, ServoTimeoutError
+from pantilt.controller.errors import LimitError, ServoError, ServoTimeoutError
 from pantilt.drivers.crc import crc16
 from pantilt.drivers.head_bus import READ_REGISTERS
+from pantilt.sim.faults import FaultConfig
 
 GOAL_POSITION = 116
 
@@ -112,6 +113,27 @@ def test_a_servo_unplugged_while_streaming_is_named(started, servo_id, name):
             assert servo_id in reading.stale_ids   # the one after a missing reply is unknown, not blamed
     assert info.value.servo_id == servo_id
     assert f"servo {servo_id} ({name}) stopped answering" in str(info.value)
+
+
+def test_a_silent_servo_whose_last_failed_tick_was_a_corrupt_reply_is_named_as_silent():
+    """An unplugged servo's run of timeouts may end on a garbled fragment (a reply cut by the
+    unplug, or read in pieces on a loaded machine): the run is still the servo going silent.
+    On virtual time; the ticks are counted, so the run ends on exactly one corrupt reply."""
+    limit = 50
+    with virtual_started_head(max_consecutive_failures=limit, retries=1) as vh:
+        vh.sim.servo(1).unplug()
+        while vh.bus.consecutive_failures()[1] < limit - 1:   # silent longer than BUS_SILENCE_MIN_S
+            vh.bus.write_goal_deg(1.0, 1.0)
+            assert 1 in vh.bus.read_present().stale_ids
+        vh.sim.servo(1).replug()
+        vh.sim.faults = FaultConfig(corrupt_rate=0.2, seed=1)   # ~all of a ~20-byte reply's CRCs fail
+        with pytest.raises(ServoError) as info:
+            vh.bus.write_goal_deg(1.0, 1.0)
+            vh.bus.read_present()
+    assert type(info.value) is ServoTimeoutError
+    assert info.value.servo_id == 1
+    assert "servo 1 (pan) stopped answering: 50 control ticks in a row failed (last: servo 1 (pan): " \
+        "corrupt reply to SYNC_READ" in str(info.value)
 
 
 def test_garbage_and_corruption_still_ridden_out(started):
