@@ -92,20 +92,21 @@ def test_arc_length_matches_a_dense_polyline_of_the_curve():
     assert float(np.max(np.abs(np.interp(table.u, u, polyline) - table.s_deg))) < 2e-6
 
 
-def _swept_deg(spline: BoresightSpline, u: np.ndarray, pieces: int) -> np.ndarray:
-    """The angle swept along the curve between consecutive parameters u, as the sum of `pieces`
-    chords each (a chord is shorter than its arc by ~k^2 h^2 / 24: see _arc_between)."""
-    fine = (u[:-1, None] + (u[1:] - u[:-1])[:, None] * np.linspace(0.0, 1.0, pieces + 1)).ravel()
-    d, _, _ = spline.direction(fine)
-    d = d.reshape(-1, pieces + 1, 3)
+def _chord_sum_deg(d: np.ndarray) -> np.ndarray:
+    """Per row of directions (rows, points, 3): the sum of the chords' angles along the row (a chord
+    is shorter than its arc by ~k^2 h^2 / 24: see _arc_between)."""
     return arc_deg(d[:, 1:], d[:, :-1]).sum(axis=1)
 
 
-def _arc_between(spline: BoresightSpline, u: np.ndarray) -> np.ndarray:
-    """Arc between consecutive parameters: chord sums at 512 and 1024 pieces, Richardson-extrapolated
-    (the h^2 term of the chords' shortfall cancels; fine enough for the near-cusps of a random walk),
-    independent of the table being tested."""
-    return (4.0 * _swept_deg(spline, u, 1024) - _swept_deg(spline, u, 512)) / 3.0
+def _arc_between(spline: BoresightSpline, u: np.ndarray, pieces: int = 1024) -> np.ndarray:
+    """Arc between consecutive parameters: chord sums at `pieces` and half as many, Richardson-
+    extrapolated (the h^2 term of the chords' shortfall cancels; fine enough for the near-cusps of a
+    random walk), independent of the table being tested. The coarse chords' points are every other
+    fine one, so the curve is evaluated once."""
+    fine = (u[:-1, None] + (u[1:] - u[:-1])[:, None] * np.linspace(0.0, 1.0, pieces + 1)).ravel()
+    d, _, _ = spline.direction(fine)
+    d = d.reshape(-1, pieces + 1, 3)
+    return (4.0 * _chord_sum_deg(d) - _chord_sum_deg(d[:, ::2])) / 3.0
 
 
 @settings(max_examples=15, deadline=None)
@@ -156,7 +157,8 @@ def test_the_curve_is_within_the_measured_distance_of_scipys_rotation_spline(spa
         # both pass the waypoints
         at_knots = _rotation_spline_boresight(pan, tilt, spline.knots_rad)
         assert float(np.max(arc_deg(at_knots, boresight(pan, tilt)))) < 1e-6
-        distance = np.degrees(np.arccos(np.clip(theirs @ ours.T, -1.0, 1.0))).min(axis=1)
+        # the nearest of ours to each of theirs: the largest cosine (arccos is decreasing)
+        distance = np.degrees(np.arccos(np.clip((theirs @ ours.T).max(axis=1), -1.0, 1.0)))
         worst.append(float(distance.max()))
     assert max(worst) < 0.065 * spacing_deg
     assert max(worst) > 0.5 * 0.065 * spacing_deg * (0.6 if spacing_deg < 20 else 1.0)
