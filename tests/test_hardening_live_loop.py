@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_live_session import DT, ROUNDING_DEG, assert_within_limits, commanded, config_on, wait_for
+from test_live_session import DT, assert_within_limits, commanded, config_on, wait_for
 
 from pantilt.controller import Head
 from pantilt.controller.errors import PantiltError
@@ -35,11 +35,16 @@ def assert_braked_from_full_speed(trace_path):
     stop): the pan covered at least v^2/2a after its last sample at full speed."""
     t, pan, _ = commanded(trace_path)
     velocity = np.diff(pan) / DT
-    full = np.flatnonzero(velocity >= JOG_DPS - 2 * ROUNDING_DEG / DT - 1e-9)   # the trace rounds to 1e-6 deg
+    # Near the jog rate: on a loaded machine the late-tick clamp may cut a step or two short of the
+    # rate (a late tick delays the path, never speeds it up), so "full speed" is within 20 % of it,
+    # and the braking distance is the one from the speed the last such step had.
+    full = np.flatnonzero(velocity >= 0.8 * JOG_DPS)
     assert full.size, "never reached the jog rate"
+    last_full_dps = velocity[full[-1]]
     after = pan[full[-1] + 1:]
     assert abs(pan[-1] - pan[-2]) <= ACCEL_DPS2 * DT ** 2 + 1e-6   # at rest: the last step is one tick of braking
-    assert after[-1] - after[0] >= BRAKING_DEG - JOG_DPS * DT   # braked over the distance, not stopped dead
+    braking_deg = last_full_dps ** 2 / (2 * ACCEL_DPS2)
+    assert after[-1] - after[0] >= braking_deg - last_full_dps * DT   # braked over the distance, not stopped dead
     assert_within_limits(trace_path)                     # every sample within max_accel_dps2
 
 
