@@ -101,6 +101,12 @@ def embedded_bus_for(head: HeadConfig) -> SimBus | VirtualBus | None:
     return _virtual[-1].build(head) if _virtual else start_embedded_bus(head)
 
 
+def on_virtual_time(bus: object) -> bool:
+    """Whether `bus` (a HeadBus) talks to an emulator on virtual time: its clock moves only when
+    its user sleeps or waits, so a loop on it is stepped by its user, not run by a thread."""
+    return isinstance(getattr(bus, "embedded", None), VirtualBus)
+
+
 @contextlib.contextmanager
 def device_for(head: HeadConfig) -> Iterator[str]:
     """The device path to open for `head` within the block: its port, or for `sim` the pty of an

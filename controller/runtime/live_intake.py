@@ -1,0 +1,112 @@
+"""A live session's commands: the inbox any thread writes to (only the latest command counts) and
+how the loop hands the command it takes to the online generator (`live/resolve.py`: a joint
+setpoint near where the head is going; from rest, a target is planned in full, as `move-to` would
+move). Pure of the loop: the engine's `OnlineSource` (live_source.py) calls `take()` once a tick.
+"""
+from __future__ import annotations
+
+import threading
+from dataclasses import replace
+from typing import Any, Callable
+
+from ..errors import PantiltError
+from ..live.commands import Command, JogCommand, StopCommand, TargetCommand
+from ..live.generator import Jog, OnlineGenerator, PlannedPath, Stop
+from ..live.resolve import resolve
+from ..motion.planner import plan_move
+from ..motion.targets import JointTarget
+from ..settings.model import HeadConfig
+
+
+class Errand:
+    """A function of the bus that another thread asked the loop to run."""
+
+    def __init__(self, errand: Callable[[Any], Any]):
+        self.errand = errand
+        self.result: Any = None
+        self.error: BaseException | None = None
+        self.done = threading.Event()
+
+
+class Inbox:
+    """The latest command (with the time it came in and its number), counters, errands; `lock`
+    guards them, and is the condition the session's state is published under."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Condition()
+        self.latest: tuple[Command | PlannedPath, float, int] | None = None
+        self.received = 0
+        self.taken = 0
+        self.taken_number = 0
+        self.freeze = False
+        self.quit = False
+        self.errands: list[Errand] = []
+
+    def take(self) -> tuple[Command | PlannedPath | None, float, bool]:
+        """(the latest command or None, the time it came in, whether the target is to freeze)."""
+        with self.lock:
+            latest, self.latest = self.latest, None
+            freeze, self.freeze = self.freeze, False
+            if latest is None:
+                return None, 0.0, freeze
+            self.taken += 1
+        command, arrived_s, self.taken_number = latest
+        return command, arrived_s, freeze
+
+    def take_errands(self) -> list[Errand]:
+        with self.lock:
+            jobs, self.errands = self.errands, []
+        return jobs
+
+
+class Intake:
+    """Hands commands to the generator: resolved, clamped (said once), planned from rest."""
+
+    def __init__(self, head: HeadConfig, rate_hz: float, warn: Callable[[str], None] | None, notes: list[str]):
+        self.head, self.rate_hz, self._warn, self.notes = head, rate_hz, warn, notes
+        self._clamp_reported = False
+
+    def apply(self, gen: OnlineGenerator, command: Command | PlannedPath, age_s: float) -> None:
+        if isinstance(command, StopCommand):
+            gen.set_goal(Stop())
+        elif isinstance(command, PlannedPath):
+            gen.set_goal(command)
+        elif isinstance(command, JogCommand):
+            gen.set_goal(Jog(command.pan_dps, command.tilt_dps, command.timeout_s))
+        else:
+            gen.set_goal(self._target_goal(gen, command, age_s))
+
+    def _target_goal(self, gen: OnlineGenerator, command: TargetCommand, age_s: float):
+        pan, tilt = (s.position_deg for s in gen.state)
+        reference = gen.target or (pan, tilt)
+        resolved = resolve(self.head, command, reference)
+        self._report_clamp(resolved.clamped_note)
+        setpoint = replace(resolved.setpoint, age_s=age_s)   # a moving target moved on meanwhile
+        if gen.at_rest and not command.moving:   # from rest: planned in full, exactly as move-to moves
+            plan = self._plan_from_rest(pan, tilt, setpoint.pan_deg, setpoint.tilt_deg)
+            if plan is not None:
+                return plan
+        return setpoint
+
+    def _plan_from_rest(self, pan: float, tilt: float, to_pan: float, to_tilt: float) -> PlannedPath | None:
+        motion = self.head.motion
+        try:
+            plan = plan_move(self.head, pan, tilt, JointTarget(to_pan, to_tilt), speed_dps=motion.speed_dps,
+                             accel_dps2=motion.accel_dps2, jerk_dps3=motion.jerk_dps3, rate_hz=self.rate_hz)
+        except PantiltError:
+            return None     # live from here instead (ruckig within the joint limits)
+        return PlannedPath(plan.pan_deg, plan.tilt_deg)
+
+    def _report_clamp(self, note: str | None) -> None:
+        """A clamped target is said once, until a target within the limits comes."""
+        if note is None:
+            self._clamp_reported = False
+            return
+        if self._clamp_reported:
+            return
+        self._clamp_reported = True
+        text = f"target {note}: clamped to the nearest reachable pose (said once)"
+        if len(self.notes) < 100:
+            self.notes.append(text)
+        if self._warn is not None:
+            self._warn(text)
