@@ -48,6 +48,7 @@ from .control_loop import AT_REST_DPS
 from .following_error import FollowingMonitor
 from .goal_limiter import GoalLimiter, PathFollower
 from .loop_faults import FaultGuard, LiveLoopFault, as_pantilt_error, at_rest_fault, braking_generator
+from .pose_history import PoseHistory
 from .stale_reads import StaleReadMonitor
 from .stop_signals import SignalLatch
 from .stop_token import StopReason, StopToken, stop_line
@@ -59,6 +60,8 @@ if TYPE_CHECKING:
     from .session import BusSession
 
 TARGET_COLUMNS = ("pan_target", "tilt_target")
+
+TargetProvider = Callable[[float], "TargetCommand | None"]   # `track()`: now_s -> this tick's target
 
 
 @dataclass(frozen=True)
@@ -147,6 +150,8 @@ class LiveSession:
         # called in the loop thread with each tick's state (the web console's push): must be quick
         self.on_state: Callable[[LiveState], None] | None = None
         self._errands: list[_Errand] = []     # bus reads asked for from other threads (`on_bus`)
+        self._provider: TargetProvider | None = None   # `track()`: asked for the target every tick
+        self.poses = PoseHistory(self.rate_hz)   # the read-back pose by the loop's clock (`pose_at`)
 
     # ------------------------------------------------------------------ lifetime
     def __enter__(self) -> "LiveSession":
@@ -226,6 +231,7 @@ class LiveSession:
             self._raise_if_ended()
             self._received += 1
             self._latest = (command, arrived_s, self._received)
+            self._provider = None     # a command of its own ends a `track()`
 
     def target(self, pan_deg: float, tilt_deg: float, pan_rate_dps: float = 0.0, tilt_rate_dps: float = 0.0) -> None:
         """Go to the joint pose, moving on with it at the given rates (the target's own motion)."""
@@ -259,6 +265,29 @@ class LiveSession:
         with self._lock:
             self._raise_if_ended()
             self._freeze = True
+    def track(self, provider: "TargetProvider") -> None:
+        """Follow a moving target computed every tick: `provider(now_s)` is called on the loop
+        thread with the loop's clock (`now_s()`) and returns a `TargetCommand` (a pose or direction
+        and its rate: the feed-forward) or None to keep the last one. It must be quick (well under a
+        tick) and must not call the session. Any other command ends the tracking; an exception
+        raised by the provider brakes the head and ends the session (LiveLoopFault)."""
+        if not callable(provider):
+            raise UsageError(f"track: expected a callable provider(now_s), got {describe(provider)}")
+        with self._lock:
+            self._raise_if_ended()
+            self._received += 1
+            self._latest = None
+            self._provider = provider
+
+    def now_s(self) -> float:
+        """The loop's clock (time.monotonic on a real bus, the virtual clock in tests)."""
+        return self._clock()
+
+    def pose_at(self, t_s: float) -> tuple[float, float] | None:
+        """(pan_deg, tilt_deg) read back at `t_s` on the loop's clock, interpolated between
+        readings; None when `t_s` is older than the history (about 10 s)."""
+        return self.poses.pose_at(t_s)
+
     def follow_path(self, path: PlannedPath) -> None:
         """Run a planned joint path (samples one tick of this session apart, the first where the
         head is at rest now: a `Plan`'s columns), as `move-to` would run it."""
@@ -478,11 +507,19 @@ class LiveSession:
         with self._lock:
             latest, self._latest = self._latest, None
             freeze, self._freeze = self._freeze, False
-            if latest is None:
+            provider = self._provider if latest is None else None
+            if provider is not None:
+                self._taken_number = self._received
+            elif latest is None:
                 if freeze:
                     gen.freeze()
                 return None
-            self._taken += 1
+            else:
+                self._taken += 1
+        if provider is not None:     # outside the lock: the provider is the caller's code
+            self._track(gen, provider)
+            return None
+        assert latest is not None
         command, arrived_s, self._taken_number = latest
         try:
             return self._apply(gen, command, arrived_s)
@@ -503,6 +540,19 @@ class LiveSession:
         else:
             gen.set_goal(self._target_goal(gen, command, self._clock() - arrived_s))
         return arrived_s
+
+    def _track(self, gen: OnlineGenerator, provider: "TargetProvider") -> None:
+        """This tick's target from the provider, taken up live (never planned from rest: the
+        provider speaks again next tick)."""
+        command = provider(self._clock())
+        if command is None:
+            return
+        if not isinstance(command, TargetCommand):
+            raise CommandError(f"track: the provider returned {describe(command)}, not a TargetCommand or None")
+        pan, tilt = (s.position_deg for s in gen.state)
+        resolved = resolve(self.head, command, gen.target or (pan, tilt))
+        self._report_clamp(resolved.clamped_note)
+        gen.set_goal(resolved.setpoint)
 
     def _target_goal(self, gen: OnlineGenerator, command: TargetCommand, age_s: float):
         pan, tilt = (s.position_deg for s in gen.state)
@@ -545,6 +595,8 @@ class LiveSession:
         or the step clamp's goal toward it)."""
         if reading is not None:
             pan_deg, tilt_deg, stale = reading.pan_deg, reading.tilt_deg, bool(reading.stale)
+            if not stale and math.isfinite(read_s):
+                self.poses.add(read_s, pan_deg, tilt_deg)
         else:
             last = self._state
             pan_deg, tilt_deg = (math.nan, math.nan) if last is None else (last.pan_deg, last.tilt_deg)
