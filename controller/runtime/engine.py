@@ -84,6 +84,7 @@ class Engine:
         self.commands: list[Goal] = []   # the last three goals sent, newest last
         self.t_last_s = 0.0          # trace time of the last row's tick (a path source's time)
         self.stopping: BaseException | None = None
+        self.read_s = math.nan       # the clock when the last reading was complete
         self.output_error: OutputError | None = None   # the trace failed; not yet acted upon
         self._pending: tuple[MotionSource, Any, Any, float] | None = None   # row not yet written
 
@@ -209,7 +210,8 @@ class Engine:
                 raise _PortGone(err) from err   # the port itself is gone: nothing more can be sent
             source.after_read(self, sent, None)
             return err
-        self._pending = (source, sent, reading, self.clock())
+        self.read_s = self.clock()
+        self._pending = (source, sent, reading, self.read_s)
         self.result.final_reading = reading
         if reading.stale:
             self.result.stale_ticks += 1

@@ -10,12 +10,15 @@ from dataclasses import replace
 from typing import Any, Callable
 
 from ..errors import PantiltError
-from ..live.commands import Command, JogCommand, StopCommand, TargetCommand
+from ..live.commands import Command, CommandError, JogCommand, StopCommand, TargetCommand
 from ..live.generator import Jog, OnlineGenerator, PlannedPath, Stop
 from ..live.resolve import resolve
+from ..live.wire_json import describe
 from ..motion.planner import plan_move
 from ..motion.targets import JointTarget
 from ..settings.model import HeadConfig
+
+TargetProvider = Callable[[float], "TargetCommand | None"]   # `track()`: now_s -> this tick's target
 
 
 class Errand:
@@ -41,14 +44,25 @@ class Inbox:
         self.freeze = False
         self.quit = False
         self.errands: list[Errand] = []
+        self.provider: TargetProvider | None = None   # `track()`: asked for the target every tick
 
-    def take(self) -> tuple[Command | PlannedPath | None, float, bool]:
-        """(the latest command or None, the time it came in, whether the target is to freeze)."""
+    def put(self, command: Command | PlannedPath, arrived_s: float) -> None:
+        """The latest command (call with `lock` held); a command of its own ends a `track()`."""
+        self.received += 1
+        self.latest = (command, arrived_s, self.received)
+        self.provider = None
+
+    def take(self) -> tuple[Command | PlannedPath | TargetProvider | None, float, bool]:
+        """(the latest command, the tracking provider, or None; the time it came in; whether the
+        target is to freeze)."""
         with self.lock:
             latest, self.latest = self.latest, None
             freeze, self.freeze = self.freeze, False
             if latest is None:
-                return None, 0.0, freeze
+                provider = self.provider
+                if provider is not None:
+                    self.taken_number = self.received
+                return provider, 0.0, freeze
             self.taken += 1
         command, arrived_s, self.taken_number = latest
         return command, arrived_s, freeze
@@ -75,6 +89,19 @@ class Intake:
             gen.set_goal(Jog(command.pan_dps, command.tilt_dps, command.timeout_s))
         else:
             gen.set_goal(self._target_goal(gen, command, age_s))
+
+    def track(self, gen: OnlineGenerator, provider: TargetProvider, now_s: float) -> None:
+        """This tick's target from the provider, taken up live (never planned from rest: the
+        provider speaks again next tick)."""
+        command = provider(now_s)
+        if command is None:
+            return
+        if not isinstance(command, TargetCommand):
+            raise CommandError(f"track: the provider returned {describe(command)}, not a TargetCommand or None")
+        pan, tilt = (s.position_deg for s in gen.state)
+        resolved = resolve(self.head, command, gen.target or (pan, tilt))
+        self._report_clamp(resolved.clamped_note)
+        gen.set_goal(resolved.setpoint)
 
     def _target_goal(self, gen: OnlineGenerator, command: TargetCommand, age_s: float):
         pan, tilt = (s.position_deg for s in gen.state)

@@ -46,10 +46,11 @@ from ..live.generator import JointLimit, OnlineGenerator, PlannedPath
 from ..live.wire_json import describe
 from ..settings.model import HeadConfig
 from .engine import EndRequested, Engine
-from .live_intake import Errand, Inbox, Intake
+from .live_intake import Errand, Inbox, Intake, TargetProvider
 from .live_source import OnlineSource
 from .live_state import LiveState
 from .loop_faults import as_pantilt_error
+from .pose_history import PoseHistory
 from .stop_signals import SignalLatch
 from .stop_token import StopReason, StopToken, stop_line
 from .tick_stats import ErrorHistogram
@@ -59,7 +60,7 @@ from .trace import TIMING_COLUMNS, TraceWriter, trace_columns
 if TYPE_CHECKING:
     from .session import BusSession
 
-__all__ = ["LiveSession", "LiveState", "TARGET_COLUMNS"]
+__all__ = ["LiveSession", "LiveState", "TARGET_COLUMNS", "TargetProvider"]
 
 TARGET_COLUMNS = ("pan_target", "tilt_target")
 
@@ -92,6 +93,7 @@ class LiveSession:
         self.latencies = ErrorHistogram()     # command in -> its first goal written, s
         self.notes: list[str] = []            # what was reported through `warn` (clamped targets)
         self._intake = Intake(head, self.rate_hz, warn, self.notes)
+        self.poses = PoseHistory(self.rate_hz)   # the read-back pose by the loop's clock (`pose_at`)
         # called in the loop thread with each tick's state (the web console's push): must be quick
         self.on_state: Callable[[LiveState], None] | None = None
 
@@ -139,7 +141,7 @@ class LiveSession:
         self._engine.result.final_reading = start
         self._source = OnlineSource(generator, self._inbox, self._intake, stop_request=self._stop_request,
                                     publish=self._publish, on_state=lambda: self.on_state,
-                                    latency=self.latencies.add)
+                                    latency=self.latencies.add, poses=self.poses)
         self._engine.begin((pan_deg, tilt_deg))
         self._engine.restart(self._source)
 
@@ -205,8 +207,7 @@ class LiveSession:
         arrived_s = self._now()
         with self._lock:
             self._raise_if_ended()
-            self._inbox.received += 1
-            self._inbox.latest = (command, arrived_s, self._inbox.received)
+            self._inbox.put(command, arrived_s)
 
     def _now(self) -> float:
         clock = self._command_clock or (self._bus.clock if self._started else time.monotonic)
@@ -244,6 +245,29 @@ class LiveSession:
         with self._lock:
             self._raise_if_ended()
             self._inbox.freeze = True
+
+    def track(self, provider: TargetProvider) -> None:
+        """Follow a moving target computed every tick: `provider(now_s)` is called on the loop
+        thread with the loop's clock (`now_s()`) and returns a `TargetCommand` (a pose or direction
+        and its rate: the feed-forward) or None to keep the last one. It must be quick (well under a
+        tick) and must not call the session. Any other command ends the tracking; an exception
+        raised by the provider brakes the head and ends the session (LiveLoopFault)."""
+        if not callable(provider):
+            raise UsageError(f"track: expected a callable provider(now_s), got {describe(provider)}")
+        with self._lock:
+            self._raise_if_ended()
+            self._inbox.received += 1
+            self._inbox.latest = None
+            self._inbox.provider = provider
+
+    def now_s(self) -> float:
+        """The loop's clock (time.monotonic on a real bus, the virtual clock in tests)."""
+        return self._now()
+
+    def pose_at(self, t_s: float) -> tuple[float, float] | None:
+        """(pan_deg, tilt_deg) read back at `t_s` on the loop's clock, interpolated between
+        readings; None when `t_s` is older than the history (about 10 s)."""
+        return self.poses.pose_at(t_s)
 
     def follow_path(self, path: PlannedPath) -> None:
         """Run a planned joint path (samples one tick of this session apart, the first where the

@@ -22,6 +22,7 @@ from .engine import EndRequested
 from .live_intake import Inbox, Intake
 from .live_state import LiveState
 from .loop_faults import LiveLoopFault, as_pantilt_error, at_rest_fault, braking_generator
+from .pose_history import PoseHistory
 from .run_result import at_rest
 
 if TYPE_CHECKING:
@@ -43,11 +44,13 @@ class OnlineSource:
 
     def __init__(self, generator: OnlineGenerator, inbox: Inbox, intake: Intake, *,
                  stop_request: Callable[[], BaseException | None], publish: Callable[[LiveState], None],
-                 on_state: Callable[[], Callable[[LiveState], None] | None], latency: Callable[[float], None]):
+                 on_state: Callable[[], Callable[[LiveState], None] | None], latency: Callable[[float], None],
+                 poses: PoseHistory):
         self.generator = generator
         self.period_s = generator.period_s
         self.inbox, self.intake = inbox, intake
         self._stop_request, self._publish, self._on_state, self._latency = stop_request, publish, on_state, latency
+        self.poses = poses           # the read-back pose by the loop's clock (`pose_at`)
         start = (generator.state[0].position_deg, generator.state[1].position_deg)
         self._window: list[tuple[float, float]] = [start]   # along the samples: window[0] at int(position)
         self._ticks: list[Tick | None] = [None]
@@ -93,6 +96,8 @@ class OnlineSource:
             self._latency(engine.clock() - sent.arrived_s)
 
     def after_read(self, engine: "Engine", sent: LiveTick, reading) -> None:
+        if reading is not None and not reading.stale:
+            self.poses.add(engine.read_s, reading.pan_deg, reading.tilt_deg)
         try:
             self.last_state = state = self._state(engine, sent, reading)
             self._publish(state)
@@ -136,6 +141,9 @@ class OnlineSource:
         gen = self.generator
         try:
             if command is None:
+                return None
+            if callable(command):     # `track()`: the provider is the caller's code
+                self.intake.track(gen, command, engine.clock())
                 return None
             self.intake.apply(gen, command, engine.clock() - arrived_s)
             return arrived_s

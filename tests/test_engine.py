@@ -1,0 +1,138 @@
+"""One engine (issue 23 item 1): planned moves and live sessions run the same loop, on virtual time.
+
+Everything here runs on the virtual bus and clock (`virtual_sim`: port `sim` is a VirtualBus in
+this process), so a 10 s live scenario costs only the CPU of its ticks and nothing depends on the
+machine being idle. The references are independent of the loop: the emulated servos' registers,
+the closed-form distance of a jog (rate x time), the joints' configured limits.
+"""
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from pantilt.controller import Head
+from pantilt.controller.errors import MotionInterrupted, ServoTimeoutError, UsageError
+from pantilt.controller.runtime import engine
+from pantilt.controller.runtime.trace import read_trace
+from pantilt.controller.settings.model import DEFAULT_HEAD
+from pantilt.sim.faults import FaultConfig, parse_fault_spec
+
+RATE_HZ = DEFAULT_HEAD.motion.control_rate_hz
+DT = 1.0 / RATE_HZ
+
+
+def servo_deg(virtual_sim, servo_id: int) -> float:
+    """The servo's own Present Position, in joint degrees (the emulator's register: the reference)."""
+    joint = DEFAULT_HEAD.pan if servo_id == DEFAULT_HEAD.pan.servo_id else DEFAULT_HEAD.tilt
+    ticks = virtual_sim.bus.servo(servo_id).read_register("Present Position")
+    return (ticks - joint.zero_offset_ticks) * 360.0 / 4096 * joint.direction
+
+
+def assert_commands_within_limits(trace_path) -> None:
+    columns, _ = read_trace(str(trace_path))
+    for joint, name in ((DEFAULT_HEAD.pan, "pan_cmd"), (DEFAULT_HEAD.tilt, "tilt_cmd")):
+        cmd = columns[name]
+        assert cmd.min() >= joint.min_deg - 1e-9 and cmd.max() <= joint.max_deg + 1e-9
+        sent_s = columns["t_sent"]
+        speed_dps = np.abs(np.diff(cmd)) / np.diff(sent_s)
+        assert speed_dps.max() <= joint.max_velocity_dps * (1 + 1e-6) + 1e-9
+
+
+def test_a_live_session_on_the_virtual_bus_runs_ten_seconds_of_head_time_stepped(virtual_sim, tmp_path):
+    trace = tmp_path / "live.csv"
+    with Head.open() as head, head.follow(trace=str(trace)) as live:
+        assert live.stepped                       # no thread: the ticks run in this one
+        clock = virtual_sim.clock
+        start_s = clock.now()
+        live.jog(pan_dps=20.0, timeout_s=2.0)     # the dead-man ends it after 2 s of head time
+        live.run_for(3.0)
+        jogged = live.state()
+        assert jogged.mode in ("hold", "stop") and jogged.pan_dps == 0.0
+        assert jogged.pan_cmd_deg == pytest.approx(20.0 * 2.0, abs=1.0)   # rate x time, ramps aside
+        live.target(-30.0, 10.0)
+        assert live.wait_settled(timeout_s=7.0)   # head time
+        assert servo_deg(virtual_sim, 1) == pytest.approx(-30.0, abs=0.2)
+        assert servo_deg(virtual_sim, 2) == pytest.approx(10.0, abs=0.2)
+        live.run_for(max(0.0, 10.0 - (clock.now() - start_s)))
+        assert clock.now() - start_s >= 10.0      # ten seconds of head time went by
+    columns, comments = read_trace(str(trace))
+    assert np.all(np.diff(columns["t_sent"]) > 0)
+    assert columns["t_sent"][-1] - columns["t_sent"][0] >= 10.0 - 2 * DT
+    assert comments[-1].startswith("stop: done; ticks_sent=")
+    assert_commands_within_limits(trace)
+
+
+def test_a_stepped_session_takes_commands_from_another_thread_and_stops_on_end(virtual_sim):
+    import threading
+
+    with Head.open() as head:
+        with pytest.raises(MotionInterrupted, match="decelerated to a stop") as caught:
+            with head.follow() as live:
+                sender = threading.Thread(target=live.jog, kwargs=dict(pan_dps=60.0, timeout_s=10.0))
+                sender.start()
+                sender.join()
+                live.run_for(1.0)
+                assert live.state().pan_dps == pytest.approx(60.0)
+                assert head.stop() is True        # as the CLI's Ctrl-C: brakes, then ends
+                live.run_for(1.0)
+                assert not live.running
+        assert caught.value.signal_number is None and live.state().pan_dps == 0.0
+        with pytest.raises(UsageError, match="ended"):
+            live.target(0.0, 0.0)
+
+
+def test_run_for_refuses_a_bad_duration(virtual_sim):
+    with Head.open() as head, head.follow() as live:
+        with pytest.raises(UsageError, match="seconds: expected a finite number"):
+            live.run_for(float("nan"))
+
+
+# -- the same fault, the same stop, the same message --------------------------------------------
+UNPLUG = "unplug:2@1.0"          # the tilt servo goes silent 1 s after the bus started
+UNANSWERED = re.compile(r"^servo 2 \(tilt\) stopped answering: \d+ control ticks in a row failed")
+
+
+@pytest.fixture
+def stops(monkeypatch):
+    """Every reason the engine's one stop was called for, in order (the stop itself runs unchanged)."""
+    found: list[BaseException] = []
+    real = engine.Engine.stop
+
+    def stop(self, source, reason):
+        found.append(reason)
+        return real(self, source, reason)
+    monkeypatch.setattr(engine.Engine, "stop", stop)
+    return found
+
+
+def unplugged(virtual_sim) -> None:
+    virtual_sim.faults = FaultConfig(scheduled=[parse_fault_spec(UNPLUG)], seed=1)
+
+
+def numbers_out(text: str) -> str:
+    return re.sub(r"\d+(\.\d+)?", "#", text)
+
+
+def test_a_servo_that_stops_answering_ends_a_planned_move_and_a_live_session_alike(virtual_sim, stops, tmp_path):
+    unplugged(virtual_sim)
+    with Head.open() as head:
+        with pytest.raises(ServoTimeoutError) as planned:
+            head.move_to(pan_deg=150.0, tilt_deg=30.0, speed_dps=30.0, trace=str(tmp_path / "move.csv"))
+    unplugged(virtual_sim)
+    with Head.open() as head:
+        with pytest.raises(ServoTimeoutError) as live_error:
+            with head.follow(trace=str(tmp_path / "live.csv")) as live:
+                live.jog(pan_dps=30.0, tilt_dps=5.0, timeout_s=30.0)
+                live.run_for(5.0)
+    assert UNANSWERED.match(str(planned.value)), planned.value
+    assert numbers_out(str(live_error.value)) == numbers_out(str(planned.value))   # the same words
+    assert stops == [planned.value, live_error.value]      # one stop, called once for each
+    for name in ("move.csv", "live.csv"):
+        columns, comments = read_trace(str(tmp_path / name))
+        error = planned.value if name == "move.csv" else live_error.value
+        assert comments[-1].startswith(f"stop: fault: {error}")
+        pan_cmd = columns["pan_cmd"]
+        assert abs(pan_cmd[-1] - pan_cmd[-2]) <= DEFAULT_HEAD.pan.max_accel_dps2 * DT ** 2 + 1e-6   # braked to rest
+        assert_commands_within_limits(tmp_path / name)
