@@ -262,3 +262,17 @@ class Engine:
                                      f"stale_ticks={r.stale_ticks}{counters}")
         except OutputError as err:
             self.output_error = err
+
+    def close_trace(self, stop_text: str, counters: str) -> None:
+        """The last row, the `# stop:` line and the file closed, whatever else failed (a session's end)."""
+        if self.trace is None:
+            return
+        try:
+            self.flush()
+        except Exception:   # noqa: BLE001 - a failing last row must not hide why the session ended
+            pass
+        self.write_summary(stop_text, counters)
+        try:
+            self.trace.close()
+        except OutputError:
+            pass

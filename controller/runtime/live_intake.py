@@ -5,11 +5,12 @@ move). Pure of the loop: the engine's `OnlineSource` (live_source.py) calls `tak
 """
 from __future__ import annotations
 
+import math
 import threading
 from dataclasses import replace
 from typing import Any, Callable
 
-from ..errors import PantiltError
+from ..errors import PantiltError, UsageError
 from ..live.commands import Command, CommandError, JogCommand, StopCommand, TargetCommand
 from ..live.generator import Jog, OnlineGenerator, PlannedPath, Stop
 from ..live.resolve import resolve
@@ -137,3 +138,9 @@ class Intake:
             self.notes.append(text)
         if self._warn is not None:
             self._warn(text)
+
+
+def check_seconds(name: str, value) -> None:
+    """UsageError naming `name` unless `value` is a finite number of seconds >= 0."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+        raise UsageError(f"{name}: expected a finite number of seconds >= 0, got {value!r}")

@@ -34,19 +34,18 @@ callback's error), takes the same path and is raised as `LiveLoopFault` from the
 """
 from __future__ import annotations
 
-import math
 import threading
 import time
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
-from ..errors import MotionInterrupted, OutputError, UsageError
+from ..errors import MotionInterrupted, UsageError
 from ..live.commands import Command, CommandError, JogCommand, StopCommand, TargetCommand, parse_command
 from ..live.generator import JointLimit, OnlineGenerator, PlannedPath
 from ..live.wire_json import describe
 from ..settings.model import HeadConfig
 from .engine import EndRequested, Engine
-from .live_intake import Errand, Inbox, Intake, TargetProvider
+from .live_intake import Errand, Inbox, Intake, TargetProvider, check_seconds
 from .live_source import OnlineSource
 from .live_state import LiveState
 from .loop_faults import as_pantilt_error
@@ -55,7 +54,7 @@ from .stop_signals import SignalLatch
 from .stop_token import StopReason, StopToken, stop_line
 from .tick_stats import ErrorHistogram
 from .timer_slack import tight_timer_slack
-from .trace import TIMING_COLUMNS, TraceWriter, trace_columns
+from .trace import TIMING_COLUMNS, TraceWriter, open_trace, trace_columns
 
 if TYPE_CHECKING:
     from .session import BusSession
@@ -186,7 +185,7 @@ class LiveSession:
     def run_for(self, seconds: float) -> None:
         """Let the session run for `seconds` of head time: on virtual time (stepped) the loop's
         ticks run now, in this thread; on real time this waits (the loop has its own thread)."""
-        _check_seconds("seconds", seconds)
+        check_seconds("seconds", seconds)
         if not self.stepped:
             deadline_s = time.monotonic() + seconds
             while self.running and time.monotonic() < deadline_s:
@@ -297,7 +296,7 @@ class LiveSession:
     def wait_settled(self, timeout_s: float) -> bool:
         """True once the head rests on its target (read back within the settle tolerance), False
         after `timeout_s` (of head time, when stepped); raises the error that ended the session."""
-        _check_seconds("timeout_s", timeout_s)
+        check_seconds("timeout_s", timeout_s)
         if self.stepped:
             deadline_s = self._bus.clock() + timeout_s
             while not self._settled_now():
@@ -368,7 +367,8 @@ class LiveSession:
         if isinstance(self._failure, MotionInterrupted):
             reason, detail = StopReason.for_stop(self._failure.signal_number), ""
         self.stop_reason = reason
-        self._end_trace(reason, detail)
+        inbox = self._inbox
+        self._engine.close_trace(stop_line(reason, detail), f" commands={inbox.received} commands_taken={inbox.taken}")
         try:
             self._session.close(raise_errors=True)     # the exit policy
         except BaseException as err:
@@ -384,31 +384,8 @@ class LiveSession:
             job.error = self._failure or UsageError("this live session has ended")
             job.done.set()
 
-    def _end_trace(self, reason: StopReason, detail: str) -> None:
-        trace = self._trace
-        if trace is None:
-            return
-        engine, inbox = self._engine, self._inbox
-        try:
-            engine.flush()
-        except BaseException:   # noqa: BLE001 - the summary must still be written
-            pass
-        engine.write_summary(stop_line(reason, detail), f" commands={inbox.received} commands_taken={inbox.taken}")
-        try:
-            trace.close()
-        except OutputError:
-            pass
-
     def _open_trace(self) -> TraceWriter | None:
         if not self._trace_path:
             return None
-        try:
-            return TraceWriter(self._trace_path, trace_columns(with_measured=True) + TARGET_COLUMNS + TIMING_COLUMNS,
-                               max_bytes=self._trace_max_bytes)
-        except OSError as err:
-            raise UsageError(f"cannot write the trace {self._trace_path}: {err.strerror or err}") from err
-
-
-def _check_seconds(name: str, value) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-        raise UsageError(f"{name}: expected a finite number of seconds >= 0, got {value!r}")
+        return open_trace(self._trace_path, trace_columns(with_measured=True) + TARGET_COLUMNS + TIMING_COLUMNS,
+                          self._trace_max_bytes)

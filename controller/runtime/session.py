@@ -19,7 +19,7 @@ from ..motion.plan import Plan
 from ..settings.model import HeadConfig
 from .control_loop import ControlLoop, ProgressSink, RunResult, SignalLatch
 from .stop_token import StopReason, stop_line
-from .trace import TIMING_COLUMNS, TraceWriter, trace_columns
+from .trace import TIMING_COLUMNS, TraceWriter, open_trace, trace_columns
 
 if TYPE_CHECKING:
     from pantilt.drivers.head_bus import HeadBus
@@ -110,17 +110,7 @@ class BusSession:
              on_planned, passes, on_pass_done, on_arrival) -> RunResult:
         with_step = step_names is not None   # a sequence: its plans carry a step column
         trace = _open_trace(trace_path, with_step, trace_max_bytes)   # before the bus: a bad path costs no move
-        try:
-            if signals.is_set and not self.moved:   # leave the head alone
-                raise MotionInterrupted(f"{signals.describe()}: stopped before the bus was opened; nothing moved",
-                                        signals.signal_number)
-            surveyed, plan = self._start(build_plan)
-        except BaseException as err:
-            if trace is not None:   # the trace says why it ends, even before the first tick
-                _end_trace(trace, None, err)
-                with contextlib.suppress(OutputError):
-                    trace.close()
-            raise
+        surveyed, plan = self._start_traced(build_plan, signals, trace)
         progress = None
         loop = None
         ended = False      # the trace has its `# stop:` line
@@ -161,6 +151,20 @@ class BusSession:
             finally:
                 if trace is not None:
                     trace.close()
+
+    def _start_traced(self, build_plan: PlanBuilder, signals: SignalLatch, trace: TraceWriter | None):
+        """`_start`, unless a signal came first; a trace says why it ends, even before the first tick."""
+        try:
+            if signals.is_set and not self.moved:   # leave the head alone
+                raise MotionInterrupted(f"{signals.describe()}: stopped before the bus was opened; nothing moved",
+                                        signals.signal_number)
+            return self._start(build_plan)
+        except BaseException as err:
+            if trace is not None:
+                _end_trace(trace, None, err)
+                with contextlib.suppress(OutputError):
+                    trace.close()
+            raise
 
     def start_servos(self) -> "HeadBus":
         """The bus with its servos started, for a live session: surveyed first, so a joint outside
@@ -244,9 +248,4 @@ def _end_trace(trace: TraceWriter, loop: ControlLoop | None, err: BaseException)
 def _open_trace(path: str | None, with_step: bool, max_bytes: int | None) -> TraceWriter | None:
     if not path:
         return None
-    try:
-        return TraceWriter(path, trace_columns(with_step=with_step, with_measured=True) + TIMING_COLUMNS,
-                           max_bytes=max_bytes)
-    except OSError as err:
-        raise UsageError(f"cannot write the trace {path}: {err.strerror or err}") from err
-
+    return open_trace(path, trace_columns(with_step=with_step, with_measured=True) + TIMING_COLUMNS, max_bytes)

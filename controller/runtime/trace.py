@@ -25,7 +25,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..errors import OutputError
+from ..errors import OutputError, UsageError
 
 PLAN_COLUMNS = ("t", "qw", "qx", "qy", "qz", "pan_cmd", "tilt_cmd")
 STEP_COLUMNS = ("step",)
@@ -168,3 +168,11 @@ def read_trace(path: str) -> tuple[dict[str, np.ndarray], list[str]]:
     data = {name: np.array([float(r[i]) if r[i] != "" else math.nan for r in rows])
             for i, name in enumerate(header)}
     return data, comments
+
+
+def open_trace(path: str, columns: Sequence[str], max_bytes: int | None = None) -> TraceWriter:
+    """A `TraceWriter` for a run; a path that cannot be written is the user's error, naming it."""
+    try:
+        return TraceWriter(path, columns, max_bytes=max_bytes)
+    except OSError as err:
+        raise UsageError(f"cannot write the trace {path}: {err.strerror or err}") from err
