@@ -21,6 +21,7 @@ from pantilt.sim.faults import FaultConfig, parse_fault_spec
 
 RATE_HZ = DEFAULT_HEAD.motion.control_rate_hz
 DT = 1.0 / RATE_HZ
+ROUNDING_DPS2 = 4 * 0.5e-6 / DT ** 2    # a second difference of angles the trace keeps to 6 decimals
 
 
 def servo_deg(virtual_sim, servo_id: int) -> float:
@@ -136,3 +137,63 @@ def test_a_servo_that_stops_answering_ends_a_planned_move_and_a_live_session_ali
         pan_cmd = columns["pan_cmd"]
         assert abs(pan_cmd[-1] - pan_cmd[-2]) <= DEFAULT_HEAD.pan.max_accel_dps2 * DT ** 2 + 1e-6   # braked to rest
         assert_commands_within_limits(tmp_path / name)
+
+
+# -- a live session's planned path runs as a planned move does ------------------------------------
+def test_a_planned_path_in_a_live_session_sends_the_plans_samples_and_hands_back_at_its_end(virtual_sim, tmp_path):
+    from pantilt.controller.live.generator import PlannedPath
+    from pantilt.controller.motion.planner import plan_move
+    from pantilt.controller.motion.targets import JointTarget
+
+    trace = tmp_path / "path.csv"
+    with Head.open() as head, head.follow(trace=str(trace)) as live:
+        start = live.state()
+        plan = plan_move(DEFAULT_HEAD, start.pan_cmd_deg, start.tilt_cmd_deg, JointTarget(40.0, -10.0),
+                         speed_dps=60.0, accel_dps2=240.0, rate_hz=RATE_HZ)     # the reference: the planner
+        live.follow_path(PlannedPath(plan.pan_deg, plan.tilt_deg))
+        live.run_for(0.5)
+        assert live.state().mode == "planned" and live.state().target == (40.0, -10.0)
+        assert live.wait_settled(timeout_s=plan.duration_s + 2.0)
+        assert live.state().mode == "hold" and live.state().target == (40.0, -10.0)
+        live.target(35.0, -10.0)                  # the session goes on from there
+        assert live.wait_settled(timeout_s=3.0)
+    columns, _ = read_trace(str(trace))
+    sent = np.column_stack([columns["pan_cmd"], columns["tilt_cmd"]])
+    first = int(np.flatnonzero(np.abs(sent[:, 0] - sent[0, 0]) > 1e-9)[0])   # the path's first moving sample
+    on_path = sent[first - 1:first - 1 + plan.n_samples - 1]
+    np.testing.assert_allclose(on_path[:, 0], plan.pan_deg[1:], atol=1e-6)   # the trace keeps 6 decimals
+    np.testing.assert_allclose(on_path[:, 1], plan.tilt_deg[1:], atol=1e-6)
+
+
+def test_a_new_target_mid_path_is_taken_up_from_the_path_motion_without_a_jump(virtual_sim, tmp_path):
+    trace = tmp_path / "preempt.csv"
+    with Head.open() as head, head.follow(trace=str(trace)) as live:
+        live.target(80.0, 0.0)                    # from rest: a planned path
+        live.run_for(1.0)
+        assert live.state().mode == "planned" and live.state().pan_dps > 20.0
+        live.target(-20.0, 5.0)                   # mid-path: live from the current motion
+        assert live.wait_settled(timeout_s=10.0)
+        assert servo_deg(virtual_sim, 1) == pytest.approx(-20.0, abs=0.2)
+    columns, _ = read_trace(str(trace))
+    velocity = np.diff(columns["pan_cmd"]) / DT
+    accel = np.diff(velocity) / DT
+    assert np.abs(accel).max() <= DEFAULT_HEAD.pan.max_accel_dps2 + ROUNDING_DPS2   # no jump, no kink
+    assert_commands_within_limits(trace)
+
+
+def test_a_stop_mid_path_brakes_within_the_limits_and_ends_the_session(virtual_sim, tmp_path):
+    trace = tmp_path / "stop.csv"
+    with Head.open() as head:
+        with pytest.raises(MotionInterrupted, match="decelerated to a stop"):
+            with head.follow(trace=str(trace)) as live:
+                live.target(80.0, 0.0)
+                live.run_for(1.0)
+                assert live.state().mode == "planned"
+                live.end()
+                live.run_for(2.0)
+                assert not live.running
+    columns, comments = read_trace(str(trace))
+    velocity = np.diff(columns["pan_cmd"]) / DT
+    assert velocity.max() > 20.0 and abs(velocity[-1]) <= DEFAULT_HEAD.pan.max_accel_dps2 * DT   # moving, then at rest
+    assert np.abs(np.diff(velocity) / DT).max() <= DEFAULT_HEAD.pan.max_accel_dps2 + ROUNDING_DPS2
+    assert comments[-1].startswith("stop: stopped on request")

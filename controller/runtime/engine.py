@@ -146,14 +146,15 @@ class Engine:
             raise self.current.rested(self, self.stopping)
         return True
 
-    def restart(self, source: MotionSource) -> None:
-        """A new sample sequence from the last goal sent, its first tick one period from now."""
+    def restart(self, source: MotionSource, this_tick: bool = False) -> None:
+        """A new sample sequence from the last goal sent, its first tick one period from now (or,
+        `this_tick`, the tick under way: switched to after its wait)."""
         self.bus.set_tick_period_s(source.period_s)
-        self.schedule.start(source.period_s)
+        self.schedule.start(source.period_s, this_tick=this_tick)
         self.follower.restart()
         self.current = source
 
-    def stop(self, source: MotionSource, reason: BaseException) -> MotionSource:
+    def stop(self, source: MotionSource, reason: BaseException, this_tick: bool = False) -> MotionSource:
         """Stop for `reason` (the first one counts): the braking motion from the commanded one."""
         if self.stopping is not None:
             return source
@@ -168,18 +169,20 @@ class Engine:
         braking = brake(source, self.commanded(source.period_s), self.head)
         if braking is not source:
             self.flush()
-            self.restart(braking)
+            self.restart(braking, this_tick=this_tick)
         return braking
 
     def _tick(self, source: MotionSource) -> MotionSource:
-        if self.stopping is None:
-            reason = source.stop_request(self)
-            if reason is not None:
-                source = self.stop(source, reason)
-                if source.done(self):
-                    return source
         now_s, late = self.schedule.wait_next()
         self.result.ticks_late += late
+        if self.stopping is None:   # asked after the wait: the freshest command, the quickest stop
+            reason = source.stop_request(self)
+            if reason is not None:
+                source = self.stop(source, reason, this_tick=True)
+                if source.done(self):
+                    return source
+            else:
+                source = self._handover(source)
         held_before = self.follower.held
         goal, sent = source.next_goal(self, now_s)
         try:
@@ -196,6 +199,16 @@ class Engine:
             fault, self.output_error = self.output_error, None
         if fault is not None and self.stopping is None:
             return self.stop(source, fault)
+        return source
+
+    def _handover(self, source: MotionSource) -> MotionSource:
+        """The source another one hands over to (a live session's planned path and back)."""
+        for _ in range(3):   # a path handing back to the session, which takes the next command
+            taking_over = source.handover(self)
+            if taking_over is None or self.stopping is not None:
+                break
+            self.restart(taking_over, this_tick=True)
+            source = taking_over
         return source
 
     def _read(self, source: MotionSource, sent: Any, sent_s: float) -> BaseException | None:

@@ -12,7 +12,7 @@ from typing import Any, Callable
 
 from ..errors import PantiltError, UsageError
 from ..live.commands import Command, CommandError, JogCommand, StopCommand, TargetCommand
-from ..live.generator import Jog, OnlineGenerator, PlannedPath, Stop
+from ..live.generator import Goal, Jog, OnlineGenerator, PlannedPath, Stop
 from ..live.resolve import resolve
 from ..live.wire_json import describe
 from ..motion.planner import plan_move
@@ -68,6 +68,10 @@ class Inbox:
         command, arrived_s, self.taken_number = latest
         return command, arrived_s, freeze
 
+    def pending(self) -> bool:
+        """A command (or a provider) is waiting to be taken up."""
+        return self.latest is not None or self.provider is not None
+
     def take_errands(self) -> list[Errand]:
         with self.lock:
             jobs, self.errands = self.errands, []
@@ -81,15 +85,15 @@ class Intake:
         self.head, self.rate_hz, self._warn, self.notes = head, rate_hz, warn, notes
         self._clamp_reported = False
 
-    def apply(self, gen: OnlineGenerator, command: Command | PlannedPath, age_s: float) -> None:
+    def goal_for(self, gen: OnlineGenerator, command: Command | PlannedPath, age_s: float) -> Goal:
+        """The generator's goal for `command` (a target from rest: planned in full)."""
         if isinstance(command, StopCommand):
-            gen.set_goal(Stop())
-        elif isinstance(command, PlannedPath):
-            gen.set_goal(command)
-        elif isinstance(command, JogCommand):
-            gen.set_goal(Jog(command.pan_dps, command.tilt_dps, command.timeout_s))
-        else:
-            gen.set_goal(self._target_goal(gen, command, age_s))
+            return Stop()
+        if isinstance(command, PlannedPath):
+            return command
+        if isinstance(command, JogCommand):
+            return Jog(command.pan_dps, command.tilt_dps, command.timeout_s)
+        return self._target_goal(gen, command, age_s)
 
     def track(self, gen: OnlineGenerator, provider: TargetProvider, now_s: float) -> None:
         """This tick's target from the provider, taken up live (never planned from rest: the

@@ -15,27 +15,21 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Any, Callable
 
+import numpy as np
+
 from ..errors import MotionInterrupted
 from ..geometry import kinematics as kin
-from ..live.generator import OnlineGenerator, Stop, Tick
+from ..live.generator import JointState, OnlineGenerator, PlannedPath, Stop, Tick
 from .engine import EndRequested
 from .live_intake import Inbox, Intake
-from .live_state import LiveState
+from .live_path import LivePath
+from .live_state import LiveState, LiveTick
 from .loop_faults import LiveLoopFault, as_pantilt_error, at_rest_fault, braking_generator
 from .pose_history import PoseHistory
 from .run_result import at_rest
 
 if TYPE_CHECKING:
     from .engine import Engine
-
-
-class LiveTick:
-    """What a sent tick's row and state need."""
-
-    __slots__ = ("t_s", "tick", "goal", "sent_s", "arrived_s")
-
-    def __init__(self, t_s: float, tick: Tick, goal: tuple[float, float], sent_s: float, arrived_s: float | None):
-        self.t_s, self.tick, self.goal, self.sent_s, self.arrived_s = t_s, tick, goal, sent_s, arrived_s
 
 
 class OnlineSource:
@@ -54,7 +48,8 @@ class OnlineSource:
         start = (generator.state[0].position_deg, generator.state[1].position_deg)
         self._window: list[tuple[float, float]] = [start]   # along the samples: window[0] at int(position)
         self._ticks: list[Tick | None] = [None]
-        self._n = 0                  # ticks since the session started (the state's and rows' time)
+        self.ticks_run = 0           # ticks since the session started (the state's and rows' time)
+        self._arrived_s: float | None = None   # the command taken this tick came in then
         self.last_state: LiveState | None = None
 
     # -- the engine's questions ---------------------------------------------------------------------
@@ -67,12 +62,7 @@ class OnlineSource:
         return self
 
     def next_goal(self, engine: "Engine", now_s: float) -> tuple[tuple[float, float], LiveTick]:
-        arrived_s = None
-        if engine.stopping is None:
-            try:
-                arrived_s = self._take_command(engine)
-            except BaseException as err:      # any type: the invariant (the loop goes on braking)
-                engine.stop(self, as_pantilt_error(err, "taking a command"))
+        arrived_s, self._arrived_s = self._arrived_s, None
         follower, window, ticks = engine.follower, self._window, self._ticks
         need = math.ceil(follower.position + 1.0)
         while len(window) <= need:     # the generator steps once a tick, unless the clamp held it
@@ -88,8 +78,8 @@ class OnlineSource:
             follower.position = 0.0
         approached = ticks[math.ceil(follower.position)] or ticks[-1]
         assert approached is not None, "a tick was stepped this loop"
-        self._n += 1
-        return goal, LiveTick(self._n * self.period_s, approached, goal, now_s, arrived_s)
+        self.ticks_run += 1
+        return goal, LiveTick(self.ticks_run * self.period_s, approached, goal, now_s, arrived_s)
 
     def after_send(self, engine: "Engine", sent: LiveTick) -> None:
         if sent.arrived_s is not None:
@@ -125,8 +115,11 @@ class OnlineSource:
         return as_pantilt_error(err, where)
 
     def rested(self, engine: "Engine", stopping: BaseException) -> BaseException:
-        """What the loop stopped for, a signal worded with where the head came to rest."""
-        pan, tilt = (s.position_deg for s in self.generator.state)
+        return self.worded(stopping, *(s.position_deg for s in self.generator.state))
+
+    @staticmethod
+    def worded(stopping: BaseException, pan: float, tilt: float) -> BaseException:
+        """What the loop stopped for, a signal or a loop fault worded with where the head came to rest."""
         if isinstance(stopping, MotionInterrupted):
             return MotionInterrupted(f"{stopping}: decelerated to a stop at pan {pan:.1f} deg, tilt {tilt:.1f} deg",
                                      stopping.signal_number)
@@ -135,9 +128,14 @@ class OnlineSource:
         return stopping
 
     # -- parts of a tick ----------------------------------------------------------------------------
-    def _take_command(self, engine: "Engine") -> float | None:
-        """Hand the latest command to the generator; the time it came in (None: no new command)."""
-        command, arrived_s, freeze = self.inbox.take()
+    def handover(self, engine: "Engine") -> Any:
+        """Take the latest command: to the generator, or (a planned path, from rest) as a
+        `LivePath` the engine runs instead, until it ends or another command comes."""
+        try:
+            command, arrived_s, freeze = self.inbox.take()
+        except BaseException as err:      # any type: the invariant (the loop goes on braking)
+            engine.stop(self, as_pantilt_error(err, "taking a command"))
+            return None
         gen = self.generator
         try:
             if command is None:
@@ -145,11 +143,31 @@ class OnlineSource:
             if callable(command):     # `track()`: the provider is the caller's code
                 self.intake.track(gen, command, engine.clock())
                 return None
-            self.intake.apply(gen, command, engine.clock() - arrived_s)
-            return arrived_s
+            goal = self.intake.goal_for(gen, command, engine.clock() - arrived_s)
+            self._arrived_s = arrived_s
+            if isinstance(goal, PlannedPath) and gen.at_rest:
+                self._arrived_s = None
+                return LivePath(goal, self, arrived_s=arrived_s)
+            gen.set_goal(goal)
+        except BaseException as err:      # any type: the invariant (the loop goes on braking)
+            engine.stop(self, as_pantilt_error(err, "taking a command"))
         finally:
             if freeze:
                 gen.freeze()
+        return None
+
+    def resume(self, engine: "Engine", at_end: tuple[float, float] | None) -> "OnlineSource":
+        """Back from a `LivePath`: holding its end (`at_end`), or from the commanded motion."""
+        gen = self.generator
+        if at_end is not None:
+            gen.state = (JointState(at_end[0]), JointState(at_end[1]))
+            gen.set_goal(PlannedPath(np.array([at_end[0]]), np.array([at_end[1]])))   # hold there
+        else:
+            commanded = engine.commanded(self.period_s)
+            gen.state = tuple(JointState(p, v, a) for p, v, a in zip(
+                commanded.position_deg, commanded.velocity_dps, commanded.accel_dps2))   # type: ignore[assignment]
+        self._window, self._ticks = [engine.last_cmd], [None]
+        return self
 
     def _step(self, engine: "Engine") -> Tick:
         """The generator's next sample; a generator that raises is replaced by one braking from its state."""

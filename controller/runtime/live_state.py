@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -41,3 +42,12 @@ class LiveState:
                 "ticks_late": self.ticks_late, "commands": self.commands, "commands_taken": self.commands_taken,
                 "last_command": self.last_command,
                 "running": self.running, "monotonic": num(self.monotonic_s)}
+
+
+class LiveTick:
+    """What a sent tick's row and state need."""
+
+    __slots__ = ("t_s", "tick", "goal", "sent_s", "arrived_s")
+
+    def __init__(self, t_s: float, tick: Any, goal: tuple[float, float], sent_s: float, arrived_s: float | None):
+        self.t_s, self.tick, self.goal, self.sent_s, self.arrived_s = t_s, tick, goal, sent_s, arrived_s

@@ -27,6 +27,8 @@ class MotionSource(Protocol):
 
     def stop_request(self, engine: Any) -> BaseException | None:
         """A stop asked for since the last tick (a token, a signal, `close()`), else None."""
+    def handover(self, engine: Any) -> "MotionSource | None":
+        """The source to run from this tick on instead (a live session's path and back), else None."""
     def next_goal(self, engine: Any, now_s: float) -> tuple[Goal, Any]:
         """This tick's goal through `engine.follower` (clamped), and what the tick's row needs."""
     def after_send(self, engine: Any, sent: Any) -> None:

@@ -55,6 +55,9 @@ class PathSource:
     def stop_request(self, engine: "Engine") -> BaseException | None:
         return self._stop_request()
 
+    def handover(self, engine: "Engine") -> None:
+        return None
+
     def next_goal(self, engine: "Engine", now_s: float) -> tuple[tuple[float, float], PathTick]:
         plan = self.plan
         if math.isnan(self.base_s):    # this plan's sample 0 is the last sample sent

@@ -22,11 +22,12 @@ class TickSchedule:
         self._anchor_s = math.nan
         self._tick = 0
 
-    def start(self, period_s: float) -> None:
-        """Tick 0 is now: the first `wait_next()` returns one period from here."""
+    def start(self, period_s: float, this_tick: bool = False) -> None:
+        """Tick 0 is now: the first `wait_next()` returns one period from here; `this_tick`: the
+        tick under way (after its wait) is tick 1, the next one a period from now."""
         self.period_s = float(period_s)
-        self._anchor_s = self._clock()
-        self._tick = 0
+        self._tick = 1 if this_tick else 0
+        self._anchor_s = self._clock() - self._tick * self.period_s
 
     def wait_next(self) -> tuple[float, bool]:
         """(the clock when the next tick starts, whether it fell a whole period behind)."""

@@ -1,0 +1,101 @@
+"""`LivePath`: a planned path run inside a live session (`follow_path`, a target from rest) as the
+engine's path source, so it runs, and stops, as `move-to` runs and stops a plan.
+
+Its samples are sent each once and in order through the step clamp (as `PathSource`); its rows and
+states are the live session's (`OnlineSource`: mode "planned", the path's end as the target). At
+the path's end, or as soon as another command comes, the session's `OnlineSource` takes over from
+the commanded motion (position, velocity, acceleration: the generator carries it on, so a new
+target mid-path is taken up without a stop or a jump). A stop (a signal, `end()`, `close()`, a
+fault) brakes it through the engine's one stop (`braking.py`) as a planned move.
+"""
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..live.generator import JointState, PlannedPath, Tick
+from ..motion.plan import Plan
+from .live_state import LiveTick
+
+if TYPE_CHECKING:
+    from .engine import Engine
+
+
+class LivePath:
+    """The samples of a `PlannedPath` (sample 0 where the head rests now), run for `home`."""
+
+    def __init__(self, path: PlannedPath, home: Any, *, arrived_s: float | None = None,
+                 stopping: bool = False):
+        self.pan_deg = np.asarray(path.pan_deg, dtype=float)
+        self.tilt_deg = np.asarray(path.tilt_deg, dtype=float)
+        self.home, self.period_s, self.stopping = home, home.period_s, stopping
+        self._arrived_s = arrived_s          # the command's arrival: its first goal is the latency
+
+    def then(self, plan: Plan, *, stopping: bool) -> "LivePath":
+        """The braking motion (braking.py): the stop plan, rows and states going on."""
+        return LivePath(PlannedPath(plan.pan_deg, plan.tilt_deg), self.home, stopping=stopping)
+
+    def _last(self) -> int:
+        return len(self.pan_deg) - 1
+
+    def _finished(self, engine: "Engine") -> bool:
+        return engine.follower.position >= self._last()
+
+    # -- the engine's questions ---------------------------------------------------------------------
+    def stop_request(self, engine: "Engine") -> BaseException | None:
+        return self.home.stop_request(engine)
+
+    def handover(self, engine: "Engine") -> Any:
+        """The session's online source, at the path's end or when another command is waiting."""
+        if self.stopping:
+            return None
+        at_end = self._finished(engine)
+        if at_end or self.home.inbox.pending():
+            end = (float(self.pan_deg[-1]), float(self.tilt_deg[-1]))
+            return self.home.resume(engine, end if at_end else None)
+        return None
+
+    def next_goal(self, engine: "Engine", now_s: float) -> tuple[tuple[float, float], LiveTick]:
+        follower = engine.follower
+        goal, _ = follower.step(lambda k: (float(self.pan_deg[k]), float(self.tilt_deg[k])), self._last(), now_s)
+        arrived_s, self._arrived_s = self._arrived_s, None
+        self.home.ticks_run += 1
+        return goal, LiveTick(self.home.ticks_run * self.period_s, self._tick(math.ceil(follower.position)),
+                              goal, now_s, arrived_s)
+
+    def _tick(self, i: int) -> Tick:
+        """What the generator would say of sample `i`: its velocity and acceleration by finite
+        differences; at the last sample, holding the path's end."""
+        dt, last = self.period_s, self._last()
+        if i >= last:
+            end = (float(self.pan_deg[-1]), float(self.tilt_deg[-1]))
+            return Tick(JointState(end[0]), JointState(end[1]), "hold", end, True)
+        states = []
+        for column in (self.pan_deg, self.tilt_deg):
+            p0 = float(column[i])
+            p1 = float(column[i - 1]) if i >= 1 else p0
+            p2 = float(column[i - 2]) if i >= 2 else p1
+            states.append(JointState(p0, (p0 - p1) / dt, (p0 - 2.0 * p1 + p2) / (dt * dt)))
+        if self.stopping:
+            return Tick(states[0], states[1], "stop", None, False)
+        return Tick(states[0], states[1], "planned", (float(self.pan_deg[-1]), float(self.tilt_deg[-1])), False)
+
+    def after_send(self, engine: "Engine", sent: LiveTick) -> None:
+        self.home.after_send(engine, sent)
+
+    def after_read(self, engine: "Engine", sent: LiveTick, reading) -> None:
+        self.home.after_read(engine, sent, reading)
+
+    def write_row(self, engine: "Engine", sent: LiveTick, reading, read_s: float) -> None:
+        self.home.write_row(engine, sent, reading, read_s)
+
+    def done(self, engine: "Engine") -> bool:
+        return self.stopping and self._finished(engine)
+
+    def as_fault(self, err: BaseException, where: str) -> BaseException:
+        return self.home.as_fault(err, where)
+
+    def rested(self, engine: "Engine", stopping: BaseException) -> BaseException:
+        return self.home.worded(stopping, *engine.last_cmd)
