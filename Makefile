@@ -32,7 +32,7 @@ test: $(STAMP)
 
 # the edit loop: pure and in-process tests, no subprocesses (tests marked `slow` or `contract` are skipped)
 test-fast: $(STAMP)
-	$(BIN)/python -m pytest -q -n 4 -m "not slow and not contract"
+	$(BIN)/python -m pytest -q -n auto --maxprocesses 4 -m "not slow and not contract"
 
 # the wire tier (tests marked `hardware`: ping, scan, status, torque, move, home) on a real head, one
 # test at a time: PANTILT_TEST_PORT=/dev/ttyUSB0 make test-hardware (PANTILT_TEST_CONFIG=head.yaml

@@ -66,8 +66,19 @@ def _watched(target: str) -> bool:
 
 
 def _child_pids() -> set[int]:
-    """This process's children, running or not yet waited for (the kernel may lack
-    /proc/PID/task/TID/children: every /proc/PID/stat is read, with os.read, which is cheap)."""
+    """This process's children, running or not yet waited for: from each thread's
+    /proc/self/task/TID/children, or, on a kernel without those files, from every /proc/PID/stat."""
+    try:
+        children: set[int] = set()
+        for tid in os.listdir("/proc/self/task"):
+            with open(f"/proc/self/task/{tid}/children", "rb") as handle:
+                children.update(int(pid) for pid in handle.read().split())
+        return children
+    except FileNotFoundError:      # a thread that ended meanwhile, or no such files: the full scan
+        return _child_pids_by_scan()
+
+
+def _child_pids_by_scan() -> set[int]:
     me = os.getpid()
     needle = b" %d " % me
     children = set()

@@ -211,6 +211,7 @@ def test_plan_move_needs_no_bus(monkeypatch):
     assert timeline.plan.pan_deg[0] == 10 and timeline.n_moves == 3
 
 
+@pytest.mark.slow      # over a second of CPU: `make test` runs it, `make test-fast` does not
 def test_importing_the_package_is_cheap_and_planning_needs_no_driver():
     code = textwrap.dedent("""
         import sys

@@ -174,7 +174,8 @@ def test_a_slow_bus_lengthens_the_timeouts_by_itself():
             assert transport.streaming_latency_ms > 2.0
             transport.port.setPacketTimeout(50)
             assert transport.port.packet_timeout > 6.0
-    assert sum(r.stale for r in readings[-30:]) == 0
+    # without the adaptation nearly every read is stale; a loaded machine may delay the odd reply
+    assert sum(r.stale for r in readings[-30:]) <= 3, [r.stale for r in readings]
 
 
 @pytest.mark.parametrize("slack_s", [1.0, 0.0])

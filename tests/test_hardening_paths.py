@@ -128,6 +128,7 @@ def test_samples_of_one_plan_are_capped_at_a_high_control_rate():
     assert isinstance(error, InputValueError) and "samples" in str(error) and peak < 20e6
 
 
+@pytest.mark.slow      # over a second of CPU: `make test` runs it, `make test-fast` does not
 def test_a_sequence_pass_at_a_high_rate_is_refused_at_the_step_that_overflows_it(tmp_path, capsys):
     path = tmp_path / "long.yaml"
     path.write_text("name: l\nrate: 1000\nsteps:\n  - wait: 3000\n  - move: {pan: 5, tilt: 0}\n  - wait: 700\n")
@@ -143,6 +144,7 @@ def test_the_cli_refuses_a_long_duration_in_one_line(capsys):
     assert "argument --duration: expected at most 14400 s, got '1e6'" in err
 
 
+@pytest.mark.slow      # over a second of CPU: `make test` runs it, `make test-fast` does not
 def test_a_long_path_through_waypoints_does_not_hold_its_samples_many_times_over():
     """1 h at 100 Hz: 360,001 samples. The plan's own arrays are ~23 MB; evaluating the curve at
     all samples at once took ~10 times that in temporaries (1.5 GB for 4 h)."""

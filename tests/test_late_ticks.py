@@ -131,6 +131,7 @@ def header(path):
         return handle.readline().strip().split(",")
 
 
+@pytest.mark.slow      # over a second of CPU: `make test` runs it, `make test-fast` does not
 def test_move_and_sequence_traces_append_t_sent_and_t_read(tmp_path):
     from pantilt.controller import Head
     from pantilt.controller.runtime import sim_factory

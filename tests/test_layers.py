@@ -37,6 +37,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow   # parses every module: `make lint` and `make test` run it, `make test-fast` does not
+
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE_DIRS = {"pantilt.controller": ROOT / "controller", "pantilt.drivers": ROOT / "drivers",
                 "pantilt.sim": ROOT / "sim"}

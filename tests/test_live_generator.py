@@ -234,6 +234,7 @@ def _run_stream(head: HeadConfig, stream, start: tuple[float, float]) -> Run:
     return run
 
 
+@pytest.mark.slow      # over a second of CPU: `make test` runs it, `make test-fast` does not
 @pytest.mark.parametrize("name", sorted(HEADS))
 @STREAMS
 @given(data=st.data())

@@ -206,6 +206,7 @@ def test_plan_stop_brakes_within_accel_and_limits():
     assert still.n_samples == 1
 
 
+@pytest.mark.slow      # over a second of CPU: `make test` runs it, `make test-fast` does not
 def test_a_great_circle_ending_at_the_zenith_is_seen_to_go_through_it():
     # the target is the pole itself: the pole test must not hang on rounding (with acos of the
     # circle's top elevation about 1 in 300 of these was missed)

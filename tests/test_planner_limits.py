@@ -101,6 +101,7 @@ def test_every_sample_within_position_velocity_and_acceleration_limits(scenario)
         assert plan.pan_deg[-1] == target.pan_deg and plan.tilt_deg[-1] == target.tilt_deg
 
 
+@pytest.mark.slow      # over a second of CPU: `make test` runs it, `make test-fast` does not
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(scenarios())
 def test_limits_hold_tightly_without_quantisation_allowance(scenario):
@@ -114,6 +115,7 @@ def test_limits_hold_tightly_without_quantisation_allowance(scenario):
             assert np.max(np.abs(np.diff(stream, 2))) * rate ** 2 <= joint.max_accel_dps2 * (1 + 1e-5)
 
 
+@pytest.mark.slow      # over a second of CPU: `make test` runs it, `make test-fast` does not
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(scenarios())
 def test_joint_space_moves_stay_within_the_limits_on_a_straight_joint_line(scenario):

@@ -33,6 +33,7 @@ def planned_columns():
     return plan_columns(timeline.plan), timeline.step_names
 
 
+@pytest.mark.slow      # over a second of CPU: `make test` runs it, `make test-fast` does not
 def test_plan_plot_is_a_png_of_sensible_size(tmp_path):
     columns, names = planned_columns()
     path = tmp_path / "plan.png"
@@ -45,6 +46,7 @@ def test_plan_plot_is_a_png_of_sensible_size(tmp_path):
     assert 30_000 < len(data) < 2_000_000
 
 
+@pytest.mark.slow      # over a second of CPU: `make test` runs it, `make test-fast` does not
 def test_plot_is_a_png_under_exactly_the_name_given(tmp_path):
     # matplotlib would pick the format from the suffix (or append .png to a bare name)
     columns, names = planned_columns()
@@ -54,6 +56,7 @@ def test_plot_is_a_png_under_exactly_the_name_given(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["plan", "plan.out"]
 
 
+@pytest.mark.slow      # over a second of CPU: `make test` runs it, `make test-fast` does not
 def test_trace_plot_with_read_back_columns(tmp_path):
     columns, names = planned_columns()
     rng = np.random.default_rng(1)

@@ -211,6 +211,7 @@ def test_a_servo_answering_reads_only_is_set_up_without_waiting_for_write_replie
         assert bus.counters[1].timeouts == 0
 
 
+@pytest.mark.slow      # over a second of CPU: `make test` runs it, `make test-fast` does not
 @pytest.mark.parametrize("seed", range(4))
 def test_a_protocol_1_scan_finds_the_configured_servos_through_lost_replies(seed):
     """Every third reply lost: a one-shot PING per ID may miss a servo; the configured IDs are asked

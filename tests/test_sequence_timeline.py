@@ -278,6 +278,7 @@ def test_repeated_closed_pattern_expands_with_its_own_step_indices():
     assert np.unique(plan.step).tolist() == list(range(9))
 
 
+@pytest.mark.slow      # over a second of CPU: `make test` runs it, `make test-fast` does not
 def test_absurdly_slow_moves_are_refused_before_planning():
     err = locate("steps:\n  - move: {pan: 0, tilt: 0}\n  - move: {pan: 170, tilt: 0}\n    speed: 0.01\n")
     assert (err.line, err.column) == (4, 12) and "at least 0.1 deg/s" in err.reason

@@ -55,6 +55,7 @@ def test_a_device_path_starts_no_emulator(monkeypatch):
             assert bus.embedded is None and bus.port_path == other.port_path
 
 
+@pytest.mark.slow      # over a second of CPU: `make test` runs it, `make test-fast` does not
 def test_scan_of_sim_finds_the_configured_servos_and_stops_its_emulator():
     with no_leaks():
         with sim_factory.device_for(ODD_HEAD) as device:

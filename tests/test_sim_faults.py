@@ -58,6 +58,7 @@ def _binomial_bounds(n: int, rate: float) -> tuple[float, float]:
 REPLY = bytes.fromhex("FF FF FD 00 01 07 00 55 00 06 04 26 65 5D")    # a 14-byte status packet
 
 
+@pytest.mark.slow      # over a second of CPU: `make test` runs it, `make test-fast` does not
 @pytest.mark.parametrize("seed", [1, 7])
 def test_each_fault_rate_gives_that_fraction_within_binomial_bounds(seed):
     n, rate = 5000, 0.1

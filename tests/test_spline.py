@@ -109,6 +109,7 @@ def _arc_between(spline: BoresightSpline, u: np.ndarray, pieces: int = 1024) -> 
     return (4.0 * _chord_sum_deg(d) - _chord_sum_deg(d[:, ::2])) / 3.0
 
 
+@pytest.mark.slow      # over a second of CPU: `make test` runs it, `make test-fast` does not
 @settings(max_examples=15, deadline=None)
 @given(seed=st.integers(0, 2 ** 31), spacing=st.floats(3.0, 50.0))
 def test_equal_steps_of_arc_sweep_equal_angles_along_the_curve(seed, spacing):
@@ -141,6 +142,7 @@ def _rotation_spline_boresight(pan, tilt, u):
     return RotationSpline(knots, Rotation.from_quat(np.array(frames)[:, [1, 2, 3, 0]]))(u).apply([1.0, 0.0, 0.0])
 
 
+@pytest.mark.slow      # over a second of CPU: `make test` runs it, `make test-fast` does not
 @pytest.mark.parametrize("spacing_deg", [10.0, 20.0, 40.0])
 def test_the_curve_is_within_the_measured_distance_of_scipys_rotation_spline(spacing_deg):
     """docs/planning.md's figure: the two curves (both C2 through the same waypoints) are within 6.5% of

@@ -162,6 +162,7 @@ def test_through_steps_read_their_settings_and_poses():
     assert [pose.name for pose in step.through] == ["a"] and step.pose.target.wxyz == (1.0, 0.0, 0.0, 0.0)
 
 
+@pytest.mark.slow      # over a second of CPU: `make test` runs it, `make test-fast` does not
 def test_the_plot_marks_the_waypoints_on_the_sky_chart(tmp_path):
     pytest.importorskip("matplotlib")
     from pantilt.controller.cli.plot import plot_trace
@@ -179,6 +180,7 @@ def test_the_plot_marks_the_waypoints_on_the_sky_chart(tmp_path):
     assert (tmp_path / "p.png").stat().st_size > 1000
 
 
+@pytest.mark.slow      # over a second of CPU: `make test` runs it, `make test-fast` does not
 def test_move_to_plot_writes_the_png(tmp_path, capsys):
     pytest.importorskip("matplotlib")
     png = tmp_path / "through.png"

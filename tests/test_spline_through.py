@@ -228,6 +228,7 @@ def waypoint_sets(draw):
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(waypoints=waypoint_sets(), start_pan=st.floats(-170.0, 170.0), start_tilt=st.floats(-60.0, 80.0),
        speed=st.floats(5.0, 90.0), tilt_max=st.sampled_from([90.0, 180.0]))
+@pytest.mark.slow      # over a second of CPU: `make test` runs it, `make test-fast` does not
 def test_random_waypoint_sets_keep_every_joint_limit_or_are_refused_by_name(waypoints, start_pan, start_tilt,
                                                                             speed, tilt_max):
     head = _head(tilt_max=tilt_max)
