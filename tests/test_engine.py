@@ -101,9 +101,9 @@ def stops(monkeypatch):
     found: list[BaseException] = []
     real = engine.Engine.stop
 
-    def stop(self, source, reason):
+    def stop(self, source, reason, **options):
         found.append(reason)
-        return real(self, source, reason)
+        return real(self, source, reason, **options)
     monkeypatch.setattr(engine.Engine, "stop", stop)
     return found
 
@@ -197,3 +197,29 @@ def test_a_stop_mid_path_brakes_within_the_limits_and_ends_the_session(virtual_s
     assert velocity.max() > 20.0 and abs(velocity[-1]) <= DEFAULT_HEAD.pan.max_accel_dps2 * DT   # moving, then at rest
     assert np.abs(np.diff(velocity) / DT).max() <= DEFAULT_HEAD.pan.max_accel_dps2 + ROUNDING_DPS2
     assert comments[-1].startswith("stop: stopped on request")
+
+
+def test_a_stop_command_mid_path_brakes_through_the_one_stop_and_the_session_holds(virtual_sim, stops, monkeypatch,
+                                                                                    tmp_path):
+    from pantilt.controller.runtime import braking, live_path
+
+    braked = []
+
+    def spy(source, commanded, head):
+        braked.append(commanded)
+        return braking.brake(source, commanded, head)
+    monkeypatch.setattr(live_path, "brake", spy)   # the one stop's seam, watched
+
+    trace = tmp_path / "stop-command.csv"
+    with Head.open() as head, head.follow(trace=str(trace)) as live:
+        live.target(80.0, 0.0)
+        live.run_for(1.0)
+        moving_dps = live.state().pan_dps
+        live.stop()
+        assert live.wait_settled(timeout_s=3.0)
+        assert live.running and live.state().mode == "hold"
+        assert stops == []                        # not the engine's session-ending stop
+    assert moving_dps > 20.0 and len(braked) == 1 and braked[0].velocity_dps[0] == pytest.approx(moving_dps)
+    columns, _ = read_trace(str(trace))
+    velocity = np.diff(columns["pan_cmd"]) / DT
+    assert np.abs(np.diff(velocity) / DT).max() <= DEFAULT_HEAD.pan.max_accel_dps2 + ROUNDING_DPS2

@@ -68,6 +68,16 @@ class Inbox:
         command, arrived_s, self.taken_number = latest
         return command, arrived_s, freeze
 
+    def take_stop(self) -> bool:
+        """Take the latest command if it is a STOP (a planned path brakes on itself for it)."""
+        with self.lock:
+            latest = self.latest
+            if latest is None or not isinstance(latest[0], StopCommand):
+                return False
+            self.latest, self.taken = None, self.taken + 1
+            self.taken_number = latest[2]
+            return True
+
     def pending(self) -> bool:
         """A command (or a provider) is waiting to be taken up."""
         return self.latest is not None or self.provider is not None

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..live.generator import JointState, PlannedPath, Tick
 from ..motion.plan import Plan
+from .braking import brake
 from .live_state import LiveTick
 
 if TYPE_CHECKING:
@@ -27,11 +28,14 @@ class LivePath:
     """The samples of a `PlannedPath` (sample 0 where the head rests now), run for `home`."""
 
     def __init__(self, path: PlannedPath, home: Any, *, arrived_s: float | None = None,
-                 stopping: bool = False):
+                 stopping: bool = False, braking: bool = False):
         self.pan_deg = np.asarray(path.pan_deg, dtype=float)
         self.tilt_deg = np.asarray(path.tilt_deg, dtype=float)
-        self.home, self.period_s, self.stopping = home, home.period_s, stopping
+        self.home, self.period_s = home, home.period_s   # home: the session's OnlineSource
+        self.stopping = stopping             # the engine's stop: the session ends at rest
+        self.braking = braking               # a STOP command's brake: the session holds at rest
         self._arrived_s = arrived_s          # the command's arrival: its first goal is the latency
+        self._on_sample = False
 
     def then(self, plan: Plan, *, stopping: bool) -> "LivePath":
         """The braking motion (braking.py): the stop plan, rows and states going on."""
@@ -48,18 +52,24 @@ class LivePath:
         return self.home.stop_request(engine)
 
     def handover(self, engine: "Engine") -> Any:
-        """The session's online source, at the path's end or when another command is waiting."""
+        """The session's online source, at the path's end or when another command is waiting; a
+        STOP command brakes on the path as any stop does (`braking.brake`), then holds."""
         if self.stopping:
             return None
         at_end = self._finished(engine)
-        if at_end or self.home.inbox.pending():
+        if not at_end and not self.braking and self.home.inbox.take_stop():
+            braked: Any = brake(self, engine.commanded(self.period_s), engine.head)
+            braked.stopping, braked.braking = False, True
+            return braked
+        if at_end or (not self.braking and self.home.inbox.pending()):
             end = (float(self.pan_deg[-1]), float(self.tilt_deg[-1]))
             return self.home.resume(engine, end if at_end else None)
         return None
 
     def next_goal(self, engine: "Engine", now_s: float) -> tuple[tuple[float, float], LiveTick]:
         follower = engine.follower
-        goal, _ = follower.step(lambda k: (float(self.pan_deg[k]), float(self.tilt_deg[k])), self._last(), now_s)
+        goal, self._on_sample = follower.step(lambda k: (float(self.pan_deg[k]), float(self.tilt_deg[k])),
+                                              self._last(), now_s)
         arrived_s, self._arrived_s = self._arrived_s, None
         self.home.ticks_run += 1
         return goal, LiveTick(self.home.ticks_run * self.period_s, self._tick(math.ceil(follower.position)),
@@ -78,11 +88,14 @@ class LivePath:
             p1 = float(column[i - 1]) if i >= 1 else p0
             p2 = float(column[i - 2]) if i >= 2 else p1
             states.append(JointState(p0, (p0 - p1) / dt, (p0 - 2.0 * p1 + p2) / (dt * dt)))
-        if self.stopping:
+        if self.stopping or self.braking:
             return Tick(states[0], states[1], "stop", None, False)
         return Tick(states[0], states[1], "planned", (float(self.pan_deg[-1]), float(self.tilt_deg[-1])), False)
 
     def after_send(self, engine: "Engine", sent: LiveTick) -> None:
+        i = math.ceil(engine.follower.position)
+        if self._on_sample and i + 1 <= self._last():   # the next packet, built while replies are on the wire
+            engine.bus.prepare_goal_deg(float(self.pan_deg[i + 1]), float(self.tilt_deg[i + 1]))
         self.home.after_send(engine, sent)
 
     def after_read(self, engine: "Engine", sent: LiveTick, reading) -> None:
