@@ -46,6 +46,7 @@ class PathSource:
         self.plan, self.base_s, self.stopping, self.with_step = plan, base_s, stopping, with_step
         self.period_s = 1.0 / plan.rate_hz
         self._stop_request, self._report, self._on_reading = stop_request, report, on_reading
+        self.along: tuple[Plan, float, float] | None = None   # (plan, sample position, progress per tick) last sent
 
     def then(self, plan: Plan, *, stopping: bool) -> "PathSource":
         """A plan run after this one (a stop: from the last goal sent), its rows going on from there."""
@@ -63,8 +64,10 @@ class PathSource:
         if math.isnan(self.base_s):    # this plan's sample 0 is the last sample sent
             self.base_s = engine.t_last_s
         follower = engine.follower
+        position_before = follower.position
         goal, on_sample = follower.step(lambda k: (float(plan.pan_deg[k]), float(plan.tilt_deg[k])),
                                         plan.n_samples - 1, now_s)
+        self.along = (plan, follower.position, follower.position - position_before)
         engine.t_last_s = self.base_s + tick_time_s(plan, engine.schedule.ticks)
         return goal, PathTick(plan, math.ceil(follower.position), engine.t_last_s, goal, on_sample,
                               self.stopping, now_s)
