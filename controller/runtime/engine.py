@@ -176,18 +176,18 @@ class Engine:
         now_s, late = self.schedule.wait_next()
         self.result.ticks_late += late
         if self.stopping is None:   # asked after the wait: the freshest command, the quickest stop
+            source = self._handover(source)   # first: a path at its end hands back, at rest
+        if self.stopping is None:
             reason = source.stop_request(self)
             if reason is not None:
                 source = self.stop(source, reason, this_tick=True)
                 if source.done(self):
                     return source
-            else:
-                source = self._handover(source)
         held_before = self.follower.held
         goal, sent = source.next_goal(self, now_s)
         try:
             self.bus.write_goal_deg(*goal)
-        except BaseException as err:   # nothing can be sent, so nothing can brake
+        except Exception as err:   # nothing can be sent, so nothing can brake (a KeyboardInterrupt brakes)
             raise _PortGone(err) from err
         self.commands = [*self.commands[1:], goal]
         self.result.ticks_sent += 1
