@@ -46,7 +46,6 @@ bit and Homing Offset are left at 0. The head's settings are anything shaped lik
 """
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 import time
@@ -67,6 +66,7 @@ from .errors import (
     ServoWatchdogError,
 )
 from .head_settings import HeadSettings, JointSettings
+from .readings import Reading, ServoStatus
 from .registers import registers_for
 from .servo_bus import FaultCounters, ServoBus, WriteThenRead, hardware_error_names
 from .silence import BUS_SILENCE_MIN_S, SILENCE_MIN_S
@@ -106,54 +106,12 @@ class EmbeddedServer(Protocol):
 
 
 @dataclass(frozen=True)
-class Reading:
-    """Both joints at one instant (read back from the servos)."""
-
-    pan_deg: float
-    tilt_deg: float
-    pan_velocity_dps: float
-    tilt_velocity_dps: float
-    moving: bool          # either servo reports a non-zero Present Velocity
-    stale: bool           # this tick's read failed: some values are the last good ones
-    t_s: float            # the bus's clock (time.monotonic() on a device) at the read
-    stale_ids: tuple[int, ...] = ()   # servos whose values are the last good ones
-
-
-@dataclass(frozen=True)
 class _Found:
     """One servo as `survey()` read it, before anything is written."""
 
     eeprom: dict[str, int]          # each setting of `_eeprom_settings`, as found
     torque_on: bool
     angle_deg: float
-
-
-@dataclass(frozen=True)
-class ServoStatus:
-    """What `pantilt status` shows for one joint's servo."""
-
-    joint: str
-    servo_id: int
-    model: str                      # configured model
-    answering: bool
-    model_number: int | None = None
-    reported_model: str | None = None
-    firmware: int | None = None
-    torque_on: bool | None = None
-    angle_deg: float | None = None
-    velocity_dps: float | None = None
-    temperature_c: float | None = None
-    voltage_v: float | None = None
-    hardware_error_bits: int = 0
-    hardware_errors: tuple[str, ...] = ()
-    operating_mode: str | None = None           # "position", ... (OPERATING_MODES) or the number
-    watchdog: str | None = None                 # "off", "100 ms" (armed) or "expired"
-    position_limits_deg: tuple[float, float] | None = None   # the servo's Min/Max Position Limit
-    counters: dict[str, int] = dataclasses.field(default_factory=dict)
-
-    @property
-    def model_ok(self) -> bool:
-        return self.reported_model == self.model
 
 
 class _Joint:

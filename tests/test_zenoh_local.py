@@ -12,7 +12,7 @@ import pytest
 
 zenoh = pytest.importorskip("zenoh")
 
-from pantilt.controller.errors import PortError, UsageError  # noqa: E402
+from pantilt.controller.errors import MotionError, PortError, TargetError, UsageError  # noqa: E402
 from pantilt.controller.network import wire  # noqa: E402
 from pantilt.controller.network.remote import RemoteHead, list_heads, open_remote_head  # noqa: E402
 from pantilt.controller.network.server import HeadServer  # noqa: E402
@@ -146,7 +146,7 @@ def test_two_prefixes_on_one_machine_never_see_each_other():
                 assert [h["prefix"] for h in list_heads(session, "studio1")] == ["studio1"]
                 with RemoteHead("cam", NetworkOptions(prefix="studio2"), session=session) as cam2:
                     result = cam2.move_to(pan_deg=10, tilt_deg=0)
-                assert result["pan_deg"] == pytest.approx(10, abs=0.5)
+                assert result.final_reading.pan_deg == pytest.approx(10, abs=0.5)
                 assert g2.server.state_document()["pan"] == pytest.approx(10, abs=0.5)
                 assert g1.server.state_document()["pan"] == pytest.approx(0, abs=0.5)   # same name, other group
             finally:
@@ -168,15 +168,15 @@ def test_malformed_payloads_are_counted_and_logged_with_their_key_and_refusals_a
         assert any(line.startswith("pantilt/a/target: malformed payload") for line in a.log)
         assert any("pantilt/a/target: refused: pan and tilt go together" in line for line in a.log)
         with RemoteHead("a", session=session) as head:
-            with pytest.raises(wire.RemoteError) as refused:
+            with pytest.raises(TargetError) as refused:
                 head.move_to(pan_deg=500, tilt_deg=0)
-            assert refused.value.exit_code == 2 and refused.value.kind == "TargetError"
+            assert refused.value.exit_code == 2 and type(refused.value) is TargetError
             assert "above the pan limit 180.0 deg" in str(refused.value)
-            with pytest.raises(wire.RemoteError) as unknown:
+            with pytest.raises(UsageError) as unknown:
                 head.request("move_to", {"pan": 1, "tilt": 1, "sped_dps": 3})
             assert "unknown key 'sped_dps'" in str(unknown.value) and unknown.value.exit_code == 2
             result = head.move_to(pan_deg=5, tilt_deg=2)   # still serving, unchanged by the refusals
-            assert (result["pan_deg"], result["tilt_deg"]) == pytest.approx((5, 2), abs=0.5)
+            assert (result.final_reading.pan_deg, result.final_reading.tilt_deg) == pytest.approx((5, 2), abs=0.5)
     finally:
         session.close()
 
@@ -185,15 +185,14 @@ def test_remote_head_has_the_local_heads_methods(two_heads):
     a, _ = two_heads
     public = {n for n in dir(Head) if not n.startswith("_") and callable(getattr(Head, n))}
     api = public - {"open", "plan_move", "plan_sequence", "close"}   # dry runs need no network
-    api = {n for n in api if not n.endswith("_async")}   # Head's asyncio wrappers: not on RemoteHead yet
     assert api <= set(dir(RemoteHead))
     with open_remote_head("a", connect=[a.endpoint]) as head:
         head.look_at(1.0, 1.0, 0.0)
         assert head.state()["pan"] == pytest.approx(45.0, abs=0.5)
         home = head.home()
-        assert (home["pan_deg"], home["tilt_deg"]) == pytest.approx((0, 0), abs=0.5)
+        assert (home.final_reading.pan_deg, home.final_reading.tilt_deg) == pytest.approx((0, 0), abs=0.5)
         status = head.status()
-        assert [s["joint"] for s in status["servos"]] == ["pan", "tilt"] and status["ok"]
+        assert [s.joint for s in status.servos] == ["pan", "tilt"] and status.ok
         with head.follow() as live:
             live.target(-20, 10)
             wait_for(lambda: head.state()["settled"] and abs(head.state()["pan"] + 20) < 0.5, "followed to -20")
@@ -224,14 +223,14 @@ def test_world_frame_targets_use_the_mount(tmp_path):
         tilt = math.degrees(math.atan2(local[2], math.hypot(local[0], local[1])))
         with open_remote_head("m", connect=[served.endpoint]) as head:
             result = head.look_at(*point, frame="world")
-            assert (result["pan_deg"], result["tilt_deg"]) == pytest.approx((pan, tilt), abs=0.3)
+            assert (result.final_reading.pan_deg, result.final_reading.tilt_deg) == pytest.approx((pan, tilt), abs=0.3)
             with head.follow() as live:
                 live.look_at(*(point + [0, 0, 1.0]), frame="world")
                 local2 = rotation.inv().apply(point + [0, 0, 1.0] - np.array([1.0, -2.0, 0.5]))
                 tilt2 = math.degrees(math.atan2(local2[2], math.hypot(local2[0], local2[1])))
                 wait_for(lambda: head.state()["settled"] and abs(head.state()["tilt"] - tilt2) < 0.5,
                          "followed the world point")
-            with pytest.raises(wire.RemoteError, match="frame world goes with look_at"):
+            with pytest.raises(UsageError, match="frame world goes with look_at"):
                 head.move_to(pan_deg=1, tilt_deg=1, frame="world")
     finally:
         served.server.close()
@@ -405,7 +404,7 @@ def test_a_move_superseded_by_a_stop_replies_so_and_the_head_stops(two_heads):
         def long_move():
             try:
                 head.move_to(pan_deg=170, tilt_deg=0, speed_dps=5)    # ~34 s
-            except wire.RemoteError as err:
+            except MotionError as err:
                 outcome["error"] = err
         mover = threading.Thread(target=long_move)
         mover.start()

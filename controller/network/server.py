@@ -414,7 +414,8 @@ class HeadServer:
                 "result": {"duration_s": plan.duration_s, "arrived_after_s": took_s, "pan_deg": final.pan_deg,
                            "tilt_deg": final.tilt_deg, "started_unix_s": started_unix_s,
                            "path_end_unix_s": path_end_unix_s, "arrived_unix_s": arrived_unix_s,
-                           "ticks": final.ticks - before.ticks, "ticks_late": final.ticks_late - before.ticks_late}}
+                           "ticks": final.ticks - before.ticks, "ticks_late": final.ticks_late - before.ticks_late,
+                           "pan_dps": final.pan_dps, "tilt_dps": final.tilt_dps, "stale": final.stale}}
 
     def _simulated_lines(self) -> list[list[str]]:
         """A simulation is never to be mistaken for a head that moved: said as locally."""
@@ -452,10 +453,12 @@ class HeadServer:
         with self._lock:
             live = self._live if self._live is not None and self._live.running else None
         if live is None:
-            return {"lines": [["stdout", "stopped: the head was not moving"]]}
+            return {"lines": [["stdout", "stopped: the head was not moving"]], "result": {"was_moving": False}}
+        was_moving = live.state().mode in MOVING_MODES
         state = self._at_rest(live)
         self._event("stopped", why="stop command", pan=state.pan_deg, tilt=state.tilt_deg)
-        return {"lines": [["stdout", f"stopped at pan {state.pan_deg:.2f} deg, tilt {state.tilt_deg:.2f} deg"]]}
+        return {"lines": [["stdout", f"stopped at pan {state.pan_deg:.2f} deg, tilt {state.tilt_deg:.2f} deg"]],
+                "result": {"was_moving": was_moving}}
 
     def _op_torque(self, request: dict, planned) -> dict:
         on = request.get("on")

@@ -112,7 +112,7 @@ def status(args: argparse.Namespace) -> int:
 
     try:
         with _remote_head(args) as head:
-            document = head.status()
+            document = head.status_document()
     except PantiltError as err:
         if args.json:   # as locally: a script reading stdout gets a document either way
             print(json.dumps({"remote": args.remote, "ok": False, "error": str(err), "exit_code": err.exit_code},
