@@ -24,23 +24,23 @@ Its traps, and how they are avoided here:
   `settled` says whether the joints rest on the setpoint;
 - a target whose velocity and acceleration disagree makes it chatter: the setpoint moves with a
   constant velocity and zero acceleration, a consistent state.
+
+The goals and results are in live/goals.py, braking in live/braking.py, ruckig's inputs per mode
+in live/ruckig_inputs.py; their names are importable from here as before.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
-import numpy as np
-from ruckig import (
-    ControlInterface,
-    InputParameter,
-    OutputParameter,
-    Result,
-    Ruckig,
-    RuckigError,
-    Synchronization,
-    Trajectory,
-)
+from ruckig import InputParameter, OutputParameter, Result, Ruckig, RuckigError, Synchronization
+
+from .braking import JointBrake, brakeable_speed_dps, stopping_distance_deg
+from .goals import UNLIMITED_ACCEL_DPS2, Goal, Jog, JointLimit, JointState, PlannedPath, Setpoint, Stop, Tick
+from .ruckig_inputs import JOG_MIN_DPS, JOG_NEAR_DEG, cap_accel, jog_input, stop_input, track_input
+
+__all__ = ["OnlineGenerator", "JointLimit", "JointState", "Setpoint", "Jog", "Stop", "PlannedPath", "Goal", "Tick",
+           "JointBrake", "stopping_distance_deg", "brakeable_speed_dps", "REST_DPS", "REST_DPS2", "ROUNDING_DEG",
+           "SETPOINT_SPEED_SHARE", "MAX_SETPOINT_AGE_S", "JOG_MIN_DPS", "JOG_NEAR_DEG", "UNLIMITED_ACCEL_DPS2"]
 
 # Velocity and acceleration below these count as at rest, deg/s and deg/s^2 (far below a tick).
 REST_DPS = 1e-6
@@ -53,106 +53,6 @@ ROUNDING_DEG = 1e-9
 SETPOINT_SPEED_SHARE = 0.95
 # A setpoint older than this is taken up where it was sent, deg/s (a stalled caller, not a lag to make up).
 MAX_SETPOINT_AGE_S = 0.1
-# A jog slower than this is no jog (ruckig takes a rate as a speed limit: 1e-200 deg/s is a profile
-# of forever), deg/s; far below what a servo can show (0.229 rpm = 1.37 deg/s on X-series).
-JOG_MIN_DPS = 1e-3
-# A jog switches to its position goal at the limit this far before it must brake, deg.
-JOG_NEAR_DEG = 1.0
-# Stand-in for an infinite acceleration limit, deg/s^2 (ruckig needs a number).
-UNLIMITED_ACCEL_DPS2 = 1e7
-
-
-@dataclass(frozen=True)
-class JointLimit:
-    """One joint's limits as the generator sees them."""
-
-    min_deg: float
-    max_deg: float
-    max_velocity_dps: float
-    max_accel_dps2: float
-
-    @classmethod
-    def of(cls, joint) -> "JointLimit":
-        accel = joint.max_accel_dps2 if math.isfinite(joint.max_accel_dps2) else UNLIMITED_ACCEL_DPS2
-        return cls(float(joint.min_deg), float(joint.max_deg), float(joint.max_velocity_dps), float(accel))
-
-    def clamp(self, angle_deg: float) -> float:
-        return min(max(angle_deg, self.min_deg), self.max_deg)
-
-
-@dataclass(frozen=True)
-class JointState:
-    """Commanded position, velocity and acceleration of one joint."""
-
-    position_deg: float
-    velocity_dps: float = 0.0
-    accel_dps2: float = 0.0
-
-
-@dataclass(frozen=True)
-class Setpoint:
-    """Where the target is (pan_deg, tilt_deg) `age_s` before the tick that takes it up, and how
-    fast it moves: it is taken up that much further along."""
-
-    pan_deg: float
-    tilt_deg: float
-    pan_rate_dps: float = 0.0
-    tilt_rate_dps: float = 0.0
-    age_s: float = 0.0
-
-
-@dataclass(frozen=True)
-class Jog:
-    pan_dps: float
-    tilt_dps: float
-    timeout_s: float = 0.5
-
-
-@dataclass(frozen=True)
-class Stop:
-    pass
-
-
-@dataclass(frozen=True)
-class PlannedPath:
-    """Joint samples one tick apart, the first one where the head is now (a `Plan`'s columns)."""
-
-    pan_deg: np.ndarray
-    tilt_deg: np.ndarray
-
-
-Goal = Setpoint | Jog | Stop | PlannedPath
-
-
-@dataclass(frozen=True)
-class Tick:
-    """One step's result: the sample to send and what the generator is doing."""
-
-    pan: JointState
-    tilt: JointState
-    mode: str                                   # "hold", "track", "jog", "stop" or "planned"
-    target: tuple[float, float] | None          # the setpoint (pan_deg, tilt_deg) now, if any
-    settled: bool                               # at rest on the setpoint (or at rest after a stop)
-    clamped: tuple[str, ...] = ()               # joints whose setpoint was clamped into range this tick
-
-
-def stopping_distance_deg(speed_dps: float, accel_dps2: float, jerk_dps3: float | None) -> float:
-    """Distance to brake from `speed_dps` (at zero acceleration) to rest, deg: v^2/2a, plus v*a/2j
-    for the jerk ramp (an upper bound below v = a^2/j, exact above)."""
-    speed = abs(speed_dps)
-    distance = speed * speed / (2.0 * accel_dps2)
-    if jerk_dps3 is not None:
-        distance += speed * accel_dps2 / (2.0 * jerk_dps3)
-    return distance
-
-
-def brakeable_speed_dps(room_deg: float, accel_dps2: float, jerk_dps3: float | None) -> float:
-    """The highest speed from which a joint still stops within `room_deg` (inverse of the above)."""
-    room = max(room_deg, 0.0)
-    if jerk_dps3 is None:
-        return math.sqrt(2.0 * accel_dps2 * room)
-    ramp = accel_dps2 / (2.0 * jerk_dps3)      # v^2/2a + v*ramp = room
-    return accel_dps2 * (-ramp + math.sqrt(ramp * ramp + 2.0 * room / accel_dps2))
 
 
 class OnlineGenerator:
@@ -179,7 +79,7 @@ class OnlineGenerator:
         self._output = OutputParameter(2)
         self._input.max_acceleration = [limit.max_accel_dps2 for limit in self.limits]
         self._input.max_jerk = [math.inf if jerk_dps3 is None else jerk_dps3] * 2
-        self._brakes = [_Brake(limit, self.period_s, jerk_dps3) for limit in self.limits]
+        self._brakes = [JointBrake(limit, self.period_s, jerk_dps3) for limit in self.limits]
 
     # ------------------------------------------------------------------ commands
     def set_goal(self, goal: Goal) -> None:
@@ -326,13 +226,14 @@ class OnlineGenerator:
         """This tick's sample from ruckig: the first choice, else (ruckig refusing a state it
         should take, see below) each joint on its own, else each joint braking to rest. The live
         loop must never die of a numerical corner: a stop is always a safe answer."""
-        current = [self._cap_accel(state, limit) for state, limit in zip(self.state, self.limits)]
+        current = [cap_accel(state, limit, self.jerk_dps3) for state, limit in zip(self.state, self.limits)]
         if self._mode == "track":
-            plan = self._track_input(current)
+            assert self._setpoint is not None
+            plan = track_input(self._input, current, self.limits, self._setpoint, self.period_s)
         elif self._mode == "jog":
-            plan = self._jog_input(current)
+            plan = jog_input(self._input, current, self.limits, self._jog, self.period_s, self.jerk_dps3)
         else:
-            plan = self._stop_input(current)
+            plan = stop_input(self._input, current, self.limits)
         sample = self._update(plan)
         if sample is None and plan.synchronization != Synchronization.No:
             plan.synchronization = Synchronization.No
@@ -345,96 +246,9 @@ class OnlineGenerator:
             sample = (pan, tilt)
         if sample is None:      # e.g. ruckig 0.19's second-order profiles on the exact braking parabola
             self.fallbacks += 1
-            sample = self._update(self._stop_input(current, nudge=True)) or (
+            sample = self._update(stop_input(self._input, current, self.limits, nudge=True)) or (
                 JointState(current[0].position_deg), JointState(current[1].position_deg))
         return sample[0], sample[1]
-
-    def _cap_accel(self, state: JointState, limit: JointLimit) -> JointState:
-        """With a jerk limit, a state still accelerating close to the speed limit (a planned path
-        handed over mid-ramp) cannot ramp its acceleration down before passing the limit: the
-        acceleration is cut to what can (the speed limit outranks the jerk limit)."""
-        jerk = self.jerk_dps3
-        v, a = state.velocity_dps, state.accel_dps2
-        if jerk is None or a == 0.0 or (a > 0) != (v > 0):
-            return state
-        room = limit.max_velocity_dps - abs(v)
-        allowed = math.sqrt(2.0 * jerk * room) if room > 0 else 0.0
-        if abs(a) <= allowed:
-            return state
-        return JointState(state.position_deg, v, math.copysign(allowed, a))
-
-    def _base_input(self, current: list[JointState]) -> InputParameter:
-        inp = self._input
-        inp.current_position = [s.position_deg for s in current]
-        inp.current_velocity = [s.velocity_dps for s in current]
-        inp.current_acceleration = [s.accel_dps2 for s in current]
-        inp.target_acceleration = [0.0, 0.0]
-        inp.per_dof_control_interface = None
-        inp.per_dof_synchronization = None
-        inp.min_velocity = None
-        inp.max_velocity = [limit.max_velocity_dps for limit in self.limits]
-        return inp
-
-    def _track_input(self, current: list[JointState]) -> InputParameter:
-        """Time-optimal interception of the setpoint, planned in its moving frame: there it stands
-        still, and the joint's speed limit becomes vmax - rate one way, -vmax - rate the other. (Aimed
-        at where the setpoint is now, ruckig would chase it: late one way, overshooting the other.)"""
-        assert self._setpoint is not None
-        sp = self._setpoint
-        relative = [JointState(state.position_deg - (sp[axis] - sp[2 + axis] * self.period_s),
-                               state.velocity_dps - sp[2 + axis], state.accel_dps2)
-                    for axis, state in enumerate(current)]
-        inp = self._base_input(relative)
-        inp.control_interface = ControlInterface.Position
-        inp.synchronization = Synchronization.Time
-        inp.target_position = [0.0, 0.0]
-        inp.target_velocity = [0.0, 0.0]
-        inp.max_velocity = [limit.max_velocity_dps - sp[2 + axis] for axis, limit in enumerate(self.limits)]
-        inp.min_velocity = [-limit.max_velocity_dps - sp[2 + axis] for axis, limit in enumerate(self.limits)]
-        return inp
-
-    def _jog_input(self, current: list[JointState]) -> InputParameter:
-        """Each joint at its jog rate (velocity control) until the limit ahead is near enough that
-        it must brake for it: then a position goal at the limit, with the jog rate as speed limit,
-        so it stops exactly there. (A position goal from far away at a slow rate would be a
-        profile longer than ruckig accepts.)"""
-        inp = self._base_input(current)
-        interfaces, targets, velocities, speeds = [], [], [], []
-        for state, rate, limit in zip(current, (self._jog.pan_dps, self._jog.tilt_dps), self.limits):
-            speed = min(abs(rate), limit.max_velocity_dps)
-            if speed < JOG_MIN_DPS:
-                speed, rate = 0.0, 0.0
-            ahead = limit.max_deg if rate > 0 else limit.min_deg
-            room = abs(ahead - state.position_deg)
-            fastest = max(abs(state.velocity_dps), speed)
-            near = room <= (stopping_distance_deg(fastest, limit.max_accel_dps2, self.jerk_dps3)
-                            + 2.0 * fastest * self.period_s + JOG_NEAR_DEG)
-            if speed > 0.0 and near:
-                interfaces.append(ControlInterface.Position)
-                targets.append(ahead)
-                velocities.append(0.0)
-                speeds.append(speed)
-            else:
-                interfaces.append(ControlInterface.Velocity)
-                targets.append(state.position_deg)
-                velocities.append(math.copysign(speed, rate) if speed else 0.0)
-                speeds.append(limit.max_velocity_dps)
-        inp.per_dof_control_interface = interfaces
-        inp.synchronization = Synchronization.No
-        inp.target_position = targets
-        inp.target_velocity = velocities
-        inp.max_velocity = speeds
-        return inp
-
-    def _stop_input(self, current: list[JointState], nudge: bool = False) -> InputParameter:
-        inp = self._base_input(current)
-        if nudge:   # off the exact parabola ruckig may refuse: a velocity 1e-9 nearer rest
-            inp.current_velocity = [s.velocity_dps * (1.0 - 1e-9) for s in current]
-        inp.control_interface = ControlInterface.Velocity
-        inp.synchronization = Synchronization.No
-        inp.target_position = [s.position_deg for s in current]
-        inp.target_velocity = [0.0, 0.0]
-        return inp
 
     def _update(self, inp: InputParameter) -> tuple[JointState, JointState] | None:
         """The next sample, or None when ruckig refuses the input (0.19.4 raises RuckigError on some
@@ -473,53 +287,3 @@ class OnlineGenerator:
             return JointState(clamped, state.velocity_dps, state.accel_dps2)
         self.guard_clamps += 1
         return JointState(clamped)
-
-
-class _Brake:
-    """One joint's braking: where it would come to rest from a state, and a tick braking to a limit."""
-
-    def __init__(self, limit: JointLimit, period_s: float, jerk_dps3: float | None):
-        self.limit = limit
-        self._calculator = Ruckig(1)
-        self._trajectory = Trajectory(1)
-        self._stop = InputParameter(1)
-        self._stop.control_interface = ControlInterface.Velocity
-        self._stop.target_velocity = [0.0]
-        self._stop.target_acceleration = [0.0]
-        self._tick = Ruckig(1, period_s)
-        self._to_limit = InputParameter(1)
-        self._to_limit.target_velocity = [0.0]
-        self._to_limit.target_acceleration = [0.0]
-        self._out = OutputParameter(1)
-        for inp in (self._stop, self._to_limit):
-            inp.max_velocity = [limit.max_velocity_dps]
-            inp.max_acceleration = [limit.max_accel_dps2]
-            inp.max_jerk = [math.inf if jerk_dps3 is None else jerk_dps3]
-        self._quick_margin_s = 0.0 if jerk_dps3 is None else 2.0 * limit.max_accel_dps2 / jerk_dps3
-
-    def stops_within(self, state: JointState) -> bool:
-        v, a = state.velocity_dps, state.accel_dps2
-        limit = self.limit
-        room = (limit.max_deg - state.position_deg) if v > 0 else (state.position_deg - limit.min_deg)
-        # far from the limit ahead (a generous bound: no need to compute the stop)
-        speed_bound = abs(v) + abs(a) * (self._quick_margin_s + abs(a) / limit.max_accel_dps2)
-        if room > speed_bound * speed_bound / limit.max_accel_dps2 + speed_bound * self._quick_margin_s + 1e-6:
-            return True
-        stop = self._stop
-        stop.current_position = [state.position_deg]
-        stop.current_velocity = [v]
-        stop.current_acceleration = [a]
-        self._calculator.calculate(stop, self._trajectory)
-        low, high = self._trajectory.position_extrema[0].min, self._trajectory.position_extrema[0].max
-        return limit.min_deg - 1e-9 <= low and high <= limit.max_deg + 1e-9
-
-    def towards(self, state: JointState, limit_deg: float) -> JointState:
-        """The next tick from `state` of a time-optimal stop at `limit_deg`."""
-        inp = self._to_limit
-        inp.current_position = [state.position_deg]
-        inp.current_velocity = [state.velocity_dps]
-        inp.current_acceleration = [state.accel_dps2]
-        inp.target_position = [limit_deg]
-        self._tick.update(inp, self._out)
-        out = self._out
-        return JointState(out.new_position[0], out.new_velocity[0], out.new_acceleration[0])
