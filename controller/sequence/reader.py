@@ -11,28 +11,26 @@ The joint limits, relative moves and reachability are checked by `sequence.py` w
 timeline against a `HeadConfig`, still before anything moves.
 
 Angles are degrees, times seconds, speeds deg/s, accelerations deg/s^2, jerks deg/s^3, rates Hz.
+Reading a node at its position is nodes.py's, poses and targets poses.py's; this module reads the
+document, its settings and its steps.
 """
 from __future__ import annotations
 
 import difflib
-import math
 import os
 from typing import Any
 
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
-from ..errors import SequenceError, UsageError
+from ..errors import SequenceError
 from ..motion.targets import (  # noqa: F401 - QUAT_NORM_TOLERANCE: re-exported, the reader's name for it
     GREAT_CIRCLE,
     PATH_KINDS,
     QUAT_NORM_TOLERANCE,
-    JointTarget,
-    LookAtTarget,
-    QuatTarget,
     RelativeTarget,
 )
-from ..safe_text import brief_repr, printable
-from ..settings import numbers, yaml_reader
+from ..safe_text import printable
+from ..settings import yaml_reader
 from ..settings.model import (  # noqa: F401 - MAX_DURATION_S: the reader's name for the one cap
     MAX_ACCEL_DPS2,
     MAX_DURATION_S,
@@ -44,14 +42,13 @@ from ..settings.model import (  # noqa: F401 - MAX_DURATION_S: the reader's name
     MIN_SPEED_DPS,
 )
 from .model import MoveStep, Pose, RepeatStep, SequenceFile, Step, WaitStep, Where, check_speed_limits  # noqa: F401 - re-exported
+from .poses import RELATIVE_KEYS, TARGET_KEYS, PoseReader  # noqa: F401 - re-exported: the format's key lists
 
 TOP_KEYS = ("name", "description", "config", "speed", "accel", "jerk", "path", "rate", "loop", "poses", "steps")
 MOVE_KEYS = ("move", "name", "speed", "accel", "jerk", "path", "duration")
 THROUGH_KEYS = ("through", "name", "speed", "accel", "jerk", "duration")
 WAIT_KEYS = ("wait", "name")
 REPEAT_KEYS = ("repeat", "steps", "name")
-TARGET_KEYS = ("pan", "tilt", "quat", "look_at", "by")
-RELATIVE_KEYS = ("pan", "tilt")
 STEP_KINDS = ("move", "through", "wait", "repeat")
 
 # A sequence of MAX_EXPANDED_STEPS (sequence.py) moves written out is ~3 MB and ~700,000 values.
@@ -80,138 +77,8 @@ def load_sequence_text(text: str | bytes, path: str = "<sequence>") -> SequenceF
     return _Reader(path).sequence(root)
 
 
-def _where(path: str, node: Node) -> Where:
-    return Where(path, node.start_mark.line + 1, node.start_mark.column + 1)
-
-
-_quote = yaml_reader.quote
-
-
-def _unknown_key_message(key: str, allowed: tuple[str, ...], what: str) -> str:
-    close = difflib.get_close_matches(key, allowed, n=1, cutoff=0.6)
-    hint = f"; did you mean `{close[0]}`?" if close else f"; expected one of {', '.join(allowed)}"
-    return f"unknown key {_quote(key)} in {what}{hint}"
-
-
-def _describe(value) -> str:
-    if value is None:
-        return "nothing (null)"
-    if isinstance(value, bool):
-        return f"a boolean ({str(value).lower()})"
-    if isinstance(value, str):
-        return f"the text {brief_repr(value)}"
-    if isinstance(value, (int, float)):
-        return f"the number {value!r}"
-    return f"a {type(value).__name__} ({value!s})"
-
-
-class _Reader:
-    """Walks the node tree of one file. Keeps the path of mappings being read to refuse recursive
-    aliases (`&a [*a]`), which would otherwise never end."""
-
-    def __init__(self, path: str):
-        self.path = path
-        self.poses: dict[str, Pose] = {}
-        self.pose_nodes: dict[str, Node] = {}
-        self._active: set[int] = set()
-
-    def where(self, node: Node) -> Where:
-        return _where(self.path, node)
-
-    def fail(self, node: Node, message: str) -> SequenceError:
-        return self.where(node).error(message)
-
-    # --- generic node readers -------------------------------------------------------------------
-    def mapping(self, node: Node, what: str, allowed: tuple[str, ...]) -> dict[str, tuple[Node, Node]]:
-        """key -> (key node, value node); refuses non-mappings, non-text keys, duplicates, unknown keys.
-        YAML merge keys (`<<: *defaults`) are honoured; the mapping's own keys win over merged ones."""
-        if not isinstance(node, MappingNode):
-            raise self.fail(node, f"{what} must be a mapping (key: value), got {self.kind(node)}")
-        if id(node) in self._active:
-            raise self.fail(node, f"{what} refers to itself through an alias")
-        try:
-            entries = yaml_reader.merged_entries(node, what)
-        except yaml_reader.YamlError as err:
-            raise SequenceError(err.message, self.path, err.line, err.column) from None
-        for key, (key_node, _) in entries.items():
-            if key not in allowed:
-                raise self.fail(key_node, _unknown_key_message(key, allowed, what))
-        return entries
-
-    def key(self, key_node: Node, what: str) -> str:
-        value = self.scalar(key_node) if isinstance(key_node, ScalarNode) else None
-        if not isinstance(value, str):
-            raise self.fail(key_node, f"keys in {what} must be names, got {self.kind(key_node)}")
-        return value
-
-    def kind(self, node: Node) -> str:
-        if isinstance(node, MappingNode):
-            return "a mapping"
-        if isinstance(node, SequenceNode):
-            return "a list"
-        try:
-            return _describe(self.scalar(node))
-        except SequenceError:
-            return "an unreadable value"
-
-    def scalar(self, node: Node):
-        if not isinstance(node, ScalarNode):
-            raise self.fail(node, f"expected a single value, got {self.kind(node)}")
-        try:
-            return yaml_reader.scalar_value(node)
-        except yaml_reader.YamlError as err:
-            raise self.fail(node, f"cannot read this value: {err.message}") from None
-
-    def number(self, node: Node, what: str, *, allow_inf: bool = False) -> float:
-        value = self.scalar(node) if isinstance(node, ScalarNode) else None
-        if isinstance(value, str) and allow_inf and value.strip().lower() in ("inf", "infinity", "+inf"):
-            return math.inf   # as written before .inf was required (docs/sequences.md)
-        if isinstance(value, str) and isinstance(node, ScalarNode) and not yaml_reader.is_quoted(node):
-            problem = yaml_reader.number_form_problem(value)
-            if problem:
-                raise self.fail(node, f"{what} must be a decimal number: {problem}")
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(node, f"{what} must be a number, got {self.kind(node)}")
-        try:
-            number = float(value)
-        except OverflowError:
-            raise self.fail(node, f"{what} is too large a number") from None
-        return self.checked(node, what, number, numbers.ANY_NUMBER if allow_inf else numbers.FINITE)
-
-    def checked(self, node: Node, what: str, number: float, rule: numbers.Rule) -> float:
-        """`number` when it keeps `rule` (settings/numbers.py), else the error at `node`."""
-        problem = rule.problem(number)
-        if problem is not None:
-            raise self.fail(node, numbers.sequence_words(problem, rule, what, number))
-        return number
-
-    def positive(self, node: Node, what: str, unit: str, *, allow_inf: bool = False,
-                 minimum: float = 0.0, maximum: float = math.inf) -> float:
-        """A number > 0; with `minimum`/`maximum`, within them (absurd values would plan for days)."""
-        value = self.number(node, what, allow_inf=allow_inf)
-        return self.checked(node, what, value, numbers.positive_within(minimum, maximum, unit, allow_inf=allow_inf))
-
-    def text(self, node: Node, what: str) -> str:
-        value = self.scalar(node) if isinstance(node, ScalarNode) else None
-        if not isinstance(value, str):
-            raise self.fail(node, f"{what} must be text, got {self.kind(node)}")
-        return value
-
-    def name(self, keys: dict[str, tuple[Node, Node]]) -> str | None:
-        if "name" not in keys:
-            return None
-        value_node = keys["name"][1]
-        value = self.scalar(value_node)
-        if isinstance(value, bool) or value is None or not isinstance(value, (str, int, float)):
-            raise self.fail(value_node, f"a step name must be text, got {self.kind(value_node)}")
-        return printable(str(value))
-
-    def vector(self, node: Node, what: str, length: int) -> tuple[float, ...]:
-        if not isinstance(node, SequenceNode):
-            raise self.fail(node, f"{what} must be a list of {length} numbers, got {self.kind(node)}")
-        if len(node.value) != length:
-            raise self.fail(node, f"{what} must have {length} numbers, got {len(node.value)}")
-        return tuple(self.number(item, f"{what}[{i}]") for i, item in enumerate(node.value))
+class _Reader(PoseReader):
+    """Walks the node tree of one file: the document, its settings and its steps."""
 
     # --- the document -------------------------------------------------------------------------
     def sequence(self, root: Node) -> SequenceFile:
@@ -297,78 +164,6 @@ class _Reader:
                                   f"got {self.kind(node)}{hint}")
         return value
 
-    def read_poses(self, node: Node) -> None:
-        if isinstance(node, ScalarNode) and self.scalar(node) is None:
-            return  # `poses:` with nothing under it
-        if not isinstance(node, MappingNode):
-            raise self.fail(node, f"poses must be a mapping of name: target, got {self.kind(node)}")
-        seen: dict[str, Node] = {}
-        for key_node, value_node in node.value:
-            if key_node.tag == yaml_reader.MERGE:
-                raise self.fail(key_node, "a merge key `<<` cannot stand for poses; give each pose by name")
-            name = self.key(key_node, "poses")
-            if name in seen:
-                raise self.fail(key_node, f"duplicate pose {_quote(name)} "
-                                          f"(first given at line {self.where(seen[name]).line})")
-            seen[name] = key_node
-            pose = self.target(value_node, f"pose {_quote(name)}")
-            self.poses[name] = Pose(pose.target, pose.where, pose.field_where, printable(name))
-            self.pose_nodes[name] = key_node
-
-    def target(self, node: Node, what: str) -> Pose:
-        """An inline target mapping: {pan, tilt} | {quat} | {look_at} | {by: {pan, tilt}}."""
-        keys = self.mapping(node, what, TARGET_KEYS)
-        forms: list[str] = [k for k in ("quat", "look_at", "by") if k in keys]
-        if "pan" in keys or "tilt" in keys:
-            forms.insert(0, "pan/tilt")
-        if not forms:
-            raise self.fail(node, f"{what} needs a target: pan and tilt, quat, look_at or by")
-        if len(forms) > 1:
-            raise self.fail(node, f"{what} gives more than one target form ({' and '.join(forms)}); give one")
-        where = self.where(node)
-        if forms[0] == "pan/tilt":
-            missing = [k for k in ("pan", "tilt") if k not in keys]
-            if missing:
-                raise self.fail(node, f"{what} needs both pan and tilt (missing {missing[0]}); "
-                                      "for a move of one joint use by: "
-                                      f"{{{'pan' if missing[0] == 'tilt' else 'tilt'}: ...}}")
-            pan_deg = self.number(keys["pan"][1], "pan")
-            tilt_deg = self.number(keys["tilt"][1], "tilt")
-            return Pose(self.build(node, JointTarget, pan_deg, tilt_deg), where,
-                        {k: self.where(keys[k][1]) for k in ("pan", "tilt")})
-        if forms[0] == "quat":
-            value_node = keys["quat"][1]
-            wxyz = self.vector(value_node, "quat [w, x, y, z]", 4)
-            norm = math.sqrt(sum(c * c for c in wxyz))
-            if norm == 0:
-                raise self.fail(value_node, "quat is zero; a rotation needs a unit quaternion [w, x, y, z]")
-            if abs(norm - 1.0) > QUAT_NORM_TOLERANCE:
-                raise self.fail(value_node, f"quat has norm {norm:.4g}, not 1 (within {QUAT_NORM_TOLERANCE:g}); "
-                                            "give a unit quaternion [w, x, y, z]")
-            return Pose(self.build(value_node, QuatTarget, tuple(c / norm for c in wxyz)), where,
-                        {"quat": self.where(value_node)})
-        if forms[0] == "look_at":
-            value_node = keys["look_at"][1]
-            xyz_m = self.vector(value_node, "look_at [x, y, z]", 3)
-            if not any(xyz_m):
-                raise self.fail(value_node, f"look_at {list(xyz_m)} is the head itself; "
-                                            "give a point away from it")
-            return Pose(self.build(value_node, LookAtTarget, xyz_m), where, {"look_at": self.where(value_node)})
-        by_node = keys["by"][1]
-        by = self.mapping(by_node, "by", RELATIVE_KEYS)
-        if not by:
-            raise self.fail(by_node, "by needs pan and/or tilt (degrees to add)")
-        deltas = {k: self.number(by[k][1], f"by {k}") for k in by}
-        return Pose(self.build(by_node, RelativeTarget, deltas.get("pan", 0.0), deltas.get("tilt", 0.0)), where,
-                    {k: self.where(by[k][1]) for k in by} | {"by": self.where(by_node)})
-
-    def build(self, node: Node, cls, *values):
-        """A planner target; its own checks (InputValueError) become errors at `node`."""
-        try:
-            return cls(*values)
-        except UsageError as err:
-            raise self.fail(node, str(err)) from err
-
     def steps(self, node: Node, what: str) -> tuple[Step, ...]:
         if isinstance(node, ScalarNode) and self.scalar(node) is None or (
                 isinstance(node, SequenceNode) and not node.value):
@@ -405,25 +200,36 @@ class _Reader:
                 raise self.fail(key_node, f"`{key}` does not belong in a {kind} step "
                                           f"(a {kind} step takes {', '.join(allowed)})")
         name = self.name(keys)
-        value_node = keys[kind][1]
         if kind == "wait":
-            seconds = self.number(value_node, "wait")
-            if seconds < 0:
-                raise self.fail(value_node, f"wait must be >= 0 s, got {seconds:g}")
-            if seconds > MAX_DURATION_S:
-                raise self.fail(value_node, f"wait must be at most {MAX_DURATION_S:g} s (4 h), got {seconds:g}")
-            return WaitStep(seconds, self.where(value_node), name)
+            return self.wait_step(keys["wait"][1], name)
         if kind == "repeat":
-            count = self.scalar(value_node) if isinstance(value_node, ScalarNode) else None
-            if isinstance(count, bool) or not isinstance(count, int):
-                raise self.fail(value_node, f"repeat count must be a whole number >= 1, got {self.kind(value_node)}")
-            if count < 1:
-                raise self.fail(value_node, f"repeat count must be >= 1, got {count}")
-            if "steps" not in keys:
-                raise self.fail(node, "a repeat step needs `steps:` (the list to repeat)")
-            if id(keys["steps"][1]) in self._active:
-                raise self.fail(keys["steps"][0], "repeat steps contain the list they are in (through an alias)")
-            return RepeatStep(count, self.steps(keys["steps"][1], "repeat steps"), self.where(value_node), name)
+            return self.repeat_step(node, keys, name)
+        return self.move_step(kind, keys, name)
+
+    def wait_step(self, value_node: Node, name: str | None) -> WaitStep:
+        seconds = self.number(value_node, "wait")
+        if seconds < 0:
+            raise self.fail(value_node, f"wait must be >= 0 s, got {seconds:g}")
+        if seconds > MAX_DURATION_S:
+            raise self.fail(value_node, f"wait must be at most {MAX_DURATION_S:g} s (4 h), got {seconds:g}")
+        return WaitStep(seconds, self.where(value_node), name)
+
+    def repeat_step(self, node: Node, keys: dict[str, tuple[Node, Node]], name: str | None) -> RepeatStep:
+        value_node = keys["repeat"][1]
+        count = self.scalar(value_node) if isinstance(value_node, ScalarNode) else None
+        if isinstance(count, bool) or not isinstance(count, int):
+            raise self.fail(value_node, f"repeat count must be a whole number >= 1, got {self.kind(value_node)}")
+        if count < 1:
+            raise self.fail(value_node, f"repeat count must be >= 1, got {count}")
+        if "steps" not in keys:
+            raise self.fail(node, "a repeat step needs `steps:` (the list to repeat)")
+        if id(keys["steps"][1]) in self._active:
+            raise self.fail(keys["steps"][0], "repeat steps contain the list they are in (through an alias)")
+        return RepeatStep(count, self.steps(keys["steps"][1], "repeat steps"), self.where(value_node), name)
+
+    def move_step(self, kind: str, keys: dict[str, tuple[Node, Node]], name: str | None) -> MoveStep:
+        """A `move` or a `through` step, with its own motion settings and duration."""
+        value_node = keys[kind][1]
         settings = self.motion_settings(keys, "step")
         duration_s = None
         if "duration" in keys:
@@ -437,32 +243,3 @@ class _Reader:
                             through=poses[:-1], **settings)
         return MoveStep(self.move_target(value_node), self.where(value_node), name,
                         duration_s=duration_s, **settings)
-
-    def waypoints(self, node: Node) -> tuple[Pose, ...]:
-        """`through: [pose, ...]`: pose names or inline absolute targets, at least one."""
-        if not isinstance(node, SequenceNode):
-            raise self.fail(node, f"through must be a list of poses (names or targets), got {self.kind(node)}")
-        if not node.value:
-            raise self.fail(node, "through is empty; give the poses to pass, the last one the end")
-        poses = []
-        for item in node.value:
-            pose = self.move_target(item)
-            if isinstance(pose.target, RelativeTarget):
-                raise self.fail(item, "a waypoint of through must be an absolute pose (pan/tilt, quat or look_at), "
-                                      "not a relative `by:`")
-            poses.append(pose)
-        return tuple(poses)
-
-    def move_target(self, node: Node) -> Pose:
-        if isinstance(node, ScalarNode):
-            value = self.scalar(node)
-            if not isinstance(value, str):
-                raise self.fail(node, f"move needs a pose name or a target mapping, got {self.kind(node)}")
-            if value not in self.poses:
-                known = (", ".join(n if n.isprintable() else repr(n) for n in sorted(self.poses))
-                         or "none (no `poses:` given)")
-                close = difflib.get_close_matches(value, list(self.poses), n=1, cutoff=0.6)
-                hint = f"did you mean {_quote(close[0])}? " if close else ""
-                raise self.fail(node, f"unknown pose {_quote(value)}; {hint}known poses: {known}")
-            return self.poses[value]
-        return self.target(node, "move")
