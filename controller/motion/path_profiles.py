@@ -212,66 +212,74 @@ def _run(x: list, stay: np.ndarray, points: tuple, backward: bool) -> list:
     Steps are taken only where x[dst] may change: x[src] changed, or `stay` says the cap there
     cannot be kept."""
     m = len(x)
-    P0, K0, P1, rest = points
     moves = np.flatnonzero(~stay).tolist()     # steps where even unchanged neighbours need work
-    inf = math.inf
     step = -1 if backward else 1
     end = -1 if backward else m                # first dst past the grid
     i = m - 2 if backward else 0               # step index: src = i + 1 (backward) or i
     while True:
-        # jump to the next step that has work to do
-        if backward:
-            k = bisect.bisect_right(moves, i) - 1
-            if k < 0:
-                return x
-            src = moves[k] + 1
-        else:
-            k = bisect.bisect_left(moves, i)
-            if k == len(moves):
-                return x
-            src = moves[k]
-        dst = src + step
-        x_src = x[src]
-        p0, k0, p1 = P0[src], K0[src], P1[src]
-        if p1 < inf:
-            p1, k1, p2, k2 = rest[4 * src:4 * src + 4]
-        while True:    # a run: each step starts where the last one ended
-            # The least of up to three linear bounds is written out twice below (at x_src, then at
-            # the candidate) rather than called: this scalar loop runs per grid step of every
-            # retimed move, and a call per evaluation doubled its time.
-            cap = x[dst]
-            y = p0 - k0 * x_src
-            if p1 < inf:               # more than one coordinate can bind here
-                z = p1 - k1 * x_src
-                if z < y:
-                    y = z
-                z = p2 - k2 * x_src
-                if z < y:
-                    y = z
-            cand = x_src + y if y > 0.0 else x_src
-            if cap < cand:
-                cand = cap
-            p0, k0, p1 = P0[dst], K0[dst], P1[dst]
-            y = p0 - k0 * cand
-            if p1 < inf:
-                p1, k1, p2, k2 = rest[4 * dst:4 * dst + 4]
-                z = p1 - k1 * cand
-                if z < y:
-                    y = z
-                z = p2 - k2 * cand
-                if z < y:
-                    y = z
-            new = x_src + y if y > 0.0 else x_src
-            if cand < new:
-                new = cand
-            x[dst] = new
-            if new == cap or dst + step == end:
-                break      # unchanged: what follows is as the cap had it, until the next move
-            x_src = new
-            dst += step
+        src = _next_move(moves, i, backward)
+        if src is None:
+            return x
+        dst = _run_from(x, src, step, end, points)
         i = dst - 1 if backward else dst
         if not 0 <= i <= m - 2:
             return x
+
+
+def _next_move(moves: list, i: int, backward: bool) -> int | None:
+    """The src of the next step at or after step index `i` (in the pass's direction) that has work
+    to do; None when there is none."""
+    if backward:
+        k = bisect.bisect_right(moves, i) - 1
+        return None if k < 0 else moves[k] + 1
+    k = bisect.bisect_left(moves, i)
+    return None if k == len(moves) else moves[k]
+
+
+def _run_from(x: list, src: int, step: int, end: int, points: tuple) -> int:
+    """One run of `_run`'s steps from `src` (in place): each step starts where the last one ended,
+    until a point keeps its cap or the grid ends; the last dst written."""
+    P0, K0, P1, rest = points
+    inf = math.inf
+    dst = src + step
+    x_src = x[src]
+    p0, k0, p1 = P0[src], K0[src], P1[src]
+    if p1 < inf:
+        p1, k1, p2, k2 = rest[4 * src:4 * src + 4]
+    while True:    # a run: each step starts where the last one ended
+        # The least of up to three linear bounds is written out twice below (at x_src, then at
+        # the candidate) rather than called: this scalar loop runs per grid step of every
+        # retimed move, and a call per evaluation doubled its time.
+        cap = x[dst]
+        y = p0 - k0 * x_src
+        if p1 < inf:               # more than one coordinate can bind here
+            z = p1 - k1 * x_src
+            if z < y:
+                y = z
+            z = p2 - k2 * x_src
+            if z < y:
+                y = z
+        cand = x_src + y if y > 0.0 else x_src
+        if cap < cand:
+            cand = cap
+        p0, k0, p1 = P0[dst], K0[dst], P1[dst]
+        y = p0 - k0 * cand
+        if p1 < inf:
+            p1, k1, p2, k2 = rest[4 * dst:4 * dst + 4]
+            z = p1 - k1 * cand
+            if z < y:
+                y = z
+            z = p2 - k2 * cand
+            if z < y:
+                y = z
+        new = x_src + y if y > 0.0 else x_src
+        if cand < new:
+            new = cand
+        x[dst] = new
+        if new == cap or dst + step == end:
+            return dst      # unchanged: what follows is as the cap had it, until the next move
+        x_src = new
+        dst += step
 
 
 def _passes_stepped(x_max, d1, d2, a_max, h: float) -> np.ndarray:

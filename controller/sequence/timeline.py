@@ -131,14 +131,8 @@ def plan_sequence(seq: SequenceFile, head: HeadConfig, from_pan_deg: float = 0.0
     # pattern that comes back to the same pose reuses its plans instead of planning them again.
     cache = {} if cache is None else cache
     for step, label in expand(seq):
-        try:
-            plan, kind, name, roll_deg, path_kind = _plan_step(seq, head, step, pan_deg, tilt_deg, rate_hz,
-                                                               approach and first_move, cache, start_s)
-        except SequenceError as err:
-            if not label:
-                raise
-            raise SequenceError(f"{err.reason}; on run {label.strip()[1:-1]} of this step", err.path, err.line,
-                                err.column) from err
+        plan, kind, name, roll_deg, path_kind = _plan_run(seq, head, step, label, pan_deg, tilt_deg, rate_hz,
+                                                          approach and first_move, cache, start_s)
         first_move = first_move and kind != "move"
         rest_s = 0.0
         if kind == "move" and _needs_rest_tick(head, tail, plan):
@@ -162,6 +156,18 @@ def plan_sequence(seq: SequenceFile, head: HeadConfig, from_pan_deg: float = 0.0
         pan_deg, tilt_deg = to_pan_deg, to_tilt_deg
     joined = concatenate_plans(plans, steps=plan_steps)
     return Timeline(tuple(steps), joined, rate_hz, seq.loop_forever)
+
+
+def _plan_run(seq: SequenceFile, head: HeadConfig, step, label: str, *args):
+    """`_plan_step(seq, head, step, *args)`; its SequenceError says which run of a repeated step
+    failed (`label`: " (5/6)", empty for a step that runs once)."""
+    try:
+        return _plan_step(seq, head, step, *args)
+    except SequenceError as err:
+        if not label:
+            raise
+        raise SequenceError(f"{err.reason}; on run {label.strip()[1:-1]} of this step", err.path, err.line,
+                            err.column) from err
 
 
 def _tail(plan: Plan | None):

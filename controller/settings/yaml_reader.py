@@ -182,17 +182,22 @@ def _compose_events(events, limits: Limits) -> Node | None:
         if not stack:
             root = node
         else:
-            parent = stack[-1]
-            if isinstance(parent[0], SequenceNode):
-                parent[0].value.append(node)
-            elif parent[1] is None:
-                parent[1] = node
-            else:
-                parent[0].value.append((parent[1], node))
-                parent[1] = None
+            _attach(stack[-1], node)
         if isinstance(event, CollectionStartEvent):
             stack.append([node, None])
     return root
+
+
+def _attach(parent: list, node: Node) -> None:
+    """`node` into the open collection `parent` ([node, pending mapping key or None]): a list's
+    next item, a mapping's next key, or the value of its pending key."""
+    if isinstance(parent[0], SequenceNode):
+        parent[0].value.append(node)
+    elif parent[1] is None:
+        parent[1] = node
+    else:
+        parent[0].value.append((parent[1], node))
+        parent[1] = None
 
 
 def _scalar_tag(event: ScalarEvent) -> str:

@@ -63,22 +63,13 @@ def run(args: argparse.Namespace) -> int:
             from None
     host, port = parse_listen(args.listen or DEFAULT_LISTEN)
     loopback = is_loopback(host)
-    token = args.token
-    if token is not None and len(token) < MIN_TOKEN_CHARS:
-        raise UsageError(f"--token: at least {MIN_TOKEN_CHARS} characters")
-    if not loopback and token is None:
-        token = secrets.token_urlsafe(18)
+    token = _token(args.token, loopback)
     head = load_head_config(args)
     if args.sequences is not None:
         import os
         if not os.path.isdir(args.sequences):
             raise UsageError(f"--sequences {args.sequences}: not a folder")
-    try:
-        sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_STREAM)
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        sock.bind((host, port))
-    except OSError as err:
-        raise UsageError(f"--listen {host}:{port}: cannot listen there: {err.strerror or err}") from None
+    sock = _bound_socket(host, port)
     note = simulated_note(head)
     emulator = start_embedded_bus(head) if head.bus.port == SIM_PORT else None
     try:
@@ -87,15 +78,7 @@ def run(args: argparse.Namespace) -> int:
         console = Console(head, sequences_dir=args.sequences).start()
         try:
             app = create_app(console, token=token, loopback=loopback)
-            bound_port = sock.getsockname()[1]
-            shown = f"[{host}]" if ":" in host else host
-            url = f"http://{shown}:{bound_port}/" + (f"?token={token}" if token else "")
-            if note:
-                print(note)
-            if not loopback:
-                print(f"pantilt web: warning: listening on {host}:{bound_port}, not the loopback: anyone who "
-                      "reaches it with the token can move the head", file=sys.stderr)
-            print(f"pantilt web: open {url}  (Ctrl-C stops the server and the head)", flush=True)
+            _say_where(note, host, sock.getsockname()[1], token, loopback)
             server = uvicorn.Server(uvicorn.Config(app, **server_options()))
             server.run(sockets=[sock])
         finally:
@@ -105,3 +88,34 @@ def run(args: argparse.Namespace) -> int:
         if emulator is not None:
             emulator.close()
     return 0
+
+
+def _token(given: str | None, loopback: bool) -> str | None:
+    """--token as given (at least MIN_TOKEN_CHARS), else a random one off the loopback."""
+    if given is not None and len(given) < MIN_TOKEN_CHARS:
+        raise UsageError(f"--token: at least {MIN_TOKEN_CHARS} characters")
+    if not loopback and given is None:
+        return secrets.token_urlsafe(18)
+    return given
+
+
+def _bound_socket(host: str, port: int) -> socket.socket:
+    try:
+        sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_STREAM)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind((host, port))
+    except OSError as err:
+        raise UsageError(f"--listen {host}:{port}: cannot listen there: {err.strerror or err}") from None
+    return sock
+
+
+def _say_where(note: str, host: str, bound_port: int, token: str | None, loopback: bool) -> None:
+    """The simulated note, the warning off the loopback, and the URL to open (with its token)."""
+    shown = f"[{host}]" if ":" in host else host
+    url = f"http://{shown}:{bound_port}/" + (f"?token={token}" if token else "")
+    if note:
+        print(note)
+    if not loopback:
+        print(f"pantilt web: warning: listening on {host}:{bound_port}, not the loopback: anyone who "
+              "reaches it with the token can move the head", file=sys.stderr)
+    print(f"pantilt web: open {url}  (Ctrl-C stops the server and the head)", flush=True)
