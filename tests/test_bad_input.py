@@ -97,6 +97,9 @@ CLI_CASES = [
          [r"tilt -91(\.0)? deg", r"below", r"-90(\.0)? deg"]),
     Case("move-unknown-flag", DRY_MOVE + ["--frobnicate"], 2, [r"--frobnicate"]),
     Case("move-port-and-sim", DRY_MOVE + ["--port", "/dev/ttyUSB0", "--sim"], 2, [r"--sim", r"--port"]),
+    # JSON has no infinity: refused before any network is opened (no head needs to answer)
+    Case("move-remote-accel-inf", ["move-to", "--pan", "1", "--tilt", "1", "--accel", "inf", "--remote", "cam",
+                                   "--connect", "tcp/127.0.0.1:9"], 2, [r"--accel inf", r"--remote"]),
     Case("sim-bogus-fault", ["sim", "--fault", "bogus"], 2, [r"--fault", r"'bogus'", r"KIND:ID@SECONDS"]),
     Case("sim-fault-unknown-kind", ["sim", "--fault", "explode:1@2"], 2, [r"--fault", r"explode", r"unplug"]),
     Case("sim-fault-unknown-servo", ["sim", "--fault", "unplug:9@1"], 2, [r"--fault", r"\b9\b", r"\b1\b.*\b2\b"]),

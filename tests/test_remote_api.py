@@ -155,3 +155,58 @@ def test_a_kind_outside_the_tree_is_a_remote_error_with_the_heads_exit_code():
 
     received = wire.error_of({"ok": False, "error": "it broke", "kind": "ZeroDivisionError", "exit_code": 3})
     assert type(received) is wire.RemoteError and str(received) == "it broke" and received.exit_code == 3
+
+
+# ------------------------------------------------------------------ a fault mid-move, end to end
+def _fault_mid_move(head, emulator, pan_now) -> PantiltError | None:
+    """A long move; once the head moves, servo 2 overloads (the emulator's scheduled fault, due at
+    once). What the move raised (None: it did not)."""
+    import threading
+
+    from pantilt.sim.faults import ScheduledFault
+    from test_zenoh_local import wait_for
+
+    outcome: list = [None]
+
+    def move():
+        try:
+            head.move_to(pan_deg=120.0, tilt_deg=0.0, speed_dps=30.0)
+        except PantiltError as err:
+            outcome[0] = err
+    mover = threading.Thread(target=move)
+    mover.start()
+    try:
+        wait_for(lambda: (pan_now() or 0.0) > 5.0, "the head moving")
+        emulator.faults.scheduled.append(ScheduledFault("overload", 2, 0.0))
+    finally:
+        mover.join(60.0)
+    assert not mover.is_alive()
+    return outcome[0]
+
+
+@pytest.mark.slow
+def test_a_fault_mid_move_is_the_same_fault_class_naming_the_servo_locally_and_remotely():
+    pytest.importorskip("zenoh")
+    from test_zenoh_local import Served
+
+    from pantilt.controller import open_remote_head
+    from pantilt.controller.runtime.sim_factory import start_embedded_bus
+
+    errors = {}
+    with start_embedded_bus(DEFAULT_HEAD) as emulator:
+        with Head.open(DEFAULT_HEAD.with_bus(port=emulator.port_path)) as head:
+            errors["local"] = _fault_mid_move(head, emulator, lambda: head.last_heard_deg()[0])
+    with start_embedded_bus(DEFAULT_HEAD) as emulator:
+        served = Served("faulty", config=DEFAULT_HEAD.with_bus(port=emulator.port_path))
+        served.server.start()
+        try:
+            with open_remote_head("faulty", connect=[served.endpoint]) as head:
+                errors["remote"] = _fault_mid_move(head, emulator, lambda: head.state().get("pan"))
+        finally:
+            served.server.close()
+    mine, theirs = errors["local"], errors["remote"]
+    assert isinstance(mine, ServoHardwareError), mine
+    assert type(theirs) is type(mine) and theirs.exit_code == mine.exit_code
+    assert mine.servo_id == theirs.servo_id == 2
+    assert "overload" in " ".join(theirs.bit_names).lower() and theirs.bit_names == mine.bit_names
+    assert "servo 2" in str(theirs) and "pantilt reboot 2" in str(theirs)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from types import SimpleNamespace
 
@@ -80,6 +81,8 @@ def _print_line(stream: str, text: str) -> None:
 
 
 def move_to(args: argparse.Namespace) -> int:
+    if args.accel == math.inf:   # a velocity step locally; the wire's JSON has no infinity
+        raise UsageError("--accel inf does not go with --remote (a served head takes a finite --accel)")
     fields = {"pan_deg": args.pan, "tilt_deg": args.tilt, "quat": args.quat, "look_at": args.look_at}
     motion = {"speed_dps": args.speed, "accel_dps2": args.accel, "jerk_dps3": args.jerk, "path": args.path,
               "duration_s": args.duration}
