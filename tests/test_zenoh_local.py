@@ -196,6 +196,8 @@ def test_remote_head_has_the_local_heads_methods(two_heads):
         with head.follow() as live:
             live.target(-20, 10)
             wait_for(lambda: head.state()["settled"] and abs(head.state()["pan"] + 20) < 0.5, "followed to -20")
+            live.by(5.0, 0.0)   # as LiveSession.by: an offset from the current target
+            wait_for(lambda: head.state()["settled"] and abs(head.state()["pan"] + 15) < 0.5, "offset to -15")
         head.torque(False)
         assert head.state()["torque"] is False
     with pytest.raises(PortError, match="no head named zz answers"):

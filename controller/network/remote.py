@@ -316,8 +316,19 @@ class RemoteLive:
     def target(self, pan_deg: float, tilt_deg: float, pan_rate_dps: float = 0.0, tilt_rate_dps: float = 0.0) -> None:
         self.command({"pan": pan_deg, "tilt": tilt_deg, "pan_rate": pan_rate_dps, "tilt_rate": tilt_rate_dps})
 
-    def look_at(self, x: float, y: float, z: float, *, frame: str = "head") -> None:
-        self.command({"look_at": [x, y, z], "frame": frame})
+    def look_at(self, x: float, y: float, z: float, omega_dps: Sequence[float] | None = None, *,
+                frame: str = "head") -> None:
+        """Point at (x, y, z) metres (`frame` "world": placed by the head's mount), as
+        `LiveSession.look_at`; `omega_dps`: the direction's angular velocity, deg/s."""
+        self.command({"look_at": [x, y, z], "frame": frame} | _omega(omega_dps))
+
+    def point(self, quat: Sequence[float], omega_dps: Sequence[float] | None = None) -> None:
+        """Point the boresight of the orientation `quat` (w, x, y, z), as `LiveSession.point`."""
+        self.command({"quat": _list(quat)} | _omega(omega_dps))
+
+    def by(self, pan_deg: float = 0.0, tilt_deg: float = 0.0) -> None:
+        """Offset the current target (or, without one, the commanded pose)."""
+        self.command({"by": {"pan": pan_deg, "tilt": tilt_deg}})
 
     def jog(self, pan_dps: float = 0.0, tilt_dps: float = 0.0, timeout_s: float = 0.5) -> None:
         self.command({"jog": {"pan": pan_dps, "tilt": tilt_dps}, "timeout": timeout_s})
@@ -353,6 +364,10 @@ def _not_finite(value) -> bool:
     if isinstance(value, (list, tuple)):
         return any(_not_finite(v) for v in value)
     return isinstance(value, numbers.Real) and not isinstance(value, numbers.Integral) and not math.isfinite(value)
+
+
+def _omega(omega_dps: Sequence[float] | None) -> dict:
+    return {} if omega_dps is None else {"omega": _list(omega_dps)}
 
 
 def _given(values: dict) -> dict:
