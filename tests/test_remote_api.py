@@ -163,8 +163,9 @@ def _fault_mid_move(head, emulator, pan_now) -> PantiltError | None:
     once). What the move raised (None: it did not)."""
     import threading
 
-    from pantilt.sim.faults import ScheduledFault
     from test_zenoh_local import wait_for
+
+    from pantilt.sim.faults import ScheduledFault
 
     outcome: list = [None]
 
@@ -187,7 +188,7 @@ def _fault_mid_move(head, emulator, pan_now) -> PantiltError | None:
 @pytest.mark.slow
 def test_a_fault_mid_move_is_the_same_fault_class_naming_the_servo_locally_and_remotely():
     pytest.importorskip("zenoh")
-    from test_zenoh_local import Served
+    from test_zenoh_local import Served, wait_for
 
     from pantilt.controller import open_remote_head
     from pantilt.controller.runtime.sim_factory import start_embedded_bus
@@ -202,6 +203,7 @@ def test_a_fault_mid_move_is_the_same_fault_class_naming_the_servo_locally_and_r
         try:
             with open_remote_head("faulty", connect=[served.endpoint]) as head:
                 errors["remote"] = _fault_mid_move(head, emulator, lambda: head.state().get("pan"))
+            wait_for(lambda: served.server.faults, "the server noted the fault")   # then close() has none to raise
         finally:
             served.server.close()
     mine, theirs = errors["local"], errors["remote"]
