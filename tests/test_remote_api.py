@@ -158,57 +158,90 @@ def test_a_kind_outside_the_tree_is_a_remote_error_with_the_heads_exit_code():
 
 
 # ------------------------------------------------------------------ a fault mid-move, end to end
-def _fault_mid_move(head, emulator, pan_now) -> PantiltError | None:
-    """A long move; once the head moves, servo 2 overloads (the emulator's scheduled fault, due at
-    once). What the move raised (None: it did not)."""
+def _mid_move(head, pan_now, act, stop: StopToken | None = None) -> PantiltError | None:
+    """A long move (pan 0 -> 120 deg at 30 deg/s); once the head moves, `act()`. What the move
+    raised (None: it did not)."""
     import threading
 
     from test_zenoh_local import wait_for
-
-    from pantilt.sim.faults import ScheduledFault
 
     outcome: list = [None]
 
     def move():
         try:
-            head.move_to(pan_deg=120.0, tilt_deg=0.0, speed_dps=30.0)
+            head.move_to(pan_deg=120.0, tilt_deg=0.0, speed_dps=30.0, stop=stop)
         except PantiltError as err:
             outcome[0] = err
     mover = threading.Thread(target=move)
     mover.start()
     try:
         wait_for(lambda: (pan_now() or 0.0) > 5.0, "the head moving")
-        emulator.faults.scheduled.append(ScheduledFault("overload", 2, 0.0))
+        act()
     finally:
         mover.join(60.0)
     assert not mover.is_alive()
     return outcome[0]
 
 
-@pytest.mark.slow
-def test_a_fault_mid_move_is_the_same_fault_class_naming_the_servo_locally_and_remotely():
-    pytest.importorskip("zenoh")
+def _overload(emulator):
+    """Servo 2 overloads now (the emulator's scheduled fault, due at once)."""
+    from pantilt.sim.faults import ScheduledFault
+
+    return lambda: emulator.faults.scheduled.append(ScheduledFault("overload", 2, 0.0))
+
+
+def _on_both(act_on) -> dict:
+    """`act_on(head, emulator, pan_now)` on a local head and on a served one (in this process),
+    each on an emulator of its own on a pty (real time: another thread acts mid-move)."""
     from test_zenoh_local import Served, wait_for
 
     from pantilt.controller import open_remote_head
     from pantilt.controller.runtime.sim_factory import start_embedded_bus
 
-    errors = {}
+    out = {}
     with start_embedded_bus(DEFAULT_HEAD) as emulator:
         with Head.open(DEFAULT_HEAD.with_bus(port=emulator.port_path)) as head:
-            errors["local"] = _fault_mid_move(head, emulator, lambda: head.last_heard_deg()[0])
+            out["local"] = act_on(head, emulator, lambda: head.last_heard_deg()[0])
     with start_embedded_bus(DEFAULT_HEAD) as emulator:
-        served = Served("faulty", config=DEFAULT_HEAD.with_bus(port=emulator.port_path))
+        served = Served("mid", config=DEFAULT_HEAD.with_bus(port=emulator.port_path))
         served.server.start()
         try:
-            with open_remote_head("faulty", connect=[served.endpoint]) as head:
-                errors["remote"] = _fault_mid_move(head, emulator, lambda: head.state().get("pan"))
-            wait_for(lambda: served.server.faults, "the server noted the fault")   # then close() has none to raise
+            with open_remote_head("mid", connect=[served.endpoint]) as head:
+                out["remote"] = act_on(head, emulator, lambda: head.state().get("pan"))
+                out["remote at"] = head.state()
+            if isinstance(out["remote"], ServoHardwareError):   # close() once the server took the fault
+                wait_for(lambda: served.server.faults, "the server noted the fault")
         finally:
             served.server.close()
+    return out
+
+
+@pytest.mark.slow
+def test_a_fault_mid_move_is_the_same_fault_class_naming_the_servo_locally_and_remotely():
+    pytest.importorskip("zenoh")
+    errors = _on_both(lambda head, emulator, pan_now: _mid_move(head, pan_now, _overload(emulator)))
     mine, theirs = errors["local"], errors["remote"]
     assert isinstance(mine, ServoHardwareError), mine
     assert type(theirs) is type(mine) and theirs.exit_code == mine.exit_code
     assert mine.servo_id == theirs.servo_id == 2
     assert "overload" in " ".join(theirs.bit_names).lower() and theirs.bit_names == mine.bit_names
     assert "servo 2" in str(theirs) and "pantilt reboot 2" in str(theirs)
+
+
+@pytest.mark.slow
+def test_a_stop_token_set_mid_move_stops_both_heads_short_of_the_target_with_motion_interrupted():
+    import re
+
+    pytest.importorskip("zenoh")
+
+    def stopped(head, emulator, pan_now):
+        token = StopToken()
+        return _mid_move(head, pan_now, token.stop, stop=token)
+    errors = _on_both(stopped)
+    words = r"stop requested: decelerated to a stop at pan -?[\d.]+ deg, tilt -?[\d.]+ deg"
+    for where in ("local", "remote"):
+        err = errors[where]
+        assert type(err) is MotionInterrupted and err.exit_code == 130 and err.signal_number is None, err
+        assert re.fullmatch(words, str(err)), str(err)
+    state = errors["remote at"]
+    assert state["mode"] == "hold" and 5.0 < state["pan"] < 110.0   # braked on the way, not at the target

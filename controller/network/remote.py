@@ -27,7 +27,7 @@ import queue
 import time
 from typing import TYPE_CHECKING, Any, Callable, Iterable, Sequence
 
-from ..errors import MotionInterrupted, PortError, UsageError
+from ..errors import MotionError, MotionInterrupted, PortError, UsageError
 from ..motion.targets import GREAT_CIRCLE
 from ..runtime.stop_token import StopToken
 from . import remote_results, wire
@@ -197,7 +197,7 @@ class RemoteHead:
             if problem is None:
                 raise
             raise PortError(f"no head named {self.name} answers: {problem}") from None
-        except Exception:
+        except MotionError:   # "superseded by a stop command": ours, when the token is set
             if stop is not None and stop.is_set:
                 raise self._interrupted(stop) from None
             raise
