@@ -9,8 +9,9 @@ A query may get several replies: "planned" (what the command prints when it has 
 one "done". `lines` are what the same command prints locally, so `--remote` prints the same.
 
 An error reply is raised on the client as the class it had on the head (`kind`, a name of the tree in
-controller/errors.py), with its message, exit code and fields (`servo_id`, ...): a script catches
-the same exceptions from a `RemoteHead` as from a `Head`. A kind not in the tree is a `RemoteError`.
+controller/errors.py or a subclass defined elsewhere, `CommandError`), with its message, exit code
+and fields (`servo_id`, ...): a script catches the same exceptions from a `RemoteHead` as from a
+`Head`. A kind this process does not know is a `RemoteError`.
 """
 from __future__ import annotations
 
@@ -77,7 +78,7 @@ def _plain(value: Any):
 def error_reply(err: BaseException, lines: list | None = None) -> dict:
     exit_code = getattr(err, "exit_code", EXIT_FAILURE)
     kind = getattr(err, "kind", type(err).__name__)
-    fields = {name: getattr(err, name) for cls, names in ERROR_FIELDS if isinstance(err, cls) for name in names}
+    fields = {name: getattr(err, name, None) for cls, names in ERROR_FIELDS if isinstance(err, cls) for name in names}
     return {"phase": "done", "ok": False, "error": str(err), "kind": kind, "exit_code": exit_code,
             "lines": lines or []} | fields
 
