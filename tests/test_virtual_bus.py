@@ -96,7 +96,9 @@ def test_the_same_move_on_the_pty_and_on_virtual_time_reads_back_alike(tmp_path)
         index = np.interp(pty["pan_cmd"], plan.pan_deg, np.arange(plan.n_samples))   # pan rises all the way
         np.testing.assert_allclose(pty["tilt_cmd"], np.interp(index, np.arange(plan.n_samples), plan.tilt_deg),
                                    atol=1e-5)
-        moving = slice(0, min(np.flatnonzero(virtual["pan_cmd"] != pty["pan_cmd"])[0], plan.n_samples - 1))
+        common = min(len(virtual["pan_cmd"]), len(pty["pan_cmd"]))     # the held trace is longer
+        differs = np.flatnonzero(virtual["pan_cmd"][:common] != pty["pan_cmd"][:common])
+        moving = slice(0, min(differs[0] if differs.size else common, plan.n_samples - 1))
     # Profile Velocity 0: each servo steps to its goal within a tick at its Velocity Limit, so a
     # read-back trails the goal by at most a tick's travel on either bus, however late a pty tick was.
     tick_travel_deg = speed / 100.0
