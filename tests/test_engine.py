@@ -7,6 +7,7 @@ the closed-form distance of a jog (rate x time), the joints' configured limits.
 """
 from __future__ import annotations
 
+import dataclasses
 import re
 
 import numpy as np
@@ -15,6 +16,7 @@ import pytest
 from pantilt.controller import Head
 from pantilt.controller.errors import MotionInterrupted, ServoTimeoutError, UsageError
 from pantilt.controller.runtime import engine
+from pantilt.controller.runtime.stop_token import StopReason
 from pantilt.controller.runtime.trace import read_trace
 from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.sim.faults import FaultConfig, parse_fault_spec
@@ -223,3 +225,32 @@ def test_a_stop_command_mid_path_brakes_through_the_one_stop_and_the_session_hol
     columns, _ = read_trace(str(trace))
     velocity = np.diff(columns["pan_cmd"]) / DT
     assert np.abs(np.diff(velocity) / DT).max() <= DEFAULT_HEAD.pan.max_accel_dps2 + ROUNDING_DPS2
+
+
+def test_a_keyboard_interrupt_while_stepping_brakes_applies_the_exit_policy_and_goes_on(virtual_sim, tmp_path):
+    trace = tmp_path / "interrupted.csv"
+    clock = virtual_sim.clock
+    real_sleep = clock.sleep
+    interrupt_at_s: list[float] = []
+
+    def sleep(seconds):             # Ctrl-C lands while the loop waits for a tick (Python's default handler)
+        if interrupt_at_s and clock.now() >= interrupt_at_s[0]:
+            interrupt_at_s.clear()
+            raise KeyboardInterrupt
+        real_sleep(seconds)
+    clock.sleep = sleep
+    torque_off = dataclasses.replace(DEFAULT_HEAD, pan=dataclasses.replace(DEFAULT_HEAD.pan, on_exit="torque_off"))
+    with Head.open(torque_off) as head:
+        with pytest.raises(KeyboardInterrupt):
+            with head.follow(trace=str(trace)) as live:
+                live.jog(pan_dps=60.0, timeout_s=10.0)
+                live.run_for(1.0)
+                interrupt_at_s.append(clock.now() + 0.5)
+                live.run_for(5.0)
+        assert not live.running and live.stop_reason is StopReason.INTERRUPTED
+        assert virtual_sim.bus.servo(1).read_register("Torque Enable") == 0   # the exit policy applied
+    columns, comments = read_trace(str(trace))
+    velocity = np.diff(columns["pan_cmd"]) / DT
+    assert velocity.max() == pytest.approx(60.0) and abs(velocity[-1]) <= DEFAULT_HEAD.pan.max_accel_dps2 * DT
+    assert np.abs(np.diff(velocity) / DT).max() <= DEFAULT_HEAD.pan.max_accel_dps2 + ROUNDING_DPS2   # braked
+    assert comments[-1].startswith("stop: stopped by KeyboardInterrupt")

@@ -343,6 +343,9 @@ class LiveSession:
                 ended = self._engine.run(until_s=until_s)
         except EndRequested:
             pass
+        except KeyboardInterrupt:        # in the stepping thread: braked by the engine; it goes on up
+            self._finish(StopReason.INTERRUPTED)
+            raise
         except BaseException as err:     # whatever it was, the caller gets a PantiltError
             self._failure = as_pantilt_error(err, "running the loop")
         if ended:
@@ -361,9 +364,10 @@ class LiveSession:
             self._state = state
             self._lock.notify_all()
 
-    def _finish(self) -> None:
-        reason = StopReason.DONE if self._failure is None else StopReason.FAULT
-        detail = "" if self._failure is None else str(self._failure)
+    def _finish(self, reason: StopReason | None = None) -> None:
+        detail = "" if self._failure is None or reason is not None else str(self._failure)
+        if reason is None:
+            reason = StopReason.DONE if self._failure is None else StopReason.FAULT
         if isinstance(self._failure, MotionInterrupted):
             reason, detail = StopReason.for_stop(self._failure.signal_number), ""
         self.stop_reason = reason
