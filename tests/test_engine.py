@@ -254,3 +254,28 @@ def test_a_keyboard_interrupt_while_stepping_brakes_applies_the_exit_policy_and_
     assert velocity.max() == pytest.approx(60.0) and abs(velocity[-1]) <= DEFAULT_HEAD.pan.max_accel_dps2 * DT
     assert np.abs(np.diff(velocity) / DT).max() <= DEFAULT_HEAD.pan.max_accel_dps2 + ROUNDING_DPS2   # braked
     assert comments[-1].startswith("stop: stopped by KeyboardInterrupt")
+
+
+def test_an_exception_in_on_state_during_a_planned_path_brakes_and_ends_the_session(virtual_sim, tmp_path):
+    from pantilt.controller.runtime.loop_faults import LiveLoopFault
+
+    trace = tmp_path / "callback.csv"
+
+    def on_state(state):
+        if state.mode == "planned" and state.pan_dps > 30.0:
+            raise ZeroDivisionError("the caller's callback failed")
+
+    with Head.open() as head:
+        with pytest.raises(LiveLoopFault, match="ZeroDivisionError.*decelerated to a stop") as caught:
+            with head.follow(trace=str(trace)) as live:
+                live.on_state = on_state
+                live.target(80.0, 0.0)              # from rest: a planned path
+                live.run_for(3.0)
+                assert not live.running             # braked and ended well before the path's end
+    assert isinstance(caught.value.__cause__, ZeroDivisionError)
+    columns, comments = read_trace(str(trace))
+    assert columns["pan_cmd"][-1] < 60.0
+    velocity = np.diff(columns["pan_cmd"]) / DT
+    assert abs(velocity[-1]) <= DEFAULT_HEAD.pan.max_accel_dps2 * DT
+    assert np.abs(np.diff(velocity) / DT).max() <= DEFAULT_HEAD.pan.max_accel_dps2 + ROUNDING_DPS2
+    assert comments[-1].startswith("stop: fault: live loop: unexpected ZeroDivisionError")

@@ -84,6 +84,8 @@ class Engine:
         self.commands: list[Goal] = []   # the last three goals sent, newest last
         self.t_last_s = 0.0          # trace time of the last row's tick (a path source's time)
         self.stopping: BaseException | None = None
+        self._braked = False         # the stop's braking motion has replaced the source
+        self._sending = False        # inside a tick's send and read: a stop asked there brakes after it
         self.read_s = math.nan       # the clock when the last reading was complete
         self.output_error: OutputError | None = None   # the trace failed; not yet acted upon
         self._pending: tuple[MotionSource, Any, Any, float] | None = None   # row not yet written
@@ -128,6 +130,8 @@ class Engine:
         stop's reason after a stop) or, given `until_s`, until the clock reaches it (False: call
         again to go on: a stepped live session on virtual time)."""
         while not self.current.done(self):
+            if self.stopping is not None and not self._braked:   # asked by a part of a tick that then failed
+                self.current = self._brake()
             if until_s is not None and self.clock() >= until_s:
                 return False
             try:
@@ -155,9 +159,10 @@ class Engine:
         self.current = source
 
     def stop(self, source: MotionSource, reason: BaseException, this_tick: bool = False) -> MotionSource:
-        """Stop for `reason` (the first one counts): the braking motion from the commanded one."""
+        """Stop for `reason` (the first one counts): the braking motion from the commanded one. Asked
+        for by a part of a tick (a source's hook), the brake starts when the tick's goal is sent."""
         if self.stopping is not None:
-            return source
+            return self.current
         self.stopping = reason
         if isinstance(reason, KeyboardInterrupt):
             self.result.stop_reason = StopReason.INTERRUPTED
@@ -166,6 +171,15 @@ class Engine:
                 self.result.stop_reason = StopReason.STOPPING
         else:
             self.result.fail(reason)
+        self._braked = False
+        if self._sending:
+            return self.current
+        return self._brake(this_tick)
+
+    def _brake(self, this_tick: bool = False) -> MotionSource:
+        """Swap the current source for its braking motion (`braking.brake`: the one stop)."""
+        source = self.current
+        self._braked = True
         braking = brake(source, self.commanded(source.period_s), self.head)
         if braking is not source:
             self.flush()
@@ -182,7 +196,20 @@ class Engine:
             if reason is not None:
                 source = self.stop(source, reason, this_tick=True)
                 if source.done(self):
-                    return source
+                    return self.current
+        self._sending = True
+        try:
+            fault = self._send_and_read(source, now_s)
+        finally:
+            self._sending = False
+        if fault is not None and self.stopping is None:
+            self.stop(source, fault)
+        elif self.stopping is not None and not self._braked:   # a part of the tick stopped
+            self._brake()
+        return self.current
+
+    def _send_and_read(self, source: MotionSource, now_s: float) -> BaseException | None:
+        """The tick's goal sent and its reading taken; the fault found, if any."""
         held_before = self.follower.held
         goal, sent = source.next_goal(self, now_s)
         try:
@@ -197,9 +224,7 @@ class Engine:
         fault = self._read(source, sent, now_s)
         if fault is None and self.output_error is not None and self.stopping is None:
             fault, self.output_error = self.output_error, None
-        if fault is not None and self.stopping is None:
-            return self.stop(source, fault)
-        return source
+        return fault
 
     def _handover(self, source: MotionSource) -> MotionSource:
         """The source another one hands over to (a live session's planned path and back)."""

@@ -10,9 +10,8 @@ The session runs the motion engine (`engine.py`) on an `OnlineSource` (`live_sou
 control rate: each tick it takes the latest command (commands coalesce: a client sending 10,000 a
 second adds no lag, only the newest counts), resolves it to a joint setpoint near where the head is
 going (`live/resolve.py`), lets the online generator (`live/generator.py`) make the tick's sample,
-sends it and reads both servos back. A target from rest is planned in full, as `move-to` would
-move (`PlannedPath`); every later target is taken up live from the current motion. Every goal
-goes through the engine's step clamp (`goal_limiter.py`): a late tick never bursts.
+sends it and reads both servos back. A target from rest is planned in full and run as `move-to`
+runs it (`live_path.py`); every later target is taken up live from the current motion.
 
 Time: the loop runs on the bus's clock and sleeps through the bus (`HeadBus.clock`, `.sleep`). On
 a device (or the emulator on a pty) it runs in its own thread on `time.monotonic`. On virtual
@@ -39,7 +38,7 @@ import time
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
-from ..errors import MotionInterrupted, UsageError
+from ..errors import MotionError, MotionInterrupted, UsageError
 from ..live.commands import Command, CommandError, JogCommand, StopCommand, TargetCommand, parse_command
 from ..live.generator import JointLimit, OnlineGenerator, PlannedPath
 from ..live.wire_json import describe
@@ -62,6 +61,7 @@ if TYPE_CHECKING:
 __all__ = ["LiveSession", "LiveState", "TARGET_COLUMNS", "TargetProvider"]
 
 TARGET_COLUMNS = ("pan_target", "tilt_target")
+STEPPED_CLOSE_S = 60.0   # head time a stepped session's close() may take to bring the head to rest
 
 
 class LiveSession:
@@ -155,8 +155,12 @@ class LiveSession:
         if self._started:
             with self._lock:
                 self._inbox.quit = True
-            if self.stepped:
-                self._advance(None)
+            if self.stepped:   # bounded: on virtual time a loop that never rests must not hang its caller
+                self._advance(self._bus.clock() + STEPPED_CLOSE_S)
+                if not self._ended:
+                    self._failure = MotionError(f"the live session did not come to rest within {STEPPED_CLOSE_S:g} s "
+                                                "(head time) of closing")
+                    self._finish()
             thread = self._thread
             while thread is not None and thread.is_alive():
                 thread.join(0.1)      # in slices: the main thread keeps taking signals

@@ -92,14 +92,14 @@ class OnlineSource:
             self.last_state = state = self._state(engine, sent, reading)
             self._publish(state)
         except BaseException as err:
-            engine.stop(self, as_pantilt_error(err, "publishing the state"))
+            engine.stop(engine.current, as_pantilt_error(err, "publishing the state"))
             return
         on_state = self._on_state()
         if on_state is not None:     # the caller's code, after the state: its error brakes the head
             try:
                 on_state(state)
             except BaseException as err:
-                engine.stop(self, as_pantilt_error(err, "in the on_state callback"))
+                engine.stop(engine.current, as_pantilt_error(err, "in the on_state callback"))
         self.run_errands(engine.bus)
 
     def write_row(self, engine: "Engine", sent: LiveTick, reading, read_s: float) -> None:
@@ -134,7 +134,7 @@ class OnlineSource:
         try:
             command, arrived_s, freeze = self.inbox.take()
         except BaseException as err:      # any type: the invariant (the loop goes on braking)
-            engine.stop(self, as_pantilt_error(err, "taking a command"))
+            engine.stop(engine.current, as_pantilt_error(err, "taking a command"))
             return None
         gen = self.generator
         try:
@@ -150,7 +150,7 @@ class OnlineSource:
                 return LivePath(goal, self, arrived_s=arrived_s)
             gen.set_goal(goal)
         except BaseException as err:      # any type: the invariant (the loop goes on braking)
-            engine.stop(self, as_pantilt_error(err, "taking a command"))
+            engine.stop(engine.current, as_pantilt_error(err, "taking a command"))
         finally:
             if freeze:
                 gen.freeze()
@@ -174,7 +174,7 @@ class OnlineSource:
         try:
             return self.generator.step()
         except BaseException as err:     # the invariant: brake all the same
-            engine.stop(self, as_pantilt_error(err, "making the next sample"))
+            engine.stop(engine.current, as_pantilt_error(err, "making the next sample"))
             self.generator = braking_generator(self.generator)
             return self.generator.step()
 
