@@ -180,7 +180,8 @@ class Engine:
         """Swap the current source for its braking motion (`braking.brake`: the one stop)."""
         source = self.current
         self._braked = True
-        braking = brake(source, self.commanded(source.period_s), self.head)
+        own = getattr(source, "commanded_motion", None)   # a generator knows its state exactly
+        braking = brake(source, own() if own is not None else self.commanded(source.period_s), self.head)
         if braking is not source:
             self.flush()
             self.restart(braking, this_tick=this_tick)

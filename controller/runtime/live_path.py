@@ -34,7 +34,7 @@ class LivePath:
         self.home, self.period_s = home, home.period_s   # home: the session's OnlineSource
         self.stopping = stopping             # the engine's stop: the session ends at rest
         self.braking = braking               # a STOP command's brake: the session holds at rest
-        self._arrived_s = arrived_s          # the command's arrival: its first goal is the latency
+        self.arrived_s = arrived_s           # the command's arrival: its first goal is the latency
         self._on_sample = False
 
     def then(self, plan: Plan, *, stopping: bool) -> "LivePath":
@@ -70,7 +70,7 @@ class LivePath:
         follower = engine.follower
         goal, self._on_sample = follower.step(lambda k: (float(self.pan_deg[k]), float(self.tilt_deg[k])),
                                               self._last(), now_s)
-        arrived_s, self._arrived_s = self._arrived_s, None
+        arrived_s, self.arrived_s = self.arrived_s, None
         self.home.ticks_run += 1
         return goal, LiveTick(self.home.ticks_run * self.period_s, self._tick(math.ceil(follower.position)),
                               goal, now_s, arrived_s)

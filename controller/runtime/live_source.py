@@ -19,12 +19,16 @@ import numpy as np
 
 from ..errors import MotionInterrupted
 from ..geometry import kinematics as kin
+from ..live.commands import StopCommand
 from ..live.generator import JointState, OnlineGenerator, PlannedPath, Stop, Tick
+from ..motion.plan import Plan
+from .braking import brake
 from .engine import EndRequested
 from .live_intake import Inbox, Intake
 from .live_path import LivePath
 from .live_state import LiveState, LiveTick
 from .loop_faults import LiveLoopFault, as_pantilt_error, at_rest_fault, braking_generator
+from .motion_source import Commanded
 from .pose_history import PoseHistory
 from .run_result import at_rest
 
@@ -143,6 +147,8 @@ class OnlineSource:
             if callable(command):     # `track()`: the provider is the caller's code
                 self.intake.track(gen, command, engine.clock())
                 return None
+            if isinstance(command, StopCommand):   # STOP: the one stop's brake (braking.py), then hold
+                return self._braked_for_stop(engine, arrived_s)
             goal = self.intake.goal_for(gen, command, engine.clock() - arrived_s)
             self._arrived_s = arrived_s
             if isinstance(goal, PlannedPath) and gen.at_rest:
@@ -155,6 +161,27 @@ class OnlineSource:
             if freeze:
                 gen.freeze()
         return None
+
+    def _braked_for_stop(self, engine: "Engine", arrived_s: float) -> Any:
+        """A STOP command: the braking motion of `braking.brake` from the generator's state; the
+        session goes on, holding where it comes to rest."""
+        self._arrived_s = arrived_s
+        braked: Any = brake(self, self.commanded_motion(), engine.head)
+        if braked is self:        # the generator brakes itself
+            return None
+        braked.stopping, braked.braking, braked.arrived_s = False, True, arrived_s
+        self._arrived_s = None
+        return braked
+
+    def then(self, plan: Plan, *, stopping: bool) -> LivePath:
+        """A braking motion (braking.py) the session runs as a path, its rows and states going on."""
+        return LivePath(PlannedPath(plan.pan_deg, plan.tilt_deg), self, stopping=stopping)
+
+    def commanded_motion(self) -> Commanded:
+        """The generator's own state: the commanded position, velocity and acceleration."""
+        pan, tilt = self.generator.state
+        return Commanded((pan.position_deg, tilt.position_deg), (pan.velocity_dps, tilt.velocity_dps),
+                         (pan.accel_dps2, tilt.accel_dps2), self.period_s)
 
     def resume(self, engine: "Engine", at_end: tuple[float, float] | None) -> "OnlineSource":
         """Back from a `LivePath`: holding its end (`at_end`), or from the commanded motion."""
