@@ -193,9 +193,10 @@ def test_hold_and_concatenate_keep_time_continuous():
 
 def test_plan_stop_brakes_within_accel_and_limits():
     plan = plan_stop(DEFAULT_HEAD, 0.0, 10.0, 90.0, -45.0, 100.0)
-    # v^2 / (2 a): 90 deg/s at 720 deg/s^2 stops 5.625 deg further on
+    # v^2 / (2 a): 90 deg/s at 720 deg/s^2 stops 5.625 deg further on, in v / a = 0.125 s
     assert plan.pan_deg[-1] == pytest.approx(90.0 ** 2 / (2 * 720.0), abs=1e-9)
-    assert plan.tilt_deg[-1] == pytest.approx(10.0 - 45.0 ** 2 / (2 * 720.0), abs=1e-9)
+    # tilt arrives at rest with pan: 45 deg/s to 0 in the same 0.125 s, so v t / 2 = 2.8125 deg on
+    assert plan.tilt_deg[-1] == pytest.approx(10.0 - 45.0 * 0.125 / 2, abs=1e-9)
     assert plan.duration_s == pytest.approx(90.0 / 720.0, abs=0.011)
     accel = np.abs(np.diff(plan.pan_deg, 2)).max() * 100.0 ** 2
     assert accel <= 720.0 * (1 + 1e-6)

@@ -88,9 +88,10 @@ class PathWindow:
                limits: tuple[AxisLimit, AxisLimit]) -> AxisLimit:
         """Bounds on s that keep every joint within its limits over [s_from, s_to], the brake's
         peak s' and |s''| being `peak_speed` and `peak_accel`: the worst point of the window decides."""
-        inside = (self.s >= s_from) & (self.s <= s_to)
-        grid = np.unique(np.concatenate([[s_from, s_to], self.s[inside],
-                                         0.5 * (self.s[:-1] + self.s[1:])[(self.s[1:] > s_from) & (self.s[:-1] < s_to)]]))
+        knots, middles = self.s, 0.5 * (self.s[:-1] + self.s[1:])
+        crossed = (knots[1:] > s_from) & (knots[:-1] < s_to)      # segments the brake passes
+        grid = np.unique(np.concatenate([[s_from, s_to], knots[(knots >= s_from) & (knots <= s_to)],
+                                         middles[crossed]]))
         u, c, d = (np.abs(_evaluate(self.s, self.q, self._m, grid, order=k)) for k in (1, 2, 3))
         v_s = a_s = j_s = math.inf
         for joint, limit in enumerate(limits):

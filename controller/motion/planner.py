@@ -1,9 +1,10 @@
 """Move planner: constant-angular-velocity slerp of the boresight, mapped to pan/tilt within limits.
 
 This module chooses the path of a move (plan_move, resolve_target) and plans a controlled stop
-(plan_stop). The rest of the job lives next to it, one module each: plan.py (the Plan type, holds,
-joined plans), paths.py (path geometry: great-circle knots, joint-space lines), poles.py (the ways
-of passing a pole: flips and turns in place), timing.py (timing a chosen path), retime.py (the
+off a path (plan_stop, over brake.py; a stop on a path is path_brake.py). The rest of the job
+lives next to it, one module each: plan.py (the Plan type, holds, joined plans), paths.py (path
+geometry: great-circle knots, joint-space lines), poles.py (the ways of passing a pole: flips and
+turns in place), timing.py (timing a chosen path), retime.py (the
 time-optimal retiming near the poles), route_notes.py (the sentences of `Plan.route`),
 limits.py (the joint limits a plan keeps to), time_scaling.py (the profiles).
 
@@ -53,8 +54,9 @@ import numpy as np
 
 from ..geometry import kinematics as kin
 from ..geometry import quaternion as quat
-from ..geometry.boresight import arc_deg, boresight, cross, norm
+from ..geometry.boresight import boresight, cross, norm
 from ..settings.numbers import check_finite, check_positive
+from .brake import JointMotion, brake_joints
 from .limits import JointLimits, clip_rounding
 from .paths import END_MATCH_DEG, POLE_CROSSING_DEG, Path, joint_line, short_arc, standing_path
 from .plan import Plan, concatenate_plans, hold_plan  # noqa: F401 - re-exported: planner's old names
@@ -70,7 +72,7 @@ from .targets import (
     check_path_kind,
     target_boresight,
 )
-from .time_scaling import check_motion, n_ticks
+from .time_scaling import check_motion
 from .timing import time_path
 
 __all__ = ["Plan", "concatenate_plans", "hold_plan", "plan_move", "plan_stop", "resolve_target"]
@@ -114,48 +116,23 @@ def resolve_target(head: JointLimits, target: Target, from_pan_deg: float,
 
 
 def plan_stop(head: JointLimits, pan_deg: float, tilt_deg: float, pan_velocity_dps: float,
-              tilt_velocity_dps: float, rate_hz: float) -> Plan:
-    """Bring each joint from its current velocity to rest (for Ctrl-C / a controlled stop).
-
-    Each joint decelerates at its own max_accel_dps2, and the pose never leaves the limits: when a
-    joint is too close to a limit to stop at max_accel_dps2 it brakes harder and stops at the limit
-    (the position limit outranks the acceleration limit). Velocities above max_velocity_dps are
-    taken as given. The first sample is the current pose.
-    """
+              tilt_velocity_dps: float, rate_hz: float, *, pan_accel_dps2: float = 0.0,
+              tilt_accel_dps2: float = 0.0, jerk_dps3: float | None = None) -> Plan:
+    """Bring both joints from their current velocity (and acceleration) to rest, arriving together
+    (`brake.brake_joints`: within max_velocity_dps, max_accel_dps2 and `jerk_dps3`, None: no jerk
+    limit). The pose never leaves the limits: a joint too close to a limit to stop within its
+    acceleration brakes harder and stops on the limit (the position limit outranks the
+    acceleration limit). The first sample is the current pose. A stop along a planned path is
+    `path_brake.brake_on_path`."""
     rate_hz = check_positive("rate", rate_hz, "Hz")
-    pan_deg, tilt_deg, pan_velocity_dps, tilt_velocity_dps = (
-        check_finite(name, value) for name, value in (("pan", pan_deg), ("tilt", tilt_deg),
-                                                      ("pan velocity", pan_velocity_dps),
-                                                      ("tilt velocity", tilt_velocity_dps)))
-    kin.check_joint_pose(head, pan_deg, tilt_deg, "stop from")
-    stops = [_stop_profile(joint, float(p), float(v))
-             for joint, p, v in ((head.pan, pan_deg, pan_velocity_dps), (head.tilt, tilt_deg, tilt_velocity_dps))]
-    longest_s = max(stop_s for _, _, stop_s in stops)
-    n = n_ticks(longest_s, rate_hz) + 1 if longest_s > 0 else 1
-    t = np.arange(n) / rate_hz
-    angles = []
-    for (p0, v0, stop_s), joint in zip(stops, head.joints):
-        tau = np.minimum(t, stop_s)
-        decel = abs(v0) / stop_s if stop_s > 0 else 0.0
-        angle = p0 + v0 * tau - math.copysign(0.5 * decel, v0) * tau ** 2
-        angles.append(np.clip(angle, joint.min_deg, joint.max_deg))
-    pan, tilt = angles
-    path_angle_deg = arc_deg(boresight(pan_deg, tilt_deg), boresight(pan[-1], tilt[-1]))
-    return Plan(rate_hz=rate_hz, t_s=t, quat_wxyz=kin.forward(pan, tilt), pan_deg=pan, tilt_deg=tilt,
-                path_angle_deg=float(path_angle_deg), dropped_roll_deg=0.0, slowed=np.zeros(n, dtype=bool))
-
-
-def _stop_profile(joint, p0: float, v0: float) -> tuple[float, float, float]:
-    """(p0, v0, stop time) of one joint braking at its max accel, harder if a limit is near."""
-    if v0 == 0.0:
-        return p0, v0, 0.0
-    room = (joint.max_deg - p0) if v0 > 0 else (p0 - joint.min_deg)
-    decel = joint.max_accel_dps2
-    if math.isinf(decel):
-        return p0, v0, 0.0
-    if v0 * v0 / (2.0 * decel) > room:
-        decel = v0 * v0 / (2.0 * max(room, 1e-9))
-    return p0, v0, abs(v0) / decel
+    values = [check_finite(name, value) for name, value in (
+        ("pan", pan_deg), ("tilt", tilt_deg), ("pan velocity", pan_velocity_dps),
+        ("tilt velocity", tilt_velocity_dps), ("pan acceleration", pan_accel_dps2),
+        ("tilt acceleration", tilt_accel_dps2))]
+    kin.check_joint_pose(head, values[0], values[1], "stop from")
+    states = [JointMotion(float(values[0]), float(values[2]), float(values[4])),
+              JointMotion(float(values[1]), float(values[3]), float(values[5]))]
+    return brake_joints(head, states, rate_hz, jerk_dps3)
 
 
 # --------------------------------------------------------------------------------------------

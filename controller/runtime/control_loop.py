@@ -6,8 +6,9 @@ than a tick it re-anchors its schedule instead of bursting the missed samples, b
 move the joints faster than the plan (and their limits) allow.
 
 A stop signal (SIGINT, SIGTERM, SIGHUP, SIGQUIT: `stop_signals.py`) during a run does not raise
-inside the loop: it sets a flag, and the next tick switches to a deceleration plan (each joint to
-rest within its acceleration limit), and the loop then raises `MotionInterrupted`. So does a
+inside the loop: it sets a flag, and the next tick switches to a stop along the path being run
+(`motion/path_brake.py`: within the joints' velocity, acceleration and jerk limits, on the path,
+both joints at rest together), and the loop then raises `MotionInterrupted`. So does a
 trace that can no longer be written (a full disk): the loop stops writing it, decelerates, and
 raises `OutputError`. The exit policy is applied by the caller (`session.py`). A signal caught by
 an outer `SignalLatch` before a run (the session holds one) stops that run before its first tick.
@@ -34,8 +35,9 @@ from typing import Any, Callable, Mapping, Protocol, Sequence
 
 from ..errors import BusError, FollowingError, MotionError, MotionInterrupted, OutputError, ServoError
 from ..geometry import kinematics as kin
+from ..motion.brake import JointMotion, brake_joints
+from ..motion.path_brake import brake_on_path
 from ..motion.plan import Plan
-from ..motion.planner import plan_stop
 from ..settings.model import HeadConfig
 from .bus_reading import BusReading
 from .following_error import FollowingMonitor
@@ -174,6 +176,7 @@ class ControlLoop:
         self._t_last_s = 0.0        # trace time of the last sample sent
         self._last_cmd: tuple[float, float] | None = None       # (pan_deg, tilt_deg) last sent
         self._prev_cmd: tuple[float, float] | None = None
+        self._along: tuple[Plan, float, float] | None = None   # (plan, sample position, progress per tick) last sent
         self._stale = StaleReadMonitor(head)
         self._pending: tuple[_Sent, Any, float] | None = None   # (tick, reading, t_read): row not yet written
         self._following = FollowingMonitor(head)
@@ -295,12 +298,13 @@ class ControlLoop:
         The bookkeeping waits for the bus instead of the bus for it: on a 1 Mbps bus the request and
         replies hold the wire ~0.8 ms a tick, time the loop would otherwise spend idle in select()."""
         follower = self._follower
-        held_before = follower.held
+        held_before, position_before = follower.held, follower.position
         goal, on_sample = follower.step(lambda k: (float(plan.pan_deg[k]), float(plan.tilt_deg[k])),
                                         plan.n_samples - 1, now_s)
         self.bus.write_goal_deg(*goal)
         self._prev_cmd, self._last_cmd = self._last_cmd, goal
         position = follower.position
+        self._along = (plan, position, position - position_before)
         i = math.ceil(position)
         self._t_last_s = t_s
         self.result.ticks_sent += 1
@@ -381,12 +385,15 @@ class ControlLoop:
         raise err
 
     def _decelerate(self, rate_hz: float, latch: SignalLatch, reason: Exception | None) -> None:
-        """Bring both joints to rest from the last commanded motion, within their accel limits."""
-        rate = rate_hz
-        last, prev = self._sent(), self._prev_cmd
-        assert prev is not None, "the previous command is set with the first"
-        velocity = ((last[0] - prev[0]) * rate, (last[1] - prev[1]) * rate)
-        stop = plan_stop(self.head, last[0], last[1], velocity[0], velocity[1], rate)
+        """Bring both joints to rest from the commanded motion within their velocity, acceleration
+        and jerk limits: along the path being run (`motion/path_brake.py`: the boresight stays on
+        it, both joints arrive at rest together), from the point and the progress the loop sent last."""
+        jerk_dps3 = self.head.motion.jerk_dps3
+        if self._along is not None:
+            plan, position, progress = self._along
+            stop = brake_on_path(self.head, plan, position, jerk_dps3=jerk_dps3, progress_rate=progress)
+        else:   # nothing of a path sent yet: at rest where the first sample held the head
+            stop = brake_joints(self.head, [JointMotion(angle) for angle in self._sent()], rate_hz, jerk_dps3)
         if self.result.stop_reason is StopReason.DONE:
             self.result.stop_reason = StopReason.STOPPING
         self._stream(stop, latch, stopping=True)
