@@ -16,11 +16,11 @@ u s''' + 3 c s' s'' + d s'^3; so s is held to
 
     s' <= v_j / |u_j|,  |s''| <= (a_j - |c_j| V^2) / |u_j|,  |s'''| <= (j_j - 3 |c_j| V A - |d_j| V^3) / |u_j|
 
-for every joint j at the worst point of the window of path the brake covers (V, A: the brake's
-peak s' and |s''|; the tightest joint decides). Near a pole, where pan swings round, u and c of pan
-are large and the bounds tight there. The window grows with the brake it bounds: the bounds are
-recomputed over the brake's own window until it stops growing. The sampled joints are then checked
-by finite differences against the joint limits and the bounds tightened if they miss.
+for every joint j at every sample of the brake (V, A: the brake's s' and |s''| there; the tightest
+joint at the worst sample decides). Near a pole, where pan swings round, u and c of pan are large
+and the bounds tight there. The brake and its bounds are recomputed in turn until the bounds no
+longer tighten (the brake covers more path when it brakes softer). The sampled joints are then
+checked by finite differences against the joint limits and the bounds tightened if they miss.
 
 A brake that cannot stop before the plan's next rest (its end, or a rest in a sequence; the joint
 limits leave no room to brake there, or a plan with `accel inf`) is not taken: the stop is the rest
@@ -63,7 +63,7 @@ def brake_on_path(head: JointLimits, plan: Plan, position: float, *, jerk_dps3: 
             break
         # no room to brake from here: follow the plan (it slows down before its breaks) and try again
         target = min(followed[-1] + ahead, float(last))
-        followed += [min(followed[-1] + k, target) for k in range(1, math.ceil(target - followed[-1]) + 1)]
+        followed += [min(followed[-1] + k, target) for k in range(1, math.ceil(target - followed[-1] - 1e-9) + 1)]
         rate, rate_change, ahead = 1.0, 0.0, 2 * ahead
     return _spliced(plan, followed[:-1], stop)
 
@@ -72,10 +72,8 @@ def _brake_from(plan: Plan, position: float, rate: float, rate_change: float, li
     """The brake from `position`, None when it cannot stop before the path's next break."""
     window = PathWindow(plan, position)
     s0, speed, accel = window.state(rate, rate_change)
-    if speed <= REST_DEG and accel <= 0.0:
-        if window.position >= plan.n_samples - 1 or window.at_rest:
-            return joint_plan(*window.points(np.array([s0])), plan.rate_hz)
-        return None
+    if speed <= REST_DEG and accel <= 0.0:       # at rest already
+        return joint_plan(*window.points(np.array([s0])), plan.rate_hz)
     start = JointMotion(s0, speed, accel)
     before = _sent_before(plan, window.position, rate)
     while True:
@@ -99,7 +97,8 @@ def _spliced(plan: Plan, followed: list[float], stop: Plan | None) -> Plan:
 def _brake_along(window: PathWindow, start: JointMotion, limits, before: np.ndarray) -> Plan | None:
     """The brake within `window`, checked; None when it cannot stop inside it."""
     rate_hz = window.plan.rate_hz
-    bounds = window.bounds(start.position_deg, start.position_deg, start.velocity_dps, 0.0, limits)
+    bounds = window.bounds(np.array([start.position_deg]), np.array([start.velocity_dps]),
+                           np.array([start.accel_dps2]), limits)
     for _ in range(TIGHTEN_ROUNDS):
         s = _brake_in_window(window, start, bounds, limits, rate_hz)
         if s is None:
@@ -121,10 +120,10 @@ def _brake_in_window(window: PathWindow, start: JointMotion, bounds: AxisLimit, 
         if profile is None:
             return None
         t_s = np.arange(math.ceil(profile.duration * rate_hz - 1e-9) + 1) / rate_hz
-        s, peak_speed, peak_accel = _sampled(profile, t_s)
+        s, speed, accel = _sampled(profile, t_s)
         if s[-1] > window.end_s + REST_DEG:
             return None
-        tighter = window.bounds(start.position_deg, float(s[-1]), peak_speed, peak_accel, limits)
+        tighter = window.bounds(s, speed, accel, limits)
         if (tighter.max_velocity >= bounds.max_velocity and tighter.max_accel >= bounds.max_accel
                 and tighter.max_jerk >= bounds.max_jerk):
             return np.minimum(s, window.end_s)
@@ -133,14 +132,11 @@ def _brake_in_window(window: PathWindow, start: JointMotion, bounds: AxisLimit, 
     return None
 
 
-def _sampled(profile, t_s: np.ndarray) -> tuple[np.ndarray, float, float]:
-    """(positions at t_s, peak |velocity|, peak |acceleration|) of a 1-DoF ruckig trajectory."""
+def _sampled(profile, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(position, velocity, acceleration) of a 1-DoF ruckig trajectory at times t_s."""
     end_s = profile.duration
-    states = [profile.at_time(min(float(t), end_s)) for t in t_s]
-    s = np.array([p[0] for p, _, _ in states])
-    peak_speed = max(abs(v[0]) for _, v, _ in states)
-    peak_accel = max(abs(a[0]) for _, _, a in states)
-    return s, peak_speed, peak_accel
+    states = np.array([[p[0], v[0], a[0]] for p, v, a in (profile.at_time(min(float(t), end_s)) for t in t_s)])
+    return states[:, 0], states[:, 1], states[:, 2]
 
 
 def _sent_before(plan: Plan, position: float, rate: float) -> np.ndarray:

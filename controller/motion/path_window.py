@@ -27,6 +27,7 @@ REST_DEG = 1e-9          # a step of the plan shorter than this is the plan at r
 CORNER_COS = math.cos(math.radians(30.0))
 BEFORE_SAMPLES = 4       # samples kept behind the position: the spline's free end is felt ~3 knots in
 FIRST_WINDOW = 128       # samples ahead at first (a brake at 100 Hz rarely needs 1 s)
+FLOOR = 0.25             # share of the first-order s bounds the curvature terms may leave, at least
 
 
 class PathWindow:
@@ -84,26 +85,28 @@ class PathWindow:
         values = _evaluate(self.s, self.q, self._m, np.clip(s, 0.0, self.end_s), order=0)
         return values[:, 0], values[:, 1]
 
-    def bounds(self, s_from: float, s_to: float, peak_speed: float, peak_accel: float,
+    def bounds(self, s: np.ndarray, speed: np.ndarray, accel: np.ndarray,
                limits: tuple[AxisLimit, AxisLimit]) -> AxisLimit:
-        """Bounds on s that keep every joint within its limits over [s_from, s_to], the brake's
-        peak s' and |s''| being `peak_speed` and `peak_accel`: the worst point of the window decides."""
-        knots, middles = self.s, 0.5 * (self.s[:-1] + self.s[1:])
-        crossed = (knots[1:] > s_from) & (knots[:-1] < s_to)      # segments the brake passes
-        grid = np.unique(np.concatenate([[s_from, s_to], knots[(knots >= s_from) & (knots <= s_to)],
-                                         middles[crossed]]))
-        u, c, d = (np.abs(_evaluate(self.s, self.q, self._m, grid, order=k)) for k in (1, 2, 3))
+        """Bounds on s that keep every joint within its limits at the brake's states (s, s', s'')
+        given (its samples): the tightest joint at the worst of them decides. The acceleration and
+        jerk bounds never go below FLOOR of the path's first-order ones (the curvature terms of a
+        sharp bend at speed could take them to zero; the finite-difference check has the last word)."""
+        u, c, d = (np.abs(_evaluate(self.s, self.q, self._m, np.clip(s, 0.0, self.end_s), order=k))
+                   for k in (1, 2, 3))
         v_s = a_s = j_s = math.inf
+        floor_a = floor_j = math.inf
         for joint, limit in enumerate(limits):
             moving = u[:, joint] > 1e-12
             if not moving.any():
                 continue
             uj, cj, dj = u[moving, joint], c[moving, joint], d[moving, joint]
+            vi, ai = speed[moving], np.abs(accel[moving])
             v_s = min(v_s, float(np.min(limit.max_velocity / uj)))
-            a_s = min(a_s, float(np.min((limit.max_accel - cj * peak_speed ** 2) / uj)))
-            j_s = min(j_s, float(np.min((limit.max_jerk - 3.0 * cj * peak_speed * peak_accel
-                                         - dj * peak_speed ** 3) / uj)))
-        return AxisLimit(v_s, a_s, j_s)
+            a_s = min(a_s, float(np.min((limit.max_accel - cj * vi ** 2) / uj)))
+            j_s = min(j_s, float(np.min((limit.max_jerk - 3.0 * cj * vi * ai - dj * vi ** 3) / uj)))
+            floor_a = min(floor_a, FLOOR * limit.max_accel / float(uj.max()))
+            floor_j = min(floor_j, FLOOR * limit.max_jerk / float(uj.max()))
+        return AxisLimit(v_s, max(a_s, floor_a), max(j_s, floor_j))
 
 
 def _break_vertices(q: np.ndarray, steps: np.ndarray) -> np.ndarray:
