@@ -97,22 +97,23 @@ def _spliced(plan: Plan, followed: list[float], stop: Plan | None) -> Plan:
 def _brake_along(window: PathWindow, start: JointMotion, limits, before: np.ndarray) -> Plan | None:
     """The brake within `window`, checked; None when it cannot stop inside it."""
     rate_hz = window.plan.rate_hz
-    bounds = window.bounds(np.array([start.position_deg]), np.array([start.velocity_dps]),
-                           np.array([start.accel_dps2]), limits)
+    s0 = start.position_deg
+    bounds = window.bounds(np.array([s0]), np.array([start.velocity_dps]), np.array([start.accel_dps2]),
+                           _jerk_allowed(window, limits, s0))
     for _ in range(TIGHTEN_ROUNDS):
         s = _brake_in_window(window, start, bounds, limits, rate_hz)
         if s is None:
             return None
         stop = joint_plan(*window.points(s), rate_hz)
-        if _within_joint_limits(before, stop, limits, rate_hz):
+        if _within_joint_limits(before, stop, _jerk_allowed(window, limits, float(s[-1])), rate_hz):
             return stop
         bounds = bounds.scaled(TIGHTEN_FACTOR)
     return None
 
 
 def _brake_in_window(window: PathWindow, start: JointMotion, bounds: AxisLimit, limits, rate_hz: float):
-    """Samples of s braking from `start` within bounds recomputed over the stretch of path the brake
-    covers (never looser than `bounds`); None when it cannot stop inside the window."""
+    """Samples of s braking from `start` within bounds recomputed at the brake's own samples (never
+    looser than `bounds`) until they no longer tighten; None when it cannot stop inside the window."""
     for _ in range(WINDOW_ROUNDS):
         if not (bounds.max_accel > 0.0 and bounds.max_jerk > 0.0):
             return None      # the path's curvature leaves no acceleration to brake with
@@ -123,7 +124,7 @@ def _brake_in_window(window: PathWindow, start: JointMotion, bounds: AxisLimit, 
         s, speed, accel = _sampled(profile, t_s)
         if s[-1] > window.end_s + REST_DEG:
             return None
-        tighter = window.bounds(s, speed, accel, limits)
+        tighter = window.bounds(s, speed, accel, _jerk_allowed(window, limits, float(s[-1])))
         if (tighter.max_velocity >= bounds.max_velocity and tighter.max_accel >= bounds.max_accel
                 and tighter.max_jerk >= bounds.max_jerk):
             return np.minimum(s, window.end_s)
@@ -144,6 +145,21 @@ def _sent_before(plan: Plan, position: float, rate: float) -> np.ndarray:
     x = max(position - max(rate, 0.0), 0.0)
     index = np.arange(plan.n_samples)
     return np.array([np.interp(x, index, plan.pan_deg), np.interp(x, index, plan.tilt_deg)])
+
+
+def _jerk_allowed(window: PathWindow, limits, s_end: float) -> list[AxisLimit]:
+    """The limits the stop is checked against: each joint's, its jerk limit raised to the plan's own
+    joint jerk over the stretch the stop covers where that is higher. (The jerk limit bounds the
+    boresight's profile when a move is planned; on a curved path the joints' jerk is more.)"""
+    plan = window.plan
+    first = max(int(math.floor(window.position)) - 1, 0)
+    last = window.plan_index_at(s_end) + 2
+    allowed = []
+    for column, limit in zip((plan.pan_deg, plan.tilt_deg), limits):
+        own = np.diff(column[first:last + 1], 3)
+        own_jerk = float(np.abs(own).max()) * plan.rate_hz ** 3 if own.size else 0.0
+        allowed.append(AxisLimit(limit.max_velocity, limit.max_accel, max(limit.max_jerk, own_jerk)))
+    return allowed
 
 
 def _within_joint_limits(before: np.ndarray, stop: Plan, limits, rate_hz: float) -> bool:

@@ -65,6 +65,11 @@ class PathWindow:
         """Arc length at plan sample `position` (fractional)."""
         return float(np.interp(position, self._index, self.s))
 
+    def plan_index_at(self, s: float) -> int:
+        """The first plan sample at or past arc length `s` (the window's last when beyond it)."""
+        k = min(int(np.searchsorted(self.s, s, side="left")), self.s.size - 1)
+        return int(self._index[k])
+
     def state(self, rate: float, rate_change_per_s: float) -> tuple[float, float, float]:
         """(s, s', s'') at the position, progressing at `rate` plan seconds per second."""
         s = self.s_at(self.position)
