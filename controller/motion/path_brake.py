@@ -85,9 +85,8 @@ def _brake_from(plan: Plan, position: float, rate: float, rate_change: float, li
 
 def _spliced(plan: Plan, followed: list[float], stop: Plan | None) -> Plan:
     """The plan's samples at `followed` positions, then `stop` (whose first sample comes after them)."""
-    index = np.arange(plan.n_samples)
-    pan = [np.interp(followed, index, plan.pan_deg)]
-    tilt = [np.interp(followed, index, plan.tilt_deg)]
+    followed_pan, followed_tilt = plan_points(plan, np.array(followed, dtype=float))
+    pan, tilt = [followed_pan], [followed_tilt]
     if stop is not None:
         pan.append(stop.pan_deg)
         tilt.append(stop.tilt_deg)
@@ -142,9 +141,18 @@ def _sampled(profile, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
 
 def _sent_before(plan: Plan, position: float, rate: float) -> np.ndarray:
     """(pan_deg, tilt_deg) one tick before `position` at `rate`: the goal sent before the current one."""
-    x = max(position - max(rate, 0.0), 0.0)
-    index = np.arange(plan.n_samples)
-    return np.array([np.interp(x, index, plan.pan_deg), np.interp(x, index, plan.tilt_deg)])
+    pan, tilt = plan_points(plan, np.array([max(position - max(rate, 0.0), 0.0)]))
+    return np.array([pan[0], tilt[0]])
+
+
+def plan_points(plan: Plan, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(pan_deg, tilt_deg) at fractional sample `positions` of `plan`, on the straight line between
+    samples (the line the loop's step clamp follows); reads only the samples around them."""
+    if plan.n_samples < 2:
+        return np.full(positions.shape, float(plan.pan_deg[0])), np.full(positions.shape, float(plan.tilt_deg[0]))
+    k = np.clip(np.floor(positions).astype(int), 0, plan.n_samples - 2)
+    f = positions - k
+    return tuple(column[k] + f * (column[k + 1] - column[k]) for column in (plan.pan_deg, plan.tilt_deg))  # type: ignore[return-value]
 
 
 def _jerk_allowed(window: PathWindow, limits, s_end: float) -> list[AxisLimit]:

@@ -35,24 +35,25 @@ class PathWindow:
 
     def __init__(self, plan: Plan, position: float, ahead: int = FIRST_WINDOW):
         self.plan = plan
-        q = np.column_stack([plan.pan_deg, plan.tilt_deg]).astype(float)
-        last = q.shape[0] - 1
+        last = plan.n_samples - 1
         self.position = min(max(float(position), 0.0), float(last))
         current = min(int(math.floor(self.position)), max(last - 1, 0))
-        steps = np.hypot(*np.diff(q, axis=0).T) if last > 0 else np.zeros(0)
-        breaks = np.flatnonzero(_break_vertices(q, steps))
-        self.rest = int(breaks[np.searchsorted(breaks, current, side="right")]) if breaks[-1] > current else last
-        self.at_rest = self.position >= last or (self.position == current and steps[current] <= REST_DEG)
+        # only the samples around the position are read: a plan may be an hour long
+        low, high = max(current - BEFORE_SAMPLES, 0), min(current + 1 + ahead, last)
+        q = np.column_stack([plan.pan_deg[low:high + 1], plan.tilt_deg[low:high + 1]]).astype(float)
+        steps = np.hypot(*np.diff(q, axis=0).T) if high > low else np.zeros(0)
+        breaks = np.flatnonzero(_break_vertices(q, steps, ends_plan=high == last)) + low
+        ahead_breaks, behind = breaks[breaks > current], breaks[breaks <= current]
+        self.at_rest = self.position >= last or (self.position == current and steps[current - low] <= REST_DEG)
         self.ahead = ahead
-        behind = breaks[breaks <= current]
-        self.first = max(current - BEFORE_SAMPLES, int(behind[-1]) if behind.size else 0)
-        self.last = min(self.rest, current + 1 + ahead)
-        self.complete = self.last == self.rest         # the window reaches the plan's next break
+        self.first = max(low, int(behind[-1]) if behind.size else low)
+        self.last = int(ahead_breaks[0]) if ahead_breaks.size else high
+        self.complete = bool(ahead_breaks.size)        # the window reaches the plan's next break
         # samples of the plan at rest inside the window (a plan starting at rest): dropped as knots
-        local_steps = steps[self.first:self.last]
+        local_steps = steps[self.first - low:self.last - low]
         keep = np.append(True, local_steps > REST_DEG)
         self._index = np.arange(self.first, self.last + 1)[keep]
-        self.q = q[self._index]
+        self.q = q[self._index - low]
         self.s = np.concatenate([[0.0], np.cumsum(local_steps[local_steps > REST_DEG])])
         self._m = _natural_second_derivatives(self.s, self.q)
         self.end_s = float(self.s[-1])
@@ -87,7 +88,7 @@ class PathWindow:
 
     def points(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(pan_deg, tilt_deg) on the spline at arc lengths `s` (clamped to the window)."""
-        values = _evaluate(self.s, self.q, self._m, np.clip(s, 0.0, self.end_s), order=0)
+        values = _evaluate(self.s, self.q, self._m, np.clip(s, 0.0, self.end_s))
         return values[:, 0], values[:, 1]
 
     def bounds(self, s: np.ndarray, speed: np.ndarray, accel: np.ndarray,
@@ -96,8 +97,7 @@ class PathWindow:
         given (its samples): the tightest joint at the worst of them decides. The acceleration and
         jerk bounds never go below FLOOR of the path's first-order ones (the curvature terms of a
         sharp bend at speed could take them to zero; the finite-difference check has the last word)."""
-        u, c, d = (np.abs(_evaluate(self.s, self.q, self._m, np.clip(s, 0.0, self.end_s), order=k))
-                   for k in (1, 2, 3))
+        u, c, d = (np.abs(value) for value in _derivatives(self.s, self.q, self._m, np.clip(s, 0.0, self.end_s)))
         v_s = a_s = j_s = math.inf
         floor_a = floor_j = math.inf
         for joint, limit in enumerate(limits):
@@ -114,11 +114,11 @@ class PathWindow:
         return AxisLimit(v_s, max(a_s, floor_a), max(j_s, floor_j))
 
 
-def _break_vertices(q: np.ndarray, steps: np.ndarray) -> np.ndarray:
+def _break_vertices(q: np.ndarray, steps: np.ndarray, ends_plan: bool) -> np.ndarray:
     """(n,) bool: the samples where the path breaks: a rest begins (the next step shorter than
-    REST_DEG), a corner (the direction turns by more than CORNER_COS's angle), the last sample."""
+    REST_DEG), a corner (the direction turns by more than CORNER_COS's angle), the plan's last sample."""
     breaks = np.zeros(q.shape[0], dtype=bool)
-    breaks[-1] = True
+    breaks[-1] = ends_plan
     if steps.size:
         breaks[:-1] = steps <= REST_DEG
     if steps.size >= 2:
@@ -153,20 +153,27 @@ def _natural_second_derivatives(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return m
 
 
-def _evaluate(x: np.ndarray, y: np.ndarray, m: np.ndarray, at: np.ndarray, order: int) -> np.ndarray:
-    """The spline's `order`-th derivative (0-3) at `at`, (len(at), 2)."""
-    if x.shape[0] < 2:
-        return np.repeat(y[:1], at.shape[0], axis=0) if order == 0 else np.zeros((at.shape[0], 2))
+def _pieces(x: np.ndarray, y: np.ndarray, m: np.ndarray, at: np.ndarray):
+    """(offset into its piece, the piece's value, slope, half curvature and cubic coefficients) at `at`."""
     k = np.clip(np.searchsorted(x, at, side="right") - 1, 0, x.shape[0] - 2)
     h = (x[k + 1] - x[k])[:, None]
-    t = (at - x[k])[:, None]
     m0, m1 = m[k], m[k + 1]
     b = (y[k + 1] - y[k]) / h - h * (2.0 * m0 + m1) / 6.0
-    d = (m1 - m0) / (6.0 * h)
-    if order == 0:
-        return y[k] + t * (b + t * (0.5 * m0 + t * d))
-    if order == 1:
-        return b + t * (m0 + 3.0 * t * d)
-    if order == 2:
-        return m0 + 6.0 * t * d
-    return 6.0 * d
+    return (at - x[k])[:, None], y[k], b, m0, (m1 - m0) / (6.0 * h)
+
+
+def _evaluate(x: np.ndarray, y: np.ndarray, m: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """The spline's values (len(at), 2) at `at`."""
+    if x.shape[0] < 2:
+        return np.repeat(y[:1], at.shape[0], axis=0)
+    t, y0, b, m0, d = _pieces(x, y, m, at)
+    return y0 + t * (b + t * (0.5 * m0 + t * d))
+
+
+def _derivatives(x: np.ndarray, y: np.ndarray, m: np.ndarray, at: np.ndarray):
+    """The spline's first, second and third derivatives (each (len(at), 2)) at `at`."""
+    if x.shape[0] < 2:
+        zero = np.zeros((at.shape[0], 2))
+        return zero, zero, zero
+    t, _, b, m0, d = _pieces(x, y, m, at)
+    return b + t * (m0 + 3.0 * t * d), m0 + 6.0 * t * d, 6.0 * d
