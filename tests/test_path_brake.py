@@ -115,7 +115,7 @@ def test_both_joints_arrive_at_rest_together_from_any_acceleration(jerk):
     assert len(rest_steps(stop)) == 1 and rest_steps(stop).pop() >= stop.n_samples - 3
     pan_only = brake_joints(DEFAULT_HEAD, [states[0], JointMotion(-20.0)], RATE_HZ, jerk)
     assert stop.n_samples == pan_only.n_samples          # the slower joint's own time-optimal stop
-    for column, joint, state in ((stop.pan_deg, DEFAULT_HEAD.pan, states[0]), (stop.tilt_deg, DEFAULT_HEAD.tilt, states[1])):
+    for column, joint, state in zip((stop.pan_deg, stop.tilt_deg), DEFAULT_HEAD.joints, states):
         history = [state.position_deg - state.velocity_dps / RATE_HZ + state.accel_dps2 / RATE_HZ ** 2 / 2]
         q = np.concatenate([history, column])
         assert np.abs(np.diff(q, 2)).max() * RATE_HZ ** 2 <= joint.max_accel_dps2 * (1 + SLACK)

@@ -152,7 +152,8 @@ def plan_points(plan: Plan, positions: np.ndarray) -> tuple[np.ndarray, np.ndarr
         return np.full(positions.shape, float(plan.pan_deg[0])), np.full(positions.shape, float(plan.tilt_deg[0]))
     k = np.clip(np.floor(positions).astype(int), 0, plan.n_samples - 2)
     f = positions - k
-    return tuple(column[k] + f * (column[k + 1] - column[k]) for column in (plan.pan_deg, plan.tilt_deg))  # type: ignore[return-value]
+    pan, tilt = plan.pan_deg, plan.tilt_deg
+    return pan[k] + f * (pan[k + 1] - pan[k]), tilt[k] + f * (tilt[k + 1] - tilt[k])
 
 
 def _jerk_allowed(window: PathWindow, limits, s_end: float) -> list[AxisLimit]:

@@ -15,6 +15,7 @@ at 100 Hz.
 from __future__ import annotations
 
 import math
+from typing import Sequence
 
 import numpy as np
 
@@ -92,7 +93,7 @@ class PathWindow:
         return values[:, 0], values[:, 1]
 
     def bounds(self, s: np.ndarray, speed: np.ndarray, accel: np.ndarray,
-               limits: tuple[AxisLimit, AxisLimit]) -> AxisLimit:
+               limits: Sequence[AxisLimit]) -> AxisLimit:
         """Bounds on s that keep every joint within its limits at the brake's states (s, s', s'')
         given (its samples): the tightest joint at the worst of them decides. The acceleration and
         jerk bounds never go below FLOOR of the path's first-order ones (the curvature terms of a
