@@ -29,8 +29,10 @@ from scipy.interpolate import CubicSpline
 from pantilt.controller.motion.brake import JointMotion, brake_joints
 from pantilt.controller.motion.path_brake import brake_on_path
 from pantilt.controller.motion.path_window import _natural_second_derivatives
+from pantilt.controller.motion.plan import concatenate_plans, hold_plan
 from pantilt.controller.motion.planner import plan_move
 from pantilt.controller.motion.targets import JOINT, JointTarget
+from pantilt.controller.motion.through import plan_through
 from pantilt.controller.settings.model import DEFAULT_HEAD, HeadConfig, JointConfig
 
 RATE_HZ = 100.0
@@ -262,3 +264,58 @@ def test_a_head_with_other_limits_brakes_at_its_own():
     t_s, d_deg = closed_form_stop(cruise_speed(plan.pan_deg, plan.n_samples // 2), 300.0, None)
     assert stop.pan_deg[-1] - stop.pan_deg[0] == pytest.approx(d_deg, abs=1e-6)
     assert t_s - 1e-9 <= stop.duration_s < t_s + 1 / RATE_HZ
+
+
+def dense_curve(plan, per_tick=20):
+    """(pan_deg, tilt_deg) of the plan's curve, 20 points a tick: scipy's cubic spline in plan time."""
+    curve = CubicSpline(plan.t_s, np.column_stack([plan.pan_deg, plan.tilt_deg]))
+    points = curve(np.linspace(0.0, plan.duration_s, (plan.n_samples - 1) * per_tick + 1))
+    return points[:, 0], points[:, 1]
+
+
+def distance_to_polyline_deg(pan, tilt, path_pan, path_tilt):
+    """Each point's joint-space distance to the nearest segment of the polyline (deg)."""
+    a = np.column_stack([path_pan[:-1], path_tilt[:-1]])
+    b = np.column_stack([path_pan[1:], path_tilt[1:]])
+    ab = b - a
+    length2 = np.maximum(np.sum(ab * ab, axis=1), 1e-30)
+    points = np.column_stack([pan, tilt])[:, None, :]
+    f = np.clip(np.sum((points - a) * ab, axis=2) / length2, 0.0, 1.0)
+    nearest = a + f[..., None] * ab
+    return np.sqrt(np.sum((points - nearest) ** 2, axis=2)).min(axis=1)
+
+
+@pytest.mark.parametrize("jerk", [None, 5000.0])
+def test_a_path_through_waypoints_is_braked_along_itself(jerk):
+    plan = plan_through(DEFAULT_HEAD, 0.0, 0.0, [JointTarget(40.0, 30.0), JointTarget(90.0, -10.0),
+                                                 JointTarget(140.0, 20.0)],
+                        speed_dps=90.0, accel_dps2=360.0, rate_hz=RATE_HZ, jerk_dps3=jerk)
+    for fraction in (0.25, 0.4, 0.55, 0.7):
+        position = fraction * (plan.n_samples - 1)
+        stop = brake_on_path(DEFAULT_HEAD, plan, position, jerk_dps3=jerk)
+        # on the curve: scipy's cubic spline through the plan's samples in time, 20 points a tick
+        # (seen: 2e-5 deg; the plan's own chords sag ~5e-3 deg off the curve here at 1.4 deg a tick)
+        assert distance_to_polyline_deg(stop.pan_deg, stop.tilt_deg, *dense_curve(plan)).max() < 1e-4
+        assert len(rest_steps(stop)) == 1
+        assert_within_joint_limits(DEFAULT_HEAD, jerk, plan, position, stop, check_jerk=False)
+
+
+def test_a_sequence_stop_never_runs_through_a_rest_into_the_next_move():
+    # out, hold, back the same way: stopped at full speed just before the turn, the brake may not
+    # continue past the rest at the turn (the path goes back on itself there)
+    out = plan_move(DEFAULT_HEAD, 0.0, 0.0, JointTarget(60.0, 0.0), speed_dps=170.0, accel_dps2=math.inf,
+                    rate_hz=RATE_HZ)
+    hold = hold_plan(DEFAULT_HEAD, 60.0, 0.0, 0.5, RATE_HZ)
+    back = plan_move(DEFAULT_HEAD, 60.0, 0.0, JointTarget(0.0, 0.0), speed_dps=90.0, accel_dps2=360.0,
+                     rate_hz=RATE_HZ)
+    sequence = concatenate_plans([out, hold, back])
+    late = out.n_samples - 4
+    stop = brake_on_path(DEFAULT_HEAD, sequence, late)
+    assert stop.pan_deg.max() <= 60.0 and stop.pan_deg[-1] == pytest.approx(60.0)
+    # in the hold: at rest already
+    assert brake_on_path(DEFAULT_HEAD, sequence, out.n_samples + 10).n_samples == 1
+    # on the way back: braked along the way back (pan decreasing), within the limits
+    position = out.n_samples + hold.n_samples + back.n_samples // 2
+    stop = brake_on_path(DEFAULT_HEAD, sequence, position)
+    assert np.all(np.diff(stop.pan_deg) <= 1e-12) and stop.pan_deg[-1] < stop.pan_deg[0]
+    assert_within_joint_limits(DEFAULT_HEAD, None, sequence, position, stop)
