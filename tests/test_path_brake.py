@@ -85,9 +85,9 @@ def assert_within_joint_limits(head, jerk, plan, position, stop, check_jerk=True
             assert jerk_seen <= jerk * (1 + SLACK), f"{joint.name} jerk {jerk_seen:.0f}"
 
 
-def last_moving_step(column, still_deg=1e-9):
-    """The last step of a joint longer than `still_deg` (1e-7 deg/s at 100 Hz: at rest)."""
-    moving = np.flatnonzero(np.abs(np.diff(column)) > still_deg)
+def last_moving_step(column):
+    """The last step of a joint that moves it at all: from the sample after it on, it holds exactly."""
+    moving = np.flatnonzero(np.diff(column) != 0.0)
     return int(moving[-1]) if moving.size else -1
 
 
@@ -232,6 +232,7 @@ def test_a_stop_at_rest_is_one_sample():
     assert brake_on_path(DEFAULT_HEAD, plan, 0.0, progress_rate=0.0).n_samples == 1
 
 
+@pytest.mark.slow        # ~5 s: 60 plans and stops
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(pan1=st.floats(-170, 170), tilt1=st.floats(-80, 80), pan2=st.floats(-170, 170), tilt2=st.floats(-80, 80),
        fraction=st.floats(0.02, 0.98), jerk=st.sampled_from([None, 3000.0, 30000.0]),
