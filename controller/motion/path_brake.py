@@ -42,6 +42,7 @@ WINDOW_ROUNDS = 8        # rounds of growing the window with the brake (it settl
 TIGHTEN_ROUNDS = 6       # rounds of tightening the bounds after the finite-difference check missed
 TIGHTEN_FACTOR = 0.8
 CHECK_SLACK = 1e-3       # relative slack of the finite-difference check (rounding)
+MAX_AHEAD = 8192         # samples of path a brake may cover (80 s at 100 Hz: far beyond any stop)
 
 
 def brake_on_path(head: JointLimits, plan: Plan, position: float, *, jerk_dps3: float | None = None,
@@ -65,7 +66,7 @@ def brake_on_path(head: JointLimits, plan: Plan, position: float, *, jerk_dps3: 
         target = min(followed[-1] + ahead, float(last))
         followed += [min(followed[-1] + k, target) for k in range(1, math.ceil(target - followed[-1] - 1e-9) + 1)]
         rate, rate_change, ahead = 1.0, 0.0, 2 * ahead
-    return _spliced(plan, followed[:-1], stop)
+    return _spliced(plan, followed[:-1] if stop is not None else followed, stop)
 
 
 def _brake_from(plan: Plan, position: float, rate: float, rate_change: float, limits) -> Plan | None:
@@ -77,8 +78,8 @@ def _brake_from(plan: Plan, position: float, rate: float, rate_change: float, li
     start = JointMotion(s0, speed, accel)
     before = _sent_before(plan, window.position, rate)
     while True:
-        stop = _brake_along(window, start, limits, before)
-        if stop is not None or window.complete:
+        stop, ran_past = _brake_along(window, start, limits, before)
+        if stop is not None or not ran_past or window.complete or window.ahead >= MAX_AHEAD:
             return stop
         window = window.grown()      # the brake ran past the window: look further ahead
 
@@ -93,43 +94,45 @@ def _spliced(plan: Plan, followed: list[float], stop: Plan | None) -> Plan:
     return joint_plan(np.concatenate(pan), np.concatenate(tilt), plan.rate_hz)
 
 
-def _brake_along(window: PathWindow, start: JointMotion, limits, before: np.ndarray) -> Plan | None:
-    """The brake within `window`, checked; None when it cannot stop inside it."""
+def _brake_along(window: PathWindow, start: JointMotion, limits,
+                 before: np.ndarray) -> tuple[Plan | None, bool]:
+    """(the brake within `window`, checked, or None; whether it ran past the window's end)."""
     rate_hz = window.plan.rate_hz
     s0 = start.position_deg
     bounds = window.bounds(np.array([s0]), np.array([start.velocity_dps]), np.array([start.accel_dps2]),
                            _jerk_allowed(window, limits, s0))
     for _ in range(TIGHTEN_ROUNDS):
-        s = _brake_in_window(window, start, bounds, limits, rate_hz)
+        s, ran_past = _brake_in_window(window, start, bounds, limits, rate_hz)
         if s is None:
-            return None
+            return None, ran_past
         stop = joint_plan(*window.points(s), rate_hz)
         if _within_joint_limits(before, stop, _jerk_allowed(window, limits, float(s[-1])), rate_hz):
-            return stop
+            return stop, False
         bounds = bounds.scaled(TIGHTEN_FACTOR)
-    return None
+    return None, False
 
 
-def _brake_in_window(window: PathWindow, start: JointMotion, bounds: AxisLimit, limits, rate_hz: float):
-    """Samples of s braking from `start` within bounds recomputed at the brake's own samples (never
-    looser than `bounds`) until they no longer tighten; None when it cannot stop inside the window."""
+def _brake_in_window(window: PathWindow, start: JointMotion, bounds: AxisLimit, limits,
+                     rate_hz: float) -> tuple[np.ndarray | None, bool]:
+    """(samples of s braking from `start` within bounds recomputed at the brake's own samples (never
+    looser than `bounds`) until they no longer tighten, or None; whether it ran past the window)."""
     for _ in range(WINDOW_ROUNDS):
         if not (bounds.max_accel > 0.0 and bounds.max_jerk > 0.0):
-            return None      # the path's curvature leaves no acceleration to brake with
+            return None, False      # the path's curvature leaves no acceleration to brake with
         profile = stop_profile(start, bounds)
         if profile is None:
-            return None
+            return None, False
         t_s = np.arange(math.ceil(profile.duration * rate_hz - 1e-9) + 1) / rate_hz
         s, speed, accel = _sampled(profile, t_s)
         if s[-1] > window.end_s + REST_DEG:
-            return None
+            return None, True
         tighter = window.bounds(s, speed, accel, _jerk_allowed(window, limits, float(s[-1])))
         if (tighter.max_velocity >= bounds.max_velocity and tighter.max_accel >= bounds.max_accel
                 and tighter.max_jerk >= bounds.max_jerk):
-            return np.minimum(s, window.end_s)
+            return np.minimum(s, window.end_s), False
         bounds = AxisLimit(min(bounds.max_velocity, tighter.max_velocity),
                            min(bounds.max_accel, tighter.max_accel), min(bounds.max_jerk, tighter.max_jerk))
-    return None
+    return None, False
 
 
 def _sampled(profile, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
