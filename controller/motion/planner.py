@@ -56,7 +56,6 @@ from ..geometry import kinematics as kin
 from ..geometry import quaternion as quat
 from ..geometry.boresight import boresight, cross, norm
 from ..settings.numbers import check_finite, check_positive
-from .brake import JointMotion, brake_joints
 from .limits import JointLimits, clip_rounding
 from .paths import END_MATCH_DEG, POLE_CROSSING_DEG, Path, joint_line, short_arc, standing_path
 from .plan import Plan, concatenate_plans, hold_plan  # noqa: F401 - re-exported: planner's old names
@@ -130,6 +129,8 @@ def plan_stop(head: JointLimits, pan_deg: float, tilt_deg: float, pan_velocity_d
         ("tilt velocity", tilt_velocity_dps), ("pan acceleration", pan_accel_dps2),
         ("tilt acceleration", tilt_accel_dps2))]
     kin.check_joint_pose(head, values[0], values[1], "stop from")
+    # imported here: brake.py loads ruckig, which a dry run (that never stops) starts faster without
+    from .brake import JointMotion, brake_joints
     states = [JointMotion(float(values[0]), float(values[2]), float(values[4])),
               JointMotion(float(values[1]), float(values[3]), float(values[5]))]
     return brake_joints(head, states, rate_hz, jerk_dps3)
