@@ -11,6 +11,7 @@
      |    +-- MotionInterrupted       a stop signal stopped a move: exit 128 + its number
      |    +-- FollowingError          a joint's read-back stopped following its command (carries servo_id)
      +-- OutputError                  a trace or plot could not be written: exit code 1
+     +-- CameraError                  a camera or a detector program stopped delivering: exit code 1
      +-- BusError                     anything on the wire: exit code 1                     [drivers]
           +-- PortError               the port cannot be opened, is busy, or vanished       [drivers]
           +-- ServoError              one servo misbehaved (carries servo_id)               [drivers]
@@ -58,7 +59,7 @@ from pantilt.drivers.errors import (
 __all__ = [
     "EXIT_OK", "EXIT_FAILURE", "EXIT_USAGE", "EXIT_SIGINT", "EXIT_SIGTERM", "EXIT_BROKEN_PIPE",
     "PantiltError", "UsageError", "ConfigError", "SequenceError", "TargetError", "InputValueError",
-    "MotionError", "LimitError", "MotionInterrupted", "FollowingError", "OutputError",
+    "MotionError", "LimitError", "MotionInterrupted", "FollowingError", "OutputError", "CameraError",
     "BusError", "PortError", "ServoError", "ServoTimeoutError", "ServoCorruptError", "ServoStatusError",
     "ServoHardwareError", "ServoWatchdogError", "ModelMismatchError", "ServoMissingError",
 ]
@@ -88,6 +89,11 @@ class InputValueError(UsageError):
 
 class OutputError(PantiltError):
     """A file the user asked for (a trace, a plot) could not be written; says which and why."""
+
+
+class CameraError(PantiltError):
+    """A camera that stopped delivering frames (no frame for its dead-camera timeout, a stream that
+    ended) or a detector program that died; the message names the source. The tracker stops the head."""
 
 
 class FollowingError(MotionError):
