@@ -20,6 +20,36 @@ def test_an_aruco_marker_is_found_at_its_centre(left_px, top_px, side_px):
     assert abs(found.size_px - side_px) < 2.0 and len(found.outline_px) == 4
 
 
+def test_an_aruco_marker_is_found_wherever_it_is_pasted_on_the_texture():
+    # (30, 66, 48), (30, 111, 48), (37, 30, 56): OpenCV's default minMarkerDistanceRate (0.125) loses these:
+    # the outline of the marker's white margin is a candidate too close to the marker's own
+    grid = [(left, top, 48 + 8 * (left % 3)) for left in range(30, 230, 23) for top in (30, 90, 150)]
+    placements = [(30, 66, 48), (30, 111, 48), (37, 30, 56)] + grid
+    errors_px = []
+    for left_px, top_px, side_px in placements:
+        image = textured(seed=left_px + top_px)
+        true_u, true_v = paste_marker(image, 7, left_px, top_px, side_px)
+        found = make_detector("aruco:7").detect(image)
+        assert found is not None, (left_px, top_px, side_px)
+        errors_px.append(max(abs(found.u_px - true_u), abs(found.v_px - true_v)))
+    assert max(errors_px) < 1.0
+
+
+def test_an_aruco_marker_at_a_fractional_place_is_found_to_a_fraction_of_a_pixel():
+    # the picture shifted by a fraction of a pixel (bilinear, as a lens blurs an edge across two pixels)
+    rng = np.random.default_rng(0)
+    errors_px = []
+    for seed in range(40):
+        image = textured(seed=seed)
+        left_px, top_px = (int(n) for n in rng.integers((30, 30), (200, 140)))
+        true_u, true_v = paste_marker(image, 7, left_px, top_px, 56)
+        du, dv = rng.random(2)
+        shifted = cv2.warpAffine(image, np.float32([[1, 0, du], [0, 1, dv]]), (320, 240), flags=cv2.INTER_LINEAR)
+        found = make_detector("aruco:7").detect(shifted)
+        errors_px.append(np.hypot(found.u_px - true_u - du, found.v_px - true_v - dv))
+    assert np.sqrt(np.mean(np.square(errors_px))) < 0.15 and max(errors_px) < 0.3   # 0.21 / 0.39 px unrefined
+
+
 def test_aruco_with_an_id_takes_that_marker_and_no_other():
     image = textured()
     paste_marker(image, 3, 30, 40)

@@ -34,6 +34,7 @@ SATURATION_FLOOR = 80         # of 255: greys and pastels are not a colour targe
 VALUE_FLOOR = 50              # of 255: nor is the dark
 AREA_FLOOR_PX = 30.0          # a blob smaller than this is noise
 FACE_CASCADE = "haarcascade_frontalface_default.xml"
+MIN_MARKER_DISTANCE_RATE = 0.05
 
 
 @dataclass(frozen=True)
@@ -113,7 +114,13 @@ class ArucoDetector:
     """ArUco markers of one dictionary; `marker_id` None: any, the one nearest the previous detection."""
 
     def __init__(self, marker_id: int | None = None, dictionary: str = DEFAULT_DICTIONARY):
-        self._detector = cv2.aruco.ArucoDetector(aruco_dictionary(dictionary), cv2.aruco.DetectorParameters())
+        parameters = cv2.aruco.DetectorParameters()
+        # the default 0.125 drops a marker whose white margin's outline is also a candidate (a printed
+        # marker on a textured scene: 2 % of placements in tests/test_camera_detect.py); 0.05 keeps it
+        parameters.minMarkerDistanceRate = MIN_MARKER_DISTANCE_RATE
+        # sub-pixel corners: a marker at a fractional place is found to 0.12 px, not 0.4 px (same cost)
+        parameters.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+        self._detector = cv2.aruco.ArucoDetector(aruco_dictionary(dictionary), parameters)
         self.marker_id = marker_id
         self.label = "aruco" if marker_id is None else f"aruco {marker_id}"
         self._previous: tuple[float, float] | None = None

@@ -12,9 +12,12 @@ a CameraError naming it, its exit status and its last stderr line.
 from __future__ import annotations
 
 import collections
+import contextlib
 import json
 import math
+import os
 import shlex
+import signal
 import subprocess
 import threading
 import time
@@ -54,7 +57,7 @@ class ExternalDetector:
         self._ended: str | None = None
         try:
             self._process = subprocess.Popen(self.argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                             stderr=subprocess.PIPE)
+                                             stderr=subprocess.PIPE, start_new_session=True)   # its group: see close
         except OSError as err:
             raise UsageError(f"{self.name}: cannot be started: {err.strerror or err}") from err
         assert self._process.stdout is not None and self._process.stderr is not None
@@ -93,19 +96,27 @@ class ExternalDetector:
             return self.reports, self._latest
 
     def close(self) -> None:
-        """Stop the program (SIGTERM, then SIGKILL after STOP_TIMEOUT_S) and its readers."""
+        """Stop the program and what it started (its process group: SIGTERM, then SIGKILL after
+        STOP_TIMEOUT_S; a shell's children would otherwise hold its stdout open) and its readers."""
         if self._process.poll() is None:
-            self._process.terminate()
+            self._signal_group(signal.SIGTERM)
             try:
                 self._process.wait(STOP_TIMEOUT_S)
             except subprocess.TimeoutExpired:
-                self._process.kill()
+                self._signal_group(signal.SIGKILL)
                 self._process.wait()
         for thread in self._threads:
-            thread.join()
+            thread.join(STOP_TIMEOUT_S)
+            if thread.is_alive():             # the program ended, something it started holds the pipe
+                self._signal_group(signal.SIGKILL)
+                thread.join()
         for stream in (self._process.stdout, self._process.stderr):
             if stream is not None:
                 stream.close()
+
+    def _signal_group(self, number: int) -> None:
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.killpg(self._process.pid, number)
 
     def _read_stdout(self, stream: IO[bytes]) -> None:
         number = 0

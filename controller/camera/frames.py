@@ -105,10 +105,11 @@ class FrameSource:
         self.spec = parse_source(source)
         self.name = self.spec.name
         self.dead_after_s, self._clock = float(dead_after_s), clock
-        self._capture = _open_capture(self.spec, open_timeout_s, dead_after_s)
-        self.width_px = int(self._capture.get(cv2.CAP_PROP_FRAME_WIDTH))
-        self.height_px = int(self._capture.get(cv2.CAP_PROP_FRAME_HEIGHT))
-        file_fps = self._capture.get(cv2.CAP_PROP_FPS) if self.spec.kind == "file" else 0.0
+        capture = _open_capture(self.spec, open_timeout_s, dead_after_s)
+        self._capture: cv2.VideoCapture | None = capture
+        self.width_px = int(capture.get(cv2.CAP_PROP_FRAME_WIDTH))
+        self.height_px = int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT))
+        file_fps = capture.get(cv2.CAP_PROP_FPS) if self.spec.kind == "file" else 0.0
         self._file_period_s = 1.0 / file_fps if file_fps and 0 < file_fps < 1000 else 0.0
         self._condition = threading.Condition()
         self._newest: Frame | None = None
@@ -116,7 +117,7 @@ class FrameSource:
         self._ended: str | None = None       # why the reader stopped (None: still reading)
         self._stop = threading.Event()
         self._opened_s = clock()
-        self._thread = threading.Thread(target=self._read, name=f"pantilt {self.name}", daemon=True)
+        self._thread = threading.Thread(target=self._read, args=(capture,), name=f"pantilt {self.name}", daemon=True)
         self._thread.start()
 
     def __enter__(self) -> FrameSource:
@@ -170,7 +171,7 @@ class FrameSource:
             self._capture.release()
             self._capture = None
 
-    def _read(self) -> None:
+    def _read(self, capture: cv2.VideoCapture) -> None:
         count, why = 0, None
         next_due_s = self._clock()
         while not self._stop.is_set():
@@ -178,9 +179,9 @@ class FrameSource:
                 if self._stop.wait(max(next_due_s - self._clock(), 0.0)):
                     break
                 next_due_s = max(next_due_s + self._file_period_s, self._clock() - self._file_period_s)
-            grabbed = self._capture.grab()
+            grabbed = capture.grab()
             capture_s = self._clock()
-            ok, image = self._capture.retrieve() if grabbed else (False, None)
+            ok, image = capture.retrieve() if grabbed else (False, None)
             if not ok or image is None:
                 why = (f"the video ended after {count} frames" if self.spec.kind == "file"
                        else f"stopped delivering after {count} frames")

@@ -74,7 +74,7 @@ class VideoRecorder:
         if width <= 0 or height <= 0 or not 0 < fps <= 1000:
             raise UsageError(f"{shown}: frame size {width}x{height} px at {fps:g} fps cannot be recorded")
         self.size_px = (width, height)
-        self._writer: cv2.VideoWriter | None = cv2.VideoWriter(self.path, cv2.VideoWriter_fourcc(*FOURCC[suffix]),
+        self._writer: cv2.VideoWriter | None = cv2.VideoWriter(self.path, cv2.VideoWriter.fourcc(*FOURCC[suffix]),
                                                                float(fps), self.size_px)
         if not self._writer.isOpened():
             self._writer = None
