@@ -104,3 +104,20 @@ class MjpegServer:
         self._thread.join()
         with contextlib.suppress(OSError):
             self._server.server_close()     # joins the handler threads (block_on_close)
+
+
+def drawn_face(centre_px: tuple[int, int], size_px: int) -> np.ndarray:
+    """A grey picture of a cartoon face (skin oval, eyes, brows, nose, mouth) that OpenCV 4's frontal-face
+    Haar cascade finds at size_px 130 (checked with opencv-python-headless 4.14); BGR."""
+    cx, cy = centre_px
+    s = size_px
+    image = np.full((240, 320), 90, np.uint8)
+    cv2.ellipse(image, (cx, cy), (int(0.42 * s), int(0.55 * s)), 0, 0, 360, 200, -1)
+    for side in (-1, 1):
+        cv2.ellipse(image, (cx + int(side * 0.18 * s), cy - int(0.12 * s)), (int(0.09 * s), int(0.045 * s)),
+                    0, 0, 360, 40, -1)
+        cv2.line(image, (cx + int(side * 0.08 * s), cy - int(0.24 * s)), (cx + int(side * 0.3 * s), cy - int(0.24 * s)),
+                 60, max(2, s // 25))
+    cv2.ellipse(image, (cx, cy + int(0.08 * s)), (int(0.05 * s), int(0.1 * s)), 0, 0, 360, 160, -1)
+    cv2.ellipse(image, (cx, cy + int(0.28 * s)), (int(0.16 * s), int(0.05 * s)), 0, 0, 360, 70, -1)
+    return cv2.cvtColor(cv2.GaussianBlur(image, (0, 0), s / 60), cv2.COLOR_GRAY2BGR)

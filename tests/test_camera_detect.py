@@ -3,7 +3,7 @@ pasted on a textured background), colour discs, the face cascade; the KIND parse
 import cv2
 import numpy as np
 import pytest
-from camera_scenes import draw_disc, paste_marker, textured
+from camera_scenes import draw_disc, drawn_face, paste_marker, textured
 
 from pantilt.controller.camera.detect import Detection, make_detector, parse_kind
 from pantilt.controller.camera.overlay import CENTRE_COLOUR, TARGET_COLOUR, draw_overlay, pixel_error
@@ -121,8 +121,12 @@ def test_face_loads_its_cascade_or_says_this_opencv_has_none():
         assert str(refused.value).startswith("--detect face: OpenCV ") and "\n" not in str(refused.value)
         assert "--detector CMD" in str(refused.value)
         return
-    detector = make_detector("face")                 # OpenCV 4: no sample face ships; noise has none
+    detector = make_detector("face")                 # OpenCV 4 (no sample photo ships): a drawn face
     assert detector.detect(textured(seed=9)) is None
+    for centre in ((160, 120), (100, 110), (220, 130)):
+        found = detector.detect(drawn_face(centre, 130))
+        assert found is not None and found.label == "face", centre
+        assert abs(found.u_px - centre[0]) < 5 and abs(found.v_px - centre[1]) < 5 and 100 < found.size_px < 200
 
 
 @pytest.mark.parametrize("kind, expected", [

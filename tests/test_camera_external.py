@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from pantilt.controller.camera.external import MAX_LINE_BYTES, ExternalDetector, parse_report
+from pantilt.controller.camera.external import MAX_LINE_BYTES, ExternalDetector, command_argv, parse_report
 from pantilt.controller.errors import CameraError, UsageError
 
 pytestmark = pytest.mark.slow     # each test runs a Python process
@@ -87,6 +87,18 @@ def test_a_program_that_cannot_be_started_is_one_line(tmp_path):
         ExternalDetector([str(tmp_path / "no-such-program")])
     with pytest.raises(UsageError, match="give the program and its arguments"):
         ExternalDetector([])
+    with pytest.raises(UsageError, match=r"^--detector 'python \"det.py': No closing quotation$"):
+        ExternalDetector('python "det.py')
+    with pytest.raises(UsageError, match=r"^--detector ' ': give the program and its arguments$"):
+        ExternalDetector(" ")
+
+
+def test_a_command_string_is_split_into_words_and_run_without_a_shell(tmp_path):
+    script = detector_script(tmp_path, [json.dumps({"pixel": [1, 2]})])
+    assert command_argv(f"{shlex.quote(script[0])} '{script[1]}' ; rm -rf x") == [*script, ";", "rm", "-rf", "x"]
+    with ExternalDetector(shlex.join(script)) as detector:
+        _, latest = detector.next_report(after=0, timeout_s=DEADLINE_S)
+    assert (latest.u_px, latest.v_px) == (1, 2)
 
 
 @pytest.mark.parametrize("line, problem", [

@@ -5,7 +5,8 @@ neural detector, say) and prints one JSON object a line on its stdout:
                                          optional "size_px", "confidence" (0..1), "label"
     {"lost": true}                       the target is out of sight
 
-It runs from an argv (no shell). A line longer than MAX_LINE_BYTES, or that is not one of these, is
+It runs from an argv, or a CMD string split into words the way a shell would (`command_argv`;
+no shell runs it). A line longer than MAX_LINE_BYTES, or that is not one of these, is
 counted and named (`bad_lines`, `last_bad`) and skipped; the program's end, whatever its status, is
 a CameraError naming it, its exit status and its last stderr line.
 """
@@ -42,8 +43,9 @@ class ExternalDetector:
 
     label = "detector"
 
-    def __init__(self, argv: Sequence[str], *, clock: Callable[[], float] = time.monotonic):
-        if isinstance(argv, str) or not argv or not all(isinstance(a, str) for a in argv):
+    def __init__(self, argv: Sequence[str] | str, *, clock: Callable[[], float] = time.monotonic):
+        argv = command_argv(argv) if isinstance(argv, str) else argv
+        if not argv or not all(isinstance(a, str) for a in argv):
             raise UsageError(f"--detector {brief_repr(argv)}: give the program and its arguments")
         self.argv = list(argv)
         self.name = f"detector {printable(shlex.join(self.argv))}"
@@ -163,6 +165,18 @@ class ExternalDetector:
         with self._condition:
             self.bad_lines += 1
             self.last_bad = f"line {number}: {problem}"
+
+
+def command_argv(command: str) -> list[str]:
+    """The argv of a CMD string, split as a POSIX shell would split words (no shell runs it: no
+    pipes, no variables); UsageError naming it when its quotes do not balance or it is empty."""
+    try:
+        argv = shlex.split(command)
+    except ValueError as err:
+        raise UsageError(f"--detector {brief_repr(command)}: {err}") from err
+    if not argv:
+        raise UsageError(f"--detector {brief_repr(command)}: give the program and its arguments")
+    return argv
 
 
 def parse_report(line: bytes, arrived_s: float, label: str = "detector") -> Detection | None:
