@@ -199,7 +199,7 @@ class FrameSource:
 def _open_capture(spec: SourceSpec, open_timeout_s: float, read_timeout_s: float) -> cv2.VideoCapture:
     """The opened VideoCapture of `spec`; UsageError naming the source when OpenCV cannot open it."""
     params: list[int] = []
-    if spec.backend == cv2.CAP_FFMPEG:   # bounded waits: a dead stream ends the reader, close() never hangs
+    if spec.backend == cv2.CAP_FFMPEG:   # bounded waits: a dead stream ends the reader; close() waits <= read timeout
         params = [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, int(open_timeout_s * 1000),
                   cv2.CAP_PROP_READ_TIMEOUT_MSEC, int(max(read_timeout_s, 0.1) * 1000)]
     capture = cv2.VideoCapture(spec.target, spec.backend, params)
