@@ -172,7 +172,19 @@ class FrameSource:
             self._capture = None
 
     def _read(self, capture: cv2.VideoCapture) -> None:
-        count, why = 0, None
+        why = "closed"
+        try:
+            why = self._deliver(capture) or why
+        except cv2.error as err:                 # a decoder's failure ends the source, said like the others
+            why = f"failed: {str(err).strip().splitlines()[-1]}"
+        finally:
+            with self._condition:
+                self._ended = why
+                self._condition.notify_all()
+
+    def _deliver(self, capture: cv2.VideoCapture) -> str | None:
+        """Grab frames until stopped (None) or the source ends (why)."""
+        count = 0
         next_due_s = self._clock()
         while not self._stop.is_set():
             if self._file_period_s:              # a file is delivered at its own rate, as a camera would
@@ -183,17 +195,14 @@ class FrameSource:
             capture_s = self._clock()
             ok, image = capture.retrieve() if grabbed else (False, None)
             if not ok or image is None:
-                why = (f"the video ended after {count} frames" if self.spec.kind == "file"
-                       else f"stopped delivering after {count} frames")
-                break
+                return (f"the video ended after {count} frames" if self.spec.kind == "file"
+                        else f"stopped delivering after {count} frames")
             with self._condition:
                 self._newest = Frame(image, capture_s, count)
                 self._times.append(capture_s)
                 self._condition.notify_all()
             count += 1
-        with self._condition:
-            self._ended = why or "closed"
-            self._condition.notify_all()
+        return None
 
 
 def _open_capture(spec: SourceSpec, open_timeout_s: float, read_timeout_s: float) -> cv2.VideoCapture:
