@@ -80,6 +80,23 @@ def test_an_mjpeg_stream_is_read_through_ffmpeg_with_the_marker_where_it_was_dra
     assert [f.index for f in frames] == sorted(set(f.index for f in frames))
 
 
+def test_a_moving_target_on_the_stream_is_seen_in_order_on_its_path():
+    detector = make_detector("color:100-140")
+    with MjpegServer(moving_disc_frame, period_s=0.04) as server, FrameSource(server.url, dead_after_s=10.0) as source:
+        frames, frame = [], None
+        while len(frames) < 8:
+            frame = source.next_frame(frame, timeout_s=DEADLINE_S)
+            frames.append(frame)
+    path_u = [disc_at(i)[0] for i in range(60)]           # the disc moves 4 px a part along v = 120
+    seen_u = []
+    for frame in frames:
+        found = detector.detect(frame.image)
+        nearest = min(path_u, key=lambda u: abs(u - found.u_px))
+        assert abs(found.u_px - nearest) < 1.0 and abs(found.v_px - 120) < 1.0    # a part as it was drawn
+        seen_u.append(found.u_px)
+    assert all(b > a for a, b in zip(seen_u, seen_u[1:]))  # each newer than the last: in order, none twice
+
+
 @pytest.mark.parametrize("hang_up", [False, True], ids=["stalls", "hangs-up"])
 def test_a_stream_that_stops_delivering_is_a_dead_camera_naming_the_source(hang_up):
     with MjpegServer(moving_disc_frame, stall_after=8, hang_up=hang_up) as server, \
