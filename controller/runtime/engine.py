@@ -181,7 +181,7 @@ class Engine:
         source = self.current
         self._braked = True
         own = getattr(source, "commanded_motion", None)   # a generator knows its state exactly
-        braking = brake(source, own() if own is not None else self.commanded(source.period_s), self.head)
+        braking = brake(source, own(self) if own is not None else self.commanded(source.period_s), self.head)
         if braking is not source:
             self.flush()
             self.restart(braking, this_tick=this_tick)

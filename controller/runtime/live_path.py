@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..live.generator import JointState, PlannedPath, Tick
+from ..motion.brake import joint_plan
 from ..motion.plan import Plan
 from .braking import brake
 from .live_state import LiveTick
@@ -36,10 +37,22 @@ class LivePath:
         self.braking = braking               # a STOP command's brake: the session holds at rest
         self.arrived_s = arrived_s           # the command's arrival: its first goal is the latency
         self._on_sample = False
+        self._plan: Plan | None = None
+        self._sent_at = (0.0, 0.0)           # (sample position, progress per tick) last sent
 
     def then(self, plan: Plan, *, stopping: bool) -> "LivePath":
         """The braking motion (braking.py): the stop plan, rows and states going on."""
         return LivePath(PlannedPath(plan.pan_deg, plan.tilt_deg), self.home, stopping=stopping)
+
+    @property
+    def along(self) -> tuple[Plan, float, float] | None:
+        """(the path as a Plan, the sample position and the progress per tick last sent), for a
+        stop along the path (braking.py); None for a braking motion (a stop is stopped once)."""
+        if self.stopping or self.braking:
+            return None
+        if self._plan is None:
+            self._plan = joint_plan(self.pan_deg, self.tilt_deg, 1.0 / self.period_s)
+        return self._plan, *self._sent_at
 
     def _last(self) -> int:
         return len(self.pan_deg) - 1
@@ -68,8 +81,10 @@ class LivePath:
 
     def next_goal(self, engine: "Engine", now_s: float) -> tuple[tuple[float, float], LiveTick]:
         follower = engine.follower
+        position_before = follower.position
         goal, self._on_sample = follower.step(lambda k: (float(self.pan_deg[k]), float(self.tilt_deg[k])),
                                               self._last(), now_s)
+        self._sent_at = (follower.position, follower.position - position_before)
         arrived_s, self.arrived_s = self.arrived_s, None
         self.home.ticks_run += 1
         return goal, LiveTick(self.home.ticks_run * self.period_s, self._tick(math.ceil(follower.position)),

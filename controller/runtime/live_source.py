@@ -20,7 +20,7 @@ import numpy as np
 from ..errors import MotionInterrupted
 from ..geometry import kinematics as kin
 from ..live.commands import StopCommand
-from ..live.generator import JointState, OnlineGenerator, PlannedPath, Stop, Tick
+from ..live.generator import JointState, OnlineGenerator, PlannedPath, Tick
 from ..motion.plan import Plan
 from .braking import brake
 from .engine import EndRequested
@@ -59,11 +59,6 @@ class OnlineSource:
     # -- the engine's questions ---------------------------------------------------------------------
     def stop_request(self, engine: "Engine") -> BaseException | None:
         return self._stop_request()
-
-    def braking(self) -> "OnlineSource":
-        """The stop (braking.py): the generator's own jerk-limited brake from its state."""
-        self.generator.set_goal(Stop())
-        return self
 
     def next_goal(self, engine: "Engine", now_s: float) -> tuple[tuple[float, float], LiveTick]:
         arrived_s, self._arrived_s = self._arrived_s, None
@@ -166,9 +161,7 @@ class OnlineSource:
         """A STOP command: the braking motion of `braking.brake` from the generator's state; the
         session goes on, holding where it comes to rest."""
         self._arrived_s = arrived_s
-        braked: Any = brake(self, self.commanded_motion(), engine.head)
-        if braked is self:        # the generator brakes itself
-            return None
+        braked: Any = brake(self, self.commanded_motion(engine), engine.head)
         braked.stopping, braked.braking, braked.arrived_s = False, True, arrived_s
         self._arrived_s = None
         return braked
@@ -177,8 +170,11 @@ class OnlineSource:
         """A braking motion (braking.py) the session runs as a path, its rows and states going on."""
         return LivePath(PlannedPath(plan.pan_deg, plan.tilt_deg), self, stopping=stopping)
 
-    def commanded_motion(self) -> Commanded:
-        """The generator's own state: the commanded position, velocity and acceleration."""
+    def commanded_motion(self, engine: "Engine") -> Commanded:
+        """The generator's own state, when it is the last goal sent; else (the clamp held the goals
+        behind the generator's samples) the engine's finite differences of the goals sent."""
+        if len(self._window) > 1 or self._window[0] != engine.last_cmd:
+            return engine.commanded(self.period_s)
         pan, tilt = self.generator.state
         return Commanded((pan.position_deg, tilt.position_deg), (pan.velocity_dps, tilt.velocity_dps),
                          (pan.accel_dps2, tilt.accel_dps2), self.period_s)
