@@ -183,13 +183,15 @@ def test_a_new_target_mid_path_is_taken_up_from_the_path_motion_without_a_jump(v
     assert_commands_within_limits(trace)
 
 
-def test_a_stop_mid_path_brakes_within_the_limits_and_ends_the_session(virtual_sim, tmp_path):
+def test_a_stop_mid_path_brakes_on_the_great_circle_within_the_limits_and_ends_the_session(virtual_sim, tmp_path):
+    from pantilt.controller.geometry.boresight import boresight
+
     trace = tmp_path / "stop.csv"
     with Head.open() as head:
         with pytest.raises(MotionInterrupted, match="decelerated to a stop"):
             with head.follow(trace=str(trace)) as live:
-                live.target(80.0, 0.0)
-                live.run_for(1.0)
+                live.target(150.0, 60.0)            # from rest: a great-circle move, pan and tilt together
+                live.run_for(2.0)                   # where a joint-space brake would leave the circle by 0.6 deg
                 assert live.state().mode == "planned"
                 live.end()
                 live.run_for(2.0)
@@ -199,6 +201,11 @@ def test_a_stop_mid_path_brakes_within_the_limits_and_ends_the_session(virtual_s
     assert velocity.max() > 20.0 and abs(velocity[-1]) <= DEFAULT_HEAD.pan.max_accel_dps2 * DT   # moving, then at rest
     assert np.abs(np.diff(velocity) / DT).max() <= DEFAULT_HEAD.pan.max_accel_dps2 + ROUNDING_DPS2
     assert comments[-1].startswith("stop: stopped on request")
+    normal = np.cross(boresight(0.0, 0.0), boresight(150.0, 60.0))   # the plane of the great circle
+    normal /= np.linalg.norm(normal)
+    off_deg = [np.degrees(np.arcsin(abs(np.dot(boresight(p, t), normal))))
+               for p, t in zip(columns["pan_cmd"], columns["tilt_cmd"])]
+    assert max(off_deg) <= 0.01                    # braked on its path, not off it
 
 
 def test_a_stop_command_mid_path_brakes_through_the_one_stop_and_the_session_holds(virtual_sim, stops, monkeypatch,
