@@ -10,6 +10,7 @@ import time
 from pantilt.controller import Head
 from pantilt.controller.rotator.server import RotctldServer
 from pantilt.controller.rotator.service import RotatorService
+from pantilt.controller.service import HeadService
 from pantilt.controller.settings.head_file import load_default_config
 from pantilt.controller.settings.model import HeadConfig, RotatorConfig
 
@@ -23,16 +24,17 @@ def slack(config: HeadConfig) -> HeadConfig:
 
 
 class Served:
-    """A rotctld server on `host` (127.0.0.1, a free port) over `Head.follow()` on the embedded emulator."""
+    """A rotctld server on `host` (127.0.0.1, a free port) over the head's `HeadService` (its live
+    session, `Head.follow()`) on the embedded emulator."""
 
     def __init__(self, head_config: HeadConfig | None = None, host: str = "127.0.0.1", **options):
         server_options = {k: options.pop(k) for k in ("max_clients", "idle_timeout_s", "allowed") if k in options}
         self.config = slack(head_config or load_default_config())
         self.head = Head.open(self.config)
-        self.live = self.head.follow()
-        self.live.start()
+        self.head_service = HeadService(self.config, head=self.head, restart=False)
+        self.live = self.head_service.start()
         self.notes: list[str] = []
-        self.service = RotatorService(self.config, self.live, note=self.notes.append, **options)
+        self.service = RotatorService(self.config, self.head_service, note=self.notes.append, **options)
         self.server = RotctldServer(self.service, host, 0, log=self.notes.append, **server_options)
         self.port = self.server.address[1]
         self._thread = threading.Thread(target=self.server.serve, kwargs={"keep_going": lambda: self.live.running},
@@ -43,7 +45,7 @@ class Served:
         self.server.shutdown()
         self._thread.join(DEADLINE_S)
         self.server.close()
-        self.live.close()
+        self.head_service.close()
         self.head.close()
 
     def client(self) -> "Client":

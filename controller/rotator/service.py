@@ -1,9 +1,9 @@
-"""What each rotctld command does to the head: requests in, replies out, over one live session.
+"""What each rotctld command does to the head: requests in, replies out, over its `HeadService`.
 
 The server (`server.py`) owns the sockets and calls `handle()` for each line in the order the
-lines arrive, from one thread; `tick()` between them. The live session (`Head.follow()`) owns
-the motion: the latest command wins there, so the last `P` of several clients is where the head
-goes.
+lines arrive, from one thread; `tick()` between them. The head's `HeadService` (controller/service/)
+owns the live session and the arbitration, each connection one client of it: the latest command
+wins, so the last `P` of several clients is where the head goes; `S` always wins.
 
 - `P az el`: validated (finite, a bearing, within the elevation range; the limit named on
   stderr, `RPRT -1` to the client), turned into a joint pose (`conventions.py`), then, unless it
@@ -12,10 +12,10 @@ goes.
 - `M dir speed`: a jog at speed % of each joint's speed limit, until `S`, another command, or the
   safety timeout (`jog_timeout_s`, renewed by the next `M`).
 - `S`, `R n`: decelerate to rest within the limits. `K`: to the configured park pose.
-- A client that leaves while its steps were being fed forward, or a feed-forward past its horizon,
-  brings the head to rest where it is (decelerating within the limits, never turning back); a
-  client that leaves mid-jog stops the jog (nobody is left to send `S`); otherwise the head holds
-  on its last target.
+- The service's dead-man: a client that leaves while it owns a motion that runs on without it (its
+  steps being fed forward, a jog: nobody is left to send `S`) brings the head to rest where it is
+  (decelerating within the limits, never turning back); otherwise the head holds on its last
+  target. A feed-forward past its horizon comes to rest the same way.
 """
 from __future__ import annotations
 
@@ -25,8 +25,10 @@ from typing import Callable
 
 import numpy as np
 
-from ..errors import PantiltError
+from ..errors import MotionError, PantiltError
 from ..geometry import kinematics as kin
+from ..live.commands import parse_command
+from ..runtime.live_session import LiveState
 from ..settings.model import HeadConfig
 from . import protocol as proto
 from .conventions import MOVE_DIRECTIONS, MOVE_NAMES, OutOfRange, RotatorFrame
@@ -38,14 +40,14 @@ MOVING_DPS = 1e-3
 
 
 class RotatorService:
-    """The rotctld commands on `live` (a `LiveSession`) for the head `head`."""
+    """The rotctld commands on `service` (the `HeadService` of the head `head`)."""
 
-    def __init__(self, head: HeadConfig, live, *, tolerance_deg: float = 0.0, jog_timeout_s: float = 30.0,
+    def __init__(self, head: HeadConfig, service, *, tolerance_deg: float = 0.0, jog_timeout_s: float = 30.0,
                  feed_forward: bool = True, note: Callable[[str], None] | None = None,
                  clock: Callable[[], float] = time.monotonic):
         self.head = head
         self.frame = RotatorFrame(head)
-        self.live = live
+        self.service = service
         self.tolerance_deg = tolerance_deg
         self.jog_timeout_s = jog_timeout_s
         self._note = note
@@ -53,8 +55,6 @@ class RotatorService:
         self._tracker = RateTracker((head.pan.max_velocity_dps, head.tilt.max_velocity_dps), feed_forward=feed_forward)
         self._tracking_client: object | None = None
         self._feed_until_s: float | None = None
-        self._owner: object | None = None       # the client of the last motion command ...
-        self._owner_jogs = False                # ... and whether it was a jog
         self._jog_share = DEFAULT_JOG_SHARE
         self.ignored_steps = 0                  # `P`s within the tolerance
         self.info = f"pantilt pan-tilt head ({head.pan.model} pan, {head.tilt.model} tilt)"
@@ -85,19 +85,15 @@ class RotatorService:
         if client == self._tracking_client:
             self._tracker.reset()
             self._tracking_client = None
-        if client != self._owner:
-            return
-        if self._owner_jogs:
-            self.live.stop()
-        elif self._feed_until_s is not None:
-            self._end_feed_forward()
-        self._owner = None
+        if self.service.client_left(client, f"{getattr(client, 'name', client)} left while its motion ran on: "
+                                            "brought to rest") is not None:
+            self._feed_until_s = None
 
     # ------------------------------------------------------------------ commands
     def _set_pos(self, request: proto.Request, client: object) -> list:
         az = proto.number(request.args[0], "Azimuth")
         el = proto.number(request.args[1], "Elevation")
-        state = self.live.state()
+        state = self._state()
         current = state.target or (state.pan_cmd_deg, state.tilt_cmd_deg)
         pan, tilt = self.frame.joint_pose(az, el, current[0])
         if self.tolerance_deg > 0 and _angle_deg(current, (pan, tilt)) < self.tolerance_deg:
@@ -107,13 +103,13 @@ class RotatorService:
             self._tracker.reset()
             self._tracking_client = client
         step = self._tracker.step(self._clock(), pan, tilt)
-        self.live.target(step.pan_deg, step.tilt_deg, step.pan_rate_dps, step.tilt_rate_dps)
+        self.service.command(client, parse_command({"pan": step.pan_deg, "tilt": step.tilt_deg,
+                                                    "pan_rate": step.pan_rate_dps, "tilt_rate": step.tilt_rate_dps}))
         self._feed_until_s = step.until_s if step.moving else None
-        self._own(client, jog=False)
         return []
 
     def _get_pos(self, request: proto.Request, client: object) -> list:
-        state = self.live.state()
+        state = self._state()
         pan = state.pan_deg if math.isfinite(state.pan_deg) else state.pan_cmd_deg
         tilt = state.tilt_deg if math.isfinite(state.tilt_deg) else state.tilt_cmd_deg
         az, el = self.frame.azel(pan, tilt)
@@ -131,14 +127,13 @@ class RotatorService:
 
     def _park(self, request: proto.Request, client: object) -> list:
         park = self.head.rotator.park
-        state = self.live.state()
+        state = self._state()
         if park is None:
             pan, tilt = 0.0, 0.0
         else:
             pan, tilt = self.frame.joint_pose(park[0], park[1], (state.target or (state.pan_cmd_deg,))[0])
         self._forget_tracking()
-        self.live.target(pan, tilt)
-        self._own(client, jog=False)
+        self.service.command(client, parse_command({"pan": pan, "tilt": tilt}))
         return []
 
     def _move(self, request: proto.Request, client: object) -> list:
@@ -157,16 +152,16 @@ class RotatorService:
         pan_sign, tilt_sign = MOVE_DIRECTIONS[direction]
         share = speed / 100.0
         self._forget_tracking()
-        self.live.jog(pan_sign * share * self.head.pan.max_velocity_dps,
-                      tilt_sign * share * self.head.tilt.max_velocity_dps, self.jog_timeout_s)
-        self._own(client, jog=True)
+        self.service.command(client, parse_command({"jog": {"pan": pan_sign * share * self.head.pan.max_velocity_dps,
+                                                            "tilt": tilt_sign * share * self.head.tilt.max_velocity_dps},
+                                                    "timeout": self.jog_timeout_s}))
         return []
 
     def _get_info(self, request: proto.Request, client: object) -> list:
         return proto.keyed(request.spec, self.info)
 
     def _get_status(self, request: proto.Request, client: object) -> list:
-        state = self.live.state()
+        state = self._state()
         flags = []
         if abs(state.pan_dps) > MOVING_DPS or abs(state.tilt_dps) > MOVING_DPS:
             flags.append("MOVING")
@@ -200,23 +195,25 @@ class RotatorService:
         return [(line, line) for line in lines]
 
     # ------------------------------------------------------------------ helpers
+    def _state(self) -> LiveState:
+        state = self.service.state().live
+        if state is None:
+            raise MotionError("the head's live session has ended")
+        return state
+
     def _halt(self, client: object) -> None:
         self._forget_tracking()
-        self.live.stop()
-        self._own(client, jog=False)
+        self.service.stop()
 
     def _forget_tracking(self) -> None:
         self._tracker.reset()
         self._tracking_client = None
         self._feed_until_s = None
 
-    def _own(self, client: object, *, jog: bool) -> None:
-        self._owner, self._owner_jogs = client, jog
-
     def _end_feed_forward(self) -> None:
         """The head comes to rest within its limits where it is (no turning back to the last step)."""
         self._feed_until_s = None
-        self.live.stop()
+        self.service.stop("the end of the feed-forward")
 
     def _say(self, text: str) -> None:
         if self._note is not None:

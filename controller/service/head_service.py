@@ -30,7 +30,7 @@ import time
 from collections import deque
 from typing import Any, Callable
 
-from ..errors import PantiltError, ServoError
+from ..errors import MotionError, PantiltError, ServoError
 from ..live.commands import StopCommand, TargetCommand
 from ..runtime.head import Head
 from ..runtime.live_session import LiveSession, LiveState
@@ -45,15 +45,18 @@ MAX_FAULTS_KEPT = 20
 
 class HeadService:
     """See the module docstring. Thread-safe. `head`: an opened `Head` to serve (default: one of
-    `config`, closed with the service); `follow`: keywords of `Head.follow()` (a trace)."""
+    `config`, closed with the service); `follow`: keywords of `Head.follow()` (a trace);
+    `restart`: start a new session after one ended (False: serving ends with it, as rotctld's)."""
 
     def __init__(self, config: HeadConfig, *, head: Head | None = None, follow: dict | None = None,
-                 idle_close_s: float | None = None, clock: Callable[[], float] = time.monotonic):
+                 idle_close_s: float | None = None, restart: bool = True,
+                 clock: Callable[[], float] = time.monotonic):
         self.config = config
         self._owns_head = head is None
         self._head = head if head is not None else Head(config, warn=self._warning)
         self._follow = dict(follow or {})
         self.idle_close_s = idle_close_s
+        self.restart = restart
         self.clock = clock
         self.arbiter = Arbiter()
         self._lock = threading.RLock()          # the live session's lifetime (start, torque off, close)
@@ -100,6 +103,8 @@ class HeadService:
             live = self._live
             if live is not None and live.running:
                 return live
+            if live is not None and not self.restart:
+                raise MotionError("the head's live session has ended")
             self._end_live()
             live = self._head.follow(**self._follow)
             live.on_state = self._on_tick

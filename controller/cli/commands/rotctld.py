@@ -112,6 +112,7 @@ def _network(text: str):
 def run(args: argparse.Namespace) -> int:
     from ...rotator.server import RotctldServer
     from ...rotator.service import RotatorService
+    from ...service import HeadService
 
     host, port, loopback = parse_listen(args.listen)
     if not loopback and not args.allow_from:
@@ -135,14 +136,21 @@ def run(args: argparse.Namespace) -> int:
         note = simulated_note(head_config)
         if note:
             print(note, flush=True)
-        with head.follow(trace=args.trace, trace_max_bytes=max_bytes) as live:
-            server.service = RotatorService(head_config, live, tolerance_deg=args.tolerance,
+        service = HeadService(head_config, head=head, restart=False,
+                              follow={"trace": args.trace, "trace_max_bytes": max_bytes})
+        service.start()      # in the main thread: its stop signals end the session (exit 130/143)
+        try:
+            server.service = RotatorService(head_config, service, tolerance_deg=args.tolerance,
                                             jog_timeout_s=args.jog_timeout, feed_forward=args.track == "smooth",
                                             note=_err)
             bound_host, bound_port = server.address
             shown = f"[{bound_host}]" if ":" in bound_host else bound_host
             print(f"pantilt rotctld: listening on {shown}:{bound_port}", flush=True)
-            server.serve(keep_going=lambda: live.running)
+            server.serve(keep_going=lambda: service.running)
+        except BaseException:
+            service.close(raise_errors=False)
+            raise
+        service.close()      # what ended the session (a signal: exit 130/143, a fault: 1)
     return 0
 
 
