@@ -152,9 +152,9 @@ class RotatorService:
         pan_sign, tilt_sign = MOVE_DIRECTIONS[direction]
         share = speed / 100.0
         self._forget_tracking()
-        self.service.command(client, parse_command({"jog": {"pan": pan_sign * share * self.head.pan.max_velocity_dps,
-                                                            "tilt": tilt_sign * share * self.head.tilt.max_velocity_dps},
-                                                    "timeout": self.jog_timeout_s}))
+        rates = {"pan": pan_sign * share * self.head.pan.max_velocity_dps,
+                 "tilt": tilt_sign * share * self.head.tilt.max_velocity_dps}
+        self.service.command(client, parse_command({"jog": rates, "timeout": self.jog_timeout_s}))
         return []
 
     def _get_info(self, request: proto.Request, client: object) -> list:

@@ -250,19 +250,35 @@ class _Api:
 
     async def _live(self, ws: WebSocket) -> None:
         await ws.accept()
+        send_lock = asyncio.Lock()
+
+        async def send(obj: dict) -> None:
+            async with send_lock:
+                await ws.send_text(json.dumps(obj))
+        poke, pusher = self._start_pushing(send)
+        client = object()      # this socket: one client of the head's service (its dead-man)
+        try:
+            await self._take_commands(ws, send, client)
+        except (WebSocketDisconnect, RuntimeError):
+            pass
+        finally:
+            self.console.remove_listener(poke)
+            pusher.cancel()
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await pusher
+            # gone mid-jog (or with a target moving at a rate): stopped now, not at the jog's timeout
+            await run_in_threadpool(self.console.client_left, client)
+
+    def _start_pushing(self, send) -> tuple[Callable[[], None], "asyncio.Task"]:
+        """The state pushed as it changes, at most STATE_HZ a second, newest only (a heartbeat at rest)."""
         loop = asyncio.get_running_loop()
         wake = asyncio.Event()
         armed = [False]
-        send_lock = asyncio.Lock()
 
         def poke() -> None:   # any thread, up to every control tick: one wake-up per message at most
             if armed[0]:
                 armed[0] = False
                 loop.call_soon_threadsafe(wake.set)
-
-        async def send(obj: dict) -> None:
-            async with send_lock:
-                await ws.send_text(json.dumps(obj))
 
         async def push() -> None:
             version = None
@@ -282,36 +298,24 @@ class _Api:
                     await asyncio.wait_for(wake.wait(), HEARTBEAT_S)
                 if not wake.is_set():
                     version = None    # a heartbeat: send the state again
-
         self.console.add_listener(poke)
-        pusher = asyncio.create_task(push())
-        jogging = False
-        rate = RateLimit(WS_MESSAGES_PER_S, WS_BURST)
-        try:
-            while True:
-                message = await ws.receive()     # not receive_text(): a binary frame is answered, not a KeyError
-                if message["type"] == "websocket.disconnect":
-                    break
-                text = message.get("text")
-                try:
-                    if text is None:
-                        raise BadRequest("a binary frame: send each command as a JSON text message")
-                    obj = await self._ws_command(text, rate)
-                    if obj is not None:
-                        jogging = isinstance(obj, dict) and "jog" in obj
-                except PantiltError as err:
-                    await send({"type": "error", "error": str(err), "status": _status_of(err)})
-        except (WebSocketDisconnect, RuntimeError):
-            pass
-        finally:
-            self.console.remove_listener(poke)
-            pusher.cancel()
-            with contextlib.suppress(asyncio.CancelledError, Exception):
-                await pusher
-            if jogging:   # the connection went away mid-jog: stop now, not at the jog's timeout
-                await run_in_threadpool(self.console.stop)
+        return poke, asyncio.create_task(push())
 
-    async def _ws_command(self, text: str, rate: "RateLimit") -> Any:
+    async def _take_commands(self, ws: WebSocket, send, client: object) -> None:
+        rate = RateLimit(WS_MESSAGES_PER_S, WS_BURST)
+        while True:
+            message = await ws.receive()     # not receive_text(): a binary frame is answered, not a KeyError
+            if message["type"] == "websocket.disconnect":
+                return
+            text = message.get("text")
+            try:
+                if text is None:
+                    raise BadRequest("a binary frame: send each command as a JSON text message")
+                await self._ws_command(text, rate, client)
+            except PantiltError as err:
+                await send({"type": "error", "error": str(err), "status": _status_of(err)})
+
+    async def _ws_command(self, text: str, rate: "RateLimit", client: object) -> Any:
         """Take one WebSocket message: the command taken, or None (dropped over the rate limit)."""
         size = len(text.encode("utf-8", "surrogatepass"))
         if size > MAX_MESSAGE_BYTES:
@@ -326,7 +330,7 @@ class _Api:
             if complaint:
                 raise BadRequest(complaint)
             return None
-        await run_in_threadpool(self.console.command, obj)
+        await run_in_threadpool(self.console.command, obj, client)
         return obj
 
 
