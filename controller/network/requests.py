@@ -4,17 +4,15 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
-from typing import TYPE_CHECKING, Callable
+from typing import Any, Callable, Protocol
 
 from ..errors import UsageError
 from ..geometry import mount as mount_math
 from ..live.wire_json import boolean, describe, known_keys
 from ..runtime.head import API_NAMES, HOME, check_reachable, home_motion, make_target, move_motion, move_planner
-from ..service import MoveRequest, MoveResult
-
-if TYPE_CHECKING:
-    from .server import HeadServer
+from ..service import HeadService, MoveRequest, MoveResult
 
 ZENOH_CLIENT = "zenoh"      # every cmd and target over the head's Zenoh links: one client of the service
 MAX_START_DELAY_S = 10.0
@@ -26,7 +24,19 @@ OP_KEYS: dict[str, set[str]] = {
 }
 
 
-def handle(server: "HeadServer", request: dict, planned: Callable[[dict], None]) -> dict:
+class HeadServer(Protocol):
+    """What the requests need of their server (server.py)."""
+
+    config: Any
+    texts: Any
+    sequences_dir: str | None
+    service: HeadService
+
+    def describe(self) -> dict: ...
+    def simulated_lines(self) -> list[list[str]]: ...
+
+
+def handle(server: HeadServer, request: dict, planned: Callable[[dict], None]) -> dict:
     """The `done` reply's body of `request`; `planned(body)` sends the `planned` one."""
     op = request.get("op")
     if not isinstance(op, str) or op not in OP_KEYS:
@@ -35,13 +45,12 @@ def handle(server: "HeadServer", request: dict, planned: Callable[[dict], None])
     return _OPS[op](server, request, planned)
 
 
-def _describe(server: "HeadServer", request: dict, planned) -> dict:
+def _describe(server: HeadServer, request: dict, planned) -> dict:
     return {"result": server.describe()}
 
 
-def _move_to(server: "HeadServer", request: dict, planned) -> dict:
+def _move_to(server: HeadServer, request: dict, planned) -> dict:
     from ..motion.targets import QuatTarget
-    from .server import wire_vector
 
     config = server.config
     frame = request.get("frame", "head")
@@ -72,7 +81,7 @@ def _move_to(server: "HeadServer", request: dict, planned) -> dict:
     return _run_path(server, request, build, summary, planned)
 
 
-def _home(server: "HeadServer", request: dict, planned) -> dict:
+def _home(server: HeadServer, request: dict, planned) -> dict:
     from ..geometry.kinematics import check_joint_pose
 
     check_joint_pose(server.config, 0.0, 0.0, what="home")
@@ -80,7 +89,7 @@ def _home(server: "HeadServer", request: dict, planned) -> dict:
     return _run_path(server, request, move_planner(server.config, HOME, motion), None, planned)
 
 
-def _run(server: "HeadServer", request: dict, planned) -> dict:
+def _run(server: HeadServer, request: dict, planned) -> dict:
     from ..runtime.sequence_run import check_before_the_bus
     from ..sequence.reader import check_speed_limits, load_sequence
     from ..sequence.timeline import plan_sequence
@@ -97,7 +106,7 @@ def _run(server: "HeadServer", request: dict, planned) -> dict:
                      planned, label=label)
 
 
-def _run_path(server: "HeadServer", request: dict, build_plan, summary, planned, *, label: str = "") -> dict:
+def _run_path(server: HeadServer, request: dict, build_plan, summary, planned, *, label: str = "") -> dict:
     """Planned from the commanded pose at rest and run in the live session; the reply on arrival."""
     received_s = time.monotonic()
     delay_s = request.get("start_delay_s", 0.0)
@@ -132,14 +141,14 @@ def arrival_reply(moved: MoveResult, label: str = "") -> dict:
                        "ticks": moved.ticks, "ticks_late": moved.ticks_late}}
 
 
-def _stop(server: "HeadServer", request: dict, planned) -> dict:
+def _stop(server: HeadServer, request: dict, planned) -> dict:
     state = server.service.stop_at_rest()
     if state is None:
         return {"lines": [["stdout", "stopped: the head was not moving"]]}
     return {"lines": [["stdout", f"stopped at pan {state.pan_deg:.2f} deg, tilt {state.tilt_deg:.2f} deg"]]}
 
 
-def _torque(server: "HeadServer", request: dict, planned) -> dict:
+def _torque(server: HeadServer, request: dict, planned) -> dict:
     on = request.get("on")
     if not isinstance(on, bool):
         raise UsageError(f"torque: on must be true or false, got {on!r}")
@@ -148,7 +157,7 @@ def _torque(server: "HeadServer", request: dict, planned) -> dict:
     return {"lines": server.simulated_lines() + [["stdout", f"torque {'on' if on else 'off'}: {joints}"]]}
 
 
-def _status(server: "HeadServer", request: dict, planned) -> dict:
+def _status(server: HeadServer, request: dict, planned) -> dict:
     status = server.service.status()
     return {"result": {"port": status.port, "device": status.device, "baud_rate": status.baud_rate,
                        "ok": status.ok,
@@ -159,3 +168,10 @@ def _status(server: "HeadServer", request: dict, planned) -> dict:
 
 _OPS: dict[str, Callable[..., dict]] = {"move_to": _move_to, "home": _home, "run": _run, "stop": _stop,
                                         "torque": _torque, "status": _status, "describe": _describe}
+
+
+def wire_vector(name: str, value: Any) -> tuple[float, float, float]:
+    if not isinstance(value, (list, tuple)) or len(value) != 3 or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value):
+        raise UsageError(f"{name}: expected a list of 3 finite numbers, got {value!r}")
+    return (float(value[0]), float(value[1]), float(value[2]))

@@ -17,7 +17,6 @@ back.
 """
 from __future__ import annotations
 
-import math
 import threading
 import time
 from dataclasses import dataclass
@@ -34,6 +33,7 @@ from ..service import HeadService
 from ..service.state import finite
 from ..settings.model import HeadConfig
 from . import requests, wire
+from .requests import wire_vector
 from .zenoh_setup import NetworkOptions, check_exposure, check_name, open_session
 
 DEFAULT_STATE_RATE_HZ = 50.0
@@ -324,9 +324,3 @@ def check_frame(obj: dict) -> str:
     parse_command({k: v for k, v in obj.items() if k != "frame"})
     return frame
 
-
-def wire_vector(name: str, value: Any) -> tuple[float, float, float]:
-    if not isinstance(value, (list, tuple)) or len(value) != 3 or not all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value):
-        raise UsageError(f"{name}: expected a list of 3 finite numbers, got {value!r}")
-    return (float(value[0]), float(value[1]), float(value[2]))

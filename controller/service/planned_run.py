@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Callable, Sequence
+from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
 
@@ -19,10 +19,8 @@ from ..errors import MotionError, UsageError
 from ..live.generator import PlannedPath
 from ..motion.plan import Plan
 from ..runtime.live_session import LiveSession, LiveState
+from .arbiter import Arbiter
 from .state import MoveProgress
-
-if TYPE_CHECKING:
-    from .head_service import HeadService
 
 REST_TIMEOUT_S = 10.0        # a stop before a planned move must come to rest within this
 PATH_END_POLL_S = 0.002
@@ -68,6 +66,21 @@ class MoveResult:
         return self.final.ticks_late - self.before.ticks_late
 
 
+class Service(Protocol):
+    """What a planned run needs of its `HeadService` (head_service.py)."""
+
+    config: Any
+    arbiter: Arbiter
+    running_move: "Running | None"
+    last_fault: Any
+    _command_lock: Any
+
+    def live(self) -> LiveSession: ...
+    def clock(self) -> float: ...
+    def _claim(self, client: object, *, runs: bool, exclusive: str | None = None) -> int: ...
+    def _emit(self, name: str, **fields) -> None: ...
+
+
 class Running:
     """The planned move under way (the service's `running_move`)."""
 
@@ -89,7 +102,7 @@ class Running:
                             t_s, step, self.stopping)
 
 
-def run(service: "HeadService", client: object, request: MoveRequest) -> MoveResult:
+def run(service: Service, client: object, request: MoveRequest) -> MoveResult:
     """See the module docstring (`HeadService.run_plan`)."""
     service.arbiter.check()
     live = service.live()
@@ -122,7 +135,7 @@ def run(service: "HeadService", client: object, request: MoveRequest) -> MoveRes
                       result.arrived_unix_s, passes)
 
 
-def _run_pass(service: "HeadService", live: LiveSession, number: int, running: Running, plan: Plan) -> MoveResult:
+def _run_pass(service: Service, live: LiveSession, number: int, running: Running, plan: Plan) -> MoveResult:
     pan_deg, tilt_deg = at_rate(plan, live.rate_hz)
     with service._command_lock:     # not superseded, and then the path is the session's latest command
         if not service.arbiter.current(number):
