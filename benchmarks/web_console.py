@@ -11,8 +11,9 @@ Prints:
       the page compares it with `performance.timeOrigin + performance.now()` on arrival (same
       machine, same clock); measured while jogging, so every message carries a fresh reading;
   (b) the state message rate the page got while moving (goal >= 20 Hz, capped at 25);
-  (c) the control loop's tick start error p50/p99 at 100 Hz (a planned move run as `move-to`
-      runs it, `RunResult.period_errors`), with the page open and streaming vs no page, and with a
+  (c) the control loop's tick start error p50/p99 at 100 Hz (a planned move, run as a planned path
+      in the console's live session: each tick's send time against the period after the one before),
+      with the page open and streaming vs no page, and with a
       WebSocket client process that renders nothing (the server's share, without Chromium's CPU
       on the same cores); goal: no measurable difference;
   (d) the server process's CPU (% of one core) at idle, no page; idle with the page open; and while
@@ -34,7 +35,6 @@ import httpx
 import uvicorn
 from playwright.sync_api import sync_playwright
 
-from pantilt.controller.runtime.control_loop import period_error_percentiles_ms
 from pantilt.controller.runtime.sim_factory import start_embedded_bus
 from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.controller.web.app import create_app, server_options
@@ -86,12 +86,24 @@ def wait_idle(console: Console, timeout_s: float = 60.0) -> None:
 
 
 def timed_move(url: str, console: Console, pan_deg: float) -> tuple[float, float]:
-    """A 100 Hz move through the API; the tick start error p50/p99 (ms) of its run."""
+    """A 100 Hz move through the API (a planned path in the console's live session); the error of
+    each tick's send time against the period after the one before (the session's own `monotonic`
+    stamps), p50/p99 ms, over the ticks of the planned path."""
+    sent_s: list[float] = []
+
+    def on_tick(state) -> None:
+        if state.mode == "planned":
+            sent_s.append(state.monotonic_s)
+    console.service.subscribe(on_tick)
     r = httpx.post(url + "api/move_to", json={"pan": pan_deg, "tilt": 10.0, "speed": 30.0})
     r.raise_for_status()     # the job is registered before the reply: waiting for it to end is enough
     wait_idle_job(console)
-    p50, p99 = period_error_percentiles_ms(console.last_result)
-    return p50, p99
+    console.service.unsubscribe(on_tick)
+    period_s = 1.0 / console.config.motion.control_rate_hz
+    errors_ms = sorted(abs(b - a - period_s) * 1000 for a, b in zip(sent_s, sent_s[1:]))
+    if not errors_ms:
+        return float("nan"), float("nan")
+    return statistics.median(errors_ms), errors_ms[min(len(errors_ms) - 1, int(0.99 * len(errors_ms)))]
 
 
 def wait_idle_job(console: Console) -> None:

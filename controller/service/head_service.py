@@ -281,6 +281,10 @@ class HeadService:
         """`on_tick(state)` in the live session's loop thread on every tick: keep it quick."""
         self._tick_listeners.append(on_tick)
 
+    def unsubscribe(self, on_tick: Callable[[LiveState], None]) -> None:
+        if on_tick in self._tick_listeners:
+            self._tick_listeners.remove(on_tick)
+
     def subscribe_events(self, on_event: Callable[[str, dict], None]) -> None:
         """`on_event(name, fields)` for each event (state.EVENTS), from the thread it happened in."""
         self._event_listeners.append(on_event)

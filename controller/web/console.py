@@ -21,7 +21,7 @@ nothing moves. The control loop never waits for a browser: it hands each tick's 
 
 A fault (a servo that stops answering, a hardware error, ...) ends the live session in the CLI's
 defined state (decelerated, exit policy applied); the console keeps the error's text, as the CLI
-words it, until the next motion command.
+words it, until the next motion command (`readings.py` words the status and the faults).
 """
 from __future__ import annotations
 
@@ -33,12 +33,13 @@ from dataclasses import dataclass
 from importlib import resources
 from typing import Any, Callable
 
-from ..errors import MotionError, PantiltError, ServoError, UsageError
+from ..errors import MotionError, PantiltError, UsageError
 from ..live.commands import StopCommand, TargetCommand, parse_command
-from ..motion.targets import JointTarget, RelativeTarget
+from ..motion.targets import RelativeTarget
 from ..runtime.head import HOME, check_reachable, home_motion, make_target, move_motion, move_planner
 from ..service import Busy, HeadService, MoveRequest, MoveResult
 from ..settings.model import HeadConfig
+from . import readings
 from .folder import SequenceFolder, load
 
 __all__ = ["Busy", "Console"]
@@ -140,10 +141,10 @@ class Console(SequenceFolder):
             self._refuse_if_busy()
             started = self.service.running
             if isinstance(offset, RelativeTarget) and not started:
-                self._check_offset_from_rest(offset)
+                readings.check_offset_from_rest(self.config, self.service.status, offset)
             live = self._live()
             if isinstance(offset, RelativeTarget):
-                _check_offset(self.config, live.state(), offset)   # beyond a limit: refused, not clamped
+                readings.check_offset(self.config, live.state(), offset)   # beyond a limit: refused, not clamped
             self.service.command(client, command)
 
     def client_left(self, client: object) -> None:
@@ -161,17 +162,6 @@ class Console(SequenceFolder):
             self._clear_fault()
             self._changed()
         return live
-
-    def _check_offset_from_rest(self, offset: RelativeTarget) -> None:
-        """An offset for an idle head, checked from where it rests before a live session starts (that
-        turns torque on): a refusal changes nothing. Unread angles leave it to the session's check."""
-        try:
-            joints = self.service.status().joints
-        except PantiltError:
-            return
-        pan_deg, tilt_deg = joints["pan"].angle_deg, joints["tilt"].angle_deg
-        if pan_deg is not None and tilt_deg is not None and math.isfinite(pan_deg) and math.isfinite(tilt_deg):
-            check_reachable(self.config, JointTarget(pan_deg + offset.dpan_deg, tilt_deg + offset.dtilt_deg))
 
     def stop(self) -> str:
         """Decelerate whatever moves to rest within the limits; never refused. What was stopped."""
@@ -364,31 +354,20 @@ class Console(SequenceFolder):
         except PantiltError as err:
             self._set_fault(err, keep=True)
             return
-        servos = [{"id": s.servo_id, "joint": s.joint, "answering": s.answering, "torque_on": s.torque_on,
-                   "angle_deg": _num(s.angle_deg), "velocity_dps": _num(s.velocity_dps),
-                   "temperature_c": _num(s.temperature_c), "voltage_v": _num(s.voltage_v),
-                   "hardware_errors": list(s.hardware_errors), "counters": dict(s.counters)}
-                  for s in status.servos]
-        joints = status.joints
         with self._state_lock:
-            self._servos = servos
-            pan, tilt = joints["pan"].angle_deg, joints["tilt"].angle_deg
-            self._angles = {"pan": _num(pan), "tilt": _num(tilt), "pan_cmd": None, "tilt_cmd": None,
-                            "pan_dps": _num(joints["pan"].velocity_dps), "tilt_dps": _num(joints["tilt"].velocity_dps),
-                            "live": None}
+            self._servos = readings.servo_rows(status)
+            self._angles = readings.status_angles(status)
             self._read_wall_s = time.time()
             if status.problems and self._fault is None:
                 self._fault = {"text": "; ".join(status.problems), "kind": "status", "servo_id": None}
         self._changed()
 
     def _set_fault(self, err: BaseException, keep: bool = False) -> None:
-        text = str(err) if isinstance(err, PantiltError) else f"internal error: {type(err).__name__}: {err}"
+        fault = readings.fault_of(err)
         with self._state_lock:
-            if keep and self._fault is not None and self._fault["text"] == text:
+            if keep and self._fault is not None and self._fault["text"] == fault["text"]:
                 return
-            self._fault = {"text": text, "kind": type(err).__name__,
-                           "servo_id": getattr(err, "servo_id", None) if isinstance(err, ServoError) else None,
-                           "exit_code": getattr(err, "exit_code", 1)}
+            self._fault = fault
             self._faults += 1
         self._changed()
 
@@ -410,14 +389,3 @@ _FORM_NAMES = {"speed": "speed", "accel": "accel", "jerk": "jerk", "duration": "
 
 def _busy_text(job: _Job) -> str:
     return f"{job.kind} {job.name} is running: press STOP (POST /api/stop) first"
-
-
-def _check_offset(config: HeadConfig, state, offset: RelativeTarget) -> None:
-    """TargetError when the offset, from the current target (else the commanded pose), leaves the limits."""
-    pan_deg, tilt_deg = state.target if state.target is not None else (state.pan_cmd_deg, state.tilt_cmd_deg)
-    if math.isfinite(pan_deg) and math.isfinite(tilt_deg):
-        check_reachable(config, JointTarget(pan_deg + offset.dpan_deg, tilt_deg + offset.dtilt_deg))
-
-
-def _num(value) -> float | None:
-    return None if value is None or not math.isfinite(value) else round(float(value), 4)
