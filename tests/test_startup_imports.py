@@ -18,7 +18,7 @@ BUS = {"dynamixel_sdk", "dynamixel_easy_sdk", "serial", "pantilt.drivers.head_bu
        "pantilt.sim", "pantilt.controller.runtime.session", "pantilt.controller.runtime.control_loop"}
 ELSEWHERE = {"matplotlib", "scipy", "ruckig", "zenoh", "starlette", "uvicorn", "websockets",
              "pantilt.controller.live.generator", "pantilt.controller.web", "pantilt.controller.rotator",
-             "pantilt.controller.network.server", "pantilt.controller.network.remote"}
+             "pantilt.controller.network.server", "pantilt.controller.network.remote", "pantilt.controller.service"}
 SEQUENCES = {"pantilt.controller.sequence.reader", "pantilt.controller.sequence.timeline"}
 
 PROBE = """

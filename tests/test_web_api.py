@@ -135,6 +135,21 @@ def test_losing_the_websocket_mid_jog_stops_the_head(web):
     assert time.monotonic() - closed_at < 10
 
 
+def test_a_socket_that_closes_after_another_took_over_does_not_stop_the_head(web):
+    """The dead-man is the owner's: the jogger's socket closing after another socket sent a target
+    leaves that target to be reached."""
+    settle(web)
+    with connect(ws_url(web)) as other:
+        with connect(ws_url(web)) as jogger:
+            jogger.send(json.dumps({"jog": {"pan": 30}, "timeout": 30}))
+            wait_for(lambda: abs(web.console.snapshot()["pan_dps"] or 0) > 10, 15, "the jog to be under way")
+            other.send(json.dumps({"pan": -30, "tilt": 8}))
+            wait_for(lambda: (web.console.snapshot().get("live") or {}).get("target") == [-30, 8], 15,
+                     "the other socket's target taken")
+        wait_for(lambda: abs(web.servo_deg(1) + 30) < 0.3 and abs(web.servo_deg(2) - 8) < 0.3, 30,
+                 "the target reached after the jogger left")
+
+
 def test_stop_ends_a_running_sequence(web):
     settle(web)
     r = http_post(web.url + "api/sequences/patrol/run")

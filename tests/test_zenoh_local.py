@@ -417,3 +417,35 @@ def test_a_move_superseded_by_a_stop_replies_so_and_the_head_stops(two_heads):
         assert outcome["error"].exit_code == 1
         state = head.state()
         assert state["mode"] == "hold" and state["pan"] < 10
+
+
+def test_losing_the_last_link_stops_a_jog_and_holds_a_plain_target():
+    """The service's dead-man through the Zenoh adapter: the last link gone while a jog runs on
+    stops it (said on `events` once a link is back); a plain target is held."""
+    a = Served("dm")
+    a.server.start()
+    try:
+        session = client_session(a.endpoint)
+        wait_for(lambda: len(session.info.peers_zid()) == 1, "the head connected")
+        session.put("pantilt/dm/target", json.dumps({"jog": {"pan": 20}, "timeout": 30}))
+        wait_for(lambda: (a.server.state_document().get("pan_dps") or 0) > 10, "the jog")
+        session.close()
+        wait_for(lambda: a.server.counters["deadman_stops"] == 1, "the dead-man")
+        wait_for(lambda: a.server.state_document()["mode"] == "hold", "the head at rest")
+        assert "lost every Zenoh link while in jog mode" in a.server.state_document()["deadman"]
+        other = client_session(a.endpoint)
+        try:
+            wait_for(lambda: any(line.startswith("event deadman: why=lost every Zenoh link") for line in a.log),
+                     "the deadman event once a link is back")
+            other.put("pantilt/dm/target", json.dumps({"pan": -10, "tilt": 4}))
+            wait_for(lambda: a.server.state_document()["target"] == [-10, 4], "the plain target taken")
+        finally:
+            other.close()
+        wait_for(lambda: not a.server._session.info.peers_zid(), "the last link gone")
+        ticks = a.server.state_document()["ticks"]
+        wait_for(lambda: a.server.state_document()["ticks"] > ticks + 50, "a few link checks")
+        doc = a.server.state_document()
+        assert a.server.counters["deadman_stops"] == 1 and doc["target"] == [-10, 4] and doc["mode"] != "stop"
+        assert doc["deadman"] is None        # cleared by the command after it
+    finally:
+        a.server.close()
