@@ -15,7 +15,7 @@ zenoh = pytest.importorskip("zenoh")
 from pantilt.controller.errors import PortError, UsageError  # noqa: E402
 from pantilt.controller.network import wire  # noqa: E402
 from pantilt.controller.network.remote import RemoteHead, list_heads, open_remote_head  # noqa: E402
-from pantilt.controller.network.server import HeadServer  # noqa: E402
+from pantilt.controller.network.server import LINK_CHECK_PERIOD_S, HeadServer  # noqa: E402
 from pantilt.controller.network.zenoh_setup import NetworkOptions, open_session  # noqa: E402
 from pantilt.controller.runtime.head import Head  # noqa: E402
 from pantilt.controller.settings.model import DEFAULT_HEAD  # noqa: E402
@@ -419,21 +419,31 @@ def test_a_move_superseded_by_a_stop_replies_so_and_the_head_stops(two_heads):
         assert state["mode"] == "hold" and state["pan"] < 10
 
 
+def linked_session(served, head_name):
+    """A client session of `served`, returned once the head has seen the link: the states it got over
+    it span several of the head's link checks (both run in the head's publishing loop)."""
+    session = client_session(served.endpoint)
+    seen_s: list[float] = []
+    session.declare_subscriber(f"pantilt/{head_name}/state",
+                               lambda s: seen_s.append(json.loads(s.payload.to_bytes())["time"]))
+    wait_for(lambda: seen_s and seen_s[-1] - seen_s[0] > 5 * LINK_CHECK_PERIOD_S, "the head to have seen the link")
+    return session
+
+
 def test_losing_the_last_link_stops_a_jog_and_holds_a_plain_target():
     """The service's dead-man through the Zenoh adapter: the last link gone while a jog runs on
     stops it (said on `events` once a link is back); a plain target is held."""
     a = Served("dm")
     a.server.start()
     try:
-        session = client_session(a.endpoint)
-        wait_for(lambda: len(session.info.peers_zid()) == 1, "the head connected")
+        session = linked_session(a, "dm")
         session.put("pantilt/dm/target", json.dumps({"jog": {"pan": 20}, "timeout": 30}))
         wait_for(lambda: (a.server.state_document().get("pan_dps") or 0) > 10, "the jog")
         session.close()
         wait_for(lambda: a.server.counters["deadman_stops"] == 1, "the dead-man")
         wait_for(lambda: a.server.state_document()["mode"] == "hold", "the head at rest")
         assert "lost every Zenoh link while in jog mode" in a.server.state_document()["deadman"]
-        other = client_session(a.endpoint)
+        other = linked_session(a, "dm")
         try:
             wait_for(lambda: any(line.startswith("event deadman: why=lost every Zenoh link") for line in a.log),
                      "the deadman event once a link is back")
