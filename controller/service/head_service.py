@@ -60,7 +60,7 @@ class HeadService:
         self.clock = clock
         self.arbiter = Arbiter()
         self._lock = threading.RLock()          # the live session's lifetime (start, torque off, close)
-        self._command_lock = threading.Lock()   # a claim and its command reach the session in one order
+        self._command_lock = threading.RLock()  # a claim and its command reach the session in one order
         self._live: LiveSession | None = None
         self._torque_on = True
         self._fault: BaseException | None = None

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from ..runtime.live_session import LiveState
@@ -51,7 +51,6 @@ class ServiceState:
     faults: tuple[str, ...] = ()       # the last ones, oldest first
     fault_count: int = 0
     deadman: str | None = None
-    extra: dict = field(default_factory=dict)
 
     @property
     def running(self) -> bool:
