@@ -162,8 +162,9 @@ class HeadService:
         if isinstance(command, StopCommand):
             self.stop()
             return
-        runs = not (isinstance(command, TargetCommand) and command.pan_rate_dps == 0.0
-                    and command.tilt_rate_dps == 0.0 and getattr(command, "omega_dps", None) is None)
+        # only a target that does not move itself is held without its client (any other kind, a jog
+        # or a command kind added later, runs on and is the dead-man's to stop)
+        runs = not isinstance(command, TargetCommand) or command.moving
         self.arbiter.check()          # Busy: refused before a session starts
         live = self.live()
         with self._command_lock:
@@ -171,10 +172,10 @@ class HeadService:
             live.command(command)
         self._quiet_since_s = self.clock()
 
-    def _claim(self, client: object, *, runs: bool, exclusive: str | None = None, why: str | None = None) -> int:
+    def _claim(self, client: object, *, runs: bool, exclusive: str | None = None) -> int:
+        """A new motion of `client` (the arbiter's claim): the dead-man's reason cleared, a new owner said."""
         previous = self.arbiter.owner
-        number = self.arbiter.claim(client, runs=runs, exclusive=exclusive,
-                                    **({} if why is None else {"why": why}))
+        number = self.arbiter.claim(client, runs=runs, exclusive=exclusive)
         self.deadman = None
         if previous is None or previous.client != client:
             self._emit("owner", client=client, number=number)
