@@ -162,3 +162,34 @@ def test_the_dead_man_brings_a_jog_to_rest_and_holds_a_plain_target(served):
     assert service.client_left("pointer", "not this") is None           # a plain target is held
     wait_until(lambda: abs(servo_deg(sim, 1) + 20) < 0.5 and abs(servo_deg(sim, 2) - 10) < 0.5, "the target")
     assert service.state().deadman is None                             # cleared by the next command
+
+
+@pytest.mark.slow
+def test_a_fault_that_ends_the_session_is_an_event_naming_the_servo(served):
+    service, sim, events = served
+    service.command("a", parse_command({"jog": {"tilt": 10}, "timeout": 5}))
+    wait_until(lambda: service.state().live.tilt_dps > 5, "the jog")
+    sim.servo(1).inject_hardware_error("overheat")
+    wait_until(lambda: not service.running, "the fault to end the session")
+    service.collect()
+    faults = [fields for name, fields in events if name == "fault"]
+    assert len(faults) == 1 and faults[0]["servo_id"] == 1 and faults[0]["kind"] == "ServoHardwareError"
+    assert faults[0]["error"].startswith("servo 1 (pan): hardware error: ")
+    state = service.state()
+    assert state.live is None and str(state.fault) == faults[0]["error"] and state.faults[-1] == faults[0]["error"]
+    wait_until(lambda: at_rest(sim), "the head at rest")
+
+
+@pytest.mark.slow
+def test_a_service_that_does_not_restart_refuses_commands_once_its_session_ended():
+    with SimBus() as sim:
+        bus = dataclasses.replace(DEFAULT_HEAD.bus, port=str(sim.port_path), watchdog_ms=0)
+        service = HeadService(dataclasses.replace(DEFAULT_HEAD, bus=bus), restart=False)
+        live = service.start()
+        live.end()                                   # as a stop signal would end it
+        wait_until(lambda: not service.running, "the session to end")
+        with pytest.raises(MotionError, match="live session has ended"):
+            service.command("a", parse_command({"pan": 5, "tilt": 0}))
+        with pytest.raises(MotionError, match="decelerated to a stop"):
+            service.close()                          # what ended it, raised once
+        assert sim.servo(1).read_register("Goal Position") == CENTRE_TICKS   # nothing moved after it
