@@ -16,6 +16,7 @@ keys under its own name: a put or query on a wildcard (`pantilt/*/target`) is re
 (only the read-only `describe` answers a wildcard query, which `pantilt heads` uses).
 
 Modules: `zenoh_setup` (Zenoh configuration from flags or a file), `wire` (the JSON of requests,
-replies and errors), `server` (`HeadServer`), `remote` (`RemoteHead`, group commands).
+replies and errors), `server` (`HeadServer`, an adapter over the head's `HeadService`), `requests`
+(the `cmd` ops and their replies), `remote` (`RemoteHead`, group commands).
 The `eclipse-zenoh` package is optional (`pip install 'pantilt[zenoh]'`).
 """
