@@ -119,6 +119,7 @@ def test_a_planned_move_runs_in_the_live_session_and_arrives(served):
     assert abs(servo_deg(sim, 1) - 15.0) < 0.5 and abs(servo_deg(sim, 2) + 5.0) < 0.5   # the emulator's word
     assert result.final.mode == "hold" and ("arrived", {"pan": result.final.pan_deg,
                                                         "tilt": result.final.tilt_deg}) in events
+    assert ("ended", {"kind": "move", "name": "", "outcome": "arrived"}) in events
 
 
 @pytest.mark.slow
@@ -145,6 +146,7 @@ def test_a_later_command_supersedes_a_planned_move(served):
     service.command("b", parse_command({"pan": -10, "tilt": 5}))
     thread.join(PATIENT_S)
     assert "superseded by a later command" in str(outcome.get("error"))
+    assert ("ended", {"kind": "move", "name": "", "outcome": str(outcome["error"])}) in events
     wait_until(lambda: abs(servo_deg(sim, 1) + 10) < 0.5 and abs(servo_deg(sim, 2) - 5) < 0.5, "b's target")
     assert service.state().owner == "b" and ("owner", {"client": "b", "number": service.arbiter.number}) in events
 

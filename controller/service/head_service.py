@@ -305,6 +305,6 @@ class HeadService:
     def _warning(self, text: str) -> None:
         self._emit("warning", text=text)
 
-    def _emit(self, name: str, **fields) -> None:
+    def _emit(self, event: str, **fields) -> None:
         for listener in list(self._event_listeners):
-            listener(name, fields)
+            listener(event, fields)

@@ -78,7 +78,7 @@ class Service(Protocol):
     def live(self) -> LiveSession: ...
     def clock(self) -> float: ...
     def _claim(self, client: object, *, runs: bool, exclusive: str | None = None) -> int: ...
-    def _emit(self, name: str, **fields) -> None: ...
+    def _emit(self, event: str, **fields) -> None: ...
 
 
 class Running:
@@ -126,10 +126,14 @@ def run(service: Service, client: object, request: MoveRequest) -> MoveResult:
                 break
             plan = request.build_plan(result.final.pan_cmd_deg, result.final.tilt_cmd_deg)
             running.plan = plan
+    except BaseException as err:
+        service._emit("ended", kind=request.kind, name=request.name, outcome=str(err) or type(err).__name__)
+        raise
     finally:
         service.arbiter.release(number)
         if service.running_move is running:
             service.running_move = None
+    service._emit("ended", kind=request.kind, name=request.name, outcome="arrived")
     service._emit("arrived", pan=result.final.pan_deg, tilt=result.final.tilt_deg)
     return MoveResult(result.plan, result.before, result.final, result.started_unix_s, result.path_end_unix_s,
                       result.arrived_unix_s, passes)

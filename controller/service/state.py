@@ -12,6 +12,7 @@ EVENTS = {
     "fault": "error, kind, exit_code, servo_id: what ended the live session",
     "owner": "client, number: a new owner took the head (None: STOP left it without one)",
     "arrived": "pan, tilt: a planned move or sequence arrived",
+    "ended": "kind, name, outcome: a planned move ended (outcome \"arrived\", or why not: superseded, a fault)",
     "stopped": "why, pan, tilt: STOP brought the head to rest",
     "deadman": "why: a client went away while its motion ran on; the head was brought to rest",
     "warning": "text: what the head warned about (an exit policy that failed, a clamped target)",
