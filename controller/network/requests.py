@@ -16,6 +16,7 @@ from ..service import HeadService, MoveRequest, MoveResult
 
 ZENOH_CLIENT = "zenoh"      # every cmd and target over the head's Zenoh links: one client of the service
 MAX_START_DELAY_S = 10.0
+MOVING_MODES = ("track", "jog", "planned")   # a `stop` reply's `was_moving`
 _MOVE_KEYS = {"pan", "tilt", "quat", "look_at", "frame", "speed_dps", "accel_dps2", "jerk_dps3", "path",
               "duration_s", "start_delay_s", "dry_run"}
 OP_KEYS: dict[str, set[str]] = {
@@ -138,14 +139,18 @@ def arrival_reply(moved: MoveResult, label: str = "") -> dict:
             "result": {"duration_s": plan.duration_s, "arrived_after_s": took_s, "pan_deg": final.pan_deg,
                        "tilt_deg": final.tilt_deg, "started_unix_s": moved.started_unix_s,
                        "path_end_unix_s": moved.path_end_unix_s, "arrived_unix_s": moved.arrived_unix_s,
-                       "ticks": moved.ticks, "ticks_late": moved.ticks_late}}
+                       "ticks": moved.ticks, "ticks_late": moved.ticks_late,
+                       "pan_dps": final.pan_dps, "tilt_dps": final.tilt_dps, "stale": final.stale}}
 
 
 def _stop(server: HeadServer, request: dict, planned) -> dict:
+    live = server.service.live_if_running()
+    was_moving = live is not None and live.state().mode in MOVING_MODES
     state = server.service.stop_at_rest()
     if state is None:
-        return {"lines": [["stdout", "stopped: the head was not moving"]]}
-    return {"lines": [["stdout", f"stopped at pan {state.pan_deg:.2f} deg, tilt {state.tilt_deg:.2f} deg"]]}
+        return {"lines": [["stdout", "stopped: the head was not moving"]], "result": {"was_moving": False}}
+    return {"lines": [["stdout", f"stopped at pan {state.pan_deg:.2f} deg, tilt {state.tilt_deg:.2f} deg"]],
+            "result": {"was_moving": was_moving}}
 
 
 def _torque(server: HeadServer, request: dict, planned) -> dict:
