@@ -393,7 +393,8 @@ def test_remote_follow_holds_a_moving_target_at_the_end_of_input(two_heads, monk
     assert remote.follow(args) == 0
     settled_pan = float(re.search(r"settled at pan (-?[\d.]+) deg", capsys.readouterr().out).group(1))
     state = b.server.state_document()
-    assert state["settled"] and state["pan_dps"] == 0.0 and state["pan"] == pytest.approx(settled_pan, abs=0.5)
+    assert state["settled"] and state["pan_dps"] == 0.0 and state["pan"] == pytest.approx(settled_pan, abs=0.5), \
+        (state, b.log[-10:])     # the server's last lines: a dead-man or a fault would be there
     time.sleep(0.3)   # not moving on with the target's rate
     assert b.server.state_document()["pan"] == pytest.approx(settled_pan, abs=0.5)
 
