@@ -272,7 +272,7 @@ class Console(SequenceFolder):
         state = self.service.state().live
         if state is None:
             return "stopped"
-        return f"decelerated to a stop at pan {state.pan_cmd_deg:.2f} deg, tilt {state.tilt_cmd_deg:.2f} deg"
+        return f"decelerated to a stop at pan {state.pan_cmd_deg:.1f} deg, tilt {state.tilt_cmd_deg:.1f} deg"
 
     # ------------------------------------------------------------------ the state
     def snapshot(self) -> dict:
