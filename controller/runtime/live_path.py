@@ -76,7 +76,7 @@ class LivePath:
             return braked
         if at_end or (not self.braking and self.home.inbox.pending()):
             end = (float(self.pan_deg[-1]), float(self.tilt_deg[-1]))
-            return self.home.resume(engine, end if at_end else None)
+            return self.home.resume(engine, end if at_end else None, as_target=not self.braking)
         return None
 
     def next_goal(self, engine: "Engine", now_s: float) -> tuple[tuple[float, float], LiveTick]:
@@ -94,9 +94,10 @@ class LivePath:
         """What the generator would say of sample `i`: its velocity and acceleration by finite
         differences; at the last sample, holding the path's end."""
         dt, last = self.period_s, self._last()
-        if i >= last:
+        if i >= last:   # at rest there: on the target reached, or (a stop's brake) with none
             end = (float(self.pan_deg[-1]), float(self.tilt_deg[-1]))
-            return Tick(JointState(end[0]), JointState(end[1]), "hold", end, True)
+            target = None if self.stopping or self.braking else end
+            return Tick(JointState(end[0]), JointState(end[1]), "hold", target, True)
         states = []
         for column in (self.pan_deg, self.tilt_deg):
             p0 = float(column[i])

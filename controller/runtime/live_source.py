@@ -20,7 +20,7 @@ import numpy as np
 from ..errors import MotionInterrupted
 from ..geometry import kinematics as kin
 from ..live.commands import StopCommand
-from ..live.generator import JointState, OnlineGenerator, PlannedPath, Tick
+from ..live.generator import JointState, OnlineGenerator, PlannedPath, Stop, Tick
 from ..motion.plan import Plan
 from .braking import brake
 from .engine import EndRequested
@@ -179,12 +179,13 @@ class OnlineSource:
         return Commanded((pan.position_deg, tilt.position_deg), (pan.velocity_dps, tilt.velocity_dps),
                          (pan.accel_dps2, tilt.accel_dps2), self.period_s)
 
-    def resume(self, engine: "Engine", at_end: tuple[float, float] | None) -> "OnlineSource":
-        """Back from a `LivePath`: holding its end (`at_end`), or from the commanded motion."""
+    def resume(self, engine: "Engine", at_end: tuple[float, float] | None, *, as_target: bool = True) -> "OnlineSource":
+        """Back from a `LivePath`: holding its end (`at_end`: as the target reached, or, after a
+        STOP's brake, with no target), or from the commanded motion."""
         gen = self.generator
         if at_end is not None:
             gen.state = (JointState(at_end[0]), JointState(at_end[1]))
-            gen.set_goal(PlannedPath(np.array([at_end[0]]), np.array([at_end[1]])))   # hold there
+            gen.set_goal(PlannedPath(np.array([at_end[0]]), np.array([at_end[1]])) if as_target else Stop())
         else:
             commanded = engine.commanded(self.period_s)
             gen.state = tuple(JointState(p, v, a) for p, v, a in zip(
