@@ -57,7 +57,8 @@ LAYERS: list[tuple[str, ...]] = [
     (f"{C}.sequence", f"{C}.live"),                    # sequence files; the online generator
     (f"{C}.report",),                                  # plots and descriptions the CLI and the web share
     (f"{C}.runtime",),                                 # running on a bus: session, loop, Head
-    (f"{C}.network", f"{C}.rotator", f"{C}.web"),      # the services: Zenoh, rotctld, the web console
+    (f"{C}.network", f"{C}.rotator", f"{C}.web", f"{C}.simcam"),   # the services: Zenoh, rotctld, the web
+    # console, the simulated camera
     (f"{C}.cli",),                                     # the command line
     (C, f"{C}.__main__"),                              # the public facade; `python -m`
 ]

@@ -1,7 +1,9 @@
 """`pantilt sim`: serve the configured servos on an emulated bus behind a pseudo-terminal.
 
 Prints the pty path as the first line of stdout (flushed) so a script can read it, optionally
-links it at --link PATH (removed at exit), and serves until SIGINT/SIGTERM, then exits 0.
+links it at --link PATH (removed at exit), and serves until SIGINT/SIGTERM, then exits 0. With
+--camera HOST:PORT it also serves a simulated camera on the emulated head (controller/simcam/) and
+prints the stream's http:// URL as the second line.
 
 A link is owned through `PATH.pid` ("pantilt sim PID PTY"), written next to it: a link whose owner
 is still a running `pantilt sim` is never taken over (that would cut its clients off, and delete the
@@ -21,6 +23,7 @@ from pantilt.sim.faults import SCHEDULED_KINDS, FaultConfig, FaultSpecError, par
 
 from ...errors import BusError, UsageError
 from ...runtime.sim_factory import sim_bus_for
+from ..sim_camera import add_camera_arguments, prepare_camera
 from .common import add_config_argument, load_head_config
 
 
@@ -75,6 +78,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=None, help="seed of the fault random draws")
     parser.add_argument("--stats", action="store_true",
                         help="at exit, print on stderr how long the emulator took per request")
+    add_camera_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -95,10 +99,12 @@ def run(args: argparse.Namespace) -> int:
                              scheduled=args.fault, seed=args.seed)
     except FaultSpecError as err:   # the flags' own checks come first; this is the emulator's word
         raise UsageError(str(err)) from err
+    bus = sim_bus_for(head, faults, wire_timing=args.wire_timing, match_baud=args.match_baud)
+    # the camera's flags, scene file and address are checked before anything is served
+    camera = prepare_camera(args, head, bus, warn=lambda text: print(f"pantilt sim: {text}", file=sys.stderr))
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     _raise_priority()
-    bus = sim_bus_for(head, faults, wire_timing=args.wire_timing, match_baud=args.match_baud)
     linked = False
     try:
         bus.start()
@@ -106,6 +112,8 @@ def run(args: argparse.Namespace) -> int:
             _claim_link(args.link, bus.port_path)
             linked = True
         print(bus.port_path, flush=True)
+        if camera is not None:
+            print(camera.start().url, flush=True)
         servos = ", ".join(f"{j.name} ID {j.servo_id} {j.model}" for j in head.joints)
         print(f"pantilt sim: serving {servos} on {bus.port_path}"
               + (f" (link {args.link})" if linked else "") + "; Ctrl-C to stop", file=sys.stderr, flush=True)
@@ -115,6 +123,8 @@ def run(args: argparse.Namespace) -> int:
     except OSError as err:
         raise UsageError(f"cannot serve the simulated bus: {err}") from err
     finally:
+        if camera is not None:
+            camera.close()
         bus.close()
         if args.stats:
             _print_stats(bus)
