@@ -1,6 +1,6 @@
 """What the simulated camera looks at: a target moving along a path in the base frame (`--scene FILE.yaml`).
 
-    target: {kind: aruco, dictionary: DICT_4X4_50, id: 7, size_m: 0.3}   # or {kind: ball, color: [255, 64, 0], size_m: 0.3}
+    target: {kind: aruco, dictionary: DICT_4X4_50, id: 7, size_m: 0.3}   # or {kind: ball, color: [255, 64, 0]}
     path:                        # base-frame direction and distance, linear in between, held after the last
       - {t: 0, pan: -40, tilt: 10, distance_m: 3}
       - {t: 8, pan: 40, tilt: 20, distance_m: 3, pan_dps: -5}   # rates: on the last point only

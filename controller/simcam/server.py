@@ -144,8 +144,9 @@ class _CameraRequest(http.server.BaseHTTPRequestHandler):
             index = int(text)
         record = self.camera.frames.truth(index)
         if record is None:
-            return self._error(404 if index is not None else 503,
-                               "no frame yet" if index is None else f"frame {index} is not served yet or no longer kept")
+            if index is None:
+                return self._error(503, "no frame yet")
+            return self._error(404, f"frame {index} is not served yet or no longer kept")
         self._reply(200, "application/json", json.dumps(record).encode() + b"\n")
 
     # ---------------------------------------------------------------- streams
