@@ -1,0 +1,273 @@
+"""The simulated camera served over HTTP on the emulated head, read by OpenCV's FFmpeg capture as a
+real IP camera is: frames at the set rate, the marker where the truth says, a move seen as the
+projection says, latency, the server's refusals and its clean shutdown.
+
+Real time is the point here (a camera and a stream): every wait is on a condition with a generous
+deadline, and no assertion is about how long something took, only about what each frame shows and
+the time stamps the server gave it (a frame is never served before capture + latency)."""
+import contextlib
+import http.client
+import json
+import time
+import urllib.error
+import urllib.request
+
+import numpy as np
+import pytest
+from conftest import head_on
+from scipy.spatial.transform import Rotation
+
+from pantilt.controller import Head
+from pantilt.controller.settings.model import DEFAULT_HEAD
+from pantilt.controller.simcam.camera_model import CameraModel
+from pantilt.controller.simcam.frames import FrameClock
+from pantilt.controller.simcam.head_pose import servo_pose_source
+from pantilt.controller.simcam.scene import Scene, Target, Waypoint
+from pantilt.controller.simcam.server import BOUNDARY, CameraServer
+from pantilt.drivers.units import JointUnits
+from pantilt.sim.bus import SimBus
+
+cv2 = pytest.importorskip("cv2")
+pytestmark = pytest.mark.slow            # real-time streams and an HTTP server
+
+DEADLINE_S = 30.0
+SCENE = Scene(Target(dictionary="DICT_4X4_50", marker_id=7, size_m=0.3), (Waypoint(0.0, 5.0, 2.0, 3.0),))
+
+
+def wait_for(condition, what: str, deadline_s: float = DEADLINE_S):
+    """condition()'s first truthy value, polled until `deadline_s` passes (then the test fails)."""
+    end = time.monotonic() + deadline_s
+    while time.monotonic() < end:
+        value = condition()
+        if value:
+            return value
+        time.sleep(0.02)
+    pytest.fail(f"no {what} within {deadline_s:g} s")
+
+
+@contextlib.contextmanager
+def camera_on_emulator(*, fps=30.0, latency_s=0.0, scene=SCENE, model=CameraModel()):
+    """(SimBus, CameraServer) serving the default head's servos and a camera on it."""
+    with SimBus(specs_of_default_head()) as sim:
+        frames = FrameClock(model, scene, servo_pose_source(sim, DEFAULT_HEAD), fps=fps, latency_s=latency_s)
+        with CameraServer(frames, "127.0.0.1", 0) as server:
+            yield sim, server
+
+
+def specs_of_default_head():
+    from pantilt.controller.runtime.sim_factory import head_servo_specs
+    return head_servo_specs(DEFAULT_HEAD)
+
+
+def get_json(server: CameraServer, path: str):
+    host, port = server.address
+    try:
+        with urllib.request.urlopen(f"http://{host}:{port}{path}", timeout=10) as reply:
+            return reply.status, json.loads(reply.read())
+    except urllib.error.HTTPError as err:
+        with err:
+            return err.code, json.loads(err.read())
+
+
+def detect(image, marker_id=7):
+    d = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50)
+    corners, ids, _ = cv2.aruco.ArucoDetector(d, cv2.aruco.DetectorParameters()).detectMarkers(
+        cv2.cvtColor(image, cv2.COLOR_BGR2GRAY))
+    if ids is None or marker_id not in ids.ravel():
+        return None
+    return corners[list(ids.ravel()).index(marker_id)].reshape(4, 2).mean(axis=0)
+
+
+def reference_pixel(model: CameraModel, truth_target, pan_deg, tilt_deg):
+    """cv2.projectPoints of the target's true base-frame position, the camera posed by scipy."""
+    position = truth_target["distance_m"] * np.array(truth_target["direction_base"])
+    optical = np.array([[0, -1, 0], [0, 0, -1], [1, 0, 0]], float) @ \
+        Rotation.from_euler("ZY", [pan_deg, -tilt_deg], degrees=True).as_matrix().T
+    rvec, _ = cv2.Rodrigues(optical)
+    pixel, _ = cv2.projectPoints(position.reshape(1, 1, 3), rvec, np.zeros(3), model.camera_matrix(),
+                                 model.dist_coeffs())
+    return pixel.reshape(2)
+
+
+class Capture:
+    """cv2.VideoCapture on the FFmpeg backend, released at the end of the block."""
+
+    def __init__(self, url: str):
+        self.cap = cv2.VideoCapture(url, cv2.CAP_FFMPEG)
+
+    def __enter__(self):
+        assert self.cap.isOpened(), "OpenCV did not open the stream"
+        return self
+
+    def __exit__(self, *exc):
+        self.cap.release()
+
+    def read(self):
+        ok, image = self.cap.read()
+        assert ok, "OpenCV could not read a frame"
+        return image
+
+
+def test_opencv_opens_the_stream_and_reads_frames_at_the_set_rate():
+    fps = 20.0
+    with camera_on_emulator(fps=fps) as (_, server):
+        with Capture(server.url) as capture:
+            first = get_json(server, "/truth")[1]
+            images = [capture.read() for _ in range(40)]
+            last = get_json(server, "/truth")[1]
+        assert all(image.shape == (480, 640, 3) for image in images)
+        frames = server.frames
+        # each frame is on the rate's grid and never early: index k is captured at start + k / fps or later
+        for record in (first, last):
+            assert record["capture_s"] >= frames.start_s + record["frame"] / fps - 1e-6
+        # the frames OpenCV read were published between the two readings of /truth: the server
+        # published at most one frame per slot meanwhile, and OpenCV got (nearly) all of them
+        published = last["frame"] - first["frame"]
+        assert published >= len(images) - 2 - frames.dropped
+        assert frames.captured >= len(images)
+
+
+def test_with_the_head_still_opencv_finds_the_marker_at_the_true_pixel():
+    with camera_on_emulator() as (_, server), Capture(server.url) as capture:
+        image = capture.read()
+        status, truth = get_json(server, "/truth")
+    assert status == 200
+    assert truth["head"] == {"pan_deg": 0.0, "tilt_deg": 0.0}
+    found = detect(image)
+    assert found is not None, "no marker 7 in the frame"
+    np.testing.assert_allclose(found, truth["target"]["pixel"], atol=1.0)
+    np.testing.assert_allclose(truth["target"]["pixel"], reference_pixel(CameraModel(), truth["target"], 0.0, 0.0),
+                               atol=1e-3)
+    assert found[0] < 319.5 and found[1] < 239.5       # 5 deg left and 2 deg up of the boresight
+
+
+def test_after_a_move_the_marker_moves_as_the_projection_says():
+    model = CameraModel()
+    with camera_on_emulator() as (sim, server):
+        with Capture(server.url) as capture:
+            before = detect(capture.read())
+        with Head.open(head_on(sim.port_path)) as head:
+            head.move_to(pan_deg=12.0, tilt_deg=-6.0, speed_dps=90.0)
+            # the servos end their profile within a tick of the goal: wait for a frame captured there
+            wait_for(lambda: (lambda h: abs(h["pan_deg"] - 12.0) < 0.1 and abs(h["tilt_deg"] + 6.0) < 0.1)(
+                get_json(server, "/truth")[1]["head"]), "frame at the goal")
+            status = head.status()
+        pan, tilt = status.joints["pan"].angle_deg, status.joints["tilt"].angle_deg
+        # a new connection starts at the latest frame: one captured at the goal (the head holds still)
+        with Capture(server.url) as capture:
+            after = detect(capture.read())
+            truth = get_json(server, "/truth")[1]
+    assert truth["head"]["pan_deg"] == pytest.approx(pan, abs=1e-9)      # the read-back the driver sees
+    assert truth["head"]["tilt_deg"] == pytest.approx(tilt, abs=1e-9)
+    np.testing.assert_allclose(after, reference_pixel(model, truth["target"], pan, tilt), atol=1.0)
+    # panning left 12 deg moves a target right; tilting down 6 deg moves it up
+    assert after[0] - before[0] > 100 and before[1] - after[1] > 40
+
+
+def read_parts(server: CameraServer, count: int):
+    """(headers, jpeg, arrival monotonic s) of `count` parts of /stream.mjpg, read by hand."""
+    host, port = server.address
+    connection = http.client.HTTPConnection(host, port, timeout=10)
+    try:
+        connection.request("GET", "/stream.mjpg")
+        reply = connection.getresponse()
+        assert reply.status == 200
+        assert reply.getheader("Content-Type") == f"multipart/x-mixed-replace; boundary={BOUNDARY}"
+        parts = []
+        for _ in range(count):
+            assert reply.readline().strip() == f"--{BOUNDARY}".encode()
+            headers = {}
+            while (line := reply.readline().strip()):
+                name, _, value = line.decode().partition(":")
+                headers[name.strip().lower()] = value.strip()
+            jpeg = reply.read(int(headers["content-length"]))
+            arrival = time.monotonic()
+            assert reply.read(2) == b"\r\n"
+            parts.append((headers, jpeg, arrival))
+        return parts
+    finally:
+        connection.close()
+
+
+def test_a_frame_shows_the_pose_at_its_capture_and_is_served_a_latency_later():
+    latency_s = 0.3
+    with camera_on_emulator(latency_s=latency_s) as (sim, server):
+        pan = sim.servo(1)
+        units = JointUnits.of(DEFAULT_HEAD.pan)
+        # the pan servo turns on its own, slowly (Profile Velocity 5 = 6.9 deg/s): every frame differs
+        pan.write_register("Profile Velocity", 5)
+        pan.write_register("Torque Enable", 1)
+        pan.write_register("Goal Position", units.deg_to_ticks(40.0))
+        parts = read_parts(server, 20)
+        truths = {int(h["x-frame-index"]): get_json(server, f"/truth?frame={h['x-frame-index']}")[1]
+                  for h, _, _ in parts}
+    captures = sorted((t["capture_s"], t["target"]["pixel"]) for t in truths.values())
+    for headers, jpeg, arrival in parts:
+        truth = truths[int(headers["x-frame-index"])]
+        assert float(headers["x-capture-time"]) == pytest.approx(truth["capture_s"], abs=1e-6)
+        assert arrival >= truth["capture_s"] + latency_s          # never served before its latency
+        found = detect(cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR))
+        assert found is not None
+        # what the frame shows is the truth at its capture (the pose then), to a pixel ...
+        np.testing.assert_allclose(found, truth["target"]["pixel"], atol=1.0)
+        # ... not the pose when it was served: a frame captured then shows the target elsewhere
+        later = [pixel for capture_s, pixel in captures if capture_s >= truth["capture_s"] + latency_s]
+        if later:
+            assert abs(found[0] - later[0][0]) > 5.0
+    assert any(t["capture_s"] >= captures[0][0] + latency_s for t in truths.values())   # compared at least once
+
+
+def test_bad_requests_are_answered_and_the_server_keeps_serving():
+    with camera_on_emulator() as (_, server):
+        wait_for(lambda: get_json(server, "/truth")[0] == 200, "first frame")
+        assert get_json(server, "/nothing") == (404, {"error": "no such path '/nothing'; try /stream.mjpg, "
+                                                             "/frame.jpg, /truth, /truth.ndjson"})
+        status, body = get_json(server, "/truth?frame=abc")
+        assert status == 400 and "frame must be a frame index" in body["error"]
+        status, body = get_json(server, "/truth?when=now")
+        assert status == 400 and "unknown query field 'when'" in body["error"]
+        status, body = get_json(server, "/truth?frame=99999999")
+        assert status == 404 and "not served yet" in body["error"]
+        host, port = server.address
+        request = urllib.request.Request(f"http://{host}:{port}/truth", data=b"{}", method="POST")
+        with pytest.raises(urllib.error.HTTPError) as refused:
+            urllib.request.urlopen(request, timeout=10)
+        refused.value.close()
+        assert refused.value.code == 405
+        with urllib.request.urlopen(f"http://{host}:{port}/frame.jpg", timeout=10) as reply:
+            image = cv2.imdecode(np.frombuffer(reply.read(), np.uint8), cv2.IMREAD_COLOR)
+        assert image.shape == (480, 640, 3) and detect(image) is not None
+
+
+def test_truth_stream_has_every_frame_in_order():
+    with camera_on_emulator(fps=15.0) as (_, server):
+        host, port = server.address
+        connection = http.client.HTTPConnection(host, port, timeout=10)
+        try:
+            connection.request("GET", "/truth.ndjson")
+            reply = connection.getresponse()
+            records = [json.loads(reply.readline()) for _ in range(10)]
+        finally:
+            connection.close()
+    indices = [r["frame"] for r in records]
+    assert indices == sorted(set(indices))
+    assert all(r["target"]["id"] == 7 and r["target"]["in_view"] for r in records)
+
+
+def test_close_ends_open_streams_and_a_stalled_client():
+    with camera_on_emulator(fps=30.0) as (_, server):
+        capture = cv2.VideoCapture(server.url, cv2.CAP_FFMPEG)
+        host, port = server.address
+        stalled = http.client.HTTPConnection(host, port, timeout=20)   # asks for the stream, never reads it
+        try:
+            assert capture.isOpened() and capture.read()[0]
+            stalled.request("GET", "/stream.mjpg")
+            reply = stalled.getresponse()
+            wait_for(lambda: server.frames.captured > 30, "a second of frames")
+            server.close()        # returns with both connected; the leak check: no thread or socket left
+            server.close()        # idempotent
+            reply.read()          # what was sent, then the end: the server closed the stream
+            assert reply.isclosed()
+        finally:
+            stalled.close()
+            capture.release()
