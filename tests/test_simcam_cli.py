@@ -4,10 +4,10 @@ import signal
 import subprocess
 import sys
 
+import cv2
 import pytest
 from cli_run import run_in_process
 
-cv2 = pytest.importorskip("cv2")
 pytestmark = pytest.mark.slow
 
 

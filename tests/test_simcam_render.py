@@ -2,17 +2,17 @@
 forms, what it renders against OpenCV's own ArUco detector and the truth, and its scene files."""
 import math
 
+import cv2
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
+from simcam_helpers import centre_of, detect_markers
 
 from pantilt.controller.errors import ConfigError
 from pantilt.controller.simcam.camera_model import CameraModel
 from pantilt.controller.simcam.frames import truth_of
 from pantilt.controller.simcam.render import Renderer
 from pantilt.controller.simcam.scene import Scene, Target, Waypoint, load_scene
-
-cv2 = pytest.importorskip("cv2")
 
 DISTORTED = CameraModel(distortion=(-0.12, 0.03, 0.001, -0.0015, 0.0), mount_rpy_deg=(1.5, -2.0, 3.0),
                         offset_m=(0.05, -0.02, 0.08))
@@ -68,13 +68,6 @@ def test_axes_and_mount_by_closed_forms():
     assert pitched == pytest.approx([model.cx, model.cy - fx * math.tan(math.radians(5))])
 
 
-def _detect(image, dictionary="DICT_4X4_50"):
-    d = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, dictionary))
-    corners, ids, _ = cv2.aruco.ArucoDetector(d, cv2.aruco.DetectorParameters()).detectMarkers(
-        cv2.cvtColor(image, cv2.COLOR_BGR2GRAY))
-    return {int(i): c.reshape(4, 2) for i, c in zip(ids.ravel(), corners)} if ids is not None else {}
-
-
 @pytest.mark.parametrize("model", [CameraModel(), DISTORTED], ids=["pinhole", "distorted"])
 def test_opencv_finds_the_marker_where_the_truth_says(model):
     scene = Scene(Target(dictionary="DICT_5X5_100", marker_id=42, size_m=0.25),
@@ -82,10 +75,10 @@ def test_opencv_finds_the_marker_where_the_truth_says(model):
     renderer = Renderer(model, scene)
     for pan, tilt in ((0.0, 0.0), (15.0, -10.0), (-3.0, 6.0)):
         truth, position = truth_of(model, renderer, scene, pan, tilt, 0.0)
-        found = _detect(renderer.render(pan, tilt, position), "DICT_5X5_100")
+        found = detect_markers(renderer.render(pan, tilt, position), "DICT_5X5_100")
         assert list(found) == [42]
-        np.testing.assert_allclose(found[42].mean(axis=0), truth["target"]["pixel"], atol=1.0)
-        np.testing.assert_allclose(found[42], truth["target"]["corners_px"], atol=1.5)   # same order, same place
+        np.testing.assert_allclose(centre_of(found[42]), truth["target"]["pixel"], atol=0.5)
+        np.testing.assert_allclose(found[42], truth["target"]["corners_px"], atol=1.0)   # same order, same place
         np.testing.assert_allclose(truth["target"]["pixel"], reference_pixels(model, position, pan, tilt)[0],
                                    atol=1e-3)
 

@@ -12,10 +12,12 @@ import time
 import urllib.error
 import urllib.request
 
+import cv2
 import numpy as np
 import pytest
 from conftest import head_on
 from scipy.spatial.transform import Rotation
+from simcam_helpers import centre_of, detect_markers
 
 from pantilt.controller import Head
 from pantilt.controller.settings.model import DEFAULT_HEAD
@@ -27,7 +29,6 @@ from pantilt.controller.simcam.server import BOUNDARY, CameraServer
 from pantilt.drivers.units import JointUnits
 from pantilt.sim.bus import SimBus
 
-cv2 = pytest.importorskip("cv2")
 pytestmark = pytest.mark.slow            # real-time streams and an HTTP server
 
 DEADLINE_S = 30.0
@@ -70,12 +71,9 @@ def get_json(server: CameraServer, path: str):
 
 
 def detect(image, marker_id=7):
-    d = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50)
-    corners, ids, _ = cv2.aruco.ArucoDetector(d, cv2.aruco.DetectorParameters()).detectMarkers(
-        cv2.cvtColor(image, cv2.COLOR_BGR2GRAY))
-    if ids is None or marker_id not in ids.ravel():
-        return None
-    return corners[list(ids.ravel()).index(marker_id)].reshape(4, 2).mean(axis=0)
+    """The centre of marker `marker_id` in a BGR image (None: not found)."""
+    corners = detect_markers(image).get(marker_id)
+    return None if corners is None else centre_of(corners)
 
 
 def reference_pixel(model: CameraModel, truth_target, pan_deg, tilt_deg):
@@ -108,23 +106,31 @@ class Capture:
         return image
 
 
-def test_opencv_opens_the_stream_and_reads_frames_at_the_set_rate():
+def test_opencv_opens_the_stream_and_reads_every_frame_at_the_set_rate():
     fps = 20.0
-    with camera_on_emulator(fps=fps) as (_, server):
+    # the target crosses at 4 deg/s: ~2 px a frame, so each image tells which frame it is
+    crossing = Scene(SCENE.target, (Waypoint(0.0, -20.0, 0.0, 3.0, pan_dps=4.0),))
+    with camera_on_emulator(fps=fps, scene=crossing) as (_, server):
         with Capture(server.url) as capture:
-            first = get_json(server, "/truth")[1]
-            images = [capture.read() for _ in range(40)]
-            last = get_json(server, "/truth")[1]
-        assert all(image.shape == (480, 640, 3) for image in images)
+            found = [detect(capture.read()) for _ in range(30)]
+        last = get_json(server, "/truth")[1]["frame"]
+        truths = [get_json(server, f"/truth?frame={k}") for k in range(max(0, last - 300), last + 1)]
         frames = server.frames
-        # each frame is on the rate's grid and never early: index k is captured at start + k / fps or later
-        for record in (first, last):
-            assert record["capture_s"] >= frames.start_s + record["frame"] / fps - 1e-6
-        # the frames OpenCV read were published between the two readings of /truth: the server
-        # published at most one frame per slot meanwhile, and OpenCV got (nearly) all of them
-        published = last["frame"] - first["frame"]
-        assert published >= len(images) - 2 - frames.dropped
-        assert frames.captured >= len(images)
+    kept = [t for status, t in truths if status == 200]
+    assert all(f is not None for f in found), "a frame without the marker"
+    pixels = np.array([t["target"]["pixel"] for t in kept])
+    seen = []
+    for u, v in found:
+        nearest = int(np.argmin(np.abs(pixels[:, 0] - u)))
+        assert abs(pixels[nearest, 0] - u) < 0.8 and abs(pixels[nearest, 1] - v) < 1.0
+        seen.append(kept[nearest])
+    indices = [t["frame"] for t in seen]
+    # OpenCV got distinct frames in their order, most of them one slot apart: the set rate
+    assert indices == sorted(set(indices)), indices
+    assert np.median(np.diff(indices)) == 1, indices
+    # each on the rate's grid and never early: frame k is captured at start + k / fps or later
+    for t in seen:
+        assert t["capture_s"] >= frames.start_s + t["frame"] / fps - 1e-6
 
 
 def test_with_the_head_still_opencv_finds_the_marker_at_the_true_pixel():

@@ -30,6 +30,7 @@ log = logging.getLogger(__name__)
 PoseSource = Callable[[], tuple[float, float]]      # () -> (pan_deg, tilt_deg) as the joints are now
 TRUTH_HISTORY = 600                                  # frames whose truth `/truth?frame=N` still has
 JPEG_QUALITY = 90
+STREAM_SLACK_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -77,8 +78,10 @@ class FrameClock:
         self.model, self.scene, self.pose = model, scene, pose
         self.fps, self.latency_s, self.clock = float(fps), float(latency_s), clock
         self.renderer = Renderer(model, scene, noise_sigma=noise_sigma, seed=seed)
-        # enough JPEGs for every frame still in its latency, and a few to spare; truth for longer
-        self._frames: collections.deque[Frame] = collections.deque(maxlen=int(math.ceil(fps * latency_s)) + 4)
+        # JPEGs of every frame still in its latency and of the last STREAM_SLACK_S served (a stream
+        # that fell behind less than that misses no frame; further behind, it skips to the oldest kept)
+        self._frames: collections.deque[Frame] = collections.deque(
+            maxlen=int(math.ceil(fps * (latency_s + STREAM_SLACK_S))) + 4)
         self._truth: collections.deque[dict[str, Any]] = collections.deque(maxlen=TRUTH_HISTORY)
         self._changed = threading.Condition()
         self._stopping = threading.Event()
