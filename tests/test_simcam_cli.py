@@ -1,5 +1,6 @@
 """`pantilt sim --camera HOST:PORT`: the URL on the line after the pty path, OpenCV opening it, the
 refusals (one line, exit 2, nothing served) and the warning for an address beyond the loopback."""
+import re
 import signal
 import subprocess
 import sys
@@ -31,7 +32,7 @@ def test_the_url_follows_the_pty_and_opencv_reads_it(tmp_path):
     scene.write_text("target: {kind: aruco, dictionary: DICT_4X4_50, id: 3, size_m: 0.3}\n"
                      "path: [{t: 0, pan: 0, tilt: 0, distance_m: 3}]\n")
     proc = _start("--camera", "127.0.0.1:0", "--scene", str(scene), "--camera-fps", "15",
-                  "--camera-latency-ms", "50", "--camera-noise", "2")
+                  "--camera-latency-ms", "50", "--camera-noise", "2", "--stats")
     try:
         pty = proc.stdout.readline().strip()
         url = proc.stdout.readline().strip()
@@ -49,6 +50,9 @@ def test_the_url_follows_the_pty_and_opencv_reads_it(tmp_path):
     finally:
         rc, stderr = _stop(proc)
     assert rc == 0 and "Traceback" not in stderr
+    counts = re.search(r"^pantilt sim: camera: (\d+) frames captured, (\d+) slots skipped \(too busy\), 0 failed$",
+                       stderr, re.M)
+    assert counts and int(counts[1]) >= 1, stderr
 
 
 @pytest.mark.contract

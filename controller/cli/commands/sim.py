@@ -77,7 +77,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="servos answer only when the client's pty speed matches their Baud Rate")
     parser.add_argument("--seed", type=int, default=None, help="seed of the fault random draws")
     parser.add_argument("--stats", action="store_true",
-                        help="at exit, print on stderr how long the emulator took per request")
+                        help="at exit, print on stderr how long the emulator took per request (with --camera, "
+                             "also how many frames it captured and skipped)")
     add_camera_arguments(parser)
 
 
@@ -128,6 +129,10 @@ def run(args: argparse.Namespace) -> int:
         bus.close()
         if args.stats:
             _print_stats(bus)
+            if camera is not None:
+                frames = camera.frames
+                print(f"pantilt sim: camera: {frames.captured} frames captured, {frames.dropped} slots skipped "
+                      f"(too busy), {frames.failed} failed", file=sys.stderr, flush=True)
         if linked:
             _release_link(args.link, bus.port_path)
         for sig, handler in previous.items():
