@@ -20,6 +20,7 @@ from scipy.spatial.transform import Rotation
 from simcam_helpers import centre_of, detect_markers
 
 from pantilt.controller import Head
+from pantilt.controller.runtime.sim_factory import head_servo_specs
 from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.controller.simcam.camera_model import CameraModel
 from pantilt.controller.simcam.frames import FrameClock
@@ -49,15 +50,10 @@ def wait_for(condition, what: str, deadline_s: float = DEADLINE_S):
 @contextlib.contextmanager
 def camera_on_emulator(*, fps=30.0, latency_s=0.0, scene=SCENE, model=CameraModel()):
     """(SimBus, CameraServer) serving the default head's servos and a camera on it."""
-    with SimBus(specs_of_default_head()) as sim:
+    with SimBus(head_servo_specs(DEFAULT_HEAD)) as sim:
         frames = FrameClock(model, scene, servo_pose_source(sim, DEFAULT_HEAD), fps=fps, latency_s=latency_s)
         with CameraServer(frames, "127.0.0.1", 0) as server:
             yield sim, server
-
-
-def specs_of_default_head():
-    from pantilt.controller.runtime.sim_factory import head_servo_specs
-    return head_servo_specs(DEFAULT_HEAD)
 
 
 def get_json(server: CameraServer, path: str):
@@ -200,14 +196,16 @@ def test_a_frame_shows_the_pose_at_its_capture_and_is_served_a_latency_later():
     with camera_on_emulator(latency_s=latency_s) as (sim, server):
         pan = sim.servo(1)
         units = JointUnits.of(DEFAULT_HEAD.pan)
-        # the pan servo turns on its own, slowly (Profile Velocity 5 = 6.9 deg/s): every frame differs
-        pan.write_register("Profile Velocity", 5)
+        # the pan servo turns on its own, slowly (Profile Velocity 2 = 2.7 deg/s, for 9 s): the marker
+        # (5 deg left) moves ~27 px/s across the picture and stays in it
+        pan.write_register("Profile Velocity", 2)
         pan.write_register("Torque Enable", 1)
-        pan.write_register("Goal Position", units.deg_to_ticks(40.0))
+        pan.write_register("Goal Position", units.deg_to_ticks(25.0))
         parts = read_parts(server, 20)
         truths = {int(h["x-frame-index"]): get_json(server, f"/truth?frame={h['x-frame-index']}")[1]
                   for h, _, _ in parts}
-    captures = sorted((t["capture_s"], t["target"]["pixel"]) for t in truths.values())
+    captures = sorted((t["capture_s"], t["target"]["pixel"], t["head"]["pan_deg"]) for t in truths.values())
+    compared = 0
     for headers, jpeg, arrival in parts:
         truth = truths[int(headers["x-frame-index"])]
         assert float(headers["x-capture-time"]) == pytest.approx(truth["capture_s"], abs=1e-6)
@@ -217,10 +215,12 @@ def test_a_frame_shows_the_pose_at_its_capture_and_is_served_a_latency_later():
         # what the frame shows is the truth at its capture (the pose then), to a pixel ...
         np.testing.assert_allclose(found, truth["target"]["pixel"], atol=1.0)
         # ... not the pose when it was served: a frame captured then shows the target elsewhere
-        later = [pixel for capture_s, pixel in captures if capture_s >= truth["capture_s"] + latency_s]
-        if later:
-            assert abs(found[0] - later[0][0]) > 5.0
-    assert any(t["capture_s"] >= captures[0][0] + latency_s for t in truths.values())   # compared at least once
+        later = [(pixel, pan_deg) for capture_s, pixel, pan_deg in captures
+                 if capture_s >= truth["capture_s"] + latency_s]
+        if later and abs(later[0][1] - truth["head"]["pan_deg"]) > 0.5:      # the head moved meanwhile
+            assert abs(found[0] - later[0][0][0]) > 4.0
+            compared += 1
+    assert compared > 0
 
 
 def test_bad_requests_are_answered_and_the_server_keeps_serving():
