@@ -23,10 +23,9 @@ from pantilt.controller import Head
 from pantilt.controller.runtime.sim_factory import head_servo_specs
 from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.controller.simcam.camera_model import CameraModel
-from pantilt.controller.simcam.frames import FrameClock
-from pantilt.controller.simcam.head_pose import servo_pose_source
+from pantilt.controller.simcam.on_bus import camera_on_bus
 from pantilt.controller.simcam.scene import Scene, Target, Waypoint
-from pantilt.controller.simcam.server import BOUNDARY, CameraServer
+from pantilt.controller.simcam.server import BOUNDARY, MAX_STREAMS, CameraServer
 from pantilt.drivers.units import JointUnits
 from pantilt.sim.bus import SimBus
 
@@ -51,8 +50,7 @@ def wait_for(condition, what: str, deadline_s: float = DEADLINE_S):
 def camera_on_emulator(*, fps=30.0, latency_s=0.0, scene=SCENE, model=CameraModel()):
     """(SimBus, CameraServer) serving the default head's servos and a camera on it."""
     with SimBus(head_servo_specs(DEFAULT_HEAD)) as sim:
-        frames = FrameClock(model, scene, servo_pose_source(sim, DEFAULT_HEAD), fps=fps, latency_s=latency_s)
-        with CameraServer(frames, "127.0.0.1", 0) as server:
+        with camera_on_bus(sim, DEFAULT_HEAD, model=model, scene=scene, fps=fps, latency_s=latency_s) as server:
             yield sim, server
 
 
@@ -243,6 +241,39 @@ def test_bad_requests_are_answered_and_the_server_keeps_serving():
         with urllib.request.urlopen(f"http://{host}:{port}/frame.jpg", timeout=10) as reply:
             image = cv2.imdecode(np.frombuffer(reply.read(), np.uint8), cv2.IMREAD_COLOR)
         assert image.shape == (480, 640, 3) and detect(image) is not None
+
+
+def test_streams_beyond_the_limit_are_refused_and_the_camera_keeps_serving():
+    with camera_on_emulator(fps=5.0) as (_, server):
+        wait_for(lambda: get_json(server, "/truth")[0] == 200, "first frame")
+        host, port = server.address
+        connections = [http.client.HTTPConnection(host, port, timeout=10) for _ in range(MAX_STREAMS + 1)]
+        replies = []
+        try:
+            for connection in connections:
+                connection.request("GET", "/truth.ndjson")
+                replies.append(connection.getresponse())
+            statuses = [reply.status for reply in replies]
+            assert statuses == [200] * MAX_STREAMS + [503]
+            assert json.loads(replies[-1].read()) == {"error": f"already serving {MAX_STREAMS} streams"}
+            assert get_json(server, "/truth")[0] == 200
+        finally:
+            for reply in replies:
+                reply.close()
+            for connection in connections:
+                connection.close()
+        # the places come back once their clients leave
+        wait_for(lambda: stream_status(server) == 200, "a stream place freed")
+
+
+def stream_status(server: CameraServer) -> int:
+    connection = http.client.HTTPConnection(*server.address, timeout=10)
+    try:
+        connection.request("GET", "/truth.ndjson")
+        with connection.getresponse() as reply:
+            return reply.status
+    finally:
+        connection.close()
 
 
 def test_truth_stream_has_every_frame_in_order():

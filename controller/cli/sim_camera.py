@@ -84,18 +84,15 @@ def prepare_camera(args: argparse.Namespace, head: HeadConfig, bus: Any, warn: C
         import cv2  # noqa: F401 - checked here so that the message names the extra
     except ImportError:
         raise UsageError("--camera needs OpenCV: pip install 'pantilt[camera]'") from None
-    from ..simcam.frames import FrameClock
-    from ..simcam.head_pose import servo_pose_source
+    from ..simcam.on_bus import camera_on_bus
     from ..simcam.scene import Scene, load_scene
-    from ..simcam.server import CameraServer
 
     scene = load_scene(args.scene) if args.scene else Scene()
-    model = camera_model_for(head)
-    latency_s = model.latency_s if args.camera_latency_ms is None else args.camera_latency_ms / 1000.0
-    frames = FrameClock(model, scene, servo_pose_source(bus, head), fps=args.camera_fps, latency_s=latency_s,
-                        noise_sigma=args.camera_noise, seed=args.seed or 0)
+    latency_s = None if args.camera_latency_ms is None else args.camera_latency_ms / 1000.0
     try:
-        server = CameraServer(frames, host, port)
+        server = camera_on_bus(bus, head, model=camera_model_for(head), scene=scene, fps=args.camera_fps,
+                               latency_s=latency_s, noise_sigma=args.camera_noise, seed=args.seed or 0,
+                               host=host, port=port)
     except OSError as err:
         raise UsageError(f"--camera {args.camera}: cannot listen there: {err.strerror or err}") from None
     if not loopback:
