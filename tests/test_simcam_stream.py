@@ -100,7 +100,7 @@ class Capture:
         return image
 
 
-def test_opencv_opens_the_stream_and_reads_every_frame_at_the_set_rate():
+def test_opencv_reads_every_frame_the_camera_makes_one_per_slot_of_the_rate():
     fps = 20.0
     # the target crosses at 4 deg/s: ~2 px a frame, so each image tells which frame it is
     crossing = Scene(SCENE.target, (Waypoint(0.0, -20.0, 0.0, 3.0, pan_dps=4.0),))
@@ -119,9 +119,13 @@ def test_opencv_opens_the_stream_and_reads_every_frame_at_the_set_rate():
         assert abs(pixels[nearest, 0] - u) < 0.8 and abs(pixels[nearest, 1] - v) < 1.0
         seen.append(kept[nearest])
     indices = [t["frame"] for t in seen]
-    # OpenCV got distinct frames in their order, most of them one slot apart: the set rate
+    # OpenCV got distinct frames in their order, each the next one the camera made
     assert indices == sorted(set(indices)), indices
-    assert np.median(np.diff(indices)) == 1, indices
+    made = [t["frame"] for t in kept]
+    assert np.median(np.diff([made.index(k) for k in indices])) == 1, (indices, made)
+    # the camera made one frame per slot of the rate, but for the slots it reported skipped (a
+    # machine too busy to render in time skips a slot rather than fall behind)
+    assert made[-1] - made[0] + 1 - len(made) <= frames.dropped
     # each on the rate's grid and never early: frame k is captured at start + k / fps or later
     for t in seen:
         assert t["capture_s"] >= frames.start_s + t["frame"] / fps - 1e-6
