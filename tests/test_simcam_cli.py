@@ -4,10 +4,14 @@ import re
 import signal
 import subprocess
 import sys
+import types
 
 import cv2
 import pytest
 from cli_run import run_in_process
+
+from pantilt.controller.cli.sim_camera import camera_model_for
+from pantilt.controller.simcam.camera_model import CameraModel
 
 pytestmark = pytest.mark.slow
 
@@ -97,3 +101,16 @@ def test_bad_camera_flags_are_one_line_and_exit_2(args, words):
     assert words in result.stderr, result.stderr
     assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr
     assert result.stdout == ""
+
+
+def test_the_configured_camera_is_the_one_simulated():
+    """A head whose configuration has a `camera:` section (`head.camera`) is simulated with it."""
+    configured = types.SimpleNamespace(width_px=800, height_px=600, fx_px=700.0, fy_px=710.0, cx_px=401.0,
+                                       cy_px=299.0, distortion=(-0.1, 0.01, 0.0, 0.0, 0.0),
+                                       mount_rpy_deg=(0.0, 0.8, -1.5), offset_m=(0.0, 0.0, 0.06), latency_s=0.1,
+                                       on_lost="hold")
+    model = camera_model_for(types.SimpleNamespace(camera=configured))
+    assert (model.width_px, model.height_px, model.fx, model.fy, model.cx, model.cy) == (800, 600, 700, 710, 401, 299)
+    assert (model.distortion, model.mount_rpy_deg, model.offset_m, model.latency_s) == (
+        (-0.1, 0.01, 0.0, 0.0, 0.0), (0.0, 0.8, -1.5), (0.0, 0.0, 0.06), 0.1)
+    assert camera_model_for(types.SimpleNamespace(camera=None)) == CameraModel()

@@ -171,7 +171,7 @@ def test_a_bad_scene_is_one_located_error(tmp_path, text, line, words):
 def test_the_camera_model_reads_the_configuration_keys():
     model = CameraModel.from_mapping({"width_px": 800, "height_px": 600, "fx_px": 700.0, "distortion": [0.1, 0, 0, 0],
                                       "mount_rpy_deg": [0, 1, 2], "offset_m": [0, 0, 0.1], "latency_s": 0.1})
-    assert (model.fx, model.fy, model.cx, model.cy) == (700.0, 700.0, 399.5, 299.5)
+    assert (model.fx, model.fy, model.cx, model.cy) == (700.0, 700.0, 400.0, 300.0)
     assert list(model.dist_coeffs()) == [0.1, 0, 0, 0, 0]
     with pytest.raises(ValueError, match="unknown camera keys \\['hfov'\\]"):
         CameraModel.from_mapping({"hfov": 60})

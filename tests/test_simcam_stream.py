@@ -142,7 +142,7 @@ def test_with_the_head_still_opencv_finds_the_marker_at_the_true_pixel():
     np.testing.assert_allclose(found, truth["target"]["pixel"], atol=1.0)
     np.testing.assert_allclose(truth["target"]["pixel"], reference_pixel(CameraModel(), truth["target"], 0.0, 0.0),
                                atol=1e-3)
-    assert found[0] < 319.5 and found[1] < 239.5       # 5 deg left and 2 deg up of the boresight
+    assert found[0] < CameraModel().cx and found[1] < CameraModel().cy    # 5 deg left and 2 deg up of the boresight
 
 
 def test_after_a_move_the_marker_moves_as_the_projection_says():

@@ -63,12 +63,20 @@ def parse_camera_address(text: str) -> tuple[str, int, bool]:
     return str(address), int(port_text), address.is_loopback
 
 
+CAMERA_FIELDS = ("width_px", "height_px", "fx_px", "fy_px", "cx_px", "cy_px", "distortion", "mount_rpy_deg",
+                 "offset_m", "latency_s")
+
+
 def camera_model_for(head: HeadConfig):
-    """The camera the head carries. Until the configuration's `camera:` section is read, the model's
-    defaults (640x480, 60 deg); then `CameraModel.from_mapping` of that section goes here."""
+    """The camera the head carries: its configuration's `camera:` section (`head.camera`, whose
+    fields have the simulator's names) when it has one, else the defaults (640x480, 60 deg)."""
     from ..simcam.camera_model import CameraModel
 
-    return CameraModel()
+    configured = getattr(head, "camera", None)
+    if configured is None:
+        return CameraModel()
+    return CameraModel.from_mapping({name: getattr(configured, name) for name in CAMERA_FIELDS
+                                     if getattr(configured, name, None) is not None})
 
 
 def prepare_camera(args: argparse.Namespace, head: HeadConfig, bus: Any, warn: Callable[[str], None]):

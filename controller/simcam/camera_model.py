@@ -41,8 +41,8 @@ class CameraModel:
     hfov_deg: float = 60.0
     fx_px: float | None = None          # None: from hfov_deg
     fy_px: float | None = None          # None: fx (square pixels)
-    cx_px: float | None = None          # None: the image centre, (width - 1) / 2
-    cy_px: float | None = None
+    cx_px: float | None = None          # None: the middle of the picture, width / 2 (as `camera:`)
+    cy_px: float | None = None          # None: height / 2
     distortion: tuple[float, ...] = ()  # OpenCV k1 k2 p1 p2 [k3]; () none
     mount_rpy_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
     offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -98,11 +98,11 @@ class CameraModel:
 
     @property
     def cx(self) -> float:
-        return float(self.cx_px) if self.cx_px is not None else (self.width_px - 1) / 2.0
+        return float(self.cx_px) if self.cx_px is not None else self.width_px / 2.0
 
     @property
     def cy(self) -> float:
-        return float(self.cy_px) if self.cy_px is not None else (self.height_px - 1) / 2.0
+        return float(self.cy_px) if self.cy_px is not None else self.height_px / 2.0
 
     def camera_matrix(self) -> np.ndarray:
         """OpenCV's K (3x3)."""
