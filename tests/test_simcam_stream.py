@@ -8,6 +8,8 @@ the time stamps the server gave it (a frame is never served before capture + lat
 import contextlib
 import http.client
 import json
+import os
+import threading
 import time
 import urllib.error
 import urllib.request
@@ -312,3 +314,17 @@ def test_close_ends_open_streams_and_a_stalled_client():
         finally:
             stalled.close()
             capture.release()
+
+
+def test_the_camera_threads_run_at_the_nice_value_asked_for():
+    """`pantilt sim --camera` runs the camera below the emulator and its clients (CAMERA_NICE)."""
+    before = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+    with SimBus(head_servo_specs(DEFAULT_HEAD)) as sim, camera_on_bus(sim, DEFAULT_HEAD, fps=5.0, nice=12) as server:
+        wait_for(lambda: get_json(server, "/truth")[0] == 200, "first frame")     # a request thread too
+        names = ("pantilt-simcam-frames", "pantilt-simcam-http")
+        threads = {t.name: t.native_id for t in threading.enumerate() if t.name in names}
+        assert set(threads) == set(names)
+        assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == before   # this thread: unchanged
+        expected = max(before, 12)                 # never raised above what the process has (a niced run)
+        assert {name: os.getpriority(os.PRIO_PROCESS, tid) for name, tid in threads.items()} == \
+            dict.fromkeys(names, expected)

@@ -14,6 +14,9 @@ from ..settings.model import HeadConfig
 MAX_FPS = 120.0
 MAX_CAMERA_LATENCY_MS = 10_000.0
 MAX_NOISE = 64.0
+# The camera's threads run below everything else: the emulator stands in for hardware and its
+# clients' control loops must not wait for a picture; a busy machine skips frames instead.
+CAMERA_NICE = 10
 _LISTEN = "expected HOST:PORT with an IP address or localhost, e.g. 127.0.0.1:8081 (port 0: any free one)"
 
 
@@ -89,9 +92,10 @@ def prepare_camera(args: argparse.Namespace, head: HeadConfig, bus: Any, warn: C
         return None
     host, port, loopback = parse_camera_address(args.camera)
     try:
-        import cv2  # noqa: F401 - checked here so that the message names the extra
+        import cv2
     except ImportError:
         raise UsageError("--camera needs OpenCV: pip install 'pantilt[camera]'") from None
+    cv2.setNumThreads(1)     # this process's: OpenCV's own worker threads would not run at CAMERA_NICE
     from ..simcam.on_bus import camera_on_bus
     from ..simcam.scene import Scene, load_scene
 
@@ -100,7 +104,7 @@ def prepare_camera(args: argparse.Namespace, head: HeadConfig, bus: Any, warn: C
     try:
         server = camera_on_bus(bus, head, model=camera_model_for(head), scene=scene, fps=args.camera_fps,
                                latency_s=latency_s, noise_sigma=args.camera_noise, seed=args.seed or 0,
-                               host=host, port=port)
+                               host=host, port=port, nice=CAMERA_NICE)
     except OSError as err:
         raise UsageError(f"--camera {args.camera}: cannot listen there: {err.strerror or err}") from None
     if not loopback:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import collections
 import logging
 import math
+import os
 import threading
 import time
 from dataclasses import dataclass
@@ -63,6 +64,19 @@ def truth_of(model: CameraModel, renderer: Renderer, scene: Scene, pan_deg: floa
     return {"head": {"pan_deg": pan_deg, "tilt_deg": tilt_deg}, "target": target}, position
 
 
+def lower_thread_priority(nice: int | None) -> None:
+    """Give the calling thread (Linux: threads have their own nice value, and the threads it starts
+    inherit it) the nice value `nice`, if it is lower priority than it has; elsewhere nothing."""
+    if nice is None:
+        return
+    try:
+        thread_id = threading.get_native_id()
+        if os.getpriority(os.PRIO_PROCESS, thread_id) < nice:
+            os.setpriority(os.PRIO_PROCESS, thread_id, nice)
+    except (OSError, AttributeError):
+        pass
+
+
 def _rounded(values, digits: int = 9) -> list[float]:
     return [round(float(v), digits) for v in values]
 
@@ -71,7 +85,8 @@ class FrameClock:
     """Captures frames on a thread (`start()` / `close()`, idempotent) and keeps the recent ones."""
 
     def __init__(self, model: CameraModel, scene: Scene, pose: PoseSource, *, fps: float, latency_s: float,
-                 noise_sigma: float = 0.0, seed: int = 0, clock: Callable[[], float] = time.monotonic):
+                 noise_sigma: float = 0.0, seed: int = 0, clock: Callable[[], float] = time.monotonic,
+                 nice: int | None = None):
         import cv2
 
         self._cv2 = cv2
@@ -88,6 +103,7 @@ class FrameClock:
         self._thread: threading.Thread | None = None
         self.start_s = 0.0
         self.captured = self.dropped = self.failed = 0
+        self.nice = nice               # the capture thread's own nice value (None: the process's)
 
     def start(self) -> "FrameClock":
         if self._thread is None:
@@ -148,6 +164,7 @@ class FrameClock:
 
     # ---------------------------------------------------------------- the capture thread
     def _run(self) -> None:
+        lower_thread_priority(self.nice)
         period_s = 1.0 / self.fps
         slot = 0
         while not self._stopping.is_set():

@@ -22,7 +22,7 @@ import threading
 import urllib.parse
 from typing import Any
 
-from .frames import Frame, FrameClock
+from .frames import Frame, FrameClock, lower_thread_priority
 
 log = logging.getLogger(__name__)
 BOUNDARY = "pantiltframe"
@@ -58,10 +58,13 @@ class CameraServer:
     def start(self) -> "CameraServer":
         if self._thread is None:
             self.frames.start()
-            self._thread = threading.Thread(target=self._httpd.serve_forever, kwargs={"poll_interval": 0.1},
-                                            name="pantilt-simcam-http", daemon=True)
+            self._thread = threading.Thread(target=self._serve, name="pantilt-simcam-http", daemon=True)
             self._thread.start()
         return self
+
+    def _serve(self) -> None:
+        lower_thread_priority(self.frames.nice)     # and the request threads it starts
+        self._httpd.serve_forever(poll_interval=0.1)
 
     def close(self) -> None:
         """Stop serving, end every stream, release the socket (idempotent)."""
