@@ -22,6 +22,7 @@ from scipy.spatial.transform import Rotation
 from simcam_helpers import centre_of, detect_markers
 
 from pantilt.controller import Head
+from pantilt.controller.cli.sim_camera import CAMERA_NICE
 from pantilt.controller.runtime.sim_factory import head_servo_specs
 from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.controller.simcam.camera_model import CameraModel
@@ -49,10 +50,11 @@ def wait_for(condition, what: str, deadline_s: float = DEADLINE_S):
 
 
 @contextlib.contextmanager
-def camera_on_emulator(*, fps=30.0, latency_s=0.0, scene=SCENE, model=CameraModel()):
+def camera_on_emulator(*, fps=30.0, latency_s=0.0, scene=SCENE, model=CameraModel(), nice=None):
     """(SimBus, CameraServer) serving the default head's servos and a camera on it."""
     with SimBus(head_servo_specs(DEFAULT_HEAD)) as sim:
-        with camera_on_bus(sim, DEFAULT_HEAD, model=model, scene=scene, fps=fps, latency_s=latency_s) as server:
+        with camera_on_bus(sim, DEFAULT_HEAD, model=model, scene=scene, fps=fps, latency_s=latency_s,
+                           nice=nice) as server:
             yield sim, server
 
 
@@ -149,7 +151,8 @@ def test_with_the_head_still_opencv_finds_the_marker_at_the_true_pixel():
 
 def test_after_a_move_the_marker_moves_as_the_projection_says():
     model = CameraModel()
-    with camera_on_emulator() as (sim, server):
+    # the camera below the head's control loop in this process, as `pantilt sim` runs it (CAMERA_NICE)
+    with camera_on_emulator(fps=15.0, nice=CAMERA_NICE) as (sim, server):
         with Capture(server.url) as capture:
             before = detect(capture.read())
         with Head.open(head_on(sim.port_path)) as head:
