@@ -28,6 +28,7 @@ from pantilt.drivers.units import JointUnits
 from ..errors import ConfigError
 from ..safe_text import brief_repr
 from . import yaml_reader
+from .camera_file import read_camera
 from .head_keys import (  # noqa: F401 - re-exported
     BAUD_RATES,
     JOINTS,
@@ -180,9 +181,11 @@ def _parse(text: str | bytes, path: str) -> HeadConfig:
         except BadValue as bad:
             raise reader.error(str(bad), top.lines["name"]) from None
     mount = _mount(reader, top.get("mount"))
+    camera, camera_lines = read_camera(reader, top.get("camera"))
     return HeadConfig(
         name=network_name,
         mount=mount,
+        camera=camera,
         bus=BusConfig(**bus),
         motion=MotionConfig(**motion),
         pan=JointConfig(name="pan", **{k: v for k, v in joints["pan"].items() if k != "name"}),
@@ -193,7 +196,7 @@ def _parse(text: str | bytes, path: str) -> HeadConfig:
                         for section, lines in (("bus", bus_lines), ("motion", motion_lines),
                                                ("joints.pan", joint_lines["pan"]),
                                                ("joints.tilt", joint_lines["tilt"]),
-                                               ("rotator", rotator_lines))
+                                               ("rotator", rotator_lines), ("camera", camera_lines))
                         for key, line in lines.items() if key != "_"),
     )
 

@@ -240,7 +240,7 @@ SCHEMA: dict[str, dict[str, Callable[[Any, str], Any]]] = {
     },
 }
 JOINTS = ("pan", "tilt")
-TOP = ("bus", "motion", "joints", "rotator", "name", "mount")
+TOP = ("bus", "motion", "joints", "rotator", "name", "mount", "camera")
 MOUNT = ("position_m", "yaw_deg", "pitch_deg", "roll_deg")
 
 # `rotator:` (pantilt rotctld): its scalar keys; `park` is a mapping of PARK_KEYS.

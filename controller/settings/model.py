@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
+from .camera_config import CameraConfig
+
 ExitPolicy = Literal["hold", "torque_off"]
 
 # Bounds of the motion settings wherever they are given (head configuration, command-line flags,
@@ -145,6 +147,7 @@ class HeadConfig:
     rotator: RotatorConfig = field(default_factory=RotatorConfig)
     name: str | None = None          # the head's name on a network (`pantilt serve --zenoh`)
     mount: MountConfig = field(default_factory=MountConfig)
+    camera: CameraConfig | None = None   # the camera on the head (`camera:`), if any: pixel targets need it
     source: str | None = None
     # ("joints.tilt.max_deg", 70), ...: where each key was given in `source` (not compared)
     key_lines: tuple[tuple[str, int], ...] = field(default=(), compare=False, repr=False)
