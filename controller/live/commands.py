@@ -9,6 +9,9 @@ on the web console's WebSocket and the Zenoh `target` key).
       + "omega": [wx, wy, wz]                  ... or as the boresight's angular velocity, deg/s
     {"jog": {"pan": 5, "tilt": -2}, "timeout": 1.0}   joint rates, deg/s, for `timeout` s (0.5)
     {"stop": true}                             decelerate to rest
+    {"pixel": [u, v], "age_s": 0.08}           what the camera saw at a pixel, in a picture this old
+      (or "t_capture_s": the picture's time on the session's clock), + "distance_m" (parallax)
+    {"lost": true}                             the camera lost the target (hold, then camera.on_lost)
 
 `parse_command` raises `CommandError` (a `UsageError`: exit 2) naming the key at fault;
 `parse_command_text` reads the raw JSON first, within the bounds of `wire_json.py` (size, depth,
@@ -21,7 +24,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping, Union
 
 from ..motion.targets import JointTarget, LookAtTarget, QuatTarget, RelativeTarget
-from .wire_json import MAX_DEPTH, MAX_MESSAGE_BYTES, CommandError, describe, loads, number
+from .wire_json import MAX_DEPTH, MAX_MESSAGE_BYTES, CommandError, describe, known_keys, loads, number
 
 # A quaternion whose norm is further than this from 1 is refused (a typo, not rounding).
 QUAT_NORM_TOLERANCE = 1e-3
@@ -61,21 +64,44 @@ class StopCommand:
 
 Command = Union[TargetCommand, JogCommand, StopCommand]
 
+
+@dataclass(frozen=True)
+class PixelCommand:
+    """The target seen at pixel (u, v) of a picture taken `age_s` ago or at `t_capture_s` (the
+    session's clock; neither: the camera's configured latency), `distance_m` from the head if known.
+    The pixel tracker (controller/camera/) turns it into a direction and a rate."""
+
+    u_px: float
+    v_px: float
+    age_s: float | None = None
+    t_capture_s: float | None = None
+    distance_m: float | None = None
+
+
+@dataclass(frozen=True)
+class LostCommand:
+    """The camera no longer sees the target."""
+
+
+ImageCommand = Union[PixelCommand, LostCommand]
+
 _TARGET_KEYS = ("pan", "tilt", "look_at", "quat", "by")
 _RATE_KEYS = ("pan_rate", "tilt_rate", "omega")
 
 
 def parse_command_text(raw: bytes | str, *, max_bytes: int = MAX_MESSAGE_BYTES,
-                       max_depth: int = MAX_DEPTH) -> Command:
+                       max_depth: int = MAX_DEPTH) -> Command | ImageCommand:
     """The command one JSON message stands for (bounded: see `wire_json.loads`)."""
     return parse_command(loads(raw, max_bytes=max_bytes, max_depth=max_depth))
 
 
-def parse_command(obj: Any) -> Command:
+def parse_command(obj: Any) -> Command | ImageCommand:
     """The command a JSON object stands for; CommandError naming the key otherwise."""
     if not isinstance(obj, Mapping):
         raise CommandError(f"expected a JSON object such as {{\"pan\": 10, \"tilt\": 5}}, got {_kind(obj)}")
-    known = set(_TARGET_KEYS) | set(_RATE_KEYS) | {"jog", "timeout", "stop"}
+    if "pixel" in obj or "lost" in obj:
+        return parse_image_target(obj)
+    known = set(_TARGET_KEYS) | set(_RATE_KEYS) | {"jog", "timeout", "stop"} | {"pixel", "lost"}
     unknown = sorted(str(k) for k in obj if k not in known)
     if unknown:
         raise CommandError(f"unknown key {unknown[0]!r} (known: {', '.join(sorted(known))})")
@@ -148,6 +174,40 @@ def parse_target(obj: Mapping) -> TargetCommand:
         omega = (wx, wy, wz)
     return TargetCommand(target, _number("pan_rate", obj.get("pan_rate", 0.0), MAX_RATE_DPS),
                          _number("tilt_rate", obj.get("tilt_rate", 0.0), MAX_RATE_DPS), omega)
+
+
+# -- image targets (the camera in the loop) ------------------------------------------------------
+
+MAX_PIXEL = 1e6            # px: beyond this a typo (the tracker checks the picture's own size)
+MAX_AGE_S = 10.0           # a picture older than the pose history (runtime/pose_history.py) has no pose
+MAX_DISTANCE_M = 1e6
+_PIXEL_KEYS = frozenset({"pixel", "age_s", "t_capture_s", "distance_m"})
+
+
+def parse_image_target(obj: Mapping) -> ImageCommand:
+    """`{"pixel": [u, v], ...}` or `{"lost": true}`."""
+    if "lost" in obj:
+        if obj["lost"] is not True:
+            raise CommandError(f"lost: expected true, got {_kind(obj['lost'])}")
+        if len(obj) > 1:
+            raise CommandError(f"lost goes alone, not with {', '.join(sorted(str(k) for k in obj if k != 'lost'))}")
+        return LostCommand()
+    known_keys(dict(obj), _PIXEL_KEYS, "a pixel target")
+    return parse_pixel(obj)
+
+
+def parse_pixel(obj: Mapping) -> PixelCommand:
+    u_px, v_px = _vector("pixel", obj["pixel"], 2, MAX_PIXEL)
+    if "age_s" in obj and "t_capture_s" in obj:
+        raise CommandError("give the picture's age_s or its t_capture_s, not both")
+    age_s = None if "age_s" not in obj else number("age_s", obj["age_s"], low=0.0, high=MAX_AGE_S)
+    t_capture_s = None if "t_capture_s" not in obj else number("t_capture_s", obj["t_capture_s"])
+    distance_m = None
+    if "distance_m" in obj and obj["distance_m"] is not None:
+        distance_m = number("distance_m", obj["distance_m"], low=0.0, high=MAX_DISTANCE_M)
+        if distance_m <= 0.0:
+            raise CommandError(f"distance_m {distance_m:g}: must be more than 0 m (or left out: far away)")
+    return PixelCommand(u_px, v_px, age_s, t_capture_s, distance_m)
 
 
 def _number(name: str, value: Any, magnitude: float = MAX_ANGLE) -> float:

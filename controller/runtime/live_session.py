@@ -35,9 +35,20 @@ import time
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
+from ..camera.tracker import PixelTracker
 from ..errors import FollowingError, MotionInterrupted, OutputError, PantiltError, ServoError, UsageError
 from ..geometry import kinematics as kin
-from ..live.commands import Command, CommandError, JogCommand, StopCommand, TargetCommand, parse_command
+from ..live.commands import (
+    Command,
+    CommandError,
+    ImageCommand,
+    JogCommand,
+    LostCommand,
+    PixelCommand,
+    StopCommand,
+    TargetCommand,
+    parse_command,
+)
 from ..live.generator import Jog, JointLimit, OnlineGenerator, PlannedPath, Stop, Tick
 from ..live.resolve import resolve
 from ..live.wire_json import describe
@@ -151,6 +162,7 @@ class LiveSession:
         self.on_state: Callable[[LiveState], None] | None = None
         self._errands: list[_Errand] = []     # bus reads asked for from other threads (`on_bus`)
         self._provider: TargetProvider | None = None   # `track()`: asked for the target every tick
+        self._pixel_tracker: PixelTracker | None = None   # pixel targets (`look_at_pixel`)
         self.poses = PoseHistory(self.rate_hz)   # the read-back pose by the loop's clock (`pose_at`)
 
     # ------------------------------------------------------------------ lifetime
@@ -217,12 +229,15 @@ class LiveSession:
         return self._thread is not None and self._thread.is_alive()
 
     # ------------------------------------------------------------------ commands (any thread)
-    def command(self, command: Command | PlannedPath | Mapping) -> None:
+    def command(self, command: Command | ImageCommand | PlannedPath | Mapping) -> None:
         """Send a command (a `Command`, or its JSON object form: see `live/commands.py`); only the
         latest one counts. Anything else is refused (CommandError, a UsageError) and the session
         goes on. Raises the error that ended the session, if it has ended."""
         if isinstance(command, Mapping):
             command = parse_command(command)
+        if isinstance(command, (PixelCommand, LostCommand)):    # the camera's: camera/tracker.py
+            self.pixel_tracker().take(command)
+            return
         elif not isinstance(command, (TargetCommand, JogCommand, StopCommand, PlannedPath)):
             raise CommandError(f"expected a live command or its JSON object such as {{\"pan\": 10, \"tilt\": 5}}, "
                                f"got {describe(command)}")
@@ -278,6 +293,19 @@ class LiveSession:
             self._received += 1
             self._latest = None
             self._provider = provider
+
+    def look_at_pixel(self, u_px: float, v_px: float, age_s: float | None = None,
+                      distance_m: float | None = None, t_capture_s: float | None = None) -> None:
+        """Centre what the camera saw at pixel (u, v) of a picture `age_s` old (default: the camera's
+        latency_s) and follow it as it moves (camera/tracker.py; the head's `camera:` model)."""
+        self.pixel_tracker().look_at_pixel(u_px, v_px, age_s, distance_m, t_capture_s)
+
+    def pixel_tracker(self) -> PixelTracker:
+        """The session's pixel tracker (made on first use from the head's `camera:` section)."""
+        with self._lock:
+            if self._pixel_tracker is None:
+                self._pixel_tracker = PixelTracker(self)
+            return self._pixel_tracker
 
     def now_s(self) -> float:
         """The loop's clock (time.monotonic on a real bus, the virtual clock in tests)."""

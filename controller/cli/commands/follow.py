@@ -166,6 +166,11 @@ class LineReader(threading.Thread):
             return True
         try:
             self.live.command(command)
+        except CommandError as err:   # a pixel the session cannot use (outside the picture, no camera)
+            if not self.live.running:
+                return False
+            self._skip(str(err))
+            return True
         except PantiltError:
             return False       # the session ended (a fault, a signal): the main thread reports it
         self.good += 1
