@@ -53,9 +53,9 @@ LISTS = ("distortion", "mount_rpy_deg", "offset_m", "scan_offsets_deg")
 CAMERA_KEYS = (*SCALARS, *LISTS)
 
 
-def read_camera(reader, node) -> tuple[CameraConfig | None, dict[str, int]]:
+def read_camera(reader, node, key_line: int | None = None) -> tuple[CameraConfig | None, dict[str, int]]:
     """(the camera, or None when the section is absent or empty; each given key's line). `reader`
-    is head_file's `_Reader` (mapping, scalar, error, is_empty)."""
+    is head_file's `_Reader` (mapping, scalar, error, is_empty); `key_line` the line of `camera:`."""
     if reader.is_empty(node):
         return None, {}
     located = reader.mapping(node, "camera", CAMERA_KEYS)
@@ -67,7 +67,7 @@ def read_camera(reader, node) -> tuple[CameraConfig | None, dict[str, int]]:
         except BadValue as bad:
             raise reader.error(str(bad), located.lines[key]) from None
     lines = dict(located.lines)
-    lines["_"] = located.line
+    lines["_"] = key_line or located.line
     return _camera(reader, values, lines), lines
 
 

@@ -181,7 +181,7 @@ def _parse(text: str | bytes, path: str) -> HeadConfig:
         except BadValue as bad:
             raise reader.error(str(bad), top.lines["name"]) from None
     mount = _mount(reader, top.get("mount"))
-    camera, camera_lines = read_camera(reader, top.get("camera"))
+    camera, camera_lines = read_camera(reader, top.get("camera"), top.lines.get("camera"))
     return HeadConfig(
         name=network_name,
         mount=mount,
