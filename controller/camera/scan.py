@@ -23,23 +23,24 @@ class ScanPath:
         if travelled < first:
             return _along(self.start_deg, self.corners[0], travelled, self.speed_dps)
         if self.loop_deg == 0.0:
-            return (*self.corners[0], 0.0, 0.0)
+            return self.corners[0][0], self.corners[0][1], 0.0, 0.0
         travelled = (travelled - first) % self.loop_deg
         for a, b in zip(self.corners, self.corners[1:] + self.corners[:1]):
             leg = _length(a, b)
             if travelled < leg:
                 return _along(a, b, travelled, self.speed_dps)
             travelled -= leg
-        return (*self.corners[0], 0.0, 0.0)     # rounding at the loop's end
+        return self.corners[0][0], self.corners[0][1], 0.0, 0.0     # rounding at the loop's end
 
 
 def _length(a: tuple[float, float], b: tuple[float, float]) -> float:
     return math.hypot(b[0] - a[0], b[1] - a[1])
 
 
-def _along(a, b, travelled: float, speed_dps: float) -> tuple[float, float, float, float]:
+def _along(a: tuple[float, float], b: tuple[float, float], travelled: float,
+           speed_dps: float) -> tuple[float, float, float, float]:
     leg = _length(a, b)
     if leg == 0.0:
-        return (*b, 0.0, 0.0)
+        return b[0], b[1], 0.0, 0.0
     dp, dt = (b[0] - a[0]) / leg, (b[1] - a[1]) / leg
     return a[0] + dp * travelled, a[1] + dt * travelled, dp * speed_dps, dt * speed_dps

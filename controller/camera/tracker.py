@@ -25,7 +25,7 @@ from typing import Protocol
 import numpy as np
 
 from ..geometry.boresight import boresight
-from ..live.commands import CommandError, ImageCommand, LostCommand, PixelCommand, TargetCommand, parse_command
+from ..live.commands import CommandError, ImageCommand, LostCommand, PixelCommand, TargetCommand, parse_pixel
 from ..motion.targets import JointTarget, LookAtTarget
 from ..settings.camera_config import CameraConfig
 from ..settings.model import HeadConfig
@@ -80,7 +80,7 @@ class PixelTracker:
         for key, value in (("age_s", age_s), ("distance_m", distance_m), ("t_capture_s", t_capture_s)):
             if value is not None:
                 obj[key] = value
-        self.take(parse_command(obj))
+        self.take(parse_pixel(obj))
 
     def lost(self) -> None:
         """The detector no longer sees the target: hold, then `camera.on_lost`."""

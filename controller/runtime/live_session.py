@@ -189,6 +189,7 @@ class LiveSession:
                 trace.close()
             raise
         pan_deg, tilt_deg = start.pan_deg, start.tilt_deg
+        self.poses.add(self._clock(), pan_deg, tilt_deg)    # a picture taken from now on has its pose
         self._generator = OnlineGenerator(JointLimit.of(self.head.pan), JointLimit.of(self.head.tilt),
                                           self.period_s, (pan_deg, tilt_deg), jerk_dps3=self.head.motion.jerk_dps3)
         self._state = LiveState(0.0, pan_deg, tilt_deg, pan_deg, tilt_deg, 0.0, 0.0, None, "hold", False, False,
