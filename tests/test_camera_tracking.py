@@ -202,7 +202,8 @@ def test_the_web_console_takes_pixel_targets_as_its_websocket_does(sim):
 @pytest.mark.slow
 def test_a_pixel_put_on_zenohs_target_key_is_followed(tmp_path):
     pytest.importorskip("zenoh")
-    from test_zenoh_local import Served, wait_for as wait_zenoh
+    from test_zenoh_local import Served
+    from test_zenoh_local import wait_for as wait_zenoh
 
     from pantilt.controller.network.remote import open_remote_head
     from pantilt.controller.settings.head_file import load_config
