@@ -217,8 +217,8 @@ def test_a_pixel_put_on_zenohs_target_key_is_followed(tmp_path):
             model.pixel_to_direction(CAMERA, 0.0, 0.0, 320.0, 100.0)))
         with open_remote_head("c", connect=[served.endpoint]) as head, head.follow() as live:
             live.command({"pixel": [320.0, 100.0], "age_s": 0.0})     # seen once, 140 px above the centre
-            wait_zenoh(lambda: abs(head.state()["pan"] - pan_seen) < 0.2 and abs(head.state()["tilt"] - tilt_seen) < 0.2,
-                       "the head to centre the pixel")
+            wait_zenoh(lambda: abs(head.state()["pan"] - pan_seen) < 0.2
+                       and abs(head.state()["tilt"] - tilt_seen) < 0.2, "the head to centre the pixel")
         assert tilt_seen > 10.0
     finally:
         served.server.close()
