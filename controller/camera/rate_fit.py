@@ -1,9 +1,10 @@
 """The target's direction and angular velocity in the base frame, from time-stamped detections.
 
 A least-squares line through the last few directions (unit vectors, base frame) against their
-capture times: d(t) ~ p + q (t - t_last). The fitted direction at the last capture is p (normalised)
-and the angular velocity is omega = p x q (a direction turning at omega moves at d' = omega x d; the
-component of omega along d does not move it and is not observable). Why a fit rather than an
+capture times, in the tangent plane at the newest one by angle (the log map, where a great circle
+is a straight line): v(t) ~ p + q (t - t_last). The fitted direction at the last capture is p mapped
+back to the sphere, and the angular velocity is omega = d x q (a direction turning at omega moves at
+d' = omega x d; the component of omega along d does not move it and is not observable). Why a fit rather than an
 alpha-beta filter: the detections come at irregular times (dropped frames, a detector's own pace),
 and a fit over their own time stamps needs no gains tuned to a frame rate; a constant angular
 velocity is fitted without lag; noise averages down over the window. Memory is bounded: at most
@@ -67,13 +68,24 @@ class RateFit:
     def _refit(self) -> tuple[float, np.ndarray, np.ndarray]:
         times = np.asarray(self._times_s) - self._times_s[-1]
         directions = np.asarray(self._directions)
+        base = directions[-1]
         if len(times) < 2 or times[-1] - times[0] < MIN_SPAN_S:
-            return self._times_s[-1], directions[-1], np.zeros(3)
+            return self._times_s[-1], base, np.zeros(3)
+        # in the tangent plane at the newest direction, by angle (the log map): a direction turning
+        # at a constant rate along a great circle is a straight line there, fitted without bias
         design = np.column_stack([np.ones_like(times), times])
-        (p, q), *_ = np.linalg.lstsq(design, directions, rcond=None)
-        p_norm = np.linalg.norm(p)
-        direction = p / p_norm
-        return self._times_s[-1], direction, np.cross(direction, q / p_norm)
+        (p, q), *_ = np.linalg.lstsq(design, log_map(base, directions), rcond=None)
+        direction = rotate(base, np.cross(base, p))       # exp map: `base` turned by |p| towards p
+        return self._times_s[-1], direction, np.cross(direction, q)
+
+
+def log_map(base: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """Tangent vectors at unit `base` (n, 3): towards each direction, as long as the angle to it (rad)."""
+    cos = directions @ base
+    across = directions - cos[:, None] * base
+    sin = np.linalg.norm(across, axis=1)
+    scale = np.where(sin > 1e-15, np.arctan2(sin, cos) / np.where(sin > 1e-15, sin, 1.0), 1.0)
+    return across * scale[:, None]
 
 
 def rotate(v: np.ndarray, rotvec: np.ndarray) -> np.ndarray:
