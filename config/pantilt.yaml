@@ -90,3 +90,16 @@ rotator:
   azimuth: -180..180
   # Where `K` (park) goes: {az: DEG, el: DEG}; null = pan 0, tilt 0.
   park: null
+
+# The camera on the head, for pixel targets ({"pixel": [u, v], "age_s": 0.08}; docs/camera.md).
+# Without this section pixel targets are refused. Uncomment and set your camera's values.
+# camera:
+#   width_px: 640
+#   height_px: 480
+#   hfov_deg: 60                 # or fx_px, fy_px, cx_px, cy_px (OpenCV's intrinsics, pixels)
+#   distortion: [0, 0, 0, 0, 0]  # OpenCV's k1 k2 p1 p2 k3
+#   mount_rpy_deg: [0, 0, 0]     # roll, pitch, yaw of the camera in the head frame, deg
+#   offset_m: [0, 0, 0]          # the camera's centre from where the axes meet, head frame, m
+#   latency_s: 0.1               # a detection's age when it does not give one
+#   lost_timeout_s: 1.0          # no detection for this long: on_lost
+#   on_lost: hold                # hold, scan (scan_offsets_deg at scan_speed_dps) or home
