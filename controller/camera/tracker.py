@@ -43,6 +43,7 @@ class LiveTarget(Protocol):
     """What the tracker needs of a live session (runtime/live_session.py's LiveSession)."""
 
     head: HeadConfig
+    period_s: float              # the control period: the servos reach a goal this long after it is sent
 
     def now_s(self) -> float: ...
 
@@ -62,7 +63,7 @@ class PixelTracker:
         self.camera = camera
         self.compensate_latency = compensate_latency
         self._live = live
-        self._lead_s = float(getattr(live, "period_s", 0.0))
+        self._lead_s = live.period_s
         self._lock = threading.Lock()
         self._fit = RateFit()
         self._distance_m: float | None = None
