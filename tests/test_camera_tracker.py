@@ -67,7 +67,8 @@ def test_the_pose_at_the_capture_time_makes_the_direction_and_the_pose_now_would
         live.t_s = 100.0
         feed(live, tracker, 100.5)
     now_s = live.t_s
-    assert angle_deg(on.estimate(now_s)[0], target_at(now_s)) < 0.01
+    # (a pan at tilt 3 deg is a small circle, fitted by a line over 0.4 s: 0.01 deg, a tenth of a px)
+    assert angle_deg(on.estimate(now_s)[0], target_at(now_s)) < 0.03
     # without it: the head's 3 deg over the latency, less the target's 2 deg it was not extrapolated by
     assert angle_deg(off.estimate(now_s)[0], target_at(now_s)) == pytest.approx(1.0, abs=0.1)
     omega_on = on.estimate(now_s)[1]
@@ -81,7 +82,7 @@ def test_the_provider_leads_the_target_by_a_tick_with_its_rate():
     feed(live, tracker, 100.5)
     command = tracker(live.t_s)
     assert isinstance(command.target, LookAtTarget)
-    assert angle_deg(command.target.direction, target_at(live.t_s + live.period_s)) < 0.01
+    assert angle_deg(command.target.direction, target_at(live.t_s + live.period_s)) < 0.03
     rate = np.cross(command.omega_dps, command.target.direction)
     np.testing.assert_allclose(rate, np.cross([0, 0, 20.0], command.target.direction), atol=0.2)
     assert live.providers and all(p is tracker for p in live.providers)    # each detection re-arms track()

@@ -17,7 +17,7 @@ from collections import deque
 
 import numpy as np
 
-MAX_DETECTIONS = 8
+MAX_DETECTIONS = 12
 WINDOW_S = 0.4          # older detections are dropped: a target that turns is followed within this
 MIN_SPAN_S = 1e-3       # detections closer in time than this give no rate
 
