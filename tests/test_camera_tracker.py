@@ -142,3 +142,19 @@ def test_detections_that_stop_coming_are_coasted_over_then_held():
     held = tracker(last_s + COAST_S + 0.1)
     assert isinstance(held.target, JointTarget) and not held.moving
     assert tracker(last_s + COAST_S + 0.3) == held
+
+
+def test_a_near_target_is_aimed_through_the_offset_cameras_centre():
+    # a camera 8 cm above and 3 cm left of the axes, a target 1.2 m away: parallax of a few degrees
+    camera = CameraConfig.from_hfov(640, 480, 60.0, offset_m=(0.0, 0.03, 0.08))
+    live = StandIn(pose_of=lambda t: (10.0, 5.0))
+    tracker = PixelTracker(live, camera)
+    tracker.look_at_pixel(200.0, 300.0, age_s=0.0, distance_m=1.2)
+    point = 1.2 * model.pixel_to_direction(camera, 10.0, 5.0, 200.0, 300.0, distance_m=1.2)
+    pan, tilt = (float(a) for a in kin.principal_angles(tracker(live.t_s).target.direction))
+    np.testing.assert_allclose(model.direction_to_pixel(camera, pan, tilt, point, distance_m=1.2), [320.0, 240.0],
+                               atol=1e-6)
+    # the target's direction from the axes is the near point's, off the pixel's ray by the parallax
+    direction = tracker.estimate(live.t_s)[0]
+    assert angle_deg(direction, point) < 1e-9
+    assert angle_deg(direction, model.pixel_to_direction(camera, 10.0, 5.0, 200.0, 300.0)) > 2.0
