@@ -162,6 +162,9 @@ def test_after_a_move_the_marker_moves_as_the_projection_says():
                 get_json(server, "/truth")[1]["head"]), "frame at the goal")
             status = head.status()
         pan, tilt = status.joints["pan"].angle_deg, status.joints["tilt"].angle_deg
+        # a frame within 0.1 deg may still be a tick before the servo's last one: wait for the rest pose
+        wait_for(lambda: (lambda h: abs(h["pan_deg"] - pan) < 1e-9 and abs(h["tilt_deg"] - tilt) < 1e-9)(
+            get_json(server, "/truth")[1]["head"]), "a frame at the pose read back at rest")
         # a new connection starts at the latest frame: one captured at the goal (the head holds still)
         with Capture(server.url) as capture:
             after = detect(capture.read())
