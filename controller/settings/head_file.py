@@ -37,6 +37,7 @@ from .head_keys import (  # noqa: F401 - re-exported
     ROTATOR_KEYS,
     ROTATOR_SCHEMA,
     SCHEMA,
+    SITE_SCHEMA,
     TOP,
     WATCHDOG_UNIT_MS,
     BadValue,
@@ -46,7 +47,7 @@ from .head_keys import (  # noqa: F401 - re-exported
     mount_coordinate,
     plain,
 )
-from .model import DEFAULT_HEAD, BusConfig, HeadConfig, JointConfig, MotionConfig, MountConfig, RotatorConfig
+from .model import DEFAULT_HEAD, BusConfig, HeadConfig, JointConfig, MotionConfig, MountConfig, RotatorConfig, SiteConfig
 
 # A head configuration is a few kB of ~40 values.
 LIMITS = yaml_reader.Limits(max_bytes=yaml_reader.MIB, max_depth=32, max_nodes=10_000)
@@ -180,9 +181,11 @@ def _parse(text: str | bytes, path: str) -> HeadConfig:
         except BadValue as bad:
             raise reader.error(str(bad), top.lines["name"]) from None
     mount = _mount(reader, top.get("mount"))
+    site, site_lines = _site(reader, top.get("site"), top.lines.get("site"))
     return HeadConfig(
         name=network_name,
         mount=mount,
+        site=site,
         bus=BusConfig(**bus),
         motion=MotionConfig(**motion),
         pan=JointConfig(name="pan", **{k: v for k, v in joints["pan"].items() if k != "name"}),
@@ -193,7 +196,7 @@ def _parse(text: str | bytes, path: str) -> HeadConfig:
                         for section, lines in (("bus", bus_lines), ("motion", motion_lines),
                                                ("joints.pan", joint_lines["pan"]),
                                                ("joints.tilt", joint_lines["tilt"]),
-                                               ("rotator", rotator_lines))
+                                               ("rotator", rotator_lines), ("site", site_lines))
                         for key, line in lines.items() if key != "_"),
     )
 
@@ -238,6 +241,19 @@ def _rotator(reader: _Reader, node, joints: dict) -> tuple[RotatorConfig, dict]:
         raise reader.error(f"rotator.park.el {el:g} deg is outside the tilt limits "
                            f"{tilt['min_deg']:g}..{tilt['max_deg']:g} deg", park.lines.get("el", park.line))
     return dataclasses.replace(rotator, park=(az, el)), lines
+def _site(reader: _Reader, node, line: int | None) -> tuple[SiteConfig | None, dict]:
+    """`site: {latitude_deg, longitude_deg, height_m}`: latitude and longitude are required (a
+    default site would point every sky target somewhere plausible and wrong)."""
+    if reader.is_empty(node):
+        return None, {}
+    values, lines = _section(reader, node, "site", SITE_SCHEMA, SiteConfig())
+    missing = [key for key in ("latitude_deg", "longitude_deg") if key not in lines]
+    if missing:
+        raise reader.error(f"site needs {' and '.join(missing)} (deg; height_m is optional, default 0)",
+                           lines.get("_", line))
+    return SiteConfig(**values), lines
+
+
 def _mount(reader: _Reader, node) -> MountConfig:
     """`mount: {position_m: [x, y, z], yaw_deg, pitch_deg, roll_deg}`; omitted: the origin, level."""
     if reader.is_empty(node):

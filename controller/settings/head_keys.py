@@ -240,7 +240,7 @@ SCHEMA: dict[str, dict[str, Callable[[Any, str], Any]]] = {
     },
 }
 JOINTS = ("pan", "tilt")
-TOP = ("bus", "motion", "joints", "rotator", "name", "mount")
+TOP = ("bus", "motion", "joints", "rotator", "name", "mount", "site")
 MOUNT = ("position_m", "yaw_deg", "pitch_deg", "roll_deg")
 
 # `rotator:` (pantilt rotctld): its scalar keys; `park` is a mapping of PARK_KEYS.
@@ -255,4 +255,12 @@ ROTATOR_KEYS = (*ROTATOR_SCHEMA, "park")
 PARK_SCHEMA: dict[str, Callable[[Any, str], Any]] = {
     "az": lambda value, key: _checked(value, key, _PARK_AZ),
     "el": lambda value, key: _checked(value, key, _PARK_EL),
+}
+
+# `site:` (the sky commands): where the head stands. Heights from the Dead Sea shore to high orbit
+# are refused only beyond what no ground station (or a typo in km) would give.
+SITE_SCHEMA: dict[str, Callable[[Any, str], Any]] = {
+    "latitude_deg": lambda value, key: _checked(value, key, numbers.Rule(unit="deg", low=-90.0, high=90.0)),
+    "longitude_deg": lambda value, key: _checked(value, key, numbers.Rule(unit="deg", low=-180.0, high=360.0)),
+    "height_m": lambda value, key: _checked(value, key, numbers.Rule(unit="m", low=-500.0, high=10_000.0)),
 }

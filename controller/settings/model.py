@@ -133,6 +133,16 @@ class MountConfig:
 
 
 @dataclass(frozen=True)
+class SiteConfig:
+    """Where on Earth the head stands (`site:`, for `pantilt track` and `pantilt sky`): geodetic
+    latitude (north positive) and longitude (east positive) on WGS-84, height above the ellipsoid."""
+
+    latitude_deg: float = 0.0
+    longitude_deg: float = 0.0
+    height_m: float = 0.0
+
+
+@dataclass(frozen=True)
 class HeadConfig:
     """The whole head: bus, motion defaults and the two joints. `source` names the file it came from."""
 
@@ -145,6 +155,7 @@ class HeadConfig:
     rotator: RotatorConfig = field(default_factory=RotatorConfig)
     name: str | None = None          # the head's name on a network (`pantilt serve --zenoh`)
     mount: MountConfig = field(default_factory=MountConfig)
+    site: SiteConfig | None = None   # None: no `site:` section (the sky commands then refuse to run)
     source: str | None = None
     # ("joints.tilt.max_deg", 70), ...: where each key was given in `source` (not compared)
     key_lines: tuple[tuple[str, int], ...] = field(default=(), compare=False, repr=False)

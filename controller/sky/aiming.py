@@ -1,0 +1,96 @@
+"""Aiming at a moving sky target step by step, as the head can follow it. Pure.
+
+`Aimer.step(utc_s, dt_s)` gives the joint aim for the target at `utc_s`: the branch (normal or
+over the top) chosen against a model of the head's pan that moves at most at the pan joint's
+limit, so on a pass near the zenith (the keyhole) the flip is taken where the lagging pan is
+nearer the flipped solution. Below the horizon or the tilt limit it aims at the next rise (found
+by a scan of SCAN_STEP_S, refined to RISE_TOLERANCE_S) with zero rate: the head waits there.
+Used by the live provider (sky/provider.py) and the pass plan (sky/pass_plan.py) alike.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .direction import SkyDirection, direction_at
+from .mount import JointAim, SkyMount
+from .observer import Observer
+from .satellite import SatelliteTarget
+from .targets import SkyTarget
+
+RISE_TOLERANCE_S = 0.5
+SATELLITE_SCAN = (10.0, 2 * 86400.0)     # (step, how far ahead), s: a LEO pass lasts minutes
+BODY_SCAN = (300.0, 40 * 86400.0)        # the Moon rises every ~25 h; a star at least daily (or never)
+
+
+@dataclass(frozen=True)
+class Aim:
+    sky: SkyDirection
+    joints: JointAim
+    waiting: bool            # below the horizon or the tilt limit: at the rise point (or the last one)
+    rise_utc_s: float | None = None
+
+
+class Aimer:
+    def __init__(self, target: SkyTarget, observer: Observer, mount: SkyMount, *, refraction: bool = False,
+                 start_pan_deg: float = 0.0, time_scale: float = 1.0):
+        self.time_scale = time_scale        # UTC seconds per second of the head's motion
+        self.target, self.observer, self.mount, self.refraction = target, observer, mount, refraction
+        self.model_pan_deg = start_pan_deg
+        self.flipped = False
+        self._rise: tuple[float, JointAim] | None = None
+        self._never_until_s = -math.inf
+        self._scan = SATELLITE_SCAN if isinstance(target, SatelliteTarget) else BODY_SCAN
+
+    def direction(self, utc_s: float) -> SkyDirection:
+        return direction_at(self.target, self.observer, utc_s, self.refraction)
+
+    def step(self, utc_s: float, dt_s: float) -> Aim:
+        """The aim at `utc_s`, `dt_s` (UTC) after the last step."""
+        sky = self.direction(utc_s)
+        joints = self.mount.best_aim(sky, self.model_pan_deg, self.flipped)
+        if joints is not None:
+            self._rise = None
+            self.flipped = joints.flipped
+            self._follow(joints.pan_deg, dt_s)
+            return Aim(sky, joints, False)
+        if (self._rise is None or self._rise[0] < utc_s) and utc_s >= self._never_until_s:
+            self._rise = self._next_rise(utc_s)
+            if self._rise is None:       # not up within the scan: look again only after it
+                self._never_until_s = utc_s + self._scan[1]
+        if self._rise is None:     # never up within the scan: hold the last aim (the present pan)
+            still = JointAim(self.model_pan_deg, max(self.mount.lowest_el_deg(), 0.0), 0.0, 0.0, False)
+            return Aim(sky, still, True)
+        rise_utc_s, rise_joints = self._rise
+        self._follow(rise_joints.pan_deg, dt_s)
+        return Aim(sky, rise_joints, True, rise_utc_s)
+
+    def _follow(self, pan_deg: float, dt_s: float) -> None:
+        reach = self.mount.pan.max_velocity_dps * max(dt_s, 0.0) / self.time_scale
+        self.model_pan_deg += max(-reach, min(reach, pan_deg - self.model_pan_deg))
+
+    def _next_rise(self, utc_s: float) -> tuple[float, JointAim] | None:
+        """The first moment after `utc_s` the head can point at the target, and its aim there."""
+        step_s, ahead_s = self._scan
+        low = utc_s
+        for k in range(1, int(ahead_s / step_s) + 1):
+            high = utc_s + k * step_s
+            if self._aim_at(high) is not None:
+                while high - low > RISE_TOLERANCE_S:
+                    middle = (low + high) / 2.0
+                    low, high = (low, middle) if self._aim_at(middle) is not None else (middle, high)
+                aim = self._aim_at(high)
+                assert aim is not None
+                return high, JointAim(aim.pan_deg, aim.tilt_deg, 0.0, 0.0, aim.flipped)
+            low = high
+        return None
+
+    def _aim_at(self, utc_s: float) -> JointAim | None:
+        return self.mount.best_aim(self.direction(utc_s), self.model_pan_deg, self.flipped)
+
+
+def boresight_angle_deg(pan_a: float, tilt_a: float, pan_b: float, tilt_b: float) -> float:
+    """The angle between the boresights of two joint poses."""
+    ta, tb, dp = math.radians(tilt_a), math.radians(tilt_b), math.radians(pan_a - pan_b)
+    cos = math.sin(ta) * math.sin(tb) + math.cos(ta) * math.cos(tb) * math.cos(dp)
+    return math.degrees(math.acos(max(-1.0, min(1.0, cos))))

@@ -1,0 +1,130 @@
+"""The plan of a pass (`pantilt track --dry-run`): the target sampled over a window, its rise,
+culmination and set, the joint rates it needs, and where the zenith keyhole makes pan too slow
+(the needed pan rate above the joint's limit) with how far the head lags there. Pure.
+
+The lag is what a head moving at its pan limit would trail by (the same branch choice as the live
+run: sky/aiming.py), sampled every `step_s`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .aiming import Aimer, boresight_angle_deg
+from .satellite import SatelliteTarget
+
+SATELLITE_STEP_S = 1.0
+BODY_STEP_S = 60.0
+MAX_SAMPLES = 200_000
+
+
+@dataclass(frozen=True)
+class PassEvent:
+    kind: str                # rise, culmination, set
+    utc_s: float
+    az_deg: float
+    el_deg: float
+    pan_deg: float
+    tilt_deg: float
+
+
+@dataclass(frozen=True)
+class Keyhole:
+    start_utc_s: float
+    end_utc_s: float
+    needed_pan_dps: float    # the largest pan rate the target asks for there
+    max_lag_deg: float       # the boresight error of a head at its pan limit
+    lag_utc_s: float
+    lag_az_deg: float
+    lag_el_deg: float
+    flipped: bool            # the over-the-top branch is used in it
+
+
+@dataclass
+class PassPlan:
+    target: str
+    start_utc_s: float
+    end_utc_s: float
+    pan_limit_dps: float
+    columns: dict[str, np.ndarray] = field(default_factory=dict)   # utc_s, az, el, pan, tilt, rates, lag, up
+    events: list[PassEvent] = field(default_factory=list)
+    keyholes: list[Keyhole] = field(default_factory=list)
+
+
+def default_step_s(target) -> float:
+    return SATELLITE_STEP_S if isinstance(target, SatelliteTarget) else BODY_STEP_S
+
+
+def plan_pass(aimer: Aimer, start_utc_s: float, end_utc_s: float, step_s: float) -> PassPlan:
+    count = int((end_utc_s - start_utc_s) / step_s) + 1
+    if count > MAX_SAMPLES:
+        step_s = (end_utc_s - start_utc_s) / (MAX_SAMPLES - 1)
+        count = MAX_SAMPLES
+    names = ("utc_s", "az", "el", "pan", "tilt", "pan_rate", "tilt_rate", "lag", "up", "flipped")
+    rows = {name: np.zeros(count) for name in names}
+    pan_limit = aimer.mount.pan.max_velocity_dps
+    head_pan = head_tilt = None
+    for i in range(count):
+        utc_s = start_utc_s + i * step_s
+        aim = aimer.step(utc_s, 0.0 if i == 0 else step_s)
+        j = aim.joints
+        if head_pan is None:
+            head_pan, head_tilt = j.pan_deg, j.tilt_deg
+        else:    # a head at its limits, from the last sample towards this aim
+            head_pan += np.clip(j.pan_deg - head_pan, -pan_limit * step_s, pan_limit * step_s)
+            tilt_reach = aimer.mount.tilt.max_velocity_dps * step_s
+            head_tilt += np.clip(j.tilt_deg - head_tilt, -tilt_reach, tilt_reach)
+        values = (utc_s, aim.sky.az_deg, aim.sky.el_deg, j.pan_deg, j.tilt_deg, j.pan_rate_dps, j.tilt_rate_dps,
+                  np.nan if aim.waiting else boresight_angle_deg(head_pan, head_tilt, j.pan_deg, j.tilt_deg),
+                  0.0 if aim.waiting else 1.0, 1.0 if j.flipped else 0.0)
+        for name, value in zip(names, values):
+            rows[name][i] = value
+    plan = PassPlan(aimer.target.name, start_utc_s, end_utc_s, pan_limit, rows)
+    plan.events = _events(rows)
+    plan.keyholes = _keyholes(rows, pan_limit)
+    return plan
+
+
+def _events(rows: dict[str, np.ndarray]) -> list[PassEvent]:
+    up = rows["up"] > 0.5
+    events, begin = [], None
+    for i in range(len(up)):
+        if up[i] and (i == 0 or not up[i - 1]):
+            begin = i
+            if i > 0:
+                events.append(_event("rise", rows, i))
+        if up[i] and (i == len(up) - 1 or not up[i + 1]):
+            assert begin is not None
+            top = begin + int(np.argmax(rows["el"][begin:i + 1]))
+            if 0 < top < len(up) - 1:
+                events.append(_event("culmination", rows, top))
+            if i < len(up) - 1:
+                events.append(_event("set", rows, i))
+    return events
+
+
+def _event(kind: str, rows, i: int) -> PassEvent:
+    return PassEvent(kind, float(rows["utc_s"][i]), float(rows["az"][i]), float(rows["el"][i]),
+                     float(rows["pan"][i]), float(rows["tilt"][i]))
+
+
+def _keyholes(rows: dict[str, np.ndarray], pan_limit_dps: float) -> list[Keyhole]:
+    fast = (np.abs(rows["pan_rate"]) > pan_limit_dps) & (rows["up"] > 0.5)
+    found, i = [], 0
+    while i < len(fast):
+        if not fast[i]:
+            i += 1
+            continue
+        end = i
+        while end + 1 < len(fast) and fast[end + 1]:
+            end += 1
+        low, high = max(i - 30, 0), min(end + 30, len(fast) - 1)     # the lag outlasts the fast stretch
+        lag = np.nan_to_num(rows["lag"][low:high + 1], nan=0.0)
+        worst = low + int(np.argmax(lag))
+        found.append(Keyhole(float(rows["utc_s"][i]), float(rows["utc_s"][end]),
+                             float(np.max(np.abs(rows["pan_rate"][i:end + 1]))), float(lag.max()),
+                             float(rows["utc_s"][worst]), float(rows["az"][worst]), float(rows["el"][worst]),
+                             bool(rows["flipped"][i:end + 1].any() or rows["flipped"][end:high + 1].any())))
+        i = end + 1
+    return found
