@@ -80,16 +80,35 @@ def test_an_iss_pass_from_a_fixed_tle_agrees_with_astropy_teme():
     assert (separation_deg(az, el, ref_az, ref_el) * 3600.0).max() < 6.0     # polar motion: ~8 m at 430 km
 
 
-def test_the_rate_is_the_derivative_of_the_direction():
-    # a closed form: a star's elevation rate at the meridian is 0; the Sun's az rate there is
-    # 15 deg/h * cos(dec) / cos(el) ... checked here against the direction one second apart
+def test_the_rate_is_the_derivative_of_the_reference_direction():
+    # astropy's directions a minute either side, differenced, against our rate at the middle
     observer = Observer(*SITES["paris"])
     moon = named_target("moon")
-    for t in YEAR[:10]:
-        now, later = direction_at(moon, observer, t), direction_at(moon, observer, t + 1.0)
-        turned = (later.az_deg - now.az_deg + 180.0) % 360.0 - 180.0
-        assert math.isclose(now.el_rate_dps, later.el_deg - now.el_deg, abs_tol=1e-6)
-        assert math.isclose(now.az_rate_dps, turned, abs_tol=1e-5 / max(math.cos(math.radians(now.el_deg)), 0.01))
+    times = YEAR[:20]
+    before_az, before_el = body_azel("moon", SITES["paris"], times - 60.0)
+    after_az, after_el = body_azel("moon", SITES["paris"], times + 60.0)
+    for i, t in enumerate(times):
+        now = direction_at(moon, observer, t)
+        turned = (after_az[i] - before_az[i] + 180.0) % 360.0 - 180.0
+        assert math.isclose(now.el_rate_dps, (after_el[i] - before_el[i]) / 120.0, abs_tol=2e-6)
+        assert math.isclose(now.az_rate_dps, turned / 120.0, abs_tol=2e-6 / math.cos(math.radians(now.el_deg)))
+
+
+def test_a_satellites_rate_is_the_derivative_of_its_direction():
+    from sgp4.api import Satrec
+
+    iss = SatelliteTarget("ISS", Satrec.twoline2rv(*ISS_TLE))
+    observer = Observer(*SITES["paris"])
+    start = calendar.timegm((2024, 1, 15, 22, 17, 0))
+    offsets = np.linspace(-0.5, 0.5, 21)
+    for t in start + np.arange(0.0, 600.0, 30.0):
+        now = direction_at(iss, observer, t)
+        az, el = np.array([iss.azel_deg(t + dt, observer) for dt in offsets]).T
+        az = np.degrees(np.unwrap(np.radians(az)))
+        # the slope at the middle of a cubic fitted to a second of directions (the noise averaged out)
+        assert math.isclose(now.el_rate_dps, np.polyfit(offsets, el, 3)[2], abs_tol=2e-5)
+        assert math.isclose(now.az_rate_dps, np.polyfit(offsets, az, 3)[2],
+                            abs_tol=2e-5 / math.cos(math.radians(now.el_deg)))
 
 
 def test_refraction_is_the_textbook_value():

@@ -28,6 +28,8 @@ def star_names() -> tuple[str, ...]:
 class BodyTarget:
     """A PyEphem body: `azel_deg(utc_s, observer)` -> (azimuth from north clockwise, elevation)."""
 
+    rate_step_s = 20.0          # sky/direction.py: PyEphem's angles are quantised at ~5e-8 rad
+
     def __init__(self, name: str, make_body: Callable[[], ephem.Body]):
         self.name = name
         self._body = make_body()

@@ -34,6 +34,8 @@ def gmst_rad(jd_ut1: float) -> float:
 class SatelliteTarget:
     """`azel_deg(utc_s, observer)` of an `sgp4.api.Satrec`."""
 
+    rate_step_s = 0.1           # sky/direction.py
+
     def __init__(self, name: str, satrec):
         self.name = name
         self.satrec = satrec
