@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 # it reads the sources through this link tree instead (pantilt/controller -> ../../../controller, ...)
 MYPY_PATH := $(VENV)/mypy-path
 
-EXTRAS := test,plot,lint,web,zenoh
+EXTRAS := test,plot,lint,web,zenoh,sky
 
 .PHONY: test test-fast test-hardware lint lock demo bench clean
 

@@ -55,6 +55,7 @@ LAYERS: list[tuple[str, ...]] = [
     (f"{C}.geometry",),
     (f"{C}.motion",),                                  # planning: pure, no I/O
     (f"{C}.sequence", f"{C}.live"),                    # sequence files; the online generator
+    (f"{C}.sky",),                                     # sky targets as live providers (TargetCommand)
     (f"{C}.report",),                                  # plots and descriptions the CLI and the web share
     (f"{C}.runtime",),                                 # running on a bus: session, loop, Head
     (f"{C}.network", f"{C}.rotator", f"{C}.web"),      # the services: Zenoh, rotctld, the web console

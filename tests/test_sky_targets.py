@@ -26,8 +26,8 @@ pytest.importorskip("astropy")
 YEAR_START = calendar.timegm((2026, 1, 1, 0, 0, 0))
 # every 1.37 days over a year: every hour of the day comes round, and every phase of the Moon
 YEAR = YEAR_START + np.arange(0.0, 365.0 * 86400.0, 1.37 * 86400.0)
-ISS_TLE = ("1 25544U 98067A   24015.54791667  .00016717  00000-0  30126-3 0  9990",
-           "2 25544  51.6416 339.2570 0003657  81.2345  40.9560 15.49580156434562")
+ISS_TLE = ("1 25544U 98067A   24015.54791667  .00016717  00000-0  30126-3 0  9994",
+           "2 25544  51.6416 339.2570 0003657  81.2345  40.9560 15.49580156434568")
 
 
 def _ours(target, site, times):

@@ -47,9 +47,11 @@ class PassPlan:
     start_utc_s: float
     end_utc_s: float
     pan_limit_dps: float
+    can_flip: bool                      # the tilt range passes 90 deg: the over-the-top branch exists
     columns: dict[str, np.ndarray] = field(default_factory=dict)   # utc_s, az, el, pan, tilt, rates, lag, up
     events: list[PassEvent] = field(default_factory=list)
     keyholes: list[Keyhole] = field(default_factory=list)
+    unwinds: list[PassEvent] = field(default_factory=list)   # where pan must turn back across its range
 
 
 def default_step_s(target) -> float:
@@ -80,10 +82,19 @@ def plan_pass(aimer: Aimer, start_utc_s: float, end_utc_s: float, step_s: float)
                   0.0 if aim.waiting else 1.0, 1.0 if j.flipped else 0.0)
         for name, value in zip(names, values):
             rows[name][i] = value
-    plan = PassPlan(aimer.target.name, start_utc_s, end_utc_s, pan_limit, rows)
+    plan = PassPlan(aimer.target.name, start_utc_s, end_utc_s, pan_limit, aimer.mount.can_flip, rows)
     plan.events = _events(rows)
     plan.keyholes = _keyholes(rows, pan_limit)
+    plan.unwinds = _unwinds(rows)
     return plan
+
+
+def _unwinds(rows: dict[str, np.ndarray]) -> list[PassEvent]:
+    """Samples where the pan jumps by more than half a turn while the target stays up: the pass
+    crosses the seam of the pan range (its limits) and the head turns the long way round."""
+    up = rows["up"] > 0.5
+    jumps = np.abs(np.diff(rows["pan"])) > 180.0
+    return [_event("unwind", rows, i + 1) for i in np.flatnonzero(jumps & up[:-1] & up[1:])]
 
 
 def _events(rows: dict[str, np.ndarray]) -> list[PassEvent]:
