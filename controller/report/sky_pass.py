@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..sky.pass_plan import PassPlan
+from ..sky.pass_plan import PassPlan, needed_pan_dps
 from ..sky.utc import iso
 
 
@@ -23,10 +23,15 @@ def pass_lines(plan: PassPlan) -> list[str]:
     for event in plan.events:
         lines.append(f"  {event.kind:<12} {iso(event.utc_s):<20} {event.az_deg:8.2f} {event.el_deg:7.2f} "
                      f"{event.pan_deg:8.2f} {event.tilt_deg:7.2f}")
-    pan_rates = np.abs(plan.columns["pan_rate"][up])
+    pan_rates = needed_pan_dps(plan.columns)[up]
     tilt_rates = np.abs(plan.columns["tilt_rate"][up])
     lines.append(f"  joint rates needed while up: pan up to {pan_rates.max():.4g} deg/s, tilt up to "
                  f"{tilt_rates.max():.4g} deg/s (pan limit {plan.pan_limit_dps:g} deg/s)")
+    flipped = (plan.columns["flipped"] > 0.5) & up
+    if flipped.any():
+        first = int(np.flatnonzero(flipped)[0])
+        lines.append(f"  over the top (the flip: tilt past 90 deg, pan half a turn round) from "
+                     f"{iso(float(plan.columns['utc_s'][first]))}: pan needs no fast turn at the zenith")
     for hole in plan.keyholes:
         how = ("the flip over the top is used" if hole.flipped else "the flip is not needed" if plan.can_flip
                else "the tilt range does not reach past 90 deg: no flip")

@@ -90,10 +90,10 @@ def plan_pass(aimer: Aimer, start_utc_s: float, end_utc_s: float, step_s: float)
 
 
 def _unwinds(rows: dict[str, np.ndarray]) -> list[PassEvent]:
-    """Samples where the pan jumps by more than half a turn while the target stays up: the pass
+    """Samples where the pan jumps by most of a turn while the target stays up: the pass
     crosses the seam of the pan range (its limits) and the head turns the long way round."""
     up = rows["up"] > 0.5
-    jumps = np.abs(np.diff(rows["pan"])) > 180.0
+    jumps = np.abs(np.diff(rows["pan"])) > 270.0
     return [_event("unwind", rows, i + 1) for i in np.flatnonzero(jumps & up[:-1] & up[1:])]
 
 
@@ -120,8 +120,21 @@ def _event(kind: str, rows, i: int) -> PassEvent:
                      float(rows["pan"][i]), float(rows["tilt"][i]))
 
 
+def needed_pan_dps(rows: dict[str, np.ndarray]) -> np.ndarray:
+    """The pan rate each sample asks for: the target's, or the turn since the last sample when that is
+    faster (a pass right through the zenith turns pan half a turn between two samples). Whole turns
+    (the seam) are left to `_unwinds`."""
+    step_s = np.diff(rows["utc_s"], prepend=np.nan)
+    turned = (np.diff(rows["pan"], prepend=np.nan) + 180.0) % 360.0 - 180.0
+    with np.errstate(invalid="ignore"):
+        jumped = np.nan_to_num(np.abs(turned) / step_s, nan=0.0)
+    both_up = (rows["up"] > 0.5) & (np.roll(rows["up"], 1) > 0.5)
+    return np.maximum(np.abs(rows["pan_rate"]), np.where(both_up, jumped, 0.0))
+
+
 def _keyholes(rows: dict[str, np.ndarray], pan_limit_dps: float) -> list[Keyhole]:
-    fast = (np.abs(rows["pan_rate"]) > pan_limit_dps) & (rows["up"] > 0.5)
+    needed = needed_pan_dps(rows)
+    fast = (needed > pan_limit_dps) & (rows["up"] > 0.5)
     found, i = [], 0
     while i < len(fast):
         if not fast[i]:
@@ -134,7 +147,7 @@ def _keyholes(rows: dict[str, np.ndarray], pan_limit_dps: float) -> list[Keyhole
         lag = np.nan_to_num(rows["lag"][low:high + 1], nan=0.0)
         worst = low + int(np.argmax(lag))
         found.append(Keyhole(float(rows["utc_s"][i]), float(rows["utc_s"][end]),
-                             float(np.max(np.abs(rows["pan_rate"][i:end + 1]))), float(lag.max()),
+                             float(np.max(needed[i:end + 1])), float(lag.max()),
                              float(rows["utc_s"][worst]), float(rows["az"][worst]), float(rows["el"][worst]),
                              bool(rows["flipped"][i:end + 1].any() or rows["flipped"][end:high + 1].any())))
         i = end + 1
