@@ -12,14 +12,13 @@ import math
 
 import numpy as np
 import pytest
+from sky_reference import SITES, body_azel, radec_azel, separation_deg, teme_azel
 
 from pantilt.controller.sky.direction import direction_at
 from pantilt.controller.sky.observer import Observer
 from pantilt.controller.sky.refraction import refraction_deg
 from pantilt.controller.sky.satellite import SatelliteTarget
 from pantilt.controller.sky.targets import named_target, radec_target
-
-from sky_reference import SITES, body_azel, radec_azel, separation_deg, teme_azel
 
 pytest.importorskip("astropy")
 

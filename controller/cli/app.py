@@ -30,7 +30,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "reboot": ("reboot", "reboot one servo (clears a latched hardware error)"),
     "sim": ("sim", "serve a simulated Dynamixel bus on a pseudo-terminal"),
     "web": ("web", "serve the web console: see and steer the head from a browser (needs pantilt[web])"),
-    "track": ("track", "point at the Sun, the Moon, a planet, a star or a satellite and follow it (needs pantilt[sky])"),
+    "track": ("track", "point at the Sun, the Moon, a planet, a star or a satellite and follow it (pantilt[sky])"),
     "sky": ("sky", "sky checks: `pantilt sky check` (where the Sun should be, against where the head points)"),
     "rotctld": ("rotctld", "serve the head as a Hamlib rotctld az/el rotator (gpredict, SatNOGS, rotctl)"),
     # many heads on many computers (Eclipse Zenoh, the `pantilt[zenoh]` extra): controller/network/

@@ -15,7 +15,7 @@ def pass_lines(plan: PassPlan) -> list[str]:
     if not up.any():
         rise = plan.events[0] if plan.events else None
         lines.append("  not above the horizon (or the tilt limit) in this window"
-                     + (f"; the head would wait at its rise point" if rise else ""))
+                     + ("; the head would wait at its rise point" if rise else ""))
         return lines
     lines.append(f"  {'event':<12} {'UTC':<20} {'az':>8} {'el':>7} {'pan':>8} {'tilt':>7}")
     if up[0]:

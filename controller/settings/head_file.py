@@ -47,7 +47,16 @@ from .head_keys import (  # noqa: F401 - re-exported
     mount_coordinate,
     plain,
 )
-from .model import DEFAULT_HEAD, BusConfig, HeadConfig, JointConfig, MotionConfig, MountConfig, RotatorConfig, SiteConfig
+from .model import (
+    DEFAULT_HEAD,
+    BusConfig,
+    HeadConfig,
+    JointConfig,
+    MotionConfig,
+    MountConfig,
+    RotatorConfig,
+    SiteConfig,
+)
 
 # A head configuration is a few kB of ~40 values.
 LIMITS = yaml_reader.Limits(max_bytes=yaml_reader.MIB, max_depth=32, max_nodes=10_000)

@@ -45,7 +45,8 @@ def sun_check(head: HeadConfig, utc_s: float, pan_deg: float, tilt_deg: float) -
     sun = direction_at(bodies.sun(), Observer.of(head.site), utc_s)
     aim = SkyMount(head).best_aim(sun, pan_deg, flipped=tilt_deg > 90.0)
     az, el = RotatorFrame(head).azel(pan_deg, tilt_deg)
-    return SunCheck(sun, aim and aim.pan_deg, aim and aim.tilt_deg, pan_deg, tilt_deg, az, el)
+    return SunCheck(sun, None if aim is None else aim.pan_deg, None if aim is None else aim.tilt_deg,
+                    pan_deg, tilt_deg, az, el)
 
 
 def check_lines(head: HeadConfig, check: SunCheck) -> list[str]:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import io
 import json
 from dataclasses import dataclass
+from typing import Any
 
 from ..errors import UsageError
 
@@ -23,7 +24,7 @@ class SkyError(UsageError):
 @dataclass(frozen=True)
 class ElementSet:
     name: str
-    satrec: object          # sgp4.api.Satrec
+    satrec: Any             # sgp4.api.Satrec
     where: str              # file:line
 
 

@@ -66,17 +66,16 @@ def plan_pass(aimer: Aimer, start_utc_s: float, end_utc_s: float, step_s: float)
     names = ("utc_s", "az", "el", "pan", "tilt", "pan_rate", "tilt_rate", "lag", "up", "flipped")
     rows = {name: np.zeros(count) for name in names}
     pan_limit = aimer.mount.pan.max_velocity_dps
-    head_pan = head_tilt = None
+    aim = aimer.step(start_utc_s, 0.0)
+    head_pan, head_tilt = aim.joints.pan_deg, aim.joints.tilt_deg      # a head at its limits, chasing the aim
     for i in range(count):
         utc_s = start_utc_s + i * step_s
-        aim = aimer.step(utc_s, 0.0 if i == 0 else step_s)
+        if i:
+            aim = aimer.step(utc_s, step_s)
         j = aim.joints
-        if head_pan is None:
-            head_pan, head_tilt = j.pan_deg, j.tilt_deg
-        else:    # a head at its limits, from the last sample towards this aim
-            head_pan += np.clip(j.pan_deg - head_pan, -pan_limit * step_s, pan_limit * step_s)
-            tilt_reach = aimer.mount.tilt.max_velocity_dps * step_s
-            head_tilt += np.clip(j.tilt_deg - head_tilt, -tilt_reach, tilt_reach)
+        head_pan += float(np.clip(j.pan_deg - head_pan, -pan_limit * step_s, pan_limit * step_s))
+        tilt_reach = aimer.mount.tilt.max_velocity_dps * step_s
+        head_tilt += float(np.clip(j.tilt_deg - head_tilt, -tilt_reach, tilt_reach))
         values = (utc_s, aim.sky.az_deg, aim.sky.el_deg, j.pan_deg, j.tilt_deg, j.pan_rate_dps, j.tilt_rate_dps,
                   np.nan if aim.waiting else boresight_angle_deg(head_pan, head_tilt, j.pan_deg, j.tilt_deg),
                   0.0 if aim.waiting else 1.0, 1.0 if j.flipped else 0.0)
@@ -94,7 +93,7 @@ def _unwinds(rows: dict[str, np.ndarray]) -> list[PassEvent]:
     crosses the seam of the pan range (its limits) and the head turns the long way round."""
     up = rows["up"] > 0.5
     jumps = np.abs(np.diff(rows["pan"])) > 270.0
-    return [_event("unwind", rows, i + 1) for i in np.flatnonzero(jumps & up[:-1] & up[1:])]
+    return [_event("unwind", rows, int(i) + 1) for i in np.flatnonzero(jumps & up[:-1] & up[1:])]
 
 
 def _events(rows: dict[str, np.ndarray]) -> list[PassEvent]:

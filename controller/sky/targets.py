@@ -31,7 +31,8 @@ def target_names() -> tuple[str, ...]:
 def named_target(name: str) -> SkyTarget:
     """`sun`, `moon`, a planet or a bright star (any case); SkyError with the closest name otherwise."""
     if not isinstance(name, str) or not name.strip() or len(name) > MAX_NAME_CHARS:
-        raise SkyError(f"sky target: expected a name such as sun, moon, mars or vega, got {str(name)[:MAX_NAME_CHARS]!r}")
+        shown = str(name)[:MAX_NAME_CHARS]
+        raise SkyError(f"sky target: expected a name such as sun, moon, mars or vega, got {shown!r}")
     key = name.strip().lower()
     if key == "sun":
         return bodies.sun()
