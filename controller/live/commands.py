@@ -9,6 +9,8 @@ on the web console's WebSocket and the Zenoh `target` key).
       + "omega": [wx, wy, wz]                  ... or as the boresight's angular velocity, deg/s
     {"jog": {"pan": 5, "tilt": -2}, "timeout": 1.0}   joint rates, deg/s, for `timeout` s (0.5)
     {"stop": true}                             decelerate to rest
+    {"sky": "sun"}                             track a sky target (sun, moon, a planet, a bright star)
+    {"tle": ["1 ...", "2 ..."], "name": "ISS"} track a satellite from its element set (controller/sky/)
 
 `parse_command` raises `CommandError` (a `UsageError`: exit 2) naming the key at fault;
 `parse_command_text` reads the raw JSON first, within the bounds of `wire_json.py` (size, depth,
@@ -66,16 +68,18 @@ _RATE_KEYS = ("pan_rate", "tilt_rate", "omega")
 
 
 def parse_command_text(raw: bytes | str, *, max_bytes: int = MAX_MESSAGE_BYTES,
-                       max_depth: int = MAX_DEPTH) -> Command:
+                       max_depth: int = MAX_DEPTH) -> Command | SkyCommand:
     """The command one JSON message stands for (bounded: see `wire_json.loads`)."""
     return parse_command(loads(raw, max_bytes=max_bytes, max_depth=max_depth))
 
 
-def parse_command(obj: Any) -> Command:
+def parse_command(obj: Any) -> Command | SkyCommand:
     """The command a JSON object stands for; CommandError naming the key otherwise."""
     if not isinstance(obj, Mapping):
         raise CommandError(f"expected a JSON object such as {{\"pan\": 10, \"tilt\": 5}}, got {_kind(obj)}")
-    known = set(_TARGET_KEYS) | set(_RATE_KEYS) | {"jog", "timeout", "stop"}
+    if is_sky_command(obj):
+        return parse_sky_command(obj)
+    known = set(_TARGET_KEYS) | set(_RATE_KEYS) | {"jog", "timeout", "stop"} | set(_SKY_KEYS)
     unknown = sorted(str(k) for k in obj if k not in known)
     if unknown:
         raise CommandError(f"unknown key {unknown[0]!r} (known: {', '.join(sorted(known))})")
@@ -162,3 +166,50 @@ def _vector(name: str, value: Any, size: int, magnitude: float = MAX_ANGLE) -> t
 
 def _kind(value: Any) -> str:
     return describe(value)
+
+
+# ---------------------------------------------------------------------- sky targets
+@dataclass(frozen=True)
+class SkyCommand:
+    """Track a sky target computed every tick (controller/sky/, from the head's `site:`): `sky` a
+    name, or `tle` an element set's two lines (a name line first is allowed) and `name`. The names
+    and the lines are checked when the session takes it (CommandError naming the field)."""
+
+    sky: str | None = None
+    tle: tuple[str, ...] | None = None
+    name: str | None = None
+
+
+_SKY_KEYS = ("sky", "tle", "name")
+MAX_SKY_TEXT = 200          # characters of a name or of one TLE line (69 in a real one)
+
+
+def is_sky_command(obj: Mapping) -> bool:
+    return "sky" in obj or "tle" in obj
+
+
+def parse_sky_command(obj: Mapping) -> SkyCommand:
+    others = sorted(str(k) for k in obj if k not in _SKY_KEYS)
+    if others:
+        raise CommandError(f"a sky target goes alone (sky, or tle with name), not with {', '.join(others)}")
+    if ("sky" in obj) == ("tle" in obj):
+        raise CommandError("give sky (a name such as \"sun\") or tle (an element set), not both")
+    name = None if obj.get("name") is None else _sky_text("name", obj["name"])
+    if "sky" in obj:
+        if name is not None:
+            raise CommandError("name goes with tle: {\"tle\": [\"1 ...\", \"2 ...\"], \"name\": \"ISS\"}")
+        return SkyCommand(sky=_sky_text("sky", obj["sky"]))
+    lines = obj["tle"]
+    if isinstance(lines, str):
+        lines = lines.splitlines()
+    if not isinstance(lines, list) or not 2 <= len(lines) <= 3:
+        raise CommandError(f"tle: expected the element set's 2 lines (or 3, with a name line), got {describe(lines)}")
+    return SkyCommand(tle=tuple(_sky_text(f"tle[{i}]", line) for i, line in enumerate(lines)), name=name)
+
+
+def _sky_text(name: str, value: Any) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise CommandError(f"{name}: expected text, got {describe(value)}")
+    if len(value) > MAX_SKY_TEXT:
+        raise CommandError(f"{name}: {len(value)} characters, more than {MAX_SKY_TEXT}")
+    return value

@@ -37,7 +37,15 @@ from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 from ..errors import FollowingError, MotionInterrupted, OutputError, PantiltError, ServoError, UsageError
 from ..geometry import kinematics as kin
-from ..live.commands import Command, CommandError, JogCommand, StopCommand, TargetCommand, parse_command
+from ..live.commands import (
+    Command,
+    CommandError,
+    JogCommand,
+    SkyCommand,
+    StopCommand,
+    TargetCommand,
+    parse_command,
+)
 from ..live.generator import Jog, JointLimit, OnlineGenerator, PlannedPath, Stop, Tick
 from ..live.resolve import resolve
 from ..live.wire_json import describe
@@ -217,13 +225,16 @@ class LiveSession:
         return self._thread is not None and self._thread.is_alive()
 
     # ------------------------------------------------------------------ commands (any thread)
-    def command(self, command: Command | PlannedPath | Mapping) -> None:
+    def command(self, command: Command | SkyCommand | PlannedPath | Mapping) -> None:
         """Send a command (a `Command`, or its JSON object form: see `live/commands.py`); only the
         latest one counts. Anything else is refused (CommandError, a UsageError) and the session
         goes on. Raises the error that ended the session, if it has ended."""
         if isinstance(command, Mapping):
             command = parse_command(command)
-        elif not isinstance(command, (TargetCommand, JogCommand, StopCommand, PlannedPath)):
+        if isinstance(command, SkyCommand):     # {"sky": "sun"}, {"tle": [...]}: computed every tick
+            self.track(self._sky_provider(command))
+            return
+        if not isinstance(command, (TargetCommand, JogCommand, StopCommand, PlannedPath)):
             raise CommandError(f"expected a live command or its JSON object such as {{\"pan\": 10, \"tilt\": 5}}, "
                                f"got {describe(command)}")
         arrived_s = self._clock()
@@ -271,6 +282,8 @@ class LiveSession:
         and its rate: the feed-forward) or None to keep the last one. It must be quick (well under a
         tick) and must not call the session. Any other command ends the tracking; an exception
         raised by the provider brakes the head and ends the session (LiveLoopFault)."""
+        if not callable(provider) and hasattr(provider, "azel_deg"):   # a sky target: `live.track(sun())`
+            provider = self._sky_provider(provider)
         if not callable(provider):
             raise UsageError(f"track: expected a callable provider(now_s), got {describe(provider)}")
         with self._lock:
@@ -278,6 +291,15 @@ class LiveSession:
             self._received += 1
             self._latest = None
             self._provider = provider
+
+    def _sky_provider(self, target) -> "TargetProvider":
+        """A sky target (controller/sky/targets.py) or a SkyCommand aimed from this head's `site:`."""
+        from ..sky.provider import SkyProvider, provider_for_command
+
+        pan_deg = self._state.pan_deg if self._state is not None and math.isfinite(self._state.pan_deg) else 0.0
+        if isinstance(target, SkyCommand):
+            return provider_for_command(self.head, target, pan_deg)
+        return SkyProvider(self.head, target, start_pan_deg=pan_deg)
 
     def now_s(self) -> float:
         """The loop's clock (time.monotonic on a real bus, the virtual clock in tests)."""

@@ -49,6 +49,11 @@ def read_elements(path: str, name: str | None = None) -> ElementSet:
     return _pick(path, found, name)
 
 
+def elements_from_lines(lines: list[str] | tuple[str, ...], name: str | None = None, where: str = "tle") -> ElementSet:
+    """An element set given as its lines (a live command's `tle`); errors name `where` and the line."""
+    return _pick(where, _tle_sets(where, "\n".join(lines)), name)
+
+
 def _pick(path: str, found: list[ElementSet], name: str | None) -> ElementSet:
     if not found:
         raise SkyError(f"--tle {path}: no element set in it (expected TLE lines 1 and 2, or OMM)")

@@ -11,14 +11,15 @@ from __future__ import annotations
 
 import time
 
-from ..live.commands import TargetCommand
+from ..live.commands import CommandError, SkyCommand, TargetCommand
 from ..motion.targets import JointTarget
 from ..settings.model import HeadConfig
 from .aiming import Aim, Aimer
-from .elements import SkyError
+from .elements import SkyError, elements_from_lines
 from .mount import SkyMount
 from .observer import Observer
-from .targets import SkyTarget
+from .satellite import SatelliteTarget
+from .targets import SkyTarget, named_target
 
 
 class SkyProvider:
@@ -57,3 +58,18 @@ class SkyProvider:
         return TargetCommand(JointTarget(joints.pan_deg, joints.tilt_deg),
                              pan_rate_dps=joints.pan_rate_dps * self.time_scale,
                              tilt_rate_dps=joints.tilt_rate_dps * self.time_scale)
+
+
+def provider_for_command(head: HeadConfig, command: SkyCommand, start_pan_deg: float) -> SkyProvider:
+    """The provider a live `{"sky": ...}` or `{"tle": ..., "name": ...}` stands for, from now in real
+    time; CommandError naming the field when the name, the lines or the site are not right."""
+    try:
+        if command.tle is not None:
+            found = elements_from_lines(command.tle, command.name)
+            target: SkyTarget = SatelliteTarget(command.name or found.name, found.satrec)
+        else:
+            assert command.sky is not None
+            target = named_target(command.sky)
+        return SkyProvider(head, target, start_pan_deg=start_pan_deg)
+    except SkyError as err:
+        raise CommandError(str(err)) from None

@@ -166,6 +166,9 @@ class LineReader(threading.Thread):
             return True
         try:
             self.live.command(command)
+        except CommandError as err:   # refused when taken (an unknown sky name, a bad TLE): the line is bad
+            self._skip(str(err))
+            return True
         except PantiltError:
             return False       # the session ended (a fault, a signal): the main thread reports it
         self.good += 1
