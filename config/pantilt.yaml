@@ -90,3 +90,11 @@ rotator:
   azimuth: -180..180
   # Where `K` (park) goes: {az: DEG, el: DEG}; null = pan 0, tilt 0.
   park: null
+
+# Where the head stands, for `pantilt track` and `pantilt sky check` (docs/sky.md): geodetic
+# latitude (north +, -90..90) and longitude (east +, -180..360) on WGS-84, deg, and the height
+# above the ellipsoid (m, -500..10000, default 0). Leave it out and the sky commands refuse to run.
+# site:
+#   latitude_deg: 48.8584
+#   longitude_deg: 2.2945
+#   height_m: 35

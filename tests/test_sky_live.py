@@ -102,7 +102,8 @@ def test_follow_skips_an_unknown_sky_name_and_takes_the_next_line(tmp_path):
     result = run_in_process("follow", "--sim", "--config", str(config), stdin=lines)
     assert result.returncode == 0, result.stderr
     assert "stdin:1: unknown sky target 'sunn'; did you mean 'sun'?" in result.stderr
-    settled = re.search(r"followed 1 command, 1 bad line skipped; settled at pan (\S+) deg, tilt (\S+) deg", result.stdout)
+    settled = re.search(r"followed 1 command, 1 bad line skipped; settled at pan (\S+) deg, tilt (\S+) deg",
+                        result.stdout)
     assert settled and abs(float(settled.group(1)) - 3.0) < 0.1 and abs(float(settled.group(2)) - 2.0) < 0.1
 
 

@@ -294,6 +294,13 @@ class LiveSession:
 
     def _sky_provider(self, target) -> "TargetProvider":
         """A sky target (controller/sky/targets.py) or a SkyCommand aimed from this head's `site:`."""
+        from ..sky.elements import SkyError
+        from ..sky.libraries import require_sky_libraries
+
+        try:
+            require_sky_libraries()
+        except SkyError as err:
+            raise CommandError(str(err)) from None
         from ..sky.provider import SkyProvider, provider_for_command
 
         pan_deg = self._state.pan_deg if self._state is not None and math.isfinite(self._state.pan_deg) else 0.0

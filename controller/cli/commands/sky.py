@@ -19,7 +19,9 @@ def run(args: argparse.Namespace) -> int:
     from ...runtime.head import Head
     from ...sky.check import check_lines, sun_check
     from ...sky.elements import SkyError
+    from ...sky.libraries import require_sky_libraries
 
+    require_sky_libraries()
     head = load_head_config(args)
     if head.site is None:
         raise SkyError(f"no site: add `site: {{latitude_deg: ..., longitude_deg: ..., height_m: ...}}` to "

@@ -100,7 +100,9 @@ def window(args: argparse.Namespace) -> tuple[float, float | None]:
 def run(args: argparse.Namespace) -> int:
     from ...errors import UsageError
     from ...sky.elements import SkyError
+    from ...sky.libraries import require_sky_libraries
 
+    require_sky_libraries()
     head = load_head_config(args)
     if head.site is None:
         raise SkyError(f"no site: add `site: {{latitude_deg: ..., longitude_deg: ..., height_m: ...}}` to "
