@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import calendar
 import csv
+import json
 import math
 import re
 from datetime import datetime, timezone
@@ -76,8 +77,9 @@ def test_the_dry_run_of_an_iss_pass_has_astropys_rise_culmination_and_set(tmp_pa
     events = _events(result.stdout)
     assert set(events) == {"rise", "culmination", "set"}, result.stdout
     rise_s, set_s, top_s = events["rise"][0], events["set"][0], events["culmination"][0]
-    # the table is to the second: astropy's elevation changes sign within a second or two of each
-    _, el = _iss_reference(PARIS, np.array([rise_s - 2.0, rise_s + 1.0, set_s - 1.0, set_s + 2.0]))
+    # rise and set are bisected to half a second and shown to the second (truncated): astropy's
+    # elevation changes sign within the two seconds after the time shown
+    _, el = _iss_reference(PARIS, np.array([rise_s - 0.5, rise_s + 1.5, set_s - 0.5, set_s + 1.5]))
     assert el[0] < 0.0 < el[1] and el[2] > 0.0 > el[3], el
     az, el = _iss_reference(PARIS, np.array([top_s - 3.0, top_s, top_s + 3.0]))
     assert el[1] > max(el[0], el[2]) - 0.01 and abs(el[1] - events["culmination"][2]) < 0.05
@@ -200,3 +202,34 @@ def test_a_live_iss_pass_on_the_emulated_head_follows_the_true_direction(tmp_pat
     assert up.sum() > 200
     error = separation_deg(-pan[up], tilt[up], az[up], el[up])   # north_pan_deg 0: bearing = -pan
     assert np.median(error) < 0.1 and error.max() < 1.0, (np.median(error), error.max())
+
+
+def test_an_omm_record_gives_the_same_pass_as_its_tle(tmp_path, iss_file):
+    # CelesTrak's JSON OMM of the same element set (sgp4's OMM initialiser, not its TLE parser)
+    omm = tmp_path / "iss.json"
+    omm.write_text(json.dumps([{
+        "OBJECT_NAME": "ISS (ZARYA)", "OBJECT_ID": "1998-067A", "EPOCH": "2024-01-15T13:09:00.000288",
+        "MEAN_MOTION": 15.49580156, "ECCENTRICITY": 0.0003657, "INCLINATION": 51.6416, "RA_OF_ASC_NODE": 339.257,
+        "ARG_OF_PERICENTER": 81.2345, "MEAN_ANOMALY": 40.956, "EPHEMERIS_TYPE": 0, "CLASSIFICATION_TYPE": "U",
+        "NORAD_CAT_ID": 25544, "ELEMENT_SET_NO": 999, "REV_AT_EPOCH": 43456, "BSTAR": 0.00030126,
+        "MEAN_MOTION_DOT": 0.00016717, "MEAN_MOTION_DDOT": 0}]))
+    config = site_config(tmp_path, PARIS)
+    from_tle = run_in_process("track", "--tle", iss_file, "--config", config, "--dry-run", *PASS)
+    from_omm = run_in_process("track", "--tle", str(omm), "--name", "iss (zarya)", "--config", config, "--dry-run", *PASS)
+    assert from_omm.returncode == 0, from_omm.stderr
+    tle_events, omm_events = _events(from_tle.stdout), _events(from_omm.stdout)
+    for kind in ("rise", "culmination", "set"):
+        assert abs(tle_events[kind][0] - omm_events[kind][0]) <= 1.0
+        assert abs(tle_events[kind][2] - omm_events[kind][2]) < 0.05
+
+
+def test_sky_check_prints_astropys_sun_and_the_read_back_pose(tmp_path):
+    result = run_in_process("sky", "check", "--sim", "--config", site_config(tmp_path, PARIS))
+    assert result.returncode == 0, result.stderr
+    sun = re.search(r"the Sun at (\S+): az (\S+) deg, el (\S+) deg", result.stdout)
+    assert sun, result.stdout
+    az, el = body_azel("sun", PARIS, np.array([_utc(sun.group(1)) + 0.5]))
+    # printed to 0.01 deg, at a time printed to the second (the Sun moves 0.004 deg/s)
+    assert separation_deg(float(sun.group(2)), float(sun.group(3)), az, el)[0] < 0.02
+    assert "the head points at pan 0.00 deg, tilt 0.00 deg (read back): az 0.00 deg, el 0.00 deg" in result.stdout
+    assert "casts no shadow" in result.stdout

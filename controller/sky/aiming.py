@@ -75,17 +75,18 @@ class Aimer:
         low = utc_s
         for k in range(1, int(ahead_s / step_s) + 1):
             high = utc_s + k * step_s
-            if self._aim_at(high) is not None:
+            if self.aim_at(high) is not None:
                 while high - low > RISE_TOLERANCE_S:
                     middle = (low + high) / 2.0
-                    low, high = (low, middle) if self._aim_at(middle) is not None else (middle, high)
-                aim = self._aim_at(high)
+                    low, high = (low, middle) if self.aim_at(middle) is not None else (middle, high)
+                aim = self.aim_at(high)
                 assert aim is not None
                 return high, JointAim(aim.pan_deg, aim.tilt_deg, 0.0, 0.0, aim.flipped)
             low = high
         return None
 
-    def _aim_at(self, utc_s: float) -> JointAim | None:
+    def aim_at(self, utc_s: float) -> JointAim | None:
+        """The joints for the target at `utc_s` (the branch as now), None when the head cannot point there."""
         return self.mount.best_aim(self.direction(utc_s), self.model_pan_deg, self.flipped)
 
 

@@ -17,6 +17,7 @@ from .satellite import SatelliteTarget
 SATELLITE_STEP_S = 1.0
 BODY_STEP_S = 60.0
 MAX_SAMPLES = 200_000
+EVENT_TOLERANCE_S = 0.5     # rise and set, bisected between samples
 
 
 @dataclass(frozen=True)
@@ -82,7 +83,7 @@ def plan_pass(aimer: Aimer, start_utc_s: float, end_utc_s: float, step_s: float)
         for name, value in zip(names, values):
             rows[name][i] = value
     plan = PassPlan(aimer.target.name, start_utc_s, end_utc_s, pan_limit, aimer.mount.can_flip, rows)
-    plan.events = _events(rows)
+    plan.events = [_refined(aimer, event, step_s) for event in _events(rows)]
     plan.keyholes = _keyholes(rows, pan_limit)
     plan.unwinds = _unwinds(rows)
     return plan
@@ -112,6 +113,24 @@ def _events(rows: dict[str, np.ndarray]) -> list[PassEvent]:
             if i < len(up) - 1:
                 events.append(_event("set", rows, i))
     return events
+
+
+def _refined(aimer: Aimer, event: PassEvent, step_s: float) -> PassEvent:
+    """A rise or set found at a sample, bisected to EVENT_TOLERANCE_S between it and its neighbour."""
+    if event.kind not in ("rise", "set"):
+        return event
+    up_s, down_s = event.utc_s, event.utc_s + (-step_s if event.kind == "rise" else step_s)
+    while abs(up_s - down_s) > EVENT_TOLERANCE_S:
+        middle = (up_s + down_s) / 2.0
+        if aimer.aim_at(middle) is not None:
+            up_s = middle
+        else:
+            down_s = middle
+    aim = aimer.aim_at(up_s)
+    if aim is None:
+        return event
+    sky = aimer.direction(up_s)
+    return PassEvent(event.kind, up_s, sky.az_deg, sky.el_deg, aim.pan_deg, aim.tilt_deg)
 
 
 def _event(kind: str, rows, i: int) -> PassEvent:
