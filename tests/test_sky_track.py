@@ -215,7 +215,8 @@ def test_an_omm_record_gives_the_same_pass_as_its_tle(tmp_path, iss_file):
         "MEAN_MOTION_DOT": 0.00016717, "MEAN_MOTION_DDOT": 0}]))
     config = site_config(tmp_path, PARIS)
     from_tle = run_in_process("track", "--tle", iss_file, "--config", config, "--dry-run", *PASS)
-    from_omm = run_in_process("track", "--tle", str(omm), "--name", "iss (zarya)", "--config", config, "--dry-run", *PASS)
+    from_omm = run_in_process("track", "--tle", str(omm), "--name", "iss (zarya)", "--config", config,
+                              "--dry-run", *PASS)
     assert from_omm.returncode == 0, from_omm.stderr
     tle_events, omm_events = _events(from_tle.stdout), _events(from_omm.stdout)
     for kind in ("rise", "culmination", "set"):
