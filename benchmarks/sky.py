@@ -27,9 +27,9 @@ import rotctld as rotctld_bench  # benchmarks/rotctld.py: the pass and the gpred
 
 from pantilt.controller import Head
 from pantilt.controller.geometry import kinematics as kin
+from pantilt.controller.live.sky_provider import SkyProvider
 from pantilt.controller.settings.head_file import load_default_config
 from pantilt.controller.settings.model import RotatorConfig, SiteConfig
-from pantilt.controller.sky.provider import SkyProvider
 from pantilt.controller.sky.satellite import SatelliteTarget
 
 KEYHOLE_EL_DEG = 85.0

@@ -56,8 +56,8 @@ LAYERS: list[tuple[str, ...]] = [
     # joints and mount (settings.model), and settings needs none of geometry
     (f"{C}.geometry",),
     (f"{C}.motion",),                                  # planning: pure, no I/O
+    (f"{C}.sky",),                                     # sky targets, their direction and rate, a pass
     (f"{C}.sequence", f"{C}.live"),                    # sequence files; the online generator
-    (f"{C}.sky",),                                     # sky targets as live providers (TargetCommand)
     (f"{C}.report",),                                  # plots and descriptions the CLI and the web share
     (f"{C}.runtime",),                                 # running on a bus: session, loop, Head
     (f"{C}.network", f"{C}.rotator", f"{C}.web"),      # the services: Zenoh, rotctld, the web console

@@ -16,8 +16,8 @@ import pytest
 from cli_run import run_in_process
 from sky_reference import body_azel, separation_deg, teme_azel
 
+from pantilt.controller.live.sky_provider import SkyProvider
 from pantilt.controller.settings.head_file import load_config
-from pantilt.controller.sky.provider import SkyProvider
 from pantilt.controller.sky.targets import named_target
 
 pytest.importorskip("astropy")

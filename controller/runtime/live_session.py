@@ -301,7 +301,7 @@ class LiveSession:
             require_sky_libraries()
         except SkyError as err:
             raise CommandError(str(err)) from None
-        from ..sky.provider import SkyProvider, provider_for_command
+        from ..live.sky_provider import SkyProvider, provider_for_command
 
         pan_deg = self._state.pan_deg if self._state is not None and math.isfinite(self._state.pan_deg) else 0.0
         if isinstance(target, SkyCommand):

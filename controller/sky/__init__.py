@@ -6,5 +6,7 @@ allows), the plan of a pass, and the live provider (`live.track(...)`). Needs `p
     targets.py, bodies.py, satellite.py, elements.py   what is in the sky, and where
     observer.py, utc.py, refraction.py, direction.py    the site, time, refraction, direction + rate
     mount.py, aiming.py                                  az/el -> pan/tilt, branch choice, rise point
-    pass_plan.py, check.py, provider.py, trace_utc.py    dry run, `sky check`, live tracking, traces
+    pass_plan.py, check.py, trace_utc.py                 dry run, `sky check`, tracking traces
+
+The live provider (`live.track(...)`) is live/sky_provider.py.
 """

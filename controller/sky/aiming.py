@@ -5,7 +5,7 @@ over the top) chosen against a model of the head's pan that moves at most at the
 limit, so on a pass near the zenith (the keyhole) the flip is taken where the lagging pan is
 nearer the flipped solution. Below the horizon or the tilt limit it aims at the next rise (found
 by a scan of SCAN_STEP_S, refined to RISE_TOLERANCE_S) with zero rate: the head waits there.
-Used by the live provider (sky/provider.py) and the pass plan (sky/pass_plan.py) alike.
+Used by the live provider (live/sky_provider.py) and the pass plan (sky/pass_plan.py) alike.
 """
 from __future__ import annotations
 

@@ -13,8 +13,8 @@ REFRESH_S = 0.1
 
 
 def track_live(head_config, target, args, start_s: float, end_s: float | None) -> int:
+    from ...live.sky_provider import SkyProvider
     from ...runtime.head import Head
-    from ...sky.provider import SkyProvider
     from ...sky.trace_utc import add_utc_column
     from ...sky.utc import iso
 

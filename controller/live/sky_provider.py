@@ -11,15 +11,15 @@ from __future__ import annotations
 
 import time
 
-from ..live.commands import CommandError, SkyCommand, TargetCommand
 from ..motion.targets import JointTarget
 from ..settings.model import HeadConfig
-from .aiming import Aim, Aimer
-from .elements import SkyError, elements_from_lines
-from .mount import SkyMount
-from .observer import Observer
-from .satellite import SatelliteTarget
-from .targets import SkyTarget, named_target
+from ..sky.aiming import Aim, Aimer
+from ..sky.elements import SkyError, elements_from_lines
+from ..sky.mount import SkyMount
+from ..sky.observer import Observer
+from ..sky.satellite import SatelliteTarget
+from ..sky.targets import SkyTarget, named_target
+from .commands import CommandError, SkyCommand, TargetCommand
 
 
 class SkyProvider:
