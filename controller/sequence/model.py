@@ -69,7 +69,18 @@ class RepeatStep:
     name: str | None = None
 
 
-Step = Union[MoveStep, WaitStep, RepeatStep]
+@dataclass(frozen=True)
+class TrackStep:
+    """`track: moon, for: 60`: follow a sky target (controller/sky/: sun, moon, a planet, a bright
+    star) for `duration_s`, from the moment the run is planned plus the steps before it."""
+
+    target: str
+    duration_s: float
+    where: Where
+    name: str | None = None
+
+
+Step = Union[MoveStep, WaitStep, RepeatStep, TrackStep]
 
 
 @dataclass(frozen=True)

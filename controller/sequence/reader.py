@@ -44,6 +44,7 @@ from ..settings.model import (  # noqa: F401 - MAX_DURATION_S: the reader's name
     MIN_SPEED_DPS,
 )
 from .model import MoveStep, Pose, RepeatStep, SequenceFile, Step, WaitStep, Where, check_speed_limits  # noqa: F401 - re-exported
+from .track_step import read_track_step
 
 TOP_KEYS = ("name", "description", "config", "speed", "accel", "jerk", "path", "rate", "loop", "poses", "steps")
 MOVE_KEYS = ("move", "name", "speed", "accel", "jerk", "path", "duration")
@@ -52,7 +53,8 @@ WAIT_KEYS = ("wait", "name")
 REPEAT_KEYS = ("repeat", "steps", "name")
 TARGET_KEYS = ("pan", "tilt", "quat", "look_at", "by")
 RELATIVE_KEYS = ("pan", "tilt")
-STEP_KINDS = ("move", "through", "wait", "repeat")
+STEP_KINDS = ("move", "through", "wait", "repeat", "track")
+TRACK_KEYS = ("track", "for", "name")
 
 # A sequence of MAX_EXPANDED_STEPS (sequence.py) moves written out is ~3 MB and ~700,000 values.
 LIMITS = yaml_reader.Limits(max_bytes=8 * yaml_reader.MIB, max_depth=64, max_nodes=1_000_000)
@@ -391,7 +393,8 @@ class _Reader:
                                   f"got {self.kind(node)}{hint}")
         if not isinstance(node, MappingNode):
             raise self.fail(node, f"a step must be a mapping with move, through, wait or repeat, got {self.kind(node)}")
-        keys = self.mapping(node, "a step", tuple(dict.fromkeys(MOVE_KEYS + THROUGH_KEYS + WAIT_KEYS + REPEAT_KEYS)))
+        keys = self.mapping(node, "a step", tuple(dict.fromkeys(MOVE_KEYS + THROUGH_KEYS + WAIT_KEYS + REPEAT_KEYS
+                                                                 + TRACK_KEYS)))
         kinds = [k for k in keys if k in STEP_KINDS]   # in the order written
         if not kinds:
             raise self.fail(node, "a step needs one of move, through, wait or repeat")
@@ -399,7 +402,8 @@ class _Reader:
             raise self.fail(keys[kinds[1]][0], f"a step is one of move, through, wait or repeat, not {kinds[0]} and "
                                                f"{kinds[1]}; split it into two steps")
         kind = kinds[0]
-        allowed = {"move": MOVE_KEYS, "through": THROUGH_KEYS, "wait": WAIT_KEYS, "repeat": REPEAT_KEYS}[kind]
+        allowed = {"move": MOVE_KEYS, "through": THROUGH_KEYS, "wait": WAIT_KEYS, "repeat": REPEAT_KEYS,
+                   "track": TRACK_KEYS}[kind]
         for key, (key_node, _) in keys.items():
             if key not in allowed:
                 raise self.fail(key_node, f"`{key}` does not belong in a {kind} step "
@@ -413,6 +417,8 @@ class _Reader:
             if seconds > MAX_DURATION_S:
                 raise self.fail(value_node, f"wait must be at most {MAX_DURATION_S:g} s (4 h), got {seconds:g}")
             return WaitStep(seconds, self.where(value_node), name)
+        if kind == "track":
+            return read_track_step(self, keys, value_node, name)
         if kind == "repeat":
             count = self.scalar(value_node) if isinstance(value_node, ScalarNode) else None
             if isinstance(count, bool) or not isinstance(count, int):

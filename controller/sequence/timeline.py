@@ -21,8 +21,9 @@ from ..geometry.boresight import arc_deg, boresight
 from ..motion.plan import Plan, WaypointPass, concatenate_plans, hold_plan
 from ..motion.targets import GREAT_CIRCLE, JointTarget, LookAtTarget, QuatTarget, RelativeTarget
 from ..settings.model import HeadConfig
-from .model import MoveStep, Pose, RepeatStep, SequenceFile, Step, WaitStep, Where, move_steps
+from .model import MoveStep, Pose, RepeatStep, SequenceFile, Step, TrackStep, WaitStep, Where, move_steps
 from .move_step import outside, pass_budget_s, path_kind_of, plan_move_step, too_long
+from .track_step import plan_track_step
 
 MAX_EXPANDED_STEPS = 100_000        # steps after expanding repeats and loops (planning ~1 ms each)
 DROPPED_ROLL_NOTE_DEG = 0.5         # report quaternion roll a pan-tilt cannot realise above this
@@ -35,7 +36,7 @@ class TimelineStep:
     """One expanded step: where it came from, when it runs and where it leaves the head."""
 
     index: int
-    kind: str                    # "move" or "wait"
+    kind: str                    # "move", "wait" or "track"
     name: str
     where: Where
     start_s: float
@@ -83,7 +84,7 @@ def count_steps(steps: tuple[Step, ...]) -> int:
     return total
 
 
-def expand(seq: SequenceFile) -> Iterator[tuple[MoveStep | WaitStep, str]]:
+def expand(seq: SequenceFile) -> Iterator[tuple[MoveStep | WaitStep | TrackStep, str]]:
     """The steps of one pass in order, repeats and `loop: N` unrolled, each with its iteration label
     (" (2/3)", nested: " (2/3, 1/2)")."""
     total = count_steps(seq.steps) * seq.loop_count
@@ -139,7 +140,7 @@ def plan_sequence(seq: SequenceFile, head: HeadConfig, from_pan_deg: float = 0.0
                 raise
             raise SequenceError(f"{err.reason}; on run {label.strip()[1:-1]} of this step", err.path, err.line,
                                 err.column) from err
-        first_move = first_move and kind != "move"
+        first_move = first_move and kind not in ("move", "track")
         rest_s = 0.0
         if kind == "move" and _needs_rest_tick(head, tail, plan):
             # Joined back to back, two moves share their rest sample, so a joint that reverses at
@@ -171,8 +172,8 @@ def _tail(plan: Plan | None):
     return plan.pan_deg[-2:], plan.tilt_deg[-2:]
 
 
-def _plan_step(seq: SequenceFile, head: HeadConfig, step: MoveStep | WaitStep, pan_deg: float, tilt_deg: float,
-               rate_hz: float, is_approach: bool, cache: dict[tuple, Plan], start_s: float):
+def _plan_step(seq: SequenceFile, head: HeadConfig, step: MoveStep | WaitStep | TrackStep, pan_deg: float,
+               tilt_deg: float, rate_hz: float, is_approach: bool, cache: dict[tuple, Plan], start_s: float):
     """(plan, kind, name, dropped roll, path kind) of one expanded step starting at `start_s`."""
     if isinstance(step, WaitStep):
         if start_s + step.duration_s > pass_budget_s(rate_hz):  # refuse before allocating it
@@ -182,6 +183,10 @@ def _plan_step(seq: SequenceFile, head: HeadConfig, step: MoveStep | WaitStep, p
                                                                      step.duration_s, rate_hz))
         cache[key] = plan
         return plan, "wait", _step_name(step), 0.0, GREAT_CIRCLE
+    if isinstance(step, TrackStep):
+        plan = _plan(step.where, lambda: plan_track_step(seq, head, step, pan_deg, tilt_deg, rate_hz, is_approach,
+                                                         cache, start_s, pass_budget_s(rate_hz) - start_s))
+        return plan, "track", _step_name(step), 0.0, GREAT_CIRCLE
     plan = plan_move_step(seq, head, step, pan_deg, tilt_deg, rate_hz, is_approach, cache,
                            pass_budget_s(rate_hz) - start_s)
     return plan, "move", _step_name(step), plan.dropped_roll_deg, path_kind_of(seq, step)
@@ -292,11 +297,13 @@ def start_dependent_places(seq: SequenceFile) -> set[Where]:
     return places
 
 
-def _step_name(step: MoveStep | WaitStep) -> str:
+def _step_name(step: MoveStep | WaitStep | TrackStep) -> str:
     if step.name:
         return step.name
     if isinstance(step, WaitStep):
         return f"wait {step.duration_s:g} s"
+    if isinstance(step, TrackStep):
+        return f"track {step.target} {step.duration_s:g} s"
     if step.through:
         return "through " + " > ".join(_move_name(pose).removeprefix("move ") for pose in (*step.through, step.pose))
     return _move_name(step.pose)
