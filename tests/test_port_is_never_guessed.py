@@ -22,6 +22,8 @@ BUS_COMMANDS = {
     "web": ["--listen", "127.0.0.1:0"],
     "rotctld": ["--listen", "127.0.0.1:0"],
     "serve": ["--zenoh"],      # its first line says so too (tests/test_zenoh_processes.py)
+    "track": ["sun", "--config", "SITE.yaml", "--duration", "1"],   # the sky commands need a site:
+    "sky": ["check", "--config", "SITE.yaml"],
 }
 
 
@@ -36,6 +38,7 @@ def test_every_bus_command_of_the_cli_is_covered():
 def short_sequence(tmp_path, monkeypatch):
     """`run`'s sequence: one short move (the file named SEQUENCE above)."""
     (tmp_path / "SEQUENCE").write_text("steps:\n  - move: {pan: 3, tilt: 1}\n")
+    (tmp_path / "SITE.yaml").write_text("site: {latitude_deg: 48.85, longitude_deg: 2.35}\n")
     monkeypatch.chdir(tmp_path)
 
 
@@ -93,7 +96,8 @@ def test_an_empty_port_is_refused_for_a_dry_run_too(capsys, no_embedded_bus):
 
 
 @pytest.mark.slow   # about a second or more of emulator time or examples
-@pytest.mark.parametrize("command", ["move-to", "home", "run", "torque", "reboot", "status", "scan", "follow"])
+@pytest.mark.parametrize("command", ["move-to", "home", "run", "torque", "reboot", "status", "scan", "follow",
+                                     "track", "sky"])
 def test_every_bus_command_on_the_embedded_emulator_says_so(command, capsys, empty_stdin):
     code, out, err = run([command, *BUS_COMMANDS[command], "--sim"], capsys)
     assert code == 0, err

@@ -5,7 +5,9 @@ UTC there is `start_utc_s` (the present by default), and `time_scale` seconds of
 loop second (1: real time; more compresses a pass for tests and benchmarks). It returns a
 `TargetCommand`: the joint pose of the target now and its joint rates (per loop second) as the
 feed-forward; near the zenith the pan rate can exceed the joint's limit, which the generator caps.
-Below the horizon or the tilt limit it returns the rise pose at rest (the head waits there).
+Below the horizon or the tilt limit it returns the rise pose at rest (the head waits there);
+finding the rise is spread over ticks (SCAN_BUDGET directions each), None (keep the last
+command) until it is found.
 """
 from __future__ import annotations
 
@@ -20,6 +22,8 @@ from ..sky.observer import Observer
 from ..sky.satellite import SatelliteTarget
 from ..sky.targets import SkyTarget, named_target
 from .commands import CommandError, SkyCommand, TargetCommand
+
+SCAN_BUDGET = 10        # directions a tick while looking for a rise (~0.25 ms; a star that never rises: ~12 s)
 
 
 class SkyProvider:
@@ -48,12 +52,15 @@ class SkyProvider:
             return self.start_utc_s
         return self._start_utc_s + (now_s - self.origin_now_s) * self.time_scale   # type: ignore[operator]
 
-    def __call__(self, now_s: float) -> TargetCommand:
+    def __call__(self, now_s: float) -> TargetCommand | None:
         if self.origin_now_s is None:
             self._start_utc_s, self.origin_now_s = self.start_utc_s, now_s
         dt_s = 0.0 if self._last_now_s is None else (now_s - self._last_now_s) * self.time_scale
         self._last_now_s = now_s
-        aim = self.last = self.aimer.step(self.utc_at(now_s), dt_s)
+        aim = self.aimer.step(self.utc_at(now_s), dt_s, scan_budget=SCAN_BUDGET)
+        if aim is None:          # looking for the next rise, a few directions a tick: keep the last command
+            return None
+        self.last = aim
         joints = aim.joints
         return TargetCommand(JointTarget(joints.pan_deg, joints.tilt_deg),
                              pan_rate_dps=joints.pan_rate_dps * self.time_scale,

@@ -72,7 +72,7 @@ def _tracked(head: HeadConfig, aimer: Aimer, step: TrackStep, utc_s: float, rate
     aimer.model_pan_deg = float(approach.pan_deg[-1])
     for i in range(n):
         aim = aimer.step(utc_s + i / rate_hz, 0.0 if i == 0 else 1.0 / rate_hz)
-        if aim.waiting:
+        if aim is None or aim.waiting:
             raise step.where.error(f"track {step.target}: sets (or leaves the tilt range) at "
                                    f"{iso(utc_s + i / rate_hz)}, before this step's {step.duration_s:g} s end")
         pan[i], tilt[i] = aim.joints.pan_deg, aim.joints.tilt_deg

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .aiming import Aimer, boresight_angle_deg
+from .aiming import Aim, Aimer, boresight_angle_deg
 from .satellite import SatelliteTarget
 
 SATELLITE_STEP_S = 1.0
@@ -67,12 +67,12 @@ def plan_pass(aimer: Aimer, start_utc_s: float, end_utc_s: float, step_s: float)
     names = ("utc_s", "az", "el", "pan", "tilt", "pan_rate", "tilt_rate", "lag", "up", "flipped")
     rows = {name: np.zeros(count) for name in names}
     pan_limit = aimer.mount.pan.max_velocity_dps
-    aim = aimer.step(start_utc_s, 0.0)
+    aim = _step(aimer, start_utc_s, 0.0)
     head_pan, head_tilt = aim.joints.pan_deg, aim.joints.tilt_deg      # a head at its limits, chasing the aim
     for i in range(count):
         utc_s = start_utc_s + i * step_s
         if i:
-            aim = aimer.step(utc_s, step_s)
+            aim = _step(aimer, utc_s, step_s)
         j = aim.joints
         head_pan += float(np.clip(j.pan_deg - head_pan, -pan_limit * step_s, pan_limit * step_s))
         tilt_reach = aimer.mount.tilt.max_velocity_dps * step_s
@@ -87,6 +87,12 @@ def plan_pass(aimer: Aimer, start_utc_s: float, end_utc_s: float, step_s: float)
     plan.keyholes = _keyholes(rows, pan_limit)
     plan.unwinds = _unwinds(rows)
     return plan
+
+
+def _step(aimer: Aimer, utc_s: float, dt_s: float) -> Aim:
+    aim = aimer.step(utc_s, dt_s)
+    assert aim is not None, "an unlimited scan always ends"
+    return aim
 
 
 def _unwinds(rows: dict[str, np.ndarray]) -> list[PassEvent]:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from .common import add_bus_arguments, add_config_argument, load_head_config
+from .common import add_bus_arguments, add_config_argument, load_head_config, simulated_note
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -26,6 +26,8 @@ def run(args: argparse.Namespace) -> int:
     if head.site is None:
         raise SkyError(f"no site: add `site: {{latitude_deg: ..., longitude_deg: ..., height_m: ...}}` to "
                        f"{head.source or 'the head configuration (--config FILE)'}; see docs/sky.md")
+    if simulated_note(head):
+        print(simulated_note(head), flush=True)
     with Head.open(head) as api_head:
         joints = api_head.status().joints
     pan_deg, tilt_deg = joints["pan"].angle_deg, joints["tilt"].angle_deg

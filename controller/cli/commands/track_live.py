@@ -3,6 +3,7 @@
 time has passed or a stop signal; then the head comes to rest, and the trace gets its `utc_s`."""
 from __future__ import annotations
 
+import math
 import sys
 import threading
 import time
@@ -36,7 +37,7 @@ def track_live(head_config, target, args, start_s: float, end_s: float | None) -
         head.close()
     if args.trace and tie is not None:
         add_utc_column(args.trace, provider.utc_at, *tie)
-    until = provider.utc_at(state.monotonic_s) if state.monotonic_s == state.monotonic_s else end_s
+    until = provider.utc_at(state.monotonic_s) if math.isfinite(state.monotonic_s) else end_s
     print(f"tracked {target.name} until {iso(until or start_s)}; at rest at pan {state.pan_deg:.2f} deg, "
           f"tilt {state.tilt_deg:.2f} deg")
     return 0
