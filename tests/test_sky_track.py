@@ -108,7 +108,7 @@ def test_a_target_below_the_horizon_waits_at_its_rise_point(tmp_path):
     head = load_config(site_config(tmp_path, PARIS))
     midnight = calendar.timegm((2026, 6, 21, 0, 0, 0))
     provider = SkyProvider(head, named_target("sun"), start_utc_s=midnight)
-    command = provider(100.0)
+    command = _first_command(provider)
     aim = provider.last
     assert aim is not None and aim.waiting and aim.rise_utc_s is not None
     assert command.pan_rate_dps == 0.0 and command.tilt_rate_dps == 0.0
@@ -119,6 +119,27 @@ def test_a_target_below_the_horizon_waits_at_its_rise_point(tmp_path):
     dry = run_in_process("track", "sun", "--config", site_config(tmp_path, PARIS), "--dry-run",
                          "--start", "2026-06-21T00:00:00Z", "--duration", "3600")
     assert dry.returncode == 0 and "not above the horizon" in dry.stdout, dry.stdout
+
+
+def _first_command(provider, ticks: int = 20_000):
+    """The provider called tick after tick (10 ms of loop clock) until it gives a command."""
+    for tick in range(ticks):
+        command = provider(100.0 + tick * 0.01)
+        if command is not None:
+            return command
+    raise AssertionError(f"no command in {ticks} ticks")
+
+
+def test_a_star_that_never_rises_is_found_out_over_many_ticks_and_the_head_holds(tmp_path):
+    # Canopus (dec -52.7) never rises at Paris (48.85 N): the 40-day scan is spread over ticks, each
+    # call doing a bounded part of it (None: keep the last command), so the loop's tick stays short
+    head = load_config(site_config(tmp_path, PARIS))
+    provider = SkyProvider(head, named_target("canopus"), start_utc_s=calendar.timegm((2026, 1, 1, 0, 0, 0)),
+                           start_pan_deg=12.0)
+    assert provider(0.0) is None
+    command = _first_command(provider)
+    assert provider.last.waiting and provider.last.rise_utc_s is None
+    assert command.target.pan_deg == 12.0 and command.pan_rate_dps == 0.0 and command.tilt_rate_dps == 0.0
 
 
 @pytest.mark.parametrize("content, expected", [
