@@ -80,7 +80,10 @@ def test_the_sun_as_a_live_command_and_the_moon_as_a_python_target(sim):
                 state = live.state()
                 assert separation_deg(-state.pan_deg, state.tilt_deg, az, el)[0] < 0.2
             else:
-                wait_for(lambda: _on_target_deg(live, body) < 0.1, what=f"the head on the {body}")
+                # on the wall clock (live sessions are not on the virtual clock yet): a generous deadline
+                wait_for(lambda: not live.running or _on_target_deg(live, body) < 0.1, timeout_s=2 * PATIENT_S,
+                         what=f"the head on the {body}")
+                assert live.running
 
 
 def test_a_refused_sky_command_changes_nothing_and_the_session_goes_on(sim):
