@@ -75,10 +75,14 @@ def test_the_sun_as_a_live_command_and_the_moon_as_a_python_target(sim):
             wait_for(lambda: live._provider is not None and live._provider.last is not None, what="the provider")
             aim = live._provider.last
             if aim.waiting:
-                wait_for(lambda: live.wait_settled(0.1), what=f"the head at the {body}'s rise point")
                 az, el = body_azel(body, SITE, np.array([aim.rise_utc_s]))
-                state = live.state()
-                assert separation_deg(-state.pan_deg, state.tilt_deg, az, el)[0] < 0.2
+
+                def at_rise_point():
+                    state = live.state()
+                    return separation_deg(-state.pan_deg, state.tilt_deg, az, el)[0] < 0.2
+                wait_for(lambda: not live.running or at_rise_point(), timeout_s=2 * PATIENT_S,
+                         what=f"the head at the {body}'s rise point")
+                assert live.running
             else:
                 # on the wall clock (live sessions are not on the virtual clock yet): a generous deadline
                 wait_for(lambda: not live.running or _on_target_deg(live, body) < 0.1, timeout_s=2 * PATIENT_S,
