@@ -15,7 +15,7 @@ zenoh = pytest.importorskip("zenoh")
 from pantilt.controller.errors import MotionError, PortError, TargetError, UsageError  # noqa: E402
 from pantilt.controller.network import wire  # noqa: E402
 from pantilt.controller.network.remote import RemoteHead, list_heads, open_remote_head  # noqa: E402
-from pantilt.controller.network.server import HeadServer  # noqa: E402
+from pantilt.controller.network.server import LINK_CHECK_PERIOD_S, HeadServer  # noqa: E402
 from pantilt.controller.network.zenoh_setup import NetworkOptions, open_session  # noqa: E402
 from pantilt.controller.runtime.head import Head  # noqa: E402
 from pantilt.controller.settings.model import DEFAULT_HEAD  # noqa: E402
@@ -393,7 +393,8 @@ def test_remote_follow_holds_a_moving_target_at_the_end_of_input(two_heads, monk
     assert remote.follow(args) == 0
     settled_pan = float(re.search(r"settled at pan (-?[\d.]+) deg", capsys.readouterr().out).group(1))
     state = b.server.state_document()
-    assert state["settled"] and state["pan_dps"] == 0.0 and state["pan"] == pytest.approx(settled_pan, abs=0.5)
+    assert state["settled"] and state["pan_dps"] == 0.0 and state["pan"] == pytest.approx(settled_pan, abs=0.5), \
+        (state, b.log[-10:])     # the server's last lines: a dead-man or a fault would be there
     time.sleep(0.3)   # not moving on with the target's rate
     assert b.server.state_document()["pan"] == pytest.approx(settled_pan, abs=0.5)
 
@@ -418,3 +419,45 @@ def test_a_move_superseded_by_a_stop_replies_so_and_the_head_stops(two_heads):
         assert outcome["error"].exit_code == 1
         state = head.state()
         assert state["mode"] == "hold" and state["pan"] < 10
+
+
+def linked_session(served, head_name):
+    """A client session of `served`, returned once the head has seen the link: the states it got over
+    it span several of the head's link checks (both run in the head's publishing loop)."""
+    session = client_session(served.endpoint)
+    seen_s: list[float] = []
+    session.declare_subscriber(f"pantilt/{head_name}/state",
+                               lambda s: seen_s.append(json.loads(s.payload.to_bytes())["time"]))
+    wait_for(lambda: seen_s and seen_s[-1] - seen_s[0] > 5 * LINK_CHECK_PERIOD_S, "the head to have seen the link")
+    return session
+
+
+def test_losing_the_last_link_stops_a_jog_and_holds_a_plain_target():
+    """The service's dead-man through the Zenoh adapter: the last link gone while a jog runs on
+    stops it (said on `events` once a link is back); a plain target is held."""
+    a = Served("dm")
+    a.server.start()
+    try:
+        session = linked_session(a, "dm")
+        session.put("pantilt/dm/target", json.dumps({"jog": {"pan": 20}, "timeout": 30}))
+        wait_for(lambda: (a.server.state_document().get("pan_dps") or 0) > 10, "the jog")
+        session.close()
+        wait_for(lambda: a.server.counters["deadman_stops"] == 1, "the dead-man")
+        wait_for(lambda: a.server.state_document()["mode"] == "hold", "the head at rest")
+        assert "lost every Zenoh link while in jog mode" in a.server.state_document()["deadman"]
+        other = linked_session(a, "dm")
+        try:
+            wait_for(lambda: any(line.startswith("event deadman: why=lost every Zenoh link") for line in a.log),
+                     "the deadman event once a link is back")
+            other.put("pantilt/dm/target", json.dumps({"pan": -10, "tilt": 4}))
+            wait_for(lambda: a.server.state_document()["target"] == [-10, 4], "the plain target taken")
+        finally:
+            other.close()
+        wait_for(lambda: not a.server._session.info.peers_zid(), "the last link gone")
+        ticks = a.server.state_document()["ticks"]
+        wait_for(lambda: a.server.state_document()["ticks"] > ticks + 50, "a few link checks")
+        doc = a.server.state_document()
+        assert a.server.counters["deadman_stops"] == 1 and doc["target"] == [-10, 4] and doc["mode"] != "stop"
+        assert doc["deadman"] is None        # cleared by the command after it
+    finally:
+        a.server.close()
