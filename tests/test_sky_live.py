@@ -34,7 +34,9 @@ def sim():
 
 def _head(sim, **tilt):
     config = config_on(sim.port_path, tilt=tilt) if tilt else config_on(sim.port_path)
-    return dataclasses.replace(config, site=SiteConfig(*SITE))
+    # these tests are about aiming: on the wall clock a loaded machine can starve the loop past the
+    # Bus Watchdog (its own tests are elsewhere), so it is off here
+    return dataclasses.replace(config, site=SiteConfig(*SITE), bus=dataclasses.replace(config.bus, watchdog_ms=0))
 
 
 @pytest.mark.parametrize("obj, expected", [
@@ -82,11 +84,15 @@ def test_the_sun_as_a_live_command_and_the_moon_as_a_python_target(sim):
                     return separation_deg(-state.pan_deg, state.tilt_deg, az, el)[0] < 0.2
                 wait_for(lambda: not live.running or at_rise_point(), timeout_s=2 * PATIENT_S,
                          what=f"the head at the {body}'s rise point")
+                if not live.running:
+                    live.close()          # raises what ended the session
                 assert live.running
             else:
                 # on the wall clock (live sessions are not on the virtual clock yet): a generous deadline
                 wait_for(lambda: not live.running or _on_target_deg(live, body) < 0.1, timeout_s=2 * PATIENT_S,
                          what=f"the head on the {body}")
+                if not live.running:
+                    live.close()          # raises what ended the session
                 assert live.running
 
 
