@@ -35,12 +35,16 @@ import time
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
+from ..camera.tracker import PixelTracker
 from ..errors import FollowingError, MotionInterrupted, OutputError, PantiltError, ServoError, UsageError
 from ..geometry import kinematics as kin
 from ..live.commands import (
     Command,
     CommandError,
+    ImageCommand,
     JogCommand,
+    LostCommand,
+    PixelCommand,
     SkyCommand,
     StopCommand,
     TargetCommand,
@@ -159,6 +163,7 @@ class LiveSession:
         self.on_state: Callable[[LiveState], None] | None = None
         self._errands: list[_Errand] = []     # bus reads asked for from other threads (`on_bus`)
         self._provider: TargetProvider | None = None   # `track()`: asked for the target every tick
+        self._pixel_tracker: PixelTracker | None = None   # pixel targets (`look_at_pixel`)
         self.poses = PoseHistory(self.rate_hz)   # the read-back pose by the loop's clock (`pose_at`)
 
     # ------------------------------------------------------------------ lifetime
@@ -185,6 +190,7 @@ class LiveSession:
                 trace.close()
             raise
         pan_deg, tilt_deg = start.pan_deg, start.tilt_deg
+        self.poses.add(self._clock(), pan_deg, tilt_deg)    # a picture taken from now on has its pose
         self._generator = OnlineGenerator(JointLimit.of(self.head.pan), JointLimit.of(self.head.tilt),
                                           self.period_s, (pan_deg, tilt_deg), jerk_dps3=self.head.motion.jerk_dps3)
         self._state = LiveState(0.0, pan_deg, tilt_deg, pan_deg, tilt_deg, 0.0, 0.0, None, "hold", False, False,
@@ -225,7 +231,7 @@ class LiveSession:
         return self._thread is not None and self._thread.is_alive()
 
     # ------------------------------------------------------------------ commands (any thread)
-    def command(self, command: Command | SkyCommand | PlannedPath | Mapping) -> None:
+    def command(self, command: Command | ImageCommand | SkyCommand | PlannedPath | Mapping) -> None:
         """Send a command (a `Command`, or its JSON object form: see `live/commands.py`); only the
         latest one counts. Anything else is refused (CommandError, a UsageError) and the session
         goes on. Raises the error that ended the session, if it has ended."""
@@ -234,7 +240,10 @@ class LiveSession:
         if isinstance(command, SkyCommand):     # {"sky": "sun"}, {"tle": [...]}: computed every tick
             self.track(self._sky_provider(command))
             return
-        if not isinstance(command, (TargetCommand, JogCommand, StopCommand, PlannedPath)):
+        if isinstance(command, (PixelCommand, LostCommand)):    # the camera's: camera/tracker.py
+            self.pixel_tracker().take(command)
+            return
+        elif not isinstance(command, (TargetCommand, JogCommand, StopCommand, PlannedPath)):
             raise CommandError(f"expected a live command or its JSON object such as {{\"pan\": 10, \"tilt\": 5}}, "
                                f"got {describe(command)}")
         arrived_s = self._clock()
@@ -307,6 +316,19 @@ class LiveSession:
         if isinstance(target, SkyCommand):
             return provider_for_command(self.head, target, pan_deg)
         return SkyProvider(self.head, target, start_pan_deg=pan_deg)
+
+    def look_at_pixel(self, u_px: float, v_px: float, age_s: float | None = None,
+                      distance_m: float | None = None, t_capture_s: float | None = None) -> None:
+        """Centre what the camera saw at pixel (u, v) of a picture `age_s` old (default: the camera's
+        latency_s) and follow it as it moves (camera/tracker.py; the head's `camera:` model)."""
+        self.pixel_tracker().look_at_pixel(u_px, v_px, age_s, distance_m, t_capture_s)
+
+    def pixel_tracker(self) -> PixelTracker:
+        """The session's pixel tracker (made on first use from the head's `camera:` section)."""
+        with self._lock:
+            if self._pixel_tracker is None:
+                self._pixel_tracker = PixelTracker(self)
+            return self._pixel_tracker
 
     def now_s(self) -> float:
         """The loop's clock (time.monotonic on a real bus, the virtual clock in tests)."""

@@ -166,7 +166,9 @@ class LineReader(threading.Thread):
             return True
         try:
             self.live.command(command)
-        except CommandError as err:   # refused when taken (an unknown sky name, a bad TLE): the line is bad
+        except CommandError as err:   # refused when taken (a pixel outside the picture, an unknown sky name)
+            if not self.live.running:
+                return False
             self._skip(str(err))
             return True
         except PantiltError:
