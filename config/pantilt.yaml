@@ -103,3 +103,11 @@ rotator:
 #   latency_s: 0.1               # a detection's age when it does not give one
 #   lost_timeout_s: 1.0          # no detection for this long: on_lost
 #   on_lost: hold                # hold, scan (scan_offsets_deg at scan_speed_dps) or home
+
+# Where the head stands, for `pantilt track` and `pantilt sky check` (docs/sky.md): geodetic
+# latitude (north +, -90..90) and longitude (east +, -180..360) on WGS-84, deg, and the height
+# above the ellipsoid (m, -500..10000, default 0). Leave it out and the sky commands refuse to run.
+# site:
+#   latitude_deg: 48.8584
+#   longitude_deg: 2.2945
+#   height_m: 35

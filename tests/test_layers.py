@@ -56,6 +56,7 @@ LAYERS: list[tuple[str, ...]] = [
     # joints and mount (settings.model), and settings needs none of geometry
     (f"{C}.geometry",),
     (f"{C}.motion",),                                  # planning: pure, no I/O
+    (f"{C}.sky",),                                     # sky targets, their direction and rate, a pass
     (f"{C}.sequence", f"{C}.live"),                    # sequence files; the online generator
     (f"{C}.camera",),                                  # pixels <-> directions; the pixel tracker (live targets)
     (f"{C}.report",),                                  # plots and descriptions the CLI and the web share

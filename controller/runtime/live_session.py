@@ -45,6 +45,7 @@ from ..live.commands import (
     JogCommand,
     LostCommand,
     PixelCommand,
+    SkyCommand,
     StopCommand,
     TargetCommand,
     parse_command,
@@ -230,12 +231,15 @@ class LiveSession:
         return self._thread is not None and self._thread.is_alive()
 
     # ------------------------------------------------------------------ commands (any thread)
-    def command(self, command: Command | ImageCommand | PlannedPath | Mapping) -> None:
+    def command(self, command: Command | ImageCommand | SkyCommand | PlannedPath | Mapping) -> None:
         """Send a command (a `Command`, or its JSON object form: see `live/commands.py`); only the
         latest one counts. Anything else is refused (CommandError, a UsageError) and the session
         goes on. Raises the error that ended the session, if it has ended."""
         if isinstance(command, Mapping):
             command = parse_command(command)
+        if isinstance(command, SkyCommand):     # {"sky": "sun"}, {"tle": [...]}: computed every tick
+            self.track(self._sky_provider(command))
+            return
         if isinstance(command, (PixelCommand, LostCommand)):    # the camera's: camera/tracker.py
             self.pixel_tracker().take(command)
             return
@@ -287,6 +291,8 @@ class LiveSession:
         and its rate: the feed-forward) or None to keep the last one. It must be quick (well under a
         tick) and must not call the session. Any other command ends the tracking; an exception
         raised by the provider brakes the head and ends the session (LiveLoopFault)."""
+        if not callable(provider) and hasattr(provider, "azel_deg"):   # a sky target: `live.track(sun())`
+            provider = self._sky_provider(provider)
         if not callable(provider):
             raise UsageError(f"track: expected a callable provider(now_s), got {describe(provider)}")
         with self._lock:
@@ -294,6 +300,22 @@ class LiveSession:
             self._received += 1
             self._latest = None
             self._provider = provider
+
+    def _sky_provider(self, target) -> "TargetProvider":
+        """A sky target (controller/sky/targets.py) or a SkyCommand aimed from this head's `site:`."""
+        from ..sky.elements import SkyError
+        from ..sky.libraries import require_sky_libraries
+
+        try:
+            require_sky_libraries()
+        except SkyError as err:
+            raise CommandError(str(err)) from None
+        from ..live.sky_provider import SkyProvider, provider_for_command
+
+        pan_deg = self._state.pan_deg if self._state is not None and math.isfinite(self._state.pan_deg) else 0.0
+        if isinstance(target, SkyCommand):
+            return provider_for_command(self.head, target, pan_deg)
+        return SkyProvider(self.head, target, start_pan_deg=pan_deg)
 
     def look_at_pixel(self, u_px: float, v_px: float, age_s: float | None = None,
                       distance_m: float | None = None, t_capture_s: float | None = None) -> None:

@@ -43,13 +43,15 @@ from ..settings.model import (  # noqa: F401 - MAX_DURATION_S: the reader's name
 )
 from .model import MoveStep, Pose, RepeatStep, SequenceFile, Step, WaitStep, Where, check_speed_limits  # noqa: F401 - re-exported
 from .poses import RELATIVE_KEYS, TARGET_KEYS, PoseReader  # noqa: F401 - re-exported: the format's key lists
+from .track_step import read_track_step
 
 TOP_KEYS = ("name", "description", "config", "speed", "accel", "jerk", "path", "rate", "loop", "poses", "steps")
 MOVE_KEYS = ("move", "name", "speed", "accel", "jerk", "path", "duration")
 THROUGH_KEYS = ("through", "name", "speed", "accel", "jerk", "duration")
 WAIT_KEYS = ("wait", "name")
 REPEAT_KEYS = ("repeat", "steps", "name")
-STEP_KINDS = ("move", "through", "wait", "repeat")
+STEP_KINDS = ("move", "through", "wait", "repeat", "track")
+TRACK_KEYS = ("track", "for", "name")
 
 # A sequence of MAX_EXPANDED_STEPS (sequence.py) moves written out is ~3 MB and ~700,000 values.
 LIMITS = yaml_reader.Limits(max_bytes=8 * yaml_reader.MIB, max_depth=64, max_nodes=1_000_000)
@@ -186,7 +188,8 @@ class _Reader(PoseReader):
                                   f"got {self.kind(node)}{hint}")
         if not isinstance(node, MappingNode):
             raise self.fail(node, f"a step must be a mapping with move, through, wait or repeat, got {self.kind(node)}")
-        keys = self.mapping(node, "a step", tuple(dict.fromkeys(MOVE_KEYS + THROUGH_KEYS + WAIT_KEYS + REPEAT_KEYS)))
+        keys = self.mapping(node, "a step", tuple(dict.fromkeys(MOVE_KEYS + THROUGH_KEYS + WAIT_KEYS + REPEAT_KEYS
+                                                                 + TRACK_KEYS)))
         kinds = [k for k in keys if k in STEP_KINDS]   # in the order written
         if not kinds:
             raise self.fail(node, "a step needs one of move, through, wait or repeat")
@@ -194,7 +197,8 @@ class _Reader(PoseReader):
             raise self.fail(keys[kinds[1]][0], f"a step is one of move, through, wait or repeat, not {kinds[0]} and "
                                                f"{kinds[1]}; split it into two steps")
         kind = kinds[0]
-        allowed = {"move": MOVE_KEYS, "through": THROUGH_KEYS, "wait": WAIT_KEYS, "repeat": REPEAT_KEYS}[kind]
+        allowed = {"move": MOVE_KEYS, "through": THROUGH_KEYS, "wait": WAIT_KEYS, "repeat": REPEAT_KEYS,
+                   "track": TRACK_KEYS}[kind]
         for key, (key_node, _) in keys.items():
             if key not in allowed:
                 raise self.fail(key_node, f"`{key}` does not belong in a {kind} step "
@@ -202,6 +206,8 @@ class _Reader(PoseReader):
         name = self.name(keys)
         if kind == "wait":
             return self.wait_step(keys["wait"][1], name)
+        if kind == "track":
+            return read_track_step(self, keys, keys["track"][1], name)
         if kind == "repeat":
             return self.repeat_step(node, keys, name)
         return self.move_step(kind, keys, name)

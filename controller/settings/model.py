@@ -135,6 +135,16 @@ class MountConfig:
 
 
 @dataclass(frozen=True)
+class SiteConfig:
+    """Where on Earth the head stands (`site:`, for `pantilt track` and `pantilt sky`): geodetic
+    latitude (north positive) and longitude (east positive) on WGS-84, height above the ellipsoid."""
+
+    latitude_deg: float = 0.0
+    longitude_deg: float = 0.0
+    height_m: float = 0.0
+
+
+@dataclass(frozen=True)
 class HeadConfig:
     """The whole head: bus, motion defaults and the two joints. `source` names the file it came from."""
 
@@ -148,6 +158,7 @@ class HeadConfig:
     name: str | None = None          # the head's name on a network (`pantilt serve --zenoh`)
     mount: MountConfig = field(default_factory=MountConfig)
     camera: CameraConfig | None = None   # the camera on the head (`camera:`), if any: pixel targets need it
+    site: SiteConfig | None = None   # None: no `site:` section (the sky commands then refuse to run)
     source: str | None = None
     # ("joints.tilt.max_deg", 70), ...: where each key was given in `source` (not compared)
     key_lines: tuple[tuple[str, int], ...] = field(default=(), compare=False, repr=False)

@@ -166,7 +166,7 @@ class LineReader(threading.Thread):
             return True
         try:
             self.live.command(command)
-        except CommandError as err:   # a pixel the session cannot use (outside the picture, no camera)
+        except CommandError as err:   # refused when taken (a pixel outside the picture, an unknown sky name)
             if not self.live.running:
                 return False
             self._skip(str(err))
