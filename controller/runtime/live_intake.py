@@ -158,3 +158,21 @@ def check_seconds(name: str, value) -> None:
     """UsageError naming `name` unless `value` is a finite number of seconds >= 0."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
         raise UsageError(f"{name}: expected a finite number of seconds >= 0, got {value!r}")
+
+
+def sky_provider(head: HeadConfig, target, pan_deg: float) -> TargetProvider:
+    """A provider for a sky target (controller/sky/targets.py) or a SkyCommand, aimed from the
+    head's `site:`, starting on the pan branch nearest `pan_deg`; CommandError without the sky extra."""
+    from ..live.commands import SkyCommand
+    from ..sky.elements import SkyError
+    from ..sky.libraries import require_sky_libraries
+
+    try:
+        require_sky_libraries()
+    except SkyError as err:
+        raise CommandError(str(err)) from None
+    from ..live.sky_provider import SkyProvider, provider_for_command
+
+    if isinstance(target, SkyCommand):
+        return provider_for_command(head, target, pan_deg)
+    return SkyProvider(head, target, start_pan_deg=pan_deg)

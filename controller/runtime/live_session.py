@@ -36,14 +36,27 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import replace
-from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping
 
+from ..camera.tracker import PixelTracker
 from ..errors import MotionError, MotionInterrupted, UsageError
-from ..live.commands import Command, CommandError, JogCommand, StopCommand, TargetCommand, parse_command
+from ..live.commands import (
+    Command,
+    CommandError,
+    ImageCommand,
+    JogCommand,
+    LostCommand,
+    PixelCommand,
+    SkyCommand,
+    StopCommand,
+    TargetCommand,
+    parse_command,
+)
 from ..live.generator import JointLimit, OnlineGenerator, PlannedPath
 from ..live.wire_json import describe
 from ..settings.model import HeadConfig
 from .engine import EndRequested, Engine
+from .live_commands import LiveCommands
 from .live_intake import Errand, Inbox, Intake, TargetProvider, check_seconds
 from .live_source import OnlineSource
 from .live_state import LiveState
@@ -64,7 +77,7 @@ TARGET_COLUMNS = ("pan_target", "tilt_target")
 STEPPED_CLOSE_S = 60.0   # head time a stepped session's close() may take to bring the head to rest
 
 
-class LiveSession:
+class LiveSession(LiveCommands):
     """One live session on a head's bus session; see the module docstring. Use as a context manager."""
 
     def __init__(self, head: HeadConfig, session: "BusSession", *, rate_hz: float | None = None,
@@ -93,6 +106,7 @@ class LiveSession:
         self.notes: list[str] = []            # what was reported through `warn` (clamped targets)
         self._intake = Intake(head, self.rate_hz, warn, self.notes)
         self.poses = PoseHistory(self.rate_hz)   # the read-back pose by the loop's clock (`pose_at`)
+        self._pixel_tracker: PixelTracker | None = None   # pixel targets (`look_at_pixel`)
         # called in the loop thread with each tick's state (the web console's push): must be quick
         self.on_state: Callable[[LiveState], None] | None = None
 
@@ -138,6 +152,7 @@ class LiveSession:
         self.stepped = sim_factory.on_virtual_time(bus) if self._stepped_asked is None else self._stepped_asked
         self._engine = Engine(self.head, bus, clock=bus.clock, sleep=bus.sleep, trace=trace, timed=True)
         self._engine.result.final_reading = start
+        self.poses.add(bus.clock(), pan_deg, tilt_deg)    # a picture taken from now on has its pose
         self._source = OnlineSource(generator, self._inbox, self._intake, stop_request=self._stop_request,
                                     publish=self._publish, on_state=lambda: self.on_state,
                                     latency=self.latencies.add, poses=self.poses)
@@ -198,12 +213,18 @@ class LiveSession:
         self._advance(self._bus.clock() + seconds)
 
     # ------------------------------------------------------------------ commands (any thread)
-    def command(self, command: Command | PlannedPath | Mapping) -> None:
+    def command(self, command: Command | ImageCommand | SkyCommand | PlannedPath | Mapping) -> None:
         """Send a command (a `Command`, or its JSON object form: see `live/commands.py`); only the
         latest one counts. Anything else is refused (CommandError, a UsageError) and the session
         goes on. Raises the error that ended the session, if it has ended."""
         if isinstance(command, Mapping):
             command = parse_command(command)
+        if isinstance(command, SkyCommand):     # {"sky": "sun"}, {"tle": [...]}: computed every tick
+            self.track(self._sky_provider(command))
+            return
+        if isinstance(command, (PixelCommand, LostCommand)):    # the camera's: camera/tracker.py
+            self.pixel_tracker().take(command)
+            return
         elif not isinstance(command, (TargetCommand, JogCommand, StopCommand, PlannedPath)):
             raise CommandError(f"expected a live command or its JSON object such as {{\"pan\": 10, \"tilt\": 5}}, "
                                f"got {describe(command)}")
@@ -215,32 +236,6 @@ class LiveSession:
     def _now(self) -> float:
         clock = self._command_clock or (self._bus.clock if self._started else time.monotonic)
         return clock()
-
-    def target(self, pan_deg: float, tilt_deg: float, pan_rate_dps: float = 0.0, tilt_rate_dps: float = 0.0) -> None:
-        """Go to the joint pose, moving on with it at the given rates (the target's own motion)."""
-        self.command(parse_command({"pan": pan_deg, "tilt": tilt_deg, "pan_rate": pan_rate_dps,
-                                    "tilt_rate": tilt_rate_dps}))
-
-    def look_at(self, x: float, y: float, z: float, omega_dps: Sequence[float] | None = None) -> None:
-        """Point at (x, y, z) metres in the base frame; `omega_dps`: the direction's angular velocity."""
-        self.command(parse_command({"look_at": [x, y, z]} | ({} if omega_dps is None else {"omega": list(omega_dps)})))
-
-    def point(self, quat: Sequence[float], omega_dps: Sequence[float] | None = None) -> None:
-        """Point the boresight of the orientation `quat` (w, x, y, z)."""
-        self.command(parse_command({"quat": list(quat)} | ({} if omega_dps is None else {"omega": list(omega_dps)})))
-
-    def by(self, pan_deg: float = 0.0, tilt_deg: float = 0.0) -> None:
-        """Offset the current target (or, without one, the commanded pose)."""
-        self.command(parse_command({"by": {"pan": pan_deg, "tilt": tilt_deg}}))
-
-    def jog(self, pan_dps: float = 0.0, tilt_dps: float = 0.0, timeout_s: float = 0.5) -> None:
-        """Move at signed joint rates for `timeout_s` unless renewed (the dead-man), then stop;
-        a jog brakes to stop exactly at a joint limit."""
-        self.command(parse_command({"jog": {"pan": pan_dps, "tilt": tilt_dps}, "timeout": timeout_s}))
-
-    def stop(self) -> None:
-        """Decelerate to rest within the limits (and hold there)."""
-        self.command(StopCommand())
 
     def hold_target(self) -> None:
         """The target stops moving where it is by the next tick (after any command still pending):
@@ -255,6 +250,8 @@ class LiveSession:
         and its rate: the feed-forward) or None to keep the last one. It must be quick (well under a
         tick) and must not call the session. Any other command ends the tracking; an exception
         raised by the provider brakes the head and ends the session (LiveLoopFault)."""
+        if not callable(provider) and hasattr(provider, "azel_deg"):   # a sky target: `live.track(sun())`
+            provider = self._sky_provider(provider)
         if not callable(provider):
             raise UsageError(f"track: expected a callable provider(now_s), got {describe(provider)}")
         with self._lock:
@@ -271,11 +268,6 @@ class LiveSession:
         """(pan_deg, tilt_deg) read back at `t_s` on the loop's clock, interpolated between
         readings; None when `t_s` is older than the history (about 10 s)."""
         return self.poses.pose_at(t_s)
-
-    def follow_path(self, path: PlannedPath) -> None:
-        """Run a planned joint path (samples one tick of this session apart, the first where the
-        head is at rest now: a `Plan`'s columns), as `move-to` would run it."""
-        self.command(path)
 
     def on_bus(self, errand: Callable[[Any], Any], timeout_s: float = 5.0) -> Any:
         """`errand(bus)` run by the loop between two ticks (the bus is the loop's alone); its
