@@ -160,6 +160,11 @@ class LiveSession(LiveCommands):
         self._engine.restart(self._source)
 
     @property
+    def _provider(self) -> TargetProvider | None:
+        """The `track()` provider asked every tick, if any."""
+        return self._inbox.provider
+
+    @property
     def _generator(self) -> OnlineGenerator:
         """The online generator the loop steps (replaced by a braking one if it raised)."""
         return self._source.generator
