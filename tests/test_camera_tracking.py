@@ -6,17 +6,15 @@ The reference for where the target is, is the test's own formula; the picture's 
 camera model (checked against OpenCV in test_camera_model.py). The camera runs in the loop's
 `on_state` (every third tick, ~33 fps at 100 Hz), so what it sees and when is the same on any machine.
 
-Virtual time for a live session: until the engine's own (issue 23 item 1) lands, `virtual_live`
-runs a LiveSession on port `sim`'s VirtualBus with the bus's clock as the loop's clock and the
-loop's `time.sleep` advancing that clock (live_session's `time` replaced for the test). When the
-engine's virtual-time live sessions land, use theirs.
+Virtual time for a live session: `virtual_live` runs a LiveSession on port `sim`'s VirtualBus, whose
+clock is the loop's (runtime/engine.py); with `stepped=False` the loop keeps its own thread, each
+tick's sleep advancing the virtual clock, so the waits here poll as on a real bus.
 """
 from __future__ import annotations
 
 import contextlib
 import dataclasses
 import math
-import time
 import types
 
 import numpy as np
@@ -50,9 +48,8 @@ def virtual_live(monkeypatch, camera: CameraConfig | None = CAMERA):
     """A started live session of the default head (with `camera`) on virtual time (module docstring)."""
     head_config = dataclasses.replace(config_on(sim_factory.SIM_PORT), camera=camera)
     with sim_factory.virtual_sim() as sim, Head.open(head_config) as head:
-        monkeypatch.setattr(live_session, "time", types.SimpleNamespace(sleep=sim.clock.sleep,
-                                                                        monotonic=time.monotonic))
-        with live_session.LiveSession(head.config, head._session, clock=sim.clock.now) as live:
+        # the loop in its own thread, on the bus's virtual clock (not stepped: the camera's waits poll)
+        with live_session.LiveSession(head.config, head._session, stepped=False) as live:
             yield VirtualLive(live=live, sim=sim)
 
 
