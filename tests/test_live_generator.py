@@ -172,6 +172,21 @@ def check_limits(run: Run) -> None:
     assert run.gen.guard_clamps == 0
 
 
+def test_a_jerk_limited_brake_onto_the_tilt_limit_is_not_a_guard_clamp():
+    """Found by the random streams: a target beyond the tilt limit, braked onto it with a jerk limit,
+    lands 1.1e-9 deg past -90 (ruckig's precision): on the limit, within the limits, no clamp."""
+    head = HEADS["jerk"]
+    run = Run.of(head, (-81.26846747142199, -8.833078772787418e-241))
+    run.send(Setpoint(-157.6211999499485, -8.833078772787418e-241, 0.0, 1.1754943508222875e-38))
+    run.step(61)
+    run.send(Setpoint(0.3333333333333333, -157.6211999499485, 0.0, 0.0))
+    run.step(61)
+    run.until_rest()
+    assert min(run.tilt) >= head.tilt.min_deg
+    assert run.tilt[-1] == head.tilt.min_deg
+    assert run.gen.guard_clamps == 0
+
+
 # ---------------------------------------------------------------------- random command streams
 def _angle_beyond(joint, margin_deg: float = 90.0):
     return st.floats(joint.min_deg - margin_deg, joint.max_deg + margin_deg, allow_nan=False)

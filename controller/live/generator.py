@@ -45,9 +45,10 @@ __all__ = ["OnlineGenerator", "JointLimit", "JointState", "Setpoint", "Jog", "St
 # Velocity and acceleration below these count as at rest, deg/s and deg/s^2 (far below a tick).
 REST_DPS = 1e-6
 REST_DPS2 = 1e-4
-# A sample this far beyond a joint limit is float rounding (ruckig lands a profile that ends on the
-# limit 1 ulp past it): put on the limit, not counted as a guard clamp. Far below a tick, deg.
-ROUNDING_DEG = 1e-9
+# A sample this far beyond a joint limit is rounding (ruckig lands a profile that ends on the limit
+# 1 ulp past it, a jerk-limited one up to ~1e-9 deg past it): put on the limit, not counted as a
+# guard clamp. Far below a tick (0.088 deg), deg.
+ROUNDING_DEG = 1e-6
 # A setpoint's own velocity is kept this far below the joint's velocity limit: catching up with
 # a target that moves at the limit would never end.
 SETPOINT_SPEED_SHARE = 0.95
