@@ -45,6 +45,9 @@ class StopSignal(KeyboardInterrupt):
         super().__init__(signal_name(signal_number))
 
 
+DEFER_S = 0.001     # a stop signal that landed where it would be swallowed is raised again this much later
+
+
 class StopSignals:
     """Makes every stop signal raise `StopSignal` while `raising()` is entered (main thread only).
 
@@ -56,11 +59,28 @@ class StopSignals:
 
     def __init__(self):
         self.raised: int | None = None
+        self._previous_alarm: Any = None      # SIGALRM's handler while a stop signal waits (_raise_here_or_soon)
 
-    def _handle(self, signum, _frame):
+    def _handle(self, signum, frame):
         if self.raised is None:
             self.raised = signum
-            raise StopSignal(signum)
+            self._raise_here_or_soon(frame)
+
+    def _raise_here_or_soon(self, frame) -> None:
+        if not _swallows_exceptions(frame):
+            self._alarm_off()
+            assert self.raised is not None
+            raise StopSignal(self.raised)
+        # raised there it would be printed and lost: again in a millisecond, once that code returned
+        if self._previous_alarm is None:
+            self._previous_alarm = signal.signal(signal.SIGALRM, lambda _s, later: self._raise_here_or_soon(later))
+        signal.setitimer(signal.ITIMER_REAL, DEFER_S)
+
+    def _alarm_off(self) -> None:
+        if self._previous_alarm is not None:
+            signal.setitimer(signal.ITIMER_REAL, 0.0)
+            signal.signal(signal.SIGALRM, self._previous_alarm)
+            self._previous_alarm = None
 
     @contextlib.contextmanager
     def raising(self, process_exits_after: bool = False):
@@ -79,6 +99,7 @@ class StopSignals:
         try:
             yield self
         finally:
+            self._alarm_off()
             if process_exits_after:
                 signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
             else:
@@ -151,3 +172,14 @@ class SignalLatch(StopToken):
                 outer.set_signal(self._signal_number)
             elif self._requested:
                 outer.stop()
+
+
+def _swallows_exceptions(frame) -> bool:
+    """Whether `frame` runs where Python prints an exception as "Exception ignored" and goes on:
+    a weakref callback of the import machinery (a module lock dropped after an import) or a
+    `__del__`. A stop signal raised there would never reach the command."""
+    if frame is None:
+        return False
+    code = frame.f_code
+    return code.co_filename.startswith("<frozen importlib") or code.co_name == "__del__"
+

@@ -1,0 +1,32 @@
+"""A stop signal that lands where Python swallows exceptions (a `__del__`, a weakref callback of
+the import machinery) is raised once that code returns, not printed as "Exception ignored" and
+lost."""
+from __future__ import annotations
+
+import gc
+import os
+import signal
+
+import pytest
+
+from pantilt.controller.runtime.stop_signals import StopSignal, StopSignals
+
+
+class SignalsItselfWhenCollected:
+    def __del__(self):
+        os.kill(os.getpid(), signal.SIGINT)
+        for _ in range(1000):      # bytecode after the kill: the handler runs in here
+            pass
+
+
+def test_a_stop_signal_inside_a_finaliser_is_raised_after_it(capfd):
+    signals = StopSignals()
+    with pytest.raises(StopSignal):
+        with signals.raising():
+            thing = SignalsItselfWhenCollected()
+            del thing
+            gc.collect()
+            for _ in range(100_000):    # the deferred signal lands here, in the command's own code
+                pass
+    assert signals.raised == signal.SIGINT
+    assert "Exception ignored" not in capfd.readouterr().err
