@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import threading
 from typing import Any
 
@@ -99,6 +100,7 @@ class StopSignals:
         try:
             yield self
         finally:
+            waiting = self._previous_alarm is not None     # a deferred stop signal not raised yet
             self._alarm_off()
             if process_exits_after:
                 signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
@@ -106,6 +108,8 @@ class StopSignals:
                 for signum, old_handler in previous.items():
                     signal.signal(signum, old_handler)
                 signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
+            if waiting and sys.exc_info()[0] is None:     # the block must not end as if none came
+                raise StopSignal(self.raised or signal.SIGINT)
 
 
 class SignalLatch(StopToken):
