@@ -54,10 +54,10 @@ from .model import (
     HeadConfig,
     JointConfig,
     MotionConfig,
-    MountConfig,
     RotatorConfig,
     SiteConfig,
 )
+from .mount_file import read_mount
 
 # A head configuration is a few kB of ~40 values.
 LIMITS = yaml_reader.Limits(max_bytes=yaml_reader.MIB, max_depth=32, max_nodes=10_000)
@@ -184,13 +184,8 @@ def _parse(text: str | bytes, path: str) -> HeadConfig:
         _check_joint(reader, name, joints[name], motion, motion_lines, lines)
     _check_across(reader, joints, motion, motion_lines, lines)
     rotator, rotator_lines = _rotator(reader, top.get("rotator"), joints)
-    network_name: str | None = None
-    if not reader.is_empty(top.get("name")):
-        try:
-            network_name = head_name(reader.scalar(top["name"], "name"), "name")
-        except BadValue as bad:
-            raise reader.error(str(bad), top.lines["name"]) from None
-    mount = _mount(reader, top.get("mount"))
+    network_name = _network_name(reader, top)
+    mount = read_mount(reader, top.get("mount"))
     camera, camera_lines = read_camera(reader, top.get("camera"), top.lines.get("camera"))
     site, site_lines = _site(reader, top.get("site"), top.lines.get("site"))
     return HeadConfig(
@@ -254,6 +249,15 @@ def _rotator(reader: _Reader, node, joints: dict) -> tuple[RotatorConfig, dict]:
         raise reader.error(f"rotator.park.el {el:g} deg is outside the tilt limits "
                            f"{tilt['min_deg']:g}..{tilt['max_deg']:g} deg", park.lines.get("el", park.line))
     return dataclasses.replace(rotator, park=(az, el)), lines
+def _network_name(reader: _Reader, top) -> str | None:
+    if reader.is_empty(top.get("name")):
+        return None
+    try:
+        return head_name(reader.scalar(top["name"], "name"), "name")
+    except BadValue as bad:
+        raise reader.error(str(bad), top.lines["name"]) from None
+
+
 def _site(reader: _Reader, node, line: int | None) -> tuple[SiteConfig | None, dict]:
     """`site: {latitude_deg, longitude_deg, height_m}`: latitude and longitude are required (a
     default site would point every sky target somewhere plausible and wrong)."""
@@ -265,30 +269,6 @@ def _site(reader: _Reader, node, line: int | None) -> tuple[SiteConfig | None, d
         raise reader.error(f"site needs {' and '.join(missing)} (deg; height_m is optional, default 0)",
                            lines.get("_", line))
     return SiteConfig(**values), lines
-
-
-def _mount(reader: _Reader, node) -> MountConfig:
-    """`mount: {position_m: [x, y, z], yaw_deg, pitch_deg, roll_deg}`; omitted: the origin, level."""
-    if reader.is_empty(node):
-        return MountConfig()
-    located = reader.mapping(node, "mount", MOUNT)
-    values: dict[str, Any] = {}
-    for key, value_node in located.items():
-        line = located.lines[key]
-        try:
-            if key == "position_m":
-                if not isinstance(value_node, SequenceNode) or len(value_node.value) != 3:
-                    raise BadValue("mount.position_m must be a list of three numbers [x, y, z] in metres, got "
-                                   + (f"{len(value_node.value)} items" if isinstance(value_node, SequenceNode)
-                                      else reader._kind(value_node)))
-                values[key] = tuple(mount_coordinate(reader.scalar(item, f"mount.position_m[{i}]"),
-                                                     f"mount.position_m[{i}]")
-                                    for i, item in enumerate(value_node.value))
-            else:
-                values[key] = mount_angle(reader.scalar(value_node, f"mount.{key}"), f"mount.{key}")
-        except BadValue as bad:
-            raise reader.error(str(bad), line) from None
-    return MountConfig(**values)
 
 
 def _section(reader: _Reader, node, where: str, schema, defaults) -> tuple[dict, dict]:

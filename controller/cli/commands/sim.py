@@ -84,22 +84,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     head = load_head_config(args)
-    ids = {j.servo_id for j in head.joints}
-    for fault in args.fault:
-        if fault.servo_id not in ids:
-            raise UsageError(f"--fault {fault.kind}:{fault.servo_id}@{fault.at_s:g}: no servo with ID "
-                             f"{fault.servo_id} in the configuration (IDs: {sorted(ids)})")
-        if int(head.bus.protocol) == 1 and fault.kind in ("encoder", "shock"):
-            raise UsageError(f"--fault {fault.kind}:{fault.servo_id}@{fault.at_s:g}: Protocol 1.0 servos report "
-                             "no such error (their status byte has overload, overheat and voltage)")
-    if args.link:
-        _check_link_free(args.link)
-    try:
-        faults = FaultConfig(drop_rate=args.drop_rate, corrupt_rate=args.corrupt_rate,
-                             garbage_rate=args.garbage_rate, latency_ms=args.latency_ms,
-                             scheduled=args.fault, seed=args.seed)
-    except FaultSpecError as err:   # the flags' own checks come first; this is the emulator's word
-        raise UsageError(str(err)) from err
+    faults = _faults(args, head)
     bus = sim_bus_for(head, faults, wire_timing=args.wire_timing, match_baud=args.match_baud)
     # the camera's flags, scene file and address are checked before anything is served
     camera = prepare_camera(args, head, bus, warn=lambda text: print(f"pantilt sim: {text}", file=sys.stderr))
@@ -128,16 +113,32 @@ def run(args: argparse.Namespace) -> int:
             camera.close()
         bus.close()
         if args.stats:
-            _print_stats(bus)
-            if camera is not None:
-                frames = camera.frames
-                print(f"pantilt sim: camera: {frames.captured} frames captured, {frames.dropped} slots skipped "
-                      f"(too busy), {frames.failed} failed", file=sys.stderr, flush=True)
+            _print_stats(bus, camera)
         if linked:
             _release_link(args.link, bus.port_path)
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return 0
+
+
+def _faults(args: argparse.Namespace, head) -> FaultConfig:
+    """The --fault and rate flags checked against the configured servos (before anything is served)."""
+    ids = {j.servo_id for j in head.joints}
+    for fault in args.fault:
+        if fault.servo_id not in ids:
+            raise UsageError(f"--fault {fault.kind}:{fault.servo_id}@{fault.at_s:g}: no servo with ID "
+                             f"{fault.servo_id} in the configuration (IDs: {sorted(ids)})")
+        if int(head.bus.protocol) == 1 and fault.kind in ("encoder", "shock"):
+            raise UsageError(f"--fault {fault.kind}:{fault.servo_id}@{fault.at_s:g}: Protocol 1.0 servos report "
+                             "no such error (their status byte has overload, overheat and voltage)")
+    if args.link:
+        _check_link_free(args.link)
+    try:
+        return FaultConfig(drop_rate=args.drop_rate, corrupt_rate=args.corrupt_rate,
+                           garbage_rate=args.garbage_rate, latency_ms=args.latency_ms,
+                           scheduled=args.fault, seed=args.seed)
+    except FaultSpecError as err:   # the flags' own checks come first; this is the emulator's word
+        raise UsageError(str(err)) from err
 
 
 # ------------------------------------------------------------------ --link ownership
@@ -244,7 +245,15 @@ def _raise_priority() -> None:
         pass
 
 
-def _print_stats(bus: SimBus) -> None:
+def _print_stats(bus: SimBus, camera) -> None:
+    _print_bus_stats(bus)
+    if camera is not None:
+        frames = camera.frames
+        print(f"pantilt sim: camera: {frames.captured} frames captured, {frames.dropped} slots skipped "
+              f"(too busy), {frames.failed} failed", file=sys.stderr, flush=True)
+
+
+def _print_bus_stats(bus: SimBus) -> None:
     times_us = sorted(t * 1e6 for t in bus.service_times_s)
     if not times_us:
         print("pantilt sim: no requests answered", file=sys.stderr)

@@ -1,0 +1,34 @@
+"""The `mount:` section of a head configuration file (where the head stands in the world, how it
+is turned) -> a validated `MountConfig`; read with head_file's reader, errors at the key's line."""
+from __future__ import annotations
+
+from typing import Any
+
+from yaml.nodes import SequenceNode
+
+from .head_keys import MOUNT, BadValue, mount_angle, mount_coordinate
+from .model import MountConfig
+
+
+def read_mount(reader, node) -> MountConfig:
+    """`mount: {position_m: [x, y, z], yaw_deg, pitch_deg, roll_deg}`; omitted: the origin, level."""
+    if reader.is_empty(node):
+        return MountConfig()
+    located = reader.mapping(node, "mount", MOUNT)
+    values: dict[str, Any] = {}
+    for key, value_node in located.items():
+        line = located.lines[key]
+        try:
+            if key == "position_m":
+                if not isinstance(value_node, SequenceNode) or len(value_node.value) != 3:
+                    raise BadValue("mount.position_m must be a list of three numbers [x, y, z] in metres, got "
+                                   + (f"{len(value_node.value)} items" if isinstance(value_node, SequenceNode)
+                                      else reader._kind(value_node)))
+                values[key] = tuple(mount_coordinate(reader.scalar(item, f"mount.position_m[{i}]"),
+                                                     f"mount.position_m[{i}]")
+                                    for i, item in enumerate(value_node.value))
+            else:
+                values[key] = mount_angle(reader.scalar(value_node, f"mount.{key}"), f"mount.{key}")
+        except BadValue as bad:
+            raise reader.error(str(bad), line) from None
+    return MountConfig(**values)
