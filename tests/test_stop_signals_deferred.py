@@ -30,3 +30,19 @@ def test_a_stop_signal_inside_a_finaliser_is_raised_after_it(capfd):
                 pass
     assert signals.raised == signal.SIGINT
     assert "Exception ignored" not in capfd.readouterr().err
+
+
+def test_a_stop_signal_inside_a_gc_callback_is_raised_after_it(capfd):
+    def signal_itself(phase, _info):
+        if phase == "stop":
+            gc.callbacks.remove(signal_itself)
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(1000):
+                pass
+    signals = StopSignals()
+    with pytest.raises(StopSignal):
+        with signals.raising():
+            gc.callbacks.append(signal_itself)
+            gc.collect()
+    assert signal_itself not in gc.callbacks
+    assert "Exception ignored" not in capfd.readouterr().err

@@ -46,7 +46,7 @@ class StopSignal(KeyboardInterrupt):
         super().__init__(signal_name(signal_number))
 
 
-DEFER_S = 0.001     # a stop signal that landed where it would be swallowed is raised again this much later
+DEFER_S = 0.001     # a stop signal Python dropped (raised in a __del__ or a callback) is raised again this much later
 
 
 class StopSignals:
@@ -60,22 +60,27 @@ class StopSignals:
 
     def __init__(self):
         self.raised: int | None = None
-        self._previous_alarm: Any = None      # SIGALRM's handler while a stop signal waits (_raise_here_or_soon)
+        self._previous_alarm: Any = None      # SIGALRM's handler while a dropped stop signal waits
+        self._previous_hook: Any = sys.unraisablehook
 
-    def _handle(self, signum, frame):
+    def _handle(self, signum, _frame):
         if self.raised is None:
             self.raised = signum
-            self._raise_here_or_soon(frame)
+            raise StopSignal(signum)
 
-    def _raise_here_or_soon(self, frame) -> None:
-        if not _swallows_exceptions(frame):
-            self._alarm_off()
-            assert self.raised is not None
-            raise StopSignal(self.raised)
-        # raised there it would be printed and lost: again in a millisecond, once that code returned
+    def _unraisable(self, unraisable) -> None:
+        """A StopSignal raised where Python prints "Exception ignored" and drops it (a `__del__`, a
+        weakref or gc callback): raised again a millisecond later, in the code that was running."""
+        if not isinstance(unraisable.exc_value, StopSignal):
+            self._previous_hook(unraisable)
+            return
         if self._previous_alarm is None:
-            self._previous_alarm = signal.signal(signal.SIGALRM, lambda _s, later: self._raise_here_or_soon(later))
+            self._previous_alarm = signal.signal(signal.SIGALRM, self._raise_again)
         signal.setitimer(signal.ITIMER_REAL, DEFER_S)
+
+    def _raise_again(self, _signum, _frame):
+        self._alarm_off()
+        raise StopSignal(self.raised or signal.SIGINT)
 
     def _alarm_off(self) -> None:
         if self._previous_alarm is not None:
@@ -96,12 +101,14 @@ class StopSignals:
             yield self
             return
         previous = {signum: signal.signal(signum, self._handle) for signum in handled_stop_signals()}
+        self._previous_hook, sys.unraisablehook = sys.unraisablehook, self._unraisable
         old_mask = signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
         try:
             yield self
         finally:
-            waiting = self._previous_alarm is not None     # a deferred stop signal not raised yet
+            waiting = self._previous_alarm is not None     # a dropped stop signal not raised again yet
             self._alarm_off()
+            sys.unraisablehook = self._previous_hook
             if process_exits_after:
                 signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
             else:
@@ -176,14 +183,3 @@ class SignalLatch(StopToken):
                 outer.set_signal(self._signal_number)
             elif self._requested:
                 outer.stop()
-
-
-def _swallows_exceptions(frame) -> bool:
-    """Whether `frame` runs where Python prints an exception as "Exception ignored" and goes on:
-    a weakref callback of the import machinery (a module lock dropped after an import) or a
-    `__del__`. A stop signal raised there would never reach the command."""
-    if frame is None:
-        return False
-    code = frame.f_code
-    return code.co_filename.startswith("<frozen importlib") or code.co_name == "__del__"
-
