@@ -6,10 +6,19 @@ from __future__ import annotations
 import gc
 import os
 import signal
+import time
 
 import pytest
 
 from pantilt.controller.runtime.stop_signals import StopSignal, StopSignals
+
+
+def wait_to_be_stopped(deadline_s: float = 30.0) -> None:
+    """The command's own code, running on until the StopSignal ends it (a signal is handled in the
+    main thread at some later bytecode, on a loaded machine maybe much later)."""
+    end_s = time.monotonic() + deadline_s
+    while time.monotonic() < end_s:
+        pass
 
 
 class SignalsItselfWhenCollected:
@@ -26,8 +35,7 @@ def test_a_stop_signal_inside_a_finaliser_is_raised_after_it(capfd):
             thing = SignalsItselfWhenCollected()
             del thing
             gc.collect()
-            for _ in range(100_000):    # the deferred signal lands here, in the command's own code
-                pass
+            wait_to_be_stopped()
     assert signals.raised == signal.SIGINT
     assert "Exception ignored" not in capfd.readouterr().err
 
@@ -44,5 +52,6 @@ def test_a_stop_signal_inside_a_gc_callback_is_raised_after_it(capfd):
         with signals.raising():
             gc.callbacks.append(signal_itself)
             gc.collect()
+            wait_to_be_stopped()
     assert signal_itself not in gc.callbacks
     assert "Exception ignored" not in capfd.readouterr().err
