@@ -7,6 +7,8 @@ max_accel_dps2 and the closed-form braking distance v^2 / 2a from 150 deg/s.
 """
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import pytest
 from test_live_session import DT, assert_within_limits, commanded, config_on, wait_for
@@ -78,9 +80,10 @@ def test_an_exception_in_the_state_callback_brakes_within_the_limits_and_is_rais
     assert sim.servo(1).read_register("Torque Enable") == 0     # the exit policy was applied
 
 
-def test_a_generator_that_raises_mid_jog_is_replaced_by_one_that_brakes(sim, tmp_path):
+def test_a_generator_that_raises_mid_jog_is_replaced_by_one_that_brakes(virtual_sim, tmp_path):
+    # on virtual time (a stepped session): no tick is ever late, so the brake is the law's alone
     trace = tmp_path / "gen.csv"
-    with Head.open(config_on(sim.port_path)) as head:
+    with Head.open(config_on("sim")) as head:
         live = head.follow(trace=str(trace))
         live.start()
         generator = live._generator
@@ -95,12 +98,13 @@ def test_a_generator_that_raises_mid_jog_is_replaced_by_one_that_brakes(sim, tmp
                     raise KeyError("injected")
             return real_step()
         generator.step = failing_step
-        try:
+        assert live.stepped
+        with pytest.raises(LiveLoopFault) as caught:
             live.jog(pan_dps=JOG_DPS, timeout_s=30)
-            wait_for(lambda: not live.running, what="the fault's stop")
-        finally:
-            with pytest.raises(LiveLoopFault) as caught:
-                live.close()
+            live.run_for(30.0)            # head time; the fault's stop ends it
+            live.close()
+        with contextlib.suppress(LiveLoopFault):
+            live.close()
     assert isinstance(caught.value.__cause__, KeyError)
     assert_braked_from_full_speed(trace)
 
