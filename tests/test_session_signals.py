@@ -172,12 +172,12 @@ def test_a_sighup_ignored_by_the_parent_is_left_ignored_as_nohup_asks(tmp_path):
         child.stdin.write(b'{"jog": {"pan": 20}, "timeout": 60}\n')
         child.stdin.flush()
         deadline = time.monotonic() + 60
-        while not (trace.exists() and len(read_trace(str(trace))[0]["pan_cmd"]) > 20):
+        while rows_written(trace) <= 20:
             assert time.monotonic() < deadline, "the follow session never started"
             time.sleep(0.05)
         child.send_signal(signal.SIGHUP)
-        rows_then = len(read_trace(str(trace))[0]["pan_cmd"])
-        while len(read_trace(str(trace))[0]["pan_cmd"]) < rows_then + 30:   # still streaming after it
+        rows_then = rows_written(trace)
+        while rows_written(trace) < rows_then + 30:   # still streaming after it
             assert child.poll() is None, child.stderr.read()
             assert time.monotonic() < deadline, "no ticks after SIGHUP"
             time.sleep(0.05)
@@ -186,3 +186,9 @@ def test_a_sighup_ignored_by_the_parent_is_left_ignored_as_nohup_asks(tmp_path):
     finally:
         child.kill()
         child.wait()
+
+
+def rows_written(trace) -> int:
+    """Rows of a trace another process is writing (0 before its header is complete)."""
+    text = trace.read_text() if trace.exists() else ""
+    return max(0, sum(1 for line in text.splitlines() if line and not line.startswith("#")) - 1)
