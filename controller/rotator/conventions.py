@@ -1,15 +1,6 @@
-"""Azimuth and elevation as rotators speak them <-> the head's pan and tilt. Pure.
-
-- Azimuth is a compass bearing: 0 = north, clockwise seen from above. Pan is counter-clockwise,
-  so the bearing of a pan angle is `north_pan_deg - pan` (config `rotator.north_pan_deg`).
-  A bearing given by a client is a direction: any whole turn of it is the same bearing (a client
-  set to 0..360 and one set to -180..180 mean the same by 350 and -10); the head takes the pan
-  angle within its limits nearest where it is going, so a pass across the pan range's seam never
-  unwinds while one pan angle can do it.
-- Azimuths are reported (`get_pos`, `dump_state`) in the configured window, -180..180 or 0..360.
-- Elevation is the tilt angle. Above 90 deg (a "flip" pass: the antenna goes over the top) it is
-  the flipped solution, tilt past the zenith, which the head can take only when its tilt range
-  reaches that far: otherwise refused, never unwound mid-pass.
+"""The rotctld vocabulary over the azimuth conventions: the `M` move directions (Hamlib's
+ROT_MOVE_*). The azimuth/elevation <-> pan/tilt conversions themselves (bearings, the configured
+window, the flip past the zenith) are in geometry/azimuth.py, re-exported here. Pure.
 """
 from __future__ import annotations
 

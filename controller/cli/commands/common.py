@@ -158,3 +158,18 @@ def dry_run_start_deg(head: HeadConfig, args: argparse.Namespace) -> tuple[float
                              f"{joint.min_deg:g}..{joint.max_deg:g} deg{where}")
         start.append(value)
     return start[0], start[1]
+
+
+def load_sited_head_config(args):
+    """The head configuration of a sky command (`track`, `sky check`): it must say where the head
+    stands (`site:`), and the sky libraries must be installed; one clear line otherwise."""
+    from ...sky.elements import SkyError
+    from ...sky.libraries import require_sky_libraries
+
+    require_sky_libraries()
+    head = load_head_config(args)
+    if head.site is None:
+        raise SkyError(f"no site: add `site: {{latitude_deg: ..., longitude_deg: ..., height_m: ...}}` to "
+                       f"{head.source or 'the head configuration (--config FILE)'}; see docs/sky.md")
+    return head
+

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from .common import add_bus_arguments, add_config_argument, load_head_config, simulated_note
+from .common import add_bus_arguments, add_config_argument, load_sited_head_config, simulated_note
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -19,13 +19,8 @@ def run(args: argparse.Namespace) -> int:
     from ...runtime.head import Head
     from ...sky.check import check_lines, sun_check
     from ...sky.elements import SkyError
-    from ...sky.libraries import require_sky_libraries
 
-    require_sky_libraries()
-    head = load_head_config(args)
-    if head.site is None:
-        raise SkyError(f"no site: add `site: {{latitude_deg: ..., longitude_deg: ..., height_m: ...}}` to "
-                       f"{head.source or 'the head configuration (--config FILE)'}; see docs/sky.md")
+    head = load_sited_head_config(args)
     if simulated_note(head):
         print(simulated_note(head), flush=True)
     with Head.open(head) as api_head:

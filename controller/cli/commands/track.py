@@ -21,7 +21,7 @@ from .common import (
     at_least,
     check_output_paths,
     control_rate_hz,
-    load_head_config,
+    load_sited_head_config,
 )
 
 DRY_RUN_DEFAULT_S = 86400.0
@@ -99,14 +99,8 @@ def window(args: argparse.Namespace) -> tuple[float, float | None]:
 
 def run(args: argparse.Namespace) -> int:
     from ...errors import UsageError
-    from ...sky.elements import SkyError
-    from ...sky.libraries import require_sky_libraries
 
-    require_sky_libraries()
-    head = load_head_config(args)
-    if head.site is None:
-        raise SkyError(f"no site: add `site: {{latitude_deg: ..., longitude_deg: ..., height_m: ...}}` to "
-                       f"{head.source or 'the head configuration (--config FILE)'}; see docs/sky.md")
+    head = load_sited_head_config(args)
     target = sky_target(args)
     start_s, end_s = window(args)
     if args.plot and not args.dry_run:
