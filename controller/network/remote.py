@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any, Callable, Iterable, Sequence
 
 from ..errors import MotionError, MotionInterrupted, PortError, UsageError
 from ..motion.targets import GREAT_CIRCLE
+from ..runtime.head_async import AsyncCalls
 from ..runtime.stop_token import StopToken
 from . import remote_results, wire
 from .server import HeadKeys
@@ -51,7 +52,7 @@ def open_remote_head(name: str, connect: Iterable[str] = (), **options) -> "Remo
     return RemoteHead.open(name, connect, **options)
 
 
-class RemoteHead:
+class RemoteHead(AsyncCalls):
     """One served head, by name, on a Zenoh session of its own (or a shared one: `session=`)."""
 
     def __init__(self, name: str, options: NetworkOptions | None = None, *, session: Any = None):
@@ -158,23 +159,6 @@ class RemoteHead:
     def follow(self) -> "RemoteLive":
         """A live session on the head: commands go to its `target` key (see `RemoteLive`)."""
         return RemoteLive(self._session, self.keys)
-
-    # ------------------------------------------------------------------ asyncio (as runtime/head_async.py)
-    async def move_to_async(self, *args, **kwargs) -> RunResult:
-        """`move_to` in a worker thread; cancelling the task stops the head within its limits."""
-        from ..runtime.head_async import call_stoppable
-        return await call_stoppable(self.move_to, *args, **kwargs)
-
-    async def look_at_async(self, x: float, y: float, z: float, **motion) -> RunResult:
-        return await self.move_to_async(look_at=(x, y, z), **motion)
-
-    async def home_async(self, *args, **kwargs) -> RunResult:
-        from ..runtime.head_async import call_stoppable
-        return await call_stoppable(self.home, *args, **kwargs)
-
-    async def run_async(self, *args, **kwargs) -> RunResult:
-        from ..runtime.head_async import call_stoppable
-        return await call_stoppable(self.run, *args, **kwargs)
 
     # ------------------------------------------------------------------ the wire
     def request(self, op: str, fields: dict, *, on_line: LineSink | None = None,

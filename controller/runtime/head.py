@@ -21,6 +21,7 @@ from ..geometry import kinematics as kin
 from ..motion.planner import Plan
 from ..motion.targets import GREAT_CIRCLE
 from ..settings.model import MAX_RATE_HZ, MIN_RATE_HZ, HeadConfig
+from .head_async import AsyncCalls
 from .move_args import (  # noqa: F401 - re-exported: the commands and servers import them from here
     API_NAMES,
     HOME,
@@ -47,7 +48,7 @@ if TYPE_CHECKING:
     from .live_session import LiveSession
     from .session import PlanBuilder, ProgressFactory
 
-class Head:
+class Head(AsyncCalls):
     """One pan-tilt head on one bus session. Use `Head.open()` (a context manager).
 
     The bus opens lazily, at the first call that needs it (`move_to`, `look_at`, `home`, `run`,
@@ -220,26 +221,6 @@ class Head:
         else:
             latch.set_signal(signal_number)
         return True
-
-    # ------------------------------------------------------------------ asyncio (runtime/head_async.py)
-    async def move_to_async(self, *args, **kwargs) -> RunResult:
-        """`move_to` in a worker thread; cancelling the task stops the head within its limits."""
-        from .head_async import call_stoppable
-        return await call_stoppable(self.move_to, *args, **kwargs)
-
-    async def look_at_async(self, x: float, y: float, z: float, **motion) -> RunResult:
-        """`look_at` in a worker thread (as `move_to_async`)."""
-        return await self.move_to_async(look_at=(x, y, z), **motion)
-
-    async def home_async(self, *args, **kwargs) -> RunResult:
-        """`home` in a worker thread (as `move_to_async`)."""
-        from .head_async import call_stoppable
-        return await call_stoppable(self.home, *args, **kwargs)
-
-    async def run_async(self, *args, **kwargs) -> RunResult:
-        """`run` in a worker thread (as `move_to_async`)."""
-        from .head_async import call_stoppable
-        return await call_stoppable(self.run, *args, **kwargs)
 
     def last_heard_deg(self) -> tuple[float | None, float | None]:
         """(pan_deg, tilt_deg) as last read back on this head's bus (None: not heard yet, or no bus
