@@ -6,6 +6,9 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import sys
+import threading
+from typing import Callable
 
 from ...runtime import output_paths
 from ...runtime.output_paths import check_output_paths  # noqa: F401 - the commands' name for it
@@ -54,6 +57,16 @@ def simulated_note(head: HeadConfig) -> str:
     must never be mistaken for a head that moved."""
     return f"pantilt: {SIMULATED_NOTE}" if head.bus.port == "sim" else ""
 MIN_TRACE_MAX_MB = 0.01   # ~100 rows: smaller, and every few rows would rotate the file
+
+
+def warner(command: str) -> Callable[[str], None]:
+    """`warn(text)`: the line `pantilt COMMAND: warning: TEXT` on stderr, whole from any thread."""
+    lock = threading.Lock()
+
+    def warn(text: str) -> None:
+        with lock:
+            print(f"pantilt {command}: warning: {text}", file=sys.stderr, flush=True)
+    return warn
 
 
 def add_trace_cap_argument(parser: argparse.ArgumentParser) -> None:

@@ -36,6 +36,7 @@ from .common import (
     simulated_note,
     trace_max_bytes,
     trace_outputs,
+    warner,
 )
 from .remote import add_remote_argument, check_local_flags
 
@@ -69,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     check_output_paths(trace_outputs(args), [("configuration file", head_config.source)], port=head_config.bus.port)
     if simulated_note(head_config):
         print(simulated_note(head_config), flush=True)
-    warn = _warner()
+    warn = warner("follow")
     head = Head(head_config, warn=warn, handle_signals=True)
     try:
         with head.follow(rate_hz=args.rate, trace=args.trace, trace_max_bytes=max_bytes) as live:
@@ -232,12 +233,3 @@ def _settle(live, progress, reader: LineReader, settle_timeout_s: float) -> None
                                   f"pan {state.pan_deg:.2f} deg, tilt {state.tilt_deg:.2f} deg)")
         else:
             resting_since_s = None
-
-
-def _warner():
-    lock = threading.Lock()
-
-    def warn(text: str) -> None:
-        with lock:
-            print(f"pantilt follow: warning: {text}", file=sys.stderr, flush=True)
-    return warn

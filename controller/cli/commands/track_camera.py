@@ -17,14 +17,12 @@ from __future__ import annotations
 import argparse
 import contextlib
 import math
-import sys
-import threading
 import time
 
 from ...errors import CameraError, UsageError
 from ...safe_text import printable
 from ..progress import ProgressLine
-from .common import at_least, simulated_note
+from .common import at_least, simulated_note, warner
 
 SKY_FLAGS = (("TARGET", "target", None), ("--radec", "radec", None), ("--tle", "tle", None), ("--name", "name", None),
              ("--start", "start", None), ("--until", "until", None), ("--refraction", "refraction", False),
@@ -115,7 +113,7 @@ def _track(head_config, args, detector, feed, recorder) -> int:
 
     if simulated_note(head_config):
         print(simulated_note(head_config), flush=True)
-    warn = _warner()
+    warn = warner("track")
     log = DetectionLog() if args.trace else None
     head = Head(head_config, warn=warn, handle_signals=True)
     ties: list = []         # one tick's (t_s, monotonic_s): the trace's clock (detection_trace.py)
@@ -176,12 +174,3 @@ class CameraProgressLine(ProgressLine):
         error = "-" if math.isnan(figures.rms_px) else f"{figures.rms_px:5.1f} px"
         return (f"{figures.fps:5.1f} fps | found {100 * figures.detection_rate:3.0f} % | error {error} | "
                 f"pan {state.pan_deg:7.2f}°  tilt {state.tilt_deg:6.2f}° | {state.mode}")
-
-
-def _warner():
-    lock = threading.Lock()
-
-    def warn(text: str) -> None:
-        with lock:
-            print(f"pantilt track: warning: {text}", file=sys.stderr, flush=True)
-    return warn

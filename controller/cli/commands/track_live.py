@@ -4,11 +4,9 @@ time has passed or a stop signal; then the head comes to rest, and the trace get
 from __future__ import annotations
 
 import math
-import sys
-import threading
 import time
 
-from .common import simulated_note
+from .common import simulated_note, warner
 
 REFRESH_S = 0.1
 
@@ -21,7 +19,7 @@ def track_live(head_config, target, args, start_s: float, end_s: float | None) -
 
     if simulated_note(head_config):
         print(simulated_note(head_config), flush=True)
-    warn = _warner()
+    warn = warner("track")
     head = Head(head_config, warn=warn, handle_signals=True)
     tie = None
     try:
@@ -65,12 +63,3 @@ def _watch(live, provider, end_s: float | None, iso) -> tuple[float, float] | No
             break
         time.sleep(REFRESH_S)
     return tie
-
-
-def _warner():
-    lock = threading.Lock()
-
-    def warn(text: str) -> None:
-        with lock:
-            print(f"pantilt track: warning: {text}", file=sys.stderr, flush=True)
-    return warn
