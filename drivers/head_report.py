@@ -3,7 +3,7 @@
 `lag_cause_1`, read after a following error). Reads only; nothing is written."""
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Callable
 
 from .control_table import model_name_of_number
 from .errors import PortError, ServoError, ServoTimeoutError
@@ -29,14 +29,27 @@ def watchdog_state(value: int) -> str:
 
 
 def _identify(bus: ServoBus, joint: Joint, counters: FaultCounters) -> tuple[ServoStatus | None, dict[str, Any]]:
-    """PING: (the status of a servo that does not answer, else None; what every status says)."""
+    """PING, then its firmware: (the status of a servo that does not answer, else None; what every
+    status says: model number, reported model, counters, firmware)."""
     c = joint.config
     try:
         number = bus.ping(joint.id, retries=SETUP_RETRIES)
     except ServoTimeoutError:
         return ServoStatus(c.name, joint.id, c.model, answering=False, counters=counters.as_dict()), {}
     reported = model_name_of_number(number, bus.protocol)
-    return None, dict(model_number=number, reported_model=reported, counters=counters.as_dict())
+    firmware = _reader(bus, joint)("Firmware Version")["Firmware Version"]
+    return None, dict(model_number=number, reported_model=reported, counters=counters.as_dict(), firmware=firmware)
+
+
+def _reader(bus: ServoBus, joint: Joint) -> Callable[..., dict[str, int]]:
+    """`read(*names)`: one block read of those registers of the joint's servo (retried, alerts taken)."""
+    return lambda *names: bus.read_block(joint.id, joint.regs.block(*names), retries=SETUP_RETRIES, alert_ok=True)[0]
+
+
+def _only_shared(joint: Joint, info: dict[str, Any]) -> ServoStatus:
+    """The status of a servo that answers as another model: only what every control table shares."""
+    c = joint.config
+    return ServoStatus(c.name, joint.id, c.model, True, **info)
 
 
 def _limits_deg(joint: Joint, limits: dict[str, int]) -> tuple[float, float]:
@@ -45,22 +58,21 @@ def _limits_deg(joint: Joint, limits: dict[str, int]) -> tuple[float, float]:
 
 
 def status_of_2(bus: ServoBus, joint: Joint, counters: FaultCounters) -> ServoStatus:
-    regs, sid, c = joint.regs, joint.id, joint.config
+    sid, c = joint.id, joint.config
     silent, info = _identify(bus, joint, counters)
     if silent is not None:
         return silent
-    read = lambda *names: bus.read_block(sid, regs.block(*names), retries=SETUP_RETRIES, alert_ok=True)[0]
-    firmware = read("Firmware Version")["Firmware Version"]
+    read = _reader(bus, joint)
     state = read("Torque Enable", "Hardware Error Status")
-    if info["reported_model"] != c.model:  # another table: only what every model shares
-        return ServoStatus(c.name, sid, c.model, True, firmware=firmware, **info)
+    if info["reported_model"] != c.model:
+        return _only_shared(joint, info)
     live = read("Present Velocity", "Present Position", "Present Input Voltage", "Present Temperature")
     bits = state["Hardware Error Status"]
     mode = read("Operating Mode")["Operating Mode"]
     watchdog = read("Bus Watchdog")["Bus Watchdog"]
     limits = read("Max Position Limit", "Min Position Limit")
     return ServoStatus(
-        c.name, sid, c.model, True, firmware=firmware,
+        c.name, sid, c.model, True,
         torque_on=bool(state["Torque Enable"]),
         angle_deg=joint.units.ticks_to_deg(live["Present Position"]),
         velocity_dps=joint.units.velocity_to_dps(live["Present Velocity"]),
@@ -73,21 +85,20 @@ def status_of_2(bus: ServoBus, joint: Joint, counters: FaultCounters) -> ServoSt
 
 
 def status_of_1(bus: ServoBus, joint: Joint, counters: FaultCounters) -> ServoStatus:
-    regs, sid, c = joint.regs, joint.id, joint.config
+    sid, c = joint.id, joint.config
     silent, info = _identify(bus, joint, counters)
     if silent is not None:
         return silent
-    read = lambda *names: bus.read_block(sid, regs.block(*names), retries=SETUP_RETRIES, alert_ok=True)[0]
-    firmware = read("Firmware Version")["Firmware Version"]
+    read = _reader(bus, joint)
     if info["reported_model"] != c.model:
-        return ServoStatus(c.name, sid, c.model, True, firmware=firmware, **info)
+        return _only_shared(joint, info)
     limits = read("CW Angle Limit", "CCW Angle Limit")
     torque = read("Torque Enable")["Torque Enable"]
     live = read("Present Position", "Present Speed", "Present Load", "Present Voltage", "Present Temperature")
     bits = bus.last_error.get(sid, 0) & HARDWARE_BITS_1
     wheel = limits["CW Angle Limit"] == 0 and limits["CCW Angle Limit"] == 0
     return ServoStatus(
-        c.name, sid, c.model, True, firmware=firmware, torque_on=bool(torque),
+        c.name, sid, c.model, True, torque_on=bool(torque),
         angle_deg=joint.units.ticks_to_deg(live["Present Position"]),
         velocity_dps=joint.units.speed_to_dps(live["Present Speed"]),
         temperature_c=temperature_degc(live["Present Temperature"]),
