@@ -28,7 +28,7 @@ from pantilt.controller.motion.targets import JointTarget
 from pantilt.controller.runtime.control_loop import ControlLoop, period_error_percentiles_ms
 from pantilt.controller.runtime.session import open_head_bus
 from pantilt.controller.runtime.trace import TraceWriter, trace_columns
-from pantilt.controller.settings.model import DEFAULT_HEAD
+from pantilt.controller.settings.model import DEFAULT_HEAD, HeadConfig
 
 ADDR_TORQUE, ADDR_GOAL, ADDR_PRESENT = 64, 116, 132
 BAUD = 1_000_000
@@ -36,6 +36,9 @@ RAW_BYTES_PER_CYCLE = 24 + 16 + 2 * 15   # the raw loop reads Present Position o
 
 
 class SimProcess:
+    """`pantilt sim EXTRA...` as its own process (`path`: its pty), ended by SIGTERM; the other
+    benchmarks that need one import it from here."""
+
     def __init__(self, *extra: str):
         self.proc = subprocess.Popen([sys.executable, "-m", "pantilt.controller", "sim", *extra],
                                      stdout=subprocess.PIPE, text=True)
@@ -76,9 +79,9 @@ def raw_sdk_cycles_per_s(path: str, seconds: float) -> float:
     return cycles / seconds
 
 
-def pantilt_unpaced_cycles_per_s(path: str, seconds: float) -> float:
-    """The pantilt loop with its sleep removed: every tick as soon as the previous one ends."""
-    head = DEFAULT_HEAD.with_bus(port=path)
+def pantilt_unpaced_cycles_per_s(head: HeadConfig, seconds: float) -> float:
+    """The pantilt loop on `head` (its bus: the emulator) with its sleep removed: every tick as soon
+    as the previous one ends. benchmarks/protocol1.py runs it on its Protocol 1.0 heads."""
     plan = hold_plan(head, 0.0, 0.0, seconds * 20, 20_000.0)   # far more samples than will be sent
     bus = open_head_bus(head)
     with tempfile.TemporaryDirectory() as tmp, \
@@ -151,11 +154,11 @@ def main() -> None:
     args = parser.parse_args()
     with SimProcess() as sim:
         raw_sdk_cycles_per_s(sim.path, 1.0)          # warm-up, discarded: the first run is always slow
-        pantilt_unpaced_cycles_per_s(sim.path, 1.0)
+        pantilt_unpaced_cycles_per_s(DEFAULT_HEAD.with_bus(port=sim.path), 1.0)
         raw, ours, ratios = [], [], []
         for _ in range(args.pairs):  # interleaved pairs; the ratio of each pair, then medians
             raw.append(raw_sdk_cycles_per_s(sim.path, args.seconds / 2))
-            ours.append(pantilt_unpaced_cycles_per_s(sim.path, args.seconds / 2))
+            ours.append(pantilt_unpaced_cycles_per_s(DEFAULT_HEAD.with_bus(port=sim.path), args.seconds / 2))
             ratios.append(ours[-1] / raw[-1])
         print(f"raw SDK loop        : {statistics.median(raw):8.0f} cycles/s (median of {len(raw)}: "
               f"{', '.join(f'{r:.0f}' for r in raw)})")
@@ -174,7 +177,7 @@ def main() -> None:
         raw_wire, ours_wire = [], []
         for _ in range(3):  # interleaved, medians
             raw_wire.append(raw_sdk_cycles_per_s(sim.path, args.seconds))
-            ours_wire.append(pantilt_unpaced_cycles_per_s(sim.path, args.seconds))
+            ours_wire.append(pantilt_unpaced_cycles_per_s(DEFAULT_HEAD.with_bus(port=sim.path), args.seconds))
         raw_med, ours_med = sorted(raw_wire)[1], sorted(ours_wire)[1]
         print(f"wire timing 1 Mbps  : {wire_bytes} bytes/cycle allow {allowed:.0f} cycles/s; pantilt {ours_med:.0f} "
               f"(median of 3: {', '.join(f'{r:.0f}' for r in ours_wire)}; {100 * ours_med / allowed:.0f} %, "

@@ -26,12 +26,8 @@ import time
 from dynamixel_sdk import COMM_SUCCESS, GroupSyncWrite, PacketHandler, PortHandler
 
 sys.path.insert(0, os.path.dirname(__file__))
-from control_loop import SimProcess, _Done  # noqa: E402 - the benchmark next door
+from control_loop import SimProcess, pantilt_unpaced_cycles_per_s  # noqa: E402 - the benchmark next door
 
-from pantilt.controller.motion.plan import hold_plan  # noqa: E402
-from pantilt.controller.runtime.control_loop import ControlLoop  # noqa: E402
-from pantilt.controller.runtime.session import open_head_bus  # noqa: E402
-from pantilt.controller.runtime.trace import TraceWriter, trace_columns  # noqa: E402
 from pantilt.controller.settings.head_file import load_config  # noqa: E402
 
 ADDR_TORQUE, ADDR_GOAL, ADDR_PRESENT = 24, 30, 36      # AX / MX (1.0) control table
@@ -87,31 +83,6 @@ def raw_sdk_cycles_per_s(path: str, seconds: float, centre: int) -> float:
         cycles += 1
     port.closePort()
     return cycles / seconds
-
-
-def pantilt_unpaced_cycles_per_s(head, seconds: float) -> float:
-    """The pantilt loop with its sleep removed: every tick as soon as the previous one ends."""
-    plan = hold_plan(head, 0.0, 0.0, seconds * 20, 20_000.0)
-    bus = open_head_bus(head)
-    with tempfile.TemporaryDirectory() as tmp, \
-            TraceWriter(os.path.join(tmp, "t.csv"), trace_columns(with_measured=True)) as trace:
-        loop = ControlLoop(head, bus, trace=trace, sleep=lambda s: None)
-        start_s = time.monotonic()
-        deadline_s = start_s + seconds
-
-        def stop_when_time_is_up(tick):
-            if time.monotonic() > deadline_s:
-                raise _Done
-
-        loop.progress = stop_when_time_is_up
-        try:
-            loop.run(plan)
-        except _Done:
-            pass
-        elapsed_s = time.monotonic() - start_s
-    bus.apply_exit_policy()
-    bus.close()
-    return loop.result.ticks_sent / elapsed_s
 
 
 def main() -> None:

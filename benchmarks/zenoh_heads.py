@@ -28,27 +28,16 @@ import time
 
 import numpy as np
 
-from pantilt.controller.network.server import HeadServer
-from pantilt.controller.network.zenoh_setup import NetworkOptions, open_session
-from pantilt.controller.runtime.head import Head
-from pantilt.controller.settings.model import DEFAULT_HEAD
-from pantilt.drivers.head_bus import HeadBus
+sys.path.insert(0, os.path.dirname(__file__))
+from control_loop import SimProcess  # noqa: E402 - the benchmark next door
+
+from pantilt.controller.network.server import HeadServer  # noqa: E402
+from pantilt.controller.network.zenoh_setup import NetworkOptions, open_session  # noqa: E402
+from pantilt.controller.runtime.head import Head  # noqa: E402
+from pantilt.controller.settings.model import DEFAULT_HEAD  # noqa: E402
+from pantilt.drivers.head_bus import HeadBus  # noqa: E402
 
 CLK_TCK = os.sysconf("SC_CLK_TCK")
-
-
-class SimProcess:
-    def __init__(self):
-        self.proc = subprocess.Popen([sys.executable, "-m", "pantilt.controller", "sim"], stdout=subprocess.PIPE,
-                                     text=True)
-        self.path = self.proc.stdout.readline().strip()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.proc.send_signal(signal.SIGTERM)
-        self.proc.wait(timeout=10)
 
 
 def free_port() -> int:
