@@ -15,9 +15,9 @@ import signal
 import subprocess
 import sys
 import time
-from importlib import resources
 
 import pytest
+from packaged_config import SLACK, write_packaged_config
 
 from pantilt.sim.bus import SimBus
 
@@ -39,16 +39,7 @@ def limp_config(tmp_path):
     """The packaged configuration, torque off at exit, and the slack a loaded machine needs: the
     emulator shares two busy cores, and ticks without a reply or an expired Bus Watchdog are not
     what these tests are about (those faults have their own tests)."""
-    text = resources.files("pantilt.config").joinpath("pantilt.yaml").read_text()
-    replace = {"on_exit: hold": "on_exit: torque_off",
-               "max_consecutive_failures: 5": "max_consecutive_failures: 100",
-               "watchdog_ms: 100": "watchdog_ms: 0"}   # a stalled emulator must not expire it
-    for old, new in replace.items():
-        assert old in text
-        text = text.replace(old, new)
-    path = tmp_path / "limp.yaml"
-    path.write_text(text)
-    return str(path)
+    return write_packaged_config(tmp_path / "limp.yaml", {"on_exit: hold": "on_exit: torque_off"} | SLACK)
 
 
 def pantilt(*args: str) -> list[str]:

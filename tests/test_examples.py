@@ -14,10 +14,10 @@ import signal
 import subprocess
 import sys
 import time
-from importlib import resources
 from pathlib import Path
 
 import pytest
+from packaged_config import SLACK, write_packaged_config
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
@@ -27,14 +27,7 @@ NUMBER = r"(-?\d+(?:\.\d+)?)"
 
 @pytest.fixture(scope="module")
 def slack_config(tmp_path_factory):
-    text = resources.files("pantilt.config").joinpath("pantilt.yaml").read_text()
-    for old, new in {"max_consecutive_failures: 5": "max_consecutive_failures: 100",
-                     "watchdog_ms: 100": "watchdog_ms: 0"}.items():
-        assert old in text
-        text = text.replace(old, new)
-    path = tmp_path_factory.mktemp("config") / "pantilt.yaml"
-    path.write_text(text)
-    return str(path)
+    return write_packaged_config(tmp_path_factory.mktemp("config") / "pantilt.yaml", SLACK)
 
 
 def run_example(name: str, config: str) -> str:

@@ -14,6 +14,7 @@ import time
 
 import pytest
 from cli_run import run_in_process
+from packaged_config import SLACK, write_packaged_config
 
 pytestmark = pytest.mark.slow
 
@@ -28,16 +29,8 @@ PANTILT = [sys.executable, "-m", "pantilt.controller"]
 def slack_config(tmp_path_factory):
     """The default head, tolerant of a loaded machine stalling the embedded emulator (as
     test_examples does): PANTILT_TEST_CONFIG for every daemon below."""
-    from importlib import resources
-
-    text = resources.files("pantilt.config").joinpath("pantilt.yaml").read_text()
-    for old, new in {"max_consecutive_failures: 5": "max_consecutive_failures: 100",
-                     "watchdog_ms: 100": "watchdog_ms: 0"}.items():
-        assert old in text
-        text = text.replace(old, new)
-    path = tmp_path_factory.mktemp("config") / "pantilt.yaml"
-    path.write_text(text)
-    SLACK_CONFIG[:] = ["--config", str(path)]
+    path = write_packaged_config(tmp_path_factory.mktemp("config") / "pantilt.yaml", SLACK)
+    SLACK_CONFIG[:] = ["--config", path]
     yield
 
 
