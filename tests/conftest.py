@@ -11,6 +11,8 @@ about the wire, the unchanged SDK on a real port, or other processes.
 - the `virtual_sim` fixture: inside its test, port `sim` (`--sim`, `Head.open()`,
   `cli.app.main(argv)` in this process) is a VirtualBus on `virtual_sim.clock`; `virtual_sim.bus`
   is the latest one built, `virtual_sim.faults` / `.prepare` shape the next ones.
+- the `browser` fixture (tests/browser_support.py): headless Chromium, one per module; with
+  `new_page(browser, viewport=...)` from there for a page whose every wait is bounded.
 """
 import contextlib
 import os
@@ -160,5 +162,7 @@ def _nothing_outlives_the_test(request):
 # ------------------------------------------------------------------ end of the leak check; other fixtures below
 
 
-# the wire tier's port and configuration: an emulator's pty, or a real head's (make test-hardware)
+# Playwright's headless Chromium for the web console's browser tests (module-scoped), and the wire
+# tier's port and configuration: an emulator's pty, or a real head's (make test-hardware)
+from browser_support import browser  # noqa: E402,F401
 from wire_fixtures import wire_config, wire_port  # noqa: E402,F401

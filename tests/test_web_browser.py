@@ -7,21 +7,12 @@ import os
 
 import httpx
 import pytest
+from browser_support import new_page
 from web_support import CHROMIUM, at_rest, served, wait_for
 
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(not os.path.exists(CHROMIUM), reason="needs the chromium package"),
               pytest.mark.module_owned_resources]   # the console keeps its head open: checked at module end
-sync_api = pytest.importorskip("playwright.sync_api")
-
-STEP_MS = 30_000     # any one page action or wait (generous: the machine is shared)
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"], headless=True)
-        yield b
-        b.close()
+pytest.importorskip("playwright.sync_api")
 
 
 @pytest.fixture(scope="module")
@@ -33,9 +24,7 @@ def web():
 @pytest.fixture
 def page(browser, web):
     settle(web)
-    context = browser.new_context(viewport={"width": 1280, "height": 900})
-    pg = context.new_page()
-    pg.set_default_timeout(STEP_MS)
+    context, pg = new_page(browser, viewport={"width": 1280, "height": 900})
     pg.goto(web.url)
     yield pg
     context.close()
@@ -79,9 +68,7 @@ def test_holding_jog_right_moves_pan_and_releasing_stops_it(page, web):
 
 def test_closing_the_page_mid_jog_stops_the_head(browser, web):
     settle(web)
-    context = browser.new_context()
-    pg = context.new_page()
-    pg.set_default_timeout(STEP_MS)
+    context, pg = new_page(browser)
     pg.goto(web.url)
     wait_for(lambda: pg.get_by_test_id("pan-readout").inner_text() not in ("—", ""), 20, "live angles")
     start = web.servo_deg(2)
@@ -134,9 +121,7 @@ def test_moveto_form(page, web):
 
 def test_a_fault_on_the_emulator_appears_on_the_page(browser):
     with served() as s:
-        context = browser.new_context()
-        pg = context.new_page()
-        pg.set_default_timeout(STEP_MS)
+        context, pg = new_page(browser)
         pg.goto(s.url)
         pg.get_by_test_id("jog-left").hover()
         pg.mouse.down()
@@ -154,9 +139,7 @@ def test_a_fault_on_the_emulator_appears_on_the_page(browser):
 
 def test_the_token_is_required_on_a_non_loopback_bind(browser):
     with served(token="browser-token-1", host="0.0.0.0", loopback=False) as s:
-        context = browser.new_context()
-        pg = context.new_page()
-        pg.set_default_timeout(STEP_MS)
+        context, pg = new_page(browser)
         response = pg.goto(s.url)
         assert response.status == 401 and "token" in pg.content()
         pg.goto(s.url + "?token=browser-token-1")

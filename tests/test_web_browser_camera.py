@@ -9,15 +9,15 @@ import math
 import os
 
 import pytest
+from browser_support import new_page
 from web_camera_support import CAMERA, home_and_rest, served_with_camera, truth_at_rest
 from web_support import CHROMIUM, at_rest, wait_for
 
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(not os.path.exists(CHROMIUM), reason="needs the chromium package"),
               pytest.mark.module_owned_resources]
-sync_api = pytest.importorskip("playwright.sync_api")
+pytest.importorskip("playwright.sync_api")
 pytest.importorskip("cv2")
 
-STEP_MS = 30_000     # any one page action or wait (generous: the machine is shared)
 # the darkest and brightest grey on the canvas inside the box of the marker's corners (its cells)
 MARKER_LUMINANCE = """(c, pts) => {
   const ctx = c.getContext('2d');
@@ -32,14 +32,6 @@ MARKER_LUMINANCE = """(c, pts) => {
 
 
 @pytest.fixture(scope="module")
-def browser():
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"], headless=True)
-        yield b
-        b.close()
-
-
-@pytest.fixture(scope="module")
 def web():
     with served_with_camera() as (s, camera_url):
         yield s, camera_url
@@ -49,9 +41,7 @@ def web():
 def page(browser, web):
     s, _ = web
     home_and_rest(s)
-    context = browser.new_context(viewport={"width": 1400, "height": 1000})
-    pg = context.new_page()
-    pg.set_default_timeout(STEP_MS)
+    context, pg = new_page(browser, viewport={"width": 1400, "height": 1000})
     pg.goto(s.url)
     wait_for(lambda: int(pg.get_by_test_id("camera").get_attribute("data-frame") or 0) > 0, 30, "a picture")
     yield pg

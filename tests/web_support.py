@@ -10,6 +10,7 @@ import time
 from typing import Callable, Iterator
 
 import uvicorn
+from browser_support import CHROMIUM  # noqa: F401 - the browser tests import it from here too
 
 from pantilt.controller.settings.model import DEFAULT_HEAD
 from pantilt.controller.web.app import create_app, server_options
@@ -18,7 +19,6 @@ from pantilt.sim.bus import SimBus
 
 TICKS_PER_DEG = 4096 / 360.0      # X-series: 4096 ticks a turn (the e-Manual), independent of the driver's table
 CENTRE_TICKS = 2048               # the default configuration's zero offset
-CHROMIUM = "/usr/bin/chromium"
 
 
 @dataclasses.dataclass
