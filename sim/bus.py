@@ -34,13 +34,13 @@ import os
 import select
 import struct
 import termios
-import threading
 import time
 import tty
 from typing import Sequence
 
 from .core import ServoCore
 from .faults import FaultConfig
+from .serving import ServingThread
 from .servo import ServoSpec
 from .servo1 import ServoSpec1
 from .timer_slack import tighten_thread_timer_slack
@@ -67,7 +67,7 @@ def _sleep_until(due_s: float) -> None:
         pass
 
 
-class SimBus:
+class SimBus(ServingThread):
     """A context manager serving emulated servos on a pty; `start()` / `close()` (idempotent)."""
 
     def __init__(self, servos: Sequence[ServoSpec | ServoSpec1] = (ServoSpec(1, "XM430-W350"),
@@ -75,6 +75,7 @@ class SimBus:
                  faults: FaultConfig | None = None, wire_timing: bool = False,
                  baud_rate: int = 1_000_000, *, match_baud: bool = False,
                  inter_byte_timeout_s: float = 0.0015, idle_unlock_s: float = 1.0):
+        super().__init__()
         self._line = ServoLine(servos, faults, wire_timing, baud_rate, time.monotonic)
         self.protocol = self._line.protocol
         self._servos: list[ServoCore] = self._line.servos
@@ -95,8 +96,6 @@ class SimBus:
         self.packets_received = 0
         self._master = self._slave = -1            # file descriptors, -1 until started
         self._wake_r = self._wake_w = -1
-        self._thread: threading.Thread | None = None
-        self._stopping = threading.Event()
         self._wire_cut_until_s = 0.0            # monotonic time until which no servo hears anything
 
     # The line's settings, read by the serving thread (faults may be changed while it serves).
@@ -111,12 +110,6 @@ class SimBus:
         return self._line.start_time
 
     # ------------------------------------------------------------------ lifecycle
-    def __enter__(self) -> "SimBus":
-        return self.start()
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
     def start(self) -> "SimBus":
         if self._thread is not None:
             return self
@@ -137,28 +130,25 @@ class SimBus:
         self._wake_r, self._wake_w = os.pipe()
         self._line.start_time = time.monotonic()
         self._stopping.clear()
-        self._thread = threading.Thread(target=self._serve, name=f"pantilt-simbus {self.port_path}",
-                                        daemon=True)
-        self._thread.start()
+        self._start_serving(f"pantilt-simbus {self.port_path}")
         return self
 
     def close(self) -> None:
         """Stop serving and release the pty (idempotent)."""
-        thread, self._thread = self._thread, None
-        if thread is None:
+        if not self._stop_serving(wake=self._wake):
             return
-        self._stopping.set()
-        try:
-            os.write(self._wake_w, b"x")
-        except OSError:
-            pass
-        thread.join(timeout=5.0)
         for fd in (self._master, self._slave, self._wake_r, self._wake_w):
             try:
                 os.close(fd)
             except OSError:
                 pass
         self._master = self._slave = self._wake_r = self._wake_w = -1
+
+    def _wake(self) -> None:
+        try:
+            os.write(self._wake_w, b"x")
+        except OSError:
+            pass
 
     @property
     def running(self) -> bool:

@@ -9,32 +9,25 @@ from __future__ import annotations
 import json
 import os
 import socket
-import threading
 from typing import Callable
 
 from .hand import Hand, HandError
+from .serving import ServingThread
 
 MAX_LINE_BYTES = 4096
 MAX_CLIENTS = 4
 
 
-class HandServer:
+class HandServer(ServingThread):
     """Serves `hand` on a Unix socket at `path` from one thread; `start()` / `close()` (idempotent).
     `on_error(text)` hears each refused command."""
 
     def __init__(self, hand: Hand, path: str, *, on_error: Callable[[str], None] | None = None):
+        super().__init__()
         self.hand = hand
         self.path = path
         self._on_error = on_error
         self._sock: socket.socket | None = None
-        self._thread: threading.Thread | None = None
-        self._stopping = threading.Event()
-
-    def __enter__(self) -> "HandServer":
-        return self.start()
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
     def start(self) -> "HandServer":
         """Listen at `path` (OSError when it exists: never replaced, it may be someone else's)."""
@@ -47,16 +40,12 @@ class HandServer:
             sock.close()
             raise
         self._sock = sock
-        self._thread = threading.Thread(target=self._serve, name=f"pantilt-hand {self.path}", daemon=True)
-        self._thread.start()
+        self._start_serving(f"pantilt-hand {self.path}")
         return self
 
     def close(self) -> None:
-        thread, self._thread = self._thread, None
-        if thread is None:
+        if not self._stop_serving():
             return
-        self._stopping.set()
-        thread.join(timeout=5.0)
         if self._sock is not None:
             self._sock.close()
             self._sock = None
