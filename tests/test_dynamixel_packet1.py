@@ -7,6 +7,7 @@ import functools
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from sdk_port import CapturePort
 
 from pantilt.dynamixel import packet1 as p1
 from pantilt.dynamixel.packets import Corrupt, Decoder, Fault, Instruction, Status
@@ -62,7 +63,7 @@ def test_the_sdk_builds_the_same_packets():
         (lambda port: handler.syncWriteTxOnly(port, 30, 2, [1, 0x00, 0x02, 2, 0xFF, 0x03], 6),
          p1.encode_instruction(0xFE, p1.SYNC_WRITE, p1.sync_write_params(30, 2, [(1, h("00 02")), (2, h("FF 03"))]))),
     ]:
-        port = _CapturePort()
+        port = CapturePort()
         send(port)
         assert port.sent == [expected]
 
@@ -71,7 +72,7 @@ def test_the_sdk_reads_the_status_the_codec_encodes():
     from dynamixel_sdk.protocol1_packet_handler import Protocol1PacketHandler
     from dynamixel_sdk.robotis_def import COMM_SUCCESS
     wire = p1.encode_status(5, p1.ERRBIT_ANGLE, h("FF 03"))
-    packet, result = Protocol1PacketHandler().rxPacket(_CapturePort(reply=wire))
+    packet, result = Protocol1PacketHandler().rxPacket(CapturePort(reply=wire))
     assert result == COMM_SUCCESS and bytes(packet) == wire
 
 
@@ -131,33 +132,3 @@ def test_any_bytes_decode_without_raising(blob):
         assert len(rest) < p1.MAX_PACKET_LEN and rest == blob[len(blob) - len(rest):]
         consumed = sum(len(i.data) if isinstance(i, Corrupt) else len(p1.encode(i)) for i in items)
         assert consumed + len(rest) == len(blob)
-
-
-class _CapturePort:
-    """What the SDK's Protocol 1.0 handler uses of a PortHandler."""
-
-    def __init__(self, reply: bytes = b""):
-        self.sent: list[bytes] = []
-        self.reply = bytearray(reply)
-        self.is_using = False
-        self.baudrate = 1_000_000
-
-    def clearPort(self):
-        pass
-
-    def writePort(self, packet):
-        self.sent.append(bytes(packet))
-        return len(packet)
-
-    def readPort(self, length):
-        out, self.reply = list(self.reply[:length]), self.reply[length:]
-        return out
-
-    def getBytesAvailable(self):
-        return len(self.reply)
-
-    def setPacketTimeout(self, length):
-        pass
-
-    def isPacketTimeout(self):
-        return not self.reply

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from sdk_port import CapturePort
 
 from pantilt.dynamixel import packet2 as p2
 from pantilt.dynamixel.crc import crc16
@@ -65,13 +66,13 @@ def test_bulk_packets_match_the_sdk():
     """BULK_READ / BULK_WRITE built by the SDK's GroupBulkRead / GroupBulkWrite on a capturing port."""
     from dynamixel_sdk import GroupBulkRead, GroupBulkWrite
     from dynamixel_sdk.protocol2_packet_handler import Protocol2PacketHandler
-    handler, port = Protocol2PacketHandler(), _CapturePort()
+    handler, port = Protocol2PacketHandler(), CapturePort()
     bulk_read = GroupBulkRead(port, handler)
     bulk_read.addParam(1, 144, 2)
     bulk_read.addParam(2, 132, 4)
     bulk_read.txPacket()
     assert port.sent[-1] == p2.encode_instruction(0xFE, p2.BULK_READ, p2.bulk_read_params([(1, 144, 2), (2, 132, 4)]))
-    port = _CapturePort()      # the SDK marks a port in use after a tx until its rx
+    port = CapturePort()      # the SDK marks a port in use after a tx until its rx
     bulk_write = GroupBulkWrite(port, handler)
     bulk_write.addParam(1, 32, 2, [0xA0, 0x00])
     bulk_write.addParam(2, 31, 1, [0x50])
@@ -119,7 +120,7 @@ def test_fast_sync_read_reply_is_checked_by_the_sdk():
     from dynamixel_sdk.robotis_def import COMM_SUCCESS
     wire = p2.encode_fast_status([(0, 1, h("00 08 00 00")), (0, 2, h("FF 0F 00 00"))])
     assert wire[5] | wire[6] << 8 == 1 + 2 * (4 + 4)
-    port = _CapturePort(reply=wire)
+    port = CapturePort(reply=wire)
     group = GroupSyncRead(port, Protocol2PacketHandler(), 132, 4)
     assert group.addParam(1) and group.addParam(2)
     assert group.fastSyncRead() == COMM_SUCCESS
@@ -219,40 +220,6 @@ def test_any_bytes_decode_without_raising(blob):
     assert len(rest) < p2.MAX_PACKET_LEN and rest == blob[len(blob) - len(rest):]
 
 
-class _CapturePort:
-    """The part of the SDK's PortHandler its packet handlers use: records what is written, and
-    answers reads from `reply`."""
-
-    def __init__(self, reply: bytes = b""):
-        self.sent: list[bytes] = []
-        self.reply = bytearray(reply)
-        self.is_using = False
-        self.baudrate = 1_000_000
-
-    def clearPort(self):
-        pass
-
-    def writePort(self, packet):
-        self.sent.append(bytes(packet))
-        return len(packet)
-
-    def readPort(self, length):
-        out, self.reply = list(self.reply[:length]), self.reply[length:]
-        return out
-
-    def getBytesAvailable(self):
-        return len(self.reply)
-
-    def setPacketTimeout(self, length):
-        pass
-
-    def setPacketTimeoutMillis(self, ms):
-        pass
-
-    def isPacketTimeout(self):
-        return not self.reply
-
-
 def _sdk_rx(wire: bytes):
     from dynamixel_sdk.protocol2_packet_handler import Protocol2PacketHandler
-    return Protocol2PacketHandler().rxPacket(_CapturePort(reply=wire), False)
+    return Protocol2PacketHandler().rxPacket(CapturePort(reply=wire), False)
