@@ -15,7 +15,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 from .crc import crc16
-from .packets import Corrupt, Fault, Instruction, Item, Status, Step
+from .packets import Corrupt, Fault, Instruction, Item, Status, Step, sync_write_data
 from .packets import decode_all as _decode_all
 
 HEADER = b"\xff\xff\xfd\x00"
@@ -175,12 +175,7 @@ def sync_read_params(address: int, length: int, servo_ids: Iterable[int]) -> byt
 
 def sync_write_params(address: int, length: int, data_by_id: Iterable[tuple[int, bytes]]) -> bytes:
     """SYNC_WRITE: address, length, then each servo's ID and its `length` bytes."""
-    out = bytearray(_u16(address) + _u16(length))
-    for servo_id, data in data_by_id:
-        if len(data) != length:
-            raise ValueError(f"servo {servo_id}: {len(data)} bytes of data for a sync write of {length}")
-        out += bytes((servo_id,)) + bytes(data)
-    return bytes(out)
+    return _u16(address) + _u16(length) + sync_write_data(length, data_by_id)
 
 
 def bulk_read_params(reads: Iterable[tuple[int, int, int]]) -> bytes:

@@ -13,7 +13,7 @@ or hold more than one maximum packet.
 from __future__ import annotations
 
 import enum
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 
@@ -75,6 +75,17 @@ def decode_all(step: Callable[[bytes], Step], buffer: bytes | bytearray) -> tupl
             items.append(item)
         view = view[used:]
     return items, view
+
+
+def sync_write_data(length: int, data_by_id: Iterable[tuple[int, bytes]]) -> bytes:
+    """SYNC_WRITE's data after its address and length, either protocol: each servo's ID and its
+    `length` bytes (ValueError naming the servo whose data is not `length` bytes)."""
+    out = bytearray()
+    for servo_id, data in data_by_id:
+        if len(data) != length:
+            raise ValueError(f"servo {servo_id}: {len(data)} bytes of data for a sync write of {length}")
+        out += bytes((servo_id,)) + bytes(data)
+    return bytes(out)
 
 
 class Decoder:
