@@ -1,11 +1,8 @@
 """The stop law (issue 23 item 3): motion/brake.py (off a path) and motion/path_brake.py (on one).
 
 References computed here, independently of the code under test:
-- the jerk-limited stop from cruise speed v at zero acceleration, limits a and j: when
-  v >= a^2/j the acceleration ramps to -a in a/j, holds, ramps back in a/j, so t = v/a + a/j; the
-  velocity curve is point-symmetric about its middle, so d = v t / 2 = v^2/(2a) + v a/(2j). When
-  v < a^2/j the ramp never reaches a: peak sqrt(v j), t = 2 sqrt(v/j), d = v t / 2 = v sqrt(v/j).
-  No jerk limit: t = v/a, d = v^2/(2a);
+- the jerk-limited stop from cruise speed v at zero acceleration, limits a and j, in closed form
+  (`closed_form_stop`, derived in tests/closed_forms.py);
 - the boresight's distance to a great circle's plane: asin(|b . n|) with n the unit normal
   cross(b_start, b_end), the boresights from the joint angles by numpy;
 - joint velocity, acceleration and jerk by finite differences of the samples;
@@ -22,6 +19,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from closed_forms import closed_form_stop
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import CubicSpline
@@ -38,15 +36,6 @@ from pantilt.controller.settings.model import DEFAULT_HEAD, HeadConfig, JointCon
 RATE_HZ = 100.0
 SLACK = 0.005
 ON_PLANE_DEG = 0.01
-
-
-def closed_form_stop(v: float, a: float, j: float | None) -> tuple[float, float]:
-    """(time, distance) of the time-optimal stop from speed v at zero acceleration (docstring)."""
-    if j is None:
-        return v / a, v * v / (2 * a)
-    if v >= a * a / j:
-        return v / a + a / j, v * v / (2 * a) + v * a / (2 * j)
-    return 2 * math.sqrt(v / j), v * math.sqrt(v / j)
 
 
 def unit(v):

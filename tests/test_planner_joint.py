@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+from closed_forms import trapezoid_s
 
 from pantilt.controller.errors import InputValueError, TargetError
 from pantilt.controller.geometry import kinematics as kin
@@ -26,12 +27,6 @@ SLOW_TILT = dataclasses.replace(DEFAULT_HEAD, tilt=dataclasses.replace(DEFAULT_H
 def joint_move(start, target, head=DEFAULT_HEAD, **motion):
     motion = {"speed_dps": 20.0, "accel_dps2": 80.0, "rate_hz": 100.0} | motion
     return plan_move(head, *start, target, path_kind="joint", **motion)
-
-
-def trapezoid_s(distance, speed, accel):
-    if distance >= speed * speed / accel:
-        return distance / speed + speed / accel
-    return 2.0 * math.sqrt(distance / accel)
 
 
 def stream_rates(angle_deg, rate_hz):

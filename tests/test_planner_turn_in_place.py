@@ -8,6 +8,7 @@ import textwrap
 
 import numpy as np
 import pytest
+from closed_forms import trapezoid_s
 
 from pantilt.controller.cli.app import main
 from pantilt.controller.motion.planner import plan_move
@@ -17,15 +18,6 @@ from pantilt.controller.sequence.timeline import plan_sequence
 from pantilt.controller.settings.model import DEFAULT_HEAD
 
 PAN = DEFAULT_HEAD.pan
-
-
-def trapezoid_s(distance_deg, speed_dps, accel_dps2):
-    """Rest-to-rest time of a trapezoid (triangle when short), the independent closed form."""
-    if math.isinf(accel_dps2):
-        return distance_deg / speed_dps
-    if distance_deg >= speed_dps ** 2 / accel_dps2:
-        return distance_deg / speed_dps + speed_dps / accel_dps2
-    return 2.0 * math.sqrt(distance_deg / accel_dps2)
 
 
 def turn_samples(plan, pole_tilt_deg=90.0):

@@ -11,6 +11,7 @@ from importlib.resources import files as package_files
 
 import numpy as np
 import pytest
+from closed_forms import trapezoid_s
 
 from pantilt.controller.cli.app import main
 from pantilt.controller.geometry import kinematics as kin
@@ -29,12 +30,6 @@ steps:
   - move: {pan: 0, tilt: 60}
     path: great-circle
 """
-
-
-def trapezoid_s(distance, speed, accel):
-    if distance >= speed * speed / accel:
-        return distance / speed + speed / accel
-    return 2.0 * math.sqrt(distance / accel)
 
 
 def ticks_s(duration_s, rate_hz):

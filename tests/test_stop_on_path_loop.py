@@ -16,11 +16,11 @@ spike of a few hundred deg/s^2 at that one row.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import replace
 
 import numpy as np
 import pytest
+from closed_forms import closed_form_stop
 from conftest import head_on, virtual_started_head
 
 from pantilt.controller.errors import MotionInterrupted
@@ -33,14 +33,6 @@ from pantilt.controller.runtime.trace import TIMING_COLUMNS, TraceWriter, read_t
 
 RATE_HZ = 100.0
 STILL_DEG = 2e-6          # a step of the trace below this is its rounding: at rest
-
-
-def closed_form_stop(v, a, j):
-    if j is None:
-        return v / a, v * v / (2 * a)
-    if v >= a * a / j:
-        return v / a + a / j, v * v / (2 * a) + v * a / (2 * j)
-    return 2 * math.sqrt(v / j), v * math.sqrt(v / j)
 
 
 def head_with_jerk(jerk):
