@@ -11,10 +11,13 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import signal
 import subprocess
 import sys
 import tempfile
+import time
 from dataclasses import dataclass
+from typing import Callable
 
 from pantilt.controller.cli import app
 
@@ -77,3 +80,23 @@ def run_subprocess(*args: str, cwd=None, timeout: float = 120, **popen) -> subpr
                             timeout=timeout, cwd=cwd, **popen)
     assert "Traceback" not in result.stderr + result.stdout, result.stderr
     return result
+
+
+def interrupt_when(args, ready: Callable[[], bool], deadline_s: float) -> CliResult:
+    """`python -m pantilt.controller *args` in a process of its own, sent SIGINT (Ctrl-C) once
+    `ready()` holds, it has ended, or `deadline_s` has passed (polled every 50 ms); what it left."""
+    proc = subprocess.Popen([*PANTILT_MODULE, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        deadline = time.monotonic() + deadline_s
+        while time.monotonic() < deadline and proc.poll() is None:
+            if ready():
+                break
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    return CliResult(proc.returncode, out, err)

@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import dataclasses
 import re
-import signal
 import subprocess
 import sys
 import textwrap
-import time
 
 import numpy as np
 import pytest
+from cli_run import interrupt_when
 
 from pantilt.controller.cli import app as cli
 from pantilt.controller.errors import SequenceError, UsageError
@@ -212,21 +211,9 @@ def test_passes_continue_from_the_commanded_pose_without_a_jump(tmp_path):
       - move: {{pan: 5.06, tilt: 0}}
     """)
     trace = tmp_path / "run.csv"
-    proc = subprocess.Popen([*CLI, "run", seq, "--sim", "--trace", str(trace)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and proc.poll() is None:
-            if trace.exists() and _seams(trace) >= 2:
-                break
-            time.sleep(0.05)
-        proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    assert proc.returncode == 130, err
+    done = interrupt_when(["run", seq, "--sim", "--trace", trace], lambda: trace.exists() and _seams(trace) >= 2,
+                          deadline_s=120)
+    assert done.returncode == 130, done.stderr
     columns, _ = read_trace(str(trace))
     running = columns["step"] >= 0                       # not the deceleration after Ctrl-C
     pan = columns["pan_cmd"][running]

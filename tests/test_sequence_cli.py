@@ -1,15 +1,12 @@
 """`pantilt run`: dry runs, traces, one-line errors before anything moves, runs on the emulator,
 Ctrl-C in the middle of a sequence."""
-import signal
-import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-from cli_run import run_in_process
+from cli_run import interrupt_when, run_in_process
 
 from pantilt.controller.cli import app as cli
 from pantilt.controller.runtime.trace import read_trace, trace_columns
@@ -146,23 +143,9 @@ def test_run_on_the_emulator_ends_at_the_last_target(tmp_path, virtual_sim):
 def _interrupt_mid_run(tmp_path, text, wait_rows):
     seq = write(tmp_path, text)
     trace = tmp_path / "run.csv"
-    proc = subprocess.Popen([sys.executable, "-m", "pantilt.controller", "run", seq, "--sim",
-                             "--trace", str(trace)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            if trace.exists() and trace.read_text().count("\n") > wait_rows:
-                break
-            if proc.poll() is not None:
-                break
-            time.sleep(0.05)
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    return proc.returncode, out, err, trace
+    done = interrupt_when(["run", seq, "--sim", "--trace", trace],
+                          lambda: trace.exists() and trace.read_text().count("\n") > wait_rows, deadline_s=60)
+    return done.returncode, done.stdout, done.stderr, trace
 
 
 @pytest.mark.slow
