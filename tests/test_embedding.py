@@ -13,6 +13,7 @@ import signal
 
 import numpy as np
 import pytest
+import waiting
 
 from pantilt.controller import Head
 from pantilt.controller.errors import MotionInterrupted
@@ -193,11 +194,7 @@ def test_cancelling_the_task_stops_the_head_within_its_limits(pty_sim):
 
 
 def wait_until(condition, what):
-    import time
-    deadline_s = time.monotonic() + PATIENT_S
-    while not condition():
-        assert time.monotonic() < deadline_s, f"waited {PATIENT_S:g} s for {what}"
-        time.sleep(0.005)
+    waiting.wait_for(condition, what, PATIENT_S, every_s=0.005)
 
 
 @pytest.mark.slow   # a live session runs on real time

@@ -14,6 +14,7 @@ import threading
 import time
 
 import pytest
+import waiting
 
 from pantilt.controller.errors import MotionError
 from pantilt.controller.live.commands import parse_command
@@ -82,10 +83,7 @@ def servo_deg(sim, servo_id):
 
 
 def wait_until(condition, what):
-    deadline_s = time.monotonic() + PATIENT_S
-    while not condition():
-        assert time.monotonic() < deadline_s, f"waited {PATIENT_S:g} s for {what}"
-        time.sleep(0.01)
+    waiting.wait_for(condition, what, PATIENT_S)
 
 
 def at_rest(sim) -> bool:

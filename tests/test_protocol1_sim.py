@@ -6,6 +6,7 @@ import math
 import time
 
 import pytest
+import waiting
 from dynamixel_sdk import (
     COMM_NOT_AVAILABLE,
     COMM_RX_TIMEOUT,
@@ -30,10 +31,7 @@ ERRBIT_ANGLE, ERRBIT_RANGE, ERRBIT_CHECKSUM, ERRBIT_OVERLOAD, ERRBIT_INSTRUCTION
 
 
 def wait_until(condition, timeout_s=10.0):
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        assert time.monotonic() < deadline, "condition not met in time"
-        time.sleep(0.01)
+    waiting.wait_for(condition, "the condition", timeout_s)
 
 
 @pytest.fixture

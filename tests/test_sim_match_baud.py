@@ -6,11 +6,11 @@ The expected sets are the e-Manual's: X-series Baud Rate register -> 9600 .. 4.5
 117647 bps serves 115200). lerobot's `scan_port` found a 1 Mbps head at 11 rates before.
 """
 import os
-import time
 import tty
 
 import pytest
 import serial
+import waiting
 
 from pantilt.sim.bus import SimBus
 from pantilt.sim.servo import ServoSpec
@@ -100,10 +100,7 @@ def test_an_unknown_line_speed_is_heard_by_nobody():
 
 
 def _wait_for(condition, what: str, deadline_s: float = 10.0) -> None:
-    end = time.monotonic() + deadline_s
-    while not condition():
-        assert time.monotonic() < end, f"timed out waiting for {what}"
-        time.sleep(0.001)
+    waiting.wait_for(condition, what, deadline_s, every_s=0.001)
 
 
 # e-Manual READ examples: 2.0 Present Position (4 bytes) of ID 1; 1.0 Present Temperature of ID 1

@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 import pytest
+import waiting
 
 zenoh = pytest.importorskip("zenoh")
 
@@ -31,13 +32,7 @@ def free_port() -> int:
 
 
 def wait_for(condition, what: str, timeout_s: float = DEADLINE_S):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = condition()
-        if value:
-            return value
-        time.sleep(0.02)
-    raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what}")
+    return waiting.wait_for(condition, what, timeout_s, every_s=0.02)
 
 
 class Served:

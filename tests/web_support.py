@@ -10,6 +10,7 @@ import time
 from typing import Callable, Iterator
 
 import uvicorn
+import waiting
 from browser_support import CHROMIUM  # noqa: F401 - the browser tests import it from here too
 
 from pantilt.controller.settings.model import DEFAULT_HEAD
@@ -85,14 +86,7 @@ def head_servo_specs(head):
 
 def wait_for(condition: Callable[[], object], timeout_s: float, what: str, every_s: float = 0.02):
     """The condition's first truthy value, polled until `timeout_s` (generous: the machine is shared)."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        value = condition()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
-        time.sleep(every_s)
+    return waiting.wait_for(condition, what, timeout_s, every_s)
 
 
 def at_rest(s: Served, window_s: float = 0.3, tolerance_deg: float = 0.05) -> bool:
