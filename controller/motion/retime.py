@@ -232,14 +232,21 @@ class _CircleArc:
 def _arc_piece(path: Path, lo: int, hi: int) -> Piece:
     """An arc of the great circle (_CircleArc) with its derivatives on a lam grid."""
     arc = _CircleArc(path, lo, hi)
-    length = arc.length
     step_deg = min(0.1, max(0.02, math.degrees(math.sqrt(arc.sin_miss)) / 10.0))
+    return sampled_piece(arc.length, arc, step_deg)
+
+
+def sampled_piece(length: float, at: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]],
+                  step_deg: float) -> Piece:
+    """The piece whose (s, pan, tilt) at lam in [0, length] `at` gives, its first and second
+    derivatives by finite differences on a uniform lam grid about `step_deg` apart (64 to MAX_GRID
+    steps), each widened to its neighbours."""
     m = int(min(MAX_GRID, max(64, math.ceil(length / step_deg)))) + 1
     lam = np.linspace(0.0, length, m)
     h = length / (m - 1)
-    d1 = np.gradient(np.stack(arc(lam)), h, axis=1)
+    d1 = np.gradient(np.stack(at(lam)), h, axis=1)
     d2 = np.gradient(d1, h, axis=1)
-    return Piece(length, widened(np.abs(d1)), widened(np.abs(d2)), arc)
+    return Piece(length, widened(np.abs(d1)), widened(np.abs(d2)), at)
 
 
 def _azimuth_deg(u_deg: np.ndarray, sin_miss: float) -> np.ndarray:

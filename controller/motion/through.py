@@ -32,7 +32,7 @@ from ..settings.numbers import check_finite
 from .limits import PATH_SLACK_DEG, JointLimits, clip_rounding, limit_problem
 from .plan import Plan, WaypointPass
 from .planner import plan_move
-from .retime import MAX_GRID, Piece, slowed_samples, timed_pieces, turn_piece, widened
+from .retime import Piece, sampled_piece, slowed_samples, timed_pieces, turn_piece
 from .spline_track import Part, SplineTrack, Turn, waypoint_name
 from .targets import JointTarget, QuatTarget, RelativeTarget, Target, target_boresight
 from .time_scaling import check_motion, profile_samples
@@ -227,9 +227,4 @@ def _piece(track: SplineTrack, item: Part | Turn) -> Piece:
         u = np.clip(table.u_at_lam(lam + lam_lo), u_lo, u_hi)
         return (table.s_at_u(u), *track.joints_at(item, u))
 
-    m = int(min(MAX_GRID, max(64, math.ceil(length / RETIME_STEP_DEG)))) + 1
-    grid = np.linspace(0.0, length, m)
-    h = length / (m - 1)
-    d1 = np.gradient(np.stack(at(grid)), h, axis=1)
-    d2 = np.gradient(d1, h, axis=1)
-    return Piece(length, widened(np.abs(d1)), widened(np.abs(d2)), at)
+    return sampled_piece(length, at, RETIME_STEP_DEG)
