@@ -39,7 +39,18 @@ from ruckig import InputParameter, OutputParameter, Result, Ruckig, RuckigError,
 
 from ..motion.brake import JointMotion, brake_states
 from .braking import GeneratorJoints, JointBrake, brakeable_speed_dps, stopping_distance_deg
-from .goals import UNLIMITED_ACCEL_DPS2, Goal, Jog, JointLimit, JointState, PlannedPath, Setpoint, Stop, Tick
+from .goals import (
+    UNLIMITED_ACCEL_DPS2,
+    Goal,
+    Jog,
+    JointLimit,
+    JointState,
+    PlannedPath,
+    Setpoint,
+    Stop,
+    Tick,
+    backward_state,
+)
 from .ruckig_inputs import JOG_MIN_DPS, JOG_NEAR_DEG, cap_accel, jog_input, stop_input, track_input
 
 __all__ = ["OnlineGenerator", "JointLimit", "JointState", "Setpoint", "Jog", "Stop", "PlannedPath", "Goal", "Tick",
@@ -216,12 +227,7 @@ class OnlineGenerator:
         assert self._path is not None
         path, dt = self._path, self.period_s
         self._path_index = i = min(self._path_index + 1, len(path.pan_deg) - 1)
-        samples = []
-        for column in (path.pan_deg, path.tilt_deg):
-            p0 = float(column[i])
-            p1 = float(column[i - 1]) if i >= 1 else p0
-            p2 = float(column[i - 2]) if i >= 2 else p1
-            samples.append(JointState(p0, (p0 - p1) / dt, (p0 - 2.0 * p1 + p2) / (dt * dt)))
+        samples = [backward_state(column, i, dt) for column in (path.pan_deg, path.tilt_deg)]
         if i == len(path.pan_deg) - 1:   # arrived: hold there (at rest: the path ends at rest)
             self._path, self._mode = None, "hold"
             self._held_target = (float(path.pan_deg[-1]), float(path.tilt_deg[-1]))

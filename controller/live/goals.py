@@ -41,6 +41,15 @@ class JointState:
     accel_dps2: float = 0.0
 
 
+def backward_state(column: np.ndarray, i: int, dt: float) -> JointState:
+    """Sample `i` of a column of positions (one every `dt` s), its velocity and acceleration by
+    backward differences; before the first sample the joint stood there (at rest)."""
+    p0 = float(column[i])
+    p1 = float(column[i - 1]) if i >= 1 else p0
+    p2 = float(column[i - 2]) if i >= 2 else p1
+    return JointState(p0, (p0 - p1) / dt, (p0 - 2.0 * p1 + p2) / (dt * dt))
+
+
 @dataclass(frozen=True)
 class Setpoint:
     """Where the target is (pan_deg, tilt_deg) `age_s` before the tick that takes it up, and how

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..live.generator import JointState, PlannedPath, Tick
+from ..live.goals import backward_state
 from ..motion.brake import joint_plan
 from ..motion.plan import Plan
 from .braking import brake
@@ -98,12 +99,7 @@ class LivePath:
             end = (float(self.pan_deg[-1]), float(self.tilt_deg[-1]))
             target = None if self.stopping or self.braking else end
             return Tick(JointState(end[0]), JointState(end[1]), "hold", target, True)
-        states = []
-        for column in (self.pan_deg, self.tilt_deg):
-            p0 = float(column[i])
-            p1 = float(column[i - 1]) if i >= 1 else p0
-            p2 = float(column[i - 2]) if i >= 2 else p1
-            states.append(JointState(p0, (p0 - p1) / dt, (p0 - 2.0 * p1 + p2) / (dt * dt)))
+        states = [backward_state(column, i, dt) for column in (self.pan_deg, self.tilt_deg)]
         if self.stopping or self.braking:
             return Tick(states[0], states[1], "stop", None, False)
         return Tick(states[0], states[1], "planned", (float(self.pan_deg[-1]), float(self.tilt_deg[-1])), False)
