@@ -110,10 +110,7 @@ def parse_command(obj: Any) -> Command | ImageCommand | SkyCommand:
     if unknown:
         raise CommandError(f"unknown key {unknown[0]!r} (known: {', '.join(sorted(known))})")
     if "stop" in obj:
-        if obj["stop"] is not True:
-            raise CommandError(f"stop: expected true, got {_kind(obj['stop'])}")
-        if len(obj) > 1:
-            raise CommandError(f"stop goes alone, not with {', '.join(sorted(k for k in obj if k != 'stop'))}")
+        _check_alone(obj, "stop")
         return StopCommand()
     if "jog" in obj:
         others = sorted(k for k in obj if k not in ("jog", "timeout"))
@@ -188,13 +185,18 @@ MAX_DISTANCE_M = 1e6
 _PIXEL_KEYS = frozenset({"pixel", "age_s", "t_capture_s", "distance_m"})
 
 
+def _check_alone(obj: Mapping, key: str) -> None:
+    """`{key: true}` and nothing else (`stop`, `lost`); CommandError naming what is wrong."""
+    if obj[key] is not True:
+        raise CommandError(f"{key}: expected true, got {_kind(obj[key])}")
+    if len(obj) > 1:
+        raise CommandError(f"{key} goes alone, not with {', '.join(sorted(str(k) for k in obj if k != key))}")
+
+
 def parse_image_target(obj: Mapping) -> ImageCommand:
     """`{"pixel": [u, v], ...}` or `{"lost": true}`."""
     if "lost" in obj:
-        if obj["lost"] is not True:
-            raise CommandError(f"lost: expected true, got {_kind(obj['lost'])}")
-        if len(obj) > 1:
-            raise CommandError(f"lost goes alone, not with {', '.join(sorted(str(k) for k in obj if k != 'lost'))}")
+        _check_alone(obj, "lost")
         return LostCommand()
     known_keys(dict(obj), _PIXEL_KEYS, "a pixel target")
     return parse_pixel(obj)
