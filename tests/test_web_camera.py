@@ -198,6 +198,36 @@ def test_a_click_on_a_picture_the_camera_model_does_not_describe_is_refused():
         assert at_rest(s)
 
 
+def test_the_pictures_size_is_answered_before_any_page_watches():
+    from pantilt.controller.settings.camera_config import CameraConfig
+    from pantilt.controller.simcam.camera_model import CameraModel
+
+    # the camera: section says 320x240, the camera sends 640x480: the pictures' size is the answer
+    head = camera_head(CameraConfig.from_hfov(320, 240, 60.0))
+    with served_with_camera(head=head, model=CameraModel(640, 480, 60.0)) as (s, _):
+        first = httpx.get(s.url + "api/camera").json()
+        assert first["width"] in (320, 640) and first["height"] in (240, 480), first    # known from the start
+        wait_for(lambda: (lambda i: (i["width"], i["height"]) == (640, 480))(httpx.get(s.url + "api/camera").json()),
+                 30, "the pictures' own size")
+        assert s.camera.newest() is None and s.camera.prepared == 0      # no page watched: nothing was prepared
+
+
+def test_without_a_picture_the_size_is_the_camera_models():
+    from camera_scenes import MjpegServer, moving_disc_frame
+
+    from pantilt.controller.settings.camera_config import CameraConfig
+    from pantilt.controller.web.camera_feed import CameraFeed
+
+    with MjpegServer(moving_disc_frame) as camera:
+        feed = CameraFeed(camera.url, camera=CameraConfig.from_hfov(200, 100, 60.0))   # its pictures: 320x240
+        feed.close()       # no source and nothing prepared (as while a dead camera is opened again)
+    assert feed.size_px() == (200, 100)
+    with MjpegServer(moving_disc_frame) as camera:
+        unmodelled = CameraFeed(camera.url)
+        unmodelled.close()
+    assert unmodelled.size_px() is None
+
+
 def test_the_picture_socket_answers_anything_but_an_ack_with_an_error_and_goes_on(web):
     s, _ = web
     with camera_socket(s) as ws:

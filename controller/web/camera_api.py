@@ -1,6 +1,7 @@
 """The web console's camera endpoints (with `pantilt web --camera SOURCE`; app.py mounts them):
 
-    GET  /api/camera          {"enabled": bool, "source", "detect", "status", "width", "height"}
+    GET  /api/camera          {"enabled": bool, "source", "detect", "status", "width", "height"}: the
+                              pictures' size (px) whether or not a page watches (CameraFeed.size_px)
     POST /api/camera/click    {"pixel": [u, v], "frame": N}: centre that point (camera_click.py);
                               200 {"pan", "tilt", "from": {...}}, 400 naming the field, 409 a job runs
     WS   /api/camera/live     the picture: one binary message a frame, a 4-byte big-endian length,
@@ -54,10 +55,9 @@ class CameraEndpoints:
         feed = self.feed
         if feed is None:
             return JSONResponse({"enabled": False})
-        newest = feed.newest()
+        size = feed.size_px()
         return JSONResponse({"enabled": True, "source": feed.name, "detect": feed.detect_kind, "status": feed.status,
-                             "width": None if newest is None else newest.width_px,
-                             "height": None if newest is None else newest.height_px})
+                             "width": None if size is None else size[0], "height": None if size is None else size[1]})
 
     async def click(self, request) -> Response:
         """

@@ -76,6 +76,7 @@ class CameraFeed:
         self.name = self._source.name if self._source is not None else source
         self._lock = threading.Condition()
         self._newest: FeedFrame | None = None
+        self._prepared_size_px: tuple[int, int] | None = None     # the last frame prepared's (kept when no one watches)
         self._shown: collections.OrderedDict[int, Shown] = collections.OrderedDict()   # by number
         self._viewers = 0
         self._listeners: list[Callable[[], None]] = []
@@ -133,6 +134,22 @@ class CameraFeed:
     def newest(self) -> FeedFrame | None:
         with self._lock:
             return self._newest
+
+    def size_px(self) -> tuple[int, int] | None:
+        """The pictures' (width, height) in px, whether or not anyone watches: the newest frame the
+        camera delivered, else the last one prepared (a camera being opened again), else what the
+        camera said on opening, else the `camera:` model's; None when none of these is known."""
+        source = self._source
+        newest = source.latest() if source is not None else None
+        if newest is not None:
+            height, width = newest.image.shape[:2]
+            return int(width), int(height)
+        with self._lock:
+            if self._prepared_size_px is not None:
+                return self._prepared_size_px
+        if source is not None and source.width_px > 0 and source.height_px > 0:
+            return source.width_px, source.height_px
+        return None if self.camera is None else (self.camera.width_px, self.camera.height_px)
 
     def shown(self, number: int) -> Shown | None:
         """The frame `number` if it is among the last KEPT_FRAMES prepared, else None."""
@@ -195,6 +212,7 @@ class CameraFeed:
     def _publish(self, prepared: FeedFrame, pose_deg: tuple[float, float] | None) -> None:
         with self._lock:
             self._newest = prepared
+            self._prepared_size_px = (prepared.width_px, prepared.height_px)
             self._shown[prepared.number] = Shown(prepared.capture_s, prepared.width_px, prepared.height_px, pose_deg)
             while len(self._shown) > KEPT_FRAMES:
                 self._shown.popitem(last=False)
