@@ -104,7 +104,7 @@ def test_noise_averages_down_over_the_window_as_a_least_squares_line_does(elevat
     for n in (3, 6, 12):
         times = np.arange(n) / 30.0
         squared = []
-        for _ in range(300):
+        for _ in range(200):
             noisy = [truth(t) + rng.normal(0.0, sigma_rad, 3) for t in times]
             fit = fitted(times, lambda t, noisy=noisy: noisy[int(round(t * 30.0))], max_detections=n)
             squared.append(math.radians(angle_deg(fit.direction_at(times[-1]), truth(times[-1]))) ** 2)

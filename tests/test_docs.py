@@ -63,7 +63,8 @@ def test_generator_refuses_a_template_that_leaves_a_command_out():
 
 # Flags the pages name that are not pantilt's: a benchmark's and pytest's own
 OTHER_PROGRAMS_FLAGS = {"--minutes", "--memory-growth", "--model", "--strict-markers", "--durations", "--maxprocesses",
-                        "--fast", "--tune"}   # benchmarks/camera.py
+                        # benchmarks/camera.py
+                        "--fast", "--tune", "--tilt", "--noise-px", "--fit", "--table", "--seeds"}
 
 
 @pytest.mark.parametrize("page", [*PAGES, ROOT / "docs" / "cli.in.md"], ids=lambda page: page.name)
