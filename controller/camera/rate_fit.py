@@ -40,7 +40,7 @@ MAX_DETECTIONS = 12
 WINDOW_S = 0.4          # older detections are dropped: a target that turns is followed within this
 MIN_SPAN_S = 1e-3       # detections closer in time than this give no rate
 AZEL_POLE_DEG = 85.0    # the azel model is not fitted with a detection this close to the zenith (nadir)
-EVIDENCE_S = 1.0        # auto: the time constant of the residuals' decaying sum
+EVIDENCE_S = 0.5        # auto: the decaying sum's time constant (a change of path is taken within about this)
 MODELS = ("auto", "great_circle", "azel", "quadratic")
 Z = np.array([0.0, 0.0, 1.0])
 
