@@ -27,9 +27,8 @@ def turning(omega_dps, t_s, d0=D0):
     return Rotation.from_rotvec(np.radians(omega_dps) * t_s).apply(d0)
 
 
-def at_elevation(elevation_deg: float) -> np.ndarray:
-    e = math.radians(elevation_deg)
-    return np.array([math.cos(e), 0.0, math.sin(e)])
+def at_elevation(elevation_deg: float, azimuth_deg: float = 0.0) -> np.ndarray:
+    return kin.boresight(azimuth_deg, elevation_deg)
 
 
 def angle_deg(a, b) -> float:
@@ -76,6 +75,23 @@ def test_a_target_circling_the_head_at_a_constant_elevation_is_followed_round_it
     line = fitted(IRREGULAR_S, truth, model="great_circle")
     missed_deg = angle_deg(line.direction_at(t_ahead), truth(t_ahead))
     assert (missed_deg > 0.01) == (elevation_deg >= 30.0), missed_deg
+
+
+def test_a_small_circle_through_azimuth_180_and_a_pass_over_the_zenith_are_followed():
+    # the azimuth wraps from +180 to -180 inside the window: unwrapped, the rate is still 20 deg/s
+    round_the_back = lambda t: turning((0.0, 0.0, 20.0), t, at_elevation(40.0, 176.0))     # noqa: E731
+    fit = fitted(IRREGULAR_S, round_the_back)
+    t_ahead = IRREGULAR_S[-1] + AHEAD_S
+    assert angle_deg(fit.direction_at(t_ahead), round_the_back(t_ahead)) < 1e-7
+    assert fit.fitted_model == "azel"
+    # straight over the top (a great circle through the zenith, where the azimuth jumps by 180 deg):
+    # no azimuth model there, the great circle is exact
+    overhead = lambda t: turning((0.0, -15.0, 0.0), t, at_elevation(87.0))     # noqa: E731
+    assert [float(kin.principal_angles(overhead(t))[0]) for t in (IRREGULAR_S[0], IRREGULAR_S[-1])] == \
+        pytest.approx([0.0, 180.0])      # over the top inside the window
+    fit = fitted(IRREGULAR_S, overhead)
+    assert angle_deg(fit.direction_at(t_ahead), overhead(t_ahead)) < 1e-7 and fit.fitted_model == "great_circle"
+    assert fitted(IRREGULAR_S, overhead, model="azel").fitted_model == "great_circle"     # even when asked for
 
 
 def test_a_target_moving_in_a_straight_line_in_the_world_is_followed_along_its_great_circle():
