@@ -156,6 +156,7 @@ def test_one_detection_or_two_at_almost_the_same_time_give_a_still_target():
     close.add(1.0, D0)
     close.add(1.0 + MIN_SPAN_S / 2, kin.boresight(1.0, 10.0))    # a degree off, 0.5 ms on: no rate from that
     np.testing.assert_allclose(close.omega_rps, 0.0)
+    assert single.fitted_model == close.fitted_model == "still"
     assert angle_deg(close.direction_at(2.0), kin.boresight(1.0, 10.0)) < 1e-9 and close.last_s == 1.0 + MIN_SPAN_S / 2
     # two: the great circle through them, at their rate
     two = fitted([0.0, 0.1], lambda t: turning((0.0, -15.0, 0.0), t))

@@ -106,7 +106,8 @@ class RateFit:
 
     @property
     def fitted_model(self) -> str | None:
-        """Which model the last fit used (`auto` chooses): great_circle, azel, quadratic; None before one."""
+        """Which model the last fit used (`auto` chooses): great_circle, azel, quadratic, or still (one
+        detection, or several within MIN_SPAN_S); None before any."""
         return None if self._fit is None else self._fit.model
 
     def direction_at(self, t_s: float) -> np.ndarray | None:
@@ -136,7 +137,7 @@ class RateFit:
 
 def still(direction: np.ndarray) -> Fit:
     """A single detection (or several at one time): where it is, not moving."""
-    return Fit("great_circle", direction, np.zeros(3), lambda dt: np.broadcast_to(direction, (len(dt), 3)).copy())
+    return Fit("still", direction, np.zeros(3), lambda dt: np.broadcast_to(direction, (len(dt), 3)).copy())
 
 
 def great_circle_fit(times: np.ndarray, directions: np.ndarray) -> Fit:
