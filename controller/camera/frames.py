@@ -6,14 +6,22 @@ A SOURCE string is, as `pantilt track --camera SOURCE` takes it:
     0, 1, ...                  a device index (V4L2)
     /dev/video0                a device path (V4L2)
     http://HOST:PORT/PATH      an MJPEG stream (multipart/x-mixed-replace), the way IP cameras serve it
+                               (an http:// URL of a video file: FFmpeg)
     https://..., rtsp://...    a network stream (FFmpeg)
     FILE                       a video file (FFmpeg), delivered at its own frame rate
 
-A frame's `capture_s` is the monotonic-clock time at which its grab returned: nothing is subtracted
-here (the configured latency is the tracker's business). A source that cannot be opened raises
-UsageError (one line naming it: the CLI exits 2); one that stops delivering, no frame for
-`dead_after_s`, or a stream that ends, raises CameraError from `next_frame` (the tracker's
-dead-man stop); a video file's end is VideoEnded, a CameraError of its own (the end of the input).
+A frame's `capture_s` is when it arrived on the monotonic clock, or, for a source that stamps its
+pictures (an MJPEG part's X-Timestamp, a V4L2 buffer time, an RTSP stream's times: grabbers.py),
+when it would have arrived had nothing held it up: the stamp mapped onto our clock by the least
+delay seen (stamps.py). So a busy machine that reads a picture late does not make it look younger
+than it is; `early_s` says how much earlier it may still have been taken. Nothing more is
+subtracted here (the camera's own latency is the tracker's business).
+
+A source that cannot be opened raises UsageError (one line naming it: the CLI exits 2); one that
+stops delivering, no frame for `dead_after_s`, or a stream that ends, raises CameraError from
+`next_frame` (the tracker's dead-man stop); a video file's end is VideoEnded, a CameraError of its
+own (the end of the input). The http(s):// MJPEG stream is read by mjpeg.py and decoded by OpenCV;
+every other source is OpenCV's VideoCapture.
 OpenCV writes its own warnings to stderr: `quiet_opencv_logs()` silences them (the CLI calls it; a
 library leaves the process's logging alone unless asked).
 """
@@ -33,6 +41,9 @@ import numpy as np
 
 from ..errors import CameraError, UsageError
 from ..safe_text import brief_repr, printable
+from .grabbers import MjpegGrabber, OpenCvGrabber
+from .mjpeg import NotMjpeg
+from .stamps import FrameTimes
 
 DEAD_AFTER_S = 2.0        # no frame for this long: the camera is dead
 OPEN_TIMEOUT_S = 5.0      # a network stream's connect and first bytes
@@ -56,6 +67,10 @@ class Frame:
     image: np.ndarray
     capture_s: float
     index: int
+    arrival_s: float | None = None      # when the reader had it (None: as capture_s)
+    stamped: bool = False               # capture_s is from the source's own stamp
+    early_s: float = 0.0                # it may have been taken up to this much before capture_s (stamps.py)
+    stamp_s: float | None = None        # the source's stamp, when it is on our monotonic clock: taken no later
 
 
 @dataclass(frozen=True)
@@ -113,19 +128,19 @@ class FrameSource:
         self.spec = parse_source(source)
         self.name = self.spec.name
         self.dead_after_s, self._clock = float(dead_after_s), clock
-        capture = _open_capture(self.spec, open_timeout_s, dead_after_s)
-        self._capture: cv2.VideoCapture | None = capture
-        self.width_px = int(capture.get(cv2.CAP_PROP_FRAME_WIDTH))
-        self.height_px = int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT))
-        file_fps = capture.get(cv2.CAP_PROP_FPS) if self.spec.kind == "file" else 0.0
+        grabber = open_grabber(self.spec, open_timeout_s, dead_after_s, clock)
+        self._grabber: OpenCvGrabber | MjpegGrabber | None = grabber
+        self.width_px, self.height_px = grabber.width_px, grabber.height_px
+        file_fps = grabber.fps if self.spec.kind == "file" else 0.0
         self._file_period_s = 1.0 / file_fps if file_fps and 0 < file_fps < 1000 else 0.0
+        self._frame_times = FrameTimes()
         self._condition = threading.Condition()
         self._newest: Frame | None = None
         self._times: collections.deque[float] = collections.deque(maxlen=FPS_WINDOW)
         self._ended: str | None = None       # why the reader stopped (None: still reading)
         self._stop = threading.Event()
         self._opened_s = clock()
-        self._thread = threading.Thread(target=self._read, args=(capture,), name=f"pantilt {self.name}", daemon=True)
+        self._thread = threading.Thread(target=self._read, args=(grabber,), name=f"pantilt {self.name}", daemon=True)
         self._thread.start()
 
     def __enter__(self) -> FrameSource:
@@ -162,7 +177,7 @@ class FrameSource:
                     ended = VideoEnded if self._ended.startswith(VIDEO_ENDED) else CameraError
                     raise ended(f"{self.name}: {self._ended}")
                 now_s = self._clock()
-                last_s = newest.capture_s if newest is not None else self._opened_s
+                last_s = _arrival_s(newest) if newest is not None else self._opened_s
                 if now_s - last_s >= self.dead_after_s:
                     raise CameraError(f"{self.name}: no frame for {self.dead_after_s:g} s (the camera stopped "
                                       f"delivering after {0 if newest is None else newest.index + 1} frames)")
@@ -172,26 +187,34 @@ class FrameSource:
                 self._condition.wait(max(wake_s - now_s, 0.001))
 
     def close(self) -> None:
-        """Stop the reader (it ends within the stream's read timeout) and release the capture."""
+        """Stop the reader (it ends within the stream's read timeout) and release the source."""
         self._stop.set()
+        grabber, self._grabber = self._grabber, None
+        if grabber is not None:
+            grabber.wake()
         if self._thread.is_alive() and self._thread is not threading.current_thread():
             self._thread.join()
-        if self._capture is not None:
-            self._capture.release()
-            self._capture = None
+        if grabber is not None:
+            grabber.close()
 
-    def _read(self, capture: cv2.VideoCapture) -> None:
+    def _read(self, grabber: OpenCvGrabber | MjpegGrabber) -> None:
         why = "closed"
         try:
-            why = self._deliver(capture) or why
+            why = self._deliver(grabber) or why
         except cv2.error as err:                 # a decoder's failure ends the source, said like the others
             why = f"failed: {str(err).strip().splitlines()[-1]}"
+        except (CameraError, OSError) as err:    # an MJPEG stream that ended, broke its form, or timed out
+            if not self._stop.is_set():
+                reason = str(err).split(": ", 1)[-1] if isinstance(err, CameraError) else \
+                    err.strerror or type(err).__name__
+                count = 0 if self._newest is None else self._newest.index + 1
+                why = f"stopped delivering after {count} frames ({reason})"
         finally:
             with self._condition:
                 self._ended = why
                 self._condition.notify_all()
 
-    def _deliver(self, capture: cv2.VideoCapture) -> str | None:
+    def _deliver(self, grabber: OpenCvGrabber | MjpegGrabber) -> str | None:
         """Grab frames until stopped (None) or the source ends (why)."""
         count = 0
         next_due_s = self._clock()
@@ -200,30 +223,41 @@ class FrameSource:
                 if self._stop.wait(max(next_due_s - self._clock(), 0.0)):
                     break
                 next_due_s = max(next_due_s + self._file_period_s, self._clock() - self._file_period_s)
-            grabbed = capture.grab()
-            capture_s = self._clock()
-            ok, image = capture.retrieve() if grabbed else (False, None)
-            if not ok or image is None:
+            grabbed = grabber.grab()
+            if grabbed is None:
                 return (f"{VIDEO_ENDED} after {count} frames" if self.spec.kind == "file"
                         else f"stopped delivering after {count} frames")
+            capture_s, early_s, own_stamp_s = self._frame_times.take(grabbed.arrival_s, grabbed.stamp_s)
+            frame = Frame(grabbed.image, capture_s, count, grabbed.arrival_s, grabbed.stamp_s is not None, early_s,
+                          own_stamp_s)
             with self._condition:
-                self._newest = Frame(image, capture_s, count)
-                self._times.append(capture_s)
+                self._newest = frame
+                self._times.append(grabbed.arrival_s)
                 self._condition.notify_all()
             count += 1
         return None
 
 
-def _open_capture(spec: SourceSpec, open_timeout_s: float, read_timeout_s: float) -> cv2.VideoCapture:
-    """The opened VideoCapture of `spec`; UsageError naming the source when OpenCV cannot open it."""
+def _arrival_s(frame: Frame) -> float:
+    return frame.capture_s if frame.arrival_s is None else frame.arrival_s
+
+
+def open_grabber(spec: SourceSpec, open_timeout_s: float, read_timeout_s: float,
+                 clock: Callable[[], float]) -> OpenCvGrabber | MjpegGrabber:
+    """The opened source of `spec`; UsageError naming it when it cannot be opened. An http(s):// URL
+    is read as an MJPEG stream with its parts' stamps; one that is not (a video over HTTP) by FFmpeg."""
+    scheme = str(spec.target).split("://", 1)[0].lower() if spec.kind == "stream" else ""
+    if scheme in ("http", "https"):
+        try:
+            return MjpegGrabber.open(str(spec.target), open_timeout_s=open_timeout_s,
+                                     read_timeout_s=max(read_timeout_s, 0.1), clock=clock, name=spec.name)
+        except NotMjpeg:
+            pass
     params: list[int] = []
     if spec.backend == cv2.CAP_FFMPEG:   # bounded waits: a dead stream ends the reader; close() waits <= read timeout
         params = [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, int(open_timeout_s * 1000),
                   cv2.CAP_PROP_READ_TIMEOUT_MSEC, int(max(read_timeout_s, 0.1) * 1000)]
-    capture = cv2.VideoCapture(spec.target, spec.backend, params)
-    if not capture.isOpened():
-        capture.release()
-        hint = {"device": "no such camera, or it is busy", "stream": "not reachable or not a video stream",
-                "file": "not a video OpenCV can read"}[spec.kind]
-        raise UsageError(f"{spec.name}: cannot be opened ({hint})")
-    return capture
+    hint = {"device": "no such camera, or it is busy", "stream": "not reachable or not a video stream",
+            "file": "not a video OpenCV can read"}[spec.kind]
+    return OpenCvGrabber(spec.target, spec.backend, params, stamped=spec.kind == "device" or scheme == "rtsp",
+                         clock=clock, name=spec.name, hint=hint)

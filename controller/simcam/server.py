@@ -1,7 +1,8 @@
 """The simulated camera over HTTP, the way IP cameras serve it (`pantilt sim --camera HOST:PORT`).
 
     GET /stream.mjpg    multipart/x-mixed-replace MJPEG: what cv2.VideoCapture("http://...") opens;
-                        each part also carries X-Frame-Index and X-Capture-Time (monotonic seconds)
+                        each part also carries X-Frame-Index and X-Capture-Time (monotonic seconds), the
+                        capture time again as X-Timestamp (as mjpg-streamer and the ESP32-CAM send it)
     GET /frame.jpg      the latest frame, one JPEG
     GET /truth          the latest frame's ground truth (JSON); /truth?frame=N a recent frame's
     GET /truth.ndjson   the truth of every frame as it is served, one JSON object a line
@@ -181,7 +182,8 @@ class _CameraRequest(http.server.BaseHTTPRequestHandler):
     @staticmethod
     def _mjpeg_part(frame: Frame) -> bytes:
         head = (f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\nContent-Length: {len(frame.jpeg)}\r\n"
-                f"X-Frame-Index: {frame.index}\r\nX-Capture-Time: {frame.capture_s:.6f}\r\n\r\n")
+                f"X-Frame-Index: {frame.index}\r\nX-Capture-Time: {frame.capture_s:.6f}\r\n"
+                f"X-Timestamp: {frame.capture_s:.6f}\r\n\r\n")
         return head.encode("ascii") + frame.jpeg + b"\r\n"
 
     @staticmethod
