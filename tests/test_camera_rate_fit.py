@@ -146,7 +146,7 @@ def test_the_residual_is_the_rms_angle_of_the_detections_from_the_fitted_path():
         assert angle_deg(fit.direction_at(1.0), kin.boresight(30.0, 20.0)) < 1e-6
 
 
-def test_one_detection_or_two_at_almost_the_same_time_give_a_still_target():
+def test_one_detection_two_or_two_at_almost_the_same_time_give_a_still_target():
     single = RateFit()
     assert single.direction_at(0.0) is None and single.last_s is None and single.residual_rad == 0.0
     single.add(1.0, 2.0 * D0)                               # any length: normalised
@@ -158,9 +158,13 @@ def test_one_detection_or_two_at_almost_the_same_time_give_a_still_target():
     np.testing.assert_allclose(close.omega_rps, 0.0)
     assert single.fitted_model == close.fitted_model == "still"
     assert angle_deg(close.direction_at(2.0), kin.boresight(1.0, 10.0)) < 1e-9 and close.last_s == 1.0 + MIN_SPAN_S / 2
-    # two: the great circle through them, at their rate
+    # two: no rate yet (two fit any motion exactly: one mistimed picture would set it), held at the newest;
+    # a third gives the great circle through them, at their rate
     two = fitted([0.0, 0.1], lambda t: turning((0.0, -15.0, 0.0), t))
-    assert angle_deg(two.direction_at(0.3), turning((0.0, -15.0, 0.0), 0.3)) < 1e-9 and two.residual_rad == 0.0
+    np.testing.assert_allclose(two.omega_rps, 0.0)
+    assert two.fitted_model == "still" and angle_deg(two.direction_at(0.3), turning((0.0, -15.0, 0.0), 0.1)) < 1e-9
+    three = fitted([0.0, 0.1, 0.2], lambda t: turning((0.0, -15.0, 0.0), t))
+    assert angle_deg(three.direction_at(0.4), turning((0.0, -15.0, 0.0), 0.4)) < 1e-9 and three.residual_rad < 1e-12
 
 
 def test_memory_is_bounded_and_old_or_repeated_detections_are_ignored():

@@ -39,6 +39,7 @@ import numpy as np
 MAX_DETECTIONS = 12
 WINDOW_S = 0.4          # older detections are dropped: a target that turns is followed within this
 MIN_SPAN_S = 1e-3       # detections closer in time than this give no rate
+MIN_RATE_DETECTIONS = 3     # two fit any motion exactly, so one mistimed picture would set the rate; a third checks
 AZEL_POLE_DEG = 85.0    # the azel model is not fitted with a detection this close to the zenith (nadir)
 EVIDENCE_S = 0.5        # auto: the decaying sum's time constant (a change of path is taken within about this)
 MODELS = ("auto", "great_circle", "azel", "quadratic")
@@ -119,7 +120,7 @@ class RateFit:
     def _refit(self, since_s: float) -> Fit:
         times = np.asarray(self._times_s) - self._times_s[-1]
         directions = np.asarray(self._directions)
-        if len(times) < 2 or times[-1] - times[0] < MIN_SPAN_S:
+        if len(times) < MIN_RATE_DETECTIONS or times[-1] - times[0] < MIN_SPAN_S:
             return still(directions[-1])
         candidates = {"great_circle": great_circle_fit, "azel": azel_fit, "quadratic": quadratic_fit}
         if self.model != "auto":
