@@ -109,3 +109,25 @@ def test_a_camera_that_stops_delivering_stops_the_head_and_is_reported():
         after = live.pose_at(live.now_s())
         assert before is not None and after is not None and abs(after[0] - before[0]) < 0.05
         assert head_config.pan.min_deg <= after[0] <= head_config.pan.max_deg
+
+
+def _overshoot_deg(rows, target_pan_deg: float) -> float:
+    return max(pan for _, _, pan, _ in rows) - target_pan_deg
+
+
+def test_pictures_held_up_by_a_busy_machine_do_not_make_the_head_swing_when_the_camera_stamps_them():
+    # each picture reaches the reader up to 0.5 s late, at random (a machine too busy to read it at
+    # once: what made `pantilt track` swing round a still marker, issue 25). The simulated camera's
+    # stream stamps each picture when it is taken (X-Timestamp, on our monotonic clock): the pose is
+    # taken at that time, however late the picture came, and the head settles on the marker.
+    for seed in range(3):
+        rows, follower, dead, state = _run(scene_of((0, 12, 6)), duration_s=4.0, held_up_s=0.5, stamped=True,
+                                           seed=seed)
+        assert dead is None and _overshoot_deg(rows, 12.0) < 0.5, (seed, _overshoot_deg(rows, 12.0))
+        late = _errors(rows, 3.0)
+        assert late and all(e is not None and e < 1.5 for e in late), (seed, late)
+    # the same pictures timed by their arrival (a camera that does not stamp them, and pantilt before
+    # it read the stamps): taken for younger than they are, the head chases its own motion
+    swings = [_overshoot_deg(_run(scene_of((0, 12, 6)), duration_s=4.0, held_up_s=0.5, seed=seed)[0], 12.0)
+              for seed in range(3)]
+    assert min(swings) > 5.0, swings

@@ -214,13 +214,12 @@ def _off_centre_px(truth: dict) -> float:
 # A known open bug (issue 25, docs/camera.md "On a busy machine"): with the CPU contended (other
 # tests, `under-load`), `pantilt track` on the wall clock swings round a still marker and loses it
 # (0 of 4 runs under load centred it; alone it centres it in ~3 s). Not strict: it passes alone.
-@pytest.mark.xfail(reason="issue 25: real-time tracking loses a still target when the CPU is contended",
-                   strict=False)
 def test_the_simulated_cameras_stream_is_read_by_opencv_and_its_marker_centred(tmp_path):
     # pantilt sim --camera in its own process: the head on its pty, the picture over HTTP (MJPEG).
     # Both run on the wall clock, so the test waits on the condition (the served frame has the
     # marker on the principal point), then ends the tracking with Ctrl-C: a loaded machine makes
-    # the camera (at nice 10) slow, never the tracking wrong.
+    # the camera (at nice 10) slow and its pictures late, never the tracking wrong (the stream's
+    # X-Timestamp stamps each picture when it was taken: docs/camera.md).
     config = head_file(tmp_path, 640, 480, latency_s=0.1)
     scene = tmp_path / "scene.yaml"
     scene.write_text("target: {kind: aruco, dictionary: DICT_4X4_50, id: 7, size_m: 0.3}\n"
