@@ -6,7 +6,8 @@ Prints
 (a) remote command -> first goal on the wire: a client session (its own, over tcp/127.0.0.1) puts a
     jog on the head's `target` key; the time until the head's SYNC_WRITE carries it (the same clock:
     one process), p50/p99, at the packaged 100 Hz and at 500 Hz control rates, with the Zenoh part
-    alone (put -> the server's subscriber callback) beside it (target: goal p99 <= 5 ms);
+    alone (put -> the server's subscriber callback handing the command to the head's service,
+    `HeadService.command`) beside it (target: goal p99 <= 5 ms);
 (b) state fan-out: the CPU of a `pantilt serve` process publishing its state at 50 Hz to 0 and to
     10 subscriber sessions, and the rate each subscriber got;
 (c) the live loop's tick start error p50/p99 (ms) with and without the Zenoh server running (with
@@ -47,21 +48,49 @@ def free_port() -> int:
 
 
 class GoalRecorder:
-    """Every SYNC_WRITE of goals in this process, timed (monotonic): (t_s, commands taken so far)."""
+    """The time (monotonic) of every SYNC_WRITE of goals in this process."""
 
-    def __init__(self, server: HeadServer | None = None):
-        self.writes: list[tuple[float, int]] = []
+    def __init__(self):
+        self.writes: list[float] = []
         self._original = HeadBus.write_goal_deg
         recorder = self
 
         def write_goal_deg(bus, pan_deg, tilt_deg):
             recorder._original(bus, pan_deg, tilt_deg)
-            live = server._live if server is not None else None
-            recorder.writes.append((time.monotonic(), live._taken if live is not None else 0))
+            recorder.writes.append(time.monotonic())
         HeadBus.write_goal_deg = write_goal_deg
 
     def close(self):
         HeadBus.write_goal_deg = self._original
+
+
+class CommandTimer:
+    """When a served head's loop first wrote a goal after taking a command. The service calls
+    `on_tick` in the loop thread after each tick's goal was written and read back, so the last
+    write recorded then is that tick's; `LiveState.commands_taken` says whether it took the command.
+    And when the server's subscriber handed each command to the service (`HeadService.command`)."""
+
+    def __init__(self, server: HeadServer, recorder: GoalRecorder):
+        self.recorder = recorder
+        self.arrivals: list[float] = []
+        self.taken_before: int | None = None     # armed: the count of commands taken before the put
+        self.taken_write_s: float | None = None
+        service = server.service
+        command = service.command
+
+        def timed_command(client, cmd):
+            self.arrivals.append(time.monotonic())
+            command(client, cmd)
+        service.command = timed_command
+        service.subscribe(self.on_tick)
+
+    def arm(self, commands_taken: int) -> None:
+        self.taken_write_s, self.taken_before = None, commands_taken
+
+    def on_tick(self, state) -> None:
+        before = self.taken_before
+        if before is not None and state.commands_taken > before and self.recorder.writes:
+            self.taken_write_s, self.taken_before = self.recorder.writes[-1], None
 
 
 def percentiles_ms(values_s) -> tuple[float, float]:
@@ -75,14 +104,8 @@ def command_to_goal(port: str, rate_hz: float, trials: int) -> tuple[list[float]
     head = head.with_bus(port=port)
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     server = HeadServer(head, "bench", NetworkOptions(listen=(endpoint,)))
-    recorder = GoalRecorder(server)
-    arrivals: list[float] = []
-    original_on_target = server._on_target
-
-    def timed_on_target(sample):
-        arrivals.append(time.monotonic())
-        original_on_target(sample)
-    server._on_target = timed_on_target
+    recorder = GoalRecorder()
+    timer = CommandTimer(server, recorder)
     server.start()
     client = open_session(NetworkOptions(connect=(endpoint,)), serving=False)
     publisher = client.declare_publisher("pantilt/bench/target")
@@ -92,22 +115,23 @@ def command_to_goal(port: str, rate_hz: float, trials: int) -> tuple[list[float]
         direction = 1.0
         rng = np.random.default_rng(15)
         for _ in range(trials):
-            live = server._live
-            while live.state().mode != "hold":   # at rest between trials
+            state = server.service.state().live
+            while state is None or state.mode != "hold":   # at rest between trials
                 time.sleep(0.01)
-            taken = live._taken
-            n_writes, n_arrivals = len(recorder.writes), len(arrivals)
+                state = server.service.state().live
+            n_arrivals = len(timer.arrivals)
+            timer.arm(state.commands_taken)
             sent_s = time.monotonic()
             publisher.put(json.dumps({"jog": {"pan": 20.0 * direction}, "timeout": 0.03}).encode())
             deadline = sent_s + 2.0
             while time.monotonic() < deadline:
-                moved = [t for t, n in recorder.writes[n_writes:] if n > taken]
-                if moved:
-                    to_goal.append(moved[0] - sent_s)
+                taken_write_s = timer.taken_write_s
+                if taken_write_s is not None:
+                    to_goal.append(taken_write_s - sent_s)
                     break
                 time.sleep(0.0005)
-            if len(arrivals) > n_arrivals:
-                to_callback.append(arrivals[n_arrivals] - sent_s)
+            if len(timer.arrivals) > n_arrivals:
+                to_callback.append(timer.arrivals[n_arrivals] - sent_s)
             direction = -direction
             time.sleep(0.05 + rng.uniform(0.0, 1.0 / rate_hz))   # a random phase against the loop's ticks
     finally:
@@ -193,7 +217,7 @@ def tick_errors(port: str, seconds: float, with_server: bool) -> tuple[float, fl
                     s.close()
     finally:
         recorder.close()
-    times = np.array([t for t, _ in recorder.writes])
+    times = np.array(recorder.writes)
     intervals = np.diff(times)
     errors = np.abs(intervals - period_s)
     return percentiles_ms(errors)
