@@ -5,6 +5,7 @@ plan in < 1 s, see benchmarks/sequence.py). Prints figures; asserts nothing. Run
 """
 from __future__ import annotations
 
+import argparse
 import math
 import statistics
 import time
@@ -67,6 +68,7 @@ def typical_move_times(repeats: int = 300) -> list[float]:
 
 
 def main() -> None:
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()   # --help, nothing to set
     pantilt_bulk()  # warm-up (imports, caches)
     bulk = [pantilt_bulk() for _ in range(3)]
     bulk_s = statistics.median(s for s, _ in bulk)

@@ -8,6 +8,7 @@ Run: .venv/bin/python benchmarks/spline.py
 """
 from __future__ import annotations
 
+import argparse
 import statistics
 import time
 
@@ -62,6 +63,7 @@ def scipy_fit_and_sample(waypoints: list[JointTarget], n_samples: int) -> None:
 
 
 def main() -> None:
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()   # --help, nothing to set
     print(f"plan_through at {RATE_HZ:g} Hz, {MOTION['speed_dps']:g} deg/s, accel {MOTION['accel_dps2']:g} "
           "deg/s^2 (median CPU time of repeats)")
     for n, repeats in ((10, 100), (100, 40)):
