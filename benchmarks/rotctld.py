@@ -16,6 +16,7 @@ Run: .venv/bin/python benchmarks/rotctld.py [--speedup 4] [--minutes 4]
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import math
 import socket
@@ -31,6 +32,7 @@ from pantilt.controller import Head
 from pantilt.controller.geometry import kinematics as kin
 from pantilt.controller.rotator.server import RotctldServer
 from pantilt.controller.rotator.service import RotatorService
+from pantilt.controller.service import HeadService
 from pantilt.controller.settings.head_file import load_default_config
 from pantilt.controller.settings.model import RotatorConfig
 
@@ -106,6 +108,27 @@ def highest_pass(start: datetime) -> tuple[datetime, datetime]:
     return best[0], best[1]
 
 
+@contextlib.contextmanager
+def served(config, **options):
+    """(a rotctld server on 127.0.0.1, a free port, serving in a thread; the head's live session), as
+    `pantilt rotctld` serves it: a `HeadService` over the opened head, the session kept while served."""
+    with Head.open(config) as head:
+        service = HeadService(config, head=head, restart=False)
+        live = service.start()
+        try:
+            server = RotctldServer(RotatorService(config, service, **options), "127.0.0.1", 0)
+            thread = threading.Thread(target=server.serve, kwargs={"keep_going": lambda: service.running}, daemon=True)
+            thread.start()
+            try:
+                yield server, live
+            finally:
+                server.shutdown()
+                thread.join(10)
+                server.close()
+        finally:
+            service.close()
+
+
 def direction(az_deg: float, el_deg: float) -> np.ndarray:
     return kin.boresight(-az_deg, el_deg)         # north at pan 0 here: pan = -az
 
@@ -119,11 +142,7 @@ def track(mode: str, rise: datetime, set_: datetime, speedup: float, minutes: fl
     # the head's seam (pan +-180) opposite the pass: the middle of the pass is pan 0
     config = dataclasses.replace(load_default_config(), rotator=RotatorConfig(north_pan_deg=_wrap180(az_peak)))
     north = config.rotator.north_pan_deg
-    with Head.open(config) as head, head.follow() as live:
-        service = RotatorService(config, live, feed_forward=mode == "smooth")
-        server = RotctldServer(service, "127.0.0.1", 0)
-        thread = threading.Thread(target=server.serve, kwargs={"keep_going": lambda: live.running}, daemon=True)
-        thread.start()
+    with served(config, feed_forward=mode == "smooth") as (server, live):
         client = socket.create_connection(server.address)
         reader = client.makefile("rb")
 
@@ -166,9 +185,6 @@ def track(mode: str, rise: datetime, set_: datetime, speedup: float, minutes: fl
                 was_moving = moving
             time.sleep(0.01)
         client.close()
-        server.shutdown()
-        thread.join(10)
-        server.close()
     return {"mode": mode, "steps": steps, "stops": stops, "acquired_s": acquired_at,
             "median": statistics.median(errors), "p95": float(np.percentile(errors, 95)), "max": max(errors),
             "pass_s": pass_s, "max_el": satellite_azel(peak_time)[1]}
@@ -184,10 +200,7 @@ def _angle_gap(a: float, b: float) -> float:
 
 def round_trips(n: int = 3000) -> tuple[float, float]:
     config = load_default_config()
-    with Head.open(config) as head, head.follow() as live:
-        server = RotctldServer(RotatorService(config, live), "127.0.0.1", 0)
-        thread = threading.Thread(target=server.serve, kwargs={"keep_going": lambda: live.running}, daemon=True)
-        thread.start()
+    with served(config) as (server, live):
         client = socket.create_connection(server.address)
         client.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         reader = client.makefile("rb")
@@ -204,9 +217,6 @@ def round_trips(n: int = 3000) -> tuple[float, float]:
         client.sendall(b"S\n")
         reader.readline()
         client.close()
-        server.shutdown()
-        thread.join(10)
-        server.close()
     rtts_ms = np.array(rtts) * 1e3
     return float(np.percentile(rtts_ms, 50)), float(np.percentile(rtts_ms, 99))
 
