@@ -88,6 +88,7 @@ class Totals:
     crc_errors: int = 0
     timeouts: int = 0
     violations: int = 0
+    violations_by_kind: list[int] = dataclasses.field(default_factory=lambda: [0] * len(VIOLATION_KINDS))
     goals_checked: int = 0
     failures: list[str] = dataclasses.field(default_factory=list)   # the first MAX_KEPT_FAILURES
     failures_seen: int = 0
@@ -117,22 +118,26 @@ def random_target(rng: random.Random, head: HeadConfig):
                        rng.uniform(head.tilt.min_deg, head.tilt.max_deg))
 
 
+VIOLATION_KINDS = ("outside the joint limits", "faster than the velocity limit",
+                   "speed changing faster than the acceleration limit")
+
+
 def count_violations(head: HeadConfig, start: tuple[float, float], goals: list[tuple[float, float, float]],
-                     rate_hz: float) -> int:
-    """Goals of one move against the joint limits; the head was at rest at `start` before them and
-    is held at the last goal after them."""
+                     rate_hz: float) -> tuple[int, int, int]:
+    """Goals of one move against the joint limits, by VIOLATION_KINDS; the head was at rest at
+    `start` before them and is held at the last goal after them. Steps are taken a tick apart."""
+    bad = [0, 0, 0]
     if not goals:
-        return 0
-    bad = 0
+        return (0, 0, 0)
     arr = np.array(goals)
     for column, joint in ((1, head.pan), (2, head.tilt)):
         angle = arr[:, column]
-        bad += int(np.sum((angle < joint.min_deg - 1e-9) | (angle > joint.max_deg + 1e-9)))
+        bad[0] += int(np.sum((angle < joint.min_deg - 1e-9) | (angle > joint.max_deg + 1e-9)))
         before = start[column - 1]
         stream = np.concatenate([[before, before], angle, [angle[-1]]])
-        bad += int(np.sum(np.abs(np.diff(stream)) > joint.max_velocity_dps / rate_hz + TICK_DEG))
-        bad += int(np.sum(np.abs(np.diff(stream, 2)) > joint.max_accel_dps2 / rate_hz ** 2 + TICK_DEG))
-    return bad
+        bad[1] += int(np.sum(np.abs(np.diff(stream)) > joint.max_velocity_dps / rate_hz + TICK_DEG))
+        bad[2] += int(np.sum(np.abs(np.diff(stream, 2)) > joint.max_accel_dps2 / rate_hz ** 2 + TICK_DEG))
+    return (bad[0], bad[1], bad[2])
 
 
 def start_sim(drop: float, corrupt: float, seed: int) -> tuple[subprocess.Popen, str]:
@@ -199,6 +204,7 @@ def soak(minutes: float, drop: float, corrupt: float, seed: int, rate_hz: float,
                 cmd = (float(plan.pan_deg[-1]), float(plan.tilt_deg[-1]))
             except LimitError as err:
                 totals.violations += 1
+                totals.violations_by_kind[0] += 1
                 totals.fail(f"LIMIT: {err}")
             except (BusError, MotionError) as err:
                 if isinstance(err, MotionInterrupted):
@@ -214,7 +220,9 @@ def soak(minutes: float, drop: float, corrupt: float, seed: int, rate_hz: float,
                 totals.ticks_late += r.ticks_late
                 totals.stale_ticks += r.stale_ticks
                 totals.period_errors.merge(r.period_errors)
-                totals.violations += count_violations(head, move_start, recorder.goals[:r.ticks_sent], rate_hz)
+                found = count_violations(head, move_start, recorder.goals[:r.ticks_sent], rate_hz)
+                totals.violations += sum(found)
+                totals.violations_by_kind = [a + b for a, b in zip(totals.violations_by_kind, found)]
                 totals.goals_checked += len(recorder.goals)
             if totals.moves == WARM_UP_MOVES:
                 totals.rss_warm_mb = rss_mb()
@@ -260,14 +268,20 @@ def report(totals: Totals, minutes: float, drop: float, corrupt: float, rate_hz:
           f"timeouts {totals.timeouts}; stale ticks {totals.stale_ticks}")
     print(f"  faults ridden out     {totals.stale_ticks} stale ticks kept their last reading; "
           f"{totals.moves_failed} moves ended by a fault; {totals.startups_failed} bus start-ups failed")
-    print(f"  safety violations     {totals.violations} (of {totals.goals_checked} goals checked)")
+    kinds = ", ".join(f"{n} {kind}" for n, kind in zip(totals.violations_by_kind, VIOLATION_KINDS) if n)
+    print(f"  safety violations     {totals.violations} (of {totals.goals_checked} goals checked)"
+          + (f": {kinds}" if kinds else ""))
     print(f"  final position error  after settling: median {settle.percentile_s(50):.3f} deg, "
           f"max {settle.max_s if settle.count else math.nan:.3f} deg "
           f"(tolerance {DEFAULT_HEAD.motion.settle_tolerance_deg:g} deg)")
-    print(f"  memory (RSS)          {totals.rss_start_mb:.1f} MB at the start, {totals.rss_warm_mb:.1f} MB after "
-          f"{WARM_UP_MOVES} moves, {totals.rss_end_mb:.1f} MB at the end "
-          f"({totals.rss_end_mb - totals.rss_start_mb:+.2f} "
-          f"MB; {totals.rss_end_mb - totals.rss_warm_mb:+.2f} MB since the warm-up)")
+    growth = f"{totals.rss_end_mb - totals.rss_start_mb:+.2f} MB"
+    if math.isnan(totals.rss_warm_mb):    # a run too short to warm up: no growth since then to say
+        warm = f"the {WARM_UP_MOVES} moves of the warm-up not reached"
+    else:
+        warm = f"{totals.rss_warm_mb:.1f} MB after {WARM_UP_MOVES} moves"
+        growth += f"; {totals.rss_end_mb - totals.rss_warm_mb:+.2f} MB since the warm-up"
+    print(f"  memory (RSS)          {totals.rss_start_mb:.1f} MB at the start, {warm}, "
+          f"{totals.rss_end_mb:.1f} MB at the end ({growth})")
     for line in totals.failures:
         print(f"  fault: {line}")
     if totals.failures_seen > len(totals.failures):
