@@ -157,16 +157,22 @@ def test_a_camera_that_stops_delivering_stops_the_head_and_exits_1(tmp_path, han
 
 @pytest.mark.slow
 def test_a_detector_programs_pixels_move_the_head_and_its_end_stops_it(tmp_path):
-    # a still target 160 px right of and 60 px above the centre, said 40 times, then the program ends
+    # a still target 160 px right of and 60 px above the centre, said 40 times, then the program ends.
+    # The program waits for the trace's first rows (the session is running: on a loaded machine it may
+    # start after the program would have said everything, and the head would not move)
     program = tmp_path / "detector.py"
-    program.write_text(textwrap.dedent("""
-        import json, time
+    trace = tmp_path / "trace.csv"
+    program.write_text(textwrap.dedent(f"""
+        import json, pathlib, time
+        trace, deadline = pathlib.Path({str(trace)!r}), time.monotonic() + 60
+        while time.monotonic() < deadline and not (trace.exists() and trace.read_text().count("\\n") > 3):
+            time.sleep(0.02)
         for _ in range(40):
-            print(json.dumps({"pixel": [320, 60], "age_s": 0.0}), flush=True)
+            print(json.dumps({{"pixel": [320, 60], "age_s": 0.0}}), flush=True)
             time.sleep(0.05)
         """))
     result = run_in_process("track", "--detector", f"{sys.executable} {program}", "--sim", "--config",
-                            head_file(tmp_path), "--duration", "600")
+                            head_file(tmp_path), "--duration", "600", "--trace", str(trace))
     assert result.returncode == 1, result.stderr
     assert "the program ended (exit status 0)" in result.stderr and "stopped the head at" in result.stderr
     stopped = re.search(r"stopped the head at pan (-?[\d.]+) deg, tilt (-?[\d.]+) deg", result.stderr)
