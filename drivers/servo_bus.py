@@ -25,7 +25,7 @@ from typing import Callable, Iterable
 
 import serial
 
-from pantilt.dynamixel.packets import Status
+from pantilt.dynamixel.packets import Corrupt, Status
 
 from .errors import (
     PortError,
@@ -312,9 +312,10 @@ class ServoBus:
         return self.group.outstanding_since_s
 
     # ------------------------------------------------------------------ who is there
-    def broadcast_ping(self) -> dict[int, tuple[int, int]]:
+    def broadcast_ping(self, garbled: list[bytes] | None = None) -> dict[int, tuple[int, int]]:
         """Every servo that answers a broadcast PING: id -> (model number, firmware version).
-        Protocol 1.0 has none: every ID is pinged (`ping_each`)."""
+        Protocol 1.0 has none: every ID is pinged (`ping_each`). `garbled` collects the bytes that
+        came back but framed no reply (noise, or several servos answering as one ID)."""
         rules = self.rules
         if not rules.broadcast_ping:
             return self.ping_each(range(0, 0xFE))
@@ -336,12 +337,16 @@ class ServoBus:
             buf = buf[used:]
             if isinstance(item, Status) and len(item.params) == rules.ping_params:
                 found[item.servo_id] = (item.params[0] | item.params[1] << 8, item.params[2])
+            elif isinstance(item, Corrupt) and garbled is not None:
+                garbled.append(item.data)
         return found
 
-    def ping_each(self, servo_ids: Iterable[int], retries: int = 0) -> dict[int, tuple[int, int]]:
+    def ping_each(self, servo_ids: Iterable[int], retries: int = 0,
+                  garbled: set[int] | None = None) -> dict[int, tuple[int, int]]:
         """PING each ID (one packet timeout per silent ID; with `retries`, re-sent for the retry
         window): id -> (model number, firmware version). A servo that answered its PING is asked
-        for its firmware patiently (a lost reply then must not hide it)."""
+        for its firmware patiently (a lost reply then must not hide it). `garbled` collects the
+        IDs whose reply came back corrupt (several servos answering as one, or noise)."""
         found = {}
         for sid in servo_ids:
             try:
@@ -353,7 +358,11 @@ class ServoBus:
                 # carry another ID, which is skipped while the next one's is awaited).
                 self._unsettled = False
                 continue
-            except (ServoCorruptError, ServoStatusError):
+            except ServoCorruptError:
+                if garbled is not None:
+                    garbled.add(sid)
+                continue
+            except ServoStatusError:
                 continue
             found[sid] = (number, data[0])
         return found

@@ -73,3 +73,17 @@ TABLES = {table.name: table for table in (
     _table("MX-64", 310, True, 63.0, current=True),
     _table("MX-106", 320, True, 45.0, current=True),
 )}
+
+# Baud Rate (4) on AX and MX 1.0 (e-Manual): bit rate = 2 Mbps / (value + 1); 1 = 1 Mbps (AX-12A
+# factory), 16 = 117647 (115200 - 2.1 %), 34 = 57143 (57600 + 0.8 %: MX factory), 207 = 9615.
+BAUD_CLOCK_BPS = 2_000_000
+
+
+def baud_rate_of_value(value: int) -> float:
+    """The bit rate a Protocol 1.0 Baud Rate register value stands for, bps."""
+    return BAUD_CLOCK_BPS / (value + 1)
+
+
+def baud_value_of_rate(rate: int) -> int:
+    """The Baud Rate register value whose bit rate is nearest `rate` (1 Mbps -> 1, 57600 -> 34)."""
+    return max(0, min(254, round(BAUD_CLOCK_BPS / rate) - 1))

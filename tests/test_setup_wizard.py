@@ -302,26 +302,27 @@ def test_ctrl_c_while_scanning_or_moving_leaves_torque_off(tmp_path, monkeypatch
     from pantilt.controller.runtime.head import Head
     from pantilt.controller.setup import trial_move, wire
 
-    real_scan, scans = wire.scan, []
+    real_scan, scans = wire.SetupPort.who_answers, []
 
-    def scan_then_ctrl_c(*args, **kwargs):
-        scans.append(args)
-        if len(scans) == 3:
+    def scan_then_ctrl_c(port, *args, **kwargs):
+        scans.append((port.baud_rate, port.protocol))
+        if len(scans) == 5:              # 9600 (2.0, 1.0), 57600 (2.0, 1.0), then at 115200
             raise KeyboardInterrupt
-        return real_scan(*args, **kwargs)
+        return real_scan(port, *args, **kwargs)
 
     def holding(bus):
         for servo in bus.servos:
             servo.write_register("Torque Enable", 1)
 
-    monkeypatch.setattr(wire, "scan", scan_then_ctrl_c)
+    monkeypatch.setattr(wire.SetupPort, "who_answers", scan_then_ctrl_c)
     with sim_factory.virtual_sim(sim_factory.VirtualSim(prepare=holding)) as sim:
         code = app.main(["setup", "--sim", "--answers", write_answers(tmp_path / "a.yaml", ANSWERS),
                          "--out", str(tmp_path / "head.yaml")])
     assert code == 130 and not (tmp_path / "head.yaml").exists()
+    assert scans[-1] == (115200, 2)
     assert torque_of(sim) == [0, 0]         # found so far (both, colliding at 57600): let go at once
 
-    monkeypatch.setattr(wire, "scan", real_scan)
+    monkeypatch.setattr(wire.SetupPort, "who_answers", real_scan)
     real_move = Head.move_to
 
     def move_then_ctrl_c(self, *args, **kwargs):

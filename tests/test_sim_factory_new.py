@@ -135,9 +135,11 @@ def test_factory_new_refusals_are_one_line(tmp_path):
     (tmp_path / "taken").write_text("")
     taken = run_in_process("sim", "--factory-new", "--hand", tmp_path / "taken")
     assert taken.returncode == 2 and "--hand" in taken.stderr and "exists; refusing to replace it" in taken.stderr
-    ax12 = run_in_process("sim", "--factory-new", "--config", "config/ax12_head.yaml",
-                          cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    assert ax12.returncode == 2 and "only Protocol 2.0" in ax12.stderr
+    both = run_in_process("sim", "--factory-new", "--collide", "3")
+    assert both.returncode == 2 and "--collide: not with --factory-new" in both.stderr
+    for text in ("x", "253", "-1"):
+        bad = run_in_process("sim", "--collide", text)
+        assert bad.returncode == 2 and "--collide: expected a servo ID 0..252" in bad.stderr, (text, bad.stderr)
     unknown = run_in_process("sim", "--hard-stop", "7:-10:10")
     assert unknown.returncode == 2 and "--hard-stop 7:...: no servo with ID 7 in the configuration" in unknown.stderr
     for text in ("1:10:-10", "1:-10", "x:-1:1", "1:-200:10"):

@@ -1,14 +1,17 @@
 """`pantilt sim --factory-new [--hand PATH]`: the emulated head as it comes out of the box, and a
 hand to turn it (for `pantilt setup` in CI, or to try the wizard without servos).
 
---factory-new serves every configured servo as shipped: ID 1 at 57600 baud, their replies
-colliding when several answer (`pantilt.sim.factory_new`); it implies --match-baud (a servo
-hears only its own baud rate, which the setup changes). --hand PATH serves a Unix socket of
+--factory-new serves every configured servo as shipped: ID 1 at its model's factory baud rate
+(X-series and MX on 1.0 firmware 57600, AX-12A/18A 1 Mbps), their replies colliding when several
+answer (`pantilt.sim.factory_new`); it implies --match-baud (a servo hears only its own baud rate,
+which the setup changes). --collide ID puts every configured servo at ID ID instead, each at the
+configured baud rate (two servos set up alike elsewhere), replies colliding too. --hand PATH serves a Unix socket of
 JSON-lines commands that turn a servo whose torque is off or unplug it, naming the servo by its
 joint in the configuration (`pantilt.sim.hand`): `{"joint": "pan", "turn_deg": 30}`,
 `{"joint": "tilt", "plug": false}`. --hard-stop ID:MIN_DEG:MAX_DEG (repeatable) puts mechanical
-stops on servo ID's shaft at those degrees of its own position from its centre tick (2048): driven
-into one, the servo stalls (the emulator's load model: `set_hard_stops`).
+stops on servo ID's shaft at those degrees of its own position from its centre tick (2048 on
+X-series and MX, 512 on AX): driven into one, the servo stalls (the emulator's load model:
+`set_hard_stops`).
 """
 from __future__ import annotations
 
@@ -16,18 +19,22 @@ import argparse
 import os
 from dataclasses import dataclass
 
-from pantilt.sim.factory_new import FACTORY_BAUD_RATE, factory_new
-from pantilt.sim.hand import Hand
+from pantilt.sim.factory_new import collide, factory_new
+from pantilt.sim.hand import Hand, ticks_per_deg
 from pantilt.sim.hand_socket import HandServer
 
 from ..errors import UsageError
 from ..settings.model import HeadConfig
+from ..setup.emulator import factory_baud_rate
 
 
 def add_new_head_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--factory-new", action="store_true",
-                        help=f"every configured servo as shipped: ID 1 at {FACTORY_BAUD_RATE} baud (Protocol 2.0), "
-                             "replies colliding when several answer (for `pantilt setup`)")
+                        help="every configured servo as shipped: ID 1 at its factory baud rate (X-series and MX "
+                             "57600, AX 1000000), replies colliding when several answer (for `pantilt setup`)")
+    parser.add_argument("--collide", type=_servo_id, metavar="ID",
+                        help="every configured servo at ID ID, at the configured baud rate (two servos set up "
+                             "alike), replies colliding (for `pantilt setup`)")
     parser.add_argument("--hand", metavar="PATH",
                         help='serve a Unix socket at PATH of JSON-lines hand commands: {"joint": "pan", '
                              '"turn_deg": 30} turns a servo whose torque is off, {"joint": "tilt", "plug": false} '
@@ -37,19 +44,27 @@ def add_new_head_arguments(parser: argparse.ArgumentParser) -> None:
                              "tick (repeatable): driven into one it stalls, its current rising (for --find-limits)")
 
 
+def _servo_id(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 0 <= value <= 252:
+        raise argparse.ArgumentTypeError(f"expected a servo ID 0..252, got {text!r}")
+    return value
+
+
 @dataclass(frozen=True)
 class HardStop:
     servo_id: int
     min_deg: float
     max_deg: float
 
-    def ticks(self) -> tuple[float, float]:
-        """The stops in Present Position ticks (X-series: 2048 at the centre, 4096 a turn)."""
-        return CENTRE_TICKS + self.min_deg * TICKS_PER_DEG, CENTRE_TICKS + self.max_deg * TICKS_PER_DEG
-
-
-CENTRE_TICKS = 2048
-TICKS_PER_DEG = 4096 / 360.0
+    def ticks(self, servo) -> tuple[float, float]:
+        """The stops in `servo`'s Present Position ticks (X-series and MX: 2048 at the centre, 4096
+        a turn; AX: 512, 1023 over 300 deg)."""
+        centre, per_deg = servo.rules.centre_ticks(servo), ticks_per_deg(servo)
+        return centre + self.min_deg * per_deg, centre + self.max_deg * per_deg
 
 
 def hard_stop(text: str) -> HardStop:
@@ -76,19 +91,21 @@ def new_head_config(args: argparse.Namespace, head: HeadConfig) -> HeadConfig:
         if stop.servo_id not in ids:
             raise UsageError(f"--hard-stop {stop.servo_id}:...: no servo with ID {stop.servo_id} in the "
                              f"configuration (IDs: {sorted(ids)})")
-    if args.factory_new and int(head.bus.protocol) != 2:
-        raise UsageError("--factory-new: only Protocol 2.0 (X-series) servos ship at ID 1, 57600 baud; "
-                         "this configuration's bus is Protocol 1.0")
-    return head.with_bus(baud_rate=FACTORY_BAUD_RATE) if args.factory_new else head
+    if args.factory_new and args.collide is not None:
+        raise UsageError("--collide: not with --factory-new (which puts every servo at ID 1 already)")
+    return head.with_bus(baud_rate=factory_baud_rate(head)) if args.factory_new else head
 
 
 def prepare_new_head(args: argparse.Namespace, head: HeadConfig, bus) -> HandServer | None:
     """Make `bus` (not yet serving) factory-new if asked; the hand server to start, if asked."""
     for stop in args.hard_stop:       # by the configured ID: a factory-new servo's own is 1
         servo = next(s for s in bus.servos if s.spec.servo_id == stop.servo_id)
-        servo.set_hard_stops(*stop.ticks())
+        servo.set_hard_stops(*stop.ticks(servo))
     if args.factory_new:
         factory_new(bus)
+        bus.match_baud = True
+    elif args.collide is not None:
+        collide(bus, args.collide)
         bus.match_baud = True
     if not args.hand:
         return None

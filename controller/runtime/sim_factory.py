@@ -126,20 +126,21 @@ def kept_emulator(head: HeadConfig, prepare: Callable[[SimBus | VirtualBus], Non
     rate) for the whole block, `prepare`d before it serves: every bus opened on port `sim` within
     the block talks to it, and closing one leaves it serving (`pantilt setup --sim` opens it at
     several baud rates, then moves the head). On virtual time inside `virtual_sim()` (it is then
-    that block's bus too, prepared by its `prepare` first). Without wire timing: the wire clock
+    that block's bus too, prepared by its `prepare` after this `prepare`). Without wire timing: the wire clock
     models one bit rate, and a setup changes the line's."""
-    if _virtual:
-        sim = _virtual[-1]
-        virtual = VirtualBus(head_servo_specs(head), faults=sim.faults, wire_timing=False,
-                             baud_rate=head.bus.baud_rate, clock=sim.clock, match_baud=True)
+    sim = _virtual[-1] if _virtual else None
+    virtual = None if sim is None else VirtualBus(
+        head_servo_specs(head), faults=sim.faults, wire_timing=False, baud_rate=head.bus.baud_rate,
+        clock=sim.clock, match_baud=True)
+    emulator: SimBus | VirtualBus = (
+        virtual if virtual is not None else SimBus(head_servo_specs(head), baud_rate=head.bus.baud_rate,
+                                                   match_baud=True))
+    if prepare is not None:
+        prepare(emulator)
+    if sim is not None and virtual is not None:   # the test's hook last: it may change what `prepare` did
         if sim.prepare is not None:
             sim.prepare(virtual)
         sim.buses.append(virtual)
-        emulator: SimBus | VirtualBus = virtual
-    else:
-        emulator = SimBus(head_servo_specs(head), baud_rate=head.bus.baud_rate, match_baud=True)
-    if prepare is not None:
-        prepare(emulator)
     emulator.start()
     _kept.append(emulator)
     try:

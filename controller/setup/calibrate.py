@@ -69,7 +69,7 @@ def run_calibrate(wire: SetupWire, head: HeadConfig, options: CalibrateOptions, 
 
 
 def _placed(joint: JointConfig, head: HeadConfig) -> Placed:
-    return Placed(joint.servo_id, head.bus.baud_rate, joint.model)
+    return Placed(joint.servo_id, head.bus.baud_rate, joint.model, int(head.bus.protocol))
 
 
 def _measured(wire: SetupWire, head: HeadConfig, options: CalibrateOptions, ask, say) -> tuple[measure.JointSetup, ...]:
@@ -88,7 +88,8 @@ def _measured(wire: SetupWire, head: HeadConfig, options: CalibrateOptions, ask,
         say(f"The range by hand: each end as far as the head goes without forcing it (limits "
             f"{options.margin_deg:g} deg inside)." if options.find_limits is None else
             "The range from the mechanical stops: each joint moves slowly into each of them at limited "
-            f"current (keep clear of the head; limits {options.margin_deg:g} deg inside).")
+            f"{'current' if pan.protocol == 2 else 'torque'} (keep clear of the head; limits "
+            f"{options.margin_deg:g} deg inside).")
         joints = measure_ranges(wire, joints, options.margin_deg, options.find_limits, ask, say)
     return joints
 

@@ -24,13 +24,14 @@ def yes_no(text: str) -> bool:
     raise ValueError(f"expected y or n, got {brief_repr(text)}")
 
 
-def baud_rate(text: str) -> int:
+def baud_rate(text: str, rates: tuple[int, ...] = BAUD_RATES) -> int:
+    """One of `rates` (X-series' by default; a Protocol 1.0 bus has fewer)."""
     try:
         value = int(text)
     except ValueError:
         value = None
-    if value not in BAUD_RATES:
-        raise ValueError(f"expected one of {', '.join(map(str, BAUD_RATES))}, got {brief_repr(text)}")
+    if value not in rates:
+        raise ValueError(f"expected one of {', '.join(map(str, rates))}, got {brief_repr(text)}")
     return value
 
 

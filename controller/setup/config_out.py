@@ -20,7 +20,7 @@ MAX_BACKUPS = 100
 
 
 def render(port: str, baud_rate: int, joints: tuple[JointSetup, ...], models: tuple[str, ...],
-           today: datetime.date) -> str:
+           today: datetime.date, protocol: int = 2) -> str:
     """The configuration's text (module docstring)."""
     lines = [
         f"# pantilt head configuration, written by `pantilt setup` on {today.isoformat()}.",
@@ -34,7 +34,8 @@ def render(port: str, baud_rate: int, joints: tuple[JointSetup, ...], models: tu
         f"  port: {_yaml_text(port)}",
         "  # Bit rate of the bus: the servos' Baud Rate register was set to it (and read back).",
         f"  baud_rate: {baud_rate}",
-        "  protocol: 2.0",
+        "  # Dynamixel protocol the servos speak (2: X-series; 1: AX, MX on 1.0 firmware).",
+        f"  protocol: {protocol}.0",
         "",
         "joints:",
     ]

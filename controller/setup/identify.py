@@ -1,9 +1,11 @@
 """Steps 2-3 of `pantilt setup`: give the two servos their IDs and one baud rate, then tell pan
 from tilt and each joint's direction from the user turning the head by hand (torque off).
 
-A bus of factory-new servos has them all at ID 1: they garble each other's replies, so they are
-set up one at a time (the pan servo alone, then the tilt servo plugged in too). Servos already at
-distinct IDs are moved in place, through a spare ID when one would land on the other's.
+A bus of factory-new servos has them all at ID 1 (or two set up alike elsewhere share another
+ID): they garble each other's replies, so they are set up one at a time (the pan servo alone,
+then the tilt servo plugged in too). Servos already at distinct IDs are moved in place, through a
+spare ID when one would land on the other's. Both protocols alike (X-series on 2.0; AX and MX on
+1.0), one protocol a bus.
 """
 from __future__ import annotations
 
@@ -13,11 +15,10 @@ from typing import Callable
 from ..errors import BusError
 from . import checks
 from .answers import Question
+from .ticks import turned_deg
 from .wire import FACTORY_ID, Placed, SetupWire, Survey
 
 SPARE_ID = 200                  # parks a servo while the other takes its ID
-TICKS_PER_TURN = 4096           # X-series, position mode
-TICKS_PER_DEG = TICKS_PER_TURN / 360.0
 MIN_TURN_DEG = 5.0              # a hand's turn the wizard takes as meant
 STILL_DEG = 2.5                 # ... and what the other axis may move meanwhile
 
@@ -29,21 +30,15 @@ class Targets:
     baud_rate: int
 
 
-def turned_deg(before_ticks: int, after_ticks: int) -> float:
-    """How far a horn turned, deg, the short way round (a position read within one turn wraps)."""
-    delta = (after_ticks - before_ticks + TICKS_PER_TURN // 2) % TICKS_PER_TURN - TICKS_PER_TURN // 2
-    return delta / TICKS_PER_DEG
-
-
 def place_servos(wire: SetupWire, survey: Survey, targets: Targets, ask, say: Callable[[str], None]
                  ) -> tuple[Placed, Placed]:
     """The two servos at (pan_id, tilt_id) and the baud rate, in that order as far as known yet
     (the hand step tells which is which)."""
     if survey.colliding:
         return _one_at_a_time(wire, survey.colliding[0], targets, ask, say)
-    servos = survey.protocol2()
+    servos = survey.found
     if len(servos) != 2:
-        raise BusError(_count_problem(servos, survey, wire.where))
+        raise BusError(_count_problem(servos, wire.where))
     first, second = servos
     if (second.servo_id == targets.pan_id and second.baud_rate in (first.baud_rate, targets.baud_rate)):
         say(f"  servo {second.servo_id} at {second.baud_rate} baud parked at ID {SPARE_ID} meanwhile")
@@ -53,15 +48,11 @@ def place_servos(wire: SetupWire, survey: Survey, targets: Targets, ask, say: Ca
     return first, second
 
 
-def _count_problem(servos: list[Placed], survey: Survey, where: str) -> str:
-    if not servos and survey.protocol1():
-        names = ", ".join(f"ID {s.servo_id} {s.model_name or '?'} at {baud}" for baud, s in survey.protocol1())
-        return (f"only Protocol 1.0 servos answer on {where} ({names}); `pantilt setup` sets up X-series "
-                "(Protocol 2.0) servos: see docs/protocol1.md to set these up by hand")
+def _count_problem(servos: list[Placed], where: str) -> str:
     if not servos:
         return (f"no servo answers on {where} at any baud rate on either protocol (is the bus powered? "
                 "the adapter wired to it?)")
-    listed = ", ".join(f"ID {s.servo_id} at {s.baud_rate} baud" for s in servos)
+    listed = ", ".join(s.text() for s in servos)
     return (f"{len(servos)} servo{'s' if len(servos) != 1 else ''} answer on {where} ({listed}); a pan-tilt head "
             "has two: connect both (and only those) and run `pantilt setup` again")
 
@@ -73,7 +64,7 @@ def _one_at_a_time(wire: SetupWire, shared: Placed, targets: Targets, ask, say) 
 
     def alone(text: str) -> None:
         checks.enter(text)
-        if not wire.answers(shared.servo_id, shared.baud_rate):
+        if not wire.answers(shared):
             raise ValueError(f"not exactly one servo answers as ID {shared.servo_id} at {shared.baud_rate} baud; "
                              "leave only the pan servo connected")
 
@@ -127,7 +118,7 @@ def _turned(wire: SetupWire, servos: tuple[Placed, Placed], ask, question: Quest
 
     def check(text: str) -> tuple[float | None, float | None]:
         checks.enter(text)
-        turns = [turned_deg(b, wire.ticks(s)) for b, s in zip(before, servos)]
+        turns = [turned_deg(b, wire.ticks(s), s.model) for b, s in zip(before, servos)]
         big = [abs(t) >= MIN_TURN_DEG for t in turns]
         seen = ", ".join(f"ID {s.servo_id} {t:+.1f} deg" for s, t in zip(servos, turns))
         if not any(big):

@@ -2,8 +2,8 @@
 and level") and the range by hand (each end, Enter), read from the servos with torque off.
 
 The limits are the ends a safety margin inside; every tick of them must lie in the servo's
-position range 0..4095 (the configuration refuses others), so a range across the encoder's seam
-is refused with what to do.
+position range (0..4095 on X-series and MX, 0..1023 on AX: the configuration refuses others), so a
+range across the encoder's seam (or past an AX's 300 deg) is refused with what to do.
 """
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from typing import Callable
 
 from . import checks
 from .answers import Question
-from .identify import TICKS_PER_DEG, TICKS_PER_TURN, turned_deg
+from .ticks import scale_of, turned_deg
 from .wire import Placed, SetupWire
 
 MIN_END_DEG = 1.0                  # an end must lie beyond the zero by the margin and this much
@@ -69,18 +69,28 @@ def end_problem(joint: JointSetup, sign: int, angle_deg: float, margin_deg: floa
         side = "positive" if sign > 0 else "negative"
         return (f"{joint.name} is at {angle_deg:+.1f} deg; this end must be {side}, at least "
                 f"{margin_deg + MIN_END_DEG:g} deg from the zero (the margin is {margin_deg:g} deg)")
-    limit_ticks = joint.zero_offset_ticks + joint.direction * (angle_deg - sign * margin_deg) * TICKS_PER_DEG
-    if not 0 <= limit_ticks <= TICKS_PER_TURN - 1:
-        return (f"{joint.name}'s limit would be at tick {limit_ticks:.0f}, outside the servo's 0..4095: "
-                "the encoder's seam lies inside the range; take the horn off and put it back half a "
-                "turn round (straight ahead near tick 2048), then run the setup again")
+    scale = scale_of(joint.servo.model)
+    limit_ticks = joint.zero_offset_ticks + joint.direction * (angle_deg - sign * margin_deg) * scale.ticks_per_deg
+    if not scale.min_ticks <= limit_ticks <= scale.max_ticks:
+        middle = (scale.min_ticks + scale.max_ticks + 1) // 2
+        where = ("the encoder's seam lies inside the range; take the horn off and put it back half a turn round"
+                 if scale.wraps else "the range runs past the end of the servo's 300 deg; take the horn off "
+                 "and put it back so that the range lies inside them")
+        return (f"{joint.name}'s limit would be at tick {limit_ticks:.0f}, outside the servo's "
+                f"{scale.min_ticks}..{scale.max_ticks}: {where} (straight ahead near tick {middle}), then run "
+                "the setup again")
     return None
+
+
+def joint_deg(wire: SetupWire, joint: JointSetup) -> float:
+    """Where the joint is now, deg from its zero in its own direction."""
+    return joint.direction * turned_deg(joint.zero_offset_ticks, wire.ticks(joint.servo), joint.servo.model)
 
 
 def _end_check(wire: SetupWire, joint: JointSetup, sign: int, margin_deg: float) -> Callable[[str], float]:
     def check(text: str) -> float:
         checks.enter(text)
-        angle_deg = joint.direction * turned_deg(joint.zero_offset_ticks, wire.ticks(joint.servo))
+        angle_deg = joint_deg(wire, joint)
         problem = end_problem(joint, sign, angle_deg, margin_deg)
         if problem:
             raise ValueError(problem)
@@ -97,7 +107,7 @@ def back_inside(wire: SetupWire, joints: tuple[JointSetup, ...], ask) -> None:
     def check(text: str) -> None:
         checks.enter(text)
         for joint in joints:
-            angle_deg = joint.direction * turned_deg(joint.zero_offset_ticks, wire.ticks(joint.servo))
+            angle_deg = joint_deg(wire, joint)
             if not joint.min_deg <= angle_deg <= joint.max_deg:
                 raise ValueError(f"{joint.name} is at {angle_deg:+.1f} deg, outside its new limits "
                                  f"{joint.min_deg:+.1f}..{joint.max_deg:+.1f}; turn it back towards the middle")

@@ -7,17 +7,18 @@ import sys
 from typing import Callable, Iterator
 
 from ..errors import UsageError
-from ..settings.model import HeadConfig
+from ..settings.model import DEFAULT_HEAD, HeadConfig
 from .answers import MAX_ANSWERS_BYTES, FileAnswers, HandAction, TerminalAnswers
 from .emulator import configured_head, factory_new_head
 from .wire import SetupWire
 
 
 @contextlib.contextmanager
-def wizard_wire(port: str | None, sim: bool, head: HeadConfig | None = None
+def wizard_wire(port: str | None, sim: bool, head: HeadConfig | None = None, *, new: HeadConfig | None = None
                 ) -> Iterator[tuple[SetupWire, HandAction | None]]:
     """(the wire, the emulated hand or None) for the block: the device at `port`, or with `sim`
-    an emulated head: factory-new, or `head`'s servos as configured (`pantilt calibrate --sim`)."""
+    an emulated head: `head`'s servos as configured (`pantilt calibrate --sim`), else factory-new
+    (`new`'s servos: the packaged configuration's by default)."""
     if not sim:
         assert port is not None
         if not port.strip():
@@ -25,7 +26,8 @@ def wizard_wire(port: str | None, sim: bool, head: HeadConfig | None = None
                              "or pty path, or --sim for an emulated head")
         yield SetupWire(port, port), None
         return
-    with (factory_new_head() if head is None else configured_head(head)) as (device, hand):
+    emulated = factory_new_head(new or DEFAULT_HEAD) if head is None else configured_head(head)
+    with emulated as (device, hand):
         yield SetupWire(device, "the emulated head"), hand
 
 

@@ -2,7 +2,7 @@
 time, each explained in one line:
 
   1. find what answers, at every baud rate on both protocols (colliding replies: several servos
-     at one ID, set up one at a time);
+     at one ID, at any ID and rate, set up one at a time; 1.0 and 2.0 servos together refused);
   2. the IDs (pan 1, tilt 2) and one baud rate (1 Mbps), written with torque off and read back;
   3. which servo is pan and each joint's direction: the user turns the head left, then up;
   4. the zero: straight ahead and level;
@@ -25,7 +25,7 @@ from . import checks, config_out, identify, measure
 from .answers import Question
 from .find_limits import StopSearch, measure_ranges
 from .trial_move import trial_move
-from .wire import SetupWire
+from .wire import SetupWire, baud_rates
 
 DEFAULT_BAUD_RATE = 1_000_000
 DEFAULT_PAN_ID, DEFAULT_TILT_ID = 1, 2
@@ -74,8 +74,9 @@ def run_setup(wire: SetupWire, options: SetupOptions, ask, say: Callable[[str], 
 def _steps(wire: SetupWire, options: SetupOptions, ask, say, confirm_again: bool) -> SetupResult:
     say(f"Step 1/{STEPS}: looking for servos on {wire.where} at every baud rate, Protocol 2.0 and 1.0 ...")
     survey = wire.survey(say)
+    protocol = survey.protocol(wire.where)
     say(f"Step 2/{STEPS}: the servos' IDs and baud rate (written with torque off, then read back).")
-    targets = _ask_targets(ask)
+    targets = _ask_targets(ask, protocol)
     servos = identify.place_servos(wire, survey, targets, ask, say)
     say(f"Step 3/{STEPS}: which servo is pan and which way each turns (torque is off: turn the head by hand).")
     axes = identify.pan_first(wire, identify.find_axes(wire, servos, ask, say), targets, say)
@@ -88,7 +89,8 @@ def _steps(wire: SetupWire, options: SetupOptions, ask, say, confirm_again: bool
             f"(limits {options.margin_deg:g} deg inside).")
     else:
         say(f"Step 5/{STEPS}: the range from the mechanical stops: each joint moves slowly into each of them "
-            f"at limited current (keep clear of the head; limits {options.margin_deg:g} deg inside).")
+            f"at limited {'current' if protocol == 2 else 'torque'} (keep clear of the head; limits "
+            f"{options.margin_deg:g} deg inside).")
     joints = confirmed_range(wire, joints, options, ask, say, confirm_again)
     # the last questions before anything is written: Ctrl-C at any of them leaves no file
     trial = ask(Question("trial_move", "After writing, move the head a few degrees as a test? [Y/n]", "y"),
@@ -98,7 +100,7 @@ def _steps(wire: SetupWire, options: SetupOptions, ask, say, confirm_again: bool
     say(f"Step 6/{STEPS}: writing {options.out}.")
     models = tuple(j.servo.model or "?" for j in joints)
     text = config_out.render(options.port, targets.baud_rate, joints, models,
-                             options.today or datetime.date.today())
+                             options.today or datetime.date.today(), protocol)
     head, backup = config_out.write_config(options.out, text, options.force)
     say(f"  wrote {options.out}" + (f" (the old one kept at {backup})" if backup else ""))
     status = None
@@ -109,9 +111,10 @@ def _steps(wire: SetupWire, options: SetupOptions, ask, say, confirm_again: bool
     return SetupResult(head, options.out, backup, status)
 
 
-def _ask_targets(ask) -> identify.Targets:
+def _ask_targets(ask, protocol: int) -> identify.Targets:
+    rates = baud_rates(protocol)
     baud = ask(Question("baud_rate", f"Baud rate for the bus [{DEFAULT_BAUD_RATE}]:", str(DEFAULT_BAUD_RATE)),
-               checks.baud_rate)
+               lambda text: checks.baud_rate(text, rates))
     pan_id = ask(Question("pan_id", f"ID of the pan servo [{DEFAULT_PAN_ID}]:", str(DEFAULT_PAN_ID)), checks.servo_id)
     default_tilt = DEFAULT_TILT_ID if pan_id != DEFAULT_TILT_ID else DEFAULT_PAN_ID
     tilt_id = ask(Question("tilt_id", f"ID of the tilt servo [{default_tilt}]:", str(default_tilt)),

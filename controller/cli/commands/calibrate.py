@@ -32,8 +32,6 @@ def run(args: argparse.Namespace) -> int:
     from ...setup.session import answers_for, wizard_wire
 
     head = load_head_config(args)
-    if int(head.bus.protocol) != 2:
-        raise UsageError(f"{args.config}: `pantilt calibrate` works on Protocol 2.0 (X-series) heads; this bus is 1.0")
     both = not (args.zero or args.limits)
     assert head.source is not None          # --config is required: it came from a file
     options = CalibrateOptions(out=args.out or head.source, zero=args.zero or both, limits=args.limits or both,

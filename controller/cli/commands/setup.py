@@ -2,14 +2,15 @@
 head step by step (controller/setup/wizard.py): find the servos, give them IDs and a baud rate,
 tell pan from tilt and their directions, the zero and the range by hand, write the configuration,
 a test move and the status. `--answers FILE` (`-`: standard input) answers every step from a YAML
-file; --sim runs it on an emulated factory-new head (whose hand the answers can move)."""
+file; --sim runs it on an emulated factory-new head (whose hand the answers can move): the packaged
+configuration's servos, or those of --config FILE (e.g. config/ax12_head.yaml, Protocol 1.0)."""
 from __future__ import annotations
 
 import argparse
 
 from ...errors import UsageError
 from ..status_table import status_table
-from .common import SIMULATED_NOTE, add_bus_arguments, positive_float
+from .common import SIMULATED_NOTE, add_bus_arguments, load_head_config, positive_float
 from .setup_flags import add_find_limits_arguments, stop_search
 
 DEFAULT_OUT = "pantilt-head.yaml"
@@ -17,6 +18,9 @@ DEFAULT_OUT = "pantilt-head.yaml"
 
 def configure(parser: argparse.ArgumentParser) -> None:
     add_bus_arguments(parser)
+    parser.add_argument("--config", metavar="FILE",
+                        help="with --sim: the head to emulate, factory-new (its servos' models and protocol; "
+                             "default: the packaged configuration's two XM430-W350)")
     parser.add_argument("--out", metavar="FILE", default=DEFAULT_OUT,
                         help=f"the configuration to write (default: {DEFAULT_OUT})")
     parser.add_argument("--force", action="store_true",
@@ -36,11 +40,14 @@ def run(args: argparse.Namespace) -> int:
     if not args.sim and args.port is None:
         raise UsageError("give the bus: --port PATH (the serial adapter, e.g. /dev/ttyUSB0) or --sim (an "
                          "emulated head out of the box)")
+    if args.config is not None and not args.sim:
+        raise UsageError("--config: only with --sim (the head to emulate); on a real bus the setup finds the servos")
     check_writable(args.out, args.force)     # before any servo is touched
+    emulated = load_head_config(args) if args.config is not None else None
     say = lambda text: print(text, flush=True)
     options = SetupOptions(port="sim" if args.sim else args.port, out=args.out, force=args.force,
                            margin_deg=args.margin_deg, find_limits=stop_search(args))
-    with wizard_wire(args.port, args.sim) as (wire, hand):
+    with wizard_wire(args.port, args.sim, new=emulated) as (wire, hand):
         if args.sim:
             say(f"pantilt: {SIMULATED_NOTE}")
         answers = answers_for(args.answers, ANSWER_KEYS, hand, say)

@@ -117,7 +117,9 @@ def run(args: argparse.Namespace) -> int:
         print(bus.port_path, flush=True)
         if camera is not None:
             print(camera.start().url, flush=True)
-        servos = ", ".join(f"{j.name} ID {1 if args.factory_new else j.servo_id} {j.model}" for j in head.joints)
+        shared_id = 1 if args.factory_new else args.collide
+        servos = ", ".join(f"{j.name} ID {j.servo_id if shared_id is None else shared_id} {j.model}"
+                           for j in head.joints)
         print(f"pantilt sim: serving {servos} on {bus.port_path}"
               + (f" (link {args.link})" if linked else "") + "; Ctrl-C to stop", file=sys.stderr, flush=True)
         while not stop.wait(0.5):
