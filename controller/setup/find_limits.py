@@ -103,7 +103,8 @@ def _push(wire: SetupWire, joint: JointSetup, sign: int, search: StopSearch, dri
         last = sample
         if still >= search.stall_samples:
             port.write(sid, "Goal Position", sample.ticks)        # stop pushing
-            return _angle_deg(joint, sample.ticks)
+            # the stop lies within half a tick of the reading: take the side towards the zero
+            return _angle_deg(joint, sample.ticks) - sign * 0.5 / scale_of(joint.servo.model).ticks_per_deg
         if abs(sample.ticks - goal) <= 1:
             side = "positive" if sign > 0 else "negative"
             raise BusError(f"{joint.name} (servo {sid}): no mechanical stop {side} of where it started "

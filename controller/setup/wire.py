@@ -55,8 +55,9 @@ class Survey:
         kinds = {s.protocol for s in self.found + self.colliding}
         if len(kinds) > 1:
             one, two = ([s.text() for s in self.found + self.colliding if s.protocol == p] for p in (1, 2))
-            raise BusError(f"Protocol 1.0 and 2.0 servos on one bus ({'; '.join(one)}; {'; '.join(two)}) on "
-                           f"{where}: pantilt drives one protocol a bus; connect two servos of one kind only")
+            raise BusError(f"Protocol 1.0 and 2.0 servos share {where} ({'; '.join(one)}; {'; '.join(two)}): "
+                           "pantilt drives one protocol a bus; connect two servos of one kind only, then run "
+                           "`pantilt setup` again")
         return kinds.pop() if kinds else 2
 
 

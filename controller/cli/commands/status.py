@@ -1,6 +1,8 @@
 """`pantilt status [--json]`: each joint's servo: model, torque, angle, velocity, temperature,
 voltage, hardware error status by name, operating mode, Bus Watchdog state, the servo's position
-limits (in joint degrees), fault counters. Reads only; changes nothing.
+limits (in joint degrees), fault counters. Reads only; changes nothing. On the embedded emulator
+(`port: sim`, --sim) a line on stderr says so, the words move-to prints (stdout keeps the table
+or the JSON document).
 
 Exit code 0 when both servos answer as configured and report no hardware error, 1 otherwise. An
 expired watchdog and position limits that differ from the configuration are notes (the next move
@@ -17,7 +19,7 @@ import sys
 from ...errors import PantiltError
 from ..status_table import status_table
 from . import remote
-from .common import add_bus_arguments, add_config_argument, load_head_config
+from .common import add_bus_arguments, add_config_argument, load_head_config, simulated_note
 from .remote import add_remote_argument, check_local_flags
 
 
@@ -35,6 +37,8 @@ def run(args: argparse.Namespace) -> int:
     from ...runtime.head import Head
 
     head = load_head_config(args)
+    if simulated_note(head):
+        print(simulated_note(head), file=sys.stderr, flush=True)
     try:
         with Head.open(head) as api_head:
             status = api_head.status()
