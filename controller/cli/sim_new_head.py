@@ -19,6 +19,7 @@ import argparse
 import os
 from dataclasses import dataclass
 
+from pantilt.dynamixel.models import units_of
 from pantilt.sim.factory_new import collide, factory_new
 from pantilt.sim.hand import Hand, ticks_per_deg
 from pantilt.sim.hand_socket import HandServer
@@ -86,14 +87,26 @@ def new_head_config(args: argparse.Namespace, head: HeadConfig) -> HeadConfig:
     """The head to build the emulator from: at the factory baud rate with --factory-new."""
     if args.hand and os.path.lexists(args.hand):
         raise UsageError(f"--hand {args.hand}: exists; refusing to replace it (remove it or choose another path)")
-    ids = {joint.servo_id for joint in head.joints}
+    models = {joint.servo_id: joint.model for joint in head.joints}
     for stop in args.hard_stop:
-        if stop.servo_id not in ids:
+        if stop.servo_id not in models:
             raise UsageError(f"--hard-stop {stop.servo_id}:...: no servo with ID {stop.servo_id} in the "
-                             f"configuration (IDs: {sorted(ids)})")
+                             f"configuration (IDs: {sorted(models)})")
+        half_deg = _half_range_deg(models[stop.servo_id])
+        if max(-stop.min_deg, stop.max_deg) > half_deg:
+            raise UsageError(f"--hard-stop {stop.servo_id}:{stop.min_deg:g}:{stop.max_deg:g}: outside "
+                             f"{models[stop.servo_id]}'s -{half_deg:g}..+{half_deg:g} deg from its centre tick")
     if args.factory_new and args.collide is not None:
         raise UsageError("--collide: not with --factory-new (which puts every servo at ID 1 already)")
     return head.with_bus(baud_rate=factory_baud_rate(head)) if args.factory_new else head
+
+
+def _half_range_deg(model: str) -> float:
+    """Half a model's position range, deg (X-series and MX 180, AX 150)."""
+    units = units_of(model)
+    count = units.max_ticks - units.min_ticks + 1
+    full_turn = abs(count / units.ticks_per_deg - 360.0) < 1.0
+    return round((count if full_turn else count - 1) / units.ticks_per_deg / 2, 1)
 
 
 def prepare_new_head(args: argparse.Namespace, head: HeadConfig, bus) -> HandServer | None:
