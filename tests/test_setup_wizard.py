@@ -356,3 +356,34 @@ def test_a_port_that_is_not_there_is_one_line_and_exit_1(tmp_path):
     error, = result.stderr.splitlines()
     assert error.startswith(f"pantilt setup: error: cannot open port {tmp_path / 'ttyUSB9'}: no such device"), error
     assert not (tmp_path / "head.yaml").exists()
+
+
+def test_docs_list_the_steps_the_wizard_prints(tmp_path, shared_sim):
+    """docs/setup.md's numbered steps are the wizard's `Step N/M` lines, as many and in order."""
+    import re
+    from pathlib import Path
+
+    result = run_in_process("setup", "--sim", "--answers", write_answers(tmp_path / "a.yaml", ANSWERS),
+                            "--out", tmp_path / "head.yaml")
+    assert result.returncode == 0, result.stderr
+    printed = re.findall(r"^Step (\d+)/(\d+): ", result.stdout, re.MULTILINE)
+    total = int(printed[0][1])
+    assert [int(n) for n, _ in printed] == list(range(1, total + 1)) and {m for _, m in printed} == {str(total)}
+    doc = (Path(__file__).parent.parent / "docs" / "setup.md").read_text()
+    listed = re.findall(r"^(\d+)\. \*\*", doc.split("## Answers from a file")[0], re.MULTILINE)
+    assert [int(n) for n in listed] == list(range(1, total + 1)), listed
+    assert f"its {total} steps as `Step N/{total}`" in doc
+
+
+def test_status_on_the_emulator_says_so_in_one_line_on_stderr(virtual_sim):
+    moved = run_in_process("move-to", "--sim", "--pan", "5", "--tilt", "0")
+    note = moved.stdout.splitlines()[0]
+    assert moved.returncode == 0 and note == "pantilt: on the embedded simulated bus (port: sim), not a real head"
+    table = run_in_process("status", "--sim")
+    assert table.returncode == 0, table.stderr
+    # the note first, once; then status's own notes (a new emulator's position limits are its own)
+    assert table.stderr.splitlines()[0] == note and table.stderr.count(note) == 1 and note not in table.stdout
+    assert table.stdout.startswith("bus sim")
+    document = run_in_process("status", "--json")           # the packaged configuration: port sim
+    assert document.returncode == 0 and document.stderr.splitlines()[0] == note
+    assert json.loads(document.stdout)["ok"] is True
