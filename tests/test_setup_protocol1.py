@@ -314,3 +314,29 @@ def test_a_bus_of_a_protocol1_and_a_protocol2_servo_is_refused_naming_both(tmp_p
 def test_pantilt_sim_refuses_hard_stops_outside_an_ax12s_range(tmp_path):
     result = run_in_process("sim", "--config", AX12, "--hard-stop", "1:-160:40")
     assert result.returncode == 2 and "--hard-stop 1:-160:40: outside AX-12A's" in result.stderr, result.stderr
+
+
+def test_ctrl_c_while_an_ax12_pushes_into_a_stop_puts_its_torque_back_and_writes_nothing(tmp_path, monkeypatch,
+                                                                                        capsys):
+    from pantilt.controller.setup import stop_drives
+
+    real_sample, samples = stop_drives.TorqueDrive.sample, []
+
+    def sample_then_ctrl_c(drive, last):
+        samples.append(drive.sid)
+        if len(samples) == 40:            # pushing the pan servo towards its positive stop
+            raise KeyboardInterrupt
+        return real_sample(drive, last)
+
+    monkeypatch.setattr(stop_drives.TorqueDrive, "sample", sample_then_ctrl_c)
+    with sim_factory.virtual_sim(sim_factory.VirtualSim(prepare=stops_for("AX-12A"))) as sim:
+        code = app.main(["setup", "--sim", "--config", str(AX12), "--find-limits",
+                         "--answers", write_answers(tmp_path / "a.yaml", STOP_ANSWERS),
+                         "--out", str(tmp_path / "head.yaml")])
+    assert code == 130, capsys.readouterr().err
+    assert not (tmp_path / "head.yaml").exists()
+    pan = sim.buses[0].servos[0]
+    assert torque_within_the_cap(pan.write_log, int(30 / 100 * 1023))     # it had started pushing
+    for servo in sim.buses[0].servos:
+        assert servo.read_register("Torque Enable") == 0
+        assert (servo.read_register("Max Torque"), servo.read_register("Torque Limit")) == (1023, 1023)

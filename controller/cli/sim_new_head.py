@@ -5,10 +5,10 @@ hand to turn it (for `pantilt setup` in CI, or to try the wizard without servos)
 (X-series and MX on 1.0 firmware 57600, AX-12A/18A 1 Mbps), their replies colliding when several
 answer (`pantilt.sim.factory_new`); it implies --match-baud (a servo hears only its own baud rate,
 which the setup changes). --collide ID puts every configured servo at ID ID instead, each at the
-configured baud rate (two servos set up alike elsewhere), replies colliding too. --hand PATH serves a Unix socket of
-JSON-lines commands that turn a servo whose torque is off or unplug it, naming the servo by its
-joint in the configuration (`pantilt.sim.hand`): `{"joint": "pan", "turn_deg": 30}`,
-`{"joint": "tilt", "plug": false}`. --hard-stop ID:MIN_DEG:MAX_DEG (repeatable) puts mechanical
+configured baud rate (two servos set up alike elsewhere), replies colliding too. --hand PATH
+serves a Unix socket of JSON-lines commands that turn a servo whose torque is off or unplug it,
+naming the servo by its joint in the configuration (`pantilt.sim.hand`): `{"joint": "pan",
+"turn_deg": 30}`, `{"joint": "tilt", "plug": false}`. --hard-stop ID:MIN_DEG:MAX_DEG (repeatable) puts mechanical
 stops on servo ID's shaft at those degrees of its own position from its centre tick (2048 on
 X-series and MX, 512 on AX): driven into one, the servo stalls (the emulator's load model:
 `set_hard_stops`).
