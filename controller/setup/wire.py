@@ -4,9 +4,9 @@ ends the wizard (Ctrl-C, a fault, bad input) leaves their torque off.
 
 Both protocols are set up: X-series (2.0: ID 1 at 57600 out of the box) and AX / MX on 1.0
 firmware (AX-12A: ID 1 at 1 Mbps, MX: ID 1 at 57600). Several servos answering as one ID, at any
-ID and baud rate, garble each other's replies: on 2.0 the broadcast PING brings back bytes that
-frame no reply, and then each ID is pinged on its own to find the one they share; on 1.0 every ID
-is pinged anyway, and the garbled one is the shared one.
+ID and baud rate, garble each other's replies: on 2.0 the factory ID is pinged on its own at every
+rate, and when the broadcast PING brings back bytes that frame no reply, every other ID too, to
+find the one they share; on 1.0 every ID is pinged anyway, and the garbled one is the shared one.
 """
 from __future__ import annotations
 
@@ -117,14 +117,13 @@ class SetupWire:
         self._let_go(here)
 
     def _shared_id(self, baud: int, protocol: int, clean: set[int], garbled: list) -> Placed | None:
-        """The ID several servos answer as at `baud`, if replies came back garbled there (module
-        docstring); on 2.0 the factory ID is asked first, the others only if it is not the one."""
-        if not garbled:
-            return None
+        """The ID several servos answer as at `baud` (module docstring). On 2.0 the factory ID is
+        asked on its own at every rate (a collision there may garble the broadcast's bytes beyond
+        recognition), the others only when the broadcast brought back bytes that framed nothing."""
         if protocol == 2:
-            port = self.at(baud, protocol)
+            port, noisy = self.at(baud, protocol), bool(garbled)
             garbled = port.garbled_ids([FACTORY_ID] if FACTORY_ID not in clean else [])
-            if not garbled:
+            if not garbled and noisy:
                 garbled = port.garbled_ids([i for i in PROTOCOL2_IDS if i not in clean and i != FACTORY_ID])
         return next((Placed(sid, baud, None, protocol) for sid in garbled
                      if self.collides(Placed(sid, baud, None, protocol))), None)
