@@ -340,3 +340,30 @@ def test_ctrl_c_while_an_ax12_pushes_into_a_stop_puts_its_torque_back_and_writes
     for servo in sim.buses[0].servos:
         assert servo.read_register("Torque Enable") == 0
         assert (servo.read_register("Max Torque"), servo.read_register("Torque Limit")) == (1023, 1023)
+
+
+def test_ax12_servos_set_up_before_are_moved_in_place(tmp_path):
+    """One AX-12A at ID 2, 57600 baud, the other at ID 1, 1 Mbps (in the way of the pan ID): parked,
+    then both at 1 and 2, 1 Mbps (Baud Rate 1), read back."""
+    from pantilt.controller.setup.answers import FileAnswers
+    from pantilt.controller.setup.emulator import hand_action
+    from pantilt.controller.setup.wire import SetupWire
+    from pantilt.controller.setup.wizard import ANSWER_KEYS, SetupOptions, run_setup
+    from pantilt.sim.hand import Hand
+    from pantilt.sim.servo1 import ServoSpec1
+    from pantilt.sim.virtual import VirtualBus
+
+    bus = VirtualBus([ServoSpec1(2, "AX-12A"), ServoSpec1(1, "AX-12A")], baud_rate=57600, match_baud=True)
+    bus.servos[1].write_register("Baud Rate", 1)                   # 1 Mbps
+    answers = {key: value for key, value in ANSWERS.items() if key not in ("pan_alone", "tilt_connected")}
+    text = "".join(f"{key}: {json.dumps(value)}\n" for key, value in dict(answers, trial_move="n").items())
+    with bus:
+        ask = FileAnswers("a.yaml", text, ANSWER_KEYS, hand_action(Hand(bus, ("pan", "tilt")))).ask
+        said: list[str] = []
+        result = run_setup(SetupWire(bus, "the bus"), SetupOptions(port="/dev/ttyX", out=str(tmp_path / "h.yaml")),
+                           ask, said.append)
+        assert [sdk_read(bus, 1_000_000, servo_id, BAUD_ADDRESS) for servo_id in (1, 2)] == [1, 1]
+    assert any("parked at ID 200" in line for line in said), said
+    assert [servo.servo_id for servo in bus.servos] == [1, 2]
+    assert (result.config.pan.servo_id, result.config.tilt.servo_id) == (1, 2)
+    assert int(result.config.bus.protocol) == 1 and result.status is None

@@ -171,3 +171,29 @@ def test_pantilt_sim_hard_stop_stalls_the_servo_there():
         assert proc.wait(timeout=20) == 0
         proc.stdout.close()
         proc.stderr.close()
+
+
+def test_new_protocol1_servos_ship_at_id_1_at_their_models_rates():
+    """e-Manual: AX-12A ID 1 at 1 Mbps (Baud Rate 1), MX-28 on 1.0 firmware ID 1 at 57600 (34); read
+    by the SDK's Protocol 1.0 PacketHandler, each heard only at its own rate (so they do not collide)."""
+    from dynamixel_sdk import PacketHandler
+
+    from pantilt.drivers.transport import open_link
+    from pantilt.sim.servo1 import ServoSpec1
+
+    with factory_new(VirtualBus([ServoSpec1(1, "AX-12A"), ServoSpec1(2, "MX-28")], match_baud=True)) as bus:
+        for baud_rate, model_number, baud_value in [(1_000_000, 12, 1), (57600, 29, 34)]:
+            link = open_link(bus, baud_rate, protocol=1)
+            try:
+                handler = PacketHandler(1.0)
+                assert handler.ping(link.port, 1)[:2] == (model_number, COMM_SUCCESS)
+                assert handler.read1ByteTxRx(link.port, 1, 4)[:2] == (baud_value, COMM_SUCCESS)   # Baud Rate
+            finally:
+                link.close()
+        ax = bus.servos[0]
+        ax.write_register("Baud Rate", 34)                   # now both at ID 1, 57600: garbled
+        link = open_link(bus, 57600, protocol=1)
+        try:
+            assert PacketHandler(1.0).ping(link.port, 1)[1] != COMM_SUCCESS
+        finally:
+            link.close()
