@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from pantilt.drivers.units import SPEED_CW_BIT, SPEED_MAGNITUDE_MASK
 from pantilt.dynamixel.models import units_of
 
 from ..errors import UsageError
@@ -24,8 +25,7 @@ from .ticks import scale_of
 
 CURRENT_BASED_POSITION_MODE = 5
 PROFILE_ACCELERATION = 10          # 214.577 rev/min^2 a unit: a gentle start against a stop
-FULL_TORQUE_UNITS = 1023           # Torque Limit / Max Torque / Present Load of a 1.0 servo: 100 %
-SIGN_BIT_1 = 0x400                 # 1.0 Present Speed / Present Load: bit 10 = clockwise (e-Manual)
+FULL_TORQUE_UNITS = 1023           # Torque Limit / Max Torque / Present Load of a 1.0 servo: 100 % (e-Manual)
 
 
 @dataclass(frozen=True)
@@ -36,8 +36,9 @@ class Sample:
 
 
 def sign_magnitude(raw: int) -> int:
-    """A 1.0 Present Speed / Present Load value, signed (bit 10 = clockwise = negative)."""
-    return -(raw & 0x3FF) if raw & SIGN_BIT_1 else raw & 0x3FF
+    """A 1.0 Present Speed / Present Load value, signed (bit 10 = clockwise = negative; the same
+    layout on both registers, `drivers.units`)."""
+    return -(raw & SPEED_MAGNITUDE_MASK) if raw & SPEED_CW_BIT else raw & SPEED_MAGNITUDE_MASK
 
 
 class CurrentDrive:
