@@ -197,3 +197,38 @@ def test_new_protocol1_servos_ship_at_id_1_at_their_models_rates():
             assert PacketHandler(1.0).ping(link.port, 1)[1] != COMM_SUCCESS
         finally:
             link.close()
+
+
+@pytest.mark.slow
+@pytest.mark.contract
+def test_pantilt_sim_hard_stop_stalls_an_ax12_there_its_load_at_the_torque_limit():
+    """AX-12A (e-Manual): 1023 ticks over 300 deg, centre 512; Goal Position 30, Moving Speed 32,
+    Torque Limit 34, Present Position 36, Present Load 40 (sign-magnitude), Moving 46."""
+    import time
+
+    from dynamixel_sdk import PacketHandler
+
+    ax_ticks_per_deg = 1023 / 300
+    config = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "config", "ax12_head.yaml")
+    proc = subprocess.Popen([sys.executable, "-m", "pantilt.controller", "sim", "--config", config,
+                             "--hard-stop", "1:-30:40"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        pty = proc.stdout.readline().strip()
+        with SdkClient(pty) as sdk:
+            sdk.ph = PacketHandler(1.0)
+            assert sdk.ph.write2ByteTxRx(sdk.port, 1, 34, 300) == (COMM_SUCCESS, 0)        # Torque Limit: 29 %
+            assert sdk.ph.write2ByteTxRx(sdk.port, 1, 32, 100) == (COMM_SUCCESS, 0)        # Moving Speed
+            assert sdk.ph.write1ByteTxRx(sdk.port, 1, 24, 1) == (COMM_SUCCESS, 0)          # Torque Enable
+            sdk.ph.write2ByteTxRx(sdk.port, 1, 30, 512 + round(90 * ax_ticks_per_deg))       # past the stop
+            deadline = time.monotonic() + 30
+            while sdk.ph.read1ByteTxRx(sdk.port, 1, 46)[0] and time.monotonic() < deadline:   # Moving
+                time.sleep(0.05)
+            position, comm, _ = sdk.ph.read2ByteTxRx(sdk.port, 1, 36)
+            assert comm == COMM_SUCCESS and position == pytest.approx(512 + 40 * ax_ticks_per_deg, abs=1)
+            load, _, _ = sdk.ph.read2ByteTxRx(sdk.port, 1, 40)
+            assert 0.8 * 300 <= (load & 0x3FF) <= 300 and not load & 0x400           # counter-clockwise, capped
+    finally:
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=20) == 0
+        proc.stdout.close()
+        proc.stderr.close()
