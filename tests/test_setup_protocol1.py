@@ -8,7 +8,6 @@ The expected values are the e-Manual's, not the wizard's: AX-12A 1023 ticks over
 read back with the SDK's own Protocol 1.0 PacketHandler, an independent client of the emulator."""
 from __future__ import annotations
 
-import io
 import json
 import re
 from pathlib import Path
@@ -17,6 +16,7 @@ import pytest
 import yaml
 from cli_run import run_in_process
 from dynamixel_sdk import COMM_SUCCESS, PacketHandler
+from setup_dialogue import holding, interrupted_at, questions_in, typed
 
 from pantilt.controller.cli import app
 from pantilt.controller.runtime import sim_factory
@@ -236,36 +236,16 @@ def test_bad_flags_of_a_protocol1_setup_are_one_line(tmp_path):
     assert not (tmp_path / "head.yaml").exists()
 
 
-class InterruptedInput(io.StringIO):
-    """A terminal whose user types `lines`, then presses Ctrl-C at the next question."""
-
-    def readline(self, *args):
-        line = super().readline(*args)
-        if not line:
-            raise KeyboardInterrupt
-        return line
-
-
 TYPED = ["", "", "", "hand tilt unplug", "", "hand tilt plug", "", "hand pan 20", "", "hand tilt 15", "",
          "hand pan -10, tilt -27", "", "hand pan 100", "", "hand pan -190", "", "hand tilt 70", "",
          "hand tilt -100", "", "y", "y", "hand pan 90, tilt 30", ""]
-QUESTIONS = sum(1 for line in TYPED if not line.startswith("hand "))
+QUESTIONS = questions_in(TYPED)
 
 
 @pytest.mark.parametrize("answered", range(QUESTIONS))
 def test_ctrl_c_at_any_question_on_an_ax12_head_leaves_torque_off_and_writes_nothing(tmp_path, monkeypatch, capsys,
                                                                                       answered):
-    def holding(bus):
-        for servo in bus.servos:
-            servo.write_register("Torque Enable", 1)
-
-    lines, asked = [], 0
-    for line in TYPED:
-        if not line.startswith("hand ") and asked == answered:
-            break
-        asked += 0 if line.startswith("hand ") else 1
-        lines.append(line)
-    monkeypatch.setattr("sys.stdin", InterruptedInput("".join(f"{line}\n" for line in lines)))
+    monkeypatch.setattr("sys.stdin", interrupted_at(TYPED, answered))
     with sim_factory.virtual_sim(sim_factory.VirtualSim(prepare=holding)) as sim:
         code = app.main(["setup", "--sim", "--config", str(AX12), "--out", str(tmp_path / "head.yaml")])
     err = capsys.readouterr().err
@@ -278,7 +258,7 @@ def test_ctrl_c_at_any_question_on_an_ax12_head_leaves_torque_off_and_writes_not
 def test_the_whole_typed_dialogue_on_an_ax12_head_ends_in_a_configuration(tmp_path, shared_sim, monkeypatch):
     """TYPED answers every question (the Ctrl-C test's premise)."""
     result = run_in_process("setup", "--sim", "--config", AX12, "--out", tmp_path / "head.yaml",
-                            stdin="".join(f"{line}\n" for line in TYPED))
+                            stdin=typed(TYPED))
     assert result.returncode == 0, result.stderr
     assert yaml.safe_load((tmp_path / "head.yaml").read_text())["bus"]["protocol"] == 1.0
 

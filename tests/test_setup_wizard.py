@@ -7,12 +7,12 @@ starting tick 2048 of the packaged configuration), not from the wizard's code: t
 turned_deg * 4096 / 360 (X-series, README's ticks table)."""
 from __future__ import annotations
 
-import io
 import json
 
 import pytest
 import yaml
 from cli_run import run_in_process
+from setup_dialogue import holding, interrupted_at, questions_in, typed
 
 from pantilt.controller.cli import app
 from pantilt.controller.runtime import sim_factory
@@ -139,25 +139,11 @@ def test_a_nonsense_answer_in_a_file_is_its_line_and_exit_2(tmp_path, shared_sim
         assert torque_of(shared_sim) == [0, 0]
 
 
-class InterruptedInput(io.StringIO):
-    """A terminal whose user types `lines`, then presses Ctrl-C at the next question."""
-
-    def readline(self, *args):
-        line = super().readline(*args)
-        if not line:
-            raise KeyboardInterrupt
-        return line
-
-
 # The whole dialogue typed at a terminal (with the emulated hand's `hand ...` lines), nonsense included.
 TYPED = ["fast", "", "", "0", "", "hand tilt unplug", "", "hand tilt plug", "", "hand pan 20", "", "hand tilt 15", "",
          "hand pan -10, tilt -27", "", "hand pan 100", "", "hand pan -190", "", "hand tilt 70", "", "hand tilt -100",
          "", "sure", "y", "", "hand pan 90, tilt 30", "now", ""]
-QUESTIONS = sum(1 for line in TYPED if not line.startswith("hand "))   # each line not `hand` answers one
-
-
-def typed(lines) -> str:
-    return "".join(f"{line}\n" for line in lines)
+QUESTIONS = questions_in(TYPED)
 
 
 def test_a_user_answering_nonsense_at_a_terminal_is_asked_again(tmp_path, shared_sim):
@@ -175,17 +161,7 @@ def test_a_user_answering_nonsense_at_a_terminal_is_asked_again(tmp_path, shared
 @pytest.mark.parametrize("answered", range(QUESTIONS))
 def test_ctrl_c_at_any_step_leaves_torque_off_and_writes_nothing(tmp_path, monkeypatch, capsys, answered):
     """The emulated servos start with torque on (a head left holding); Ctrl-C at question N."""
-    def holding(bus):
-        for servo in bus.servos:
-            servo.write_register("Torque Enable", 1)
-
-    lines, asked = [], 0
-    for line in TYPED:
-        if not line.startswith("hand ") and asked == answered:
-            break
-        asked += 0 if line.startswith("hand ") else 1
-        lines.append(line)
-    monkeypatch.setattr("sys.stdin", InterruptedInput(typed(lines)))
+    monkeypatch.setattr("sys.stdin", interrupted_at(TYPED, answered))
     with sim_factory.virtual_sim(sim_factory.VirtualSim(prepare=holding)) as sim:
         code = app.main(["setup", "--sim", "--out", str(tmp_path / "head.yaml")])
     err = capsys.readouterr().err
@@ -309,10 +285,6 @@ def test_ctrl_c_while_scanning_or_moving_leaves_torque_off(tmp_path, monkeypatch
         if len(scans) == 5:              # 9600 (2.0, 1.0), 57600 (2.0, 1.0), then at 115200
             raise KeyboardInterrupt
         return real_scan(port, *args, **kwargs)
-
-    def holding(bus):
-        for servo in bus.servos:
-            servo.write_register("Torque Enable", 1)
 
     monkeypatch.setattr(wire.SetupPort, "who_answers", scan_then_ctrl_c)
     with sim_factory.virtual_sim(sim_factory.VirtualSim(prepare=holding)) as sim:

@@ -27,13 +27,14 @@ from pantilt.sim.hand_socket import HandServer
 from ..errors import UsageError
 from ..settings.model import HeadConfig
 from ..setup.emulator import factory_baud_rate
+from .commands.common import servo_id
 
 
 def add_new_head_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--factory-new", action="store_true",
                         help="every configured servo as shipped: ID 1 at its factory baud rate (X-series and MX "
                              "57600, AX 1000000), replies colliding when several answer (for `pantilt setup`)")
-    parser.add_argument("--collide", type=_servo_id, metavar="ID",
+    parser.add_argument("--collide", type=servo_id, metavar="ID",
                         help="every configured servo at ID ID, at the configured baud rate (two servos set up "
                              "alike), replies colliding (for `pantilt setup`)")
     parser.add_argument("--hand", metavar="PATH",
@@ -43,16 +44,6 @@ def add_new_head_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--hard-stop", type=hard_stop, action="append", default=[], metavar="ID:MIN_DEG:MAX_DEG",
                         help="mechanical stops of servo ID at MIN_DEG and MAX_DEG of its position from its centre "
                              "tick (repeatable): driven into one it stalls, its current rising (for --find-limits)")
-
-
-def _servo_id(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if not 0 <= value <= 252:
-        raise argparse.ArgumentTypeError(f"expected a servo ID 0..252, got {text!r}")
-    return value
 
 
 @dataclass(frozen=True)

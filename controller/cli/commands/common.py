@@ -97,6 +97,17 @@ def finite_float(text: str) -> float:
     return _flag_number(text, numbers.FINITE)
 
 
+def servo_id(text: str) -> int:
+    """A Dynamixel ID flag or argument: 0..252."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 0 <= value <= 252:
+        raise argparse.ArgumentTypeError(f"expected a servo ID 0..252, got {text!r}")
+    return value
+
+
 def positive_float(text: str) -> float:
     """argparse type: a finite float > 0."""
     return _flag_number(text, numbers.POSITIVE)

@@ -3,21 +3,11 @@ from __future__ import annotations
 
 import argparse
 
-from .common import add_bus_arguments, add_config_argument, load_head_config, simulated_note
-
-
-def _servo_id(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if not 0 <= value <= 252:
-        raise argparse.ArgumentTypeError(f"expected a servo ID 0..252, got {text!r}")
-    return value
+from .common import add_bus_arguments, add_config_argument, load_head_config, servo_id, simulated_note
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("servo_id", type=_servo_id, metavar="ID", help="Dynamixel ID of the servo")
+    parser.add_argument("servo_id", type=servo_id, metavar="ID", help="Dynamixel ID of the servo")
     add_config_argument(parser)
     add_bus_arguments(parser)
 
