@@ -7,12 +7,12 @@ starting tick 2048 of the packaged configuration), not from the wizard's code: t
 turned_deg * 4096 / 360 (X-series, README's ticks table)."""
 from __future__ import annotations
 
-import io
 import json
 
 import pytest
 import yaml
 from cli_run import run_in_process
+from setup_dialogue import holding, interrupted_at, questions_in, typed
 
 from pantilt.controller.cli import app
 from pantilt.controller.runtime import sim_factory
@@ -139,25 +139,11 @@ def test_a_nonsense_answer_in_a_file_is_its_line_and_exit_2(tmp_path, shared_sim
         assert torque_of(shared_sim) == [0, 0]
 
 
-class InterruptedInput(io.StringIO):
-    """A terminal whose user types `lines`, then presses Ctrl-C at the next question."""
-
-    def readline(self, *args):
-        line = super().readline(*args)
-        if not line:
-            raise KeyboardInterrupt
-        return line
-
-
 # The whole dialogue typed at a terminal (with the emulated hand's `hand ...` lines), nonsense included.
 TYPED = ["fast", "", "", "0", "", "hand tilt unplug", "", "hand tilt plug", "", "hand pan 20", "", "hand tilt 15", "",
          "hand pan -10, tilt -27", "", "hand pan 100", "", "hand pan -190", "", "hand tilt 70", "", "hand tilt -100",
          "", "sure", "y", "", "hand pan 90, tilt 30", "now", ""]
-QUESTIONS = sum(1 for line in TYPED if not line.startswith("hand "))   # each line not `hand` answers one
-
-
-def typed(lines) -> str:
-    return "".join(f"{line}\n" for line in lines)
+QUESTIONS = questions_in(TYPED)
 
 
 def test_a_user_answering_nonsense_at_a_terminal_is_asked_again(tmp_path, shared_sim):
@@ -175,17 +161,7 @@ def test_a_user_answering_nonsense_at_a_terminal_is_asked_again(tmp_path, shared
 @pytest.mark.parametrize("answered", range(QUESTIONS))
 def test_ctrl_c_at_any_step_leaves_torque_off_and_writes_nothing(tmp_path, monkeypatch, capsys, answered):
     """The emulated servos start with torque on (a head left holding); Ctrl-C at question N."""
-    def holding(bus):
-        for servo in bus.servos:
-            servo.write_register("Torque Enable", 1)
-
-    lines, asked = [], 0
-    for line in TYPED:
-        if not line.startswith("hand ") and asked == answered:
-            break
-        asked += 0 if line.startswith("hand ") else 1
-        lines.append(line)
-    monkeypatch.setattr("sys.stdin", InterruptedInput(typed(lines)))
+    monkeypatch.setattr("sys.stdin", interrupted_at(TYPED, answered))
     with sim_factory.virtual_sim(sim_factory.VirtualSim(prepare=holding)) as sim:
         code = app.main(["setup", "--sim", "--out", str(tmp_path / "head.yaml")])
     err = capsys.readouterr().err
@@ -302,26 +278,23 @@ def test_ctrl_c_while_scanning_or_moving_leaves_torque_off(tmp_path, monkeypatch
     from pantilt.controller.runtime.head import Head
     from pantilt.controller.setup import trial_move, wire
 
-    real_scan, scans = wire.scan, []
+    real_scan, scans = wire.SetupPort.who_answers, []
 
-    def scan_then_ctrl_c(*args, **kwargs):
-        scans.append(args)
-        if len(scans) == 3:
+    def scan_then_ctrl_c(port, *args, **kwargs):
+        scans.append((port.baud_rate, port.protocol))
+        if len(scans) == 5:              # 9600 (2.0, 1.0), 57600 (2.0, 1.0), then at 115200
             raise KeyboardInterrupt
-        return real_scan(*args, **kwargs)
+        return real_scan(port, *args, **kwargs)
 
-    def holding(bus):
-        for servo in bus.servos:
-            servo.write_register("Torque Enable", 1)
-
-    monkeypatch.setattr(wire, "scan", scan_then_ctrl_c)
+    monkeypatch.setattr(wire.SetupPort, "who_answers", scan_then_ctrl_c)
     with sim_factory.virtual_sim(sim_factory.VirtualSim(prepare=holding)) as sim:
         code = app.main(["setup", "--sim", "--answers", write_answers(tmp_path / "a.yaml", ANSWERS),
                          "--out", str(tmp_path / "head.yaml")])
     assert code == 130 and not (tmp_path / "head.yaml").exists()
+    assert scans[-1] == (115200, 2)
     assert torque_of(sim) == [0, 0]         # found so far (both, colliding at 57600): let go at once
 
-    monkeypatch.setattr(wire, "scan", real_scan)
+    monkeypatch.setattr(wire.SetupPort, "who_answers", real_scan)
     real_move = Head.move_to
 
     def move_then_ctrl_c(self, *args, **kwargs):
@@ -355,3 +328,34 @@ def test_a_port_that_is_not_there_is_one_line_and_exit_1(tmp_path):
     error, = result.stderr.splitlines()
     assert error.startswith(f"pantilt setup: error: cannot open port {tmp_path / 'ttyUSB9'}: no such device"), error
     assert not (tmp_path / "head.yaml").exists()
+
+
+def test_docs_list_the_steps_the_wizard_prints(tmp_path, shared_sim):
+    """docs/setup.md's numbered steps are the wizard's `Step N/M` lines, as many and in order."""
+    import re
+    from pathlib import Path
+
+    result = run_in_process("setup", "--sim", "--answers", write_answers(tmp_path / "a.yaml", ANSWERS),
+                            "--out", tmp_path / "head.yaml")
+    assert result.returncode == 0, result.stderr
+    printed = re.findall(r"^Step (\d+)/(\d+): ", result.stdout, re.MULTILINE)
+    total = int(printed[0][1])
+    assert [int(n) for n, _ in printed] == list(range(1, total + 1)) and {m for _, m in printed} == {str(total)}
+    doc = (Path(__file__).parent.parent / "docs" / "setup.md").read_text()
+    listed = re.findall(r"^(\d+)\. \*\*", doc.split("## Answers from a file")[0], re.MULTILINE)
+    assert [int(n) for n in listed] == list(range(1, total + 1)), listed
+    assert f"its {total} steps as `Step N/{total}`" in doc
+
+
+def test_status_on_the_emulator_says_so_in_one_line_on_stderr(virtual_sim):
+    moved = run_in_process("move-to", "--sim", "--pan", "5", "--tilt", "0")
+    note = moved.stdout.splitlines()[0]
+    assert moved.returncode == 0 and note == "pantilt: on the embedded simulated bus (port: sim), not a real head"
+    table = run_in_process("status", "--sim")
+    assert table.returncode == 0, table.stderr
+    # the note first, once; then status's own notes (a new emulator's position limits are its own)
+    assert table.stderr.splitlines()[0] == note and table.stderr.count(note) == 1 and note not in table.stdout
+    assert table.stdout.startswith("bus sim")
+    document = run_in_process("status", "--json")           # the packaged configuration: port sim
+    assert document.returncode == 0 and document.stderr.splitlines()[0] == note
+    assert json.loads(document.stdout)["ok"] is True

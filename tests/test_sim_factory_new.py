@@ -135,9 +135,11 @@ def test_factory_new_refusals_are_one_line(tmp_path):
     (tmp_path / "taken").write_text("")
     taken = run_in_process("sim", "--factory-new", "--hand", tmp_path / "taken")
     assert taken.returncode == 2 and "--hand" in taken.stderr and "exists; refusing to replace it" in taken.stderr
-    ax12 = run_in_process("sim", "--factory-new", "--config", "config/ax12_head.yaml",
-                          cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    assert ax12.returncode == 2 and "only Protocol 2.0" in ax12.stderr
+    both = run_in_process("sim", "--factory-new", "--collide", "3")
+    assert both.returncode == 2 and "--collide: not with --factory-new" in both.stderr
+    for text in ("x", "253", "-1"):
+        bad = run_in_process("sim", "--collide", text)
+        assert bad.returncode == 2 and "--collide: expected a servo ID 0..252" in bad.stderr, (text, bad.stderr)
     unknown = run_in_process("sim", "--hard-stop", "7:-10:10")
     assert unknown.returncode == 2 and "--hard-stop 7:...: no servo with ID 7 in the configuration" in unknown.stderr
     for text in ("1:10:-10", "1:-10", "x:-1:1", "1:-200:10"):
@@ -164,6 +166,67 @@ def test_pantilt_sim_hard_stop_stalls_the_servo_there():
             assert comm == COMM_SUCCESS and position == pytest.approx(2048 + 40 * TICKS_PER_DEG, abs=2)
             current, _, _ = sdk.ph.read2ByteTxRx(sdk.port, 1, 126)                          # Present Current
             assert current > 0
+    finally:
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=20) == 0
+        proc.stdout.close()
+        proc.stderr.close()
+
+
+def test_new_protocol1_servos_ship_at_id_1_at_their_models_rates():
+    """e-Manual: AX-12A ID 1 at 1 Mbps (Baud Rate 1), MX-28 on 1.0 firmware ID 1 at 57600 (34); read
+    by the SDK's Protocol 1.0 PacketHandler, each heard only at its own rate (so they do not collide)."""
+    from dynamixel_sdk import PacketHandler
+
+    from pantilt.drivers.transport import open_link
+    from pantilt.sim.servo1 import ServoSpec1
+
+    with factory_new(VirtualBus([ServoSpec1(1, "AX-12A"), ServoSpec1(2, "MX-28")], match_baud=True)) as bus:
+        for baud_rate, model_number, baud_value in [(1_000_000, 12, 1), (57600, 29, 34)]:
+            link = open_link(bus, baud_rate, protocol=1)
+            try:
+                handler = PacketHandler(1.0)
+                assert handler.ping(link.port, 1)[:2] == (model_number, COMM_SUCCESS)
+                assert handler.read1ByteTxRx(link.port, 1, 4)[:2] == (baud_value, COMM_SUCCESS)   # Baud Rate
+            finally:
+                link.close()
+        ax = bus.servos[0]
+        ax.write_register("Baud Rate", 34)                   # now both at ID 1, 57600: garbled
+        link = open_link(bus, 57600, protocol=1)
+        try:
+            assert PacketHandler(1.0).ping(link.port, 1)[1] != COMM_SUCCESS
+        finally:
+            link.close()
+
+
+@pytest.mark.slow
+@pytest.mark.contract
+def test_pantilt_sim_hard_stop_stalls_an_ax12_there_its_load_at_the_torque_limit():
+    """AX-12A (e-Manual): 1023 ticks over 300 deg, centre 512; Goal Position 30, Moving Speed 32,
+    Torque Limit 34, Present Position 36, Present Load 40 (sign-magnitude), Moving 46."""
+    import time
+
+    from dynamixel_sdk import PacketHandler
+
+    ax_ticks_per_deg = 1023 / 300
+    config = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "config", "ax12_head.yaml")
+    proc = subprocess.Popen([sys.executable, "-m", "pantilt.controller", "sim", "--config", config,
+                             "--hard-stop", "1:-30:40"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        pty = proc.stdout.readline().strip()
+        with SdkClient(pty) as sdk:
+            sdk.ph = PacketHandler(1.0)
+            assert sdk.ph.write2ByteTxRx(sdk.port, 1, 34, 300) == (COMM_SUCCESS, 0)        # Torque Limit: 29 %
+            assert sdk.ph.write2ByteTxRx(sdk.port, 1, 32, 100) == (COMM_SUCCESS, 0)        # Moving Speed
+            assert sdk.ph.write1ByteTxRx(sdk.port, 1, 24, 1) == (COMM_SUCCESS, 0)          # Torque Enable
+            sdk.ph.write2ByteTxRx(sdk.port, 1, 30, 512 + round(90 * ax_ticks_per_deg))       # past the stop
+            deadline = time.monotonic() + 30
+            while sdk.ph.read1ByteTxRx(sdk.port, 1, 46)[0] and time.monotonic() < deadline:   # Moving
+                time.sleep(0.05)
+            position, comm, _ = sdk.ph.read2ByteTxRx(sdk.port, 1, 36)
+            assert comm == COMM_SUCCESS and position == pytest.approx(512 + 40 * ax_ticks_per_deg, abs=1)
+            load, _, _ = sdk.ph.read2ByteTxRx(sdk.port, 1, 40)
+            assert 0.8 * 300 <= (load & 0x3FF) <= 300 and not load & 0x400           # counter-clockwise, capped
     finally:
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=20) == 0
