@@ -155,6 +155,19 @@ def test_a_bad_kind_is_one_line_naming_it_and_what_is_allowed(kind, says):
     assert "aruco[:ID], color:H1-H2" in message and "\n" not in message and "\x1b" not in message
 
 
+@pytest.mark.parametrize("dictionary, size", [("DICT_4X4_50", 50), ("DICT_5X5_100", 100), ("DICT_6X6_250", 250)])
+def test_a_marker_id_beyond_its_dictionary_is_refused_and_its_last_id_is_found(dictionary, size):
+    # the size is in the dictionary's name; such a marker does not exist, so it would never be found
+    with pytest.raises(UsageError) as refused:
+        make_detector(f"aruco:{size}", dictionary=dictionary)
+    assert str(refused.value) == f"--detect 'aruco:{size}': {dictionary} has marker IDs 0..{size - 1} only"
+    last = cv2.aruco.generateImageMarker(cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, dictionary)), size - 1, 60)
+    image = np.full((240, 320), 255, np.uint8)
+    image[90:150, 130:190] = last
+    found = make_detector(f"aruco:{size - 1}", dictionary=dictionary).detect(cv2.cvtColor(image, cv2.COLOR_GRAY2BGR))
+    assert found is not None and abs(found.u_px - 159.5) < 0.5 and abs(found.v_px - 119.5) < 0.5
+
+
 def test_the_overlay_draws_the_crosshair_the_target_and_the_pixel_error():
     image = np.zeros((240, 320, 3), np.uint8)
     found = Detection(250.0, 60.0, 30.0, 1.0, "aruco 7", ((235, 45), (265, 45), (265, 75), (235, 75)))

@@ -76,6 +76,7 @@ def clip(tmp_path):
     (["--camera", "ftp://host/x", "--detect", "aruco"], "unknown scheme ftp://"),
     (["--camera", "CLIP", "--detect", "colour:10-20"], "'colour:10-20': unknown detector; allowed: aruco[:ID]"),
     (["--camera", "CLIP", "--detect", "aruco:x"], "the marker ID must be a whole number"),
+    (["--camera", "CLIP", "--detect", "aruco:50"], "'aruco:50': DICT_4X4_50 has marker IDs 0..49 only"),
     (["--detect", "aruco"], "--detect aruco looks at pictures: give --camera SOURCE too"),
     (["--camera", "CLIP"], "give what to track in the picture: --detect KIND"),
     (["sun", "--camera", "CLIP", "--detect", "aruco"], "TARGET is for a sky target"),

@@ -77,7 +77,8 @@ def parse_kind(text: str) -> DetectorSpec:
         if not argument:
             return DetectorSpec("aruco")
         if not re.fullmatch(r"\d{1,4}", argument):
-            raise UsageError(f"--detect {given}: the marker ID must be a whole number (aruco:7); allowed: {KINDS}")
+            raise UsageError(f"--detect {given}: the marker ID must be a whole number, 0 or more (aruco:7); "
+                             f"allowed: {KINDS}")
         return DetectorSpec("aruco", marker_id=int(argument))
     if name == "color":
         match = re.fullmatch(r"\s*(\d+(?:\.\d*)?)\s*-\s*(\d+(?:\.\d*)?)\s*", argument)
@@ -95,6 +96,7 @@ def make_detector(kind: str | DetectorSpec, *, dictionary: str = DEFAULT_DICTION
     """The detector for KIND (a string or a parsed DetectorSpec); `dictionary`: the ArUco dictionary's name."""
     spec = parse_kind(kind) if isinstance(kind, str) else kind
     if spec.kind == "aruco":
+        _check_marker_id(spec.marker_id, dictionary)
         return ArucoDetector(spec.marker_id, dictionary)
     if spec.kind == "color":
         assert spec.hue_deg is not None
@@ -108,6 +110,13 @@ def aruco_dictionary(name: str):
     if name not in known:
         raise UsageError(f"ArUco dictionary {brief_repr(name)} is unknown; allowed: {', '.join(known)}")
     return cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, name))
+
+
+def _check_marker_id(marker_id: int | None, dictionary: str) -> None:
+    """UsageError for an ID beyond the dictionary: such a marker does not exist, so it would never be found."""
+    count = aruco_dictionary(dictionary).bytesList.shape[0]
+    if marker_id is not None and marker_id >= count:
+        raise UsageError(f"--detect 'aruco:{marker_id}': {dictionary} has marker IDs 0..{count - 1} only")
 
 
 class ArucoDetector:
