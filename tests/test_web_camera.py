@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import struct
 
 import httpx
@@ -259,6 +260,15 @@ def test_a_bad_camera_or_detector_is_one_line_and_exit_2(args, words):
     result = run_in_process("web", "--sim", "--listen", "127.0.0.1:0", *args)
     assert result.returncode == 2, result
     assert words in result.stderr and len(result.stderr.strip().splitlines()) == 1, result.stderr
+
+
+def test_a_bad_detector_offers_no_flag_pantilt_web_does_not_take():
+    refused = run_in_process("web", "--sim", "--listen", "127.0.0.1:0", "--camera", "0", "--detect", "colour:1-2")
+    assert refused.returncode == 2 and "unknown detector" in refused.stderr, refused
+    flags = re.findall(r"--[a-z][a-z-]*", refused.stderr.split("unknown detector", 1)[1])
+    for flag in flags:       # each flag the message offers, given to pantilt web, is not an unknown argument
+        offered = run_in_process("web", "--sim", "--listen", "127.0.0.1:0", flag, "x", "--camera", "0")
+        assert "unrecognized arguments" not in offered.stderr, (flag, offered.stderr)
 
 
 def test_a_camera_that_stops_delivering_is_said_and_opened_again_and_the_head_is_left_alone():

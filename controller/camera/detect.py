@@ -68,8 +68,9 @@ class DetectorSpec:
     hue_deg: tuple[float, float] | None = None
 
 
-def parse_kind(text: str) -> DetectorSpec:
-    """The DetectorSpec of a KIND string (module docstring); UsageError naming it and the kinds allowed."""
+def parse_kind(text: str, *, or_else: str | None = None) -> DetectorSpec:
+    """The DetectorSpec of a KIND string (module docstring); UsageError naming it and the kinds allowed
+    (and `or_else`, the caller's other way to name a detector, such as `--detector CMD`)."""
     given = brief_repr(text)
     name, _, argument = text.strip().partition(":")
     name = name.lower()
@@ -89,7 +90,8 @@ def parse_kind(text: str) -> DetectorSpec:
         return DetectorSpec("color", hue_deg=(low, high))
     if name == "face" and not argument:
         return DetectorSpec("face")
-    raise UsageError(f"--detect {given}: unknown detector; allowed: {KINDS}, or --detector CMD")
+    other = f", or {or_else}" if or_else else ""    # pantilt web has no --detector: say it only where it exists
+    raise UsageError(f"--detect {given}: unknown detector; allowed: {KINDS}{other}")
 
 
 def make_detector(kind: str | DetectorSpec, *, dictionary: str = DEFAULT_DICTIONARY) -> Detector:

@@ -88,7 +88,7 @@ def _open_inputs(args, camera, stack: contextlib.ExitStack):
     from ...camera.overlay import VideoRecorder
 
     quiet_opencv_logs()
-    detector = make_detector(parse_kind(args.detect)) if args.detect else None
+    detector = make_detector(parse_kind(args.detect, or_else="--detector CMD")) if args.detect else None
     source = stack.enter_context(FrameSource(args.camera, dead_after_s=args.camera_timeout)) if args.camera else None
     if source is not None and (source.width_px, source.height_px) != (camera.width_px, camera.height_px):
         raise UsageError(f"{source.name} delivers {source.width_px}x{source.height_px} px pictures, the camera: "
