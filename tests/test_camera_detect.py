@@ -161,7 +161,8 @@ def test_a_marker_id_beyond_its_dictionary_is_refused_and_its_last_id_is_found(d
     with pytest.raises(UsageError) as refused:
         make_detector(f"aruco:{size}", dictionary=dictionary)
     assert str(refused.value) == f"--detect 'aruco:{size}': {dictionary} has marker IDs 0..{size - 1} only"
-    last = cv2.aruco.generateImageMarker(cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, dictionary)), size - 1, 60)
+    opencvs = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, dictionary))
+    last = cv2.aruco.generateImageMarker(opencvs, size - 1, 60)
     image = np.full((240, 320), 255, np.uint8)
     image[90:150, 130:190] = last
     found = make_detector(f"aruco:{size - 1}", dictionary=dictionary).detect(cv2.cvtColor(image, cv2.COLOR_GRAY2BGR))
