@@ -131,3 +131,17 @@ def test_pictures_held_up_by_a_busy_machine_do_not_make_the_head_swing_when_the_
     swings = [_overshoot_deg(_run(scene_of((0, 12, 6)), duration_s=4.0, held_up_s=0.5, seed=seed)[0], 12.0)
               for seed in range(3)]
     assert min(swings) > 5.0, swings
+
+
+def test_a_camera_stamping_on_our_clock_needs_no_latency_and_a_wrong_one_does_not_matter():
+    # the camera serves pictures at once (latency 0); the camera: section says 0.1 s. Stamped on our
+    # clock (the simulated camera's X-Timestamp), the stamp is the picture's time and the crossing
+    # target is followed as closely as with the latency right; timed by arrival, the wrong latency
+    # takes each picture for 0.1 s older than it is, and the head lags the target by 2 deg and more
+    scene = scene_of((0, -20, 5, 20))
+    stamped = _errors(_run(scene, duration_s=3.5, latency_s=0.0, stamped=True)[0], 1.0)
+    arrival_rows = _run(scene, duration_s=3.5, latency_s=0.0)[0]
+    arrival = [e if e is not None else 160.0 for e in _errors(arrival_rows, 1.0)]
+    rms_stamped, rms_arrival = (math.sqrt(np.mean(np.square(e))) for e in (stamped, arrival))
+    assert all(e is not None for e in stamped) and rms_stamped < 1.0 and max(stamped) < 2.0, rms_stamped
+    assert rms_arrival > 5.0, rms_arrival

@@ -4,10 +4,10 @@ capture time, until a duration has passed, the session ends, or the camera stops
     follower = CameraFollower(live, make_detector("aruco:7"))
     dead = follow_camera(live, follower, FrameSource("http://127.0.0.1:8081/stream.mjpg"), duration_s=60)
 
-A frame's `capture_s` (frames.py) is when it arrived, or would have on a quiet machine (its source's
-stamp); the picture was taken the camera's `latency_s` before that (the camera model's), and up to
-the frame's `early_s` earlier still: the earliest is the capture time the tracker takes the head's
-pose at. A detector program's detection carries its own capture time (external.py).
+A picture's time (frames.py's `taken_at_s`) is its stamp when the camera stamps on this machine's
+own clock, else when it arrived (or would have, had nothing held it up: its stamp on the camera's
+clock, mapped) less the camera's `latency_s` (the camera model's): the tracker takes the head's pose
+at that time. A detector program's detection carries its own capture time (external.py).
 
 A frame without a detection sends nothing: the tracker coasts over a few missed frames and holds
 after COAST_S (tracker.py); a detector program's `{"lost": true}` is passed on as such. The feed is
@@ -25,7 +25,7 @@ from ..live.commands import CommandError
 from .detect import Detection, Detector
 from .detection_trace import DetectionLog
 from .external import ExternalDetector
-from .frames import Frame
+from .frames import Frame, taken_at_s
 from .overlay import VideoRecorder, draw_overlay
 from .track_stats import TrackStats
 
@@ -60,11 +60,7 @@ class CameraFollower:
         """One frame: detect, send, count, record, log; the detection (None: not found, or a picture
         taken before the follower started, which is skipped)."""
         detection = self.detector.detect(frame.image)
-        # the earliest it may have been taken: a picture taken as younger than it is makes the head
-        # chase its own motion, one taken as older only makes the correction late (camera/stamps.py)
-        capture_s = frame.capture_s - self.camera.latency_s - frame.early_s
-        if frame.stamp_s is not None:                # stamped on our own clock: taken by then
-            capture_s = min(capture_s, frame.stamp_s)
+        capture_s = taken_at_s(frame, self.camera.latency_s)
         if detection is not None and detection.capture_s is not None:
             capture_s = detection.capture_s
         if capture_s < self.start_s:

@@ -238,6 +238,17 @@ class FrameSource:
         return None
 
 
+def taken_at_s(frame: Frame, latency_s: float) -> float:
+    """When the picture was taken, on the monotonic clock. A stamp on this machine's own clock is the
+    camera's word for it (the simulated camera's, a V4L2 buffer's, mjpg-streamer's on the same
+    machine), whatever `latency_s` says. Else `capture_s` less the camera's latency and less how much
+    earlier still it may have been taken (`early_s`): a picture taken for younger than it is makes a
+    tracking head chase its own motion, one taken for older only makes the correction late."""
+    if frame.stamp_s is not None:
+        return frame.stamp_s
+    return frame.capture_s - latency_s - frame.early_s
+
+
 def _arrival_s(frame: Frame) -> float:
     return frame.capture_s if frame.arrival_s is None else frame.arrival_s
 

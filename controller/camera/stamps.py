@@ -16,18 +16,17 @@ clock was stepped back), starts it again.
 
 A camera on this machine may stamp on one of our own clocks: the monotonic one (a V4L2 buffer, the
 simulated camera) or the wall clock (mjpg-streamer on the same Raspberry Pi). Then its stamp is the
-latest the picture can have been taken, whatever the delays: `own_stamp_s` gives it on our monotonic
+picture's time, whatever the delays (frames.py's `taken_at_s`): `own_stamp_s` gives it on our monotonic
 clock when every stamp since the start lay within SAME_HOST_S before its arrival on one of them (a
 camera elsewhere is that close to our clocks only by chance), else None.
 
 `early_s` says how much earlier than `capture_s` a picture stamped on another machine's clock may
 really have been taken: how far the least delay seen may still be above the link's true least,
 estimated by the gap between the two least delays in the window (order statistics: the next gap
-below is about as wide); a few quick pictures make it a millisecond. Why it matters
-(camera/follower.py takes the picture's time as `capture_s - early_s`, and never after our own
-stamp): a picture taken as younger than it is, while the head turns, puts the target where the head
-has since gone, and the head chases its own motion (an unstable loop); taken as older, the
-correction is only late.
+below is about as wide); a few quick pictures make it a millisecond. Why it matters (frames.py's
+`taken_at_s` takes the picture's time as `capture_s - latency_s - early_s`): a picture taken as
+younger than it is, while the head turns, puts the target where the head has since gone, and the
+head chases its own motion (an unstable loop); taken as older, the correction is only late.
 
 A picture without a stamp is timed by its arrival (`early_s` 0): on a machine busy enough to read
 it late it looks younger than it is, and nothing here can tell by how much (docs/camera.md).

@@ -44,7 +44,7 @@ class CameraEndpoints:
         self.console, self.feed, self._call = console, feed, call
         self.viewers = 0
         if feed is not None:      # each frame shown keeps the pose it was taken from (what a click is aimed with)
-            feed.attach_pose(lambda grab_s: frame_pose(console, grab_s))
+            feed.attach_pose(lambda frame: frame_pose(console, frame))
 
     async def info(self, request) -> Response:
         """

@@ -17,12 +17,15 @@ names one point, centred and held.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..camera import model
 from ..errors import UsageError
 from ..live.wire_json import describe, known_keys, number
 from .camera_feed import CameraFeed
+
+if TYPE_CHECKING:                  # OpenCV is an extra: frames.py is imported only with a camera
+    from ..camera.frames import Frame
 
 NO_CAMERA_MODEL = ("a click needs the camera model: add a camera: section to the head configuration "
                    "(width_px, height_px, hfov_deg; see docs/camera.md)")
@@ -67,13 +70,16 @@ def _parsed(body: Any) -> tuple[float, float, int]:
     return number("pixel[0]", pixel[0]), number("pixel[1]", pixel[1]), frame
 
 
-def frame_pose(console, grab_s: float) -> tuple[float, float] | None:
-    """The head's pose when a frame grabbed at `grab_s` (monotonic) was taken, asked as the frame is
-    prepared: from the running session's read-back history at `grab_s - camera.latency_s` (its first
-    reading for a moment just before the session began: the head was resting), else where the servos
-    were last read resting (None before the first reading)."""
+def frame_pose(console, frame: Frame) -> tuple[float, float] | None:
+    """The head's pose when the camera's `frame` was taken, asked as the frame is prepared: from the
+    running session's read-back history at the picture's time (camera/frames.py's `taken_at_s`: its
+    stamp, or its arrival less `camera.latency_s`; the session's first reading for a moment just
+    before it began: the head was resting), else where the servos were last read resting (None
+    before the first reading)."""
+    from ..camera.frames import taken_at_s  # a frame came: OpenCV is there
+
     camera = console.config.camera
-    t_s = grab_s - (camera.latency_s if camera is not None else 0.0)
+    t_s = taken_at_s(frame, camera.latency_s if camera is not None else 0.0)
     live = console.service.live_if_running()
     if live is not None:
         span = live.poses.span_s()

@@ -15,10 +15,13 @@ import collections
 import threading
 import time
 from dataclasses import dataclass
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 from ..errors import CameraError, PantiltError, UsageError
 from ..settings.camera_config import CameraConfig
+
+if TYPE_CHECKING:                  # OpenCV is an extra: frames.py is imported only with a camera
+    from ..camera.frames import Frame
 
 KEPT_FRAMES = 90          # frames a click may name (3 s at 30 fps): their capture times, not their pictures
 MAX_FPS = 30.0            # frames prepared a second, at most (a faster camera's others are skipped)
@@ -86,7 +89,7 @@ class CameraFeed:
         self.prepared = 0
         # (grab time, monotonic s) -> the head's pose when the frame was taken, asked as each frame is
         # prepared (a few ms after its grab, while the pose history surely has it): `attach_pose`
-        self._pose_of: Callable[[float], tuple[float, float] | None] = lambda grab_s: None
+        self._pose_of: Callable[[Frame], tuple[float, float] | None] = lambda frame: None
 
     def __enter__(self) -> "CameraFeed":
         return self.start()
@@ -111,8 +114,8 @@ class CameraFeed:
         if source is not None:
             source.close()
 
-    def attach_pose(self, pose_of: Callable[[float], tuple[float, float] | None]) -> None:
-        """`pose_of(grab_s)`: the head's pose (pan, tilt deg) when a frame grabbed at `grab_s` was taken."""
+    def attach_pose(self, pose_of: Callable[[Frame], tuple[float, float] | None]) -> None:
+        """`pose_of(frame)`: the head's pose (pan, tilt deg) when the camera's `frame` was taken."""
         self._pose_of = pose_of
 
     # ------------------------------------------------------------------ viewers (any thread)
@@ -183,7 +186,7 @@ class CameraFeed:
         except TimeoutError:
             return last
         started_s = self._clock()
-        self._publish(self._prepared(frame), self._pose_of(frame.capture_s))
+        self._publish(self._prepared(frame), self._pose_of(frame))
         if self.status is not None:
             self._say(None)
         self._closing.wait(max(0.0, 1.0 / MAX_FPS - (self._clock() - started_s)))
