@@ -21,25 +21,27 @@ import textwrap
 import time
 import urllib.error
 import urllib.request
-from pathlib import Path
 
 import cv2
 import pytest
 from camera_scenes import MjpegServer, disc_at, drawn_face, moving_disc_frame, paste_marker, textured
 from cli_run import run_in_process
+from packaged_config import SLACK, write_packaged_config
 
 from pantilt.controller.camera import model
 from pantilt.controller.geometry import kinematics as kin
 from pantilt.controller.settings.camera_config import CameraConfig
 
 PATIENT_S = 60.0
-PACKAGED_CONFIG = Path(__file__).resolve().parent.parent / "config" / "pantilt.yaml"
 
 
 def head_file(tmp_path, width_px=320, height_px=240, latency_s=0.0, name="head.yaml"):
-    """The packaged configuration with a camera: section."""
+    """The packaged configuration with a camera: section, and the slack of a loaded machine (these run
+    on the wall clock: an expired Bus Watchdog is a fault of its own, tested elsewhere, and would
+    end a run before the camera's own ending is seen)."""
     path = tmp_path / name
-    path.write_text(PACKAGED_CONFIG.read_text(encoding="utf-8") + textwrap.dedent(f"""
+    write_packaged_config(path, SLACK)
+    path.write_text(path.read_text(encoding="utf-8") + textwrap.dedent(f"""
         camera:
           width_px: {width_px}
           height_px: {height_px}
