@@ -158,6 +158,21 @@ def test_a_pixel_in_json_is_taken_by_live_command_as_on_follows_stdin(monkeypatc
         assert pan_seen < -10.0 and tilt_seen > 5.0        # to the right (pan down) and up
 
 
+def test_a_detectors_first_line_read_as_the_session_begins_is_taken_not_refused(monkeypatch):
+    # `my_detector | pantilt follow`: the detector's first lines wait in the pipe while pantilt
+    # starts, and are read as the session begins, 80 ms old: before its first reading of the pose,
+    # while the head had not been moved yet (runtime/pose_history.py: BEFORE_FIRST_S)
+    with virtual_live(monkeypatch) as v:
+        first_s = v.live.poses.span_s()[0]
+        assert v.live.now_s() - 0.08 < first_s           # the picture is older than the history
+        pan_seen, tilt_seen = (float(a) for a in kin.principal_angles(
+            model.pixel_to_direction(CAMERA, 0.0, 0.0, 480.0, 120.0)))
+        v.live.command({"pixel": [480.0, 120.0], "age_s": 0.08})
+        wait_for(lambda: abs(v.servo_deg(1) - pan_seen) < 0.1 and abs(v.servo_deg(2) - tilt_seen) < 0.1,
+                 PATIENT_S, "the head to centre the pixel", live=v.live)
+        assert v.live.pixel_tracker().detections == 1
+
+
 def test_a_lost_target_holds_then_goes_home(monkeypatch):
     # the decisions (held where last estimated, not carried on; then on_lost) are test_camera_tracker.py's;
     # here they reach the servos

@@ -17,7 +17,7 @@ from pantilt.controller.errors import UsageError
 from pantilt.controller.live.commands import TargetCommand
 from pantilt.controller.motion.targets import JointTarget
 from pantilt.controller.runtime.loop_faults import LiveLoopFault
-from pantilt.controller.runtime.pose_history import PoseHistory
+from pantilt.controller.runtime.pose_history import BEFORE_FIRST_S, PoseHistory
 
 RATE_DPS = 8.0
 
@@ -127,3 +127,15 @@ def test_pose_history_interpolates_and_stays_bounded():
     history.add(5.0, 0.0, 0.0)                # older than the newest: ignored
     assert history.pose_at(9.99) == pytest.approx((99.9, -49.95))
     assert not math.isnan(pan)
+    assert history.pose_at(oldest_s - 0.01) is None     # before what is kept, once the first is gone
+
+
+def test_a_moment_just_before_the_first_reading_has_its_pose_and_one_long_before_has_none():
+    # a picture taken as the session started, or a detector's line read as it began: the session had
+    # not moved the head yet, so the first reading stands for it; half a second at most
+    history = PoseHistory(rate_hz=100.0)
+    assert history.pose_at(10.0) is None
+    history.add(10.0, 3.0, -2.0)
+    history.add(10.01, 3.5, -2.0)
+    assert history.pose_at(9.9) == (3.0, -2.0) and history.pose_at(10.0 - BEFORE_FIRST_S) == (3.0, -2.0)
+    assert history.pose_at(10.0 - BEFORE_FIRST_S - 0.01) is None

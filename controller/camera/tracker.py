@@ -110,7 +110,7 @@ class PixelTracker:
         pose = self._live.pose_at(t_s)
         if pose is None:
             raise CommandError(f"pixel: no read-back pose {now_s - t_s:.3g} s back (the history reaches back "
-                               "about 10 s, and not before the session started)")
+                               "about 10 s, and half a second before the session started)")
         direction = model.pixel_to_direction(cam, pose[0], pose[1], u, v, command.distance_m)
         with self._lock:
             if self._seen_s is None or now_s - self._seen_s > COAST_S or self._hold_deg is not None:
