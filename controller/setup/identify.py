@@ -71,12 +71,15 @@ def _one_at_a_time(wire: SetupWire, shared: Placed, targets: Targets, ask, say) 
     ask(Question("pan_alone", "Connect only the PAN servo (unplug the tilt one), then press Enter:"), alone)
     parked = (targets.pan_id, targets.baud_rate) == (shared.servo_id, shared.baud_rate)
     pan = wire.move(shared, SPARE_ID if parked else targets.pan_id, targets.baud_rate)
-    say(f"  pan servo: ID {pan.servo_id} at {pan.baud_rate} baud (read back)")
+    # parked: its own ID is still the tilt servo's, so it waits at SPARE_ID (said, not left to puzzle over)
+    say(f"  pan servo: ID {pan.servo_id} at {pan.baud_rate} baud (read back)"
+        + (f", parked there until the tilt servo leaves ID {shared.servo_id}" if parked else ""))
     ask(Question("tilt_connected", "Now connect the TILT servo too, then press Enter:"), alone)
     tilt = wire.move(shared, targets.tilt_id, targets.baud_rate)
     say(f"  tilt servo: ID {tilt.servo_id} at {tilt.baud_rate} baud (read back)")
     if parked:
         pan = wire.move(pan, targets.pan_id, targets.baud_rate)
+        say(f"  pan servo: ID {pan.servo_id} at {pan.baud_rate} baud (read back)")
     return pan, tilt
 
 
