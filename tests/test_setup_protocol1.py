@@ -120,8 +120,8 @@ def test_factory_new_protocol1_head_to_a_working_move_to(tmp_path, shared_sim, m
 def test_a_factory_new_ax12_head_says_where_the_parked_pan_servo_ends(tmp_path, shared_sim):
     """Both AX-12A at ID 1, 1 Mbps, the pan one's target: it waits at ID 200 while the tilt servo
     leaves ID 1, and the last word on it is its real ID (it once stopped at "ID 200")."""
-    result = run_in_process("setup", "--sim", "--config", AX12, "--answers",
-                            write_answers(tmp_path / "a.yaml", dict(ANSWERS, trial_move="n")), "--out", tmp_path / "h.yaml")
+    answers = write_answers(tmp_path / "a.yaml", dict(ANSWERS, trial_move="n"))
+    result = run_in_process("setup", "--sim", "--config", AX12, "--answers", answers, "--out", tmp_path / "h.yaml")
     assert result.returncode == 0, result.stderr + result.stdout
     said = [line.strip() for line in result.stdout.splitlines() if line.strip().startswith("pan servo:")]
     assert said == ["pan servo: ID 200 at 1000000 baud (read back), parked there until the tilt servo leaves ID 1",
