@@ -139,6 +139,15 @@ def test_a_nonsense_answer_in_a_file_is_its_line_and_exit_2(tmp_path, shared_sim
         assert torque_of(shared_sim) == [0, 0]
 
 
+def test_an_answers_file_that_cannot_be_read_is_the_only_thing_said(tmp_path, shared_sim):
+    out = tmp_path / "head.yaml"
+    result = run_in_process("setup", "--sim", "--answers", tmp_path / "missing.yaml", "--out", out)
+    assert result.returncode == 2 and result.stdout == "", result.stdout
+    assert result.stderr == (f"pantilt setup: error: --answers {tmp_path / 'missing.yaml'}: cannot read it: "
+                             "No such file or directory\n")
+    assert not out.exists()
+
+
 # The whole dialogue typed at a terminal (with the emulated hand's `hand ...` lines), nonsense included.
 TYPED = ["fast", "", "", "0", "", "hand tilt unplug", "", "hand tilt plug", "", "hand pan 20", "", "hand tilt 15", "",
          "hand pan -10, tilt -27", "", "hand pan 100", "", "hand pan -190", "", "hand tilt 70", "", "hand tilt -100",

@@ -43,8 +43,8 @@ def run(args: argparse.Namespace) -> int:
     say = lambda text: print(text, flush=True)
     sim = head.bus.port == "sim"
     with wizard_wire(head.bus.port, sim, head) as (wire, hand):
+        answers = answers_for(args.answers, ANSWER_KEYS, hand, say)   # a bad answers file: refused first
         if sim:
             say(f"pantilt: {SIMULATED_NOTE}")
-        answers = answers_for(args.answers, ANSWER_KEYS, hand, say)
         result = run_calibrate(wire, head, options, answers.ask, say)
     return 0 if result.written else 1

@@ -48,9 +48,9 @@ def run(args: argparse.Namespace) -> int:
     options = SetupOptions(port="sim" if args.sim else args.port, out=args.out, force=args.force,
                            margin_deg=args.margin_deg, find_limits=stop_search(args))
     with wizard_wire(args.port, args.sim, new=emulated) as (wire, hand):
+        answers = answers_for(args.answers, ANSWER_KEYS, hand, say)   # a bad answers file: refused first
         if args.sim:
             say(f"pantilt: {SIMULATED_NOTE}")
-        answers = answers_for(args.answers, ANSWER_KEYS, hand, say)
         result = run_setup(wire, options, answers.ask, say, confirm_again=args.answers is None)
     if result.status is not None:
         print(status_table(result.status.servos))
